@@ -1,0 +1,59 @@
+"""Generate the README's reference sections from the code (``./dev docs``); a test checks them.
+
+Sections sit between ``<!-- BEGIN name -->`` and ``<!-- END name -->`` markers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import os
+import re
+import sys
+from pathlib import Path
+
+from prepare.settings import settings_help
+
+
+def cli_reference() -> str:
+    from prepare.cli import _parser
+
+    os.environ["COLUMNS"] = "100"   # argparse wraps to the terminal: fix it for stable docs
+    parser = _parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    parts = ["```text", _help(parser), "```"]
+    for name, p in sub.choices.items():
+        parts += ["", f"### `prepare {name}`", "", "```text", _help(p), "```"]
+    return "\n".join(parts)
+
+
+def _help(parser: argparse.ArgumentParser) -> str:
+    with contextlib.redirect_stdout(io.StringIO()) as out:
+        parser.print_help()
+    return out.getvalue().rstrip()
+
+
+SECTIONS = {"settings": settings_help, "cli": cli_reference}
+
+
+def render(text: str) -> str:
+    for name, make in SECTIONS.items():
+        pattern = re.compile(rf"(<!-- BEGIN {name} -->\n).*?(<!-- END {name} -->)", re.S)
+        if not pattern.search(text):
+            raise ValueError(f"the README has no <!-- BEGIN {name} --> ... <!-- END {name} --> section")
+        text = pattern.sub(lambda m: m.group(1) + make() + "\n" + m.group(2), text)
+    return text
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = argparse.ArgumentParser(prog="python -m prepare._docs")
+    args.add_argument("--write", type=Path, required=True, help="the README to update in place")
+    ns = args.parse_args(argv)
+    ns.write.write_text(render(ns.write.read_text()))
+    print(f"updated {ns.write}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

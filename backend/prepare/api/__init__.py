@@ -1,0 +1,36 @@
+"""The HTTP API: ``create_app(settings)`` builds the FastAPI app; no module globals."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from fastapi import FastAPI
+from fastapi.staticfiles import StaticFiles
+
+import prepare
+from prepare.api import errors, jobs, runs
+from prepare.db import connect
+from prepare.settings import REPO_ROOT, Settings
+
+__all__ = ["create_app"]
+
+FRONTEND_DIR = REPO_ROOT / "frontend"
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    """The app for ``settings`` (default: from the environment); migrates the database."""
+    settings = settings or Settings.from_env()
+    connect(settings, migrate=True).close()
+    app = FastAPI(title="PrePARE Annotator", version=prepare.__version__,
+                  description="Slip labels and slip predictors from legged-robot logs.")
+    app.state.settings = settings
+    errors.install(app)
+    app.include_router(runs.router)
+    app.include_router(jobs.router)
+
+    @app.get("/api/health", tags=["meta"], summary="Liveness and version")
+    def health() -> dict[str, Any]:
+        return {"status": "ok", "version": prepare.__version__}
+
+    app.mount("/", StaticFiles(directory=FRONTEND_DIR, html=True), name="frontend")
+    return app

@@ -1,0 +1,111 @@
+"""Routes for runs: upload a log (ingested by the worker), list and read runs."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import time
+from typing import Annotated, Any
+
+import numpy as np
+from fastapi import APIRouter, Query, Request
+from fastapi.responses import JSONResponse
+
+from prepare import jobs
+from prepare.api._upload import BadUpload, receive_upload
+from prepare.api.deps import DbDep, SettingsDep
+from prepare.db import connect
+from prepare.errors import PrepareError, error_from_dict
+from prepare.ingest import get_run, list_runs, load_arrays, sniff_format
+from prepare.robot import SIGNALS, parse_joint_map
+
+router = APIRouter(prefix="/api/runs", tags=["runs"])
+
+
+def _joint_map(text: str | None) -> dict[str, str] | None:
+    if not text:
+        return None
+    try:
+        return parse_joint_map(json.loads(text), source="the joint_map field")
+    except (ValueError, json.JSONDecodeError) as exc:
+        raise BadUpload(f"joint_map: {exc}") from None
+
+
+@router.post("", status_code=202, summary="Upload a log; the worker ingests it")
+async def upload_run(
+    request: Request, settings: SettingsDep, db: DbDep,
+    wait: Annotated[float, Query(ge=0, le=600, description="Seconds to wait for the ingest "
+                                 "job to finish before answering 202 with the job")] = 0,
+) -> Any:
+    receiver = await receive_upload(request, settings.data_dir / "uploads",
+                                    settings.max_upload_bytes)
+    try:
+        with receiver.file_path.open("rb") as f:
+            sniff_format(f.read(4096), receiver.file_name or "upload")
+        joint_map = _joint_map(receiver.fields.get("joint_map"))
+        site = (receiver.fields.get("site") or "").strip() or None
+        upload = receiver.file_path.with_suffix(".upload")
+        receiver.file_path.rename(upload)
+    except PrepareError:
+        receiver.discard()
+        raise
+    job_id = jobs.enqueue(db, "ingest", {"path": str(upload), "file_name": receiver.file_name,
+                                         "site": site, "joint_map": joint_map,
+                                         "delete_after": True, "bytes": receiver.file_bytes})
+    job = await _wait_for(settings, job_id, wait) if wait else jobs.get_job(db, job_id)
+    if job["status"] == "done":
+        run = get_run(db, job["result"]["run_id"])
+        return JSONResponse({"run": run.to_dict(), "existing": job["result"]["existing"],
+                             "job": job}, status_code=200 if job["result"]["existing"] else 201)
+    if job["status"] == "failed":
+        raise error_from_dict(job["error"])
+    return JSONResponse({"job": job}, status_code=202)
+
+
+async def _wait_for(settings, job_id: int, timeout: float) -> dict[str, Any]:
+    deadline = time.monotonic() + timeout
+    db = connect(settings)
+    try:
+        while True:
+            job = jobs.get_job(db, job_id)
+            if job["status"] in jobs.TERMINAL or time.monotonic() > deadline:
+                return job
+            await asyncio.sleep(0.05)
+    finally:
+        db.close()
+
+
+@router.get("", summary="List runs")
+def runs(db: DbDep) -> dict[str, Any]:
+    return {"runs": [r.to_dict() for r in list_runs(db)]}
+
+
+@router.get("/{run_id}", summary="One run")
+def run(run_id: int, db: DbDep) -> dict[str, Any]:
+    return get_run(db, run_id).to_dict()
+
+
+@router.get("/{run_id}/signals", summary="Signals of a run on the model clock, for plots")
+def signals(
+    run_id: int, db: DbDep, settings: SettingsDep,
+    start_ns: int | None = None, end_ns: int | None = None,
+    names: Annotated[str | None, Query(description="Comma-separated signal names")] = None,
+    max_points: Annotated[int, Query(ge=2, le=100_000)] = 5000,
+) -> dict[str, Any]:
+    r = get_run(db, run_id)
+    wanted = names.split(",") if names else list(r.signals_present)
+    bad = [n for n in wanted if n not in SIGNALS]
+    if bad:
+        raise BadUpload(f"unknown signal {bad[0]!r}; expected names like {SIGNALS[0]}")
+    arrays = load_arrays(settings.data_dir, r.sha256)
+    t = arrays["model_t_ns"]
+    lo = np.searchsorted(t, start_ns if start_ns is not None else t[0])
+    hi = np.searchsorted(t, end_ns if end_ns is not None else t[-1] + 1)
+    step = max(1, -(-(hi - lo) // max_points))
+    sel = slice(lo, hi, step)
+    values = arrays["model_values"][sel]
+    cols = [SIGNALS.index(n) for n in wanted]
+    return {"run_id": run_id, "t_ns": t[sel].tolist(),
+            "valid": arrays["model_valid"][sel].tolist(),
+            "signals": {n: [None if np.isnan(v) else float(v) for v in values[:, c]]
+                        for n, c in zip(wanted, cols)}}

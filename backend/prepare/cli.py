@@ -1,0 +1,149 @@
+"""The ``prepare`` command: a thin shell over the library.
+
+Each subcommand parses its arguments, calls one library function and prints
+the result; a :class:`~prepare.errors.PrepareError` becomes ``error: <reason>``
+on stderr and exit status 1, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from prepare import __version__
+from prepare.errors import PrepareError
+from prepare.settings import Settings
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="prepare", description="PrePARE Annotator: slip labels and slip predictors from "
+        "legged-robot logs. Settings come from PREPARE_* environment variables "
+        "(see `prepare settings`).")
+    p.add_argument("--version", action="version", version=f"prepare {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    s = sub.add_parser("serve", help="start the web app (and a worker) on PREPARE_HOST:PREPARE_PORT")
+    s.add_argument("--host", help="address to bind (default: PREPARE_HOST, 127.0.0.1)")
+    s.add_argument("--port", type=int, help="port (default: PREPARE_PORT, 8000)")
+    s.add_argument("--no-worker", action="store_true", help="do not start a worker process")
+
+    sub.add_parser("worker", help="run queued jobs (ingest, ...) until stopped")
+
+    i = sub.add_parser("ingest", help="turn log files (MCAP, ROS 1 .bag, ROS 2 .db3, CSV) into runs")
+    i.add_argument("files", nargs="+", metavar="FILE", type=Path, help="log files")
+    i.add_argument("--site", help="where the log was recorded (for per-site stats)")
+    i.add_argument("--joint-map", type=Path, metavar="FILE",
+                   help='JSON {"<name in the log>": "<Spot joint>"} for non-Spot joint names')
+    i.add_argument("--json", action="store_true", help="print the result as JSON")
+
+    r = sub.add_parser("runs", help="list ingested runs")
+    r.add_argument("--json", action="store_true", help="print as JSON")
+
+    sub.add_parser("settings", help="print every setting with its value and help")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        settings = Settings.from_env()
+        return _COMMANDS[args.command](args, settings)
+    except PrepareError as exc:
+        print(f"error: {exc.message}", file=sys.stderr)
+        return 1
+    except (FileNotFoundError, IsADirectoryError, PermissionError) as exc:
+        print(f"error: {exc.filename}: {exc.strerror}", file=sys.stderr)
+        return 1
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+def _ingest(args: argparse.Namespace, settings: Settings) -> int:
+    from prepare.db import connect
+    from prepare.ingest import ingest_file
+    from prepare.robot import load_joint_map
+
+    joint_map = load_joint_map(args.joint_map) if args.joint_map else None
+    for path in args.files:
+        if not path.is_file():
+            raise FileNotFoundError(2, "no such file", str(path))
+    db = connect(settings, migrate=True)
+    results = []
+    for path in args.files:
+        res = ingest_file(db, settings, path, site=args.site, joint_map=joint_map)
+        r = res.run
+        results.append({"run_id": r.id, "samples": r.samples, "duration_s": r.duration_ns / 1e9,
+                        "signals": r.signals_present, "signals_derived": r.signals_derived,
+                        "format": r.format, "existing": res.existing, "warnings": r.warnings})
+        if not args.json:
+            state = "already ingested as" if res.existing else "ingested as"
+            print(f"{path}: {state} run {r.id}: {r.samples} samples, {r.duration_ns / 1e9:.1f} s, "
+                  f"{len(r.signals_present)} signals")
+            for w in r.warnings:
+                print(f"  warning: {w}")
+    if args.json:
+        print(json.dumps(results[0] if len(results) == 1 else results))
+    return 0
+
+
+def _runs(args: argparse.Namespace, settings: Settings) -> int:
+    from prepare.db import connect
+    from prepare.ingest import list_runs
+
+    runs = [r.to_dict() for r in list_runs(connect(settings, migrate=True))]
+    if args.json:
+        print(json.dumps(runs))
+    for r in [] if args.json else runs:
+        print(f"{r['id']:>4}  {r['file_name']:<40} {r['format']:<8} {r['duration_s']:>8.1f} s  "
+              f"{r['site'] or '-'}")
+    return 0
+
+
+def _settings(_args: argparse.Namespace, settings: Settings) -> int:
+    from prepare.settings import SETTINGS
+
+    for s in SETTINGS:
+        print(f"{s.env}={getattr(settings, s.name)}\n    {s.help}")
+    return 0
+
+
+def _worker(_args: argparse.Namespace, settings: Settings) -> int:
+    from prepare.jobs import run_worker
+
+    print(f"worker: running jobs from {settings.db_path}", flush=True)
+    run_worker(settings)
+    return 0
+
+
+def _serve(args: argparse.Namespace, settings: Settings) -> int:
+    import uvicorn
+
+    from prepare.api import create_app
+
+    host, port = args.host or settings.host, args.port or settings.port
+    app = create_app(settings)
+    worker = None
+    if settings.worker and not args.no_worker:
+        worker = subprocess.Popen([sys.executable, "-m", "prepare", "worker"], env=os.environ.copy())
+    print(f"PrePARE Annotator: http://{host}:{port}/  (data in {settings.data_dir.resolve()})",
+          flush=True)
+    try:
+        uvicorn.run(app, host=host, port=port, log_level="warning")
+    finally:
+        if worker is not None:
+            worker.terminate()
+            worker.wait(timeout=10)
+    return 0
+
+
+_COMMANDS = {"ingest": _ingest, "runs": _runs, "settings": _settings, "worker": _worker,
+             "serve": _serve}

@@ -1,0 +1,99 @@
+"""Open ``annotations.db`` and apply the migrations in ``schema/``.
+
+A ``sqlite3`` connection is bound to its thread, so every request and every
+worker opens its own through :func:`connect`.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import re
+import sqlite3
+from pathlib import Path
+
+import sqlite_utils
+
+from prepare.errors import ConfigError
+from prepare.settings import Settings
+
+_MIGRATION = re.compile(r"^(\d{4})_[a-z0-9_]+\.sql$")
+
+
+def utcnow() -> str:
+    """The current UTC time as ISO 8601 text, the form every ``*_at`` column stores."""
+    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="milliseconds")
+
+
+def migrations(schema_dir: Path) -> list[tuple[int, Path]]:
+    """The numbered ``NNNN_name.sql`` files of ``schema_dir``, in order."""
+    if not schema_dir.is_dir():
+        raise ConfigError(f"schema folder {schema_dir} does not exist", key="PREPARE_SCHEMA_DIR")
+    found = []
+    for path in sorted(schema_dir.iterdir()):
+        match = _MIGRATION.match(path.name)
+        if match:
+            found.append((int(match.group(1)), path))
+    numbers = [n for n, _ in found]
+    if numbers != list(range(1, len(numbers) + 1)):
+        raise ConfigError(f"migrations in {schema_dir} must be numbered 0001, 0002, ... without "
+                          f"gaps; found {numbers}", key="PREPARE_SCHEMA_DIR")
+    return found
+
+
+def connect(settings: Settings, *, migrate: bool = False) -> sqlite_utils.Database:
+    """A new connection to the settings' database, in WAL mode.
+
+    ``migrate=True`` applies pending migrations; the app does that once at
+    start-up, not per request.
+    """
+    settings.data_dir.mkdir(parents=True, exist_ok=True)
+    # One connection per request or worker, never shared at once; FastAPI may run a request's
+    # dependency and its endpoint on different threads, hence check_same_thread=False.
+    conn = sqlite3.connect(settings.db_path, timeout=30, isolation_level=None,
+                           check_same_thread=False)
+    conn.execute("PRAGMA busy_timeout = 30000")
+    conn.execute("PRAGMA foreign_keys = ON")
+    db = sqlite_utils.Database(conn)
+    if migrate:
+        db.execute("PRAGMA journal_mode = WAL")
+        apply_migrations(db, settings.schema_dir)
+    return db
+
+
+def apply_migrations(db: sqlite_utils.Database, schema_dir: Path) -> list[int]:
+    """Apply every migration not yet recorded in ``schema_migrations``; return their numbers."""
+    db.execute("CREATE TABLE IF NOT EXISTS schema_migrations "
+               "(version INTEGER PRIMARY KEY, name TEXT NOT NULL, applied_at TEXT NOT NULL)")
+    done = {row[0] for row in db.execute("SELECT version FROM schema_migrations").fetchall()}
+    applied = []
+    for number, path in migrations(schema_dir):
+        if number in done:
+            continue
+        sql = path.read_text()
+        # One transaction per migration: a failing one leaves the database as it was.
+        db.conn.execute("BEGIN IMMEDIATE")
+        try:
+            for statement in _statements(sql):
+                db.conn.execute(statement)
+            db.conn.execute("INSERT INTO schema_migrations VALUES (?, ?, ?)",
+                            (number, path.name, utcnow()))
+        except Exception:
+            db.conn.execute("ROLLBACK")
+            raise
+        db.conn.execute("COMMIT")
+        applied.append(number)
+    return applied
+
+
+def _statements(sql: str) -> list[str]:
+    """Split a migration into statements (``executescript`` would commit on its own)."""
+    statements, current = [], ""
+    for line in sql.splitlines(keepends=True):
+        current += line
+        if sqlite3.complete_statement(current):
+            if current.strip():
+                statements.append(current)
+            current = ""
+    if current.strip() and not current.strip().startswith("--"):
+        statements.append(current)
+    return statements

@@ -1,0 +1,101 @@
+"""The exception hierarchy. Every error the app raises on purpose is one of these.
+
+::
+
+    PrepareError                  (code, message, http_status, detail)
+    ├── ConfigError               a PREPARE_* setting is invalid
+    ├── NotFound                  a run, job or file that does not exist
+    ├── Conflict                  the request clashes with the current state
+    └── IngestError               a log file cannot become a run
+        ├── UnsupportedFormat     not MCAP, ROS 1 bag, ROS 2 .db3 or CSV
+        ├── FileTooLarge          over PREPARE_MAX_UPLOAD_BYTES
+        ├── CorruptLog            truncated beyond recovery, bad CRC, bad record
+        ├── NoJointStates         no joint-state channel (lists what was found)
+        ├── UndecodableEncoding   a joint-state channel in an encoding we cannot read
+        ├── UnmappableJoints      joint names that map to no Spot joint
+        └── BadSamples            stamps or values that cannot be repaired
+
+The API turns each into one JSON shape, ``{"error": {"code", "message", "detail"}}``
+with ``http_status``; the CLI prints ``error: <message>`` and exits 1.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+class PrepareError(Exception):
+    code = "error"
+    http_status = 400
+
+    def __init__(self, message: str, **detail: Any) -> None:
+        super().__init__(message)
+        self.message = message
+        self.detail = detail
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"code": self.code, "message": self.message, "detail": self.detail}
+
+
+class ConfigError(PrepareError):
+    code = "config_error"
+    http_status = 500
+
+
+class NotFound(PrepareError):
+    code = "not_found"
+    http_status = 404
+
+
+class Conflict(PrepareError):
+    code = "conflict"
+    http_status = 409
+
+
+class IngestError(PrepareError):
+    code = "ingest_error"
+    http_status = 422
+
+
+class UnsupportedFormat(IngestError):
+    code = "unsupported_format"
+    http_status = 415
+
+
+class FileTooLarge(IngestError):
+    code = "file_too_large"
+    http_status = 413
+
+
+class CorruptLog(IngestError):
+    code = "corrupt_log"
+
+
+class NoJointStates(IngestError):
+    code = "no_joint_states"
+
+
+class UndecodableEncoding(IngestError):
+    code = "undecodable_encoding"
+
+
+class UnmappableJoints(IngestError):
+    code = "unmappable_joints"
+
+
+class BadSamples(IngestError):
+    code = "bad_samples"
+
+
+ERROR_TYPES: dict[str, type[PrepareError]] = {
+    cls.code: cls
+    for cls in (PrepareError, ConfigError, NotFound, Conflict, IngestError, UnsupportedFormat,
+                FileTooLarge, CorruptLog, NoJointStates, UndecodableEncoding, UnmappableJoints,
+                BadSamples)
+}
+
+
+def error_from_dict(data: dict[str, Any]) -> PrepareError:
+    """Rebuild an error stored as :meth:`PrepareError.to_dict` (e.g. by a failed job)."""
+    cls = ERROR_TYPES.get(data.get("code", ""), PrepareError)
+    return cls(data.get("message", "unknown error"), **(data.get("detail") or {}))

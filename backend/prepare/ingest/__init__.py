@@ -1,0 +1,145 @@
+"""Ingest: log files -> runs (aligned arrays of Spot's 36 signals on two clocks).
+
+>>> from prepare.ingest import sniff_format
+>>> sniff_format(b"\\x89MCAP0\\r\\n...", "log.mcap")
+'mcap'
+
+The public entry point is :func:`ingest_file`; :func:`read_log` decodes a file
+without storing anything.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+from collections.abc import Callable
+from pathlib import Path
+
+import sqlite_utils
+
+from prepare.errors import CorruptLog, FileTooLarge, UnsupportedFormat
+from prepare.ingest._align import RunArrays, align, model_clock
+from prepare.ingest._assemble import LogData, assemble
+from prepare.ingest._sources import Contents
+from prepare.ingest._store import (
+    Run,
+    find_run_by_sha,
+    get_run,
+    insert_run,
+    list_runs,
+    load_arrays,
+    sweep_orphans,
+    write_arrays,
+)
+from prepare.settings import Settings
+
+__all__ = ["FORMATS", "IngestResult", "LogData", "Run", "RunArrays", "get_run", "ingest_file",
+           "list_runs", "load_arrays", "model_clock", "read_log", "sha256_file", "sniff_format",
+           "sweep_orphans"]
+
+FORMATS = ("mcap", "ros1bag", "ros2db3", "csv")
+Progress = Callable[[float, str], None]
+
+_MAGIC = {b"\x89MCAP0\r\n": "mcap", b"#ROSBAG V2.0": "ros1bag", b"SQLite format 3\x00": "ros2db3"}
+
+
+def sniff_format(head: bytes, file_name: str) -> str:
+    """The format of a log from its first bytes (and, for CSV, its text)."""
+    for magic, fmt in _MAGIC.items():
+        if head.startswith(magic):
+            return fmt
+    if head.startswith(b"\x89MCAP"):
+        raise UnsupportedFormat(f"{file_name!r} is an MCAP file of an unknown major version "
+                                f"({head[:8]!r})")
+    try:
+        first_line = head.decode("utf-8").splitlines()[0] if head else ""
+    except UnicodeDecodeError:
+        first_line = ""
+    if "," in first_line and "\x00" not in first_line:
+        return "csv"
+    raise UnsupportedFormat(
+        f"{file_name!r} is not a log this tool reads: expected MCAP, a ROS 1 .bag, a ROS 2 .db3 or "
+        f"a CSV with a header (its first bytes are {head[:16]!r})", file_name=file_name)
+
+
+def sha256_file(path: Path) -> str:
+    digest = hashlib.sha256()
+    with path.open("rb") as f:
+        while chunk := f.read(1 << 20):
+            digest.update(chunk)
+    return digest.hexdigest()
+
+
+def read_log(path: Path, *, joint_map: dict[str, str] | None = None,
+             file_name: str | None = None) -> LogData:
+    """Decode a log file into :class:`LogData`; raises an :class:`IngestError` subclass."""
+    path = Path(path)
+    name = file_name or path.name
+    with path.open("rb") as f:
+        head = f.read(4096)
+    fmt = sniff_format(head, name)
+    if fmt == "csv":
+        from prepare.ingest._csv import read_csv
+        states, _time_col = read_csv(path, joint_map)
+        from prepare.ingest._assemble import to_signals
+        warnings: list[str] = []
+        values = to_signals(states, joint_map, warnings)
+        import numpy as np
+        return LogData("csv", "", states.stamps_ns, values, np.zeros(0, np.int64),
+                       np.zeros((0, 7)), warnings)
+    contents = _read_container(path, fmt)
+    return assemble(contents, joint_map)
+
+
+def _read_container(path: Path, fmt: str) -> Contents:
+    if fmt == "mcap":
+        from prepare.ingest._mcap import read_mcap
+        return read_mcap(path)
+    from prepare.ingest._bags import read_db3, read_ros1_bag
+    return read_db3(path) if fmt == "ros2db3" else read_ros1_bag(path)
+
+
+@dataclasses.dataclass(frozen=True)
+class IngestResult:
+    run: Run
+    existing: bool    # the same file (sha256) had been ingested before
+
+
+def ingest_file(db: sqlite_utils.Database, settings: Settings, path: Path, *,
+                file_name: str | None = None, site: str | None = None,
+                joint_map: dict[str, str] | None = None,
+                progress: Progress | None = None) -> IngestResult:
+    """Turn one log file into a run, or return the run it already is (same sha256)."""
+    path = Path(path)
+    report = progress or (lambda _f, _s: None)
+    name = file_name or path.name
+    size = path.stat().st_size
+    if size > settings.max_upload_bytes:
+        raise FileTooLarge(f"{name!r} is {size} bytes; the limit (PREPARE_MAX_UPLOAD_BYTES) is "
+                           f"{settings.max_upload_bytes}", size=size)
+    report(0.02, "hashing")
+    sha = sha256_file(path)
+    existing = find_run_by_sha(db, sha)
+    if existing is not None:
+        return IngestResult(existing, True)
+    report(0.1, "decoding")
+    try:
+        log = read_log(path, joint_map=joint_map, file_name=name)
+    except (MemoryError, RecursionError) as exc:
+        raise CorruptLog(f"{name!r} cannot be decoded: {type(exc).__name__}") from None
+    report(0.7, "aligning")
+    arrays = align(log, period_ns=settings.model_clock_ns,
+                   max_gap_ns=settings.max_gap_ms * 1_000_000,
+                   max_bad_fraction=settings.max_bad_fraction)
+    report(0.85, "writing")
+    folder = write_arrays(settings.data_dir, sha, arrays)
+    try:
+        run = insert_run(db, sha256=sha, file_name=name, fmt=log.format, site=site,
+                         source_topic=log.source_topic, arrays=arrays,
+                         model_clock_ns=settings.model_clock_ns)
+    except BaseException:
+        import shutil
+        shutil.rmtree(folder, ignore_errors=True)
+        raise
+    report(1.0, "done")
+    return IngestResult(run, False)

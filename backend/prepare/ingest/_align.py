@@ -1,0 +1,125 @@
+"""Clean the raw samples and put them on the uniform model clock.
+
+Raw stamps are kept as they are (after sorting and dropping duplicates) for
+replay. The model clock starts at the first stamp and ticks every
+``model_clock_ns``; each signal is linearly interpolated onto it, and a tick
+that falls in a gap longer than ``max_gap_ns`` is marked invalid, so no
+window of later stages ever spans a gap.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from prepare.errors import BadSamples
+from prepare.ingest._assemble import LogData
+from prepare.robot import JOINTS, SIGNALS, signal_index
+
+
+@dataclasses.dataclass
+class RunArrays:
+    """Every array of a run. Times are int64 ns on the log's clock.
+
+    raw_t_ns (N,), raw_values (N, 36); model_t_ns (M,), model_values (M, 36),
+    model_valid (M,) bool; base_t_ns (B,), base_pose (B, 7) ``x y z qw qx qy qz``;
+    model_base_pose (M, 7) or (0, 7) without odometry.
+    """
+
+    raw_t_ns: np.ndarray
+    raw_values: np.ndarray
+    model_t_ns: np.ndarray
+    model_values: np.ndarray
+    model_valid: np.ndarray
+    base_t_ns: np.ndarray
+    base_pose: np.ndarray
+    model_base_pose: np.ndarray
+    signals_present: list[str]
+    signals_derived: list[str]
+    warnings: list[str]
+
+
+def _sort_dedup(t: np.ndarray, x: np.ndarray, what: str, warnings: list[str]):
+    if len(t) and np.any(np.diff(t) < 0):
+        order = np.argsort(t, kind="stable")
+        t, x = t[order], x[order]
+        warnings.append(f"{what}: stamps were not in order; sorted them")
+    if len(t):
+        keep = np.concatenate(([True], np.diff(t) != 0))
+        if not keep.all():
+            warnings.append(f"{what}: dropped {int((~keep).sum())} samples with duplicate stamps "
+                            "(kept the first of each)")
+            t, x = t[keep], x[keep]
+    return t, x
+
+
+def _drop_bad(t, x, max_bad_fraction: float, warnings: list[str]):
+    x = np.where(np.isinf(x), np.nan, x)
+    present = ~np.all(np.isnan(x), axis=0)
+    bad = np.isnan(x[:, present]).any(axis=1)
+    n_bad = int(bad.sum())
+    if n_bad:
+        share = n_bad / len(t)
+        if share > max_bad_fraction:
+            raise BadSamples(f"{n_bad} of {len(t)} samples ({share:.0%}) have NaN or inf values; "
+                             f"more than PREPARE_MAX_BAD_FRACTION={max_bad_fraction:g} allows",
+                             bad_samples=n_bad, samples=len(t))
+        warnings.append(f"dropped {n_bad} samples with NaN or inf values")
+        t, x = t[~bad], x[~bad]
+    return t, x, present
+
+
+def _derive_velocity(t, x, present, derived: list[str]) -> None:
+    seconds = (t - t[0]) / 1e9
+    for joint in JOINTS:
+        p, v = signal_index(joint, "position"), signal_index(joint, "velocity")
+        if present[p] and not present[v]:
+            x[:, v] = np.gradient(x[:, p], seconds)
+            present[v] = True
+            derived.append(SIGNALS[v])
+
+
+def model_clock(t: np.ndarray, period_ns: int, max_gap_ns: int) -> tuple[np.ndarray, np.ndarray]:
+    """Ticks ``t[0] + k * period_ns`` over ``[t[0], t[-1]]`` and whether each is outside gaps."""
+    ticks = t[0] + np.arange((t[-1] - t[0]) // period_ns + 1, dtype=np.int64) * period_ns
+    right = np.clip(np.searchsorted(t, ticks, side="left"), 0, len(t) - 1)
+    left = np.clip(right - 1, 0, len(t) - 1)
+    exact = t[right] == ticks
+    valid = exact | ((t[right] - t[left]) <= max_gap_ns)
+    return ticks, valid
+
+
+def _interp(ticks: np.ndarray, t: np.ndarray, x: np.ndarray) -> np.ndarray:
+    out = np.full((len(ticks), x.shape[1]), np.nan)
+    tt, tk = (t - t[0]).astype(np.float64), (ticks - t[0]).astype(np.float64)
+    for c in range(x.shape[1]):
+        if not np.isnan(x[0, c]):
+            out[:, c] = np.interp(tk, tt, x[:, c])
+    return out
+
+
+def align(log: LogData, *, period_ns: int, max_gap_ns: int,
+          max_bad_fraction: float) -> RunArrays:
+    warnings = list(log.warnings)
+    t, x = _sort_dedup(log.stamps_ns.astype(np.int64), log.values, "joint states", warnings)
+    t, x, present = _drop_bad(t, x, max_bad_fraction, warnings)
+    if len(t) < 2:
+        raise BadSamples(f"the log has {len(t)} usable joint-state samples; at least 2 are needed")
+    x = x.copy()
+    derived: list[str] = []
+    _derive_velocity(t, x, present, derived)
+    ticks, valid = model_clock(t, period_ns, max_gap_ns)
+    model = _interp(ticks, t, x)
+    bt, bp = _sort_dedup(log.base_stamps_ns, log.base_pose, "odometry", warnings)
+    model_pose = np.zeros((0, 7))
+    if len(bt) >= 2:
+        model_pose = _interp(ticks, bt, bp)
+        q = model_pose[:, 3:]
+        model_pose[:, 3:] = q / np.linalg.norm(q, axis=1, keepdims=True).clip(1e-12)
+    gaps = int(np.sum(np.diff(t) > max_gap_ns))
+    if gaps:
+        warnings.append(f"{gaps} gaps longer than {max_gap_ns / 1e6:g} ms; the model clock "
+                        "does not interpolate across them")
+    return RunArrays(t, x, ticks, model, valid, bt, bp, model_pose,
+                     [s for s, p in zip(SIGNALS, present) if p], derived, warnings)

@@ -1,0 +1,141 @@
+"""Run arrays on disk and run rows in ``annotations.db``.
+
+Arrays go to ``runs/<sha256>/`` as ``.npy`` files: written into a temporary
+folder, then renamed, so a crash never leaves a half-written run.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import sqlite_utils
+
+from prepare.db import utcnow
+from prepare.errors import NotFound
+from prepare.ingest._align import RunArrays
+
+_ARRAYS = ("raw_t_ns", "raw_values", "model_t_ns", "model_values", "model_valid",
+           "base_t_ns", "base_pose", "model_base_pose")
+
+
+def runs_dir(data_dir: Path) -> Path:
+    return data_dir / "runs"
+
+
+def write_arrays(data_dir: Path, sha256: str, arrays: RunArrays) -> Path:
+    root = runs_dir(data_dir)
+    root.mkdir(parents=True, exist_ok=True)
+    final = root / sha256
+    tmp = Path(tempfile.mkdtemp(prefix=".tmp-", dir=root))
+    try:
+        for name in _ARRAYS:
+            np.save(tmp / f"{name}.npy", getattr(arrays, name))
+        if final.exists():
+            shutil.rmtree(final)  # left by a crash between rename and row insert
+        os.rename(tmp, final)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return final
+
+
+def load_arrays(data_dir: Path, sha256: str, *, mmap: bool = True) -> dict[str, np.ndarray]:
+    folder = runs_dir(data_dir) / sha256
+    if not folder.is_dir():
+        raise NotFound(f"the arrays of run {sha256[:12]} are missing from {folder}")
+    mode = "r" if mmap else None
+    return {name: np.load(folder / f"{name}.npy", mmap_mode=mode) for name in _ARRAYS}
+
+
+def sweep_orphans(db: sqlite_utils.Database, data_dir: Path) -> list[str]:
+    """Remove array folders without a run row (a crash mid-ingest); return their names."""
+    root = runs_dir(data_dir)
+    if not root.is_dir():
+        return []
+    known = {r["sha256"] for r in db.query("SELECT sha256 FROM runs")}
+    removed = []
+    for child in root.iterdir():
+        if child.name not in known:
+            shutil.rmtree(child, ignore_errors=True)
+            removed.append(child.name)
+    return removed
+
+
+@dataclasses.dataclass(frozen=True)
+class Run:
+    """A run as stored: the row of ``runs`` with JSON columns decoded."""
+
+    id: int
+    sha256: str
+    file_name: str
+    format: str
+    site: str | None
+    source_topic: str | None
+    samples: int
+    start_ns: int
+    end_ns: int
+    duration_ns: int
+    model_clock_ns: int
+    model_samples: int
+    signals_present: list[str]
+    signals_derived: list[str]
+    has_base_pose: bool
+    warnings: list[str]
+    status: str
+    created_at: str
+
+    @classmethod
+    def from_row(cls, row: dict[str, Any]) -> Run:
+        row = dict(row)
+        for key in ("signals_present", "signals_derived", "warnings"):
+            row[key] = json.loads(row[key])
+        row["has_base_pose"] = bool(row["has_base_pose"])
+        return cls(**row)
+
+    def to_dict(self) -> dict[str, Any]:
+        out = dataclasses.asdict(self)
+        out["duration_s"] = self.duration_ns / 1e9
+        return out
+
+
+def insert_run(db: sqlite_utils.Database, *, sha256: str, file_name: str, fmt: str,
+               site: str | None, source_topic: str, arrays: RunArrays,
+               model_clock_ns: int) -> Run:
+    t = arrays.raw_t_ns
+    row = {
+        "sha256": sha256, "file_name": file_name, "format": fmt, "site": site,
+        "source_topic": source_topic, "samples": int(len(t)), "start_ns": int(t[0]),
+        "end_ns": int(t[-1]) + 1, "duration_ns": int(t[-1] - t[0]),
+        "model_clock_ns": model_clock_ns, "model_samples": int(len(arrays.model_t_ns)),
+        "signals_present": json.dumps(arrays.signals_present),
+        "signals_derived": json.dumps(arrays.signals_derived),
+        "has_base_pose": int(len(arrays.base_t_ns) >= 2),
+        "warnings": json.dumps(arrays.warnings), "status": "ready", "created_at": utcnow(),
+    }
+    cur = db.execute(
+        f"INSERT INTO runs ({', '.join(row)}) VALUES ({', '.join('?' * len(row))})",
+        list(row.values()))
+    return get_run(db, cur.lastrowid)
+
+
+def get_run(db: sqlite_utils.Database, run_id: int) -> Run:
+    rows = list(db.query("SELECT * FROM runs WHERE id = ?", [run_id]))
+    if not rows:
+        raise NotFound(f"run {run_id} does not exist", run_id=run_id)
+    return Run.from_row(rows[0])
+
+
+def find_run_by_sha(db: sqlite_utils.Database, sha256: str) -> Run | None:
+    rows = list(db.query("SELECT * FROM runs WHERE sha256 = ?", [sha256]))
+    return Run.from_row(rows[0]) if rows else None
+
+
+def list_runs(db: sqlite_utils.Database) -> list[Run]:
+    return [Run.from_row(r) for r in db.query("SELECT * FROM runs ORDER BY id")]

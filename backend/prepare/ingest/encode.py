@@ -1,0 +1,209 @@
+"""Write joint-state logs: ROS 2 CDR / ROS 1 / JSON encoders and an MCAP writer.
+
+Used by the simulator, the benchmarks and the tests to make logs that other
+tools (Foxglove, ``ros2 bag``, ``mcap_ros2``) read as well.
+"""
+
+from __future__ import annotations
+
+import json
+import struct
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+from mcap.writer import CompressionType, Writer
+
+JOINT_STATE_MSG = """std_msgs/Header header
+string[] name
+float64[] position
+float64[] velocity
+float64[] effort
+================================================================================
+MSG: std_msgs/Header
+builtin_interfaces/Time stamp
+string frame_id
+================================================================================
+MSG: builtin_interfaces/Time
+int32 sec
+uint32 nanosec
+"""
+
+ODOMETRY_MSG = """std_msgs/Header header
+string child_frame_id
+geometry_msgs/PoseWithCovariance pose
+geometry_msgs/TwistWithCovariance twist
+================================================================================
+MSG: std_msgs/Header
+builtin_interfaces/Time stamp
+string frame_id
+================================================================================
+MSG: builtin_interfaces/Time
+int32 sec
+uint32 nanosec
+================================================================================
+MSG: geometry_msgs/PoseWithCovariance
+Pose pose
+float64[36] covariance
+================================================================================
+MSG: geometry_msgs/Pose
+Point position
+Quaternion orientation
+================================================================================
+MSG: geometry_msgs/Point
+float64 x
+float64 y
+float64 z
+================================================================================
+MSG: geometry_msgs/Quaternion
+float64 x
+float64 y
+float64 z
+float64 w
+================================================================================
+MSG: geometry_msgs/TwistWithCovariance
+Twist twist
+float64[36] covariance
+================================================================================
+MSG: geometry_msgs/Twist
+Vector3 linear
+Vector3 angular
+================================================================================
+MSG: geometry_msgs/Vector3
+float64 x
+float64 y
+float64 z
+"""
+
+
+def _cdr_string(out: bytearray, text: str) -> None:
+    out += b"\x00" * (-(len(out) - 4) % 4)
+    raw = text.encode() + b"\x00"
+    out += struct.pack("<I", len(raw)) + raw
+
+
+def _cdr_doubles(out: bytearray, values: Sequence[float]) -> None:
+    out += b"\x00" * (-(len(out) - 4) % 4)
+    out += struct.pack("<I", len(values))
+    if len(values):
+        out += b"\x00" * (-(len(out) - 4) % 8)
+        out += np.asarray(values, "<f8").tobytes()
+
+
+def _split_ns(stamp_ns: int) -> tuple[int, int]:
+    return stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000
+
+
+def joint_state_cdr(stamp_ns: int, names: Sequence[str], position: Sequence[float],
+                    velocity: Sequence[float] = (), effort: Sequence[float] = (),
+                    *, frame_id: str = "") -> bytes:
+    """One ``sensor_msgs/msg/JointState`` in little-endian CDR (with the 4-byte header)."""
+    out = bytearray(b"\x00\x01\x00\x00")
+    out += struct.pack("<iI", *_split_ns(stamp_ns))
+    _cdr_string(out, frame_id)
+    out += b"\x00" * (-(len(out) - 4) % 4)
+    out += struct.pack("<I", len(names))
+    for name in names:
+        _cdr_string(out, name)
+    for values in (position, velocity, effort):
+        _cdr_doubles(out, values)
+    return bytes(out)
+
+
+def joint_state_ros1(stamp_ns: int, names: Sequence[str], position: Sequence[float],
+                     velocity: Sequence[float] = (), effort: Sequence[float] = (),
+                     *, frame_id: str = "", seq: int = 0) -> bytes:
+    """One ``sensor_msgs/JointState`` in ROS 1 serialisation."""
+    sec, nsec = _split_ns(stamp_ns)
+    out = bytearray(struct.pack("<III", seq, sec, nsec))
+    out += struct.pack("<I", len(frame_id.encode())) + frame_id.encode()
+    out += struct.pack("<I", len(names))
+    for name in names:
+        out += struct.pack("<I", len(name.encode())) + name.encode()
+    for values in (position, velocity, effort):
+        out += struct.pack("<I", len(values)) + np.asarray(values, "<f8").tobytes()
+    return bytes(out)
+
+
+def joint_state_json(stamp_ns: int, names: Sequence[str], position: Sequence[float],
+                     velocity: Sequence[float] = (), effort: Sequence[float] = (),
+                     *, frame_id: str = "") -> bytes:
+    """One JointState as the JSON that Foxglove's JSON channels carry."""
+    sec, nsec = _split_ns(stamp_ns)
+    return json.dumps({"header": {"stamp": {"sec": sec, "nanosec": nsec}, "frame_id": frame_id},
+                       "name": list(names), "position": list(map(float, position)),
+                       "velocity": list(map(float, velocity)),
+                       "effort": list(map(float, effort))}).encode()
+
+
+def odometry_cdr(stamp_ns: int, position: Sequence[float], orientation_wxyz: Sequence[float],
+                 *, frame_id: str = "odom", child_frame_id: str = "body") -> bytes:
+    """One ``nav_msgs/msg/Odometry`` in CDR; pose in metres, orientation ``wxyz``."""
+    out = bytearray(b"\x00\x01\x00\x00")
+    out += struct.pack("<iI", *_split_ns(stamp_ns))
+    _cdr_string(out, frame_id)
+    _cdr_string(out, child_frame_id)
+    out += b"\x00" * (-(len(out) - 4) % 8)
+    w, x, y, z = orientation_wxyz
+    out += struct.pack("<7d", *position, x, y, z, w)
+    out += b"\x00" * (8 * 36 + 8 * 6 + 8 * 36)
+    return bytes(out)
+
+
+Encoding = Literal["cdr", "ros1", "json"]
+_SCHEMA = {"cdr": ("sensor_msgs/msg/JointState", "ros2msg", "ros2"),
+           "ros1": ("sensor_msgs/JointState", "ros1msg", "ros1"),
+           "json": ("sensor_msgs/msg/JointState", "jsonschema", "")}
+_ENCODERS = {"cdr": joint_state_cdr, "ros1": joint_state_ros1, "json": joint_state_json}
+
+
+def write_joint_state_mcap(
+    path: str | Path,
+    stamps_ns: Sequence[int] | np.ndarray,
+    names: Sequence[str],
+    position: np.ndarray,
+    velocity: np.ndarray | None = None,
+    effort: np.ndarray | None = None,
+    *,
+    encoding: Encoding = "cdr",
+    topic: str = "/joint_states",
+    odometry: Iterable[tuple[int, Sequence[float], Sequence[float]]] = (),
+    chunk_size: int = 1024 * 1024,
+    compression: Literal["zstd", "lz4", "none"] = "zstd",
+) -> Path:
+    """Write an MCAP of JointState messages (and optional odometry) and return its path.
+
+    ``position``/``velocity``/``effort``: (N, J) in rad, rad/s, N m, columns in
+    ``names`` order. ``odometry``: ``(stamp_ns, xyz, wxyz)`` tuples (CDR only).
+    Log time equals the header stamp.
+    """
+    path = Path(path)
+    schema_name, schema_encoding, profile = _SCHEMA[encoding]
+    schema_text = JOINT_STATE_MSG.replace("std_msgs/Header", "Header") if encoding == "ros1" \
+        else JOINT_STATE_MSG
+    if encoding == "json":
+        schema_text = json.dumps({"type": "object", "properties": {
+            k: {"type": "array"} for k in ("name", "position", "velocity", "effort")}})
+    encode = _ENCODERS[encoding]
+    with path.open("wb") as f:
+        writer = Writer(f, chunk_size=chunk_size, compression=CompressionType[compression.upper()])
+        writer.start(profile=profile, library="prepare-annotator")
+        sid = writer.register_schema(schema_name, schema_encoding, schema_text.encode())
+        cid = writer.register_channel(topic, encoding if encoding != "cdr" else "cdr", sid)
+        odom = list(odometry)
+        oid = None
+        if odom:
+            osid = writer.register_schema("nav_msgs/msg/Odometry", "ros2msg", ODOMETRY_MSG.encode())
+            oid = writer.register_channel("/odom", "cdr", osid)
+        empty = ()
+        for i, stamp in enumerate(np.asarray(stamps_ns, np.int64).tolist()):
+            data = encode(stamp, names, position[i],
+                          velocity[i] if velocity is not None else empty,
+                          effort[i] if effort is not None else empty)
+            writer.add_message(cid, log_time=stamp, data=data, publish_time=stamp, sequence=i)
+        for stamp, xyz, wxyz in odom:
+            writer.add_message(oid, log_time=int(stamp), data=odometry_cdr(int(stamp), xyz, wxyz),
+                               publish_time=int(stamp))
+        writer.finish()
+    return path

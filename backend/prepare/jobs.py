@@ -1,0 +1,191 @@
+"""Jobs: long work (ingest now; detection and training later) done by a worker process.
+
+A request only enqueues a row in ``jobs``; :func:`run_worker` claims queued rows
+one at a time, runs the handler for the job's kind, and records progress
+(0..1 and a stage name) that the UI polls. A job whose worker died is found by
+:func:`recover` (its process is gone or its heartbeat is stale) and requeued,
+or marked failed after :data:`MAX_ATTEMPTS`; it is never left "running".
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import sqlite_utils
+
+from prepare.db import connect, utcnow
+from prepare.errors import NotFound, PrepareError
+from prepare.settings import Settings
+
+MAX_ATTEMPTS = 2
+STALE_AFTER_S = 120.0
+TERMINAL = ("done", "failed", "cancelled")
+
+
+class Cancelled(Exception):
+    """Raised inside a handler when its job was cancelled."""
+
+
+class JobContext:
+    """What a handler gets: its params and a way to report progress (and notice cancel)."""
+
+    def __init__(self, db: sqlite_utils.Database, settings: Settings, job: dict[str, Any]):
+        self.db, self.settings, self.job = db, settings, job
+        self.params: dict[str, Any] = json.loads(job["params"])
+
+    def progress(self, fraction: float, stage: str) -> None:
+        self.db.execute("UPDATE jobs SET progress = ?, stage = ?, heartbeat_at = ? WHERE id = ?",
+                        [max(0.0, min(1.0, fraction)), stage, time.time(), self.job["id"]])
+        row = self.db.execute("SELECT cancel_requested FROM jobs WHERE id = ?",
+                              [self.job["id"]]).fetchone()
+        if row and row[0]:
+            raise Cancelled()
+
+
+Handler = Callable[[JobContext], dict[str, Any]]
+
+
+def _ingest(ctx: JobContext) -> dict[str, Any]:
+    from prepare.ingest import ingest_file
+    p = ctx.params
+    upload = Path(p["path"])
+    try:
+        result = ingest_file(ctx.db, ctx.settings, upload, file_name=p.get("file_name"),
+                             site=p.get("site"), joint_map=p.get("joint_map"),
+                             progress=ctx.progress)
+    finally:
+        if p.get("delete_after"):
+            upload.unlink(missing_ok=True)
+    return {"run_id": result.run.id, "existing": result.existing}
+
+
+HANDLERS: dict[str, Handler] = {"ingest": _ingest}
+
+
+def enqueue(db: sqlite_utils.Database, kind: str, params: dict[str, Any]) -> int:
+    if kind not in HANDLERS:
+        raise ValueError(f"unknown job kind {kind!r}; expected one of {sorted(HANDLERS)}")
+    cur = db.execute("INSERT INTO jobs (kind, params, created_at) VALUES (?, ?, ?)",
+                     [kind, json.dumps(params), utcnow()])
+    return int(cur.lastrowid)
+
+
+def get_job(db: sqlite_utils.Database, job_id: int) -> dict[str, Any]:
+    rows = list(db.query("SELECT * FROM jobs WHERE id = ?", [job_id]))
+    if not rows:
+        raise NotFound(f"job {job_id} does not exist", job_id=job_id)
+    return job_to_dict(rows[0])
+
+
+def job_to_dict(row: dict[str, Any]) -> dict[str, Any]:
+    out = {k: row[k] for k in ("id", "kind", "status", "progress", "stage", "attempts",
+                               "created_at", "started_at", "finished_at")}
+    out["params"] = {k: v for k, v in json.loads(row["params"]).items() if k != "path"}
+    out["result"] = json.loads(row["result"]) if row["result"] else None
+    out["error"] = json.loads(row["error"]) if row["error"] else None
+    return out
+
+
+def cancel(db: sqlite_utils.Database, job_id: int) -> dict[str, Any]:
+    get_job(db, job_id)
+    db.execute("UPDATE jobs SET status = 'cancelled', finished_at = ? "
+               "WHERE id = ? AND status = 'queued'", [utcnow(), job_id])
+    db.execute("UPDATE jobs SET cancel_requested = 1 WHERE id = ? AND status = 'running'",
+               [job_id])
+    return get_job(db, job_id)
+
+
+def claim_next(db: sqlite_utils.Database) -> dict[str, Any] | None:
+    row = db.execute(
+        "UPDATE jobs SET status = 'running', worker_pid = ?, started_at = ?, heartbeat_at = ?, "
+        "attempts = attempts + 1 WHERE id = (SELECT id FROM jobs WHERE status = 'queued' "
+        "ORDER BY id LIMIT 1) AND status = 'queued' RETURNING *",
+        [os.getpid(), utcnow(), time.time()]).fetchone()
+    if row is None:
+        return None
+    cols = [d[0] for d in db.conn.execute("SELECT * FROM jobs LIMIT 0").description]
+    return dict(zip(cols, row))
+
+
+def _alive(pid: int | None) -> bool:
+    if not pid:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def recover(db: sqlite_utils.Database, *, stale_after_s: float = STALE_AFTER_S) -> list[int]:
+    """Requeue (or fail) running jobs whose worker is gone; return their ids."""
+    now = time.time()
+    found = []
+    for job in db.query("SELECT id, worker_pid, heartbeat_at, attempts FROM jobs "
+                        "WHERE status = 'running'"):
+        dead = not _alive(job["worker_pid"]) or job["worker_pid"] == os.getpid()
+        if not dead and now - (job["heartbeat_at"] or 0) < stale_after_s:
+            continue
+        if job["attempts"] < MAX_ATTEMPTS:
+            db.execute("UPDATE jobs SET status = 'queued', worker_pid = NULL, stage = "
+                       "'requeued after its worker died', progress = 0 WHERE id = ?", [job["id"]])
+        else:
+            _finish(db, job["id"], "failed", error={
+                "code": "worker_died", "message": f"the worker died {job['attempts']} times "
+                "while running this job", "detail": {}})
+        found.append(job["id"])
+    return found
+
+
+def _finish(db: sqlite_utils.Database, job_id: int, status: str, *,
+            result: dict[str, Any] | None = None, error: dict[str, Any] | None = None) -> None:
+    db.execute("UPDATE jobs SET status = ?, result = ?, error = ?, finished_at = ?, "
+               "progress = CASE WHEN ? = 'done' THEN 1 ELSE progress END WHERE id = ?",
+               [status, json.dumps(result) if result is not None else None,
+                json.dumps(error) if error is not None else None, utcnow(), status, job_id])
+
+
+def run_one(db: sqlite_utils.Database, settings: Settings) -> int | None:
+    """Claim and run one queued job; return its id, or None when the queue is empty."""
+    job = claim_next(db)
+    if job is None:
+        return None
+    ctx = JobContext(db, settings, job)
+    try:
+        result = HANDLERS[job["kind"]](ctx)
+    except Cancelled:
+        _finish(db, job["id"], "cancelled")
+    except PrepareError as exc:
+        _finish(db, job["id"], "failed", error=exc.to_dict())
+    except Exception as exc:  # a bug: keep the worker alive and say what happened
+        _finish(db, job["id"], "failed", error={
+            "code": "internal_error", "message": f"{type(exc).__name__}: {exc}", "detail": {}})
+    else:
+        _finish(db, job["id"], "done", result=result)
+    return int(job["id"])
+
+
+def run_worker(settings: Settings, *, stop: threading.Event | None = None,
+               once: bool = False) -> None:
+    """The worker loop: recover dead jobs, then run queued ones until ``stop`` is set."""
+    stop = stop or threading.Event()
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    db = connect(settings, migrate=True)
+    recover(db)
+    while not stop.is_set():
+        ran = run_one(db, settings)
+        if once and ran is None:
+            break
+        if ran is None:
+            stop.wait(settings.job_poll_ms / 1000)
+    db.close()

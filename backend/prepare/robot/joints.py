@@ -1,0 +1,90 @@
+"""Spot's 12 joints and the 36-signal order used everywhere.
+
+Canonical joint names are Menagerie's (``fl_hx`` ... ``hr_kn``): legs front-left,
+front-right, hind-left, hind-right; each with hip x (abduction), hip y and knee.
+A signal is ``<joint>.<kind>`` with kind position [rad], velocity [rad/s] or
+effort [N m]. The order is kind-major::
+
+    SIGNALS[0:12]  = positions of JOINTS
+    SIGNALS[12:24] = velocities of JOINTS
+    SIGNALS[24:36] = efforts of JOINTS
+
+Names from the Spot SDK (``fl.hx``), the Spot ROS drivers (``front_left_hip_x``,
+``front_left_knee``, optionally namespaced ``spot/...``) and Menagerie map without
+configuration; other robots need a joint map (see :func:`load_joint_map`).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+LEGS: tuple[str, ...] = ("fl", "fr", "hl", "hr")
+_PARTS: tuple[str, ...] = ("hx", "hy", "kn")
+JOINTS: tuple[str, ...] = tuple(f"{leg}_{part}" for leg in LEGS for part in _PARTS)
+KINDS: tuple[str, ...] = ("position", "velocity", "effort")
+SIGNALS: tuple[str, ...] = tuple(f"{j}.{k}" for k in KINDS for j in JOINTS)
+
+_ROS_LEG = {"front_left": "fl", "front_right": "fr", "rear_left": "hl", "rear_right": "hr",
+            "hind_left": "hl", "hind_right": "hr"}
+_ROS_PART = {"hip_x": "hx", "hip_y": "hy", "knee": "kn"}
+
+_ALIASES: dict[str, str] = {}
+for _leg in LEGS:
+    for _part in _PARTS:
+        _ALIASES[f"{_leg}_{_part}"] = f"{_leg}_{_part}"     # Menagerie; SDK "fl.hx" normalises here
+for _ros_leg, _leg in _ROS_LEG.items():
+    for _ros_part, _part in _ROS_PART.items():
+        _ALIASES[f"{_ros_leg}_{_ros_part}"] = f"{_leg}_{_part}"
+
+
+def _normalise(name: str) -> str:
+    name = name.strip().lower().rsplit("/", 1)[-1]   # drop a ROS namespace like "spot/"
+    name = re.sub(r"[.\-\s]+", "_", name)
+    return re.sub(r"_joint$", "", name)
+
+
+def canonical_joint(name: str, joint_map: dict[str, str] | None = None) -> str | None:
+    """The canonical joint for a name from a log, or ``None`` when it is not one of Spot's.
+
+    >>> canonical_joint("fl.hx"), canonical_joint("spot/rear_right_knee"), canonical_joint("arm0.sh0")
+    ('fl_hx', 'hr_kn', None)
+    >>> canonical_joint("FR_calf", {"FR_calf": "fr_kn"})
+    'fr_kn'
+    """
+    if joint_map and name in joint_map:
+        return joint_map[name]
+    return _ALIASES.get(_normalise(name))
+
+
+def signal_index(joint: str, kind: str) -> int:
+    """Column of ``<joint>.<kind>`` in the 36-signal order."""
+    return KINDS.index(kind) * len(JOINTS) + JOINTS.index(joint)
+
+
+def load_joint_map(path: Path) -> dict[str, str]:
+    """Read a joint map: a JSON object ``{"<name in the log>": "<canonical joint>"}``.
+
+    Values may use any spelling :func:`canonical_joint` understands (``fl_hx``,
+    ``fl.hx``, ``front_left_hip_x``). Raises :class:`ValueError` naming the bad entry.
+    """
+    try:
+        raw = json.loads(Path(path).read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"joint map {path}: cannot read it as JSON ({exc})") from None
+    return parse_joint_map(raw, source=f"joint map {path}")
+
+
+def parse_joint_map(raw: object, *, source: str = "joint map") -> dict[str, str]:
+    """Validate a decoded joint map (see :func:`load_joint_map`)."""
+    if not isinstance(raw, dict) or not all(isinstance(v, str) for v in raw.values()):
+        raise ValueError(f"{source}: expected a JSON object of name -> joint strings")
+    result = {}
+    for name, target in raw.items():
+        joint = canonical_joint(target)
+        if joint is None:
+            raise ValueError(f"{source}: {name!r} -> {target!r}, but {target!r} is not "
+                             f"a Spot joint; expected one of {', '.join(JOINTS)}")
+        result[str(name)] = joint
+    return result

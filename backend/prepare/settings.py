@@ -1,0 +1,133 @@
+"""The one table of settings.
+
+Every setting has a name, a type, a default and help text, and is read from
+the ``PREPARE_<NAME>`` environment variable. :func:`Settings.from_env`
+validates all of them at start-up, so a typo fails loudly before any work.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from prepare.errors import ConfigError
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+
+
+def _setting(default: Any, help: str) -> Any:
+    return dataclasses.field(default=default, metadata={"help": help})
+
+
+@dataclasses.dataclass(frozen=True)
+class Setting:
+    name: str
+    type: type
+    default: Any
+    help: str
+
+    @property
+    def env(self) -> str:
+        return f"PREPARE_{self.name.upper()}"
+
+
+def _parse(setting: Setting, raw: str) -> Any:
+    try:
+        if setting.type is bool:
+            lowered = raw.strip().lower()
+            if lowered in {"1", "true", "yes", "on"}:
+                return True
+            if lowered in {"0", "false", "no", "off"}:
+                return False
+            raise ValueError(raw)
+        if setting.type is Path:
+            return Path(raw)
+        return setting.type(raw)
+    except ValueError:
+        raise ConfigError(
+            f"{setting.env}={raw!r} is not a valid {setting.type.__name__}", key=setting.env
+        ) from None
+
+
+@dataclasses.dataclass(frozen=True)
+class Settings:
+    """Validated settings. Build with :meth:`from_env` or ``Settings(**overrides)``."""
+
+    data_dir: Path = _setting(Path("./data"),
+                              "Folder for annotations.db, run arrays, uploads and models.")
+    schema_dir: Path = _setting(REPO_ROOT / "schema",
+                                "Folder of the numbered SQL migrations applied on start-up.")
+    host: str = _setting("127.0.0.1", "Address the web app binds to.")
+    port: int = _setting(8000, "Port the web app listens on.")
+    model_clock_ms: int = _setting(
+        60, "Period of the uniform model clock, in ms (the paper: 60 samples per 3.6 s).")
+    max_gap_ms: int = _setting(
+        500, "A stamp gap longer than this splits the model clock: nothing is interpolated across it.")
+    max_upload_bytes: int = _setting(
+        2 * 1024**3, "Largest log file accepted for ingest, in bytes (default 2 GiB).")
+    max_bad_fraction: float = _setting(
+        0.5, "Largest share of samples with NaN/inf that ingest drops before refusing the file.")
+    demo: bool = _setting(True, "On first start with an empty database, load the built-in demo log.")
+    worker: bool = _setting(
+        True, "`prepare serve` also starts a worker process for jobs (off when one runs apart).")
+    job_poll_ms: int = _setting(200, "How often an idle worker looks for queued jobs, in ms.")
+
+    def __post_init__(self) -> None:
+        if self.model_clock_ms <= 0:
+            raise ConfigError(f"PREPARE_MODEL_CLOCK_MS={self.model_clock_ms} must be > 0",
+                              key="PREPARE_MODEL_CLOCK_MS")
+        if self.max_gap_ms < self.model_clock_ms:
+            raise ConfigError(
+                f"PREPARE_MAX_GAP_MS={self.max_gap_ms} must be >= PREPARE_MODEL_CLOCK_MS="
+                f"{self.model_clock_ms}", key="PREPARE_MAX_GAP_MS")
+        if self.max_upload_bytes <= 0:
+            raise ConfigError(f"PREPARE_MAX_UPLOAD_BYTES={self.max_upload_bytes} must be > 0",
+                              key="PREPARE_MAX_UPLOAD_BYTES")
+        if not 0.0 <= self.max_bad_fraction <= 1.0:
+            raise ConfigError(f"PREPARE_MAX_BAD_FRACTION={self.max_bad_fraction} must be in [0, 1]",
+                              key="PREPARE_MAX_BAD_FRACTION")
+        if not 0 < self.port < 65536:
+            raise ConfigError(f"PREPARE_PORT={self.port} is not a TCP port", key="PREPARE_PORT")
+
+    @classmethod
+    def from_env(cls, environ: Mapping[str, str] | None = None, **overrides: Any) -> Settings:
+        environ = os.environ if environ is None else environ
+        unknown = sorted(k for k in environ if k.startswith("PREPARE_")
+                         and k[len("PREPARE_"):].lower() not in _BY_NAME)
+        if unknown:
+            raise ConfigError(f"unknown setting {unknown[0]}; known: "
+                              + ", ".join(s.env for s in SETTINGS), key=unknown[0])
+        values = {s.name: _parse(s, environ[s.env]) for s in SETTINGS if s.env in environ}
+        values.update(overrides)
+        return cls(**values)
+
+    @property
+    def db_path(self) -> Path:
+        return self.data_dir / "annotations.db"
+
+    @property
+    def model_clock_ns(self) -> int:
+        return self.model_clock_ms * 1_000_000
+
+
+def settings_help() -> str:
+    """A Markdown table of every setting, for the README (checked by a test)."""
+    rows = ["| variable | default | meaning |", "| --- | --- | --- |"]
+    for s in SETTINGS:
+        default = s.default
+        if isinstance(default, Path) and default.is_absolute():
+            default = "<repo>/" + str(default.relative_to(REPO_ROOT))
+        rows.append(f"| `{s.env}` | `{default}` | {s.help} |")
+    return "\n".join(rows)
+
+
+# Annotations are strings under `from __future__ import annotations`.
+_TYPES: dict[Any, type] = {"Path": Path, "str": str, "int": int, "float": float, "bool": bool}
+SETTINGS: tuple[Setting, ...] = tuple(
+    Setting(f.name, _TYPES[f.type], f.default, f.metadata["help"])
+    for f in dataclasses.fields(Settings)
+)
+_BY_NAME = {s.name: s for s in SETTINGS}

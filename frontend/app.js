@@ -1,0 +1,98 @@
+// The app shell: upload with progress, then the ingest job's progress, and the run list.
+// Every user-supplied string goes into the page as text (textContent), never as HTML.
+
+const $ = (sel) => document.querySelector(sel);
+
+async function api(path, options = {}) {
+  const response = await fetch(path, options);
+  const body = await response.json().catch(() => ({}));
+  if (!response.ok) {
+    const message = body.error ? body.error.message : `${response.status} ${response.statusText}`;
+    throw new Error(message);
+  }
+  return body;
+}
+
+function cell(row, text) {
+  const td = document.createElement("td");
+  td.textContent = text;
+  row.appendChild(td);
+}
+
+async function loadRuns() {
+  const { runs } = await api("/api/runs");
+  const tbody = $("#runs tbody");
+  tbody.replaceChildren();
+  for (const run of runs) {
+    const tr = document.createElement("tr");
+    tr.dataset.runId = run.id;
+    cell(tr, run.id);
+    cell(tr, run.file_name);
+    cell(tr, run.format);
+    cell(tr, run.site ?? "—");
+    cell(tr, `${run.duration_s.toFixed(1)} s`);
+    cell(tr, run.samples);
+    cell(tr, run.signals_present.length);
+    tbody.appendChild(tr);
+  }
+  $("#runs-empty").hidden = runs.length > 0;
+}
+
+function upload(file, site) {
+  // XMLHttpRequest, not fetch: only it reports upload progress.
+  return new Promise((resolve, reject) => {
+    const form = new FormData();
+    form.append("file", file);
+    if (site) form.append("site", site);
+    const xhr = new XMLHttpRequest();
+    xhr.open("POST", "/api/runs");
+    xhr.upload.onprogress = (e) => {
+      if (e.lengthComputable) showProgress(e.loaded / e.total, "uploading");
+    };
+    xhr.onload = () => {
+      const body = JSON.parse(xhr.responseText || "{}");
+      if (xhr.status >= 400) reject(new Error(body.error ? body.error.message : xhr.statusText));
+      else resolve(body);
+    };
+    xhr.onerror = () => reject(new Error("the upload failed: the server cannot be reached"));
+    xhr.send(form);
+  });
+}
+
+function showProgress(fraction, stage) {
+  const bar = $("#upload-progress");
+  bar.hidden = false;
+  bar.value = fraction;
+  $("#upload-status").textContent = `${stage} ${(fraction * 100).toFixed(0)}%`;
+}
+
+async function waitForJob(job) {
+  while (!["done", "failed", "cancelled"].includes(job.status)) {
+    showProgress(job.progress, `ingest: ${job.stage || job.status}`);
+    await new Promise((r) => setTimeout(r, 300));
+    job = await api(`/api/jobs/${job.id}`);
+  }
+  if (job.status === "failed") throw new Error(job.error.message);
+  return job;
+}
+
+$("#upload-form").addEventListener("submit", async (event) => {
+  event.preventDefault();
+  const status = $("#upload-status");
+  status.classList.remove("error");
+  try {
+    const { job } = await upload($("#upload-file").files[0], $("#upload-site").value.trim());
+    const done = await waitForJob(job);
+    const run = await api(`/api/runs/${done.result.run_id}`);
+    showProgress(1, "done");
+    status.textContent = `${done.result.existing ? "Already ingested as" : "Ingested as"} run ` +
+      `${run.id}: ${run.duration_s.toFixed(1)} s, ${run.signals_present.length} signals`;
+    await loadRuns();
+  } catch (err) {
+    status.classList.add("error");
+    status.textContent = err.message;
+  }
+});
+
+api("/api/health").then((h) => { $("#version").textContent = `v${h.version}`; });
+loadRuns();

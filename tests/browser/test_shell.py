@@ -1,0 +1,28 @@
+"""The app shell in a real browser: upload a log, watch it ingest, see the run."""
+
+from helpers import REALDATA
+
+
+def test_upload_shows_progress_and_the_new_run(live_server, page, make_mcap):
+    page.goto(live_server)
+    page.wait_for_selector("#runs-empty:not([hidden])")
+    page.set_input_files("#upload-file", str(make_mcap(400)))
+    page.fill("#upload-site", "<b>wells</b>")
+    page.click("button[type=submit]")
+    page.wait_for_selector("text=Ingested as run 1", timeout=30_000)
+    row = page.locator("#runs tbody tr")
+    assert row.count() == 1
+    assert "<b>wells</b>" in row.inner_text()           # shown as text, never as markup
+    assert page.locator("#runs b").count() == 0
+    assert page.locator("#upload-progress").evaluate("el => el.value") == 1
+    assert page.console_errors == []
+
+
+def test_ingest_errors_are_shown_as_the_backend_words_them(live_server, page):
+    page.goto(live_server)
+    page.set_input_files("#upload-file", str(REALDATA / "mcap/rosbag2/talker/talker.mcap"))
+    page.click("button[type=submit]")
+    status = page.locator("#upload-status.error")
+    status.wait_for(timeout=30_000)
+    assert "no joint-state channel" in status.inner_text()
+    assert "/rosout" in status.inner_text()

@@ -1,0 +1,42 @@
+from pathlib import Path
+
+import pytest
+
+from prepare.errors import ConfigError
+from prepare.settings import SETTINGS, Settings, settings_help
+
+
+def test_defaults_are_the_embedded_ones():
+    s = Settings.from_env({})
+    assert s.data_dir == Path("data")
+    assert s.db_path == Path("data/annotations.db")
+    assert (s.host, s.port, s.model_clock_ms) == ("127.0.0.1", 8000, 60)
+    assert s.model_clock_ns == 60_000_000
+
+
+def test_environment_values_are_parsed():
+    s = Settings.from_env({"PREPARE_PORT": "9001", "PREPARE_DEMO": "off",
+                           "PREPARE_DATA_DIR": "/tmp/x", "PREPARE_MAX_BAD_FRACTION": "0.25"})
+    assert (s.port, s.demo, s.data_dir, s.max_bad_fraction) == (9001, False, Path("/tmp/x"), 0.25)
+
+
+@pytest.mark.parametrize("env, key", [
+    ({"PREPARE_PORT": "eighty"}, "PREPARE_PORT"),
+    ({"PREPARE_PORT": "70000"}, "PREPARE_PORT"),
+    ({"PREPARE_DEMO": "maybe"}, "PREPARE_DEMO"),
+    ({"PREPARE_MODEL_CLOCK_MS": "0"}, "PREPARE_MODEL_CLOCK_MS"),
+    ({"PREPARE_MAX_GAP_MS": "10"}, "PREPARE_MAX_GAP_MS"),
+    ({"PREPARE_DATADIR": "x"}, "PREPARE_DATADIR"),
+])
+def test_bad_settings_name_the_variable(env, key):
+    with pytest.raises(ConfigError) as info:
+        Settings.from_env(env)
+    assert key in info.value.message
+    assert info.value.detail["key"] == key
+
+
+def test_every_setting_has_help_and_is_in_the_table():
+    table = settings_help()
+    for s in SETTINGS:
+        assert s.help.strip()
+        assert f"`{s.env}`" in table
