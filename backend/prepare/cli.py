@@ -33,7 +33,8 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--port", type=int, help="port (default: PREPARE_PORT, 8000)")
     s.add_argument("--no-worker", action="store_true", help="do not start a worker process")
 
-    sub.add_parser("worker", help="run queued jobs (ingest, ...) until stopped")
+    w = sub.add_parser("worker", help="run queued jobs (ingest, ...) until stopped")
+    w.add_argument("--parent-pid", type=int, help=argparse.SUPPRESS)
 
     i = sub.add_parser("ingest", help="turn log files (MCAP, ROS 1 .bag, ROS 2 .db3, CSV) into runs")
     i.add_argument("files", nargs="+", metavar="FILE", type=Path, help="log files")
@@ -116,11 +117,11 @@ def _settings(_args: argparse.Namespace, settings: Settings) -> int:
     return 0
 
 
-def _worker(_args: argparse.Namespace, settings: Settings) -> int:
+def _worker(args: argparse.Namespace, settings: Settings) -> int:
     from prepare.jobs import run_worker
 
     print(f"worker: running jobs from {settings.db_path}", flush=True)
-    run_worker(settings)
+    run_worker(settings, parent_pid=args.parent_pid)
     return 0
 
 
@@ -133,7 +134,10 @@ def _serve(args: argparse.Namespace, settings: Settings) -> int:
     app = create_app(settings)
     worker = None
     if settings.worker and not args.no_worker:
-        worker = subprocess.Popen([sys.executable, "-m", "prepare", "worker"], env=os.environ.copy())
+        # uvicorn re-raises SIGTERM after shutting down, so `finally` may never run: the worker
+        # also watches its parent and stops when serve is gone.
+        worker = subprocess.Popen([sys.executable, "-m", "prepare", "worker",
+                                   "--parent-pid", str(os.getpid())], env=os.environ.copy())
     print(f"PrePARE Annotator: http://{host}:{port}/  (data in {settings.data_dir.resolve()})",
           flush=True)
     try:

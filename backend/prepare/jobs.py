@@ -175,14 +175,20 @@ def run_one(db: sqlite_utils.Database, settings: Settings) -> int | None:
 
 
 def run_worker(settings: Settings, *, stop: threading.Event | None = None,
-               once: bool = False) -> None:
-    """The worker loop: recover dead jobs, then run queued ones until ``stop`` is set."""
+               once: bool = False, parent_pid: int | None = None) -> None:
+    """The worker loop: recover dead jobs, then run queued ones until ``stop`` is set.
+
+    With ``parent_pid`` the worker also stops when that process is gone (it was
+    started by ``prepare serve`` and must not outlive it).
+    """
     stop = stop or threading.Event()
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, lambda *_: stop.set())
     db = connect(settings, migrate=True)
     recover(db)
     while not stop.is_set():
+        if parent_pid is not None and os.getppid() != parent_pid:
+            break
         ran = run_one(db, settings)
         if once and ran is None:
             break

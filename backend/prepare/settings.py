@@ -76,6 +76,8 @@ class Settings:
     job_poll_ms: int = _setting(200, "How often an idle worker looks for queued jobs, in ms.")
 
     def __post_init__(self) -> None:
+        for name in ("data_dir", "schema_dir"):
+            object.__setattr__(self, name, Path(getattr(self, name)))
         if self.model_clock_ms <= 0:
             raise ConfigError(f"PREPARE_MODEL_CLOCK_MS={self.model_clock_ms} must be > 0",
                               key="PREPARE_MODEL_CLOCK_MS")
