@@ -33,6 +33,7 @@ async function loadRuns() {
     cell(tr, `${run.duration_s.toFixed(1)} s`);
     cell(tr, run.samples);
     cell(tr, run.signals_present.length);
+    cell(tr, run.robot_model);
     tbody.appendChild(tr);
   }
   $("#runs-empty").hidden = runs.length > 0;
@@ -94,5 +95,26 @@ $("#upload-form").addEventListener("submit", async (event) => {
   }
 });
 
+// Jobs still queued or running (the demo on first start, uploads): progress until they end.
+async function pollJobs() {
+  const { jobs } = await api("/api/jobs?limit=20");
+  const active = jobs.filter((j) => j.status === "queued" || j.status === "running");
+  const list = $("#jobs");
+  list.replaceChildren();
+  for (const job of active) {
+    const li = document.createElement("li");
+    li.dataset.jobId = job.id;
+    li.textContent = `job ${job.id} (${job.kind}): ${job.stage || job.status} ` +
+      `${(job.progress * 100).toFixed(0)}%`;
+    list.appendChild(li);
+  }
+  $("#jobs-section").hidden = active.length === 0;
+  if (pollJobs.active > 0 && active.length === 0) await loadRuns();
+  pollJobs.active = active.length;
+  setTimeout(pollJobs, active.length ? 500 : 3000);
+}
+pollJobs.active = 0;
+
 api("/api/health").then((h) => { $("#version").textContent = `v${h.version}`; });
 loadRuns();
+pollJobs();

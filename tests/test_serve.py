@@ -30,8 +30,9 @@ def test_serve_prints_the_url_and_its_worker_stops_with_it(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "prepare", "serve"], env=env,
                             stdout=subprocess.PIPE, text=True)
     try:
-        line = proc.stdout.readline()
-        assert line.startswith(f"PrePARE Annotator: http://127.0.0.1:{port}/")
+        lines = [proc.stdout.readline() for _ in range(2)]
+        assert lines[0].startswith("Spot model: menagerie")
+        assert lines[1].startswith(f"PrePARE Annotator: http://127.0.0.1:{port}/")
         for _ in range(100):
             try:
                 body = urllib.request.urlopen(f"http://127.0.0.1:{port}/api/health").read()

@@ -43,6 +43,16 @@ def _parser() -> argparse.ArgumentParser:
                    help='JSON {"<name in the log>": "<Spot joint>"} for non-Spot joint names')
     i.add_argument("--json", action="store_true", help="print the result as JSON")
 
+    m = sub.add_parser("simulate", help="write MCAP logs of the Spot model walking in MuJoCo, "
+                       "with ground-truth slips beside them")
+    m.add_argument("--minutes", type=float, required=True, help="simulated minutes to log")
+    m.add_argument("--seed", type=int, required=True, help="random seed (same seed, same files)")
+    m.add_argument("--terrain", default="mixed", choices=_terrains(),
+                   help="ground: mixed patches (default), flat_rock, or one surface everywhere")
+    m.add_argument("-o", "--out", type=Path, required=True, metavar="DIR", help="output folder")
+    m.add_argument("--jobs", type=int, help="processes walking pieces in parallel (default: cores)")
+    m.add_argument("--json", action="store_true", help="print the result as JSON")
+
     r = sub.add_parser("runs", help="list ingested runs")
     r.add_argument("--json", action="store_true", help="print as JSON")
 
@@ -96,6 +106,27 @@ def _ingest(args: argparse.Namespace, settings: Settings) -> int:
     return 0
 
 
+def _terrains() -> tuple[str, ...]:
+    from prepare.simulate._terrain import TERRAINS
+    return TERRAINS
+
+
+def _simulate(args: argparse.Namespace, _settings: Settings) -> int:
+    from prepare.simulate import simulate
+
+    res = simulate(minutes=args.minutes, seed=args.seed, out_dir=args.out, terrain=args.terrain,
+                   jobs=args.jobs)
+    out = {"mcap": str(res.mcap), "truth": str(res.truth), "samples": res.samples,
+           "slip_share": res.slip_share, "falls": res.falls, "model": res.model_source,
+           "sim_seconds_per_wall_second": round(res.seconds_per_wall_second, 2)}
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f"wrote {res.mcap} ({res.samples} samples, {res.slip_share:.2%} slip samples, "
+              f"{res.falls} falls, Spot model: {res.model_source}) and {res.truth}")
+    return 0
+
+
 def _runs(args: argparse.Namespace, settings: Settings) -> int:
     from prepare.db import connect
     from prepare.ingest import list_runs
@@ -125,13 +156,29 @@ def _worker(args: argparse.Namespace, settings: Settings) -> int:
     return 0
 
 
+DEMO_MINUTES = 3.0
+
+
 def _serve(args: argparse.Namespace, settings: Settings) -> int:
     import uvicorn
 
     from prepare.api import create_app
 
+    from prepare.db import connect
+    from prepare.robot.model import menagerie_dir, model_source
+
     host, port = args.host or settings.host, args.port or settings.port
     app = create_app(settings)
+    source = model_source()
+    print(f"Spot model: {source} ({menagerie_dir()[1]})", flush=True)
+    db = connect(settings)
+    if settings.demo and db.execute("SELECT count(*) FROM runs").fetchone()[0] == 0 \
+            and not db.execute("SELECT 1 FROM jobs WHERE kind = 'demo'").fetchone():
+        from prepare.jobs import enqueue
+        job = enqueue(db, "demo", {"minutes": DEMO_MINUTES, "seed": 0})
+        print(f"first start: queued job {job} to simulate a {DEMO_MINUTES:g}-minute demo log of "
+              "Spot walking and ingest it (PREPARE_DEMO=false skips this)", flush=True)
+    db.close()
     worker = None
     if settings.worker and not args.no_worker:
         # uvicorn re-raises SIGTERM after shutting down, so `finally` may never run: the worker
@@ -150,4 +197,4 @@ def _serve(args: argparse.Namespace, settings: Settings) -> int:
 
 
 _COMMANDS = {"ingest": _ingest, "runs": _runs, "settings": _settings, "worker": _worker,
-             "serve": _serve}
+             "serve": _serve, "simulate": _simulate}

@@ -66,7 +66,24 @@ def _ingest(ctx: JobContext) -> dict[str, Any]:
     return {"run_id": result.run.id, "existing": result.existing}
 
 
-HANDLERS: dict[str, Handler] = {"ingest": _ingest}
+def _demo(ctx: JobContext) -> dict[str, Any]:
+    """Simulate the built-in demo log (once; reused when already there) and ingest it."""
+    from prepare.ingest import ingest_file
+    from prepare.simulate import simulate
+
+    folder = ctx.settings.data_dir / "demo"
+    p = ctx.params
+    stem = f"demo_seed{p['seed']}_{p['minutes']:g}min"
+    path = folder / f"{stem}.mcap"
+    if not path.exists():
+        simulate(minutes=p["minutes"], seed=p["seed"], out_dir=folder, stem=stem,
+                 progress=lambda f, s: ctx.progress(0.8 * f, f"demo: {s}"))
+    result = ingest_file(ctx.db, ctx.settings, path, site="demo (simulated)",
+                         progress=lambda f, s: ctx.progress(0.8 + 0.2 * f, f"demo: {s}"))
+    return {"run_id": result.run.id, "existing": result.existing, "log": str(path)}
+
+
+HANDLERS: dict[str, Handler] = {"ingest": _ingest, "demo": _demo}
 
 
 def enqueue(db: sqlite_utils.Database, kind: str, params: dict[str, Any]) -> int:
@@ -190,6 +207,10 @@ def run_worker(settings: Settings, *, stop: threading.Event | None = None,
         if parent_pid is not None and os.getppid() != parent_pid:
             break
         ran = run_one(db, settings)
+        if ran is not None:
+            job = get_job(db, ran)
+            said = job["result"] if job["status"] == "done" else (job["error"] or {}).get("message")
+            print(f"worker: job {ran} ({job['kind']}) {job['status']}: {said}", flush=True)
         if once and ran is None:
             break
         if ran is None:

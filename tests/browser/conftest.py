@@ -32,11 +32,11 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-@pytest.fixture
-def live_server(tmp_path):
+def _serve(tmp_path, demo: bool):
     """`prepare serve` (with its worker) on a free loopback port; yields the base URL."""
     port = _free_port()
-    env = {**os.environ, "PREPARE_DATA_DIR": str(tmp_path / "data"), "PREPARE_DEMO": "false",
+    env = {**os.environ, "PREPARE_DATA_DIR": str(tmp_path / "data"),
+           "PREPARE_DEMO": "true" if demo else "false",
            "PREPARE_PORT": str(port), "PREPARE_JOB_POLL_MS": "50"}
     proc = subprocess.Popen([sys.executable, "-m", "prepare", "serve"], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
@@ -58,6 +58,16 @@ def live_server(tmp_path):
         proc.wait(timeout=15)
     except subprocess.TimeoutExpired:
         proc.kill()
+
+
+@pytest.fixture
+def live_server(tmp_path):
+    yield from _serve(tmp_path, demo=False)
+
+
+@pytest.fixture
+def demo_server(tmp_path):
+    yield from _serve(tmp_path, demo=True)
 
 
 @pytest.fixture(scope="session")

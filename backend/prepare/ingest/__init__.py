@@ -31,6 +31,7 @@ from prepare.ingest._store import (
     sweep_orphans,
     write_arrays,
 )
+from prepare.robot.model import model_source
 from prepare.settings import Settings
 
 __all__ = ["FORMATS", "IngestResult", "LogData", "Run", "RunArrays", "get_run", "ingest_file",
@@ -136,7 +137,7 @@ def ingest_file(db: sqlite_utils.Database, settings: Settings, path: Path, *,
     try:
         run = insert_run(db, sha256=sha, file_name=name, fmt=log.format, site=site,
                          source_topic=log.source_topic, arrays=arrays,
-                         model_clock_ns=settings.model_clock_ns)
+                         model_clock_ns=settings.model_clock_ns, robot_model=model_source())
     except BaseException:
         import shutil
         shutil.rmtree(folder, ignore_errors=True)

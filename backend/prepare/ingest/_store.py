@@ -90,6 +90,7 @@ class Run:
     warnings: list[str]
     status: str
     created_at: str
+    robot_model: str
 
     @classmethod
     def from_row(cls, row: dict[str, Any]) -> Run:
@@ -107,7 +108,7 @@ class Run:
 
 def insert_run(db: sqlite_utils.Database, *, sha256: str, file_name: str, fmt: str,
                site: str | None, source_topic: str, arrays: RunArrays,
-               model_clock_ns: int) -> Run:
+               model_clock_ns: int, robot_model: str) -> Run:
     t = arrays.raw_t_ns
     row = {
         "sha256": sha256, "file_name": file_name, "format": fmt, "site": site,
@@ -118,6 +119,7 @@ def insert_run(db: sqlite_utils.Database, *, sha256: str, file_name: str, fmt: s
         "signals_derived": json.dumps(arrays.signals_derived),
         "has_base_pose": int(len(arrays.base_t_ns) >= 2),
         "warnings": json.dumps(arrays.warnings), "status": "ready", "created_at": utcnow(),
+        "robot_model": robot_model,
     }
     cur = db.execute(
         f"INSERT INTO runs ({', '.join(row)}) VALUES ({', '.join('?' * len(row))})",

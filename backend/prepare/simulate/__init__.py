@@ -1,0 +1,161 @@
+"""The physics demo: Spot walking in MuJoCo over patchy ground, logged as MCAP, with ground truth.
+
+``simulate(minutes=..., seed=..., out_dir=...)`` writes ``<stem>.mcap`` (ROS 2
+``sensor_msgs/msg/JointState`` on ``/joint_states`` at 50 Hz with sensor noise,
+stamp jitter and dropped messages, plus ``nav_msgs/msg/Odometry`` on ``/odom``)
+and ``<stem>.truth.npz`` beside it.
+
+Slip definition (the ground truth, never read by the app as labels): a foot is
+in *stance* once it has been loaded (normal force > ``LOAD_N`` = 40 N) for
+``STANCE_MIN_S`` = 40 ms; a stance foot *slides* at a physics step when the
+material point of its sphere at the contact moves along the ground faster than
+``SLIP_SPEED_MPS`` = 0.15 m/s; a *slip* is a slide lasting at least
+``SLIP_MIN_S`` = 30 ms. (A landing foot's brief skid is not a slip.) A logged sample is a slip sample when any foot slipped
+during the 20 ms before it. Slips come from the contact physics only (low
+friction, slopes, pushes, speed changes); the controller never knows the
+friction.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from prepare.simulate._physics import (
+    LOAD_N,
+    SLIP_MIN_S,
+    SLIP_SPEED_MPS,
+    STANCE_MIN_S,
+    Segment,
+    run_walk,
+)
+from prepare.simulate._terrain import SURFACES, TERRAINS
+
+__all__ = ["LOAD_N", "SLIP_MIN_S", "SLIP_SPEED_MPS", "STANCE_MIN_S", "SURFACES", "TERRAINS", "SimResult",
+           "load_truth", "simulate"]
+
+T0_NS = 1_767_225_600_000_000_000           # 2026-01-01T00:00:00Z: where simulated logs start
+SEGMENT_S = 120.0                           # longer logs are walked in parallel pieces
+SEGMENT_GAP_NS = 1_000_000_000              # and joined with a 1 s gap (a new recording)
+ROS_NAMES = [f"{leg}_{part}" for leg in ("front_left", "front_right", "rear_left", "rear_right")
+             for part in ("hip_x", "hip_y", "knee")]
+NOISE = {"position": 5e-4, "velocity": 0.02, "effort": 0.3}   # sensor noise sigma per kind
+
+
+@dataclasses.dataclass(frozen=True)
+class SimResult:
+    mcap: Path
+    truth: Path
+    samples: int
+    slip_share: float
+    falls: int
+    model_source: str
+    seconds_per_wall_second: float
+
+
+def _walk(args: tuple[float, int, str, str]) -> Segment:
+    seconds, seed, terrain, source = args
+    return run_walk(seconds=seconds, seed=seed, terrain=terrain, source=source)
+
+
+def simulate(*, minutes: float, seed: int, out_dir: str | Path, terrain: str = "mixed",
+             jobs: int | None = None, source: str = "auto", stem: str | None = None,
+             progress: Callable[[float, str], None] | None = None) -> SimResult:
+    """Simulate ``minutes`` of walking and write the log and its ground truth to ``out_dir``.
+
+    Pieces of up to 2 minutes are walked in ``jobs`` processes (default: one per
+    core) and joined with 1 s gaps; ``progress(fraction, stage)`` is told as
+    pieces finish. The same seed gives the same files.
+    """
+    import time
+
+    if minutes <= 0:
+        raise ValueError(f"minutes must be > 0, got {minutes}")
+    if terrain not in TERRAINS:
+        raise ValueError(f"unknown terrain {terrain!r}; expected one of {', '.join(TERRAINS)}")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    total = minutes * 60
+    pieces = [min(SEGMENT_S, total - k * SEGMENT_S) for k in range(int(np.ceil(total / SEGMENT_S)))]
+    tasks = [(p, seed * 1000 + k, terrain, source) for k, p in enumerate(pieces)]
+    jobs = max(1, min(jobs or os.cpu_count() or 1, len(tasks)))
+    start = time.perf_counter()
+    report = progress or (lambda _f, _s: None)
+    segments: list[Segment] = []
+    if jobs == 1:
+        for k, task in enumerate(tasks):
+            report(0.9 * k / len(tasks), f"walking piece {k + 1} of {len(tasks)}")
+            segments.append(_walk(task))
+    else:
+        with ProcessPoolExecutor(jobs) as pool:
+            futures = [pool.submit(_walk, t) for t in tasks]
+            for k, future in enumerate(futures):
+                report(0.9 * k / len(tasks), f"walking piece {k + 1} of {len(tasks)}")
+                segments.append(future.result())
+    report(0.9, "writing the log")
+    speed = total / (time.perf_counter() - start)
+    stem = stem or f"spot_sim_{terrain}_seed{seed}"
+    log, truth = _assemble(segments, np.random.default_rng(seed))
+    mcap_path = _write_mcap(out / f"{stem}.mcap", log)
+    truth_path = out / f"{stem}.truth.npz"
+    meta = {"seed": seed, "minutes": minutes, "terrain": terrain, "model_source": segments[0].source,
+            "slip_definition": {"load_n": LOAD_N, "stance_min_s": STANCE_MIN_S,
+                                "speed_mps": SLIP_SPEED_MPS, "min_duration_s": SLIP_MIN_S},
+            "surfaces": SURFACES}
+    np.savez_compressed(truth_path, meta=json.dumps(meta), **truth)
+    return SimResult(mcap_path, truth_path, len(log["t_ns"]), float(truth["slip"].mean()),
+                     int(truth["fall"].sum()), segments[0].source, speed)
+
+
+def _assemble(segments: list[Segment], rng: np.random.Generator):
+    """Join segments on one clock, add sensor noise, jitter and drops; split log from truth."""
+    parts, offset = [], T0_NS
+    for seg in segments:
+        keep = seg.logged & (rng.random(len(seg.t_ns)) > 0.003)        # 0.3% dropped messages
+        stamps = offset + seg.t_ns + rng.integers(0, 1_000_000, len(seg.t_ns))   # <= 1 ms jitter
+        parts.append((seg, keep, stamps))
+        offset = int(stamps[-1]) + SEGMENT_GAP_NS
+    cat = lambda f: np.concatenate([f(seg)[keep] for seg, keep, _ in parts])  # noqa: E731
+    t_ns = np.concatenate([s[k] for _, k, s in parts])
+    log = {"t_ns": t_ns, "pose": cat(lambda s: s.base_pose)}
+    for kind, attr in (("position", "position"), ("velocity", "velocity"), ("effort", "effort")):
+        clean = cat(lambda s, a=attr: getattr(s, a))
+        log[kind] = clean + rng.normal(0, NOISE[kind], clean.shape)
+    truth = {"stamp_ns": t_ns, "slip": cat(lambda s: s.slip.any(axis=1)),
+             "foot_slip": cat(lambda s: s.slip), "foot_contact": cat(lambda s: s.contact),
+             "foot_slip_speed": cat(lambda s: s.slip_speed), "foot_friction": cat(lambda s: s.friction),
+             "fall": np.concatenate([_falls_to_logged(seg, keep) for seg, keep, _ in parts]),
+             "base_pose": log["pose"], "position": cat(lambda s: s.position)}
+    return log, truth
+
+
+def _falls_to_logged(seg: Segment, keep: np.ndarray) -> np.ndarray:
+    """A fall marks the first logged sample after it (the fall itself is not logged)."""
+    marks = np.zeros(len(seg.t_ns), bool)
+    for i in np.flatnonzero(seg.fall):
+        later = np.flatnonzero(keep[i:])
+        if later.size:
+            marks[i + later[0]] = True
+    return marks[keep]
+
+
+def _write_mcap(path: Path, log) -> Path:
+    from prepare.ingest.encode import write_joint_state_mcap
+
+    odom = [(int(t), p[:3], p[3:]) for t, p in zip(log["t_ns"], log["pose"])]
+    return write_joint_state_mcap(path, log["t_ns"], ROS_NAMES, log["position"], log["velocity"],
+                                  log["effort"], odometry=odom)
+
+
+def load_truth(path: str | Path) -> dict[str, np.ndarray]:
+    """The ground truth written beside a simulated log (plus ``meta`` as a dict)."""
+    with np.load(path) as z:
+        out = {k: z[k] for k in z.files}
+    out["meta"] = json.loads(str(out["meta"]))
+    return out

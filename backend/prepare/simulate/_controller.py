@@ -1,0 +1,114 @@
+"""A trot from a foot-trajectory generator, inverse kinematics and feed-forward terms.
+
+The controller sees only the robot's own state (joint angles, base attitude and
+velocity), never the ground's friction. Diagonal legs (FL+HR, FR+HL) alternate;
+stance feet sweep backwards in the body frame, swing feet follow a raised arc
+to a Raibert-style placement. Two feed-forward terms make Spot's position
+servos track: the torque that carries the body weight (``-J^T f`` over stance
+legs, as a target offset ``tau / kp``) and the servo's damping (``kv/kp * qdot``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from prepare.robot.kinematics import LegGeometry, forward, inverse
+from prepare.robot.model import HOME_JOINTS, SpotModel
+
+PHASE = np.array([0.0, 0.5, 0.5, 0.0])          # FL FR HL HR: a trot
+
+
+@dataclasses.dataclass
+class Gait:
+    period_s: float = 0.5
+    duty: float = 0.5
+    swing_height_m: float = 0.09
+    speed_mps: float = 0.0          # commanded forward speed, ramped towards target_speed_mps
+    target_speed_mps: float = 0.5
+    yaw_rate: float = 0.0           # commanded turn [rad/s], ramped towards target_yaw_rate
+    target_yaw_rate: float = 0.0
+    accel_mps2: float = 0.5
+    attitude_gain: float = 0.8
+    raibert_gain: float = 0.05
+
+
+def _swing_x(s: np.ndarray, step: float, duty: float) -> np.ndarray:
+    """Swing from -step/2 to +step/2 (cubic Hermite) that leaves and lands at the stance
+    sweep's speed, so a landing foot meets the ground at rest instead of skidding."""
+    tangent = -step * (1 - duty) / duty
+    h00, h10 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s
+    h01, h11 = -2 * s**3 + 3 * s**2, s**3 - s**2
+    return h00 * (-step / 2) + h10 * tangent + h01 * (step / 2) + h11 * tangent
+
+
+class Trot:
+    def __init__(self, spot: SpotModel, gait: Gait | None = None) -> None:
+        import mujoco
+
+        self.spot, self.gait = spot, gait or Gait()
+        self.geo = LegGeometry.from_model(spot)
+        self.home_feet = forward(self.geo, HOME_JOINTS)
+        m = spot.model
+        self.kp = m.actuator_gainprm[spot.actuator, 0].copy()
+        self.kv = -m.actuator_biasprm[spot.actuator, 2].copy()
+        self.mass = float(m.body_subtreemass[spot.base_body])
+        self._jac = np.zeros((3, m.nv))
+        self._mj = mujoco
+        self._prev: np.ndarray | None = None
+        self.phase0 = 0.0
+
+    def reset(self, t: float) -> None:
+        self._prev, self.phase0 = None, t
+        self.gait.speed_mps = self.gait.yaw_rate = 0.0     # start from standing still
+
+    def stance(self, t: float) -> np.ndarray:
+        return ((t - self.phase0) / self.gait.period_s + PHASE) % 1.0 < self.gait.duty
+
+    def _ramp(self, dt: float) -> None:
+        g = self.gait
+        g.speed_mps += np.clip(g.target_speed_mps - g.speed_mps, -g.accel_mps2 * dt,
+                               g.accel_mps2 * dt)
+        g.yaw_rate += np.clip(g.target_yaw_rate - g.yaw_rate, -dt, dt)
+
+    def targets(self, model, data) -> np.ndarray:
+        """Position targets (12,) [rad] for the actuators at ``data.time``."""
+        g = self.gait
+        self._ramp(model.opt.timestep)
+        ph = ((data.time - self.phase0) / g.period_s + PHASE) % 1.0
+        stance = ph < g.duty
+        rot = data.xmat[self.spot.base_body].reshape(3, 3)
+        v_body = rot.T @ data.qvel[:3]
+        roll, pitch = np.arctan2(rot[2, 1], rot[2, 2]), -np.arcsin(np.clip(rot[2, 0], -1, 1))
+        step = g.speed_mps * g.period_s * g.duty
+        feet = self.home_feet.copy()
+        s_st = ph / g.duty
+        s_sw = (ph - g.duty) / (1 - g.duty)
+        feet[:, 0] += np.where(stance, step / 2 - step * s_st,
+                               _swing_x(np.clip(s_sw, 0, 1), step, g.duty)
+                               + g.raibert_gain * (v_body[0] - g.speed_mps))
+        feet[:, 1] += np.where(stance, 0.0, g.raibert_gain * v_body[1])
+        # turning: stance feet rotate about the body centre against the turn, swing feet with it
+        t_stance = g.period_s * g.duty
+        psi = g.yaw_rate * t_stance * np.where(stance, 0.5 - s_st, s_sw - 0.5)
+        c, s = np.cos(psi), np.sin(psi)
+        feet[:, 0], feet[:, 1] = c * feet[:, 0] - s * feet[:, 1], s * feet[:, 0] + c * feet[:, 1]
+        lift = np.clip(s_sw, 0, 1)
+        feet[:, 2] += np.where(stance, 0.0, g.swing_height_m * 16 * lift**2 * (1 - lift) ** 2)
+        feet[:, 2] -= g.attitude_gain * (feet[:, 0] * np.sin(pitch) - feet[:, 1] * np.sin(roll))
+        q = inverse(self.geo, feet)
+        qdot = np.zeros(12) if self._prev is None else (q - self._prev) / model.opt.timestep
+        self._prev = q
+        return q + self._weight_offsets(model, data, stance) + self.kv / self.kp * qdot
+
+    def _weight_offsets(self, model, data, stance: np.ndarray) -> np.ndarray:
+        out = np.zeros(12)
+        n = max(1, int(stance.sum()))
+        force = np.array([0.0, 0.0, self.mass * 9.81 / n])
+        for leg in np.flatnonzero(stance):
+            self._mj.mj_jac(model, data, self._jac, None, data.geom_xpos[self.spot.foot_geom[leg]],
+                            self.spot.foot_body[leg])
+            cols = self.spot.dof_adr[3 * leg:3 * leg + 3]
+            out[3 * leg:3 * leg + 3] = -(self._jac[:, cols].T @ force) / self.kp[3 * leg:3 * leg + 3]
+        return out

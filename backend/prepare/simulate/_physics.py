@@ -1,0 +1,228 @@
+"""One simulated walk: the physics loop, the sensors, and the ground truth."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from prepare.robot.model import SpotModel, spot_spec
+from prepare.simulate import _terrain
+from prepare.simulate._controller import Gait, Trot
+
+TIMESTEP_S = 0.002
+SLIP_SPEED_MPS = 0.15        # contact-point speed along the ground that counts as sliding
+LOAD_N = 40.0                # normal force above which a foot is loaded
+SLIP_MIN_S = 0.03            # a slide must last this long to be a slip
+STANCE_MIN_S = 0.04          # a foot is in stance once loaded this long (a landing skid is not a slip)
+FALL_HEIGHT_M = 0.22
+SETTLE_S = 1.5               # not logged after a reset: the robot stands up again
+MAX_TURN = 0.5               # headings wander within +-0.5 rad of +x
+
+
+@dataclasses.dataclass
+class Segment:
+    """What one walk produced; per logged sample unless said otherwise. Times in ns."""
+
+    t_ns: np.ndarray                 # (N,) true sample times
+    position: np.ndarray             # (N, 12) [rad]
+    velocity: np.ndarray             # (N, 12) [rad/s]
+    effort: np.ndarray               # (N, 12) [N m]
+    base_pose: np.ndarray            # (N, 7) x y z qw qx qy qz
+    contact: np.ndarray              # (N, 4) bool: foot loaded at the sample
+    slip_speed: np.ndarray           # (N, 4) [m/s] largest contact-point speed in the sample
+    friction: np.ndarray             # (N, 4) friction of the patch under each foot
+    slip: np.ndarray                 # (N, 4) bool: the foot slipped during the sample
+    fall: np.ndarray                 # (N,) bool: a fall happened during the sample
+    logged: np.ndarray               # (N,) bool: False while settling after a reset
+    source: str
+
+
+def build_world(terrain: str, length_m: float, rng: np.random.Generator, source: str = "auto"):
+    spec, chosen = spot_spec(source)
+    spec.option.timestep = TIMESTEP_S
+    for body in spec.bodies:
+        if body.name.endswith(("_hip", "_uleg", "_lleg")):
+            for geom in body.geoms:
+                if geom.name not in ("FL", "FR", "HL", "HR"):
+                    geom.contype = geom.conaffinity = 0    # legs touch the ground by their feet
+    for name in ("FL", "FR", "HL", "HR"):
+        spec.geom(name).priority = 0                       # the ground's friction decides
+    patches = _terrain.layout(terrain, length_m, rng)
+    _terrain.add_to_spec(spec, patches)
+    model = spec.compile()
+    return model, SpotModel.from_model(model, chosen), patches
+
+
+class _Pushes:
+    def __init__(self, rng: np.random.Generator, seconds: float, per_minute: float) -> None:
+        n = rng.poisson(per_minute * seconds / 60)
+        self.start = np.sort(rng.uniform(3, max(3.1, seconds), n))
+        self.force = rng.uniform(60, 200, n)[:, None] * _unit(rng.normal(size=(n, 2)))
+        self.length = rng.uniform(0.1, 0.25, n)
+
+    def force_at(self, t: float) -> np.ndarray:
+        i = np.searchsorted(self.start, t) - 1
+        if i >= 0 and t < self.start[i] + self.length[i]:
+            return self.force[i]
+        return np.zeros(2)
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v, axis=-1, keepdims=True).clip(1e-9)
+
+
+def _gravity(p: _terrain.Patch) -> np.ndarray:
+    # On a slope of pitch p uphill along +x, gravity in the level frame tilts towards -x.
+    return 9.81 * np.array([-np.sin(p.pitch), np.sin(p.roll) * np.cos(p.pitch),
+                            -np.cos(p.pitch) * np.cos(p.roll)])
+
+
+class _Feet:
+    """Per physics step: load and contact-point sliding speed of each foot."""
+
+    def __init__(self, model, spot: SpotModel) -> None:
+        import mujoco
+
+        self.m, self.spot, self.mj = model, spot, mujoco
+        self.index = {int(g): i for i, g in enumerate(spot.foot_geom)}
+        self.vel = np.zeros(6)
+        self.loaded_steps = np.zeros(4, int)
+
+    def measure(self, data) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Load [N], contact-point sliding speed [m/s] and stance flag of each foot."""
+        load, speed = self._contacts(data)
+        self.loaded_steps = np.where(load > LOAD_N, self.loaded_steps + 1, 0)
+        return load, speed, self.loaded_steps * TIMESTEP_S >= STANCE_MIN_S
+
+    def _contacts(self, data) -> tuple[np.ndarray, np.ndarray]:
+        load, speed = np.zeros(4), np.zeros(4)
+        n = data.ncon
+        if n == 0:
+            return load, speed
+        geoms = data.contact.geom[:n]
+        forces = data.efc_force[data.contact.efc_address[:n]]
+        for c in range(n):
+            leg = self.index.get(int(geoms[c, 0]), self.index.get(int(geoms[c, 1])))
+            if leg is None or forces[c] <= load[leg]:
+                continue
+            load[leg] = forces[c]
+            gid = self.spot.foot_geom[leg]
+            self.mj.mj_objectVelocity(self.m, data, self.mj.mjtObj.mjOBJ_GEOM, gid, self.vel, 0)
+            v = self.vel[3:] + np.cross(self.vel[:3], data.contact.pos[c] - data.geom_xpos[gid])
+            normal = data.contact.frame[c, :3]
+            speed[leg] = np.linalg.norm(v - normal * (v @ normal))
+        return load, speed
+
+
+def run_walk(*, seconds: float, seed: int, terrain: str = "mixed", rate_hz: int = 50,
+             pushes_per_minute: float = 1.2, source: str = "auto") -> Segment:
+    """Simulate ``seconds`` of walking; the robot is reset after each fall."""
+    import mujoco
+
+    rng = np.random.default_rng(seed)
+    model, spot, patches = build_world(terrain, 0.8 * seconds + 10, rng, source)
+    data = mujoco.MjData(model)
+    trot, feet, pushes = Trot(spot, Gait()), _Feet(model, spot), _Pushes(rng, seconds,
+                                                                          pushes_per_minute)
+    _reset(model, data, spot, x=0.0, y=0.0)
+    steps_per_sample = round(1 / (rate_hz * TIMESTEP_S))
+    n_samples = int(seconds * rate_hz)
+    rec = {k: [] for k in ("t", "pos", "vel", "eff", "pose", "load", "speed", "mu", "fall",
+                           "logged", "slip_steps")}
+    heading_goal = 0.0
+    next_speed_change, settle_until = 0.0, SETTLE_S     # the first drop onto the feet is not logged
+    trot.reset(settle_until)
+    step_speed, step_load = np.zeros((steps_per_sample, 4)), np.zeros((steps_per_sample, 4))
+    step_stance = np.zeros((steps_per_sample, 4), bool)
+    for _sample in range(n_samples):
+        fell = False
+        for k in range(steps_per_sample):
+            if data.time >= next_speed_change:
+                trot.gait.target_speed_mps = float(rng.uniform(0.3, 0.8))
+                heading_goal = float(rng.uniform(-MAX_TURN, MAX_TURN))
+                next_speed_change = data.time + rng.uniform(3, 10)
+            trot.gait.target_yaw_rate = _steer(data, spot, heading_goal)
+            here = _terrain.patch_at(patches, float(data.qpos[0]))
+            model.opt.gravity[:] += 0.01 * (_gravity(here) - model.opt.gravity)
+            data.xfrc_applied[spot.base_body, :2] = pushes.force_at(data.time)
+            standing = data.time < settle_until
+            data.ctrl[spot.actuator] = _stand_targets(trot) if standing else trot.targets(model, data)
+            mujoco.mj_step(model, data)
+            step_load[k], step_speed[k], step_stance[k] = feet.measure(data)
+        up_z = data.xmat[spot.base_body][8]
+        if data.qpos[2] < FALL_HEIGHT_M or up_z < 0.5:
+            fell = True
+            _reset(model, data, spot, x=float(data.qpos[0]) + 0.3, y=float(data.qpos[1]))
+            settle_until = data.time + SETTLE_S
+            trot.reset(settle_until)
+        _record(rec, data, spot, patches, step_load, step_speed, step_stance, fell,
+                logged=data.time >= settle_until)
+    return _segment(rec, spot.source)
+
+
+def _steer(data, spot: SpotModel, heading_goal: float) -> float:
+    """Yaw rate [rad/s] towards a heading: the walk wanders but keeps going along +x."""
+    rot = data.xmat[spot.base_body]
+    yaw = np.arctan2(rot[3], rot[0])
+    error = (heading_goal - yaw + np.pi) % (2 * np.pi) - np.pi
+    return float(np.clip(1.5 * error, -0.4, 0.4))
+
+
+def _stand_targets(trot: Trot) -> np.ndarray:
+    from prepare.robot.model import HOME_JOINTS
+    return HOME_JOINTS
+
+
+def _reset(model, data, spot: SpotModel, *, x: float, y: float) -> None:
+    import mujoco
+
+    now = data.time
+    mujoco.mj_resetData(model, data)
+    data.time = now                  # the clock runs on through a reset
+    data.qpos[:] = spot.home_qpos(height=0.5)
+    data.qpos[0], data.qpos[1] = x, y
+    mujoco.mj_forward(model, data)
+
+
+def _record(rec, data, spot, patches, step_load, step_speed, step_stance, fell, logged) -> None:
+    rec["t"].append(data.time)
+    rec["pos"].append(data.qpos[spot.qpos_adr].copy())
+    rec["vel"].append(data.qvel[spot.dof_adr].copy())
+    rec["eff"].append(data.actuator_force[spot.actuator].copy())
+    rec["pose"].append(data.qpos[:7].copy())
+    rec["load"].append(step_load[-1].copy())
+    sliding = step_stance & (step_speed > SLIP_SPEED_MPS)
+    rec["slip_steps"].append(sliding.copy())
+    rec["speed"].append(np.where(step_load > LOAD_N, step_speed, 0.0).max(axis=0))
+    rec["mu"].append([_terrain.patch_at(patches, float(x)).friction
+                      for x in data.geom_xpos[spot.foot_geom][:, 0]])
+    rec["fall"].append(fell)
+    rec["logged"].append(logged and not fell)
+
+
+def _segment(rec, source: str) -> Segment:
+    steps = np.concatenate(rec["slip_steps"])               # (n_steps, 4) at physics rate
+    per_sample = len(rec["slip_steps"][0])
+    slip_steps = np.zeros_like(steps)
+    min_steps = int(round(SLIP_MIN_S / TIMESTEP_S))
+    for leg in range(4):
+        slip_steps[:, leg] = _long_runs(steps[:, leg], min_steps)
+    slip = slip_steps.reshape(-1, per_sample, 4).any(axis=1)
+    return Segment(
+        t_ns=np.round(np.array(rec["t"]) * 1e9).astype(np.int64),
+        position=np.array(rec["pos"]), velocity=np.array(rec["vel"]), effort=np.array(rec["eff"]),
+        base_pose=np.array(rec["pose"]), contact=np.array(rec["load"]) > LOAD_N,
+        slip_speed=np.array(rec["speed"]), friction=np.array(rec["mu"]), slip=slip,
+        fall=np.array(rec["fall"]), logged=np.array(rec["logged"]), source=source)
+
+
+def _long_runs(flags: np.ndarray, min_len: int) -> np.ndarray:
+    """Keep only runs of True at least ``min_len`` long."""
+    out = np.zeros_like(flags)
+    padded = np.concatenate(([False], flags, [False]))
+    edges = np.flatnonzero(padded[1:] != padded[:-1])
+    for start, end in zip(edges[::2], edges[1::2]):
+        if end - start >= min_len:
+            out[start:end] = True
+    return out
