@@ -57,10 +57,11 @@ class Trot:
         self._jac = np.zeros((3, m.nv))
         self._mj = mujoco
         self._prev: np.ndarray | None = None
+        self._last_t: float | None = None
         self.phase0 = 0.0
 
     def reset(self, t: float) -> None:
-        self._prev, self.phase0 = None, t
+        self._prev, self._last_t, self.phase0 = None, None, t
         self.gait.speed_mps = self.gait.yaw_rate = 0.0     # start from standing still
 
     def stance(self, t: float) -> np.ndarray:
@@ -75,7 +76,9 @@ class Trot:
     def targets(self, model, data) -> np.ndarray:
         """Position targets (12,) [rad] for the actuators at ``data.time``."""
         g = self.gait
-        self._ramp(model.opt.timestep)
+        dt = data.time - self._last_t if self._last_t is not None else model.opt.timestep
+        self._last_t = data.time
+        self._ramp(dt)
         ph = ((data.time - self.phase0) / g.period_s + PHASE) % 1.0
         stance = ph < g.duty
         rot = data.xmat[self.spot.base_body].reshape(3, 3)
@@ -98,7 +101,7 @@ class Trot:
         feet[:, 2] += np.where(stance, 0.0, g.swing_height_m * 16 * lift**2 * (1 - lift) ** 2)
         feet[:, 2] -= g.attitude_gain * (feet[:, 0] * np.sin(pitch) - feet[:, 1] * np.sin(roll))
         q = inverse(self.geo, feet)
-        qdot = np.zeros(12) if self._prev is None else (q - self._prev) / model.opt.timestep
+        qdot = np.zeros(12) if self._prev is None else (q - self._prev) / max(dt, 1e-6)
         self._prev = q
         return q + self._weight_offsets(model, data, stance) + self.kv / self.kp * qdot
 

@@ -6,11 +6,12 @@ import dataclasses
 
 import numpy as np
 
-from prepare.robot.model import SpotModel, spot_spec
+from prepare.robot.model import HOME_JOINTS, SpotModel, spot_spec
 from prepare.simulate import _terrain
 from prepare.simulate._controller import Gait, Trot
 
 TIMESTEP_S = 0.002
+CONTROL_EVERY = 2            # the controller runs at 250 Hz, the physics at 500 Hz
 SLIP_SPEED_MPS = 0.15        # contact-point speed along the ground that counts as sliding
 LOAD_N = 40.0                # normal force above which a foot is loaded
 SLIP_MIN_S = 0.03            # a slide must last this long to be a slip
@@ -109,9 +110,13 @@ class _Feet:
             load[leg] = forces[c]
             gid = self.spot.foot_geom[leg]
             self.mj.mj_objectVelocity(self.m, data, self.mj.mjtObj.mjOBJ_GEOM, gid, self.vel, 0)
-            v = self.vel[3:] + np.cross(self.vel[:3], data.contact.pos[c] - data.geom_xpos[gid])
+            w, r = self.vel[:3], data.contact.pos[c] - data.geom_xpos[gid]
+            # material point of the sphere at the contact: v + w x r (written out: np.cross is slow)
+            v = self.vel[3:] + (w[1] * r[2] - w[2] * r[1], w[2] * r[0] - w[0] * r[2],
+                                w[0] * r[1] - w[1] * r[0])
             normal = data.contact.frame[c, :3]
-            speed[leg] = np.linalg.norm(v - normal * (v @ normal))
+            tangential = v - normal * (v @ normal)
+            speed[leg] = float(np.sqrt(tangential @ tangential))
         return load, speed
 
 
@@ -147,7 +152,8 @@ def run_walk(*, seconds: float, seed: int, terrain: str = "mixed", rate_hz: int 
             model.opt.gravity[:] += 0.01 * (_gravity(here) - model.opt.gravity)
             data.xfrc_applied[spot.base_body, :2] = pushes.force_at(data.time)
             standing = data.time < settle_until
-            data.ctrl[spot.actuator] = _stand_targets(trot) if standing else trot.targets(model, data)
+            if k % CONTROL_EVERY == 0:
+                data.ctrl[spot.actuator] = HOME_JOINTS if standing else trot.targets(model, data)
             mujoco.mj_step(model, data)
             step_load[k], step_speed[k], step_stance[k] = feet.measure(data)
         up_z = data.xmat[spot.base_body][8]
@@ -167,11 +173,6 @@ def _steer(data, spot: SpotModel, heading_goal: float) -> float:
     yaw = np.arctan2(rot[3], rot[0])
     error = (heading_goal - yaw + np.pi) % (2 * np.pi) - np.pi
     return float(np.clip(1.5 * error, -0.4, 0.4))
-
-
-def _stand_targets(trot: Trot) -> np.ndarray:
-    from prepare.robot.model import HOME_JOINTS
-    return HOME_JOINTS
 
 
 def _reset(model, data, spot: SpotModel, *, x: float, y: float) -> None:
