@@ -50,7 +50,7 @@ def test_without_wait_the_job_is_returned_and_progresses(client, worker, make_mc
             break
         time.sleep(0.02)
     assert job["status"] == "done" and job["result"]["run_id"] >= 1
-    assert client.get("/api/jobs").json()["jobs"][0]["id"] == job["id"]
+    assert job["id"] in [j["id"] for j in client.get("/api/jobs").json()["jobs"]]
 
 
 def test_same_upload_twice_answers_the_existing_run(client, worker, make_mcap):

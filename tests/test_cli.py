@@ -56,3 +56,27 @@ def test_bad_setting_is_reported_without_traceback(monkeypatch, make_mcap):
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 1
     assert proc.stderr.strip() == "error: PREPARE_PORT='x' is not a valid int"
+
+
+def test_detect_windows_labels_and_stats(make_mcap, capsys, tmp_path):
+    assert main(["ingest", str(make_mcap(1500)), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["detection"]["items"] >= 1
+    assert main(["detect", "1", "--detector", "paper", "--contamination", "0.02", "--json"]) == 0
+    det = json.loads(capsys.readouterr().out)
+    assert det["detector"] == "paper" and 0 <= det["effort_reduction"] <= 1
+    assert main(["windows", "1", "--json"]) == 0
+    windows = json.loads(capsys.readouterr().out)
+    assert windows and set(windows[0]) == {"start_ns", "end_ns", "score"}
+    assert windows[0]["start_ns"] >= out["detection"]["run_id"]
+    csv = tmp_path / "l.csv"
+    csv.write_text(f"run_id,start_ns,end_ns,verdict\n1,{windows[0]['start_ns']},"
+                   f"{windows[0]['end_ns']},slip\n")
+    assert main(["labels", "import", str(csv)]) == 0
+    assert "1 of 1 rows imported" in capsys.readouterr().out
+    assert main(["labels", "export", "--format", "mcap", "-o", str(tmp_path / "s.mcap")]) == 0
+    assert "wrote 1 records" in capsys.readouterr().out
+    assert main(["stats", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["overall"]["confirmed_slips"] == 1
+    assert main(["detect", "1", "--detector", "nope"]) == 1
+    assert "unknown detector 'nope'" in capsys.readouterr().err

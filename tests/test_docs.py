@@ -29,7 +29,7 @@ def test_every_cli_command_is_in_the_readme():
 def test_every_api_route_is_in_the_readme(settings):
     from prepare.api import create_app
 
-    for route in create_app(settings).routes:
-        path = getattr(route, "path", "")
-        if path.startswith("/api/"):
-            assert f"`{path}" in README or f" {path}`" in README, path
+    paths = create_app(settings).openapi()["paths"]
+    assert len(paths) > 10
+    for path in paths:
+        assert f"`{path}" in README or f" {path}`" in README or f"{path}`" in README, path

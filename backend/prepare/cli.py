@@ -42,6 +42,8 @@ def _parser() -> argparse.ArgumentParser:
     i.add_argument("--joint-map", type=Path, metavar="FILE",
                    help='JSON {"<name in the log>": "<Spot joint>"} for non-Spot joint names')
     i.add_argument("--json", action="store_true", help="print the result as JSON")
+    i.add_argument("--no-detect", action="store_true",
+                   help="do not run detection (and queue the run for review) after ingest")
 
     m = sub.add_parser("simulate", help="write MCAP logs of the Spot model walking in MuJoCo, "
                        "with ground-truth slips beside them")
@@ -52,6 +54,31 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("-o", "--out", type=Path, required=True, metavar="DIR", help="output folder")
     m.add_argument("--jobs", type=int, help="processes walking pieces in parallel (default: cores)")
     m.add_argument("--json", action="store_true", help="print the result as JSON")
+
+    d = sub.add_parser("detect", help="score a run and queue its anomalies for review")
+    d.add_argument("run_id", type=int, metavar="RUN_ID")
+    d.add_argument("--detector", help="combined (default), kinematic or paper")
+    group = d.add_mutually_exclusive_group()
+    group.add_argument("--contamination", type=float,
+                       help="share of samples flagged (default PREPARE_CONTAMINATION)")
+    group.add_argument("--threshold", type=float, help="flag samples scoring above this")
+    d.add_argument("--json", action="store_true", help="print the result as JSON")
+
+    w = sub.add_parser("windows", help="print a run's review items (times on the log's clock)")
+    w.add_argument("run_id", type=int, metavar="RUN_ID")
+    w.add_argument("--json", action="store_true", help="print as JSON")
+
+    lab = sub.add_parser("labels", help="import or export labels")
+    lsub = lab.add_subparsers(dest="labels_command", required=True, metavar="ACTION")
+    li = lsub.add_parser("import", help="import labels from CSV: run_id,start_ns,end_ns,verdict"
+                         "[,legs,annotator]")
+    li.add_argument("file", type=Path, metavar="FILE.csv")
+    le = lsub.add_parser("export", help="export the labels")
+    le.add_argument("--format", choices=("csv", "json", "parquet", "mcap"), default="csv")
+    le.add_argument("-o", "--out", type=Path, required=True, metavar="FILE")
+
+    st = sub.add_parser("stats", help="effort reduction, review progress, recall, agreement")
+    st.add_argument("--json", action="store_true", help="print as JSON")
 
     r = sub.add_parser("runs", help="list ingested runs")
     r.add_argument("--json", action="store_true", help="print as JSON")
@@ -95,6 +122,9 @@ def _ingest(args: argparse.Namespace, settings: Settings) -> int:
         results.append({"run_id": r.id, "samples": r.samples, "duration_s": r.duration_ns / 1e9,
                         "signals": r.signals_present, "signals_derived": r.signals_derived,
                         "format": r.format, "existing": res.existing, "warnings": r.warnings})
+        if not args.no_detect and not res.existing:
+            from prepare.jobs import detect_and_queue
+            results[-1]["detection"] = detect_and_queue(db, settings, r.id)
         if not args.json:
             state = "already ingested as" if res.existing else "ingested as"
             print(f"{path}: {state} run {r.id}: {r.samples} samples, {r.duration_ns / 1e9:.1f} s, "
@@ -124,6 +154,69 @@ def _simulate(args: argparse.Namespace, _settings: Settings) -> int:
     else:
         print(f"wrote {res.mcap} ({res.samples} samples, {res.slip_share:.2%} slip samples, "
               f"{res.falls} falls, Spot model: {res.model_source}) and {res.truth}")
+    return 0
+
+
+def _detect(args: argparse.Namespace, settings: Settings) -> int:
+    from prepare.db import connect
+    from prepare.jobs import detect_and_queue
+
+    db = connect(settings, migrate=True)
+    out = detect_and_queue(db, settings, args.run_id, detector=args.detector,
+                           contamination=args.contamination, threshold=args.threshold)
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f"run {args.run_id}: {out['items']} review items ({out['detector']}), effort "
+              f"reduction {out['effort_reduction']:.1%}, {out['audits']} audit windows, "
+              f"{out['doubles']} items for two annotators")
+    return 0
+
+
+def _windows(args: argparse.Namespace, settings: Settings) -> int:
+    from prepare.db import connect
+    from prepare.detect import get_detection
+
+    det = get_detection(connect(settings, migrate=True), args.run_id)
+    items = det.to_dict()["items"]
+    if args.json:
+        print(json.dumps(items))
+    for it in [] if args.json else items:
+        print(f"[{it['start_ns']}, {it['end_ns']})  score {it['score']:.3f}")
+    return 0
+
+
+def _labels(args: argparse.Namespace, settings: Settings) -> int:
+    from prepare.db import connect
+    from prepare.review import export, import_csv
+
+    db = connect(settings, migrate=True)
+    if args.labels_command == "import":
+        out = import_csv(db, args.file.read_text(encoding="utf-8"))
+        print(f"{args.file}: {out['imported']} of {out['rows']} rows imported "
+              "(the rest were there already)")
+    else:
+        out = export(db, args.format, args.out)
+        print(f"wrote {out['records']} records to {out['path']}")
+    return 0
+
+
+def _stats(args: argparse.Namespace, settings: Settings) -> int:
+    from prepare.db import connect
+    from prepare.stats import compute_stats
+
+    st = compute_stats(connect(settings, migrate=True))
+    if args.json:
+        print(json.dumps(st))
+        return 0
+    o = st["overall"]
+    er = "-" if o["effort_reduction"] is None else f"{o['effort_reduction']:.1%}"
+    rec = o["detector_recall"]
+    recall = "not measured yet" if rec["estimate"] is None else \
+        f"{rec['estimate']:.1%} (95% CI {rec['ci95'][0]:.1%}-{rec['ci95'][1]:.1%})"
+    print(f"{o['runs']} runs, effort reduction {er}, items {o['items_reviewed']} reviewed / "
+          f"{o['items_left']} left, {o['confirmed_slips']} confirmed slips, detector recall "
+          f"{recall}")
     return 0
 
 
@@ -197,4 +290,5 @@ def _serve(args: argparse.Namespace, settings: Settings) -> int:
 
 
 _COMMANDS = {"ingest": _ingest, "runs": _runs, "settings": _settings, "worker": _worker,
-             "serve": _serve, "simulate": _simulate}
+             "serve": _serve, "simulate": _simulate, "detect": _detect, "windows": _windows,
+             "labels": _labels, "stats": _stats}

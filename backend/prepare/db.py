@@ -6,9 +6,11 @@ worker opens its own through :func:`connect`.
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import re
 import sqlite3
+from collections.abc import Iterator
 from pathlib import Path
 
 import sqlite_utils
@@ -97,3 +99,15 @@ def _statements(sql: str) -> list[str]:
     if current.strip() and not current.strip().startswith("--"):
         statements.append(current)
     return statements
+
+
+@contextlib.contextmanager
+def transaction(db: sqlite_utils.Database) -> Iterator[sqlite_utils.Database]:
+    """``BEGIN IMMEDIATE`` ... ``COMMIT`` (or ``ROLLBACK`` on error): one writer at a time."""
+    db.conn.execute("BEGIN IMMEDIATE")
+    try:
+        yield db
+    except BaseException:
+        db.conn.execute("ROLLBACK")
+        raise
+    db.conn.execute("COMMIT")

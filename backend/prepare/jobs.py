@@ -63,7 +63,32 @@ def _ingest(ctx: JobContext) -> dict[str, Any]:
     finally:
         if p.get("delete_after"):
             upload.unlink(missing_ok=True)
-    return {"run_id": result.run.id, "existing": result.existing}
+    out = {"run_id": result.run.id, "existing": result.existing}
+    if not result.existing:
+        out["detect_job"] = enqueue(ctx.db, "detect", {"run_id": result.run.id})
+    return out
+
+
+def detect_and_queue(db: sqlite_utils.Database, settings: Settings, run_id: int, *,
+                     detector: str | None = None, contamination: float | None = None,
+                     threshold: float | None = None, progress=None) -> dict[str, Any]:
+    """Detection, then the blind audits and double-labelling marks: a run ready for review."""
+    from prepare.detect import detect_run
+    from prepare.review import add_audits_and_doubles
+
+    det = detect_run(db, settings, run_id, detector=detector, contamination=contamination,
+                     threshold=threshold, progress=progress)
+    extra = add_audits_and_doubles(db, det, audit_share=settings.audit_share,
+                                   double_share=settings.double_share)
+    return {"run_id": run_id, "detection_id": det.id, "detector": det.detector,
+            "items": len(det.windows), "effort_reduction": det.effort_reduction, **extra}
+
+
+def _detect(ctx: JobContext) -> dict[str, Any]:
+    p = ctx.params
+    return detect_and_queue(ctx.db, ctx.settings, p["run_id"], detector=p.get("detector"),
+                            contamination=p.get("contamination"), threshold=p.get("threshold"),
+                            progress=ctx.progress)
 
 
 def _demo(ctx: JobContext) -> dict[str, Any]:
@@ -79,11 +104,16 @@ def _demo(ctx: JobContext) -> dict[str, Any]:
         simulate(minutes=p["minutes"], seed=p["seed"], out_dir=folder, stem=stem,
                  progress=lambda f, s: ctx.progress(0.8 * f, f"demo: {s}"))
     result = ingest_file(ctx.db, ctx.settings, path, site="demo (simulated)",
-                         progress=lambda f, s: ctx.progress(0.8 + 0.2 * f, f"demo: {s}"))
-    return {"run_id": result.run.id, "existing": result.existing, "log": str(path)}
+                         progress=lambda f, s: ctx.progress(0.8 + 0.15 * f, f"demo: {s}"))
+    out = {"run_id": result.run.id, "existing": result.existing, "log": str(path)}
+    if not result.existing:
+        out["detection"] = detect_and_queue(ctx.db, ctx.settings, result.run.id,
+                                            progress=lambda f, s: ctx.progress(0.95 + 0.05 * f,
+                                                                               f"demo: {s}"))
+    return out
 
 
-HANDLERS: dict[str, Handler] = {"ingest": _ingest, "demo": _demo}
+HANDLERS: dict[str, Handler] = {"ingest": _ingest, "demo": _demo, "detect": _detect}
 
 
 def enqueue(db: sqlite_utils.Database, kind: str, params: dict[str, Any]) -> int:

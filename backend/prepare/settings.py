@@ -74,6 +74,15 @@ class Settings:
     worker: bool = _setting(
         True, "`prepare serve` also starts a worker process for jobs (off when one runs apart).")
     job_poll_ms: int = _setting(200, "How often an idle worker looks for queued jobs, in ms.")
+    detector: str = _setting("combined", "Detector run on each new run: combined, kinematic or "
+                             "paper (the PrePARE isolation forest).")
+    contamination: float = _setting(
+        0.05, "Operating point of detection: the share of model-clock samples flagged anomalous.")
+    audit_share: float = _setting(
+        0.03, "Share of the 1 s windows the detector called normal that enter the queue blind.")
+    double_share: float = _setting(
+        0.1, "Share of review items that go to two annotators blind (for agreement).")
+    lease_minutes: float = _setting(10.0, "How long an annotator holds a claimed item.")
 
     def __post_init__(self) -> None:
         for name in ("data_dir", "schema_dir"):
@@ -91,6 +100,14 @@ class Settings:
         if not 0.0 <= self.max_bad_fraction <= 1.0:
             raise ConfigError(f"PREPARE_MAX_BAD_FRACTION={self.max_bad_fraction} must be in [0, 1]",
                               key="PREPARE_MAX_BAD_FRACTION")
+        for key in ("contamination", "audit_share", "double_share"):
+            value = getattr(self, key)
+            if not 0.0 <= value <= 0.5:
+                raise ConfigError(f"PREPARE_{key.upper()}={value} must be in [0, 0.5]",
+                                  key=f"PREPARE_{key.upper()}")
+        if self.lease_minutes <= 0:
+            raise ConfigError(f"PREPARE_LEASE_MINUTES={self.lease_minutes} must be > 0",
+                              key="PREPARE_LEASE_MINUTES")
         if not 0 < self.port < 65536:
             raise ConfigError(f"PREPARE_PORT={self.port} is not a TCP port", key="PREPARE_PORT")
 

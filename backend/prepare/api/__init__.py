@@ -8,7 +8,7 @@ from fastapi import FastAPI
 from fastapi.staticfiles import StaticFiles
 
 import prepare
-from prepare.api import errors, jobs, runs
+from prepare.api import errors, jobs, review, runs
 from prepare.db import connect
 from prepare.settings import REPO_ROOT, Settings
 
@@ -27,6 +27,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     errors.install(app)
     app.include_router(runs.router)
     app.include_router(jobs.router)
+    app.include_router(review.router)
 
     @app.get("/api/health", tags=["meta"], summary="Liveness and version")
     def health() -> dict[str, Any]:

@@ -1,0 +1,169 @@
+"""Routes for detection, the review queue, labels, adjudication, import/export and stats.
+
+Until users and roles exist, the annotator names themselves in each request.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from fastapi import APIRouter, Query, Request
+from fastapi.responses import FileResponse, JSONResponse
+from pydantic import BaseModel, Field
+from starlette.background import BackgroundTask
+
+from prepare import jobs
+from prepare.api.deps import DbDep, SettingsDep
+from prepare.detect import DEFAULT_DETECTOR, DETECTORS, get_detection
+from prepare.errors import PrepareError
+from prepare.ingest import get_run
+from prepare.review import (
+    FORMATS,
+    ORDERS,
+    LabelIn,
+    adjudication_queue,
+    current_labels,
+    export,
+    import_csv,
+    next_item,
+    release,
+    submit,
+    undo,
+)
+from prepare.stats import compute_stats
+
+router = APIRouter(tags=["review"])
+Name = Annotated[str, Field(min_length=1, max_length=100, pattern=r"^[\w.@ -]+$")]
+
+
+class DetectIn(BaseModel):
+    detector: Literal[tuple(sorted(DETECTORS))] | None = None   # type: ignore[valid-type]
+    contamination: float | None = Field(None, ge=0, le=0.5)
+    threshold: float | None = None
+
+
+class NextIn(BaseModel):
+    annotator: Name
+    order: Literal[tuple(ORDERS)] = "score"                     # type: ignore[valid-type]
+    run_id: int | None = None
+    site: str | None = None
+
+
+class Who(BaseModel):
+    annotator: Name
+
+
+class LabelBody(BaseModel):
+    annotator: Name
+    verdict: Literal["slip", "no_slip", "unsure"]
+    item_id: int | None = None
+    run_id: int | None = None
+    start_ns: int | None = None
+    end_ns: int | None = None
+    onset_ns: int | None = None
+    offset_ns: int | None = None
+    legs: list[Literal["fl", "fr", "hl", "hr"]] = []
+    comment: Annotated[str, Field(max_length=2000)] = ""
+    client_ms: int | None = Field(None, ge=0)
+    idempotency_key: Annotated[str, Field(max_length=200)] | None = None
+
+
+class UndoIn(BaseModel):
+    annotator: Name
+    idempotency_key: Annotated[str, Field(max_length=200)] | None = None
+
+
+def _label_in(body: LabelBody) -> LabelIn:
+    return LabelIn(verdict=body.verdict, item_id=body.item_id, run_id=body.run_id,
+                   start_ns=body.start_ns, end_ns=body.end_ns, onset_ns=body.onset_ns,
+                   offset_ns=body.offset_ns, legs=tuple(body.legs), comment=body.comment,
+                   client_ms=body.client_ms, idempotency_key=body.idempotency_key)
+
+
+@router.get("/api/detectors", summary="Detectors and the default")
+def detectors() -> dict[str, Any]:
+    return {"detectors": sorted(DETECTORS), "default": DEFAULT_DETECTOR}
+
+
+@router.post("/api/runs/{run_id}/detect", status_code=202, summary="Re-run detection (a job)")
+def detect(run_id: int, db: DbDep, body: DetectIn | None = None) -> dict[str, Any]:
+    get_run(db, run_id)
+    body = body or DetectIn()
+    if body.contamination is not None and body.threshold is not None:
+        raise PrepareError("give a contamination or a threshold, not both")
+    job_id = jobs.enqueue(db, "detect", {"run_id": run_id, **body.model_dump(exclude_none=True)})
+    return {"job": jobs.get_job(db, job_id)}
+
+
+@router.get("/api/runs/{run_id}/detection", summary="The run's items, effort and trade-off")
+def detection(run_id: int, db: DbDep) -> dict[str, Any]:
+    return get_detection(db, run_id).to_dict()
+
+
+@router.post("/api/queue/next", summary="Claim the next item to review (with a lease)")
+def queue_next(body: NextIn, db: DbDep, settings: SettingsDep) -> dict[str, Any]:
+    item = next_item(db, annotator=body.annotator, order=body.order, run_id=body.run_id,
+                     site=body.site, lease_s=settings.lease_minutes * 60)
+    return {"item": item}
+
+
+@router.post("/api/items/{item_id}/release", summary="Give a claimed item back")
+def release_item(item_id: int, body: Who, db: DbDep) -> dict[str, Any]:
+    return {"released": release(db, item_id, annotator=body.annotator)}
+
+
+@router.post("/api/labels", status_code=201, summary="Submit a label (an append-only event)")
+def post_label(body: LabelBody, db: DbDep) -> dict[str, Any]:
+    return submit(db, _label_in(body), annotator=body.annotator)
+
+
+@router.post("/api/labels/{event_id}/undo", status_code=201, summary="Undo a label event")
+def undo_label(event_id: int, body: UndoIn, db: DbDep) -> dict[str, Any]:
+    return undo(db, event_id, annotator=body.annotator, idempotency_key=body.idempotency_key)
+
+
+@router.get("/api/labels", summary="Current labels")
+def labels(db: DbDep, run_id: int | None = None, annotator: str | None = None) -> dict[str, Any]:
+    return {"labels": current_labels(db, run_id=run_id, annotator=annotator)}
+
+
+@router.get("/api/adjudication", summary="Items whose two annotators disagree")
+def adjudication(db: DbDep) -> dict[str, Any]:
+    return {"items": adjudication_queue(db)}
+
+
+@router.post("/api/adjudication/{item_id}", status_code=201, summary="A lead's final verdict")
+def adjudicate(item_id: int, body: LabelBody, db: DbDep) -> dict[str, Any]:
+    body.item_id = item_id
+    return submit(db, _label_in(body), annotator=body.annotator, role="lead")
+
+
+@router.post("/api/labels/import", summary="Import labels from CSV (the request body)")
+async def import_labels(request: Request, db: DbDep) -> dict[str, Any]:
+    raw = await request.body()
+    if len(raw) > 50 * 1024 * 1024:
+        raise PrepareError("the CSV is over 50 MiB")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise PrepareError("the CSV is not UTF-8 text") from None
+    return import_csv(db, text)
+
+
+@router.get("/api/labels/export", summary="Download the labels (csv, json, parquet, mcap)")
+def export_labels(db: DbDep, format: Annotated[str, Query()] = "csv") -> Any:
+    if format not in FORMATS:
+        raise PrepareError(f"format {format!r} is not one of {', '.join(FORMATS)}")
+    folder = Path(tempfile.mkdtemp(prefix="prepare-export-"))
+    path = folder / f"labels.{format}"
+    export(db, format, path)
+    return FileResponse(path, filename=path.name,
+                        background=BackgroundTask(lambda: (path.unlink(), folder.rmdir())))
+
+
+@router.get("/api/stats", summary="Effort reduction, progress, recall, agreement, throughput")
+def stats(db: DbDep, annotator: str | None = None) -> JSONResponse:
+    return JSONResponse(compute_stats(db, annotator=annotator))
+

@@ -1,0 +1,151 @@
+"""Detect: score a run's model-clock samples and turn anomalies into review items.
+
+>>> from prepare.detect import DETECTORS
+>>> sorted(DETECTORS)
+['combined', 'kinematic', 'paper']
+
+Every flagged sample gets a 1 s window centred on it; overlapping windows merge
+into items ``[start_ns, end_ns)`` on the log's clock; everything outside items
+counts as normal. Re-running detection replaces a run's anomaly items (labels
+belong to time ranges, so they survive).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from collections.abc import Callable
+
+import numpy as np
+import sqlite_utils
+
+from prepare.db import transaction, utcnow
+from prepare.detect._features import RunSignals, run_signals
+from prepare.detect._scorers import DEFAULT_DETECTOR, DETECTORS
+from prepare.detect._windows import (
+    WINDOW_NS,
+    coverage,
+    effort_reduction,
+    events,
+    flag,
+    inside,
+    windows,
+)
+from prepare.errors import NotFound, PrepareError
+from prepare.ingest import get_run, load_arrays
+from prepare.settings import Settings
+
+__all__ = ["DEFAULT_DETECTOR", "DETECTORS", "Detection", "RunSignals", "WINDOW_NS", "coverage",
+           "detect_run", "effort_reduction", "events", "flag", "get_detection", "inside",
+           "score_arrays", "tradeoff", "windows"]
+
+TRADEOFF_GRID = (0.005, 0.01, 0.02, 0.03, 0.05, 0.07, 0.1, 0.15, 0.2, 0.3)
+
+
+class UnknownDetector(PrepareError):
+    code = "unknown_detector"
+    http_status = 400
+
+
+@dataclasses.dataclass(frozen=True)
+class Detection:
+    id: int
+    run_id: int
+    detector: str
+    params: dict
+    frames: int
+    frames_in_items: int
+    windows: list[tuple[int, int, float]]
+
+    @property
+    def effort_reduction(self) -> float:
+        return 1.0 - self.frames_in_items / self.frames if self.frames else 1.0
+
+    def to_dict(self) -> dict:
+        return {"id": self.id, "run_id": self.run_id, "detector": self.detector,
+                "params": self.params, "frames": self.frames,
+                "frames_in_items": self.frames_in_items,
+                "effort_reduction": self.effort_reduction,
+                "items": [{"start_ns": a, "end_ns": b, "score": s} for a, b, s in self.windows]}
+
+
+def score_arrays(arrays: dict[str, np.ndarray], detector: str,
+                 period_ns: int) -> tuple[RunSignals, np.ndarray]:
+    """Signals and per-tick scores of one run's arrays."""
+    from prepare.robot.kinematics import LegGeometry
+    from prepare.robot.model import load_spot
+
+    if detector not in DETECTORS:
+        raise UnknownDetector(f"unknown detector {detector!r}; expected one of "
+                              f"{', '.join(sorted(DETECTORS))}", detector=detector)
+    signals = run_signals(arrays, LegGeometry.from_model(load_spot()), period_ns)
+    return signals, DETECTORS[detector](signals)
+
+
+def tradeoff(signals: RunSignals, scores: np.ndarray, start_ns: int,
+             end_ns: int) -> list[dict[str, float]]:
+    """Effort reduction at each contamination of :data:`TRADEOFF_GRID` (the operating curve)."""
+    out = []
+    for c in TRADEOFF_GRID:
+        w = windows(signals.t_ns, flag(scores, signals.valid, contamination=c), scores,
+                    start_ns=start_ns, end_ns=end_ns)
+        out.append({"contamination": c, "effort_reduction": effort_reduction(signals.t_ns, w),
+                    "items": len(w)})
+    return out
+
+
+def detect_run(db: sqlite_utils.Database, settings: Settings, run_id: int, *,
+               detector: str | None = None, contamination: float | None = None,
+               threshold: float | None = None,
+               progress: Callable[[float, str], None] | None = None) -> Detection:
+    """Score run ``run_id`` and store its review items; returns the new active detection."""
+    report = progress or (lambda _f, _s: None)
+    detector = detector or settings.detector
+    if threshold is None and contamination is None:
+        contamination = settings.contamination
+    if (threshold is None) == (contamination is None):
+        raise UnknownDetector("give a contamination or a threshold, not both")
+    if contamination is not None and not 0 <= contamination <= 0.5:
+        raise UnknownDetector(f"contamination must be in [0, 0.5], got {contamination}")
+    run = get_run(db, run_id)
+    report(0.1, f"scoring with {detector}")
+    signals, scores = score_arrays(load_arrays(settings.data_dir, run.sha256), detector,
+                                   run.model_clock_ns)
+    report(0.7, "windows")
+    flags = flag(scores, signals.valid, contamination=contamination, threshold=threshold)
+    found = windows(signals.t_ns, flags, scores, start_ns=run.start_ns, end_ns=run.end_ns)
+    params = {"contamination": contamination, "threshold": threshold, "window_ns": WINDOW_NS,
+              "odometry": signals.has_odometry,
+              "tradeoff": tradeoff(signals, scores, run.start_ns, run.end_ns)}
+    frames_in = int(inside(signals.t_ns, found).sum())
+    return _store(db, run_id, detector, params, len(signals.t_ns), frames_in, found)
+
+
+def _store(db, run_id, detector, params, frames, frames_in, found) -> Detection:
+    rng = np.random.default_rng(run_id)
+    with transaction(db):
+        db.execute("UPDATE detections SET active = 0 WHERE run_id = ?", [run_id])
+        db.execute("UPDATE items SET active = 0 WHERE run_id = ?", [run_id])
+        cur = db.execute("INSERT INTO detections (run_id, detector, params, frames, "
+                         "frames_in_items, active, created_at) VALUES (?, ?, ?, ?, ?, 1, ?)",
+                         [run_id, detector, json.dumps(params), frames, frames_in, utcnow()])
+        det_id = int(cur.lastrowid)
+        db.conn.executemany(
+            "INSERT INTO items (detection_id, run_id, start_ns, end_ns, score, kind, rank_random) "
+            "VALUES (?, ?, ?, ?, ?, 'anomaly', ?)",
+            [(det_id, run_id, a, b, s, float(rng.random())) for a, b, s in found])
+    return Detection(det_id, run_id, detector, params, frames, frames_in, found)
+
+
+def get_detection(db: sqlite_utils.Database, run_id: int) -> Detection:
+    """The active detection of a run, with its anomaly items."""
+    rows = list(db.query("SELECT * FROM detections WHERE run_id = ? AND active = 1", [run_id]))
+    if not rows:
+        get_run(db, run_id)
+        raise NotFound(f"run {run_id} has not been through detection yet", run_id=run_id)
+    d = rows[0]
+    items = [(r["start_ns"], r["end_ns"], r["score"]) for r in db.query(
+        "SELECT start_ns, end_ns, score FROM items WHERE detection_id = ? AND kind = 'anomaly' "
+        "ORDER BY start_ns", [d["id"]])]
+    return Detection(d["id"], run_id, d["detector"], json.loads(d["params"]), d["frames"],
+                     d["frames_in_items"], items)

@@ -1,0 +1,28 @@
+"""Detector evaluation against known slips (simulated ground truth): coverage vs effort."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from prepare.detect._features import RunSignals
+from prepare.detect._windows import coverage, effort_reduction, flag, windows
+
+
+def curve(signals: RunSignals, scores: np.ndarray, slip_events: list[tuple[int, int]], *,
+          start_ns: int, end_ns: int, grid) -> list[dict[str, float]]:
+    """(contamination, effort reduction, slip-event coverage, items) at each contamination."""
+    out = []
+    for c in grid:
+        w = windows(signals.t_ns, flag(scores, signals.valid, contamination=c), scores,
+                    start_ns=start_ns, end_ns=end_ns)
+        out.append({"contamination": c, "effort_reduction": effort_reduction(signals.t_ns, w),
+                    "coverage": coverage(slip_events, w), "items": len(w)})
+    return out
+
+
+def matched(points: list[dict[str, float]], effort: float) -> dict[str, float]:
+    """The point of a curve with the most coverage among those at effort reduction >= ``effort``."""
+    ok = [p for p in points if p["effort_reduction"] >= effort - 1e-12]
+    if not ok:
+        return {"contamination": 0.0, "effort_reduction": 1.0, "coverage": 0.0, "items": 0}
+    return max(ok, key=lambda p: (p["coverage"], p["effort_reduction"]))

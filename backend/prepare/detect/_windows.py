@@ -1,0 +1,77 @@
+"""From per-tick scores to review items: flag, centre a window on each flag, merge.
+
+Times are int64 ns on the log's clock; every range is half-open ``[start, end)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+WINDOW_NS = 1_000_000_000          # the paper's contingency window: 1 s centred on each flag
+
+
+def flag(scores: np.ndarray, valid: np.ndarray, *, contamination: float | None = None,
+         threshold: float | None = None) -> np.ndarray:
+    """Which ticks are anomalous: the top ``contamination`` share of valid ticks, or those
+    scoring above ``threshold`` (exactly one of the two)."""
+    if (contamination is None) == (threshold is None):
+        raise ValueError("give exactly one of contamination and threshold")
+    if contamination is not None:
+        if not 0.0 <= contamination <= 0.5:
+            raise ValueError(f"contamination must be in [0, 0.5], got {contamination}")
+        n = int(round(contamination * int(valid.sum())))
+        if n == 0:
+            return np.zeros(len(scores), bool)
+        threshold = float(np.sort(scores[valid])[-n])
+    return valid & (scores >= threshold)
+
+
+def windows(t_ns: np.ndarray, flags: np.ndarray, scores: np.ndarray, *, start_ns: int,
+            end_ns: int, window_ns: int = WINDOW_NS) -> list[tuple[int, int, float]]:
+    """Merged windows ``(start_ns, end_ns, max score)``, sorted, disjoint, inside the run."""
+    centres = t_ns[flags]
+    if centres.size == 0:
+        return []
+    lo = np.maximum(centres - window_ns // 2, start_ns)
+    hi = np.minimum(centres + window_ns // 2, end_ns)
+    out: list[tuple[int, int, float]] = []
+    cur_lo, cur_hi = int(lo[0]), int(hi[0])
+    for a, b in zip(lo[1:].tolist(), hi[1:].tolist()):
+        if a <= cur_hi:                      # touching or overlapping windows merge
+            cur_hi = max(cur_hi, b)
+        else:
+            out.append((cur_lo, cur_hi))
+            cur_lo, cur_hi = a, b
+    out.append((cur_lo, cur_hi))
+    return [(a, b, float(scores[(t_ns >= a) & (t_ns < b)].max(initial=0.0))) for a, b in out]
+
+
+def inside(t_ns: np.ndarray, ranges: list[tuple[int, int]] | np.ndarray) -> np.ndarray:
+    """Which times fall inside any of the sorted, disjoint half-open ranges."""
+    if len(ranges) == 0:
+        return np.zeros(len(t_ns), bool)
+    r = np.asarray([(a, b) for a, b, *_ in ranges], np.int64)
+    k = np.searchsorted(r[:, 0], t_ns, side="right") - 1
+    return (k >= 0) & (t_ns < r[np.clip(k, 0, None), 1])
+
+
+def effort_reduction(t_ns: np.ndarray, ranges) -> float:
+    """Share of frames (model-clock ticks) outside every review item, in [0, 1]."""
+    if len(t_ns) == 0:
+        return 1.0
+    return float(1.0 - inside(t_ns, ranges).mean())
+
+
+def events(t_ns: np.ndarray, flags: np.ndarray) -> list[tuple[int, int]]:
+    """Runs of True as ``[first, last]`` stamp pairs (for ground-truth slip events)."""
+    padded = np.concatenate([[False], flags.astype(bool), [False]])
+    edges = np.flatnonzero(padded[1:] != padded[:-1])
+    return [(int(t_ns[a]), int(t_ns[b - 1])) for a, b in zip(edges[::2], edges[1::2])]
+
+
+def coverage(slip_events: list[tuple[int, int]], ranges) -> float:
+    """Share of slip events whose midpoint lies inside a review item."""
+    if not slip_events:
+        return 1.0
+    mid = np.array([(a + b) // 2 for a, b in slip_events], np.int64)
+    return float(inside(mid, ranges).mean())

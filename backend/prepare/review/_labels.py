@@ -1,0 +1,164 @@
+"""Label events: append-only; the current label is the newest event no undo took back."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import sqlite3
+import time
+from typing import Any, Literal
+
+import sqlite_utils
+
+from prepare.db import transaction, utcnow
+from prepare.errors import Conflict, NotFound, PrepareError
+from prepare.robot import LEGS
+
+Verdict = Literal["slip", "no_slip", "unsure"]
+VERDICTS = ("slip", "no_slip", "unsure")
+ONSET_SLACK_NS = 1_000_000_000       # a slip's onset/offset may lie up to 1 s outside the item
+
+
+class BadLabel(PrepareError):
+    code = "bad_label"
+    http_status = 422
+
+
+@dataclasses.dataclass(frozen=True)
+class LabelIn:
+    """A label as submitted. Times in ns on the log's clock."""
+
+    verdict: str
+    item_id: int | None = None
+    run_id: int | None = None
+    start_ns: int | None = None
+    end_ns: int | None = None
+    onset_ns: int | None = None
+    offset_ns: int | None = None
+    legs: tuple[str, ...] = ()
+    comment: str = ""
+    client_ms: int | None = None
+    idempotency_key: str | None = None
+
+
+def _range(db, label: LabelIn) -> tuple[int, int, int, int | None]:
+    """(run_id, start_ns, end_ns, item_id) the label is about."""
+    if label.item_id is not None:
+        rows = list(db.query("SELECT run_id, start_ns, end_ns FROM items WHERE id = ?",
+                             [label.item_id]))
+        if not rows:
+            raise NotFound(f"item {label.item_id} does not exist", item_id=label.item_id)
+        r = rows[0]
+        return r["run_id"], r["start_ns"], r["end_ns"], label.item_id
+    if None in (label.run_id, label.start_ns, label.end_ns):
+        raise BadLabel("a label needs an item_id, or a run_id with start_ns and end_ns")
+    if label.end_ns <= label.start_ns:
+        raise BadLabel(f"end_ns={label.end_ns} must be after start_ns={label.start_ns}")
+    return int(label.run_id), int(label.start_ns), int(label.end_ns), None
+
+
+def _validate(label: LabelIn, start: int, end: int) -> None:
+    if label.verdict not in VERDICTS:
+        raise BadLabel(f"verdict {label.verdict!r} is not one of {', '.join(VERDICTS)}")
+    bad_legs = [leg for leg in label.legs if leg not in LEGS]
+    if bad_legs:
+        raise BadLabel(f"legs {bad_legs} are not among {', '.join(LEGS)}")
+    if label.verdict != "slip":
+        if label.onset_ns is not None or label.offset_ns is not None or label.legs:
+            raise BadLabel("onset, offset and legs belong to slip labels only")
+        return
+    onset = start if label.onset_ns is None else label.onset_ns
+    offset = end if label.offset_ns is None else label.offset_ns
+    if offset <= onset:
+        raise BadLabel(f"offset_ns={offset} must be after onset_ns={onset}")
+    if onset < start - ONSET_SLACK_NS or offset > end + ONSET_SLACK_NS:
+        raise BadLabel(f"the slip [{onset}, {offset}) reaches more than 1 s beyond the item "
+                       f"[{start}, {end})")
+
+
+def submit(db: sqlite_utils.Database, label: LabelIn, *, annotator: str,
+           role: str = "annotator") -> dict[str, Any]:
+    """Store a label event; a repeated idempotency key returns the first event unchanged."""
+    if label.idempotency_key:
+        again = list(db.query("SELECT * FROM label_events WHERE idempotency_key = ?",
+                              [label.idempotency_key]))
+        if again:
+            return event_dict(again[0])
+    run_id, start, end, item_id = _range(db, label)
+    _validate(label, start, end)
+    onset, offset = label.onset_ns, label.offset_ns
+    if label.verdict == "slip":
+        onset = start if onset is None else onset
+        offset = end if offset is None else offset
+    try:
+        with transaction(db):
+            server_ms = _lease_ms(db, item_id, annotator)
+            cur = db.execute(
+                "INSERT INTO label_events (run_id, item_id, start_ns, end_ns, verdict, onset_ns, "
+                "offset_ns, legs, comment, annotator, role, client_ms, server_ms, "
+                "idempotency_key, created_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                [run_id, item_id, start, end, label.verdict, onset, offset,
+                 json.dumps(sorted(set(label.legs))), label.comment, annotator, role,
+                 label.client_ms, server_ms, label.idempotency_key, utcnow()])
+            if item_id is not None:
+                db.execute("DELETE FROM leases WHERE item_id = ? AND annotator = ?",
+                           [item_id, annotator])
+    except sqlite3.IntegrityError as exc:
+        if "idempotency_key" in str(exc):
+            return submit(db, label, annotator=annotator, role=role)
+        if "FOREIGN KEY" in str(exc):
+            raise NotFound(f"run {run_id} does not exist", run_id=run_id) from None
+        raise
+    return get_event(db, int(cur.lastrowid))
+
+
+def _lease_ms(db, item_id: int | None, annotator: str) -> int | None:
+    if item_id is None:
+        return None
+    row = db.execute("SELECT claimed_at FROM leases WHERE item_id = ? AND annotator = ?",
+                     [item_id, annotator]).fetchone()
+    return int((time.time() - row[0]) * 1000) if row else None
+
+
+def undo(db: sqlite_utils.Database, event_id: int, *, annotator: str,
+         idempotency_key: str | None = None) -> dict[str, Any]:
+    """Take back one of the annotator's own label events (a new 'undone' event)."""
+    target = get_event(db, event_id)
+    if target["annotator"] != annotator:
+        raise Conflict(f"label event {event_id} is {target['annotator']}'s, not {annotator}'s")
+    if target["verdict"] == "undone":
+        raise Conflict(f"label event {event_id} is an undo itself")
+    if db.execute("SELECT 1 FROM label_events WHERE undoes = ?", [event_id]).fetchone():
+        raise Conflict(f"label event {event_id} has been undone already")
+    cur = db.execute(
+        "INSERT INTO label_events (run_id, item_id, start_ns, end_ns, verdict, annotator, role, "
+        "undoes, idempotency_key, created_at) VALUES (?, ?, ?, ?, 'undone', ?, ?, ?, ?, ?)",
+        [target["run_id"], target["item_id"], target["start_ns"], target["end_ns"], annotator,
+         target["role"], event_id, idempotency_key, utcnow()])
+    return get_event(db, int(cur.lastrowid))
+
+
+def event_dict(row: dict[str, Any]) -> dict[str, Any]:
+    out = dict(row)
+    out["legs"] = json.loads(out["legs"])
+    return out
+
+
+def get_event(db: sqlite_utils.Database, event_id: int) -> dict[str, Any]:
+    rows = list(db.query("SELECT * FROM label_events WHERE id = ?", [event_id]))
+    if not rows:
+        raise NotFound(f"label event {event_id} does not exist", event_id=event_id)
+    return event_dict(rows[0])
+
+
+def current_labels(db: sqlite_utils.Database, *, run_id: int | None = None,
+                   annotator: str | None = None) -> list[dict[str, Any]]:
+    where, args = [], []
+    if run_id is not None:
+        where.append("run_id = ?")
+        args.append(run_id)
+    if annotator is not None:
+        where.append("annotator = ?")
+        args.append(annotator)
+    sql = "SELECT * FROM current_labels" + (f" WHERE {' AND '.join(where)}" if where else "")
+    return [event_dict(r) for r in db.query(sql + " ORDER BY run_id, start_ns, id", args)]

@@ -1,0 +1,113 @@
+"""The annotation queue: claim the next item with a lease, release it, adjudicate.
+
+Two annotators never hold the same item (one lease row per item, claimed inside
+``BEGIN IMMEDIATE``); an expired lease frees the item. Items are compared with
+labels by time range, so labels given before a re-detection still count.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any, Literal
+
+import sqlite_utils
+
+from prepare.db import transaction
+from prepare.errors import NotFound, PrepareError
+
+Order = Literal["score", "time", "random", "uncertainty"]
+ORDERS: dict[str, str] = {
+    "score": "i.score DESC, i.id",
+    "time": "i.run_id, i.start_ns",
+    "random": "i.rank_random",
+    "uncertainty": "CASE WHEN i.p_slip IS NULL THEN 1 ELSE 0 END, ABS(i.p_slip - 0.5), i.score DESC",
+}
+
+_OVERLAP = "c.run_id = i.run_id AND c.start_ns < i.end_ns AND c.end_ns > i.start_ns"
+_LABELLERS = f"(SELECT COUNT(DISTINCT c.annotator) FROM current_labels c WHERE {_OVERLAP})"
+_FINAL = f"EXISTS (SELECT 1 FROM current_labels c WHERE {_OVERLAP} AND c.role IN ('lead', 'import'))"
+
+
+class BadQuery(PrepareError):
+    code = "bad_query"
+    http_status = 400
+
+
+def next_item(db: sqlite_utils.Database, *, annotator: str, order: str = "score",
+              run_id: int | None = None, site: str | None = None,
+              lease_s: float = 600.0) -> dict[str, Any] | None:
+    """Claim the next item for ``annotator`` (or the one they hold already); None if none left."""
+    if order not in ORDERS:
+        raise BadQuery(f"order {order!r} is not one of {', '.join(ORDERS)}")
+    now = time.time()
+    with transaction(db):
+        row = db.execute(
+            f"""SELECT i.id, i.run_id, i.start_ns, i.end_ns FROM items i JOIN runs r ON r.id = i.run_id
+            WHERE i.active = 1 AND (? IS NULL OR i.run_id = ?) AND (? IS NULL OR r.site = ?)
+              AND NOT EXISTS (SELECT 1 FROM leases l WHERE l.item_id = i.id
+                              AND l.expires_at > ? AND l.annotator != ?)
+              AND NOT EXISTS (SELECT 1 FROM current_labels c WHERE {_OVERLAP}
+                              AND (c.annotator = ? OR c.role IN ('lead', 'import')))
+              AND {_LABELLERS} < i.needs_labels
+            ORDER BY EXISTS (SELECT 1 FROM leases l WHERE l.item_id = i.id AND l.annotator = ?
+                             AND l.expires_at > ?) DESC, {ORDERS[order]}
+            LIMIT 1""",
+            [run_id, run_id, site, site, now, annotator, annotator, annotator, now]).fetchone()
+        if row is None:
+            return None
+        db.execute("INSERT INTO leases (item_id, annotator, claimed_at, expires_at) "
+                   "VALUES (?, ?, ?, ?) ON CONFLICT(item_id) DO UPDATE SET annotator = excluded."
+                   "annotator, claimed_at = CASE WHEN leases.annotator = excluded.annotator AND "
+                   "leases.expires_at > ? THEN leases.claimed_at ELSE excluded.claimed_at END, "
+                   "expires_at = excluded.expires_at",
+                   [row[0], annotator, now, now + lease_s, now])
+    return {"id": row[0], "run_id": row[1], "start_ns": row[2], "end_ns": row[3],
+            "lease_expires_at": now + lease_s}
+
+
+def release(db: sqlite_utils.Database, item_id: int, *, annotator: str) -> bool:
+    """Give an item back; True if the annotator held it."""
+    cur = db.execute("DELETE FROM leases WHERE item_id = ? AND annotator = ?", [item_id, annotator])
+    return cur.rowcount > 0
+
+
+def get_item(db: sqlite_utils.Database, item_id: int) -> dict[str, Any]:
+    rows = list(db.query("SELECT * FROM items WHERE id = ?", [item_id]))
+    if not rows:
+        raise NotFound(f"item {item_id} does not exist", item_id=item_id)
+    return rows[0]
+
+
+def item_states(db: sqlite_utils.Database, *, run_id: int | None = None) -> list[dict[str, Any]]:
+    """Every active item with its labels' outcome: verdict (or 'disputed'), reviewed, labellers."""
+    items = list(db.query("SELECT i.*, r.site FROM items i JOIN runs r ON r.id = i.run_id "
+                          "WHERE i.active = 1 AND (? IS NULL OR i.run_id = ?) ORDER BY i.id",
+                          [run_id, run_id]))
+    labels: dict[int, list[dict]] = {}
+    for lab in db.query("SELECT * FROM current_labels WHERE (? IS NULL OR run_id = ?)",
+                        [run_id, run_id]):
+        labels.setdefault(lab["run_id"], []).append(lab)
+    for item in items:
+        mine = [c for c in labels.get(item["run_id"], [])
+                if c["start_ns"] < item["end_ns"] and c["end_ns"] > item["start_ns"]]
+        item.update(_outcome(mine, item["needs_labels"]))
+    return items
+
+
+def _outcome(labels: list[dict], needs: int) -> dict[str, Any]:
+    final = [c for c in labels if c["role"] in ("lead", "import")]
+    if final:
+        return {"reviewed": True, "verdict": max(final, key=lambda c: c["id"])["verdict"],
+                "labels": labels}
+    annotators = {c["annotator"] for c in labels}
+    if len(annotators) < needs:
+        return {"reviewed": False, "verdict": None, "labels": labels}
+    verdicts = {c["verdict"] for c in labels}
+    verdict = verdicts.pop() if len(verdicts) == 1 else "disputed"
+    return {"reviewed": verdict != "disputed", "verdict": verdict, "labels": labels}
+
+
+def adjudication_queue(db: sqlite_utils.Database) -> list[dict[str, Any]]:
+    """Double-labelled items whose annotators disagree and no lead has decided."""
+    return [{k: v for k, v in i.items() if k != "rank_random"}
+            for i in item_states(db) if i["verdict"] == "disputed"]

@@ -1,0 +1,47 @@
+"""Blind audits of "normal" time and double labelling, added after each detection.
+
+Audit windows are 1 s windows drawn uniformly from the time outside anomaly
+items; they enter the queue like any item (annotators cannot tell), so the
+detector's miss rate is measured rather than assumed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import sqlite_utils
+
+from prepare.db import transaction
+from prepare.detect import WINDOW_NS, Detection
+from prepare.ingest import get_run
+
+
+def normal_windows(start_ns: int, end_ns: int, items: list[tuple[int, int, float]],
+                   window_ns: int = WINDOW_NS) -> list[tuple[int, int]]:
+    """Every whole 1 s window of ``[start_ns, end_ns)`` that touches no item."""
+    out, cursor = [], start_ns
+    for a, b, *_ in sorted(items) + [(end_ns, end_ns)]:
+        while cursor + window_ns <= a:
+            out.append((cursor, cursor + window_ns))
+            cursor += window_ns
+        cursor = max(cursor, b)
+    return out
+
+
+def add_audits_and_doubles(db: sqlite_utils.Database, detection: Detection, *,
+                           audit_share: float, double_share: float, seed: int = 0) -> dict:
+    """Add audit items and mark items for double labelling; returns what was done."""
+    run = get_run(db, detection.run_id)
+    rng = np.random.default_rng([seed, detection.id])
+    normal = normal_windows(run.start_ns, run.end_ns, detection.windows)
+    n_audit = int(round(audit_share * len(normal)))
+    chosen = sorted(rng.choice(len(normal), n_audit, replace=False).tolist()) if n_audit else []
+    with transaction(db):
+        db.conn.executemany(
+            "INSERT INTO items (detection_id, run_id, start_ns, end_ns, score, kind, rank_random) "
+            "VALUES (?, ?, ?, ?, 0, 'audit', ?)",
+            [(detection.id, run.id, *normal[i], float(rng.random())) for i in chosen])
+        ids = [r[0] for r in db.execute("SELECT id FROM items WHERE detection_id = ? ORDER BY id",
+                                        [detection.id]).fetchall()]
+        doubles = [i for i in ids if rng.random() < double_share]
+        db.conn.executemany("UPDATE items SET needs_labels = 2 WHERE id = ?", [(i,) for i in doubles])
+    return {"normal_windows": len(normal), "audits": n_audit, "doubles": len(doubles)}

@@ -1,0 +1,131 @@
+"""Stats for leads: effort reduction, review progress, audited detector recall, agreement, throughput.
+
+Reads across the stages (runs, detections, items, labels); writes nothing.
+
+*Effort reduction* = model-clock frames outside anomaly items / all frames.
+*Detector recall* is estimated from blind audits of "normal" time: with a miss
+rate ``p`` = audit windows holding a slip / audit windows reviewed (Wilson 95%
+interval), the slips missed are ``p`` x the run's normal windows, and recall =
+slip items found / (found + missed).
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+from collections import defaultdict
+from typing import Any
+
+import numpy as np
+import sqlite_utils
+
+from prepare.review import item_states
+from prepare.review._sampling import normal_windows
+
+__all__ = ["cohen_kappa", "compute_stats", "wilson"]
+
+
+def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion (95% by default)."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def cohen_kappa(a: list[str], b: list[str]) -> float | None:
+    """Cohen's kappa of two raters' labels of the same items (None when undefined)."""
+    if not a:
+        return None
+    cats = sorted(set(a) | set(b))
+    observed = sum(x == y for x, y in zip(a, b)) / len(a)
+    expected = sum((a.count(c) / len(a)) * (b.count(c) / len(b)) for c in cats)
+    return 1.0 if expected == 1 else (observed - expected) / (1 - expected)
+
+
+def _group(items: list[dict], runs: dict[int, dict], normal: dict[int, int]) -> dict[str, Any]:
+    anomaly = [i for i in items if i["kind"] == "anomaly"]
+    audits = [i for i in items if i["kind"] == "audit" and i["reviewed"]]
+    frames = sum(r["frames"] for r in runs.values())
+    inside = sum(r["frames_in_items"] for r in runs.values())
+    reviewed = [i for i in anomaly if i["reviewed"]]
+    found = sum(i["verdict"] == "slip" for i in reviewed)
+    audit_slips = sum(i["verdict"] == "slip" for i in audits)
+    n_normal = sum(normal.values())
+    out = {"runs": len(runs), "frames": frames, "frames_in_items": inside,
+           "effort_reduction": 1 - inside / frames if frames else None,
+           "items": len(anomaly), "items_reviewed": len(reviewed),
+           "items_left": len(anomaly) - len(reviewed), "confirmed_slips": found + audit_slips,
+           "slip_share_of_anomalies": found / len(reviewed) if reviewed else None,
+           "disputed": sum(i["verdict"] == "disputed" for i in items),
+           "audits": {"reviewed": len(audits), "with_slip": audit_slips,
+                      "miss_rate_per_window": audit_slips / len(audits) if audits else None}}
+    out["detector_recall"] = _recall(found, audit_slips, len(audits), n_normal)
+    return out
+
+
+def _recall(found: int, audit_slips: int, audited: int, n_normal: int) -> dict[str, Any]:
+    if audited == 0:
+        return {"estimate": None, "ci95": None, "why": "no audit window reviewed yet"}
+    lo, hi = wilson(audit_slips, audited)
+    p = audit_slips / audited
+
+    def recall(rate: float) -> float | None:
+        total = found + rate * n_normal
+        return found / total if total > 0 else None
+    return {"estimate": recall(p), "ci95": [recall(hi), recall(lo)],
+            "missed_estimate": p * n_normal}
+
+
+def _annotators(db: sqlite_utils.Database, items: list[dict]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    rows = list(db.query("SELECT annotator, COUNT(*) n, MIN(created_at) first, MAX(created_at) "
+                         "last, group_concat(COALESCE(server_ms, client_ms)) times FROM "
+                         "current_labels WHERE role = 'annotator' GROUP BY annotator"))
+    for r in rows:
+        times = [int(t) for t in (r["times"] or "").split(",") if t]
+        busy_h = sum(times) / 3.6e6 if times else 0
+        out[r["annotator"]] = {"labels": r["n"],
+                               "items_per_hour": r["n"] / busy_h if busy_h > 0 else None,
+                               "median_decision_s": float(np.median(times)) / 1000 if times else None}
+    pairs: dict[tuple[str, str], tuple[list, list]] = defaultdict(lambda: ([], []))
+    for item in items:
+        by = {c["annotator"]: c["verdict"] for c in item["labels"] if c["role"] == "annotator"}
+        for x, y in itertools.combinations(sorted(by), 2):
+            pairs[(x, y)][0].append(by[x])
+            pairs[(x, y)][1].append(by[y])
+    kappa = [{"annotators": list(k), "items": len(a), "kappa": cohen_kappa(a, b)}
+             for k, (a, b) in sorted(pairs.items())]
+    return {"per_annotator": out, "kappa": kappa}
+
+
+def compute_stats(db: sqlite_utils.Database, *, annotator: str | None = None) -> dict[str, Any]:
+    """Stats per run, per site and overall (and one annotator's own, when given)."""
+    runs = {r["run_id"]: r for r in db.query(
+        "SELECT d.run_id, d.frames, d.frames_in_items, r.site, r.start_ns, r.end_ns, r.file_name "
+        "FROM detections d JOIN runs r ON r.id = d.run_id WHERE d.active = 1")}
+    items = item_states(db)
+    normal = {}
+    for run_id, r in runs.items():
+        anomalies = [(i["start_ns"], i["end_ns"]) for i in items
+                     if i["run_id"] == run_id and i["kind"] == "anomaly"]
+        normal[run_id] = len(normal_windows(r["start_ns"], r["end_ns"], anomalies))
+    per_run = {rid: {"file_name": r["file_name"], "site": r["site"],
+                     **_group([i for i in items if i["run_id"] == rid], {rid: r},
+                              {rid: normal[rid]})} for rid, r in runs.items()}
+    sites = sorted({r["site"] or "" for r in runs.values()})
+    per_site = {}
+    for site in sites:
+        ids = {rid for rid, r in runs.items() if (r["site"] or "") == site}
+        per_site[site or "(none)"] = _group([i for i in items if i["run_id"] in ids],
+                                            {k: runs[k] for k in ids}, {k: normal[k] for k in ids})
+    people = _annotators(db, items)
+    out = {"overall": _group(items, runs, normal), "per_run": per_run, "per_site": per_site,
+           **people}
+    if annotator is not None:
+        out = {"annotator": annotator, "own": people["per_annotator"].get(annotator, {}),
+               "items_left": out["overall"]["items_left"]}
+    return json.loads(json.dumps(out, default=float))
