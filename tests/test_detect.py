@@ -39,6 +39,7 @@ def test_items_are_inside_the_run_sorted_and_disjoint(run, c):
     found = windows(t, flags, scores, start_ns=start, end_ns=end)
     for a, b, s in found:
         assert start <= a < b <= end
+        assert s == scores[(t >= a) & (t < b)].max(initial=0.0)
     for (a1, b1, _), (a2, b2, _) in zip(found, found[1:]):
         assert b1 < a2
     er = effort_reduction(t, found)

@@ -1,8 +1,12 @@
 """The public surface is pinned: a change to it is a deliberate change to this test."""
 
 import prepare
+import prepare.detect
 import prepare.ingest
+import prepare.review
 import prepare.robot
+import prepare.simulate
+import prepare.stats
 
 
 def test_public_names():
@@ -13,7 +17,21 @@ def test_public_names():
         "FORMATS", "IngestResult", "LogData", "Run", "RunArrays", "get_run", "ingest_file",
         "list_runs", "load_arrays", "model_clock", "read_log", "sha256_file", "sniff_format",
         "sweep_orphans"])
-    for module in (prepare, prepare.ingest, prepare.robot):
+    assert sorted(prepare.detect.__all__) == sorted([
+        "DEFAULT_DETECTOR", "DETECTORS", "Detection", "RunSignals", "WINDOW_NS", "coverage",
+        "detect_run", "effort_reduction", "events", "flag", "get_detection", "inside",
+        "score_arrays", "tradeoff", "windows"])
+    assert sorted(prepare.review.__all__) == sorted([
+        "FORMATS", "ORDERS", "VERDICTS", "BadLabel", "LabelIn", "add_audits_and_doubles",
+        "adjudication_queue", "confirmed_slips", "current_labels", "export", "get_event",
+        "get_item", "import_csv", "item_states", "next_item", "normal_windows", "release",
+        "submit", "undo"])
+    assert prepare.stats.__all__ == ["cohen_kappa", "compute_stats", "wilson"]
+    assert sorted(prepare.simulate.__all__) == sorted([
+        "LOAD_N", "SLIP_MIN_S", "SLIP_SPEED_MPS", "STANCE_MIN_S", "SURFACES", "TERRAINS",
+        "SimResult", "load_truth", "simulate"])
+    for module in (prepare, prepare.ingest, prepare.robot, prepare.detect, prepare.review,
+                   prepare.stats, prepare.simulate):
         for name in module.__all__:
             assert getattr(module, name) is not None
 
@@ -21,8 +39,9 @@ def test_public_names():
 def test_doctests_run():
     import doctest
 
+    import prepare.detect as detect
     import prepare.ingest as ingest
     import prepare.robot.joints as joints
-    for module in (joints, ingest):
+    for module in (joints, ingest, detect):
         result = doctest.testmod(module)
         assert result.attempted > 0 and result.failed == 0

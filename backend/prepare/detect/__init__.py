@@ -21,7 +21,7 @@ import sqlite_utils
 
 from prepare.db import transaction, utcnow
 from prepare.detect._features import RunSignals, run_signals
-from prepare.detect._scorers import DEFAULT_DETECTOR, DETECTORS
+from prepare.detect._scorers import DEFAULT_DETECTOR, DETECTORS, NEEDS_KINEMATICS
 from prepare.detect._windows import (
     WINDOW_NS,
     coverage,
@@ -78,7 +78,8 @@ def score_arrays(arrays: dict[str, np.ndarray], detector: str,
     if detector not in DETECTORS:
         raise UnknownDetector(f"unknown detector {detector!r}; expected one of "
                               f"{', '.join(sorted(DETECTORS))}", detector=detector)
-    signals = run_signals(arrays, LegGeometry.from_model(load_spot()), period_ns)
+    geo = LegGeometry.from_model(load_spot()) if detector in NEEDS_KINEMATICS else None
+    signals = run_signals(arrays, geo, period_ns)
     return signals, DETECTORS[detector](signals)
 
 

@@ -83,12 +83,18 @@ def foot_slip_speed(geo: LegGeometry, raw_t: np.ndarray, joints: np.ndarray,
     return np.where(loaded & (count >= 2), speed, 0.0), False
 
 
-def run_signals(arrays: dict[str, np.ndarray], geo: LegGeometry, period_ns: int) -> RunSignals:
+def run_signals(arrays: dict[str, np.ndarray], geo: LegGeometry | None,
+                period_ns: int) -> RunSignals:
+    """Scorer inputs; without ``geo`` the kinematic cues are left at zero (not computed)."""
+    ticks = np.asarray(arrays["model_t_ns"])
+    odom = len(arrays["base_t_ns"]) >= 2
+    if geo is None:
+        return RunSignals(ticks, np.asarray(arrays["model_valid"]),
+                          np.asarray(arrays["model_values"]), np.zeros((len(ticks), 4)), odom)
     raw_t = np.asarray(arrays["raw_t_ns"])
     raw = np.asarray(arrays["raw_values"])
     speed, odom = foot_slip_speed(geo, raw_t, raw[:, :12], np.asarray(arrays["base_t_ns"]),
                                   np.asarray(arrays["base_pose"]), raw[:, 26:36:3])
-    ticks = np.asarray(arrays["model_t_ns"])
     pooled = _pool_max(raw_t, speed, ticks, period_ns)
     return RunSignals(ticks, np.asarray(arrays["model_valid"]), np.asarray(arrays["model_values"]),
                       pooled, odom)

@@ -32,13 +32,17 @@ def _standardise(x: np.ndarray) -> np.ndarray:
     return np.nan_to_num((x - mu) / np.where(sd > 0, sd, 1.0))
 
 
-def paper(signals: RunSignals) -> np.ndarray:
-    """Isolation forest over the standardised signals (the paper's detector)."""
+def _forest(signals: RunSignals, trees: int) -> np.ndarray:
     from sklearn.ensemble import IsolationForest
 
     x = _standardise(signals.signals)
-    forest = IsolationForest(n_estimators=100, random_state=SEED, n_jobs=1).fit(x)
+    forest = IsolationForest(n_estimators=trees, random_state=SEED, n_jobs=1).fit(x)
     return -forest.score_samples(x)          # sklearn: lower is more abnormal
+
+
+def paper(signals: RunSignals) -> np.ndarray:
+    """Isolation forest (100 trees) over the standardised signals (the paper's detector)."""
+    return _forest(signals, 100)
 
 
 def _window_max(x: np.ndarray, half: int) -> np.ndarray:
@@ -55,11 +59,12 @@ def kinematic(signals: RunSignals) -> np.ndarray:
 
 def combined(signals: RunSignals) -> np.ndarray:
     k = kinematic(signals)
-    p = paper(signals)
+    p = _forest(signals, 50)          # half the trees: the forest only refines the ranking
     scale = np.percentile(k, 99) if np.any(k > 0) else 1.0
     p_unit = (p - p.min()) / max(float(np.ptp(p)), 1e-12)
     return k / max(scale, 1e-12) + p_unit
 
 
 DETECTORS: dict[str, Scorer] = {"paper": paper, "kinematic": kinematic, "combined": combined}
+NEEDS_KINEMATICS = {"kinematic", "combined"}      # the others skip forward kinematics
 DEFAULT_DETECTOR = "combined"

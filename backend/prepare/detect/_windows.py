@@ -34,16 +34,18 @@ def windows(t_ns: np.ndarray, flags: np.ndarray, scores: np.ndarray, *, start_ns
         return []
     lo = np.maximum(centres - window_ns // 2, start_ns)
     hi = np.minimum(centres + window_ns // 2, end_ns)
-    out: list[tuple[int, int, float]] = []
-    cur_lo, cur_hi = int(lo[0]), int(hi[0])
-    for a, b in zip(lo[1:].tolist(), hi[1:].tolist()):
-        if a <= cur_hi:                      # touching or overlapping windows merge
-            cur_hi = max(cur_hi, b)
-        else:
-            out.append((cur_lo, cur_hi))
-            cur_lo, cur_hi = a, b
-    out.append((cur_lo, cur_hi))
-    return [(a, b, float(scores[(t_ns >= a) & (t_ns < b)].max(initial=0.0))) for a, b in out]
+    # centres are sorted, so a window starts a new item when it begins after every earlier end
+    reach = np.maximum.accumulate(hi)
+    new = np.concatenate([[True], lo[1:] > reach[:-1]])
+    first = np.flatnonzero(new)
+    starts = lo[first]
+    ends = np.maximum.reduceat(hi, first)
+    a = np.searchsorted(t_ns, starts)
+    b = np.searchsorted(t_ns, ends)
+    padded = np.concatenate([scores, [0.0]])
+    bounds = np.minimum(np.column_stack([a, b]).ravel(), len(scores))   # a0 b0 a1 b1 ...
+    best = np.where(b > a, np.maximum.reduceat(padded, bounds)[::2], 0.0)
+    return list(zip(starts.tolist(), ends.tolist(), best.astype(float).tolist()))
 
 
 def inside(t_ns: np.ndarray, ranges: list[tuple[int, int]] | np.ndarray) -> np.ndarray:
