@@ -229,3 +229,19 @@ def test_any_schema_with_name_and_position_is_read(db, settings, tmp_path):
     run = ingest_file(db, settings, path).run
     assert run.source_topic == "/legs" and run.samples == 30
     assert run.signals_derived == [f"{j}.velocity" for j in JOINTS]
+
+
+def test_a_joint_state_channel_in_an_unknown_encoding_is_named(db, settings, tmp_path):
+    from prepare.errors import UndecodableEncoding
+
+    path = tmp_path / "proto.mcap"
+    with path.open("wb") as f:
+        w = Writer(f)
+        w.start("", "t")
+        sid = w.register_schema("sensor_msgs/msg/JointState", "protobuf", b"")
+        cid = w.register_channel("/joint_states", "protobuf", sid)
+        w.add_message(cid, 1, b"\x08\x01", 1)
+        w.finish()
+    with pytest.raises(UndecodableEncoding, match="'protobuf'.*expected cdr"):
+        ingest_file(db, settings, path)
+    assert _nothing_left(settings, db)

@@ -132,7 +132,7 @@ def _check_mapping(mapped: set[str], unmapped: set[str], warnings: list[str]) ->
 def base_pose(contents: Contents, warnings: list[str]) -> tuple[np.ndarray, np.ndarray]:
     odom = [c for c in contents.channels if c.role == "odometry" and c.datas]
     if not odom:
-        return np.zeros(0, np.int64), np.zeros((0, 7))
+        return _tf_pose(contents, warnings)
     ch = max(odom, key=lambda c: len(c.datas))
     try:
         parsed = [parse_odometry(d, ch.encoding) for d in ch.datas]
@@ -142,6 +142,22 @@ def base_pose(contents: Contents, warnings: list[str]) -> tuple[np.ndarray, np.n
     stamps = np.array([s for s, _ in parsed], np.int64)
     stamps = np.where(stamps == 0, np.asarray(ch.log_times, np.int64), stamps)
     return stamps, np.stack([p for _, p in parsed])
+
+
+def _tf_pose(contents: Contents, warnings: list[str]) -> tuple[np.ndarray, np.ndarray]:
+    from prepare.ingest._tf import base_pose_from_tf
+
+    msgs = [(d, c.encoding) for c in contents.channels if c.role == "tf" for d in c.datas]
+    if not msgs:
+        return np.zeros(0, np.int64), np.zeros((0, 7))
+    try:
+        stamps, pose, chain = base_pose_from_tf(msgs)
+    except CorruptLog as exc:
+        warnings.append(f"base pose from /tf ignored: {exc.message}")
+        return np.zeros(0, np.int64), np.zeros((0, 7))
+    if chain:
+        warnings.append(f"base pose from the TF chain {chain}")
+    return stamps, pose
 
 
 def assemble(contents: Contents, joint_map: dict[str, str] | None) -> LogData:

@@ -7,6 +7,7 @@ import json
 
 JOINT_STATE_TYPES = {"sensor_msgs/msg/JointState", "sensor_msgs/JointState"}
 ODOMETRY_TYPES = {"nav_msgs/msg/Odometry", "nav_msgs/Odometry"}
+TF_TYPES = {"tf2_msgs/msg/TFMessage", "tf2_msgs/TFMessage"}
 
 
 @dataclasses.dataclass
@@ -23,11 +24,13 @@ class Channel:
 
     @property
     def role(self) -> str | None:
-        """``joint_state``, ``odometry`` or None (a channel we do not read)."""
+        """``joint_state``, ``odometry``, ``tf`` or None (a channel we do not read)."""
         if self.type in JOINT_STATE_TYPES or _has_name_and_position(self):
             return "joint_state"
         if self.type in ODOMETRY_TYPES:
             return "odometry"
+        if self.type in TF_TYPES:
+            return "tf"
         return None
 
     def describe(self) -> str:
