@@ -3,6 +3,7 @@
 import prepare
 import prepare.detect
 import prepare.ingest
+import prepare.replay
 import prepare.review
 import prepare.robot
 import prepare.simulate
@@ -27,6 +28,8 @@ def test_public_names():
         "get_item", "import_csv", "item_states", "next_item", "normal_windows", "release",
         "submit", "undo"])
     assert prepare.stats.__all__ == ["cohen_kappa", "compute_stats", "wilson"]
+    assert prepare.replay.__all__ == ["CONTEXT_NS", "ReplayData", "ReplayManager",
+                                      "ReplaySession", "SpotScene"]
     assert sorted(prepare.simulate.__all__) == sorted([
         "LOAD_N", "SLIP_MIN_S", "SLIP_SPEED_MPS", "STANCE_MIN_S", "SURFACES", "TERRAINS",
         "SimResult", "load_truth", "simulate"])

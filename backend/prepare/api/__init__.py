@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
 from typing import Any
 
 from fastapi import FastAPI
 from fastapi.staticfiles import StaticFiles
 
 import prepare
-from prepare.api import errors, jobs, review, runs
+from prepare.api import errors, jobs, replay, review, runs
 from prepare.db import connect
 from prepare.settings import REPO_ROOT, Settings
 
@@ -21,13 +22,22 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     """The app for ``settings`` (default: from the environment); migrates the database."""
     settings = settings or Settings.from_env()
     connect(settings, migrate=True).close()
-    app = FastAPI(title="PrePARE Annotator", version=prepare.__version__,
+    from prepare.replay import ReplayManager
+
+    @contextlib.asynccontextmanager
+    async def lifespan(app: FastAPI):
+        yield
+        app.state.replay.close_all()
+
+    app = FastAPI(title="PrePARE Annotator", version=prepare.__version__, lifespan=lifespan,
                   description="Slip labels and slip predictors from legged-robot logs.")
     app.state.settings = settings
+    app.state.replay = ReplayManager(settings)
     errors.install(app)
     app.include_router(runs.router)
     app.include_router(jobs.router)
     app.include_router(review.router)
+    app.include_router(replay.router)
 
     @app.get("/api/health", tags=["meta"], summary="Liveness and version")
     def health() -> dict[str, Any]:

@@ -1,0 +1,108 @@
+"""Routes for replay sessions and the shared time cursor (a websocket)."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+from typing import Any
+
+from fastapi import APIRouter, Request, WebSocket, WebSocketDisconnect
+from pydantic import BaseModel
+
+from prepare.api.deps import DbDep
+from prepare.errors import PrepareError
+from prepare.review import get_item
+
+router = APIRouter(prefix="/api/replay", tags=["replay"])
+
+
+class SessionIn(BaseModel):
+    item_id: int | None = None
+    run_id: int | None = None
+    start_ns: int | None = None
+    end_ns: int | None = None
+    onset_ns: int | None = None
+
+
+class CursorIn(BaseModel):
+    t_ns: int
+
+
+def _describe(session) -> dict[str, Any]:
+    d = session.data
+    return {"id": session.id, "run_id": session.run_id, "port": session.port,
+            "item": {"start_ns": session.item[0], "end_ns": session.item[1]},
+            "start_ns": int(d.t_ns[0]), "end_ns": int(d.t_ns[-1]) + 1,
+            "cursor_ns": session.cursor_ns, "playing": session.playing,
+            "has_odometry": d.has_odometry, "clients": len(session.clients)}
+
+
+@router.post("/sessions", status_code=201, summary="Open a 3D replay of an item or a range")
+def open_session(body: SessionIn, request: Request, db: DbDep) -> dict[str, Any]:
+    if body.item_id is not None:
+        item = get_item(db, body.item_id)
+        run_id, start, end = item["run_id"], item["start_ns"], item["end_ns"]
+    elif None not in (body.run_id, body.start_ns, body.end_ns):
+        run_id, start, end = body.run_id, body.start_ns, body.end_ns
+    else:
+        raise PrepareError("give an item_id, or a run_id with start_ns and end_ns")
+    session = request.app.state.replay.open(db, run_id=run_id, start_ns=start, end_ns=end,
+                                            onset_ns=body.onset_ns)
+    return _describe(session)
+
+
+@router.get("/sessions/{session_id}", summary="A replay session's state")
+def get_session(session_id: str, request: Request) -> dict[str, Any]:
+    return _describe(request.app.state.replay.get(session_id))
+
+
+@router.post("/sessions/{session_id}/cursor", summary="Move the replay's time cursor")
+def move_cursor(session_id: str, body: CursorIn, request: Request) -> dict[str, Any]:
+    session = request.app.state.replay.get(session_id)
+    session.set_cursor(body.t_ns, source="page")
+    return {"cursor_ns": session.cursor_ns}
+
+
+@router.delete("/sessions/{session_id}", summary="Close a replay session")
+def close_session(session_id: str, request: Request) -> dict[str, Any]:
+    request.app.state.replay.get(session_id)
+    request.app.state.replay.close(session_id)
+    return {"closed": session_id}
+
+
+@router.websocket("/sessions/{session_id}/cursor")
+async def cursor_socket(websocket: WebSocket, session_id: str) -> None:
+    """Both ways: the page sends ``{"t_ns": ...}``; viser's moves come back the same way."""
+    manager = websocket.app.state.replay
+    try:
+        session = manager.get(session_id)
+    except PrepareError as exc:
+        await websocket.close(code=4404, reason=exc.message[:100])
+        return
+    await websocket.accept()
+    loop = asyncio.get_running_loop()
+    queue: asyncio.Queue = asyncio.Queue()
+
+    def listener(t_ns: int, source: str) -> None:
+        if source != "page":
+            loop.call_soon_threadsafe(queue.put_nowait, {"t_ns": t_ns, "source": source})
+
+    session.listeners.append(listener)
+
+    async def pump() -> None:
+        while True:
+            await websocket.send_text(json.dumps(await queue.get()))
+
+    sender = asyncio.create_task(pump())
+    try:
+        while True:
+            msg = json.loads(await websocket.receive_text())
+            if isinstance(msg, dict) and isinstance(msg.get("t_ns"), int):
+                await asyncio.to_thread(session.set_cursor, msg["t_ns"], source="page")
+                await websocket.send_text(json.dumps({"ack": msg.get("seq"),
+                                                      "t_ns": session.cursor_ns}))
+    except (WebSocketDisconnect, json.JSONDecodeError):
+        pass
+    finally:
+        sender.cancel()
+        session.listeners.remove(listener)

@@ -1,0 +1,163 @@
+"""The Spot model in a viser scene: one frame per MuJoCo body, its visual geoms as child meshes.
+
+Poses come from ``mj_kinematics`` and are streamed per body (never whole meshes) inside
+``atomic()``, so one update moves the robot at once.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+from prepare.robot.model import SpotModel
+
+SPEED_RED_MPS = 0.5            # a loaded foot this fast is drawn fully red
+NOMINAL_HEIGHT_M = 0.46        # base height when the log has no odometry
+
+
+def _geom_mesh(model, gid: int) -> tuple[np.ndarray, np.ndarray] | None:
+    import mujoco
+
+    kind = int(model.geom_type[gid])
+    g = mujoco.mjtGeom
+    if kind == int(g.mjGEOM_MESH):
+        mid = model.geom_dataid[gid]
+        v0, nv = model.mesh_vertadr[mid], model.mesh_vertnum[mid]
+        f0, nf = model.mesh_faceadr[mid], model.mesh_facenum[mid]
+        return model.mesh_vert[v0:v0 + nv].copy(), model.mesh_face[f0:f0 + nf].copy()
+    size = model.geom_size[gid]
+    if kind == int(g.mjGEOM_BOX):
+        import itertools
+        corners = np.array(list(itertools.product(*[(-s, s) for s in size])))
+        faces = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                          [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+        return corners, faces
+    if kind in (int(g.mjGEOM_SPHERE), int(g.mjGEOM_CAPSULE), int(g.mjGEOM_CYLINDER)):
+        return _capsule(size[0], 0.0 if kind == int(g.mjGEOM_SPHERE) else size[1])
+    return None
+
+
+MAX_FACES = 600            # per mesh: software WebGL must still draw 30 frames/s
+
+
+def decimate(vertices: np.ndarray, faces: np.ndarray, max_faces: int = MAX_FACES):
+    """Vertex clustering: merge vertices on a grid that doubles until at most ``max_faces``."""
+    cell, v, f = 0.004, vertices, faces
+    while len(f) > max_faces and cell < 1.0:
+        keys = np.floor(vertices / cell).astype(np.int64)
+        uniq, inverse = np.unique(keys, axis=0, return_inverse=True)
+        inverse = inverse.ravel()
+        v = np.zeros((len(uniq), 3))
+        np.add.at(v, inverse, vertices)
+        v /= np.bincount(inverse, minlength=len(uniq))[:, None]
+        f = inverse[faces]
+        f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])]
+        cell *= 2
+    return v, f
+
+
+@functools.lru_cache(maxsize=4)
+def robot_meshes(source: str) -> tuple:
+    """(geom, body, vertices, faces, colour) to draw, decimated once per model."""
+    from prepare.robot.model import load_spot
+
+    m = load_spot(source).model
+    out = []
+    for g in visual_geoms(m):
+        mesh = _geom_mesh(m, g)
+        if mesh is not None:
+            out.append((g, int(m.geom_bodyid[g]), *decimate(*mesh), _color(m, g)))
+    return tuple(out)
+
+
+def _capsule(radius: float, half: float, n: int = 12) -> tuple[np.ndarray, np.ndarray]:
+    """A coarse capsule along z (a sphere when ``half`` is 0)."""
+    rings = []
+    for k in range(n + 1):
+        phi = np.pi * k / n
+        z = radius * np.cos(phi) + (half if k <= n // 2 else -half)
+        r = radius * np.sin(phi)
+        rings.append([(r * np.cos(a), r * np.sin(a), z)
+                      for a in np.linspace(0, 2 * np.pi, n, endpoint=False)])
+    verts = np.array(rings).reshape(-1, 3)
+    faces = []
+    for k in range(n):
+        for j in range(n):
+            a, b = k * n + j, k * n + (j + 1) % n
+            faces += [[a, a + n, b], [b, a + n, b + n]]
+    return verts, np.array(faces)
+
+
+def _color(model, gid: int) -> tuple[int, int, int]:
+    mat = model.geom_matid[gid]
+    rgba = model.mat_rgba[mat] if mat >= 0 else model.geom_rgba[gid]
+    return tuple(int(255 * c) for c in rgba[:3])
+
+
+def visual_geoms(model) -> list[int]:
+    """Geoms to draw: Menagerie's visual group (2), or every geom of a model without one."""
+    groups = set(model.geom_group.tolist())
+    wanted = 2 if 2 in groups else None
+    return [g for g in range(model.ngeom) if model.geom_bodyid[g] > 0
+            and (wanted is None or model.geom_group[g] == wanted)]
+
+
+class SpotScene:
+    """Spot's bodies in a viser scene (a server's or one client's), posed from joint angles."""
+
+    def __init__(self, scene, spot: SpotModel, *, prefix: str = "/spot") -> None:
+        import mujoco
+
+        self.scene, self.spot, self.prefix = scene, spot, prefix
+        self.data = mujoco.MjData(spot.model)
+        m = spot.model
+        self.body_names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b)
+                           for b in range(m.nbody)]
+        self.frames = {}
+        for b in range(1, m.nbody):
+            self.frames[b] = scene.add_frame(f"{prefix}/{self.body_names[b]}", show_axes=False)
+        for g, b, verts, faces, color in robot_meshes(spot.source):
+            scene.add_mesh_simple(f"{prefix}/{self.body_names[b]}/g{g}", verts, faces,
+                                  color=color, position=m.geom_pos[g], wxyz=m.geom_quat[g],
+                                  cast_shadow=False, receive_shadow=False)
+        self.feet = [scene.add_icosphere(f"{prefix}_feet/{n}", radius=0.045, color=(60, 200, 90))
+                     for n in ("fl", "fr", "hl", "hr")]
+        self.trails = [None] * 4
+
+    def pose(self, joints: np.ndarray, base: np.ndarray | None) -> np.ndarray:
+        """Run forward kinematics for (12,) joints and a (7,) base pose; body world poses."""
+        import mujoco
+
+        q = self.data.qpos
+        q[:] = 0
+        q[:7] = base if base is not None else (0, 0, NOMINAL_HEIGHT_M, 1, 0, 0, 0)
+        q[self.spot.qpos_adr] = joints
+        mujoco.mj_kinematics(self.spot.model, self.data)
+        return self.data.xpos.copy()
+
+    def update(self, joints: np.ndarray, base: np.ndarray | None, foot_speed: np.ndarray,
+               trail: np.ndarray | None = None) -> None:
+        """Move every body (call inside ``server.atomic()``); colour feet by speed [m/s]."""
+        self.pose(joints, base)
+        for b, frame in self.frames.items():
+            frame.position = self.data.xpos[b]
+            frame.wxyz = self.data.xquat[b]
+        feet = self.data.geom_xpos[self.spot.foot_geom]
+        for k, marker in enumerate(self.feet):
+            marker.position = feet[k]
+            red = float(np.clip(foot_speed[k] / SPEED_RED_MPS, 0, 1))
+            marker.color = (int(60 + 195 * red), int(200 * (1 - red)), int(90 * (1 - red)))
+        if trail is not None and len(trail) >= 2:
+            for k in range(4):
+                segs = np.stack([trail[:-1, k], trail[1:, k]], axis=1)
+                if self.trails[k] is None:
+                    self.trails[k] = self.scene.add_line_segments(
+                        f"{self.prefix}_trails/{k}", points=segs, colors=(250, 170, 40),
+                        line_width=2.0)
+                else:
+                    self.trails[k].points = segs
+
+    @property
+    def base_position(self) -> np.ndarray:
+        return self.data.xpos[self.spot.base_body].copy()

@@ -1,0 +1,169 @@
+"""A replay session: one review item (with context) shown by a viser server on loopback.
+
+Each browser that connects gets its own robot and controls (viser per-client handles).
+The session holds one time cursor shared with the review page: the page moves it through
+:meth:`ReplaySession.set_cursor`; playing or scrubbing in viser calls the listeners.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+import uuid
+from collections.abc import Callable
+
+import numpy as np
+
+from prepare.robot.kinematics import LegGeometry, feet_in_world
+from prepare.robot.model import load_spot
+
+CONTEXT_NS = 2_000_000_000       # shown before and after the item
+FPS = 30
+TRAIL_NS = 500_000_000
+
+
+class ReplayData:
+    """Raw-rate joints, base pose and foot speeds of one time range. Times int64 ns."""
+
+    def __init__(self, arrays: dict, start_ns: int, end_ns: int) -> None:
+        from prepare.detect._features import foot_slip_speed
+
+        t = np.asarray(arrays["raw_t_ns"])
+        lo, hi = np.searchsorted(t, [start_ns, end_ns])
+        self.t_ns = t[lo:hi].copy()
+        raw = np.asarray(arrays["raw_values"])[lo:hi]
+        self.joints = raw[:, :12].copy()
+        base_t, base = np.asarray(arrays["base_t_ns"]), np.asarray(arrays["base_pose"])
+        self.has_odometry = len(base_t) >= 2
+        if self.has_odometry:
+            pose = np.column_stack([np.interp(self.t_ns, base_t, base[:, c]) for c in range(7)])
+            pose[:, 3:] /= np.linalg.norm(pose[:, 3:], axis=1, keepdims=True).clip(1e-12)
+            self.base = pose
+        else:
+            self.base = None
+        geo = LegGeometry.from_model(load_spot())
+        self.foot_speed, _ = foot_slip_speed(geo, self.t_ns, self.joints,
+                                             base_t if self.has_odometry else np.zeros(0, np.int64),
+                                             base if self.has_odometry else np.zeros((0, 7)),
+                                             raw[:, 26:36:3])
+        nominal = np.tile([0.0, 0.0, 0.46, 1.0, 0.0, 0.0, 0.0], (len(self.t_ns), 1))
+        self.feet = feet_in_world(geo, self.joints, self.base if self.base is not None else nominal)
+
+    def index(self, t_ns: int) -> int:
+        return int(np.clip(np.searchsorted(self.t_ns, t_ns, side="right") - 1, 0,
+                           len(self.t_ns) - 1))
+
+
+class ReplaySession:
+    def __init__(self, *, run_id: int, data: ReplayData, item: tuple[int, int],
+                 onset_ns: int | None = None, host: str = "127.0.0.1", port: int = 0) -> None:
+        import viser
+
+        self.id = uuid.uuid4().hex[:12]
+        self.run_id, self.data, self.item, self.onset_ns = run_id, data, item, onset_ns
+        self.cursor_ns = int(data.t_ns[0])
+        self.playing, self.speed, self.loop = False, 1.0, True
+        self.listeners: list[Callable[[int, str], None]] = []
+        self.last_used = time.monotonic()
+        self.server = viser.ViserServer(host=host, port=port or _free_port(host), verbose=False)
+        # Cheap to draw in software WebGL (30 frames/s headless): no environment map, no
+        # shadows, a 10 m grid under the part of the walk this session shows.
+        self.server.scene.configure_environment_map(hdri=None)
+        self.server.scene.configure_default_lights(enabled=True, cast_shadow=False)
+        centre = data.base[:, :2].mean(axis=0) if data.base is not None else np.zeros(2)
+        self.server.scene.add_grid("/floor", width=10.0, height=10.0, cell_size=0.5,
+                                   shadow_opacity=0.0, position=(*centre, 0.0))
+        self.clients: dict[int, dict] = {}
+        self._lock = threading.Lock()
+        self.server.on_client_connect(self._connect)
+        self.server.on_client_disconnect(lambda c: self.clients.pop(c.client_id, None))
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._play_loop, daemon=True)
+        self._thread.start()
+
+    @property
+    def port(self) -> int:
+        return self.server.get_port()
+
+    def _connect(self, client) -> None:
+        from prepare.replay._gui import build_controls
+        from prepare.replay._scene import SpotScene
+
+        scene = SpotScene(client.scene, load_spot())
+        state = {"client": client, "scene": scene, "gui": build_controls(client, self)}
+        with self._lock:
+            self.clients[client.client_id] = state
+        self._draw_one(state)
+
+    def set_cursor(self, t_ns: int, *, source: str = "page") -> None:
+        """Move the shared cursor (clamped to the data) and redraw every client."""
+        self.last_used = time.monotonic()
+        self.cursor_ns = int(np.clip(t_ns, self.data.t_ns[0], self.data.t_ns[-1]))
+        self._draw()
+        for listener in list(self.listeners):
+            listener(self.cursor_ns, source)
+
+    def step(self, frames: int) -> None:
+        i = np.clip(self.data.index(self.cursor_ns) + frames, 0, len(self.data.t_ns) - 1)
+        self.set_cursor(int(self.data.t_ns[i]), source="viser")
+
+    def _draw(self) -> None:
+        with self._lock:
+            states = list(self.clients.values())
+        for state in states:
+            self._draw_one(state)
+
+    def _draw_one(self, state: dict) -> None:
+        d, i = self.data, self.data.index(self.cursor_ns)
+        lo = d.index(self.cursor_ns - TRAIL_NS)
+        client = state["client"]
+        state["frame"] = state.get("frame", 0) + 1
+        trail = d.feet[lo:i + 1] if not self.playing or state["frame"] % 3 == 0 else None
+        with client.atomic():
+            state["scene"].update(d.joints[i], None if d.base is None else d.base[i],
+                                  d.foot_speed[i], trail=trail)
+            state["gui"].show(self)
+            base = state["scene"].base_position
+            if state.get("follow", True):
+                _follow(client, base, state)
+
+    def _play_loop(self) -> None:
+        while not self._stop.wait(1 / FPS):
+            if not self.playing:
+                continue
+            nxt = self.cursor_ns + int(self.speed * 1e9 / FPS)
+            if nxt > self.data.t_ns[-1]:
+                if not self.loop:
+                    self.playing = False
+                    continue
+                nxt = int(self.data.t_ns[0])
+            self.set_cursor(nxt, source="viser")
+
+    def close(self) -> None:
+        self._stop.set()
+        self.server.stop()
+
+
+def _follow(client, base: np.ndarray, state: dict) -> None:
+    """Keep the camera on the body while leaving the user's orbit alone: move by the body's step."""
+    last = state.get("last_base")
+    state["last_base"] = base
+    cam = client.camera
+    # order matters to viser: up direction, then position, then the point looked at
+    if last is None:
+        cam.up_direction = (0.0, 0.0, 1.0)
+        cam.position = base + np.array([-1.6, -1.6, 1.0])
+        cam.look_at = base
+        return
+    delta = base - last
+    if np.any(delta):
+        look = np.asarray(cam.look_at) + delta
+        cam.position = np.asarray(cam.position) + delta
+        cam.look_at = look
+
+
+def _free_port(host: str) -> int:
+    import socket
+    with socket.socket() as s:
+        s.bind((host, 0))
+        return s.getsockname()[1]

@@ -1,0 +1,97 @@
+"""The review page with its embedded viser replay, in Debian Chromium."""
+
+import io
+import time
+
+import httpx
+import numpy as np
+import pytest
+from PIL import Image
+
+from browser_helpers import ARTIFACTS
+
+
+@pytest.fixture
+def run(live_server, tmp_path):
+    from prepare.simulate import simulate
+
+    log = simulate(minutes=0.3, seed=8, out_dir=tmp_path, jobs=1)
+    with open(log.mcap, "rb") as f:
+        r = httpx.post(f"{live_server}/api/runs", params={"wait": 60},
+                       files={"file": (log.mcap.name, f)}, timeout=90)
+    assert r.status_code == 201, r.text
+    return r.json()["run"]
+
+
+def _open(page, server, run, start_s: float, end_s: float):
+    start = run["start_ns"] + int(start_s * 1e9)
+    page.set_viewport_size({"width": 1400, "height": 800})
+    page.goto(f"{server}/review.html?run={run['id']}&start={start}&end={start + int((end_s - start_s) * 1e9)}")
+    page.wait_for_selector("body[data-ready=true]", timeout=30_000)
+    frame = page.frame_locator("#viewer")
+    frame.locator("text=Connected").wait_for(timeout=30_000)
+    return frame
+
+
+def _shot(page) -> np.ndarray:
+    png = page.locator("#viewer").screenshot()
+    return np.asarray(Image.open(io.BytesIO(png)).convert("L"), dtype=float)
+
+
+def _settle(page, seconds=1.5):
+    time.sleep(seconds)          # swiftshader renders a few frames after each pose update
+
+
+def _click_plot(page, fraction: float) -> None:
+    box = page.locator("#plot").bounding_box()
+    page.mouse.click(box["x"] + box["width"] * fraction, box["y"] + box["height"] / 2)
+
+
+def test_replay_shows_the_robot_and_moves_with_the_plot_cursor(live_server, run, page):
+    _open(page, live_server, run, 4.0, 5.0)
+    _click_plot(page, 0.2)
+    _settle(page)
+    first = _shot(page)
+    _click_plot(page, 0.8)
+    _settle(page)
+    second = _shot(page)
+    ARTIFACTS.mkdir(exist_ok=True)
+    Image.fromarray(first.astype(np.uint8)).save(ARTIFACTS / "replay_t20.png")
+    Image.fromarray(second.astype(np.uint8)).save(ARTIFACTS / "replay_t80.png")
+    assert first.std() > 10, "the 3D view is blank"
+    changed = np.abs(first - second) > 25
+    assert changed.mean() > 0.002, f"two times look the same ({changed.mean():.4%} pixels differ)"
+    cursor = int(page.locator("#plot").get_attribute("data-cursor-ns"))
+    state = httpx.get(f"{live_server}/api/replay/sessions/"
+                      f"{page.evaluate('window.replayState.session.id')}").json()
+    assert state["cursor_ns"] == cursor and state["clients"] == 1
+    assert page.console_errors == []
+
+
+def test_scrubbing_in_viser_moves_the_page_cursor(live_server, run, page):
+    frame = _open(page, live_server, run, 4.0, 5.0)
+    before = int(page.locator("#plot").get_attribute("data-cursor-ns"))
+    frame.locator("button:has-text('Frame forward')").click()
+    frame.locator("button:has-text('Frame forward')").click()
+    page.wait_for_function(f"window.replayState.cursor > {before}", timeout=5_000)
+
+
+def test_two_contexts_replay_two_items_at_once(live_server, run, browser):
+    pages = []
+    for start in (3.0, 9.0):
+        ctx = browser.new_context()
+        pg = ctx.new_page()
+        _open(pg, live_server, run, start, start + 1.0)
+        pages.append((ctx, pg))
+    ids = [pg.evaluate("window.replayState.session.id") for _, pg in pages]
+    assert ids[0] != ids[1]
+    _click_plot(pages[0][1], 0.9)
+    _settle(pages[0][1], 0.5)
+    cursors = [httpx.get(f"{live_server}/api/replay/sessions/{i}").json()["cursor_ns"] for i in ids]
+    assert cursors[0] == int(pages[0][1].locator("#plot").get_attribute("data-cursor-ns"))
+    assert cursors[1] == int(pages[1][1].locator("#plot").get_attribute("data-cursor-ns"))
+    shots = [_shot(pg) for _, pg in pages]
+    assert all(s.std() > 10 for s in shots)
+    for ctx, pg in pages:
+        pg.screenshot(path=str(ARTIFACTS / f"two_contexts_{ctx is pages[0][0]}.png"))
+        ctx.close()

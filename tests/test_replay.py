@@ -1,0 +1,134 @@
+"""Replay: the viser scene follows MuJoCo's kinematics; sessions share one cursor with the page."""
+
+import json
+import time
+
+import numpy as np
+import pytest
+
+from prepare.errors import PrepareError
+from prepare.ingest import ingest_file
+from prepare.replay import ReplayManager
+from prepare.replay._scene import SpotScene, visual_geoms
+from prepare.robot.model import load_spot
+
+
+class FakeScene:
+    """Records what the scene API was asked for (the real one needs a browser to show it)."""
+
+    def __init__(self):
+        self.nodes = {}
+
+    def _add(self, name, **kw):
+        node = type("Node", (), {})()
+        node.__dict__.update(kw)
+        self.nodes[name] = node
+        return node
+
+    def add_frame(self, name, **kw):
+        return self._add(name, **kw)
+
+    def add_mesh_simple(self, name, vertices, faces, **kw):
+        return self._add(name, vertices=vertices, faces=faces, **kw)
+
+    def add_icosphere(self, name, **kw):
+        return self._add(name, **kw)
+
+    def add_line_segments(self, name, **kw):
+        return self._add(name, **kw)
+
+
+@pytest.mark.parametrize("source", ["menagerie", "fallback"])
+def test_one_frame_per_body_and_poses_from_mj_kinematics(source):
+    import mujoco
+
+    spot = load_spot(source)
+    scene = FakeScene()
+    robot = SpotScene(scene, spot)
+    assert len(robot.frames) == spot.model.nbody - 1
+    meshes = [n for n in scene.nodes if "/g" in n]
+    assert len(meshes) == len([g for g in visual_geoms(spot.model)])
+    q = np.tile([0.1, 0.8, -1.4], 4)
+    base = np.array([1.0, 2.0, 0.5, np.cos(0.2), 0, 0, np.sin(0.2)])
+    robot.update(q, base, np.array([0.0, 0.2, 0.5, 1.0]))
+    data = mujoco.MjData(spot.model)
+    data.qpos[:7] = base
+    data.qpos[spot.qpos_adr] = q
+    mujoco.mj_kinematics(spot.model, data)
+    for b, frame in robot.frames.items():
+        assert np.allclose(frame.position, data.xpos[b]) and np.allclose(frame.wxyz, data.xquat[b])
+    assert np.allclose([f.position for f in robot.feet], data.geom_xpos[spot.foot_geom])
+    assert robot.feet[0].color == (60, 200, 90) and robot.feet[3].color[0] == 255   # fast = red
+
+
+@pytest.fixture
+def manager(settings):
+    m = ReplayManager(settings)
+    yield m
+    m.close_all()
+
+
+@pytest.fixture
+def sim_run(db, settings, tmp_path_factory):
+    from prepare.simulate import simulate
+    res = simulate(minutes=0.3, seed=6, out_dir=tmp_path_factory.mktemp("rp"), jobs=1)
+    return ingest_file(db, settings, res.mcap).run
+
+
+def test_session_cursor_steps_plays_and_tells_listeners(db, manager, sim_run):
+    start = sim_run.start_ns + 5 * 10**9
+    s = manager.open(db, run_id=sim_run.id, start_ns=start, end_ns=start + 10**9)
+    assert s.port > 0 and s.server.get_port() == s.port
+    assert s.data.t_ns[0] >= start - 2 * 10**9 - 20_000_000 and s.data.has_odometry
+    heard = []
+    s.listeners.append(lambda t, src: heard.append((t, src)))
+    s.set_cursor(0)
+    assert s.cursor_ns == s.data.t_ns[0]                          # clamped into the data
+    s.step(3)
+    assert s.cursor_ns == s.data.t_ns[3] and heard[-1] == (int(s.data.t_ns[3]), "viser")
+    s.playing, s.speed = True, 2.0
+    time.sleep(0.3)
+    s.playing = False
+    assert s.cursor_ns > s.data.t_ns[3] + 0.2e9
+    assert manager.get(s.id) is s
+    manager.close(s.id)
+    with pytest.raises(PrepareError):
+        manager.get(s.id)
+
+
+def test_ranges_outside_the_run_are_refused(db, manager, sim_run):
+    with pytest.raises(PrepareError, match="outside run"):
+        manager.open(db, run_id=sim_run.id, start_ns=sim_run.end_ns + 10**10,
+                     end_ns=sim_run.end_ns + 2 * 10**10)
+    with pytest.raises(PrepareError, match="must be after"):
+        manager.open(db, run_id=sim_run.id, start_ns=5, end_ns=5)
+
+
+def test_cursor_websocket_both_ways_under_50_ms(client, db, settings, sim_run):
+    r = client.post("/api/replay/sessions", json={"run_id": sim_run.id,
+                                                  "start_ns": sim_run.start_ns + 4 * 10**9,
+                                                  "end_ns": sim_run.start_ns + 5 * 10**9})
+    assert r.status_code == 201, r.text
+    sid = r.json()["id"]
+    session = client.app.state.replay.get(sid)
+    with client.websocket_connect(f"/api/replay/sessions/{sid}/cursor") as ws:
+        target = int(session.data.t_ns[40])
+        t0 = time.perf_counter()
+        ws.send_text(json.dumps({"t_ns": target, "seq": 1}))
+        ack = json.loads(ws.receive_text())
+        page_to_viser = time.perf_counter() - t0
+        assert ack == {"ack": 1, "t_ns": target} and session.cursor_ns == target
+        t0 = time.perf_counter()
+        session.step(2)                                      # as if scrubbed in viser
+        msg = json.loads(ws.receive_text())
+        viser_to_page = time.perf_counter() - t0
+        assert msg == {"t_ns": int(session.data.t_ns[42]), "source": "viser"}
+    assert page_to_viser < 0.05 and viser_to_page < 0.05, (page_to_viser, viser_to_page)
+    assert client.delete(f"/api/replay/sessions/{sid}").json() == {"closed": sid}
+    assert client.get(f"/api/replay/sessions/{sid}").status_code == 404
+
+
+def test_replay_of_an_unknown_item_is_404(client):
+    r = client.post("/api/replay/sessions", json={"item_id": 12345})
+    assert r.status_code == 404 and r.json()["error"]["code"] == "not_found"
+    assert client.post("/api/replay/sessions", json={}).status_code == 400
