@@ -132,3 +132,20 @@ def test_replay_of_an_unknown_item_is_404(client):
     r = client.post("/api/replay/sessions", json={"item_id": 12345})
     assert r.status_code == 404 and r.json()["error"]["code"] == "not_found"
     assert client.post("/api/replay/sessions", json={}).status_code == 400
+
+
+def test_switching_items_in_an_open_session_is_quick(client, sim_run):
+    start = sim_run.start_ns
+    r = client.post("/api/replay/sessions", json={"run_id": sim_run.id, "start_ns": start + 3 * 10**9,
+                                                  "end_ns": start + 4 * 10**9})
+    sid = r.json()["id"]
+    t0 = time.perf_counter()
+    r = client.post(f"/api/replay/sessions/{sid}/item",
+                    json={"run_id": sim_run.id, "start_ns": start + 10 * 10**9,
+                          "end_ns": start + 11 * 10**9})
+    elapsed = time.perf_counter() - t0
+    assert r.status_code == 200, r.text
+    assert r.json()["id"] == sid and r.json()["item"]["start_ns"] == start + 10 * 10**9
+    assert r.json()["cursor_ns"] >= start + 10 * 10**9
+    print(f"item switch {elapsed * 1000:.0f} ms")
+    assert elapsed < 0.3, elapsed

@@ -39,16 +39,27 @@ def _describe(session) -> dict[str, Any]:
 
 @router.post("/sessions", status_code=201, summary="Open a 3D replay of an item or a range")
 def open_session(body: SessionIn, request: Request, db: DbDep) -> dict[str, Any]:
-    if body.item_id is not None:
-        item = get_item(db, body.item_id)
-        run_id, start, end = item["run_id"], item["start_ns"], item["end_ns"]
-    elif None not in (body.run_id, body.start_ns, body.end_ns):
-        run_id, start, end = body.run_id, body.start_ns, body.end_ns
-    else:
-        raise PrepareError("give an item_id, or a run_id with start_ns and end_ns")
+    run_id, start, end = _target(db, body)
     session = request.app.state.replay.open(db, run_id=run_id, start_ns=start, end_ns=end,
                                             onset_ns=body.onset_ns)
     return _describe(session)
+
+
+@router.post("/sessions/{session_id}/item", summary="Show another item in an open replay")
+def load_item(session_id: str, body: SessionIn, request: Request, db: DbDep) -> dict[str, Any]:
+    run_id, start, end = _target(db, body)
+    session = request.app.state.replay.load(db, session_id, run_id=run_id, start_ns=start,
+                                            end_ns=end, onset_ns=body.onset_ns)
+    return _describe(session)
+
+
+def _target(db, body: SessionIn) -> tuple[int, int, int]:
+    if body.item_id is not None:
+        item = get_item(db, body.item_id)
+        return item["run_id"], item["start_ns"], item["end_ns"]
+    if None not in (body.run_id, body.start_ns, body.end_ns):
+        return body.run_id, body.start_ns, body.end_ns
+    raise PrepareError("give an item_id, or a run_id with start_ns and end_ns")
 
 
 @router.get("/sessions/{session_id}", summary="A replay session's state")

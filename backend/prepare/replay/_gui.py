@@ -44,6 +44,19 @@ class Controls:
 
         self.time.on_update(scrub)
 
+    def retarget(self, session) -> None:
+        """Follow a session that now shows another item."""
+        t0, t1 = int(session.data.t_ns[0]), int(session.data.t_ns[-1])
+        self.t0 = t0
+        self._quiet = True
+        try:
+            self.time.max = max((t1 - t0) / 1e9, 0.02)
+            self.time.value = 0.0
+        finally:
+            self._quiet = False
+        self.onset.disabled = session.onset_ns is None
+        self._shown = 0.0
+
     def show(self, session) -> None:
         # Re-rendering the panel costs the browser more than moving the robot: while playing,
         # refresh the readout at 5 Hz only.

@@ -81,6 +81,18 @@ class ReplaySession:
         self._thread = threading.Thread(target=self._play_loop, daemon=True)
         self._thread.start()
 
+    def load(self, *, run_id: int, data: ReplayData, item: tuple[int, int],
+             onset_ns: int | None = None) -> None:
+        """Show another item in the same session (no new server, no page reload)."""
+        self.playing = False
+        self.run_id, self.data, self.item, self.onset_ns = run_id, data, item, onset_ns
+        with self._lock:
+            states = list(self.clients.values())
+        for state in states:
+            state["gui"].retarget(self)
+            state.pop("last_base", None)
+        self.set_cursor(max(int(data.t_ns[0]), item[0]), source="open")
+
     @property
     def port(self) -> int:
         return self.server.get_port()
