@@ -146,8 +146,12 @@ class SpotScene:
         feet = self.data.geom_xpos[self.spot.foot_geom]
         for k, marker in enumerate(self.feet):
             marker.position = feet[k]
-            red = float(np.clip(foot_speed[k] / SPEED_RED_MPS, 0, 1))
-            marker.color = (int(60 + 195 * red), int(200 * (1 - red)), int(90 * (1 - red)))
+            # eight shades: a colour message only when the shade changes
+            red = round(float(np.clip(foot_speed[k] / SPEED_RED_MPS, 0, 1)) * 8) / 8
+            color = (int(60 + 195 * red), int(200 * (1 - red)), int(90 * (1 - red)))
+            if getattr(marker, "_shade", None) != color:
+                marker.color = color
+                marker._shade = color
         if trail is not None and len(trail) >= 2:
             for k in range(4):
                 segs = np.stack([trail[:-1, k], trail[1:, k]], axis=1)

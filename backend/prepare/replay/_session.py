@@ -130,7 +130,7 @@ class ReplaySession:
         lo = d.index(self.cursor_ns - TRAIL_NS)
         client = state["client"]
         state["frame"] = state.get("frame", 0) + 1
-        trail = d.feet[lo:i + 1] if not self.playing or state["frame"] % 3 == 0 else None
+        trail = d.feet[lo:i + 1] if not self.playing or state["frame"] % 6 == 0 else None
         with client.atomic():
             state["scene"].update(d.joints[i], None if d.base is None else d.base[i],
                                   d.foot_speed[i], trail=trail)
