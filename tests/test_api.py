@@ -134,7 +134,7 @@ def test_signals_for_plots(client, worker, make_mcap):
     assert set(body["signals"]) == {"fl_hx.position", "hr_kn.effort"}
     assert len(body["t_ns"]) <= 50 and len(body["signals"]["fl_hx.position"]) == len(body["t_ns"])
     _error(client.get(f"/api/runs/{run['id']}/signals", params={"names": "nope"}), 400,
-           "bad_upload")
+           "bad_request")
 
 
 def test_cancel_a_queued_job(client, make_mcap):

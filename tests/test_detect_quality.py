@@ -1,7 +1,6 @@
 """On the simulator's ground truth: the default detector covers at least as many slip events
 as the paper's isolation forest, at no lower effort reduction."""
 
-import numpy as np
 import pytest
 
 from prepare.detect import DEFAULT_DETECTOR, events, score_arrays
@@ -44,4 +43,3 @@ def test_default_covers_at_least_the_papers_slips_at_no_lower_effort(db, setting
                     for n, k, p, b in report))
     assert total > 40
     assert default_hits >= paper_hits, report
-    assert np.isfinite(default_hits)

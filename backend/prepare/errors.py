@@ -4,6 +4,7 @@
 
     PrepareError                  (code, message, http_status, detail)
     ├── ConfigError               a PREPARE_* setting is invalid
+    ├── BadRequest                a query parameter or body field out of range
     ├── NotFound                  a run, job or file that does not exist
     ├── Conflict                  the request clashes with the current state
     └── IngestError               a log file cannot become a run
@@ -40,6 +41,11 @@ class PrepareError(Exception):
 class ConfigError(PrepareError):
     code = "config_error"
     http_status = 500
+
+
+class BadRequest(PrepareError):
+    code = "bad_request"
+    http_status = 400
 
 
 class NotFound(PrepareError):
@@ -89,7 +95,7 @@ class BadSamples(IngestError):
 
 ERROR_TYPES: dict[str, type[PrepareError]] = {
     cls.code: cls
-    for cls in (PrepareError, ConfigError, NotFound, Conflict, IngestError, UnsupportedFormat,
+    for cls in (PrepareError, ConfigError, BadRequest, NotFound, Conflict, IngestError, UnsupportedFormat,
                 FileTooLarge, CorruptLog, NoJointStates, UndecodableEncoding, UnmappableJoints,
                 BadSamples)
 }

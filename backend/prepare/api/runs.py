@@ -15,7 +15,7 @@ from prepare import jobs
 from prepare.api._upload import BadUpload, receive_upload
 from prepare.api.deps import DbDep, SettingsDep
 from prepare.db import connect
-from prepare.errors import PrepareError, error_from_dict
+from prepare.errors import BadRequest, PrepareError, error_from_dict
 from prepare.ingest import get_run, list_runs, load_arrays, sniff_format
 from prepare.robot import SIGNALS, parse_joint_map
 
@@ -96,7 +96,8 @@ def signals(
     wanted = names.split(",") if names else list(r.signals_present)
     bad = [n for n in wanted if n not in SIGNALS]
     if bad:
-        raise BadUpload(f"unknown signal {bad[0]!r}; expected names like {SIGNALS[0]}")
+        raise BadRequest(f"unknown signal {bad[0]!r}; expected names like {SIGNALS[0]}",
+                         signal=bad[0])
     arrays = load_arrays(settings.data_dir, r.sha256)
     t = arrays["model_t_ns"]
     lo = np.searchsorted(t, start_ns if start_ns is not None else t[0])
