@@ -68,7 +68,9 @@ def test_detect_windows_labels_and_stats(make_mcap, capsys, tmp_path):
     assert main(["windows", "1", "--json"]) == 0
     windows = json.loads(capsys.readouterr().out)
     assert windows and set(windows[0]) == {"start_ns", "end_ns", "score"}
-    assert windows[0]["start_ns"] >= out["detection"]["run_id"]
+    assert main(["runs", "--json"]) == 0
+    (run,) = json.loads(capsys.readouterr().out)
+    assert all(run["start_ns"] <= w["start_ns"] < w["end_ns"] <= run["end_ns"] for w in windows)
     csv = tmp_path / "l.csv"
     csv.write_text(f"run_id,start_ns,end_ns,verdict\n1,{windows[0]['start_ns']},"
                    f"{windows[0]['end_ns']},slip\n")

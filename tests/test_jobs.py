@@ -71,11 +71,23 @@ def test_a_dead_workers_job_is_requeued_then_failed(db, settings):
     assert jobs.recover(db) == []
 
 
-def test_a_live_workers_job_is_left_alone(db):
+@pytest.mark.parametrize("silent_s, taken", [(0, False), (600, False), (7200, True)])
+def test_a_live_workers_job_is_taken_only_after_an_hour_of_silence(db, silent_s, taken):
+    import time
     job_id = jobs.enqueue(db, "ingest", {})
     db.execute("UPDATE jobs SET status='running', worker_pid=?, heartbeat_at=? WHERE id=?",
-               [os.getppid(), 1e12, job_id])
-    assert jobs.recover(db) == []
+               [os.getppid(), time.time() - silent_s, job_id])
+    assert jobs.recover(db) == ([job_id] if taken else [])
+
+
+def test_the_demo_is_queued_once_and_only_into_an_empty_database(db, make_mcap, settings):
+    first = jobs.queue_demo_if_empty(db)
+    assert first is not None and jobs.get_job(db, first)["kind"] == "demo"
+    assert jobs.queue_demo_if_empty(db) is None               # already queued
+    db.execute("DELETE FROM jobs")
+    from prepare.ingest import ingest_file
+    ingest_file(db, settings, make_mcap(20))
+    assert jobs.queue_demo_if_empty(db) is None               # the user has data
 
 
 def test_worker_killed_mid_ingest_leaves_the_job_requeued(settings, db, make_mcap, tmp_path):

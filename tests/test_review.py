@@ -26,7 +26,7 @@ from prepare.review import (
     submit,
     undo,
 )
-from prepare.review._queue import BadQuery
+from prepare.errors import BadRequest
 from prepare.stats import cohen_kappa, compute_stats, wilson
 
 S = 1_000_000_000
@@ -70,7 +70,7 @@ def test_other_orders(db, items, order):
 
 
 def test_unknown_order(db, items):
-    with pytest.raises(BadQuery, match="'best'"):
+    with pytest.raises(BadRequest, match="'best'"):
         next_item(db, annotator="a", order="best")
 
 

@@ -249,15 +249,13 @@ def _worker(args: argparse.Namespace, settings: Settings) -> int:
     return 0
 
 
-DEMO_MINUTES = 3.0
-
-
 def _serve(args: argparse.Namespace, settings: Settings) -> int:
     import uvicorn
 
     from prepare.api import create_app
 
     from prepare.db import connect
+    from prepare.jobs import DEMO_MINUTES, queue_demo_if_empty
     from prepare.robot.model import menagerie_dir, model_source
 
     host, port = args.host or settings.host, args.port or settings.port
@@ -265,10 +263,8 @@ def _serve(args: argparse.Namespace, settings: Settings) -> int:
     source = model_source()
     print(f"Spot model: {source} ({menagerie_dir()[1]})", flush=True)
     db = connect(settings)
-    if settings.demo and db.execute("SELECT count(*) FROM runs").fetchone()[0] == 0 \
-            and not db.execute("SELECT 1 FROM jobs WHERE kind = 'demo'").fetchone():
-        from prepare.jobs import enqueue
-        job = enqueue(db, "demo", {"minutes": DEMO_MINUTES, "seed": 0})
+    job = queue_demo_if_empty(db) if settings.demo else None
+    if job is not None:
         print(f"first start: queued job {job} to simulate a {DEMO_MINUTES:g}-minute demo log of "
               "Spot walking and ingest it (PREPARE_DEMO=false skips this)", flush=True)
     db.close()

@@ -25,7 +25,7 @@ from prepare.errors import NotFound, PrepareError
 from prepare.settings import Settings
 
 MAX_ATTEMPTS = 2
-STALE_AFTER_S = 120.0
+STALE_AFTER_S = 3600.0     # a worker alive but silent this long is taken as hung
 TERMINAL = ("done", "failed", "cancelled")
 
 
@@ -116,6 +116,17 @@ def _demo(ctx: JobContext) -> dict[str, Any]:
 HANDLERS: dict[str, Handler] = {"ingest": _ingest, "demo": _demo, "detect": _detect}
 
 
+DEMO_MINUTES = 3.0
+
+
+def queue_demo_if_empty(db: sqlite_utils.Database) -> int | None:
+    """On first start (no run, no demo job yet) queue the demo job; its id, or None."""
+    if db.execute("SELECT count(*) FROM runs").fetchone()[0] \
+            or db.execute("SELECT 1 FROM jobs WHERE kind = 'demo'").fetchone():
+        return None
+    return enqueue(db, "demo", {"minutes": DEMO_MINUTES, "seed": 0})
+
+
 def enqueue(db: sqlite_utils.Database, kind: str, params: dict[str, Any]) -> int:
     if kind not in HANDLERS:
         raise ValueError(f"unknown job kind {kind!r}; expected one of {sorted(HANDLERS)}")
@@ -179,6 +190,8 @@ def recover(db: sqlite_utils.Database, *, stale_after_s: float = STALE_AFTER_S) 
     found = []
     for job in db.query("SELECT id, worker_pid, heartbeat_at, attempts FROM jobs "
                         "WHERE status = 'running'"):
+        # A long step (a grid search, SMOTE) may report nothing for minutes: only a gone
+        # process, or one silent for an hour, loses its job.
         dead = not _alive(job["worker_pid"]) or job["worker_pid"] == os.getpid()
         if not dead and now - (job["heartbeat_at"] or 0) < stale_after_s:
             continue

@@ -13,14 +13,13 @@ from pathlib import Path
 from fastapi import Request
 from python_multipart.multipart import MultipartParser, parse_options_header
 
-from prepare.errors import FileTooLarge, PrepareError
+from prepare.errors import BadRequest, FileTooLarge, PrepareError
 
 MAX_FIELD_BYTES = 1 << 20
 
 
-class BadUpload(PrepareError):
+class BadUpload(BadRequest):
     code = "bad_upload"
-    http_status = 400
 
 
 class _Receiver:

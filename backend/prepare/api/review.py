@@ -76,10 +76,8 @@ class UndoIn(BaseModel):
 
 
 def _label_in(body: LabelBody) -> LabelIn:
-    return LabelIn(verdict=body.verdict, item_id=body.item_id, run_id=body.run_id,
-                   start_ns=body.start_ns, end_ns=body.end_ns, onset_ns=body.onset_ns,
-                   offset_ns=body.offset_ns, legs=tuple(body.legs), comment=body.comment,
-                   client_ms=body.client_ms, idempotency_key=body.idempotency_key)
+    fields = body.model_dump(exclude={"annotator"})
+    return LabelIn(**{**fields, "legs": tuple(fields["legs"])})
 
 
 @router.get("/api/detectors", summary="Detectors and the default")

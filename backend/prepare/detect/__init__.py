@@ -31,7 +31,7 @@ from prepare.detect._windows import (
     inside,
     windows,
 )
-from prepare.errors import NotFound, PrepareError
+from prepare.errors import BadRequest, NotFound
 from prepare.ingest import get_run, load_arrays
 from prepare.settings import Settings
 
@@ -42,9 +42,8 @@ __all__ = ["DEFAULT_DETECTOR", "DETECTORS", "Detection", "RunSignals", "WINDOW_N
 TRADEOFF_GRID = (0.005, 0.01, 0.02, 0.03, 0.05, 0.07, 0.1, 0.15, 0.2, 0.3)
 
 
-class UnknownDetector(PrepareError):
+class UnknownDetector(BadRequest):
     code = "unknown_detector"
-    http_status = 400
 
 
 @dataclasses.dataclass(frozen=True)
@@ -105,9 +104,10 @@ def detect_run(db: sqlite_utils.Database, settings: Settings, run_id: int, *,
     if threshold is None and contamination is None:
         contamination = settings.contamination
     if (threshold is None) == (contamination is None):
-        raise UnknownDetector("give a contamination or a threshold, not both")
+        raise BadRequest("give a contamination or a threshold, not both")
     if contamination is not None and not 0 <= contamination <= 0.5:
-        raise UnknownDetector(f"contamination must be in [0, 0.5], got {contamination}")
+        raise BadRequest(f"contamination must be in [0, 0.5], got {contamination}",
+                         contamination=contamination)
     run = get_run(db, run_id)
     report(0.1, f"scoring with {detector}")
     signals, scores = score_arrays(load_arrays(settings.data_dir, run.sha256), detector,

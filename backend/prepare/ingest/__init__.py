@@ -15,11 +15,13 @@ import hashlib
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
 import sqlite_utils
 
 from prepare.errors import CorruptLog, FileTooLarge, UnsupportedFormat
 from prepare.ingest._align import RunArrays, align, model_clock
-from prepare.ingest._assemble import LogData, assemble
+from prepare.ingest._assemble import LogData, assemble, to_signals
+from prepare.ingest._csv import read_csv
 from prepare.ingest._sources import Contents
 from prepare.ingest._store import (
     Run,
@@ -80,12 +82,9 @@ def read_log(path: Path, *, joint_map: dict[str, str] | None = None,
         head = f.read(4096)
     fmt = sniff_format(head, name)
     if fmt == "csv":
-        from prepare.ingest._csv import read_csv
         states, _time_col = read_csv(path, joint_map)
-        from prepare.ingest._assemble import to_signals
         warnings: list[str] = []
         values = to_signals(states, joint_map, warnings)
-        import numpy as np
         return LogData("csv", "", states.stamps_ns, values, np.zeros(0, np.int64),
                        np.zeros((0, 7)), warnings)
     contents = _read_container(path, fmt)

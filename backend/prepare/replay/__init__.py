@@ -32,8 +32,7 @@ class ReplayManager:
     def open(self, db: sqlite_utils.Database, *, run_id: int, start_ns: int, end_ns: int,
              onset_ns: int | None = None, context_ns: int = CONTEXT_NS) -> ReplaySession:
         """A new session for ``[start_ns, end_ns)`` of a run, with context either side."""
-        lo, hi = self._range(db, run_id, start_ns, end_ns, context_ns)
-        run = get_run(db, run_id)
+        run, lo, hi = self._range(db, run_id, start_ns, end_ns, context_ns)
         data = ReplayData(load_arrays(self.settings.data_dir, run.sha256), lo, hi)
         if len(data.t_ns) < 2:
             raise PrepareError(f"run {run_id} has fewer than 2 samples in [{lo}, {hi})")
@@ -50,8 +49,7 @@ class ReplayManager:
              context_ns: int = CONTEXT_NS) -> ReplaySession:
         """Switch an open session to another item: the viewer keeps its connection."""
         session = self.get(session_id)
-        lo, hi = self._range(db, run_id, start_ns, end_ns, context_ns)
-        run = get_run(db, run_id)
+        run, lo, hi = self._range(db, run_id, start_ns, end_ns, context_ns)
         data = ReplayData(load_arrays(self.settings.data_dir, run.sha256), lo, hi)
         session.load(run_id=run_id, data=data, item=(start_ns, end_ns), onset_ns=onset_ns)
         return session
@@ -64,7 +62,7 @@ class ReplayManager:
         if hi <= lo:
             raise PrepareError(f"[{start_ns}, {end_ns}) lies outside run {run_id} "
                                f"[{run.start_ns}, {run.end_ns})")
-        return lo, hi
+        return run, lo, hi
 
     def get(self, session_id: str) -> ReplaySession:
         with self._lock:

@@ -13,7 +13,7 @@ from typing import Any, Literal
 import sqlite_utils
 
 from prepare.db import transaction
-from prepare.errors import NotFound, PrepareError
+from prepare.errors import BadRequest, NotFound
 
 Order = Literal["score", "time", "random", "uncertainty"]
 ORDERS: dict[str, str] = {
@@ -28,17 +28,12 @@ _LABELLERS = f"(SELECT COUNT(DISTINCT c.annotator) FROM current_labels c WHERE {
 _FINAL = f"EXISTS (SELECT 1 FROM current_labels c WHERE {_OVERLAP} AND c.role IN ('lead', 'import'))"
 
 
-class BadQuery(PrepareError):
-    code = "bad_query"
-    http_status = 400
-
-
 def next_item(db: sqlite_utils.Database, *, annotator: str, order: str = "score",
               run_id: int | None = None, site: str | None = None,
               lease_s: float = 600.0) -> dict[str, Any] | None:
     """Claim the next item for ``annotator`` (or the one they hold already); None if none left."""
     if order not in ORDERS:
-        raise BadQuery(f"order {order!r} is not one of {', '.join(ORDERS)}")
+        raise BadRequest(f"order {order!r} is not one of {', '.join(ORDERS)}")
     now = time.time()
     with transaction(db):
         row = db.execute(
