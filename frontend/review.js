@@ -77,6 +77,17 @@ function plotTime(event) {
   return Math.round(s.start_ns + f * (s.end_ns - s.start_ns));
 }
 
+function softwareWebGL() {
+  const gl = document.createElement("canvas").getContext("webgl");
+  if (!gl) return true;
+  const info = gl.getExtension("WEBGL_debug_renderer_info");
+  const renderer = info ? String(gl.getParameter(info.UNMASKED_RENDERER_WEBGL)) : "";
+  const lose = gl.getExtension("WEBGL_lose_context");
+  if (lose) lose.loseContext();
+  state.renderer = renderer;
+  return /swiftshader|llvmpipe|software/i.test(renderer);
+}
+
 async function open() {
   let item = params.get("item");
   const body = item ? { item_id: Number(item) } : {
@@ -86,7 +97,10 @@ async function open() {
   state.session = s;
   state.cursor = s.cursor_ns;
   $("#what").textContent = `run ${s.run_id}` + (item ? `, item ${item}` : "");
-  $("#viewer").src = `http://${location.hostname}:${s.port}/`;
+  // Software WebGL (no GPU, e.g. a VM or headless) cannot fill a full-resolution canvas 30
+  // times a second: draw the 3D view at half resolution there.
+  const dpr = softwareWebGL() ? "?fixedDpr=0.5" : "";
+  $("#viewer").src = `http://${location.hostname}:${s.port}/${dpr}`;
   const q = new URLSearchParams({ start_ns: s.start_ns, end_ns: s.end_ns,
     names: SIGNALS.join(","), max_points: 3000 });
   state.data = await api(`/api/runs/${s.run_id}/signals?${q}`);

@@ -9,7 +9,7 @@ import pytest
 from prepare.errors import PrepareError
 from prepare.ingest import ingest_file
 from prepare.replay import ReplayManager
-from prepare.replay._scene import SpotScene, visual_geoms
+from prepare.replay._scene import SHADES, SpotScene, visual_geoms
 from prepare.robot.model import load_spot
 
 
@@ -50,15 +50,29 @@ def test_one_frame_per_body_and_poses_from_mj_kinematics(source):
     assert len(meshes) == len([g for g in visual_geoms(spot.model)])
     q = np.tile([0.1, 0.8, -1.4], 4)
     base = np.array([1.0, 2.0, 0.5, np.cos(0.2), 0, 0, np.sin(0.2)])
-    robot.update(q, base, np.array([0.0, 0.2, 0.5, 1.0]))
+    effort = np.linspace(-20, 20, 12)
+    effort[5] = np.nan
+    robot.update(q, base, np.array([0.0, 0.2, 0.5, 1.0]), effort=effort,
+                 effort_scale=np.full(12, 20.0), trail=np.zeros((3, 4, 3)))
     data = mujoco.MjData(spot.model)
     data.qpos[:7] = base
     data.qpos[spot.qpos_adr] = q
     mujoco.mj_kinematics(spot.model, data)
     for b, frame in robot.frames.items():
         assert np.allclose(frame.position, data.xpos[b]) and np.allclose(frame.wxyz, data.xquat[b])
-    assert np.allclose([f.position for f in robot.feet], data.geom_xpos[spot.foot_geom])
-    assert robot.feet[0].color == (60, 200, 90) and robot.feet[3].color[0] == 255   # fast = red
+    assert np.allclose([f.frame.position for f in robot.feet], data.geom_xpos[spot.foot_geom])
+    shown = [[k for k, s in enumerate(f.spheres) if s.visible] for f in robot.feet]
+    assert shown == [[0], [2], [SHADES - 1], [SHADES - 1]]           # still green .. fast red
+    assert robot.feet[0].spheres[0].color == (60, 200, 90)
+    assert robot.feet[3].spheres[SHADES - 1].color == (255, 0, 0)
+    # effort balls sit on the joints (MuJoCo's joint anchors) and show |effort| / scale
+    world = [data.xpos[b] + data.xmat[b].reshape(3, 3) @ p for b, p in zip(
+        spot.model.jnt_bodyid[robot.joint_ids], spot.model.jnt_pos[robot.joint_ids])]
+    assert np.allclose(world, data.xanchor[robot.joint_ids])
+    levels = [[k for k, s in enumerate(e.spheres) if s.visible] for e in robot.efforts]
+    assert levels[0] == [SHADES - 1] and levels[11] == [SHADES - 1]  # |±20| of 20
+    assert levels[5] == [SHADES]                                      # no effort: grey
+    assert all(t.visible for t in robot.trails)
 
 
 @pytest.fixture

@@ -103,8 +103,63 @@ def visual_geoms(model) -> list[int]:
             and (wanted is None or model.geom_group[g] == wanted)]
 
 
+SHADES = 6                 # colour steps of a marker; a step change is two visibility flips
+
+
+def speed_level(speed: np.ndarray) -> np.ndarray:
+    """(K,) loaded-foot speeds [m/s] -> (K,) shade 0 (still, green) .. SHADES-1 (red)."""
+    frac = np.clip(np.nan_to_num(np.asarray(speed, float)) / SPEED_RED_MPS, 0, 1)
+    return np.round(frac * (SHADES - 1)).astype(int)
+
+
+def effort_level(effort: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """(12,) efforts [N m] over (12,) scales -> (12,) shade; -1 where the log has no effort."""
+    frac = np.clip(np.abs(np.asarray(effort, float)) / scale, 0, 1)
+    return np.where(np.isnan(frac), -1, np.round(np.nan_to_num(frac) * (SHADES - 1))).astype(int)
+
+
+def _ramp(low, high) -> list[tuple[int, int, int]]:
+    return [tuple(int(a + (b - a) * k / (SHADES - 1)) for a, b in zip(low, high))
+            for k in range(SHADES)]
+
+
+SPEED_COLORS = _ramp((60, 200, 90), (255, 0, 0))
+EFFORT_COLORS = _ramp((70, 110, 230), (255, 140, 0))
+NO_EFFORT = (150, 150, 150)
+
+
+class ShadedMarker:
+    """A sphere whose colour steps through a ramp by showing one of a few prebuilt spheres.
+
+    Recolouring a viser mesh rebuilds its material and moving line or instanced geometry
+    re-uploads buffers; in software WebGL either halves the frame rate. Flipping
+    ``visible`` costs nothing, so each shade is its own small sphere.
+    """
+
+    def __init__(self, scene, name: str, *, radius: float, colors, position=(0.0, 0.0, 0.0)):
+        self.frame = scene.add_frame(name, show_axes=False, position=position)
+        self.spheres = [scene.add_icosphere(f"{name}/s{k}", radius=radius, color=c,
+                                            subdivisions=1, visible=k == 0,
+                                            cast_shadow=False, receive_shadow=False)
+                        for k, c in enumerate(colors)]
+        self.level = 0
+
+    def show(self, level: int) -> None:
+        level = int(level) % len(self.spheres)
+        if level != self.level:
+            self.spheres[self.level].visible = False
+            self.spheres[level].visible = True
+            self.level = level
+
+
 class SpotScene:
-    """Spot's bodies in a viser scene (a server's or one client's), posed from joint angles."""
+    """Spot's bodies in a viser scene (a server's or one client's), posed from joint angles.
+
+    Aids: feet coloured by loaded-foot speed, a dotted trail of each foot, a ball on each joint
+    coloured by its effort. Per frame only poses and visibility flips are sent.
+    """
+
+    TRAIL_DOTS = 6
 
     def __init__(self, scene, spot: SpotModel, *, prefix: str = "/spot") -> None:
         import mujoco
@@ -121,9 +176,17 @@ class SpotScene:
             scene.add_mesh_simple(f"{prefix}/{self.body_names[b]}/g{g}", verts, faces,
                                   color=color, position=m.geom_pos[g], wxyz=m.geom_quat[g],
                                   cast_shadow=False, receive_shadow=False)
-        self.feet = [scene.add_icosphere(f"{prefix}_feet/{n}", radius=0.045, color=(60, 200, 90))
+        self.joint_ids = np.searchsorted(m.jnt_qposadr, spot.qpos_adr)
+        # effort balls ride on the joint's body at the joint's anchor: no per-frame pose
+        self.efforts = [ShadedMarker(
+            scene, f"{prefix}/{self.body_names[m.jnt_bodyid[j]]}/effort", radius=0.035,
+            colors=EFFORT_COLORS + [NO_EFFORT], position=m.jnt_pos[j]) for j in self.joint_ids]
+        self.feet = [ShadedMarker(scene, f"{prefix}_feet/{n}", radius=0.045, colors=SPEED_COLORS)
                      for n in ("fl", "fr", "hl", "hr")]
-        self.trails = [None] * 4
+        self.trails = [scene.add_icosphere(f"{prefix}_trails/{k}", radius=0.012, subdivisions=1,
+                                           color=(250, 170, 40), cast_shadow=False,
+                                           receive_shadow=False, visible=False)
+                       for k in range(4 * self.TRAIL_DOTS)]
 
     def pose(self, joints: np.ndarray, base: np.ndarray | None) -> np.ndarray:
         """Run forward kinematics for (12,) joints and a (7,) base pose; body world poses."""
@@ -136,31 +199,34 @@ class SpotScene:
         mujoco.mj_kinematics(self.spot.model, self.data)
         return self.data.xpos.copy()
 
-    def update(self, joints: np.ndarray, base: np.ndarray | None, foot_speed: np.ndarray,
+    def update(self, joints: np.ndarray, base: np.ndarray | None, foot_speed: np.ndarray, *,
+               effort: np.ndarray | None = None, effort_scale: np.ndarray | None = None,
                trail: np.ndarray | None = None) -> None:
-        """Move every body (call inside ``server.atomic()``); colour feet by speed [m/s]."""
+        """Move every body (call inside ``server.atomic()``).
+
+        joints (12,) rad; base (7,) ``x y z qw qx qy qz`` or None; foot_speed (4,) m/s colours
+        the feet; effort (12,) N m over effort_scale (12,) colours the joints; trail (T, 4, 3)
+        m: past foot positions, drawn as TRAIL_DOTS dots per foot.
+        """
         self.pose(joints, base)
         for b, frame in self.frames.items():
             frame.position = self.data.xpos[b]
             frame.wxyz = self.data.xquat[b]
-        feet = self.data.geom_xpos[self.spot.foot_geom]
-        for k, marker in enumerate(self.feet):
-            marker.position = feet[k]
-            # eight shades: a colour message only when the shade changes
-            red = round(float(np.clip(foot_speed[k] / SPEED_RED_MPS, 0, 1)) * 8) / 8
-            color = (int(60 + 195 * red), int(200 * (1 - red)), int(90 * (1 - red)))
-            if getattr(marker, "_shade", None) != color:
-                marker.color = color
-                marker._shade = color
-        if trail is not None and len(trail) >= 2:
-            for k in range(4):
-                segs = np.stack([trail[:-1, k], trail[1:, k]], axis=1)
-                if self.trails[k] is None:
-                    self.trails[k] = self.scene.add_line_segments(
-                        f"{self.prefix}_trails/{k}", points=segs, colors=(250, 170, 40),
-                        line_width=2.0)
-                else:
-                    self.trails[k].points = segs
+        for marker, pos, level in zip(self.feet, self.data.geom_xpos[self.spot.foot_geom],
+                                      speed_level(foot_speed)):
+            marker.frame.position = pos
+            marker.show(level)
+        if effort is not None:
+            scale = np.ones(12) if effort_scale is None else effort_scale
+            for marker, level in zip(self.efforts, effort_level(effort, scale)):
+                marker.show(level)
+        if trail is not None and len(trail) >= 1:
+            pick = np.linspace(0, len(trail) - 1, self.TRAIL_DOTS).round().astype(int)
+            dots = np.asarray(trail)[pick].transpose(1, 0, 2).reshape(-1, 3)
+            for dot, pos in zip(self.trails, dots):
+                dot.position = pos
+                if not dot.visible:
+                    dot.visible = True
 
     @property
     def base_position(self) -> np.ndarray:

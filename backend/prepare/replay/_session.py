@@ -33,6 +33,12 @@ class ReplayData:
         self.t_ns = t[lo:hi].copy()
         raw = np.asarray(arrays["raw_values"])[lo:hi]
         self.joints = raw[:, :12].copy()
+        self.effort = raw[:, 24:36].copy()
+        # colour scale per joint: the 99th percentile of |effort| in this range, so a joint's
+        # colour says "near its own peak here", whatever the robot's torque units
+        with np.errstate(all="ignore"):
+            scale = np.nanpercentile(np.abs(self.effort), 99, axis=0) if len(raw) else np.ones(12)
+        self.effort_scale = np.where(np.isfinite(scale) & (scale > 0), scale, 1.0)
         base_t, base = np.asarray(arrays["base_t_ns"]), np.asarray(arrays["base_pose"])
         self.has_odometry = len(base_t) >= 2
         if self.has_odometry:
@@ -130,10 +136,11 @@ class ReplaySession:
         lo = d.index(self.cursor_ns - TRAIL_NS)
         client = state["client"]
         state["frame"] = state.get("frame", 0) + 1
-        trail = d.feet[lo:i + 1] if not self.playing or state["frame"] % 6 == 0 else None
+        trail = d.feet[lo:i + 1] if not self.playing or state["frame"] % 3 == 0 else None
         with client.atomic():
             state["scene"].update(d.joints[i], None if d.base is None else d.base[i],
-                                  d.foot_speed[i], trail=trail)
+                                  d.foot_speed[i], effort=d.effort[i],
+                                  effort_scale=d.effort_scale, trail=trail)
             state["gui"].show(self)
             base = state["scene"].base_position
             if state.get("follow", True):
