@@ -70,3 +70,33 @@ def client(settings: Settings, db):
 
     with TestClient(create_app(settings)) as c:
         yield c
+
+
+@pytest.fixture(scope="session")
+def labelled_template(tmp_path_factory) -> Path:
+    """A data folder holding one simulated 3-minute walk on ice, detected and labelled from
+    its ground truth (made once per session; copy it with ``labelled``)."""
+    from helpers import label_from_truth
+    from prepare.ingest import ingest_file
+    from prepare.jobs import detect_and_queue
+    from prepare.simulate import simulate
+
+    root = tmp_path_factory.mktemp("labelled")
+    s = Settings(data_dir=root / "data")
+    database = connect(s, migrate=True)
+    log = simulate(minutes=3, seed=31, out_dir=root, terrain="ice", jobs=2)
+    run = ingest_file(database, s, log.mcap, site="ice hall").run
+    detect_and_queue(database, s, run.id)
+    label_from_truth(database, run.id, log.truth)
+    database.close()
+    return root / "data"
+
+
+@pytest.fixture
+def labelled(labelled_template: Path, settings: Settings):
+    """(settings, db) of a private copy of the labelled template."""
+    import shutil
+    shutil.copytree(labelled_template, settings.data_dir)
+    database = connect(settings, migrate=True)
+    yield settings, database
+    database.close()

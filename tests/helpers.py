@@ -21,3 +21,27 @@ def joint_series(n: int, *, seed: int = 0, period_ns: int = 20_000_000):
     vel = 0.3 * 2 * np.pi * 1.5 * np.cos(2 * np.pi * 1.5 * s[:, None] + phase)
     eff = rng.normal(0, 5, (n, 12))
     return t, pos, vel, eff
+
+
+def label_from_truth(db, run_id: int, truth_path) -> dict[str, int]:
+    """Label every active item of a run from the simulator's ground truth, as a final
+    ("import") label: a slip spanning the true slip events inside it, else no slip."""
+    from prepare.detect._windows import events
+    from prepare.review import LabelIn, submit
+    from prepare.simulate import load_truth
+
+    truth = load_truth(truth_path)
+    slips = events(truth["stamp_ns"], truth["slip"])
+    counts = {"slip": 0, "no_slip": 0}
+    for it in db.query("SELECT id, start_ns, end_ns FROM items WHERE run_id = ? AND active = 1",
+                       [run_id]):
+        inside = [(a, b + 1) for a, b in slips if a < it["end_ns"] and b + 1 > it["start_ns"]]
+        if inside:
+            onset = max(inside[0][0], it["start_ns"] - 900_000_000)
+            offset = min(inside[-1][1], it["end_ns"] + 900_000_000)
+            label = LabelIn("slip", item_id=it["id"], onset_ns=onset, offset_ns=offset)
+        else:
+            label = LabelIn("no_slip", item_id=it["id"])
+        submit(db, label, annotator="truth", role="import")
+        counts[label.verdict] += 1
+    return counts

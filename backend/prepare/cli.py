@@ -84,6 +84,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--json", action="store_true", help="print as JSON")
 
     sub.add_parser("settings", help="print every setting with its value and help")
+    from prepare._cli_models import add_parsers
+    add_parsers(sub)
     return p
 
 
@@ -192,7 +194,10 @@ def _labels(args: argparse.Namespace, settings: Settings) -> int:
 
     db = connect(settings, migrate=True)
     if args.labels_command == "import":
+        from prepare._training_jobs import maybe_retrain
         out = import_csv(db, args.file.read_text(encoding="utf-8"))
+        if maybe_retrain(db, settings):
+            print("queued a retraining job for the new labels")
         print(f"{args.file}: {out['imported']} of {out['rows']} rows imported "
               "(the rest were there already)")
     else:
@@ -288,3 +293,13 @@ def _serve(args: argparse.Namespace, settings: Settings) -> int:
 _COMMANDS = {"ingest": _ingest, "runs": _runs, "settings": _settings, "worker": _worker,
              "serve": _serve, "simulate": _simulate, "detect": _detect, "windows": _windows,
              "labels": _labels, "stats": _stats}
+
+
+def _model_command(name: str):
+    def run(args: argparse.Namespace, settings: Settings) -> int:
+        from prepare._cli_models import COMMANDS
+        return COMMANDS[name](args, settings)
+    return run
+
+
+_COMMANDS.update({name: _model_command(name) for name in ("train", "sweep", "models")})

@@ -1,4 +1,4 @@
-"""Jobs: long work (ingest now; detection and training later) done by a worker process.
+"""Jobs: long work (ingest, detection, training, sweeps) done by a worker process.
 
 A request only enqueues a row in ``jobs``; :func:`run_worker` claims queued rows
 one at a time, runs the handler for the job's kind, and records progress
@@ -113,7 +113,18 @@ def _demo(ctx: JobContext) -> dict[str, Any]:
     return out
 
 
-HANDLERS: dict[str, Handler] = {"ingest": _ingest, "demo": _demo, "detect": _detect}
+def _train(ctx: JobContext) -> dict[str, Any]:
+    from prepare._training_jobs import run_train
+    return run_train(ctx)
+
+
+def _sweep(ctx: JobContext) -> dict[str, Any]:
+    from prepare._training_jobs import run_sweep
+    return run_sweep(ctx)
+
+
+HANDLERS: dict[str, Handler] = {"ingest": _ingest, "demo": _demo, "detect": _detect,
+                                "train": _train, "sweep": _sweep}
 
 
 DEMO_MINUTES = 3.0

@@ -83,6 +83,12 @@ class Settings:
     double_share: float = _setting(
         0.1, "Share of review items that go to two annotators blind (for agreement).")
     lease_minutes: float = _setting(10.0, "How long an annotator holds a claimed item.")
+    retrain_after_labels: int = _setting(
+        20, "Start a retraining job once this many labels arrived since the last one (0: never).")
+    train_preset: str = _setting("fast", "Preset of automatic retraining: fast or paper.")
+    train_jobs: int = _setting(2, "Local processes for the fits of a training job.")
+    dask_address: str = _setting(
+        "", "Dask scheduler (e.g. tcp://10.0.0.5:8786): training's fits then run on that cluster.")
 
     def __post_init__(self) -> None:
         for name in ("data_dir", "schema_dir"):
@@ -108,6 +114,13 @@ class Settings:
         if self.lease_minutes <= 0:
             raise ConfigError(f"PREPARE_LEASE_MINUTES={self.lease_minutes} must be > 0",
                               key="PREPARE_LEASE_MINUTES")
+        if self.retrain_after_labels < 0 or self.train_jobs < 1:
+            raise ConfigError("PREPARE_RETRAIN_AFTER_LABELS must be >= 0 and PREPARE_TRAIN_JOBS "
+                              f">= 1 (got {self.retrain_after_labels}, {self.train_jobs})",
+                              key="PREPARE_TRAIN_JOBS")
+        if self.train_preset not in ("fast", "paper"):
+            raise ConfigError(f"PREPARE_TRAIN_PRESET={self.train_preset!r}; expected fast or "
+                              "paper", key="PREPARE_TRAIN_PRESET")
         if not 0 < self.port < 65536:
             raise ConfigError(f"PREPARE_PORT={self.port} is not a TCP port", key="PREPARE_PORT")
 

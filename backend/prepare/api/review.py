@@ -113,8 +113,11 @@ def release_item(item_id: int, body: Who, db: DbDep) -> dict[str, Any]:
 
 
 @router.post("/api/labels", status_code=201, summary="Submit a label (an append-only event)")
-def post_label(body: LabelBody, db: DbDep) -> dict[str, Any]:
-    return submit(db, _label_in(body), annotator=body.annotator)
+def post_label(body: LabelBody, db: DbDep, settings: SettingsDep) -> dict[str, Any]:
+    from prepare._training_jobs import maybe_retrain
+    event = submit(db, _label_in(body), annotator=body.annotator)
+    retrain = maybe_retrain(db, settings)
+    return event | ({"retrain_job": retrain} if retrain else {})
 
 
 @router.post("/api/labels/{event_id}/undo", status_code=201, summary="Undo a label event")
@@ -133,13 +136,16 @@ def adjudication(db: DbDep) -> dict[str, Any]:
 
 
 @router.post("/api/adjudication/{item_id}", status_code=201, summary="A lead's final verdict")
-def adjudicate(item_id: int, body: LabelBody, db: DbDep) -> dict[str, Any]:
+def adjudicate(item_id: int, body: LabelBody, db: DbDep, settings: SettingsDep) -> dict[str, Any]:
     body.item_id = item_id
-    return submit(db, _label_in(body), annotator=body.annotator, role="lead")
+    from prepare._training_jobs import maybe_retrain
+    event = submit(db, _label_in(body), annotator=body.annotator, role="lead")
+    maybe_retrain(db, settings)
+    return event
 
 
 @router.post("/api/labels/import", summary="Import labels from CSV (the request body)")
-async def import_labels(request: Request, db: DbDep) -> dict[str, Any]:
+async def import_labels(request: Request, db: DbDep, settings: SettingsDep) -> dict[str, Any]:
     raw = await request.body()
     if len(raw) > 50 * 1024 * 1024:
         raise PrepareError("the CSV is over 50 MiB")
@@ -147,7 +153,10 @@ async def import_labels(request: Request, db: DbDep) -> dict[str, Any]:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
         raise PrepareError("the CSV is not UTF-8 text") from None
-    return import_csv(db, text)
+    from prepare._training_jobs import maybe_retrain
+    out = import_csv(db, text)
+    retrain = maybe_retrain(db, settings)
+    return out | ({"retrain_job": retrain} if retrain else {})
 
 
 @router.get("/api/labels/export", summary="Download the labels (csv, json, parquet, mcap)")

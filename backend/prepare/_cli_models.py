@@ -1,0 +1,129 @@
+"""The training and model subcommands of ``prepare`` (``train``, ``sweep``, ``models``)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from prepare.settings import Settings
+
+
+def add_parsers(sub) -> None:
+    t = sub.add_parser("train", help="train a slip model from the confirmed labels (waits for "
+                       "the job; runs it here when no worker takes it)")
+    t.add_argument("--preset", choices=["fast", "paper"], default="fast",
+                   help="fast (default, interactive) or paper (the paper's 5 x 5 grid)")
+    t.add_argument("--lookahead-ms", type=int, default=0, help="predict the slip this far ahead")
+    t.add_argument("--history-ms", type=int, default=3600, help="history window (paper: 3600)")
+    t.add_argument("--json", action="store_true",
+                   help='print {"model_id": ..., "metrics": {...}}')
+    s = sub.add_parser("sweep", help="F against history length or look-ahead (the paper's "
+                       "figures), full and ablated models")
+    s.add_argument("kind", choices=["history", "lookahead"])
+    s.add_argument("--preset", choices=["fast", "paper"], default="fast")
+    s.add_argument("--values", type=lambda v: [int(x) for x in v.split(",")],
+                   help="comma-separated ms (default: 0-6000 for history, 0-960 for look-ahead)")
+    s.add_argument("--json", action="store_true")
+    m = sub.add_parser("models", help="list, promote, roll back and export model versions")
+    msub = m.add_subparsers(dest="models_command", required=True, metavar="ACTION")
+    ml = msub.add_parser("list", help="versions, newest first, with their metrics")
+    ml.add_argument("--json", action="store_true")
+    mp = msub.add_parser("promote", help="make a version the active one")
+    mp.add_argument("version")
+    msub.add_parser("rollback", help="re-activate the version active before the current one")
+    me = msub.add_parser("export", help="copy a version's model file and card into a folder")
+    me.add_argument("version", help="m0001, an id, or 'active'")
+    me.add_argument("--format", choices=["onnx", "skops"], default="onnx")
+    me.add_argument("-o", "--out", type=Path, required=True, help="folder to write into")
+
+
+def _wait(db, settings: Settings, job_id: int) -> dict:
+    """Run queued jobs here until ``job_id`` ends (a running worker may take it instead)."""
+    from prepare.jobs import TERMINAL, get_job, run_one
+
+    shown = None
+    while True:
+        job = get_job(db, job_id)
+        if job["status"] in TERMINAL:
+            return job
+        if job["stage"] != shown:
+            shown = job["stage"]
+            print(f"job {job_id}: {job['progress']:.0%} {shown}", file=sys.stderr, flush=True)
+        if run_one(db, settings) is None:
+            time.sleep(settings.job_poll_ms / 1000)
+
+
+def _done(job: dict) -> dict:
+    from prepare.errors import error_from_dict
+    if job["status"] != "done":
+        raise error_from_dict(job["error"] or {"code": "cancelled",
+                                               "message": f"job {job['id']} was cancelled"})
+    return job["result"]
+
+
+def train(args: argparse.Namespace, settings: Settings) -> int:
+    from prepare._training_jobs import train_params
+    from prepare.db import connect
+    from prepare.jobs import enqueue
+
+    db = connect(settings, migrate=True)
+    params = train_params(preset=args.preset, history_ms=args.history_ms,
+                          lookahead_ms=args.lookahead_ms)
+    out = _done(_wait(db, settings, enqueue(db, "train", params)))
+    if args.json:
+        print(json.dumps({"model_id": out["model_id"], "metrics": out["metrics"]}))
+    else:
+        g, s = out["metrics"]["grouped"], out["metrics"]["stratified"]
+        print(f"model {out['model_id']}{' (active)' if out['active'] else ''}: grouped CV "
+              f"P {g['precision']:.2f} R {g['recall']:.2f} F {g['f']:.2f}; stratified CV F "
+              f"{s['f']:.2f}; {out['seconds']:.0f} s")
+    return 0
+
+
+def sweep(args: argparse.Namespace, settings: Settings) -> int:
+    from prepare.db import connect
+    from prepare.jobs import enqueue
+
+    db = connect(settings, migrate=True)
+    job = enqueue(db, "sweep", {"kind": args.kind, "preset": args.preset,
+                                "values": args.values})
+    out = _done(_wait(db, settings, job))
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    print(f"experiment {out['experiment_id']}: F against {args.kind}")
+    for p in out["points"]:
+        abl = p["ablated"] and next(iter(p["ablated"].values()))["f"]
+        print(f"  {p['x_ms']:5d} ms  grouped F {p['full']['grouped']['f']:.3f}  stratified F "
+              f"{p['full']['stratified']['f']:.3f}" + (f"  ablated F {abl:.3f}" if abl else ""))
+    return 0
+
+
+def models(args: argparse.Namespace, settings: Settings) -> int:
+    from prepare import models as reg
+    from prepare.db import connect
+
+    db = connect(settings, migrate=True)
+    cmd = args.models_command
+    if cmd == "list":
+        rows = reg.list_models(db)
+        if args.json:
+            print(json.dumps(rows))
+        for m in [] if args.json else rows:
+            g = m["summary"]["grouped"]
+            print(f"{m['version']}{' *' if m['active'] else '  '} {m['preset']:5s} look-ahead "
+                  f"{m['lookahead_ms']:4d} ms  grouped F {g['f']:.3f}  {m['created_at']}")
+        return 0
+    if cmd in ("promote", "rollback"):
+        m = reg.promote(db, args.version) if cmd == "promote" else reg.rollback(db)
+        print(f"{m['version']} is now the active model")
+        return 0
+    for path in reg.export(db, settings, args.version, args.format, args.out):
+        print(path)
+    return 0
+
+
+COMMANDS = {"train": train, "sweep": sweep, "models": models}

@@ -1,0 +1,94 @@
+"""Routes for training jobs, model versions and their downloads, and experiments (sweeps)."""
+
+from __future__ import annotations
+
+import json
+from typing import Any, Literal
+
+from fastapi import APIRouter
+from fastapi.responses import FileResponse, Response
+from pydantic import BaseModel, Field
+
+from prepare import jobs
+from prepare import models as registry
+from prepare.api.deps import DbDep, SettingsDep
+from prepare.errors import NotFound
+
+router = APIRouter(prefix="/api", tags=["models"])
+
+
+class TrainIn(BaseModel):
+    preset: Literal["fast", "paper"] = "fast"
+    history_ms: int = Field(3600, ge=0, le=60_000)
+    lookahead_ms: int = Field(0, ge=0, le=60_000)
+
+
+class SweepIn(BaseModel):
+    kind: Literal["history", "lookahead"]
+    preset: Literal["fast", "paper"] = "fast"
+    values: list[int] | None = Field(None, min_length=1, max_length=20)
+
+
+@router.post("/train", status_code=202, summary="Start a training job")
+def start_training(body: TrainIn, db: DbDep) -> dict[str, Any]:
+    from prepare._training_jobs import train_params
+    params = train_params(preset=body.preset, history_ms=body.history_ms,
+                          lookahead_ms=body.lookahead_ms)
+    return {"job": jobs.get_job(db, jobs.enqueue(db, "train", params))}
+
+
+@router.post("/experiments", status_code=202, summary="Start a history or look-ahead sweep")
+def start_sweep(body: SweepIn, db: DbDep) -> dict[str, Any]:
+    if body.values and any(not 0 <= v <= 60_000 for v in body.values):
+        from prepare.errors import BadRequest
+        raise BadRequest(f"sweep values {body.values} must lie in [0, 60000] ms")
+    job = jobs.enqueue(db, "sweep", body.model_dump())
+    return {"job": jobs.get_job(db, job)}
+
+
+@router.get("/experiments", summary="Sweeps, newest first")
+def list_experiments(db: DbDep) -> dict[str, Any]:
+    rows = db.query("SELECT * FROM experiments ORDER BY id DESC")
+    return {"experiments": [{**r, "points": json.loads(r["points"])} for r in rows]}
+
+
+@router.get("/experiments/{experiment_id}/plot.svg", summary="F against the swept value")
+def experiment_plot(experiment_id: int, db: DbDep) -> Response:
+    from prepare.models._plot import sweep_svg
+    rows = list(db.query("SELECT * FROM experiments WHERE id = ?", [experiment_id]))
+    if not rows:
+        raise NotFound(f"experiment {experiment_id} does not exist", experiment_id=experiment_id)
+    return Response(sweep_svg(rows[0]["kind"], json.loads(rows[0]["points"])),
+                    media_type="image/svg+xml")
+
+
+@router.get("/models", summary="Model versions, newest first")
+def list_models(db: DbDep) -> dict[str, Any]:
+    return {"models": registry.list_models(db)}
+
+
+@router.get("/models/{version}", summary="One version with its full record (or 'active')")
+def get_model(version: str, db: DbDep) -> dict[str, Any]:
+    return registry.get_model(db, version)
+
+
+@router.post("/models/{version}/promote", summary="Make a version the active one")
+def promote(version: str, db: DbDep) -> dict[str, Any]:
+    return registry.promote(db, version)
+
+
+@router.post("/models/rollback", summary="Re-activate the previously active version")
+def rollback(db: DbDep) -> dict[str, Any]:
+    return registry.rollback(db)
+
+
+@router.get("/models/{version}/download/{fmt}", summary="Download onnx, skops or the card")
+def download(version: str, fmt: Literal["onnx", "skops", "card"], db: DbDep,
+             settings: SettingsDep) -> FileResponse:
+    model = registry.get_model(db, version)
+    name = registry.FILES[fmt]
+    path = registry.model_dir(settings, model["version"]) / name
+    if not path.is_file():
+        raise NotFound(f"{name} of {model['version']} is missing on the server")
+    return FileResponse(path, filename=f"{model['version']}-{name}",
+                        headers={"X-Checksum-SHA256": model["files"][fmt]["sha256"]})

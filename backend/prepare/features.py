@@ -1,0 +1,134 @@
+"""The slip model's features: one definition for training and for the robot-side predictor.
+
+Imports numpy and :mod:`prepare.robot.kinematics` only (no scikit-learn, MuJoCo or
+database), so the standalone predictor computes exactly what the model was trained on.
+
+A *sequence* is one run's model-clock samples, (T, 36) in :data:`~prepare.robot.SIGNALS`
+order, with NaN rows where the log had a gap. :func:`channels` appends the derived
+kinematic channels; :func:`embed` is the time-delay embedding: the feature row of tick
+``t`` holds ``channel[c]`` at ``t - lag`` for each ``(c, lag)`` column of the spec, and is
+NaN when any of those samples is missing, so no row spans a gap or a run boundary.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+
+from prepare.robot.joints import LEGS, SIGNALS
+from prepare.robot.kinematics import LegGeometry, forward
+
+KINEMATIC = tuple(f"{leg}_foot.departure" for leg in LEGS)   # m/s, see foot_departure
+
+
+def log_lags(history: int, count: int) -> list[int]:
+    """About ``count`` lags in ``[0, history)``, dense near now and sparse in the past."""
+    if history <= 1:
+        return [0]
+    lags = np.unique(np.round(np.geomspace(1, history, count)).astype(int) - 1)
+    return sorted(set(lags.tolist()) | {0, history - 1})
+
+
+@dataclasses.dataclass(frozen=True)
+class FeatureSpec:
+    """What a model reads. history and lookahead in model-clock ticks of clock_ns [ns];
+    columns: (channel index, lag) pairs into :meth:`channel_names`."""
+
+    clock_ns: int
+    history: int
+    lookahead: int
+    kinematic: bool
+    columns: tuple[tuple[int, int], ...]
+    geometry: dict[str, list[list[float]]] | None = None   # LegGeometry.to_dict(), if kinematic
+
+    @classmethod
+    def full(cls, *, clock_ns: int, history: int, lookahead: int, lags: list[int] | None = None,
+             kinematic: bool = False, geometry: LegGeometry | None = None) -> FeatureSpec:
+        """Every channel at every lag of ``lags`` (default: all of 0 .. history-1)."""
+        if kinematic and geometry is None:
+            raise ValueError("kinematic features need the leg geometry")
+        n = len(SIGNALS) + (len(KINEMATIC) if kinematic else 0)
+        lags = list(range(max(history, 1))) if lags is None else lags
+        return cls(clock_ns, max(history, 1), lookahead, kinematic,
+                   tuple((c, lag) for c in range(n) for lag in lags),
+                   geometry.to_dict() if kinematic else None)
+
+    def channel_names(self) -> list[str]:
+        return list(SIGNALS) + (list(KINEMATIC) if self.kinematic else [])
+
+    def column_names(self) -> list[str]:
+        names = self.channel_names()
+        return [f"{names[c]}@-{lag}" for c, lag in self.columns]
+
+    def subset(self, keep: np.ndarray) -> FeatureSpec:
+        """The same spec with only the columns where ``keep`` (F,) bool is true (ablation)."""
+        cols = tuple(c for c, k in zip(self.columns, keep) if k)
+        return dataclasses.replace(self, columns=cols)
+
+    def to_dict(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        d["columns"] = [list(c) for c in self.columns]
+        d["signals"] = list(SIGNALS)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> FeatureSpec:
+        if d.get("signals", list(SIGNALS)) != list(SIGNALS):
+            raise ValueError("the model's signal order differs from this version's SIGNALS")
+        return cls(int(d["clock_ns"]), int(d["history"]), int(d["lookahead"]),
+                   bool(d["kinematic"]), tuple((int(c), int(lag)) for c, lag in d["columns"]),
+                   d.get("geometry"))
+
+
+def foot_departure(geo: LegGeometry, joints: np.ndarray, clock_ns: int) -> np.ndarray:
+    """How fast each foot moves against the others in the body frame [m/s]: (T, 12) -> (T, 4).
+
+    Feet planted on the ground share the body's motion, so a foot departing from the
+    mean of the four is swinging or slipping. Backward differences only: the value at
+    ``t`` uses ``t`` and ``t - 1``, as the predictor can; the first row is NaN.
+    """
+    feet = forward(geo, joints)[..., :2]                                   # (T, 4, 2)
+    vel = np.full(feet.shape, np.nan)
+    vel[1:] = np.diff(feet, axis=0) / (clock_ns / 1e9)
+    rel = vel - vel.mean(axis=1, keepdims=True)
+    return np.linalg.norm(rel, axis=2)
+
+
+def channels(spec: FeatureSpec, seq: np.ndarray) -> np.ndarray:
+    """(T, 36) model-clock samples -> (T, C) channels the spec's columns index."""
+    seq = np.asarray(seq, dtype=np.float64)
+    if seq.ndim != 2 or seq.shape[1] != len(SIGNALS):
+        raise ValueError(f"samples must have shape (T, {len(SIGNALS)}), got {seq.shape}")
+    if not spec.kinematic:
+        return seq
+    geo = LegGeometry(**{k: np.asarray(v) for k, v in spec.geometry.items()})
+    return np.column_stack([seq, foot_departure(geo, seq[:, :12], spec.clock_ns)])
+
+
+def embed(spec: FeatureSpec, chans: np.ndarray, ends: np.ndarray | None = None) -> np.ndarray:
+    """Time-delay embedding: (T, C) channels -> (N, F) float32 rows ending at ``ends`` (N,)
+    tick indices (default every tick). A row is NaN where its history is incomplete."""
+    t = np.arange(len(chans)) if ends is None else np.asarray(ends)
+    cols = np.asarray(spec.columns, dtype=np.int64).reshape(-1, 2)
+    idx = t[:, None] - cols[None, :, 1]
+    ok = (idx >= 0).all(axis=1)
+    out = chans[np.clip(idx, 0, None), cols[None, :, 0]].astype(np.float32)
+    out[~ok] = np.nan
+    return out
+
+
+def complete(rows: np.ndarray) -> np.ndarray:
+    """(N,) bool: rows with no missing value. A history that spans a gap (NaN samples)
+    has missing values wherever its lags touch the gap; lags between the sampled ones are
+    checked by :func:`history_intact`."""
+    return ~np.isnan(rows).any(axis=1)
+
+
+def history_intact(valid: np.ndarray, history: int) -> np.ndarray:
+    """(T,) bool: ticks whose whole history ``[t - history + 1, t]`` is valid (no gap)."""
+    bad = np.concatenate([[0], np.cumsum(~np.asarray(valid, bool))])
+    t = np.arange(len(valid))
+    lo = t - history + 1
+    return (lo >= 0) & (bad[t + 1] - bad[np.clip(lo, 0, None)] == 0)

@@ -1,0 +1,187 @@
+"""The model registry: versions with their record, the active one, files to download.
+
+Each finished training job registers a version (``m0001`` ...) with its label snapshot,
+runs, preset and parameters, metrics on both splits, feature spec, training time and code
+version. The first version becomes active; later ones are promoted by a lead (or roll back).
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import shutil
+import subprocess
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import sqlite_utils
+
+from prepare.db import transaction, utcnow
+from prepare.errors import BadRequest, Conflict, NotFound
+from prepare.features import FeatureSpec, channels, embed, history_intact
+from prepare.models._files import FILES, load_skops, sha256, write
+from prepare.settings import REPO_ROOT, Settings
+
+__all__ = ["FILES", "active_model", "code_version", "export", "get_model", "list_models",
+           "load_model", "model_dir", "promote", "rank_items", "register", "rollback",
+           "sha256"]
+
+_JSON = ("params", "metrics", "spec", "runs", "files")
+
+
+def model_dir(settings: Settings, version: str) -> Path:
+    return settings.data_dir / "models" / version
+
+
+@functools.lru_cache(maxsize=1)
+def code_version() -> str:
+    from importlib.metadata import version
+    try:
+        rev = subprocess.run(["git", "-C", str(REPO_ROOT), "rev-parse", "--short", "HEAD"],
+                             capture_output=True, text=True, timeout=5).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        rev = ""
+    return f"{version('prepare-annotator')}+{rev or 'unknown'}"
+
+
+def _row(r: dict[str, Any], *, full: bool = True) -> dict[str, Any]:
+    out = {k: (json.loads(v) if k in _JSON else v) for k, v in r.items()}
+    out["active"] = bool(out["active"])
+    if not full:
+        m = out.pop("metrics")
+        out["summary"] = {s: {k: m[s][k]["mean"] for k in ("precision", "recall", "f", "pr_auc")}
+                          for s in ("stratified", "grouped")}
+        out["ablated"] = m.get("ablation", {}).get("used", False)
+    return out
+
+
+def register(db: sqlite_utils.Database, settings: Settings, result, *, job_id: int | None = None,
+             history_ms: int, lookahead_ms: int) -> dict[str, Any]:
+    """Write a trained model's files and record it as a new version."""
+    with transaction(db):
+        n = db.execute("SELECT COALESCE(MAX(id), 0) + 1 FROM models").fetchone()[0]
+        version = f"m{n:04d}"
+        card = {"version": version, "preset": result.preset, "params": result.params,
+                "spec": result.spec.to_dict(), "history_ms": history_ms,
+                "lookahead_ms": lookahead_ms, "threshold": result.metrics["threshold"],
+                "metrics": {s: result.metrics[s] for s in ("stratified", "grouped")},
+                "label_snapshot": result.data["label_snapshot"], "runs": result.data["runs"],
+                "code_version": code_version(), "created_at": utcnow()}
+        files = write(model_dir(settings, version), result.model, card)
+        first = db.execute("SELECT COUNT(*) FROM models").fetchone()[0] == 0
+        db.execute(
+            "INSERT INTO models (id, version, job_id, preset, history_ms, lookahead_ms, params, "
+            "metrics, spec, label_snapshot, runs, rows, train_seconds, code_version, files, "
+            "active, activated_at, created_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, "
+            "?, ?, ?, ?)",
+            [n, version, job_id, result.preset, history_ms, lookahead_ms,
+             json.dumps(result.params), json.dumps(result.metrics, default=_plain),
+             json.dumps(result.spec.to_dict()), result.data["label_snapshot"],
+             json.dumps(result.data["runs"]), result.data["rows"], round(result.seconds, 2),
+             card["code_version"], json.dumps(files), int(first), utcnow() if first else None,
+             card["created_at"]])
+    return get_model(db, version)
+
+
+def _plain(o):
+    return o.item() if isinstance(o, np.generic) else str(o)
+
+
+def list_models(db: sqlite_utils.Database) -> list[dict[str, Any]]:
+    return [_row(r, full=False) for r in db.query("SELECT * FROM models ORDER BY id DESC")]
+
+
+def get_model(db: sqlite_utils.Database, ref: str | int) -> dict[str, Any]:
+    """A version by name (``m0003``), id, or ``active``."""
+    if ref == "active":
+        rows = list(db.query("SELECT * FROM models WHERE active = 1"))
+        if not rows:
+            raise NotFound("no model is active yet: train one first")
+    else:
+        rows = list(db.query("SELECT * FROM models WHERE version = ? OR id = ?",
+                             [str(ref), _int(ref)]))
+        if not rows:
+            raise NotFound(f"model {ref!r} does not exist", model=str(ref))
+    return _row(rows[0])
+
+
+def _int(ref) -> int:
+    try:
+        return int(ref)
+    except (TypeError, ValueError):
+        return -1
+
+
+def active_model(db: sqlite_utils.Database) -> dict[str, Any] | None:
+    rows = list(db.query("SELECT * FROM models WHERE active = 1"))
+    return _row(rows[0]) if rows else None
+
+
+def promote(db: sqlite_utils.Database, ref: str | int) -> dict[str, Any]:
+    """Make a version the active one."""
+    model = get_model(db, ref)
+    with transaction(db):
+        db.execute("UPDATE models SET active = 0 WHERE active = 1")
+        db.execute("UPDATE models SET active = 1, activated_at = ? WHERE id = ?",
+                   [utcnow(), model["id"]])
+    return get_model(db, model["id"])
+
+
+def rollback(db: sqlite_utils.Database) -> dict[str, Any]:
+    """Re-activate the version that was active before the current one."""
+    rows = list(db.query("SELECT id FROM models WHERE active = 0 AND activated_at IS NOT NULL "
+                         "ORDER BY activated_at DESC, id DESC LIMIT 1"))
+    if not rows:
+        raise Conflict("no earlier active version to roll back to")
+    return promote(db, rows[0]["id"])
+
+
+def export(db: sqlite_utils.Database, settings: Settings, ref: str | int, fmt: str,
+           out_dir: Path) -> list[Path]:
+    """Copy a version's ``fmt`` file and its card into ``out_dir`` (the predictor's input)."""
+    if fmt not in ("onnx", "skops"):
+        raise BadRequest(f"format {fmt!r}; expected onnx or skops", format=fmt)
+    model = get_model(db, ref)
+    src = model_dir(settings, model["version"])
+    out_dir.mkdir(parents=True, exist_ok=True)
+    out = []
+    for key in (fmt, "card"):
+        path = src / FILES[key]
+        if sha256(path) != model["files"][key]["sha256"]:
+            raise Conflict(f"{path} does not match its recorded sha256: the file was changed")
+        out.append(Path(shutil.copy2(path, out_dir / FILES[key])))
+    return out
+
+
+def load_model(settings: Settings, model: dict[str, Any]):
+    """(scikit-learn model, FeatureSpec) of a registered version."""
+    path = model_dir(settings, model["version"]) / FILES["skops"]
+    return load_skops(path), FeatureSpec.from_dict(model["spec"])
+
+
+def rank_items(db: sqlite_utils.Database, settings: Settings, model: dict[str, Any]) -> int:
+    """Set ``items.p_slip`` (the highest p_slip inside each unreviewed item) for the
+    queue's uncertainty order. Returns the number of items scored."""
+    from prepare.ingest import get_run, load_arrays
+
+    est, spec = load_model(settings, model)
+    items = list(db.query("SELECT i.id, i.run_id, i.start_ns, i.end_ns FROM items i WHERE "
+                          "i.active = 1 AND NOT EXISTS (SELECT 1 FROM current_labels c WHERE "
+                          "c.item_id = i.id)"))
+    scores = []
+    for run_id in sorted({i["run_id"] for i in items}):
+        a = load_arrays(settings.data_dir, get_run(db, run_id).sha256)
+        t, valid = np.asarray(a["model_t_ns"]), np.asarray(a["model_valid"], bool)
+        seq = np.where(valid[:, None], np.asarray(a["model_values"], float), np.nan)
+        chans = channels(spec, seq)
+        ok = history_intact(valid, spec.history)
+        for it in (i for i in items if i["run_id"] == run_id):
+            lo, hi = np.searchsorted(t, [it["start_ns"], it["end_ns"]])
+            ends = np.arange(lo, hi)[ok[lo:hi]]
+            if len(ends):
+                p = est.predict_proba(embed(spec, chans, ends).astype(np.float64))[:, 1]
+                scores.append((float(p.max()), it["id"]))
+    with transaction(db):
+        db.conn.executemany("UPDATE items SET p_slip = ? WHERE id = ?", scores)
+    return len(scores)

@@ -1,0 +1,83 @@
+"""A model version's files: ONNX (probabilities, no zipmap), skops (no pickle), a JSON card.
+
+Written into a temporary folder beside the final one and renamed into place, so a crash
+never leaves a half-written model behind.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+FILES = {"onnx": "model.onnx", "skops": "model.skops", "card": "card.json"}
+ONNX_INPUT = "features"
+
+
+def sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with path.open("rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def to_onnx(model, n_features: int) -> bytes:
+    """scale -> forest as ONNX with a double input (float32 thresholds would flip the odd
+    comparison near a split and break equality with scikit-learn)."""
+    from skl2onnx import to_onnx as convert
+    from skl2onnx.common.data_types import DoubleTensorType
+
+    forest = model.steps[-1][1]
+    onx = convert(model, initial_types=[(ONNX_INPUT, DoubleTensorType([None, n_features]))],
+                  options={id(forest): {"zipmap": False}},
+                  target_opset={"": 17, "ai.onnx.ml": 3})
+    return onx.SerializeToString()
+
+
+def write(folder: Path, model, card: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """Write the three files into ``folder`` (which must not exist); returns their digests."""
+    import skops.io as sio
+
+    tmp = folder.with_name(folder.name + ".tmp")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    n = len(card["spec"]["columns"])
+    (tmp / FILES["onnx"]).write_bytes(to_onnx(model, n))
+    sio.dump(model, tmp / FILES["skops"])
+    files = {fmt: _digest(tmp / FILES[fmt]) for fmt in ("onnx", "skops")}
+    card = {**card, "files": files}
+    (tmp / FILES["card"]).write_text(json.dumps(card, indent=1, default=_plain))
+    files["card"] = _digest(tmp / FILES["card"])
+    for f in tmp.iterdir():
+        with f.open("rb") as fh:
+            os.fsync(fh.fileno())
+    shutil.rmtree(folder, ignore_errors=True)     # an orphan of a crash before its row landed
+    os.replace(tmp, folder)
+    return files
+
+
+def _digest(path: Path) -> dict[str, Any]:
+    return {"name": path.name, "bytes": path.stat().st_size, "sha256": sha256(path)}
+
+
+def _plain(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"{type(o).__name__} is not JSON")
+
+
+def load_skops(path: Path):
+    """The scikit-learn model back from skops, trusting only the types it was written with."""
+    import skops.io as sio
+
+    untrusted = sio.get_untrusted_types(file=path)
+    allowed = [t for t in untrusted if t.startswith(("sklearn.", "numpy."))]
+    return sio.load(path, trusted=allowed)

@@ -1,0 +1,54 @@
+"""Small SVG line plots for the lead's model page (no plotting library on the server)."""
+
+from __future__ import annotations
+
+from html import escape
+
+W, H, PAD = 560, 300, 48
+SERIES = [("full", "grouped", "#111", "full model, grouped CV"),
+          ("full", "stratified", "#888", "full model, stratified CV"),
+          ("ablated", None, "#d62728", "ablated model (selection split)")]
+
+
+def _value(point: dict, part: str, split: str | None) -> float | None:
+    block = point.get(part)
+    if not block:
+        return None
+    return (block.get(split) if split else next(iter(block.values())))["f"]
+
+
+def sweep_svg(kind: str, points: list[dict]) -> str:
+    """F (0..1) against the swept value [ms], one polyline per model and split."""
+    xs = [p["x_ms"] for p in points] or [0]
+    lo, hi = min(xs), max(max(xs), min(xs) + 1)
+
+    def sx(v):
+        return PAD + (v - lo) / (hi - lo) * (W - 2 * PAD)
+
+    def sy(v):
+        return H - PAD - v * (H - 2 * PAD)
+
+    out = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" '
+           f'viewBox="0 0 {W} {H}" font-family="sans-serif" font-size="12">',
+           f'<rect width="{W}" height="{H}" fill="white"/>']
+    for k in range(6):
+        y = sy(k / 5)
+        out.append(f'<line x1="{PAD}" x2="{W - PAD}" y1="{y:.1f}" y2="{y:.1f}" stroke="#eee"/>'
+                   f'<text x="{PAD - 6}" y="{y + 4:.1f}" text-anchor="end">{k / 5:.1f}</text>')
+    for v in xs:
+        out.append(f'<text x="{sx(v):.1f}" y="{H - PAD + 16}" text-anchor="middle">{v}</text>')
+    label = "history [ms]" if kind == "history" else "look-ahead [ms]"
+    out.append(f'<text x="{W / 2}" y="{H - 8}" text-anchor="middle">{escape(label)}</text>'
+               f'<text x="14" y="{H / 2}" transform="rotate(-90 14 {H / 2})" '
+               'text-anchor="middle">F score</text>')
+    for n, (part, split, color, name) in enumerate(SERIES):
+        pts = [(sx(p["x_ms"]), sy(v)) for p in points
+               if (v := _value(p, part, split)) is not None]
+        if pts:
+            path = " ".join(f"{x:.1f},{y:.1f}" for x, y in pts)
+            out.append(f'<polyline fill="none" stroke="{color}" stroke-width="2" points="{path}"/>')
+            out += [f'<circle cx="{x:.1f}" cy="{y:.1f}" r="3" fill="{color}"/>' for x, y in pts]
+        out.append(f'<text x="{W - PAD}" y="{16 + 14 * n}" text-anchor="end" fill="{color}">'
+                   f'{escape(name)}</text>')
+    out.append("</svg>")
+    return "".join(out)

@@ -1,0 +1,154 @@
+"""Training: from confirmed labels to a validated slip model (the paper's Algorithm 1, part 2).
+
+:func:`train_model` builds the labelled rows (time-delay embedding), grid-searches the
+imblearn Pipeline (scaling -> SVMSMOTE -> random forest) on one split, reports both the
+paper's stratified split and a grouped (leakage-free) one, computes the feature importance
+per signal x lag, retrains without the low-importance lags (ablation) and keeps the better.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import time
+from typing import Any
+
+import numpy as np
+import sqlite_utils
+
+from prepare.features import FeatureSpec
+from prepare.settings import Settings
+from prepare.train._cv import SPLITS, THRESHOLD, folds, grid_search, metrics, out_of_fold, \
+    pr_curve, run_tasks, summarize
+from prepare.train._dataset import LabelledData, build, label_snapshot, tick_labels
+from prepare.train._model import PRESETS, Preset, TimeDelayEmbedding, ablation_mask, \
+    deployable, feature_spec, get_preset, importance_matrix, make_pipeline
+
+__all__ = ["PRESETS", "SPLITS", "THRESHOLD", "LabelledData", "Preset", "TimeDelayEmbedding",
+           "TrainResult", "build", "deployable", "feature_spec", "folds", "get_preset",
+           "label_snapshot", "make_pipeline", "metrics", "tick_labels", "train_model"]
+
+
+@dataclasses.dataclass
+class TrainResult:
+    """A trained model and its record. ``model`` is scale -> forest (no oversampler)."""
+
+    model: Any
+    spec: FeatureSpec
+    preset: str
+    params: dict[str, Any]
+    metrics: dict[str, Any]
+    data: dict[str, Any]
+    seconds: float
+
+
+@contextlib.contextmanager
+def _backend(settings: Settings):
+    """joblib on the Dask cluster when one is configured, else local processes."""
+    if not settings.dask_address:
+        yield settings.train_jobs
+        return
+    import joblib
+    from distributed import Client
+    with Client(settings.dask_address, timeout="20s") as client, \
+            joblib.parallel_backend("dask", client=client):
+        yield -1
+
+
+def _ticks(ms: int, clock_ns: int, what: str) -> int:
+    from prepare.errors import BadRequest
+    if ms < 0 or ms > 60_000:
+        raise BadRequest(f"{what}_ms={ms} must be in [0, 60000]", **{f"{what}_ms": ms})
+    return int(round(ms * 1_000_000 / clock_ns))
+
+
+def train_model(db: sqlite_utils.Database, settings: Settings, *, preset: str = "fast",
+                history_ms: int = 3600, lookahead_ms: int = 0, grid: dict | None = None,
+                run_ids: list[int] | None = None, seed: int = 0, progress=None) -> TrainResult:
+    """Train and validate one model. ``grid`` overrides the preset's grid (tests, sweeps)."""
+    from prepare.robot.kinematics import LegGeometry
+    from prepare.robot.model import load_spot
+
+    t0 = time.perf_counter()
+    pre = get_preset(preset)
+    report = progress or (lambda f, s: None)
+    clock = settings.model_clock_ns
+    spec = feature_spec(pre, clock_ns=clock, history=max(_ticks(history_ms, clock, "history"), 1),
+                        lookahead=_ticks(lookahead_ms, clock, "lookahead"),
+                        geometry=LegGeometry.from_model(load_spot()) if pre.kinematic else None)
+    data = build(db, settings, spec, max_rows=pre.max_rows, seed=seed, run_ids=run_ids,
+                 progress=lambda f, s: report(0.05 * f, s))
+    with _backend(settings) as n_jobs:
+        out = _fit_all(pre, spec, data, grid or pre.grid, n_jobs=n_jobs, seed=seed, report=report)
+    model, spec_used, params, mets = out
+    info = {**data.counts, "runs": sorted(int(r) for r in np.unique(data.run)),
+            "label_snapshot": data.snapshot, "features": len(spec_used.columns)}
+    return TrainResult(model, spec_used, preset, params, mets, info, time.perf_counter() - t0)
+
+
+def _fit_all(pre: Preset, spec: FeatureSpec, data: LabelledData, grid: dict, *, n_jobs: int,
+             seed: int, report) -> tuple:
+    X, y, w = data.X, data.y, data.weight
+    pipe = make_pipeline(seed=seed)
+    split = {s: folds(s, y, _groups(data, s, pre.folds), n_splits=pre.folds, seed=seed)
+             for s in SPLITS}
+    sel = pre.select_on
+    params, best, table = grid_search(pipe, grid, X, y, w, split[sel], n_jobs=n_jobs,
+                                      progress=lambda f, s: report(0.05 + 0.55 * f, s))
+    other = "grouped" if sel == "stratified" else "stratified"
+    tasks = [(k, pipe, params, tr, te) for k, (tr, te) in enumerate(split[other])]
+    res_other = run_tasks(tasks, X, y, n_jobs=n_jobs, label=lambda k: f"{other} split: fold "
+                          f"{k + 1} of {len(tasks)}", progress=lambda f, s: report(0.6 + 0.15 * f, s))
+    results = {sel: best, other: res_other}
+    report(0.75, "fitting the model on all rows")
+    full = _fit(pipe, params, X, y, n_jobs)
+    imp = full.named_steps["forest"].feature_importances_
+    mets: dict[str, Any] = {s: summarize(results[s], y, w) for s in SPLITS}
+    mets.update(selected_on=sel, grid=table, threshold=THRESHOLD,
+                importance=importance_matrix(spec, imp),
+                pr_curve=pr_curve(y, out_of_fold(results[sel], len(y)), w),
+                per_site=_per_site(data, out_of_fold(results["grouped"], len(y))))
+    model, used = full, spec
+    if pre.ablate:
+        keep = ablation_mask(spec, imp)
+        Xa = np.ascontiguousarray(X[:, keep])
+        tasks = [(k, pipe, params, tr, te) for k, (tr, te) in enumerate(split[sel])]
+        res_a = run_tasks(tasks, Xa, y, n_jobs=n_jobs, label=lambda k: f"ablation: fold {k + 1}"
+                          f" of {len(tasks)}", progress=lambda f, s: report(0.8 + 0.15 * f, s))
+        abl = summarize(res_a, y, w)
+        mets["ablation"] = {"kept": int(keep.sum()), "of": len(keep), sel: abl,
+                            "used": abl["f"]["mean"] >= mets[sel]["f"]["mean"]}
+        if mets["ablation"]["used"]:
+            report(0.95, "fitting the ablated model on all rows")
+            model, used = _fit(pipe, params, Xa, y, n_jobs), spec.subset(keep)
+    return deployable(model), used, params, mets
+
+
+def _fit(pipe, params, X, y, n_jobs):
+    from sklearn.base import clone
+    return clone(pipe).set_params(**params, forest__n_jobs=max(n_jobs, 1)).fit(X, y)
+
+
+def _groups(data: LabelledData, split: str, n_splits: int) -> np.ndarray:
+    """Whole runs when there are enough of them with slips, else one-minute time blocks."""
+    from prepare.errors import Conflict
+    runs_with_slips = np.unique(data.run[data.y == 1])
+    if len(runs_with_slips) >= n_splits:
+        return data.run
+    blocks = np.unique(data.block[data.y == 1])
+    if len(blocks) < n_splits:
+        raise Conflict(f"confirmed slips lie in {len(blocks)} time blocks of 20 s; {n_splits}-fold "
+                       f"grouped validation needs at least {n_splits}: label more",
+                       blocks=int(len(blocks)))
+    return data.block
+
+
+def _per_site(data: LabelledData, oof: np.ndarray) -> dict[str, Any]:
+    site = data.site
+    out = {}
+    for s in sorted(set(site)):
+        sel = (site == s) & ~np.isnan(oof)
+        if sel.any():
+            out[s or "(none)"] = {k: v for k, v in metrics(data.y[sel], oof[sel],
+                                                           data.weight[sel]).items()}
+    return out

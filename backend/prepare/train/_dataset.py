@@ -1,0 +1,133 @@
+"""The labelled data set: per model-clock tick, y from the confirmed labels.
+
+y = 1 inside a confirmed slip's onset-offset; y = 0 inside items confirmed as no slip
+(or the rest of a slip item), in audited normal windows and wherever the detector saw
+nothing; ticks of unreviewed, unsure or disputed items are left out. The row of tick t
+predicts y at t + lookahead from the history ending at t.
+
+Far-from-slip negatives are subsampled to bound memory and SVMSMOTE's time; each kept
+one carries the weight 1 / keep-rate, so metrics computed with the weights estimate the
+natural class balance of the whole data (test folds are never rebalanced).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+
+import numpy as np
+import sqlite_utils
+
+from prepare.errors import Conflict
+from prepare.features import FeatureSpec, channels, embed, history_intact
+from prepare.ingest import get_run, load_arrays
+from prepare.review import confirmed_slips, item_states
+from prepare.settings import Settings
+
+BLOCK_NS = 20_000_000_000       # time blocks of the grouped split (history is 3.6 s)
+NEAR_NS = 2_000_000_000         # negatives this close to a slip are all kept
+
+
+@dataclasses.dataclass
+class LabelledData:
+    """Rows of the time-delay embedding. X (N, F) float32; y, weight, run, block (N,)."""
+
+    X: np.ndarray
+    y: np.ndarray
+    weight: np.ndarray
+    run: np.ndarray
+    block: np.ndarray
+    t_ns: np.ndarray
+    sites: dict[int, str]
+    snapshot: str
+    counts: dict[str, int]
+
+    @property
+    def site(self) -> np.ndarray:
+        return np.array([self.sites.get(int(r), "") for r in self.run], dtype=object)
+
+
+def tick_labels(t_ns: np.ndarray, items: list[dict], slips: list[dict]) -> np.ndarray:
+    """(M,) int8 per tick: 1 slip, 0 no slip, -1 not usable (unreviewed, unsure, disputed)."""
+    y = np.zeros(len(t_ns), np.int8)
+    for it in items:
+        lo, hi = np.searchsorted(t_ns, [it["start_ns"], it["end_ns"]])
+        y[lo:hi] = 0 if it["verdict"] in ("slip", "no_slip") else -1
+    for s in slips:
+        a = s["onset_ns"] if s["onset_ns"] is not None else s["start_ns"]
+        b = s["offset_ns"] if s["offset_ns"] is not None else s["end_ns"]
+        lo, hi = np.searchsorted(t_ns, [a, b])
+        y[lo:hi] = 1
+    return y
+
+
+def label_snapshot(db: sqlite_utils.Database) -> str:
+    """A hash of the label events in force: equal snapshots, equal labels."""
+    ids = [r["id"] for r in db.query("SELECT id FROM current_labels ORDER BY id")]
+    top = db.execute("SELECT COALESCE(MAX(id), 0) FROM label_events").fetchone()[0]
+    return hashlib.sha256(json.dumps([ids, top]).encode()).hexdigest()[:16]
+
+
+def _run_rows(db, settings: Settings, run_id: int, spec: FeatureSpec, items, slips):
+    run = get_run(db, run_id)
+    a = load_arrays(settings.data_dir, run.sha256)
+    t, valid = np.asarray(a["model_t_ns"]), np.asarray(a["model_valid"], bool)
+    seq = np.where(valid[:, None], np.asarray(a["model_values"], float), np.nan)
+    lab = tick_labels(t, items, slips)
+    target = np.full(len(t), -1, np.int8)
+    n = spec.lookahead
+    target[:len(t) - n] = np.where(valid[n:], lab[n:], -1)
+    usable = history_intact(valid, spec.history) & (target >= 0)
+    return run, t, seq, target, usable
+
+
+def _keep(t: np.ndarray, y: np.ndarray, usable: np.ndarray, rate: float, rng) -> tuple:
+    """Ticks to keep and their weights: all positives and near negatives, far ones at ``rate``."""
+    pos_t = t[usable & (y == 1)]
+    near = np.zeros(len(t), bool)
+    if len(pos_t):
+        j = np.searchsorted(pos_t, t)
+        d_next = np.abs(pos_t[np.clip(j, 0, len(pos_t) - 1)] - t)
+        d_prev = np.abs(t - pos_t[np.clip(j - 1, 0, len(pos_t) - 1)])
+        near = np.minimum(d_next, d_prev) <= NEAR_NS
+    far = usable & (y == 0) & ~near
+    keep = usable & ((y == 1) | near | (far & (rng.random(len(t)) < rate)))
+    weight = np.where(far, 1.0 / rate, 1.0)[keep]
+    return np.flatnonzero(keep), weight
+
+
+def build(db: sqlite_utils.Database, settings: Settings, spec: FeatureSpec, *,
+          max_rows: int = 20_000, seed: int = 0, run_ids: list[int] | None = None,
+          progress=None) -> LabelledData:
+    """Rows of every detected run (or ``run_ids``) from the confirmed labels."""
+    states = [i for i in item_states(db)]
+    slips = confirmed_slips(db)
+    runs = run_ids or sorted({i["run_id"] for i in states})
+    if not runs:
+        raise Conflict("no run has been through detection yet: nothing to train on")
+    per_run = [_run_rows(db, settings, r, spec, [i for i in states if i["run_id"] == r],
+                         [s for s in slips if s["run_id"] == r]) for r in runs]
+    usable = sum(int(u.sum()) for *_, u in per_run)
+    positives = sum(int((u & (y == 1)).sum()) for *_, y, u in per_run)
+    if positives < 10:
+        raise Conflict(f"{positives} confirmed slip ticks; training needs at least 10",
+                       positives=positives)
+    rate = min(1.0, max(0.0, max_rows - 8 * positives) / max(usable - positives, 1))
+    rate = max(rate, 0.01)
+    rng = np.random.default_rng(seed)
+    parts = []
+    for k, (run, t, seq, y, ok) in enumerate(per_run):
+        ends, w = _keep(t, y, ok, rate, rng)
+        X = embed(spec, channels(spec, seq), ends)
+        parts.append((X, y[ends], w, np.full(len(ends), run.id), t[ends],
+                      run.id * 100_000 + (t[ends] - run.start_ns) // BLOCK_NS))
+        if progress:
+            progress((k + 1) / len(per_run), f"features of run {run.id}")
+    X, y, w, r, t, b = (np.concatenate(p) for p in zip(*parts))
+    good = ~np.isnan(X).any(axis=1)
+    sites = {run.id: run.site or "" for run, *_ in per_run}
+    counts = {"rows": int(good.sum()), "positive": int(y[good].sum()),
+              "usable_ticks": usable, "negative_keep_rate": round(rate, 4)}
+    return LabelledData(X[good], y[good].astype(np.int8), w[good], r[good], b[good], t[good],
+                        sites, label_snapshot(db), counts)

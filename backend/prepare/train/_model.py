@@ -1,0 +1,140 @@
+"""The slip model: presets, the time-delay embedding as a transformer, the imblearn Pipeline.
+
+The Pipeline is scaling -> SVM-borderline SMOTE -> random forest. Being an imblearn
+Pipeline, the oversampler runs in ``fit`` only, so inside cross-validation it sees
+training folds only; :class:`FoldOversampler` records what it saw so that the CV code can
+assert it. The embedding learns nothing, so it is applied per run before the split.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+from imblearn.over_sampling import SVMSMOTE
+from imblearn.pipeline import Pipeline
+from sklearn.base import BaseEstimator, TransformerMixin
+from sklearn.ensemble import RandomForestClassifier
+from sklearn.preprocessing import StandardScaler
+
+from prepare.features import FeatureSpec, channels, embed, log_lags
+from prepare.robot.kinematics import LegGeometry
+
+
+@dataclasses.dataclass(frozen=True)
+class Preset:
+    """How a model is trained. Grid values as in scikit-learn's ``param_grid``."""
+
+    name: str
+    grid: dict[str, list]
+    select_on: str            # the split whose mean F picks the grid candidate
+    lag_count: int | None     # None: every lag of the history (the paper's full embedding)
+    kinematic: bool
+    max_rows: int
+    folds: int = 5
+    ablate: bool = True
+
+
+PRESETS = {
+    # Section IV-C of the paper: the full 3.6 s embedding of the 36 signals, SVMSMOTE, a
+    # Gini forest, the 5 x 5 grid and 5-fold stratified CV.
+    "paper": Preset("paper", {"forest__n_estimators": [50, 100, 200, 500, 1000],
+                              "forest__max_depth": [5, 10, 15, 20, 25]},
+                    select_on="stratified", lag_count=None, kinematic=False, max_rows=20_000),
+    # Interactive retraining: log-spaced lags (dense near now, where the paper found the
+    # importance), the feet's departure speed from forward kinematics, a 2-point grid
+    # picked on the leakage-free grouped split.
+    "fast": Preset("fast", {"forest__n_estimators": [200], "forest__max_depth": [12, 24]},
+                   select_on="grouped", lag_count=12, kinematic=True, max_rows=12_000),
+}
+
+
+def get_preset(name: str) -> Preset:
+    from prepare.errors import BadRequest
+    if name not in PRESETS:
+        raise BadRequest(f"unknown preset {name!r}; expected one of {sorted(PRESETS)}",
+                         preset=name)
+    return PRESETS[name]
+
+
+def feature_spec(preset: Preset, *, clock_ns: int, history: int, lookahead: int,
+                 geometry: LegGeometry | None) -> FeatureSpec:
+    lags = None if preset.lag_count is None else log_lags(history, preset.lag_count)
+    return FeatureSpec.full(clock_ns=clock_ns, history=history, lookahead=lookahead, lags=lags,
+                            kinematic=preset.kinematic, geometry=geometry)
+
+
+class TimeDelayEmbedding(TransformerMixin, BaseEstimator):
+    """(T, 36) model-clock samples of one run -> (T, F) rows of :func:`prepare.features.embed`.
+
+    Stateless (``fit`` learns nothing); rows whose history is incomplete are NaN.
+    """
+
+    def __init__(self, spec: FeatureSpec | None = None):
+        self.spec = spec
+
+    def fit(self, X, y=None):
+        return self
+
+    def transform(self, X):
+        return embed(self.spec, channels(self.spec, X))
+
+
+class FoldOversampler(SVMSMOTE):
+    """SVMSMOTE that remembers how many rows it was given and returned (for the leak check)."""
+
+    def fit_resample(self, X, y, **params):
+        X_res, y_res = super().fit_resample(X, y, **params)
+        self.n_in_, self.n_out_ = len(X), len(X_res)
+        return X_res, y_res
+
+
+def make_pipeline(*, seed: int = 0, n_jobs: int = 1) -> Pipeline:
+    # SVM and nearest neighbours measure distances, so the oversampler needs scaled inputs
+    # (the forest does not care); k_neighbors small because slips are few per fold
+    return Pipeline([
+        ("scale", StandardScaler()),
+        ("oversample", FoldOversampler(random_state=seed, k_neighbors=5, m_neighbors=10)),
+        ("forest", RandomForestClassifier(criterion="gini", n_jobs=n_jobs, random_state=seed,
+                                          min_samples_leaf=2)),
+    ])
+
+
+def deployable(pipe: Pipeline):
+    """The fitted pipeline without its oversampler (it only acts in ``fit``): scale -> forest."""
+    from sklearn.pipeline import Pipeline as SkPipeline
+    return SkPipeline([("scale", pipe.named_steps["scale"]),
+                       ("forest", pipe.named_steps["forest"])])
+
+
+def params_of(pipe: Pipeline) -> dict[str, Any]:
+    p = pipe.get_params()
+    return {k: p[k] for k in ("forest__n_estimators", "forest__max_depth")}
+
+
+def importance_matrix(spec: FeatureSpec, importances: np.ndarray) -> dict[str, Any]:
+    """Mean decrease in impurity per (channel, lag): a channels x lags grid (NaN: not used)."""
+    lags = sorted({lag for _, lag in spec.columns})
+    names = spec.channel_names()
+    grid = np.full((len(names), len(lags)), np.nan)
+    for (c, lag), v in zip(spec.columns, importances):
+        grid[c, lags.index(lag)] = v
+    return {"channels": names, "lags": lags, "lag_ms": [lag * spec.clock_ns // 1_000_000
+                                                          for lag in lags],
+            "values": [[None if np.isnan(v) else round(float(v), 6) for v in row]
+                       for row in grid]}
+
+
+def ablation_mask(spec: FeatureSpec, importances: np.ndarray) -> np.ndarray:
+    """Keep, for each channel, the lags at or above that channel's mean importance.
+
+    The paper drops "for each proprioceptive signal, the time points found to be less
+    important within the history"; the channel's own mean is that cut.
+    """
+    chan = np.array([c for c, _ in spec.columns])
+    keep = np.zeros(len(importances), bool)
+    for c in np.unique(chan):
+        sel = chan == c
+        keep[sel] = importances[sel] >= importances[sel].mean()
+    return keep

@@ -1,0 +1,138 @@
+"""Training on a simulated walk labelled from its ground truth: honest CV, the registry."""
+
+import json
+
+import numpy as np
+import pytest
+
+from prepare import models as registry
+from prepare.errors import Conflict
+from prepare.train import PRESETS, make_pipeline, train_model
+from prepare.train._cv import fit_and_score
+
+SMALL = {"forest__n_estimators": [40], "forest__max_depth": [10]}
+
+
+@pytest.fixture(scope="module")
+def trained(labelled_template, tmp_path_factory):
+    """One fast-preset model trained and registered in its own copy of the labelled data."""
+    import shutil
+
+    from prepare.db import connect
+    from prepare.settings import Settings
+
+    s = Settings(data_dir=tmp_path_factory.mktemp("trained") / "data")
+    shutil.copytree(labelled_template, s.data_dir)
+    db = connect(s, migrate=True)
+    stages = []
+    result = train_model(db, s, preset="fast", grid=SMALL,
+                         progress=lambda f, stage: stages.append((f, stage)))
+    model = registry.register(db, s, result, history_ms=3600, lookahead_ms=0)
+    yield s, db, result, model, stages
+    db.close()
+
+
+def test_the_fast_preset_learns_slips_and_reports_both_splits(trained):
+    _, _, result, model, stages = trained
+    m = result.metrics
+    for split in ("stratified", "grouped"):
+        for key in ("precision", "recall", "f", "pr_auc"):
+            assert 0 <= m[split][key]["mean"] <= 1 and m[split][key]["std"] >= 0
+        assert set(m[split]["confusion"]) == {"tp", "fp", "fn", "tn"}
+    assert m["grouped"]["f"]["mean"] > 0.25               # it learned something real
+    # a random split flatters: neighbouring windows share their history
+    assert m["stratified"]["f"]["mean"] > m["grouped"]["f"]["mean"]
+    assert m["selected_on"] == "grouped" and "ice hall" in m["per_site"]
+    assert result.data["positive"] > 100 and result.data["label_snapshot"]
+    imp = m["importance"]
+    assert len(imp["channels"]) == 40 and len(imp["values"][0]) == len(imp["lags"])
+    assert m["ablation"]["kept"] < m["ablation"]["of"]
+    assert len(result.spec.columns) == (m["ablation"]["kept"] if m["ablation"]["used"]
+                                        else m["ablation"]["of"])
+    labels = [s for _, s in stages]
+    assert "grid search: candidate 1 of 1, fold 5 of 5" in labels
+    assert any(s.startswith("stratified split: fold") for s in labels)
+    assert [f for f, _ in stages] == sorted(f for f, _ in stages)
+
+
+def test_oversampling_never_reaches_a_test_fold(trained):
+    _, _, result, _, _ = trained
+    rng = np.random.default_rng(0)
+    X = rng.normal(size=(300, 5))
+    y = (rng.random(300) < 0.1).astype(int)
+    X[y == 1] += 1.5
+    train, test = np.arange(0, 200), np.arange(200, 300)
+    out = fit_and_score(make_pipeline(), SMALL | {"forest__n_estimators": 10,
+                                                  "forest__max_depth": 3}, X, y, train, test)
+    assert out["synthetic"] > 0 and len(out["p"]) == len(test)
+    with pytest.raises(AssertionError, match="both the training and test"):
+        fit_and_score(make_pipeline(), {}, X, y, np.arange(0, 250), test)
+
+
+def test_the_paper_preset_is_the_papers_configuration_and_runs(labelled):
+    s, db = labelled
+    paper = PRESETS["paper"]
+    assert paper.grid == {"forest__n_estimators": [50, 100, 200, 500, 1000],
+                          "forest__max_depth": [5, 10, 15, 20, 25]}
+    assert paper.select_on == "stratified" and paper.folds == 5 and not paper.kinematic
+    pipe = make_pipeline()
+    assert [n for n, _ in pipe.steps] == ["scale", "oversample", "forest"]
+    assert type(pipe.named_steps["oversample"]).__mro__[1].__name__ == "SVMSMOTE"
+    assert pipe.named_steps["forest"].criterion == "gini"
+    # the 25-point grid takes hours on two cores: one point of it here, all else as the paper
+    r = train_model(db, s, preset="paper", grid={"forest__n_estimators": [50],
+                                                 "forest__max_depth": [5]})
+    assert r.metrics["importance"]["lags"] == list(range(60))
+    assert r.metrics["ablation"]["of"] == 2160
+
+
+def test_onnx_probabilities_equal_scikit_learn(trained):
+    import onnxruntime as ort
+
+    s, _, result, model, _ = trained
+    folder = registry.model_dir(s, model["version"])
+    est, spec = registry.load_model(s, model)
+    assert spec == result.spec
+    sess = ort.InferenceSession(str(folder / "model.onnx"), providers=["CPUExecutionProvider"])
+    assert [o.name for o in sess.get_outputs()] == ["label", "probabilities"]
+    rng = np.random.default_rng(3)
+    X = rng.normal(size=(500, len(spec.columns)))
+    onnx_p = sess.run(None, {"features": X})[1][:, 1]
+    assert np.abs(onnx_p - est.predict_proba(X)[:, 1]).max() < 1e-5
+    assert np.abs(onnx_p - result.model.predict_proba(X)[:, 1]).max() < 1e-5
+
+
+def test_registry_records_promotes_rolls_back_and_exports(trained, tmp_path):
+    s, db, result, first, _ = trained
+    assert first["version"] == "m0001" and first["active"]
+    card = json.loads((registry.model_dir(s, "m0001") / "card.json").read_text())
+    assert card["spec"]["signals"][0] == "fl_hx.position" and card["threshold"] == 0.5
+    assert card["files"]["onnx"]["sha256"] == first["files"]["onnx"]["sha256"]
+    for key in ("label_snapshot", "runs", "params", "code_version", "train_seconds"):
+        assert first[key] not in (None, "", [])
+    second = registry.register(db, s, result, history_ms=3600, lookahead_ms=0)
+    assert second["version"] == "m0002" and not second["active"]
+    assert registry.promote(db, "m0002")["active"]
+    assert not registry.get_model(db, "m0001")["active"]
+    assert registry.rollback(db)["version"] == "m0001"
+    assert registry.get_model(db, "active")["version"] == "m0001"
+    paths = registry.export(db, s, "active", "skops", tmp_path / "out")
+    assert sorted(p.name for p in paths) == ["card.json", "model.skops"]
+    assert registry.sha256(paths[0]) == first["files"]["skops"]["sha256"]
+    assert not list((s.data_dir / "models").glob("*.tmp"))
+
+
+def test_items_get_p_slip_for_the_uncertainty_order(trained):
+    s, db, _, model, _ = trained
+    db.execute("DELETE FROM label_events WHERE id IN (SELECT id FROM label_events LIMIT 3)")
+    n = registry.rank_items(db, s, model)
+    assert n >= 1
+    p = [r[0] for r in db.execute("SELECT p_slip FROM items WHERE p_slip IS NOT NULL")]
+    assert len(p) == n and all(0 <= v <= 1 for v in p)
+
+
+def test_too_few_labels_is_a_clear_conflict(labelled):
+    s, db = labelled
+    db.execute("DELETE FROM label_events WHERE verdict = 'slip'")
+    with pytest.raises(Conflict, match="confirmed slip"):
+        train_model(db, s, preset="fast", grid=SMALL)

@@ -1,0 +1,149 @@
+"""Training as jobs: on demand (CLI, API), after enough labels, cancel, sweeps, Dask."""
+
+import json
+import time
+
+import pytest
+
+from prepare import jobs
+from prepare._training_jobs import maybe_retrain, train_params
+from prepare.errors import BadRequest
+
+SMALL = {"forest__n_estimators": [30], "forest__max_depth": [8]}
+
+
+def _wait(db, job_id, timeout=300):
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        job = jobs.get_job(db, job_id)
+        if job["status"] in jobs.TERMINAL:
+            return job
+        time.sleep(0.1)
+    raise AssertionError(f"job {job_id} did not finish: {jobs.get_job(db, job_id)}")
+
+
+def test_a_train_job_reports_progress_and_registers_a_model(labelled, worker):
+    s, db = labelled
+    job = jobs.enqueue(db, "train", train_params(preset="fast", grid=SMALL))
+    seen = set()
+    while jobs.get_job(db, job)["status"] not in jobs.TERMINAL:
+        seen.add(jobs.get_job(db, job)["stage"])
+        time.sleep(0.05)
+    done = jobs.get_job(db, job)
+    assert done["status"] == "done", done
+    assert done["result"]["model_id"] == "m0001" and done["result"]["items_ranked"] >= 0
+    assert any("fold" in st for st in seen), seen
+    assert db.execute("SELECT job_id FROM models").fetchone()[0] == job
+
+
+def test_a_train_job_can_be_cancelled(labelled, worker):
+    s, db = labelled
+    job = jobs.enqueue(db, "train", train_params(preset="fast", grid=SMALL))
+    while "fold" not in jobs.get_job(db, job)["stage"]:
+        assert jobs.get_job(db, job)["status"] not in jobs.TERMINAL
+        time.sleep(0.02)
+    jobs.cancel(db, job)
+    assert _wait(db, job)["status"] == "cancelled"
+    assert db.execute("SELECT COUNT(*) FROM models").fetchone()[0] == 0
+
+
+def test_enough_labels_queue_one_retraining_job_however_many_arrive(labelled):
+    s, db = labelled
+    s = s.__class__(**{**s.__dict__, "retrain_after_labels": 5})
+    assert maybe_retrain(db, s) is not None            # the template's labels are many
+    for _ in range(30):
+        assert maybe_retrain(db, s) is None            # a burst joins the queued job
+    assert db.execute("SELECT COUNT(*) FROM jobs WHERE kind = 'train'").fetchone()[0] == 1
+    db.execute("UPDATE jobs SET status = 'done' WHERE kind = 'train'")
+    assert maybe_retrain(db, s) is None                # nothing new since that job's mark
+    off = s.__class__(**{**s.__dict__, "retrain_after_labels": 0})
+    db.execute("INSERT INTO label_events (run_id, start_ns, end_ns, verdict, annotator, "
+               "created_at) SELECT run_id, start_ns, end_ns, 'no_slip', 'x', 'now' FROM "
+               "label_events LIMIT 5")
+    assert maybe_retrain(db, off) is None
+    assert maybe_retrain(db, s) is not None
+
+
+def test_bad_training_parameters_are_refused_up_front():
+    with pytest.raises(BadRequest, match="preset"):
+        train_params(preset="huge")
+    with pytest.raises(BadRequest, match="lookahead_ms"):
+        train_params(preset="fast", lookahead_ms=-5)
+
+
+def test_cli_train_waits_and_prints_json(labelled, monkeypatch, capsys):
+    from prepare import _training_jobs, cli
+
+    s, db = labelled
+    monkeypatch.setenv("PREPARE_DATA_DIR", str(s.data_dir))
+    real = _training_jobs.train_params
+    monkeypatch.setattr(_training_jobs, "train_params",
+                        lambda **kw: real(**kw) | {"grid": SMALL})   # a quick grid
+    assert cli.main(["train", "--json", "--lookahead-ms", "120"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["model_id"] == "m0001"
+    assert 0 <= out["metrics"]["grouped"]["f"] <= 1
+    assert cli.main(["models", "list", "--json"]) == 0
+    listed = json.loads(capsys.readouterr().out)
+    assert listed[0]["lookahead_ms"] == 120 and listed[0]["active"]
+    assert cli.main(["models", "export", "m0001", "--format", "onnx", "-o",
+                     str(s.data_dir / "exp")]) == 0
+    assert (s.data_dir / "exp" / "model.onnx").is_file()
+    assert cli.main(["models", "promote", "m0042"]) == 1
+    assert "m0042" in capsys.readouterr().err
+
+
+def test_api_trains_lists_and_downloads(labelled, client, worker):
+    s, db = labelled
+    r = client.post("/api/train", json={"preset": "nope"})
+    assert r.status_code == 422
+    assert client.get("/api/models/active").status_code == 404
+    job = jobs.enqueue(db, "train", train_params(preset="fast", grid=SMALL))
+    assert _wait(db, job)["status"] == "done"
+    models = client.get("/api/models").json()["models"]
+    assert models[0]["version"] == "m0001" and "grouped" in models[0]["summary"]
+    full = client.get("/api/models/m0001").json()
+    assert "importance" in full["metrics"]
+    d = client.get("/api/models/m0001/download/onnx")
+    assert d.status_code == 200 and d.headers["x-checksum-sha256"] == full["files"]["onnx"][
+        "sha256"]
+    import hashlib
+    assert hashlib.sha256(d.content).hexdigest() == full["files"]["onnx"]["sha256"]
+    assert client.get("/api/models/m0001/download/pickle").status_code == 422
+    assert client.post("/api/models/m0009/promote").json()["error"]["code"] == "not_found"
+    r = client.post("/api/train", json={"preset": "fast", "lookahead_ms": 240})
+    assert r.status_code == 202 and r.json()["job"]["kind"] == "train"
+
+
+def test_a_sweep_job_stores_points_and_a_plot(labelled, client, worker):
+    s, db = labelled
+    job = jobs.enqueue(db, "sweep", {"kind": "lookahead", "preset": "fast", "values": [0, 240],
+                                     "grid": SMALL})
+    done = _wait(db, job)
+    assert done["status"] == "done", done
+    pts = done["result"]["points"]
+    assert [p["x_ms"] for p in pts] == [0, 240]
+    assert all(0 <= p["full"]["grouped"]["f"] <= 1 and p["ablated"] for p in pts)
+    exp = client.get("/api/experiments").json()["experiments"][0]
+    svg = client.get(f"/api/experiments/{exp['id']}/plot.svg")
+    assert svg.headers["content-type"].startswith("image/svg+xml")
+    assert svg.text.count("<polyline") == 3
+    assert client.post("/api/experiments", json={"kind": "depth"}).status_code == 422
+
+
+def test_training_runs_on_a_local_dask_cluster(labelled):
+    distributed = pytest.importorskip("distributed")
+    from prepare.train import train_model
+
+    s, db = labelled
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client:
+        dask = s.__class__(**{**s.__dict__, "dask_address": cluster.scheduler_address})
+        with distributed.get_task_stream(client) as stream:
+            r = train_model(db, dask, preset="fast", grid=SMALL)
+    assert r.metrics["grouped"]["folds"] == 5
+    fits = [t for t in stream.data if "_indexed" in str(t["key"])]
+    workers = {t["worker"] for t in fits}
+    # the 15 fold fits (grid, other split, ablation; joblib batches some) on both workers
+    assert len(fits) >= 3 and len(workers) == 2, (len(fits), workers)
