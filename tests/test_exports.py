@@ -33,17 +33,16 @@ def test_public_names():
     assert sorted(prepare.simulate.__all__) == sorted([
         "LOAD_N", "SLIP_MIN_S", "SLIP_SPEED_MPS", "STANCE_MIN_S", "SURFACES", "TERRAINS",
         "SimResult", "load_truth", "simulate"])
-    import prepare.models
-    import prepare.train
-    assert sorted(prepare.train.__all__) == sorted([
+    from prepare import models, train
+    assert sorted(train.__all__) == sorted([
         "PRESETS", "SPLITS", "THRESHOLD", "LabelledData", "Preset", "TimeDelayEmbedding",
         "TrainResult", "build", "deployable", "feature_spec", "folds", "get_preset",
         "label_snapshot", "make_pipeline", "metrics", "tick_labels", "train_model"])
-    assert sorted(prepare.models.__all__) == sorted([
+    assert sorted(models.__all__) == sorted([
         "FILES", "active_model", "code_version", "export", "get_model", "list_models",
         "load_model", "model_dir", "promote", "rank_items", "register", "rollback", "sha256"])
     for module in (prepare, prepare.ingest, prepare.robot, prepare.detect, prepare.review,
-                   prepare.stats, prepare.simulate, prepare.train, prepare.models):
+                   prepare.stats, prepare.simulate, train, models):
         for name in module.__all__:
             assert getattr(module, name) is not None
 
