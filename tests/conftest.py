@@ -100,3 +100,32 @@ def labelled(labelled_template: Path, settings: Settings):
     database = connect(settings, migrate=True)
     yield settings, database
     database.close()
+
+
+@pytest.fixture(scope="session")
+def model_template(labelled_template: Path, tmp_path_factory) -> Path:
+    """The labelled template plus one registered fast model (m0001, active)."""
+    import shutil
+
+    from prepare import models
+    from prepare.train import train_model
+
+    root = tmp_path_factory.mktemp("with_model") / "data"
+    shutil.copytree(labelled_template, root)
+    s = Settings(data_dir=root)
+    database = connect(s, migrate=True)
+    result = train_model(database, s, preset="fast",
+                         grid={"forest__n_estimators": [60], "forest__max_depth": [12]})
+    models.register(database, s, result, history_ms=3600, lookahead_ms=0)
+    database.close()
+    return root
+
+
+@pytest.fixture
+def with_model(model_template: Path, settings: Settings):
+    """(settings, db) of a private copy of ``model_template``."""
+    import shutil
+    shutil.copytree(model_template, settings.data_dir)
+    database = connect(settings, migrate=True)
+    yield settings, database
+    database.close()

@@ -33,7 +33,9 @@ def test_public_names():
     assert sorted(prepare.simulate.__all__) == sorted([
         "LOAD_N", "SLIP_MIN_S", "SLIP_SPEED_MPS", "STANCE_MIN_S", "SURFACES", "TERRAINS",
         "SimResult", "load_truth", "simulate"])
-    from prepare import models, train
+    from prepare import models, predict, train
+    assert predict.__all__ == ["MAX_GAP_NS", "ModeChange", "Prediction", "PredictorError",
+                               "SafeMode", "SlipPredictor"]
     assert sorted(train.__all__) == sorted([
         "PRESETS", "SPLITS", "THRESHOLD", "LabelledData", "Preset", "TimeDelayEmbedding",
         "TrainResult", "build", "deployable", "feature_spec", "folds", "get_preset",
@@ -42,7 +44,7 @@ def test_public_names():
         "FILES", "active_model", "code_version", "export", "get_model", "list_models",
         "load_model", "model_dir", "promote", "rank_items", "register", "rollback", "sha256"])
     for module in (prepare, prepare.ingest, prepare.robot, prepare.detect, prepare.review,
-                   prepare.stats, prepare.simulate, train, models):
+                   prepare.stats, prepare.simulate, train, models, predict):
         for name in module.__all__:
             assert getattr(module, name) is not None
 

@@ -38,6 +38,15 @@ def add_parsers(sub) -> None:
     me.add_argument("version", help="m0001, an id, or 'active'")
     me.add_argument("--format", choices=["onnx", "skops"], default="onnx")
     me.add_argument("-o", "--out", type=Path, required=True, help="folder to write into")
+    pr = sub.add_parser("predict", help="replay logs through the online predictor: per input "
+                        "sample stamp_ns, p_slip, mode as CSV and MCAP")
+    pr.add_argument("logs", nargs="+", type=Path, metavar="LOG")
+    pr.add_argument("--model", type=Path, required=True,
+                    help="a folder written by `prepare models export` (model.onnx, card.json)")
+    pr.add_argument("-o", "--out", type=Path, required=True, help="folder for the outputs")
+    pr.add_argument("--safe-gait", choices=["crawl", "amble"], default="crawl")
+    pr.add_argument("--hold-s", type=float, default=60.0, help="safe-mode hold after a slip")
+    pr.add_argument("--json", action="store_true")
 
 
 def _wait(db, settings: Settings, job_id: int) -> dict:
@@ -126,4 +135,20 @@ def models(args: argparse.Namespace, settings: Settings) -> int:
     return 0
 
 
-COMMANDS = {"train": train, "sweep": sweep, "models": models}
+def predict(args: argparse.Namespace, settings: Settings) -> int:
+    from prepare.predict._replay import predict_logs
+
+    if not (args.model / "model.onnx").is_file() or not (args.model / "card.json").is_file():
+        raise FileNotFoundError(2, "no model.onnx and card.json (write them with `prepare "
+                                "models export ID -o DIR`)", str(args.model))
+    report = predict_logs(args.model, args.logs, args.out, safe_gait=args.safe_gait,
+                          hold_s=args.hold_s)
+    if args.json:
+        print(json.dumps(report))
+    for r in [] if args.json else report:
+        print(f"{r['log']}: {r['samples']} samples, p_slip ready for {r['ready']}, "
+              f"{r['safe_mode_changes']} mode changes -> {r['csv']}")
+    return 0
+
+
+COMMANDS = {"train": train, "sweep": sweep, "models": models, "predict": predict}

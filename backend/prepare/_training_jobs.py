@@ -103,3 +103,14 @@ def maybe_retrain(db: sqlite_utils.Database, settings: Settings) -> int | None:
             return None
         params = train_params(preset=settings.train_preset, reason="labels") | {"label_mark": mark}
         return enqueue(db, "train", params)
+
+
+def run_deploy(ctx) -> dict[str, Any]:
+    """Deployment replay of a run through the predictor with a registered model."""
+    from prepare.models import get_model
+    from prepare.predict._deploy import deployment
+
+    p = ctx.params
+    model = get_model(ctx.db, p.get("model") or "active")
+    ctx.progress(0.05, f"replaying run {p['run_id']} through {model['version']}")
+    return deployment(ctx.db, ctx.settings, p["run_id"], model, progress=ctx.progress)

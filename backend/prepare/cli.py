@@ -302,4 +302,4 @@ def _model_command(name: str):
     return run
 
 
-_COMMANDS.update({name: _model_command(name) for name in ("train", "sweep", "models")})
+_COMMANDS.update({name: _model_command(name) for name in ("train", "sweep", "models", "predict")})

@@ -96,14 +96,22 @@ def foot_departure(geo: LegGeometry, joints: np.ndarray, clock_ns: int) -> np.nd
     return np.linalg.norm(rel, axis=2)
 
 
-def channels(spec: FeatureSpec, seq: np.ndarray) -> np.ndarray:
-    """(T, 36) model-clock samples -> (T, C) channels the spec's columns index."""
+def leg_geometry(spec: FeatureSpec) -> LegGeometry | None:
+    """The link geometry carried in the spec (None when it needs no kinematics)."""
+    if not spec.kinematic:
+        return None
+    return LegGeometry(**{k: np.asarray(v, float) for k, v in spec.geometry.items()})
+
+
+def channels(spec: FeatureSpec, seq: np.ndarray, geo: LegGeometry | None = None) -> np.ndarray:
+    """(T, 36) model-clock samples -> (T, C) channels the spec's columns index. ``geo``
+    saves rebuilding :func:`leg_geometry` on every call (the predictor's hot path)."""
     seq = np.asarray(seq, dtype=np.float64)
     if seq.ndim != 2 or seq.shape[1] != len(SIGNALS):
         raise ValueError(f"samples must have shape (T, {len(SIGNALS)}), got {seq.shape}")
     if not spec.kinematic:
         return seq
-    geo = LegGeometry(**{k: np.asarray(v) for k, v in spec.geometry.items()})
+    geo = geo or leg_geometry(spec)
     return np.column_stack([seq, foot_departure(geo, seq[:, :12], spec.clock_ns)])
 
 

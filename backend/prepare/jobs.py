@@ -123,8 +123,13 @@ def _sweep(ctx: JobContext) -> dict[str, Any]:
     return run_sweep(ctx)
 
 
+def _deploy(ctx: JobContext) -> dict[str, Any]:
+    from prepare._training_jobs import run_deploy
+    return run_deploy(ctx)
+
+
 HANDLERS: dict[str, Handler] = {"ingest": _ingest, "demo": _demo, "detect": _detect,
-                                "train": _train, "sweep": _sweep}
+                                "train": _train, "sweep": _sweep, "deploy": _deploy}
 
 
 DEMO_MINUTES = 3.0
@@ -217,11 +222,18 @@ def recover(db: sqlite_utils.Database, *, stale_after_s: float = STALE_AFTER_S) 
     return found
 
 
+def _jsonable(o: Any) -> Any:
+    """numpy scalars and arrays in a handler's result become plain JSON values."""
+    if hasattr(o, "tolist"):
+        return o.tolist()
+    raise TypeError(f"a job result holds a {type(o).__name__}, which is not JSON")
+
+
 def _finish(db: sqlite_utils.Database, job_id: int, status: str, *,
             result: dict[str, Any] | None = None, error: dict[str, Any] | None = None) -> None:
     db.execute("UPDATE jobs SET status = ?, result = ?, error = ?, finished_at = ?, "
                "progress = CASE WHEN ? = 'done' THEN 1 ELSE progress END WHERE id = ?",
-               [status, json.dumps(result) if result is not None else None,
+               [status, json.dumps(result, default=_jsonable) if result is not None else None,
                 json.dumps(error) if error is not None else None, utcnow(), status, job_id])
 
 

@@ -9,7 +9,7 @@ from fastapi import FastAPI
 from fastapi.staticfiles import StaticFiles
 
 import prepare
-from prepare.api import errors, jobs, models, replay, review, runs
+from prepare.api import errors, jobs, models, predict, replay, review, runs
 from prepare.db import connect
 from prepare.settings import REPO_ROOT, Settings
 
@@ -39,6 +39,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(review.router)
     app.include_router(replay.router)
     app.include_router(models.router)
+    app.include_router(predict.router)
 
     @app.get("/api/health", tags=["meta"], summary="Liveness and version")
     def health() -> dict[str, Any]:

@@ -5,8 +5,8 @@ y = 1 inside a confirmed slip's onset-offset; y = 0 inside items confirmed as no
 nothing; ticks of unreviewed, unsure or disputed items are left out. The row of tick t
 predicts y at t + lookahead from the history ending at t.
 
-Far-from-slip negatives are subsampled to bound memory and SVMSMOTE's time; each kept
-one carries the weight 1 / keep-rate, so metrics computed with the weights estimate the
+Negatives are subsampled to bound memory and SVMSMOTE's time, those near a slip (hard ones)
+at a higher rate than the rest; each kept one carries the weight 1 / keep-rate of its stratum, so metrics computed with the weights estimate the
 natural class balance of the whole data (test folds are never rebalanced).
 """
 
@@ -82,19 +82,31 @@ def _run_rows(db, settings: Settings, run_id: int, spec: FeatureSpec, items, sli
     return run, t, seq, target, usable
 
 
-def _keep(t: np.ndarray, y: np.ndarray, usable: np.ndarray, rate: float, rng) -> tuple:
-    """Ticks to keep and their weights: all positives and near negatives, far ones at ``rate``."""
+def _near(t: np.ndarray, y: np.ndarray, usable: np.ndarray) -> np.ndarray:
+    """(M,) bool: usable negatives within NEAR_NS of a usable positive tick."""
     pos_t = t[usable & (y == 1)]
-    near = np.zeros(len(t), bool)
-    if len(pos_t):
-        j = np.searchsorted(pos_t, t)
-        d_next = np.abs(pos_t[np.clip(j, 0, len(pos_t) - 1)] - t)
-        d_prev = np.abs(t - pos_t[np.clip(j - 1, 0, len(pos_t) - 1)])
-        near = np.minimum(d_next, d_prev) <= NEAR_NS
+    if not len(pos_t):
+        return np.zeros(len(t), bool)
+    j = np.searchsorted(pos_t, t)
+    d_next = np.abs(pos_t[np.clip(j, 0, len(pos_t) - 1)] - t)
+    d_prev = np.abs(t - pos_t[np.clip(j - 1, 0, len(pos_t) - 1)])
+    return usable & (y == 0) & (np.minimum(d_next, d_prev) <= NEAR_NS)
+
+
+def _rates(n_pos: int, n_near: int, n_far: int, max_rows: int) -> tuple[float, float]:
+    """Keep rates of near and far negatives: 40% / 60% of the room the positives leave."""
+    room = max(max_rows - n_pos, max_rows // 2)
+    near = min(1.0, 0.4 * room / max(n_near, 1))
+    far = min(1.0, (room - near * n_near) / max(n_far, 1))
+    return max(near, 0.01), max(far, 0.01)
+
+
+def _keep(y, usable, near, rates, rng) -> tuple[np.ndarray, np.ndarray]:
+    """Ticks to keep and their weights (1 / keep rate of their stratum)."""
     far = usable & (y == 0) & ~near
-    keep = usable & ((y == 1) | near | (far & (rng.random(len(t)) < rate)))
-    weight = np.where(far, 1.0 / rate, 1.0)[keep]
-    return np.flatnonzero(keep), weight
+    rate = np.where(near, rates[0], np.where(far, rates[1], 1.0))
+    keep = usable & ((y == 1) | (rng.random(len(y)) < rate))
+    return np.flatnonzero(keep), (1.0 / rate)[keep]
 
 
 def build(db: sqlite_utils.Database, settings: Settings, spec: FeatureSpec, *,
@@ -113,12 +125,13 @@ def build(db: sqlite_utils.Database, settings: Settings, spec: FeatureSpec, *,
     if positives < 10:
         raise Conflict(f"{positives} confirmed slip ticks; training needs at least 10",
                        positives=positives)
-    rate = min(1.0, max(0.0, max_rows - 8 * positives) / max(usable - positives, 1))
-    rate = max(rate, 0.01)
+    near = [_near(t, y, u) for _, t, _, y, u in per_run]
+    n_near = sum(int(n.sum()) for n in near)
+    rates = _rates(positives, n_near, usable - positives - n_near, max_rows)
     rng = np.random.default_rng(seed)
     parts = []
-    for k, (run, t, seq, y, ok) in enumerate(per_run):
-        ends, w = _keep(t, y, ok, rate, rng)
+    for k, ((run, t, seq, y, ok), nr) in enumerate(zip(per_run, near)):
+        ends, w = _keep(y, ok, nr, rates, rng)
         X = embed(spec, channels(spec, seq), ends)
         parts.append((X, y[ends], w, np.full(len(ends), run.id), t[ends],
                       run.id * 100_000 + (t[ends] - run.start_ns) // BLOCK_NS))
@@ -128,6 +141,7 @@ def build(db: sqlite_utils.Database, settings: Settings, spec: FeatureSpec, *,
     good = ~np.isnan(X).any(axis=1)
     sites = {run.id: run.site or "" for run, *_ in per_run}
     counts = {"rows": int(good.sum()), "positive": int(y[good].sum()),
-              "usable_ticks": usable, "negative_keep_rate": round(rate, 4)}
+              "usable_ticks": usable, "near_keep_rate": round(rates[0], 4),
+              "far_keep_rate": round(rates[1], 4)}
     return LabelledData(X[good], y[good].astype(np.int8), w[good], r[good], b[good], t[good],
                         sites, label_snapshot(db), counts)

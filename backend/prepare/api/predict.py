@@ -1,0 +1,123 @@
+"""Routes for deployment: replay of a run through the predictor, slip-risk maps, and the live
+prediction stream for a robot-side bridge."""
+
+from __future__ import annotations
+
+import json
+from typing import Any, Literal
+
+from fastapi import APIRouter, Query, WebSocket, WebSocketDisconnect
+from fastapi.responses import Response
+from pydantic import BaseModel
+
+from prepare import jobs
+from prepare.api.deps import DbDep
+from prepare.errors import NotFound
+
+router = APIRouter(prefix="/api", tags=["deployment"])
+
+
+class DeployIn(BaseModel):
+    model: str = "active"
+
+
+@router.post("/runs/{run_id}/deployment", status_code=202,
+             summary="Replay a run through the predictor (a job)")
+def start_deployment(run_id: int, db: DbDep, body: DeployIn | None = None) -> dict[str, Any]:
+    from prepare.ingest import get_run
+    from prepare.models import get_model
+    get_run(db, run_id)
+    model = get_model(db, (body or DeployIn()).model)
+    job = jobs.enqueue(db, "deploy", {"run_id": run_id, "model": model["version"]})
+    return {"job": jobs.get_job(db, job)}
+
+
+def _latest(db, run_id: int, model: str | None) -> dict[str, Any]:
+    rows = db.query("SELECT result FROM jobs WHERE kind = 'deploy' AND status = 'done' AND "
+                    "json_extract(params, '$.run_id') = ? AND (? IS NULL OR "
+                    "json_extract(params, '$.model') = ?) ORDER BY id DESC LIMIT 1",
+                    [run_id, model, model])
+    for r in rows:
+        return json.loads(r["result"])
+    raise NotFound(f"run {run_id} has no deployment replay{f' with {model}' if model else ''} "
+                   f"yet: POST /api/runs/{run_id}/deployment", run_id=run_id)
+
+
+@router.get("/runs/{run_id}/deployment", summary="The latest deployment replay of a run")
+def get_deployment(run_id: int, db: DbDep, model: str | None = None) -> dict[str, Any]:
+    return _latest(db, run_id, model)
+
+
+def _map_response(grid: dict | None, fmt: str, what: str) -> Response:
+    from prepare.predict._deploy import risk_png
+    if grid is None:
+        raise NotFound(f"{what} has no slip-risk map: it needs odometry and a deployment replay")
+    if fmt == "json":
+        return Response(json.dumps(grid), media_type="application/json")
+    return Response(risk_png(grid), media_type="image/png")
+
+
+@router.get("/runs/{run_id}/risk-map", summary="Slip-risk map of a run (png or json)")
+def run_risk_map(run_id: int, db: DbDep,
+                 format: Literal["png", "json"] = Query("png")) -> Response:
+    return _map_response(_latest(db, run_id, None)["risk"], format, f"run {run_id}")
+
+
+@router.get("/sites/{site}/risk-map", summary="Slip-risk map of a site's runs (png or json)")
+def site_risk_map(site: str, db: DbDep, format: Literal["png", "json"] = Query("png")) -> Response:
+    from prepare.predict._deploy import merge_grids
+    runs = [r["id"] for r in db.query("SELECT id FROM runs WHERE site = ?", [site])]
+    grids = []
+    for run_id in runs:
+        try:
+            grids.append(_latest(db, run_id, None)["risk"])
+        except NotFound:
+            continue
+    return _map_response(merge_grids(grids), format, f"site {site!r}")
+
+
+@router.websocket("/predict/stream")
+async def predict_stream(websocket: WebSocket, model: str = "active") -> None:
+    """Send ``{"t_ns": int, "values": [36 floats]}`` per joint sample (or a list of them);
+    each answer is ``{"t_ns", "p_slip" (null: not ready), "mode", "events"}``. A first
+    ``{"signals": [...]}`` message checks the stream's signal order against the model's."""
+    from prepare.db import connect
+    from prepare.models import get_model, model_dir
+    from prepare.predict import PredictorError, SlipPredictor
+
+    settings = websocket.app.state.settings
+    await websocket.accept()
+    db = connect(settings)
+    try:
+        version = get_model(db, model)["version"]
+    except NotFound as exc:
+        await websocket.send_json({"error": exc.to_dict(), "fatal": True})
+        await websocket.close(code=1008)
+        return
+    finally:
+        db.close()
+    pred = SlipPredictor.load(model_dir(settings, version),
+                              max_gap_ns=settings.max_gap_ms * 1_000_000)
+    await websocket.send_json({"model": version, "signals": pred.signals,
+                               "clock_ns": pred.spec.clock_ns, "history": pred.spec.history})
+    try:
+        while True:
+            msg = json.loads(await websocket.receive_text())
+            try:
+                await websocket.send_json(_answer(pred, msg))
+            except (PredictorError, KeyError, TypeError, ValueError) as exc:
+                await websocket.send_json({"error": {"code": "bad_sample", "message": str(exc),
+                                                     "detail": {}}})
+    except WebSocketDisconnect:
+        return
+
+
+def _answer(pred, msg) -> Any:
+    if isinstance(msg, list):
+        return [_answer(pred, m) for m in msg]
+    if "signals" in msg:
+        pred.check_names(msg["signals"])
+        return {"signals": "ok"}
+    out = pred.push(int(msg["t_ns"]), msg["values"])
+    return {"t_ns": out.t_ns, "p_slip": out.p_slip, "mode": out.mode,
+            "events": [{"t_ns": e.t_ns, "mode": e.mode, "cause": e.cause} for e in out.events]}

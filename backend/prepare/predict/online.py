@@ -1,0 +1,190 @@
+"""The online slip predictor and the safe-mode switch, for the robot's computer.
+
+Needs numpy and onnxruntime only (plus the numpy-only :mod:`prepare.features` and
+:mod:`prepare.robot.kinematics`, the very feature code the model was trained with)::
+
+    pred = SlipPredictor.load("m0003/")            # model.onnx + card.json
+    out = pred.push(t_ns, values)                   # (36,) in card["spec"]["signals"] order
+    out.p_slip, out.mode, out.events                # None until the history is full
+
+Samples may come at any rate; they are resampled onto the model clock exactly as ingest
+does (ticks every ``clock_ns`` from the first stamp, linear interpolation, no tick across a
+gap longer than ``max_gap_ns``). p_slip is "not ready" (None) until the model's whole history
+is valid: after start and after a gap, for ``history`` ticks. A sample with NaN or inf is
+dropped, as ingest drops it: its answer is "not ready" and the next sample interpolates across
+it (so a run of them is a gap).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+
+from prepare.features import FeatureSpec, channels, embed, leg_geometry
+
+MAX_GAP_NS = 500_000_000        # ingest's default PREPARE_MAX_GAP_MS
+
+
+class PredictorError(ValueError):
+    """Input the predictor cannot use: wrong shape or joint order, stamps going back."""
+
+
+@dataclasses.dataclass(frozen=True)
+class ModeChange:
+    t_ns: int
+    mode: str          # "normal" or the safe gait
+    cause: str
+
+
+class SafeMode:
+    """p_slip > threshold switches to ``safe_gait`` for ``hold_ns``; each further slip
+    extends the hold; after a quiet hold the robot walks normally again."""
+
+    def __init__(self, *, threshold: float = 0.5, safe_gait: str = "crawl",
+                 hold_ns: int = 60_000_000_000) -> None:
+        if safe_gait not in ("crawl", "amble"):
+            raise PredictorError(f"safe_gait {safe_gait!r}; expected crawl or amble")
+        if not 0 < threshold < 1 or hold_ns <= 0:
+            raise PredictorError(f"threshold {threshold} must be in (0, 1), hold_ns {hold_ns} > 0")
+        self.threshold, self.safe_gait, self.hold_ns = threshold, safe_gait, hold_ns
+        self.mode, self.until_ns = "normal", None
+
+    def update(self, t_ns: int, p_slip: float | None) -> list[ModeChange]:
+        events = []
+        if self.mode != "normal" and t_ns >= self.until_ns:
+            self.mode, self.until_ns = "normal", None
+            events.append(ModeChange(t_ns, "normal", f"no slip predicted for "
+                                     f"{self.hold_ns / 1e9:g} s"))
+        if p_slip is not None and p_slip > self.threshold:
+            if self.mode == "normal":
+                self.mode = self.safe_gait
+                events.append(ModeChange(t_ns, self.safe_gait,
+                                         f"p_slip {p_slip:.2f} > {self.threshold:g}"))
+            self.until_ns = t_ns + self.hold_ns
+        return events
+
+
+@dataclasses.dataclass(frozen=True)
+class Prediction:
+    t_ns: int
+    p_slip: float | None           # None: not ready (history incomplete)
+    mode: str
+    events: tuple[ModeChange, ...] = ()
+
+
+class SlipPredictor:
+    """Turns a live joint stream into p_slip and a gait mode (see the module docstring)."""
+
+    def __init__(self, session, card: dict, *, safe_mode: SafeMode | None = None,
+                 max_gap_ns: int = MAX_GAP_NS) -> None:
+        self.card = card
+        self.spec = FeatureSpec.from_dict(card["spec"])
+        self.session, self.input = session, session.get_inputs()[0].name
+        self.geo = leg_geometry(self.spec)
+        self.safe = safe_mode or SafeMode(threshold=card.get("threshold", 0.5))
+        self.max_gap_ns = max_gap_ns
+        self.n = len(self.spec.channel_names())
+        # one tick more than the history: the kinematic channel differences two ticks
+        self._seq = np.full((self.spec.history + 1, 36), np.nan)
+        self._chans = np.full((self.spec.history + 1, self.n), np.nan)
+        self._valid = np.zeros(self.spec.history + 1, bool)
+        self.dropped = 0
+        self._last = self._next_tick = None
+        self.p_slip: float | None = None
+
+    @classmethod
+    def load(cls, folder: str | Path, **kwargs) -> SlipPredictor:
+        """From a folder written by ``prepare models export`` (model.onnx and card.json)."""
+        import onnxruntime as ort
+
+        folder = Path(folder)
+        card = json.loads((folder / "card.json").read_text())
+        opts = ort.SessionOptions()
+        opts.intra_op_num_threads = opts.inter_op_num_threads = 1   # one row: threads cost more
+        sess = ort.InferenceSession(str(folder / "model.onnx"), opts,
+                                    providers=["CPUExecutionProvider"])
+        return cls(sess, card, **kwargs)
+
+    @property
+    def signals(self) -> list[str]:
+        return list(self.card["spec"]["signals"])
+
+    def check_names(self, names: list[str]) -> None:
+        """Refuse a stream whose signal names or order differ from the model's."""
+        if list(names) != self.signals:
+            diff = next(i for i, (a, b) in enumerate(zip(list(names) + [None] * 36,
+                                                         self.signals)) if a != b)
+            raise PredictorError(f"signal {diff} is {list(names)[diff:diff + 1]}, the model "
+                                 f"expects {self.signals[diff]!r} ({len(self.signals)} signals "
+                                 "in the card's order)")
+
+    def push(self, t_ns: int, values) -> Prediction:
+        """One joint sample at ``t_ns`` [ns]: (36,) position [rad], velocity [rad/s], effort
+        [N m] of the 12 joints. Returns p_slip of the newest model-clock tick."""
+        x = np.asarray(values, dtype=np.float64)
+        if x.shape != (36,):
+            raise PredictorError(f"a sample must have 36 values in the card's signal order, "
+                                 f"got shape {x.shape}")
+        t_ns = int(t_ns)
+        if not np.isfinite(x).all():
+            self.dropped += 1
+            return Prediction(t_ns, None, self.safe.mode)
+        if self._last is not None and t_ns <= self._last[0]:
+            if t_ns < self._last[0]:
+                raise PredictorError(f"stamp {t_ns} is before the previous one {self._last[0]}")
+            return Prediction(t_ns, self.p_slip, self.safe.mode)      # duplicate stamp: kept first
+        ticked = self._advance(t_ns, x)
+        if ticked:
+            self.p_slip = self._predict()
+        events = self.safe.update(t_ns, self.p_slip if ticked else None)
+        return Prediction(t_ns, self.p_slip, self.safe.mode, tuple(events))
+
+    def _advance(self, t_ns: int, x: np.ndarray) -> int:
+        """Add the model-clock ticks in (previous stamp, t_ns]; returns how many."""
+        clock = self.spec.clock_ns
+        if self._last is None:
+            self._last, self._next_tick = (t_ns, x), t_ns
+        t0, x0 = self._last
+        ticks = np.arange(self._next_tick, t_ns + 1, clock, dtype=np.int64)
+        self._last = (t_ns, x)
+        if not len(ticks):
+            return 0
+        self._next_tick = int(ticks[-1]) + clock
+        gap = t_ns - t0 > self.max_gap_ns
+        if len(ticks) >= len(self._seq):                 # a long gap: the whole history goes
+            self._seq[:] = np.nan
+            self._valid[:] = False
+            ticks = ticks[-len(self._seq):]
+        for tk in ticks:
+            exact = tk == t_ns
+            row = x if exact else (np.full(36, np.nan) if gap or t_ns == t0 else
+                                   x0 + (x - x0) * ((tk - t0) / (t_ns - t0)))
+            self._shift(row)
+        return len(ticks)
+
+    def _shift(self, row: np.ndarray) -> None:
+        self._valid[:-1] = self._valid[1:]
+        self._valid[-1] = np.isfinite(row).all()
+        self._seq[:-1] = self._seq[1:]
+        self._seq[-1] = row
+        self._chans[:-1] = self._chans[1:]
+        self._chans[-1] = channels(self.spec, self._seq[-2:], self.geo)[-1]
+
+    def _predict(self) -> float | None:
+        # training used only ticks whose whole history was valid, whatever lags it kept
+        if not self._valid[-self.spec.history:].all():
+            return None
+        row = embed(self.spec, self._chans, np.array([len(self._chans) - 1]))
+        if np.isnan(row).any():
+            return None
+        out = self.session.run(None, {self.input: row.astype(np.float64)})
+        return float(out[1][0, 1])
+
+    def features(self) -> np.ndarray:
+        """The feature row of the newest tick, (F,) float32 (all NaN while not ready)."""
+        row = embed(self.spec, self._chans, np.array([len(self._chans) - 1]))[0]
+        ready = self._valid[-self.spec.history:].all() and not np.isnan(row).any()
+        return row if ready else np.full_like(row, np.nan)

@@ -1,0 +1,198 @@
+"""The online predictor: the very features of training, safe mode, bad input, the outputs."""
+
+import csv
+import json
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from prepare import models
+from prepare.features import channels, embed
+from prepare.ingest import get_run, load_arrays
+from prepare.predict import PredictorError, SafeMode, SlipPredictor
+from prepare.settings import REPO_ROOT
+
+
+@pytest.fixture
+def exported(with_model, tmp_path):
+    s, db = with_model
+    models.export(db, s, "active", "onnx", tmp_path / "model")
+    return s, db, tmp_path / "model"
+
+
+def test_safe_mode_enters_extends_and_leaves():
+    sm = SafeMode(threshold=0.5, safe_gait="amble", hold_ns=10)
+    assert sm.update(0, 0.2) == [] and sm.mode == "normal"
+    [e] = sm.update(1, 0.7)
+    assert (e.mode, e.t_ns, sm.mode) == ("amble", 1, "amble") and "0.70 > 0.5" in e.cause
+    assert sm.update(8, 0.9) == []                       # a further slip extends to 18
+    assert sm.update(12, 0.1) == [] and sm.mode == "amble"
+    [e] = sm.update(18, 0.1)
+    assert e.mode == "normal" and sm.mode == "normal" and "no slip predicted" in e.cause
+    assert sm.update(19, None) == []
+    with pytest.raises(PredictorError):
+        SafeMode(safe_gait="sprint")
+
+
+def test_the_predictor_computes_the_training_features_and_probabilities(exported):
+    s, db, folder = exported
+    run = get_run(db, 1)
+    a = load_arrays(s.data_dir, run.sha256)
+    est, spec = models.load_model(s, models.get_model(db, "active"))
+    seq = np.where(np.asarray(a["model_valid"])[:, None], np.asarray(a["model_values"]), np.nan)
+    train_rows = embed(spec, channels(spec, seq))
+    from prepare.features import history_intact
+    ready = history_intact(np.asarray(a["model_valid"]), spec.history)
+    train_rows[np.isnan(train_rows).any(axis=1) | ~ready] = np.nan   # not ready: the whole row
+    ticks = np.asarray(a["model_t_ns"])
+    pred = SlipPredictor.load(folder)
+    t, x = np.asarray(a["raw_t_ns"]), np.asarray(a["raw_values"])
+    checked = 0
+    for k in range(1200):
+        out = pred.push(int(t[k]), x[k])
+        j = np.searchsorted(ticks, t[k], side="right") - 1     # the newest tick so far
+        row = pred.features()
+        assert np.array_equal(row, train_rows[j], equal_nan=True), (k, j)
+        if out.p_slip is not None:
+            want = est.predict_proba(train_rows[j:j + 1].astype(np.float64))[0, 1]
+            assert abs(out.p_slip - want) < 1e-5
+            checked += 1
+        else:
+            assert np.isnan(train_rows[j]).any()
+    assert checked > 800
+
+
+def test_bad_input_is_refused_or_not_ready(exported):
+    _, _, folder = exported
+    pred = SlipPredictor.load(folder)
+    with pytest.raises(PredictorError, match="36 values"):
+        pred.push(0, np.zeros(12))
+    with pytest.raises(PredictorError, match="expects"):
+        pred.check_names(pred.signals[::-1])
+    pred.check_names(pred.signals)
+    x = np.tile([0.0, 0.9, -1.6], 12)
+    period = 20_000_000
+    outs = [pred.push(k * period, x) for k in range(300)]
+    assert outs[0].p_slip is None and outs[-1].p_slip is not None
+    with pytest.raises(PredictorError, match="before the previous"):
+        pred.push(100 * period, x)
+    assert pred.push(299 * period, x).p_slip == outs[-1].p_slip       # a repeated stamp
+    bad = x.copy()
+    bad[5] = np.nan
+    assert pred.push(300 * period, bad).p_slip is None               # NaN: dropped, not ready
+    assert pred.push(301 * period, x).p_slip is not None and pred.dropped == 1
+    after = [pred.push(301 * period + 600_000_000 + k * period, x).p_slip for k in range(250)]
+    history_samples = pred.spec.history * pred.spec.clock_ns // period
+    assert after[history_samples - 5] is None and after[-1] is not None   # a 0.6 s gap
+
+
+def test_the_standalone_module_needs_only_numpy_and_onnxruntime(exported):
+    _, _, folder = exported
+    code = f"""
+import sys, importlib.abc
+BLOCKED = ("sklearn", "imblearn", "fastapi", "starlette", "sqlite_utils", "mujoco", "viser",
+           "uvicorn", "mcap", "skops", "pandas", "scipy", "joblib", "pydantic")
+class Block(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path, target=None):
+        if name.split(".")[0] in BLOCKED:
+            raise ImportError(f"blocked: {{name}}")
+sys.meta_path.insert(0, Block())
+import numpy as np
+from prepare.predict.online import SlipPredictor
+p = SlipPredictor.load({str(folder)!r})
+for k in range(200):
+    out = p.push(k * 20_000_000, np.tile([0.0, 0.9, -1.6], 12))
+print(out.p_slip is not None, out.mode)
+"""
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split() == ["True", "normal"]
+
+
+def test_card_geometry_puts_the_feet_where_mujoco_does(exported):
+    import mujoco
+
+    from prepare.features import leg_geometry
+    from prepare.robot.kinematics import forward
+    from prepare.robot.model import load_spot
+
+    _, _, folder = exported
+    card = json.loads((folder / "card.json").read_text())
+    from prepare.features import FeatureSpec
+    geo = leg_geometry(FeatureSpec.from_dict(card["spec"]))
+    spot = load_spot()
+    data = mujoco.MjData(spot.model)
+    q = np.tile([0.2, 0.7, -1.5], 4)
+    data.qpos[3] = 1.0
+    data.qpos[spot.qpos_adr] = q
+    mujoco.mj_kinematics(spot.model, data)
+    base = data.xpos[spot.base_body]
+    assert np.allclose(forward(geo, q), data.geom_xpos[spot.foot_geom] - base, atol=1e-9)
+
+
+def test_prepare_predict_writes_csv_and_mcap_per_log(exported, tmp_path):
+    from mcap.reader import make_reader
+
+    from prepare import cli
+    from prepare.simulate import simulate
+
+    _, _, folder = exported
+    log = simulate(minutes=0.2, seed=5, out_dir=tmp_path, jobs=1, stem="walk")
+    assert cli.main(["predict", "--model", str(folder), str(log.mcap), "-o",
+                     str(tmp_path / "out")]) == 0
+    rows = list(csv.DictReader((tmp_path / "out" / "walk.csv").open()))
+    assert list(rows[0]) == ["stamp_ns", "p_slip", "mode"]
+    assert rows[0]["p_slip"] == "" and rows[-1]["p_slip"] != ""
+    assert {r["mode"] for r in rows} <= {"normal", "crawl"}
+    with (tmp_path / "out" / "walk.mcap").open("rb") as f:
+        n = sum(1 for _ in make_reader(f).iter_messages(topics=["/prepare/p_slip"]))
+    assert n == len(rows) > 500
+    assert cli.main(["predict", "--model", str(tmp_path), str(log.mcap), "-o",
+                     str(tmp_path / "o2")]) == 1
+
+
+def _wait(db, job):
+    from prepare import jobs
+    for _ in range(600):
+        j = jobs.get_job(db, job)
+        if j["status"] in jobs.TERMINAL:
+            return j
+        time.sleep(0.1)
+    raise AssertionError(j)
+
+
+def test_deployment_replay_risk_map_and_live_stream(with_model, client, worker):
+    s, db = with_model
+    r = client.post("/api/runs/1/deployment", json={})
+    assert r.status_code == 202
+    done = _wait(db, r.json()["job"]["id"])
+    assert done["status"] == "done", done
+    dep = client.get("/api/runs/1/deployment").json()
+    assert dep["model"] == "m0001" and dep["slips"] > 5
+    share = dep["slips_preceded_by_safe_mode"] / dep["slips"]
+    print(f"slips preceded by safe mode: {share:.0%}; caught by their end: "
+          f"{dep['slips_in_safe_mode_by_their_end']}/{dep['slips']}; safe time share "
+          f"{dep['safe_time_share']:.0%}")
+    assert dep["slips_in_safe_mode_by_their_end"] >= dep["slips_preceded_by_safe_mode"]
+    assert 0 < dep["safe_time_share"] <= 1 and len(dep["timeline"]["t_ns"]) > 100
+    png = client.get("/api/runs/1/risk-map")
+    assert png.headers["content-type"] == "image/png" and png.content[:4] == b"\x89PNG"
+    grid = client.get("/api/runs/1/risk-map?format=json").json()
+    assert grid["cell_m"] == 0.5 and sum(map(sum, grid["slips"])) > 0
+    assert client.get("/api/sites/ice hall/risk-map").status_code == 200
+    assert client.get("/api/sites/nowhere/risk-map").status_code == 404
+    assert client.get("/api/runs/2/deployment").status_code == 404
+    x = np.tile([0.0, 0.9, -1.6], 12).tolist()
+    with client.websocket_connect("/api/predict/stream") as ws:
+        hello = ws.receive_json()
+        assert hello["model"] == "m0001" and len(hello["signals"]) == 36
+        ws.send_text(json.dumps({"signals": hello["signals"]}))
+        assert ws.receive_json() == {"signals": "ok"}
+        ws.send_text(json.dumps([{"t_ns": k * 20_000_000, "values": x} for k in range(250)]))
+        answers = ws.receive_json()
+        assert answers[0]["p_slip"] is None and answers[-1]["p_slip"] is not None
+        ws.send_text(json.dumps({"t_ns": 0, "values": x}))
+        assert "before the previous" in ws.receive_json()["error"]["message"]
