@@ -4,8 +4,9 @@ About 3 hours of simulated logs (six 30-minute runs, cached in bench/out), detec
 labelled from the simulator's ground truth; then, in the same run, for look-ahead 0 and
 720 ms: the `fast` preset (its own grid, grouped selection) and the paper's configuration
 (full 3.6 s embedding of the 36 signals, SVMSMOTE + Gini forest; one grid point, since
-the paper's 25-point grid is meant for a Dask cluster). Prints wall time and F on both
-splits. Run: ``.venv/bin/python bench/train.py [--hours 3]``.
+the paper's 25-point grid is meant for a Dask cluster; no ablation step). Prints wall time
+and F on both splits. Both use the same row budget (the fast preset's), so the two see the
+same rows. Run: ``.venv/bin/python bench/train.py [--hours 3]``.
 """
 
 from __future__ import annotations
@@ -13,7 +14,6 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -42,11 +42,12 @@ def dataset(hours: float, db, settings) -> int:
     return n
 
 
-def one(db, settings, preset: str, lookahead: int, grid=None) -> dict:
+def one(db, settings, preset: str, lookahead: int, grid=None, ablate=None, max_rows=None) -> dict:
     from prepare.train import train_model
 
     t0 = time.perf_counter()
-    r = train_model(db, settings, preset=preset, lookahead_ms=lookahead, grid=grid)
+    r = train_model(db, settings, preset=preset, lookahead_ms=lookahead, grid=grid,
+                    ablate=ablate, max_rows=max_rows)
     m = r.metrics
     return {"s": time.perf_counter() - t0, "grouped": m["grouped"]["f"]["mean"],
             "stratified": m["stratified"]["f"]["mean"], "rows": r.data["rows"],
@@ -60,21 +61,27 @@ def main() -> None:
     from prepare.db import connect
     from prepare.settings import Settings
 
-    with tempfile.TemporaryDirectory() as d:
-        settings = Settings(data_dir=Path(d))
-        db = connect(settings, migrate=True)
-        runs = dataset(args.hours, db, settings)
-        print(f"{runs} runs, {args.hours:g} h of simulated logs, labelled from ground truth")
-        print("configuration                      look-ahead   wall s   rows  features  "
-              "F grouped  F stratified")
-        for look in (0, 720):
-            fast = one(db, settings, "fast", look)
-            paper = one(db, settings, "paper", look, PAPER_POINT)
-            for name, r in (("fast (default)", fast), ("paper-faithful, 1 grid point", paper)):
-                print(f"{name:34s} {look:6d} ms {r['s']:8.1f} {r['rows']:6d} {r['features']:8d}"
-                      f"  {r['grouped']:9.3f}  {r['stratified']:12.3f}")
-            print(f"  fast vs paper-faithful: {paper['s'] / fast['s']:.1f}x faster, "
-                  f"F grouped {fast['grouped'] - paper['grouped']:+.3f}")
+    # the labelled data set is built once (ingest, detection, labels) and kept in bench/out
+    folder = ROOT / "bench" / "out" / f"train-{args.hours:g}h"
+    settings = Settings(data_dir=folder)
+    ready = (folder / "annotations.db").exists()
+    db = connect(settings, migrate=True)
+    if not ready:
+        dataset(args.hours, db, settings)
+    runs = db.execute("SELECT COUNT(*) FROM runs").fetchone()[0]
+    print(f"{runs} runs, {args.hours:g} h of simulated logs, labelled from ground truth")
+    from prepare.train import PRESETS
+    print("configuration                      look-ahead   wall s   rows  features  "
+          "F grouped  F stratified")
+    for look in (0, 720):
+        fast = one(db, settings, "fast", look)
+        paper = one(db, settings, "paper", look, PAPER_POINT, ablate=False,
+                    max_rows=PRESETS["fast"].max_rows)
+        for name, r in (("fast (default)", fast), ("paper-faithful, 1 grid point", paper)):
+            print(f"{name:34s} {look:6d} ms {r['s']:8.1f} {r['rows']:6d} {r['features']:8d}"
+                  f"  {r['grouped']:9.3f}  {r['stratified']:12.3f}")
+        print(f"  fast vs paper-faithful: {paper['s'] / fast['s']:.1f}x faster, "
+              f"F grouped {fast['grouped'] - paper['grouped']:+.3f}")
 
 
 if __name__ == "__main__":

@@ -27,7 +27,12 @@ async function loadRuns() {
     const tr = document.createElement("tr");
     tr.dataset.runId = run.id;
     cell(tr, run.id);
-    cell(tr, run.file_name);
+    const name = document.createElement("td");
+    const link = document.createElement("a");
+    link.href = `/run.html?run=${run.id}`;
+    link.textContent = run.file_name;
+    name.appendChild(link);
+    tr.appendChild(name);
     cell(tr, run.format);
     cell(tr, run.site ?? "—");
     cell(tr, `${run.duration_s.toFixed(1)} s`);

@@ -140,7 +140,7 @@ def test_prepare_predict_writes_csv_and_mcap_per_log(exported, tmp_path):
     from prepare.simulate import simulate
 
     _, _, folder = exported
-    log = simulate(minutes=0.2, seed=5, out_dir=tmp_path, jobs=1, stem="walk")
+    log = simulate(minutes=0.5, seed=5, out_dir=tmp_path, jobs=1, stem="walk", terrain="ice")
     assert cli.main(["predict", "--model", str(folder), str(log.mcap), "-o",
                      str(tmp_path / "out")]) == 0
     rows = list(csv.DictReader((tmp_path / "out" / "walk.csv").open()))
@@ -152,6 +152,20 @@ def test_prepare_predict_writes_csv_and_mcap_per_log(exported, tmp_path):
     assert n == len(rows) > 500
     assert cli.main(["predict", "--model", str(tmp_path), str(log.mcap), "-o",
                      str(tmp_path / "o2")]) == 1
+    # against the simulator's ground truth (a log the model never saw)
+    from prepare.detect._windows import events
+    from prepare.predict._replay import warning_report
+    from prepare.simulate import load_truth
+
+    truth = load_truth(log.truth)
+    slips = [(a, b + 1) for a, b in events(truth["stamp_ns"], truth["slip"])]
+    res = {"p": np.array([float(r["p_slip"]) if r["p_slip"] else np.nan for r in rows]),
+           "mode": np.array([r["mode"] for r in rows], dtype=object), "events": []}
+    rep = warning_report(np.array([int(r["stamp_ns"]) for r in rows]), res, slips, 0.5)
+    print(f"true slips: {rep['slips']}; preceded by safe mode {rep['slips_preceded_by_safe_mode']},"
+          f" in safe mode by their end {rep['slips_in_safe_mode_by_their_end']}; safe time "
+          f"{rep['safe_time_share']:.0%}")
+    assert rep["slips"] > 0 and rep["slips_in_safe_mode_by_their_end"] > 0
 
 
 def _wait(db, job):

@@ -47,6 +47,12 @@ def add_parsers(sub) -> None:
     pr.add_argument("--safe-gait", choices=["crawl", "amble"], default="crawl")
     pr.add_argument("--hold-s", type=float, default=60.0, help="safe-mode hold after a slip")
     pr.add_argument("--json", action="store_true")
+    b = sub.add_parser("backup", help="copy annotations.db with SQLite's online backup API "
+                       "(safe while the app runs)")
+    b.add_argument("-o", "--out", type=Path, required=True, help="the backup file to write")
+    r = sub.add_parser("restore", help="replace annotations.db with a backup (stop the app "
+                       "first; the current database is kept beside it)")
+    r.add_argument("file", type=Path)
 
 
 def _wait(db, settings: Settings, job_id: int) -> dict:
@@ -151,4 +157,21 @@ def predict(args: argparse.Namespace, settings: Settings) -> int:
     return 0
 
 
-COMMANDS = {"train": train, "sweep": sweep, "models": models, "predict": predict}
+def backup(args: argparse.Namespace, settings: Settings) -> int:
+    from prepare.db import backup as run_backup
+    out = run_backup(settings, args.out)
+    print(f"wrote {out['path']} ({out['bytes']} bytes, integrity {out['integrity']}); run "
+          f"arrays and model files stay in {settings.data_dir}: copy that folder as well")
+    return 0
+
+
+def restore(args: argparse.Namespace, settings: Settings) -> int:
+    from prepare.db import restore as run_restore
+    out = run_restore(settings, args.file)
+    print(f"restored {out['path']} from {args.file} (schema {out['migrations']}, integrity "
+          f"{out['integrity']})")
+    return 0
+
+
+COMMANDS = {"train": train, "sweep": sweep, "models": models, "predict": predict,
+            "backup": backup, "restore": restore}

@@ -302,4 +302,5 @@ def _model_command(name: str):
     return run
 
 
-_COMMANDS.update({name: _model_command(name) for name in ("train", "sweep", "models", "predict")})
+_COMMANDS.update({name: _model_command(name) for name in ("train", "sweep", "models", "predict",
+                                                       "backup", "restore")})

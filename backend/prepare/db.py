@@ -15,7 +15,7 @@ from pathlib import Path
 
 import sqlite_utils
 
-from prepare.errors import ConfigError
+from prepare.errors import BadRequest, ConfigError, Conflict
 from prepare.settings import Settings
 
 _MIGRATION = re.compile(r"^(\d{4})_[a-z0-9_]+\.sql$")
@@ -111,3 +111,60 @@ def transaction(db: sqlite_utils.Database) -> Iterator[sqlite_utils.Database]:
         db.conn.execute("ROLLBACK")
         raise
     db.conn.execute("COMMIT")
+
+
+def integrity(db: sqlite_utils.Database) -> str:
+    """``PRAGMA integrity_check``: "ok" or the first problem."""
+    return db.execute("PRAGMA integrity_check").fetchone()[0]
+
+
+def backup(settings: Settings, out: Path) -> dict[str, int | str]:
+    """Copy annotations.db to ``out`` with SQLite's online backup API (the app may keep
+    writing meanwhile); the copy is checked and written beside ``out``, then renamed."""
+    import os
+    out = Path(out)
+    if out.exists() and out.is_dir():
+        raise BadRequest(f"{out} is a folder; give the backup's file name")
+    tmp = out.with_name(out.name + ".tmp")
+    src = sqlite3.connect(settings.db_path)
+    dst = sqlite3.connect(tmp)
+    try:
+        src.backup(dst)
+        check = dst.execute("PRAGMA integrity_check").fetchone()[0]
+    finally:
+        dst.close()
+        src.close()
+    if check != "ok":
+        tmp.unlink(missing_ok=True)
+        raise Conflict(f"the backup failed its integrity check: {check}")
+    os.replace(tmp, out)
+    return {"path": str(out), "bytes": out.stat().st_size, "integrity": check}
+
+
+def restore(settings: Settings, source: Path) -> dict[str, int | str]:
+    """Replace annotations.db with a backup (stop the app first). The backup must be an
+    intact PrePARE database; the current one is kept as annotations.db.before-restore."""
+    source = Path(source)
+    try:
+        src = sqlite3.connect(f"file:{source}?mode=ro", uri=True)
+        check = src.execute("PRAGMA integrity_check").fetchone()[0]
+        versions = [r[0] for r in src.execute("SELECT version FROM schema_migrations")]
+    except sqlite3.DatabaseError as exc:
+        raise BadRequest(f"{source} is not a PrePARE backup: {exc}") from None
+    if check != "ok" or not versions:
+        src.close()
+        raise BadRequest(f"{source} is not an intact PrePARE backup ({check})")
+    if settings.db_path.exists():
+        keep = sqlite3.connect(settings.data_dir / "annotations.db.before-restore")
+        live = sqlite3.connect(settings.db_path)
+        live.backup(keep)
+        keep.close()
+    else:
+        settings.data_dir.mkdir(parents=True, exist_ok=True)
+        live = sqlite3.connect(settings.db_path)
+    try:
+        src.backup(live)
+    finally:
+        live.close()
+        src.close()
+    return {"path": str(settings.db_path), "migrations": max(versions), "integrity": check}

@@ -60,6 +60,14 @@ def live_server(tmp_path):
 
 
 @pytest.fixture
+def model_server(tmp_path, model_template):
+    """A server over a labelled run with a trained, active model (m0001)."""
+    import shutil
+    shutil.copytree(model_template, tmp_path / "data")
+    yield from _serve(tmp_path, demo=False)
+
+
+@pytest.fixture
 def demo_server(tmp_path):
     yield from _serve(tmp_path, demo=True)
 

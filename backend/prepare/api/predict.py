@@ -43,9 +43,24 @@ def _latest(db, run_id: int, model: str | None) -> dict[str, Any]:
                    f"yet: POST /api/runs/{run_id}/deployment", run_id=run_id)
 
 
+@router.get("/runs/{run_id}/deployments", summary="A run's finished deployment replays")
+def list_deployments(run_id: int, db: DbDep) -> dict[str, Any]:
+    rows = db.query("SELECT id, json_extract(params, '$.model') AS model, finished_at FROM jobs "
+                    "WHERE kind = 'deploy' AND status = 'done' AND json_extract(params, "
+                    "'$.run_id') = ? ORDER BY id DESC", [run_id])
+    return {"deployments": [{"job_id": r["id"], "model": r["model"],
+                             "finished_at": r["finished_at"]} for r in rows]}
+
+
 @router.get("/runs/{run_id}/deployment", summary="The latest deployment replay of a run")
 def get_deployment(run_id: int, db: DbDep, model: str | None = None) -> dict[str, Any]:
     return _latest(db, run_id, model)
+
+
+@router.get("/runs/{run_id}/deployment.svg", summary="The latest deployment replay as a plot")
+def deployment_plot(run_id: int, db: DbDep, model: str | None = None) -> Response:
+    from prepare.models._plot import deployment_svg
+    return Response(deployment_svg(_latest(db, run_id, model)), media_type="image/svg+xml")
 
 
 def _map_response(grid: dict | None, fmt: str, what: str) -> Response:

@@ -126,7 +126,17 @@ def _read_stream(f: BinaryIO, state: _State, size: int) -> str | None:
     return None
 
 
+MAX_CHUNK_BYTES = 256 * 1024 * 1024   # writers use a few MiB; more is a decompression bomb
+MAX_RATIO = 1000                      # joint states compress ~10x; zeros compress ~10,000x
+
+
 def _decompress(chunk: Chunk) -> bytes:
+    if chunk.compression and (chunk.uncompressed_size > MAX_CHUNK_BYTES or
+                              chunk.uncompressed_size > MAX_RATIO * max(len(chunk.data), 1)):
+        raise CorruptLog(f"a chunk claims {chunk.uncompressed_size} bytes uncompressed from "
+                         f"{len(chunk.data)} compressed; the limits are {MAX_CHUNK_BYTES} bytes "
+                         f"and {MAX_RATIO}x: refused as a decompression bomb",
+                         uncompressed_size=chunk.uncompressed_size)
     try:
         if chunk.compression == "zstd":
             import zstandard
@@ -134,7 +144,9 @@ def _decompress(chunk: Chunk) -> bytes:
                 chunk.data, max_output_size=chunk.uncompressed_size)
         elif chunk.compression == "lz4":
             import lz4.frame
-            data = lz4.frame.decompress(chunk.data)
+            # the header's size bounds the output, as for zstd
+            data = lz4.frame.LZ4FrameDecompressor().decompress(
+                chunk.data, max_length=chunk.uncompressed_size)
         elif chunk.compression == "":
             data = chunk.data
         else:

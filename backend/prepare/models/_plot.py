@@ -52,3 +52,49 @@ def sweep_svg(kind: str, points: list[dict]) -> str:
                    f'{escape(name)}</text>')
     out.append("</svg>")
     return "".join(out)
+
+
+def deployment_svg(dep: dict) -> str:
+    """p_slip over the run, the threshold, safe-mode spans shaded, confirmed slips as marks."""
+    t = dep["timeline"]["t_ns"]
+    if not t:
+        return f'<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}"/>'
+    w = 900
+    t0, t1 = t[0], max(t[-1], t[0] + 1)
+
+    def sx(v):
+        return PAD + (v - t0) / (t1 - t0) * (w - 2 * PAD)
+
+    def sy(v):
+        return H - PAD - v * (H - 2 * PAD)
+
+    out = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{H}" '
+           f'viewBox="0 0 {w} {H}" font-family="sans-serif" font-size="12">',
+           f'<rect width="{w}" height="{H}" fill="white"/>']
+    for a, b in dep["safe_intervals"]:
+        out.append(f'<rect class="safe" x="{sx(a):.1f}" y="{PAD}" width="{max(sx(b) - sx(a), 1):.1f}"'
+                   f' height="{H - 2 * PAD}" fill="#ffe2b8"/>')
+    for a, _ in dep["slips_ns"]:
+        out.append(f'<line class="slip" x1="{sx(a):.1f}" x2="{sx(a):.1f}" y1="{PAD}" '
+                   f'y2="{H - PAD}" stroke="#d62728" stroke-width="1.5"/>')
+    ty = sy(dep["threshold"])
+    out.append(f'<line x1="{PAD}" x2="{w - PAD}" y1="{ty:.1f}" y2="{ty:.1f}" stroke="#888" '
+               'stroke-dasharray="4 3"/>')
+    pts = [f"{sx(a):.1f},{sy(p):.1f}" for a, p in zip(t, dep["timeline"]["p_slip"])
+           if p is not None]
+    if pts:
+        out.append(f'<polyline fill="none" stroke="#1f77b4" stroke-width="1.2" '
+                   f'points="{" ".join(pts)}"/>')
+    for k in range(6):
+        out.append(f'<text x="{PAD - 6}" y="{sy(k / 5) + 4:.1f}" text-anchor="end">{k / 5:.1f}'
+                   '</text>')
+    minutes = (t1 - t0) / 60e9
+    out.append(f'<text x="{w / 2}" y="{H - 12}" text-anchor="middle">time [{minutes:.1f} min '
+               'in all]</text><text x="14" y="{0}" transform="rotate(-90 14 {0})" '
+               'text-anchor="middle">p_slip</text>'.format(H / 2))
+    legend = [("#1f77b4", "p_slip"), ("#ffb347", "safe mode"), ("#d62728", "confirmed slip")]
+    for n, (color, name) in enumerate(legend):
+        out.append(f'<text x="{w - PAD}" y="{16 + 14 * n}" text-anchor="end" fill="{color}">'
+                   f'{escape(name)}</text>')
+    out.append("</svg>")
+    return "".join(out)

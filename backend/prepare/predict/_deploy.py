@@ -39,7 +39,7 @@ def deployment(db: sqlite_utils.Database, settings: Settings, run_id: int, model
     ticks = np.asarray(a["model_t_ns"])
     idx = np.clip(np.searchsorted(t, ticks, side="right") - 1, 0, len(t) - 1)
     p_tick = res["p"][idx]
-    report = warning_report(t, res, sorted(slips))
+    report = warning_report(t, res, sorted(slips), model["metrics"]["threshold"])
     return {"run_id": run_id, "model": model["version"], "lookahead_ms": model["lookahead_ms"],
             "threshold": model["metrics"]["threshold"], **report,
             "slips_ns": sorted(slips),

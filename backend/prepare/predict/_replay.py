@@ -96,10 +96,13 @@ def safe_intervals(t: np.ndarray, modes: np.ndarray) -> list[tuple[int, int]]:
     return [(int(t[a]), int(ends[b - 1])) for a, b in zip(edges[::2], edges[1::2])]
 
 
-def warning_report(t, res, slips: list[tuple[int, int]]) -> dict[str, Any]:
-    """Slips preceded by safe mode, the safe-mode time share, each warning's lead time."""
+def warning_report(t, res, slips: list[tuple[int, int]], threshold: float) -> dict[str, Any]:
+    """Slips preceded by safe mode, the safe-mode time share, and each warning's lead time:
+    from the last rise of p_slip above the threshold to the slip's onset."""
     spans = safe_intervals(t, res["mode"])
-    entered = [e.t_ns for e in res["events"] if e.mode != "normal"]
+    high = np.nan_to_num(res["p"], nan=0.0) > threshold
+    rises = np.flatnonzero(high & ~np.concatenate([[False], high[:-1]]))
+    entered = [int(t[k]) for k in rises]
     leads, covered, caught = [], 0, 0
     for onset, offset in slips:
         if any(a <= onset < b for a, b in spans):

@@ -64,13 +64,19 @@ def _ticks(ms: int, clock_ns: int, what: str) -> int:
 
 def train_model(db: sqlite_utils.Database, settings: Settings, *, preset: str = "fast",
                 history_ms: int = 3600, lookahead_ms: int = 0, grid: dict | None = None,
-                run_ids: list[int] | None = None, seed: int = 0, progress=None) -> TrainResult:
-    """Train and validate one model. ``grid`` overrides the preset's grid (tests, sweeps)."""
+                run_ids: list[int] | None = None, seed: int = 0, ablate: bool | None = None,
+                max_rows: int | None = None, progress=None) -> TrainResult:
+    """Train and validate one model. ``grid`` overrides the preset's grid and ``ablate``
+    its ablation step, ``max_rows`` its row budget (tests, sweeps, benchmarks)."""
     from prepare.robot.kinematics import LegGeometry
     from prepare.robot.model import load_spot
 
     t0 = time.perf_counter()
     pre = get_preset(preset)
+    if ablate is not None:
+        pre = dataclasses.replace(pre, ablate=ablate)
+    if max_rows is not None:
+        pre = dataclasses.replace(pre, max_rows=max_rows)
     report = progress or (lambda f, s: None)
     clock = settings.model_clock_ns
     spec = feature_spec(pre, clock_ns=clock, history=max(_ticks(history_ms, clock, "history"), 1),
@@ -89,7 +95,7 @@ def train_model(db: sqlite_utils.Database, settings: Settings, *, preset: str = 
 def _fit_all(pre: Preset, spec: FeatureSpec, data: LabelledData, grid: dict, *, n_jobs: int,
              seed: int, report) -> tuple:
     X, y, w = data.X, data.y, data.weight
-    pipe = make_pipeline(seed=seed)
+    pipe = make_pipeline(seed=seed, svm_rows=pre.svm_rows)
     split = {s: folds(s, y, _groups(data, s, pre.folds), n_splits=pre.folds, seed=seed)
              for s in SPLITS}
     sel = pre.select_on

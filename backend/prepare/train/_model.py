@@ -17,6 +17,7 @@ from imblearn.pipeline import Pipeline
 from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.ensemble import RandomForestClassifier
 from sklearn.preprocessing import StandardScaler
+from sklearn.svm import SVC
 
 from prepare.features import FeatureSpec, channels, embed, log_lags
 from prepare.robot.kinematics import LegGeometry
@@ -34,6 +35,7 @@ class Preset:
     max_rows: int
     folds: int = 5
     ablate: bool = True
+    svm_rows: int | None = None   # fit SVMSMOTE's SVM on at most this many rows (None: all)
 
 
 PRESETS = {
@@ -45,8 +47,12 @@ PRESETS = {
     # Interactive retraining: log-spaced lags (dense near now, where the paper found the
     # importance), the feet's departure speed from forward kinematics, a 2-point grid
     # picked on the leakage-free grouped split.
-    "fast": Preset("fast", {"forest__n_estimators": [200], "forest__max_depth": [12, 24]},
-                   select_on="grouped", lag_count=12, kinematic=True, max_rows=12_000),
+    # SVMSMOTE's SVM only has to find the border between the classes: it is fitted on every
+    # slip row and a sample of the others (SubsampledSVC), which takes its cost from
+    # quadratic in the rows to constant.
+    "fast": Preset("fast", {"forest__n_estimators": [150], "forest__max_depth": [12, 20]},
+                   select_on="grouped", lag_count=12, kinematic=True, max_rows=6_000,
+                   svm_rows=2_500),
 }
 
 
@@ -90,12 +96,36 @@ class FoldOversampler(SVMSMOTE):
         return X_res, y_res
 
 
-def make_pipeline(*, seed: int = 0, n_jobs: int = 1) -> Pipeline:
+class SubsampledSVC(SVC):
+    """An SVC fitted on all minority rows and a random sample of the rest, up to ``max_rows``;
+    ``support_`` indexes the full input, which is all SVMSMOTE reads from it."""
+
+    def __init__(self, *, max_rows: int = 2500, C: float = 1.0, gamma="scale",
+                 random_state=None):
+        super().__init__(C=C, gamma=gamma, random_state=random_state)
+        self.max_rows = max_rows
+
+    def fit(self, X, y, sample_weight=None):
+        y = np.asarray(y)
+        rng = np.random.default_rng(self.random_state)
+        values, counts = np.unique(y, return_counts=True)
+        minority = values[np.argmin(counts)]
+        small, big = np.flatnonzero(y == minority), np.flatnonzero(y != minority)
+        room = max(self.max_rows - len(small), len(small))
+        idx = np.sort(np.concatenate([small, rng.permutation(big)[:room]]))
+        super().fit(X[idx], y[idx])
+        self.support_ = idx[self.support_]
+        return self
+
+
+def make_pipeline(*, seed: int = 0, n_jobs: int = 1, svm_rows: int | None = None) -> Pipeline:
     # SVM and nearest neighbours measure distances, so the oversampler needs scaled inputs
     # (the forest does not care); k_neighbors small because slips are few per fold
+    svm = None if svm_rows is None else SubsampledSVC(max_rows=svm_rows, random_state=seed)
     return Pipeline([
         ("scale", StandardScaler()),
-        ("oversample", FoldOversampler(random_state=seed, k_neighbors=5, m_neighbors=10)),
+        ("oversample", FoldOversampler(random_state=seed, k_neighbors=5, m_neighbors=10,
+                                       svm_estimator=svm)),
         ("forest", RandomForestClassifier(criterion="gini", n_jobs=n_jobs, random_state=seed,
                                           min_samples_leaf=2)),
     ])

@@ -1,0 +1,81 @@
+// A run's page: its summary, the deployment replay (p_slip, safe mode, confirmed slips) and
+// the slip-risk map. User strings go in as text only.
+
+const $ = (s) => document.querySelector(s);
+const runId = Number(new URLSearchParams(location.search).get("run"));
+
+async function api(path, options = {}) {
+  const r = await fetch(path, { headers: { "Content-Type": "application/json" }, ...options });
+  const body = await r.json().catch(() => ({}));
+  if (!r.ok) {
+    const err = new Error(body.error ? body.error.message : r.statusText);
+    err.status = r.status;
+    throw err;
+  }
+  return body;
+}
+
+function item(list, text) {
+  const li = document.createElement("li");
+  li.textContent = text;
+  list.appendChild(li);
+}
+
+async function showDeployment() {
+  const { deployments } = await api(`/api/runs/${runId}/deployments`);
+  if (!deployments.length) return false;
+  const dep = await api(`/api/runs/${runId}/deployment`);
+  const counts = $("#counts");
+  counts.replaceChildren();
+  item(counts, `model ${dep.model} (look-ahead ${dep.lookahead_ms} ms, threshold ${dep.threshold})`);
+  item(counts, `${dep.slips_preceded_by_safe_mode} of ${dep.slips} confirmed slips began in safe mode; ` +
+    `${dep.slips_in_safe_mode_by_their_end} were in safe mode by their end`);
+  item(counts, `safe mode ${(dep.safe_time_share * 100).toFixed(0)}% of the time`);
+  const leads = dep.lead_ms.filter((v) => v !== null);
+  if (leads.length) item(counts, `warning lead times: ${leads.map((v) => `${(v / 1000).toFixed(1)} s`).join(", ")}`);
+  const stamp = Date.now();
+  $("#timeline").src = `/api/runs/${runId}/deployment.svg?t=${stamp}`;
+  $("#timeline").hidden = false;
+  const risk = $("#risk");
+  risk.onerror = () => { risk.hidden = true; $("#risk-none").hidden = false; };
+  risk.onload = () => { risk.hidden = false; $("#risk-none").hidden = true; };
+  risk.src = `/api/runs/${runId}/risk-map?t=${stamp}`;
+  document.body.dataset.deployment = "shown";
+  return true;
+}
+
+async function deploy() {
+  const bar = $("#deploy-progress");
+  bar.hidden = false;
+  let { job } = await api(`/api/runs/${runId}/deployment`, { method: "POST", body: "{}" });
+  while (!["done", "failed", "cancelled"].includes(job.status)) {
+    bar.value = job.progress;
+    $("#status").textContent = `deployment replay: ${job.stage || job.status}`;
+    await new Promise((r) => setTimeout(r, 300));
+    job = await api(`/api/jobs/${job.id}`);
+  }
+  bar.hidden = true;
+  if (job.status !== "done") throw new Error(job.error ? job.error.message : job.status);
+  $("#status").textContent = "";
+  await showDeployment();
+}
+
+async function main() {
+  const run = await api(`/api/runs/${runId}`);
+  $("#what").textContent = `run ${run.id}`;
+  const dl = $("#summary");
+  for (const [k, v] of [["file", run.file_name], ["site", run.site ?? "—"],
+    ["duration", `${run.duration_s.toFixed(1)} s`], ["signals", run.signals_present.length],
+    ["odometry", run.has_base_pose ? "yes" : "no"]]) {
+    const dt = document.createElement("dt"), dd = document.createElement("dd");
+    dt.textContent = k;
+    dd.textContent = v;
+    dl.append(dt, dd);
+  }
+  if (!(await showDeployment())) $("#risk-none").hidden = false;
+  document.body.dataset.ready = "true";
+}
+
+const fail = (err) => { $("#status").textContent = err.message; $("#status").classList.add("error"); };
+$("#deploy").addEventListener("click", () => deploy().catch(fail));
+main().catch(fail);

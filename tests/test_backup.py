@@ -1,0 +1,61 @@
+"""Backup with SQLite's online backup API while labels are written, and restore."""
+
+import sqlite3
+import threading
+
+import pytest
+
+from prepare import cli
+from prepare.db import backup, connect, integrity, restore
+from prepare.errors import PrepareError
+
+
+def _labels(db):
+    return db.execute("SELECT COUNT(*) FROM label_events").fetchone()[0]
+
+
+def test_backup_during_writes_then_restore(labelled, tmp_path, monkeypatch, capsys):
+    s, db = labelled
+    before = _labels(db)
+    stop = threading.Event()
+
+    def write():
+        w = connect(s)
+        while not stop.is_set():
+            w.execute("INSERT INTO label_events (run_id, start_ns, end_ns, verdict, annotator, "
+                      "created_at) VALUES (1, 0, 1, 'unsure', 'w', 'now')")
+        w.close()
+
+    t = threading.Thread(target=write)
+    t.start()
+    try:
+        out = backup(s, tmp_path / "b.db")
+    finally:
+        stop.set()
+        t.join()
+    assert out["integrity"] == "ok"
+    copy = sqlite3.connect(tmp_path / "b.db")
+    n = copy.execute("SELECT COUNT(*) FROM label_events").fetchone()[0]
+    copy.close()
+    assert n >= before and _labels(db) >= n
+    db.execute("DELETE FROM label_events WHERE annotator = 'w'")
+    db.execute("DELETE FROM leases")
+    monkeypatch.setenv("PREPARE_DATA_DIR", str(s.data_dir))
+    assert cli.main(["restore", str(tmp_path / "b.db")]) == 0
+    assert "restored" in capsys.readouterr().out
+    fresh = connect(s)
+    assert _labels(fresh) == n and integrity(fresh) == "ok"
+    assert (s.data_dir / "annotations.db.before-restore").is_file()
+    assert cli.main(["backup", "-o", str(tmp_path / "c.db")]) == 0
+    assert (tmp_path / "c.db").is_file() and not (tmp_path / "c.db.tmp").exists()
+
+
+def test_restore_refuses_what_is_not_a_backup(settings, tmp_path):
+    junk = tmp_path / "junk.db"
+    junk.write_bytes(b"not a database at all" * 100)
+    with pytest.raises(PrepareError, match="not a PrePARE backup"):
+        restore(settings, junk)
+    empty = tmp_path / "empty.db"
+    sqlite3.connect(empty).execute("CREATE TABLE t (x)").connection.commit()
+    with pytest.raises(PrepareError, match="not a PrePARE backup"):
+        restore(settings, empty)
