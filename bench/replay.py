@@ -97,9 +97,10 @@ def browser_fps() -> None:
                     break
                 except httpx.HTTPError:
                     time.sleep(0.1)
-            with open(log.mcap, "rb") as f:
-                run = httpx.post("http://127.0.0.1:8191/api/runs", params={"wait": 60},
-                                 files={"file": ("a.mcap", f)}, timeout=90).json()["run"]
+            from browser_helpers import demo_client
+            with open(log.mcap, "rb") as f, demo_client("http://127.0.0.1:8191") as api:
+                run = api.post("/api/runs", params={"wait": 60},
+                               files={"file": ("a.mcap", f)}).json()["run"]
             with sync_playwright() as p:
                 b = p.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS)
                 page = b.new_page(viewport={"width": 1400, "height": 800})
@@ -162,8 +163,10 @@ def _switch_times(page, viser_frame, run: dict, start: int) -> list[float]:
         a = start + (k % 2) * 8_000_000_000
         t0 = page.evaluate("""async ([sid, body]) => {
             const t0 = performance.timeOrigin + performance.now();
+            const csrf = document.cookie.match(/prepare_csrf=([^;]*)/)[1];
             await fetch(`/api/replay/sessions/${sid}/item`, { method: "POST",
-              headers: { "Content-Type": "application/json" }, body: JSON.stringify(body) });
+              headers: { "Content-Type": "application/json", "X-CSRF-Token": csrf },
+              body: JSON.stringify(body) });
             return t0; }""", [sid, {"run_id": run["id"], "start_ns": a,
                                     "end_ns": a + 1_000_000_000}])
         time.sleep(0.6)

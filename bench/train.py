@@ -54,6 +54,11 @@ def one(db, settings, preset: str, lookahead: int, grid=None, ablate=None, max_r
             "features": r.data["features"], "ablated": m.get("ablation", {}).get("used")}
 
 
+def _row(name: str, look: int, r: dict) -> None:
+    print(f"{name:34s} {look:6d} ms {r['s']:8.1f} {r['rows']:6d} {r['features']:8d}"
+          f"  {r['grouped']:9.3f}  {r['stratified']:12.3f}", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--hours", type=float, default=3.0)
@@ -69,17 +74,17 @@ def main() -> None:
     if not ready:
         dataset(args.hours, db, settings)
     runs = db.execute("SELECT COUNT(*) FROM runs").fetchone()[0]
-    print(f"{runs} runs, {args.hours:g} h of simulated logs, labelled from ground truth")
+    print(f"{runs} runs, {args.hours:g} h of simulated logs, labelled from ground truth",
+          flush=True)
     from prepare.train import PRESETS
     print("configuration                      look-ahead   wall s   rows  features  "
           "F grouped  F stratified")
     for look in (0, 720):
         fast = one(db, settings, "fast", look)
+        _row("fast (default)", look, fast)
         paper = one(db, settings, "paper", look, PAPER_POINT, ablate=False,
                     max_rows=PRESETS["fast"].max_rows)
-        for name, r in (("fast (default)", fast), ("paper-faithful, 1 grid point", paper)):
-            print(f"{name:34s} {look:6d} ms {r['s']:8.1f} {r['rows']:6d} {r['features']:8d}"
-                  f"  {r['grouped']:9.3f}  {r['stratified']:12.3f}")
+        _row("paper-faithful, 1 grid point", look, paper)
         print(f"  fast vs paper-faithful: {paper['s'] / fast['s']:.1f}x faster, "
               f"F grouped {fast['grouped'] - paper['grouped']:+.3f}")
 

@@ -1,17 +1,10 @@
+import { api, csrfToken, ensureLogin } from "/auth.js";
+
 // The app shell: upload with progress, then the ingest job's progress, and the run list.
 // Every user-supplied string goes into the page as text (textContent), never as HTML.
 
 const $ = (sel) => document.querySelector(sel);
 
-async function api(path, options = {}) {
-  const response = await fetch(path, options);
-  const body = await response.json().catch(() => ({}));
-  if (!response.ok) {
-    const message = body.error ? body.error.message : `${response.status} ${response.statusText}`;
-    throw new Error(message);
-  }
-  return body;
-}
 
 function cell(row, text) {
   const td = document.createElement("td");
@@ -52,6 +45,7 @@ function upload(file, site) {
     if (site) form.append("site", site);
     const xhr = new XMLHttpRequest();
     xhr.open("POST", "/api/runs");
+    xhr.setRequestHeader("X-CSRF-Token", csrfToken());
     xhr.upload.onprogress = (e) => {
       if (e.lengthComputable) showProgress(e.loaded / e.total, "uploading");
     };
@@ -121,5 +115,8 @@ async function pollJobs() {
 pollJobs.active = 0;
 
 api("/api/health").then((h) => { $("#version").textContent = `v${h.version}`; });
-loadRuns();
-pollJobs();
+ensureLogin().then((user) => {
+  $("#whoami").textContent = `${user.username} (${user.role})`;
+  pollJobs();
+  return loadRuns();
+}).then(() => { document.body.dataset.ready = "true"; }).catch(() => {});

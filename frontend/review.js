@@ -1,3 +1,5 @@
+import { api, csrfToken, ensureLogin } from "/auth.js";
+
 // The minimal review page: an item's signals beside the embedded viser replay,
 // sharing one time cursor through the backend's websocket both ways.
 
@@ -7,12 +9,6 @@ const SIGNALS = ["fl_kn.position", "fr_kn.position", "hl_kn.position", "hr_kn.po
   "fl_hy.position", "hr_hy.position"];
 const COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b"];
 
-async function api(path, options = {}) {
-  const r = await fetch(path, { headers: { "Content-Type": "application/json" }, ...options });
-  const body = await r.json().catch(() => ({}));
-  if (!r.ok) throw new Error(body.error ? body.error.message : r.statusText);
-  return body;
-}
 
 const state = { session: null, data: null, cursor: 0, socket: null, seq: 0 };
 window.replayState = state;          // for tests and the console
@@ -121,4 +117,4 @@ let dragging = false;
 $("#plot").addEventListener("mousedown", (e) => { dragging = true; setCursor(plotTime(e), true); });
 $("#plot").addEventListener("mousemove", (e) => { if (dragging) setCursor(plotTime(e), true); });
 window.addEventListener("mouseup", () => { dragging = false; });
-open().catch((err) => { $("#status").textContent = err.message; $("#status").classList.add("error"); });
+ensureLogin().then(open).catch((err) => { $("#status").textContent = err.message; $("#status").classList.add("error"); });

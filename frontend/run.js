@@ -1,19 +1,11 @@
+import { api, csrfToken, ensureLogin } from "/auth.js";
+
 // A run's page: its summary, the deployment replay (p_slip, safe mode, confirmed slips) and
 // the slip-risk map. User strings go in as text only.
 
 const $ = (s) => document.querySelector(s);
 const runId = Number(new URLSearchParams(location.search).get("run"));
 
-async function api(path, options = {}) {
-  const r = await fetch(path, { headers: { "Content-Type": "application/json" }, ...options });
-  const body = await r.json().catch(() => ({}));
-  if (!r.ok) {
-    const err = new Error(body.error ? body.error.message : r.statusText);
-    err.status = r.status;
-    throw err;
-  }
-  return body;
-}
 
 function item(list, text) {
   const li = document.createElement("li");
@@ -78,4 +70,4 @@ async function main() {
 
 const fail = (err) => { $("#status").textContent = err.message; $("#status").classList.add("error"); };
 $("#deploy").addEventListener("click", () => deploy().catch(fail));
-main().catch(fail);
+ensureLogin().then(main).catch(fail);

@@ -63,13 +63,22 @@ def worker(settings: Settings, db) -> Iterator[threading.Thread]:
 
 
 @pytest.fixture
-def client(settings: Settings, db):
+def client(settings: Settings, db, token_for):
+    """The API as a lead with an API token (a lead may act for any annotator)."""
     from fastapi.testclient import TestClient
 
     from prepare.api import create_app
 
     with TestClient(create_app(settings)) as c:
+        c.headers["Authorization"] = f"Bearer {token_for('lead')}"
         yield c
+
+
+@pytest.fixture
+def token_for(settings: Settings):
+    """``token_for(role, username=None) -> str``: an API token of a user with that role."""
+    from helpers import token
+    return lambda role, username=None: token(settings, role, username)
 
 
 @pytest.fixture(scope="session")

@@ -45,3 +45,20 @@ def label_from_truth(db, run_id: int, truth_path) -> dict[str, int]:
         submit(db, label, annotator="truth", role="import")
         counts[label.verdict] += 1
     return counts
+
+
+def token(settings, role: str = "lead", username: str | None = None) -> str:
+    """An API token of a user with ``role`` in the settings' database (created if needed)."""
+    from prepare import auth
+    from prepare.db import connect
+
+    db = connect(settings, migrate=True)
+    try:
+        name = username or f"test-{role}"
+        try:
+            user = auth.get_user(db, name)
+        except Exception:
+            user, _ = auth.create_user(db, name, role, password="x" * 12)
+        return auth.new_token(db, user["id"], "test")[1]
+    finally:
+        db.close()

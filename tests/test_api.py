@@ -82,7 +82,9 @@ def test_over_the_cap_is_413(tmp_path, make_mcap):
     from prepare.api import create_app
 
     small = Settings(data_dir=tmp_path / "small", max_upload_bytes=2000)
+    from helpers import token
     with TestClient(create_app(small)) as c:
+        c.headers["Authorization"] = f"Bearer {token(small)}"
         message = _error(_upload(c, make_mcap(300)), 413, "file_too_large")
     assert "PREPARE_MAX_UPLOAD_BYTES" in message
     assert _uploads_empty(small)

@@ -30,9 +30,13 @@ def test_serve_prints_the_url_and_its_worker_stops_with_it(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "prepare", "serve"], env=env,
                             stdout=subprocess.PIPE, text=True)
     try:
-        lines = [proc.stdout.readline() for _ in range(2)]
+        lines = [proc.stdout.readline() for _ in range(4)]
         assert lines[0].startswith("Spot model: menagerie")
-        assert lines[1].startswith(f"PrePARE Annotator: http://127.0.0.1:{port}/")
+        # first start: an admin with a one-time password, printed once; demo log-in on loopback
+        assert lines[1].startswith("first start: created user 'admin' with the one-time "
+                                   "password ")
+        assert lines[2].startswith("demo log-in is on")
+        assert lines[3].startswith(f"PrePARE Annotator: http://127.0.0.1:{port}/")
         for _ in range(100):
             try:
                 body = urllib.request.urlopen(f"http://127.0.0.1:{port}/api/health").read()

@@ -53,6 +53,16 @@ def add_parsers(sub) -> None:
     r = sub.add_parser("restore", help="replace annotations.db with a backup (stop the app "
                        "first; the current database is kept beside it)")
     r.add_argument("file", type=Path)
+    u = sub.add_parser("users", help="create and list users, make API tokens")
+    usub = u.add_subparsers(dest="users_command", required=True, metavar="ACTION")
+    uc = usub.add_parser("create", help="a user with a one-time password (printed once)")
+    uc.add_argument("username")
+    uc.add_argument("--role", choices=["annotator", "lead", "admin"], default="annotator")
+    usub.add_parser("list", help="users and their roles")
+    ut = usub.add_parser("token", help="a new API token for a user (printed once), for the "
+                         "HTTP API: Authorization: Bearer TOKEN")
+    ut.add_argument("username")
+    ut.add_argument("--name", default="cli", help="what the token is for")
 
 
 def _wait(db, settings: Settings, job_id: int) -> dict:
@@ -173,5 +183,29 @@ def restore(args: argparse.Namespace, settings: Settings) -> int:
     return 0
 
 
-COMMANDS = {"train": train, "sweep": sweep, "models": models, "predict": predict,
+def users(args: argparse.Namespace, settings: Settings) -> int:
+    from prepare import auth
+    from prepare.db import connect
+
+    db = connect(settings, migrate=True)
+    cmd = args.users_command
+    if cmd == "create":
+        user, once = auth.create_user(db, args.username, args.role)
+        auth.audit(db, "cli", "user created", user["username"], role=user["role"])
+        print(f"created {user['role']} {user['username']}; one-time password (change it at "
+              f"first login): {once}")
+    elif cmd == "list":
+        for u in auth.list_users(db):
+            print(f"{u['id']:4d} {u['username']:20s} {u['role']:9s}"
+                  + (" disabled" if u["disabled"] else "")
+                  + (" (one-time password)" if u["must_change"] else ""))
+    else:
+        user = auth.get_user(db, args.username)
+        _, token = auth.new_token(db, user["id"], args.name)
+        auth.audit(db, "cli", "token created", user["username"], name=args.name)
+        print(token)
+    return 0
+
+
+COMMANDS = {"users": users, "train": train, "sweep": sweep, "models": models, "predict": predict,
             "backup": backup, "restore": restore}

@@ -263,11 +263,24 @@ def _serve(args: argparse.Namespace, settings: Settings) -> int:
     from prepare.jobs import DEMO_MINUTES, queue_demo_if_empty
     from prepare.robot.model import menagerie_dir, model_source
 
+    import dataclasses
     host, port = args.host or settings.host, args.port or settings.port
+    # the app must know the address it is bound to: demo log-in works on loopback only
+    settings = dataclasses.replace(settings, host=host, port=port)
     app = create_app(settings)
     source = model_source()
     print(f"Spot model: {source} ({menagerie_dir()[1]})", flush=True)
     db = connect(settings)
+    from prepare.auth import ensure_admin
+    from prepare.api.auth import loopback
+    once = ensure_admin(db)
+    if once:
+        print(f"first start: created user 'admin' with the one-time password {once} (shown "
+              "once; change it at first login)", flush=True)
+    if settings.demo_login and loopback(host):
+        print("demo log-in is on: browsers on this machine are logged in as the local demo "
+              "lead (the app binds a loopback address; PREPARE_DEMO_LOGIN=false turns it off)",
+              flush=True)
     job = queue_demo_if_empty(db) if settings.demo else None
     if job is not None:
         print(f"first start: queued job {job} to simulate a {DEMO_MINUTES:g}-minute demo log of "
@@ -303,4 +316,4 @@ def _model_command(name: str):
 
 
 _COMMANDS.update({name: _model_command(name) for name in ("train", "sweep", "models", "predict",
-                                                       "backup", "restore")})
+                                                       "backup", "restore", "users")})

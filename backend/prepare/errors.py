@@ -7,6 +7,8 @@
     ├── BadRequest                a query parameter or body field out of range
     ├── NotFound                  a run, job or file that does not exist
     ├── Conflict                  the request clashes with the current state
+    ├── Unauthorized              no valid session or token (log in)
+    ├── Forbidden                 logged in, but the role does not allow it
     └── IngestError               a log file cannot become a run
         ├── UnsupportedFormat     not MCAP, ROS 1 bag, ROS 2 .db3 or CSV
         ├── FileTooLarge          over PREPARE_MAX_UPLOAD_BYTES
@@ -36,6 +38,16 @@ class PrepareError(Exception):
 
     def to_dict(self) -> dict[str, Any]:
         return {"code": self.code, "message": self.message, "detail": self.detail}
+
+
+class Unauthorized(PrepareError):
+    code = "unauthorized"
+    http_status = 401
+
+
+class Forbidden(PrepareError):
+    code = "forbidden"
+    http_status = 403
 
 
 class ConfigError(PrepareError):
@@ -95,7 +107,8 @@ class BadSamples(IngestError):
 
 ERROR_TYPES: dict[str, type[PrepareError]] = {
     cls.code: cls
-    for cls in (PrepareError, ConfigError, BadRequest, NotFound, Conflict, IngestError, UnsupportedFormat,
+    for cls in (PrepareError, ConfigError, BadRequest, NotFound, Conflict, Unauthorized, Forbidden,
+                IngestError, UnsupportedFormat,
                 FileTooLarge, CorruptLog, NoJointStates, UndecodableEncoding, UnmappableJoints,
                 BadSamples)
 }

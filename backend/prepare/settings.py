@@ -83,6 +83,9 @@ class Settings:
     double_share: float = _setting(
         0.1, "Share of review items that go to two annotators blind (for agreement).")
     lease_minutes: float = _setting(10.0, "How long an annotator holds a claimed item.")
+    demo_login: bool = _setting(
+        True, "Log browsers in as the local demo lead automatically, only when PREPARE_HOST is "
+        "a loopback address.")
     retrain_after_labels: int = _setting(
         20, "Start a retraining job once this many labels arrived since the last one (0: never).")
     train_preset: str = _setting("fast", "Preset of automatic retraining: fast or paper.")

@@ -26,14 +26,17 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def _serve(tmp_path, demo: bool):
-    """`prepare serve` (with its worker) on a free loopback port; yields the base URL."""
+def _serve(tmp_path, demo: bool, procs: list | None = None, **extra: str):
+    """`prepare serve` (with its worker) on a free loopback port; yields the base URL (and
+    puts the process into ``procs``, to read its output)."""
     port = _free_port()
     env = {**os.environ, "PREPARE_DATA_DIR": str(tmp_path / "data"),
            "PREPARE_DEMO": "true" if demo else "false",
-           "PREPARE_PORT": str(port), "PREPARE_JOB_POLL_MS": "50"}
+           "PREPARE_PORT": str(port), "PREPARE_JOB_POLL_MS": "50", **extra}
     proc = subprocess.Popen([sys.executable, "-m", "prepare", "serve"], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    if procs is not None:
+        procs.append(proc)
     url = f"http://127.0.0.1:{port}"
     deadline = time.monotonic() + 60
     while True:
@@ -57,6 +60,21 @@ def _serve(tmp_path, demo: bool):
 @pytest.fixture
 def live_server(tmp_path):
     yield from _serve(tmp_path, demo=False)
+
+
+@pytest.fixture
+def locked_server(tmp_path):
+    """A server without demo log-in; yields (url, the admin's one-time password)."""
+    procs: list = []
+    gen = _serve(tmp_path, demo=False, procs=procs, PREPARE_DEMO_LOGIN="false")
+    url = next(gen)
+    password = None
+    while password is None:
+        line = procs[0].stdout.readline().decode()
+        if "one-time password" in line:
+            password = line.split("one-time password ")[1].split()[0]
+    yield url, password
+    next(gen, None)
 
 
 @pytest.fixture

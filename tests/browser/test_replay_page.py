@@ -3,12 +3,11 @@
 import io
 import time
 
-import httpx
 import numpy as np
 import pytest
 from PIL import Image
 
-from browser_helpers import ARTIFACTS
+from browser_helpers import ARTIFACTS, demo_client
 
 
 @pytest.fixture
@@ -16,9 +15,8 @@ def run(live_server, tmp_path):
     from prepare.simulate import simulate
 
     log = simulate(minutes=0.3, seed=8, out_dir=tmp_path, jobs=1)
-    with open(log.mcap, "rb") as f:
-        r = httpx.post(f"{live_server}/api/runs", params={"wait": 60},
-                       files={"file": (log.mcap.name, f)}, timeout=90)
+    with open(log.mcap, "rb") as f, demo_client(live_server) as api:
+        r = api.post("/api/runs", params={"wait": 60}, files={"file": (log.mcap.name, f)})
     assert r.status_code == 201, r.text
     return r.json()["run"]
 
@@ -62,8 +60,9 @@ def test_replay_shows_the_robot_and_moves_with_the_plot_cursor(live_server, run,
     changed = np.abs(first - second) > 25
     assert changed.mean() > 0.002, f"two times look the same ({changed.mean():.4%} pixels differ)"
     cursor = int(page.locator("#plot").get_attribute("data-cursor-ns"))
-    state = httpx.get(f"{live_server}/api/replay/sessions/"
-                      f"{page.evaluate('window.replayState.session.id')}").json()
+    with demo_client(live_server) as api:
+        state = api.get(f"/api/replay/sessions/"
+                        f"{page.evaluate('window.replayState.session.id')}").json()
     assert state["cursor_ns"] == cursor and state["clients"] == 1
     assert page.console_errors == []
 
@@ -87,7 +86,8 @@ def test_two_contexts_replay_two_items_at_once(live_server, run, browser):
     assert ids[0] != ids[1]
     _click_plot(pages[0][1], 0.9)
     _settle(pages[0][1], 0.5)
-    cursors = [httpx.get(f"{live_server}/api/replay/sessions/{i}").json()["cursor_ns"] for i in ids]
+    with demo_client(live_server) as api:
+        cursors = [api.get(f"/api/replay/sessions/{i}").json()["cursor_ns"] for i in ids]
     assert cursors[0] == int(pages[0][1].locator("#plot").get_attribute("data-cursor-ns"))
     assert cursors[1] == int(pages[1][1].locator("#plot").get_attribute("data-cursor-ns"))
     shots = [_shot(pg) for _, pg in pages]

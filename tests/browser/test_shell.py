@@ -6,6 +6,7 @@ from helpers import REALDATA
 def test_upload_shows_progress_and_the_new_run(live_server, page, make_mcap):
     page.goto(live_server)
     page.wait_for_selector("#runs-empty:not([hidden])")
+    assert "demo (lead)" in page.locator("#whoami").inner_text()
     page.set_input_files("#upload-file", str(make_mcap(400)))
     page.fill("#upload-site", "<b>wells</b>")
     page.click("button[type=submit]")
@@ -20,6 +21,7 @@ def test_upload_shows_progress_and_the_new_run(live_server, page, make_mcap):
 
 def test_ingest_errors_are_shown_as_the_backend_words_them(live_server, page):
     page.goto(live_server)
+    page.wait_for_selector("body[data-ready=true]")       # logged in (demo, loopback)
     page.set_input_files("#upload-file", str(REALDATA / "mcap/rosbag2/talker/talker.mcap"))
     page.click("button[type=submit]")
     status = page.locator("#upload-status.error")

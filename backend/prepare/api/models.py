@@ -5,13 +5,14 @@ from __future__ import annotations
 import json
 from typing import Any, Literal
 
-from fastapi import APIRouter
+from fastapi import APIRouter, Request
 from fastapi.responses import FileResponse, Response
 from pydantic import BaseModel, Field
 
 from prepare import jobs
 from prepare import models as registry
 from prepare.api.deps import DbDep, SettingsDep
+from prepare.auth import audit
 from prepare.errors import NotFound
 
 router = APIRouter(prefix="/api", tags=["models"])
@@ -30,11 +31,13 @@ class SweepIn(BaseModel):
 
 
 @router.post("/train", status_code=202, summary="Start a training job")
-def start_training(body: TrainIn, db: DbDep) -> dict[str, Any]:
+def start_training(body: TrainIn, request: Request, db: DbDep) -> dict[str, Any]:
     from prepare._training_jobs import train_params
     params = train_params(preset=body.preset, history_ms=body.history_ms,
                           lookahead_ms=body.lookahead_ms)
-    return {"job": jobs.get_job(db, jobs.enqueue(db, "train", params))}
+    job = jobs.enqueue(db, "train", params)
+    audit(db, request.state.user["username"], "training", f"job {job}", **params)
+    return {"job": jobs.get_job(db, job)}
 
 
 @router.post("/experiments", status_code=202, summary="Start a history or look-ahead sweep")
@@ -73,19 +76,24 @@ def get_model(version: str, db: DbDep) -> dict[str, Any]:
 
 
 @router.post("/models/{version}/promote", summary="Make a version the active one")
-def promote(version: str, db: DbDep) -> dict[str, Any]:
-    return registry.promote(db, version)
+def promote(version: str, request: Request, db: DbDep) -> dict[str, Any]:
+    model = registry.promote(db, version)
+    audit(db, request.state.user["username"], "promotion", model["version"])
+    return model
 
 
 @router.post("/models/rollback", summary="Re-activate the previously active version")
-def rollback(db: DbDep) -> dict[str, Any]:
-    return registry.rollback(db)
+def rollback(request: Request, db: DbDep) -> dict[str, Any]:
+    model = registry.rollback(db)
+    audit(db, request.state.user["username"], "rollback", model["version"])
+    return model
 
 
 @router.get("/models/{version}/download/{fmt}", summary="Download onnx, skops or the card")
-def download(version: str, fmt: Literal["onnx", "skops", "card"], db: DbDep,
+def download(version: str, fmt: Literal["onnx", "skops", "card"], request: Request, db: DbDep,
              settings: SettingsDep) -> FileResponse:
     model = registry.get_model(db, version)
+    audit(db, request.state.user["username"], "download", model["version"], format=fmt)
     name = registry.FILES[fmt]
     path = registry.model_dir(settings, model["version"]) / name
     if not path.is_file():

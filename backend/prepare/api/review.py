@@ -1,6 +1,6 @@
 """Routes for detection, the review queue, labels, adjudication, import/export and stats.
 
-Until users and roles exist, the annotator names themselves in each request.
+An annotator acts as themself; a lead or admin may name the annotator a request is for.
 """
 
 from __future__ import annotations
@@ -15,7 +15,9 @@ from pydantic import BaseModel, Field
 from starlette.background import BackgroundTask
 
 from prepare import jobs
+from prepare.api.access import acting_as
 from prepare.api.deps import DbDep, SettingsDep
+from prepare.auth import audit
 from prepare.detect import DEFAULT_DETECTOR, DETECTORS, get_detection
 from prepare.errors import PrepareError
 from prepare.ingest import get_run
@@ -45,18 +47,18 @@ class DetectIn(BaseModel):
 
 
 class NextIn(BaseModel):
-    annotator: Name
+    annotator: Name | None = None
     order: Literal[tuple(ORDERS)] = "score"                     # type: ignore[valid-type]
     run_id: int | None = None
     site: str | None = None
 
 
 class Who(BaseModel):
-    annotator: Name
+    annotator: Name | None = None
 
 
 class LabelBody(BaseModel):
-    annotator: Name
+    annotator: Name | None = None
     verdict: Literal["slip", "no_slip", "unsure"]
     item_id: int | None = None
     run_id: int | None = None
@@ -71,7 +73,7 @@ class LabelBody(BaseModel):
 
 
 class UndoIn(BaseModel):
-    annotator: Name
+    annotator: Name | None = None
     idempotency_key: Annotated[str, Field(max_length=200)] | None = None
 
 
@@ -101,28 +103,36 @@ def detection(run_id: int, db: DbDep) -> dict[str, Any]:
 
 
 @router.post("/api/queue/next", summary="Claim the next item to review (with a lease)")
-def queue_next(body: NextIn, db: DbDep, settings: SettingsDep) -> dict[str, Any]:
-    item = next_item(db, annotator=body.annotator, order=body.order, run_id=body.run_id,
+def queue_next(body: NextIn, request: Request, db: DbDep,
+               settings: SettingsDep) -> dict[str, Any]:
+    item = next_item(db, annotator=acting_as(request, body.annotator), order=body.order, run_id=body.run_id,
                      site=body.site, lease_s=settings.lease_minutes * 60)
     return {"item": item}
 
 
 @router.post("/api/items/{item_id}/release", summary="Give a claimed item back")
-def release_item(item_id: int, body: Who, db: DbDep) -> dict[str, Any]:
-    return {"released": release(db, item_id, annotator=body.annotator)}
+def release_item(item_id: int, body: Who, request: Request, db: DbDep) -> dict[str, Any]:
+    return {"released": release(db, item_id, annotator=acting_as(request, body.annotator))}
 
 
 @router.post("/api/labels", status_code=201, summary="Submit a label (an append-only event)")
-def post_label(body: LabelBody, db: DbDep, settings: SettingsDep) -> dict[str, Any]:
+def post_label(body: LabelBody, request: Request, db: DbDep,
+               settings: SettingsDep) -> dict[str, Any]:
     from prepare._training_jobs import maybe_retrain
-    event = submit(db, _label_in(body), annotator=body.annotator)
+    who = acting_as(request, body.annotator)
+    event = submit(db, _label_in(body), annotator=who)
+    audit(db, request.state.user["username"], "label", f"run {event['run_id']}",
+          event_id=event["id"], verdict=event["verdict"], annotator=who)
     retrain = maybe_retrain(db, settings)
     return event | ({"retrain_job": retrain} if retrain else {})
 
 
 @router.post("/api/labels/{event_id}/undo", status_code=201, summary="Undo a label event")
-def undo_label(event_id: int, body: UndoIn, db: DbDep) -> dict[str, Any]:
-    return undo(db, event_id, annotator=body.annotator, idempotency_key=body.idempotency_key)
+def undo_label(event_id: int, body: UndoIn, request: Request, db: DbDep) -> dict[str, Any]:
+    who = acting_as(request, body.annotator)
+    out = undo(db, event_id, annotator=who, idempotency_key=body.idempotency_key)
+    audit(db, request.state.user["username"], "undo", f"event {event_id}", annotator=who)
+    return out
 
 
 @router.get("/api/labels", summary="Current labels")
@@ -136,10 +146,14 @@ def adjudication(db: DbDep) -> dict[str, Any]:
 
 
 @router.post("/api/adjudication/{item_id}", status_code=201, summary="A lead's final verdict")
-def adjudicate(item_id: int, body: LabelBody, db: DbDep, settings: SettingsDep) -> dict[str, Any]:
+def adjudicate(item_id: int, body: LabelBody, request: Request, db: DbDep,
+               settings: SettingsDep) -> dict[str, Any]:
     body.item_id = item_id
     from prepare._training_jobs import maybe_retrain
-    event = submit(db, _label_in(body), annotator=body.annotator, role="lead")
+    who = acting_as(request, body.annotator)
+    event = submit(db, _label_in(body), annotator=who, role="lead")
+    audit(db, request.state.user["username"], "adjudication", f"item {item_id}",
+          verdict=event["verdict"])
     maybe_retrain(db, settings)
     return event
 
@@ -171,6 +185,9 @@ def export_labels(db: DbDep, format: Annotated[str, Query()] = "csv") -> Any:
 
 
 @router.get("/api/stats", summary="Effort reduction, progress, recall, agreement, throughput")
-def stats(db: DbDep, annotator: str | None = None) -> JSONResponse:
+def stats(request: Request, db: DbDep, annotator: str | None = None) -> JSONResponse:
+    # an annotator sees their own stats only
+    if request.state.user["role"] == "annotator":
+        annotator = request.state.user["username"]
     return JSONResponse(compute_stats(db, annotator=annotator))
 

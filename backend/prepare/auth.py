@@ -1,0 +1,194 @@
+"""Users, roles, browser sessions, API tokens and the audit log.
+
+Roles rank annotator < lead < admin: an annotator reviews and sees their own stats; a lead
+also uploads, adjudicates, trains, promotes and downloads models and sees every stat; an
+admin also manages users. Passwords are hashed with argon2id; sessions and tokens are
+random values of which only the sha256 is stored.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import secrets
+import time
+from typing import Any
+
+import sqlite_utils
+
+from prepare.db import transaction, utcnow
+from prepare.errors import BadRequest, Conflict, Forbidden, NotFound, Unauthorized
+
+ROLES = ("annotator", "lead", "admin")
+RANK = {"anonymous": 0, "annotator": 1, "lead": 2, "admin": 3}
+SESSION_S = 12 * 3600
+MIN_PASSWORD = 10
+DEMO_USER = "demo"
+
+
+def _hasher():
+    from argon2 import PasswordHasher
+    return PasswordHasher()
+
+
+def _sha(value: str) -> str:
+    return hashlib.sha256(value.encode()).hexdigest()
+
+
+def _public(row: dict[str, Any]) -> dict[str, Any]:
+    return {k: row[k] for k in ("id", "username", "role", "must_change", "disabled",
+                                "created_at")} | {"must_change": bool(row["must_change"]),
+                                                  "disabled": bool(row["disabled"])}
+
+
+def _check_role(role: str) -> None:
+    if role not in ROLES:
+        raise BadRequest(f"role {role!r}; expected one of {', '.join(ROLES)}", role=role)
+
+
+def create_user(db: sqlite_utils.Database, username: str, role: str, *,
+                password: str | None = None) -> tuple[dict[str, Any], str | None]:
+    """A new user; without ``password`` a random one-time one is made (and returned once)."""
+    _check_role(role)
+    if not username or len(username) > 64 or not username.replace("_", "").replace(
+            "-", "").replace(".", "").isalnum():
+        raise BadRequest(f"username {username!r}: 1-64 letters, digits, '.', '-' or '_'")
+    one_time = password is None
+    password = password or secrets.token_urlsafe(12)
+    if len(password) < MIN_PASSWORD:
+        raise BadRequest(f"a password needs at least {MIN_PASSWORD} characters")
+    try:
+        cur = db.execute("INSERT INTO users (username, role, password_hash, must_change, "
+                         "created_at) VALUES (?, ?, ?, ?, ?)",
+                         [username, role, _hasher().hash(password), int(one_time), utcnow()])
+    except Exception as exc:
+        if "UNIQUE" in str(exc):
+            raise Conflict(f"user {username!r} exists already", username=username) from None
+        raise
+    return get_user(db, int(cur.lastrowid)), (password if one_time else None)
+
+
+def get_user(db: sqlite_utils.Database, ref: int | str) -> dict[str, Any]:
+    rows = list(db.query("SELECT * FROM users WHERE id = ? OR username = ?", [ref, str(ref)]))
+    if not rows:
+        raise NotFound(f"user {ref!r} does not exist")
+    return _public(rows[0])
+
+
+def list_users(db: sqlite_utils.Database) -> list[dict[str, Any]]:
+    return [_public(r) for r in db.query("SELECT * FROM users ORDER BY id")]
+
+
+def update_user(db, user_id: int, *, role: str | None = None,
+                disabled: bool | None = None) -> dict[str, Any]:
+    get_user(db, user_id)
+    if role is not None:
+        _check_role(role)
+        db.execute("UPDATE users SET role = ? WHERE id = ?", [role, user_id])
+    if disabled is not None:
+        db.execute("UPDATE users SET disabled = ? WHERE id = ?", [int(disabled), user_id])
+        if disabled:
+            db.execute("DELETE FROM sessions WHERE user_id = ?", [user_id])
+    return get_user(db, user_id)
+
+
+def authenticate(db: sqlite_utils.Database, username: str, password: str) -> dict[str, Any]:
+    from argon2.exceptions import VerifyMismatchError, VerificationError, InvalidHashError
+    rows = list(db.query("SELECT * FROM users WHERE username = ?", [username]))
+    try:
+        if not rows:
+            _hasher().hash(password)          # the same time whether the user exists or not
+            raise VerifyMismatchError()
+        _hasher().verify(rows[0]["password_hash"], password)
+    except (VerifyMismatchError, VerificationError, InvalidHashError):
+        raise Unauthorized("wrong username or password") from None
+    if rows[0]["disabled"]:
+        raise Forbidden(f"user {username!r} is disabled")
+    return _public(rows[0])
+
+
+def change_password(db, user_id: int, old: str, new: str) -> dict[str, Any]:
+    user = get_user(db, user_id)
+    authenticate(db, user["username"], old)
+    if len(new) < MIN_PASSWORD or new == old:
+        raise BadRequest(f"the new password needs at least {MIN_PASSWORD} characters and must "
+                         "differ from the old one")
+    db.execute("UPDATE users SET password_hash = ?, must_change = 0 WHERE id = ?",
+               [_hasher().hash(new), user_id])
+    return get_user(db, user_id)
+
+
+def new_session(db, user_id: int) -> tuple[str, str]:
+    """(cookie value, CSRF token) of a new browser session."""
+    value, csrf = secrets.token_urlsafe(32), secrets.token_urlsafe(24)
+    db.execute("INSERT INTO sessions VALUES (?, ?, ?, ?, ?)",
+               [_sha(value), user_id, csrf, utcnow(), time.time() + SESSION_S])
+    return value, csrf
+
+
+def session_user(db, value: str) -> tuple[dict[str, Any], str] | None:
+    rows = list(db.query("SELECT u.*, s.csrf FROM sessions s JOIN users u ON u.id = s.user_id "
+                         "WHERE s.id = ? AND s.expires_at > ? AND u.disabled = 0",
+                         [_sha(value), time.time()]))
+    return (_public(rows[0]), rows[0]["csrf"]) if rows else None
+
+
+def end_session(db, value: str) -> None:
+    db.execute("DELETE FROM sessions WHERE id = ?", [_sha(value)])
+
+
+def new_token(db, user_id: int, name: str) -> tuple[dict[str, Any], str]:
+    token = "pp_" + secrets.token_urlsafe(32)
+    cur = db.execute("INSERT INTO api_tokens (user_id, name, token_hash, created_at) VALUES "
+                     "(?, ?, ?, ?)", [user_id, name[:64] or "token", _sha(token), utcnow()])
+    return {"id": int(cur.lastrowid), "name": name, "user_id": user_id}, token
+
+
+def token_user(db, token: str) -> dict[str, Any] | None:
+    rows = list(db.query("SELECT u.*, t.id AS token_id FROM api_tokens t JOIN users u ON "
+                         "u.id = t.user_id WHERE t.token_hash = ? AND t.revoked_at IS NULL AND "
+                         "u.disabled = 0", [_sha(token)]))
+    if not rows:
+        return None
+    db.execute("UPDATE api_tokens SET last_used_at = ? WHERE id = ?", [utcnow(),
+                                                                       rows[0]["token_id"]])
+    return _public(rows[0])
+
+
+def list_tokens(db, user_id: int) -> list[dict[str, Any]]:
+    return list(db.query("SELECT id, name, created_at, revoked_at, last_used_at FROM api_tokens "
+                         "WHERE user_id = ? ORDER BY id", [user_id]))
+
+
+def revoke_token(db, user: dict[str, Any], token_id: int) -> None:
+    rows = list(db.query("SELECT user_id FROM api_tokens WHERE id = ?", [token_id]))
+    if not rows or (rows[0]["user_id"] != user["id"] and user["role"] != "admin"):
+        raise NotFound(f"token {token_id} does not exist")
+    db.execute("UPDATE api_tokens SET revoked_at = ? WHERE id = ?", [utcnow(), token_id])
+
+
+def audit(db, actor: str, action: str, target: str = "", **detail: Any) -> None:
+    db.execute("INSERT INTO audit_log (at, actor, action, target, detail) VALUES (?, ?, ?, ?, ?)",
+               [utcnow(), actor, action, str(target), json.dumps(detail, default=str)])
+
+
+def audit_entries(db, limit: int = 200) -> list[dict[str, Any]]:
+    return [{**r, "detail": json.loads(r["detail"])} for r in
+            db.query("SELECT * FROM audit_log ORDER BY id DESC LIMIT ?", [limit])]
+
+
+def ensure_admin(db: sqlite_utils.Database) -> str | None:
+    """On first start (no users), an admin with a one-time password, returned to print once."""
+    with transaction(db):
+        if db.execute("SELECT COUNT(*) FROM users WHERE role = 'admin'").fetchone()[0]:
+            return None
+        _, password = create_user(db, "admin", "admin")
+    return password
+
+
+def demo_user(db: sqlite_utils.Database) -> dict[str, Any]:
+    """The local demo lead (only ever logged in automatically on a loopback-bound app)."""
+    try:
+        return get_user(db, DEMO_USER)
+    except NotFound:
+        return create_user(db, DEMO_USER, "lead", password=secrets.token_urlsafe(24))[0]

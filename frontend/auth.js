@@ -1,0 +1,33 @@
+// Logging in, shared by every page: the session cookie is HttpOnly; the CSRF token comes
+// back in a readable cookie and goes out in X-CSRF-Token on every write.
+
+export function csrfToken() {
+  const m = document.cookie.match(/(?:^|; )prepare_csrf=([^;]*)/);
+  return m ? decodeURIComponent(m[1]) : "";
+}
+
+export async function api(path, options = {}) {
+  const headers = { "Content-Type": "application/json", ...(options.headers || {}) };
+  if (options.method && options.method !== "GET") headers["X-CSRF-Token"] = csrfToken();
+  const r = await fetch(path, { ...options, headers });
+  const body = await r.json().catch(() => ({}));
+  if (!r.ok) {
+    const err = new Error(body.error ? body.error.message : `${r.status} ${r.statusText}`);
+    err.status = r.status;
+    throw err;
+  }
+  return body;
+}
+
+// The user, logging in as the local demo lead where the server allows it (loopback only),
+// else sending the browser to the log-in page.
+export async function ensureLogin() {
+  const { user } = await api("/api/auth/me");
+  if (user && !user.must_change) return user;
+  if (!user) {
+    const demo = await fetch("/api/auth/demo", { method: "POST" });
+    if (demo.ok) return (await demo.json()).user;
+  }
+  location.href = `/login.html?next=${encodeURIComponent(location.pathname + location.search)}`;
+  throw new Error("log in first");
+}

@@ -1,0 +1,143 @@
+"""Authorization derived from the route table: every route x every role gets its status."""
+
+import re
+
+import pytest
+from fastapi.testclient import TestClient
+
+from prepare import auth
+from prepare.api import create_app
+from prepare.api.access import RULES, routes
+from prepare.settings import Settings
+
+from helpers import token
+
+ROLES = ["anonymous", "annotator", "lead", "admin"]
+PARAMS = {"run_id": "1", "job_id": "1", "item_id": "1", "event_id": "1", "session_id": "x",
+          "version": "m0001", "fmt": "onnx", "experiment_id": "1", "site": "s",
+          "token_id": "999", "user_id": "1"}
+
+
+@pytest.fixture
+def clients(settings, db):
+    app = create_app(settings)
+    out = {}
+    for role in ROLES:
+        c = TestClient(app)
+        if role != "anonymous":
+            c.headers["Authorization"] = f"Bearer {token(settings, role)}"
+        out[role] = c
+    return out
+
+
+def test_every_route_has_exactly_one_rule(settings):
+    served = set(routes(create_app(settings)))
+    assert served - set(RULES) == set(), "routes without an access rule"
+    assert set(RULES) - served == set(), "rules for routes that do not exist"
+
+
+def test_each_route_answers_each_role_as_its_rule_says(clients, settings):
+    checked = 0
+    for method, path in routes(create_app(settings)):
+        if method == "WS":
+            continue
+        url = re.sub(r"\{(\w+)\}", lambda m: PARAMS[m.group(1)], path)
+        rule = RULES[(method, path)]
+        for role in ROLES:
+            clients[role].cookies.clear()     # log-in routes set cookies; each call stands alone
+            r = clients[role].request(method, url, json={} if method != "GET" else None)
+            if rule == "public":
+                want_denied = None
+            elif role == "anonymous":
+                want_denied = 401
+            elif auth.RANK[role] < auth.RANK[rule]:
+                want_denied = 403
+            else:
+                want_denied = None
+            if want_denied:
+                assert r.status_code == want_denied, (method, path, role, r.text)
+            else:
+                assert r.status_code not in (401, 403), (method, path, role, r.text)
+            assert r.status_code < 500, (method, path, role, r.text)
+            checked += 1
+    assert checked > 200
+
+
+def test_websockets_need_a_user(clients):
+    from starlette.websockets import WebSocketDisconnect
+    for url in ("/api/predict/stream", "/api/replay/sessions/x/cursor"):
+        with pytest.raises(WebSocketDisconnect) as exc:
+            with clients["anonymous"].websocket_connect(url) as ws:
+                ws.receive_json()
+        assert exc.value.code == 1008
+    with pytest.raises(WebSocketDisconnect) as exc:        # the robot bridge needs a lead
+        with clients["annotator"].websocket_connect("/api/predict/stream") as ws:
+            ws.receive_json()
+    assert exc.value.code == 1008
+
+
+def test_cookie_sessions_need_the_csrf_token_and_a_changed_one_time_password(settings, db):
+    user, once = auth.create_user(db, "ann", "annotator")
+    c = TestClient(create_app(settings))
+    assert c.post("/api/auth/login", json={"username": "ann", "password": "wrong" * 3}
+                  ).status_code == 401
+    r = c.post("/api/auth/login", json={"username": "ann", "password": once})
+    assert r.status_code == 200 and r.json()["user"]["must_change"]
+    cookie = r.headers["set-cookie"]
+    assert "HttpOnly" in cookie and "SameSite=strict" in cookie.replace("Strict", "strict")
+    csrf = r.json()["csrf"]
+    assert c.get("/api/runs").json()["error"]["message"].startswith("change your one-time")
+    assert c.post("/api/auth/password", json={"old": once, "new": "a-new-password"}
+                  ).status_code == 403                     # no CSRF header
+    assert c.post("/api/auth/password", json={"old": once, "new": "a-new-password"},
+                  headers={"X-CSRF-Token": csrf}).status_code == 200
+    assert c.get("/api/runs").status_code == 200
+    body = {"run_id": 1, "start_ns": 0, "end_ns": 10, "verdict": "no_slip"}
+    assert c.post("/api/labels", json=body).status_code == 403
+    assert c.post("/api/labels", json=body, headers={"X-CSRF-Token": "forged"}).status_code == 403
+    assert c.get("/api/auth/me").json()["user"]["username"] == "ann"
+    c.post("/api/auth/logout", headers={"X-CSRF-Token": csrf})
+    assert c.get("/api/auth/me").json() == {"user": None}
+    assert c.get("/api/runs").status_code == 401
+
+
+def test_demo_login_only_on_loopback(settings, db, tmp_path):
+    local = TestClient(create_app(settings))
+    r = local.post("/api/auth/demo")
+    assert r.status_code == 200 and r.json()["user"]["role"] == "lead"
+    wide = Settings(data_dir=tmp_path / "wide", host="0.0.0.0")
+    assert TestClient(create_app(wide)).post("/api/auth/demo").status_code == 403
+    off = Settings(data_dir=tmp_path / "off", demo_login=False)
+    assert TestClient(create_app(off)).post("/api/auth/demo").status_code == 403
+
+
+def test_tokens_revoke_and_annotators_act_as_themselves(settings, db, client, labelled_free):
+    ann = TestClient(create_app(settings))
+    t = token(settings, "annotator", "carol")
+    ann.headers["Authorization"] = f"Bearer {t}"
+    made = ann.post("/api/auth/tokens", json={"name": "robot"}).json()
+    assert made["token"].startswith("pp_")
+    body = {"run_id": labelled_free, "start_ns": 0, "end_ns": 10 ** 9, "verdict": "no_slip",
+            "annotator": "mallory"}
+    ev = ann.post("/api/labels", json=body).json()
+    assert ev["annotator"] == "carol"                      # not who the body claims
+    assert client.post("/api/labels", json=body).json()["annotator"] == "mallory"  # a lead may
+    assert ann.get("/api/stats?annotator=mallory").status_code == 200
+    ann.delete(f"/api/auth/tokens/{made['id']}")
+    robot = TestClient(create_app(settings))
+    robot.headers["Authorization"] = f"Bearer {made['token']}"
+    assert robot.get("/api/runs").status_code == 401
+    admin = TestClient(create_app(settings))
+    admin.headers["Authorization"] = f"Bearer {token(settings, 'admin')}"
+    actions = [e["action"] for e in admin.get("/api/audit").json()["entries"]]
+    assert "label" in actions and "token revoked" in actions and "token created" in actions
+
+
+@pytest.fixture
+def labelled_free(db):
+    from prepare.db import utcnow
+    cur = db.execute("INSERT INTO runs (sha256, file_name, format, samples, start_ns, end_ns, "
+                     "duration_ns, model_clock_ns, model_samples, signals_present, "
+                     "signals_derived, created_at) VALUES ('x', 'a.mcap', 'mcap', 2, 0, "
+                     "10000000000, 10000000000, 60000000, 2, '[]', '[]', ?)", [utcnow()])
+    return int(cur.lastrowid)
