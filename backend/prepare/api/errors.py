@@ -33,6 +33,11 @@ def install(app: FastAPI) -> None:
         safe = [{"loc": [str(p) for p in e.get("loc", ())], "msg": str(e.get("msg"))} for e in errors]
         return error_response(422, "invalid_request", message, {"errors": safe})
 
+    @app.exception_handler(OverflowError)
+    async def _overflow(_request: Request, exc: OverflowError) -> JSONResponse:
+        # an id or time past SQLite's 64-bit integers reaches the database as an overflow
+        return error_response(422, "invalid_request", f"a number is out of range: {exc}")
+
     @app.exception_handler(StarletteHTTPException)
     async def _http(_request: Request, exc: StarletteHTTPException) -> JSONResponse:
         code = {404: "not_found", 405: "method_not_allowed"}.get(exc.status_code, "http_error")

@@ -73,7 +73,8 @@ def read_mcap(path: Path) -> Contents:
 def _summary(f: BinaryIO):
     try:
         return SeekingReader(f).get_summary()
-    except (McapError, struct.error, ValueError, EOFError, OSError, KeyError):
+    except (McapError, struct.error, ValueError, EOFError, OSError, KeyError, MemoryError,
+            OverflowError):
         return None  # a damaged or missing summary: stream the file instead
 
 
@@ -91,7 +92,9 @@ def _read_indexed(f: BinaryIO, summary, state: _State) -> None:
         f.seek(index.chunk_start_offset + 1 + 8)
         try:
             chunk = Chunk.read(ReadDataStream(f))
-        except (McapError, struct.error, EOFError, ValueError) as exc:
+        except (McapError, struct.error, EOFError, ValueError, MemoryError,
+                OverflowError) as exc:
+            # MemoryError: a damaged length field asks the reader for an absurd buffer
             raise CorruptLog(f"chunk at byte {index.chunk_start_offset} cannot be read: {exc}",
                              offset=index.chunk_start_offset) from None
         _chunk_records(chunk, state, index.chunk_start_offset)
@@ -114,7 +117,8 @@ def _read_stream(f: BinaryIO, state: _State, size: int) -> str | None:
             good_end, records = f.tell(), records + 1
     except CorruptLog:
         raise
-    except (McapError, struct.error, EOFError, ValueError, UnicodeDecodeError) as exc:
+    except (McapError, struct.error, EOFError, ValueError, UnicodeDecodeError, MemoryError,
+            OverflowError) as exc:
         if records == 0:
             raise CorruptLog(f"not a readable MCAP file: {exc}") from None
         if not any(state.channels[c].datas for c in state.wanted):
