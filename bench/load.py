@@ -36,9 +36,9 @@ def _setup(d: Path):
     from prepare.settings import Settings
     from prepare.simulate import simulate
 
-    s = Settings(data_dir=d / "data", contamination=0.2)
+    s = Settings(data_dir=d / "data")
     db = connect(s, migrate=True)
-    log = simulate(minutes=3, seed=12, out_dir=d)
+    log = simulate(minutes=15, seed=12, out_dir=d)
     run = ingest_file(db, s, log.mcap).run
     detect_and_queue(db, s, run.id)
     items = db.execute("SELECT COUNT(*) FROM items").fetchone()[0]
@@ -101,13 +101,13 @@ def _run(url: str, tok: str, seconds: float) -> dict:
                     if item["id"] in held:
                         clash.append(item["id"])
                     held[item["id"]] = name
+                with lock:     # given back as the submit leaves, before the server frees it
+                    held.pop(item["id"], None)
                 t0 = time.perf_counter()
                 r = h.post("/api/labels", json={"annotator": name, "item_id": item["id"],
                                                 "verdict": "no_slip"})
                 lat["submit"].append(time.perf_counter() - t0)
                 assert r.status_code == 201, r.text
-                with lock:
-                    held.pop(item["id"], None)
 
     threads = [threading.Thread(target=annotator, args=(k,)) for k in range(ANNOTATORS)]
     t0 = time.perf_counter()

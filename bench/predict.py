@@ -48,6 +48,26 @@ def model_folder(d: Path) -> tuple[Path, object]:
     return d / "model", r.model
 
 
+def _parts(pred) -> dict[str, float]:
+    """Median cost of each step of a tick [ms]: resample and channels, embed, forest."""
+    from prepare.features import embed
+
+    def median_ms(f, n=300):
+        out = []
+        for _ in range(n):
+            t0 = time.perf_counter()
+            f()
+            out.append(time.perf_counter() - t0)
+        return float(np.median(out)) * 1e3
+
+    row = pred.features()[None].astype(np.float64)
+    last = pred._seq[-1].copy()
+    return {"shift + channels": median_ms(lambda: pred._shift(last)),
+            "embed": median_ms(lambda: embed(pred.spec, pred._chans,
+                                             np.array([len(pred._chans) - 1]))),
+            "onnx forest": median_ms(lambda: pred.session.run(None, {pred.input: row}))}
+
+
 def main() -> None:
     from prepare.ingest import read_log
     from prepare.predict import SlipPredictor
@@ -77,6 +97,7 @@ def main() -> None:
             base.append(time.perf_counter() - t0)
         base_ms = np.array(base) * 1e3
         diff = np.abs(np.array(ps) - sk.predict_proba(np.array(rows, np.float64))[:, 1]).max()
+        parts = _parts(pred)
     trees = sk.named_steps["forest"].n_estimators
     print(f"default model: {trees} trees, {len(pred.spec.columns)} features, "
           f"{len(t)} samples at 50 Hz")
@@ -84,6 +105,7 @@ def main() -> None:
           f"p99 {np.percentile(lat_ms, 99):.3f} ms   (target p99 <= 0.1 ms; paper 10 ms)")
     print(f"scikit-learn predict_proba, 1 row  p50 {np.percentile(base_ms, 50):.3f} ms   "
           f"p99 {np.percentile(base_ms, 99):.3f} ms   (n_jobs=1)")
+    print("per model-clock tick: " + ", ".join(f"{k} {v:.3f} ms" for k, v in parts.items()))
     print(f"ratio at p50: {np.percentile(base_ms, 50) / np.percentile(lat_ms, 50):.0f}x faster; "
           f"max |p_ours - p_sklearn| = {diff:.1e} over {len(rows)} ticks (must be <= 1e-5)")
 

@@ -8,6 +8,7 @@ random values of which only the sha256 is stored.
 
 from __future__ import annotations
 
+import datetime as _dt
 import hashlib
 import json
 import secrets
@@ -150,8 +151,12 @@ def token_user(db, token: str) -> dict[str, Any] | None:
                          "u.disabled = 0", [_sha(token)]))
     if not rows:
         return None
-    db.execute("UPDATE api_tokens SET last_used_at = ? WHERE id = ?", [utcnow(),
-                                                                       rows[0]["token_id"]])
+    # at most one write a minute per token: a write per request would serialise the API
+    now = utcnow()
+    cutoff = (_dt.datetime.fromisoformat(now) - _dt.timedelta(seconds=60)).isoformat(
+        timespec="milliseconds")
+    db.execute("UPDATE api_tokens SET last_used_at = ? WHERE id = ? AND (last_used_at IS NULL "
+               "OR last_used_at < ?)", [now, rows[0]["token_id"], cutoff])
     return _public(rows[0])
 
 

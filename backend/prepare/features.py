@@ -115,11 +115,23 @@ def channels(spec: FeatureSpec, seq: np.ndarray, geo: LegGeometry | None = None)
     return np.column_stack([seq, foot_departure(geo, seq[:, :12], spec.clock_ns)])
 
 
+_COLUMNS: dict[int, tuple[tuple, np.ndarray]] = {}
+
+
+def _column_array(spec: FeatureSpec) -> np.ndarray:
+    """spec.columns as an (F, 2) array, converted once per spec (the predictor's hot path)."""
+    hit = _COLUMNS.get(id(spec.columns))
+    if hit is None or hit[0] is not spec.columns:
+        hit = (spec.columns, np.asarray(spec.columns, dtype=np.int64).reshape(-1, 2))
+        _COLUMNS[id(spec.columns)] = hit
+    return hit[1]
+
+
 def embed(spec: FeatureSpec, chans: np.ndarray, ends: np.ndarray | None = None) -> np.ndarray:
     """Time-delay embedding: (T, C) channels -> (N, F) float32 rows ending at ``ends`` (N,)
     tick indices (default every tick). A row is NaN where its history is incomplete."""
     t = np.arange(len(chans)) if ends is None else np.asarray(ends)
-    cols = np.asarray(spec.columns, dtype=np.int64).reshape(-1, 2)
+    cols = _column_array(spec)
     idx = t[:, None] - cols[None, :, 1]
     ok = (idx >= 0).all(axis=1)
     out = chans[np.clip(idx, 0, None), cols[None, :, 0]].astype(np.float32)
