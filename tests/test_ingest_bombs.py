@@ -32,3 +32,11 @@ def test_a_chunk_that_expands_a_thousandfold_is_refused(tmp_path):
     assert path.stat().st_size < 100_000                  # 40 MB of zeros in a few kB
     with pytest.raises(CorruptLog, match="decompression bomb"):
         read_log(path)
+
+
+def test_a_log_with_too_many_messages_is_refused(make_mcap, monkeypatch):
+    from prepare.ingest import _mcap
+    monkeypatch.setattr(_mcap, "MAX_MESSAGES", 300)
+    with pytest.raises(CorruptLog, match="over 300 joint-state messages"):
+        read_log(make_mcap(400))
+    read_log(make_mcap(200))

@@ -28,6 +28,9 @@ from prepare.ingest._sources import Channel, Contents
 _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE = 0x03, 0x04, 0x05
 
 
+MAX_MESSAGES = 20_000_000          # joint-state messages read from one log
+
+
 class _State:
     def __init__(self) -> None:
         self.schemas: dict[int, Schema] = {}
@@ -53,6 +56,14 @@ class _State:
         ch = self.channels[channel_id]
         ch.datas.append(data)
         ch.log_times.append(log_time)
+        if len(ch.datas) % 65536 == 0:
+            self.check_count()
+
+    def check_count(self) -> None:
+        n = sum(len(self.channels[c].datas) for c in self.wanted)
+        if n > MAX_MESSAGES:
+            raise CorruptLog(f"over {MAX_MESSAGES} joint-state messages (about 110 hours at "
+                             "50 Hz): refused; split the log", messages=n)
 
 
 def read_mcap(path: Path) -> Contents:
@@ -67,6 +78,7 @@ def read_mcap(path: Path) -> Contents:
             lost = _read_stream(f, state, os.fstat(f.fileno()).st_size)
             if lost:
                 warnings.append(lost)
+    state.check_count()
     return Contents("mcap", list(state.channels.values()), warnings)
 
 
@@ -194,3 +206,4 @@ def _chunk_records(chunk: Chunk, state: _State, offset: int) -> None:
         elif op == _OP_CHANNEL:
             state.add_channel(McapChannel.read(ReadDataStream(io.BytesIO(data[pos:end]))))
         pos = end
+    state.check_count()
