@@ -61,7 +61,7 @@ def _parts(pred) -> dict[str, float]:
         return float(np.median(out)) * 1e3
 
     row = pred.features()[None].astype(np.float64)
-    last = pred._seq[-1].copy()
+    last = pred._chans[-1, :36].copy()
     return {"shift + channels": median_ms(lambda: pred._shift(last)),
             "embed": median_ms(lambda: embed(pred.spec, pred._chans,
                                              np.array([len(pred._chans) - 1]))),

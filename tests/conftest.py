@@ -101,14 +101,18 @@ def labelled_template(tmp_path_factory) -> Path:
     return root / "data"
 
 
-@pytest.fixture
-def labelled(labelled_template: Path, settings: Settings):
-    """(settings, db) of a private copy of the labelled template."""
+def _private_copy(template: Path, settings: Settings):
     import shutil
-    shutil.copytree(labelled_template, settings.data_dir)
+    shutil.copytree(template, settings.data_dir)
     database = connect(settings, migrate=True)
     yield settings, database
     database.close()
+
+
+@pytest.fixture
+def labelled(labelled_template: Path, settings: Settings):
+    """(settings, db) of a private copy of the labelled template."""
+    yield from _private_copy(labelled_template, settings)
 
 
 @pytest.fixture(scope="session")
@@ -133,8 +137,4 @@ def model_template(labelled_template: Path, tmp_path_factory) -> Path:
 @pytest.fixture
 def with_model(model_template: Path, settings: Settings):
     """(settings, db) of a private copy of ``model_template``."""
-    import shutil
-    shutil.copytree(model_template, settings.data_dir)
-    database = connect(settings, migrate=True)
-    yield settings, database
-    database.close()
+    yield from _private_copy(model_template, settings)

@@ -92,8 +92,22 @@ def foot_departure(geo: LegGeometry, joints: np.ndarray, clock_ns: int) -> np.nd
     feet = forward(geo, joints)[..., :2]                                   # (T, 4, 2)
     vel = np.full(feet.shape, np.nan)
     vel[1:] = np.diff(feet, axis=0) / (clock_ns / 1e9)
-    rel = vel - vel.mean(axis=1, keepdims=True)
-    return np.linalg.norm(rel, axis=2)
+    return _departure(vel)
+
+
+def _departure(vel: np.ndarray) -> np.ndarray:
+    rel = vel - vel.mean(axis=-2, keepdims=True)
+    return np.linalg.norm(rel, axis=-1)
+
+
+def departure_step(geo: LegGeometry, prev_feet: np.ndarray | None, joints: np.ndarray,
+                   clock_ns: int) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`foot_departure` of one new tick from the previous tick's feet (4, 2) [m]:
+    returns ((4,) departure [m/s], (4, 2) feet). The same arithmetic, one row at a time."""
+    feet = forward(geo, joints[None])[0, :, :2]
+    if prev_feet is None:
+        return np.full(4, np.nan), feet
+    return _departure(((feet - prev_feet) / (clock_ns / 1e9))[None])[0], feet
 
 
 def leg_geometry(spec: FeatureSpec) -> LegGeometry | None:

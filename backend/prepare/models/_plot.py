@@ -17,20 +17,24 @@ def _value(point: dict, part: str, split: str | None) -> float | None:
     return (block.get(split) if split else next(iter(block.values())))["f"]
 
 
-def sweep_svg(kind: str, points: list[dict]) -> str:
-    """F (0..1) against the swept value [ms], one polyline per model and split."""
-    xs = [p["x_ms"] for p in points] or [0]
-    lo, hi = min(xs), max(max(xs), min(xs) + 1)
-
+def _canvas(width: int, lo: float, hi: float):
+    """(x scale, y scale for 0..1, the opening elements) of a plot ``width`` pixels wide."""
     def sx(v):
-        return PAD + (v - lo) / (hi - lo) * (W - 2 * PAD)
+        return PAD + (v - lo) / (hi - lo) * (width - 2 * PAD)
 
     def sy(v):
         return H - PAD - v * (H - 2 * PAD)
 
-    out = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" '
-           f'viewBox="0 0 {W} {H}" font-family="sans-serif" font-size="12">',
-           f'<rect width="{W}" height="{H}" fill="white"/>']
+    head = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{H}" '
+            f'viewBox="0 0 {width} {H}" font-family="sans-serif" font-size="12">',
+            f'<rect width="{width}" height="{H}" fill="white"/>']
+    return sx, sy, head
+
+
+def sweep_svg(kind: str, points: list[dict]) -> str:
+    """F (0..1) against the swept value [ms], one polyline per model and split."""
+    xs = [p["x_ms"] for p in points] or [0]
+    sx, sy, out = _canvas(W, min(xs), max(max(xs), min(xs) + 1))
     for k in range(6):
         y = sy(k / 5)
         out.append(f'<line x1="{PAD}" x2="{W - PAD}" y1="{y:.1f}" y2="{y:.1f}" stroke="#eee"/>'
@@ -61,16 +65,7 @@ def deployment_svg(dep: dict) -> str:
         return f'<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}"/>'
     w = 900
     t0, t1 = t[0], max(t[-1], t[0] + 1)
-
-    def sx(v):
-        return PAD + (v - t0) / (t1 - t0) * (w - 2 * PAD)
-
-    def sy(v):
-        return H - PAD - v * (H - 2 * PAD)
-
-    out = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{H}" '
-           f'viewBox="0 0 {w} {H}" font-family="sans-serif" font-size="12">',
-           f'<rect width="{w}" height="{H}" fill="white"/>']
+    sx, sy, out = _canvas(w, t0, t1)
     for a, b in dep["safe_intervals"]:
         out.append(f'<rect class="safe" x="{sx(a):.1f}" y="{PAD}" width="{max(sx(b) - sx(a), 1):.1f}"'
                    f' height="{H - 2 * PAD}" fill="#ffe2b8"/>')

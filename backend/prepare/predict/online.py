@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from prepare.features import FeatureSpec, channels, embed, leg_geometry
+from prepare.features import FeatureSpec, departure_step, embed, leg_geometry
 
 MAX_GAP_NS = 500_000_000        # ingest's default PREPARE_MAX_GAP_MS
 
@@ -87,10 +87,9 @@ class SlipPredictor:
         self.safe = safe_mode or SafeMode(threshold=card.get("threshold", 0.5))
         self.max_gap_ns = max_gap_ns
         self.n = len(self.spec.channel_names())
-        # one tick more than the history: the kinematic channel differences two ticks
-        self._seq = np.full((self.spec.history + 1, 36), np.nan)
         self._chans = np.full((self.spec.history + 1, self.n), np.nan)
         self._valid = np.zeros(self.spec.history + 1, bool)
+        self._feet = None          # the previous tick's feet, for the departure channel
         self.dropped = 0
         self._last = self._next_tick = None
         self.p_slip: float | None = None
@@ -148,16 +147,17 @@ class SlipPredictor:
         if self._last is None:
             self._last, self._next_tick = (t_ns, x), t_ns
         t0, x0 = self._last
-        ticks = np.arange(self._next_tick, t_ns + 1, clock, dtype=np.int64)
         self._last = (t_ns, x)
-        if not len(ticks):
+        if t_ns < self._next_tick:                       # most samples: no tick yet
             return 0
-        self._next_tick = int(ticks[-1]) + clock
+        ticks = range(self._next_tick, t_ns + 1, clock)
+        self._next_tick = ticks[-1] + clock
         gap = t_ns - t0 > self.max_gap_ns
-        if len(ticks) >= len(self._seq):                 # a long gap: the whole history goes
-            self._seq[:] = np.nan
+        if len(ticks) >= len(self._chans):               # a long gap: the whole history goes
+            self._chans[:] = np.nan
             self._valid[:] = False
-            ticks = ticks[-len(self._seq):]
+            self._feet = None
+            ticks = ticks[-len(self._chans):]
         for tk in ticks:
             exact = tk == t_ns
             row = x if exact else (np.full(36, np.nan) if gap or t_ns == t0 else
@@ -168,10 +168,12 @@ class SlipPredictor:
     def _shift(self, row: np.ndarray) -> None:
         self._valid[:-1] = self._valid[1:]
         self._valid[-1] = np.isfinite(row).all()
-        self._seq[:-1] = self._seq[1:]
-        self._seq[-1] = row
         self._chans[:-1] = self._chans[1:]
-        self._chans[-1] = channels(self.spec, self._seq[-2:], self.geo)[-1]
+        self._chans[-1, :36] = row
+        if self.spec.kinematic:
+            dep, feet = departure_step(self.geo, self._feet, row[:12], self.spec.clock_ns)
+            self._chans[-1, 36:] = dep
+            self._feet = None if np.isnan(feet).any() else feet
 
     def _predict(self) -> float | None:
         # training used only ticks whose whole history was valid, whatever lags it kept

@@ -5,9 +5,10 @@ y = 1 inside a confirmed slip's onset-offset; y = 0 inside items confirmed as no
 nothing; ticks of unreviewed, unsure or disputed items are left out. The row of tick t
 predicts y at t + lookahead from the history ending at t.
 
-Negatives are subsampled to bound memory and SVMSMOTE's time, those near a slip (hard ones)
-at a higher rate than the rest; each kept one carries the weight 1 / keep-rate of its stratum, so metrics computed with the weights estimate the
-natural class balance of the whole data (test folds are never rebalanced).
+Rows are subsampled to a budget to bound memory and SVMSMOTE's time: positives to at most
+40% of it, negatives near a slip (hard ones) at a higher rate than the rest; each kept row
+carries the weight 1 / keep-rate of its stratum, so metrics computed with the weights
+estimate the natural class balance of the whole data (test folds are never rebalanced).
 """
 
 from __future__ import annotations
@@ -93,19 +94,21 @@ def _near(t: np.ndarray, y: np.ndarray, usable: np.ndarray) -> np.ndarray:
     return usable & (y == 0) & (np.minimum(d_next, d_prev) <= NEAR_NS)
 
 
-def _rates(n_pos: int, n_near: int, n_far: int, max_rows: int) -> tuple[float, float]:
-    """Keep rates of near and far negatives: 40% / 60% of the room the positives leave."""
-    room = max(max_rows - n_pos, max_rows // 2)
+def _rates(n_pos: int, n_near: int, n_far: int, max_rows: int) -> tuple[float, float, float]:
+    """Keep rates of positives (at most 40% of the rows), near and far negatives (40% and
+    60% of the room the positives leave)."""
+    pos = min(1.0, 0.4 * max_rows / max(n_pos, 1))
+    room = max_rows - pos * n_pos
     near = min(1.0, 0.4 * room / max(n_near, 1))
     far = min(1.0, (room - near * n_near) / max(n_far, 1))
-    return max(near, 0.01), max(far, 0.01)
+    return max(near, 0.01), max(far, 0.01), pos
 
 
 def _keep(y, usable, near, rates, rng) -> tuple[np.ndarray, np.ndarray]:
     """Ticks to keep and their weights (1 / keep rate of their stratum)."""
     far = usable & (y == 0) & ~near
-    rate = np.where(near, rates[0], np.where(far, rates[1], 1.0))
-    keep = usable & ((y == 1) | (rng.random(len(y)) < rate))
+    rate = np.where(near, rates[0], np.where(far, rates[1], rates[2]))
+    keep = usable & (rng.random(len(y)) < rate)
     return np.flatnonzero(keep), (1.0 / rate)[keep]
 
 
@@ -142,6 +145,6 @@ def build(db: sqlite_utils.Database, settings: Settings, spec: FeatureSpec, *,
     sites = {run.id: run.site or "" for run, *_ in per_run}
     counts = {"rows": int(good.sum()), "positive": int(y[good].sum()),
               "usable_ticks": usable, "near_keep_rate": round(rates[0], 4),
-              "far_keep_rate": round(rates[1], 4)}
+              "far_keep_rate": round(rates[1], 4), "positive_keep_rate": round(rates[2], 4)}
     return LabelledData(X[good], y[good].astype(np.int8), w[good], r[good], b[good], t[good],
                         sites, label_snapshot(db), counts)
