@@ -74,7 +74,7 @@ def test_acknowledged_labels_survive_sigkill(tmp_path):
                         with lock:
                             acked[key] = r.json()["id"]
                         break
-                    assert r.status_code >= 500 or r.status_code == 503, r.text
+                    assert r.status_code >= 500, r.text      # a dying server, never a 4xx
                     time.sleep(0.05)
 
     def killer() -> None:

@@ -39,7 +39,8 @@ def test_public_names():
     assert sorted(train.__all__) == sorted([
         "PRESETS", "SPLITS", "THRESHOLD", "LabelledData", "Preset", "TimeDelayEmbedding",
         "TrainResult", "build", "deployable", "feature_spec", "folds", "get_preset",
-        "label_snapshot", "make_pipeline", "metrics", "tick_labels", "train_model"])
+        "label_snapshot", "make_pipeline", "metrics", "model_sequence", "tick_labels",
+        "train_model"])
     assert sorted(models.__all__) == sorted([
         "FILES", "active_model", "code_version", "export", "get_model", "list_models",
         "load_model", "model_dir", "promote", "rank_items", "register", "rollback", "sha256"])

@@ -31,7 +31,10 @@ def test_a_train_job_reports_progress_and_registers_a_model(labelled, worker):
         time.sleep(0.05)
     done = jobs.get_job(db, job)
     assert done["status"] == "done", done
-    assert done["result"]["model_id"] == "m0001" and done["result"]["items_ranked"] >= 0
+    assert done["result"]["model_id"] == "m0001" and done["result"]["active"]
+    # every item of the template is labelled: the active model has nothing left to rank
+    assert done["result"]["items_ranked"] == db.execute(
+        "SELECT COUNT(*) FROM items WHERE p_slip IS NOT NULL").fetchone()[0] == 0
     assert any("fold" in st for st in seen), seen
     assert db.execute("SELECT job_id FROM models").fetchone()[0] == job
 
@@ -129,6 +132,8 @@ def test_a_sweep_job_stores_points_and_a_plot(labelled, client, worker):
     assert svg.headers["content-type"].startswith("image/svg+xml")
     assert svg.text.count("<polyline") == 3
     assert client.post("/api/experiments", json={"kind": "depth"}).status_code == 422
+    assert client.post("/api/experiments", json={"kind": "history", "values": [-1]}
+                       ).status_code == 422
 
 
 def test_training_runs_on_a_local_dask_cluster(labelled):

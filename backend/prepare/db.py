@@ -113,6 +113,14 @@ def transaction(db: sqlite_utils.Database) -> Iterator[sqlite_utils.Database]:
     db.conn.execute("COMMIT")
 
 
+def json_default(o):
+    """``json.dumps(..., default=json_default)``: numpy scalars and arrays become plain JSON
+    (job results, model records and cards hold them); anything else is an error."""
+    if hasattr(o, "tolist"):
+        return o.tolist()
+    raise TypeError(f"a {type(o).__name__} is not JSON")
+
+
 def integrity(db: sqlite_utils.Database) -> str:
     """``PRAGMA integrity_check``: "ok" or the first problem."""
     return db.execute("PRAGMA integrity_check").fetchone()[0]

@@ -20,7 +20,7 @@ from typing import Any
 
 import sqlite_utils
 
-from prepare.db import connect, utcnow
+from prepare.db import connect, json_default, utcnow
 from prepare.errors import NotFound, PrepareError
 from prepare.settings import Settings
 
@@ -222,18 +222,11 @@ def recover(db: sqlite_utils.Database, *, stale_after_s: float = STALE_AFTER_S) 
     return found
 
 
-def _jsonable(o: Any) -> Any:
-    """numpy scalars and arrays in a handler's result become plain JSON values."""
-    if hasattr(o, "tolist"):
-        return o.tolist()
-    raise TypeError(f"a job result holds a {type(o).__name__}, which is not JSON")
-
-
 def _finish(db: sqlite_utils.Database, job_id: int, status: str, *,
             result: dict[str, Any] | None = None, error: dict[str, Any] | None = None) -> None:
     db.execute("UPDATE jobs SET status = ?, result = ?, error = ?, finished_at = ?, "
                "progress = CASE WHEN ? = 'done' THEN 1 ELSE progress END WHERE id = ?",
-               [status, json.dumps(result, default=_jsonable) if result is not None else None,
+               [status, json.dumps(result, default=json_default) if result is not None else None,
                 json.dumps(error) if error is not None else None, utcnow(), status, job_id])
 
 

@@ -13,7 +13,7 @@ from typing import Any
 from starlette.requests import HTTPConnection
 
 from prepare import auth
-from prepare.db import connect
+from prepare.api.deps import DbDep
 from prepare.errors import Forbidden, Unauthorized
 
 SESSION_COOKIE, CSRF_COOKIE, CSRF_HEADER = "prepare_session", "prepare_csrf", "x-csrf-token"
@@ -76,7 +76,7 @@ def routes(app) -> list[tuple[str, str]]:
     return out
 
 
-def _identify(conn: HTTPConnection, db) -> tuple[dict[str, Any] | None, str | None]:
+def identify(conn: HTTPConnection, db) -> tuple[dict[str, Any] | None, str | None]:
     """(user, the session's CSRF token or None for a bearer token)."""
     header = conn.headers.get("authorization", "")
     if header.lower().startswith("bearer "):
@@ -89,11 +89,12 @@ def _identify(conn: HTTPConnection, db) -> tuple[dict[str, Any] | None, str | No
     return found if found else (None, None)
 
 
-def authorize(conn: HTTPConnection) -> None:
+def authorize(conn: HTTPConnection, db: DbDep) -> None:
     """The app-wide dependency: find the route's rule, the caller, and check both. A
-    websocket refused is closed with 1008 (policy violation) and the reason."""
+    websocket refused is closed with 1008 (policy violation) and the reason. The database
+    connection is the request's own (FastAPI caches the dependency), not a second one."""
     try:
-        _authorize(conn)
+        _authorize(conn, db)
     except (Unauthorized, Forbidden) as exc:
         if conn.scope["type"] != "websocket":
             raise
@@ -101,7 +102,7 @@ def authorize(conn: HTTPConnection) -> None:
         raise WebSocketException(code=1008, reason=exc.message[:120]) from None
 
 
-def _authorize(conn: HTTPConnection) -> None:
+def _authorize(conn: HTTPConnection, db) -> None:
     route = conn.scope.get("route")
     method = "WS" if conn.scope["type"] == "websocket" else conn.scope["method"]
     path = getattr(route, "path", "")
@@ -110,11 +111,7 @@ def _authorize(conn: HTTPConnection) -> None:
         raise Forbidden(f"{method} {path} has no access rule: refused")
     if rule == _P:
         return
-    db = connect(conn.app.state.settings)
-    try:
-        user, csrf = _identify(conn, db)
-    finally:
-        db.close()
+    user, csrf = identify(conn, db)
     if user is None:
         raise Unauthorized("log in first (a session cookie or an API token)")
     if csrf is not None and method in WRITES and conn.headers.get(CSRF_HEADER) != csrf:

@@ -77,9 +77,9 @@ def demo_login(response: Response, db: DbDep, settings: SettingsDep) -> dict[str
 
 @router.get("/auth/me", summary="The logged-in user, or null (never a 401: pages ask first)")
 def me(request: Request, db: DbDep) -> dict[str, Any]:
-    from prepare.api.access import _identify
+    from prepare.api.access import identify
     try:
-        user, _ = _identify(request, db)
+        user, _ = identify(request, db)
     except PrepareError:
         user = None
     return {"user": user}

@@ -6,14 +6,15 @@ from collections.abc import Iterator
 from typing import Annotated
 
 import sqlite_utils
-from fastapi import Depends, Request
+from fastapi import Depends
+from starlette.requests import HTTPConnection
 
 from prepare.db import connect
 from prepare.settings import Settings
 
 
-def get_settings(request: Request) -> Settings:
-    return request.app.state.settings
+def get_settings(conn: HTTPConnection) -> Settings:
+    return conn.app.state.settings
 
 
 def get_db(settings: Annotated[Settings, Depends(get_settings)]) -> Iterator[sqlite_utils.Database]:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Request
 from fastapi.responses import FileResponse, Response
@@ -27,7 +27,8 @@ class TrainIn(BaseModel):
 class SweepIn(BaseModel):
     kind: Literal["history", "lookahead"]
     preset: Literal["fast", "paper"] = "fast"
-    values: list[int] | None = Field(None, min_length=1, max_length=20)
+    values: list[Annotated[int, Field(ge=0, le=60_000)]] | None = Field(
+        None, min_length=1, max_length=20)
 
 
 @router.post("/train", status_code=202, summary="Start a training job")
@@ -42,9 +43,6 @@ def start_training(body: TrainIn, request: Request, db: DbDep) -> dict[str, Any]
 
 @router.post("/experiments", status_code=202, summary="Start a history or look-ahead sweep")
 def start_sweep(body: SweepIn, db: DbDep) -> dict[str, Any]:
-    if body.values and any(not 0 <= v <= 60_000 for v in body.values):
-        from prepare.errors import BadRequest
-        raise BadRequest(f"sweep values {body.values} must lie in [0, 60000] ms")
     job = jobs.enqueue(db, "sweep", body.model_dump())
     return {"job": jobs.get_job(db, job)}
 

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import sqlite_utils
 
-from prepare.db import transaction, utcnow
+from prepare.db import json_default, transaction, utcnow
 from prepare.errors import BadRequest, Conflict, NotFound
 from prepare.features import FeatureSpec, channels, embed, history_intact
 from prepare.models._files import FILES, load_skops, sha256, write
@@ -76,16 +76,12 @@ def register(db: sqlite_utils.Database, settings: Settings, result, *, job_id: i
             "active, activated_at, created_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, "
             "?, ?, ?, ?)",
             [n, version, job_id, result.preset, history_ms, lookahead_ms,
-             json.dumps(result.params), json.dumps(result.metrics, default=_plain),
+             json.dumps(result.params), json.dumps(result.metrics, default=json_default),
              json.dumps(result.spec.to_dict()), result.data["label_snapshot"],
              json.dumps(result.data["runs"]), result.data["rows"], round(result.seconds, 2),
              card["code_version"], json.dumps(files), int(first), utcnow() if first else None,
              card["created_at"]])
     return get_model(db, version)
-
-
-def _plain(o):
-    return o.item() if isinstance(o, np.generic) else str(o)
 
 
 def list_models(db: sqlite_utils.Database) -> list[dict[str, Any]]:
@@ -163,7 +159,8 @@ def load_model(settings: Settings, model: dict[str, Any]):
 def rank_items(db: sqlite_utils.Database, settings: Settings, model: dict[str, Any]) -> int:
     """Set ``items.p_slip`` (the highest p_slip inside each unreviewed item) for the
     queue's uncertainty order. Returns the number of items scored."""
-    from prepare.ingest import get_run, load_arrays
+    from prepare.ingest import get_run
+    from prepare.train import model_sequence
 
     est, spec = load_model(settings, model)
     items = list(db.query("SELECT i.id, i.run_id, i.start_ns, i.end_ns FROM items i WHERE "
@@ -171,9 +168,7 @@ def rank_items(db: sqlite_utils.Database, settings: Settings, model: dict[str, A
                           "c.item_id = i.id)"))
     scores = []
     for run_id in sorted({i["run_id"] for i in items}):
-        a = load_arrays(settings.data_dir, get_run(db, run_id).sha256)
-        t, valid = np.asarray(a["model_t_ns"]), np.asarray(a["model_valid"], bool)
-        seq = np.where(valid[:, None], np.asarray(a["model_values"], float), np.nan)
+        t, valid, seq = model_sequence(settings, get_run(db, run_id))
         chans = channels(spec, seq)
         ok = history_intact(valid, spec.history)
         for it in (i for i in items if i["run_id"] == run_id):

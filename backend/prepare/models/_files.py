@@ -13,7 +13,7 @@ import shutil
 from pathlib import Path
 from typing import Any
 
-import numpy as np
+from prepare.db import json_default
 
 FILES = {"onnx": "model.onnx", "skops": "model.skops", "card": "card.json"}
 ONNX_INPUT = "features"
@@ -52,7 +52,7 @@ def write(folder: Path, model, card: dict[str, Any]) -> dict[str, dict[str, Any]
     sio.dump(model, tmp / FILES["skops"])
     files = {fmt: _digest(tmp / FILES[fmt]) for fmt in ("onnx", "skops")}
     card = {**card, "files": files}
-    (tmp / FILES["card"]).write_text(json.dumps(card, indent=1, default=_plain))
+    (tmp / FILES["card"]).write_text(json.dumps(card, indent=1, default=json_default))
     files["card"] = _digest(tmp / FILES["card"])
     for f in tmp.iterdir():
         with f.open("rb") as fh:
@@ -64,14 +64,6 @@ def write(folder: Path, model, card: dict[str, Any]) -> dict[str, dict[str, Any]
 
 def _digest(path: Path) -> dict[str, Any]:
     return {"name": path.name, "bytes": path.stat().st_size, "sha256": sha256(path)}
-
-
-def _plain(o):
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(f"{type(o).__name__} is not JSON")
 
 
 def load_skops(path: Path):

@@ -41,14 +41,14 @@ def predict_logs(model_dir: Path, logs: list[Path], out_dir: Path, *,
     from prepare.ingest import read_log
 
     out_dir.mkdir(parents=True, exist_ok=True)
+    first = SlipPredictor.load(model_dir)         # the model is read once, for every log
     report = []
     for log in logs:
         data = read_log(Path(log))
         t, x = _ordered(np.asarray(data.stamps_ns, np.int64), np.asarray(data.values, float))
-        pred = SlipPredictor.load(model_dir, safe_mode=None)
-        pred.safe = SafeMode(threshold=pred.safe.threshold, safe_gait=safe_gait,
-                             hold_ns=int(hold_s * 1e9))
-        res = replay_samples(pred, t, x)
+        safe = SafeMode(threshold=first.safe.threshold, safe_gait=safe_gait,
+                        hold_ns=int(hold_s * 1e9))
+        res = replay_samples(SlipPredictor(first.session, first.card, safe_mode=safe), t, x)
         stem = Path(log).stem
         _write_csv(out_dir / f"{stem}.csv", t, res)
         _write_mcap(out_dir / f"{stem}.mcap", t, res)

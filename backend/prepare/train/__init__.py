@@ -20,13 +20,15 @@ from prepare.features import FeatureSpec
 from prepare.settings import Settings
 from prepare.train._cv import SPLITS, THRESHOLD, folds, grid_search, metrics, out_of_fold, \
     pr_curve, run_tasks, summarize
-from prepare.train._dataset import LabelledData, build, label_snapshot, tick_labels
+from prepare.train._dataset import LabelledData, build, label_snapshot, model_sequence, \
+    tick_labels
 from prepare.train._model import PRESETS, Preset, TimeDelayEmbedding, ablation_mask, \
     deployable, feature_spec, get_preset, importance_matrix, make_pipeline
 
 __all__ = ["PRESETS", "SPLITS", "THRESHOLD", "LabelledData", "Preset", "TimeDelayEmbedding",
            "TrainResult", "build", "deployable", "feature_spec", "folds", "get_preset",
-           "label_snapshot", "make_pipeline", "metrics", "tick_labels", "train_model"]
+           "label_snapshot", "make_pipeline", "metrics", "model_sequence", "tick_labels",
+           "train_model"]
 
 
 @dataclasses.dataclass

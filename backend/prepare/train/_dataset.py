@@ -70,11 +70,17 @@ def label_snapshot(db: sqlite_utils.Database) -> str:
     return hashlib.sha256(json.dumps([ids, top]).encode()).hexdigest()[:16]
 
 
-def _run_rows(db, settings: Settings, run_id: int, spec: FeatureSpec, items, slips):
-    run = get_run(db, run_id)
+def model_sequence(settings: Settings, run) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A run's model clock: ticks (M,) ns, valid (M,) and the (M, 36) sequence with NaN rows
+    where the clock falls in a gap, as :func:`prepare.features.channels` expects."""
     a = load_arrays(settings.data_dir, run.sha256)
     t, valid = np.asarray(a["model_t_ns"]), np.asarray(a["model_valid"], bool)
-    seq = np.where(valid[:, None], np.asarray(a["model_values"], float), np.nan)
+    return t, valid, np.where(valid[:, None], np.asarray(a["model_values"], float), np.nan)
+
+
+def _run_rows(db, settings: Settings, run_id: int, spec: FeatureSpec, items, slips):
+    run = get_run(db, run_id)
+    t, valid, seq = model_sequence(settings, run)
     lab = tick_labels(t, items, slips)
     target = np.full(len(t), -1, np.int8)
     n = spec.lookahead
@@ -116,7 +122,7 @@ def build(db: sqlite_utils.Database, settings: Settings, spec: FeatureSpec, *,
           max_rows: int = 20_000, seed: int = 0, run_ids: list[int] | None = None,
           progress=None) -> LabelledData:
     """Rows of every detected run (or ``run_ids``) from the confirmed labels."""
-    states = [i for i in item_states(db)]
+    states = item_states(db)
     slips = confirmed_slips(db)
     runs = run_ids or sorted({i["run_id"] for i in states})
     if not runs:
