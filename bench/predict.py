@@ -3,14 +3,18 @@ beside scikit-learn's ``predict_proba`` on the same forest with a single row (th
 measured in the same run), and the equality of their probabilities.
 
 The model: the fast preset's 200-tree forest, trained on a simulated 3-minute walk on ice
-labelled from its ground truth. Input: 50 Hz joint samples of another walk; the model clock
-ticks at 16.7 Hz, so about one push in three computes features and runs the forest.
+labelled from its ground truth (built once, kept in bench/out/predict-model). Input: a
+5-minute walk at 50 Hz; the model clock ticks at 16.7 Hz, so about one push in three
+computes features and runs the forest. The predictor is timed in a fresh process that
+imports only what a robot computer would (numpy, onnxruntime, the predictor module), five
+passes over the walk; the baseline and the equality check run in this process.
 Run: ``.venv/bin/python bench/predict.py``.
 """
 
 from __future__ import annotations
 
 import os
+import subprocess
 import sys
 import tempfile
 import time
@@ -24,7 +28,36 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
 
+OUT = ROOT / "bench" / "out" / "predict-model"
+
+ROBOT = """
+import gc, sys, time
+import numpy as np
+from prepare.predict.online import SlipPredictor
+t, x = np.load(sys.argv[1]), np.load(sys.argv[2])
+heavy = [m for m in sys.modules if m.split(".")[0] in ("sklearn", "fastapi", "mujoco")]
+assert not heavy, heavy
+lat = []
+for _ in range(5):
+    pred = SlipPredictor.load(sys.argv[3])
+    gc.collect()
+    for k in range(len(t)):
+        t0 = time.perf_counter()
+        pred.push(int(t[k]), x[k])
+        if k >= 300:                                   # once the history is full
+            lat.append(time.perf_counter() - t0)
+np.save(sys.argv[4], np.array(lat).reshape(5, -1) * 1e3)
+"""
+
+
 def model_folder(d: Path) -> tuple[Path, object]:
+    """The exported default model and its scikit-learn pipeline (cached in bench/out)."""
+    import skops.io
+
+    if (OUT / "model" / "card.json").exists():
+        return OUT / "model", skops.io.load(OUT / "pipeline.skops",
+                                           trusted=skops.io.get_untrusted_types(
+                                               file=OUT / "pipeline.skops"))
     from helpers import label_from_truth
 
     from prepare import models
@@ -44,28 +77,39 @@ def model_folder(d: Path) -> tuple[Path, object]:
     r = train_model(db, s, preset="fast", grid={"forest__n_estimators": [200],
                                                 "forest__max_depth": [24]})
     models.register(db, s, r, history_ms=3600, lookahead_ms=0)
-    models.export(db, s, "active", "onnx", d / "model")
-    return d / "model", r.model
+    OUT.mkdir(parents=True, exist_ok=True)
+    models.export(db, s, "active", "onnx", OUT / "model")
+    skops.io.dump(r.model, OUT / "pipeline.skops")
+    return OUT / "model", r.model
 
 
-def _parts(pred) -> dict[str, float]:
-    """Median cost of each step of a tick [ms]: resample and channels, embed, forest."""
-    from prepare.features import embed
-
+def _parts(pred, rows: list[np.ndarray]) -> dict[str, float]:
+    """Median cost of each step of a tick [ms]: resampling and channels, the feature row,
+    the forest (over distinct rows: one row again and again would sit in the cache)."""
     def median_ms(f, n=300):
         out = []
-        for _ in range(n):
+        for k in range(n):
             t0 = time.perf_counter()
-            f()
+            f(k)
             out.append(time.perf_counter() - t0)
         return float(np.median(out)) * 1e3
 
-    row = pred.features()[None].astype(np.float64)
     last = pred._chans[-1, :36].copy()
-    return {"shift + channels": median_ms(lambda: pred._shift(last)),
-            "embed": median_ms(lambda: embed(pred.spec, pred._chans,
-                                             np.array([len(pred._chans) - 1]))),
-            "onnx forest": median_ms(lambda: pred.session.run(None, {pred.input: row}))}
+    feeds = [{pred.input: r[None].astype(np.float64)} for r in rows[:300]]
+    return {"shift + channels": median_ms(lambda k: pred._shift(last)),
+            "feature row": median_ms(lambda k: pred._take_row()),
+            "onnx forest": median_ms(lambda k: pred.session.run(pred._out, feeds[k]),
+                                     n=len(feeds))}
+
+
+def robot_side(folder: Path, t: np.ndarray, x: np.ndarray, d: Path) -> np.ndarray:
+    """(5, N) per-sample latencies [ms] measured in a fresh, lean process."""
+    np.save(d / "t.npy", t)
+    np.save(d / "x.npy", x)
+    env = os.environ | {"PYTHONPATH": str(ROOT / "backend")}
+    subprocess.run([sys.executable, "-c", ROBOT, str(d / "t.npy"), str(d / "x.npy"),
+                    str(folder), str(d / "lat.npy")], check=True, env=env)
+    return np.load(d / "lat.npy")
 
 
 def main() -> None:
@@ -77,19 +121,17 @@ def main() -> None:
         d = Path(tmp)
         folder, sk = model_folder(d)
         sk.named_steps["forest"].set_params(n_jobs=1)
-        walk = read_log(simulate(minutes=1, seed=77, out_dir=d, stem="walk").mcap)
+        walk = read_log(simulate(minutes=5, seed=77, out_dir=d, stem="walk").mcap)
         t, x = np.asarray(walk.stamps_ns), np.asarray(walk.values)
+        passes = robot_side(folder, t, x, d)
         pred = SlipPredictor.load(folder)
-        lat, rows, ps = [], [], []
+        rows, ps = [], []
         for k in range(len(t)):
-            t0 = time.perf_counter()
             out = pred.push(int(t[k]), x[k])
-            lat.append(time.perf_counter() - t0)
             if out.p_slip is not None and (not rows or not np.array_equal(pred.features(),
                                                                           rows[-1])):
                 rows.append(pred.features().copy())
                 ps.append(out.p_slip)
-        lat_ms = np.array(lat[300:]) * 1e3                     # once the history is full
         base = []
         for row in rows[:500]:
             t0 = time.perf_counter()
@@ -97,17 +139,25 @@ def main() -> None:
             base.append(time.perf_counter() - t0)
         base_ms = np.array(base) * 1e3
         diff = np.abs(np.array(ps) - sk.predict_proba(np.array(rows, np.float64))[:, 1]).max()
-        parts = _parts(pred)
+        parts = _parts(pred, rows)
+    report(sk, pred, t, passes, base_ms, parts, diff, len(rows))
+
+
+def report(sk, pred, t, passes, base_ms, parts, diff, n_rows) -> None:
+    lat_ms = passes.ravel()
     trees = sk.named_steps["forest"].n_estimators
     print(f"default model: {trees} trees, {len(pred.spec.columns)} features, "
-          f"{len(t)} samples at 50 Hz")
+          f"{len(t)} samples at 50 Hz, 5 passes")
     print(f"ours: push + p_slip per sample     p50 {np.percentile(lat_ms, 50):.3f} ms   "
           f"p99 {np.percentile(lat_ms, 99):.3f} ms   (target p99 <= 0.1 ms; paper 10 ms)")
+    print("  p99 of each pass: " + ", ".join(f"{np.percentile(p, 99):.3f}" for p in passes)
+          + f" ms; samples over 0.1 ms: {(lat_ms > 0.1).mean():.2%}")
     print(f"scikit-learn predict_proba, 1 row  p50 {np.percentile(base_ms, 50):.3f} ms   "
           f"p99 {np.percentile(base_ms, 99):.3f} ms   (n_jobs=1)")
     print("per model-clock tick: " + ", ".join(f"{k} {v:.3f} ms" for k, v in parts.items()))
-    print(f"ratio at p50: {np.percentile(base_ms, 50) / np.percentile(lat_ms, 50):.0f}x faster; "
-          f"max |p_ours - p_sklearn| = {diff:.1e} over {len(rows)} ticks (must be <= 1e-5)")
+    print(f"ratio at p50: {np.percentile(base_ms, 50) / np.percentile(lat_ms, 50):.0f}x faster, "
+          f"at p99: {np.percentile(base_ms, 99) / np.percentile(lat_ms, 99):.0f}x; "
+          f"max |p_ours - p_sklearn| = {diff:.1e} over {n_rows} ticks (must be <= 1e-5)")
 
 
 if __name__ == "__main__":

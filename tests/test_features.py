@@ -4,13 +4,14 @@ import numpy as np
 import pytest
 from hypothesis import given, settings as hsettings, strategies as st
 
-from prepare.features import FeatureSpec, channels, embed, foot_departure, history_intact, \
-    log_lags
+from prepare.features import DepartureStep, FeatureSpec, channels, embed, foot_departure, \
+    history_intact, last_row_index, log_lags
 from prepare.robot.kinematics import LegGeometry
 from prepare.robot.model import load_spot
 from prepare.train import TimeDelayEmbedding, tick_labels
 
 CLOCK = 60_000_000
+SPOT = load_spot()
 
 
 def test_each_column_is_its_channel_at_its_lag():
@@ -56,6 +57,31 @@ def test_foot_departure_is_causal_and_zero_when_all_feet_move_together():
     assert np.isnan(base[0]).all()
     still = np.tile([0.0, 0.9, -1.6], (5, 4))
     assert np.allclose(foot_departure(geo, still, CLOCK)[1:], 0)
+
+
+@hsettings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.lists(st.integers(0, 39), max_size=4))
+def test_the_one_tick_departure_is_bit_identical_to_training(seed, gaps):
+    """The predictor's scalar hot path must give the training features exactly."""
+    geo = LegGeometry.from_model(SPOT)
+    rng = np.random.default_rng(seed)
+    q = np.tile([0.0, 0.9, -1.6], 4) + rng.normal(scale=rng.uniform(0.01, 2), size=(40, 12))
+    q[gaps] = np.nan
+    want = foot_departure(geo, q, CLOCK)
+    step = DepartureStep(geo, CLOCK)
+    got = np.array([step.step(row) for row in q])
+    assert np.array_equal(got, want, equal_nan=True)
+
+
+def test_the_last_row_index_takes_the_embedding_row():
+    rng = np.random.default_rng(2)
+    spec = FeatureSpec.full(clock_ns=CLOCK, history=8, lookahead=0, lags=log_lags(8, 4),
+                            kinematic=True, geometry=LegGeometry.from_model(SPOT))
+    chans = channels(spec, rng.normal(size=(9, 36)))
+    idx = last_row_index(spec, len(chans))
+    assert np.array_equal(chans.ravel()[idx].astype(np.float32), embed(spec, chans, [8])[0])
+    with pytest.raises(ValueError, match="lag of 7 ticks"):
+        last_row_index(spec, 7)
 
 
 def test_spec_round_trips_and_refuses_another_signal_order():

@@ -13,6 +13,7 @@ NaN when any of those samples is missing, so no row spans a gap or a run boundar
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Any
 
 import numpy as np
@@ -100,14 +101,51 @@ def _departure(vel: np.ndarray) -> np.ndarray:
     return np.linalg.norm(rel, axis=-1)
 
 
-def departure_step(geo: LegGeometry, prev_feet: np.ndarray | None, joints: np.ndarray,
-                   clock_ns: int) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`foot_departure` of one new tick from the previous tick's feet (4, 2) [m]:
-    returns ((4,) departure [m/s], (4, 2) feet). The same arithmetic, one row at a time."""
-    feet = forward(geo, joints[None])[0, :, :2]
-    if prev_feet is None:
-        return np.full(4, np.nan), feet
-    return _departure(((feet - prev_feet) / (clock_ns / 1e9))[None])[0], feet
+class DepartureStep:
+    """:func:`foot_departure` one new tick at a time, for the predictor's hot path.
+
+    The same arithmetic in the same order as :func:`~prepare.robot.kinematics.forward` and
+    :func:`foot_departure`, on Python floats: numpy's per-call overhead on (4,)-sized arrays
+    cost 30 us a tick, this costs 5 us, and the results are bit-identical (tested), which
+    the model needs: its features must be the very ones it was trained on.
+    """
+
+    def __init__(self, geo: LegGeometry, clock_ns: int) -> None:
+        self.dt = clock_ns / 1e9
+        self.legs = [(float(geo.hip[k, 0] + geo.uleg[k, 0]), float(geo.hip[k, 1]),
+                      float(geo.knee[k, 0]), float(geo.knee[k, 2]), float(geo.foot[k, 2]),
+                      float(geo.uleg[k, 1] + geo.knee[k, 1] + geo.foot[k, 1]))
+                     for k in range(4)]
+        self.prev: list[tuple[float, float]] | None = None
+
+    def reset(self) -> None:
+        """Forget the previous tick (after a gap): the next departure is NaN."""
+        self.prev = None
+
+    def step(self, joints) -> list[float]:
+        """(12,) joint positions [rad] of the new tick -> 4 departures [m/s] (NaN after
+        :meth:`reset` or a non-finite input)."""
+        q = np.asarray(joints[:12], dtype=np.float64).tolist()
+        prev = self.prev
+        if not all(math.isfinite(v) for v in q):        # a gap tick: NaN, as in training
+            self.prev = None
+            return [math.nan] * 4
+        feet = self.prev = [self._foot(k, q[3 * k], q[3 * k + 1], q[3 * k + 2])
+                            for k in range(4)]
+        if prev is None:
+            return [math.nan] * 4
+        vel = [((a[0] - b[0]) / self.dt, (a[1] - b[1]) / self.dt) for a, b in zip(feet, prev)]
+        mx = (vel[0][0] + vel[1][0] + vel[2][0] + vel[3][0]) / 4
+        my = (vel[0][1] + vel[1][1] + vel[2][1] + vel[3][1]) / 4
+        return [math.sqrt((vx - mx) * (vx - mx) + (vy - my) * (vy - my)) for vx, vy in vel]
+
+    def _foot(self, k: int, hx: float, hy: float, kn: float) -> tuple[float, float]:
+        h0, h1, kx, kz, fz, y = self.legs[k]
+        c1, s1 = math.cos(hy), math.sin(hy)
+        c2, s2 = math.cos(hy + kn), math.sin(hy + kn)
+        x = kx * c1 + kz * s1 + fz * s2
+        z = -kx * s1 + kz * c1 + fz * c2
+        return h0 + x, h1 + math.cos(hx) * y - math.sin(hx) * z
 
 
 def leg_geometry(spec: FeatureSpec) -> LegGeometry | None:
@@ -151,6 +189,16 @@ def embed(spec: FeatureSpec, chans: np.ndarray, ends: np.ndarray | None = None) 
     out = chans[np.clip(idx, 0, None), cols[None, :, 0]].astype(np.float32)
     out[~ok] = np.nan
     return out
+
+
+def last_row_index(spec: FeatureSpec, n_ticks: int) -> np.ndarray:
+    """Flat indices into a C-contiguous (n_ticks, C) channel buffer that give :func:`embed`'s
+    row ending at its last tick: ``buf.ravel()[idx]`` (F,). The predictor takes its row this
+    way, one ``take`` instead of fancy indexing each tick."""
+    cols = _column_array(spec)
+    if (cols[:, 1] >= n_ticks).any():
+        raise ValueError(f"a lag of {int(cols[:, 1].max())} ticks needs more than {n_ticks} ticks")
+    return (n_ticks - 1 - cols[:, 1]) * len(spec.channel_names()) + cols[:, 0]
 
 
 def complete(rows: np.ndarray) -> np.ndarray:

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from prepare.features import FeatureSpec, departure_step, embed, leg_geometry
+from prepare.features import DepartureStep, FeatureSpec, last_row_index, leg_geometry
 
 MAX_GAP_NS = 500_000_000        # ingest's default PREPARE_MAX_GAP_MS
 
@@ -89,7 +89,12 @@ class SlipPredictor:
         self.n = len(self.spec.channel_names())
         self._chans = np.full((self.spec.history + 1, self.n), np.nan)
         self._valid = np.zeros(self.spec.history + 1, bool)
-        self._feet = None          # the previous tick's feet, for the departure channel
+        self._dep = DepartureStep(self.geo, self.spec.clock_ns) if self.spec.kinematic else None
+        # the feature row, taken straight from the ring buffer; float32 as in training
+        self._idx = last_row_index(self.spec, len(self._chans))
+        self._row32 = np.empty(len(self._idx), np.float32)
+        self._row = np.empty((1, len(self._idx)), np.float64)
+        self._out = [o.name for o in session.get_outputs()][1:2] or None
         self.dropped = 0
         self._last = self._next_tick = None
         self.p_slip: float | None = None
@@ -156,7 +161,8 @@ class SlipPredictor:
         if len(ticks) >= len(self._chans):               # a long gap: the whole history goes
             self._chans[:] = np.nan
             self._valid[:] = False
-            self._feet = None
+            if self._dep:
+                self._dep.reset()
             ticks = ticks[-len(self._chans):]
         for tk in ticks:
             exact = tk == t_ns
@@ -170,23 +176,25 @@ class SlipPredictor:
         self._valid[-1] = np.isfinite(row).all()
         self._chans[:-1] = self._chans[1:]
         self._chans[-1, :36] = row
-        if self.spec.kinematic:
-            dep, feet = departure_step(self.geo, self._feet, row[:12], self.spec.clock_ns)
-            self._chans[-1, 36:] = dep
-            self._feet = None if np.isnan(feet).any() else feet
+        if self._dep:
+            self._chans[-1, 36:] = self._dep.step(row)
 
-    def _predict(self) -> float | None:
+    def _take_row(self) -> bool:
+        """The newest tick's feature row into ``self._row``; False while not ready."""
         # training used only ticks whose whole history was valid, whatever lags it kept
         if not self._valid[-self.spec.history:].all():
+            return False
+        np.take(self._chans, self._idx, out=self._row32)
+        self._row[0] = self._row32
+        return bool(np.isfinite(self._row32).all())
+
+    def _predict(self) -> float | None:
+        if not self._take_row():
             return None
-        row = embed(self.spec, self._chans, np.array([len(self._chans) - 1]))
-        if np.isnan(row).any():
-            return None
-        out = self.session.run(None, {self.input: row.astype(np.float64)})
-        return float(out[1][0, 1])
+        out = self.session.run(self._out, {self.input: self._row})
+        return float(out[-1][0, 1])
 
     def features(self) -> np.ndarray:
         """The feature row of the newest tick, (F,) float32 (all NaN while not ready)."""
-        row = embed(self.spec, self._chans, np.array([len(self._chans) - 1]))[0]
-        ready = self._valid[-self.spec.history:].all() and not np.isnan(row).any()
-        return row if ready else np.full_like(row, np.nan)
+        ready = self._take_row()
+        return self._row32.copy() if ready else np.full(len(self._idx), np.nan, np.float32)
