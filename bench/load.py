@@ -2,19 +2,24 @@
 against a real `prepare serve` on loopback; throughput and p50/p99 latency of next-item and
 submit, and a check that no item was ever held by two annotators at once.
 
+Each annotator claims an item, looks at it for ``--think`` seconds (uniform in 0.5-1.5 times
+that, seeded; default 1 s, several times faster than a person replaying a 1 s window), and
+submits. ``--think 0`` is the saturation run: every client sends as fast as answers come,
+so latency there is queueing, and throughput the server's capacity. The queue: two simulated
+30-minute runs (cached in bench/out), several hundred items.
 Baseline in the same run: ``GET /api/health`` (the server's floor per request).
-Run: ``.venv/bin/python bench/load.py [--seconds 20]``.
+Run: ``.venv/bin/python bench/load.py [--seconds 30] [--think 1]``.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import random
 import socket
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 
@@ -34,13 +39,15 @@ def _setup(d: Path):
     from prepare.ingest import ingest_file
     from prepare.jobs import detect_and_queue
     from prepare.settings import Settings
-    from prepare.simulate import simulate
+
+    sys.path.insert(0, str(ROOT / "bench"))
+    from detect import sim
 
     s = Settings(data_dir=d / "data")
     db = connect(s, migrate=True)
-    log = simulate(minutes=15, seed=12, out_dir=d)
-    run = ingest_file(db, s, log.mcap).run
-    detect_and_queue(db, s, run.id)
+    for seed in (41, 43):
+        run = ingest_file(db, s, sim(30, seed)[0]).run
+        detect_and_queue(db, s, run.id)
     items = db.execute("SELECT COUNT(*) FROM items").fetchone()[0]
     return s, token(s), items
 
@@ -49,7 +56,8 @@ def main() -> None:
     import httpx
 
     ap = argparse.ArgumentParser()
-    ap.add_argument("--seconds", type=float, default=20.0)
+    ap.add_argument("--seconds", type=float, default=30.0)
+    ap.add_argument("--think", type=float, default=1.0, help="seconds per decision (mean)")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         s, tok, items = _setup(Path(tmp))
@@ -68,63 +76,71 @@ def main() -> None:
                     break
                 except httpx.HTTPError:
                     time.sleep(0.1)
-            report = _run(url, tok, args.seconds)
+            report = _run(url, tok, args.seconds, args.think)
         finally:
             proc.terminate()
             proc.wait(timeout=20)
-    _print(report, items, args.seconds)
+    _print(report, items, args.seconds, args.think)
 
 
-def _run(url: str, tok: str, seconds: float) -> dict:
+def _run(url: str, tok: str, seconds: float, think: float) -> dict:
+    """The annotators as asyncio tasks in one thread: 20 client threads fighting over the
+    GIL on a 2-core machine added their own queueing to the latencies measured."""
+    import asyncio
+
     import httpx
 
     lat = {"health": [], "next": [], "submit": []}
     held: dict[int, str] = {}
     clash = []
-    lock = threading.Lock()
     stop = time.monotonic() + seconds
 
-    def annotator(k: int) -> None:
+    async def timed(kind: str, call):
+        t0 = time.perf_counter()
+        r = await call
+        lat[kind].append(time.perf_counter() - t0)
+        return r
+
+    async def annotator(k: int, h: httpx.AsyncClient) -> None:
         name = f"annotator{k}"
-        with httpx.Client(base_url=url, timeout=30,
-                          headers={"Authorization": f"Bearer {tok}"}) as h:
+        rng = random.Random(k)
+        await asyncio.sleep(think * rng.random())   # people do not all start in the same ms
+        async with h:
             while time.monotonic() < stop:
-                t0 = time.perf_counter()
-                h.get("/api/health")
-                lat["health"].append(time.perf_counter() - t0)
-                t0 = time.perf_counter()
-                item = h.post("/api/queue/next", json={"annotator": name}).json()["item"]
-                lat["next"].append(time.perf_counter() - t0)
+                await timed("health", h.get("/api/health"))
+                r = await timed("next", h.post("/api/queue/next", json={"annotator": name}))
+                item = r.json()["item"]
                 if item is None:
                     break
-                with lock:
-                    if item["id"] in held:
-                        clash.append(item["id"])
-                    held[item["id"]] = name
-                with lock:     # given back as the submit leaves, before the server frees it
-                    held.pop(item["id"], None)
-                t0 = time.perf_counter()
-                r = h.post("/api/labels", json={"annotator": name, "item_id": item["id"],
-                                                "verdict": "no_slip"})
-                lat["submit"].append(time.perf_counter() - t0)
+                if item["id"] in held:
+                    clash.append(item["id"])
+                held[item["id"]] = name
+                await asyncio.sleep(think * rng.uniform(0.5, 1.5))
+                held.pop(item["id"], None)  # given back as the submit leaves
+                r = await timed("submit", h.post("/api/labels", json={
+                    "annotator": name, "item_id": item["id"], "verdict": "no_slip"}))
                 assert r.status_code == 201, r.text
 
-    threads = [threading.Thread(target=annotator, args=(k,)) for k in range(ANNOTATORS)]
+    async def everyone() -> None:
+        # clients made before any request: making one builds an SSL context (tens of ms),
+        # which blocked this loop and showed up as server latency
+        clients = [httpx.AsyncClient(base_url=url, timeout=30,
+                                     headers={"Authorization": f"Bearer {tok}"})
+                   for _ in range(ANNOTATORS)]
+        await asyncio.gather(*(annotator(k, h) for k, h in enumerate(clients)))
+
     t0 = time.perf_counter()
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
+    asyncio.run(everyone())
     return {"lat": lat, "clash": clash, "wall": time.perf_counter() - t0}
 
 
-def _print(rep: dict, items: int, seconds: float) -> None:
+def _print(rep: dict, items: int, seconds: float, think: float) -> None:
     def ms(v, q):
         return np.percentile(np.array(v) * 1e3, q) if v else float("nan")
 
     lat = rep["lat"]
-    print(f"{ANNOTATORS} annotators for up to {seconds:g} s over {items} queued items "
-          f"(ran {rep['wall']:.1f} s)")
+    print(f"{ANNOTATORS} annotators, {think:g} s per decision, for up to {seconds:g} s over "
+          f"{items} queued items (ran {rep['wall']:.1f} s)")
     for name in ("health", "next", "submit"):
         print(f"{name:8s} {len(lat[name]):6d} requests  {len(lat[name]) / rep['wall']:7.1f}/s  "
               f"p50 {ms(lat[name], 50):6.1f} ms  p99 {ms(lat[name], 99):6.1f} ms")

@@ -141,3 +141,12 @@ def labelled_free(db):
                      "signals_derived, created_at) VALUES ('x', 'a.mcap', 'mcap', 2, 0, "
                      "10000000000, 10000000000, 60000000, 2, '[]', '[]', ?)", [utcnow()])
     return int(cur.lastrowid)
+
+
+def test_every_response_carries_the_content_security_policy(clients):
+    for path in ("/", "/api/health", "/api/runs", "/api/does-not-exist"):
+        r = clients["lead"].get(path)
+        csp = r.headers.get("content-security-policy", "")
+        assert "default-src 'self'" in csp and "object-src 'none'" in csp, (path, r.headers)
+        assert r.headers["x-content-type-options"] == "nosniff"
+        assert r.headers.get_list("content-security-policy") == [csp]     # added once

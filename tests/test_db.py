@@ -1,6 +1,6 @@
 import pytest
 
-from prepare.db import apply_migrations, connect, migrations
+from prepare.db import apply_migrations, connect, migrations, transaction
 from prepare.errors import ConfigError
 from prepare.settings import REPO_ROOT
 
@@ -31,3 +31,20 @@ def test_a_failing_migration_leaves_nothing(tmp_path, settings):
         apply_migrations(db, schema)
     assert set(db.table_names()) == {"schema_migrations", "a", "b"}
     assert [r[0] for r in db.execute("SELECT version FROM schema_migrations")] == [1]
+
+
+def test_a_nested_transaction_rolls_back_alone_and_commits_with_the_outer(settings):
+    db = connect(settings, migrate=True)
+    db.execute("CREATE TABLE t (x INTEGER)")
+    with transaction(db):
+        db.execute("INSERT INTO t VALUES (1)")
+        with pytest.raises(ZeroDivisionError):
+            with transaction(db):
+                db.execute("INSERT INTO t VALUES (2)")
+                1 / 0
+        with transaction(db):
+            db.execute("INSERT INTO t VALUES (3)")
+        other = connect(settings)
+        assert other.execute("SELECT COUNT(*) FROM t").fetchone()[0] == 0   # not yet committed
+    assert [r[0] for r in other.execute("SELECT x FROM t ORDER BY x")] == [1, 3]
+    assert not db.conn.in_transaction

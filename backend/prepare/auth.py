@@ -146,18 +146,21 @@ def new_token(db, user_id: int, name: str) -> tuple[dict[str, Any], str]:
 
 
 def token_user(db, token: str) -> dict[str, Any] | None:
-    rows = list(db.query("SELECT u.*, t.id AS token_id FROM api_tokens t JOIN users u ON "
-                         "u.id = t.user_id WHERE t.token_hash = ? AND t.revoked_at IS NULL AND "
-                         "u.disabled = 0", [_sha(token)]))
+    rows = list(db.query("SELECT u.*, t.id AS token_id, t.last_used_at AS token_used FROM "
+                         "api_tokens t JOIN users u ON u.id = t.user_id WHERE t.token_hash = ? "
+                         "AND t.revoked_at IS NULL AND u.disabled = 0", [_sha(token)]))
     if not rows:
         return None
-    # at most one write a minute per token: a write per request would serialise the API
+    # At most one write a minute per token, decided here: even an UPDATE that matches no row
+    # takes SQLite's write lock, and one per request serialised the whole API behind it.
     now = utcnow()
     cutoff = (_dt.datetime.fromisoformat(now) - _dt.timedelta(seconds=60)).isoformat(
         timespec="milliseconds")
-    db.execute("UPDATE api_tokens SET last_used_at = ? WHERE id = ? AND (last_used_at IS NULL "
-               "OR last_used_at < ?)", [now, rows[0]["token_id"], cutoff])
-    return _public(rows[0])
+    if rows[0]["token_used"] is None or rows[0]["token_used"] < cutoff:
+        with transaction(db):
+            db.execute("UPDATE api_tokens SET last_used_at = ? WHERE id = ?",
+                       [now, rows[0]["token_id"]])
+    return _public({k: v for k, v in rows[0].items() if k != "token_used"})
 
 
 def list_tokens(db, user_id: int) -> list[dict[str, Any]]:

@@ -294,6 +294,9 @@ def _serve(args: argparse.Namespace, settings: Settings) -> int:
                                    "--parent-pid", str(os.getpid())], env=os.environ.copy())
     print(f"PrePARE Annotator: http://{host}:{port}/  (data in {settings.data_dir.resolve()})",
           flush=True)
+    # The event loop and the thread pool share the GIL; at the default 5 ms switch interval a
+    # request that is ready waits up to 5 ms per hand-over while another thread runs.
+    sys.setswitchinterval(0.0005)
     try:
         uvicorn.run(app, host=host, port=port, log_level="warning")
     finally:

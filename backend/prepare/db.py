@@ -10,6 +10,7 @@ import contextlib
 import datetime as _dt
 import re
 import sqlite3
+import threading
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -48,7 +49,8 @@ def connect(settings: Settings, *, migrate: bool = False) -> sqlite_utils.Databa
     ``migrate=True`` applies pending migrations; the app does that once at
     start-up, not per request.
     """
-    settings.data_dir.mkdir(parents=True, exist_ok=True)
+    if not settings.data_dir.is_dir():
+        settings.data_dir.mkdir(parents=True, exist_ok=True)
     # One connection per request or worker, never shared at once; FastAPI may run a request's
     # dependency and its endpoint on different threads, hence check_same_thread=False.
     conn = sqlite3.connect(settings.db_path, timeout=30, isolation_level=None,
@@ -103,14 +105,35 @@ def _statements(sql: str) -> list[str]:
 
 @contextlib.contextmanager
 def transaction(db: sqlite_utils.Database) -> Iterator[sqlite_utils.Database]:
-    """``BEGIN IMMEDIATE`` ... ``COMMIT`` (or ``ROLLBACK`` on error): one writer at a time."""
-    db.conn.execute("BEGIN IMMEDIATE")
-    try:
-        yield db
-    except BaseException:
-        db.conn.execute("ROLLBACK")
-        raise
-    db.conn.execute("COMMIT")
+    """``BEGIN IMMEDIATE`` ... ``COMMIT`` (or ``ROLLBACK`` on error): one writer at a time.
+
+    Nested inside another, it is a savepoint: an error rolls back the inner part only, and
+    the whole commits once with the outer one (a label and its audit row: one disk sync)."""
+    if db.conn.in_transaction:
+        db.conn.execute("SAVEPOINT nested")
+        try:
+            yield db
+        except BaseException:
+            db.conn.execute("ROLLBACK TO nested")
+            db.conn.execute("RELEASE nested")
+            raise
+        db.conn.execute("RELEASE nested")
+        return
+    with _WRITERS:
+        db.conn.execute("BEGIN IMMEDIATE")
+        try:
+            yield db
+        except BaseException:
+            db.conn.execute("ROLLBACK")
+            raise
+        db.conn.execute("COMMIT")
+
+
+# Writers in this process queue on a lock, not on SQLite's busy handler: that one polls in
+# sleeps of 1 ms growing to 100 ms, and under 20 clients it turned a 5 ms write into hundreds.
+# Other processes (the worker) still meet busy_timeout. Re-entrant, so a thread that opens a
+# second connection inside a transaction waits on SQLite as before instead of on itself.
+_WRITERS = threading.RLock()
 
 
 def json_default(o):

@@ -47,18 +47,38 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     def health() -> dict[str, Any]:
         return {"status": "ok", "version": prepare.__version__}
 
-    @app.middleware("http")
-    async def security_headers(request, call_next):
-        response = await call_next(request)
-        # the replay iframe is viser on another loopback port; nothing else loads from outside
-        response.headers.setdefault(
-            "Content-Security-Policy", "default-src 'self'; img-src 'self' data: blob:; "
-            "style-src 'self' 'unsafe-inline'; frame-src http://127.0.0.1:* http://localhost:*; "
-            "connect-src 'self' ws: wss:; object-src 'none'; base-uri 'none'; "
-            "frame-ancestors 'self'")
-        response.headers.setdefault("X-Content-Type-Options", "nosniff")
-        response.headers.setdefault("Referrer-Policy", "same-origin")
-        return response
-
+    app.add_middleware(SecurityHeaders)
     app.mount("/", StaticFiles(directory=FRONTEND_DIR, html=True), name="frontend")
     return app
+
+
+class SecurityHeaders:
+    """Adds the Content-Security-Policy and friends to every HTTP response. A plain ASGI
+    middleware: Starlette's ``BaseHTTPMiddleware`` streams each response through an extra
+    task, about a millisecond a request on this kind of machine."""
+
+    HEADERS = [
+        # the replay iframe is viser on another loopback port; nothing else loads from outside
+        (b"content-security-policy", b"default-src 'self'; img-src 'self' data: blob:; "
+         b"style-src 'self' 'unsafe-inline'; frame-src http://127.0.0.1:* http://localhost:*; "
+         b"connect-src 'self' ws: wss:; object-src 'none'; base-uri 'none'; "
+         b"frame-ancestors 'self'"),
+        (b"x-content-type-options", b"nosniff"),
+        (b"referrer-policy", b"same-origin"),
+    ]
+
+    def __init__(self, app) -> None:
+        self.app = app
+
+    async def __call__(self, scope, receive, send) -> None:
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+
+        async def send_with_headers(message) -> None:
+            if message["type"] == "http.response.start":
+                have = {k.lower() for k, _ in message.get("headers", [])}
+                extra = [(k, v) for k, v in self.HEADERS if k not in have]
+                message = {**message, "headers": [*message.get("headers", []), *extra]}
+            await send(message)
+
+        await self.app(scope, receive, send_with_headers)

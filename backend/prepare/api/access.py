@@ -89,10 +89,11 @@ def identify(conn: HTTPConnection, db) -> tuple[dict[str, Any] | None, str | Non
     return found if found else (None, None)
 
 
-def authorize(conn: HTTPConnection, db: DbDep) -> None:
+async def authorize(conn: HTTPConnection, db: DbDep) -> None:
     """The app-wide dependency: find the route's rule, the caller, and check both. A
     websocket refused is closed with 1008 (policy violation) and the reason. The database
-    connection is the request's own (FastAPI caches the dependency), not a second one."""
+    connection is the request's own (FastAPI caches the dependency), not a second one.
+    On the event loop: two indexed lookups are cheaper than a hop to the thread pool."""
     try:
         _authorize(conn, db)
     except (Unauthorized, Forbidden) as exc:

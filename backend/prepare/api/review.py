@@ -18,6 +18,7 @@ from prepare import jobs
 from prepare.api.access import acting_as
 from prepare.api.deps import DbDep, SettingsDep
 from prepare.auth import audit
+from prepare.db import transaction
 from prepare.detect import DEFAULT_DETECTOR, DETECTORS, get_detection
 from prepare.errors import PrepareError
 from prepare.ingest import get_run
@@ -120,9 +121,10 @@ def post_label(body: LabelBody, request: Request, db: DbDep,
                settings: SettingsDep) -> dict[str, Any]:
     from prepare._training_jobs import maybe_retrain
     who = acting_as(request, body.annotator)
-    event = submit(db, _label_in(body), annotator=who)
-    audit(db, request.state.user["username"], "label", f"run {event['run_id']}",
-          event_id=event["id"], verdict=event["verdict"], annotator=who)
+    with transaction(db):                  # the label and its audit row commit together
+        event = submit(db, _label_in(body), annotator=who)
+        audit(db, request.state.user["username"], "label", f"run {event['run_id']}",
+              event_id=event["id"], verdict=event["verdict"], annotator=who)
     retrain = maybe_retrain(db, settings)
     return event | ({"retrain_job": retrain} if retrain else {})
 

@@ -23,7 +23,12 @@ ORDERS: dict[str, str] = {
     "uncertainty": "CASE WHEN i.p_slip IS NULL THEN 1 ELSE 0 END, ABS(i.p_slip - 0.5), i.score DESC",
 }
 
-_OVERLAP = "c.run_id = i.run_id AND c.start_ns < i.end_ns AND c.end_ns > i.start_ns"
+# A label overlaps an item when their ranges meet. The lower bound on c.start_ns (the longest
+# label range back from the item) is implied by the others; it is there so the range index
+# scans only the labels near the item, not every earlier one of the run.
+_OVERLAP = ("c.run_id = i.run_id AND c.start_ns < i.end_ns AND c.end_ns > i.start_ns AND "
+            "c.start_ns > i.start_ns - (SELECT COALESCE(MAX(end_ns - start_ns), 0) "
+            "FROM label_events)")
 _LABELLERS = f"(SELECT COUNT(DISTINCT c.annotator) FROM current_labels c WHERE {_OVERLAP})"
 _FINAL = f"EXISTS (SELECT 1 FROM current_labels c WHERE {_OVERLAP} AND c.role IN ('lead', 'import'))"
 
