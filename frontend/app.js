@@ -1,7 +1,9 @@
-import { api, csrfToken, ensureLogin } from "/auth.js";
+import { api, csrfToken } from "/auth.js";
+import { el, page } from "/nav.js";
 
-// The app shell: upload with progress, then the ingest job's progress, and the run list.
-// Every user-supplied string goes into the page as text (textContent), never as HTML.
+// The runs page: upload (drag and drop or the picker) with progress, then the ingest and
+// detection jobs' progress, then the run's summary; the run list. Every user-supplied string
+// goes into the page as text (textContent), never as HTML.
 
 const $ = (sel) => document.querySelector(sel);
 
@@ -32,6 +34,7 @@ async function loadRuns() {
     cell(tr, run.samples);
     cell(tr, run.signals_present.length);
     cell(tr, run.robot_model);
+    tr.appendChild(el("td", {}, el("a", { href: `/runs/${run.id}?t=${run.start_ns}` }, "signals and 3D")));
     tbody.appendChild(tr);
   }
   $("#runs-empty").hidden = runs.length > 0;
@@ -66,32 +69,68 @@ function showProgress(fraction, stage) {
   $("#upload-status").textContent = `${stage} ${(fraction * 100).toFixed(0)}%`;
 }
 
-async function waitForJob(job) {
+async function waitForJob(job, what) {
   while (!["done", "failed", "cancelled"].includes(job.status)) {
-    showProgress(job.progress, `ingest: ${job.stage || job.status}`);
+    showProgress(job.progress, `${what}: ${job.stage || job.status}`);
     await new Promise((r) => setTimeout(r, 300));
     job = await api(`/api/jobs/${job.id}`);
   }
   if (job.status === "failed") throw new Error(job.error.message);
+  if (job.status === "cancelled") throw new Error(`the ${what} job was cancelled`);
   return job;
 }
 
-$("#upload-form").addEventListener("submit", async (event) => {
-  event.preventDefault();
+async function summary(run, detectJob) {
+  const box = $("#summary");
+  const rows = [["run", `${run.id}: ${run.file_name}`], ["duration", `${run.duration_s.toFixed(1)} s`],
+    ["signals present", `${run.signals_present.length} of 36`], ["Spot model", run.robot_model]];
+  if (detectJob) {
+    const det = await api(`/api/runs/${run.id}/detection`);
+    rows.push(["items queued", det.items.length],
+      ["effort reduction", `${(det.effort_reduction * 100).toFixed(1)}% of frames need no look`]);
+  }
+  const { models } = await api("/api/models");
+  const active = models.find((m) => m.active);
+  rows.push(["slip model in use", active ? active.version : "none yet (train one from labels)"]);
+  box.replaceChildren(...rows.flatMap(([k, v]) => [el("dt", {}, k), el("dd", { dataset: { key: k } }, v)]));
+  box.hidden = false;
+}
+
+async function handle(file) {
   const status = $("#upload-status");
   status.classList.remove("error");
+  $("#summary").hidden = true;
   try {
-    const { job } = await upload($("#upload-file").files[0], $("#upload-site").value.trim());
-    const done = await waitForJob(job);
+    const { job } = await upload(file, $("#upload-site").value.trim());
+    const done = await waitForJob(job, "ingest");
     const run = await api(`/api/runs/${done.result.run_id}`);
+    let detect = null;
+    if (done.result.detect_job) {
+      detect = await waitForJob(await api(`/api/jobs/${done.result.detect_job}`), "detection");
+    }
     showProgress(1, "done");
     status.textContent = `${done.result.existing ? "Already ingested as" : "Ingested as"} run ` +
       `${run.id}: ${run.duration_s.toFixed(1)} s, ${run.signals_present.length} signals`;
+    await summary(run, detect);
     await loadRuns();
   } catch (err) {
     status.classList.add("error");
     status.textContent = err.message;
   }
+}
+
+$("#upload-form").addEventListener("submit", (event) => {
+  event.preventDefault();
+  handle($("#upload-file").files[0]);
+});
+
+const drop = $("#drop");
+drop.addEventListener("dragover", (e) => { e.preventDefault(); drop.classList.add("over"); });
+drop.addEventListener("dragleave", () => drop.classList.remove("over"));
+drop.addEventListener("drop", (e) => {
+  e.preventDefault();
+  drop.classList.remove("over");
+  if (e.dataTransfer.files.length) handle(e.dataTransfer.files[0]);
 });
 
 // Jobs still queued or running (the demo on first start, uploads): progress until they end.
@@ -114,9 +153,10 @@ async function pollJobs() {
 }
 pollJobs.active = 0;
 
-api("/api/health").then((h) => { $("#version").textContent = `v${h.version}`; });
-ensureLogin().then((user) => {
-  $("#whoami").textContent = `${user.username} (${user.role})`;
+api("/api/health").then((h) => { document.title = `PrePARE Annotator v${h.version}`; });
+page().then((user) => {
+  if (!user) return;
+  $("#upload-section").hidden = user.role === "annotator";      // uploads are for leads
   pollJobs();
   return loadRuns();
 }).then(() => { document.body.dataset.ready = "true"; }).catch(() => {});

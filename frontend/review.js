@@ -1,76 +1,68 @@
-import { api, csrfToken, ensureLogin } from "/auth.js";
+import { api } from "/auth.js";
+import { el, fail, page } from "/nav.js";
+import { KINDS, LEGS, Plots } from "/plots.js";
 
-// The minimal review page: an item's signals beside the embedded viser replay,
-// sharing one time cursor through the backend's websocket both ways.
+// The review view: an item's 36 signals, its anomaly score and p_slip beside the viser
+// replay, one shared time cursor (the backend's websocket, both ways), keyboard first.
+// Modes: the queue (no parameters: claim the next item, Enter submits and claims the next),
+// one item (?item=ID), a deep link (/runs/ID?t=NS) or a range (?run=&start=&end=).
 
 const $ = (s) => document.querySelector(s);
 const params = new URLSearchParams(location.search);
-const SIGNALS = ["fl_kn.position", "fr_kn.position", "hl_kn.position", "hr_kn.position",
-  "fl_hy.position", "hr_hy.position"];
-const COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b"];
+const deep = location.pathname.match(/^\/runs\/(\d+)$/);
+const SPEEDS = [0.1, 0.25, 0.5, 1, 1.5, 2];
+const CONTEXT_NS = 2e9;             // a deep link shows t +- 2 s
 
-
-const state = { session: null, data: null, cursor: 0, socket: null, seq: 0 };
+const state = { session: null, item: null, data: null, cursor: 0, socket: null, seq: 0,
+  label: null, history: [], playing: false, speed: 1, busy: false, timings: [] };
 window.replayState = state;          // for tests and the console
 
-// The signals are drawn once into an offscreen canvas; a cursor move only copies it and
-// draws one line, so following a 30 Hz replay costs the page almost nothing.
-let background = null;
+const plots = new Plots($("#plot"), {
+  width: Math.max(420, Math.floor($("#plot").getBoundingClientRect().width || 700)),
+  onPick: (t) => setCursor(t, true),
+  getState: () => ({ t0: state.item ? state.item.start_ns : state.session.start_ns,
+    item: state.item && [state.item.start_ns, state.item.end_ns],
+    slip: state.label && state.label.onset !== null && state.label.offset !== null
+      ? [state.label.onset, state.label.offset] : null }),
+});
 
-function drawSignals(c, s, d) {
-  background = document.createElement("canvas");
-  background.width = c.width;
-  background.height = c.height;
-  const g = background.getContext("2d");
-  const x = (t) => ((t - s.start_ns) / (s.end_ns - s.start_ns)) * c.width;
-  g.fillStyle = "#fff3d6";
-  g.fillRect(x(s.item.start_ns), 0, x(s.item.end_ns) - x(s.item.start_ns), c.height);
-  SIGNALS.forEach((name, k) => {
-    const ys = d.signals[name].filter((v) => v !== null);
-    const lo = Math.min(...ys), hi = Math.max(...ys);
-    const band = c.height / SIGNALS.length;
-    g.strokeStyle = COLORS[k];
-    g.beginPath();
-    d.t_ns.forEach((t, i) => {
-      const v = d.signals[name][i];
-      if (v === null) return;
-      const y = band * (k + 1) - ((v - lo) / (hi - lo || 1)) * band * 0.9;
-      i ? g.lineTo(x(t), y) : g.moveTo(x(t), y);
-    });
-    g.stroke();
-    g.fillStyle = COLORS[k];
-    g.fillText(name, 4, band * k + 12);
-  });
+function freshLabel() {
+  return { verdict: null, onset: null, offset: null, legs: new Set(), opened: performance.now() };
 }
 
-function draw() {
-  const c = $("#plot"), g = c.getContext("2d"), s = state.session, d = state.data;
-  if (!s || !d) return;
-  if (!background) drawSignals(c, s, d);
-  const x = (t) => ((t - s.start_ns) / (s.end_ns - s.start_ns)) * c.width;
-  g.clearRect(0, 0, c.width, c.height);
-  g.drawImage(background, 0, 0);
-  g.strokeStyle = "#000";
-  g.beginPath();
-  g.moveTo(x(state.cursor), 0);
-  g.lineTo(x(state.cursor), c.height);
-  g.stroke();
-  $("#readout").textContent = `t = ${((state.cursor - s.start_ns) / 1e9).toFixed(2)} s`;
-  c.dataset.cursorNs = String(state.cursor);
+function secs(t) {
+  return `${((t - (state.item ? state.item.start_ns : state.session.start_ns)) / 1e9).toFixed(2)} s`;
+}
+
+function showLabel() {
+  const l = state.label;
+  const v = $("#verdict");
+  v.className = l.verdict ? `verdict-${l.verdict}` : "";
+  v.textContent = l.verdict ? { slip: "slip", no_slip: "no slip", unsure: "unsure" }[l.verdict]
+    : "none yet: S slip, N no slip, U unsure";
+  $("#onset").textContent = l.onset === null ? "–" : secs(l.onset);
+  $("#offset").textContent = l.offset === null ? "–" : secs(l.offset);
+  $("#legs").replaceChildren(...LEGS.map((leg, k) => el("span",
+    { class: l.legs.has(leg) ? "on" : "", dataset: { leg } }, `${k + 1} ${leg.toUpperCase()}`)));
+  $("#playback").textContent = `${state.playing ? "playing" : "paused"} ×${state.speed}`;
+  document.body.dataset.verdict = l.verdict || "";
+  plots.redrawShading();
 }
 
 function setCursor(t, send) {
   state.cursor = t;
-  draw();
-  if (send && state.socket && state.socket.readyState === WebSocket.OPEN) {
-    state.socket.send(JSON.stringify({ t_ns: t, seq: ++state.seq }));
-  }
+  plots.moveCursor(t);
+  $("#plot").dataset.cursorNs = String(t);
+  $("#readout").textContent = `t = ${secs(t)}`;
+  const run = state.session.run_id;
+  $("#deeplink").href = `/runs/${run}?t=${t}`;
+  if (send) sendControl({ t_ns: t });
 }
 
-function plotTime(event) {
-  const c = $("#plot"), r = c.getBoundingClientRect(), s = state.session;
-  const f = Math.min(1, Math.max(0, (event.clientX - r.left) / r.width));
-  return Math.round(s.start_ns + f * (s.end_ns - s.start_ns));
+function sendControl(msg) {
+  if (state.socket && state.socket.readyState === WebSocket.OPEN) {
+    state.socket.send(JSON.stringify({ ...msg, seq: ++state.seq }));
+  }
 }
 
 function softwareWebGL() {
@@ -84,37 +76,220 @@ function softwareWebGL() {
   return /swiftshader|llvmpipe|software/i.test(renderer);
 }
 
-async function open() {
-  let item = params.get("item");
-  const body = item ? { item_id: Number(item) } : {
-    run_id: Number(params.get("run")), start_ns: Number(params.get("start")),
-    end_ns: Number(params.get("end")) };
-  const s = await api("/api/replay/sessions", { method: "POST", body: JSON.stringify(body) });
-  state.session = s;
-  state.cursor = s.cursor_ns;
-  $("#what").textContent = `run ${s.run_id}` + (item ? `, item ${item}` : "");
-  // Software WebGL (no GPU, e.g. a VM or headless) cannot fill a full-resolution canvas 30
-  // times a second: draw the 3D view at half resolution there.
-  const dpr = softwareWebGL() ? "?fixedDpr=0.5" : "";
-  $("#viewer").src = `http://${location.hostname}:${s.port}/${dpr}`;
-  const q = new URLSearchParams({ start_ns: s.start_ns, end_ns: s.end_ns,
-    names: SIGNALS.join(","), max_points: 3000 });
-  state.data = await api(`/api/runs/${s.run_id}/signals?${q}`);
+async function openSocket(s) {
   const proto = location.protocol === "https:" ? "wss" : "ws";
   state.socket = new WebSocket(`${proto}://${location.host}/api/replay/sessions/${s.id}/cursor`);
   state.socket.onmessage = (e) => {
     const msg = JSON.parse(e.data);
     if (msg.source) { state.lastRemote = performance.now(); setCursor(msg.t_ns, false); }
+    if (msg.ack !== undefined && typeof msg.playing === "boolean") {
+      state.playing = msg.playing;
+      state.speed = msg.speed;
+      if (msg.t_ns !== undefined && msg.t_ns !== state.cursor) setCursor(msg.t_ns, false);
+      $("#playback").textContent = `${state.playing ? "playing" : "paused"} ×${state.speed}`;
+    }
   };
   await new Promise((resolve) => { state.socket.onopen = resolve; });
-  draw();
-  $("#status").textContent = s.has_odometry ? "" :
-    "This log has no odometry: the robot's base is held at the nominal stance height.";
-  document.body.dataset.ready = "true";
 }
 
-let dragging = false;
-$("#plot").addEventListener("mousedown", (e) => { dragging = true; setCursor(plotTime(e), true); });
-$("#plot").addEventListener("mousemove", (e) => { if (dragging) setCursor(plotTime(e), true); });
-window.addEventListener("mouseup", () => { dragging = false; });
-ensureLogin().then(open).catch((err) => { $("#status").textContent = err.message; $("#status").classList.add("error"); });
+// target: {item_id} or {run_id, start_ns, end_ns}; item: the item shown (or null)
+function plotData(runId, lo, hi) {
+  const q = new URLSearchParams({ start_ns: lo, end_ns: hi, max_points: 1500 });
+  return Promise.all([api(`/api/runs/${runId}/signals?${q}`),
+    api(`/api/runs/${runId}/traces?start_ns=${lo}&end_ns=${hi}`)]);
+}
+
+async function show(target, item, cursorAt) {
+  const t0 = performance.now();
+  document.body.dataset.ready = "false";
+  // An item whose range is known: its plots' data comes while the replay switches (the
+  // same context either side as the replay's, which the server clips to the run).
+  const early = item && item.start_ns !== undefined && item.run_id !== undefined
+    ? plotData(item.run_id, item.start_ns - CONTEXT_NS, item.end_ns + CONTEXT_NS) : null;
+  const s = state.session
+    ? await api(`/api/replay/sessions/${state.session.id}/item`, { method: "POST", body: JSON.stringify(target) })
+    : await api("/api/replay/sessions", { method: "POST", body: JSON.stringify(target) });
+  const first = !state.session;
+  state.session = s;
+  if (item && item.start_ns === undefined) Object.assign(item, s.item);
+  state.item = item;
+  state.label = freshLabel();
+  state.playing = false;
+  if (first) {
+    const dpr = softwareWebGL() ? "?fixedDpr=0.5" : "";     // software WebGL: half resolution
+    $("#viewer").src = `http://${location.hostname}:${s.port}/${dpr}`;
+    await openSocket(s);
+  }
+  const [data, traces] = await (early || plotData(s.run_id, s.start_ns, s.end_ns));
+  state.data = data;
+  state.traces = traces;
+  plots.show(data, traces);
+  setCursor(cursorAt ?? s.cursor_ns, cursorAt !== undefined);
+  $("#what").textContent = item ? `run ${s.run_id}, item ${item.id}` : `run ${s.run_id}`;
+  $("#status").textContent = s.has_odometry ? "" :
+    "This log has no odometry: the robot's base is held at the nominal stance height.";
+  $("#status").classList.remove("error");
+  showLabel();
+  document.body.dataset.itemId = item ? String(item.id) : "";
+  state.timings.push({ item: item && item.id, ms: performance.now() - t0 });
+  await new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r)));  // painted
+  document.body.dataset.ready = "true";
+  document.body.dataset.shown = String(state.timings.length);
+}
+
+async function nextItem() {
+  const { item } = await api("/api/queue/next", { method: "POST", body: "{}" });
+  if (!item) {
+    state.item = null;
+    document.body.dataset.itemId = "";
+    $("#what").textContent = "nothing left";
+    $("#status").textContent = "The queue is empty: every item has its labels. Thank you!";
+    document.body.dataset.ready = "true";
+    document.body.dataset.empty = "true";
+    return;
+  }
+  await show({ item_id: item.id }, item);
+}
+
+async function progress() {
+  const st = await api(`/api/stats?annotator=${encodeURIComponent(state.user.username)}`);
+  const own = st.own || {};
+  $("#items-left").textContent = st.items_left ?? "–";
+  $("#reviewed-today").textContent = own.reviewed_today ?? 0;
+  $("#median-decision").textContent = own.median_decision_s == null ? "–"
+    : `${own.median_decision_s.toFixed(1)} s`;
+}
+
+async function submit() {
+  const l = state.label;
+  if (!l.verdict) { flash("Choose a verdict first: S slip, N no slip, U unsure."); return; }
+  const body = { verdict: l.verdict, legs: [...l.legs], client_ms: Math.round(performance.now() - l.opened),
+    idempotency_key: crypto.randomUUID() };
+  if (l.verdict === "slip") {
+    if (l.onset !== null) body.onset_ns = l.onset;
+    if (l.offset !== null) body.offset_ns = l.offset;
+  }
+  if (state.item) body.item_id = state.item.id;
+  else Object.assign(body, { run_id: state.session.run_id, start_ns: state.session.start_ns,
+    end_ns: state.session.end_ns });
+  const event = await api("/api/labels", { method: "POST", body: JSON.stringify(body) });
+  state.history.push({ event, item: state.item });
+  $("#saved").textContent = `saved: ${body.verdict.replace("_", " ")} (event ${event.id})`;
+  const counted = progress();                 // the counters need not hold up the next item
+  if (state.item || !deep) await nextItem();
+  await counted;
+}
+
+async function undo() {
+  const last = state.history.pop();
+  if (!last) { flash("Nothing to undo yet."); return; }
+  await api(`/api/labels/${last.event.id}/undo`, { method: "POST",
+    body: JSON.stringify({ idempotency_key: crypto.randomUUID() }) });
+  if (state.item && (!last.item || state.item.id !== last.item.id)) {
+    await api(`/api/items/${state.item.id}/release`, { method: "POST", body: "{}" }).catch(() => {});
+  }
+  $("#saved").textContent = `undone: event ${last.event.id}`;
+  await progress();
+  if (last.item) await show({ item_id: last.item.id }, last.item);
+}
+
+function flash(text) {
+  $("#saved").textContent = text;
+}
+
+function setVerdict(v) {
+  state.label.verdict = v;
+  if (v !== "slip") { state.label.onset = state.label.offset = null; }
+  showLabel();
+}
+
+function mark(which) {
+  const l = state.label;
+  l.verdict = "slip";
+  l[which] = state.cursor;
+  if (l.onset !== null && l.offset !== null && l.offset <= l.onset) {
+    [l.onset, l.offset] = which === "onset" ? [l.onset, null] : [null, l.offset];
+    flash("The offset must come after the onset.");
+  }
+  showLabel();
+}
+
+function setSpeed(dir) {
+  const k = SPEEDS.indexOf(state.speed);
+  const next = SPEEDS[Math.max(0, Math.min(SPEEDS.length - 1, (k < 0 ? 3 : k) + dir))];
+  sendControl({ speed: next, playing: true });
+}
+
+const KEYS = {
+  " ": () => sendControl({ playing: !state.playing }),
+  s: () => setVerdict("slip"), n: () => setVerdict("no_slip"), u: () => setVerdict("unsure"),
+  "[": () => mark("onset"), "]": () => mark("offset"),
+  z: () => run(undo), Enter: () => run(submit),
+  ArrowLeft: () => sendControl({ step: -1 }), ArrowRight: () => sendControl({ step: 1 }),
+  j: () => setSpeed(-1), k: () => sendControl({ playing: false }), l: () => setSpeed(1),
+  "?": () => { $("#help").hidden = !$("#help").hidden; },
+  Escape: () => { $("#help").hidden = true; },
+};
+LEGS.forEach((leg, i) => {
+  KEYS[String(i + 1)] = () => {
+    const legs = state.label.legs;
+    legs.has(leg) ? legs.delete(leg) : legs.add(leg);
+    showLabel();
+  };
+});
+
+// one action at a time: a second Enter while the first submit is in flight does nothing
+async function run(action) {
+  if (state.busy) return;
+  state.busy = true;
+  try { await action(); } catch (err) { fail(err); } finally { state.busy = false; }
+}
+
+document.addEventListener("keydown", (e) => {
+  if (e.target.closest("input, textarea, select") || e.ctrlKey || e.metaKey || e.altKey) return;
+  const f = KEYS[e.key] || KEYS[e.key.toLowerCase()];
+  if (!f || !state.session || !state.label) return;
+  e.preventDefault();
+  f();
+});
+
+function toggles() {
+  const box = $("#toggles");
+  box.append("plots: ");
+  for (const [kind] of KINDS) {
+    box.append(el("label", {}, el("input", { type: "checkbox", checked: true, dataset: { kind },
+      onchange: (e) => plots.setKind(kind, e.target.checked) }), ` ${kind}`));
+  }
+  box.append(" legs: ");
+  for (const leg of LEGS) {
+    box.append(el("label", {}, el("input", { type: "checkbox", checked: true, dataset: { leg },
+      onchange: (e) => plots.setLeg(leg, e.target.checked) }), ` ${leg.toUpperCase()}`));
+  }
+}
+
+$("#submit").addEventListener("click", () => run(submit));
+$("#undo").addEventListener("click", () => run(undo));
+$("#help").addEventListener("click", () => { $("#help").hidden = true; });
+
+async function start() {
+  state.user = await page();
+  if (!state.user) return;
+  toggles();
+  await progress();
+  if (deep) {
+    const run = await api(`/api/runs/${deep[1]}`);
+    const t = Number(params.get("t") || run.start_ns);
+    const lo = Math.max(run.start_ns, t - CONTEXT_NS), hi = Math.min(run.end_ns, t + CONTEXT_NS);
+    await show({ run_id: run.id, start_ns: lo, end_ns: hi }, null, t);
+  } else if (params.get("item")) {
+    const id = Number(params.get("item"));
+    await show({ item_id: id }, { id });
+  } else if (params.get("run")) {
+    await show({ run_id: Number(params.get("run")), start_ns: Number(params.get("start")),
+      end_ns: Number(params.get("end")) }, null);
+  } else {
+    await nextItem();
+  }
+}
+
+start().catch((err) => { fail(err); document.body.dataset.ready = "true"; });

@@ -1,4 +1,5 @@
-import { api, csrfToken, ensureLogin } from "/auth.js";
+import { api, csrfToken } from "/auth.js";
+import { page } from "/nav.js";
 
 // A run's page: its summary, the deployment replay (p_slip, safe mode, confirmed slips) and
 // the slip-risk map. User strings go in as text only.
@@ -70,4 +71,4 @@ async function main() {
 
 const fail = (err) => { $("#status").textContent = err.message; $("#status").classList.add("error"); };
 $("#deploy").addEventListener("click", () => deploy().catch(fail));
-ensureLogin().then(main).catch(fail);
+page().then((user) => user && main()).catch(fail);

@@ -41,7 +41,7 @@ def _settle(page, seconds=1.5):
 
 
 def _click_plot(page, fraction: float) -> None:
-    box = page.locator("#plot").bounding_box()
+    box = page.locator("#plot .u-over").first.bounding_box()     # the position plot's area
     page.mouse.click(box["x"] + box["width"] * fraction, box["y"] + box["height"] / 2)
 
 

@@ -16,6 +16,11 @@ def test_upload_shows_progress_and_the_new_run(live_server, page, make_mcap):
     assert "<b>wells</b>" in row.inner_text()           # shown as text, never as markup
     assert page.locator("#runs b").count() == 0
     assert page.locator("#upload-progress").evaluate("el => el.value") == 1
+    summary = page.locator("#summary")                     # after ingest and detection
+    assert summary.locator("[data-key='signals present']").inner_text() == "36 of 36"
+    assert summary.locator("[data-key='items queued']").inner_text().isdigit()
+    assert "% of frames need no look" in summary.locator("[data-key='effort reduction']").inner_text()
+    assert "none yet" in summary.locator("[data-key='slip model in use']").inner_text()
     assert page.console_errors == []
 
 

@@ -6,6 +6,7 @@ import contextlib
 from typing import Any
 
 from fastapi import Depends, FastAPI
+from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
 
 import prepare
@@ -46,6 +47,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     @app.get("/api/health", tags=["meta"], summary="Liveness and version")
     def health() -> dict[str, Any]:
         return {"status": "ok", "version": prepare.__version__}
+
+    @app.get("/runs/{run_id}", include_in_schema=False)
+    def run_page(run_id: int) -> FileResponse:
+        # a shareable deep link, /runs/ID?t=NS: the review page opens the run at t
+        return FileResponse(FRONTEND_DIR / "review.html")
 
     app.add_middleware(SecurityHeaders)
     app.mount("/", StaticFiles(directory=FRONTEND_DIR, html=True), name="frontend")

@@ -29,7 +29,8 @@ RULES: dict[tuple[str, str], str] = {
     ("GET", "/api/users"): _ADM, ("POST", "/api/users"): _ADM,
     ("PATCH", "/api/users/{user_id}"): _ADM, ("GET", "/api/audit"): _ADM,
     ("POST", "/api/runs"): _L, ("GET", "/api/runs"): _A, ("GET", "/api/runs/{run_id}"): _A,
-    ("GET", "/api/runs/{run_id}/signals"): _A,
+    ("GET", "/api/runs/{run_id}/signals"): _A, ("GET", "/api/runs/{run_id}/traces"): _A,
+    ("GET", "/runs/{run_id}"): _P,      # the page of a deep link; its data needs a log-in
     ("GET", "/api/jobs"): _A, ("GET", "/api/jobs/{job_id}"): _A,
     ("POST", "/api/jobs/{job_id}/cancel"): _L,
     ("GET", "/api/detectors"): _A, ("POST", "/api/runs/{run_id}/detect"): _L,

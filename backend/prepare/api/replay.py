@@ -81,9 +81,20 @@ def close_session(session_id: str, request: Request) -> dict[str, Any]:
     return {"closed": session_id}
 
 
+def _control(session, msg: dict) -> None:
+    """The page's keys: ``{"playing": bool}`` and ``{"speed": 0.1..2}`` (J/K/L, Space)."""
+    if isinstance(msg.get("playing"), bool):
+        session.playing = msg["playing"]
+    speed = msg.get("speed")
+    if isinstance(speed, (int, float)) and not isinstance(speed, bool):
+        session.speed = float(min(2.0, max(0.1, speed)))
+
+
 @router.websocket("/sessions/{session_id}/cursor")
 async def cursor_socket(websocket: WebSocket, session_id: str) -> None:
-    """Both ways: the page sends ``{"t_ns": ...}``; viser's moves come back the same way."""
+    """Both ways: the page sends ``{"t_ns": ...}`` (or ``{"step": frames}``, ``{"playing":
+    bool}``, ``{"speed": x}``) and gets an ack with the state; viser's moves come back as
+    ``{"t_ns", "source"}``."""
     manager = websocket.app.state.replay
     try:
         session = manager.get(session_id)
@@ -108,10 +119,16 @@ async def cursor_socket(websocket: WebSocket, session_id: str) -> None:
     try:
         while True:
             msg = json.loads(await websocket.receive_text())
-            if isinstance(msg, dict) and isinstance(msg.get("t_ns"), int):
+            if not isinstance(msg, dict):
+                continue
+            if isinstance(msg.get("t_ns"), int):
                 await asyncio.to_thread(session.set_cursor, msg["t_ns"], source="page")
-                await websocket.send_text(json.dumps({"ack": msg.get("seq"),
-                                                      "t_ns": session.cursor_ns}))
+            elif isinstance(msg.get("step"), int):
+                await asyncio.to_thread(session.step, max(-1000, min(1000, msg["step"])))
+            _control(session, msg)
+            await websocket.send_text(json.dumps({
+                "ack": msg.get("seq"), "t_ns": session.cursor_ns,
+                "playing": session.playing, "speed": session.speed}))
     except (WebSocketDisconnect, json.JSONDecodeError):
         pass
     finally:

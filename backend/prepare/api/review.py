@@ -103,6 +103,23 @@ def detection(run_id: int, db: DbDep) -> dict[str, Any]:
     return get_detection(db, run_id).to_dict()
 
 
+MAX_TRACE_NS = 10 * 60 * 1_000_000_000
+
+
+@router.get("/api/runs/{run_id}/traces", summary="Anomaly score and model p_slip over a range")
+def traces(run_id: int, db: DbDep, settings: SettingsDep, start_ns: int, end_ns: int
+           ) -> dict[str, Any]:
+    from prepare.detect import score_trace
+    from prepare.models import p_slip_trace
+    run = get_run(db, run_id)
+    if not start_ns < end_ns or end_ns - start_ns > MAX_TRACE_NS:
+        raise PrepareError(f"the range [{start_ns}, {end_ns}) must be non-empty and at most "
+                           "10 minutes long")
+    start_ns, end_ns = max(start_ns, run.start_ns), min(end_ns, run.end_ns)
+    return {"run_id": run_id, "anomaly": score_trace(db, settings, run_id, start_ns, end_ns),
+            "p_slip": p_slip_trace(db, settings, run_id, start_ns, end_ns)}
+
+
 @router.post("/api/queue/next", summary="Claim the next item to review (with a lease)")
 def queue_next(body: NextIn, request: Request, db: DbDep,
                settings: SettingsDep) -> dict[str, Any]:

@@ -35,9 +35,9 @@ from prepare.errors import BadRequest, NotFound
 from prepare.ingest import get_run, load_arrays
 from prepare.settings import Settings
 
-__all__ = ["DEFAULT_DETECTOR", "DETECTORS", "Detection", "RunSignals", "WINDOW_NS", "coverage",
-           "detect_run", "effort_reduction", "events", "flag", "get_detection", "inside",
-           "score_arrays", "tradeoff", "windows"]
+__all__ = ["DEFAULT_DETECTOR", "DETECTORS", "Detection", "RunSignals", "WINDOW_NS",
+           "coverage", "detect_run", "effort_reduction", "events", "flag", "get_detection",
+           "inside", "score_arrays", "score_trace", "tradeoff", "windows"]
 
 TRADEOFF_GRID = (0.005, 0.01, 0.02, 0.03, 0.05, 0.07, 0.1, 0.15, 0.2, 0.3)
 
@@ -119,7 +119,41 @@ def detect_run(db: sqlite_utils.Database, settings: Settings, run_id: int, *,
               "odometry": signals.has_odometry,
               "tradeoff": tradeoff(signals, scores, run.start_ns, run.end_ns)}
     frames_in = int(inside(signals.t_ns, found).sum())
-    return _store(db, run_id, detector, params, len(signals.t_ns), frames_in, found)
+    det = _store(db, run_id, detector, params, len(signals.t_ns), frames_in, found)
+    _save_scores(settings, det.id, signals.t_ns, scores)
+    return det
+
+
+def _scores_path(settings: Settings, detection_id: int):
+    return settings.data_dir / "scores" / f"detection-{detection_id}.npz"
+
+
+def _save_scores(settings: Settings, detection_id: int, t_ns, scores) -> None:
+    # the review page plots the per-tick score; temp file and rename, never half-written
+    path = _scores_path(settings, detection_id)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp.npz")
+    np.savez(tmp, t_ns=np.asarray(t_ns, np.int64), score=np.asarray(scores, np.float32))
+    tmp.replace(path)
+
+
+def score_trace(db: sqlite_utils.Database, settings: Settings, run_id: int, start_ns: int,
+                end_ns: int) -> dict | None:
+    """The active detection's anomaly score in [start_ns, end_ns): {t_ns, score, threshold}
+    (None when the run has no detection or it predates stored scores)."""
+    rows = list(db.query("SELECT id, params FROM detections WHERE run_id = ? AND active = 1",
+                         [run_id]))
+    if not rows or not _scores_path(settings, rows[0]["id"]).exists():
+        return None
+    with np.load(_scores_path(settings, rows[0]["id"])) as z:
+        t, score = z["t_ns"], z["score"]
+    lo, hi = np.searchsorted(t, [start_ns, end_ns])
+    items = [r["score"] for r in db.query("SELECT MIN(score) AS score FROM items WHERE "
+                                          "detection_id = ? AND kind = 'anomaly'",
+                                          [rows[0]["id"]])]
+    return {"t_ns": t[lo:hi].tolist(),
+            "score": [None if not np.isfinite(v) else round(float(v), 5) for v in score[lo:hi]],
+            "lowest_item_score": items[0] if items else None}
 
 
 def _store(db, run_id, detector, params, frames, frames_in, found) -> Detection:

@@ -23,7 +23,7 @@ from prepare.features import FeatureSpec, channels, embed, history_intact
 from prepare.models._files import FILES, load_skops, sha256, write
 from prepare.settings import REPO_ROOT, Settings
 
-__all__ = ["FILES", "active_model", "code_version", "export", "get_model", "list_models",
+__all__ = ["FILES", "active_model", "p_slip_trace", "code_version", "export", "get_model", "list_models",
            "load_model", "model_dir", "promote", "rank_items", "register", "rollback",
            "sha256"]
 
@@ -154,6 +154,41 @@ def load_model(settings: Settings, model: dict[str, Any]):
     """(scikit-learn model, FeatureSpec) of a registered version."""
     path = model_dir(settings, model["version"]) / FILES["skops"]
     return load_skops(path), FeatureSpec.from_dict(model["spec"])
+
+
+@functools.lru_cache(maxsize=4)
+def _cached_model(path: str, mtime_ns: int, spec_json: str):
+    return load_skops(Path(path)), FeatureSpec.from_dict(json.loads(spec_json))
+
+
+def p_slip_trace(db: sqlite_utils.Database, settings: Settings, run_id: int, start_ns: int,
+                 end_ns: int) -> dict[str, Any] | None:
+    """The active model's p_slip on the model clock in [start_ns, end_ns), for the review
+    page: {version, threshold, t_ns, p_slip (None where the history is incomplete)}. None when
+    no model is active."""
+    from prepare.ingest import get_run
+    from prepare.train import model_sequence
+
+    rows = list(db.query("SELECT * FROM models WHERE active = 1"))
+    if not rows:
+        return None
+    model = _row(rows[0])
+    path = model_dir(settings, model["version"]) / FILES["skops"]
+    est, spec = _cached_model(str(path), path.stat().st_mtime_ns, json.dumps(model["spec"]))
+    t, valid, seq = model_sequence(settings, get_run(db, run_id))
+    lo, hi = (int(v) for v in np.searchsorted(t, [start_ns, end_ns]))
+    first = max(0, lo - spec.history - 1)           # the history the first row needs
+    chans = channels(spec, seq[first:hi])
+    ends = np.arange(lo - first, hi - first)
+    ok = history_intact(valid[first:hi], spec.history)[ends]
+    p = np.full(len(ends), np.nan)
+    if ok.any():
+        rows_ = embed(spec, chans, ends[ok]).astype(np.float64)
+        good = ~np.isnan(rows_).any(axis=1)
+        p[np.flatnonzero(ok)[good]] = est.predict_proba(rows_[good])[:, 1]
+    return {"version": model["version"], "threshold": model["metrics"].get("threshold", 0.5),
+            "lookahead_ms": model["lookahead_ms"], "t_ns": t[lo:hi].tolist(),
+            "p_slip": [None if np.isnan(v) else round(float(v), 4) for v in p]}
 
 
 def rank_items(db: sqlite_utils.Database, settings: Settings, model: dict[str, Any]) -> int:

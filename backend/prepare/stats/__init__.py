@@ -11,6 +11,7 @@ slip items found / (found + missed).
 
 from __future__ import annotations
 
+import datetime as _dt
 import itertools
 import json
 import math
@@ -82,13 +83,15 @@ def _recall(found: int, audit_slips: int, audited: int, n_normal: int) -> dict[s
 
 def _annotators(db: sqlite_utils.Database, items: list[dict]) -> dict[str, Any]:
     out: dict[str, Any] = {}
+    today = _dt.datetime.now(_dt.timezone.utc).date().isoformat()        # UTC, as created_at
     rows = list(db.query("SELECT annotator, COUNT(*) n, MIN(created_at) first, MAX(created_at) "
-                         "last, group_concat(COALESCE(server_ms, client_ms)) times FROM "
-                         "current_labels WHERE role = 'annotator' GROUP BY annotator"))
+                         "last, group_concat(COALESCE(server_ms, client_ms)) times, "
+                         "SUM(created_at >= ?) today FROM current_labels WHERE role = "
+                         "'annotator' GROUP BY annotator", [today]))
     for r in rows:
         times = [int(t) for t in (r["times"] or "").split(",") if t]
         busy_h = sum(times) / 3.6e6 if times else 0
-        out[r["annotator"]] = {"labels": r["n"],
+        out[r["annotator"]] = {"labels": r["n"], "reviewed_today": r["today"] or 0,
                                "items_per_hour": r["n"] / busy_h if busy_h > 0 else None,
                                "median_decision_s": float(np.median(times)) / 1000 if times else None}
     pairs: dict[tuple[str, str], tuple[list, list]] = defaultdict(lambda: ([], []))

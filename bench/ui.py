@@ -1,0 +1,137 @@
+"""UI benchmark: the annotator's decision cycle in Debian Chromium, from the submit key to the
+next item fully rendered (its plots painted and the 3D view's first WebGL frame after the
+switch), median and p95 over 20 items. Target: median <= 500 ms.
+
+Baseline in the same run: the same page opened by a fresh page load (``goto`` to the review
+URL until the same two conditions hold), which is what a page-per-item app would cost.
+A real ``prepare serve`` on loopback over a simulated 30-minute walk (cached in bench/out).
+Run: ``.venv/bin/python bench/ui.py``.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+os.environ.setdefault("MENAGERIE_ROOT", str(Path(__file__).resolve().parents[2] / "shared" /
+                                            "menagerie"))
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "bench"))
+sys.path.insert(0, str(ROOT / "tests" / "browser"))
+ITEMS = 20
+
+
+def _serve(d: str):
+    import httpx
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    env = {**os.environ, "PREPARE_DATA_DIR": f"{d}/data", "PREPARE_DEMO": "false",
+           "PREPARE_PORT": str(port), "PREPARE_RETRAIN_AFTER_LABELS": "0",
+           "PREPARE_JOB_POLL_MS": "50"}
+    proc = subprocess.Popen([sys.executable, "-m", "prepare", "serve"], env=env,
+                            stdout=subprocess.DEVNULL)
+    url = f"http://127.0.0.1:{port}"
+    for _ in range(300):
+        try:
+            httpx.get(url + "/api/health")
+            return proc, url
+        except httpx.HTTPError:
+            time.sleep(0.1)
+    raise RuntimeError("prepare serve did not start")
+
+
+def _queue(url: str) -> None:
+    from browser_helpers import demo_client
+    from detect import sim
+
+    mcap, _ = sim(30, 41)
+    with open(mcap, "rb") as f, demo_client(url) as api:
+        api.post("/api/runs", params={"wait": 120}, files={"file": (mcap.name, f)})
+        while api.get("/api/stats").json()["overall"]["items"] < ITEMS + 1:
+            time.sleep(0.3)
+
+
+def _rendered(page, viser, shown: int, since: float) -> None:
+    """Until the page has shown item number ``shown`` and viser drew a frame after ``since``."""
+    while not page.evaluate(f"document.body.dataset.ready === 'true' && "
+                            f"Number(document.body.dataset.shown) >= {shown}"):
+        time.sleep(0.005)
+    while viser.evaluate(f"(window.__renderTimes || []).filter(t => t >= {since}).length") == 0:
+        time.sleep(0.005)
+
+
+def cycles(page, viser) -> list[float]:
+    out = []
+    for k in range(ITEMS):
+        time.sleep(0.3)                                  # the annotator looks, then decides
+        page.keyboard.press("n")
+        shown = int(page.evaluate("Number(document.body.dataset.shown)"))
+        t0 = page.evaluate("performance.timeOrigin + performance.now()")
+        start = time.perf_counter()
+        page.keyboard.press("Enter")
+        _rendered(page, viser, shown + 1, t0)
+        out.append(time.perf_counter() - start)
+    return out
+
+
+def reloads(page, url: str, n: int = 5) -> list[float]:
+    out = []
+    for _ in range(n):
+        start = time.perf_counter()
+        page.goto(f"{url}/review.html")
+        page.frame_locator("#viewer").locator("text=Connected").wait_for(timeout=30_000)
+        viser = next(f for f in page.frames if f != page.main_frame)
+        _rendered(page, viser, 1, 0)
+        out.append(time.perf_counter() - start)
+    return out
+
+
+def main() -> None:
+    chromium = shutil.which("chromium")
+    if not chromium:
+        print("ui: skipped, Chromium is not installed (apt-get install chromium)")
+        return
+    from browser_helpers import CHROMIUM_ARGS
+    from playwright.sync_api import sync_playwright
+    from replay import COUNT_RENDERS
+
+    with tempfile.TemporaryDirectory() as d:
+        proc, url = _serve(d)
+        try:
+            _queue(url)
+            with sync_playwright() as p:
+                b = p.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS)
+                page = b.new_page(viewport={"width": 1500, "height": 950})
+                page.add_init_script(COUNT_RENDERS)
+                page.goto(f"{url}/review.html")
+                page.frame_locator("#viewer").locator("text=Connected").wait_for(timeout=30_000)
+                viser = next(f for f in page.frames if f != page.main_frame)
+                _rendered(page, viser, 1, 0)
+                ours = cycles(page, viser)
+                base = reloads(page, url)
+                b.close()
+        finally:
+            proc.terminate()
+            proc.wait(timeout=15)
+    ms = np.array(ours) * 1e3
+    bms = np.array(base) * 1e3
+    print(f"decision cycle, submit key -> next item rendered (plots + 3D), {len(ms)} items: "
+          f"median {np.median(ms):.0f} ms, p95 {np.percentile(ms, 95):.0f} ms, max {ms.max():.0f} "
+          "ms (target median <= 500 ms)")
+    print(f"baseline, a fresh page load of the review page, {len(bms)} loads: median "
+          f"{np.median(bms):.0f} ms, p95 {np.percentile(bms, 95):.0f} ms")
+    print(f"ratio: {np.median(bms) / np.median(ms):.1f}x faster than reloading the page")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,55 @@
+import { api } from "/auth.js";
+import { el, fail, page } from "/nav.js";
+
+// Users and the audit log, for admins.
+
+const $ = (s) => document.querySelector(s);
+
+async function users() {
+  const { users: list } = await api("/api/users");
+  $("#users tbody").replaceChildren(...list.map((u) => el("tr", { dataset: { user: u.username } },
+    el("td", {}, u.username),
+    el("td", {}, el("select", { onchange: (e) => patch(u.id, { role: e.target.value }) },
+      ["annotator", "lead", "admin"].map((r) => el("option", { selected: r === u.role }, r)))),
+    el("td", {}, u.disabled ? "disabled" : u.must_change ? "must change password" : "active"),
+    el("td", {}, u.created_at.slice(0, 16).replace("T", " ")),
+    el("td", {}, el("button", { type: "button", onclick: () => patch(u.id, { disabled: !u.disabled }) },
+      u.disabled ? "enable" : "disable")))));
+}
+
+async function patch(id, body) {
+  try {
+    await api(`/api/users/${id}`, { method: "PATCH", body: JSON.stringify(body) });
+  } catch (err) { fail(err); }
+  await users();
+  await audit();
+}
+
+async function audit() {
+  const { entries } = await api("/api/audit?limit=200");
+  $("#audit tbody").replaceChildren(...entries.map((a) => el("tr", {},
+    el("td", {}, a.at.slice(0, 19).replace("T", " ")), el("td", {}, a.actor), el("td", {}, a.action),
+    el("td", {}, a.target), el("td", { class: "muted" }, JSON.stringify(a.detail)))));
+}
+
+$("#new-user").addEventListener("submit", async (e) => {
+  e.preventDefault();
+  try {
+    const r = await api("/api/users", { method: "POST", body: JSON.stringify({
+      username: $("#new-username").value.trim(), role: $("#new-role").value }) });
+    $("#once").textContent = `${r.user.username}: one-time password ${r.one_time_password} ` +
+      "(shown once; they change it at first log-in)";
+    $("#new-username").value = "";
+    await users();
+    await audit();
+  } catch (err) { fail(err); }
+});
+
+async function main() {
+  if (!(await page({ role: "admin" }))) return;
+  await users();
+  await audit();
+  document.body.dataset.ready = "true";
+}
+
+main().catch((err) => { fail(err); document.body.dataset.ready = "true"; });

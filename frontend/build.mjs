@@ -1,0 +1,11 @@
+// The frontend's build: copy the pinned libraries from node_modules into vendor/, which the
+// backend serves with the rest of this folder. The app itself is plain ES modules, unbundled.
+import { copyFileSync, mkdirSync } from "node:fs";
+
+const files = [
+  ["node_modules/uplot/dist/uPlot.esm.js", "vendor/uPlot.esm.js"],
+  ["node_modules/uplot/dist/uPlot.min.css", "vendor/uPlot.min.css"],
+];
+mkdirSync("vendor", { recursive: true });
+for (const [from, to] of files) copyFileSync(from, to);
+console.log(`frontend: ${files.length} files in vendor/`);

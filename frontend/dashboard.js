@@ -1,0 +1,81 @@
+import { api } from "/auth.js";
+import { el, fail, page } from "/nav.js";
+
+// The lead's dashboard: effort reduction per run, per site and overall, review progress,
+// confirmed slips, the audited detector recall with its 95% interval, annotator throughput
+// and agreement, and the adjudication queue. Bars, not just numbers.
+
+const $ = (s) => document.querySelector(s);
+const pct = (v) => (v == null ? "–" : `${(v * 100).toFixed(1)}%`);
+
+function card(label, value, note) {
+  return el("div", { class: "card", dataset: { card: label } }, label, el("b", {}, value),
+    note ? el("span", { class: "muted" }, note) : null);
+}
+
+function bar(label, fraction, text, color = "#1f77b4") {
+  return el("div", { class: "bar-row", dataset: { label } },
+    el("span", { style: "display:inline-block;width:16em" }, label),
+    el("span", { class: "bar", style: `width:${Math.round((fraction || 0) * 300)}px;background:${color}` }),
+    el("span", { class: "muted" }, ` ${text}`));
+}
+
+function recallText(r) {
+  if (!r || r.estimate == null) return ["–", r && r.why ? r.why : "no audit yet"];
+  const [lo, hi] = r.ci95;
+  return [pct(r.estimate), `95% interval ${pct(lo)}–${pct(hi)}`];
+}
+
+function overall(o) {
+  const [rec, recNote] = recallText(o.detector_recall);
+  $("#overall").replaceChildren(
+    card("effort reduction", pct(o.effort_reduction), `${o.frames} frames in ${o.runs} runs`),
+    card("items reviewed", `${o.items_reviewed} / ${o.items}`, `${o.items_left} left`),
+    card("confirmed slips", o.confirmed_slips),
+    card("detector recall (audited)", rec, recNote),
+    card("disputed", o.disputed));
+}
+
+function groups(st) {
+  const rows = [bar("overall", st.overall.effort_reduction, pct(st.overall.effort_reduction), "#2a7d2a")];
+  for (const [site, g] of Object.entries(st.per_site)) {
+    rows.push(bar(`site ${site}`, g.effort_reduction, pct(g.effort_reduction), "#7b3294"));
+  }
+  for (const [id, g] of Object.entries(st.per_run)) {
+    rows.push(bar(`run ${id}: ${g.file_name}`, g.effort_reduction, pct(g.effort_reduction)));
+  }
+  $("#effort").replaceChildren(...rows);
+  $("#progress-bars").replaceChildren(...Object.entries(st.per_run).map(([id, g]) =>
+    bar(`run ${id}`, g.items ? g.items_reviewed / g.items : 0,
+      `${g.items_reviewed} reviewed, ${g.items_left} left, ${g.confirmed_slips} slips`)));
+}
+
+function people(st) {
+  $("#annotators tbody").replaceChildren(...Object.entries(st.per_annotator).map(([name, a]) =>
+    el("tr", {}, el("td", {}, name), el("td", {}, a.labels), el("td", {}, a.reviewed_today),
+      el("td", {}, a.items_per_hour == null ? "–" : a.items_per_hour.toFixed(0)),
+      el("td", {}, a.median_decision_s == null ? "–" : `${a.median_decision_s.toFixed(1)} s`))));
+  $("#kappa").replaceChildren(...(st.kappa.length ? st.kappa.map((k) => el("li", {},
+    `${k.annotators.join(" and ")}: κ = ${k.kappa == null ? "undefined" : k.kappa.toFixed(2)} over ${k.items} items`))
+    : [el("li", { class: "muted" }, "no item labelled by two annotators yet")]));
+}
+
+async function adjudication() {
+  const { items } = await api("/api/adjudication");
+  $("#adjudication").replaceChildren(...items.map((i) => el("li", {},
+    el("a", { href: `/review.html?item=${i.id}` }, `item ${i.id}`), ` run ${i.run_id}: `,
+    i.labels.map((l) => `${l.annotator} says ${l.verdict.replace("_", " ")}`).join(", "))));
+  $("#adjudication-empty").hidden = items.length > 0;
+}
+
+async function main() {
+  if (!(await page({ role: "lead" }))) return;
+  const st = await api("/api/stats");
+  overall(st.overall);
+  groups(st);
+  people(st);
+  await adjudication();
+  document.body.dataset.ready = "true";
+}
+
+main().catch((err) => { fail(err); document.body.dataset.ready = "true"; });

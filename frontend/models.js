@@ -1,0 +1,135 @@
+import uPlot from "/vendor/uPlot.esm.js";
+import { api } from "/auth.js";
+import { el, fail, page } from "/nav.js";
+
+// Models for leads: versions with their metrics, the active one, downloads in each format,
+// the PR curve, the feature-importance heatmap (signals x lags) and the sweeps' F curves.
+
+const $ = (s) => document.querySelector(s);
+const f2 = (v) => (v == null ? "–" : v.toFixed(2));
+let pr = null;
+
+async function list() {
+  const { models } = await api("/api/models");
+  $("#models tbody").replaceChildren(...models.map((m) => {
+    const s = m.summary.grouped || m.summary.stratified;
+    return el("tr", { dataset: { version: m.version } },
+      el("td", {}, el("a", { href: `#${m.version}`, onclick: () => detail(m.version) }, m.version)),
+      el("td", {}, m.active ? el("b", {}, "active") : el("button", { type: "button",
+        onclick: () => promote(m.version) }, "make active")),
+      el("td", {}, m.preset), el("td", {}, `${m.history_ms} ms`), el("td", {}, `${m.lookahead_ms} ms`),
+      el("td", {}, f2(s.precision)), el("td", {}, f2(s.recall)), el("td", {}, f2(s.f)),
+      el("td", {}, m.created_at.slice(0, 16).replace("T", " ")),
+      el("td", {}, el("a", { href: `/api/models/${m.version}/download/onnx`, download: "" }, "onnx")));
+  }));
+  $("#models-empty").hidden = models.length > 0;
+  return models;
+}
+
+async function promote(version) {
+  await api(`/api/models/${version}/promote`, { method: "POST", body: "{}" });
+  await list();
+}
+
+function metrics(m) {
+  const cards = [];
+  for (const split of ["stratified", "grouped"]) {
+    const s = m.metrics[split];
+    if (!s) continue;
+    for (const k of ["precision", "recall", "f"]) {
+      cards.push(el("div", { class: "card" }, `${k} (${split})`, el("b", {}, f2(s[k].mean)),
+        el("span", { class: "muted" }, `± ${f2(s[k].std)} over folds`)));
+    }
+  }
+  $("#metrics").replaceChildren(...cards);
+}
+
+function prCurve(points) {
+  if (pr) pr.destroy();
+  $("#pr").replaceChildren();
+  if (!points || !points.length) return;
+  const pts = [...points].sort((a, b) => a[0] - b[0]);
+  pr = new uPlot({ width: 520, height: 260, scales: { x: { time: false, range: [0, 1] }, y: { range: [0, 1] } },
+    axes: [{ label: "recall" }, { label: "precision" }],
+    series: [{}, { label: "precision", stroke: "#1f77b4", width: 2 }] },
+  [pts.map((p) => p[0]), pts.map((p) => p[1])], $("#pr"));
+}
+
+function heatmap(imp) {
+  const c = $("#importance"), g = c.getContext("2d");
+  g.clearRect(0, 0, c.width, c.height);
+  if (!imp) return;
+  const left = 150, top = 20, rows = imp.channels.length, cols = imp.lags.length;
+  const w = (c.width - left - 10) / cols, h = (c.height - top - 30) / rows;
+  const max = Math.max(...imp.values.flat().filter((v) => v != null), 1e-12);
+  g.font = "10px sans-serif";
+  imp.channels.forEach((name, r) => {
+    g.fillStyle = "#333";
+    g.fillText(name, 4, top + r * h + h * 0.8);
+    imp.values[r].forEach((v, k) => {
+      g.fillStyle = v == null ? "#eee" : `rgba(20, 60, 140, ${Math.sqrt(v / max)})`;
+      g.fillRect(left + k * w, top + r * h, w - 1, h - 1);
+    });
+  });
+  g.fillStyle = "#333";
+  imp.lag_ms.forEach((ms, k) => g.fillText(`-${ms}`, left + k * w, c.height - 14));
+  g.fillText("lag [ms]", left, c.height - 2);
+  c.dataset.channels = String(rows);
+}
+
+async function detail(version) {
+  const m = await api(`/api/models/${version}`);
+  $("#detail").hidden = false;
+  $("#detail-title").textContent = `${m.version}${m.active ? " (active)" : ""}: ${m.preset} preset, ` +
+    `history ${m.history_ms} ms, look-ahead ${m.lookahead_ms} ms`;
+  $("#downloads").replaceChildren(...["onnx", "skops", "card"].map((fmt) =>
+    el("a", { href: `/api/models/${m.version}/download/${fmt}`, download: "", dataset: { fmt },
+      style: "margin-right:1em" }, fmt === "card" ? "model card (json)" : fmt)));
+  metrics(m);
+  prCurve(m.metrics.pr_curve);
+  heatmap(m.metrics.importance);
+}
+
+async function sweeps() {
+  const { experiments } = await api("/api/experiments");
+  $("#sweeps").replaceChildren(...experiments.map((x) => el("figure", {},
+    el("img", { src: `/api/experiments/${x.id}/plot.svg`, alt: `F against ${x.kind}` }),
+    el("figcaption", { class: "muted" }, `sweep ${x.id}: ${x.kind}, ${x.points.length} points`))));
+}
+
+async function waitJob(job, box) {
+  while (!["done", "failed", "cancelled"].includes(job.status)) {
+    box.textContent = `job ${job.id}: ${job.stage || job.status} ${(job.progress * 100).toFixed(0)}%`;
+    await new Promise((r) => setTimeout(r, 1000));
+    job = await api(`/api/jobs/${job.id}`);
+  }
+  box.textContent = job.status === "failed" ? job.error.message : `job ${job.id}: ${job.status}`;
+}
+
+$("#train").addEventListener("click", async () => {
+  try {
+    const { job } = await api("/api/train", { method: "POST", body: "{}" });
+    await waitJob(job, $("#train-status"));
+    await list();
+  } catch (err) { $("#train-status").textContent = err.message; }
+});
+for (const b of document.querySelectorAll("[data-sweep]")) {
+  b.addEventListener("click", async () => {
+    try {
+      const { job } = await api("/api/experiments", { method: "POST", body: JSON.stringify({ kind: b.dataset.sweep }) });
+      await waitJob(job, $("#sweep-status"));
+      await sweeps();
+    } catch (err) { $("#sweep-status").textContent = err.message; }
+  });
+}
+
+async function main() {
+  if (!(await page({ role: "lead" }))) return;
+  const models = await list();
+  const active = models.find((m) => m.active) || models[0];
+  if (active) await detail(active.version);
+  await sweeps();
+  document.body.dataset.ready = "true";
+}
+
+main().catch((err) => { fail(err); document.body.dataset.ready = "true"; });

@@ -1,0 +1,186 @@
+"""The browser app end to end in Debian Chromium: keyboard review, deep links, lead pages,
+model downloads, the admin's users and audit log."""
+
+import time
+
+import pytest
+
+from browser_helpers import demo_client
+
+
+@pytest.fixture
+def queued(live_server, tmp_path):
+    """A simulated 40 s walk on ice, ingested and detected: review items in the queue."""
+    from prepare.simulate import simulate
+
+    log = simulate(minutes=40 / 60, seed=5, out_dir=tmp_path, jobs=1, terrain="ice")
+    with open(log.mcap, "rb") as f, demo_client(live_server) as api:
+        r = api.post("/api/runs", params={"wait": 90}, files={"file": (log.mcap.name, f)})
+        assert r.status_code == 201, r.text
+        deadline = time.monotonic() + 90
+        while api.get("/api/stats").json()["overall"]["items"] < 3:
+            assert time.monotonic() < deadline, "detection did not queue three items"
+            time.sleep(0.3)
+    return r.json()["run"]
+
+
+def _until(page, js: str, timeout: float = 30.0) -> None:
+    """Poll a JavaScript expression until it is true. Playwright's wait_for_function evaluates
+    its predicate with eval, which the app's Content-Security-Policy forbids."""
+    deadline = time.monotonic() + timeout
+    while not page.evaluate(js):
+        assert time.monotonic() < deadline, f"timed out waiting for {js}"
+        time.sleep(0.03)
+
+
+def _wait_item(page, not_id=None):
+    _until(page, "document.body.dataset.ready === 'true' && document.body.dataset.itemId "
+           f"&& document.body.dataset.itemId !== '{not_id or ''}'")
+    return int(page.evaluate("document.body.dataset.itemId"))
+
+
+def _cursor(page) -> int:
+    return int(page.locator("#plot").get_attribute("data-cursor-ns"))
+
+
+def _step(page, key: str) -> None:
+    before = _cursor(page)
+    page.keyboard.press(key)
+    _until(page, f"Number(document.querySelector('#plot').dataset.cursorNs) "
+           f"{'>' if key == 'ArrowRight' else '<'} {before}", 5)
+
+
+def test_three_items_labelled_with_the_keyboard_alone(live_server, queued, page):
+    page.set_viewport_size({"width": 1500, "height": 950})
+    page.goto(f"{live_server}/review.html")
+    first = _wait_item(page)
+    assert page.locator("#reviewed-today").inner_text() == "0"
+    assert page.locator(".plot").count() >= 3                 # position, velocity, effort
+    assert page.locator("#help").is_hidden()
+    page.keyboard.press("?")
+    assert page.locator("#help").is_visible()
+    page.keyboard.press("Escape")
+    assert page.locator("#help").is_hidden()
+    # 1: a slip with its onset and offset, legs FL and HL
+    page.keyboard.press("s")
+    _step(page, "ArrowRight")
+    page.keyboard.press("[")
+    onset = _cursor(page)
+    for _ in range(3):
+        _step(page, "ArrowRight")
+    page.keyboard.press("]")
+    offset = _cursor(page)
+    page.keyboard.press("1")
+    page.keyboard.press("3")
+    assert page.locator("#verdict").inner_text() == "slip"
+    page.keyboard.press("Enter")
+    second = _wait_item(page, first)
+    _until(page, "document.querySelector('#reviewed-today').textContent === '1'")
+    # 2: no slip
+    page.keyboard.press("n")
+    page.keyboard.press("Enter")
+    third = _wait_item(page, second)
+    _until(page, "document.querySelector('#reviewed-today').textContent === '2'")
+    # 3: undo the no-slip: its item comes back, the stats go back
+    page.keyboard.press("z")
+    assert _wait_item(page, third) == second
+    _until(page, "document.querySelector('#reviewed-today').textContent === '1'")
+    with demo_client(live_server) as api:
+        labels = api.get("/api/labels").json()["labels"]
+    assert [(lab["item_id"], lab["verdict"]) for lab in labels] == [(first, "slip")]
+    assert (labels[0]["onset_ns"], labels[0]["offset_ns"]) == (onset, offset) and onset < offset
+    assert labels[0]["legs"] == ["fl", "hl"] and labels[0]["client_ms"] > 0
+    assert page.console_errors == []
+
+
+def test_a_deep_link_opens_the_run_at_its_time(live_server, queued, page):
+    t = queued["start_ns"] + 12_345_000_000
+    page.goto(f"{live_server}/runs/{queued['id']}?t={t}")
+    page.wait_for_selector("body[data-ready=true]", timeout=30_000)
+    # the browser holds ns stamps as float64: exact to 256 ns at today's epoch times
+    assert abs(_cursor(page) - t) <= 256
+    link = page.locator("#deeplink").get_attribute("href")
+    assert link.startswith(f"/runs/{queued['id']}?t=") and abs(int(link.split("=")[1]) - t) <= 256
+    sid = page.evaluate("window.replayState.session.id")
+    with demo_client(live_server) as api:
+        deadline = time.monotonic() + 5
+        while abs(api.get(f"/api/replay/sessions/{sid}").json()["cursor_ns"] - t) > 256:
+            assert time.monotonic() < deadline, "the 3D replay did not move to the link's time"
+            time.sleep(0.1)
+    assert page.console_errors == []
+
+
+def _login(page, url, username, password):
+    page.goto(f"{url}/login.html")
+    page.fill("#username", username)
+    page.fill("#password", password)
+    page.click("#login button")
+    page.wait_for_selector("body[data-ready=true]")
+
+
+def test_an_annotator_cannot_see_lead_pages(locked_server, page, tmp_path):
+    from prepare import auth
+    from prepare.db import connect
+    from prepare.settings import Settings
+
+    url, _ = locked_server
+    db = connect(Settings(data_dir=tmp_path / "data"))
+    auth.create_user(db, "ann", "annotator", password="a long enough secret")
+    _login(page, url, "ann", "a long enough secret")
+    assert "ann (annotator)" in page.locator("#whoami").inner_text()
+    links = page.locator("header nav a").all_inner_texts()
+    assert "Dashboard" not in links and "Models" not in links and "Review" in links
+    for path in ("/dashboard.html", "/models.html", "/admin.html"):
+        page.goto(url + path)
+        page.wait_for_selector("#refused")
+        assert "for leads" in page.locator("#refused").inner_text() or path == "/admin.html"
+    assert page.request.get(f"{url}/api/models/active").status == 403
+    errors = [e for e in page.console_errors if "401" not in e and "403" not in e]
+    assert errors == []
+
+
+def test_a_lead_sees_the_dashboard_and_downloads_a_model(model_server, page, tmp_path):
+    page.goto(f"{model_server}/dashboard.html")
+    page.wait_for_selector("body[data-ready=true]")
+    assert "%" in page.locator("[data-card='effort reduction'] b").inner_text()
+    assert page.locator("#effort .bar-row").count() >= 2          # overall and the run
+    page.goto(f"{model_server}/models.html")
+    page.wait_for_selector("body[data-ready=true]")
+    assert page.locator("#models tbody tr").count() == 1
+    assert "active" in page.locator("#models tbody tr").inner_text()
+    assert page.locator("#pr canvas").count() >= 1
+    assert int(page.locator("#importance").get_attribute("data-channels")) >= 36
+    with page.expect_download() as info:
+        page.click("#downloads a[data-fmt=onnx]")
+    path = tmp_path / info.value.suggested_filename
+    info.value.save_as(path)
+    assert path.name == "m0001-model.onnx" and path.stat().st_size > 10_000
+    assert page.console_errors == []
+
+
+def test_the_admin_manages_users_and_reads_the_audit_log(locked_server, page):
+    url, once = locked_server
+    page.goto(f"{url}/login.html")
+    page.fill("#username", "admin")
+    page.fill("#password", once)
+    page.click("#login button")
+    page.wait_for_selector("#change-section:not([hidden])")
+    page.fill("#new-password", "correct horse battery")
+    page.click("#change button")
+    page.wait_for_selector("body[data-ready=true]")
+    page.goto(f"{url}/admin.html")
+    page.wait_for_selector("body[data-ready=true]")
+    page.fill("#new-username", "<b>bob</b>")
+    page.click("#new-user button")
+    page.wait_for_selector("#status.error")
+    assert "'<b>bob</b>'" in page.locator("#status").inner_text()    # the backend's words,
+    assert page.locator("main b").count() == 0                        # as text, not markup
+    page.fill("#new-username", "bob")
+    page.select_option("#new-role", "lead")
+    page.click("#new-user button")
+    page.wait_for_selector("text=one-time password")
+    assert page.locator("tr[data-user='bob'] select").input_value() == "lead"
+    audit = page.locator("#audit tbody").inner_text()
+    assert "user created" in audit and "bob" in audit
+    errors = [e for e in page.console_errors if "400 (Bad Request)" not in e]   # bob's
+    assert errors == []
