@@ -184,3 +184,11 @@ def test_the_admin_manages_users_and_reads_the_audit_log(locked_server, page):
     assert "user created" in audit and "bob" in audit
     errors = [e for e in page.console_errors if "400 (Bad Request)" not in e]   # bob's
     assert errors == []
+
+
+def test_the_review_plots_show_the_active_models_p_slip(model_server, page):
+    page.goto(f"{model_server}/review.html?item=1")
+    _wait_item(page)
+    legend = page.locator("[data-plot=traces] .u-legend").inner_text()
+    assert "anomaly score" in legend and "p_slip (m0001)" in legend
+    assert page.console_errors == []

@@ -3,11 +3,14 @@
 from helpers import REALDATA
 
 
-def test_upload_shows_progress_and_the_new_run(live_server, page, make_mcap):
+def test_upload_shows_progress_and_the_new_run(live_server, page, tmp_path):
+    from prepare.simulate import simulate
+
     page.goto(live_server)
     page.wait_for_selector("#runs-empty:not([hidden])")
     assert "demo (lead)" in page.locator("#whoami").inner_text()
-    page.set_input_files("#upload-file", str(make_mcap(400)))
+    log = simulate(minutes=0.3, seed=3, out_dir=tmp_path, jobs=1)       # a simulated walk
+    page.set_input_files("#upload-file", str(log.mcap))
     page.fill("#upload-site", "<b>wells</b>")
     page.click("button[type=submit]")
     page.wait_for_selector("text=Ingested as run 1", timeout=30_000)

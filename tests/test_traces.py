@@ -1,0 +1,58 @@
+"""The review plots' traces: the stored per-tick anomaly score and the active model's p_slip."""
+
+import numpy as np
+from fastapi.testclient import TestClient
+
+from prepare.api import create_app
+from prepare.ingest import get_run, load_arrays
+from prepare.models import get_model, load_model
+from prepare.train import model_sequence
+from prepare.features import channels, embed, history_intact
+
+from helpers import token
+
+
+def _client(settings):
+    c = TestClient(create_app(settings))
+    c.headers["Authorization"] = f"Bearer {token(settings, 'annotator')}"
+    return c
+
+
+def test_traces_give_the_score_and_the_models_p_slip_on_the_model_clock(with_model):
+    settings, db = with_model
+    run = get_run(db, 1)
+    lo, hi = run.start_ns + 20_000_000_000, run.start_ns + 23_000_000_000
+    r = _client(settings).get("/api/runs/1/traces", params={"start_ns": lo, "end_ns": hi})
+    assert r.status_code == 200, r.text
+    out = r.json()
+    t = np.asarray(load_arrays(settings.data_dir, run.sha256)["model_t_ns"])
+    want_t = t[(t >= lo) & (t < hi)].tolist()
+    assert out["anomaly"]["t_ns"] == want_t and len(out["anomaly"]["score"]) == len(want_t)
+    p = out["p_slip"]
+    assert p["version"] == "m0001" and p["t_ns"] == want_t
+    # the same probabilities as the model over the whole run's features
+    est, spec = load_model(settings, get_model(db, "active"))
+    tt, valid, seq = model_sequence(settings, run)
+    ends = np.flatnonzero((tt >= lo) & (tt < hi))
+    rows = embed(spec, channels(spec, seq), ends).astype(np.float64)
+    ok = history_intact(valid, spec.history)[ends] & ~np.isnan(rows).any(axis=1)
+    want = est.predict_proba(rows[ok])[:, 1]
+    got = np.array([v for v in p["p_slip"] if v is not None])
+    assert len(got) == ok.sum() > 40 and np.allclose(got, want, atol=1e-4)
+
+
+def test_traces_refuse_a_bad_range_and_say_none_without_a_model(labelled):
+    settings, db = labelled
+    c = _client(settings)
+    run = get_run(db, 1)
+    r = c.get("/api/runs/1/traces", params={"start_ns": run.end_ns, "end_ns": run.start_ns})
+    assert r.status_code == 400 and "non-empty" in r.json()["error"]["message"]
+    r = c.get("/api/runs/1/traces", params={"start_ns": run.start_ns,
+                                            "end_ns": run.start_ns + 11 * 60 * 10**9})
+    assert r.status_code == 400 and "10 minutes" in r.json()["error"]["message"]
+    r = c.get("/api/runs/9/traces", params={"start_ns": 0, "end_ns": 1})
+    assert r.status_code == 404
+    r = c.get("/api/runs/1/traces", params={"start_ns": run.start_ns,
+                                            "end_ns": run.start_ns + 10**9})
+    assert r.status_code == 200 and r.json()["p_slip"] is None
+    assert len(r.json()["anomaly"]["score"]) > 10
