@@ -90,11 +90,27 @@ async function detail(version) {
   heatmap(m.metrics.importance);
 }
 
+const sweepCharts = [];
+
 async function sweeps() {
   const { experiments } = await api("/api/experiments");
-  $("#sweeps").replaceChildren(...experiments.map((x) => el("figure", {},
-    el("img", { src: `/api/experiments/${x.id}/plot.svg`, alt: `F against ${x.kind}` }),
-    el("figcaption", { class: "muted" }, `sweep ${x.id}: ${x.kind}, ${x.points.length} points`))));
+  sweepCharts.splice(0).forEach((u) => u.destroy());
+  $("#sweeps").replaceChildren();
+  for (const x of experiments) {
+    const pts = [...x.points].sort((a, b) => a.x_ms - b.x_ms);
+    const fig = el("figure", { dataset: { experiment: x.kind } },
+      el("figcaption", {}, `sweep ${x.id}: precision, recall and F (grouped CV) against ` +
+        `${x.kind === "lookahead" ? "look-ahead" : "history length"} [ms] `,
+        el("a", { href: `/api/experiments/${x.id}/plot.svg` }, "(as SVG)")));
+    $("#sweeps").append(fig);
+    const col = (k) => pts.map((p) => p.full.grouped[k]);
+    sweepCharts.push(new uPlot({ width: 560, height: 240,
+      scales: { x: { time: false }, y: { range: [0, 1] } }, axes: [{ label: `${x.kind} [ms]` }, {}],
+      series: [{}, { label: "precision", stroke: "#1f77b4", width: 2, points: { show: true } },
+        { label: "recall", stroke: "#ff7f0e", width: 2, points: { show: true } },
+        { label: "F", stroke: "#000", width: 2.5, points: { show: true } }] },
+    [pts.map((p) => p.x_ms), col("precision"), col("recall"), col("f")], fig));
+  }
 }
 
 async function waitJob(job, box) {

@@ -21,7 +21,7 @@ def test_public_names():
     assert sorted(prepare.detect.__all__) == sorted([
         "DEFAULT_DETECTOR", "DETECTORS", "Detection", "RunSignals", "WINDOW_NS", "coverage",
         "detect_run", "effort_reduction", "events", "flag", "get_detection", "inside",
-        "score_arrays", "tradeoff", "windows"])
+        "score_arrays", "score_trace", "tradeoff", "windows"])
     assert sorted(prepare.review.__all__) == sorted([
         "FORMATS", "ORDERS", "VERDICTS", "BadLabel", "LabelIn", "add_audits_and_doubles",
         "adjudication_queue", "confirmed_slips", "current_labels", "export", "get_event",
@@ -43,7 +43,8 @@ def test_public_names():
         "train_model"])
     assert sorted(models.__all__) == sorted([
         "FILES", "active_model", "code_version", "export", "get_model", "list_models",
-        "load_model", "model_dir", "promote", "rank_items", "register", "rollback", "sha256"])
+        "load_model", "model_dir", "p_slip_trace", "promote", "rank_items", "register",
+        "rollback", "sha256"])
     for module in (prepare, prepare.ingest, prepare.robot, prepare.detect, prepare.review,
                    prepare.stats, prepare.simulate, train, models, predict):
         for name in module.__all__:

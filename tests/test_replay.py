@@ -131,12 +131,28 @@ def test_cursor_websocket_both_ways_under_50_ms(client, db, settings, sim_run):
         ws.send_text(json.dumps({"t_ns": target, "seq": 1}))
         ack = json.loads(ws.receive_text())
         page_to_viser = time.perf_counter() - t0
-        assert ack == {"ack": 1, "t_ns": target} and session.cursor_ns == target
+        assert ack == {"ack": 1, "t_ns": target, "playing": False, "speed": 1.0}
+        assert session.cursor_ns == target
         t0 = time.perf_counter()
         session.step(2)                                      # as if scrubbed in viser
         msg = json.loads(ws.receive_text())
         viser_to_page = time.perf_counter() - t0
         assert msg == {"t_ns": int(session.data.t_ns[42]), "source": "viser"}
+        # the page's keys: a frame step, speed (clamped to 0.1-2) and play/pause
+        ws.send_text(json.dumps({"step": -1, "seq": 2}))
+        msg = json.loads(ws.receive_text())
+        while "ack" not in msg:                               # the step's own viser echo
+            msg = json.loads(ws.receive_text())
+        assert msg["ack"] == 2 and msg["t_ns"] == int(session.data.t_ns[41])
+        ws.send_text(json.dumps({"speed": 9, "playing": True, "seq": 3}))
+        msg = json.loads(ws.receive_text())
+        while "ack" not in msg:
+            msg = json.loads(ws.receive_text())
+        assert (msg["speed"], msg["playing"]) == (2.0, True) and session.playing
+        ws.send_text(json.dumps({"playing": False, "seq": 4}))
+        while "ack" not in (msg := json.loads(ws.receive_text())):
+            pass
+        assert msg["playing"] is False and not session.playing
     assert page_to_viser < 0.05 and viser_to_page < 0.05, (page_to_viser, viser_to_page)
     assert client.delete(f"/api/replay/sessions/{sid}").json() == {"closed": sid}
     assert client.get(f"/api/replay/sessions/{sid}").status_code == 404

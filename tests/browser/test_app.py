@@ -140,6 +140,15 @@ def test_an_annotator_cannot_see_lead_pages(locked_server, page, tmp_path):
 
 
 def test_a_lead_sees_the_dashboard_and_downloads_a_model(model_server, page, tmp_path):
+    import json
+    import sqlite3
+    # a finished look-ahead sweep's record (training three models would take minutes)
+    points = [{"x_ms": x, "full": {s: {"precision": 0.9 - x / 4000, "recall": 0.8 - x / 3000,
+                                       "f": 0.84 - x / 3500} for s in ("stratified", "grouped")},
+               "features": 440, "ablated": None} for x in (0, 360, 720)]
+    with sqlite3.connect(tmp_path / "data" / "annotations.db") as con:
+        con.execute("INSERT INTO experiments (kind, job_id, preset, points, created_at) VALUES "
+                    "('lookahead', NULL, 'fast', ?, '2026-12-14T00:00:00Z')", [json.dumps(points)])
     page.goto(f"{model_server}/dashboard.html")
     page.wait_for_selector("body[data-ready=true]")
     assert "%" in page.locator("[data-card='effort reduction'] b").inner_text()
@@ -150,6 +159,9 @@ def test_a_lead_sees_the_dashboard_and_downloads_a_model(model_server, page, tmp
     assert "active" in page.locator("#models tbody tr").inner_text()
     assert page.locator("#pr canvas").count() >= 1
     assert int(page.locator("#importance").get_attribute("data-channels")) >= 36
+    sweep = page.locator("figure[data-experiment=lookahead]")
+    assert sweep.locator("canvas").count() >= 1 and "look-ahead" in sweep.inner_text()
+    assert "recall" in sweep.locator(".u-legend").inner_text()
     with page.expect_download() as info:
         page.click("#downloads a[data-fmt=onnx]")
     path = tmp_path / info.value.suggested_filename
