@@ -40,29 +40,42 @@ def next_item(db: sqlite_utils.Database, *, annotator: str, order: str = "score"
     if order not in ORDERS:
         raise BadRequest(f"order {order!r} is not one of {', '.join(ORDERS)}")
     now = time.time()
-    with transaction(db):
-        row = db.execute(
-            f"""SELECT i.id, i.run_id, i.start_ns, i.end_ns FROM items i JOIN runs r ON r.id = i.run_id
-            WHERE i.active = 1 AND (? IS NULL OR i.run_id = ?) AND (? IS NULL OR r.site = ?)
-              AND NOT EXISTS (SELECT 1 FROM leases l WHERE l.item_id = i.id
-                              AND l.expires_at > ? AND l.annotator != ?)
-              AND NOT EXISTS (SELECT 1 FROM current_labels c WHERE {_OVERLAP}
-                              AND (c.annotator = ? OR c.role IN ('lead', 'import')))
-              AND {_LABELLERS} < i.needs_labels
-            ORDER BY EXISTS (SELECT 1 FROM leases l WHERE l.item_id = i.id AND l.annotator = ?
-                             AND l.expires_at > ?) DESC, {ORDERS[order]}
-            LIMIT 1""",
-            [run_id, run_id, site, site, now, annotator, annotator, annotator, now]).fetchone()
+    args = [run_id, run_id, site, site, now, annotator, annotator]
+    # Pick outside the write lock (a read, which WAL lets run beside writers), then claim
+    # inside it after checking the one item again: holding the lock for the whole ordered
+    # search made 20 annotators queue behind each other's searches.
+    for _ in range(5):
+        row = db.execute(f"SELECT i.id, i.run_id, i.start_ns, i.end_ns FROM {_FREE} ORDER BY "
+                         f"EXISTS (SELECT 1 FROM leases l WHERE l.item_id = i.id AND "
+                         f"l.annotator = ? AND l.expires_at > ?) DESC, {ORDERS[order]} LIMIT 1",
+                         [*args, annotator, now]).fetchone()
         if row is None:
             return None
-        db.execute("INSERT INTO leases (item_id, annotator, claimed_at, expires_at) "
-                   "VALUES (?, ?, ?, ?) ON CONFLICT(item_id) DO UPDATE SET annotator = excluded."
-                   "annotator, claimed_at = CASE WHEN leases.annotator = excluded.annotator AND "
-                   "leases.expires_at > ? THEN leases.claimed_at ELSE excluded.claimed_at END, "
-                   "expires_at = excluded.expires_at",
-                   [row[0], annotator, now, now + lease_s, now])
-    return {"id": row[0], "run_id": row[1], "start_ns": row[2], "end_ns": row[3],
-            "lease_expires_at": now + lease_s}
+        with transaction(db):
+            if db.execute(f"SELECT 1 FROM {_FREE} AND i.id = ?", [*args, row[0]]).fetchone():
+                _lease(db, row[0], annotator, now, lease_s)
+                return {"id": row[0], "run_id": row[1], "start_ns": row[2], "end_ns": row[3],
+                        "lease_expires_at": now + lease_s}
+    return None
+
+
+# The items an annotator may claim now; parameters: run_id x2, site x2, now, annotator x2.
+_FREE = f"""items i JOIN runs r ON r.id = i.run_id
+    WHERE i.active = 1 AND (? IS NULL OR i.run_id = ?) AND (? IS NULL OR r.site = ?)
+      AND NOT EXISTS (SELECT 1 FROM leases l WHERE l.item_id = i.id
+                      AND l.expires_at > ? AND l.annotator != ?)
+      AND NOT EXISTS (SELECT 1 FROM current_labels c WHERE {_OVERLAP}
+                      AND (c.annotator = ? OR c.role IN ('lead', 'import')))
+      AND {_LABELLERS} < i.needs_labels"""
+
+
+def _lease(db, item_id: int, annotator: str, now: float, lease_s: float) -> None:
+    db.execute("INSERT INTO leases (item_id, annotator, claimed_at, expires_at) "
+               "VALUES (?, ?, ?, ?) ON CONFLICT(item_id) DO UPDATE SET annotator = excluded."
+               "annotator, claimed_at = CASE WHEN leases.annotator = excluded.annotator AND "
+               "leases.expires_at > ? THEN leases.claimed_at ELSE excluded.claimed_at END, "
+               "expires_at = excluded.expires_at",
+               [item_id, annotator, now, now + lease_s, now])
 
 
 def release(db: sqlite_utils.Database, item_id: int, *, annotator: str) -> bool:
