@@ -63,7 +63,7 @@ function people(st) {
 async function adjudication() {
   const { items } = await api("/api/adjudication");
   $("#adjudication").replaceChildren(...items.map((i) => el("li", {},
-    el("a", { href: `/review.html?item=${i.id}` }, `item ${i.id}`), ` run ${i.run_id}: `,
+    el("a", { href: `/review.html?item=${i.id}&adjudicate=1` }, `item ${i.id}`), ` run ${i.run_id}: `,
     i.labels.map((l) => `${l.annotator} says ${l.verdict.replace("_", " ")}`).join(", "))));
   $("#adjudication-empty").hidden = items.length > 0;
 }

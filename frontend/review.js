@@ -12,6 +12,7 @@ const params = new URLSearchParams(location.search);
 const deep = location.pathname.match(/^\/runs\/(\d+)$/);
 const SPEEDS = [0.1, 0.25, 0.5, 1, 1.5, 2];
 const CONTEXT_NS = 2e9;             // a deep link shows t +- 2 s
+let adjudicating = params.get("adjudicate") === "1" && params.get("item") !== null;
 
 const state = { session: null, item: null, data: null, cursor: 0, socket: null, seq: 0,
   label: null, history: [], playing: false, speed: 1, busy: false, timings: [] };
@@ -172,7 +173,15 @@ async function submit() {
   if (state.item) body.item_id = state.item.id;
   else Object.assign(body, { run_id: state.session.run_id, start_ns: state.session.start_ns,
     end_ns: state.session.end_ns });
-  const event = await api("/api/labels", { method: "POST", body: JSON.stringify(body) });
+  // a lead opening a disputed item from the dashboard gives the final verdict
+  const path = adjudicating ? `/api/adjudication/${state.item.id}` : "/api/labels";
+  const event = await api(path, { method: "POST", body: JSON.stringify(body) });
+  if (adjudicating) {
+    adjudicating = false;
+    $("#saved").textContent = `final verdict saved: ${body.verdict.replace("_", " ")}`;
+    location.href = "/dashboard.html";
+    return;
+  }
   state.history.push({ event, item: state.item });
   $("#saved").textContent = `saved: ${body.verdict.replace("_", " ")} (event ${event.id})`;
   const counted = progress();                 // the counters need not hold up the next item
@@ -284,6 +293,7 @@ async function start() {
   } else if (params.get("item")) {
     const id = Number(params.get("item"));
     await show({ item_id: id }, { id });
+    if (adjudicating) $("#what").textContent += " (adjudication: your verdict is final)";
   } else if (params.get("run")) {
     await show({ run_id: Number(params.get("run")), start_ns: Number(params.get("start")),
       end_ns: Number(params.get("end")) }, null);

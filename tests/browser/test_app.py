@@ -204,3 +204,32 @@ def test_the_review_plots_show_the_active_models_p_slip(model_server, page):
     legend = page.locator("[data-plot=traces] .u-legend").inner_text()
     assert "anomaly score" in legend and "p_slip (m0001)" in legend
     assert page.console_errors == []
+
+
+def test_a_lead_adjudicates_a_disputed_item_from_the_dashboard(live_server, queued, page,
+                                                              tmp_path):
+    import sqlite3
+    with sqlite3.connect(tmp_path / "data" / "annotations.db") as con:
+        item = con.execute("SELECT id FROM items WHERE kind = 'anomaly' ORDER BY id").fetchone()[0]
+        con.execute("UPDATE items SET needs_labels = 2 WHERE id = ?", [item])
+    with demo_client(live_server) as api:                  # a lead may act for annotators
+        for who, verdict in (("ann", "slip"), ("bob", "no_slip")):
+            r = api.post("/api/labels", json={"annotator": who, "item_id": item,
+                                               "verdict": verdict})
+            assert r.status_code == 201, r.text
+    page.goto(f"{live_server}/dashboard.html")
+    page.wait_for_selector("body[data-ready=true]")
+    assert "ann says slip, bob says no slip" in page.locator("#adjudication").inner_text()
+    page.click(f"#adjudication a[href*='item={item}&']")
+    assert _wait_item(page) == item
+    assert "adjudication" in page.locator("#what").inner_text()
+    page.keyboard.press("n")
+    page.keyboard.press("Enter")
+    page.wait_for_url("**/dashboard.html")
+    page.wait_for_selector("body[data-ready=true]")
+    assert page.locator("#adjudication-empty").is_visible()
+    with demo_client(live_server) as api:
+        final = [lab for lab in api.get("/api/labels").json()["labels"]
+                 if lab["item_id"] == item and lab["role"] == "lead"]
+    assert [lab["verdict"] for lab in final] == ["no_slip"]
+    assert page.console_errors == []

@@ -36,3 +36,19 @@ def test_ingest_errors_are_shown_as_the_backend_words_them(live_server, page):
     status.wait_for(timeout=30_000)
     assert "no joint-state channel" in status.inner_text()
     assert "/rosout" in status.inner_text()
+
+
+def test_a_log_dropped_on_the_page_is_uploaded(live_server, page, make_mcap):
+    data = make_mcap(400).read_bytes()
+    page.goto(live_server)
+    page.wait_for_selector("body[data-ready=true]")
+    transfer = page.evaluate_handle(
+        "(bytes) => { const dt = new DataTransfer(); "
+        "dt.items.add(new File([new Uint8Array(bytes)], 'dropped.mcap')); return dt; }",
+        list(data))
+    page.dispatch_event("#drop", "dragover", {"dataTransfer": transfer})
+    assert "over" in page.locator("#drop").get_attribute("class")
+    page.dispatch_event("#drop", "drop", {"dataTransfer": transfer})
+    page.wait_for_selector("text=Ingested as run 1", timeout=30_000)
+    assert "dropped.mcap" in page.locator("#runs tbody tr").inner_text()
+    assert page.console_errors == []
