@@ -95,11 +95,15 @@ def _parts(pred, rows: list[np.ndarray]) -> dict[str, float]:
         return float(np.median(out)) * 1e3
 
     last = pred._chans[-1, :36].copy()
-    feeds = [{pred.input: r[None].astype(np.float64)} for r in rows[:300]]
+    feeds = [r[None].astype(np.float64) for r in rows[:300]]
+
+    def forest(k):                  # as the predictor calls it: through its I/O binding
+        pred._row[:] = feeds[k]
+        pred.session.run_with_iobinding(pred._io)
+
     return {"shift + channels": median_ms(lambda k: pred._shift(last)),
             "feature row": median_ms(lambda k: pred._take_row()),
-            "onnx forest": median_ms(lambda k: pred.session.run(pred._out, feeds[k]),
-                                     n=len(feeds))}
+            "onnx forest": median_ms(forest, n=len(feeds))}
 
 
 def robot_side(folder: Path, t: np.ndarray, x: np.ndarray, d: Path) -> np.ndarray:
