@@ -22,3 +22,14 @@ def demo_client(base_url: str):
         r.raise_for_status()
         c.headers["X-CSRF-Token"] = r.json()["csrf"]
         yield c
+
+
+def first_login(page, password: str, new: str = "correct horse battery") -> None:
+    """On the log-in page: log in as admin with the one-time password, then change it."""
+    page.fill("#username", "admin")
+    page.fill("#password", password)
+    page.click("#login button")
+    page.wait_for_selector("#change-section:not([hidden])")
+    page.fill("#new-password", new)
+    page.click("#change button")
+    page.wait_for_selector("body[data-ready=true]")

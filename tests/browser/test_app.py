@@ -5,7 +5,7 @@ import time
 
 import pytest
 
-from browser_helpers import demo_client
+from browser_helpers import demo_client, first_login
 
 
 @pytest.fixture
@@ -173,13 +173,7 @@ def test_a_lead_sees_the_dashboard_and_downloads_a_model(model_server, page, tmp
 def test_the_admin_manages_users_and_reads_the_audit_log(locked_server, page):
     url, once = locked_server
     page.goto(f"{url}/login.html")
-    page.fill("#username", "admin")
-    page.fill("#password", once)
-    page.click("#login button")
-    page.wait_for_selector("#change-section:not([hidden])")
-    page.fill("#new-password", "correct horse battery")
-    page.click("#change button")
-    page.wait_for_selector("body[data-ready=true]")
+    first_login(page, once)
     page.goto(f"{url}/admin.html")
     page.wait_for_selector("body[data-ready=true]")
     page.fill("#new-username", "<b>bob</b>")

@@ -1,5 +1,7 @@
 """Logging in without the demo: the one-time admin password must be changed first."""
 
+from browser_helpers import first_login
+
 
 def test_first_login_changes_the_one_time_password(locked_server, page):
     url, once = locked_server
@@ -10,12 +12,7 @@ def test_first_login_changes_the_one_time_password(locked_server, page):
     page.click("#login button")
     page.wait_for_selector("#status.error")
     assert "wrong username or password" in page.locator("#status").inner_text()
-    page.fill("#password", once)
-    page.click("#login button")
-    page.wait_for_selector("#change-section:not([hidden])")
-    page.fill("#new-password", "correct horse battery")
-    page.click("#change button")
-    page.wait_for_selector("body[data-ready=true]")
+    first_login(page, once)
     assert "admin (admin)" in page.locator("#whoami").inner_text()
     errors = [e for e in page.console_errors if "401" not in e and "403" not in e]
     assert errors == []
