@@ -1,4 +1,4 @@
-import { api, csrfToken } from "/auth.js";
+import { api, csrfToken, waitJob } from "/auth.js";
 import { el, page } from "/nav.js";
 
 // The runs page: upload (drag and drop or the picker) with progress, then the ingest and
@@ -69,15 +69,8 @@ function showProgress(fraction, stage) {
   $("#upload-status").textContent = `${stage} ${(fraction * 100).toFixed(0)}%`;
 }
 
-async function waitForJob(job, what) {
-  while (!["done", "failed", "cancelled"].includes(job.status)) {
-    showProgress(job.progress, `${what}: ${job.stage || job.status}`);
-    await new Promise((r) => setTimeout(r, 300));
-    job = await api(`/api/jobs/${job.id}`);
-  }
-  if (job.status === "failed") throw new Error(job.error.message);
-  if (job.status === "cancelled") throw new Error(`the ${what} job was cancelled`);
-  return job;
+function waitForJob(job, what) {
+  return waitJob(job, (j) => showProgress(j.progress, `${what}: ${j.stage || j.status}`));
 }
 
 async function summary(run, detectJob) {

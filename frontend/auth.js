@@ -19,6 +19,19 @@ export async function api(path, options = {}) {
   return body;
 }
 
+// Poll a job until it ends; onProgress(job) on each look. Resolves to the finished job;
+// a failed or cancelled one rejects with the backend's words.
+export async function waitJob(job, onProgress = () => {}, everyMs = 300) {
+  while (!["done", "failed", "cancelled"].includes(job.status)) {
+    onProgress(job);
+    await new Promise((r) => setTimeout(r, everyMs));
+    job = await api(`/api/jobs/${job.id}`);
+  }
+  if (job.status === "failed") throw new Error(job.error.message);
+  if (job.status === "cancelled") throw new Error(`job ${job.id} (${job.kind}) was cancelled`);
+  return job;
+}
+
 // The user, logging in as the local demo lead where the server allows it (loopback only),
 // else sending the browser to the log-in page.
 export async function ensureLogin() {

@@ -1,5 +1,5 @@
 import uPlot from "/vendor/uPlot.esm.js";
-import { api } from "/auth.js";
+import { api, waitJob } from "/auth.js";
 import { el, fail, page } from "/nav.js";
 
 // Models for leads: versions with their metrics, the active one, downloads in each format,
@@ -113,19 +113,17 @@ async function sweeps() {
   }
 }
 
-async function waitJob(job, box) {
-  while (!["done", "failed", "cancelled"].includes(job.status)) {
-    box.textContent = `job ${job.id}: ${job.stage || job.status} ${(job.progress * 100).toFixed(0)}%`;
-    await new Promise((r) => setTimeout(r, 1000));
-    job = await api(`/api/jobs/${job.id}`);
-  }
-  box.textContent = job.status === "failed" ? job.error.message : `job ${job.id}: ${job.status}`;
+async function follow(job, box) {
+  const done = await waitJob(job, (j) => {
+    box.textContent = `job ${j.id}: ${j.stage || j.status} ${(j.progress * 100).toFixed(0)}%`;
+  }, 1000);
+  box.textContent = `job ${done.id}: done`;
 }
 
 $("#train").addEventListener("click", async () => {
   try {
     const { job } = await api("/api/train", { method: "POST", body: "{}" });
-    await waitJob(job, $("#train-status"));
+    await follow(job, $("#train-status"));
     await list();
   } catch (err) { $("#train-status").textContent = err.message; }
 });
@@ -133,7 +131,7 @@ for (const b of document.querySelectorAll("[data-sweep]")) {
   b.addEventListener("click", async () => {
     try {
       const { job } = await api("/api/experiments", { method: "POST", body: JSON.stringify({ kind: b.dataset.sweep }) });
-      await waitJob(job, $("#sweep-status"));
+      await follow(job, $("#sweep-status"));
       await sweeps();
     } catch (err) { $("#sweep-status").textContent = err.message; }
   });

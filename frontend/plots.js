@@ -40,6 +40,9 @@ export class Plots {
     this.getState = getState;
     this.charts = {};
     this.lines = [];
+    // the toggles outlive an item: the next item's plots are built with them
+    this.legOn = Object.fromEntries(LEGS.map((leg) => [leg, true]));
+    this.kindOn = Object.fromEntries(KINDS.map(([kind]) => [kind, true]));
   }
 
   // data: {t_ns, signals}, traces: {anomaly, p_slip}; t0 the item's start [ns]
@@ -53,7 +56,7 @@ export class Plots {
         for (const j of JOINTS) {
           const name = `${leg}_${j}.${kind}`;
           series.push({ label: name, stroke: LEG_COLORS[leg], dash: DASH[j], width: 1.2,
-            spanGaps: false, show: this.legOn ? this.legOn[leg] : true });
+            spanGaps: false, show: this.legOn[leg] });
           cols.push(data.signals[name] || x.map(() => null));
         }
       }
@@ -82,6 +85,7 @@ export class Plots {
     const box = document.createElement("div");
     box.className = "plot";
     box.dataset.plot = key;
+    box.hidden = this.kindOn[key] === false;
     this.root.appendChild(box);
     const u = new uPlot({
       title, width: this.width, height, series, legend: { show: key === "traces" },
@@ -112,7 +116,7 @@ export class Plots {
   }
 
   setLeg(leg, on) {
-    this.legOn = { ...(this.legOn || { fl: true, fr: true, hl: true, hr: true }), [leg]: on };
+    this.legOn[leg] = on;
     for (const [kind] of KINDS) {
       const u = this.charts[kind];
       if (!u) continue;
@@ -121,6 +125,7 @@ export class Plots {
   }
 
   setKind(kind, on) {
+    this.kindOn[kind] = on;
     const box = this.root.querySelector(`[data-plot="${kind}"]`);
     if (box) box.hidden = !on;
   }

@@ -14,8 +14,8 @@ const SPEEDS = [0.1, 0.25, 0.5, 1, 1.5, 2];
 const CONTEXT_NS = 2e9;             // a deep link shows t +- 2 s
 let adjudicating = params.get("adjudicate") === "1" && params.get("item") !== null;
 
-const state = { session: null, item: null, data: null, cursor: 0, socket: null, seq: 0,
-  label: null, history: [], playing: false, speed: 1, busy: false, timings: [] };
+const state = { session: null, item: null, cursor: 0, socket: null, seq: 0, label: null,
+  history: [], playing: false, speed: 1, busy: false, shown: 0 };
 window.replayState = state;          // for tests and the console
 
 const plots = new Plots($("#plot"), {
@@ -82,7 +82,7 @@ async function openSocket(s) {
   state.socket = new WebSocket(`${proto}://${location.host}/api/replay/sessions/${s.id}/cursor`);
   state.socket.onmessage = (e) => {
     const msg = JSON.parse(e.data);
-    if (msg.source) { state.lastRemote = performance.now(); setCursor(msg.t_ns, false); }
+    if (msg.source) setCursor(msg.t_ns, false);
     if (msg.ack !== undefined && typeof msg.playing === "boolean") {
       state.playing = msg.playing;
       state.speed = msg.speed;
@@ -93,20 +93,20 @@ async function openSocket(s) {
   await new Promise((resolve) => { state.socket.onopen = resolve; });
 }
 
-// target: {item_id} or {run_id, start_ns, end_ns}; item: the item shown (or null)
 function plotData(runId, lo, hi) {
   const q = new URLSearchParams({ start_ns: lo, end_ns: hi, max_points: 1500 });
   return Promise.all([api(`/api/runs/${runId}/signals?${q}`),
     api(`/api/runs/${runId}/traces?start_ns=${lo}&end_ns=${hi}`)]);
 }
 
+// target: {item_id} or {run_id, start_ns, end_ns}; item: the item shown (or null)
 async function show(target, item, cursorAt) {
-  const t0 = performance.now();
   document.body.dataset.ready = "false";
   // An item whose range is known: its plots' data comes while the replay switches (the
   // same context either side as the replay's, which the server clips to the run).
   const early = item && item.start_ns !== undefined && item.run_id !== undefined
     ? plotData(item.run_id, item.start_ns - CONTEXT_NS, item.end_ns + CONTEXT_NS) : null;
+  if (early) early.catch(() => {});   // awaited below; if the switch fails first, not "unhandled"
   const s = state.session
     ? await api(`/api/replay/sessions/${state.session.id}/item`, { method: "POST", body: JSON.stringify(target) })
     : await api("/api/replay/sessions", { method: "POST", body: JSON.stringify(target) });
@@ -122,8 +122,6 @@ async function show(target, item, cursorAt) {
     await openSocket(s);
   }
   const [data, traces] = await (early || plotData(s.run_id, s.start_ns, s.end_ns));
-  state.data = data;
-  state.traces = traces;
   plots.show(data, traces);
   setCursor(cursorAt ?? s.cursor_ns, cursorAt !== undefined);
   $("#what").textContent = item ? `run ${s.run_id}, item ${item.id}` : `run ${s.run_id}`;
@@ -132,10 +130,9 @@ async function show(target, item, cursorAt) {
   $("#status").classList.remove("error");
   showLabel();
   document.body.dataset.itemId = item ? String(item.id) : "";
-  state.timings.push({ item: item && item.id, ms: performance.now() - t0 });
   await new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r)));  // painted
   document.body.dataset.ready = "true";
-  document.body.dataset.shown = String(state.timings.length);
+  document.body.dataset.shown = String(++state.shown);     // bench/ui.py counts items shown
 }
 
 async function nextItem() {

@@ -1,4 +1,4 @@
-import { api, csrfToken } from "/auth.js";
+import { api, waitJob } from "/auth.js";
 import { page } from "/nav.js";
 
 // A run's page: its summary, the deployment replay (p_slip, safe mode, confirmed slips) and
@@ -40,15 +40,15 @@ async function showDeployment() {
 async function deploy() {
   const bar = $("#deploy-progress");
   bar.hidden = false;
-  let { job } = await api(`/api/runs/${runId}/deployment`, { method: "POST", body: "{}" });
-  while (!["done", "failed", "cancelled"].includes(job.status)) {
-    bar.value = job.progress;
-    $("#status").textContent = `deployment replay: ${job.stage || job.status}`;
-    await new Promise((r) => setTimeout(r, 300));
-    job = await api(`/api/jobs/${job.id}`);
+  const { job } = await api(`/api/runs/${runId}/deployment`, { method: "POST", body: "{}" });
+  try {
+    await waitJob(job, (j) => {
+      bar.value = j.progress;
+      $("#status").textContent = `deployment replay: ${j.stage || j.status}`;
+    });
+  } finally {
+    bar.hidden = true;
   }
-  bar.hidden = true;
-  if (job.status !== "done") throw new Error(job.error ? job.error.message : job.status);
   $("#status").textContent = "";
   await showDeployment();
 }

@@ -122,7 +122,8 @@ def test_tokens_revoke_and_annotators_act_as_themselves(settings, db, client, la
     ev = ann.post("/api/labels", json=body).json()
     assert ev["annotator"] == "carol"                      # not who the body claims
     assert client.post("/api/labels", json=body).json()["annotator"] == "mallory"  # a lead may
-    assert ann.get("/api/stats?annotator=mallory").status_code == 200
+    own = ann.get("/api/stats?annotator=mallory").json()     # asks for another's: gets own
+    assert own["annotator"] == "carol" and own["own"]["labels"] == 1 and "per_run" not in own
     ann.delete(f"/api/auth/tokens/{made['id']}")
     robot = TestClient(create_app(settings))
     robot.headers["Authorization"] = f"Bearer {made['token']}"

@@ -1,6 +1,5 @@
 """A decompression bomb is refused before it is expanded."""
 
-import zstandard
 import pytest
 from mcap.writer import CompressionType, Writer
 

@@ -13,7 +13,6 @@ from prepare import models
 from prepare.features import channels, embed
 from prepare.ingest import get_run, load_arrays
 from prepare.predict import PredictorError, SafeMode, SlipPredictor
-from prepare.settings import REPO_ROOT
 
 
 @pytest.fixture

@@ -97,8 +97,9 @@ def test_labels_are_events_and_undo_is_a_new_one(db, items):
     assert a["server_ms"] is not None and b["server_ms"] is None     # the lease ended at a
     assert b["legs"] == ["fl", "hl"]
     assert [c["id"] for c in current_labels(db)] == [b["id"]]
-    u = undo(db, b["id"], annotator="ann")
+    u = undo(db, b["id"], annotator="ann", idempotency_key="undo-1")
     assert u["verdict"] == "undone" and u["undoes"] == b["id"]
+    assert undo(db, b["id"], annotator="ann", idempotency_key="undo-1") == u     # a retry
     assert [c["id"] for c in current_labels(db)] == [a["id"]]     # back to the earlier label
     assert db.execute("SELECT COUNT(*) FROM label_events").fetchone()[0] == 3
     with pytest.raises(Conflict, match="undone already"):

@@ -160,7 +160,7 @@ def token_user(db, token: str) -> dict[str, Any] | None:
         with transaction(db):
             db.execute("UPDATE api_tokens SET last_used_at = ? WHERE id = ?",
                        [now, rows[0]["token_id"]])
-    return _public({k: v for k, v in rows[0].items() if k != "token_used"})
+    return _public(rows[0])
 
 
 def list_tokens(db, user_id: int) -> list[dict[str, Any]]:

@@ -167,16 +167,9 @@ def channels(spec: FeatureSpec, seq: np.ndarray, geo: LegGeometry | None = None)
     return np.column_stack([seq, foot_departure(geo, seq[:, :12], spec.clock_ns)])
 
 
-_COLUMNS: dict[int, tuple[tuple, np.ndarray]] = {}
-
-
 def _column_array(spec: FeatureSpec) -> np.ndarray:
-    """spec.columns as an (F, 2) array, converted once per spec (the predictor's hot path)."""
-    hit = _COLUMNS.get(id(spec.columns))
-    if hit is None or hit[0] is not spec.columns:
-        hit = (spec.columns, np.asarray(spec.columns, dtype=np.int64).reshape(-1, 2))
-        _COLUMNS[id(spec.columns)] = hit
-    return hit[1]
+    """spec.columns as an (F, 2) array of (channel, lag)."""
+    return np.asarray(spec.columns, dtype=np.int64).reshape(-1, 2)
 
 
 def embed(spec: FeatureSpec, chans: np.ndarray, ends: np.ndarray | None = None) -> np.ndarray:

@@ -88,6 +88,14 @@ def test_three_items_labelled_with_the_keyboard_alone(live_server, queued, page)
     with demo_client(live_server) as api:
         labels = api.get("/api/labels").json()["labels"]
     assert [(lab["item_id"], lab["verdict"]) for lab in labels] == [(first, "slip")]
+    # a plot toggled off stays off on the next item
+    page.uncheck("input[data-kind=effort]")
+    page.locator("#what").click()                         # focus off the checkbox: keys again
+    page.keyboard.press("n")
+    page.keyboard.press("Enter")
+    _wait_item(page, second)
+    assert page.locator("[data-plot=effort]").is_hidden()
+    assert page.locator("[data-plot=velocity]").is_visible()
     assert (labels[0]["onset_ns"], labels[0]["offset_ns"]) == (onset, offset) and onset < offset
     assert labels[0]["legs"] == ["fl", "hl"] and labels[0]["client_ms"] > 0
     assert page.console_errors == []

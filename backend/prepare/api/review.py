@@ -123,8 +123,8 @@ def traces(run_id: int, db: DbDep, settings: SettingsDep, start_ns: int, end_ns:
 @router.post("/api/queue/next", summary="Claim the next item to review (with a lease)")
 def queue_next(body: NextIn, request: Request, db: DbDep,
                settings: SettingsDep) -> dict[str, Any]:
-    item = next_item(db, annotator=acting_as(request, body.annotator), order=body.order, run_id=body.run_id,
-                     site=body.site, lease_s=settings.lease_minutes * 60)
+    item = next_item(db, annotator=acting_as(request, body.annotator), order=body.order,
+                     run_id=body.run_id, site=body.site, lease_s=settings.lease_minutes * 60)
     return {"item": item}
 
 
@@ -149,8 +149,9 @@ def post_label(body: LabelBody, request: Request, db: DbDep,
 @router.post("/api/labels/{event_id}/undo", status_code=201, summary="Undo a label event")
 def undo_label(event_id: int, body: UndoIn, request: Request, db: DbDep) -> dict[str, Any]:
     who = acting_as(request, body.annotator)
-    out = undo(db, event_id, annotator=who, idempotency_key=body.idempotency_key)
-    audit(db, request.state.user["username"], "undo", f"event {event_id}", annotator=who)
+    with transaction(db):                  # as for labels: the event and its audit row at once
+        out = undo(db, event_id, annotator=who, idempotency_key=body.idempotency_key)
+        audit(db, request.state.user["username"], "undo", f"event {event_id}", annotator=who)
     return out
 
 
@@ -170,9 +171,10 @@ def adjudicate(item_id: int, body: LabelBody, request: Request, db: DbDep,
     body.item_id = item_id
     from prepare._training_jobs import maybe_retrain
     who = acting_as(request, body.annotator)
-    event = submit(db, _label_in(body), annotator=who, role="lead")
-    audit(db, request.state.user["username"], "adjudication", f"item {item_id}",
-          verdict=event["verdict"])
+    with transaction(db):
+        event = submit(db, _label_in(body), annotator=who, role="lead")
+        audit(db, request.state.user["username"], "adjudication", f"item {item_id}",
+              verdict=event["verdict"])
     maybe_retrain(db, settings)
     return event
 

@@ -139,21 +139,16 @@ def _save_scores(settings: Settings, detection_id: int, t_ns, scores) -> None:
 
 def score_trace(db: sqlite_utils.Database, settings: Settings, run_id: int, start_ns: int,
                 end_ns: int) -> dict | None:
-    """The active detection's anomaly score in [start_ns, end_ns): {t_ns, score, threshold}
-    (None when the run has no detection or it predates stored scores)."""
-    rows = list(db.query("SELECT id, params FROM detections WHERE run_id = ? AND active = 1",
-                         [run_id]))
+    """The active detection's anomaly score in [start_ns, end_ns): {t_ns, score} (None when
+    the run has no detection or it predates stored scores)."""
+    rows = list(db.query("SELECT id FROM detections WHERE run_id = ? AND active = 1", [run_id]))
     if not rows or not _scores_path(settings, rows[0]["id"]).exists():
         return None
     with np.load(_scores_path(settings, rows[0]["id"])) as z:
         t, score = z["t_ns"], z["score"]
     lo, hi = np.searchsorted(t, [start_ns, end_ns])
-    items = [r["score"] for r in db.query("SELECT MIN(score) AS score FROM items WHERE "
-                                          "detection_id = ? AND kind = 'anomaly'",
-                                          [rows[0]["id"]])]
     return {"t_ns": t[lo:hi].tolist(),
-            "score": [None if not np.isfinite(v) else round(float(v), 5) for v in score[lo:hi]],
-            "lowest_item_score": items[0] if items else None}
+            "score": [None if not np.isfinite(v) else round(float(v), 5) for v in score[lo:hi]]}
 
 
 def _store(db, run_id, detector, params, frames, frames_in, found) -> Detection:

@@ -23,9 +23,9 @@ from prepare.features import FeatureSpec, channels, embed, history_intact
 from prepare.models._files import FILES, load_skops, sha256, write
 from prepare.settings import REPO_ROOT, Settings
 
-__all__ = ["FILES", "active_model", "p_slip_trace", "code_version", "export", "get_model", "list_models",
-           "load_model", "model_dir", "promote", "rank_items", "register", "rollback",
-           "sha256"]
+__all__ = ["FILES", "active_model", "code_version", "export", "get_model", "list_models",
+           "load_model", "model_dir", "p_slip_trace", "promote", "rank_items", "register",
+           "rollback", "sha256"]
 
 _JSON = ("params", "metrics", "spec", "runs", "files")
 
@@ -151,13 +151,14 @@ def export(db: sqlite_utils.Database, settings: Settings, ref: str | int, fmt: s
 
 
 def load_model(settings: Settings, model: dict[str, Any]):
-    """(scikit-learn model, FeatureSpec) of a registered version."""
+    """(scikit-learn model, FeatureSpec) of a registered version. Kept for the next call
+    (a version's files never change; the review page asks for p_slip on every item)."""
     path = model_dir(settings, model["version"]) / FILES["skops"]
-    return load_skops(path), FeatureSpec.from_dict(model["spec"])
+    return _load(str(path), path.stat().st_mtime_ns, json.dumps(model["spec"]))
 
 
 @functools.lru_cache(maxsize=4)
-def _cached_model(path: str, mtime_ns: int, spec_json: str):
+def _load(path: str, mtime_ns: int, spec_json: str):
     return load_skops(Path(path)), FeatureSpec.from_dict(json.loads(spec_json))
 
 
@@ -173,8 +174,7 @@ def p_slip_trace(db: sqlite_utils.Database, settings: Settings, run_id: int, sta
     if not rows:
         return None
     model = _row(rows[0])
-    path = model_dir(settings, model["version"]) / FILES["skops"]
-    est, spec = _cached_model(str(path), path.stat().st_mtime_ns, json.dumps(model["spec"]))
+    est, spec = load_model(settings, model)
     t, valid, seq = model_sequence(settings, get_run(db, run_id))
     lo, hi = (int(v) for v in np.searchsorted(t, [start_ns, end_ns]))
     first = max(0, lo - spec.history - 1)           # the history the first row needs

@@ -94,7 +94,6 @@ class SlipPredictor:
         self._idx = last_row_index(self.spec, len(self._chans))
         self._row32 = np.empty(len(self._idx), np.float32)
         self._row = np.empty((1, len(self._idx)), np.float64)
-        self._out = [o.name for o in session.get_outputs()][1:2] or None
         self._io = self._bind(session)
         self.dropped = 0
         self._last = self._next_tick = None
@@ -191,10 +190,7 @@ class SlipPredictor:
 
     def _bind(self, session):
         """Bind the feature row and the outputs to numpy buffers once: a call then copies and
-        allocates nothing (0.032 -> 0.021 ms a row for the 200-tree forest). None for a
-        session without I/O binding."""
-        if not hasattr(session, "io_binding"):
-            return None
+        allocates nothing (0.032 -> 0.021 ms a row for the 200-tree forest)."""
         from onnxruntime import OrtValue
 
         outs = session.get_outputs()
@@ -209,11 +205,8 @@ class SlipPredictor:
     def _predict(self) -> float | None:
         if not self._take_row():
             return None
-        if self._io is not None:
-            self.session.run_with_iobinding(self._io)
-            return float(self._probs[0, 1])
-        out = self.session.run(self._out, {self.input: self._row})
-        return float(out[-1][0, 1])
+        self.session.run_with_iobinding(self._io)
+        return float(self._probs[0, 1])
 
     def features(self) -> np.ndarray:
         """The feature row of the newest tick, (F,) float32 (all NaN while not ready)."""

@@ -122,20 +122,28 @@ def _lease_ms(db, item_id: int | None, annotator: str) -> int | None:
 
 def undo(db: sqlite_utils.Database, event_id: int, *, annotator: str,
          idempotency_key: str | None = None) -> dict[str, Any]:
-    """Take back one of the annotator's own label events (a new 'undone' event)."""
-    target = get_event(db, event_id)
-    if target["annotator"] != annotator:
-        raise Conflict(f"label event {event_id} is {target['annotator']}'s, not {annotator}'s")
-    if target["verdict"] == "undone":
-        raise Conflict(f"label event {event_id} is an undo itself")
-    if db.execute("SELECT 1 FROM label_events WHERE undoes = ?", [event_id]).fetchone():
-        raise Conflict(f"label event {event_id} has been undone already")
-    cur = db.execute(
-        "INSERT INTO label_events (run_id, item_id, start_ns, end_ns, verdict, annotator, role, "
-        "undoes, idempotency_key, created_at) VALUES (?, ?, ?, ?, 'undone', ?, ?, ?, ?, ?)",
-        [target["run_id"], target["item_id"], target["start_ns"], target["end_ns"], annotator,
-         target["role"], event_id, idempotency_key, utcnow()])
-    return get_event(db, int(cur.lastrowid))
+    """Take back one of the annotator's own label events (a new 'undone' event); a repeated
+    idempotency key returns the first undo unchanged."""
+    with transaction(db):       # the checks and the insert at once: two undos cannot both pass
+        if idempotency_key:
+            again = list(db.query("SELECT * FROM label_events WHERE idempotency_key = ?",
+                                  [idempotency_key]))
+            if again:
+                return event_dict(again[0])
+        target = get_event(db, event_id)
+        if target["annotator"] != annotator:
+            raise Conflict(f"label event {event_id} is {target['annotator']}'s, not "
+                           f"{annotator}'s")
+        if target["verdict"] == "undone":
+            raise Conflict(f"label event {event_id} is an undo itself")
+        if db.execute("SELECT 1 FROM label_events WHERE undoes = ?", [event_id]).fetchone():
+            raise Conflict(f"label event {event_id} has been undone already")
+        cur = db.execute(
+            "INSERT INTO label_events (run_id, item_id, start_ns, end_ns, verdict, annotator, "
+            "role, undoes, idempotency_key, created_at) VALUES (?, ?, ?, ?, 'undone', ?, ?, ?, "
+            "?, ?)", [target["run_id"], target["item_id"], target["start_ns"], target["end_ns"],
+                      annotator, target["role"], event_id, idempotency_key, utcnow()])
+        return get_event(db, int(cur.lastrowid))
 
 
 def event_dict(row: dict[str, Any]) -> dict[str, Any]:

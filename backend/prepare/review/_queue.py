@@ -30,7 +30,6 @@ _OVERLAP = ("c.run_id = i.run_id AND c.start_ns < i.end_ns AND c.end_ns > i.star
             "c.start_ns > i.start_ns - (SELECT COALESCE(MAX(end_ns - start_ns), 0) "
             "FROM label_events)")
 _LABELLERS = f"(SELECT COUNT(DISTINCT c.annotator) FROM current_labels c WHERE {_OVERLAP})"
-_FINAL = f"EXISTS (SELECT 1 FROM current_labels c WHERE {_OVERLAP} AND c.role IN ('lead', 'import'))"
 
 
 def next_item(db: sqlite_utils.Database, *, annotator: str, order: str = "score",
@@ -44,19 +43,19 @@ def next_item(db: sqlite_utils.Database, *, annotator: str, order: str = "score"
     # Pick outside the write lock (a read, which WAL lets run beside writers), then claim
     # inside it after checking the one item again: holding the lock for the whole ordered
     # search made 20 annotators queue behind each other's searches.
-    for _ in range(5):
-        row = db.execute(f"SELECT i.id, i.run_id, i.start_ns, i.end_ns FROM {_FREE} ORDER BY "
-                         f"EXISTS (SELECT 1 FROM leases l WHERE l.item_id = i.id AND "
-                         f"l.annotator = ? AND l.expires_at > ?) DESC, {ORDERS[order]} LIMIT 1",
-                         [*args, annotator, now]).fetchone()
+    pick = (f"SELECT i.id, i.run_id, i.start_ns, i.end_ns FROM {_FREE} ORDER BY EXISTS (SELECT "
+            f"1 FROM leases l WHERE l.item_id = i.id AND l.annotator = ? AND l.expires_at > ?) "
+            f"DESC, {ORDERS[order]} LIMIT 1")
+    for _ in range(3):
+        row = db.execute(pick, [*args, annotator, now]).fetchone()
         if row is None:
             return None
         with transaction(db):
             if db.execute(f"SELECT 1 FROM {_FREE} AND i.id = ?", [*args, row[0]]).fetchone():
-                _lease(db, row[0], annotator, now, lease_s)
-                return {"id": row[0], "run_id": row[1], "start_ns": row[2], "end_ns": row[3],
-                        "lease_expires_at": now + lease_s}
-    return None
+                return _claim(db, row, annotator, now, lease_s)
+    with transaction(db):       # lost three races: search where nobody can overtake
+        row = db.execute(pick, [*args, annotator, now]).fetchone()
+        return None if row is None else _claim(db, row, annotator, now, lease_s)
 
 
 # The items an annotator may claim now; parameters: run_id x2, site x2, now, annotator x2.
@@ -69,13 +68,15 @@ _FREE = f"""items i JOIN runs r ON r.id = i.run_id
       AND {_LABELLERS} < i.needs_labels"""
 
 
-def _lease(db, item_id: int, annotator: str, now: float, lease_s: float) -> None:
+def _claim(db, row, annotator: str, now: float, lease_s: float) -> dict[str, Any]:
     db.execute("INSERT INTO leases (item_id, annotator, claimed_at, expires_at) "
                "VALUES (?, ?, ?, ?) ON CONFLICT(item_id) DO UPDATE SET annotator = excluded."
                "annotator, claimed_at = CASE WHEN leases.annotator = excluded.annotator AND "
                "leases.expires_at > ? THEN leases.claimed_at ELSE excluded.claimed_at END, "
                "expires_at = excluded.expires_at",
-               [item_id, annotator, now, now + lease_s, now])
+               [row[0], annotator, now, now + lease_s, now])
+    return {"id": row[0], "run_id": row[1], "start_ns": row[2], "end_ns": row[3],
+            "lease_expires_at": now + lease_s}
 
 
 def release(db: sqlite_utils.Database, item_id: int, *, annotator: str) -> bool:
