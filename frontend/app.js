@@ -101,11 +101,11 @@ async function handle(file) {
     if (done.result.detect_job) {
       detect = await waitForJob(await api(`/api/jobs/${done.result.detect_job}`), "detection");
     }
+    await Promise.all([summary(run, detect), loadRuns()]);
+    // the words last: once they show, the summary and the run list are there too
     showProgress(1, "done");
     status.textContent = `${done.result.existing ? "Already ingested as" : "Ingested as"} run ` +
       `${run.id}: ${run.duration_s.toFixed(1)} s, ${run.signals_present.length} signals`;
-    await summary(run, detect);
-    await loadRuns();
   } catch (err) {
     status.classList.add("error");
     status.textContent = err.message;
