@@ -13,6 +13,7 @@ Run: ``.venv/bin/python bench/predict.py``.
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -55,9 +56,16 @@ def model_folder(d: Path) -> tuple[Path, object]:
     import skops.io
 
     if (OUT / "model" / "card.json").exists():
-        return OUT / "model", skops.io.load(OUT / "pipeline.skops",
-                                           trusted=skops.io.get_untrusted_types(
-                                               file=OUT / "pipeline.skops"))
+        # the cached forest, exported afresh: the benchmark measures today's ONNX export
+        import shutil
+
+        from prepare.models._onnx import to_onnx
+        pipe = skops.io.load(OUT / "pipeline.skops",
+                             trusted=skops.io.get_untrusted_types(file=OUT / "pipeline.skops"))
+        shutil.copy(OUT / "model" / "card.json", d / "card.json")
+        n = len(json.loads((d / "card.json").read_text())["spec"]["columns"])
+        (d / "model.onnx").write_bytes(to_onnx(pipe, n))
+        return d, pipe
     from helpers import label_from_truth
 
     from prepare import models
@@ -94,11 +102,11 @@ def _parts(pred, rows: list[np.ndarray]) -> dict[str, float]:
             out.append(time.perf_counter() - t0)
         return float(np.median(out)) * 1e3
 
-    last = pred._chans[-1, :36].copy()
-    feeds = [r[None].astype(np.float64) for r in rows[:300]]
+    last = pred._buf[pred._w, :36].copy()
+    feeds = [r.astype(pred._in.dtype) for r in rows[:300]]
 
     def forest(k):                  # as the predictor calls it: through its I/O binding
-        pred._row[:] = feeds[k]
+        pred._in[0] = feeds[k]
         pred.session.run_with_iobinding(pred._io)
 
     return {"shift + channels": median_ms(lambda k: pred._shift(last)),

@@ -65,6 +65,32 @@ def test_the_predictor_computes_the_training_features_and_probabilities(exported
     assert checked > 800
 
 
+def test_a_model_exported_with_a_double_input_still_predicts_the_same(exported, tmp_path):
+    # before the scaler was folded into the thresholds, model.onnx took float64 rows and
+    # scaled them itself; robots may still carry such a file
+    import shutil
+
+    from skl2onnx import to_onnx
+    from skl2onnx.common.data_types import DoubleTensorType
+
+    s, db, folder = exported
+    est, spec = models.load_model(s, models.get_model(db, "active"))
+    old = tmp_path / "old"
+    shutil.copytree(folder, old)
+    onx = to_onnx(est, initial_types=[("features", DoubleTensorType([None, len(spec.columns)]))],
+                  options={id(est.steps[-1][1]): {"zipmap": False}})
+    (old / "model.onnx").write_bytes(onx.SerializeToString())
+    new, before = SlipPredictor.load(folder), SlipPredictor.load(old)
+    assert before.session.get_inputs()[0].type == "tensor(double)"
+    a = load_arrays(s.data_dir, get_run(db, 1).sha256)
+    t, x = np.asarray(a["raw_t_ns"]), np.asarray(a["raw_values"])
+    p = [(new.push(int(t[k]), x[k]).p_slip, before.push(int(t[k]), x[k]).p_slip)
+         for k in range(900)]
+    ready = [(a, b) for a, b in p if a is not None]
+    assert len(ready) > 500 and all(b is not None for _, b in ready)
+    assert max(abs(a - b) for a, b in ready) < 1e-5
+
+
 def test_bad_input_is_refused_or_not_ready(exported):
     _, _, folder = exported
     pred = SlipPredictor.load(folder)

@@ -95,11 +95,12 @@ def test_onnx_probabilities_equal_scikit_learn(trained):
     assert spec == result.spec
     sess = ort.InferenceSession(str(folder / "model.onnx"), providers=["CPUExecutionProvider"])
     assert [o.name for o in sess.get_outputs()] == ["label", "probabilities"]
+    assert sess.get_inputs()[0].type == "tensor(float)"          # the float32 feature row
     rng = np.random.default_rng(3)
-    X = rng.normal(size=(500, len(spec.columns)))
+    X = rng.normal(size=(500, len(spec.columns))).astype(np.float32)
     onnx_p = sess.run(None, {"features": X})[1][:, 1]
-    assert np.abs(onnx_p - est.predict_proba(X)[:, 1]).max() < 1e-5
-    assert np.abs(onnx_p - result.model.predict_proba(X)[:, 1]).max() < 1e-5
+    assert np.abs(onnx_p - est.predict_proba(X.astype(np.float64))[:, 1]).max() < 1e-5
+    assert np.abs(onnx_p - result.model.predict_proba(X.astype(np.float64))[:, 1]).max() < 1e-5
 
 
 def test_registry_records_promotes_rolls_back_and_exports(trained, tmp_path):

@@ -1,4 +1,5 @@
-"""A model version's files: ONNX (probabilities, no zipmap), skops (no pickle), a JSON card.
+"""A model version's files: ONNX (the forest on float32 rows, see :mod:`._onnx`), skops
+(no pickle), a JSON card.
 
 Written into a temporary folder beside the final one and renamed into place, so a crash
 never leaves a half-written model behind.
@@ -14,9 +15,9 @@ from pathlib import Path
 from typing import Any
 
 from prepare.db import json_default
+from prepare.models._onnx import to_onnx
 
 FILES = {"onnx": "model.onnx", "skops": "model.skops", "card": "card.json"}
-ONNX_INPUT = "features"
 
 
 def sha256(path: Path) -> str:
@@ -25,19 +26,6 @@ def sha256(path: Path) -> str:
         for block in iter(lambda: f.read(1 << 20), b""):
             h.update(block)
     return h.hexdigest()
-
-
-def to_onnx(model, n_features: int) -> bytes:
-    """scale -> forest as ONNX with a double input (float32 thresholds would flip the odd
-    comparison near a split and break equality with scikit-learn)."""
-    from skl2onnx import to_onnx as convert
-    from skl2onnx.common.data_types import DoubleTensorType
-
-    forest = model.steps[-1][1]
-    onx = convert(model, initial_types=[(ONNX_INPUT, DoubleTensorType([None, n_features]))],
-                  options={id(forest): {"zipmap": False}},
-                  target_opset={"": 17, "ai.onnx.ml": 3})
-    return onx.SerializeToString()
 
 
 def write(folder: Path, model, card: dict[str, Any]) -> dict[str, dict[str, Any]]:

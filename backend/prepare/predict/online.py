@@ -87,13 +87,15 @@ class SlipPredictor:
         self.safe = safe_mode or SafeMode(threshold=card.get("threshold", 0.5))
         self.max_gap_ns = max_gap_ns
         self.n = len(self.spec.channel_names())
-        self._chans = np.full((self.spec.history + 1, self.n), np.nan)
-        self._valid = np.zeros(self.spec.history + 1, bool)
+        # the last L ticks, each written twice (rows w and w + L), so that the window oldest
+        # first is always the contiguous rows w+1 .. w+L: no copy of the history per tick
+        self._len = self.spec.history + 1
+        self._buf = np.full((2 * self._len, self.n), np.nan)
+        self._flat, self._w = self._buf.reshape(-1), self._len - 1
+        self._intact = 0                      # ticks in a row with all 36 values (no gap)
         self._dep = DepartureStep(self.geo, self.spec.clock_ns) if self.spec.kinematic else None
-        # the feature row, taken straight from the ring buffer; float32 as in training
-        self._idx = last_row_index(self.spec, len(self._chans))
-        self._row32 = np.empty(len(self._idx), np.float32)
-        self._row = np.empty((1, len(self._idx)), np.float64)
+        self._idx = last_row_index(self.spec, self._len)
+        self._row32 = np.empty(len(self._idx), np.float32)    # float32, as in training
         self._io = self._bind(session)
         self.dropped = 0
         self._last = self._next_tick = None
@@ -158,12 +160,12 @@ class SlipPredictor:
         ticks = range(self._next_tick, t_ns + 1, clock)
         self._next_tick = ticks[-1] + clock
         gap = t_ns - t0 > self.max_gap_ns
-        if len(ticks) >= len(self._chans):               # a long gap: the whole history goes
-            self._chans[:] = np.nan
-            self._valid[:] = False
+        if len(ticks) >= self._len:                      # a long gap: the whole history goes
+            self._buf[:] = np.nan
+            self._intact = 0
             if self._dep:
                 self._dep.reset()
-            ticks = ticks[-len(self._chans):]
+            ticks = ticks[-self._len:]
         for tk in ticks:
             exact = tk == t_ns
             row = x if exact else (np.full(36, np.nan) if gap or t_ns == t0 else
@@ -172,32 +174,38 @@ class SlipPredictor:
         return len(ticks)
 
     def _shift(self, row: np.ndarray) -> None:
-        self._valid[:-1] = self._valid[1:]
-        self._valid[-1] = np.isfinite(row).all()
-        self._chans[:-1] = self._chans[1:]
-        self._chans[-1, :36] = row
+        w = self._w = (self._w + 1) % self._len
+        self._intact = self._intact + 1 if np.isfinite(row).all() else 0
+        new = self._buf[w]
+        new[:36] = row
         if self._dep:
-            self._chans[-1, 36:] = self._dep.step(row)
+            new[36:] = self._dep.step(row)
+        self._buf[w + self._len] = new
 
     def _take_row(self) -> bool:
-        """The newest tick's feature row into ``self._row``; False while not ready."""
+        """The newest tick's feature row into ``self._row32``; False while not ready."""
         # training used only ticks whose whole history was valid, whatever lags it kept
-        if not self._valid[-self.spec.history:].all():
+        if self._intact < self.spec.history:
             return False
-        np.take(self._chans, self._idx, out=self._row32)
-        self._row[0] = self._row32
+        start = (self._w + 1) * self.n
+        np.take(self._flat[start:start + self._len * self.n], self._idx, out=self._row32)
         return bool(np.isfinite(self._row32).all())
 
     def _bind(self, session):
-        """Bind the feature row and the outputs to numpy buffers once: a call then copies and
-        allocates nothing (0.032 -> 0.021 ms a row for the 200-tree forest)."""
+        """Bind the model's input and outputs to numpy buffers once: a call then copies and
+        allocates nothing. Models exported before the forest took float32 rows (a double
+        input with the scaler in the graph) get a float64 copy of the row."""
         from onnxruntime import OrtValue
 
         outs = session.get_outputs()
+        double = session.get_inputs()[0].type == "tensor(double)"
+        self._in = np.empty((1, len(self._idx)), np.float64 if double else np.float32)
+        if not double:
+            self._row32 = self._in[0]                    # take writes straight into the input
         self._label = np.zeros((1,), np.int64)
         self._probs = np.zeros((1, 2), np.float32)
         io = session.io_binding()
-        io.bind_ortvalue_input(self.input, OrtValue.ortvalue_from_numpy(self._row))
+        io.bind_ortvalue_input(self.input, OrtValue.ortvalue_from_numpy(self._in))
         io.bind_ortvalue_output(outs[0].name, OrtValue.ortvalue_from_numpy(self._label))
         io.bind_ortvalue_output(outs[1].name, OrtValue.ortvalue_from_numpy(self._probs))
         return io
@@ -205,6 +213,8 @@ class SlipPredictor:
     def _predict(self) -> float | None:
         if not self._take_row():
             return None
+        if self._in.dtype == np.float64:
+            self._in[0] = self._row32
         self.session.run_with_iobinding(self._io)
         return float(self._probs[0, 1])
 

@@ -1,0 +1,93 @@
+"""The deployable model as ONNX: the forest alone, on the float32 feature row.
+
+The pipeline is scale -> forest, and the scaler is there only for SVMSMOTE's distances: a
+tree compares one scaled feature with a threshold, and scaling is monotonic, so every
+comparison can be moved back onto the unscaled feature. scikit-learn decides a split as
+``float32((float64(x) - mean) / scale) <= threshold`` (the scaler in float64, the tree casts
+to float32 and compares against a float64 threshold). That is a non-decreasing function of
+``x``, so for each split there is one largest float32 ``t`` with the same answer for every
+float32 ``x``: ``x <= t``. :func:`fold_thresholds` finds it, so the ONNX forest takes the very
+branches scikit-learn takes, with no Sub/Div nodes and no float64 copy of the row on the
+robot (and none of the flips that rounding a float64 threshold to float32 would cause).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+ONNX_INPUT = "features"
+
+
+def _decide(x32: np.ndarray, mean: np.ndarray, scale: np.ndarray,
+            thr: np.ndarray) -> np.ndarray:
+    """scikit-learn's split decision on float32 values ``x32`` (the pipeline fed float64)."""
+    # float32 against a float64 threshold compares in float64, as the tree's Cython does
+    # (a Python float threshold would make numpy compare in float32)
+    with np.errstate(over="ignore"):                      # a huge x / a tiny scale: inf
+        z = ((np.asarray(x32, np.float32).astype(np.float64) - mean) / scale).astype(np.float32)
+    return z <= np.asarray(thr, np.float64)
+
+
+def fold_thresholds(thr: np.ndarray, mean: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """(K,) float32: for split k, the largest float32 ``t`` such that, for every float32 x,
+    ``x <= t`` exactly when scikit-learn sends x left (``thr`` float64 on the scaled
+    feature, ``mean`` and ``scale`` the scaler's for that feature, ``scale > 0``)."""
+    thr, mean, scale = (np.asarray(a, np.float64) for a in (thr, mean, scale))
+    # bisect over the float32 values in order (as integers); one scaled ulp can span many
+    # unscaled ones, so stepping an ulp at a time from thr * scale + mean may take thousands
+    lo = np.full(thr.shape, _key(np.float32(-np.inf)) - 1)      # "goes left" sentinel
+    hi = np.full(thr.shape, _key(np.float32(np.inf)) + 1)       # "goes right" sentinel
+    while (hi - lo > 1).any():
+        mid = (lo + hi) // 2
+        left = _decide(_value(np.clip(mid, lo + 1, hi - 1)), mean, scale, thr)
+        left |= hi - lo <= 1                                  # settled: keep lo
+        lo, hi = np.where(left, mid, lo), np.where(left, hi, mid)
+    return _value(np.maximum(lo, _key(np.float32(-np.inf))))
+
+
+def _key(x) -> np.ndarray:
+    """float32 -> int64 in the same order (-0.0 and 0.0 both 0)."""
+    b = np.asarray(x, np.float32).view(np.int32).astype(np.int64)
+    return np.where(b >= 0, b, -(b & 0x7FFFFFFF))
+
+
+def _value(k: np.ndarray) -> np.ndarray:
+    k = np.asarray(k, np.int64)
+    b = np.where(k >= 0, k, (-k) | 0x80000000).astype(np.uint32)
+    return b.view(np.float32)
+
+
+def to_onnx(model, n_features: int) -> bytes:
+    """A fitted scale -> forest pipeline (or a bare forest) as ONNX: input ``features``
+    (N, n_features) float32, outputs ``label`` (N,) and ``probabilities`` (N, 2)."""
+    from skl2onnx import to_onnx as convert
+    from skl2onnx.common.data_types import FloatTensorType
+
+    forest = model.steps[-1][1] if hasattr(model, "steps") else model
+    scaler = model.steps[0][1] if hasattr(model, "steps") and len(model.steps) > 1 else None
+    onx = convert(forest, initial_types=[(ONNX_INPUT, FloatTensorType([None, n_features]))],
+                  options={id(forest): {"zipmap": False}},
+                  target_opset={"": 17, "ai.onnx.ml": 3})
+    [node] = [n for n in onx.graph.node if n.op_type == "TreeEnsembleClassifier"]
+    _fold_node(node, forest, n_features, scaler)
+    return onx.SerializeToString()
+
+
+def _fold_node(node, forest, n_features: int, scaler) -> None:
+    attrs = {a.name: a for a in node.attribute}
+    trees, ids = np.array(attrs["nodes_treeids"].ints), np.array(attrs["nodes_nodeids"].ints)
+    feature = np.array(attrs["nodes_featureids"].ints)
+    branch = np.array([m != b"LEAF" for m in attrs["nodes_modes"].strings])
+    if any(m not in (b"LEAF", b"BRANCH_LEQ") for m in attrs["nodes_modes"].strings):
+        raise ValueError("expected a forest of x <= t splits (BRANCH_LEQ) from skl2onnx")
+    thr = np.zeros(len(ids))
+    for k, est in enumerate(forest.estimators_):
+        here = trees == k
+        thr[here] = est.tree_.threshold[ids[here]]
+    mean = np.zeros(n_features) if scaler is None or scaler.mean_ is None else scaler.mean_
+    scale = np.ones(n_features) if scaler is None or scaler.scale_ is None else scaler.scale_
+    values = np.array(attrs["nodes_values"].floats, np.float32)
+    f = feature[branch]
+    values[branch] = fold_thresholds(thr[branch], mean[f], scale[f])
+    del attrs["nodes_values"].floats[:]
+    attrs["nodes_values"].floats.extend(values.tolist())

@@ -1,0 +1,73 @@
+"""The exported ONNX forest takes scikit-learn's branches exactly, on float32 rows."""
+
+import numpy as np
+import onnx
+import onnxruntime as ort
+import pytest
+from hypothesis import given, settings as hsettings, strategies as st
+from sklearn.ensemble import RandomForestClassifier
+from sklearn.pipeline import Pipeline
+from sklearn.preprocessing import StandardScaler
+
+from prepare.models import _onnx
+from prepare.models._onnx import fold_thresholds, to_onnx
+
+F32 = st.floats(width=32, allow_nan=False, allow_infinity=False)
+
+
+@hsettings(max_examples=300, deadline=None)
+@given(thr=st.floats(-1e6, 1e6), mean=st.floats(-1e4, 1e4),
+       scale=st.floats(1e-6, 1e6), probe=F32)
+def test_the_folded_threshold_is_the_exact_border(thr, mean, scale, probe):
+    [t] = fold_thresholds(np.array([thr]), np.array([mean]), np.array([scale]))
+    decide = lambda x: _onnx._decide(np.array([x], np.float32), mean, scale, thr)[0]
+    assert decide(t) and not decide(np.nextafter(t, np.float32(np.inf)))
+    assert decide(probe) == (np.float32(probe) <= t)        # any float32: the same answer
+
+
+@pytest.fixture(scope="module")
+def forest():
+    rng = np.random.default_rng(5)
+    # features on very different scales and offsets: one scaled ulp spans many raw ones
+    X = (rng.normal(size=(600, 8)) * np.logspace(-3, 3, 8) + np.linspace(-50, 50, 8))
+    X = X.astype(np.float32)
+    z = (X - X.mean(axis=0)) / X.std(axis=0)
+    y = (z[:, 0] + z[:, 5] + z[:, 7] + rng.normal(size=600) > 0).astype(int)
+    pipe = Pipeline([("scale", StandardScaler()),
+                     ("forest", RandomForestClassifier(n_estimators=30, random_state=0))])
+    return pipe.fit(X.astype(np.float64), y)
+
+
+def _borderline_rows(onx: bytes, pipe, n: int = 3000) -> np.ndarray:
+    """Rows whose features sit on a split's folded threshold or one float32 above it."""
+    [node] = [x for x in onnx.load_from_string(onx).graph.node
+              if x.op_type == "TreeEnsembleClassifier"]
+    a = {x.name: x for x in node.attribute}
+    values = np.array(a["nodes_values"].floats, np.float32)
+    feats = np.array(a["nodes_featureids"].ints)
+    branch = np.flatnonzero([m != b"LEAF" for m in a["nodes_modes"].strings])
+    rng = np.random.default_rng(9)
+    rows = np.tile(pipe.named_steps["scale"].mean_.astype(np.float32), (n, 1))
+    for r in rows:
+        k = rng.choice(branch, 8)
+        up = rng.random(8) < 0.5
+        r[feats[k]] = np.where(up, np.nextafter(values[k], np.float32(np.inf)), values[k])
+    return rows
+
+
+def test_onnx_equals_scikit_learn_on_borderline_rows(forest, monkeypatch):
+    onx = to_onnx(forest, 8)
+    sess = ort.InferenceSession(onx, providers=["CPUExecutionProvider"])
+    assert [n.op_type for n in onnx.load_from_string(onx).graph.node] == \
+        ["TreeEnsembleClassifier"]                              # no Sub/Div: folded away
+    rows = _borderline_rows(onx, forest)
+    assert len(np.unique(rows)) > 1000                          # many different splits hit
+    want = forest.predict_proba(rows.astype(np.float64))[:, 1]
+    got = sess.run(None, {"features": rows})[1][:, 1]
+    assert np.abs(got - want).max() < 1e-6
+    # the same rows catch thresholds merely rounded onto the raw scale
+    monkeypatch.setattr(_onnx, "fold_thresholds",
+                        lambda thr, m, s: (thr * s + m).astype(np.float32))
+    rounded = ort.InferenceSession(to_onnx(forest, 8), providers=["CPUExecutionProvider"])
+    off = np.abs(rounded.run(None, {"features": rows})[1][:, 1] - want)
+    assert (off > 1e-3).any()
