@@ -38,16 +38,19 @@ from prepare.predict.online import SlipPredictor
 t, x = np.load(sys.argv[1]), np.load(sys.argv[2])
 heavy = [m for m in sys.modules if m.split(".")[0] in ("sklearn", "fastapi", "mujoco")]
 assert not heavy, heavy
-lat = []
+lat, ticked = [], []
 for _ in range(5):
     pred = SlipPredictor.load(sys.argv[3])
     gc.collect()
     for k in range(len(t)):
+        w = pred._w
         t0 = time.perf_counter()
         pred.push(int(t[k]), x[k])
         if k >= 300:                                   # once the history is full
             lat.append(time.perf_counter() - t0)
+            ticked.append(pred._w != w)                # this push completed a model tick
 np.save(sys.argv[4], np.array(lat).reshape(5, -1) * 1e3)
+np.save(sys.argv[5], np.array(ticked).reshape(5, -1))
 """
 
 
@@ -114,14 +117,16 @@ def _parts(pred, rows: list[np.ndarray]) -> dict[str, float]:
             "onnx forest": median_ms(forest, n=len(feeds))}
 
 
-def robot_side(folder: Path, t: np.ndarray, x: np.ndarray, d: Path) -> np.ndarray:
-    """(5, N) per-sample latencies [ms] measured in a fresh, lean process."""
+def robot_side(folder: Path, t: np.ndarray, x: np.ndarray,
+               d: Path) -> tuple[np.ndarray, np.ndarray]:
+    """(5, N) per-sample latencies [ms] measured in a fresh, lean process, and (5, N) bool:
+    the pushes that completed a model-clock tick (the others do no model work)."""
     np.save(d / "t.npy", t)
     np.save(d / "x.npy", x)
     env = os.environ | {"PYTHONPATH": str(ROOT / "backend")}
     subprocess.run([sys.executable, "-c", ROBOT, str(d / "t.npy"), str(d / "x.npy"),
-                    str(folder), str(d / "lat.npy")], check=True, env=env)
-    return np.load(d / "lat.npy")
+                    str(folder), str(d / "lat.npy"), str(d / "ticked.npy")], check=True, env=env)
+    return np.load(d / "lat.npy"), np.load(d / "ticked.npy")
 
 
 def main() -> None:
@@ -135,7 +140,7 @@ def main() -> None:
         sk.named_steps["forest"].set_params(n_jobs=1)
         walk = read_log(simulate(minutes=5, seed=77, out_dir=d, stem="walk").mcap)
         t, x = np.asarray(walk.stamps_ns), np.asarray(walk.values)
-        passes = robot_side(folder, t, x, d)
+        passes, ticked = robot_side(folder, t, x, d)
         pred = SlipPredictor.load(folder)
         rows, ps = [], []
         for k in range(len(t)):
@@ -152,10 +157,11 @@ def main() -> None:
         base_ms = np.array(base) * 1e3
         diff = np.abs(np.array(ps) - sk.predict_proba(np.array(rows, np.float64))[:, 1]).max()
         parts = _parts(pred, rows)
-    report(sk, pred, t, passes, base_ms, parts, diff, len(rows))
+    report(sk, pred, t, (passes, ticked), base_ms, parts, diff, len(rows))
 
 
-def report(sk, pred, t, passes, base_ms, parts, diff, n_rows) -> None:
+def report(sk, pred, t, measured, base_ms, parts, diff, n_rows) -> None:
+    passes, ticked = measured
     lat_ms = passes.ravel()
     trees = sk.named_steps["forest"].n_estimators
     print(f"default model: {trees} trees, {len(pred.spec.columns)} features, "
@@ -164,6 +170,12 @@ def report(sk, pred, t, passes, base_ms, parts, diff, n_rows) -> None:
           f"p99 {np.percentile(lat_ms, 99):.3f} ms   (target p99 <= 0.1 ms; paper 10 ms)")
     print("  p99 of each pass: " + ", ".join(f"{np.percentile(p, 99):.3f}" for p in passes)
           + f" ms; samples over 0.1 ms: {(lat_ms > 0.1).mean():.2%}")
+    # a push without a tick runs a few microseconds of Python and no model: its tail is the
+    # machine's (preemption, a loaded host), not the predictor's
+    idle = lat_ms[~ticked.ravel()]
+    print(f"  pushes with a model tick p99 {np.percentile(lat_ms[ticked.ravel()], 99):.3f} ms; "
+          f"pushes without one (no model work) p50 {np.percentile(idle, 50):.3f} ms, "
+          f"p99 {np.percentile(idle, 99):.3f} ms")
     print(f"scikit-learn predict_proba, 1 row  p50 {np.percentile(base_ms, 50):.3f} ms   "
           f"p99 {np.percentile(base_ms, 99):.3f} ms   (n_jobs=1)")
     print("per model-clock tick: " + ", ".join(f"{k} {v:.3f} ms" for k, v in parts.items()))
