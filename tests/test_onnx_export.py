@@ -25,20 +25,26 @@ def test_the_folded_threshold_is_the_exact_border(thr, mean, scale, probe):
     assert decide(probe) == (np.float32(probe) <= t)        # any float32: the same answer
 
 
-@pytest.fixture(scope="module")
-def forest():
+def _data():
     rng = np.random.default_rng(5)
     # features on very different scales and offsets: one scaled ulp spans many raw ones
     X = (rng.normal(size=(600, 8)) * np.logspace(-3, 3, 8) + np.linspace(-50, 50, 8))
     X = X.astype(np.float32)
     z = (X - X.mean(axis=0)) / X.std(axis=0)
-    y = (z[:, 0] + z[:, 5] + z[:, 7] + rng.normal(size=600) > 0).astype(int)
-    pipe = Pipeline([("scale", StandardScaler()),
-                     ("forest", RandomForestClassifier(n_estimators=30, random_state=0))])
-    return pipe.fit(X.astype(np.float64), y)
+    return X, (z[:, 0] + z[:, 5] + z[:, 7] + rng.normal(size=600) > 0).astype(int)
 
 
-def _borderline_rows(onx: bytes, pipe, n: int = 3000) -> np.ndarray:
+@pytest.fixture(scope="module", params=["scaled", "scaled without mean", "bare forest"])
+def forest(request):
+    X, y = _data()
+    rf = RandomForestClassifier(n_estimators=30, random_state=0)
+    scaler = {"scaled": StandardScaler(), "scaled without mean": StandardScaler(with_mean=False),
+              "bare forest": None}[request.param]
+    model = rf if scaler is None else Pipeline([("scale", scaler), ("forest", rf)])
+    return model.fit(X.astype(np.float64), y)
+
+
+def _borderline_rows(onx: bytes, n: int = 3000) -> np.ndarray:
     """Rows whose features sit on a split's folded threshold or one float32 above it."""
     [node] = [x for x in onnx.load_from_string(onx).graph.node
               if x.op_type == "TreeEnsembleClassifier"]
@@ -47,7 +53,7 @@ def _borderline_rows(onx: bytes, pipe, n: int = 3000) -> np.ndarray:
     feats = np.array(a["nodes_featureids"].ints)
     branch = np.flatnonzero([m != b"LEAF" for m in a["nodes_modes"].strings])
     rng = np.random.default_rng(9)
-    rows = np.tile(pipe.named_steps["scale"].mean_.astype(np.float32), (n, 1))
+    rows = np.tile(_data()[0].mean(axis=0), (n, 1))
     for r in rows:
         k = rng.choice(branch, 8)
         up = rng.random(8) < 0.5
@@ -60,7 +66,7 @@ def test_onnx_equals_scikit_learn_on_borderline_rows(forest, monkeypatch):
     sess = ort.InferenceSession(onx, providers=["CPUExecutionProvider"])
     assert [n.op_type for n in onnx.load_from_string(onx).graph.node] == \
         ["TreeEnsembleClassifier"]                              # no Sub/Div: folded away
-    rows = _borderline_rows(onx, forest)
+    rows = _borderline_rows(onx)
     assert len(np.unique(rows)) > 1000                          # many different splits hit
     want = forest.predict_proba(rows.astype(np.float64))[:, 1]
     got = sess.run(None, {"features": rows})[1][:, 1]
@@ -71,3 +77,13 @@ def test_onnx_equals_scikit_learn_on_borderline_rows(forest, monkeypatch):
     rounded = ort.InferenceSession(to_onnx(forest, 8), providers=["CPUExecutionProvider"])
     off = np.abs(rounded.run(None, {"features": rows})[1][:, 1] - want)
     assert (off > 1e-3).any()
+
+
+def test_only_a_scaler_may_come_before_the_forest():
+    from sklearn.preprocessing import MinMaxScaler
+
+    X, y = _data()
+    pipe = Pipeline([("scale", MinMaxScaler()), ("forest", RandomForestClassifier(
+        n_estimators=2, random_state=0))]).fit(X, y)
+    with pytest.raises(ValueError, match="MinMaxScaler"):
+        to_onnx(pipe, 8)

@@ -63,8 +63,13 @@ def to_onnx(model, n_features: int) -> bytes:
     from skl2onnx import to_onnx as convert
     from skl2onnx.common.data_types import FloatTensorType
 
-    forest = model.steps[-1][1] if hasattr(model, "steps") else model
-    scaler = model.steps[0][1] if hasattr(model, "steps") and len(model.steps) > 1 else None
+    from sklearn.preprocessing import StandardScaler
+
+    steps = [est for _, est in model.steps] if hasattr(model, "steps") else [model]
+    forest, scaler = steps[-1], steps[0] if len(steps) == 2 else None
+    if len(steps) > 2 or (scaler is not None and not isinstance(scaler, StandardScaler)):
+        raise ValueError(f"expected a forest or StandardScaler -> forest, got "
+                         f"{[type(e).__name__ for e in steps]}")
     onx = convert(forest, initial_types=[(ONNX_INPUT, FloatTensorType([None, n_features]))],
                   options={id(forest): {"zipmap": False}},
                   target_opset={"": 17, "ai.onnx.ml": 3})
@@ -84,8 +89,11 @@ def _fold_node(node, forest, n_features: int, scaler) -> None:
     for k, est in enumerate(forest.estimators_):
         here = trees == k
         thr[here] = est.tree_.threshold[ids[here]]
-    mean = np.zeros(n_features) if scaler is None or scaler.mean_ is None else scaler.mean_
-    scale = np.ones(n_features) if scaler is None or scaler.scale_ is None else scaler.scale_
+    mean, scale = np.zeros(n_features), np.ones(n_features)
+    if scaler is not None and scaler.with_mean:
+        mean = scaler.mean_
+    if scaler is not None and scaler.with_std:
+        scale = scaler.scale_
     values = np.array(attrs["nodes_values"].floats, np.float32)
     f = feature[branch]
     values[branch] = fold_thresholds(thr[branch], mean[f], scale[f])
