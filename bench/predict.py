@@ -3,7 +3,8 @@ beside scikit-learn's ``predict_proba`` on the same forest with a single row (th
 measured in the same run), and the equality of their probabilities.
 
 The model: the fast preset's 200-tree forest, trained on a simulated 3-minute walk on ice
-labelled from its ground truth (built once, kept in bench/out/predict-model). Input: a
+labelled from its ground truth (built once, kept in bench/out/predict-model;
+``--train-minutes`` for a longer walk and bigger trees). Input: a
 5-minute walk at 50 Hz; the model clock ticks at 16.7 Hz, so about one push in three
 computes features and runs the forest. The predictor is timed in a fresh process that
 imports only what a robot computer would (numpy, onnxruntime, the predictor module), five
@@ -29,7 +30,6 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
 
-OUT = ROOT / "bench" / "out" / "predict-model"
 
 ROBOT = """
 import gc, sys, time
@@ -54,9 +54,13 @@ np.save(sys.argv[5], np.array(ticked).reshape(5, -1))
 """
 
 
-def model_folder(d: Path) -> tuple[Path, object]:
-    """The exported default model and its scikit-learn pipeline (cached in bench/out)."""
+def model_folder(d: Path, minutes: int) -> tuple[Path, object]:
+    """The exported default model, trained on a simulated walk of ``minutes``, and its
+    scikit-learn pipeline (cached in bench/out)."""
     import skops.io
+
+    OUT = ROOT / "bench" / "out" / ("predict-model" if minutes == 3 else
+                                    f"predict-model-{minutes}min")
 
     if (OUT / "model" / "card.json").exists():
         # the cached forest, exported afresh: the benchmark measures today's ONNX export
@@ -81,7 +85,7 @@ def model_folder(d: Path) -> tuple[Path, object]:
 
     s = Settings(data_dir=d / "data")
     db = connect(s, migrate=True)
-    log = simulate(minutes=3, seed=31, out_dir=d, terrain="ice")
+    log = simulate(minutes=minutes, seed=31, out_dir=d, terrain="ice")
     run = ingest_file(db, s, log.mcap).run
     detect_and_queue(db, s, run.id)
     label_from_truth(db, run.id, log.truth)
@@ -130,13 +134,20 @@ def robot_side(folder: Path, t: np.ndarray, x: np.ndarray,
 
 
 def main() -> None:
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--train-minutes", type=int, default=3,
+                    help="length of the simulated walk the forest learns from (a longer one "
+                         "grows bigger trees; default 3)")
+    minutes = ap.parse_args().train_minutes
     from prepare.ingest import read_log
     from prepare.predict import SlipPredictor
     from prepare.simulate import simulate
 
     with tempfile.TemporaryDirectory() as tmp:
         d = Path(tmp)
-        folder, sk = model_folder(d)
+        folder, sk = model_folder(d, minutes)
         sk.named_steps["forest"].set_params(n_jobs=1)
         walk = read_log(simulate(minutes=5, seed=77, out_dir=d, stem="walk").mcap)
         t, x = np.asarray(walk.stamps_ns), np.asarray(walk.values)
@@ -157,14 +168,16 @@ def main() -> None:
         base_ms = np.array(base) * 1e3
         diff = np.abs(np.array(ps) - sk.predict_proba(np.array(rows, np.float64))[:, 1]).max()
         parts = _parts(pred, rows)
-    report(sk, pred, t, (passes, ticked), base_ms, parts, diff, len(rows))
+    report(sk, pred, t, (passes, ticked), base_ms, parts, diff, len(rows), minutes)
 
 
-def report(sk, pred, t, measured, base_ms, parts, diff, n_rows) -> None:
+def report(sk, pred, t, measured, base_ms, parts, diff, n_rows, minutes) -> None:
     passes, ticked = measured
     lat_ms = passes.ravel()
-    trees = sk.named_steps["forest"].n_estimators
-    print(f"default model: {trees} trees, {len(pred.spec.columns)} features, "
+    forest = sk.named_steps["forest"]
+    nodes = sum(e.tree_.node_count for e in forest.estimators_)
+    print(f"default model: {forest.n_estimators} trees ({nodes:,} nodes, trained on a "
+          f"{minutes}-minute walk), {len(pred.spec.columns)} features, "
           f"{len(t)} samples at 50 Hz, 5 passes")
     print(f"ours: push + p_slip per sample     p50 {np.percentile(lat_ms, 50):.3f} ms   "
           f"p99 {np.percentile(lat_ms, 99):.3f} ms   (target p99 <= 0.1 ms; paper 10 ms)")

@@ -2,6 +2,7 @@
 
 import contextlib
 import shutil
+import time
 
 from prepare.settings import REPO_ROOT
 
@@ -33,3 +34,13 @@ def first_login(page, password: str, new: str = "correct horse battery") -> None
     page.fill("#new-password", new)
     page.click("#change button")
     page.wait_for_selector("body[data-ready=true]")
+
+
+def until(page, js: str, timeout: float = 30.0) -> None:
+    """Poll a JavaScript expression until it is true. Playwright's wait_for_function evaluates
+    its predicate with eval, which the app's Content-Security-Policy forbids (it only works
+    when the predicate is already true at the first look)."""
+    deadline = time.monotonic() + timeout
+    while not page.evaluate(js):
+        assert time.monotonic() < deadline, f"timed out waiting for {js}"
+        time.sleep(0.03)

@@ -5,7 +5,7 @@ import time
 
 import pytest
 
-from browser_helpers import demo_client, first_login
+from browser_helpers import demo_client, first_login, until
 
 
 @pytest.fixture
@@ -24,17 +24,8 @@ def queued(live_server, tmp_path):
     return r.json()["run"]
 
 
-def _until(page, js: str, timeout: float = 30.0) -> None:
-    """Poll a JavaScript expression until it is true. Playwright's wait_for_function evaluates
-    its predicate with eval, which the app's Content-Security-Policy forbids."""
-    deadline = time.monotonic() + timeout
-    while not page.evaluate(js):
-        assert time.monotonic() < deadline, f"timed out waiting for {js}"
-        time.sleep(0.03)
-
-
 def _wait_item(page, not_id=None):
-    _until(page, "document.body.dataset.ready === 'true' && document.body.dataset.itemId "
+    until(page, "document.body.dataset.ready === 'true' && document.body.dataset.itemId "
            f"&& document.body.dataset.itemId !== '{not_id or ''}'")
     return int(page.evaluate("document.body.dataset.itemId"))
 
@@ -46,7 +37,7 @@ def _cursor(page) -> int:
 def _step(page, key: str) -> None:
     before = _cursor(page)
     page.keyboard.press(key)
-    _until(page, f"Number(document.querySelector('#plot').dataset.cursorNs) "
+    until(page, f"Number(document.querySelector('#plot').dataset.cursorNs) "
            f"{'>' if key == 'ArrowRight' else '<'} {before}", 5)
 
 
@@ -75,16 +66,16 @@ def test_three_items_labelled_with_the_keyboard_alone(live_server, queued, page)
     assert page.locator("#verdict").inner_text() == "slip"
     page.keyboard.press("Enter")
     second = _wait_item(page, first)
-    _until(page, "document.querySelector('#reviewed-today').textContent === '1'")
+    until(page, "document.querySelector('#reviewed-today').textContent === '1'")
     # 2: no slip
     page.keyboard.press("n")
     page.keyboard.press("Enter")
     third = _wait_item(page, second)
-    _until(page, "document.querySelector('#reviewed-today').textContent === '2'")
+    until(page, "document.querySelector('#reviewed-today').textContent === '2'")
     # 3: undo the no-slip: its item comes back, the stats go back
     page.keyboard.press("z")
     assert _wait_item(page, third) == second
-    _until(page, "document.querySelector('#reviewed-today').textContent === '1'")
+    until(page, "document.querySelector('#reviewed-today').textContent === '1'")
     with demo_client(live_server) as api:
         labels = api.get("/api/labels").json()["labels"]
     assert [(lab["item_id"], lab["verdict"]) for lab in labels] == [(first, "slip")]

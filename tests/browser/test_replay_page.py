@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from browser_helpers import ARTIFACTS, demo_client
+from browser_helpers import ARTIFACTS, demo_client, until
 
 
 @pytest.fixture
@@ -72,7 +72,7 @@ def test_scrubbing_in_viser_moves_the_page_cursor(live_server, run, page):
     before = int(page.locator("#plot").get_attribute("data-cursor-ns"))
     frame.locator("button:has-text('Frame forward')").click()
     frame.locator("button:has-text('Frame forward')").click()
-    page.wait_for_function(f"window.replayState.cursor > {before}", timeout=5_000)
+    until(page, f"window.replayState.cursor > {before}", timeout=5)
 
 
 def test_two_contexts_replay_two_items_at_once(live_server, run, browser):
