@@ -1,5 +1,5 @@
 import { api, csrfToken, waitJob } from "/auth.js";
-import { el, page } from "/nav.js";
+import { el, fail, page } from "/nav.js";
 
 // The runs page: upload (drag and drop or the picker) with progress, then the ingest and
 // detection jobs' progress, then the run's summary; the run list. Every user-supplied string
@@ -107,8 +107,7 @@ async function handle(file) {
     status.textContent = `${done.result.existing ? "Already ingested as" : "Ingested as"} run ` +
       `${run.id}: ${run.duration_s.toFixed(1)} s, ${run.signals_present.length} signals`;
   } catch (err) {
-    status.classList.add("error");
-    status.textContent = err.message;
+    fail(err, "#upload-status");
   }
 }
 

@@ -27,7 +27,9 @@ async function list() {
 }
 
 async function promote(version) {
-  await api(`/api/models/${version}/promote`, { method: "POST", body: "{}" });
+  try {
+    await api(`/api/models/${version}/promote`, { method: "POST", body: "{}" });
+  } catch (err) { fail(err); }
   await list();
 }
 

@@ -45,9 +45,13 @@ function showLabel() {
   $("#offset").textContent = l.offset === null ? "–" : secs(l.offset);
   $("#legs").replaceChildren(...LEGS.map((leg, k) => el("span",
     { class: l.legs.has(leg) ? "on" : "", dataset: { leg } }, `${k + 1} ${leg.toUpperCase()}`)));
-  $("#playback").textContent = `${state.playing ? "playing" : "paused"} ×${state.speed}`;
+  showPlayback();
   document.body.dataset.verdict = l.verdict || "";
   plots.redrawShading();
+}
+
+function showPlayback() {
+  $("#playback").textContent = `${state.playing ? "playing" : "paused"} ×${state.speed}`;
 }
 
 function setCursor(t, send) {
@@ -87,7 +91,7 @@ async function openSocket(s) {
       state.playing = msg.playing;
       state.speed = msg.speed;
       if (msg.t_ns !== undefined && msg.t_ns !== state.cursor) setCursor(msg.t_ns, false);
-      $("#playback").textContent = `${state.playing ? "playing" : "paused"} ×${state.speed}`;
+      showPlayback();
     }
   };
   await new Promise((resolve) => { state.socket.onopen = resolve; });

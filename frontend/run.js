@@ -1,5 +1,5 @@
 import { api, waitJob } from "/auth.js";
-import { page } from "/nav.js";
+import { fail, page } from "/nav.js";
 
 // A run's page: its summary, the deployment replay (p_slip, safe mode, confirmed slips) and
 // the slip-risk map. User strings go in as text only.
@@ -69,6 +69,5 @@ async function main() {
   document.body.dataset.ready = "true";
 }
 
-const fail = (err) => { $("#status").textContent = err.message; $("#status").classList.add("error"); };
 $("#deploy").addEventListener("click", () => deploy().catch(fail));
 page().then((user) => user && main()).catch(fail);

@@ -27,7 +27,14 @@ def test_traces_give_the_score_and_the_models_p_slip_on_the_model_clock(with_mod
     out = r.json()
     t = np.asarray(load_arrays(settings.data_dir, run.sha256)["model_t_ns"])
     want_t = t[(t >= lo) & (t < hi)].tolist()
-    assert out["anomaly"]["t_ns"] == want_t and len(out["anomaly"]["score"]) == len(want_t)
+    assert out["anomaly"]["t_ns"] == want_t
+    # the stored scores are the detector's: scoring the run again gives the same values
+    from prepare.detect import get_detection, score_arrays
+    _, scores = score_arrays(load_arrays(settings.data_dir, run.sha256),
+                             get_detection(db, 1).detector, run.model_clock_ns)
+    want_s = scores[(t >= lo) & (t < hi)]
+    got_s = np.array([np.nan if v is None else v for v in out["anomaly"]["score"]])
+    assert np.allclose(got_s, want_s, atol=1e-5, equal_nan=True) and np.isfinite(got_s).any()
     p = out["p_slip"]
     assert p["version"] == "m0001" and p["t_ns"] == want_t
     # the same probabilities as the model over the whole run's features
@@ -47,6 +54,7 @@ def test_traces_refuse_a_bad_range_and_say_none_without_a_model(labelled):
     run = get_run(db, 1)
     r = c.get("/api/runs/1/traces", params={"start_ns": run.end_ns, "end_ns": run.start_ns})
     assert r.status_code == 400 and "non-empty" in r.json()["error"]["message"]
+    assert r.json()["error"]["code"] == "bad_request"
     r = c.get("/api/runs/1/traces", params={"start_ns": run.start_ns,
                                             "end_ns": run.start_ns + 11 * 60 * 10**9})
     assert r.status_code == 400 and "10 minutes" in r.json()["error"]["message"]

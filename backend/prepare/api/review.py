@@ -20,7 +20,7 @@ from prepare.api.deps import DbDep, SettingsDep
 from prepare.auth import audit
 from prepare.db import transaction
 from prepare.detect import DEFAULT_DETECTOR, DETECTORS, get_detection
-from prepare.errors import PrepareError
+from prepare.errors import BadRequest, PrepareError
 from prepare.ingest import get_run
 from prepare.review import (
     FORMATS,
@@ -93,7 +93,7 @@ def detect(run_id: int, db: DbDep, body: DetectIn | None = None) -> dict[str, An
     get_run(db, run_id)
     body = body or DetectIn()
     if body.contamination is not None and body.threshold is not None:
-        raise PrepareError("give a contamination or a threshold, not both")
+        raise BadRequest("give a contamination or a threshold, not both")
     job_id = jobs.enqueue(db, "detect", {"run_id": run_id, **body.model_dump(exclude_none=True)})
     return {"job": jobs.get_job(db, job_id)}
 
@@ -113,11 +113,11 @@ def traces(run_id: int, db: DbDep, settings: SettingsDep, start_ns: int, end_ns:
     from prepare.models import p_slip_trace
     run = get_run(db, run_id)
     if not start_ns < end_ns or end_ns - start_ns > MAX_TRACE_NS:
-        raise PrepareError(f"the range [{start_ns}, {end_ns}) must be non-empty and at most "
-                           "10 minutes long")
+        raise BadRequest(f"the range [{start_ns}, {end_ns}) must be non-empty and at most "
+                         "10 minutes long", start_ns=start_ns, end_ns=end_ns)
     start_ns, end_ns = max(start_ns, run.start_ns), min(end_ns, run.end_ns)
     return {"run_id": run_id, "anomaly": score_trace(db, settings, run_id, start_ns, end_ns),
-            "p_slip": p_slip_trace(db, settings, run_id, start_ns, end_ns)}
+            "p_slip": p_slip_trace(db, settings, run, start_ns, end_ns)}
 
 
 @router.post("/api/queue/next", summary="Claim the next item to review (with a lease)")

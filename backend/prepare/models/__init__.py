@@ -162,32 +162,32 @@ def _load(path: str, mtime_ns: int, spec_json: str):
     return load_skops(Path(path)), FeatureSpec.from_dict(json.loads(spec_json))
 
 
-def p_slip_trace(db: sqlite_utils.Database, settings: Settings, run_id: int, start_ns: int,
+def p_slip_trace(db: sqlite_utils.Database, settings: Settings, run, start_ns: int,
                  end_ns: int) -> dict[str, Any] | None:
-    """The active model's p_slip on the model clock in [start_ns, end_ns), for the review
-    page: {version, threshold, t_ns, p_slip (None where the history is incomplete)}. None when
-    no model is active."""
-    from prepare.ingest import get_run
+    """The active model's p_slip on the model clock in [start_ns, end_ns) of ``run`` (a
+    :class:`~prepare.ingest.Run`), for the review page: {version, threshold, t_ns, p_slip
+    (None where the history is incomplete)}. None when no model is active."""
+    from prepare.ingest import load_arrays
     from prepare.train import model_sequence
 
-    rows = list(db.query("SELECT * FROM models WHERE active = 1"))
-    if not rows:
+    model = active_model(db)
+    if model is None:
         return None
-    model = _row(rows[0])
     est, spec = load_model(settings, model)
-    t, valid, seq = model_sequence(settings, get_run(db, run_id))
-    lo, hi = (int(v) for v in np.searchsorted(t, [start_ns, end_ns]))
+    clock = load_arrays(settings.data_dir, run.sha256)["model_t_ns"]
+    lo, hi = (int(v) for v in np.searchsorted(clock, [start_ns, end_ns]))
     first = max(0, lo - spec.history - 1)           # the history the first row needs
-    chans = channels(spec, seq[first:hi])
+    t, valid, seq = model_sequence(settings, run, slice(first, hi))
+    chans = channels(spec, seq)
     ends = np.arange(lo - first, hi - first)
-    ok = history_intact(valid[first:hi], spec.history)[ends]
+    ok = history_intact(valid, spec.history)[ends]
     p = np.full(len(ends), np.nan)
     if ok.any():
         rows_ = embed(spec, chans, ends[ok]).astype(np.float64)
         good = ~np.isnan(rows_).any(axis=1)
         p[np.flatnonzero(ok)[good]] = est.predict_proba(rows_[good])[:, 1]
     return {"version": model["version"], "threshold": model["metrics"].get("threshold", 0.5),
-            "lookahead_ms": model["lookahead_ms"], "t_ns": t[lo:hi].tolist(),
+            "lookahead_ms": model["lookahead_ms"], "t_ns": t[lo - first:].tolist(),
             "p_slip": [None if np.isnan(v) else round(float(v), 4) for v in p]}
 
 

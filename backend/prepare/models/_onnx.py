@@ -39,8 +39,8 @@ def fold_thresholds(thr: np.ndarray, mean: np.ndarray, scale: np.ndarray) -> np.
     hi = np.full(thr.shape, _key(np.float32(np.inf)) + 1)       # "goes right" sentinel
     while (hi - lo > 1).any():
         mid = (lo + hi) // 2
-        left = _decide(_value(np.clip(mid, lo + 1, hi - 1)), mean, scale, thr)
-        left |= hi - lo <= 1                                  # settled: keep lo
+        left = _decide(_value(mid), mean, scale, thr)
+        left |= hi - lo <= 1                                  # settled (mid is lo): keep lo
         lo, hi = np.where(left, mid, lo), np.where(left, hi, mid)
     return _value(np.maximum(lo, _key(np.float32(-np.inf))))
 

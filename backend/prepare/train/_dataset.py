@@ -70,12 +70,15 @@ def label_snapshot(db: sqlite_utils.Database) -> str:
     return hashlib.sha256(json.dumps([ids, top]).encode()).hexdigest()[:16]
 
 
-def model_sequence(settings: Settings, run) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def model_sequence(settings: Settings, run, ticks: slice = slice(None)
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A run's model clock: ticks (M,) ns, valid (M,) and the (M, 36) sequence with NaN rows
-    where the clock falls in a gap, as :func:`prepare.features.channels` expects."""
+    where the clock falls in a gap, as :func:`prepare.features.channels` expects; ``ticks``
+    takes a part of the run (the arrays are memory-mapped: only that part is read)."""
     a = load_arrays(settings.data_dir, run.sha256)
-    t, valid = np.asarray(a["model_t_ns"]), np.asarray(a["model_valid"], bool)
-    return t, valid, np.where(valid[:, None], np.asarray(a["model_values"], float), np.nan)
+    t, valid = np.asarray(a["model_t_ns"][ticks]), np.asarray(a["model_valid"][ticks], bool)
+    return t, valid, np.where(valid[:, None], np.asarray(a["model_values"][ticks], float),
+                              np.nan)
 
 
 def _run_rows(db, settings: Settings, run_id: int, spec: FeatureSpec, items, slips):
