@@ -7,8 +7,11 @@ labelled from its ground truth (built once, kept in bench/out/predict-model;
 ``--train-minutes`` for a longer walk and bigger trees). Input: a
 5-minute walk at 50 Hz; the model clock ticks at 16.7 Hz, so about one push in three
 computes features and runs the forest. The predictor is timed in a fresh process that
-imports only what a robot computer would (numpy, onnxruntime, the predictor module), five
-passes over the walk; the baseline and the equality check run in this process.
+imports only what a robot computer would (numpy, onnxruntime, the predictor module): one
+warm-up pass over the walk (its p99 printed apart), five passes back to back (the figures),
+then 1,000 samples at the walk's own 50 Hz, sleeping and then spinning between samples (what a
+bridge on a live stream sees: the caches have gone cold by the next sample). The baseline and
+the equality check run in this process.
 Run: ``.venv/bin/python bench/predict.py``.
 """
 
@@ -38,19 +41,30 @@ from prepare.predict.online import SlipPredictor
 t, x = np.load(sys.argv[1]), np.load(sys.argv[2])
 heavy = [m for m in sys.modules if m.split(".")[0] in ("sklearn", "fastapi", "mujoco")]
 assert not heavy, heavy
-lat, ticked = [], []
-for _ in range(5):
+
+def replay(paced=None, n=len(t)):
     pred = SlipPredictor.load(sys.argv[3])
     gc.collect()
-    for k in range(len(t)):
+    lat, ticked, start = [], [], None
+    for k in range(n):
+        if paced and k >= 300:                  # the robot's own rate: wait for the sample
+            start = start or time.perf_counter() - (t[k] - t[300]) / 1e9
+            due = start + (t[k] - t[300]) / 1e9
+            while (left := due - time.perf_counter()) > 0:
+                if paced == "sleep":
+                    time.sleep(left)
         w = pred._w
         t0 = time.perf_counter()
         pred.push(int(t[k]), x[k])
         if k >= 300:                                   # once the history is full
             lat.append(time.perf_counter() - t0)
             ticked.append(pred._w != w)                # this push completed a model tick
-np.save(sys.argv[4], np.array(lat).reshape(5, -1) * 1e3)
-np.save(sys.argv[5], np.array(ticked).reshape(5, -1))
+    return np.array(lat) * 1e3, np.array(ticked)
+
+runs = [replay() for _ in range(6)]                    # the first one warms up, reported apart
+runs += [replay("sleep", 1300), replay("spin", 1300)]
+np.savez(sys.argv[4], **{f"lat{i}": r[0] for i, r in enumerate(runs)},
+         **{f"ticked{i}": r[1] for i, r in enumerate(runs)})
 """
 
 
@@ -121,16 +135,19 @@ def _parts(pred, rows: list[np.ndarray]) -> dict[str, float]:
             "onnx forest": median_ms(forest, n=len(feeds))}
 
 
-def robot_side(folder: Path, t: np.ndarray, x: np.ndarray,
-               d: Path) -> tuple[np.ndarray, np.ndarray]:
-    """(5, N) per-sample latencies [ms] measured in a fresh, lean process, and (5, N) bool:
-    the pushes that completed a model-clock tick (the others do no model work)."""
+def robot_side(folder: Path, t: np.ndarray, x: np.ndarray, d: Path) -> dict:
+    """Per-sample latencies [ms] and tick flags (the pushes that completed a model-clock tick;
+    the others do no model work), measured in a fresh, lean process: ``warm-up`` (the first
+    pass, reported apart), ``passes`` (five more, back to back), ``sleep`` and ``spin`` (1,000
+    samples at the log's own 50 Hz, the process sleeping or spinning between them)."""
     np.save(d / "t.npy", t)
     np.save(d / "x.npy", x)
     env = os.environ | {"PYTHONPATH": str(ROOT / "backend")}
     subprocess.run([sys.executable, "-c", ROBOT, str(d / "t.npy"), str(d / "x.npy"),
-                    str(folder), str(d / "lat.npy"), str(d / "ticked.npy")], check=True, env=env)
-    return np.load(d / "lat.npy"), np.load(d / "ticked.npy")
+                    str(folder), str(d / "lat.npz")], check=True, env=env)
+    z = np.load(d / "lat.npz")
+    runs = [(z[f"lat{i}"], z[f"ticked{i}"]) for i in range(8)]
+    return {"warm-up": runs[0], "passes": runs[1:6], "sleep": runs[6], "spin": runs[7]}
 
 
 def main() -> None:
@@ -151,7 +168,7 @@ def main() -> None:
         sk.named_steps["forest"].set_params(n_jobs=1)
         walk = read_log(simulate(minutes=5, seed=77, out_dir=d, stem="walk").mcap)
         t, x = np.asarray(walk.stamps_ns), np.asarray(walk.values)
-        passes, ticked = robot_side(folder, t, x, d)
+        measured = robot_side(folder, t, x, d)
         pred = SlipPredictor.load(folder)
         rows, ps = [], []
         for k in range(len(t)):
@@ -168,27 +185,38 @@ def main() -> None:
         base_ms = np.array(base) * 1e3
         diff = np.abs(np.array(ps) - sk.predict_proba(np.array(rows, np.float64))[:, 1]).max()
         parts = _parts(pred, rows)
-    report(sk, pred, t, (passes, ticked), base_ms, parts, diff, len(rows), minutes)
+    report(sk, pred, t, measured, base_ms, parts, diff, len(rows), minutes)
+
+
+def _p(a: np.ndarray, q: float) -> str:
+    return f"{np.percentile(a, q):.3f}"
 
 
 def report(sk, pred, t, measured, base_ms, parts, diff, n_rows, minutes) -> None:
-    passes, ticked = measured
-    lat_ms = passes.ravel()
+    passes = measured["passes"]
+    lat_ms = np.concatenate([p[0] for p in passes])
+    ticked = np.concatenate([p[1] for p in passes])
     forest = sk.named_steps["forest"]
     nodes = sum(e.tree_.node_count for e in forest.estimators_)
     print(f"default model: {forest.n_estimators} trees ({nodes:,} nodes, trained on a "
           f"{minutes}-minute walk), {len(pred.spec.columns)} features, "
-          f"{len(t)} samples at 50 Hz, 5 passes")
-    print(f"ours: push + p_slip per sample     p50 {np.percentile(lat_ms, 50):.3f} ms   "
-          f"p99 {np.percentile(lat_ms, 99):.3f} ms   (target p99 <= 0.1 ms; paper 10 ms)")
-    print("  p99 of each pass: " + ", ".join(f"{np.percentile(p, 99):.3f}" for p in passes)
-          + f" ms; samples over 0.1 ms: {(lat_ms > 0.1).mean():.2%}")
+          f"{len(t)} samples at 50 Hz, 5 passes back to back after one warm-up pass")
+    print(f"ours: push + p_slip per sample     p50 {_p(lat_ms, 50)} ms   "
+          f"p99 {_p(lat_ms, 99)} ms   (target p99 <= 0.1 ms; paper 10 ms)")
+    print("  p99 of each pass: " + ", ".join(_p(p[0], 99) for p in passes)
+          + f" ms (warm-up pass: {_p(measured['warm-up'][0], 99)}); samples over 0.1 ms: "
+          f"{(lat_ms > 0.1).mean():.2%}")
     # a push without a tick runs a few microseconds of Python and no model: its tail is the
     # machine's (preemption, a loaded host), not the predictor's
-    idle = lat_ms[~ticked.ravel()]
-    print(f"  pushes with a model tick p99 {np.percentile(lat_ms[ticked.ravel()], 99):.3f} ms; "
-          f"pushes without one (no model work) p50 {np.percentile(idle, 50):.3f} ms, "
-          f"p99 {np.percentile(idle, 99):.3f} ms")
+    print(f"  pushes with a model tick p99 {_p(lat_ms[ticked], 99)} ms; pushes without one "
+          f"(no model work) p50 {_p(lat_ms[~ticked], 50)} ms, p99 {_p(lat_ms[~ticked], 99)} ms")
+    # at the log's own rate the caches have gone cold by the next sample (on this VM even
+    # when the process spins between samples), which back-to-back passes do not show
+    for how, doing in (("sleep", "sleeping"), ("spin", "spinning")):
+        lat, tk = measured[how]
+        print(f"  at 50 Hz, {doing} between samples: all p50 {_p(lat, 50)} p99 {_p(lat, 99)} "
+              f"ms; with a tick p50 {_p(lat[tk], 50)} p99 {_p(lat[tk], 99)} ms; without "
+              f"p50 {_p(lat[~tk], 50)} ms")
     print(f"scikit-learn predict_proba, 1 row  p50 {np.percentile(base_ms, 50):.3f} ms   "
           f"p99 {np.percentile(base_ms, 99):.3f} ms   (n_jobs=1)")
     print("per model-clock tick: " + ", ".join(f"{k} {v:.3f} ms" for k, v in parts.items()))

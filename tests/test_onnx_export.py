@@ -10,7 +10,7 @@ from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import StandardScaler
 
 from prepare.models import _onnx
-from prepare.models._onnx import fold_thresholds, to_onnx
+from prepare.models._onnx import fold_thresholds, mirror_threshold, to_onnx
 
 F32 = st.floats(width=32, allow_nan=False, allow_infinity=False)
 
@@ -23,6 +23,14 @@ def test_the_folded_threshold_is_the_exact_border(thr, mean, scale, probe):
     decide = lambda x: _onnx._decide(np.array([x], np.float32), mean, scale, thr)[0]
     assert decide(t) and not decide(np.nextafter(t, np.float32(np.inf)))
     assert decide(probe) == (np.float32(probe) <= t)        # any float32: the same answer
+
+
+@hsettings(max_examples=300, deadline=None)
+@given(t=F32 | st.just(-np.inf), x=F32 | st.sampled_from([np.inf, -np.inf, 0.0, -0.0]))
+def test_the_mirrored_split_is_true_exactly_when_x_goes_right(t, x):
+    [m] = mirror_threshold(np.array([t], np.float32))
+    x = np.float32(x)
+    assert bool(-x <= m) == bool(x > np.float32(t))
 
 
 def _data():
@@ -51,6 +59,9 @@ def _borderline_rows(onx: bytes, n: int = 3000) -> np.ndarray:
     a = {x.name: x for x in node.attribute}
     values = np.array(a["nodes_values"].floats, np.float32)
     feats = np.array(a["nodes_featureids"].ints)
+    mirrored = feats >= 8                    # -x <= t' on the negated copy: x's border is -t'
+    feats[mirrored] -= 8
+    values[mirrored] = -np.nextafter(values[mirrored], np.float32(np.inf))
     branch = np.flatnonzero([m != b"LEAF" for m in a["nodes_modes"].strings])
     rng = np.random.default_rng(9)
     rows = np.tile(_data()[0].mean(axis=0), (n, 1))
@@ -65,7 +76,7 @@ def test_onnx_equals_scikit_learn_on_borderline_rows(forest, monkeypatch):
     onx = to_onnx(forest, 8)
     sess = ort.InferenceSession(onx, providers=["CPUExecutionProvider"])
     assert [n.op_type for n in onnx.load_from_string(onx).graph.node] == \
-        ["TreeEnsembleClassifier"]                              # no Sub/Div: folded away
+        ["Neg", "Concat", "TreeEnsembleClassifier"]             # no Sub/Div: folded away
     rows = _borderline_rows(onx)
     assert len(np.unique(rows)) > 1000                          # many different splits hit
     want = forest.predict_proba(rows.astype(np.float64))[:, 1]
@@ -87,3 +98,20 @@ def test_only_a_scaler_may_come_before_the_forest():
         n_estimators=2, random_state=0))]).fit(X, y)
     with pytest.raises(ValueError, match="MinMaxScaler"):
         to_onnx(pipe, 8)
+
+
+def test_each_splits_busier_child_is_the_one_laid_out_next(forest):
+    """onnxruntime stores a split's false child right after it: that must be the child more
+    training samples reached (so a typical row reads its path in order)."""
+    onx = to_onnx(forest, 8)
+    [node] = [x for x in onnx.load_from_string(onx).graph.node
+              if x.op_type == "TreeEnsembleClassifier"]
+    a = {x.name: np.array(x.ints) for x in node.attribute if x.ints}
+    rf = forest[-1] if hasattr(forest, "steps") else forest
+    mirrored = 0
+    for k, est in enumerate(rf.estimators_):
+        t, here = est.tree_, (a["nodes_treeids"] == k) & (a["nodes_truenodeids"] > 0)
+        busy = t.weighted_n_node_samples
+        assert (busy[a["nodes_falsenodeids"][here]] >= busy[a["nodes_truenodeids"][here]]).all()
+        mirrored += (a["nodes_featureids"][here] >= 8).sum()
+    assert mirrored > 0

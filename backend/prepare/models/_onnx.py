@@ -9,6 +9,14 @@ to float32 and compares against a float64 threshold). That is a non-decreasing f
 float32 ``x``: ``x <= t``. :func:`fold_thresholds` finds it, so the ONNX forest takes the very
 branches scikit-learn takes, with no Sub/Div nodes and no float64 copy of the row on the
 robot (and none of the flips that rounding a float64 threshold to float32 would cause).
+
+onnxruntime lays each tree out depth first with a split's "false" child right after it, so a
+row that keeps going the false way reads the tree in order from memory. :func:`_hot_path_next`
+makes the child that more training samples reached the false one: a split whose left child is
+the busier becomes a split on the negated feature, ``-x <= t'`` with ``t'`` the float32 just
+below ``-t`` (true exactly when ``x > t``, so it goes right), its children swapped. The graph
+negates the row once (Neg, Concat) to feed it. The branches taken are unchanged; a row now
+touches fewer cache lines, which is what a prediction costs when the forest is cold in cache.
 """
 
 from __future__ import annotations
@@ -75,6 +83,8 @@ def to_onnx(model, n_features: int) -> bytes:
                   target_opset={"": 17, "ai.onnx.ml": 3})
     [node] = [n for n in onx.graph.node if n.op_type == "TreeEnsembleClassifier"]
     _fold_node(node, forest, n_features, scaler)
+    _hot_path_next(node, forest, n_features)
+    _feed_negated(onx.graph, n_features)
     return onx.SerializeToString()
 
 
@@ -99,3 +109,49 @@ def _fold_node(node, forest, n_features: int, scaler) -> None:
     values[branch] = fold_thresholds(thr[branch], mean[f], scale[f])
     del attrs["nodes_values"].floats[:]
     attrs["nodes_values"].floats.extend(values.tolist())
+
+
+def mirror_threshold(t: np.ndarray) -> np.ndarray:
+    """(K,) float32 ``t'`` with ``-x <= t'`` exactly when ``x > t``, for every non-NaN float32
+    ``x`` (``t`` finite or -inf)."""
+    return np.nextafter(-np.asarray(t, np.float32), np.float32(-np.inf))
+
+
+def _hot_path_next(node, forest, n_features: int) -> None:
+    """Make each split's busier child (by weighted training samples) its false child."""
+    attrs = {a.name: a for a in node.attribute}
+    trees, ids = np.array(attrs["nodes_treeids"].ints), np.array(attrs["nodes_nodeids"].ints)
+    feature = np.array(attrs["nodes_featureids"].ints)
+    values = np.array(attrs["nodes_values"].floats, np.float32)
+    true, false = np.array(attrs["nodes_truenodeids"].ints), np.array(attrs["nodes_falsenodeids"].ints)
+    flip = np.zeros(len(ids), bool)
+    for k, est in enumerate(forest.estimators_):
+        here = np.flatnonzero(trees == k)
+        t = est.tree_
+        inner = here[t.children_left[ids[here]] >= 0]
+        left, right = t.children_left[ids[inner]], t.children_right[ids[inner]]
+        flip[inner] = t.weighted_n_node_samples[left] > t.weighted_n_node_samples[right]
+    flip &= values < np.inf                  # x <= inf holds for all x: nothing goes right
+    values[flip] = mirror_threshold(values[flip])
+    feature[flip] += n_features
+    true[flip], false[flip] = false[flip], true[flip]
+    for name, new in (("nodes_featureids", feature), ("nodes_truenodeids", true),
+                      ("nodes_falsenodeids", false)):
+        del attrs[name].ints[:]
+        attrs[name].ints.extend(new.tolist())
+    del attrs["nodes_values"].floats[:]
+    attrs["nodes_values"].floats.extend(values.tolist())
+
+
+def _feed_negated(graph, n_features: int) -> None:
+    """The forest reads (row, -row): features j and n_features + j."""
+    from onnx import helper
+
+    both = "features_and_negated"
+    for n in graph.node:
+        n.input[:] = [both if i == ONNX_INPUT else i for i in n.input]
+    head = [helper.make_node("Neg", [ONNX_INPUT], ["negated"], name="negate"),
+            helper.make_node("Concat", [ONNX_INPUT, "negated"], [both], axis=1, name="mirror")]
+    nodes = head + list(graph.node)
+    del graph.node[:]
+    graph.node.extend(nodes)
