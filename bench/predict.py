@@ -48,7 +48,8 @@ def replay(paced=None, n=len(t)):
     lat, ticked, start = [], [], None
     for k in range(n):
         if paced and k >= 300:                  # the robot's own rate: wait for the sample
-            start = start or time.perf_counter() - (t[k] - t[300]) / 1e9
+            if start is None:
+                start = time.perf_counter()
             due = start + (t[k] - t[300]) / 1e9
             while (left := due - time.perf_counter()) > 0:
                 if paced == "sleep":

@@ -84,7 +84,7 @@ def to_onnx(model, n_features: int) -> bytes:
     [node] = [n for n in onx.graph.node if n.op_type == "TreeEnsembleClassifier"]
     _fold_node(node, forest, n_features, scaler)
     _hot_path_next(node, forest, n_features)
-    _feed_negated(onx.graph, n_features)
+    _feed_negated(onx.graph)
     return onx.SerializeToString()
 
 
@@ -123,7 +123,8 @@ def _hot_path_next(node, forest, n_features: int) -> None:
     trees, ids = np.array(attrs["nodes_treeids"].ints), np.array(attrs["nodes_nodeids"].ints)
     feature = np.array(attrs["nodes_featureids"].ints)
     values = np.array(attrs["nodes_values"].floats, np.float32)
-    true, false = np.array(attrs["nodes_truenodeids"].ints), np.array(attrs["nodes_falsenodeids"].ints)
+    true = np.array(attrs["nodes_truenodeids"].ints)
+    false = np.array(attrs["nodes_falsenodeids"].ints)
     flip = np.zeros(len(ids), bool)
     for k, est in enumerate(forest.estimators_):
         here = np.flatnonzero(trees == k)
@@ -143,8 +144,8 @@ def _hot_path_next(node, forest, n_features: int) -> None:
     attrs["nodes_values"].floats.extend(values.tolist())
 
 
-def _feed_negated(graph, n_features: int) -> None:
-    """The forest reads (row, -row): features j and n_features + j."""
+def _feed_negated(graph) -> None:
+    """The forest reads (row, -row): feature j and, negated, feature n_features + j."""
     from onnx import helper
 
     both = "features_and_negated"
