@@ -10,8 +10,10 @@ computes features and runs the forest. The predictor is timed in a fresh process
 imports only what a robot computer would (numpy, onnxruntime, the predictor module): one
 warm-up pass over the walk (its p99 printed apart), five passes back to back (the figures),
 then 1,000 samples at the walk's own 50 Hz, sleeping and then spinning between samples (what a
-bridge on a live stream sees: the caches have gone cold by the next sample). The baseline and
-the equality check run in this process.
+bridge on a live stream sees: the caches have gone cold by the next sample); before the
+passes, one second of a loop that only reads the clock counts the host's stalls. The baseline,
+the equality check and the forest alone in both layouts (ours, and the same export as skl2onnx
+lays it out) run in this process.
 Run: ``.venv/bin/python bench/predict.py``.
 """
 
@@ -62,9 +64,20 @@ def replay(paced=None, n=len(t)):
             ticked.append(pred._w != w)                # this push completed a model tick
     return np.array(lat) * 1e3, np.array(ticked)
 
+def stalls(seconds=1.0):
+    # a loop that only reads the clock: the gaps over 50 us are the host's, not ours
+    pc, gaps = time.perf_counter_ns, []
+    prev = start = pc()
+    while (now := pc()) - start < seconds * 1e9:
+        if now - prev > 50_000:
+            gaps.append(now - prev)
+        prev = now
+    return np.array(gaps, float) / 1e6
+
+gauge = stalls()
 runs = [replay() for _ in range(6)]                    # the first one warms up, reported apart
 runs += [replay("sleep", 1300), replay("spin", 1300)]
-np.savez(sys.argv[4], **{f"lat{i}": r[0] for i, r in enumerate(runs)},
+np.savez(sys.argv[4], stalls=gauge, **{f"lat{i}": r[0] for i, r in enumerate(runs)},
          **{f"ticked{i}": r[1] for i, r in enumerate(runs)})
 """
 
@@ -136,11 +149,53 @@ def _parts(pred, rows: list[np.ndarray]) -> dict[str, float]:
             "onnx forest": median_ms(forest, n=len(feeds))}
 
 
+def layouts(folder: Path, pipe, rows: list[np.ndarray], d: Path) -> dict[str, tuple]:
+    """The forest alone through the predictor's I/O binding, as exported (each split's busier
+    child next to it) and as skl2onnx lays it out (the same export without that step):
+    median [ms] back to back over distinct rows, and median and p90 [ms] when called every
+    20 ms (spinning in between, the two interleaved). Also the largest difference between
+    their probabilities."""
+    import shutil
+    from unittest import mock
+
+    from prepare.models import _onnx
+    from prepare.predict import SlipPredictor
+
+    plain = d / "plain-layout"
+    plain.mkdir()
+    shutil.copy(folder / "card.json", plain / "card.json")
+    with mock.patch.object(_onnx, "_hot_path_next", lambda nodes, n: None):
+        (plain / "model.onnx").write_bytes(_onnx.to_onnx(pipe, len(rows[0])))
+    preds = {"ours": SlipPredictor.load(folder), "plain": SlipPredictor.load(plain)}
+    feeds = [r.astype(np.float32) for r in rows[:300]]
+
+    def call(pred, k):
+        pred._in[0] = feeds[k % len(feeds)]
+        t0 = time.perf_counter()
+        pred.session.run_with_iobinding(pred._io)
+        return time.perf_counter() - t0, float(pred._probs[0, 1])
+
+    out = {name: ([call(p, k)[0] for k in range(len(feeds))], []) for name, p in preds.items()}
+    due = time.perf_counter()
+    for k in range(150):
+        for name, p in preds.items():
+            due += 0.020
+            while time.perf_counter() < due:
+                pass
+            out[name][1].append(call(p, k)[0])
+    diff = max(abs(call(preds["ours"], k)[1] - call(preds["plain"], k)[1])
+               for k in range(len(feeds)))
+    res = {name: (np.median(w) * 1e3, np.median(c) * 1e3, np.percentile(c, 90) * 1e3)
+           for name, (w, c) in out.items()}
+    return {**res, "diff": diff}
+
+
 def robot_side(folder: Path, t: np.ndarray, x: np.ndarray, d: Path) -> dict:
     """Per-sample latencies [ms] and tick flags (the pushes that completed a model-clock tick;
     the others do no model work), measured in a fresh, lean process: ``warm-up`` (the first
     pass, reported apart), ``passes`` (five more, back to back), ``sleep`` and ``spin`` (1,000
-    samples at the log's own 50 Hz, the process sleeping or spinning between them)."""
+    samples at the log's own 50 Hz, the process sleeping or spinning between them); ``stalls``
+    [ms]: the gaps over 50 us in one second of a loop that only reads the clock, just before."""
     np.save(d / "t.npy", t)
     np.save(d / "x.npy", x)
     env = os.environ | {"PYTHONPATH": str(ROOT / "backend")}
@@ -148,7 +203,8 @@ def robot_side(folder: Path, t: np.ndarray, x: np.ndarray, d: Path) -> dict:
                     str(folder), str(d / "lat.npz")], check=True, env=env)
     z = np.load(d / "lat.npz")
     runs = [(z[f"lat{i}"], z[f"ticked{i}"]) for i in range(8)]
-    return {"warm-up": runs[0], "passes": runs[1:6], "sleep": runs[6], "spin": runs[7]}
+    return {"warm-up": runs[0], "passes": runs[1:6], "sleep": runs[6], "spin": runs[7],
+            "stalls": z["stalls"]}
 
 
 def main() -> None:
@@ -186,7 +242,8 @@ def main() -> None:
         base_ms = np.array(base) * 1e3
         diff = np.abs(np.array(ps) - sk.predict_proba(np.array(rows, np.float64))[:, 1]).max()
         parts = _parts(pred, rows)
-    report(sk, pred, t, measured, base_ms, parts, diff, len(rows), minutes)
+        lay = layouts(folder, sk, rows, d)
+    report(sk, pred, t, measured, base_ms, (parts, lay), diff, len(rows), minutes)
 
 
 def _p(a: np.ndarray, q: float) -> str:
@@ -220,7 +277,17 @@ def report(sk, pred, t, measured, base_ms, parts, diff, n_rows, minutes) -> None
               f"p50 {_p(lat[~tk], 50)} ms")
     print(f"scikit-learn predict_proba, 1 row  p50 {np.percentile(base_ms, 50):.3f} ms   "
           f"p99 {np.percentile(base_ms, 99):.3f} ms   (n_jobs=1)")
+    parts, lay = parts
     print("per model-clock tick: " + ", ".join(f"{k} {v:.3f} ms" for k, v in parts.items()))
+    for name, what in (("ours", "busier child next (ours)"), ("plain", "skl2onnx's layout")):
+        warm, cold, cold90 = lay[name]
+        print(f"  the forest alone, {what}: back to back {warm:.3f} ms; every 20 ms p50 "
+              f"{cold:.3f} p90 {cold90:.3f} ms")
+    print(f"  the two layouts' probabilities differ by at most {lay['diff']:.1e}")
+    gaps = measured["stalls"]
+    print(f"host: in 1 s of a loop that only reads the clock, {len(gaps)} stalls over 0.05 ms "
+          f"(median {np.median(gaps) if len(gaps) else 0:.3f} ms), {gaps.sum() / 1e3:.1%} of "
+          "the time")
     print(f"ratio at p50: {np.percentile(base_ms, 50) / np.percentile(lat_ms, 50):.0f}x faster, "
           f"at p99: {np.percentile(base_ms, 99) / np.percentile(lat_ms, 99):.0f}x; "
           f"max |p_ours - p_sklearn| = {diff:.1e} over {n_rows} ticks (must be <= 1e-5)")

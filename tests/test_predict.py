@@ -42,7 +42,7 @@ def test_the_predictor_computes_the_training_features_and_probabilities(exported
     a = load_arrays(s.data_dir, run.sha256)
     est, spec = models.load_model(s, models.get_model(db, "active"))
     from prepare.train import model_sequence
-    _, _, seq = model_sequence(s, run)
+    _, _, seq = model_sequence(a)
     train_rows = embed(spec, channels(spec, seq))
     from prepare.features import history_intact
     ready = history_intact(np.asarray(a["model_valid"]), spec.history)

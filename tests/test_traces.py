@@ -25,13 +25,13 @@ def test_traces_give_the_score_and_the_models_p_slip_on_the_model_clock(with_mod
     r = _client(settings).get("/api/runs/1/traces", params={"start_ns": lo, "end_ns": hi})
     assert r.status_code == 200, r.text
     out = r.json()
-    t = np.asarray(load_arrays(settings.data_dir, run.sha256)["model_t_ns"])
+    arrays = load_arrays(settings.data_dir, run.sha256)
+    t = np.asarray(arrays["model_t_ns"])
     want_t = t[(t >= lo) & (t < hi)].tolist()
     assert out["anomaly"]["t_ns"] == want_t
     # the stored scores are the detector's: scoring the run again gives the same values
     from prepare.detect import get_detection, score_arrays
-    _, scores = score_arrays(load_arrays(settings.data_dir, run.sha256),
-                             get_detection(db, 1).detector, run.model_clock_ns)
+    _, scores = score_arrays(arrays, get_detection(db, 1).detector, run.model_clock_ns)
     want_s = scores[(t >= lo) & (t < hi)]
     got_s = np.array([np.nan if v is None else v for v in out["anomaly"]["score"]])
     assert np.allclose(got_s, want_s, atol=1e-5, equal_nan=True) and np.isfinite(got_s).any()
@@ -39,7 +39,7 @@ def test_traces_give_the_score_and_the_models_p_slip_on_the_model_clock(with_mod
     assert p["version"] == "m0001" and p["t_ns"] == want_t
     # the same probabilities as the model over the whole run's features
     est, spec = load_model(settings, get_model(db, "active"))
-    tt, valid, seq = model_sequence(settings, run)
+    tt, valid, seq = model_sequence(arrays)
     ends = np.flatnonzero((tt >= lo) & (tt < hi))
     rows = embed(spec, channels(spec, seq), ends).astype(np.float64)
     ok = history_intact(valid, spec.history)[ends] & ~np.isnan(rows).any(axis=1)

@@ -174,10 +174,10 @@ def p_slip_trace(db: sqlite_utils.Database, settings: Settings, run, start_ns: i
     if model is None:
         return None
     est, spec = load_model(settings, model)
-    clock = load_arrays(settings.data_dir, run.sha256)["model_t_ns"]
-    lo, hi = (int(v) for v in np.searchsorted(clock, [start_ns, end_ns]))
+    arrays = load_arrays(settings.data_dir, run.sha256)
+    lo, hi = (int(v) for v in np.searchsorted(arrays["model_t_ns"], [start_ns, end_ns]))
     first = max(0, lo - spec.history - 1)           # the history the first row needs
-    t, valid, seq = model_sequence(settings, run, slice(first, hi))
+    t, valid, seq = model_sequence(arrays, slice(first, hi))
     chans = channels(spec, seq)
     ends = np.arange(lo - first, hi - first)
     ok = history_intact(valid, spec.history)[ends]
@@ -194,7 +194,7 @@ def p_slip_trace(db: sqlite_utils.Database, settings: Settings, run, start_ns: i
 def rank_items(db: sqlite_utils.Database, settings: Settings, model: dict[str, Any]) -> int:
     """Set ``items.p_slip`` (the highest p_slip inside each unreviewed item) for the
     queue's uncertainty order. Returns the number of items scored."""
-    from prepare.ingest import get_run
+    from prepare.ingest import get_run, load_arrays
     from prepare.train import model_sequence
 
     est, spec = load_model(settings, model)
@@ -203,7 +203,8 @@ def rank_items(db: sqlite_utils.Database, settings: Settings, model: dict[str, A
                           "c.item_id = i.id)"))
     scores = []
     for run_id in sorted({i["run_id"] for i in items}):
-        t, valid, seq = model_sequence(settings, get_run(db, run_id))
+        t, valid, seq = model_sequence(load_arrays(settings.data_dir,
+                                                   get_run(db, run_id).sha256))
         chans = channels(spec, seq)
         ok = history_intact(valid, spec.history)
         for it in (i for i in items if i["run_id"] == run_id):

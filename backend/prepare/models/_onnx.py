@@ -82,33 +82,56 @@ def to_onnx(model, n_features: int) -> bytes:
                   options={id(forest): {"zipmap": False}},
                   target_opset={"": 17, "ai.onnx.ml": 3})
     [node] = [n for n in onx.graph.node if n.op_type == "TreeEnsembleClassifier"]
-    _fold_node(node, forest, n_features, scaler)
-    _hot_path_next(node, forest, n_features)
+    nodes = _NodeArrays(node, forest)
+    _fold(nodes, n_features, scaler)
+    _hot_path_next(nodes, n_features)
+    nodes.write()
     _feed_negated(onx.graph)
     return onx.SerializeToString()
 
 
-def _fold_node(node, forest, n_features: int, scaler) -> None:
-    attrs = {a.name: a for a in node.attribute}
-    trees, ids = np.array(attrs["nodes_treeids"].ints), np.array(attrs["nodes_nodeids"].ints)
-    feature = np.array(attrs["nodes_featureids"].ints)
-    branch = np.array([m != b"LEAF" for m in attrs["nodes_modes"].strings])
-    if any(m not in (b"LEAF", b"BRANCH_LEQ") for m in attrs["nodes_modes"].strings):
-        raise ValueError("expected a forest of x <= t splits (BRANCH_LEQ) from skl2onnx")
-    thr = np.zeros(len(ids))
-    for k, est in enumerate(forest.estimators_):
-        here = trees == k
-        thr[here] = est.tree_.threshold[ids[here]]
+class _NodeArrays:
+    """The TreeEnsembleClassifier's per-node attributes as numpy arrays (read once, changed
+    in place, written back by :meth:`write`), beside each node's scikit-learn tree."""
+
+    INTS = ("nodes_featureids", "nodes_truenodeids", "nodes_falsenodeids")
+
+    def __init__(self, node, forest) -> None:
+        self.attrs = {a.name: a for a in node.attribute}
+        if any(m not in (b"LEAF", b"BRANCH_LEQ") for m in self.attrs["nodes_modes"].strings):
+            raise ValueError("expected a forest of x <= t splits (BRANCH_LEQ) from skl2onnx")
+        self.branch = np.array([m != b"LEAF" for m in self.attrs["nodes_modes"].strings])
+        self.trees = np.array(self.attrs["nodes_treeids"].ints)
+        self.ids = np.array(self.attrs["nodes_nodeids"].ints)    # skl2onnx keeps sklearn's
+        self.feature, self.true, self.false = (np.array(self.attrs[n].ints) for n in self.INTS)
+        self.values = np.array(self.attrs["nodes_values"].floats, np.float32)
+        self.forest = forest
+
+    def per_tree(self):
+        """(node positions, scikit-learn tree) for each tree."""
+        for k, est in enumerate(self.forest.estimators_):
+            yield np.flatnonzero(self.trees == k), est.tree_
+
+    def write(self) -> None:
+        for name, new in zip(self.INTS, (self.feature, self.true, self.false)):
+            del self.attrs[name].ints[:]
+            self.attrs[name].ints.extend(new.tolist())
+        del self.attrs["nodes_values"].floats[:]
+        self.attrs["nodes_values"].floats.extend(self.values.tolist())
+
+
+def _fold(nodes: _NodeArrays, n_features: int, scaler) -> None:
+    """The scaler into the split thresholds (see the module docstring)."""
+    thr = np.zeros(len(nodes.ids))
+    for here, tree in nodes.per_tree():
+        thr[here] = tree.threshold[nodes.ids[here]]
     mean, scale = np.zeros(n_features), np.ones(n_features)
     if scaler is not None and scaler.with_mean:
         mean = scaler.mean_
     if scaler is not None and scaler.with_std:
         scale = scaler.scale_
-    values = np.array(attrs["nodes_values"].floats, np.float32)
-    f = feature[branch]
-    values[branch] = fold_thresholds(thr[branch], mean[f], scale[f])
-    del attrs["nodes_values"].floats[:]
-    attrs["nodes_values"].floats.extend(values.tolist())
+    f = nodes.feature[nodes.branch]
+    nodes.values[nodes.branch] = fold_thresholds(thr[nodes.branch], mean[f], scale[f])
 
 
 def mirror_threshold(t: np.ndarray) -> np.ndarray:
@@ -117,31 +140,17 @@ def mirror_threshold(t: np.ndarray) -> np.ndarray:
     return np.nextafter(-np.asarray(t, np.float32), np.float32(-np.inf))
 
 
-def _hot_path_next(node, forest, n_features: int) -> None:
+def _hot_path_next(nodes: _NodeArrays, n_features: int) -> None:
     """Make each split's busier child (by weighted training samples) its false child."""
-    attrs = {a.name: a for a in node.attribute}
-    trees, ids = np.array(attrs["nodes_treeids"].ints), np.array(attrs["nodes_nodeids"].ints)
-    feature = np.array(attrs["nodes_featureids"].ints)
-    values = np.array(attrs["nodes_values"].floats, np.float32)
-    true = np.array(attrs["nodes_truenodeids"].ints)
-    false = np.array(attrs["nodes_falsenodeids"].ints)
-    flip = np.zeros(len(ids), bool)
-    for k, est in enumerate(forest.estimators_):
-        here = np.flatnonzero(trees == k)
-        t = est.tree_
-        inner = here[t.children_left[ids[here]] >= 0]
-        left, right = t.children_left[ids[inner]], t.children_right[ids[inner]]
-        flip[inner] = t.weighted_n_node_samples[left] > t.weighted_n_node_samples[right]
-    flip &= values < np.inf                  # x <= inf holds for all x: nothing goes right
-    values[flip] = mirror_threshold(values[flip])
-    feature[flip] += n_features
-    true[flip], false[flip] = false[flip], true[flip]
-    for name, new in (("nodes_featureids", feature), ("nodes_truenodeids", true),
-                      ("nodes_falsenodeids", false)):
-        del attrs[name].ints[:]
-        attrs[name].ints.extend(new.tolist())
-    del attrs["nodes_values"].floats[:]
-    attrs["nodes_values"].floats.extend(values.tolist())
+    flip = np.zeros(len(nodes.ids), bool)
+    for here, tree in nodes.per_tree():
+        inner = here[nodes.branch[here]]
+        left, right = tree.children_left[nodes.ids[inner]], tree.children_right[nodes.ids[inner]]
+        flip[inner] = tree.weighted_n_node_samples[left] > tree.weighted_n_node_samples[right]
+    flip &= nodes.values < np.inf            # x <= inf holds for all x: nothing goes right
+    nodes.values[flip] = mirror_threshold(nodes.values[flip])
+    nodes.feature[flip] += n_features
+    nodes.true[flip], nodes.false[flip] = nodes.false[flip], nodes.true[flip]
 
 
 def _feed_negated(graph) -> None:

@@ -95,8 +95,7 @@ class SlipPredictor:
         self._intact = 0                      # ticks in a row with all 36 values (no gap)
         self._dep = DepartureStep(self.geo, self.spec.clock_ns) if self.spec.kinematic else None
         self._idx = last_row_index(self.spec, self._len)
-        self._row32 = np.empty(len(self._idx), np.float32)    # float32, as in training
-        self._io = self._bind(session)
+        self._io = self._bind(session)                  # and the float32 feature row _row32
         self.dropped = 0
         self._last = self._next_tick = None
         self.p_slip: float | None = None
@@ -200,8 +199,8 @@ class SlipPredictor:
         outs = session.get_outputs()
         double = session.get_inputs()[0].type == "tensor(double)"
         self._in = np.empty((1, len(self._idx)), np.float64 if double else np.float32)
-        if not double:
-            self._row32 = self._in[0]                    # take writes straight into the input
+        # float32, as in training; for a float32 input, take writes straight into it
+        self._row32 = np.empty(len(self._idx), np.float32) if double else self._in[0]
         self._label = np.zeros((1,), np.int64)
         self._probs = np.zeros((1, 2), np.float32)
         io = session.io_binding()

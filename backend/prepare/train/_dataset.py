@@ -70,12 +70,12 @@ def label_snapshot(db: sqlite_utils.Database) -> str:
     return hashlib.sha256(json.dumps([ids, top]).encode()).hexdigest()[:16]
 
 
-def model_sequence(settings: Settings, run, ticks: slice = slice(None)
+def model_sequence(a: dict[str, np.ndarray], ticks: slice = slice(None)
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """A run's model clock: ticks (M,) ns, valid (M,) and the (M, 36) sequence with NaN rows
-    where the clock falls in a gap, as :func:`prepare.features.channels` expects; ``ticks``
-    takes a part of the run (the arrays are memory-mapped: only that part is read)."""
-    a = load_arrays(settings.data_dir, run.sha256)
+    """A run's model clock from its arrays (:func:`~prepare.ingest.load_arrays`): ticks (M,)
+    ns, valid (M,) and the (M, 36) sequence with NaN rows where the clock falls in a gap, as
+    :func:`prepare.features.channels` expects; ``ticks`` takes a part of the run (the arrays
+    are memory-mapped: only that part is read)."""
     t, valid = np.asarray(a["model_t_ns"][ticks]), np.asarray(a["model_valid"][ticks], bool)
     return t, valid, np.where(valid[:, None], np.asarray(a["model_values"][ticks], float),
                               np.nan)
@@ -83,7 +83,7 @@ def model_sequence(settings: Settings, run, ticks: slice = slice(None)
 
 def _run_rows(db, settings: Settings, run_id: int, spec: FeatureSpec, items, slips):
     run = get_run(db, run_id)
-    t, valid, seq = model_sequence(settings, run)
+    t, valid, seq = model_sequence(load_arrays(settings.data_dir, run.sha256))
     lab = tick_labels(t, items, slips)
     target = np.full(len(t), -1, np.int8)
     n = spec.lookahead
