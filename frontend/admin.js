@@ -37,11 +37,12 @@ $("#new-user").addEventListener("submit", async (e) => {
   try {
     const r = await api("/api/users", { method: "POST", body: JSON.stringify({
       username: $("#new-username").value.trim(), role: $("#new-role").value }) });
-    $("#once").textContent = `${r.user.username}: one-time password ${r.one_time_password} ` +
-      "(shown once; they change it at first log-in)";
     $("#new-username").value = "";
     await users();
     await audit();
+    // Shown last, so that when the password is on screen the tables already list the new user.
+    $("#once").textContent = `${r.user.username}: one-time password ${r.one_time_password} ` +
+      "(shown once; they change it at first log-in)";
   } catch (err) { fail(err); }
 });
 

@@ -183,7 +183,7 @@ def test_the_admin_manages_users_and_reads_the_audit_log(locked_server, page):
     page.fill("#new-username", "bob")
     page.select_option("#new-role", "lead")
     page.click("#new-user button")
-    page.wait_for_selector("text=one-time password")
+    page.wait_for_selector("text=one-time password")    # admin.js shows it after the tables
     assert page.locator("tr[data-user='bob'] select").input_value() == "lead"
     audit = page.locator("#audit tbody").inner_text()
     assert "user created" in audit and "bob" in audit
