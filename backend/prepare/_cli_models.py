@@ -1,4 +1,5 @@
-"""The training and model subcommands of ``prepare`` (``train``, ``sweep``, ``models``)."""
+"""The model and admin subcommands of ``prepare``: train, sweep, models, predict, backup,
+restore, users."""
 
 from __future__ import annotations
 
@@ -12,6 +13,12 @@ from prepare.settings import Settings
 
 
 def add_parsers(sub) -> None:
+    _add_model_parsers(sub)
+    _add_admin_parsers(sub)
+
+
+def _add_model_parsers(sub) -> None:
+    """train, sweep, models and predict."""
     t = sub.add_parser("train", help="train a slip model from the confirmed labels (waits for "
                        "the job; runs it here when no worker takes it)")
     t.add_argument("--preset", choices=["fast", "paper"], default="fast",
@@ -47,6 +54,10 @@ def add_parsers(sub) -> None:
     pr.add_argument("--safe-gait", choices=["crawl", "amble"], default="crawl")
     pr.add_argument("--hold-s", type=float, default=60.0, help="safe-mode hold after a slip")
     pr.add_argument("--json", action="store_true")
+
+
+def _add_admin_parsers(sub) -> None:
+    """backup, restore and users."""
     b = sub.add_parser("backup", help="copy annotations.db with SQLite's online backup API "
                        "(safe while the app runs)")
     b.add_argument("-o", "--out", type=Path, required=True, help="the backup file to write")

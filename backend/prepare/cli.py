@@ -27,7 +27,15 @@ def _parser() -> argparse.ArgumentParser:
         "(see `prepare settings`).")
     p.add_argument("--version", action="version", version=f"prepare {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    _add_pipeline_parsers(sub)
+    _add_data_parsers(sub)
+    from prepare._cli_models import add_parsers
+    add_parsers(sub)
+    return p
 
+
+def _add_pipeline_parsers(sub) -> None:
+    """serve, worker and the pipeline's stages: ingest, simulate, detect, windows."""
     s = sub.add_parser("serve", help="start the web app (and a worker) on PREPARE_HOST:PREPARE_PORT")
     s.add_argument("--host", help="address to bind (default: PREPARE_HOST, 127.0.0.1)")
     s.add_argument("--port", type=int, help="port (default: PREPARE_PORT, 8000)")
@@ -68,6 +76,9 @@ def _parser() -> argparse.ArgumentParser:
     w.add_argument("run_id", type=int, metavar="RUN_ID")
     w.add_argument("--json", action="store_true", help="print as JSON")
 
+
+def _add_data_parsers(sub) -> None:
+    """labels, stats, runs and settings."""
     lab = sub.add_parser("labels", help="import or export labels")
     lsub = lab.add_subparsers(dest="labels_command", required=True, metavar="ACTION")
     li = lsub.add_parser("import", help="import labels from CSV: run_id,start_ns,end_ns,verdict"
@@ -84,9 +95,6 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--json", action="store_true", help="print as JSON")
 
     sub.add_parser("settings", help="print every setting with its value and help")
-    from prepare._cli_models import add_parsers
-    add_parsers(sub)
-    return p
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -255,37 +263,17 @@ def _worker(args: argparse.Namespace, settings: Settings) -> int:
 
 
 def _serve(args: argparse.Namespace, settings: Settings) -> int:
+    import dataclasses
+
     import uvicorn
 
     from prepare.api import create_app
 
-    from prepare.db import connect
-    from prepare.jobs import DEMO_MINUTES, queue_demo_if_empty
-    from prepare.robot.model import menagerie_dir, model_source
-
-    import dataclasses
     host, port = args.host or settings.host, args.port or settings.port
     # the app must know the address it is bound to: demo log-in works on loopback only
     settings = dataclasses.replace(settings, host=host, port=port)
     app = create_app(settings)
-    source = model_source()
-    print(f"Spot model: {source} ({menagerie_dir()[1]})", flush=True)
-    db = connect(settings)
-    from prepare.auth import ensure_admin
-    from prepare.api.auth import loopback
-    once = ensure_admin(db)
-    if once:
-        print(f"first start: created user 'admin' with the one-time password {once} (shown "
-              "once; change it at first login)", flush=True)
-    if settings.demo_login and loopback(host):
-        print("demo log-in is on: browsers on this machine are logged in as the local demo "
-              "lead (the app binds a loopback address; PREPARE_DEMO_LOGIN=false turns it off)",
-              flush=True)
-    job = queue_demo_if_empty(db) if settings.demo else None
-    if job is not None:
-        print(f"first start: queued job {job} to simulate a {DEMO_MINUTES:g}-minute demo log of "
-              "Spot walking and ingest it (PREPARE_DEMO=false skips this)", flush=True)
-    db.close()
+    _first_start(settings)
     worker = None
     if settings.worker and not args.no_worker:
         # uvicorn re-raises SIGTERM after shutting down, so `finally` may never run: the worker
@@ -304,6 +292,33 @@ def _serve(args: argparse.Namespace, settings: Settings) -> int:
             worker.terminate()
             worker.wait(timeout=10)
     return 0
+
+
+def _first_start(settings: Settings) -> None:
+    """Print the model in use; on a first start create the admin and queue the demo log."""
+    from prepare.api.auth import loopback
+    from prepare.auth import ensure_admin
+    from prepare.db import connect
+    from prepare.jobs import DEMO_MINUTES, queue_demo_if_empty
+    from prepare.robot.model import menagerie_dir, model_source
+
+    print(f"Spot model: {model_source()} ({menagerie_dir()[1]})", flush=True)
+    db = connect(settings)
+    try:
+        once = ensure_admin(db)
+        job = queue_demo_if_empty(db) if settings.demo else None
+    finally:
+        db.close()
+    if once:
+        print(f"first start: created user 'admin' with the one-time password {once} (shown "
+              "once; change it at first login)", flush=True)
+    if settings.demo_login and loopback(settings.host):
+        print("demo log-in is on: browsers on this machine are logged in as the local demo "
+              "lead (the app binds a loopback address; PREPARE_DEMO_LOGIN=false turns it off)",
+              flush=True)
+    if job is not None:
+        print(f"first start: queued job {job} to simulate a {DEMO_MINUTES:g}-minute demo log of "
+              "Spot walking and ingest it (PREPARE_DEMO=false skips this)", flush=True)
 
 
 _COMMANDS = {"ingest": _ingest, "runs": _runs, "settings": _settings, "worker": _worker,

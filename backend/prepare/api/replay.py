@@ -90,6 +90,17 @@ def _control(session, msg: dict) -> None:
         session.speed = float(min(2.0, max(0.1, speed)))
 
 
+async def _apply(session, msg: dict) -> dict:
+    """Carry out one page message; the ack carries the session's state after it."""
+    if isinstance(msg.get("t_ns"), int):
+        await asyncio.to_thread(session.set_cursor, msg["t_ns"], source="page")
+    elif isinstance(msg.get("step"), int):
+        await asyncio.to_thread(session.step, max(-1000, min(1000, msg["step"])))
+    _control(session, msg)
+    return {"ack": msg.get("seq"), "t_ns": session.cursor_ns,
+            "playing": session.playing, "speed": session.speed}
+
+
 @router.websocket("/sessions/{session_id}/cursor")
 async def cursor_socket(websocket: WebSocket, session_id: str) -> None:
     """Both ways: the page sends ``{"t_ns": ...}`` (or ``{"step": frames}``, ``{"playing":
@@ -119,16 +130,8 @@ async def cursor_socket(websocket: WebSocket, session_id: str) -> None:
     try:
         while True:
             msg = json.loads(await websocket.receive_text())
-            if not isinstance(msg, dict):
-                continue
-            if isinstance(msg.get("t_ns"), int):
-                await asyncio.to_thread(session.set_cursor, msg["t_ns"], source="page")
-            elif isinstance(msg.get("step"), int):
-                await asyncio.to_thread(session.step, max(-1000, min(1000, msg["step"])))
-            _control(session, msg)
-            await websocket.send_text(json.dumps({
-                "ack": msg.get("seq"), "t_ns": session.cursor_ns,
-                "playing": session.playing, "speed": session.speed}))
+            if isinstance(msg, dict):
+                await websocket.send_text(json.dumps(await _apply(session, msg)))
     except (WebSocketDisconnect, json.JSONDecodeError):
         pass
     finally:

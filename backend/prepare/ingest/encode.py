@@ -158,6 +158,26 @@ _SCHEMA = {"cdr": ("sensor_msgs/msg/JointState", "ros2msg", "ros2"),
 _ENCODERS = {"cdr": joint_state_cdr, "ros1": joint_state_ros1, "json": joint_state_json}
 
 
+def _schema_text(encoding: Encoding) -> str:
+    if encoding == "json":
+        return json.dumps({"type": "object", "properties": {
+            k: {"type": "array"} for k in ("name", "position", "velocity", "effort")}})
+    # ROS 1 message definitions name the header type without its package
+    return JOINT_STATE_MSG.replace("std_msgs/Header", "Header") if encoding == "ros1" \
+        else JOINT_STATE_MSG
+
+
+def _write_odometry(writer: Writer, odometry: list[tuple[int, Sequence[float], Sequence[float]]]
+                    ) -> None:
+    if not odometry:
+        return
+    sid = writer.register_schema("nav_msgs/msg/Odometry", "ros2msg", ODOMETRY_MSG.encode())
+    cid = writer.register_channel("/odom", "cdr", sid)
+    for stamp, xyz, wxyz in odometry:
+        writer.add_message(cid, log_time=int(stamp), data=odometry_cdr(int(stamp), xyz, wxyz),
+                           publish_time=int(stamp))
+
+
 def write_joint_state_mcap(
     path: str | Path,
     stamps_ns: Sequence[int] | np.ndarray,
@@ -180,30 +200,18 @@ def write_joint_state_mcap(
     """
     path = Path(path)
     schema_name, schema_encoding, profile = _SCHEMA[encoding]
-    schema_text = JOINT_STATE_MSG.replace("std_msgs/Header", "Header") if encoding == "ros1" \
-        else JOINT_STATE_MSG
-    if encoding == "json":
-        schema_text = json.dumps({"type": "object", "properties": {
-            k: {"type": "array"} for k in ("name", "position", "velocity", "effort")}})
     encode = _ENCODERS[encoding]
     with path.open("wb") as f:
         writer = Writer(f, chunk_size=chunk_size, compression=CompressionType[compression.upper()])
         writer.start(profile=profile, library="prepare-annotator")
-        sid = writer.register_schema(schema_name, schema_encoding, schema_text.encode())
-        cid = writer.register_channel(topic, encoding if encoding != "cdr" else "cdr", sid)
-        odom = list(odometry)
-        oid = None
-        if odom:
-            osid = writer.register_schema("nav_msgs/msg/Odometry", "ros2msg", ODOMETRY_MSG.encode())
-            oid = writer.register_channel("/odom", "cdr", osid)
+        sid = writer.register_schema(schema_name, schema_encoding, _schema_text(encoding).encode())
+        cid = writer.register_channel(topic, encoding, sid)
         empty = ()
         for i, stamp in enumerate(np.asarray(stamps_ns, np.int64).tolist()):
             data = encode(stamp, names, position[i],
                           velocity[i] if velocity is not None else empty,
                           effort[i] if effort is not None else empty)
             writer.add_message(cid, log_time=stamp, data=data, publish_time=stamp, sequence=i)
-        for stamp, xyz, wxyz in odom:
-            writer.add_message(oid, log_time=int(stamp), data=odometry_cdr(int(stamp), xyz, wxyz),
-                               publish_time=int(stamp))
+        _write_odometry(writer, list(odometry))
         writer.finish()
     return path

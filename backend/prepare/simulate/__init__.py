@@ -84,20 +84,9 @@ def simulate(*, minutes: float, seed: int, out_dir: str | Path, terrain: str = "
     total = minutes * 60
     pieces = [min(SEGMENT_S, total - k * SEGMENT_S) for k in range(int(np.ceil(total / SEGMENT_S)))]
     tasks = [(p, seed * 1000 + k, terrain, source) for k, p in enumerate(pieces)]
-    jobs = max(1, min(jobs or os.cpu_count() or 1, len(tasks)))
     start = time.perf_counter()
     report = progress or (lambda _f, _s: None)
-    segments: list[Segment] = []
-    if jobs == 1:
-        for k, task in enumerate(tasks):
-            report(0.9 * k / len(tasks), f"walking piece {k + 1} of {len(tasks)}")
-            segments.append(_walk(task))
-    else:
-        with ProcessPoolExecutor(jobs) as pool:
-            futures = [pool.submit(_walk, t) for t in tasks]
-            for k, future in enumerate(futures):
-                report(0.9 * k / len(tasks), f"walking piece {k + 1} of {len(tasks)}")
-                segments.append(future.result())
+    segments = _walk_all(tasks, max(1, min(jobs or os.cpu_count() or 1, len(tasks))), report)
     report(0.9, "writing the log")
     speed = total / (time.perf_counter() - start)
     stem = stem or f"spot_sim_{terrain}_seed{seed}"
@@ -111,6 +100,26 @@ def simulate(*, minutes: float, seed: int, out_dir: str | Path, terrain: str = "
     np.savez_compressed(truth_path, meta=json.dumps(meta), **truth)
     return SimResult(mcap_path, truth_path, len(log["t_ns"]), float(truth["slip"].mean()),
                      int(truth["fall"].sum()), segments[0].source, speed)
+
+
+def _walk_all(tasks: list[tuple], jobs: int, report: Callable[[float, str], None]
+              ) -> list[Segment]:
+    """Walk the pieces, in order, in ``jobs`` processes (in this one when ``jobs`` is 1)."""
+    def told(k: int) -> None:
+        report(0.9 * k / len(tasks), f"walking piece {k + 1} of {len(tasks)}")
+
+    segments: list[Segment] = []
+    if jobs == 1:
+        for k, task in enumerate(tasks):
+            told(k)
+            segments.append(_walk(task))
+        return segments
+    with ProcessPoolExecutor(jobs) as pool:
+        futures = [pool.submit(_walk, t) for t in tasks]
+        for k, future in enumerate(futures):
+            told(k)
+            segments.append(future.result())
+    return segments
 
 
 def _assemble(segments: list[Segment], rng: np.random.Generator):
