@@ -135,19 +135,15 @@ def run_walk(*, seconds: float, seed: int, terrain: str = "mixed", rate_hz: int 
     n_samples = int(seconds * rate_hz)
     rec = {k: [] for k in ("t", "pos", "vel", "eff", "pose", "load", "speed", "mu", "fall",
                            "logged", "slip_steps")}
-    heading_goal = 0.0
-    next_speed_change, settle_until = 0.0, SETTLE_S     # the first drop onto the feet is not logged
+    wander = _Wander(rng, trot, spot)
+    settle_until = SETTLE_S                             # the first drop onto the feet is not logged
     trot.reset(settle_until)
     step_speed, step_load = np.zeros((steps_per_sample, 4)), np.zeros((steps_per_sample, 4))
     step_stance = np.zeros((steps_per_sample, 4), bool)
     for _sample in range(n_samples):
         fell = False
         for k in range(steps_per_sample):
-            if data.time >= next_speed_change:
-                trot.gait.target_speed_mps = float(rng.uniform(0.3, 0.8))
-                heading_goal = float(rng.uniform(-MAX_TURN, MAX_TURN))
-                next_speed_change = data.time + rng.uniform(3, 10)
-            trot.gait.target_yaw_rate = _steer(data, spot, heading_goal)
+            wander.steer(data)
             here = _terrain.patch_at(patches, float(data.qpos[0]))
             model.opt.gravity[:] += 0.01 * (_gravity(here) - model.opt.gravity)
             data.xfrc_applied[spot.base_body, :2] = pushes.force_at(data.time)
@@ -165,6 +161,21 @@ def run_walk(*, seconds: float, seed: int, terrain: str = "mixed", rate_hz: int 
         _record(rec, data, spot, patches, step_load, step_speed, step_stance, fell,
                 logged=data.time >= settle_until)
     return _segment(rec, spot.source)
+
+
+class _Wander:
+    """A new speed and heading goal every 3-10 s, and the yaw rate that steers towards it."""
+
+    def __init__(self, rng: np.random.Generator, trot: Trot, spot: SpotModel) -> None:
+        self.rng, self.trot, self.spot = rng, trot, spot
+        self.heading_goal, self.next_change = 0.0, 0.0
+
+    def steer(self, data) -> None:
+        if data.time >= self.next_change:
+            self.trot.gait.target_speed_mps = float(self.rng.uniform(0.3, 0.8))
+            self.heading_goal = float(self.rng.uniform(-MAX_TURN, MAX_TURN))
+            self.next_change = data.time + self.rng.uniform(3, 10)
+        self.trot.gait.target_yaw_rate = _steer(data, self.spot, self.heading_goal)
 
 
 def _steer(data, spot: SpotModel, heading_goal: float) -> float:
