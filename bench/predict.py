@@ -243,21 +243,22 @@ def main() -> None:
         diff = np.abs(np.array(ps) - sk.predict_proba(np.array(rows, np.float64))[:, 1]).max()
         parts = _parts(pred, rows)
         lay = layouts(folder, sk, rows, d)
-    report(sk, pred, t, measured, base_ms, (parts, lay), diff, len(rows), minutes)
+    report(sk, pred, t, measured, base_ms, parts, lay, diff, len(rows), minutes)
 
 
 def _p(a: np.ndarray, q: float) -> str:
     return f"{np.percentile(a, q):.3f}"
 
 
-def report(sk, pred, t, measured, base_ms, parts, diff, n_rows, minutes) -> None:
+def report(sk, pred, t, measured, base_ms, parts, lay, diff, n_rows, minutes) -> None:
     passes = measured["passes"]
     lat_ms = np.concatenate([p[0] for p in passes])
     ticked = np.concatenate([p[1] for p in passes])
     forest = sk.named_steps["forest"]
     nodes = sum(e.tree_.node_count for e in forest.estimators_)
-    print(f"default model: {forest.n_estimators} trees ({nodes:,} nodes, trained on a "
-          f"{minutes}-minute walk), {len(pred.spec.columns)} features, "
+    depth = np.median([e.tree_.max_depth for e in forest.estimators_])
+    print(f"default model: {forest.n_estimators} trees ({nodes:,} nodes, median tree depth "
+          f"{depth:g}, trained on a {minutes}-minute walk), {len(pred.spec.columns)} features, "
           f"{len(t)} samples at 50 Hz, 5 passes back to back after one warm-up pass")
     print(f"ours: push + p_slip per sample     p50 {_p(lat_ms, 50)} ms   "
           f"p99 {_p(lat_ms, 99)} ms   (target p99 <= 0.1 ms; paper 10 ms)")
@@ -277,7 +278,6 @@ def report(sk, pred, t, measured, base_ms, parts, diff, n_rows, minutes) -> None
               f"p50 {_p(lat[~tk], 50)} ms")
     print(f"scikit-learn predict_proba, 1 row  p50 {np.percentile(base_ms, 50):.3f} ms   "
           f"p99 {np.percentile(base_ms, 99):.3f} ms   (n_jobs=1)")
-    parts, lay = parts
     print("per model-clock tick: " + ", ".join(f"{k} {v:.3f} ms" for k, v in parts.items()))
     for name, what in (("ours", "busier child next (ours)"), ("plain", "skl2onnx's layout")):
         warm, cold, cold90 = lay[name]

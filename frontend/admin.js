@@ -1,5 +1,5 @@
 import { api } from "/auth.js";
-import { el, fail, page } from "/nav.js";
+import { clear, el, fail, page } from "/nav.js";
 
 // Users and the audit log, for admins.
 
@@ -34,15 +34,20 @@ async function audit() {
 
 $("#new-user").addEventListener("submit", async (e) => {
   e.preventDefault();
+  clear();
   try {
     const r = await api("/api/users", { method: "POST", body: JSON.stringify({
       username: $("#new-username").value.trim(), role: $("#new-role").value }) });
     $("#new-username").value = "";
-    await users();
-    await audit();
-    // Shown last, so that when the password is on screen the tables already list the new user.
-    $("#once").textContent = `${r.user.username}: one-time password ${r.one_time_password} ` +
-      "(shown once; they change it at first log-in)";
+    try {
+      await users();
+      await audit();
+    } finally {
+      // Last, so that once it is on screen the tables list the new user; and whatever the
+      // refresh did, for the server will never tell this password again.
+      $("#once").textContent = `${r.user.username}: one-time password ${r.one_time_password} ` +
+        "(shown once; they change it at first log-in)";
+    }
   } catch (err) { fail(err); }
 });
 

@@ -1,5 +1,5 @@
 import { api, csrfToken, waitJob } from "/auth.js";
-import { el, fail, page } from "/nav.js";
+import { clear, el, fail, page } from "/nav.js";
 
 // The runs page: upload (drag and drop or the picker) with progress, then the ingest and
 // detection jobs' progress, then the run's summary; the run list. Every user-supplied string
@@ -91,7 +91,7 @@ async function summary(run, detectJob) {
 
 async function handle(file) {
   const status = $("#upload-status");
-  status.classList.remove("error");
+  clear("#upload-status");
   $("#summary").hidden = true;
   try {
     const { job } = await upload(file, $("#upload-site").value.trim());

@@ -50,6 +50,14 @@ export function fail(err, where = "#status") {
   box.classList.add("error");
 }
 
+// Empty a status box that fail() may have filled, as a new attempt starts.
+export function clear(where = "#status") {
+  const box = document.querySelector(where);
+  if (!box) return;
+  box.textContent = "";
+  box.classList.remove("error");
+}
+
 // Log in, draw the header, check the role; resolves to the user or null when refused.
 export async function page({ role = "annotator" } = {}) {
   const user = await ensureLogin();

@@ -1,5 +1,5 @@
 import { api, waitJob } from "/auth.js";
-import { fail, page } from "/nav.js";
+import { clear, fail, page } from "/nav.js";
 
 // A run's page: its summary, the deployment replay (p_slip, safe mode, confirmed slips) and
 // the slip-risk map. User strings go in as text only.
@@ -49,7 +49,7 @@ async function deploy() {
   } finally {
     bar.hidden = true;
   }
-  $("#status").textContent = "";
+  clear();
   await showDeployment();
 }
 

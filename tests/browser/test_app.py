@@ -185,9 +185,19 @@ def test_the_admin_manages_users_and_reads_the_audit_log(locked_server, page):
     page.click("#new-user button")
     page.wait_for_selector("text=one-time password")    # admin.js shows it after the tables
     assert page.locator("tr[data-user='bob'] select").input_value() == "lead"
+    assert page.locator("#status").inner_text() == ""           # the first error is gone
     audit = page.locator("#audit tbody").inner_text()
     assert "user created" in audit and "bob" in audit
-    errors = [e for e in page.console_errors if "400 (Bad Request)" not in e]   # bob's
+    # the refresh after a create fails: the password is still shown, it is never sent again
+    page.route("**/api/audit*", lambda route: route.fulfill(
+        status=503, content_type="application/json",
+        body='{"error": {"code": "unavailable", "message": "audit log away"}}'))
+    page.fill("#new-username", "carol")
+    page.click("#new-user button")
+    page.wait_for_selector("text=carol: one-time password")
+    assert "audit log away" in page.locator("#status").inner_text()
+    errors = [e for e in page.console_errors
+              if "400 (Bad Request)" not in e and "503" not in e]   # bob's, and the audit's
     assert errors == []
 
 

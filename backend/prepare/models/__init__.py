@@ -12,7 +12,7 @@ import json
 import shutil
 import subprocess
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import sqlite_utils
@@ -22,6 +22,9 @@ from prepare.errors import BadRequest, Conflict, NotFound
 from prepare.features import FeatureSpec, channels, embed, history_intact
 from prepare.models._files import FILES, load_skops, sha256, write
 from prepare.settings import REPO_ROOT, Settings
+
+if TYPE_CHECKING:
+    from prepare.ingest import Run
 
 __all__ = ["FILES", "active_model", "code_version", "export", "get_model", "list_models",
            "load_model", "model_dir", "p_slip_trace", "promote", "rank_items", "register",
@@ -162,11 +165,11 @@ def _load(path: str, mtime_ns: int, spec_json: str):
     return load_skops(Path(path)), FeatureSpec.from_dict(json.loads(spec_json))
 
 
-def p_slip_trace(db: sqlite_utils.Database, settings: Settings, run, start_ns: int,
+def p_slip_trace(db: sqlite_utils.Database, settings: Settings, run: Run, start_ns: int,
                  end_ns: int) -> dict[str, Any] | None:
-    """The active model's p_slip on the model clock in [start_ns, end_ns) of ``run`` (a
-    :class:`~prepare.ingest.Run`), for the review page: {version, threshold, t_ns, p_slip
-    (None where the history is incomplete)}. None when no model is active."""
+    """The active model's p_slip on the model clock in [start_ns, end_ns) of ``run``, for the
+    review page: {version, threshold, t_ns, p_slip (None where the history is incomplete)}.
+    None when no model is active."""
     from prepare.ingest import load_arrays
     from prepare.train import model_sequence
 
