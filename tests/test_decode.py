@@ -104,7 +104,20 @@ def test_unknown_encoding_is_named():
 
 
 def test_odometry_round_trip():
-    stamp, pose = parse_odometry(odometry_cdr(3_000_000_007, [1, 2, 3], [0.5, 0.5, 0.5, 0.5]),
-                                 "cdr")
+    stamp, pose, twist = parse_odometry(
+        odometry_cdr(3_000_000_007, [1, 2, 3], [0.5, 0.5, 0.5, 0.5]), "cdr")
     assert stamp == 3_000_000_007
     assert pose.tolist() == [1, 2, 3, 0.5, 0.5, 0.5, 0.5]
+    assert twist.tolist() == [0.0] * 6
+
+
+def test_odometry_twist_round_trip_and_is_checked_against_mcap_ros2():
+    from mcap_ros2._dynamic import generate_dynamic
+
+    from prepare.ingest.encode import ODOMETRY_MSG
+
+    buf = odometry_cdr(5, [1, 2, 3], [1, 0, 0, 0], child_frame_id="base_link",
+                       twist=[0.1, -0.2, 0.3, 0.01, 0.02, -0.03])
+    assert parse_odometry(buf, "cdr")[2].tolist() == [0.1, -0.2, 0.3, 0.01, 0.02, -0.03]
+    msg = generate_dynamic("nav_msgs/msg/Odometry", ODOMETRY_MSG)["nav_msgs/msg/Odometry"](buf)
+    assert [msg.twist.twist.linear.x, msg.twist.twist.angular.z] == [0.1, -0.03]

@@ -20,9 +20,11 @@ def mixed_log(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def ice_log(tmp_path_factory):
-    """One minute on ice: plenty of slips to compare with the log's own kinematics."""
+    """One minute on ice: plenty of slips to compare with the log's own kinematics (legacy
+    sensors: the check below differentiates world foot positions over the stamps, which
+    realistic stamp jitter and odometry noise would swamp; it tests the truth, not them)."""
     return simulate(minutes=1, seed=2, out_dir=tmp_path_factory.mktemp("ice"), terrain="ice",
-                    jobs=1)
+                    jobs=1, sensors="legacy")
 
 
 def test_walks_on_rock_without_falling_or_slipping():
@@ -110,7 +112,7 @@ def test_falls_are_detected_and_the_robot_reset(monkeypatch):
     import prepare.simulate._physics as physics
 
     class Shove(physics._Pushes):
-        def __init__(self, rng, seconds, per_minute):
+        def __init__(self, rng, seconds, per_minute, newtons=None):
             self.start, self.length = np.array([4.0]), np.array([0.4])
             self.force = np.array([[0.0, 1500.0]])            # a kick no trot survives
 

@@ -59,13 +59,18 @@ def _add_pipeline_parsers(sub) -> None:
     m.add_argument("--seed", type=int, required=True, help="random seed (same seed, same files)")
     m.add_argument("--terrain", default="mixed", choices=_terrains(),
                    help="ground: mixed patches (default), flat_rock, or one surface everywhere")
+    m.add_argument("--sensors", default="realistic", choices=("realistic", "legacy"),
+                   help="sensor model: realistic (default; noise, bias, drift, latency, drops, "
+                   "drawn per log) or legacy (the earlier, kinder one)")
+    m.add_argument("--odometry", choices=("noisy", "none", "exact"),
+                   help="force one odometry condition (default: drawn, none in one log of four)")
     m.add_argument("-o", "--out", type=Path, required=True, metavar="DIR", help="output folder")
     m.add_argument("--jobs", type=int, help="processes walking pieces in parallel (default: cores)")
     m.add_argument("--json", action="store_true", help="print the result as JSON")
 
     d = sub.add_parser("detect", help="score a run and queue its anomalies for review")
     d.add_argument("run_id", type=int, metavar="RUN_ID")
-    d.add_argument("--detector", help="combined (default), kinematic or paper")
+    d.add_argument("--detector", help="stance (default), combined, kinematic or paper")
     group = d.add_mutually_exclusive_group()
     group.add_argument("--contamination", type=float,
                        help="share of samples flagged (default PREPARE_CONTAMINATION)")
@@ -155,15 +160,17 @@ def _simulate(args: argparse.Namespace, _settings: Settings) -> int:
     from prepare.simulate import simulate
 
     res = simulate(minutes=args.minutes, seed=args.seed, out_dir=args.out, terrain=args.terrain,
-                   jobs=args.jobs)
+                   jobs=args.jobs, sensors=args.sensors, odometry=args.odometry)
     out = {"mcap": str(res.mcap), "truth": str(res.truth), "samples": res.samples,
+           "sensors": res.sensors.model, "odometry": res.sensors.odometry,
            "slip_share": res.slip_share, "falls": res.falls, "model": res.model_source,
            "sim_seconds_per_wall_second": round(res.seconds_per_wall_second, 2)}
     if args.json:
         print(json.dumps(out))
     else:
         print(f"wrote {res.mcap} ({res.samples} samples, {res.slip_share:.2%} slip samples, "
-              f"{res.falls} falls, Spot model: {res.model_source}) and {res.truth}")
+              f"{res.falls} falls, {res.sensors.model} sensors, odometry {res.sensors.odometry}, "
+              f"Spot model: {res.model_source}) and {res.truth}")
     return 0
 
 

@@ -74,10 +74,13 @@ class Settings:
     worker: bool = _setting(
         True, "`prepare serve` also starts a worker process for jobs (off when one runs apart).")
     job_poll_ms: int = _setting(200, "How often an idle worker looks for queued jobs, in ms.")
-    detector: str = _setting("combined", "Detector run on each new run: combined, kinematic or "
-                             "paper (the PrePARE isolation forest).")
+    detector: str = _setting("stance", "Detector run on each new run: stance (the ground speed "
+                             "of stance feet), combined, kinematic or paper (the PrePARE "
+                             "isolation forest).")
     contamination: float = _setting(
         0.05, "Operating point of detection: the share of model-clock samples flagged anomalous.")
+    max_item_s: float = _setting(
+        3.0, "Longest review item, in s: a longer merged region is split at its quietest ticks.")
     audit_share: float = _setting(
         0.03, "Share of the 1 s windows the detector called normal that enter the queue blind.")
     double_share: float = _setting(
@@ -114,6 +117,9 @@ class Settings:
             if not 0.0 <= value <= 0.5:
                 raise ConfigError(f"PREPARE_{key.upper()}={value} must be in [0, 0.5]",
                                   key=f"PREPARE_{key.upper()}")
+        if self.max_item_s < 1.0:
+            raise ConfigError(f"PREPARE_MAX_ITEM_S={self.max_item_s} must be >= 1 (one window)",
+                              key="PREPARE_MAX_ITEM_S")
         if self.lease_minutes <= 0:
             raise ConfigError(f"PREPARE_LEASE_MINUTES={self.lease_minutes} must be > 0",
                               key="PREPARE_LEASE_MINUTES")

@@ -2,7 +2,7 @@
 
 >>> from prepare.detect import DETECTORS
 >>> sorted(DETECTORS)
-['combined', 'kinematic', 'paper']
+['combined', 'kinematic', 'paper', 'stance']
 
 Every flagged sample gets a 1 s window centred on it; overlapping windows merge
 into items ``[start_ns, end_ns)`` on the log's clock; everything outside items
@@ -21,7 +21,7 @@ import sqlite_utils
 
 from prepare.db import transaction, utcnow
 from prepare.detect._features import RunSignals, run_signals
-from prepare.detect._scorers import DEFAULT_DETECTOR, DETECTORS, NEEDS_KINEMATICS
+from prepare.detect._scorers import CUES, DEFAULT_DETECTOR, DETECTORS
 from prepare.detect._windows import (
     WINDOW_NS,
     coverage,
@@ -77,8 +77,8 @@ def score_arrays(arrays: dict[str, np.ndarray], detector: str,
     if detector not in DETECTORS:
         raise UnknownDetector(f"unknown detector {detector!r}; expected one of "
                               f"{', '.join(sorted(DETECTORS))}", detector=detector)
-    geo = LegGeometry.from_model(load_spot()) if detector in NEEDS_KINEMATICS else None
-    signals = run_signals(arrays, geo, period_ns)
+    geo = LegGeometry.from_model(load_spot()) if CUES.get(detector) else None
+    signals = run_signals(arrays, geo, period_ns, CUES.get(detector, frozenset()))
     return signals, DETECTORS[detector](signals)
 
 
@@ -114,9 +114,11 @@ def detect_run(db: sqlite_utils.Database, settings: Settings, run_id: int, *,
                                    run.model_clock_ns)
     report(0.7, "windows")
     flags = flag(scores, signals.valid, contamination=contamination, threshold=threshold)
-    found = windows(signals.t_ns, flags, scores, start_ns=run.start_ns, end_ns=run.end_ns)
+    max_item_ns = int(round(settings.max_item_s * 1e9))
+    found = windows(signals.t_ns, flags, scores, start_ns=run.start_ns, end_ns=run.end_ns,
+                    max_item_ns=max_item_ns)
     params = {"contamination": contamination, "threshold": threshold, "window_ns": WINDOW_NS,
-              "odometry": signals.has_odometry,
+              "max_item_ns": max_item_ns, "odometry": signals.has_odometry, "cue": signals.cue,
               "tradeoff": tradeoff(signals, scores, run.start_ns, run.end_ns)}
     frames_in = int(inside(signals.t_ns, found).sum())
     det = _store(db, run_id, detector, params, len(signals.t_ns), frames_in, found)

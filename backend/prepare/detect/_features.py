@@ -3,7 +3,15 @@
 ``RunSignals`` bundles what a scorer may use: the 36 signals on the model clock
 (the paper's input) and kinematic cues computed at the raw rate and pooled
 onto the model clock (the largest value within each tick), because slips last
-tens of milliseconds and would blur if interpolated first.
+tens of milliseconds and would blur if interpolated first:
+
+* ``stance_speed``: the ground speed of each stance foot from measured joint
+  velocities and efforts (:mod:`prepare.detect._contact`);
+* ``foot_slip_speed``: the older cue, the along-ground speed of loaded feet from
+  differentiated foot positions (world frame with odometry), for the ``kinematic`` and
+  ``combined`` detectors;
+* ``body_departure``: the same differentiated positions in the body frame, each loaded
+  foot against the others: no odometry enters it, so odometry noise cannot either.
 """
 
 from __future__ import annotations
@@ -12,6 +20,7 @@ import dataclasses
 
 import numpy as np
 
+from prepare.detect._contact import ground_speed
 from prepare.robot.kinematics import LegGeometry, feet_in_world, forward
 
 STANCE_HEIGHT_M = 0.03       # a foot this close to the lowest foot may bear load
@@ -25,7 +34,10 @@ class RunSignals:
     ``t_ns`` (M,) model-clock ticks; ``valid`` (M,) outside gaps; ``signals`` (M, 36)
     with NaN columns for absent signals; ``foot_slip_speed`` (M, 4) [m/s]: the
     largest along-ground speed of each loaded foot within the tick (world frame
-    with odometry, else relative to the other loaded feet); ``has_odometry``.
+    with odometry, else relative to the other loaded feet); ``has_odometry``;
+    ``stance_speed`` (M, 4) [m/s]: the largest two-sample ground speed of each
+    stance foot within the tick, and ``cue`` how it was computed (the vertical and
+    the velocity reference: see :func:`prepare.detect._contact.ground_speed`).
     """
 
     t_ns: np.ndarray
@@ -33,6 +45,9 @@ class RunSignals:
     signals: np.ndarray
     foot_slip_speed: np.ndarray
     has_odometry: bool
+    stance_speed: np.ndarray | None = None
+    cue: dict | None = None
+    body_departure: np.ndarray | None = None
 
 
 def _pool_max(raw_t: np.ndarray, raw_x: np.ndarray, ticks: np.ndarray, period: int) -> np.ndarray:
@@ -83,18 +98,29 @@ def foot_slip_speed(geo: LegGeometry, raw_t: np.ndarray, joints: np.ndarray,
     return np.where(loaded & (count >= 2), speed, 0.0), False
 
 
-def run_signals(arrays: dict[str, np.ndarray], geo: LegGeometry | None,
-                period_ns: int) -> RunSignals:
-    """Scorer inputs; without ``geo`` the kinematic cues are left at zero (not computed)."""
+def run_signals(arrays: dict[str, np.ndarray], geo: LegGeometry | None, period_ns: int,
+                cues: frozenset[str] = frozenset()) -> RunSignals:
+    """Scorer inputs. ``cues`` names the kinematic cues to compute with ``geo``:
+    ``"departure"`` (``foot_slip_speed``), ``"body"`` (``body_departure``) and ``"stance"``
+    (``stance_speed``); the others are left at zero (or None)."""
     ticks = np.asarray(arrays["model_t_ns"])
     odom = len(arrays["base_t_ns"]) >= 2
-    if geo is None:
-        return RunSignals(ticks, np.asarray(arrays["model_valid"]),
-                          np.asarray(arrays["model_values"]), np.zeros((len(ticks), 4)), odom)
+    out = RunSignals(ticks, np.asarray(arrays["model_valid"]), np.asarray(arrays["model_values"]),
+                     np.zeros((len(ticks), 4)), odom)
+    if geo is None or not cues:
+        return out
     raw_t = np.asarray(arrays["raw_t_ns"])
     raw = np.asarray(arrays["raw_values"])
-    speed, odom = foot_slip_speed(geo, raw_t, raw[:, :12], np.asarray(arrays["base_t_ns"]),
-                                  np.asarray(arrays["base_pose"]), raw[:, 26:36:3])
-    pooled = _pool_max(raw_t, speed, ticks, period_ns)
-    return RunSignals(ticks, np.asarray(arrays["model_valid"]), np.asarray(arrays["model_values"]),
-                      pooled, odom)
+    base_t, base_pose = np.asarray(arrays["base_t_ns"]), np.asarray(arrays["base_pose"])
+    if "departure" in cues:
+        speed, _ = foot_slip_speed(geo, raw_t, raw[:, :12], base_t, base_pose, raw[:, 26:36:3])
+        out.foot_slip_speed = _pool_max(raw_t, speed, ticks, period_ns)
+    if "body" in cues:
+        none_t, none_pose = np.zeros(0, np.int64), np.zeros((0, 7))
+        speed, _ = foot_slip_speed(geo, raw_t, raw[:, :12], none_t, none_pose, raw[:, 26:36:3])
+        out.body_departure = _pool_max(raw_t, speed, ticks, period_ns)
+    if "stance" in cues:
+        twist = np.asarray(arrays.get("base_twist", np.zeros((0, 6))))
+        speed, out.cue = ground_speed(geo, raw_t, raw, base_t, base_pose, twist)
+        out.stance_speed = _pool_max(raw_t, speed, ticks, period_ns)
+    return out

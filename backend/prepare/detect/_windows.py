@@ -27,8 +27,13 @@ def flag(scores: np.ndarray, valid: np.ndarray, *, contamination: float | None =
 
 
 def windows(t_ns: np.ndarray, flags: np.ndarray, scores: np.ndarray, *, start_ns: int,
-            end_ns: int, window_ns: int = WINDOW_NS) -> list[tuple[int, int, float]]:
-    """Merged windows ``(start_ns, end_ns, max score)``, sorted, disjoint, inside the run."""
+            end_ns: int, window_ns: int = WINDOW_NS,
+            max_item_ns: int | None = None) -> list[tuple[int, int, float]]:
+    """Merged windows ``(start_ns, end_ns, max score)``, sorted, disjoint, inside the run.
+
+    With ``max_item_ns``, a merged region longer than that is split into consecutive items
+    (:func:`split_long`); the frames covered stay the same.
+    """
     centres = t_ns[flags]
     if centres.size == 0:
         return []
@@ -40,12 +45,39 @@ def windows(t_ns: np.ndarray, flags: np.ndarray, scores: np.ndarray, *, start_ns
     first = np.flatnonzero(new)
     starts = lo[first]
     ends = np.maximum.reduceat(hi, first)
+    if max_item_ns is not None:
+        parts = [p for a, b in zip(starts.tolist(), ends.tolist())
+                 for p in split_long(t_ns, flags, scores, a, b, max_item_ns)]
+        starts = np.array([a for a, _ in parts], np.int64)
+        ends = np.array([b for _, b in parts], np.int64)
     a = np.searchsorted(t_ns, starts)
     b = np.searchsorted(t_ns, ends)
     padded = np.concatenate([scores, [0.0]])
     bounds = np.minimum(np.column_stack([a, b]).ravel(), len(scores))   # a0 b0 a1 b1 ...
     best = np.where(b > a, np.maximum.reduceat(padded, bounds)[::2], 0.0)
     return list(zip(starts.tolist(), ends.tolist(), best.astype(float).tolist()))
+
+
+def split_long(t_ns: np.ndarray, flags: np.ndarray, scores: np.ndarray, start: int, end: int,
+               max_ns: int) -> list[tuple[int, int]]:
+    """``[start, end)`` cut into consecutive ranges of at most ``max_ns`` where it can be.
+
+    Each cut is at the lowest-scoring unflagged tick between two flagged ticks, never inside
+    a run of flagged ticks; a flagged run longer than ``max_ns`` stays whole.
+    """
+    if end - start <= max_ns:
+        return [(start, end)]
+    lo, hi = np.searchsorted(t_ns, [start, end])
+    flagged = np.flatnonzero(flags[lo:hi])
+    if flagged.size < 2:
+        return [(start, end)]
+    between = np.arange(flagged[0] + 1, flagged[-1])
+    between = between[~flags[lo + between]]
+    if between.size == 0:
+        return [(start, end)]
+    cut = int(t_ns[lo + between[np.argmin(scores[lo + between])]])
+    return (split_long(t_ns, flags, scores, start, cut, max_ns)
+            + split_long(t_ns, flags, scores, cut, end, max_ns))
 
 
 def inside(t_ns: np.ndarray, ranges: list[tuple[int, int]] | np.ndarray) -> np.ndarray:

@@ -24,7 +24,8 @@ class RunArrays:
 
     raw_t_ns (N,), raw_values (N, 36); model_t_ns (M,), model_values (M, 36),
     model_valid (M,) bool; base_t_ns (B,), base_pose (B, 7) ``x y z qw qx qy qz``;
-    model_base_pose (M, 7) or (0, 7) without odometry.
+    model_base_pose (M, 7) or (0, 7) without odometry; base_twist (B, 6) ``vx vy vz wx wy
+    wz`` in the body frame, or (0, 6) when the odometry has no twist.
     """
 
     raw_t_ns: np.ndarray
@@ -38,6 +39,7 @@ class RunArrays:
     signals_present: list[str]
     signals_derived: list[str]
     warnings: list[str]
+    base_twist: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 6)))
 
 
 def _sort_dedup(t: np.ndarray, x: np.ndarray, what: str, warnings: list[str]):
@@ -111,7 +113,10 @@ def align(log: LogData, *, period_ns: int, max_gap_ns: int,
     _derive_velocity(t, x, present, derived)
     ticks, valid = model_clock(t, period_ns, max_gap_ns)
     model = _interp(ticks, t, x)
-    bt, bp = _sort_dedup(log.base_stamps_ns, log.base_pose, "odometry", warnings)
+    has_twist = len(log.base_twist) == len(log.base_pose) > 0
+    base = np.hstack([log.base_pose, log.base_twist]) if has_twist else log.base_pose
+    bt, base = _sort_dedup(log.base_stamps_ns, base, "odometry", warnings)
+    bp, twist = base[:, :7], (base[:, 7:] if has_twist else np.zeros((0, 6)))
     model_pose = np.zeros((0, 7))
     if len(bt) >= 2:
         model_pose = _interp(ticks, bt, bp)
@@ -122,4 +127,4 @@ def align(log: LogData, *, period_ns: int, max_gap_ns: int,
         warnings.append(f"{gaps} gaps longer than {max_gap_ns / 1e6:g} ms; the model clock "
                         "does not interpolate across them")
     return RunArrays(t, x, ticks, model, valid, bt, bp, model_pose,
-                     [s for s, p in zip(SIGNALS, present) if p], derived, warnings)
+                     [s for s, p in zip(SIGNALS, present) if p], derived, warnings, twist)

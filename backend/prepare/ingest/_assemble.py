@@ -19,7 +19,9 @@ class LogData:
 
     ``stamps_ns``: (N,) header stamps on the log's clock. ``values``: (N, 36) in
     :data:`prepare.robot.SIGNALS` order, NaN where a message carried nothing.
-    ``base_stamps_ns`` (M,) and ``base_pose`` (M, 7) ``x y z qw qx qy qz`` [m].
+    ``base_stamps_ns`` (M,) and ``base_pose`` (M, 7) ``x y z qw qx qy qz`` [m];
+    ``base_twist`` (M, 6) ``vx vy vz wx wy wz`` in the body frame, or (0, 6) when the
+    odometry carries none (all zeros) or the pose came from ``/tf``.
     """
 
     format: str
@@ -29,6 +31,7 @@ class LogData:
     base_stamps_ns: np.ndarray
     base_pose: np.ndarray
     warnings: list[str]
+    base_twist: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 6)))
 
 
 def _decoder_for(ch: Channel) -> JointStates:
@@ -129,19 +132,26 @@ def _check_mapping(mapped: set[str], unmapped: set[str], warnings: list[str]) ->
         warnings.append(f"ignored joints that are not Spot leg joints: {sorted(unmapped)}")
 
 
-def base_pose(contents: Contents, warnings: list[str]) -> tuple[np.ndarray, np.ndarray]:
+_NO_TWIST = np.zeros((0, 6))
+
+
+def base_pose(contents: Contents, warnings: list[str]
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Stamps, poses and twists of the base (the twist (0, 6) when the log has none)."""
     odom = [c for c in contents.channels if c.role == "odometry" and c.datas]
     if not odom:
-        return _tf_pose(contents, warnings)
+        return (*_tf_pose(contents, warnings), _NO_TWIST)
     ch = max(odom, key=lambda c: len(c.datas))
     try:
         parsed = [parse_odometry(d, ch.encoding) for d in ch.datas]
     except (CorruptLog, UndecodableEncoding) as exc:
         warnings.append(f"base pose from {ch.topic} ignored: {exc.message}")
-        return np.zeros(0, np.int64), np.zeros((0, 7))
-    stamps = np.array([s for s, _ in parsed], np.int64)
+        return np.zeros(0, np.int64), np.zeros((0, 7)), _NO_TWIST
+    stamps = np.array([s for s, _, _ in parsed], np.int64)
     stamps = np.where(stamps == 0, np.asarray(ch.log_times, np.int64), stamps)
-    return stamps, np.stack([p for _, p in parsed])
+    twist = np.stack([w for _, _, w in parsed])
+    # a publisher that never fills the twist writes zeros: that is no twist, not a still robot
+    return stamps, np.stack([p for _, p, _ in parsed]), twist if np.any(twist) else _NO_TWIST
 
 
 def _tf_pose(contents: Contents, warnings: list[str]) -> tuple[np.ndarray, np.ndarray]:
@@ -165,5 +175,6 @@ def assemble(contents: Contents, joint_map: dict[str, str] | None) -> LogData:
     ch = pick_joint_channel(contents)
     states = _decoder_for(ch)
     values = to_signals(states, joint_map, warnings)
-    stamps, pose = base_pose(contents, warnings)
-    return LogData(contents.format, ch.topic, states.stamps_ns, values, stamps, pose, warnings)
+    stamps, pose, twist = base_pose(contents, warnings)
+    return LogData(contents.format, ch.topic, states.stamps_ns, values, stamps, pose, warnings,
+                   twist)

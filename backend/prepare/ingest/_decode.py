@@ -225,14 +225,19 @@ def _as_row(values, width: int, kind: str) -> np.ndarray | None:
     return row[None, :]
 
 
-def parse_odometry(buf: bytes, encoding: str) -> tuple[int, np.ndarray]:
-    """Stamp [ns] and base pose ``(x, y, z, qw, qx, qy, qz)`` [m] of a nav_msgs/Odometry."""
+def parse_odometry(buf: bytes, encoding: str) -> tuple[int, np.ndarray, np.ndarray]:
+    """Stamp [ns], base pose ``(x, y, z, qw, qx, qy, qz)`` [m] and twist ``(vx, vy, vz, wx,
+    wy, wz)`` [m/s, rad/s] in the child frame of a nav_msgs/Odometry."""
     try:
         if encoding == "json":
             msg = json.loads(buf)
             p, q = msg["pose"]["pose"]["position"], msg["pose"]["pose"]["orientation"]
             pose = [p["x"], p["y"], p["z"], q["w"], q["x"], q["y"], q["z"]]
-            return _stamp_of(msg.get("header", {})), np.asarray(pose, np.float64)
+            tw = msg.get("twist", {}).get("twist", {})
+            lin, ang = tw.get("linear", {}), tw.get("angular", {})
+            twist = [float(d.get(k, 0.0)) for d in (lin, ang) for k in "xyz"]
+            return (_stamp_of(msg.get("header", {})), np.asarray(pose, np.float64),
+                    np.asarray(twist, np.float64))
         cdr = encoding == "cdr"
         if cdr:
             cur = _Cursor(buf, 4, "<" if buf[1] == 1 else ">")
@@ -249,6 +254,9 @@ def parse_odometry(buf: bytes, encoding: str) -> tuple[int, np.ndarray]:
         if cdr:
             cur.align(8)
         x, y, z, qx, qy, qz, qw = struct.unpack_from(cur.e + "7d", buf, cur.pos)
+        # the pose's 36 covariances, then the twist; a message cut short before it has none
+        at = cur.pos + 8 * 43
+        twist = struct.unpack_from(cur.e + "6d", buf, at) if len(buf) >= at + 48 else (0.0,) * 6
     except (struct.error, ValueError, KeyError, TypeError, IndexError) as exc:
         raise CorruptLog(f"an Odometry message cannot be decoded as {encoding}: {exc}") from None
-    return sec * 1_000_000_000 + nsec, np.array([x, y, z, qw, qx, qy, qz])
+    return sec * 1_000_000_000 + nsec, np.array([x, y, z, qw, qx, qy, qz]), np.array(twist)

@@ -22,7 +22,8 @@ from prepare.errors import NotFound
 from prepare.ingest._align import RunArrays
 
 _ARRAYS = ("raw_t_ns", "raw_values", "model_t_ns", "model_values", "model_valid",
-           "base_t_ns", "base_pose", "model_base_pose")
+           "base_t_ns", "base_pose", "model_base_pose", "base_twist")
+_ADDED_LATER = {"base_twist": (0, 6)}     # runs ingested before it was kept load as empty
 
 
 def runs_dir(data_dir: Path) -> Path:
@@ -51,7 +52,14 @@ def load_arrays(data_dir: Path, sha256: str, *, mmap: bool = True) -> dict[str, 
     if not folder.is_dir():
         raise NotFound(f"the arrays of run {sha256[:12]} are missing from {folder}")
     mode = "r" if mmap else None
-    return {name: np.load(folder / f"{name}.npy", mmap_mode=mode) for name in _ARRAYS}
+    out = {}
+    for name in _ARRAYS:
+        path = folder / f"{name}.npy"
+        if name in _ADDED_LATER and not path.exists():
+            out[name] = np.zeros(_ADDED_LATER[name])
+        else:
+            out[name] = np.load(path, mmap_mode=mode)
+    return out
 
 
 def sweep_orphans(db: sqlite_utils.Database, data_dir: Path) -> list[str]:

@@ -138,8 +138,10 @@ def joint_state_json(stamp_ns: int, names: Sequence[str], position: Sequence[flo
 
 
 def odometry_cdr(stamp_ns: int, position: Sequence[float], orientation_wxyz: Sequence[float],
-                 *, frame_id: str = "odom", child_frame_id: str = "body") -> bytes:
-    """One ``nav_msgs/msg/Odometry`` in CDR; pose in metres, orientation ``wxyz``."""
+                 *, frame_id: str = "odom", child_frame_id: str = "body",
+                 twist: Sequence[float] | None = None) -> bytes:
+    """One ``nav_msgs/msg/Odometry`` in CDR; pose in metres, orientation ``wxyz``; ``twist``
+    (linear [m/s], angular [rad/s], in the child frame), zeros when not given."""
     out = bytearray(b"\x00\x01\x00\x00")
     out += struct.pack("<iI", *_split_ns(stamp_ns))
     _cdr_string(out, frame_id)
@@ -147,7 +149,9 @@ def odometry_cdr(stamp_ns: int, position: Sequence[float], orientation_wxyz: Seq
     out += b"\x00" * (-(len(out) - 4) % 8)
     w, x, y, z = orientation_wxyz
     out += struct.pack("<7d", *position, x, y, z, w)
-    out += b"\x00" * (8 * 36 + 8 * 6 + 8 * 36)
+    out += b"\x00" * (8 * 36)
+    out += struct.pack("<6d", *twist) if twist is not None else b"\x00" * (8 * 6)
+    out += b"\x00" * (8 * 36)
     return bytes(out)
 
 
@@ -167,15 +171,14 @@ def _schema_text(encoding: Encoding) -> str:
         else JOINT_STATE_MSG
 
 
-def _write_odometry(writer: Writer, odometry: list[tuple[int, Sequence[float], Sequence[float]]]
-                    ) -> None:
+def _write_odometry(writer: Writer, odometry: list[tuple]) -> None:
     if not odometry:
         return
     sid = writer.register_schema("nav_msgs/msg/Odometry", "ros2msg", ODOMETRY_MSG.encode())
     cid = writer.register_channel("/odom", "cdr", sid)
-    for stamp, xyz, wxyz in odometry:
-        writer.add_message(cid, log_time=int(stamp), data=odometry_cdr(int(stamp), xyz, wxyz),
-                           publish_time=int(stamp))
+    for stamp, xyz, wxyz, *twist in odometry:
+        data = odometry_cdr(int(stamp), xyz, wxyz, twist=twist[0] if twist else None)
+        writer.add_message(cid, log_time=int(stamp), data=data, publish_time=int(stamp))
 
 
 def write_joint_state_mcap(
@@ -188,14 +191,15 @@ def write_joint_state_mcap(
     *,
     encoding: Encoding = "cdr",
     topic: str = "/joint_states",
-    odometry: Iterable[tuple[int, Sequence[float], Sequence[float]]] = (),
+    odometry: Iterable[tuple] = (),
     chunk_size: int = 1024 * 1024,
     compression: Literal["zstd", "lz4", "none"] = "zstd",
 ) -> Path:
     """Write an MCAP of JointState messages (and optional odometry) and return its path.
 
     ``position``/``velocity``/``effort``: (N, J) in rad, rad/s, N m, columns in
-    ``names`` order. ``odometry``: ``(stamp_ns, xyz, wxyz)`` tuples (CDR only).
+    ``names`` order. ``odometry``: ``(stamp_ns, xyz, wxyz)`` or ``(stamp_ns, xyz, wxyz,
+    twist)`` tuples (CDR only).
     Log time equals the header stamp.
     """
     path = Path(path)

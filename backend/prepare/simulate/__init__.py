@@ -1,9 +1,16 @@
 """The physics demo: Spot walking in MuJoCo over patchy ground, logged as MCAP, with ground truth.
 
 ``simulate(minutes=..., seed=..., out_dir=...)`` writes ``<stem>.mcap`` (ROS 2
-``sensor_msgs/msg/JointState`` on ``/joint_states`` at 50 Hz with sensor noise,
-stamp jitter and dropped messages, plus ``nav_msgs/msg/Odometry`` on ``/odom``)
-and ``<stem>.truth.npz`` beside it.
+``sensor_msgs/msg/JointState`` on ``/joint_states`` at 50 Hz, plus
+``nav_msgs/msg/Odometry`` on ``/odom`` unless the log has none) and
+``<stem>.truth.npz`` beside it. The sensors are ``realistic`` by default: per log, a
+draw of encoder noise and bias, velocity and effort noise, effort gain errors,
+odometry jitter, drift, jumps and latency (or no odometry, one log in four), stamp
+jitter and drops (:mod:`prepare.simulate._sensors`); the walk and the world vary
+too (gait period, duty factor, step height, speed, pushes, ramps and steps). Every
+drawn parameter is in the truth file's ``meta``. ``sensors="legacy"`` is the
+earlier, kinder model: small noise, exact odometry, one gait, slopes as tilted
+gravity only.
 
 Slip definition (the ground truth, never read by the app as labels): a foot is
 in *stance* once it has been loaded (normal force > ``LOAD_N`` = 40 N) for
@@ -27,17 +34,21 @@ from pathlib import Path
 
 import numpy as np
 
+from prepare.simulate import _sensors
 from prepare.simulate._physics import (
     LOAD_N,
     SLIP_MIN_S,
     SLIP_SPEED_MPS,
     STANCE_MIN_S,
     Segment,
+    WalkParams,
     run_walk,
 )
+from prepare.simulate._sensors import ODOMETRY_MODES, SENSOR_MODELS, Sensors
 from prepare.simulate._terrain import SURFACES, TERRAINS
 
-__all__ = ["LOAD_N", "SLIP_MIN_S", "SLIP_SPEED_MPS", "STANCE_MIN_S", "SURFACES", "TERRAINS", "SimResult",
+__all__ = ["LOAD_N", "ODOMETRY_MODES", "SENSOR_MODELS", "SLIP_MIN_S", "SLIP_SPEED_MPS",
+           "STANCE_MIN_S", "SURFACES", "TERRAINS", "Sensors", "SimResult", "WalkParams",
            "load_truth", "simulate"]
 
 T0_NS = 1_767_225_600_000_000_000           # 2026-01-01T00:00:00Z: where simulated logs start
@@ -45,7 +56,6 @@ SEGMENT_S = 120.0                           # longer logs are walked in parallel
 SEGMENT_GAP_NS = 1_000_000_000              # and joined with a 1 s gap (a new recording)
 ROS_NAMES = [f"{leg}_{part}" for leg in ("front_left", "front_right", "rear_left", "rear_right")
              for part in ("hip_x", "hip_y", "knee")]
-NOISE = {"position": 5e-4, "velocity": 0.02, "effort": 0.3}   # sensor noise sigma per kind
 
 
 @dataclasses.dataclass(frozen=True)
@@ -57,21 +67,25 @@ class SimResult:
     falls: int
     model_source: str
     seconds_per_wall_second: float
+    sensors: Sensors
 
 
-def _walk(args: tuple[float, int, str, str]) -> Segment:
-    seconds, seed, terrain, source = args
-    return run_walk(seconds=seconds, seed=seed, terrain=terrain, source=source)
+def _walk(args: tuple[float, int, str, str, WalkParams]) -> Segment:
+    seconds, seed, terrain, source, walk = args
+    return run_walk(seconds=seconds, seed=seed, terrain=terrain, source=source, walk=walk)
 
 
 def simulate(*, minutes: float, seed: int, out_dir: str | Path, terrain: str = "mixed",
              jobs: int | None = None, source: str = "auto", stem: str | None = None,
-             progress: Callable[[float, str], None] | None = None) -> SimResult:
+             progress: Callable[[float, str], None] | None = None,
+             sensors: str = "realistic", odometry: str | None = None) -> SimResult:
     """Simulate ``minutes`` of walking and write the log and its ground truth to ``out_dir``.
 
     Pieces of up to 2 minutes are walked in ``jobs`` processes (default: one per
     core) and joined with 1 s gaps; ``progress(fraction, stage)`` is told as
-    pieces finish. The same seed gives the same files.
+    pieces finish. ``sensors`` is ``realistic`` or ``legacy``; ``odometry``
+    (``noisy``, ``none`` or ``exact``) forces one odometry condition. The same
+    arguments give the same files.
     """
     import time
 
@@ -79,27 +93,32 @@ def simulate(*, minutes: float, seed: int, out_dir: str | Path, terrain: str = "
         raise ValueError(f"minutes must be > 0, got {minutes}")
     if terrain not in TERRAINS:
         raise ValueError(f"unknown terrain {terrain!r}; expected one of {', '.join(TERRAINS)}")
+    draws = np.random.default_rng([seed, 16])     # the log's parameters: a stream of their own
+    sensor = _sensors.draw(draws, sensors, odometry)
+    walk = WalkParams() if sensors == "legacy" else WalkParams.draw(draws)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     total = minutes * 60
     pieces = [min(SEGMENT_S, total - k * SEGMENT_S) for k in range(int(np.ceil(total / SEGMENT_S)))]
-    tasks = [(p, seed * 1000 + k, terrain, source) for k, p in enumerate(pieces)]
+    tasks = [(p, seed * 1000 + k, terrain, source, walk) for k, p in enumerate(pieces)]
     start = time.perf_counter()
     report = progress or (lambda _f, _s: None)
     segments = _walk_all(tasks, max(1, min(jobs or os.cpu_count() or 1, len(tasks))), report)
     report(0.9, "writing the log")
     speed = total / (time.perf_counter() - start)
     stem = stem or f"spot_sim_{terrain}_seed{seed}"
-    log, truth = _assemble(segments, np.random.default_rng(seed))
+    log, truth = _assemble(segments, np.random.default_rng(seed), sensor)
     mcap_path = _write_mcap(out / f"{stem}.mcap", log)
     truth_path = out / f"{stem}.truth.npz"
     meta = {"seed": seed, "minutes": minutes, "terrain": terrain, "model_source": segments[0].source,
             "slip_definition": {"load_n": LOAD_N, "stance_min_s": STANCE_MIN_S,
                                 "speed_mps": SLIP_SPEED_MPS, "min_duration_s": SLIP_MIN_S},
-            "surfaces": SURFACES}
+            "surfaces": SURFACES, "sensors": sensor.to_dict(), "walk": walk.to_dict(),
+            "pieces": [{"seed": t[1], "seconds": t[0], "patches": seg.patches}
+                       for t, seg in zip(tasks, segments)]}
     np.savez_compressed(truth_path, meta=json.dumps(meta), **truth)
     return SimResult(mcap_path, truth_path, len(log["t_ns"]), float(truth["slip"].mean()),
-                     int(truth["fall"].sum()), segments[0].source, speed)
+                     int(truth["fall"].sum()), segments[0].source, speed, sensor)
 
 
 def _walk_all(tasks: list[tuple], jobs: int, report: Callable[[float, str], None]
@@ -122,26 +141,48 @@ def _walk_all(tasks: list[tuple], jobs: int, report: Callable[[float, str], None
     return segments
 
 
-def _assemble(segments: list[Segment], rng: np.random.Generator):
-    """Join segments on one clock, add sensor noise, jitter and drops; split log from truth."""
-    parts, offset = [], T0_NS
+def _assemble(segments: list[Segment], rng: np.random.Generator, sensor: Sensors):
+    """Join segments on one clock, add the sensors' noise, jitter and drops; split log from
+    truth. The truth is on the joint-state stamps."""
+    parts, odom_parts, offset = [], [], T0_NS
     for seg in segments:
-        keep = seg.logged & (rng.random(len(seg.t_ns)) > 0.003)        # 0.3% dropped messages
-        stamps = offset + seg.t_ns + rng.integers(0, 1_000_000, len(seg.t_ns))   # <= 1 ms jitter
+        n = len(seg.t_ns)
+        keep = seg.logged & (rng.random(n) > sensor.joint_drop)
+        stamps = offset + seg.t_ns + rng.integers(0, sensor.stamp_jitter_ns, n)
+        if sensor.odometry == "noisy":    # a topic of its own: its own drops, late stamps
+            odom_keep = seg.logged & (rng.random(n) > sensor.odom_drop)
+            odom_t = offset + seg.t_ns + sensor.odom_latency_ns \
+                + rng.integers(0, sensor.stamp_jitter_ns, n)
+            odom_parts.append((seg, odom_keep, odom_t))
+        else:
+            odom_parts.append((seg, keep, stamps))
         parts.append((seg, keep, stamps))
         offset = int(stamps[-1]) + SEGMENT_GAP_NS
-    cat = lambda f: np.concatenate([f(seg)[keep] for seg, keep, _ in parts])  # noqa: E731
+    cat = lambda f, ps=parts: np.concatenate([f(seg)[k] for seg, k, _ in ps])  # noqa: E731
     t_ns = np.concatenate([s[k] for _, k, s in parts])
-    log = {"t_ns": t_ns, "pose": cat(lambda s: s.base_pose)}
-    for kind, attr in (("position", "position"), ("velocity", "velocity"), ("effort", "effort")):
-        clean = cat(lambda s, a=attr: getattr(s, a))
-        log[kind] = clean + rng.normal(0, NOISE[kind], clean.shape)
+    log = {"t_ns": t_ns, **_sensors.joints(sensor, rng, cat(lambda s: s.position),
+                                           cat(lambda s: s.velocity), cat(lambda s: s.effort))}
+    log["odometry"] = _odometry(sensor, rng, odom_parts, cat)
     truth = {"stamp_ns": t_ns, "slip": cat(lambda s: s.slip.any(axis=1)),
              "foot_slip": cat(lambda s: s.slip), "foot_contact": cat(lambda s: s.contact),
              "foot_slip_speed": cat(lambda s: s.slip_speed), "foot_friction": cat(lambda s: s.friction),
              "fall": np.concatenate([_falls_to_logged(seg, keep) for seg, keep, _ in parts]),
-             "base_pose": log["pose"], "position": cat(lambda s: s.position)}
+             "base_pose": cat(lambda s: s.base_pose), "base_vel": cat(lambda s: s.base_vel),
+             "position": cat(lambda s: s.position)}
     return log, truth
+
+
+def _odometry(sensor: Sensors, rng: np.random.Generator, odom_parts, cat) -> list[tuple]:
+    """The ``/odom`` messages: (stamp, xyz, wxyz[, twist]); none when the log has none.
+    The legacy model writes no twist (zeros), as it always did."""
+    if sensor.odometry == "none":
+        return []
+    t = np.concatenate([s[k] for _, k, s in odom_parts])
+    pose, twist = _sensors.odometry(sensor, rng, t, cat(lambda s: s.base_pose, odom_parts),
+                                    cat(lambda s: s.base_vel, odom_parts))
+    if sensor.model == "legacy":
+        return [(int(a), p[:3], p[3:]) for a, p in zip(t, pose)]
+    return [(int(a), p[:3], p[3:], w) for a, p, w in zip(t, pose, twist)]
 
 
 def _falls_to_logged(seg: Segment, keep: np.ndarray) -> np.ndarray:
@@ -157,9 +198,8 @@ def _falls_to_logged(seg: Segment, keep: np.ndarray) -> np.ndarray:
 def _write_mcap(path: Path, log) -> Path:
     from prepare.ingest.encode import write_joint_state_mcap
 
-    odom = [(int(t), p[:3], p[3:]) for t, p in zip(log["t_ns"], log["pose"])]
     return write_joint_state_mcap(path, log["t_ns"], ROS_NAMES, log["position"], log["velocity"],
-                                  log["effort"], odometry=odom)
+                                  log["effort"], odometry=log["odometry"])
 
 
 def load_truth(path: str | Path) -> dict[str, np.ndarray]:

@@ -30,6 +30,7 @@ class Segment:
     velocity: np.ndarray             # (N, 12) [rad/s]
     effort: np.ndarray               # (N, 12) [N m]
     base_pose: np.ndarray            # (N, 7) x y z qw qx qy qz
+    base_vel: np.ndarray             # (N, 6) linear [m/s] in the world, angular [rad/s] in the body
     contact: np.ndarray              # (N, 4) bool: foot loaded at the sample
     slip_speed: np.ndarray           # (N, 4) [m/s] largest contact-point speed in the sample
     friction: np.ndarray             # (N, 4) friction of the patch under each foot
@@ -37,9 +38,37 @@ class Segment:
     fall: np.ndarray                 # (N,) bool: a fall happened during the sample
     logged: np.ndarray               # (N,) bool: False while settling after a reset
     source: str
+    patches: list[dict] = dataclasses.field(default_factory=list)   # the ground walked on
 
 
-def build_world(terrain: str, length_m: float, rng: np.random.Generator, source: str = "auto"):
+@dataclasses.dataclass(frozen=True)
+class WalkParams:
+    """The walk and the world of one log. The defaults are the legacy walk (one gait, slopes as
+    tilted gravity); :meth:`draw` varies them within what a trotting Spot does."""
+
+    period_s: float = 0.5
+    duty: float = 0.5
+    swing_height_m: float = 0.09
+    speed_mps: tuple[float, float] = (0.3, 0.8)      # speed goals are drawn from this range
+    pushes_per_minute: float = 1.2
+    push_n: tuple[float, float] = (60.0, 200.0)
+    relief: _terrain.Relief = _terrain.Relief()
+
+    @classmethod
+    def draw(cls, rng: np.random.Generator) -> WalkParams:
+        u = lambda a, b: round(float(rng.uniform(a, b)), 4)  # noqa: E731
+        return cls(period_s=u(0.42, 0.6), duty=u(0.5, 0.6), swing_height_m=u(0.07, 0.12),
+                   speed_mps=(u(0.2, 0.4), u(0.6, 1.0)), pushes_per_minute=u(0.5, 3.0),
+                   push_n=(u(40, 80), u(150, 260)),
+                   relief=_terrain.Relief(geometric=True, slope_share=u(0.2, 0.5),
+                                          step_share=u(0.05, 0.25)))
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def build_world(terrain: str, length_m: float, rng: np.random.Generator, source: str = "auto",
+                relief: _terrain.Relief = _terrain.Relief()):
     spec, chosen = spot_spec(source)
     spec.option.timestep = TIMESTEP_S
     for body in spec.bodies:
@@ -49,17 +78,18 @@ def build_world(terrain: str, length_m: float, rng: np.random.Generator, source:
                     geom.contype = geom.conaffinity = 0    # legs touch the ground by their feet
     for name in ("FL", "FR", "HL", "HR"):
         spec.geom(name).priority = 0                       # the ground's friction decides
-    patches = _terrain.layout(terrain, length_m, rng)
+    patches = _terrain.layout(terrain, length_m, rng, relief)
     _terrain.add_to_spec(spec, patches)
     model = spec.compile()
     return model, SpotModel.from_model(model, chosen), patches
 
 
 class _Pushes:
-    def __init__(self, rng: np.random.Generator, seconds: float, per_minute: float) -> None:
+    def __init__(self, rng: np.random.Generator, seconds: float, per_minute: float,
+                 newtons: tuple[float, float] = (60.0, 200.0)) -> None:
         n = rng.poisson(per_minute * seconds / 60)
         self.start = np.sort(rng.uniform(3, max(3.1, seconds), n))
-        self.force = rng.uniform(60, 200, n)[:, None] * _unit(rng.normal(size=(n, 2)))
+        self.force = rng.uniform(*newtons, n)[:, None] * _unit(rng.normal(size=(n, 2)))
         self.length = rng.uniform(0.1, 0.25, n)
 
     def force_at(self, t: float) -> np.ndarray:
@@ -121,21 +151,25 @@ class _Feet:
 
 
 def run_walk(*, seconds: float, seed: int, terrain: str = "mixed", rate_hz: int = 50,
-             pushes_per_minute: float = 1.2, source: str = "auto") -> Segment:
+             pushes_per_minute: float | None = None, source: str = "auto",
+             walk: WalkParams = WalkParams()) -> Segment:
     """Simulate ``seconds`` of walking; the robot is reset after each fall."""
     import mujoco
 
     rng = np.random.default_rng(seed)
-    model, spot, patches = build_world(terrain, 0.8 * seconds + 10, rng, source)
+    model, spot, patches = build_world(terrain, max(0.8, walk.speed_mps[1]) * seconds + 10, rng,
+                                       source, walk.relief)
     data = mujoco.MjData(model)
-    trot, feet, pushes = Trot(spot, Gait()), _Feet(model, spot), _Pushes(rng, seconds,
-                                                                          pushes_per_minute)
-    _reset(model, data, spot, x=0.0, y=0.0)
+    per_minute = walk.pushes_per_minute if pushes_per_minute is None else pushes_per_minute
+    gait = Gait(period_s=walk.period_s, duty=walk.duty, swing_height_m=walk.swing_height_m)
+    trot, feet = Trot(spot, gait), _Feet(model, spot)
+    pushes = _Pushes(rng, seconds, per_minute, walk.push_n)
+    _reset(model, data, spot, x=0.0, y=0.0, z=_terrain.ground_z(patches, 0.0))
     steps_per_sample = round(1 / (rate_hz * TIMESTEP_S))
     n_samples = int(seconds * rate_hz)
-    rec = {k: [] for k in ("t", "pos", "vel", "eff", "pose", "load", "speed", "mu", "fall",
+    rec = {k: [] for k in ("t", "pos", "vel", "eff", "pose", "twist", "load", "speed", "mu", "fall",
                            "logged", "slip_steps")}
-    wander = _Wander(rng, trot, spot)
+    wander = _Wander(rng, trot, spot, walk.speed_mps)
     settle_until = SETTLE_S                             # the first drop onto the feet is not logged
     trot.reset(settle_until)
     step_speed, step_load = np.zeros((steps_per_sample, 4)), np.zeros((steps_per_sample, 4))
@@ -153,26 +187,31 @@ def run_walk(*, seconds: float, seed: int, terrain: str = "mixed", rate_hz: int 
             mujoco.mj_step(model, data)
             step_load[k], step_speed[k], step_stance[k] = feet.measure(data)
         up_z = data.xmat[spot.base_body][8]
-        if data.qpos[2] < FALL_HEIGHT_M or up_z < 0.5:
+        if data.qpos[2] - _terrain.ground_z(patches, float(data.qpos[0])) < FALL_HEIGHT_M \
+                or up_z < 0.5:
             fell = True
-            _reset(model, data, spot, x=float(data.qpos[0]) + 0.3, y=float(data.qpos[1]))
+            x = float(data.qpos[0]) + 0.3
+            _reset(model, data, spot, x=x, y=float(data.qpos[1]), z=_terrain.ground_z(patches, x))
             settle_until = data.time + SETTLE_S
             trot.reset(settle_until)
         _record(rec, data, spot, patches, step_load, step_speed, step_stance, fell,
                 logged=data.time >= settle_until)
-    return _segment(rec, spot.source)
+    seg = _segment(rec, spot.source)
+    seg.patches = [dataclasses.asdict(p) for p in patches]
+    return seg
 
 
 class _Wander:
     """A new speed and heading goal every 3-10 s, and the yaw rate that steers towards it."""
 
-    def __init__(self, rng: np.random.Generator, trot: Trot, spot: SpotModel) -> None:
-        self.rng, self.trot, self.spot = rng, trot, spot
+    def __init__(self, rng: np.random.Generator, trot: Trot, spot: SpotModel,
+                 speeds: tuple[float, float] = (0.3, 0.8)) -> None:
+        self.rng, self.trot, self.spot, self.speeds = rng, trot, spot, speeds
         self.heading_goal, self.next_change = 0.0, 0.0
 
     def steer(self, data) -> None:
         if data.time >= self.next_change:
-            self.trot.gait.target_speed_mps = float(self.rng.uniform(0.3, 0.8))
+            self.trot.gait.target_speed_mps = float(self.rng.uniform(*self.speeds))
             self.heading_goal = float(self.rng.uniform(-MAX_TURN, MAX_TURN))
             self.next_change = data.time + self.rng.uniform(3, 10)
         self.trot.gait.target_yaw_rate = _steer(data, self.spot, self.heading_goal)
@@ -186,14 +225,14 @@ def _steer(data, spot: SpotModel, heading_goal: float) -> float:
     return float(np.clip(1.5 * error, -0.4, 0.4))
 
 
-def _reset(model, data, spot: SpotModel, *, x: float, y: float) -> None:
+def _reset(model, data, spot: SpotModel, *, x: float, y: float, z: float = 0.0) -> None:
     import mujoco
 
     now = data.time
     mujoco.mj_resetData(model, data)
     data.time = now                  # the clock runs on through a reset
     data.qpos[:] = spot.home_qpos(height=0.5)
-    data.qpos[0], data.qpos[1] = x, y
+    data.qpos[0], data.qpos[1], data.qpos[2] = x, y, z + 0.5
     mujoco.mj_forward(model, data)
 
 
@@ -203,6 +242,7 @@ def _record(rec, data, spot, patches, step_load, step_speed, step_stance, fell, 
     rec["vel"].append(data.qvel[spot.dof_adr].copy())
     rec["eff"].append(data.actuator_force[spot.actuator].copy())
     rec["pose"].append(data.qpos[:7].copy())
+    rec["twist"].append(data.qvel[:6].copy())
     rec["load"].append(step_load[-1].copy())
     sliding = step_stance & (step_speed > SLIP_SPEED_MPS)
     rec["slip_steps"].append(sliding.copy())
@@ -224,7 +264,7 @@ def _segment(rec, source: str) -> Segment:
     return Segment(
         t_ns=np.round(np.array(rec["t"]) * 1e9).astype(np.int64),
         position=np.array(rec["pos"]), velocity=np.array(rec["vel"]), effort=np.array(rec["eff"]),
-        base_pose=np.array(rec["pose"]), contact=np.array(rec["load"]) > LOAD_N,
+        base_pose=np.array(rec["pose"]), base_vel=np.array(rec["twist"]), contact=np.array(rec["load"]) > LOAD_N,
         slip_speed=np.array(rec["speed"]), friction=np.array(rec["mu"]), slip=slip,
         fall=np.array(rec["fall"]), logged=np.array(rec["logged"]), source=source)
 

@@ -1,0 +1,139 @@
+"""The stance-foot ground-speed cue: how fast each planted foot moves over the ground.
+
+Physics, per raw sample and foot ``i`` (numpy only):
+
+* the foot's velocity relative to the body is ``J_i(q) q_dot`` from the *measured*
+  joint velocities (differentiating noisy positions over jittered stamps is noise);
+* the ground's force on the foot is ``-J_i^-T tau_i`` from the efforts;
+* the foot's world velocity is ``v_base + w x r_i + J_i q_dot`` with the base twist from
+  odometry where the log has it. Where it does not, the planted feet themselves are the
+  reference: a rigid body's velocity fitted to them, and each foot's departure from it;
+* a foot is in stance when the ground pushes it (``LOAD_N``) *and* it sits within
+  ``STANCE_HEIGHT_M`` of its own running minimum height (a swing leg's inertial torques
+  can look like 100 N of load while the foot moves at metres per second);
+* a slip lasts tens of milliseconds, so a foot's speed counts only where two consecutive
+  stance samples show it.
+
+:func:`ground_speed` puts these together for one run's raw samples.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from prepare.robot.kinematics import LegGeometry, forward, quat_to_matrix
+
+LOAD_N = 40.0                 # ground force along the vertical that counts as load
+STANCE_HEIGHT_M = 0.025       # a stance foot is this close to its running minimum height
+MIN_WINDOW_S = 0.7            # the running minimum's window (longer than one gait cycle)
+_H = 1e-6                     # joint step of the numerical Jacobian [rad]
+
+
+def leg_jacobians(geo: LegGeometry, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Feet (N, 4, 3) in the body frame and Jacobians (N, 4, 3, 3): column j is d foot / d
+    joint j of that leg. Central differences of :func:`forward` (exact to ~1e-9 m/rad)."""
+    feet = forward(geo, q)
+    jac = np.empty((*feet.shape, 3))
+    for j in range(3):
+        step = np.zeros(12)
+        step[j::3] = _H
+        jac[..., j] = (forward(geo, q + step) - forward(geo, q - step)) / (2 * _H)
+    return feet, jac
+
+
+def contact_state(jac: np.ndarray, qd: np.ndarray, tau: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Foot velocity relative to the body (N, 4, 3) [m/s] and the ground's force on each foot
+    (N, 4, 3) [N], both in the body frame. NaN efforts give NaN forces."""
+    qd4 = qd.reshape(-1, 4, 3)
+    rel = (jac * qd4[..., None, :]).sum(axis=-1)
+    tau4 = tau.reshape(-1, 4, 3)
+    jt = np.swapaxes(jac, -1, -2)
+    ok = np.abs(np.linalg.det(jt)) > 1e-6                      # away from a straight leg
+    eye = np.broadcast_to(np.eye(3), jt.shape)
+    force = -np.linalg.solve(np.where(ok[..., None, None], jt, eye), tau4[..., None])[..., 0]
+    return rel, np.where(ok[..., None], force, np.nan)
+
+
+def running_min(x: np.ndarray, t_s: np.ndarray, window_s: float) -> np.ndarray:
+    """Minimum of each column over the centred window ``[t - w/2, t + w/2]`` (N, K)."""
+    from scipy.ndimage import minimum_filter1d
+
+    dt = float(np.median(np.diff(t_s))) if len(t_s) > 1 else 1.0
+    size = max(1, int(round(window_s / max(dt, 1e-6))) | 1)
+    return minimum_filter1d(x, size=size, axis=0, mode="nearest")
+
+
+def stance(feet_up: np.ndarray, load_up: np.ndarray, t_s: np.ndarray) -> np.ndarray:
+    """(N, 4) bool: loaded and near its own lowest height. ``feet_up`` is each foot's height
+    along the vertical, ``load_up`` the ground force along it (NaN: effort not logged)."""
+    low = feet_up - running_min(feet_up, t_s, MIN_WINDOW_S) < STANCE_HEIGHT_M
+    loaded = np.where(np.isnan(load_up), True, load_up > LOAD_N)
+    return low & loaded
+
+
+def two_samples(speed: np.ndarray, stance: np.ndarray) -> np.ndarray:
+    """Speed of a stance foot that two consecutive stance samples show: at sample ``k`` the
+    larger of min(s[k-1], s[k]) and min(s[k], s[k+1]), counting only stance samples.
+    Single-sample spikes vanish (a toe-off's brief skid among them: the simulator's slips
+    last at least 30 ms); a slide keeps its speed. (N, 4) -> (N, 4), 0 off stance."""
+    on = np.where(stance, np.nan_to_num(speed), 0.0)
+    zero = np.zeros_like(on[:1])
+    return np.maximum(np.minimum(on, np.vstack([zero, on[:-1]])),
+                      np.minimum(on, np.vstack([on[1:], zero])))
+
+
+def rigid_residual(rel: np.ndarray, feet: np.ndarray, planted: np.ndarray) -> np.ndarray:
+    """Each foot's velocity against the rigid motion that best explains the planted feet
+    (N, 4, 3), in the body frame; NaN in rows with fewer than two planted feet.
+
+    A planted foot satisfies ``v + w x r_i + rel_i = 0``. Least squares over the planted
+    feet: ``v`` drops out about their centroid ``c``, leaving ``K w = -sum (r_i - c) x d_i``
+    with ``d_i = rel_i - mean(rel)`` and ``K`` the feet's inertia tensor about ``c``; the
+    residual is ``d_i + w x (r_i - c)``. With two feet the rotation about the line through
+    them is unobserved (a tiny ridge picks one); it moves neither foot, so the residuals are
+    the same whichever is picked.
+    """
+    w = planted.astype(float)[..., None]
+    count = w.sum(axis=1)                                      # (N, 1)
+    mean_rel = (rel * w).sum(axis=1) / np.maximum(count, 1)
+    centre = (feet * w).sum(axis=1) / np.maximum(count, 1)
+    d, e = rel - mean_rel[:, None], feet - centre[:, None]
+    k = (w[..., None] * ((e * e).sum(-1)[..., None, None] * np.eye(3)
+                         - e[..., :, None] * e[..., None, :])).sum(axis=1)
+    rhs = -(np.cross(e, d) * w).sum(axis=1)
+    omega = np.linalg.solve(k + 1e-9 * np.eye(3), rhs[..., None])[..., 0]
+    res = d + np.cross(omega[:, None, :], e)
+    return np.where((count >= 2)[:, :, None], res, np.nan)
+
+
+def world_rotation(raw_t: np.ndarray, base_t: np.ndarray, base_pose: np.ndarray) -> np.ndarray:
+    """Body-to-world rotations (N, 3, 3) at the raw stamps from the odometry's attitude."""
+    q = np.column_stack([np.interp(raw_t, base_t, base_pose[:, c]) for c in range(3, 7)])
+    return quat_to_matrix(q / np.linalg.norm(q, axis=1, keepdims=True).clip(1e-12))
+
+
+def ground_speed(geo: LegGeometry, raw_t: np.ndarray, raw: np.ndarray, base_t: np.ndarray,
+                 base_pose: np.ndarray, base_twist: np.ndarray) -> tuple[np.ndarray, dict]:
+    """Along-ground speed [m/s] of each stance foot that two samples show (N, 4), and how it
+    was computed: ``{"vertical": "odometry" | "body", "reference": "odometry twist" |
+    "planted feet"}``. ``raw`` is (N, 36) in SIGNALS order; a run without measured
+    velocities has them derived at ingest, without efforts the load gate is left out."""
+    t_s = (raw_t - raw_t[0]) / 1e9
+    feet, jac = leg_jacobians(geo, raw[:, :12])
+    rel, force = contact_state(jac, raw[:, 12:24], raw[:, 24:36])
+    has_pose = len(base_t) >= 2
+    rot = world_rotation(raw_t, base_t, base_pose) if has_pose else None
+    up = rot[:, 2, :] if rot is not None else np.broadcast_to([0.0, 0.0, 1.0], (len(raw_t), 3))
+    planted = stance(np.einsum("nj,nlj->nl", up, feet), np.einsum("nj,nlj->nl", up, force), t_s)
+    if has_pose and len(base_twist) == len(base_t):
+        twist = np.column_stack([np.interp(raw_t, base_t, base_twist[:, c]) for c in range(6)])
+        vel = twist[:, None, :3] + np.cross(twist[:, None, 3:], feet) + rel
+        reference = "odometry twist"
+    else:
+        vel = rigid_residual(rel, feet, planted)
+        reference = "planted feet"
+    along = vel - up[:, None, :] * np.einsum("nlj,nj->nl", vel, up)[..., None]
+    speed = np.linalg.norm(along, axis=2)
+    return two_samples(speed, planted), {"vertical": "odometry" if has_pose else "body",
+                                         "reference": reference}
