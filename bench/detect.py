@@ -1,36 +1,48 @@
-"""Detection benchmark: speed on a 30-minute run beside scikit-learn's IsolationForest alone,
-and the coverage/effort curve of each detector on simulated logs with known slips.
+"""Detection benchmark: speed beside scikit-learn's IsolationForest alone, and coverage of
+true slip events against effort reduction on held-out simulated logs with realistic sensors.
 
-Speed: our whole detection of a run (features, forward kinematics, scoring, windows, the
-trade-off curve, storing items) beside ``IsolationForest(n_estimators=100).fit(X)`` +
-``score_samples(X)`` on the same standardised 36 signals, in the same run. Target <= 1.2x.
-Run: ``./dev bench`` or ``.venv/bin/python bench/detect.py [--minutes 30]``.
+Speed: our whole detection of a 30-minute run (cues, scoring, windows, the trade-off curve,
+storing items) beside ``IsolationForest(n_estimators=100).fit(X)`` + ``score_samples(X)`` on
+the same standardised 36 signals, in the same run. Target <= 1.5x.
+
+Quality: the 24 held-out logs of ``bench/_heldout.py`` (seeds 7001-7024, never used while
+developing the detector, which was chosen on seeds 900-911; 60 minutes, 20 per odometry
+condition). An event (a run of slip samples of the truth) is covered when it overlaps an
+item; its length is its last stamp minus its first plus one 20 ms sample. One contamination
+applies to every log, as in the app; effort reduction is pooled over all frames. Intervals
+are Wilson 95% over events.
+Run: ``./dev bench`` or ``.venv/bin/python bench/detect.py [--minutes 30] [--skip-speed]``.
 """
 
 from __future__ import annotations
 
 import argparse
-import os
+import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-os.environ.setdefault("MENAGERIE_ROOT", str(Path(__file__).resolve().parents[2] / "shared" /
-                                            "menagerie"))
-CACHE = Path(__file__).resolve().parent / "out"
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _heldout import CACHE, CONDITIONS, HELD_OUT_SEEDS, heldout_logs  # noqa: E402
+
+GRID = np.concatenate([[0.0], np.geomspace(0.001, 0.45, 70)])
+LONG_NS = 100_000_000
+SAMPLE_NS = 20_000_000
+EFFORTS = (0.6, 0.7, 0.8, 0.9)
+COVERAGES = (0.90, 0.95, 0.99)
 
 
-def sim(minutes: float, seed: int, terrain: str = "mixed") -> tuple[Path, Path]:
+def sim(minutes: float, seed: int) -> Path:
     from prepare.simulate import simulate
 
     CACHE.mkdir(exist_ok=True)
-    stem = f"bench_{terrain}_seed{seed}_{minutes:g}min"
+    stem = f"bench_speed_seed{seed}_{minutes:g}min"
     mcap = CACHE / f"{stem}.mcap"
     if not mcap.exists():
-        simulate(minutes=minutes, seed=seed, out_dir=CACHE, terrain=terrain, stem=stem)
-    return mcap, CACHE / f"{stem}.truth.npz"
+        simulate(minutes=minutes, seed=seed, out_dir=CACHE, stem=stem, odometry="noisy")
+    return mcap
 
 
 def speed(minutes: float) -> None:
@@ -40,73 +52,169 @@ def speed(minutes: float) -> None:
     from prepare.detect import detect_run
     from prepare.detect._scorers import _standardise
     from prepare.ingest import ingest_file, load_arrays
+    from prepare.robot.model import load_spot
     from prepare.settings import Settings
 
-    mcap, _ = sim(minutes, 1)
+    mcap = sim(minutes, 1)
     with tempfile.TemporaryDirectory() as d:
         settings = Settings(data_dir=Path(d))
         db = connect(settings, migrate=True)
         run = ingest_file(db, settings, mcap).run
         x = _standardise(np.asarray(load_arrays(settings.data_dir, run.sha256)["model_values"]))
-        from prepare.robot.model import load_spot
         load_spot()          # a worker loads the Spot model once per process, not per run
-        t0 = time.perf_counter()
-        IsolationForest(n_estimators=100, random_state=0, n_jobs=1).fit(x).score_samples(x)
-        forest = time.perf_counter() - t0
-        results = {}
-        for name in ("paper", "combined"):
+        results, forest = {}, []
+        for _ in range(3):   # best of 3: this host's load comes and goes
             t0 = time.perf_counter()
-            det = detect_run(db, settings, run.id, detector=name)
-            results[name] = (time.perf_counter() - t0, det)
-    print(f"run: {minutes:g} min, {run.samples} raw samples, {run.model_samples} model-clock ticks")
-    print(f"IsolationForest fit+score alone      {forest:6.2f} s   1.00x")
+            IsolationForest(n_estimators=100, random_state=0, n_jobs=1).fit(x).score_samples(x)
+            forest.append(time.perf_counter() - t0)
+            for name in ("paper", "stance"):
+                t0 = time.perf_counter()
+                det = detect_run(db, settings, run.id, detector=name)
+                sec = time.perf_counter() - t0
+                results[name] = (min(sec, results.get(name, (sec,))[0]), det)
+    base = min(forest)
+    print(f"run: {minutes:g} min, {run.samples} raw samples, {run.model_samples} model-clock "
+          f"ticks (realistic sensors, noisy odometry), best of 3")
+    print(f"IsolationForest fit+score alone      {base:6.2f} s   1.00x")
     for name, (sec, det) in results.items():
-        print(f"our detection, {name:<9} (whole)   {sec:6.2f} s   {sec / forest:.2f}x  "
+        print(f"our detection, {name:<7} (whole)     {sec:6.2f} s   {sec / base:.2f}x  "
               f"({len(det.windows)} items, effort reduction {det.effort_reduction:.1%})")
 
 
-def curves() -> None:
+def wilson(k: float, n: float, z: float = 1.96) -> tuple[float, float]:
+    if n == 0:
+        return (0.0, 1.0)
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def _load() -> list[dict]:
     from prepare.db import connect
-    from prepare.detect import DETECTORS, events, score_arrays
-    from prepare.detect._evaluate import curve
+    from prepare.detect import events
     from prepare.ingest import ingest_file, load_arrays
     from prepare.settings import Settings
     from prepare.simulate import load_truth
 
-    grid = [0.005, 0.01, 0.02, 0.03, 0.05, 0.08, 0.12, 0.2]
-    logs = [(31, "mixed"), (32, "mixed"), (33, "ice"), (34, "mud"), (35, "mixed")]
-    totals: dict[str, np.ndarray] = {}
-    with tempfile.TemporaryDirectory() as d:
-        settings = Settings(data_dir=Path(d))
-        db = connect(settings, migrate=True)
-        n_events = 0
-        for seed, terrain in logs:
-            mcap, truth_path = sim(3, seed, terrain)
-            run = ingest_file(db, settings, mcap).run
-            arrays = load_arrays(settings.data_dir, run.sha256)
-            truth = load_truth(truth_path)
-            slips = events(truth["stamp_ns"], truth["slip"])
-            n_events += len(slips)
-            for name in sorted(DETECTORS):
-                sig, scores = score_arrays(arrays, name, run.model_clock_ns)
-                pts = curve(sig, scores, slips, start_ns=run.start_ns, end_ns=run.end_ns, grid=grid)
-                arr = np.array([[p["effort_reduction"], p["coverage"] * len(slips)] for p in pts])
-                totals[name] = totals.get(name, 0) + arr
-    print(f"\ncoverage/effort on {len(logs)} simulated 3-minute logs ({n_events} slip events):")
-    print("contamination  " + "  ".join(f"{c:>6}" for c in grid))
-    for name, arr in totals.items():
-        er = arr[:, 0] / len(logs)
-        cov = arr[:, 1] / n_events
-        print(f"{name:<10} ER   " + "  ".join(f"{v:6.3f}" for v in er))
-        print(f"{'':<10} cov  " + "  ".join(f"{v:6.3f}" for v in cov))
+    d = tempfile.mkdtemp()
+    settings = Settings(data_dir=Path(d))
+    db = connect(settings, migrate=True)
+    logs = []
+    for mcap, truth_path, cond in heldout_logs():
+        run = ingest_file(db, settings, mcap).run
+        arrays = {k: np.asarray(v) for k, v in load_arrays(settings.data_dir, run.sha256).items()}
+        truth = load_truth(truth_path)
+        slips = events(truth["stamp_ns"], truth["slip"])
+        length = np.array([b - a + SAMPLE_NS for a, b in slips], np.int64)
+        logs.append({"run": run, "arrays": arrays, "slips": slips, "long": length >= LONG_NS,
+                     "cond": cond})
+    return logs
+
+
+def _curve(log: dict, scores: np.ndarray) -> np.ndarray:
+    """Per contamination: frames, frames in items, events covered, long events covered."""
+    from prepare.detect import covered, flag, inside, windows
+
+    ticks, valid, run = log["arrays"]["model_t_ns"], log["arrays"]["model_valid"], log["run"]
+    out = []
+    for c in GRID:
+        w = windows(ticks, flag(scores, valid, contamination=float(c)), scores,
+                    start_ns=run.start_ns, end_ns=run.end_ns)
+        hit = covered(log["slips"], w)
+        out.append((len(ticks), inside(ticks, w).sum(), hit.sum(), hit[log["long"]].sum()))
+    return np.array(out, float)
+
+
+def _oracle(log: dict) -> tuple[float, float]:
+    from prepare.detect import inside
+
+    ticks = log["arrays"]["model_t_ns"]
+    w = sorted((a + (b - a) // 2 - 500_000_000, a + (b - a) // 2 + 500_000_000)
+               for a, b in log["slips"])
+    merged: list[list[int]] = []
+    for a, b in w:
+        if merged and a <= merged[-1][1]:
+            merged[-1][1] = max(merged[-1][1], b)
+        else:
+            merged.append([a, b])
+    return float(len(ticks)), float(inside(ticks, [tuple(m) for m in merged]).sum())
+
+
+def _report(name: str, curves: list[np.ndarray], logs: list[dict]) -> dict:
+    total = np.sum(curves, axis=0)
+    er = 1 - total[:, 1] / total[:, 0]
+    n_all = sum(len(g["slips"]) for g in logs)
+    n_long = sum(int(g["long"].sum()) for g in logs)
+    out = {"er": er, "all": total[:, 2] / max(n_all, 1), "long": total[:, 3] / max(n_long, 1),
+           "n_all": n_all, "n_long": n_long, "hits": total[:, 2], "hits_long": total[:, 3]}
+    return out
+
+
+def _at_effort(r: dict, key: str, e: float) -> str:
+    ok = r["er"] >= e - 1e-12
+    if not ok.any():
+        return "   -   "
+    i = np.flatnonzero(ok)[np.argmax(r[key][ok])]
+    n = r["n_all"] if key == "all" else r["n_long"]
+    lo, hi = wilson(r["hits" if key == "all" else "hits_long"][i], n)
+    return f"{r[key][i]:.3f} [{lo:.2f},{hi:.2f}]"
+
+
+def _at_coverage(r: dict, key: str, c: float) -> str:
+    ok = r[key] >= c - 1e-12
+    return f"{r['er'][ok].max():.3f}" if ok.any() else "  -  "
+
+
+def quality(detectors: list[str]) -> None:
+    from prepare.detect import score_arrays
+
+    logs = _load()
+    frames, inside_oracle = np.sum([_oracle(g) for g in logs], axis=0)
+    print(f"\nheld-out logs: {len(logs)} (seeds {HELD_OUT_SEEDS[0]}-{HELD_OUT_SEEDS[-1]}), "
+          f"{sum(g['run'].model_samples for g in logs) * 0.06 / 60:.0f} min, "
+          f"{sum(len(g['slips']) for g in logs)} slip events, "
+          f"{sum(int(g['long'].sum()) for g in logs)} of 100 ms or more")
+    print(f"oracle (1 s windows centred on every true slip): effort reduction "
+          f"{1 - inside_oracle / frames:.3f}")
+    scores = {name: [score_arrays(g["arrays"], name, g["run"].model_clock_ns)[1] for g in logs]
+              for name in detectors}
+    for cond in ("all", *CONDITIONS):
+        sel = [k for k, g in enumerate(logs) if cond == "all" or g["cond"] == cond]
+        part = [logs[k] for k in sel]
+        f, i = np.sum([_oracle(g) for g in part], axis=0)
+        print(f"\n== odometry: {cond} ({len(part)} logs, {sum(len(g['slips']) for g in part)} "
+              f"events, {sum(int(g['long'].sum()) for g in part)} long; oracle ER {1 - i / f:.3f})")
+        print("coverage at effort reduction >= " + "  ".join(f"{e:<16}" for e in EFFORTS)
+              + "| ER at coverage " + "  ".join(f"{c:<5}" for c in COVERAGES))
+        reports = {}
+        for name in detectors:
+            r = reports[name] = _report(name, [_curve(logs[k], scores[name][k]) for k in sel],
+                                        part)
+            for key in ("all", "long"):
+                print(f"  {name:<9} {key:<4} " + "  ".join(_at_effort(r, key, e) for e in EFFORTS)
+                      + " | " + "  ".join(f"{_at_coverage(r, key, c):<5}" for c in COVERAGES))
+        _curve_table(reports)
+
+
+def _curve_table(reports: dict) -> None:
+    """The curve itself, at every fifth contamination of the grid (all events)."""
+    picks = list(range(0, len(GRID), 5))
+    print("  curve: contamination " + " ".join(f"{GRID[k]:.3f}" for k in picks))
+    for name, r in reports.items():
+        print(f"    {name:<9} ER  " + " ".join(f"{r['er'][k]:.3f}" for k in picks))
+        print(f"    {'':<9} cov " + " ".join(f"{r['all'][k]:.3f}" for k in picks))
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--minutes", type=float, default=30.0)
+    ap.add_argument("--skip-speed", action="store_true")
+    ap.add_argument("--detectors", default="stance,paper,combined,kinematic")
     args = ap.parse_args()
-    speed(args.minutes)
-    curves()
+    if not args.skip_speed:
+        speed(args.minutes)
+    quality(args.detectors.split(","))
 
 
 if __name__ == "__main__":

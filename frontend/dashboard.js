@@ -50,6 +50,19 @@ function groups(st) {
       `${g.items_reviewed} reviewed, ${g.items_left} left, ${g.confirmed_slips} slips`)));
 }
 
+function operating(st) {
+  $("#operating").replaceChildren(...Object.entries(st.per_site).map(([site, g]) => {
+    const op = g.operating_point || { rule: "contamination", why: "" };
+    const text = op.rule === "recall"
+      ? `threshold ${op.threshold.toFixed(2)} chosen by recall: ${pct(op.recall)} estimated, ` +
+        `at least ${pct(op.recall_lower)} (target ${pct(op.target_recall)}) from ` +
+        `${op.audited_slips} audited of ${op.slips} confirmed slips; ` +
+        `${op.runs_redetected} runs detected again`
+      : `default contamination (${op.why})`;
+    return el("li", {}, el("b", {}, `site ${site}: `), text);
+  }));
+}
+
 function people(st) {
   $("#annotators tbody").replaceChildren(...Object.entries(st.per_annotator).map(([name, a]) =>
     el("tr", {}, el("td", {}, name), el("td", {}, a.labels), el("td", {}, a.reviewed_today),
@@ -73,6 +86,7 @@ async function main() {
   const st = await api("/api/stats");
   overall(st.overall);
   groups(st);
+  operating(st);
   people(st);
   await adjudication();
   document.body.dataset.ready = "true";

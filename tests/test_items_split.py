@@ -4,7 +4,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from prepare.detect import flag, inside, windows
+from prepare.detect import covered, flag, inside, windows
 
 PERIOD = 60_000_000
 MAX_NS = 3_000_000_000
@@ -63,3 +63,15 @@ def test_a_flagged_run_longer_than_the_cap_stays_whole():
     found = windows(t, flags, np.ones(len(t)), start_ns=0, end_ns=10_000_000_000,
                     max_item_ns=3_000_000_000)
     assert len(found) == 1 and found[0][1] - found[0][0] > 3_000_000_000
+
+
+@settings(max_examples=200, deadline=None)
+@given(run=busy_run(), spans=st.lists(st.tuples(st.integers(0, 40_000_000_000),
+                                                st.integers(0, 2_000_000_000)), max_size=30))
+def test_an_event_is_covered_when_it_overlaps_an_item(run, spans):
+    t, scores, c = run
+    items = windows(t, flag(scores, np.ones(len(t), bool), contamination=c), scores,
+                    start_ns=0, end_ns=int(t[-1]) + PERIOD)
+    events = [(a, a + d) for a, d in spans]
+    brute = [any(a <= last and b > first for a, b, _ in items) for first, last in events]
+    assert covered(events, items).tolist() == brute

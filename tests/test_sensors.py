@@ -91,3 +91,25 @@ def test_exact_odometry_is_the_truth(tmp_path):
 def test_legacy_is_the_earlier_model():
     assert LEGACY.odometry == "exact" and LEGACY.encoder_noise == 5e-4
     assert draw(np.random.default_rng(0), "legacy") == LEGACY
+
+
+def test_the_stance_cue_s_jacobian_and_force_match_slow_references():
+    from prepare.detect._contact import contact_state, leg_jacobians
+    from prepare.robot.kinematics import LegGeometry, forward
+    from prepare.robot.model import HOME_JOINTS, load_spot
+
+    geo = LegGeometry.from_model(load_spot())
+    rng = np.random.default_rng(3)
+    q = HOME_JOINTS + rng.normal(0, 0.3, (50, 12))
+    feet, jac = leg_jacobians(geo, q)
+    assert np.allclose(feet, forward(geo, q))
+    for j in range(3):
+        step = np.zeros(12)
+        step[j::3] = 1e-6
+        numeric = (forward(geo, q + step) - forward(geo, q - step)) / 2e-6
+        assert np.abs(jac[..., j] - numeric).max() < 1e-6
+    tau, qd = rng.normal(0, 20, (50, 12)), rng.normal(0, 2, (50, 12))
+    rel, force = contact_state(jac, qd, tau)
+    jt = np.swapaxes(jac, -1, -2)
+    assert np.allclose(force, -np.linalg.solve(jt, tau.reshape(50, 4, 3, 1))[..., 0])
+    assert np.allclose(rel, (jac @ qd.reshape(50, 4, 3, 1))[..., 0])

@@ -76,6 +76,11 @@ def detect_and_queue(db: sqlite_utils.Database, settings: Settings, run_id: int,
     from prepare.detect import detect_run
     from prepare.review import add_audits_and_doubles
 
+    if contamination is None and threshold is None and detector in (None, settings.detector):
+        from prepare._operating import threshold_for
+        from prepare.ingest import get_run
+
+        threshold = threshold_for(db, settings, get_run(db, run_id).site)   # chosen by recall
     det = detect_run(db, settings, run_id, detector=detector, contamination=contamination,
                      threshold=threshold, progress=progress)
     extra = add_audits_and_doubles(db, det, audit_share=settings.audit_share,
@@ -128,8 +133,14 @@ def _deploy(ctx: JobContext) -> dict[str, Any]:
     return run_deploy(ctx)
 
 
+def _operating_point(ctx: JobContext) -> dict[str, Any]:
+    from prepare._operating import run_operating_point
+    return run_operating_point(ctx)
+
+
 HANDLERS: dict[str, Handler] = {"ingest": _ingest, "demo": _demo, "detect": _detect,
-                                "train": _train, "sweep": _sweep, "deploy": _deploy}
+                                "train": _train, "sweep": _sweep, "deploy": _deploy,
+                                "operating_point": _operating_point}
 
 
 DEMO_MINUTES = 3.0

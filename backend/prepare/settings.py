@@ -81,6 +81,12 @@ class Settings:
         0.05, "Operating point of detection: the share of model-clock samples flagged anomalous.")
     max_item_s: float = _setting(
         3.0, "Longest review item, in s: a longer merged region is split at its quietest ticks.")
+    target_recall: float = _setting(
+        0.98, "Recall of slips that detection aims at: once enough audited slips are confirmed, "
+        "the site's threshold is the highest whose 95% lower bound reaches it.")
+    min_audited_slips: int = _setting(
+        30, "Slips confirmed in blind audits before the threshold is chosen by recall (until "
+        "then PREPARE_CONTAMINATION applies).")
     audit_share: float = _setting(
         0.03, "Share of the 1 s windows the detector called normal that enter the queue blind.")
     double_share: float = _setting(
@@ -120,6 +126,10 @@ class Settings:
         if self.max_item_s < 1.0:
             raise ConfigError(f"PREPARE_MAX_ITEM_S={self.max_item_s} must be >= 1 (one window)",
                               key="PREPARE_MAX_ITEM_S")
+        if not 0.5 <= self.target_recall < 1.0 or self.min_audited_slips < 1:
+            raise ConfigError(f"PREPARE_TARGET_RECALL={self.target_recall} must be in [0.5, 1) "
+                              f"and PREPARE_MIN_AUDITED_SLIPS={self.min_audited_slips} >= 1",
+                              key="PREPARE_TARGET_RECALL")
         if self.lease_minutes <= 0:
             raise ConfigError(f"PREPARE_LEASE_MINUTES={self.lease_minutes} must be > 0",
                               key="PREPARE_LEASE_MINUTES")

@@ -136,6 +136,7 @@ def release_item(item_id: int, body: Who, request: Request, db: DbDep) -> dict[s
 @router.post("/api/labels", status_code=201, summary="Submit a label (an append-only event)")
 def post_label(body: LabelBody, request: Request, db: DbDep,
                settings: SettingsDep) -> dict[str, Any]:
+    from prepare._operating import maybe_recalibrate
     from prepare._training_jobs import maybe_retrain
     who = acting_as(request, body.annotator)
     with transaction(db):                  # the label and its audit row commit together
@@ -143,7 +144,9 @@ def post_label(body: LabelBody, request: Request, db: DbDep,
         audit(db, request.state.user["username"], "label", f"run {event['run_id']}",
               event_id=event["id"], verdict=event["verdict"], annotator=who)
     retrain = maybe_retrain(db, settings)
-    return event | ({"retrain_job": retrain} if retrain else {})
+    recalibrate = maybe_recalibrate(db, settings, event)
+    return event | ({"retrain_job": retrain} if retrain else {}) \
+        | ({"operating_point_job": recalibrate} if recalibrate else {})
 
 
 @router.post("/api/labels/{event_id}/undo", status_code=201, summary="Undo a label event")
@@ -176,6 +179,8 @@ def adjudicate(item_id: int, body: LabelBody, request: Request, db: DbDep,
         audit(db, request.state.user["username"], "adjudication", f"item {item_id}",
               verdict=event["verdict"])
     maybe_retrain(db, settings)
+    from prepare._operating import maybe_recalibrate
+    maybe_recalibrate(db, settings, event)
     return event
 
 

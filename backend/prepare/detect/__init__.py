@@ -7,7 +7,8 @@
 Every flagged sample gets a 1 s window centred on it; overlapping windows merge
 into items ``[start_ns, end_ns)`` on the log's clock; everything outside items
 counts as normal. Re-running detection replaces a run's anomaly items (labels
-belong to time ranges, so they survive).
+belong to time ranges, so they survive; blind audits are kept with their sampling
+share, and leases on the items that go are released).
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from prepare.detect._scorers import CUES, DEFAULT_DETECTOR, DETECTORS
 from prepare.detect._windows import (
     WINDOW_NS,
     coverage,
+    covered,
     effort_reduction,
     events,
     flag,
@@ -36,8 +38,8 @@ from prepare.ingest import get_run, load_arrays
 from prepare.settings import Settings
 
 __all__ = ["DEFAULT_DETECTOR", "DETECTORS", "Detection", "RunSignals", "WINDOW_NS",
-           "coverage", "detect_run", "effort_reduction", "events", "flag", "get_detection",
-           "inside", "score_arrays", "score_trace", "tradeoff", "windows"]
+           "coverage", "covered", "detect_run", "effort_reduction", "events", "flag", "get_detection",
+           "inside", "load_scores", "score_arrays", "score_trace", "tradeoff", "windows"]
 
 TRADEOFF_GRID = (0.005, 0.01, 0.02, 0.03, 0.05, 0.07, 0.1, 0.15, 0.2, 0.3)
 
@@ -139,6 +141,18 @@ def _save_scores(settings: Settings, detection_id: int, t_ns, scores) -> None:
     tmp.replace(path)
 
 
+def load_scores(db: sqlite_utils.Database, settings: Settings,
+                run_id: int) -> tuple[str, np.ndarray, np.ndarray] | None:
+    """The active detection's detector, tick times and scores of a run (None when the run
+    has no detection or it predates stored scores)."""
+    rows = list(db.query("SELECT id, detector FROM detections WHERE run_id = ? AND active = 1",
+                         [run_id]))
+    if not rows or not _scores_path(settings, rows[0]["id"]).exists():
+        return None
+    with np.load(_scores_path(settings, rows[0]["id"])) as z:
+        return rows[0]["detector"], z["t_ns"], z["score"].astype(np.float64)
+
+
 def score_trace(db: sqlite_utils.Database, settings: Settings, run_id: int, start_ns: int,
                 end_ns: int) -> dict | None:
     """The active detection's anomaly score in [start_ns, end_ns): {t_ns, score} (None when
@@ -157,14 +171,16 @@ def _store(db, run_id, detector, params, frames, frames_in, found) -> Detection:
     rng = np.random.default_rng(run_id)
     with transaction(db):
         db.execute("UPDATE detections SET active = 0 WHERE run_id = ?", [run_id])
-        db.execute("UPDATE items SET active = 0 WHERE run_id = ?", [run_id])
+        gone = "SELECT id FROM items WHERE run_id = ? AND active = 1 AND kind = 'anomaly'"
+        db.execute(f"DELETE FROM leases WHERE item_id IN ({gone})", [run_id])
+        db.execute("UPDATE items SET active = 0 WHERE run_id = ? AND kind = 'anomaly'", [run_id])
         cur = db.execute("INSERT INTO detections (run_id, detector, params, frames, "
                          "frames_in_items, active, created_at) VALUES (?, ?, ?, ?, ?, 1, ?)",
                          [run_id, detector, json.dumps(params), frames, frames_in, utcnow()])
         det_id = int(cur.lastrowid)
         db.conn.executemany(
-            "INSERT INTO items (detection_id, run_id, start_ns, end_ns, score, kind, rank_random) "
-            "VALUES (?, ?, ?, ?, ?, 'anomaly', ?)",
+            "INSERT INTO items (detection_id, run_id, start_ns, end_ns, score, kind, rank_random, "
+            "sample_share) VALUES (?, ?, ?, ?, ?, 'anomaly', ?, 1.0)",
             [(det_id, run_id, a, b, s, float(rng.random())) for a, b, s in found])
     return Detection(det_id, run_id, detector, params, frames, frames_in, found)
 

@@ -26,33 +26,45 @@ from prepare.robot.kinematics import LegGeometry, forward, quat_to_matrix
 LOAD_N = 40.0                 # ground force along the vertical that counts as load
 STANCE_HEIGHT_M = 0.025       # a stance foot is this close to its running minimum height
 MIN_WINDOW_S = 0.7            # the running minimum's window (longer than one gait cycle)
-_H = 1e-6                     # joint step of the numerical Jacobian [rad]
 
 
 def leg_jacobians(geo: LegGeometry, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Feet (N, 4, 3) in the body frame and Jacobians (N, 4, 3, 3): column j is d foot / d
-    joint j of that leg. Central differences of :func:`forward` (exact to ~1e-9 m/rad)."""
-    feet = forward(geo, q)
+    joint j of that leg (hip x, hip y, knee). Analytic, from the terms of
+    :func:`~prepare.robot.kinematics.forward` (tested against its central differences)."""
+    q4 = np.asarray(q, float).reshape(-1, 4, 3)
+    hx, hy, kn = q4[..., 0], q4[..., 1], q4[..., 2]
+    kx, kz, fz = geo.knee[:, 0], geo.knee[:, 2], geo.foot[:, 2]
+    c1, s1 = np.cos(hy), np.sin(hy)
+    c2, s2 = np.cos(hy + kn), np.sin(hy + kn)
+    c0, s0 = np.cos(hx), np.sin(hx)
+    x = kx * c1 + kz * s1 + fz * s2            # the leg's sagittal plane, after hip y and knee
+    z = -kx * s1 + kz * c1 + fz * c2
+    y = geo.uleg[:, 1] + geo.knee[:, 1] + geo.foot[:, 1]
+    feet = np.stack([geo.hip[:, 0] + geo.uleg[:, 0] + x, geo.hip[:, 1] + c0 * y - s0 * z,
+                     geo.hip[:, 2] + s0 * y + c0 * z], axis=-1)
     jac = np.empty((*feet.shape, 3))
-    for j in range(3):
-        step = np.zeros(12)
-        step[j::3] = _H
-        jac[..., j] = (forward(geo, q + step) - forward(geo, q - step)) / (2 * _H)
+    jac[..., 0, 0], jac[..., 1, 0], jac[..., 2, 0] = 0.0, -s0 * y - c0 * z, c0 * y - s0 * z
+    jac[..., 0, 1], jac[..., 1, 1], jac[..., 2, 1] = z, s0 * x, -c0 * x        # dx/dhy = z
+    jac[..., 0, 2], jac[..., 1, 2], jac[..., 2, 2] = fz * c2, s0 * fz * s2, -c0 * fz * s2
     return feet, jac
 
 
 def contact_state(jac: np.ndarray, qd: np.ndarray, tau: np.ndarray
                   ) -> tuple[np.ndarray, np.ndarray]:
     """Foot velocity relative to the body (N, 4, 3) [m/s] and the ground's force on each foot
-    (N, 4, 3) [N], both in the body frame. NaN efforts give NaN forces."""
-    qd4 = qd.reshape(-1, 4, 3)
+    (N, 4, 3) [N], both in the body frame. NaN efforts give NaN forces, and so does a leg
+    held straight (no force can be read through a singular Jacobian)."""
+    qd4, tau4 = qd.reshape(-1, 4, 3), tau.reshape(-1, 4, 3)
     rel = (jac * qd4[..., None, :]).sum(axis=-1)
-    tau4 = tau.reshape(-1, 4, 3)
-    jt = np.swapaxes(jac, -1, -2)
-    ok = np.abs(np.linalg.det(jt)) > 1e-6                      # away from a straight leg
-    eye = np.broadcast_to(np.eye(3), jt.shape)
-    force = -np.linalg.solve(np.where(ok[..., None, None], jt, eye), tau4[..., None])[..., 0]
-    return rel, np.where(ok[..., None], force, np.nan)
+    # J^T f = -tau, solved by the adjugate: the columns a, b, c of J are the rows of J^T
+    a, b, c = jac[..., 0], jac[..., 1], jac[..., 2]
+    bc, ca, ab = np.cross(b, c), np.cross(c, a), np.cross(a, b)
+    det = (a * bc).sum(axis=-1)
+    num = tau4[..., 0, None] * bc + tau4[..., 1, None] * ca + tau4[..., 2, None] * ab
+    ok = np.abs(det) > 1e-6
+    force = np.where(ok[..., None], -num / np.where(ok, det, 1.0)[..., None], np.nan)
+    return rel, force
 
 
 def running_min(x: np.ndarray, t_s: np.ndarray, window_s: float) -> np.ndarray:

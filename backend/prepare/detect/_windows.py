@@ -103,9 +103,22 @@ def events(t_ns: np.ndarray, flags: np.ndarray) -> list[tuple[int, int]]:
     return [(int(t_ns[a]), int(t_ns[b - 1])) for a, b in zip(edges[::2], edges[1::2])]
 
 
+def covered(slip_events: list[tuple[int, int]], ranges) -> np.ndarray:
+    """Which slip events ``[first, last]`` (stamps, both ends in the event) overlap a review
+    item ``[start, end)``: the annotator sees at least part of each of those."""
+    if not slip_events:
+        return np.zeros(0, bool)
+    if len(ranges) == 0:
+        return np.zeros(len(slip_events), bool)
+    r = np.asarray([(a, b) for a, b, *_ in ranges], np.int64)
+    ev = np.asarray(slip_events, np.int64)
+    # the last item starting at or before the event's end is the only one that can overlap it
+    k = np.searchsorted(r[:, 0], ev[:, 1], side="right") - 1
+    return (k >= 0) & (r[np.clip(k, 0, None), 1] > ev[:, 0])
+
+
 def coverage(slip_events: list[tuple[int, int]], ranges) -> float:
-    """Share of slip events whose midpoint lies inside a review item."""
+    """Share of slip events that overlap a review item (1.0 when there are none)."""
     if not slip_events:
         return 1.0
-    mid = np.array([(a + b) // 2 for a, b in slip_events], np.int64)
-    return float(inside(mid, ranges).mean())
+    return float(covered(slip_events, ranges).mean())

@@ -2,7 +2,10 @@
 
 Audit windows are 1 s windows drawn uniformly from the time outside anomaly
 items; they enter the queue like any item (annotators cannot tell), so the
-detector's miss rate is measured rather than assumed.
+detector's miss rate is measured rather than assumed. Each records the share it
+was drawn with (``sample_share``). A run's audits are drawn once, at its first
+detection: a re-detection keeps them and their record, so the recall estimate
+stays unbiased.
 """
 
 from __future__ import annotations
@@ -33,15 +36,19 @@ def add_audits_and_doubles(db: sqlite_utils.Database, detection: Detection, *,
     run = get_run(db, detection.run_id)
     rng = np.random.default_rng([seed, detection.id])
     normal = normal_windows(run.start_ns, run.end_ns, detection.windows)
-    n_audit = int(round(audit_share * len(normal)))
+    drawn = db.execute("SELECT COUNT(*) FROM items WHERE run_id = ? AND kind = 'audit' AND "
+                       "active = 1", [run.id]).fetchone()[0]
+    n_audit = 0 if drawn else int(round(audit_share * len(normal)))
     chosen = sorted(rng.choice(len(normal), n_audit, replace=False).tolist()) if n_audit else []
     with transaction(db):
         db.conn.executemany(
-            "INSERT INTO items (detection_id, run_id, start_ns, end_ns, score, kind, rank_random) "
-            "VALUES (?, ?, ?, ?, 0, 'audit', ?)",
-            [(detection.id, run.id, *normal[i], float(rng.random())) for i in chosen])
+            "INSERT INTO items (detection_id, run_id, start_ns, end_ns, score, kind, rank_random, "
+            "sample_share) VALUES (?, ?, ?, ?, 0, 'audit', ?, ?)",
+            [(detection.id, run.id, *normal[i], float(rng.random()), audit_share)
+             for i in chosen])
         ids = [r[0] for r in db.execute("SELECT id FROM items WHERE detection_id = ? ORDER BY id",
                                         [detection.id]).fetchall()]
         doubles = [i for i in ids if rng.random() < double_share]
         db.conn.executemany("UPDATE items SET needs_labels = 2 WHERE id = ?", [(i,) for i in doubles])
-    return {"normal_windows": len(normal), "audits": n_audit, "doubles": len(doubles)}
+    return {"normal_windows": len(normal), "audits": n_audit, "audits_kept": drawn,
+            "doubles": len(doubles)}

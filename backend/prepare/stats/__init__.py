@@ -81,6 +81,23 @@ def _recall(found: int, audit_slips: int, audited: int, n_normal: int) -> dict[s
             "missed_estimate": p * n_normal}
 
 
+def _operating_point(db: sqlite_utils.Database, site: str) -> dict[str, Any]:
+    """How the site's detection threshold is set: by recall (once audits allow) or by the
+    default contamination, and why."""
+    rows = list(db.query("SELECT * FROM operating_points WHERE site = ? ORDER BY id DESC "
+                         "LIMIT 1", [site]))
+    if not rows or rows[0]["threshold"] is None:
+        why = rows[0]["why"] if rows else "no slip confirmed in a blind audit yet"
+        return {"rule": "contamination", "why": why,
+                **({"audited_slips": rows[0]["audited_slips"]} if rows else {})}
+    r = rows[0]
+    return {"rule": "recall", "threshold": r["threshold"], "target_recall": r["target_recall"],
+            "recall": r["recall"], "recall_lower": r["recall_lower"],
+            "audited_slips": r["audited_slips"], "slips": r["slips"],
+            "effective_n": r["effective_n"], "runs_redetected": r["runs_redetected"],
+            "why": r["why"], "since": r["created_at"]}
+
+
 def _annotators(db: sqlite_utils.Database, items: list[dict]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     today = _dt.datetime.now(_dt.timezone.utc).date().isoformat()        # UTC, as created_at
@@ -125,6 +142,7 @@ def compute_stats(db: sqlite_utils.Database, *, annotator: str | None = None) ->
         ids = {rid for rid, r in runs.items() if (r["site"] or "") == site}
         per_site[site or "(none)"] = _group([i for i in items if i["run_id"] in ids],
                                             {k: runs[k] for k in ids}, {k: normal[k] for k in ids})
+        per_site[site or "(none)"]["operating_point"] = _operating_point(db, site)
     people = _annotators(db, items)
     out = {"overall": _group(items, runs, normal), "per_run": per_run, "per_site": per_site,
            **people}
