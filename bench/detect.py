@@ -141,7 +141,7 @@ def _oracle(log: dict) -> tuple[float, float]:
     return float(len(ticks)), float(inside(ticks, [tuple(m) for m in merged]).sum())
 
 
-def _report(name: str, curves: list[np.ndarray], logs: list[dict]) -> dict:
+def _report(curves: list[np.ndarray], logs: list[dict]) -> dict:
     total = np.sum(curves, axis=0)
     er = 1 - total[:, 1] / total[:, 0]
     n_all = sum(len(g["slips"]) for g in logs)
@@ -166,10 +166,9 @@ def _at_coverage(r: dict, key: str, c: float) -> str:
     return f"{r['er'][ok].max():.3f}" if ok.any() else "  -  "
 
 
-def quality(detectors: list[str]) -> None:
+def quality(detectors: list[str], logs: list[dict]) -> None:
     from prepare.detect import score_arrays
 
-    logs = _load()
     frames, inside_oracle = np.sum([_oracle(g) for g in logs], axis=0)
     print(f"\nheld-out logs: {len(logs)} (seeds {HELD_OUT_SEEDS[0]}-{HELD_OUT_SEEDS[-1]}), "
           f"{sum(g['run'].model_samples for g in logs) * 0.06 / 60:.0f} min, "
@@ -189,8 +188,7 @@ def quality(detectors: list[str]) -> None:
               + "| ER at coverage " + "  ".join(f"{c:<5}" for c in COVERAGES))
         reports = {}
         for name in detectors:
-            r = reports[name] = _report(name, [_curve(logs[k], scores[name][k]) for k in sel],
-                                        part)
+            r = reports[name] = _report([_curve(logs[k], scores[name][k]) for k in sel], part)
             for key in ("all", "long"):
                 print(f"  {name:<9} {key:<4} " + "  ".join(_at_effort(r, key, e) for e in EFFORTS)
                       + " | " + "  ".join(f"{_at_coverage(r, key, c):<5}" for c in COVERAGES))
@@ -206,6 +204,80 @@ def _curve_table(reports: dict) -> None:
         print(f"    {'':<9} cov " + " ".join(f"{r['all'][k]:.3f}" for k in picks))
 
 
+def operating_point(logs: list[dict], shares=(0.03, 0.1, 0.3, 0.5),
+                    targets=(0.9, 0.95, 0.98)) -> None:
+    """The recall rule end to end: slips confirmed on the first half of the held-out logs
+    (every event in an item at the default 5%, and those in blind audits drawn at ``share``
+    of the normal windows) choose the threshold; the second half, never seen by the rule,
+    says what it gives. Also: how fast audits find slips at each share (expected over all
+    logs, not one draw)."""
+    from prepare.detect import covered, flag, inside, score_arrays, windows
+    from prepare.review import choose
+
+    scored = [(g, score_arrays(g["arrays"], "stance", g["run"].model_clock_ns)[1]) for g in logs]
+    hours = sum(g["run"].model_samples for g in logs) * 0.06 / 3600
+    holding = sum(_slip_windows(g, sc) for g, sc in scored)
+    print(f"\nblind audits at the default 5%: {holding} normal 1 s windows in {hours:.1f} h hold a "
+          f"missed slip; audited slips per hour and hours to the {30} the rule needs:")
+    print("  " + "   ".join(f"share {sh}: {sh * holding / hours:.1f}/h, "
+                            f"{30 / max(sh * holding / hours, 1e-9):.1f} h" for sh in shares))
+    first, second = scored[:len(scored) // 2], scored[len(scored) // 2:]
+    print(f"recall rule: confirmed on {len(first)} logs, applied to the other {len(second)}")
+    for share in shares:
+        slips = [s for g, sc in first for s in _confirmed(g, sc, share, np.random.default_rng(0))]
+        for target in targets:
+            op = choose(slips, target=target, min_audited=30)
+            line = (f"  share {share:<4} target {target}: {sum(s.audited for s in slips)} audited"
+                    f" slips, effective n {op.effective_n:.0f}: ")
+            if op.threshold is None:
+                print(line + op.why)
+                continue
+            frames = in_items = events = caught = 0
+            for g, sc in second:
+                t, v = g["arrays"]["model_t_ns"], g["arrays"]["model_valid"]
+                w = windows(t, flag(sc, v, threshold=op.threshold), sc,
+                            start_ns=g["run"].start_ns, end_ns=g["run"].end_ns)
+                frames, in_items = frames + len(t), in_items + int(inside(t, w).sum())
+                events += len(g["slips"])
+                caught += int(covered(g["slips"], w).sum())
+            print(line + f"threshold {op.threshold:.2f}, estimated recall {op.recall:.3f} (>= "
+                  f"{op.recall_lower:.3f}); unseen logs: coverage {caught / events:.3f}, "
+                  f"effort reduction {1 - in_items / frames:.3f}")
+
+
+def _slip_windows(g: dict, scores: np.ndarray) -> int:
+    """Normal 1 s windows (outside the default 5% items) that hold a slip event."""
+    from prepare.detect import covered, flag, windows
+    from prepare.review import normal_windows
+
+    t, v, run = g["arrays"]["model_t_ns"], g["arrays"]["model_valid"], g["run"]
+    items = windows(t, flag(scores, v, contamination=0.05), scores, start_ns=run.start_ns,
+                    end_ns=run.end_ns)
+    normal = normal_windows(run.start_ns, run.end_ns, items)
+    return sum(bool(covered(g["slips"], [w]).any()) for w in normal)
+
+
+def _confirmed(g: dict, scores: np.ndarray, share: float, rng) -> list:
+    """What annotators would confirm: the events inside items at 5%, and in audit windows."""
+    from prepare.detect import covered, flag, windows
+    from prepare.review import ScoredSlip, normal_windows
+
+    t, v, run = g["arrays"]["model_t_ns"], g["arrays"]["model_valid"], g["run"]
+    items = windows(t, flag(scores, v, contamination=0.05), scores, start_ns=run.start_ns,
+                    end_ns=run.end_ns)
+    normal = normal_windows(run.start_ns, run.end_ns, items)
+    picked = rng.choice(len(normal), int(round(share * len(normal))), replace=False)
+    audits = [normal[k] for k in sorted(picked)]
+    in_items, in_audits = covered(g["slips"], items), covered(g["slips"], audits)
+    out = []
+    for (a, b), found, audited in zip(g["slips"], in_items, in_audits):
+        if found or audited:
+            lo, hi = np.searchsorted(t, [a - 500_000_000, b + 500_000_001])  # as the app
+            score = float(scores[lo:max(hi, lo + 1)].max())
+            out.append(ScoredSlip(run.id, a, b, score, 1.0 if found else 1 / share, not found))
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--minutes", type=float, default=30.0)
@@ -214,7 +286,9 @@ def main() -> None:
     args = ap.parse_args()
     if not args.skip_speed:
         speed(args.minutes)
-    quality(args.detectors.split(","))
+    logs = _load()
+    quality(args.detectors.split(","), logs)
+    operating_point(logs)
 
 
 if __name__ == "__main__":

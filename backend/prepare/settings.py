@@ -88,7 +88,9 @@ class Settings:
         30, "Slips confirmed in blind audits before the threshold is chosen by recall (until "
         "then PREPARE_CONTAMINATION applies).")
     audit_share: float = _setting(
-        0.03, "Share of the 1 s windows the detector called normal that enter the queue blind.")
+        0.1, "Share of the 1 s windows the detector called normal that enter the queue blind "
+        "(at 3%, the 30 audited slips the recall rule needs took 7.5 h of logs in "
+        "bench/detect.py; at 10%, 2.2 h).")
     double_share: float = _setting(
         0.1, "Share of review items that go to two annotators blind (for agreement).")
     lease_minutes: float = _setting(10.0, "How long an annotator holds a claimed item.")

@@ -1,7 +1,9 @@
 """The operating point chosen by recall: which detector threshold keeps a site's slips in
 the review items, estimated from the slips annotators confirmed.
 
-Every confirmed slip gets the detector's score: the highest tick score over its span.
+Every confirmed slip gets the detector's score: the highest tick score over its span
+widened by half a review window each side, since a flag that close puts the slip inside an
+item: at threshold ``t`` a slip is in the review items exactly when its score is ``>= t``.
 A slip found in a detector item was sampled with probability 1; one found in a blind
 audit with the audit's share, so it stands for ``1 / share`` slips of normal time. The
 recall at a threshold ``t`` is the weighted share of confirmed slips scoring at least
@@ -20,7 +22,7 @@ import math
 import numpy as np
 import sqlite_utils
 
-from prepare.detect import load_scores
+from prepare.detect import WINDOW_NS, load_scores
 from prepare.review._queue import item_states
 from prepare.settings import Settings
 
@@ -72,7 +74,8 @@ def scored_slips(db: sqlite_utils.Database, settings: Settings,
                      if c["verdict"] == "slip" and c["onset_ns"] is not None]
             a = min((s for s, _ in spans), default=item["start_ns"])
             b = max((e for _, e in spans), default=item["end_ns"])
-            out.append(ScoredSlip(run_id, a, b, _span_score(t, score, a, b),
+            reach = WINDOW_NS // 2
+            out.append(ScoredSlip(run_id, a, b, _span_score(t, score, a - reach, b + reach),
                                   1.0 / (item["sample_share"] or 1.0), item["kind"] == "audit"))
     return out
 
