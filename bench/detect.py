@@ -81,15 +81,6 @@ def speed(minutes: float) -> None:
               f"({len(det.windows)} items, effort reduction {det.effort_reduction:.1%})")
 
 
-def wilson(k: float, n: float, z: float = 1.96) -> tuple[float, float]:
-    if n == 0:
-        return (0.0, 1.0)
-    p = k / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return max(0.0, centre - half), min(1.0, centre + half)
-
-
 def _load() -> list[dict]:
     from prepare.db import connect
     from prepare.detect import events
@@ -156,6 +147,8 @@ def _at_effort(r: dict, key: str, e: float) -> str:
     if not ok.any():
         return "   -   "
     i = np.flatnonzero(ok)[np.argmax(r[key][ok])]
+    from prepare.review import wilson
+
     n = r["n_all"] if key == "all" else r["n_long"]
     lo, hi = wilson(r["hits" if key == "all" else "hits_long"][i], n)
     return f"{r[key][i]:.3f} [{lo:.2f},{hi:.2f}]"

@@ -93,7 +93,8 @@ def labelled_template(tmp_path_factory) -> Path:
     root = tmp_path_factory.mktemp("labelled")
     s = Settings(data_dir=root / "data")
     database = connect(s, migrate=True)
-    log = simulate(minutes=3, seed=31, out_dir=root, terrain="ice", jobs=2)
+    # noisy odometry, not a draw: the risk map and deployment tests need the base's path
+    log = simulate(minutes=3, seed=31, out_dir=root, terrain="ice", jobs=2, odometry="noisy")
     run = ingest_file(database, s, log.mcap, site="ice hall").run
     detect_and_queue(database, s, run.id)
     label_from_truth(database, run.id, log.truth)

@@ -94,7 +94,12 @@ def test_a_label_survives_redetection(db, settings, sim_run):
     assert second["detection_id"] != first["detection_id"]
     assert len(current_labels(db)) == 1
     now = item_states(db)
-    assert all(i["detection_id"] == second["detection_id"] for i in now)
+    assert all(i["detection_id"] == second["detection_id"] for i in now if i["kind"] == "anomaly")
+    # the blind audits of the first detection stay, with the share they were drawn with
+    audits = [i for i in now if i["kind"] == "audit"]
+    assert audits and all(i["detection_id"] == first["detection_id"] for i in audits)
+    assert all(i["sample_share"] == settings.audit_share for i in audits)
+    assert second["audits"] == 0 and second["audits_kept"] == len(audits)
     overlapping = [i for i in now if i["start_ns"] < item["end_ns"] and
                    i["end_ns"] > item["start_ns"]]
     assert overlapping and all(i["reviewed"] or i["needs_labels"] == 2 for i in overlapping)

@@ -20,19 +20,21 @@ def test_public_names():
         "sweep_orphans"])
     assert sorted(prepare.detect.__all__) == sorted([
         "DEFAULT_DETECTOR", "DETECTORS", "Detection", "RunSignals", "WINDOW_NS", "coverage",
-        "detect_run", "effort_reduction", "events", "flag", "get_detection", "inside",
-        "score_arrays", "score_trace", "tradeoff", "windows"])
+        "covered", "detect_run", "effort_reduction", "events", "flag", "get_detection", "inside",
+        "load_scores", "score_arrays", "score_trace", "tradeoff", "windows"])
     assert sorted(prepare.review.__all__) == sorted([
         "FORMATS", "ORDERS", "VERDICTS", "BadLabel", "LabelIn", "add_audits_and_doubles",
         "adjudication_queue", "confirmed_slips", "current_labels", "export", "get_event",
         "get_item", "import_csv", "item_states", "next_item", "normal_windows", "release",
-        "submit", "undo"])
+        "submit", "undo", "OperatingPoint", "ScoredSlip", "choose", "recall_at", "scored_slips",
+        "wilson"])
     assert prepare.stats.__all__ == ["cohen_kappa", "compute_stats", "wilson"]
     assert prepare.replay.__all__ == ["CONTEXT_NS", "ReplayData", "ReplayManager",
                                       "ReplaySession", "SpotScene"]
     assert sorted(prepare.simulate.__all__) == sorted([
         "LOAD_N", "SLIP_MIN_S", "SLIP_SPEED_MPS", "STANCE_MIN_S", "SURFACES", "TERRAINS",
-        "SimResult", "load_truth", "simulate"])
+        "SimResult", "load_truth", "simulate", "ODOMETRY_MODES", "SENSOR_MODELS", "Sensors",
+        "WalkParams"])
     from prepare import models, predict, train
     assert predict.__all__ == ["MAX_GAP_NS", "ModeChange", "Prediction", "PredictorError",
                                "SafeMode", "SlipPredictor"]

@@ -148,9 +148,16 @@ def test_a_lead_sees_the_dashboard_and_downloads_a_model(model_server, page, tmp
     with sqlite3.connect(tmp_path / "data" / "annotations.db") as con:
         con.execute("INSERT INTO experiments (kind, job_id, preset, points, created_at) VALUES "
                     "('lookahead', NULL, 'fast', ?, '2026-12-14T00:00:00Z')", [json.dumps(points)])
+        con.execute("INSERT INTO operating_points (site, detector, threshold, target_recall, "
+                    "recall, recall_lower, slips, audited_slips, effective_n, why, "
+                    "runs_redetected, created_at) VALUES ('ice hall', 'stance', 0.31, 0.98, "
+                    "1.0, 0.981, 120, 32, 200, 'test', 1, '2026-12-14T00:00:00Z')")
     page.goto(f"{model_server}/dashboard.html")
     page.wait_for_selector("body[data-ready=true]")
     assert "%" in page.locator("[data-card='effort reduction'] b").inner_text()
+    threshold = page.locator("#operating").inner_text()
+    assert "ice hall" in threshold and "threshold 0.31 chosen by recall" in threshold
+    assert "32 audited of 120 confirmed slips" in threshold
     assert page.locator("#effort .bar-row").count() >= 2          # overall and the run
     page.goto(f"{model_server}/models.html")
     page.wait_for_selector("body[data-ready=true]")

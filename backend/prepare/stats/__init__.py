@@ -14,27 +14,16 @@ from __future__ import annotations
 import datetime as _dt
 import itertools
 import json
-import math
 from collections import defaultdict
 from typing import Any
 
 import numpy as np
 import sqlite_utils
 
-from prepare.review import item_states
+from prepare.review import item_states, wilson
 from prepare.review._sampling import normal_windows
 
 __all__ = ["cohen_kappa", "compute_stats", "wilson"]
-
-
-def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """Wilson score interval of a binomial proportion (95% by default)."""
-    if n == 0:
-        return (0.0, 1.0)
-    p = successes / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return (max(0.0, centre - half), min(1.0, centre + half))
 
 
 def cohen_kappa(a: list[str], b: list[str]) -> float | None:

@@ -127,7 +127,7 @@ def _fit_all(pre: Preset, spec: FeatureSpec, data: LabelledData, grid: dict, *, 
         mets["ablation"] = {"kept": int(keep.sum()), "of": len(keep), sel: abl,
                             "used": abl["f"]["mean"] >= mets[sel]["f"]["mean"]}
         if mets["ablation"]["used"]:
-            report(0.95, "fitting the ablated model on all rows")
+            report(0.96, "fitting the ablated model on all rows")   # after the folds' 0.8-0.95
             model, used = _fit(pipe, params, Xa, y, n_jobs), spec.subset(keep)
     return deployable(model), used, params, mets
 
