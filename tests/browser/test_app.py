@@ -10,16 +10,18 @@ from browser_helpers import demo_client, first_login, until
 
 @pytest.fixture
 def queued(live_server, tmp_path):
-    """A simulated 40 s walk on ice, ingested and detected: review items in the queue."""
+    """A simulated 60 s walk on ice, ingested and detected: review items in the queue (the
+    stance detector's flags cluster, so 40 s made only two)."""
     from prepare.simulate import simulate
 
-    log = simulate(minutes=40 / 60, seed=5, out_dir=tmp_path, jobs=1, terrain="ice")
+    log = simulate(minutes=1, seed=5, out_dir=tmp_path, jobs=1, terrain="ice")
     with open(log.mcap, "rb") as f, demo_client(live_server) as api:
         r = api.post("/api/runs", params={"wait": 90}, files={"file": (log.mcap.name, f)})
         assert r.status_code == 201, r.text
         deadline = time.monotonic() + 90
         while api.get("/api/stats").json()["overall"]["items"] < 3:
-            assert time.monotonic() < deadline, "detection did not queue three items"
+            assert time.monotonic() < deadline, ("detection did not queue three items",
+                                                 api.get("/api/stats").json()["overall"])
             time.sleep(0.3)
     return r.json()["run"]
 

@@ -110,15 +110,21 @@ def simulate(*, minutes: float, seed: int, out_dir: str | Path, terrain: str = "
     log, truth = _assemble(segments, np.random.default_rng(seed), sensor)
     mcap_path = _write_mcap(out / f"{stem}.mcap", log)
     truth_path = out / f"{stem}.truth.npz"
-    meta = {"seed": seed, "minutes": minutes, "terrain": terrain, "model_source": segments[0].source,
+    meta = {"seed": seed, "minutes": minutes, "terrain": terrain,
+            **_meta(segments, tasks, sensor, walk)}
+    np.savez_compressed(truth_path, meta=json.dumps(meta), **truth)
+    return SimResult(mcap_path, truth_path, len(log["t_ns"]), float(truth["slip"].mean()),
+                     int(truth["fall"].sum()), segments[0].source, speed, sensor)
+
+
+def _meta(segments: list[Segment], tasks: list[tuple], sensor: Sensors, walk: WalkParams) -> dict:
+    """What the truth file records beside the samples: the definition and every draw."""
+    return {"model_source": segments[0].source,
             "slip_definition": {"load_n": LOAD_N, "stance_min_s": STANCE_MIN_S,
                                 "speed_mps": SLIP_SPEED_MPS, "min_duration_s": SLIP_MIN_S},
             "surfaces": SURFACES, "sensors": sensor.to_dict(), "walk": walk.to_dict(),
             "pieces": [{"seed": t[1], "seconds": t[0], "patches": seg.patches}
                        for t, seg in zip(tasks, segments)]}
-    np.savez_compressed(truth_path, meta=json.dumps(meta), **truth)
-    return SimResult(mcap_path, truth_path, len(log["t_ns"]), float(truth["slip"].mean()),
-                     int(truth["fall"].sum()), segments[0].source, speed, sensor)
 
 
 def _walk_all(tasks: list[tuple], jobs: int, report: Callable[[float, str], None]

@@ -160,10 +160,7 @@ def run_walk(*, seconds: float, seed: int, terrain: str = "mixed", rate_hz: int 
     model, spot, patches = build_world(terrain, max(0.8, walk.speed_mps[1]) * seconds + 10, rng,
                                        source, walk.relief)
     data = mujoco.MjData(model)
-    per_minute = walk.pushes_per_minute if pushes_per_minute is None else pushes_per_minute
-    gait = Gait(period_s=walk.period_s, duty=walk.duty, swing_height_m=walk.swing_height_m)
-    trot, feet = Trot(spot, gait), _Feet(model, spot)
-    pushes = _Pushes(rng, seconds, per_minute, walk.push_n)
+    trot, feet, pushes = _actors(rng, model, spot, walk, seconds, pushes_per_minute)
     _reset(model, data, spot, x=0.0, y=0.0, z=_terrain.ground_z(patches, 0.0))
     steps_per_sample = round(1 / (rate_hz * TIMESTEP_S))
     n_samples = int(seconds * rate_hz)
@@ -199,6 +196,15 @@ def run_walk(*, seconds: float, seed: int, terrain: str = "mixed", rate_hz: int 
     seg = _segment(rec, spot.source)
     seg.patches = [dataclasses.asdict(p) for p in patches]
     return seg
+
+
+def _actors(rng, model, spot: SpotModel, walk: WalkParams, seconds: float,
+            pushes_per_minute: float | None) -> tuple[Trot, _Feet, _Pushes]:
+    """The walk's controller, its foot sensors and the pushes it will meet."""
+    per_minute = walk.pushes_per_minute if pushes_per_minute is None else pushes_per_minute
+    gait = Gait(period_s=walk.period_s, duty=walk.duty, swing_height_m=walk.swing_height_m)
+    return (Trot(spot, gait), _Feet(model, spot),
+            _Pushes(rng, seconds, per_minute, walk.push_n))
 
 
 class _Wander:
