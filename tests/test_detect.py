@@ -83,6 +83,9 @@ def test_each_detector_makes_items(db, settings, sim_run, detector):
     assert 0.5 < det.effort_reduction < 1.0
     assert det.params["tradeoff"][0]["effort_reduction"] >= det.params["tradeoff"][-1][
         "effort_reduction"]
+    at_own = next(p for p in det.params["tradeoff"] if p["contamination"] == 0.03)
+    assert at_own["items"] == len(det.windows)               # the curve splits items as stored
+    assert at_own["effort_reduction"] == pytest.approx(det.effort_reduction)
     assert get_detection(db, sim_run.id).id == det.id
 
 

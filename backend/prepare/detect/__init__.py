@@ -84,13 +84,14 @@ def score_arrays(arrays: dict[str, np.ndarray], detector: str,
     return signals, DETECTORS[detector](signals)
 
 
-def tradeoff(signals: RunSignals, scores: np.ndarray, start_ns: int,
-             end_ns: int) -> list[dict[str, float]]:
-    """Effort reduction at each contamination of :data:`TRADEOFF_GRID` (the operating curve)."""
+def tradeoff(signals: RunSignals, scores: np.ndarray, start_ns: int, end_ns: int,
+             max_item_ns: int | None = None) -> list[dict[str, float]]:
+    """Effort reduction and item count at each contamination of :data:`TRADEOFF_GRID` (the
+    operating curve), the items split as detection splits them."""
     out = []
     for c in TRADEOFF_GRID:
         w = windows(signals.t_ns, flag(scores, signals.valid, contamination=c), scores,
-                    start_ns=start_ns, end_ns=end_ns)
+                    start_ns=start_ns, end_ns=end_ns, max_item_ns=max_item_ns)
         out.append({"contamination": c, "effort_reduction": effort_reduction(signals.t_ns, w),
                     "items": len(w)})
     return out
@@ -121,7 +122,7 @@ def detect_run(db: sqlite_utils.Database, settings: Settings, run_id: int, *,
                     max_item_ns=max_item_ns)
     params = {"contamination": contamination, "threshold": threshold, "window_ns": WINDOW_NS,
               "max_item_ns": max_item_ns, "odometry": signals.has_odometry, "cue": signals.cue,
-              "tradeoff": tradeoff(signals, scores, run.start_ns, run.end_ns)}
+              "tradeoff": tradeoff(signals, scores, run.start_ns, run.end_ns, max_item_ns)}
     frames_in = int(inside(signals.t_ns, found).sum())
     det = _store(db, run_id, detector, params, len(signals.t_ns), frames_in, found)
     _save_scores(settings, det.id, signals.t_ns, scores)
@@ -157,11 +158,10 @@ def score_trace(db: sqlite_utils.Database, settings: Settings, run_id: int, star
                 end_ns: int) -> dict | None:
     """The active detection's anomaly score in [start_ns, end_ns): {t_ns, score} (None when
     the run has no detection or it predates stored scores)."""
-    rows = list(db.query("SELECT id FROM detections WHERE run_id = ? AND active = 1", [run_id]))
-    if not rows or not _scores_path(settings, rows[0]["id"]).exists():
+    loaded = load_scores(db, settings, run_id)
+    if loaded is None:
         return None
-    with np.load(_scores_path(settings, rows[0]["id"])) as z:
-        t, score = z["t_ns"], z["score"]
+    _, t, score = loaded
     lo, hi = np.searchsorted(t, [start_ns, end_ns])
     return {"t_ns": t[lo:hi].tolist(),
             "score": [None if not np.isfinite(v) else round(float(v), 5) for v in score[lo:hi]]}
