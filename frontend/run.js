@@ -53,6 +53,28 @@ async function deploy() {
   await showDeployment();
 }
 
+// The detection in force: what flagged the items, and how the stance-foot speed was
+// computed (the vertical and the velocity reference depend on whether the log has odometry).
+async function showDetection(dl) {
+  let det;
+  try {
+    det = await api(`/api/runs/${runId}/detection`);
+  } catch (err) {
+    if (err.status === 404) return;          // not detected yet
+    throw err;
+  }
+  const cue = det.params.cue;
+  const rows = [["detector", det.detector], ["review items", det.items.length],
+    ["effort reduction", `${(det.effort_reduction * 100).toFixed(0)}%`]];
+  if (cue) rows.push(["foot speed", `vertical from ${cue.vertical}, reference ${cue.reference}`]);
+  for (const [k, v] of rows) {
+    const dt = document.createElement("dt"), dd = document.createElement("dd");
+    dt.textContent = k;
+    dd.textContent = v;
+    dl.append(dt, dd);
+  }
+}
+
 async function main() {
   const run = await api(`/api/runs/${runId}`);
   $("#what").textContent = `run ${run.id}`;
@@ -65,6 +87,7 @@ async function main() {
     dd.textContent = v;
     dl.append(dt, dd);
   }
+  await showDetection(dl);
   if (!(await showDeployment())) $("#risk-none").hidden = false;
   document.body.dataset.ready = "true";
 }

@@ -82,3 +82,22 @@ def test_the_job_redetects_the_site_and_keeps_labels_audits_and_their_record(lab
     params = db.execute("SELECT params FROM detections WHERE id = ?",
                         [again["detection_id"]]).fetchone()[0]
     assert f'"threshold": {op["threshold"]}' in params and again["audits"] == 0
+
+
+def test_a_csv_import_of_audited_slips_queues_the_operating_point(labelled):
+    from prepare._operating import recalibrate_sites
+    from prepare.review import import_csv
+
+    s, db = labelled
+    states = [i for i in item_states(db) if i["kind"] == "audit"]
+    slipped = sum(i["verdict"] == "slip" for i in states)
+    clear = next(i for i in states if i["verdict"] != "slip")
+    s = dataclasses.replace(s, min_audited_slips=slipped + 1)
+    assert recalibrate_sites(db, s) == []                  # one audited slip short
+    run_id = db.execute("SELECT run_id FROM items WHERE id = ?", [clear["id"]]).fetchone()[0]
+    import_csv(db, f"run_id,start_ns,end_ns,verdict\n{run_id},{clear['start_ns']},"
+                   f"{clear['start_ns'] + 10**8},slip\n")
+    jobs = recalibrate_sites(db, s)
+    assert len(jobs) == 1 and recalibrate_sites(db, s) == []
+    assert db.execute("SELECT json_extract(params, '$.site') FROM jobs WHERE id = ?",
+                      jobs).fetchone()[0] == "ice hall"

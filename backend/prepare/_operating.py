@@ -40,15 +40,26 @@ def maybe_recalibrate(db: sqlite_utils.Database, settings: Settings,
                       event: dict[str, Any]) -> int | None:
     """Queue an operating-point job when ``event`` confirmed a slip in an audit item and the
     site has the audited slips the rule needs; one queued job per site. Its id or None."""
-    from prepare.jobs import enqueue
-
     if event.get("verdict") != "slip" or event.get("item_id") is None:
         return None
     row = db.execute("SELECT i.kind, COALESCE(r.site, '') FROM items i JOIN runs r ON "
                      "r.id = i.run_id WHERE i.id = ?", [event["item_id"]]).fetchone()
     if row is None or row[0] != "audit":
         return None
-    site = row[1]
+    return recalibrate_site(db, settings, row[1])
+
+
+def recalibrate_sites(db: sqlite_utils.Database, settings: Settings) -> list[int]:
+    """After labels arrive in bulk (a CSV import carries no item), check every site."""
+    sites = [r[0] for r in db.execute("SELECT DISTINCT COALESCE(site, '') FROM runs")]
+    return [job for site in sites if (job := recalibrate_site(db, settings, site))]
+
+
+def recalibrate_site(db: sqlite_utils.Database, settings: Settings, site: str) -> int | None:
+    """Queue the site's operating-point job when it has the audited slips the rule needs
+    and none is queued. Its id or None."""
+    from prepare.jobs import enqueue
+
     audited = db.execute(
         "SELECT COUNT(DISTINCT i.id) FROM items i JOIN runs r ON r.id = i.run_id JOIN "
         "current_labels c ON c.run_id = i.run_id AND c.start_ns < i.end_ns AND c.end_ns > "

@@ -213,6 +213,9 @@ def _labels(args: argparse.Namespace, settings: Settings) -> int:
         out = import_csv(db, args.file.read_text(encoding="utf-8"))
         if maybe_retrain(db, settings):
             print("queued a retraining job for the new labels")
+        from prepare._operating import recalibrate_sites
+        for job in recalibrate_sites(db, settings):
+            print(f"queued job {job}: choose the operating point from the audited slips")
         print(f"{args.file}: {out['imported']} of {out['rows']} rows imported "
               "(the rest were there already)")
     else:

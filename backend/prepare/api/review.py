@@ -193,10 +193,13 @@ async def import_labels(request: Request, db: DbDep, settings: SettingsDep) -> d
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
         raise PrepareError("the CSV is not UTF-8 text") from None
+    from prepare._operating import recalibrate_sites
     from prepare._training_jobs import maybe_retrain
     out = import_csv(db, text)
     retrain = maybe_retrain(db, settings)
-    return out | ({"retrain_job": retrain} if retrain else {})
+    recalibrate = recalibrate_sites(db, settings)
+    return out | ({"retrain_job": retrain} if retrain else {}) \
+        | ({"operating_point_jobs": recalibrate} if recalibrate else {})
 
 
 @router.get("/api/labels/export", summary="Download the labels (csv, json, parquet, mcap)")
