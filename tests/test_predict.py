@@ -159,7 +159,7 @@ def test_card_geometry_puts_the_feet_where_mujoco_does(exported):
     assert np.allclose(forward(geo, q), data.geom_xpos[spot.foot_geom] - base, atol=1e-9)
 
 
-def test_prepare_predict_writes_csv_and_mcap_per_log(exported, tmp_path):
+def test_prepare_predict_writes_csv_and_mcap_per_log(exported, tmp_path, capsys):
     from mcap.reader import make_reader
 
     from prepare import cli
@@ -192,6 +192,27 @@ def test_prepare_predict_writes_csv_and_mcap_per_log(exported, tmp_path):
           f" in safe mode by their end {rep['slips_in_safe_mode_by_their_end']}; safe time "
           f"{rep['safe_time_share']:.0%}")
     assert rep["slips"] > 0 and rep["slips_in_safe_mode_by_their_end"] > 0
+    # the same truth as a labels export: event metrics, at the card's threshold or a flag's
+    labels = tmp_path / "labels.csv"
+    labels.write_text("run_id,start_ns,end_ns,verdict,onset_ns,offset_ns\n" + "".join(
+        f"1,{a},{b},slip,{a},{b}\n" for a, b in slips) + f"1,{slips[0][0]},{slips[0][1]},"
+        "no_slip,,\n")
+    card = json.loads((folder / "card.json").read_text())
+    capsys.readouterr()
+    for flag, tau in (([], card["threshold"]), (["--threshold", "0.5"], 0.5)):
+        assert cli.main(["predict", "--model", str(folder), str(log.mcap), "-o",
+                         str(tmp_path / "o3"), "--labels", str(labels), "--json", *flag]) == 0
+        report = json.loads(capsys.readouterr().out)[0]
+        ev = report["events"]
+        assert report["threshold"] == tau == ev["threshold"]
+        assert ev["labelled_slips"] == len(slips) and 0 < ev["events"] <= len(slips)
+        assert 0 < ev["caught"] <= ev["events"] and ev["false_alarms"] <= ev["alarms"]
+        print(f"threshold {tau}: event P {ev['precision']:.2f} R {ev['recall']:.2f}",
+              file=sys.stderr)
+    bad = tmp_path / "bad.csv"
+    bad.write_text("a,b\n1,2\n")
+    assert cli.main(["predict", "--model", str(folder), str(log.mcap), "-o",
+                     str(tmp_path / "o4"), "--labels", str(bad)]) != 0
 
 
 def _wait(db, job):

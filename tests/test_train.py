@@ -33,7 +33,7 @@ def trained(labelled_template, tmp_path_factory):
 
 
 def test_the_fast_preset_learns_slips_and_reports_both_splits(trained):
-    _, _, result, model, stages = trained
+    _, db, result, model, stages = trained
     m = result.metrics
     for split in ("stratified", "grouped"):
         for key in ("precision", "recall", "f", "pr_auc"):
@@ -49,6 +49,14 @@ def test_the_fast_preset_learns_slips_and_reports_both_splits(trained):
     assert m["ablation"]["kept"] < m["ablation"]["of"]
     assert len(result.spec.columns) == (m["ablation"]["kept"] if m["ablation"]["used"]
                                         else m["ablation"]["of"])
+    ev = m["events"]                                     # judged per event, at a chosen threshold
+    assert ev["events"] > 5 and ev["minutes"] > 0.5 and 0 < ev["threshold"] < 1
+    assert m["threshold"] == ev["threshold"] == max(ev["curve"], key=lambda c: (c["f"], c["threshold"]))["threshold"]
+    assert ev["f"] > 0.25 and ev["caught"] <= ev["events"]
+    assert len(ev["per_fold"]) == 5 and sum(f["events"] for f in ev["per_fold"]) >= ev["events"]
+    assert set(ev["per_site"]) == {"ice hall"} and ev["per_sample"]["f"] > 0
+    assert sum(ev["lead_ms_histogram"]["counts"]) == ev["caught"]
+    assert registry.list_models(db)[0]["summary"]["events"]["f"] == ev["f"]   # the models page
     labels = [s for _, s in stages]
     assert "grid search: candidate 1 of 1, fold 5 of 5" in labels
     assert any(s.startswith("stratified split: fold") for s in labels)
@@ -107,7 +115,8 @@ def test_registry_records_promotes_rolls_back_and_exports(trained, tmp_path):
     s, db, result, first, _ = trained
     assert first["version"] == "m0001" and first["active"]
     card = json.loads((registry.model_dir(s, "m0001") / "card.json").read_text())
-    assert card["spec"]["signals"][0] == "fl_hx.position" and card["threshold"] == 0.5
+    assert card["spec"]["signals"][0] == "fl_hx.position"
+    assert card["threshold"] == result.metrics["threshold"] == card["metrics"]["events"]["threshold"]
     assert card["files"]["onnx"]["sha256"] == first["files"]["onnx"]["sha256"]
     for key in ("label_snapshot", "runs", "params", "code_version", "train_seconds"):
         assert first[key] not in (None, "", [])

@@ -53,6 +53,12 @@ def _add_model_parsers(sub) -> None:
     pr.add_argument("-o", "--out", type=Path, required=True, help="folder for the outputs")
     pr.add_argument("--safe-gait", choices=["crawl", "amble"], default="crawl")
     pr.add_argument("--hold-s", type=float, default=60.0, help="safe-mode hold after a slip")
+    pr.add_argument("--threshold", type=float, default=None,
+                    help="p_slip above which the safe gait starts (default: the card's, tuned "
+                    "by event F at training; the paper's is 0.5)")
+    pr.add_argument("--labels", type=Path, default=None, metavar="FILE",
+                    help="the labels export's CSV: also report event precision, recall and F "
+                    "against its confirmed slips within each log's span")
     pr.add_argument("--json", action="store_true")
 
 
@@ -169,12 +175,17 @@ def predict(args: argparse.Namespace, settings: Settings) -> int:
         raise FileNotFoundError(2, "no model.onnx and card.json (write them with `prepare "
                                 "models export ID -o DIR`)", str(args.model))
     report = predict_logs(args.model, args.logs, args.out, safe_gait=args.safe_gait,
-                          hold_s=args.hold_s)
+                          hold_s=args.hold_s, threshold=args.threshold, labels=args.labels)
     if args.json:
         print(json.dumps(report))
     for r in [] if args.json else report:
         print(f"{r['log']}: {r['samples']} samples, p_slip ready for {r['ready']}, "
               f"{r['safe_mode_changes']} mode changes -> {r['csv']}")
+        if "events" in r:
+            e = r["events"]
+            print(f"  slip events {e['caught']} of {e['events']} caught, {e['false_alarms']} of "
+                  f"{e['alarms']} alarms false: event P {e['precision']:.2f} R {e['recall']:.2f} "
+                  f"F {e['f']:.2f} at threshold {e['threshold']:g}")
     return 0
 
 

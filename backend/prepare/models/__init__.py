@@ -56,6 +56,10 @@ def _row(r: dict[str, Any], *, full: bool = True) -> dict[str, Any]:
         out["summary"] = {s: {k: m[s][k]["mean"] for k in ("precision", "recall", "f", "pr_auc")}
                           for s in ("stratified", "grouped")}
         out["ablated"] = m.get("ablation", {}).get("used", False)
+        ev = m.get("events")                  # models trained before event metrics have none
+        out["summary"]["events"] = None if ev is None else {
+            k: ev[k] for k in ("threshold", "precision", "recall", "f", "false_alarms_per_min",
+                               "median_lead_ms", "events", "alarms")}
     return out
 
 
@@ -68,7 +72,9 @@ def register(db: sqlite_utils.Database, settings: Settings, result, *, job_id: i
         card = {"version": version, "preset": result.preset, "params": result.params,
                 "spec": result.spec.to_dict(), "history_ms": history_ms,
                 "lookahead_ms": lookahead_ms, "threshold": result.metrics["threshold"],
-                "metrics": {s: result.metrics[s] for s in ("stratified", "grouped")},
+                "metrics": {s: result.metrics[s] for s in ("stratified", "grouped")}
+                | {"events": {k: v for k, v in result.metrics["events"].items()
+                              if k != "curve"}},
                 "label_snapshot": result.data["label_snapshot"], "runs": result.data["runs"],
                 "code_version": code_version(), "created_at": utcnow()}
         files = write(model_dir(settings, version), result.model, card)

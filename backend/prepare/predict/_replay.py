@@ -36,26 +36,72 @@ def _ordered(t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def predict_logs(model_dir: Path, logs: list[Path], out_dir: Path, *,
-                 safe_gait: str = "crawl", hold_s: float = 60.0) -> list[dict[str, Any]]:
-    """``OUT_DIR/<stem>.csv`` (stamp_ns, p_slip, mode per input sample) and ``<stem>.mcap``."""
+                 safe_gait: str = "crawl", hold_s: float = 60.0, threshold: float | None = None,
+                 labels: Path | None = None) -> list[dict[str, Any]]:
+    """``OUT_DIR/<stem>.csv`` (stamp_ns, p_slip, mode per input sample) and ``<stem>.mcap``.
+    ``threshold`` overrides the card's; with ``labels`` (the labels export's CSV) each log's
+    report gets the event metrics against the confirmed slips within its time span."""
     from prepare.ingest import read_log
 
+    slips = read_slips(labels) if labels is not None else None
     out_dir.mkdir(parents=True, exist_ok=True)
     first = SlipPredictor.load(model_dir)         # the model is read once, for every log
+    tau = first.safe.threshold if threshold is None else threshold
     report = []
     for log in logs:
         data = read_log(Path(log))
         t, x = _ordered(np.asarray(data.stamps_ns, np.int64), np.asarray(data.values, float))
-        safe = SafeMode(threshold=first.safe.threshold, safe_gait=safe_gait,
-                        hold_ns=int(hold_s * 1e9))
+        safe = SafeMode(threshold=tau, safe_gait=safe_gait, hold_ns=int(hold_s * 1e9))
         res = replay_samples(SlipPredictor(first.session, first.card, safe_mode=safe), t, x)
         stem = Path(log).stem
         _write_csv(out_dir / f"{stem}.csv", t, res)
         _write_mcap(out_dir / f"{stem}.mcap", t, res)
         report.append({"log": str(log), "samples": len(t), "csv": str(out_dir / f"{stem}.csv"),
-                       "ready": int(np.isfinite(res["p"]).sum()),
-                       "safe_mode_changes": len(res["events"])})
+                       "ready": int(np.isfinite(res["p"]).sum()), "threshold": tau,
+                       "safe_mode_changes": len(res["events"])}
+                      | ({} if slips is None else
+                         {"events": sample_events(t, res["p"], slips, tau,
+                                                  first.card.get("lookahead_ms", 0))}))
     return report
+
+
+def read_slips(path: Path) -> list[tuple[int, int]]:
+    """The confirmed slips of a labels CSV (``prepare labels export``): [onset, offset) ns."""
+    from prepare.errors import BadRequest
+
+    with Path(path).open(newline="", encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
+    if rows and not {"start_ns", "end_ns", "verdict"} <= set(rows[0]):
+        raise BadRequest(f"{path}: a labels CSV needs start_ns, end_ns and verdict columns "
+                         "(as `prepare labels export` writes)")
+    out = []
+    for n, r in enumerate(rows, start=2):
+        if r["verdict"] != "slip":
+            continue
+        try:
+            out.append((int(r.get("onset_ns") or r["start_ns"]),
+                        int(r.get("offset_ns") or r["end_ns"])))
+        except ValueError:
+            raise BadRequest(f"{path}: row {n} has a time that is not an integer") from None
+    return sorted(out)
+
+
+def sample_events(t: np.ndarray, p: np.ndarray, slips: list[tuple[int, int]], threshold: float,
+                  lookahead_ms: int) -> dict[str, Any]:
+    """Event metrics of a replay on its own samples (they stand in for ticks: the metrics
+    need a timeline, not the model clock), against the slips within the log's span."""
+    from prepare.train import event_metrics
+
+    y = np.zeros(len(t), np.int8)
+    for a, b in slips:
+        lo, hi = np.searchsorted(t, [a, b])
+        y[lo:hi] = 1
+    period = int(np.median(np.diff(t))) if len(t) > 1 else 1
+    ready = np.isfinite(p)
+    m = event_metrics(np.ones(int(ready.sum())), np.flatnonzero(ready), y[ready], p[ready],
+                      threshold=threshold, lookahead=int(round(lookahead_ms * 1e6 / period)),
+                      clock_ns=period)
+    return m | {"labelled_slips": sum(1 for a, b in slips if a < t[-1] and b > t[0])}
 
 
 def _write_csv(path: Path, t, res) -> None:

@@ -20,15 +20,16 @@ from prepare.features import FeatureSpec
 from prepare.settings import Settings
 from prepare.train._cv import SPLITS, THRESHOLD, folds, grid_search, metrics, out_of_fold, \
     pr_curve, run_tasks, summarize
-from prepare.train._dataset import LabelledData, build, label_snapshot, model_sequence, \
+from prepare.train._events import best_threshold, event_metrics
+from prepare.train._dataset import EvalTicks, LabelledData, build, label_snapshot, model_sequence, \
     tick_labels
 from prepare.train._model import PRESETS, Preset, TimeDelayEmbedding, ablation_mask, \
     deployable, feature_spec, get_preset, importance_matrix, make_pipeline
 
-__all__ = ["PRESETS", "SPLITS", "THRESHOLD", "LabelledData", "Preset", "TimeDelayEmbedding",
+__all__ = ["PRESETS", "SPLITS", "THRESHOLD", "EvalTicks", "LabelledData", "Preset", "TimeDelayEmbedding",
            "TrainResult", "build", "deployable", "feature_spec", "folds", "get_preset",
            "label_snapshot", "make_pipeline", "metrics", "model_sequence", "tick_labels",
-           "train_model"]
+           "event_metrics", "train_model"]
 
 
 @dataclasses.dataclass
@@ -98,38 +99,88 @@ def _fit_all(pre: Preset, spec: FeatureSpec, data: LabelledData, grid: dict, *, 
              seed: int, report) -> tuple:
     X, y, w = data.X, data.y, data.weight
     pipe = make_pipeline(seed=seed, svm_rows=pre.svm_rows)
-    split = {s: folds(s, y, _groups(data, s, pre.folds), n_splits=pre.folds, seed=seed)
-             for s in SPLITS}
+    groups = _groups(data, "grouped", pre.folds)
+    split = {s: folds(s, y, groups if s == "grouped" else data.run, n_splits=pre.folds,
+                      seed=seed) for s in SPLITS}
     sel = pre.select_on
     params, best, table = grid_search(pipe, grid, X, y, w, split[sel], n_jobs=n_jobs,
-                                      progress=lambda f, s: report(0.05 + 0.55 * f, s))
+                                      progress=lambda f, s: report(0.05 + 0.55 * f, s),
+                                      keep=sel == "grouped")
     other = "grouped" if sel == "stratified" else "stratified"
     tasks = [(k, pipe, params, tr, te) for k, (tr, te) in enumerate(split[other])]
     res_other = run_tasks(tasks, X, y, n_jobs=n_jobs, label=lambda k: f"{other} split: fold "
-                          f"{k + 1} of {len(tasks)}", progress=lambda f, s: report(0.6 + 0.15 * f, s))
+                          f"{k + 1} of {len(tasks)}", progress=lambda f, s: report(0.6 + 0.15 * f, s),
+                          keep=other == "grouped")
     results = {sel: best, other: res_other}
     report(0.75, "fitting the model on all rows")
     full = _fit(pipe, params, X, y, n_jobs)
     imp = full.named_steps["forest"].feature_importances_
     mets: dict[str, Any] = {s: summarize(results[s], y, w) for s in SPLITS}
-    mets.update(selected_on=sel, grid=table, threshold=THRESHOLD,
+    mets.update(selected_on=sel, grid=table,
                 importance=importance_matrix(spec, imp),
                 pr_curve=pr_curve(y, out_of_fold(results[sel], len(y)), w),
                 per_site=_per_site(data, out_of_fold(results["grouped"], len(y))))
-    model, used = full, spec
+    model, used, judged, cols = full, spec, results["grouped"], None
     if pre.ablate:
         keep = ablation_mask(spec, imp)
         Xa = np.ascontiguousarray(X[:, keep])
         tasks = [(k, pipe, params, tr, te) for k, (tr, te) in enumerate(split[sel])]
         res_a = run_tasks(tasks, Xa, y, n_jobs=n_jobs, label=lambda k: f"ablation: fold {k + 1}"
-                          f" of {len(tasks)}", progress=lambda f, s: report(0.8 + 0.15 * f, s))
+                          f" of {len(tasks)}", progress=lambda f, s: report(0.8 + 0.12 * f, s),
+                          keep=sel == "grouped")
         abl = summarize(res_a, y, w)
         mets["ablation"] = {"kept": int(keep.sum()), "of": len(keep), sel: abl,
                             "used": abl["f"]["mean"] >= mets[sel]["f"]["mean"]}
         if mets["ablation"]["used"]:
-            report(0.96, "fitting the ablated model on all rows")   # after the folds' 0.8-0.95
+            report(0.93, "fitting the ablated model on all rows")   # after the folds' 0.8-0.92
             model, used = _fit(pipe, params, Xa, y, n_jobs), spec.subset(keep)
+            if sel == "grouped":            # judge the ablated model by its own folds
+                judged, cols = res_a, keep
+    report(0.96, "event metrics on the grouped folds' evaluation ticks")
+    mets["events"] = _judge_events(data, groups, split["grouped"], judged, cols, spec, n_jobs)
+    mets["threshold"] = mets["events"]["threshold"]
     return deployable(model), used, params, mets
+
+
+def _judge_events(data: LabelledData, groups: np.ndarray, fold_list, results: list[dict],
+                  cols: np.ndarray | None, spec: FeatureSpec, n_jobs: int) -> dict[str, Any]:
+    """Out-of-fold p_slip on every evaluation tick (each by the fold model that never saw
+    its group), the threshold with the best event F, and the event metrics at it: pooled,
+    per fold and per site, with the per-sample ones on the same ticks."""
+    ev = data.eval
+    key = ev.run if groups is data.run else ev.block
+    fold_of = np.asarray([g % len(fold_list) for g in key.tolist()])  # groups no fold holds
+    for k, (_, te) in enumerate(fold_list):
+        fold_of[np.isin(key, np.unique(groups[te]))] = k
+    p = np.full(len(key), np.nan)
+    ok = ev.usable
+    for k, res in enumerate(results):
+        model, sel = res.pop("model"), ok & (fold_of == k)
+        if sel.any():
+            model.named_steps["forest"].n_jobs = max(n_jobs, 1)
+            rows = ev.X[sel] if cols is None else ev.X[sel][:, cols]
+            p[sel] = model.predict_proba(rows)[:, 1]
+    args = dict(lookahead=spec.lookahead, clock_ns=spec.clock_ns)
+    y = np.where(ev.label == 1, 1, 0)
+    tau, curve = best_threshold(ev.run, ev.tick, y, p, **args)
+    why = "event F on grouped out-of-fold predictions"
+    if not (y == 1).any():
+        tau, why = THRESHOLD, "the paper's 0.5: no slip event among the evaluation ticks"
+    pick = lambda m: event_metrics(ev.run[m], ev.tick[m], y[m], p[m], threshold=tau, **args)
+    site = np.array([data.sites.get(int(r), "") for r in ev.run], dtype=object)
+    hit, t = ok & (p >= tau), ok & (ev.target == 1)
+    return {**pick(np.ones(len(p), bool)), "chosen_by": why, "curve": curve,
+            "per_fold": [pick(fold_of == k) for k in range(len(fold_list))],
+            "per_site": {s or "(none)": pick(site == s) for s in sorted(set(site))},
+            "per_sample": _sample_prf(hit, t, ok)}
+
+
+def _sample_prf(hit: np.ndarray, true: np.ndarray, ok: np.ndarray) -> dict[str, float]:
+    """Per-sample precision, recall, F at the threshold on the (unsubsampled) ticks."""
+    tp, fp, fn = int((hit & true).sum()), int((hit & ~true & ok).sum()), int((~hit & true).sum())
+    prec = tp / (tp + fp) if tp + fp else 0.0
+    rec = tp / (tp + fn) if tp + fn else 0.0
+    return {"precision": prec, "recall": rec, "f": 2 * prec * rec / (prec + rec) if tp else 0.0}
 
 
 def _fit(pipe, params, X, y, n_jobs):

@@ -28,8 +28,9 @@ def folds(split: str, y: np.ndarray, groups: np.ndarray, *, n_splits: int = 5,
     return list(cv.split(np.zeros(len(y)), y, groups))
 
 
-def fit_and_score(pipe, params: dict, X, y, train, test) -> dict[str, Any]:
-    """Fit on ``train`` rows, predict ``test`` rows; the leak checks are assertions."""
+def fit_and_score(pipe, params: dict, X, y, train, test, keep: bool = False) -> dict[str, Any]:
+    """Fit on ``train`` rows, predict ``test`` rows; the leak checks are assertions.
+    ``keep`` returns the fitted model too (to predict the fold's evaluation ticks)."""
     assert np.intersect1d(train, test).size == 0, "a row is in both the training and test fold"
     model = clone(pipe).set_params(**params).fit(X[train], y[train])
     sampler = model.named_steps["oversample"]
@@ -37,7 +38,8 @@ def fit_and_score(pipe, params: dict, X, y, train, test) -> dict[str, Any]:
     assert sampler.n_in_ == len(train), "the oversampler saw rows outside the training fold"
     p = model.predict_proba(X[test])[:, 1]
     assert len(p) == len(test), "test rows were resampled"
-    return {"p": p, "test": test, "synthetic": sampler.n_out_ - sampler.n_in_}
+    return {"p": p, "test": test, "synthetic": sampler.n_out_ - sampler.n_in_} \
+        | ({"model": model} if keep else {})
 
 
 def metrics(y: np.ndarray, p: np.ndarray, w: np.ndarray) -> dict[str, Any]:
@@ -86,13 +88,14 @@ def pr_curve(y, p, w, points: int = 50) -> list[list[float]]:
 
 
 def run_tasks(tasks: list[tuple], X, y, *, n_jobs: int, progress=None,
-              label=lambda k: "") -> list[dict]:
-    """Run (key, pipe, params, train, test) tasks with joblib; results in task order."""
+              label=lambda k: "", keep: bool = False) -> list[dict]:
+    """Run (key, pipe, params, train, test) tasks with joblib; results in task order
+    (with the fitted models when ``keep``)."""
     from joblib import Parallel, delayed
 
     out: list[dict | None] = [None] * len(tasks)
     gen = Parallel(n_jobs=n_jobs, return_as="generator_unordered")(
-        delayed(_indexed)(k, pipe, params, X, y, tr, te)
+        delayed(_indexed)(k, pipe, params, X, y, tr, te, keep)
         for k, (_, pipe, params, tr, te) in enumerate(tasks))
     for done, (k, res) in enumerate(gen, start=1):
         out[k] = res
@@ -101,12 +104,12 @@ def run_tasks(tasks: list[tuple], X, y, *, n_jobs: int, progress=None,
     return out
 
 
-def _indexed(k, pipe, params, X, y, train, test):
-    return k, fit_and_score(pipe, params, X, y, train, test)
+def _indexed(k, pipe, params, X, y, train, test, keep=False):
+    return k, fit_and_score(pipe, params, X, y, train, test, keep)
 
 
-def grid_search(pipe, grid: dict, X, y, w, fold_list, *, n_jobs: int,
-                progress=None) -> tuple[dict, list[dict], list[dict]]:
+def grid_search(pipe, grid: dict, X, y, w, fold_list, *, n_jobs: int, progress=None,
+                keep: bool = False) -> tuple[dict, list[dict], list[dict]]:
     """Every candidate on every fold; the best mean F wins. Returns (best params, its fold
     results, a table of every candidate's mean and std F)."""
     cands = list(ParameterGrid(grid))
@@ -114,7 +117,7 @@ def grid_search(pipe, grid: dict, X, y, w, fold_list, *, n_jobs: int,
              for k, (tr, te) in enumerate(fold_list)]
     label = (lambda key: f"grid search: candidate {key[0] + 1} of {len(cands)}, "
              f"fold {key[1] + 1} of {len(fold_list)}")
-    res = run_tasks(tasks, X, y, n_jobs=n_jobs, progress=progress, label=label)
+    res = run_tasks(tasks, X, y, n_jobs=n_jobs, progress=progress, label=label, keep=keep)
     table = []
     for j, c in enumerate(cands):
         mine = res[j * len(fold_list):(j + 1) * len(fold_list)]
@@ -122,5 +125,9 @@ def grid_search(pipe, grid: dict, X, y, w, fold_list, *, n_jobs: int,
         table.append({"params": c, "f_mean": float(np.mean(fs)), "f_std": float(np.std(fs)),
                       "results": mine})
     best = max(table, key=lambda r: r["f_mean"])
+    for r in table:                          # only the winner's fold models are needed
+        if r is not best:
+            for fold in r["results"]:
+                fold.pop("model", None)
     return best["params"], best["results"], [{k: v for k, v in r.items() if k != "results"}
                                              for r in table]

@@ -5,6 +5,10 @@ y = 1 inside a confirmed slip's onset-offset; y = 0 inside items confirmed as no
 nothing; ticks of unreviewed, unsure or disputed items are left out. The row of tick t
 predicts y at t + lookahead from the history ending at t.
 
+For event metrics (:mod:`prepare.train._events`) the data also holds *evaluation ticks*:
+every tick of whole 20 s blocks, in tick order, with its own label and, where a row can be
+made, its feature row. Blocks are taken at random up to a budget of feature values.
+
 Rows are subsampled to a budget to bound memory and SVMSMOTE's time: positives to at most
 40% of it, negatives near a slip (hard ones) at a higher rate than the rest; each kept row
 carries the weight 1 / keep-rate of its stratum, so metrics computed with the weights
@@ -28,6 +32,25 @@ from prepare.settings import Settings
 
 BLOCK_NS = 20_000_000_000       # time blocks of the grouped split (history is 3.6 s)
 NEAR_NS = 2_000_000_000         # negatives this close to a slip are all kept
+EVAL_VALUES = 100_000_000       # evaluation ticks x features (float32: 400 MB at most)
+
+
+@dataclasses.dataclass
+class EvalTicks:
+    """Every tick of the evaluation blocks, sorted by (run, tick). ``X`` (N, F) float32 is
+    NaN where no row can be made; ``target`` (N,) the label the row predicts (-1 unusable);
+    ``label`` (N,) the tick's own label (1 slip, 0 no slip, -1 unknown)."""
+
+    X: np.ndarray
+    target: np.ndarray
+    label: np.ndarray
+    run: np.ndarray
+    tick: np.ndarray
+    block: np.ndarray
+
+    @property
+    def usable(self) -> np.ndarray:
+        return (self.target >= 0) & ~np.isnan(self.X).any(axis=1)
 
 
 @dataclasses.dataclass
@@ -43,6 +66,7 @@ class LabelledData:
     sites: dict[int, str]
     snapshot: str
     counts: dict[str, int]
+    eval: EvalTicks | None = None
 
     @property
     def site(self) -> np.ndarray:
@@ -89,7 +113,7 @@ def _run_rows(db, settings: Settings, run_id: int, spec: FeatureSpec, items, sli
     n = spec.lookahead
     target[:len(t) - n] = np.where(valid[n:], lab[n:], -1)
     usable = history_intact(valid, spec.history) & (target >= 0)
-    return run, t, seq, target, usable
+    return run, t, seq, target, usable, lab
 
 
 def _near(t: np.ndarray, y: np.ndarray, usable: np.ndarray) -> np.ndarray:
@@ -132,28 +156,61 @@ def build(db: sqlite_utils.Database, settings: Settings, spec: FeatureSpec, *,
         raise Conflict("no run has been through detection yet: nothing to train on")
     per_run = [_run_rows(db, settings, r, spec, [i for i in states if i["run_id"] == r],
                          [s for s in slips if s["run_id"] == r]) for r in runs]
-    usable = sum(int(u.sum()) for *_, u in per_run)
-    positives = sum(int((u & (y == 1)).sum()) for *_, y, u in per_run)
+    usable = sum(int(u.sum()) for *_, u, _ in per_run)
+    positives = sum(int((u & (y == 1)).sum()) for *_, y, u, _ in per_run)
     if positives < 10:
         raise Conflict(f"{positives} confirmed slip ticks; training needs at least 10",
                        positives=positives)
-    near = [_near(t, y, u) for _, t, _, y, u in per_run]
+    near = [_near(t, y, u) for _, t, _, y, u, _ in per_run]
     n_near = sum(int(n.sum()) for n in near)
     rates = _rates(positives, n_near, usable - positives - n_near, max_rows)
     rng = np.random.default_rng(seed)
     parts = []
-    for k, ((run, t, seq, y, ok), nr) in enumerate(zip(per_run, near)):
+    chosen = _eval_blocks(per_run, len(spec.columns), np.random.default_rng([seed, 17]))
+    evals = []
+    for k, ((run, t, seq, y, ok, lab), nr) in enumerate(zip(per_run, near)):
         ends, w = _keep(y, ok, nr, rates, rng)
-        X = embed(spec, channels(spec, seq), ends)
+        chans = channels(spec, seq)
+        X = embed(spec, chans, ends)
+        evals.append(_eval_ticks(spec, chans, run, t, y, ok, lab, chosen))
         parts.append((X, y[ends], w, np.full(len(ends), run.id), t[ends],
-                      run.id * 100_000 + (t[ends] - run.start_ns) // BLOCK_NS))
+                      _block_of(run.id, t[ends], run.start_ns)))
         if progress:
             progress((k + 1) / len(per_run), f"features of run {run.id}")
     X, y, w, r, t, b = (np.concatenate(p) for p in zip(*parts))
+    ev = EvalTicks(*(np.concatenate(p) for p in zip(*evals)))
     good = ~np.isnan(X).any(axis=1)
     sites = {run.id: run.site or "" for run, *_ in per_run}
     counts = {"rows": int(good.sum()), "positive": int(y[good].sum()),
-              "usable_ticks": usable, "near_keep_rate": round(rates[0], 4),
+              "usable_ticks": usable, "eval_ticks": int(ev.usable.sum()), "near_keep_rate": round(rates[0], 4),
               "far_keep_rate": round(rates[1], 4), "positive_keep_rate": round(rates[2], 4)}
     return LabelledData(X[good], y[good].astype(np.int8), w[good], r[good], b[good], t[good],
-                        sites, label_snapshot(db), counts)
+                        sites, label_snapshot(db), counts, ev)
+
+
+def _block_of(run_id: int, t: np.ndarray, start_ns: int) -> np.ndarray:
+    return run_id * 100_000 + (t - start_ns) // BLOCK_NS
+
+
+def _eval_blocks(per_run, n_features: int, rng) -> set[int]:
+    """Whole blocks with usable ticks, at random, up to EVAL_VALUES feature values."""
+    sizes: dict[int, int] = {}
+    for run, t, _, _, ok, _ in per_run:
+        ids, n = np.unique(_block_of(run.id, t, run.start_ns)[ok], return_counts=True)
+        sizes.update(zip(ids.tolist(), n.tolist()))
+    budget, chosen = EVAL_VALUES // max(n_features, 1), set()
+    for blk in rng.permutation(sorted(sizes)).tolist():
+        if budget < sizes[blk]:
+            break
+        budget -= sizes[blk]
+        chosen.add(blk)
+    return chosen
+
+
+def _eval_ticks(spec, chans, run, t, y, ok, lab, chosen: set[int]) -> tuple:
+    block = _block_of(run.id, t, run.start_ns)
+    idx = np.flatnonzero(np.isin(block, list(chosen)))
+    X = np.full((len(idx), len(spec.columns)), np.nan, np.float32)
+    X[ok[idx]] = embed(spec, chans, idx[ok[idx]])
+    return (X, np.where(ok[idx], y[idx], -1).astype(np.int8), lab[idx].astype(np.int8),
+            np.full(len(idx), run.id), idx.astype(np.int64), block[idx])

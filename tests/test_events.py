@@ -1,0 +1,68 @@
+"""Event-level metrics: slips caught, alarms false, lead times, the threshold by event F."""
+
+import numpy as np
+from hypothesis import given, settings, strategies as st
+
+from prepare.train._events import best_threshold, event_metrics, segments
+
+CLOCK = 60_000_000
+
+
+def timeline(n, slips, alarms, run=1):
+    y, p = np.zeros(n, int), np.zeros(n)
+    for a, b in slips:
+        y[a:b] = 1
+    for a, b in alarms:
+        p[a:b] = 0.9
+    return np.full(n, run), np.arange(n), y, p
+
+
+def test_segments_split_at_gaps_and_runs():
+    run = np.array([1, 1, 1, 1, 2, 2])
+    tick = np.array([0, 1, 3, 4, 5, 6])
+    seg = segments(run, tick, np.ones(6, bool))
+    assert seg.tolist() == [[1, 0, 2], [1, 3, 5], [2, 5, 7]]
+
+
+def test_caught_false_and_lead():
+    run, tick, y, p = timeline(100, slips=[(10, 12), (50, 53), (80, 81)],
+                               alarms=[(11, 13), (30, 32), (47, 48)])
+    m = event_metrics(run, tick, y, p, threshold=0.5, lookahead=0, clock_ns=CLOCK)
+    assert (m["events"], m["caught"], m["alarms"], m["false_alarms"]) == (3, 1, 3, 2)
+    assert m["recall"] == 1 / 3 and m["precision"] == 1 / 3
+    assert m["median_lead_ms"] == -60.0                   # one tick after the onset
+    assert m["false_alarms_per_min"] == 2 / (100 * CLOCK / 60e9)
+    ahead = event_metrics(run, tick, y, p, threshold=0.5, lookahead=3, clock_ns=CLOCK)
+    assert ahead["caught"] == 2 and ahead["false_alarms"] == 1   # 47 is within 3 ticks of 50
+    assert ahead["median_lead_ms"] == np.median([-60.0, 180.0])   # 180: warned 3 ticks early
+
+
+def test_nan_predictions_raise_no_alarm():
+    run, tick, y, p = timeline(20, slips=[(5, 7)], alarms=[(5, 7)])
+    p[5:7] = np.nan
+    m = event_metrics(run, tick, y, p, threshold=0.5, clock_ns=CLOCK)
+    assert m["alarms"] == 0 and m["recall"] == 0 and m["f"] == 0
+
+
+def test_best_threshold_maximises_event_f():
+    rng = np.random.default_rng(4)
+    run, tick, y, _ = timeline(400, slips=[(40, 43), (120, 122), (300, 304)], alarms=[])
+    p = np.clip(0.3 * y + rng.random(400) * 0.5, 0, 1)
+    tau, curve = best_threshold(run, tick, y, p, lookahead=0, clock_ns=CLOCK)
+    best = event_metrics(run, tick, y, p, threshold=tau, clock_ns=CLOCK)["f"]
+    assert all(c["f"] <= round(best, 4) for c in curve) and best > 0.5
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.booleans(), min_size=5, max_size=80), st.lists(st.booleans(), min_size=5,
+                                                                  max_size=80))
+def test_counts_are_consistent(slip, alarm):
+    n = min(len(slip), len(alarm))
+    y, p = np.array(slip[:n], int), np.array(alarm[:n], float)
+    m = event_metrics(np.ones(n, int), np.arange(n), y, p, threshold=0.5, clock_ns=CLOCK)
+    assert m["caught"] <= m["events"] and m["false_alarms"] <= m["alarms"]
+    assert m["events"] == len(segments(np.ones(n), np.arange(n), y == 1))
+    # an alarm on every slip tick catches every event, and alarms only there are all true
+    exact = event_metrics(np.ones(n, int), np.arange(n), y, y.astype(float), threshold=0.5,
+                          clock_ns=CLOCK)
+    assert exact["recall"] == (1.0 if m["events"] else 0.0) and exact["false_alarms"] == 0
