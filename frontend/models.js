@@ -12,13 +12,17 @@ let pr = null;
 async function list() {
   const { models } = await api("/api/models");
   $("#models tbody").replaceChildren(...models.map((m) => {
-    const s = m.summary.grouped || m.summary.stratified;
+    // models trained before event metrics show their per-sample grouped figures
+    const s = m.summary.events || m.summary.grouped;
+    const state = m.active ? el("b", {}, "active") : el("span", {},
+      el("button", { type: "button", onclick: () => promote(m.version) }, "make active"),
+      m.candidate_why ? el("div", { class: "muted why" }, `candidate: ${m.candidate_why}`) : "");
     return el("tr", { dataset: { version: m.version } },
       el("td", {}, el("a", { href: `#${m.version}`, onclick: () => detail(m.version) }, m.version)),
-      el("td", {}, m.active ? el("b", {}, "active") : el("button", { type: "button",
-        onclick: () => promote(m.version) }, "make active")),
+      el("td", {}, state),
       el("td", {}, m.preset), el("td", {}, `${m.history_ms} ms`), el("td", {}, `${m.lookahead_ms} ms`),
       el("td", {}, f2(s.precision)), el("td", {}, f2(s.recall)), el("td", {}, f2(s.f)),
+      el("td", {}, m.summary.events ? f2(m.summary.events.threshold) : "0.50"),
       el("td", {}, m.created_at.slice(0, 16).replace("T", " ")),
       el("td", {}, el("a", { href: `/api/models/${m.version}/download/onnx`, download: "" }, "onnx")));
   }));
@@ -46,15 +50,45 @@ function metrics(m) {
   $("#metrics").replaceChildren(...cards);
 }
 
-function prCurve(points) {
+function events(ev) {
+  const box = $("#events");
+  if (!ev) {
+    box.replaceChildren(el("p", { class: "muted" }, "This model was trained before event metrics."));
+    return;
+  }
+  const lead = ev.median_lead_ms == null ? "–" : `${Math.round(ev.median_lead_ms)} ms`;
+  box.replaceChildren(
+    el("div", { class: "card" }, "slip events caught", el("b", {}, `${ev.caught} of ${ev.events}`),
+      el("span", { class: "muted" }, `recall ${f2(ev.recall)}`)),
+    el("div", { class: "card" }, "alarms that caught a slip", el("b", {}, `${ev.alarms - ev.false_alarms} of ${ev.alarms}`),
+      el("span", { class: "muted" }, `precision ${f2(ev.precision)}`)),
+    el("div", { class: "card" }, "event F", el("b", {}, f2(ev.f)),
+      el("span", { class: "muted" }, `at threshold ${f2(ev.threshold)}`)),
+    el("div", { class: "card" }, "false alarms per minute", el("b", {}, f2(ev.false_alarms_per_min)),
+      el("span", { class: "muted" }, `over ${f2(ev.minutes)} min`)),
+    el("div", { class: "card" }, "median warning lead", el("b", {}, lead),
+      el("span", { class: "muted" }, "onset minus first alarm")));
+}
+
+function prCurve(points, ev) {
   if (pr) pr.destroy();
   $("#pr").replaceChildren();
+  $("#pr-note").textContent = "";
   if (!points || !points.length) return;
-  const pts = [...points].sort((a, b) => a[0] - b[0]);
+  // two curves on one recall axis: uPlot wants one x array, so each is put on the union
+  const sample = [...points].sort((a, b) => a[0] - b[0]);
+  const evPts = ev && ev.curve ? ev.curve.map((c) => [c.recall, c.precision]).sort((a, b) => a[0] - b[0]) : [];
+  const xs = [...new Set([...sample.map((p) => p[0]), ...evPts.map((p) => p[0])])].sort((a, b) => a - b);
+  const at = (pts) => xs.map((x) => { const p = pts.find((q) => q[0] === x); return p ? p[1] : null; });
   pr = new uPlot({ width: 520, height: 260, scales: { x: { time: false, range: [0, 1] }, y: { range: [0, 1] } },
     axes: [{ label: "recall" }, { label: "precision" }],
-    series: [{}, { label: "precision", stroke: "#1f77b4", width: 2 }] },
-  [pts.map((p) => p[0]), pts.map((p) => p[1])], $("#pr"));
+    series: [{}, { label: "per sample", stroke: "#1f77b4", width: 2, spanGaps: true },
+      { label: "per event", stroke: "#d62728", width: 2, spanGaps: true }] },
+  [xs, at(sample), at(evPts)], $("#pr"));
+  if (ev) {
+    $("#pr-note").textContent = `The threshold ${f2(ev.threshold)} (${ev.chosen_by}) sits at event recall ` +
+      `${f2(ev.recall)}, precision ${f2(ev.precision)}.`;
+  }
 }
 
 function heatmap(imp) {
@@ -88,7 +122,8 @@ async function detail(version) {
     el("a", { href: `/api/models/${m.version}/download/${fmt}`, download: "", dataset: { fmt },
       style: "margin-right:1em" }, fmt === "card" ? "model card (json)" : fmt)));
   metrics(m);
-  prCurve(m.metrics.pr_curve);
+  events(m.metrics.events);
+  prCurve(m.metrics.pr_curve, m.metrics.events);
   heatmap(m.metrics.importance);
 }
 

@@ -1,5 +1,6 @@
 """Training on a simulated walk labelled from its ground truth: honest CV, the registry."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -120,12 +121,20 @@ def test_registry_records_promotes_rolls_back_and_exports(trained, tmp_path):
     assert card["files"]["onnx"]["sha256"] == first["files"]["onnx"]["sha256"]
     for key in ("label_snapshot", "runs", "params", "code_version", "train_seconds"):
         assert first[key] not in (None, "", [])
-    second = registry.register(db, s, result, history_ms=3600, lookahead_ms=0)
+    # no useless model becomes active by itself; none replaces a lead's choice
+    weak = dataclasses.replace(result, metrics=result.metrics | {
+        "events": result.metrics["events"] | {"f": 0.05}})
+    second = registry.register(db, s, weak, history_ms=3600, lookahead_ms=0)
     assert second["version"] == "m0002" and not second["active"]
+    assert "0.05 is below PREPARE_MIN_ACTIVE_F=0.2" in second["candidate_why"]
+    assert registry.get_model(db, "active")["version"] == "m0001"
     assert registry.promote(db, "m0002")["active"]
     assert not registry.get_model(db, "m0001")["active"]
+    third = registry.register(db, s, result, history_ms=3600, lookahead_ms=0)
+    assert not third["active"] and "made active by a lead" in third["candidate_why"]
     assert registry.rollback(db)["version"] == "m0001"
     assert registry.get_model(db, "active")["version"] == "m0001"
+    assert registry.get_model(db, "m0001")["activated_by"] == "lead"   # a rollback is a lead's
     paths = registry.export(db, s, "active", "skops", tmp_path / "out")
     assert sorted(p.name for p in paths) == ["card.json", "model.skops"]
     assert registry.sha256(paths[0]) == first["files"]["skops"]["sha256"]
@@ -146,3 +155,18 @@ def test_too_few_labels_is_a_clear_conflict(labelled):
     db.execute("DELETE FROM label_events WHERE verdict = 'slip'")
     with pytest.raises(Conflict, match="confirmed slip"):
         train_model(db, s, preset="fast", grid=SMALL)
+
+
+def test_an_automatic_model_replaces_only_an_automatic_one_no_worse_on_the_same_labels(trained):
+    from prepare.models import candidate_why
+
+    _, _, result, _, _ = trained
+    f = result.metrics["events"]["f"]
+    auto = {"version": "m0009", "activated_by": "auto", "label_snapshot":
+            result.data["label_snapshot"], "metrics": {"events": {"f": f + 0.01}}}
+    assert candidate_why(None, result, 0.2) is None
+    assert "below m0009's" in candidate_why(auto, result, 0.2)
+    assert candidate_why(auto | {"label_snapshot": "other labels"}, result, 0.2) is None
+    assert candidate_why(auto | {"metrics": {"events": {"f": f}}}, result, 0.2) is None
+    assert "by a lead" in candidate_why(auto | {"activated_by": "lead"}, result, 0.2)
+    assert "PREPARE_MIN_ACTIVE_F" in candidate_why(None, result, f + 0.01)

@@ -83,7 +83,12 @@ def test_cli_train_waits_and_prints_json(labelled, monkeypatch, capsys):
     monkeypatch.setattr(_training_jobs, "train_params",
                         lambda **kw: real(**kw) | {"grid": SMALL})   # a quick grid
     assert cli.main(["train", "--json", "--lookahead-ms", "120"]) == 0
-    out = json.loads(capsys.readouterr().out)
+    captured = capsys.readouterr()
+    out = json.loads(captured.out)
+    # live progress while it ran (a thread runs the job; this one reads its progress row)
+    lines = captured.err.splitlines()
+    assert any("grid search: candidate 1 of 1, fold" in x for x in lines), lines
+    assert lines[0].startswith("job 1: 0%") and len(lines) >= 5 and lines[-1].endswith(" s)")
     assert out["model_id"] == "m0001"
     assert 0 <= out["metrics"]["grouped"]["f"] <= 1
     assert cli.main(["models", "list", "--json"]) == 0

@@ -83,19 +83,44 @@ def _add_admin_parsers(sub) -> None:
 
 
 def _wait(db, settings: Settings, job_id: int) -> dict:
-    """Run queued jobs here until ``job_id`` ends (a running worker may take it instead)."""
+    """Run queued jobs in a thread here until ``job_id`` ends (a running worker may take it
+    instead), showing its progress row live: the job runs apart so that this thread can
+    read what it reports (stage, candidate, fold) while it works."""
+    import threading
+
+    from prepare._progress import Progress
+    from prepare.jobs import TERMINAL, get_job
+
+    done = threading.Event()
+    worker = threading.Thread(target=_work_until, args=(settings, job_id, done), daemon=True)
+    worker.start()
+    show = Progress(f"job {job_id}")
+    try:
+        while True:
+            job = get_job(db, job_id)
+            show(job["progress"] or 0.0, job["stage"] or job["status"])
+            if job["status"] in TERMINAL:
+                return job
+            time.sleep(0.25)
+    finally:
+        show.close()
+        done.set()
+        worker.join(timeout=5)
+
+
+def _work_until(settings: Settings, job_id: int, done) -> None:
+    """Run queued jobs until ``job_id`` is terminal (its own connection: sqlite3 connections
+    are bound to their thread)."""
+    from prepare.db import connect
     from prepare.jobs import TERMINAL, get_job, run_one
 
-    shown = None
-    while True:
-        job = get_job(db, job_id)
-        if job["status"] in TERMINAL:
-            return job
-        if job["stage"] != shown:
-            shown = job["stage"]
-            print(f"job {job_id}: {job['progress']:.0%} {shown}", file=sys.stderr, flush=True)
-        if run_one(db, settings) is None:
-            time.sleep(settings.job_poll_ms / 1000)
+    own = connect(settings)
+    try:
+        while not done.is_set() and get_job(own, job_id)["status"] not in TERMINAL:
+            if run_one(own, settings) is None:
+                time.sleep(settings.job_poll_ms / 1000)
+    finally:
+        own.close()
 
 
 def _done(job: dict) -> dict:

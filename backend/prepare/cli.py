@@ -129,10 +129,17 @@ def _ingest(args: argparse.Namespace, settings: Settings) -> int:
     for path in args.files:
         if not path.is_file():
             raise FileNotFoundError(2, "no such file", str(path))
+    from prepare._progress import Progress
+
     db = connect(settings, migrate=True)
     results = []
     for path in args.files:
-        res = ingest_file(db, settings, path, site=args.site, joint_map=joint_map)
+        show = Progress(f"ingest {path.name}", delay_s=2.0)     # a long ingest only
+        try:
+            res = ingest_file(db, settings, path, site=args.site, joint_map=joint_map,
+                              progress=show)
+        finally:
+            show.close()
         r = res.run
         results.append({"run_id": r.id, "samples": r.samples, "duration_s": r.duration_ns / 1e9,
                         "signals": r.signals_present, "signals_derived": r.signals_derived,
@@ -157,10 +164,16 @@ def _terrains() -> tuple[str, ...]:
 
 
 def _simulate(args: argparse.Namespace, _settings: Settings) -> int:
+    from prepare._progress import Progress
     from prepare.simulate import simulate
 
-    res = simulate(minutes=args.minutes, seed=args.seed, out_dir=args.out, terrain=args.terrain,
-                   jobs=args.jobs, sensors=args.sensors, odometry=args.odometry)
+    show = Progress("simulate")
+    try:
+        res = simulate(minutes=args.minutes, seed=args.seed, out_dir=args.out,
+                       terrain=args.terrain, jobs=args.jobs, sensors=args.sensors,
+                       odometry=args.odometry, progress=show)
+    finally:
+        show.close()
     out = {"mcap": str(res.mcap), "truth": str(res.truth), "samples": res.samples,
            "sensors": res.sensors.model, "odometry": res.sensors.odometry,
            "slip_share": res.slip_share, "falls": res.falls, "model": res.model_source,

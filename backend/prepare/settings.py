@@ -100,6 +100,9 @@ class Settings:
     retrain_after_labels: int = _setting(
         20, "Start a retraining job once this many labels arrived since the last one (0: never).")
     train_preset: str = _setting("fast", "Preset of automatic retraining: fast or paper.")
+    min_active_f: float = _setting(
+        0.2, "Grouped out-of-fold event F a new model needs to become active by itself (and "
+        "no lower than the active model's on the same labels); a lead can promote any.")
     train_jobs: int = _setting(2, "Local processes for the fits of a training job.")
     dask_address: str = _setting(
         "", "Dask scheduler (e.g. tcp://10.0.0.5:8786): training's fits then run on that cluster.")
@@ -128,6 +131,9 @@ class Settings:
         if self.max_item_s < 1.0:
             raise ConfigError(f"PREPARE_MAX_ITEM_S={self.max_item_s} must be >= 1 (one window)",
                               key="PREPARE_MAX_ITEM_S")
+        if not 0.0 <= self.min_active_f <= 1.0:
+            raise ConfigError(f"PREPARE_MIN_ACTIVE_F={self.min_active_f} must be in [0, 1]",
+                              key="PREPARE_MIN_ACTIVE_F")
         if not 0.5 <= self.target_recall < 1.0 or self.min_audited_slips < 1:
             raise ConfigError(f"PREPARE_TARGET_RECALL={self.target_recall} must be in [0.5, 1) "
                               f"and PREPARE_MIN_AUDITED_SLIPS={self.min_audited_slips} >= 1",

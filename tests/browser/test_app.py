@@ -166,6 +166,10 @@ def test_a_lead_sees_the_dashboard_and_downloads_a_model(model_server, page, tmp
     assert page.locator("#models tbody tr").count() == 1
     assert "active" in page.locator("#models tbody tr").inner_text()
     assert page.locator("#pr canvas").count() >= 1
+    assert "per event" in page.locator("#pr .u-legend").inner_text()
+    caught = page.locator("#events").inner_text()             # judged per slip event
+    assert "slip events caught" in caught and "false alarms per minute" in caught
+    assert "event F on grouped out-of-fold predictions" in page.locator("#pr-note").inner_text()
     assert int(page.locator("#importance").get_attribute("data-channels")) >= 36
     sweep = page.locator("figure[data-experiment=lookahead]")
     assert sweep.locator("canvas").count() >= 1 and "look-ahead" in sweep.inner_text()

@@ -2,7 +2,10 @@
 
 Each finished training job registers a version (``m0001`` ...) with its label snapshot,
 runs, preset and parameters, metrics on both splits, feature spec, training time and code
-version. The first version becomes active; later ones are promoted by a lead (or roll back).
+version. A new version becomes active by itself only over no model or one that became
+active by itself, and only with a grouped out-of-fold event F of at least
+``PREPARE_MIN_ACTIVE_F``, no lower than the active one's on the same labels
+(:func:`candidate_why`); otherwise it stays a candidate that a lead may promote.
 """
 
 from __future__ import annotations
@@ -78,19 +81,40 @@ def register(db: sqlite_utils.Database, settings: Settings, result, *, job_id: i
                 "label_snapshot": result.data["label_snapshot"], "runs": result.data["runs"],
                 "code_version": code_version(), "created_at": utcnow()}
         files = write(model_dir(settings, version), result.model, card)
-        first = db.execute("SELECT COUNT(*) FROM models").fetchone()[0] == 0
+        why = candidate_why(active_model(db), result, settings.min_active_f)
+        if why is None:
+            db.execute("UPDATE models SET active = 0 WHERE active = 1")
         db.execute(
             "INSERT INTO models (id, version, job_id, preset, history_ms, lookahead_ms, params, "
             "metrics, spec, label_snapshot, runs, rows, train_seconds, code_version, files, "
-            "active, activated_at, created_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, "
-            "?, ?, ?, ?)",
+            "active, activated_at, created_at, activated_by, candidate_why) VALUES (?, ?, ?, ?, "
+            "?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
             [n, version, job_id, result.preset, history_ms, lookahead_ms,
              json.dumps(result.params), json.dumps(result.metrics, default=json_default),
              json.dumps(result.spec.to_dict()), result.data["label_snapshot"],
              json.dumps(result.data["runs"]), result.data["rows"], round(result.seconds, 2),
-             card["code_version"], json.dumps(files), int(first), utcnow() if first else None,
-             card["created_at"]])
+             card["code_version"], json.dumps(files), int(why is None),
+             utcnow() if why is None else None, card["created_at"],
+             "auto" if why is None else None, why])
     return get_model(db, version)
+
+
+def candidate_why(active: dict[str, Any] | None, result, min_f: float) -> str | None:
+    """Why a new model does not become active by itself, or None when it does: only over
+    no model or one that became active by itself, with grouped out-of-fold event F at
+    least ``min_f`` and no lower than the active model's on the same labels."""
+    f = result.metrics["events"]["f"]
+    if active is not None and active.get("activated_by") != "auto":
+        return (f"{active['version']} was made active by a lead: a lead promotes the next one "
+                "(a model never replaces a lead's choice by itself)")
+    if f < min_f:
+        return (f"its grouped out-of-fold event F {f:.2f} is below PREPARE_MIN_ACTIVE_F="
+                f"{min_f:g}")
+    old = (active or {}).get("metrics", {}).get("events", {}).get("f")
+    if old is not None and active["label_snapshot"] == result.data["label_snapshot"] \
+            and f < old:
+        return f"its event F {f:.2f} is below {active['version']}'s {old:.2f} on the same labels"
+    return None
 
 
 def list_models(db: sqlite_utils.Database) -> list[dict[str, Any]]:
@@ -128,8 +152,8 @@ def promote(db: sqlite_utils.Database, ref: str | int) -> dict[str, Any]:
     model = get_model(db, ref)
     with transaction(db):
         db.execute("UPDATE models SET active = 0 WHERE active = 1")
-        db.execute("UPDATE models SET active = 1, activated_at = ? WHERE id = ?",
-                   [utcnow(), model["id"]])
+        db.execute("UPDATE models SET active = 1, activated_at = ?, activated_by = 'lead' "
+                   "WHERE id = ?", [utcnow(), model["id"]])
     return get_model(db, model["id"])
 
 
