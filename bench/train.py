@@ -1,12 +1,24 @@
-"""Training benchmark: the default (fast) preset beside the paper-faithful configuration.
+"""Training benchmark: slip models judged on simulated logs they never saw, per event.
 
-About 3 hours of simulated logs (six 30-minute runs, cached in bench/out), detected and
-labelled from the simulator's ground truth; then, in the same run, for look-ahead 0 and
-720 ms: the `fast` preset (its own grid, grouped selection) and the paper's configuration
-(full 3.6 s embedding of the 36 signals, SVMSMOTE + Gini forest; one grid point, since
-the paper's 25-point grid is meant for a Dask cluster; no ablation step). Prints wall time
-and F on both splits. Both use the same row budget (the fast preset's), so the two see the
-same rows. Run: ``.venv/bin/python bench/train.py [--hours 3]``.
+Logs (realistic sensors, cached in bench/out):
+* training: seeds 7101-7116 (2.5 min each, terrain mixed / ice / mixed / mud in turn) and
+  the detection benchmark's held-out seeds 7001-7016 (mixed ground). Labelled by an oracle
+  from the simulator's ground truth: every detector item is reviewed (no slip) and every
+  true slip is imported as a slip label, so detection plays no part in what is learnt;
+* unseen: seeds 7017-7024, other seeds and other sensor, gait and world draws. No model or
+  threshold here was chosen on them: each model's threshold is its own, picked by event F on
+  its grouped out-of-fold predictions in training.
+
+In one run, at look-ahead 0 and 720 ms, the same rows and folds for every configuration:
+the default (fast preset), the three model families on the fast preset's features (random
+forest with SVMSMOTE, the same forest with class weights, histogram gradient boosting), the
+fast preset without the pooled foot cues, and the paper's configuration (the full 3.6 s
+embedding of the 36 signals, SVMSMOTE + forest, one grid point of its 5 x 5 grid, no
+ablation). For each: per-sample and per-event precision, recall and F on the unseen logs,
+false alarms per minute, the median lead, recall by the friction under the slipping foot,
+the out-of-fold event F training chose the threshold by, and the wall time.
+
+Run: ``.venv/bin/python bench/train.py [--quick]`` (``--quick``: look-ahead 0 only).
 """
 
 from __future__ import annotations
@@ -17,76 +29,211 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 os.environ.setdefault("MENAGERIE_ROOT", str(Path(__file__).resolve().parents[2] / "shared" /
                                             "menagerie"))
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tests"))
 sys.path.insert(0, str(ROOT / "bench"))
-TERRAINS = ["mixed", "ice", "mixed", "mud", "mixed", "mixed"]
+CACHE = ROOT / "bench" / "out"
+TRAIN_SEEDS = tuple(range(7101, 7117))
+TERRAINS = ("mixed", "ice", "mixed", "mud")
+HELD_OUT_TRAIN = tuple(range(7001, 7017))     # detection's held-out logs: new to any model
+UNSEEN = tuple(range(7017, 7025))
 PAPER_POINT = {"forest__n_estimators": [200], "forest__max_depth": [20]}
+HGB_POINT = {"hgb__max_iter": [300], "hgb__learning_rate": [0.05], "hgb__max_leaf_nodes": [31]}
+FRICTION_BINS = (0.0, 0.3, 0.6, 10.0)
 
 
-def dataset(hours: float, db, settings) -> int:
-    from detect import sim
-    from helpers import label_from_truth
+def train_logs() -> list[tuple[Path, Path]]:
+    from _heldout import heldout_logs
+    from prepare.simulate import simulate
 
+    out = []
+    for k, seed in enumerate(TRAIN_SEEDS):
+        stem = f"trainlog_seed{seed}_{TERRAINS[k % 4]}_2.5min"
+        if not (CACHE / f"{stem}.mcap").exists():
+            simulate(minutes=2.5, seed=seed, out_dir=CACHE, stem=stem, terrain=TERRAINS[k % 4])
+        out.append((CACHE / f"{stem}.mcap", CACHE / f"{stem}.truth.npz"))
+    held = {int(m.name.split("seed")[1].split("_")[0]): (m, t) for m, t, _ in heldout_logs()}
+    return out + [held[s] for s in HELD_OUT_TRAIN], [held[s] for s in UNSEEN]
+
+
+def oracle_labels(db, run_id: int, truth_path: Path) -> int:
+    """Every item reviewed as no slip, every true slip imported: labels from the truth."""
+    from prepare.detect._windows import events
+    from prepare.review import LabelIn, import_csv, submit
+    from prepare.simulate import load_truth
+
+    for it in db.query("SELECT id FROM items WHERE run_id = ? AND active = 1", [run_id]):
+        submit(db, LabelIn("no_slip", item_id=it["id"]), annotator="truth", role="import")
+    truth = load_truth(truth_path)
+    slips = events(truth["stamp_ns"], truth["slip"])
+    import_csv(db, "run_id,start_ns,end_ns,verdict,annotator\n" + "".join(
+        f"{run_id},{a},{b + 1},slip,truth\n" for a, b in slips))
+    return len(slips)
+
+
+def dataset(db, settings):
     from prepare.ingest import ingest_file
     from prepare.jobs import detect_and_queue
 
-    n = max(1, round(hours * 2))
-    for k in range(n):
-        mcap, truth = sim(min(30.0, hours * 60), 41 + k, TERRAINS[k % len(TERRAINS)])
+    train, unseen = train_logs()
+    runs, slips = [], 0
+    for mcap, truth in train:
         run = ingest_file(db, settings, mcap).run
         detect_and_queue(db, settings, run.id)
-        label_from_truth(db, run.id, truth)
-    return n
+        slips += oracle_labels(db, run.id, truth)
+        runs.append(run.id)
+    tests = [(ingest_file(db, settings, m).run, t) for m, t in unseen]
+    return runs, slips, tests
 
 
-def one(db, settings, preset: str, lookahead: int, grid=None, ablate=None, max_rows=None) -> dict:
-    from prepare.train import train_model
+def truth_ticks(run, truth_path: Path, t: np.ndarray, clock: int) -> tuple[np.ndarray, list]:
+    """Per tick, slip or not (a tick's period overlaps a true slip, as training labels), and
+    each event's friction under its slipping foot."""
+    from prepare.detect._windows import events
+    from prepare.simulate import load_truth
 
-    t0 = time.perf_counter()
-    r = train_model(db, settings, preset=preset, lookahead_ms=lookahead, grid=grid,
-                    ablate=ablate, max_rows=max_rows)
-    m = r.metrics
-    return {"s": time.perf_counter() - t0, "grouped": m["grouped"]["f"]["mean"],
-            "stratified": m["stratified"]["f"]["mean"], "rows": r.data["rows"],
-            "features": r.data["features"], "ablated": m.get("ablation", {}).get("used")}
+    truth = load_truth(truth_path)
+    stamp = np.asarray(truth["stamp_ns"])
+    y = np.zeros(len(t), np.int8)
+    for a, b in events(stamp, truth["slip"]):
+        lo, hi = np.searchsorted(t, [a, b + 1 + clock])
+        y[lo:hi] = 1
+    return y, truth
 
 
-def _row(name: str, look: int, r: dict) -> None:
-    print(f"{name:34s} {look:6d} ms {r['s']:8.1f} {r['rows']:6d} {r['features']:8d}"
-          f"  {r['grouped']:9.3f}  {r['stratified']:12.3f}", flush=True)
+def evaluate(result, tests, clock: int) -> dict:
+    from prepare.features import embed, history_intact
+    from prepare.ingest import load_arrays
+    from prepare.train import event_metrics, run_channels
+
+    spec, tau = result.spec, result.metrics["threshold"]
+    runs, ticks, ys, ps, fr = [], [], [], [], []
+    for run, truth_path in tests:
+        a = load_arrays(DATA, run.sha256)
+        t, valid, chans = run_channels(spec, a)
+        y, truth = truth_ticks(run, truth_path, t, clock)
+        ok = history_intact(valid, spec.history)
+        p = np.full(len(t), np.nan)
+        rows = embed(spec, chans, np.flatnonzero(ok)).astype(np.float64)
+        good = ~np.isnan(rows).any(axis=1)
+        p[np.flatnonzero(ok)[good]] = result.model.predict_proba(rows[good])[:, 1]
+        keep = np.isfinite(p)
+        runs.append(np.full(int(keep.sum()), run.id))
+        ticks.append(np.flatnonzero(keep))
+        ys.append(y[keep])
+        ps.append(p[keep])
+        fr.append(_event_friction(truth, t[keep], y[keep]))
+    run, tick, y, p = (np.concatenate(x) for x in (runs, ticks, ys, ps))
+    ev = event_metrics(run, tick, y, p, threshold=tau, lookahead=spec.lookahead, clock_ns=clock)
+    hit = p >= tau
+    tp, fp, fn = int((hit & (y == 1)).sum()), int((hit & (y == 0)).sum()), int((~hit & (y == 1)).sum())
+    prec, rec = tp / max(tp + fp, 1), tp / max(tp + fn, 1)
+    return {"events": ev, "sample": {"precision": prec, "recall": rec,
+                                     "f": 2 * prec * rec / (prec + rec) if tp else 0.0},
+            "by_friction": _recall_by_friction(run, tick, y, p, np.concatenate(fr), tau,
+                                               spec.lookahead, clock)}
+
+
+def _event_friction(truth, t: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Per tick, the lowest friction under a slipping foot at that time (NaN off slips)."""
+    stamp = np.asarray(truth["stamp_ns"])
+    fric = np.asarray(truth["foot_friction"], float)
+    slipping = np.asarray(truth["foot_slip"], bool)
+    idx = np.clip(np.searchsorted(stamp, t), 0, len(stamp) - 1)
+    f = np.where(slipping[idx], fric[idx], np.inf).min(axis=1)
+    return np.where((y == 1) & np.isfinite(f), f, np.nan)
+
+
+def _recall_by_friction(run, tick, y, p, fric, tau, look, clock) -> dict[str, str]:
+    from prepare.train import event_metrics
+    from prepare.train._events import segments
+
+    out = {}
+    seg = segments(run, tick, y == 1)
+    idx = {(r, t): k for k, (r, t) in enumerate(zip(run.tolist(), tick.tolist()))}
+    ev_f = np.array([np.nanmin(fric[[idx[(r, t)] for t in range(a, b)]])
+                     if np.isfinite(fric[[idx[(r, t)] for t in range(a, b)]]).any() else np.nan
+                     for r, a, b in seg])
+    for lo, hi in zip(FRICTION_BINS[:-1], FRICTION_BINS[1:]):
+        sel_ev = (ev_f >= lo) & (ev_f < hi)
+        keep = np.zeros(len(y), bool)
+        for (r, a, b), s in zip(seg, sel_ev):
+            if s:
+                keep[[idx[(r, t)] for t in range(a, b)]] = True
+        yy = np.where(keep, 1, 0)
+        m = event_metrics(run, tick, yy, p, threshold=tau, lookahead=look, clock_ns=clock)
+        out[f"mu {lo:g}-{hi:g}"] = f"{m['caught']}/{m['events']}"
+    return out
+
+
+DATA = CACHE / "train-bench"
+
+
+def configurations(look: int) -> list[tuple[str, str, dict]]:
+    from prepare.train import PRESETS
+    fast = PRESETS["fast"]
+    fam = {"foot_cues": True, "kinematic": fast.kinematic}
+    return [
+        ("fast (default)", "fast", {}),
+        ("rf + SVMSMOTE, foot cues", "fast", {"variant": fam | {"model": "rf_smote"}}),
+        ("rf + class weights, foot cues", "fast", {"variant": fam | {"model": "rf_weighted"}}),
+        ("hist. gradient boosting, foot cues", "fast",
+         {"variant": fam | {"model": "hgb", "ablate": False}, "grid": HGB_POINT}),
+        ("fast without foot cues", "fast", {"variant": {"foot_cues": False}}),
+        ("paper, 1 grid point", "paper", {"grid": PAPER_POINT, "ablate": False,
+                                          "max_rows": fast.max_rows}),
+    ]
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--hours", type=float, default=3.0)
+    ap.add_argument("--quick", action="store_true", help="look-ahead 0 only")
     args = ap.parse_args()
     from prepare.db import connect
     from prepare.settings import Settings
+    from prepare.train import train_model
 
-    # the labelled data set is built once (ingest, detection, labels) and kept in bench/out
-    folder = ROOT / "bench" / "out" / f"train-{args.hours:g}h"
-    settings = Settings(data_dir=folder)
-    ready = (folder / "annotations.db").exists()
+    settings = Settings(data_dir=DATA)
+    fresh = not (DATA / "annotations.db").exists()
     db = connect(settings, migrate=True)
-    if not ready:
-        dataset(args.hours, db, settings)
-    runs = db.execute("SELECT COUNT(*) FROM runs").fetchone()[0]
-    print(f"{runs} runs, {args.hours:g} h of simulated logs, labelled from ground truth",
-          flush=True)
-    from prepare.train import PRESETS
-    print("configuration                      look-ahead   wall s   rows  features  "
-          "F grouped  F stratified")
-    for look in (0, 720):
-        fast = one(db, settings, "fast", look)
-        _row("fast (default)", look, fast)
-        paper = one(db, settings, "paper", look, PAPER_POINT, ablate=False,
-                    max_rows=PRESETS["fast"].max_rows)
-        _row("paper-faithful, 1 grid point", look, paper)
-        print(f"  fast vs paper-faithful: {paper['s'] / fast['s']:.1f}x faster, "
-              f"F grouped {fast['grouped'] - paper['grouped']:+.3f}")
+    if fresh:
+        dataset(db, settings)
+    train_ids = [r[0] for r in db.execute("SELECT DISTINCT run_id FROM items ORDER BY run_id")]
+    _, unseen = train_logs()
+    tests = [(r, t) for r, (_, t) in zip(_runs_of(db, [m for m, _ in unseen]), unseen)]
+    minutes = db.execute("SELECT SUM(duration_ns) FROM runs WHERE id IN (%s)" % ",".join(
+        map(str, train_ids))).fetchone()[0] / 60e9
+    print(f"training: {len(train_ids)} runs, {minutes:.0f} min (seeds {TRAIN_SEEDS[0]}-"
+          f"{TRAIN_SEEDS[-1]}, {HELD_OUT_TRAIN[0]}-{HELD_OUT_TRAIN[-1]}); unseen: {len(tests)} "
+          f"runs (seeds {UNSEEN[0]}-{UNSEEN[-1]})", flush=True)
+    print(f"{'configuration':36s} {'look':>5s} {'wall s':>7s} {'tau':>5s} {'oofF':>5s} "
+          f"{'sP':>5s} {'sR':>5s} {'sF':>5s} {'eP':>5s} {'eR':>5s} {'eF':>5s} {'FA/min':>6s} "
+          f"{'lead':>6s}  recall by friction")
+    for look in (0,) if args.quick else (0, 720):
+        for name, preset, kw in configurations(look):
+            t0 = time.perf_counter()
+            r = train_model(db, settings, preset=preset, lookahead_ms=look, run_ids=train_ids,
+                            **kw)
+            wall = time.perf_counter() - t0
+            m = evaluate(r, tests, settings.model_clock_ns)
+            e, s = m["events"], m["sample"]
+            lead = "-" if e["median_lead_ms"] is None else f"{e['median_lead_ms']:.0f}"
+            print(f"{name:36s} {look:5d} {wall:7.0f} {r.metrics['threshold']:5.2f} "
+                  f"{r.metrics['events']['f']:5.2f} {s['precision']:5.2f} {s['recall']:5.2f} "
+                  f"{s['f']:5.2f} {e['precision']:5.2f} {e['recall']:5.2f} {e['f']:5.2f} "
+                  f"{e['false_alarms_per_min']:6.2f} {lead:>6s}  {m['by_friction']}", flush=True)
+
+
+def _runs_of(db, paths):
+    from prepare.ingest import get_run
+    out = []
+    for p in paths:
+        rid = db.execute("SELECT id FROM runs WHERE file_name = ?", [Path(p).name]).fetchone()[0]
+        out.append(get_run(db, rid))
+    return out
 
 
 if __name__ == "__main__":

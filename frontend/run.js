@@ -40,7 +40,9 @@ async function showDeployment() {
 async function deploy() {
   const bar = $("#deploy-progress");
   bar.hidden = false;
-  const { job } = await api(`/api/runs/${runId}/deployment`, { method: "POST", body: "{}" });
+  const model = $("#deploy-model").value || "active";
+  const { job } = await api(`/api/runs/${runId}/deployment`, { method: "POST",
+    body: JSON.stringify({ model }) });
   try {
     await waitJob(job, (j) => {
       bar.value = j.progress;
@@ -75,6 +77,20 @@ async function showDetection(dl) {
   }
 }
 
+// Any version can be replayed, not only the active one (a candidate, before promoting it).
+async function listModels() {
+  const { models } = await api("/api/models");
+  const select = $("#deploy-model");
+  select.replaceChildren(...models.map((m) => {
+    const opt = document.createElement("option");
+    opt.value = m.version;
+    opt.textContent = `${m.version}${m.active ? " (active)" : " (candidate)"}`;
+    opt.selected = m.active;
+    return opt;
+  }));
+  $("#deploy").disabled = models.length === 0;
+}
+
 async function main() {
   const run = await api(`/api/runs/${runId}`);
   $("#what").textContent = `run ${run.id}`;
@@ -88,6 +104,7 @@ async function main() {
     dl.append(dt, dd);
   }
   await showDetection(dl);
+  await listModels();
   if (!(await showDeployment())) $("#risk-none").hidden = false;
   document.body.dataset.ready = "true";
 }

@@ -41,9 +41,9 @@ def test_the_predictor_computes_the_training_features_and_probabilities(exported
     run = get_run(db, 1)
     a = load_arrays(s.data_dir, run.sha256)
     est, spec = models.load_model(s, models.get_model(db, "active"))
-    from prepare.train import model_sequence
-    _, _, seq = model_sequence(a)
-    train_rows = embed(spec, channels(spec, seq))
+    from prepare.train import run_channels
+    assert spec.foot_cues                       # the default reads the pooled foot cues
+    train_rows = embed(spec, run_channels(spec, a)[2])
     from prepare.features import history_intact
     ready = history_intact(np.asarray(a["model_valid"]), spec.history)
     train_rows[np.isnan(train_rows).any(axis=1) | ~ready] = np.nan   # not ready: the whole row

@@ -6,8 +6,8 @@ from fastapi.testclient import TestClient
 from prepare.api import create_app
 from prepare.ingest import get_run, load_arrays
 from prepare.models import get_model, load_model
-from prepare.train import model_sequence
-from prepare.features import channels, embed, history_intact
+from prepare.train import run_channels
+from prepare.features import embed, history_intact
 
 from helpers import token
 
@@ -39,9 +39,9 @@ def test_traces_give_the_score_and_the_models_p_slip_on_the_model_clock(with_mod
     assert p["version"] == "m0001" and p["t_ns"] == want_t
     # the same probabilities as the model over the whole run's features
     est, spec = load_model(settings, get_model(db, "active"))
-    tt, valid, seq = model_sequence(arrays)
+    tt, valid, chans = run_channels(spec, arrays)
     ends = np.flatnonzero((tt >= lo) & (tt < hi))
-    rows = embed(spec, channels(spec, seq), ends).astype(np.float64)
+    rows = embed(spec, chans, ends).astype(np.float64)
     ok = history_intact(valid, spec.history)[ends] & ~np.isnan(rows).any(axis=1)
     want = est.predict_proba(rows[ok])[:, 1]
     got = np.array([v for v in p["p_slip"] if v is not None])

@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from prepare.footcue import NAMES as CUES
 from prepare.robot.joints import LEGS, SIGNALS
 from prepare.robot.kinematics import LegGeometry, forward
 
@@ -43,21 +44,24 @@ class FeatureSpec:
     kinematic: bool
     columns: tuple[tuple[int, int], ...]
     geometry: dict[str, list[list[float]]] | None = None   # LegGeometry.to_dict(), if kinematic
+    foot_cues: bool = False     # the pooled stance-foot cues of prepare.footcue (after the rest)
 
     @classmethod
     def full(cls, *, clock_ns: int, history: int, lookahead: int, lags: list[int] | None = None,
-             kinematic: bool = False, geometry: LegGeometry | None = None) -> FeatureSpec:
+             kinematic: bool = False, geometry: LegGeometry | None = None,
+             foot_cues: bool = False) -> FeatureSpec:
         """Every channel at every lag of ``lags`` (default: all of 0 .. history-1)."""
-        if kinematic and geometry is None:
+        if (kinematic or foot_cues) and geometry is None:
             raise ValueError("kinematic features need the leg geometry")
-        n = len(SIGNALS) + (len(KINEMATIC) if kinematic else 0)
+        n = len(SIGNALS) + (len(KINEMATIC) if kinematic else 0) + (len(CUES) if foot_cues else 0)
         lags = list(range(max(history, 1))) if lags is None else lags
         return cls(clock_ns, max(history, 1), lookahead, kinematic,
                    tuple((c, lag) for c in range(n) for lag in lags),
-                   geometry.to_dict() if kinematic else None)
+                   geometry.to_dict() if kinematic or foot_cues else None, foot_cues)
 
     def channel_names(self) -> list[str]:
-        return list(SIGNALS) + (list(KINEMATIC) if self.kinematic else [])
+        return (list(SIGNALS) + (list(KINEMATIC) if self.kinematic else [])
+                + (list(CUES) if self.foot_cues else []))
 
     def column_names(self) -> list[str]:
         names = self.channel_names()
@@ -80,7 +84,7 @@ class FeatureSpec:
             raise ValueError("the model's signal order differs from this version's SIGNALS")
         return cls(int(d["clock_ns"]), int(d["history"]), int(d["lookahead"]),
                    bool(d["kinematic"]), tuple((int(c), int(lag)) for c, lag in d["columns"]),
-                   d.get("geometry"))
+                   d.get("geometry"), bool(d.get("foot_cues", False)))
 
 
 def foot_departure(geo: LegGeometry, joints: np.ndarray, clock_ns: int) -> np.ndarray:
@@ -150,21 +154,28 @@ class DepartureStep:
 
 def leg_geometry(spec: FeatureSpec) -> LegGeometry | None:
     """The link geometry carried in the spec (None when it needs no kinematics)."""
-    if not spec.kinematic:
+    if spec.geometry is None:
         return None
     return LegGeometry(**{k: np.asarray(v, float) for k, v in spec.geometry.items()})
 
 
-def channels(spec: FeatureSpec, seq: np.ndarray, geo: LegGeometry | None = None) -> np.ndarray:
+def channels(spec: FeatureSpec, seq: np.ndarray, geo: LegGeometry | None = None,
+             cues: np.ndarray | None = None) -> np.ndarray:
     """(T, 36) model-clock samples -> (T, C) channels the spec's columns index. ``geo``
-    saves rebuilding :func:`leg_geometry` on every call (the predictor's hot path)."""
+    saves rebuilding :func:`leg_geometry` on every call (the predictor's hot path);
+    ``cues`` (T, 12) are the ticks' pooled foot cues (:func:`prepare.footcue.tick_cues`),
+    which a spec with ``foot_cues`` needs: they come from the raw samples, not ``seq``."""
     seq = np.asarray(seq, dtype=np.float64)
     if seq.ndim != 2 or seq.shape[1] != len(SIGNALS):
         raise ValueError(f"samples must have shape (T, {len(SIGNALS)}), got {seq.shape}")
-    if not spec.kinematic:
-        return seq
-    geo = geo or leg_geometry(spec)
-    return np.column_stack([seq, foot_departure(geo, seq[:, :12], spec.clock_ns)])
+    parts = [seq]
+    if spec.kinematic:
+        parts.append(foot_departure(geo or leg_geometry(spec), seq[:, :12], spec.clock_ns))
+    if spec.foot_cues:
+        if cues is None or len(cues) != len(seq):
+            raise ValueError("this model reads the pooled foot cues: pass cues= for every tick")
+        parts.append(np.asarray(cues, dtype=np.float64))
+    return parts[0] if len(parts) == 1 else np.column_stack(parts)
 
 
 def _column_array(spec: FeatureSpec) -> np.ndarray:

@@ -21,50 +21,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from prepare.robot.kinematics import LegGeometry, forward, quat_to_matrix
+from prepare.robot.contact import contact_state, leg_jacobians, rigid_residual
+from prepare.robot.kinematics import LegGeometry, quat_to_matrix
 
 LOAD_N = 40.0                 # ground force along the vertical that counts as load
 STANCE_HEIGHT_M = 0.025       # a stance foot is this close to its running minimum height
 MIN_WINDOW_S = 0.7            # the running minimum's window (longer than one gait cycle)
-
-
-def leg_jacobians(geo: LegGeometry, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Feet (N, 4, 3) in the body frame and Jacobians (N, 4, 3, 3): column j is d foot / d
-    joint j of that leg (hip x, hip y, knee). Analytic, from the terms of
-    :func:`~prepare.robot.kinematics.forward` (tested against its central differences)."""
-    q4 = np.asarray(q, float).reshape(-1, 4, 3)
-    hx, hy, kn = q4[..., 0], q4[..., 1], q4[..., 2]
-    kx, kz, fz = geo.knee[:, 0], geo.knee[:, 2], geo.foot[:, 2]
-    c1, s1 = np.cos(hy), np.sin(hy)
-    c2, s2 = np.cos(hy + kn), np.sin(hy + kn)
-    c0, s0 = np.cos(hx), np.sin(hx)
-    x = kx * c1 + kz * s1 + fz * s2            # the leg's sagittal plane, after hip y and knee
-    z = -kx * s1 + kz * c1 + fz * c2
-    y = geo.uleg[:, 1] + geo.knee[:, 1] + geo.foot[:, 1]
-    feet = np.stack([geo.hip[:, 0] + geo.uleg[:, 0] + x, geo.hip[:, 1] + c0 * y - s0 * z,
-                     geo.hip[:, 2] + s0 * y + c0 * z], axis=-1)
-    jac = np.empty((*feet.shape, 3))
-    jac[..., 0, 0], jac[..., 1, 0], jac[..., 2, 0] = 0.0, -s0 * y - c0 * z, c0 * y - s0 * z
-    jac[..., 0, 1], jac[..., 1, 1], jac[..., 2, 1] = z, s0 * x, -c0 * x        # dx/dhy = z
-    jac[..., 0, 2], jac[..., 1, 2], jac[..., 2, 2] = fz * c2, s0 * fz * s2, -c0 * fz * s2
-    return feet, jac
-
-
-def contact_state(jac: np.ndarray, qd: np.ndarray, tau: np.ndarray
-                  ) -> tuple[np.ndarray, np.ndarray]:
-    """Foot velocity relative to the body (N, 4, 3) [m/s] and the ground's force on each foot
-    (N, 4, 3) [N], both in the body frame. NaN efforts give NaN forces, and so does a leg
-    held straight (no force can be read through a singular Jacobian)."""
-    qd4, tau4 = qd.reshape(-1, 4, 3), tau.reshape(-1, 4, 3)
-    rel = (jac * qd4[..., None, :]).sum(axis=-1)
-    # J^T f = -tau, solved by the adjugate: the columns a, b, c of J are the rows of J^T
-    a, b, c = jac[..., 0], jac[..., 1], jac[..., 2]
-    bc, ca, ab = np.cross(b, c), np.cross(c, a), np.cross(a, b)
-    det = (a * bc).sum(axis=-1)
-    num = tau4[..., 0, None] * bc + tau4[..., 1, None] * ca + tau4[..., 2, None] * ab
-    ok = np.abs(det) > 1e-6
-    force = np.where(ok[..., None], -num / np.where(ok, det, 1.0)[..., None], np.nan)
-    return rel, force
 
 
 def running_min(x: np.ndarray, t_s: np.ndarray, window_s: float) -> np.ndarray:
@@ -93,30 +55,6 @@ def two_samples(speed: np.ndarray, stance: np.ndarray) -> np.ndarray:
     zero = np.zeros_like(on[:1])
     return np.maximum(np.minimum(on, np.vstack([zero, on[:-1]])),
                       np.minimum(on, np.vstack([on[1:], zero])))
-
-
-def rigid_residual(rel: np.ndarray, feet: np.ndarray, planted: np.ndarray) -> np.ndarray:
-    """Each foot's velocity against the rigid motion that best explains the planted feet
-    (N, 4, 3), in the body frame; NaN in rows with fewer than two planted feet.
-
-    A planted foot satisfies ``v + w x r_i + rel_i = 0``. Least squares over the planted
-    feet: ``v`` drops out about their centroid ``c``, leaving ``K w = -sum (r_i - c) x d_i``
-    with ``d_i = rel_i - mean(rel)`` and ``K`` the feet's inertia tensor about ``c``; the
-    residual is ``d_i + w x (r_i - c)``. With two feet the rotation about the line through
-    them is unobserved (a tiny ridge picks one); it moves neither foot, so the residuals are
-    the same whichever is picked.
-    """
-    w = planted.astype(float)[..., None]
-    count = w.sum(axis=1)                                      # (N, 1)
-    mean_rel = (rel * w).sum(axis=1) / np.maximum(count, 1)
-    centre = (feet * w).sum(axis=1) / np.maximum(count, 1)
-    d, e = rel - mean_rel[:, None], feet - centre[:, None]
-    k = (w[..., None] * ((e * e).sum(-1)[..., None, None] * np.eye(3)
-                         - e[..., :, None] * e[..., None, :])).sum(axis=1)
-    rhs = -(np.cross(e, d) * w).sum(axis=1)
-    omega = np.linalg.solve(k + 1e-9 * np.eye(3), rhs[..., None])[..., 0]
-    res = d + np.cross(omega[:, None, :], e)
-    return np.where((count >= 2)[:, :, None], res, np.nan)
 
 
 def world_rotation(raw_t: np.ndarray, base_t: np.ndarray, base_pose: np.ndarray) -> np.ndarray:

@@ -22,7 +22,7 @@ import sqlite_utils
 
 from prepare.db import json_default, transaction, utcnow
 from prepare.errors import BadRequest, Conflict, NotFound
-from prepare.features import FeatureSpec, channels, embed, history_intact
+from prepare.features import FeatureSpec, embed, history_intact
 from prepare.models._files import FILES, load_skops, sha256, write
 from prepare.settings import REPO_ROOT, Settings
 
@@ -201,7 +201,7 @@ def p_slip_trace(db: sqlite_utils.Database, settings: Settings, run: Run, start_
     review page: {version, threshold, t_ns, p_slip (None where the history is incomplete)}.
     None when no model is active."""
     from prepare.ingest import load_arrays
-    from prepare.train import model_sequence
+    from prepare.train import run_channels
 
     model = active_model(db)
     if model is None:
@@ -210,8 +210,7 @@ def p_slip_trace(db: sqlite_utils.Database, settings: Settings, run: Run, start_
     arrays = load_arrays(settings.data_dir, run.sha256)
     lo, hi = (int(v) for v in np.searchsorted(arrays["model_t_ns"], [start_ns, end_ns]))
     first = max(0, lo - spec.history - 1)           # the history the first row needs
-    t, valid, seq = model_sequence(arrays, slice(first, hi))
-    chans = channels(spec, seq)
+    t, valid, chans = run_channels(spec, arrays, slice(first, hi))
     ends = np.arange(lo - first, hi - first)
     ok = history_intact(valid, spec.history)[ends]
     p = np.full(len(ends), np.nan)
@@ -228,7 +227,7 @@ def rank_items(db: sqlite_utils.Database, settings: Settings, model: dict[str, A
     """Set ``items.p_slip`` (the highest p_slip inside each unreviewed item) for the
     queue's uncertainty order. Returns the number of items scored."""
     from prepare.ingest import get_run, load_arrays
-    from prepare.train import model_sequence
+    from prepare.train import run_channels
 
     est, spec = load_model(settings, model)
     items = list(db.query("SELECT i.id, i.run_id, i.start_ns, i.end_ns FROM items i WHERE "
@@ -236,9 +235,8 @@ def rank_items(db: sqlite_utils.Database, settings: Settings, model: dict[str, A
                           "c.item_id = i.id)"))
     scores = []
     for run_id in sorted({i["run_id"] for i in items}):
-        t, valid, seq = model_sequence(load_arrays(settings.data_dir,
-                                                   get_run(db, run_id).sha256))
-        chans = channels(spec, seq)
+        t, valid, chans = run_channels(spec, load_arrays(settings.data_dir,
+                                                         get_run(db, run_id).sha256))
         ok = history_intact(valid, spec.history)
         for it in (i for i in items if i["run_id"] == run_id):
             lo, hi = np.searchsorted(t, [it["start_ns"], it["end_ns"]])

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from prepare.features import DepartureStep, FeatureSpec, last_row_index, leg_geometry
+from prepare.footcue import CueStream
 
 MAX_GAP_NS = 500_000_000        # ingest's default PREPARE_MAX_GAP_MS
 
@@ -94,6 +95,8 @@ class SlipPredictor:
         self._flat, self._w = self._buf.reshape(-1), self._len - 1
         self._intact = 0                      # ticks in a row with all 36 values (no gap)
         self._dep = DepartureStep(self.geo, self.spec.clock_ns) if self.spec.kinematic else None
+        self._cue = CueStream(self.geo, self.spec.clock_ns) if self.spec.foot_cues else None
+        self._cue_at = 36 + (4 if self._dep else 0)     # where the cue channels start
         self._idx = last_row_index(self.spec, self._len)
         self._io = self._bind(session)                  # and the float32 feature row _row32
         self.dropped = 0
@@ -155,6 +158,8 @@ class SlipPredictor:
         t0, x0 = self._last
         self._last = (t_ns, x)
         if t_ns < self._next_tick:                       # most samples: no tick yet
+            if self._cue:
+                self._cue.push(t_ns, x)
             return 0
         ticks = range(self._next_tick, t_ns + 1, clock)
         self._next_tick = ticks[-1] + clock
@@ -165,11 +170,17 @@ class SlipPredictor:
             if self._dep:
                 self._dep.reset()
             ticks = ticks[-self._len:]
+        pushed = False
         for tk in ticks:
             exact = tk == t_ns
+            if exact and self._cue:            # a sample on a tick is that tick's (t - clock, t]
+                self._cue.push(t_ns, x)
+                pushed = True
             row = x if exact else (np.full(36, np.nan) if gap or t_ns == t0 else
                                    x0 + (x - x0) * ((tk - t0) / (t_ns - t0)))
             self._shift(row)
+        if self._cue and not pushed:
+            self._cue.push(t_ns, x)
         return len(ticks)
 
     def _shift(self, row: np.ndarray) -> None:
@@ -178,7 +189,9 @@ class SlipPredictor:
         new = self._buf[w]
         new[:36] = row
         if self._dep:
-            new[36:] = self._dep.step(row)
+            new[36:40] = self._dep.step(row)
+        if self._cue:
+            new[self._cue_at:] = self._cue.take()
         self._buf[w + self._len] = new
 
     def _take_row(self) -> bool:

@@ -22,13 +22,13 @@ from prepare.train._cv import SPLITS, THRESHOLD, folds, grid_search, metrics, ou
     pr_curve, run_tasks, summarize
 from prepare.train._events import best_threshold, event_metrics
 from prepare.train._dataset import EvalTicks, LabelledData, build, label_snapshot, model_sequence, \
-    tick_labels
-from prepare.train._model import PRESETS, Preset, TimeDelayEmbedding, ablation_mask, \
-    deployable, feature_spec, get_preset, importance_matrix, make_pipeline
+    run_channels, tick_labels
+from prepare.train._model import MODELS, PRESETS, Preset, TimeDelayEmbedding, ablation_mask, \
+    deployable, feature_spec, final_step, get_preset, importance_matrix, make_pipeline
 
 __all__ = ["PRESETS", "SPLITS", "THRESHOLD", "EvalTicks", "LabelledData", "Preset", "TimeDelayEmbedding",
            "TrainResult", "build", "deployable", "feature_spec", "folds", "get_preset",
-           "label_snapshot", "make_pipeline", "metrics", "model_sequence", "tick_labels",
+           "label_snapshot", "make_pipeline", "metrics", "model_sequence", "run_channels", "tick_labels",
            "event_metrics", "train_model"]
 
 
@@ -68,9 +68,11 @@ def _ticks(ms: int, clock_ns: int, what: str) -> int:
 def train_model(db: sqlite_utils.Database, settings: Settings, *, preset: str = "fast",
                 history_ms: int = 3600, lookahead_ms: int = 0, grid: dict | None = None,
                 run_ids: list[int] | None = None, seed: int = 0, ablate: bool | None = None,
-                max_rows: int | None = None, progress=None) -> TrainResult:
+                max_rows: int | None = None, progress=None,
+                variant: dict[str, Any] | None = None) -> TrainResult:
     """Train and validate one model. ``grid`` overrides the preset's grid and ``ablate``
-    its ablation step, ``max_rows`` its row budget (tests, sweeps, benchmarks)."""
+    its ablation step, ``max_rows`` its row budget, ``variant`` any other :class:`Preset`
+    field, e.g. ``{"model": "hgb"}`` (tests, sweeps, benchmarks)."""
     from prepare.robot.kinematics import LegGeometry
     from prepare.robot.model import load_spot
 
@@ -80,11 +82,14 @@ def train_model(db: sqlite_utils.Database, settings: Settings, *, preset: str = 
         pre = dataclasses.replace(pre, ablate=ablate)
     if max_rows is not None:
         pre = dataclasses.replace(pre, max_rows=max_rows)
+    if variant:
+        pre = dataclasses.replace(pre, **variant)
     report = progress or (lambda f, s: None)
     clock = settings.model_clock_ns
     spec = feature_spec(pre, clock_ns=clock, history=max(_ticks(history_ms, clock, "history"), 1),
                         lookahead=_ticks(lookahead_ms, clock, "lookahead"),
-                        geometry=LegGeometry.from_model(load_spot()) if pre.kinematic else None)
+                        geometry=LegGeometry.from_model(load_spot())
+                        if pre.kinematic or pre.foot_cues else None)
     data = build(db, settings, spec, max_rows=pre.max_rows, seed=seed, run_ids=run_ids,
                  progress=lambda f, s: report(0.05 * f, s))
     with _backend(settings) as n_jobs:
@@ -98,7 +103,7 @@ def train_model(db: sqlite_utils.Database, settings: Settings, *, preset: str = 
 def _fit_all(pre: Preset, spec: FeatureSpec, data: LabelledData, grid: dict, *, n_jobs: int,
              seed: int, report) -> tuple:
     X, y, w = data.X, data.y, data.weight
-    pipe = make_pipeline(seed=seed, svm_rows=pre.svm_rows)
+    pipe = make_pipeline(seed=seed, svm_rows=pre.svm_rows, model=pre.model)
     groups = _groups(data, "grouped", pre.folds)
     split = {s: folds(s, y, groups if s == "grouped" else data.run, n_splits=pre.folds,
                       seed=seed) for s in SPLITS}
@@ -114,7 +119,7 @@ def _fit_all(pre: Preset, spec: FeatureSpec, data: LabelledData, grid: dict, *, 
     results = {sel: best, other: res_other}
     report(0.75, "fitting the model on all rows")
     full = _fit(pipe, params, X, y, n_jobs)
-    imp = full.named_steps["forest"].feature_importances_
+    imp = _importances(full, X, y, seed)
     mets: dict[str, Any] = {s: summarize(results[s], y, w) for s in SPLITS}
     mets.update(selected_on=sel, grid=table,
                 importance=importance_matrix(spec, imp),
@@ -157,7 +162,8 @@ def _judge_events(data: LabelledData, groups: np.ndarray, fold_list, results: li
     for k, res in enumerate(results):
         model, sel = res.pop("model"), ok & (fold_of == k)
         if sel.any():
-            model.named_steps["forest"].n_jobs = max(n_jobs, 1)
+            if "forest" in model.named_steps:
+                model.named_steps["forest"].n_jobs = max(n_jobs, 1)
             rows = ev.X[sel] if cols is None else ev.X[sel][:, cols]
             p[sel] = model.predict_proba(rows)[:, 1]
     args = dict(lookahead=spec.lookahead, clock_ns=spec.clock_ns)
@@ -185,7 +191,21 @@ def _sample_prf(hit: np.ndarray, true: np.ndarray, ok: np.ndarray) -> dict[str, 
 
 def _fit(pipe, params, X, y, n_jobs):
     from sklearn.base import clone
-    return clone(pipe).set_params(**params, forest__n_jobs=max(n_jobs, 1)).fit(X, y)
+    jobs = {"forest__n_jobs": max(n_jobs, 1)} if "forest" in pipe.named_steps else {}
+    return clone(pipe).set_params(**params, **jobs).fit(X, y)
+
+
+def _importances(model, X, y, seed: int) -> np.ndarray:
+    """Mean decrease in impurity for a forest; for boosting (which has none) the permutation
+    importance of each column on a sample of the training rows, three repeats."""
+    final = final_step(model)[1]
+    if hasattr(final, "feature_importances_"):
+        return final.feature_importances_
+    from sklearn.inspection import permutation_importance
+    rows = np.random.default_rng(seed).permutation(len(y))[:2000]
+    res = permutation_importance(model, X[rows], y[rows], scoring="average_precision",
+                                 n_repeats=3, random_state=seed, n_jobs=1)
+    return np.clip(res.importances_mean, 0, None)
 
 
 def _groups(data: LabelledData, split: str, n_splits: int) -> np.ndarray:

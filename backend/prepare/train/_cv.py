@@ -33,12 +33,14 @@ def fit_and_score(pipe, params: dict, X, y, train, test, keep: bool = False) -> 
     ``keep`` returns the fitted model too (to predict the fold's evaluation ticks)."""
     assert np.intersect1d(train, test).size == 0, "a row is in both the training and test fold"
     model = clone(pipe).set_params(**params).fit(X[train], y[train])
-    sampler = model.named_steps["oversample"]
+    sampler = model.named_steps.get("oversample")
     # the oversampler saw exactly the training fold, and predicting resamples nothing
-    assert sampler.n_in_ == len(train), "the oversampler saw rows outside the training fold"
+    assert sampler is None or sampler.n_in_ == len(train), \
+        "the oversampler saw rows outside the training fold"
     p = model.predict_proba(X[test])[:, 1]
     assert len(p) == len(test), "test rows were resampled"
-    return {"p": p, "test": test, "synthetic": sampler.n_out_ - sampler.n_in_} \
+    synthetic = 0 if sampler is None else sampler.n_out_ - sampler.n_in_
+    return {"p": p, "test": test, "synthetic": synthetic} \
         | ({"model": model} if keep else {})
 
 

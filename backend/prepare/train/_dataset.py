@@ -1,6 +1,6 @@
 """The labelled data set: per model-clock tick, y from the confirmed labels.
 
-y = 1 inside a confirmed slip's onset-offset; y = 0 inside items confirmed as no slip
+y = 1 at the ticks whose period overlaps a confirmed slip's onset-offset; y = 0 inside items confirmed as no slip
 (or the rest of a slip item), in audited normal windows and wherever the detector saw
 nothing; ticks of unreviewed, unsure or disputed items are left out. The row of tick t
 predicts y at t + lookahead from the history ending at t.
@@ -74,15 +74,20 @@ class LabelledData:
 
 
 def tick_labels(t_ns: np.ndarray, items: list[dict], slips: list[dict]) -> np.ndarray:
-    """(M,) int8 per tick: 1 slip, 0 no slip, -1 not usable (unreviewed, unsure, disputed)."""
+    """(M,) int8 per tick: 1 slip, 0 no slip, -1 not usable (unreviewed, unsure, disputed).
+
+    A tick stands for the raw samples of ``(t - clock, t]`` (the pooled foot cues read
+    them), so it is a slip when that period overlaps the slip: every slip has a tick, even
+    one of 30 ms between two ticks of the 60 ms clock."""
     y = np.zeros(len(t_ns), np.int8)
+    clock = int(np.median(np.diff(t_ns))) if len(t_ns) > 1 else 0
     for it in items:
         lo, hi = np.searchsorted(t_ns, [it["start_ns"], it["end_ns"]])
         y[lo:hi] = 0 if it["verdict"] in ("slip", "no_slip") else -1
     for s in slips:
         a = s["onset_ns"] if s["onset_ns"] is not None else s["start_ns"]
         b = s["offset_ns"] if s["offset_ns"] is not None else s["end_ns"]
-        lo, hi = np.searchsorted(t_ns, [a, b])
+        lo, hi = np.searchsorted(t_ns, [a, b + clock])
         y[lo:hi] = 1
     return y
 
@@ -105,15 +110,30 @@ def model_sequence(a: dict[str, np.ndarray], ticks: slice = slice(None)
                               np.nan)
 
 
+def run_channels(spec: FeatureSpec, a: dict[str, np.ndarray], ticks: slice = slice(None)
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """ticks (M,), valid (M,) and the spec's channels (M, C) of a run (or a part of it):
+    :func:`model_sequence` plus, for a spec with foot cues, the cues pooled from the raw
+    samples onto those ticks."""
+    from prepare.features import leg_geometry
+    from prepare.footcue import tick_cues
+
+    t, valid, seq = model_sequence(a, ticks)
+    cues = None
+    if spec.foot_cues:
+        cues = tick_cues(leg_geometry(spec), a["raw_t_ns"], a["raw_values"], t, spec.clock_ns)
+    return t, valid, channels(spec, seq, cues=cues)
+
+
 def _run_rows(db, settings: Settings, run_id: int, spec: FeatureSpec, items, slips):
     run = get_run(db, run_id)
-    t, valid, seq = model_sequence(load_arrays(settings.data_dir, run.sha256))
+    t, valid, chans = run_channels(spec, load_arrays(settings.data_dir, run.sha256))
     lab = tick_labels(t, items, slips)
     target = np.full(len(t), -1, np.int8)
     n = spec.lookahead
     target[:len(t) - n] = np.where(valid[n:], lab[n:], -1)
     usable = history_intact(valid, spec.history) & (target >= 0)
-    return run, t, seq, target, usable, lab
+    return run, t, chans, target, usable, lab
 
 
 def _near(t: np.ndarray, y: np.ndarray, usable: np.ndarray) -> np.ndarray:
@@ -168,9 +188,8 @@ def build(db: sqlite_utils.Database, settings: Settings, spec: FeatureSpec, *,
     parts = []
     chosen = _eval_blocks(per_run, len(spec.columns), np.random.default_rng([seed, 17]))
     evals = []
-    for k, ((run, t, seq, y, ok, lab), nr) in enumerate(zip(per_run, near)):
+    for k, ((run, t, chans, y, ok, lab), nr) in enumerate(zip(per_run, near)):
         ends, w = _keep(y, ok, nr, rates, rng)
-        chans = channels(spec, seq)
         X = embed(spec, chans, ends)
         evals.append(_eval_ticks(spec, chans, run, t, y, ok, lab, chosen))
         parts.append((X, y[ends], w, np.full(len(ends), run.id), t[ends],

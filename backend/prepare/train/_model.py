@@ -36,6 +36,8 @@ class Preset:
     folds: int = 5
     ablate: bool = True
     svm_rows: int | None = None   # fit SVMSMOTE's SVM on at most this many rows (None: all)
+    foot_cues: bool = False       # the pooled stance-foot cues (prepare.footcue)
+    model: str = "rf_smote"       # a key of MODELS
 
 
 PRESETS = {
@@ -52,7 +54,7 @@ PRESETS = {
     # quadratic in the rows to constant.
     "fast": Preset("fast", {"forest__n_estimators": [150], "forest__max_depth": [12, 20]},
                    select_on="grouped", lag_count=12, kinematic=True, max_rows=6_000,
-                   svm_rows=2_500),
+                   svm_rows=2_500, foot_cues=True),
 }
 
 
@@ -68,7 +70,8 @@ def feature_spec(preset: Preset, *, clock_ns: int, history: int, lookahead: int,
                  geometry: LegGeometry | None) -> FeatureSpec:
     lags = None if preset.lag_count is None else log_lags(history, preset.lag_count)
     return FeatureSpec.full(clock_ns=clock_ns, history=history, lookahead=lookahead, lags=lags,
-                            kinematic=preset.kinematic, geometry=geometry)
+                            kinematic=preset.kinematic, geometry=geometry,
+                            foot_cues=preset.foot_cues)
 
 
 class TimeDelayEmbedding(TransformerMixin, BaseEstimator):
@@ -118,7 +121,25 @@ class SubsampledSVC(SVC):
         return self
 
 
-def make_pipeline(*, seed: int = 0, n_jobs: int = 1, svm_rows: int | None = None) -> Pipeline:
+MODELS = ("rf_smote", "rf_weighted", "hgb")
+
+
+def make_pipeline(*, seed: int = 0, n_jobs: int = 1, svm_rows: int | None = None,
+                  model: str = "rf_smote") -> Pipeline:
+    """The estimator of a model family: ``rf_smote`` (the paper's: scale -> SVMSMOTE ->
+    forest), ``rf_weighted`` (the forest with balanced class weights instead of synthetic
+    rows) or ``hgb`` (histogram gradient boosting, class-weighted)."""
+    if model == "rf_weighted":
+        return Pipeline([("scale", StandardScaler()), ("forest", RandomForestClassifier(
+            criterion="gini", n_jobs=n_jobs, random_state=seed, min_samples_leaf=2,
+            class_weight="balanced_subsample"))])
+    if model == "hgb":
+        from sklearn.ensemble import HistGradientBoostingClassifier
+        # the scaler changes nothing for trees; it keeps every family scale -> model
+        return Pipeline([("scale", StandardScaler()), ("hgb", HistGradientBoostingClassifier(
+            class_weight="balanced", early_stopping=False, random_state=seed))])
+    if model != "rf_smote":
+        raise ValueError(f"model family {model!r}; expected one of {MODELS}")
     # SVM and nearest neighbours measure distances, so the oversampler needs scaled inputs
     # (the forest does not care); k_neighbors small because slips are few per fold
     svm = None if svm_rows is None else SubsampledSVC(max_rows=svm_rows, random_state=seed)
@@ -131,16 +152,20 @@ def make_pipeline(*, seed: int = 0, n_jobs: int = 1, svm_rows: int | None = None
     ])
 
 
+def final_step(pipe) -> tuple[str, Any]:
+    """(name, estimator) of a pipeline's model step."""
+    return pipe.steps[-1]
+
+
 def deployable(pipe: Pipeline):
-    """The fitted pipeline without its oversampler (it only acts in ``fit``): scale -> forest."""
+    """The fitted pipeline without its oversampler (it only acts in ``fit``): scale -> model."""
     from sklearn.pipeline import Pipeline as SkPipeline
-    return SkPipeline([("scale", pipe.named_steps["scale"]),
-                       ("forest", pipe.named_steps["forest"])])
+    return SkPipeline([("scale", pipe.named_steps["scale"]), final_step(pipe)])
 
 
 def params_of(pipe: Pipeline) -> dict[str, Any]:
     p = pipe.get_params()
-    return {k: p[k] for k in ("forest__n_estimators", "forest__max_depth")}
+    return {k: p[k] for k in ("forest__n_estimators", "forest__max_depth") if k in p}
 
 
 def importance_matrix(spec: FeatureSpec, importances: np.ndarray) -> dict[str, Any]:

@@ -1,0 +1,138 @@
+"""The stance-foot slip cue as the slip model reads it: causal, unscaled, joint states only.
+
+Detection ranks whole windows after the fact and may use odometry and per-run scaling; the
+robot's predictor has neither the future nor the run. So here, per raw joint sample
+(numpy and :mod:`prepare.robot` only, for the robot-side predictor):
+
+* each foot's velocity relative to the body (``J q_dot``) and ground force (``-J^-T tau``)
+  in the body frame (:mod:`prepare.robot.contact`);
+* a foot is planted when the force along the body's z axis exceeds ``LOAD_N`` and the foot
+  is within ``STANCE_HEIGHT_M`` of its lowest height over the *past* ``LOW_WINDOW_NS``;
+* its slide speed is its along-ground departure from the rigid motion of the planted feet,
+  counted where this sample and the previous one show it (single-sample spikes vanish);
+* pooled within each model-clock tick over the raw samples in ``(tick - clock, tick]``:
+  the largest slide speed, the mean slide speed and the largest load, per foot. A slip of
+  30 ms is a sample or two: interpolating onto the 60 ms clock would average it away.
+
+:func:`tick_cues` computes this for a run's arrays; :class:`CueStream` one sample at a time
+for the predictor, with the same functions, so both give the same numbers.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+
+from prepare.robot.contact import contact_state, leg_jacobians, rigid_residual
+from prepare.robot.joints import LEGS
+from prepare.robot.kinematics import LegGeometry
+
+LOAD_N = 40.0
+STANCE_HEIGHT_M = 0.025
+LOW_WINDOW_NS = 700_000_000          # longer than a gait cycle: the lowest height is a stance
+NAMES = tuple(f"{leg}_foot.{what}" for what in ("slide_max", "slide_mean", "load_max")
+              for leg in LEGS)
+
+
+def sample_state(geo: LegGeometry, x: np.ndarray) -> tuple[np.ndarray, ...]:
+    """(N, 36) samples -> feet (N, 4, 3), velocity relative to the body (N, 4, 3) and the
+    load along the body's z axis (N, 4), all in the body frame."""
+    feet, jac = leg_jacobians(geo, x[:, :12])
+    rel, force = contact_state(jac, x[:, 12:24], x[:, 24:36])
+    return feet, rel, np.nan_to_num(force[..., 2], nan=0.0)
+
+
+def slide_speed(feet: np.ndarray, rel: np.ndarray, planted: np.ndarray) -> np.ndarray:
+    """Along-ground (body x-y) speed of each planted foot against the others' rigid motion
+    (N, 4); 0 off stance or with fewer than two planted feet."""
+    res = rigid_residual(rel, feet, planted)
+    speed = np.sqrt(res[..., 0] * res[..., 0] + res[..., 1] * res[..., 1])
+    return np.where(planted & np.isfinite(speed), speed, 0.0)
+
+
+def causal_min(z: np.ndarray, t_ns: np.ndarray, window_ns: int) -> np.ndarray:
+    """Each column's minimum over the samples in ``(t - window, t]`` (N, K): a sparse table,
+    so it is exact (the same set as :class:`CueStream`'s deques) and vectorised."""
+    n = len(z)
+    lo = np.searchsorted(t_ns, t_ns - window_ns, side="right")
+    length = np.arange(n) - lo + 1
+    table = [z]
+    while (1 << len(table)) <= length.max(initial=1):
+        prev, half = table[-1], 1 << (len(table) - 1)
+        table.append(np.minimum(prev, np.vstack([prev[half:], prev[-1:].repeat(half, 0)])))
+    level = np.floor(np.log2(length)).astype(int)
+    out = np.empty_like(z)
+    for j in np.unique(level):
+        rows = np.flatnonzero(level == j)
+        a, b = lo[rows], rows - (1 << j) + 1
+        out[rows] = np.minimum(table[j][a], table[j][b])
+    return out
+
+
+def sample_cues(geo: LegGeometry, t_ns: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Per raw sample (N, 8): two-sample slide speed (4) and load (4)."""
+    feet, rel, load = sample_state(geo, x)
+    low = feet[..., 2] - causal_min(feet[..., 2], t_ns, LOW_WINDOW_NS) < STANCE_HEIGHT_M
+    speed = slide_speed(feet, rel, low & (load > LOAD_N))
+    prev = np.vstack([np.zeros((1, 4)), speed[:-1]])
+    return np.hstack([np.minimum(speed, prev), load])
+
+
+def tick_cues(geo: LegGeometry, raw_t: np.ndarray, raw: np.ndarray, ticks: np.ndarray,
+              clock_ns: int) -> np.ndarray:
+    """The pooled cues of every tick (M, 12) in :data:`NAMES` order; 0 where no raw sample
+    falls in a tick. Only the raw samples the ticks need are read (a sample's cue depends
+    on the ``LOW_WINDOW_NS`` before it and on the previous sample), so a part of a run gets
+    the numbers the whole run would."""
+    if not len(ticks):
+        return np.zeros((0, 12))
+    first = max(int(np.searchsorted(raw_t, ticks[0] - clock_ns - LOW_WINDOW_NS,
+                                    side="right")) - 2, 0)
+    last = int(np.searchsorted(raw_t, ticks[-1], side="right"))
+    raw_t, raw = np.asarray(raw_t[first:last]), np.asarray(raw[first:last], float)
+    cues = sample_cues(geo, raw_t, raw)
+    lo = np.searchsorted(raw_t, ticks - clock_ns, side="right")
+    hi = np.searchsorted(raw_t, ticks, side="right")
+    out = np.zeros((len(ticks), 12))
+    for k in np.flatnonzero(hi > lo):           # a tick holds a handful of samples
+        part = cues[lo[k]:hi[k]]
+        out[k] = pool(part)
+    return out
+
+
+def pool(part: np.ndarray) -> np.ndarray:
+    """(n, 8) samples of one tick -> (12,): slide max, slide mean, load max."""
+    return np.concatenate([part[:, :4].max(axis=0), part[:, :4].sum(axis=0) / len(part),
+                           part[:, 4:].max(axis=0)])
+
+
+class CueStream:
+    """:func:`tick_cues` one raw sample at a time (the predictor's path)."""
+
+    def __init__(self, geo: LegGeometry, clock_ns: int) -> None:
+        self.geo, self.clock = geo, clock_ns
+        self.reset()
+
+    def reset(self) -> None:
+        self.lows: deque[tuple[int, np.ndarray]] = deque()
+        self.prev = np.zeros((1, 4))
+        self.pending: list[np.ndarray] = []
+
+    def push(self, t_ns: int, x: np.ndarray) -> None:
+        """Add one finite (36,) sample, in stamp order."""
+        feet, rel, load = sample_state(self.geo, x[None, :])
+        z = feet[..., 2]
+        while self.lows and self.lows[0][0] <= t_ns - LOW_WINDOW_NS:
+            self.lows.popleft()
+        self.lows.append((t_ns, z))
+        low = z - np.min(np.vstack([v for _, v in self.lows]), axis=0) < STANCE_HEIGHT_M
+        speed = slide_speed(feet, rel, low & (load > LOAD_N))
+        self.pending.append(np.hstack([np.minimum(speed, self.prev), load])[0])
+        self.prev = speed
+
+    def take(self) -> np.ndarray:
+        """The pooled cues of the samples pushed since the last call (a tick's), (12,)."""
+        out = pool(np.vstack(self.pending)) if self.pending else np.zeros(12)
+        self.pending = []
+        return out

@@ -1,0 +1,51 @@
+"""The slip model's stance-foot cues: causal, pooled per tick, the same one sample at a time."""
+
+import numpy as np
+from hypothesis import given, settings, strategies as st
+
+from prepare.footcue import NAMES, CueStream, causal_min, tick_cues
+
+
+def test_causal_min_is_the_minimum_over_the_past_window():
+    rng = np.random.default_rng(2)
+    t = np.cumsum(rng.integers(5, 30, 300)).astype(np.int64)
+    z = rng.normal(size=(300, 4))
+    got = causal_min(z, t, 100)
+    for k in range(300):
+        inside = (t > t[k] - 100) & (t <= t[k])
+        assert np.array_equal(got[k], z[inside].min(axis=0))
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.integers(1, 50), min_size=1, max_size=120), st.integers(1, 200))
+def test_causal_min_property(gaps, window):
+    t = np.cumsum(gaps).astype(np.int64)
+    z = np.sin(np.arange(len(t)) * 1.7)[:, None]
+    got = causal_min(z, t, window)[:, 0]
+    want = [z[(t > s - window) & (t <= s), 0].min() for s in t]
+    assert np.array_equal(got, want)
+
+
+def test_the_stream_pools_exactly_what_the_batch_pools(labelled):
+    from prepare.ingest import get_run, load_arrays
+    from prepare.robot.kinematics import LegGeometry
+    from prepare.robot.model import load_spot
+
+    s, db = labelled
+    a = load_arrays(s.data_dir, get_run(db, 1).sha256)
+    geo, clock = LegGeometry.from_model(load_spot()), s.model_clock_ns
+    raw_t, raw = np.asarray(a["raw_t_ns"])[:3000], np.asarray(a["raw_values"])[:3000]
+    ticks = np.asarray(a["model_t_ns"])
+    ticks = ticks[ticks <= raw_t[-1]]
+    batch = tick_cues(geo, raw_t, raw, ticks, clock)
+    assert batch.shape == (len(ticks), len(NAMES)) and (batch[:, :8] >= 0).all()
+    assert batch[:, :4].max() > 0.15 and batch[:, 8:].max() > 100     # slides and loads
+    stream, got, k = CueStream(geo, clock), [], 0
+    for tk in ticks:                       # every raw sample in (tk - clock, tk], then take
+        while k < len(raw_t) and raw_t[k] <= tk:
+            stream.push(int(raw_t[k]), raw[k])
+            k += 1
+        got.append(stream.take())
+    assert np.array_equal(np.array(got), batch)
+    part = tick_cues(geo, raw_t, raw, ticks[400:], clock)     # a part: the same numbers
+    assert np.array_equal(part, batch[400:])
