@@ -178,11 +178,14 @@ def configurations(look: int) -> list[tuple[str, str, dict]]:
     fam = {"foot_cues": True, "kinematic": fast.kinematic}
     return [
         ("fast (default)", "fast", {}),
-        ("rf + SVMSMOTE, foot cues", "fast", {"variant": fam | {"model": "rf_smote"}}),
-        ("rf + class weights, foot cues", "fast", {"variant": fam | {"model": "rf_weighted"}}),
+        ("rf + SVMSMOTE, foot cues", "fast", {"variant": fam | {"model": "rf_smote",
+                                                                 "grid": fast.grid}}),
+        ("rf + class weights, foot cues", "fast", {"variant": fam | {"model": "rf_weighted",
+                                                                      "grid": fast.grid}}),
         ("hist. gradient boosting, foot cues", "fast",
          {"variant": fam | {"model": "hgb", "ablate": False}, "grid": HGB_POINT}),
-        ("fast without foot cues", "fast", {"variant": {"foot_cues": False}}),
+        ("fast without foot cues", "fast", {"variant": {"foot_cues": False, "model": "rf_smote",
+                                                         "grid": fast.grid}}),
         ("paper, 1 grid point", "paper", {"grid": PAPER_POINT, "ablate": False,
                                           "max_rows": fast.max_rows}),
     ]
@@ -191,6 +194,8 @@ def configurations(look: int) -> list[tuple[str, str, dict]]:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="look-ahead 0 only")
+    ap.add_argument("--only", type=lambda v: [int(x) for x in v.split(",")], default=None,
+                    help="comma-separated indices of the configurations to run (default all)")
     args = ap.parse_args()
     from prepare.db import connect
     from prepare.settings import Settings
@@ -213,7 +218,9 @@ def main() -> None:
           f"{'sP':>5s} {'sR':>5s} {'sF':>5s} {'eP':>5s} {'eR':>5s} {'eF':>5s} {'FA/min':>6s} "
           f"{'lead':>6s}  recall by friction")
     for look in (0,) if args.quick else (0, 720):
-        for name, preset, kw in configurations(look):
+        for k, (name, preset, kw) in enumerate(configurations(look)):
+            if args.only is not None and k not in args.only:
+                continue
             t0 = time.perf_counter()
             r = train_model(db, settings, preset=preset, lookahead_ms=look, run_ids=train_ids,
                             **kw)

@@ -129,7 +129,8 @@ def model_template(labelled_template: Path, tmp_path_factory) -> Path:
     s = Settings(data_dir=root)
     database = connect(s, migrate=True)
     result = train_model(database, s, preset="fast",
-                         grid={"forest__n_estimators": [60], "forest__max_depth": [12]})
+                         grid={"hgb__max_iter": [100], "hgb__learning_rate": [0.1],
+                               "hgb__max_leaf_nodes": [31]})
     models.register(database, s, result, history_ms=3600, lookahead_ms=0)
     database.close()
     return root

@@ -66,3 +66,11 @@ def test_counts_are_consistent(slip, alarm):
     exact = event_metrics(np.ones(n, int), np.arange(n), y, y.astype(float), threshold=0.5,
                           clock_ns=CLOCK)
     assert exact["recall"] == (1.0 if m["events"] else 0.0) and exact["false_alarms"] == 0
+
+
+def test_a_long_alarm_counts_once_per_second():
+    run, tick, y, p = timeline(1000, slips=[(100, 102), (600, 603)], alarms=[(0, 1000)])
+    m = event_metrics(run, tick, y, p, threshold=0.5, clock_ns=CLOCK)   # 60 s of alarm
+    per_s = 1_000_000_000 // CLOCK                                       # 16 ticks
+    assert m["alarms"] == -(-1000 // per_s) and m["recall"] == 1.0
+    assert m["precision"] == 2 / m["alarms"] and m["alarm_time_share"] == 1.0

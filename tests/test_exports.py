@@ -39,12 +39,12 @@ def test_public_names():
     assert predict.__all__ == ["MAX_GAP_NS", "ModeChange", "Prediction", "PredictorError",
                                "SafeMode", "SlipPredictor"]
     assert sorted(train.__all__) == sorted([
-        "PRESETS", "SPLITS", "THRESHOLD", "LabelledData", "Preset", "TimeDelayEmbedding",
-        "TrainResult", "build", "deployable", "feature_spec", "folds", "get_preset",
-        "label_snapshot", "make_pipeline", "metrics", "model_sequence", "tick_labels",
-        "train_model"])
+        "MODELS", "PRESETS", "SPLITS", "THRESHOLD", "EvalTicks", "LabelledData", "Preset",
+        "TimeDelayEmbedding", "TrainResult", "build", "deployable", "event_metrics",
+        "feature_spec", "folds", "get_preset", "label_snapshot", "make_pipeline", "metrics",
+        "model_sequence", "run_channels", "tick_labels", "train_model"])
     assert sorted(models.__all__) == sorted([
-        "FILES", "active_model", "code_version", "export", "get_model", "list_models",
+        "FILES", "active_model", "candidate_why", "code_version", "export", "get_model", "list_models",
         "load_model", "model_dir", "p_slip_trace", "promote", "rank_items", "register",
         "rollback", "sha256"])
     for module in (prepare, prepare.ingest, prepare.robot, prepare.detect, prepare.review,

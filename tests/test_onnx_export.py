@@ -115,3 +115,33 @@ def test_each_splits_busier_child_is_the_one_laid_out_next(forest):
         assert (busy[a["nodes_falsenodeids"][here]] >= busy[a["nodes_truenodeids"][here]]).all()
         mirrored += (a["nodes_featureids"][here] >= 8).sum()
     assert mirrored > 0
+
+
+def test_boosting_onnx_equals_scikit_learn_on_its_thresholds(monkeypatch):
+    from sklearn.ensemble import HistGradientBoostingClassifier
+
+    X, y = _data()
+    hgb = Pipeline([("hgb", HistGradientBoostingClassifier(max_iter=40, random_state=0))])
+    hgb.fit(X.astype(np.float64), y)
+    onx = to_onnx(hgb, 8)
+    [tree] = hgb[-1]._predictors[0]
+    branch = tree.nodes[~tree.nodes["is_leaf"].astype(bool)]
+    rng = np.random.default_rng(3)
+    rows = np.tile(X.mean(axis=0), (3000, 1))
+    thr = np.concatenate([p[0].nodes["num_threshold"][~p[0].nodes["is_leaf"].astype(bool)]
+                          for p in hgb[-1]._predictors])
+    feat = np.concatenate([p[0].nodes["feature_idx"][~p[0].nodes["is_leaf"].astype(bool)]
+                           for p in hgb[-1]._predictors])
+    for r in rows:                         # each feature on a threshold's float32 neighbours
+        k = rng.choice(len(thr), 8)
+        v = np.float32(thr[k])
+        r[feat[k]] = np.where(rng.random(8) < 0.5, v, np.nextafter(v, np.float32(-np.inf)))
+    assert len(branch) and len(np.unique(rows)) > 500
+    want = hgb.predict_proba(rows.astype(np.float64))[:, 1]
+    sess = ort.InferenceSession(onx, providers=["CPUExecutionProvider"])
+    assert [o.name for o in sess.get_outputs()] == ["label", "probabilities"]
+    assert np.abs(sess.run(None, {"features": rows})[1][:, 1] - want).max() < 1e-5
+    # rounding the thresholds to the nearest float32 instead flips some of these rows
+    monkeypatch.setattr(_onnx, "round_down", np.float32)
+    near = ort.InferenceSession(to_onnx(hgb, 8), providers=["CPUExecutionProvider"])
+    assert (np.abs(near.run(None, {"features": rows})[1][:, 1] - want) > 1e-3).any()

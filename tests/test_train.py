@@ -11,7 +11,7 @@ from prepare.errors import Conflict
 from prepare.train import PRESETS, make_pipeline, train_model
 from prepare.train._cv import fit_and_score
 
-SMALL = {"forest__n_estimators": [40], "forest__max_depth": [10]}
+SMALL = {"hgb__max_iter": [60], "hgb__learning_rate": [0.1], "hgb__max_leaf_nodes": [31]}
 
 
 @pytest.fixture(scope="module")
@@ -46,10 +46,12 @@ def test_the_fast_preset_learns_slips_and_reports_both_splits(trained):
     assert m["selected_on"] == "grouped" and "ice hall" in m["per_site"]
     assert result.data["positive"] > 100 and result.data["label_snapshot"]
     imp = m["importance"]
-    assert len(imp["channels"]) == 40 and len(imp["values"][0]) == len(imp["lags"])
-    assert m["ablation"]["kept"] < m["ablation"]["of"]
-    assert len(result.spec.columns) == (m["ablation"]["kept"] if m["ablation"]["used"]
-                                        else m["ablation"]["of"])
+    assert len(imp["channels"]) == 36 + 4 + 12 and len(imp["values"][0]) == len(imp["lags"])
+    assert "fl_foot.slide_max" in imp["channels"]                # the pooled foot cues
+    gains = [v for row in imp["values"] for v in row if v is not None]
+    assert abs(sum(gains) - 1) < 1e-4 and max(gains) > 3 / len(gains)   # boosting's split gains
+    assert type(result.model[-1]).__name__ == "HistGradientBoostingClassifier"
+    assert "ablation" not in m and len(result.spec.columns) == 52 * len(imp["lags"])
     ev = m["events"]                                     # judged per event, at a chosen threshold
     assert ev["events"] > 5 and ev["minutes"] > 0.5 and 0 < ev["threshold"] < 1
     assert m["threshold"] == ev["threshold"] == max(ev["curve"], key=lambda c: (c["f"], c["threshold"]))["threshold"]
@@ -71,8 +73,8 @@ def test_oversampling_never_reaches_a_test_fold(trained):
     y = (rng.random(300) < 0.1).astype(int)
     X[y == 1] += 1.5
     train, test = np.arange(0, 200), np.arange(200, 300)
-    out = fit_and_score(make_pipeline(), SMALL | {"forest__n_estimators": 10,
-                                                  "forest__max_depth": 3}, X, y, train, test)
+    out = fit_and_score(make_pipeline(), {"forest__n_estimators": 10, "forest__max_depth": 3},
+                        X, y, train, test)
     assert out["synthetic"] > 0 and len(out["p"]) == len(test)
     with pytest.raises(AssertionError, match="both the training and test"):
         fit_and_score(make_pipeline(), {}, X, y, np.arange(0, 250), test)

@@ -9,7 +9,7 @@ from prepare import jobs
 from prepare._training_jobs import maybe_retrain, train_params
 from prepare.errors import BadRequest
 
-SMALL = {"forest__n_estimators": [30], "forest__max_depth": [8]}
+SMALL = {"hgb__max_iter": [60], "hgb__learning_rate": [0.1], "hgb__max_leaf_nodes": [31]}
 
 
 def _wait(db, job_id, timeout=300):
@@ -91,6 +91,8 @@ def test_cli_train_waits_and_prints_json(labelled, monkeypatch, capsys):
     assert lines[0].startswith("job 1: 0%") and len(lines) >= 5 and lines[-1].endswith(" s)")
     assert out["model_id"] == "m0001"
     assert 0 <= out["metrics"]["grouped"]["f"] <= 1
+    ev = out["metrics"]["events"]                  # per event, per fold and per site
+    assert 0 <= ev["f"] <= 1 and len(ev["per_fold"]) == 5 and "ice hall" in ev["per_site"]
     assert cli.main(["models", "list", "--json"]) == 0
     listed = json.loads(capsys.readouterr().out)
     assert listed[0]["lookahead_ms"] == 120 and listed[0]["active"]

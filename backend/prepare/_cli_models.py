@@ -143,10 +143,14 @@ def train(args: argparse.Namespace, settings: Settings) -> int:
     if args.json:
         print(json.dumps({"model_id": out["model_id"], "metrics": out["metrics"]}))
     else:
-        g, s = out["metrics"]["grouped"], out["metrics"]["stratified"]
-        print(f"model {out['model_id']}{' (active)' if out['active'] else ''}: grouped CV "
-              f"P {g['precision']:.2f} R {g['recall']:.2f} F {g['f']:.2f}; stratified CV F "
-              f"{s['f']:.2f}; {out['seconds']:.0f} s")
+        g, s, e = (out["metrics"][k] for k in ("grouped", "stratified", "events"))
+        print(f"model {out['model_id']}{' (active)' if out['active'] else ''}: slip events "
+              f"(grouped out-of-fold) P {e['precision']:.2f} R {e['recall']:.2f} F {e['f']:.2f} "
+              f"at threshold {e['threshold']:g}, {e['false_alarms_per_min']:.2f} false alarms "
+              f"per min; per sample: grouped CV F {g['f']:.2f}, stratified CV F {s['f']:.2f}; "
+              f"{out['seconds']:.0f} s")
+        if out.get("candidate_why"):
+            print(f"  not made active: {out['candidate_why']}")
     return 0
 
 

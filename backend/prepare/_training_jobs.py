@@ -49,7 +49,9 @@ def run_train(ctx) -> dict[str, Any]:
     return {"model_id": model["version"], "active": model["active"], "label_mark": mark,
             "items_ranked": ranked, "seconds": model["train_seconds"],
             "metrics": {s: {k: result.metrics[s][k]["mean"] for k in ("precision", "recall", "f")}
-                        for s in ("stratified", "grouped")}}
+                        for s in ("stratified", "grouped")}
+            | {"events": {k: v for k, v in result.metrics["events"].items() if k != "curve"}},
+            "candidate_why": model["candidate_why"]}
 
 
 def run_sweep(ctx) -> dict[str, Any]:

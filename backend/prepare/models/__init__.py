@@ -29,8 +29,8 @@ from prepare.settings import REPO_ROOT, Settings
 if TYPE_CHECKING:
     from prepare.ingest import Run
 
-__all__ = ["FILES", "active_model", "code_version", "export", "get_model", "list_models",
-           "load_model", "model_dir", "p_slip_trace", "promote", "rank_items", "register",
+__all__ = ["FILES", "active_model", "candidate_why", "code_version", "export", "get_model",
+           "list_models", "load_model", "model_dir", "p_slip_trace", "promote", "rank_items", "register",
            "rollback", "sha256"]
 
 _JSON = ("params", "metrics", "spec", "runs", "files")

@@ -21,6 +21,9 @@ touches fewer cache lines, which is what a prediction costs when the forest is c
 
 from __future__ import annotations
 
+import contextlib
+import threading
+
 import numpy as np
 
 ONNX_INPUT = "features"
@@ -74,6 +77,10 @@ def to_onnx(model, n_features: int) -> bytes:
     from sklearn.preprocessing import StandardScaler
 
     steps = [est for _, est in model.steps] if hasattr(model, "steps") else [model]
+    if type(steps[-1]).__name__ == "HistGradientBoostingClassifier":
+        if len(steps) != 1:
+            raise ValueError("expected histogram gradient boosting alone (it needs no scaler)")
+        return _boosting(steps[0], n_features)
     forest, scaler = steps[-1], steps[0] if len(steps) == 2 else None
     if len(steps) > 2 or (scaler is not None and not isinstance(scaler, StandardScaler)):
         raise ValueError(f"expected a forest or StandardScaler -> forest, got "
@@ -165,3 +172,60 @@ def _feed_negated(graph) -> None:
     nodes = head + list(graph.node)
     del graph.node[:]
     graph.node.extend(nodes)
+
+
+def _boosting(model, n_features: int) -> bytes:
+    """Histogram gradient boosting as ONNX. It splits on ``float64(x) <= threshold`` with a
+    float64 threshold (a midpoint between two training values, which float32 rounding can
+    put on either side of the upper one); the largest float32 at or below the threshold
+    gives the very same answer for every float32 ``x``."""
+    from skl2onnx import to_onnx as convert
+    from skl2onnx.common.data_types import FloatTensorType
+
+    with _int_missing_flags():
+        onx = convert(model, initial_types=[(ONNX_INPUT, FloatTensorType([None, n_features]))],
+                      options={id(model): {"zipmap": False}},
+                      target_opset={"": 17, "ai.onnx.ml": 3})
+    [node] = [n for n in onx.graph.node if n.op_type == "TreeEnsembleClassifier"]
+    attrs = {a.name: a for a in node.attribute}
+    trees, ids = attrs["nodes_treeids"].ints, attrs["nodes_nodeids"].ints
+    modes = attrs["nodes_modes"].strings
+    values = np.array(attrs["nodes_values"].floats, np.float32)
+    for k, mode in enumerate(modes):
+        if mode == b"BRANCH_LEQ":
+            [tree] = model._predictors[trees[k]]
+            values[k] = round_down(tree.nodes[ids[k]]["num_threshold"])
+        elif mode != b"LEAF":
+            raise ValueError(f"unexpected split mode {mode!r} from skl2onnx")
+    del attrs["nodes_values"].floats[:]
+    attrs["nodes_values"].floats.extend(values.tolist())
+    return onx.SerializeToString()
+
+
+_PATCH = threading.Lock()
+
+
+@contextlib.contextmanager
+def _int_missing_flags():
+    """skl2onnx 1.20 gives boosting's leaves a Python ``False`` missing-value flag, which
+    protobuf's int list refuses ("Expected an int, got a boolean"); pass it as an int."""
+    import skl2onnx.common.tree_ensemble as te
+
+    with _PATCH:
+        original = te.add_node
+
+        def add_node(*args, nodes_missing_value_tracks_true=0, **kwargs):
+            return original(*args, nodes_missing_value_tracks_true=int(
+                nodes_missing_value_tracks_true), **kwargs)
+
+        te.add_node = add_node
+        try:
+            yield
+        finally:
+            te.add_node = original
+
+
+def round_down(t: float) -> np.float32:
+    """The largest float32 at or below the float64 ``t``."""
+    v = np.float32(t)
+    return np.nextafter(v, np.float32(-np.inf)) if np.float64(v) > t else v

@@ -26,10 +26,10 @@ from prepare.train._dataset import EvalTicks, LabelledData, build, label_snapsho
 from prepare.train._model import MODELS, PRESETS, Preset, TimeDelayEmbedding, ablation_mask, \
     deployable, feature_spec, final_step, get_preset, importance_matrix, make_pipeline
 
-__all__ = ["PRESETS", "SPLITS", "THRESHOLD", "EvalTicks", "LabelledData", "Preset", "TimeDelayEmbedding",
-           "TrainResult", "build", "deployable", "feature_spec", "folds", "get_preset",
-           "label_snapshot", "make_pipeline", "metrics", "model_sequence", "run_channels", "tick_labels",
-           "event_metrics", "train_model"]
+__all__ = ["MODELS", "PRESETS", "SPLITS", "THRESHOLD", "EvalTicks", "LabelledData", "Preset",
+           "TimeDelayEmbedding", "TrainResult", "build", "deployable", "event_metrics",
+           "feature_spec", "folds", "get_preset", "label_snapshot", "make_pipeline", "metrics",
+           "model_sequence", "run_channels", "tick_labels", "train_model"]
 
 
 @dataclasses.dataclass
@@ -113,9 +113,9 @@ def _fit_all(pre: Preset, spec: FeatureSpec, data: LabelledData, grid: dict, *, 
                                       keep=sel == "grouped")
     other = "grouped" if sel == "stratified" else "stratified"
     tasks = [(k, pipe, params, tr, te) for k, (tr, te) in enumerate(split[other])]
-    res_other = run_tasks(tasks, X, y, n_jobs=n_jobs, label=lambda k: f"{other} split: fold "
-                          f"{k + 1} of {len(tasks)}", progress=lambda f, s: report(0.6 + 0.15 * f, s),
-                          keep=other == "grouped")
+    res_other = run_tasks(tasks, X, y, n_jobs=n_jobs, keep=other == "grouped",
+                          label=lambda k: f"{other} split: fold {k + 1} of {len(tasks)}",
+                          progress=lambda f, s: report(0.6 + 0.15 * f, s))
     results = {sel: best, other: res_other}
     report(0.75, "fitting the model on all rows")
     full = _fit(pipe, params, X, y, n_jobs)
@@ -196,16 +196,17 @@ def _fit(pipe, params, X, y, n_jobs):
 
 
 def _importances(model, X, y, seed: int) -> np.ndarray:
-    """Mean decrease in impurity for a forest; for boosting (which has none) the permutation
-    importance of each column on a sample of the training rows, three repeats."""
+    """Mean decrease in impurity for a forest; for boosting (which has none) each column's
+    share of the split gain over all trees, as LightGBM reports it (permutation importance
+    took minutes on 500 columns here; the gains are in the fitted trees already)."""
     final = final_step(model)[1]
     if hasattr(final, "feature_importances_"):
         return final.feature_importances_
-    from sklearn.inspection import permutation_importance
-    rows = np.random.default_rng(seed).permutation(len(y))[:2000]
-    res = permutation_importance(model, X[rows], y[rows], scoring="average_precision",
-                                 n_repeats=3, random_state=seed, n_jobs=1)
-    return np.clip(res.importances_mean, 0, None)
+    gain = np.zeros(X.shape[1])
+    for (tree,) in final._predictors:
+        split = tree.nodes[~tree.nodes["is_leaf"].astype(bool)]
+        np.add.at(gain, split["feature_idx"], split["gain"])
+    return gain / gain.sum() if gain.sum() > 0 else gain
 
 
 def _groups(data: LabelledData, split: str, n_splits: int) -> np.ndarray:

@@ -1,8 +1,8 @@
 """The labelled data set: per model-clock tick, y from the confirmed labels.
 
-y = 1 at the ticks whose period overlaps a confirmed slip's onset-offset; y = 0 inside items confirmed as no slip
-(or the rest of a slip item), in audited normal windows and wherever the detector saw
-nothing; ticks of unreviewed, unsure or disputed items are left out. The row of tick t
+y = 1 at the ticks whose period overlaps a confirmed slip's onset-offset; y = 0 inside items
+confirmed as no slip (or the rest of a slip item), in audited normal windows and wherever the
+detector saw nothing; ticks of unreviewed, unsure or disputed items are left out. The row of tick t
 predicts y at t + lookahead from the history ending at t.
 
 For event metrics (:mod:`prepare.train._events`) the data also holds *evaluation ticks*:
@@ -201,7 +201,8 @@ def build(db: sqlite_utils.Database, settings: Settings, spec: FeatureSpec, *,
     good = ~np.isnan(X).any(axis=1)
     sites = {run.id: run.site or "" for run, *_ in per_run}
     counts = {"rows": int(good.sum()), "positive": int(y[good].sum()),
-              "usable_ticks": usable, "eval_ticks": int(ev.usable.sum()), "near_keep_rate": round(rates[0], 4),
+              "usable_ticks": usable, "eval_ticks": int(ev.usable.sum()),
+              "near_keep_rate": round(rates[0], 4),
               "far_keep_rate": round(rates[1], 4), "positive_keep_rate": round(rates[2], 4)}
     return LabelledData(X[good], y[good].astype(np.int8), w[good], r[good], b[good], t[good],
                         sites, label_snapshot(db), counts, ev)

@@ -14,6 +14,12 @@ p at or above the threshold. An event is caught when an alarm overlaps it or the
 ``lookahead`` ticks before it; an alarm that overlaps no event (with its look-ahead) is
 false. Recall is caught events / events, precision alarms that catch an event / alarms.
 A caught event's lead is its onset minus its first alarm tick (positive: warned early).
+
+One refinement of those definitions: an alarm longer than ``ALARM_MAX_NS`` (1 s) counts as
+one alarm per second begun. Without it a threshold low enough to keep p_slip above it for
+minutes makes one alarm that "catches" every slip with precision 1 (a first benchmark picked
+a threshold of 0.02 that way); a slip lasts tens of milliseconds, and the review window is
+1 s. The share of walking time in alarm is reported too.
 """
 
 from __future__ import annotations
@@ -23,6 +29,7 @@ from typing import Any
 import numpy as np
 
 THRESHOLDS = np.round(np.arange(0.02, 0.99, 0.02), 2)     # the candidates a model's tau picks from
+ALARM_MAX_NS = 1_000_000_000
 LEAD_BINS_MS = (-1000, -500, -250, -120, 0, 120, 250, 500, 1000, 2000)
 
 
@@ -38,6 +45,16 @@ def segments(run: np.ndarray, tick: np.ndarray, mask: np.ndarray) -> np.ndarray:
     starts = np.flatnonzero(new)
     ends = np.append(starts[1:], len(idx)) - 1
     return np.column_stack([r[starts], t[starts], t[ends] + 1]).astype(np.int64)
+
+
+def split_long(seg: np.ndarray, max_ticks: int) -> np.ndarray:
+    """Segments longer than ``max_ticks`` cut into consecutive pieces of at most that."""
+    if not len(seg) or (seg[:, 2] - seg[:, 1] <= max_ticks).all():
+        return seg
+    out = []
+    for r, a, b in seg.tolist():
+        out.extend([r, s, min(s + max_ticks, b)] for s in range(a, b, max_ticks))
+    return np.asarray(out, np.int64)
 
 
 def _match(events: np.ndarray, alarms: np.ndarray, lookahead: int
@@ -66,7 +83,8 @@ def event_metrics(run: np.ndarray, tick: np.ndarray, y: np.ndarray, p: np.ndarra
     """Event precision, recall and F, lead times and false alarms per minute of walking
     (a minute of usable ticks). Rows with NaN p are no alarm."""
     events = segments(run, tick, y == 1)
-    alarms = segments(run, tick, np.nan_to_num(p, nan=-1.0) >= threshold)
+    high = np.nan_to_num(p, nan=-1.0) >= threshold
+    alarms = split_long(segments(run, tick, high), max(1, ALARM_MAX_NS // clock_ns))
     caught, first, useful = _match(events, alarms, lookahead)
     n_ev, n_al = len(events), len(alarms)
     rec = float(caught.mean()) if n_ev else 0.0
@@ -82,6 +100,7 @@ def event_metrics(run: np.ndarray, tick: np.ndarray, y: np.ndarray, p: np.ndarra
             "false_alarms_per_min": false / minutes if minutes else 0.0,
             "median_lead_ms": float(np.median(lead)) if len(lead) else None,
             "lead_ms_histogram": {"edges_ms": list(LEAD_BINS_MS), "counts": hist.tolist()},
+            "alarm_time_share": float(high.mean()) if len(high) else 0.0,
             "minutes": round(minutes, 3)}
 
 

@@ -47,14 +47,15 @@ PRESETS = {
                               "forest__max_depth": [5, 10, 15, 20, 25]},
                     select_on="stratified", lag_count=None, kinematic=False, max_rows=20_000),
     # Interactive retraining: log-spaced lags (dense near now, where the paper found the
-    # importance), the feet's departure speed from forward kinematics, a 2-point grid
-    # picked on the leakage-free grouped split.
-    # SVMSMOTE's SVM only has to find the border between the classes: it is fitted on every
-    # slip row and a sample of the others (SubsampledSVC), which takes its cost from
-    # quadratic in the rows to constant.
-    "fast": Preset("fast", {"forest__n_estimators": [150], "forest__max_depth": [12, 20]},
+    # importance) of the 36 signals, each foot's departure speed from forward kinematics and
+    # the pooled stance-foot cues; histogram gradient boosting, one grid point, grouped
+    # selection. bench/train.py chose the family: of the paper's forest with SVMSMOTE, the
+    # same forest with class weights and boosting, on the same rows and folds, boosting had
+    # the best grouped out-of-fold event F (0.61 against 0.54 and 0.56).
+    "fast": Preset("fast", {"hgb__max_iter": [300], "hgb__learning_rate": [0.05],
+                            "hgb__max_leaf_nodes": [31]},
                    select_on="grouped", lag_count=12, kinematic=True, max_rows=6_000,
-                   svm_rows=2_500, foot_cues=True),
+                   foot_cues=True, model="hgb", ablate=False),
 }
 
 
@@ -128,16 +129,19 @@ def make_pipeline(*, seed: int = 0, n_jobs: int = 1, svm_rows: int | None = None
                   model: str = "rf_smote") -> Pipeline:
     """The estimator of a model family: ``rf_smote`` (the paper's: scale -> SVMSMOTE ->
     forest), ``rf_weighted`` (the forest with balanced class weights instead of synthetic
-    rows) or ``hgb`` (histogram gradient boosting, class-weighted)."""
+    rows) or ``hgb`` (histogram gradient boosting)."""
     if model == "rf_weighted":
         return Pipeline([("scale", StandardScaler()), ("forest", RandomForestClassifier(
             criterion="gini", n_jobs=n_jobs, random_state=seed, min_samples_leaf=2,
             class_weight="balanced_subsample"))])
     if model == "hgb":
         from sklearn.ensemble import HistGradientBoostingClassifier
-        # the scaler changes nothing for trees; it keeps every family scale -> model
-        return Pipeline([("scale", StandardScaler()), ("hgb", HistGradientBoostingClassifier(
-            class_weight="balanced", early_stopping=False, random_state=seed))])
+        # no scaler: boosting bins each feature by its quantiles, and nothing measures
+        # distances. No class weights: with sample weights scikit-learn 1.9 bins by weighted
+        # percentiles, which took over 15 min per fit on 6,000 x 500 rows here; the tuned
+        # threshold, not the weights, sets the balance of alarms and misses
+        return Pipeline([("hgb", HistGradientBoostingClassifier(
+            early_stopping=False, random_state=seed))])
     if model != "rf_smote":
         raise ValueError(f"model family {model!r}; expected one of {MODELS}")
     # SVM and nearest neighbours measure distances, so the oversampler needs scaled inputs
@@ -158,9 +162,10 @@ def final_step(pipe) -> tuple[str, Any]:
 
 
 def deployable(pipe: Pipeline):
-    """The fitted pipeline without its oversampler (it only acts in ``fit``): scale -> model."""
+    """The fitted pipeline without its oversampler (it only acts in ``fit``): scale -> forest,
+    or the boosting model alone."""
     from sklearn.pipeline import Pipeline as SkPipeline
-    return SkPipeline([("scale", pipe.named_steps["scale"]), final_step(pipe)])
+    return SkPipeline([step for step in pipe.steps if step[0] != "oversample"])
 
 
 def params_of(pipe: Pipeline) -> dict[str, Any]:
