@@ -117,8 +117,11 @@ def model_folder(d: Path, minutes: int) -> tuple[Path, object]:
     run = ingest_file(db, s, log.mcap).run
     detect_and_queue(db, s, run.id)
     label_from_truth(db, run.id, log.truth)
+    # the forest family (the paper's, and the fast preset's before issue 17): the tree-layout
+    # figures below are about forests; the boosting default is not measured here yet
     r = train_model(db, s, preset="fast", grid={"forest__n_estimators": [200],
-                                                "forest__max_depth": [24]})
+                                                "forest__max_depth": [24]},
+                    variant={"model": "rf_smote", "ablate": True})
     models.register(db, s, r, history_ms=3600, lookahead_ms=0)
     OUT.mkdir(parents=True, exist_ok=True)
     models.export(db, s, "active", "onnx", OUT / "model")

@@ -66,29 +66,44 @@ def test_the_predictor_computes_the_training_features_and_probabilities(exported
 
 
 def test_a_model_exported_with_a_double_input_still_predicts_the_same(exported, tmp_path):
-    # before the scaler was folded into the thresholds, model.onnx took float64 rows and
-    # scaled them itself; robots may still carry such a file
+    # before the scaler was folded into the thresholds, model.onnx was a forest that took
+    # float64 rows and scaled them itself; robots may still carry such a file. A forest of
+    # the active model's width, exported both ways, with the same card
     import shutil
 
-    from skl2onnx import to_onnx
+    from skl2onnx import to_onnx as skl_to_onnx
     from skl2onnx.common.data_types import DoubleTensorType
+    from sklearn.ensemble import RandomForestClassifier
+    from sklearn.pipeline import Pipeline
+    from sklearn.preprocessing import StandardScaler
+
+    from prepare.models._onnx import to_onnx
 
     s, db, folder = exported
-    est, spec = models.load_model(s, models.get_model(db, "active"))
-    old = tmp_path / "old"
-    shutil.copytree(folder, old)
-    onx = to_onnx(est, initial_types=[("features", DoubleTensorType([None, len(spec.columns)]))],
-                  options={id(est.steps[-1][1]): {"zipmap": False}})
-    (old / "model.onnx").write_bytes(onx.SerializeToString())
-    new, before = SlipPredictor.load(folder), SlipPredictor.load(old)
-    assert before.session.get_inputs()[0].type == "tensor(double)"
+    _, spec = models.load_model(s, models.get_model(db, "active"))
+    n = len(spec.columns)
     a = load_arrays(s.data_dir, get_run(db, 1).sha256)
+    from prepare.train import run_channels
+    rows = embed(spec, run_channels(spec, a)[2])
+    rows = rows[~np.isnan(rows).any(axis=1)][::5]
+    y = (rows[:, 36 * 0] > np.median(rows[:, 0])).astype(int)        # any split will do
+    forest = Pipeline([("scale", StandardScaler()), ("forest", RandomForestClassifier(
+        n_estimators=20, max_depth=8, random_state=0))]).fit(rows.astype(np.float64), y)
+    new, old = tmp_path / "new", tmp_path / "old"
+    for path in (new, old):
+        shutil.copytree(folder, path)
+    (new / "model.onnx").write_bytes(to_onnx(forest, n))
+    onx = skl_to_onnx(forest, initial_types=[("features", DoubleTensorType([None, n]))],
+                      options={id(forest.steps[-1][1]): {"zipmap": False}})
+    (old / "model.onnx").write_bytes(onx.SerializeToString())
+    now, before = SlipPredictor.load(new), SlipPredictor.load(old)
+    assert before.session.get_inputs()[0].type == "tensor(double)"
     t, x = np.asarray(a["raw_t_ns"]), np.asarray(a["raw_values"])
-    p = [(new.push(int(t[k]), x[k]).p_slip, before.push(int(t[k]), x[k]).p_slip)
+    p = [(now.push(int(t[k]), x[k]).p_slip, before.push(int(t[k]), x[k]).p_slip)
          for k in range(900)]
     ready = [(a, b) for a, b in p if a is not None]
     assert len(ready) > 500 and all(b is not None for _, b in ready)
-    assert max(abs(a - b) for a, b in ready) < 1e-5
+    assert max(abs(a - b) for a, b in ready) < 1e-5 and len({a for a, _ in ready}) > 1
 
 
 def test_bad_input_is_refused_or_not_ready(exported):

@@ -129,15 +129,16 @@ def test_a_sweep_job_stores_points_and_a_plot(labelled, client, worker):
     s, db = labelled
     job = jobs.enqueue(db, "sweep", {"kind": "lookahead", "preset": "fast", "values": [0, 240],
                                      "grid": SMALL})
-    done = _wait(db, job)
+    done = _wait(db, job, timeout=900)            # two trainings of two splits each
     assert done["status"] == "done", done
     pts = done["result"]["points"]
     assert [p["x_ms"] for p in pts] == [0, 240]
-    assert all(0 <= p["full"]["grouped"]["f"] <= 1 and p["ablated"] for p in pts)
+    # the fast preset (boosting) has no ablation step: no ablated points, no third line
+    assert all(0 <= p["full"]["grouped"]["f"] <= 1 and p["ablated"] is None for p in pts)
     exp = client.get("/api/experiments").json()["experiments"][0]
     svg = client.get(f"/api/experiments/{exp['id']}/plot.svg")
     assert svg.headers["content-type"].startswith("image/svg+xml")
-    assert svg.text.count("<polyline") == 3
+    assert svg.text.count("<polyline") == 2
     assert client.post("/api/experiments", json={"kind": "depth"}).status_code == 422
     assert client.post("/api/experiments", json={"kind": "history", "values": [-1]}
                        ).status_code == 422
