@@ -10,15 +10,17 @@ Logs (realistic sensors, cached in bench/out):
   its grouped out-of-fold predictions in training.
 
 In one run, at look-ahead 0 and 720 ms, the same rows and folds for every configuration:
-the default (fast preset), the three model families on the fast preset's features (random
-forest with SVMSMOTE, the same forest with class weights, histogram gradient boosting), the
-fast preset without the pooled foot cues, and the paper's configuration (the full 3.6 s
-embedding of the 36 signals, SVMSMOTE + forest, one grid point of its 5 x 5 grid, no
-ablation). For each: per-sample and per-event precision, recall and F on the unseen logs,
-false alarms per minute, the median lead, recall by the friction under the slipping foot,
-the out-of-fold event F training chose the threshold by, and the wall time.
+the default (the fast preset: histogram gradient boosting on its features, which include
+the pooled foot cues), the two forest families on the same features (random forest with
+SVMSMOTE; the same forest with class weights), the forest without the foot cues (the fast
+preset before issue 17) and the paper's configuration (the full 3.6 s embedding of the 36
+signals, SVMSMOTE + forest, one grid point of its 5 x 5 grid, no ablation). For each:
+per-sample and per-event precision, recall and F on the unseen logs, false alarms per
+minute, the median lead, caught events by the friction under the slipping foot, the
+out-of-fold event F training chose the threshold by, and the wall time.
 
-Run: ``.venv/bin/python bench/train.py [--quick]`` (``--quick``: look-ahead 0 only).
+Run: ``.venv/bin/python bench/train.py [--quick] [--only 0,3]`` (``--quick``: look-ahead 0
+only; ``--only``: those configurations).
 """
 
 from __future__ import annotations
@@ -41,7 +43,6 @@ TERRAINS = ("mixed", "ice", "mixed", "mud")
 HELD_OUT_TRAIN = tuple(range(7001, 7017))     # detection's held-out logs: new to any model
 UNSEEN = tuple(range(7017, 7025))
 PAPER_POINT = {"forest__n_estimators": [200], "forest__max_depth": [20]}
-HGB_POINT = {"hgb__max_iter": [300], "hgb__learning_rate": [0.05], "hgb__max_leaf_nodes": [31]}
 FRICTION_BINS = (0.0, 0.3, 0.6, 10.0)
 
 
@@ -89,32 +90,30 @@ def dataset(db, settings):
     return runs, slips, tests
 
 
-def truth_ticks(run, truth_path: Path, t: np.ndarray, clock: int) -> tuple[np.ndarray, list]:
-    """Per tick, slip or not (a tick's period overlaps a true slip, as training labels), and
-    each event's friction under its slipping foot."""
+def truth_ticks(truth_path: Path, t: np.ndarray) -> tuple[np.ndarray, dict]:
+    """Per tick, slip or not by the rule training's labels follow (a tick's period overlaps
+    a true slip: :func:`prepare.train.tick_labels`), and the truth itself."""
     from prepare.detect._windows import events
     from prepare.simulate import load_truth
+    from prepare.train import tick_labels
 
     truth = load_truth(truth_path)
-    stamp = np.asarray(truth["stamp_ns"])
-    y = np.zeros(len(t), np.int8)
-    for a, b in events(stamp, truth["slip"]):
-        lo, hi = np.searchsorted(t, [a, b + 1 + clock])
-        y[lo:hi] = 1
-    return y, truth
+    slips = [{"onset_ns": a, "offset_ns": b + 1, "start_ns": a, "end_ns": b + 1}
+             for a, b in events(np.asarray(truth["stamp_ns"]), truth["slip"])]
+    return tick_labels(t, [], slips), truth
 
 
 def evaluate(result, tests, clock: int) -> dict:
     from prepare.features import embed, history_intact
     from prepare.ingest import load_arrays
-    from prepare.train import event_metrics, run_channels
+    from prepare.train import event_metrics, metrics, run_channels
 
     spec, tau = result.spec, result.metrics["threshold"]
     runs, ticks, ys, ps, fr = [], [], [], [], []
     for run, truth_path in tests:
         a = load_arrays(DATA, run.sha256)
         t, valid, chans = run_channels(spec, a)
-        y, truth = truth_ticks(run, truth_path, t, clock)
+        y, truth = truth_ticks(truth_path, t)
         ok = history_intact(valid, spec.history)
         p = np.full(len(t), np.nan)
         rows = embed(spec, chans, np.flatnonzero(ok)).astype(np.float64)
@@ -128,11 +127,7 @@ def evaluate(result, tests, clock: int) -> dict:
         fr.append(_event_friction(truth, t[keep], y[keep]))
     run, tick, y, p = (np.concatenate(x) for x in (runs, ticks, ys, ps))
     ev = event_metrics(run, tick, y, p, threshold=tau, lookahead=spec.lookahead, clock_ns=clock)
-    hit = p >= tau
-    tp, fp, fn = int((hit & (y == 1)).sum()), int((hit & (y == 0)).sum()), int((~hit & (y == 1)).sum())
-    prec, rec = tp / max(tp + fp, 1), tp / max(tp + fn, 1)
-    return {"events": ev, "sample": {"precision": prec, "recall": rec,
-                                     "f": 2 * prec * rec / (prec + rec) if tp else 0.0},
+    return {"events": ev, "sample": metrics(y, p, threshold=tau),
             "by_friction": _recall_by_friction(run, tick, y, p, np.concatenate(fr), tau,
                                                spec.lookahead, clock)}
 
@@ -172,20 +167,21 @@ def _recall_by_friction(run, tick, y, p, fric, tau, look, clock) -> dict[str, st
 DATA = CACHE / "train-bench"
 
 
+# the forest families as the fast preset had them before issue 17: its 2-point grid, the
+# ablation step and SVMSMOTE's SVM on 2,500 rows (the default preset itself is boosting now)
+FOREST = {"grid": {"forest__n_estimators": [150], "forest__max_depth": [12, 20]},
+          "ablate": True, "svm_rows": 2_500}
+
+
 def configurations(look: int) -> list[tuple[str, str, dict]]:
     from prepare.train import PRESETS
     fast = PRESETS["fast"]
-    fam = {"foot_cues": True, "kinematic": fast.kinematic}
     return [
-        ("fast (default)", "fast", {}),
-        ("rf + SVMSMOTE, foot cues", "fast", {"variant": fam | {"model": "rf_smote",
-                                                                 "grid": fast.grid}}),
-        ("rf + class weights, foot cues", "fast", {"variant": fam | {"model": "rf_weighted",
-                                                                      "grid": fast.grid}}),
-        ("hist. gradient boosting, foot cues", "fast",
-         {"variant": fam | {"model": "hgb", "ablate": False}, "grid": HGB_POINT}),
-        ("fast without foot cues", "fast", {"variant": {"foot_cues": False, "model": "rf_smote",
-                                                         "grid": fast.grid}}),
+        ("boosting, foot cues (fast, default)", "fast", {}),
+        ("rf + SVMSMOTE, foot cues", "fast", {"variant": FOREST | {"model": "rf_smote"}}),
+        ("rf + class weights, foot cues", "fast", {"variant": FOREST | {"model": "rf_weighted"}}),
+        ("rf + SVMSMOTE, no foot cues (old fast)", "fast",
+         {"variant": FOREST | {"model": "rf_smote", "foot_cues": False}}),
         ("paper, 1 grid point", "paper", {"grid": PAPER_POINT, "ablate": False,
                                           "max_rows": fast.max_rows}),
     ]

@@ -74,3 +74,11 @@ def test_a_long_alarm_counts_once_per_second():
     per_s = 1_000_000_000 // CLOCK                                       # 16 ticks
     assert m["alarms"] == -(-1000 // per_s) and m["recall"] == 1.0
     assert m["precision"] == 2 / m["alarms"] and m["alarm_time_share"] == 1.0
+
+
+def test_ticks_without_a_prediction_are_no_walking_time():
+    run, tick, y, p = timeline(200, slips=[(50, 52)], alarms=[(150, 152)])
+    p[:100] = np.nan                                    # the history was not full yet
+    m = event_metrics(run, tick, y, p, threshold=0.5, clock_ns=CLOCK)
+    assert m["minutes"] == round(100 * CLOCK / 60e9, 3) and m["alarm_time_share"] == 2 / 100
+    assert m["events"] == 1 and m["caught"] == 0          # a slip it could not see: missed

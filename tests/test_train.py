@@ -54,7 +54,8 @@ def test_the_fast_preset_learns_slips_and_reports_both_splits(trained):
     assert "ablation" not in m and len(result.spec.columns) == 52 * len(imp["lags"])
     ev = m["events"]                                     # judged per event, at a chosen threshold
     assert ev["events"] > 5 and ev["minutes"] > 0.5 and 0 < ev["threshold"] < 1
-    assert m["threshold"] == ev["threshold"] == max(ev["curve"], key=lambda c: (c["f"], c["threshold"]))["threshold"]
+    best = max(ev["curve"], key=lambda c: (c["f"], c["threshold"]))
+    assert m["threshold"] == ev["threshold"] == best["threshold"]
     assert ev["f"] > 0.25 and ev["caught"] <= ev["events"]
     assert len(ev["per_fold"]) == 5 and sum(f["events"] for f in ev["per_fold"]) >= ev["events"]
     assert set(ev["per_site"]) == {"ice hall"} and ev["per_sample"]["f"] > 0
@@ -119,7 +120,8 @@ def test_registry_records_promotes_rolls_back_and_exports(trained, tmp_path):
     assert first["version"] == "m0001" and first["active"]
     card = json.loads((registry.model_dir(s, "m0001") / "card.json").read_text())
     assert card["spec"]["signals"][0] == "fl_hx.position"
-    assert card["threshold"] == result.metrics["threshold"] == card["metrics"]["events"]["threshold"]
+    tau = result.metrics["threshold"]
+    assert card["threshold"] == tau == card["metrics"]["events"]["threshold"]
     assert card["files"]["onnx"]["sha256"] == first["files"]["onnx"]["sha256"]
     for key in ("label_snapshot", "runs", "params", "code_version", "train_seconds"):
         assert first[key] not in (None, "", [])

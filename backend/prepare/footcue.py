@@ -14,7 +14,7 @@ robot's predictor has neither the future nor the run. So here, per raw joint sam
   the largest slide speed, the mean slide speed and the largest load, per foot. A slip of
   30 ms is a sample or two: interpolating onto the 60 ms clock would average it away.
 
-:func:`tick_cues` computes this for a run's arrays; :class:`CueStream` one sample at a time
+:func:`tick_cues` computes this for a run's arrays; :class:`CueStream` for a live stream
 for the predictor, with the same functions, so both give the same numbers.
 """
 
@@ -24,13 +24,12 @@ from collections import deque
 
 import numpy as np
 
-from prepare.robot.contact import contact_state, leg_jacobians, rigid_residual
+from prepare.robot.contact import LOAD_N, LOW_WINDOW_S, STANCE_HEIGHT_M, contact_state, \
+    leg_jacobians, rigid_residual
 from prepare.robot.joints import LEGS
 from prepare.robot.kinematics import LegGeometry
 
-LOAD_N = 40.0
-STANCE_HEIGHT_M = 0.025
-LOW_WINDOW_NS = 700_000_000          # longer than a gait cycle: the lowest height is a stance
+LOW_WINDOW_NS = int(LOW_WINDOW_S * 1e9)   # detection's window, but only the past of it
 NAMES = tuple(f"{leg}_foot.{what}" for what in ("slide_max", "slide_mean", "load_max")
               for leg in LEGS)
 
@@ -108,31 +107,48 @@ def pool(part: np.ndarray) -> np.ndarray:
 
 
 class CueStream:
-    """:func:`tick_cues` one raw sample at a time (the predictor's path)."""
+    """:func:`tick_cues` for a live stream (the predictor's path): samples are kept as they
+    come and worked on together when their tick is taken. numpy costs about as much for one
+    row as for thirty here (0.9 ms a call on this machine, almost all of it per-call
+    overhead), so once per tick instead of once per sample; only the window minimum and
+    the two-sample rule run sample by sample, in Python."""
 
     def __init__(self, geo: LegGeometry, clock_ns: int) -> None:
         self.geo, self.clock = geo, clock_ns
         self.reset()
 
     def reset(self) -> None:
-        self.lows: deque[tuple[int, np.ndarray]] = deque()
+        # per foot, the ascending minima of the window (a monotonic deque: each sample is
+        # added and dropped once, however high the joint-state rate)
+        self.lows: list[deque[tuple[int, float]]] = [deque() for _ in range(4)]
         self.prev = np.zeros((1, 4))
-        self.pending: list[np.ndarray] = []
+        self.pending: list[tuple[int, np.ndarray]] = []
+
+    def _lowest(self, t_ns: int, z: np.ndarray) -> list[float]:
+        """Each foot's lowest height over ``(t - LOW_WINDOW_NS, t]``, this sample included."""
+        out = []
+        for k, q in enumerate(self.lows):
+            v = float(z[k])
+            while q and q[-1][1] >= v:
+                q.pop()
+            q.append((t_ns, v))
+            while q[0][0] <= t_ns - LOW_WINDOW_NS:
+                q.popleft()
+            out.append(q[0][1])
+        return out
 
     def push(self, t_ns: int, x: np.ndarray) -> None:
         """Add one finite (36,) sample, in stamp order."""
-        feet, rel, load = sample_state(self.geo, x[None, :])
-        z = feet[..., 2]
-        while self.lows and self.lows[0][0] <= t_ns - LOW_WINDOW_NS:
-            self.lows.popleft()
-        self.lows.append((t_ns, z))
-        low = z - np.min(np.vstack([v for _, v in self.lows]), axis=0) < STANCE_HEIGHT_M
-        speed = slide_speed(feet, rel, low & (load > LOAD_N))
-        self.pending.append(np.hstack([np.minimum(speed, self.prev), load])[0])
-        self.prev = speed
+        self.pending.append((t_ns, x))
 
     def take(self) -> np.ndarray:
         """The pooled cues of the samples pushed since the last call (a tick's), (12,)."""
-        out = pool(np.vstack(self.pending)) if self.pending else np.zeros(12)
-        self.pending = []
-        return out
+        if not self.pending:
+            return np.zeros(12)
+        feet, rel, load = sample_state(self.geo, np.vstack([x for _, x in self.pending]))
+        z = feet[..., 2]
+        lowest = np.array([self._lowest(t, z[k]) for k, (t, _) in enumerate(self.pending)])
+        speed = slide_speed(feet, rel, (z - lowest < STANCE_HEIGHT_M) & (load > LOAD_N))
+        prev = np.vstack([self.prev, speed[:-1]])
+        self.prev, self.pending = speed[-1:], []
+        return pool(np.hstack([np.minimum(speed, prev), load]))

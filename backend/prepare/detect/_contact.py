@@ -21,12 +21,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from prepare.robot.contact import contact_state, leg_jacobians, rigid_residual
+from prepare.robot.contact import LOAD_N, LOW_WINDOW_S, STANCE_HEIGHT_M, contact_state, \
+    leg_jacobians, rigid_residual
 from prepare.robot.kinematics import LegGeometry, quat_to_matrix
-
-LOAD_N = 40.0                 # ground force along the vertical that counts as load
-STANCE_HEIGHT_M = 0.025       # a stance foot is this close to its running minimum height
-MIN_WINDOW_S = 0.7            # the running minimum's window (longer than one gait cycle)
 
 
 def running_min(x: np.ndarray, t_s: np.ndarray, window_s: float) -> np.ndarray:
@@ -41,7 +38,7 @@ def running_min(x: np.ndarray, t_s: np.ndarray, window_s: float) -> np.ndarray:
 def stance(feet_up: np.ndarray, load_up: np.ndarray, t_s: np.ndarray) -> np.ndarray:
     """(N, 4) bool: loaded and near its own lowest height. ``feet_up`` is each foot's height
     along the vertical, ``load_up`` the ground force along it (NaN: effort not logged)."""
-    low = feet_up - running_min(feet_up, t_s, MIN_WINDOW_S) < STANCE_HEIGHT_M
+    low = feet_up - running_min(feet_up, t_s, LOW_WINDOW_S) < STANCE_HEIGHT_M
     loaded = np.where(np.isnan(load_up), True, load_up > LOAD_N)
     return low & loaded
 

@@ -30,8 +30,8 @@ if TYPE_CHECKING:
     from prepare.ingest import Run
 
 __all__ = ["FILES", "active_model", "candidate_why", "code_version", "export", "get_model",
-           "list_models", "load_model", "model_dir", "p_slip_trace", "promote", "rank_items", "register",
-           "rollback", "sha256"]
+           "list_models", "load_model", "model_dir", "p_slip_trace", "promote", "rank_items",
+           "register", "rollback", "sha256"]
 
 _JSON = ("params", "metrics", "spec", "runs", "files")
 

@@ -174,19 +174,11 @@ def _judge_events(data: LabelledData, groups: np.ndarray, fold_list, results: li
         tau, why = THRESHOLD, "the paper's 0.5: no slip event among the evaluation ticks"
     pick = lambda m: event_metrics(ev.run[m], ev.tick[m], y[m], p[m], threshold=tau, **args)
     site = np.array([data.sites.get(int(r), "") for r in ev.run], dtype=object)
-    hit, t = ok & (p >= tau), ok & (ev.target == 1)
+    sample = metrics(ev.target[ok], p[ok], threshold=tau)     # unsubsampled: no weights
     return {**pick(np.ones(len(p), bool)), "chosen_by": why, "curve": curve,
             "per_fold": [pick(fold_of == k) for k in range(len(fold_list))],
             "per_site": {s or "(none)": pick(site == s) for s in sorted(set(site))},
-            "per_sample": _sample_prf(hit, t, ok)}
-
-
-def _sample_prf(hit: np.ndarray, true: np.ndarray, ok: np.ndarray) -> dict[str, float]:
-    """Per-sample precision, recall, F at the threshold on the (unsubsampled) ticks."""
-    tp, fp, fn = int((hit & true).sum()), int((hit & ~true & ok).sum()), int((~hit & true).sum())
-    prec = tp / (tp + fp) if tp + fp else 0.0
-    rec = tp / (tp + fn) if tp + fn else 0.0
-    return {"precision": prec, "recall": rec, "f": 2 * prec * rec / (prec + rec) if tp else 0.0}
+            "per_sample": {k: sample[k] for k in ("precision", "recall", "f")}}
 
 
 def _fit(pipe, params, X, y, n_jobs):

@@ -44,10 +44,12 @@ def fit_and_score(pipe, params: dict, X, y, train, test, keep: bool = False) -> 
         | ({"model": model} if keep else {})
 
 
-def metrics(y: np.ndarray, p: np.ndarray, w: np.ndarray) -> dict[str, Any]:
-    """Precision, recall, F at THRESHOLD, PR-AUC and the confusion matrix, all weighted
-    (weights undo the negative subsampling)."""
-    hit = p >= THRESHOLD
+def metrics(y: np.ndarray, p: np.ndarray, w: np.ndarray | None = None, *,
+            threshold: float = THRESHOLD) -> dict[str, Any]:
+    """Precision, recall, F at ``threshold``, PR-AUC and the confusion matrix, all weighted
+    (weights undo the negative subsampling; None: every row counts once)."""
+    w = np.ones(len(y)) if w is None else w
+    hit = p >= threshold
     tp, fp = float(w[hit & (y == 1)].sum()), float(w[hit & (y == 0)].sum())
     fn, tn = float(w[~hit & (y == 1)].sum()), float(w[~hit & (y == 0)].sum())
     prec = tp / (tp + fp) if tp + fp else 0.0

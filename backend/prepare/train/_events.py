@@ -81,7 +81,8 @@ def _match(events: np.ndarray, alarms: np.ndarray, lookahead: int
 def event_metrics(run: np.ndarray, tick: np.ndarray, y: np.ndarray, p: np.ndarray, *,
                   threshold: float, lookahead: int = 0, clock_ns: int) -> dict[str, Any]:
     """Event precision, recall and F, lead times and false alarms per minute of walking
-    (a minute of usable ticks). Rows with NaN p are no alarm."""
+    (a minute of ticks with a prediction). Rows with NaN p are no alarm and no walking time;
+    their slip ticks still make events (a slip the model could not see is missed)."""
     events = segments(run, tick, y == 1)
     high = np.nan_to_num(p, nan=-1.0) >= threshold
     alarms = split_long(segments(run, tick, high), max(1, ALARM_MAX_NS // clock_ns))
@@ -92,7 +93,8 @@ def event_metrics(run: np.ndarray, tick: np.ndarray, y: np.ndarray, p: np.ndarra
     f = 2 * prec * rec / (prec + rec) if prec + rec else 0.0
     tick_ms = clock_ns / 1e6
     lead = (events[caught, 1] - first[caught]) * tick_ms
-    minutes = len(run) * clock_ns / 60e9
+    predicted = np.isfinite(p)                # walking time: the ticks with a prediction
+    minutes = int(predicted.sum()) * clock_ns / 60e9
     false = int(n_al - useful.sum())
     hist, _ = np.histogram(lead, bins=[-np.inf, *LEAD_BINS_MS, np.inf])
     return {"threshold": float(threshold), "events": n_ev, "caught": int(caught.sum()),
@@ -100,7 +102,7 @@ def event_metrics(run: np.ndarray, tick: np.ndarray, y: np.ndarray, p: np.ndarra
             "false_alarms_per_min": false / minutes if minutes else 0.0,
             "median_lead_ms": float(np.median(lead)) if len(lead) else None,
             "lead_ms_histogram": {"edges_ms": list(LEAD_BINS_MS), "counts": hist.tolist()},
-            "alarm_time_share": float(high.mean()) if len(high) else 0.0,
+            "alarm_time_share": float(high[predicted].mean()) if predicted.any() else 0.0,
             "minutes": round(minutes, 3)}
 
 
