@@ -1,8 +1,9 @@
-# One image for both services of docker-compose.yml: the api and the worker.
+# One image for every service of docker-compose.yml: the api, the worker and (profile dask)
+# the Dask scheduler and workers.
 # Stage 1 builds the frontend's vendored libraries (npm ci from the committed lock file).
 FROM node:20-slim AS frontend
 WORKDIR /frontend
-COPY frontend/package.json frontend/package-lock.json frontend/build.mjs ./
+COPY frontend/package.json frontend/package-lock.json frontend/.npmrc frontend/build.mjs ./
 RUN npm ci --no-audit --no-fund && npm run build
 
 FROM python:3.11-slim
@@ -14,7 +15,8 @@ COPY schema schema
 COPY frontend frontend
 COPY --from=frontend /frontend/vendor frontend/vendor
 COPY examples examples
-RUN pip install --no-cache-dir -e backend
+# the dask extra: the same image runs the Dask scheduler and workers of the dask profile
+RUN pip install --no-cache-dir -e "backend[dask]"
 VOLUME /data
 EXPOSE 8000
 CMD ["prepare", "serve", "--no-worker"]

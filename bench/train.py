@@ -19,8 +19,10 @@ per-sample and per-event precision, recall and F on the unseen logs, false alarm
 minute, the median lead, caught events by the friction under the slipping foot, the
 out-of-fold event F training chose the threshold by, and the wall time.
 
-Run: ``.venv/bin/python bench/train.py [--quick] [--only 0,3]`` (``--quick``: look-ahead 0
-only; ``--only``: those configurations).
+Run: ``.venv/bin/python bench/train.py [--quick] [--only 0,3] [--dask]`` (``--quick``:
+look-ahead 0 only; ``--only``: those configurations; ``--dask``: instead, the wall time of
+one grid of the default preset (2 points, 20 min of logs) on a local Dask cluster of one
+worker process and of two, against local processes).
 """
 
 from __future__ import annotations
@@ -192,6 +194,8 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="look-ahead 0 only")
     ap.add_argument("--only", type=lambda v: [int(x) for x in v.split(",")], default=None,
                     help="comma-separated indices of the configurations to run (default all)")
+    ap.add_argument("--dask", action="store_true",
+                    help="time one grid on a Dask cluster of one worker and of two")
     args = ap.parse_args()
     from prepare.db import connect
     from prepare.settings import Settings
@@ -210,6 +214,8 @@ def main() -> None:
     print(f"training: {len(train_ids)} runs, {minutes:.0f} min (seeds {TRAIN_SEEDS[0]}-"
           f"{TRAIN_SEEDS[-1]}, {HELD_OUT_TRAIN[0]}-{HELD_OUT_TRAIN[-1]}); unseen: {len(tests)} "
           f"runs (seeds {UNSEEN[0]}-{UNSEEN[-1]})", flush=True)
+    if args.dask:
+        return dask_scaling(db, settings, train_ids)
     print(f"{'configuration':36s} {'look':>5s} {'wall s':>7s} {'tau':>5s} {'oofF':>5s} "
           f"{'sP':>5s} {'sR':>5s} {'sF':>5s} {'eP':>5s} {'eR':>5s} {'eF':>5s} {'FA/min':>6s} "
           f"{'lead':>6s}  recall by friction")
@@ -228,6 +234,48 @@ def main() -> None:
                   f"{r.metrics['events']['f']:5.2f} {s['precision']:5.2f} {s['recall']:5.2f} "
                   f"{s['f']:5.2f} {e['precision']:5.2f} {e['recall']:5.2f} {e['f']:5.2f} "
                   f"{e['false_alarms_per_min']:6.2f} {lead:>6s}  {m['by_friction']}", flush=True)
+
+
+DASK_GRID = {"hgb__max_iter": [100, 200], "hgb__learning_rate": [0.1],
+             "hgb__max_leaf_nodes": [31]}
+DASK_RUNS = 8                     # the first training logs: 20 minutes
+
+
+def dask_scaling(db, settings, train_ids) -> None:
+    """One grid (the default preset's family, 2 points, on the first DASK_RUNS training logs)
+    with local processes (the baseline, PREPARE_TRAIN_JOBS) and on local Dask clusters of
+    one and two single-thread worker processes: the whole training's wall time and the grid
+    search's alone (its folds are what runs on the cluster; the dataset, the final fit and
+    the evaluation run in the job's process). The grouped F must agree."""
+    from distributed import LocalCluster
+    from prepare.train import train_model
+
+    kw = dict(preset="fast", grid=DASK_GRID, run_ids=train_ids[:DASK_RUNS])
+    print(f"{'backend':40s} {'wall s':>7s} {'grid s':>7s} {'grid ratio':>10s}  grouped F")
+    base = None
+    for workers in (0, 1, 2):
+        where = settings
+        cluster = None
+        if workers:
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
+                                   dashboard_address=None)
+            where = settings.__class__(**{**settings.__dict__,
+                                          "dask_address": cluster.scheduler_address})
+        marks: dict[str, float] = {}
+
+        def mark(f: float, _stage: str) -> None:       # the grid search is 0.05-0.6
+            for name, at in (("grid", 0.05), ("after", 0.6)):
+                if f >= at and name not in marks:
+                    marks[name] = time.perf_counter()
+        t0 = time.perf_counter()
+        r = train_model(db, where, progress=mark, **kw)
+        wall = time.perf_counter() - t0
+        grid = marks["after"] - marks["grid"]
+        base = base or grid
+        print(f"{r.metrics['backend'][:40]:40s} {wall:7.0f} {grid:7.0f} {base / grid:10.2f}  "
+              f"{r.metrics['grouped']['f']['mean']:.3f}", flush=True)
+        if cluster is not None:
+            cluster.close()
 
 
 def _runs_of(db, paths):

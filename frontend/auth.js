@@ -34,6 +34,24 @@ export async function waitJob(job, onProgress = () => {}, everyMs = 300) {
 
 // The user, logging in as the local demo lead where the server allows it (loopback only),
 // else sending the browser to the log-in page.
+// A random idempotency key. crypto.randomUUID exists only in secure contexts (https or
+// localhost); getRandomValues exists everywhere, so plain http on a lab host works too.
+export function newKey() {
+  const b = crypto.getRandomValues(new Uint8Array(16));
+  return Array.from(b, (x) => x.toString(16).padStart(2, "0")).join("");
+}
+
+// Where to go after logging in: a path of this origin only. The URL parser decides, as the
+// browser will ("/\\evil.test/" is "//evil.test/" to it), so no prefix test can be fooled.
+export function sameOriginPath(next) {
+  try {
+    const url = new URL(next || "/", location.origin);
+    return url.origin === location.origin ? url.pathname + url.search + url.hash : "/";
+  } catch {
+    return "/";
+  }
+}
+
 export async function ensureLogin() {
   const { user } = await api("/api/auth/me");
   if (user && !user.must_change) return user;

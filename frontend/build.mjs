@@ -5,7 +5,10 @@ import { copyFileSync, mkdirSync } from "node:fs";
 const files = [
   ["node_modules/uplot/dist/uPlot.esm.js", "vendor/uPlot.esm.js"],
   ["node_modules/uplot/dist/uPlot.min.css", "vendor/uPlot.min.css"],
+  // /docs: Swagger UI served by the app itself (the CSP allows no CDN)
+  ["node_modules/swagger-ui-dist/swagger-ui-bundle.js", "vendor/swagger-ui/swagger-ui-bundle.js"],
+  ["node_modules/swagger-ui-dist/swagger-ui.css", "vendor/swagger-ui/swagger-ui.css"],
 ];
-mkdirSync("vendor", { recursive: true });
+mkdirSync("vendor/swagger-ui", { recursive: true });
 for (const [from, to] of files) copyFileSync(from, to);
 console.log(`frontend: ${files.length} files in vendor/`);

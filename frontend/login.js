@@ -1,8 +1,7 @@
-import { api } from "/auth.js";
+import { api, sameOriginPath } from "/auth.js";
 
 const $ = (s) => document.querySelector(s);
-const next = new URLSearchParams(location.search).get("next") || "/";
-const safeNext = next.startsWith("/") && !next.startsWith("//") ? next : "/";
+const safeNext = sameOriginPath(new URLSearchParams(location.search).get("next"));
 let oldPassword = "";
 
 function fail(err) {

@@ -1,4 +1,4 @@
-import { api } from "/auth.js";
+import { api, newKey } from "/auth.js";
 import { el, fail, page } from "/nav.js";
 import { KINDS, LEGS, Plots } from "/plots.js";
 
@@ -122,7 +122,7 @@ async function show(target, item, cursorAt) {
   state.playing = false;
   if (first) {
     const dpr = softwareWebGL() ? "?fixedDpr=0.5" : "";     // software WebGL: half resolution
-    $("#viewer").src = `http://${location.hostname}:${s.port}/${dpr}`;
+    $("#viewer").src = `${s.view}${dpr}`;        // viser, relayed on this origin
     await openSocket(s);
   }
   const [data, traces] = await (early || plotData(s.run_id, s.start_ns, s.end_ns));
@@ -165,8 +165,13 @@ async function progress() {
 async function submit() {
   const l = state.label;
   if (!l.verdict) { flash("Choose a verdict first: S slip, N no slip, U unsure."); return; }
+  if (!state.item && state.user.role === "annotator") {
+    // the server refuses it too: annotators label review items, not free ranges
+    flash("View only: a time link or range is labelled by a lead; review items from the queue.");
+    return;
+  }
   const body = { verdict: l.verdict, legs: [...l.legs], client_ms: Math.round(performance.now() - l.opened),
-    idempotency_key: crypto.randomUUID() };
+    idempotency_key: newKey() };
   if (l.verdict === "slip") {
     if (l.onset !== null) body.onset_ns = l.onset;
     if (l.offset !== null) body.offset_ns = l.offset;
@@ -194,7 +199,7 @@ async function undo() {
   const last = state.history.pop();
   if (!last) { flash("Nothing to undo yet."); return; }
   await api(`/api/labels/${last.event.id}/undo`, { method: "POST",
-    body: JSON.stringify({ idempotency_key: crypto.randomUUID() }) });
+    body: JSON.stringify({ idempotency_key: newKey() }) });
   if (state.item && (!last.item || state.item.id !== last.item.id)) {
     await api(`/api/items/${state.item.id}/release`, { method: "POST", body: "{}" }).catch(() => {});
   }

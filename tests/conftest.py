@@ -65,11 +65,11 @@ def worker(settings: Settings, db) -> Iterator[threading.Thread]:
 @pytest.fixture
 def client(settings: Settings, db, token_for):
     """The API as a lead with an API token (a lead may act for any annotator)."""
-    from fastapi.testclient import TestClient
+    from helpers import local_client
 
     from prepare.api import create_app
 
-    with TestClient(create_app(settings)) as c:
+    with local_client(create_app(settings)) as c:
         c.headers["Authorization"] = f"Bearer {token_for('lead')}"
         yield c
 
@@ -140,3 +140,22 @@ def model_template(labelled_template: Path, tmp_path_factory) -> Path:
 def with_model(model_template: Path, settings: Settings):
     """(settings, db) of a private copy of ``model_template``."""
     yield from _private_copy(model_template, settings)
+
+
+@pytest.fixture
+def items_run(db):
+    """A run with two review items: item 1 on [0, 1 s), item 2 on [2 s, 3 s)."""
+    from prepare.db import utcnow
+    cur = db.execute("INSERT INTO runs (sha256, file_name, format, samples, start_ns, end_ns, "
+                     "duration_ns, model_clock_ns, model_samples, signals_present, "
+                     "signals_derived, created_at) VALUES ('x', 'a.mcap', 'mcap', 2, 0, "
+                     "10000000000, 10000000000, 60000000, 2, '[]', '[]', ?)", [utcnow()])
+    run = int(cur.lastrowid)
+    det = db.execute("INSERT INTO detections (run_id, detector, params, frames, "
+                     "frames_in_items, created_at) VALUES (?, 'stance', '{}', 160, 32, ?)",
+                     [run, utcnow()]).lastrowid
+    for k in range(2):
+        db.execute("INSERT INTO items (detection_id, run_id, start_ns, end_ns, score, kind, "
+                   "rank_random) VALUES (?, ?, ?, ?, 1.0, 'anomaly', 0.5)",
+                   [det, run, 2 * k * 10**9, (2 * k + 1) * 10**9])
+    return run

@@ -58,7 +58,24 @@ def token(settings, role: str = "lead", username: str | None = None) -> str:
         try:
             user = auth.get_user(db, name)
         except Exception:
-            user, _ = auth.create_user(db, name, role, password="x" * 12)
+            user, _ = auth.create_user(db, name, role, password="test password 12")
         return auth.new_token(db, user["id"], "test")[1]
     finally:
         db.close()
+
+
+LOCAL = "http://127.0.0.1:8000"      # a name and port the default Host allow-list accepts
+
+
+def local_client(app, **kw):
+    """A TestClient as a browser on this machine sees the app: a loopback Host and client."""
+    from fastapi.testclient import TestClient
+    return TestClient(app, base_url=kw.pop("base_url", LOCAL),
+                      client=kw.pop("client", ("127.0.0.1", 50000)), **kw)
+
+
+def as_user(settings, role: str, name: str):
+    """A TestClient of a fresh app with the API token of ``name`` (made with ``role``)."""
+    from prepare.api import create_app
+    app = create_app(settings)
+    return local_client(app, headers={"Authorization": f"Bearer {token(settings, role, name)}"})

@@ -3,14 +3,13 @@
 import re
 
 import pytest
-from fastapi.testclient import TestClient
 
 from prepare import auth
 from prepare.api import create_app
 from prepare.api.access import RULES, routes
 from prepare.settings import Settings
 
-from helpers import token
+from helpers import local_client, token
 
 ROLES = ["anonymous", "annotator", "lead", "admin"]
 PARAMS = {"run_id": "1", "job_id": "1", "item_id": "1", "event_id": "1", "session_id": "x",
@@ -23,7 +22,7 @@ def clients(settings, db):
     app = create_app(settings)
     out = {}
     for role in ROLES:
-        c = TestClient(app)
+        c = local_client(app)
         if role != "anonymous":
             c.headers["Authorization"] = f"Bearer {token(settings, role)}"
         out[role] = c
@@ -67,18 +66,19 @@ def test_websockets_need_a_user(clients):
     from starlette.websockets import WebSocketDisconnect
     for url in ("/api/predict/stream", "/api/replay/sessions/x/cursor"):
         with pytest.raises(WebSocketDisconnect) as exc:
-            with clients["anonymous"].websocket_connect(url) as ws:
+            with clients["anonymous"].websocket_connect("ws://127.0.0.1:8000" + url) as ws:
                 ws.receive_json()
         assert exc.value.code == 1008
     with pytest.raises(WebSocketDisconnect) as exc:        # the robot bridge needs a lead
-        with clients["annotator"].websocket_connect("/api/predict/stream") as ws:
+        with clients["annotator"].websocket_connect(
+                "ws://127.0.0.1:8000/api/predict/stream") as ws:
             ws.receive_json()
     assert exc.value.code == 1008
 
 
 def test_cookie_sessions_need_the_csrf_token_and_a_changed_one_time_password(settings, db):
     user, once = auth.create_user(db, "ann", "annotator")
-    c = TestClient(create_app(settings))
+    c = local_client(create_app(settings))
     assert c.post("/api/auth/login", json={"username": "ann", "password": "wrong" * 3}
                   ).status_code == 401
     r = c.post("/api/auth/login", json={"username": "ann", "password": once})
@@ -101,47 +101,32 @@ def test_cookie_sessions_need_the_csrf_token_and_a_changed_one_time_password(set
     assert c.get("/api/runs").status_code == 401
 
 
-def test_demo_login_only_on_loopback(settings, db, tmp_path):
-    local = TestClient(create_app(settings))
-    r = local.post("/api/auth/demo")
-    assert r.status_code == 200 and r.json()["user"]["role"] == "lead"
-    wide = Settings(data_dir=tmp_path / "wide", host="0.0.0.0")
-    assert TestClient(create_app(wide)).post("/api/auth/demo").status_code == 403
-    off = Settings(data_dir=tmp_path / "off", demo_login=False)
-    assert TestClient(create_app(off)).post("/api/auth/demo").status_code == 403
-
-
 def test_tokens_revoke_and_annotators_act_as_themselves(settings, db, client, labelled_free):
-    ann = TestClient(create_app(settings))
+    ann = local_client(create_app(settings))
     t = token(settings, "annotator", "carol")
     ann.headers["Authorization"] = f"Bearer {t}"
     made = ann.post("/api/auth/tokens", json={"name": "robot"}).json()
     assert made["token"].startswith("pp_")
-    body = {"run_id": labelled_free, "start_ns": 0, "end_ns": 10 ** 9, "verdict": "no_slip",
-            "annotator": "mallory"}
+    body = {"item_id": labelled_free, "verdict": "no_slip", "annotator": "mallory"}
     ev = ann.post("/api/labels", json=body).json()
     assert ev["annotator"] == "carol"                      # not who the body claims
     assert client.post("/api/labels", json=body).json()["annotator"] == "mallory"  # a lead may
     own = ann.get("/api/stats?annotator=mallory").json()     # asks for another's: gets own
     assert own["annotator"] == "carol" and own["own"]["labels"] == 1 and "per_run" not in own
     ann.delete(f"/api/auth/tokens/{made['id']}")
-    robot = TestClient(create_app(settings))
+    robot = local_client(create_app(settings))
     robot.headers["Authorization"] = f"Bearer {made['token']}"
     assert robot.get("/api/runs").status_code == 401
-    admin = TestClient(create_app(settings))
+    admin = local_client(create_app(settings))
     admin.headers["Authorization"] = f"Bearer {token(settings, 'admin')}"
     actions = [e["action"] for e in admin.get("/api/audit").json()["entries"]]
     assert "label" in actions and "token revoked" in actions and "token created" in actions
 
 
 @pytest.fixture
-def labelled_free(db):
-    from prepare.db import utcnow
-    cur = db.execute("INSERT INTO runs (sha256, file_name, format, samples, start_ns, end_ns, "
-                     "duration_ns, model_clock_ns, model_samples, signals_present, "
-                     "signals_derived, created_at) VALUES ('x', 'a.mcap', 'mcap', 2, 0, "
-                     "10000000000, 10000000000, 60000000, 2, '[]', '[]', ?)", [utcnow()])
-    return int(cur.lastrowid)
+def labelled_free(db, items_run):
+    """The id of a review item of a bare run (annotators label items only)."""
+    return db.execute("SELECT MIN(id) FROM items WHERE run_id = ?", [items_run]).fetchone()[0]
 
 
 def test_every_response_carries_the_content_security_policy(clients):

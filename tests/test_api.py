@@ -77,13 +77,13 @@ def test_no_joint_states_is_422_with_the_channels(client, worker, settings):
 
 
 def test_over_the_cap_is_413(tmp_path, make_mcap):
-    from fastapi.testclient import TestClient
+    from helpers import local_client
 
     from prepare.api import create_app
 
     small = Settings(data_dir=tmp_path / "small", max_upload_bytes=2000)
     from helpers import token
-    with TestClient(create_app(small)) as c:
+    with local_client(create_app(small)) as c:
         c.headers["Authorization"] = f"Bearer {token(small)}"
         message = _error(_upload(c, make_mcap(300)), 413, "file_too_large")
     assert "PREPARE_MAX_UPLOAD_BYTES" in message

@@ -100,7 +100,8 @@ def test_acknowledged_labels_survive_sigkill(tmp_path):
     server["proc"].wait(timeout=20)
     assert len(acked) == CLIENTS * PER_CLIENT
     db = connect(s)
-    rows = {r["idempotency_key"]: r["id"] for r in
+    # keys are stored per user: "<user>\x1f<key>"
+    rows = {r["idempotency_key"].removeprefix("test-lead\x1f"): r["id"] for r in
             db.query("SELECT id, idempotency_key FROM label_events")}
     assert len(rows) == CLIENTS * PER_CLIENT                # none lost, none doubled
     assert all(rows[k] == i for k, i in acked.items())      # the acknowledged event itself

@@ -16,7 +16,9 @@ from prepare.settings import Settings  # noqa: E402
 from helpers import token  # noqa: E402
 
 _DIR = Path(tempfile.mkdtemp(prefix="prepare-fuzz-"))
-SETTINGS = Settings(data_dir=_DIR / "data", retrain_after_labels=0)
+# the fuzzer calls the ASGI app under its own base URL's Host
+SETTINGS = Settings(data_dir=_DIR / "data", retrain_after_labels=0,
+                    allowed_hosts="localhost,127.0.0.1,testserver")
 APP = create_app(SETTINGS)
 TOKEN = token(SETTINGS, "admin")
 schema = schemathesis.openapi.from_asgi("/openapi.json", APP)

@@ -262,7 +262,7 @@ def test_deployment_replay_risk_map_and_live_stream(with_model, client, worker):
     assert client.get("/api/sites/nowhere/risk-map").status_code == 404
     assert client.get("/api/runs/2/deployment").status_code == 404
     x = np.tile([0.0, 0.9, -1.6], 12).tolist()
-    with client.websocket_connect("/api/predict/stream") as ws:
+    with client.websocket_connect("ws://127.0.0.1:8000/api/predict/stream") as ws:
         hello = ws.receive_json()
         assert hello["model"] == "m0001" and len(hello["signals"]) == 36
         ws.send_text(json.dumps({"signals": hello["signals"]}))

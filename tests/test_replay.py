@@ -125,7 +125,8 @@ def test_cursor_websocket_both_ways_under_50_ms(client, db, settings, sim_run):
     assert r.status_code == 201, r.text
     sid = r.json()["id"]
     session = client.app.state.replay.get(sid)
-    with client.websocket_connect(f"/api/replay/sessions/{sid}/cursor") as ws:
+    with client.websocket_connect(
+            f"ws://127.0.0.1:8000/api/replay/sessions/{sid}/cursor") as ws:
         target = int(session.data.t_ns[40])
         t0 = time.perf_counter()
         ws.send_text(json.dumps({"t_ns": target, "seq": 1}))

@@ -1,7 +1,6 @@
 """The review plots' traces: the stored per-tick anomaly score and the active model's p_slip."""
 
 import numpy as np
-from fastapi.testclient import TestClient
 
 from prepare.api import create_app
 from prepare.ingest import get_run, load_arrays
@@ -9,11 +8,11 @@ from prepare.models import get_model, load_model
 from prepare.train import run_channels
 from prepare.features import embed, history_intact
 
-from helpers import token
+from helpers import local_client, token
 
 
 def _client(settings):
-    c = TestClient(create_app(settings))
+    c = local_client(create_app(settings))
     c.headers["Authorization"] = f"Bearer {token(settings, 'annotator')}"
     return c
 

@@ -3,6 +3,7 @@
 import json
 import time
 
+import numpy as np
 import pytest
 
 from prepare import jobs
@@ -144,19 +145,48 @@ def test_a_sweep_job_stores_points_and_a_plot(labelled, client, worker):
                        ).status_code == 422
 
 
-def test_training_runs_on_a_local_dask_cluster(labelled):
+PAPER_SMALL = {"forest__n_estimators": [20, 40], "forest__max_depth": [5]}
+
+
+def test_the_paper_grid_on_a_local_dask_cluster_gives_the_local_model(labelled):
+    """The paper preset's grid, reduced (two forests, fewer rows, a small SVM for SVMSMOTE),
+    once with local processes and once on a two-worker cluster: the same seeds give the
+    same grid table, fold metrics, importance and model, and the fits ran on both workers."""
     distributed = pytest.importorskip("distributed")
     from prepare.train import train_model
 
     s, db = labelled
+    kw = dict(preset="paper", grid=PAPER_SMALL, history_ms=1200, max_rows=1500,
+              variant={"svm_rows": 500}, seed=3)
+    local = train_model(db, s, **kw)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster, \
             distributed.Client(cluster) as client:
         dask = s.__class__(**{**s.__dict__, "dask_address": cluster.scheduler_address})
         with distributed.get_task_stream(client) as stream:
-            r = train_model(db, dask, preset="fast", grid=SMALL)
-    assert r.metrics["grouped"]["folds"] == 5
+            remote = train_model(db, dask, **kw)
+    assert local.metrics["backend"].startswith("local")
+    assert remote.metrics["backend"] == f"dask: {cluster.scheduler_address}, 2 workers"
     fits = [t for t in stream.data if "_indexed" in str(t["key"])]
-    workers = {t["worker"] for t in fits}
-    # the 15 fold fits (grid, other split, ablation; joblib batches some) on both workers
-    assert len(fits) >= 3 and len(workers) == 2, (len(fits), workers)
+    assert len(fits) >= 3 and len({t["worker"] for t in fits}) == 2, len(fits)
+    assert remote.params == local.params
+    for key in ("grid", "stratified", "grouped", "ablation", "importance", "events"):
+        assert remote.metrics[key] == local.metrics[key], key
+    X = np.random.default_rng(0).normal(size=(50, len(local.spec.columns)))
+    for r in (local, remote):        # the same summation order over the trees
+        r.model.named_steps["forest"].n_jobs = 1
+    np.testing.assert_array_equal(remote.model.predict_proba(X), local.model.predict_proba(X))
+
+
+def test_an_unreachable_scheduler_fails_the_training_or_falls_back_when_allowed(labelled):
+    from prepare.errors import ConfigError
+    from prepare.train import train_model
+
+    s, db = labelled
+    gone = s.__class__(**{**s.__dict__, "dask_address": "tcp://127.0.0.1:9"})
+    with pytest.raises(ConfigError, match="PREPARE_DASK_ADDRESS='tcp://127.0.0.1:9'"):
+        train_model(db, gone, preset="fast", grid=SMALL)
+    r = train_model(db, gone.__class__(**{**gone.__dict__, "dask_fallback": True}),
+                    preset="fast", grid=SMALL, max_rows=1500)
+    assert r.metrics["backend"] == ("local: 2 processes (Dask scheduler tcp://127.0.0.1:9 "
+                                    "unreachable)")

@@ -80,6 +80,11 @@ def _add_admin_parsers(sub) -> None:
                          "HTTP API: Authorization: Bearer TOKEN")
     ut.add_argument("username")
     ut.add_argument("--name", default="cli", help="what the token is for")
+    ut.add_argument("--scope", choices=["read", "annotate", "full"], default="full",
+                    help="read: GET and websockets; annotate: also labels, the queue and "
+                    "replays; full: all the user's role allows (default)")
+    ut.add_argument("--expires-days", type=float, default=None,
+                    help="days until the token stops working (default: never)")
 
 
 def _wait(db, settings: Settings, job_id: int) -> dict:
@@ -252,8 +257,10 @@ def users(args: argparse.Namespace, settings: Settings) -> int:
                   + (" (one-time password)" if u["must_change"] else ""))
     else:
         user = auth.get_user(db, args.username)
-        _, token = auth.new_token(db, user["id"], args.name)
-        auth.audit(db, "cli", "token created", user["username"], name=args.name)
+        _, token = auth.new_token(db, user["id"], args.name, scope=args.scope,
+                                  expires_days=args.expires_days)
+        auth.audit(db, "cli", "token created", user["username"], name=args.name,
+                   scope=args.scope, expires_days=args.expires_days)
         print(token)
     return 0
 

@@ -51,7 +51,7 @@ def run_train(ctx) -> dict[str, Any]:
             "metrics": {s: {k: result.metrics[s][k]["mean"] for k in ("precision", "recall", "f")}
                         for s in ("stratified", "grouped")}
             | {"events": {k: v for k, v in result.metrics["events"].items() if k != "curve"}},
-            "candidate_why": model["candidate_why"]}
+            "candidate_why": model["candidate_why"], "backend": result.metrics["backend"]}
 
 
 def run_sweep(ctx) -> dict[str, Any]:

@@ -12,19 +12,34 @@ import datetime as _dt
 import hashlib
 import json
 import secrets
+import threading
 import time
 from typing import Any
 
 import sqlite_utils
 
 from prepare.db import transaction, utcnow
-from prepare.errors import BadRequest, Conflict, Forbidden, NotFound, Unauthorized
+from prepare.errors import BadRequest, Conflict, NotFound, Unauthorized
 
 ROLES = ("annotator", "lead", "admin")
 RANK = {"anonymous": 0, "annotator": 1, "lead": 2, "admin": 3}
 SESSION_S = 12 * 3600
-MIN_PASSWORD = 10
+MIN_PASSWORD = 12
 DEMO_USER = "demo"
+# Passwords of 12 or more characters that lead the leaked-password lists (shorter ones are
+# refused by length already), compared in lower case; the rules of check_password do the rest.
+COMMON_PASSWORDS = frozenset((
+    "123456789012", "1234567890123", "12345678901234", "123456789123", "1234567891011",
+    "1q2w3e4r5t6y", "1qaz2wsx3edc", "zaq12wsxcde3", "qwertyuiopas", "qwertyuiop12",
+    "qwerty123456", "123456qwerty", "qwertyuiop123", "asdfghjkl123", "asdfasdfasdf",
+    "password1234", "password123!", "password12345", "passwordpassword", "p@ssw0rd1234",
+    "iloveyou1234", "letmein12345", "welcome12345", "admin1234567", "administrator",
+    "changeme1234", "abcdefghijkl", "abc123456789", "football1234", "baseball1234",
+    "princess1234", "superman1234", "trustno1trustno1", "monkey123456", "dragon123456",
+    "sunshine1234", "starwars1234", "correcthorsebatterystaple",
+    "correct horse battery staple", "987654321098", "098765432109", "123123123123",
+    "121212121212",
+))
 
 
 def _hasher():
@@ -56,8 +71,7 @@ def create_user(db: sqlite_utils.Database, username: str, role: str, *,
         raise BadRequest(f"username {username!r}: 1-64 letters, digits, '.', '-' or '_'")
     one_time = password is None
     password = password or secrets.token_urlsafe(12)
-    if len(password) < MIN_PASSWORD:
-        raise BadRequest(f"a password needs at least {MIN_PASSWORD} characters")
+    check_password(password, username)
     try:
         cur = db.execute("INSERT INTO users (username, role, password_hash, must_change, "
                          "created_at) VALUES (?, ?, ?, ?, ?)",
@@ -67,6 +81,21 @@ def create_user(db: sqlite_utils.Database, username: str, role: str, *,
             raise Conflict(f"user {username!r} exists already", username=username) from None
         raise
     return get_user(db, int(cur.lastrowid)), (password if one_time else None)
+
+
+def check_password(password: str, username: str) -> None:
+    """At least 12 characters, at least 5 different ones, not the user name, not common."""
+    why = None
+    if len(password) < MIN_PASSWORD:
+        why = f"needs at least {MIN_PASSWORD} characters"
+    elif len(set(password)) < 5:
+        why = "needs at least 5 different characters"
+    elif username and username.lower() in password.lower():
+        why = "must not contain the user name"
+    elif password.lower() in COMMON_PASSWORDS:
+        why = "is one of the most common passwords"
+    if why:
+        raise BadRequest(f"the password {why}", rule=why)
 
 
 def get_user(db: sqlite_utils.Database, ref: int | str) -> dict[str, Any]:
@@ -93,29 +122,43 @@ def update_user(db, user_id: int, *, role: str | None = None,
     return get_user(db, user_id)
 
 
+# At most two argon2 computations at once: each takes ~50 ms of a core and 64 MiB, and a
+# burst of log-ins must not starve the requests of everyone else.
+_ARGON_SLOTS = threading.BoundedSemaphore(2)
+
+
 def authenticate(db: sqlite_utils.Database, username: str, password: str) -> dict[str, Any]:
     from argon2.exceptions import VerifyMismatchError, VerificationError, InvalidHashError
     rows = list(db.query("SELECT * FROM users WHERE username = ?", [username]))
     try:
-        if not rows:
-            _hasher().hash(password)          # the same time whether the user exists or not
-            raise VerifyMismatchError()
-        _hasher().verify(rows[0]["password_hash"], password)
+        with _ARGON_SLOTS:
+            if not rows:
+                _hasher().hash(password)          # the same time whether the user exists or not
+                raise VerifyMismatchError()
+            _hasher().verify(rows[0]["password_hash"], password)
     except (VerifyMismatchError, VerificationError, InvalidHashError):
         raise Unauthorized("wrong username or password") from None
     if rows[0]["disabled"]:
-        raise Forbidden(f"user {username!r} is disabled")
+        # the same answer as a wrong password: a disabled account tells nothing about it
+        raise Unauthorized("wrong username or password") from None
     return _public(rows[0])
 
 
-def change_password(db, user_id: int, old: str, new: str) -> dict[str, Any]:
+def change_password(db, user_id: int, old: str, new: str, *,
+                    keep_session: str | None = None) -> dict[str, Any]:
+    """Set a new password and end every other browser session of the user (all but the
+    session whose cookie is ``keep_session``); API tokens stay, listed for the user to
+    revoke (a robot bridge should not stop because a person changed a password)."""
     user = get_user(db, user_id)
     authenticate(db, user["username"], old)
-    if len(new) < MIN_PASSWORD or new == old:
-        raise BadRequest(f"the new password needs at least {MIN_PASSWORD} characters and must "
-                         "differ from the old one")
-    db.execute("UPDATE users SET password_hash = ?, must_change = 0 WHERE id = ?",
-               [_hasher().hash(new), user_id])
+    if new == old:
+        raise BadRequest("the new password must differ from the old one")
+    check_password(new, user["username"])
+    with transaction(db):
+        db.execute("UPDATE users SET password_hash = ?, must_change = 0 WHERE id = ?",
+                   [_hasher().hash(new), user_id])
+        db.execute("DELETE FROM sessions WHERE user_id = ? AND id != ?",
+                   [user_id, _sha(keep_session) if keep_session else ""])
     return get_user(db, user_id)
 
 
@@ -138,17 +181,32 @@ def end_session(db, value: str) -> None:
     db.execute("DELETE FROM sessions WHERE id = ?", [_sha(value)])
 
 
-def new_token(db, user_id: int, name: str) -> tuple[dict[str, Any], str]:
+SCOPES = ("read", "annotate", "full")
+
+
+def new_token(db, user_id: int, name: str, *, scope: str = "full",
+              expires_days: float | None = None) -> tuple[dict[str, Any], str]:
+    """A new API token (returned once): ``scope`` read (GET and websockets), annotate (also
+    labels, the queue and replays) or full; ``expires_days`` None for no expiry."""
+    if scope not in SCOPES:
+        raise BadRequest(f"scope {scope!r}; expected one of {', '.join(SCOPES)}", scope=scope)
+    if expires_days is not None and not 0 < expires_days <= 3650:
+        raise BadRequest(f"expires_days={expires_days} must be in (0, 3650]")
     token = "pp_" + secrets.token_urlsafe(32)
-    cur = db.execute("INSERT INTO api_tokens (user_id, name, token_hash, created_at) VALUES "
-                     "(?, ?, ?, ?)", [user_id, name[:64] or "token", _sha(token), utcnow()])
-    return {"id": int(cur.lastrowid), "name": name, "user_id": user_id}, token
+    expires = None if expires_days is None else time.time() + expires_days * 86400
+    cur = db.execute("INSERT INTO api_tokens (user_id, name, token_hash, created_at, scope, "
+                     "expires_at) VALUES (?, ?, ?, ?, ?, ?)",
+                     [user_id, name[:64] or "token", _sha(token), utcnow(), scope, expires])
+    return {"id": int(cur.lastrowid), "name": name, "user_id": user_id, "scope": scope,
+            "expires_at": expires}, token
 
 
 def token_user(db, token: str) -> dict[str, Any] | None:
-    rows = list(db.query("SELECT u.*, t.id AS token_id, t.last_used_at AS token_used FROM "
-                         "api_tokens t JOIN users u ON u.id = t.user_id WHERE t.token_hash = ? "
-                         "AND t.revoked_at IS NULL AND u.disabled = 0", [_sha(token)]))
+    rows = list(db.query("SELECT u.*, t.id AS token_id, t.last_used_at AS token_used, t.scope "
+                         "AS token_scope FROM api_tokens t JOIN users u ON u.id = t.user_id "
+                         "WHERE t.token_hash = ? AND t.revoked_at IS NULL AND u.disabled = 0 "
+                         "AND (t.expires_at IS NULL OR t.expires_at > ?)",
+                         [_sha(token), time.time()]))
     if not rows:
         return None
     # At most one write a minute per token, decided here: even an UPDATE that matches no row
@@ -160,12 +218,12 @@ def token_user(db, token: str) -> dict[str, Any] | None:
         with transaction(db):
             db.execute("UPDATE api_tokens SET last_used_at = ? WHERE id = ?",
                        [now, rows[0]["token_id"]])
-    return _public(rows[0])
+    return _public(rows[0]) | {"token_scope": rows[0]["token_scope"]}
 
 
 def list_tokens(db, user_id: int) -> list[dict[str, Any]]:
-    return list(db.query("SELECT id, name, created_at, revoked_at, last_used_at FROM api_tokens "
-                         "WHERE user_id = ? ORDER BY id", [user_id]))
+    return list(db.query("SELECT id, name, scope, created_at, expires_at, revoked_at, "
+                         "last_used_at FROM api_tokens WHERE user_id = ? ORDER BY id", [user_id]))
 
 
 def revoke_token(db, user: dict[str, Any], token_id: int) -> None:
@@ -194,8 +252,21 @@ def ensure_admin(db: sqlite_utils.Database) -> str | None:
     return password
 
 
+def end_demo_sessions(db: sqlite_utils.Database) -> int:
+    """Revoke the demo lead's sessions and tokens (at start-up: demo sessions live as long as
+    the process that made them, so a restart with the demo log-in off leaves none)."""
+    with transaction(db):
+        rows = list(db.query("SELECT id FROM users WHERE username = ?", [DEMO_USER]))
+        if not rows:
+            return 0
+        n = db.execute("DELETE FROM sessions WHERE user_id = ?", [rows[0]["id"]]).rowcount
+        db.execute("UPDATE api_tokens SET revoked_at = ? WHERE user_id = ? AND revoked_at IS "
+                   "NULL", [utcnow(), rows[0]["id"]])
+    return n
+
+
 def demo_user(db: sqlite_utils.Database) -> dict[str, Any]:
-    """The local demo lead (only ever logged in automatically on a loopback-bound app)."""
+    """The demo lead (logged in automatically from loopback only; see api.auth)."""
     try:
         return get_user(db, DEMO_USER)
     except NotFound:

@@ -293,7 +293,7 @@ def _serve(args: argparse.Namespace, settings: Settings) -> int:
     from prepare.api import create_app
 
     host, port = args.host or settings.host, args.port or settings.port
-    # the app must know the address it is bound to: demo log-in works on loopback only
+    # the app must know the address it is bound to: it picks the default allowed Hosts
     settings = dataclasses.replace(settings, host=host, port=port)
     app = create_app(settings)
     _first_start(settings)
@@ -309,7 +309,9 @@ def _serve(args: argparse.Namespace, settings: Settings) -> int:
     # request that is ready waits up to 5 ms per hand-over while another thread runs.
     sys.setswitchinterval(0.0005)
     try:
-        uvicorn.run(app, host=host, port=port, log_level="warning")
+        trusted = settings.trusted_proxies.strip()
+        uvicorn.run(app, host=host, port=port, log_level="warning", proxy_headers=bool(trusted),
+                    forwarded_allow_ips=trusted or None)
     finally:
         if worker is not None:
             worker.terminate()
@@ -319,7 +321,6 @@ def _serve(args: argparse.Namespace, settings: Settings) -> int:
 
 def _first_start(settings: Settings) -> None:
     """Print the model in use; on a first start create the admin and queue the demo log."""
-    from prepare.api.auth import loopback
     from prepare.auth import ensure_admin
     from prepare.db import connect
     from prepare.jobs import DEMO_MINUTES, queue_demo_if_empty
@@ -335,10 +336,10 @@ def _first_start(settings: Settings) -> None:
     if once:
         print(f"first start: created user 'admin' with the one-time password {once} (shown "
               "once; change it at first login)", flush=True)
-    if settings.demo_login and loopback(settings.host):
-        print("demo log-in is on: browsers on this machine are logged in as the local demo "
-              "lead (the app binds a loopback address; PREPARE_DEMO_LOGIN=false turns it off)",
-              flush=True)
+    if settings.demo_login:
+        print("demo log-in is on: a browser on this machine that opens the app by a loopback "
+              "name is logged in as the demo lead, for as long as this process runs "
+              "(PREPARE_DEMO_LOGIN=false turns it off)", flush=True)
     if job is not None:
         print(f"first start: queued job {job} to simulate a {DEMO_MINUTES:g}-minute demo log of "
               "Spot walking and ingest it (PREPARE_DEMO=false skips this)", flush=True)

@@ -9,10 +9,14 @@
     ├── Conflict                  the request clashes with the current state
     ├── Unauthorized              no valid session or token (log in)
     ├── Forbidden                 logged in, but the role does not allow it
+    ├── Unavailable               a part the request needs is not answering (503)
+    ├── TooManyRequests           over a per-user or global cap (429)
+    │   └── TooManyAttempts       failed log-ins: wait (detail retry_after)
     └── IngestError               a log file cannot become a run
         ├── UnsupportedFormat     not MCAP, ROS 1 bag, ROS 2 .db3 or CSV
         ├── FileTooLarge          over PREPARE_MAX_UPLOAD_BYTES
         ├── CorruptLog            truncated beyond recovery, bad CRC, bad record
+        │   └── DecompressionBomb a compressed part inflates past its claim or the caps
         ├── NoJointStates         no joint-state channel (lists what was found)
         ├── UndecodableEncoding   a joint-state channel in an encoding we cannot read
         ├── UnmappableJoints      joint names that map to no Spot joint
@@ -48,6 +52,20 @@ class Unauthorized(PrepareError):
 class Forbidden(PrepareError):
     code = "forbidden"
     http_status = 403
+
+
+class Unavailable(PrepareError):
+    code = "unavailable"
+    http_status = 503
+
+
+class TooManyRequests(PrepareError):
+    code = "too_many_requests"
+    http_status = 429
+
+
+class TooManyAttempts(TooManyRequests):
+    code = "too_many_attempts"
 
 
 class ConfigError(PrepareError):
@@ -89,6 +107,10 @@ class CorruptLog(IngestError):
     code = "corrupt_log"
 
 
+class DecompressionBomb(CorruptLog):
+    code = "decompression_bomb"
+
+
 class NoJointStates(IngestError):
     code = "no_joint_states"
 
@@ -108,9 +130,9 @@ class BadSamples(IngestError):
 ERROR_TYPES: dict[str, type[PrepareError]] = {
     cls.code: cls
     for cls in (PrepareError, ConfigError, BadRequest, NotFound, Conflict, Unauthorized, Forbidden,
-                IngestError, UnsupportedFormat,
-                FileTooLarge, CorruptLog, NoJointStates, UndecodableEncoding, UnmappableJoints,
-                BadSamples)
+                Unavailable, TooManyRequests, TooManyAttempts,
+                IngestError, UnsupportedFormat, FileTooLarge, CorruptLog, DecompressionBomb,
+                NoJointStates, UndecodableEncoding, UnmappableJoints, BadSamples)
 }
 
 

@@ -154,11 +154,13 @@ def queue_demo_if_empty(db: sqlite_utils.Database) -> int | None:
     return enqueue(db, "demo", {"minutes": DEMO_MINUTES, "seed": 0})
 
 
-def enqueue(db: sqlite_utils.Database, kind: str, params: dict[str, Any]) -> int:
+def enqueue(db: sqlite_utils.Database, kind: str, params: dict[str, Any], *,
+            created_by: str | None = None) -> int:
+    """Queue a job; ``created_by`` is the user who asked (None: the system)."""
     if kind not in HANDLERS:
         raise ValueError(f"unknown job kind {kind!r}; expected one of {sorted(HANDLERS)}")
-    cur = db.execute("INSERT INTO jobs (kind, params, created_at) VALUES (?, ?, ?)",
-                     [kind, json.dumps(params), utcnow()])
+    cur = db.execute("INSERT INTO jobs (kind, params, created_at, created_by) VALUES (?, ?, ?, ?)",
+                     [kind, json.dumps(params), utcnow(), created_by])
     return int(cur.lastrowid)
 
 
@@ -171,7 +173,7 @@ def get_job(db: sqlite_utils.Database, job_id: int) -> dict[str, Any]:
 
 def job_to_dict(row: dict[str, Any]) -> dict[str, Any]:
     out = {k: row[k] for k in ("id", "kind", "status", "progress", "stage", "attempts",
-                               "created_at", "started_at", "finished_at")}
+                               "created_at", "started_at", "finished_at", "created_by")}
     out["params"] = {k: v for k, v in json.loads(row["params"]).items() if k != "path"}
     out["result"] = json.loads(row["result"]) if row["result"] else None
     out["error"] = json.loads(row["error"]) if row["error"] else None

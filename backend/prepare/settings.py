@@ -68,6 +68,9 @@ class Settings:
         500, "A stamp gap longer than this splits the model clock: nothing is interpolated across it.")
     max_upload_bytes: int = _setting(
         2 * 1024**3, "Largest log file accepted for ingest, in bytes (default 2 GiB).")
+    max_inflate_ratio: float = _setting(
+        50.0, "Most a log's compressed parts may decompress to, as a multiple of the file's "
+        "size (joint states compress about 10x; more is refused as a decompression bomb).")
     max_bad_fraction: float = _setting(
         0.5, "Largest share of samples with NaN/inf that ingest drops before refusing the file.")
     demo: bool = _setting(True, "On first start with an empty database, load the built-in demo log.")
@@ -95,8 +98,17 @@ class Settings:
         0.1, "Share of review items that go to two annotators blind (for agreement).")
     lease_minutes: float = _setting(10.0, "How long an annotator holds a claimed item.")
     demo_login: bool = _setting(
-        True, "Log browsers in as the local demo lead automatically, only when PREPARE_HOST is "
-        "a loopback address.")
+        True, "Log a browser on this machine in as the demo lead (a lead: it can upload, label, "
+        "train and download models) when it opens the app by a loopback name, directly, not "
+        "through a proxy. Demo sessions end with the process.")
+    trusted_proxies: str = _setting(
+        "", "Comma-separated addresses of reverse proxies whose X-Forwarded-For/-Proto the "
+        "server believes (the client's address, and https for Secure cookies); none by "
+        "default.")
+    allowed_hosts: str = _setting(
+        "", "Comma-separated Host names (name or name:port) the app answers to; others get "
+        "400. Default on a loopback bind: localhost, 127.0.0.1 and [::1] with the port; "
+        "required on any other bind; '*' answers any Host.")
     retrain_after_labels: int = _setting(
         20, "Start a retraining job once this many labels arrived since the last one (0: never).")
     train_preset: str = _setting("fast", "Preset of automatic retraining: fast or paper.")
@@ -106,6 +118,9 @@ class Settings:
     train_jobs: int = _setting(2, "Local processes for the fits of a training job.")
     dask_address: str = _setting(
         "", "Dask scheduler (e.g. tcp://10.0.0.5:8786): training's fits then run on that cluster.")
+    dask_fallback: bool = _setting(
+        False, "Train locally when the Dask scheduler cannot be reached, instead of failing the "
+        "job (docker-compose.yml's worker: the scheduler runs only under --profile dask).")
 
     def __post_init__(self) -> None:
         for name in ("data_dir", "schema_dir"):
@@ -117,6 +132,9 @@ class Settings:
             raise ConfigError(
                 f"PREPARE_MAX_GAP_MS={self.max_gap_ms} must be >= PREPARE_MODEL_CLOCK_MS="
                 f"{self.model_clock_ms}", key="PREPARE_MAX_GAP_MS")
+        if self.max_inflate_ratio < 1:
+            raise ConfigError(f"PREPARE_MAX_INFLATE_RATIO={self.max_inflate_ratio} must be >= 1",
+                              key="PREPARE_MAX_INFLATE_RATIO")
         if self.max_upload_bytes <= 0:
             raise ConfigError(f"PREPARE_MAX_UPLOAD_BYTES={self.max_upload_bytes} must be > 0",
                               key="PREPARE_MAX_UPLOAD_BYTES")

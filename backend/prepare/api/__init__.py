@@ -11,6 +11,9 @@ from fastapi.staticfiles import StaticFiles
 
 import prepare
 from prepare.api import access, auth, errors, jobs, models, predict, replay, review, runs
+from prepare.api._hosts import HostGuard, allowed_hosts
+from prepare.api._throttle import LoginThrottle
+from prepare.auth import end_demo_sessions
 from prepare.db import connect
 from prepare.settings import REPO_ROOT, Settings
 
@@ -22,19 +25,28 @@ FRONTEND_DIR = REPO_ROOT / "frontend"
 def create_app(settings: Settings | None = None) -> FastAPI:
     """The app for ``settings`` (default: from the environment); migrates the database."""
     settings = settings or Settings.from_env()
-    connect(settings, migrate=True).close()
+    hosts = allowed_hosts(settings)            # refuses a non-loopback bind without the list
+    db = connect(settings, migrate=True)
+    try:
+        end_demo_sessions(db)                  # those of an earlier process
+    finally:
+        db.close()
+    _sweep_partial_uploads(settings)
     from prepare.replay import ReplayManager
 
     @contextlib.asynccontextmanager
     async def lifespan(app: FastAPI):
+        app.state.replay.start_reaper()
         yield
         app.state.replay.close_all()
 
     app = FastAPI(title="PrePARE Annotator", version=prepare.__version__, lifespan=lifespan,
+                  docs_url=None, redoc_url=None,     # /docs below: no CDN under the CSP
                   description="Slip labels and slip predictors from legged-robot logs.",
                   dependencies=[Depends(access.authorize)])
     app.state.settings = settings
     app.state.replay = ReplayManager(settings)
+    app.state.login_throttle = LoginThrottle()
     errors.install(app)
     app.include_router(auth.router)
     app.include_router(runs.router)
@@ -48,14 +60,26 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     def health() -> dict[str, Any]:
         return {"status": "ok", "version": prepare.__version__}
 
+    @app.get("/docs", include_in_schema=False)
+    def docs_page() -> FileResponse:
+        return FileResponse(FRONTEND_DIR / "docs.html")
+
     @app.get("/runs/{run_id}", include_in_schema=False)
     def run_page(run_id: int) -> FileResponse:
         # a shareable deep link, /runs/ID?t=NS: the review page opens the run at t
         return FileResponse(FRONTEND_DIR / "review.html")
 
     app.add_middleware(SecurityHeaders)
+    app.add_middleware(HostGuard, allowed=hosts)     # outermost: before any route or header
     app.mount("/", StaticFiles(directory=FRONTEND_DIR, html=True), name="frontend")
     return app
+
+
+def _sweep_partial_uploads(settings: Settings) -> None:
+    """Remove the ``.part`` files of uploads cut off by a crash (a finished upload is renamed
+    to ``.upload`` for its ingest job before the request answers, so none is lost)."""
+    for part in (settings.data_dir / "uploads").glob("*.part"):
+        part.unlink(missing_ok=True)
 
 
 class SecurityHeaders:
@@ -64,10 +88,10 @@ class SecurityHeaders:
     task, about a millisecond a request on this kind of machine."""
 
     HEADERS = [
-        # the replay iframe is viser on another loopback port; nothing else loads from outside
+        # the replay iframe is viser relayed under /api/replay; nothing loads from outside
         (b"content-security-policy", b"default-src 'self'; img-src 'self' data: blob:; "
-         b"style-src 'self' 'unsafe-inline'; frame-src http://127.0.0.1:* http://localhost:*; "
-         b"connect-src 'self' ws: wss:; object-src 'none'; base-uri 'none'; "
+         b"style-src 'self' 'unsafe-inline'; frame-src 'self'; "
+         b"connect-src 'self'; object-src 'none'; base-uri 'none'; "
          b"frame-ancestors 'self'"),
         (b"x-content-type-options", b"nosniff"),
         (b"referrer-policy", b"same-origin"),

@@ -15,7 +15,8 @@ from python_multipart.multipart import MultipartParser, parse_options_header
 
 from prepare.errors import BadRequest, FileTooLarge, PrepareError
 
-MAX_FIELD_BYTES = 1 << 20
+MAX_FIELD_BYTES = 64 * 1024      # a site name or a joint map; each other form field at most
+MAX_FIELDS = 16                  # form fields besides the file
 
 
 class BadUpload(BadRequest):
@@ -58,6 +59,8 @@ class _Receiver:
         _, params = parse_options_header(self._headers.get("content-disposition", ""))
         self._name = params.get(b"name", b"").decode("utf-8", "replace")
         filename = params.get(b"filename")
+        if len(self.fields) >= MAX_FIELDS:
+            raise BadUpload(f"over {MAX_FIELDS} form fields besides the file")
         if filename is not None and self._name == "file":
             if self.file_path is not None:
                 raise BadUpload("send one file per upload")

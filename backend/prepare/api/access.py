@@ -31,6 +31,7 @@ RULES: dict[tuple[str, str], str] = {
     ("POST", "/api/runs"): _L, ("GET", "/api/runs"): _A, ("GET", "/api/runs/{run_id}"): _A,
     ("GET", "/api/runs/{run_id}/signals"): _A, ("GET", "/api/runs/{run_id}/traces"): _A,
     ("GET", "/runs/{run_id}"): _P,      # the page of a deep link; its data needs a log-in
+    ("GET", "/docs"): _P,               # Swagger UI's page; the schema is public too
     ("GET", "/api/jobs"): _A, ("GET", "/api/jobs/{job_id}"): _A,
     ("POST", "/api/jobs/{job_id}/cancel"): _L,
     ("GET", "/api/detectors"): _A, ("POST", "/api/runs/{run_id}/detect"): _L,
@@ -46,6 +47,8 @@ RULES: dict[tuple[str, str], str] = {
     ("POST", "/api/replay/sessions/{session_id}/item"): _A,
     ("POST", "/api/replay/sessions/{session_id}/cursor"): _A,
     ("WS", "/api/replay/sessions/{session_id}/cursor"): _A,
+    ("GET", "/api/replay/sessions/{session_id}/view/{path:path}"): _A,
+    ("WS", "/api/replay/sessions/{session_id}/view"): _A,
     ("POST", "/api/train"): _L, ("POST", "/api/experiments"): _L,
     ("GET", "/api/experiments"): _L, ("GET", "/api/experiments/{experiment_id}/plot.svg"): _L,
     ("GET", "/api/models"): _A, ("GET", "/api/models/{version}"): _L,
@@ -123,7 +126,23 @@ def _authorize(conn: HTTPConnection, db) -> None:
     if auth.RANK[user["role"]] < auth.RANK[rule]:
         raise Forbidden(f"{method} {path} needs the {rule} role; {user['username']} is "
                         f"{user['role']}")
+    _check_scope(user.get("token_scope"), method, path)
     conn.state.user = user
+
+
+ANNOTATE_PATHS = ("/api/labels", "/api/queue/", "/api/items/", "/api/replay/")
+
+
+def _check_scope(scope: str | None, method: str, path: str) -> None:
+    """A read token only reads (GET, websockets); an annotate token also writes labels, the
+    queue and replays; a full token (or a session) does what the role allows."""
+    if scope in (None, "full") or method in ("GET", "WS"):
+        return
+    if scope == "annotate" and path.startswith(ANNOTATE_PATHS) and \
+            not path.startswith(("/api/labels/import", "/api/labels/export")):
+        return
+    raise Forbidden(f"this API token's scope is {scope!r}: {method} {path} needs a wider one",
+                    scope=scope)
 
 
 def acting_as(conn: HTTPConnection, annotator: str | None) -> str:

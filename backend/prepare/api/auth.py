@@ -2,16 +2,17 @@
 
 from __future__ import annotations
 
-import ipaddress
 from typing import Any, Literal
+from urllib.parse import urlsplit
 
 from fastapi import APIRouter, Request, Response
 from pydantic import BaseModel, Field
 
 from prepare import auth
+from prepare.api._hosts import loopback
 from prepare.api.access import CSRF_COOKIE, SESSION_COOKIE
 from prepare.api.deps import DbDep, SettingsDep
-from prepare.errors import Forbidden, PrepareError
+from prepare.errors import Forbidden, PrepareError, Unauthorized
 
 router = APIRouter(prefix="/api", tags=["auth"])
 
@@ -28,6 +29,8 @@ class PasswordIn(BaseModel):
 
 class TokenIn(BaseModel):
     name: str = Field("token", max_length=64)
+    scope: Literal["read", "annotate", "full"] = "full"
+    expires_days: float | None = Field(None, gt=0, le=3650, description="None: no expiry")
 
 
 class UserIn(BaseModel):
@@ -40,39 +43,67 @@ class UserPatch(BaseModel):
     disabled: bool | None = None
 
 
-def _start(response: Response, db, user: dict, settings) -> dict[str, Any]:
+def _start(request: Request, response: Response, db, user: dict) -> dict[str, Any]:
     value, csrf = auth.new_session(db, user["id"])
-    # not Secure: the app serves plain http on loopback or a lab network (TLS is a proxy's job)
+    # Secure when the browser came over TLS: directly, or through a proxy of
+    # PREPARE_TRUSTED_PROXIES that says so (uvicorn then takes the scheme from it)
+    secure = request.url.scheme == "https"
     response.set_cookie(SESSION_COOKIE, value, httponly=True, samesite="strict",
-                        secure=False, max_age=auth.SESSION_S, path="/")
+                        secure=secure, max_age=auth.SESSION_S, path="/")
     # readable by the page's script, which echoes it in X-CSRF-Token (double submit)
-    response.set_cookie(CSRF_COOKIE, csrf, httponly=False, samesite="strict", secure=False,
+    response.set_cookie(CSRF_COOKIE, csrf, httponly=False, samesite="strict", secure=secure,
                         max_age=auth.SESSION_S, path="/")
     return {"user": user, "csrf": csrf}
 
 
 @router.post("/auth/login", summary="Log in: sets the session and CSRF cookies")
-def login(body: LoginIn, response: Response, db: DbDep, settings: SettingsDep) -> dict[str, Any]:
-    user = auth.authenticate(db, body.username, body.password)
-    auth.audit(db, user["username"], "login")
-    return _start(response, db, user, settings)
-
-
-def loopback(host: str) -> bool:
+def login(body: LoginIn, request: Request, response: Response, db: DbDep) -> dict[str, Any]:
+    client = request.client.host if request.client else ""
+    keys = (f"user:{body.username.lower()}", f"client:{client}")
+    throttle = request.app.state.login_throttle
+    throttle.check(*keys)
     try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return host == "localhost"
+        user = auth.authenticate(db, body.username, body.password)
+    except Unauthorized:
+        throttle.failed(*keys)
+        auth.audit(db, body.username, "login failed", client=client)
+        raise
+    throttle.succeeded(keys[0])
+    auth.audit(db, user["username"], "login", client=client)
+    return _start(request, response, db, user)
 
 
-@router.post("/auth/demo", summary="Log in as the local demo lead (loopback-bound apps only)")
-def demo_login(response: Response, db: DbDep, settings: SettingsDep) -> dict[str, Any]:
-    if not (settings.demo_login and loopback(settings.host)):
-        raise Forbidden("demo log-in is off: it works only when the app binds 127.0.0.1 and "
-                        "PREPARE_DEMO_LOGIN is true")
+FORWARDED = ("forwarded", "x-forwarded-")
+
+
+def _demo_refusal(request: Request, settings) -> str | None:
+    """Why this request may not log in as the demo lead, or None. Only a browser on this
+    machine that reached the app directly by a loopback name: a proxy on the same host also
+    connects from loopback, but says so in a forwarding header (or forwards a public Host)."""
+    if not settings.demo_login:
+        return "PREPARE_DEMO_LOGIN is false"
+    client = request.client.host if request.client else ""
+    if not loopback(client):
+        return f"the client {client!r} is not on this machine (loopback)"
+    forwarded = sorted(k for k in request.headers if k.lower().startswith(FORWARDED))
+    if forwarded:
+        return f"the request came through a proxy ({forwarded[0]} header)"
+    name = urlsplit(f"//{request.headers.get('host', '')}").hostname or ""
+    if not loopback(name):
+        return f"the app was reached as {name!r}, not by a loopback name"
+    return None
+
+
+@router.post("/auth/demo", summary="Log in as the local demo lead (a browser on this machine "
+             "only, reaching the app directly on a loopback name)")
+def demo_login(request: Request, response: Response, db: DbDep,
+               settings: SettingsDep) -> dict[str, Any]:
+    why = _demo_refusal(request, settings)
+    if why is not None:
+        raise Forbidden(f"demo log-in refused: {why}", reason=why)
     user = auth.demo_user(db)
-    auth.audit(db, user["username"], "login", how="demo auto-login on loopback")
-    return _start(response, db, user, settings) | {"demo": True}
+    auth.audit(db, user["username"], "login", how="demo auto-login from loopback")
+    return _start(request, response, db, user) | {"demo": True}
 
 
 @router.get("/auth/me", summary="The logged-in user, or null (never a 401: pages ask first)")
@@ -96,9 +127,11 @@ def logout(request: Request, response: Response, db: DbDep) -> dict[str, Any]:
 
 @router.post("/auth/password", summary="Change the password (required after a one-time one)")
 def password(body: PasswordIn, request: Request, db: DbDep) -> dict[str, Any]:
-    user = auth.change_password(db, request.state.user["id"], body.old, body.new)
+    user = auth.change_password(db, request.state.user["id"], body.old, body.new,
+                                keep_session=request.cookies.get(SESSION_COOKIE))
     auth.audit(db, user["username"], "password changed", user["username"])
-    return {"user": user}
+    # the other sessions ended; tokens are the user's to revoke, so they are listed
+    return {"user": user, "tokens": auth.list_tokens(db, user["id"])}
 
 
 @router.get("/auth/tokens", summary="My API tokens")
@@ -109,8 +142,15 @@ def tokens(request: Request, db: DbDep) -> dict[str, Any]:
 @router.post("/auth/tokens", status_code=201, summary="A new API token (shown once)")
 def new_token(body: TokenIn, request: Request, db: DbDep) -> dict[str, Any]:
     user = request.state.user
-    info, token = auth.new_token(db, user["id"], body.name)
-    auth.audit(db, user["username"], "token created", body.name)
+    if user["username"] == auth.DEMO_USER:
+        raise Forbidden("the demo lead cannot create API tokens: a token would outlive the "
+                        "demo session, which ends with the app's process")
+    if user.get("token_scope") not in (None, "full"):
+        raise Forbidden("a scoped API token cannot make tokens")
+    info, token = auth.new_token(db, user["id"], body.name, scope=body.scope,
+                                 expires_days=body.expires_days)
+    auth.audit(db, user["username"], "token created", body.name, scope=body.scope,
+               expires_days=body.expires_days)
     return info | {"token": token}
 
 

@@ -22,7 +22,10 @@ def error_response(status: int, code: str, message: str, detail: dict | None = N
 def install(app: FastAPI) -> None:
     @app.exception_handler(PrepareError)
     async def _prepare(_request: Request, exc: PrepareError) -> JSONResponse:
-        return error_response(exc.http_status, exc.code, exc.message, exc.detail)
+        response = error_response(exc.http_status, exc.code, exc.message, exc.detail)
+        if "retry_after" in exc.detail:
+            response.headers["Retry-After"] = str(exc.detail["retry_after"])
+        return response
 
     @app.exception_handler(RequestValidationError)
     async def _validation(_request: Request, exc: RequestValidationError) -> JSONResponse:

@@ -4,23 +4,45 @@ from __future__ import annotations
 
 from typing import Any
 
-from fastapi import APIRouter
+from fastapi import APIRouter, Request
 
 from prepare import jobs
 from prepare.api.deps import DbDep
+from prepare.errors import NotFound
 
 router = APIRouter(prefix="/api/jobs", tags=["jobs"])
 
 
-@router.get("", summary="Recent jobs, newest first")
-def list_jobs(db: DbDep, limit: int = 50) -> dict[str, Any]:
-    rows = db.query("SELECT * FROM jobs ORDER BY id DESC LIMIT ?", [max(1, min(limit, 500))])
-    return {"jobs": [jobs.job_to_dict(r) for r in rows]}
+PUBLIC = ("id", "kind", "status", "progress", "stage", "created_at", "started_at",
+          "finished_at", "created_by")
+
+
+def _seen_by(user: dict[str, Any], job: dict[str, Any]) -> dict[str, Any] | None:
+    """A lead sees every job. An annotator sees their own, and the system's (the demo, an
+    automatic retraining) as progress only: no parameters, results or errors; no other
+    user's at all."""
+    if user["role"] != "annotator" or job["created_by"] == user["username"]:
+        return job
+    if job["created_by"] is None:
+        return {k: job[k] for k in PUBLIC}
+    return None
+
+
+@router.get("", summary="Recent jobs, newest first (an annotator: their own and the system's)")
+def list_jobs(request: Request, db: DbDep, limit: int = 50) -> dict[str, Any]:
+    user = request.state.user
+    mine = "" if user["role"] != "annotator" else "WHERE created_by IS NULL OR created_by = ?"
+    rows = db.query(f"SELECT * FROM jobs {mine} ORDER BY id DESC LIMIT ?",
+                    ([user["username"]] if mine else []) + [max(1, min(limit, 500))])
+    return {"jobs": [_seen_by(user, jobs.job_to_dict(r)) for r in rows]}
 
 
 @router.get("/{job_id}", summary="One job with its progress")
-def get_job(job_id: int, db: DbDep) -> dict[str, Any]:
-    return jobs.get_job(db, job_id)
+def get_job(job_id: int, request: Request, db: DbDep) -> dict[str, Any]:
+    seen = _seen_by(request.state.user, jobs.get_job(db, job_id))
+    if seen is None:
+        raise NotFound(f"job {job_id} does not exist", job_id=job_id)
+    return seen
 
 
 @router.post("/{job_id}/cancel", summary="Cancel a queued or running job")

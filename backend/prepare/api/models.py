@@ -19,15 +19,16 @@ router = APIRouter(prefix="/api", tags=["models"])
 
 
 class TrainIn(BaseModel):
+    # strict: JSON true is not 1 ms
     preset: Literal["fast", "paper"] = "fast"
-    history_ms: int = Field(3600, ge=0, le=60_000)
-    lookahead_ms: int = Field(0, ge=0, le=60_000)
+    history_ms: int = Field(3600, ge=0, le=60_000, strict=True)
+    lookahead_ms: int = Field(0, ge=0, le=60_000, strict=True)
 
 
 class SweepIn(BaseModel):
     kind: Literal["history", "lookahead"]
     preset: Literal["fast", "paper"] = "fast"
-    values: list[Annotated[int, Field(ge=0, le=60_000)]] | None = Field(
+    values: list[Annotated[int, Field(ge=0, le=60_000, strict=True)]] | None = Field(
         None, min_length=1, max_length=20)
 
 
@@ -36,14 +37,14 @@ def start_training(body: TrainIn, request: Request, db: DbDep) -> dict[str, Any]
     from prepare._training_jobs import train_params
     params = train_params(preset=body.preset, history_ms=body.history_ms,
                           lookahead_ms=body.lookahead_ms)
-    job = jobs.enqueue(db, "train", params)
+    job = jobs.enqueue(db, "train", params, created_by=request.state.user["username"])
     audit(db, request.state.user["username"], "training", f"job {job}", **params)
     return {"job": jobs.get_job(db, job)}
 
 
 @router.post("/experiments", status_code=202, summary="Start a history or look-ahead sweep")
-def start_sweep(body: SweepIn, db: DbDep) -> dict[str, Any]:
-    job = jobs.enqueue(db, "sweep", body.model_dump())
+def start_sweep(body: SweepIn, request: Request, db: DbDep) -> dict[str, Any]:
+    job = jobs.enqueue(db, "sweep", body.model_dump(), created_by=request.state.user["username"])
     return {"job": jobs.get_job(db, job)}
 
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 from typing import Any, Literal
 
-from fastapi import APIRouter, Query, WebSocket, WebSocketDisconnect
+from fastapi import APIRouter, Query, Request, WebSocket, WebSocketDisconnect
 from fastapi.responses import Response
 from pydantic import BaseModel
 
@@ -23,12 +23,14 @@ class DeployIn(BaseModel):
 
 @router.post("/runs/{run_id}/deployment", status_code=202,
              summary="Replay a run through the predictor (a job)")
-def start_deployment(run_id: int, db: DbDep, body: DeployIn | None = None) -> dict[str, Any]:
+def start_deployment(run_id: int, request: Request, db: DbDep,
+                     body: DeployIn | None = None) -> dict[str, Any]:
     from prepare.ingest import get_run
     from prepare.models import get_model
     get_run(db, run_id)
     model = get_model(db, (body or DeployIn()).model)
-    job = jobs.enqueue(db, "deploy", {"run_id": run_id, "model": model["version"]})
+    job = jobs.enqueue(db, "deploy", {"run_id": run_id, "model": model["version"]},
+                       created_by=request.state.user["username"])
     return {"job": jobs.get_job(db, job)}
 
 

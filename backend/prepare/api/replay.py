@@ -6,7 +6,7 @@ import asyncio
 import json
 from typing import Any
 
-from fastapi import APIRouter, Request, WebSocket, WebSocketDisconnect
+from fastapi import APIRouter, Request, Response, WebSocket, WebSocketDisconnect
 from pydantic import BaseModel
 
 from prepare.api.deps import DbDep
@@ -31,6 +31,7 @@ class CursorIn(BaseModel):
 def _describe(session) -> dict[str, Any]:
     d = session.data
     return {"id": session.id, "run_id": session.run_id, "port": session.port,
+            "view": f"/api/replay/sessions/{session.id}/view/",
             "item": {"start_ns": session.item[0], "end_ns": session.item[1]},
             "start_ns": int(d.t_ns[0]), "end_ns": int(d.t_ns[-1]) + 1,
             "cursor_ns": session.cursor_ns, "playing": session.playing,
@@ -41,7 +42,7 @@ def _describe(session) -> dict[str, Any]:
 def open_session(body: SessionIn, request: Request, db: DbDep) -> dict[str, Any]:
     run_id, start, end = _target(db, body)
     session = request.app.state.replay.open(db, run_id=run_id, start_ns=start, end_ns=end,
-                                            onset_ns=body.onset_ns)
+                                            onset_ns=body.onset_ns, owner=_who(request))
     return _describe(session)
 
 
@@ -49,8 +50,13 @@ def open_session(body: SessionIn, request: Request, db: DbDep) -> dict[str, Any]
 def load_item(session_id: str, body: SessionIn, request: Request, db: DbDep) -> dict[str, Any]:
     run_id, start, end = _target(db, body)
     session = request.app.state.replay.load(db, session_id, run_id=run_id, start_ns=start,
-                                            end_ns=end, onset_ns=body.onset_ns)
+                                            end_ns=end, onset_ns=body.onset_ns,
+                                            owner=_who(request))
     return _describe(session)
+
+
+def _who(conn) -> str:
+    return conn.state.user["username"]
 
 
 def _target(db, body: SessionIn) -> tuple[int, int, int]:
@@ -64,19 +70,19 @@ def _target(db, body: SessionIn) -> tuple[int, int, int]:
 
 @router.get("/sessions/{session_id}", summary="A replay session's state")
 def get_session(session_id: str, request: Request) -> dict[str, Any]:
-    return _describe(request.app.state.replay.get(session_id))
+    return _describe(request.app.state.replay.get(session_id, _who(request)))
 
 
 @router.post("/sessions/{session_id}/cursor", summary="Move the replay's time cursor")
 def move_cursor(session_id: str, body: CursorIn, request: Request) -> dict[str, Any]:
-    session = request.app.state.replay.get(session_id)
+    session = request.app.state.replay.get(session_id, _who(request))
     session.set_cursor(body.t_ns, source="page")
     return {"cursor_ns": session.cursor_ns}
 
 
 @router.delete("/sessions/{session_id}", summary="Close a replay session")
 def close_session(session_id: str, request: Request) -> dict[str, Any]:
-    request.app.state.replay.get(session_id)
+    request.app.state.replay.get(session_id, _who(request))
     request.app.state.replay.close(session_id)
     return {"closed": session_id}
 
@@ -108,7 +114,7 @@ async def cursor_socket(websocket: WebSocket, session_id: str) -> None:
     ``{"t_ns", "source"}``."""
     manager = websocket.app.state.replay
     try:
-        session = manager.get(session_id)
+        session = manager.get(session_id, _who(websocket))
     except PrepareError as exc:
         await websocket.close(code=4404, reason=exc.message[:100])
         return
@@ -137,3 +143,24 @@ async def cursor_socket(websocket: WebSocket, session_id: str) -> None:
     finally:
         sender.cancel()
         session.listeners.remove(listener)
+
+
+@router.get("/sessions/{session_id}/view/{path:path}", include_in_schema=False)
+async def view_files(session_id: str, path: str, request: Request) -> Response:
+    """The session's viser client, from its loopback server, under the app's origin: the
+    browser never needs the viser port (nor can reach it)."""
+    from prepare.api._viewer import fetch
+    session = request.app.state.replay.get(session_id, _who(request))
+    return await fetch(session.port, path, request.url.query)
+
+
+@router.websocket("/sessions/{session_id}/view")
+async def view_socket(websocket: WebSocket, session_id: str) -> None:
+    """viser's websocket, relayed to the session's loopback server for its owner only."""
+    from prepare.api._viewer import relay
+    try:
+        session = websocket.app.state.replay.get(session_id, _who(websocket))
+    except PrepareError as exc:
+        await websocket.close(code=4404, reason=exc.message[:100])
+        return
+    await relay(websocket, session.port)

@@ -20,7 +20,7 @@ from prepare.api.deps import DbDep, SettingsDep
 from prepare.auth import audit
 from prepare.db import transaction
 from prepare.detect import DEFAULT_DETECTOR, DETECTORS, get_detection
-from prepare.errors import BadRequest, PrepareError
+from prepare.errors import BadRequest, FileTooLarge, PrepareError
 from prepare.ingest import get_run
 from prepare.review import (
     FORMATS,
@@ -89,12 +89,14 @@ def detectors() -> dict[str, Any]:
 
 
 @router.post("/api/runs/{run_id}/detect", status_code=202, summary="Re-run detection (a job)")
-def detect(run_id: int, db: DbDep, body: DetectIn | None = None) -> dict[str, Any]:
+def detect(run_id: int, request: Request, db: DbDep,
+           body: DetectIn | None = None) -> dict[str, Any]:
     get_run(db, run_id)
     body = body or DetectIn()
     if body.contamination is not None and body.threshold is not None:
         raise BadRequest("give a contamination or a threshold, not both")
-    job_id = jobs.enqueue(db, "detect", {"run_id": run_id, **body.model_dump(exclude_none=True)})
+    job_id = jobs.enqueue(db, "detect", {"run_id": run_id, **body.model_dump(exclude_none=True)},
+                          created_by=request.state.user["username"])
     return {"job": jobs.get_job(db, job_id)}
 
 
@@ -139,10 +141,15 @@ def post_label(body: LabelBody, request: Request, db: DbDep,
     from prepare._operating import maybe_recalibrate
     from prepare._training_jobs import maybe_retrain
     who = acting_as(request, body.annotator)
+    user = request.state.user
     with transaction(db):                  # the label and its audit row commit together
-        event = submit(db, _label_in(body), annotator=who)
-        audit(db, request.state.user["username"], "label", f"run {event['run_id']}",
+        event = submit(db, _label_in(body), annotator=who, user=user["username"],
+                       privileged=user["role"] != "annotator")
+        audit(db, user["username"], "label", f"run {event['run_id']}",
               event_id=event["id"], verdict=event["verdict"], annotator=who)
+        if event.get("lease_override"):
+            audit(db, user["username"], "lease override", f"item {event['item_id']}",
+                  event_id=event["id"], holder=event["lease_override"])
     retrain = maybe_retrain(db, settings)
     recalibrate = maybe_recalibrate(db, settings, event)
     return event | ({"retrain_job": retrain} if retrain else {}) \
@@ -153,13 +160,18 @@ def post_label(body: LabelBody, request: Request, db: DbDep,
 def undo_label(event_id: int, body: UndoIn, request: Request, db: DbDep) -> dict[str, Any]:
     who = acting_as(request, body.annotator)
     with transaction(db):                  # as for labels: the event and its audit row at once
-        out = undo(db, event_id, annotator=who, idempotency_key=body.idempotency_key)
+        out = undo(db, event_id, annotator=who, idempotency_key=body.idempotency_key,
+                   user=request.state.user["username"])
         audit(db, request.state.user["username"], "undo", f"event {event_id}", annotator=who)
     return out
 
 
-@router.get("/api/labels", summary="Current labels")
-def labels(db: DbDep, run_id: int | None = None, annotator: str | None = None) -> dict[str, Any]:
+@router.get("/api/labels", summary="Current labels: an annotator's own; a lead's, anyone's")
+def labels(request: Request, db: DbDep, run_id: int | None = None,
+           annotator: str | None = None) -> dict[str, Any]:
+    # blind double labelling: an annotator never sees another's verdicts or comments
+    if request.state.user["role"] == "annotator":
+        annotator = request.state.user["username"]
     return {"labels": current_labels(db, run_id=run_id, annotator=annotator)}
 
 
@@ -175,7 +187,8 @@ def adjudicate(item_id: int, body: LabelBody, request: Request, db: DbDep,
     from prepare._training_jobs import maybe_retrain
     who = acting_as(request, body.annotator)
     with transaction(db):
-        event = submit(db, _label_in(body), annotator=who, role="lead")
+        event = submit(db, _label_in(body), annotator=who, role="lead",
+                       user=request.state.user["username"])
         audit(db, request.state.user["username"], "adjudication", f"item {item_id}",
               verdict=event["verdict"])
     maybe_retrain(db, settings)
@@ -184,11 +197,27 @@ def adjudicate(item_id: int, body: LabelBody, request: Request, db: DbDep,
     return event
 
 
+MAX_IMPORT_BYTES = 50 * 1024 * 1024
+
+
+async def _body_at_most(request: Request, cap: int, what: str) -> bytes:
+    """The request body, read as it streams in and refused (413) the moment it passes
+    ``cap`` bytes, or before reading when its Content-Length says it will."""
+    length = request.headers.get("content-length", "")
+    if length.isdigit() and int(length) > cap:
+        raise FileTooLarge(f"{what} is {length} bytes; the limit is {cap}", limit=cap)
+    parts, size = [], 0
+    async for chunk in request.stream():
+        size += len(chunk)
+        if size > cap:
+            raise FileTooLarge(f"{what} is over the limit of {cap} bytes", limit=cap)
+        parts.append(chunk)
+    return b"".join(parts)
+
+
 @router.post("/api/labels/import", summary="Import labels from CSV (the request body)")
 async def import_labels(request: Request, db: DbDep, settings: SettingsDep) -> dict[str, Any]:
-    raw = await request.body()
-    if len(raw) > 50 * 1024 * 1024:
-        raise PrepareError("the CSV is over 50 MiB")
+    raw = await _body_at_most(request, MAX_IMPORT_BYTES, "the CSV")
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:

@@ -31,7 +31,20 @@ def _joint_map(text: str | None) -> dict[str, str] | None:
         raise BadUpload(f"joint_map: {exc}") from None
 
 
-@router.post("", status_code=202, summary="Upload a log; the worker ingests it")
+UPLOAD_BODY = {"requestBody": {"required": True, "content": {"multipart/form-data": {"schema": {
+    "type": "object", "required": ["file"],
+    "properties": {
+        "file": {"type": "string", "format": "binary",
+                 "description": "The log: MCAP, ROS 1 .bag, ROS 2 .db3 or CSV."},
+        "site": {"type": "string", "maxLength": 65536,
+                 "description": "Where it was recorded (groups the runs of one place)."},
+        "joint_map": {"type": "string", "maxLength": 65536,
+                      "description": "JSON object: the log's joint names to Spot's."},
+    }}}}}}
+
+
+@router.post("", status_code=202, summary="Upload a log; the worker ingests it",
+             openapi_extra=UPLOAD_BODY)
 async def upload_run(
     request: Request, settings: SettingsDep, db: DbDep,
     wait: Annotated[float, Query(ge=0, le=600, description="Seconds to wait for the ingest "
@@ -51,7 +64,8 @@ async def upload_run(
         raise
     job_id = jobs.enqueue(db, "ingest", {"path": str(upload), "file_name": receiver.file_name,
                                          "site": site, "joint_map": joint_map,
-                                         "delete_after": True, "bytes": receiver.file_bytes})
+                                         "delete_after": True, "bytes": receiver.file_bytes},
+                          created_by=request.state.user["username"])
     job = await _wait_for(settings, job_id, wait) if wait else jobs.get_job(db, job_id)
     if job["status"] == "done":
         run = get_run(db, job["result"]["run_id"])

@@ -21,6 +21,7 @@ import sqlite_utils
 from prepare.errors import CorruptLog, FileTooLarge, UnsupportedFormat
 from prepare.ingest._align import RunArrays, align, model_clock
 from prepare.ingest._assemble import LogData, assemble, to_signals
+from prepare.ingest._bounded import DEFAULT_RATIO
 from prepare.ingest._csv import read_csv
 from prepare.ingest._sources import Contents
 from prepare.ingest._store import (
@@ -74,8 +75,9 @@ def sha256_file(path: Path) -> str:
 
 
 def read_log(path: Path, *, joint_map: dict[str, str] | None = None,
-             file_name: str | None = None) -> LogData:
-    """Decode a log file into :class:`LogData`; raises an :class:`IngestError` subclass."""
+             file_name: str | None = None, inflate_ratio: float = DEFAULT_RATIO) -> LogData:
+    """Decode a log file into :class:`LogData`; raises an :class:`IngestError` subclass.
+    No container may decompress to more than ``inflate_ratio`` times the file's size."""
     path = Path(path)
     name = file_name or path.name
     with path.open("rb") as f:
@@ -87,16 +89,17 @@ def read_log(path: Path, *, joint_map: dict[str, str] | None = None,
         values = to_signals(states, joint_map, warnings)
         return LogData("csv", "", states.stamps_ns, values, np.zeros(0, np.int64),
                        np.zeros((0, 7)), warnings)
-    contents = _read_container(path, fmt)
+    contents = _read_container(path, fmt, inflate_ratio)
     return assemble(contents, joint_map)
 
 
-def _read_container(path: Path, fmt: str) -> Contents:
+def _read_container(path: Path, fmt: str, ratio: float) -> Contents:
     if fmt == "mcap":
         from prepare.ingest._mcap import read_mcap
-        return read_mcap(path)
+        return read_mcap(path, inflate_ratio=ratio)
     from prepare.ingest._bags import read_db3, read_ros1_bag
-    return read_db3(path) if fmt == "ros2db3" else read_ros1_bag(path)
+    reader = read_db3 if fmt == "ros2db3" else read_ros1_bag
+    return reader(path, inflate_ratio=ratio)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -124,7 +127,8 @@ def ingest_file(db: sqlite_utils.Database, settings: Settings, path: Path, *,
         return IngestResult(existing, True)
     report(0.1, "decoding")
     try:
-        log = read_log(path, joint_map=joint_map, file_name=name)
+        log = read_log(path, joint_map=joint_map, file_name=name,
+                       inflate_ratio=settings.max_inflate_ratio)
     except (MemoryError, RecursionError) as exc:
         raise CorruptLog(f"{name!r} cannot be decoded: {type(exc).__name__}") from None
     report(0.7, "aligning")

@@ -2,28 +2,40 @@
 
 from __future__ import annotations
 
+import functools
 import sqlite3
 from pathlib import Path
 
 from prepare.errors import CorruptLog
+from prepare.ingest._bounded import DEFAULT_RATIO, Budget, decompress
+from prepare.ingest._mcap import MAX_MESSAGES
 from prepare.ingest._sources import Channel, Contents
 
 
-def read_db3(path: Path) -> Contents:
-    """A rosbag2 SQLite file: the ``topics`` and ``messages`` tables, opened read-only."""
+def read_db3(path: Path, *, inflate_ratio: float = DEFAULT_RATIO) -> Contents:
+    """A rosbag2 SQLite file: the ``topics`` and ``messages`` tables, opened read-only. Both
+    must be plain tables and the file may hold no trigger: a view can compute rows without
+    end (a recursive one returns megabyte blobs forever), and the file's size bounds a
+    table's. Rows are read with a LIMIT and their bytes counted against the same cap."""
+    budget = Budget(path.stat().st_size, inflate_ratio)
     try:
         conn = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
         try:
+            _check_db3_schema(conn)
             topics = conn.execute(
-                "SELECT id, name, type, serialization_format FROM topics").fetchall()
+                "SELECT id, name, type, serialization_format FROM topics LIMIT 100000").fetchall()
             channels = {tid: Channel(topic=name, type=typ, encoding=fmt, schema_encoding="ros2msg")
                         for tid, name, typ, fmt in topics}
             wanted = [tid for tid, ch in channels.items() if ch.role]
             if wanted:
                 marks = ",".join("?" * len(wanted))
                 rows = conn.execute(f"SELECT topic_id, timestamp, data FROM messages "
-                                    f"WHERE topic_id IN ({marks}) ORDER BY id", wanted)
-                for tid, stamp, data in rows:
+                                    f"WHERE topic_id IN ({marks}) ORDER BY id LIMIT ?",
+                                    [*wanted, MAX_MESSAGES + 1])
+                for n, (tid, stamp, data) in enumerate(rows):
+                    if n == MAX_MESSAGES:
+                        raise CorruptLog(f"over {MAX_MESSAGES} messages: refused; split the log")
+                    budget.take(len(data), "the messages table")
                     channels[tid].datas.append(bytes(data))
                     channels[tid].log_times.append(int(stamp))
         finally:
@@ -33,7 +45,22 @@ def read_db3(path: Path) -> Contents:
     return Contents("ros2db3", list(channels.values()))
 
 
-def read_ros1_bag(path: Path) -> Contents:
+def _check_db3_schema(conn: sqlite3.Connection) -> None:
+    kinds = dict(conn.execute("SELECT name, type FROM sqlite_master WHERE name IN "
+                              "('topics', 'messages')").fetchall())
+    for name in ("topics", "messages"):
+        if kinds.get(name) != "table":
+            what = f"a {kinds[name]}" if name in kinds else "missing"
+            raise CorruptLog(f"not a ROS 2 .db3 bag: {name!r} is {what}, expected a table",
+                             table=name, kind=kinds.get(name))
+    triggers = [r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = "
+                                           "'trigger' LIMIT 5")]
+    if triggers:
+        raise CorruptLog(f"a ROS 2 .db3 bag holds no triggers; this one has {triggers[0]!r}: "
+                         "refused", trigger=triggers[0])
+
+
+def read_ros1_bag(path: Path, *, inflate_ratio: float = DEFAULT_RATIO) -> Contents:
     """A ROS 1 bag; messages keep their ROS 1 serialisation for the fast decoder."""
     from rosbags.rosbag1 import Reader
     from rosbags.rosbag1.reader import ReaderError
@@ -47,9 +74,25 @@ def read_ros1_bag(path: Path) -> Contents:
                                             schema=conn.msgdef.data.encode()
                                             if hasattr(conn.msgdef, "data") else b"")
             wanted = [c for c in reader.connections if channels[c.id].role]
+            _bound_chunks(reader, Budget(path.stat().st_size, inflate_ratio))
             for conn, stamp, raw in reader.messages(connections=wanted):
                 channels[conn.id].datas.append(bytes(raw))
                 channels[conn.id].log_times.append(int(stamp))
     except ReaderError as exc:
         raise CorruptLog(f"not a readable ROS 1 bag: {exc}") from None
     return Contents("ros1bag", list(channels.values()))
+
+
+def _bound_chunks(reader, budget: Budget) -> None:
+    """Give each chunk of an open rosbags Reader the bounded decompressor, with the size its
+    header states (rosbags calls ``bz2.decompress``, which reads every extra stream)."""
+    from rosbags.rosbag1.reader import Header, RecordType
+
+    for pos, chunk in list(reader.chunks.items()):
+        reader.bio.seek(pos)
+        header = Header.read(reader.bio, RecordType.CHUNK)
+        codec = header.get_string("compression")
+        stated = header.get_uint32("size")
+        codec = "" if codec == "none" else codec
+        reader.chunks[pos] = chunk._replace(decompressor=functools.partial(
+            decompress, codec, budget=budget, stated=stated, what=f"the bag chunk at byte {pos}"))

@@ -23,6 +23,7 @@ from mcap.records import Chunk, Message, Schema
 from mcap.stream_reader import StreamReader
 
 from prepare.errors import CorruptLog
+from prepare.ingest._bounded import DEFAULT_RATIO, Budget, decompress
 from prepare.ingest._sources import Channel, Contents
 
 _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE = 0x03, 0x04, 0x05
@@ -32,7 +33,8 @@ MAX_MESSAGES = 20_000_000          # joint-state messages read from one log
 
 
 class _State:
-    def __init__(self) -> None:
+    def __init__(self, budget: Budget) -> None:
+        self.budget = budget
         self.schemas: dict[int, Schema] = {}
         self.channels: dict[int, Channel] = {}
         self.wanted: set[int] = set()
@@ -66,8 +68,8 @@ class _State:
                              "50 Hz): refused; split the log", messages=n)
 
 
-def read_mcap(path: Path) -> Contents:
-    state = _State()
+def read_mcap(path: Path, *, inflate_ratio: float = DEFAULT_RATIO) -> Contents:
+    state = _State(Budget(path.stat().st_size, inflate_ratio))
     warnings: list[str] = []
     with path.open("rb") as f:
         summary = _summary(f)
@@ -142,44 +144,17 @@ def _read_stream(f: BinaryIO, state: _State, size: int) -> str | None:
     return None
 
 
-MAX_CHUNK_BYTES = 256 * 1024 * 1024   # writers use a few MiB; more is a decompression bomb
-MAX_RATIO = 1000                      # joint states compress ~10x; zeros compress ~10,000x
-
-
-def _decompress(chunk: Chunk) -> bytes:
-    if chunk.compression and (chunk.uncompressed_size > MAX_CHUNK_BYTES or
-                              chunk.uncompressed_size > MAX_RATIO * max(len(chunk.data), 1)):
-        raise CorruptLog(f"a chunk claims {chunk.uncompressed_size} bytes uncompressed from "
-                         f"{len(chunk.data)} compressed; the limits are {MAX_CHUNK_BYTES} bytes "
-                         f"and {MAX_RATIO}x: refused as a decompression bomb",
-                         uncompressed_size=chunk.uncompressed_size)
-    try:
-        if chunk.compression == "zstd":
-            import zstandard
-            data = zstandard.ZstdDecompressor().decompress(
-                chunk.data, max_output_size=chunk.uncompressed_size)
-        elif chunk.compression == "lz4":
-            import lz4.frame
-            # the header's size bounds the output, as for zstd
-            data = lz4.frame.LZ4FrameDecompressor().decompress(
-                chunk.data, max_length=chunk.uncompressed_size)
-        elif chunk.compression == "":
-            data = chunk.data
-        else:
-            raise CorruptLog(f"chunk compression {chunk.compression!r} is not supported; "
-                             "expected zstd, lz4 or none")
-    except CorruptLog:
-        raise
-    except Exception as exc:  # zstandard and lz4 raise their own error types
-        raise CorruptLog(f"a {chunk.compression} chunk does not decompress: {exc}") from None
+def _decompress(chunk: Chunk, budget: Budget, offset: int) -> bytes:
+    data = decompress(chunk.compression, chunk.data, budget, stated=chunk.uncompressed_size,
+                      what=f"the chunk at byte {offset}")
     if len(data) != chunk.uncompressed_size:
-        raise CorruptLog(f"a chunk decompressed to {len(data)} bytes, its header says "
-                         f"{chunk.uncompressed_size}")
+        raise CorruptLog(f"the chunk at byte {offset} decompressed to {len(data)} bytes, its "
+                         f"header says {chunk.uncompressed_size}", offset=offset)
     return data
 
 
 def _chunk_records(chunk: Chunk, state: _State, offset: int) -> None:
-    data = _decompress(chunk)
+    data = _decompress(chunk, state.budget, offset)
     if chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
         raise CorruptLog(f"bad CRC in the chunk at byte {offset}: the file is corrupt",
                          offset=offset)

@@ -12,7 +12,7 @@ import time
 
 import sqlite_utils
 
-from prepare.errors import NotFound, PrepareError
+from prepare.errors import NotFound, PrepareError, TooManyRequests
 from prepare.ingest import get_run, load_arrays
 from prepare.replay._scene import SpotScene
 from prepare.replay._session import CONTEXT_NS, ReplayData, ReplaySession
@@ -20,7 +20,10 @@ from prepare.settings import Settings
 
 __all__ = ["CONTEXT_NS", "ReplayData", "ReplayManager", "ReplaySession", "SpotScene"]
 
-IDLE_S = 600.0
+IDLE_S = 600.0            # a session nobody used for this long, with no viewer, is closed
+REAP_EVERY_S = 60.0
+MAX_PER_USER = 3         # each session is a viser server: two threads, four descriptors
+MAX_SESSIONS = 20
 
 
 class ReplayManager:
@@ -28,27 +31,64 @@ class ReplayManager:
         self.settings, self.host = settings, host
         self.sessions: dict[str, ReplaySession] = {}
         self._lock = threading.Lock()
+        self._opening: dict[str, int] = {}      # slots taken by sessions being made
+        self._stop = threading.Event()
+        self._reaper: threading.Thread | None = None
+
+    def start_reaper(self, every_s: float = REAP_EVERY_S) -> None:
+        """Close idle sessions every ``every_s`` in a thread (not only when one opens)."""
+        def loop() -> None:
+            while not self._stop.wait(every_s):
+                self.close_idle()
+        self._reaper = threading.Thread(target=loop, name="replay-reaper", daemon=True)
+        self._reaper.start()
+
+    def _reserve(self, owner: str) -> None:
+        with self._lock:
+            mine = sum(s.owner == owner for s in self.sessions.values()) + \
+                self._opening.get(owner, 0)
+            if mine >= MAX_PER_USER:
+                raise TooManyRequests(f"{owner} has {mine} replay sessions open; at most "
+                                      f"{MAX_PER_USER} per user: close one (DELETE "
+                                      "/api/replay/sessions/ID)", limit=MAX_PER_USER)
+            if len(self.sessions) + sum(self._opening.values()) >= MAX_SESSIONS:
+                raise TooManyRequests(f"{MAX_SESSIONS} replay sessions are open, the most the "
+                                      "server holds: try again later", limit=MAX_SESSIONS)
+            self._opening[owner] = self._opening.get(owner, 0) + 1
+
+    def _release(self, owner: str) -> None:
+        with self._lock:
+            self._opening[owner] -= 1
+            if not self._opening[owner]:
+                del self._opening[owner]
 
     def open(self, db: sqlite_utils.Database, *, run_id: int, start_ns: int, end_ns: int,
-             onset_ns: int | None = None, context_ns: int = CONTEXT_NS) -> ReplaySession:
-        """A new session for ``[start_ns, end_ns)`` of a run, with context either side."""
+             onset_ns: int | None = None, context_ns: int = CONTEXT_NS,
+             owner: str = "") -> ReplaySession:
+        """A new session of ``owner`` for ``[start_ns, end_ns)`` of a run, with context either
+        side; 429 past :data:`MAX_PER_USER` of theirs or :data:`MAX_SESSIONS` in all."""
         run, lo, hi = self._range(db, run_id, start_ns, end_ns, context_ns)
         data = ReplayData(load_arrays(self.settings.data_dir, run.sha256), lo, hi)
         if len(data.t_ns) < 2:
             raise PrepareError(f"run {run_id} has fewer than 2 samples in [{lo}, {hi})")
         self.close_idle()
-        session = ReplaySession(run_id=run_id, data=data, item=(start_ns, end_ns),
-                                onset_ns=onset_ns, host=self.host)
-        session.set_cursor(max(lo, start_ns), source="open")
-        with self._lock:
-            self.sessions[session.id] = session
+        self._reserve(owner)
+        try:
+            session = ReplaySession(run_id=run_id, data=data, item=(start_ns, end_ns),
+                                    onset_ns=onset_ns, host=self.host)
+            session.owner = owner
+            session.set_cursor(max(lo, start_ns), source="open")
+            with self._lock:
+                self.sessions[session.id] = session
+        finally:
+            self._release(owner)
         return session
 
     def load(self, db: sqlite_utils.Database, session_id: str, *, run_id: int, start_ns: int,
-             end_ns: int, onset_ns: int | None = None,
-             context_ns: int = CONTEXT_NS) -> ReplaySession:
+             end_ns: int, onset_ns: int | None = None, context_ns: int = CONTEXT_NS,
+             owner: str | None = None) -> ReplaySession:
         """Switch an open session to another item: the viewer keeps its connection."""
-        session = self.get(session_id)
+        session = self.get(session_id, owner)
         run, lo, hi = self._range(db, run_id, start_ns, end_ns, context_ns)
         data = ReplayData(load_arrays(self.settings.data_dir, run.sha256), lo, hi)
         session.load(run_id=run_id, data=data, item=(start_ns, end_ns), onset_ns=onset_ns)
@@ -64,10 +104,11 @@ class ReplayManager:
                                f"[{run.start_ns}, {run.end_ns})")
         return run, lo, hi
 
-    def get(self, session_id: str) -> ReplaySession:
+    def get(self, session_id: str, owner: str | None = None) -> ReplaySession:
+        """The session; another user's (``owner`` given and not theirs) does not exist."""
         with self._lock:
             session = self.sessions.get(session_id)
-        if session is None:
+        if session is None or (owner is not None and session.owner != owner):
             raise NotFound(f"replay session {session_id!r} does not exist (or was closed)")
         session.last_used = time.monotonic()
         return session
@@ -85,5 +126,6 @@ class ReplayManager:
                 self.close(sid)
 
     def close_all(self) -> None:
+        self._stop.set()
         for sid in list(self.sessions):
             self.close(sid)

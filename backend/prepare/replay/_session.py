@@ -66,6 +66,7 @@ class ReplaySession:
         import viser
 
         self.id = uuid.uuid4().hex[:12]
+        self.owner = ""                   # the user who opened it; only they may use it
         self.run_id, self.data, self.item, self.onset_ns = run_id, data, item, onset_ns
         self.cursor_ns = int(data.t_ns[0])
         self.playing, self.speed, self.loop = False, 1.0, True

@@ -11,12 +11,13 @@ from typing import Any, Literal
 import sqlite_utils
 
 from prepare.db import transaction, utcnow
-from prepare.errors import Conflict, NotFound, PrepareError
+from prepare.errors import Conflict, Forbidden, NotFound, PrepareError
 from prepare.robot import LEGS
 
 Verdict = Literal["slip", "no_slip", "unsure"]
 VERDICTS = ("slip", "no_slip", "unsure")
 ONSET_SLACK_NS = 1_000_000_000       # a slip's onset/offset may lie up to 1 s outside the item
+LEASE_BACK_S = 600.0                 # an undo gives the item back to its annotator this long
 
 
 class BadLabel(PrepareError):
@@ -76,16 +77,36 @@ def _validate(label: LabelIn, start: int, end: int) -> None:
                        f"[{start}, {end})")
 
 
+KEY_SEP = "\x1f"        # stored keys are "<user>\x1f<key>": each user has their own keys
+
+
+def scoped_key(key: str | None, user: str) -> str | None:
+    return None if not key else f"{user}{KEY_SEP}{key}"
+
+
 def submit(db: sqlite_utils.Database, label: LabelIn, *, annotator: str,
-           role: str = "annotator") -> dict[str, Any]:
-    """Store a label event; a repeated idempotency key returns the first event unchanged."""
-    if label.idempotency_key:
-        again = list(db.query("SELECT * FROM label_events WHERE idempotency_key = ?",
-                              [label.idempotency_key]))
+           role: str = "annotator", user: str | None = None,
+           privileged: bool = True) -> dict[str, Any]:
+    """Store a label event; a repeated idempotency key of the same ``user`` (default: the
+    annotator) returns the first event unchanged. Without ``privileged`` (an annotator's own
+    request) the label must be on an item, and one another annotator holds a lease on is
+    refused; a privileged caller (a lead, an import) may label a free range or override a
+    lease, which the label's ``lease_override`` says so that the caller can audit it."""
+    key = scoped_key(label.idempotency_key, user or annotator)
+    if key:
+        again = list(db.query("SELECT * FROM label_events WHERE idempotency_key = ?", [key]))
         if again:
             return event_dict(again[0])
     run_id, start, end, item_id = _range(db, label)
     _validate(label, start, end)
+    holder = _lease_holder(db, item_id, annotator)
+    if not privileged:
+        if item_id is None:
+            raise Forbidden("a label on a free range (no item_id) needs the lead role or the "
+                            "import path; an annotator labels review items")
+        if holder is not None:
+            raise Conflict(f"item {item_id} is leased to {holder}: claim another "
+                           "(POST /api/queue/next)", item_id=item_id, holder=holder)
     onset, offset = label.onset_ns, label.offset_ns
     if label.verdict == "slip":
         onset = start if onset is None else onset
@@ -99,17 +120,27 @@ def submit(db: sqlite_utils.Database, label: LabelIn, *, annotator: str,
                 "idempotency_key, created_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
                 [run_id, item_id, start, end, label.verdict, onset, offset,
                  json.dumps(sorted(set(label.legs))), label.comment, annotator, role,
-                 label.client_ms, server_ms, label.idempotency_key, utcnow()])
+                 label.client_ms, server_ms, key, utcnow()])
             if item_id is not None:
                 db.execute("DELETE FROM leases WHERE item_id = ? AND annotator = ?",
                            [item_id, annotator])
     except sqlite3.IntegrityError as exc:
         if "idempotency_key" in str(exc):
-            return submit(db, label, annotator=annotator, role=role)
+            return submit(db, label, annotator=annotator, role=role, user=user)
         if "FOREIGN KEY" in str(exc):
             raise NotFound(f"run {run_id} does not exist", run_id=run_id) from None
         raise
-    return get_event(db, int(cur.lastrowid))
+    event = get_event(db, int(cur.lastrowid))
+    return event | ({"lease_override": holder} if holder else {})
+
+
+def _lease_holder(db, item_id: int | None, annotator: str) -> str | None:
+    """Who else holds a live lease on the item, or None."""
+    if item_id is None:
+        return None
+    row = db.execute("SELECT annotator FROM leases WHERE item_id = ? AND annotator != ? AND "
+                     "expires_at > ?", [item_id, annotator, time.time()]).fetchone()
+    return row[0] if row else None
 
 
 def _lease_ms(db, item_id: int | None, annotator: str) -> int | None:
@@ -121,9 +152,10 @@ def _lease_ms(db, item_id: int | None, annotator: str) -> int | None:
 
 
 def undo(db: sqlite_utils.Database, event_id: int, *, annotator: str,
-         idempotency_key: str | None = None) -> dict[str, Any]:
+         idempotency_key: str | None = None, user: str | None = None) -> dict[str, Any]:
     """Take back one of the annotator's own label events (a new 'undone' event); a repeated
-    idempotency key returns the first undo unchanged."""
+    idempotency key of the same ``user`` returns the first undo unchanged."""
+    idempotency_key = scoped_key(idempotency_key, user or annotator)
     with transaction(db):       # the checks and the insert at once: two undos cannot both pass
         if idempotency_key:
             again = list(db.query("SELECT * FROM label_events WHERE idempotency_key = ?",
@@ -143,12 +175,22 @@ def undo(db: sqlite_utils.Database, event_id: int, *, annotator: str,
             "role, undoes, idempotency_key, created_at) VALUES (?, ?, ?, ?, 'undone', ?, ?, ?, "
             "?, ?)", [target["run_id"], target["item_id"], target["start_ns"], target["end_ns"],
                       annotator, target["role"], event_id, idempotency_key, utcnow()])
+        if target["item_id"] is not None:       # the item is theirs again, if nobody took it
+            now = time.time()
+            db.execute("INSERT INTO leases (item_id, annotator, claimed_at, expires_at) VALUES "
+                       "(?, ?, ?, ?) ON CONFLICT(item_id) DO UPDATE SET annotator = "
+                       "excluded.annotator, claimed_at = excluded.claimed_at, expires_at = "
+                       "excluded.expires_at WHERE leases.expires_at <= ? OR leases.annotator "
+                       "= excluded.annotator",
+                       [target["item_id"], annotator, now, now + LEASE_BACK_S, now])
         return get_event(db, int(cur.lastrowid))
 
 
 def event_dict(row: dict[str, Any]) -> dict[str, Any]:
     out = dict(row)
     out["legs"] = json.loads(out["legs"])
+    if out.get("idempotency_key"):
+        out["idempotency_key"] = out["idempotency_key"].split(KEY_SEP, 1)[-1]
     return out
 
 

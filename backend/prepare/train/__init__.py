@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import logging
 import time
 from typing import Any
 
@@ -25,6 +26,8 @@ from prepare.train._dataset import EvalTicks, LabelledData, build, label_snapsho
     run_channels, tick_labels
 from prepare.train._model import MODELS, PRESETS, Preset, TimeDelayEmbedding, ablation_mask, \
     deployable, feature_spec, final_step, get_preset, importance_matrix, make_pipeline
+
+log = logging.getLogger(__name__)
 
 __all__ = ["MODELS", "PRESETS", "SPLITS", "THRESHOLD", "EvalTicks", "LabelledData", "Preset",
            "TimeDelayEmbedding", "TrainResult", "build", "deployable", "event_metrics",
@@ -47,15 +50,29 @@ class TrainResult:
 
 @contextlib.contextmanager
 def _backend(settings: Settings):
-    """joblib on the Dask cluster when one is configured, else local processes."""
+    """(n_jobs, where) for the fits: joblib on the Dask cluster when one is configured, else
+    local processes. With ``dask_fallback`` an unreachable scheduler means local fits."""
+    local = (settings.train_jobs, f"local: {settings.train_jobs} processes")
     if not settings.dask_address:
-        yield settings.train_jobs
+        yield local
         return
     import joblib
     from distributed import Client
-    with Client(settings.dask_address, timeout="20s") as client, \
-            joblib.parallel_backend("dask", client=client):
-        yield -1
+    try:
+        client = Client(settings.dask_address, timeout="10s")
+    except (OSError, TimeoutError) as exc:
+        if not settings.dask_fallback:
+            from prepare.errors import ConfigError
+            raise ConfigError(f"PREPARE_DASK_ADDRESS={settings.dask_address!r}: the Dask "
+                              f"scheduler cannot be reached ({exc})",
+                              key="PREPARE_DASK_ADDRESS") from None
+        log.warning("Dask scheduler %s unreachable (%s): training locally",
+                    settings.dask_address, exc)
+        yield local[0], f"{local[1]} (Dask scheduler {settings.dask_address} unreachable)"
+        return
+    with client, joblib.parallel_backend("dask", client=client):
+        workers = len(client.scheduler_info()["workers"])
+        yield -1, f"dask: {settings.dask_address}, {workers} workers"
 
 
 def _ticks(ms: int, clock_ns: int, what: str) -> int:
@@ -90,11 +107,13 @@ def train_model(db: sqlite_utils.Database, settings: Settings, *, preset: str = 
                         lookahead=_ticks(lookahead_ms, clock, "lookahead"),
                         geometry=LegGeometry.from_model(load_spot())
                         if pre.kinematic or pre.foot_cues else None)
-    data = build(db, settings, spec, max_rows=pre.max_rows, seed=seed, run_ids=run_ids,
-                 progress=lambda f, s: report(0.05 * f, s))
-    with _backend(settings) as n_jobs:
+    with _backend(settings) as (n_jobs, where):     # an unreachable cluster fails first
+        data = build(db, settings, spec, max_rows=pre.max_rows, seed=seed, run_ids=run_ids,
+                     progress=lambda f, s: report(0.05 * f, s))
+        report(0.05, f"fits: {where}")
         out = _fit_all(pre, spec, data, grid or pre.grid, n_jobs=n_jobs, seed=seed, report=report)
     model, spec_used, params, mets = out
+    mets["backend"] = where
     info = {**data.counts, "runs": sorted(int(r) for r in np.unique(data.run)),
             "label_snapshot": data.snapshot, "features": len(spec_used.columns)}
     return TrainResult(model, spec_used, preset, params, mets, info, time.perf_counter() - t0)

@@ -1,0 +1,14 @@
+// /docs: Swagger UI over the app's own /openapi.json. A file, not an inline script: the
+// Content-Security-Policy runs scripts of this origin only. "Try it out" sends the session
+// cookie; writes also need the CSRF header, which this adds from its cookie.
+const csrf = () => (document.cookie.match(/(?:^|; )prepare_csrf=([^;]*)/) || [])[1];
+
+window.ui = SwaggerUIBundle({
+  url: "/openapi.json",
+  dom_id: "#swagger-ui",
+  deepLinking: true,
+  requestInterceptor: (req) => {
+    if (csrf()) req.headers["X-CSRF-Token"] = decodeURIComponent(csrf());
+    return req;
+  },
+});
