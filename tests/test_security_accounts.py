@@ -91,6 +91,18 @@ def test_each_failure_past_the_free_ones_doubles_the_lock():
     t.succeeded("k")
 
 
+def test_a_spray_of_names_does_not_grow_the_throttle_past_its_window(monkeypatch):
+    from prepare.api import _throttle
+    monkeypatch.setattr(_throttle, "MAX_KEYS", 100)
+    now = [0.0]
+    t = _throttle.LoginThrottle(clock=lambda: now[0])
+    for k in range(150):
+        t.failed(f"user:{k}")
+    now[0] += 15 * 60 + 1
+    t.failed("user:late")
+    assert len(t._fails) == 1
+
+
 def test_at_most_two_argon2_verifications_run_at_once(db, monkeypatch):
     import threading
     import time as _time
