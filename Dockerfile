@@ -4,7 +4,7 @@
 FROM node:20-slim AS frontend
 WORKDIR /frontend
 COPY frontend/package.json frontend/package-lock.json frontend/.npmrc frontend/build.mjs ./
-RUN npm ci --no-audit --no-fund && npm run build
+RUN npm ci --omit=dev --no-audit --no-fund && npm run build
 
 FROM python:3.11-slim
 ENV PYTHONUNBUFFERED=1 PREPARE_DATA_DIR=/data PREPARE_HOST=0.0.0.0

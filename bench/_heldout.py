@@ -11,8 +11,9 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-os.environ.setdefault("MENAGERIE_ROOT", str(Path(__file__).resolve().parents[2] / "shared" /
-                                            "menagerie"))
+os.environ.setdefault(
+    "MENAGERIE_ROOT", str(Path(__file__).resolve().parents[2] / "shared" / "menagerie")
+)
 CACHE = Path(__file__).resolve().parent / "out"
 HELD_OUT_SEEDS = tuple(range(7001, 7025))
 CONDITIONS = ("none", "noisy", "exact")

@@ -61,9 +61,9 @@ def speed(minutes: float) -> None:
         db = connect(settings, migrate=True)
         run = ingest_file(db, settings, mcap).run
         x = _standardise(np.asarray(load_arrays(settings.data_dir, run.sha256)["model_values"]))
-        load_spot()          # a worker loads the Spot model once per process, not per run
+        load_spot()  # a worker loads the Spot model once per process, not per run
         results, forest = {}, []
-        for _ in range(3):   # best of 3: this host's load comes and goes
+        for _ in range(3):  # best of 3: this host's load comes and goes
             t0 = time.perf_counter()
             IsolationForest(n_estimators=100, random_state=0, n_jobs=1).fit(x).score_samples(x)
             forest.append(time.perf_counter() - t0)
@@ -73,12 +73,16 @@ def speed(minutes: float) -> None:
                 sec = time.perf_counter() - t0
                 results[name] = (min(sec, results.get(name, (sec,))[0]), det)
     base = min(forest)
-    print(f"run: {minutes:g} min, {run.samples} raw samples, {run.model_samples} model-clock "
-          f"ticks (realistic sensors, noisy odometry), best of 3")
+    print(
+        f"run: {minutes:g} min, {run.samples} raw samples, {run.model_samples} model-clock "
+        f"ticks (realistic sensors, noisy odometry), best of 3"
+    )
     print(f"IsolationForest fit+score alone      {base:6.2f} s   1.00x")
     for name, (sec, det) in results.items():
-        print(f"our detection, {name:<7} (whole)     {sec:6.2f} s   {sec / base:.2f}x  "
-              f"({len(det.windows)} items, effort reduction {det.effort_reduction:.1%})")
+        print(
+            f"our detection, {name:<7} (whole)     {sec:6.2f} s   {sec / base:.2f}x  "
+            f"({len(det.windows)} items, effort reduction {det.effort_reduction:.1%})"
+        )
 
 
 def _load() -> list[dict]:
@@ -98,8 +102,9 @@ def _load() -> list[dict]:
         truth = load_truth(truth_path)
         slips = events(truth["stamp_ns"], truth["slip"])
         length = np.array([b - a + SAMPLE_NS for a, b in slips], np.int64)
-        logs.append({"run": run, "arrays": arrays, "slips": slips, "long": length >= LONG_NS,
-                     "cond": cond})
+        logs.append(
+            {"run": run, "arrays": arrays, "slips": slips, "long": length >= LONG_NS, "cond": cond}
+        )
     return logs
 
 
@@ -110,8 +115,13 @@ def _curve(log: dict, scores: np.ndarray) -> np.ndarray:
     ticks, valid, run = log["arrays"]["model_t_ns"], log["arrays"]["model_valid"], log["run"]
     out = []
     for c in GRID:
-        w = windows(ticks, flag(scores, valid, contamination=float(c)), scores,
-                    start_ns=run.start_ns, end_ns=run.end_ns)
+        w = windows(
+            ticks,
+            flag(scores, valid, contamination=float(c)),
+            scores,
+            start_ns=run.start_ns,
+            end_ns=run.end_ns,
+        )
         hit = covered(log["slips"], w)
         out.append((len(ticks), inside(ticks, w).sum(), hit.sum(), hit[log["long"]].sum()))
     return np.array(out, float)
@@ -121,8 +131,9 @@ def _oracle(log: dict) -> tuple[float, float]:
     from prepare.detect import inside
 
     ticks = log["arrays"]["model_t_ns"]
-    w = sorted((a + (b - a) // 2 - 500_000_000, a + (b - a) // 2 + 500_000_000)
-               for a, b in log["slips"])
+    w = sorted(
+        (a + (b - a) // 2 - 500_000_000, a + (b - a) // 2 + 500_000_000) for a, b in log["slips"]
+    )
     merged: list[list[int]] = []
     for a, b in w:
         if merged and a <= merged[-1][1]:
@@ -137,8 +148,15 @@ def _report(curves: list[np.ndarray], logs: list[dict]) -> dict:
     er = 1 - total[:, 1] / total[:, 0]
     n_all = sum(len(g["slips"]) for g in logs)
     n_long = sum(int(g["long"].sum()) for g in logs)
-    out = {"er": er, "all": total[:, 2] / max(n_all, 1), "long": total[:, 3] / max(n_long, 1),
-           "n_all": n_all, "n_long": n_long, "hits": total[:, 2], "hits_long": total[:, 3]}
+    out = {
+        "er": er,
+        "all": total[:, 2] / max(n_all, 1),
+        "long": total[:, 3] / max(n_long, 1),
+        "n_all": n_all,
+        "n_long": n_long,
+        "hits": total[:, 2],
+        "hits_long": total[:, 3],
+    }
     return out
 
 
@@ -163,28 +181,44 @@ def quality(detectors: list[str], logs: list[dict]) -> None:
     from prepare.detect import score_arrays
 
     frames, inside_oracle = np.sum([_oracle(g) for g in logs], axis=0)
-    print(f"\nheld-out logs: {len(logs)} (seeds {HELD_OUT_SEEDS[0]}-{HELD_OUT_SEEDS[-1]}), "
-          f"{sum(g['run'].model_samples for g in logs) * 0.06 / 60:.0f} min, "
-          f"{sum(len(g['slips']) for g in logs)} slip events, "
-          f"{sum(int(g['long'].sum()) for g in logs)} of 100 ms or more")
-    print(f"oracle (1 s windows centred on every true slip): effort reduction "
-          f"{1 - inside_oracle / frames:.3f}")
-    scores = {name: [score_arrays(g["arrays"], name, g["run"].model_clock_ns)[1] for g in logs]
-              for name in detectors}
+    print(
+        f"\nheld-out logs: {len(logs)} (seeds {HELD_OUT_SEEDS[0]}-{HELD_OUT_SEEDS[-1]}), "
+        f"{sum(g['run'].model_samples for g in logs) * 0.06 / 60:.0f} min, "
+        f"{sum(len(g['slips']) for g in logs)} slip events, "
+        f"{sum(int(g['long'].sum()) for g in logs)} of 100 ms or more"
+    )
+    print(
+        f"oracle (1 s windows centred on every true slip): effort reduction "
+        f"{1 - inside_oracle / frames:.3f}"
+    )
+    scores = {
+        name: [score_arrays(g["arrays"], name, g["run"].model_clock_ns)[1] for g in logs]
+        for name in detectors
+    }
     for cond in ("all", *CONDITIONS):
         sel = [k for k, g in enumerate(logs) if cond == "all" or g["cond"] == cond]
         part = [logs[k] for k in sel]
         f, i = np.sum([_oracle(g) for g in part], axis=0)
-        print(f"\n== odometry: {cond} ({len(part)} logs, {sum(len(g['slips']) for g in part)} "
-              f"events, {sum(int(g['long'].sum()) for g in part)} long; oracle ER {1 - i / f:.3f})")
-        print("coverage at effort reduction >= " + "  ".join(f"{e:<16}" for e in EFFORTS)
-              + "| ER at coverage " + "  ".join(f"{c:<5}" for c in COVERAGES))
+        print(
+            f"\n== odometry: {cond} ({len(part)} logs, {sum(len(g['slips']) for g in part)} "
+            f"events, {sum(int(g['long'].sum()) for g in part)} long; oracle ER {1 - i / f:.3f})"
+        )
+        print(
+            "coverage at effort reduction >= "
+            + "  ".join(f"{e:<16}" for e in EFFORTS)
+            + "| ER at coverage "
+            + "  ".join(f"{c:<5}" for c in COVERAGES)
+        )
         reports = {}
         for name in detectors:
             r = reports[name] = _report([_curve(logs[k], scores[name][k]) for k in sel], part)
             for key in ("all", "long"):
-                print(f"  {name:<9} {key:<4} " + "  ".join(_at_effort(r, key, e) for e in EFFORTS)
-                      + " | " + "  ".join(f"{_at_coverage(r, key, c):<5}" for c in COVERAGES))
+                print(
+                    f"  {name:<9} {key:<4} "
+                    + "  ".join(_at_effort(r, key, e) for e in EFFORTS)
+                    + " | "
+                    + "  ".join(f"{_at_coverage(r, key, c):<5}" for c in COVERAGES)
+                )
         _curve_table(reports)
 
 
@@ -197,8 +231,9 @@ def _curve_table(reports: dict) -> None:
         print(f"    {'':<9} cov " + " ".join(f"{r['all'][k]:.3f}" for k in picks))
 
 
-def operating_point(logs: list[dict], shares=(0.03, 0.1, 0.3, 0.5),
-                    targets=(0.9, 0.95, 0.98)) -> None:
+def operating_point(
+    logs: list[dict], shares=(0.03, 0.1, 0.3, 0.5), targets=(0.9, 0.95, 0.98)
+) -> None:
     """The recall rule end to end: slips confirmed on the first half of the held-out logs
     (every event in an item at the default 5%, and those in blind audits drawn at ``share``
     of the normal windows) choose the threshold; the second half, never seen by the rule,
@@ -210,32 +245,49 @@ def operating_point(logs: list[dict], shares=(0.03, 0.1, 0.3, 0.5),
     scored = [(g, score_arrays(g["arrays"], "stance", g["run"].model_clock_ns)[1]) for g in logs]
     hours = sum(g["run"].model_samples for g in logs) * 0.06 / 3600
     holding = sum(_slip_windows(g, sc) for g, sc in scored)
-    print(f"\nblind audits at the default 5%: {holding} normal 1 s windows in {hours:.1f} h hold a "
-          f"missed slip; audited slips per hour and hours to the {30} the rule needs:")
-    print("  " + "   ".join(f"share {sh}: {sh * holding / hours:.1f}/h, "
-                            f"{30 / max(sh * holding / hours, 1e-9):.1f} h" for sh in shares))
-    first, second = scored[:len(scored) // 2], scored[len(scored) // 2:]
+    print(
+        f"\nblind audits at the default 5%: {holding} normal 1 s windows in {hours:.1f} h hold a "
+        f"missed slip; audited slips per hour and hours to the {30} the rule needs:"
+    )
+    print(
+        "  "
+        + "   ".join(
+            f"share {sh}: {sh * holding / hours:.1f}/h, "
+            f"{30 / max(sh * holding / hours, 1e-9):.1f} h"
+            for sh in shares
+        )
+    )
+    first, second = scored[: len(scored) // 2], scored[len(scored) // 2 :]
     print(f"recall rule: confirmed on {len(first)} logs, applied to the other {len(second)}")
     for share in shares:
         slips = [s for g, sc in first for s in _confirmed(g, sc, share, np.random.default_rng(0))]
         for target in targets:
             op = choose(slips, target=target, min_audited=30)
-            line = (f"  share {share:<4} target {target}: {sum(s.audited for s in slips)} audited"
-                    f" slips, effective n {op.effective_n:.0f}: ")
+            line = (
+                f"  share {share:<4} target {target}: {sum(s.audited for s in slips)} audited"
+                f" slips, effective n {op.effective_n:.0f}: "
+            )
             if op.threshold is None:
                 print(line + op.why)
                 continue
             frames = in_items = events = caught = 0
             for g, sc in second:
                 t, v = g["arrays"]["model_t_ns"], g["arrays"]["model_valid"]
-                w = windows(t, flag(sc, v, threshold=op.threshold), sc,
-                            start_ns=g["run"].start_ns, end_ns=g["run"].end_ns)
+                w = windows(
+                    t,
+                    flag(sc, v, threshold=op.threshold),
+                    sc,
+                    start_ns=g["run"].start_ns,
+                    end_ns=g["run"].end_ns,
+                )
                 frames, in_items = frames + len(t), in_items + int(inside(t, w).sum())
                 events += len(g["slips"])
                 caught += int(covered(g["slips"], w).sum())
-            print(line + f"threshold {op.threshold:.2f}, estimated recall {op.recall:.3f} (>= "
-                  f"{op.recall_lower:.3f}); unseen logs: coverage {caught / events:.3f}, "
-                  f"effort reduction {1 - in_items / frames:.3f}")
+            print(
+                line + f"threshold {op.threshold:.2f}, estimated recall {op.recall:.3f} (>= "
+                f"{op.recall_lower:.3f}); unseen logs: coverage {caught / events:.3f}, "
+                f"effort reduction {1 - in_items / frames:.3f}"
+            )
 
 
 def _slip_windows(g: dict, scores: np.ndarray) -> int:
@@ -244,8 +296,9 @@ def _slip_windows(g: dict, scores: np.ndarray) -> int:
     from prepare.review import normal_windows
 
     t, v, run = g["arrays"]["model_t_ns"], g["arrays"]["model_valid"], g["run"]
-    items = windows(t, flag(scores, v, contamination=0.05), scores, start_ns=run.start_ns,
-                    end_ns=run.end_ns)
+    items = windows(
+        t, flag(scores, v, contamination=0.05), scores, start_ns=run.start_ns, end_ns=run.end_ns
+    )
     normal = normal_windows(run.start_ns, run.end_ns, items)
     return sum(bool(covered(g["slips"], [w]).any()) for w in normal)
 
@@ -256,8 +309,9 @@ def _confirmed(g: dict, scores: np.ndarray, share: float, rng) -> list:
     from prepare.review import ScoredSlip, normal_windows
 
     t, v, run = g["arrays"]["model_t_ns"], g["arrays"]["model_valid"], g["run"]
-    items = windows(t, flag(scores, v, contamination=0.05), scores, start_ns=run.start_ns,
-                    end_ns=run.end_ns)
+    items = windows(
+        t, flag(scores, v, contamination=0.05), scores, start_ns=run.start_ns, end_ns=run.end_ns
+    )
     normal = normal_windows(run.start_ns, run.end_ns, items)
     picked = rng.choice(len(normal), int(round(share * len(normal))), replace=False)
     audits = [normal[k] for k in sorted(picked)]
@@ -266,7 +320,7 @@ def _confirmed(g: dict, scores: np.ndarray, share: float, rng) -> list:
     for (a, b), found, audited in zip(g["slips"], in_items, in_audits):
         if found or audited:
             lo, hi = np.searchsorted(t, [a - 500_000_000, b + 500_000_001])  # as the app
-            score = float(scores[lo:max(hi, lo + 1)].max())
+            score = float(scores[lo : max(hi, lo + 1)].max())
             out.append(ScoredSlip(run.id, a, b, score, 1.0 if found else 1 / share, not found))
     return out
 

@@ -28,11 +28,17 @@ def make_log(path: Path, minutes: float) -> int:
 
     n = int(minutes * 60 * 50)
     rng = np.random.default_rng(0)
-    t = 1_700_000_000_000_000_000 + np.arange(n, dtype=np.int64) * 20_000_000 \
+    t = (
+        1_700_000_000_000_000_000
+        + np.arange(n, dtype=np.int64) * 20_000_000
         + rng.integers(0, 500_000, n)
+    )
     pos, vel, eff = (rng.normal(size=(n, 12)) for _ in range(3))
-    names = [f"{leg}_{part}" for leg in ("front_left", "front_right", "rear_left", "rear_right")
-             for part in ("hip_x", "hip_y", "knee")]
+    names = [
+        f"{leg}_{part}"
+        for leg in ("front_left", "front_right", "rear_left", "rear_right")
+        for part in ("hip_x", "hip_y", "knee")
+    ]
     write_joint_state_mcap(path, t, names, pos, vel, eff)
     assert len(JOINTS) == 12
     return n
@@ -63,8 +69,14 @@ def mcap_ros2(path: Path) -> int:
     with path.open("rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         for _s, _c, _m, msg in reader.iter_decoded_messages(topics=["/joint_states"]):
-            rows.append((msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec,
-                         msg.position, msg.velocity, msg.effort))
+            rows.append(
+                (
+                    msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec,
+                    msg.position,
+                    msg.velocity,
+                    msg.effort,
+                )
+            )
     np.array([r[1] for r in rows])
     return len(rows)
 
@@ -96,15 +108,19 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as d:
         path = Path(d) / "bench.mcap"
         n = make_log(path, args.minutes)
-        print(f"log: {args.minutes:g} min at 50 Hz = {n} JointState messages, "
-              f"{path.stat().st_size / 1e6:.1f} MB (zstd chunks)")
+        print(
+            f"log: {args.minutes:g} min at 50 Hz = {n} JointState messages, "
+            f"{path.stat().st_size / 1e6:.1f} MB (zstd chunks)"
+        )
         results = {}
-        for name, fn, repeat in [("raw mcap StreamReader", raw_reader, args.repeat),
-                                 ("mcap_ros2 decode", mcap_ros2, 1),
-                                 ("ours: decode (read_log)", ours_decode, args.repeat),
-                                 ("ours: whole ingest", ours_ingest, args.repeat)]:
+        for name, fn, repeat in [
+            ("raw mcap StreamReader", raw_reader, args.repeat),
+            ("mcap_ros2 decode", mcap_ros2, 1),
+            ("ours: decode (read_log)", ours_decode, args.repeat),
+            ("ours: whole ingest", ours_ingest, args.repeat),
+        ]:
             assert fn(path) == n, name
-            results[name] = best_of(lambda: fn(path), repeat)
+            results[name] = best_of(lambda fn=fn: fn(path), repeat)
         raw = n / results["raw mcap StreamReader"]
         for name, seconds in results.items():
             rate = n / seconds
@@ -112,8 +128,10 @@ def main() -> None:
         decode = n / results["ours: decode (read_log)"]
         whole = n / results["ours: whole ingest"]
         ros2 = n / results["mcap_ros2 decode"]
-        print(f"ours (whole ingest) vs mcap_ros2: {whole / ros2:.1f}x; "
-              f"vs raw reader: {whole / raw:.2f}x (target >= 0.5x and >= 150,000 msg/s)")
+        print(
+            f"ours (whole ingest) vs mcap_ros2: {whole / ros2:.1f}x; "
+            f"vs raw reader: {whole / raw:.2f}x (target >= 0.5x and >= 150,000 msg/s)"
+        )
         print(f"ours (decode only) vs raw reader: {decode / raw:.2f}x")
 
 

@@ -25,8 +25,9 @@ from pathlib import Path
 
 import numpy as np
 
-os.environ.setdefault("MENAGERIE_ROOT", str(Path(__file__).resolve().parents[2] / "shared" /
-                                            "menagerie"))
+os.environ.setdefault(
+    "MENAGERIE_ROOT", str(Path(__file__).resolve().parents[2] / "shared" / "menagerie")
+)
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 ANNOTATORS = 20
@@ -64,10 +65,19 @@ def main() -> None:
         with socket.socket() as sock:
             sock.bind(("127.0.0.1", 0))
             port = sock.getsockname()[1]
-        env = {**os.environ, "PREPARE_DATA_DIR": str(s.data_dir), "PREPARE_PORT": str(port),
-               "PREPARE_DEMO": "false", "PREPARE_RETRAIN_AFTER_LABELS": "0"}
-        proc = subprocess.Popen([sys.executable, "-m", "prepare", "serve", "--no-worker"],
-                                env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        env = {
+            **os.environ,
+            "PREPARE_DATA_DIR": str(s.data_dir),
+            "PREPARE_PORT": str(port),
+            "PREPARE_DEMO": "false",
+            "PREPARE_RETRAIN_AFTER_LABELS": "0",
+        }
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "prepare", "serve", "--no-worker"],
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
         url = f"http://127.0.0.1:{port}"
         try:
             for _ in range(300):
@@ -104,7 +114,7 @@ def _run(url: str, tok: str, seconds: float, think: float) -> dict:
     async def annotator(k: int, h: httpx.AsyncClient) -> None:
         name = f"annotator{k}"
         rng = random.Random(k)
-        await asyncio.sleep(think * rng.random())   # people do not all start in the same ms
+        await asyncio.sleep(think * rng.random())  # people do not all start in the same ms
         async with h:
             while time.monotonic() < stop:
                 await timed("health", h.get("/api/health"))
@@ -117,16 +127,22 @@ def _run(url: str, tok: str, seconds: float, think: float) -> dict:
                 held[item["id"]] = name
                 await asyncio.sleep(think * rng.uniform(0.5, 1.5))
                 held.pop(item["id"], None)  # given back as the submit leaves
-                r = await timed("submit", h.post("/api/labels", json={
-                    "annotator": name, "item_id": item["id"], "verdict": "no_slip"}))
+                r = await timed(
+                    "submit",
+                    h.post(
+                        "/api/labels",
+                        json={"annotator": name, "item_id": item["id"], "verdict": "no_slip"},
+                    ),
+                )
                 assert r.status_code == 201, r.text
 
     async def everyone() -> None:
         # clients made before any request: making one builds an SSL context (tens of ms),
         # which blocked this loop and showed up as server latency
-        clients = [httpx.AsyncClient(base_url=url, timeout=30,
-                                     headers={"Authorization": f"Bearer {tok}"})
-                   for _ in range(ANNOTATORS)]
+        clients = [
+            httpx.AsyncClient(base_url=url, timeout=30, headers={"Authorization": f"Bearer {tok}"})
+            for _ in range(ANNOTATORS)
+        ]
         await asyncio.gather(*(annotator(k, h) for k, h in enumerate(clients)))
 
     t0 = time.perf_counter()
@@ -139,14 +155,20 @@ def _print(rep: dict, items: int, seconds: float, think: float) -> None:
         return np.percentile(np.array(v) * 1e3, q) if v else float("nan")
 
     lat = rep["lat"]
-    print(f"{ANNOTATORS} annotators, {think:g} s per decision, for up to {seconds:g} s over "
-          f"{items} queued items (ran {rep['wall']:.1f} s)")
+    print(
+        f"{ANNOTATORS} annotators, {think:g} s per decision, for up to {seconds:g} s over "
+        f"{items} queued items (ran {rep['wall']:.1f} s)"
+    )
     for name in ("health", "next", "submit"):
-        print(f"{name:8s} {len(lat[name]):6d} requests  {len(lat[name]) / rep['wall']:7.1f}/s  "
-              f"p50 {ms(lat[name], 50):6.1f} ms  p99 {ms(lat[name], 99):6.1f} ms")
-    print(f"labels/s {len(lat['submit']) / rep['wall']:.1f}; next-item p99 vs health p99: "
-          f"{ms(lat['next'], 99) / ms(lat['health'], 99):.1f}x; target p99 <= 50 ms; items held "
-          f"by two annotators at once: {len(rep['clash'])}")
+        print(
+            f"{name:8s} {len(lat[name]):6d} requests  {len(lat[name]) / rep['wall']:7.1f}/s  "
+            f"p50 {ms(lat[name], 50):6.1f} ms  p99 {ms(lat[name], 99):6.1f} ms"
+        )
+    print(
+        f"labels/s {len(lat['submit']) / rep['wall']:.1f}; next-item p99 vs health p99: "
+        f"{ms(lat['next'], 99) / ms(lat['health'], 99):.1f}x; target p99 <= 50 ms; items held "
+        f"by two annotators at once: {len(rep['clash'])}"
+    )
 
 
 if __name__ == "__main__":

@@ -17,8 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-os.environ.setdefault("MENAGERIE_ROOT", str(Path(__file__).resolve().parents[2] / "shared" /
-                                            "menagerie"))
+os.environ.setdefault(
+    "MENAGERIE_ROOT", str(Path(__file__).resolve().parents[2] / "shared" / "menagerie")
+)
 ROOT = Path(__file__).resolve().parents[1]
 # Counts the frames WebGL really draws: three.js clears the canvas once per render.
 COUNT_RENDERS = """
@@ -62,13 +63,20 @@ def server_side(frames: int = 600) -> None:
     t0 = time.perf_counter()
     for k in range(frames):
         with server.atomic():
-            scene.update(q[k], base, np.full(4, 0.1 * (k % 5)), effort=np.full(12, float(k % 7)),
-                         effort_scale=np.full(12, 6.0))
+            scene.update(
+                q[k],
+                base,
+                np.full(4, 0.1 * (k % 5)),
+                effort=np.full(12, float(k % 7)),
+                effort_scale=np.full(12, 6.0),
+            )
     ours = frames / (time.perf_counter() - t0)
     server.stop()
     print(f"mj_kinematics alone                 {bare:8.0f} frames/s   1.00x")
-    print(f"pose update of the viser scene      {ours:8.0f} frames/s   {ours / bare:.2f}x "
-          "(13 body frames, 4 feet, 12 effort shades per frame; meshes are sent once)")
+    print(
+        f"pose update of the viser scene      {ours:8.0f} frames/s   {ours / bare:.2f}x "
+        "(13 body frames, 4 feet, 12 effort shades per frame; meshes are sent once)"
+    )
 
 
 def browser_fps() -> None:
@@ -85,12 +93,18 @@ def browser_fps() -> None:
 
     with tempfile.TemporaryDirectory() as d:
         log = simulate(minutes=0.3, seed=8, out_dir=d, jobs=1)
-        env = {**os.environ, "PREPARE_DATA_DIR": f"{d}/data", "PREPARE_DEMO": "false",
-               "PREPARE_PORT": "8191"}
-        proc = subprocess.Popen([sys.executable, "-m", "prepare", "serve"], env=env,
-                                stdout=subprocess.DEVNULL)
+        env = {
+            **os.environ,
+            "PREPARE_DATA_DIR": f"{d}/data",
+            "PREPARE_DEMO": "false",
+            "PREPARE_PORT": "8191",
+        }
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "prepare", "serve"], env=env, stdout=subprocess.DEVNULL
+        )
         try:
             import httpx
+
             for _ in range(100):
                 try:
                     httpx.get("http://127.0.0.1:8191/api/health")
@@ -98,24 +112,32 @@ def browser_fps() -> None:
                 except httpx.HTTPError:
                     time.sleep(0.1)
             from browser_helpers import demo_client
+
             with open(log.mcap, "rb") as f, demo_client("http://127.0.0.1:8191") as api:
-                run = api.post("/api/runs", params={"wait": 60},
-                               files={"file": ("a.mcap", f)}).json()["run"]
+                run = api.post(
+                    "/api/runs", params={"wait": 60}, files={"file": ("a.mcap", f)}
+                ).json()["run"]
             with sync_playwright() as p:
                 b = p.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS)
                 page = b.new_page(viewport={"width": 1400, "height": 800})
                 page.add_init_script(COUNT_RENDERS)
                 start = run["start_ns"] + 2_000_000_000
                 t0 = time.perf_counter()
-                page.goto(f"http://127.0.0.1:8191/review.html?run={run['id']}&start={start}"
-                          f"&end={start + 6_000_000_000}")
+                page.goto(
+                    f"http://127.0.0.1:8191/review.html?run={run['id']}&start={start}"
+                    f"&end={start + 6_000_000_000}"
+                )
                 page.wait_for_selector("body[data-ready=true]", timeout=30_000)
                 frame = page.frame_locator("#viewer")
                 frame.locator("text=Connected").wait_for(timeout=30_000)
                 opened = time.perf_counter() - t0
                 received = []
-                page.on("websocket", lambda ws: ws.on(
-                    "framereceived", lambda p: received.append((time.perf_counter(), len(p)))))
+                page.on(
+                    "websocket",
+                    lambda ws: ws.on(
+                        "framereceived", lambda p: received.append((time.perf_counter(), len(p)))
+                    ),
+                )
                 page.reload()
                 page.wait_for_selector("body[data-ready=true]", timeout=30_000)
                 frame.locator("text=Connected").wait_for(timeout=30_000)
@@ -139,15 +161,23 @@ def browser_fps() -> None:
             proc.terminate()
             proc.wait(timeout=15)
     print(f"review page opened, viser connected  {opened:8.2f} s (page load to 'Connected')")
-    print(f"playback in headless Chromium        {fps:8.1f} frames/s (requestAnimationFrame, "
-          "swiftshader, 1400x800 page; target 30)")
-    print(f"WebGL frames drawn while playing     {renders:8.1f} frames/s (three.js clears per "
-          "second; viser draws on demand, once per pose update)")
-    print(f"first frame of another item          {np.median(switches) * 1e3:8.0f} ms median "
-          f"(max {max(switches) * 1e3:.0f} ms over {len(switches)} switches of the open replay; "
-          "target 300)")
-    print(f"websocket bytes while playing        {sent / (window * 30):8.0f} bytes per pose update "
-          f"(30 updates/s; both sockets: viser and the cursor)")
+    print(
+        f"playback in headless Chromium        {fps:8.1f} frames/s (requestAnimationFrame, "
+        "swiftshader, 1400x800 page; target 30)"
+    )
+    print(
+        f"WebGL frames drawn while playing     {renders:8.1f} frames/s (three.js clears per "
+        "second; viser draws on demand, once per pose update)"
+    )
+    print(
+        f"first frame of another item          {np.median(switches) * 1e3:8.0f} ms median "
+        f"(max {max(switches) * 1e3:.0f} ms over {len(switches)} switches of the open replay; "
+        "target 300)"
+    )
+    print(
+        f"websocket bytes while playing        {sent / (window * 30):8.0f} bytes per pose update "
+        f"(30 updates/s; both sockets: viser and the cursor)"
+    )
 
 
 def _switch_times(page, viser_frame, run: dict, start: int) -> list[float]:
@@ -161,14 +191,16 @@ def _switch_times(page, viser_frame, run: dict, start: int) -> list[float]:
     for k in range(7):
         time.sleep(1.2)
         a = start + (k % 2) * 8_000_000_000
-        t0 = page.evaluate("""async ([sid, body]) => {
+        t0 = page.evaluate(
+            """async ([sid, body]) => {
             const t0 = performance.timeOrigin + performance.now();
             const csrf = document.cookie.match(/prepare_csrf=([^;]*)/)[1];
             await fetch(`/api/replay/sessions/${sid}/item`, { method: "POST",
               headers: { "Content-Type": "application/json", "X-CSRF-Token": csrf },
               body: JSON.stringify(body) });
-            return t0; }""", [sid, {"run_id": run["id"], "start_ns": a,
-                                    "end_ns": a + 1_000_000_000}])
+            return t0; }""",
+            [sid, {"run_id": run["id"], "start_ns": a, "end_ns": a + 1_000_000_000}],
+        )
         time.sleep(0.6)
         times = viser_frame.evaluate("window.__renderTimes")
         after = [t for t in times if t >= t0]

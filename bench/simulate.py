@@ -15,8 +15,9 @@ import time
 
 import numpy as np
 
-os.environ.setdefault("MENAGERIE_ROOT", os.path.join(os.path.dirname(__file__), "..", "..",
-                                                     "shared", "menagerie"))
+os.environ.setdefault(
+    "MENAGERIE_ROOT", os.path.join(os.path.dirname(__file__), "..", "..", "shared", "menagerie")
+)
 
 
 def bare_mujoco(seconds: float) -> float:
@@ -57,14 +58,20 @@ def main() -> None:
         start = time.perf_counter()
         res = simulate(minutes=4, seed=0, out_dir=d, jobs=2)
         parallel = 240 / (time.perf_counter() - start)
-        shares = [simulate(minutes=3, seed=s, out_dir=d, jobs=2).slip_share
-                  for s in range(1, args.seeds)] + [res.slip_share]
+        shares = [
+            simulate(minutes=3, seed=s, out_dir=d, jobs=2).slip_share for s in range(1, args.seeds)
+        ] + [res.slip_share]
     print(f"bare mj_step (no controller)      {bare:6.1f} sim s / wall s   1.00x")
     print(f"our walk, 1 process               {ours:6.1f} sim s / wall s   {ours / bare:.2f}x bare")
-    print(f"simulate(), 2 processes (4 min)   {parallel:6.1f} sim s / wall s   "
-          f"{parallel / bare:.2f}x bare (incl. writing the MCAP)")
-    print(f"slip share, mixed ground, {len(shares)} seeds: "
-          + ", ".join(f"{s:.2%}" for s in shares) + f"  (mean {np.mean(shares):.2%})")
+    print(
+        f"simulate(), 2 processes (4 min)   {parallel:6.1f} sim s / wall s   "
+        f"{parallel / bare:.2f}x bare (incl. writing the MCAP)"
+    )
+    print(
+        f"slip share, mixed ground, {len(shares)} seeds: "
+        + ", ".join(f"{s:.2%}" for s in shares)
+        + f"  (mean {np.mean(shares):.2%})"
+    )
 
 
 if __name__ == "__main__":

@@ -1,8 +1,8 @@
 """Training benchmark: slip models judged on simulated logs they never saw, per event.
 
 Logs (realistic sensors, cached in bench/out):
-* training: seeds 7101-7116 (2.5 min each, terrain mixed / ice / mixed / mud in turn) and
-  the detection benchmark's held-out seeds 7001-7016 (mixed ground). Labelled by an oracle
+* training, over 3 h: seeds 7101-7157 (2.5 min each, terrain mixed / ice / mixed / mud in turn)
+  and the detection benchmark's held-out seeds 7001-7016 (mixed ground). Labelled by an oracle
   from the simulator's ground truth: every detector item is reviewed (no slip) and every
   true slip is imported as a slip label, so detection plays no part in what is learnt;
 * unseen: seeds 7017-7024, other seeds and other sensor, gait and world draws. No model or
@@ -35,21 +35,24 @@ from pathlib import Path
 
 import numpy as np
 
-os.environ.setdefault("MENAGERIE_ROOT", str(Path(__file__).resolve().parents[2] / "shared" /
-                                            "menagerie"))
+os.environ.setdefault(
+    "MENAGERIE_ROOT", str(Path(__file__).resolve().parents[2] / "shared" / "menagerie")
+)
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "bench"))
 CACHE = ROOT / "bench" / "out"
-TRAIN_SEEDS = tuple(range(7101, 7117))
+TRAIN_SEEDS = tuple(range(7101, 7158))  # 142.5 min; with HELD_OUT_TRAIN over 3 h
 TERRAINS = ("mixed", "ice", "mixed", "mud")
-HELD_OUT_TRAIN = tuple(range(7001, 7017))     # detection's held-out logs: new to any model
+HELD_OUT_TRAIN = tuple(range(7001, 7017))  # detection's held-out logs: new to any model
 UNSEEN = tuple(range(7017, 7025))
 PAPER_POINT = {"forest__n_estimators": [200], "forest__max_depth": [20]}
 FRICTION_BINS = (0.0, 0.3, 0.6, 10.0)
+CURVE_AT = (0.3, 0.5, 0.6, 0.7, 0.8, 0.85, 0.9, 0.95)  # thresholds of the printed PR curve
 
 
 def train_logs() -> list[tuple[Path, Path]]:
     from _heldout import heldout_logs
+
     from prepare.simulate import simulate
 
     out = []
@@ -72,8 +75,11 @@ def oracle_labels(db, run_id: int, truth_path: Path) -> int:
         submit(db, LabelIn("no_slip", item_id=it["id"]), annotator="truth", role="import")
     truth = load_truth(truth_path)
     slips = events(truth["stamp_ns"], truth["slip"])
-    import_csv(db, "run_id,start_ns,end_ns,verdict,annotator\n" + "".join(
-        f"{run_id},{a},{b + 1},slip,truth\n" for a, b in slips))
+    import_csv(
+        db,
+        "run_id,start_ns,end_ns,verdict,annotator\n"
+        + "".join(f"{run_id},{a},{b + 1},slip,truth\n" for a, b in slips),
+    )
     return len(slips)
 
 
@@ -100,8 +106,10 @@ def truth_ticks(truth_path: Path, t: np.ndarray) -> tuple[np.ndarray, dict]:
     from prepare.train import tick_labels
 
     truth = load_truth(truth_path)
-    slips = [{"onset_ns": a, "offset_ns": b + 1, "start_ns": a, "end_ns": b + 1}
-             for a, b in events(np.asarray(truth["stamp_ns"]), truth["slip"])]
+    slips = [
+        {"onset_ns": a, "offset_ns": b + 1, "start_ns": a, "end_ns": b + 1}
+        for a, b in events(np.asarray(truth["stamp_ns"]), truth["slip"])
+    ]
     return tick_labels(t, [], slips), truth
 
 
@@ -129,9 +137,19 @@ def evaluate(result, tests, clock: int) -> dict:
         fr.append(_event_friction(truth, t[keep], y[keep]))
     run, tick, y, p = (np.concatenate(x) for x in (runs, ticks, ys, ps))
     ev = event_metrics(run, tick, y, p, threshold=tau, lookahead=spec.lookahead, clock_ns=clock)
-    return {"events": ev, "sample": metrics(y, p, threshold=tau),
-            "by_friction": _recall_by_friction(run, tick, y, p, np.concatenate(fr), tau,
-                                               spec.lookahead, clock)}
+    # the event PR curve on the unseen logs, for the report only: no threshold is chosen here
+    curve = {
+        t: event_metrics(run, tick, y, p, threshold=t, lookahead=spec.lookahead, clock_ns=clock)
+        for t in CURVE_AT
+    }
+    return {
+        "events": ev,
+        "curve": {t: (m["precision"], m["recall"]) for t, m in curve.items()},
+        "sample": metrics(y, p, threshold=tau),
+        "by_friction": _recall_by_friction(
+            run, tick, y, p, np.concatenate(fr), tau, spec.lookahead, clock
+        ),
+    }
 
 
 def _event_friction(truth, t: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -151,9 +169,14 @@ def _recall_by_friction(run, tick, y, p, fric, tau, look, clock) -> dict[str, st
     out = {}
     seg = segments(run, tick, y == 1)
     idx = {(r, t): k for k, (r, t) in enumerate(zip(run.tolist(), tick.tolist()))}
-    ev_f = np.array([np.nanmin(fric[[idx[(r, t)] for t in range(a, b)]])
-                     if np.isfinite(fric[[idx[(r, t)] for t in range(a, b)]]).any() else np.nan
-                     for r, a, b in seg])
+    ev_f = np.array(
+        [
+            np.nanmin(fric[[idx[(r, t)] for t in range(a, b)]])
+            if np.isfinite(fric[[idx[(r, t)] for t in range(a, b)]]).any()
+            else np.nan
+            for r, a, b in seg
+        ]
+    )
     for lo, hi in zip(FRICTION_BINS[:-1], FRICTION_BINS[1:]):
         sel_ev = (ev_f >= lo) & (ev_f < hi)
         keep = np.zeros(len(y), bool)
@@ -171,31 +194,48 @@ DATA = CACHE / "train-bench"
 
 # the forest families as the fast preset had them before issue 17: its 2-point grid, the
 # ablation step and SVMSMOTE's SVM on 2,500 rows (the default preset itself is boosting now)
-FOREST = {"grid": {"forest__n_estimators": [150], "forest__max_depth": [12, 20]},
-          "ablate": True, "svm_rows": 2_500}
+FOREST = {
+    "grid": {"forest__n_estimators": [150], "forest__max_depth": [12, 20]},
+    "ablate": True,
+    "svm_rows": 2_500,
+}
 
 
 def configurations(look: int) -> list[tuple[str, str, dict]]:
     from prepare.train import PRESETS
+
     fast = PRESETS["fast"]
     return [
         ("boosting, foot cues (fast, default)", "fast", {}),
         ("rf + SVMSMOTE, foot cues", "fast", {"variant": FOREST | {"model": "rf_smote"}}),
         ("rf + class weights, foot cues", "fast", {"variant": FOREST | {"model": "rf_weighted"}}),
-        ("rf + SVMSMOTE, no foot cues (old fast)", "fast",
-         {"variant": FOREST | {"model": "rf_smote", "foot_cues": False}}),
-        ("paper, 1 grid point", "paper", {"grid": PAPER_POINT, "ablate": False,
-                                          "max_rows": fast.max_rows}),
+        (
+            "rf + SVMSMOTE, no foot cues (old fast)",
+            "fast",
+            {"variant": FOREST | {"model": "rf_smote", "foot_cues": False}},
+        ),
+        (
+            "paper, 1 grid point",
+            "paper",
+            {"grid": PAPER_POINT, "ablate": False, "max_rows": fast.max_rows},
+        ),
     ]
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="look-ahead 0 only")
-    ap.add_argument("--only", type=lambda v: [int(x) for x in v.split(",")], default=None,
-                    help="comma-separated indices of the configurations to run (default all)")
-    ap.add_argument("--dask", action="store_true",
-                    help="time one grid on a Dask cluster of one worker and of two")
+    ap.add_argument(
+        "--only",
+        type=lambda v: [int(x) for x in v.split(",")],
+        default=None,
+        help="comma-separated indices of the configurations to run (default all)",
+    )
+    ap.add_argument(
+        "--dask",
+        action="store_true",
+        help="time one grid on a Dask cluster of one worker and of two",
+    )
     args = ap.parse_args()
     from prepare.db import connect
     from prepare.settings import Settings
@@ -209,36 +249,51 @@ def main() -> None:
     train_ids = [r[0] for r in db.execute("SELECT DISTINCT run_id FROM items ORDER BY run_id")]
     _, unseen = train_logs()
     tests = [(r, t) for r, (_, t) in zip(_runs_of(db, [m for m, _ in unseen]), unseen)]
-    minutes = db.execute("SELECT SUM(duration_ns) FROM runs WHERE id IN (%s)" % ",".join(
-        map(str, train_ids))).fetchone()[0] / 60e9
-    print(f"training: {len(train_ids)} runs, {minutes:.0f} min (seeds {TRAIN_SEEDS[0]}-"
-          f"{TRAIN_SEEDS[-1]}, {HELD_OUT_TRAIN[0]}-{HELD_OUT_TRAIN[-1]}); unseen: {len(tests)} "
-          f"runs (seeds {UNSEEN[0]}-{UNSEEN[-1]})", flush=True)
+    minutes = (
+        db.execute(
+            f"SELECT SUM(duration_ns) FROM runs WHERE id IN ({','.join(map(str, train_ids))})"
+        ).fetchone()[0]
+        / 60e9
+    )
+    print(
+        f"training: {len(train_ids)} runs, {minutes:.0f} min (seeds {TRAIN_SEEDS[0]}-"
+        f"{TRAIN_SEEDS[-1]}, {HELD_OUT_TRAIN[0]}-{HELD_OUT_TRAIN[-1]}); unseen: {len(tests)} "
+        f"runs (seeds {UNSEEN[0]}-{UNSEEN[-1]})",
+        flush=True,
+    )
     if args.dask:
         return dask_scaling(db, settings, train_ids)
-    print(f"{'configuration':36s} {'look':>5s} {'wall s':>7s} {'tau':>5s} {'oofF':>5s} "
-          f"{'sP':>5s} {'sR':>5s} {'sF':>5s} {'eP':>5s} {'eR':>5s} {'eF':>5s} {'FA/min':>6s} "
-          f"{'lead':>6s}  recall by friction")
+    print(
+        f"{'configuration':36s} {'look':>5s} {'wall s':>7s} {'tau':>5s} {'oofF':>5s} "
+        f"{'sP':>5s} {'sR':>5s} {'sF':>5s} {'eP':>5s} {'eR':>5s} {'eF':>5s} {'FA/min':>6s} "
+        f"{'lead':>6s}  recall by friction"
+    )
     for look in (0,) if args.quick else (0, 720):
         for k, (name, preset, kw) in enumerate(configurations(look)):
             if args.only is not None and k not in args.only:
                 continue
             t0 = time.perf_counter()
-            r = train_model(db, settings, preset=preset, lookahead_ms=look, run_ids=train_ids,
-                            **kw)
+            r = train_model(db, settings, preset=preset, lookahead_ms=look, run_ids=train_ids, **kw)
             wall = time.perf_counter() - t0
             m = evaluate(r, tests, settings.model_clock_ns)
             e, s = m["events"], m["sample"]
             lead = "-" if e["median_lead_ms"] is None else f"{e['median_lead_ms']:.0f}"
-            print(f"{name:36s} {look:5d} {wall:7.0f} {r.metrics['threshold']:5.2f} "
-                  f"{r.metrics['events']['f']:5.2f} {s['precision']:5.2f} {s['recall']:5.2f} "
-                  f"{s['f']:5.2f} {e['precision']:5.2f} {e['recall']:5.2f} {e['f']:5.2f} "
-                  f"{e['false_alarms_per_min']:6.2f} {lead:>6s}  {m['by_friction']}", flush=True)
+            print(
+                f"{name:36s} {look:5d} {wall:7.0f} {r.metrics['threshold']:5.2f} "
+                f"{r.metrics['events']['f']:5.2f} {s['precision']:5.2f} {s['recall']:5.2f} "
+                f"{s['f']:5.2f} {e['precision']:5.2f} {e['recall']:5.2f} {e['f']:5.2f} "
+                f"{e['false_alarms_per_min']:6.2f} {lead:>6s}  {m['by_friction']}",
+                flush=True,
+            )
+            print(
+                "    event P/R on the unseen logs by threshold: "
+                + ", ".join(f"{t:g}: {pr:.2f}/{rc:.2f}" for t, (pr, rc) in m["curve"].items()),
+                flush=True,
+            )
 
 
-DASK_GRID = {"hgb__max_iter": [100, 200], "hgb__learning_rate": [0.1],
-             "hgb__max_leaf_nodes": [31]}
-DASK_RUNS = 8                     # the first training logs: 20 minutes
+DASK_GRID = {"hgb__max_iter": [100, 200], "hgb__learning_rate": [0.1], "hgb__max_leaf_nodes": [31]}
+DASK_RUNS = 8  # the first training logs: 20 minutes
 
 
 def dask_scaling(db, settings, train_ids) -> None:
@@ -248,6 +303,7 @@ def dask_scaling(db, settings, train_ids) -> None:
     search's alone (its folds are what runs on the cluster; the dataset, the final fit and
     the evaluation run in the job's process). The grouped F must agree."""
     from distributed import LocalCluster
+
     from prepare.train import train_model
 
     kw = dict(preset="fast", grid=DASK_GRID, run_ids=train_ids[:DASK_RUNS])
@@ -257,29 +313,34 @@ def dask_scaling(db, settings, train_ids) -> None:
         where = settings
         cluster = None
         if workers:
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
-                                   dashboard_address=None)
-            where = settings.__class__(**{**settings.__dict__,
-                                          "dask_address": cluster.scheduler_address})
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, dashboard_address=None)
+            where = settings.__class__(
+                **{**settings.__dict__, "dask_address": cluster.scheduler_address}
+            )
         marks: dict[str, float] = {}
 
-        def mark(f: float, _stage: str) -> None:       # the grid search is 0.05-0.6
+        def mark(f: float, _stage: str, marks=marks) -> None:  # the grid search is 0.05-0.6
             for name, at in (("grid", 0.05), ("after", 0.6)):
                 if f >= at and name not in marks:
                     marks[name] = time.perf_counter()
+
         t0 = time.perf_counter()
         r = train_model(db, where, progress=mark, **kw)
         wall = time.perf_counter() - t0
         grid = marks["after"] - marks["grid"]
         base = base or grid
-        print(f"{r.metrics['backend'][:40]:40s} {wall:7.0f} {grid:7.0f} {base / grid:10.2f}  "
-              f"{r.metrics['grouped']['f']['mean']:.3f}", flush=True)
+        print(
+            f"{r.metrics['backend'][:40]:40s} {wall:7.0f} {grid:7.0f} {base / grid:10.2f}  "
+            f"{r.metrics['grouped']['f']['mean']:.3f}",
+            flush=True,
+        )
         if cluster is not None:
             cluster.close()
 
 
 def _runs_of(db, paths):
     from prepare.ingest import get_run
+
     out = []
     for p in paths:
         rid = db.execute("SELECT id FROM runs WHERE file_name = ?", [Path(p).name]).fetchone()[0]

@@ -21,8 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-os.environ.setdefault("MENAGERIE_ROOT", str(Path(__file__).resolve().parents[2] / "shared" /
-                                            "menagerie"))
+os.environ.setdefault(
+    "MENAGERIE_ROOT", str(Path(__file__).resolve().parents[2] / "shared" / "menagerie")
+)
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "bench"))
 sys.path.insert(0, str(ROOT / "tests" / "browser"))
@@ -35,11 +36,17 @@ def _serve(d: str):
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    env = {**os.environ, "PREPARE_DATA_DIR": f"{d}/data", "PREPARE_DEMO": "false",
-           "PREPARE_PORT": str(port), "PREPARE_RETRAIN_AFTER_LABELS": "0",
-           "PREPARE_JOB_POLL_MS": "50"}
-    proc = subprocess.Popen([sys.executable, "-m", "prepare", "serve"], env=env,
-                            stdout=subprocess.DEVNULL)
+    env = {
+        **os.environ,
+        "PREPARE_DATA_DIR": f"{d}/data",
+        "PREPARE_DEMO": "false",
+        "PREPARE_PORT": str(port),
+        "PREPARE_RETRAIN_AFTER_LABELS": "0",
+        "PREPARE_JOB_POLL_MS": "50",
+    }
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "prepare", "serve"], env=env, stdout=subprocess.DEVNULL
+    )
     url = f"http://127.0.0.1:{port}"
     for _ in range(300):
         try:
@@ -63,8 +70,9 @@ def _queue(url: str) -> None:
 
 def _rendered(page, viser, shown: int, since: float) -> None:
     """Until the page has shown item number ``shown`` and viser drew a frame after ``since``."""
-    while not page.evaluate(f"document.body.dataset.ready === 'true' && "
-                            f"Number(document.body.dataset.shown) >= {shown}"):
+    while not page.evaluate(
+        f"document.body.dataset.ready === 'true' && Number(document.body.dataset.shown) >= {shown}"
+    ):
         time.sleep(0.005)
     while viser.evaluate(f"(window.__renderTimes || []).filter(t => t >= {since}).length") == 0:
         time.sleep(0.005)
@@ -72,8 +80,8 @@ def _rendered(page, viser, shown: int, since: float) -> None:
 
 def cycles(page, viser) -> list[float]:
     out = []
-    for k in range(ITEMS):
-        time.sleep(0.3)                                  # the annotator looks, then decides
+    for _ in range(ITEMS):
+        time.sleep(0.3)  # the annotator looks, then decides
         page.keyboard.press("n")
         shown = int(page.evaluate("Number(document.body.dataset.shown)"))
         t0 = page.evaluate("performance.timeOrigin + performance.now()")
@@ -125,11 +133,15 @@ def main() -> None:
             proc.wait(timeout=15)
     ms = np.array(ours) * 1e3
     bms = np.array(base) * 1e3
-    print(f"decision cycle, submit key -> next item rendered (plots + 3D), {len(ms)} items: "
-          f"median {np.median(ms):.0f} ms, p95 {np.percentile(ms, 95):.0f} ms, max {ms.max():.0f} "
-          "ms (target median <= 500 ms)")
-    print(f"baseline, a fresh page load of the review page, {len(bms)} loads: median "
-          f"{np.median(bms):.0f} ms, p95 {np.percentile(bms, 95):.0f} ms")
+    print(
+        f"decision cycle, submit key -> next item rendered (plots + 3D), {len(ms)} items: "
+        f"median {np.median(ms):.0f} ms, p95 {np.percentile(ms, 95):.0f} ms, max {ms.max():.0f} "
+        "ms (target median <= 500 ms)"
+    )
+    print(
+        f"baseline, a fresh page load of the review page, {len(bms)} loads: median "
+        f"{np.median(bms):.0f} ms, p95 {np.percentile(bms, 95):.0f} ms"
+    )
     print(f"ratio: {np.median(bms) / np.median(ms):.1f}x faster than reloading the page")
 
 

@@ -1,9 +1,9 @@
-import { api } from "/auth.js";
-import { clear, el, fail, page } from "/nav.js";
+import { api } from "/api.js";
+import { $, clear, el, fail } from "/dom.js";
+import { page } from "/shell.js";
 
 // Users and the audit log, for admins.
 
-const $ = (s) => document.querySelector(s);
 
 async function users() {
   const { users: list } = await api("/api/users");

@@ -1,11 +1,11 @@
-import { api, csrfToken, waitJob } from "/auth.js";
-import { clear, el, fail, page } from "/nav.js";
+import { api, csrfToken, waitJob } from "/api.js";
+import { $, clear, el, fail } from "/dom.js";
+import { page } from "/shell.js";
 
 // The runs page: upload (drag and drop or the picker) with progress, then the ingest and
 // detection jobs' progress, then the run's summary; the run list. Every user-supplied string
 // goes into the page as text (textContent), never as HTML.
 
-const $ = (sel) => document.querySelector(sel);
 
 
 function cell(row, text) {
@@ -126,8 +126,17 @@ drop.addEventListener("drop", (e) => {
 });
 
 // Jobs still queued or running (the demo on first start, uploads): progress until they end.
+// A failed look is shown and tried again, more slowly: the list must not freeze in silence.
 async function pollJobs() {
-  const { jobs } = await api("/api/jobs?limit=20");
+  let jobs;
+  try {
+    ({ jobs } = await api("/api/jobs?limit=20"));
+    clear();
+  } catch (err) {
+    fail(new Error(`the job list cannot be loaded: ${err.message}`));
+    setTimeout(pollJobs, 5000);
+    return;
+  }
   const active = jobs.filter((j) => j.status === "queued" || j.status === "running");
   const list = $("#jobs");
   list.replaceChildren();
@@ -145,10 +154,13 @@ async function pollJobs() {
 }
 pollJobs.active = 0;
 
-api("/api/health").then((h) => { document.title = `PrePARE Annotator v${h.version}`; });
+api("/api/health").then((h) => { document.title = `PrePARE Annotator v${h.version}`; }).catch(fail);
 page().then((user) => {
   if (!user) return;
   $("#upload-section").hidden = user.role === "annotator";      // uploads are for leads
   pollJobs();
   return loadRuns();
-}).then(() => { document.body.dataset.ready = "true"; }).catch(() => {});
+}).then(() => { document.body.dataset.ready = "true"; }).catch((err) => {
+  fail(err);
+  document.body.dataset.ready = "true";
+});

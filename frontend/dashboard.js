@@ -1,11 +1,11 @@
-import { api } from "/auth.js";
-import { el, fail, page } from "/nav.js";
+import { api } from "/api.js";
+import { $, el, fail } from "/dom.js";
+import { page } from "/shell.js";
 
 // The lead's dashboard: effort reduction per run, per site and overall, review progress,
 // confirmed slips, the audited detector recall with its 95% interval, annotator throughput
 // and agreement, and the adjudication queue. Bars, not just numbers.
 
-const $ = (s) => document.querySelector(s);
 const pct = (v) => (v == null ? "–" : `${(v * 100).toFixed(1)}%`);
 
 function card(label, value, note) {

@@ -1,3 +1,4 @@
+/* global SwaggerUIBundle -- from vendor/swagger-ui/swagger-ui-bundle.js, loaded before this module */
 // /docs: Swagger UI over the app's own /openapi.json. A file, not an inline script: the
 // Content-Security-Policy runs scripts of this origin only. "Try it out" sends the session
 // cookie; writes also need the CSRF header, which this adds from its cookie.

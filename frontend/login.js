@@ -1,6 +1,7 @@
-import { api, sameOriginPath } from "/auth.js";
+import { api } from "/api.js";
+import { $ } from "/dom.js";
+import { sameOriginPath } from "/shell.js";
 
-const $ = (s) => document.querySelector(s);
 const safeNext = sameOriginPath(new URLSearchParams(location.search).get("next"));
 let oldPassword = "";
 

@@ -1,11 +1,11 @@
+import { api, waitJob } from "/api.js";
+import { $, el, fail } from "/dom.js";
+import { page } from "/shell.js";
 import uPlot from "/vendor/uPlot.esm.js";
-import { api, waitJob } from "/auth.js";
-import { el, fail, page } from "/nav.js";
 
 // Models for leads: versions with their metrics, the active one, downloads in each format,
 // the PR curve, the feature-importance heatmap (signals x lags) and the sweeps' F curves.
 
-const $ = (s) => document.querySelector(s);
 const f2 = (v) => (v == null ? "–" : v.toFixed(2));
 let pr = null;
 

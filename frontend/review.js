@@ -1,5 +1,6 @@
-import { api, newKey } from "/auth.js";
-import { el, fail, page } from "/nav.js";
+import { api, newKey } from "/api.js";
+import { $, el, fail } from "/dom.js";
+import { page } from "/shell.js";
 import { KINDS, LEGS, Plots } from "/plots.js";
 
 // The review view: an item's 36 signals, its anomaly score and p_slip beside the viser
@@ -7,7 +8,6 @@ import { KINDS, LEGS, Plots } from "/plots.js";
 // Modes: the queue (no parameters: claim the next item, Enter submits and claims the next),
 // one item (?item=ID), a deep link (/runs/ID?t=NS) or a range (?run=&start=&end=).
 
-const $ = (s) => document.querySelector(s);
 const params = new URLSearchParams(location.search);
 const deep = location.pathname.match(/^\/runs\/(\d+)$/);
 const SPEEDS = [0.1, 0.25, 0.5, 1, 1.5, 2];

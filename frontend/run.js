@@ -1,10 +1,10 @@
-import { api, waitJob } from "/auth.js";
-import { clear, fail, page } from "/nav.js";
+import { api, waitJob } from "/api.js";
+import { $, clear, fail } from "/dom.js";
+import { page } from "/shell.js";
 
 // A run's page: its summary, the deployment replay (p_slip, safe mode, confirmed slips) and
 // the slip-risk map. User strings go in as text only.
 
-const $ = (s) => document.querySelector(s);
 const runId = Number(new URLSearchParams(location.search).get("run"));
 
 

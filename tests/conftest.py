@@ -9,13 +9,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import SHARED, joint_series
 
 from prepare.db import connect
 from prepare.ingest.encode import write_joint_state_mcap
 from prepare.robot import JOINTS
 from prepare.settings import Settings
-
-from helpers import SHARED, joint_series
 
 os.environ.setdefault("MENAGERIE_ROOT", str(SHARED / "menagerie"))
 
@@ -34,17 +33,36 @@ def db(settings: Settings):
 
 @pytest.fixture
 def make_mcap(tmp_path: Path):
-    """``make_mcap(n=..., encoding=..., names=..., **writer_kwargs) -> Path`` of a JointState log."""
+    """``make_mcap(n=..., encoding=..., names=..., **writer_kwargs) -> Path``: a JointState
+    log."""
     counter = iter(range(10_000))
 
-    def make(n: int = 500, *, encoding: str = "cdr", names=JOINTS, seed: int = 0,
-             velocity: bool = True, effort: bool = True, stamps=None, **kwargs) -> Path:
+    def make(
+        n: int = 500,
+        *,
+        encoding: str = "cdr",
+        names=JOINTS,
+        seed: int = 0,
+        velocity: bool = True,
+        effort: bool = True,
+        stamps=None,
+        **kwargs,
+    ) -> Path:
         t, pos, vel, eff = joint_series(n, seed=seed)
         if stamps is not None:
             t = np.asarray(stamps, np.int64)
         path = tmp_path / f"log{next(counter)}_{encoding}.mcap"
-        return write_joint_state_mcap(path, t, list(names), pos, vel if velocity else None,
-                                      eff if effort else None, encoding=encoding, **kwargs)
+        return write_joint_state_mcap(
+            path,
+            t,
+            list(names),
+            pos,
+            vel if velocity else None,
+            eff if effort else None,
+            encoding=encoding,
+            **kwargs,
+        )
+
     return make
 
 
@@ -54,8 +72,9 @@ def worker(settings: Settings, db) -> Iterator[threading.Thread]:
     from prepare.jobs import run_worker
 
     stop = threading.Event()
-    thread = threading.Thread(target=run_worker, args=(settings,), kwargs={"stop": stop},
-                              daemon=True)
+    thread = threading.Thread(
+        target=run_worker, args=(settings,), kwargs={"stop": stop}, daemon=True
+    )
     thread.start()
     yield thread
     stop.set()
@@ -78,6 +97,7 @@ def client(settings: Settings, db, token_for):
 def token_for(settings: Settings):
     """``token_for(role, username=None) -> str``: an API token of a user with that role."""
     from helpers import token
+
     return lambda role, username=None: token(settings, role, username)
 
 
@@ -86,6 +106,7 @@ def labelled_template(tmp_path_factory) -> Path:
     """A data folder holding one simulated 3-minute walk on ice, detected and labelled from
     its ground truth (made once per session; copy it with ``labelled``)."""
     from helpers import label_from_truth
+
     from prepare.ingest import ingest_file
     from prepare.jobs import detect_and_queue
     from prepare.simulate import simulate
@@ -104,6 +125,7 @@ def labelled_template(tmp_path_factory) -> Path:
 
 def _private_copy(template: Path, settings: Settings):
     import shutil
+
     shutil.copytree(template, settings.data_dir)
     database = connect(settings, migrate=True)
     yield settings, database
@@ -128,9 +150,12 @@ def model_template(labelled_template: Path, tmp_path_factory) -> Path:
     shutil.copytree(labelled_template, root)
     s = Settings(data_dir=root)
     database = connect(s, migrate=True)
-    result = train_model(database, s, preset="fast",
-                         grid={"hgb__max_iter": [100], "hgb__learning_rate": [0.1],
-                               "hgb__max_leaf_nodes": [31]})
+    result = train_model(
+        database,
+        s,
+        preset="fast",
+        grid={"hgb__max_iter": [100], "hgb__learning_rate": [0.1], "hgb__max_leaf_nodes": [31]},
+    )
     models.register(database, s, result, history_ms=3600, lookahead_ms=0)
     database.close()
     return root
@@ -146,16 +171,35 @@ def with_model(model_template: Path, settings: Settings):
 def items_run(db):
     """A run with two review items: item 1 on [0, 1 s), item 2 on [2 s, 3 s)."""
     from prepare.db import utcnow
-    cur = db.execute("INSERT INTO runs (sha256, file_name, format, samples, start_ns, end_ns, "
-                     "duration_ns, model_clock_ns, model_samples, signals_present, "
-                     "signals_derived, created_at) VALUES ('x', 'a.mcap', 'mcap', 2, 0, "
-                     "10000000000, 10000000000, 60000000, 2, '[]', '[]', ?)", [utcnow()])
+
+    cur = db.execute(
+        "INSERT INTO runs (sha256, file_name, format, samples, start_ns, end_ns, "
+        "duration_ns, model_clock_ns, model_samples, signals_present, "
+        "signals_derived, created_at) VALUES ('x', 'a.mcap', 'mcap', 2, 0, "
+        "10000000000, 10000000000, 60000000, 2, '[]', '[]', ?)",
+        [utcnow()],
+    )
     run = int(cur.lastrowid)
-    det = db.execute("INSERT INTO detections (run_id, detector, params, frames, "
-                     "frames_in_items, created_at) VALUES (?, 'stance', '{}', 160, 32, ?)",
-                     [run, utcnow()]).lastrowid
+    det = db.execute(
+        "INSERT INTO detections (run_id, detector, params, frames, "
+        "frames_in_items, created_at) VALUES (?, 'stance', '{}', 160, 32, ?)",
+        [run, utcnow()],
+    ).lastrowid
     for k in range(2):
-        db.execute("INSERT INTO items (detection_id, run_id, start_ns, end_ns, score, kind, "
-                   "rank_random) VALUES (?, ?, ?, ?, 1.0, 'anomaly', 0.5)",
-                   [det, run, 2 * k * 10**9, (2 * k + 1) * 10**9])
+        db.execute(
+            "INSERT INTO items (detection_id, run_id, start_ns, end_ns, score, kind, "
+            "rank_random) VALUES (?, ?, ?, ?, 1.0, 'anomaly', 0.5)",
+            [det, run, 2 * k * 10**9, (2 * k + 1) * 10**9],
+        )
     return run
+
+
+BROWSER_TESTS = Path(__file__).parent / "browser"
+
+
+def pytest_collection_modifyitems(config, items) -> None:
+    """Every test under tests/browser/ drives Chromium: mark it ``browser`` (./dev check skips
+    those)."""
+    for item in items:
+        if BROWSER_TESTS in Path(item.fspath).parents:
+            item.add_marker(pytest.mark.browser)

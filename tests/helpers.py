@@ -33,8 +33,9 @@ def label_from_truth(db, run_id: int, truth_path) -> dict[str, int]:
     truth = load_truth(truth_path)
     slips = events(truth["stamp_ns"], truth["slip"])
     counts = {"slip": 0, "no_slip": 0}
-    for it in db.query("SELECT id, start_ns, end_ns FROM items WHERE run_id = ? AND active = 1",
-                       [run_id]):
+    for it in db.query(
+        "SELECT id, start_ns, end_ns FROM items WHERE run_id = ? AND active = 1", [run_id]
+    ):
         inside = [(a, b + 1) for a, b in slips if a < it["end_ns"] and b + 1 > it["start_ns"]]
         if inside:
             onset = max(inside[0][0], it["start_ns"] - 900_000_000)
@@ -64,18 +65,21 @@ def token(settings, role: str = "lead", username: str | None = None) -> str:
         db.close()
 
 
-LOCAL = "http://127.0.0.1:8000"      # a name and port the default Host allow-list accepts
+LOCAL = "http://127.0.0.1:8000"  # a name and port the default Host allow-list accepts
 
 
 def local_client(app, **kw):
     """A TestClient as a browser on this machine sees the app: a loopback Host and client."""
     from fastapi.testclient import TestClient
-    return TestClient(app, base_url=kw.pop("base_url", LOCAL),
-                      client=kw.pop("client", ("127.0.0.1", 50000)), **kw)
+
+    return TestClient(
+        app, base_url=kw.pop("base_url", LOCAL), client=kw.pop("client", ("127.0.0.1", 50000)), **kw
+    )
 
 
 def as_user(settings, role: str, name: str):
     """A TestClient of a fresh app with the API token of ``name`` (made with ``role``)."""
     from prepare.api import create_app
+
     app = create_app(settings)
     return local_client(app, headers={"Authorization": f"Bearer {token(settings, role, name)}"})

@@ -3,18 +3,26 @@
 import re
 
 import pytest
+from helpers import local_client, token
 
 from prepare import auth
 from prepare.api import create_app
 from prepare.api.access import RULES, routes
-from prepare.settings import Settings
-
-from helpers import local_client, token
 
 ROLES = ["anonymous", "annotator", "lead", "admin"]
-PARAMS = {"run_id": "1", "job_id": "1", "item_id": "1", "event_id": "1", "session_id": "x",
-          "version": "m0001", "fmt": "onnx", "experiment_id": "1", "site": "s",
-          "token_id": "999", "user_id": "1"}
+PARAMS = {
+    "run_id": "1",
+    "job_id": "1",
+    "item_id": "1",
+    "event_id": "1",
+    "session_id": "x",
+    "version": "m0001",
+    "fmt": "onnx",
+    "experiment_id": "1",
+    "site": "s",
+    "token_id": "999",
+    "user_id": "1",
+}
 
 
 @pytest.fixture
@@ -43,7 +51,7 @@ def test_each_route_answers_each_role_as_its_rule_says(clients, settings):
         url = re.sub(r"\{(\w+)\}", lambda m: PARAMS[m.group(1)], path)
         rule = RULES[(method, path)]
         for role in ROLES:
-            clients[role].cookies.clear()     # log-in routes set cookies; each call stands alone
+            clients[role].cookies.clear()  # log-in routes set cookies; each call stands alone
             r = clients[role].request(method, url, json={} if method != "GET" else None)
             if rule == "public":
                 want_denied = None
@@ -64,14 +72,14 @@ def test_each_route_answers_each_role_as_its_rule_says(clients, settings):
 
 def test_websockets_need_a_user(clients):
     from starlette.websockets import WebSocketDisconnect
+
     for url in ("/api/predict/stream", "/api/replay/sessions/x/cursor"):
         with pytest.raises(WebSocketDisconnect) as exc:
             with clients["anonymous"].websocket_connect("ws://127.0.0.1:8000" + url) as ws:
                 ws.receive_json()
         assert exc.value.code == 1008
-    with pytest.raises(WebSocketDisconnect) as exc:        # the robot bridge needs a lead
-        with clients["annotator"].websocket_connect(
-                "ws://127.0.0.1:8000/api/predict/stream") as ws:
+    with pytest.raises(WebSocketDisconnect) as exc:  # the robot bridge needs a lead
+        with clients["annotator"].websocket_connect("ws://127.0.0.1:8000/api/predict/stream") as ws:
             ws.receive_json()
     assert exc.value.code == 1008
 
@@ -79,18 +87,27 @@ def test_websockets_need_a_user(clients):
 def test_cookie_sessions_need_the_csrf_token_and_a_changed_one_time_password(settings, db):
     user, once = auth.create_user(db, "ann", "annotator")
     c = local_client(create_app(settings))
-    assert c.post("/api/auth/login", json={"username": "ann", "password": "wrong" * 3}
-                  ).status_code == 401
+    assert (
+        c.post("/api/auth/login", json={"username": "ann", "password": "wrong" * 3}).status_code
+        == 401
+    )
     r = c.post("/api/auth/login", json={"username": "ann", "password": once})
     assert r.status_code == 200 and r.json()["user"]["must_change"]
     cookie = r.headers["set-cookie"]
     assert "HttpOnly" in cookie and "SameSite=strict" in cookie.replace("Strict", "strict")
     csrf = r.json()["csrf"]
     assert c.get("/api/runs").json()["error"]["message"].startswith("change your one-time")
-    assert c.post("/api/auth/password", json={"old": once, "new": "a-new-password"}
-                  ).status_code == 403                     # no CSRF header
-    assert c.post("/api/auth/password", json={"old": once, "new": "a-new-password"},
-                  headers={"X-CSRF-Token": csrf}).status_code == 200
+    assert (
+        c.post("/api/auth/password", json={"old": once, "new": "a-new-password"}).status_code == 403
+    )  # no CSRF header
+    assert (
+        c.post(
+            "/api/auth/password",
+            json={"old": once, "new": "a-new-password"},
+            headers={"X-CSRF-Token": csrf},
+        ).status_code
+        == 200
+    )
     assert c.get("/api/runs").status_code == 200
     body = {"run_id": 1, "start_ns": 0, "end_ns": 10, "verdict": "no_slip"}
     assert c.post("/api/labels", json=body).status_code == 403
@@ -109,9 +126,9 @@ def test_tokens_revoke_and_annotators_act_as_themselves(settings, db, client, la
     assert made["token"].startswith("pp_")
     body = {"item_id": labelled_free, "verdict": "no_slip", "annotator": "mallory"}
     ev = ann.post("/api/labels", json=body).json()
-    assert ev["annotator"] == "carol"                      # not who the body claims
+    assert ev["annotator"] == "carol"  # not who the body claims
     assert client.post("/api/labels", json=body).json()["annotator"] == "mallory"  # a lead may
-    own = ann.get("/api/stats?annotator=mallory").json()     # asks for another's: gets own
+    own = ann.get("/api/stats?annotator=mallory").json()  # asks for another's: gets own
     assert own["annotator"] == "carol" and own["own"]["labels"] == 1 and "per_run" not in own
     ann.delete(f"/api/auth/tokens/{made['id']}")
     robot = local_client(create_app(settings))
@@ -135,4 +152,4 @@ def test_every_response_carries_the_content_security_policy(clients):
         csp = r.headers.get("content-security-policy", "")
         assert "default-src 'self'" in csp and "object-src 'none'" in csp, (path, r.headers)
         assert r.headers["x-content-type-options"] == "nosniff"
-        assert r.headers.get_list("content-security-policy") == [csp]     # added once
+        assert r.headers.get_list("content-security-policy") == [csp]  # added once

@@ -3,16 +3,16 @@
 import time
 
 import pytest
+from helpers import REALDATA
 
 from prepare.settings import Settings
-
-from helpers import REALDATA
 
 
 def _upload(client, path, **params):
     with open(path, "rb") as f:
-        return client.post("/api/runs", params=params, files={"file": (path.name, f)},
-                           data={"site": "cave-1"})
+        return client.post(
+            "/api/runs", params=params, files={"file": (path.name, f)}, data={"site": "cave-1"}
+        )
 
 
 def _error(response, status, code):
@@ -83,6 +83,7 @@ def test_over_the_cap_is_413(tmp_path, make_mcap):
 
     small = Settings(data_dir=tmp_path / "small", max_upload_bytes=2000)
     from helpers import token
+
     with local_client(create_app(small)) as c:
         c.headers["Authorization"] = f"Bearer {token(small)}"
         message = _error(_upload(c, make_mcap(300)), 413, "file_too_large")
@@ -90,31 +91,58 @@ def test_over_the_cap_is_413(tmp_path, make_mcap):
     assert _uploads_empty(small)
 
 
-@pytest.mark.parametrize("kwargs, status, code", [
-    ({"data": {"site": "x"}}, 400, "bad_upload"),                        # not multipart at all
-    ({"files": {"other": ("a.mcap", b"x")}}, 400, "bad_upload"),         # no 'file' part
-])
+@pytest.mark.parametrize(
+    "kwargs, status, code",
+    [
+        ({"data": {"site": "x"}}, 400, "bad_upload"),  # not multipart at all
+        ({"files": {"other": ("a.mcap", b"x")}}, 400, "bad_upload"),  # no 'file' part
+    ],
+)
 def test_malformed_uploads_are_400(client, kwargs, status, code):
     assert "file" in _error(client.post("/api/runs", **kwargs), status, code)
 
 
 def test_a_bad_joint_map_field_is_400(client, make_mcap, settings):
     with open(make_mcap(10), "rb") as f:
-        r = client.post("/api/runs", files={"file": ("a.mcap", f)},
-                        data={"joint_map": '{"a": "elbow"}'})
+        r = client.post(
+            "/api/runs", files={"file": ("a.mcap", f)}, data={"joint_map": '{"a": "elbow"}'}
+        )
     assert "'elbow' is not a Spot joint" in _error(r, 400, "bad_upload")
     assert _uploads_empty(settings)
 
 
 def test_joint_map_field_maps_names(client, worker, make_mcap):
     names = [f"j{i}" for i in range(12)]
-    joint_map = '{' + ", ".join(f'"j{i}": "{j}"' for i, j in
-                                enumerate(["fl_hx", "fl_hy", "fl_kn", "fr_hx", "fr_hy", "fr_kn",
-                                           "hl_hx", "hl_hy", "hl_kn", "hr_hx", "hr_hy",
-                                           "hr_kn"])) + '}'
+    joint_map = (
+        "{"
+        + ", ".join(
+            f'"j{i}": "{j}"'
+            for i, j in enumerate(
+                [
+                    "fl_hx",
+                    "fl_hy",
+                    "fl_kn",
+                    "fr_hx",
+                    "fr_hy",
+                    "fr_kn",
+                    "hl_hx",
+                    "hl_hy",
+                    "hl_kn",
+                    "hr_hx",
+                    "hr_hy",
+                    "hr_kn",
+                ]
+            )
+        )
+        + "}"
+    )
     with open(make_mcap(50, names=names), "rb") as f:
-        r = client.post("/api/runs", params={"wait": 30}, files={"file": ("a.mcap", f)},
-                        data={"joint_map": joint_map})
+        r = client.post(
+            "/api/runs",
+            params={"wait": 30},
+            files={"file": ("a.mcap", f)},
+            data={"joint_map": joint_map},
+        )
     assert r.status_code == 201, r.text
 
 
@@ -130,17 +158,20 @@ def test_validation_errors_use_the_same_shape(client):
 
 def test_signals_for_plots(client, worker, make_mcap):
     run = _upload(client, make_mcap(500), wait=30).json()["run"]
-    r = client.get(f"/api/runs/{run['id']}/signals",
-                   params={"names": "fl_hx.position,hr_kn.effort", "max_points": 50})
+    r = client.get(
+        f"/api/runs/{run['id']}/signals",
+        params={"names": "fl_hx.position,hr_kn.effort", "max_points": 50},
+    )
     body = r.json()
     assert set(body["signals"]) == {"fl_hx.position", "hr_kn.effort"}
     assert len(body["t_ns"]) <= 50 and len(body["signals"]["fl_hx.position"]) == len(body["t_ns"])
-    _error(client.get(f"/api/runs/{run['id']}/signals", params={"names": "nope"}), 400,
-           "bad_request")
+    _error(
+        client.get(f"/api/runs/{run['id']}/signals", params={"names": "nope"}), 400, "bad_request"
+    )
 
 
 def test_cancel_a_queued_job(client, make_mcap):
-    job = _upload(client, make_mcap(20)).json()["job"]          # no worker: stays queued
+    job = _upload(client, make_mcap(20)).json()["job"]  # no worker: stays queued
     assert client.post(f"/api/jobs/{job['id']}/cancel").json()["status"] == "cancelled"
 
 

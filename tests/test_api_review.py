@@ -29,13 +29,28 @@ def test_upload_then_detection_then_review(client, worker, make_mcap):
     assert det["items"] and 0 <= det["effort_reduction"] <= 1 and det["params"]["tradeoff"]
     item = client.post("/api/queue/next", json={"annotator": "ann"}).json()["item"]
     assert item["run_id"] == run["id"] and "score" not in item
-    r = client.post("/api/labels", json={"annotator": "ann", "item_id": item["id"],
-                                         "verdict": "slip", "legs": ["fl"], "client_ms": 2500,
-                                         "idempotency_key": "x1"})
+    r = client.post(
+        "/api/labels",
+        json={
+            "annotator": "ann",
+            "item_id": item["id"],
+            "verdict": "slip",
+            "legs": ["fl"],
+            "client_ms": 2500,
+            "idempotency_key": "x1",
+        },
+    )
     assert r.status_code == 201
-    again = client.post("/api/labels", json={"annotator": "ann", "item_id": item["id"],
-                                             "verdict": "slip", "legs": ["fl"],
-                                             "idempotency_key": "x1"})
+    again = client.post(
+        "/api/labels",
+        json={
+            "annotator": "ann",
+            "item_id": item["id"],
+            "verdict": "slip",
+            "legs": ["fl"],
+            "idempotency_key": "x1",
+        },
+    )
     assert again.json()["id"] == r.json()["id"]
     assert len(client.get("/api/labels").json()["labels"]) == 1
     stats = client.get("/api/stats").json()
@@ -50,8 +65,9 @@ def test_upload_then_detection_then_review(client, worker, make_mcap):
 def test_redetect_with_the_paper_detector(client, worker, make_mcap):
     run = _upload(client, make_mcap(800)).json()["run"]
     _wait_jobs(client)
-    r = client.post(f"/api/runs/{run['id']}/detect", json={"detector": "paper",
-                                                           "contamination": 0.02})
+    r = client.post(
+        f"/api/runs/{run['id']}/detect", json={"detector": "paper", "contamination": 0.02}
+    )
     assert r.status_code == 202
     _wait_jobs(client)
     assert client.get(f"/api/runs/{run['id']}/detection").json()["detector"] == "paper"

@@ -22,8 +22,10 @@ def test_backup_during_writes_then_restore(labelled, tmp_path, monkeypatch, caps
     def write():
         w = connect(s)
         while not stop.is_set():
-            w.execute("INSERT INTO label_events (run_id, start_ns, end_ns, verdict, annotator, "
-                      "created_at) VALUES (1, 0, 1, 'unsure', 'w', 'now')")
+            w.execute(
+                "INSERT INTO label_events (run_id, start_ns, end_ns, verdict, annotator, "
+                "created_at) VALUES (1, 0, 1, 'unsure', 'w', 'now')"
+            )
         w.close()
 
     t = threading.Thread(target=write)

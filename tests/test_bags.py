@@ -4,13 +4,12 @@ import sqlite3
 
 import numpy as np
 import pytest
+from helpers import joint_series
 
 from prepare.errors import CorruptLog, NoJointStates
 from prepare.ingest import ingest_file, load_arrays, read_log
 from prepare.ingest.encode import joint_state_cdr, joint_state_ros1
 from prepare.robot import JOINTS
-
-from helpers import joint_series
 
 
 def _db3(path, messages):
@@ -19,9 +18,11 @@ def _db3(path, messages):
         "CREATE TABLE topics (id INTEGER PRIMARY KEY, name TEXT, type TEXT, "
         "serialization_format TEXT, offered_qos_profiles TEXT);"
         "CREATE TABLE messages (id INTEGER PRIMARY KEY, topic_id INTEGER, timestamp INTEGER, "
-        "data BLOB);")
-    conn.execute("INSERT INTO topics VALUES (1, '/joint_states', 'sensor_msgs/msg/JointState', "
-                 "'cdr', '')")
+        "data BLOB);"
+    )
+    conn.execute(
+        "INSERT INTO topics VALUES (1, '/joint_states', 'sensor_msgs/msg/JointState', 'cdr', '')"
+    )
     conn.executemany("INSERT INTO messages (topic_id, timestamp, data) VALUES (1, ?, ?)", messages)
     conn.commit()
     conn.close()
@@ -30,8 +31,9 @@ def _db3(path, messages):
 
 def test_ros2_db3_with_joint_states(db, settings, tmp_path):
     t, pos, vel, eff = joint_series(200)
-    msgs = [(int(s), joint_state_cdr(int(s), JOINTS, p, v, e))
-            for s, p, v, e in zip(t, pos, vel, eff)]
+    msgs = [
+        (int(s), joint_state_cdr(int(s), JOINTS, p, v, e)) for s, p, v, e in zip(t, pos, vel, eff)
+    ]
     run = ingest_file(db, settings, _db3(tmp_path / "js.db3", msgs)).run
     assert run.format == "ros2db3" and run.samples == 200
     a = load_arrays(settings.data_dir, run.sha256)
@@ -52,8 +54,9 @@ def test_ros1_bag_with_joint_states(db, settings, tmp_path):
     path = tmp_path / "js.bag"
     with Writer(path) as w:
         msgdef, md5 = store.generate_msgdef("sensor_msgs/msg/JointState")
-        conn = w.add_connection("/joint_states", "sensor_msgs/msg/JointState", msgdef=msgdef,
-                                md5sum=md5)
+        conn = w.add_connection(
+            "/joint_states", "sensor_msgs/msg/JointState", msgdef=msgdef, md5sum=md5
+        )
         for i, s in enumerate(t):
             w.write(conn, int(s), joint_state_ros1(int(s), JOINTS, pos[i], vel[i], eff[i], seq=i))
     run = ingest_file(db, settings, path).run

@@ -6,10 +6,9 @@ import subprocess
 import sys
 
 import pytest
+from helpers import REALDATA
 
 from prepare.cli import main
-
-from helpers import REALDATA
 
 
 @pytest.fixture(autouse=True)
@@ -43,17 +42,22 @@ def test_missing_file(capsys, tmp_path):
     assert "nope.mcap: no such file" in capsys.readouterr().err
 
 
-def test_bad_joint_map_exits_2(capsys, tmp_path, make_mcap):
+def test_bad_joint_map_exits_1_naming_it(capsys, tmp_path, make_mcap):
     bad = tmp_path / "map.json"
     bad.write_text("{")
-    assert main(["ingest", str(make_mcap(10)), "--joint-map", str(bad)]) == 2
+    assert main(["ingest", str(make_mcap(10)), "--joint-map", str(bad)]) == 1
     assert "cannot read it as JSON" in capsys.readouterr().err
 
 
 def test_bad_setting_is_reported_without_traceback(monkeypatch, make_mcap):
     env = {**os.environ, "PREPARE_PORT": "x"}
-    proc = subprocess.run([sys.executable, "-m", "prepare", "runs"], env=env,
-                          capture_output=True, text=True, timeout=60)
+    proc = subprocess.run(
+        [sys.executable, "-m", "prepare", "runs"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert proc.returncode == 1
     assert proc.stderr.strip() == "error: PREPARE_PORT='x' is not a valid int"
 
@@ -72,8 +76,9 @@ def test_detect_windows_labels_and_stats(make_mcap, capsys, tmp_path):
     (run,) = json.loads(capsys.readouterr().out)
     assert all(run["start_ns"] <= w["start_ns"] < w["end_ns"] <= run["end_ns"] for w in windows)
     csv = tmp_path / "l.csv"
-    csv.write_text(f"run_id,start_ns,end_ns,verdict\n1,{windows[0]['start_ns']},"
-                   f"{windows[0]['end_ns']},slip\n")
+    csv.write_text(
+        f"run_id,start_ns,end_ns,verdict\n1,{windows[0]['start_ns']},{windows[0]['end_ns']},slip\n"
+    )
     assert main(["labels", "import", str(csv)]) == 0
     assert "1 of 1 rows imported" in capsys.readouterr().out
     assert main(["labels", "export", "--format", "mcap", "-o", str(tmp_path / "s.mcap")]) == 0

@@ -31,12 +31,18 @@ def _compose() -> list[str] | None:
     return ["docker-compose"] if shutil.which("docker-compose") else None
 
 
-@pytest.mark.skipif(_compose() is None,
-                    reason="neither `docker compose` nor `docker-compose` is installed "
-                           "(.ci/run installs Debian's docker-compose)")
+@pytest.mark.skipif(
+    _compose() is None,
+    reason="neither `docker compose` nor `docker-compose` is installed "
+    "(.ci/run installs Debian's docker-compose)",
+)
 def test_docker_compose_accepts_the_file():
-    proc = subprocess.run([*_compose(), "-f", str(COMPOSE), "config", "-q"],
-                          capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [*_compose(), "-f", str(COMPOSE), "config", "-q"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stderr
 
 
@@ -56,6 +62,7 @@ def test_the_dask_profile_gives_the_worker_a_scheduler_it_can_fall_back_from():
 
 def _free_port() -> int:
     import socket
+
     with socket.socket() as sock:
         sock.bind(("127.0.0.1", 0))
         return sock.getsockname()[1]
@@ -83,16 +90,29 @@ def test_the_dask_profiles_commands_run_the_workers_training_on_the_cluster(labe
         cmd = ["127.0.0.1" if c == "0.0.0.0" else str(port) if c == "8786" else c for c in cmd]
         return [str(Path(sys.executable).parent / cmd[0]), *cmd[1:]]
 
-    env = {**os.environ, **svc["worker"]["environment"], "PREPARE_DATA_DIR": str(s.data_dir),
-           "PREPARE_DASK_ADDRESS": here}
+    env = {
+        **os.environ,
+        **svc["worker"]["environment"],
+        "PREPARE_DATA_DIR": str(s.data_dir),
+        "PREPARE_DASK_ADDRESS": here,
+    }
     procs = [subprocess.Popen(command("dask-scheduler"), stderr=subprocess.DEVNULL)]
     try:
         procs.append(subprocess.Popen(command("dask-worker"), stderr=subprocess.DEVNULL))
         with distributed.Client(here, timeout="30s") as c:
             c.wait_for_workers(2, timeout=60)
-        job = jobs.enqueue(db, "train", train_params(
-            preset="fast", grid={"hgb__max_iter": [40], "hgb__learning_rate": [0.1],
-                                 "hgb__max_leaf_nodes": [15]}))
+        job = jobs.enqueue(
+            db,
+            "train",
+            train_params(
+                preset="fast",
+                grid={
+                    "hgb__max_iter": [40],
+                    "hgb__learning_rate": [0.1],
+                    "hgb__max_leaf_nodes": [15],
+                },
+            ),
+        )
         procs.append(subprocess.Popen(command("worker"), env=env, stderr=subprocess.DEVNULL))
         deadline = time.time() + 600
         while jobs.get_job(db, job)["status"] not in jobs.TERMINAL:

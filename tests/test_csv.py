@@ -34,8 +34,9 @@ def test_no_time_column(tmp_path):
 
 
 def test_unmapped_joint_columns_are_listed(tmp_path):
-    header = ["time"] + [f"JointPos{leg}_{p}" for leg in ("FR", "FL", "RR", "RL")
-                         for p in ("hip", "thigh", "calf")]
+    header = ["time"] + [
+        f"JointPos{leg}_{p}" for leg in ("FR", "FL", "RR", "RL") for p in ("hip", "thigh", "calf")
+    ]
     with pytest.raises(UnmappableJoints, match="FR_hip"):
         read_log(_csv(tmp_path, header, [[0.0] + [0] * 12]))
 

@@ -1,3 +1,5 @@
+import sqlite3
+
 import pytest
 
 from prepare.db import apply_migrations, connect, migrations, transaction
@@ -27,7 +29,7 @@ def test_a_failing_migration_leaves_nothing(tmp_path, settings):
     (schema / "0001_ok.sql").write_text("CREATE TABLE a (x);\nCREATE TABLE b (y);")
     (schema / "0002_bad.sql").write_text("CREATE TABLE c (x);\nTHIS IS NOT SQL;")
     db = connect(settings)
-    with pytest.raises(Exception):
+    with pytest.raises(sqlite3.OperationalError):
         apply_migrations(db, schema)
     assert set(db.table_names()) == {"schema_migrations", "a", "b"}
     assert [r[0] for r in db.execute("SELECT version FROM schema_migrations")] == [1]
@@ -41,10 +43,10 @@ def test_a_nested_transaction_rolls_back_alone_and_commits_with_the_outer(settin
         with pytest.raises(ZeroDivisionError):
             with transaction(db):
                 db.execute("INSERT INTO t VALUES (2)")
-                1 / 0
+                raise ZeroDivisionError
         with transaction(db):
             db.execute("INSERT INTO t VALUES (3)")
         other = connect(settings)
-        assert other.execute("SELECT COUNT(*) FROM t").fetchone()[0] == 0   # not yet committed
+        assert other.execute("SELECT COUNT(*) FROM t").fetchone()[0] == 0  # not yet committed
     assert [r[0] for r in other.execute("SELECT x FROM t ORDER BY x")] == [1, 3]
     assert not db.conn.in_transaction

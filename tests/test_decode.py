@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from mcap_ros2.decoder import DecoderFactory
 from mcap.records import Schema
+from mcap_ros2.decoder import DecoderFactory
 
 from prepare.errors import CorruptLog, UndecodableEncoding
 from prepare.ingest._decode import decode_joint_states, parse_joint_state, parse_odometry
@@ -23,10 +23,12 @@ finite = st.floats(-1e6, 1e6, allow_nan=False)
 
 
 def test_our_cdr_matches_the_mcap_ros2_library():
-    data = joint_state_cdr(1_234_567_890_123, ["a", "bb", "ccc"], [1.0, 2.0, 3.0],
-                           [4.0, 5.0, 6.0], [], frame_id="base")
-    schema = Schema(id=1, data=JOINT_STATE_MSG.encode(), encoding="ros2msg",
-                    name="sensor_msgs/msg/JointState")
+    data = joint_state_cdr(
+        1_234_567_890_123, ["a", "bb", "ccc"], [1.0, 2.0, 3.0], [4.0, 5.0, 6.0], [], frame_id="base"
+    )
+    schema = Schema(
+        id=1, data=JOINT_STATE_MSG.encode(), encoding="ros2msg", name="sensor_msgs/msg/JointState"
+    )
     msg = DecoderFactory().decoder_for("cdr", schema)(data)
     assert list(msg.name) == ["a", "bb", "ccc"] and list(msg.position) == [1.0, 2.0, 3.0]
     assert list(msg.velocity) == [4.0, 5.0, 6.0] and list(msg.effort) == []
@@ -42,7 +44,7 @@ def messages(draw):
     pool = list(JOINTS) + ["arm0.sh0", "x"]
     n = draw(st.integers(1, 30))
     out = []
-    for i in range(n):
+    for _ in range(n):
         names = draw(st.lists(st.sampled_from(pool), min_size=1, max_size=6, unique=True))
         k = len(names)
         pos = draw(st.lists(finite, min_size=k, max_size=k))
@@ -57,8 +59,10 @@ def messages(draw):
 @settings(max_examples=60, deadline=None)
 @given(batch=messages())
 def test_batch_decode_equals_one_by_one(encoding, batch):
-    datas = [ENCODERS[encoding](s, names, pos, vel, frame_id=frame)
-             for s, names, pos, vel, frame in batch]
+    datas = [
+        ENCODERS[encoding](s, names, pos, vel, frame_id=frame)
+        for s, names, pos, vel, frame in batch
+    ]
     states = decode_joint_states(datas, np.zeros(len(datas), np.int64), encoding)
     assert states.stamps_ns.tolist() == [m[0] for m in batch]
     seen = set()
@@ -105,7 +109,8 @@ def test_unknown_encoding_is_named():
 
 def test_odometry_round_trip():
     stamp, pose, twist = parse_odometry(
-        odometry_cdr(3_000_000_007, [1, 2, 3], [0.5, 0.5, 0.5, 0.5]), "cdr")
+        odometry_cdr(3_000_000_007, [1, 2, 3], [0.5, 0.5, 0.5, 0.5]), "cdr"
+    )
     assert stamp == 3_000_000_007
     assert pose.tolist() == [1, 2, 3, 0.5, 0.5, 0.5, 0.5]
     assert twist.tolist() == [0.0] * 6
@@ -116,8 +121,13 @@ def test_odometry_twist_round_trip_and_is_checked_against_mcap_ros2():
 
     from prepare.ingest.encode import ODOMETRY_MSG
 
-    buf = odometry_cdr(5, [1, 2, 3], [1, 0, 0, 0], child_frame_id="base_link",
-                       twist=[0.1, -0.2, 0.3, 0.01, 0.02, -0.03])
+    buf = odometry_cdr(
+        5,
+        [1, 2, 3],
+        [1, 0, 0, 0],
+        child_frame_id="base_link",
+        twist=[0.1, -0.2, 0.3, 0.01, 0.02, -0.03],
+    )
     assert parse_odometry(buf, "cdr")[2].tolist() == [0.1, -0.2, 0.3, 0.01, 0.02, -0.03]
     msg = generate_dynamic("nav_msgs/msg/Odometry", ODOMETRY_MSG)["nav_msgs/msg/Odometry"](buf)
     assert [msg.twist.twist.linear.x, msg.twist.twist.angular.z] == [0.1, -0.03]

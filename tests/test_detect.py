@@ -40,11 +40,11 @@ def test_items_are_inside_the_run_sorted_and_disjoint(run, c):
     for a, b, s in found:
         assert start <= a < b <= end
         assert s == scores[(t >= a) & (t < b)].max(initial=0.0)
-    for (a1, b1, _), (a2, b2, _) in zip(found, found[1:]):
+    for (_, b1, _), (a2, _, _) in zip(found, found[1:]):
         assert b1 < a2
     er = effort_reduction(t, found)
     assert 0.0 <= er <= 1.0
-    assert np.all(inside(t[flags], found))                 # every flagged sample is in an item
+    assert np.all(inside(t[flags], found))  # every flagged sample is in an item
     if not flags.any():
         assert found == [] and er == 1.0
 
@@ -63,15 +63,18 @@ def test_threshold_and_contamination_are_exclusive():
 def test_windows_are_one_second_centred_and_merge():
     t = np.arange(0, 10_000_000_000, 100_000_000, dtype=np.int64)
     flags = np.zeros(len(t), bool)
-    flags[[20, 25, 80]] = True                      # 2.0 s and 2.5 s merge; 8.0 s alone
+    flags[[20, 25, 80]] = True  # 2.0 s and 2.5 s merge; 8.0 s alone
     found = windows(t, flags, np.ones(len(t)), start_ns=0, end_ns=10_000_000_000)
-    assert [(a, b) for a, b, _ in found] == [(1_500_000_000, 3_000_000_000),
-                                             (7_500_000_000, 8_500_000_000)]
+    assert [(a, b) for a, b, _ in found] == [
+        (1_500_000_000, 3_000_000_000),
+        (7_500_000_000, 8_500_000_000),
+    ]
 
 
 @pytest.fixture
 def sim_run(db, settings, tmp_path_factory):
     from prepare.simulate import simulate
+
     res = simulate(minutes=1, seed=4, out_dir=tmp_path_factory.mktemp("det"), jobs=1)
     return ingest_file(db, settings, res.mcap).run
 
@@ -81,10 +84,12 @@ def test_each_detector_makes_items(db, settings, sim_run, detector):
     det = detect_run(db, settings, sim_run.id, detector=detector, contamination=0.03)
     assert det.detector == detector and len(det.windows) > 0
     assert 0.5 < det.effort_reduction < 1.0
-    assert det.params["tradeoff"][0]["effort_reduction"] >= det.params["tradeoff"][-1][
-        "effort_reduction"]
+    assert (
+        det.params["tradeoff"][0]["effort_reduction"]
+        >= det.params["tradeoff"][-1]["effort_reduction"]
+    )
     at_own = next(p for p in det.params["tradeoff"] if p["contamination"] == 0.03)
-    assert at_own["items"] == len(det.windows)               # the curve splits items as stored
+    assert at_own["items"] == len(det.windows)  # the curve splits items as stored
     assert at_own["effort_reduction"] == pytest.approx(det.effort_reduction)
     assert get_detection(db, sim_run.id).id == det.id
 
@@ -103,6 +108,7 @@ def test_a_label_survives_redetection(db, settings, sim_run):
     assert audits and all(i["detection_id"] == first["detection_id"] for i in audits)
     assert all(i["sample_share"] == settings.audit_share for i in audits)
     assert second["audits"] == 0 and second["audits_kept"] == len(audits)
-    overlapping = [i for i in now if i["start_ns"] < item["end_ns"] and
-                   i["end_ns"] > item["start_ns"]]
+    overlapping = [
+        i for i in now if i["start_ns"] < item["end_ns"] and i["end_ns"] > item["start_ns"]
+    ]
     assert overlapping and all(i["reviewed"] or i["needs_labels"] == 2 for i in overlapping)

@@ -10,15 +10,36 @@ from prepare.detect._evaluate import curve, matched
 from prepare.ingest import ingest_file, load_arrays
 from prepare.simulate import load_truth, simulate
 
-GRID = [0.002, 0.004, 0.006, 0.008, 0.01, 0.015, 0.02, 0.03, 0.04, 0.05, 0.06, 0.08, 0.1,
-        0.12, 0.15, 0.2]
-EFFORTS = (0.7, 0.8, 0.85)      # effort reductions at which both are compared
+GRID = [
+    0.002,
+    0.004,
+    0.006,
+    0.008,
+    0.01,
+    0.015,
+    0.02,
+    0.03,
+    0.04,
+    0.05,
+    0.06,
+    0.08,
+    0.1,
+    0.12,
+    0.15,
+    0.2,
+]
+EFFORTS = (0.7, 0.8, 0.85)  # effort reductions at which both are compared
 
 
 @pytest.fixture(scope="module", params=["noisy", "none"])
 def log(request, tmp_path_factory):
-    return simulate(minutes=3, seed=21, out_dir=tmp_path_factory.mktemp(request.param),
-                    jobs=2, odometry=request.param)
+    return simulate(
+        minutes=3,
+        seed=21,
+        out_dir=tmp_path_factory.mktemp(request.param),
+        jobs=2,
+        odometry=request.param,
+    )
 
 
 def test_default_beats_the_paper_at_no_lower_effort(db, settings, log):
@@ -32,9 +53,12 @@ def test_default_beats_the_paper_at_no_lower_effort(db, settings, log):
     paper = curve(sig, paper_scores, slips, grid=GRID, **common)
     default = curve(sig, ours, slips, grid=GRID, **common)
     pairs = [(matched(paper, e), matched(default, e)) for e in EFFORTS]
-    print(f"{log.sensors.odometry}: {len(slips)} slips; coverage paper/default at ER "
-          + ", ".join(f">={e}: {p['coverage']:.2f}/{d['coverage']:.2f}"
-                      for e, (p, d) in zip(EFFORTS, pairs)))
+    print(
+        f"{log.sensors.odometry}: {len(slips)} slips; coverage paper/default at ER "
+        + ", ".join(
+            f">={e}: {p['coverage']:.2f}/{d['coverage']:.2f}" for e, (p, d) in zip(EFFORTS, pairs)
+        )
+    )
     assert len(slips) >= 15
     assert all(d["coverage"] >= p["coverage"] for p, d in pairs)
     assert any(d["coverage"] > p["coverage"] for p, d in pairs)

@@ -21,6 +21,7 @@ def test_readme_shows_the_two_commands_and_ci_runs_the_test_one():
 
 def test_every_cli_command_is_in_the_readme():
     import argparse
+
     sub = next(a for a in _parser()._actions if isinstance(a, argparse._SubParsersAction))
     for name in sub.choices:
         assert f"### `prepare {name}`" in README

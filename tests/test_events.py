@@ -1,7 +1,8 @@
 """Event-level metrics: slips caught, alarms false, lead times, the threshold by event F."""
 
 import numpy as np
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from prepare.train._events import best_threshold, event_metrics, segments
 
@@ -25,16 +26,17 @@ def test_segments_split_at_gaps_and_runs():
 
 
 def test_caught_false_and_lead():
-    run, tick, y, p = timeline(100, slips=[(10, 12), (50, 53), (80, 81)],
-                               alarms=[(11, 13), (30, 32), (47, 48)])
+    run, tick, y, p = timeline(
+        100, slips=[(10, 12), (50, 53), (80, 81)], alarms=[(11, 13), (30, 32), (47, 48)]
+    )
     m = event_metrics(run, tick, y, p, threshold=0.5, lookahead=0, clock_ns=CLOCK)
     assert (m["events"], m["caught"], m["alarms"], m["false_alarms"]) == (3, 1, 3, 2)
     assert m["recall"] == 1 / 3 and m["precision"] == 1 / 3
-    assert m["median_lead_ms"] == -60.0                   # one tick after the onset
+    assert m["median_lead_ms"] == -60.0  # one tick after the onset
     assert m["false_alarms_per_min"] == 2 / (100 * CLOCK / 60e9)
     ahead = event_metrics(run, tick, y, p, threshold=0.5, lookahead=3, clock_ns=CLOCK)
-    assert ahead["caught"] == 2 and ahead["false_alarms"] == 1   # 47 is within 3 ticks of 50
-    assert ahead["median_lead_ms"] == np.median([-60.0, 180.0])   # 180: warned 3 ticks early
+    assert ahead["caught"] == 2 and ahead["false_alarms"] == 1  # 47 is within 3 ticks of 50
+    assert ahead["median_lead_ms"] == np.median([-60.0, 180.0])  # 180: warned 3 ticks early
 
 
 def test_nan_predictions_raise_no_alarm():
@@ -54,8 +56,10 @@ def test_best_threshold_maximises_event_f():
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.lists(st.booleans(), min_size=5, max_size=80), st.lists(st.booleans(), min_size=5,
-                                                                  max_size=80))
+@given(
+    st.lists(st.booleans(), min_size=5, max_size=80),
+    st.lists(st.booleans(), min_size=5, max_size=80),
+)
 def test_counts_are_consistent(slip, alarm):
     n = min(len(slip), len(alarm))
     y, p = np.array(slip[:n], int), np.array(alarm[:n], float)
@@ -63,22 +67,23 @@ def test_counts_are_consistent(slip, alarm):
     assert m["caught"] <= m["events"] and m["false_alarms"] <= m["alarms"]
     assert m["events"] == len(segments(np.ones(n), np.arange(n), y == 1))
     # an alarm on every slip tick catches every event, and alarms only there are all true
-    exact = event_metrics(np.ones(n, int), np.arange(n), y, y.astype(float), threshold=0.5,
-                          clock_ns=CLOCK)
+    exact = event_metrics(
+        np.ones(n, int), np.arange(n), y, y.astype(float), threshold=0.5, clock_ns=CLOCK
+    )
     assert exact["recall"] == (1.0 if m["events"] else 0.0) and exact["false_alarms"] == 0
 
 
 def test_a_long_alarm_counts_once_per_second():
     run, tick, y, p = timeline(1000, slips=[(100, 102), (600, 603)], alarms=[(0, 1000)])
-    m = event_metrics(run, tick, y, p, threshold=0.5, clock_ns=CLOCK)   # 60 s of alarm
-    per_s = 1_000_000_000 // CLOCK                                       # 16 ticks
+    m = event_metrics(run, tick, y, p, threshold=0.5, clock_ns=CLOCK)  # 60 s of alarm
+    per_s = 1_000_000_000 // CLOCK  # 16 ticks
     assert m["alarms"] == -(-1000 // per_s) and m["recall"] == 1.0
     assert m["precision"] == 2 / m["alarms"] and m["alarm_time_share"] == 1.0
 
 
 def test_ticks_without_a_prediction_are_no_walking_time():
     run, tick, y, p = timeline(200, slips=[(50, 52)], alarms=[(150, 152)])
-    p[:100] = np.nan                                    # the history was not full yet
+    p[:100] = np.nan  # the history was not full yet
     m = event_metrics(run, tick, y, p, threshold=0.5, clock_ns=CLOCK)
     assert m["minutes"] == round(100 * CLOCK / 60e9, 3) and m["alarm_time_share"] == 2 / 100
-    assert m["events"] == 1 and m["caught"] == 0          # a slip it could not see: missed
+    assert m["events"] == 1 and m["caught"] == 0  # a slip it could not see: missed

@@ -1,5 +1,7 @@
 """The public surface is pinned: a change to it is a deliberate change to this test."""
 
+import inspect
+
 import prepare
 import prepare.detect
 import prepare.ingest
@@ -12,45 +14,188 @@ import prepare.stats
 
 def test_public_names():
     assert prepare.__all__ == ["PrepareError", "Settings", "__version__"]
-    assert prepare.robot.__all__ == ["JOINTS", "KINDS", "LEGS", "SIGNALS", "canonical_joint",
-                                     "load_joint_map", "parse_joint_map", "signal_index"]
-    assert sorted(prepare.ingest.__all__) == sorted([
-        "FORMATS", "IngestResult", "LogData", "Run", "RunArrays", "get_run", "ingest_file",
-        "list_runs", "load_arrays", "model_clock", "read_log", "sha256_file", "sniff_format",
-        "sweep_orphans"])
-    assert sorted(prepare.detect.__all__) == sorted([
-        "DEFAULT_DETECTOR", "DETECTORS", "Detection", "RunSignals", "WINDOW_NS", "coverage",
-        "covered", "detect_run", "effort_reduction", "events", "flag", "get_detection", "inside",
-        "load_scores", "score_arrays", "score_trace", "tradeoff", "windows"])
-    assert sorted(prepare.review.__all__) == sorted([
-        "FORMATS", "ORDERS", "VERDICTS", "BadLabel", "LabelIn", "add_audits_and_doubles",
-        "adjudication_queue", "confirmed_slips", "current_labels", "export", "get_event",
-        "get_item", "import_csv", "item_states", "next_item", "normal_windows", "release",
-        "submit", "undo", "OperatingPoint", "ScoredSlip", "choose", "recall_at", "scored_slips",
-        "wilson"])
+    assert prepare.robot.__all__ == [
+        "JOINTS",
+        "KINDS",
+        "LEGS",
+        "SIGNALS",
+        "canonical_joint",
+        "efforts",
+        "knee_efforts",
+        "load_joint_map",
+        "parse_joint_map",
+        "positions",
+        "signal_index",
+        "velocities",
+    ]
+    assert sorted(prepare.ingest.__all__) == sorted(
+        [
+            "FORMATS",
+            "IngestResult",
+            "LogData",
+            "Run",
+            "RunArrays",
+            "get_run",
+            "ingest_file",
+            "list_runs",
+            "load_arrays",
+            "model_clock",
+            "read_log",
+            "sha256_file",
+            "sniff_format",
+            "sweep_orphans",
+        ]
+    )
+    assert sorted(prepare.detect.__all__) == sorted(
+        [
+            "DEFAULT_DETECTOR",
+            "DETECTORS",
+            "MAX_CONTAMINATION",
+            "Detection",
+            "RunSignals",
+            "WINDOW_NS",
+            "check_operating_point",
+            "coverage",
+            "covered",
+            "detect_run",
+            "effort_reduction",
+            "events",
+            "flag",
+            "get_detection",
+            "inside",
+            "load_scores",
+            "score_arrays",
+            "score_trace",
+            "tradeoff",
+            "windows",
+        ]
+    )
+    assert sorted(prepare.review.__all__) == sorted(
+        [
+            "FORMATS",
+            "ORDERS",
+            "VERDICTS",
+            "BadLabel",
+            "LabelIn",
+            "add_audits_and_doubles",
+            "adjudication_queue",
+            "confirmed_slips",
+            "current_labels",
+            "export",
+            "get_event",
+            "get_item",
+            "import_csv",
+            "item_states",
+            "next_item",
+            "normal_windows",
+            "release",
+            "submit",
+            "undo",
+            "OperatingPoint",
+            "ScoredSlip",
+            "choose",
+            "recall_at",
+            "scored_slips",
+            "wilson",
+        ]
+    )
     assert prepare.stats.__all__ == ["cohen_kappa", "compute_stats", "wilson"]
-    assert prepare.replay.__all__ == ["CONTEXT_NS", "ReplayData", "ReplayManager",
-                                      "ReplaySession", "SpotScene"]
-    assert sorted(prepare.simulate.__all__) == sorted([
-        "LOAD_N", "SLIP_MIN_S", "SLIP_SPEED_MPS", "STANCE_MIN_S", "SURFACES", "TERRAINS",
-        "SimResult", "load_truth", "simulate", "ODOMETRY_MODES", "SENSOR_MODELS", "Sensors",
-        "WalkParams"])
+    assert prepare.replay.__all__ == [
+        "CONTEXT_NS",
+        "ReplayData",
+        "ReplayManager",
+        "ReplaySession",
+        "SpotScene",
+    ]
+    assert sorted(prepare.simulate.__all__) == sorted(
+        [
+            "LOAD_N",
+            "SLIP_MIN_S",
+            "SLIP_SPEED_MPS",
+            "STANCE_MIN_S",
+            "SURFACES",
+            "TERRAINS",
+            "SimResult",
+            "load_truth",
+            "simulate",
+            "ODOMETRY_MODES",
+            "SENSOR_MODELS",
+            "Sensors",
+            "WalkParams",
+        ]
+    )
     from prepare import models, predict, train
-    assert predict.__all__ == ["MAX_GAP_NS", "ModeChange", "Prediction", "PredictorError",
-                               "SafeMode", "SlipPredictor"]
-    assert sorted(train.__all__) == sorted([
-        "MODELS", "PRESETS", "SPLITS", "THRESHOLD", "EvalTicks", "LabelledData", "Preset",
-        "TimeDelayEmbedding", "TrainResult", "build", "deployable", "event_metrics",
-        "feature_spec", "folds", "get_preset", "label_snapshot", "make_pipeline", "metrics",
-        "model_sequence", "run_channels", "tick_labels", "train_model"])
-    assert sorted(models.__all__) == sorted([
-        "FILES", "active_model", "candidate_why", "code_version", "export", "get_model", "list_models",
-        "load_model", "model_dir", "p_slip_trace", "promote", "rank_items", "register",
-        "rollback", "sha256"])
-    for module in (prepare, prepare.ingest, prepare.robot, prepare.detect, prepare.review,
-                   prepare.stats, prepare.simulate, train, models, predict):
+
+    assert predict.__all__ == [
+        "MAX_GAP_NS",
+        "ModeChange",
+        "Prediction",
+        "PredictorError",
+        "SafeMode",
+        "SlipPredictor",
+    ]
+    assert sorted(train.__all__) == sorted(
+        [
+            "MODELS",
+            "PRESETS",
+            "SPLITS",
+            "THRESHOLD",
+            "EvalTicks",
+            "LabelledData",
+            "Preset",
+            "TimeDelayEmbedding",
+            "TrainResult",
+            "build",
+            "deployable",
+            "event_metrics",
+            "feature_spec",
+            "folds",
+            "get_preset",
+            "label_snapshot",
+            "make_pipeline",
+            "metrics",
+            "model_sequence",
+            "run_channels",
+            "tick_labels",
+            "train_model",
+        ]
+    )
+    assert sorted(models.__all__) == sorted(
+        [
+            "FILES",
+            "active_model",
+            "candidate_why",
+            "code_version",
+            "export",
+            "get_model",
+            "list_models",
+            "load_model",
+            "model_dir",
+            "p_slip_trace",
+            "promote",
+            "rank_items",
+            "register",
+            "rollback",
+            "sha256",
+        ]
+    )
+    for module in (
+        prepare,
+        prepare.ingest,
+        prepare.robot,
+        prepare.detect,
+        prepare.review,
+        prepare.stats,
+        prepare.simulate,
+        train,
+        models,
+        predict,
+    ):
         for name in module.__all__:
-            assert getattr(module, name) is not None
+            obj = getattr(module, name)  # AttributeError: __all__ names what is not there
+            if inspect.isclass(obj) or inspect.isfunction(obj):
+                # a public class or function without its own docstring fails (not inherited)
+                assert (obj.__doc__ or "").strip(), f"{module.__name__}.{name} has no docstring"
 
 
 def test_doctests_run():
@@ -59,6 +204,7 @@ def test_doctests_run():
     import prepare.detect as detect
     import prepare.ingest as ingest
     import prepare.robot.joints as joints
+
     for module in (joints, ingest, detect):
         result = doctest.testmod(module)
         assert result.attempted > 0 and result.failed == 0

@@ -1,7 +1,8 @@
 """The slip model's stance-foot cues: causal, pooled per tick, the same one sample at a time."""
 
 import numpy as np
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from prepare.footcue import NAMES, CueStream, causal_min, tick_cues
 
@@ -39,13 +40,13 @@ def test_the_stream_pools_exactly_what_the_batch_pools(labelled):
     ticks = ticks[ticks <= raw_t[-1]]
     batch = tick_cues(geo, raw_t, raw, ticks, clock)
     assert batch.shape == (len(ticks), len(NAMES)) and (batch[:, :8] >= 0).all()
-    assert batch[:, :4].max() > 0.15 and batch[:, 8:].max() > 100     # slides and loads
+    assert batch[:, :4].max() > 0.15 and batch[:, 8:].max() > 100  # slides and loads
     stream, got, k = CueStream(geo, clock), [], 0
-    for tk in ticks:                       # every raw sample in (tk - clock, tk], then take
+    for tk in ticks:  # every raw sample in (tk - clock, tk], then take
         while k < len(raw_t) and raw_t[k] <= tk:
             stream.push(int(raw_t[k]), raw[k])
             k += 1
         got.append(stream.take())
     assert np.array_equal(np.array(got), batch)
-    part = tick_cues(geo, raw_t, raw, ticks[400:], clock)     # a part: the same numbers
+    part = tick_cues(geo, raw_t, raw, ticks[400:], clock)  # a part: the same numbers
     assert np.array_equal(part, batch[400:])

@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+from helpers import T0_NS, joint_series
 from mcap.writer import IndexType, Writer
 
 from prepare.errors import BadSamples, CorruptLog, FileTooLarge, NoJointStates, UnmappableJoints
@@ -12,11 +13,11 @@ from prepare.ingest.encode import JOINT_STATE_MSG, joint_state_cdr
 from prepare.robot import JOINTS, SIGNALS
 from prepare.settings import Settings
 
-from helpers import T0_NS, joint_series
-
-SPOT_ROS_NAMES = [f"{leg}_{part}" for leg in ("front_left", "front_right", "rear_left",
-                                              "rear_right")
-                  for part in ("hip_x", "hip_y", "knee")]
+SPOT_ROS_NAMES = [
+    f"{leg}_{part}"
+    for leg in ("front_left", "front_right", "rear_left", "rear_right")
+    for part in ("hip_x", "hip_y", "knee")
+]
 
 
 def _nothing_left(settings: Settings, db) -> bool:
@@ -38,7 +39,7 @@ def test_each_encoding_ingests_to_the_same_arrays(db, settings, make_mcap, encod
 
 
 def test_model_clock_is_uniform_and_interpolates(db, settings, make_mcap):
-    run = ingest_file(db, settings, make_mcap(500)).run        # 20 ms raw, 10 s
+    run = ingest_file(db, settings, make_mcap(500)).run  # 20 ms raw, 10 s
     a = load_arrays(settings.data_dir, run.sha256)
     assert set(np.diff(a["model_t_ns"]).tolist()) == {60_000_000}
     assert run.model_samples == len(a["model_t_ns"]) == (499 * 20) // 60 + 1
@@ -84,7 +85,7 @@ def test_unsorted_and_duplicate_stamps_are_repaired_with_warnings(db, settings, 
 
 def test_gaps_split_the_model_clock(db, settings, make_mcap):
     t = T0_NS + np.arange(200, dtype=np.int64) * 20_000_000
-    t[100:] += 2_000_000_000                        # a 2 s hole
+    t[100:] += 2_000_000_000  # a 2 s hole
     run = ingest_file(db, settings, make_mcap(200, stamps=t)).run
     a = load_arrays(settings.data_dir, run.sha256)
     inside = (a["model_t_ns"] > t[99]) & (a["model_t_ns"] < t[100])
@@ -144,7 +145,7 @@ def test_bad_crc_is_refused(db, settings, make_mcap, tmp_path):
     path = make_mcap(500, compression="none")
     data = bytearray(path.read_bytes())
     at = data.find(b"fl_hx", len(data) // 2)
-    data[at + 40] ^= 0xFF                          # flip a byte inside a chunk's messages
+    data[at + 40] ^= 0xFF  # flip a byte inside a chunk's messages
     bad = tmp_path / "crc.mcap"
     bad.write_bytes(bytes(data))
     with pytest.raises(CorruptLog, match="bad CRC"):
@@ -177,8 +178,15 @@ def test_no_summary_streams_the_file(db, settings, make_mcap, tmp_path):
     t, pos, vel, eff = joint_series(100)
     path = tmp_path / "nosum.mcap"
     with path.open("wb") as f:
-        w = Writer(f, use_summary_offsets=False, use_statistics=False, use_chunking=False,
-                   index_types=IndexType.NONE, repeat_channels=False, repeat_schemas=False)
+        w = Writer(
+            f,
+            use_summary_offsets=False,
+            use_statistics=False,
+            use_chunking=False,
+            index_types=IndexType.NONE,
+            repeat_channels=False,
+            repeat_schemas=False,
+        )
         w.start("ros2", "t")
         sid = w.register_schema("sensor_msgs/msg/JointState", "ros2msg", JOINT_STATE_MSG.encode())
         cid = w.register_channel("/js", "cdr", sid)
@@ -216,15 +224,25 @@ def test_any_schema_with_name_and_position_is_read(db, settings, tmp_path):
     path = tmp_path / "custom.mcap"
     with path.open("wb") as f:
         w = Ros2Writer(f)
-        schema = w.register_msgdef("legs_msgs/msg/Legs",
-                                   "builtin_interfaces/Time stamp\nstring[] name\n"
-                                   "float64[] position\n================================"
-                                   "================================================\n"
-                                   "MSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n")
+        schema = w.register_msgdef(
+            "legs_msgs/msg/Legs",
+            "builtin_interfaces/Time stamp\nstring[] name\n"
+            "float64[] position\n================================"
+            "================================================\n"
+            "MSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n",
+        )
         for i in range(30):
-            w.write_message("/legs", schema, {"stamp": {"sec": 5, "nanosec": i * 1000},
-                                              "name": list(JOINTS), "position": [i * 1.0] * 12},
-                            log_time=i, publish_time=i)
+            w.write_message(
+                "/legs",
+                schema,
+                {
+                    "stamp": {"sec": 5, "nanosec": i * 1000},
+                    "name": list(JOINTS),
+                    "position": [i * 1.0] * 12,
+                },
+                log_time=i,
+                publish_time=i,
+            )
         w.finish()
     run = ingest_file(db, settings, path).run
     assert run.source_topic == "/legs" and run.samples == 30

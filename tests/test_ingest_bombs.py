@@ -12,6 +12,7 @@ def _bomb(path, size):
     """An MCAP whose one JSON JointState channel sits in a zstd chunk of ``size`` zero bytes
     (plus the real message), written by the mcap library with that chunk size."""
     import json
+
     with path.open("wb") as f:
         w = Writer(f, compression=CompressionType.ZSTD, chunk_size=size + 1_000_000)
         w.start()
@@ -19,8 +20,13 @@ def _bomb(path, size):
         cid = w.register_channel("/joint_states", "json", sid)
         pad = w.register_channel("/pad", "json", sid)
         w.add_message(pad, log_time=0, publish_time=0, data=b"0" * size)
-        msg = {"header": {"stamp": {"sec": 1, "nanosec": 0}}, "name": list(JOINTS),
-               "position": [0.0] * 12, "velocity": [0.0] * 12, "effort": [0.0] * 12}
+        msg = {
+            "header": {"stamp": {"sec": 1, "nanosec": 0}},
+            "name": list(JOINTS),
+            "position": [0.0] * 12,
+            "velocity": [0.0] * 12,
+            "effort": [0.0] * 12,
+        }
         w.add_message(cid, log_time=1, publish_time=1, data=json.dumps(msg).encode())
         w.finish()
     return path
@@ -28,13 +34,14 @@ def _bomb(path, size):
 
 def test_a_chunk_that_expands_a_thousandfold_is_refused(tmp_path):
     path = _bomb(tmp_path / "bomb.mcap", 40_000_000)
-    assert path.stat().st_size < 100_000                  # 40 MB of zeros in a few kB
+    assert path.stat().st_size < 100_000  # 40 MB of zeros in a few kB
     with pytest.raises(CorruptLog, match="decompression bomb"):
         read_log(path)
 
 
 def test_a_log_with_too_many_messages_is_refused(make_mcap, monkeypatch):
     from prepare.ingest import _mcap
+
     monkeypatch.setattr(_mcap, "MAX_MESSAGES", 300)
     with pytest.raises(CorruptLog, match="over 300 joint-state messages"):
         read_log(make_mcap(400))
@@ -57,11 +64,13 @@ def _zeros_stream(compress, total: int, piece: int = 64 << 20) -> bytes:
 
 def _mcap_record(op: int, body: bytes) -> bytes:
     import struct
+
     return struct.pack("<BQ", op, len(body)) + body
 
 
 def _s(text: str) -> bytes:
     import struct
+
     return struct.pack("<I", len(text)) + text.encode()
 
 
@@ -73,20 +82,43 @@ def mcap_lying_header(path):
     import struct
 
     import zstandard
-    msg = {"header": {"stamp": {"sec": 1, "nanosec": 0}}, "name": list(JOINTS),
-           "position": [0.0] * 12, "velocity": [0.0] * 12, "effort": [0.0] * 12}
+
+    msg = {
+        "header": {"stamp": {"sec": 1, "nanosec": 0}},
+        "name": list(JOINTS),
+        "position": [0.0] * 12,
+        "velocity": [0.0] * 12,
+        "effort": [0.0] * 12,
+    }
     message = _mcap_record(0x05, struct.pack("<HIQQ", 1, 0, 1, 1) + json.dumps(msg).encode())
     c = zstandard.ZstdCompressor(level=1).compressobj(size=len(message) + GIB)
     frame = c.compress(message) + _zeros_stream(c.compress, GIB) + c.flush()
-    chunk = struct.pack("<QQQI", 1, 1, len(message), 0) + _s("zstd") + \
-        struct.pack("<Q", len(frame)) + frame
+    chunk = (
+        struct.pack("<QQQI", 1, 1, len(message), 0)
+        + _s("zstd")
+        + struct.pack("<Q", len(frame))
+        + frame
+    )
     magic = b"\x89MCAP0\r\n"
-    path.write_bytes(magic + _mcap_record(0x01, _s("") + _s("bomb")) + _mcap_record(
-        0x03, struct.pack("<H", 1) + _s("sensor_msgs/msg/JointState") + _s("jsonschema")
-        + struct.pack("<I", 2) + b"{}") + _mcap_record(
-        0x04, struct.pack("<HH", 1, 1) + _s("/joint_states") + _s("json")
-        + struct.pack("<I", 0)) + _mcap_record(0x06, chunk) + _mcap_record(
-        0x0F, struct.pack("<I", 0)) + _mcap_record(0x02, struct.pack("<QQI", 0, 0, 0)) + magic)
+    path.write_bytes(
+        magic
+        + _mcap_record(0x01, _s("") + _s("bomb"))
+        + _mcap_record(
+            0x03,
+            struct.pack("<H", 1)
+            + _s("sensor_msgs/msg/JointState")
+            + _s("jsonschema")
+            + struct.pack("<I", 2)
+            + b"{}",
+        )
+        + _mcap_record(
+            0x04, struct.pack("<HH", 1, 1) + _s("/joint_states") + _s("json") + struct.pack("<I", 0)
+        )
+        + _mcap_record(0x06, chunk)
+        + _mcap_record(0x0F, struct.pack("<I", 0))
+        + _mcap_record(0x02, struct.pack("<QQI", 0, 0, 0))
+        + magic
+    )
     return path
 
 
@@ -100,21 +132,28 @@ def ros1_bz2_streams(path):
     from rosbags.typesys import Stores, get_typestore
 
     from prepare.ingest.encode import joint_state_ros1
+
     store = get_typestore(Stores.ROS1_NOETIC)
     w = Writer(path)
     w.set_compression(Writer.CompressionFormat.BZ2)
     with w:
         msgdef, md5 = store.generate_msgdef("sensor_msgs/msg/JointState")
-        conn = w.add_connection("/joint_states", "sensor_msgs/msg/JointState", msgdef=msgdef,
-                                md5sum=md5)
+        conn = w.add_connection(
+            "/joint_states", "sensor_msgs/msg/JointState", msgdef=msgdef, md5sum=md5
+        )
         for i in range(20):
-            w.write(conn, 10**9 + i * 20_000_000, joint_state_ros1(
-                10**9 + i * 20_000_000, JOINTS, [0.0] * 12, [0.0] * 12, [0.0] * 12, seq=i))
+            w.write(
+                conn,
+                10**9 + i * 20_000_000,
+                joint_state_ros1(
+                    10**9 + i * 20_000_000, JOINTS, [0.0] * 12, [0.0] * 12, [0.0] * 12, seq=i
+                ),
+            )
     raw = bytearray(path.read_bytes())
-    fields, pos = _ros1_header(raw, 13)                   # the bag header record
+    fields, pos = _ros1_header(raw, 13)  # the bag header record
     index_field = fields["index_pos"]
     pos = 13 + 4 + struct.unpack_from("<I", raw, 13)[0]
-    pos += 4 + struct.unpack_from("<I", raw, pos)[0]      # past the bag header's padding
+    pos += 4 + struct.unpack_from("<I", raw, pos)[0]  # past the bag header's padding
     chunk_fields, data_at = _ros1_header(raw, pos)
     assert chunk_fields["op"][0] == 5 and chunk_fields["compression"] == b"bz2"
     size = struct.unpack_from("<I", raw, data_at)[0]
@@ -132,11 +171,12 @@ def ros1_bz2_streams(path):
 def _ros1_header(raw, at):
     """({name: value or the value's offset for index_pos}, offset after the header)."""
     import struct
+
     (n,) = struct.unpack_from("<I", raw, at)
     pos, fields = at + 4, {}
     while pos < at + 4 + n:
         (flen,) = struct.unpack_from("<I", raw, pos)
-        name, _, value = bytes(raw[pos + 4:pos + 4 + flen]).partition(b"=")
+        name, _, value = bytes(raw[pos + 4 : pos + 4 + flen]).partition(b"=")
         start = pos + 4 + len(name) + 1
         fields[name.decode()] = start if name == b"index_pos" else value
         pos += 4 + flen
@@ -146,13 +186,15 @@ def _ros1_header(raw, at):
 def db3_recursive_view(path):
     """A .db3 whose ``messages`` is a recursive view of megabyte blobs, without end."""
     import sqlite3
+
     conn = sqlite3.connect(path)
     conn.executescript(
         "CREATE TABLE topics (id INTEGER PRIMARY KEY, name TEXT, type TEXT, "
         "serialization_format TEXT, offered_qos_profiles TEXT);"
         "INSERT INTO topics VALUES (1, '/joint_states', 'sensor_msgs/msg/JointState', 'cdr', '');"
         "CREATE VIEW messages AS WITH RECURSIVE r(id) AS (SELECT 1 UNION ALL SELECT id + 1 FROM "
-        "r) SELECT id, 1 AS topic_id, id AS timestamp, zeroblob(1000000) AS data FROM r;")
+        "r) SELECT id, 1 AS topic_id, id AS timestamp, zeroblob(1000000) AS data FROM r;"
+    )
     conn.close()
     return path
 
@@ -177,20 +219,27 @@ print(json.dumps(out))
 """
 
 
-@pytest.mark.parametrize("make, name, code, says", [
-    (mcap_lying_header, "lying.mcap", "decompression_bomb", "the chunk at byte"),
-    (ros1_bz2_streams, "streams.bag", "decompression_bomb", "the bag chunk at byte"),
-    (db3_recursive_view, "view.db3", "corrupt_log", "'messages' is a view"),
-])
-def test_every_containers_bomb_is_refused_by_name_under_512_mb(tmp_path, make, name, code,
-                                                                   says):
+@pytest.mark.parametrize(
+    "make, name, code, says",
+    [
+        (mcap_lying_header, "lying.mcap", "decompression_bomb", "the chunk at byte"),
+        (ros1_bz2_streams, "streams.bag", "decompression_bomb", "the bag chunk at byte"),
+        (db3_recursive_view, "view.db3", "corrupt_log", "'messages' is a view"),
+    ],
+)
+def test_every_containers_bomb_is_refused_by_name_under_512_mb(tmp_path, make, name, code, says):
     import json
     import subprocess
     import sys
+
     path = make(tmp_path / name)
     assert path.stat().st_size < 2_000_000
-    proc = subprocess.run([sys.executable, "-c", PROBE, str(path), str(tmp_path / "data")],
-                          capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [sys.executable, "-c", PROBE, str(path), str(tmp_path / "data")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stderr[-2000:]
     out = json.loads(proc.stdout.strip().splitlines()[-1])
     assert out.get("code") == code and 400 <= out["status"] < 500, out
@@ -202,6 +251,7 @@ def test_a_db3_with_a_trigger_or_a_view_for_topics_is_refused(tmp_path):
     import sqlite3
 
     from test_bags import _db3
+
     trig = _db3(tmp_path / "trig.db3", [])
     conn = sqlite3.connect(trig)
     conn.execute("CREATE TRIGGER t AFTER INSERT ON topics BEGIN SELECT 1; END")
@@ -211,9 +261,11 @@ def test_a_db3_with_a_trigger_or_a_view_for_topics_is_refused(tmp_path):
         read_log(trig)
     view = tmp_path / "view.db3"
     conn = sqlite3.connect(view)
-    conn.executescript("CREATE TABLE messages (id INTEGER PRIMARY KEY, topic_id INTEGER, "
-                       "timestamp INTEGER, data BLOB); CREATE VIEW topics AS SELECT 1 AS id, "
-                       "'/joint_states' AS name, 'x' AS type, 'cdr' AS serialization_format;")
+    conn.executescript(
+        "CREATE TABLE messages (id INTEGER PRIMARY KEY, topic_id INTEGER, "
+        "timestamp INTEGER, data BLOB); CREATE VIEW topics AS SELECT 1 AS id, "
+        "'/joint_states' AS name, 'x' AS type, 'cdr' AS serialization_format;"
+    )
     conn.close()
     with pytest.raises(CorruptLog, match="'topics' is a view, expected a table"):
         read_log(view)
@@ -223,6 +275,7 @@ def test_the_file_cap_holds_for_a_chunk_that_tells_the_truth(tmp_path):
     """A chunk whose header is honest but inflates past the file's ratio: refused; with a
     ratio above its own, read."""
     from prepare.errors import DecompressionBomb
+
     path = _bomb(tmp_path / "honest.mcap", 5_000_000)
     ratio = 5_000_000 / path.stat().st_size
     with pytest.raises(DecompressionBomb, match="PREPARE_MAX_INFLATE_RATIO"):

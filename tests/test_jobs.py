@@ -39,6 +39,8 @@ def test_progress_result_and_failure_are_recorded(db, settings, handlers):
     assert failed["status"] == "failed" and failed["error"]["code"] == "bad_samples"
     assert failed["error"]["detail"] == {"samples": 1}
     assert crashed["status"] == "failed" and crashed["error"]["code"] == "internal_error"
+    trace = crashed["error"]["detail"]["traceback"]  # kept with the job, the fault's frame last
+    assert trace.startswith("Traceback") and "in bug" in trace and "KeyError: 'oops'" in trace
 
 
 def test_unknown_kind_is_refused(db):
@@ -48,7 +50,7 @@ def test_unknown_kind_is_refused(db):
 
 def test_cancel_while_running(db, settings, handlers):
     def long(ctx):
-        jobs.cancel(ctx.db, ctx.job["id"])          # as if a user pressed cancel meanwhile
+        jobs.cancel(ctx.db, ctx.job["id"])  # as if a user pressed cancel meanwhile
         ctx.progress(0.1, "working")
         return {}
 
@@ -60,11 +62,14 @@ def test_cancel_while_running(db, settings, handlers):
 
 def test_a_dead_workers_job_is_requeued_then_failed(db, settings):
     job_id = jobs.enqueue(db, "ingest", {"path": "/nonexistent"})
-    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
-                          capture_output=True, text=True).stdout.strip()
+    dead = subprocess.run(
+        [sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True
+    ).stdout.strip()
     for attempt in range(1, jobs.MAX_ATTEMPTS + 1):
-        db.execute("UPDATE jobs SET status='running', worker_pid=?, attempts=? WHERE id=?",
-                   [int(dead), attempt, job_id])
+        db.execute(
+            "UPDATE jobs SET status='running', worker_pid=?, attempts=? WHERE id=?",
+            [int(dead), attempt, job_id],
+        )
         assert jobs.recover(db) == [job_id]
     job = jobs.get_job(db, job_id)
     assert job["status"] == "failed" and job["error"]["code"] == "worker_died"
@@ -74,20 +79,24 @@ def test_a_dead_workers_job_is_requeued_then_failed(db, settings):
 @pytest.mark.parametrize("silent_s, taken", [(0, False), (600, False), (7200, True)])
 def test_a_live_workers_job_is_taken_only_after_an_hour_of_silence(db, silent_s, taken):
     import time
+
     job_id = jobs.enqueue(db, "ingest", {})
-    db.execute("UPDATE jobs SET status='running', worker_pid=?, heartbeat_at=? WHERE id=?",
-               [os.getppid(), time.time() - silent_s, job_id])
+    db.execute(
+        "UPDATE jobs SET status='running', worker_pid=?, heartbeat_at=? WHERE id=?",
+        [os.getppid(), time.time() - silent_s, job_id],
+    )
     assert jobs.recover(db) == ([job_id] if taken else [])
 
 
 def test_the_demo_is_queued_once_and_only_into_an_empty_database(db, make_mcap, settings):
     first = jobs.queue_demo_if_empty(db)
     assert first is not None and jobs.get_job(db, first)["kind"] == "demo"
-    assert jobs.queue_demo_if_empty(db) is None               # already queued
+    assert jobs.queue_demo_if_empty(db) is None  # already queued
     db.execute("DELETE FROM jobs")
     from prepare.ingest import ingest_file
+
     ingest_file(db, settings, make_mcap(20))
-    assert jobs.queue_demo_if_empty(db) is None               # the user has data
+    assert jobs.queue_demo_if_empty(db) is None  # the user has data
 
 
 def test_worker_killed_mid_ingest_leaves_the_job_requeued(settings, db, make_mcap, tmp_path):
@@ -102,7 +111,8 @@ def test_worker_killed_mid_ingest_leaves_the_job_requeued(settings, db, make_mca
         "def die(ctx): os.kill(os.getpid(), signal.SIGKILL)\n"
         "jobs.HANDLERS['ingest'] = die\n"
         f"s = Settings(data_dir={str(settings.data_dir)!r})\n"
-        "jobs.run_one(connect(s), s)\n")
+        "jobs.run_one(connect(s), s)\n"
+    )
     proc = subprocess.run([sys.executable, "-c", script], timeout=60)
     assert proc.returncode == -9
     assert jobs.get_job(db, job_id)["status"] == "running"

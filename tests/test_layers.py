@@ -5,8 +5,18 @@ from pathlib import Path
 
 import prepare
 
-ORDER = ["robot", "ingest", "simulate", "detect", "review", "replay", "train", "models",
-         "predict", "stats"]
+ORDER = [
+    "robot",
+    "ingest",
+    "simulate",
+    "detect",
+    "review",
+    "replay",
+    "train",
+    "models",
+    "predict",
+    "stats",
+]
 ROOT = Path(prepare.__file__).parent
 
 
@@ -29,8 +39,11 @@ def test_no_stage_imports_a_later_stage():
             continue
         for path in folder.rglob("*.py"):
             for used in _imports(path):
-                if used in ORDER and ORDER.index(used) > ORDER.index(stage) \
-                        and not (stage == "stats"):
+                if (
+                    used in ORDER
+                    and ORDER.index(used) > ORDER.index(stage)
+                    and not (stage == "stats")
+                ):
                     bad.append(f"{path.relative_to(ROOT)} imports prepare.{used}")
                 if used in ("api", "cli", "jobs"):
                     bad.append(f"{path.relative_to(ROOT)} imports the shell prepare.{used}")

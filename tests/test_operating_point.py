@@ -18,10 +18,10 @@ def slips(scores, weights, audited=None):
 
 def test_audit_slips_weigh_by_their_sampling_share_and_shrink_the_sample():
     found = slips([5.0] * 90, [1.0] * 90)
-    missed = slips([0.5] * 3, [1 / 0.03] * 3)            # three audit slips stand for 100
+    missed = slips([0.5] * 3, [1 / 0.03] * 3)  # three audit slips stand for 100
     recall, lo, hi, n_eff = recall_at(found + missed, 1.0)
     assert recall == pytest.approx(90 / 190)
-    assert n_eff == pytest.approx(190**2 / (90 + 3 / 0.03**2))   # Kish: far fewer than 93
+    assert n_eff == pytest.approx(190**2 / (90 + 3 / 0.03**2))  # Kish: far fewer than 93
     assert lo < recall < hi
     assert recall_at(found + missed, 0.0)[0] == 1.0
 
@@ -37,7 +37,7 @@ def test_the_highest_threshold_whose_lower_bound_reaches_the_target():
     recall, lo, _, _ = recall_at(s, op.threshold)
     assert lo >= 0.9
     higher = min(x.score for x in s if x.score > op.threshold)
-    assert recall_at(s, higher)[1] < 0.9                 # one step higher misses the target
+    assert recall_at(s, higher)[1] < 0.9  # one step higher misses the target
 
 
 def test_an_unreachable_target_is_said():
@@ -54,16 +54,20 @@ def test_the_job_redetects_the_site_and_keeps_labels_audits_and_their_record(lab
     # as if the audits had been drawn at 50%: at the template's 3% its few audited slips
     # stand for so many that no threshold is trusted (test_an_unreachable_target_is_said)
     db.execute("UPDATE items SET sample_share = 0.5 WHERE kind = 'audit'")
-    audits = {r["id"]: r["sample_share"] for r in db.query(
-        "SELECT id, sample_share FROM items WHERE kind = 'audit' AND active = 1")}
+    audits = {
+        r["id"]: r["sample_share"]
+        for r in db.query("SELECT id, sample_share FROM items WHERE kind = 'audit' AND active = 1")
+    }
     labels = len(current_labels(db))
-    held = db.execute("SELECT id FROM items WHERE kind = 'anomaly' AND active = 1 LIMIT 1"
-                      ).fetchone()[0]                   # a lease on an item that will go
+    held = db.execute(
+        "SELECT id FROM items WHERE kind = 'anomaly' AND active = 1 LIMIT 1"
+    ).fetchone()[0]  # a lease on an item that will go
     db.execute("INSERT INTO leases VALUES (?, 'ann1', 0, 9e9)", [held])
     from prepare._operating import maybe_recalibrate
+
     event = next(c for c in audit_slips[0]["labels"] if c["verdict"] == "slip")
     job = maybe_recalibrate(db, s, event)
-    assert job is not None and maybe_recalibrate(db, s, event) is None   # one queued per site
+    assert job is not None and maybe_recalibrate(db, s, event) is None  # one queued per site
     assert run_one(db, s) == job
     row = db.execute("SELECT status, result FROM jobs WHERE id = ?", [job]).fetchone()
     assert row[0] == "done", row[1]
@@ -72,15 +76,18 @@ def test_the_job_redetects_the_site_and_keeps_labels_audits_and_their_record(lab
     assert op["recall_lower"] >= 0.5 and op["runs_redetected"] == 1
     det = db.execute("SELECT params FROM detections WHERE active = 1").fetchone()[0]
     assert f'"threshold": {op["threshold"]}' in det
-    assert {r["id"]: r["sample_share"] for r in db.query(
-        "SELECT id, sample_share FROM items WHERE kind = 'audit' AND active = 1")} == audits
+    assert {
+        r["id"]: r["sample_share"]
+        for r in db.query("SELECT id, sample_share FROM items WHERE kind = 'audit' AND active = 1")
+    } == audits
     assert len(current_labels(db)) == labels
     assert not db.execute("SELECT COUNT(*) FROM leases WHERE item_id = ?", [held]).fetchone()[0]
     assert not db.execute("SELECT active FROM items WHERE id = ?", [held]).fetchone()[0]
     run_id = db.execute("SELECT id FROM runs").fetchone()[0]
-    again = detect_and_queue(db, s, run_id)                # later detections use the threshold
-    params = db.execute("SELECT params FROM detections WHERE id = ?",
-                        [again["detection_id"]]).fetchone()[0]
+    again = detect_and_queue(db, s, run_id)  # later detections use the threshold
+    params = db.execute(
+        "SELECT params FROM detections WHERE id = ?", [again["detection_id"]]
+    ).fetchone()[0]
     assert f'"threshold": {op["threshold"]}' in params and again["audits"] == 0
 
 
@@ -93,11 +100,18 @@ def test_a_csv_import_of_audited_slips_queues_the_operating_point(labelled):
     slipped = sum(i["verdict"] == "slip" for i in states)
     clear = next(i for i in states if i["verdict"] != "slip")
     s = dataclasses.replace(s, min_audited_slips=slipped + 1)
-    assert recalibrate_sites(db, s) == []                  # one audited slip short
+    assert recalibrate_sites(db, s) == []  # one audited slip short
     run_id = db.execute("SELECT run_id FROM items WHERE id = ?", [clear["id"]]).fetchone()[0]
-    import_csv(db, f"run_id,start_ns,end_ns,verdict\n{run_id},{clear['start_ns']},"
-                   f"{clear['start_ns'] + 10**8},slip\n")
+    import_csv(
+        db,
+        f"run_id,start_ns,end_ns,verdict\n{run_id},{clear['start_ns']},"
+        f"{clear['start_ns'] + 10**8},slip\n",
+    )
     jobs = recalibrate_sites(db, s)
     assert len(jobs) == 1 and recalibrate_sites(db, s) == []
-    assert db.execute("SELECT json_extract(params, '$.site') FROM jobs WHERE id = ?",
-                      jobs).fetchone()[0] == "ice hall"
+    assert (
+        db.execute("SELECT json_extract(params, '$.site') FROM jobs WHERE id = ?", jobs).fetchone()[
+            0
+        ]
+        == "ice hall"
+    )

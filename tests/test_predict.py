@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from prepare import models
-from prepare.features import channels, embed
+from prepare.features import embed
 from prepare.ingest import get_run, load_arrays
 from prepare.predict import PredictorError, SafeMode, SlipPredictor
 
@@ -27,7 +27,7 @@ def test_safe_mode_enters_extends_and_leaves():
     assert sm.update(0, 0.2) == [] and sm.mode == "normal"
     [e] = sm.update(1, 0.7)
     assert (e.mode, e.t_ns, sm.mode) == ("amble", 1, "amble") and "0.70 > 0.5" in e.cause
-    assert sm.update(8, 0.9) == []                       # a further slip extends to 18
+    assert sm.update(8, 0.9) == []  # a further slip extends to 18
     assert sm.update(12, 0.1) == [] and sm.mode == "amble"
     [e] = sm.update(18, 0.1)
     assert e.mode == "normal" and sm.mode == "normal" and "no slip predicted" in e.cause
@@ -42,22 +42,24 @@ def test_the_predictor_computes_the_training_features_and_probabilities(exported
     a = load_arrays(s.data_dir, run.sha256)
     est, spec = models.load_model(s, models.get_model(db, "active"))
     from prepare.train import run_channels
-    assert spec.foot_cues                       # the default reads the pooled foot cues
+
+    assert spec.foot_cues  # the default reads the pooled foot cues
     train_rows = embed(spec, run_channels(spec, a)[2])
     from prepare.features import history_intact
+
     ready = history_intact(np.asarray(a["model_valid"]), spec.history)
-    train_rows[np.isnan(train_rows).any(axis=1) | ~ready] = np.nan   # not ready: the whole row
+    train_rows[np.isnan(train_rows).any(axis=1) | ~ready] = np.nan  # not ready: the whole row
     ticks = np.asarray(a["model_t_ns"])
     pred = SlipPredictor.load(folder)
     t, x = np.asarray(a["raw_t_ns"]), np.asarray(a["raw_values"])
     checked = 0
     for k in range(1200):
         out = pred.push(int(t[k]), x[k])
-        j = np.searchsorted(ticks, t[k], side="right") - 1     # the newest tick so far
+        j = np.searchsorted(ticks, t[k], side="right") - 1  # the newest tick so far
         row = pred.features()
         assert np.array_equal(row, train_rows[j], equal_nan=True), (k, j)
         if out.p_slip is not None:
-            want = est.predict_proba(train_rows[j:j + 1].astype(np.float64))[0, 1]
+            want = est.predict_proba(train_rows[j : j + 1].astype(np.float64))[0, 1]
             assert abs(out.p_slip - want) < 1e-5
             checked += 1
         else:
@@ -84,23 +86,32 @@ def test_a_model_exported_with_a_double_input_still_predicts_the_same(exported, 
     n = len(spec.columns)
     a = load_arrays(s.data_dir, get_run(db, 1).sha256)
     from prepare.train import run_channels
+
     rows = embed(spec, run_channels(spec, a)[2])
     rows = rows[~np.isnan(rows).any(axis=1)][::5]
-    y = (rows[:, 36 * 0] > np.median(rows[:, 0])).astype(int)        # any split will do
-    forest = Pipeline([("scale", StandardScaler()), ("forest", RandomForestClassifier(
-        n_estimators=20, max_depth=8, random_state=0))]).fit(rows.astype(np.float64), y)
+    y = (rows[:, 36 * 0] > np.median(rows[:, 0])).astype(int)  # any split will do
+    forest = Pipeline(
+        [
+            ("scale", StandardScaler()),
+            ("forest", RandomForestClassifier(n_estimators=20, max_depth=8, random_state=0)),
+        ]
+    ).fit(rows.astype(np.float64), y)
     new, old = tmp_path / "new", tmp_path / "old"
     for path in (new, old):
         shutil.copytree(folder, path)
     (new / "model.onnx").write_bytes(to_onnx(forest, n))
-    onx = skl_to_onnx(forest, initial_types=[("features", DoubleTensorType([None, n]))],
-                      options={id(forest.steps[-1][1]): {"zipmap": False}})
+    onx = skl_to_onnx(
+        forest,
+        initial_types=[("features", DoubleTensorType([None, n]))],
+        options={id(forest.steps[-1][1]): {"zipmap": False}},
+    )
     (old / "model.onnx").write_bytes(onx.SerializeToString())
     now, before = SlipPredictor.load(new), SlipPredictor.load(old)
     assert before.session.get_inputs()[0].type == "tensor(double)"
     t, x = np.asarray(a["raw_t_ns"]), np.asarray(a["raw_values"])
-    p = [(now.push(int(t[k]), x[k]).p_slip, before.push(int(t[k]), x[k]).p_slip)
-         for k in range(900)]
+    p = [
+        (now.push(int(t[k]), x[k]).p_slip, before.push(int(t[k]), x[k]).p_slip) for k in range(900)
+    ]
     ready = [(a, b) for a, b in p if a is not None]
     assert len(ready) > 500 and all(b is not None for _, b in ready)
     assert max(abs(a - b) for a, b in ready) < 1e-5 and len({a for a, _ in ready}) > 1
@@ -120,14 +131,14 @@ def test_bad_input_is_refused_or_not_ready(exported):
     assert outs[0].p_slip is None and outs[-1].p_slip is not None
     with pytest.raises(PredictorError, match="before the previous"):
         pred.push(100 * period, x)
-    assert pred.push(299 * period, x).p_slip == outs[-1].p_slip       # a repeated stamp
+    assert pred.push(299 * period, x).p_slip == outs[-1].p_slip  # a repeated stamp
     bad = x.copy()
     bad[5] = np.nan
-    assert pred.push(300 * period, bad).p_slip is None               # NaN: dropped, not ready
+    assert pred.push(300 * period, bad).p_slip is None  # NaN: dropped, not ready
     assert pred.push(301 * period, x).p_slip is not None and pred.dropped == 1
     after = [pred.push(301 * period + 600_000_000 + k * period, x).p_slip for k in range(250)]
     history_samples = pred.spec.history * pred.spec.clock_ns // period
-    assert after[history_samples - 5] is None and after[-1] is not None   # a 0.6 s gap
+    assert after[history_samples - 5] is None and after[-1] is not None  # a 0.6 s gap
 
 
 def test_the_standalone_module_needs_only_numpy_and_onnxruntime(exported):
@@ -163,6 +174,7 @@ def test_card_geometry_puts_the_feet_where_mujoco_does(exported):
     _, _, folder = exported
     card = json.loads((folder / "card.json").read_text())
     from prepare.features import FeatureSpec
+
     geo = leg_geometry(FeatureSpec.from_dict(card["spec"]))
     spot = load_spot()
     data = mujoco.MjData(spot.model)
@@ -182,8 +194,10 @@ def test_prepare_predict_writes_csv_and_mcap_per_log(exported, tmp_path, capsys)
 
     _, _, folder = exported
     log = simulate(minutes=0.5, seed=5, out_dir=tmp_path, jobs=1, stem="walk", terrain="ice")
-    assert cli.main(["predict", "--model", str(folder), str(log.mcap), "-o",
-                     str(tmp_path / "out")]) == 0
+    assert (
+        cli.main(["predict", "--model", str(folder), str(log.mcap), "-o", str(tmp_path / "out")])
+        == 0
+    )
     rows = list(csv.DictReader((tmp_path / "out" / "walk.csv").open()))
     assert list(rows[0]) == ["stamp_ns", "p_slip", "mode"]
     assert rows[0]["p_slip"] == "" and rows[-1]["p_slip"] != ""
@@ -191,8 +205,10 @@ def test_prepare_predict_writes_csv_and_mcap_per_log(exported, tmp_path, capsys)
     with (tmp_path / "out" / "walk.mcap").open("rb") as f:
         n = sum(1 for _ in make_reader(f).iter_messages(topics=["/prepare/p_slip"]))
     assert n == len(rows) > 500
-    assert cli.main(["predict", "--model", str(tmp_path), str(log.mcap), "-o",
-                     str(tmp_path / "o2")]) == 1
+    assert (
+        cli.main(["predict", "--model", str(tmp_path), str(log.mcap), "-o", str(tmp_path / "o2")])
+        == 1
+    )
     # against the simulator's ground truth (a log the model never saw)
     from prepare.detect._windows import events
     from prepare.predict._replay import warning_report
@@ -200,38 +216,76 @@ def test_prepare_predict_writes_csv_and_mcap_per_log(exported, tmp_path, capsys)
 
     truth = load_truth(log.truth)
     slips = [(a, b + 1) for a, b in events(truth["stamp_ns"], truth["slip"])]
-    res = {"p": np.array([float(r["p_slip"]) if r["p_slip"] else np.nan for r in rows]),
-           "mode": np.array([r["mode"] for r in rows], dtype=object), "events": []}
+    res = {
+        "p": np.array([float(r["p_slip"]) if r["p_slip"] else np.nan for r in rows]),
+        "mode": np.array([r["mode"] for r in rows], dtype=object),
+        "events": [],
+    }
     rep = warning_report(np.array([int(r["stamp_ns"]) for r in rows]), res, slips, 0.5)
-    print(f"true slips: {rep['slips']}; preceded by safe mode {rep['slips_preceded_by_safe_mode']},"
-          f" in safe mode by their end {rep['slips_in_safe_mode_by_their_end']}; safe time "
-          f"{rep['safe_time_share']:.0%}")
+    print(
+        f"true slips: {rep['slips']}; preceded by safe mode {rep['slips_preceded_by_safe_mode']},"
+        f" in safe mode by their end {rep['slips_in_safe_mode_by_their_end']}; safe time "
+        f"{rep['safe_time_share']:.0%}"
+    )
     assert rep["slips"] > 0 and rep["slips_in_safe_mode_by_their_end"] > 0
     # the same truth as a labels export: event metrics, at the card's threshold or a flag's
     labels = tmp_path / "labels.csv"
-    labels.write_text("run_id,start_ns,end_ns,verdict,onset_ns,offset_ns\n" + "".join(
-        f"1,{a},{b},slip,{a},{b}\n" for a, b in slips) + f"1,{slips[0][0]},{slips[0][1]},"
-        "no_slip,,\n")
+    labels.write_text(
+        "run_id,start_ns,end_ns,verdict,onset_ns,offset_ns\n"
+        + "".join(f"1,{a},{b},slip,{a},{b}\n" for a, b in slips)
+        + f"1,{slips[0][0]},{slips[0][1]},"
+        "no_slip,,\n"
+    )
     card = json.loads((folder / "card.json").read_text())
     capsys.readouterr()
     for flag, tau in (([], card["threshold"]), (["--threshold", "0.5"], 0.5)):
-        assert cli.main(["predict", "--model", str(folder), str(log.mcap), "-o",
-                         str(tmp_path / "o3"), "--labels", str(labels), "--json", *flag]) == 0
+        assert (
+            cli.main(
+                [
+                    "predict",
+                    "--model",
+                    str(folder),
+                    str(log.mcap),
+                    "-o",
+                    str(tmp_path / "o3"),
+                    "--labels",
+                    str(labels),
+                    "--json",
+                    *flag,
+                ]
+            )
+            == 0
+        )
         report = json.loads(capsys.readouterr().out)[0]
         ev = report["events"]
         assert report["threshold"] == tau == ev["threshold"]
         assert ev["labelled_slips"] == len(slips) and 0 < ev["events"] <= len(slips)
         assert 0 < ev["caught"] <= ev["events"] and ev["false_alarms"] <= ev["alarms"]
-        print(f"threshold {tau}: event P {ev['precision']:.2f} R {ev['recall']:.2f}",
-              file=sys.stderr)
+        print(
+            f"threshold {tau}: event P {ev['precision']:.2f} R {ev['recall']:.2f}", file=sys.stderr
+        )
     bad = tmp_path / "bad.csv"
     bad.write_text("a,b\n1,2\n")
-    assert cli.main(["predict", "--model", str(folder), str(log.mcap), "-o",
-                     str(tmp_path / "o4"), "--labels", str(bad)]) != 0
+    assert (
+        cli.main(
+            [
+                "predict",
+                "--model",
+                str(folder),
+                str(log.mcap),
+                "-o",
+                str(tmp_path / "o4"),
+                "--labels",
+                str(bad),
+            ]
+        )
+        != 0
+    )
 
 
 def _wait(db, job):
     from prepare import jobs
+
     for _ in range(600):
         j = jobs.get_job(db, job)
         if j["status"] in jobs.TERMINAL:
@@ -249,9 +303,11 @@ def test_deployment_replay_risk_map_and_live_stream(with_model, client, worker):
     dep = client.get("/api/runs/1/deployment").json()
     assert dep["model"] == "m0001" and dep["slips"] > 5
     share = dep["slips_preceded_by_safe_mode"] / dep["slips"]
-    print(f"slips preceded by safe mode: {share:.0%}; caught by their end: "
-          f"{dep['slips_in_safe_mode_by_their_end']}/{dep['slips']}; safe time share "
-          f"{dep['safe_time_share']:.0%}")
+    print(
+        f"slips preceded by safe mode: {share:.0%}; caught by their end: "
+        f"{dep['slips_in_safe_mode_by_their_end']}/{dep['slips']}; safe time share "
+        f"{dep['safe_time_share']:.0%}"
+    )
     assert dep["slips_in_safe_mode_by_their_end"] >= dep["slips_preceded_by_safe_mode"]
     assert 0 < dep["safe_time_share"] <= 1 and len(dep["timeline"]["t_ns"]) > 100
     png = client.get("/api/runs/1/risk-map")

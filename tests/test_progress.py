@@ -13,12 +13,20 @@ class Terminal(io.StringIO):
 def test_plain_lines_once_per_stage():
     out = io.StringIO()
     show = Progress("job 3", out)
-    for f, stage in [(0.0, "queued"), (0.1, "fold 1 of 5"), (0.2, "fold 1 of 5"), (0.3, "fold 2 of 5")]:
+    for f, stage in [
+        (0.0, "queued"),
+        (0.1, "fold 1 of 5"),
+        (0.2, "fold 1 of 5"),
+        (0.3, "fold 2 of 5"),
+    ]:
         show(f, stage)
     show.close()
     lines = out.getvalue().splitlines()
-    assert [x.split(" (")[0] for x in lines] == ["job 3: 0% queued", "job 3: 10% fold 1 of 5",
-                                                 "job 3: 30% fold 2 of 5"]
+    assert [x.split(" (")[0] for x in lines] == [
+        "job 3: 0% queued",
+        "job 3: 10% fold 1 of 5",
+        "job 3: 30% fold 2 of 5",
+    ]
     assert all(x.endswith(" s)") for x in lines)
 
 
@@ -26,7 +34,7 @@ def test_a_bar_on_a_terminal():
     out = Terminal()
     show = Progress("simulate", out)
     show(0.5, "piece 1 of 2")
-    show(2.0, "done")                                 # clamped to 100%
+    show(2.0, "done")  # clamped to 100%
     show.close()
     text = out.getvalue()
     assert text.count("\r") == 2 and text.endswith("\n")

@@ -3,21 +3,20 @@
 from pathlib import Path
 
 import pytest
+from helpers import REALDATA
 
 from prepare.errors import IngestError
 from prepare.ingest import ingest_file, list_runs
 from prepare.robot import load_joint_map
 from prepare.settings import REPO_ROOT
 
-from helpers import REALDATA
-
 GO1_MAP = REPO_ROOT / "examples" / "joint-maps" / "unitree-go1.json"
 LOGS = sorted(p for p in REALDATA.rglob("*") if p.suffix in {".mcap", ".db3", ".csv", ".bag"})
 
 # What each real file must become: a code of prepare.errors, or "run".
 EXPECTED = {
-    "go1.csv": "unmappable_joints",        # Unitree names need a joint map (tested with one below)
-    "go1_odom.csv": "bad_samples",         # a pose table without a time column
+    "go1.csv": "unmappable_joints",  # Unitree names need a joint map (tested with one below)
+    "go1_odom.csv": "bad_samples",  # a pose table without a time column
 }
 
 
@@ -28,7 +27,7 @@ def test_the_real_data_is_there():
 
 @pytest.mark.parametrize("path", LOGS, ids=[str(p.relative_to(REALDATA)) for p in LOGS])
 def test_real_file_becomes_a_run_or_a_clear_error(db, settings, path: Path):
-    expected = EXPECTED.get(path.name, "no_joint_states")   # none of the MCAP/db3 files has joints
+    expected = EXPECTED.get(path.name, "no_joint_states")  # none of the MCAP/db3 files has joints
     try:
         run = ingest_file(db, settings, path).run
     except IngestError as exc:
@@ -54,10 +53,15 @@ def test_chatter_db3_is_read_as_a_ros2_bag(db, settings):
 
 
 def test_go1_trot_ingests_with_its_joint_map(db, settings):
-    run = ingest_file(db, settings, REALDATA / "serow_go1_cerberus2/go1.csv",
-                      joint_map=load_joint_map(GO1_MAP), site="lab").run
+    run = ingest_file(
+        db,
+        settings,
+        REALDATA / "serow_go1_cerberus2/go1.csv",
+        joint_map=load_joint_map(GO1_MAP),
+        site="lab",
+    ).run
     assert run.format == "csv" and run.samples == 10148 and run.site == "lab"
     assert abs(run.duration_ns / 1e9 - 25.43) < 0.01
-    assert len(run.signals_present) == 24                 # positions + derived velocities
+    assert len(run.signals_present) == 24  # positions + derived velocities
     assert len(run.signals_derived) == 12
     assert not any(s.endswith(".effort") for s in run.signals_present)

@@ -52,8 +52,14 @@ def test_one_frame_per_body_and_poses_from_mj_kinematics(source):
     base = np.array([1.0, 2.0, 0.5, np.cos(0.2), 0, 0, np.sin(0.2)])
     effort = np.linspace(-20, 20, 12)
     effort[5] = np.nan
-    robot.update(q, base, np.array([0.0, 0.2, 0.5, 1.0]), effort=effort,
-                 effort_scale=np.full(12, 20.0), trail=np.zeros((3, 4, 3)))
+    robot.update(
+        q,
+        base,
+        np.array([0.0, 0.2, 0.5, 1.0]),
+        effort=effort,
+        effort_scale=np.full(12, 20.0),
+        trail=np.zeros((3, 4, 3)),
+    )
     data = mujoco.MjData(spot.model)
     data.qpos[:7] = base
     data.qpos[spot.qpos_adr] = q
@@ -62,16 +68,18 @@ def test_one_frame_per_body_and_poses_from_mj_kinematics(source):
         assert np.allclose(frame.position, data.xpos[b]) and np.allclose(frame.wxyz, data.xquat[b])
     assert np.allclose([f.frame.position for f in robot.feet], data.geom_xpos[spot.foot_geom])
     shown = [[k for k, s in enumerate(f.spheres) if s.visible] for f in robot.feet]
-    assert shown == [[0], [2], [SHADES - 1], [SHADES - 1]]           # still green .. fast red
+    assert shown == [[0], [2], [SHADES - 1], [SHADES - 1]]  # still green .. fast red
     assert robot.feet[0].spheres[0].color == (60, 200, 90)
     assert robot.feet[3].spheres[SHADES - 1].color == (255, 0, 0)
     # effort balls sit on the joints (MuJoCo's joint anchors) and show |effort| / scale
-    world = [data.xpos[b] + data.xmat[b].reshape(3, 3) @ p for b, p in zip(
-        spot.model.jnt_bodyid[robot.joint_ids], spot.model.jnt_pos[robot.joint_ids])]
+    world = [
+        data.xpos[b] + data.xmat[b].reshape(3, 3) @ p
+        for b, p in zip(spot.model.jnt_bodyid[robot.joint_ids], spot.model.jnt_pos[robot.joint_ids])
+    ]
     assert np.allclose(world, data.xanchor[robot.joint_ids])
     levels = [[k for k, s in enumerate(e.spheres) if s.visible] for e in robot.efforts]
     assert levels[0] == [SHADES - 1] and levels[11] == [SHADES - 1]  # |±20| of 20
-    assert levels[5] == [SHADES]                                      # no effort: grey
+    assert levels[5] == [SHADES]  # no effort: grey
     assert all(t.visible for t in robot.trails)
 
 
@@ -85,6 +93,7 @@ def manager(settings):
 @pytest.fixture
 def sim_run(db, settings, tmp_path_factory):
     from prepare.simulate import simulate
+
     res = simulate(minutes=0.3, seed=6, out_dir=tmp_path_factory.mktemp("rp"), jobs=1)
     return ingest_file(db, settings, res.mcap).run
 
@@ -97,7 +106,7 @@ def test_session_cursor_steps_plays_and_tells_listeners(db, manager, sim_run):
     heard = []
     s.listeners.append(lambda t, src: heard.append((t, src)))
     s.set_cursor(0)
-    assert s.cursor_ns == s.data.t_ns[0]                          # clamped into the data
+    assert s.cursor_ns == s.data.t_ns[0]  # clamped into the data
     s.step(3)
     assert s.cursor_ns == s.data.t_ns[3] and heard[-1] == (int(s.data.t_ns[3]), "viser")
     s.playing, s.speed = True, 2.0
@@ -112,21 +121,29 @@ def test_session_cursor_steps_plays_and_tells_listeners(db, manager, sim_run):
 
 def test_ranges_outside_the_run_are_refused(db, manager, sim_run):
     with pytest.raises(PrepareError, match="outside run"):
-        manager.open(db, run_id=sim_run.id, start_ns=sim_run.end_ns + 10**10,
-                     end_ns=sim_run.end_ns + 2 * 10**10)
+        manager.open(
+            db,
+            run_id=sim_run.id,
+            start_ns=sim_run.end_ns + 10**10,
+            end_ns=sim_run.end_ns + 2 * 10**10,
+        )
     with pytest.raises(PrepareError, match="must be after"):
         manager.open(db, run_id=sim_run.id, start_ns=5, end_ns=5)
 
 
 def test_cursor_websocket_both_ways_under_50_ms(client, db, settings, sim_run):
-    r = client.post("/api/replay/sessions", json={"run_id": sim_run.id,
-                                                  "start_ns": sim_run.start_ns + 4 * 10**9,
-                                                  "end_ns": sim_run.start_ns + 5 * 10**9})
+    r = client.post(
+        "/api/replay/sessions",
+        json={
+            "run_id": sim_run.id,
+            "start_ns": sim_run.start_ns + 4 * 10**9,
+            "end_ns": sim_run.start_ns + 5 * 10**9,
+        },
+    )
     assert r.status_code == 201, r.text
     sid = r.json()["id"]
     session = client.app.state.replay.get(sid)
-    with client.websocket_connect(
-            f"ws://127.0.0.1:8000/api/replay/sessions/{sid}/cursor") as ws:
+    with client.websocket_connect(f"ws://127.0.0.1:8000/api/replay/sessions/{sid}/cursor") as ws:
         target = int(session.data.t_ns[40])
         t0 = time.perf_counter()
         ws.send_text(json.dumps({"t_ns": target, "seq": 1}))
@@ -135,14 +152,14 @@ def test_cursor_websocket_both_ways_under_50_ms(client, db, settings, sim_run):
         assert ack == {"ack": 1, "t_ns": target, "playing": False, "speed": 1.0}
         assert session.cursor_ns == target
         t0 = time.perf_counter()
-        session.step(2)                                      # as if scrubbed in viser
+        session.step(2)  # as if scrubbed in viser
         msg = json.loads(ws.receive_text())
         viser_to_page = time.perf_counter() - t0
         assert msg == {"t_ns": int(session.data.t_ns[42]), "source": "viser"}
         # the page's keys: a frame step, speed (clamped to 0.1-2) and play/pause
         ws.send_text(json.dumps({"step": -1, "seq": 2}))
         msg = json.loads(ws.receive_text())
-        while "ack" not in msg:                               # the step's own viser echo
+        while "ack" not in msg:  # the step's own viser echo
             msg = json.loads(ws.receive_text())
         assert msg["ack"] == 2 and msg["t_ns"] == int(session.data.t_ns[41])
         ws.send_text(json.dumps({"speed": 9, "playing": True, "seq": 3}))
@@ -167,13 +184,16 @@ def test_replay_of_an_unknown_item_is_404(client):
 
 def test_switching_items_in_an_open_session_is_quick(client, sim_run):
     start = sim_run.start_ns
-    r = client.post("/api/replay/sessions", json={"run_id": sim_run.id, "start_ns": start + 3 * 10**9,
-                                                  "end_ns": start + 4 * 10**9})
+    r = client.post(
+        "/api/replay/sessions",
+        json={"run_id": sim_run.id, "start_ns": start + 3 * 10**9, "end_ns": start + 4 * 10**9},
+    )
     sid = r.json()["id"]
     t0 = time.perf_counter()
-    r = client.post(f"/api/replay/sessions/{sid}/item",
-                    json={"run_id": sim_run.id, "start_ns": start + 10 * 10**9,
-                          "end_ns": start + 11 * 10**9})
+    r = client.post(
+        f"/api/replay/sessions/{sid}/item",
+        json={"run_id": sim_run.id, "start_ns": start + 10 * 10**9, "end_ns": start + 11 * 10**9},
+    )
     elapsed = time.perf_counter() - t0
     assert r.status_code == 200, r.text
     assert r.json()["id"] == sid and r.json()["item"]["start_ns"] == start + 10 * 10**9

@@ -9,7 +9,7 @@ import pytest
 
 from prepare.db import connect
 from prepare.detect import _store
-from prepare.errors import Conflict, NotFound
+from prepare.errors import BadRequest, Conflict, NotFound
 from prepare.ingest import ingest_file
 from prepare.review import (
     BadLabel,
@@ -26,7 +26,6 @@ from prepare.review import (
     submit,
     undo,
 )
-from prepare.errors import BadRequest
 from prepare.stats import cohen_kappa, compute_stats, wilson
 
 S = 1_000_000_000
@@ -34,7 +33,7 @@ S = 1_000_000_000
 
 @pytest.fixture
 def run(db, settings, make_mcap):
-    return ingest_file(db, settings, make_mcap(3000)).run            # 60 s at 50 Hz
+    return ingest_file(db, settings, make_mcap(3000)).run  # 60 s at 50 Hz
 
 
 @pytest.fixture
@@ -51,8 +50,8 @@ def test_next_item_orders_by_score_and_leases(db, items):
     _, ids = items
     first = next_item(db, annotator="ann")
     assert first["id"] == ids[0]
-    assert next_item(db, annotator="ann")["id"] == ids[0]           # the held item, again
-    assert next_item(db, annotator="bob")["id"] == ids[1]           # never the same item
+    assert next_item(db, annotator="ann")["id"] == ids[0]  # the held item, again
+    assert next_item(db, annotator="bob")["id"] == ids[1]  # never the same item
     assert release(db, ids[0], annotator="ann") and not release(db, ids[0], annotator="bob")
     assert next_item(db, annotator="carol")["id"] == ids[0]
 
@@ -91,32 +90,43 @@ def test_labels_are_events_and_undo_is_a_new_one(db, items):
     _, ids = items
     item = next_item(db, annotator="ann")
     a = submit(db, LabelIn(verdict="no_slip", item_id=item["id"]), annotator="ann")
-    b = submit(db, LabelIn(verdict="slip", item_id=item["id"], onset_ns=item["start_ns"] + S // 4,
-                           offset_ns=item["end_ns"] + S // 2, legs=("hl", "fl")),
-               annotator="ann")
-    assert a["server_ms"] is not None and b["server_ms"] is None     # the lease ended at a
+    b = submit(
+        db,
+        LabelIn(
+            verdict="slip",
+            item_id=item["id"],
+            onset_ns=item["start_ns"] + S // 4,
+            offset_ns=item["end_ns"] + S // 2,
+            legs=("hl", "fl"),
+        ),
+        annotator="ann",
+    )
+    assert a["server_ms"] is not None and b["server_ms"] is None  # the lease ended at a
     assert b["legs"] == ["fl", "hl"]
     assert [c["id"] for c in current_labels(db)] == [b["id"]]
     u = undo(db, b["id"], annotator="ann", idempotency_key="undo-1")
     assert u["verdict"] == "undone" and u["undoes"] == b["id"]
-    assert undo(db, b["id"], annotator="ann", idempotency_key="undo-1") == u     # a retry
-    assert [c["id"] for c in current_labels(db)] == [a["id"]]     # back to the earlier label
+    assert undo(db, b["id"], annotator="ann", idempotency_key="undo-1") == u  # a retry
+    assert [c["id"] for c in current_labels(db)] == [a["id"]]  # back to the earlier label
     assert db.execute("SELECT COUNT(*) FROM label_events").fetchone()[0] == 3
     with pytest.raises(Conflict, match="undone already"):
         undo(db, b["id"], annotator="ann")
     with pytest.raises(Conflict, match="ann's, not bob's"):
         undo(db, a["id"], annotator="bob")
-    assert next_item(db, annotator="ann")["id"] == ids[1]          # ann is done with it
+    assert next_item(db, annotator="ann")["id"] == ids[1]  # ann is done with it
 
 
-@pytest.mark.parametrize("label, message", [
-    (LabelIn(verdict="maybe", item_id=1), "verdict 'maybe'"),
-    (LabelIn(verdict="no_slip", item_id=1, legs=("fl",)), "slip labels only"),
-    (LabelIn(verdict="slip", item_id=1, legs=("xx",)), "legs"),
-    (LabelIn(verdict="slip", item_id=1, onset_ns=0, offset_ns=1), "more than 1 s beyond"),
-    (LabelIn(verdict="slip", run_id=1, start_ns=5, end_ns=5), "must be after"),
-    (LabelIn(verdict="slip"), "needs an item_id"),
-])
+@pytest.mark.parametrize(
+    "label, message",
+    [
+        (LabelIn(verdict="maybe", item_id=1), "verdict 'maybe'"),
+        (LabelIn(verdict="no_slip", item_id=1, legs=("fl",)), "slip labels only"),
+        (LabelIn(verdict="slip", item_id=1, legs=("xx",)), "legs"),
+        (LabelIn(verdict="slip", item_id=1, onset_ns=0, offset_ns=1), "more than 1 s beyond"),
+        (LabelIn(verdict="slip", run_id=1, start_ns=5, end_ns=5), "must be after"),
+        (LabelIn(verdict="slip"), "needs an item_id"),
+    ],
+)
 def test_bad_labels_say_what_is_wrong(db, items, label, message):
     with pytest.raises(BadLabel, match=message):
         submit(db, label, annotator="ann")
@@ -139,28 +149,36 @@ def test_idempotency_key_makes_one_event(db, items):
 def test_double_labelling_agreement_and_adjudication(db, items):
     _, ids = items
     db.execute("UPDATE items SET needs_labels = 2")
-    for who, verdicts in (("ann", ["slip", "slip", "no_slip"]), ("bob", ["slip", "no_slip",
-                                                                         "no_slip"])):
+    for who, verdicts in (
+        ("ann", ["slip", "slip", "no_slip"]),
+        ("bob", ["slip", "no_slip", "no_slip"]),
+    ):
         for item_id, v in zip(ids, verdicts):
             submit(db, LabelIn(verdict=v, item_id=item_id), annotator=who)
     states = {i["id"]: i for i in item_states(db)}
     assert states[ids[0]]["verdict"] == "slip" and states[ids[1]]["verdict"] == "disputed"
     assert [i["id"] for i in adjudication_queue(db)] == [ids[1]]
-    assert next_item(db, annotator="carol")["id"] == ids[3]        # disputed ones wait for a lead
+    assert next_item(db, annotator="carol")["id"] == ids[3]  # disputed ones wait for a lead
     submit(db, LabelIn(verdict="no_slip", item_id=ids[1]), annotator="lead1", role="lead")
     assert adjudication_queue(db) == []
     assert {i["id"]: i for i in item_states(db)}[ids[1]]["verdict"] == "no_slip"
     kappa = compute_stats(db)["kappa"]
-    assert kappa == [{"annotators": ["ann", "bob"], "items": 3,
-                      "kappa": pytest.approx(cohen_kappa(["slip", "slip", "no_slip"],
-                                                         ["slip", "no_slip", "no_slip"]))}]
+    assert kappa == [
+        {
+            "annotators": ["ann", "bob"],
+            "items": 3,
+            "kappa": pytest.approx(
+                cohen_kappa(["slip", "slip", "no_slip"], ["slip", "no_slip", "no_slip"])
+            ),
+        }
+    ]
 
 
 def test_kappa_and_wilson():
     assert cohen_kappa(["a", "b", "a", "b"], ["a", "b", "a", "b"]) == 1.0
     assert cohen_kappa(["a", "a", "b", "b"], ["a", "b", "a", "b"]) == 0.0
     lo, hi = wilson(0, 40)
-    assert lo == 0.0 and 0.08 < hi < 0.09                         # the rule of three, roughly
+    assert lo == 0.0 and 0.08 < hi < 0.09  # the rule of three, roughly
     lo, hi = wilson(20, 40)
     assert lo < 0.5 < hi and hi - lo == pytest.approx(2 * 1.96 * 0.5 / np.sqrt(40), rel=0.1)
 
@@ -175,8 +193,9 @@ def test_audits_are_blind_and_measure_recall(db, settings, items, run):
         assert a["end_ns"] - a["start_ns"] == S
         assert all(a["end_ns"] <= s or a["start_ns"] >= e for s, e in anomalies)
     claimed = [next_item(db, annotator=f"a{k}") for k in range(len(ids) + len(audits))]
-    assert all(set(c) == {"id", "run_id", "start_ns", "end_ns", "lease_expires_at"}
-               for c in claimed)                                  # nothing tells an audit apart
+    assert all(
+        set(c) == {"id", "run_id", "start_ns", "end_ns", "lease_expires_at"} for c in claimed
+    )  # nothing tells an audit apart
     for k, c in enumerate(claimed):
         is_audit = c["id"] not in ids
         verdict = "slip" if (not is_audit or k % 4 == 0) else "no_slip"
@@ -204,9 +223,11 @@ def test_stats_per_run_site_and_annotator(db, items, run):
 def test_import_counts_as_reviewed_and_is_idempotent(db, items, run):
     _, ids = items
     t0 = run.start_ns
-    text = ("run_id,start_ns,end_ns,verdict,legs,annotator\n"
-            f"{run.id},{t0 + 5 * S},{t0 + 6 * S},slip,fl hr,expert\n"
-            f"{run.id},{t0 + 14 * S},{t0 + 17 * S},no_slip,,\n")
+    text = (
+        "run_id,start_ns,end_ns,verdict,legs,annotator\n"
+        f"{run.id},{t0 + 5 * S},{t0 + 6 * S},slip,fl hr,expert\n"
+        f"{run.id},{t0 + 14 * S},{t0 + 17 * S},no_slip,,\n"
+    )
     assert import_csv(db, text) == {"rows": 2, "imported": 2}
     assert import_csv(db, text) == {"rows": 2, "imported": 0}
     states = {i["id"]: i for i in item_states(db)}
@@ -214,12 +235,15 @@ def test_import_counts_as_reviewed_and_is_idempotent(db, items, run):
     assert next_item(db, annotator="ann")["id"] == ids[2]
 
 
-@pytest.mark.parametrize("text, message", [
-    ("run_id,start_ns,verdict\n1,2,slip\n", "lacks the columns \\['end_ns'\\]"),
-    ("run_id,start_ns,end_ns,verdict\n1,2,x,slip\n", "row 2: end_ns='x'"),
-    ("run_id,start_ns,end_ns,verdict\n99,2,3,slip\n", "run_id 99 does not exist"),
-    ("run_id,start_ns,end_ns,verdict\n1,2,3,slip\n1,2,3,sure\n", "row 3: verdict 'sure'"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("run_id,start_ns,verdict\n1,2,slip\n", "lacks the columns \\['end_ns'\\]"),
+        ("run_id,start_ns,end_ns,verdict\n1,2,x,slip\n", "row 2: end_ns='x'"),
+        ("run_id,start_ns,end_ns,verdict\n99,2,3,slip\n", "run_id 99 does not exist"),
+        ("run_id,start_ns,end_ns,verdict\n1,2,3,slip\n1,2,3,sure\n", "row 3: verdict 'sure'"),
+    ],
+)
 def test_bad_imports_import_nothing(db, items, text, message):
     with pytest.raises(BadLabel, match=message):
         import_csv(db, text)
@@ -236,9 +260,13 @@ def test_exports_in_every_format(db, items, tmp_path):
     assert json.loads((tmp_path / "l.json").read_text())[0]["legs"] == ["fl"]
     assert (tmp_path / "l.csv").read_text().splitlines()[0].startswith("run_id,start_ns,end_ns")
     import pyarrow.parquet as pq
-    assert pq.read_table(tmp_path / "l.parquet").column("verdict").to_pylist() == \
-        ["slip", "no_slip"]
+
+    assert pq.read_table(tmp_path / "l.parquet").column("verdict").to_pylist() == [
+        "slip",
+        "no_slip",
+    ]
     from mcap.reader import make_reader
+
     with open(tmp_path / "l.mcap", "rb") as f:
         msgs = [(c.topic, json.loads(m.data)) for _, c, m in make_reader(f).iter_messages()]
     assert msgs[0][0] == "/prepare/slips" and msgs[0][1]["legs"] == ["fl"]

@@ -26,8 +26,9 @@ def test_both_models_have_spots_joints_and_actuators(source):
     assert spot.source == source and (m.nq, m.nv, m.nu) == (19, 18, 12)
     names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, i) for i in range(1, m.njnt)]
     assert names == list(JOINTS)
-    assert [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, i) for i in spot.actuator] \
-        == list(JOINTS)
+    assert [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, i) for i in spot.actuator] == list(
+        JOINTS
+    )
     assert [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, i) for i in spot.foot_geom] == list(FEET)
 
 
@@ -36,12 +37,16 @@ def test_fallback_has_menageries_dimensions_masses_and_ranges():
     assert np.allclose(a.jnt_range, b.jnt_range)
     assert np.isclose(a.body_subtreemass[1], b.body_subtreemass[1], rtol=1e-6)
     q = np.tile([0.1, 0.9, -1.5], 4)
-    assert np.allclose(foot_positions(load_spot("menagerie"), q),
-                       foot_positions(load_spot("fallback"), q), atol=1e-9)
+    assert np.allclose(
+        foot_positions(load_spot("menagerie"), q),
+        foot_positions(load_spot("fallback"), q),
+        atol=1e-9,
+    )
 
 
 joint_angles = arrays(np.float64, 12, elements=st.floats(-0.7, 0.7)).map(
-    lambda d: np.tile([0.0, 1.0, -1.6], 4) + d * np.tile([0.8, 1.0, 1.0], 4))
+    lambda d: np.tile([0.0, 1.0, -1.6], 4) + d * np.tile([0.8, 1.0, 1.0], 4)
+)
 
 
 @settings(max_examples=50, deadline=None)

@@ -4,6 +4,7 @@ leases and label ranges, and the small ones. Accounts, replays and uploads: the 
 files test_security_accounts.py and test_security_replay.py."""
 
 import pytest
+from helpers import as_user, local_client, token
 from starlette.websockets import WebSocketDisconnect
 
 from prepare import auth
@@ -11,16 +12,15 @@ from prepare.api import create_app
 from prepare.errors import ConfigError
 from prepare.settings import Settings
 
-from helpers import as_user, local_client, token
-
-WS = "ws://127.0.0.1:8000/api/predict/stream"     # TestClient's websockets ignore base_url
+WS = "ws://127.0.0.1:8000/api/predict/stream"  # TestClient's websockets ignore base_url
 
 
 # -- 1. Host allow-list and the demo log-in ---------------------------------------------
 
+
 def test_a_foreign_host_gets_400_on_every_request_and_websocket(settings, db):
     app = create_app(settings)
-    rebound = local_client(app, base_url="http://rebind.test:8000")   # DNS rebinding
+    rebound = local_client(app, base_url="http://rebind.test:8000")  # DNS rebinding
     for path in ("/api/health", "/", "/api/auth/me"):
         r = rebound.get(path)
         assert r.status_code == 400 and r.json()["error"]["code"] == "bad_host", path
@@ -41,13 +41,17 @@ def test_a_non_loopback_bind_needs_the_allow_list(settings, tmp_path):
     wide = Settings(data_dir=tmp_path / "wide", host="0.0.0.0")
     with pytest.raises(ConfigError, match="PREPARE_ALLOWED_HOSTS"):
         create_app(wide)
-    listed = Settings(data_dir=tmp_path / "wide", host="0.0.0.0",
-                      allowed_hosts="lab-host:8000, lab-host.example.org")
+    listed = Settings(
+        data_dir=tmp_path / "wide",
+        host="0.0.0.0",
+        allowed_hosts="lab-host:8000, lab-host.example.org",
+    )
     app = create_app(listed)
-    assert local_client(app, base_url="http://lab-host:8000").get("/api/health").status_code \
+    assert local_client(app, base_url="http://lab-host:8000").get("/api/health").status_code == 200
+    assert (
+        local_client(app, base_url="http://lab-host.example.org:81").get("/api/health").status_code
         == 200
-    assert local_client(app, base_url="http://lab-host.example.org:81").get(
-        "/api/health").status_code == 200               # an entry without a port: any port
+    )  # an entry without a port: any port
     assert local_client(app).get("/api/health").status_code == 400
 
 
@@ -57,8 +61,12 @@ def test_demo_login_only_from_this_machine_directly_by_a_loopback_name(settings,
     assert r.status_code == 200 and r.json()["user"]["role"] == "lead"
     remote = local_client(app, client=("10.0.0.7", 40000))
     assert "not on this machine" in remote.post("/api/auth/demo").json()["error"]["message"]
-    for header in ({"X-Forwarded-For": "10.0.0.7"}, {"Forwarded": "for=10.0.0.7"},
-                   {"X-Forwarded-Host": "lab-host"}, {"X-Forwarded-Proto": "https"}):
+    for header in (
+        {"X-Forwarded-For": "10.0.0.7"},
+        {"Forwarded": "for=10.0.0.7"},
+        {"X-Forwarded-Host": "lab-host"},
+        {"X-Forwarded-Proto": "https"},
+    ):
         r = local_client(app).post("/api/auth/demo", headers=header)
         assert r.status_code == 403 and "proxy" in r.json()["error"]["message"], header
     named = create_app(Settings(data_dir=tmp_path / "named", allowed_hosts="lab-host:8000"))
@@ -86,6 +94,7 @@ def test_demo_sessions_and_tokens_end_with_the_process(settings, db):
 
 # -- 12. websockets with a cookie need an allowed Origin ---------------------------------
 
+
 def test_a_cookie_websocket_needs_an_allowed_origin(settings, db):
     app = create_app(settings)
     browser = local_client(app)
@@ -96,30 +105,34 @@ def test_a_cookie_websocket_needs_an_allowed_origin(settings, db):
             with browser.websocket_connect(WS, headers=headers):
                 pass
         assert refused.value.code == 1008 and "Origin" in refused.value.reason, origin
-    with browser.websocket_connect(WS,
-                                   headers={"Origin": "http://127.0.0.1:8000"}) as ws:
-        assert ws.receive_json()["fatal"]         # past the guard: the route says no model
+    with browser.websocket_connect(WS, headers={"Origin": "http://127.0.0.1:8000"}) as ws:
+        assert ws.receive_json()["fatal"]  # past the guard: the route says no model
     bridge = local_client(app, headers={"Authorization": f"Bearer {token(settings, 'lead')}"})
-    with bridge.websocket_connect(WS) as ws:       # no Origin, no cookie
+    with bridge.websocket_connect(WS) as ws:  # no Origin, no cookie
         assert ws.receive_json()["fatal"]
 
 
 # -- 3. labels and jobs are private between annotators -----------------------------------
 
+
 def test_an_annotator_sees_only_their_own_labels_and_jobs(settings, db, items_run):
     from prepare import jobs
+
     ann1, ann2 = as_user(settings, "annotator", "ann1"), as_user(settings, "annotator", "ann2")
     lead = as_user(settings, "lead", "boss")
     body = {"item_id": 1}
     assert ann1.post("/api/labels", json=body | {"verdict": "no_slip"}).status_code == 201
-    assert ann2.post("/api/labels", json=body | {"verdict": "slip",
-                                                 "comment": "ann2's secret"}).status_code == 201
+    assert (
+        ann2.post(
+            "/api/labels", json=body | {"verdict": "slip", "comment": "ann2's secret"}
+        ).status_code
+        == 201
+    )
     for query in ("?annotator=ann2", "", f"?run_id={items_run}"):
         seen = ann1.get(f"/api/labels{query}").json()["labels"]
         assert {e["annotator"] for e in seen} == {"ann1"}, query
     assert {e["annotator"] for e in lead.get("/api/labels").json()["labels"]} == {"ann1", "ann2"}
-    assert lead.get("/api/labels?annotator=ann2").json()["labels"][0]["comment"] == \
-        "ann2's secret"
+    assert lead.get("/api/labels?annotator=ann2").json()["labels"][0]["comment"] == "ann2's secret"
     theirs = jobs.enqueue(db, "detect", {"run_id": items_run}, created_by="boss")
     system = jobs.enqueue(db, "demo", {"minutes": 1, "seed": 0})
     listed = ann1.get("/api/jobs").json()["jobs"]
@@ -132,6 +145,7 @@ def test_an_annotator_sees_only_their_own_labels_and_jobs(settings, db, items_ru
 
 # -- 6. idempotency keys are scoped per user ---------------------------------------------
 
+
 def test_the_same_idempotency_key_of_two_users_gives_two_labels(settings, db, items_run):
     ann1, ann2 = as_user(settings, "annotator", "ann1"), as_user(settings, "annotator", "ann2")
     body = {"item_id": 1, "idempotency_key": "k-1"}
@@ -140,7 +154,7 @@ def test_the_same_idempotency_key_of_two_users_gives_two_labels(settings, db, it
     assert e1["id"] != e2["id"] and e1["annotator"] == "ann1" and e1["verdict"] == "no_slip"
     assert e1["idempotency_key"] == "k-1"
     again = ann1.post("/api/labels", json=body | {"verdict": "no_slip"}).json()
-    assert again["id"] == e1["id"]                       # a retry of ann1's own still joins
+    assert again["id"] == e1["id"]  # a retry of ann1's own still joins
     u2 = ann2.post(f"/api/labels/{e2['id']}/undo", json={"idempotency_key": "u"}).json()
     u1 = ann1.post(f"/api/labels/{e1['id']}/undo", json={"idempotency_key": "u"}).json()
     assert u1["id"] != u2["id"] and u1["undoes"] == e1["id"]
@@ -148,21 +162,34 @@ def test_the_same_idempotency_key_of_two_users_gives_two_labels(settings, db, it
 
 # -- 10. leases and label ranges ---------------------------------------------------------
 
+
 def test_a_leased_item_needs_its_lease_and_free_ranges_need_a_lead(settings, db, items_run):
     ann1, ann2 = as_user(settings, "annotator", "ann1"), as_user(settings, "annotator", "ann2")
     lead = as_user(settings, "lead", "boss")
     held = ann1.post("/api/queue/next", json={}).json()["item"]["id"]
     taken = ann2.post("/api/labels", json={"item_id": held, "verdict": "slip"})
     assert taken.status_code == 409 and "leased to ann1" in taken.json()["error"]["message"]
-    free = ann2.post("/api/labels", json={"run_id": items_run, "start_ns": 5 * 10**9,
-                                          "end_ns": 35 * 10**9, "verdict": "slip"})
+    free = ann2.post(
+        "/api/labels",
+        json={"run_id": items_run, "start_ns": 5 * 10**9, "end_ns": 35 * 10**9, "verdict": "slip"},
+    )
     assert free.status_code == 403 and "free range" in free.json()["error"]["message"]
-    assert lead.post("/api/labels", json={"run_id": items_run, "start_ns": 5 * 10**9,
-                                          "end_ns": 6 * 10**9, "verdict": "no_slip"}
-                     ).status_code == 201
+    assert (
+        lead.post(
+            "/api/labels",
+            json={
+                "run_id": items_run,
+                "start_ns": 5 * 10**9,
+                "end_ns": 6 * 10**9,
+                "verdict": "no_slip",
+            },
+        ).status_code
+        == 201
+    )
     # a lead may override the lease, and the audit log says so
-    over = lead.post("/api/labels", json={"item_id": held, "verdict": "no_slip",
-                                          "annotator": "boss"})
+    over = lead.post(
+        "/api/labels", json={"item_id": held, "verdict": "no_slip", "annotator": "boss"}
+    )
     assert over.status_code == 201
     entry = [e for e in auth.audit_entries(db) if e["action"] == "lease override"][0]
     assert entry["actor"] == "boss" and entry["detail"]["holder"] == "ann1"
@@ -170,14 +197,14 @@ def test_a_leased_item_needs_its_lease_and_free_ranges_need_a_lead(settings, db,
     mine = ann1.post("/api/labels", json={"item_id": held, "verdict": "no_slip"}).json()
     assert not db.execute("SELECT 1 FROM leases WHERE item_id = ?", [held]).fetchone()
     ann1.post(f"/api/labels/{mine['id']}/undo", json={})
-    assert db.execute("SELECT annotator FROM leases WHERE item_id = ?", [held]).fetchone() \
-        == ("ann1",)
-    assert ann2.post("/api/labels", json={"item_id": held, "verdict": "slip"}
-                     ).status_code == 409
-
+    assert db.execute("SELECT annotator FROM leases WHERE item_id = ?", [held]).fetchone() == (
+        "ann1",
+    )
+    assert ann2.post("/api/labels", json={"item_id": held, "verdict": "slip"}).status_code == 409
 
 
 # -- 13. small ones ----------------------------------------------------------------------
+
 
 def test_cookies_are_secure_over_tls_and_csp_connects_to_self_only(settings, db):
     app = create_app(settings)

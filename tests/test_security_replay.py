@@ -5,29 +5,34 @@ import capped as it streams."""
 import time
 
 import pytest
+from helpers import as_user, local_client, token
 
 from prepare.api import create_app
 
-from helpers import as_user, local_client, token
-
-
 # -- 4 and 5. replay sessions: owned, bounded, reaped, and relayed through the app --------
+
 
 @pytest.fixture
 def replay_run(db, settings, make_mcap):
     from prepare.ingest import ingest_file
+
     return ingest_file(db, settings, make_mcap(400)).run
 
 
-def test_replay_sessions_belong_to_their_user_and_are_capped(settings, db, replay_run,
-                                                             monkeypatch):
+def test_replay_sessions_belong_to_their_user_and_are_capped(settings, db, replay_run, monkeypatch):
     from prepare import replay
+
     monkeypatch.setattr(replay, "MAX_SESSIONS", 4)
-    body = {"run_id": replay_run.id, "start_ns": replay_run.start_ns,
-            "end_ns": replay_run.start_ns + 10**9}
+    body = {
+        "run_id": replay_run.id,
+        "start_ns": replay_run.start_ns,
+        "end_ns": replay_run.start_ns + 10**9,
+    }
     app = create_app(settings)
-    clients = {n: local_client(app, headers={"Authorization": f"Bearer {token(settings, r, n)}"})
-               for n, r in (("ann1", "annotator"), ("ann2", "annotator"), ("boss", "lead"))}
+    clients = {
+        n: local_client(app, headers={"Authorization": f"Bearer {token(settings, r, n)}"})
+        for n, r in (("ann1", "annotator"), ("ann2", "annotator"), ("boss", "lead"))
+    }
     with clients["ann1"] as ann1, clients["ann2"] as ann2, clients["boss"] as boss:
         mine = [ann1.post("/api/replay/sessions", json=body) for _ in range(3)]
         assert [r.status_code for r in mine] == [201] * 3
@@ -53,11 +58,17 @@ def test_replay_sessions_belong_to_their_user_and_are_capped(settings, db, repla
 
 def test_the_reaper_closes_idle_sessions_without_a_new_one_opening(settings, db, replay_run):
     from prepare.replay import ReplayManager
+
     m = ReplayManager(settings)
     try:
-        s = m.open(db, run_id=replay_run.id, start_ns=replay_run.start_ns,
-                   end_ns=replay_run.start_ns + 10**9, owner="ann1")
-        s.last_used -= 601                  # ten minutes and a second without use
+        s = m.open(
+            db,
+            run_id=replay_run.id,
+            start_ns=replay_run.start_ns,
+            end_ns=replay_run.start_ns + 10**9,
+            owner="ann1",
+        )
+        s.last_used -= 601  # ten minutes and a second without use
         m.start_reaper(every_s=0.05)
         deadline = time.monotonic() + 5
         while m.sessions and time.monotonic() < deadline:
@@ -69,39 +80,49 @@ def test_the_reaper_closes_idle_sessions_without_a_new_one_opening(settings, db,
 
 def test_the_relayed_viser_websocket_speaks_to_its_session(settings, db, replay_run):
     app = create_app(settings)
-    with local_client(app, headers={"Authorization": f"Bearer {token(settings, 'annotator')}"}
-                      ) as c:
-        s = c.post("/api/replay/sessions", json={
-            "run_id": replay_run.id, "start_ns": replay_run.start_ns,
-            "end_ns": replay_run.start_ns + 10**9}).json()
+    with local_client(
+        app, headers={"Authorization": f"Bearer {token(settings, 'annotator')}"}
+    ) as c:
+        s = c.post(
+            "/api/replay/sessions",
+            json={
+                "run_id": replay_run.id,
+                "start_ns": replay_run.start_ns,
+                "end_ns": replay_run.start_ns + 10**9,
+            },
+        ).json()
         import viser
-        with c.websocket_connect(f"ws://127.0.0.1:8000{s['view'].rstrip('/')}",
-                                 subprotocols=[f"viser-v{viser.__version__}"]) as ws:
+
+        with c.websocket_connect(
+            f"ws://127.0.0.1:8000{s['view'].rstrip('/')}",
+            subprotocols=[f"viser-v{viser.__version__}"],
+        ) as ws:
             assert ws.accepted_subprotocol == f"viser-v{viser.__version__}"
-            first = ws.receive_bytes()            # viser's msgpack messages come through
+            first = ws.receive_bytes()  # viser's msgpack messages come through
             assert len(first) > 0
         until = time.monotonic() + 5
-        while c.get(f"/api/replay/sessions/{s['id']}").json()["clients"] and \
-                time.monotonic() < until:
+        while (
+            c.get(f"/api/replay/sessions/{s['id']}").json()["clients"] and time.monotonic() < until
+        ):
             time.sleep(0.05)
         assert c.get(f"/api/replay/sessions/{s['id']}").json()["clients"] == 0
 
 
-
-
 # -- 11. uploads -------------------------------------------------------------------------
+
 
 def test_upload_form_fields_are_capped_in_size_and_number(settings, db, make_mcap):
     lead = as_user(settings, "lead", "boss")
     log = make_mcap(50).read_bytes()
-    big = lead.post("/api/runs", files={"file": ("a.mcap", log)},
-                    data={"site": "x" * (64 * 1024 + 1)})
-    assert big.status_code == 400 and "'site' is over 65536 bytes" in big.json()["error"][
-        "message"]
-    many = lead.post("/api/runs", files={"file": ("a.mcap", log)},
-                     data={f"f{k}": "1" for k in range(17)})
+    big = lead.post(
+        "/api/runs", files={"file": ("a.mcap", log)}, data={"site": "x" * (64 * 1024 + 1)}
+    )
+    assert big.status_code == 400 and "'site' is over 65536 bytes" in big.json()["error"]["message"]
+    many = lead.post(
+        "/api/runs", files={"file": ("a.mcap", log)}, data={f"f{k}": "1" for k in range(17)}
+    )
     assert many.status_code == 400 and "over 16 form fields" in many.json()["error"]["message"]
-    assert not list((settings.data_dir / "uploads").glob("*"))       # nothing half-written
+    assert not list((settings.data_dir / "uploads").glob("*"))  # nothing half-written
 
 
 def test_partial_uploads_are_swept_at_start_up(settings, db):
@@ -115,13 +136,15 @@ def test_partial_uploads_are_swept_at_start_up(settings, db):
 
 def test_the_label_import_is_refused_past_its_cap_as_it_streams(settings, db, monkeypatch):
     from prepare.api import review
+
     monkeypatch.setattr(review, "MAX_IMPORT_BYTES", 1000)
     lead = as_user(settings, "lead", "boss")
     declared = lead.post("/api/labels/import", content=b"x" * 1001)
     assert declared.status_code == 413 and declared.json()["error"]["code"] == "file_too_large"
 
-    def chunks():                      # no Content-Length: counted as it arrives
+    def chunks():  # no Content-Length: counted as it arrives
         for _ in range(20):
             yield b"y" * 100
+
     streamed = lead.post("/api/labels/import", content=chunks())
     assert streamed.status_code == 413 and "over the limit of 1000" in streamed.text

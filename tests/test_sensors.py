@@ -28,7 +28,7 @@ def test_draws_stay_in_the_ranges_real_robots_show():
         assert 1_000_000 <= s.odom_latency_ns <= 6_000_000
         assert 0.001 <= s.joint_drop <= 0.01 and 0.001 <= s.odom_drop <= 0.01
     none = sum(s.odometry == "none" for s in draws) / len(draws)
-    assert 0.18 < none < 0.32                                      # one log in four
+    assert 0.18 < none < 0.32  # one log in four
     assert {s.odometry for s in draws} == {"none", "noisy"}
 
 
@@ -47,8 +47,9 @@ def test_unknown_models_are_named():
 
 @pytest.fixture(scope="module")
 def noisy(tmp_path_factory):
-    return simulate(minutes=0.3, seed=11, out_dir=tmp_path_factory.mktemp("noisy"), jobs=1,
-                    odometry="noisy")
+    return simulate(
+        minutes=0.3, seed=11, out_dir=tmp_path_factory.mktemp("noisy"), jobs=1, odometry="noisy"
+    )
 
 
 def test_the_log_carries_the_drawn_imperfections(noisy):
@@ -57,20 +58,29 @@ def test_the_log_carries_the_drawn_imperfections(noisy):
     assert meta["sensors"] == json.loads(json.dumps(noisy.sensors.to_dict()))
     assert meta["sensors"]["model"] == "realistic"
     assert {"period_s", "duty", "swing_height_m", "relief"} <= set(meta["walk"])
-    assert meta["pieces"][0]["patches"]                               # the ground walked on
+    assert meta["pieces"][0]["patches"]  # the ground walked on
     log = read_log(noisy.mcap)
     err = log.values[:, :12] - truth["position"]
     bias = np.asarray(noisy.sensors.encoder_bias)
-    assert np.abs(err.mean(axis=0) - bias).max() < 4 * noisy.sensors.encoder_noise / np.sqrt(
-        len(err)) + 1e-4
+    assert (
+        np.abs(err.mean(axis=0) - bias).max()
+        < 4 * noisy.sensors.encoder_noise / np.sqrt(len(err)) + 1e-4
+    )
     assert abs(err.std(axis=0).mean() - noisy.sensors.encoder_noise) < 0.2e-3
     # odometry: its own topic, late, noisy, with a twist in the body frame
     assert len(log.base_stamps_ns) and len(log.base_twist) == len(log.base_stamps_ns)
-    true = np.column_stack([np.interp(log.base_stamps_ns - noisy.sensors.odom_latency_ns,
-                                      truth["stamp_ns"], truth["base_pose"][:, c])
-                            for c in range(3)])
+    true = np.column_stack(
+        [
+            np.interp(
+                log.base_stamps_ns - noisy.sensors.odom_latency_ns,
+                truth["stamp_ns"],
+                truth["base_pose"][:, c],
+            )
+            for c in range(3)
+        ]
+    )
     jitter = np.linalg.norm(np.diff(log.base_pose[:, :3] - true, axis=0), axis=1)
-    assert np.median(jitter) > 0.5 * noisy.sensors.odom_jitter        # noise, not the truth
+    assert np.median(jitter) > 0.5 * noisy.sensors.odom_jitter  # noise, not the truth
 
 
 def test_a_log_without_odometry_has_no_odometry(tmp_path):

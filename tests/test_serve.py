@@ -25,16 +25,20 @@ def _children(pid: int) -> list[int]:
 @pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="needs Linux /proc")
 def test_serve_prints_the_url_and_its_worker_stops_with_it(tmp_path):
     port = _free_port()
-    env = {**os.environ, "PREPARE_DATA_DIR": str(tmp_path), "PREPARE_PORT": str(port),
-           "PREPARE_DEMO": "false"}
-    proc = subprocess.Popen([sys.executable, "-m", "prepare", "serve"], env=env,
-                            stdout=subprocess.PIPE, text=True)
+    env = {
+        **os.environ,
+        "PREPARE_DATA_DIR": str(tmp_path),
+        "PREPARE_PORT": str(port),
+        "PREPARE_DEMO": "false",
+    }
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "prepare", "serve"], env=env, stdout=subprocess.PIPE, text=True
+    )
     try:
         lines = [proc.stdout.readline() for _ in range(4)]
         assert lines[0].startswith("Spot model: menagerie")
         # first start: an admin with a one-time password, printed once; demo log-in on loopback
-        assert lines[1].startswith("first start: created user 'admin' with the one-time "
-                                   "password ")
+        assert lines[1].startswith("first start: created user 'admin' with the one-time password ")
         assert lines[2].startswith("demo log-in is on")
         assert lines[3].startswith(f"PrePARE Annotator: http://127.0.0.1:{port}/")
         for _ in range(100):

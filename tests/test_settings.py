@@ -15,19 +15,28 @@ def test_defaults_are_the_embedded_ones():
 
 
 def test_environment_values_are_parsed():
-    s = Settings.from_env({"PREPARE_PORT": "9001", "PREPARE_DEMO": "off",
-                           "PREPARE_DATA_DIR": "/tmp/x", "PREPARE_MAX_BAD_FRACTION": "0.25"})
+    s = Settings.from_env(
+        {
+            "PREPARE_PORT": "9001",
+            "PREPARE_DEMO": "off",
+            "PREPARE_DATA_DIR": "/tmp/x",
+            "PREPARE_MAX_BAD_FRACTION": "0.25",
+        }
+    )
     assert (s.port, s.demo, s.data_dir, s.max_bad_fraction) == (9001, False, Path("/tmp/x"), 0.25)
 
 
-@pytest.mark.parametrize("env, key", [
-    ({"PREPARE_PORT": "eighty"}, "PREPARE_PORT"),
-    ({"PREPARE_PORT": "70000"}, "PREPARE_PORT"),
-    ({"PREPARE_DEMO": "maybe"}, "PREPARE_DEMO"),
-    ({"PREPARE_MODEL_CLOCK_MS": "0"}, "PREPARE_MODEL_CLOCK_MS"),
-    ({"PREPARE_MAX_GAP_MS": "10"}, "PREPARE_MAX_GAP_MS"),
-    ({"PREPARE_DATADIR": "x"}, "PREPARE_DATADIR"),
-])
+@pytest.mark.parametrize(
+    "env, key",
+    [
+        ({"PREPARE_PORT": "eighty"}, "PREPARE_PORT"),
+        ({"PREPARE_PORT": "70000"}, "PREPARE_PORT"),
+        ({"PREPARE_DEMO": "maybe"}, "PREPARE_DEMO"),
+        ({"PREPARE_MODEL_CLOCK_MS": "0"}, "PREPARE_MODEL_CLOCK_MS"),
+        ({"PREPARE_MAX_GAP_MS": "10"}, "PREPARE_MAX_GAP_MS"),
+        ({"PREPARE_DATADIR": "x"}, "PREPARE_DATADIR"),
+    ],
+)
 def test_bad_settings_name_the_variable(env, key):
     with pytest.raises(ConfigError) as info:
         Settings.from_env(env)

@@ -23,16 +23,22 @@ def ice_log(tmp_path_factory):
     """One minute on ice: plenty of slips to compare with the log's own kinematics (legacy
     sensors: the check below differentiates world foot positions over the stamps, which
     realistic stamp jitter and odometry noise would swamp; it tests the truth, not them)."""
-    return simulate(minutes=1, seed=2, out_dir=tmp_path_factory.mktemp("ice"), terrain="ice",
-                    jobs=1, sensors="legacy")
+    return simulate(
+        minutes=1,
+        seed=2,
+        out_dir=tmp_path_factory.mktemp("ice"),
+        terrain="ice",
+        jobs=1,
+        sensors="legacy",
+    )
 
 
 def test_walks_on_rock_without_falling_or_slipping():
     seg = run_walk(seconds=20, seed=1, terrain="flat_rock", pushes_per_minute=0)
     assert seg.fall.sum() == 0
-    assert seg.base_pose[-1, 0] > 5.0                   # it got somewhere
+    assert seg.base_pose[-1, 0] > 5.0  # it got somewhere
     assert seg.slip.any(axis=1)[seg.logged].mean() < 0.01
-    assert 0.4 < seg.contact[seg.logged].mean() < 0.7   # a trot: about half the feet down
+    assert 0.4 < seg.contact[seg.logged].mean() < 0.7  # a trot: about half the feet down
 
 
 def test_slips_on_ice():
@@ -40,14 +46,13 @@ def test_slips_on_ice():
     slip = seg.slip.any(axis=1)[seg.logged]
     events = np.count_nonzero(np.diff(slip.astype(int)) == 1)
     assert slip.mean() > 0.005 and events >= 3
-    assert set(np.unique(seg.friction)) == {0.1, 0.9}        # ice after the firm start
-    assert (seg.friction[seg.slip] == 0.1).mean() > 0.9      # and the slips are on the ice
+    assert set(np.unique(seg.friction)) == {0.1, 0.9}  # ice after the firm start
+    assert (seg.friction[seg.slip] == 0.1).mean() > 0.9  # and the slips are on the ice
     assert seg.fall.sum() == 0
 
 
 def test_the_fallback_model_walks_too():
-    seg = run_walk(seconds=6, seed=2, terrain="flat_rock", source="fallback",
-                   pushes_per_minute=0)
+    seg = run_walk(seconds=6, seed=2, terrain="flat_rock", source="fallback", pushes_per_minute=0)
     assert seg.source == "fallback" and seg.fall.sum() == 0 and seg.base_pose[-1, 0] > 1.0
 
 
@@ -69,21 +74,26 @@ def test_the_log_ingests_through_our_own_ingest(db, settings, mixed_log):
     assert run.samples == mixed_log.samples and run.has_base_pose
     assert np.array_equal(arrays["raw_t_ns"], truth["stamp_ns"])
     assert len(run.signals_present) == 36 and run.signals_derived == []
-    assert any("gaps" in w for w in run.warnings)          # the 1 s seam between the pieces
+    assert any("gaps" in w for w in run.warnings)  # the 1 s seam between the pieces
 
 
 def test_truth_agrees_with_foot_velocities_from_the_logged_data(ice_log):
     """Forward kinematics of the logged joints and odometry: slipping feet move, planted don't."""
     log = read_log(ice_log.mcap)
     truth = load_truth(ice_log.truth)
-    pose = np.column_stack([np.interp(log.stamps_ns, log.base_stamps_ns, log.base_pose[:, c])
-                            for c in range(7)])
+    pose = np.column_stack(
+        [np.interp(log.stamps_ns, log.base_stamps_ns, log.base_pose[:, c]) for c in range(7)]
+    )
     feet = feet_in_world(LegGeometry.from_model(load_spot()), log.values[:, :12], pose)
     dt = np.diff(log.stamps_ns)[:, None] / 1e9
-    speed = np.linalg.norm(np.diff(feet[:, :, :2], axis=0), axis=2) / dt     # (N-1, 4)
+    speed = np.linalg.norm(np.diff(feet[:, :, :2], axis=0), axis=2) / dt  # (N-1, 4)
     slip = truth["foot_slip"][1:] & (dt[:, 0] < 0.03)[:, None]
-    planted = truth["foot_contact"][1:] & truth["foot_contact"][:-1] & ~truth["foot_slip"][1:] \
+    planted = (
+        truth["foot_contact"][1:]
+        & truth["foot_contact"][:-1]
+        & ~truth["foot_slip"][1:]
         & ~truth["foot_slip"][:-1]
+    )
     assert slip.sum() > 30
     assert np.median(speed[slip]) > 4 * np.median(speed[planted])
     # ranking: a random slipping foot is faster than a random planted one most of the time
@@ -114,15 +124,15 @@ def test_falls_are_detected_and_the_robot_reset(monkeypatch):
     class Shove(physics._Pushes):
         def __init__(self, rng, seconds, per_minute, newtons=None):
             self.start, self.length = np.array([4.0]), np.array([0.4])
-            self.force = np.array([[0.0, 1500.0]])            # a kick no trot survives
+            self.force = np.array([[0.0, 1500.0]])  # a kick no trot survives
 
     monkeypatch.setattr(physics, "_Pushes", Shove)
     seg = physics.run_walk(seconds=12, seed=3, terrain="flat_rock")
     assert seg.fall.sum() >= 1
     after = np.flatnonzero(seg.fall)[0]
-    assert not seg.logged[after:after + 50].any()          # standing up again is not logged
-    assert seg.logged[-50:].all()                           # then it walks on
-    assert np.all(np.diff(seg.t_ns) > 0)                    # one clock through the reset
+    assert not seg.logged[after : after + 50].any()  # standing up again is not logged
+    assert seg.logged[-50:].all()  # then it walks on
+    assert np.all(np.diff(seg.t_ns) > 0)  # one clock through the reset
 
 
 def test_truth_stamps_are_the_log_stamps_in_order(mixed_log):

@@ -3,13 +3,12 @@
 import struct
 
 import numpy as np
+from helpers import T0_NS
 from mcap.writer import Writer
 
 from prepare.ingest import ingest_file, load_arrays
 from prepare.ingest.encode import JOINT_STATE_MSG, joint_state_cdr
 from prepare.robot import JOINTS
-
-from helpers import T0_NS
 
 
 def _string(out: bytearray, text: str) -> None:
@@ -37,16 +36,28 @@ def test_tf_chain_is_composed_to_the_body(db, settings, tmp_path):
     with path.open("wb") as f:
         w = Writer(f)
         w.start("ros2", "t")
-        js = w.register_channel("/joint_states", "cdr", w.register_schema(
-            "sensor_msgs/msg/JointState", "ros2msg", JOINT_STATE_MSG.encode()))
-        tf = w.register_channel("/tf", "cdr", w.register_schema("tf2_msgs/msg/TFMessage",
-                                                                "ros2msg", b""))
+        js = w.register_channel(
+            "/joint_states",
+            "cdr",
+            w.register_schema("sensor_msgs/msg/JointState", "ros2msg", JOINT_STATE_MSG.encode()),
+        )
+        tf = w.register_channel(
+            "/tf", "cdr", w.register_schema("tf2_msgs/msg/TFMessage", "ros2msg", b"")
+        )
         for i in range(100):
             t = T0_NS + i * 20_000_000
             w.add_message(js, t, joint_state_cdr(t, JOINTS, np.zeros(12)), t)
-            w.add_message(tf, t, tf_cdr([(t, "/world", "odom", (1.0, 0.0, 0.0), yaw90),
-                                         (t, "odom", "body", (0.01 * i, 0.0, 0.5),
-                                          (1.0, 0.0, 0.0, 0.0))]), t)
+            w.add_message(
+                tf,
+                t,
+                tf_cdr(
+                    [
+                        (t, "/world", "odom", (1.0, 0.0, 0.0), yaw90),
+                        (t, "odom", "body", (0.01 * i, 0.0, 0.5), (1.0, 0.0, 0.0, 0.0)),
+                    ]
+                ),
+                t,
+            )
         w.finish()
     run = ingest_file(db, settings, path).run
     assert run.has_base_pose

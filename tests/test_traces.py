@@ -1,14 +1,13 @@
 """The review plots' traces: the stored per-tick anomaly score and the active model's p_slip."""
 
 import numpy as np
+from helpers import local_client, token
 
 from prepare.api import create_app
+from prepare.features import embed, history_intact
 from prepare.ingest import get_run, load_arrays
 from prepare.models import get_model, load_model
 from prepare.train import run_channels
-from prepare.features import embed, history_intact
-
-from helpers import local_client, token
 
 
 def _client(settings):
@@ -30,6 +29,7 @@ def test_traces_give_the_score_and_the_models_p_slip_on_the_model_clock(with_mod
     assert out["anomaly"]["t_ns"] == want_t
     # the stored scores are the detector's: scoring the run again gives the same values
     from prepare.detect import get_detection, score_arrays
+
     _, scores = score_arrays(arrays, get_detection(db, 1).detector, run.model_clock_ns)
     want_s = scores[(t >= lo) & (t < hi)]
     got_s = np.array([np.nan if v is None else v for v in out["anomaly"]["score"]])
@@ -54,12 +54,15 @@ def test_traces_refuse_a_bad_range_and_say_none_without_a_model(labelled):
     r = c.get("/api/runs/1/traces", params={"start_ns": run.end_ns, "end_ns": run.start_ns})
     assert r.status_code == 400 and "non-empty" in r.json()["error"]["message"]
     assert r.json()["error"]["code"] == "bad_request"
-    r = c.get("/api/runs/1/traces", params={"start_ns": run.start_ns,
-                                            "end_ns": run.start_ns + 11 * 60 * 10**9})
+    r = c.get(
+        "/api/runs/1/traces",
+        params={"start_ns": run.start_ns, "end_ns": run.start_ns + 11 * 60 * 10**9},
+    )
     assert r.status_code == 400 and "10 minutes" in r.json()["error"]["message"]
     r = c.get("/api/runs/9/traces", params={"start_ns": 0, "end_ns": 1})
     assert r.status_code == 404
-    r = c.get("/api/runs/1/traces", params={"start_ns": run.start_ns,
-                                            "end_ns": run.start_ns + 10**9})
+    r = c.get(
+        "/api/runs/1/traces", params={"start_ns": run.start_ns, "end_ns": run.start_ns + 10**9}
+    )
     assert r.status_code == 200 and r.json()["p_slip"] is None
     assert len(r.json()["anomaly"]["score"]) > 10

@@ -26,8 +26,9 @@ def trained(labelled_template, tmp_path_factory):
     shutil.copytree(labelled_template, s.data_dir)
     db = connect(s, migrate=True)
     stages = []
-    result = train_model(db, s, preset="fast", grid=SMALL,
-                         progress=lambda f, stage: stages.append((f, stage)))
+    result = train_model(
+        db, s, preset="fast", grid=SMALL, progress=lambda f, stage: stages.append((f, stage))
+    )
     model = registry.register(db, s, result, history_ms=3600, lookahead_ms=0)
     yield s, db, result, model, stages
     db.close()
@@ -40,19 +41,19 @@ def test_the_fast_preset_learns_slips_and_reports_both_splits(trained):
         for key in ("precision", "recall", "f", "pr_auc"):
             assert 0 <= m[split][key]["mean"] <= 1 and m[split][key]["std"] >= 0
         assert set(m[split]["confusion"]) == {"tp", "fp", "fn", "tn"}
-    assert m["grouped"]["f"]["mean"] > 0.25               # it learned something real
+    assert m["grouped"]["f"]["mean"] > 0.25  # it learned something real
     # a random split flatters: neighbouring windows share their history
     assert m["stratified"]["f"]["mean"] > m["grouped"]["f"]["mean"]
     assert m["selected_on"] == "grouped" and "ice hall" in m["per_site"]
     assert result.data["positive"] > 100 and result.data["label_snapshot"]
     imp = m["importance"]
     assert len(imp["channels"]) == 36 + 4 + 12 and len(imp["values"][0]) == len(imp["lags"])
-    assert "fl_foot.slide_max" in imp["channels"]                # the pooled foot cues
+    assert "fl_foot.slide_max" in imp["channels"]  # the pooled foot cues
     gains = [v for row in imp["values"] for v in row if v is not None]
-    assert abs(sum(gains) - 1) < 1e-4 and max(gains) > 3 / len(gains)   # boosting's split gains
+    assert abs(sum(gains) - 1) < 1e-4 and max(gains) > 3 / len(gains)  # boosting's split gains
     assert type(result.model[-1]).__name__ == "HistGradientBoostingClassifier"
     assert "ablation" not in m and len(result.spec.columns) == 52 * len(imp["lags"])
-    ev = m["events"]                                     # judged per event, at a chosen threshold
+    ev = m["events"]  # judged per event, at a chosen threshold
     assert ev["events"] > 5 and ev["minutes"] > 0.5 and 0 < ev["threshold"] < 1
     best = max(ev["curve"], key=lambda c: (c["f"], c["threshold"]))
     assert m["threshold"] == ev["threshold"] == best["threshold"]
@@ -60,7 +61,7 @@ def test_the_fast_preset_learns_slips_and_reports_both_splits(trained):
     assert len(ev["per_fold"]) == 5 and sum(f["events"] for f in ev["per_fold"]) >= ev["events"]
     assert set(ev["per_site"]) == {"ice hall"} and ev["per_sample"]["f"] > 0
     assert sum(ev["lead_ms_histogram"]["counts"]) == ev["caught"]
-    assert registry.list_models(db)[0]["summary"]["events"]["f"] == ev["f"]   # the models page
+    assert registry.list_models(db)[0]["summary"]["events"]["f"] == ev["f"]  # the models page
     labels = [s for _, s in stages]
     assert "grid search: candidate 1 of 1, fold 5 of 5" in labels
     assert any(s.startswith("stratified split: fold") for s in labels)
@@ -74,8 +75,9 @@ def test_oversampling_never_reaches_a_test_fold(trained):
     y = (rng.random(300) < 0.1).astype(int)
     X[y == 1] += 1.5
     train, test = np.arange(0, 200), np.arange(200, 300)
-    out = fit_and_score(make_pipeline(), {"forest__n_estimators": 10, "forest__max_depth": 3},
-                        X, y, train, test)
+    out = fit_and_score(
+        make_pipeline(), {"forest__n_estimators": 10, "forest__max_depth": 3}, X, y, train, test
+    )
     assert out["synthetic"] > 0 and len(out["p"]) == len(test)
     with pytest.raises(AssertionError, match="both the training and test"):
         fit_and_score(make_pipeline(), {}, X, y, np.arange(0, 250), test)
@@ -84,16 +86,19 @@ def test_oversampling_never_reaches_a_test_fold(trained):
 def test_the_paper_preset_is_the_papers_configuration_and_runs(labelled):
     s, db = labelled
     paper = PRESETS["paper"]
-    assert paper.grid == {"forest__n_estimators": [50, 100, 200, 500, 1000],
-                          "forest__max_depth": [5, 10, 15, 20, 25]}
+    assert paper.grid == {
+        "forest__n_estimators": [50, 100, 200, 500, 1000],
+        "forest__max_depth": [5, 10, 15, 20, 25],
+    }
     assert paper.select_on == "stratified" and paper.folds == 5 and not paper.kinematic
     pipe = make_pipeline()
     assert [n for n, _ in pipe.steps] == ["scale", "oversample", "forest"]
     assert type(pipe.named_steps["oversample"]).__mro__[1].__name__ == "SVMSMOTE"
     assert pipe.named_steps["forest"].criterion == "gini"
     # the 25-point grid takes hours on two cores: one point of it here, all else as the paper
-    r = train_model(db, s, preset="paper", grid={"forest__n_estimators": [50],
-                                                 "forest__max_depth": [5]})
+    r = train_model(
+        db, s, preset="paper", grid={"forest__n_estimators": [50], "forest__max_depth": [5]}
+    )
     assert r.metrics["importance"]["lags"] == list(range(60))
     assert r.metrics["ablation"]["of"] == 2160
 
@@ -107,7 +112,7 @@ def test_onnx_probabilities_equal_scikit_learn(trained):
     assert spec == result.spec
     sess = ort.InferenceSession(str(folder / "model.onnx"), providers=["CPUExecutionProvider"])
     assert [o.name for o in sess.get_outputs()] == ["label", "probabilities"]
-    assert sess.get_inputs()[0].type == "tensor(float)"          # the float32 feature row
+    assert sess.get_inputs()[0].type == "tensor(float)"  # the float32 feature row
     rng = np.random.default_rng(3)
     X = rng.normal(size=(500, len(spec.columns))).astype(np.float32)
     onnx_p = sess.run(None, {"features": X})[1][:, 1]
@@ -126,8 +131,9 @@ def test_registry_records_promotes_rolls_back_and_exports(trained, tmp_path):
     for key in ("label_snapshot", "runs", "params", "code_version", "train_seconds"):
         assert first[key] not in (None, "", [])
     # no useless model becomes active by itself; none replaces a lead's choice
-    weak = dataclasses.replace(result, metrics=result.metrics | {
-        "events": result.metrics["events"] | {"f": 0.05}})
+    weak = dataclasses.replace(
+        result, metrics=result.metrics | {"events": result.metrics["events"] | {"f": 0.05}}
+    )
     second = registry.register(db, s, weak, history_ms=3600, lookahead_ms=0)
     assert second["version"] == "m0002" and not second["active"]
     assert "0.05 is below PREPARE_MIN_ACTIVE_F=0.2" in second["candidate_why"]
@@ -138,7 +144,7 @@ def test_registry_records_promotes_rolls_back_and_exports(trained, tmp_path):
     assert not third["active"] and "made active by a lead" in third["candidate_why"]
     assert registry.rollback(db)["version"] == "m0001"
     assert registry.get_model(db, "active")["version"] == "m0001"
-    assert registry.get_model(db, "m0001")["activated_by"] == "lead"   # a rollback is a lead's
+    assert registry.get_model(db, "m0001")["activated_by"] == "lead"  # a rollback is a lead's
     paths = registry.export(db, s, "active", "skops", tmp_path / "out")
     assert sorted(p.name for p in paths) == ["card.json", "model.skops"]
     assert registry.sha256(paths[0]) == first["files"]["skops"]["sha256"]
@@ -166,8 +172,12 @@ def test_an_automatic_model_replaces_only_an_automatic_one_no_worse_on_the_same_
 
     _, _, result, _, _ = trained
     f = result.metrics["events"]["f"]
-    auto = {"version": "m0009", "activated_by": "auto", "label_snapshot":
-            result.data["label_snapshot"], "metrics": {"events": {"f": f + 0.01}}}
+    auto = {
+        "version": "m0009",
+        "activated_by": "auto",
+        "label_snapshot": result.data["label_snapshot"],
+        "metrics": {"events": {"f": f + 0.01}},
+    }
     assert candidate_why(None, result, 0.2) is None
     assert "below m0009's" in candidate_why(auto, result, 0.2)
     assert candidate_why(auto | {"label_snapshot": "other labels"}, result, 0.2) is None

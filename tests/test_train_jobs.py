@@ -34,8 +34,11 @@ def test_a_train_job_reports_progress_and_registers_a_model(labelled, worker):
     assert done["status"] == "done", done
     assert done["result"]["model_id"] == "m0001" and done["result"]["active"]
     # every item of the template is labelled: the active model has nothing left to rank
-    assert done["result"]["items_ranked"] == db.execute(
-        "SELECT COUNT(*) FROM items WHERE p_slip IS NOT NULL").fetchone()[0] == 0
+    assert (
+        done["result"]["items_ranked"]
+        == db.execute("SELECT COUNT(*) FROM items WHERE p_slip IS NOT NULL").fetchone()[0]
+        == 0
+    )
     assert any("fold" in st for st in seen), seen
     assert db.execute("SELECT job_id FROM models").fetchone()[0] == job
 
@@ -54,16 +57,18 @@ def test_a_train_job_can_be_cancelled(labelled, worker):
 def test_enough_labels_queue_one_retraining_job_however_many_arrive(labelled):
     s, db = labelled
     s = s.__class__(**{**s.__dict__, "retrain_after_labels": 5})
-    assert maybe_retrain(db, s) is not None            # the template's labels are many
+    assert maybe_retrain(db, s) is not None  # the template's labels are many
     for _ in range(30):
-        assert maybe_retrain(db, s) is None            # a burst joins the queued job
+        assert maybe_retrain(db, s) is None  # a burst joins the queued job
     assert db.execute("SELECT COUNT(*) FROM jobs WHERE kind = 'train'").fetchone()[0] == 1
     db.execute("UPDATE jobs SET status = 'done' WHERE kind = 'train'")
-    assert maybe_retrain(db, s) is None                # nothing new since that job's mark
+    assert maybe_retrain(db, s) is None  # nothing new since that job's mark
     off = s.__class__(**{**s.__dict__, "retrain_after_labels": 0})
-    db.execute("INSERT INTO label_events (run_id, start_ns, end_ns, verdict, annotator, "
-               "created_at) SELECT run_id, start_ns, end_ns, 'no_slip', 'x', 'now' FROM "
-               "label_events LIMIT 5")
+    db.execute(
+        "INSERT INTO label_events (run_id, start_ns, end_ns, verdict, annotator, "
+        "created_at) SELECT run_id, start_ns, end_ns, 'no_slip', 'x', 'now' FROM "
+        "label_events LIMIT 5"
+    )
     assert maybe_retrain(db, off) is None
     assert maybe_retrain(db, s) is not None
 
@@ -81,8 +86,9 @@ def test_cli_train_waits_and_prints_json(labelled, monkeypatch, capsys):
     s, db = labelled
     monkeypatch.setenv("PREPARE_DATA_DIR", str(s.data_dir))
     real = _training_jobs.train_params
-    monkeypatch.setattr(_training_jobs, "train_params",
-                        lambda **kw: real(**kw) | {"grid": SMALL})   # a quick grid
+    monkeypatch.setattr(
+        _training_jobs, "train_params", lambda **kw: real(**kw) | {"grid": SMALL}
+    )  # a quick grid
     assert cli.main(["train", "--json", "--lookahead-ms", "120"]) == 0
     captured = capsys.readouterr()
     out = json.loads(captured.out)
@@ -92,13 +98,15 @@ def test_cli_train_waits_and_prints_json(labelled, monkeypatch, capsys):
     assert lines[0].startswith("job 1: 0%") and len(lines) >= 5 and lines[-1].endswith(" s)")
     assert out["model_id"] == "m0001"
     assert 0 <= out["metrics"]["grouped"]["f"] <= 1
-    ev = out["metrics"]["events"]                  # per event, per fold and per site
+    ev = out["metrics"]["events"]  # per event, per fold and per site
     assert 0 <= ev["f"] <= 1 and len(ev["per_fold"]) == 5 and "ice hall" in ev["per_site"]
     assert cli.main(["models", "list", "--json"]) == 0
     listed = json.loads(capsys.readouterr().out)
     assert listed[0]["lookahead_ms"] == 120 and listed[0]["active"]
-    assert cli.main(["models", "export", "m0001", "--format", "onnx", "-o",
-                     str(s.data_dir / "exp")]) == 0
+    assert (
+        cli.main(["models", "export", "m0001", "--format", "onnx", "-o", str(s.data_dir / "exp")])
+        == 0
+    )
     assert (s.data_dir / "exp" / "model.onnx").is_file()
     assert cli.main(["models", "promote", "m0042"]) == 1
     assert "m0042" in capsys.readouterr().err
@@ -116,9 +124,11 @@ def test_api_trains_lists_and_downloads(labelled, client, worker):
     full = client.get("/api/models/m0001").json()
     assert "importance" in full["metrics"]
     d = client.get("/api/models/m0001/download/onnx")
-    assert d.status_code == 200 and d.headers["x-checksum-sha256"] == full["files"]["onnx"][
-        "sha256"]
+    assert (
+        d.status_code == 200 and d.headers["x-checksum-sha256"] == full["files"]["onnx"]["sha256"]
+    )
     import hashlib
+
     assert hashlib.sha256(d.content).hexdigest() == full["files"]["onnx"]["sha256"]
     assert client.get("/api/models/m0001/download/pickle").status_code == 422
     assert client.post("/api/models/m0009/promote").json()["error"]["code"] == "not_found"
@@ -128,9 +138,10 @@ def test_api_trains_lists_and_downloads(labelled, client, worker):
 
 def test_a_sweep_job_stores_points_and_a_plot(labelled, client, worker):
     s, db = labelled
-    job = jobs.enqueue(db, "sweep", {"kind": "lookahead", "preset": "fast", "values": [0, 240],
-                                     "grid": SMALL})
-    done = _wait(db, job, timeout=900)            # two trainings of two splits each
+    job = jobs.enqueue(
+        db, "sweep", {"kind": "lookahead", "preset": "fast", "values": [0, 240], "grid": SMALL}
+    )
+    done = _wait(db, job, timeout=900)  # two trainings of two splits each
     assert done["status"] == "done", done
     pts = done["result"]["points"]
     assert [p["x_ms"] for p in pts] == [0, 240]
@@ -141,8 +152,9 @@ def test_a_sweep_job_stores_points_and_a_plot(labelled, client, worker):
     assert svg.headers["content-type"].startswith("image/svg+xml")
     assert svg.text.count("<polyline") == 2
     assert client.post("/api/experiments", json={"kind": "depth"}).status_code == 422
-    assert client.post("/api/experiments", json={"kind": "history", "values": [-1]}
-                       ).status_code == 422
+    assert (
+        client.post("/api/experiments", json={"kind": "history", "values": [-1]}).status_code == 422
+    )
 
 
 PAPER_SMALL = {"forest__n_estimators": [20, 40], "forest__max_depth": [5]}
@@ -156,12 +168,21 @@ def test_the_paper_grid_on_a_local_dask_cluster_gives_the_local_model(labelled):
     from prepare.train import train_model
 
     s, db = labelled
-    kw = dict(preset="paper", grid=PAPER_SMALL, history_ms=1200, max_rows=1500,
-              variant={"svm_rows": 500}, seed=3)
+    kw = dict(
+        preset="paper",
+        grid=PAPER_SMALL,
+        history_ms=1200,
+        max_rows=1500,
+        variant={"svm_rows": 500},
+        seed=3,
+    )
     local = train_model(db, s, **kw)
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster, \
-            distributed.Client(cluster) as client:
+    with (
+        distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
         dask = s.__class__(**{**s.__dict__, "dask_address": cluster.scheduler_address})
         with distributed.get_task_stream(client) as stream:
             remote = train_model(db, dask, **kw)
@@ -173,7 +194,7 @@ def test_the_paper_grid_on_a_local_dask_cluster_gives_the_local_model(labelled):
     for key in ("grid", "stratified", "grouped", "ablation", "importance", "events"):
         assert remote.metrics[key] == local.metrics[key], key
     X = np.random.default_rng(0).normal(size=(50, len(local.spec.columns)))
-    for r in (local, remote):        # the same summation order over the trees
+    for r in (local, remote):  # the same summation order over the trees
         r.model.named_steps["forest"].n_jobs = 1
     np.testing.assert_array_equal(remote.model.predict_proba(X), local.model.predict_proba(X))
 
@@ -186,7 +207,13 @@ def test_an_unreachable_scheduler_fails_the_training_or_falls_back_when_allowed(
     gone = s.__class__(**{**s.__dict__, "dask_address": "tcp://127.0.0.1:9"})
     with pytest.raises(ConfigError, match="PREPARE_DASK_ADDRESS='tcp://127.0.0.1:9'"):
         train_model(db, gone, preset="fast", grid=SMALL)
-    r = train_model(db, gone.__class__(**{**gone.__dict__, "dask_fallback": True}),
-                    preset="fast", grid=SMALL, max_rows=1500)
-    assert r.metrics["backend"] == ("local: 2 processes (Dask scheduler tcp://127.0.0.1:9 "
-                                    "unreachable)")
+    r = train_model(
+        db,
+        gone.__class__(**{**gone.__dict__, "dask_fallback": True}),
+        preset="fast",
+        grid=SMALL,
+        max_rows=1500,
+    )
+    assert r.metrics["backend"] == (
+        "local: 2 processes (Dask scheduler tcp://127.0.0.1:9 unreachable)"
+    )

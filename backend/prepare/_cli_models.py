@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from pathlib import Path
 
@@ -19,20 +18,32 @@ def add_parsers(sub) -> None:
 
 def _add_model_parsers(sub) -> None:
     """train, sweep, models and predict."""
-    t = sub.add_parser("train", help="train a slip model from the confirmed labels (waits for "
-                       "the job; runs it here when no worker takes it)")
-    t.add_argument("--preset", choices=["fast", "paper"], default="fast",
-                   help="fast (default, interactive) or paper (the paper's 5 x 5 grid)")
+    t = sub.add_parser(
+        "train",
+        help="train a slip model from the confirmed labels (waits for "
+        "the job; runs it here when no worker takes it)",
+    )
+    t.add_argument(
+        "--preset",
+        choices=["fast", "paper"],
+        default="fast",
+        help="fast (default, interactive) or paper (the paper's 5 x 5 grid)",
+    )
     t.add_argument("--lookahead-ms", type=int, default=0, help="predict the slip this far ahead")
     t.add_argument("--history-ms", type=int, default=3600, help="history window (paper: 3600)")
-    t.add_argument("--json", action="store_true",
-                   help='print {"model_id": ..., "metrics": {...}}')
-    s = sub.add_parser("sweep", help="F against history length or look-ahead (the paper's "
-                       "figures), full and ablated models")
+    t.add_argument("--json", action="store_true", help='print {"model_id": ..., "metrics": {...}}')
+    s = sub.add_parser(
+        "sweep",
+        help="F against history length or look-ahead (the paper's "
+        "figures), full and ablated models",
+    )
     s.add_argument("kind", choices=["history", "lookahead"])
     s.add_argument("--preset", choices=["fast", "paper"], default="fast")
-    s.add_argument("--values", type=lambda v: [int(x) for x in v.split(",")],
-                   help="comma-separated ms (default: 0-6000 for history, 0-960 for look-ahead)")
+    s.add_argument(
+        "--values",
+        type=lambda v: [int(x) for x in v.split(",")],
+        help="comma-separated ms (default: 0-6000 for history, 0-960 for look-ahead)",
+    )
     s.add_argument("--json", action="store_true")
     m = sub.add_parser("models", help="list, promote, roll back and export model versions")
     msub = m.add_subparsers(dest="models_command", required=True, metavar="ACTION")
@@ -45,30 +56,51 @@ def _add_model_parsers(sub) -> None:
     me.add_argument("version", help="m0001, an id, or 'active'")
     me.add_argument("--format", choices=["onnx", "skops"], default="onnx")
     me.add_argument("-o", "--out", type=Path, required=True, help="folder to write into")
-    pr = sub.add_parser("predict", help="replay logs through the online predictor: per input "
-                        "sample stamp_ns, p_slip, mode as CSV and MCAP")
+    pr = sub.add_parser(
+        "predict",
+        help="replay logs through the online predictor: per input "
+        "sample stamp_ns, p_slip, mode as CSV and MCAP",
+    )
     pr.add_argument("logs", nargs="+", type=Path, metavar="LOG")
-    pr.add_argument("--model", type=Path, required=True,
-                    help="a folder written by `prepare models export` (model.onnx, card.json)")
+    pr.add_argument(
+        "--model",
+        type=Path,
+        required=True,
+        help="a folder written by `prepare models export` (model.onnx, card.json)",
+    )
     pr.add_argument("-o", "--out", type=Path, required=True, help="folder for the outputs")
     pr.add_argument("--safe-gait", choices=["crawl", "amble"], default="crawl")
     pr.add_argument("--hold-s", type=float, default=60.0, help="safe-mode hold after a slip")
-    pr.add_argument("--threshold", type=float, default=None,
-                    help="p_slip above which the safe gait starts (default: the card's, tuned "
-                    "by event F at training; the paper's is 0.5)")
-    pr.add_argument("--labels", type=Path, default=None, metavar="FILE",
-                    help="the labels export's CSV: also report event precision, recall and F "
-                    "against its confirmed slips within each log's span")
+    pr.add_argument(
+        "--threshold",
+        type=float,
+        default=None,
+        help="p_slip above which the safe gait starts (default: the card's, tuned "
+        "by event F at training; the paper's is 0.5)",
+    )
+    pr.add_argument(
+        "--labels",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="the labels export's CSV: also report event precision, recall and F "
+        "against its confirmed slips within each log's span",
+    )
     pr.add_argument("--json", action="store_true")
 
 
 def _add_admin_parsers(sub) -> None:
     """backup, restore and users."""
-    b = sub.add_parser("backup", help="copy annotations.db with SQLite's online backup API "
-                       "(safe while the app runs)")
+    b = sub.add_parser(
+        "backup",
+        help="copy annotations.db with SQLite's online backup API (safe while the app runs)",
+    )
     b.add_argument("-o", "--out", type=Path, required=True, help="the backup file to write")
-    r = sub.add_parser("restore", help="replace annotations.db with a backup (stop the app "
-                       "first; the current database is kept beside it)")
+    r = sub.add_parser(
+        "restore",
+        help="replace annotations.db with a backup (stop the app "
+        "first; the current database is kept beside it)",
+    )
     r.add_argument("file", type=Path)
     u = sub.add_parser("users", help="create and list users, make API tokens")
     usub = u.add_subparsers(dest="users_command", required=True, metavar="ACTION")
@@ -76,15 +108,26 @@ def _add_admin_parsers(sub) -> None:
     uc.add_argument("username")
     uc.add_argument("--role", choices=["annotator", "lead", "admin"], default="annotator")
     usub.add_parser("list", help="users and their roles")
-    ut = usub.add_parser("token", help="a new API token for a user (printed once), for the "
-                         "HTTP API: Authorization: Bearer TOKEN")
+    ut = usub.add_parser(
+        "token",
+        help="a new API token for a user (printed once), for the "
+        "HTTP API: Authorization: Bearer TOKEN",
+    )
     ut.add_argument("username")
     ut.add_argument("--name", default="cli", help="what the token is for")
-    ut.add_argument("--scope", choices=["read", "annotate", "full"], default="full",
-                    help="read: GET and websockets; annotate: also labels, the queue and "
-                    "replays; full: all the user's role allows (default)")
-    ut.add_argument("--expires-days", type=float, default=None,
-                    help="days until the token stops working (default: never)")
+    ut.add_argument(
+        "--scope",
+        choices=["read", "annotate", "full"],
+        default="full",
+        help="read: GET and websockets; annotate: also labels, the queue and "
+        "replays; full: all the user's role allows (default)",
+    )
+    ut.add_argument(
+        "--expires-days",
+        type=float,
+        default=None,
+        help="days until the token stops working (default: never)",
+    )
 
 
 def _wait(db, settings: Settings, job_id: int) -> dict:
@@ -130,9 +173,11 @@ def _work_until(settings: Settings, job_id: int, done) -> None:
 
 def _done(job: dict) -> dict:
     from prepare.errors import error_from_dict
+
     if job["status"] != "done":
-        raise error_from_dict(job["error"] or {"code": "cancelled",
-                                               "message": f"job {job['id']} was cancelled"})
+        raise error_from_dict(
+            job["error"] or {"code": "cancelled", "message": f"job {job['id']} was cancelled"}
+        )
     return job["result"]
 
 
@@ -142,18 +187,21 @@ def train(args: argparse.Namespace, settings: Settings) -> int:
     from prepare.jobs import enqueue
 
     db = connect(settings, migrate=True)
-    params = train_params(preset=args.preset, history_ms=args.history_ms,
-                          lookahead_ms=args.lookahead_ms)
+    params = train_params(
+        preset=args.preset, history_ms=args.history_ms, lookahead_ms=args.lookahead_ms
+    )
     out = _done(_wait(db, settings, enqueue(db, "train", params)))
     if args.json:
         print(json.dumps({"model_id": out["model_id"], "metrics": out["metrics"]}))
     else:
         g, s, e = (out["metrics"][k] for k in ("grouped", "stratified", "events"))
-        print(f"model {out['model_id']}{' (active)' if out['active'] else ''}: slip events "
-              f"(grouped out-of-fold) P {e['precision']:.2f} R {e['recall']:.2f} F {e['f']:.2f} "
-              f"at threshold {e['threshold']:g}, {e['false_alarms_per_min']:.2f} false alarms "
-              f"per min; per sample: grouped CV F {g['f']:.2f}, stratified CV F {s['f']:.2f}; "
-              f"{out['seconds']:.0f} s")
+        print(
+            f"model {out['model_id']}{' (active)' if out['active'] else ''}: slip events "
+            f"(grouped out-of-fold) P {e['precision']:.2f} R {e['recall']:.2f} F {e['f']:.2f} "
+            f"at threshold {e['threshold']:g}, {e['false_alarms_per_min']:.2f} false alarms "
+            f"per min; per sample: grouped CV F {g['f']:.2f}, stratified CV F {s['f']:.2f}; "
+            f"{out['seconds']:.0f} s"
+        )
         if out.get("candidate_why"):
             print(f"  not made active: {out['candidate_why']}")
     return 0
@@ -164,8 +212,7 @@ def sweep(args: argparse.Namespace, settings: Settings) -> int:
     from prepare.jobs import enqueue
 
     db = connect(settings, migrate=True)
-    job = enqueue(db, "sweep", {"kind": args.kind, "preset": args.preset,
-                                "values": args.values})
+    job = enqueue(db, "sweep", {"kind": args.kind, "preset": args.preset, "values": args.values})
     out = _done(_wait(db, settings, job))
     if args.json:
         print(json.dumps(out))
@@ -173,8 +220,10 @@ def sweep(args: argparse.Namespace, settings: Settings) -> int:
     print(f"experiment {out['experiment_id']}: F against {args.kind}")
     for p in out["points"]:
         abl = p["ablated"] and next(iter(p["ablated"].values()))["f"]
-        print(f"  {p['x_ms']:5d} ms  grouped F {p['full']['grouped']['f']:.3f}  stratified F "
-              f"{p['full']['stratified']['f']:.3f}" + (f"  ablated F {abl:.3f}" if abl else ""))
+        print(
+            f"  {p['x_ms']:5d} ms  grouped F {p['full']['grouped']['f']:.3f}  stratified F "
+            f"{p['full']['stratified']['f']:.3f}" + (f"  ablated F {abl:.3f}" if abl else "")
+        )
     return 0
 
 
@@ -190,8 +239,10 @@ def models(args: argparse.Namespace, settings: Settings) -> int:
             print(json.dumps(rows))
         for m in [] if args.json else rows:
             g = m["summary"]["grouped"]
-            print(f"{m['version']}{' *' if m['active'] else '  '} {m['preset']:5s} look-ahead "
-                  f"{m['lookahead_ms']:4d} ms  grouped F {g['f']:.3f}  {m['created_at']}")
+            print(
+                f"{m['version']}{' *' if m['active'] else '  '} {m['preset']:5s} look-ahead "
+                f"{m['lookahead_ms']:4d} ms  grouped F {g['f']:.3f}  {m['created_at']}"
+            )
         return 0
     if cmd in ("promote", "rollback"):
         m = reg.promote(db, args.version) if cmd == "promote" else reg.rollback(db)
@@ -206,36 +257,56 @@ def predict(args: argparse.Namespace, settings: Settings) -> int:
     from prepare.predict._replay import predict_logs
 
     if not (args.model / "model.onnx").is_file() or not (args.model / "card.json").is_file():
-        raise FileNotFoundError(2, "no model.onnx and card.json (write them with `prepare "
-                                "models export ID -o DIR`)", str(args.model))
-    report = predict_logs(args.model, args.logs, args.out, safe_gait=args.safe_gait,
-                          hold_s=args.hold_s, threshold=args.threshold, labels=args.labels)
+        raise FileNotFoundError(
+            2,
+            "no model.onnx and card.json (write them with `prepare models export ID -o DIR`)",
+            str(args.model),
+        )
+    report = predict_logs(
+        args.model,
+        args.logs,
+        args.out,
+        safe_gait=args.safe_gait,
+        hold_s=args.hold_s,
+        threshold=args.threshold,
+        labels=args.labels,
+    )
     if args.json:
         print(json.dumps(report))
     for r in [] if args.json else report:
-        print(f"{r['log']}: {r['samples']} samples, p_slip ready for {r['ready']}, "
-              f"{r['safe_mode_changes']} mode changes -> {r['csv']}")
+        print(
+            f"{r['log']}: {r['samples']} samples, p_slip ready for {r['ready']}, "
+            f"{r['safe_mode_changes']} mode changes -> {r['csv']}"
+        )
         if "events" in r:
             e = r["events"]
-            print(f"  slip events {e['caught']} of {e['events']} caught, {e['false_alarms']} of "
-                  f"{e['alarms']} alarms false: event P {e['precision']:.2f} R {e['recall']:.2f} "
-                  f"F {e['f']:.2f} at threshold {e['threshold']:g}")
+            print(
+                f"  slip events {e['caught']} of {e['events']} caught, {e['false_alarms']} of "
+                f"{e['alarms']} alarms false: event P {e['precision']:.2f} R {e['recall']:.2f} "
+                f"F {e['f']:.2f} at threshold {e['threshold']:g}"
+            )
     return 0
 
 
 def backup(args: argparse.Namespace, settings: Settings) -> int:
     from prepare.db import backup as run_backup
+
     out = run_backup(settings, args.out)
-    print(f"wrote {out['path']} ({out['bytes']} bytes, integrity {out['integrity']}); run "
-          f"arrays and model files stay in {settings.data_dir}: copy that folder as well")
+    print(
+        f"wrote {out['path']} ({out['bytes']} bytes, integrity {out['integrity']}); run "
+        f"arrays and model files stay in {settings.data_dir}: copy that folder as well"
+    )
     return 0
 
 
 def restore(args: argparse.Namespace, settings: Settings) -> int:
     from prepare.db import restore as run_restore
+
     out = run_restore(settings, args.file)
-    print(f"restored {out['path']} from {args.file} (schema {out['migrations']}, integrity "
-          f"{out['integrity']})")
+    print(
+        f"restored {out['path']} from {args.file} (schema {out['migrations']}, integrity "
+        f"{out['integrity']})"
+    )
     return 0
 
 
@@ -248,22 +319,41 @@ def users(args: argparse.Namespace, settings: Settings) -> int:
     if cmd == "create":
         user, once = auth.create_user(db, args.username, args.role)
         auth.audit(db, "cli", "user created", user["username"], role=user["role"])
-        print(f"created {user['role']} {user['username']}; one-time password (change it at "
-              f"first login): {once}")
+        print(
+            f"created {user['role']} {user['username']}; one-time password (change it at "
+            f"first login): {once}"
+        )
     elif cmd == "list":
         for u in auth.list_users(db):
-            print(f"{u['id']:4d} {u['username']:20s} {u['role']:9s}"
-                  + (" disabled" if u["disabled"] else "")
-                  + (" (one-time password)" if u["must_change"] else ""))
+            print(
+                f"{u['id']:4d} {u['username']:20s} {u['role']:9s}"
+                + (" disabled" if u["disabled"] else "")
+                + (" (one-time password)" if u["must_change"] else "")
+            )
     else:
         user = auth.get_user(db, args.username)
-        _, token = auth.new_token(db, user["id"], args.name, scope=args.scope,
-                                  expires_days=args.expires_days)
-        auth.audit(db, "cli", "token created", user["username"], name=args.name,
-                   scope=args.scope, expires_days=args.expires_days)
+        _, token = auth.new_token(
+            db, user["id"], args.name, scope=args.scope, expires_days=args.expires_days
+        )
+        auth.audit(
+            db,
+            "cli",
+            "token created",
+            user["username"],
+            name=args.name,
+            scope=args.scope,
+            expires_days=args.expires_days,
+        )
         print(token)
     return 0
 
 
-COMMANDS = {"users": users, "train": train, "sweep": sweep, "models": models, "predict": predict,
-            "backup": backup, "restore": restore}
+COMMANDS = {
+    "users": users,
+    "train": train,
+    "sweep": sweep,
+    "models": models,
+    "predict": predict,
+    "backup": backup,
+    "restore": restore,
+}

@@ -19,7 +19,7 @@ from prepare.settings import settings_help
 def cli_reference() -> str:
     from prepare.cli import _parser
 
-    os.environ["COLUMNS"] = "100"   # argparse wraps to the terminal: fix it for stable docs
+    os.environ["COLUMNS"] = "100"  # argparse wraps to the terminal: fix it for stable docs
     parser = _parser()
     sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
     parts = ["```text", _help(parser), "```"]
@@ -41,9 +41,21 @@ def render(text: str) -> str:
     for name, make in SECTIONS.items():
         pattern = re.compile(rf"(<!-- BEGIN {name} -->\n).*?(<!-- END {name} -->)", re.S)
         if not pattern.search(text):
-            raise ValueError(f"the README has no <!-- BEGIN {name} --> ... <!-- END {name} --> section")
-        text = pattern.sub(lambda m: m.group(1) + make() + "\n" + m.group(2), text)
+            raise ValueError(
+                f"the README has no <!-- BEGIN {name} --> ... <!-- END {name} --> section"
+            )
+        text = pattern.sub(_between(make()), text)
     return text
+
+
+def _between(body: str):
+    """A re.sub replacement that puts ``body`` between the section's markers (a function, so
+    that backslashes in the body stay as they are)."""
+
+    def replace(m: re.Match[str]) -> str:
+        return f"{m.group(1)}{body}\n{m.group(2)}"
+
+    return replace
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -17,14 +17,17 @@ from prepare.settings import Settings
 
 
 def site_runs(db: sqlite_utils.Database, site: str) -> list[int]:
-    return [r["id"] for r in db.query("SELECT id FROM runs WHERE COALESCE(site, '') = ? "
-                                      "ORDER BY id", [site])]
+    return [
+        r["id"]
+        for r in db.query("SELECT id FROM runs WHERE COALESCE(site, '') = ? ORDER BY id", [site])
+    ]
 
 
 def current(db: sqlite_utils.Database, site: str) -> dict[str, Any] | None:
     """The operating point in force for a site (its newest row), or None."""
-    rows = list(db.query("SELECT * FROM operating_points WHERE site = ? ORDER BY id DESC "
-                         "LIMIT 1", [site]))
+    rows = list(
+        db.query("SELECT * FROM operating_points WHERE site = ? ORDER BY id DESC LIMIT 1", [site])
+    )
     return rows[0] if rows else None
 
 
@@ -36,14 +39,18 @@ def threshold_for(db: sqlite_utils.Database, settings: Settings, site: str | Non
     return float(row["threshold"])
 
 
-def maybe_recalibrate(db: sqlite_utils.Database, settings: Settings,
-                      event: dict[str, Any]) -> int | None:
+def maybe_recalibrate(
+    db: sqlite_utils.Database, settings: Settings, event: dict[str, Any]
+) -> int | None:
     """Queue an operating-point job when ``event`` confirmed a slip in an audit item and the
     site has the audited slips the rule needs; one queued job per site. Its id or None."""
     if event.get("verdict") != "slip" or event.get("item_id") is None:
         return None
-    row = db.execute("SELECT i.kind, COALESCE(r.site, '') FROM items i JOIN runs r ON "
-                     "r.id = i.run_id WHERE i.id = ?", [event["item_id"]]).fetchone()
+    row = db.execute(
+        "SELECT i.kind, COALESCE(r.site, '') FROM items i JOIN runs r ON "
+        "r.id = i.run_id WHERE i.id = ?",
+        [event["item_id"]],
+    ).fetchone()
     if row is None or row[0] != "audit":
         return None
     return recalibrate_site(db, settings, row[1])
@@ -64,12 +71,17 @@ def recalibrate_site(db: sqlite_utils.Database, settings: Settings, site: str) -
         "SELECT COUNT(DISTINCT i.id) FROM items i JOIN runs r ON r.id = i.run_id JOIN "
         "current_labels c ON c.run_id = i.run_id AND c.start_ns < i.end_ns AND c.end_ns > "
         "i.start_ns WHERE i.kind = 'audit' AND i.active = 1 AND c.verdict = 'slip' AND "
-        "COALESCE(r.site, '') = ?", [site]).fetchone()[0]
+        "COALESCE(r.site, '') = ?",
+        [site],
+    ).fetchone()[0]
     if audited < settings.min_audited_slips:
         return None
     with transaction(db):
-        if db.execute("SELECT 1 FROM jobs WHERE kind = 'operating_point' AND status = 'queued' "
-                      "AND json_extract(params, '$.site') = ?", [site]).fetchone():
+        if db.execute(
+            "SELECT 1 FROM jobs WHERE kind = 'operating_point' AND status = 'queued' "
+            "AND json_extract(params, '$.site') = ?",
+            [site],
+        ).fetchone():
             return None
         return enqueue(db, "operating_point", {"site": site})
 
@@ -82,8 +94,11 @@ def run_operating_point(ctx) -> dict[str, Any]:
     db, settings, site = ctx.db, ctx.settings, ctx.params["site"]
     runs = site_runs(db, site)
     ctx.progress(0.05, f"scoring the confirmed slips of {len(runs)} runs")
-    op = choose(scored_slips(db, settings, runs), target=settings.target_recall,
-                min_audited=settings.min_audited_slips)
+    op = choose(
+        scored_slips(db, settings, runs),
+        target=settings.target_recall,
+        min_audited=settings.min_audited_slips,
+    )
     before = current(db, site)
     changed = op.threshold is not None and (before is None or before["threshold"] != op.threshold)
     redone = []
@@ -92,11 +107,27 @@ def run_operating_point(ctx) -> dict[str, Any]:
             ctx.progress(0.1 + 0.85 * k / len(runs), f"detecting run {run_id} again")
             detect_and_queue(db, settings, run_id, threshold=op.threshold)
             redone.append(run_id)
-    db["operating_points"].insert({
-        "site": site, "detector": settings.detector, "threshold": op.threshold,
-        "target_recall": settings.target_recall, "recall": op.recall,
-        "recall_lower": op.recall_lower, "slips": op.slips, "audited_slips": op.audited_slips,
-        "effective_n": op.effective_n, "why": op.why, "runs_redetected": len(redone),
-        "created_at": utcnow()})
-    return {"site": site, "threshold": op.threshold, "recall": op.recall,
-            "recall_lower": op.recall_lower, "why": op.why, "runs_redetected": redone}
+    db["operating_points"].insert(
+        {
+            "site": site,
+            "detector": settings.detector,
+            "threshold": op.threshold,
+            "target_recall": settings.target_recall,
+            "recall": op.recall,
+            "recall_lower": op.recall_lower,
+            "slips": op.slips,
+            "audited_slips": op.audited_slips,
+            "effective_n": op.effective_n,
+            "why": op.why,
+            "runs_redetected": len(redone),
+            "created_at": utcnow(),
+        }
+    )
+    return {
+        "site": site,
+        "threshold": op.threshold,
+        "recall": op.recall,
+        "recall_lower": op.recall_lower,
+        "why": op.why,
+        "runs_redetected": redone,
+    }

@@ -21,7 +21,7 @@ class Progress:
     def __init__(self, label: str, stream: TextIO | None = None, *, delay_s: float = 0.0) -> None:
         self.label, self.stream, self.delay_s = label, stream or sys.stderr, delay_s
         self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
-        self.t0, self.last = time.monotonic(), None
+        self.t0, self.last = time.monotonic(), ""
 
     def __call__(self, fraction: float, stage: str) -> None:
         elapsed = time.monotonic() - self.t0
@@ -30,8 +30,9 @@ class Progress:
         f = min(max(float(fraction), 0.0), 1.0)
         if self.tty:
             bar = "#" * int(WIDTH * f)
-            self.stream.write(f"\r{self.label} [{bar:<{WIDTH}}] {f:4.0%} {elapsed:5.0f} s "
-                              f"{stage[:70]:<70}")
+            self.stream.write(
+                f"\r{self.label} [{bar:<{WIDTH}}] {f:4.0%} {elapsed:5.0f} s {stage[:70]:<70}"
+            )
         elif stage != self.last:
             self.stream.write(f"{self.label}: {f:.0%} {stage} ({elapsed:.0f} s)\n")
         self.last = stage

@@ -18,7 +18,7 @@ from typing import Any
 
 import sqlite_utils
 
-from prepare.db import transaction, utcnow
+from prepare.db import inserted_id, transaction, utcnow
 from prepare.errors import BadRequest, Conflict, NotFound, Unauthorized
 
 ROLES = ("annotator", "lead", "admin")
@@ -28,22 +28,58 @@ MIN_PASSWORD = 12
 DEMO_USER = "demo"
 # Passwords of 12 or more characters that lead the leaked-password lists (shorter ones are
 # refused by length already), compared in lower case; the rules of check_password do the rest.
-COMMON_PASSWORDS = frozenset((
-    "123456789012", "1234567890123", "12345678901234", "123456789123", "1234567891011",
-    "1q2w3e4r5t6y", "1qaz2wsx3edc", "zaq12wsxcde3", "qwertyuiopas", "qwertyuiop12",
-    "qwerty123456", "123456qwerty", "qwertyuiop123", "asdfghjkl123", "asdfasdfasdf",
-    "password1234", "password123!", "password12345", "passwordpassword", "p@ssw0rd1234",
-    "iloveyou1234", "letmein12345", "welcome12345", "admin1234567", "administrator",
-    "changeme1234", "abcdefghijkl", "abc123456789", "football1234", "baseball1234",
-    "princess1234", "superman1234", "trustno1trustno1", "monkey123456", "dragon123456",
-    "sunshine1234", "starwars1234", "correcthorsebatterystaple",
-    "correct horse battery staple", "987654321098", "098765432109", "123123123123",
-    "121212121212",
-))
+COMMON_PASSWORDS = frozenset(
+    (
+        "123456789012",
+        "1234567890123",
+        "12345678901234",
+        "123456789123",
+        "1234567891011",
+        "1q2w3e4r5t6y",
+        "1qaz2wsx3edc",
+        "zaq12wsxcde3",
+        "qwertyuiopas",
+        "qwertyuiop12",
+        "qwerty123456",
+        "123456qwerty",
+        "qwertyuiop123",
+        "asdfghjkl123",
+        "asdfasdfasdf",
+        "password1234",
+        "password123!",
+        "password12345",
+        "passwordpassword",
+        "p@ssw0rd1234",
+        "iloveyou1234",
+        "letmein12345",
+        "welcome12345",
+        "admin1234567",
+        "administrator",
+        "changeme1234",
+        "abcdefghijkl",
+        "abc123456789",
+        "football1234",
+        "baseball1234",
+        "princess1234",
+        "superman1234",
+        "trustno1trustno1",
+        "monkey123456",
+        "dragon123456",
+        "sunshine1234",
+        "starwars1234",
+        "correcthorsebatterystaple",
+        "correct horse battery staple",
+        "987654321098",
+        "098765432109",
+        "123123123123",
+        "121212121212",
+    )
+)
 
 
 def _hasher():
     from argon2 import PasswordHasher
+
     return PasswordHasher()
 
 
@@ -52,9 +88,9 @@ def _sha(value: str) -> str:
 
 
 def _public(row: dict[str, Any]) -> dict[str, Any]:
-    return {k: row[k] for k in ("id", "username", "role", "must_change", "disabled",
-                                "created_at")} | {"must_change": bool(row["must_change"]),
-                                                  "disabled": bool(row["disabled"])}
+    return {
+        k: row[k] for k in ("id", "username", "role", "must_change", "disabled", "created_at")
+    } | {"must_change": bool(row["must_change"]), "disabled": bool(row["disabled"])}
 
 
 def _check_role(role: str) -> None:
@@ -62,25 +98,31 @@ def _check_role(role: str) -> None:
         raise BadRequest(f"role {role!r}; expected one of {', '.join(ROLES)}", role=role)
 
 
-def create_user(db: sqlite_utils.Database, username: str, role: str, *,
-                password: str | None = None) -> tuple[dict[str, Any], str | None]:
+def create_user(
+    db: sqlite_utils.Database, username: str, role: str, *, password: str | None = None
+) -> tuple[dict[str, Any], str | None]:
     """A new user; without ``password`` a random one-time one is made (and returned once)."""
     _check_role(role)
-    if not username or len(username) > 64 or not username.replace("_", "").replace(
-            "-", "").replace(".", "").isalnum():
+    if (
+        not username
+        or len(username) > 64
+        or not username.replace("_", "").replace("-", "").replace(".", "").isalnum()
+    ):
         raise BadRequest(f"username {username!r}: 1-64 letters, digits, '.', '-' or '_'")
     one_time = password is None
     password = password or secrets.token_urlsafe(12)
     check_password(password, username)
     try:
-        cur = db.execute("INSERT INTO users (username, role, password_hash, must_change, "
-                         "created_at) VALUES (?, ?, ?, ?, ?)",
-                         [username, role, _hasher().hash(password), int(one_time), utcnow()])
+        cur = db.execute(
+            "INSERT INTO users (username, role, password_hash, must_change, "
+            "created_at) VALUES (?, ?, ?, ?, ?)",
+            [username, role, _hasher().hash(password), int(one_time), utcnow()],
+        )
     except Exception as exc:
         if "UNIQUE" in str(exc):
             raise Conflict(f"user {username!r} exists already", username=username) from None
         raise
-    return get_user(db, int(cur.lastrowid)), (password if one_time else None)
+    return get_user(db, inserted_id(cur)), (password if one_time else None)
 
 
 def check_password(password: str, username: str) -> None:
@@ -109,8 +151,9 @@ def list_users(db: sqlite_utils.Database) -> list[dict[str, Any]]:
     return [_public(r) for r in db.query("SELECT * FROM users ORDER BY id")]
 
 
-def update_user(db, user_id: int, *, role: str | None = None,
-                disabled: bool | None = None) -> dict[str, Any]:
+def update_user(
+    db, user_id: int, *, role: str | None = None, disabled: bool | None = None
+) -> dict[str, Any]:
     get_user(db, user_id)
     if role is not None:
         _check_role(role)
@@ -128,12 +171,13 @@ _ARGON_SLOTS = threading.BoundedSemaphore(2)
 
 
 def authenticate(db: sqlite_utils.Database, username: str, password: str) -> dict[str, Any]:
-    from argon2.exceptions import VerifyMismatchError, VerificationError, InvalidHashError
+    from argon2.exceptions import InvalidHashError, VerificationError, VerifyMismatchError
+
     rows = list(db.query("SELECT * FROM users WHERE username = ?", [username]))
     try:
         with _ARGON_SLOTS:
             if not rows:
-                _hasher().hash(password)          # the same time whether the user exists or not
+                _hasher().hash(password)  # the same time whether the user exists or not
                 raise VerifyMismatchError()
             _hasher().verify(rows[0]["password_hash"], password)
     except (VerifyMismatchError, VerificationError, InvalidHashError):
@@ -144,8 +188,9 @@ def authenticate(db: sqlite_utils.Database, username: str, password: str) -> dic
     return _public(rows[0])
 
 
-def change_password(db, user_id: int, old: str, new: str, *,
-                    keep_session: str | None = None) -> dict[str, Any]:
+def change_password(
+    db, user_id: int, old: str, new: str, *, keep_session: str | None = None
+) -> dict[str, Any]:
     """Set a new password and end every other browser session of the user (all but the
     session whose cookie is ``keep_session``); API tokens stay, listed for the user to
     revoke (a robot bridge should not stop because a person changed a password)."""
@@ -155,25 +200,35 @@ def change_password(db, user_id: int, old: str, new: str, *,
         raise BadRequest("the new password must differ from the old one")
     check_password(new, user["username"])
     with transaction(db):
-        db.execute("UPDATE users SET password_hash = ?, must_change = 0 WHERE id = ?",
-                   [_hasher().hash(new), user_id])
-        db.execute("DELETE FROM sessions WHERE user_id = ? AND id != ?",
-                   [user_id, _sha(keep_session) if keep_session else ""])
+        db.execute(
+            "UPDATE users SET password_hash = ?, must_change = 0 WHERE id = ?",
+            [_hasher().hash(new), user_id],
+        )
+        db.execute(
+            "DELETE FROM sessions WHERE user_id = ? AND id != ?",
+            [user_id, _sha(keep_session) if keep_session else ""],
+        )
     return get_user(db, user_id)
 
 
 def new_session(db, user_id: int) -> tuple[str, str]:
     """(cookie value, CSRF token) of a new browser session."""
     value, csrf = secrets.token_urlsafe(32), secrets.token_urlsafe(24)
-    db.execute("INSERT INTO sessions VALUES (?, ?, ?, ?, ?)",
-               [_sha(value), user_id, csrf, utcnow(), time.time() + SESSION_S])
+    db.execute(
+        "INSERT INTO sessions VALUES (?, ?, ?, ?, ?)",
+        [_sha(value), user_id, csrf, utcnow(), time.time() + SESSION_S],
+    )
     return value, csrf
 
 
 def session_user(db, value: str) -> tuple[dict[str, Any], str] | None:
-    rows = list(db.query("SELECT u.*, s.csrf FROM sessions s JOIN users u ON u.id = s.user_id "
-                         "WHERE s.id = ? AND s.expires_at > ? AND u.disabled = 0",
-                         [_sha(value), time.time()]))
+    rows = list(
+        db.query(
+            "SELECT u.*, s.csrf FROM sessions s JOIN users u ON u.id = s.user_id "
+            "WHERE s.id = ? AND s.expires_at > ? AND u.disabled = 0",
+            [_sha(value), time.time()],
+        )
+    )
     return (_public(rows[0]), rows[0]["csrf"]) if rows else None
 
 
@@ -184,8 +239,9 @@ def end_session(db, value: str) -> None:
 SCOPES = ("read", "annotate", "full")
 
 
-def new_token(db, user_id: int, name: str, *, scope: str = "full",
-              expires_days: float | None = None) -> tuple[dict[str, Any], str]:
+def new_token(
+    db, user_id: int, name: str, *, scope: str = "full", expires_days: float | None = None
+) -> tuple[dict[str, Any], str]:
     """A new API token (returned once): ``scope`` read (GET and websockets), annotate (also
     labels, the queue and replays) or full; ``expires_days`` None for no expiry."""
     if scope not in SCOPES:
@@ -194,36 +250,54 @@ def new_token(db, user_id: int, name: str, *, scope: str = "full",
         raise BadRequest(f"expires_days={expires_days} must be in (0, 3650]")
     token = "pp_" + secrets.token_urlsafe(32)
     expires = None if expires_days is None else time.time() + expires_days * 86400
-    cur = db.execute("INSERT INTO api_tokens (user_id, name, token_hash, created_at, scope, "
-                     "expires_at) VALUES (?, ?, ?, ?, ?, ?)",
-                     [user_id, name[:64] or "token", _sha(token), utcnow(), scope, expires])
-    return {"id": int(cur.lastrowid), "name": name, "user_id": user_id, "scope": scope,
-            "expires_at": expires}, token
+    cur = db.execute(
+        "INSERT INTO api_tokens (user_id, name, token_hash, created_at, scope, "
+        "expires_at) VALUES (?, ?, ?, ?, ?, ?)",
+        [user_id, name[:64] or "token", _sha(token), utcnow(), scope, expires],
+    )
+    return {
+        "id": inserted_id(cur),
+        "name": name,
+        "user_id": user_id,
+        "scope": scope,
+        "expires_at": expires,
+    }, token
 
 
 def token_user(db, token: str) -> dict[str, Any] | None:
-    rows = list(db.query("SELECT u.*, t.id AS token_id, t.last_used_at AS token_used, t.scope "
-                         "AS token_scope FROM api_tokens t JOIN users u ON u.id = t.user_id "
-                         "WHERE t.token_hash = ? AND t.revoked_at IS NULL AND u.disabled = 0 "
-                         "AND (t.expires_at IS NULL OR t.expires_at > ?)",
-                         [_sha(token), time.time()]))
+    rows = list(
+        db.query(
+            "SELECT u.*, t.id AS token_id, t.last_used_at AS token_used, t.scope "
+            "AS token_scope FROM api_tokens t JOIN users u ON u.id = t.user_id "
+            "WHERE t.token_hash = ? AND t.revoked_at IS NULL AND u.disabled = 0 "
+            "AND (t.expires_at IS NULL OR t.expires_at > ?)",
+            [_sha(token), time.time()],
+        )
+    )
     if not rows:
         return None
     # At most one write a minute per token, decided here: even an UPDATE that matches no row
     # takes SQLite's write lock, and one per request serialised the whole API behind it.
     now = utcnow()
     cutoff = (_dt.datetime.fromisoformat(now) - _dt.timedelta(seconds=60)).isoformat(
-        timespec="milliseconds")
+        timespec="milliseconds"
+    )
     if rows[0]["token_used"] is None or rows[0]["token_used"] < cutoff:
         with transaction(db):
-            db.execute("UPDATE api_tokens SET last_used_at = ? WHERE id = ?",
-                       [now, rows[0]["token_id"]])
+            db.execute(
+                "UPDATE api_tokens SET last_used_at = ? WHERE id = ?", [now, rows[0]["token_id"]]
+            )
     return _public(rows[0]) | {"token_scope": rows[0]["token_scope"]}
 
 
 def list_tokens(db, user_id: int) -> list[dict[str, Any]]:
-    return list(db.query("SELECT id, name, scope, created_at, expires_at, revoked_at, "
-                         "last_used_at FROM api_tokens WHERE user_id = ? ORDER BY id", [user_id]))
+    return list(
+        db.query(
+            "SELECT id, name, scope, created_at, expires_at, revoked_at, "
+            "last_used_at FROM api_tokens WHERE user_id = ? ORDER BY id",
+            [user_id],
+        )
+    )
 
 
 def revoke_token(db, user: dict[str, Any], token_id: int) -> None:
@@ -234,13 +308,17 @@ def revoke_token(db, user: dict[str, Any], token_id: int) -> None:
 
 
 def audit(db, actor: str, action: str, target: str = "", **detail: Any) -> None:
-    db.execute("INSERT INTO audit_log (at, actor, action, target, detail) VALUES (?, ?, ?, ?, ?)",
-               [utcnow(), actor, action, str(target), json.dumps(detail, default=str)])
+    db.execute(
+        "INSERT INTO audit_log (at, actor, action, target, detail) VALUES (?, ?, ?, ?, ?)",
+        [utcnow(), actor, action, str(target), json.dumps(detail, default=str)],
+    )
 
 
 def audit_entries(db, limit: int = 200) -> list[dict[str, Any]]:
-    return [{**r, "detail": json.loads(r["detail"])} for r in
-            db.query("SELECT * FROM audit_log ORDER BY id DESC LIMIT ?", [limit])]
+    return [
+        {**r, "detail": json.loads(r["detail"])}
+        for r in db.query("SELECT * FROM audit_log ORDER BY id DESC LIMIT ?", [limit])
+    ]
 
 
 def ensure_admin(db: sqlite_utils.Database) -> str | None:
@@ -260,8 +338,10 @@ def end_demo_sessions(db: sqlite_utils.Database) -> int:
         if not rows:
             return 0
         n = db.execute("DELETE FROM sessions WHERE user_id = ?", [rows[0]["id"]]).rowcount
-        db.execute("UPDATE api_tokens SET revoked_at = ? WHERE user_id = ? AND revoked_at IS "
-                   "NULL", [utcnow(), rows[0]["id"]])
+        db.execute(
+            "UPDATE api_tokens SET revoked_at = ? WHERE user_id = ? AND revoked_at IS NULL",
+            [utcnow(), rows[0]["id"]],
+        )
     return n
 
 

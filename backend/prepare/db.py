@@ -24,7 +24,14 @@ _MIGRATION = re.compile(r"^(\d{4})_[a-z0-9_]+\.sql$")
 
 def utcnow() -> str:
     """The current UTC time as ISO 8601 text, the form every ``*_at`` column stores."""
-    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="milliseconds")
+    return _dt.datetime.now(_dt.UTC).isoformat(timespec="milliseconds")
+
+
+def inserted_id(cur: sqlite3.Cursor) -> int:
+    """The row id an INSERT made (sqlite3 types it optional: a cursor that inserted nothing)."""
+    if cur.lastrowid is None:
+        raise RuntimeError("the statement inserted no row")
+    return cur.lastrowid
 
 
 def migrations(schema_dir: Path) -> list[tuple[int, Path]]:
@@ -38,8 +45,11 @@ def migrations(schema_dir: Path) -> list[tuple[int, Path]]:
             found.append((int(match.group(1)), path))
     numbers = [n for n, _ in found]
     if numbers != list(range(1, len(numbers) + 1)):
-        raise ConfigError(f"migrations in {schema_dir} must be numbered 0001, 0002, ... without "
-                          f"gaps; found {numbers}", key="PREPARE_SCHEMA_DIR")
+        raise ConfigError(
+            f"migrations in {schema_dir} must be numbered 0001, 0002, ... without "
+            f"gaps; found {numbers}",
+            key="PREPARE_SCHEMA_DIR",
+        )
     return found
 
 
@@ -53,8 +63,9 @@ def connect(settings: Settings, *, migrate: bool = False) -> sqlite_utils.Databa
         settings.data_dir.mkdir(parents=True, exist_ok=True)
     # One connection per request or worker, never shared at once; FastAPI may run a request's
     # dependency and its endpoint on different threads, hence check_same_thread=False.
-    conn = sqlite3.connect(settings.db_path, timeout=30, isolation_level=None,
-                           check_same_thread=False)
+    conn = sqlite3.connect(
+        settings.db_path, timeout=30, isolation_level=None, check_same_thread=False
+    )
     conn.execute("PRAGMA busy_timeout = 30000")
     conn.execute("PRAGMA foreign_keys = ON")
     db = sqlite_utils.Database(conn)
@@ -66,8 +77,10 @@ def connect(settings: Settings, *, migrate: bool = False) -> sqlite_utils.Databa
 
 def apply_migrations(db: sqlite_utils.Database, schema_dir: Path) -> list[int]:
     """Apply every migration not yet recorded in ``schema_migrations``; return their numbers."""
-    db.execute("CREATE TABLE IF NOT EXISTS schema_migrations "
-               "(version INTEGER PRIMARY KEY, name TEXT NOT NULL, applied_at TEXT NOT NULL)")
+    db.execute(
+        "CREATE TABLE IF NOT EXISTS schema_migrations "
+        "(version INTEGER PRIMARY KEY, name TEXT NOT NULL, applied_at TEXT NOT NULL)"
+    )
     done = {row[0] for row in db.execute("SELECT version FROM schema_migrations").fetchall()}
     applied = []
     for number, path in migrations(schema_dir):
@@ -79,8 +92,9 @@ def apply_migrations(db: sqlite_utils.Database, schema_dir: Path) -> list[int]:
         try:
             for statement in _statements(sql):
                 db.conn.execute(statement)
-            db.conn.execute("INSERT INTO schema_migrations VALUES (?, ?, ?)",
-                            (number, path.name, utcnow()))
+            db.conn.execute(
+                "INSERT INTO schema_migrations VALUES (?, ?, ?)", (number, path.name, utcnow())
+            )
         except Exception:
             db.conn.execute("ROLLBACK")
             raise
@@ -153,6 +167,7 @@ def backup(settings: Settings, out: Path) -> dict[str, int | str]:
     """Copy annotations.db to ``out`` with SQLite's online backup API (the app may keep
     writing meanwhile); the copy is checked and written beside ``out``, then renamed."""
     import os
+
     out = Path(out)
     if out.exists() and out.is_dir():
         raise BadRequest(f"{out} is a folder; give the backup's file name")

@@ -4,7 +4,11 @@
 
     PrepareError                  (code, message, http_status, detail)
     ├── ConfigError               a PREPARE_* setting is invalid
-    ├── BadRequest                a query parameter or body field out of range
+    ├── BadRequest                a value out of range or unknown (also a ValueError)
+    │   ├── UnknownDetector       a detector name not in prepare.detect.DETECTORS
+    │   ├── BadUpload             a multipart upload without its file, or malformed
+    │   └── PredictorError        predictor input of the wrong shape or order
+    ├── BadLabel                  a label that contradicts itself or its item (422)
     ├── NotFound                  a run, job or file that does not exist
     ├── Conflict                  the request clashes with the current state
     ├── Unauthorized              no valid session or token (log in)
@@ -22,18 +26,36 @@
         ├── UnmappableJoints      joint names that map to no Spot joint
         └── BadSamples            stamps or values that cannot be repaired
 
-The API turns each into one JSON shape, ``{"error": {"code", "message", "detail"}}``
-with ``http_status``; the CLI prints ``error: <message>`` and exits 1.
+Each class registers itself in :data:`ERROR_TYPES` by its ``code`` (``__init_subclass__``),
+so a stored error comes back as its own class. The API turns each into one JSON shape,
+``{"error": {"code", "message", "detail"}}`` with ``http_status``; the CLI prints
+``error: <message>`` and exits 1.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
+ERROR_TYPES: dict[str, type[PrepareError]] = {}
+"""Every error class by its ``code``; each subclass registers itself as it is defined."""
+
 
 class PrepareError(Exception):
+    """The base of every error the project raises: a code, an HTTP status and details.
+
+    A subclass must set a ``code`` of its own, unused by any other: the API's error shape and
+    :func:`error_from_dict` (a failed job's stored error) tell the classes apart by it."""
+
     code = "error"
     http_status = 400
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        if "code" not in cls.__dict__:
+            raise TypeError(f"{cls.__name__} must set a code of its own")
+        if cls.code in ERROR_TYPES:
+            raise TypeError(f"{cls.__name__}: code {cls.code!r} is {ERROR_TYPES[cls.code]}'s")
+        ERROR_TYPES[cls.code] = cls
 
     def __init__(self, message: str, **detail: Any) -> None:
         super().__init__(message)
@@ -73,9 +95,37 @@ class ConfigError(PrepareError):
     http_status = 500
 
 
-class BadRequest(PrepareError):
+class BadRequest(PrepareError, ValueError):
+    """A value the caller gave is out of range or unknown: the message names it and what was
+    expected. Also a ValueError, which is what it is to a library caller."""
+
     code = "bad_request"
     http_status = 400
+
+
+class UnknownDetector(BadRequest):
+    """A detector name that is not one of prepare.detect.DETECTORS."""
+
+    code = "unknown_detector"
+
+
+class BadUpload(BadRequest):
+    """A multipart upload without its file, with too many or too long fields, or unparsable."""
+
+    code = "bad_upload"
+
+
+class PredictorError(BadRequest):
+    """Input the online predictor cannot use: wrong shape or joint order, stamps going back."""
+
+    code = "predictor_error"
+
+
+class BadLabel(PrepareError):
+    """A label that contradicts itself or its item (422)."""
+
+    code = "bad_label"
+    http_status = 422
 
 
 class NotFound(PrepareError):
@@ -127,13 +177,7 @@ class BadSamples(IngestError):
     code = "bad_samples"
 
 
-ERROR_TYPES: dict[str, type[PrepareError]] = {
-    cls.code: cls
-    for cls in (PrepareError, ConfigError, BadRequest, NotFound, Conflict, Unauthorized, Forbidden,
-                Unavailable, TooManyRequests, TooManyAttempts,
-                IngestError, UnsupportedFormat, FileTooLarge, CorruptLog, DecompressionBomb,
-                NoJointStates, UndecodableEncoding, UnmappableJoints, BadSamples)
-}
+ERROR_TYPES[PrepareError.code] = PrepareError
 
 
 def error_from_dict(data: dict[str, Any]) -> PrepareError:

@@ -19,10 +19,10 @@ from typing import Any
 import numpy as np
 
 from prepare.footcue import NAMES as CUES
-from prepare.robot.joints import LEGS, SIGNALS
+from prepare.robot.joints import LEGS, SIGNALS, positions
 from prepare.robot.kinematics import LegGeometry, forward
 
-KINEMATIC = tuple(f"{leg}_foot.departure" for leg in LEGS)   # m/s, see foot_departure
+KINEMATIC = tuple(f"{leg}_foot.departure" for leg in LEGS)  # m/s, see foot_departure
 
 
 def log_lags(history: int, count: int) -> list[int]:
@@ -43,25 +43,42 @@ class FeatureSpec:
     lookahead: int
     kinematic: bool
     columns: tuple[tuple[int, int], ...]
-    geometry: dict[str, list[list[float]]] | None = None   # LegGeometry.to_dict(), if kinematic
-    foot_cues: bool = False     # the pooled stance-foot cues of prepare.footcue (after the rest)
+    geometry: dict[str, list[list[float]]] | None = None  # LegGeometry.to_dict(), if kinematic
+    foot_cues: bool = False  # the pooled stance-foot cues of prepare.footcue (after the rest)
 
     @classmethod
-    def full(cls, *, clock_ns: int, history: int, lookahead: int, lags: list[int] | None = None,
-             kinematic: bool = False, geometry: LegGeometry | None = None,
-             foot_cues: bool = False) -> FeatureSpec:
+    def full(
+        cls,
+        *,
+        clock_ns: int,
+        history: int,
+        lookahead: int,
+        lags: list[int] | None = None,
+        kinematic: bool = False,
+        geometry: LegGeometry | None = None,
+        foot_cues: bool = False,
+    ) -> FeatureSpec:
         """Every channel at every lag of ``lags`` (default: all of 0 .. history-1)."""
         if (kinematic or foot_cues) and geometry is None:
             raise ValueError("kinematic features need the leg geometry")
         n = len(SIGNALS) + (len(KINEMATIC) if kinematic else 0) + (len(CUES) if foot_cues else 0)
         lags = list(range(max(history, 1))) if lags is None else lags
-        return cls(clock_ns, max(history, 1), lookahead, kinematic,
-                   tuple((c, lag) for c in range(n) for lag in lags),
-                   geometry.to_dict() if kinematic or foot_cues else None, foot_cues)
+        return cls(
+            clock_ns,
+            max(history, 1),
+            lookahead,
+            kinematic,
+            tuple((c, lag) for c in range(n) for lag in lags),
+            geometry.to_dict() if geometry is not None and (kinematic or foot_cues) else None,
+            foot_cues,
+        )
 
     def channel_names(self) -> list[str]:
-        return (list(SIGNALS) + (list(KINEMATIC) if self.kinematic else [])
-                + (list(CUES) if self.foot_cues else []))
+        return (
+            list(SIGNALS)
+            + (list(KINEMATIC) if self.kinematic else [])
+            + (list(CUES) if self.foot_cues else [])
+        )
 
     def column_names(self) -> list[str]:
         names = self.channel_names()
@@ -82,9 +99,15 @@ class FeatureSpec:
     def from_dict(cls, d: dict[str, Any]) -> FeatureSpec:
         if d.get("signals", list(SIGNALS)) != list(SIGNALS):
             raise ValueError("the model's signal order differs from this version's SIGNALS")
-        return cls(int(d["clock_ns"]), int(d["history"]), int(d["lookahead"]),
-                   bool(d["kinematic"]), tuple((int(c), int(lag)) for c, lag in d["columns"]),
-                   d.get("geometry"), bool(d.get("foot_cues", False)))
+        return cls(
+            int(d["clock_ns"]),
+            int(d["history"]),
+            int(d["lookahead"]),
+            bool(d["kinematic"]),
+            tuple((int(c), int(lag)) for c, lag in d["columns"]),
+            d.get("geometry"),
+            bool(d.get("foot_cues", False)),
+        )
 
 
 def foot_departure(geo: LegGeometry, joints: np.ndarray, clock_ns: int) -> np.ndarray:
@@ -94,7 +117,7 @@ def foot_departure(geo: LegGeometry, joints: np.ndarray, clock_ns: int) -> np.nd
     mean of the four is swinging or slipping. Backward differences only: the value at
     ``t`` uses ``t`` and ``t - 1``, as the predictor can; the first row is NaN.
     """
-    feet = forward(geo, joints)[..., :2]                                   # (T, 4, 2)
+    feet = forward(geo, joints)[..., :2]  # (T, 4, 2)
     vel = np.full(feet.shape, np.nan)
     vel[1:] = np.diff(feet, axis=0) / (clock_ns / 1e9)
     return _departure(vel)
@@ -116,10 +139,17 @@ class DepartureStep:
 
     def __init__(self, geo: LegGeometry, clock_ns: int) -> None:
         self.dt = clock_ns / 1e9
-        self.legs = [(float(geo.hip[k, 0] + geo.uleg[k, 0]), float(geo.hip[k, 1]),
-                      float(geo.knee[k, 0]), float(geo.knee[k, 2]), float(geo.foot[k, 2]),
-                      float(geo.uleg[k, 1] + geo.knee[k, 1] + geo.foot[k, 1]))
-                     for k in range(4)]
+        self.legs = [
+            (
+                float(geo.hip[k, 0] + geo.uleg[k, 0]),
+                float(geo.hip[k, 1]),
+                float(geo.knee[k, 0]),
+                float(geo.knee[k, 2]),
+                float(geo.foot[k, 2]),
+                float(geo.uleg[k, 1] + geo.knee[k, 1] + geo.foot[k, 1]),
+            )
+            for k in range(4)
+        ]
         self.prev: list[tuple[float, float]] | None = None
 
     def reset(self) -> None:
@@ -131,11 +161,10 @@ class DepartureStep:
         :meth:`reset` or a non-finite input)."""
         q = np.asarray(joints[:12], dtype=np.float64).tolist()
         prev = self.prev
-        if not all(math.isfinite(v) for v in q):        # a gap tick: NaN, as in training
+        if not all(math.isfinite(v) for v in q):  # a gap tick: NaN, as in training
             self.prev = None
             return [math.nan] * 4
-        feet = self.prev = [self._foot(k, q[3 * k], q[3 * k + 1], q[3 * k + 2])
-                            for k in range(4)]
+        feet = self.prev = [self._foot(k, q[3 * k], q[3 * k + 1], q[3 * k + 2]) for k in range(4)]
         if prev is None:
             return [math.nan] * 4
         vel = [((a[0] - b[0]) / self.dt, (a[1] - b[1]) / self.dt) for a, b in zip(feet, prev)]
@@ -159,8 +188,20 @@ def leg_geometry(spec: FeatureSpec) -> LegGeometry | None:
     return LegGeometry(**{k: np.asarray(v, float) for k, v in spec.geometry.items()})
 
 
-def channels(spec: FeatureSpec, seq: np.ndarray, geo: LegGeometry | None = None,
-             cues: np.ndarray | None = None) -> np.ndarray:
+def spec_geometry(spec: FeatureSpec) -> LegGeometry:
+    """The link geometry of a spec whose channels need it (kinematic or foot cues)."""
+    geo = leg_geometry(spec)
+    if geo is None:
+        raise ValueError("the feature spec has kinematic channels but carries no leg geometry")
+    return geo
+
+
+def channels(
+    spec: FeatureSpec,
+    seq: np.ndarray,
+    geo: LegGeometry | None = None,
+    cues: np.ndarray | None = None,
+) -> np.ndarray:
     """(T, 36) model-clock samples -> (T, C) channels the spec's columns index. ``geo``
     saves rebuilding :func:`leg_geometry` on every call (the predictor's hot path);
     ``cues`` (T, 12) are the ticks' pooled foot cues (:func:`prepare.footcue.tick_cues`),
@@ -170,7 +211,7 @@ def channels(spec: FeatureSpec, seq: np.ndarray, geo: LegGeometry | None = None,
         raise ValueError(f"samples must have shape (T, {len(SIGNALS)}), got {seq.shape}")
     parts = [seq]
     if spec.kinematic:
-        parts.append(foot_departure(geo or leg_geometry(spec), seq[:, :12], spec.clock_ns))
+        parts.append(foot_departure(geo or spec_geometry(spec), positions(seq), spec.clock_ns))
     if spec.foot_cues:
         if cues is None or len(cues) != len(seq):
             raise ValueError("this model reads the pooled foot cues: pass cues= for every tick")

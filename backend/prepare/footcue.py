@@ -24,21 +24,28 @@ from collections import deque
 
 import numpy as np
 
-from prepare.robot.contact import LOAD_N, LOW_WINDOW_S, STANCE_HEIGHT_M, contact_state, \
-    leg_jacobians, rigid_residual
-from prepare.robot.joints import LEGS
+from prepare.robot.contact import (
+    LOAD_N,
+    LOW_WINDOW_S,
+    STANCE_HEIGHT_M,
+    contact_state,
+    leg_jacobians,
+    rigid_residual,
+)
+from prepare.robot.joints import LEGS, efforts, positions, velocities
 from prepare.robot.kinematics import LegGeometry
 
-LOW_WINDOW_NS = int(LOW_WINDOW_S * 1e9)   # detection's window, but only the past of it
-NAMES = tuple(f"{leg}_foot.{what}" for what in ("slide_max", "slide_mean", "load_max")
-              for leg in LEGS)
+LOW_WINDOW_NS = int(LOW_WINDOW_S * 1e9)  # detection's window, but only the past of it
+NAMES = tuple(
+    f"{leg}_foot.{what}" for what in ("slide_max", "slide_mean", "load_max") for leg in LEGS
+)
 
 
 def sample_state(geo: LegGeometry, x: np.ndarray) -> tuple[np.ndarray, ...]:
     """(N, 36) samples -> feet (N, 4, 3), velocity relative to the body (N, 4, 3) and the
     load along the body's z axis (N, 4), all in the body frame."""
-    feet, jac = leg_jacobians(geo, x[:, :12])
-    rel, force = contact_state(jac, x[:, 12:24], x[:, 24:36])
+    feet, jac = leg_jacobians(geo, positions(x))
+    rel, force = contact_state(jac, velocities(x), efforts(x))
     return feet, rel, np.nan_to_num(force[..., 2], nan=0.0)
 
 
@@ -78,32 +85,35 @@ def sample_cues(geo: LegGeometry, t_ns: np.ndarray, x: np.ndarray) -> np.ndarray
     return np.hstack([np.minimum(speed, prev), load])
 
 
-def tick_cues(geo: LegGeometry, raw_t: np.ndarray, raw: np.ndarray, ticks: np.ndarray,
-              clock_ns: int) -> np.ndarray:
+def tick_cues(
+    geo: LegGeometry, raw_t: np.ndarray, raw: np.ndarray, ticks: np.ndarray, clock_ns: int
+) -> np.ndarray:
     """The pooled cues of every tick (M, 12) in :data:`NAMES` order; 0 where no raw sample
     falls in a tick. Only the raw samples the ticks need are read (a sample's cue depends
     on the ``LOW_WINDOW_NS`` before it and on the previous sample), so a part of a run gets
     the numbers the whole run would."""
     if not len(ticks):
         return np.zeros((0, 12))
-    first = max(int(np.searchsorted(raw_t, ticks[0] - clock_ns - LOW_WINDOW_NS,
-                                    side="right")) - 2, 0)
+    first = max(
+        int(np.searchsorted(raw_t, ticks[0] - clock_ns - LOW_WINDOW_NS, side="right")) - 2, 0
+    )
     last = int(np.searchsorted(raw_t, ticks[-1], side="right"))
     raw_t, raw = np.asarray(raw_t[first:last]), np.asarray(raw[first:last], float)
     cues = sample_cues(geo, raw_t, raw)
     lo = np.searchsorted(raw_t, ticks - clock_ns, side="right")
     hi = np.searchsorted(raw_t, ticks, side="right")
     out = np.zeros((len(ticks), 12))
-    for k in np.flatnonzero(hi > lo):           # a tick holds a handful of samples
-        part = cues[lo[k]:hi[k]]
+    for k in np.flatnonzero(hi > lo):  # a tick holds a handful of samples
+        part = cues[lo[k] : hi[k]]
         out[k] = pool(part)
     return out
 
 
 def pool(part: np.ndarray) -> np.ndarray:
     """(n, 8) samples of one tick -> (12,): slide max, slide mean, load max."""
-    return np.concatenate([part[:, :4].max(axis=0), part[:, :4].sum(axis=0) / len(part),
-                           part[:, 4:].max(axis=0)])
+    return np.concatenate(
+        [part[:, :4].max(axis=0), part[:, :4].sum(axis=0) / len(part), part[:, 4:].max(axis=0)]
+    )
 
 
 class CueStream:

@@ -56,127 +56,192 @@ def _parse(setting: Setting, raw: str) -> Any:
 class Settings:
     """Validated settings. Build with :meth:`from_env` or ``Settings(**overrides)``."""
 
-    data_dir: Path = _setting(Path("./data"),
-                              "Folder for annotations.db, run arrays, uploads and models.")
-    schema_dir: Path = _setting(REPO_ROOT / "schema",
-                                "Folder of the numbered SQL migrations applied on start-up.")
+    data_dir: Path = _setting(
+        Path("./data"), "Folder for annotations.db, run arrays, uploads and models."
+    )
+    schema_dir: Path = _setting(
+        REPO_ROOT / "schema", "Folder of the numbered SQL migrations applied on start-up."
+    )
     host: str = _setting("127.0.0.1", "Address the web app binds to.")
     port: int = _setting(8000, "Port the web app listens on.")
     model_clock_ms: int = _setting(
-        60, "Period of the uniform model clock, in ms (the paper: 60 samples per 3.6 s).")
+        60, "Period of the uniform model clock, in ms (the paper: 60 samples per 3.6 s)."
+    )
     max_gap_ms: int = _setting(
-        500, "A stamp gap longer than this splits the model clock: nothing is interpolated across it.")
+        500,
+        "A stamp gap longer than this splits the model clock: nothing is interpolated across it.",
+    )
     max_upload_bytes: int = _setting(
-        2 * 1024**3, "Largest log file accepted for ingest, in bytes (default 2 GiB).")
+        2 * 1024**3, "Largest log file accepted for ingest, in bytes (default 2 GiB)."
+    )
     max_inflate_ratio: float = _setting(
-        50.0, "Most a log's compressed parts may decompress to, as a multiple of the file's "
-        "size (joint states compress about 10x; more is refused as a decompression bomb).")
+        50.0,
+        "Most a log's compressed parts may decompress to, as a multiple of the file's "
+        "size (joint states compress about 10x; more is refused as a decompression bomb).",
+    )
     max_bad_fraction: float = _setting(
-        0.5, "Largest share of samples with NaN/inf that ingest drops before refusing the file.")
-    demo: bool = _setting(True, "On first start with an empty database, load the built-in demo log.")
+        0.5, "Largest share of samples with NaN/inf that ingest drops before refusing the file."
+    )
+    demo: bool = _setting(
+        True, "On first start with an empty database, load the built-in demo log."
+    )
     worker: bool = _setting(
-        True, "`prepare serve` also starts a worker process for jobs (off when one runs apart).")
+        True, "`prepare serve` also starts a worker process for jobs (off when one runs apart)."
+    )
     job_poll_ms: int = _setting(200, "How often an idle worker looks for queued jobs, in ms.")
-    detector: str = _setting("stance", "Detector run on each new run: stance (the ground speed "
-                             "of stance feet), combined, kinematic or paper (the PrePARE "
-                             "isolation forest).")
+    detector: str = _setting(
+        "stance",
+        "Detector run on each new run: stance (the ground speed "
+        "of stance feet), combined, kinematic or paper (the PrePARE "
+        "isolation forest).",
+    )
     contamination: float = _setting(
-        0.05, "Operating point of detection: the share of model-clock samples flagged anomalous.")
+        0.05, "Operating point of detection: the share of model-clock samples flagged anomalous."
+    )
     max_item_s: float = _setting(
-        3.0, "Longest review item, in s: a longer merged region is split at its quietest ticks.")
+        3.0, "Longest review item, in s: a longer merged region is split at its quietest ticks."
+    )
     target_recall: float = _setting(
-        0.98, "Recall of slips that detection aims at: once enough audited slips are confirmed, "
-        "the site's threshold is the highest whose 95% lower bound reaches it.")
+        0.98,
+        "Recall of slips that detection aims at: once enough audited slips are confirmed, "
+        "the site's threshold is the highest whose 95% lower bound reaches it.",
+    )
     min_audited_slips: int = _setting(
-        30, "Slips confirmed in blind audits before the threshold is chosen by recall (until "
-        "then PREPARE_CONTAMINATION applies).")
+        30,
+        "Slips confirmed in blind audits before the threshold is chosen by recall (until "
+        "then PREPARE_CONTAMINATION applies).",
+    )
     audit_share: float = _setting(
-        0.1, "Share of the 1 s windows the detector called normal that enter the queue blind "
+        0.1,
+        "Share of the 1 s windows the detector called normal that enter the queue blind "
         "(at 3%, the 30 audited slips the recall rule needs took 7.5 h of logs in "
-        "bench/detect.py; at 10%, 2.2 h).")
+        "bench/detect.py; at 10%, 2.2 h).",
+    )
     double_share: float = _setting(
-        0.1, "Share of review items that go to two annotators blind (for agreement).")
+        0.1, "Share of review items that go to two annotators blind (for agreement)."
+    )
     lease_minutes: float = _setting(10.0, "How long an annotator holds a claimed item.")
     demo_login: bool = _setting(
-        True, "Log a browser on this machine in as the demo lead (a lead: it can upload, label, "
+        True,
+        "Log a browser on this machine in as the demo lead (a lead: it can upload, label, "
         "train and download models) when it opens the app by a loopback name, directly, not "
-        "through a proxy. Demo sessions end with the process.")
+        "through a proxy. Demo sessions end with the process.",
+    )
     trusted_proxies: str = _setting(
-        "", "Comma-separated addresses of reverse proxies whose X-Forwarded-For/-Proto the "
+        "",
+        "Comma-separated addresses of reverse proxies whose X-Forwarded-For/-Proto the "
         "server believes (the client's address, and https for Secure cookies); none by "
-        "default.")
+        "default.",
+    )
     allowed_hosts: str = _setting(
-        "", "Comma-separated Host names (name or name:port) the app answers to; others get "
+        "",
+        "Comma-separated Host names (name or name:port) the app answers to; others get "
         "400. Default on a loopback bind: localhost, 127.0.0.1 and [::1] with the port; "
-        "required on any other bind; '*' answers any Host.")
+        "required on any other bind; '*' answers any Host.",
+    )
     retrain_after_labels: int = _setting(
-        20, "Start a retraining job once this many labels arrived since the last one (0: never).")
+        20, "Start a retraining job once this many labels arrived since the last one (0: never)."
+    )
     train_preset: str = _setting("fast", "Preset of automatic retraining: fast or paper.")
     min_active_f: float = _setting(
-        0.2, "Grouped out-of-fold event F a new model needs to become active by itself (and "
-        "no lower than the active model's on the same labels); a lead can promote any.")
+        0.2,
+        "Grouped out-of-fold event F a new model needs to become active by itself (and "
+        "no lower than the active model's on the same labels); a lead can promote any.",
+    )
     train_jobs: int = _setting(2, "Local processes for the fits of a training job.")
     dask_address: str = _setting(
-        "", "Dask scheduler (e.g. tcp://10.0.0.5:8786): training's fits then run on that cluster.")
+        "", "Dask scheduler (e.g. tcp://10.0.0.5:8786): training's fits then run on that cluster."
+    )
     dask_fallback: bool = _setting(
-        False, "Train locally when the Dask scheduler cannot be reached, instead of failing the "
-        "job (docker-compose.yml's worker: the scheduler runs only under --profile dask).")
+        False,
+        "Train locally when the Dask scheduler cannot be reached, instead of failing the "
+        "job (docker-compose.yml's worker: the scheduler runs only under --profile dask).",
+    )
 
     def __post_init__(self) -> None:
         for name in ("data_dir", "schema_dir"):
             object.__setattr__(self, name, Path(getattr(self, name)))
         if self.model_clock_ms <= 0:
-            raise ConfigError(f"PREPARE_MODEL_CLOCK_MS={self.model_clock_ms} must be > 0",
-                              key="PREPARE_MODEL_CLOCK_MS")
+            raise ConfigError(
+                f"PREPARE_MODEL_CLOCK_MS={self.model_clock_ms} must be > 0",
+                key="PREPARE_MODEL_CLOCK_MS",
+            )
         if self.max_gap_ms < self.model_clock_ms:
             raise ConfigError(
                 f"PREPARE_MAX_GAP_MS={self.max_gap_ms} must be >= PREPARE_MODEL_CLOCK_MS="
-                f"{self.model_clock_ms}", key="PREPARE_MAX_GAP_MS")
+                f"{self.model_clock_ms}",
+                key="PREPARE_MAX_GAP_MS",
+            )
         if self.max_inflate_ratio < 1:
-            raise ConfigError(f"PREPARE_MAX_INFLATE_RATIO={self.max_inflate_ratio} must be >= 1",
-                              key="PREPARE_MAX_INFLATE_RATIO")
+            raise ConfigError(
+                f"PREPARE_MAX_INFLATE_RATIO={self.max_inflate_ratio} must be >= 1",
+                key="PREPARE_MAX_INFLATE_RATIO",
+            )
         if self.max_upload_bytes <= 0:
-            raise ConfigError(f"PREPARE_MAX_UPLOAD_BYTES={self.max_upload_bytes} must be > 0",
-                              key="PREPARE_MAX_UPLOAD_BYTES")
+            raise ConfigError(
+                f"PREPARE_MAX_UPLOAD_BYTES={self.max_upload_bytes} must be > 0",
+                key="PREPARE_MAX_UPLOAD_BYTES",
+            )
         if not 0.0 <= self.max_bad_fraction <= 1.0:
-            raise ConfigError(f"PREPARE_MAX_BAD_FRACTION={self.max_bad_fraction} must be in [0, 1]",
-                              key="PREPARE_MAX_BAD_FRACTION")
+            raise ConfigError(
+                f"PREPARE_MAX_BAD_FRACTION={self.max_bad_fraction} must be in [0, 1]",
+                key="PREPARE_MAX_BAD_FRACTION",
+            )
         for key in ("contamination", "audit_share", "double_share"):
             value = getattr(self, key)
             if not 0.0 <= value <= 0.5:
-                raise ConfigError(f"PREPARE_{key.upper()}={value} must be in [0, 0.5]",
-                                  key=f"PREPARE_{key.upper()}")
+                raise ConfigError(
+                    f"PREPARE_{key.upper()}={value} must be in [0, 0.5]",
+                    key=f"PREPARE_{key.upper()}",
+                )
         if self.max_item_s < 1.0:
-            raise ConfigError(f"PREPARE_MAX_ITEM_S={self.max_item_s} must be >= 1 (one window)",
-                              key="PREPARE_MAX_ITEM_S")
+            raise ConfigError(
+                f"PREPARE_MAX_ITEM_S={self.max_item_s} must be >= 1 (one window)",
+                key="PREPARE_MAX_ITEM_S",
+            )
         if not 0.0 <= self.min_active_f <= 1.0:
-            raise ConfigError(f"PREPARE_MIN_ACTIVE_F={self.min_active_f} must be in [0, 1]",
-                              key="PREPARE_MIN_ACTIVE_F")
+            raise ConfigError(
+                f"PREPARE_MIN_ACTIVE_F={self.min_active_f} must be in [0, 1]",
+                key="PREPARE_MIN_ACTIVE_F",
+            )
         if not 0.5 <= self.target_recall < 1.0 or self.min_audited_slips < 1:
-            raise ConfigError(f"PREPARE_TARGET_RECALL={self.target_recall} must be in [0.5, 1) "
-                              f"and PREPARE_MIN_AUDITED_SLIPS={self.min_audited_slips} >= 1",
-                              key="PREPARE_TARGET_RECALL")
+            raise ConfigError(
+                f"PREPARE_TARGET_RECALL={self.target_recall} must be in [0.5, 1) "
+                f"and PREPARE_MIN_AUDITED_SLIPS={self.min_audited_slips} >= 1",
+                key="PREPARE_TARGET_RECALL",
+            )
         if self.lease_minutes <= 0:
-            raise ConfigError(f"PREPARE_LEASE_MINUTES={self.lease_minutes} must be > 0",
-                              key="PREPARE_LEASE_MINUTES")
+            raise ConfigError(
+                f"PREPARE_LEASE_MINUTES={self.lease_minutes} must be > 0",
+                key="PREPARE_LEASE_MINUTES",
+            )
         if self.retrain_after_labels < 0 or self.train_jobs < 1:
-            raise ConfigError("PREPARE_RETRAIN_AFTER_LABELS must be >= 0 and PREPARE_TRAIN_JOBS "
-                              f">= 1 (got {self.retrain_after_labels}, {self.train_jobs})",
-                              key="PREPARE_TRAIN_JOBS")
+            raise ConfigError(
+                "PREPARE_RETRAIN_AFTER_LABELS must be >= 0 and PREPARE_TRAIN_JOBS "
+                f">= 1 (got {self.retrain_after_labels}, {self.train_jobs})",
+                key="PREPARE_TRAIN_JOBS",
+            )
         if self.train_preset not in ("fast", "paper"):
-            raise ConfigError(f"PREPARE_TRAIN_PRESET={self.train_preset!r}; expected fast or "
-                              "paper", key="PREPARE_TRAIN_PRESET")
+            raise ConfigError(
+                f"PREPARE_TRAIN_PRESET={self.train_preset!r}; expected fast or paper",
+                key="PREPARE_TRAIN_PRESET",
+            )
         if not 0 < self.port < 65536:
             raise ConfigError(f"PREPARE_PORT={self.port} is not a TCP port", key="PREPARE_PORT")
 
     @classmethod
     def from_env(cls, environ: Mapping[str, str] | None = None, **overrides: Any) -> Settings:
         environ = os.environ if environ is None else environ
-        unknown = sorted(k for k in environ if k.startswith("PREPARE_")
-                         and k[len("PREPARE_"):].lower() not in _BY_NAME)
+        unknown = sorted(
+            k
+            for k in environ
+            if k.startswith("PREPARE_") and k[len("PREPARE_") :].lower() not in _BY_NAME
+        )
         if unknown:
-            raise ConfigError(f"unknown setting {unknown[0]}; known: "
-                              + ", ".join(s.env for s in SETTINGS), key=unknown[0])
+            raise ConfigError(
+                f"unknown setting {unknown[0]}; known: " + ", ".join(s.env for s in SETTINGS),
+                key=unknown[0],
+            )
         values = {s.name: _parse(s, environ[s.env]) for s in SETTINGS if s.env in environ}
         values.update(overrides)
         return cls(**values)

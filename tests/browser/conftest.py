@@ -11,13 +11,13 @@ import urllib.request
 from pathlib import Path
 
 import pytest
-
-
 from browser_helpers import ARTIFACTS, CHROMIUM, CHROMIUM_ARGS
 
 if not Path(CHROMIUM).exists():
-    pytest.skip(f"Chromium is not installed at {CHROMIUM} (apt-get install chromium; .ci/run does)",
-                allow_module_level=True)
+    pytest.skip(
+        f"Chromium is not installed at {CHROMIUM} (apt-get install chromium; .ci/run does)",
+        allow_module_level=True,
+    )
 
 
 def _free_port() -> int:
@@ -30,11 +30,20 @@ def _serve(tmp_path, demo: bool, procs: list | None = None, **extra: str):
     """`prepare serve` (with its worker) on a free loopback port; yields the base URL (and
     puts the process into ``procs``, to read its output)."""
     port = _free_port()
-    env = {**os.environ, "PREPARE_DATA_DIR": str(tmp_path / "data"),
-           "PREPARE_DEMO": "true" if demo else "false",
-           "PREPARE_PORT": str(port), "PREPARE_JOB_POLL_MS": "50", **extra}
-    proc = subprocess.Popen([sys.executable, "-m", "prepare", "serve"], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    env = {
+        **os.environ,
+        "PREPARE_DATA_DIR": str(tmp_path / "data"),
+        "PREPARE_DEMO": "true" if demo else "false",
+        "PREPARE_PORT": str(port),
+        "PREPARE_JOB_POLL_MS": "50",
+        **extra,
+    }
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "prepare", "serve"],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+    )
     if procs is not None:
         procs.append(proc)
     url = f"http://127.0.0.1:{port}"
@@ -47,7 +56,7 @@ def _serve(tmp_path, demo: bool, procs: list | None = None, **extra: str):
             if proc.poll() is not None or time.monotonic() > deadline:
                 out = proc.stdout.read().decode() if proc.stdout else ""
                 proc.kill()
-                raise RuntimeError(f"prepare serve did not start:\n{out}")
+                raise RuntimeError(f"prepare serve did not start:\n{out}") from None
             time.sleep(0.1)
     yield url
     proc.terminate()
@@ -81,6 +90,7 @@ def locked_server(tmp_path):
 def model_server(tmp_path, model_template):
     """A server over a labelled run with a trained, active model (m0001)."""
     import shutil
+
     shutil.copytree(model_template, tmp_path / "data")
     yield from _serve(tmp_path, demo=False)
 

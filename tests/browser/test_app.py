@@ -4,7 +4,6 @@ model downloads, the admin's users and audit log."""
 import time
 
 import pytest
-
 from browser_helpers import demo_client, first_login, until
 
 
@@ -20,15 +19,20 @@ def queued(live_server, tmp_path):
         assert r.status_code == 201, r.text
         deadline = time.monotonic() + 90
         while api.get("/api/stats").json()["overall"]["items"] < 3:
-            assert time.monotonic() < deadline, ("detection did not queue three items",
-                                                 api.get("/api/stats").json()["overall"])
+            assert time.monotonic() < deadline, (
+                "detection did not queue three items",
+                api.get("/api/stats").json()["overall"],
+            )
             time.sleep(0.3)
     return r.json()["run"]
 
 
 def _wait_item(page, not_id=None):
-    until(page, "document.body.dataset.ready === 'true' && document.body.dataset.itemId "
-           f"&& document.body.dataset.itemId !== '{not_id or ''}'")
+    until(
+        page,
+        "document.body.dataset.ready === 'true' && document.body.dataset.itemId "
+        f"&& document.body.dataset.itemId !== '{not_id or ''}'",
+    )
     return int(page.evaluate("document.body.dataset.itemId"))
 
 
@@ -39,8 +43,12 @@ def _cursor(page) -> int:
 def _step(page, key: str) -> None:
     before = _cursor(page)
     page.keyboard.press(key)
-    until(page, f"Number(document.querySelector('#plot').dataset.cursorNs) "
-           f"{'>' if key == 'ArrowRight' else '<'} {before}", 5)
+    until(
+        page,
+        f"Number(document.querySelector('#plot').dataset.cursorNs) "
+        f"{'>' if key == 'ArrowRight' else '<'} {before}",
+        5,
+    )
 
 
 def test_three_items_labelled_with_the_keyboard_alone(live_server, queued, page):
@@ -48,7 +56,7 @@ def test_three_items_labelled_with_the_keyboard_alone(live_server, queued, page)
     page.goto(f"{live_server}/review.html")
     first = _wait_item(page)
     assert page.locator("#reviewed-today").inner_text() == "0"
-    assert page.locator(".plot").count() >= 3                 # position, velocity, effort
+    assert page.locator(".plot").count() >= 3  # position, velocity, effort
     assert page.locator("#help").is_hidden()
     page.keyboard.press("?")
     assert page.locator("#help").is_visible()
@@ -83,7 +91,7 @@ def test_three_items_labelled_with_the_keyboard_alone(live_server, queued, page)
     assert [(lab["item_id"], lab["verdict"]) for lab in labels] == [(first, "slip")]
     # a plot toggled off stays off on the next item
     page.uncheck("input[data-kind=effort]")
-    page.locator("#what").click()                         # focus off the checkbox: keys again
+    page.locator("#what").click()  # focus off the checkbox: keys again
     page.keyboard.press("n")
     page.keyboard.press("Enter")
     _wait_item(page, second)
@@ -143,31 +151,46 @@ def test_an_annotator_cannot_see_lead_pages(locked_server, page, tmp_path):
 def test_a_lead_sees_the_dashboard_and_downloads_a_model(model_server, page, tmp_path):
     import json
     import sqlite3
+
     # a finished look-ahead sweep's record (training three models would take minutes)
-    points = [{"x_ms": x, "full": {s: {"precision": 0.9 - x / 4000, "recall": 0.8 - x / 3000,
-                                       "f": 0.84 - x / 3500} for s in ("stratified", "grouped")},
-               "features": 440, "ablated": None} for x in (0, 360, 720)]
+    points = [
+        {
+            "x_ms": x,
+            "full": {
+                s: {"precision": 0.9 - x / 4000, "recall": 0.8 - x / 3000, "f": 0.84 - x / 3500}
+                for s in ("stratified", "grouped")
+            },
+            "features": 440,
+            "ablated": None,
+        }
+        for x in (0, 360, 720)
+    ]
     with sqlite3.connect(tmp_path / "data" / "annotations.db") as con:
-        con.execute("INSERT INTO experiments (kind, job_id, preset, points, created_at) VALUES "
-                    "('lookahead', NULL, 'fast', ?, '2026-12-14T00:00:00Z')", [json.dumps(points)])
-        con.execute("INSERT INTO operating_points (site, detector, threshold, target_recall, "
-                    "recall, recall_lower, slips, audited_slips, effective_n, why, "
-                    "runs_redetected, created_at) VALUES ('ice hall', 'stance', 0.31, 0.98, "
-                    "1.0, 0.981, 120, 32, 200, 'test', 1, '2026-12-14T00:00:00Z')")
+        con.execute(
+            "INSERT INTO experiments (kind, job_id, preset, points, created_at) VALUES "
+            "('lookahead', NULL, 'fast', ?, '2026-12-14T00:00:00Z')",
+            [json.dumps(points)],
+        )
+        con.execute(
+            "INSERT INTO operating_points (site, detector, threshold, target_recall, "
+            "recall, recall_lower, slips, audited_slips, effective_n, why, "
+            "runs_redetected, created_at) VALUES ('ice hall', 'stance', 0.31, 0.98, "
+            "1.0, 0.981, 120, 32, 200, 'test', 1, '2026-12-14T00:00:00Z')"
+        )
     page.goto(f"{model_server}/dashboard.html")
     page.wait_for_selector("body[data-ready=true]")
     assert "%" in page.locator("[data-card='effort reduction'] b").inner_text()
     threshold = page.locator("#operating").inner_text()
     assert "ice hall" in threshold and "threshold 0.31 chosen by recall" in threshold
     assert "32 audited of 120 confirmed slips" in threshold
-    assert page.locator("#effort .bar-row").count() >= 2          # overall and the run
+    assert page.locator("#effort .bar-row").count() >= 2  # overall and the run
     page.goto(f"{model_server}/models.html")
     page.wait_for_selector("body[data-ready=true]")
     assert page.locator("#models tbody tr").count() == 1
     assert "active" in page.locator("#models tbody tr").inner_text()
     assert page.locator("#pr canvas").count() >= 1
     assert "per event" in page.locator("#pr .u-legend").inner_text()
-    caught = page.locator("#events").inner_text()             # judged per slip event
+    caught = page.locator("#events").inner_text()  # judged per slip event
     assert "slip events caught" in caught and "false alarms per minute" in caught
     assert "event F on grouped out-of-fold predictions" in page.locator("#pr-note").inner_text()
     assert int(page.locator("#importance").get_attribute("data-channels")) >= 36
@@ -191,26 +214,32 @@ def test_the_admin_manages_users_and_reads_the_audit_log(locked_server, page):
     page.fill("#new-username", "<b>bob</b>")
     page.click("#new-user button")
     page.wait_for_selector("#status.error")
-    assert "'<b>bob</b>'" in page.locator("#status").inner_text()    # the backend's words,
-    assert page.locator("main b").count() == 0                        # as text, not markup
+    assert "'<b>bob</b>'" in page.locator("#status").inner_text()  # the backend's words,
+    assert page.locator("main b").count() == 0  # as text, not markup
     page.fill("#new-username", "bob")
     page.select_option("#new-role", "lead")
     page.click("#new-user button")
-    page.wait_for_selector("text=one-time password")    # admin.js shows it after the tables
+    page.wait_for_selector("text=one-time password")  # admin.js shows it after the tables
     assert page.locator("tr[data-user='bob'] select").input_value() == "lead"
-    assert page.locator("#status").inner_text() == ""           # the first error is gone
+    assert page.locator("#status").inner_text() == ""  # the first error is gone
     audit = page.locator("#audit tbody").inner_text()
     assert "user created" in audit and "bob" in audit
     # the refresh after a create fails: the password is still shown, it is never sent again
-    page.route("**/api/audit*", lambda route: route.fulfill(
-        status=503, content_type="application/json",
-        body='{"error": {"code": "unavailable", "message": "audit log away"}}'))
+    page.route(
+        "**/api/audit*",
+        lambda route: route.fulfill(
+            status=503,
+            content_type="application/json",
+            body='{"error": {"code": "unavailable", "message": "audit log away"}}',
+        ),
+    )
     page.fill("#new-username", "carol")
     page.click("#new-user button")
     page.wait_for_selector("text=carol: one-time password")
     assert "audit log away" in page.locator("#status").inner_text()
-    errors = [e for e in page.console_errors
-              if "400 (Bad Request)" not in e and "503" not in e]   # bob's, and the audit's
+    errors = [
+        e for e in page.console_errors if "400 (Bad Request)" not in e and "503" not in e
+    ]  # bob's, and the audit's
     assert errors == []
 
 
@@ -222,16 +251,17 @@ def test_the_review_plots_show_the_active_models_p_slip(model_server, page):
     assert page.console_errors == []
 
 
-def test_a_lead_adjudicates_a_disputed_item_from_the_dashboard(live_server, queued, page,
-                                                              tmp_path):
+def test_a_lead_adjudicates_a_disputed_item_from_the_dashboard(live_server, queued, page, tmp_path):
     import sqlite3
+
     with sqlite3.connect(tmp_path / "data" / "annotations.db") as con:
         item = con.execute("SELECT id FROM items WHERE kind = 'anomaly' ORDER BY id").fetchone()[0]
         con.execute("UPDATE items SET needs_labels = 2 WHERE id = ?", [item])
-    with demo_client(live_server) as api:                  # a lead may act for annotators
+    with demo_client(live_server) as api:  # a lead may act for annotators
         for who, verdict in (("ann", "slip"), ("bob", "no_slip")):
-            r = api.post("/api/labels", json={"annotator": who, "item_id": item,
-                                               "verdict": verdict})
+            r = api.post(
+                "/api/labels", json={"annotator": who, "item_id": item, "verdict": verdict}
+            )
             assert r.status_code == 201, r.text
     page.goto(f"{live_server}/dashboard.html")
     page.wait_for_selector("body[data-ready=true]")
@@ -245,7 +275,10 @@ def test_a_lead_adjudicates_a_disputed_item_from_the_dashboard(live_server, queu
     page.wait_for_selector("body[data-ready=true]")
     assert page.locator("#adjudication-empty").is_visible()
     with demo_client(live_server) as api:
-        final = [lab for lab in api.get("/api/labels").json()["labels"]
-                 if lab["item_id"] == item and lab["role"] == "lead"]
+        final = [
+            lab
+            for lab in api.get("/api/labels").json()["labels"]
+            if lab["item_id"] == item and lab["role"] == "lead"
+        ]
     assert [lab["verdict"] for lab in final] == ["no_slip"]
     assert page.console_errors == []

@@ -3,7 +3,7 @@
 
 def test_first_start_populates_the_app_with_the_demo(demo_server, page):
     page.goto(demo_server)
-    page.wait_for_selector("#jobs li", timeout=15_000)            # the demo job, in progress
+    page.wait_for_selector("#jobs li", timeout=15_000)  # the demo job, in progress
     assert "demo" in page.locator("#jobs li").first.inner_text()
     row = page.locator("#runs tbody tr")
     row.first.wait_for(timeout=90_000)

@@ -11,7 +11,6 @@ import time
 import urllib.request
 
 import pytest
-
 from browser_helpers import ARTIFACTS, CHROMIUM, CHROMIUM_ARGS, until
 
 
@@ -24,8 +23,10 @@ def _lan_address() -> str | None:
 
 
 LAN = _lan_address()
-pytestmark = pytest.mark.skipif(LAN is None, reason="this machine has no non-loopback IPv4 "
-                                "address to bind the app to (hostname -I)")
+pytestmark = pytest.mark.skipif(
+    LAN is None,
+    reason="this machine has no non-loopback IPv4 address to bind the app to (hostname -I)",
+)
 
 
 @pytest.fixture
@@ -43,21 +44,32 @@ def lab_server(tmp_path, labelled_template):
     with socket.socket() as s:
         s.bind((LAN, 0))
         port = s.getsockname()[1]
-    env = {**os.environ, "PREPARE_DATA_DIR": str(tmp_path / "data"), "PREPARE_DEMO": "false",
-           "PREPARE_HOST": LAN, "PREPARE_PORT": str(port),
-           "PREPARE_ALLOWED_HOSTS": f"lab-host:{port}"}
-    proc = subprocess.Popen([sys.executable, "-m", "prepare", "serve"], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
-    req = urllib.request.Request(f"http://{LAN}:{port}/api/health",
-                                 headers={"Host": f"lab-host:{port}"})
+    env = {
+        **os.environ,
+        "PREPARE_DATA_DIR": str(tmp_path / "data"),
+        "PREPARE_DEMO": "false",
+        "PREPARE_HOST": LAN,
+        "PREPARE_PORT": str(port),
+        "PREPARE_ALLOWED_HOSTS": f"lab-host:{port}",
+    }
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "prepare", "serve"],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+    )
+    req = urllib.request.Request(
+        f"http://{LAN}:{port}/api/health", headers={"Host": f"lab-host:{port}"}
+    )
     deadline = time.monotonic() + 60
     while True:
         try:
             urllib.request.urlopen(req, timeout=1)
             break
         except OSError:
-            assert proc.poll() is None and time.monotonic() < deadline, \
+            assert proc.poll() is None and time.monotonic() < deadline, (
                 proc.stdout.read().decode() if proc.poll() is not None else "no start"
+            )
             time.sleep(0.1)
     yield port
     proc.terminate()
@@ -67,8 +79,11 @@ def lab_server(tmp_path, labelled_template):
 def test_a_lab_host_name_over_plain_http_reviews_with_the_replay(lab_server, playwright):
     base = f"http://lab-host:{lab_server}"
     # a browser of its own: the name-to-address rule is a launch flag
-    browser = playwright.chromium.launch(executable_path=CHROMIUM, headless=True, args=[
-        *CHROMIUM_ARGS, f"--host-resolver-rules=MAP lab-host {LAN}"])
+    browser = playwright.chromium.launch(
+        executable_path=CHROMIUM,
+        headless=True,
+        args=[*CHROMIUM_ARGS, f"--host-resolver-rules=MAP lab-host {LAN}"],
+    )
     page = browser.new_page()
     errors: list[str] = []
     page.on("pageerror", lambda e: errors.append(str(e)))
@@ -82,7 +97,7 @@ def test_a_lab_host_name_over_plain_http_reviews_with_the_replay(lab_server, pla
 
 def _review_by_lab_host(page, base: str, errors: list[str]) -> None:
     page.goto(f"{base}/review.html?item=1")
-    page.wait_for_url("**/login.html?next=*")        # not loopback: no demo log-in
+    page.wait_for_url("**/login.html?next=*")  # not loopback: no demo log-in
     assert page.evaluate("window.isSecureContext") is False
     page.fill("#username", "labhand")
     page.fill("#password", "a lab password 7")
@@ -93,7 +108,8 @@ def _review_by_lab_host(page, base: str, errors: list[str]) -> None:
     page.keyboard.press("n")
     page.keyboard.press("Enter")
     until(page, "document.querySelector('#reviewed-today').textContent === '1'")
-    labels = page.evaluate("async () => (await (await fetch("
-                           "'/api/labels?annotator=labhand')).json()).labels")
+    labels = page.evaluate(
+        "async () => (await (await fetch('/api/labels?annotator=labhand')).json()).labels"
+    )
     assert [(lab["item_id"], lab["verdict"]) for lab in labels] == [(1, "no_slip")]
     assert errors == []

@@ -21,8 +21,19 @@ def test_first_login_changes_the_one_time_password(locked_server, page):
 def test_after_login_only_a_path_of_this_origin(locked_server, page):
     url, _ = locked_server
     page.goto(url + "/login.html?next=/%5Cevil.test:8199/")
-    tried = ["/\\evil.test:8199/", "//evil.test/", "http://evil.test/", "javascript:alert(1)",
-             "/\t/evil.test/", "/runs/1?t=5#x", "", None]
-    got = page.evaluate("async (tried) => { const m = await import('/auth.js');"
-                        " return tried.map(m.sameOriginPath); }", tried)
+    tried = [
+        "/\\evil.test:8199/",
+        "//evil.test/",
+        "http://evil.test/",
+        "javascript:alert(1)",
+        "/\t/evil.test/",
+        "/runs/1?t=5#x",
+        "",
+        None,
+    ]
+    got = page.evaluate(
+        "async (tried) => { const m = await import('/shell.js');"
+        " return tried.map(m.sameOriginPath); }",
+        tried,
+    )
     assert got == ["/", "/", "/", "/", "/", "/runs/1?t=5#x", "/", "/"], got

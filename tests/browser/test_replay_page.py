@@ -5,9 +5,8 @@ import time
 
 import numpy as np
 import pytest
-from PIL import Image
-
 from browser_helpers import ARTIFACTS, demo_client, until
+from PIL import Image
 
 
 @pytest.fixture
@@ -24,7 +23,8 @@ def run(live_server, tmp_path):
 def _open(page, server, run, start_s: float, end_s: float):
     start = run["start_ns"] + int(start_s * 1e9)
     page.set_viewport_size({"width": 1400, "height": 800})
-    page.goto(f"{server}/review.html?run={run['id']}&start={start}&end={start + int((end_s - start_s) * 1e9)}")
+    end = start + int((end_s - start_s) * 1e9)
+    page.goto(f"{server}/review.html?run={run['id']}&start={start}&end={end}")
     page.wait_for_selector("body[data-ready=true]", timeout=30_000)
     frame = page.frame_locator("#viewer")
     frame.locator("text=Connected").wait_for(timeout=30_000)
@@ -37,11 +37,11 @@ def _shot(page) -> np.ndarray:
 
 
 def _settle(page, seconds=1.5):
-    time.sleep(seconds)          # swiftshader renders a few frames after each pose update
+    time.sleep(seconds)  # swiftshader renders a few frames after each pose update
 
 
 def _click_plot(page, fraction: float) -> None:
-    box = page.locator("#plot .u-over").first.bounding_box()     # the position plot's area
+    box = page.locator("#plot .u-over").first.bounding_box()  # the position plot's area
     page.mouse.click(box["x"] + box["width"] * fraction, box["y"] + box["height"] / 2)
 
 
@@ -61,8 +61,9 @@ def test_replay_shows_the_robot_and_moves_with_the_plot_cursor(live_server, run,
     assert changed.mean() > 0.002, f"two times look the same ({changed.mean():.4%} pixels differ)"
     cursor = int(page.locator("#plot").get_attribute("data-cursor-ns"))
     with demo_client(live_server) as api:
-        state = api.get(f"/api/replay/sessions/"
-                        f"{page.evaluate('window.replayState.session.id')}").json()
+        state = api.get(
+            f"/api/replay/sessions/{page.evaluate('window.replayState.session.id')}"
+        ).json()
     assert state["cursor_ns"] == cursor and state["clients"] == 1
     assert page.console_errors == []
 

@@ -5,13 +5,13 @@ from browser_helpers import until
 
 def test_run_page_shows_a_deployment_replay_and_the_risk_map(model_server, page):
     page.goto(model_server)
-    page.click("#runs tbody tr a")                     # the file name links to the run page
+    page.click("#runs tbody tr a")  # the file name links to the run page
     page.wait_for_selector("body[data-ready=true]")
     assert "run 1" in page.locator("#what").inner_text()
     assert page.locator("#risk-none").is_visible()
-    summary = page.locator("#summary").inner_text()     # the detection in force, and its cue
+    summary = page.locator("#summary").inner_text()  # the detection in force, and its cue
     assert "stance" in summary and "vertical from odometry, reference odometry twist" in summary
-    assert page.locator("#deploy-model").input_value() == "m0001"   # the active one first
+    assert page.locator("#deploy-model").input_value() == "m0001"  # the active one first
     page.click("#deploy")
     page.wait_for_selector("body[data-deployment=shown]", timeout=60_000)
     counts = page.locator("#counts").inner_text()

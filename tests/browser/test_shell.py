@@ -9,27 +9,29 @@ def test_upload_shows_progress_and_the_new_run(live_server, page, tmp_path):
     page.goto(live_server)
     page.wait_for_selector("#runs-empty:not([hidden])")
     assert "demo (lead)" in page.locator("#whoami").inner_text()
-    log = simulate(minutes=0.3, seed=3, out_dir=tmp_path, jobs=1)       # a simulated walk
+    log = simulate(minutes=0.3, seed=3, out_dir=tmp_path, jobs=1)  # a simulated walk
     page.set_input_files("#upload-file", str(log.mcap))
     page.fill("#upload-site", "<b>wells</b>")
     page.click("button[type=submit]")
     page.wait_for_selector("text=Ingested as run 1", timeout=30_000)
     row = page.locator("#runs tbody tr")
     assert row.count() == 1
-    assert "<b>wells</b>" in row.inner_text()           # shown as text, never as markup
+    assert "<b>wells</b>" in row.inner_text()  # shown as text, never as markup
     assert page.locator("#runs b").count() == 0
     assert page.locator("#upload-progress").evaluate("el => el.value") == 1
-    summary = page.locator("#summary")                     # after ingest and detection
+    summary = page.locator("#summary")  # after ingest and detection
     assert summary.locator("[data-key='signals present']").inner_text() == "36 of 36"
     assert summary.locator("[data-key='items queued']").inner_text().isdigit()
-    assert "% of frames need no look" in summary.locator("[data-key='effort reduction']").inner_text()
+    assert (
+        "% of frames need no look" in summary.locator("[data-key='effort reduction']").inner_text()
+    )
     assert "none yet" in summary.locator("[data-key='slip model in use']").inner_text()
     assert page.console_errors == []
 
 
 def test_ingest_errors_are_shown_as_the_backend_words_them(live_server, page):
     page.goto(live_server)
-    page.wait_for_selector("body[data-ready=true]")       # logged in (demo, loopback)
+    page.wait_for_selector("body[data-ready=true]")  # logged in (demo, loopback)
     page.set_input_files("#upload-file", str(REALDATA / "mcap/rosbag2/talker/talker.mcap"))
     page.click("button[type=submit]")
     status = page.locator("#upload-status.error")
@@ -45,7 +47,8 @@ def test_a_log_dropped_on_the_page_is_uploaded(live_server, page, make_mcap):
     transfer = page.evaluate_handle(
         "(bytes) => { const dt = new DataTransfer(); "
         "dt.items.add(new File([new Uint8Array(bytes)], 'dropped.mcap')); return dt; }",
-        list(data))
+        list(data),
+    )
     page.dispatch_event("#drop", "dragover", {"dataTransfer": transfer})
     assert "over" in page.locator("#drop").get_attribute("class")
     page.dispatch_event("#drop", "drop", {"dataTransfer": transfer})

@@ -6,12 +6,12 @@ import contextlib
 from typing import Any
 
 from fastapi import Depends, FastAPI
-from fastapi.responses import FileResponse
-from fastapi.staticfiles import StaticFiles
+from fastapi.responses import FileResponse, HTMLResponse
 
 import prepare
 from prepare.api import access, auth, errors, jobs, models, predict, replay, review, runs
 from prepare.api._hosts import HostGuard, allowed_hosts
+from prepare.api._pages import Pages, page
 from prepare.api._throttle import LoginThrottle
 from prepare.auth import end_demo_sessions
 from prepare.db import connect
@@ -25,10 +25,10 @@ FRONTEND_DIR = REPO_ROOT / "frontend"
 def create_app(settings: Settings | None = None) -> FastAPI:
     """The app for ``settings`` (default: from the environment); migrates the database."""
     settings = settings or Settings.from_env()
-    hosts = allowed_hosts(settings)            # refuses a non-loopback bind without the list
+    hosts = allowed_hosts(settings)  # refuses a non-loopback bind without the list
     db = connect(settings, migrate=True)
     try:
-        end_demo_sessions(db)                  # those of an earlier process
+        end_demo_sessions(db)  # those of an earlier process
     finally:
         db.close()
     _sweep_partial_uploads(settings)
@@ -40,10 +40,15 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         yield
         app.state.replay.close_all()
 
-    app = FastAPI(title="PrePARE Annotator", version=prepare.__version__, lifespan=lifespan,
-                  docs_url=None, redoc_url=None,     # /docs below: no CDN under the CSP
-                  description="Slip labels and slip predictors from legged-robot logs.",
-                  dependencies=[Depends(access.authorize)])
+    app = FastAPI(
+        title="PrePARE Annotator",
+        version=prepare.__version__,
+        lifespan=lifespan,
+        docs_url=None,
+        redoc_url=None,  # /docs below: no CDN under the CSP
+        description="Slip labels and slip predictors from legged-robot logs.",
+        dependencies=[Depends(access.authorize)],
+    )
     app.state.settings = settings
     app.state.replay = ReplayManager(settings)
     app.state.login_throttle = LoginThrottle()
@@ -65,13 +70,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         return FileResponse(FRONTEND_DIR / "docs.html")
 
     @app.get("/runs/{run_id}", include_in_schema=False)
-    def run_page(run_id: int) -> FileResponse:
+    def run_page(run_id: int) -> HTMLResponse:
         # a shareable deep link, /runs/ID?t=NS: the review page opens the run at t
-        return FileResponse(FRONTEND_DIR / "review.html")
+        return page(FRONTEND_DIR / "review.html")
 
     app.add_middleware(SecurityHeaders)
-    app.add_middleware(HostGuard, allowed=hosts)     # outermost: before any route or header
-    app.mount("/", StaticFiles(directory=FRONTEND_DIR, html=True), name="frontend")
+    app.add_middleware(HostGuard, allowed=hosts)  # outermost: before any route or header
+    app.mount("/", Pages(directory=FRONTEND_DIR, html=True), name="frontend")
     return app
 
 
@@ -89,10 +94,13 @@ class SecurityHeaders:
 
     HEADERS = [
         # the replay iframe is viser relayed under /api/replay; nothing loads from outside
-        (b"content-security-policy", b"default-src 'self'; img-src 'self' data: blob:; "
-         b"style-src 'self' 'unsafe-inline'; frame-src 'self'; "
-         b"connect-src 'self'; object-src 'none'; base-uri 'none'; "
-         b"frame-ancestors 'self'"),
+        (
+            b"content-security-policy",
+            b"default-src 'self'; img-src 'self' data: blob:; "
+            b"style-src 'self' 'unsafe-inline'; frame-src 'self'; "
+            b"connect-src 'self'; object-src 'none'; base-uri 'none'; "
+            b"frame-ancestors 'self'",
+        ),
         (b"x-content-type-options", b"nosniff"),
         (b"referrer-policy", b"same-origin"),
     ]

@@ -36,7 +36,9 @@ def allowed_hosts(settings: Settings) -> frozenset[str]:
         raise ConfigError(
             f"PREPARE_HOST={settings.host!r} is not a loopback address: set "
             "PREPARE_ALLOWED_HOSTS to the names browsers use for this app (e.g. "
-            f"lab-host:{settings.port}), or '*' to answer any Host", key="PREPARE_ALLOWED_HOSTS")
+            f"lab-host:{settings.port}), or '*' to answer any Host",
+            key="PREPARE_ALLOWED_HOSTS",
+        )
     return frozenset(f"{name}:{settings.port}" for name in LOOPBACK_NAMES)
 
 
@@ -45,7 +47,7 @@ def host_allowed(host: str, allowed: frozenset[str]) -> bool:
     if "*" in allowed or host in allowed:
         return True
     name = host.rsplit(":", 1)[0] if not host.endswith("]") else host
-    return name in allowed          # an entry without a port allows every port
+    return name in allowed  # an entry without a port allows every port
 
 
 class HostGuard:
@@ -59,18 +61,28 @@ class HostGuard:
     async def __call__(self, scope, receive, send) -> None:
         if scope["type"] not in ("http", "websocket"):
             return await self.app(scope, receive, send)
-        headers = {k.decode("latin-1").lower(): v.decode("latin-1")
-                   for k, v in scope.get("headers", [])}
+        headers = {
+            k.decode("latin-1").lower(): v.decode("latin-1") for k, v in scope.get("headers", [])
+        }
         host = headers.get("host", "")
         if not host_allowed(host, self.allowed):
-            return await _refuse(scope, send, f"Host {host!r} is not one this app answers "
-                                 "to; expected one of PREPARE_ALLOWED_HOSTS: "
-                                 + ", ".join(sorted(self.allowed)), "bad_host")
+            return await _refuse(
+                scope,
+                send,
+                f"Host {host!r} is not one this app answers "
+                "to; expected one of PREPARE_ALLOWED_HOSTS: " + ", ".join(sorted(self.allowed)),
+                "bad_host",
+            )
         if scope["type"] == "websocket" and "cookie" in headers:
             origin = headers.get("origin", "")
             if not origin or not host_allowed(urlsplit(origin).netloc, self.allowed):
-                return await _refuse(scope, send, f"Origin {origin!r} is not an allowed host "
-                                     "for a websocket with a session cookie", "bad_origin")
+                return await _refuse(
+                    scope,
+                    send,
+                    f"Origin {origin!r} is not an allowed host "
+                    "for a websocket with a session cookie",
+                    "bad_origin",
+                )
         return await self.app(scope, receive, send)
 
 
@@ -79,7 +91,14 @@ async def _refuse(scope, send, message: str, code: str) -> None:
         # closing before accepting makes the server answer the handshake with 403
         return await send({"type": "websocket.close", "code": 1008, "reason": message[:120]})
     body = json.dumps({"error": {"code": code, "message": message, "detail": {}}}).encode()
-    await send({"type": "http.response.start", "status": 400,
-                "headers": [(b"content-type", b"application/json"),
-                            (b"content-length", str(len(body)).encode())]})
+    await send(
+        {
+            "type": "http.response.start",
+            "status": 400,
+            "headers": [
+                (b"content-type", b"application/json"),
+                (b"content-length", str(len(body)).encode()),
+            ],
+        }
+    )
     await send({"type": "http.response.body", "body": body})

@@ -17,7 +17,7 @@ from prepare.errors import TooManyAttempts
 FREE = 5
 WINDOW_S = 15 * 60
 FIRST_LOCK_S = 30.0
-MAX_KEYS = 10_000        # past this many remembered keys, forget the ones out of the window
+MAX_KEYS = 10_000  # past this many remembered keys, forget the ones out of the window
 
 
 class LoginThrottle:
@@ -48,13 +48,14 @@ class LoginThrottle:
         wait = max(self.wait_s(k) for k in keys)
         if wait > 0:
             retry = math.ceil(wait)
-            raise TooManyAttempts(f"too many failed log-ins: try again in {retry} s",
-                                  retry_after=retry)
+            raise TooManyAttempts(
+                f"too many failed log-ins: try again in {retry} s", retry_after=retry
+            )
 
     def failed(self, *keys: str) -> None:
         with self._lock:
             now = self._clock()
-            if len(self._fails) > MAX_KEYS:      # a spray of made-up names must not grow it
+            if len(self._fails) > MAX_KEYS:  # a spray of made-up names must not grow it
                 for k in list(self._fails):
                     self._recent(k, now)
             for k in keys:

@@ -9,18 +9,18 @@ from __future__ import annotations
 
 import uuid
 from pathlib import Path
+from typing import TYPE_CHECKING, BinaryIO
 
 from fastapi import Request
 from python_multipart.multipart import MultipartParser, parse_options_header
 
-from prepare.errors import BadRequest, FileTooLarge, PrepareError
+from prepare.errors import BadUpload, FileTooLarge, PrepareError
 
-MAX_FIELD_BYTES = 64 * 1024      # a site name or a joint map; each other form field at most
-MAX_FIELDS = 16                  # form fields besides the file
+if TYPE_CHECKING:  # a typing-only name of python-multipart
+    from python_multipart.multipart import MultipartCallbacks
 
-
-class BadUpload(BadRequest):
-    code = "bad_upload"
+MAX_FIELD_BYTES = 64 * 1024  # a site name or a joint map; each other form field at most
+MAX_FIELDS = 16  # form fields besides the file
 
 
 class _Receiver:
@@ -34,13 +34,18 @@ class _Receiver:
         self._field, self._value = b"", b""
         self._name: str | None = None
         self._buffer = bytearray()
-        self._out = None
+        self._out: BinaryIO | None = None
 
-    def callbacks(self) -> dict:
-        return {"on_header_field": self._on_hfield, "on_header_value": self._on_hvalue,
-                "on_header_end": self._on_hend, "on_headers_finished": self._on_headers,
-                "on_part_data": self._on_data, "on_part_end": self._on_end,
-                "on_part_begin": self._on_begin}
+    def callbacks(self) -> MultipartCallbacks:
+        return {
+            "on_header_field": self._on_hfield,
+            "on_header_value": self._on_hvalue,
+            "on_header_end": self._on_hend,
+            "on_headers_finished": self._on_headers,
+            "on_part_data": self._on_data,
+            "on_part_end": self._on_end,
+            "on_part_begin": self._on_begin,
+        }
 
     def _on_begin(self) -> None:
         self._headers, self._buffer = {}, bytearray()
@@ -73,8 +78,10 @@ class _Receiver:
         if self._out is not None:
             self.file_bytes += end - start
             if self.file_bytes > self.cap:
-                raise FileTooLarge(f"the upload is over the limit of {self.cap} bytes "
-                                   "(PREPARE_MAX_UPLOAD_BYTES)", limit=self.cap)
+                raise FileTooLarge(
+                    f"the upload is over the limit of {self.cap} bytes (PREPARE_MAX_UPLOAD_BYTES)",
+                    limit=self.cap,
+                )
             self._out.write(data[start:end])
         else:
             self._buffer += data[start:end]
@@ -88,6 +95,13 @@ class _Receiver:
         elif self._name:
             self.fields[self._name] = self._buffer.decode("utf-8", "replace")
 
+    @property
+    def path(self) -> Path:
+        """Where the uploaded file was written."""
+        if self.file_path is None:
+            raise BadUpload("the form has no 'file' field with a file in it")
+        return self.file_path
+
     def discard(self) -> None:
         if self._out is not None:
             self._out.close()
@@ -99,12 +113,16 @@ async def receive_upload(request: Request, folder: Path, cap: int) -> _Receiver:
     """Parse ``request`` as multipart/form-data with a ``file`` part; see :class:`_Receiver`."""
     ctype, params = parse_options_header(request.headers.get("content-type", ""))
     if ctype != b"multipart/form-data" or b"boundary" not in params:
-        raise BadUpload("send the log as multipart/form-data with a 'file' field "
-                        f"(got Content-Type {ctype.decode('latin-1') or 'none'!r})")
+        raise BadUpload(
+            "send the log as multipart/form-data with a 'file' field "
+            f"(got Content-Type {ctype.decode('latin-1') or 'none'!r})"
+        )
     length = request.headers.get("content-length")
     if length and length.isdigit() and int(length) > cap + MAX_FIELD_BYTES:
-        raise FileTooLarge(f"the upload is {length} bytes; the limit is {cap} bytes "
-                           "(PREPARE_MAX_UPLOAD_BYTES)", limit=cap)
+        raise FileTooLarge(
+            f"the upload is {length} bytes; the limit is {cap} bytes (PREPARE_MAX_UPLOAD_BYTES)",
+            limit=cap,
+        )
     receiver = _Receiver(folder, cap)
     parser = MultipartParser(params[b"boundary"], receiver.callbacks())
     try:

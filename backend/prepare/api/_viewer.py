@@ -17,25 +17,33 @@ from prepare.errors import Unavailable
 
 # viser's client is one HTML file of inline module scripts that start web workers from blob
 # URLs: its page may run its own inline code, and connect to this origin only.
-VIEWER_CSP = ("default-src 'self'; script-src 'self' 'unsafe-inline' 'unsafe-eval' blob:; "
-              "worker-src 'self' blob:; img-src 'self' data: blob:; style-src 'self' "
-              "'unsafe-inline'; font-src 'self' data:; connect-src 'self' data: blob:; "
-              "object-src 'none'; base-uri 'none'; frame-ancestors 'self'")
+VIEWER_CSP = (
+    "default-src 'self'; script-src 'self' 'unsafe-inline' 'unsafe-eval' blob:; "
+    "worker-src 'self' blob:; img-src 'self' data: blob:; style-src 'self' "
+    "'unsafe-inline'; font-src 'self' data:; connect-src 'self' data: blob:; "
+    "object-src 'none'; base-uri 'none'; frame-ancestors 'self'"
+)
 
 
 async def fetch(port: int, path: str, query: str) -> Response:
     import httpx
+
     url = f"http://127.0.0.1:{port}/{path}" + (f"?{query}" if query else "")
     try:
         async with httpx.AsyncClient(timeout=30) as client:
             r = await client.get(url)
     except httpx.HTTPError as exc:
-        raise Unavailable(f"the replay's viser server does not answer ({exc}); open the "
-                          "replay again") from None
-    keep = {k: v for k, v in r.headers.items()
-            if k.lower() in ("content-type", "cache-control", "etag", "last-modified")}
-    return Response(r.content, status_code=r.status_code,
-                    headers=keep | {"content-security-policy": VIEWER_CSP})
+        raise Unavailable(
+            f"the replay's viser server does not answer ({exc}); open the replay again"
+        ) from None
+    keep = {
+        k: v
+        for k, v in r.headers.items()
+        if k.lower() in ("content-type", "cache-control", "etag", "last-modified")
+    }
+    return Response(
+        r.content, status_code=r.status_code, headers=keep | {"content-security-policy": VIEWER_CSP}
+    )
 
 
 async def relay(websocket: WebSocket, port: int) -> None:
@@ -44,27 +52,29 @@ async def relay(websocket: WebSocket, port: int) -> None:
 
     asked = list(websocket.scope.get("subprotocols") or [])
     try:
-        upstream = await connect(f"ws://127.0.0.1:{port}", subprotocols=asked or None,
-                                 max_size=None, compression=None)
+        upstream = await connect(
+            f"ws://127.0.0.1:{port}", subprotocols=asked or None, max_size=None, compression=None
+        )
     except (OSError, WebSocketException):
         await websocket.close(code=1011, reason="the replay's viser server does not answer")
         return
     await websocket.accept(subprotocol=upstream.subprotocol)
 
-    async def down() -> None:               # viser -> browser
+    async def down() -> None:  # viser -> browser
         async for msg in upstream:
             if isinstance(msg, bytes):
                 await websocket.send_bytes(msg)
             else:
                 await websocket.send_text(msg)
 
-    async def up() -> None:                 # browser -> viser
+    async def up() -> None:  # browser -> viser
         while True:
             msg = await websocket.receive()
             if msg["type"] == "websocket.disconnect":
                 return
-            await upstream.send(msg["bytes"] if msg.get("bytes") is not None
-                                else msg.get("text", ""))
+            await upstream.send(
+                msg["bytes"] if msg.get("bytes") is not None else msg.get("text", "")
+            )
 
     tasks = [asyncio.create_task(down()), asyncio.create_task(up())]
     try:
@@ -73,8 +83,9 @@ async def relay(websocket: WebSocket, port: int) -> None:
         for t in tasks:
             t.cancel()
         for t in tasks:
-            with contextlib.suppress(asyncio.CancelledError, WebSocketDisconnect,
-                                     ConnectionClosed, RuntimeError):
+            with contextlib.suppress(
+                asyncio.CancelledError, WebSocketDisconnect, ConnectionClosed, RuntimeError
+            ):
                 await t
         await upstream.close()
         with contextlib.suppress(RuntimeError):

@@ -22,42 +22,64 @@ WRITES = {"POST", "PUT", "PATCH", "DELETE"}
 _A, _L, _ADM, _P = "annotator", "lead", "admin", "public"
 RULES: dict[tuple[str, str], str] = {
     ("GET", "/api/health"): _P,
-    ("POST", "/api/auth/login"): _P, ("POST", "/api/auth/demo"): _P,
-    ("GET", "/api/auth/me"): _P, ("POST", "/api/auth/logout"): _A,
-    ("POST", "/api/auth/password"): _A, ("GET", "/api/auth/tokens"): _A,
-    ("POST", "/api/auth/tokens"): _A, ("DELETE", "/api/auth/tokens/{token_id}"): _A,
-    ("GET", "/api/users"): _ADM, ("POST", "/api/users"): _ADM,
-    ("PATCH", "/api/users/{user_id}"): _ADM, ("GET", "/api/audit"): _ADM,
-    ("POST", "/api/runs"): _L, ("GET", "/api/runs"): _A, ("GET", "/api/runs/{run_id}"): _A,
-    ("GET", "/api/runs/{run_id}/signals"): _A, ("GET", "/api/runs/{run_id}/traces"): _A,
-    ("GET", "/runs/{run_id}"): _P,      # the page of a deep link; its data needs a log-in
-    ("GET", "/docs"): _P,               # Swagger UI's page; the schema is public too
-    ("GET", "/api/jobs"): _A, ("GET", "/api/jobs/{job_id}"): _A,
+    ("POST", "/api/auth/login"): _P,
+    ("POST", "/api/auth/demo"): _P,
+    ("GET", "/api/auth/me"): _P,
+    ("POST", "/api/auth/logout"): _A,
+    ("POST", "/api/auth/password"): _A,
+    ("GET", "/api/auth/tokens"): _A,
+    ("POST", "/api/auth/tokens"): _A,
+    ("DELETE", "/api/auth/tokens/{token_id}"): _A,
+    ("GET", "/api/users"): _ADM,
+    ("POST", "/api/users"): _ADM,
+    ("PATCH", "/api/users/{user_id}"): _ADM,
+    ("GET", "/api/audit"): _ADM,
+    ("POST", "/api/runs"): _L,
+    ("GET", "/api/runs"): _A,
+    ("GET", "/api/runs/{run_id}"): _A,
+    ("GET", "/api/runs/{run_id}/signals"): _A,
+    ("GET", "/api/runs/{run_id}/traces"): _A,
+    ("GET", "/runs/{run_id}"): _P,  # the page of a deep link; its data needs a log-in
+    ("GET", "/docs"): _P,  # Swagger UI's page; the schema is public too
+    ("GET", "/api/jobs"): _A,
+    ("GET", "/api/jobs/{job_id}"): _A,
     ("POST", "/api/jobs/{job_id}/cancel"): _L,
-    ("GET", "/api/detectors"): _A, ("POST", "/api/runs/{run_id}/detect"): _L,
+    ("GET", "/api/detectors"): _A,
+    ("POST", "/api/runs/{run_id}/detect"): _L,
     ("GET", "/api/runs/{run_id}/detection"): _A,
-    ("POST", "/api/queue/next"): _A, ("POST", "/api/items/{item_id}/release"): _A,
-    ("POST", "/api/labels"): _A, ("GET", "/api/labels"): _A,
+    ("POST", "/api/queue/next"): _A,
+    ("POST", "/api/items/{item_id}/release"): _A,
+    ("POST", "/api/labels"): _A,
+    ("GET", "/api/labels"): _A,
     ("POST", "/api/labels/{event_id}/undo"): _A,
-    ("GET", "/api/adjudication"): _L, ("POST", "/api/adjudication/{item_id}"): _L,
-    ("POST", "/api/labels/import"): _L, ("GET", "/api/labels/export"): _L,
+    ("GET", "/api/adjudication"): _L,
+    ("POST", "/api/adjudication/{item_id}"): _L,
+    ("POST", "/api/labels/import"): _L,
+    ("GET", "/api/labels/export"): _L,
     ("GET", "/api/stats"): _A,
-    ("POST", "/api/replay/sessions"): _A, ("GET", "/api/replay/sessions/{session_id}"): _A,
+    ("POST", "/api/replay/sessions"): _A,
+    ("GET", "/api/replay/sessions/{session_id}"): _A,
     ("DELETE", "/api/replay/sessions/{session_id}"): _A,
     ("POST", "/api/replay/sessions/{session_id}/item"): _A,
     ("POST", "/api/replay/sessions/{session_id}/cursor"): _A,
     ("WS", "/api/replay/sessions/{session_id}/cursor"): _A,
     ("GET", "/api/replay/sessions/{session_id}/view/{path:path}"): _A,
     ("WS", "/api/replay/sessions/{session_id}/view"): _A,
-    ("POST", "/api/train"): _L, ("POST", "/api/experiments"): _L,
-    ("GET", "/api/experiments"): _L, ("GET", "/api/experiments/{experiment_id}/plot.svg"): _L,
-    ("GET", "/api/models"): _A, ("GET", "/api/models/{version}"): _L,
-    ("POST", "/api/models/{version}/promote"): _L, ("POST", "/api/models/rollback"): _L,
+    ("POST", "/api/train"): _L,
+    ("POST", "/api/experiments"): _L,
+    ("GET", "/api/experiments"): _L,
+    ("GET", "/api/experiments/{experiment_id}/plot.svg"): _L,
+    ("GET", "/api/models"): _A,
+    ("GET", "/api/models/{version}"): _L,
+    ("POST", "/api/models/{version}/promote"): _L,
+    ("POST", "/api/models/rollback"): _L,
     ("GET", "/api/models/{version}/download/{fmt}"): _L,
-    ("POST", "/api/runs/{run_id}/deployment"): _L, ("GET", "/api/runs/{run_id}/deployment"): _A,
+    ("POST", "/api/runs/{run_id}/deployment"): _L,
+    ("GET", "/api/runs/{run_id}/deployment"): _A,
     ("GET", "/api/runs/{run_id}/deployments"): _A,
     ("GET", "/api/runs/{run_id}/deployment.svg"): _A,
-    ("GET", "/api/runs/{run_id}/risk-map"): _L, ("GET", "/api/sites/{site}/risk-map"): _L,
+    ("GET", "/api/runs/{run_id}/risk-map"): _L,
+    ("GET", "/api/sites/{site}/risk-map"): _L,
     ("WS", "/api/predict/stream"): _L,
 }
 
@@ -71,11 +93,12 @@ def routes(app) -> list[tuple[str, str]]:
     def walk(items):
         for r in items:
             if isinstance(r, APIRoute):
-                out.extend((m, r.path) for m in sorted(r.methods - {"HEAD"}))
+                out.extend((m, r.path) for m in sorted((r.methods or set()) - {"HEAD"}))
             elif isinstance(r, APIWebSocketRoute):
                 out.append(("WS", r.path))
             elif hasattr(r, "original_router"):
                 walk(r.original_router.routes)
+
     walk(app.routes)
     return out
 
@@ -104,6 +127,7 @@ async def authorize(conn: HTTPConnection, db: DbDep) -> None:
         if conn.scope["type"] != "websocket":
             raise
         from fastapi import WebSocketException
+
         raise WebSocketException(code=1008, reason=exc.message[:120]) from None
 
 
@@ -124,8 +148,9 @@ def _authorize(conn: HTTPConnection, db) -> None:
     if user["must_change"] and not path.startswith("/api/auth/"):
         raise Forbidden("change your one-time password first (POST /api/auth/password)")
     if auth.RANK[user["role"]] < auth.RANK[rule]:
-        raise Forbidden(f"{method} {path} needs the {rule} role; {user['username']} is "
-                        f"{user['role']}")
+        raise Forbidden(
+            f"{method} {path} needs the {rule} role; {user['username']} is {user['role']}"
+        )
     _check_scope(user.get("token_scope"), method, path)
     conn.state.user = user
 
@@ -138,11 +163,15 @@ def _check_scope(scope: str | None, method: str, path: str) -> None:
     queue and replays; a full token (or a session) does what the role allows."""
     if scope in (None, "full") or method in ("GET", "WS"):
         return
-    if scope == "annotate" and path.startswith(ANNOTATE_PATHS) and \
-            not path.startswith(("/api/labels/import", "/api/labels/export")):
+    if (
+        scope == "annotate"
+        and path.startswith(ANNOTATE_PATHS)
+        and not path.startswith(("/api/labels/import", "/api/labels/export"))
+    ):
         return
-    raise Forbidden(f"this API token's scope is {scope!r}: {method} {path} needs a wider one",
-                    scope=scope)
+    raise Forbidden(
+        f"this API token's scope is {scope!r}: {method} {path} needs a wider one", scope=scope
+    )
 
 
 def acting_as(conn: HTTPConnection, annotator: str | None) -> str:

@@ -48,11 +48,25 @@ def _start(request: Request, response: Response, db, user: dict) -> dict[str, An
     # Secure when the browser came over TLS: directly, or through a proxy of
     # PREPARE_TRUSTED_PROXIES that says so (uvicorn then takes the scheme from it)
     secure = request.url.scheme == "https"
-    response.set_cookie(SESSION_COOKIE, value, httponly=True, samesite="strict",
-                        secure=secure, max_age=auth.SESSION_S, path="/")
+    response.set_cookie(
+        SESSION_COOKIE,
+        value,
+        httponly=True,
+        samesite="strict",
+        secure=secure,
+        max_age=auth.SESSION_S,
+        path="/",
+    )
     # readable by the page's script, which echoes it in X-CSRF-Token (double submit)
-    response.set_cookie(CSRF_COOKIE, csrf, httponly=False, samesite="strict", secure=secure,
-                        max_age=auth.SESSION_S, path="/")
+    response.set_cookie(
+        CSRF_COOKIE,
+        csrf,
+        httponly=False,
+        samesite="strict",
+        secure=secure,
+        max_age=auth.SESSION_S,
+        path="/",
+    )
     return {"user": user, "csrf": csrf}
 
 
@@ -94,10 +108,14 @@ def _demo_refusal(request: Request, settings) -> str | None:
     return None
 
 
-@router.post("/auth/demo", summary="Log in as the local demo lead (a browser on this machine "
-             "only, reaching the app directly on a loopback name)")
-def demo_login(request: Request, response: Response, db: DbDep,
-               settings: SettingsDep) -> dict[str, Any]:
+@router.post(
+    "/auth/demo",
+    summary="Log in as the local demo lead (a browser on this machine "
+    "only, reaching the app directly on a loopback name)",
+)
+def demo_login(
+    request: Request, response: Response, db: DbDep, settings: SettingsDep
+) -> dict[str, Any]:
     why = _demo_refusal(request, settings)
     if why is not None:
         raise Forbidden(f"demo log-in refused: {why}", reason=why)
@@ -109,6 +127,7 @@ def demo_login(request: Request, response: Response, db: DbDep,
 @router.get("/auth/me", summary="The logged-in user, or null (never a 401: pages ask first)")
 def me(request: Request, db: DbDep) -> dict[str, Any]:
     from prepare.api.access import identify
+
     try:
         user, _ = identify(request, db)
     except PrepareError:
@@ -127,8 +146,13 @@ def logout(request: Request, response: Response, db: DbDep) -> dict[str, Any]:
 
 @router.post("/auth/password", summary="Change the password (required after a one-time one)")
 def password(body: PasswordIn, request: Request, db: DbDep) -> dict[str, Any]:
-    user = auth.change_password(db, request.state.user["id"], body.old, body.new,
-                                keep_session=request.cookies.get(SESSION_COOKIE))
+    user = auth.change_password(
+        db,
+        request.state.user["id"],
+        body.old,
+        body.new,
+        keep_session=request.cookies.get(SESSION_COOKIE),
+    )
     auth.audit(db, user["username"], "password changed", user["username"])
     # the other sessions ended; tokens are the user's to revoke, so they are listed
     return {"user": user, "tokens": auth.list_tokens(db, user["id"])}
@@ -143,21 +167,30 @@ def tokens(request: Request, db: DbDep) -> dict[str, Any]:
 def new_token(body: TokenIn, request: Request, db: DbDep) -> dict[str, Any]:
     user = request.state.user
     if user["username"] == auth.DEMO_USER:
-        raise Forbidden("the demo lead cannot create API tokens: a token would outlive the "
-                        "demo session, which ends with the app's process")
+        raise Forbidden(
+            "the demo lead cannot create API tokens: a token would outlive the "
+            "demo session, which ends with the app's process"
+        )
     if user.get("token_scope") not in (None, "full"):
         raise Forbidden("a scoped API token cannot make tokens")
-    info, token = auth.new_token(db, user["id"], body.name, scope=body.scope,
-                                 expires_days=body.expires_days)
-    auth.audit(db, user["username"], "token created", body.name, scope=body.scope,
-               expires_days=body.expires_days)
+    info, token = auth.new_token(
+        db, user["id"], body.name, scope=body.scope, expires_days=body.expires_days
+    )
+    auth.audit(
+        db,
+        user["username"],
+        "token created",
+        body.name,
+        scope=body.scope,
+        expires_days=body.expires_days,
+    )
     return info | {"token": token}
 
 
 @router.delete("/auth/tokens/{token_id}", summary="Revoke an API token")
 def revoke(token_id: int, request: Request, db: DbDep) -> dict[str, Any]:
     auth.revoke_token(db, request.state.user, token_id)
-    auth.audit(db, request.state.user["username"], "token revoked", token_id)
+    auth.audit(db, request.state.user["username"], "token revoked", str(token_id))
     return {"revoked": token_id}
 
 
@@ -176,8 +209,13 @@ def create_user(body: UserIn, request: Request, db: DbDep) -> dict[str, Any]:
 @router.patch("/users/{user_id}", summary="Change a user's role or disable them")
 def patch_user(user_id: int, body: UserPatch, request: Request, db: DbDep) -> dict[str, Any]:
     user = auth.update_user(db, user_id, role=body.role, disabled=body.disabled)
-    auth.audit(db, request.state.user["username"], "user changed", user["username"],
-               **body.model_dump(exclude_none=True))
+    auth.audit(
+        db,
+        request.state.user["username"],
+        "user changed",
+        user["username"],
+        **body.model_dump(exclude_none=True),
+    )
     return {"user": user}
 
 

@@ -17,8 +17,9 @@ def get_settings(conn: HTTPConnection) -> Settings:
     return conn.app.state.settings
 
 
-async def get_db(settings: Annotated[Settings, Depends(get_settings)]
-                 ) -> AsyncIterator[sqlite_utils.Database]:
+async def get_db(
+    settings: Annotated[Settings, Depends(get_settings)],
+) -> AsyncIterator[sqlite_utils.Database]:
     # sqlite3 connections belong to one thread: one per request, closed after it. Opening one
     # takes well under a millisecond, so it runs on the event loop: a sync dependency would
     # cost a hop to the thread pool and back, which took longer than the work on this machine.

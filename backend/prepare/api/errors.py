@@ -14,9 +14,12 @@ from prepare.errors import PrepareError
 log = logging.getLogger("prepare.api")
 
 
-def error_response(status: int, code: str, message: str, detail: dict | None = None) -> JSONResponse:
-    return JSONResponse({"error": {"code": code, "message": message, "detail": detail or {}}},
-                        status_code=status)
+def error_response(
+    status: int, code: str, message: str, detail: dict | None = None
+) -> JSONResponse:
+    return JSONResponse(
+        {"error": {"code": code, "message": message, "detail": detail or {}}}, status_code=status
+    )
 
 
 def install(app: FastAPI) -> None:
@@ -33,7 +36,9 @@ def install(app: FastAPI) -> None:
         first = errors[0] if errors else {}
         where = ".".join(str(p) for p in first.get("loc", ()))
         message = f"{where}: {first.get('msg', 'invalid request')}" if where else "invalid request"
-        safe = [{"loc": [str(p) for p in e.get("loc", ())], "msg": str(e.get("msg"))} for e in errors]
+        safe = [
+            {"loc": [str(p) for p in e.get("loc", ())], "msg": str(e.get("msg"))} for e in errors
+        ]
         return error_response(422, "invalid_request", message, {"errors": safe})
 
     @app.exception_handler(OverflowError)
@@ -49,5 +54,6 @@ def install(app: FastAPI) -> None:
     @app.exception_handler(Exception)
     async def _internal(_request: Request, exc: Exception) -> JSONResponse:
         log.exception("unhandled error")
-        return error_response(500, "internal_error", f"{type(exc).__name__}: the server failed; "
-                              "see its log")
+        return error_response(
+            500, "internal_error", f"{type(exc).__name__}: the server failed; see its log"
+        )

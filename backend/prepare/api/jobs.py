@@ -13,8 +13,17 @@ from prepare.errors import NotFound
 router = APIRouter(prefix="/api/jobs", tags=["jobs"])
 
 
-PUBLIC = ("id", "kind", "status", "progress", "stage", "created_at", "started_at",
-          "finished_at", "created_by")
+PUBLIC = (
+    "id",
+    "kind",
+    "status",
+    "progress",
+    "stage",
+    "created_at",
+    "started_at",
+    "finished_at",
+    "created_by",
+)
 
 
 def _seen_by(user: dict[str, Any], job: dict[str, Any]) -> dict[str, Any] | None:
@@ -32,8 +41,10 @@ def _seen_by(user: dict[str, Any], job: dict[str, Any]) -> dict[str, Any] | None
 def list_jobs(request: Request, db: DbDep, limit: int = 50) -> dict[str, Any]:
     user = request.state.user
     mine = "" if user["role"] != "annotator" else "WHERE created_by IS NULL OR created_by = ?"
-    rows = db.query(f"SELECT * FROM jobs {mine} ORDER BY id DESC LIMIT ?",
-                    ([user["username"]] if mine else []) + [max(1, min(limit, 500))])
+    rows = db.query(
+        f"SELECT * FROM jobs {mine} ORDER BY id DESC LIMIT ?",
+        ([user["username"]] if mine else []) + [max(1, min(limit, 500))],
+    )
     return {"jobs": [_seen_by(user, jobs.job_to_dict(r)) for r in rows]}
 
 

@@ -29,14 +29,17 @@ class SweepIn(BaseModel):
     kind: Literal["history", "lookahead"]
     preset: Literal["fast", "paper"] = "fast"
     values: list[Annotated[int, Field(ge=0, le=60_000, strict=True)]] | None = Field(
-        None, min_length=1, max_length=20)
+        None, min_length=1, max_length=20
+    )
 
 
 @router.post("/train", status_code=202, summary="Start a training job")
 def start_training(body: TrainIn, request: Request, db: DbDep) -> dict[str, Any]:
     from prepare._training_jobs import train_params
-    params = train_params(preset=body.preset, history_ms=body.history_ms,
-                          lookahead_ms=body.lookahead_ms)
+
+    params = train_params(
+        preset=body.preset, history_ms=body.history_ms, lookahead_ms=body.lookahead_ms
+    )
     job = jobs.enqueue(db, "train", params, created_by=request.state.user["username"])
     audit(db, request.state.user["username"], "training", f"job {job}", **params)
     return {"job": jobs.get_job(db, job)}
@@ -57,11 +60,13 @@ def list_experiments(db: DbDep) -> dict[str, Any]:
 @router.get("/experiments/{experiment_id}/plot.svg", summary="F against the swept value")
 def experiment_plot(experiment_id: int, db: DbDep) -> Response:
     from prepare.models._plot import sweep_svg
+
     rows = list(db.query("SELECT * FROM experiments WHERE id = ?", [experiment_id]))
     if not rows:
         raise NotFound(f"experiment {experiment_id} does not exist", experiment_id=experiment_id)
-    return Response(sweep_svg(rows[0]["kind"], json.loads(rows[0]["points"])),
-                    media_type="image/svg+xml")
+    return Response(
+        sweep_svg(rows[0]["kind"], json.loads(rows[0]["points"])), media_type="image/svg+xml"
+    )
 
 
 @router.get("/models", summary="Model versions, newest first")
@@ -89,13 +94,21 @@ def rollback(request: Request, db: DbDep) -> dict[str, Any]:
 
 
 @router.get("/models/{version}/download/{fmt}", summary="Download onnx, skops or the card")
-def download(version: str, fmt: Literal["onnx", "skops", "card"], request: Request, db: DbDep,
-             settings: SettingsDep) -> FileResponse:
+def download(
+    version: str,
+    fmt: Literal["onnx", "skops", "card"],
+    request: Request,
+    db: DbDep,
+    settings: SettingsDep,
+) -> FileResponse:
     model = registry.get_model(db, version)
     audit(db, request.state.user["username"], "download", model["version"], format=fmt)
     name = registry.FILES[fmt]
     path = registry.model_dir(settings, model["version"]) / name
     if not path.is_file():
         raise NotFound(f"{name} of {model['version']} is missing on the server")
-    return FileResponse(path, filename=f"{model['version']}-{name}",
-                        headers={"X-Checksum-SHA256": model["files"][fmt]["sha256"]})
+    return FileResponse(
+        path,
+        filename=f"{model['version']}-{name}",
+        headers={"X-Checksum-SHA256": model["files"][fmt]["sha256"]},
+    )

@@ -21,37 +21,57 @@ class DeployIn(BaseModel):
     model: str = "active"
 
 
-@router.post("/runs/{run_id}/deployment", status_code=202,
-             summary="Replay a run through the predictor (a job)")
-def start_deployment(run_id: int, request: Request, db: DbDep,
-                     body: DeployIn | None = None) -> dict[str, Any]:
+@router.post(
+    "/runs/{run_id}/deployment",
+    status_code=202,
+    summary="Replay a run through the predictor (a job)",
+)
+def start_deployment(
+    run_id: int, request: Request, db: DbDep, body: DeployIn | None = None
+) -> dict[str, Any]:
     from prepare.ingest import get_run
     from prepare.models import get_model
+
     get_run(db, run_id)
     model = get_model(db, (body or DeployIn()).model)
-    job = jobs.enqueue(db, "deploy", {"run_id": run_id, "model": model["version"]},
-                       created_by=request.state.user["username"])
+    job = jobs.enqueue(
+        db,
+        "deploy",
+        {"run_id": run_id, "model": model["version"]},
+        created_by=request.state.user["username"],
+    )
     return {"job": jobs.get_job(db, job)}
 
 
 def _latest(db, run_id: int, model: str | None) -> dict[str, Any]:
-    rows = db.query("SELECT result FROM jobs WHERE kind = 'deploy' AND status = 'done' AND "
-                    "json_extract(params, '$.run_id') = ? AND (? IS NULL OR "
-                    "json_extract(params, '$.model') = ?) ORDER BY id DESC LIMIT 1",
-                    [run_id, model, model])
+    rows = db.query(
+        "SELECT result FROM jobs WHERE kind = 'deploy' AND status = 'done' AND "
+        "json_extract(params, '$.run_id') = ? AND (? IS NULL OR "
+        "json_extract(params, '$.model') = ?) ORDER BY id DESC LIMIT 1",
+        [run_id, model, model],
+    )
     for r in rows:
         return json.loads(r["result"])
-    raise NotFound(f"run {run_id} has no deployment replay{f' with {model}' if model else ''} "
-                   f"yet: POST /api/runs/{run_id}/deployment", run_id=run_id)
+    raise NotFound(
+        f"run {run_id} has no deployment replay{f' with {model}' if model else ''} "
+        f"yet: POST /api/runs/{run_id}/deployment",
+        run_id=run_id,
+    )
 
 
 @router.get("/runs/{run_id}/deployments", summary="A run's finished deployment replays")
 def list_deployments(run_id: int, db: DbDep) -> dict[str, Any]:
-    rows = db.query("SELECT id, json_extract(params, '$.model') AS model, finished_at FROM jobs "
-                    "WHERE kind = 'deploy' AND status = 'done' AND json_extract(params, "
-                    "'$.run_id') = ? ORDER BY id DESC", [run_id])
-    return {"deployments": [{"job_id": r["id"], "model": r["model"],
-                             "finished_at": r["finished_at"]} for r in rows]}
+    rows = db.query(
+        "SELECT id, json_extract(params, '$.model') AS model, finished_at FROM jobs "
+        "WHERE kind = 'deploy' AND status = 'done' AND json_extract(params, "
+        "'$.run_id') = ? ORDER BY id DESC",
+        [run_id],
+    )
+    return {
+        "deployments": [
+            {"job_id": r["id"], "model": r["model"], "finished_at": r["finished_at"]} for r in rows
+        ]
+    }
 
 
 @router.get("/runs/{run_id}/deployment", summary="The latest deployment replay of a run")
@@ -62,11 +82,13 @@ def get_deployment(run_id: int, db: DbDep, model: str | None = None) -> dict[str
 @router.get("/runs/{run_id}/deployment.svg", summary="The latest deployment replay as a plot")
 def deployment_plot(run_id: int, db: DbDep, model: str | None = None) -> Response:
     from prepare.models._plot import deployment_svg
+
     return Response(deployment_svg(_latest(db, run_id, model)), media_type="image/svg+xml")
 
 
 def _map_response(grid: dict | None, fmt: str, what: str) -> Response:
     from prepare.predict._deploy import risk_png
+
     if grid is None:
         raise NotFound(f"{what} has no slip-risk map: it needs odometry and a deployment replay")
     if fmt == "json":
@@ -75,14 +97,14 @@ def _map_response(grid: dict | None, fmt: str, what: str) -> Response:
 
 
 @router.get("/runs/{run_id}/risk-map", summary="Slip-risk map of a run (png or json)")
-def run_risk_map(run_id: int, db: DbDep,
-                 format: Literal["png", "json"] = Query("png")) -> Response:
+def run_risk_map(run_id: int, db: DbDep, format: Literal["png", "json"] = Query("png")) -> Response:
     return _map_response(_latest(db, run_id, None)["risk"], format, f"run {run_id}")
 
 
 @router.get("/sites/{site}/risk-map", summary="Slip-risk map of a site's runs (png or json)")
 def site_risk_map(site: str, db: DbDep, format: Literal["png", "json"] = Query("png")) -> Response:
     from prepare.predict._deploy import merge_grids
+
     runs = [r["id"] for r in db.query("SELECT id FROM runs WHERE site = ?", [site])]
     grids = []
     for run_id in runs:
@@ -113,18 +135,26 @@ async def predict_stream(websocket: WebSocket, model: str = "active") -> None:
         return
     finally:
         db.close()
-    pred = SlipPredictor.load(model_dir(settings, version),
-                              max_gap_ns=settings.max_gap_ms * 1_000_000)
-    await websocket.send_json({"model": version, "signals": pred.signals,
-                               "clock_ns": pred.spec.clock_ns, "history": pred.spec.history})
+    pred = SlipPredictor.load(
+        model_dir(settings, version), max_gap_ns=settings.max_gap_ms * 1_000_000
+    )
+    await websocket.send_json(
+        {
+            "model": version,
+            "signals": pred.signals,
+            "clock_ns": pred.spec.clock_ns,
+            "history": pred.spec.history,
+        }
+    )
     try:
         while True:
             msg = json.loads(await websocket.receive_text())
             try:
                 await websocket.send_json(_answer(pred, msg))
             except (PredictorError, KeyError, TypeError, ValueError) as exc:
-                await websocket.send_json({"error": {"code": "bad_sample", "message": str(exc),
-                                                     "detail": {}}})
+                await websocket.send_json(
+                    {"error": {"code": "bad_sample", "message": str(exc), "detail": {}}}
+                )
     except WebSocketDisconnect:
         return
 
@@ -136,5 +166,9 @@ def _answer(pred, msg) -> Any:
         pred.check_names(msg["signals"])
         return {"signals": "ok"}
     out = pred.push(int(msg["t_ns"]), msg["values"])
-    return {"t_ns": out.t_ns, "p_slip": out.p_slip, "mode": out.mode,
-            "events": [{"t_ns": e.t_ns, "mode": e.mode, "cause": e.cause} for e in out.events]}
+    return {
+        "t_ns": out.t_ns,
+        "p_slip": out.p_slip,
+        "mode": out.mode,
+        "events": [{"t_ns": e.t_ns, "mode": e.mode, "cause": e.cause} for e in out.events],
+    }

@@ -30,28 +30,42 @@ class CursorIn(BaseModel):
 
 def _describe(session) -> dict[str, Any]:
     d = session.data
-    return {"id": session.id, "run_id": session.run_id, "port": session.port,
-            "view": f"/api/replay/sessions/{session.id}/view/",
-            "item": {"start_ns": session.item[0], "end_ns": session.item[1]},
-            "start_ns": int(d.t_ns[0]), "end_ns": int(d.t_ns[-1]) + 1,
-            "cursor_ns": session.cursor_ns, "playing": session.playing,
-            "has_odometry": d.has_odometry, "clients": len(session.clients)}
+    return {
+        "id": session.id,
+        "run_id": session.run_id,
+        "port": session.port,
+        "view": f"/api/replay/sessions/{session.id}/view/",
+        "item": {"start_ns": session.item[0], "end_ns": session.item[1]},
+        "start_ns": int(d.t_ns[0]),
+        "end_ns": int(d.t_ns[-1]) + 1,
+        "cursor_ns": session.cursor_ns,
+        "playing": session.playing,
+        "has_odometry": d.has_odometry,
+        "clients": len(session.clients),
+    }
 
 
 @router.post("/sessions", status_code=201, summary="Open a 3D replay of an item or a range")
 def open_session(body: SessionIn, request: Request, db: DbDep) -> dict[str, Any]:
     run_id, start, end = _target(db, body)
-    session = request.app.state.replay.open(db, run_id=run_id, start_ns=start, end_ns=end,
-                                            onset_ns=body.onset_ns, owner=_who(request))
+    session = request.app.state.replay.open(
+        db, run_id=run_id, start_ns=start, end_ns=end, onset_ns=body.onset_ns, owner=_who(request)
+    )
     return _describe(session)
 
 
 @router.post("/sessions/{session_id}/item", summary="Show another item in an open replay")
 def load_item(session_id: str, body: SessionIn, request: Request, db: DbDep) -> dict[str, Any]:
     run_id, start, end = _target(db, body)
-    session = request.app.state.replay.load(db, session_id, run_id=run_id, start_ns=start,
-                                            end_ns=end, onset_ns=body.onset_ns,
-                                            owner=_who(request))
+    session = request.app.state.replay.load(
+        db,
+        session_id,
+        run_id=run_id,
+        start_ns=start,
+        end_ns=end,
+        onset_ns=body.onset_ns,
+        owner=_who(request),
+    )
     return _describe(session)
 
 
@@ -63,8 +77,9 @@ def _target(db, body: SessionIn) -> tuple[int, int, int]:
     if body.item_id is not None:
         item = get_item(db, body.item_id)
         return item["run_id"], item["start_ns"], item["end_ns"]
-    if None not in (body.run_id, body.start_ns, body.end_ns):
-        return body.run_id, body.start_ns, body.end_ns
+    run_id, start, end = body.run_id, body.start_ns, body.end_ns
+    if run_id is not None and start is not None and end is not None:
+        return run_id, start, end
     raise PrepareError("give an item_id, or a run_id with start_ns and end_ns")
 
 
@@ -103,8 +118,12 @@ async def _apply(session, msg: dict) -> dict:
     elif isinstance(msg.get("step"), int):
         await asyncio.to_thread(session.step, max(-1000, min(1000, msg["step"])))
     _control(session, msg)
-    return {"ack": msg.get("seq"), "t_ns": session.cursor_ns,
-            "playing": session.playing, "speed": session.speed}
+    return {
+        "ack": msg.get("seq"),
+        "t_ns": session.cursor_ns,
+        "playing": session.playing,
+        "speed": session.speed,
+    }
 
 
 @router.websocket("/sessions/{session_id}/cursor")
@@ -150,6 +169,7 @@ async def view_files(session_id: str, path: str, request: Request) -> Response:
     """The session's viser client, from its loopback server, under the app's origin: the
     browser never needs the viser port (nor can reach it)."""
     from prepare.api._viewer import fetch
+
     session = request.app.state.replay.get(session_id, _who(request))
     return await fetch(session.port, path, request.url.query)
 
@@ -158,6 +178,7 @@ async def view_files(session_id: str, path: str, request: Request) -> Response:
 async def view_socket(websocket: WebSocket, session_id: str) -> None:
     """viser's websocket, relayed to the session's loopback server for its owner only."""
     from prepare.api._viewer import relay
+
     try:
         session = websocket.app.state.replay.get(session_id, _who(websocket))
     except PrepareError as exc:

@@ -19,7 +19,13 @@ from prepare.api.access import acting_as
 from prepare.api.deps import DbDep, SettingsDep
 from prepare.auth import audit
 from prepare.db import transaction
-from prepare.detect import DEFAULT_DETECTOR, DETECTORS, get_detection
+from prepare.detect import (
+    DEFAULT_DETECTOR,
+    DETECTORS,
+    MAX_CONTAMINATION,
+    check_operating_point,
+    get_detection,
+)
 from prepare.errors import BadRequest, FileTooLarge, PrepareError
 from prepare.ingest import get_run
 from prepare.review import (
@@ -42,14 +48,14 @@ Name = Annotated[str, Field(min_length=1, max_length=100, pattern=r"^[\w.@ -]+$"
 
 
 class DetectIn(BaseModel):
-    detector: Literal[tuple(sorted(DETECTORS))] | None = None   # type: ignore[valid-type]
-    contamination: float | None = Field(None, ge=0, le=0.5)
+    detector: Literal[tuple(sorted(DETECTORS))] | None = None  # type: ignore[valid-type]
+    contamination: float | None = Field(None, ge=0, le=MAX_CONTAMINATION)
     threshold: float | None = None
 
 
 class NextIn(BaseModel):
     annotator: Name | None = None
-    order: Literal[tuple(ORDERS)] = "score"                     # type: ignore[valid-type]
+    order: Literal[tuple(ORDERS)] = "score"  # type: ignore[valid-type]
     run_id: int | None = None
     site: str | None = None
 
@@ -89,14 +95,18 @@ def detectors() -> dict[str, Any]:
 
 
 @router.post("/api/runs/{run_id}/detect", status_code=202, summary="Re-run detection (a job)")
-def detect(run_id: int, request: Request, db: DbDep,
-           body: DetectIn | None = None) -> dict[str, Any]:
+def detect(
+    run_id: int, request: Request, db: DbDep, body: DetectIn | None = None
+) -> dict[str, Any]:
     get_run(db, run_id)
     body = body or DetectIn()
-    if body.contamination is not None and body.threshold is not None:
-        raise BadRequest("give a contamination or a threshold, not both")
-    job_id = jobs.enqueue(db, "detect", {"run_id": run_id, **body.model_dump(exclude_none=True)},
-                          created_by=request.state.user["username"])
+    check_operating_point(body.contamination, body.threshold)  # before a job is queued
+    job_id = jobs.enqueue(
+        db,
+        "detect",
+        {"run_id": run_id, **body.model_dump(exclude_none=True)},
+        created_by=request.state.user["username"],
+    )
     return {"job": jobs.get_job(db, job_id)}
 
 
@@ -109,24 +119,37 @@ MAX_TRACE_NS = 10 * 60 * 1_000_000_000
 
 
 @router.get("/api/runs/{run_id}/traces", summary="Anomaly score and model p_slip over a range")
-def traces(run_id: int, db: DbDep, settings: SettingsDep, start_ns: int, end_ns: int
-           ) -> dict[str, Any]:
+def traces(
+    run_id: int, db: DbDep, settings: SettingsDep, start_ns: int, end_ns: int
+) -> dict[str, Any]:
     from prepare.detect import score_trace
     from prepare.models import p_slip_trace
+
     run = get_run(db, run_id)
     if not start_ns < end_ns or end_ns - start_ns > MAX_TRACE_NS:
-        raise BadRequest(f"the range [{start_ns}, {end_ns}) must be non-empty and at most "
-                         "10 minutes long", start_ns=start_ns, end_ns=end_ns)
+        raise BadRequest(
+            f"the range [{start_ns}, {end_ns}) must be non-empty and at most 10 minutes long",
+            start_ns=start_ns,
+            end_ns=end_ns,
+        )
     start_ns, end_ns = max(start_ns, run.start_ns), min(end_ns, run.end_ns)
-    return {"run_id": run_id, "anomaly": score_trace(db, settings, run_id, start_ns, end_ns),
-            "p_slip": p_slip_trace(db, settings, run, start_ns, end_ns)}
+    return {
+        "run_id": run_id,
+        "anomaly": score_trace(db, settings, run_id, start_ns, end_ns),
+        "p_slip": p_slip_trace(db, settings, run, start_ns, end_ns),
+    }
 
 
 @router.post("/api/queue/next", summary="Claim the next item to review (with a lease)")
-def queue_next(body: NextIn, request: Request, db: DbDep,
-               settings: SettingsDep) -> dict[str, Any]:
-    item = next_item(db, annotator=acting_as(request, body.annotator), order=body.order,
-                     run_id=body.run_id, site=body.site, lease_s=settings.lease_minutes * 60)
+def queue_next(body: NextIn, request: Request, db: DbDep, settings: SettingsDep) -> dict[str, Any]:
+    item = next_item(
+        db,
+        annotator=acting_as(request, body.annotator),
+        order=body.order,
+        run_id=body.run_id,
+        site=body.site,
+        lease_s=settings.lease_minutes * 60,
+    )
     return {"item": item}
 
 
@@ -136,39 +159,68 @@ def release_item(item_id: int, body: Who, request: Request, db: DbDep) -> dict[s
 
 
 @router.post("/api/labels", status_code=201, summary="Submit a label (an append-only event)")
-def post_label(body: LabelBody, request: Request, db: DbDep,
-               settings: SettingsDep) -> dict[str, Any]:
+def post_label(
+    body: LabelBody, request: Request, db: DbDep, settings: SettingsDep
+) -> dict[str, Any]:
     from prepare._operating import maybe_recalibrate
     from prepare._training_jobs import maybe_retrain
+
     who = acting_as(request, body.annotator)
     user = request.state.user
-    with transaction(db):                  # the label and its audit row commit together
-        event = submit(db, _label_in(body), annotator=who, user=user["username"],
-                       privileged=user["role"] != "annotator")
-        audit(db, user["username"], "label", f"run {event['run_id']}",
-              event_id=event["id"], verdict=event["verdict"], annotator=who)
+    with transaction(db):  # the label and its audit row commit together
+        event = submit(
+            db,
+            _label_in(body),
+            annotator=who,
+            user=user["username"],
+            privileged=user["role"] != "annotator",
+        )
+        audit(
+            db,
+            user["username"],
+            "label",
+            f"run {event['run_id']}",
+            event_id=event["id"],
+            verdict=event["verdict"],
+            annotator=who,
+        )
         if event.get("lease_override"):
-            audit(db, user["username"], "lease override", f"item {event['item_id']}",
-                  event_id=event["id"], holder=event["lease_override"])
+            audit(
+                db,
+                user["username"],
+                "lease override",
+                f"item {event['item_id']}",
+                event_id=event["id"],
+                holder=event["lease_override"],
+            )
     retrain = maybe_retrain(db, settings)
     recalibrate = maybe_recalibrate(db, settings, event)
-    return event | ({"retrain_job": retrain} if retrain else {}) \
+    return (
+        event
+        | ({"retrain_job": retrain} if retrain else {})
         | ({"operating_point_job": recalibrate} if recalibrate else {})
+    )
 
 
 @router.post("/api/labels/{event_id}/undo", status_code=201, summary="Undo a label event")
 def undo_label(event_id: int, body: UndoIn, request: Request, db: DbDep) -> dict[str, Any]:
     who = acting_as(request, body.annotator)
-    with transaction(db):                  # as for labels: the event and its audit row at once
-        out = undo(db, event_id, annotator=who, idempotency_key=body.idempotency_key,
-                   user=request.state.user["username"])
+    with transaction(db):  # as for labels: the event and its audit row at once
+        out = undo(
+            db,
+            event_id,
+            annotator=who,
+            idempotency_key=body.idempotency_key,
+            user=request.state.user["username"],
+        )
         audit(db, request.state.user["username"], "undo", f"event {event_id}", annotator=who)
     return out
 
 
 @router.get("/api/labels", summary="Current labels: an annotator's own; a lead's, anyone's")
-def labels(request: Request, db: DbDep, run_id: int | None = None,
-           annotator: str | None = None) -> dict[str, Any]:
+def labels(
+    request: Request, db: DbDep, run_id: int | None = None, annotator: str | None = None
+) -> dict[str, Any]:
     # blind double labelling: an annotator never sees another's verdicts or comments
     if request.state.user["role"] == "annotator":
         annotator = request.state.user["username"]
@@ -181,18 +233,27 @@ def adjudication(db: DbDep) -> dict[str, Any]:
 
 
 @router.post("/api/adjudication/{item_id}", status_code=201, summary="A lead's final verdict")
-def adjudicate(item_id: int, body: LabelBody, request: Request, db: DbDep,
-               settings: SettingsDep) -> dict[str, Any]:
+def adjudicate(
+    item_id: int, body: LabelBody, request: Request, db: DbDep, settings: SettingsDep
+) -> dict[str, Any]:
     body.item_id = item_id
     from prepare._training_jobs import maybe_retrain
+
     who = acting_as(request, body.annotator)
     with transaction(db):
-        event = submit(db, _label_in(body), annotator=who, role="lead",
-                       user=request.state.user["username"])
-        audit(db, request.state.user["username"], "adjudication", f"item {item_id}",
-              verdict=event["verdict"])
+        event = submit(
+            db, _label_in(body), annotator=who, role="lead", user=request.state.user["username"]
+        )
+        audit(
+            db,
+            request.state.user["username"],
+            "adjudication",
+            f"item {item_id}",
+            verdict=event["verdict"],
+        )
     maybe_retrain(db, settings)
     from prepare._operating import maybe_recalibrate
+
     maybe_recalibrate(db, settings, event)
     return event
 
@@ -224,11 +285,15 @@ async def import_labels(request: Request, db: DbDep, settings: SettingsDep) -> d
         raise PrepareError("the CSV is not UTF-8 text") from None
     from prepare._operating import recalibrate_sites
     from prepare._training_jobs import maybe_retrain
+
     out = import_csv(db, text)
     retrain = maybe_retrain(db, settings)
     recalibrate = recalibrate_sites(db, settings)
-    return out | ({"retrain_job": retrain} if retrain else {}) \
+    return (
+        out
+        | ({"retrain_job": retrain} if retrain else {})
         | ({"operating_point_jobs": recalibrate} if recalibrate else {})
+    )
 
 
 @router.get("/api/labels/export", summary="Download the labels (csv, json, parquet, mcap)")
@@ -238,8 +303,12 @@ def export_labels(db: DbDep, format: Annotated[str, Query()] = "csv") -> Any:
     folder = Path(tempfile.mkdtemp(prefix="prepare-export-"))
     path = folder / f"labels.{format}"
     export(db, format, path)
-    return FileResponse(path, filename=path.name,
-                        background=BackgroundTask(lambda: (path.unlink(), folder.rmdir())))
+
+    def remove() -> None:
+        path.unlink()
+        folder.rmdir()
+
+    return FileResponse(path, filename=path.name, background=BackgroundTask(remove))
 
 
 @router.get("/api/stats", summary="Effort reduction, progress, recall, agreement, throughput")
@@ -248,4 +317,3 @@ def stats(request: Request, db: DbDep, annotator: str | None = None) -> JSONResp
     if request.state.user["role"] == "annotator":
         annotator = request.state.user["username"]
     return JSONResponse(compute_stats(db, annotator=annotator))
-

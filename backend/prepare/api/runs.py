@@ -12,10 +12,10 @@ from fastapi import APIRouter, Query, Request
 from fastapi.responses import JSONResponse
 
 from prepare import jobs
-from prepare.api._upload import BadUpload, receive_upload
+from prepare.api._upload import receive_upload
 from prepare.api.deps import DbDep, SettingsDep
 from prepare.db import connect
-from prepare.errors import BadRequest, PrepareError, error_from_dict
+from prepare.errors import BadRequest, BadUpload, PrepareError, error_from_dict
 from prepare.ingest import get_run, list_runs, load_arrays, sniff_format
 from prepare.robot import SIGNALS, parse_joint_map
 
@@ -31,46 +31,88 @@ def _joint_map(text: str | None) -> dict[str, str] | None:
         raise BadUpload(f"joint_map: {exc}") from None
 
 
-UPLOAD_BODY = {"requestBody": {"required": True, "content": {"multipart/form-data": {"schema": {
-    "type": "object", "required": ["file"],
-    "properties": {
-        "file": {"type": "string", "format": "binary",
-                 "description": "The log: MCAP, ROS 1 .bag, ROS 2 .db3 or CSV."},
-        "site": {"type": "string", "maxLength": 65536,
-                 "description": "Where it was recorded (groups the runs of one place)."},
-        "joint_map": {"type": "string", "maxLength": 65536,
-                      "description": "JSON object: the log's joint names to Spot's."},
-    }}}}}}
+UPLOAD_BODY = {
+    "requestBody": {
+        "required": True,
+        "content": {
+            "multipart/form-data": {
+                "schema": {
+                    "type": "object",
+                    "required": ["file"],
+                    "properties": {
+                        "file": {
+                            "type": "string",
+                            "format": "binary",
+                            "description": "The log: MCAP, ROS 1 .bag, ROS 2 .db3 or CSV.",
+                        },
+                        "site": {
+                            "type": "string",
+                            "maxLength": 65536,
+                            "description": "Where it was recorded (groups the runs of one place).",
+                        },
+                        "joint_map": {
+                            "type": "string",
+                            "maxLength": 65536,
+                            "description": "JSON object: the log's joint names to Spot's.",
+                        },
+                    },
+                }
+            }
+        },
+    }
+}
 
 
-@router.post("", status_code=202, summary="Upload a log; the worker ingests it",
-             openapi_extra=UPLOAD_BODY)
+@router.post(
+    "", status_code=202, summary="Upload a log; the worker ingests it", openapi_extra=UPLOAD_BODY
+)
 async def upload_run(
-    request: Request, settings: SettingsDep, db: DbDep,
-    wait: Annotated[float, Query(ge=0, le=600, description="Seconds to wait for the ingest "
-                                 "job to finish before answering 202 with the job")] = 0,
+    request: Request,
+    settings: SettingsDep,
+    db: DbDep,
+    wait: Annotated[
+        float,
+        Query(
+            ge=0,
+            le=600,
+            description="Seconds to wait for the ingest "
+            "job to finish before answering 202 with the job",
+        ),
+    ] = 0,
 ) -> Any:
-    receiver = await receive_upload(request, settings.data_dir / "uploads",
-                                    settings.max_upload_bytes)
+    receiver = await receive_upload(
+        request, settings.data_dir / "uploads", settings.max_upload_bytes
+    )
     try:
-        with receiver.file_path.open("rb") as f:
+        with receiver.path.open("rb") as f:
             sniff_format(f.read(4096), receiver.file_name or "upload")
         joint_map = _joint_map(receiver.fields.get("joint_map"))
         site = (receiver.fields.get("site") or "").strip() or None
-        upload = receiver.file_path.with_suffix(".upload")
-        receiver.file_path.rename(upload)
+        upload = receiver.path.with_suffix(".upload")
+        receiver.path.rename(upload)
     except PrepareError:
         receiver.discard()
         raise
-    job_id = jobs.enqueue(db, "ingest", {"path": str(upload), "file_name": receiver.file_name,
-                                         "site": site, "joint_map": joint_map,
-                                         "delete_after": True, "bytes": receiver.file_bytes},
-                          created_by=request.state.user["username"])
+    job_id = jobs.enqueue(
+        db,
+        "ingest",
+        {
+            "path": str(upload),
+            "file_name": receiver.file_name,
+            "site": site,
+            "joint_map": joint_map,
+            "delete_after": True,
+            "bytes": receiver.file_bytes,
+        },
+        created_by=request.state.user["username"],
+    )
     job = await _wait_for(settings, job_id, wait) if wait else jobs.get_job(db, job_id)
     if job["status"] == "done":
         run = get_run(db, job["result"]["run_id"])
-        return JSONResponse({"run": run.to_dict(), "existing": job["result"]["existing"],
-                             "job": job}, status_code=200 if job["result"]["existing"] else 201)
+        return JSONResponse(
+            {"run": run.to_dict(), "existing": job["result"]["existing"], "job": job},
+            status_code=200 if job["result"]["existing"] else 201,
+        )
     if job["status"] == "failed":
         raise error_from_dict(job["error"])
     return JSONResponse({"job": job}, status_code=202)
@@ -101,8 +143,11 @@ def run(run_id: int, db: DbDep) -> dict[str, Any]:
 
 @router.get("/{run_id}/signals", summary="Signals of a run on the model clock, for plots")
 def signals(
-    run_id: int, db: DbDep, settings: SettingsDep,
-    start_ns: int | None = None, end_ns: int | None = None,
+    run_id: int,
+    db: DbDep,
+    settings: SettingsDep,
+    start_ns: int | None = None,
+    end_ns: int | None = None,
     names: Annotated[str | None, Query(description="Comma-separated signal names")] = None,
     max_points: Annotated[int, Query(ge=2, le=100_000)] = 5000,
 ) -> dict[str, Any]:
@@ -110,8 +155,9 @@ def signals(
     wanted = names.split(",") if names else list(r.signals_present)
     bad = [n for n in wanted if n not in SIGNALS]
     if bad:
-        raise BadRequest(f"unknown signal {bad[0]!r}; expected names like {SIGNALS[0]}",
-                         signal=bad[0])
+        raise BadRequest(
+            f"unknown signal {bad[0]!r}; expected names like {SIGNALS[0]}", signal=bad[0]
+        )
     arrays = load_arrays(settings.data_dir, r.sha256)
     t = arrays["model_t_ns"]
     lo = np.searchsorted(t, start_ns if start_ns is not None else t[0])
@@ -120,7 +166,12 @@ def signals(
     sel = slice(lo, hi, step)
     values = arrays["model_values"][sel]
     cols = [SIGNALS.index(n) for n in wanted]
-    return {"run_id": run_id, "t_ns": t[sel].tolist(),
-            "valid": arrays["model_valid"][sel].tolist(),
-            "signals": {n: [None if np.isnan(v) else float(v) for v in values[:, c]]
-                        for n, c in zip(wanted, cols)}}
+    return {
+        "run_id": run_id,
+        "t_ns": t[sel].tolist(),
+        "valid": arrays["model_valid"][sel].tolist(),
+        "signals": {
+            n: [None if np.isnan(v) else float(v) for v in values[:, c]]
+            for n, c in zip(wanted, cols)
+        },
+    }

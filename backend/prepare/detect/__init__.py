@@ -20,11 +20,13 @@ from collections.abc import Callable
 import numpy as np
 import sqlite_utils
 
-from prepare.db import transaction, utcnow
+from prepare.db import inserted_id, transaction, utcnow
 from prepare.detect._features import RunSignals, run_signals
 from prepare.detect._scorers import CUES, DEFAULT_DETECTOR, DETECTORS
 from prepare.detect._windows import (
+    MAX_CONTAMINATION,
     WINDOW_NS,
+    check_operating_point,
     coverage,
     covered,
     effort_reduction,
@@ -33,19 +35,34 @@ from prepare.detect._windows import (
     inside,
     windows,
 )
-from prepare.errors import BadRequest, NotFound
+from prepare.errors import NotFound, UnknownDetector
 from prepare.ingest import get_run, load_arrays
 from prepare.settings import Settings
 
-__all__ = ["DEFAULT_DETECTOR", "DETECTORS", "Detection", "RunSignals", "WINDOW_NS",
-           "coverage", "covered", "detect_run", "effort_reduction", "events", "flag", "get_detection",
-           "inside", "load_scores", "score_arrays", "score_trace", "tradeoff", "windows"]
+__all__ = [
+    "DEFAULT_DETECTOR",
+    "DETECTORS",
+    "MAX_CONTAMINATION",
+    "Detection",
+    "RunSignals",
+    "WINDOW_NS",
+    "check_operating_point",
+    "coverage",
+    "covered",
+    "detect_run",
+    "effort_reduction",
+    "events",
+    "flag",
+    "get_detection",
+    "inside",
+    "load_scores",
+    "score_arrays",
+    "score_trace",
+    "tradeoff",
+    "windows",
+]
 
 TRADEOFF_GRID = (0.005, 0.01, 0.02, 0.03, 0.05, 0.07, 0.1, 0.15, 0.2, 0.3)
-
-
-class UnknownDetector(BadRequest):
-    code = "unknown_detector"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -63,66 +80,105 @@ class Detection:
         return 1.0 - self.frames_in_items / self.frames if self.frames else 1.0
 
     def to_dict(self) -> dict:
-        return {"id": self.id, "run_id": self.run_id, "detector": self.detector,
-                "params": self.params, "frames": self.frames,
-                "frames_in_items": self.frames_in_items,
-                "effort_reduction": self.effort_reduction,
-                "items": [{"start_ns": a, "end_ns": b, "score": s} for a, b, s in self.windows]}
+        return {
+            "id": self.id,
+            "run_id": self.run_id,
+            "detector": self.detector,
+            "params": self.params,
+            "frames": self.frames,
+            "frames_in_items": self.frames_in_items,
+            "effort_reduction": self.effort_reduction,
+            "items": [{"start_ns": a, "end_ns": b, "score": s} for a, b, s in self.windows],
+        }
 
 
-def score_arrays(arrays: dict[str, np.ndarray], detector: str,
-                 period_ns: int) -> tuple[RunSignals, np.ndarray]:
+def score_arrays(
+    arrays: dict[str, np.ndarray], detector: str, period_ns: int
+) -> tuple[RunSignals, np.ndarray]:
     """Signals and per-tick scores of one run's arrays."""
     from prepare.robot.kinematics import LegGeometry
     from prepare.robot.model import load_spot
 
     if detector not in DETECTORS:
-        raise UnknownDetector(f"unknown detector {detector!r}; expected one of "
-                              f"{', '.join(sorted(DETECTORS))}", detector=detector)
+        raise UnknownDetector(
+            f"unknown detector {detector!r}; expected one of {', '.join(sorted(DETECTORS))}",
+            detector=detector,
+        )
     geo = LegGeometry.from_model(load_spot()) if CUES.get(detector) else None
     signals = run_signals(arrays, geo, period_ns, CUES.get(detector, frozenset()))
     return signals, DETECTORS[detector](signals)
 
 
-def tradeoff(signals: RunSignals, scores: np.ndarray, start_ns: int, end_ns: int,
-             max_item_ns: int | None = None) -> list[dict[str, float]]:
+def tradeoff(
+    signals: RunSignals,
+    scores: np.ndarray,
+    start_ns: int,
+    end_ns: int,
+    max_item_ns: int | None = None,
+) -> list[dict[str, float]]:
     """Effort reduction and item count at each contamination of :data:`TRADEOFF_GRID` (the
     operating curve), the items split as detection splits them."""
     out = []
     for c in TRADEOFF_GRID:
-        w = windows(signals.t_ns, flag(scores, signals.valid, contamination=c), scores,
-                    start_ns=start_ns, end_ns=end_ns, max_item_ns=max_item_ns)
-        out.append({"contamination": c, "effort_reduction": effort_reduction(signals.t_ns, w),
-                    "items": len(w)})
+        w = windows(
+            signals.t_ns,
+            flag(scores, signals.valid, contamination=c),
+            scores,
+            start_ns=start_ns,
+            end_ns=end_ns,
+            max_item_ns=max_item_ns,
+        )
+        out.append(
+            {
+                "contamination": c,
+                "effort_reduction": effort_reduction(signals.t_ns, w),
+                "items": len(w),
+            }
+        )
     return out
 
 
-def detect_run(db: sqlite_utils.Database, settings: Settings, run_id: int, *,
-               detector: str | None = None, contamination: float | None = None,
-               threshold: float | None = None,
-               progress: Callable[[float, str], None] | None = None) -> Detection:
+def detect_run(
+    db: sqlite_utils.Database,
+    settings: Settings,
+    run_id: int,
+    *,
+    detector: str | None = None,
+    contamination: float | None = None,
+    threshold: float | None = None,
+    progress: Callable[[float, str], None] | None = None,
+) -> Detection:
     """Score run ``run_id`` and store its review items; returns the new active detection."""
     report = progress or (lambda _f, _s: None)
     detector = detector or settings.detector
     if threshold is None and contamination is None:
         contamination = settings.contamination
-    if (threshold is None) == (contamination is None):
-        raise BadRequest("give a contamination or a threshold, not both")
-    if contamination is not None and not 0 <= contamination <= 0.5:
-        raise BadRequest(f"contamination must be in [0, 0.5], got {contamination}",
-                         contamination=contamination)
+    check_operating_point(contamination, threshold)
     run = get_run(db, run_id)
     report(0.1, f"scoring with {detector}")
-    signals, scores = score_arrays(load_arrays(settings.data_dir, run.sha256), detector,
-                                   run.model_clock_ns)
+    signals, scores = score_arrays(
+        load_arrays(settings.data_dir, run.sha256), detector, run.model_clock_ns
+    )
     report(0.7, "windows")
     flags = flag(scores, signals.valid, contamination=contamination, threshold=threshold)
     max_item_ns = int(round(settings.max_item_s * 1e9))
-    found = windows(signals.t_ns, flags, scores, start_ns=run.start_ns, end_ns=run.end_ns,
-                    max_item_ns=max_item_ns)
-    params = {"contamination": contamination, "threshold": threshold, "window_ns": WINDOW_NS,
-              "max_item_ns": max_item_ns, "odometry": signals.has_odometry, "cue": signals.cue,
-              "tradeoff": tradeoff(signals, scores, run.start_ns, run.end_ns, max_item_ns)}
+    found = windows(
+        signals.t_ns,
+        flags,
+        scores,
+        start_ns=run.start_ns,
+        end_ns=run.end_ns,
+        max_item_ns=max_item_ns,
+    )
+    params = {
+        "contamination": contamination,
+        "threshold": threshold,
+        "window_ns": WINDOW_NS,
+        "max_item_ns": max_item_ns,
+        "odometry": signals.has_odometry,
+        "cue": signals.cue,
+        "tradeoff": tradeoff(signals, scores, run.start_ns, run.end_ns, max_item_ns),
+    }
     frames_in = int(inside(signals.t_ns, found).sum())
     det = _store(db, run_id, detector, params, len(signals.t_ns), frames_in, found)
     _save_scores(settings, det.id, signals.t_ns, scores)
@@ -142,20 +198,23 @@ def _save_scores(settings: Settings, detection_id: int, t_ns, scores) -> None:
     tmp.replace(path)
 
 
-def load_scores(db: sqlite_utils.Database, settings: Settings,
-                run_id: int) -> tuple[str, np.ndarray, np.ndarray] | None:
+def load_scores(
+    db: sqlite_utils.Database, settings: Settings, run_id: int
+) -> tuple[str, np.ndarray, np.ndarray] | None:
     """The active detection's detector, tick times and scores of a run (None when the run
     has no detection or it predates stored scores)."""
-    rows = list(db.query("SELECT id, detector FROM detections WHERE run_id = ? AND active = 1",
-                         [run_id]))
+    rows = list(
+        db.query("SELECT id, detector FROM detections WHERE run_id = ? AND active = 1", [run_id])
+    )
     if not rows or not _scores_path(settings, rows[0]["id"]).exists():
         return None
     with np.load(_scores_path(settings, rows[0]["id"])) as z:
         return rows[0]["detector"], z["t_ns"], z["score"].astype(np.float64)
 
 
-def score_trace(db: sqlite_utils.Database, settings: Settings, run_id: int, start_ns: int,
-                end_ns: int) -> dict | None:
+def score_trace(
+    db: sqlite_utils.Database, settings: Settings, run_id: int, start_ns: int, end_ns: int
+) -> dict | None:
     """The active detection's anomaly score in [start_ns, end_ns): {t_ns, score} (None when
     the run has no detection or it predates stored scores)."""
     loaded = load_scores(db, settings, run_id)
@@ -163,8 +222,10 @@ def score_trace(db: sqlite_utils.Database, settings: Settings, run_id: int, star
         return None
     _, t, score = loaded
     lo, hi = np.searchsorted(t, [start_ns, end_ns])
-    return {"t_ns": t[lo:hi].tolist(),
-            "score": [None if not np.isfinite(v) else round(float(v), 5) for v in score[lo:hi]]}
+    return {
+        "t_ns": t[lo:hi].tolist(),
+        "score": [None if not np.isfinite(v) else round(float(v), 5) for v in score[lo:hi]],
+    }
 
 
 def _store(db, run_id, detector, params, frames, frames_in, found) -> Detection:
@@ -174,14 +235,17 @@ def _store(db, run_id, detector, params, frames, frames_in, found) -> Detection:
         gone = "SELECT id FROM items WHERE run_id = ? AND active = 1 AND kind = 'anomaly'"
         db.execute(f"DELETE FROM leases WHERE item_id IN ({gone})", [run_id])
         db.execute("UPDATE items SET active = 0 WHERE run_id = ? AND kind = 'anomaly'", [run_id])
-        cur = db.execute("INSERT INTO detections (run_id, detector, params, frames, "
-                         "frames_in_items, active, created_at) VALUES (?, ?, ?, ?, ?, 1, ?)",
-                         [run_id, detector, json.dumps(params), frames, frames_in, utcnow()])
-        det_id = int(cur.lastrowid)
+        cur = db.execute(
+            "INSERT INTO detections (run_id, detector, params, frames, "
+            "frames_in_items, active, created_at) VALUES (?, ?, ?, ?, ?, 1, ?)",
+            [run_id, detector, json.dumps(params), frames, frames_in, utcnow()],
+        )
+        det_id = inserted_id(cur)
         db.conn.executemany(
             "INSERT INTO items (detection_id, run_id, start_ns, end_ns, score, kind, rank_random, "
             "sample_share) VALUES (?, ?, ?, ?, ?, 'anomaly', ?, 1.0)",
-            [(det_id, run_id, a, b, s, float(rng.random())) for a, b, s in found])
+            [(det_id, run_id, a, b, s, float(rng.random())) for a, b, s in found],
+        )
     return Detection(det_id, run_id, detector, params, frames, frames_in, found)
 
 
@@ -192,8 +256,20 @@ def get_detection(db: sqlite_utils.Database, run_id: int) -> Detection:
         get_run(db, run_id)
         raise NotFound(f"run {run_id} has not been through detection yet", run_id=run_id)
     d = rows[0]
-    items = [(r["start_ns"], r["end_ns"], r["score"]) for r in db.query(
-        "SELECT start_ns, end_ns, score FROM items WHERE detection_id = ? AND kind = 'anomaly' "
-        "ORDER BY start_ns", [d["id"]])]
-    return Detection(d["id"], run_id, d["detector"], json.loads(d["params"]), d["frames"],
-                     d["frames_in_items"], items)
+    items = [
+        (r["start_ns"], r["end_ns"], r["score"])
+        for r in db.query(
+            "SELECT start_ns, end_ns, score FROM items WHERE detection_id = ? AND kind = 'anomaly' "
+            "ORDER BY start_ns",
+            [d["id"]],
+        )
+    ]
+    return Detection(
+        d["id"],
+        run_id,
+        d["detector"],
+        json.loads(d["params"]),
+        d["frames"],
+        d["frames_in_items"],
+        items,
+    )

@@ -21,8 +21,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from prepare.robot.contact import LOAD_N, LOW_WINDOW_S, STANCE_HEIGHT_M, contact_state, \
-    leg_jacobians, rigid_residual
+from prepare.robot.contact import (
+    LOAD_N,
+    LOW_WINDOW_S,
+    STANCE_HEIGHT_M,
+    contact_state,
+    leg_jacobians,
+    rigid_residual,
+)
+from prepare.robot.joints import efforts, positions, velocities
 from prepare.robot.kinematics import LegGeometry, quat_to_matrix
 
 
@@ -50,8 +57,9 @@ def two_samples(speed: np.ndarray, stance: np.ndarray) -> np.ndarray:
     last at least 30 ms); a slide keeps its speed. (N, 4) -> (N, 4), 0 off stance."""
     on = np.where(stance, np.nan_to_num(speed), 0.0)
     zero = np.zeros_like(on[:1])
-    return np.maximum(np.minimum(on, np.vstack([zero, on[:-1]])),
-                      np.minimum(on, np.vstack([on[1:], zero])))
+    return np.maximum(
+        np.minimum(on, np.vstack([zero, on[:-1]])), np.minimum(on, np.vstack([on[1:], zero]))
+    )
 
 
 def world_rotation(raw_t: np.ndarray, base_t: np.ndarray, base_pose: np.ndarray) -> np.ndarray:
@@ -60,15 +68,21 @@ def world_rotation(raw_t: np.ndarray, base_t: np.ndarray, base_pose: np.ndarray)
     return quat_to_matrix(q / np.linalg.norm(q, axis=1, keepdims=True).clip(1e-12))
 
 
-def ground_speed(geo: LegGeometry, raw_t: np.ndarray, raw: np.ndarray, base_t: np.ndarray,
-                 base_pose: np.ndarray, base_twist: np.ndarray) -> tuple[np.ndarray, dict]:
+def ground_speed(
+    geo: LegGeometry,
+    raw_t: np.ndarray,
+    raw: np.ndarray,
+    base_t: np.ndarray,
+    base_pose: np.ndarray,
+    base_twist: np.ndarray,
+) -> tuple[np.ndarray, dict]:
     """Along-ground speed [m/s] of each stance foot that two samples show (N, 4), and how it
     was computed: ``{"vertical": "odometry" | "body", "reference": "odometry twist" |
     "planted feet"}``. ``raw`` is (N, 36) in SIGNALS order; a run without measured
     velocities has them derived at ingest, without efforts the load gate is left out."""
     t_s = (raw_t - raw_t[0]) / 1e9
-    feet, jac = leg_jacobians(geo, raw[:, :12])
-    rel, force = contact_state(jac, raw[:, 12:24], raw[:, 24:36])
+    feet, jac = leg_jacobians(geo, positions(raw))
+    rel, force = contact_state(jac, velocities(raw), efforts(raw))
     has_pose = len(base_t) >= 2
     rot = world_rotation(raw_t, base_t, base_pose) if has_pose else None
     up = rot[:, 2, :] if rot is not None else np.broadcast_to([0.0, 0.0, 1.0], (len(raw_t), 3))
@@ -82,5 +96,7 @@ def ground_speed(geo: LegGeometry, raw_t: np.ndarray, raw: np.ndarray, base_t: n
         reference = "planted feet"
     along = vel - up[:, None, :] * np.einsum("nlj,nj->nl", vel, up)[..., None]
     speed = np.linalg.norm(along, axis=2)
-    return two_samples(speed, planted), {"vertical": "odometry" if has_pose else "body",
-                                         "reference": reference}
+    return two_samples(speed, planted), {
+        "vertical": "odometry" if has_pose else "body",
+        "reference": reference,
+    }

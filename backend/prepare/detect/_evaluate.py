@@ -8,15 +8,33 @@ from prepare.detect._features import RunSignals
 from prepare.detect._windows import coverage, effort_reduction, flag, windows
 
 
-def curve(signals: RunSignals, scores: np.ndarray, slip_events: list[tuple[int, int]], *,
-          start_ns: int, end_ns: int, grid) -> list[dict[str, float]]:
+def curve(
+    signals: RunSignals,
+    scores: np.ndarray,
+    slip_events: list[tuple[int, int]],
+    *,
+    start_ns: int,
+    end_ns: int,
+    grid,
+) -> list[dict[str, float]]:
     """(contamination, effort reduction, slip-event coverage, items) at each contamination."""
     out = []
     for c in grid:
-        w = windows(signals.t_ns, flag(scores, signals.valid, contamination=c), scores,
-                    start_ns=start_ns, end_ns=end_ns)
-        out.append({"contamination": c, "effort_reduction": effort_reduction(signals.t_ns, w),
-                    "coverage": coverage(slip_events, w), "items": len(w)})
+        w = windows(
+            signals.t_ns,
+            flag(scores, signals.valid, contamination=c),
+            scores,
+            start_ns=start_ns,
+            end_ns=end_ns,
+        )
+        out.append(
+            {
+                "contamination": c,
+                "effort_reduction": effort_reduction(signals.t_ns, w),
+                "coverage": coverage(slip_events, w),
+                "items": len(w),
+            }
+        )
     return out
 
 

@@ -21,10 +21,11 @@ import dataclasses
 import numpy as np
 
 from prepare.detect._contact import ground_speed
+from prepare.robot.joints import knee_efforts, positions
 from prepare.robot.kinematics import LegGeometry, feet_in_world, forward
 
-STANCE_HEIGHT_M = 0.03       # a foot this close to the lowest foot may bear load
-KNEE_LOAD_NM = 15.0          # and does when its knee carries this much torque
+STANCE_HEIGHT_M = 0.03  # a foot this close to the lowest foot may bear load
+KNEE_LOAD_NM = 15.0  # and does when its knee carries this much torque
 
 
 @dataclasses.dataclass
@@ -57,7 +58,7 @@ def _pool_max(raw_t: np.ndarray, raw_x: np.ndarray, ticks: np.ndarray, period: i
     """
     lo = np.searchsorted(raw_t, ticks - period // 2)
     hi = np.searchsorted(raw_t, ticks + period // 2)
-    padded = np.vstack([raw_x, np.zeros((1, raw_x.shape[1]))])      # reduceat needs idx < len
+    padded = np.vstack([raw_x, np.zeros((1, raw_x.shape[1]))])  # reduceat needs idx < len
     pooled = np.maximum.reduceat(padded, np.minimum(lo, len(raw_x)), axis=0)
     return np.where((hi > lo)[:, None], pooled, 0.0)
 
@@ -74,21 +75,26 @@ def _loaded(feet_z: np.ndarray, knee_effort: np.ndarray) -> np.ndarray:
     return low & (np.abs(np.nan_to_num(knee_effort)) > KNEE_LOAD_NM)
 
 
-def foot_slip_speed(geo: LegGeometry, raw_t: np.ndarray, joints: np.ndarray,
-                    base_t: np.ndarray, base_pose: np.ndarray,
-                    knee_effort: np.ndarray | None = None) -> tuple[np.ndarray, bool]:
+def foot_slip_speed(
+    geo: LegGeometry,
+    raw_t: np.ndarray,
+    joints: np.ndarray,
+    base_t: np.ndarray,
+    base_pose: np.ndarray,
+    knee_effort: np.ndarray | None = None,
+) -> tuple[np.ndarray, bool]:
     """Along-ground speed [m/s] of each loaded foot at each raw sample: (N, 4), odometry used."""
     seconds = (raw_t - raw_t[0]) / 1e9
     knee = np.full((len(raw_t), 4), np.nan) if knee_effort is None else knee_effort
     if len(base_t) >= 2:
         pose = np.column_stack([np.interp(raw_t, base_t, base_pose[:, c]) for c in range(7)])
         pose[:, 3:] /= np.linalg.norm(pose[:, 3:], axis=1, keepdims=True).clip(1e-12)
-        feet = feet_in_world(geo, joints, pose)                          # (N, 4, 3)
+        feet = feet_in_world(geo, joints, pose)  # (N, 4, 3)
         vel = np.gradient(feet[:, :, :2], seconds, axis=0)
         speed = np.linalg.norm(vel, axis=2)
         loaded = _loaded(feet[:, :, 2], knee)
         return np.where(loaded, speed, 0.0), True
-    feet = forward(geo, joints)                                          # body frame
+    feet = forward(geo, joints)  # body frame
     vel = np.gradient(feet[:, :, :2], seconds, axis=0)
     loaded = _loaded(feet[:, :, 2], knee)
     count = loaded.sum(axis=1, keepdims=True).clip(1)
@@ -98,26 +104,35 @@ def foot_slip_speed(geo: LegGeometry, raw_t: np.ndarray, joints: np.ndarray,
     return np.where(loaded & (count >= 2), speed, 0.0), False
 
 
-def run_signals(arrays: dict[str, np.ndarray], geo: LegGeometry | None, period_ns: int,
-                cues: frozenset[str] = frozenset()) -> RunSignals:
+def run_signals(
+    arrays: dict[str, np.ndarray],
+    geo: LegGeometry | None,
+    period_ns: int,
+    cues: frozenset[str] = frozenset(),
+) -> RunSignals:
     """Scorer inputs. ``cues`` names the kinematic cues to compute with ``geo``:
     ``"departure"`` (``foot_slip_speed``), ``"body"`` (``body_departure``) and ``"stance"``
     (``stance_speed``); the others are left at zero (or None)."""
     ticks = np.asarray(arrays["model_t_ns"])
     odom = len(arrays["base_t_ns"]) >= 2
-    out = RunSignals(ticks, np.asarray(arrays["model_valid"]), np.asarray(arrays["model_values"]),
-                     np.zeros((len(ticks), 4)), odom)
+    out = RunSignals(
+        ticks,
+        np.asarray(arrays["model_valid"]),
+        np.asarray(arrays["model_values"]),
+        np.zeros((len(ticks), 4)),
+        odom,
+    )
     if geo is None or not cues:
         return out
     raw_t = np.asarray(arrays["raw_t_ns"])
     raw = np.asarray(arrays["raw_values"])
     base_t, base_pose = np.asarray(arrays["base_t_ns"]), np.asarray(arrays["base_pose"])
     if "departure" in cues:
-        speed, _ = foot_slip_speed(geo, raw_t, raw[:, :12], base_t, base_pose, raw[:, 26:36:3])
+        speed, _ = foot_slip_speed(geo, raw_t, positions(raw), base_t, base_pose, knee_efforts(raw))
         out.foot_slip_speed = _pool_max(raw_t, speed, ticks, period_ns)
     if "body" in cues:
         none_t, none_pose = np.zeros(0, np.int64), np.zeros((0, 7))
-        speed, _ = foot_slip_speed(geo, raw_t, raw[:, :12], none_t, none_pose, raw[:, 26:36:3])
+        speed, _ = foot_slip_speed(geo, raw_t, positions(raw), none_t, none_pose, knee_efforts(raw))
         out.body_departure = _pool_max(raw_t, speed, ticks, period_ns)
     if "stance" in cues:
         twist = np.asarray(arrays.get("base_twist", np.zeros((0, 6))))

@@ -44,7 +44,7 @@ def _forest(signals: RunSignals, trees: int) -> np.ndarray:
 
     x = _standardise(signals.signals)
     forest = IsolationForest(n_estimators=trees, random_state=SEED, n_jobs=1).fit(x)
-    return -forest.score_samples(x)          # sklearn: lower is more abnormal
+    return -forest.score_samples(x)  # sklearn: lower is more abnormal
 
 
 def paper(signals: RunSignals) -> np.ndarray:
@@ -66,13 +66,13 @@ def kinematic(signals: RunSignals) -> np.ndarray:
 
 def combined(signals: RunSignals) -> np.ndarray:
     k = kinematic(signals)
-    p = _forest(signals, 50)          # half the trees: the forest only refines the ranking
+    p = _forest(signals, 50)  # half the trees: the forest only refines the ranking
     scale = np.percentile(k, 99) if np.any(k > 0) else 1.0
     p_unit = (p - p.min()) / max(float(np.ptp(p)), 1e-12)
     return k / max(scale, 1e-12) + p_unit
 
 
-BOX_NS = 1_000_000_000        # the review window: evidence is summed over it
+BOX_NS = 1_000_000_000  # the review window: evidence is summed over it
 
 
 def robust_scale(x: np.ndarray) -> np.ndarray:
@@ -96,16 +96,23 @@ def stance(signals: RunSignals) -> np.ndarray:
     """Stance-foot ground speed plus body-frame foot departure, each summed over the 1 s
     window at each tick and robustly scaled."""
     if signals.stance_speed is None or signals.body_departure is None:
-        raise ValueError("the stance detector needs RunSignals computed with cues "
-                         "{'stance', 'body'}")
+        raise ValueError(
+            "the stance detector needs RunSignals computed with cues {'stance', 'body'}"
+        )
     ground = _window_sum(signals, signals.stance_speed.max(axis=1))
     departure = _window_sum(signals, signals.body_departure.max(axis=1))
     return robust_scale(ground) + robust_scale(departure)
 
 
-DETECTORS: dict[str, Scorer] = {"paper": paper, "kinematic": kinematic, "combined": combined,
-                                "stance": stance}
-CUES: dict[str, frozenset[str]] = {"kinematic": frozenset({"departure"}),
-                                   "combined": frozenset({"departure"}),
-                                   "stance": frozenset({"stance", "body"})}   # others: none
+DETECTORS: dict[str, Scorer] = {
+    "paper": paper,
+    "kinematic": kinematic,
+    "combined": combined,
+    "stance": stance,
+}
+CUES: dict[str, frozenset[str]] = {
+    "kinematic": frozenset({"departure"}),
+    "combined": frozenset({"departure"}),
+    "stance": frozenset({"stance", "body"}),
+}  # others: none
 DEFAULT_DETECTOR = "stance"

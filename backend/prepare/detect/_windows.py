@@ -5,20 +5,45 @@ Times are int64 ns on the log's clock; every range is half-open ``[start, end)``
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
-WINDOW_NS = 1_000_000_000          # the paper's contingency window: 1 s centred on each flag
+from prepare.errors import BadRequest
+
+WINDOW_NS = 1_000_000_000  # the paper's contingency window: 1 s centred on each flag
+MAX_CONTAMINATION = 0.5  # over half the ticks flagged is no anomaly detection
 
 
-def flag(scores: np.ndarray, valid: np.ndarray, *, contamination: float | None = None,
-         threshold: float | None = None) -> np.ndarray:
+def check_operating_point(contamination: float | None, threshold: float | None) -> None:
+    """The one check of a detection's operating point, wherever it comes from (API, CLI,
+    job): a contamination in [0, MAX_CONTAMINATION] or a score threshold, not both."""
+    if contamination is not None and threshold is not None:
+        raise BadRequest(
+            "give a contamination or a threshold, not both",
+            contamination=contamination,
+            threshold=threshold,
+        )
+    if contamination is not None and not 0.0 <= contamination <= MAX_CONTAMINATION:
+        raise BadRequest(
+            f"contamination must be in [0, {MAX_CONTAMINATION}], got {contamination}",
+            contamination=contamination,
+        )
+
+
+def flag(
+    scores: np.ndarray,
+    valid: np.ndarray,
+    *,
+    contamination: float | None = None,
+    threshold: float | None = None,
+) -> np.ndarray:
     """Which ticks are anomalous: the top ``contamination`` share of valid ticks, or those
     scoring above ``threshold`` (exactly one of the two)."""
-    if (contamination is None) == (threshold is None):
-        raise ValueError("give exactly one of contamination and threshold")
+    check_operating_point(contamination, threshold)
+    if contamination is None and threshold is None:
+        raise BadRequest("give exactly one of contamination and threshold")
     if contamination is not None:
-        if not 0.0 <= contamination <= 0.5:
-            raise ValueError(f"contamination must be in [0, 0.5], got {contamination}")
         n = int(round(contamination * int(valid.sum())))
         if n == 0:
             return np.zeros(len(scores), bool)
@@ -26,9 +51,16 @@ def flag(scores: np.ndarray, valid: np.ndarray, *, contamination: float | None =
     return valid & (scores >= threshold)
 
 
-def windows(t_ns: np.ndarray, flags: np.ndarray, scores: np.ndarray, *, start_ns: int,
-            end_ns: int, window_ns: int = WINDOW_NS,
-            max_item_ns: int | None = None) -> list[tuple[int, int, float]]:
+def windows(
+    t_ns: np.ndarray,
+    flags: np.ndarray,
+    scores: np.ndarray,
+    *,
+    start_ns: int,
+    end_ns: int,
+    window_ns: int = WINDOW_NS,
+    max_item_ns: int | None = None,
+) -> list[tuple[int, int, float]]:
     """Merged windows ``(start_ns, end_ns, max score)``, sorted, disjoint, inside the run.
 
     With ``max_item_ns``, a merged region longer than that is split into consecutive items
@@ -46,20 +78,24 @@ def windows(t_ns: np.ndarray, flags: np.ndarray, scores: np.ndarray, *, start_ns
     starts = lo[first]
     ends = np.maximum.reduceat(hi, first)
     if max_item_ns is not None:
-        parts = [p for a, b in zip(starts.tolist(), ends.tolist())
-                 for p in split_long(t_ns, flags, scores, a, b, max_item_ns)]
+        parts = [
+            p
+            for a, b in zip(starts.tolist(), ends.tolist())
+            for p in split_long(t_ns, flags, scores, a, b, max_item_ns)
+        ]
         starts = np.array([a for a, _ in parts], np.int64)
         ends = np.array([b for _, b in parts], np.int64)
     a = np.searchsorted(t_ns, starts)
     b = np.searchsorted(t_ns, ends)
     padded = np.concatenate([scores, [0.0]])
-    bounds = np.minimum(np.column_stack([a, b]).ravel(), len(scores))   # a0 b0 a1 b1 ...
+    bounds = np.minimum(np.column_stack([a, b]).ravel(), len(scores))  # a0 b0 a1 b1 ...
     best = np.where(b > a, np.maximum.reduceat(padded, bounds)[::2], 0.0)
     return list(zip(starts.tolist(), ends.tolist(), best.astype(float).tolist()))
 
 
-def split_long(t_ns: np.ndarray, flags: np.ndarray, scores: np.ndarray, start: int, end: int,
-               max_ns: int) -> list[tuple[int, int]]:
+def split_long(
+    t_ns: np.ndarray, flags: np.ndarray, scores: np.ndarray, start: int, end: int, max_ns: int
+) -> list[tuple[int, int]]:
     """``[start, end)`` cut into consecutive ranges of at most ``max_ns`` where it can be.
 
     Each cut is at the lowest-scoring unflagged tick between two flagged ticks, never inside
@@ -76,12 +112,14 @@ def split_long(t_ns: np.ndarray, flags: np.ndarray, scores: np.ndarray, start: i
     if between.size == 0:
         return [(start, end)]
     cut = int(t_ns[lo + between[np.argmin(scores[lo + between])]])
-    return (split_long(t_ns, flags, scores, start, cut, max_ns)
-            + split_long(t_ns, flags, scores, cut, end, max_ns))
+    return split_long(t_ns, flags, scores, start, cut, max_ns) + split_long(
+        t_ns, flags, scores, cut, end, max_ns
+    )
 
 
-def inside(t_ns: np.ndarray, ranges: list[tuple[int, int]] | np.ndarray) -> np.ndarray:
-    """Which times fall inside any of the sorted, disjoint half-open ranges."""
+def inside(t_ns: np.ndarray, ranges: Sequence[tuple] | np.ndarray) -> np.ndarray:
+    """Which times fall inside any of the sorted, disjoint half-open ranges (tuples that
+    start with ``(start_ns, end_ns)``)."""
     if len(ranges) == 0:
         return np.zeros(len(t_ns), bool)
     r = np.asarray([(a, b) for a, b, *_ in ranges], np.int64)

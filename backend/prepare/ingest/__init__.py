@@ -37,9 +37,22 @@ from prepare.ingest._store import (
 from prepare.robot.model import model_source
 from prepare.settings import Settings
 
-__all__ = ["FORMATS", "IngestResult", "LogData", "Run", "RunArrays", "get_run", "ingest_file",
-           "list_runs", "load_arrays", "model_clock", "read_log", "sha256_file", "sniff_format",
-           "sweep_orphans"]
+__all__ = [
+    "FORMATS",
+    "IngestResult",
+    "LogData",
+    "Run",
+    "RunArrays",
+    "get_run",
+    "ingest_file",
+    "list_runs",
+    "load_arrays",
+    "model_clock",
+    "read_log",
+    "sha256_file",
+    "sniff_format",
+    "sweep_orphans",
+]
 
 FORMATS = ("mcap", "ros1bag", "ros2db3", "csv")
 Progress = Callable[[float, str], None]
@@ -53,8 +66,9 @@ def sniff_format(head: bytes, file_name: str) -> str:
         if head.startswith(magic):
             return fmt
     if head.startswith(b"\x89MCAP"):
-        raise UnsupportedFormat(f"{file_name!r} is an MCAP file of an unknown major version "
-                                f"({head[:8]!r})")
+        raise UnsupportedFormat(
+            f"{file_name!r} is an MCAP file of an unknown major version ({head[:8]!r})"
+        )
     try:
         first_line = head.decode("utf-8").splitlines()[0] if head else ""
     except UnicodeDecodeError:
@@ -63,10 +77,13 @@ def sniff_format(head: bytes, file_name: str) -> str:
         return "csv"
     raise UnsupportedFormat(
         f"{file_name!r} is not a log this tool reads: expected MCAP, a ROS 1 .bag, a ROS 2 .db3 or "
-        f"a CSV with a header (its first bytes are {head[:16]!r})", file_name=file_name)
+        f"a CSV with a header (its first bytes are {head[:16]!r})",
+        file_name=file_name,
+    )
 
 
 def sha256_file(path: Path) -> str:
+    """The SHA-256 hex digest of a file, read in 1 MiB blocks."""
     digest = hashlib.sha256()
     with path.open("rb") as f:
         while chunk := f.read(1 << 20):
@@ -74,8 +91,13 @@ def sha256_file(path: Path) -> str:
     return digest.hexdigest()
 
 
-def read_log(path: Path, *, joint_map: dict[str, str] | None = None,
-             file_name: str | None = None, inflate_ratio: float = DEFAULT_RATIO) -> LogData:
+def read_log(
+    path: Path,
+    *,
+    joint_map: dict[str, str] | None = None,
+    file_name: str | None = None,
+    inflate_ratio: float = DEFAULT_RATIO,
+) -> LogData:
     """Decode a log file into :class:`LogData`; raises an :class:`IngestError` subclass.
     No container may decompress to more than ``inflate_ratio`` times the file's size."""
     path = Path(path)
@@ -87,8 +109,9 @@ def read_log(path: Path, *, joint_map: dict[str, str] | None = None,
         states, _time_col = read_csv(path, joint_map)
         warnings: list[str] = []
         values = to_signals(states, joint_map, warnings)
-        return LogData("csv", "", states.stamps_ns, values, np.zeros(0, np.int64),
-                       np.zeros((0, 7)), warnings)
+        return LogData(
+            "csv", "", states.stamps_ns, values, np.zeros(0, np.int64), np.zeros((0, 7)), warnings
+        )
     contents = _read_container(path, fmt, inflate_ratio)
     return assemble(contents, joint_map)
 
@@ -96,8 +119,10 @@ def read_log(path: Path, *, joint_map: dict[str, str] | None = None,
 def _read_container(path: Path, fmt: str, ratio: float) -> Contents:
     if fmt == "mcap":
         from prepare.ingest._mcap import read_mcap
+
         return read_mcap(path, inflate_ratio=ratio)
     from prepare.ingest._bags import read_db3, read_ros1_bag
+
     reader = read_db3 if fmt == "ros2db3" else read_ros1_bag
     return reader(path, inflate_ratio=ratio)
 
@@ -105,21 +130,30 @@ def _read_container(path: Path, fmt: str, ratio: float) -> Contents:
 @dataclasses.dataclass(frozen=True)
 class IngestResult:
     run: Run
-    existing: bool    # the same file (sha256) had been ingested before
+    existing: bool  # the same file (sha256) had been ingested before
 
 
-def ingest_file(db: sqlite_utils.Database, settings: Settings, path: Path, *,
-                file_name: str | None = None, site: str | None = None,
-                joint_map: dict[str, str] | None = None,
-                progress: Progress | None = None) -> IngestResult:
+def ingest_file(
+    db: sqlite_utils.Database,
+    settings: Settings,
+    path: Path,
+    *,
+    file_name: str | None = None,
+    site: str | None = None,
+    joint_map: dict[str, str] | None = None,
+    progress: Progress | None = None,
+) -> IngestResult:
     """Turn one log file into a run, or return the run it already is (same sha256)."""
     path = Path(path)
     report = progress or (lambda _f, _s: None)
     name = file_name or path.name
     size = path.stat().st_size
     if size > settings.max_upload_bytes:
-        raise FileTooLarge(f"{name!r} is {size} bytes; the limit (PREPARE_MAX_UPLOAD_BYTES) is "
-                           f"{settings.max_upload_bytes}", size=size)
+        raise FileTooLarge(
+            f"{name!r} is {size} bytes; the limit (PREPARE_MAX_UPLOAD_BYTES) is "
+            f"{settings.max_upload_bytes}",
+            size=size,
+        )
     report(0.02, "hashing")
     sha = sha256_file(path)
     existing = find_run_by_sha(db, sha)
@@ -127,22 +161,35 @@ def ingest_file(db: sqlite_utils.Database, settings: Settings, path: Path, *,
         return IngestResult(existing, True)
     report(0.1, "decoding")
     try:
-        log = read_log(path, joint_map=joint_map, file_name=name,
-                       inflate_ratio=settings.max_inflate_ratio)
+        log = read_log(
+            path, joint_map=joint_map, file_name=name, inflate_ratio=settings.max_inflate_ratio
+        )
     except (MemoryError, RecursionError) as exc:
         raise CorruptLog(f"{name!r} cannot be decoded: {type(exc).__name__}") from None
     report(0.7, "aligning")
-    arrays = align(log, period_ns=settings.model_clock_ns,
-                   max_gap_ns=settings.max_gap_ms * 1_000_000,
-                   max_bad_fraction=settings.max_bad_fraction)
+    arrays = align(
+        log,
+        period_ns=settings.model_clock_ns,
+        max_gap_ns=settings.max_gap_ms * 1_000_000,
+        max_bad_fraction=settings.max_bad_fraction,
+    )
     report(0.85, "writing")
     folder = write_arrays(settings.data_dir, sha, arrays)
     try:
-        run = insert_run(db, sha256=sha, file_name=name, fmt=log.format, site=site,
-                         source_topic=log.source_topic, arrays=arrays,
-                         model_clock_ns=settings.model_clock_ns, robot_model=model_source())
+        run = insert_run(
+            db,
+            sha256=sha,
+            file_name=name,
+            fmt=log.format,
+            site=site,
+            source_topic=log.source_topic,
+            arrays=arrays,
+            model_clock_ns=settings.model_clock_ns,
+            robot_model=model_source(),
+        )
     except BaseException:
         import shutil
+
         shutil.rmtree(folder, ignore_errors=True)
         raise
     report(1.0, "done")

@@ -50,8 +50,10 @@ def _sort_dedup(t: np.ndarray, x: np.ndarray, what: str, warnings: list[str]):
     if len(t):
         keep = np.concatenate(([True], np.diff(t) != 0))
         if not keep.all():
-            warnings.append(f"{what}: dropped {int((~keep).sum())} samples with duplicate stamps "
-                            "(kept the first of each)")
+            warnings.append(
+                f"{what}: dropped {int((~keep).sum())} samples with duplicate stamps "
+                "(kept the first of each)"
+            )
             t, x = t[keep], x[keep]
     return t, x
 
@@ -64,9 +66,12 @@ def _drop_bad(t, x, max_bad_fraction: float, warnings: list[str]):
     if n_bad:
         share = n_bad / len(t)
         if share > max_bad_fraction:
-            raise BadSamples(f"{n_bad} of {len(t)} samples ({share:.0%}) have NaN or inf values; "
-                             f"more than PREPARE_MAX_BAD_FRACTION={max_bad_fraction:g} allows",
-                             bad_samples=n_bad, samples=len(t))
+            raise BadSamples(
+                f"{n_bad} of {len(t)} samples ({share:.0%}) have NaN or inf values; "
+                f"more than PREPARE_MAX_BAD_FRACTION={max_bad_fraction:g} allows",
+                bad_samples=n_bad,
+                samples=len(t),
+            )
         warnings.append(f"dropped {n_bad} samples with NaN or inf values")
         t, x = t[~bad], x[~bad]
     return t, x, present
@@ -101,8 +106,7 @@ def _interp(ticks: np.ndarray, t: np.ndarray, x: np.ndarray) -> np.ndarray:
     return out
 
 
-def align(log: LogData, *, period_ns: int, max_gap_ns: int,
-          max_bad_fraction: float) -> RunArrays:
+def align(log: LogData, *, period_ns: int, max_gap_ns: int, max_bad_fraction: float) -> RunArrays:
     warnings = list(log.warnings)
     t, x = _sort_dedup(log.stamps_ns.astype(np.int64), log.values, "joint states", warnings)
     t, x, present = _drop_bad(t, x, max_bad_fraction, warnings)
@@ -124,7 +128,21 @@ def align(log: LogData, *, period_ns: int, max_gap_ns: int,
         model_pose[:, 3:] = q / np.linalg.norm(q, axis=1, keepdims=True).clip(1e-12)
     gaps = int(np.sum(np.diff(t) > max_gap_ns))
     if gaps:
-        warnings.append(f"{gaps} gaps longer than {max_gap_ns / 1e6:g} ms; the model clock "
-                        "does not interpolate across them")
-    return RunArrays(t, x, ticks, model, valid, bt, bp, model_pose,
-                     [s for s, p in zip(SIGNALS, present) if p], derived, warnings, twist)
+        warnings.append(
+            f"{gaps} gaps longer than {max_gap_ns / 1e6:g} ms; the model clock "
+            "does not interpolate across them"
+        )
+    return RunArrays(
+        t,
+        x,
+        ticks,
+        model,
+        valid,
+        bt,
+        bp,
+        model_pose,
+        [s for s, p in zip(SIGNALS, present) if p],
+        derived,
+        warnings,
+        twist,
+    )

@@ -7,8 +7,13 @@ import dataclasses
 import numpy as np
 
 from prepare.errors import CorruptLog, NoJointStates, UndecodableEncoding, UnmappableJoints
-from prepare.ingest._decode import ARRAYS, JointStates, decode_joint_states, decode_objects, \
-    parse_odometry
+from prepare.ingest._decode import (
+    ARRAYS,
+    JointStates,
+    decode_joint_states,
+    decode_objects,
+    parse_odometry,
+)
 from prepare.ingest._sources import JOINT_STATE_TYPES, Channel, Contents
 from prepare.robot import JOINTS, SIGNALS, canonical_joint, signal_index
 
@@ -40,7 +45,10 @@ def _decoder_for(ch: Channel) -> JointStates:
         return decode_joint_states(ch.datas, log_times, ch.encoding)
     factory = _dynamic_factory(ch.encoding)
     from mcap.records import Schema
-    decode = factory.decoder_for(ch.encoding, Schema(id=0, data=ch.schema, encoding=ch.schema_encoding, name=ch.type))
+
+    decode = factory.decoder_for(
+        ch.encoding, Schema(id=0, data=ch.schema, encoding=ch.schema_encoding, name=ch.type)
+    )
     if decode is None:
         raise UndecodableEncoding(f"channel {ch.describe()} cannot be decoded")
 
@@ -51,42 +59,54 @@ def _decoder_for(ch: Channel) -> JointStates:
         sec = getattr(stamp, "sec", getattr(stamp, "secs", 0)) or 0
         nsec = getattr(stamp, "nanosec", getattr(stamp, "nsecs", 0)) or 0
         return int(sec) * 1_000_000_000 + int(nsec), msg
+
     return decode_objects(ch.datas, log_times, one)
 
 
 def _dynamic_factory(encoding: str):
     if encoding == "cdr":
-        from mcap_ros2.decoder import DecoderFactory
-        return DecoderFactory()
+        from mcap_ros2.decoder import DecoderFactory as Ros2Factory
+
+        return Ros2Factory()
     if encoding == "ros1":
-        from mcap_ros1.decoder import DecoderFactory
-        return DecoderFactory()
-    raise UndecodableEncoding(f"message encoding {encoding!r} cannot be decoded; expected cdr, "
-                              "ros1 or json", encoding=encoding)
+        from mcap_ros1.decoder import DecoderFactory as Ros1Factory
+
+        return Ros1Factory()
+    raise UndecodableEncoding(
+        f"message encoding {encoding!r} cannot be decoded; expected cdr, ros1 or json",
+        encoding=encoding,
+    )
 
 
 def pick_joint_channel(contents: Contents) -> Channel:
     joint = [c for c in contents.channels if c.role == "joint_state"]
     if not joint:
         found = ", ".join(c.describe() for c in contents.channels) or "none"
-        raise NoJointStates(f"no joint-state channel (sensor_msgs/JointState or a schema with "
-                            f"name and position arrays) in this {contents.format} file; "
-                            f"channels found: {found}",
-                            channels=[c.describe() for c in contents.channels])
+        raise NoJointStates(
+            f"no joint-state channel (sensor_msgs/JointState or a schema with "
+            f"name and position arrays) in this {contents.format} file; "
+            f"channels found: {found}",
+            channels=[c.describe() for c in contents.channels],
+        )
     with_msgs = [c for c in joint if c.datas]
     if not with_msgs:
-        raise NoJointStates(f"the joint-state channel {joint[0].describe()} has no messages",
-                            channels=[c.describe() for c in contents.channels])
+        raise NoJointStates(
+            f"the joint-state channel {joint[0].describe()} has no messages",
+            channels=[c.describe() for c in contents.channels],
+        )
     best = max(with_msgs, key=lambda c: len(c.datas))
     if best.encoding not in ("cdr", "ros1", "json"):
         raise UndecodableEncoding(
             f"the joint-state channel {best.describe()} uses message encoding {best.encoding!r}, "
-            "which cannot be decoded; expected cdr (ROS 2), ros1 or json", encoding=best.encoding)
+            "which cannot be decoded; expected cdr (ROS 2), ros1 or json",
+            encoding=best.encoding,
+        )
     return best
 
 
-def to_signals(states: JointStates, joint_map: dict[str, str] | None,
-               warnings: list[str]) -> np.ndarray:
+def to_signals(
+    states: JointStates, joint_map: dict[str, str] | None, warnings: list[str]
+) -> np.ndarray:
     """Scatter each name group's arrays into the 36 signal columns."""
     values = np.full((len(states.stamps_ns), len(SIGNALS)), np.nan)
     unmapped: set[str] = set()
@@ -98,8 +118,11 @@ def to_signals(states: JointStates, joint_map: dict[str, str] | None,
             if joint is None:
                 unmapped.add(name)
             elif joint in seen:
-                raise UnmappableJoints(f"joint names {seen[joint]!r} and {name!r} both map to "
-                                       f"{joint}; fix the joint map", joints=[seen[joint], name])
+                raise UnmappableJoints(
+                    f"joint names {seen[joint]!r} and {name!r} both map to "
+                    f"{joint}; fix the joint map",
+                    joints=[seen[joint], name],
+                )
             else:
                 seen[joint] = name
         for kind, block in zip(ARRAYS, arrays):
@@ -118,16 +141,23 @@ def _check_mapping(mapped: set[str], unmapped: set[str], warnings: list[str]) ->
         names = sorted(unmapped)
         raise UnmappableJoints(
             f"none of the joint names {names} maps to a Spot joint ({', '.join(JOINTS)}); pass a "
-            "joint map: a JSON file {\"<name in the log>\": \"<Spot joint>\"} with --joint-map "
+            'joint map: a JSON file {"<name in the log>": "<Spot joint>"} with --joint-map '
             "FILE (CLI) or the joint_map form field (API); see examples/joint-maps/",
-            unmapped=names)
+            unmapped=names,
+        )
     missing = [j for j in JOINTS if j not in mapped]
     if missing:
         raise UnmappableJoints(
             f"the log maps to only {len(mapped)} of Spot's 12 leg joints; missing {missing}"
-            + (f"; unmapped names in the log: {sorted(unmapped)}. Pass a joint map with "
-               "--joint-map FILE" if unmapped else ""),
-            missing=missing, unmapped=sorted(unmapped))
+            + (
+                f"; unmapped names in the log: {sorted(unmapped)}. Pass a joint map with "
+                "--joint-map FILE"
+                if unmapped
+                else ""
+            ),
+            missing=missing,
+            unmapped=sorted(unmapped),
+        )
     if unmapped:
         warnings.append(f"ignored joints that are not Spot leg joints: {sorted(unmapped)}")
 
@@ -135,8 +165,7 @@ def _check_mapping(mapped: set[str], unmapped: set[str], warnings: list[str]) ->
 _NO_TWIST = np.zeros((0, 6))
 
 
-def base_pose(contents: Contents, warnings: list[str]
-              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def base_pose(contents: Contents, warnings: list[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Stamps, poses and twists of the base (the twist (0, 6) when the log has none)."""
     odom = [c for c in contents.channels if c.role == "odometry" and c.datas]
     if not odom:
@@ -176,5 +205,6 @@ def assemble(contents: Contents, joint_map: dict[str, str] | None) -> LogData:
     states = _decoder_for(ch)
     values = to_signals(states, joint_map, warnings)
     stamps, pose, twist = base_pose(contents, warnings)
-    return LogData(contents.format, ch.topic, states.stamps_ns, values, stamps, pose, warnings,
-                   twist)
+    return LogData(
+        contents.format, ch.topic, states.stamps_ns, values, stamps, pose, warnings, twist
+    )

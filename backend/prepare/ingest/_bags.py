@@ -23,15 +23,20 @@ def read_db3(path: Path, *, inflate_ratio: float = DEFAULT_RATIO) -> Contents:
         try:
             _check_db3_schema(conn)
             topics = conn.execute(
-                "SELECT id, name, type, serialization_format FROM topics LIMIT 100000").fetchall()
-            channels = {tid: Channel(topic=name, type=typ, encoding=fmt, schema_encoding="ros2msg")
-                        for tid, name, typ, fmt in topics}
+                "SELECT id, name, type, serialization_format FROM topics LIMIT 100000"
+            ).fetchall()
+            channels = {
+                tid: Channel(topic=name, type=typ, encoding=fmt, schema_encoding="ros2msg")
+                for tid, name, typ, fmt in topics
+            }
             wanted = [tid for tid, ch in channels.items() if ch.role]
             if wanted:
                 marks = ",".join("?" * len(wanted))
-                rows = conn.execute(f"SELECT topic_id, timestamp, data FROM messages "
-                                    f"WHERE topic_id IN ({marks}) ORDER BY id LIMIT ?",
-                                    [*wanted, MAX_MESSAGES + 1])
+                rows = conn.execute(
+                    f"SELECT topic_id, timestamp, data FROM messages "
+                    f"WHERE topic_id IN ({marks}) ORDER BY id LIMIT ?",
+                    [*wanted, MAX_MESSAGES + 1],
+                )
                 for n, (tid, stamp, data) in enumerate(rows):
                     if n == MAX_MESSAGES:
                         raise CorruptLog(f"over {MAX_MESSAGES} messages: refused; split the log")
@@ -46,18 +51,27 @@ def read_db3(path: Path, *, inflate_ratio: float = DEFAULT_RATIO) -> Contents:
 
 
 def _check_db3_schema(conn: sqlite3.Connection) -> None:
-    kinds = dict(conn.execute("SELECT name, type FROM sqlite_master WHERE name IN "
-                              "('topics', 'messages')").fetchall())
+    kinds = dict(
+        conn.execute(
+            "SELECT name, type FROM sqlite_master WHERE name IN ('topics', 'messages')"
+        ).fetchall()
+    )
     for name in ("topics", "messages"):
         if kinds.get(name) != "table":
             what = f"a {kinds[name]}" if name in kinds else "missing"
-            raise CorruptLog(f"not a ROS 2 .db3 bag: {name!r} is {what}, expected a table",
-                             table=name, kind=kinds.get(name))
-    triggers = [r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = "
-                                           "'trigger' LIMIT 5")]
+            raise CorruptLog(
+                f"not a ROS 2 .db3 bag: {name!r} is {what}, expected a table",
+                table=name,
+                kind=kinds.get(name),
+            )
+    triggers = [
+        r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'trigger' LIMIT 5")
+    ]
     if triggers:
-        raise CorruptLog(f"a ROS 2 .db3 bag holds no triggers; this one has {triggers[0]!r}: "
-                         "refused", trigger=triggers[0])
+        raise CorruptLog(
+            f"a ROS 2 .db3 bag holds no triggers; this one has {triggers[0]!r}: refused",
+            trigger=triggers[0],
+        )
 
 
 def read_ros1_bag(path: Path, *, inflate_ratio: float = DEFAULT_RATIO) -> Contents:
@@ -69,10 +83,13 @@ def read_ros1_bag(path: Path, *, inflate_ratio: float = DEFAULT_RATIO) -> Conten
         with Reader(path) as reader:
             channels: dict[int, Channel] = {}
             for conn in reader.connections:
-                channels[conn.id] = Channel(topic=conn.topic, type=conn.msgtype, encoding="ros1",
-                                            schema_encoding="ros1msg",
-                                            schema=conn.msgdef.data.encode()
-                                            if hasattr(conn.msgdef, "data") else b"")
+                channels[conn.id] = Channel(
+                    topic=conn.topic,
+                    type=conn.msgtype,
+                    encoding="ros1",
+                    schema_encoding="ros1msg",
+                    schema=conn.msgdef.data.encode() if hasattr(conn.msgdef, "data") else b"",
+                )
             wanted = [c for c in reader.connections if channels[c.id].role]
             _bound_chunks(reader, Budget(path.stat().st_size, inflate_ratio))
             for conn, stamp, raw in reader.messages(connections=wanted):
@@ -94,5 +111,8 @@ def _bound_chunks(reader, budget: Budget) -> None:
         codec = header.get_string("compression")
         stated = header.get_uint32("size")
         codec = "" if codec == "none" else codec
-        reader.chunks[pos] = chunk._replace(decompressor=functools.partial(
-            decompress, codec, budget=budget, stated=stated, what=f"the bag chunk at byte {pos}"))
+        reader.chunks[pos] = chunk._replace(
+            decompressor=functools.partial(
+                decompress, codec, budget=budget, stated=stated, what=f"the bag chunk at byte {pos}"
+            )
+        )

@@ -19,7 +19,7 @@ from prepare.errors import CorruptLog, DecompressionBomb
 
 MAX_CHUNK_BYTES = 256 * 1024 * 1024
 DEFAULT_RATIO = 50.0
-PIECE = 1 << 20                          # read this much output at a time
+PIECE = 1 << 20  # read this much output at a time
 
 
 @dataclasses.dataclass
@@ -43,20 +43,26 @@ class Budget:
             raise DecompressionBomb(
                 f"{what} inflates the {self.file_size}-byte file past {self.ratio:g}x its size "
                 f"({self.total} bytes, PREPARE_MAX_INFLATE_RATIO): refused as a decompression "
-                "bomb", limit=self.total, file_size=self.file_size)
+                "bomb",
+                limit=self.total,
+                file_size=self.file_size,
+            )
 
 
-def decompress(codec: str, data: bytes, budget: Budget, *, stated: int | None = None,
-               what: str = "a chunk") -> bytes:
+def decompress(
+    codec: str, data: bytes, budget: Budget, *, stated: int | None = None, what: str = "a chunk"
+) -> bytes:
     """``data`` decompressed with ``codec`` (zstd, lz4, bz2 or "" for none), refused as a
     :class:`DecompressionBomb` past ``stated`` bytes (the container's own claim) or the caps."""
     cap = budget.chunk_cap()
     if stated is not None and stated > MAX_CHUNK_BYTES:
-        raise DecompressionBomb(f"{what} claims {stated} bytes uncompressed; the limit is "
-                                f"{MAX_CHUNK_BYTES}: refused as a decompression bomb",
-                                stated=stated)
+        raise DecompressionBomb(
+            f"{what} claims {stated} bytes uncompressed; the limit is "
+            f"{MAX_CHUNK_BYTES}: refused as a decompression bomb",
+            stated=stated,
+        )
     if stated is not None and stated > cap:
-        budget.take(stated, what)        # a claim past the file's cap: refused before any work
+        budget.take(stated, what)  # a claim past the file's cap: refused before any work
     limit = min(cap, stated) if stated is not None else cap
     if codec == "":
         out = data
@@ -65,25 +71,33 @@ def decompress(codec: str, data: bytes, budget: Budget, *, stated: int | None = 
             out = _CODECS[codec](data, limit + 1)
         except DecompressionBomb:
             raise
-        except Exception as exc:          # each codec raises its own error types
+        except Exception as exc:  # each codec raises its own error types
             raise CorruptLog(f"{what} ({codec}) does not decompress: {exc}") from None
     else:
-        raise CorruptLog(f"{what}: compression {codec!r} is not supported; expected zstd, lz4, "
-                         "bz2 or none", compression=codec)
+        raise CorruptLog(
+            f"{what}: compression {codec!r} is not supported; expected zstd, lz4, bz2 or none",
+            compression=codec,
+        )
     if stated is not None and len(out) > stated:
-        raise DecompressionBomb(f"{what} inflates past the {stated} bytes its header states: "
-                                "refused as a decompression bomb", stated=stated)
+        raise DecompressionBomb(
+            f"{what} inflates past the {stated} bytes its header states: "
+            "refused as a decompression bomb",
+            stated=stated,
+        )
     if len(out) > cap:
         if cap < MAX_CHUNK_BYTES:
-            budget.take(len(out), what)           # the file's cap was the nearer: it raises
-        raise DecompressionBomb(f"{what} inflates past {MAX_CHUNK_BYTES} bytes: refused as a "
-                                "decompression bomb", limit=MAX_CHUNK_BYTES)
+            budget.take(len(out), what)  # the file's cap was the nearer: it raises
+        raise DecompressionBomb(
+            f"{what} inflates past {MAX_CHUNK_BYTES} bytes: refused as a decompression bomb",
+            limit=MAX_CHUNK_BYTES,
+        )
     budget.take(len(out), what)
     return out
 
 
 def _zstd(data: bytes, most: int) -> bytes:
     import zstandard
+
     # stream_reader ignores the frame's stated content size: it yields what it decodes
     with zstandard.ZstdDecompressor().stream_reader(data) as r:
         out, size = [], 0
@@ -95,6 +109,7 @@ def _zstd(data: bytes, most: int) -> bytes:
 
 def _lz4(data: bytes, most: int) -> bytes:
     import lz4.frame
+
     d = lz4.frame.LZ4FrameDecompressor()
     out = _stream(d, data, most)
     if not d.eof and len(out) < most:

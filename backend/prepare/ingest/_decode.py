@@ -25,11 +25,11 @@ ARRAYS = ("position", "velocity", "effort")
 class Layout:
     """Where one message's fields sit. Offsets index the message bytes."""
 
-    stamp: tuple[int, int]          # (sec, nanosec) when the layout comes from a parse
+    stamp: tuple[int, int]  # (sec, nanosec) when the layout comes from a parse
     names: tuple[str, ...]
-    fixed: tuple[int, int]          # bytes [a, b) that must equal the template (frame id, names)
-    counts: tuple[int, ...]         # offset of each array's element count
-    arrays: tuple[tuple[int, int], ...]   # (data offset, element count) per array
+    fixed: tuple[int, int]  # bytes [a, b) that must equal the template (frame id, names)
+    counts: tuple[int, ...]  # offset of each array's element count
+    arrays: tuple[tuple[int, int], ...]  # (data offset, element count) per array
     values: tuple[np.ndarray, ...]  # the decoded arrays of this message
 
 
@@ -52,9 +52,13 @@ class _Cursor:
         n = self.u32()
         if n > len(self.buf) - self.pos:
             raise ValueError("string runs past the end of the message")
-        raw = self.buf[self.pos:self.pos + n]
+        raw = self.buf[self.pos : self.pos + n]
         self.pos += n
-        return raw.rstrip(b"\x00").decode("utf-8", "replace") if cdr else raw.decode("utf-8", "replace")
+        return (
+            raw.rstrip(b"\x00").decode("utf-8", "replace")
+            if cdr
+            else raw.decode("utf-8", "replace")
+        )
 
     def doubles(self, cdr: bool) -> tuple[int, int, int]:
         if cdr:
@@ -84,7 +88,7 @@ def parse_joint_state(buf: bytes, encoding: str) -> Layout:
             _seq, sec, nsec = struct.unpack_from("<III", buf, 0)
             cur.pos = 12
         cdr = encoding == "cdr"
-        cur.string(cdr)                                   # frame_id
+        cur.string(cdr)  # frame_id
         if cdr:
             cur.align(4)
         names = tuple(cur.string(cdr) for _ in range(cur.u32()))
@@ -94,8 +98,14 @@ def parse_joint_state(buf: bytes, encoding: str) -> Layout:
         raise CorruptLog(f"a JointState message cannot be decoded as {encoding}: {exc}") from None
     dtype = np.dtype(cur.e + "f8")
     values = tuple(np.frombuffer(buf, dtype, n, at).astype(np.float64) for _, at, n in spans)
-    return Layout((sec, nsec), names, (12, fixed_end), tuple(c for c, _, _ in spans),
-                  tuple((at, n) for _, at, n in spans), values)
+    return Layout(
+        (sec, nsec),
+        names,
+        (12, fixed_end),
+        tuple(c for c, _, _ in spans),
+        tuple((at, n) for _, at, n in spans),
+        values,
+    )
 
 
 @dataclasses.dataclass
@@ -111,14 +121,17 @@ class JointStates:
     groups: list[tuple[tuple[str, ...], np.ndarray, list[np.ndarray | None]]]
 
 
-def decode_joint_states(datas: Sequence[bytes], log_times: np.ndarray,
-                        encoding: str) -> JointStates:
+def decode_joint_states(
+    datas: Sequence[bytes], log_times: np.ndarray, encoding: str
+) -> JointStates:
     """Decode JointState messages; a zero header stamp falls back to the log time."""
     if encoding == "json":
         return _decode_json(datas, log_times)
     if encoding not in ("cdr", "ros1"):
-        raise UndecodableEncoding(f"message encoding {encoding!r} cannot be decoded; "
-                                  "expected cdr, ros1 or json", encoding=encoding)
+        raise UndecodableEncoding(
+            f"message encoding {encoding!r} cannot be decoded; expected cdr, ros1 or json",
+            encoding=encoding,
+        )
     n = len(datas)
     stamps = np.zeros(n, np.int64)
     rows: dict[tuple[str, ...], list[tuple[np.ndarray, list[np.ndarray]]]] = {}
@@ -132,13 +145,15 @@ def decode_joint_states(datas: Sequence[bytes], log_times: np.ndarray,
 
 def _decode_same_length(datas, idx, length, encoding, stamps, rows) -> None:
     template = parse_joint_state(datas[idx[0]], encoding)
-    joined = b"".join(datas) if len(idx) == len(datas) else b"".join([datas[i] for i in idx.tolist()])
+    joined = (
+        b"".join(datas) if len(idx) == len(datas) else b"".join([datas[i] for i in idx.tolist()])
+    )
     mat = np.frombuffer(joined, np.uint8).reshape(len(idx), length)
     tmpl = np.frombuffer(datas[idx[0]], np.uint8)
     a, b = template.fixed
     same = (mat[:, a:b] == tmpl[a:b]).all(axis=1)
     for c in template.counts:
-        same &= (mat[:, c:c + 4] == tmpl[c:c + 4]).all(axis=1)
+        same &= (mat[:, c : c + 4] == tmpl[c : c + 4]).all(axis=1)
     little = encoding == "ros1" or datas[idx[0]][1] == 1
     e = "<" if little else ">"
     if same.any():
@@ -147,8 +162,12 @@ def _decode_same_length(datas, idx, length, encoding, stamps, rows) -> None:
         sec = np.ascontiguousarray(good[:, 4:8]).view(e + ("i4" if encoding == "cdr" else "u4"))
         nsec = np.ascontiguousarray(good[:, 8:12]).view(e + "u4")
         stamps[ok_idx] = sec[:, 0].astype(np.int64) * 1_000_000_000 + nsec[:, 0]
-        arrays = [np.ascontiguousarray(good[:, at:at + 8 * k]).view(e + "f8").astype(np.float64)
-                  if k else None for at, k in template.arrays]
+        arrays = [
+            np.ascontiguousarray(good[:, at : at + 8 * k]).view(e + "f8").astype(np.float64)
+            if k
+            else None
+            for at, k in template.arrays
+        ]
         rows.setdefault(template.names, []).append((ok_idx, arrays))
     for i in idx[~same]:
         one = parse_joint_state(datas[i], encoding)
@@ -167,8 +186,12 @@ def _merge_rows(rows) -> list[tuple[tuple[str, ...], np.ndarray, list[np.ndarray
             if all(x is None for x in pieces):
                 merged.append(None)
                 continue
-            full = [x if x is not None and x.shape[1] == len(names)
-                    else np.full((len(p[0]), len(names)), np.nan) for x, p in zip(pieces, parts)]
+            full = [
+                x
+                if x is not None and x.shape[1] == len(names)
+                else np.full((len(p[0]), len(names)), np.nan)
+                for x, p in zip(pieces, parts)
+            ]
             merged.append(np.concatenate(full))
         groups.append((names, index, merged))
     return groups
@@ -190,11 +213,15 @@ def _decode_json(datas: Sequence[bytes], log_times: np.ndarray) -> JointStates:
     def one(i: int, data: bytes):
         msg = json.loads(data)
         return _stamp_of(msg.get("header", {})), msg
+
     return decode_objects(datas, log_times, one)
 
 
-def decode_objects(datas: Sequence[bytes], log_times: np.ndarray,
-                   decode: Callable[[int, bytes], tuple[int, object]]) -> JointStates:
+def decode_objects(
+    datas: Sequence[bytes],
+    log_times: np.ndarray,
+    decode: Callable[[int, bytes], tuple[int, object]],
+) -> JointStates:
     """The slow path for any message with ``name`` and ``position`` (JSON, dynamic schemas).
 
     ``decode(i, data)`` returns ``(stamp_ns, message)``; the message is a dict or
@@ -207,7 +234,7 @@ def decode_objects(datas: Sequence[bytes], log_times: np.ndarray,
         try:
             stamps[i], msg = decode(i, data)
             get = msg.get if isinstance(msg, dict) else lambda k, m=msg: getattr(m, k, None)
-            names = tuple(str(x) for x in get("name"))
+            names = tuple(str(x) for x in get("name") or ())
             arrays = [_as_row(get(k), len(names), k) for k in ARRAYS]
         except (ValueError, TypeError, AttributeError, KeyError, struct.error) as exc:
             raise CorruptLog(f"joint-state message {i} cannot be decoded: {exc}") from None
@@ -236,8 +263,11 @@ def parse_odometry(buf: bytes, encoding: str) -> tuple[int, np.ndarray, np.ndarr
             tw = msg.get("twist", {}).get("twist", {})
             lin, ang = tw.get("linear", {}), tw.get("angular", {})
             twist = [float(d.get(k, 0.0)) for d in (lin, ang) for k in "xyz"]
-            return (_stamp_of(msg.get("header", {})), np.asarray(pose, np.float64),
-                    np.asarray(twist, np.float64))
+            return (
+                _stamp_of(msg.get("header", {})),
+                np.asarray(pose, np.float64),
+                np.asarray(twist, np.float64),
+            )
         cdr = encoding == "cdr"
         if cdr:
             cur = _Cursor(buf, 4, "<" if buf[1] == 1 else ">")
@@ -246,17 +276,18 @@ def parse_odometry(buf: bytes, encoding: str) -> tuple[int, np.ndarray, np.ndarr
             cur = _Cursor(buf, 0, "<")
             _seq, sec, nsec = struct.unpack_from("<III", buf, 0)
         else:
-            raise UndecodableEncoding(f"odometry encoding {encoding!r} cannot be decoded",
-                                      encoding=encoding)
+            raise UndecodableEncoding(
+                f"odometry encoding {encoding!r} cannot be decoded", encoding=encoding
+            )
         cur.pos = 12
-        cur.string(cdr)                   # frame_id
-        cur.string(cdr)                   # child_frame_id
+        cur.string(cdr)  # frame_id
+        cur.string(cdr)  # child_frame_id
         if cdr:
             cur.align(8)
         x, y, z, qx, qy, qz, qw = struct.unpack_from(cur.e + "7d", buf, cur.pos)
         # the pose's 36 covariances, then the twist; a message cut short before it has none
         at = cur.pos + 8 * 43
-        twist = struct.unpack_from(cur.e + "6d", buf, at) if len(buf) >= at + 48 else (0.0,) * 6
+        rates = struct.unpack_from(cur.e + "6d", buf, at) if len(buf) >= at + 48 else (0.0,) * 6
     except (struct.error, ValueError, KeyError, TypeError, IndexError) as exc:
         raise CorruptLog(f"an Odometry message cannot be decoded as {encoding}: {exc}") from None
-    return sec * 1_000_000_000 + nsec, np.array([x, y, z, qw, qx, qy, qz]), np.array(twist)
+    return sec * 1_000_000_000 + nsec, np.array([x, y, z, qw, qx, qy, qz]), np.array(rates)

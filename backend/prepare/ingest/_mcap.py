@@ -29,7 +29,7 @@ from prepare.ingest._sources import Channel, Contents
 _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE = 0x03, 0x04, 0x05
 
 
-MAX_MESSAGES = 20_000_000          # joint-state messages read from one log
+MAX_MESSAGES = 20_000_000  # joint-state messages read from one log
 
 
 class _State:
@@ -46,10 +46,13 @@ class _State:
         if ch.id in self.channels:
             return
         schema = self.schemas.get(ch.schema_id)
-        info = Channel(topic=ch.topic, type=schema.name if schema else "",
-                       encoding=ch.message_encoding,
-                       schema_encoding=schema.encoding if schema else "",
-                       schema=schema.data if schema else b"")
+        info = Channel(
+            topic=ch.topic,
+            type=schema.name if schema else "",
+            encoding=ch.message_encoding,
+            schema_encoding=schema.encoding if schema else "",
+            schema=schema.data if schema else b"",
+        )
         self.channels[ch.id] = info
         if info.role:
             self.wanted.add(ch.id)
@@ -64,8 +67,11 @@ class _State:
     def check_count(self) -> None:
         n = sum(len(self.channels[c].datas) for c in self.wanted)
         if n > MAX_MESSAGES:
-            raise CorruptLog(f"over {MAX_MESSAGES} joint-state messages (about 110 hours at "
-                             "50 Hz): refused; split the log", messages=n)
+            raise CorruptLog(
+                f"over {MAX_MESSAGES} joint-state messages (about 110 hours at "
+                "50 Hz): refused; split the log",
+                messages=n,
+            )
 
 
 def read_mcap(path: Path, *, inflate_ratio: float = DEFAULT_RATIO) -> Contents:
@@ -87,8 +93,16 @@ def read_mcap(path: Path, *, inflate_ratio: float = DEFAULT_RATIO) -> Contents:
 def _summary(f: BinaryIO):
     try:
         return SeekingReader(f).get_summary()
-    except (McapError, struct.error, ValueError, EOFError, OSError, KeyError, MemoryError,
-            OverflowError):
+    except (
+        McapError,
+        struct.error,
+        ValueError,
+        EOFError,
+        OSError,
+        KeyError,
+        MemoryError,
+        OverflowError,
+    ):
         return None  # a damaged or missing summary: stream the file instead
 
 
@@ -106,11 +120,12 @@ def _read_indexed(f: BinaryIO, summary, state: _State) -> None:
         f.seek(index.chunk_start_offset + 1 + 8)
         try:
             chunk = Chunk.read(ReadDataStream(f))
-        except (McapError, struct.error, EOFError, ValueError, MemoryError,
-                OverflowError) as exc:
+        except (McapError, struct.error, EOFError, ValueError, MemoryError, OverflowError) as exc:
             # MemoryError: a damaged length field asks the reader for an absurd buffer
-            raise CorruptLog(f"chunk at byte {index.chunk_start_offset} cannot be read: {exc}",
-                             offset=index.chunk_start_offset) from None
+            raise CorruptLog(
+                f"chunk at byte {index.chunk_start_offset} cannot be read: {exc}",
+                offset=index.chunk_start_offset,
+            ) from None
         _chunk_records(chunk, state, index.chunk_start_offset)
 
 
@@ -131,33 +146,54 @@ def _read_stream(f: BinaryIO, state: _State, size: int) -> str | None:
             good_end, records = f.tell(), records + 1
     except CorruptLog:
         raise
-    except (McapError, struct.error, EOFError, ValueError, UnicodeDecodeError, MemoryError,
-            OverflowError) as exc:
+    except (
+        McapError,
+        struct.error,
+        EOFError,
+        ValueError,
+        UnicodeDecodeError,
+        MemoryError,
+        OverflowError,
+    ) as exc:
         if records == 0:
             raise CorruptLog(f"not a readable MCAP file: {exc}") from None
         if not any(state.channels[c].datas for c in state.wanted):
-            raise CorruptLog(f"the MCAP file is damaged at byte {good_end} of {size} "
-                             f"({type(exc).__name__}: {exc}) before any joint-state message",
-                             offset=good_end, size=size) from None
-        return (f"the file is truncated or damaged at byte {good_end} of {size}: kept every "
-                f"intact record before it, lost the last {size - good_end} bytes")
+            raise CorruptLog(
+                f"the MCAP file is damaged at byte {good_end} of {size} "
+                f"({type(exc).__name__}: {exc}) before any joint-state message",
+                offset=good_end,
+                size=size,
+            ) from None
+        return (
+            f"the file is truncated or damaged at byte {good_end} of {size}: kept every "
+            f"intact record before it, lost the last {size - good_end} bytes"
+        )
     return None
 
 
 def _decompress(chunk: Chunk, budget: Budget, offset: int) -> bytes:
-    data = decompress(chunk.compression, chunk.data, budget, stated=chunk.uncompressed_size,
-                      what=f"the chunk at byte {offset}")
+    data = decompress(
+        chunk.compression,
+        chunk.data,
+        budget,
+        stated=chunk.uncompressed_size,
+        what=f"the chunk at byte {offset}",
+    )
     if len(data) != chunk.uncompressed_size:
-        raise CorruptLog(f"the chunk at byte {offset} decompressed to {len(data)} bytes, its "
-                         f"header says {chunk.uncompressed_size}", offset=offset)
+        raise CorruptLog(
+            f"the chunk at byte {offset} decompressed to {len(data)} bytes, its "
+            f"header says {chunk.uncompressed_size}",
+            offset=offset,
+        )
     return data
 
 
 def _chunk_records(chunk: Chunk, state: _State, offset: int) -> None:
     data = _decompress(chunk, state.budget, offset)
     if chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
-        raise CorruptLog(f"bad CRC in the chunk at byte {offset}: the file is corrupt",
-                         offset=offset)
+        raise CorruptLog(
+            f"bad CRC in the chunk at byte {offset}: the file is corrupt", offset=offset
+        )
     pos, end_all = 0, len(data)
     unpack = struct.unpack_from
     wanted = state.wanted
@@ -174,7 +210,7 @@ def _chunk_records(chunk: Chunk, state: _State, offset: int) -> None:
             if cid in wanted:
                 (log_time,) = unpack("<Q", data, pos + 6)
                 ch = state.channels[cid]
-                ch.datas.append(data[pos + 22:end])
+                ch.datas.append(data[pos + 22 : end])
                 ch.log_times.append(log_time)
         elif op == _OP_SCHEMA:
             state.add_schema(Schema.read(ReadDataStream(io.BytesIO(data[pos:end]))))

@@ -15,8 +15,8 @@ class Channel:
     """One topic of a log and, once read, its messages (bytes and log times in ns)."""
 
     topic: str
-    type: str                    # schema name, e.g. sensor_msgs/msg/JointState
-    encoding: str                # message encoding: cdr | ros1 | json | ...
+    type: str  # schema name, e.g. sensor_msgs/msg/JointState
+    encoding: str  # message encoding: cdr | ros1 | json | ...
     schema_encoding: str = ""
     schema: bytes = b""
     datas: list[bytes] = dataclasses.field(default_factory=list)
@@ -41,8 +41,11 @@ def _has_name_and_position(ch: Channel) -> bool:
     """Any schema whose top-level fields include ``name`` and ``position`` arrays."""
     if ch.schema_encoding in ("ros2msg", "ros1msg"):
         top = ch.schema.decode("utf-8", "replace").split("=====")[0]
-        fields = {tuple(line.split()[:2]) for line in top.splitlines()
-                  if line.strip() and not line.lstrip().startswith("#") and len(line.split()) >= 2}
+        fields = {
+            tuple(line.split()[:2])
+            for line in top.splitlines()
+            if line.strip() and not line.lstrip().startswith("#") and len(line.split()) >= 2
+        }
         return ("string[]", "name") in fields and ("float64[]", "position") in fields
     if ch.schema_encoding == "jsonschema":
         try:

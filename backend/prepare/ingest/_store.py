@@ -12,18 +12,27 @@ import os
 import shutil
 import tempfile
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import sqlite_utils
 
-from prepare.db import utcnow
+from prepare.db import inserted_id, utcnow
 from prepare.errors import NotFound
 from prepare.ingest._align import RunArrays
 
-_ARRAYS = ("raw_t_ns", "raw_values", "model_t_ns", "model_values", "model_valid",
-           "base_t_ns", "base_pose", "model_base_pose", "base_twist")
-_ADDED_LATER = {"base_twist": (0, 6)}     # runs ingested before it was kept load as empty
+_ARRAYS = (
+    "raw_t_ns",
+    "raw_values",
+    "model_t_ns",
+    "model_values",
+    "model_valid",
+    "base_t_ns",
+    "base_pose",
+    "model_base_pose",
+    "base_twist",
+)
+_ADDED_LATER = {"base_twist": (0, 6)}  # runs ingested before it was kept load as empty
 
 
 def runs_dir(data_dir: Path) -> Path:
@@ -48,10 +57,11 @@ def write_arrays(data_dir: Path, sha256: str, arrays: RunArrays) -> Path:
 
 
 def load_arrays(data_dir: Path, sha256: str, *, mmap: bool = True) -> dict[str, np.ndarray]:
+    """The stored arrays of a run by name (memory-mapped unless ``mmap=False``)."""
     folder = runs_dir(data_dir) / sha256
     if not folder.is_dir():
         raise NotFound(f"the arrays of run {sha256[:12]} are missing from {folder}")
-    mode = "r" if mmap else None
+    mode: Literal["r"] | None = "r" if mmap else None
     out = {}
     for name in _ARRAYS:
         path = folder / f"{name}.npy"
@@ -114,28 +124,48 @@ class Run:
         return out
 
 
-def insert_run(db: sqlite_utils.Database, *, sha256: str, file_name: str, fmt: str,
-               site: str | None, source_topic: str, arrays: RunArrays,
-               model_clock_ns: int, robot_model: str) -> Run:
+def insert_run(
+    db: sqlite_utils.Database,
+    *,
+    sha256: str,
+    file_name: str,
+    fmt: str,
+    site: str | None,
+    source_topic: str,
+    arrays: RunArrays,
+    model_clock_ns: int,
+    robot_model: str,
+) -> Run:
     t = arrays.raw_t_ns
     row = {
-        "sha256": sha256, "file_name": file_name, "format": fmt, "site": site,
-        "source_topic": source_topic, "samples": int(len(t)), "start_ns": int(t[0]),
-        "end_ns": int(t[-1]) + 1, "duration_ns": int(t[-1] - t[0]),
-        "model_clock_ns": model_clock_ns, "model_samples": int(len(arrays.model_t_ns)),
+        "sha256": sha256,
+        "file_name": file_name,
+        "format": fmt,
+        "site": site,
+        "source_topic": source_topic,
+        "samples": int(len(t)),
+        "start_ns": int(t[0]),
+        "end_ns": int(t[-1]) + 1,
+        "duration_ns": int(t[-1] - t[0]),
+        "model_clock_ns": model_clock_ns,
+        "model_samples": int(len(arrays.model_t_ns)),
         "signals_present": json.dumps(arrays.signals_present),
         "signals_derived": json.dumps(arrays.signals_derived),
         "has_base_pose": int(len(arrays.base_t_ns) >= 2),
-        "warnings": json.dumps(arrays.warnings), "status": "ready", "created_at": utcnow(),
+        "warnings": json.dumps(arrays.warnings),
+        "status": "ready",
+        "created_at": utcnow(),
         "robot_model": robot_model,
     }
     cur = db.execute(
         f"INSERT INTO runs ({', '.join(row)}) VALUES ({', '.join('?' * len(row))})",
-        list(row.values()))
-    return get_run(db, cur.lastrowid)
+        list(row.values()),
+    )
+    return get_run(db, inserted_id(cur))
 
 
 def get_run(db: sqlite_utils.Database, run_id: int) -> Run:
+    """One run; NotFound when there is none."""
     rows = list(db.query("SELECT * FROM runs WHERE id = ?", [run_id]))
     if not rows:
         raise NotFound(f"run {run_id} does not exist", run_id=run_id)
@@ -148,4 +178,5 @@ def find_run_by_sha(db: sqlite_utils.Database, sha256: str) -> Run | None:
 
 
 def list_runs(db: sqlite_utils.Database) -> list[Run]:
+    """Every run, oldest first."""
     return [Run.from_row(r) for r in db.query("SELECT * FROM runs ORDER BY id")]

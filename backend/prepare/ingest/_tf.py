@@ -40,8 +40,14 @@ def parse_tf(buf: bytes, encoding: str) -> list[tuple[int, str, str, np.ndarray]
                 cur.align(8)
             x, y, z, qx, qy, qz, qw = struct.unpack_from(cur.e + "7d", buf, cur.pos)
             cur.pos += 56
-            out.append((sec * 1_000_000_000 + nsec, parent.lstrip("/"), child.lstrip("/"),
-                        np.array([x, y, z, qw, qx, qy, qz])))
+            out.append(
+                (
+                    sec * 1_000_000_000 + nsec,
+                    parent.lstrip("/"),
+                    child.lstrip("/"),
+                    np.array([x, y, z, qw, qx, qy, qz]),
+                )
+            )
     except (struct.error, ValueError, IndexError) as exc:
         raise CorruptLog(f"a TFMessage cannot be decoded as {encoding}: {exc}") from None
     return out
@@ -50,9 +56,15 @@ def parse_tf(buf: bytes, encoding: str) -> list[tuple[int, str, str, np.ndarray]
 def _qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     w1, x1, y1, z1 = np.moveaxis(a, -1, 0)
     w2, x2, y2, z2 = np.moveaxis(b, -1, 0)
-    return np.stack([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2],
-                    -1)
+    return np.stack(
+        [
+            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+        ],
+        -1,
+    )
 
 
 def _rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -87,7 +99,7 @@ def base_pose_from_tf(messages: list[tuple[bytes, str]]) -> tuple[np.ndarray, np
     t = series[body][0]
     pose = series[body][1].copy()
     chain, frame = [body], edges[body][0]
-    while frame in edges and frame not in chain:        # compose parent transforms up to the root
+    while frame in edges and frame not in chain:  # compose parent transforms up to the root
         up = _at(series[frame], t)
         pose[:, :3] = up[:, :3] + _rotate(up[:, 3:], pose[:, :3])
         pose[:, 3:] = _qmul(up[:, 3:], pose[:, 3:])

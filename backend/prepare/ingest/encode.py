@@ -95,9 +95,15 @@ def _split_ns(stamp_ns: int) -> tuple[int, int]:
     return stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000
 
 
-def joint_state_cdr(stamp_ns: int, names: Sequence[str], position: Sequence[float],
-                    velocity: Sequence[float] = (), effort: Sequence[float] = (),
-                    *, frame_id: str = "") -> bytes:
+def joint_state_cdr(
+    stamp_ns: int,
+    names: Sequence[str],
+    position: Sequence[float],
+    velocity: Sequence[float] = (),
+    effort: Sequence[float] = (),
+    *,
+    frame_id: str = "",
+) -> bytes:
     """One ``sensor_msgs/msg/JointState`` in little-endian CDR (with the 4-byte header)."""
     out = bytearray(b"\x00\x01\x00\x00")
     out += struct.pack("<iI", *_split_ns(stamp_ns))
@@ -111,9 +117,16 @@ def joint_state_cdr(stamp_ns: int, names: Sequence[str], position: Sequence[floa
     return bytes(out)
 
 
-def joint_state_ros1(stamp_ns: int, names: Sequence[str], position: Sequence[float],
-                     velocity: Sequence[float] = (), effort: Sequence[float] = (),
-                     *, frame_id: str = "", seq: int = 0) -> bytes:
+def joint_state_ros1(
+    stamp_ns: int,
+    names: Sequence[str],
+    position: Sequence[float],
+    velocity: Sequence[float] = (),
+    effort: Sequence[float] = (),
+    *,
+    frame_id: str = "",
+    seq: int = 0,
+) -> bytes:
     """One ``sensor_msgs/JointState`` in ROS 1 serialisation."""
     sec, nsec = _split_ns(stamp_ns)
     out = bytearray(struct.pack("<III", seq, sec, nsec))
@@ -126,20 +139,37 @@ def joint_state_ros1(stamp_ns: int, names: Sequence[str], position: Sequence[flo
     return bytes(out)
 
 
-def joint_state_json(stamp_ns: int, names: Sequence[str], position: Sequence[float],
-                     velocity: Sequence[float] = (), effort: Sequence[float] = (),
-                     *, frame_id: str = "") -> bytes:
+def joint_state_json(
+    stamp_ns: int,
+    names: Sequence[str],
+    position: Sequence[float],
+    velocity: Sequence[float] = (),
+    effort: Sequence[float] = (),
+    *,
+    frame_id: str = "",
+) -> bytes:
     """One JointState as the JSON that Foxglove's JSON channels carry."""
     sec, nsec = _split_ns(stamp_ns)
-    return json.dumps({"header": {"stamp": {"sec": sec, "nanosec": nsec}, "frame_id": frame_id},
-                       "name": list(names), "position": list(map(float, position)),
-                       "velocity": list(map(float, velocity)),
-                       "effort": list(map(float, effort))}).encode()
+    return json.dumps(
+        {
+            "header": {"stamp": {"sec": sec, "nanosec": nsec}, "frame_id": frame_id},
+            "name": list(names),
+            "position": list(map(float, position)),
+            "velocity": list(map(float, velocity)),
+            "effort": list(map(float, effort)),
+        }
+    ).encode()
 
 
-def odometry_cdr(stamp_ns: int, position: Sequence[float], orientation_wxyz: Sequence[float],
-                 *, frame_id: str = "odom", child_frame_id: str = "body",
-                 twist: Sequence[float] | None = None) -> bytes:
+def odometry_cdr(
+    stamp_ns: int,
+    position: Sequence[float],
+    orientation_wxyz: Sequence[float],
+    *,
+    frame_id: str = "odom",
+    child_frame_id: str = "body",
+    twist: Sequence[float] | None = None,
+) -> bytes:
     """One ``nav_msgs/msg/Odometry`` in CDR; pose in metres, orientation ``wxyz``; ``twist``
     (linear [m/s], angular [rad/s], in the child frame), zeros when not given."""
     out = bytearray(b"\x00\x01\x00\x00")
@@ -156,19 +186,30 @@ def odometry_cdr(stamp_ns: int, position: Sequence[float], orientation_wxyz: Seq
 
 
 Encoding = Literal["cdr", "ros1", "json"]
-_SCHEMA = {"cdr": ("sensor_msgs/msg/JointState", "ros2msg", "ros2"),
-           "ros1": ("sensor_msgs/JointState", "ros1msg", "ros1"),
-           "json": ("sensor_msgs/msg/JointState", "jsonschema", "")}
+_SCHEMA = {
+    "cdr": ("sensor_msgs/msg/JointState", "ros2msg", "ros2"),
+    "ros1": ("sensor_msgs/JointState", "ros1msg", "ros1"),
+    "json": ("sensor_msgs/msg/JointState", "jsonschema", ""),
+}
 _ENCODERS = {"cdr": joint_state_cdr, "ros1": joint_state_ros1, "json": joint_state_json}
 
 
 def _schema_text(encoding: Encoding) -> str:
     if encoding == "json":
-        return json.dumps({"type": "object", "properties": {
-            k: {"type": "array"} for k in ("name", "position", "velocity", "effort")}})
+        return json.dumps(
+            {
+                "type": "object",
+                "properties": {
+                    k: {"type": "array"} for k in ("name", "position", "velocity", "effort")
+                },
+            }
+        )
     # ROS 1 message definitions name the header type without its package
-    return JOINT_STATE_MSG.replace("std_msgs/Header", "Header") if encoding == "ros1" \
+    return (
+        JOINT_STATE_MSG.replace("std_msgs/Header", "Header")
+        if encoding == "ros1"
         else JOINT_STATE_MSG
+    )
 
 
 def _write_odometry(writer: Writer, odometry: list[tuple]) -> None:
@@ -212,9 +253,13 @@ def write_joint_state_mcap(
         cid = writer.register_channel(topic, encoding, sid)
         empty = ()
         for i, stamp in enumerate(np.asarray(stamps_ns, np.int64).tolist()):
-            data = encode(stamp, names, position[i],
-                          velocity[i] if velocity is not None else empty,
-                          effort[i] if effort is not None else empty)
+            data = encode(
+                stamp,
+                names,
+                position[i],
+                velocity[i] if velocity is not None else empty,
+                effort[i] if effort is not None else empty,
+            )
             writer.add_message(cid, log_time=stamp, data=data, publish_time=stamp, sequence=i)
         _write_odometry(writer, list(odometry))
         writer.finish()

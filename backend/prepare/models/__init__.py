@@ -29,23 +29,43 @@ from prepare.settings import REPO_ROOT, Settings
 if TYPE_CHECKING:
     from prepare.ingest import Run
 
-__all__ = ["FILES", "active_model", "candidate_why", "code_version", "export", "get_model",
-           "list_models", "load_model", "model_dir", "p_slip_trace", "promote", "rank_items",
-           "register", "rollback", "sha256"]
+__all__ = [
+    "FILES",
+    "active_model",
+    "candidate_why",
+    "code_version",
+    "export",
+    "get_model",
+    "list_models",
+    "load_model",
+    "model_dir",
+    "p_slip_trace",
+    "promote",
+    "rank_items",
+    "register",
+    "rollback",
+    "sha256",
+]
 
 _JSON = ("params", "metrics", "spec", "runs", "files")
 
 
 def model_dir(settings: Settings, version: str) -> Path:
+    """The folder of a model version's files."""
     return settings.data_dir / "models" / version
 
 
 @functools.lru_cache(maxsize=1)
 def code_version() -> str:
     from importlib.metadata import version
+
     try:
-        rev = subprocess.run(["git", "-C", str(REPO_ROOT), "rev-parse", "--short", "HEAD"],
-                             capture_output=True, text=True, timeout=5).stdout.strip()
+        rev = subprocess.run(
+            ["git", "-C", str(REPO_ROOT), "rev-parse", "--short", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+        ).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         rev = ""
     return f"{version('prepare-annotator')}+{rev or 'unknown'}"
@@ -56,30 +76,60 @@ def _row(r: dict[str, Any], *, full: bool = True) -> dict[str, Any]:
     out["active"] = bool(out["active"])
     if not full:
         m = out.pop("metrics")
-        out["summary"] = {s: {k: m[s][k]["mean"] for k in ("precision", "recall", "f", "pr_auc")}
-                          for s in ("stratified", "grouped")}
+        out["summary"] = {
+            s: {k: m[s][k]["mean"] for k in ("precision", "recall", "f", "pr_auc")}
+            for s in ("stratified", "grouped")
+        }
         out["ablated"] = m.get("ablation", {}).get("used", False)
-        ev = m.get("events")                  # models trained before event metrics have none
-        out["summary"]["events"] = None if ev is None else {
-            k: ev[k] for k in ("threshold", "precision", "recall", "f", "false_alarms_per_min",
-                               "median_lead_ms", "events", "alarms")}
+        ev = m.get("events")  # models trained before event metrics have none
+        out["summary"]["events"] = (
+            None
+            if ev is None
+            else {
+                k: ev[k]
+                for k in (
+                    "threshold",
+                    "precision",
+                    "recall",
+                    "f",
+                    "false_alarms_per_min",
+                    "median_lead_ms",
+                    "events",
+                    "alarms",
+                )
+            }
+        )
     return out
 
 
-def register(db: sqlite_utils.Database, settings: Settings, result, *, job_id: int | None = None,
-             history_ms: int, lookahead_ms: int) -> dict[str, Any]:
+def register(
+    db: sqlite_utils.Database,
+    settings: Settings,
+    result,
+    *,
+    job_id: int | None = None,
+    history_ms: int,
+    lookahead_ms: int,
+) -> dict[str, Any]:
     """Write a trained model's files and record it as a new version."""
     with transaction(db):
         n = db.execute("SELECT COALESCE(MAX(id), 0) + 1 FROM models").fetchone()[0]
         version = f"m{n:04d}"
-        card = {"version": version, "preset": result.preset, "params": result.params,
-                "spec": result.spec.to_dict(), "history_ms": history_ms,
-                "lookahead_ms": lookahead_ms, "threshold": result.metrics["threshold"],
-                "metrics": {s: result.metrics[s] for s in ("stratified", "grouped")}
-                | {"events": {k: v for k, v in result.metrics["events"].items()
-                              if k != "curve"}},
-                "label_snapshot": result.data["label_snapshot"], "runs": result.data["runs"],
-                "code_version": code_version(), "created_at": utcnow()}
+        card = {
+            "version": version,
+            "preset": result.preset,
+            "params": result.params,
+            "spec": result.spec.to_dict(),
+            "history_ms": history_ms,
+            "lookahead_ms": lookahead_ms,
+            "threshold": result.metrics["threshold"],
+            "metrics": {s: result.metrics[s] for s in ("stratified", "grouped")}
+            | {"events": {k: v for k, v in result.metrics["events"].items() if k != "curve"}},
+            "label_snapshot": result.data["label_snapshot"],
+            "runs": result.data["runs"],
+            "code_version": code_version(),
+            "created_at": utcnow(),
+        }
         files = write(model_dir(settings, version), result.model, card)
         why = candidate_why(active_model(db), result, settings.min_active_f)
         if why is None:
@@ -89,13 +139,29 @@ def register(db: sqlite_utils.Database, settings: Settings, result, *, job_id: i
             "metrics, spec, label_snapshot, runs, rows, train_seconds, code_version, files, "
             "active, activated_at, created_at, activated_by, candidate_why) VALUES (?, ?, ?, ?, "
             "?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-            [n, version, job_id, result.preset, history_ms, lookahead_ms,
-             json.dumps(result.params), json.dumps(result.metrics, default=json_default),
-             json.dumps(result.spec.to_dict()), result.data["label_snapshot"],
-             json.dumps(result.data["runs"]), result.data["rows"], round(result.seconds, 2),
-             card["code_version"], json.dumps(files), int(why is None),
-             utcnow() if why is None else None, card["created_at"],
-             "auto" if why is None else None, why])
+            [
+                n,
+                version,
+                job_id,
+                result.preset,
+                history_ms,
+                lookahead_ms,
+                json.dumps(result.params),
+                json.dumps(result.metrics, default=json_default),
+                json.dumps(result.spec.to_dict()),
+                result.data["label_snapshot"],
+                json.dumps(result.data["runs"]),
+                result.data["rows"],
+                round(result.seconds, 2),
+                card["code_version"],
+                json.dumps(files),
+                int(why is None),
+                utcnow() if why is None else None,
+                card["created_at"],
+                "auto" if why is None else None,
+                why,
+            ],
+        )
     return get_model(db, version)
 
 
@@ -105,19 +171,25 @@ def candidate_why(active: dict[str, Any] | None, result, min_f: float) -> str | 
     least ``min_f`` and no lower than the active model's on the same labels."""
     f = result.metrics["events"]["f"]
     if active is not None and active.get("activated_by") != "auto":
-        return (f"{active['version']} was made active by a lead: a lead promotes the next one "
-                "(a model never replaces a lead's choice by itself)")
+        return (
+            f"{active['version']} was made active by a lead: a lead promotes the next one "
+            "(a model never replaces a lead's choice by itself)"
+        )
     if f < min_f:
-        return (f"its grouped out-of-fold event F {f:.2f} is below PREPARE_MIN_ACTIVE_F="
-                f"{min_f:g}")
+        return f"its grouped out-of-fold event F {f:.2f} is below PREPARE_MIN_ACTIVE_F={min_f:g}"
     old = (active or {}).get("metrics", {}).get("events", {}).get("f")
-    if old is not None and active["label_snapshot"] == result.data["label_snapshot"] \
-            and f < old:
+    if (
+        active is not None
+        and old is not None
+        and active["label_snapshot"] == result.data["label_snapshot"]
+        and f < old
+    ):
         return f"its event F {f:.2f} is below {active['version']}'s {old:.2f} on the same labels"
     return None
 
 
 def list_models(db: sqlite_utils.Database) -> list[dict[str, Any]]:
+    """Every model version, newest first, without the bulky metrics."""
     return [_row(r, full=False) for r in db.query("SELECT * FROM models ORDER BY id DESC")]
 
 
@@ -128,8 +200,9 @@ def get_model(db: sqlite_utils.Database, ref: str | int) -> dict[str, Any]:
         if not rows:
             raise NotFound("no model is active yet: train one first")
     else:
-        rows = list(db.query("SELECT * FROM models WHERE version = ? OR id = ?",
-                             [str(ref), _int(ref)]))
+        rows = list(
+            db.query("SELECT * FROM models WHERE version = ? OR id = ?", [str(ref), _int(ref)])
+        )
         if not rows:
             raise NotFound(f"model {ref!r} does not exist", model=str(ref))
     return _row(rows[0])
@@ -143,6 +216,7 @@ def _int(ref) -> int:
 
 
 def active_model(db: sqlite_utils.Database) -> dict[str, Any] | None:
+    """The active model version, or None before any."""
     rows = list(db.query("SELECT * FROM models WHERE active = 1"))
     return _row(rows[0]) if rows else None
 
@@ -152,22 +226,29 @@ def promote(db: sqlite_utils.Database, ref: str | int) -> dict[str, Any]:
     model = get_model(db, ref)
     with transaction(db):
         db.execute("UPDATE models SET active = 0 WHERE active = 1")
-        db.execute("UPDATE models SET active = 1, activated_at = ?, activated_by = 'lead' "
-                   "WHERE id = ?", [utcnow(), model["id"]])
+        db.execute(
+            "UPDATE models SET active = 1, activated_at = ?, activated_by = 'lead' WHERE id = ?",
+            [utcnow(), model["id"]],
+        )
     return get_model(db, model["id"])
 
 
 def rollback(db: sqlite_utils.Database) -> dict[str, Any]:
     """Re-activate the version that was active before the current one."""
-    rows = list(db.query("SELECT id FROM models WHERE active = 0 AND activated_at IS NOT NULL "
-                         "ORDER BY activated_at DESC, id DESC LIMIT 1"))
+    rows = list(
+        db.query(
+            "SELECT id FROM models WHERE active = 0 AND activated_at IS NOT NULL "
+            "ORDER BY activated_at DESC, id DESC LIMIT 1"
+        )
+    )
     if not rows:
         raise Conflict("no earlier active version to roll back to")
     return promote(db, rows[0]["id"])
 
 
-def export(db: sqlite_utils.Database, settings: Settings, ref: str | int, fmt: str,
-           out_dir: Path) -> list[Path]:
+def export(
+    db: sqlite_utils.Database, settings: Settings, ref: str | int, fmt: str, out_dir: Path
+) -> list[Path]:
     """Copy a version's ``fmt`` file and its card into ``out_dir`` (the predictor's input)."""
     if fmt not in ("onnx", "skops"):
         raise BadRequest(f"format {fmt!r}; expected onnx or skops", format=fmt)
@@ -195,8 +276,9 @@ def _load(path: str, mtime_ns: int, spec_json: str):
     return load_skops(Path(path)), FeatureSpec.from_dict(json.loads(spec_json))
 
 
-def p_slip_trace(db: sqlite_utils.Database, settings: Settings, run: Run, start_ns: int,
-                 end_ns: int) -> dict[str, Any] | None:
+def p_slip_trace(
+    db: sqlite_utils.Database, settings: Settings, run: Run, start_ns: int, end_ns: int
+) -> dict[str, Any] | None:
     """The active model's p_slip on the model clock in [start_ns, end_ns) of ``run``, for the
     review page: {version, threshold, t_ns, p_slip (None where the history is incomplete)}.
     None when no model is active."""
@@ -209,7 +291,7 @@ def p_slip_trace(db: sqlite_utils.Database, settings: Settings, run: Run, start_
     est, spec = load_model(settings, model)
     arrays = load_arrays(settings.data_dir, run.sha256)
     lo, hi = (int(v) for v in np.searchsorted(arrays["model_t_ns"], [start_ns, end_ns]))
-    first = max(0, lo - spec.history - 1)           # the history the first row needs
+    first = max(0, lo - spec.history - 1)  # the history the first row needs
     t, valid, chans = run_channels(spec, arrays, slice(first, hi))
     ends = np.arange(lo - first, hi - first)
     ok = history_intact(valid, spec.history)[ends]
@@ -218,9 +300,13 @@ def p_slip_trace(db: sqlite_utils.Database, settings: Settings, run: Run, start_
         rows_ = embed(spec, chans, ends[ok]).astype(np.float64)
         good = ~np.isnan(rows_).any(axis=1)
         p[np.flatnonzero(ok)[good]] = est.predict_proba(rows_[good])[:, 1]
-    return {"version": model["version"], "threshold": model["metrics"].get("threshold", 0.5),
-            "lookahead_ms": model["lookahead_ms"], "t_ns": t[lo - first:].tolist(),
-            "p_slip": [None if np.isnan(v) else round(float(v), 4) for v in p]}
+    return {
+        "version": model["version"],
+        "threshold": model["metrics"].get("threshold", 0.5),
+        "lookahead_ms": model["lookahead_ms"],
+        "t_ns": t[lo - first :].tolist(),
+        "p_slip": [None if np.isnan(v) else round(float(v), 4) for v in p],
+    }
 
 
 def rank_items(db: sqlite_utils.Database, settings: Settings, model: dict[str, Any]) -> int:
@@ -230,13 +316,18 @@ def rank_items(db: sqlite_utils.Database, settings: Settings, model: dict[str, A
     from prepare.train import run_channels
 
     est, spec = load_model(settings, model)
-    items = list(db.query("SELECT i.id, i.run_id, i.start_ns, i.end_ns FROM items i WHERE "
-                          "i.active = 1 AND NOT EXISTS (SELECT 1 FROM current_labels c WHERE "
-                          "c.item_id = i.id)"))
+    items = list(
+        db.query(
+            "SELECT i.id, i.run_id, i.start_ns, i.end_ns FROM items i WHERE "
+            "i.active = 1 AND NOT EXISTS (SELECT 1 FROM current_labels c WHERE "
+            "c.item_id = i.id)"
+        )
+    )
     scores = []
     for run_id in sorted({i["run_id"] for i in items}):
-        t, valid, chans = run_channels(spec, load_arrays(settings.data_dir,
-                                                         get_run(db, run_id).sha256))
+        t, valid, chans = run_channels(
+            spec, load_arrays(settings.data_dir, get_run(db, run_id).sha256)
+        )
         ok = history_intact(valid, spec.history)
         for it in (i for i in items if i["run_id"] == run_id):
             lo, hi = np.searchsorted(t, [it["start_ns"], it["end_ns"]])

@@ -21,6 +21,7 @@ FILES = {"onnx": "model.onnx", "skops": "model.skops", "card": "card.json"}
 
 
 def sha256(path: Path) -> str:
+    """The SHA-256 hex digest of a file, read in 1 MiB blocks."""
     h = hashlib.sha256()
     with path.open("rb") as f:
         for block in iter(lambda: f.read(1 << 20), b""):
@@ -45,7 +46,7 @@ def write(folder: Path, model, card: dict[str, Any]) -> dict[str, dict[str, Any]
     for f in tmp.iterdir():
         with f.open("rb") as fh:
             os.fsync(fh.fileno())
-    shutil.rmtree(folder, ignore_errors=True)     # an orphan of a crash before its row landed
+    shutil.rmtree(folder, ignore_errors=True)  # an orphan of a crash before its row landed
     os.replace(tmp, folder)
     return files
 

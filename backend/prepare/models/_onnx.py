@@ -29,12 +29,11 @@ import numpy as np
 ONNX_INPUT = "features"
 
 
-def _decide(x32: np.ndarray, mean: np.ndarray, scale: np.ndarray,
-            thr: np.ndarray) -> np.ndarray:
+def _decide(x32: np.ndarray, mean: np.ndarray, scale: np.ndarray, thr: np.ndarray) -> np.ndarray:
     """scikit-learn's split decision on float32 values ``x32`` (the pipeline fed float64)."""
     # float32 against a float64 threshold compares in float64, as the tree's Cython does
     # (a Python float threshold would make numpy compare in float32)
-    with np.errstate(over="ignore"):                      # a huge x / a tiny scale: inf
+    with np.errstate(over="ignore"):  # a huge x / a tiny scale: inf
         z = ((np.asarray(x32, np.float32).astype(np.float64) - mean) / scale).astype(np.float32)
     return z <= np.asarray(thr, np.float64)
 
@@ -46,12 +45,12 @@ def fold_thresholds(thr: np.ndarray, mean: np.ndarray, scale: np.ndarray) -> np.
     thr, mean, scale = (np.asarray(a, np.float64) for a in (thr, mean, scale))
     # bisect over the float32 values in order (as integers); one scaled ulp can span many
     # unscaled ones, so stepping an ulp at a time from thr * scale + mean may take thousands
-    lo = np.full(thr.shape, _key(np.float32(-np.inf)) - 1)      # "goes left" sentinel
-    hi = np.full(thr.shape, _key(np.float32(np.inf)) + 1)       # "goes right" sentinel
+    lo = np.full(thr.shape, _key(np.float32(-np.inf)) - 1)  # "goes left" sentinel
+    hi = np.full(thr.shape, _key(np.float32(np.inf)) + 1)  # "goes right" sentinel
     while (hi - lo > 1).any():
         mid = (lo + hi) // 2
         left = _decide(_value(mid), mean, scale, thr)
-        left |= hi - lo <= 1                                  # settled (mid is lo): keep lo
+        left |= hi - lo <= 1  # settled (mid is lo): keep lo
         lo, hi = np.where(left, mid, lo), np.where(left, hi, mid)
     return _value(np.maximum(lo, _key(np.float32(-np.inf))))
 
@@ -73,7 +72,6 @@ def to_onnx(model, n_features: int) -> bytes:
     (N, n_features) float32, outputs ``label`` (N,) and ``probabilities`` (N, 2)."""
     from skl2onnx import to_onnx as convert
     from skl2onnx.common.data_types import FloatTensorType
-
     from sklearn.preprocessing import StandardScaler
 
     steps = [est for _, est in model.steps] if hasattr(model, "steps") else [model]
@@ -83,11 +81,16 @@ def to_onnx(model, n_features: int) -> bytes:
         return _boosting(steps[0], n_features)
     forest, scaler = steps[-1], steps[0] if len(steps) == 2 else None
     if len(steps) > 2 or (scaler is not None and not isinstance(scaler, StandardScaler)):
-        raise ValueError(f"expected a forest or StandardScaler -> forest, got "
-                         f"{[type(e).__name__ for e in steps]}")
-    onx = convert(forest, initial_types=[(ONNX_INPUT, FloatTensorType([None, n_features]))],
-                  options={id(forest): {"zipmap": False}},
-                  target_opset={"": 17, "ai.onnx.ml": 3})
+        raise ValueError(
+            f"expected a forest or StandardScaler -> forest, got "
+            f"{[type(e).__name__ for e in steps]}"
+        )
+    onx = convert(
+        forest,
+        initial_types=[(ONNX_INPUT, FloatTensorType([None, n_features]))],
+        options={id(forest): {"zipmap": False}},
+        target_opset={"": 17, "ai.onnx.ml": 3},
+    )
     [node] = [n for n in onx.graph.node if n.op_type == "TreeEnsembleClassifier"]
     nodes = _NodeArrays(node, forest)
     _fold(nodes, n_features, scaler)
@@ -109,7 +112,7 @@ class _NodeArrays:
             raise ValueError("expected a forest of x <= t splits (BRANCH_LEQ) from skl2onnx")
         self.branch = np.array([m != b"LEAF" for m in self.attrs["nodes_modes"].strings])
         self.trees = np.array(self.attrs["nodes_treeids"].ints)
-        self.ids = np.array(self.attrs["nodes_nodeids"].ints)    # skl2onnx keeps sklearn's
+        self.ids = np.array(self.attrs["nodes_nodeids"].ints)  # skl2onnx keeps sklearn's
         self.feature, self.true, self.false = (np.array(self.attrs[n].ints) for n in self.INTS)
         self.values = np.array(self.attrs["nodes_values"].floats, np.float32)
         self.forest = forest
@@ -154,7 +157,7 @@ def _hot_path_next(nodes: _NodeArrays, n_features: int) -> None:
         inner = here[nodes.branch[here]]
         left, right = tree.children_left[nodes.ids[inner]], tree.children_right[nodes.ids[inner]]
         flip[inner] = tree.weighted_n_node_samples[left] > tree.weighted_n_node_samples[right]
-    flip &= nodes.values < np.inf            # x <= inf holds for all x: nothing goes right
+    flip &= nodes.values < np.inf  # x <= inf holds for all x: nothing goes right
     nodes.values[flip] = mirror_threshold(nodes.values[flip])
     nodes.feature[flip] += n_features
     nodes.true[flip], nodes.false[flip] = nodes.false[flip], nodes.true[flip]
@@ -167,8 +170,10 @@ def _feed_negated(graph) -> None:
     both = "features_and_negated"
     for n in graph.node:
         n.input[:] = [both if i == ONNX_INPUT else i for i in n.input]
-    head = [helper.make_node("Neg", [ONNX_INPUT], ["negated"], name="negate"),
-            helper.make_node("Concat", [ONNX_INPUT, "negated"], [both], axis=1, name="mirror")]
+    head = [
+        helper.make_node("Neg", [ONNX_INPUT], ["negated"], name="negate"),
+        helper.make_node("Concat", [ONNX_INPUT, "negated"], [both], axis=1, name="mirror"),
+    ]
     nodes = head + list(graph.node)
     del graph.node[:]
     graph.node.extend(nodes)
@@ -183,9 +188,12 @@ def _boosting(model, n_features: int) -> bytes:
     from skl2onnx.common.data_types import FloatTensorType
 
     with _int_missing_flags():
-        onx = convert(model, initial_types=[(ONNX_INPUT, FloatTensorType([None, n_features]))],
-                      options={id(model): {"zipmap": False}},
-                      target_opset={"": 17, "ai.onnx.ml": 3})
+        onx = convert(
+            model,
+            initial_types=[(ONNX_INPUT, FloatTensorType([None, n_features]))],
+            options={id(model): {"zipmap": False}},
+            target_opset={"": 17, "ai.onnx.ml": 3},
+        )
     [node] = [n for n in onx.graph.node if n.op_type == "TreeEnsembleClassifier"]
     attrs = {a.name: a for a in node.attribute}
     trees, ids = attrs["nodes_treeids"].ints, attrs["nodes_nodeids"].ints
@@ -215,8 +223,11 @@ def _int_missing_flags():
         original = te.add_node
 
         def add_node(*args, nodes_missing_value_tracks_true=0, **kwargs):
-            return original(*args, nodes_missing_value_tracks_true=int(
-                nodes_missing_value_tracks_true), **kwargs)
+            return original(
+                *args,
+                nodes_missing_value_tracks_true=int(nodes_missing_value_tracks_true),
+                **kwargs,
+            )
 
         te.add_node = add_node
         try:

@@ -5,9 +5,11 @@ from __future__ import annotations
 from html import escape
 
 W, H, PAD = 560, 300, 48
-SERIES = [("full", "grouped", "#111", "full model, grouped CV"),
-          ("full", "stratified", "#888", "full model, stratified CV"),
-          ("ablated", None, "#d62728", "ablated model (selection split)")]
+SERIES = [
+    ("full", "grouped", "#111", "full model, grouped CV"),
+    ("full", "stratified", "#888", "full model, stratified CV"),
+    ("ablated", None, "#d62728", "ablated model (selection split)"),
+]
 
 
 def _value(point: dict, part: str, split: str | None) -> float | None:
@@ -19,15 +21,18 @@ def _value(point: dict, part: str, split: str | None) -> float | None:
 
 def _canvas(width: int, lo: float, hi: float):
     """(x scale, y scale for 0..1, the opening elements) of a plot ``width`` pixels wide."""
+
     def sx(v):
         return PAD + (v - lo) / (hi - lo) * (width - 2 * PAD)
 
     def sy(v):
         return H - PAD - v * (H - 2 * PAD)
 
-    head = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{H}" '
-            f'viewBox="0 0 {width} {H}" font-family="sans-serif" font-size="12">',
-            f'<rect width="{width}" height="{H}" fill="white"/>']
+    head = [
+        f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{H}" '
+        f'viewBox="0 0 {width} {H}" font-family="sans-serif" font-size="12">',
+        f'<rect width="{width}" height="{H}" fill="white"/>',
+    ]
     return sx, sy, head
 
 
@@ -37,23 +42,28 @@ def sweep_svg(kind: str, points: list[dict]) -> str:
     sx, sy, out = _canvas(W, min(xs), max(max(xs), min(xs) + 1))
     for k in range(6):
         y = sy(k / 5)
-        out.append(f'<line x1="{PAD}" x2="{W - PAD}" y1="{y:.1f}" y2="{y:.1f}" stroke="#eee"/>'
-                   f'<text x="{PAD - 6}" y="{y + 4:.1f}" text-anchor="end">{k / 5:.1f}</text>')
+        out.append(
+            f'<line x1="{PAD}" x2="{W - PAD}" y1="{y:.1f}" y2="{y:.1f}" stroke="#eee"/>'
+            f'<text x="{PAD - 6}" y="{y + 4:.1f}" text-anchor="end">{k / 5:.1f}</text>'
+        )
     for v in xs:
         out.append(f'<text x="{sx(v):.1f}" y="{H - PAD + 16}" text-anchor="middle">{v}</text>')
     label = "history [ms]" if kind == "history" else "look-ahead [ms]"
-    out.append(f'<text x="{W / 2}" y="{H - 8}" text-anchor="middle">{escape(label)}</text>'
-               f'<text x="14" y="{H / 2}" transform="rotate(-90 14 {H / 2})" '
-               'text-anchor="middle">F score</text>')
+    out.append(
+        f'<text x="{W / 2}" y="{H - 8}" text-anchor="middle">{escape(label)}</text>'
+        f'<text x="14" y="{H / 2}" transform="rotate(-90 14 {H / 2})" '
+        'text-anchor="middle">F score</text>'
+    )
     for n, (part, split, color, name) in enumerate(SERIES):
-        pts = [(sx(p["x_ms"]), sy(v)) for p in points
-               if (v := _value(p, part, split)) is not None]
+        pts = [(sx(p["x_ms"]), sy(v)) for p in points if (v := _value(p, part, split)) is not None]
         if pts:
             path = " ".join(f"{x:.1f},{y:.1f}" for x, y in pts)
             out.append(f'<polyline fill="none" stroke="{color}" stroke-width="2" points="{path}"/>')
             out += [f'<circle cx="{x:.1f}" cy="{y:.1f}" r="3" fill="{color}"/>' for x, y in pts]
-        out.append(f'<text x="{W - PAD}" y="{16 + 14 * n}" text-anchor="end" fill="{color}">'
-                   f'{escape(name)}</text>')
+        out.append(
+            f'<text x="{W - PAD}" y="{16 + 14 * n}" text-anchor="end" fill="{color}">'
+            f"{escape(name)}</text>"
+        )
     out.append("</svg>")
     return "".join(out)
 
@@ -67,29 +77,42 @@ def deployment_svg(dep: dict) -> str:
     t0, t1 = t[0], max(t[-1], t[0] + 1)
     sx, sy, out = _canvas(w, t0, t1)
     for a, b in dep["safe_intervals"]:
-        out.append(f'<rect class="safe" x="{sx(a):.1f}" y="{PAD}" width="{max(sx(b) - sx(a), 1):.1f}"'
-                   f' height="{H - 2 * PAD}" fill="#ffe2b8"/>')
+        out.append(
+            f'<rect class="safe" x="{sx(a):.1f}" y="{PAD}" width="{max(sx(b) - sx(a), 1):.1f}"'
+            f' height="{H - 2 * PAD}" fill="#ffe2b8"/>'
+        )
     for a, _ in dep["slips_ns"]:
-        out.append(f'<line class="slip" x1="{sx(a):.1f}" x2="{sx(a):.1f}" y1="{PAD}" '
-                   f'y2="{H - PAD}" stroke="#d62728" stroke-width="1.5"/>')
+        out.append(
+            f'<line class="slip" x1="{sx(a):.1f}" x2="{sx(a):.1f}" y1="{PAD}" '
+            f'y2="{H - PAD}" stroke="#d62728" stroke-width="1.5"/>'
+        )
     ty = sy(dep["threshold"])
-    out.append(f'<line x1="{PAD}" x2="{w - PAD}" y1="{ty:.1f}" y2="{ty:.1f}" stroke="#888" '
-               'stroke-dasharray="4 3"/>')
-    pts = [f"{sx(a):.1f},{sy(p):.1f}" for a, p in zip(t, dep["timeline"]["p_slip"])
-           if p is not None]
+    out.append(
+        f'<line x1="{PAD}" x2="{w - PAD}" y1="{ty:.1f}" y2="{ty:.1f}" stroke="#888" '
+        'stroke-dasharray="4 3"/>'
+    )
+    pts = [
+        f"{sx(a):.1f},{sy(p):.1f}" for a, p in zip(t, dep["timeline"]["p_slip"]) if p is not None
+    ]
     if pts:
-        out.append(f'<polyline fill="none" stroke="#1f77b4" stroke-width="1.2" '
-                   f'points="{" ".join(pts)}"/>')
+        out.append(
+            f'<polyline fill="none" stroke="#1f77b4" stroke-width="1.2" points="{" ".join(pts)}"/>'
+        )
     for k in range(6):
-        out.append(f'<text x="{PAD - 6}" y="{sy(k / 5) + 4:.1f}" text-anchor="end">{k / 5:.1f}'
-                   '</text>')
+        out.append(
+            f'<text x="{PAD - 6}" y="{sy(k / 5) + 4:.1f}" text-anchor="end">{k / 5:.1f}</text>'
+        )
     minutes = (t1 - t0) / 60e9
-    out.append(f'<text x="{w / 2}" y="{H - 12}" text-anchor="middle">time [{minutes:.1f} min '
-               'in all]</text><text x="14" y="{0}" transform="rotate(-90 14 {0})" '
-               'text-anchor="middle">p_slip</text>'.format(H / 2))
+    out.append(
+        f'<text x="{w / 2}" y="{H - 12}" text-anchor="middle">time [{minutes:.1f} min '
+        'in all]</text><text x="14" y="{0}" transform="rotate(-90 14 {0})" '
+        'text-anchor="middle">p_slip</text>'.format(H / 2)
+    )
     legend = [("#1f77b4", "p_slip"), ("#ffb347", "safe mode"), ("#d62728", "confirmed slip")]
     for n, (color, name) in enumerate(legend):
-        out.append(f'<text x="{w - PAD}" y="{16 + 14 * n}" text-anchor="end" fill="{color}">'
-                   f'{escape(name)}</text>')
+        out.append(
+            f'<text x="{w - PAD}" y="{16 + 14 * n}" text-anchor="end" fill="{color}">'
+            f"{escape(name)}</text>"
+        )
     out.append("</svg>")
     return "".join(out)

@@ -4,8 +4,13 @@
 only); importing this package imports nothing heavier.
 """
 
-from prepare.predict.online import MAX_GAP_NS, ModeChange, Prediction, PredictorError, SafeMode, \
-    SlipPredictor
+from prepare.predict.online import (
+    MAX_GAP_NS,
+    ModeChange,
+    Prediction,
+    PredictorError,
+    SafeMode,
+    SlipPredictor,
+)
 
-__all__ = ["MAX_GAP_NS", "ModeChange", "Prediction", "PredictorError", "SafeMode",
-           "SlipPredictor"]
+__all__ = ["MAX_GAP_NS", "ModeChange", "Prediction", "PredictorError", "SafeMode", "SlipPredictor"]

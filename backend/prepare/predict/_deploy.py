@@ -17,12 +17,15 @@ CELL_M = 0.5
 
 def _predictor(settings: Settings, model: dict) -> SlipPredictor:
     from prepare.models import model_dir
-    return SlipPredictor.load(model_dir(settings, model["version"]),
-                              max_gap_ns=settings.max_gap_ms * 1_000_000)
+
+    return SlipPredictor.load(
+        model_dir(settings, model["version"]), max_gap_ns=settings.max_gap_ms * 1_000_000
+    )
 
 
-def deployment(db: sqlite_utils.Database, settings: Settings, run_id: int, model: dict, *,
-               progress=None) -> dict[str, Any]:
+def deployment(
+    db: sqlite_utils.Database, settings: Settings, run_id: int, model: dict, *, progress=None
+) -> dict[str, Any]:
     """What the predictor would have done on this run: p_slip per model tick, safe-mode
     intervals, the confirmed slips beside them, the counts, and the risk grid."""
     from prepare.ingest import get_run, load_arrays
@@ -34,19 +37,24 @@ def deployment(db: sqlite_utils.Database, settings: Settings, run_id: int, model
     res = replay_samples(_predictor(settings, model), t, x)
     if progress:
         progress(0.8, "slip-risk map")
-    slips = [(s["onset_ns"], s["offset_ns"]) for s in confirmed_slips(db)
-             if s["run_id"] == run_id]
+    slips = [(s["onset_ns"], s["offset_ns"]) for s in confirmed_slips(db) if s["run_id"] == run_id]
     ticks = np.asarray(a["model_t_ns"])
     idx = np.clip(np.searchsorted(t, ticks, side="right") - 1, 0, len(t) - 1)
     p_tick = res["p"][idx]
     report = warning_report(t, res, sorted(slips), model["metrics"]["threshold"])
-    return {"run_id": run_id, "model": model["version"], "lookahead_ms": model["lookahead_ms"],
-            "threshold": model["metrics"]["threshold"], **report,
-            "slips_ns": sorted(slips),
-            "timeline": {"t_ns": ticks[::2].tolist(),
-                         "p_slip": [None if np.isnan(v) else round(float(v), 4)
-                                    for v in p_tick[::2]]},
-            "risk": risk_grid(a, p_tick, slips)}
+    return {
+        "run_id": run_id,
+        "model": model["version"],
+        "lookahead_ms": model["lookahead_ms"],
+        "threshold": model["metrics"]["threshold"],
+        **report,
+        "slips_ns": sorted(slips),
+        "timeline": {
+            "t_ns": ticks[::2].tolist(),
+            "p_slip": [None if np.isnan(v) else round(float(v), 4) for v in p_tick[::2]],
+        },
+        "risk": risk_grid(a, p_tick, slips),
+    }
 
 
 def risk_grid(arrays: dict, p_tick: np.ndarray, slips, cell_m: float = CELL_M) -> dict | None:
@@ -70,9 +78,14 @@ def risk_grid(arrays: dict, p_tick: np.ndarray, slips, cell_m: float = CELL_M) -
         if (ij[k] >= 0).all() and (ij[k] < shape).all():
             slipc[tuple(ij[k])] += 1
     mean = np.where(count > 0, total / np.maximum(count, 1), np.nan)
-    return {"cell_m": cell_m, "origin": lo.tolist(), "shape": [int(v) for v in shape],
-            "mean_p": [[None if np.isnan(v) else round(float(v), 4) for v in row] for row in mean],
-            "samples": count.astype(int).tolist(), "slips": slipc.tolist()}
+    return {
+        "cell_m": cell_m,
+        "origin": lo.tolist(),
+        "shape": [int(v) for v in shape],
+        "mean_p": [[None if np.isnan(v) else round(float(v), 4) for v in row] for row in mean],
+        "samples": count.astype(int).tolist(),
+        "slips": slipc.tolist(),
+    }
 
 
 def merge_grids(grids: list[dict]) -> dict | None:
@@ -94,9 +107,14 @@ def merge_grids(grids: list[dict]) -> dict | None:
         count[sl] += n
         slips[sl] += np.asarray(g["slips"], int)
     mean = np.where(count > 0, total / np.maximum(count, 1), np.nan)
-    return {"cell_m": cell, "origin": lo.tolist(), "shape": [int(v) for v in shape],
-            "mean_p": [[None if np.isnan(v) else round(float(v), 4) for v in row] for row in mean],
-            "samples": count.astype(int).tolist(), "slips": slips.tolist()}
+    return {
+        "cell_m": cell,
+        "origin": lo.tolist(),
+        "shape": [int(v) for v in shape],
+        "mean_p": [[None if np.isnan(v) else round(float(v), 4) for v in row] for row in mean],
+        "samples": count.astype(int).tolist(),
+        "slips": slips.tolist(),
+    }
 
 
 def risk_png(grid: dict, *, pixels_per_cell: int = 12) -> bytes:
@@ -110,7 +128,8 @@ def risk_png(grid: dict, *, pixels_per_cell: int = 12) -> bytes:
     rgb[seen] = (np.array([40, 170, 60]) * (1 - p) + np.array([220, 30, 30]) * p)[seen]
     # x east to the right, y north up: rows of the image are -y
     img = Image.fromarray(np.flipud(rgb.transpose(1, 0, 2))).resize(
-        (m.shape[0] * pixels_per_cell, m.shape[1] * pixels_per_cell), Image.NEAREST)
+        (m.shape[0] * pixels_per_cell, m.shape[1] * pixels_per_cell), Image.Resampling.NEAREST
+    )
     draw = ImageDraw.Draw(img)
     slips = np.asarray(grid["slips"])
     for i, j in zip(*np.nonzero(slips)):

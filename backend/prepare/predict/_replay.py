@@ -35,9 +35,16 @@ def _ordered(t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return t[keep], x[keep]
 
 
-def predict_logs(model_dir: Path, logs: list[Path], out_dir: Path, *,
-                 safe_gait: str = "crawl", hold_s: float = 60.0, threshold: float | None = None,
-                 labels: Path | None = None) -> list[dict[str, Any]]:
+def predict_logs(
+    model_dir: Path,
+    logs: list[Path],
+    out_dir: Path,
+    *,
+    safe_gait: str = "crawl",
+    hold_s: float = 60.0,
+    threshold: float | None = None,
+    labels: Path | None = None,
+) -> list[dict[str, Any]]:
     """``OUT_DIR/<stem>.csv`` (stamp_ns, p_slip, mode per input sample) and ``<stem>.mcap``.
     ``threshold`` overrides the card's; with ``labels`` (the labels export's CSV) each log's
     report gets the event metrics against the confirmed slips within its time span."""
@@ -45,7 +52,7 @@ def predict_logs(model_dir: Path, logs: list[Path], out_dir: Path, *,
 
     slips = read_slips(labels) if labels is not None else None
     out_dir.mkdir(parents=True, exist_ok=True)
-    first = SlipPredictor.load(model_dir)         # the model is read once, for every log
+    first = SlipPredictor.load(model_dir)  # the model is read once, for every log
     tau = first.safe.threshold if threshold is None else threshold
     report = []
     for log in logs:
@@ -56,12 +63,25 @@ def predict_logs(model_dir: Path, logs: list[Path], out_dir: Path, *,
         stem = Path(log).stem
         _write_csv(out_dir / f"{stem}.csv", t, res)
         _write_mcap(out_dir / f"{stem}.mcap", t, res)
-        report.append({"log": str(log), "samples": len(t), "csv": str(out_dir / f"{stem}.csv"),
-                       "ready": int(np.isfinite(res["p"]).sum()), "threshold": tau,
-                       "safe_mode_changes": len(res["events"])}
-                      | ({} if slips is None else
-                         {"events": sample_events(t, res["p"], slips, tau,
-                                                  first.card.get("lookahead_ms", 0))}))
+        report.append(
+            {
+                "log": str(log),
+                "samples": len(t),
+                "csv": str(out_dir / f"{stem}.csv"),
+                "ready": int(np.isfinite(res["p"]).sum()),
+                "threshold": tau,
+                "safe_mode_changes": len(res["events"]),
+            }
+            | (
+                {}
+                if slips is None
+                else {
+                    "events": sample_events(
+                        t, res["p"], slips, tau, first.card.get("lookahead_ms", 0)
+                    )
+                }
+            )
+        )
     return report
 
 
@@ -72,22 +92,26 @@ def read_slips(path: Path) -> list[tuple[int, int]]:
     with Path(path).open(newline="", encoding="utf-8") as f:
         rows = list(csv.DictReader(f))
     if rows and not {"start_ns", "end_ns", "verdict"} <= set(rows[0]):
-        raise BadRequest(f"{path}: a labels CSV needs start_ns, end_ns and verdict columns "
-                         "(as `prepare labels export` writes)")
+        raise BadRequest(
+            f"{path}: a labels CSV needs start_ns, end_ns and verdict columns "
+            "(as `prepare labels export` writes)"
+        )
     out = []
     for n, r in enumerate(rows, start=2):
         if r["verdict"] != "slip":
             continue
         try:
-            out.append((int(r.get("onset_ns") or r["start_ns"]),
-                        int(r.get("offset_ns") or r["end_ns"])))
+            out.append(
+                (int(r.get("onset_ns") or r["start_ns"]), int(r.get("offset_ns") or r["end_ns"]))
+            )
         except ValueError:
             raise BadRequest(f"{path}: row {n} has a time that is not an integer") from None
     return sorted(out)
 
 
-def sample_events(t: np.ndarray, p: np.ndarray, slips: list[tuple[int, int]], threshold: float,
-                  lookahead_ms: int) -> dict[str, Any]:
+def sample_events(
+    t: np.ndarray, p: np.ndarray, slips: list[tuple[int, int]], threshold: float, lookahead_ms: int
+) -> dict[str, Any]:
     """Event metrics of a replay on its own samples (they stand in for ticks: the metrics
     need a timeline, not the model clock), against the slips within the log's span."""
     from prepare.train import event_metrics
@@ -98,9 +122,15 @@ def sample_events(t: np.ndarray, p: np.ndarray, slips: list[tuple[int, int]], th
         y[lo:hi] = 1
     period = int(np.median(np.diff(t))) if len(t) > 1 else 1
     ready = np.isfinite(p)
-    m = event_metrics(np.ones(int(ready.sum())), np.flatnonzero(ready), y[ready], p[ready],
-                      threshold=threshold, lookahead=int(round(lookahead_ms * 1e6 / period)),
-                      clock_ns=period)
+    m = event_metrics(
+        np.ones(int(ready.sum())),
+        np.flatnonzero(ready),
+        y[ready],
+        p[ready],
+        threshold=threshold,
+        lookahead=int(round(lookahead_ms * 1e6 / period)),
+        clock_ns=period,
+    )
     return m | {"labelled_slips": sum(1 for a, b in slips if a < t[-1] and b > t[0])}
 
 
@@ -118,8 +148,11 @@ def _write_mcap(path: Path, t, res) -> None:
     from mcap.writer import Writer
 
     tmp = path.with_suffix(".mcap.tmp")
-    schema = {"type": "object", "title": "prepare.SlipPrediction", "properties": {
-        "p_slip": {"type": ["number", "null"]}, "mode": {"type": "string"}}}
+    schema = {
+        "type": "object",
+        "title": "prepare.SlipPrediction",
+        "properties": {"p_slip": {"type": ["number", "null"]}, "mode": {"type": "string"}},
+    }
     with tmp.open("wb") as f:
         w = Writer(f)
         w.start(profile="", library="prepare-annotator")
@@ -127,8 +160,9 @@ def _write_mcap(path: Path, t, res) -> None:
         cid = w.register_channel(RISK_TOPIC, "json", sid)
         for stamp, p, mode in zip(t, res["p"], res["mode"]):
             msg = {"p_slip": None if np.isnan(p) else round(float(p), 6), "mode": mode}
-            w.add_message(cid, log_time=int(stamp), publish_time=int(stamp),
-                          data=json.dumps(msg).encode())
+            w.add_message(
+                cid, log_time=int(stamp), publish_time=int(stamp), data=json.dumps(msg).encode()
+            )
         w.finish()
     tmp.replace(path)
 
@@ -158,7 +192,11 @@ def warning_report(t, res, slips: list[tuple[int, int]], threshold: float) -> di
         if any(a < offset and b > onset for a, b in spans):
             caught += 1
     duration = float(t[-1] - t[0]) if len(t) > 1 else 1.0
-    return {"slips": len(slips), "slips_preceded_by_safe_mode": covered,
-            "slips_in_safe_mode_by_their_end": caught,
-            "safe_time_share": sum(b - a for a, b in spans) / duration,
-            "lead_ms": leads, "safe_intervals": spans}
+    return {
+        "slips": len(slips),
+        "slips_preceded_by_safe_mode": covered,
+        "slips_in_safe_mode_by_their_end": caught,
+        "safe_time_share": sum(b - a for a, b in spans) / duration,
+        "lead_ms": leads,
+        "safe_intervals": spans,
+    }

@@ -23,20 +23,23 @@ from pathlib import Path
 
 import numpy as np
 
-from prepare.features import DepartureStep, FeatureSpec, last_row_index, leg_geometry
+from prepare.errors import PredictorError
+from prepare.features import (
+    DepartureStep,
+    FeatureSpec,
+    last_row_index,
+    leg_geometry,
+    spec_geometry,
+)
 from prepare.footcue import CueStream
 
-MAX_GAP_NS = 500_000_000        # ingest's default PREPARE_MAX_GAP_MS
-
-
-class PredictorError(ValueError):
-    """Input the predictor cannot use: wrong shape or joint order, stamps going back."""
+MAX_GAP_NS = 500_000_000  # ingest's default PREPARE_MAX_GAP_MS
 
 
 @dataclasses.dataclass(frozen=True)
 class ModeChange:
     t_ns: int
-    mode: str          # "normal" or the safe gait
+    mode: str  # "normal" or the safe gait
     cause: str
 
 
@@ -44,26 +47,30 @@ class SafeMode:
     """p_slip > threshold switches to ``safe_gait`` for ``hold_ns``; each further slip
     extends the hold; after a quiet hold the robot walks normally again."""
 
-    def __init__(self, *, threshold: float = 0.5, safe_gait: str = "crawl",
-                 hold_ns: int = 60_000_000_000) -> None:
+    def __init__(
+        self, *, threshold: float = 0.5, safe_gait: str = "crawl", hold_ns: int = 60_000_000_000
+    ) -> None:
         if safe_gait not in ("crawl", "amble"):
             raise PredictorError(f"safe_gait {safe_gait!r}; expected crawl or amble")
         if not 0 < threshold < 1 or hold_ns <= 0:
             raise PredictorError(f"threshold {threshold} must be in (0, 1), hold_ns {hold_ns} > 0")
         self.threshold, self.safe_gait, self.hold_ns = threshold, safe_gait, hold_ns
-        self.mode, self.until_ns = "normal", None
+        self.mode: str = "normal"
+        self.until_ns: int | None = None  # the end of the safe-gait hold
 
     def update(self, t_ns: int, p_slip: float | None) -> list[ModeChange]:
         events = []
-        if self.mode != "normal" and t_ns >= self.until_ns:
+        if self.until_ns is not None and t_ns >= self.until_ns:
             self.mode, self.until_ns = "normal", None
-            events.append(ModeChange(t_ns, "normal", f"no slip predicted for "
-                                     f"{self.hold_ns / 1e9:g} s"))
+            events.append(
+                ModeChange(t_ns, "normal", f"no slip predicted for {self.hold_ns / 1e9:g} s")
+            )
         if p_slip is not None and p_slip > self.threshold:
             if self.mode == "normal":
                 self.mode = self.safe_gait
-                events.append(ModeChange(t_ns, self.safe_gait,
-                                         f"p_slip {p_slip:.2f} > {self.threshold:g}"))
+                events.append(
+                    ModeChange(t_ns, self.safe_gait, f"p_slip {p_slip:.2f} > {self.threshold:g}")
+                )
             self.until_ns = t_ns + self.hold_ns
         return events
 
@@ -71,7 +78,7 @@ class SafeMode:
 @dataclasses.dataclass(frozen=True)
 class Prediction:
     t_ns: int
-    p_slip: float | None           # None: not ready (history incomplete)
+    p_slip: float | None  # None: not ready (history incomplete)
     mode: str
     events: tuple[ModeChange, ...] = ()
 
@@ -79,12 +86,18 @@ class Prediction:
 class SlipPredictor:
     """Turns a live joint stream into p_slip and a gait mode (see the module docstring)."""
 
-    def __init__(self, session, card: dict, *, safe_mode: SafeMode | None = None,
-                 max_gap_ns: int = MAX_GAP_NS) -> None:
+    def __init__(
+        self,
+        session,
+        card: dict,
+        *,
+        safe_mode: SafeMode | None = None,
+        max_gap_ns: int = MAX_GAP_NS,
+    ) -> None:
         self.card = card
         self.spec = FeatureSpec.from_dict(card["spec"])
         self.session, self.input = session, session.get_inputs()[0].name
-        self.geo = leg_geometry(self.spec)
+        self.geo = leg_geometry(self.spec)  # None: the spec needs no kinematics
         self.safe = safe_mode or SafeMode(threshold=card.get("threshold", 0.5))
         self.max_gap_ns = max_gap_ns
         self.n = len(self.spec.channel_names())
@@ -93,14 +106,17 @@ class SlipPredictor:
         self._len = self.spec.history + 1
         self._buf = np.full((2 * self._len, self.n), np.nan)
         self._flat, self._w = self._buf.reshape(-1), self._len - 1
-        self._intact = 0                      # ticks in a row with all 36 values (no gap)
-        self._dep = DepartureStep(self.geo, self.spec.clock_ns) if self.spec.kinematic else None
-        self._cue = CueStream(self.geo, self.spec.clock_ns) if self.spec.foot_cues else None
-        self._cue_at = 36 + (4 if self._dep else 0)     # where the cue channels start
+        self._intact = 0  # ticks in a row with all 36 values (no gap)
+        kin, cues = self.spec.kinematic, self.spec.foot_cues
+        geo = spec_geometry(self.spec) if kin or cues else None
+        self._dep = DepartureStep(geo, self.spec.clock_ns) if geo is not None and kin else None
+        self._cue = CueStream(geo, self.spec.clock_ns) if geo is not None and cues else None
+        self._cue_at = 36 + (4 if self._dep else 0)  # where the cue channels start
         self._idx = last_row_index(self.spec, self._len)
-        self._io = self._bind(session)                  # and the float32 feature row _row32
+        self._io = self._bind(session)  # and the float32 feature row _row32
         self.dropped = 0
-        self._last = self._next_tick = None
+        self._last: tuple[int, np.ndarray] | None = None  # the previous sample
+        self._next_tick = 0
         self.p_slip: float | None = None
 
     @classmethod
@@ -111,9 +127,10 @@ class SlipPredictor:
         folder = Path(folder)
         card = json.loads((folder / "card.json").read_text())
         opts = ort.SessionOptions()
-        opts.intra_op_num_threads = opts.inter_op_num_threads = 1   # one row: threads cost more
-        sess = ort.InferenceSession(str(folder / "model.onnx"), opts,
-                                    providers=["CPUExecutionProvider"])
+        opts.intra_op_num_threads = opts.inter_op_num_threads = 1  # one row: threads cost more
+        sess = ort.InferenceSession(
+            str(folder / "model.onnx"), opts, providers=["CPUExecutionProvider"]
+        )
         return cls(sess, card, **kwargs)
 
     @property
@@ -123,19 +140,23 @@ class SlipPredictor:
     def check_names(self, names: list[str]) -> None:
         """Refuse a stream whose signal names or order differ from the model's."""
         if list(names) != self.signals:
-            diff = next(i for i, (a, b) in enumerate(zip(list(names) + [None] * 36,
-                                                         self.signals)) if a != b)
-            raise PredictorError(f"signal {diff} is {list(names)[diff:diff + 1]}, the model "
-                                 f"expects {self.signals[diff]!r} ({len(self.signals)} signals "
-                                 "in the card's order)")
+            diff = next(
+                i for i, (a, b) in enumerate(zip(list(names) + [None] * 36, self.signals)) if a != b
+            )
+            raise PredictorError(
+                f"signal {diff} is {list(names)[diff : diff + 1]}, the model "
+                f"expects {self.signals[diff]!r} ({len(self.signals)} signals "
+                "in the card's order)"
+            )
 
     def push(self, t_ns: int, values) -> Prediction:
         """One joint sample at ``t_ns`` [ns]: (36,) position [rad], velocity [rad/s], effort
         [N m] of the 12 joints. Returns p_slip of the newest model-clock tick."""
         x = np.asarray(values, dtype=np.float64)
         if x.shape != (36,):
-            raise PredictorError(f"a sample must have 36 values in the card's signal order, "
-                                 f"got shape {x.shape}")
+            raise PredictorError(
+                f"a sample must have 36 values in the card's signal order, got shape {x.shape}"
+            )
         t_ns = int(t_ns)
         if not np.isfinite(x).all():
             self.dropped += 1
@@ -143,7 +164,7 @@ class SlipPredictor:
         if self._last is not None and t_ns <= self._last[0]:
             if t_ns < self._last[0]:
                 raise PredictorError(f"stamp {t_ns} is before the previous one {self._last[0]}")
-            return Prediction(t_ns, self.p_slip, self.safe.mode)      # duplicate stamp: kept first
+            return Prediction(t_ns, self.p_slip, self.safe.mode)  # duplicate stamp: kept first
         ticked = self._advance(t_ns, x)
         if ticked:
             self.p_slip = self._predict()
@@ -154,30 +175,37 @@ class SlipPredictor:
         """Add the model-clock ticks in (previous stamp, t_ns]; returns how many."""
         clock = self.spec.clock_ns
         if self._last is None:
-            self._last, self._next_tick = (t_ns, x), t_ns
-        t0, x0 = self._last
+            self._next_tick = t_ns
+        t0, x0 = self._last or (t_ns, x)
         self._last = (t_ns, x)
-        if t_ns < self._next_tick:                       # most samples: no tick yet
+        if t_ns < self._next_tick:  # most samples: no tick yet
             if self._cue:
                 self._cue.push(t_ns, x)
             return 0
         ticks = range(self._next_tick, t_ns + 1, clock)
         self._next_tick = ticks[-1] + clock
         gap = t_ns - t0 > self.max_gap_ns
-        if len(ticks) >= self._len:                      # a long gap: the whole history goes
+        if len(ticks) >= self._len:  # a long gap: the whole history goes
             self._buf[:] = np.nan
             self._intact = 0
             if self._dep:
                 self._dep.reset()
-            ticks = ticks[-self._len:]
+            ticks = ticks[-self._len :]
         pushed = False
         for tk in ticks:
             exact = tk == t_ns
-            if exact and self._cue:            # a sample on a tick is that tick's (t - clock, t]
+            if exact and self._cue:  # a sample on a tick is that tick's (t - clock, t]
                 self._cue.push(t_ns, x)
                 pushed = True
-            row = x if exact else (np.full(36, np.nan) if gap or t_ns == t0 else
-                                   x0 + (x - x0) * ((tk - t0) / (t_ns - t0)))
+            row = (
+                x
+                if exact
+                else (
+                    np.full(36, np.nan)
+                    if gap or t_ns == t0
+                    else x0 + (x - x0) * ((tk - t0) / (t_ns - t0))
+                )
+            )
             self._shift(row)
         if self._cue and not pushed:
             self._cue.push(t_ns, x)
@@ -191,7 +219,7 @@ class SlipPredictor:
         if self._dep:
             new[36:40] = self._dep.step(row)
         if self._cue:
-            new[self._cue_at:] = self._cue.take()
+            new[self._cue_at :] = self._cue.take()
         self._buf[w + self._len] = new
 
     def _take_row(self) -> bool:
@@ -200,7 +228,7 @@ class SlipPredictor:
         if self._intact < self.spec.history:
             return False
         start = (self._w + 1) * self.n
-        np.take(self._flat[start:start + self._len * self.n], self._idx, out=self._row32)
+        np.take(self._flat[start : start + self._len * self.n], self._idx, out=self._row32)
         return bool(np.isfinite(self._row32).all())
 
     def _bind(self, session):

@@ -20,9 +20,9 @@ from prepare.settings import Settings
 
 __all__ = ["CONTEXT_NS", "ReplayData", "ReplayManager", "ReplaySession", "SpotScene"]
 
-IDLE_S = 600.0            # a session nobody used for this long, with no viewer, is closed
+IDLE_S = 600.0  # a session nobody used for this long, with no viewer, is closed
 REAP_EVERY_S = 60.0
-MAX_PER_USER = 3         # each session is a viser server: two threads, four descriptors
+MAX_PER_USER = 3  # each session is a viser server: two threads, four descriptors
 MAX_SESSIONS = 20
 
 
@@ -31,29 +31,38 @@ class ReplayManager:
         self.settings, self.host = settings, host
         self.sessions: dict[str, ReplaySession] = {}
         self._lock = threading.Lock()
-        self._opening: dict[str, int] = {}      # slots taken by sessions being made
+        self._opening: dict[str, int] = {}  # slots taken by sessions being made
         self._stop = threading.Event()
         self._reaper: threading.Thread | None = None
 
     def start_reaper(self, every_s: float = REAP_EVERY_S) -> None:
         """Close idle sessions every ``every_s`` in a thread (not only when one opens)."""
+
         def loop() -> None:
             while not self._stop.wait(every_s):
                 self.close_idle()
+
         self._reaper = threading.Thread(target=loop, name="replay-reaper", daemon=True)
         self._reaper.start()
 
     def _reserve(self, owner: str) -> None:
         with self._lock:
-            mine = sum(s.owner == owner for s in self.sessions.values()) + \
-                self._opening.get(owner, 0)
+            mine = sum(s.owner == owner for s in self.sessions.values()) + self._opening.get(
+                owner, 0
+            )
             if mine >= MAX_PER_USER:
-                raise TooManyRequests(f"{owner} has {mine} replay sessions open; at most "
-                                      f"{MAX_PER_USER} per user: close one (DELETE "
-                                      "/api/replay/sessions/ID)", limit=MAX_PER_USER)
+                raise TooManyRequests(
+                    f"{owner} has {mine} replay sessions open; at most "
+                    f"{MAX_PER_USER} per user: close one (DELETE "
+                    "/api/replay/sessions/ID)",
+                    limit=MAX_PER_USER,
+                )
             if len(self.sessions) + sum(self._opening.values()) >= MAX_SESSIONS:
-                raise TooManyRequests(f"{MAX_SESSIONS} replay sessions are open, the most the "
-                                      "server holds: try again later", limit=MAX_SESSIONS)
+                raise TooManyRequests(
+                    f"{MAX_SESSIONS} replay sessions are open, the most the "
+                    "server holds: try again later",
+                    limit=MAX_SESSIONS,
+                )
             self._opening[owner] = self._opening.get(owner, 0) + 1
 
     def _release(self, owner: str) -> None:
@@ -62,9 +71,17 @@ class ReplayManager:
             if not self._opening[owner]:
                 del self._opening[owner]
 
-    def open(self, db: sqlite_utils.Database, *, run_id: int, start_ns: int, end_ns: int,
-             onset_ns: int | None = None, context_ns: int = CONTEXT_NS,
-             owner: str = "") -> ReplaySession:
+    def open(
+        self,
+        db: sqlite_utils.Database,
+        *,
+        run_id: int,
+        start_ns: int,
+        end_ns: int,
+        onset_ns: int | None = None,
+        context_ns: int = CONTEXT_NS,
+        owner: str = "",
+    ) -> ReplaySession:
         """A new session of ``owner`` for ``[start_ns, end_ns)`` of a run, with context either
         side; 429 past :data:`MAX_PER_USER` of theirs or :data:`MAX_SESSIONS` in all."""
         run, lo, hi = self._range(db, run_id, start_ns, end_ns, context_ns)
@@ -74,8 +91,9 @@ class ReplayManager:
         self.close_idle()
         self._reserve(owner)
         try:
-            session = ReplaySession(run_id=run_id, data=data, item=(start_ns, end_ns),
-                                    onset_ns=onset_ns, host=self.host)
+            session = ReplaySession(
+                run_id=run_id, data=data, item=(start_ns, end_ns), onset_ns=onset_ns, host=self.host
+            )
             session.owner = owner
             session.set_cursor(max(lo, start_ns), source="open")
             with self._lock:
@@ -84,9 +102,18 @@ class ReplayManager:
             self._release(owner)
         return session
 
-    def load(self, db: sqlite_utils.Database, session_id: str, *, run_id: int, start_ns: int,
-             end_ns: int, onset_ns: int | None = None, context_ns: int = CONTEXT_NS,
-             owner: str | None = None) -> ReplaySession:
+    def load(
+        self,
+        db: sqlite_utils.Database,
+        session_id: str,
+        *,
+        run_id: int,
+        start_ns: int,
+        end_ns: int,
+        onset_ns: int | None = None,
+        context_ns: int = CONTEXT_NS,
+        owner: str | None = None,
+    ) -> ReplaySession:
         """Switch an open session to another item: the viewer keeps its connection."""
         session = self.get(session_id, owner)
         run, lo, hi = self._range(db, run_id, start_ns, end_ns, context_ns)
@@ -100,8 +127,9 @@ class ReplayManager:
         run = get_run(db, run_id)
         lo, hi = max(run.start_ns, start_ns - context_ns), min(run.end_ns, end_ns + context_ns)
         if hi <= lo:
-            raise PrepareError(f"[{start_ns}, {end_ns}) lies outside run {run_id} "
-                               f"[{run.start_ns}, {run.end_ns})")
+            raise PrepareError(
+                f"[{start_ns}, {end_ns}) lies outside run {run_id} [{run.start_ns}, {run.end_ns})"
+            )
         return run, lo, hi
 
     def get(self, session_id: str, owner: str | None = None) -> ReplaySession:

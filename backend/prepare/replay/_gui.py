@@ -5,15 +5,15 @@ from __future__ import annotations
 import time
 
 
-
-
 class Controls:
     def __init__(self, client, session) -> None:
         gui = client.gui
         self.readout = gui.add_markdown("")
-        self.note = gui.add_markdown("" if session.data.has_odometry else
-                                     "*No odometry in this log: the base is held at the nominal "
-                                     "stance height.*")
+        self.note = gui.add_markdown(
+            ""
+            if session.data.has_odometry
+            else "*No odometry in this log: the base is held at the nominal stance height.*"
+        )
         self.play = gui.add_button("Play / pause")
         self.back = gui.add_button("Frame back")
         self.fwd = gui.add_button("Frame forward")
@@ -22,8 +22,9 @@ class Controls:
         self.loop = gui.add_checkbox("Loop the item", initial_value=True)
         t0, t1 = int(session.data.t_ns[0]), int(session.data.t_ns[-1])
         self.t0 = t0
-        self.time = gui.add_slider("Time [s]", min=0.0, max=max((t1 - t0) / 1e9, 0.02),
-                                   step=0.02, initial_value=0.0)
+        self.time = gui.add_slider(
+            "Time [s]", min=0.0, max=max((t1 - t0) / 1e9, 0.02), step=0.02, initial_value=0.0
+        )
         self._quiet = False
         self._shown = 0.0
 
@@ -33,8 +34,12 @@ class Controls:
         self.play.on_click(toggle)
         self.back.on_click(lambda _e: session.step(-1))
         self.fwd.on_click(lambda _e: session.step(1))
-        self.onset.on_click(lambda _e: session.onset_ns is not None and session.set_cursor(
-            session.onset_ns, source="viser"))
+        self.onset.on_click(
+            lambda _e: (
+                session.onset_ns is not None
+                and session.set_cursor(session.onset_ns, source="viser")
+            )
+        )
         self.speed.on_update(lambda _e: setattr(session, "speed", float(self.speed.value)))
         self.loop.on_update(lambda _e: setattr(session, "loop", bool(self.loop.value)))
 
@@ -67,8 +72,10 @@ class Controls:
         rel = (session.cursor_ns - self.t0) / 1e9
         a, b = session.item
         inside = "inside the item" if a <= session.cursor_ns < b else "context"
-        self.readout.content = (f"**t = {rel:6.2f} s** ({inside}) · run {session.run_id} · "
-                                f"{'playing' if session.playing else 'paused'} ×{session.speed:g}")
+        self.readout.content = (
+            f"**t = {rel:6.2f} s** ({inside}) · run {session.run_id} · "
+            f"{'playing' if session.playing else 'paused'} ×{session.speed:g}"
+        )
         self._quiet = True
         try:
             self.time.value = round(rel, 2)

@@ -12,8 +12,8 @@ import numpy as np
 
 from prepare.robot.model import SpotModel
 
-SPEED_RED_MPS = 0.5            # a loaded foot this fast is drawn fully red
-NOMINAL_HEIGHT_M = 0.46        # base height when the log has no odometry
+SPEED_RED_MPS = 0.5  # a loaded foot this fast is drawn fully red
+NOMINAL_HEIGHT_M = 0.46  # base height when the log has no odometry
 
 
 def _geom_mesh(model, gid: int) -> tuple[np.ndarray, np.ndarray] | None:
@@ -25,20 +25,35 @@ def _geom_mesh(model, gid: int) -> tuple[np.ndarray, np.ndarray] | None:
         mid = model.geom_dataid[gid]
         v0, nv = model.mesh_vertadr[mid], model.mesh_vertnum[mid]
         f0, nf = model.mesh_faceadr[mid], model.mesh_facenum[mid]
-        return model.mesh_vert[v0:v0 + nv].copy(), model.mesh_face[f0:f0 + nf].copy()
+        return model.mesh_vert[v0 : v0 + nv].copy(), model.mesh_face[f0 : f0 + nf].copy()
     size = model.geom_size[gid]
     if kind == int(g.mjGEOM_BOX):
         import itertools
+
         corners = np.array(list(itertools.product(*[(-s, s) for s in size])))
-        faces = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
-                          [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+        faces = np.array(
+            [
+                [0, 1, 3],
+                [0, 3, 2],
+                [4, 6, 7],
+                [4, 7, 5],
+                [0, 4, 5],
+                [0, 5, 1],
+                [2, 3, 7],
+                [2, 7, 6],
+                [0, 2, 6],
+                [0, 6, 4],
+                [1, 5, 7],
+                [1, 7, 3],
+            ]
+        )
         return corners, faces
     if kind in (int(g.mjGEOM_SPHERE), int(g.mjGEOM_CAPSULE), int(g.mjGEOM_CYLINDER)):
         return _capsule(size[0], 0.0 if kind == int(g.mjGEOM_SPHERE) else size[1])
     return None
 
 
-MAX_FACES = 600            # per mesh: software WebGL must still draw 30 frames/s
+MAX_FACES = 600  # per mesh: software WebGL must still draw 30 frames/s
 
 
 def decimate(vertices: np.ndarray, faces: np.ndarray, max_faces: int = MAX_FACES):
@@ -78,8 +93,12 @@ def _capsule(radius: float, half: float, n: int = 12) -> tuple[np.ndarray, np.nd
         phi = np.pi * k / n
         z = radius * np.cos(phi) + (half if k <= n // 2 else -half)
         r = radius * np.sin(phi)
-        rings.append([(r * np.cos(a), r * np.sin(a), z)
-                      for a in np.linspace(0, 2 * np.pi, n, endpoint=False)])
+        rings.append(
+            [
+                (r * np.cos(a), r * np.sin(a), z)
+                for a in np.linspace(0, 2 * np.pi, n, endpoint=False)
+            ]
+        )
     verts = np.array(rings).reshape(-1, 3)
     faces = []
     for k in range(n):
@@ -92,18 +111,22 @@ def _capsule(radius: float, half: float, n: int = 12) -> tuple[np.ndarray, np.nd
 def _color(model, gid: int) -> tuple[int, int, int]:
     mat = model.geom_matid[gid]
     rgba = model.mat_rgba[mat] if mat >= 0 else model.geom_rgba[gid]
-    return tuple(int(255 * c) for c in rgba[:3])
+    r, g, b = (int(255 * c) for c in rgba[:3])
+    return r, g, b
 
 
 def visual_geoms(model) -> list[int]:
     """Geoms to draw: Menagerie's visual group (2), or every geom of a model without one."""
     groups = set(model.geom_group.tolist())
     wanted = 2 if 2 in groups else None
-    return [g for g in range(model.ngeom) if model.geom_bodyid[g] > 0
-            and (wanted is None or model.geom_group[g] == wanted)]
+    return [
+        g
+        for g in range(model.ngeom)
+        if model.geom_bodyid[g] > 0 and (wanted is None or model.geom_group[g] == wanted)
+    ]
 
 
-SHADES = 6                 # colour steps of a marker; a step change is two visibility flips
+SHADES = 6  # colour steps of a marker; a step change is two visibility flips
 
 
 def speed_level(speed: np.ndarray) -> np.ndarray:
@@ -119,8 +142,11 @@ def effort_level(effort: np.ndarray, scale: np.ndarray) -> np.ndarray:
 
 
 def _ramp(low, high) -> list[tuple[int, int, int]]:
-    return [tuple(int(a + (b - a) * k / (SHADES - 1)) for a, b in zip(low, high))
-            for k in range(SHADES)]
+    def shade(k: int) -> tuple[int, int, int]:
+        r, g, b = (int(a + (b - a) * k / (SHADES - 1)) for a, b in zip(low, high))
+        return r, g, b
+
+    return [shade(k) for k in range(SHADES)]
 
 
 SPEED_COLORS = _ramp((60, 200, 90), (255, 0, 0))
@@ -138,10 +164,18 @@ class ShadedMarker:
 
     def __init__(self, scene, name: str, *, radius: float, colors, position=(0.0, 0.0, 0.0)):
         self.frame = scene.add_frame(name, show_axes=False, position=position)
-        self.spheres = [scene.add_icosphere(f"{name}/s{k}", radius=radius, color=c,
-                                            subdivisions=1, visible=k == 0,
-                                            cast_shadow=False, receive_shadow=False)
-                        for k, c in enumerate(colors)]
+        self.spheres = [
+            scene.add_icosphere(
+                f"{name}/s{k}",
+                radius=radius,
+                color=c,
+                subdivisions=1,
+                visible=k == 0,
+                cast_shadow=False,
+                receive_shadow=False,
+            )
+            for k, c in enumerate(colors)
+        ]
         self.level = 0
 
     def show(self, level: int) -> None:
@@ -167,26 +201,51 @@ class SpotScene:
         self.scene, self.spot, self.prefix = scene, spot, prefix
         self.data = mujoco.MjData(spot.model)
         m = spot.model
-        self.body_names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b)
-                           for b in range(m.nbody)]
+        self.body_names = [
+            mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in range(m.nbody)
+        ]
         self.frames = {}
         for b in range(1, m.nbody):
             self.frames[b] = scene.add_frame(f"{prefix}/{self.body_names[b]}", show_axes=False)
         for g, b, verts, faces, color in robot_meshes(spot.source):
-            scene.add_mesh_simple(f"{prefix}/{self.body_names[b]}/g{g}", verts, faces,
-                                  color=color, position=m.geom_pos[g], wxyz=m.geom_quat[g],
-                                  cast_shadow=False, receive_shadow=False)
+            scene.add_mesh_simple(
+                f"{prefix}/{self.body_names[b]}/g{g}",
+                verts,
+                faces,
+                color=color,
+                position=m.geom_pos[g],
+                wxyz=m.geom_quat[g],
+                cast_shadow=False,
+                receive_shadow=False,
+            )
         self.joint_ids = np.searchsorted(m.jnt_qposadr, spot.qpos_adr)
         # effort balls ride on the joint's body at the joint's anchor: no per-frame pose
-        self.efforts = [ShadedMarker(
-            scene, f"{prefix}/{self.body_names[m.jnt_bodyid[j]]}/effort", radius=0.035,
-            colors=EFFORT_COLORS + [NO_EFFORT], position=m.jnt_pos[j]) for j in self.joint_ids]
-        self.feet = [ShadedMarker(scene, f"{prefix}_feet/{n}", radius=0.045, colors=SPEED_COLORS)
-                     for n in ("fl", "fr", "hl", "hr")]
-        self.trails = [scene.add_icosphere(f"{prefix}_trails/{k}", radius=0.012, subdivisions=1,
-                                           color=(250, 170, 40), cast_shadow=False,
-                                           receive_shadow=False, visible=False)
-                       for k in range(4 * self.TRAIL_DOTS)]
+        self.efforts = [
+            ShadedMarker(
+                scene,
+                f"{prefix}/{self.body_names[m.jnt_bodyid[j]]}/effort",
+                radius=0.035,
+                colors=EFFORT_COLORS + [NO_EFFORT],
+                position=m.jnt_pos[j],
+            )
+            for j in self.joint_ids
+        ]
+        self.feet = [
+            ShadedMarker(scene, f"{prefix}_feet/{n}", radius=0.045, colors=SPEED_COLORS)
+            for n in ("fl", "fr", "hl", "hr")
+        ]
+        self.trails = [
+            scene.add_icosphere(
+                f"{prefix}_trails/{k}",
+                radius=0.012,
+                subdivisions=1,
+                color=(250, 170, 40),
+                cast_shadow=False,
+                receive_shadow=False,
+                visible=False,
+            )
+            for k in range(4 * self.TRAIL_DOTS)
+        ]
 
     def pose(self, joints: np.ndarray, base: np.ndarray | None) -> np.ndarray:
         """Run forward kinematics for (12,) joints and a (7,) base pose; body world poses."""
@@ -199,9 +258,16 @@ class SpotScene:
         mujoco.mj_kinematics(self.spot.model, self.data)
         return self.data.xpos.copy()
 
-    def update(self, joints: np.ndarray, base: np.ndarray | None, foot_speed: np.ndarray, *,
-               effort: np.ndarray | None = None, effort_scale: np.ndarray | None = None,
-               trail: np.ndarray | None = None) -> None:
+    def update(
+        self,
+        joints: np.ndarray,
+        base: np.ndarray | None,
+        foot_speed: np.ndarray,
+        *,
+        effort: np.ndarray | None = None,
+        effort_scale: np.ndarray | None = None,
+        trail: np.ndarray | None = None,
+    ) -> None:
         """Move every body (call inside ``server.atomic()``).
 
         joints (12,) rad; base (7,) ``x y z qw qx qy qz`` or None; foot_speed (4,) m/s colours
@@ -212,8 +278,9 @@ class SpotScene:
         for b, frame in self.frames.items():
             frame.position = self.data.xpos[b]
             frame.wxyz = self.data.xquat[b]
-        for marker, pos, level in zip(self.feet, self.data.geom_xpos[self.spot.foot_geom],
-                                      speed_level(foot_speed)):
+        for marker, pos, level in zip(
+            self.feet, self.data.geom_xpos[self.spot.foot_geom], speed_level(foot_speed)
+        ):
             marker.frame.position = pos
             marker.show(level)
         if effort is not None:

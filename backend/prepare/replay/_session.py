@@ -14,10 +14,11 @@ from collections.abc import Callable
 
 import numpy as np
 
+from prepare.robot.joints import efforts, knee_efforts, positions
 from prepare.robot.kinematics import LegGeometry, feet_in_world
 from prepare.robot.model import load_spot
 
-CONTEXT_NS = 2_000_000_000       # shown before and after the item
+CONTEXT_NS = 2_000_000_000  # shown before and after the item
 FPS = 30
 TRAIL_NS = 500_000_000
 
@@ -32,8 +33,8 @@ class ReplayData:
         lo, hi = np.searchsorted(t, [start_ns, end_ns])
         self.t_ns = t[lo:hi].copy()
         raw = np.asarray(arrays["raw_values"])[lo:hi]
-        self.joints = raw[:, :12].copy()
-        self.effort = raw[:, 24:36].copy()
+        self.joints = positions(raw).copy()
+        self.effort = efforts(raw).copy()
         # colour scale per joint: the 99th percentile of |effort| in this range, so a joint's
         # colour says "near its own peak here", whatever the robot's torque units
         with np.errstate(all="ignore"):
@@ -44,29 +45,42 @@ class ReplayData:
         if self.has_odometry:
             pose = np.column_stack([np.interp(self.t_ns, base_t, base[:, c]) for c in range(7)])
             pose[:, 3:] /= np.linalg.norm(pose[:, 3:], axis=1, keepdims=True).clip(1e-12)
-            self.base = pose
+            self.base: np.ndarray | None = pose
         else:
             self.base = None
         geo = LegGeometry.from_model(load_spot())
-        self.foot_speed, _ = foot_slip_speed(geo, self.t_ns, self.joints,
-                                             base_t if self.has_odometry else np.zeros(0, np.int64),
-                                             base if self.has_odometry else np.zeros((0, 7)),
-                                             raw[:, 26:36:3])
+        self.foot_speed, _ = foot_slip_speed(
+            geo,
+            self.t_ns,
+            self.joints,
+            base_t if self.has_odometry else np.zeros(0, np.int64),
+            base if self.has_odometry else np.zeros((0, 7)),
+            knee_efforts(raw),
+        )
         nominal = np.tile([0.0, 0.0, 0.46, 1.0, 0.0, 0.0, 0.0], (len(self.t_ns), 1))
         self.feet = feet_in_world(geo, self.joints, self.base if self.base is not None else nominal)
 
     def index(self, t_ns: int) -> int:
-        return int(np.clip(np.searchsorted(self.t_ns, t_ns, side="right") - 1, 0,
-                           len(self.t_ns) - 1))
+        return int(
+            np.clip(np.searchsorted(self.t_ns, t_ns, side="right") - 1, 0, len(self.t_ns) - 1)
+        )
 
 
 class ReplaySession:
-    def __init__(self, *, run_id: int, data: ReplayData, item: tuple[int, int],
-                 onset_ns: int | None = None, host: str = "127.0.0.1", port: int = 0) -> None:
+    def __init__(
+        self,
+        *,
+        run_id: int,
+        data: ReplayData,
+        item: tuple[int, int],
+        onset_ns: int | None = None,
+        host: str = "127.0.0.1",
+        port: int = 0,
+    ) -> None:
         import viser
 
         self.id = uuid.uuid4().hex[:12]
-        self.owner = ""                   # the user who opened it; only they may use it
+        self.owner = ""  # the user who opened it; only they may use it
         self.run_id, self.data, self.item, self.onset_ns = run_id, data, item, onset_ns
         self.cursor_ns = int(data.t_ns[0])
         self.playing, self.speed, self.loop = False, 1.0, True
@@ -78,18 +92,25 @@ class ReplaySession:
         self.server.scene.configure_environment_map(hdri=None)
         self.server.scene.configure_default_lights(enabled=True, cast_shadow=False)
         centre = data.base[:, :2].mean(axis=0) if data.base is not None else np.zeros(2)
-        self.server.scene.add_grid("/floor", width=10.0, height=10.0, cell_size=0.5,
-                                   shadow_opacity=0.0, position=(*centre, 0.0))
+        self.server.scene.add_grid(
+            "/floor",
+            width=10.0,
+            height=10.0,
+            cell_size=0.5,
+            shadow_opacity=0.0,
+            position=(*centre, 0.0),
+        )
         self.clients: dict[int, dict] = {}
         self._lock = threading.Lock()
         self.server.on_client_connect(self._connect)
-        self.server.on_client_disconnect(lambda c: self.clients.pop(c.client_id, None))
+        self.server.on_client_disconnect(self._disconnect)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._play_loop, daemon=True)
         self._thread.start()
 
-    def load(self, *, run_id: int, data: ReplayData, item: tuple[int, int],
-             onset_ns: int | None = None) -> None:
+    def load(
+        self, *, run_id: int, data: ReplayData, item: tuple[int, int], onset_ns: int | None = None
+    ) -> None:
         """Show another item in the same session (no new server, no page reload)."""
         self.playing = False
         self.run_id, self.data, self.item, self.onset_ns = run_id, data, item, onset_ns
@@ -103,6 +124,9 @@ class ReplaySession:
     @property
     def port(self) -> int:
         return self.server.get_port()
+
+    def _disconnect(self, client) -> None:
+        self.clients.pop(client.client_id, None)
 
     def _connect(self, client) -> None:
         from prepare.replay._gui import build_controls
@@ -137,11 +161,16 @@ class ReplaySession:
         lo = d.index(self.cursor_ns - TRAIL_NS)
         client = state["client"]
         state["frame"] = state.get("frame", 0) + 1
-        trail = d.feet[lo:i + 1] if not self.playing or state["frame"] % 3 == 0 else None
+        trail = d.feet[lo : i + 1] if not self.playing or state["frame"] % 3 == 0 else None
         with client.atomic():
-            state["scene"].update(d.joints[i], None if d.base is None else d.base[i],
-                                  d.foot_speed[i], effort=d.effort[i],
-                                  effort_scale=d.effort_scale, trail=trail)
+            state["scene"].update(
+                d.joints[i],
+                None if d.base is None else d.base[i],
+                d.foot_speed[i],
+                effort=d.effort[i],
+                effort_scale=d.effort_scale,
+                trail=trail,
+            )
             state["gui"].show(self)
             base = state["scene"].base_position
             if state.get("follow", True):
@@ -184,6 +213,7 @@ def _follow(client, base: np.ndarray, state: dict) -> None:
 
 def _free_port(host: str) -> int:
     import socket
+
     with socket.socket() as s:
         s.bind((host, 0))
         return s.getsockname()[1]

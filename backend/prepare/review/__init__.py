@@ -4,17 +4,58 @@ Labels belong to time ranges on the log's clock, not to item ids, so they
 survive re-detection. Label events are append-only; undo is a new event.
 """
 
-from prepare.review._labels import VERDICTS, BadLabel, LabelIn, current_labels, get_event, \
-    submit, undo
-from prepare.review._queue import ORDERS, adjudication_queue, get_item, item_states, next_item, \
-    release
 from prepare.review._io import FORMATS, confirmed_slips, export, import_csv
-from prepare.review._recall import OperatingPoint, ScoredSlip, choose, recall_at, scored_slips, \
-    wilson
+from prepare.review._labels import (
+    VERDICTS,
+    BadLabel,
+    LabelIn,
+    current_labels,
+    get_event,
+    submit,
+    undo,
+)
+from prepare.review._queue import (
+    ORDERS,
+    adjudication_queue,
+    get_item,
+    item_states,
+    next_item,
+    release,
+)
+from prepare.review._recall import (
+    OperatingPoint,
+    ScoredSlip,
+    choose,
+    recall_at,
+    scored_slips,
+    wilson,
+)
 from prepare.review._sampling import add_audits_and_doubles, normal_windows
 
-__all__ = ["FORMATS", "ORDERS", "VERDICTS", "BadLabel", "LabelIn", "OperatingPoint", "ScoredSlip",
-           "add_audits_and_doubles", "adjudication_queue", "choose", "confirmed_slips",
-           "current_labels", "export", "get_event", "get_item", "import_csv", "item_states",
-           "next_item", "normal_windows", "recall_at", "release", "scored_slips", "submit",
-           "undo", "wilson"]
+__all__ = [
+    "FORMATS",
+    "ORDERS",
+    "VERDICTS",
+    "BadLabel",
+    "LabelIn",
+    "OperatingPoint",
+    "ScoredSlip",
+    "add_audits_and_doubles",
+    "adjudication_queue",
+    "choose",
+    "confirmed_slips",
+    "current_labels",
+    "export",
+    "get_event",
+    "get_item",
+    "import_csv",
+    "item_states",
+    "next_item",
+    "normal_windows",
+    "recall_at",
+    "release",
+    "scored_slips",
+    "submit",
+    "undo",
+    "wilson",
+]

@@ -16,13 +16,25 @@ from typing import Any, Literal
 import sqlite_utils
 
 from prepare.db import transaction, utcnow
-from prepare.review._labels import VERDICTS, BadLabel, current_labels
+from prepare.errors import BadLabel
+from prepare.review._labels import VERDICTS, current_labels
 from prepare.robot import LEGS
 
 Format = Literal["csv", "json", "parquet", "mcap"]
 FORMATS = ("csv", "json", "parquet", "mcap")
-COLUMNS = ("run_id", "start_ns", "end_ns", "verdict", "onset_ns", "offset_ns", "legs",
-           "annotator", "role", "comment", "created_at")
+COLUMNS = (
+    "run_id",
+    "start_ns",
+    "end_ns",
+    "verdict",
+    "onset_ns",
+    "offset_ns",
+    "legs",
+    "annotator",
+    "role",
+    "comment",
+    "created_at",
+)
 SLIP_TOPIC = "/prepare/slips"
 
 
@@ -32,6 +44,7 @@ def _row(n: int, rec: dict[str, str], runs: set[int]) -> tuple:
             return int(rec[key])
         except (KeyError, ValueError, TypeError):
             raise BadLabel(f"row {n}: {key}={rec.get(key)!r} is not an integer", row=n) from None
+
     run_id, start, end = integer("run_id"), integer("start_ns"), integer("end_ns")
     if run_id not in runs:
         raise BadLabel(f"row {n}: run_id {run_id} does not exist", row=n)
@@ -46,8 +59,18 @@ def _row(n: int, rec: dict[str, str], runs: set[int]) -> tuple:
     annotator = (rec.get("annotator") or "import").strip() or "import"
     key = hashlib.sha256(json.dumps([run_id, start, end, verdict, legs, annotator]).encode())
     onset, offset = (start, end) if verdict == "slip" else (None, None)
-    return (run_id, start, end, verdict, onset, offset, json.dumps(sorted(legs)), annotator,
-            "import:" + key.hexdigest()[:32], utcnow())
+    return (
+        run_id,
+        start,
+        end,
+        verdict,
+        onset,
+        offset,
+        json.dumps(sorted(legs)),
+        annotator,
+        "import:" + key.hexdigest()[:32],
+        utcnow(),
+    )
 
 
 def import_csv(db: sqlite_utils.Database, text: str) -> dict[str, int]:
@@ -55,8 +78,10 @@ def import_csv(db: sqlite_utils.Database, text: str) -> dict[str, int]:
     reader = csv.DictReader(io.StringIO(text))
     missing = {"run_id", "start_ns", "end_ns", "verdict"} - set(reader.fieldnames or [])
     if missing:
-        raise BadLabel(f"the CSV lacks the columns {sorted(missing)}; expected run_id, start_ns, "
-                       "end_ns, verdict[, legs, annotator]")
+        raise BadLabel(
+            f"the CSV lacks the columns {sorted(missing)}; expected run_id, start_ns, "
+            "end_ns, verdict[, legs, annotator]"
+        )
     runs = {r[0] for r in db.execute("SELECT id FROM runs").fetchall()}
     rows = [_row(n, rec, runs) for n, rec in enumerate(reader, start=2)]
     with transaction(db):
@@ -64,7 +89,9 @@ def import_csv(db: sqlite_utils.Database, text: str) -> dict[str, int]:
         db.conn.executemany(
             "INSERT OR IGNORE INTO label_events (run_id, start_ns, end_ns, verdict, onset_ns, "
             "offset_ns, legs, annotator, role, idempotency_key, created_at) "
-            "VALUES (?, ?, ?, ?, ?, ?, ?, ?, 'import', ?, ?)", rows)
+            "VALUES (?, ?, ?, ?, ?, ?, ?, ?, 'import', ?, ?)",
+            rows,
+        )
         after = db.execute("SELECT COUNT(*) FROM label_events").fetchone()[0]
     return {"rows": len(rows), "imported": after - before}
 
@@ -89,6 +116,7 @@ def export(db: sqlite_utils.Database, fmt: str, path: Path) -> dict[str, Any]:
     elif fmt == "parquet":
         import pyarrow as pa
         import pyarrow.parquet as pq
+
         table = pa.Table.from_pylist(records, schema=_parquet_schema(pa))
         pq.write_table(table, path)
     else:
@@ -97,25 +125,44 @@ def export(db: sqlite_utils.Database, fmt: str, path: Path) -> dict[str, Any]:
 
 
 def _parquet_schema(pa):
-    return pa.schema([("run_id", pa.int64()), ("start_ns", pa.int64()), ("end_ns", pa.int64()),
-                      ("verdict", pa.string()), ("onset_ns", pa.int64()),
-                      ("offset_ns", pa.int64()), ("legs", pa.list_(pa.string())),
-                      ("annotator", pa.string()), ("role", pa.string()),
-                      ("comment", pa.string()), ("created_at", pa.string())])
+    return pa.schema(
+        [
+            ("run_id", pa.int64()),
+            ("start_ns", pa.int64()),
+            ("end_ns", pa.int64()),
+            ("verdict", pa.string()),
+            ("onset_ns", pa.int64()),
+            ("offset_ns", pa.int64()),
+            ("legs", pa.list_(pa.string())),
+            ("annotator", pa.string()),
+            ("role", pa.string()),
+            ("comment", pa.string()),
+            ("created_at", pa.string()),
+        ]
+    )
 
 
 def confirmed_slips(db: sqlite_utils.Database) -> list[dict[str, Any]]:
     """Slip labels that are final: a lead's or an import, or agreed by every annotator."""
     from prepare.review._queue import item_states
+
     seen, out = set(), []
     items = item_states(db)
     for lab in current_labels(db):
         if lab["verdict"] != "slip" or lab["id"] in seen:
             continue
-        covering = [i for i in items if i["run_id"] == lab["run_id"]
-                    and i["start_ns"] < lab["end_ns"] and i["end_ns"] > lab["start_ns"]]
-        if lab["role"] in ("lead", "import") or any(i["verdict"] == "slip" for i in covering) \
-                or not covering:
+        covering = [
+            i
+            for i in items
+            if i["run_id"] == lab["run_id"]
+            and i["start_ns"] < lab["end_ns"]
+            and i["end_ns"] > lab["start_ns"]
+        ]
+        if (
+            lab["role"] in ("lead", "import")
+            or any(i["verdict"] == "slip" for i in covering)
+            or not covering
+        ):
             seen.add(lab["id"])
             out.append(lab)
     return out
@@ -126,19 +173,42 @@ def _write_mcap(db: sqlite_utils.Database, path: Path) -> list[dict[str, Any]]:
 
     slips = confirmed_slips(db)
     names = {r["id"]: r["file_name"] for r in db.query("SELECT id, file_name FROM runs")}
-    schema = {"type": "object", "title": "prepare.SlipEvent", "properties": {
-        k: {"type": "integer"} for k in ("run_id", "start_ns", "end_ns", "onset_ns", "offset_ns")}
-        | {"legs": {"type": "array", "items": {"type": "string"}},
-           "annotator": {"type": "string"}, "file_name": {"type": "string"}}}
+    schema = {
+        "type": "object",
+        "title": "prepare.SlipEvent",
+        "properties": {
+            k: {"type": "integer"}
+            for k in ("run_id", "start_ns", "end_ns", "onset_ns", "offset_ns")
+        }
+        | {
+            "legs": {"type": "array", "items": {"type": "string"}},
+            "annotator": {"type": "string"},
+            "file_name": {"type": "string"},
+        },
+    }
     with path.open("wb") as f:
         w = Writer(f)
         w.start(profile="", library="prepare-annotator")
         sid = w.register_schema("prepare.SlipEvent", "jsonschema", json.dumps(schema).encode())
         cid = w.register_channel(SLIP_TOPIC, "json", sid)
         for s in sorted(slips, key=lambda s: s["onset_ns"]):
-            msg = {k: s[k] for k in ("run_id", "start_ns", "end_ns", "onset_ns", "offset_ns",
-                                     "legs", "annotator")} | {"file_name": names.get(s["run_id"])}
-            w.add_message(cid, log_time=s["onset_ns"], publish_time=s["onset_ns"],
-                          data=json.dumps(msg).encode())
+            msg = {
+                k: s[k]
+                for k in (
+                    "run_id",
+                    "start_ns",
+                    "end_ns",
+                    "onset_ns",
+                    "offset_ns",
+                    "legs",
+                    "annotator",
+                )
+            } | {"file_name": names.get(s["run_id"])}
+            w.add_message(
+                cid,
+                log_time=s["onset_ns"],
+                publish_time=s["onset_ns"],
+                data=json.dumps(msg).encode(),
+            )
         w.finish()
     return slips

@@ -10,19 +10,14 @@ from typing import Any, Literal
 
 import sqlite_utils
 
-from prepare.db import transaction, utcnow
-from prepare.errors import Conflict, Forbidden, NotFound, PrepareError
+from prepare.db import inserted_id, transaction, utcnow
+from prepare.errors import BadLabel, Conflict, Forbidden, NotFound
 from prepare.robot import LEGS
 
 Verdict = Literal["slip", "no_slip", "unsure"]
 VERDICTS = ("slip", "no_slip", "unsure")
-ONSET_SLACK_NS = 1_000_000_000       # a slip's onset/offset may lie up to 1 s outside the item
-LEASE_BACK_S = 600.0                 # an undo gives the item back to its annotator this long
-
-
-class BadLabel(PrepareError):
-    code = "bad_label"
-    http_status = 422
+ONSET_SLACK_NS = 1_000_000_000  # a slip's onset/offset may lie up to 1 s outside the item
+LEASE_BACK_S = 600.0  # an undo gives the item back to its annotator this long
 
 
 @dataclasses.dataclass(frozen=True)
@@ -45,17 +40,19 @@ class LabelIn:
 def _range(db, label: LabelIn) -> tuple[int, int, int, int | None]:
     """(run_id, start_ns, end_ns, item_id) the label is about."""
     if label.item_id is not None:
-        rows = list(db.query("SELECT run_id, start_ns, end_ns FROM items WHERE id = ?",
-                             [label.item_id]))
+        rows = list(
+            db.query("SELECT run_id, start_ns, end_ns FROM items WHERE id = ?", [label.item_id])
+        )
         if not rows:
             raise NotFound(f"item {label.item_id} does not exist", item_id=label.item_id)
         r = rows[0]
         return r["run_id"], r["start_ns"], r["end_ns"], label.item_id
-    if None in (label.run_id, label.start_ns, label.end_ns):
+    run_id, start, end = label.run_id, label.start_ns, label.end_ns
+    if run_id is None or start is None or end is None:
         raise BadLabel("a label needs an item_id, or a run_id with start_ns and end_ns")
-    if label.end_ns <= label.start_ns:
-        raise BadLabel(f"end_ns={label.end_ns} must be after start_ns={label.start_ns}")
-    return int(label.run_id), int(label.start_ns), int(label.end_ns), None
+    if end <= start:
+        raise BadLabel(f"end_ns={end} must be after start_ns={start}")
+    return int(run_id), int(start), int(end), None
 
 
 def _validate(label: LabelIn, start: int, end: int) -> None:
@@ -73,20 +70,27 @@ def _validate(label: LabelIn, start: int, end: int) -> None:
     if offset <= onset:
         raise BadLabel(f"offset_ns={offset} must be after onset_ns={onset}")
     if onset < start - ONSET_SLACK_NS or offset > end + ONSET_SLACK_NS:
-        raise BadLabel(f"the slip [{onset}, {offset}) reaches more than 1 s beyond the item "
-                       f"[{start}, {end})")
+        raise BadLabel(
+            f"the slip [{onset}, {offset}) reaches more than 1 s beyond the item [{start}, {end})"
+        )
 
 
-KEY_SEP = "\x1f"        # stored keys are "<user>\x1f<key>": each user has their own keys
+KEY_SEP = "\x1f"  # stored keys are "<user>\x1f<key>": each user has their own keys
 
 
 def scoped_key(key: str | None, user: str) -> str | None:
     return None if not key else f"{user}{KEY_SEP}{key}"
 
 
-def submit(db: sqlite_utils.Database, label: LabelIn, *, annotator: str,
-           role: str = "annotator", user: str | None = None,
-           privileged: bool = True) -> dict[str, Any]:
+def submit(
+    db: sqlite_utils.Database,
+    label: LabelIn,
+    *,
+    annotator: str,
+    role: str = "annotator",
+    user: str | None = None,
+    privileged: bool = True,
+) -> dict[str, Any]:
     """Store a label event; a repeated idempotency key of the same ``user`` (default: the
     annotator) returns the first event unchanged. Without ``privileged`` (an annotator's own
     request) the label must be on an item, and one another annotator holds a lease on is
@@ -102,11 +106,16 @@ def submit(db: sqlite_utils.Database, label: LabelIn, *, annotator: str,
     holder = _lease_holder(db, item_id, annotator)
     if not privileged:
         if item_id is None:
-            raise Forbidden("a label on a free range (no item_id) needs the lead role or the "
-                            "import path; an annotator labels review items")
+            raise Forbidden(
+                "a label on a free range (no item_id) needs the lead role or the "
+                "import path; an annotator labels review items"
+            )
         if holder is not None:
-            raise Conflict(f"item {item_id} is leased to {holder}: claim another "
-                           "(POST /api/queue/next)", item_id=item_id, holder=holder)
+            raise Conflict(
+                f"item {item_id} is leased to {holder}: claim another (POST /api/queue/next)",
+                item_id=item_id,
+                holder=holder,
+            )
     onset, offset = label.onset_ns, label.offset_ns
     if label.verdict == "slip":
         onset = start if onset is None else onset
@@ -118,19 +127,35 @@ def submit(db: sqlite_utils.Database, label: LabelIn, *, annotator: str,
                 "INSERT INTO label_events (run_id, item_id, start_ns, end_ns, verdict, onset_ns, "
                 "offset_ns, legs, comment, annotator, role, client_ms, server_ms, "
                 "idempotency_key, created_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-                [run_id, item_id, start, end, label.verdict, onset, offset,
-                 json.dumps(sorted(set(label.legs))), label.comment, annotator, role,
-                 label.client_ms, server_ms, key, utcnow()])
+                [
+                    run_id,
+                    item_id,
+                    start,
+                    end,
+                    label.verdict,
+                    onset,
+                    offset,
+                    json.dumps(sorted(set(label.legs))),
+                    label.comment,
+                    annotator,
+                    role,
+                    label.client_ms,
+                    server_ms,
+                    key,
+                    utcnow(),
+                ],
+            )
             if item_id is not None:
-                db.execute("DELETE FROM leases WHERE item_id = ? AND annotator = ?",
-                           [item_id, annotator])
+                db.execute(
+                    "DELETE FROM leases WHERE item_id = ? AND annotator = ?", [item_id, annotator]
+                )
     except sqlite3.IntegrityError as exc:
         if "idempotency_key" in str(exc):
             return submit(db, label, annotator=annotator, role=role, user=user)
         if "FOREIGN KEY" in str(exc):
             raise NotFound(f"run {run_id} does not exist", run_id=run_id) from None
         raise
-    event = get_event(db, int(cur.lastrowid))
+    event = get_event(db, inserted_id(cur))
     return event | ({"lease_override": holder} if holder else {})
 
 
@@ -138,34 +163,43 @@ def _lease_holder(db, item_id: int | None, annotator: str) -> str | None:
     """Who else holds a live lease on the item, or None."""
     if item_id is None:
         return None
-    row = db.execute("SELECT annotator FROM leases WHERE item_id = ? AND annotator != ? AND "
-                     "expires_at > ?", [item_id, annotator, time.time()]).fetchone()
+    row = db.execute(
+        "SELECT annotator FROM leases WHERE item_id = ? AND annotator != ? AND expires_at > ?",
+        [item_id, annotator, time.time()],
+    ).fetchone()
     return row[0] if row else None
 
 
 def _lease_ms(db, item_id: int | None, annotator: str) -> int | None:
     if item_id is None:
         return None
-    row = db.execute("SELECT claimed_at FROM leases WHERE item_id = ? AND annotator = ?",
-                     [item_id, annotator]).fetchone()
+    row = db.execute(
+        "SELECT claimed_at FROM leases WHERE item_id = ? AND annotator = ?", [item_id, annotator]
+    ).fetchone()
     return int((time.time() - row[0]) * 1000) if row else None
 
 
-def undo(db: sqlite_utils.Database, event_id: int, *, annotator: str,
-         idempotency_key: str | None = None, user: str | None = None) -> dict[str, Any]:
+def undo(
+    db: sqlite_utils.Database,
+    event_id: int,
+    *,
+    annotator: str,
+    idempotency_key: str | None = None,
+    user: str | None = None,
+) -> dict[str, Any]:
     """Take back one of the annotator's own label events (a new 'undone' event); a repeated
     idempotency key of the same ``user`` returns the first undo unchanged."""
     idempotency_key = scoped_key(idempotency_key, user or annotator)
-    with transaction(db):       # the checks and the insert at once: two undos cannot both pass
+    with transaction(db):  # the checks and the insert at once: two undos cannot both pass
         if idempotency_key:
-            again = list(db.query("SELECT * FROM label_events WHERE idempotency_key = ?",
-                                  [idempotency_key]))
+            again = list(
+                db.query("SELECT * FROM label_events WHERE idempotency_key = ?", [idempotency_key])
+            )
             if again:
                 return event_dict(again[0])
         target = get_event(db, event_id)
         if target["annotator"] != annotator:
-            raise Conflict(f"label event {event_id} is {target['annotator']}'s, not "
-                           f"{annotator}'s")
+            raise Conflict(f"label event {event_id} is {target['annotator']}'s, not {annotator}'s")
         if target["verdict"] == "undone":
             raise Conflict(f"label event {event_id} is an undo itself")
         if db.execute("SELECT 1 FROM label_events WHERE undoes = ?", [event_id]).fetchone():
@@ -173,17 +207,30 @@ def undo(db: sqlite_utils.Database, event_id: int, *, annotator: str,
         cur = db.execute(
             "INSERT INTO label_events (run_id, item_id, start_ns, end_ns, verdict, annotator, "
             "role, undoes, idempotency_key, created_at) VALUES (?, ?, ?, ?, 'undone', ?, ?, ?, "
-            "?, ?)", [target["run_id"], target["item_id"], target["start_ns"], target["end_ns"],
-                      annotator, target["role"], event_id, idempotency_key, utcnow()])
-        if target["item_id"] is not None:       # the item is theirs again, if nobody took it
+            "?, ?)",
+            [
+                target["run_id"],
+                target["item_id"],
+                target["start_ns"],
+                target["end_ns"],
+                annotator,
+                target["role"],
+                event_id,
+                idempotency_key,
+                utcnow(),
+            ],
+        )
+        if target["item_id"] is not None:  # the item is theirs again, if nobody took it
             now = time.time()
-            db.execute("INSERT INTO leases (item_id, annotator, claimed_at, expires_at) VALUES "
-                       "(?, ?, ?, ?) ON CONFLICT(item_id) DO UPDATE SET annotator = "
-                       "excluded.annotator, claimed_at = excluded.claimed_at, expires_at = "
-                       "excluded.expires_at WHERE leases.expires_at <= ? OR leases.annotator "
-                       "= excluded.annotator",
-                       [target["item_id"], annotator, now, now + LEASE_BACK_S, now])
-        return get_event(db, int(cur.lastrowid))
+            db.execute(
+                "INSERT INTO leases (item_id, annotator, claimed_at, expires_at) VALUES "
+                "(?, ?, ?, ?) ON CONFLICT(item_id) DO UPDATE SET annotator = "
+                "excluded.annotator, claimed_at = excluded.claimed_at, expires_at = "
+                "excluded.expires_at WHERE leases.expires_at <= ? OR leases.annotator "
+                "= excluded.annotator",
+                [target["item_id"], annotator, now, now + LEASE_BACK_S, now],
+            )
+        return get_event(db, inserted_id(cur))
 
 
 def event_dict(row: dict[str, Any]) -> dict[str, Any]:
@@ -195,15 +242,19 @@ def event_dict(row: dict[str, Any]) -> dict[str, Any]:
 
 
 def get_event(db: sqlite_utils.Database, event_id: int) -> dict[str, Any]:
+    """One label event as a dict; NotFound when there is none."""
     rows = list(db.query("SELECT * FROM label_events WHERE id = ?", [event_id]))
     if not rows:
         raise NotFound(f"label event {event_id} does not exist", event_id=event_id)
     return event_dict(rows[0])
 
 
-def current_labels(db: sqlite_utils.Database, *, run_id: int | None = None,
-                   annotator: str | None = None) -> list[dict[str, Any]]:
-    where, args = [], []
+def current_labels(
+    db: sqlite_utils.Database, *, run_id: int | None = None, annotator: str | None = None
+) -> list[dict[str, Any]]:
+    """The label in force per (annotator, range), optionally of one run or one annotator."""
+    where: list[str] = []
+    args: list[Any] = []
     if run_id is not None:
         where.append("run_id = ?")
         args.append(run_id)

@@ -20,21 +20,30 @@ ORDERS: dict[str, str] = {
     "score": "i.score DESC, i.id",
     "time": "i.run_id, i.start_ns",
     "random": "i.rank_random",
-    "uncertainty": "CASE WHEN i.p_slip IS NULL THEN 1 ELSE 0 END, ABS(i.p_slip - 0.5), i.score DESC",
+    "uncertainty": "CASE WHEN i.p_slip IS NULL THEN 1 ELSE 0 END, ABS(i.p_slip - 0.5), "
+    "i.score DESC",
 }
 
 # A label overlaps an item when their ranges meet. The lower bound on c.start_ns (the longest
 # label range back from the item) is implied by the others; it is there so the range index
 # scans only the labels near the item, not every earlier one of the run.
-_OVERLAP = ("c.run_id = i.run_id AND c.start_ns < i.end_ns AND c.end_ns > i.start_ns AND "
-            "c.start_ns > i.start_ns - (SELECT COALESCE(MAX(end_ns - start_ns), 0) "
-            "FROM label_events)")
+_OVERLAP = (
+    "c.run_id = i.run_id AND c.start_ns < i.end_ns AND c.end_ns > i.start_ns AND "
+    "c.start_ns > i.start_ns - (SELECT COALESCE(MAX(end_ns - start_ns), 0) "
+    "FROM label_events)"
+)
 _LABELLERS = f"(SELECT COUNT(DISTINCT c.annotator) FROM current_labels c WHERE {_OVERLAP})"
 
 
-def next_item(db: sqlite_utils.Database, *, annotator: str, order: str = "score",
-              run_id: int | None = None, site: str | None = None,
-              lease_s: float = 600.0) -> dict[str, Any] | None:
+def next_item(
+    db: sqlite_utils.Database,
+    *,
+    annotator: str,
+    order: str = "score",
+    run_id: int | None = None,
+    site: str | None = None,
+    lease_s: float = 600.0,
+) -> dict[str, Any] | None:
     """Claim the next item for ``annotator`` (or the one they hold already); None if none left."""
     if order not in ORDERS:
         raise BadRequest(f"order {order!r} is not one of {', '.join(ORDERS)}")
@@ -43,9 +52,11 @@ def next_item(db: sqlite_utils.Database, *, annotator: str, order: str = "score"
     # Pick outside the write lock (a read, which WAL lets run beside writers), then claim
     # inside it after checking the one item again: holding the lock for the whole ordered
     # search made 20 annotators queue behind each other's searches.
-    pick = (f"SELECT i.id, i.run_id, i.start_ns, i.end_ns FROM {_FREE} ORDER BY EXISTS (SELECT "
-            f"1 FROM leases l WHERE l.item_id = i.id AND l.annotator = ? AND l.expires_at > ?) "
-            f"DESC, {ORDERS[order]} LIMIT 1")
+    pick = (
+        f"SELECT i.id, i.run_id, i.start_ns, i.end_ns FROM {_FREE} ORDER BY EXISTS (SELECT "
+        f"1 FROM leases l WHERE l.item_id = i.id AND l.annotator = ? AND l.expires_at > ?) "
+        f"DESC, {ORDERS[order]} LIMIT 1"
+    )
     for _ in range(3):
         row = db.execute(pick, [*args, annotator, now]).fetchone()
         if row is None:
@@ -53,7 +64,7 @@ def next_item(db: sqlite_utils.Database, *, annotator: str, order: str = "score"
         with transaction(db):
             if db.execute(f"SELECT 1 FROM {_FREE} AND i.id = ?", [*args, row[0]]).fetchone():
                 return _claim(db, row, annotator, now, lease_s)
-    with transaction(db):       # lost three races: search where nobody can overtake
+    with transaction(db):  # lost three races: search where nobody can overtake
         row = db.execute(pick, [*args, annotator, now]).fetchone()
         return None if row is None else _claim(db, row, annotator, now, lease_s)
 
@@ -69,14 +80,21 @@ _FREE = f"""items i JOIN runs r ON r.id = i.run_id
 
 
 def _claim(db, row, annotator: str, now: float, lease_s: float) -> dict[str, Any]:
-    db.execute("INSERT INTO leases (item_id, annotator, claimed_at, expires_at) "
-               "VALUES (?, ?, ?, ?) ON CONFLICT(item_id) DO UPDATE SET annotator = excluded."
-               "annotator, claimed_at = CASE WHEN leases.annotator = excluded.annotator AND "
-               "leases.expires_at > ? THEN leases.claimed_at ELSE excluded.claimed_at END, "
-               "expires_at = excluded.expires_at",
-               [row[0], annotator, now, now + lease_s, now])
-    return {"id": row[0], "run_id": row[1], "start_ns": row[2], "end_ns": row[3],
-            "lease_expires_at": now + lease_s}
+    db.execute(
+        "INSERT INTO leases (item_id, annotator, claimed_at, expires_at) "
+        "VALUES (?, ?, ?, ?) ON CONFLICT(item_id) DO UPDATE SET annotator = excluded."
+        "annotator, claimed_at = CASE WHEN leases.annotator = excluded.annotator AND "
+        "leases.expires_at > ? THEN leases.claimed_at ELSE excluded.claimed_at END, "
+        "expires_at = excluded.expires_at",
+        [row[0], annotator, now, now + lease_s, now],
+    )
+    return {
+        "id": row[0],
+        "run_id": row[1],
+        "start_ns": row[2],
+        "end_ns": row[3],
+        "lease_expires_at": now + lease_s,
+    }
 
 
 def release(db: sqlite_utils.Database, item_id: int, *, annotator: str) -> bool:
@@ -86,6 +104,7 @@ def release(db: sqlite_utils.Database, item_id: int, *, annotator: str) -> bool:
 
 
 def get_item(db: sqlite_utils.Database, item_id: int) -> dict[str, Any]:
+    """One review item as a row dict; NotFound when there is none."""
     rows = list(db.query("SELECT * FROM items WHERE id = ?", [item_id]))
     if not rows:
         raise NotFound(f"item {item_id} does not exist", item_id=item_id)
@@ -94,16 +113,24 @@ def get_item(db: sqlite_utils.Database, item_id: int) -> dict[str, Any]:
 
 def item_states(db: sqlite_utils.Database, *, run_id: int | None = None) -> list[dict[str, Any]]:
     """Every active item with its labels' outcome: verdict (or 'disputed'), reviewed, labellers."""
-    items = list(db.query("SELECT i.*, r.site FROM items i JOIN runs r ON r.id = i.run_id "
-                          "WHERE i.active = 1 AND (? IS NULL OR i.run_id = ?) ORDER BY i.id",
-                          [run_id, run_id]))
+    items = list(
+        db.query(
+            "SELECT i.*, r.site FROM items i JOIN runs r ON r.id = i.run_id "
+            "WHERE i.active = 1 AND (? IS NULL OR i.run_id = ?) ORDER BY i.id",
+            [run_id, run_id],
+        )
+    )
     labels: dict[int, list[dict]] = {}
-    for lab in db.query("SELECT * FROM current_labels WHERE (? IS NULL OR run_id = ?)",
-                        [run_id, run_id]):
+    for lab in db.query(
+        "SELECT * FROM current_labels WHERE (? IS NULL OR run_id = ?)", [run_id, run_id]
+    ):
         labels.setdefault(lab["run_id"], []).append(lab)
     for item in items:
-        mine = [c for c in labels.get(item["run_id"], [])
-                if c["start_ns"] < item["end_ns"] and c["end_ns"] > item["start_ns"]]
+        mine = [
+            c
+            for c in labels.get(item["run_id"], [])
+            if c["start_ns"] < item["end_ns"] and c["end_ns"] > item["start_ns"]
+        ]
         item.update(_outcome(mine, item["needs_labels"]))
     return items
 
@@ -111,8 +138,11 @@ def item_states(db: sqlite_utils.Database, *, run_id: int | None = None) -> list
 def _outcome(labels: list[dict], needs: int) -> dict[str, Any]:
     final = [c for c in labels if c["role"] in ("lead", "import")]
     if final:
-        return {"reviewed": True, "verdict": max(final, key=lambda c: c["id"])["verdict"],
-                "labels": labels}
+        return {
+            "reviewed": True,
+            "verdict": max(final, key=lambda c: c["id"])["verdict"],
+            "labels": labels,
+        }
     annotators = {c["annotator"] for c in labels}
     if len(annotators) < needs:
         return {"reviewed": False, "verdict": None, "labels": labels}
@@ -123,5 +153,8 @@ def _outcome(labels: list[dict], needs: int) -> dict[str, Any]:
 
 def adjudication_queue(db: sqlite_utils.Database) -> list[dict[str, Any]]:
     """Double-labelled items whose annotators disagree and no lead has decided."""
-    return [{k: v for k, v in i.items() if k != "rank_random"}
-            for i in item_states(db) if i["verdict"] == "disputed"]
+    return [
+        {k: v for k, v in i.items() if k != "rank_random"}
+        for i in item_states(db)
+        if i["verdict"] == "disputed"
+    ]

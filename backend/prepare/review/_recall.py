@@ -33,7 +33,7 @@ class ScoredSlip:
     start_ns: int
     end_ns: int
     score: float
-    weight: float                     # 1 / the share its item was sampled with
+    weight: float  # 1 / the share its item was sampled with
     audited: bool
 
 
@@ -58,8 +58,9 @@ def wilson(successes: float, n: float, z: float = 1.96) -> tuple[float, float]:
     return (max(0.0, centre - half), min(1.0, centre + half))
 
 
-def scored_slips(db: sqlite_utils.Database, settings: Settings,
-                 run_ids: list[int]) -> list[ScoredSlip]:
+def scored_slips(
+    db: sqlite_utils.Database, settings: Settings, run_ids: list[int]
+) -> list[ScoredSlip]:
     """The confirmed slips of these runs with their detector scores and weights."""
     out = []
     for run_id in run_ids:
@@ -70,13 +71,24 @@ def scored_slips(db: sqlite_utils.Database, settings: Settings,
         for item in item_states(db, run_id=run_id):
             if item["verdict"] != "slip":
                 continue
-            spans = [(c["onset_ns"], c["offset_ns"]) for c in item["labels"]
-                     if c["verdict"] == "slip" and c["onset_ns"] is not None]
+            spans = [
+                (c["onset_ns"], c["offset_ns"])
+                for c in item["labels"]
+                if c["verdict"] == "slip" and c["onset_ns"] is not None
+            ]
             a = min((s for s, _ in spans), default=item["start_ns"])
             b = max((e for _, e in spans), default=item["end_ns"])
             reach = WINDOW_NS // 2
-            out.append(ScoredSlip(run_id, a, b, _span_score(t, score, a - reach, b + reach),
-                                  1.0 / (item["sample_share"] or 1.0), item["kind"] == "audit"))
+            out.append(
+                ScoredSlip(
+                    run_id,
+                    a,
+                    b,
+                    _span_score(t, score, a - reach, b + reach),
+                    1.0 / (item["sample_share"] or 1.0),
+                    item["kind"] == "audit",
+                )
+            )
     return out
 
 
@@ -84,7 +96,7 @@ def _span_score(t: np.ndarray, score: np.ndarray, a: int, b: int) -> float:
     lo, hi = np.searchsorted(t, [a, b])
     if hi > lo:
         return float(np.nanmax(score[lo:hi]))
-    k = int(np.clip(lo, 0, len(t) - 1))                 # a span between two ticks: the nearer
+    k = int(np.clip(lo, 0, len(t) - 1))  # a span between two ticks: the nearer
     return float(score[k]) if len(t) else -math.inf
 
 
@@ -94,7 +106,7 @@ def recall_at(slips: list[ScoredSlip], threshold: float) -> tuple[float, float, 
     if w.size == 0:
         return (math.nan, 0.0, 1.0, 0.0)
     caught = np.array([s.score >= threshold for s in slips])
-    n_eff = float(w.sum() ** 2 / (w ** 2).sum())
+    n_eff = float(w.sum() ** 2 / (w**2).sum())
     recall = float(w[caught].sum() / w.sum())
     lo, hi = wilson(recall * n_eff, n_eff)
     return recall, lo, hi, n_eff
@@ -105,16 +117,37 @@ def choose(slips: list[ScoredSlip], *, target: float, min_audited: int) -> Opera
     audited = sum(s.audited for s in slips)
     n_eff = recall_at(slips, -math.inf)[3] if slips else 0.0
     if audited < min_audited:
-        return OperatingPoint(None, None, None, len(slips), audited, n_eff,
-                              f"{audited} of the {min_audited} audited slips needed so far")
+        return OperatingPoint(
+            None,
+            None,
+            None,
+            len(slips),
+            audited,
+            n_eff,
+            f"{audited} of the {min_audited} audited slips needed so far",
+        )
     for t in sorted({s.score for s in slips}, reverse=True):
         recall, lo, _, _ = recall_at(slips, t)
         if lo >= target:
-            return OperatingPoint(t, recall, lo, len(slips), audited, n_eff,
-                                  f"the highest threshold whose 95% lower bound on recall "
-                                  f"({lo:.3f}) reaches {target}")
+            return OperatingPoint(
+                t,
+                recall,
+                lo,
+                len(slips),
+                audited,
+                n_eff,
+                f"the highest threshold whose 95% lower bound on recall "
+                f"({lo:.3f}) reaches {target}",
+            )
     best = recall_at(slips, min(s.score for s in slips))
-    return OperatingPoint(None, best[0], best[1], len(slips), audited, n_eff,
-                          f"no threshold reaches recall {target} at 95% confidence: even "
-                          f"catching every confirmed slip gives a lower bound of {best[1]:.3f} "
-                          f"(effective sample size {n_eff:.0f}); more audits are needed")
+    return OperatingPoint(
+        None,
+        best[0],
+        best[1],
+        len(slips),
+        audited,
+        n_eff,
+        f"no threshold reaches recall {target} at 95% confidence: even "
+        f"catching every confirmed slip gives a lower bound of {best[1]:.3f} "
+        f"(effective sample size {n_eff:.0f}); more audits are needed",
+    )

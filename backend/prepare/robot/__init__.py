@@ -6,10 +6,26 @@ from prepare.robot.joints import (
     LEGS,
     SIGNALS,
     canonical_joint,
+    efforts,
+    knee_efforts,
     load_joint_map,
     parse_joint_map,
+    positions,
     signal_index,
+    velocities,
 )
 
-__all__ = ["JOINTS", "KINDS", "LEGS", "SIGNALS", "canonical_joint", "load_joint_map",
-           "parse_joint_map", "signal_index"]
+__all__ = [
+    "JOINTS",
+    "KINDS",
+    "LEGS",
+    "SIGNALS",
+    "canonical_joint",
+    "efforts",
+    "knee_efforts",
+    "load_joint_map",
+    "parse_joint_map",
+    "positions",
+    "signal_index",
+    "velocities",
+]

@@ -64,15 +64,22 @@ _LEG = """
         </body>
       </body>"""
 
-_LEGS = [("fl", 0.29785, 0.055, 0.1108, 2.29511, -0.254402),
-         ("fr", 0.29785, -0.055, -0.1108, 2.24363, -0.255648),
-         ("hl", -0.29785, 0.055, 0.1108, 2.29511, -0.247067),
-         ("hr", -0.29785, -0.055, -0.1108, 2.29511, -0.248282)]
+_LEGS = [
+    ("fl", 0.29785, 0.055, 0.1108, 2.29511, -0.254402),
+    ("fr", 0.29785, -0.055, -0.1108, 2.24363, -0.255648),
+    ("hl", -0.29785, 0.055, 0.1108, 2.29511, -0.247067),
+    ("hr", -0.29785, -0.055, -0.1108, 2.29511, -0.248282),
+]
 
 
 def fallback_mjcf() -> str:
-    legs = "".join(_LEG.format(leg=leg, x=x, y=y, yu=yu, hymax=hy, knmax=kn, foot=leg.upper())
-                   for leg, x, y, yu, hy, kn in _LEGS)
-    actuators = "".join(f'\n    <position class="spot" name="{leg}_{p}" joint="{leg}_{p}"/>'
-                        for leg, *_ in _LEGS for p in ("hx", "hy", "kn"))
+    legs = "".join(
+        _LEG.format(leg=leg, x=x, y=y, yu=yu, hymax=hy, knmax=kn, foot=leg.upper())
+        for leg, x, y, yu, hy, kn in _LEGS
+    )
+    actuators = "".join(
+        f'\n    <position class="spot" name="{leg}_{p}" joint="{leg}_{p}"/>'
+        for leg, *_ in _LEGS
+        for p in ("hx", "hy", "kn")
+    )
     return FALLBACK_MJCF.replace("{legs}", legs).replace("{actuators}", actuators)

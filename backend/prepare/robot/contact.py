@@ -15,9 +15,9 @@ import numpy as np
 from prepare.robot.kinematics import LegGeometry
 
 # What "planted" means, for detection and for the slip model's foot cues alike
-LOAD_N = 40.0                 # ground force along the vertical that counts as load
-STANCE_HEIGHT_M = 0.025       # a planted foot is this close to its lowest recent height
-LOW_WINDOW_S = 0.7            # "recent": longer than one gait cycle
+LOAD_N = 40.0  # ground force along the vertical that counts as load
+STANCE_HEIGHT_M = 0.025  # a planted foot is this close to its lowest recent height
+LOW_WINDOW_S = 0.7  # "recent": longer than one gait cycle
 
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -38,20 +38,27 @@ def leg_jacobians(geo: LegGeometry, q: np.ndarray) -> tuple[np.ndarray, np.ndarr
     c1, s1 = np.cos(hy), np.sin(hy)
     c2, s2 = np.cos(hy + kn), np.sin(hy + kn)
     c0, s0 = np.cos(hx), np.sin(hx)
-    x = kx * c1 + kz * s1 + fz * s2            # the leg's sagittal plane, after hip y and knee
+    x = kx * c1 + kz * s1 + fz * s2  # the leg's sagittal plane, after hip y and knee
     z = -kx * s1 + kz * c1 + fz * c2
     y = geo.uleg[:, 1] + geo.knee[:, 1] + geo.foot[:, 1]
-    feet = np.stack([geo.hip[:, 0] + geo.uleg[:, 0] + x, geo.hip[:, 1] + c0 * y - s0 * z,
-                     geo.hip[:, 2] + s0 * y + c0 * z], axis=-1)
+    feet = np.stack(
+        [
+            geo.hip[:, 0] + geo.uleg[:, 0] + x,
+            geo.hip[:, 1] + c0 * y - s0 * z,
+            geo.hip[:, 2] + s0 * y + c0 * z,
+        ],
+        axis=-1,
+    )
     jac = np.empty((*feet.shape, 3))
     jac[..., 0, 0], jac[..., 1, 0], jac[..., 2, 0] = 0.0, -s0 * y - c0 * z, c0 * y - s0 * z
-    jac[..., 0, 1], jac[..., 1, 1], jac[..., 2, 1] = z, s0 * x, -c0 * x        # dx/dhy = z
+    jac[..., 0, 1], jac[..., 1, 1], jac[..., 2, 1] = z, s0 * x, -c0 * x  # dx/dhy = z
     jac[..., 0, 2], jac[..., 1, 2], jac[..., 2, 2] = fz * c2, s0 * fz * s2, -c0 * fz * s2
     return feet, jac
 
 
-def contact_state(jac: np.ndarray, qd: np.ndarray, tau: np.ndarray
-                  ) -> tuple[np.ndarray, np.ndarray]:
+def contact_state(
+    jac: np.ndarray, qd: np.ndarray, tau: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Foot velocity relative to the body (N, 4, 3) [m/s] and the ground's force on each foot
     (N, 4, 3) [N], both in the body frame. NaN efforts give NaN forces, and so does a leg
     held straight (no force can be read through a singular Jacobian)."""
@@ -79,12 +86,14 @@ def rigid_residual(rel: np.ndarray, feet: np.ndarray, planted: np.ndarray) -> np
     the same whichever is picked.
     """
     w = planted.astype(float)[..., None]
-    count = w.sum(axis=1)                                      # (N, 1)
+    count = w.sum(axis=1)  # (N, 1)
     mean_rel = (rel * w).sum(axis=1) / np.maximum(count, 1)
     centre = (feet * w).sum(axis=1) / np.maximum(count, 1)
     d, e = rel - mean_rel[:, None], feet - centre[:, None]
-    k = (w[..., None] * ((e * e).sum(-1)[..., None, None] * np.eye(3)
-                         - e[..., :, None] * e[..., None, :])).sum(axis=1)
+    k = (
+        w[..., None]
+        * ((e * e).sum(-1)[..., None, None] * np.eye(3) - e[..., :, None] * e[..., None, :])
+    ).sum(axis=1)
     rhs = -(cross(e, d) * w).sum(axis=1)
     omega = np.linalg.solve(k + 1e-9 * np.eye(3), rhs[..., None])[..., 0]
     res = d + cross(omega[:, None, :], e)

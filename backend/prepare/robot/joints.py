@@ -20,27 +20,57 @@ import json
 import re
 from pathlib import Path
 
+from prepare.errors import BadRequest
+
 LEGS: tuple[str, ...] = ("fl", "fr", "hl", "hr")
 _PARTS: tuple[str, ...] = ("hx", "hy", "kn")
 JOINTS: tuple[str, ...] = tuple(f"{leg}_{part}" for leg in LEGS for part in _PARTS)
 KINDS: tuple[str, ...] = ("position", "velocity", "effort")
 SIGNALS: tuple[str, ...] = tuple(f"{j}.{k}" for k in KINDS for j in JOINTS)
 
-_ROS_LEG = {"front_left": "fl", "front_right": "fr", "rear_left": "hl", "rear_right": "hr",
-            "hind_left": "hl", "hind_right": "hr"}
+
+# A block of samples is (..., 36) in SIGNALS order: the 12 positions, velocities, efforts.
+def positions(block):
+    """The 12 joint positions [rad] of a (..., 36) block, in JOINTS order (a view)."""
+    return block[..., 0:12]
+
+
+def velocities(block):
+    """The 12 joint velocities [rad/s] of a (..., 36) block, in JOINTS order (a view)."""
+    return block[..., 12:24]
+
+
+def efforts(block):
+    """The 12 joint efforts [N m] of a (..., 36) block, in JOINTS order (a view)."""
+    return block[..., 24:36]
+
+
+def knee_efforts(block):
+    """The 4 knee efforts [N m] of a (..., 36) block, legs in LEGS order (a view)."""
+    return block[..., 26:36:3]
+
+
+_ROS_LEG = {
+    "front_left": "fl",
+    "front_right": "fr",
+    "rear_left": "hl",
+    "rear_right": "hr",
+    "hind_left": "hl",
+    "hind_right": "hr",
+}
 _ROS_PART = {"hip_x": "hx", "hip_y": "hy", "knee": "kn"}
 
 _ALIASES: dict[str, str] = {}
 for _leg in LEGS:
     for _part in _PARTS:
-        _ALIASES[f"{_leg}_{_part}"] = f"{_leg}_{_part}"     # Menagerie; SDK "fl.hx" normalises here
+        _ALIASES[f"{_leg}_{_part}"] = f"{_leg}_{_part}"  # Menagerie; SDK "fl.hx" normalises here
 for _ros_leg, _leg in _ROS_LEG.items():
     for _ros_part, _part in _ROS_PART.items():
         _ALIASES[f"{_ros_leg}_{_ros_part}"] = f"{_leg}_{_part}"
 
 
 def _normalise(name: str) -> str:
-    name = name.strip().lower().rsplit("/", 1)[-1]   # drop a ROS namespace like "spot/"
+    name = name.strip().lower().rsplit("/", 1)[-1]  # drop a ROS namespace like "spot/"
     name = re.sub(r"[.\-\s]+", "_", name)
     return re.sub(r"_joint$", "", name)
 
@@ -48,8 +78,10 @@ def _normalise(name: str) -> str:
 def canonical_joint(name: str, joint_map: dict[str, str] | None = None) -> str | None:
     """The canonical joint for a name from a log, or ``None`` when it is not one of Spot's.
 
-    >>> canonical_joint("fl.hx"), canonical_joint("spot/rear_right_knee"), canonical_joint("arm0.sh0")
-    ('fl_hx', 'hr_kn', None)
+    >>> canonical_joint("fl.hx"), canonical_joint("spot/rear_right_knee")
+    ('fl_hx', 'hr_kn')
+    >>> canonical_joint("arm0.sh0") is None
+    True
     >>> canonical_joint("FR_calf", {"FR_calf": "fr_kn"})
     'fr_kn'
     """
@@ -72,19 +104,23 @@ def load_joint_map(path: Path) -> dict[str, str]:
     try:
         raw = json.loads(Path(path).read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ValueError(f"joint map {path}: cannot read it as JSON ({exc})") from None
+        raise BadRequest(
+            f"joint map {path}: cannot read it as JSON ({exc})", path=str(path)
+        ) from None
     return parse_joint_map(raw, source=f"joint map {path}")
 
 
 def parse_joint_map(raw: object, *, source: str = "joint map") -> dict[str, str]:
     """Validate a decoded joint map (see :func:`load_joint_map`)."""
     if not isinstance(raw, dict) or not all(isinstance(v, str) for v in raw.values()):
-        raise ValueError(f"{source}: expected a JSON object of name -> joint strings")
+        raise BadRequest(f"{source}: expected a JSON object of name -> joint strings")
     result = {}
     for name, target in raw.items():
         joint = canonical_joint(target)
         if joint is None:
-            raise ValueError(f"{source}: {name!r} -> {target!r}, but {target!r} is not "
-                             f"a Spot joint; expected one of {', '.join(JOINTS)}")
+            raise BadRequest(
+                f"{source}: {name!r} -> {target!r}, but {target!r} is not "
+                f"a Spot joint; expected one of {', '.join(JOINTS)}"
+            )
         result[str(name)] = joint
     return result

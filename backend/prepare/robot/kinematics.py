@@ -32,8 +32,13 @@ class LegGeometry:
         m = spot.model
 
         def pos(part: str) -> np.ndarray:
-            return np.array([m.body_pos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY,
-                                                          f"{leg}_{part}")] for leg in LEGS])
+            return np.array(
+                [
+                    m.body_pos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"{leg}_{part}")]
+                    for leg in LEGS
+                ]
+            )
+
         return cls(pos("hip"), pos("uleg"), pos("lleg"), m.geom_pos[spot.foot_geom].copy())
 
     def to_dict(self) -> dict[str, list[list[float]]]:
@@ -79,7 +84,7 @@ def inverse(geo: LegGeometry, feet: np.ndarray) -> np.ndarray:
     hx = np.arctan2(pz, py) - np.arctan2(zs, d)
     kx, kz, fz = geo.knee[:, 0], geo.knee[:, 2], geo.foot[:, 2]
     l1, l2 = np.hypot(kx, kz), -fz
-    beta = np.arctan2(-kx, -kz)                 # upper-leg tilt: its direction angle at hy = 0
+    beta = np.arctan2(-kx, -kz)  # upper-leg tilt: its direction angle at hy = 0
     x = p[..., 0]
     dist = np.clip(np.hypot(x, zs), abs(l1 - l2) + 1e-6, l1 + l2 - 1e-6)
     cos_g = np.clip((dist**2 - l1**2 - l2**2) / (2 * l1 * l2), -1.0, 1.0)
@@ -95,15 +100,18 @@ def inverse(geo: LegGeometry, feet: np.ndarray) -> np.ndarray:
 def quat_to_matrix(wxyz: np.ndarray) -> np.ndarray:
     """Rotation matrices (..., 3, 3) of unit quaternions (..., 4) ``w x y z``."""
     w, x, y, z = np.moveaxis(np.asarray(wxyz, float), -1, 0)
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
-    ], -2)
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        -2,
+    )
 
 
 def feet_in_world(geo: LegGeometry, joints: np.ndarray, base_pose: np.ndarray) -> np.ndarray:
     """Foot centres in the world [m]: joints (N, 12), base pose (N, 7) ``x y z qw qx qy qz``."""
-    body = forward(geo, joints)                                   # (N, 4, 3)
-    rot = quat_to_matrix(base_pose[:, 3:])                        # (N, 3, 3)
+    body = forward(geo, joints)  # (N, 4, 3)
+    rot = quat_to_matrix(base_pose[:, 3:])  # (N, 3, 3)
     return base_pose[:, None, :3] + np.einsum("nij,nkj->nki", rot, body)

@@ -14,7 +14,7 @@ import functools
 import logging
 import os
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -23,8 +23,8 @@ from prepare.robot.joints import JOINTS, LEGS
 log = logging.getLogger("prepare.robot")
 
 Source = Literal["auto", "menagerie", "fallback"]
-FEET: tuple[str, ...] = tuple(leg.upper() for leg in LEGS)      # foot geoms FL FR HL HR
-HOME_JOINTS = np.array([0.0, 1.04, -1.8] * 4)                    # Menagerie's "home" key
+FEET: tuple[str, ...] = tuple(leg.upper() for leg in LEGS)  # foot geoms FL FR HL HR
+HOME_JOINTS = np.array([0.0, 1.04, -1.8] * 4)  # Menagerie's "home" key
 MENAGERIE_NAME = "boston_dynamics_spot"
 
 
@@ -33,6 +33,7 @@ def menagerie_dir() -> tuple[Path | None, str]:
     """Menagerie's Spot folder (or None) and why it is or is not available."""
     try:
         import mujoco_menagerie
+
         path = Path(mujoco_menagerie.get(MENAGERIE_NAME).path(progress=None))
     except Exception as exc:  # no package, no cache, no internet: all mean "use the fallback"
         return None, f"{type(exc).__name__}: {exc}"
@@ -60,6 +61,7 @@ def spot_spec(source: Source = "auto"):
             raise FileNotFoundError(f"the Menagerie Spot model is not available: {why}")
         return mujoco.MjSpec.from_file(str(folder / "spot.xml")), "menagerie"
     from prepare.robot._fallback import fallback_mjcf
+
     log.info("using the built-in fallback Spot model (Menagerie: %s)", menagerie_dir()[1])
     return mujoco.MjSpec.from_string(fallback_mjcf()), "fallback"
 
@@ -68,13 +70,13 @@ def spot_spec(source: Source = "auto"):
 class SpotModel:
     """A compiled Spot with index maps; arrays are in :data:`JOINTS` order."""
 
-    model: object                 # mujoco.MjModel
-    source: str                   # "menagerie" | "fallback"
-    qpos_adr: np.ndarray          # (12,) int: qpos index of each joint
-    dof_adr: np.ndarray           # (12,) int: qvel / qfrc index of each joint
-    actuator: np.ndarray          # (12,) int: actuator of each joint
-    foot_geom: np.ndarray         # (4,) int: FL FR HL HR foot geoms
-    foot_body: np.ndarray         # (4,) int: the lower-leg body that carries each foot
+    model: Any  # mujoco.MjModel (mujoco is imported lazily)
+    source: str  # "menagerie" | "fallback"
+    qpos_adr: np.ndarray  # (12,) int: qpos index of each joint
+    dof_adr: np.ndarray  # (12,) int: qvel / qfrc index of each joint
+    actuator: np.ndarray  # (12,) int: actuator of each joint
+    foot_geom: np.ndarray  # (4,) int: FL FR HL HR foot geoms
+    foot_body: np.ndarray  # (4,) int: the lower-leg body that carries each foot
     base_body: int
 
     @classmethod
@@ -90,9 +92,16 @@ class SpotModel:
 
         joints = ids(mujoco.mjtObj.mjOBJ_JOINT, JOINTS)
         feet = ids(mujoco.mjtObj.mjOBJ_GEOM, FEET)
-        return cls(model, source, model.jnt_qposadr[joints].copy(), model.jnt_dofadr[joints].copy(),
-                   ids(mujoco.mjtObj.mjOBJ_ACTUATOR, JOINTS), feet, model.geom_bodyid[feet].copy(),
-                   int(ids(mujoco.mjtObj.mjOBJ_BODY, ["body"])[0]))
+        return cls(
+            model,
+            source,
+            model.jnt_qposadr[joints].copy(),
+            model.jnt_dofadr[joints].copy(),
+            ids(mujoco.mjtObj.mjOBJ_ACTUATOR, JOINTS),
+            feet,
+            model.geom_bodyid[feet].copy(),
+            int(ids(mujoco.mjtObj.mjOBJ_BODY, ["body"])[0]),
+        )
 
     def home_qpos(self, *, height: float = 0.46) -> np.ndarray:
         q = np.zeros(self.model.nq)
@@ -108,8 +117,9 @@ def load_spot(source: Source = "auto") -> SpotModel:
     return SpotModel.from_model(spec.compile(), chosen)
 
 
-def foot_positions(spot: SpotModel, joints: np.ndarray, *,
-                   base_pose: np.ndarray | None = None) -> np.ndarray:
+def foot_positions(
+    spot: SpotModel, joints: np.ndarray, *, base_pose: np.ndarray | None = None
+) -> np.ndarray:
     """Foot centres [m] for joint angles ``joints`` (N, 12) [rad]: (N, 4, 3).
 
     In the body frame, or in the world frame with ``base_pose`` (N, 7) ``x y z qw qx qy qz``.

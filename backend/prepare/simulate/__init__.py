@@ -17,9 +17,9 @@ in *stance* once it has been loaded (normal force > ``LOAD_N`` = 40 N) for
 ``STANCE_MIN_S`` = 40 ms; a stance foot *slides* at a physics step when the
 material point of its sphere at the contact moves along the ground faster than
 ``SLIP_SPEED_MPS`` = 0.15 m/s; a *slip* is a slide lasting at least
-``SLIP_MIN_S`` = 30 ms. (A landing foot's brief skid is not a slip.) A logged sample is a slip sample when any foot slipped
-during the 20 ms before it. Slips come from the contact physics only (low
-friction, slopes, pushes, speed changes); the controller never knows the
+``SLIP_MIN_S`` = 30 ms. (A landing foot's brief skid is not a slip.) A logged sample is a
+slip sample when any foot slipped during the 20 ms before it. Slips come from the contact
+physics only (low friction, slopes, pushes, speed changes); the controller never knows the
 friction.
 """
 
@@ -31,9 +31,12 @@ import os
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from prepare.errors import BadRequest
+from prepare.robot.model import Source
 from prepare.simulate import _sensors
 from prepare.simulate._physics import (
     LOAD_N,
@@ -47,15 +50,30 @@ from prepare.simulate._physics import (
 from prepare.simulate._sensors import ODOMETRY_MODES, SENSOR_MODELS, Sensors
 from prepare.simulate._terrain import SURFACES, TERRAINS
 
-__all__ = ["LOAD_N", "ODOMETRY_MODES", "SENSOR_MODELS", "SLIP_MIN_S", "SLIP_SPEED_MPS",
-           "STANCE_MIN_S", "SURFACES", "TERRAINS", "Sensors", "SimResult", "WalkParams",
-           "load_truth", "simulate"]
+__all__ = [
+    "LOAD_N",
+    "ODOMETRY_MODES",
+    "SENSOR_MODELS",
+    "SLIP_MIN_S",
+    "SLIP_SPEED_MPS",
+    "STANCE_MIN_S",
+    "SURFACES",
+    "TERRAINS",
+    "Sensors",
+    "SimResult",
+    "WalkParams",
+    "load_truth",
+    "simulate",
+]
 
-T0_NS = 1_767_225_600_000_000_000           # 2026-01-01T00:00:00Z: where simulated logs start
-SEGMENT_S = 120.0                           # longer logs are walked in parallel pieces
-SEGMENT_GAP_NS = 1_000_000_000              # and joined with a 1 s gap (a new recording)
-ROS_NAMES = [f"{leg}_{part}" for leg in ("front_left", "front_right", "rear_left", "rear_right")
-             for part in ("hip_x", "hip_y", "knee")]
+T0_NS = 1_767_225_600_000_000_000  # 2026-01-01T00:00:00Z: where simulated logs start
+SEGMENT_S = 120.0  # longer logs are walked in parallel pieces
+SEGMENT_GAP_NS = 1_000_000_000  # and joined with a 1 s gap (a new recording)
+ROS_NAMES = [
+    f"{leg}_{part}"
+    for leg in ("front_left", "front_right", "rear_left", "rear_right")
+    for part in ("hip_x", "hip_y", "knee")
+]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -70,15 +88,24 @@ class SimResult:
     sensors: Sensors
 
 
-def _walk(args: tuple[float, int, str, str, WalkParams]) -> Segment:
+def _walk(args: tuple[float, int, str, Source, WalkParams]) -> Segment:
     seconds, seed, terrain, source, walk = args
     return run_walk(seconds=seconds, seed=seed, terrain=terrain, source=source, walk=walk)
 
 
-def simulate(*, minutes: float, seed: int, out_dir: str | Path, terrain: str = "mixed",
-             jobs: int | None = None, source: str = "auto", stem: str | None = None,
-             progress: Callable[[float, str], None] | None = None,
-             sensors: str = "realistic", odometry: str | None = None) -> SimResult:
+def simulate(
+    *,
+    minutes: float,
+    seed: int,
+    out_dir: str | Path,
+    terrain: str = "mixed",
+    jobs: int | None = None,
+    source: Source = "auto",
+    stem: str | None = None,
+    progress: Callable[[float, str], None] | None = None,
+    sensors: str = "realistic",
+    odometry: str | None = None,
+) -> SimResult:
     """Simulate ``minutes`` of walking and write the log and its ground truth to ``out_dir``.
 
     Pieces of up to 2 minutes are walked in ``jobs`` processes (default: one per
@@ -90,10 +117,12 @@ def simulate(*, minutes: float, seed: int, out_dir: str | Path, terrain: str = "
     import time
 
     if minutes <= 0:
-        raise ValueError(f"minutes must be > 0, got {minutes}")
+        raise BadRequest(f"minutes must be > 0, got {minutes}", minutes=minutes)
     if terrain not in TERRAINS:
-        raise ValueError(f"unknown terrain {terrain!r}; expected one of {', '.join(TERRAINS)}")
-    draws = np.random.default_rng([seed, 16])     # the log's parameters: a stream of their own
+        raise BadRequest(
+            f"unknown terrain {terrain!r}; expected one of {', '.join(TERRAINS)}", terrain=terrain
+        )
+    draws = np.random.default_rng([seed, 16])  # the log's parameters: a stream of their own
     sensor = _sensors.draw(draws, sensors, odometry)
     walk = WalkParams() if sensors == "legacy" else WalkParams.draw(draws)
     out = Path(out_dir)
@@ -110,26 +139,48 @@ def simulate(*, minutes: float, seed: int, out_dir: str | Path, terrain: str = "
     log, truth = _assemble(segments, np.random.default_rng(seed), sensor)
     mcap_path = _write_mcap(out / f"{stem}.mcap", log)
     truth_path = out / f"{stem}.truth.npz"
-    meta = {"seed": seed, "minutes": minutes, "terrain": terrain,
-            **_meta(segments, tasks, sensor, walk)}
+    meta = {
+        "seed": seed,
+        "minutes": minutes,
+        "terrain": terrain,
+        **_meta(segments, tasks, sensor, walk),
+    }
     np.savez_compressed(truth_path, meta=json.dumps(meta), **truth)
-    return SimResult(mcap_path, truth_path, len(log["t_ns"]), float(truth["slip"].mean()),
-                     int(truth["fall"].sum()), segments[0].source, speed, sensor)
+    return SimResult(
+        mcap_path,
+        truth_path,
+        len(log["t_ns"]),
+        float(truth["slip"].mean()),
+        int(truth["fall"].sum()),
+        segments[0].source,
+        speed,
+        sensor,
+    )
 
 
 def _meta(segments: list[Segment], tasks: list[tuple], sensor: Sensors, walk: WalkParams) -> dict:
     """What the truth file records beside the samples: the definition and every draw."""
-    return {"model_source": segments[0].source,
-            "slip_definition": {"load_n": LOAD_N, "stance_min_s": STANCE_MIN_S,
-                                "speed_mps": SLIP_SPEED_MPS, "min_duration_s": SLIP_MIN_S},
-            "surfaces": SURFACES, "sensors": sensor.to_dict(), "walk": walk.to_dict(),
-            "pieces": [{"seed": t[1], "seconds": t[0], "patches": seg.patches}
-                       for t, seg in zip(tasks, segments)]}
+    return {
+        "model_source": segments[0].source,
+        "slip_definition": {
+            "load_n": LOAD_N,
+            "stance_min_s": STANCE_MIN_S,
+            "speed_mps": SLIP_SPEED_MPS,
+            "min_duration_s": SLIP_MIN_S,
+        },
+        "surfaces": SURFACES,
+        "sensors": sensor.to_dict(),
+        "walk": walk.to_dict(),
+        "pieces": [
+            {"seed": t[1], "seconds": t[0], "patches": seg.patches}
+            for t, seg in zip(tasks, segments)
+        ],
+    }
 
 
-def _walk_all(tasks: list[tuple], jobs: int, report: Callable[[float, str], None]
-              ) -> list[Segment]:
+def _walk_all(tasks: list[tuple], jobs: int, report: Callable[[float, str], None]) -> list[Segment]:
     """Walk the pieces, in order, in ``jobs`` processes (in this one when ``jobs`` is 1)."""
+
     def told(k: int) -> None:
         report(0.9 * k / len(tasks), f"walking piece {k + 1} of {len(tasks)}")
 
@@ -155,10 +206,14 @@ def _assemble(segments: list[Segment], rng: np.random.Generator, sensor: Sensors
         n = len(seg.t_ns)
         keep = seg.logged & (rng.random(n) > sensor.joint_drop)
         stamps = offset + seg.t_ns + rng.integers(0, sensor.stamp_jitter_ns, n)
-        if sensor.odometry == "noisy":    # a topic of its own: its own drops, late stamps
+        if sensor.odometry == "noisy":  # a topic of its own: its own drops, late stamps
             odom_keep = seg.logged & (rng.random(n) > sensor.odom_drop)
-            odom_t = offset + seg.t_ns + sensor.odom_latency_ns \
+            odom_t = (
+                offset
+                + seg.t_ns
+                + sensor.odom_latency_ns
                 + rng.integers(0, sensor.stamp_jitter_ns, n)
+            )
             odom_parts.append((seg, odom_keep, odom_t))
         else:
             odom_parts.append((seg, keep, stamps))
@@ -166,15 +221,29 @@ def _assemble(segments: list[Segment], rng: np.random.Generator, sensor: Sensors
         offset = int(stamps[-1]) + SEGMENT_GAP_NS
     cat = lambda f, ps=parts: np.concatenate([f(seg)[k] for seg, k, _ in ps])  # noqa: E731
     t_ns = np.concatenate([s[k] for _, k, s in parts])
-    log = {"t_ns": t_ns, **_sensors.joints(sensor, rng, cat(lambda s: s.position),
-                                           cat(lambda s: s.velocity), cat(lambda s: s.effort))}
+    log: dict[str, Any] = {
+        "t_ns": t_ns,
+        **_sensors.joints(
+            sensor,
+            rng,
+            cat(lambda s: s.position),
+            cat(lambda s: s.velocity),
+            cat(lambda s: s.effort),
+        ),
+    }
     log["odometry"] = _odometry(sensor, rng, odom_parts, cat)
-    truth = {"stamp_ns": t_ns, "slip": cat(lambda s: s.slip.any(axis=1)),
-             "foot_slip": cat(lambda s: s.slip), "foot_contact": cat(lambda s: s.contact),
-             "foot_slip_speed": cat(lambda s: s.slip_speed), "foot_friction": cat(lambda s: s.friction),
-             "fall": np.concatenate([_falls_to_logged(seg, keep) for seg, keep, _ in parts]),
-             "base_pose": cat(lambda s: s.base_pose), "base_vel": cat(lambda s: s.base_vel),
-             "position": cat(lambda s: s.position)}
+    truth = {
+        "stamp_ns": t_ns,
+        "slip": cat(lambda s: s.slip.any(axis=1)),
+        "foot_slip": cat(lambda s: s.slip),
+        "foot_contact": cat(lambda s: s.contact),
+        "foot_slip_speed": cat(lambda s: s.slip_speed),
+        "foot_friction": cat(lambda s: s.friction),
+        "fall": np.concatenate([_falls_to_logged(seg, keep) for seg, keep, _ in parts]),
+        "base_pose": cat(lambda s: s.base_pose),
+        "base_vel": cat(lambda s: s.base_vel),
+        "position": cat(lambda s: s.position),
+    }
     return log, truth
 
 
@@ -184,8 +253,13 @@ def _odometry(sensor: Sensors, rng: np.random.Generator, odom_parts, cat) -> lis
     if sensor.odometry == "none":
         return []
     t = np.concatenate([s[k] for _, k, s in odom_parts])
-    pose, twist = _sensors.odometry(sensor, rng, t, cat(lambda s: s.base_pose, odom_parts),
-                                    cat(lambda s: s.base_vel, odom_parts))
+    pose, twist = _sensors.odometry(
+        sensor,
+        rng,
+        t,
+        cat(lambda s: s.base_pose, odom_parts),
+        cat(lambda s: s.base_vel, odom_parts),
+    )
     if sensor.model == "legacy":
         return [(int(a), p[:3], p[3:]) for a, p in zip(t, pose)]
     return [(int(a), p[:3], p[3:], w) for a, p, w in zip(t, pose, twist)]
@@ -204,8 +278,15 @@ def _falls_to_logged(seg: Segment, keep: np.ndarray) -> np.ndarray:
 def _write_mcap(path: Path, log) -> Path:
     from prepare.ingest.encode import write_joint_state_mcap
 
-    return write_joint_state_mcap(path, log["t_ns"], ROS_NAMES, log["position"], log["velocity"],
-                                  log["effort"], odometry=log["odometry"])
+    return write_joint_state_mcap(
+        path,
+        log["t_ns"],
+        ROS_NAMES,
+        log["position"],
+        log["velocity"],
+        log["effort"],
+        odometry=log["odometry"],
+    )
 
 
 def load_truth(path: str | Path) -> dict[str, np.ndarray]:

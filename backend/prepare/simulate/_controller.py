@@ -17,7 +17,7 @@ import numpy as np
 from prepare.robot.kinematics import LegGeometry, forward, inverse
 from prepare.robot.model import HOME_JOINTS, SpotModel
 
-PHASE = np.array([0.0, 0.5, 0.5, 0.0])          # FL FR HL HR: a trot
+PHASE = np.array([0.0, 0.5, 0.5, 0.0])  # FL FR HL HR: a trot
 
 
 @dataclasses.dataclass
@@ -25,9 +25,9 @@ class Gait:
     period_s: float = 0.5
     duty: float = 0.5
     swing_height_m: float = 0.09
-    speed_mps: float = 0.0          # commanded forward speed, ramped towards target_speed_mps
+    speed_mps: float = 0.0  # commanded forward speed, ramped towards target_speed_mps
     target_speed_mps: float = 0.5
-    yaw_rate: float = 0.0           # commanded turn [rad/s], ramped towards target_yaw_rate
+    yaw_rate: float = 0.0  # commanded turn [rad/s], ramped towards target_yaw_rate
     target_yaw_rate: float = 0.0
     accel_mps2: float = 0.5
     attitude_gain: float = 0.8
@@ -62,15 +62,16 @@ class Trot:
 
     def reset(self, t: float) -> None:
         self._prev, self._last_t, self.phase0 = None, None, t
-        self.gait.speed_mps = self.gait.yaw_rate = 0.0     # start from standing still
+        self.gait.speed_mps = self.gait.yaw_rate = 0.0  # start from standing still
 
     def stance(self, t: float) -> np.ndarray:
         return ((t - self.phase0) / self.gait.period_s + PHASE) % 1.0 < self.gait.duty
 
     def _ramp(self, dt: float) -> None:
         g = self.gait
-        g.speed_mps += np.clip(g.target_speed_mps - g.speed_mps, -g.accel_mps2 * dt,
-                               g.accel_mps2 * dt)
+        g.speed_mps += np.clip(
+            g.target_speed_mps - g.speed_mps, -g.accel_mps2 * dt, g.accel_mps2 * dt
+        )
         g.yaw_rate += np.clip(g.target_yaw_rate - g.yaw_rate, -dt, dt)
 
     def targets(self, model, data) -> np.ndarray:
@@ -88,9 +89,12 @@ class Trot:
         feet = self.home_feet.copy()
         s_st = ph / g.duty
         s_sw = (ph - g.duty) / (1 - g.duty)
-        feet[:, 0] += np.where(stance, step / 2 - step * s_st,
-                               _swing_x(np.clip(s_sw, 0, 1), step, g.duty)
-                               + g.raibert_gain * (v_body[0] - g.speed_mps))
+        feet[:, 0] += np.where(
+            stance,
+            step / 2 - step * s_st,
+            _swing_x(np.clip(s_sw, 0, 1), step, g.duty)
+            + g.raibert_gain * (v_body[0] - g.speed_mps),
+        )
         feet[:, 1] += np.where(stance, 0.0, g.raibert_gain * v_body[1])
         # turning: stance feet rotate about the body centre against the turn, swing feet with it
         t_stance = g.period_s * g.duty
@@ -110,8 +114,16 @@ class Trot:
         n = max(1, int(stance.sum()))
         force = np.array([0.0, 0.0, self.mass * 9.81 / n])
         for leg in np.flatnonzero(stance):
-            self._mj.mj_jac(model, data, self._jac, None, data.geom_xpos[self.spot.foot_geom[leg]],
-                            self.spot.foot_body[leg])
-            cols = self.spot.dof_adr[3 * leg:3 * leg + 3]
-            out[3 * leg:3 * leg + 3] = -(self._jac[:, cols].T @ force) / self.kp[3 * leg:3 * leg + 3]
+            self._mj.mj_jac(
+                model,
+                data,
+                self._jac,
+                None,
+                data.geom_xpos[self.spot.foot_geom[leg]],
+                self.spot.foot_body[leg],
+            )
+            cols = self.spot.dof_adr[3 * leg : 3 * leg + 3]
+            out[3 * leg : 3 * leg + 3] = (
+                -(self._jac[:, cols].T @ force) / self.kp[3 * leg : 3 * leg + 3]
+            )
         return out

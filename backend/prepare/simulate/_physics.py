@@ -6,39 +6,39 @@ import dataclasses
 
 import numpy as np
 
-from prepare.robot.model import HOME_JOINTS, SpotModel, spot_spec
+from prepare.robot.model import HOME_JOINTS, Source, SpotModel, spot_spec
 from prepare.simulate import _terrain
 from prepare.simulate._controller import Gait, Trot
 
 TIMESTEP_S = 0.002
-CONTROL_EVERY = 2            # the controller runs at 250 Hz, the physics at 500 Hz
-SLIP_SPEED_MPS = 0.15        # contact-point speed along the ground that counts as sliding
-LOAD_N = 40.0                # normal force above which a foot is loaded
-SLIP_MIN_S = 0.03            # a slide must last this long to be a slip
-STANCE_MIN_S = 0.04          # a foot is in stance once loaded this long (a landing skid is not a slip)
+CONTROL_EVERY = 2  # the controller runs at 250 Hz, the physics at 500 Hz
+SLIP_SPEED_MPS = 0.15  # contact-point speed along the ground that counts as sliding
+LOAD_N = 40.0  # normal force above which a foot is loaded
+SLIP_MIN_S = 0.03  # a slide must last this long to be a slip
+STANCE_MIN_S = 0.04  # a foot is in stance once loaded this long (a landing skid is not a slip)
 FALL_HEIGHT_M = 0.22
-SETTLE_S = 1.5               # not logged after a reset: the robot stands up again
-MAX_TURN = 0.5               # headings wander within +-0.5 rad of +x
+SETTLE_S = 1.5  # not logged after a reset: the robot stands up again
+MAX_TURN = 0.5  # headings wander within +-0.5 rad of +x
 
 
 @dataclasses.dataclass
 class Segment:
     """What one walk produced; per logged sample unless said otherwise. Times in ns."""
 
-    t_ns: np.ndarray                 # (N,) true sample times
-    position: np.ndarray             # (N, 12) [rad]
-    velocity: np.ndarray             # (N, 12) [rad/s]
-    effort: np.ndarray               # (N, 12) [N m]
-    base_pose: np.ndarray            # (N, 7) x y z qw qx qy qz
-    base_vel: np.ndarray             # (N, 6) linear [m/s] in the world, angular [rad/s] in the body
-    contact: np.ndarray              # (N, 4) bool: foot loaded at the sample
-    slip_speed: np.ndarray           # (N, 4) [m/s] largest contact-point speed in the sample
-    friction: np.ndarray             # (N, 4) friction of the patch under each foot
-    slip: np.ndarray                 # (N, 4) bool: the foot slipped during the sample
-    fall: np.ndarray                 # (N,) bool: a fall happened during the sample
-    logged: np.ndarray               # (N,) bool: False while settling after a reset
+    t_ns: np.ndarray  # (N,) true sample times
+    position: np.ndarray  # (N, 12) [rad]
+    velocity: np.ndarray  # (N, 12) [rad/s]
+    effort: np.ndarray  # (N, 12) [N m]
+    base_pose: np.ndarray  # (N, 7) x y z qw qx qy qz
+    base_vel: np.ndarray  # (N, 6) linear [m/s] in the world, angular [rad/s] in the body
+    contact: np.ndarray  # (N, 4) bool: foot loaded at the sample
+    slip_speed: np.ndarray  # (N, 4) [m/s] largest contact-point speed in the sample
+    friction: np.ndarray  # (N, 4) friction of the patch under each foot
+    slip: np.ndarray  # (N, 4) bool: the foot slipped during the sample
+    fall: np.ndarray  # (N,) bool: a fall happened during the sample
+    logged: np.ndarray  # (N,) bool: False while settling after a reset
     source: str
-    patches: list[dict] = dataclasses.field(default_factory=list)   # the ground walked on
+    patches: list[dict] = dataclasses.field(default_factory=list)  # the ground walked on
 
 
 @dataclasses.dataclass(frozen=True)
@@ -49,7 +49,7 @@ class WalkParams:
     period_s: float = 0.5
     duty: float = 0.5
     swing_height_m: float = 0.09
-    speed_mps: tuple[float, float] = (0.3, 0.8)      # speed goals are drawn from this range
+    speed_mps: tuple[float, float] = (0.3, 0.8)  # speed goals are drawn from this range
     pushes_per_minute: float = 1.2
     push_n: tuple[float, float] = (60.0, 200.0)
     relief: _terrain.Relief = _terrain.Relief()
@@ -57,36 +57,52 @@ class WalkParams:
     @classmethod
     def draw(cls, rng: np.random.Generator) -> WalkParams:
         u = lambda a, b: round(float(rng.uniform(a, b)), 4)  # noqa: E731
-        return cls(period_s=u(0.42, 0.6), duty=u(0.5, 0.6), swing_height_m=u(0.07, 0.12),
-                   speed_mps=(u(0.2, 0.4), u(0.6, 1.0)), pushes_per_minute=u(0.5, 3.0),
-                   push_n=(u(40, 80), u(150, 260)),
-                   relief=_terrain.Relief(geometric=True, slope_share=u(0.2, 0.5),
-                                          step_share=u(0.05, 0.25)))
+        return cls(
+            period_s=u(0.42, 0.6),
+            duty=u(0.5, 0.6),
+            swing_height_m=u(0.07, 0.12),
+            speed_mps=(u(0.2, 0.4), u(0.6, 1.0)),
+            pushes_per_minute=u(0.5, 3.0),
+            push_n=(u(40, 80), u(150, 260)),
+            relief=_terrain.Relief(
+                geometric=True, slope_share=u(0.2, 0.5), step_share=u(0.05, 0.25)
+            ),
+        )
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
 
 
-def build_world(terrain: str, length_m: float, rng: np.random.Generator, source: str = "auto",
-                relief: _terrain.Relief = _terrain.Relief()):
+def build_world(
+    terrain: str,
+    length_m: float,
+    rng: np.random.Generator,
+    source: Source = "auto",
+    relief: _terrain.Relief | None = None,
+):
     spec, chosen = spot_spec(source)
     spec.option.timestep = TIMESTEP_S
     for body in spec.bodies:
         if body.name.endswith(("_hip", "_uleg", "_lleg")):
             for geom in body.geoms:
                 if geom.name not in ("FL", "FR", "HL", "HR"):
-                    geom.contype = geom.conaffinity = 0    # legs touch the ground by their feet
+                    geom.contype = geom.conaffinity = 0  # legs touch the ground by their feet
     for name in ("FL", "FR", "HL", "HR"):
-        spec.geom(name).priority = 0                       # the ground's friction decides
-    patches = _terrain.layout(terrain, length_m, rng, relief)
+        spec.geom(name).priority = 0  # the ground's friction decides
+    patches = _terrain.layout(terrain, length_m, rng, relief or _terrain.Relief())
     _terrain.add_to_spec(spec, patches)
     model = spec.compile()
     return model, SpotModel.from_model(model, chosen), patches
 
 
 class _Pushes:
-    def __init__(self, rng: np.random.Generator, seconds: float, per_minute: float,
-                 newtons: tuple[float, float] = (60.0, 200.0)) -> None:
+    def __init__(
+        self,
+        rng: np.random.Generator,
+        seconds: float,
+        per_minute: float,
+        newtons: tuple[float, float] = (60.0, 200.0),
+    ) -> None:
         n = rng.poisson(per_minute * seconds / 60)
         self.start = np.sort(rng.uniform(3, max(3.1, seconds), n))
         self.force = rng.uniform(*newtons, n)[:, None] * _unit(rng.normal(size=(n, 2)))
@@ -105,8 +121,9 @@ def _unit(v: np.ndarray) -> np.ndarray:
 
 def _gravity(p: _terrain.Patch) -> np.ndarray:
     # On a slope of pitch p uphill along +x, gravity in the level frame tilts towards -x.
-    return 9.81 * np.array([-np.sin(p.pitch), np.sin(p.roll) * np.cos(p.pitch),
-                            -np.cos(p.pitch) * np.cos(p.roll)])
+    return 9.81 * np.array(
+        [-np.sin(p.pitch), np.sin(p.roll) * np.cos(p.pitch), -np.cos(p.pitch) * np.cos(p.roll)]
+    )
 
 
 class _Feet:
@@ -142,32 +159,58 @@ class _Feet:
             self.mj.mj_objectVelocity(self.m, data, self.mj.mjtObj.mjOBJ_GEOM, gid, self.vel, 0)
             w, r = self.vel[:3], data.contact.pos[c] - data.geom_xpos[gid]
             # material point of the sphere at the contact: v + w x r (written out: np.cross is slow)
-            v = self.vel[3:] + (w[1] * r[2] - w[2] * r[1], w[2] * r[0] - w[0] * r[2],
-                                w[0] * r[1] - w[1] * r[0])
+            v = self.vel[3:] + (
+                w[1] * r[2] - w[2] * r[1],
+                w[2] * r[0] - w[0] * r[2],
+                w[0] * r[1] - w[1] * r[0],
+            )
             normal = data.contact.frame[c, :3]
             tangential = v - normal * (v @ normal)
             speed[leg] = float(np.sqrt(tangential @ tangential))
         return load, speed
 
 
-def run_walk(*, seconds: float, seed: int, terrain: str = "mixed", rate_hz: int = 50,
-             pushes_per_minute: float | None = None, source: str = "auto",
-             walk: WalkParams = WalkParams()) -> Segment:
+def run_walk(
+    *,
+    seconds: float,
+    seed: int,
+    terrain: str = "mixed",
+    rate_hz: int = 50,
+    pushes_per_minute: float | None = None,
+    source: Source = "auto",
+    walk: WalkParams = WalkParams(),
+) -> Segment:
     """Simulate ``seconds`` of walking; the robot is reset after each fall."""
     import mujoco
 
     rng = np.random.default_rng(seed)
-    model, spot, patches = build_world(terrain, max(0.8, walk.speed_mps[1]) * seconds + 10, rng,
-                                       source, walk.relief)
+    model, spot, patches = build_world(
+        terrain, max(0.8, walk.speed_mps[1]) * seconds + 10, rng, source, walk.relief
+    )
     data = mujoco.MjData(model)
     trot, feet, pushes = _actors(rng, model, spot, walk, seconds, pushes_per_minute)
     _reset(model, data, spot, x=0.0, y=0.0, z=_terrain.ground_z(patches, 0.0))
     steps_per_sample = round(1 / (rate_hz * TIMESTEP_S))
     n_samples = int(seconds * rate_hz)
-    rec = {k: [] for k in ("t", "pos", "vel", "eff", "pose", "twist", "load", "speed", "mu", "fall",
-                           "logged", "slip_steps")}
+    rec: dict[str, list] = {
+        k: []
+        for k in (
+            "t",
+            "pos",
+            "vel",
+            "eff",
+            "pose",
+            "twist",
+            "load",
+            "speed",
+            "mu",
+            "fall",
+            "logged",
+            "slip_steps",
+        )
+    }
     wander = _Wander(rng, trot, spot, walk.speed_mps)
-    settle_until = SETTLE_S                             # the first drop onto the feet is not logged
+    settle_until = SETTLE_S  # the first drop onto the feet is not logged
     trot.reset(settle_until)
     step_speed, step_load = np.zeros((steps_per_sample, 4)), np.zeros((steps_per_sample, 4))
     step_stance = np.zeros((steps_per_sample, 4), bool)
@@ -184,34 +227,50 @@ def run_walk(*, seconds: float, seed: int, terrain: str = "mixed", rate_hz: int 
             mujoco.mj_step(model, data)
             step_load[k], step_speed[k], step_stance[k] = feet.measure(data)
         up_z = data.xmat[spot.base_body][8]
-        if data.qpos[2] - _terrain.ground_z(patches, float(data.qpos[0])) < FALL_HEIGHT_M \
-                or up_z < 0.5:
+        if (
+            data.qpos[2] - _terrain.ground_z(patches, float(data.qpos[0])) < FALL_HEIGHT_M
+            or up_z < 0.5
+        ):
             fell = True
             x = float(data.qpos[0]) + 0.3
             _reset(model, data, spot, x=x, y=float(data.qpos[1]), z=_terrain.ground_z(patches, x))
             settle_until = data.time + SETTLE_S
             trot.reset(settle_until)
-        _record(rec, data, spot, patches, step_load, step_speed, step_stance, fell,
-                logged=data.time >= settle_until)
+        _record(
+            rec,
+            data,
+            spot,
+            patches,
+            step_load,
+            step_speed,
+            step_stance,
+            fell,
+            logged=data.time >= settle_until,
+        )
     seg = _segment(rec, spot.source)
     seg.patches = [dataclasses.asdict(p) for p in patches]
     return seg
 
 
-def _actors(rng, model, spot: SpotModel, walk: WalkParams, seconds: float,
-            pushes_per_minute: float | None) -> tuple[Trot, _Feet, _Pushes]:
+def _actors(
+    rng, model, spot: SpotModel, walk: WalkParams, seconds: float, pushes_per_minute: float | None
+) -> tuple[Trot, _Feet, _Pushes]:
     """The walk's controller, its foot sensors and the pushes it will meet."""
     per_minute = walk.pushes_per_minute if pushes_per_minute is None else pushes_per_minute
     gait = Gait(period_s=walk.period_s, duty=walk.duty, swing_height_m=walk.swing_height_m)
-    return (Trot(spot, gait), _Feet(model, spot),
-            _Pushes(rng, seconds, per_minute, walk.push_n))
+    return (Trot(spot, gait), _Feet(model, spot), _Pushes(rng, seconds, per_minute, walk.push_n))
 
 
 class _Wander:
     """A new speed and heading goal every 3-10 s, and the yaw rate that steers towards it."""
 
-    def __init__(self, rng: np.random.Generator, trot: Trot, spot: SpotModel,
-                 speeds: tuple[float, float] = (0.3, 0.8)) -> None:
+    def __init__(
+        self,
+        rng: np.random.Generator,
+        trot: Trot,
+        spot: SpotModel,
+        speeds: tuple[float, float] = (0.3, 0.8),
+    ) -> None:
         self.rng, self.trot, self.spot, self.speeds = rng, trot, spot, speeds
         self.heading_goal, self.next_change = 0.0, 0.0
 
@@ -236,7 +295,7 @@ def _reset(model, data, spot: SpotModel, *, x: float, y: float, z: float = 0.0) 
 
     now = data.time
     mujoco.mj_resetData(model, data)
-    data.time = now                  # the clock runs on through a reset
+    data.time = now  # the clock runs on through a reset
     data.qpos[:] = spot.home_qpos(height=0.5)
     data.qpos[0], data.qpos[1], data.qpos[2] = x, y, z + 0.5
     mujoco.mj_forward(model, data)
@@ -253,26 +312,39 @@ def _record(rec, data, spot, patches, step_load, step_speed, step_stance, fell, 
     sliding = step_stance & (step_speed > SLIP_SPEED_MPS)
     rec["slip_steps"].append(sliding.copy())
     rec["speed"].append(np.where(step_load > LOAD_N, step_speed, 0.0).max(axis=0))
-    rec["mu"].append([_terrain.patch_at(patches, float(x)).friction
-                      for x in data.geom_xpos[spot.foot_geom][:, 0]])
+    rec["mu"].append(
+        [
+            _terrain.patch_at(patches, float(x)).friction
+            for x in data.geom_xpos[spot.foot_geom][:, 0]
+        ]
+    )
     rec["fall"].append(fell)
     rec["logged"].append(logged and not fell)
 
 
 def _segment(rec, source: str) -> Segment:
-    steps = np.concatenate(rec["slip_steps"])               # (n_steps, 4) at physics rate
+    steps = np.concatenate(rec["slip_steps"])  # (n_steps, 4) at physics rate
     per_sample = len(rec["slip_steps"][0])
     slip_steps = np.zeros_like(steps)
     min_steps = int(round(SLIP_MIN_S / TIMESTEP_S))
     for leg in range(4):
         slip_steps[:, leg] = _long_runs(steps[:, leg], min_steps)
-    slip = slip_steps.reshape(-1, per_sample, 4).any(axis=1)
+    slip = np.asarray(slip_steps.reshape(-1, per_sample, 4).any(axis=1))
     return Segment(
         t_ns=np.round(np.array(rec["t"]) * 1e9).astype(np.int64),
-        position=np.array(rec["pos"]), velocity=np.array(rec["vel"]), effort=np.array(rec["eff"]),
-        base_pose=np.array(rec["pose"]), base_vel=np.array(rec["twist"]), contact=np.array(rec["load"]) > LOAD_N,
-        slip_speed=np.array(rec["speed"]), friction=np.array(rec["mu"]), slip=slip,
-        fall=np.array(rec["fall"]), logged=np.array(rec["logged"]), source=source)
+        position=np.array(rec["pos"]),
+        velocity=np.array(rec["vel"]),
+        effort=np.array(rec["eff"]),
+        base_pose=np.array(rec["pose"]),
+        base_vel=np.array(rec["twist"]),
+        contact=np.array(rec["load"]) > LOAD_N,
+        slip_speed=np.array(rec["speed"]),
+        friction=np.array(rec["mu"]),
+        slip=slip,
+        fall=np.array(rec["fall"]),
+        logged=np.array(rec["logged"]),
+        source=source,
+    )
 
 
 def _long_runs(flags: np.ndarray, min_len: int) -> np.ndarray:

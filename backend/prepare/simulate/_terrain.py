@@ -14,27 +14,39 @@ import dataclasses
 
 import numpy as np
 
+from prepare.errors import BadRequest
+
 # Coulomb friction of each surface against a rubber foot; mud is also soft.
-SURFACES: dict[str, float] = {"dry_rock": 0.9, "dust": 0.55, "wet_rock": 0.4, "mud": 0.25,
-                              "ice": 0.1}
-SOFT = {"mud": 0.008}         # contact time constant [s]; others use the foot's 0.004
+SURFACES: dict[str, float] = {
+    "dry_rock": 0.9,
+    "dust": 0.55,
+    "wet_rock": 0.4,
+    "mud": 0.25,
+    "ice": 0.1,
+}
+SOFT = {"mud": 0.008}  # contact time constant [s]; others use the foot's 0.004
 TERRAINS = ("mixed", "flat_rock", *SURFACES)
 _MIX = {"dry_rock": 0.42, "dust": 0.2, "wet_rock": 0.21, "mud": 0.1, "ice": 0.07}
 _SMALL = {"ice": (1.5, 4.0), "mud": (2.0, 6.0)}
-_COLORS = {"dry_rock": (0.45, 0.42, 0.38), "dust": (0.7, 0.62, 0.48), "wet_rock": (0.3, 0.33, 0.38),
-           "mud": (0.36, 0.27, 0.18), "ice": (0.75, 0.88, 0.95)}
+_COLORS = {
+    "dry_rock": (0.45, 0.42, 0.38),
+    "dust": (0.7, 0.62, 0.48),
+    "wet_rock": (0.3, 0.33, 0.38),
+    "mud": (0.36, 0.27, 0.18),
+    "ice": (0.75, 0.88, 0.95),
+}
 
 
 @dataclasses.dataclass(frozen=True)
 class Patch:
-    x0: float                 # [m] patch covers x in [x0, x1), all y
+    x0: float  # [m] patch covers x in [x0, x1), all y
     x1: float
     surface: str
     friction: float
-    pitch: float              # slope along x as tilted gravity [rad], > 0 uphill
-    roll: float               # side slope as tilted gravity [rad]
-    z0: float = 0.0           # [m] height of the ground at x0 (steps are jumps between patches)
-    ramp: float = 0.0         # geometric slope along x [rad], > 0 uphill
+    pitch: float  # slope along x as tilted gravity [rad], > 0 uphill
+    roll: float  # side slope as tilted gravity [rad]
+    z0: float = 0.0  # [m] height of the ground at x0 (steps are jumps between patches)
+    ramp: float = 0.0  # geometric slope along x [rad], > 0 uphill
 
     def z_at(self, x: float) -> float:
         return self.z0 + (x - self.x0) * float(np.tan(self.ramp))
@@ -51,11 +63,14 @@ class Relief:
     step_m: tuple[float, float] = (0.02, 0.05)
 
 
-def layout(terrain: str, length_m: float, rng: np.random.Generator,
-           relief: Relief = Relief()) -> list[Patch]:
+def layout(
+    terrain: str, length_m: float, rng: np.random.Generator, relief: Relief = Relief()
+) -> list[Patch]:
     """Patches from x = -5 m to past ``length_m``."""
     if terrain not in TERRAINS:
-        raise ValueError(f"unknown terrain {terrain!r}; expected one of {', '.join(TERRAINS)}")
+        raise BadRequest(
+            f"unknown terrain {terrain!r}; expected one of {', '.join(TERRAINS)}", terrain=terrain
+        )
     patches = _flat_layout(terrain, length_m, rng, relief.slope_share)
     return _raise(patches, rng, relief) if relief.geometric else patches
 
@@ -72,8 +87,9 @@ def _raise(patches: list[Patch], rng: np.random.Generator, relief: Relief) -> li
     return out
 
 
-def _flat_layout(terrain: str, length_m: float, rng: np.random.Generator,
-                 slope_share: float) -> list[Patch]:
+def _flat_layout(
+    terrain: str, length_m: float, rng: np.random.Generator, slope_share: float
+) -> list[Patch]:
     patches, x = [], -5.0
     while x < length_m + 5:
         size = float(rng.uniform(3.0, 9.0))
@@ -88,9 +104,9 @@ def _flat_layout(terrain: str, length_m: float, rng: np.random.Generator,
             surface = "dry_rock" if terrain == "flat_rock" else terrain
             pitch = roll = 0.0
         if x < 2.0:
-            surface, pitch, roll = "dry_rock", 0.0, 0.0      # start on firm level ground
+            surface, pitch, roll = "dry_rock", 0.0, 0.0  # start on firm level ground
         if terrain == "mixed" and surface in _SMALL:
-            size = float(rng.uniform(*_SMALL[surface]))     # ice and mud come in small patches
+            size = float(rng.uniform(*_SMALL[surface]))  # ice and mud come in small patches
         patches.append(Patch(x, x + size, surface, SURFACES[surface], pitch, roll))
         x += size
     return patches
@@ -101,18 +117,24 @@ def add_to_spec(spec, patches: list[Patch]) -> None:
     import mujoco
 
     for i, p in enumerate(patches):
-        half = 0.05 if p.z0 == 0.0 and p.ramp == 0.0 else 0.15     # deep enough under a step
+        half = 0.05 if p.z0 == 0.0 and p.ramp == 0.0 else 0.15  # deep enough under a step
         c, s = float(np.cos(p.ramp)), float(np.sin(p.ramp))
         xm = (p.x0 + p.x1) / 2
         # the top face's centre is on the ground line; the box hangs below it along its normal
         centre = [xm + half * s, 0.0, p.z_at(xm) - half * c]
         spec.worldbody.add_geom(
-            name=f"patch{i}_{p.surface}", type=mujoco.mjtGeom.mjGEOM_BOX,
-            size=[(p.x1 - p.x0) / 2 / c, 60.0, half], pos=centre,
+            name=f"patch{i}_{p.surface}",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=[(p.x1 - p.x0) / 2 / c, 60.0, half],
+            pos=centre,
             quat=[float(np.cos(-p.ramp / 2)), 0.0, float(np.sin(-p.ramp / 2)), 0.0],
-            friction=[p.friction, 0.02, 0.01], priority=2, condim=6,
-            solref=[SOFT.get(p.surface, 0.004), 1.0], solimp=[0.015, 1.0, 0.036, 0.5, 2.0],
-            rgba=[*_COLORS[p.surface], 1.0])
+            friction=[p.friction, 0.02, 0.01],
+            priority=2,
+            condim=6,
+            solref=[SOFT.get(p.surface, 0.004), 1.0],
+            solimp=[0.015, 1.0, 0.036, 0.5, 2.0],
+            rgba=[*_COLORS[p.surface], 1.0],
+        )
 
 
 def patch_at(patches: list[Patch], x: float) -> Patch:

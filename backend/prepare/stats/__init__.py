@@ -1,4 +1,5 @@
-"""Stats for leads: effort reduction, review progress, audited detector recall, agreement, throughput.
+"""Stats for leads: effort reduction, review progress, audited detector recall, agreement,
+throughput.
 
 Reads across the stages (runs, detections, items, labels); writes nothing.
 
@@ -45,14 +46,23 @@ def _group(items: list[dict], runs: dict[int, dict], normal: dict[int, int]) -> 
     found = sum(i["verdict"] == "slip" for i in reviewed)
     audit_slips = sum(i["verdict"] == "slip" for i in audits)
     n_normal = sum(normal.values())
-    out = {"runs": len(runs), "frames": frames, "frames_in_items": inside,
-           "effort_reduction": 1 - inside / frames if frames else None,
-           "items": len(anomaly), "items_reviewed": len(reviewed),
-           "items_left": len(anomaly) - len(reviewed), "confirmed_slips": found + audit_slips,
-           "slip_share_of_anomalies": found / len(reviewed) if reviewed else None,
-           "disputed": sum(i["verdict"] == "disputed" for i in items),
-           "audits": {"reviewed": len(audits), "with_slip": audit_slips,
-                      "miss_rate_per_window": audit_slips / len(audits) if audits else None}}
+    out = {
+        "runs": len(runs),
+        "frames": frames,
+        "frames_in_items": inside,
+        "effort_reduction": 1 - inside / frames if frames else None,
+        "items": len(anomaly),
+        "items_reviewed": len(reviewed),
+        "items_left": len(anomaly) - len(reviewed),
+        "confirmed_slips": found + audit_slips,
+        "slip_share_of_anomalies": found / len(reviewed) if reviewed else None,
+        "disputed": sum(i["verdict"] == "disputed" for i in items),
+        "audits": {
+            "reviewed": len(audits),
+            "with_slip": audit_slips,
+            "miss_rate_per_window": audit_slips / len(audits) if audits else None,
+        },
+    }
     out["detector_recall"] = _recall(found, audit_slips, len(audits), n_normal)
     return out
 
@@ -66,76 +76,124 @@ def _recall(found: int, audit_slips: int, audited: int, n_normal: int) -> dict[s
     def recall(rate: float) -> float | None:
         total = found + rate * n_normal
         return found / total if total > 0 else None
-    return {"estimate": recall(p), "ci95": [recall(hi), recall(lo)],
-            "missed_estimate": p * n_normal}
+
+    return {
+        "estimate": recall(p),
+        "ci95": [recall(hi), recall(lo)],
+        "missed_estimate": p * n_normal,
+    }
 
 
 def _operating_point(db: sqlite_utils.Database, site: str) -> dict[str, Any]:
     """How the site's detection threshold is set: by recall (once audits allow) or by the
     default contamination, and why."""
-    rows = list(db.query("SELECT * FROM operating_points WHERE site = ? ORDER BY id DESC "
-                         "LIMIT 1", [site]))
+    rows = list(
+        db.query("SELECT * FROM operating_points WHERE site = ? ORDER BY id DESC LIMIT 1", [site])
+    )
     if not rows or rows[0]["threshold"] is None:
         why = rows[0]["why"] if rows else "no slip confirmed in a blind audit yet"
-        return {"rule": "contamination", "why": why,
-                **({"audited_slips": rows[0]["audited_slips"]} if rows else {})}
+        return {
+            "rule": "contamination",
+            "why": why,
+            **({"audited_slips": rows[0]["audited_slips"]} if rows else {}),
+        }
     r = rows[0]
-    return {"rule": "recall", "threshold": r["threshold"], "target_recall": r["target_recall"],
-            "recall": r["recall"], "recall_lower": r["recall_lower"],
-            "audited_slips": r["audited_slips"], "slips": r["slips"],
-            "effective_n": r["effective_n"], "runs_redetected": r["runs_redetected"],
-            "why": r["why"], "since": r["created_at"]}
+    return {
+        "rule": "recall",
+        "threshold": r["threshold"],
+        "target_recall": r["target_recall"],
+        "recall": r["recall"],
+        "recall_lower": r["recall_lower"],
+        "audited_slips": r["audited_slips"],
+        "slips": r["slips"],
+        "effective_n": r["effective_n"],
+        "runs_redetected": r["runs_redetected"],
+        "why": r["why"],
+        "since": r["created_at"],
+    }
 
 
 def _annotators(db: sqlite_utils.Database, items: list[dict]) -> dict[str, Any]:
     out: dict[str, Any] = {}
-    today = _dt.datetime.now(_dt.timezone.utc).date().isoformat()        # UTC, as created_at
-    rows = list(db.query("SELECT annotator, COUNT(*) n, MIN(created_at) first, MAX(created_at) "
-                         "last, group_concat(COALESCE(server_ms, client_ms)) times, "
-                         "SUM(created_at >= ?) today FROM current_labels WHERE role = "
-                         "'annotator' GROUP BY annotator", [today]))
+    today = _dt.datetime.now(_dt.UTC).date().isoformat()  # UTC, as created_at
+    rows = list(
+        db.query(
+            "SELECT annotator, COUNT(*) n, MIN(created_at) first, MAX(created_at) "
+            "last, group_concat(COALESCE(server_ms, client_ms)) times, "
+            "SUM(created_at >= ?) today FROM current_labels WHERE role = "
+            "'annotator' GROUP BY annotator",
+            [today],
+        )
+    )
     for r in rows:
         times = [int(t) for t in (r["times"] or "").split(",") if t]
         busy_h = sum(times) / 3.6e6 if times else 0
-        out[r["annotator"]] = {"labels": r["n"], "reviewed_today": r["today"] or 0,
-                               "items_per_hour": r["n"] / busy_h if busy_h > 0 else None,
-                               "median_decision_s": float(np.median(times)) / 1000 if times else None}
+        out[r["annotator"]] = {
+            "labels": r["n"],
+            "reviewed_today": r["today"] or 0,
+            "items_per_hour": r["n"] / busy_h if busy_h > 0 else None,
+            "median_decision_s": float(np.median(times)) / 1000 if times else None,
+        }
     pairs: dict[tuple[str, str], tuple[list, list]] = defaultdict(lambda: ([], []))
     for item in items:
         by = {c["annotator"]: c["verdict"] for c in item["labels"] if c["role"] == "annotator"}
         for x, y in itertools.combinations(sorted(by), 2):
             pairs[(x, y)][0].append(by[x])
             pairs[(x, y)][1].append(by[y])
-    kappa = [{"annotators": list(k), "items": len(a), "kappa": cohen_kappa(a, b)}
-             for k, (a, b) in sorted(pairs.items())]
+    kappa = [
+        {"annotators": list(k), "items": len(a), "kappa": cohen_kappa(a, b)}
+        for k, (a, b) in sorted(pairs.items())
+    ]
     return {"per_annotator": out, "kappa": kappa}
 
 
 def compute_stats(db: sqlite_utils.Database, *, annotator: str | None = None) -> dict[str, Any]:
     """Stats per run, per site and overall (and one annotator's own, when given)."""
-    runs = {r["run_id"]: r for r in db.query(
-        "SELECT d.run_id, d.frames, d.frames_in_items, r.site, r.start_ns, r.end_ns, r.file_name "
-        "FROM detections d JOIN runs r ON r.id = d.run_id WHERE d.active = 1")}
+    runs = {
+        r["run_id"]: r
+        for r in db.query(
+            "SELECT d.run_id, d.frames, d.frames_in_items, r.site, r.start_ns, r.end_ns, "
+            "r.file_name FROM detections d JOIN runs r ON r.id = d.run_id WHERE d.active = 1"
+        )
+    }
     items = item_states(db)
     normal = {}
     for run_id, r in runs.items():
-        anomalies = [(i["start_ns"], i["end_ns"]) for i in items
-                     if i["run_id"] == run_id and i["kind"] == "anomaly"]
+        anomalies = [
+            (i["start_ns"], i["end_ns"])
+            for i in items
+            if i["run_id"] == run_id and i["kind"] == "anomaly"
+        ]
         normal[run_id] = len(normal_windows(r["start_ns"], r["end_ns"], anomalies))
-    per_run = {rid: {"file_name": r["file_name"], "site": r["site"],
-                     **_group([i for i in items if i["run_id"] == rid], {rid: r},
-                              {rid: normal[rid]})} for rid, r in runs.items()}
+    per_run = {
+        rid: {
+            "file_name": r["file_name"],
+            "site": r["site"],
+            **_group([i for i in items if i["run_id"] == rid], {rid: r}, {rid: normal[rid]}),
+        }
+        for rid, r in runs.items()
+    }
     sites = sorted({r["site"] or "" for r in runs.values()})
     per_site = {}
     for site in sites:
         ids = {rid for rid, r in runs.items() if (r["site"] or "") == site}
-        per_site[site or "(none)"] = _group([i for i in items if i["run_id"] in ids],
-                                            {k: runs[k] for k in ids}, {k: normal[k] for k in ids})
+        per_site[site or "(none)"] = _group(
+            [i for i in items if i["run_id"] in ids],
+            {k: runs[k] for k in ids},
+            {k: normal[k] for k in ids},
+        )
         per_site[site or "(none)"]["operating_point"] = _operating_point(db, site)
     people = _annotators(db, items)
-    out = {"overall": _group(items, runs, normal), "per_run": per_run, "per_site": per_site,
-           **people}
+    out = {
+        "overall": _group(items, runs, normal),
+        "per_run": per_run,
+        "per_site": per_site,
+        **people,
+    }
     if annotator is not None:
-        out = {"annotator": annotator, "own": people["per_annotator"].get(annotator, {}),
-               "items_left": out["overall"]["items_left"]}
+        out = {
+            "annotator": annotator,
+            "own": people["per_annotator"].get(annotator, {}),
+            "items_left": out["overall"]["items_left"],
+        }
     return json.loads(json.dumps(out, default=float))

@@ -19,20 +19,67 @@ import sqlite_utils
 
 from prepare.features import FeatureSpec
 from prepare.settings import Settings
-from prepare.train._cv import SPLITS, THRESHOLD, folds, grid_search, metrics, out_of_fold, \
-    pr_curve, run_tasks, summarize
+from prepare.train._cv import (
+    SPLITS,
+    THRESHOLD,
+    folds,
+    grid_search,
+    metrics,
+    out_of_fold,
+    pr_curve,
+    run_tasks,
+    summarize,
+)
+from prepare.train._dataset import (
+    EvalTicks,
+    LabelledData,
+    build,
+    label_snapshot,
+    model_sequence,
+    run_channels,
+    tick_labels,
+)
 from prepare.train._events import best_threshold, event_metrics
-from prepare.train._dataset import EvalTicks, LabelledData, build, label_snapshot, model_sequence, \
-    run_channels, tick_labels
-from prepare.train._model import MODELS, PRESETS, Preset, TimeDelayEmbedding, ablation_mask, \
-    deployable, feature_spec, final_step, get_preset, importance_matrix, make_pipeline
+from prepare.train._model import (
+    MODELS,
+    PRESETS,
+    Preset,
+    TimeDelayEmbedding,
+    ablation_mask,
+    deployable,
+    feature_spec,
+    final_step,
+    get_preset,
+    importance_matrix,
+    make_pipeline,
+)
 
 log = logging.getLogger(__name__)
 
-__all__ = ["MODELS", "PRESETS", "SPLITS", "THRESHOLD", "EvalTicks", "LabelledData", "Preset",
-           "TimeDelayEmbedding", "TrainResult", "build", "deployable", "event_metrics",
-           "feature_spec", "folds", "get_preset", "label_snapshot", "make_pipeline", "metrics",
-           "model_sequence", "run_channels", "tick_labels", "train_model"]
+__all__ = [
+    "MODELS",
+    "PRESETS",
+    "SPLITS",
+    "THRESHOLD",
+    "EvalTicks",
+    "LabelledData",
+    "Preset",
+    "TimeDelayEmbedding",
+    "TrainResult",
+    "build",
+    "deployable",
+    "event_metrics",
+    "feature_spec",
+    "folds",
+    "get_preset",
+    "label_snapshot",
+    "make_pipeline",
+    "metrics",
+    "model_sequence",
+    "run_channels",
+    "tick_labels",
+    "train_model",
+]
 
 
 @dataclasses.dataclass
@@ -58,16 +105,21 @@ def _backend(settings: Settings):
         return
     import joblib
     from distributed import Client
+
     try:
         client = Client(settings.dask_address, timeout="10s")
     except (OSError, TimeoutError) as exc:
         if not settings.dask_fallback:
             from prepare.errors import ConfigError
-            raise ConfigError(f"PREPARE_DASK_ADDRESS={settings.dask_address!r}: the Dask "
-                              f"scheduler cannot be reached ({exc})",
-                              key="PREPARE_DASK_ADDRESS") from None
-        log.warning("Dask scheduler %s unreachable (%s): training locally",
-                    settings.dask_address, exc)
+
+            raise ConfigError(
+                f"PREPARE_DASK_ADDRESS={settings.dask_address!r}: the Dask "
+                f"scheduler cannot be reached ({exc})",
+                key="PREPARE_DASK_ADDRESS",
+            ) from None
+        log.warning(
+            "Dask scheduler %s unreachable (%s): training locally", settings.dask_address, exc
+        )
         yield local[0], f"{local[1]} (Dask scheduler {settings.dask_address} unreachable)"
         return
     with client, joblib.parallel_backend("dask", client=client):
@@ -77,16 +129,27 @@ def _backend(settings: Settings):
 
 def _ticks(ms: int, clock_ns: int, what: str) -> int:
     from prepare.errors import BadRequest
+
     if ms < 0 or ms > 60_000:
         raise BadRequest(f"{what}_ms={ms} must be in [0, 60000]", **{f"{what}_ms": ms})
     return int(round(ms * 1_000_000 / clock_ns))
 
 
-def train_model(db: sqlite_utils.Database, settings: Settings, *, preset: str = "fast",
-                history_ms: int = 3600, lookahead_ms: int = 0, grid: dict | None = None,
-                run_ids: list[int] | None = None, seed: int = 0, ablate: bool | None = None,
-                max_rows: int | None = None, progress=None,
-                variant: dict[str, Any] | None = None) -> TrainResult:
+def train_model(
+    db: sqlite_utils.Database,
+    settings: Settings,
+    *,
+    preset: str = "fast",
+    history_ms: int = 3600,
+    lookahead_ms: int = 0,
+    grid: dict | None = None,
+    run_ids: list[int] | None = None,
+    seed: int = 0,
+    ablate: bool | None = None,
+    max_rows: int | None = None,
+    progress=None,
+    variant: dict[str, Any] | None = None,
+) -> TrainResult:
     """Train and validate one model. ``grid`` overrides the preset's grid and ``ablate``
     its ablation step, ``max_rows`` its row budget, ``variant`` any other :class:`Preset`
     field, e.g. ``{"model": "hgb"}`` (tests, sweeps, benchmarks)."""
@@ -103,62 +166,113 @@ def train_model(db: sqlite_utils.Database, settings: Settings, *, preset: str = 
         pre = dataclasses.replace(pre, **variant)
     report = progress or (lambda f, s: None)
     clock = settings.model_clock_ns
-    spec = feature_spec(pre, clock_ns=clock, history=max(_ticks(history_ms, clock, "history"), 1),
-                        lookahead=_ticks(lookahead_ms, clock, "lookahead"),
-                        geometry=LegGeometry.from_model(load_spot())
-                        if pre.kinematic or pre.foot_cues else None)
-    with _backend(settings) as (n_jobs, where):     # an unreachable cluster fails first
-        data = build(db, settings, spec, max_rows=pre.max_rows, seed=seed, run_ids=run_ids,
-                     progress=lambda f, s: report(0.05 * f, s))
+    spec = feature_spec(
+        pre,
+        clock_ns=clock,
+        history=max(_ticks(history_ms, clock, "history"), 1),
+        lookahead=_ticks(lookahead_ms, clock, "lookahead"),
+        geometry=LegGeometry.from_model(load_spot()) if pre.kinematic or pre.foot_cues else None,
+    )
+    with _backend(settings) as (n_jobs, where):  # an unreachable cluster fails first
+        data = build(
+            db,
+            settings,
+            spec,
+            max_rows=pre.max_rows,
+            seed=seed,
+            run_ids=run_ids,
+            progress=lambda f, s: report(0.05 * f, s),
+        )
         report(0.05, f"fits: {where}")
         out = _fit_all(pre, spec, data, grid or pre.grid, n_jobs=n_jobs, seed=seed, report=report)
     model, spec_used, params, mets = out
     mets["backend"] = where
-    info = {**data.counts, "runs": sorted(int(r) for r in np.unique(data.run)),
-            "label_snapshot": data.snapshot, "features": len(spec_used.columns)}
+    info = {
+        **data.counts,
+        "runs": sorted(int(r) for r in np.unique(data.run)),
+        "label_snapshot": data.snapshot,
+        "features": len(spec_used.columns),
+    }
     return TrainResult(model, spec_used, preset, params, mets, info, time.perf_counter() - t0)
 
 
-def _fit_all(pre: Preset, spec: FeatureSpec, data: LabelledData, grid: dict, *, n_jobs: int,
-             seed: int, report) -> tuple:
+def _fit_all(
+    pre: Preset,
+    spec: FeatureSpec,
+    data: LabelledData,
+    grid: dict,
+    *,
+    n_jobs: int,
+    seed: int,
+    report,
+) -> tuple:
     X, y, w = data.X, data.y, data.weight
     pipe = make_pipeline(seed=seed, svm_rows=pre.svm_rows, model=pre.model)
     groups = _groups(data, "grouped", pre.folds)
-    split = {s: folds(s, y, groups if s == "grouped" else data.run, n_splits=pre.folds,
-                      seed=seed) for s in SPLITS}
+    split = {
+        s: folds(s, y, groups if s == "grouped" else data.run, n_splits=pre.folds, seed=seed)
+        for s in SPLITS
+    }
     sel = pre.select_on
-    params, best, table = grid_search(pipe, grid, X, y, w, split[sel], n_jobs=n_jobs,
-                                      progress=lambda f, s: report(0.05 + 0.55 * f, s),
-                                      keep=sel == "grouped")
+    params, best, table = grid_search(
+        pipe,
+        grid,
+        X,
+        y,
+        w,
+        split[sel],
+        n_jobs=n_jobs,
+        progress=lambda f, s: report(0.05 + 0.55 * f, s),
+        keep=sel == "grouped",
+    )
     other = "grouped" if sel == "stratified" else "stratified"
     tasks = [(k, pipe, params, tr, te) for k, (tr, te) in enumerate(split[other])]
-    res_other = run_tasks(tasks, X, y, n_jobs=n_jobs, keep=other == "grouped",
-                          label=lambda k: f"{other} split: fold {k + 1} of {len(tasks)}",
-                          progress=lambda f, s: report(0.6 + 0.15 * f, s))
+    res_other = run_tasks(
+        tasks,
+        X,
+        y,
+        n_jobs=n_jobs,
+        keep=other == "grouped",
+        label=lambda k: f"{other} split: fold {k + 1} of {len(tasks)}",
+        progress=lambda f, s: report(0.6 + 0.15 * f, s),
+    )
     results = {sel: best, other: res_other}
     report(0.75, "fitting the model on all rows")
     full = _fit(pipe, params, X, y, n_jobs)
     imp = _importances(full, X, y, seed)
     mets: dict[str, Any] = {s: summarize(results[s], y, w) for s in SPLITS}
-    mets.update(selected_on=sel, grid=table,
-                importance=importance_matrix(spec, imp),
-                pr_curve=pr_curve(y, out_of_fold(results[sel], len(y)), w),
-                per_site=_per_site(data, out_of_fold(results["grouped"], len(y))))
+    mets.update(
+        selected_on=sel,
+        grid=table,
+        importance=importance_matrix(spec, imp),
+        pr_curve=pr_curve(y, out_of_fold(results[sel], len(y)), w),
+        per_site=_per_site(data, out_of_fold(results["grouped"], len(y))),
+    )
     model, used, judged, cols = full, spec, results["grouped"], None
     if pre.ablate:
         keep = ablation_mask(spec, imp)
         Xa = np.ascontiguousarray(X[:, keep])
         tasks = [(k, pipe, params, tr, te) for k, (tr, te) in enumerate(split[sel])]
-        res_a = run_tasks(tasks, Xa, y, n_jobs=n_jobs, label=lambda k: f"ablation: fold {k + 1}"
-                          f" of {len(tasks)}", progress=lambda f, s: report(0.8 + 0.12 * f, s),
-                          keep=sel == "grouped")
+        res_a = run_tasks(
+            tasks,
+            Xa,
+            y,
+            n_jobs=n_jobs,
+            label=lambda k: f"ablation: fold {k + 1} of {len(tasks)}",
+            progress=lambda f, s: report(0.8 + 0.12 * f, s),
+            keep=sel == "grouped",
+        )
         abl = summarize(res_a, y, w)
-        mets["ablation"] = {"kept": int(keep.sum()), "of": len(keep), sel: abl,
-                            "used": abl["f"]["mean"] >= mets[sel]["f"]["mean"]}
+        mets["ablation"] = {
+            "kept": int(keep.sum()),
+            "of": len(keep),
+            sel: abl,
+            "used": abl["f"]["mean"] >= mets[sel]["f"]["mean"],
+        }
         if mets["ablation"]["used"]:
-            report(0.93, "fitting the ablated model on all rows")   # after the folds' 0.8-0.92
+            report(0.93, "fitting the ablated model on all rows")  # after the folds' 0.8-0.92
             model, used = _fit(pipe, params, Xa, y, n_jobs), spec.subset(keep)
-            if sel == "grouped":            # judge the ablated model by its own folds
+            if sel == "grouped":  # judge the ablated model by its own folds
                 judged, cols = res_a, keep
     report(0.96, "event metrics on the grouped folds' evaluation ticks")
     mets["events"] = _judge_events(data, groups, split["grouped"], judged, cols, spec, n_jobs)
@@ -166,12 +280,21 @@ def _fit_all(pre: Preset, spec: FeatureSpec, data: LabelledData, grid: dict, *, 
     return deployable(model), used, params, mets
 
 
-def _judge_events(data: LabelledData, groups: np.ndarray, fold_list, results: list[dict],
-                  cols: np.ndarray | None, spec: FeatureSpec, n_jobs: int) -> dict[str, Any]:
+def _judge_events(
+    data: LabelledData,
+    groups: np.ndarray,
+    fold_list,
+    results: list[dict],
+    cols: np.ndarray | None,
+    spec: FeatureSpec,
+    n_jobs: int,
+) -> dict[str, Any]:
     """Out-of-fold p_slip on every evaluation tick (each by the fold model that never saw
     its group), the threshold with the best event F, and the event metrics at it: pooled,
     per fold and per site, with the per-sample ones on the same ticks."""
     ev = data.eval
+    if ev is None:
+        raise ValueError("the labelled data carries no evaluation ticks")
     key = ev.run if groups is data.run else ev.block
     fold_of = np.asarray([g % len(fold_list) for g in key.tolist()])  # groups no fold holds
     for k, (_, te) in enumerate(fold_list):
@@ -192,16 +315,21 @@ def _judge_events(data: LabelledData, groups: np.ndarray, fold_list, results: li
     if not (y == 1).any():
         tau, why = THRESHOLD, "the paper's 0.5: no slip event among the evaluation ticks"
     pick = lambda m: event_metrics(ev.run[m], ev.tick[m], y[m], p[m], threshold=tau, **args)
-    site = np.array([data.sites.get(int(r), "") for r in ev.run], dtype=object)
-    sample = metrics(ev.target[ok], p[ok], threshold=tau)     # unsubsampled: no weights
-    return {**pick(np.ones(len(p), bool)), "chosen_by": why, "curve": curve,
-            "per_fold": [pick(fold_of == k) for k in range(len(fold_list))],
-            "per_site": {s or "(none)": pick(site == s) for s in sorted(set(site))},
-            "per_sample": {k: sample[k] for k in ("precision", "recall", "f")}}
+    site = np.array([data.sites.get(int(r), "") for r in ev.run])
+    sample = metrics(ev.target[ok], p[ok], threshold=tau)  # unsubsampled: no weights
+    return {
+        **pick(np.ones(len(p), bool)),
+        "chosen_by": why,
+        "curve": curve,
+        "per_fold": [pick(fold_of == k) for k in range(len(fold_list))],
+        "per_site": {s or "(none)": pick(site == s) for s in sorted(set(site))},
+        "per_sample": {k: sample[k] for k in ("precision", "recall", "f")},
+    }
 
 
 def _fit(pipe, params, X, y, n_jobs):
     from sklearn.base import clone
+
     jobs = {"forest__n_jobs": max(n_jobs, 1)} if "forest" in pipe.named_steps else {}
     return clone(pipe).set_params(**params, **jobs).fit(X, y)
 
@@ -223,14 +351,17 @@ def _importances(model, X, y, seed: int) -> np.ndarray:
 def _groups(data: LabelledData, split: str, n_splits: int) -> np.ndarray:
     """Whole runs when there are enough of them with slips, else one-minute time blocks."""
     from prepare.errors import Conflict
+
     runs_with_slips = np.unique(data.run[data.y == 1])
     if len(runs_with_slips) >= n_splits:
         return data.run
     blocks = np.unique(data.block[data.y == 1])
     if len(blocks) < n_splits:
-        raise Conflict(f"confirmed slips lie in {len(blocks)} time blocks of 20 s; {n_splits}-fold "
-                       f"grouped validation needs at least {n_splits}: label more",
-                       blocks=int(len(blocks)))
+        raise Conflict(
+            f"confirmed slips lie in {len(blocks)} time blocks of 20 s; {n_splits}-fold "
+            f"grouped validation needs at least {n_splits}: label more",
+            blocks=int(len(blocks)),
+        )
     return data.block
 
 
@@ -240,6 +371,7 @@ def _per_site(data: LabelledData, oof: np.ndarray) -> dict[str, Any]:
     for s in sorted(set(site)):
         sel = (site == s) & ~np.isnan(oof)
         if sel.any():
-            out[s or "(none)"] = {k: v for k, v in metrics(data.y[sel], oof[sel],
-                                                           data.weight[sel]).items()}
+            out[s or "(none)"] = {
+                k: v for k, v in metrics(data.y[sel], oof[sel], data.weight[sel]).items()
+            }
     return out

@@ -16,11 +16,14 @@ from sklearn.metrics import average_precision_score
 from sklearn.model_selection import ParameterGrid, StratifiedGroupKFold, StratifiedKFold
 
 SPLITS = ("stratified", "grouped")
-THRESHOLD = 0.5                 # the paper's tau
+THRESHOLD = 0.5  # the paper's tau
 
 
-def folds(split: str, y: np.ndarray, groups: np.ndarray, *, n_splits: int = 5,
-          seed: int = 0) -> list[tuple[np.ndarray, np.ndarray]]:
+def folds(
+    split: str, y: np.ndarray, groups: np.ndarray, *, n_splits: int = 5, seed: int = 0
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The (train, test) row indices of each fold: ``stratified`` (the paper's) or
+    ``grouped`` (whole groups on one side)."""
     if split == "stratified":
         cv = StratifiedKFold(n_splits, shuffle=True, random_state=seed)
         return list(cv.split(np.zeros(len(y)), y))
@@ -35,17 +38,18 @@ def fit_and_score(pipe, params: dict, X, y, train, test, keep: bool = False) -> 
     model = clone(pipe).set_params(**params).fit(X[train], y[train])
     sampler = model.named_steps.get("oversample")
     # the oversampler saw exactly the training fold, and predicting resamples nothing
-    assert sampler is None or sampler.n_in_ == len(train), \
+    assert sampler is None or sampler.n_in_ == len(train), (
         "the oversampler saw rows outside the training fold"
+    )
     p = model.predict_proba(X[test])[:, 1]
     assert len(p) == len(test), "test rows were resampled"
     synthetic = 0 if sampler is None else sampler.n_out_ - sampler.n_in_
-    return {"p": p, "test": test, "synthetic": synthetic} \
-        | ({"model": model} if keep else {})
+    return {"p": p, "test": test, "synthetic": synthetic} | ({"model": model} if keep else {})
 
 
-def metrics(y: np.ndarray, p: np.ndarray, w: np.ndarray | None = None, *,
-            threshold: float = THRESHOLD) -> dict[str, Any]:
+def metrics(
+    y: np.ndarray, p: np.ndarray, w: np.ndarray | None = None, *, threshold: float = THRESHOLD
+) -> dict[str, Any]:
     """Precision, recall, F at ``threshold``, PR-AUC and the confusion matrix, all weighted
     (weights undo the negative subsampling; None: every row counts once)."""
     w = np.ones(len(y)) if w is None else w
@@ -56,8 +60,13 @@ def metrics(y: np.ndarray, p: np.ndarray, w: np.ndarray | None = None, *,
     rec = tp / (tp + fn) if tp + fn else 0.0
     f = 2 * prec * rec / (prec + rec) if prec + rec else 0.0
     ap = float(average_precision_score(y, p, sample_weight=w)) if 0 < y.sum() < len(y) else None
-    return {"precision": prec, "recall": rec, "f": f, "pr_auc": ap,
-            "confusion": {"tp": round(tp), "fp": round(fp), "fn": round(fn), "tn": round(tn)}}
+    return {
+        "precision": prec,
+        "recall": rec,
+        "f": f,
+        "pr_auc": ap,
+        "confusion": {"tp": round(tp), "fp": round(fp), "fn": round(fn), "tn": round(tn)},
+    }
 
 
 def summarize(results: list[dict], y, w) -> dict[str, Any]:
@@ -66,8 +75,10 @@ def summarize(results: list[dict], y, w) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for key in ("precision", "recall", "f", "pr_auc"):
         vals = [m[key] for m in per if m[key] is not None]
-        out[key] = {"mean": float(np.mean(vals)) if vals else None,
-                    "std": float(np.std(vals)) if vals else None}
+        out[key] = {
+            "mean": float(np.mean(vals)) if vals else None,
+            "std": float(np.std(vals)) if vals else None,
+        }
     oof = out_of_fold(results, len(y))
     pooled = metrics(y, oof, w)
     out["confusion"] = pooled["confusion"]
@@ -86,13 +97,15 @@ def out_of_fold(results: list[dict], n: int) -> np.ndarray:
 
 def pr_curve(y, p, w, points: int = 50) -> list[list[float]]:
     from sklearn.metrics import precision_recall_curve
+
     prec, rec, _ = precision_recall_curve(y, p, sample_weight=w)
     pick = np.unique(np.linspace(0, len(prec) - 1, points).round().astype(int))
     return [[round(float(rec[i]), 4), round(float(prec[i]), 4)] for i in pick]
 
 
-def run_tasks(tasks: list[tuple], X, y, *, n_jobs: int, progress=None,
-              label=lambda k: "", keep: bool = False) -> list[dict]:
+def run_tasks(
+    tasks: list[tuple], X, y, *, n_jobs: int, progress=None, label=lambda k: "", keep: bool = False
+) -> list[dict]:
     """Run (key, pipe, params, train, test) tasks with joblib; results in task order
     (with the fitted models when ``keep``)."""
     from joblib import Parallel, delayed
@@ -100,38 +113,49 @@ def run_tasks(tasks: list[tuple], X, y, *, n_jobs: int, progress=None,
     out: list[dict | None] = [None] * len(tasks)
     gen = Parallel(n_jobs=n_jobs, return_as="generator_unordered")(
         delayed(_indexed)(k, pipe, params, X, y, tr, te, keep)
-        for k, (_, pipe, params, tr, te) in enumerate(tasks))
+        for k, (_, pipe, params, tr, te) in enumerate(tasks)
+    )
     for done, (k, res) in enumerate(gen, start=1):
         out[k] = res
         if progress:
             progress(done / len(tasks), label(tasks[k][0]))
-    return out
+    return [r for r in out if r is not None]
 
 
 def _indexed(k, pipe, params, X, y, train, test, keep=False):
     return k, fit_and_score(pipe, params, X, y, train, test, keep)
 
 
-def grid_search(pipe, grid: dict, X, y, w, fold_list, *, n_jobs: int, progress=None,
-                keep: bool = False) -> tuple[dict, list[dict], list[dict]]:
+def grid_search(
+    pipe, grid: dict, X, y, w, fold_list, *, n_jobs: int, progress=None, keep: bool = False
+) -> tuple[dict, list[dict], list[dict]]:
     """Every candidate on every fold; the best mean F wins. Returns (best params, its fold
     results, a table of every candidate's mean and std F)."""
     cands = list(ParameterGrid(grid))
-    tasks = [((j, k), pipe, c, tr, te) for j, c in enumerate(cands)
-             for k, (tr, te) in enumerate(fold_list)]
-    label = (lambda key: f"grid search: candidate {key[0] + 1} of {len(cands)}, "
-             f"fold {key[1] + 1} of {len(fold_list)}")
+    tasks = [
+        ((j, k), pipe, c, tr, te)
+        for j, c in enumerate(cands)
+        for k, (tr, te) in enumerate(fold_list)
+    ]
+    label = lambda key: (
+        f"grid search: candidate {key[0] + 1} of {len(cands)}, "
+        f"fold {key[1] + 1} of {len(fold_list)}"
+    )
     res = run_tasks(tasks, X, y, n_jobs=n_jobs, progress=progress, label=label, keep=keep)
     table = []
     for j, c in enumerate(cands):
-        mine = res[j * len(fold_list):(j + 1) * len(fold_list)]
+        mine = res[j * len(fold_list) : (j + 1) * len(fold_list)]
         fs = [metrics(y[r["test"]], r["p"], w[r["test"]])["f"] for r in mine]
-        table.append({"params": c, "f_mean": float(np.mean(fs)), "f_std": float(np.std(fs)),
-                      "results": mine})
+        table.append(
+            {"params": c, "f_mean": float(np.mean(fs)), "f_std": float(np.std(fs)), "results": mine}
+        )
     best = max(table, key=lambda r: r["f_mean"])
-    for r in table:                          # only the winner's fold models are needed
+    for r in table:  # only the winner's fold models are needed
         if r is not best:
             for fold in r["results"]:
                 fold.pop("model", None)
-    return best["params"], best["results"], [{k: v for k, v in r.items() if k != "results"}
-                                             for r in table]
+    return (
+        best["params"],
+        best["results"],
+        [{k: v for k, v in r.items() if k != "results"} for r in table],
+    )

@@ -30,9 +30,9 @@ from prepare.ingest import get_run, load_arrays
 from prepare.review import confirmed_slips, item_states
 from prepare.settings import Settings
 
-BLOCK_NS = 20_000_000_000       # time blocks of the grouped split (history is 3.6 s)
-NEAR_NS = 2_000_000_000         # negatives this close to a slip are all kept
-EVAL_VALUES = 100_000_000       # evaluation ticks x features (float32: 400 MB at most)
+BLOCK_NS = 20_000_000_000  # time blocks of the grouped split (history is 3.6 s)
+NEAR_NS = 2_000_000_000  # negatives this close to a slip are all kept
+EVAL_VALUES = 100_000_000  # evaluation ticks x features (float32: 400 MB at most)
 
 
 @dataclasses.dataclass
@@ -65,7 +65,7 @@ class LabelledData:
     t_ns: np.ndarray
     sites: dict[int, str]
     snapshot: str
-    counts: dict[str, int]
+    counts: dict[str, float]  # row counts, and the keep rates
     eval: EvalTicks | None = None
 
     @property
@@ -99,29 +99,30 @@ def label_snapshot(db: sqlite_utils.Database) -> str:
     return hashlib.sha256(json.dumps([ids, top]).encode()).hexdigest()[:16]
 
 
-def model_sequence(a: dict[str, np.ndarray], ticks: slice = slice(None)
-                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def model_sequence(
+    a: dict[str, np.ndarray], ticks: slice = slice(None)
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A run's model clock from its arrays (:func:`~prepare.ingest.load_arrays`): ticks (M,)
     ns, valid (M,) and the (M, 36) sequence with NaN rows where the clock falls in a gap, as
     :func:`prepare.features.channels` expects; ``ticks`` takes a part of the run (the arrays
     are memory-mapped: only that part is read)."""
     t, valid = np.asarray(a["model_t_ns"][ticks]), np.asarray(a["model_valid"][ticks], bool)
-    return t, valid, np.where(valid[:, None], np.asarray(a["model_values"][ticks], float),
-                              np.nan)
+    return t, valid, np.where(valid[:, None], np.asarray(a["model_values"][ticks], float), np.nan)
 
 
-def run_channels(spec: FeatureSpec, a: dict[str, np.ndarray], ticks: slice = slice(None)
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def run_channels(
+    spec: FeatureSpec, a: dict[str, np.ndarray], ticks: slice = slice(None)
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """ticks (M,), valid (M,) and the spec's channels (M, C) of a run (or a part of it):
     :func:`model_sequence` plus, for a spec with foot cues, the cues pooled from the raw
     samples onto those ticks."""
-    from prepare.features import leg_geometry
+    from prepare.features import spec_geometry
     from prepare.footcue import tick_cues
 
     t, valid, seq = model_sequence(a, ticks)
     cues = None
     if spec.foot_cues:
-        cues = tick_cues(leg_geometry(spec), a["raw_t_ns"], a["raw_values"], t, spec.clock_ns)
+        cues = tick_cues(spec_geometry(spec), a["raw_t_ns"], a["raw_values"], t, spec.clock_ns)
     return t, valid, channels(spec, seq, cues=cues)
 
 
@@ -131,7 +132,7 @@ def _run_rows(db, settings: Settings, run_id: int, spec: FeatureSpec, items, sli
     lab = tick_labels(t, items, slips)
     target = np.full(len(t), -1, np.int8)
     n = spec.lookahead
-    target[:len(t) - n] = np.where(valid[n:], lab[n:], -1)
+    target[: len(t) - n] = np.where(valid[n:], lab[n:], -1)
     usable = history_intact(valid, spec.history) & (target >= 0)
     return run, t, chans, target, usable, lab
 
@@ -165,22 +166,39 @@ def _keep(y, usable, near, rates, rng) -> tuple[np.ndarray, np.ndarray]:
     return np.flatnonzero(keep), (1.0 / rate)[keep]
 
 
-def build(db: sqlite_utils.Database, settings: Settings, spec: FeatureSpec, *,
-          max_rows: int = 20_000, seed: int = 0, run_ids: list[int] | None = None,
-          progress=None) -> LabelledData:
+def build(
+    db: sqlite_utils.Database,
+    settings: Settings,
+    spec: FeatureSpec,
+    *,
+    max_rows: int = 20_000,
+    seed: int = 0,
+    run_ids: list[int] | None = None,
+    progress=None,
+) -> LabelledData:
     """Rows of every detected run (or ``run_ids``) from the confirmed labels."""
     states = item_states(db)
     slips = confirmed_slips(db)
     runs = run_ids or sorted({i["run_id"] for i in states})
     if not runs:
         raise Conflict("no run has been through detection yet: nothing to train on")
-    per_run = [_run_rows(db, settings, r, spec, [i for i in states if i["run_id"] == r],
-                         [s for s in slips if s["run_id"] == r]) for r in runs]
+    per_run = [
+        _run_rows(
+            db,
+            settings,
+            r,
+            spec,
+            [i for i in states if i["run_id"] == r],
+            [s for s in slips if s["run_id"] == r],
+        )
+        for r in runs
+    ]
     usable = sum(int(u.sum()) for *_, u, _ in per_run)
     positives = sum(int((u & (y == 1)).sum()) for *_, y, u, _ in per_run)
     if positives < 10:
-        raise Conflict(f"{positives} confirmed slip ticks; training needs at least 10",
-                       positives=positives)
+        raise Conflict(
+            f"{positives} confirmed slip ticks; training needs at least 10", positives=positives
+        )
     near = [_near(t, y, u) for _, t, _, y, u, _ in per_run]
     n_near = sum(int(n.sum()) for n in near)
     rates = _rates(positives, n_near, usable - positives - n_near, max_rows)
@@ -192,20 +210,43 @@ def build(db: sqlite_utils.Database, settings: Settings, spec: FeatureSpec, *,
         ends, w = _keep(y, ok, nr, rates, rng)
         X = embed(spec, chans, ends)
         evals.append(_eval_ticks(spec, chans, run, t, y, ok, lab, chosen))
-        parts.append((X, y[ends], w, np.full(len(ends), run.id), t[ends],
-                      _block_of(run.id, t[ends], run.start_ns)))
+        parts.append(
+            (
+                X,
+                y[ends],
+                w,
+                np.full(len(ends), run.id),
+                t[ends],
+                _block_of(run.id, t[ends], run.start_ns),
+            )
+        )
         if progress:
             progress((k + 1) / len(per_run), f"features of run {run.id}")
     X, y, w, r, t, b = (np.concatenate(p) for p in zip(*parts))
     ev = EvalTicks(*(np.concatenate(p) for p in zip(*evals)))
     good = ~np.isnan(X).any(axis=1)
     sites = {run.id: run.site or "" for run, *_ in per_run}
-    counts = {"rows": int(good.sum()), "positive": int(y[good].sum()),
-              "usable_ticks": usable, "eval_ticks": int(ev.usable.sum()),
-              "near_keep_rate": round(rates[0], 4),
-              "far_keep_rate": round(rates[1], 4), "positive_keep_rate": round(rates[2], 4)}
-    return LabelledData(X[good], y[good].astype(np.int8), w[good], r[good], b[good], t[good],
-                        sites, label_snapshot(db), counts, ev)
+    counts = {
+        "rows": int(good.sum()),
+        "positive": int(y[good].sum()),
+        "usable_ticks": usable,
+        "eval_ticks": int(ev.usable.sum()),
+        "near_keep_rate": round(rates[0], 4),
+        "far_keep_rate": round(rates[1], 4),
+        "positive_keep_rate": round(rates[2], 4),
+    }
+    return LabelledData(
+        X[good],
+        y[good].astype(np.int8),
+        w[good],
+        r[good],
+        b[good],
+        t[good],
+        sites,
+        label_snapshot(db),
+        counts,
+        ev,
+    )
 
 
 def _block_of(run_id: int, t: np.ndarray, start_ns: int) -> np.ndarray:
@@ -232,5 +273,11 @@ def _eval_ticks(spec, chans, run, t, y, ok, lab, chosen: set[int]) -> tuple:
     idx = np.flatnonzero(np.isin(block, list(chosen)))
     X = np.full((len(idx), len(spec.columns)), np.nan, np.float32)
     X[ok[idx]] = embed(spec, chans, idx[ok[idx]])
-    return (X, np.where(ok[idx], y[idx], -1).astype(np.int8), lab[idx].astype(np.int8),
-            np.full(len(idx), run.id), idx.astype(np.int64), block[idx])
+    return (
+        X,
+        np.where(ok[idx], y[idx], -1).astype(np.int8),
+        lab[idx].astype(np.int8),
+        np.full(len(idx), run.id),
+        idx.astype(np.int64),
+        block[idx],
+    )

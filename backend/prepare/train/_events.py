@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-THRESHOLDS = np.round(np.arange(0.02, 0.99, 0.02), 2)     # the candidates a model's tau picks from
+THRESHOLDS = np.round(np.arange(0.02, 0.99, 0.02), 2)  # the candidates a model's tau picks from
 ALARM_MAX_NS = 1_000_000_000
 LEAD_BINS_MS = (-1000, -500, -250, -120, 0, 120, 250, 500, 1000, 2000)
 
@@ -51,14 +51,15 @@ def split_long(seg: np.ndarray, max_ticks: int) -> np.ndarray:
     """Segments longer than ``max_ticks`` cut into consecutive pieces of at most that."""
     if not len(seg) or (seg[:, 2] - seg[:, 1] <= max_ticks).all():
         return seg
-    out = []
+    out: list[list[int]] = []
     for r, a, b in seg.tolist():
         out.extend([r, s, min(s + max_ticks, b)] for s in range(a, b, max_ticks))
     return np.asarray(out, np.int64)
 
 
-def _match(events: np.ndarray, alarms: np.ndarray, lookahead: int
-           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _match(
+    events: np.ndarray, alarms: np.ndarray, lookahead: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per event: caught, first alarm tick in its reach (or -1); per alarm: catches one."""
     caught = np.zeros(len(events), bool)
     first = np.full(len(events), -1, np.int64)
@@ -70,7 +71,7 @@ def _match(events: np.ndarray, alarms: np.ndarray, lookahead: int
             continue
         a0, a1 = alarms[al, 1], alarms[al, 2]
         for e in ev:
-            lo, hi = events[e, 1] - lookahead, events[e, 2]        # the event's reach
+            lo, hi = events[e, 1] - lookahead, events[e, 2]  # the event's reach
             hit = (a0 < hi) & (a1 > lo)
             if hit.any():
                 caught[e], useful[al[hit]] = True, True
@@ -78,8 +79,16 @@ def _match(events: np.ndarray, alarms: np.ndarray, lookahead: int
     return caught, first, useful
 
 
-def event_metrics(run: np.ndarray, tick: np.ndarray, y: np.ndarray, p: np.ndarray, *,
-                  threshold: float, lookahead: int = 0, clock_ns: int) -> dict[str, Any]:
+def event_metrics(
+    run: np.ndarray,
+    tick: np.ndarray,
+    y: np.ndarray,
+    p: np.ndarray,
+    *,
+    threshold: float,
+    lookahead: int = 0,
+    clock_ns: int,
+) -> dict[str, Any]:
     """Event precision, recall and F, lead times and false alarms per minute of walking
     (a minute of ticks with a prediction). Rows with NaN p are no alarm and no walking time;
     their slip ticks still make events (a slip the model could not see is missed)."""
@@ -93,29 +102,51 @@ def event_metrics(run: np.ndarray, tick: np.ndarray, y: np.ndarray, p: np.ndarra
     f = 2 * prec * rec / (prec + rec) if prec + rec else 0.0
     tick_ms = clock_ns / 1e6
     lead = (events[caught, 1] - first[caught]) * tick_ms
-    predicted = np.isfinite(p)                # walking time: the ticks with a prediction
+    predicted = np.isfinite(p)  # walking time: the ticks with a prediction
     minutes = int(predicted.sum()) * clock_ns / 60e9
     false = int(n_al - useful.sum())
     hist, _ = np.histogram(lead, bins=[-np.inf, *LEAD_BINS_MS, np.inf])
-    return {"threshold": float(threshold), "events": n_ev, "caught": int(caught.sum()),
-            "alarms": n_al, "false_alarms": false, "precision": prec, "recall": rec, "f": f,
-            "false_alarms_per_min": false / minutes if minutes else 0.0,
-            "median_lead_ms": float(np.median(lead)) if len(lead) else None,
-            "lead_ms_histogram": {"edges_ms": list(LEAD_BINS_MS), "counts": hist.tolist()},
-            "alarm_time_share": float(high[predicted].mean()) if predicted.any() else 0.0,
-            "minutes": round(minutes, 3)}
+    return {
+        "threshold": float(threshold),
+        "events": n_ev,
+        "caught": int(caught.sum()),
+        "alarms": n_al,
+        "false_alarms": false,
+        "precision": prec,
+        "recall": rec,
+        "f": f,
+        "false_alarms_per_min": false / minutes if minutes else 0.0,
+        "median_lead_ms": float(np.median(lead)) if len(lead) else None,
+        "lead_ms_histogram": {"edges_ms": list(LEAD_BINS_MS), "counts": hist.tolist()},
+        "alarm_time_share": float(high[predicted].mean()) if predicted.any() else 0.0,
+        "minutes": round(minutes, 3),
+    }
 
 
-def best_threshold(run: np.ndarray, tick: np.ndarray, y: np.ndarray, p: np.ndarray, *,
-                   lookahead: int, clock_ns: int) -> tuple[float, list[dict[str, float]]]:
+def best_threshold(
+    run: np.ndarray,
+    tick: np.ndarray,
+    y: np.ndarray,
+    p: np.ndarray,
+    *,
+    lookahead: int,
+    clock_ns: int,
+) -> tuple[float, list[dict[str, float]]]:
     """The threshold of :data:`THRESHOLDS` with the highest event F (ties: the higher, so
     fewer alarms), and the event precision-recall curve over all of them."""
     curve = []
     for tau in THRESHOLDS:
-        m = event_metrics(run, tick, y, p, threshold=float(tau), lookahead=lookahead,
-                          clock_ns=clock_ns)
-        curve.append({"threshold": float(tau), "precision": round(m["precision"], 4),
-                      "recall": round(m["recall"], 4), "f": round(m["f"], 4),
-                      "false_alarms_per_min": round(m["false_alarms_per_min"], 4)})
+        m = event_metrics(
+            run, tick, y, p, threshold=float(tau), lookahead=lookahead, clock_ns=clock_ns
+        )
+        curve.append(
+            {
+                "threshold": float(tau),
+                "precision": round(m["precision"], 4),
+                "recall": round(m["recall"], 4),
+                "f": round(m["f"], 4),
+                "false_alarms_per_min": round(m["false_alarms_per_min"], 4),
+            }
+        )
     best = max(curve, key=lambda c: (c["f"], c["threshold"]))
     return best["threshold"], curve

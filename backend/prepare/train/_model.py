@@ -29,50 +29,74 @@ class Preset:
 
     name: str
     grid: dict[str, list]
-    select_on: str            # the split whose mean F picks the grid candidate
-    lag_count: int | None     # None: every lag of the history (the paper's full embedding)
+    select_on: str  # the split whose mean F picks the grid candidate
+    lag_count: int | None  # None: every lag of the history (the paper's full embedding)
     kinematic: bool
     max_rows: int
     folds: int = 5
     ablate: bool = True
-    svm_rows: int | None = None   # fit SVMSMOTE's SVM on at most this many rows (None: all)
-    foot_cues: bool = False       # the pooled stance-foot cues (prepare.footcue)
-    model: str = "rf_smote"       # a key of MODELS
+    svm_rows: int | None = None  # fit SVMSMOTE's SVM on at most this many rows (None: all)
+    foot_cues: bool = False  # the pooled stance-foot cues (prepare.footcue)
+    model: str = "rf_smote"  # a key of MODELS
 
 
 PRESETS = {
     # Section IV-C of the paper: the full 3.6 s embedding of the 36 signals, SVMSMOTE, a
     # Gini forest, the 5 x 5 grid and 5-fold stratified CV.
-    "paper": Preset("paper", {"forest__n_estimators": [50, 100, 200, 500, 1000],
-                              "forest__max_depth": [5, 10, 15, 20, 25]},
-                    select_on="stratified", lag_count=None, kinematic=False, max_rows=20_000),
+    "paper": Preset(
+        "paper",
+        {
+            "forest__n_estimators": [50, 100, 200, 500, 1000],
+            "forest__max_depth": [5, 10, 15, 20, 25],
+        },
+        select_on="stratified",
+        lag_count=None,
+        kinematic=False,
+        max_rows=20_000,
+    ),
     # Interactive retraining: log-spaced lags (dense near now, where the paper found the
     # importance) of the 36 signals, each foot's departure speed from forward kinematics and
     # the pooled stance-foot cues; histogram gradient boosting, one grid point, grouped
     # selection. bench/train.py chose the family: of the paper's forest with SVMSMOTE, the
     # same forest with class weights and boosting, on the same rows and folds, boosting had
     # the best grouped out-of-fold event F (0.61 against 0.54 and 0.56).
-    "fast": Preset("fast", {"hgb__max_iter": [300], "hgb__learning_rate": [0.05],
-                            "hgb__max_leaf_nodes": [31]},
-                   select_on="grouped", lag_count=12, kinematic=True, max_rows=6_000,
-                   foot_cues=True, model="hgb", ablate=False),
+    "fast": Preset(
+        "fast",
+        {"hgb__max_iter": [300], "hgb__learning_rate": [0.05], "hgb__max_leaf_nodes": [31]},
+        select_on="grouped",
+        lag_count=12,
+        kinematic=True,
+        max_rows=6_000,
+        foot_cues=True,
+        model="hgb",
+        ablate=False,
+    ),
 }
 
 
 def get_preset(name: str) -> Preset:
+    """The :class:`Preset` called ``name``; BadRequest naming the presets otherwise."""
     from prepare.errors import BadRequest
+
     if name not in PRESETS:
-        raise BadRequest(f"unknown preset {name!r}; expected one of {sorted(PRESETS)}",
-                         preset=name)
+        raise BadRequest(f"unknown preset {name!r}; expected one of {sorted(PRESETS)}", preset=name)
     return PRESETS[name]
 
 
-def feature_spec(preset: Preset, *, clock_ns: int, history: int, lookahead: int,
-                 geometry: LegGeometry | None) -> FeatureSpec:
+def feature_spec(
+    preset: Preset, *, clock_ns: int, history: int, lookahead: int, geometry: LegGeometry | None
+) -> FeatureSpec:
+    """The :class:`FeatureSpec` a preset trains with at this clock, history and look-ahead."""
     lags = None if preset.lag_count is None else log_lags(history, preset.lag_count)
-    return FeatureSpec.full(clock_ns=clock_ns, history=history, lookahead=lookahead, lags=lags,
-                            kinematic=preset.kinematic, geometry=geometry,
-                            foot_cues=preset.foot_cues)
+    return FeatureSpec.full(
+        clock_ns=clock_ns,
+        history=history,
+        lookahead=lookahead,
+        lags=lags,
+        kinematic=preset.kinematic,
+        geometry=geometry,
+        foot_cues=preset.foot_cues,
+    )
 
 
 class TimeDelayEmbedding(TransformerMixin, BaseEstimator):
@@ -88,6 +112,8 @@ class TimeDelayEmbedding(TransformerMixin, BaseEstimator):
         return self
 
     def transform(self, X):
+        if self.spec is None:
+            raise ValueError("TimeDelayEmbedding needs a spec")
         return embed(self.spec, channels(self.spec, X))
 
 
@@ -104,8 +130,7 @@ class SubsampledSVC(SVC):
     """An SVC fitted on all minority rows and a random sample of the rest, up to ``max_rows``;
     ``support_`` indexes the full input, which is all SVMSMOTE reads from it."""
 
-    def __init__(self, *, max_rows: int = 2500, C: float = 1.0, gamma="scale",
-                 random_state=None):
+    def __init__(self, *, max_rows: int = 2500, C: float = 1.0, gamma="scale", random_state=None):
         super().__init__(C=C, gamma=gamma, random_state=random_state)
         self.max_rows = max_rows
 
@@ -118,42 +143,77 @@ class SubsampledSVC(SVC):
         room = max(self.max_rows - len(small), len(small))
         idx = np.sort(np.concatenate([small, rng.permutation(big)[:room]]))
         super().fit(X[idx], y[idx])
-        self.support_ = idx[self.support_]
+        self.support_: np.ndarray = idx[self.support_]
         return self
 
 
 MODELS = ("rf_smote", "rf_weighted", "hgb")
 
 
-def make_pipeline(*, seed: int = 0, n_jobs: int = 1, svm_rows: int | None = None,
-                  model: str = "rf_smote") -> Pipeline:
+def make_pipeline(
+    *, seed: int = 0, n_jobs: int = 1, svm_rows: int | None = None, model: str = "rf_smote"
+) -> Pipeline:
     """The estimator of a model family: ``rf_smote`` (the paper's: scale -> SVMSMOTE ->
     forest), ``rf_weighted`` (the forest with balanced class weights instead of synthetic
     rows) or ``hgb`` (histogram gradient boosting)."""
     if model == "rf_weighted":
-        return Pipeline([("scale", StandardScaler()), ("forest", RandomForestClassifier(
-            criterion="gini", n_jobs=n_jobs, random_state=seed, min_samples_leaf=2,
-            class_weight="balanced_subsample"))])
+        return Pipeline(
+            [
+                ("scale", StandardScaler()),
+                (
+                    "forest",
+                    RandomForestClassifier(
+                        criterion="gini",
+                        n_jobs=n_jobs,
+                        random_state=seed,
+                        min_samples_leaf=2,
+                        class_weight="balanced_subsample",
+                    ),
+                ),
+            ]
+        )
     if model == "hgb":
         from sklearn.ensemble import HistGradientBoostingClassifier
+
         # no scaler: boosting bins each feature by its quantiles, and nothing measures
         # distances. No class weights: with sample weights scikit-learn 1.9 bins by weighted
         # percentiles, which took over 15 min per fit on 6,000 x 500 rows here; the tuned
         # threshold, not the weights, sets the balance of alarms and misses
-        return Pipeline([("hgb", HistGradientBoostingClassifier(
-            early_stopping=False, random_state=seed))])
+        # 63 bins, not 255: with 6,000 rows the split search over bins x 572 features is
+        # half a fit's time; 63 bins halved it (44 -> 23 s a fit, one thread) at the same
+        # grouped out-of-fold event F (0.607 against 0.606, bench/train.py's training logs)
+        return Pipeline(
+            [
+                (
+                    "hgb",
+                    HistGradientBoostingClassifier(
+                        early_stopping=False, max_bins=63, random_state=seed
+                    ),
+                )
+            ]
+        )
     if model != "rf_smote":
         raise ValueError(f"model family {model!r}; expected one of {MODELS}")
     # SVM and nearest neighbours measure distances, so the oversampler needs scaled inputs
     # (the forest does not care); k_neighbors small because slips are few per fold
     svm = None if svm_rows is None else SubsampledSVC(max_rows=svm_rows, random_state=seed)
-    return Pipeline([
-        ("scale", StandardScaler()),
-        ("oversample", FoldOversampler(random_state=seed, k_neighbors=5, m_neighbors=10,
-                                       svm_estimator=svm)),
-        ("forest", RandomForestClassifier(criterion="gini", n_jobs=n_jobs, random_state=seed,
-                                          min_samples_leaf=2)),
-    ])
+    return Pipeline(
+        [
+            ("scale", StandardScaler()),
+            (
+                "oversample",
+                FoldOversampler(
+                    random_state=seed, k_neighbors=5, m_neighbors=10, svm_estimator=svm
+                ),
+            ),
+            (
+                "forest",
+                RandomForestClassifier(
+                    criterion="gini", n_jobs=n_jobs, random_state=seed, min_samples_leaf=2
+                ),
+            ),
+        ]
+    )
 
 
 def final_step(pipe) -> tuple[str, Any]:
@@ -165,6 +225,7 @@ def deployable(pipe: Pipeline):
     """The fitted pipeline without its oversampler (it only acts in ``fit``): scale -> forest,
     or the boosting model alone."""
     from sklearn.pipeline import Pipeline as SkPipeline
+
     return SkPipeline([step for step in pipe.steps if step[0] != "oversample"])
 
 
@@ -180,10 +241,12 @@ def importance_matrix(spec: FeatureSpec, importances: np.ndarray) -> dict[str, A
     grid = np.full((len(names), len(lags)), np.nan)
     for (c, lag), v in zip(spec.columns, importances):
         grid[c, lags.index(lag)] = v
-    return {"channels": names, "lags": lags, "lag_ms": [lag * spec.clock_ns // 1_000_000
-                                                          for lag in lags],
-            "values": [[None if np.isnan(v) else round(float(v), 6) for v in row]
-                       for row in grid]}
+    return {
+        "channels": names,
+        "lags": lags,
+        "lag_ms": [lag * spec.clock_ns // 1_000_000 for lag in lags],
+        "values": [[None if np.isnan(v) else round(float(v), 6) for v in row] for row in grid],
+    }
 
 
 def ablation_mask(spec: FeatureSpec, importances: np.ndarray) -> np.ndarray:

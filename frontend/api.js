@@ -1,5 +1,6 @@
-// Logging in, shared by every page: the session cookie is HttpOnly; the CSRF token comes
-// back in a readable cookie and goes out in X-CSRF-Token on every write.
+// The API client every page shares: JSON calls with the CSRF token, job polling, idempotency
+// keys and logging in. The session cookie is HttpOnly; the CSRF token comes back in a
+// readable cookie and goes out in X-CSRF-Token on every write.
 
 export function csrfToken() {
   const m = document.cookie.match(/(?:^|; )prepare_csrf=([^;]*)/);
@@ -32,8 +33,6 @@ export async function waitJob(job, onProgress = () => {}, everyMs = 300) {
   return job;
 }
 
-// The user, logging in as the local demo lead where the server allows it (loopback only),
-// else sending the browser to the log-in page.
 // A random idempotency key. crypto.randomUUID exists only in secure contexts (https or
 // localhost); getRandomValues exists everywhere, so plain http on a lab host works too.
 export function newKey() {
@@ -41,17 +40,8 @@ export function newKey() {
   return Array.from(b, (x) => x.toString(16).padStart(2, "0")).join("");
 }
 
-// Where to go after logging in: a path of this origin only. The URL parser decides, as the
-// browser will ("/\\evil.test/" is "//evil.test/" to it), so no prefix test can be fooled.
-export function sameOriginPath(next) {
-  try {
-    const url = new URL(next || "/", location.origin);
-    return url.origin === location.origin ? url.pathname + url.search + url.hash : "/";
-  } catch {
-    return "/";
-  }
-}
-
+// The user, logging in as the local demo lead where the server allows it (loopback only),
+// else sending the browser to the log-in page.
 export async function ensureLogin() {
   const { user } = await api("/api/auth/me");
   if (user && !user.must_change) return user;

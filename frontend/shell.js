@@ -1,4 +1,5 @@
-import { api, ensureLogin } from "/auth.js";
+import { api, ensureLogin } from "/api.js";
+import { el } from "/dom.js";
 
 // The header every page shares: links by role, who is logged in, log out. A page for leads
 // (or admins) calls page({ role: "lead" }): others see why they cannot use it, and the API
@@ -15,21 +16,6 @@ export function allowed(user, role) {
   return RANK[user.role] >= RANK[role];
 }
 
-export function el(tag, attrs = {}, ...children) {
-  // every string goes in as text: nothing a user typed is ever parsed as HTML
-  const node = document.createElement(tag);
-  for (const [k, v] of Object.entries(attrs)) {
-    if (k === "class") node.className = v;
-    else if (k === "dataset") Object.assign(node.dataset, v);
-    else if (k.startsWith("on")) node.addEventListener(k.slice(2), v);
-    else if (v !== undefined && v !== null && v !== false) node.setAttribute(k, v === true ? "" : v);
-  }
-  for (const c of children.flat()) {
-    if (c !== null && c !== undefined) node.append(c instanceof Node ? c : String(c));
-  }
-  return node;
-}
-
 function header(user) {
   const nav = el("nav", { "aria-label": "main" }, LINKS.filter(([, , r]) => allowed(user, r))
     .map(([href, text]) => el("a", { href, "aria-current": location.pathname === href ? "page" : null }, text)));
@@ -41,21 +27,6 @@ function header(user) {
   let h = document.querySelector("header");
   if (!h) { h = el("header"); document.body.prepend(h); }
   h.replaceChildren(el("h1", {}, el("a", { href: "/" }, "PrePARE Annotator")), nav, who, out);
-}
-
-export function fail(err, where = "#status") {
-  const box = document.querySelector(where);
-  if (!box) return;
-  box.textContent = err.message;
-  box.classList.add("error");
-}
-
-// Empty a status box that fail() may have filled, as a new attempt starts.
-export function clear(where = "#status") {
-  const box = document.querySelector(where);
-  if (!box) return;
-  box.textContent = "";
-  box.classList.remove("error");
 }
 
 // Log in, draw the header, check the role; resolves to the user or null when refused.
@@ -70,4 +41,15 @@ export async function page({ role = "annotator" } = {}) {
     return null;
   }
   return user;
+}
+
+// Where to go after logging in: a path of this origin only. The URL parser decides, as the
+// browser will ("/\\evil.test/" is "//evil.test/" to it), so no prefix test can be fooled.
+export function sameOriginPath(next) {
+  try {
+    const url = new URL(next || "/", location.origin);
+    return url.origin === location.origin ? url.pathname + url.search + url.hash : "/";
+  } catch {
+    return "/";
+  }
 }
