@@ -14,6 +14,7 @@ from prepare.detect import (
     inside,
     windows,
 )
+from prepare.errors import BadRequest
 from prepare.ingest import ingest_file
 from prepare.jobs import detect_and_queue
 from prepare.review import LabelIn, current_labels, item_states, submit
@@ -56,8 +57,12 @@ def test_contamination_flags_that_share_of_valid_samples():
 
 
 def test_threshold_and_contamination_are_exclusive():
-    with pytest.raises(ValueError, match="exactly one"):
+    with pytest.raises(ValueError, match="not both"):
         flag(np.zeros(3), np.ones(3, bool), contamination=0.1, threshold=1.0)
+    with pytest.raises(ValueError, match="exactly one"):
+        flag(np.zeros(3), np.ones(3, bool))
+    with pytest.raises(BadRequest, match=r"contamination must be in \[0, 0.5\], got 0.7"):
+        flag(np.zeros(3), np.ones(3, bool), contamination=0.7)
 
 
 def test_windows_are_one_second_centred_and_merge():
