@@ -78,7 +78,7 @@ def test_the_dask_profiles_commands_run_the_workers_training_on_the_cluster(labe
     import time
 
     from prepare import jobs
-    from prepare._training_jobs import train_params
+    from prepare.jobs import train_params
 
     s, db = labelled
     svc = yaml.safe_load(COMPOSE.read_text())["services"]

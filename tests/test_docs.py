@@ -1,10 +1,16 @@
 """Docs run: the README's reference sections are generated from the code and must match it."""
 
+import importlib.util
 import re
 
-from prepare import _docs
 from prepare.cli import _parser
 from prepare.settings import REPO_ROOT
+
+# the generator is a developer tool beside the package (tools/), loaded from its file
+_spec = importlib.util.spec_from_file_location("docs_tool", REPO_ROOT / "tools" / "docs.py")
+assert _spec and _spec.loader
+_docs = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(_docs)
 
 README = (REPO_ROOT / "README.md").read_text()
 

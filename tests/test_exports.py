@@ -61,6 +61,7 @@ def test_public_names():
             "effort_reduction",
             "events",
             "flag",
+            "foot_slip_speed",
             "get_detection",
             "inside",
             "load_scores",
@@ -124,7 +125,7 @@ def test_public_names():
             "WalkParams",
         ]
     )
-    from prepare import models, predict, train
+    from prepare import jobs, models, predict, train
 
     assert predict.__all__ == [
         "MAX_GAP_NS",
@@ -133,6 +134,13 @@ def test_public_names():
         "PredictorError",
         "SafeMode",
         "SlipPredictor",
+        "deployment",
+        "latest_deployment",
+        "list_deployments",
+        "merge_grids",
+        "predict_logs",
+        "risk_png",
+        "store_deployment",
     ]
     assert sorted(train.__all__) == sorted(
         [
@@ -166,8 +174,11 @@ def test_public_names():
             "active_model",
             "candidate_why",
             "code_version",
+            "deployment_svg",
             "export",
+            "get_experiment",
             "get_model",
+            "list_experiments",
             "list_models",
             "load_model",
             "model_dir",
@@ -177,6 +188,8 @@ def test_public_names():
             "register",
             "rollback",
             "sha256",
+            "store_experiment",
+            "sweep_svg",
         ]
     )
     for module in (
@@ -190,6 +203,7 @@ def test_public_names():
         train,
         models,
         predict,
+        jobs,
     ):
         for name in module.__all__:
             obj = getattr(module, name)  # AttributeError: __all__ names what is not there

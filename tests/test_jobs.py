@@ -11,10 +11,12 @@ from prepare import jobs
 
 
 @pytest.fixture
-def handlers(monkeypatch):
-    table = dict(jobs.HANDLERS)
-    monkeypatch.setattr(jobs, "HANDLERS", table)
-    return table
+def handlers():
+    """The registry itself, with the kinds a test adds taken out again afterwards."""
+    saved = dict(jobs.HANDLERS)
+    yield jobs.HANDLERS
+    jobs.HANDLERS.clear()
+    jobs.HANDLERS.update(saved)
 
 
 def test_progress_result_and_failure_are_recorded(db, settings, handlers):

@@ -48,3 +48,89 @@ def test_no_stage_imports_a_later_stage():
                 if used in ("api", "cli", "jobs"):
                     bad.append(f"{path.relative_to(ROOT)} imports the shell prepare.{used}")
     assert bad == []
+
+
+def _modules() -> dict[str, Path]:
+    """Every module of the package by its dotted name."""
+    out = {}
+    for path in ROOT.rglob("*.py"):
+        parts = list(path.relative_to(ROOT.parent).with_suffix("").parts)
+        if parts[-1] == "__init__":
+            parts.pop()
+        out[".".join(parts)] = path
+    return out
+
+
+def _import_edges(path: Path, known: dict[str, Path]) -> set[str]:
+    """The package's modules ``path`` imports, at any depth of the file (lazy imports count:
+    a cycle through a function's import is still a cycle of the design)."""
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            for alias in node.names:
+                sub = f"{node.module}.{alias.name}"
+                out.add(sub if sub in known else node.module)
+        elif isinstance(node, ast.Import):
+            out.update(a.name for a in node.names)
+    return {m for m in out if m in known}
+
+
+def test_no_import_cycle():
+    known = _modules()
+    graph = {name: _import_edges(path, known) - {name} for name, path in known.items()}
+    cycles, state = [], {}
+
+    def visit(node: str, trail: list[str]) -> None:
+        state[node] = "open"
+        for nxt in sorted(graph[node]):
+            if state.get(nxt) == "open":
+                cycles.append(trail[trail.index(nxt) :] + [nxt] if nxt in trail else [node, nxt])
+            elif nxt not in state:
+                visit(nxt, [*trail, nxt])
+        state[node] = "done"
+
+    for name in sorted(graph):
+        if name not in state:
+            visit(name, [name])
+    assert cycles == []
+
+
+def test_no_module_imports_another_packages_private_module():
+    bad = []
+    for name, path in _modules().items():
+        own = name.split(".")[1] if name.count(".") >= 1 else ""
+        for used in _import_edges(path, _modules()):
+            parts = used.split(".")
+            private = any(p.startswith("_") and p != "__init__" for p in parts[2:])
+            if private and parts[1] != own:
+                bad.append(f"{name} imports {used}")
+    assert bad == []
+
+
+def test_no_route_runs_sql():
+    """Routes parse, call the library and answer; the SQL lives in the stages."""
+    bad = []
+    for path in (ROOT / "api").glob("*.py"):
+        text = path.read_text()
+        for needle in ("db.execute(", "db.query(", "SELECT ", "INSERT ", "UPDATE ", "DELETE "):
+            if needle in text:
+                bad.append(f"api/{path.name}: {needle}")
+    assert bad == []
+
+
+def test_the_robot_side_predictor_imports_only_numpy_and_the_feature_modules():
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; before = set(sys.modules); import prepare.predict.online; "
+        "new = {m.split('.')[0] for m in set(sys.modules) - before}; "
+        "print(sorted(new - set(sys.stdlib_module_names)))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "['numpy', 'prepare']", out.stdout + out.stderr
+    direct = {
+        m.split(".")[0] if not m.startswith("prepare.") else m
+        for m in _import_edges(ROOT / "predict" / "online.py", _modules())
+    }
+    assert direct <= {"prepare.features", "prepare.footcue", "prepare.errors"}, direct

@@ -63,7 +63,7 @@ def test_the_job_redetects_the_site_and_keeps_labels_audits_and_their_record(lab
         "SELECT id FROM items WHERE kind = 'anomaly' AND active = 1 LIMIT 1"
     ).fetchone()[0]  # a lease on an item that will go
     db.execute("INSERT INTO leases VALUES (?, 'ann1', 0, 9e9)", [held])
-    from prepare._operating import maybe_recalibrate
+    from prepare.jobs import maybe_recalibrate
 
     event = next(c for c in audit_slips[0]["labels"] if c["verdict"] == "slip")
     job = maybe_recalibrate(db, s, event)
@@ -92,7 +92,7 @@ def test_the_job_redetects_the_site_and_keeps_labels_audits_and_their_record(lab
 
 
 def test_a_csv_import_of_audited_slips_queues_the_operating_point(labelled):
-    from prepare._operating import recalibrate_sites
+    from prepare.jobs import recalibrate_sites
     from prepare.review import import_csv
 
     s, db = labelled

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from prepare import jobs
-from prepare._training_jobs import maybe_retrain, train_params
 from prepare.errors import BadRequest
+from prepare.jobs import maybe_retrain, train_params
 
 SMALL = {"hgb__max_iter": [60], "hgb__learning_rate": [0.1], "hgb__max_leaf_nodes": [31]}
 
@@ -81,13 +81,13 @@ def test_bad_training_parameters_are_refused_up_front():
 
 
 def test_cli_train_waits_and_prints_json(labelled, monkeypatch, capsys):
-    from prepare import _training_jobs, cli
+    from prepare import cli
 
     s, db = labelled
     monkeypatch.setenv("PREPARE_DATA_DIR", str(s.data_dir))
-    real = _training_jobs.train_params
+    real = jobs.train_params
     monkeypatch.setattr(
-        _training_jobs, "train_params", lambda **kw: real(**kw) | {"grid": SMALL}
+        jobs, "train_params", lambda **kw: real(**kw) | {"grid": SMALL}
     )  # a quick grid
     assert cli.main(["train", "--json", "--lookahead-ms", "120"]) == 0
     captured = capsys.readouterr()

@@ -40,12 +40,9 @@ def _seen_by(user: dict[str, Any], job: dict[str, Any]) -> dict[str, Any] | None
 @router.get("", summary="Recent jobs, newest first (an annotator: their own and the system's)")
 def list_jobs(request: Request, db: DbDep, limit: int = 50) -> dict[str, Any]:
     user = request.state.user
-    mine = "" if user["role"] != "annotator" else "WHERE created_by IS NULL OR created_by = ?"
-    rows = db.query(
-        f"SELECT * FROM jobs {mine} ORDER BY id DESC LIMIT ?",
-        ([user["username"]] if mine else []) + [max(1, min(limit, 500))],
-    )
-    return {"jobs": [_seen_by(user, jobs.job_to_dict(r)) for r in rows]}
+    mine = user["username"] if user["role"] == "annotator" else None
+    found = jobs.list_jobs(db, limit=limit, own_or_system=mine)
+    return {"jobs": [_seen_by(user, job) for job in found]}
 
 
 @router.get("/{job_id}", summary="One job with its progress")

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Request
@@ -35,7 +34,7 @@ class SweepIn(BaseModel):
 
 @router.post("/train", status_code=202, summary="Start a training job")
 def start_training(body: TrainIn, request: Request, db: DbDep) -> dict[str, Any]:
-    from prepare._training_jobs import train_params
+    from prepare.jobs import train_params
 
     params = train_params(
         preset=body.preset, history_ms=body.history_ms, lookahead_ms=body.lookahead_ms
@@ -53,20 +52,15 @@ def start_sweep(body: SweepIn, request: Request, db: DbDep) -> dict[str, Any]:
 
 @router.get("/experiments", summary="Sweeps, newest first")
 def list_experiments(db: DbDep) -> dict[str, Any]:
-    rows = db.query("SELECT * FROM experiments ORDER BY id DESC")
-    return {"experiments": [{**r, "points": json.loads(r["points"])} for r in rows]}
+    return {"experiments": registry.list_experiments(db)}
 
 
 @router.get("/experiments/{experiment_id}/plot.svg", summary="F against the swept value")
 def experiment_plot(experiment_id: int, db: DbDep) -> Response:
-    from prepare.models._plot import sweep_svg
+    from prepare.models import sweep_svg
 
-    rows = list(db.query("SELECT * FROM experiments WHERE id = ?", [experiment_id]))
-    if not rows:
-        raise NotFound(f"experiment {experiment_id} does not exist", experiment_id=experiment_id)
-    return Response(
-        sweep_svg(rows[0]["kind"], json.loads(rows[0]["points"])), media_type="image/svg+xml"
-    )
+    found = registry.get_experiment(db, experiment_id)
+    return Response(sweep_svg(found["kind"], found["points"]), media_type="image/svg+xml")
 
 
 @router.get("/models", summary="Model versions, newest first")

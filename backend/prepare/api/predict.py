@@ -44,32 +44,24 @@ def start_deployment(
 
 
 def _latest(db, run_id: int, model: str | None) -> dict[str, Any]:
-    rows = db.query(
-        "SELECT result FROM jobs WHERE kind = 'deploy' AND status = 'done' AND "
-        "json_extract(params, '$.run_id') = ? AND (? IS NULL OR "
-        "json_extract(params, '$.model') = ?) ORDER BY id DESC LIMIT 1",
-        [run_id, model, model],
-    )
-    for r in rows:
-        return json.loads(r["result"])
-    raise NotFound(
-        f"run {run_id} has no deployment replay{f' with {model}' if model else ''} "
-        f"yet: POST /api/runs/{run_id}/deployment",
-        run_id=run_id,
-    )
+    from prepare.predict import latest_deployment
+
+    return latest_deployment(db, run_id, model)
 
 
 @router.get("/runs/{run_id}/deployments", summary="A run's finished deployment replays")
 def list_deployments(run_id: int, db: DbDep) -> dict[str, Any]:
-    rows = db.query(
-        "SELECT id, json_extract(params, '$.model') AS model, finished_at FROM jobs "
-        "WHERE kind = 'deploy' AND status = 'done' AND json_extract(params, "
-        "'$.run_id') = ? ORDER BY id DESC",
-        [run_id],
-    )
+    from prepare.predict import list_deployments as kept
+
     return {
         "deployments": [
-            {"job_id": r["id"], "model": r["model"], "finished_at": r["finished_at"]} for r in rows
+            {
+                "id": r["id"],
+                "job_id": r["job_id"],
+                "model": r["model"],
+                "finished_at": r["created_at"],
+            }
+            for r in kept(db, run_id)
         ]
     }
 
@@ -81,13 +73,13 @@ def get_deployment(run_id: int, db: DbDep, model: str | None = None) -> dict[str
 
 @router.get("/runs/{run_id}/deployment.svg", summary="The latest deployment replay as a plot")
 def deployment_plot(run_id: int, db: DbDep, model: str | None = None) -> Response:
-    from prepare.models._plot import deployment_svg
+    from prepare.models import deployment_svg
 
     return Response(deployment_svg(_latest(db, run_id, model)), media_type="image/svg+xml")
 
 
 def _map_response(grid: dict | None, fmt: str, what: str) -> Response:
-    from prepare.predict._deploy import risk_png
+    from prepare.predict import risk_png
 
     if grid is None:
         raise NotFound(f"{what} has no slip-risk map: it needs odometry and a deployment replay")
@@ -103,11 +95,11 @@ def run_risk_map(run_id: int, db: DbDep, format: Literal["png", "json"] = Query(
 
 @router.get("/sites/{site}/risk-map", summary="Slip-risk map of a site's runs (png or json)")
 def site_risk_map(site: str, db: DbDep, format: Literal["png", "json"] = Query("png")) -> Response:
-    from prepare.predict._deploy import merge_grids
+    from prepare.ingest import list_runs
+    from prepare.predict import merge_grids
 
-    runs = [r["id"] for r in db.query("SELECT id FROM runs WHERE site = ?", [site])]
     grids = []
-    for run_id in runs:
+    for run_id in [r.id for r in list_runs(db) if r.site == site]:
         try:
             grids.append(_latest(db, run_id, None)["risk"])
         except NotFound:

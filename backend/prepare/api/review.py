@@ -162,8 +162,7 @@ def release_item(item_id: int, body: Who, request: Request, db: DbDep) -> dict[s
 def post_label(
     body: LabelBody, request: Request, db: DbDep, settings: SettingsDep
 ) -> dict[str, Any]:
-    from prepare._operating import maybe_recalibrate
-    from prepare._training_jobs import maybe_retrain
+    from prepare.jobs import maybe_recalibrate, maybe_retrain
 
     who = acting_as(request, body.annotator)
     user = request.state.user
@@ -237,7 +236,7 @@ def adjudicate(
     item_id: int, body: LabelBody, request: Request, db: DbDep, settings: SettingsDep
 ) -> dict[str, Any]:
     body.item_id = item_id
-    from prepare._training_jobs import maybe_retrain
+    from prepare.jobs import maybe_retrain
 
     who = acting_as(request, body.annotator)
     with transaction(db):
@@ -252,7 +251,7 @@ def adjudicate(
             verdict=event["verdict"],
         )
     maybe_retrain(db, settings)
-    from prepare._operating import maybe_recalibrate
+    from prepare.jobs import maybe_recalibrate
 
     maybe_recalibrate(db, settings, event)
     return event
@@ -283,8 +282,7 @@ async def import_labels(request: Request, db: DbDep, settings: SettingsDep) -> d
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
         raise PrepareError("the CSV is not UTF-8 text") from None
-    from prepare._operating import recalibrate_sites
-    from prepare._training_jobs import maybe_retrain
+    from prepare.jobs import maybe_retrain, recalibrate_sites
 
     out = import_csv(db, text)
     retrain = maybe_retrain(db, settings)

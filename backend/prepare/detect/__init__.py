@@ -21,7 +21,7 @@ import numpy as np
 import sqlite_utils
 
 from prepare.db import inserted_id, transaction, utcnow
-from prepare.detect._features import RunSignals, run_signals
+from prepare.detect._features import RunSignals, foot_slip_speed, run_signals
 from prepare.detect._scorers import CUES, DEFAULT_DETECTOR, DETECTORS
 from prepare.detect._windows import (
     MAX_CONTAMINATION,
@@ -53,6 +53,7 @@ __all__ = [
     "effort_reduction",
     "events",
     "flag",
+    "foot_slip_speed",
     "get_detection",
     "inside",
     "load_scores",

@@ -23,7 +23,9 @@ import sqlite_utils
 from prepare.db import json_default, transaction, utcnow
 from prepare.errors import BadRequest, Conflict, NotFound
 from prepare.features import FeatureSpec, embed, history_intact
+from prepare.models._experiments import get_experiment, list_experiments, store_experiment
 from prepare.models._files import FILES, load_skops, sha256, write
+from prepare.models._plot import deployment_svg, sweep_svg
 from prepare.settings import REPO_ROOT, Settings
 
 if TYPE_CHECKING:
@@ -34,8 +36,11 @@ __all__ = [
     "active_model",
     "candidate_why",
     "code_version",
+    "deployment_svg",
     "export",
+    "get_experiment",
     "get_model",
+    "list_experiments",
     "list_models",
     "load_model",
     "model_dir",
@@ -45,6 +50,8 @@ __all__ = [
     "register",
     "rollback",
     "sha256",
+    "store_experiment",
+    "sweep_svg",
 ]
 
 _JSON = ("params", "metrics", "spec", "runs", "files")

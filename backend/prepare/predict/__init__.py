@@ -13,4 +13,38 @@ from prepare.predict.online import (
     SlipPredictor,
 )
 
-__all__ = ["MAX_GAP_NS", "ModeChange", "Prediction", "PredictorError", "SafeMode", "SlipPredictor"]
+__all__ = [
+    "MAX_GAP_NS",
+    "ModeChange",
+    "Prediction",
+    "PredictorError",
+    "SafeMode",
+    "SlipPredictor",
+    "deployment",
+    "latest_deployment",
+    "list_deployments",
+    "merge_grids",
+    "predict_logs",
+    "risk_png",
+    "store_deployment",
+]
+
+# the replays and risk maps need the registry, the ingest and Pillow: imported when first used,
+# so that importing prepare.predict (what a robot does) stays numpy and onnxruntime only
+_LAZY = {
+    "deployment": "_deploy",
+    "merge_grids": "_deploy",
+    "risk_png": "_deploy",
+    "predict_logs": "_replay",
+    "latest_deployment": "_store",
+    "list_deployments": "_store",
+    "store_deployment": "_store",
+}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(f"prepare.predict.{_LAZY[name]}"), name)
+    raise AttributeError(f"module 'prepare.predict' has no attribute {name!r}")

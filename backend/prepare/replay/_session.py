@@ -27,7 +27,7 @@ class ReplayData:
     """Raw-rate joints, base pose and foot speeds of one time range. Times int64 ns."""
 
     def __init__(self, arrays: dict, start_ns: int, end_ns: int) -> None:
-        from prepare.detect._features import foot_slip_speed
+        from prepare.detect import foot_slip_speed
 
         t = np.asarray(arrays["raw_t_ns"])
         lo, hi = np.searchsorted(t, [start_ns, end_ns])

@@ -21,8 +21,7 @@ from typing import Any
 import numpy as np
 import sqlite_utils
 
-from prepare.review import item_states, wilson
-from prepare.review._sampling import normal_windows
+from prepare.review import item_states, normal_windows, wilson
 
 __all__ = ["cohen_kappa", "compute_stats", "wilson"]
 

@@ -1,14 +1,12 @@
-"""Training and sweep jobs, and the trigger that retrains when enough labels arrive."""
+"""The training jobs: a model, a sweep of models; and the checked parameters of a train job."""
 
 from __future__ import annotations
 
-import json
 from typing import Any
 
 import sqlite_utils
 
-from prepare.db import inserted_id, transaction, utcnow
-from prepare.settings import Settings
+from prepare.jobs._queue import JobContext, handler
 
 SWEEPS = {
     "history": [0, 600, 1200, 2400, 3600, 4800, 6000],
@@ -41,16 +39,19 @@ def train_params(
     return out | ({"grid": grid} if grid else {})
 
 
-def _label_mark(db: sqlite_utils.Database) -> int:
+def label_mark(db: sqlite_utils.Database) -> int:
+    """The newest label event's id: what a model trained now has seen."""
     return db.execute("SELECT COALESCE(MAX(id), 0) FROM label_events").fetchone()[0]
 
 
-def run_train(ctx) -> dict[str, Any]:
+@handler("train")
+def run_train(ctx: JobContext) -> dict[str, Any]:
+    """Train a model on the labels in force and register it (active by the activation rule)."""
     from prepare.models import rank_items, register
     from prepare.train import train_model
 
     p = ctx.params
-    mark = _label_mark(ctx.db)
+    mark = label_mark(ctx.db)
     result = train_model(
         ctx.db,
         ctx.settings,
@@ -86,7 +87,8 @@ def run_train(ctx) -> dict[str, Any]:
     }
 
 
-def run_sweep(ctx) -> dict[str, Any]:
+@handler("sweep")
+def run_sweep(ctx: JobContext) -> dict[str, Any]:
     """Train one model per history length or look-ahead; F of the full and ablated models."""
     from prepare.train import train_model
 
@@ -115,11 +117,12 @@ def run_sweep(ctx) -> dict[str, Any]:
                 "ablated": {sel: _f(abl[sel])} if sel in abl else None,
             }
         )
-    cur = ctx.db.execute(
-        "INSERT INTO experiments (kind, job_id, preset, points, created_at) VALUES (?, ?, ?, ?, ?)",
-        [p["kind"], ctx.job["id"], p["preset"], json.dumps(points), utcnow()],
+    from prepare.models import store_experiment
+
+    found = store_experiment(
+        ctx.db, kind=p["kind"], job_id=ctx.job["id"], preset=p["preset"], points=points
     )
-    return {"experiment_id": inserted_id(cur), "points": points}
+    return {"experiment_id": found, "points": points}
 
 
 def _f(m: dict) -> dict[str, float]:
@@ -128,40 +131,3 @@ def _f(m: dict) -> dict[str, float]:
 
 def _fs(metrics: dict) -> dict[str, dict[str, float]]:
     return {s: _f(metrics[s]) for s in ("stratified", "grouped")}
-
-
-def maybe_retrain(db: sqlite_utils.Database, settings: Settings) -> int | None:
-    """Queue a retraining job when ``retrain_after_labels`` labels arrived since the last
-    one; while one is queued, more labels join it (a burst makes one job). Its id or None."""
-    from prepare.jobs import enqueue
-
-    if settings.retrain_after_labels <= 0:
-        return None
-    with transaction(db):
-        if db.execute("SELECT 1 FROM jobs WHERE kind = 'train' AND status = 'queued'").fetchone():
-            return None
-        last = db.execute(
-            "SELECT params FROM jobs WHERE kind = 'train' AND "
-            "json_extract(params, '$.reason') = 'labels' ORDER BY id DESC "
-            "LIMIT 1"
-        ).fetchone()
-        since = json.loads(last[0]).get("label_mark", 0) if last else 0
-        mark = _label_mark(db)
-        if (
-            db.execute("SELECT COUNT(*) FROM label_events WHERE id > ?", [since]).fetchone()[0]
-            < settings.retrain_after_labels
-        ):
-            return None
-        params = train_params(preset=settings.train_preset, reason="labels") | {"label_mark": mark}
-        return enqueue(db, "train", params)
-
-
-def run_deploy(ctx) -> dict[str, Any]:
-    """Deployment replay of a run through the predictor with a registered model."""
-    from prepare.models import get_model
-    from prepare.predict._deploy import deployment
-
-    p = ctx.params
-    model = get_model(ctx.db, p.get("model") or "active")
-    ctx.progress(0.05, f"replaying run {p['run_id']} through {model['version']}")
-    return deployment(ctx.db, ctx.settings, p["run_id"], model, progress=ctx.progress)

@@ -13,6 +13,7 @@ from typing import Any
 import sqlite_utils
 
 from prepare.db import transaction, utcnow
+from prepare.jobs._queue import JobContext, enqueue, handler
 from prepare.settings import Settings
 
 
@@ -65,7 +66,6 @@ def recalibrate_sites(db: sqlite_utils.Database, settings: Settings) -> list[int
 def recalibrate_site(db: sqlite_utils.Database, settings: Settings, site: str) -> int | None:
     """Queue the site's operating-point job when it has the audited slips the rule needs
     and none is queued. Its id or None."""
-    from prepare.jobs import enqueue
 
     audited = db.execute(
         "SELECT COUNT(DISTINCT i.id) FROM items i JOIN runs r ON r.id = i.run_id JOIN "
@@ -86,9 +86,49 @@ def recalibrate_site(db: sqlite_utils.Database, settings: Settings, site: str) -
         return enqueue(db, "operating_point", {"site": site})
 
 
-def run_operating_point(ctx) -> dict[str, Any]:
+def detect_and_queue(
+    db: sqlite_utils.Database,
+    settings: Settings,
+    run_id: int,
+    *,
+    detector: str | None = None,
+    contamination: float | None = None,
+    threshold: float | None = None,
+    progress=None,
+) -> dict[str, Any]:
+    """Detection, then the blind audits and double-labelling marks: a run ready for review."""
+    from prepare.detect import detect_run
+    from prepare.review import add_audits_and_doubles
+
+    if contamination is None and threshold is None and detector in (None, settings.detector):
+        from prepare.ingest import get_run
+
+        threshold = threshold_for(db, settings, get_run(db, run_id).site)  # chosen by recall
+    det = detect_run(
+        db,
+        settings,
+        run_id,
+        detector=detector,
+        contamination=contamination,
+        threshold=threshold,
+        progress=progress,
+    )
+    extra = add_audits_and_doubles(
+        db, det, audit_share=settings.audit_share, double_share=settings.double_share
+    )
+    return {
+        "run_id": run_id,
+        "detection_id": det.id,
+        "detector": det.detector,
+        "items": len(det.windows),
+        "effort_reduction": det.effort_reduction,
+        **extra,
+    }
+
+
+@handler("operating_point")
+def run_operating_point(ctx: JobContext) -> dict[str, Any]:
     """Choose the site's threshold; re-detect its runs when it changed."""
-    from prepare.jobs import detect_and_queue
     from prepare.review import choose, scored_slips
 
     db, settings, site = ctx.db, ctx.settings, ctx.params["site"]
@@ -107,7 +147,7 @@ def run_operating_point(ctx) -> dict[str, Any]:
             ctx.progress(0.1 + 0.85 * k / len(runs), f"detecting run {run_id} again")
             detect_and_queue(db, settings, run_id, threshold=op.threshold)
             redone.append(run_id)
-    db["operating_points"].insert(
+    db.table("operating_points").insert(
         {
             "site": site,
             "detector": settings.detector,

@@ -1,5 +1,7 @@
 """Generate the README's reference sections from the code (``./dev docs``); a test checks them.
 
+A developer tool, not part of the package: ``python tools/docs.py --write README.md``.
+
 Sections sit between ``<!-- BEGIN name -->`` and ``<!-- END name -->`` markers.
 """
 
@@ -59,7 +61,7 @@ def _between(body: str):
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = argparse.ArgumentParser(prog="python -m prepare._docs")
+    args = argparse.ArgumentParser(prog="python tools/docs.py")
     args.add_argument("--write", type=Path, required=True, help="the README to update in place")
     ns = args.parse_args(argv)
     ns.write.write_text(render(ns.write.read_text()))

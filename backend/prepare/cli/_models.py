@@ -1,5 +1,4 @@
-"""The model and admin subcommands of ``prepare``: train, sweep, models, predict, backup,
-restore, users."""
+"""The model commands: train, sweep, models, predict."""
 
 from __future__ import annotations
 
@@ -11,13 +10,8 @@ from pathlib import Path
 from prepare.settings import Settings
 
 
-def add_parsers(sub) -> None:
-    _add_model_parsers(sub)
-    _add_admin_parsers(sub)
-
-
-def _add_model_parsers(sub) -> None:
-    """train, sweep, models and predict."""
+def register(sub, commands: dict) -> None:
+    """Add this module's sub-commands to ``sub`` and their functions to ``commands``."""
     t = sub.add_parser(
         "train",
         help="train a slip model from the confirmed labels (waits for "
@@ -87,47 +81,7 @@ def _add_model_parsers(sub) -> None:
         "against its confirmed slips within each log's span",
     )
     pr.add_argument("--json", action="store_true")
-
-
-def _add_admin_parsers(sub) -> None:
-    """backup, restore and users."""
-    b = sub.add_parser(
-        "backup",
-        help="copy annotations.db with SQLite's online backup API (safe while the app runs)",
-    )
-    b.add_argument("-o", "--out", type=Path, required=True, help="the backup file to write")
-    r = sub.add_parser(
-        "restore",
-        help="replace annotations.db with a backup (stop the app "
-        "first; the current database is kept beside it)",
-    )
-    r.add_argument("file", type=Path)
-    u = sub.add_parser("users", help="create and list users, make API tokens")
-    usub = u.add_subparsers(dest="users_command", required=True, metavar="ACTION")
-    uc = usub.add_parser("create", help="a user with a one-time password (printed once)")
-    uc.add_argument("username")
-    uc.add_argument("--role", choices=["annotator", "lead", "admin"], default="annotator")
-    usub.add_parser("list", help="users and their roles")
-    ut = usub.add_parser(
-        "token",
-        help="a new API token for a user (printed once), for the "
-        "HTTP API: Authorization: Bearer TOKEN",
-    )
-    ut.add_argument("username")
-    ut.add_argument("--name", default="cli", help="what the token is for")
-    ut.add_argument(
-        "--scope",
-        choices=["read", "annotate", "full"],
-        default="full",
-        help="read: GET and websockets; annotate: also labels, the queue and "
-        "replays; full: all the user's role allows (default)",
-    )
-    ut.add_argument(
-        "--expires-days",
-        type=float,
-        default=None,
-        help="days until the token stops working (default: never)",
-    )
+    commands.update({"train": train, "sweep": sweep, "models": models, "predict": predict})
 
 
 def _wait(db, settings: Settings, job_id: int) -> dict:
@@ -182,9 +136,8 @@ def _done(job: dict) -> dict:
 
 
 def train(args: argparse.Namespace, settings: Settings) -> int:
-    from prepare._training_jobs import train_params
     from prepare.db import connect
-    from prepare.jobs import enqueue
+    from prepare.jobs import enqueue, train_params
 
     db = connect(settings, migrate=True)
     params = train_params(
@@ -254,7 +207,7 @@ def models(args: argparse.Namespace, settings: Settings) -> int:
 
 
 def predict(args: argparse.Namespace, settings: Settings) -> int:
-    from prepare.predict._replay import predict_logs
+    from prepare.predict import predict_logs
 
     if not (args.model / "model.onnx").is_file() or not (args.model / "card.json").is_file():
         raise FileNotFoundError(
@@ -286,74 +239,3 @@ def predict(args: argparse.Namespace, settings: Settings) -> int:
                 f"F {e['f']:.2f} at threshold {e['threshold']:g}"
             )
     return 0
-
-
-def backup(args: argparse.Namespace, settings: Settings) -> int:
-    from prepare.db import backup as run_backup
-
-    out = run_backup(settings, args.out)
-    print(
-        f"wrote {out['path']} ({out['bytes']} bytes, integrity {out['integrity']}); run "
-        f"arrays and model files stay in {settings.data_dir}: copy that folder as well"
-    )
-    return 0
-
-
-def restore(args: argparse.Namespace, settings: Settings) -> int:
-    from prepare.db import restore as run_restore
-
-    out = run_restore(settings, args.file)
-    print(
-        f"restored {out['path']} from {args.file} (schema {out['migrations']}, integrity "
-        f"{out['integrity']})"
-    )
-    return 0
-
-
-def users(args: argparse.Namespace, settings: Settings) -> int:
-    from prepare import auth
-    from prepare.db import connect
-
-    db = connect(settings, migrate=True)
-    cmd = args.users_command
-    if cmd == "create":
-        user, once = auth.create_user(db, args.username, args.role)
-        auth.audit(db, "cli", "user created", user["username"], role=user["role"])
-        print(
-            f"created {user['role']} {user['username']}; one-time password (change it at "
-            f"first login): {once}"
-        )
-    elif cmd == "list":
-        for u in auth.list_users(db):
-            print(
-                f"{u['id']:4d} {u['username']:20s} {u['role']:9s}"
-                + (" disabled" if u["disabled"] else "")
-                + (" (one-time password)" if u["must_change"] else "")
-            )
-    else:
-        user = auth.get_user(db, args.username)
-        _, token = auth.new_token(
-            db, user["id"], args.name, scope=args.scope, expires_days=args.expires_days
-        )
-        auth.audit(
-            db,
-            "cli",
-            "token created",
-            user["username"],
-            name=args.name,
-            scope=args.scope,
-            expires_days=args.expires_days,
-        )
-        print(token)
-    return 0
-
-
-COMMANDS = {
-    "users": users,
-    "train": train,
-    "sweep": sweep,
-    "models": models,
-    "predict": predict,
-    "backup": backup,
-    "restore": restore,
-}

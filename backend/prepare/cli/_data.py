@@ -1,0 +1,103 @@
+"""The data commands: labels, stats, runs, settings."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from prepare.settings import Settings
+
+
+def register(sub, commands: dict) -> None:
+    """Add this module's sub-commands to ``sub`` and their functions to ``commands``."""
+    lab = sub.add_parser("labels", help="import or export labels")
+    lsub = lab.add_subparsers(dest="labels_command", required=True, metavar="ACTION")
+    li = lsub.add_parser(
+        "import", help="import labels from CSV: run_id,start_ns,end_ns,verdict[,legs,annotator]"
+    )
+    li.add_argument("file", type=Path, metavar="FILE.csv")
+    le = lsub.add_parser("export", help="export the labels")
+    le.add_argument("--format", choices=("csv", "json", "parquet", "mcap"), default="csv")
+    le.add_argument("-o", "--out", type=Path, required=True, metavar="FILE")
+
+    st = sub.add_parser("stats", help="effort reduction, review progress, recall, agreement")
+    st.add_argument("--json", action="store_true", help="print as JSON")
+
+    r = sub.add_parser("runs", help="list ingested runs")
+    r.add_argument("--json", action="store_true", help="print as JSON")
+
+    sub.add_parser("settings", help="print every setting with its value and help")
+    commands.update({"labels": _labels, "stats": _stats, "runs": _runs, "settings": _settings})
+
+
+def _labels(args: argparse.Namespace, settings: Settings) -> int:
+    from prepare.db import connect
+    from prepare.review import export, import_csv
+
+    db = connect(settings, migrate=True)
+    if args.labels_command == "import":
+        from prepare.jobs import maybe_retrain
+
+        out = import_csv(db, args.file.read_text(encoding="utf-8"))
+        if maybe_retrain(db, settings):
+            print("queued a retraining job for the new labels")
+        from prepare.jobs import recalibrate_sites
+
+        for job in recalibrate_sites(db, settings):
+            print(f"queued job {job}: choose the operating point from the audited slips")
+        print(
+            f"{args.file}: {out['imported']} of {out['rows']} rows imported "
+            "(the rest were there already)"
+        )
+    else:
+        out = export(db, args.format, args.out)
+        print(f"wrote {out['records']} records to {out['path']}")
+    return 0
+
+
+def _stats(args: argparse.Namespace, settings: Settings) -> int:
+    from prepare.db import connect
+    from prepare.stats import compute_stats
+
+    st = compute_stats(connect(settings, migrate=True))
+    if args.json:
+        print(json.dumps(st))
+        return 0
+    o = st["overall"]
+    er = "-" if o["effort_reduction"] is None else f"{o['effort_reduction']:.1%}"
+    rec = o["detector_recall"]
+    recall = (
+        "not measured yet"
+        if rec["estimate"] is None
+        else f"{rec['estimate']:.1%} (95% CI {rec['ci95'][0]:.1%}-{rec['ci95'][1]:.1%})"
+    )
+    print(
+        f"{o['runs']} runs, effort reduction {er}, items {o['items_reviewed']} reviewed / "
+        f"{o['items_left']} left, {o['confirmed_slips']} confirmed slips, detector recall "
+        f"{recall}"
+    )
+    return 0
+
+
+def _runs(args: argparse.Namespace, settings: Settings) -> int:
+    from prepare.db import connect
+    from prepare.ingest import list_runs
+
+    runs = [r.to_dict() for r in list_runs(connect(settings, migrate=True))]
+    if args.json:
+        print(json.dumps(runs))
+    for r in [] if args.json else runs:
+        print(
+            f"{r['id']:>4}  {r['file_name']:<40} {r['format']:<8} {r['duration_s']:>8.1f} s  "
+            f"{r['site'] or '-'}"
+        )
+    return 0
+
+
+def _settings(_args: argparse.Namespace, settings: Settings) -> int:
+    from prepare.settings import SETTINGS
+
+    for s in SETTINGS:
+        print(f"{s.env}={getattr(settings, s.name)}\n    {s.help}")
+    return 0

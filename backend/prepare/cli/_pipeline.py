@@ -1,0 +1,212 @@
+"""The pipeline's commands: ingest, simulate, detect, windows."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from prepare.settings import Settings
+
+
+def register(sub, commands: dict) -> None:
+    """Add this module's sub-commands to ``sub`` and their functions to ``commands``."""
+    i = sub.add_parser(
+        "ingest", help="turn log files (MCAP, ROS 1 .bag, ROS 2 .db3, CSV) into runs"
+    )
+    i.add_argument("files", nargs="+", metavar="FILE", type=Path, help="log files")
+    i.add_argument("--site", help="where the log was recorded (for per-site stats)")
+    i.add_argument(
+        "--joint-map",
+        type=Path,
+        metavar="FILE",
+        help='JSON {"<name in the log>": "<Spot joint>"} for non-Spot joint names',
+    )
+    i.add_argument("--json", action="store_true", help="print the result as JSON")
+    i.add_argument(
+        "--no-detect",
+        action="store_true",
+        help="do not run detection (and queue the run for review) after ingest",
+    )
+
+    m = sub.add_parser(
+        "simulate",
+        help="write MCAP logs of the Spot model walking in MuJoCo, "
+        "with ground-truth slips beside them",
+    )
+    m.add_argument("--minutes", type=float, required=True, help="simulated minutes to log")
+    m.add_argument("--seed", type=int, required=True, help="random seed (same seed, same files)")
+    m.add_argument(
+        "--terrain",
+        default="mixed",
+        choices=_terrains(),
+        help="ground: mixed patches (default), flat_rock, or one surface everywhere",
+    )
+    m.add_argument(
+        "--sensors",
+        default="realistic",
+        choices=("realistic", "legacy"),
+        help="sensor model: realistic (default; noise, bias, drift, latency, drops, "
+        "drawn per log) or legacy (the earlier, kinder one)",
+    )
+    m.add_argument(
+        "--odometry",
+        choices=("noisy", "none", "exact"),
+        help="force one odometry condition (default: drawn, none in one log of four)",
+    )
+    m.add_argument("-o", "--out", type=Path, required=True, metavar="DIR", help="output folder")
+    m.add_argument("--jobs", type=int, help="processes walking pieces in parallel (default: cores)")
+    m.add_argument("--json", action="store_true", help="print the result as JSON")
+
+    d = sub.add_parser("detect", help="score a run and queue its anomalies for review")
+    d.add_argument("run_id", type=int, metavar="RUN_ID")
+    d.add_argument("--detector", help="stance (default), combined, kinematic or paper")
+    group = d.add_mutually_exclusive_group()
+    group.add_argument(
+        "--contamination",
+        type=float,
+        help="share of samples flagged (default PREPARE_CONTAMINATION)",
+    )
+    group.add_argument("--threshold", type=float, help="flag samples scoring above this")
+    d.add_argument("--json", action="store_true", help="print the result as JSON")
+
+    w = sub.add_parser("windows", help="print a run's review items (times on the log's clock)")
+    w.add_argument("run_id", type=int, metavar="RUN_ID")
+    w.add_argument("--json", action="store_true", help="print as JSON")
+    commands.update(
+        {"ingest": _ingest, "simulate": _simulate, "detect": _detect, "windows": _windows}
+    )
+
+
+def _ingest(args: argparse.Namespace, settings: Settings) -> int:
+    from prepare.db import connect
+    from prepare.ingest import ingest_file
+    from prepare.robot import load_joint_map
+
+    joint_map = load_joint_map(args.joint_map) if args.joint_map else None
+    for path in args.files:
+        if not path.is_file():
+            raise FileNotFoundError(2, "no such file", str(path))
+    from prepare._progress import Progress
+
+    db = connect(settings, migrate=True)
+    results = []
+    for path in args.files:
+        show = Progress(f"ingest {path.name}", delay_s=2.0)  # a long ingest only
+        try:
+            res = ingest_file(
+                db, settings, path, site=args.site, joint_map=joint_map, progress=show
+            )
+        finally:
+            show.close()
+        r = res.run
+        results.append(
+            {
+                "run_id": r.id,
+                "samples": r.samples,
+                "duration_s": r.duration_ns / 1e9,
+                "signals": r.signals_present,
+                "signals_derived": r.signals_derived,
+                "format": r.format,
+                "existing": res.existing,
+                "warnings": r.warnings,
+            }
+        )
+        if not args.no_detect and not res.existing:
+            from prepare.jobs import detect_and_queue
+
+            results[-1]["detection"] = detect_and_queue(db, settings, r.id)
+        if not args.json:
+            state = "already ingested as" if res.existing else "ingested as"
+            print(
+                f"{path}: {state} run {r.id}: {r.samples} samples, {r.duration_ns / 1e9:.1f} s, "
+                f"{len(r.signals_present)} signals"
+            )
+            for w in r.warnings:
+                print(f"  warning: {w}")
+    if args.json:
+        print(json.dumps(results[0] if len(results) == 1 else results))
+    return 0
+
+
+def _terrains() -> tuple[str, ...]:
+    from prepare.simulate import TERRAINS
+
+    return TERRAINS
+
+
+def _simulate(args: argparse.Namespace, _settings: Settings) -> int:
+    from prepare._progress import Progress
+    from prepare.simulate import simulate
+
+    show = Progress("simulate")
+    try:
+        res = simulate(
+            minutes=args.minutes,
+            seed=args.seed,
+            out_dir=args.out,
+            terrain=args.terrain,
+            jobs=args.jobs,
+            sensors=args.sensors,
+            odometry=args.odometry,
+            progress=show,
+        )
+    finally:
+        show.close()
+    out = {
+        "mcap": str(res.mcap),
+        "truth": str(res.truth),
+        "samples": res.samples,
+        "sensors": res.sensors.model,
+        "odometry": res.sensors.odometry,
+        "slip_share": res.slip_share,
+        "falls": res.falls,
+        "model": res.model_source,
+        "sim_seconds_per_wall_second": round(res.seconds_per_wall_second, 2),
+    }
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(
+            f"wrote {res.mcap} ({res.samples} samples, {res.slip_share:.2%} slip samples, "
+            f"{res.falls} falls, {res.sensors.model} sensors, odometry {res.sensors.odometry}, "
+            f"Spot model: {res.model_source}) and {res.truth}"
+        )
+    return 0
+
+
+def _detect(args: argparse.Namespace, settings: Settings) -> int:
+    from prepare.db import connect
+    from prepare.jobs import detect_and_queue
+
+    db = connect(settings, migrate=True)
+    out = detect_and_queue(
+        db,
+        settings,
+        args.run_id,
+        detector=args.detector,
+        contamination=args.contamination,
+        threshold=args.threshold,
+    )
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(
+            f"run {args.run_id}: {out['items']} review items ({out['detector']}), effort "
+            f"reduction {out['effort_reduction']:.1%}, {out['audits']} audit windows, "
+            f"{out['doubles']} items for two annotators"
+        )
+    return 0
+
+
+def _windows(args: argparse.Namespace, settings: Settings) -> int:
+    from prepare.db import connect
+    from prepare.detect import get_detection
+
+    det = get_detection(connect(settings, migrate=True), args.run_id)
+    items = det.to_dict()["items"]
+    if args.json:
+        print(json.dumps(items))
+    for it in [] if args.json else items:
+        print(f"[{it['start_ns']}, {it['end_ns']})  score {it['score']:.3f}")
+    return 0

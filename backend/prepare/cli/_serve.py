@@ -1,0 +1,111 @@
+"""`prepare serve` and `prepare worker`: the web app and the job worker."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+
+from prepare.settings import Settings
+
+
+def register(sub, commands: dict) -> None:
+    """Add this module's sub-commands to ``sub`` and their functions to ``commands``."""
+    s = sub.add_parser(
+        "serve", help="start the web app (and a worker) on PREPARE_HOST:PREPARE_PORT"
+    )
+    s.add_argument("--host", help="address to bind (default: PREPARE_HOST, 127.0.0.1)")
+    s.add_argument("--port", type=int, help="port (default: PREPARE_PORT, 8000)")
+    s.add_argument("--no-worker", action="store_true", help="do not start a worker process")
+
+    w = sub.add_parser("worker", help="run queued jobs (ingest, ...) until stopped")
+    w.add_argument("--parent-pid", type=int, help=argparse.SUPPRESS)
+    commands.update({"serve": _serve, "worker": _worker})
+
+
+def _worker(args: argparse.Namespace, settings: Settings) -> int:
+    from prepare.jobs import run_worker
+
+    print(f"worker: running jobs from {settings.db_path}", flush=True)
+    run_worker(settings, parent_pid=args.parent_pid)
+    return 0
+
+
+def _serve(args: argparse.Namespace, settings: Settings) -> int:
+    import dataclasses
+
+    import uvicorn
+
+    from prepare.api import create_app
+
+    host, port = args.host or settings.host, args.port or settings.port
+    # the app must know the address it is bound to: it picks the default allowed Hosts
+    settings = dataclasses.replace(settings, host=host, port=port)
+    app = create_app(settings)
+    _first_start(settings)
+    worker = None
+    if settings.worker and not args.no_worker:
+        # uvicorn re-raises SIGTERM after shutting down, so `finally` may never run: the worker
+        # also watches its parent and stops when serve is gone.
+        worker = subprocess.Popen(
+            [sys.executable, "-m", "prepare", "worker", "--parent-pid", str(os.getpid())],
+            env=os.environ.copy(),
+        )
+    print(
+        f"PrePARE Annotator: http://{host}:{port}/  (data in {settings.data_dir.resolve()})",
+        flush=True,
+    )
+    # The event loop and the thread pool share the GIL; at the default 5 ms switch interval a
+    # request that is ready waits up to 5 ms per hand-over while another thread runs.
+    sys.setswitchinterval(0.0005)
+    try:
+        trusted = settings.trusted_proxies.strip()
+        uvicorn.run(
+            app,
+            host=host,
+            port=port,
+            log_level="warning",
+            proxy_headers=bool(trusted),
+            forwarded_allow_ips=trusted or None,
+        )
+    finally:
+        if worker is not None:
+            worker.terminate()
+            worker.wait(timeout=10)
+    return 0
+
+
+def _first_start(settings: Settings) -> None:
+    """Print the model in use; on a first start create the admin and queue the demo log."""
+    from prepare.auth import ensure_admin
+    from prepare.db import connect
+    from prepare.jobs import DEMO_MINUTES, queue_demo_if_empty
+    from prepare.robot.model import menagerie_dir, model_source
+
+    print(f"Spot model: {model_source()} ({menagerie_dir()[1]})", flush=True)
+    db = connect(settings)
+    try:
+        once = ensure_admin(db)
+        job = queue_demo_if_empty(db) if settings.demo else None
+    finally:
+        db.close()
+    if once:
+        print(
+            f"first start: created user 'admin' with the one-time password {once} (shown "
+            "once; change it at first login)",
+            flush=True,
+        )
+    if settings.demo_login:
+        print(
+            "demo log-in is on: a browser on this machine that opens the app by a loopback "
+            "name is logged in as the demo lead, for as long as this process runs "
+            "(PREPARE_DEMO_LOGIN=false turns it off)",
+            flush=True,
+        )
+    if job is not None:
+        print(
+            f"first start: queued job {job} to simulate a {DEMO_MINUTES:g}-minute demo log of "
+            "Spot walking and ingest it (PREPARE_DEMO=false skips this)",
+            flush=True,
+        )

@@ -1,0 +1,73 @@
+"""Orchestration: long work (ingest, detection, training, sweeps, replays) as jobs.
+
+A request only enqueues a row in ``jobs``; :func:`run_worker` claims queued rows one at a
+time and runs the handler registered for the job's kind. No stage imports this package; it
+calls the stages.
+
+- :mod:`prepare.jobs._queue`: the job rows, claiming, progress, cancel, recovery.
+- :mod:`prepare.jobs._handlers`: ingest, demo, detection, operating point, deployment.
+- :mod:`prepare.jobs._operating`: the operating point chosen by recall, per site.
+- :mod:`prepare.jobs._training`: training and sweeps.
+- :mod:`prepare.jobs._triggers`: what queues jobs by itself (the demo, retrain-after-labels).
+- :mod:`prepare.jobs._worker`: the worker loop.
+"""
+
+from prepare.jobs import _handlers, _operating, _training  # noqa: F401  (they register handlers)
+from prepare.jobs._operating import (
+    detect_and_queue,
+    maybe_recalibrate,
+    recalibrate_sites,
+    threshold_for,
+)
+from prepare.jobs._queue import (
+    HANDLERS,
+    MAX_ATTEMPTS,
+    STALE_AFTER_S,
+    TERMINAL,
+    Cancelled,
+    Handler,
+    JobContext,
+    cancel,
+    claim_next,
+    enqueue,
+    finish,
+    get_job,
+    handler,
+    job_to_dict,
+    list_jobs,
+    recover,
+)
+from prepare.jobs._training import SWEEPS, train_params
+from prepare.jobs._triggers import DEMO_MINUTES, maybe_retrain, queue_demo_if_empty
+from prepare.jobs._worker import MAX_TRACE_CHARS, run_one, run_worker
+
+__all__ = [
+    "DEMO_MINUTES",
+    "HANDLERS",
+    "MAX_ATTEMPTS",
+    "MAX_TRACE_CHARS",
+    "STALE_AFTER_S",
+    "SWEEPS",
+    "TERMINAL",
+    "Cancelled",
+    "Handler",
+    "JobContext",
+    "cancel",
+    "claim_next",
+    "detect_and_queue",
+    "enqueue",
+    "finish",
+    "get_job",
+    "handler",
+    "job_to_dict",
+    "list_jobs",
+    "maybe_recalibrate",
+    "maybe_retrain",
+    "queue_demo_if_empty",
+    "recalibrate_sites",
+    "recover",
+    "run_one",
+    "run_worker",
+    "threshold_for",
+    "train_params",
+]

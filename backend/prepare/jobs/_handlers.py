@@ -1,0 +1,99 @@
+"""The handlers of the log jobs: ingest, demo, detection and the deployment replay. Each
+registers itself for its job kind (the operating point's is in :mod:`._operating`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from prepare.jobs._operating import detect_and_queue
+from prepare.jobs._queue import JobContext, enqueue, handler
+
+
+@handler("ingest")
+def _ingest(ctx: JobContext) -> dict[str, Any]:
+    from prepare.ingest import ingest_file
+
+    p = ctx.params
+    upload = Path(p["path"])
+    try:
+        result = ingest_file(
+            ctx.db,
+            ctx.settings,
+            upload,
+            file_name=p.get("file_name"),
+            site=p.get("site"),
+            joint_map=p.get("joint_map"),
+            progress=ctx.progress,
+        )
+    finally:
+        if p.get("delete_after"):
+            upload.unlink(missing_ok=True)
+    out = {"run_id": result.run.id, "existing": result.existing}
+    if not result.existing:
+        out["detect_job"] = enqueue(ctx.db, "detect", {"run_id": result.run.id})
+    return out
+
+
+@handler("detect")
+def _detect(ctx: JobContext) -> dict[str, Any]:
+    p = ctx.params
+    return detect_and_queue(
+        ctx.db,
+        ctx.settings,
+        p["run_id"],
+        detector=p.get("detector"),
+        contamination=p.get("contamination"),
+        threshold=p.get("threshold"),
+        progress=ctx.progress,
+    )
+
+
+@handler("demo")
+def _demo(ctx: JobContext) -> dict[str, Any]:
+    """Simulate the built-in demo log (once; reused when already there) and ingest it."""
+    from prepare.ingest import ingest_file
+    from prepare.simulate import simulate
+
+    folder = ctx.settings.data_dir / "demo"
+    p = ctx.params
+    stem = f"demo_seed{p['seed']}_{p['minutes']:g}min"
+    path = folder / f"{stem}.mcap"
+    if not path.exists():
+        simulate(
+            minutes=p["minutes"],
+            seed=p["seed"],
+            out_dir=folder,
+            stem=stem,
+            progress=lambda f, s: ctx.progress(0.8 * f, f"demo: {s}"),
+        )
+    result = ingest_file(
+        ctx.db,
+        ctx.settings,
+        path,
+        site="demo (simulated)",
+        progress=lambda f, s: ctx.progress(0.8 + 0.15 * f, f"demo: {s}"),
+    )
+    out = {"run_id": result.run.id, "existing": result.existing, "log": str(path)}
+    if not result.existing:
+        out["detection"] = detect_and_queue(
+            ctx.db,
+            ctx.settings,
+            result.run.id,
+            progress=lambda f, s: ctx.progress(0.95 + 0.05 * f, f"demo: {s}"),
+        )
+    return out
+
+
+@handler("deploy")
+def _deploy(ctx: JobContext) -> dict[str, Any]:
+    """Deployment replay of a run through the predictor with a registered model."""
+    from prepare.models import get_model
+    from prepare.predict import deployment, store_deployment
+
+    p = ctx.params
+    model = get_model(ctx.db, p.get("model") or "active")
+    ctx.progress(0.05, f"replaying run {p['run_id']} through {model['version']}")
+    record = deployment(ctx.db, ctx.settings, p["run_id"], model, progress=ctx.progress)
+    store_deployment(ctx.db, record, job_id=ctx.job["id"])
+    return record

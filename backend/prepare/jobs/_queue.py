@@ -1,0 +1,219 @@
+"""The queue: job rows, claiming, progress, cancel, and recovery after a worker died.
+
+A job is a row of ``jobs``; a worker claims queued rows one at a time and records progress
+(0..1 and a stage name) that the UI polls. A job whose worker died is found by
+:func:`recover` (its process is gone or its heartbeat is stale) and requeued, or marked
+failed after :data:`MAX_ATTEMPTS`; it is never left "running". The handlers (one per job
+kind) register themselves in :data:`HANDLERS` with :func:`handler`.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from collections.abc import Callable
+from typing import Any
+
+import sqlite_utils
+
+from prepare.db import inserted_id, json_default, utcnow
+from prepare.errors import BadRequest, NotFound
+from prepare.settings import Settings
+
+MAX_ATTEMPTS = 2
+STALE_AFTER_S = 3600.0  # a worker alive but silent this long is taken as hung
+TERMINAL = ("done", "failed", "cancelled")
+
+
+class Cancelled(Exception):
+    """Raised inside a handler when its job was cancelled."""
+
+
+class JobContext:
+    """What a handler gets: its params and a way to report progress (and notice cancel)."""
+
+    def __init__(self, db: sqlite_utils.Database, settings: Settings, job: dict[str, Any]):
+        self.db, self.settings, self.job = db, settings, job
+        self.params: dict[str, Any] = json.loads(job["params"])
+
+    def progress(self, fraction: float, stage: str) -> None:
+        self.db.execute(
+            "UPDATE jobs SET progress = ?, stage = ?, heartbeat_at = ? WHERE id = ?",
+            [max(0.0, min(1.0, fraction)), stage, time.time(), self.job["id"]],
+        )
+        row = self.db.execute(
+            "SELECT cancel_requested FROM jobs WHERE id = ?", [self.job["id"]]
+        ).fetchone()
+        if row and row[0]:
+            raise Cancelled()
+
+
+Handler = Callable[[JobContext], dict[str, Any]]
+
+HANDLERS: dict[str, Handler] = {}
+"""The handler of each job kind, filled by :func:`handler` as prepare.jobs is imported."""
+
+
+def handler(kind: str) -> Callable[[Handler], Handler]:
+    """Register the decorated function as the handler of job ``kind``."""
+
+    def register(fn: Handler) -> Handler:
+        if kind in HANDLERS:
+            raise ValueError(f"job kind {kind!r} has a handler already: {HANDLERS[kind]}")
+        HANDLERS[kind] = fn
+        return fn
+
+    return register
+
+
+def enqueue(
+    db: sqlite_utils.Database, kind: str, params: dict[str, Any], *, created_by: str | None = None
+) -> int:
+    """Queue a job; ``created_by`` is the user who asked (None: the system)."""
+    if kind not in HANDLERS:
+        raise BadRequest(
+            f"unknown job kind {kind!r}; expected one of {sorted(HANDLERS)}", kind=kind
+        )
+    cur = db.execute(
+        "INSERT INTO jobs (kind, params, created_at, created_by) VALUES (?, ?, ?, ?)",
+        [kind, json.dumps(params), utcnow(), created_by],
+    )
+    return inserted_id(cur)
+
+
+def get_job(db: sqlite_utils.Database, job_id: int) -> dict[str, Any]:
+    """One job as :func:`job_to_dict` shows it; NotFound when there is none."""
+    rows = list(db.query("SELECT * FROM jobs WHERE id = ?", [job_id]))
+    if not rows:
+        raise NotFound(f"job {job_id} does not exist", job_id=job_id)
+    return job_to_dict(rows[0])
+
+
+def list_jobs(
+    db: sqlite_utils.Database, *, limit: int = 50, own_or_system: str | None = None
+) -> list[dict[str, Any]]:
+    """Recent jobs, newest first, at most ``limit`` (1 to 500); with ``own_or_system`` only
+    that user's and the system's (created by no one)."""
+    mine = "" if own_or_system is None else "WHERE created_by IS NULL OR created_by = ?"
+    rows = db.query(
+        f"SELECT * FROM jobs {mine} ORDER BY id DESC LIMIT ?",
+        ([own_or_system] if mine else []) + [max(1, min(limit, 500))],
+    )
+    return [job_to_dict(r) for r in rows]
+
+
+def job_to_dict(row: dict[str, Any]) -> dict[str, Any]:
+    """A job row as the API shows it (the upload's path left out)."""
+    out = {
+        k: row[k]
+        for k in (
+            "id",
+            "kind",
+            "status",
+            "progress",
+            "stage",
+            "attempts",
+            "created_at",
+            "started_at",
+            "finished_at",
+            "created_by",
+        )
+    }
+    out["params"] = {k: v for k, v in json.loads(row["params"]).items() if k != "path"}
+    out["result"] = json.loads(row["result"]) if row["result"] else None
+    out["error"] = json.loads(row["error"]) if row["error"] else None
+    return out
+
+
+def cancel(db: sqlite_utils.Database, job_id: int) -> dict[str, Any]:
+    """Cancel a job: a queued one at once, a running one at its next progress report."""
+    get_job(db, job_id)
+    db.execute(
+        "UPDATE jobs SET status = 'cancelled', finished_at = ? WHERE id = ? AND status = 'queued'",
+        [utcnow(), job_id],
+    )
+    db.execute("UPDATE jobs SET cancel_requested = 1 WHERE id = ? AND status = 'running'", [job_id])
+    return get_job(db, job_id)
+
+
+def claim_next(db: sqlite_utils.Database) -> dict[str, Any] | None:
+    """Take the oldest queued job for this process (atomically); its row, or None."""
+    row = db.execute(
+        "UPDATE jobs SET status = 'running', worker_pid = ?, started_at = ?, heartbeat_at = ?, "
+        "attempts = attempts + 1 WHERE id = (SELECT id FROM jobs WHERE status = 'queued' "
+        "ORDER BY id LIMIT 1) AND status = 'queued' RETURNING *",
+        [os.getpid(), utcnow(), time.time()],
+    ).fetchone()
+    if row is None:
+        return None
+    cols = [d[0] for d in db.conn.execute("SELECT * FROM jobs LIMIT 0").description]
+    return dict(zip(cols, row))
+
+
+def _alive(pid: int | None) -> bool:
+    if not pid:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def recover(db: sqlite_utils.Database, *, stale_after_s: float = STALE_AFTER_S) -> list[int]:
+    """Requeue (or fail) running jobs whose worker is gone; return their ids."""
+    now = time.time()
+    found = []
+    for job in db.query(
+        "SELECT id, worker_pid, heartbeat_at, attempts FROM jobs WHERE status = 'running'"
+    ):
+        # A long step (a grid search, SMOTE) may report nothing for minutes: only a gone
+        # process, or one silent for an hour, loses its job.
+        dead = not _alive(job["worker_pid"]) or job["worker_pid"] == os.getpid()
+        if not dead and now - (job["heartbeat_at"] or 0) < stale_after_s:
+            continue
+        if job["attempts"] < MAX_ATTEMPTS:
+            db.execute(
+                "UPDATE jobs SET status = 'queued', worker_pid = NULL, stage = "
+                "'requeued after its worker died', progress = 0 WHERE id = ?",
+                [job["id"]],
+            )
+        else:
+            finish(
+                db,
+                job["id"],
+                "failed",
+                error={
+                    "code": "worker_died",
+                    "message": f"the worker died {job['attempts']} times while running this job",
+                    "detail": {},
+                },
+            )
+        found.append(job["id"])
+    return found
+
+
+def finish(
+    db: sqlite_utils.Database,
+    job_id: int,
+    status: str,
+    *,
+    result: dict[str, Any] | None = None,
+    error: dict[str, Any] | None = None,
+) -> None:
+    """Record a job's end: its status and its result or error."""
+    db.execute(
+        "UPDATE jobs SET status = ?, result = ?, error = ?, finished_at = ?, "
+        "progress = CASE WHEN ? = 'done' THEN 1 ELSE progress END WHERE id = ?",
+        [
+            status,
+            json.dumps(result, default=json_default) if result is not None else None,
+            json.dumps(error) if error is not None else None,
+            utcnow(),
+            status,
+            job_id,
+        ],
+    )

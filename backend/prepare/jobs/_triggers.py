@@ -1,0 +1,49 @@
+"""What queues jobs by itself: the demo on a first start, and a retrain once enough labels
+have arrived since the last one."""
+
+from __future__ import annotations
+
+import json
+
+import sqlite_utils
+
+from prepare.db import transaction
+from prepare.jobs._queue import enqueue
+from prepare.jobs._training import label_mark, train_params
+from prepare.settings import Settings
+
+DEMO_MINUTES = 3.0
+
+
+def queue_demo_if_empty(db: sqlite_utils.Database) -> int | None:
+    """On first start (no run, no demo job yet) queue the demo job; its id, or None."""
+    if (
+        db.execute("SELECT count(*) FROM runs").fetchone()[0]
+        or db.execute("SELECT 1 FROM jobs WHERE kind = 'demo'").fetchone()
+    ):
+        return None
+    return enqueue(db, "demo", {"minutes": DEMO_MINUTES, "seed": 0})
+
+
+def maybe_retrain(db: sqlite_utils.Database, settings: Settings) -> int | None:
+    """Queue a retraining job when ``retrain_after_labels`` labels arrived since the last
+    one; while one is queued, more labels join it (a burst makes one job). Its id or None."""
+    if settings.retrain_after_labels <= 0:
+        return None
+    with transaction(db):
+        if db.execute("SELECT 1 FROM jobs WHERE kind = 'train' AND status = 'queued'").fetchone():
+            return None
+        last = db.execute(
+            "SELECT params FROM jobs WHERE kind = 'train' AND "
+            "json_extract(params, '$.reason') = 'labels' ORDER BY id DESC "
+            "LIMIT 1"
+        ).fetchone()
+        since = json.loads(last[0]).get("label_mark", 0) if last else 0
+        mark = label_mark(db)
+        if (
+            db.execute("SELECT COUNT(*) FROM label_events WHERE id > ?", [since]).fetchone()[0]
+            < settings.retrain_after_labels
+        ):
+            return None
+        params = train_params(preset=settings.train_preset, reason="labels") | {"label_mark": mark}
+        return enqueue(db, "train", params)

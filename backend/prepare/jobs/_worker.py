@@ -1,0 +1,90 @@
+"""The worker: claim queued jobs and run each kind's handler until told to stop."""
+
+from __future__ import annotations
+
+import logging
+import os
+import signal
+import threading
+import traceback
+
+import sqlite_utils
+
+from prepare.db import connect
+from prepare.errors import PrepareError
+from prepare.jobs._queue import (
+    HANDLERS,
+    Cancelled,
+    JobContext,
+    claim_next,
+    finish,
+    get_job,
+    recover,
+)
+from prepare.settings import Settings
+
+MAX_TRACE_CHARS = 8000  # the end of a failed job's traceback is kept (the frames nearest the fault)
+
+log = logging.getLogger(__name__)
+
+
+def run_one(db: sqlite_utils.Database, settings: Settings) -> int | None:
+    """Claim and run one queued job; return its id, or None when the queue is empty."""
+    job = claim_next(db)
+    if job is None:
+        return None
+    ctx = JobContext(db, settings, job)
+    try:
+        result = HANDLERS[job["kind"]](ctx)
+    except Cancelled:
+        finish(db, job["id"], "cancelled")
+    except PrepareError as exc:
+        finish(db, job["id"], "failed", error=exc.to_dict())
+    except Exception as exc:  # a bug: keep the worker alive, log it, keep the traceback
+        trace = traceback.format_exc()
+        log.error("job %s (%s) failed with a bug:\n%s", job["id"], job["kind"], trace)
+        finish(
+            db,
+            job["id"],
+            "failed",
+            error={
+                "code": "internal_error",
+                "message": f"{type(exc).__name__}: {exc}",
+                "detail": {"traceback": trace[-MAX_TRACE_CHARS:]},
+            },
+        )
+    else:
+        finish(db, job["id"], "done", result=result)
+    return int(job["id"])
+
+
+def run_worker(
+    settings: Settings,
+    *,
+    stop: threading.Event | None = None,
+    once: bool = False,
+    parent_pid: int | None = None,
+) -> None:
+    """The worker loop: recover dead jobs, then run queued ones until ``stop`` is set.
+
+    With ``parent_pid`` the worker also stops when that process is gone (it was
+    started by ``prepare serve`` and must not outlive it).
+    """
+    stop = stop or threading.Event()
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    db = connect(settings, migrate=True)
+    recover(db)
+    while not stop.is_set():
+        if parent_pid is not None and os.getppid() != parent_pid:
+            break
+        ran = run_one(db, settings)
+        if ran is not None:
+            job = get_job(db, ran)
+            said = job["result"] if job["status"] == "done" else (job["error"] or {}).get("message")
+            print(f"worker: job {ran} ({job['kind']}) {job['status']}: {said}", flush=True)
+        if once and ran is None:
+            break
+        if ran is None:
+            stop.wait(settings.job_poll_ms / 1000)
+    db.close()

@@ -1,0 +1,58 @@
+"""The deployment replays kept: one row per replay of a model version over a run."""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+import sqlite_utils
+
+from prepare.db import inserted_id, json_default, utcnow
+from prepare.errors import NotFound
+
+
+def store_deployment(
+    db: sqlite_utils.Database, record: dict[str, Any], *, job_id: int | None = None
+) -> int:
+    """Keep a replay (:func:`prepare.predict.deployment`'s record); its id."""
+    cur = db.execute(
+        "INSERT INTO deployments (run_id, model, job_id, result, created_at) "
+        "VALUES (?, ?, ?, ?, ?)",
+        [
+            record["run_id"],
+            record["model"],
+            job_id,
+            json.dumps(record, default=json_default),
+            utcnow(),
+        ],
+    )
+    return inserted_id(cur)
+
+
+def latest_deployment(
+    db: sqlite_utils.Database, run_id: int, model: str | None = None
+) -> dict[str, Any]:
+    """The newest replay of a run (of one model version, when given); NotFound otherwise."""
+    rows = db.query(
+        "SELECT result FROM deployments WHERE run_id = ? AND (? IS NULL OR model = ?) "
+        "ORDER BY id DESC LIMIT 1",
+        [run_id, model, model],
+    )
+    for r in rows:
+        return json.loads(r["result"])
+    raise NotFound(
+        f"run {run_id} has no deployment replay{f' with {model}' if model else ''} "
+        f"yet: POST /api/runs/{run_id}/deployment",
+        run_id=run_id,
+    )
+
+
+def list_deployments(db: sqlite_utils.Database, run_id: int) -> list[dict[str, Any]]:
+    """A run's replays, newest first: id, model version, job and when."""
+    return list(
+        db.query(
+            "SELECT id, model, job_id, created_at FROM deployments WHERE run_id = ? "
+            "ORDER BY id DESC",
+            [run_id],
+        )
+    )

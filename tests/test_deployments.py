@@ -1,0 +1,69 @@
+"""Deployment replays in a table of their own: stored by the job, read by the routes, and the
+replays kept as job results before the table existed survive its migration."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+from helpers import local_client, token
+
+from prepare.api import create_app
+from prepare.db import apply_migrations, connect
+from prepare.ingest import ingest_file
+from prepare.predict import latest_deployment, list_deployments, store_deployment
+from prepare.settings import REPO_ROOT
+
+
+def _record(run_id: int, model: str, marker: int) -> dict:
+    return {
+        "run_id": run_id,
+        "model": model,
+        "lookahead_ms": 0,
+        "threshold": 0.5,
+        "marker": marker,
+        "risk": None,
+    }
+
+
+def test_replays_stored_as_job_results_survive_the_migration(settings, tmp_path, make_mcap):
+    old = tmp_path / "schema-0009"
+    old.mkdir()
+    for f in sorted((REPO_ROOT / "schema").glob("*.sql")):
+        if int(f.name[:4]) <= 9:
+            shutil.copy(f, old / f.name)
+    db = connect(settings)
+    apply_migrations(db, old)
+    run = ingest_file(db, settings, make_mcap(200)).run
+    for k, (status, model) in enumerate(
+        [("done", "v0001"), ("failed", "v0002"), ("done", "v0002")]
+    ):
+        result = json.dumps(_record(run.id, model, k)) if status == "done" else None
+        db.execute(
+            "INSERT INTO jobs (kind, params, status, result, created_at, finished_at) "
+            "VALUES ('deploy', ?, ?, ?, '2026-01-01', '2026-01-02')",
+            [json.dumps({"run_id": run.id, "model": model}), status, result],
+        )
+    assert 10 in apply_migrations(db, REPO_ROOT / "schema")
+    kept = list_deployments(db, run.id)
+    assert [r["model"] for r in kept] == ["v0002", "v0001"]  # newest first; the failed one not
+    assert latest_deployment(db, run.id)["marker"] == 2
+    assert latest_deployment(db, run.id, "v0001")["marker"] == 0
+    db.close()
+
+
+def test_the_routes_read_the_table(settings, make_mcap):
+    db = connect(settings, migrate=True)
+    run = ingest_file(db, settings, make_mcap(200)).run
+    first = store_deployment(db, _record(run.id, "v0001", 1))
+    store_deployment(db, _record(run.id, "v0002", 2))
+    db.close()
+    client = local_client(
+        create_app(settings), headers={"Authorization": f"Bearer {token(settings, 'lead')}"}
+    )
+    listed = client.get(f"/api/runs/{run.id}/deployments").json()["deployments"]
+    assert [d["model"] for d in listed] == ["v0002", "v0001"] and listed[1]["id"] == first
+    assert client.get(f"/api/runs/{run.id}/deployment").json()["marker"] == 2
+    assert client.get(f"/api/runs/{run.id}/deployment?model=v0001").json()["marker"] == 1
+    missing = client.get(f"/api/runs/{run.id}/deployment?model=v0009")
+    assert missing.status_code == 404 and "no deployment replay with v0009" in missing.text
