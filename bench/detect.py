@@ -52,7 +52,7 @@ def speed(minutes: float) -> None:
     from prepare.detect import detect_run
     from prepare.detect._scorers import _standardise
     from prepare.ingest import ingest_file, load_arrays
-    from prepare.robot.model import load_spot
+    from prepare.robot.spot import load_spot
     from prepare.settings import Settings
 
     mcap = sim(minutes, 1)

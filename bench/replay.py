@@ -47,7 +47,7 @@ def server_side(frames: int = 600) -> None:
     import viser
 
     from prepare.replay._scene import SpotScene
-    from prepare.robot.model import load_spot
+    from prepare.robot.spot import load_spot
 
     spot = load_spot()
     q = np.tile([0.0, 1.0, -1.6], 4) + 0.2 * np.sin(np.arange(frames)[:, None] / 10)

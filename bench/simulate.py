@@ -48,7 +48,7 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=60)
     ap.add_argument("--seeds", type=int, default=5)
     args = ap.parse_args()
-    from prepare.robot.model import model_source
+    from prepare.robot.spot import model_source
     from prepare.simulate import simulate
 
     print(f"Spot model: {model_source()}; {os.cpu_count()} cores")

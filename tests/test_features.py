@@ -17,7 +17,7 @@ from prepare.features import (
     log_lags,
 )
 from prepare.robot.kinematics import LegGeometry
-from prepare.robot.model import load_spot
+from prepare.robot.spot import load_spot
 from prepare.train import TimeDelayEmbedding, tick_labels
 
 CLOCK = 60_000_000

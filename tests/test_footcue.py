@@ -30,7 +30,7 @@ def test_causal_min_property(gaps, window):
 def test_the_stream_pools_exactly_what_the_batch_pools(labelled):
     from prepare.ingest import get_run, load_arrays
     from prepare.robot.kinematics import LegGeometry
-    from prepare.robot.model import load_spot
+    from prepare.robot.spot import load_spot
 
     s, db = labelled
     a = load_arrays(s.data_dir, get_run(db, 1).sha256)

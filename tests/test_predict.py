@@ -169,7 +169,7 @@ def test_card_geometry_puts_the_feet_where_mujoco_does(exported):
 
     from prepare.features import leg_geometry
     from prepare.robot.kinematics import forward
-    from prepare.robot.model import load_spot
+    from prepare.robot.spot import load_spot
 
     _, _, folder = exported
     card = json.loads((folder / "card.json").read_text())

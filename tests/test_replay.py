@@ -10,7 +10,7 @@ from prepare.errors import PrepareError
 from prepare.ingest import ingest_file
 from prepare.replay import ReplayManager
 from prepare.replay._scene import SHADES, SpotScene, visual_geoms
-from prepare.robot.model import load_spot
+from prepare.robot.spot import load_spot
 
 
 class FakeScene:

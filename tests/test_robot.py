@@ -8,7 +8,7 @@ from hypothesis.extra.numpy import arrays
 
 from prepare.robot import JOINTS
 from prepare.robot.kinematics import LegGeometry, feet_in_world, forward, inverse
-from prepare.robot.model import FEET, foot_positions, load_spot, menagerie_dir, model_source
+from prepare.robot.spot import FEET, foot_positions, load_spot, menagerie_dir, model_source
 
 
 def test_menagerie_is_found_through_menagerie_root():

@@ -106,7 +106,7 @@ def test_legacy_is_the_earlier_model():
 def test_the_stance_cue_s_jacobian_and_force_match_slow_references():
     from prepare.detect._contact import contact_state, leg_jacobians
     from prepare.robot.kinematics import LegGeometry, forward
-    from prepare.robot.model import HOME_JOINTS, load_spot
+    from prepare.robot.spot import HOME_JOINTS, load_spot
 
     geo = LegGeometry.from_model(load_spot())
     rng = np.random.default_rng(3)

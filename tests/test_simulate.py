@@ -7,7 +7,7 @@ import pytest
 
 from prepare.ingest import ingest_file, load_arrays, read_log
 from prepare.robot.kinematics import LegGeometry, feet_in_world
-from prepare.robot.model import load_spot
+from prepare.robot.spot import load_spot
 from prepare.simulate import load_truth, simulate
 from prepare.simulate._physics import run_walk
 

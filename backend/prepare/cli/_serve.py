@@ -81,7 +81,7 @@ def _first_start(settings: Settings) -> None:
     from prepare.auth import ensure_admin
     from prepare.db import connect
     from prepare.jobs import DEMO_MINUTES, queue_demo_if_empty
-    from prepare.robot.model import menagerie_dir, model_source
+    from prepare.robot.spot import menagerie_dir, model_source
 
     print(f"Spot model: {model_source()} ({menagerie_dir()[1]})", flush=True)
     db = connect(settings)

@@ -21,8 +21,8 @@ import numpy as np
 import sqlite_utils
 
 from prepare.db import inserted_id, transaction, utcnow
-from prepare.detect._features import RunSignals, foot_slip_speed, run_signals
 from prepare.detect._scorers import CUES, DEFAULT_DETECTOR, DETECTORS
+from prepare.detect._signals import RunSignals, foot_slip_speed, run_signals
 from prepare.detect._windows import (
     MAX_CONTAMINATION,
     WINDOW_NS,
@@ -98,7 +98,7 @@ def score_arrays(
 ) -> tuple[RunSignals, np.ndarray]:
     """Signals and per-tick scores of one run's arrays."""
     from prepare.robot.kinematics import LegGeometry
-    from prepare.robot.model import load_spot
+    from prepare.robot.spot import load_spot
 
     if detector not in DETECTORS:
         raise UnknownDetector(

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from prepare.detect._features import RunSignals
+from prepare.detect._signals import RunSignals
 from prepare.detect._windows import coverage, effort_reduction, flag, windows
 
 

@@ -26,7 +26,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from prepare.detect._features import RunSignals
+from prepare.detect._signals import RunSignals
 
 Scorer = Callable[[RunSignals], np.ndarray]
 SEED = 0

@@ -34,7 +34,7 @@ from prepare.ingest._store import (
     sweep_orphans,
     write_arrays,
 )
-from prepare.robot.model import model_source
+from prepare.robot.spot import model_source
 from prepare.settings import Settings
 
 __all__ = [

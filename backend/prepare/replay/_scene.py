@@ -10,7 +10,7 @@ import functools
 
 import numpy as np
 
-from prepare.robot.model import SpotModel
+from prepare.robot.spot import SpotModel
 
 SPEED_RED_MPS = 0.5  # a loaded foot this fast is drawn fully red
 NOMINAL_HEIGHT_M = 0.46  # base height when the log has no odometry
@@ -75,7 +75,7 @@ def decimate(vertices: np.ndarray, faces: np.ndarray, max_faces: int = MAX_FACES
 @functools.lru_cache(maxsize=4)
 def robot_meshes(source: str) -> tuple:
     """(geom, body, vertices, faces, colour) to draw, decimated once per model."""
-    from prepare.robot.model import load_spot
+    from prepare.robot.spot import load_spot
 
     m = load_spot(source).model
     out = []

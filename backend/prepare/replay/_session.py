@@ -16,7 +16,7 @@ import numpy as np
 
 from prepare.robot.joints import efforts, knee_efforts, positions
 from prepare.robot.kinematics import LegGeometry, feet_in_world
-from prepare.robot.model import load_spot
+from prepare.robot.spot import load_spot
 
 CONTEXT_NS = 2_000_000_000  # shown before and after the item
 FPS = 30

@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from prepare.errors import BadRequest
-from prepare.robot.model import Source
+from prepare.robot.spot import Source
 from prepare.simulate import _sensors
 from prepare.simulate._physics import (
     LOAD_N,

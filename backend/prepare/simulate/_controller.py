@@ -15,7 +15,7 @@ import dataclasses
 import numpy as np
 
 from prepare.robot.kinematics import LegGeometry, forward, inverse
-from prepare.robot.model import HOME_JOINTS, SpotModel
+from prepare.robot.spot import HOME_JOINTS, SpotModel
 
 PHASE = np.array([0.0, 0.5, 0.5, 0.0])  # FL FR HL HR: a trot
 

@@ -6,7 +6,7 @@ import dataclasses
 
 import numpy as np
 
-from prepare.robot.model import HOME_JOINTS, Source, SpotModel, spot_spec
+from prepare.robot.spot import HOME_JOINTS, Source, SpotModel, spot_spec
 from prepare.simulate import _terrain
 from prepare.simulate._controller import Gait, Trot
 

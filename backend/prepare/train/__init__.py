@@ -40,7 +40,7 @@ from prepare.train._dataset import (
     tick_labels,
 )
 from prepare.train._events import best_threshold, event_metrics
-from prepare.train._model import (
+from prepare.train._pipeline import (
     MODELS,
     PRESETS,
     Preset,
@@ -154,7 +154,7 @@ def train_model(
     its ablation step, ``max_rows`` its row budget, ``variant`` any other :class:`Preset`
     field, e.g. ``{"model": "hgb"}`` (tests, sweeps, benchmarks)."""
     from prepare.robot.kinematics import LegGeometry
-    from prepare.robot.model import load_spot
+    from prepare.robot.spot import load_spot
 
     t0 = time.perf_counter()
     pre = get_preset(preset)
