@@ -16,7 +16,7 @@ import numpy as np
 
 from prepare.robot.joints import efforts, knee_efforts, positions
 from prepare.robot.kinematics import LegGeometry, feet_in_world
-from prepare.robot.model import load_spot
+from prepare.robot.spot import load_spot
 
 CONTEXT_NS = 2_000_000_000  # shown before and after the item
 FPS = 30
@@ -27,7 +27,7 @@ class ReplayData:
     """Raw-rate joints, base pose and foot speeds of one time range. Times int64 ns."""
 
     def __init__(self, arrays: dict, start_ns: int, end_ns: int) -> None:
-        from prepare.detect._features import foot_slip_speed
+        from prepare.detect import foot_slip_speed
 
         t = np.asarray(arrays["raw_t_ns"])
         lo, hi = np.searchsorted(t, [start_ns, end_ns])
