@@ -197,9 +197,46 @@ def items_run(db):
 BROWSER_TESTS = Path(__file__).parent / "browser"
 
 
+# fixtures that simulate, label or train for tens of seconds (once per module or session):
+# a test that needs one, directly or through another fixture, is slow whatever its own time
+SLOW_FIXTURES = frozenset(
+    {
+        "labelled_template",
+        "model_template",
+        "trained",
+        "exported",
+        "mixed_log",
+        "ice_log",
+        "noisy",
+        "forest",
+        "log",
+    }
+)
+
+
+# modules that build something big at import (schemathesis reads the app's whole schema to
+# parametrize its tests): marked slow, and not even collected when -m leaves slow out
+SLOW_MODULES = frozenset({"test_fuzz_api.py"})
+
+
+def pytest_ignore_collect(collection_path: Path, config) -> bool | None:
+    """With ``-m "not slow and not browser"`` (./dev check) the slow modules and the browser
+    folder are not imported at all: collecting them cost more than their tests' run."""
+    expr = config.getoption("markexpr") or ""
+    if "not slow" in expr and collection_path.name in SLOW_MODULES:
+        return True
+    if "not browser" in expr and (
+        collection_path == BROWSER_TESTS or BROWSER_TESTS in collection_path.parents
+    ):
+        return True
+    return None
+
+
 def pytest_collection_modifyitems(config, items) -> None:
-    """Every test under tests/browser/ drives Chromium: mark it ``browser`` (./dev check skips
-    those)."""
+    """Every test under tests/browser/ drives Chromium: mark it ``browser``; a test that
+    needs an expensive fixture is ``slow``. ./dev check skips both."""
     for item in items:
         if BROWSER_TESTS in Path(item.fspath).parents:
             item.add_marker(pytest.mark.browser)
+        if SLOW_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.slow)

@@ -43,6 +43,7 @@ def test_every_route_has_exactly_one_rule(settings):
     assert set(RULES) - served == set(), "rules for routes that do not exist"
 
 
+@pytest.mark.slow
 def test_each_route_answers_each_role_as_its_rule_says(clients, settings):
     checked = 0
     for method, path in routes(create_app(settings)):
@@ -70,6 +71,7 @@ def test_each_route_answers_each_role_as_its_rule_says(clients, settings):
     assert checked > 200
 
 
+@pytest.mark.slow
 def test_websockets_need_a_user(clients):
     from starlette.websockets import WebSocketDisconnect
 
@@ -84,6 +86,7 @@ def test_websockets_need_a_user(clients):
     assert exc.value.code == 1008
 
 
+@pytest.mark.slow
 def test_cookie_sessions_need_the_csrf_token_and_a_changed_one_time_password(settings, db):
     user, once = auth.create_user(db, "ann", "annotator")
     c = local_client(create_app(settings))
@@ -118,6 +121,7 @@ def test_cookie_sessions_need_the_csrf_token_and_a_changed_one_time_password(set
     assert c.get("/api/runs").status_code == 401
 
 
+@pytest.mark.slow
 def test_tokens_revoke_and_annotators_act_as_themselves(settings, db, client, labelled_free):
     ann = local_client(create_app(settings))
     t = token(settings, "annotator", "carol")
@@ -146,6 +150,7 @@ def labelled_free(db, items_run):
     return db.execute("SELECT MIN(id) FROM items WHERE run_id = ?", [items_run]).fetchone()[0]
 
 
+@pytest.mark.slow
 def test_every_response_carries_the_content_security_policy(clients):
     for path in ("/", "/api/health", "/api/runs", "/api/does-not-exist"):
         r = clients["lead"].get(path)

@@ -2,6 +2,7 @@
 
 import time
 
+import pytest
 from helpers import T0_NS
 
 
@@ -62,6 +63,7 @@ def test_upload_then_detection_then_review(client, worker, make_mcap):
     assert export.status_code == 200 and export.json() == []
 
 
+@pytest.mark.slow
 def test_redetect_with_the_paper_detector(client, worker, make_mcap):
     run = _upload(client, make_mcap(800)).json()["run"]
     _wait_jobs(client)

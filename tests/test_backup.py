@@ -14,6 +14,7 @@ def _labels(db):
     return db.execute("SELECT COUNT(*) FROM label_events").fetchone()[0]
 
 
+@pytest.mark.slow
 def test_backup_during_writes_then_restore(labelled, tmp_path, monkeypatch, capsys):
     s, db = labelled
     before = _labels(db)

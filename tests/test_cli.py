@@ -62,6 +62,7 @@ def test_bad_setting_is_reported_without_traceback(monkeypatch, make_mcap):
     assert proc.stderr.strip() == "error: PREPARE_PORT='x' is not a valid int"
 
 
+@pytest.mark.slow
 def test_detect_windows_labels_and_stats(make_mcap, capsys, tmp_path):
     assert main(["ingest", str(make_mcap(1500)), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)

@@ -36,6 +36,7 @@ def _compose() -> list[str] | None:
     reason="neither `docker compose` nor `docker-compose` is installed "
     "(.ci/run installs Debian's docker-compose)",
 )
+@pytest.mark.slow
 def test_docker_compose_accepts_the_file():
     proc = subprocess.run(
         [*_compose(), "-f", str(COMPOSE), "config", "-q"],
@@ -68,6 +69,7 @@ def _free_port() -> int:
         return sock.getsockname()[1]
 
 
+@pytest.mark.slow
 def test_the_dask_profiles_commands_run_the_workers_training_on_the_cluster(labelled):
     """The profile's scheduler, Dask worker and job worker commands, as compose runs them
     (here as local processes, the scheduler's service name replaced by 127.0.0.1): a train

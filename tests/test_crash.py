@@ -11,6 +11,7 @@ import threading
 import time
 
 import httpx
+import pytest
 from helpers import token
 
 from prepare.db import connect, integrity, utcnow
@@ -40,6 +41,7 @@ def _up(url, proc, timeout=60):
     raise AssertionError("the server did not come up")
 
 
+@pytest.mark.slow
 def test_acknowledged_labels_survive_sigkill(tmp_path):
     s = Settings(data_dir=tmp_path / "data")
     db = connect(s, migrate=True)

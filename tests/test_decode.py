@@ -55,6 +55,7 @@ def messages(draw):
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("encoding", ["cdr", "ros1", "json"])
 @settings(max_examples=60, deadline=None)
 @given(batch=messages())

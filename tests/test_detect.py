@@ -31,6 +31,7 @@ def scored_run(draw):
     return t, scores, valid, start, int(t[-1]) + 1
 
 
+@pytest.mark.slow
 @settings(max_examples=200, deadline=None)
 @given(run=scored_run(), c=st.floats(0, 0.5))
 def test_items_are_inside_the_run_sorted_and_disjoint(run, c):
@@ -84,6 +85,7 @@ def sim_run(db, settings, tmp_path_factory):
     return ingest_file(db, settings, res.mcap).run
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("detector", sorted(DETECTORS))
 def test_each_detector_makes_items(db, settings, sim_run, detector):
     det = detect_run(db, settings, sim_run.id, detector=detector, contamination=0.03)
@@ -99,6 +101,7 @@ def test_each_detector_makes_items(db, settings, sim_run, detector):
     assert get_detection(db, sim_run.id).id == det.id
 
 
+@pytest.mark.slow
 def test_a_label_survives_redetection(db, settings, sim_run):
     first = detect_and_queue(db, settings, sim_run.id, contamination=0.03)
     item = next(i for i in item_states(db) if i["kind"] == "anomaly")

@@ -42,6 +42,7 @@ def log(request, tmp_path_factory):
     )
 
 
+@pytest.mark.slow
 def test_default_beats_the_paper_at_no_lower_effort(db, settings, log):
     run = ingest_file(db, settings, log.mcap).run
     arrays = load_arrays(settings.data_dir, run.sha256)

@@ -22,6 +22,7 @@ ESLINT = FRONTEND / "node_modules" / ".bin" / "eslint"
     not ESLINT.exists() or not shutil.which("node"),
     reason="eslint is installed by the frontend's npm ci (./dev test runs it); not here",
 )
+@pytest.mark.slow
 def test_eslint_finds_nothing_in_the_apps_modules():
     done = subprocess.run(
         [str(ESLINT), "--max-warnings", "0", "."],

@@ -8,6 +8,8 @@ import pytest
 from hypothesis import HealthCheck
 from hypothesis import settings as hsettings
 
+pytestmark = pytest.mark.slow  # and not collected by ./dev check (see conftest.SLOW_MODULES)
+
 schemathesis = pytest.importorskip("schemathesis")
 
 from helpers import token  # noqa: E402
@@ -26,6 +28,7 @@ TOKEN = token(SETTINGS, "admin")
 schema = schemathesis.openapi.from_asgi("/openapi.json", APP)
 
 
+@pytest.mark.slow
 @schema.parametrize()
 @hsettings(max_examples=6, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck))
 def test_no_route_answers_5xx(case):

@@ -227,6 +227,7 @@ print(json.dumps(out))
         (db3_recursive_view, "view.db3", "corrupt_log", "'messages' is a view"),
     ],
 )
+@pytest.mark.slow
 def test_every_containers_bomb_is_refused_by_name_under_512_mb(tmp_path, make, name, code, says):
     import json
     import subprocess

@@ -52,6 +52,7 @@ mutation = st.tuples(
     derandomize=True,
     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
 )
+@pytest.mark.slow
 @given(which=st.integers(0, 10_000), mutations=st.lists(mutation, min_size=1, max_size=3))
 def test_mutated_logs_fail_cleanly(corpus, tmp_path_factory, which, mutations):
     data = bytearray(corpus[which % len(corpus)])

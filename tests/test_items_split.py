@@ -1,6 +1,7 @@
 """Long merged regions become review items an annotator can finish (PREPARE_MAX_ITEM_S)."""
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -18,6 +19,7 @@ def busy_run(draw):
     return t, scores, draw(st.floats(0.01, 0.5))
 
 
+@pytest.mark.slow
 @settings(max_examples=200, deadline=None)
 @given(run=busy_run())
 def test_splitting_keeps_the_frames_and_cuts_only_between_flagged_runs(run):
@@ -74,6 +76,7 @@ def test_a_flagged_run_longer_than_the_cap_stays_whole():
         st.tuples(st.integers(0, 40_000_000_000), st.integers(0, 2_000_000_000)), max_size=30
     ),
 )
+@pytest.mark.slow
 def test_an_event_is_covered_when_it_overlaps_an_item(run, spans):
     t, scores, c = run
     items = windows(

@@ -17,6 +17,7 @@ from prepare.models._onnx import fold_thresholds, mirror_threshold, to_onnx
 F32 = st.floats(width=32, allow_nan=False, allow_infinity=False)
 
 
+@pytest.mark.slow
 @hsettings(max_examples=300, deadline=None)
 @given(thr=st.floats(-1e6, 1e6), mean=st.floats(-1e4, 1e4), scale=st.floats(1e-6, 1e6), probe=F32)
 def test_the_folded_threshold_is_the_exact_border(thr, mean, scale, probe):
@@ -77,6 +78,7 @@ def _borderline_rows(onx: bytes, n: int = 3000) -> np.ndarray:
     return rows
 
 
+@pytest.mark.slow
 def test_onnx_equals_scikit_learn_on_borderline_rows(forest, monkeypatch):
     onx = to_onnx(forest, 8)
     sess = ort.InferenceSession(onx, providers=["CPUExecutionProvider"])
@@ -131,6 +133,7 @@ def test_each_splits_busier_child_is_the_one_laid_out_next(forest):
     assert mirrored > 0
 
 
+@pytest.mark.slow
 def test_boosting_onnx_equals_scikit_learn_on_its_thresholds(monkeypatch):
     from sklearn.ensemble import HistGradientBoostingClassifier
 

@@ -36,6 +36,7 @@ def test_safe_mode_enters_extends_and_leaves():
         SafeMode(safe_gait="sprint")
 
 
+@pytest.mark.slow
 def test_the_predictor_computes_the_training_features_and_probabilities(exported):
     s, db, folder = exported
     run = get_run(db, 1)
@@ -67,6 +68,7 @@ def test_the_predictor_computes_the_training_features_and_probabilities(exported
     assert checked > 800
 
 
+@pytest.mark.slow
 def test_a_model_exported_with_a_double_input_still_predicts_the_same(exported, tmp_path):
     # before the scaler was folded into the thresholds, model.onnx was a forest that took
     # float64 rows and scaled them itself; robots may still carry such a file. A forest of
@@ -186,6 +188,7 @@ def test_card_geometry_puts_the_feet_where_mujoco_does(exported):
     assert np.allclose(forward(geo, q), data.geom_xpos[spot.foot_geom] - base, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_prepare_predict_writes_csv_and_mcap_per_log(exported, tmp_path, capsys):
     from mcap.reader import make_reader
 
@@ -294,6 +297,7 @@ def _wait(db, job):
     raise AssertionError(j)
 
 
+@pytest.mark.slow
 def test_deployment_replay_risk_map_and_live_stream(with_model, client, worker):
     s, db = with_model
     r = client.post("/api/runs/1/deployment", json={})

@@ -38,6 +38,7 @@ class FakeScene:
         return self._add(name, **kw)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("source", ["menagerie", "fallback"])
 def test_one_frame_per_body_and_poses_from_mj_kinematics(source):
     import mujoco
@@ -98,6 +99,7 @@ def sim_run(db, settings, tmp_path_factory):
     return ingest_file(db, settings, res.mcap).run
 
 
+@pytest.mark.slow
 def test_session_cursor_steps_plays_and_tells_listeners(db, manager, sim_run):
     start = sim_run.start_ns + 5 * 10**9
     s = manager.open(db, run_id=sim_run.id, start_ns=start, end_ns=start + 10**9)
@@ -119,6 +121,7 @@ def test_session_cursor_steps_plays_and_tells_listeners(db, manager, sim_run):
         manager.get(s.id)
 
 
+@pytest.mark.slow
 def test_ranges_outside_the_run_are_refused(db, manager, sim_run):
     with pytest.raises(PrepareError, match="outside run"):
         manager.open(
@@ -131,6 +134,7 @@ def test_ranges_outside_the_run_are_refused(db, manager, sim_run):
         manager.open(db, run_id=sim_run.id, start_ns=5, end_ns=5)
 
 
+@pytest.mark.slow
 def test_cursor_websocket_both_ways_under_50_ms(client, db, settings, sim_run):
     r = client.post(
         "/api/replay/sessions",
@@ -182,6 +186,7 @@ def test_replay_of_an_unknown_item_is_404(client):
     assert client.post("/api/replay/sessions", json={}).status_code == 400
 
 
+@pytest.mark.slow
 def test_switching_items_in_an_open_session_is_quick(client, sim_run):
     start = sim_run.start_ns
     r = client.post(

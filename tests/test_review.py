@@ -273,6 +273,7 @@ def test_exports_in_every_format(db, items, tmp_path):
     assert len(confirmed_slips(db)) == 1
 
 
+@pytest.mark.slow
 def test_twenty_annotators_at_once_never_share_and_lose_nothing(settings, db, run):
     t0 = run.start_ns
     found = [(t0 + k * S // 2, t0 + k * S // 2 + S // 4, float(k)) for k in range(100)]

@@ -95,6 +95,7 @@ def test_demo_sessions_and_tokens_end_with_the_process(settings, db):
 # -- 12. websockets with a cookie need an allowed Origin ---------------------------------
 
 
+@pytest.mark.slow
 def test_a_cookie_websocket_needs_an_allowed_origin(settings, db):
     app = create_app(settings)
     browser = local_client(app)
@@ -115,6 +116,7 @@ def test_a_cookie_websocket_needs_an_allowed_origin(settings, db):
 # -- 3. labels and jobs are private between annotators -----------------------------------
 
 
+@pytest.mark.slow
 def test_an_annotator_sees_only_their_own_labels_and_jobs(settings, db, items_run):
     from prepare import jobs
 
@@ -146,6 +148,7 @@ def test_an_annotator_sees_only_their_own_labels_and_jobs(settings, db, items_ru
 # -- 6. idempotency keys are scoped per user ---------------------------------------------
 
 
+@pytest.mark.slow
 def test_the_same_idempotency_key_of_two_users_gives_two_labels(settings, db, items_run):
     ann1, ann2 = as_user(settings, "annotator", "ann1"), as_user(settings, "annotator", "ann2")
     body = {"item_id": 1, "idempotency_key": "k-1"}
@@ -163,6 +166,7 @@ def test_the_same_idempotency_key_of_two_users_gives_two_labels(settings, db, it
 # -- 10. leases and label ranges ---------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_a_leased_item_needs_its_lease_and_free_ranges_need_a_lead(settings, db, items_run):
     ann1, ann2 = as_user(settings, "annotator", "ann1"), as_user(settings, "annotator", "ann2")
     lead = as_user(settings, "lead", "boss")

@@ -27,6 +27,7 @@ def test_weak_passwords_are_refused(db, weak, why):
         auth.create_user(db, "carol", "annotator", password=weak)
 
 
+@pytest.mark.slow
 def test_a_disabled_account_answers_as_a_wrong_password(settings, db):
     user, _ = auth.create_user(db, "dora", "annotator", password="a long secret of d")
     auth.update_user(db, user["id"], disabled=True)
@@ -37,6 +38,7 @@ def test_a_disabled_account_answers_as_a_wrong_password(settings, db):
     assert right.json() == wrong.json()
 
 
+@pytest.mark.slow
 def test_a_password_change_ends_the_other_sessions_and_lists_the_tokens(settings, db):
     auth.create_user(db, "eve", "annotator", password="my first long secret")
     app = create_app(settings)
@@ -62,6 +64,7 @@ def test_a_password_change_ends_the_other_sessions_and_lists_the_tokens(settings
 # -- 7. log-ins are rate-limited and audited ---------------------------------------------
 
 
+@pytest.mark.slow
 def test_five_failed_logins_lock_the_user_and_the_client_and_are_audited(settings, db):
     auth.create_user(db, "fay", "annotator", password="first long secret")
     auth.create_user(db, "gil", "annotator", password="second long secret")
@@ -119,6 +122,7 @@ def test_a_spray_of_names_does_not_grow_the_throttle_past_its_window(monkeypatch
     assert len(t._fails) == 1
 
 
+@pytest.mark.slow
 def test_at_most_two_argon2_verifications_run_at_once(db, monkeypatch):
     import threading
     import time as _time

@@ -19,6 +19,7 @@ def replay_run(db, settings, make_mcap):
     return ingest_file(db, settings, make_mcap(400)).run
 
 
+@pytest.mark.slow
 def test_replay_sessions_belong_to_their_user_and_are_capped(settings, db, replay_run, monkeypatch):
     from prepare import replay
 
@@ -78,6 +79,7 @@ def test_the_reaper_closes_idle_sessions_without_a_new_one_opening(settings, db,
         m.close_all()
 
 
+@pytest.mark.slow
 def test_the_relayed_viser_websocket_speaks_to_its_session(settings, db, replay_run):
     app = create_app(settings)
     with local_client(

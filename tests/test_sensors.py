@@ -52,6 +52,7 @@ def noisy(tmp_path_factory):
     )
 
 
+@pytest.mark.slow
 def test_the_log_carries_the_drawn_imperfections(noisy):
     truth = load_truth(noisy.truth)
     meta = truth["meta"]
@@ -83,12 +84,14 @@ def test_the_log_carries_the_drawn_imperfections(noisy):
     assert np.median(jitter) > 0.5 * noisy.sensors.odom_jitter  # noise, not the truth
 
 
+@pytest.mark.slow
 def test_a_log_without_odometry_has_no_odometry(tmp_path):
     res = simulate(minutes=0.1, seed=12, out_dir=tmp_path, jobs=1, odometry="none")
     log = read_log(res.mcap)
     assert len(log.base_stamps_ns) == 0 and res.sensors.odometry == "none"
 
 
+@pytest.mark.slow
 def test_exact_odometry_is_the_truth(tmp_path):
     res = simulate(minutes=0.1, seed=12, out_dir=tmp_path, jobs=1, odometry="exact")
     log, truth = read_log(res.mcap), load_truth(res.truth)

@@ -33,6 +33,7 @@ def ice_log(tmp_path_factory):
     )
 
 
+@pytest.mark.slow
 def test_walks_on_rock_without_falling_or_slipping():
     seg = run_walk(seconds=20, seed=1, terrain="flat_rock", pushes_per_minute=0)
     assert seg.fall.sum() == 0
@@ -41,6 +42,7 @@ def test_walks_on_rock_without_falling_or_slipping():
     assert 0.4 < seg.contact[seg.logged].mean() < 0.7  # a trot: about half the feet down
 
 
+@pytest.mark.slow
 def test_slips_on_ice():
     seg = run_walk(seconds=30, seed=1, terrain="ice", pushes_per_minute=0)
     slip = seg.slip.any(axis=1)[seg.logged]
@@ -51,11 +53,13 @@ def test_slips_on_ice():
     assert seg.fall.sum() == 0
 
 
+@pytest.mark.slow
 def test_the_fallback_model_walks_too():
     seg = run_walk(seconds=6, seed=2, terrain="flat_rock", source="fallback", pushes_per_minute=0)
     assert seg.source == "fallback" and seg.fall.sum() == 0 and seg.base_pose[-1, 0] > 1.0
 
 
+@pytest.mark.slow
 def test_slips_are_rare_but_present_on_mixed_ground(mixed_log):
     # Seeds differ in how much ice and slope they meet: bench/simulate.py reports the spread
     # (mean about 2.6% over seeds 0-4); one seed is only held to "rare but present".
@@ -77,6 +81,7 @@ def test_the_log_ingests_through_our_own_ingest(db, settings, mixed_log):
     assert any("gaps" in w for w in run.warnings)  # the 1 s seam between the pieces
 
 
+@pytest.mark.slow
 def test_truth_agrees_with_foot_velocities_from_the_logged_data(ice_log):
     """Forward kinematics of the logged joints and odometry: slipping feet move, planted don't."""
     log = read_log(ice_log.mcap)
@@ -103,6 +108,7 @@ def test_truth_agrees_with_foot_velocities_from_the_logged_data(ice_log):
     assert (a > b).mean() > 0.8
 
 
+@pytest.mark.slow
 def test_same_seed_same_files(tmp_path):
     one = simulate(minutes=0.1, seed=5, out_dir=tmp_path / "a", jobs=1)
     two = simulate(minutes=0.1, seed=5, out_dir=tmp_path / "b", jobs=1)
@@ -118,6 +124,7 @@ def test_bad_arguments_are_refused(tmp_path):
         simulate(minutes=0, seed=0, out_dir=tmp_path)
 
 
+@pytest.mark.slow
 def test_falls_are_detected_and_the_robot_reset(monkeypatch):
     import prepare.simulate._physics as physics
 

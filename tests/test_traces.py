@@ -1,6 +1,7 @@
 """The review plots' traces: the stored per-tick anomaly score and the active model's p_slip."""
 
 import numpy as np
+import pytest
 from helpers import local_client, token
 
 from prepare.api import create_app
@@ -16,6 +17,7 @@ def _client(settings):
     return c
 
 
+@pytest.mark.slow
 def test_traces_give_the_score_and_the_models_p_slip_on_the_model_clock(with_model):
     settings, db = with_model
     run = get_run(db, 1)

@@ -34,6 +34,7 @@ def trained(labelled_template, tmp_path_factory):
     db.close()
 
 
+@pytest.mark.slow
 def test_the_fast_preset_learns_slips_and_reports_both_splits(trained):
     _, db, result, model, stages = trained
     m = result.metrics
@@ -83,6 +84,7 @@ def test_oversampling_never_reaches_a_test_fold(trained):
         fit_and_score(make_pipeline(), {}, X, y, np.arange(0, 250), test)
 
 
+@pytest.mark.slow
 def test_the_paper_preset_is_the_papers_configuration_and_runs(labelled):
     s, db = labelled
     paper = PRESETS["paper"]

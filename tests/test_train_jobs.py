@@ -23,6 +23,7 @@ def _wait(db, job_id, timeout=300):
     raise AssertionError(f"job {job_id} did not finish: {jobs.get_job(db, job_id)}")
 
 
+@pytest.mark.slow
 def test_a_train_job_reports_progress_and_registers_a_model(labelled, worker):
     s, db = labelled
     job = jobs.enqueue(db, "train", train_params(preset="fast", grid=SMALL))
@@ -43,6 +44,7 @@ def test_a_train_job_reports_progress_and_registers_a_model(labelled, worker):
     assert db.execute("SELECT job_id FROM models").fetchone()[0] == job
 
 
+@pytest.mark.slow
 def test_a_train_job_can_be_cancelled(labelled, worker):
     s, db = labelled
     job = jobs.enqueue(db, "train", train_params(preset="fast", grid=SMALL))
@@ -80,6 +82,7 @@ def test_bad_training_parameters_are_refused_up_front():
         train_params(preset="fast", lookahead_ms=-5)
 
 
+@pytest.mark.slow
 def test_cli_train_waits_and_prints_json(labelled, monkeypatch, capsys):
     from prepare import cli
 
@@ -112,6 +115,7 @@ def test_cli_train_waits_and_prints_json(labelled, monkeypatch, capsys):
     assert "m0042" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_api_trains_lists_and_downloads(labelled, client, worker):
     s, db = labelled
     r = client.post("/api/train", json={"preset": "nope"})
@@ -136,6 +140,7 @@ def test_api_trains_lists_and_downloads(labelled, client, worker):
     assert r.status_code == 202 and r.json()["job"]["kind"] == "train"
 
 
+@pytest.mark.slow
 def test_a_sweep_job_stores_points_and_a_plot(labelled, client, worker):
     s, db = labelled
     job = jobs.enqueue(
@@ -160,6 +165,7 @@ def test_a_sweep_job_stores_points_and_a_plot(labelled, client, worker):
 PAPER_SMALL = {"forest__n_estimators": [20, 40], "forest__max_depth": [5]}
 
 
+@pytest.mark.slow
 def test_the_paper_grid_on_a_local_dask_cluster_gives_the_local_model(labelled):
     """The paper preset's grid, reduced (two forests, fewer rows, a small SVM for SVMSMOTE),
     once with local processes and once on a two-worker cluster: the same seeds give the
@@ -199,6 +205,7 @@ def test_the_paper_grid_on_a_local_dask_cluster_gives_the_local_model(labelled):
     np.testing.assert_array_equal(remote.model.predict_proba(X), local.model.predict_proba(X))
 
 
+@pytest.mark.slow
 def test_an_unreachable_scheduler_fails_the_training_or_falls_back_when_allowed(labelled):
     from prepare.errors import ConfigError
     from prepare.train import train_model
