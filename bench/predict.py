@@ -147,9 +147,10 @@ def model_folder(d: Path, minutes: int, family: str) -> tuple[Path, object]:
     return OUT / "model", r.model
 
 
-def _parts(pred, rows: list[np.ndarray]) -> dict[str, float]:
-    """Median cost of each step of a tick [ms]: resampling and channels, the feature row,
-    the forest (over distinct rows: one row again and again would sit in the cache)."""
+def _parts(pred, rows: list[np.ndarray], t: np.ndarray, x: np.ndarray) -> dict[str, float]:
+    """Median cost of each step of a tick [ms]: the pooled foot cues of the tick's samples
+    (of the walk, in order), resampling and the other channels, the feature row, the model
+    (over distinct rows: one row again and again would sit in the cache)."""
 
     def median_ms(f, n=300):
         out = []
@@ -166,7 +167,22 @@ def _parts(pred, rows: list[np.ndarray]) -> dict[str, float]:
         pred._in[0] = feeds[k]
         pred.session.run_with_iobinding(pred._io)
 
-    return {
+    per_tick = pred.spec.clock_ns // int(np.median(np.diff(t)))  # samples a tick pools
+    cue = pred._cue
+
+    def cues(k):  # a tick's samples pushed untimed, their pooling timed
+        for j in range(k * per_tick, (k + 1) * per_tick):
+            cue.push(int(t[j]), x[j])
+        t0 = time.perf_counter()
+        cue.take()
+        return time.perf_counter() - t0
+
+    parts = {}
+    if cue is not None:
+        cue.reset()
+        parts["foot cues"] = float(np.median([cues(k) for k in range(300)])) * 1e3
+    # with no samples pending the cues' share of a shift is a few microseconds: apart above
+    return parts | {
         "shift + channels": median_ms(lambda k: pred._shift(last)),
         "feature row": median_ms(lambda k: pred._take_row()),
         "onnx model": median_ms(forest, n=len(feeds)),
@@ -298,7 +314,7 @@ def main() -> None:
             base.append(time.perf_counter() - t0)
         base_ms = np.array(base) * 1e3
         diff = np.abs(np.array(ps) - sk.predict_proba(np.array(rows, np.float64))[:, 1]).max()
-        parts = _parts(pred, rows)
+        parts = _parts(pred, rows, t, x)
         lay = layouts(folder, sk, rows, d) if family == "forest" else None
     report(sk, pred, t, measured, base_ms, parts, lay, diff, len(rows), minutes)
 

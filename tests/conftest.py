@@ -223,11 +223,15 @@ def pytest_ignore_collect(collection_path: Path, config) -> bool | None:
     """With ``-m "not slow and not browser"`` (./dev check) the slow modules and the browser
     folder are not imported at all: collecting them cost more than their tests' run."""
     expr = config.getoption("markexpr") or ""
-    if "not slow" in expr and collection_path.name in SLOW_MODULES:
+    if not expr:
+        return None
+    from _pytest.mark.expression import Expression  # what -m itself evaluates
+
+    selects = Expression.compile(expr).evaluate
+    if collection_path.name in SLOW_MODULES and not selects(lambda mark, **_: mark == "slow"):
         return True
-    if "not browser" in expr and (
-        collection_path == BROWSER_TESTS or BROWSER_TESTS in collection_path.parents
-    ):
+    in_browser = collection_path == BROWSER_TESTS or BROWSER_TESTS in collection_path.parents
+    if in_browser and not selects(lambda mark, **_: mark == "browser"):
         return True
     return None
 

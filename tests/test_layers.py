@@ -96,10 +96,10 @@ def test_no_import_cycle():
 
 
 def test_no_module_imports_another_packages_private_module():
-    bad = []
-    for name, path in _modules().items():
+    bad, known = [], _modules()
+    for name, path in known.items():
         own = name.split(".")[1] if name.count(".") >= 1 else ""
-        for used in _import_edges(path, _modules()):
+        for used in _import_edges(path, known):
             parts = used.split(".")
             private = any(p.startswith("_") and p != "__init__" for p in parts[2:])
             if private and parts[1] != own:

@@ -196,3 +196,19 @@ def test_api_tokens_have_a_scope_and_an_expiry(settings, db, items_run):
     db.execute("UPDATE api_tokens SET expires_at = 1 WHERE name = 'full' AND expires_at > 0")
     assert soon.get("/api/runs").status_code == 401  # expired
     assert full.get("/api/runs").status_code == 200  # no expiry
+
+
+def test_a_taken_user_name_is_a_conflict_told_by_the_table_not_the_message(db):
+    from prepare.errors import Conflict
+
+    auth.create_user(db, "frank", "annotator", password="a long secret of f")
+    with pytest.raises(Conflict, match="user 'frank' exists already"):
+        auth.create_user(db, "frank", "lead", password="another long secret")
+    # another integrity failure is not passed off as a taken name
+    db.execute(
+        "CREATE TRIGGER no_bobs BEFORE INSERT ON users WHEN NEW.username = 'bob' "
+        "BEGIN SELECT RAISE(ABORT, 'UNIQUE in a message, not a unique constraint'); END"
+    )
+    with pytest.raises(Exception) as caught:
+        auth.create_user(db, "bob", "annotator", password="a long secret of b")
+    assert not isinstance(caught.value, Conflict)

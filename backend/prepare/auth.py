@@ -12,6 +12,7 @@ import datetime as _dt
 import hashlib
 import json
 import secrets
+import sqlite3
 import threading
 import time
 from typing import Any
@@ -118,8 +119,8 @@ def create_user(
             "created_at) VALUES (?, ?, ?, ?, ?)",
             [username, role, _hasher().hash(password), int(one_time), utcnow()],
         )
-    except Exception as exc:
-        if "UNIQUE" in str(exc):
+    except sqlite3.IntegrityError:
+        if db.execute("SELECT 1 FROM users WHERE username = ?", [username]).fetchone():
             raise Conflict(f"user {username!r} exists already", username=username) from None
         raise
     return get_user(db, inserted_id(cur)), (password if one_time else None)

@@ -10,9 +10,9 @@ must also come from an allowed ``Origin``.
 from __future__ import annotations
 
 import ipaddress
-import json
 from urllib.parse import urlsplit
 
+from prepare.api.errors import error_response
 from prepare.errors import ConfigError
 from prepare.settings import Settings
 
@@ -68,6 +68,7 @@ class HostGuard:
         if not host_allowed(host, self.allowed):
             return await _refuse(
                 scope,
+                receive,
                 send,
                 f"Host {host!r} is not one this app answers "
                 "to; expected one of PREPARE_ALLOWED_HOSTS: " + ", ".join(sorted(self.allowed)),
@@ -78,6 +79,7 @@ class HostGuard:
             if not origin or not host_allowed(urlsplit(origin).netloc, self.allowed):
                 return await _refuse(
                     scope,
+                    receive,
                     send,
                     f"Origin {origin!r} is not an allowed host "
                     "for a websocket with a session cookie",
@@ -86,19 +88,8 @@ class HostGuard:
         return await self.app(scope, receive, send)
 
 
-async def _refuse(scope, send, message: str, code: str) -> None:
+async def _refuse(scope, receive, send, message: str, code: str) -> None:
     if scope["type"] == "websocket":
         # closing before accepting makes the server answer the handshake with 403
         return await send({"type": "websocket.close", "code": 1008, "reason": message[:120]})
-    body = json.dumps({"error": {"code": code, "message": message, "detail": {}}}).encode()
-    await send(
-        {
-            "type": "http.response.start",
-            "status": 400,
-            "headers": [
-                (b"content-type", b"application/json"),
-                (b"content-length", str(len(body)).encode()),
-            ],
-        }
-    )
-    await send({"type": "http.response.body", "body": body})
+    await error_response(400, code, message)(scope, receive, send)  # the one error shape

@@ -138,3 +138,18 @@ async def receive_upload(request: Request, folder: Path, cap: int) -> _Receiver:
     if receiver.file_path is None:
         raise BadUpload("the form has no 'file' field with a file in it")
     return receiver
+
+
+async def body_at_most(request: Request, cap: int, what: str) -> bytes:
+    """The request body, read as it streams in and refused (413) the moment it passes
+    ``cap`` bytes, or before reading when its Content-Length says it will."""
+    length = request.headers.get("content-length", "")
+    if length.isdigit() and int(length) > cap:
+        raise FileTooLarge(f"{what} is {length} bytes; the limit is {cap}", limit=cap)
+    parts, size = [], 0
+    async for chunk in request.stream():
+        size += len(chunk)
+        if size > cap:
+            raise FileTooLarge(f"{what} is over the limit of {cap} bytes", limit=cap)
+        parts.append(chunk)
+    return b"".join(parts)

@@ -10,7 +10,7 @@ from fastapi import APIRouter, Request, Response, WebSocket, WebSocketDisconnect
 from pydantic import BaseModel
 
 from prepare.api.deps import DbDep
-from prepare.errors import PrepareError
+from prepare.errors import BadRequest, PrepareError
 from prepare.review import get_item
 
 router = APIRouter(prefix="/api/replay", tags=["replay"])
@@ -80,7 +80,7 @@ def _target(db, body: SessionIn) -> tuple[int, int, int]:
     run_id, start, end = body.run_id, body.start_ns, body.end_ns
     if run_id is not None and start is not None and end is not None:
         return run_id, start, end
-    raise PrepareError("give an item_id, or a run_id with start_ns and end_ns")
+    raise BadRequest("give an item_id, or a run_id with start_ns and end_ns")
 
 
 @router.get("/sessions/{session_id}", summary="A replay session's state")

@@ -15,6 +15,7 @@ from pydantic import BaseModel, Field
 from starlette.background import BackgroundTask
 
 from prepare import jobs
+from prepare.api._upload import body_at_most
 from prepare.api.access import acting_as
 from prepare.api.deps import DbDep, SettingsDep
 from prepare.auth import audit
@@ -26,7 +27,7 @@ from prepare.detect import (
     check_operating_point,
     get_detection,
 )
-from prepare.errors import BadRequest, FileTooLarge, PrepareError
+from prepare.errors import BadRequest
 from prepare.ingest import get_run
 from prepare.review import (
     FORMATS,
@@ -42,6 +43,8 @@ from prepare.review import (
     undo,
 )
 from prepare.stats import compute_stats
+
+MAX_IMPORT_BYTES = 50 * 1024 * 1024  # a label CSV
 
 router = APIRouter(tags=["review"])
 Name = Annotated[str, Field(min_length=1, max_length=100, pattern=r"^[\w.@ -]+$")]
@@ -257,31 +260,13 @@ def adjudicate(
     return event
 
 
-MAX_IMPORT_BYTES = 50 * 1024 * 1024
-
-
-async def _body_at_most(request: Request, cap: int, what: str) -> bytes:
-    """The request body, read as it streams in and refused (413) the moment it passes
-    ``cap`` bytes, or before reading when its Content-Length says it will."""
-    length = request.headers.get("content-length", "")
-    if length.isdigit() and int(length) > cap:
-        raise FileTooLarge(f"{what} is {length} bytes; the limit is {cap}", limit=cap)
-    parts, size = [], 0
-    async for chunk in request.stream():
-        size += len(chunk)
-        if size > cap:
-            raise FileTooLarge(f"{what} is over the limit of {cap} bytes", limit=cap)
-        parts.append(chunk)
-    return b"".join(parts)
-
-
 @router.post("/api/labels/import", summary="Import labels from CSV (the request body)")
 async def import_labels(request: Request, db: DbDep, settings: SettingsDep) -> dict[str, Any]:
-    raw = await _body_at_most(request, MAX_IMPORT_BYTES, "the CSV")
+    raw = await body_at_most(request, MAX_IMPORT_BYTES, "the CSV")
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
-        raise PrepareError("the CSV is not UTF-8 text") from None
+        raise BadRequest("the CSV is not UTF-8 text") from None
     from prepare.jobs import maybe_retrain, recalibrate_sites
 
     out = import_csv(db, text)
@@ -297,7 +282,7 @@ async def import_labels(request: Request, db: DbDep, settings: SettingsDep) -> d
 @router.get("/api/labels/export", summary="Download the labels (csv, json, parquet, mcap)")
 def export_labels(db: DbDep, format: Annotated[str, Query()] = "csv") -> Any:
     if format not in FORMATS:
-        raise PrepareError(f"format {format!r} is not one of {', '.join(FORMATS)}")
+        raise BadRequest(f"format {format!r} is not one of {', '.join(FORMATS)}", format=format)
     folder = Path(tempfile.mkdtemp(prefix="prepare-export-"))
     path = folder / f"labels.{format}"
     export(db, format, path)

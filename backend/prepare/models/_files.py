@@ -7,7 +7,6 @@ never leaves a half-written model behind.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import shutil
@@ -15,18 +14,10 @@ from pathlib import Path
 from typing import Any
 
 from prepare.db import json_default
+from prepare.ingest import sha256_file as sha256  # one file digest for runs and models
 from prepare.models._onnx import to_onnx
 
 FILES = {"onnx": "model.onnx", "skops": "model.skops", "card": "card.json"}
-
-
-def sha256(path: Path) -> str:
-    """The SHA-256 hex digest of a file, read in 1 MiB blocks."""
-    h = hashlib.sha256()
-    with path.open("rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def write(folder: Path, model, card: dict[str, Any]) -> dict[str, dict[str, Any]]:

@@ -12,7 +12,7 @@ import time
 
 import sqlite_utils
 
-from prepare.errors import NotFound, PrepareError, TooManyRequests
+from prepare.errors import BadRequest, NotFound, TooManyRequests
 from prepare.ingest import get_run, load_arrays
 from prepare.replay._scene import SpotScene
 from prepare.replay._session import CONTEXT_NS, ReplayData, ReplaySession
@@ -87,7 +87,7 @@ class ReplayManager:
         run, lo, hi = self._range(db, run_id, start_ns, end_ns, context_ns)
         data = ReplayData(load_arrays(self.settings.data_dir, run.sha256), lo, hi)
         if len(data.t_ns) < 2:
-            raise PrepareError(f"run {run_id} has fewer than 2 samples in [{lo}, {hi})")
+            raise BadRequest(f"run {run_id} has fewer than 2 samples in [{lo}, {hi})")
         self.close_idle()
         self._reserve(owner)
         try:
@@ -123,11 +123,11 @@ class ReplayManager:
 
     def _range(self, db, run_id: int, start_ns: int, end_ns: int, context_ns: int):
         if end_ns <= start_ns:
-            raise PrepareError(f"end_ns={end_ns} must be after start_ns={start_ns}")
+            raise BadRequest(f"end_ns={end_ns} must be after start_ns={start_ns}")
         run = get_run(db, run_id)
         lo, hi = max(run.start_ns, start_ns - context_ns), min(run.end_ns, end_ns + context_ns)
         if hi <= lo:
-            raise PrepareError(
+            raise BadRequest(
                 f"[{start_ns}, {end_ns}) lies outside run {run_id} [{run.start_ns}, {run.end_ns})"
             )
         return run, lo, hi
