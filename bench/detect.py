@@ -60,7 +60,7 @@ def speed(minutes: float) -> None:
         settings = Settings(data_dir=Path(d))
         db = connect(settings, migrate=True)
         run = ingest_file(db, settings, mcap).run
-        x = _standardise(np.asarray(load_arrays(settings.data_dir, run.sha256)["model_values"]))
+        x = _standardise(np.asarray(load_arrays(settings.data_dir, run.sha256).model_values))
         load_spot()  # a worker loads the Spot model once per process, not per run
         results, forest = {}, []
         for _ in range(3):  # best of 3: this host's load comes and goes
@@ -81,7 +81,7 @@ def speed(minutes: float) -> None:
     for name, (sec, det) in results.items():
         print(
             f"our detection, {name:<7} (whole)     {sec:6.2f} s   {sec / base:.2f}x  "
-            f"({len(det.windows)} items, effort reduction {det.effort_reduction:.1%})"
+            f"({len(det.items)} items, effort reduction {det.effort_reduction:.1%})"
         )
 
 
@@ -110,12 +110,12 @@ def _load() -> list[dict]:
 
 def _curve(log: dict, scores: np.ndarray) -> np.ndarray:
     """Per contamination: frames, frames in items, events covered, long events covered."""
-    from prepare.detect import covered, flag, inside, windows
+    from prepare.detect import covered, flag, inside, merge_items
 
-    ticks, valid, run = log["arrays"]["model_t_ns"], log["arrays"]["model_valid"], log["run"]
+    ticks, valid, run = log["arrays"].model_t_ns, log["arrays"].model_valid, log["run"]
     out = []
     for c in GRID:
-        w = windows(
+        w = merge_items(
             ticks,
             flag(scores, valid, contamination=float(c)),
             scores,
@@ -130,7 +130,7 @@ def _curve(log: dict, scores: np.ndarray) -> np.ndarray:
 def _oracle(log: dict) -> tuple[float, float]:
     from prepare.detect import inside
 
-    ticks = log["arrays"]["model_t_ns"]
+    ticks = log["arrays"].model_t_ns
     w = sorted(
         (a + (b - a) // 2 - 500_000_000, a + (b - a) // 2 + 500_000_000) for a, b in log["slips"]
     )
@@ -239,7 +239,7 @@ def operating_point(
     of the normal windows) choose the threshold; the second half, never seen by the rule,
     says what it gives. Also: how fast audits find slips at each share (expected over all
     logs, not one draw)."""
-    from prepare.detect import covered, flag, inside, score_arrays, windows
+    from prepare.detect import covered, flag, inside, merge_items, score_arrays
     from prepare.review import choose
 
     scored = [(g, score_arrays(g["arrays"], "stance", g["run"].model_clock_ns)[1]) for g in logs]
@@ -272,8 +272,8 @@ def operating_point(
                 continue
             frames = in_items = events = caught = 0
             for g, sc in second:
-                t, v = g["arrays"]["model_t_ns"], g["arrays"]["model_valid"]
-                w = windows(
+                t, v = g["arrays"].model_t_ns, g["arrays"].model_valid
+                w = merge_items(
                     t,
                     flag(sc, v, threshold=op.threshold),
                     sc,
@@ -292,11 +292,11 @@ def operating_point(
 
 def _slip_windows(g: dict, scores: np.ndarray) -> int:
     """Normal 1 s windows (outside the default 5% items) that hold a slip event."""
-    from prepare.detect import covered, flag, windows
+    from prepare.detect import covered, flag, merge_items
     from prepare.review import normal_windows
 
-    t, v, run = g["arrays"]["model_t_ns"], g["arrays"]["model_valid"], g["run"]
-    items = windows(
+    t, v, run = g["arrays"].model_t_ns, g["arrays"].model_valid, g["run"]
+    items = merge_items(
         t, flag(scores, v, contamination=0.05), scores, start_ns=run.start_ns, end_ns=run.end_ns
     )
     normal = normal_windows(run.start_ns, run.end_ns, items)
@@ -305,11 +305,11 @@ def _slip_windows(g: dict, scores: np.ndarray) -> int:
 
 def _confirmed(g: dict, scores: np.ndarray, share: float, rng) -> list:
     """What annotators would confirm: the events inside items at 5%, and in audit windows."""
-    from prepare.detect import covered, flag, windows
+    from prepare.detect import covered, flag, merge_items
     from prepare.review import ScoredSlip, normal_windows
 
-    t, v, run = g["arrays"]["model_t_ns"], g["arrays"]["model_valid"], g["run"]
-    items = windows(
+    t, v, run = g["arrays"].model_t_ns, g["arrays"].model_valid, g["run"]
+    items = merge_items(
         t, flag(scores, v, contamination=0.05), scores, start_ns=run.start_ns, end_ns=run.end_ns
     )
     normal = normal_windows(run.start_ns, run.end_ns, items)

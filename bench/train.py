@@ -67,7 +67,7 @@ def train_logs() -> list[tuple[Path, Path]]:
 
 def oracle_labels(db, run_id: int, truth_path: Path) -> int:
     """Every item reviewed as no slip, every true slip imported: labels from the truth."""
-    from prepare.detect._windows import events
+    from prepare.detect import events
     from prepare.review import LabelIn, import_csv, submit
     from prepare.simulate import load_truth
 
@@ -101,7 +101,7 @@ def dataset(db, settings):
 def truth_ticks(truth_path: Path, t: np.ndarray) -> tuple[np.ndarray, dict]:
     """Per tick, slip or not by the rule training's labels follow (a tick's period overlaps
     a true slip: :func:`prepare.train.tick_labels`), and the truth itself."""
-    from prepare.detect._windows import events
+    from prepare.detect import events
     from prepare.simulate import load_truth
     from prepare.train import tick_labels
 

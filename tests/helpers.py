@@ -26,7 +26,7 @@ def joint_series(n: int, *, seed: int = 0, period_ns: int = 20_000_000):
 def label_from_truth(db, run_id: int, truth_path) -> dict[str, int]:
     """Label every active item of a run from the simulator's ground truth, as a final
     ("import") label: a slip spanning the true slip events inside it, else no slip."""
-    from prepare.detect._windows import events
+    from prepare.detect import events
     from prepare.review import LabelIn, submit
     from prepare.simulate import load_truth
 

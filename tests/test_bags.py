@@ -37,7 +37,7 @@ def test_ros2_db3_with_joint_states(db, settings, tmp_path):
     run = ingest_file(db, settings, _db3(tmp_path / "js.db3", msgs)).run
     assert run.format == "ros2db3" and run.samples == 200
     a = load_arrays(settings.data_dir, run.sha256)
-    assert np.allclose(a["raw_values"][:, :12], pos)
+    assert np.allclose(a.raw_values[:, :12], pos)
 
 
 def test_ros2_db3_without_joints(tmp_path):
@@ -62,7 +62,7 @@ def test_ros1_bag_with_joint_states(db, settings, tmp_path):
     run = ingest_file(db, settings, path).run
     assert run.format == "ros1bag" and run.samples == 150
     a = load_arrays(settings.data_dir, run.sha256)
-    assert np.allclose(a["raw_values"][:, 24:], eff)
+    assert np.allclose(a.raw_values[:, 24:], eff)
 
 
 def test_not_a_bag_but_bag_magic(tmp_path):

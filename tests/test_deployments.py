@@ -16,12 +16,20 @@ from prepare.settings import REPO_ROOT
 
 
 def _record(run_id: int, model: str, marker: int) -> dict:
+    """A replay shaped as the job stores it; ``marker`` (its slip count) tells them apart."""
     return {
         "run_id": run_id,
         "model": model,
         "lookahead_ms": 0,
         "threshold": 0.5,
-        "marker": marker,
+        "slips": marker,
+        "slips_preceded_by_safe_mode": 0,
+        "slips_in_safe_mode_by_their_end": 0,
+        "safe_time_share": 0.0,
+        "lead_ms": [],
+        "safe_intervals": [],
+        "slips_ns": [],
+        "timeline": {"t_ns": [], "p_slip": []},
         "risk": None,
     }
 
@@ -47,8 +55,8 @@ def test_replays_stored_as_job_results_survive_the_migration(settings, tmp_path,
     assert 10 in apply_migrations(db, REPO_ROOT / "schema")
     kept = list_deployments(db, run.id)
     assert [r["model"] for r in kept] == ["v0002", "v0001"]  # newest first; the failed one not
-    assert latest_deployment(db, run.id)["marker"] == 2
-    assert latest_deployment(db, run.id, "v0001")["marker"] == 0
+    assert latest_deployment(db, run.id)["slips"] == 2
+    assert latest_deployment(db, run.id, "v0001")["slips"] == 0
     db.close()
 
 
@@ -63,7 +71,7 @@ def test_the_routes_read_the_table(settings, make_mcap):
     )
     listed = client.get(f"/api/runs/{run.id}/deployments").json()["deployments"]
     assert [d["model"] for d in listed] == ["v0002", "v0001"] and listed[1]["id"] == first
-    assert client.get(f"/api/runs/{run.id}/deployment").json()["marker"] == 2
-    assert client.get(f"/api/runs/{run.id}/deployment?model=v0001").json()["marker"] == 1
+    assert client.get(f"/api/runs/{run.id}/deployment").json()["slips"] == 2
+    assert client.get(f"/api/runs/{run.id}/deployment?model=v0001").json()["slips"] == 1
     missing = client.get(f"/api/runs/{run.id}/deployment?model=v0009")
     assert missing.status_code == 404 and "no deployment replay with v0009" in missing.text

@@ -12,6 +12,7 @@ from prepare.detect import (
     flag,
     get_detection,
     inside,
+    merge_items,
     windows,
 )
 from prepare.errors import BadRequest
@@ -38,17 +39,17 @@ def test_items_are_inside_the_run_sorted_and_disjoint(run, c):
     t, scores, valid, start, end = run
     flags = flag(scores, valid, contamination=c)
     assert not (flags & ~valid).any()
-    found = windows(t, flags, scores, start_ns=start, end_ns=end)
-    for a, b, s in found:
+    items = merge_items(t, flags, scores, start_ns=start, end_ns=end)
+    for a, b, s in items:
         assert start <= a < b <= end
         assert s == scores[(t >= a) & (t < b)].max(initial=0.0)
-    for (_, b1, _), (a2, _, _) in zip(found, found[1:]):
+    for (_, b1, _), (a2, _, _) in zip(items, items[1:]):
         assert b1 < a2
-    er = effort_reduction(t, found)
+    er = effort_reduction(t, items)
     assert 0.0 <= er <= 1.0
-    assert np.all(inside(t[flags], found))  # every flagged sample is in an item
+    assert np.all(inside(t[flags], items))  # every flagged sample is in an item
     if not flags.any():
-        assert found == [] and er == 1.0
+        assert items == [] and er == 1.0
 
 
 def test_contamination_flags_that_share_of_valid_samples():
@@ -66,15 +67,16 @@ def test_threshold_and_contamination_are_exclusive():
         flag(np.zeros(3), np.ones(3, bool), contamination=0.7)
 
 
-def test_windows_are_one_second_centred_and_merge():
+def test_items_are_one_second_windows_centred_and_merged():
     t = np.arange(0, 10_000_000_000, 100_000_000, dtype=np.int64)
     flags = np.zeros(len(t), bool)
     flags[[20, 25, 80]] = True  # 2.0 s and 2.5 s merge; 8.0 s alone
-    found = windows(t, flags, np.ones(len(t)), start_ns=0, end_ns=10_000_000_000)
-    assert [(a, b) for a, b, _ in found] == [
+    items = merge_items(t, flags, np.ones(len(t)), start_ns=0, end_ns=10_000_000_000)
+    assert [(a, b) for a, b, _ in items] == [
         (1_500_000_000, 3_000_000_000),
         (7_500_000_000, 8_500_000_000),
     ]
+    assert windows is merge_items  # the name of before, kept public
 
 
 @pytest.fixture
@@ -89,14 +91,14 @@ def sim_run(db, settings, tmp_path_factory):
 @pytest.mark.parametrize("detector", sorted(DETECTORS))
 def test_each_detector_makes_items(db, settings, sim_run, detector):
     det = detect_run(db, settings, sim_run.id, detector=detector, contamination=0.03)
-    assert det.detector == detector and len(det.windows) > 0
+    assert det.detector == detector and len(det.items) > 0
     assert 0.5 < det.effort_reduction < 1.0
     assert (
         det.params["tradeoff"][0]["effort_reduction"]
         >= det.params["tradeoff"][-1]["effort_reduction"]
     )
     at_own = next(p for p in det.params["tradeoff"] if p["contamination"] == 0.03)
-    assert at_own["items"] == len(det.windows)  # the curve splits items as stored
+    assert at_own["items"] == len(det.items)  # the curve splits items as stored
     assert at_own["effort_reduction"] == pytest.approx(det.effort_reduction)
     assert get_detection(db, sim_run.id).id == det.id
 

@@ -35,6 +35,8 @@ def test_public_names():
             "LogData",
             "Run",
             "RunArrays",
+            "RunRecord",
+            "StoredArrays",
             "get_run",
             "ingest_file",
             "list_runs",
@@ -52,7 +54,9 @@ def test_public_names():
             "DETECTORS",
             "MAX_CONTAMINATION",
             "Detection",
+            "DetectionRecord",
             "RunSignals",
+            "ScoreTrace",
             "WINDOW_NS",
             "check_operating_point",
             "coverage",
@@ -65,6 +69,7 @@ def test_public_names():
             "get_detection",
             "inside",
             "load_scores",
+            "merge_items",
             "score_arrays",
             "score_trace",
             "tradeoff",
@@ -77,6 +82,10 @@ def test_public_names():
             "ORDERS",
             "VERDICTS",
             "BadLabel",
+            "ClaimedItem",
+            "ImportResult",
+            "ItemState",
+            "LabelEvent",
             "LabelIn",
             "add_audits_and_doubles",
             "adjudication_queue",
@@ -95,8 +104,10 @@ def test_public_names():
             "OperatingPoint",
             "ScoredSlip",
             "choose",
+            "current_operating_point",
             "recall_at",
             "scored_slips",
+            "store_operating_point",
             "wilson",
         ]
     )
@@ -128,10 +139,13 @@ def test_public_names():
     from prepare import jobs, models, predict, train
 
     assert predict.__all__ == [
+        "Deployment",
+        "DeploymentRef",
         "MAX_GAP_NS",
         "ModeChange",
         "Prediction",
         "PredictorError",
+        "RiskGrid",
         "SafeMode",
         "SlipPredictor",
         "deployment",
@@ -171,6 +185,10 @@ def test_public_names():
     assert sorted(models.__all__) == sorted(
         [
             "FILES",
+            "Experiment",
+            "ModelSummary",
+            "ModelVersion",
+            "PSlipTrace",
             "active_model",
             "candidate_why",
             "code_version",

@@ -32,8 +32,8 @@ def test_each_encoding_ingests_to_the_same_arrays(db, settings, make_mcap, encod
     t, pos, vel, eff = joint_series(300)
     arrays = load_arrays(settings.data_dir, run.sha256)
     assert run.samples == 300 and run.format == "mcap" and run.source_topic == "/joint_states"
-    assert np.array_equal(arrays["raw_t_ns"], t)
-    assert np.allclose(arrays["raw_values"], np.hstack([pos, vel, eff]))
+    assert np.array_equal(arrays.raw_t_ns, t)
+    assert np.allclose(arrays.raw_values, np.hstack([pos, vel, eff]))
     assert run.signals_present == list(SIGNALS) and run.signals_derived == []
     assert (run.start_ns, run.end_ns) == (int(t[0]), int(t[-1]) + 1)
 
@@ -41,11 +41,11 @@ def test_each_encoding_ingests_to_the_same_arrays(db, settings, make_mcap, encod
 def test_model_clock_is_uniform_and_interpolates(db, settings, make_mcap):
     run = ingest_file(db, settings, make_mcap(500)).run  # 20 ms raw, 10 s
     a = load_arrays(settings.data_dir, run.sha256)
-    assert set(np.diff(a["model_t_ns"]).tolist()) == {60_000_000}
-    assert run.model_samples == len(a["model_t_ns"]) == (499 * 20) // 60 + 1
+    assert set(np.diff(a.model_t_ns).tolist()) == {60_000_000}
+    assert run.model_samples == len(a.model_t_ns) == (499 * 20) // 60 + 1
     # every 3rd raw sample is exactly on the model clock
-    assert np.allclose(a["model_values"][:, :12], a["raw_values"][::3][: run.model_samples, :12])
-    assert a["model_valid"].all()
+    assert np.allclose(a.model_values[:, :12], a.raw_values[::3][: run.model_samples, :12])
+    assert a.model_valid.all()
 
 
 def test_spot_ros_names_map_without_configuration(db, settings, make_mcap):
@@ -59,9 +59,9 @@ def test_missing_velocity_is_derived_and_missing_effort_absent(db, settings, mak
     assert run.signals_present == [s for s in SIGNALS if not s.endswith(".effort")]
     a = load_arrays(settings.data_dir, run.sha256)
     _, _, vel, _ = joint_series(400)
-    assert np.isnan(a["raw_values"][:, 24:]).all()
+    assert np.isnan(a.raw_values[:, 24:]).all()
     # central differences of a 1.5 Hz sine at 50 Hz are within 2% of the true velocity
-    assert np.abs(a["raw_values"][5:-5, 12:24] - vel[5:-5]).max() < 0.02 * np.abs(vel).max()
+    assert np.abs(a.raw_values[5:-5, 12:24] - vel[5:-5]).max() < 0.02 * np.abs(vel).max()
 
 
 def test_same_file_twice_is_the_same_run(db, settings, make_mcap):
@@ -78,7 +78,7 @@ def test_unsorted_and_duplicate_stamps_are_repaired_with_warnings(db, settings, 
     t[120] = t[119]
     run = ingest_file(db, settings, make_mcap(200, stamps=t)).run
     a = load_arrays(settings.data_dir, run.sha256)
-    assert run.samples == 199 and np.all(np.diff(a["raw_t_ns"]) > 0)
+    assert run.samples == 199 and np.all(np.diff(a.raw_t_ns) > 0)
     assert any("sorted" in w for w in run.warnings)
     assert any("1 samples with duplicate stamps" in w for w in run.warnings)
 
@@ -88,9 +88,9 @@ def test_gaps_split_the_model_clock(db, settings, make_mcap):
     t[100:] += 2_000_000_000  # a 2 s hole
     run = ingest_file(db, settings, make_mcap(200, stamps=t)).run
     a = load_arrays(settings.data_dir, run.sha256)
-    inside = (a["model_t_ns"] > t[99]) & (a["model_t_ns"] < t[100])
-    assert inside.any() and not a["model_valid"][inside].any()
-    assert a["model_valid"][~inside].all()
+    inside = (a.model_t_ns > t[99]) & (a.model_t_ns < t[100])
+    assert inside.any() and not a.model_valid[inside].any()
+    assert a.model_valid[~inside].all()
     assert any("gaps" in w for w in run.warnings)
 
 
@@ -201,9 +201,9 @@ def test_odometry_gives_a_base_pose(db, settings, make_mcap):
     odom = [(int(s), (0.01 * i, 0.0, 0.5), (1.0, 0.0, 0.0, 0.0)) for i, s in enumerate(t[::2])]
     run = ingest_file(db, settings, make_mcap(100, odometry=odom)).run
     a = load_arrays(settings.data_dir, run.sha256)
-    assert run.has_base_pose and a["base_pose"].shape == (50, 7)
-    assert a["model_base_pose"].shape == (run.model_samples, 7)
-    assert np.allclose(a["model_base_pose"][:, 2], 0.5)
+    assert run.has_base_pose and a.base_pose.shape == (50, 7)
+    assert a.model_base_pose.shape == (run.model_samples, 7)
+    assert np.allclose(a.model_base_pose[:, 2], 0.5)
 
 
 def test_no_joint_state_channel_lists_the_channels(db, settings, tmp_path):

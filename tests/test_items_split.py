@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from prepare.detect import covered, flag, inside, windows
+from prepare.detect import covered, flag, inside, merge_items
 
 PERIOD = 60_000_000
 MAX_NS = 3_000_000_000
@@ -26,8 +26,8 @@ def test_splitting_keeps_the_frames_and_cuts_only_between_flagged_runs(run):
     t, scores, c = run
     flags = flag(scores, np.ones(len(t), bool), contamination=c)
     end = int(t[-1]) + PERIOD
-    whole = windows(t, flags, scores, start_ns=0, end_ns=end)
-    split = windows(t, flags, scores, start_ns=0, end_ns=end, max_item_ns=MAX_NS)
+    whole = merge_items(t, flags, scores, start_ns=0, end_ns=end)
+    split = merge_items(t, flags, scores, start_ns=0, end_ns=end, max_item_ns=MAX_NS)
     assert np.array_equal(inside(t, whole), inside(t, split))  # the same frames for review
     for (_, b1, _), (a2, _, _) in zip(split, split[1:]):
         assert b1 <= a2
@@ -52,8 +52,10 @@ def test_a_long_region_is_cut_at_its_quietest_tick():
     flags[[10, 15, 20, 25, 30, 35, 40, 45]] = True  # flags every 0.5 s from 1 s to 4.5 s
     scores = np.ones(len(t))
     scores[32] = 0.1  # the quietest tick between two flags
-    found = windows(t, flags, scores, start_ns=0, end_ns=10_000_000_000, max_item_ns=3_000_000_000)
-    assert [(a, b) for a, b, _ in found] == [
+    items = merge_items(
+        t, flags, scores, start_ns=0, end_ns=10_000_000_000, max_item_ns=3_000_000_000
+    )
+    assert [(a, b) for a, b, _ in items] == [
         (500_000_000, 3_200_000_000),
         (3_200_000_000, 5_000_000_000),
     ]
@@ -63,10 +65,10 @@ def test_a_flagged_run_longer_than_the_cap_stays_whole():
     t = np.arange(0, 10_000_000_000, 100_000_000, dtype=np.int64)
     flags = np.zeros(len(t), bool)
     flags[10:50] = True  # 4 s of consecutive flags
-    found = windows(
+    items = merge_items(
         t, flags, np.ones(len(t)), start_ns=0, end_ns=10_000_000_000, max_item_ns=3_000_000_000
     )
-    assert len(found) == 1 and found[0][1] - found[0][0] > 3_000_000_000
+    assert len(items) == 1 and items[0][1] - items[0][0] > 3_000_000_000
 
 
 @settings(max_examples=200, deadline=None)
@@ -79,7 +81,7 @@ def test_a_flagged_run_longer_than_the_cap_stays_whole():
 @pytest.mark.slow
 def test_an_event_is_covered_when_it_overlaps_an_item(run, spans):
     t, scores, c = run
-    items = windows(
+    items = merge_items(
         t,
         flag(scores, np.ones(len(t), bool), contamination=c),
         scores,

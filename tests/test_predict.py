@@ -48,11 +48,11 @@ def test_the_predictor_computes_the_training_features_and_probabilities(exported
     train_rows = embed(spec, run_channels(spec, a)[2])
     from prepare.features import history_intact
 
-    ready = history_intact(np.asarray(a["model_valid"]), spec.history)
+    ready = history_intact(np.asarray(a.model_valid), spec.history)
     train_rows[np.isnan(train_rows).any(axis=1) | ~ready] = np.nan  # not ready: the whole row
-    ticks = np.asarray(a["model_t_ns"])
+    ticks = np.asarray(a.model_t_ns)
     pred = SlipPredictor.load(folder)
-    t, x = np.asarray(a["raw_t_ns"]), np.asarray(a["raw_values"])
+    t, x = np.asarray(a.raw_t_ns), np.asarray(a.raw_values)
     checked = 0
     for k in range(1200):
         out = pred.push(int(t[k]), x[k])
@@ -110,7 +110,7 @@ def test_a_model_exported_with_a_double_input_still_predicts_the_same(exported, 
     (old / "model.onnx").write_bytes(onx.SerializeToString())
     now, before = SlipPredictor.load(new), SlipPredictor.load(old)
     assert before.session.get_inputs()[0].type == "tensor(double)"
-    t, x = np.asarray(a["raw_t_ns"]), np.asarray(a["raw_values"])
+    t, x = np.asarray(a.raw_t_ns), np.asarray(a.raw_values)
     p = [
         (now.push(int(t[k]), x[k]).p_slip, before.push(int(t[k]), x[k]).p_slip) for k in range(900)
     ]
@@ -213,7 +213,7 @@ def test_prepare_predict_writes_csv_and_mcap_per_log(exported, tmp_path, capsys)
         == 1
     )
     # against the simulator's ground truth (a log the model never saw)
-    from prepare.detect._windows import events
+    from prepare.detect import events
     from prepare.predict._replay import warning_report
     from prepare.simulate import load_truth
 

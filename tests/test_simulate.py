@@ -76,7 +76,7 @@ def test_the_log_ingests_through_our_own_ingest(db, settings, mixed_log):
     truth = load_truth(mixed_log.truth)
     arrays = load_arrays(settings.data_dir, run.sha256)
     assert run.samples == mixed_log.samples and run.has_base_pose
-    assert np.array_equal(arrays["raw_t_ns"], truth["stamp_ns"])
+    assert np.array_equal(arrays.raw_t_ns, truth["stamp_ns"])
     assert len(run.signals_present) == 36 and run.signals_derived == []
     assert any("gaps" in w for w in run.warnings)  # the 1 s seam between the pieces
 

@@ -62,7 +62,7 @@ def test_tf_chain_is_composed_to_the_body(db, settings, tmp_path):
     run = ingest_file(db, settings, path).run
     assert run.has_base_pose
     assert any("world -> odom -> body" in w for w in run.warnings)
-    pose = load_arrays(settings.data_dir, run.sha256)["base_pose"]
+    pose = load_arrays(settings.data_dir, run.sha256).base_pose
     # odom is world turned 90 degrees about z and moved 1 m along x: body x in odom is world y
     assert np.allclose(pose[50, :3], [1.0, 0.5, 0.5])
     assert np.allclose(np.abs(pose[50, 3:]), np.abs(yaw90))

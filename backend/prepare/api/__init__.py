@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import contextlib
-from typing import Any
 
 from fastapi import Depends, FastAPI
 from fastapi.responses import FileResponse, HTMLResponse
@@ -13,6 +12,7 @@ from prepare.api import access, auth, errors, jobs, models, predict, replay, rev
 from prepare.api._hosts import HostGuard, allowed_hosts
 from prepare.api._pages import Pages, page
 from prepare.api._throttle import LoginThrottle
+from prepare.api.schemas import ERRORS, Health
 from prepare.auth import end_demo_sessions
 from prepare.db import connect
 from prepare.settings import REPO_ROOT, Settings
@@ -53,17 +53,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.replay = ReplayManager(settings)
     app.state.login_throttle = LoginThrottle()
     errors.install(app)
-    app.include_router(auth.router)
-    app.include_router(runs.router)
-    app.include_router(jobs.router)
-    app.include_router(review.router)
-    app.include_router(replay.router)
-    app.include_router(models.router)
-    app.include_router(predict.router)
+    for module in (auth, runs, jobs, review, replay, models, predict):
+        app.include_router(module.router, responses=ERRORS)  # the one error shape
 
-    @app.get("/api/health", tags=["meta"], summary="Liveness and version")
-    def health() -> dict[str, Any]:
-        return {"status": "ok", "version": prepare.__version__}
+    @app.get("/api/health", tags=["meta"], summary="Liveness and version", responses=ERRORS)
+    def health() -> Health:
+        return Health(status="ok", version=prepare.__version__)
 
     @app.get("/docs", include_in_schema=False)
     def docs_page() -> FileResponse:

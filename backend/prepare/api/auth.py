@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Literal, cast
 from urllib.parse import urlsplit
 
 from fastapi import APIRouter, Request, Response
@@ -12,6 +12,20 @@ from prepare import auth
 from prepare.api._hosts import loopback
 from prepare.api.access import CSRF_COOKIE, SESSION_COOKIE
 from prepare.api.deps import DbDep, SettingsDep
+from prepare.api.schemas import (
+    AuditLog,
+    LoggedIn,
+    LoggedOut,
+    Me,
+    NewToken,
+    NewUser,
+    OneUser,
+    PasswordChanged,
+    Revoked,
+    Tokens,
+    User,
+    Users,
+)
 from prepare.errors import Forbidden, PrepareError, Unauthorized
 
 router = APIRouter(prefix="/api", tags=["auth"])
@@ -43,7 +57,7 @@ class UserPatch(BaseModel):
     disabled: bool | None = None
 
 
-def _start(request: Request, response: Response, db, user: dict) -> dict[str, Any]:
+def _start(request: Request, response: Response, db, user: dict) -> LoggedIn:
     value, csrf = auth.new_session(db, user["id"])
     # Secure when the browser came over TLS: directly, or through a proxy of
     # PREPARE_TRUSTED_PROXIES that says so (uvicorn then takes the scheme from it)
@@ -67,11 +81,11 @@ def _start(request: Request, response: Response, db, user: dict) -> dict[str, An
         max_age=auth.SESSION_S,
         path="/",
     )
-    return {"user": user, "csrf": csrf}
+    return LoggedIn(user=cast(User, user), csrf=csrf)
 
 
 @router.post("/auth/login", summary="Log in: sets the session and CSRF cookies")
-def login(body: LoginIn, request: Request, response: Response, db: DbDep) -> dict[str, Any]:
+def login(body: LoginIn, request: Request, response: Response, db: DbDep) -> LoggedIn:
     client = request.client.host if request.client else ""
     keys = (f"user:{body.username.lower()}", f"client:{client}")
     throttle = request.app.state.login_throttle
@@ -113,39 +127,39 @@ def _demo_refusal(request: Request, settings) -> str | None:
     summary="Log in as the local demo lead (a browser on this machine "
     "only, reaching the app directly on a loopback name)",
 )
-def demo_login(
-    request: Request, response: Response, db: DbDep, settings: SettingsDep
-) -> dict[str, Any]:
+def demo_login(request: Request, response: Response, db: DbDep, settings: SettingsDep) -> LoggedIn:
     why = _demo_refusal(request, settings)
     if why is not None:
         raise Forbidden(f"demo log-in refused: {why}", reason=why)
     user = auth.demo_user(db)
     auth.audit(db, user["username"], "login", how="demo auto-login from loopback")
-    return _start(request, response, db, user) | {"demo": True}
+    out = _start(request, response, db, user)
+    out["demo"] = True
+    return out
 
 
 @router.get("/auth/me", summary="The logged-in user, or null (never a 401: pages ask first)")
-def me(request: Request, db: DbDep) -> dict[str, Any]:
+def me(request: Request, db: DbDep) -> Me:
     from prepare.api.access import identify
 
     try:
         user, _ = identify(request, db)
     except PrepareError:
         user = None
-    return {"user": user}
+    return Me(user=cast(User | None, user))
 
 
 @router.post("/auth/logout", summary="End this browser session")
-def logout(request: Request, response: Response, db: DbDep) -> dict[str, Any]:
+def logout(request: Request, response: Response, db: DbDep) -> LoggedOut:
     if request.cookies.get(SESSION_COOKIE):
         auth.end_session(db, request.cookies[SESSION_COOKIE])
     response.delete_cookie(SESSION_COOKIE, path="/")
     response.delete_cookie(CSRF_COOKIE, path="/")
-    return {"logged_out": True}
+    return LoggedOut(logged_out=True)
 
 
 @router.post("/auth/password", summary="Change the password (required after a one-time one)")
-def password(body: PasswordIn, request: Request, db: DbDep) -> dict[str, Any]:
+def password(body: PasswordIn, request: Request, db: DbDep) -> PasswordChanged:
     user = auth.change_password(
         db,
         request.state.user["id"],
@@ -155,16 +169,16 @@ def password(body: PasswordIn, request: Request, db: DbDep) -> dict[str, Any]:
     )
     auth.audit(db, user["username"], "password changed", user["username"])
     # the other sessions ended; tokens are the user's to revoke, so they are listed
-    return {"user": user, "tokens": auth.list_tokens(db, user["id"])}
+    return cast(PasswordChanged, {"user": user, "tokens": auth.list_tokens(db, user["id"])})
 
 
 @router.get("/auth/tokens", summary="My API tokens")
-def tokens(request: Request, db: DbDep) -> dict[str, Any]:
-    return {"tokens": auth.list_tokens(db, request.state.user["id"])}
+def tokens(request: Request, db: DbDep) -> Tokens:
+    return cast(Tokens, {"tokens": auth.list_tokens(db, request.state.user["id"])})
 
 
 @router.post("/auth/tokens", status_code=201, summary="A new API token (shown once)")
-def new_token(body: TokenIn, request: Request, db: DbDep) -> dict[str, Any]:
+def new_token(body: TokenIn, request: Request, db: DbDep) -> NewToken:
     user = request.state.user
     if user["username"] == auth.DEMO_USER:
         raise Forbidden(
@@ -184,30 +198,30 @@ def new_token(body: TokenIn, request: Request, db: DbDep) -> dict[str, Any]:
         scope=body.scope,
         expires_days=body.expires_days,
     )
-    return info | {"token": token}
+    return cast(NewToken, info | {"token": token})
 
 
 @router.delete("/auth/tokens/{token_id}", summary="Revoke an API token")
-def revoke(token_id: int, request: Request, db: DbDep) -> dict[str, Any]:
+def revoke(token_id: int, request: Request, db: DbDep) -> Revoked:
     auth.revoke_token(db, request.state.user, token_id)
     auth.audit(db, request.state.user["username"], "token revoked", str(token_id))
-    return {"revoked": token_id}
+    return Revoked(revoked=token_id)
 
 
 @router.get("/users", summary="Users (admins)")
-def users(db: DbDep) -> dict[str, Any]:
-    return {"users": auth.list_users(db)}
+def users(db: DbDep) -> Users:
+    return cast(Users, {"users": auth.list_users(db)})
 
 
 @router.post("/users", status_code=201, summary="Create a user with a one-time password")
-def create_user(body: UserIn, request: Request, db: DbDep) -> dict[str, Any]:
+def create_user(body: UserIn, request: Request, db: DbDep) -> NewUser:
     user, once = auth.create_user(db, body.username, body.role)
     auth.audit(db, request.state.user["username"], "user created", body.username, role=body.role)
-    return {"user": user, "one_time_password": once}
+    return NewUser(user=cast(User, user), one_time_password=once)
 
 
 @router.patch("/users/{user_id}", summary="Change a user's role or disable them")
-def patch_user(user_id: int, body: UserPatch, request: Request, db: DbDep) -> dict[str, Any]:
+def patch_user(user_id: int, body: UserPatch, request: Request, db: DbDep) -> OneUser:
     user = auth.update_user(db, user_id, role=body.role, disabled=body.disabled)
     auth.audit(
         db,
@@ -216,9 +230,10 @@ def patch_user(user_id: int, body: UserPatch, request: Request, db: DbDep) -> di
         user["username"],
         **body.model_dump(exclude_none=True),
     )
-    return {"user": user}
+    return OneUser(user=cast(User, user))
 
 
 @router.get("/audit", summary="Who did what (admins)")
-def audit_log(db: DbDep, limit: int = 200) -> dict[str, Any]:
-    return {"entries": auth.audit_entries(db, max(1, min(limit, 2000)))}
+def audit_log(db: DbDep, limit: int = 200) -> AuditLog:
+    entries = auth.audit_entries(db, max(1, min(limit, 2000)))
+    return cast(AuditLog, {"entries": entries})

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, cast
 
 from fastapi import APIRouter, Request
 
 from prepare import jobs
 from prepare.api.deps import DbDep
+from prepare.api.schemas import Jobs
 from prepare.errors import NotFound
+from prepare.jobs import Job
 
 router = APIRouter(prefix="/api/jobs", tags=["jobs"])
 
@@ -26,27 +28,27 @@ PUBLIC = (
 )
 
 
-def _seen_by(user: dict[str, Any], job: dict[str, Any]) -> dict[str, Any] | None:
+def _seen_by(user: dict[str, Any], job: Job) -> Job | None:
     """A lead sees every job. An annotator sees their own, and the system's (the demo, an
     automatic retraining) as progress only: no parameters, results or errors; no other
     user's at all."""
     if user["role"] != "annotator" or job["created_by"] == user["username"]:
         return job
     if job["created_by"] is None:
-        return {k: job[k] for k in PUBLIC}
+        return cast(Job, {k: v for k, v in job.items() if k in PUBLIC})
     return None
 
 
 @router.get("", summary="Recent jobs, newest first (an annotator: their own and the system's)")
-def list_jobs(request: Request, db: DbDep, limit: int = 50) -> dict[str, Any]:
+def list_jobs(request: Request, db: DbDep, limit: int = 50) -> Jobs:
     user = request.state.user
     mine = user["username"] if user["role"] == "annotator" else None
     found = jobs.list_jobs(db, limit=limit, own_or_system=mine)
-    return {"jobs": [_seen_by(user, job) for job in found]}
+    return Jobs(jobs=[seen for job in found if (seen := _seen_by(user, job)) is not None])
 
 
 @router.get("/{job_id}", summary="One job with its progress")
-def get_job(job_id: int, request: Request, db: DbDep) -> dict[str, Any]:
+def get_job(job_id: int, request: Request, db: DbDep) -> Job:
     seen = _seen_by(request.state.user, jobs.get_job(db, job_id))
     if seen is None:
         raise NotFound(f"job {job_id} does not exist", job_id=job_id)
@@ -54,5 +56,5 @@ def get_job(job_id: int, request: Request, db: DbDep) -> dict[str, Any]:
 
 
 @router.post("/{job_id}/cancel", summary="Cancel a queued or running job")
-def cancel_job(job_id: int, db: DbDep) -> dict[str, Any]:
+def cancel_job(job_id: int, db: DbDep) -> Job:
     return jobs.cancel(db, job_id)

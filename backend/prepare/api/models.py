@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Any, Literal
+from typing import Annotated, Literal
 
 from fastapi import APIRouter, Request
 from fastapi.responses import FileResponse, Response
@@ -11,8 +11,10 @@ from pydantic import BaseModel, Field
 from prepare import jobs
 from prepare import models as registry
 from prepare.api.deps import DbDep, SettingsDep
+from prepare.api.schemas import Experiments, Models, Queued, media
 from prepare.auth import audit
 from prepare.errors import NotFound
+from prepare.models import ModelVersion
 
 router = APIRouter(prefix="/api", tags=["models"])
 
@@ -33,7 +35,7 @@ class SweepIn(BaseModel):
 
 
 @router.post("/train", status_code=202, summary="Start a training job")
-def start_training(body: TrainIn, request: Request, db: DbDep) -> dict[str, Any]:
+def start_training(body: TrainIn, request: Request, db: DbDep) -> Queued:
     from prepare.jobs import train_params
 
     params = train_params(
@@ -41,21 +43,26 @@ def start_training(body: TrainIn, request: Request, db: DbDep) -> dict[str, Any]
     )
     job = jobs.enqueue(db, "train", params, created_by=request.state.user["username"])
     audit(db, request.state.user["username"], "training", f"job {job}", **params)
-    return {"job": jobs.get_job(db, job)}
+    return Queued(job=jobs.get_job(db, job))
 
 
 @router.post("/experiments", status_code=202, summary="Start a history or look-ahead sweep")
-def start_sweep(body: SweepIn, request: Request, db: DbDep) -> dict[str, Any]:
+def start_sweep(body: SweepIn, request: Request, db: DbDep) -> Queued:
     job = jobs.enqueue(db, "sweep", body.model_dump(), created_by=request.state.user["username"])
-    return {"job": jobs.get_job(db, job)}
+    return Queued(job=jobs.get_job(db, job))
 
 
 @router.get("/experiments", summary="Sweeps, newest first")
-def list_experiments(db: DbDep) -> dict[str, Any]:
-    return {"experiments": registry.list_experiments(db)}
+def list_experiments(db: DbDep) -> Experiments:
+    return Experiments(experiments=registry.list_experiments(db))
 
 
-@router.get("/experiments/{experiment_id}/plot.svg", summary="F against the swept value")
+@router.get(
+    "/experiments/{experiment_id}/plot.svg",
+    summary="F against the swept value",
+    response_class=Response,
+    responses=media("image/svg+xml"),
+)
 def experiment_plot(experiment_id: int, db: DbDep) -> Response:
     from prepare.models import sweep_svg
 
@@ -64,30 +71,35 @@ def experiment_plot(experiment_id: int, db: DbDep) -> Response:
 
 
 @router.get("/models", summary="Model versions, newest first")
-def list_models(db: DbDep) -> dict[str, Any]:
-    return {"models": registry.list_models(db)}
+def list_models(db: DbDep) -> Models:
+    return Models(models=registry.list_models(db))
 
 
 @router.get("/models/{version}", summary="One version with its full record (or 'active')")
-def get_model(version: str, db: DbDep) -> dict[str, Any]:
+def get_model(version: str, db: DbDep) -> ModelVersion:
     return registry.get_model(db, version)
 
 
 @router.post("/models/{version}/promote", summary="Make a version the active one")
-def promote(version: str, request: Request, db: DbDep) -> dict[str, Any]:
+def promote(version: str, request: Request, db: DbDep) -> ModelVersion:
     model = registry.promote(db, version)
     audit(db, request.state.user["username"], "promotion", model["version"])
     return model
 
 
 @router.post("/models/rollback", summary="Re-activate the previously active version")
-def rollback(request: Request, db: DbDep) -> dict[str, Any]:
+def rollback(request: Request, db: DbDep) -> ModelVersion:
     model = registry.rollback(db)
     audit(db, request.state.user["username"], "rollback", model["version"])
     return model
 
 
-@router.get("/models/{version}/download/{fmt}", summary="Download onnx, skops or the card")
+@router.get(
+    "/models/{version}/download/{fmt}",
+    summary="Download onnx, skops or the card",
+    response_class=FileResponse,
+    responses=media("application/octet-stream", "application/json"),
+)
 def download(
     version: str,
     fmt: Literal["onnx", "skops", "card"],

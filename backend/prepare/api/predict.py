@@ -12,7 +12,9 @@ from pydantic import BaseModel
 
 from prepare import jobs
 from prepare.api.deps import DbDep
+from prepare.api.schemas import Deployments, Queued, media
 from prepare.errors import NotFound
+from prepare.predict import Deployment, RiskGrid
 
 router = APIRouter(prefix="/api", tags=["deployment"])
 
@@ -28,7 +30,7 @@ class DeployIn(BaseModel):
 )
 def start_deployment(
     run_id: int, request: Request, db: DbDep, body: DeployIn | None = None
-) -> dict[str, Any]:
+) -> Queued:
     from prepare.ingest import get_run
     from prepare.models import get_model
 
@@ -40,45 +42,40 @@ def start_deployment(
         {"run_id": run_id, "model": model["version"]},
         created_by=request.state.user["username"],
     )
-    return {"job": jobs.get_job(db, job)}
+    return Queued(job=jobs.get_job(db, job))
 
 
-def _latest(db, run_id: int, model: str | None) -> dict[str, Any]:
+def _latest(db, run_id: int, model: str | None) -> Deployment:
     from prepare.predict import latest_deployment
 
     return latest_deployment(db, run_id, model)
 
 
 @router.get("/runs/{run_id}/deployments", summary="A run's finished deployment replays")
-def list_deployments(run_id: int, db: DbDep) -> dict[str, Any]:
+def list_deployments(run_id: int, db: DbDep) -> Deployments:
     from prepare.predict import list_deployments as kept
 
-    return {
-        "deployments": [
-            {
-                "id": r["id"],
-                "job_id": r["job_id"],
-                "model": r["model"],
-                "finished_at": r["created_at"],
-            }
-            for r in kept(db, run_id)
-        ]
-    }
+    return Deployments(deployments=kept(db, run_id))
 
 
 @router.get("/runs/{run_id}/deployment", summary="The latest deployment replay of a run")
-def get_deployment(run_id: int, db: DbDep, model: str | None = None) -> dict[str, Any]:
+def get_deployment(run_id: int, db: DbDep, model: str | None = None) -> Deployment:
     return _latest(db, run_id, model)
 
 
-@router.get("/runs/{run_id}/deployment.svg", summary="The latest deployment replay as a plot")
+@router.get(
+    "/runs/{run_id}/deployment.svg",
+    summary="The latest deployment replay as a plot",
+    response_class=Response,
+    responses=media("image/svg+xml"),
+)
 def deployment_plot(run_id: int, db: DbDep, model: str | None = None) -> Response:
     from prepare.models import deployment_svg
 
     return Response(deployment_svg(_latest(db, run_id, model)), media_type="image/svg+xml")
 
 
-def _map_response(grid: dict | None, fmt: str, what: str) -> Response:
+def _map_response(grid: RiskGrid | None, fmt: str, what: str) -> Response:
     from prepare.predict import risk_png
 
     if grid is None:
@@ -88,12 +85,22 @@ def _map_response(grid: dict | None, fmt: str, what: str) -> Response:
     return Response(risk_png(grid), media_type="image/png")
 
 
-@router.get("/runs/{run_id}/risk-map", summary="Slip-risk map of a run (png or json)")
+@router.get(
+    "/runs/{run_id}/risk-map",
+    summary="Slip-risk map of a run (png or json)",
+    response_class=Response,
+    responses=media("image/png", model=RiskGrid),
+)
 def run_risk_map(run_id: int, db: DbDep, format: Literal["png", "json"] = Query("png")) -> Response:
     return _map_response(_latest(db, run_id, None)["risk"], format, f"run {run_id}")
 
 
-@router.get("/sites/{site}/risk-map", summary="Slip-risk map of a site's runs (png or json)")
+@router.get(
+    "/sites/{site}/risk-map",
+    summary="Slip-risk map of a site's runs (png or json)",
+    response_class=Response,
+    responses=media("image/png", model=RiskGrid),
+)
 def site_risk_map(site: str, db: DbDep, format: Literal["png", "json"] = Query("png")) -> Response:
     from prepare.ingest import list_runs
     from prepare.predict import merge_grids

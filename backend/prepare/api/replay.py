@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import asyncio
 import json
-from typing import Any
 
 from fastapi import APIRouter, Request, Response, WebSocket, WebSocketDisconnect
 from pydantic import BaseModel
 
 from prepare.api.deps import DbDep
+from prepare.api.schemas import Closed, Cursor, ItemRange, ReplaySession
 from prepare.errors import BadRequest, PrepareError
 from prepare.review import get_item
 
@@ -28,25 +28,25 @@ class CursorIn(BaseModel):
     t_ns: int
 
 
-def _describe(session) -> dict[str, Any]:
+def _describe(session) -> ReplaySession:
     d = session.data
-    return {
-        "id": session.id,
-        "run_id": session.run_id,
-        "port": session.port,
-        "view": f"/api/replay/sessions/{session.id}/view/",
-        "item": {"start_ns": session.item[0], "end_ns": session.item[1]},
-        "start_ns": int(d.t_ns[0]),
-        "end_ns": int(d.t_ns[-1]) + 1,
-        "cursor_ns": session.cursor_ns,
-        "playing": session.playing,
-        "has_odometry": d.has_odometry,
-        "clients": len(session.clients),
-    }
+    return ReplaySession(
+        id=session.id,
+        run_id=session.run_id,
+        port=session.port,
+        view=f"/api/replay/sessions/{session.id}/view/",
+        item=ItemRange(start_ns=session.item[0], end_ns=session.item[1]),
+        start_ns=int(d.t_ns[0]),
+        end_ns=int(d.t_ns[-1]) + 1,
+        cursor_ns=session.cursor_ns,
+        playing=session.playing,
+        has_odometry=d.has_odometry,
+        clients=len(session.clients),
+    )
 
 
 @router.post("/sessions", status_code=201, summary="Open a 3D replay of an item or a range")
-def open_session(body: SessionIn, request: Request, db: DbDep) -> dict[str, Any]:
+def open_session(body: SessionIn, request: Request, db: DbDep) -> ReplaySession:
     run_id, start, end = _target(db, body)
     session = request.app.state.replay.open(
         db, run_id=run_id, start_ns=start, end_ns=end, onset_ns=body.onset_ns, owner=_who(request)
@@ -55,7 +55,7 @@ def open_session(body: SessionIn, request: Request, db: DbDep) -> dict[str, Any]
 
 
 @router.post("/sessions/{session_id}/item", summary="Show another item in an open replay")
-def load_item(session_id: str, body: SessionIn, request: Request, db: DbDep) -> dict[str, Any]:
+def load_item(session_id: str, body: SessionIn, request: Request, db: DbDep) -> ReplaySession:
     run_id, start, end = _target(db, body)
     session = request.app.state.replay.load(
         db,
@@ -84,22 +84,22 @@ def _target(db, body: SessionIn) -> tuple[int, int, int]:
 
 
 @router.get("/sessions/{session_id}", summary="A replay session's state")
-def get_session(session_id: str, request: Request) -> dict[str, Any]:
+def get_session(session_id: str, request: Request) -> ReplaySession:
     return _describe(request.app.state.replay.get(session_id, _who(request)))
 
 
 @router.post("/sessions/{session_id}/cursor", summary="Move the replay's time cursor")
-def move_cursor(session_id: str, body: CursorIn, request: Request) -> dict[str, Any]:
+def move_cursor(session_id: str, body: CursorIn, request: Request) -> Cursor:
     session = request.app.state.replay.get(session_id, _who(request))
     session.set_cursor(body.t_ns, source="page")
-    return {"cursor_ns": session.cursor_ns}
+    return Cursor(cursor_ns=session.cursor_ns)
 
 
 @router.delete("/sessions/{session_id}", summary="Close a replay session")
-def close_session(session_id: str, request: Request) -> dict[str, Any]:
+def close_session(session_id: str, request: Request) -> Closed:
     request.app.state.replay.get(session_id, _who(request))
     request.app.state.replay.close(session_id)
-    return {"closed": session_id}
+    return Closed(closed=session_id)
 
 
 def _control(session, msg: dict) -> None:

@@ -5,25 +5,40 @@ An annotator acts as themself; a lead or admin may name the annotator a request 
 
 from __future__ import annotations
 
+import dataclasses
 import tempfile
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Literal, cast
 
 from fastapi import APIRouter, Query, Request
-from fastapi.responses import FileResponse, JSONResponse
-from pydantic import BaseModel, Field
+from fastapi.responses import FileResponse
+from pydantic import BaseModel, ConfigDict, Field, with_config
 from starlette.background import BackgroundTask
 
 from prepare import jobs
 from prepare.api._upload import body_at_most
 from prepare.api.access import acting_as
 from prepare.api.deps import DbDep, SettingsDep
+from prepare.api.schemas import (
+    Detectors,
+    Disputed,
+    Imported,
+    Labels,
+    Next,
+    Queued,
+    Released,
+    Stats,
+    Submitted,
+    Traces,
+    media,
+)
 from prepare.auth import audit
 from prepare.db import transaction
 from prepare.detect import (
     DEFAULT_DETECTOR,
     DETECTORS,
     MAX_CONTAMINATION,
+    DetectionRecord,
     check_operating_point,
     get_detection,
 )
@@ -32,6 +47,7 @@ from prepare.ingest import get_run
 from prepare.review import (
     FORMATS,
     ORDERS,
+    LabelEvent,
     LabelIn,
     adjudication_queue,
     current_labels,
@@ -67,19 +83,30 @@ class Who(BaseModel):
     annotator: Name | None = None
 
 
-class LabelBody(BaseModel):
+@with_config(
+    ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "verdict": "slip",
+                    "item_id": 12,
+                    "onset_ns": 1_700_000_042_100_000_000,
+                    "offset_ns": 1_700_000_042_400_000_000,
+                    "legs": ["hl"],
+                    "client_ms": 5200,
+                    "idempotency_key": "3f1c",
+                },
+                {"verdict": "no_slip", "item_id": 13},
+            ]
+        }
+    )
+)
+@dataclasses.dataclass(frozen=True)
+class LabelBody(LabelIn):
+    """A label (:class:`prepare.review.LabelIn`), and whom it is for: a lead may label for an
+    annotator; an annotator labels as themself."""
+
     annotator: Name | None = None
-    verdict: Literal["slip", "no_slip", "unsure"]
-    item_id: int | None = None
-    run_id: int | None = None
-    start_ns: int | None = None
-    end_ns: int | None = None
-    onset_ns: int | None = None
-    offset_ns: int | None = None
-    legs: list[Literal["fl", "fr", "hl", "hr"]] = []
-    comment: Annotated[str, Field(max_length=2000)] = ""
-    client_ms: int | None = Field(None, ge=0)
-    idempotency_key: Annotated[str, Field(max_length=200)] | None = None
 
 
 class UndoIn(BaseModel):
@@ -87,20 +114,13 @@ class UndoIn(BaseModel):
     idempotency_key: Annotated[str, Field(max_length=200)] | None = None
 
 
-def _label_in(body: LabelBody) -> LabelIn:
-    fields = body.model_dump(exclude={"annotator"})
-    return LabelIn(**{**fields, "legs": tuple(fields["legs"])})
-
-
 @router.get("/api/detectors", summary="Detectors and the default")
-def detectors() -> dict[str, Any]:
-    return {"detectors": sorted(DETECTORS), "default": DEFAULT_DETECTOR}
+def detectors() -> Detectors:
+    return Detectors(detectors=sorted(DETECTORS), default=DEFAULT_DETECTOR)
 
 
 @router.post("/api/runs/{run_id}/detect", status_code=202, summary="Re-run detection (a job)")
-def detect(
-    run_id: int, request: Request, db: DbDep, body: DetectIn | None = None
-) -> dict[str, Any]:
+def detect(run_id: int, request: Request, db: DbDep, body: DetectIn | None = None) -> Queued:
     get_run(db, run_id)
     body = body or DetectIn()
     check_operating_point(body.contamination, body.threshold)  # before a job is queued
@@ -110,11 +130,11 @@ def detect(
         {"run_id": run_id, **body.model_dump(exclude_none=True)},
         created_by=request.state.user["username"],
     )
-    return {"job": jobs.get_job(db, job_id)}
+    return Queued(job=jobs.get_job(db, job_id))
 
 
 @router.get("/api/runs/{run_id}/detection", summary="The run's items, effort and trade-off")
-def detection(run_id: int, db: DbDep) -> dict[str, Any]:
+def detection(run_id: int, db: DbDep) -> DetectionRecord:
     return get_detection(db, run_id).to_dict()
 
 
@@ -122,9 +142,7 @@ MAX_TRACE_NS = 10 * 60 * 1_000_000_000
 
 
 @router.get("/api/runs/{run_id}/traces", summary="Anomaly score and model p_slip over a range")
-def traces(
-    run_id: int, db: DbDep, settings: SettingsDep, start_ns: int, end_ns: int
-) -> dict[str, Any]:
+def traces(run_id: int, db: DbDep, settings: SettingsDep, start_ns: int, end_ns: int) -> Traces:
     from prepare.detect import score_trace
     from prepare.models import p_slip_trace
 
@@ -136,15 +154,15 @@ def traces(
             end_ns=end_ns,
         )
     start_ns, end_ns = max(start_ns, run.start_ns), min(end_ns, run.end_ns)
-    return {
-        "run_id": run_id,
-        "anomaly": score_trace(db, settings, run_id, start_ns, end_ns),
-        "p_slip": p_slip_trace(db, settings, run, start_ns, end_ns),
-    }
+    return Traces(
+        run_id=run_id,
+        anomaly=score_trace(db, settings, run_id, start_ns, end_ns),
+        p_slip=p_slip_trace(db, settings, run, start_ns, end_ns),
+    )
 
 
 @router.post("/api/queue/next", summary="Claim the next item to review (with a lease)")
-def queue_next(body: NextIn, request: Request, db: DbDep, settings: SettingsDep) -> dict[str, Any]:
+def queue_next(body: NextIn, request: Request, db: DbDep, settings: SettingsDep) -> Next:
     item = next_item(
         db,
         annotator=acting_as(request, body.annotator),
@@ -153,18 +171,16 @@ def queue_next(body: NextIn, request: Request, db: DbDep, settings: SettingsDep)
         site=body.site,
         lease_s=settings.lease_minutes * 60,
     )
-    return {"item": item}
+    return Next(item=item)
 
 
 @router.post("/api/items/{item_id}/release", summary="Give a claimed item back")
-def release_item(item_id: int, body: Who, request: Request, db: DbDep) -> dict[str, Any]:
-    return {"released": release(db, item_id, annotator=acting_as(request, body.annotator))}
+def release_item(item_id: int, body: Who, request: Request, db: DbDep) -> Released:
+    return Released(released=release(db, item_id, annotator=acting_as(request, body.annotator)))
 
 
 @router.post("/api/labels", status_code=201, summary="Submit a label (an append-only event)")
-def post_label(
-    body: LabelBody, request: Request, db: DbDep, settings: SettingsDep
-) -> dict[str, Any]:
+def post_label(body: LabelBody, request: Request, db: DbDep, settings: SettingsDep) -> Submitted:
     from prepare.jobs import maybe_recalibrate, maybe_retrain
 
     who = acting_as(request, body.annotator)
@@ -172,7 +188,7 @@ def post_label(
     with transaction(db):  # the label and its audit row commit together
         event = submit(
             db,
-            _label_in(body),
+            body,
             annotator=who,
             user=user["username"],
             privileged=user["role"] != "annotator",
@@ -197,15 +213,16 @@ def post_label(
             )
     retrain = maybe_retrain(db, settings)
     recalibrate = maybe_recalibrate(db, settings, event)
-    return (
-        event
-        | ({"retrain_job": retrain} if retrain else {})
-        | ({"operating_point_job": recalibrate} if recalibrate else {})
-    )
+    out = cast(Submitted, event)
+    if retrain:
+        out["retrain_job"] = retrain
+    if recalibrate:
+        out["operating_point_job"] = recalibrate
+    return out
 
 
 @router.post("/api/labels/{event_id}/undo", status_code=201, summary="Undo a label event")
-def undo_label(event_id: int, body: UndoIn, request: Request, db: DbDep) -> dict[str, Any]:
+def undo_label(event_id: int, body: UndoIn, request: Request, db: DbDep) -> LabelEvent:
     who = acting_as(request, body.annotator)
     with transaction(db):  # as for labels: the event and its audit row at once
         out = undo(
@@ -222,30 +239,28 @@ def undo_label(event_id: int, body: UndoIn, request: Request, db: DbDep) -> dict
 @router.get("/api/labels", summary="Current labels: an annotator's own; a lead's, anyone's")
 def labels(
     request: Request, db: DbDep, run_id: int | None = None, annotator: str | None = None
-) -> dict[str, Any]:
+) -> Labels:
     # blind double labelling: an annotator never sees another's verdicts or comments
     if request.state.user["role"] == "annotator":
         annotator = request.state.user["username"]
-    return {"labels": current_labels(db, run_id=run_id, annotator=annotator)}
+    return Labels(labels=current_labels(db, run_id=run_id, annotator=annotator))
 
 
 @router.get("/api/adjudication", summary="Items whose two annotators disagree")
-def adjudication(db: DbDep) -> dict[str, Any]:
-    return {"items": adjudication_queue(db)}
+def adjudication(db: DbDep) -> Disputed:
+    return Disputed(items=adjudication_queue(db))
 
 
 @router.post("/api/adjudication/{item_id}", status_code=201, summary="A lead's final verdict")
 def adjudicate(
     item_id: int, body: LabelBody, request: Request, db: DbDep, settings: SettingsDep
-) -> dict[str, Any]:
-    body.item_id = item_id
+) -> LabelEvent:
+    body = dataclasses.replace(body, item_id=item_id)
     from prepare.jobs import maybe_retrain
 
     who = acting_as(request, body.annotator)
     with transaction(db):
-        event = submit(
-            db, _label_in(body), annotator=who, role="lead", user=request.state.user["username"]
-        )
+        event = submit(db, body, annotator=who, role="lead", user=request.state.user["username"])
         audit(
             db,
             request.state.user["username"],
@@ -261,7 +276,7 @@ def adjudicate(
 
 
 @router.post("/api/labels/import", summary="Import labels from CSV (the request body)")
-async def import_labels(request: Request, db: DbDep, settings: SettingsDep) -> dict[str, Any]:
+async def import_labels(request: Request, db: DbDep, settings: SettingsDep) -> Imported:
     raw = await body_at_most(request, MAX_IMPORT_BYTES, "the CSV")
     try:
         text = raw.decode("utf-8")
@@ -269,18 +284,25 @@ async def import_labels(request: Request, db: DbDep, settings: SettingsDep) -> d
         raise BadRequest("the CSV is not UTF-8 text") from None
     from prepare.jobs import maybe_retrain, recalibrate_sites
 
-    out = import_csv(db, text)
+    out = cast(Imported, import_csv(db, text))
     retrain = maybe_retrain(db, settings)
     recalibrate = recalibrate_sites(db, settings)
-    return (
-        out
-        | ({"retrain_job": retrain} if retrain else {})
-        | ({"operating_point_jobs": recalibrate} if recalibrate else {})
-    )
+    if retrain:
+        out["retrain_job"] = retrain
+    if recalibrate:
+        out["operating_point_jobs"] = recalibrate
+    return out
 
 
-@router.get("/api/labels/export", summary="Download the labels (csv, json, parquet, mcap)")
-def export_labels(db: DbDep, format: Annotated[str, Query()] = "csv") -> Any:
+@router.get(
+    "/api/labels/export",
+    summary="Download the labels (csv, json, parquet, mcap)",
+    response_class=FileResponse,
+    responses=media(
+        "text/csv", "application/json", "application/vnd.apache.parquet", "application/x-mcap"
+    ),
+)
+def export_labels(db: DbDep, format: Annotated[str, Query()] = "csv") -> FileResponse:
     if format not in FORMATS:
         raise BadRequest(f"format {format!r} is not one of {', '.join(FORMATS)}", format=format)
     folder = Path(tempfile.mkdtemp(prefix="prepare-export-"))
@@ -295,8 +317,8 @@ def export_labels(db: DbDep, format: Annotated[str, Query()] = "csv") -> Any:
 
 
 @router.get("/api/stats", summary="Effort reduction, progress, recall, agreement, throughput")
-def stats(request: Request, db: DbDep, annotator: str | None = None) -> JSONResponse:
+def stats(request: Request, db: DbDep, annotator: str | None = None) -> Stats:
     # an annotator sees their own stats only
     if request.state.user["role"] == "annotator":
         annotator = request.state.user["username"]
-    return JSONResponse(compute_stats(db, annotator=annotator))
+    return cast(Stats, compute_stats(db, annotator=annotator))

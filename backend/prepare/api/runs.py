@@ -10,13 +10,16 @@ from typing import Annotated, Any
 import numpy as np
 from fastapi import APIRouter, Query, Request
 from fastapi.responses import JSONResponse
+from pydantic import TypeAdapter
 
 from prepare import jobs
 from prepare.api._upload import receive_upload
 from prepare.api.deps import DbDep, SettingsDep
+from prepare.api.schemas import Runs, Signals, Uploaded
 from prepare.db import connect
 from prepare.errors import BadRequest, BadUpload, PrepareError, error_from_dict
-from prepare.ingest import get_run, list_runs, load_arrays, sniff_format
+from prepare.ingest import RunRecord, get_run, list_runs, load_arrays, sniff_format
+from prepare.jobs import Job
 from prepare.robot import SIGNALS, parse_joint_map
 
 router = APIRouter(prefix="/api/runs", tags=["runs"])
@@ -64,7 +67,12 @@ UPLOAD_BODY = {
 
 
 @router.post(
-    "", status_code=202, summary="Upload a log; the worker ingests it", openapi_extra=UPLOAD_BODY
+    "",
+    status_code=202,
+    summary="Upload a log; the worker ingests it",
+    openapi_extra=UPLOAD_BODY,
+    response_model=Uploaded,
+    responses={200: {"model": Uploaded}, 201: {"model": Uploaded}},
 )
 async def upload_run(
     request: Request,
@@ -107,18 +115,23 @@ async def upload_run(
         created_by=request.state.user["username"],
     )
     job = await _wait_for(settings, job_id, wait) if wait else jobs.get_job(db, job_id)
-    if job["status"] == "done":
-        run = get_run(db, job["result"]["run_id"])
-        return JSONResponse(
-            {"run": run.to_dict(), "existing": job["result"]["existing"], "job": job},
-            status_code=200 if job["result"]["existing"] else 201,
-        )
-    if job["status"] == "failed":
-        raise error_from_dict(job["error"])
-    return JSONResponse({"job": job}, status_code=202)
+    result, error = job.get("result"), job.get("error")
+    if job["status"] == "done" and result:
+        out = Uploaded(job=job, run=get_run(db, result["run_id"]).to_dict())
+        out["existing"] = result["existing"]
+        return _answer(out, 200 if result["existing"] else 201)
+    if job["status"] == "failed" and error:
+        raise error_from_dict(error)
+    return _answer(Uploaded(job=job), 202)
 
 
-async def _wait_for(settings, job_id: int, timeout: float) -> dict[str, Any]:
+def _answer(body: Uploaded, status: int) -> JSONResponse:
+    # the status depends on the outcome, so the body is validated here rather than by
+    # the route's response model (which a JSONResponse bypasses)
+    return JSONResponse(TypeAdapter(Uploaded).dump_python(body, mode="json"), status_code=status)
+
+
+async def _wait_for(settings, job_id: int, timeout: float) -> Job:
     deadline = time.monotonic() + timeout
     db = connect(settings)
     try:
@@ -132,12 +145,12 @@ async def _wait_for(settings, job_id: int, timeout: float) -> dict[str, Any]:
 
 
 @router.get("", summary="List runs")
-def runs(db: DbDep) -> dict[str, Any]:
-    return {"runs": [r.to_dict() for r in list_runs(db)]}
+def runs(db: DbDep) -> Runs:
+    return Runs(runs=[r.to_dict() for r in list_runs(db)])
 
 
 @router.get("/{run_id}", summary="One run")
-def run(run_id: int, db: DbDep) -> dict[str, Any]:
+def run(run_id: int, db: DbDep) -> RunRecord:
     return get_run(db, run_id).to_dict()
 
 
@@ -150,7 +163,7 @@ def signals(
     end_ns: int | None = None,
     names: Annotated[str | None, Query(description="Comma-separated signal names")] = None,
     max_points: Annotated[int, Query(ge=2, le=100_000)] = 5000,
-) -> dict[str, Any]:
+) -> Signals:
     r = get_run(db, run_id)
     wanted = names.split(",") if names else list(r.signals_present)
     bad = [n for n in wanted if n not in SIGNALS]
@@ -159,19 +172,19 @@ def signals(
             f"unknown signal {bad[0]!r}; expected names like {SIGNALS[0]}", signal=bad[0]
         )
     arrays = load_arrays(settings.data_dir, r.sha256)
-    t = arrays["model_t_ns"]
+    t = arrays.model_t_ns
     lo = np.searchsorted(t, start_ns if start_ns is not None else t[0])
     hi = np.searchsorted(t, end_ns if end_ns is not None else t[-1] + 1)
     step = max(1, -(-(hi - lo) // max_points))
     sel = slice(lo, hi, step)
-    values = arrays["model_values"][sel]
+    values = arrays.model_values[sel]
     cols = [SIGNALS.index(n) for n in wanted]
-    return {
-        "run_id": run_id,
-        "t_ns": t[sel].tolist(),
-        "valid": arrays["model_valid"][sel].tolist(),
-        "signals": {
+    return Signals(
+        run_id=run_id,
+        t_ns=t[sel].tolist(),
+        valid=arrays.model_valid[sel].tolist(),
+        signals={
             n: [None if np.isnan(v) else float(v) for v in values[:, c]]
             for n, c in zip(wanted, cols)
         },
-    }
+    )

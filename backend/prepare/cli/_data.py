@@ -51,8 +51,8 @@ def _labels(args: argparse.Namespace, settings: Settings) -> int:
             "(the rest were there already)"
         )
     else:
-        out = export(db, args.format, args.out)
-        print(f"wrote {out['records']} records to {out['path']}")
+        written = export(db, args.format, args.out)
+        print(f"wrote {written['records']} records to {written['path']}")
     return 0
 
 

@@ -6,8 +6,12 @@ import argparse
 import json
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from prepare.settings import Settings
+
+if TYPE_CHECKING:
+    from prepare.jobs import Job
 
 
 def register(sub, commands: dict) -> None:
@@ -84,7 +88,7 @@ def register(sub, commands: dict) -> None:
     commands.update({"train": train, "sweep": sweep, "models": models, "predict": predict})
 
 
-def _wait(db, settings: Settings, job_id: int) -> dict:
+def _wait(db, settings: Settings, job_id: int) -> Job:
     """Run queued jobs in a thread here until ``job_id`` ends (a running worker may take it
     instead), showing its progress row live: the job runs apart so that this thread can
     read what it reports (stage, candidate, fold) while it works."""
@@ -125,14 +129,14 @@ def _work_until(settings: Settings, job_id: int, done) -> None:
         own.close()
 
 
-def _done(job: dict) -> dict:
+def _done(job: Job) -> dict[str, Any]:
     from prepare.errors import error_from_dict
 
     if job["status"] != "done":
         raise error_from_dict(
             job["error"] or {"code": "cancelled", "message": f"job {job['id']} was cancelled"}
         )
-    return job["result"]
+    return job.get("result") or {}
 
 
 def train(args: argparse.Namespace, settings: Settings) -> int:
@@ -198,8 +202,8 @@ def models(args: argparse.Namespace, settings: Settings) -> int:
             )
         return 0
     if cmd in ("promote", "rollback"):
-        m = reg.promote(db, args.version) if cmd == "promote" else reg.rollback(db)
-        print(f"{m['version']} is now the active model")
+        chosen = reg.promote(db, args.version) if cmd == "promote" else reg.rollback(db)
+        print(f"{chosen['version']} is now the active model")
         return 0
     for path in reg.export(db, settings, args.version, args.format, args.out):
         print(path)

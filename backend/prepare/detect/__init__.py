@@ -16,14 +16,14 @@ from __future__ import annotations
 import dataclasses
 import json
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import sqlite_utils
+from typing_extensions import TypedDict
 
 from prepare.db import inserted_id, transaction, utcnow
-from prepare.detect._scorers import CUES, DEFAULT_DETECTOR, DETECTORS
-from prepare.detect._signals import RunSignals, foot_slip_speed, run_signals
-from prepare.detect._windows import (
+from prepare.detect._items import (
     MAX_CONTAMINATION,
     WINDOW_NS,
     check_operating_point,
@@ -33,10 +33,14 @@ from prepare.detect._windows import (
     events,
     flag,
     inside,
+    merge_items,
     windows,
 )
+from prepare.detect._scorers import CUES, DEFAULT_DETECTOR, DETECTORS
+from prepare.detect._signals import RunSignals, foot_slip_speed, run_signals
 from prepare.errors import NotFound, UnknownDetector
-from prepare.ingest import get_run, load_arrays
+from prepare.ingest import StoredArrays, get_run, load_arrays
+from prepare.records import Ns, record
 from prepare.settings import Settings
 
 __all__ = [
@@ -44,6 +48,8 @@ __all__ = [
     "DETECTORS",
     "MAX_CONTAMINATION",
     "Detection",
+    "DetectionRecord",
+    "ScoreTrace",
     "RunSignals",
     "WINDOW_NS",
     "check_operating_point",
@@ -57,6 +63,7 @@ __all__ = [
     "get_detection",
     "inside",
     "load_scores",
+    "merge_items",
     "score_arrays",
     "score_trace",
     "tradeoff",
@@ -74,13 +81,13 @@ class Detection:
     params: dict
     frames: int
     frames_in_items: int
-    windows: list[tuple[int, int, float]]
+    items: list[tuple[int, int, float]]
 
     @property
     def effort_reduction(self) -> float:
         return 1.0 - self.frames_in_items / self.frames if self.frames else 1.0
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> DetectionRecord:
         return {
             "id": self.id,
             "run_id": self.run_id,
@@ -89,12 +96,42 @@ class Detection:
             "frames": self.frames,
             "frames_in_items": self.frames_in_items,
             "effort_reduction": self.effort_reduction,
-            "items": [{"start_ns": a, "end_ns": b, "score": s} for a, b, s in self.windows],
+            "items": [{"start_ns": a, "end_ns": b, "score": s} for a, b, s in self.items],
         }
 
 
+@record()
+class ScoredItem(TypedDict):
+    start_ns: Ns
+    end_ns: Ns
+    score: float
+
+
+@record()
+class DetectionRecord(TypedDict):
+    """A run's active detection: the detector, its parameters (the operating point, the item
+    cap, the trade-off curve), frames in and outside items, and the anomaly items."""
+
+    id: int
+    run_id: int
+    detector: str
+    params: dict[str, Any]
+    frames: int
+    frames_in_items: int
+    effort_reduction: float
+    items: list[ScoredItem]
+
+
+@record()
+class ScoreTrace(TypedDict):
+    """The anomaly score per model tick (null where a tick was not scored)."""
+
+    t_ns: list[Ns]
+    score: list[float | None]
+
+
 def score_arrays(
-    arrays: dict[str, np.ndarray], detector: str, period_ns: int
+    arrays: StoredArrays, detector: str, period_ns: int
 ) -> tuple[RunSignals, np.ndarray]:
     """Signals and per-tick scores of one run's arrays."""
     from prepare.robot.kinematics import LegGeometry
@@ -121,7 +158,7 @@ def tradeoff(
     operating curve), the items split as detection splits them."""
     out = []
     for c in TRADEOFF_GRID:
-        w = windows(
+        w = merge_items(
             signals.t_ns,
             flag(scores, signals.valid, contamination=c),
             scores,
@@ -160,10 +197,10 @@ def detect_run(
     signals, scores = score_arrays(
         load_arrays(settings.data_dir, run.sha256), detector, run.model_clock_ns
     )
-    report(0.7, "windows")
+    report(0.7, "items")
     flags = flag(scores, signals.valid, contamination=contamination, threshold=threshold)
     max_item_ns = int(round(settings.max_item_s * 1e9))
-    found = windows(
+    items = merge_items(
         signals.t_ns,
         flags,
         scores,
@@ -180,8 +217,8 @@ def detect_run(
         "cue": signals.cue,
         "tradeoff": tradeoff(signals, scores, run.start_ns, run.end_ns, max_item_ns),
     }
-    frames_in = int(inside(signals.t_ns, found).sum())
-    det = _store(db, run_id, detector, params, len(signals.t_ns), frames_in, found)
+    frames_in = int(inside(signals.t_ns, items).sum())
+    det = _store(db, run_id, detector, params, len(signals.t_ns), frames_in, items)
     _save_scores(settings, det.id, signals.t_ns, scores)
     return det
 
@@ -215,7 +252,7 @@ def load_scores(
 
 def score_trace(
     db: sqlite_utils.Database, settings: Settings, run_id: int, start_ns: int, end_ns: int
-) -> dict | None:
+) -> ScoreTrace | None:
     """The active detection's anomaly score in [start_ns, end_ns): {t_ns, score} (None when
     the run has no detection or it predates stored scores)."""
     loaded = load_scores(db, settings, run_id)
@@ -229,7 +266,7 @@ def score_trace(
     }
 
 
-def _store(db, run_id, detector, params, frames, frames_in, found) -> Detection:
+def _store(db, run_id, detector, params, frames, frames_in, items) -> Detection:
     rng = np.random.default_rng(run_id)
     with transaction(db):
         db.execute("UPDATE detections SET active = 0 WHERE run_id = ?", [run_id])
@@ -245,9 +282,9 @@ def _store(db, run_id, detector, params, frames, frames_in, found) -> Detection:
         db.conn.executemany(
             "INSERT INTO items (detection_id, run_id, start_ns, end_ns, score, kind, rank_random, "
             "sample_share) VALUES (?, ?, ?, ?, ?, 'anomaly', ?, 1.0)",
-            [(det_id, run_id, a, b, s, float(rng.random())) for a, b, s in found],
+            [(det_id, run_id, a, b, s, float(rng.random())) for a, b, s in items],
         )
-    return Detection(det_id, run_id, detector, params, frames, frames_in, found)
+    return Detection(det_id, run_id, detector, params, frames, frames_in, items)
 
 
 def get_detection(db: sqlite_utils.Database, run_id: int) -> Detection:

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from prepare.detect._items import coverage, effort_reduction, flag, merge_items
 from prepare.detect._signals import RunSignals
-from prepare.detect._windows import coverage, effort_reduction, flag, windows
 
 
 def curve(
@@ -20,7 +20,7 @@ def curve(
     """(contamination, effort reduction, slip-event coverage, items) at each contamination."""
     out = []
     for c in grid:
-        w = windows(
+        w = merge_items(
             signals.t_ns,
             flag(scores, signals.valid, contamination=c),
             scores,

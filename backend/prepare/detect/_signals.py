@@ -21,6 +21,7 @@ import dataclasses
 import numpy as np
 
 from prepare.detect._contact import ground_speed
+from prepare.ingest import StoredArrays
 from prepare.robot.joints import knee_efforts, positions
 from prepare.robot.kinematics import LegGeometry, feet_in_world, forward
 
@@ -105,7 +106,7 @@ def foot_slip_speed(
 
 
 def run_signals(
-    arrays: dict[str, np.ndarray],
+    arrays: StoredArrays,
     geo: LegGeometry | None,
     period_ns: int,
     cues: frozenset[str] = frozenset(),
@@ -113,20 +114,20 @@ def run_signals(
     """Scorer inputs. ``cues`` names the kinematic cues to compute with ``geo``:
     ``"departure"`` (``foot_slip_speed``), ``"body"`` (``body_departure``) and ``"stance"``
     (``stance_speed``); the others are left at zero (or None)."""
-    ticks = np.asarray(arrays["model_t_ns"])
-    odom = len(arrays["base_t_ns"]) >= 2
+    ticks = np.asarray(arrays.model_t_ns)
+    odom = len(arrays.base_t_ns) >= 2
     out = RunSignals(
         ticks,
-        np.asarray(arrays["model_valid"]),
-        np.asarray(arrays["model_values"]),
+        np.asarray(arrays.model_valid),
+        np.asarray(arrays.model_values),
         np.zeros((len(ticks), 4)),
         odom,
     )
     if geo is None or not cues:
         return out
-    raw_t = np.asarray(arrays["raw_t_ns"])
-    raw = np.asarray(arrays["raw_values"])
-    base_t, base_pose = np.asarray(arrays["base_t_ns"]), np.asarray(arrays["base_pose"])
+    raw_t = np.asarray(arrays.raw_t_ns)
+    raw = np.asarray(arrays.raw_values)
+    base_t, base_pose = np.asarray(arrays.base_t_ns), np.asarray(arrays.base_pose)
     if "departure" in cues:
         speed, _ = foot_slip_speed(geo, raw_t, positions(raw), base_t, base_pose, knee_efforts(raw))
         out.foot_slip_speed = _pool_max(raw_t, speed, ticks, period_ns)
@@ -135,7 +136,7 @@ def run_signals(
         speed, _ = foot_slip_speed(geo, raw_t, positions(raw), none_t, none_pose, knee_efforts(raw))
         out.body_departure = _pool_max(raw_t, speed, ticks, period_ns)
     if "stance" in cues:
-        twist = np.asarray(arrays.get("base_twist", np.zeros((0, 6))))
+        twist = np.asarray(arrays.base_twist)
         speed, out.cue = ground_speed(geo, raw_t, raw, base_t, base_pose, twist)
         out.stance_speed = _pool_max(raw_t, speed, ticks, period_ns)
     return out

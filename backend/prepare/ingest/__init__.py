@@ -26,6 +26,8 @@ from prepare.ingest._csv import read_csv
 from prepare.ingest._sources import Contents
 from prepare.ingest._store import (
     Run,
+    RunRecord,
+    StoredArrays,
     find_run_by_sha,
     get_run,
     insert_run,
@@ -43,6 +45,8 @@ __all__ = [
     "LogData",
     "Run",
     "RunArrays",
+    "RunRecord",
+    "StoredArrays",
     "get_run",
     "ingest_file",
     "list_runs",

@@ -12,14 +12,16 @@ import os
 import shutil
 import tempfile
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, cast
 
 import numpy as np
 import sqlite_utils
+from typing_extensions import TypedDict
 
 from prepare.db import inserted_id, utcnow
 from prepare.errors import NotFound
 from prepare.ingest._align import RunArrays
+from prepare.records import Ns, Stamp, record
 
 _ARRAYS = (
     "raw_t_ns",
@@ -56,8 +58,25 @@ def write_arrays(data_dir: Path, sha256: str, arrays: RunArrays) -> Path:
     return final
 
 
-def load_arrays(data_dir: Path, sha256: str, *, mmap: bool = True) -> dict[str, np.ndarray]:
-    """The stored arrays of a run by name (memory-mapped unless ``mmap=False``)."""
+@dataclasses.dataclass(frozen=True)
+class StoredArrays:
+    """A run's arrays as stored (memory-mapped unless loaded with ``mmap=False``); the
+    shapes of :class:`~prepare.ingest.RunArrays`. ``base_twist`` is (0, 6) for runs
+    ingested before it was kept."""
+
+    raw_t_ns: np.ndarray
+    raw_values: np.ndarray
+    model_t_ns: np.ndarray
+    model_values: np.ndarray
+    model_valid: np.ndarray
+    base_t_ns: np.ndarray
+    base_pose: np.ndarray
+    model_base_pose: np.ndarray
+    base_twist: np.ndarray
+
+
+def load_arrays(data_dir: Path, sha256: str, *, mmap: bool = True) -> StoredArrays:
+    """The stored arrays of a run (memory-mapped unless ``mmap=False``)."""
     folder = runs_dir(data_dir) / sha256
     if not folder.is_dir():
         raise NotFound(f"the arrays of run {sha256[:12]} are missing from {folder}")
@@ -69,7 +88,7 @@ def load_arrays(data_dir: Path, sha256: str, *, mmap: bool = True) -> dict[str, 
             out[name] = np.zeros(_ADDED_LATER[name])
         else:
             out[name] = np.load(path, mmap_mode=mode)
-    return out
+    return StoredArrays(**out)
 
 
 def sweep_orphans(db: sqlite_utils.Database, data_dir: Path) -> list[str]:
@@ -84,6 +103,55 @@ def sweep_orphans(db: sqlite_utils.Database, data_dir: Path) -> list[str]:
             shutil.rmtree(child, ignore_errors=True)
             removed.append(child.name)
     return removed
+
+
+@record(
+    {
+        "id": 1,
+        "sha256": "9f2c41d0e1",
+        "file_name": "cave-walk.mcap",
+        "format": "mcap",
+        "site": "ice hall",
+        "source_topic": "/joint_states",
+        "samples": 9000,
+        "start_ns": 1_700_000_000_000_000_000,
+        "end_ns": 1_700_000_180_000_000_000,
+        "duration_ns": 180_000_000_000,
+        "model_clock_ns": 20_000_000,
+        "model_samples": 9000,
+        "signals_present": ["fl_hx.position", "fl_hx.velocity", "fl_hx.effort"],
+        "signals_derived": [],
+        "has_base_pose": True,
+        "warnings": [],
+        "status": "ready",
+        "created_at": "2026-12-16T10:00:00Z",
+        "robot_model": "menagerie",
+        "duration_s": 180.0,
+    }
+)
+class RunRecord(TypedDict):
+    """A run as the API shows it: :class:`Run` with its duration in seconds too."""
+
+    id: int
+    sha256: str
+    file_name: str
+    format: str
+    site: str | None
+    source_topic: str | None
+    samples: int
+    start_ns: Ns
+    end_ns: Ns
+    duration_ns: int
+    model_clock_ns: int
+    model_samples: int
+    signals_present: list[str]
+    signals_derived: list[str]
+    has_base_pose: bool
+    warnings: list[str]
+    status: str
+    created_at: Stamp
+    robot_model: str
+    duration_s: float
 
 
 @dataclasses.dataclass(frozen=True)
@@ -118,10 +186,10 @@ class Run:
         row["has_base_pose"] = bool(row["has_base_pose"])
         return cls(**row)
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> RunRecord:
         out = dataclasses.asdict(self)
         out["duration_s"] = self.duration_ns / 1e9
-        return out
+        return cast(RunRecord, out)
 
 
 def insert_run(

@@ -26,6 +26,7 @@ from prepare.jobs._queue import (
     TERMINAL,
     Cancelled,
     Handler,
+    Job,
     JobContext,
     cancel,
     claim_next,
@@ -44,6 +45,7 @@ from prepare.jobs._worker import MAX_TRACE_CHARS, run_one, run_worker
 __all__ = [
     "DEMO_MINUTES",
     "HANDLERS",
+    "Job",
     "MAX_ATTEMPTS",
     "MAX_TRACE_CHARS",
     "STALE_AFTER_S",

@@ -8,12 +8,14 @@ items that go are released), and new runs of the site are detected with it too.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import sqlite_utils
 
-from prepare.db import transaction, utcnow
+from prepare.db import transaction
 from prepare.jobs._queue import JobContext, enqueue, handler
+from prepare.review import current_operating_point, store_operating_point
 from prepare.settings import Settings
 
 
@@ -24,24 +26,16 @@ def site_runs(db: sqlite_utils.Database, site: str) -> list[int]:
     ]
 
 
-def current(db: sqlite_utils.Database, site: str) -> dict[str, Any] | None:
-    """The operating point in force for a site (its newest row), or None."""
-    rows = list(
-        db.query("SELECT * FROM operating_points WHERE site = ? ORDER BY id DESC LIMIT 1", [site])
-    )
-    return rows[0] if rows else None
-
-
 def threshold_for(db: sqlite_utils.Database, settings: Settings, site: str | None) -> float | None:
     """The threshold new detections of a site use, or None (then the contamination)."""
-    row = current(db, site or "")
+    row = current_operating_point(db, site or "")
     if row is None or row["threshold"] is None or row["detector"] != settings.detector:
         return None
     return float(row["threshold"])
 
 
 def maybe_recalibrate(
-    db: sqlite_utils.Database, settings: Settings, event: dict[str, Any]
+    db: sqlite_utils.Database, settings: Settings, event: Mapping[str, Any]
 ) -> int | None:
     """Queue an operating-point job when ``event`` confirmed a slip in an audit item and the
     site has the audited slips the rule needs; one queued job per site. Its id or None."""
@@ -120,7 +114,7 @@ def detect_and_queue(
         "run_id": run_id,
         "detection_id": det.id,
         "detector": det.detector,
-        "items": len(det.windows),
+        "items": len(det.items),
         "effort_reduction": det.effort_reduction,
         **extra,
     }
@@ -139,7 +133,7 @@ def run_operating_point(ctx: JobContext) -> dict[str, Any]:
         target=settings.target_recall,
         min_audited=settings.min_audited_slips,
     )
-    before = current(db, site)
+    before = current_operating_point(db, site)
     changed = op.threshold is not None and (before is None or before["threshold"] != op.threshold)
     redone = []
     if changed:
@@ -147,21 +141,13 @@ def run_operating_point(ctx: JobContext) -> dict[str, Any]:
             ctx.progress(0.1 + 0.85 * k / len(runs), f"detecting run {run_id} again")
             detect_and_queue(db, settings, run_id, threshold=op.threshold)
             redone.append(run_id)
-    db.table("operating_points").insert(
-        {
-            "site": site,
-            "detector": settings.detector,
-            "threshold": op.threshold,
-            "target_recall": settings.target_recall,
-            "recall": op.recall,
-            "recall_lower": op.recall_lower,
-            "slips": op.slips,
-            "audited_slips": op.audited_slips,
-            "effective_n": op.effective_n,
-            "why": op.why,
-            "runs_redetected": len(redone),
-            "created_at": utcnow(),
-        }
+    store_operating_point(
+        db,
+        site,
+        settings.detector,
+        op,
+        target_recall=settings.target_recall,
+        runs_redetected=len(redone),
     )
     return {
         "site": site,

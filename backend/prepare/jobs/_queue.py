@@ -13,17 +13,57 @@ import json
 import os
 import time
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Literal, NotRequired, cast
 
 import sqlite_utils
+from typing_extensions import TypedDict
 
 from prepare.db import inserted_id, json_default, utcnow
 from prepare.errors import BadRequest, NotFound
+from prepare.records import Stamp, record
 from prepare.settings import Settings
 
 MAX_ATTEMPTS = 2
 STALE_AFTER_S = 3600.0  # a worker alive but silent this long is taken as hung
 TERMINAL = ("done", "failed", "cancelled")
+
+Status = Literal["queued", "running", "done", "failed", "cancelled"]
+
+
+@record(
+    {
+        "id": 7,
+        "kind": "train",
+        "status": "running",
+        "progress": 0.4,
+        "stage": "grid search, fold 2 of 5",
+        "attempts": 1,
+        "created_at": "2026-12-16T10:00:00Z",
+        "started_at": "2026-12-16T10:00:01Z",
+        "finished_at": None,
+        "created_by": "lead",
+        "params": {"preset": "fast", "history_ms": 3600, "lookahead_ms": 0},
+        "result": None,
+        "error": None,
+    }
+)
+class Job(TypedDict):
+    """A job as the API shows it. An annotator sees another's system job (the demo, an
+    automatic retraining) without params, result, error and attempts."""
+
+    id: int
+    kind: str
+    status: Status
+    progress: float
+    stage: str
+    created_at: Stamp
+    started_at: Stamp | None
+    finished_at: Stamp | None
+    created_by: str | None
+    attempts: NotRequired[int]
+    params: NotRequired[dict[str, Any]]
+    result: NotRequired[dict[str, Any] | None]
+    error: NotRequired[dict[str, Any] | None]
 
 
 class Cancelled(Exception):
@@ -82,7 +122,7 @@ def enqueue(
     return inserted_id(cur)
 
 
-def get_job(db: sqlite_utils.Database, job_id: int) -> dict[str, Any]:
+def get_job(db: sqlite_utils.Database, job_id: int) -> Job:
     """One job as :func:`job_to_dict` shows it; NotFound when there is none."""
     rows = list(db.query("SELECT * FROM jobs WHERE id = ?", [job_id]))
     if not rows:
@@ -92,7 +132,7 @@ def get_job(db: sqlite_utils.Database, job_id: int) -> dict[str, Any]:
 
 def list_jobs(
     db: sqlite_utils.Database, *, limit: int = 50, own_or_system: str | None = None
-) -> list[dict[str, Any]]:
+) -> list[Job]:
     """Recent jobs, newest first, at most ``limit`` (1 to 500); with ``own_or_system`` only
     that user's and the system's (created by no one)."""
     mine = "" if own_or_system is None else "WHERE created_by IS NULL OR created_by = ?"
@@ -103,7 +143,7 @@ def list_jobs(
     return [job_to_dict(r) for r in rows]
 
 
-def job_to_dict(row: dict[str, Any]) -> dict[str, Any]:
+def job_to_dict(row: dict[str, Any]) -> Job:
     """A job row as the API shows it (the upload's path left out)."""
     out = {
         k: row[k]
@@ -123,10 +163,10 @@ def job_to_dict(row: dict[str, Any]) -> dict[str, Any]:
     out["params"] = {k: v for k, v in json.loads(row["params"]).items() if k != "path"}
     out["result"] = json.loads(row["result"]) if row["result"] else None
     out["error"] = json.loads(row["error"]) if row["error"] else None
-    return out
+    return cast(Job, out)
 
 
-def cancel(db: sqlite_utils.Database, job_id: int) -> dict[str, Any]:
+def cancel(db: sqlite_utils.Database, job_id: int) -> Job:
     """Cancel a job: a queued one at once, a running one at its next progress report."""
     get_job(db, job_id)
     db.execute(

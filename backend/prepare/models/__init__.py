@@ -15,7 +15,7 @@ import json
 import shutil
 import subprocess
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 import sqlite_utils
@@ -26,6 +26,7 @@ from prepare.features import FeatureSpec, embed, history_intact
 from prepare.models._experiments import get_experiment, list_experiments, store_experiment
 from prepare.models._files import FILES, load_skops, sha256, write
 from prepare.models._plot import deployment_svg, sweep_svg
+from prepare.models._records import Experiment, ModelSummary, ModelVersion, PSlipTrace
 from prepare.settings import REPO_ROOT, Settings
 
 if TYPE_CHECKING:
@@ -33,6 +34,10 @@ if TYPE_CHECKING:
 
 __all__ = [
     "FILES",
+    "Experiment",
+    "ModelSummary",
+    "ModelVersion",
+    "PSlipTrace",
     "active_model",
     "candidate_why",
     "code_version",
@@ -117,7 +122,7 @@ def register(
     job_id: int | None = None,
     history_ms: int,
     lookahead_ms: int,
-) -> dict[str, Any]:
+) -> ModelVersion:
     """Write a trained model's files and record it as a new version."""
     with transaction(db):
         n = db.execute("SELECT COALESCE(MAX(id), 0) + 1 FROM models").fetchone()[0]
@@ -172,7 +177,7 @@ def register(
     return get_model(db, version)
 
 
-def candidate_why(active: dict[str, Any] | None, result, min_f: float) -> str | None:
+def candidate_why(active: ModelVersion | None, result, min_f: float) -> str | None:
     """Why a new model does not become active by itself, or None when it does: only over
     no model or one that became active by itself, with grouped out-of-fold event F at
     least ``min_f`` and no lower than the active model's on the same labels."""
@@ -184,7 +189,7 @@ def candidate_why(active: dict[str, Any] | None, result, min_f: float) -> str | 
         )
     if f < min_f:
         return f"its grouped out-of-fold event F {f:.2f} is below PREPARE_MIN_ACTIVE_F={min_f:g}"
-    old = (active or {}).get("metrics", {}).get("events", {}).get("f")
+    old = None if active is None else active["metrics"].get("events", {}).get("f")
     if (
         active is not None
         and old is not None
@@ -195,12 +200,13 @@ def candidate_why(active: dict[str, Any] | None, result, min_f: float) -> str | 
     return None
 
 
-def list_models(db: sqlite_utils.Database) -> list[dict[str, Any]]:
+def list_models(db: sqlite_utils.Database) -> list[ModelSummary]:
     """Every model version, newest first, without the bulky metrics."""
-    return [_row(r, full=False) for r in db.query("SELECT * FROM models ORDER BY id DESC")]
+    rows = db.query("SELECT * FROM models ORDER BY id DESC")
+    return [cast(ModelSummary, _row(r, full=False)) for r in rows]
 
 
-def get_model(db: sqlite_utils.Database, ref: str | int) -> dict[str, Any]:
+def get_model(db: sqlite_utils.Database, ref: str | int) -> ModelVersion:
     """A version by name (``m0003``), id, or ``active``."""
     if ref == "active":
         rows = list(db.query("SELECT * FROM models WHERE active = 1"))
@@ -212,7 +218,7 @@ def get_model(db: sqlite_utils.Database, ref: str | int) -> dict[str, Any]:
         )
         if not rows:
             raise NotFound(f"model {ref!r} does not exist", model=str(ref))
-    return _row(rows[0])
+    return cast(ModelVersion, _row(rows[0]))
 
 
 def _int(ref) -> int:
@@ -222,13 +228,13 @@ def _int(ref) -> int:
         return -1
 
 
-def active_model(db: sqlite_utils.Database) -> dict[str, Any] | None:
+def active_model(db: sqlite_utils.Database) -> ModelVersion | None:
     """The active model version, or None before any."""
     rows = list(db.query("SELECT * FROM models WHERE active = 1"))
-    return _row(rows[0]) if rows else None
+    return cast(ModelVersion, _row(rows[0])) if rows else None
 
 
-def promote(db: sqlite_utils.Database, ref: str | int) -> dict[str, Any]:
+def promote(db: sqlite_utils.Database, ref: str | int) -> ModelVersion:
     """Make a version the active one."""
     model = get_model(db, ref)
     with transaction(db):
@@ -240,7 +246,7 @@ def promote(db: sqlite_utils.Database, ref: str | int) -> dict[str, Any]:
     return get_model(db, model["id"])
 
 
-def rollback(db: sqlite_utils.Database) -> dict[str, Any]:
+def rollback(db: sqlite_utils.Database) -> ModelVersion:
     """Re-activate the version that was active before the current one."""
     rows = list(
         db.query(
@@ -271,7 +277,7 @@ def export(
     return out
 
 
-def load_model(settings: Settings, model: dict[str, Any]):
+def load_model(settings: Settings, model: ModelVersion):
     """(scikit-learn model, FeatureSpec) of a registered version. Kept for the next call
     (a version's files never change; the review page asks for p_slip on every item)."""
     path = model_dir(settings, model["version"]) / FILES["skops"]
@@ -285,7 +291,7 @@ def _load(path: str, mtime_ns: int, spec_json: str):
 
 def p_slip_trace(
     db: sqlite_utils.Database, settings: Settings, run: Run, start_ns: int, end_ns: int
-) -> dict[str, Any] | None:
+) -> PSlipTrace | None:
     """The active model's p_slip on the model clock in [start_ns, end_ns) of ``run``, for the
     review page: {version, threshold, t_ns, p_slip (None where the history is incomplete)}.
     None when no model is active."""
@@ -297,7 +303,7 @@ def p_slip_trace(
         return None
     est, spec = load_model(settings, model)
     arrays = load_arrays(settings.data_dir, run.sha256)
-    lo, hi = (int(v) for v in np.searchsorted(arrays["model_t_ns"], [start_ns, end_ns]))
+    lo, hi = (int(v) for v in np.searchsorted(arrays.model_t_ns, [start_ns, end_ns]))
     first = max(0, lo - spec.history - 1)  # the history the first row needs
     t, valid, chans = run_channels(spec, arrays, slice(first, hi))
     ends = np.arange(lo - first, hi - first)
@@ -316,7 +322,7 @@ def p_slip_trace(
     }
 
 
-def rank_items(db: sqlite_utils.Database, settings: Settings, model: dict[str, Any]) -> int:
+def rank_items(db: sqlite_utils.Database, settings: Settings, model: ModelVersion) -> int:
     """Set ``items.p_slip`` (the highest p_slip inside each unreviewed item) for the
     queue's uncertainty order. Returns the number of items scored."""
     from prepare.ingest import get_run, load_arrays

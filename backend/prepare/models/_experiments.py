@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import json
-from typing import Any
+from typing import cast
 
 import sqlite_utils
 
 from prepare.db import inserted_id, utcnow
 from prepare.errors import NotFound
+from prepare.models._records import Experiment
 
 
 def store_experiment(
@@ -22,15 +23,15 @@ def store_experiment(
     return inserted_id(cur)
 
 
-def list_experiments(db: sqlite_utils.Database) -> list[dict[str, Any]]:
+def list_experiments(db: sqlite_utils.Database) -> list[Experiment]:
     """Every experiment, newest first, with its points."""
     rows = db.query("SELECT * FROM experiments ORDER BY id DESC")
-    return [{**r, "points": json.loads(r["points"])} for r in rows]
+    return [cast(Experiment, {**r, "points": json.loads(r["points"])}) for r in rows]
 
 
-def get_experiment(db: sqlite_utils.Database, experiment_id: int) -> dict[str, Any]:
+def get_experiment(db: sqlite_utils.Database, experiment_id: int) -> Experiment:
     """One experiment with its points; NotFound when there is none."""
     rows = list(db.query("SELECT * FROM experiments WHERE id = ?", [experiment_id]))
     if not rows:
         raise NotFound(f"experiment {experiment_id} does not exist", experiment_id=experiment_id)
-    return {**rows[0], "points": json.loads(rows[0]["points"])}
+    return cast(Experiment, {**rows[0], "points": json.loads(rows[0]["points"])})

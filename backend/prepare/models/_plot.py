@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from html import escape
+from typing import Any
 
 W, H, PAD = 560, 300, 48
 SERIES = [
@@ -68,7 +70,7 @@ def sweep_svg(kind: str, points: list[dict]) -> str:
     return "".join(out)
 
 
-def deployment_svg(dep: dict) -> str:
+def deployment_svg(dep: Mapping[str, Any]) -> str:
     """p_slip over the run, the threshold, safe-mode spans shaded, confirmed slips as marks."""
     t = dep["timeline"]["t_ns"]
     if not t:

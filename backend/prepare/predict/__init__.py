@@ -4,6 +4,8 @@
 only); importing this package imports nothing heavier.
 """
 
+from typing import TYPE_CHECKING
+
 from prepare.predict.online import (
     MAX_GAP_NS,
     ModeChange,
@@ -13,11 +15,17 @@ from prepare.predict.online import (
     SlipPredictor,
 )
 
+if TYPE_CHECKING:
+    from prepare.predict._records import Deployment, DeploymentRef, RiskGrid
+
 __all__ = [
+    "Deployment",
+    "DeploymentRef",
     "MAX_GAP_NS",
     "ModeChange",
     "Prediction",
     "PredictorError",
+    "RiskGrid",
     "SafeMode",
     "SlipPredictor",
     "deployment",
@@ -32,6 +40,9 @@ __all__ = [
 # the replays and risk maps need the registry, the ingest and Pillow: imported when first used,
 # so that importing prepare.predict (what a robot does) stays numpy and onnxruntime only
 _LAZY = {
+    "Deployment": "_records",
+    "DeploymentRef": "_records",
+    "RiskGrid": "_records",
     "deployment": "_deploy",
     "merge_grids": "_deploy",
     "risk_png": "_deploy",

@@ -3,14 +3,18 @@
 from __future__ import annotations
 
 import io
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 import sqlite_utils
 
+from prepare.predict._records import Deployment, RiskGrid
 from prepare.predict._replay import replay_samples, warning_report
 from prepare.predict.online import SlipPredictor
 from prepare.settings import Settings
+
+if TYPE_CHECKING:
+    from prepare.ingest import StoredArrays
 
 CELL_M = 0.5
 
@@ -25,7 +29,7 @@ def _predictor(settings: Settings, model: dict) -> SlipPredictor:
 
 def deployment(
     db: sqlite_utils.Database, settings: Settings, run_id: int, model: dict, *, progress=None
-) -> dict[str, Any]:
+) -> Deployment:
     """What the predictor would have done on this run: p_slip per model tick, safe-mode
     intervals, the confirmed slips beside them, the counts, and the risk grid."""
     from prepare.ingest import get_run, load_arrays
@@ -33,16 +37,23 @@ def deployment(
 
     run = get_run(db, run_id)
     a = load_arrays(settings.data_dir, run.sha256)
-    t, x = np.asarray(a["raw_t_ns"]), np.asarray(a["raw_values"], float)
+    t, x = np.asarray(a.raw_t_ns), np.asarray(a.raw_values, float)
     res = replay_samples(_predictor(settings, model), t, x)
     if progress:
         progress(0.8, "slip-risk map")
-    slips = [(s["onset_ns"], s["offset_ns"]) for s in confirmed_slips(db) if s["run_id"] == run_id]
-    ticks = np.asarray(a["model_t_ns"])
+    slips = [
+        (
+            s["start_ns"] if s["onset_ns"] is None else s["onset_ns"],
+            s["end_ns"] if s["offset_ns"] is None else s["offset_ns"],
+        )
+        for s in confirmed_slips(db)
+        if s["run_id"] == run_id
+    ]
+    ticks = np.asarray(a.model_t_ns)
     idx = np.clip(np.searchsorted(t, ticks, side="right") - 1, 0, len(t) - 1)
     p_tick = res["p"][idx]
     report = warning_report(t, res, sorted(slips), model["metrics"]["threshold"])
-    return {
+    out: dict[str, Any] = {
         "run_id": run_id,
         "model": model["version"],
         "lookahead_ms": model["lookahead_ms"],
@@ -55,11 +66,14 @@ def deployment(
         },
         "risk": risk_grid(a, p_tick, slips),
     }
+    return cast(Deployment, out)  # the report's keys are the rest of Deployment's
 
 
-def risk_grid(arrays: dict, p_tick: np.ndarray, slips, cell_m: float = CELL_M) -> dict | None:
+def risk_grid(
+    arrays: StoredArrays, p_tick: np.ndarray, slips, cell_m: float = CELL_M
+) -> RiskGrid | None:
     """Mean p_slip and confirmed-slip count per ground cell of the run's odometry frame."""
-    pose = np.asarray(arrays["model_base_pose"])
+    pose = np.asarray(arrays.model_base_pose)
     if not len(pose):
         return None
     xy = pose[:, :2]
@@ -72,7 +86,7 @@ def risk_grid(arrays: dict, p_tick: np.ndarray, slips, cell_m: float = CELL_M) -
     total, count, slipc = np.zeros(shape), np.zeros(shape), np.zeros(shape, int)
     np.add.at(total, tuple(ij[ok].T), p_tick[ok])
     np.add.at(count, tuple(ij[ok].T), 1)
-    ticks = np.asarray(arrays["model_t_ns"])
+    ticks = np.asarray(arrays.model_t_ns)
     for onset, _ in slips:
         k = min(int(np.searchsorted(ticks, onset)), len(ticks) - 1)
         if (ij[k] >= 0).all() and (ij[k] < shape).all():
@@ -88,17 +102,17 @@ def risk_grid(arrays: dict, p_tick: np.ndarray, slips, cell_m: float = CELL_M) -
     }
 
 
-def merge_grids(grids: list[dict]) -> dict | None:
+def merge_grids(grids: list[RiskGrid | None]) -> RiskGrid | None:
     """One site's map from its runs' grids (their odometry frames taken as one site frame)."""
-    grids = [g for g in grids if g]
-    if not grids:
+    kept = [g for g in grids if g]
+    if not kept:
         return None
-    cell = grids[0]["cell_m"]
-    lo = np.min([g["origin"] for g in grids], axis=0)
-    hi = np.max([np.add(g["origin"], np.multiply(g["shape"], cell)) for g in grids], axis=0)
+    cell = kept[0]["cell_m"]
+    lo = np.min([g["origin"] for g in kept], axis=0)
+    hi = np.max([np.add(g["origin"], np.multiply(g["shape"], cell)) for g in kept], axis=0)
     shape = tuple(np.ceil((hi - lo) / cell - 1e-9).astype(int))
     total, count, slips = np.zeros(shape), np.zeros(shape), np.zeros(shape, int)
-    for g in grids:
+    for g in kept:
         o = np.round((np.asarray(g["origin"]) - lo) / cell).astype(int)
         m = np.array([[np.nan if v is None else v for v in row] for row in g["mean_p"]])
         n = np.asarray(g["samples"], float)
@@ -117,7 +131,7 @@ def merge_grids(grids: list[dict]) -> dict | None:
     }
 
 
-def risk_png(grid: dict, *, pixels_per_cell: int = 12) -> bytes:
+def risk_png(grid: RiskGrid, *, pixels_per_cell: int = 12) -> bytes:
     """The grid as a picture: grey unvisited, green (p 0) to red (p 1), black dots at slips."""
     from PIL import Image, ImageDraw
 

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import json
-from typing import Any
+from typing import Any, cast
 
 import sqlite_utils
 
 from prepare.db import inserted_id, json_default, utcnow
 from prepare.errors import NotFound
+from prepare.predict._records import Deployment, DeploymentRef
 
 
 def store_deployment(
@@ -31,7 +32,7 @@ def store_deployment(
 
 def latest_deployment(
     db: sqlite_utils.Database, run_id: int, model: str | None = None
-) -> dict[str, Any]:
+) -> Deployment:
     """The newest replay of a run (of one model version, when given); NotFound otherwise."""
     rows = db.query(
         "SELECT result FROM deployments WHERE run_id = ? AND (? IS NULL OR model = ?) "
@@ -39,7 +40,7 @@ def latest_deployment(
         [run_id, model, model],
     )
     for r in rows:
-        return json.loads(r["result"])
+        return cast(Deployment, json.loads(r["result"]))
     raise NotFound(
         f"run {run_id} has no deployment replay{f' with {model}' if model else ''} "
         f"yet: POST /api/runs/{run_id}/deployment",
@@ -47,12 +48,11 @@ def latest_deployment(
     )
 
 
-def list_deployments(db: sqlite_utils.Database, run_id: int) -> list[dict[str, Any]]:
+def list_deployments(db: sqlite_utils.Database, run_id: int) -> list[DeploymentRef]:
     """A run's replays, newest first: id, model version, job and when."""
-    return list(
-        db.query(
-            "SELECT id, model, job_id, created_at FROM deployments WHERE run_id = ? "
-            "ORDER BY id DESC",
-            [run_id],
-        )
+    rows = db.query(
+        "SELECT id, job_id, model, created_at AS finished_at FROM deployments "
+        "WHERE run_id = ? ORDER BY id DESC",
+        [run_id],
     )
+    return [cast(DeploymentRef, r) for r in rows]

@@ -14,6 +14,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from prepare.ingest import StoredArrays
 from prepare.robot.joints import efforts, knee_efforts, positions
 from prepare.robot.kinematics import LegGeometry, feet_in_world
 from prepare.robot.spot import load_spot
@@ -26,13 +27,13 @@ TRAIL_NS = 500_000_000
 class ReplayData:
     """Raw-rate joints, base pose and foot speeds of one time range. Times int64 ns."""
 
-    def __init__(self, arrays: dict, start_ns: int, end_ns: int) -> None:
+    def __init__(self, arrays: StoredArrays, start_ns: int, end_ns: int) -> None:
         from prepare.detect import foot_slip_speed
 
-        t = np.asarray(arrays["raw_t_ns"])
+        t = np.asarray(arrays.raw_t_ns)
         lo, hi = np.searchsorted(t, [start_ns, end_ns])
         self.t_ns = t[lo:hi].copy()
-        raw = np.asarray(arrays["raw_values"])[lo:hi]
+        raw = np.asarray(arrays.raw_values)[lo:hi]
         self.joints = positions(raw).copy()
         self.effort = efforts(raw).copy()
         # colour scale per joint: the 99th percentile of |effort| in this range, so a joint's
@@ -40,7 +41,7 @@ class ReplayData:
         with np.errstate(all="ignore"):
             scale = np.nanpercentile(np.abs(self.effort), 99, axis=0) if len(raw) else np.ones(12)
         self.effort_scale = np.where(np.isfinite(scale) & (scale > 0), scale, 1.0)
-        base_t, base = np.asarray(arrays["base_t_ns"]), np.asarray(arrays["base_pose"])
+        base_t, base = np.asarray(arrays.base_t_ns), np.asarray(arrays.base_pose)
         self.has_odometry = len(base_t) >= 2
         if self.has_odometry:
             pose = np.column_stack([np.interp(self.t_ns, base_t, base[:, c]) for c in range(7)])

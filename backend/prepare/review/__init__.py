@@ -26,10 +26,13 @@ from prepare.review._recall import (
     OperatingPoint,
     ScoredSlip,
     choose,
+    current_operating_point,
     recall_at,
     scored_slips,
+    store_operating_point,
     wilson,
 )
+from prepare.review._records import ClaimedItem, ImportResult, ItemState, LabelEvent
 from prepare.review._sampling import add_audits_and_doubles, normal_windows
 
 __all__ = [
@@ -37,12 +40,17 @@ __all__ = [
     "ORDERS",
     "VERDICTS",
     "BadLabel",
+    "ClaimedItem",
+    "ImportResult",
+    "ItemState",
+    "LabelEvent",
     "LabelIn",
     "OperatingPoint",
     "ScoredSlip",
     "add_audits_and_doubles",
     "adjudication_queue",
     "choose",
+    "current_operating_point",
     "confirmed_slips",
     "current_labels",
     "export",
@@ -55,6 +63,7 @@ __all__ = [
     "recall_at",
     "release",
     "scored_slips",
+    "store_operating_point",
     "submit",
     "undo",
     "wilson",

@@ -18,6 +18,7 @@ import sqlite_utils
 from prepare.db import transaction, utcnow
 from prepare.errors import BadLabel
 from prepare.review._labels import VERDICTS, current_labels
+from prepare.review._records import ImportResult, LabelEvent
 from prepare.robot import LEGS
 
 Format = Literal["csv", "json", "parquet", "mcap"]
@@ -73,7 +74,7 @@ def _row(n: int, rec: dict[str, str], runs: set[int]) -> tuple:
     )
 
 
-def import_csv(db: sqlite_utils.Database, text: str) -> dict[str, int]:
+def import_csv(db: sqlite_utils.Database, text: str) -> ImportResult:
     """Import labels (all rows or none); importing the same file again adds nothing."""
     reader = csv.DictReader(io.StringIO(text))
     missing = {"run_id", "start_ns", "end_ns", "verdict"} - set(reader.fieldnames or [])
@@ -93,11 +94,11 @@ def import_csv(db: sqlite_utils.Database, text: str) -> dict[str, int]:
             rows,
         )
         after = db.execute("SELECT COUNT(*) FROM label_events").fetchone()[0]
-    return {"rows": len(rows), "imported": after - before}
+    return ImportResult(rows=len(rows), imported=after - before)
 
 
 def _records(db: sqlite_utils.Database) -> list[dict[str, Any]]:
-    return [{k: lab[k] for k in COLUMNS} for lab in current_labels(db)]
+    return [{k: lab.get(k) for k in COLUMNS} for lab in current_labels(db)]
 
 
 def export(db: sqlite_utils.Database, fmt: str, path: Path) -> dict[str, Any]:
@@ -120,8 +121,13 @@ def export(db: sqlite_utils.Database, fmt: str, path: Path) -> dict[str, Any]:
         table = pa.Table.from_pylist(records, schema=_parquet_schema(pa))
         pq.write_table(table, path)
     else:
-        records = _write_mcap(db, path)
+        return {"format": fmt, "path": str(path), "records": len(_write_mcap(db, path))}
     return {"format": fmt, "path": str(path), "records": len(records)}
+
+
+def _onset(slip: LabelEvent) -> int:
+    # a slip label without an onset is a slip over its whole range
+    return slip["start_ns"] if slip["onset_ns"] is None else slip["onset_ns"]
 
 
 def _parquet_schema(pa):
@@ -142,7 +148,7 @@ def _parquet_schema(pa):
     )
 
 
-def confirmed_slips(db: sqlite_utils.Database) -> list[dict[str, Any]]:
+def confirmed_slips(db: sqlite_utils.Database) -> list[LabelEvent]:
     """Slip labels that are final: a lead's or an import, or agreed by every annotator."""
     from prepare.review._queue import item_states
 
@@ -168,7 +174,7 @@ def confirmed_slips(db: sqlite_utils.Database) -> list[dict[str, Any]]:
     return out
 
 
-def _write_mcap(db: sqlite_utils.Database, path: Path) -> list[dict[str, Any]]:
+def _write_mcap(db: sqlite_utils.Database, path: Path) -> list[LabelEvent]:
     from mcap.writer import Writer
 
     slips = confirmed_slips(db)
@@ -191,7 +197,7 @@ def _write_mcap(db: sqlite_utils.Database, path: Path) -> list[dict[str, Any]]:
         w.start(profile="", library="prepare-annotator")
         sid = w.register_schema("prepare.SlipEvent", "jsonschema", json.dumps(schema).encode())
         cid = w.register_channel(SLIP_TOPIC, "json", sid)
-        for s in sorted(slips, key=lambda s: s["onset_ns"]):
+        for s in sorted(slips, key=_onset):
             msg = {
                 k: s[k]
                 for k in (
@@ -206,8 +212,8 @@ def _write_mcap(db: sqlite_utils.Database, path: Path) -> list[dict[str, Any]]:
             } | {"file_name": names.get(s["run_id"])}
             w.add_message(
                 cid,
-                log_time=s["onset_ns"],
-                publish_time=s["onset_ns"],
+                log_time=_onset(s),
+                publish_time=_onset(s),
                 data=json.dumps(msg).encode(),
             )
         w.finish()

@@ -6,15 +6,16 @@ import dataclasses
 import json
 import sqlite3
 import time
-from typing import Any, Literal
+from typing import Annotated, Any, cast
 
 import sqlite_utils
+from pydantic import Field
 
 from prepare.db import inserted_id, transaction, utcnow
 from prepare.errors import BadLabel, Conflict, Forbidden, NotFound
+from prepare.review._records import LabelEvent, Leg, Verdict
 from prepare.robot import LEGS
 
-Verdict = Literal["slip", "no_slip", "unsure"]
 VERDICTS = ("slip", "no_slip", "unsure")
 ONSET_SLACK_NS = 1_000_000_000  # a slip's onset/offset may lie up to 1 s outside the item
 LEASE_BACK_S = 600.0  # an undo gives the item back to its annotator this long
@@ -22,19 +23,26 @@ LEASE_BACK_S = 600.0  # an undo gives the item back to its annotator this long
 
 @dataclasses.dataclass(frozen=True)
 class LabelIn:
-    """A label as submitted. Times in ns on the log's clock."""
+    """A label as submitted: on an item (``item_id``) or, for a lead or an import, on a free
+    range of a run (``run_id``, ``start_ns``, ``end_ns``). Times in ns on the log's clock.
 
-    verdict: str
+    The one declaration of the label body: the API validates requests against these types
+    and bounds (pydantic reads them), and :func:`submit` checks the rest against the item.
+    """
+
+    verdict: Verdict
     item_id: int | None = None
     run_id: int | None = None
     start_ns: int | None = None
     end_ns: int | None = None
     onset_ns: int | None = None
     offset_ns: int | None = None
-    legs: tuple[str, ...] = ()
-    comment: str = ""
-    client_ms: int | None = None
-    idempotency_key: str | None = None
+    legs: tuple[Leg, ...] = ()
+    comment: Annotated[str, Field(max_length=2000)] = ""
+    client_ms: Annotated[
+        int | None, Field(ge=0, description="Time spent, as the page measured it")
+    ] = None
+    idempotency_key: Annotated[str | None, Field(max_length=200)] = None
 
 
 def _range(db, label: LabelIn) -> tuple[int, int, int, int | None]:
@@ -90,7 +98,7 @@ def submit(
     role: str = "annotator",
     user: str | None = None,
     privileged: bool = True,
-) -> dict[str, Any]:
+) -> LabelEvent:
     """Store a label event; a repeated idempotency key of the same ``user`` (default: the
     annotator) returns the first event unchanged. Without ``privileged`` (an annotator's own
     request) the label must be on an item, and one another annotator holds a lease on is
@@ -156,7 +164,9 @@ def submit(
             raise NotFound(f"run {run_id} does not exist", run_id=run_id) from None
         raise
     event = get_event(db, inserted_id(cur))
-    return event | ({"lease_override": holder} if holder else {})
+    if holder:
+        event["lease_override"] = holder
+    return event
 
 
 def _lease_holder(db, item_id: int | None, annotator: str) -> str | None:
@@ -186,7 +196,7 @@ def undo(
     annotator: str,
     idempotency_key: str | None = None,
     user: str | None = None,
-) -> dict[str, Any]:
+) -> LabelEvent:
     """Take back one of the annotator's own label events (a new 'undone' event); a repeated
     idempotency key of the same ``user`` returns the first undo unchanged."""
     idempotency_key = scoped_key(idempotency_key, user or annotator)
@@ -233,15 +243,15 @@ def undo(
         return get_event(db, inserted_id(cur))
 
 
-def event_dict(row: dict[str, Any]) -> dict[str, Any]:
+def event_dict(row: dict[str, Any]) -> LabelEvent:
     out = dict(row)
     out["legs"] = json.loads(out["legs"])
     if out.get("idempotency_key"):
         out["idempotency_key"] = out["idempotency_key"].split(KEY_SEP, 1)[-1]
-    return out
+    return cast(LabelEvent, out)
 
 
-def get_event(db: sqlite_utils.Database, event_id: int) -> dict[str, Any]:
+def get_event(db: sqlite_utils.Database, event_id: int) -> LabelEvent:
     """One label event as a dict; NotFound when there is none."""
     rows = list(db.query("SELECT * FROM label_events WHERE id = ?", [event_id]))
     if not rows:
@@ -251,7 +261,7 @@ def get_event(db: sqlite_utils.Database, event_id: int) -> dict[str, Any]:
 
 def current_labels(
     db: sqlite_utils.Database, *, run_id: int | None = None, annotator: str | None = None
-) -> list[dict[str, Any]]:
+) -> list[LabelEvent]:
     """The label in force per (annotator, range), optionally of one run or one annotator."""
     where: list[str] = []
     args: list[Any] = []

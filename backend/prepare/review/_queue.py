@@ -8,12 +8,13 @@ labels by time range, so labels given before a re-detection still count.
 from __future__ import annotations
 
 import time
-from typing import Any, Literal
+from typing import Any, Literal, cast
 
 import sqlite_utils
 
 from prepare.db import transaction
 from prepare.errors import BadRequest, NotFound
+from prepare.review._records import ClaimedItem, ItemState
 
 Order = Literal["score", "time", "random", "uncertainty"]
 ORDERS: dict[str, str] = {
@@ -43,7 +44,7 @@ def next_item(
     run_id: int | None = None,
     site: str | None = None,
     lease_s: float = 600.0,
-) -> dict[str, Any] | None:
+) -> ClaimedItem | None:
     """Claim the next item for ``annotator`` (or the one they hold already); None if none left."""
     if order not in ORDERS:
         raise BadRequest(f"order {order!r} is not one of {', '.join(ORDERS)}")
@@ -79,7 +80,7 @@ _FREE = f"""items i JOIN runs r ON r.id = i.run_id
       AND {_LABELLERS} < i.needs_labels"""
 
 
-def _claim(db, row, annotator: str, now: float, lease_s: float) -> dict[str, Any]:
+def _claim(db, row, annotator: str, now: float, lease_s: float) -> ClaimedItem:
     db.execute(
         "INSERT INTO leases (item_id, annotator, claimed_at, expires_at) "
         "VALUES (?, ?, ?, ?) ON CONFLICT(item_id) DO UPDATE SET annotator = excluded."
@@ -151,10 +152,10 @@ def _outcome(labels: list[dict], needs: int) -> dict[str, Any]:
     return {"reviewed": verdict != "disputed", "verdict": verdict, "labels": labels}
 
 
-def adjudication_queue(db: sqlite_utils.Database) -> list[dict[str, Any]]:
+def adjudication_queue(db: sqlite_utils.Database) -> list[ItemState]:
     """Double-labelled items whose annotators disagree and no lead has decided."""
     return [
-        {k: v for k, v in i.items() if k != "rank_random"}
+        cast(ItemState, {k: v for k, v in i.items() if k != "rank_random"})
         for i in item_states(db)
         if i["verdict"] == "disputed"
     ]

@@ -18,10 +18,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Any
 
 import numpy as np
 import sqlite_utils
 
+from prepare.db import utcnow
 from prepare.detect import WINDOW_NS, load_scores
 from prepare.review._queue import item_states
 from prepare.settings import Settings
@@ -150,4 +152,35 @@ def choose(slips: list[ScoredSlip], *, target: float, min_audited: int) -> Opera
         f"no threshold reaches recall {target} at 95% confidence: even "
         f"catching every confirmed slip gives a lower bound of {best[1]:.3f} "
         f"(effective sample size {n_eff:.0f}); more audits are needed",
+    )
+
+
+def current_operating_point(db: sqlite_utils.Database, site: str) -> dict[str, Any] | None:
+    """The operating point in force for a site (the newest row of ``operating_points``), or
+    None before the first."""
+    rows = list(
+        db.query("SELECT * FROM operating_points WHERE site = ? ORDER BY id DESC LIMIT 1", [site])
+    )
+    return rows[0] if rows else None
+
+
+def store_operating_point(
+    db: sqlite_utils.Database,
+    site: str,
+    detector: str,
+    op: OperatingPoint,
+    *,
+    target_recall: float,
+    runs_redetected: int,
+) -> None:
+    """Keep a site's new operating point; the newest one is in force."""
+    db.table("operating_points").insert(
+        {
+            "site": site,
+            "detector": detector,
+            **dataclasses.asdict(op),
+            "target_recall": target_recall,
+            "runs_redetected": runs_redetected,
+            "created_at": utcnow(),
+        }
     )

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 import sqlite_utils
 
-from prepare.review import item_states, normal_windows, wilson
+from prepare.review import current_operating_point, item_states, normal_windows, wilson
 
 __all__ = ["cohen_kappa", "compute_stats", "wilson"]
 
@@ -86,17 +86,15 @@ def _recall(found: int, audit_slips: int, audited: int, n_normal: int) -> dict[s
 def _operating_point(db: sqlite_utils.Database, site: str) -> dict[str, Any]:
     """How the site's detection threshold is set: by recall (once audits allow) or by the
     default contamination, and why."""
-    rows = list(
-        db.query("SELECT * FROM operating_points WHERE site = ? ORDER BY id DESC LIMIT 1", [site])
-    )
-    if not rows or rows[0]["threshold"] is None:
-        why = rows[0]["why"] if rows else "no slip confirmed in a blind audit yet"
+    row = current_operating_point(db, site)
+    if row is None or row["threshold"] is None:
+        why = row["why"] if row else "no slip confirmed in a blind audit yet"
         return {
             "rule": "contamination",
             "why": why,
-            **({"audited_slips": rows[0]["audited_slips"]} if rows else {}),
+            **({"audited_slips": row["audited_slips"]} if row else {}),
         }
-    r = rows[0]
+    r = row
     return {
         "rule": "recall",
         "threshold": r["threshold"],

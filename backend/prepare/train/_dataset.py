@@ -26,7 +26,7 @@ import sqlite_utils
 
 from prepare.errors import Conflict
 from prepare.features import FeatureSpec, channels, embed, history_intact
-from prepare.ingest import get_run, load_arrays
+from prepare.ingest import StoredArrays, get_run, load_arrays
 from prepare.review import confirmed_slips, item_states
 from prepare.settings import Settings
 
@@ -100,18 +100,18 @@ def label_snapshot(db: sqlite_utils.Database) -> str:
 
 
 def model_sequence(
-    a: dict[str, np.ndarray], ticks: slice = slice(None)
+    a: StoredArrays, ticks: slice = slice(None)
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A run's model clock from its arrays (:func:`~prepare.ingest.load_arrays`): ticks (M,)
     ns, valid (M,) and the (M, 36) sequence with NaN rows where the clock falls in a gap, as
     :func:`prepare.features.channels` expects; ``ticks`` takes a part of the run (the arrays
     are memory-mapped: only that part is read)."""
-    t, valid = np.asarray(a["model_t_ns"][ticks]), np.asarray(a["model_valid"][ticks], bool)
-    return t, valid, np.where(valid[:, None], np.asarray(a["model_values"][ticks], float), np.nan)
+    t, valid = np.asarray(a.model_t_ns[ticks]), np.asarray(a.model_valid[ticks], bool)
+    return t, valid, np.where(valid[:, None], np.asarray(a.model_values[ticks], float), np.nan)
 
 
 def run_channels(
-    spec: FeatureSpec, a: dict[str, np.ndarray], ticks: slice = slice(None)
+    spec: FeatureSpec, a: StoredArrays, ticks: slice = slice(None)
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """ticks (M,), valid (M,) and the spec's channels (M, C) of a run (or a part of it):
     :func:`model_sequence` plus, for a spec with foot cues, the cues pooled from the raw
@@ -122,7 +122,7 @@ def run_channels(
     t, valid, seq = model_sequence(a, ticks)
     cues = None
     if spec.foot_cues:
-        cues = tick_cues(spec_geometry(spec), a["raw_t_ns"], a["raw_values"], t, spec.clock_ns)
+        cues = tick_cues(spec_geometry(spec), a.raw_t_ns, a.raw_values, t, spec.clock_ns)
     return t, valid, channels(spec, seq, cues=cues)
 
 

@@ -51,7 +51,7 @@ def flag(
     return valid & (scores >= threshold)
 
 
-def windows(
+def merge_items(
     t_ns: np.ndarray,
     flags: np.ndarray,
     scores: np.ndarray,
@@ -61,7 +61,8 @@ def windows(
     window_ns: int = WINDOW_NS,
     max_item_ns: int | None = None,
 ) -> list[tuple[int, int, float]]:
-    """Merged windows ``(start_ns, end_ns, max score)``, sorted, disjoint, inside the run.
+    """Review items ``(start_ns, end_ns, max score)``: the 1 s windows of the flags merged,
+    sorted, disjoint, inside the run.
 
     With ``max_item_ns``, a merged region longer than that is split into consecutive items
     (:func:`split_long`); the frames covered stay the same.
@@ -160,3 +161,7 @@ def coverage(slip_events: list[tuple[int, int]], ranges) -> float:
     if not slip_events:
         return 1.0
     return float(covered(slip_events, ranges).mean())
+
+
+windows = merge_items
+"""The name :func:`merge_items` had before items were called items everywhere (kept public)."""

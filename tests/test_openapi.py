@@ -1,0 +1,225 @@
+"""The OpenAPI describes every response: each JSON route names its body's schema, the file
+routes their media types, every route the one error shape; and models generated from
+``/openapi.json`` by datamodel-code-generator read the real responses of a tour of the API."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import re
+import sys
+
+import pytest
+from helpers import as_user, local_client, token
+
+from prepare.api import create_app
+
+FILE_TYPES = {
+    "application/json",
+    "application/octet-stream",
+    "application/vnd.apache.parquet",
+    "application/x-mcap",
+    "image/png",
+    "image/svg+xml",
+    "text/csv",
+}
+ERROR_CODES = ("400", "401", "403", "404", "409", "422")
+
+
+def _operations(spec: dict):
+    for path, ops in spec["paths"].items():
+        for method, op in ops.items():
+            yield method.upper(), path, op
+
+
+def _is_file(op: dict) -> bool:
+    """A download or a picture: its success body has a media type other than JSON."""
+    return any(
+        media != "application/json"
+        for code, response in op["responses"].items()
+        if code.startswith("2")
+        for media in response.get("content", {})
+    )
+
+
+def test_every_route_declares_its_response_body(settings):
+    spec = create_app(settings).openapi()
+    schemas = spec["components"]["schemas"]
+    for method, path, op in _operations(spec):
+        ok = {code: r for code, r in op["responses"].items() if code.startswith("2")}
+        assert ok, f"{method} {path} declares no success response"
+        for code, response in ok.items():
+            content = response.get("content") or {}
+            assert content, f"{method} {path} {code} declares no body"
+            for media, body in content.items():
+                ref = body.get("schema", {}).get("$ref")
+                if ref is None:
+                    # a file download declares its media type instead of a schema
+                    assert _is_file(op) and media in FILE_TYPES, (method, path, media)
+                    continue
+                named = schemas[ref.rsplit("/", 1)[1]]
+                assert named["type"] == "object" and named["additionalProperties"] is False, ref
+
+
+def test_every_route_declares_the_error_shape(settings):
+    spec = create_app(settings).openapi()
+    for method, path, op in _operations(spec):
+        for code in ERROR_CODES:
+            response = op["responses"].get(code)
+            assert response, f"{method} {path} does not declare {code}"
+            ref = response["content"]["application/json"]["schema"]["$ref"]
+            assert ref == "#/components/schemas/ErrorBody", (method, path, code)
+
+
+def test_bodies_carry_examples(settings):
+    schemas = create_app(settings).openapi()["components"]["schemas"]
+    for name in ("Job", "RunRecord", "LabelEvent", "LabelBody", "ModelVersion", "ErrorBody"):
+        assert schemas[name]["examples"], name
+
+
+def _generated(spec: dict, tmp_path):
+    from datamodel_code_generator import DataModelType, InputFileType, generate
+    from datamodel_code_generator.format import Formatter
+
+    out = tmp_path / "client_models.py"
+    generate(
+        json.dumps(spec),
+        input_file_type=InputFileType.OpenAPI,
+        output=out,
+        output_model_type=DataModelType.PydanticV2BaseModel,
+        formatters=[Formatter.BUILTIN],
+    )
+    assert "extra='forbid'" in out.read_text()  # strict: a key the spec lacks fails
+    loaded = importlib.util.spec_from_file_location("client_models", out)
+    module = importlib.util.module_from_spec(loaded)
+    sys.modules["client_models"] = module  # pydantic resolves the models' references there
+    loaded.loader.exec_module(module)
+    return module
+
+
+class Checker:
+    """Validates each JSON answer with the generated model its operation names."""
+
+    def __init__(self, spec: dict, models):
+        self.spec, self.models, self.seen = spec, models, set()
+        self.routes = [
+            (method, re.compile("^" + re.sub(r"\{[^}]+\}", "[^/]+", path) + "$"), path, op)
+            for method, path, op in _operations(spec)
+        ]
+
+    def __call__(self, response):
+        method, url = response.request.method, response.request.url.path
+        op, path = next((o, p) for m, rx, p, o in self.routes if m == method and rx.match(url))
+        declared = op["responses"].get(str(response.status_code))
+        assert declared, f"{method} {path} answered {response.status_code}, not declared"
+        ref = declared["content"]["application/json"]["schema"]["$ref"]
+        getattr(self.models, ref.rsplit("/", 1)[1]).model_validate(response.json())
+        self.seen.add((method, path))
+        return response.json()
+
+
+def _tour(lead, ann, check, settings, db) -> None:
+    """Every JSON route once at least, as a lead and as an annotator would call them."""
+    from prepare.jobs import run_one
+    from prepare.review import undo
+
+    run = check(lead.get("/api/runs"))["runs"][0]["id"]
+    for url in (
+        "/api/health",
+        "/api/auth/me",
+        "/api/auth/tokens",
+        "/api/users",
+        "/api/audit",
+        "/api/detectors",
+        f"/api/runs/{run}",
+        f"/api/runs/{run}/signals?max_points=50",
+        f"/api/runs/{run}/detection",
+        "/api/labels",
+        "/api/adjudication",
+        "/api/stats",
+        "/api/jobs",
+        "/api/models",
+        "/api/models/active",
+        "/api/experiments",
+        f"/api/runs/{run}/deployments",
+    ):
+        check(lead.get(url))
+    check(ann.get("/api/stats"))
+    # every item of the labelled run has its final label: one is taken back to be reviewed
+    first = db.execute("SELECT MIN(id) FROM current_labels WHERE item_id IS NOT NULL").fetchone()
+    undo(db, first[0], annotator="truth")
+    db.execute("DELETE FROM leases")  # the undo gave the item back to "truth"
+    item = check(ann.post("/api/queue/next", json={}))["item"]
+    t0 = item["start_ns"]
+    check(lead.get(f"/api/runs/{run}/traces?start_ns={t0}&end_ns={t0 + 10**9}"))
+    label = {"verdict": "slip", "item_id": item["id"], "legs": ["fl"], "client_ms": 900}
+    event = check(ann.post("/api/labels", json=label))
+    check(ann.post(f"/api/labels/{event['id']}/undo", json={}))
+    check(ann.post(f"/api/items/{item['id']}/release", json={}))
+    check(lead.post(f"/api/adjudication/{item['id']}", json={"verdict": "no_slip"}))
+    csv = f"run_id,start_ns,end_ns,verdict\n{run},{t0},{t0 + 10**9},no_slip\n"
+    check(lead.post("/api/labels/import", content=csv))
+    check(lead.post(f"/api/runs/{run}/detect", json={"contamination": 0.05}))
+    check(lead.post("/api/train", json={}))
+    job = check(lead.post("/api/experiments", json={"kind": "lookahead", "values": [0]}))["job"]
+    check(lead.get(f"/api/jobs/{job['id']}"))
+    check(lead.post(f"/api/jobs/{job['id']}/cancel"))
+    deploy = check(lead.post(f"/api/runs/{run}/deployment", json={"model": "m0001"}))["job"]
+    db.execute("UPDATE jobs SET status = 'cancelled' WHERE id != ?", [deploy["id"]])
+    run_one(db, settings)
+    check(lead.get(f"/api/runs/{run}/deployment"))
+    check(lead.post("/api/models/m0001/promote"))
+    session = check(lead.post("/api/replay/sessions", json={"item_id": item["id"]}))
+    check(lead.get(f"/api/replay/sessions/{session['id']}"))
+    check(lead.post(f"/api/replay/sessions/{session['id']}/cursor", json={"t_ns": t0}))
+    check(lead.post(f"/api/replay/sessions/{session['id']}/item", json={"item_id": item["id"]}))
+    check(lead.delete(f"/api/replay/sessions/{session['id']}"))
+
+
+def _accounts(lead, admin, check, app) -> None:
+    """The account routes: users, tokens, passwords, log-in and log-out."""
+    made = check(admin.post("/api/users", json={"username": "newbie", "role": "annotator"}))
+    check(admin.patch(f"/api/users/{made['user']['id']}", json={"role": "lead"}))
+    new = check(admin.post("/api/auth/tokens", json={"name": "ci", "scope": "read"}))
+    check(admin.delete(f"/api/auth/tokens/{new['id']}"))
+    with local_client(app) as browser:
+        body = {"username": "newbie", "password": made["one_time_password"]}
+        csrf = check(browser.post("/api/auth/login", json=body))["csrf"]
+        browser.headers["X-CSRF-Token"] = csrf
+        new_pw = {"old": body["password"], "new": "a long new passphrase 7"}
+        check(browser.post("/api/auth/password", json=new_pw))
+        check(browser.post("/api/auth/logout"))
+    with local_client(app) as browser:
+        check(browser.post("/api/auth/demo"))
+
+
+def _json_routes(spec: dict) -> set[tuple[str, str]]:
+    """The operations with a JSON success body in a named schema (files left out)."""
+    out = set()
+    for method, path, op in _operations(spec):
+        for code, response in op["responses"].items():
+            schema = response.get("content", {}).get("application/json", {}).get("schema", {})
+            if code.startswith("2") and "$ref" in schema and not _is_file(op):
+                out.add((method, path))
+    return out
+
+
+@pytest.mark.slow
+def test_models_generated_from_the_openapi_read_the_real_responses(with_model, make_mcap, tmp_path):
+    settings, db = with_model
+    app = create_app(settings)
+    spec = app.openapi()
+    check = Checker(spec, _generated(spec, tmp_path))
+    lead = local_client(app, headers={"Authorization": f"Bearer {token(settings, 'lead')}"})
+    admin = local_client(app, headers={"Authorization": f"Bearer {token(settings, 'admin')}"})
+    with lead, admin, as_user(settings, "annotator", "ann") as ann:
+        _tour(lead, ann, check, settings, db)
+        _accounts(lead, admin, check, app)
+        log = make_mcap(100).read_bytes()
+        check(lead.post("/api/runs", files={"file": ("walk.mcap", log)}))  # 202: the job
+        missing = lead.get("/api/runs/999")
+        assert missing.status_code == 404
+        check.models.ErrorBody.model_validate(missing.json())
+    unvisited = _json_routes(spec) - check.seen
+    # a rollback needs a version active before the current one: test_train_jobs.py has one
+    assert unvisited == {("POST", "/api/models/rollback")}, sorted(unvisited)
