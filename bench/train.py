@@ -106,10 +106,7 @@ def truth_ticks(truth_path: Path, t: np.ndarray) -> tuple[np.ndarray, dict]:
     from prepare.train import tick_labels
 
     truth = load_truth(truth_path)
-    slips = [
-        {"onset_ns": a, "offset_ns": b + 1, "start_ns": a, "end_ns": b + 1}
-        for a, b in events(np.asarray(truth["stamp_ns"]), truth["slip"])
-    ]
+    slips = [(a, b + 1) for a, b in events(np.asarray(truth["stamp_ns"]), truth["slip"])]
     return tick_labels(t, [], slips), truth
 
 

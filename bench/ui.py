@@ -1,6 +1,8 @@
 """UI benchmark: the annotator's decision cycle in Debian Chromium, from the submit key to the
 next item fully rendered (its plots painted and the 3D view's first WebGL frame after the
-switch), median and p95 over 20 items. Target: median <= 500 ms.
+switch), median and p95 over 20 items, each labelled a slip with three slip spans marked
+with the keyboard ([ and ] around two frame steps each). Target: median <= 500 ms, p95 <=
+900 ms.
 
 Baseline in the same run: the same page opened by a fresh page load (``goto`` to the review
 URL until the same two conditions hold), which is what a page-per-item app would cost.
@@ -78,18 +80,40 @@ def _rendered(page, viser, shown: int, since: float) -> None:
         time.sleep(0.005)
 
 
-def cycles(page, viser) -> list[float]:
-    out = []
+def _step(page) -> None:
+    before = page.evaluate("Number(document.querySelector('#plot').dataset.cursorNs)")
+    page.keyboard.press("ArrowRight")
+    while page.evaluate("Number(document.querySelector('#plot').dataset.cursorNs)") <= before:
+        time.sleep(0.005)
+
+
+def _three_spans(page) -> dict:
+    """Three slips marked on the item shown; the item's length and the spans counted."""
+    page.keyboard.press("s")
+    for _ in range(3):
+        _step(page)
+        page.keyboard.press("[")
+        _step(page)
+        _step(page)
+        page.keyboard.press("]")
+    return page.evaluate(
+        "({spans: Number(document.querySelector('#spans').dataset.count), "
+        "s: (replayState.item.end_ns - replayState.item.start_ns) / 1e9})"
+    )
+
+
+def cycles(page, viser) -> tuple[list[float], list[dict]]:
+    out, marked = [], []
     for _ in range(ITEMS):
         time.sleep(0.3)  # the annotator looks, then decides
-        page.keyboard.press("n")
+        marked.append(_three_spans(page))
         shown = int(page.evaluate("Number(document.body.dataset.shown)"))
         t0 = page.evaluate("performance.timeOrigin + performance.now()")
         start = time.perf_counter()
         page.keyboard.press("Enter")
         _rendered(page, viser, shown + 1, t0)
         out.append(time.perf_counter() - start)
-    return out
+    return out, marked
 
 
 def reloads(page, url: str, n: int = 5) -> list[float]:
@@ -125,7 +149,7 @@ def main() -> None:
                 page.frame_locator("#viewer").locator("text=Connected").wait_for(timeout=30_000)
                 viser = next(f for f in page.frames if f != page.main_frame)
                 _rendered(page, viser, 1, 0)
-                ours = cycles(page, viser)
+                ours, marked = cycles(page, viser)
                 base = reloads(page, url)
                 b.close()
         finally:
@@ -133,10 +157,16 @@ def main() -> None:
             proc.wait(timeout=15)
     ms = np.array(ours) * 1e3
     bms = np.array(base) * 1e3
+    lengths = np.array([m["s"] for m in marked])
+    print(
+        f"items: {len(marked)}, slip spans marked on each: {sorted({m['spans'] for m in marked})}, "
+        f"item length median {np.median(lengths):.1f} s (max {lengths.max():.1f} s), "
+        f"{(lengths >= 2.9).sum()} of 3 s"
+    )
     print(
         f"decision cycle, submit key -> next item rendered (plots + 3D), {len(ms)} items: "
         f"median {np.median(ms):.0f} ms, p95 {np.percentile(ms, 95):.0f} ms, max {ms.max():.0f} "
-        "ms (target median <= 500 ms)"
+        "ms (target median <= 500 ms, p95 <= 900 ms)"
     )
     print(
         f"baseline, a fresh page load of the review page, {len(bms)} loads: median "

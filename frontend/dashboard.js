@@ -31,7 +31,7 @@ function overall(o) {
   $("#overall").replaceChildren(
     card("effort reduction", pct(o.effort_reduction), `${o.frames} frames in ${o.runs} runs`),
     card("items reviewed", `${o.items_reviewed} / ${o.items}`, `${o.items_left} left`),
-    card("confirmed slips", o.confirmed_slips),
+    card("confirmed slips", o.confirmed_slips, `slip spans, in ${o.slip_items} items`),
     card("detector recall (audited)", rec, recNote),
     card("disputed", o.disputed));
 }
@@ -69,8 +69,21 @@ function people(st) {
       el("td", {}, a.items_per_hour == null ? "–" : a.items_per_hour.toFixed(0)),
       el("td", {}, a.median_decision_s == null ? "–" : `${a.median_decision_s.toFixed(1)} s`))));
   $("#kappa").replaceChildren(...(st.kappa.length ? st.kappa.map((k) => el("li", {},
-    `${k.annotators.join(" and ")}: κ = ${k.kappa == null ? "undefined" : k.kappa.toFixed(2)} over ${k.items} items`))
+    `${k.annotators.join(" and ")}: κ = ${k.kappa == null ? "undefined" : k.kappa.toFixed(2)} over ${k.items} items`
+    + (k.span_overlap == null ? "" : `; slip spans overlap ${pct(k.span_overlap)} (IoU) where both say slip (${k.both_slip} items)`)))
     : [el("li", { class: "muted" }, "no item labelled by two annotators yet")]));
+}
+
+// a slip span reaching into a neighbouring item labelled no slip: the slip wins on the
+// shared ticks in training; a lead looks at both
+function conflicts(st) {
+  const rows = (st.conflicts || []).map((c) => el("li", {},
+    el("a", { href: `/runs/${c.run_id}?t=${c.onset_ns}` }, `run ${c.run_id}`),
+    `: a slip of label ${c.label_id} reaches ${(c.shared_ns / 1e6).toFixed(0)} ms into `,
+    el("a", { href: `/review.html?item=${c.item_id}&adjudicate=1` }, `item ${c.item_id}`),
+    " (labelled no slip)"));
+  $("#conflicts").replaceChildren(...rows);
+  $("#conflicts-empty").hidden = rows.length > 0;
 }
 
 async function adjudication() {
@@ -88,6 +101,7 @@ async function main() {
   groups(st);
   operating(st);
   people(st);
+  conflicts(st);
   await adjudication();
   document.body.dataset.ready = "true";
 }

@@ -47,6 +47,11 @@ function metrics(m) {
         el("span", { class: "muted" }, `± ${f2(s[k].std)} over folds`)));
     }
   }
+  const v = m.metrics.validation;      // fewer folds or shorter blocks with few labels
+  if (v) {
+    cards.push(el("p", { class: v.why ? "why" : "muted", dataset: { validation: v.groups } },
+      `validation: ${v.folds}-fold, grouped by ${v.groups}` + (v.why ? ` (${v.why})` : "")));
+  }
   $("#metrics").replaceChildren(...cards);
 }
 

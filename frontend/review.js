@@ -2,6 +2,7 @@ import { api, newKey } from "/api.js";
 import { $, el, fail } from "/dom.js";
 import { page } from "/shell.js";
 import { KINDS, LEGS, Plots } from "/plots.js";
+import { Spans } from "/spans.js";
 
 // The review view: an item's 36 signals, its anomaly score and p_slip beside the viser
 // replay, one shared time cursor (the backend's websocket, both ways), keyboard first.
@@ -23,12 +24,11 @@ const plots = new Plots($("#plot"), {
   onPick: (t) => setCursor(t, true),
   getState: () => ({ t0: state.item ? state.item.start_ns : state.session.start_ns,
     item: state.item && [state.item.start_ns, state.item.end_ns],
-    slip: state.label && state.label.onset !== null && state.label.offset !== null
-      ? [state.label.onset, state.label.offset] : null }),
+    spans: state.label ? state.label.spans.bands(state.cursor) : [] }),
 });
 
 function freshLabel() {
-  return { verdict: null, onset: null, offset: null, legs: new Set(), opened: performance.now() };
+  return { verdict: null, spans: new Spans(), opened: performance.now() };
 }
 
 function secs(t) {
@@ -41,13 +41,24 @@ function showLabel() {
   v.className = l.verdict ? `verdict-${l.verdict}` : "";
   v.textContent = l.verdict ? { slip: "slip", no_slip: "no slip", unsure: "unsure" }[l.verdict]
     : "none yet: S slip, N no slip, U unsure";
-  $("#onset").textContent = l.onset === null ? "–" : secs(l.onset);
-  $("#offset").textContent = l.offset === null ? "–" : secs(l.offset);
+  showSpans(l.spans);
+  const legs = l.spans.legsShown();
   $("#legs").replaceChildren(...LEGS.map((leg, k) => el("span",
-    { class: l.legs.has(leg) ? "on" : "", dataset: { leg } }, `${k + 1} ${leg.toUpperCase()}`)));
+    { class: legs.has(leg) ? "on" : "", dataset: { leg } }, `${k + 1} ${leg.toUpperCase()}`)));
   showPlayback();
   document.body.dataset.verdict = l.verdict || "";
   plots.redrawShading();
+}
+
+function showSpans(spans) {
+  const rows = spans.list.map((s, k) => el("li", {
+    class: k === spans.selected ? "selected" : "", dataset: { k: String(k) },
+    onclick: () => { spans.select(k === spans.selected ? null : k); showLabel(); },
+  }, `${secs(s.onset)} – ${s.offset === null ? "open (])" : secs(s.offset)}`
+    + (s.legs.size ? ` ${[...s.legs].join(" ").toUpperCase()}` : "")));
+  $("#spans").replaceChildren(...(rows.length ? rows
+    : [el("li", { class: "muted" }, "none: [ at a slip's start, ] at its end")]));
+  $("#spans").dataset.count = String(spans.list.length);
 }
 
 function showPlayback() {
@@ -99,8 +110,10 @@ async function openSocket(s) {
 
 function plotData(runId, lo, hi) {
   const q = new URLSearchParams({ start_ns: lo, end_ns: hi, max_points: 1500 });
+  const cues = new URLSearchParams({ start_ns: lo, end_ns: hi, max_points: 600 });
   return Promise.all([api(`/api/runs/${runId}/signals?${q}`),
-    api(`/api/runs/${runId}/traces?start_ns=${lo}&end_ns=${hi}`)]);
+    api(`/api/runs/${runId}/traces?start_ns=${lo}&end_ns=${hi}`),
+    api(`/api/runs/${runId}/foot-cues?${cues}`)]);
 }
 
 // target: {item_id} or {run_id, start_ns, end_ns}; item: the item shown (or null)
@@ -125,8 +138,8 @@ async function show(target, item, cursorAt) {
     $("#viewer").src = `${s.view}${dpr}`;        // viser, relayed on this origin
     await openSocket(s);
   }
-  const [data, traces] = await (early || plotData(s.run_id, s.start_ns, s.end_ns));
-  plots.show(data, traces);
+  const [data, traces, cues] = await (early || plotData(s.run_id, s.start_ns, s.end_ns));
+  plots.show(data, traces, cues);
   setCursor(cursorAt ?? s.cursor_ns, cursorAt !== undefined);
   $("#what").textContent = item ? `run ${s.run_id}, item ${item.id}` : `run ${s.run_id}`;
   $("#status").textContent = s.has_odometry ? "" :
@@ -170,11 +183,12 @@ async function submit() {
     flash("View only: a time link or range is labelled by a lead; review items from the queue.");
     return;
   }
-  const body = { verdict: l.verdict, legs: [...l.legs], client_ms: Math.round(performance.now() - l.opened),
+  const body = { verdict: l.verdict, client_ms: Math.round(performance.now() - l.opened),
     idempotency_key: newKey() };
-  if (l.verdict === "slip") {
-    if (l.onset !== null) body.onset_ns = l.onset;
-    if (l.offset !== null) body.offset_ns = l.offset;
+  if (l.verdict === "slip") {        // no slip and unsure send no spans (the page keeps them)
+    const slips = l.spans.body();
+    if (slips.error) { flash(slips.error); return; }
+    Object.assign(body, slips);
   }
   if (state.item) body.item_id = state.item.id;
   else Object.assign(body, { run_id: state.session.run_id, start_ns: state.session.start_ns,
@@ -214,18 +228,14 @@ function flash(text) {
 
 function setVerdict(v) {
   state.label.verdict = v;
-  if (v !== "slip") { state.label.onset = state.label.offset = null; }
   showLabel();
 }
 
-function mark(which) {
-  const l = state.label;
-  l.verdict = "slip";
-  l[which] = state.cursor;
-  if (l.onset !== null && l.offset !== null && l.offset <= l.onset) {
-    [l.onset, l.offset] = which === "onset" ? [l.onset, null] : [null, l.offset];
-    flash("The offset must come after the onset.");
-  }
+// a span edit; its refusal (an overlap, an end before the start) is shown, not applied
+function editSpans(change, slip = true) {
+  const why = change(state.label.spans);
+  if (why) flash(why);
+  else if (slip) state.label.verdict = "slip";
   showLabel();
 }
 
@@ -238,19 +248,19 @@ function setSpeed(dir) {
 const KEYS = {
   " ": () => sendControl({ playing: !state.playing }),
   s: () => setVerdict("slip"), n: () => setVerdict("no_slip"), u: () => setVerdict("unsure"),
-  "[": () => mark("onset"), "]": () => mark("offset"),
+  "[": () => editSpans((sp) => sp.start(state.cursor)),
+  "]": () => editSpans((sp) => sp.close(state.cursor)),
+  Tab: () => editSpans((sp) => sp.next(), false),
+  Delete: () => editSpans((sp) => sp.remove(), false),
+  Backspace: () => editSpans((sp) => sp.remove(), false),
   z: () => run(undo), Enter: () => run(submit),
   ArrowLeft: () => sendControl({ step: -1 }), ArrowRight: () => sendControl({ step: 1 }),
   j: () => setSpeed(-1), k: () => sendControl({ playing: false }), l: () => setSpeed(1),
   "?": () => { $("#help").hidden = !$("#help").hidden; },
-  Escape: () => { $("#help").hidden = true; },
+  Escape: () => { $("#help").hidden = true; editSpans((sp) => sp.select(null), false); },
 };
 LEGS.forEach((leg, i) => {
-  KEYS[String(i + 1)] = () => {
-    const legs = state.label.legs;
-    legs.has(leg) ? legs.delete(leg) : legs.add(leg);
-    showLabel();
-  };
+  KEYS[String(i + 1)] = () => editSpans((sp) => sp.toggleLeg(leg), false);
 });
 
 // one action at a time: a second Enter while the first submit is in flight does nothing
@@ -275,11 +285,27 @@ function toggles() {
     box.append(el("label", {}, el("input", { type: "checkbox", checked: true, dataset: { kind },
       onchange: (e) => plots.setKind(kind, e.target.checked) }), ` ${kind}`));
   }
+  box.append(" joints: ");
+  for (const [j, name] of [["hx", "hip x"], ["hy", "hip y"], ["kn", "knee"]]) {
+    box.append(el("label", {}, el("input", { type: "checkbox", checked: plots.jointOn[j], dataset: { joint: j },
+      onchange: (e) => plots.setJoint(j, e.target.checked) }), ` ${name}`));
+  }
   box.append(" legs: ");
   for (const leg of LEGS) {
     box.append(el("label", {}, el("input", { type: "checkbox", checked: true, dataset: { leg },
       onchange: (e) => plots.setLeg(leg, e.target.checked) }), ` ${leg.toUpperCase()}`));
   }
+}
+
+// the playback controls under the 3D view (viser's own panel stays collapsed)
+const PLAYER = {
+  back: () => sendControl({ step: -1 }), forward: () => sendControl({ step: 1 }),
+  play: () => sendControl({ playing: !state.playing }),
+  slower: () => setSpeed(-1), faster: () => setSpeed(1),
+  start: () => state.item && setCursor(state.item.start_ns, true),
+};
+for (const b of document.querySelectorAll("#player [data-control]")) {
+  b.addEventListener("click", () => { if (state.session) PLAYER[b.dataset.control](); b.blur(); });
 }
 
 $("#submit").addEventListener("click", () => run(submit));

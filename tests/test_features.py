@@ -124,8 +124,8 @@ def test_tick_labels_follow_the_reviewed_verdicts():
         {"start_ns": 40, "end_ns": 60, "verdict": "unsure"},
         {"start_ns": 70, "end_ns": 80, "verdict": None},
     ]
-    slips = [{"onset_ns": 10, "offset_ns": 20, "start_ns": 0, "end_ns": 30}]
+    slips = [(10, 20)]
     # ticks 10 and 20 stand for (0, 10] and (10, 20]: both overlap the slip [10, 20)
     assert tick_labels(t, items, slips).tolist() == [0, 1, 1, 0, -1, -1, 0, -1, 0, 0]
-    short = [{"onset_ns": 12, "offset_ns": 15, "start_ns": 0, "end_ns": 30}]
+    short = [(12, 15)]
     assert tick_labels(t, items, short).tolist()[:4] == [0, 0, 1, 0]  # between two ticks

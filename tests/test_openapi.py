@@ -152,6 +152,7 @@ def _tour(lead, ann, check, settings, db) -> None:
     item = check(ann.post("/api/queue/next", json={}))["item"]
     t0 = item["start_ns"]
     check(lead.get(f"/api/runs/{run}/traces?start_ns={t0}&end_ns={t0 + 10**9}"))
+    check(lead.get(f"/api/runs/{run}/foot-cues?start_ns={t0}&end_ns={t0 + 10**9}"))
     label = {"verdict": "slip", "item_id": item["id"], "legs": ["fl"], "client_ms": 900}
     event = check(ann.post("/api/labels", json=label))
     check(ann.post(f"/api/labels/{event['id']}/undo", json={}))

@@ -170,6 +170,8 @@ def test_double_labelling_agreement_and_adjudication(db, items):
             "kappa": pytest.approx(
                 cohen_kappa(["slip", "slip", "no_slip"], ["slip", "no_slip", "no_slip"])
             ),
+            "both_slip": 1,
+            "span_overlap": 1.0,  # both slip labels span the whole item
         }
     ]
 
@@ -258,7 +260,7 @@ def test_exports_in_every_format(db, items, tmp_path):
         out = export(db, fmt, tmp_path / f"l.{fmt}")
         assert out["records"] == (1 if fmt == "mcap" else 2)
     assert json.loads((tmp_path / "l.json").read_text())[0]["legs"] == ["fl"]
-    assert (tmp_path / "l.csv").read_text().splitlines()[0].startswith("run_id,start_ns,end_ns")
+    assert (tmp_path / "l.csv").read_text().splitlines()[0].startswith("label_id,run_id,start_ns")
     import pyarrow.parquet as pq
 
     assert pq.read_table(tmp_path / "l.parquet").column("verdict").to_pylist() == [

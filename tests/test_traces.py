@@ -68,3 +68,32 @@ def test_traces_refuse_a_bad_range_and_say_none_without_a_model(labelled):
     )
     assert r.status_code == 200 and r.json()["p_slip"] is None
     assert len(r.json()["anomaly"]["score"]) > 10
+
+
+@pytest.mark.slow
+def test_foot_cues_show_the_true_slips_above_the_slip_speed(labelled, labelled_template):
+    """The per-leg stance ground speed the review page plots: over 0.15 m/s during a true
+    slip of the simulated walk on ice, 0 off stance, and the flagged score cutoff given."""
+    from prepare.detect import SLIP_SPEED_MPS, events
+    from prepare.simulate import load_truth
+
+    settings, db = labelled
+    truth = load_truth(next(labelled_template.parent.glob("*.truth.npz")))
+    (a, b) = events(np.asarray(truth["stamp_ns"]), truth["slip"])[3]
+    lo, hi = a - 1_000_000_000, b + 1_000_000_000
+    c = _client(settings)
+    r = c.get("/api/runs/1/foot-cues", params={"start_ns": lo, "end_ns": hi, "max_points": 200})
+    assert r.status_code == 200, r.text
+    cues = r.json()
+    assert cues["slip_mps"] == SLIP_SPEED_MPS and set(cues["speed"]) == {"fl", "fr", "hl", "hr"}
+    t = np.array(cues["t_ns"])
+    assert len(t) <= 200 and np.all(np.diff(t) > 0) and t[0] >= lo and t[-1] < hi
+    speed = np.array([cues["speed"][leg] for leg in ("fl", "fr", "hl", "hr")])
+    stance = np.array([cues["stance"][leg] for leg in ("fl", "fr", "hl", "hr")])
+    assert np.all(speed[~stance] == 0)
+    during = (t >= a - 20_000_000) & (t <= b + 20_000_000)
+    assert speed[:, during].max() > SLIP_SPEED_MPS
+    trace = c.get("/api/runs/1/traces", params={"start_ns": lo, "end_ns": hi}).json()
+    assert trace["anomaly"]["cutoff"] is not None
+    bad = c.get("/api/runs/1/foot-cues", params={"start_ns": hi, "end_ns": lo})
+    assert bad.status_code == 400 and "non-empty" in bad.json()["error"]["message"]

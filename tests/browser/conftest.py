@@ -100,6 +100,12 @@ def demo_server(tmp_path):
     yield from _serve(tmp_path, demo=True)
 
 
+@pytest.fixture
+def demo_loop_server(tmp_path):
+    """A first start with the demo that never retrains by itself (the test trains)."""
+    yield from _serve(tmp_path, demo=True, PREPARE_RETRAIN_AFTER_LABELS="0")
+
+
 @pytest.fixture(scope="session")
 def playwright():
     """The one Playwright of the session (its sync API allows one at a time)."""

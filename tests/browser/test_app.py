@@ -3,8 +3,9 @@ model downloads, the admin's users and audit log."""
 
 import time
 
+import numpy as np
 import pytest
-from browser_helpers import demo_client, first_login, until
+from browser_helpers import ARTIFACTS, demo_client, first_login, until
 
 
 @pytest.fixture
@@ -99,6 +100,123 @@ def test_three_items_labelled_with_the_keyboard_alone(live_server, queued, page)
     assert page.locator("[data-plot=velocity]").is_visible()
     assert (labels[0]["onset_ns"], labels[0]["offset_ns"]) == (onset, offset) and onset < offset
     assert labels[0]["legs"] == ["fl", "hl"] and labels[0]["client_ms"] > 0
+    assert page.console_errors == []
+
+
+def _mark_span(page, gap: int) -> tuple[int, int]:
+    for _ in range(gap):
+        _step(page, "ArrowRight")
+    page.keyboard.press("[")
+    onset = _cursor(page)
+    for _ in range(2):
+        _step(page, "ArrowRight")
+    page.keyboard.press("]")
+    return onset, _cursor(page)
+
+
+def test_three_slips_in_one_item_with_the_keyboard_alone(live_server, queued, page, tmp_path):
+    from prepare.db import connect
+    from prepare.ingest import get_run, load_arrays
+    from prepare.review import confirmed_slips, item_states
+    from prepare.settings import Settings
+    from prepare.train import tick_labels
+
+    page.set_viewport_size({"width": 1400, "height": 900})
+    page.goto(f"{live_server}/review.html")
+    item = _wait_item(page)
+    # gaps of 7 frames: more than two ticks of the 60 ms clock between slips
+    marks = [_mark_span(page, 1 if k == 0 else 7) for k in range(3)]
+    page.keyboard.press("2")  # FR: the last slip's leg
+    assert page.locator("#spans").get_attribute("data-count") == "3"
+    page.keyboard.press("Tab")  # the first slip selected: the leg keys apply to it
+    page.keyboard.press("1")
+    assert "selected" in page.locator("#spans li").first.get_attribute("class")
+    page.keyboard.press("Escape")
+    page.keyboard.press("n")  # no slip, then slip again: the spans are still there
+    page.keyboard.press("s")
+    assert page.locator("#spans").get_attribute("data-count") == "3"
+    page.keyboard.press("Enter")
+    _wait_item(page, item)
+    with demo_client(live_server) as api:
+        text = api.get("/api/labels/export", params={"format": "csv"}).text
+    rows = [line.split(",") for line in text.splitlines()[1:]]
+    slips = [r for r in rows if r[4] == "slip"]
+    assert len(slips) == 3 and len({r[0] for r in slips}) == 1  # three spans, one label_id
+    assert [(int(r[5]), int(r[6])) for r in slips] == marks
+    assert [r[7] for r in slips] == ["fl", "", "fr"]
+    settings = Settings(data_dir=tmp_path / "data")
+    db = connect(settings)
+    # the item may have been drawn for double labelling: here one reviewer's label is final
+    db.execute("UPDATE items SET needs_labels = 1 WHERE id = ?", [item])
+    run = get_run(db, queued["id"])
+    t = load_arrays(settings.data_dir, run.sha256).model_t_ns
+    spans = [(s["onset_ns"], s["offset_ns"]) for lab in confirmed_slips(db) for s in lab["spans"]]
+    y = tick_labels(t, item_states(db, run_id=run.id), spans)
+    rises = np.flatnonzero(np.diff(np.concatenate(([0], (y == 1).astype(int)))) == 1)
+    assert len(rises) == 3  # three positive ranges of ticks to train on
+    db.close()
+    assert page.console_errors == []
+
+
+def _framed(page, api, what: str) -> dict:
+    """The robot's place in the 3D view once the client has reported its camera: its box
+    at least 40% of the view's height, its centre in the middle third both ways."""
+    sid = page.evaluate("replayState.session.id")
+    deadline, seen = time.monotonic() + 10, None
+    while time.monotonic() < deadline:
+        framing = api.get(f"/api/replay/sessions/{sid}").json()["framing"]
+        seen = framing[-1] if framing else None
+        if (
+            seen
+            and seen["height_share"] >= 0.4
+            and all(1 / 3 <= seen[k] <= 2 / 3 for k in ("centre_x", "centre_y"))
+        ):
+            return seen
+        time.sleep(0.2)
+    raise AssertionError(f"{what}: the robot is not framed: {seen}")
+
+
+def test_the_replay_view_frames_the_robot(live_server, queued, page):
+    page.set_viewport_size({"width": 1400, "height": 900})
+    page.goto(f"{live_server}/review.html")
+    first = _wait_item(page)
+    view = page.locator("#viewer").bounding_box()
+    assert view["width"] >= 700, view  # at least half the page's width
+    with demo_client(live_server) as api:
+        start = _framed(page, api, "at the item's start")
+        page.locator("#viewer").screenshot(path=str(ARTIFACTS / "replay-start.png"))
+        page.click("#player [data-control=play]")  # the page's controls, under the view
+        time.sleep(1.5)
+        playing = _framed(page, api, "in the middle of playback")
+        page.locator("#viewer").screenshot(path=str(ARTIFACTS / "replay-playing.png"))
+        page.click("#player [data-control=play]")
+        page.keyboard.press("n")
+        page.keyboard.press("Enter")
+        _wait_item(page, first)
+        after = _framed(page, api, "after the switch to the next item")
+        page.locator("#viewer").screenshot(path=str(ARTIFACTS / "replay-next.png"))
+    assert start["height_share"] >= 0.4 and playing["height_share"] >= 0.4
+    assert after["height_share"] >= 0.4
+    assert page.console_errors == []
+
+
+def test_the_plots_lead_with_the_foot_cues(live_server, queued, page):
+    page.set_viewport_size({"width": 1400, "height": 900})
+    page.goto(f"{live_server}/review.html")
+    _wait_item(page)
+    order = page.eval_on_selector_all("#plot .plot", "els => els.map(e => e.dataset.plot)")
+    assert order[:5] == ["foot-fl", "foot-fr", "foot-hl", "foot-hr", "traces"], order
+    label = page.locator("[data-plot=foot-hl]").get_attribute("aria-label")
+    assert "HL stance foot ground speed [m/s]" == label
+    assert page.locator("[data-plot=traces] canvas").bounding_box()["height"] >= 150
+    assert "flagged" in page.locator("[data-plot=traces] .u-legend").inner_text()
+    # compact: the knees only, until a hip joint is ticked
+    knees = page.evaluate("document.querySelectorAll('input[data-joint]:checked').length")
+    assert knees == 1
+    box = page.locator("[data-plot=foot-fr] .u-over").bounding_box()
+    before = _cursor(page)
+    page.mouse.click(box["x"] + box["width"] * 0.8, box["y"] + box["height"] / 2)
+    until(page, f"Number(document.querySelector('#plot').dataset.cursorNs) !== {before}", 5)
     assert page.console_errors == []
 
 

@@ -39,6 +39,7 @@ RULES: dict[tuple[str, str], str] = {
     ("GET", "/api/runs/{run_id}"): _A,
     ("GET", "/api/runs/{run_id}/signals"): _A,
     ("GET", "/api/runs/{run_id}/traces"): _A,
+    ("GET", "/api/runs/{run_id}/foot-cues"): _A,
     ("GET", "/runs/{run_id}"): _P,  # the page of a deep link; its data needs a log-in
     ("GET", "/docs"): _P,  # Swagger UI's page; the schema is public too
     ("GET", "/api/jobs"): _A,

@@ -42,6 +42,7 @@ def _describe(session) -> ReplaySession:
         playing=session.playing,
         has_odometry=d.has_odometry,
         clients=len(session.clients),
+        framing=session.framing(),
     )
 
 

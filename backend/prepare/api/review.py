@@ -39,6 +39,7 @@ from prepare.detect import (
     DETECTORS,
     MAX_CONTAMINATION,
     DetectionRecord,
+    FootCues,
     check_operating_point,
     get_detection,
 )
@@ -90,9 +91,18 @@ class Who(BaseModel):
                 {
                     "verdict": "slip",
                     "item_id": 12,
-                    "onset_ns": 1_700_000_042_100_000_000,
-                    "offset_ns": 1_700_000_042_400_000_000,
-                    "legs": ["hl"],
+                    "spans": [
+                        {
+                            "onset_ns": 1_700_000_041_700_000_000,
+                            "offset_ns": 1_700_000_041_900_000_000,
+                            "legs": ["fl"],
+                        },
+                        {
+                            "onset_ns": 1_700_000_042_100_000_000,
+                            "offset_ns": 1_700_000_042_400_000_000,
+                            "legs": ["hl", "hr"],
+                        },
+                    ],
                     "client_ms": 5200,
                     "idempotency_key": "3f1c",
                 },
@@ -159,6 +169,29 @@ def traces(run_id: int, db: DbDep, settings: SettingsDep, start_ns: int, end_ns:
         anomaly=score_trace(db, settings, run_id, start_ns, end_ns),
         p_slip=p_slip_trace(db, settings, run, start_ns, end_ns),
     )
+
+
+@router.get(
+    "/api/runs/{run_id}/foot-cues",
+    summary="Each stance foot's ground speed and stance over a range (the slip cue)",
+)
+def foot_cues_route(
+    run_id: int,
+    db: DbDep,
+    settings: SettingsDep,
+    start_ns: int,
+    end_ns: int,
+    max_points: Annotated[int, Query(ge=2, le=100_000)] = 1500,
+) -> FootCues:
+    from prepare.detect import foot_cues
+
+    if not start_ns < end_ns or end_ns - start_ns > MAX_TRACE_NS:
+        raise BadRequest(
+            f"the range [{start_ns}, {end_ns}) must be non-empty and at most 10 minutes long",
+            start_ns=start_ns,
+            end_ns=end_ns,
+        )
+    return foot_cues(db, settings, run_id, start_ns, end_ns, max_points)
 
 
 @router.post("/api/queue/next", summary="Claim the next item to review (with a lease)")

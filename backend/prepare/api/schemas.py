@@ -260,14 +260,16 @@ class Imported(ImportResult):
 
 @record()
 class Stats(TypedDict):
-    """A lead's view (overall, per run, per site, per annotator, kappa) or an annotator's
-    own (annotator, own, items_left)."""
+    """A lead's view (overall, per run, per site, per annotator, kappa with the span overlap
+    of two slip verdicts, the conflicts of slip spans with no-slip items) or an annotator's
+    own (annotator, own, items_left). Slips are counted as spans."""
 
     overall: NotRequired[dict[str, Any]]
     per_run: NotRequired[dict[str, dict[str, Any]]]
     per_site: NotRequired[dict[str, dict[str, Any]]]
     per_annotator: NotRequired[dict[str, dict[str, Any]]]
     kappa: NotRequired[list[dict[str, Any]]]
+    conflicts: NotRequired[list[dict[str, Any]]]
     annotator: NotRequired[str]
     own: NotRequired[dict[str, Any]]
     items_left: NotRequired[int]
@@ -295,8 +297,22 @@ class ItemRange(TypedDict):
 
 
 @record()
+class Framing(TypedDict):
+    """Where the robot (body and feet) falls in one client's 3D view, by the camera that
+    client reports: its box's share of the view's height and width, and its centre (0..1
+    from the top left)."""
+
+    client: int
+    height_share: float
+    width_share: float
+    centre_x: float
+    centre_y: float
+
+
+@record()
 class ReplaySession(TypedDict):
-    """An open 3D replay: its viser view is served under ``view``."""
+    """An open 3D replay: its viser view is served under ``view``; ``framing`` has one
+    entry per connected client whose view has been drawn."""
 
     id: str
     run_id: int
@@ -309,6 +325,7 @@ class ReplaySession(TypedDict):
     playing: bool
     has_odometry: bool
     clients: int
+    framing: list[Framing]
 
 
 @record()

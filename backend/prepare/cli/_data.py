@@ -14,7 +14,9 @@ def register(sub, commands: dict) -> None:
     lab = sub.add_parser("labels", help="import or export labels")
     lsub = lab.add_subparsers(dest="labels_command", required=True, metavar="ACTION")
     li = lsub.add_parser(
-        "import", help="import labels from CSV: run_id,start_ns,end_ns,verdict[,legs,annotator]"
+        "import",
+        help="import labels from CSV: run_id,start_ns,end_ns,verdict[,label_id,onset_ns,"
+        "offset_ns,legs,annotator] (a row per slip span)",
     )
     li.add_argument("file", type=Path, metavar="FILE.csv")
     le = lsub.add_parser("export", help="export the labels")

@@ -105,7 +105,8 @@ def _first_start(settings: Settings) -> None:
         )
     if job is not None:
         print(
-            f"first start: queued job {job} to simulate a {DEMO_MINUTES:g}-minute demo log of "
-            "Spot walking and ingest it (PREPARE_DEMO=false skips this)",
+            f"first start: queued job {job} to simulate {DEMO_MINUTES:g} minutes of demo logs "
+            "of Spot walking (the first minute first) and ingest them (PREPARE_DEMO=false "
+            "skips this)",
             flush=True,
         )

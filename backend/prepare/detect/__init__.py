@@ -23,6 +23,7 @@ import sqlite_utils
 from typing_extensions import TypedDict
 
 from prepare.db import inserted_id, transaction, utcnow
+from prepare.detect._cues import SLIP_SPEED_MPS, FootCues, foot_cues
 from prepare.detect._items import (
     MAX_CONTAMINATION,
     WINDOW_NS,
@@ -49,6 +50,8 @@ __all__ = [
     "MAX_CONTAMINATION",
     "Detection",
     "DetectionRecord",
+    "FootCues",
+    "SLIP_SPEED_MPS",
     "ScoreTrace",
     "RunSignals",
     "WINDOW_NS",
@@ -59,6 +62,7 @@ __all__ = [
     "effort_reduction",
     "events",
     "flag",
+    "foot_cues",
     "foot_slip_speed",
     "get_detection",
     "inside",
@@ -124,10 +128,12 @@ class DetectionRecord(TypedDict):
 
 @record()
 class ScoreTrace(TypedDict):
-    """The anomaly score per model tick (null where a tick was not scored)."""
+    """The anomaly score per model tick (null where a tick was not scored), and the lowest
+    score the detection flagged (ticks at or above it are in items)."""
 
     t_ns: list[Ns]
     score: list[float | None]
+    cutoff: float | None
 
 
 def score_arrays(
@@ -263,7 +269,21 @@ def score_trace(
     return {
         "t_ns": t[lo:hi].tolist(),
         "score": [None if not np.isfinite(v) else round(float(v), 5) for v in score[lo:hi]],
+        "cutoff": _cutoff(db, run_id, score),
     }
+
+
+def _cutoff(db: sqlite_utils.Database, run_id: int, score: np.ndarray) -> float | None:
+    """The lowest score the active detection flagged (None: it flagged nothing)."""
+    row = db.execute(
+        "SELECT params FROM detections WHERE run_id = ? AND active = 1", [run_id]
+    ).fetchone()
+    p = json.loads(row[0]) if row else {}
+    valid = np.isfinite(score)
+    if not valid.any() or (p.get("contamination") is None and p.get("threshold") is None):
+        return None
+    flags = flag(score, valid, contamination=p.get("contamination"), threshold=p.get("threshold"))
+    return round(float(score[flags].min()), 5) if flags.any() else None
 
 
 def _store(db, run_id, detector, params, frames, frames_in, items) -> Detection:

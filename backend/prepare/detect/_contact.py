@@ -80,6 +80,19 @@ def ground_speed(
     was computed: ``{"vertical": "odometry" | "body", "reference": "odometry twist" |
     "planted feet"}``. ``raw`` is (N, 36) in SIGNALS order; a run without measured
     velocities has them derived at ingest, without efforts the load gate is left out."""
+    speed, _, how = stance_ground_speed(geo, raw_t, raw, base_t, base_pose, base_twist)
+    return speed, how
+
+
+def stance_ground_speed(
+    geo: LegGeometry,
+    raw_t: np.ndarray,
+    raw: np.ndarray,
+    base_t: np.ndarray,
+    base_pose: np.ndarray,
+    base_twist: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, dict]:
+    """:func:`ground_speed` with the stance of each foot (N, 4) bool beside it."""
     t_s = (raw_t - raw_t[0]) / 1e9
     feet, jac = leg_jacobians(geo, positions(raw))
     rel, force = contact_state(jac, velocities(raw), efforts(raw))
@@ -96,7 +109,8 @@ def ground_speed(
         reference = "planted feet"
     along = vel - up[:, None, :] * np.einsum("nlj,nj->nl", vel, up)[..., None]
     speed = np.linalg.norm(along, axis=2)
-    return two_samples(speed, planted), {
-        "vertical": "odometry" if has_pose else "body",
-        "reference": reference,
-    }
+    return (
+        two_samples(speed, planted),
+        planted,
+        {"vertical": "odometry" if has_pose else "body", "reference": reference},
+    )

@@ -39,11 +39,18 @@ from prepare.jobs._queue import (
     recover,
 )
 from prepare.jobs._training import SWEEPS, train_params
-from prepare.jobs._triggers import DEMO_MINUTES, maybe_retrain, queue_demo_if_empty
+from prepare.jobs._triggers import (
+    DEMO_MINUTES,
+    DEMO_PARTS,
+    demo_part,
+    maybe_retrain,
+    queue_demo_if_empty,
+)
 from prepare.jobs._worker import MAX_TRACE_CHARS, run_one, run_worker
 
 __all__ = [
     "DEMO_MINUTES",
+    "DEMO_PARTS",
     "HANDLERS",
     "Job",
     "MAX_ATTEMPTS",
@@ -56,6 +63,7 @@ __all__ = [
     "JobContext",
     "cancel",
     "claim_next",
+    "demo_part",
     "detect_and_queue",
     "enqueue",
     "finish",

@@ -51,7 +51,8 @@ def _detect(ctx: JobContext) -> dict[str, Any]:
 
 @handler("demo")
 def _demo(ctx: JobContext) -> dict[str, Any]:
-    """Simulate the built-in demo log (once; reused when already there) and ingest it."""
+    """Simulate one part of the built-in demo (once; reused when already there), ingest and
+    detect it, and queue the next part."""
     from prepare.ingest import ingest_file
     from prepare.simulate import simulate
 
@@ -75,6 +76,11 @@ def _demo(ctx: JobContext) -> dict[str, Any]:
         progress=lambda f, s: ctx.progress(0.8 + 0.15 * f, f"demo: {s}"),
     )
     out = {"run_id": result.run.id, "existing": result.existing, "log": str(path)}
+    part = int(p.get("part", 0)) + 1
+    if part < int(p.get("parts", 1)):
+        from prepare.jobs._triggers import demo_part
+
+        out["next_part_job"] = enqueue(ctx.db, "demo", demo_part(part))
     if not result.existing:
         out["detection"] = detect_and_queue(
             ctx.db,

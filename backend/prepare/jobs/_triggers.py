@@ -12,17 +12,27 @@ from prepare.jobs._queue import enqueue
 from prepare.jobs._training import label_mark, train_params
 from prepare.settings import Settings
 
-DEMO_MINUTES = 3.0
+DEMO_PARTS = ((1.0, 0), (4.0, 1))
+"""(minutes, seed) of the demo's runs on mixed ground: the first appears within about 30 s on
+two cores, the rest streams in as a second run; together about 60 slips, enough to train."""
+DEMO_MINUTES = sum(m for m, _ in DEMO_PARTS)
 
 
 def queue_demo_if_empty(db: sqlite_utils.Database) -> int | None:
-    """On first start (no run, no demo job yet) queue the demo job; its id, or None."""
+    """On first start (no run, no demo job yet) queue the demo's first part; its id, or
+    None. Each part's job queues the next (:func:`demo_part`)."""
     if (
         db.execute("SELECT count(*) FROM runs").fetchone()[0]
         or db.execute("SELECT 1 FROM jobs WHERE kind = 'demo'").fetchone()
     ):
         return None
-    return enqueue(db, "demo", {"minutes": DEMO_MINUTES, "seed": 0})
+    return enqueue(db, "demo", demo_part(0))
+
+
+def demo_part(k: int) -> dict[str, float | int]:
+    """The demo job's params for part ``k`` (0-based)."""
+    minutes, seed = DEMO_PARTS[k]
+    return {"minutes": minutes, "seed": seed, "part": k, "parts": len(DEMO_PARTS)}
 
 
 def maybe_retrain(db: sqlite_utils.Database, settings: Settings) -> int | None:

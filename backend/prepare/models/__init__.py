@@ -137,6 +137,8 @@ def register(
             "threshold": result.metrics["threshold"],
             "metrics": {s: result.metrics[s] for s in ("stratified", "grouped")}
             | {"events": {k: v for k, v in result.metrics["events"].items() if k != "curve"}},
+            # fewer folds or shorter blocks when the labels were few, and why
+            "validation": result.metrics.get("validation"),
             "label_snapshot": result.data["label_snapshot"],
             "runs": result.data["runs"],
             "code_version": code_version(),

@@ -42,12 +42,10 @@ def deployment(
     if progress:
         progress(0.8, "slip-risk map")
     slips = [
-        (
-            s["start_ns"] if s["onset_ns"] is None else s["onset_ns"],
-            s["end_ns"] if s["offset_ns"] is None else s["offset_ns"],
-        )
+        (sp["onset_ns"], sp["offset_ns"])
         for s in confirmed_slips(db)
         if s["run_id"] == run_id
+        for sp in s["spans"]
     ]
     ticks = np.asarray(a.model_t_ns)
     idx = np.clip(np.searchsorted(t, ticks, side="right") - 1, 0, len(t) - 1)

@@ -15,6 +15,7 @@ from collections.abc import Callable
 import numpy as np
 
 from prepare.ingest import StoredArrays
+from prepare.replay._camera import follow, framing, robot_points
 from prepare.robot.joints import efforts, knee_efforts, positions
 from prepare.robot.kinematics import LegGeometry, feet_in_world
 from prepare.robot.spot import load_spot
@@ -88,6 +89,11 @@ class ReplaySession:
         self.listeners: list[Callable[[int, str], None]] = []
         self.last_used = time.monotonic()
         self.server = viser.ViserServer(host=host, port=port or _free_port(host), verbose=False)
+        # the page has the playback controls: viser's panel stays a bar, out of the view
+        self.server.gui.configure_theme(
+            control_width="small", show_logo=False, show_share_button=False
+        )
+        self.server.gui.main_panel.minimize()
         # Cheap to draw in software WebGL (30 frames/s headless): no environment map, no
         # shadows, a 10 m grid under the part of the walk this session shows.
         self.server.scene.configure_environment_map(hdri=None)
@@ -175,7 +181,8 @@ class ReplaySession:
             state["gui"].show(self)
             base = state["scene"].base_position
             if state.get("follow", True):
-                _follow(client, base, state)
+                follow(client, base, state)
+            state["points"] = robot_points(base, d.feet[i])
 
     def _play_loop(self) -> None:
         while not self._stop.wait(1 / FPS):
@@ -189,27 +196,21 @@ class ReplaySession:
                 nxt = int(self.data.t_ns[0])
             self.set_cursor(nxt, source="viser")
 
+    def framing(self) -> list[dict]:
+        """Where the robot falls in each connected client's view (see
+        :func:`prepare.replay._camera.framing`), for the page and its tests."""
+        with self._lock:
+            states = list(self.clients.values())
+        out = []
+        for state in states:
+            seen = framing(state["client"], state["points"]) if "points" in state else None
+            if seen is not None:
+                out.append({"client": state["client"].client_id, **seen})
+        return out
+
     def close(self) -> None:
         self._stop.set()
         self.server.stop()
-
-
-def _follow(client, base: np.ndarray, state: dict) -> None:
-    """Keep the camera on the body while leaving the user's orbit alone: move by the body's step."""
-    last = state.get("last_base")
-    state["last_base"] = base
-    cam = client.camera
-    # order matters to viser: up direction, then position, then the point looked at
-    if last is None:
-        cam.up_direction = (0.0, 0.0, 1.0)
-        cam.position = base + np.array([-1.6, -1.6, 1.0])
-        cam.look_at = base
-        return
-    delta = base - last
-    if np.any(delta):
-        look = np.asarray(cam.look_at) + delta
-        cam.position = np.asarray(cam.position) + delta
-        cam.look_at = look
 
 
 def _free_port(host: str) -> int:

@@ -32,8 +32,9 @@ from prepare.review._recall import (
     store_operating_point,
     wilson,
 )
-from prepare.review._records import ClaimedItem, ImportResult, ItemState, LabelEvent
+from prepare.review._records import ClaimedItem, ImportResult, ItemState, LabelEvent, Span
 from prepare.review._sampling import add_audits_and_doubles, normal_windows
+from prepare.review._spans import SpanIn, spans_of
 
 __all__ = [
     "FORMATS",
@@ -45,6 +46,8 @@ __all__ = [
     "ItemState",
     "LabelEvent",
     "LabelIn",
+    "Span",
+    "SpanIn",
     "OperatingPoint",
     "ScoredSlip",
     "add_audits_and_doubles",
@@ -63,6 +66,7 @@ __all__ = [
     "recall_at",
     "release",
     "scored_slips",
+    "spans_of",
     "store_operating_point",
     "submit",
     "undo",

@@ -11,19 +11,21 @@ import hashlib
 import io
 import json
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, cast
 
 import sqlite_utils
 
-from prepare.db import transaction, utcnow
+from prepare.db import inserted_id, transaction, utcnow
 from prepare.errors import BadLabel
 from prepare.review._labels import VERDICTS, current_labels
-from prepare.review._records import ImportResult, LabelEvent
+from prepare.review._records import ImportResult, LabelEvent, Leg, Span
+from prepare.review._spans import SpanIn, check_spans, extent, store_spans
 from prepare.robot import LEGS
 
 Format = Literal["csv", "json", "parquet", "mcap"]
 FORMATS = ("csv", "json", "parquet", "mcap")
 COLUMNS = (
+    "label_id",
     "run_id",
     "start_ns",
     "end_ns",
@@ -39,8 +41,13 @@ COLUMNS = (
 SLIP_TOPIC = "/prepare/slips"
 
 
-def _row(n: int, rec: dict[str, str], runs: set[int]) -> tuple:
-    def integer(key: str) -> int:
+def _row(n: int, rec: dict[str, str], runs: set[int]) -> dict[str, Any]:
+    """One CSV row checked: its label's fields, and its slip span (a slip row's onset and
+    offset, or its whole range where they are empty)."""
+
+    def integer(key: str, default: int | None = None) -> int:
+        if default is not None and not (rec.get(key) or "").strip():
+            return default
         try:
             return int(rec[key])
         except (KeyError, ValueError, TypeError):
@@ -57,48 +64,95 @@ def _row(n: int, rec: dict[str, str], runs: set[int]) -> tuple:
     legs = [x for x in (rec.get("legs") or "").replace(";", " ").replace(",", " ").split() if x]
     if any(leg not in LEGS for leg in legs):
         raise BadLabel(f"row {n}: legs {legs} must be among {', '.join(LEGS)}", row=n)
-    annotator = (rec.get("annotator") or "import").strip() or "import"
-    key = hashlib.sha256(json.dumps([run_id, start, end, verdict, legs, annotator]).encode())
-    onset, offset = (start, end) if verdict == "slip" else (None, None)
-    return (
-        run_id,
-        start,
-        end,
-        verdict,
-        onset,
-        offset,
-        json.dumps(sorted(legs)),
-        annotator,
-        "import:" + key.hexdigest()[:32],
-        utcnow(),
-    )
+    span = None
+    if verdict == "slip":
+        span = SpanIn(
+            integer("onset_ns", start), integer("offset_ns", end), tuple(cast(list[Leg], legs))
+        )
+    return {
+        "n": n,
+        "label": (rec.get("label_id") or "").strip() or f"row {n}",
+        "key": (run_id, start, end, verdict, (rec.get("annotator") or "").strip() or "import"),
+        "span": span,
+    }
+
+
+def _events(rows: list[dict[str, Any]]) -> list[tuple[tuple, list[Span]]]:
+    """The rows grouped into label events by ``label_id`` (a row without one is a label of
+    its own): each event's fields and its checked spans."""
+    groups: dict[str, list[dict[str, Any]]] = {}
+    for r in rows:
+        groups.setdefault(r["label"], []).append(r)
+    out = []
+    for label, group in groups.items():
+        key = group[0]["key"]
+        odd = next((r for r in group if r["key"] != key), None)
+        if odd is not None:
+            raise BadLabel(
+                f"row {odd['n']}: label_id {label!r} names another run, range, verdict or "
+                "annotator than its first row",
+                row=odd["n"],
+            )
+        try:
+            spans = check_spans([r["span"] for r in group if r["span"]], key[1], key[2])
+        except BadLabel as exc:
+            raise BadLabel(f"label_id {label!r} (row {group[0]['n']}): {exc.message}") from None
+        out.append((key, spans))
+    return out
 
 
 def import_csv(db: sqlite_utils.Database, text: str) -> ImportResult:
-    """Import labels (all rows or none); importing the same file again adds nothing."""
+    """Import labels (all rows or none); importing the same file again adds nothing. The
+    rows of one ``label_id`` are one label with a span per row (an export's layout)."""
     reader = csv.DictReader(io.StringIO(text))
     missing = {"run_id", "start_ns", "end_ns", "verdict"} - set(reader.fieldnames or [])
     if missing:
         raise BadLabel(
             f"the CSV lacks the columns {sorted(missing)}; expected run_id, start_ns, "
-            "end_ns, verdict[, legs, annotator]"
+            "end_ns, verdict[, label_id, onset_ns, offset_ns, legs, annotator]"
         )
     runs = {r[0] for r in db.execute("SELECT id FROM runs").fetchall()}
     rows = [_row(n, rec, runs) for n, rec in enumerate(reader, start=2)]
+    imported = 0
     with transaction(db):
-        before = db.execute("SELECT COUNT(*) FROM label_events").fetchone()[0]
-        db.conn.executemany(
-            "INSERT OR IGNORE INTO label_events (run_id, start_ns, end_ns, verdict, onset_ns, "
-            "offset_ns, legs, annotator, role, idempotency_key, created_at) "
-            "VALUES (?, ?, ?, ?, ?, ?, ?, ?, 'import', ?, ?)",
-            rows,
-        )
-        after = db.execute("SELECT COUNT(*) FROM label_events").fetchone()[0]
-    return ImportResult(rows=len(rows), imported=after - before)
+        for (run_id, start, end, verdict, annotator), spans in _events(rows):
+            onset, offset, legs = extent(spans)
+            digest = hashlib.sha256(
+                json.dumps([run_id, start, end, verdict, annotator, spans]).encode()
+            )
+            cur = db.execute(
+                "INSERT OR IGNORE INTO label_events (run_id, start_ns, end_ns, verdict, "
+                "onset_ns, offset_ns, legs, annotator, role, idempotency_key, created_at) "
+                "VALUES (?, ?, ?, ?, ?, ?, ?, ?, 'import', ?, ?)",
+                [
+                    run_id,
+                    start,
+                    end,
+                    verdict,
+                    onset,
+                    offset,
+                    json.dumps(legs),
+                    annotator,
+                    "import:" + digest.hexdigest()[:32],
+                    utcnow(),
+                ],
+            )
+            if cur.rowcount:
+                store_spans(db, inserted_id(cur), spans)
+                imported += 1
+    return ImportResult(rows=len(rows), imported=imported)
+
+
+def _span_rows(lab: LabelEvent) -> list[dict[str, Any]]:
+    """A label as export rows: one per slip span, with the label's id to group them again."""
+    base = {k: lab.get(k) for k in COLUMNS} | {"label_id": lab["id"]}
+    if not lab["spans"]:
+        return [base | {"onset_ns": None, "offset_ns": None}]
+    return [base | dict(span) for span in lab["spans"]]
 
 
 def _records(db: sqlite_utils.Database) -> list[dict[str, Any]]:
-    return [{k: lab.get(k) for k in COLUMNS} for lab in current_labels(db)]
+    return [row for lab in current_labels(db) for row in _span_rows(lab)]
 
 
 def export(db: sqlite_utils.Database, fmt: str, path: Path) -> dict[str, Any]:
@@ -121,18 +175,14 @@ def export(db: sqlite_utils.Database, fmt: str, path: Path) -> dict[str, Any]:
         table = pa.Table.from_pylist(records, schema=_parquet_schema(pa))
         pq.write_table(table, path)
     else:
-        return {"format": fmt, "path": str(path), "records": len(_write_mcap(db, path))}
+        return {"format": fmt, "path": str(path), "records": _write_mcap(db, path)}
     return {"format": fmt, "path": str(path), "records": len(records)}
-
-
-def _onset(slip: LabelEvent) -> int:
-    # a slip label without an onset is a slip over its whole range
-    return slip["start_ns"] if slip["onset_ns"] is None else slip["onset_ns"]
 
 
 def _parquet_schema(pa):
     return pa.schema(
         [
+            ("label_id", pa.int64()),
             ("run_id", pa.int64()),
             ("start_ns", pa.int64()),
             ("end_ns", pa.int64()),
@@ -174,7 +224,8 @@ def confirmed_slips(db: sqlite_utils.Database) -> list[LabelEvent]:
     return out
 
 
-def _write_mcap(db: sqlite_utils.Database, path: Path) -> list[LabelEvent]:
+def _write_mcap(db: sqlite_utils.Database, path: Path) -> int:
+    """The confirmed slips as MCAP messages, one per span; their number."""
     from mcap.writer import Writer
 
     slips = confirmed_slips(db)
@@ -184,7 +235,7 @@ def _write_mcap(db: sqlite_utils.Database, path: Path) -> list[LabelEvent]:
         "title": "prepare.SlipEvent",
         "properties": {
             k: {"type": "integer"}
-            for k in ("run_id", "start_ns", "end_ns", "onset_ns", "offset_ns")
+            for k in ("label_id", "run_id", "start_ns", "end_ns", "onset_ns", "offset_ns")
         }
         | {
             "legs": {"type": "array", "items": {"type": "string"}},
@@ -197,24 +248,15 @@ def _write_mcap(db: sqlite_utils.Database, path: Path) -> list[LabelEvent]:
         w.start(profile="", library="prepare-annotator")
         sid = w.register_schema("prepare.SlipEvent", "jsonschema", json.dumps(schema).encode())
         cid = w.register_channel(SLIP_TOPIC, "json", sid)
-        for s in sorted(slips, key=_onset):
-            msg = {
-                k: s[k]
-                for k in (
-                    "run_id",
-                    "start_ns",
-                    "end_ns",
-                    "onset_ns",
-                    "offset_ns",
-                    "legs",
-                    "annotator",
-                )
-            } | {"file_name": names.get(s["run_id"])}
+        rows = [r for s in slips for r in _span_rows(s)]
+        for r in sorted(rows, key=lambda r: r["onset_ns"]):
+            keep = ("label_id", "run_id", "start_ns", "end_ns", "onset_ns", "offset_ns", "legs")
+            msg = {k: r[k] for k in (*keep, "annotator")} | {"file_name": names.get(r["run_id"])}
             w.add_message(
                 cid,
-                log_time=_onset(s),
-                publish_time=_onset(s),
+                log_time=r["onset_ns"],
+                publish_time=r["onset_ns"],
                 data=json.dumps(msg).encode(),
             )
         w.finish()
-    return slips
+    return len(rows)

@@ -13,11 +13,10 @@ from pydantic import Field
 
 from prepare.db import inserted_id, transaction, utcnow
 from prepare.errors import BadLabel, Conflict, Forbidden, NotFound
-from prepare.review._records import LabelEvent, Leg, Verdict
-from prepare.robot import LEGS
+from prepare.review._records import LabelEvent, Leg, Span, Verdict
+from prepare.review._spans import SpanIn, check_spans, extent, spans_of, store_spans
 
 VERDICTS = ("slip", "no_slip", "unsure")
-ONSET_SLACK_NS = 1_000_000_000  # a slip's onset/offset may lie up to 1 s outside the item
 LEASE_BACK_S = 600.0  # an undo gives the item back to its annotator this long
 
 
@@ -25,6 +24,10 @@ LEASE_BACK_S = 600.0  # an undo gives the item back to its annotator this long
 class LabelIn:
     """A label as submitted: on an item (``item_id``) or, for a lead or an import, on a free
     range of a run (``run_id``, ``start_ns``, ``end_ns``). Times in ns on the log's clock.
+
+    A slip label lists its slips in ``spans``. ``onset_ns``, ``offset_ns`` and ``legs``
+    are the one-slip shorthand (of labels written before spans): they make one span, and
+    none of them makes one over the whole range.
 
     The one declaration of the label body: the API validates requests against these types
     and bounds (pydantic reads them), and :func:`submit` checks the rest against the item.
@@ -38,6 +41,7 @@ class LabelIn:
     onset_ns: int | None = None
     offset_ns: int | None = None
     legs: tuple[Leg, ...] = ()
+    spans: tuple[SpanIn, ...] = ()
     comment: Annotated[str, Field(max_length=2000)] = ""
     client_ms: Annotated[
         int | None, Field(ge=0, description="Time spent, as the page measured it")
@@ -63,24 +67,23 @@ def _range(db, label: LabelIn) -> tuple[int, int, int, int | None]:
     return int(run_id), int(start), int(end), None
 
 
-def _validate(label: LabelIn, start: int, end: int) -> None:
+def _validate(label: LabelIn, start: int, end: int) -> list[Span]:
+    """The label's slip spans, checked (none for a verdict other than slip)."""
     if label.verdict not in VERDICTS:
         raise BadLabel(f"verdict {label.verdict!r} is not one of {', '.join(VERDICTS)}")
-    bad_legs = [leg for leg in label.legs if leg not in LEGS]
-    if bad_legs:
-        raise BadLabel(f"legs {bad_legs} are not among {', '.join(LEGS)}")
+    shorthand = label.onset_ns is not None or label.offset_ns is not None or label.legs
     if label.verdict != "slip":
-        if label.onset_ns is not None or label.offset_ns is not None or label.legs:
-            raise BadLabel("onset, offset and legs belong to slip labels only")
-        return
-    onset = start if label.onset_ns is None else label.onset_ns
-    offset = end if label.offset_ns is None else label.offset_ns
-    if offset <= onset:
-        raise BadLabel(f"offset_ns={offset} must be after onset_ns={onset}")
-    if onset < start - ONSET_SLACK_NS or offset > end + ONSET_SLACK_NS:
-        raise BadLabel(
-            f"the slip [{onset}, {offset}) reaches more than 1 s beyond the item [{start}, {end})"
-        )
+        if shorthand or label.spans:
+            raise BadLabel("spans, onset, offset and legs belong to slip labels only")
+        return []
+    if label.spans and shorthand:
+        raise BadLabel("give the slips as spans, or one as onset_ns/offset_ns/legs, not both")
+    one = SpanIn(
+        start if label.onset_ns is None else label.onset_ns,
+        end if label.offset_ns is None else label.offset_ns,
+        tuple(label.legs),
+    )
+    return check_spans(label.spans or (one,), start, end)
 
 
 KEY_SEP = "\x1f"  # stored keys are "<user>\x1f<key>": each user has their own keys
@@ -108,9 +111,9 @@ def submit(
     if key:
         again = list(db.query("SELECT * FROM label_events WHERE idempotency_key = ?", [key]))
         if again:
-            return event_dict(again[0])
+            return _with_spans(db, again[0])
     run_id, start, end, item_id = _range(db, label)
-    _validate(label, start, end)
+    spans = _validate(label, start, end)
     holder = _lease_holder(db, item_id, annotator)
     if not privileged:
         if item_id is None:
@@ -124,10 +127,7 @@ def submit(
                 item_id=item_id,
                 holder=holder,
             )
-    onset, offset = label.onset_ns, label.offset_ns
-    if label.verdict == "slip":
-        onset = start if onset is None else onset
-        offset = end if offset is None else offset
+    onset, offset, legs = extent(spans)
     try:
         with transaction(db):
             server_ms = _lease_ms(db, item_id, annotator)
@@ -143,7 +143,7 @@ def submit(
                     label.verdict,
                     onset,
                     offset,
-                    json.dumps(sorted(set(label.legs))),
+                    json.dumps(legs),
                     label.comment,
                     annotator,
                     role,
@@ -153,6 +153,7 @@ def submit(
                     utcnow(),
                 ],
             )
+            store_spans(db, inserted_id(cur), spans)
             if item_id is not None:
                 db.execute(
                     "DELETE FROM leases WHERE item_id = ? AND annotator = ?", [item_id, annotator]
@@ -206,7 +207,7 @@ def undo(
                 db.query("SELECT * FROM label_events WHERE idempotency_key = ?", [idempotency_key])
             )
             if again:
-                return event_dict(again[0])
+                return _with_spans(db, again[0])
         target = get_event(db, event_id)
         if target["annotator"] != annotator:
             raise Conflict(f"label event {event_id} is {target['annotator']}'s, not {annotator}'s")
@@ -243,9 +244,11 @@ def undo(
         return get_event(db, inserted_id(cur))
 
 
-def event_dict(row: dict[str, Any]) -> LabelEvent:
+def event_dict(row: dict[str, Any], spans: list[Span] | None = None) -> LabelEvent:
+    """A label_events row as a record, with its spans (read from ``label_spans``)."""
     out = dict(row)
     out["legs"] = json.loads(out["legs"])
+    out["spans"] = spans or []
     if out.get("idempotency_key"):
         out["idempotency_key"] = out["idempotency_key"].split(KEY_SEP, 1)[-1]
     return cast(LabelEvent, out)
@@ -256,7 +259,7 @@ def get_event(db: sqlite_utils.Database, event_id: int) -> LabelEvent:
     rows = list(db.query("SELECT * FROM label_events WHERE id = ?", [event_id]))
     if not rows:
         raise NotFound(f"label event {event_id} does not exist", event_id=event_id)
-    return event_dict(rows[0])
+    return _with_spans(db, rows[0])
 
 
 def current_labels(
@@ -272,4 +275,10 @@ def current_labels(
         where.append("annotator = ?")
         args.append(annotator)
     sql = "SELECT * FROM current_labels" + (f" WHERE {' AND '.join(where)}" if where else "")
-    return [event_dict(r) for r in db.query(sql + " ORDER BY run_id, start_ns, id", args)]
+    rows = list(db.query(sql + " ORDER BY run_id, start_ns, id", args))
+    spans = spans_of(db, [r["id"] for r in rows if r["verdict"] == "slip"])
+    return [event_dict(r, spans.get(r["id"])) for r in rows]
+
+
+def _with_spans(db: sqlite_utils.Database, row: dict[str, Any]) -> LabelEvent:
+    return event_dict(row, spans_of(db, [row["id"]]).get(row["id"]))

@@ -32,6 +32,17 @@ class ClaimedItem(TypedDict):
 
 
 @record(
+    {"onset_ns": 1_700_000_042_100_000_000, "offset_ns": 1_700_000_042_400_000_000, "legs": ["hl"]}
+)
+class Span(TypedDict):
+    """One slip of a slip label: ``[onset_ns, offset_ns)`` and the legs that slipped."""
+
+    onset_ns: Ns
+    offset_ns: Ns
+    legs: list[Leg]
+
+
+@record(
     {
         "id": 40,
         "run_id": 1,
@@ -42,6 +53,13 @@ class ClaimedItem(TypedDict):
         "onset_ns": 1_700_000_042_100_000_000,
         "offset_ns": 1_700_000_042_400_000_000,
         "legs": ["hl"],
+        "spans": [
+            {
+                "onset_ns": 1_700_000_042_100_000_000,
+                "offset_ns": 1_700_000_042_400_000_000,
+                "legs": ["hl"],
+            }
+        ],
         "comment": "",
         "annotator": "ana",
         "role": "annotator",
@@ -54,7 +72,9 @@ class ClaimedItem(TypedDict):
 )
 class LabelEvent(TypedDict):
     """One append-only label event: a verdict on ``[start_ns, end_ns)`` of a run, or an
-    undo (verdict ``undone``, ``undoes`` naming the event taken back)."""
+    undo (verdict ``undone``, ``undoes`` naming the event taken back). A slip verdict has
+    one span per slip; ``onset_ns``, ``offset_ns`` and ``legs`` are their extent (the first
+    onset, the last offset, every leg named)."""
 
     id: int
     run_id: int
@@ -65,6 +85,7 @@ class LabelEvent(TypedDict):
     onset_ns: Ns | None
     offset_ns: Ns | None
     legs: list[Leg]
+    spans: list[Span]
     comment: str
     annotator: str
     role: Literal["annotator", "lead", "import"]

@@ -21,7 +21,16 @@ from typing import Any
 import numpy as np
 import sqlite_utils
 
-from prepare.review import current_operating_point, item_states, normal_windows, wilson
+from prepare.review import (
+    Span,
+    confirmed_slips,
+    current_operating_point,
+    item_states,
+    normal_windows,
+    spans_of,
+    wilson,
+)
+from prepare.stats._spans import conflicts, overlap, slips_of
 
 __all__ = ["cohen_kappa", "compute_stats", "wilson"]
 
@@ -44,6 +53,7 @@ def _group(items: list[dict], runs: dict[int, dict], normal: dict[int, int]) -> 
     reviewed = [i for i in anomaly if i["reviewed"]]
     found = sum(i["verdict"] == "slip" for i in reviewed)
     audit_slips = sum(i["verdict"] == "slip" for i in audits)
+    spans = sum(i["slips"] for i in (*reviewed, *audits))
     n_normal = sum(normal.values())
     out = {
         "runs": len(runs),
@@ -53,7 +63,8 @@ def _group(items: list[dict], runs: dict[int, dict], normal: dict[int, int]) -> 
         "items": len(anomaly),
         "items_reviewed": len(reviewed),
         "items_left": len(anomaly) - len(reviewed),
-        "confirmed_slips": found + audit_slips,
+        "confirmed_slips": spans,
+        "slip_items": found + audit_slips,
         "slip_share_of_anomalies": found / len(reviewed) if reviewed else None,
         "disputed": sum(i["verdict"] == "disputed" for i in items),
         "audits": {
@@ -110,7 +121,9 @@ def _operating_point(db: sqlite_utils.Database, site: str) -> dict[str, Any]:
     }
 
 
-def _annotators(db: sqlite_utils.Database, items: list[dict]) -> dict[str, Any]:
+def _annotators(
+    db: sqlite_utils.Database, items: list[dict], spans: dict[int, list[Span]]
+) -> dict[str, Any]:
     out: dict[str, Any] = {}
     today = _dt.datetime.now(_dt.UTC).date().isoformat()  # UTC, as created_at
     rows = list(
@@ -132,13 +145,23 @@ def _annotators(db: sqlite_utils.Database, items: list[dict]) -> dict[str, Any]:
             "median_decision_s": float(np.median(times)) / 1000 if times else None,
         }
     pairs: dict[tuple[str, str], tuple[list, list]] = defaultdict(lambda: ([], []))
+    overlaps: dict[tuple[str, str], list[float]] = defaultdict(list)
     for item in items:
-        by = {c["annotator"]: c["verdict"] for c in item["labels"] if c["role"] == "annotator"}
+        by = {c["annotator"]: c for c in item["labels"] if c["role"] == "annotator"}
         for x, y in itertools.combinations(sorted(by), 2):
-            pairs[(x, y)][0].append(by[x])
-            pairs[(x, y)][1].append(by[y])
+            pairs[(x, y)][0].append(by[x]["verdict"])
+            pairs[(x, y)][1].append(by[y]["verdict"])
+            if by[x]["verdict"] == by[y]["verdict"] == "slip":
+                a, b = spans.get(by[x]["id"], []), spans.get(by[y]["id"], [])
+                overlaps[(x, y)].append(overlap(a, b))
     kappa = [
-        {"annotators": list(k), "items": len(a), "kappa": cohen_kappa(a, b)}
+        {
+            "annotators": list(k),
+            "items": len(a),
+            "kappa": cohen_kappa(a, b),
+            "both_slip": len(overlaps[k]),
+            "span_overlap": float(np.mean(overlaps[k])) if overlaps[k] else None,
+        }
         for k, (a, b) in sorted(pairs.items())
     ]
     return {"per_annotator": out, "kappa": kappa}
@@ -154,6 +177,10 @@ def compute_stats(db: sqlite_utils.Database, *, annotator: str | None = None) ->
         )
     }
     items = item_states(db)
+    slip_ids = [c["id"] for i in items for c in i["labels"] if c["verdict"] == "slip"]
+    spans = spans_of(db, slip_ids)
+    for item in items:
+        item["slips"] = slips_of(item, spans)
     normal = {}
     for run_id, r in runs.items():
         anomalies = [
@@ -180,12 +207,13 @@ def compute_stats(db: sqlite_utils.Database, *, annotator: str | None = None) ->
             {k: normal[k] for k in ids},
         )
         per_site[site or "(none)"]["operating_point"] = _operating_point(db, site)
-    people = _annotators(db, items)
+    people = _annotators(db, items, spans)
     out = {
         "overall": _group(items, runs, normal),
         "per_run": per_run,
         "per_site": per_site,
         **people,
+        "conflicts": conflicts(items, confirmed_slips(db)),
     }
     if annotator is not None:
         out = {

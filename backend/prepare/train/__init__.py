@@ -208,9 +208,11 @@ def _fit_all(
 ) -> tuple:
     X, y, w = data.X, data.y, data.weight
     pipe = make_pipeline(seed=seed, svm_rows=pre.svm_rows, model=pre.model)
-    groups = _groups(data, "grouped", pre.folds)
+    groups, n_folds, validation = _groups(data, pre.folds)
+    if validation["why"]:
+        report(0.05, validation["why"])
     split = {
-        s: folds(s, y, groups if s == "grouped" else data.run, n_splits=pre.folds, seed=seed)
+        s: folds(s, y, groups if s == "grouped" else data.run, n_splits=n_folds, seed=seed)
         for s in SPLITS
     }
     sel = pre.select_on
@@ -247,6 +249,7 @@ def _fit_all(
         importance=importance_matrix(spec, imp),
         pr_curve=pr_curve(y, out_of_fold(results[sel], len(y)), w),
         per_site=_per_site(data, out_of_fold(results["grouped"], len(y))),
+        validation=validation,
     )
     model, used, judged, cols = full, spec, results["grouped"], None
     if pre.ablate:
@@ -348,21 +351,42 @@ def _importances(model, X, y, seed: int) -> np.ndarray:
     return gain / gain.sum() if gain.sum() > 0 else gain
 
 
-def _groups(data: LabelledData, split: str, n_splits: int) -> np.ndarray:
-    """Whole runs when there are enough of them with slips, else one-minute time blocks."""
+SHORT_BLOCK_NS = 5_000_000_000  # the fallback blocks: longer than most slips, shorter than 20 s
+
+
+def _groups(data: LabelledData, n_splits: int) -> tuple[np.ndarray, int, dict[str, Any]]:
+    """The grouped split's groups and fold count, and what was chosen and why: whole runs
+    when enough of them hold slips, else 20 s time blocks; with few labels, fewer folds
+    (never under 2), then 5 s blocks (whose 3.6 s of history reach across a fold's edge more
+    often, which the card says). Refused only when every slip lies in one 5 s block."""
     from prepare.errors import Conflict
 
-    runs_with_slips = np.unique(data.run[data.y == 1])
-    if len(runs_with_slips) >= n_splits:
-        return data.run
-    blocks = np.unique(data.block[data.y == 1])
-    if len(blocks) < n_splits:
-        raise Conflict(
-            f"confirmed slips lie in {len(blocks)} time blocks of 20 s; {n_splits}-fold "
-            f"grouped validation needs at least {n_splits}: label more",
-            blocks=int(len(blocks)),
+    pos = data.y == 1
+    if len(np.unique(data.run[pos])) >= n_splits:
+        return data.run, n_splits, {"groups": "runs", "folds": n_splits, "why": None}
+    blocks = len(np.unique(data.block[pos]))
+    if blocks >= n_splits:
+        return data.block, n_splits, {"groups": "20 s blocks", "folds": n_splits, "why": None}
+    if blocks >= 2:
+        why = (
+            f"confirmed slips lie in {blocks} time blocks of 20 s, fewer than {n_splits}: "
+            f"{blocks}-fold grouped validation instead of {n_splits}; label more for {n_splits}"
         )
-    return data.block
+        return data.block, blocks, {"groups": "20 s blocks", "folds": blocks, "why": why}
+    short = data.run * 1_000_000 + (data.t_ns - data.t_ns.min()) // SHORT_BLOCK_NS
+    n = min(n_splits, len(np.unique(short[pos])))
+    if n < 2:
+        raise Conflict(
+            "every confirmed slip lies in one 5 s stretch: grouped validation needs slips in "
+            "two at least; label more",
+            blocks=int(blocks),
+        )
+    why = (
+        f"confirmed slips lie in one time block of 20 s: {n}-fold grouped validation over "
+        "blocks of 5 s, whose history can reach across a fold's edge (the grouped figures "
+        "flatter the model a little); label more"
+    )
+    return short, n, {"groups": "5 s blocks", "folds": n, "why": why}
 
 
 def _per_site(data: LabelledData, oof: np.ndarray) -> dict[str, Any]:

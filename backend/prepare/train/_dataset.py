@@ -20,6 +20,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+from collections.abc import Sequence
 
 import numpy as np
 import sqlite_utils
@@ -73,8 +74,13 @@ class LabelledData:
         return np.array([self.sites.get(int(r), "") for r in self.run], dtype=object)
 
 
-def tick_labels(t_ns: np.ndarray, items: list[dict], slips: list[dict]) -> np.ndarray:
+def tick_labels(
+    t_ns: np.ndarray, items: list[dict], slips: Sequence[tuple[int, int]]
+) -> np.ndarray:
     """(M,) int8 per tick: 1 slip, 0 no slip, -1 not usable (unreviewed, unsure, disputed).
+
+    ``slips`` are the slip spans ``(onset_ns, offset_ns)``: each is y = 1, and it wins over
+    a neighbouring item's no slip on the ticks they share.
 
     A tick stands for the raw samples of ``(t - clock, t]`` (the pooled foot cues read
     them), so it is a slip when that period overlaps the slip: every slip has a tick, even
@@ -84,9 +90,7 @@ def tick_labels(t_ns: np.ndarray, items: list[dict], slips: list[dict]) -> np.nd
     for it in items:
         lo, hi = np.searchsorted(t_ns, [it["start_ns"], it["end_ns"]])
         y[lo:hi] = 0 if it["verdict"] in ("slip", "no_slip") else -1
-    for s in slips:
-        a = s["onset_ns"] if s["onset_ns"] is not None else s["start_ns"]
-        b = s["offset_ns"] if s["offset_ns"] is not None else s["end_ns"]
+    for a, b in slips:
         lo, hi = np.searchsorted(t_ns, [a, b + clock])
         y[lo:hi] = 1
     return y
@@ -189,7 +193,12 @@ def build(
             r,
             spec,
             [i for i in states if i["run_id"] == r],
-            [s for s in slips if s["run_id"] == r],
+            [
+                (sp["onset_ns"], sp["offset_ns"])
+                for s in slips
+                if s["run_id"] == r
+                for sp in s["spans"]
+            ],
         )
         for r in runs
     ]

@@ -1,0 +1,94 @@
+// The slips of one label, edited from the keyboard: [ starts a span at the cursor and ]
+// closes it; with a span selected (Tab, or a click in the list), [ and ] move its ends, the
+// leg keys toggle its legs and Delete removes it. Times are ns on the log's clock; a span
+// is half-open [onset, offset) as the server keeps it.
+
+export class Spans {
+  constructor() {
+    this.list = [];          // {onset, offset (null while open), legs: Set}
+    this.selected = null;    // an index into list, or null
+    this.wholeLegs = new Set();  // legs of a slip marked without spans (the whole item)
+  }
+
+  get open() { return this.list.findIndex((s) => s.offset === null); }
+
+  // the reason an edit is refused, or null when the spans are consistent
+  _check(k) {
+    const s = this.list[k];
+    if (s.offset !== null && s.offset <= s.onset) return "A slip's end must come after its start.";
+    const other = this.list.findIndex((o, i) => i !== k && o.onset < (s.offset ?? s.onset + 1)
+      && (o.offset ?? o.onset + 1) > s.onset);
+    return other < 0 ? null : `That would overlap slip ${other + 1}: one slip is one span.`;
+  }
+
+  _sort(keep) {
+    this.list.sort((a, b) => a.onset - b.onset);
+    this.selected = keep ? this.list.indexOf(keep) : null;
+  }
+
+  // "[": a new span at t (none selected), or the selected one's start moved to t
+  start(t) {
+    if (this.selected !== null) return this._move(this.selected, "onset", t);
+    if (this.open >= 0) return "Close the open slip with ] first.";
+    const span = { onset: t, offset: null, legs: new Set() };
+    this.list.push(span);
+    const why = this._check(this.list.length - 1);
+    if (why) { this.list.pop(); return why; }
+    this._sort(span);
+    return null;
+  }
+
+  // "]": the open span closed at t (then none is selected: [ starts the next), or the
+  // selected one's end moved to t
+  close(t) {
+    const k = this.selected !== null ? this.selected : this.open;
+    if (k < 0) return "Press [ at the slip's start first.";
+    const wasOpen = this.list[k].offset === null;
+    const why = this._move(k, "offset", t);
+    if (!why && wasOpen) this.selected = null;
+    return why;
+  }
+
+  _move(k, end, t) {
+    const span = this.list[k], before = span[end];
+    span[end] = t;
+    const why = this._check(k);
+    if (why) { span[end] = before; return why; }
+    this._sort(this.selected !== null ? span : null);
+    return null;
+  }
+
+  select(k) { this.selected = k === null || k < 0 || k >= this.list.length ? null : k; }
+
+  next() { this.select(this.list.length ? ((this.selected ?? -1) + 1) % this.list.length : null); }
+
+  remove() {
+    if (this.selected === null) return "Select a slip first (Tab).";
+    this.list.splice(this.selected, 1);
+    this.selected = null;
+    return null;
+  }
+
+  toggleLeg(leg) {
+    const k = this.selected !== null ? this.selected : this.list.length - 1;
+    const legs = k >= 0 ? this.list[k].legs : this.wholeLegs;
+    legs.has(leg) ? legs.delete(leg) : legs.add(leg);
+  }
+
+  legsShown() {
+    const k = this.selected !== null ? this.selected : this.list.length - 1;
+    return k >= 0 ? this.list[k].legs : this.wholeLegs;
+  }
+
+  // the body's slip fields: spans, or the legs of a slip over the whole item
+  body() {
+    if (this.open >= 0) return { error: `Close slip ${this.open + 1} with ] before submitting.` };
+    if (!this.list.length) return { legs: [...this.wholeLegs] };
+    return { spans: this.list.map((s) => ({ onset_ns: s.onset, offset_ns: s.offset, legs: [...s.legs] })) };
+  }
+
+  // [onset, offset] pairs to shade; an open span reaches to the cursor
+  bands(cursor) {
+    return this.list.map((s, k) => ({ a: s.onset, b: s.offset ?? Math.max(cursor, s.onset), selected: k === this.selected }));
+  }
+}

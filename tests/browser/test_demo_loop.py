@@ -1,0 +1,97 @@
+"""The demo carries the whole loop: from a fresh start, its two runs hold 30 slips or more,
+the review page labels every item (by the simulator's ground truth, with the keys an
+annotator presses), the models page trains a model, and the run page replays it."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+from browser_helpers import demo_client, until
+
+pytestmark = pytest.mark.slow
+
+
+def _truth(data):
+    from prepare.detect import events
+    from prepare.simulate import load_truth
+
+    out = {}
+    for path in sorted((data / "demo").glob("*.truth.npz")):
+        t = load_truth(path)
+        out[path.name.split(".")[0]] = events(np.asarray(t["stamp_ns"]), t["slip"])
+    return out
+
+
+def _wait_demo(api, timeout: float = 300) -> list[dict]:
+    deadline = time.monotonic() + timeout
+    while True:
+        demo = [j for j in api.get("/api/jobs").json()["jobs"] if j["kind"] == "demo"]
+        if len(demo) == 2 and all(j["status"] == "done" for j in demo):
+            return api.get("/api/runs").json()["runs"]
+        assert time.monotonic() < deadline, demo
+        assert not [j for j in demo if j["status"] == "failed"], demo
+        time.sleep(0.5)
+
+
+def _review_all(page, slips_of) -> int:
+    """Every item of the queue labelled on the review page: S where the truth has a slip in
+    the item, N elsewhere, then Enter. Returns the slip verdicts given."""
+    slips, shown = 0, 0
+    while True:
+        until(
+            page,
+            f"document.body.dataset.ready === 'true' && (document.body.dataset.empty "
+            f"=== 'true' || Number(document.body.dataset.shown) > {shown})",
+            60,
+        )
+        if page.evaluate("document.body.dataset.empty === 'true'"):
+            return slips
+        shown = int(page.evaluate("Number(document.body.dataset.shown)"))
+        item = page.evaluate("({...replayState.item, run: replayState.session.run_id})")
+        slip = slips_of(item)
+        page.keyboard.press("s" if slip else "n")
+        page.keyboard.press("Enter")
+        slips += slip
+
+
+def test_fresh_start_to_a_trained_model_and_its_deployment_replay(demo_loop_server, tmp_path, page):
+    url = demo_loop_server
+    with demo_client(url) as api:
+        runs = _wait_demo(api)
+        truth = _truth(tmp_path / "data")
+        assert sum(len(ev) for ev in truth.values()) >= 30, {k: len(v) for k, v in truth.items()}
+        by_run = {r["id"]: truth[r["file_name"].split(".")[0]] for r in runs}
+
+        def slips_of(item) -> bool:
+            return any(a < item["end_ns"] and b >= item["start_ns"] for a, b in by_run[item["run"]])
+
+        page.set_viewport_size({"width": 1400, "height": 900})
+        page.goto(f"{url}/review.html")
+        slips = _review_all(page, slips_of)
+        assert slips >= 10
+        st = api.get("/api/stats").json()["overall"]
+        # items drawn for double labelling wait for a second annotator; the rest are done
+        assert st["items_reviewed"] >= st["items"] * 0.7 and st["confirmed_slips"] >= 10
+
+        page.goto(f"{url}/models.html")
+        page.wait_for_selector("body[data-ready=true]")
+        page.click("#train")
+        page.locator("#models tbody tr").first.wait_for(timeout=600_000)
+        model = api.get("/api/models").json()["models"][0]
+        assert model["version"] == "m0001" and model["rows"] > 0
+
+        run = runs[-1]["id"]
+        page.goto(f"{url}/run.html?run={run}")
+        page.wait_for_selector("body[data-ready=true]")
+        page.select_option("#deploy-model", model["version"])
+        page.click("#deploy")
+        deadline = time.monotonic() + 300
+        while (r := api.get(f"/api/runs/{run}/deployment")).status_code == 404:
+            assert time.monotonic() < deadline, "the deployment replay did not finish"
+            time.sleep(0.5)
+        replay = r.json()
+        page.wait_for_selector("#deploy-progress[hidden]", state="attached", timeout=60_000)
+        assert replay["model"] == model["version"] and replay["slips"] >= 1
+        assert page.console_errors == []

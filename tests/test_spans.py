@@ -1,0 +1,179 @@
+"""Several slips per label: spans checked, stored, exported a row per span with the label's
+id and imported back, counted by the dashboard, each one positive for training, and the old
+one-slip labels carried over by the migration."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from prepare.db import apply_migrations, connect
+from prepare.detect import _store
+from prepare.ingest import ingest_file
+from prepare.review import BadLabel, LabelIn, SpanIn, current_labels, export, import_csv, submit
+from prepare.settings import REPO_ROOT
+from prepare.stats import compute_stats
+from prepare.train import tick_labels
+
+S = 1_000_000_000
+MS = 1_000_000
+
+
+@pytest.fixture
+def item(db, settings, make_mcap):
+    """A run and one 3 s item at 10 s (the run's start + 10 s)."""
+    run = ingest_file(db, settings, make_mcap(1500)).run  # 30 s at 50 Hz
+    t0 = run.start_ns + 10 * S
+    _store(
+        db, run.id, "manual", {}, 500, 150, [(t0, t0 + 3 * S, 1.0), (t0 + 3 * S, t0 + 4 * S, 0.5)]
+    )
+    ids = [r[0] for r in db.execute("SELECT id FROM items ORDER BY start_ns").fetchall()]
+    return run, t0, ids
+
+
+def _three(t0: int) -> tuple[SpanIn, ...]:
+    return (
+        SpanIn(t0 + 2000 * MS, t0 + 2300 * MS, ("hl",)),
+        SpanIn(t0 + 200 * MS, t0 + 500 * MS, ("fl",)),
+        SpanIn(t0 + 1100 * MS, t0 + 1300 * MS, ("fr", "fl")),
+    )
+
+
+def test_a_slip_label_keeps_every_span_sorted_with_its_extent(db, item):
+    run, t0, ids = item
+    event = submit(db, LabelIn("slip", item_id=ids[0], spans=_three(t0)), annotator="ann")
+    assert [s["onset_ns"] - t0 for s in event["spans"]] == [200 * MS, 1100 * MS, 2000 * MS]
+    assert event["spans"][1]["legs"] == ["fl", "fr"]
+    assert (event["onset_ns"], event["offset_ns"]) == (t0 + 200 * MS, t0 + 2300 * MS)
+    assert event["legs"] == ["fl", "fr", "hl"]
+    assert current_labels(db)[0]["spans"] == event["spans"]
+
+
+def test_the_one_slip_shorthand_is_one_span(db, item):
+    run, t0, ids = item
+    whole = submit(db, LabelIn("slip", item_id=ids[0]), annotator="ann")
+    assert whole["spans"] == [{"onset_ns": t0, "offset_ns": t0 + 3 * S, "legs": []}]
+
+
+@pytest.mark.parametrize(
+    ("spans", "extra", "message"),
+    [
+        ((SpanIn(0, 1),), {"verdict": "no_slip"}, "slip labels only"),
+        ((SpanIn(10, 20),), {"onset_ns": 10}, "not both"),
+        ((SpanIn(200, 500), SpanIn(400, 700)), {}, "overlap"),
+        ((SpanIn(500, 200),), {}, "must be after"),
+        ((SpanIn(-1500 * MS, 100),), {}, "more than 1 s beyond"),
+        ((SpanIn(10, 20, ("xx",)),), {}, "legs"),
+    ],
+)
+def test_bad_spans_are_refused_with_the_reason(db, item, spans, extra, message):
+    run, t0, ids = item
+    shifted = tuple(SpanIn(t0 + s.onset_ns, t0 + s.offset_ns, s.legs) for s in spans)
+    fields = {"verdict": "slip", "item_id": ids[0], "spans": shifted} | extra
+    if "onset_ns" in extra:
+        fields["onset_ns"] += t0
+    with pytest.raises(BadLabel, match=message):
+        submit(db, LabelIn(**fields), annotator="ann")
+    assert current_labels(db) == []  # nothing half-written
+
+
+def test_spans_export_a_row_each_and_import_back(db, item, settings, tmp_path):
+    run, t0, ids = item
+    event = submit(db, LabelIn("slip", item_id=ids[0], spans=_three(t0)), annotator="ann")
+    submit(db, LabelIn("no_slip", item_id=ids[1]), annotator="ann")
+    assert export(db, "csv", tmp_path / "l.csv")["records"] == 4
+    rows = list(csv.DictReader(io.StringIO((tmp_path / "l.csv").read_text())))
+    assert [int(r["label_id"]) for r in rows[:3]] == [event["id"]] * 3
+    assert rows[3]["onset_ns"] == "" and rows[3]["verdict"] == "no_slip"
+    assert export(db, "mcap", tmp_path / "l.mcap")["records"] == 3  # a message per slip span
+    export(db, "json", tmp_path / "l.json")
+    records = json.loads((tmp_path / "l.json").read_text())
+    assert [r["label_id"] for r in records] == [event["id"]] * 3 + [event["id"] + 1]
+
+    db.execute("DELETE FROM label_spans")
+    db.execute("DELETE FROM label_events")
+    text = (tmp_path / "l.csv").read_text()
+    assert import_csv(db, text) == {"rows": 4, "imported": 2}
+    again = current_labels(db)
+    slip = next(lab for lab in again if lab["verdict"] == "slip")
+    assert slip["spans"] == event["spans"] and slip["role"] == "import"
+    assert import_csv(db, text)["imported"] == 0  # the same file adds nothing
+
+
+def test_an_import_group_with_overlapping_spans_is_refused_whole(db, item):
+    run, t0, ids = item
+    text = (
+        "label_id,run_id,start_ns,end_ns,verdict,onset_ns,offset_ns\n"
+        f"7,{run.id},{t0},{t0 + 3 * S},no_slip,,\n"
+        f"9,{run.id},{t0},{t0 + 3 * S},slip,{t0 + S},{t0 + 2 * S}\n"
+        f"9,{run.id},{t0},{t0 + 3 * S},slip,{t0 + S + 5},{t0 + 2 * S}\n"
+    )
+    with pytest.raises(BadLabel, match="label_id '9'.*overlap"):
+        import_csv(db, text)
+    assert current_labels(db) == []
+
+
+def test_every_span_is_a_positive_range_for_training():
+    t = np.arange(0, 40, dtype=np.int64) * 100
+    items = [{"start_ns": 0, "end_ns": 3000, "verdict": "slip"}]
+    y = tick_labels(t, items, [(200, 450), (1100, 1250), (2000, 2300)])
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], (y == 1).astype(int), [0]))))
+    assert len(edges) // 2 == 3  # three positive runs of ticks
+    assert (y[30:] == 0).all() and y[10] == 0
+
+
+def test_the_dashboard_counts_spans_and_lists_a_conflict(db, item):
+    run, t0, ids = item
+    spans = (*_three(t0)[:2], SpanIn(t0 + 2900 * MS, t0 + 3400 * MS))  # the last one reaches on
+    submit(db, LabelIn("slip", item_id=ids[0], spans=spans), annotator="lead", role="lead")
+    submit(db, LabelIn("no_slip", item_id=ids[1]), annotator="lead", role="lead")
+    stats = compute_stats(db)
+    assert stats["overall"]["confirmed_slips"] == 3 and stats["overall"]["slip_items"] == 1
+    (conflict,) = stats["conflicts"]
+    assert conflict["item_id"] == ids[1] and conflict["shared_ns"] == 400 * MS
+
+
+def test_old_slip_labels_become_one_span_each(settings, tmp_path, make_mcap):
+    old = tmp_path / "schema-0010"
+    old.mkdir()
+    for f in sorted((REPO_ROOT / "schema").glob("*.sql")):
+        if int(f.name[:4]) <= 10:
+            shutil.copy(f, old / f.name)
+    db = connect(settings)
+    apply_migrations(db, old)
+    run = ingest_file(db, settings, make_mcap(200)).run
+    old_labels = [("a", "slip", 5, 9), ("b", "slip", None, None), ("c", "no_slip", None, None)]
+    for who, verdict, onset, offset in old_labels:
+        db.execute(
+            "INSERT INTO label_events (run_id, start_ns, end_ns, verdict, onset_ns, offset_ns, "
+            "legs, annotator, created_at) VALUES (?, 0, 10, ?, ?, ?, '[\"hr\"]', ?, 'x')",
+            [run.id, verdict, onset, offset, who],
+        )
+    assert 11 in apply_migrations(db, REPO_ROOT / "schema")
+    spans = {lab["verdict"] + str(lab["onset_ns"]): lab["spans"] for lab in current_labels(db)}
+    assert spans["slip5"] == [{"onset_ns": 5, "offset_ns": 9, "legs": ["hr"]}]
+    assert spans["slipNone"] == [{"onset_ns": 0, "offset_ns": 10, "legs": ["hr"]}]
+    assert spans["no_slipNone"] == []
+    db.close()
+
+
+def test_the_api_takes_and_answers_spans(client, item):
+    run, t0, ids = item
+    spans = [
+        {"onset_ns": t0 + 100 * MS, "offset_ns": t0 + 300 * MS, "legs": ["fl"]},
+        {"onset_ns": t0 + 900 * MS, "offset_ns": t0 + 1200 * MS, "legs": []},
+    ]
+    r = client.post("/api/labels", json={"verdict": "slip", "item_id": ids[0], "spans": spans})
+    assert r.status_code == 201 and r.json()["spans"] == spans
+    bad = client.post(
+        "/api/labels", json={"verdict": "no_slip", "item_id": ids[1], "spans": spans[:1]}
+    )
+    assert bad.status_code == 422, bad.text  # BadLabel: a well-formed body with a bad label
+    assert "slip labels only" in bad.json()["error"]["message"]
+    example = client.get("/openapi.json").json()["components"]["schemas"]["LabelBody"]
+    assert len(example["examples"][0]["spans"]) == 2
