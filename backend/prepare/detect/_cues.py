@@ -40,6 +40,7 @@ def foot_cues(
     end_ns: int,
     max_points: int = 1500,
 ) -> FootCues:
+    """The foot cues of run ``run_id`` over ``[start_ns, end_ns)`` (see :class:`FootCues`)."""
     from prepare.robot.kinematics import LegGeometry
     from prepare.robot.spot import load_spot
 
