@@ -8,16 +8,42 @@ import { page } from "/shell.js";
 
 
 
+const state = { user: null };
+
 function cell(row, text) {
   const td = document.createElement("td");
   td.textContent = text;
   row.appendChild(td);
 }
 
+// a lead's work list (an annotator sees the runs only: the counts show verdicts in aggregate)
+async function workOf(user) {
+  if (!user || user.role === "annotator") return null;
+  const { runs } = await api("/api/worklist");
+  return new Map(runs.map((w) => [w.run_id, w]));
+}
+
+function workCells(tr, w) {
+  if (!w) {
+    for (let k = 0; k < 7; k++) cell(tr, "–");
+    return;
+  }
+  cell(tr, w.items);
+  cell(tr, w.reviewed);
+  cell(tr, w.left);
+  cell(tr, w.confirmed_slips);
+  cell(tr, w.effort_reduction == null ? "–" : `${(w.effort_reduction * 100).toFixed(0)}%`);
+  cell(tr, w.detection.state === "done" ? `done (${w.detection.detector})` : w.detection.state);
+  const t = w.training;
+  cell(tr, t.model ? `${t.model}${t.labels_since ? `, ${t.labels_since} labels since` : ", up to date"}`
+    : (w.reviewed ? "none yet: train one" : "none yet"));
+}
+
 async function loadRuns() {
-  const { runs } = await api("/api/runs");
+  const [{ runs }, work] = await Promise.all([api("/api/runs"), workOf(state.user)]);
   const tbody = $("#runs tbody");
   tbody.replaceChildren();
+  for (const th of document.querySelectorAll("#runs th[data-work]")) th.hidden = !work;
   for (const run of runs) {
     const tr = document.createElement("tr");
     tr.dataset.runId = run.id;
@@ -28,13 +54,15 @@ async function loadRuns() {
     link.textContent = run.file_name;
     name.appendChild(link);
     tr.appendChild(name);
-    cell(tr, run.format);
     cell(tr, run.site ?? "—");
     cell(tr, `${run.duration_s.toFixed(1)} s`);
-    cell(tr, run.samples);
+    if (work) workCells(tr, work.get(run.id));
+    cell(tr, run.format);
     cell(tr, run.signals_present.length);
     cell(tr, run.robot_model);
-    tr.appendChild(el("td", {}, el("a", { href: `/runs/${run.id}?t=${run.start_ns}` }, "signals and 3D")));
+    tr.appendChild(el("td", {},
+      el("a", { href: `/review.html?queue_run=${run.id}`, dataset: { review: String(run.id) } }, "review this run"),
+      " · ", el("a", { href: `/runs/${run.id}?t=${run.start_ns}` }, "signals and 3D")));
     tbody.appendChild(tr);
   }
   $("#runs-empty").hidden = runs.length > 0;
@@ -157,6 +185,7 @@ pollJobs.active = 0;
 api("/api/health").then((h) => { document.title = `PrePARE Annotator v${h.version}`; }).catch(fail);
 page().then((user) => {
   if (!user) return;
+  state.user = user;
   $("#upload-section").hidden = user.role === "annotator";      // uploads are for leads
   pollJobs();
   return loadRuns();

@@ -152,13 +152,18 @@ async function show(target, item, cursorAt) {
   document.body.dataset.shown = String(++state.shown);     // bench/ui.py counts items shown
 }
 
+// ?queue_run=ID: the queue of one run (the runs page's "review this run")
+const QUEUE_RUN = params.get("queue_run") === null ? null : Number(params.get("queue_run"));
+
 async function nextItem() {
-  const { item } = await api("/api/queue/next", { method: "POST", body: "{}" });
+  const body = QUEUE_RUN === null ? {} : { run_id: QUEUE_RUN };
+  const { item } = await api("/api/queue/next", { method: "POST", body: JSON.stringify(body) });
   if (!item) {
     state.item = null;
     document.body.dataset.itemId = "";
     $("#what").textContent = "nothing left";
-    $("#status").textContent = "The queue is empty: every item has its labels. Thank you!";
+    $("#status").textContent = QUEUE_RUN === null ? "The queue is empty: every item has its labels. Thank you!"
+      : `Run ${QUEUE_RUN} has no item left for you: every one has its labels. Thank you!`;
     document.body.dataset.ready = "true";
     document.body.dataset.empty = "true";
     return;

@@ -32,7 +32,7 @@ async function showDeployment() {
   const risk = $("#risk");
   risk.onerror = () => { risk.hidden = true; $("#risk-none").hidden = false; };
   risk.onload = () => { risk.hidden = false; $("#risk-none").hidden = true; };
-  risk.src = `/api/runs/${runId}/risk-map?t=${stamp}`;
+  risk.src = `/api/runs/${runId}/risk-map?format=svg&t=${stamp}`;
   document.body.dataset.deployment = "shown";
   return true;
 }

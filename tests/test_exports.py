@@ -117,7 +117,13 @@ def test_public_names():
             "wilson",
         ]
     )
-    assert prepare.stats.__all__ == ["cohen_kappa", "compute_stats", "wilson"]
+    assert prepare.stats.__all__ == [
+        "RunWork",
+        "cohen_kappa",
+        "compute_stats",
+        "wilson",
+        "worklist",
+    ]
     assert prepare.replay.__all__ == [
         "CONTEXT_NS",
         "ReplayData",
@@ -160,6 +166,7 @@ def test_public_names():
         "merge_grids",
         "predict_logs",
         "risk_png",
+        "risk_svg",
         "store_deployment",
     ]
     assert sorted(train.__all__) == sorted(

@@ -137,6 +137,7 @@ def _tour(lead, ann, check, settings, db) -> None:
         "/api/labels",
         "/api/adjudication",
         "/api/stats",
+        "/api/worklist",
         "/api/jobs",
         "/api/models",
         "/api/models/active",

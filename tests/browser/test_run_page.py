@@ -3,7 +3,25 @@
 from browser_helpers import until
 
 
+def test_the_runs_page_is_a_work_list(model_server, page):
+    page.set_viewport_size({"width": 1400, "height": 900})
+    page.goto(model_server)
+    page.wait_for_selector("body[data-ready=true]")
+    heads = page.locator("#runs thead th").all_inner_texts()
+    for h in ("items", "reviewed", "left", "slips", "effort reduction", "detection", "model"):
+        assert h in heads, heads
+    row = dict(zip(heads, page.locator("#runs tbody tr").first.locator("td").all_inner_texts()))
+    assert int(row["items"]) > 0 and int(row["reviewed"]) + int(row["left"]) == int(row["items"])
+    assert int(row["slips"]) > 0 and row["effort reduction"].endswith("%")
+    assert row["detection"].startswith("done") and row["model"] == "m0001, up to date"
+    page.click("#runs tbody tr a[data-review]")  # the queue of this run
+    page.wait_for_selector("body[data-ready=true]")
+    assert "queue_run=1" in page.url
+    assert page.console_errors == []
+
+
 def test_run_page_shows_a_deployment_replay_and_the_risk_map(model_server, page):
+    page.set_viewport_size({"width": 1400, "height": 900})
     page.goto(model_server)
     page.click("#runs tbody tr a")  # the file name links to the run page
     page.wait_for_selector("body[data-ready=true]")
@@ -21,4 +39,13 @@ def test_run_page_shows_a_deployment_replay_and_the_risk_map(model_server, page)
     assert page.locator("#risk").is_visible() and not page.locator("#risk-none").is_visible()
     svg = page.request.get(f"{model_server}/api/runs/1/deployment.svg").text()
     assert svg.count('class="slip"') > 5 and 'class="safe"' in svg
+    # the map fits its card, and reads: metres on both axes, a colour bar, the path, slips,
+    # the safe-gait spells
+    card = page.locator("#risk").locator("xpath=..").bounding_box()
+    shown = page.locator("#risk").bounding_box()
+    assert shown["x"] + shown["width"] <= card["x"] + card["width"] and card["width"] <= 1400
+    risk = page.request.get(f"{model_server}/api/runs/1/risk-map?format=svg").text()
+    assert 'data-axis="x"' in risk and "x [m]" in risk and "y [m]" in risk
+    assert risk.count("data-bar=") == 20 and "p_slip" in risk
+    assert "data-path=" in risk and risk.count("data-slip=") > 5 and "data-safe=" in risk
     assert page.console_errors == []

@@ -58,6 +58,7 @@ RULES: dict[tuple[str, str], str] = {
     ("POST", "/api/labels/import"): _L,
     ("GET", "/api/labels/export"): _L,
     ("GET", "/api/stats"): _A,
+    ("GET", "/api/worklist"): _L,  # the counts show verdicts in aggregate: leads only
     ("POST", "/api/replay/sessions"): _A,
     ("GET", "/api/replay/sessions/{session_id}"): _A,
     ("DELETE", "/api/replay/sessions/{session_id}"): _A,

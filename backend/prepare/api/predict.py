@@ -4,7 +4,7 @@ prediction stream for a robot-side bridge."""
 from __future__ import annotations
 
 import json
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Query, Request, WebSocket, WebSocketDisconnect
 from fastapi.responses import Response
@@ -75,33 +75,49 @@ def deployment_plot(run_id: int, db: DbDep, model: str | None = None) -> Respons
     return Response(deployment_svg(_latest(db, run_id, model)), media_type="image/svg+xml")
 
 
-def _map_response(grid: RiskGrid | None, fmt: str, what: str) -> Response:
-    from prepare.predict import risk_png
+def _map_response(
+    grid: RiskGrid | None, fmt: str, what: str, replay: Deployment | None = None
+) -> Response:
+    from prepare.predict import risk_png, risk_svg
 
     if grid is None:
         raise NotFound(f"{what} has no slip-risk map: it needs odometry and a deployment replay")
     if fmt == "json":
         return Response(json.dumps(grid), media_type="application/json")
+    if fmt == "svg":
+        extra = {}
+        if replay is not None:
+            extra = {
+                "path": replay.get("path"),
+                "slips_ns": replay["slips_ns"],
+                "safe": replay["safe_intervals"],
+            }
+        return Response(risk_svg(grid, **extra), media_type="image/svg+xml")
     return Response(risk_png(grid), media_type="image/png")
+
+
+MapFormat = Literal["png", "json", "svg"]
 
 
 @router.get(
     "/runs/{run_id}/risk-map",
-    summary="Slip-risk map of a run (png or json)",
+    summary="Slip-risk map of a run (png, json, or svg with axes, colour bar, path, slips "
+    "and the safe-gait spells of its latest deployment replay)",
     response_class=Response,
-    responses=media("image/png", model=RiskGrid),
+    responses=media("image/png", "image/svg+xml", model=RiskGrid),
 )
-def run_risk_map(run_id: int, db: DbDep, format: Literal["png", "json"] = Query("png")) -> Response:
-    return _map_response(_latest(db, run_id, None)["risk"], format, f"run {run_id}")
+def run_risk_map(run_id: int, db: DbDep, format: Annotated[MapFormat, Query()] = "png") -> Response:
+    replay = _latest(db, run_id, None)
+    return _map_response(replay["risk"], format, f"run {run_id}", replay)
 
 
 @router.get(
     "/sites/{site}/risk-map",
-    summary="Slip-risk map of a site's runs (png or json)",
+    summary="Slip-risk map of a site's runs (png, json or svg)",
     response_class=Response,
-    responses=media("image/png", model=RiskGrid),
+    responses=media("image/png", "image/svg+xml", model=RiskGrid),
 )
-def site_risk_map(site: str, db: DbDep, format: Literal["png", "json"] = Query("png")) -> Response:
+def site_risk_map(site: str, db: DbDep, format: Annotated[MapFormat, Query()] = "png") -> Response:
     from prepare.ingest import list_runs
     from prepare.predict import merge_grids
 

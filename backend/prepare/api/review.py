@@ -30,6 +30,7 @@ from prepare.api.schemas import (
     Stats,
     Submitted,
     Traces,
+    Worklist,
     media,
 )
 from prepare.auth import audit
@@ -355,3 +356,12 @@ def stats(request: Request, db: DbDep, annotator: str | None = None) -> Stats:
     if request.state.user["role"] == "annotator":
         annotator = request.state.user["username"]
     return cast(Stats, compute_stats(db, annotator=annotator))
+
+
+@router.get(
+    "/api/worklist", summary="The runs as a work list: what is left, found, detected, trained"
+)
+def run_worklist(db: DbDep) -> Worklist:
+    from prepare.stats import worklist
+
+    return Worklist(runs=worklist(db, compute_stats(db)))

@@ -18,6 +18,7 @@ from prepare.models import Experiment, ModelSummary, PSlipTrace
 from prepare.predict import DeploymentRef
 from prepare.records import Ns, Stamp, record
 from prepare.review import ClaimedItem, ImportResult, ItemState, LabelEvent
+from prepare.stats import RunWork
 
 
 @record()
@@ -273,6 +274,14 @@ class Stats(TypedDict):
     annotator: NotRequired[str]
     own: NotRequired[dict[str, Any]]
     items_left: NotRequired[int]
+
+
+@record()
+class Worklist(TypedDict):
+    """Per run, newest first: items, reviewed, left, confirmed slips (spans), effort
+    reduction, and where detection and training stand."""
+
+    runs: list[RunWork]
 
 
 @record()

@@ -34,6 +34,7 @@ __all__ = [
     "merge_grids",
     "predict_logs",
     "risk_png",
+    "risk_svg",
     "store_deployment",
 ]
 
@@ -46,6 +47,7 @@ _LAZY = {
     "deployment": "_deploy",
     "merge_grids": "_deploy",
     "risk_png": "_deploy",
+    "risk_svg": "_map",
     "predict_logs": "_replay",
     "latest_deployment": "_store",
     "list_deployments": "_store",

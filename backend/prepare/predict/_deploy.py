@@ -63,8 +63,21 @@ def deployment(
             "p_slip": [None if np.isnan(v) else round(float(v), 4) for v in p_tick[::2]],
         },
         "risk": risk_grid(a, p_tick, slips),
+        "path": walked(a),
     }
     return cast(Deployment, out)  # the report's keys are the rest of Deployment's
+
+
+def walked(arrays: StoredArrays, every: int = 5) -> dict | None:
+    """The base's path in the odometry frame at every ``every``-th tick (None without
+    odometry): what the risk map draws its slips and safe-gait spells on."""
+    pose = np.asarray(arrays.model_base_pose)
+    if not len(pose):
+        return None
+    t = np.asarray(arrays.model_t_ns)[::every]
+    xy = pose[::every, :2]
+    ok = np.isfinite(xy).all(axis=1)
+    return {"t_ns": t[ok].tolist(), "xy": np.round(xy[ok], 3).tolist()}
 
 
 def risk_grid(

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import NotRequired
+
 from typing_extensions import TypedDict
 
 from prepare.records import Ns, Stamp, record
@@ -36,6 +38,14 @@ class Timeline(TypedDict):
 
 
 @record()
+class Walked(TypedDict):
+    """The base's path in the odometry frame (metres) at some of the model ticks."""
+
+    t_ns: list[Ns]
+    xy: list[list[float]]
+
+
+@record()
 class Deployment(TypedDict):
     """What the predictor would have done on a run: p_slip per model tick (every second
     tick), the safe-mode intervals, the confirmed slips beside them, and the risk grid (null
@@ -54,6 +64,7 @@ class Deployment(TypedDict):
     slips_ns: list[list[Ns]]
     timeline: Timeline
     risk: RiskGrid | None
+    path: NotRequired[Walked | None]
 
 
 @record()

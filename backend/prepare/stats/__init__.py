@@ -31,8 +31,9 @@ from prepare.review import (
     wilson,
 )
 from prepare.stats._spans import conflicts, overlap, slips_of
+from prepare.stats._worklist import RunWork, worklist
 
-__all__ = ["cohen_kappa", "compute_stats", "wilson"]
+__all__ = ["RunWork", "cohen_kappa", "compute_stats", "wilson", "worklist"]
 
 
 def cohen_kappa(a: list[str], b: list[str]) -> float | None:

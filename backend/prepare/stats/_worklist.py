@@ -1,0 +1,108 @@
+"""The runs page as a work list: per run, what is left to review, what was found, and where
+detection and training stand."""
+
+from __future__ import annotations
+
+import json
+from typing import Any, Literal
+
+import sqlite_utils
+from typing_extensions import TypedDict
+
+from prepare.records import Stamp, record
+
+
+@record()
+class Detecting(TypedDict):
+    """The run's detection: ``none`` before any, else its newest detect job's state (the
+    active detection stays in force while a new one runs)."""
+
+    state: Literal["none", "queued", "running", "done", "failed", "cancelled"]
+    job_id: int | None
+    detector: str | None
+
+
+@record()
+class Training(TypedDict):
+    """The newest model version trained on this run's labels (none yet: null), and the
+    label events on the run since it was trained."""
+
+    model: str | None
+    trained_at: Stamp | None
+    labels_since: int
+
+
+@record()
+class RunWork(TypedDict):
+    """One run's row of the work list: its items, reviewed, left, confirmed slips (spans),
+    effort reduction, and where its detection and training stand."""
+
+    run_id: int
+    items: int
+    reviewed: int
+    left: int
+    confirmed_slips: int
+    effort_reduction: float | None
+    detection: Detecting
+    training: Training
+
+
+def _detecting(db: sqlite_utils.Database, run_id: int) -> Detecting:
+    jobs = [
+        r
+        for r in db.query(
+            "SELECT id, status, params FROM jobs WHERE kind = 'detect' ORDER BY id DESC LIMIT 500"
+        )
+        if json.loads(r["params"]).get("run_id") == run_id
+    ]
+    det = db.execute(
+        "SELECT detector FROM detections WHERE run_id = ? AND active = 1", [run_id]
+    ).fetchone()
+    if jobs:
+        state = jobs[0]["status"]
+    else:
+        state = "done" if det else "none"
+    return Detecting(
+        state=state, job_id=jobs[0]["id"] if jobs else None, detector=det[0] if det else None
+    )
+
+
+def _training(db: sqlite_utils.Database, run_id: int) -> Training:
+    model = next(
+        (
+            m
+            for m in db.query("SELECT version, runs, created_at FROM models ORDER BY id DESC")
+            if run_id in json.loads(m["runs"])
+        ),
+        None,
+    )
+    since = db.execute(
+        "SELECT COUNT(*) FROM label_events WHERE run_id = ? AND created_at > ?",
+        [run_id, model["created_at"] if model else ""],
+    ).fetchone()[0]
+    return Training(
+        model=model["version"] if model else None,
+        trained_at=model["created_at"] if model else None,
+        labels_since=since,
+    )
+
+
+def worklist(db: sqlite_utils.Database, stats: dict[str, Any]) -> list[RunWork]:
+    """Every run's row of the work list, newest first; ``stats`` is
+    :func:`prepare.stats.compute_stats`' lead view (its per-run counts)."""
+    out = []
+    for (run_id,) in db.execute("SELECT id FROM runs ORDER BY id DESC").fetchall():
+        g = stats["per_run"].get(str(run_id)) or stats["per_run"].get(run_id)
+        out.append(
+            RunWork(
+                run_id=run_id,
+                items=g["items"] if g else 0,
+                reviewed=g["items_reviewed"] if g else 0,
+                left=g["items_left"] if g else 0,
+                confirmed_slips=g["confirmed_slips"] if g else 0,
+                effort_reduction=g["effort_reduction"] if g else None,
+                detection=_detecting(db, run_id),
+                training=_training(db, run_id),
+            )
+        )
+    return out

@@ -1,0 +1,52 @@
+"""The runs page's work list: per run what is left and found, the detection's state, and the
+newest model trained on the run's labels with the labels since."""
+
+from __future__ import annotations
+
+import json
+
+from prepare.db import utcnow
+from prepare.detect import _store
+from prepare.ingest import ingest_file
+from prepare.jobs import enqueue
+from prepare.review import LabelIn, SpanIn, submit
+from prepare.stats import compute_stats, worklist
+
+S = 1_000_000_000
+
+
+def test_the_work_list_counts_spans_and_tells_detection_and_training(db, settings, make_mcap):
+    run = ingest_file(db, settings, make_mcap(1500)).run
+    t0 = run.start_ns + 5 * S
+    _store(
+        db, run.id, "stance", {}, 500, 100, [(t0, t0 + 3 * S, 1.0), (t0 + 9 * S, t0 + 10 * S, 0.5)]
+    )
+    ids = [r[0] for r in db.execute("SELECT id FROM items ORDER BY start_ns").fetchall()]
+    spans = (SpanIn(t0 + S // 10, t0 + S // 5), SpanIn(t0 + S, t0 + S + S // 5))
+    submit(db, LabelIn("slip", item_id=ids[0], spans=spans), annotator="a", role="lead")
+    (row,) = worklist(db, compute_stats(db))
+    assert (row["items"], row["reviewed"], row["left"], row["confirmed_slips"]) == (2, 1, 1, 2)
+    assert row["detection"] == {"state": "done", "job_id": None, "detector": "stance"}
+    assert row["training"] == {"model": None, "trained_at": None, "labels_since": 1}
+    job = enqueue(db, "detect", {"run_id": run.id})
+    db.execute(
+        "INSERT INTO models (version, preset, history_ms, lookahead_ms, params, metrics, spec, "
+        "label_snapshot, runs, rows, train_seconds, code_version, files, created_at) VALUES "
+        "('m0001', 'fast', 3600, 0, '{}', '{}', '{}', 'x', ?, 10, 1.0, 'x', '{}', ?)",
+        [json.dumps([run.id]), utcnow()],
+    )
+    (row,) = worklist(db, compute_stats(db))
+    assert row["detection"]["state"] == "queued" and row["detection"]["job_id"] == job
+    assert row["training"]["model"] == "m0001" and row["training"]["labels_since"] == 0
+
+
+def test_annotators_do_not_get_the_work_list(settings, db, token_for):
+    from helpers import local_client
+
+    from prepare.api import create_app
+
+    with local_client(create_app(settings)) as c:
+        c.headers["Authorization"] = f"Bearer {token_for('annotator')}"
+        assert c.get("/api/worklist").status_code == 403
+        c.headers["Authorization"] = f"Bearer {token_for('lead')}"
+        assert c.get("/api/worklist").json() == {"runs": []}
