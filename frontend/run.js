@@ -32,7 +32,8 @@ async function showDeployment() {
   const risk = $("#risk");
   risk.onerror = () => { risk.hidden = true; $("#risk-none").hidden = false; };
   risk.onload = () => { risk.hidden = false; $("#risk-none").hidden = true; };
-  risk.src = `/api/runs/${runId}/risk-map?format=svg&t=${stamp}`;
+  if (dep.risk) risk.src = `/api/runs/${runId}/risk-map?format=svg&t=${stamp}`;
+  else { risk.hidden = true; $("#risk-none").hidden = false; }   // no odometry: no map to ask for
   document.body.dataset.deployment = "shown";
   return true;
 }

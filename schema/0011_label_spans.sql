@@ -3,7 +3,7 @@
 -- onset, the last offset, the legs of any span), for readers of one range per label.
 CREATE TABLE label_spans (
     id          INTEGER PRIMARY KEY,
-    event_id    INTEGER NOT NULL REFERENCES label_events(id),
+    event_id    INTEGER NOT NULL REFERENCES label_events(id) ON DELETE CASCADE,
     onset_ns    INTEGER NOT NULL,
     offset_ns   INTEGER NOT NULL,
     legs        TEXT NOT NULL DEFAULT '[]',     -- JSON list of fl fr hl hr

@@ -71,6 +71,8 @@ def test_replay_shows_the_robot_and_moves_with_the_plot_cursor(live_server, run,
 def test_scrubbing_in_viser_moves_the_page_cursor(live_server, run, page):
     frame = _open(page, live_server, run, 4.0, 5.0)
     before = int(page.locator("#plot").get_attribute("data-cursor-ns"))
+    # viser's panel starts minimised (the page has the controls); a user may open it
+    frame.locator("text=Connected").click()
     frame.locator("button:has-text('Frame forward')").click()
     frame.locator("button:has-text('Frame forward')").click()
     until(page, f"window.replayState.cursor > {before}", timeout=5)
