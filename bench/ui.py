@@ -63,7 +63,7 @@ def _queue(url: str) -> None:
     from browser_helpers import demo_client
     from detect import sim
 
-    mcap, _ = sim(30, 41)
+    mcap = sim(30, 41)
     with open(mcap, "rb") as f, demo_client(url) as api:
         api.post("/api/runs", params={"wait": 120}, files={"file": (mcap.name, f)})
         while api.get("/api/stats").json()["overall"]["items"] < ITEMS + 1:
@@ -121,11 +121,16 @@ def reloads(page, url: str, n: int = 5) -> list[float]:
     for _ in range(n):
         start = time.perf_counter()
         page.goto(f"{url}/review.html")
-        page.frame_locator("#viewer").locator("text=Connected").wait_for(timeout=30_000)
-        viser = next(f for f in page.frames if f != page.main_frame)
+        viser = _viser_frame(page)
         _rendered(page, viser, 1, 0)
         out.append(time.perf_counter() - start)
     return out
+
+
+def _viser_frame(page, timeout_s: float = 90.0):
+    """The 3D view's frame once viser's client shows its (minimised) panel bar."""
+    page.frame_locator("#viewer").locator("text=Connected").wait_for(timeout=timeout_s * 1000)
+    return next(f for f in page.frames if f != page.main_frame)
 
 
 def main() -> None:
@@ -146,8 +151,7 @@ def main() -> None:
                 page = b.new_page(viewport={"width": 1500, "height": 950})
                 page.add_init_script(COUNT_RENDERS)
                 page.goto(f"{url}/review.html")
-                page.frame_locator("#viewer").locator("text=Connected").wait_for(timeout=30_000)
-                viser = next(f for f in page.frames if f != page.main_frame)
+                viser = _viser_frame(page)
                 _rendered(page, viser, 1, 0)
                 ours, marked = cycles(page, viser)
                 base = reloads(page, url)

@@ -1,4 +1,4 @@
-import { api, newKey } from "/api.js";
+import { api, csrfToken, newKey } from "/api.js";
 import { $, el, fail } from "/dom.js";
 import { page } from "/shell.js";
 import { KINDS, LEGS, Plots } from "/plots.js";
@@ -312,6 +312,13 @@ const PLAYER = {
 for (const b of document.querySelectorAll("#player [data-control]")) {
   b.addEventListener("click", () => { if (state.session) PLAYER[b.dataset.control](); b.blur(); });
 }
+
+// leaving the page closes its replay session (each is a viser server; a user may hold 3)
+addEventListener("pagehide", () => {
+  if (!state.session) return;
+  fetch(`/api/replay/sessions/${state.session.id}`,
+    { method: "DELETE", keepalive: true, headers: { "X-CSRF-Token": csrfToken() } }).catch(() => {});
+});
 
 $("#submit").addEventListener("click", () => run(submit));
 $("#undo").addEventListener("click", () => run(undo));
