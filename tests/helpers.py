@@ -83,3 +83,20 @@ def as_user(settings, role: str, name: str):
 
     app = create_app(settings)
     return local_client(app, headers={"Authorization": f"Bearer {token(settings, role, name)}"})
+
+
+def database_at(settings, tmp_path, version: int):
+    """A database migrated up to ``version`` only (to test the migrations after it)."""
+    import shutil
+
+    from prepare.db import apply_migrations, connect
+    from prepare.settings import REPO_ROOT
+
+    old = tmp_path / f"schema-{version:04d}"
+    old.mkdir()
+    for f in sorted((REPO_ROOT / "schema").glob("*.sql")):
+        if int(f.name[:4]) <= version:
+            shutil.copy(f, old / f.name)
+    db = connect(settings)
+    apply_migrations(db, old)
+    return db

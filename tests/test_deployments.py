@@ -4,9 +4,8 @@ replays kept as job results before the table existed survive its migration."""
 from __future__ import annotations
 
 import json
-import shutil
 
-from helpers import local_client, token
+from helpers import database_at, local_client, token
 
 from prepare.api import create_app
 from prepare.db import apply_migrations, connect
@@ -35,13 +34,7 @@ def _record(run_id: int, model: str, marker: int) -> dict:
 
 
 def test_replays_stored_as_job_results_survive_the_migration(settings, tmp_path, make_mcap):
-    old = tmp_path / "schema-0009"
-    old.mkdir()
-    for f in sorted((REPO_ROOT / "schema").glob("*.sql")):
-        if int(f.name[:4]) <= 9:
-            shutil.copy(f, old / f.name)
-    db = connect(settings)
-    apply_migrations(db, old)
+    db = database_at(settings, tmp_path, 9)
     run = ingest_file(db, settings, make_mcap(200)).run
     for k, (status, model) in enumerate(
         [("done", "v0001"), ("failed", "v0002"), ("done", "v0002")]

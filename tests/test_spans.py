@@ -7,12 +7,12 @@ from __future__ import annotations
 import csv
 import io
 import json
-import shutil
 
 import numpy as np
 import pytest
+from helpers import database_at
 
-from prepare.db import apply_migrations, connect
+from prepare.db import apply_migrations
 from prepare.detect import _store
 from prepare.ingest import ingest_file
 from prepare.review import BadLabel, LabelIn, SpanIn, current_labels, export, import_csv, submit
@@ -139,13 +139,7 @@ def test_the_dashboard_counts_spans_and_lists_a_conflict(db, item):
 
 
 def test_old_slip_labels_become_one_span_each(settings, tmp_path, make_mcap):
-    old = tmp_path / "schema-0010"
-    old.mkdir()
-    for f in sorted((REPO_ROOT / "schema").glob("*.sql")):
-        if int(f.name[:4]) <= 10:
-            shutil.copy(f, old / f.name)
-    db = connect(settings)
-    apply_migrations(db, old)
+    db = database_at(settings, tmp_path, 10)
     run = ingest_file(db, settings, make_mcap(200)).run
     old_labels = [("a", "slip", 5, 9), ("b", "slip", None, None), ("c", "no_slip", None, None)]
     for who, verdict, onset, offset in old_labels:
