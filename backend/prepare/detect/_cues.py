@@ -3,6 +3,8 @@ stance detector's cue), with the stance of each foot and the slip speed drawn as
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import sqlite_utils
 from typing_extensions import TypedDict
@@ -32,6 +34,15 @@ class FootCues(TypedDict):
     cue: dict[str, str]
 
 
+@functools.lru_cache(maxsize=1)
+def _geometry():
+    # the review page asks for every item: compile the Spot model's legs once per process
+    from prepare.robot.kinematics import LegGeometry
+    from prepare.robot.spot import load_spot
+
+    return LegGeometry.from_model(load_spot())
+
+
 def foot_cues(
     db: sqlite_utils.Database,
     settings: Settings,
@@ -41,9 +52,6 @@ def foot_cues(
     max_points: int = 1500,
 ) -> FootCues:
     """The foot cues of run ``run_id`` over ``[start_ns, end_ns)`` (see :class:`FootCues`)."""
-    from prepare.robot.kinematics import LegGeometry
-    from prepare.robot.spot import load_spot
-
     run = get_run(db, run_id)
     a = load_arrays(settings.data_dir, run.sha256)
     t = np.asarray(a.raw_t_ns)
@@ -55,7 +63,7 @@ def foot_cues(
             run_id=run_id, t_ns=[], speed={}, stance={}, slip_mps=SLIP_SPEED_MPS, cue={}
         )
     speed, planted, how = stance_ground_speed(
-        LegGeometry.from_model(load_spot()),
+        _geometry(),
         t[lo:hi],
         np.asarray(a.raw_values[lo:hi], float),
         np.asarray(a.base_t_ns),

@@ -8,6 +8,8 @@ import math
 
 import numpy as np
 
+from prepare.robot.kinematics import quat_to_matrix
+
 # from behind-left and above: the legs on both sides show, the feet are not hidden by the body
 VIEW_OFFSET = np.array([-1.15, -0.95, 0.7])
 FOV_RAD = math.radians(45.0)
@@ -40,24 +42,13 @@ def follow(client, base: np.ndarray, state: dict) -> None:
         cam.look_at = look
 
 
-def _rotation(wxyz) -> np.ndarray:
-    w, x, y, z = (float(v) for v in wxyz)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-
-
 def framing(client, points: np.ndarray) -> dict[str, float] | None:
     """Where ``points`` (world, (K, 3)) fall in the client's view: the share of the view's
     height their bounding box spans and its centre (0..1 from the top left), by the camera
     the client last reported (viser's OpenCV convention: x right, y down, z forward). None
     when a point is behind the camera."""
     cam = client.camera
-    cam_pts = (np.asarray(points, float) - np.asarray(cam.position)) @ _rotation(cam.wxyz)
+    cam_pts = (np.asarray(points, float) - np.asarray(cam.position)) @ quat_to_matrix(cam.wxyz)
     if np.any(cam_pts[:, 2] <= 1e-6):
         return None
     tan_y = math.tan(float(cam.fov) / 2)

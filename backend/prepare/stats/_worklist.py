@@ -47,35 +47,14 @@ class RunWork(TypedDict):
     training: Training
 
 
-def _detecting(db: sqlite_utils.Database, run_id: int) -> Detecting:
-    jobs = [
-        r
-        for r in db.query(
-            "SELECT id, status, params FROM jobs WHERE kind = 'detect' ORDER BY id DESC LIMIT 500"
-        )
-        if json.loads(r["params"]).get("run_id") == run_id
-    ]
-    det = db.execute(
-        "SELECT detector FROM detections WHERE run_id = ? AND active = 1", [run_id]
-    ).fetchone()
-    if jobs:
-        state = jobs[0]["status"]
-    else:
-        state = "done" if det else "none"
-    return Detecting(
-        state=state, job_id=jobs[0]["id"] if jobs else None, detector=det[0] if det else None
-    )
+def _detecting(jobs: list[dict], run_id: int, detector: str | None) -> Detecting:
+    mine = [j for j in jobs if j["run_id"] == run_id]
+    state: Any = mine[0]["status"] if mine else ("done" if detector else "none")
+    return Detecting(state=state, job_id=mine[0]["id"] if mine else None, detector=detector)
 
 
-def _training(db: sqlite_utils.Database, run_id: int) -> Training:
-    model = next(
-        (
-            m
-            for m in db.query("SELECT version, runs, created_at FROM models ORDER BY id DESC")
-            if run_id in json.loads(m["runs"])
-        ),
-        None,
-    )
+def _training(db: sqlite_utils.Database, models: list[dict], run_id: int) -> Training:
+    model = next((m for m in models if run_id in m["runs"]), None)
     since = db.execute(
         "SELECT COUNT(*) FROM label_events WHERE run_id = ? AND created_at > ?",
         [run_id, model["created_at"] if model else ""],
@@ -90,9 +69,23 @@ def _training(db: sqlite_utils.Database, run_id: int) -> Training:
 def worklist(db: sqlite_utils.Database, stats: dict[str, Any]) -> list[RunWork]:
     """Every run's row of the work list, newest first; ``stats`` is
     :func:`prepare.stats.compute_stats`' lead view (its per-run counts)."""
+    # the jobs, detections and models are read once, not once per run
+    jobs = [
+        {"id": r["id"], "status": r["status"], "run_id": json.loads(r["params"]).get("run_id")}
+        for r in db.query(
+            "SELECT id, status, params FROM jobs WHERE kind = 'detect' ORDER BY id DESC"
+        )
+    ]
+    detectors = dict(
+        db.execute("SELECT run_id, detector FROM detections WHERE active = 1").fetchall()
+    )
+    models = [
+        {**m, "runs": json.loads(m["runs"])}
+        for m in db.query("SELECT version, runs, created_at FROM models ORDER BY id DESC")
+    ]
     out = []
     for (run_id,) in db.execute("SELECT id FROM runs ORDER BY id DESC").fetchall():
-        g = stats["per_run"].get(str(run_id)) or stats["per_run"].get(run_id)
+        g = stats["per_run"].get(str(run_id))  # compute_stats' keys are JSON's: strings
         out.append(
             RunWork(
                 run_id=run_id,
@@ -101,8 +94,8 @@ def worklist(db: sqlite_utils.Database, stats: dict[str, Any]) -> list[RunWork]:
                 left=g["items_left"] if g else 0,
                 confirmed_slips=g["confirmed_slips"] if g else 0,
                 effort_reduction=g["effort_reduction"] if g else None,
-                detection=_detecting(db, run_id),
-                training=_training(db, run_id),
+                detection=_detecting(jobs, run_id, detectors.get(run_id)),
+                training=_training(db, models, run_id),
             )
         )
     return out
