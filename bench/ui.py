@@ -4,8 +4,16 @@ switch), median and p95 over 20 items, each labelled a slip with three slip span
 with the keyboard ([ and ] around two frame steps each). Target: median <= 500 ms, p95 <=
 900 ms.
 
+The cycle is timed on the browser's clock: from the Enter key's event to the later of the
+page's ``review:ready`` mark (set two animation frames after the plots are drawn, so they
+are painted) and the viser frame's first WebGL render after the switch's first websocket
+message. Polling from Python over the DevTools protocol waits for the renderer's main
+thread, which in software WebGL is busy ~75 ms per 3D frame, so the polled time (printed
+too) is an upper bound that includes that wait.
+
 Baseline in the same run: the same page opened by a fresh page load (``goto`` to the review
-URL until the same two conditions hold), which is what a page-per-item app would cost.
+URL until the plots are painted and the replay has drawn the robot for the page), which is
+what a page-per-item app would cost.
 A real ``prepare serve`` on loopback over a simulated 30-minute walk (cached in bench/out).
 Run: ``.venv/bin/python bench/ui.py``.
 """
@@ -30,6 +38,23 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "bench"))
 sys.path.insert(0, str(ROOT / "tests" / "browser"))
 ITEMS = 20
+# In every frame: when the Enter key went down, and when each message from the server came
+# in (viser's client reads its websocket in a worker and posts each batch to the page).
+CLOCKS = """
+window.__wsIn = [];
+addEventListener("keydown", (e) => {
+  if (e.key === "Enter") window.__enterAt = performance.timeOrigin + e.timeStamp;
+}, true);
+const NativeWorker = window.Worker;
+window.Worker = class extends NativeWorker {
+  constructor(...args) {
+    super(...args);
+    this.addEventListener("message", () => {
+      window.__wsIn.push(performance.timeOrigin + performance.now());
+    });
+  }
+};
+"""
 
 
 def _serve(d: str):
@@ -102,8 +127,32 @@ def _three_spans(page) -> dict:
     )
 
 
-def cycles(page, viser) -> tuple[list[float], list[dict]]:
-    out, marked = [], []
+def _in_browser(page, viser) -> float:
+    """The last cycle on the browser's clock [s]: Enter -> plots painted and 3D switched."""
+    enter = page.evaluate("window.__enterAt")
+    ready = page.evaluate(
+        "performance.timeOrigin + performance.getEntriesByName('review:ready').at(-1).startTime"
+    )
+    drawn = viser.evaluate(
+        f"(() => {{ const m = window.__wsIn.find(t => t >= {enter});"
+        "return m === undefined ? null : window.__renderTimes.find(t => t >= m) ?? null; })()"
+    )
+    for _ in range(2000):  # the switch's frame may still be on its way
+        if drawn is not None:
+            break
+        time.sleep(0.005)
+        drawn = viser.evaluate(
+            f"(() => {{ const m = window.__wsIn.find(t => t >= {enter});"
+            "return m === undefined ? null : window.__renderTimes.find(t => t >= m) ?? null; })()"
+        )
+    if drawn is None:
+        raise RuntimeError("the 3D view drew no frame after the switch's message within 10 s")
+    return (max(ready, drawn) - enter) / 1e3
+
+
+def cycles(page, viser) -> tuple[list[float], list[float], list[dict]]:
+    """Per item: the cycle on the browser's clock and as polled from here [s]; the marks."""
+    clock, polled, marked = [], [], []
     for _ in range(ITEMS):
         time.sleep(0.3)  # the annotator looks, then decides
         marked.append(_three_spans(page))
@@ -112,8 +161,9 @@ def cycles(page, viser) -> tuple[list[float], list[dict]]:
         start = time.perf_counter()
         page.keyboard.press("Enter")
         _rendered(page, viser, shown + 1, t0)
-        out.append(time.perf_counter() - start)
-    return out, marked
+        polled.append(time.perf_counter() - start)
+        clock.append(_in_browser(page, viser))
+    return clock, polled, marked
 
 
 def reloads(page, url: str, n: int = 5) -> list[float]:
@@ -123,8 +173,29 @@ def reloads(page, url: str, n: int = 5) -> list[float]:
         page.goto(f"{url}/review.html")
         viser = _viser_frame(page)
         _rendered(page, viser, 1, 0)
+        _robot_drawn(page, viser)
         out.append(time.perf_counter() - start)
     return out
+
+
+# The session's record lists a client's framing once its robot was drawn for it
+FRAMED = (
+    "fetch(`/api/replay/sessions/${replayState.session.id}`)"
+    ".then((r) => r.json()).then((s) => s.framing.length)"
+)
+
+
+def _robot_drawn(page, viser, timeout_s: float = 90.0) -> None:
+    """Until the replay drew the robot for this page's client and WebGL rendered it: viser
+    shows "Connected" before its connect handler has sent the robot."""
+    deadline = time.monotonic() + timeout_s
+    while not page.evaluate(FRAMED):
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"the replay drew no robot within {timeout_s:.0f} s")
+        time.sleep(0.05)
+    since = page.evaluate("performance.timeOrigin + performance.now()")
+    while viser.evaluate(f"(window.__renderTimes || []).filter(t => t >= {since}).length") == 0:
+        time.sleep(0.005)
 
 
 def _viser_frame(page, timeout_s: float = 90.0):
@@ -149,17 +220,19 @@ def main() -> None:
             with sync_playwright() as p:
                 b = p.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS)
                 page = b.new_page(viewport={"width": 1500, "height": 950})
-                page.add_init_script(COUNT_RENDERS)
+                page.add_init_script(COUNT_RENDERS + CLOCKS)
                 page.goto(f"{url}/review.html")
                 viser = _viser_frame(page)
                 _rendered(page, viser, 1, 0)
-                ours, marked = cycles(page, viser)
+                _robot_drawn(page, viser)
+                ours, polled, marked = cycles(page, viser)
                 base = reloads(page, url)
                 b.close()
         finally:
             proc.terminate()
             proc.wait(timeout=15)
     ms = np.array(ours) * 1e3
+    pms = np.array(polled) * 1e3
     bms = np.array(base) * 1e3
     lengths = np.array([m["s"] for m in marked])
     print(
@@ -168,9 +241,13 @@ def main() -> None:
         f"{(lengths >= 2.9).sum()} of 3 s"
     )
     print(
-        f"decision cycle, submit key -> next item rendered (plots + 3D), {len(ms)} items: "
-        f"median {np.median(ms):.0f} ms, p95 {np.percentile(ms, 95):.0f} ms, max {ms.max():.0f} "
-        "ms (target median <= 500 ms, p95 <= 900 ms)"
+        f"decision cycle, submit key -> next item rendered (plots + 3D), browser clock, "
+        f"{len(ms)} items: median {np.median(ms):.0f} ms, p95 {np.percentile(ms, 95):.0f} ms, "
+        f"max {ms.max():.0f} ms (target median <= 500 ms, p95 <= 900 ms)"
+    )
+    print(
+        f"the same, polled over DevTools (upper bound): median {np.median(pms):.0f} ms, "
+        f"p95 {np.percentile(pms, 95):.0f} ms"
     )
     print(
         f"baseline, a fresh page load of the review page, {len(bms)} loads: median "

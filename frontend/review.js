@@ -148,6 +148,7 @@ async function show(target, item, cursorAt) {
   showLabel();
   document.body.dataset.itemId = item ? String(item.id) : "";
   await new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r)));  // painted
+  performance.mark("review:ready");                          // bench/ui.py times to this
   document.body.dataset.ready = "true";
   document.body.dataset.shown = String(++state.shown);     // bench/ui.py counts items shown
 }
@@ -209,9 +210,9 @@ async function submit() {
   }
   state.history.push({ event, item: state.item });
   $("#saved").textContent = `saved: ${body.verdict.replace("_", " ")} (event ${event.id})`;
-  const counted = progress();                 // the counters need not hold up the next item
+  // the counters come after the next item is shown: their query would hold up its requests
   if (state.item || !deep) await nextItem();
-  await counted;
+  await progress();
 }
 
 async function undo() {

@@ -88,5 +88,6 @@ async def relay(websocket: WebSocket, port: int) -> None:
             ):
                 await t
         await upstream.close()
-        with contextlib.suppress(RuntimeError):
+        # The browser may be gone already; closing a closed socket is not an error here.
+        with contextlib.suppress(RuntimeError, WebSocketDisconnect):
             await websocket.close()

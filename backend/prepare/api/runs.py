@@ -177,14 +177,19 @@ def signals(
     hi = np.searchsorted(t, end_ns if end_ns is not None else t[-1] + 1)
     step = max(1, -(-(hi - lo) // max_points))
     sel = slice(lo, hi, step)
-    values = arrays.model_values[sel]
-    cols = [SIGNALS.index(n) for n in wanted]
+    # one copy out of the memory map; indexing it value by value was most of the route's time
+    values = np.asarray(arrays.model_values[sel][:, [SIGNALS.index(n) for n in wanted]], float)
     return Signals(
         run_id=run_id,
         t_ns=t[sel].tolist(),
         valid=arrays.model_valid[sel].tolist(),
-        signals={
-            n: [None if np.isnan(v) else float(v) for v in values[:, c]]
-            for n, c in zip(wanted, cols)
-        },
+        signals={n: _json_column(values[:, k]) for k, n in enumerate(wanted)},
     )
+
+
+def _json_column(x: np.ndarray) -> list[float | None]:
+    """A column as JSON numbers, NaN (not logged) as null."""
+    out: list[float | None] = x.tolist()
+    if np.isnan(x).any():
+        out = [None if v != v else v for v in out]  # NaN is the one value unequal to itself
+    return out

@@ -14,7 +14,9 @@ share, and leases on the items that go are released).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
+import math
 from collections.abc import Callable
 from typing import Any
 
@@ -23,7 +25,7 @@ import sqlite_utils
 from typing_extensions import TypedDict
 
 from prepare.db import inserted_id, transaction, utcnow
-from prepare.detect._cues import SLIP_SPEED_MPS, FootCues, foot_cues
+from prepare.detect._cues import FootCues, RangeCues, foot_cues, range_cues
 from prepare.detect._items import (
     MAX_CONTAMINATION,
     WINDOW_NS,
@@ -42,6 +44,7 @@ from prepare.detect._signals import RunSignals, foot_slip_speed, run_signals
 from prepare.errors import NotFound, UnknownDetector
 from prepare.ingest import StoredArrays, get_run, load_arrays
 from prepare.records import Ns, record
+from prepare.robot.contact import SLIP_SPEED_MPS
 from prepare.settings import Settings
 
 __all__ = [
@@ -51,6 +54,7 @@ __all__ = [
     "Detection",
     "DetectionRecord",
     "FootCues",
+    "RangeCues",
     "SLIP_SPEED_MPS",
     "ScoreTrace",
     "RunSignals",
@@ -63,6 +67,7 @@ __all__ = [
     "events",
     "flag",
     "foot_cues",
+    "range_cues",
     "foot_slip_speed",
     "get_detection",
     "inside",
@@ -140,15 +145,14 @@ def score_arrays(
     arrays: StoredArrays, detector: str, period_ns: int
 ) -> tuple[RunSignals, np.ndarray]:
     """Signals and per-tick scores of one run's arrays."""
-    from prepare.robot.kinematics import LegGeometry
-    from prepare.robot.spot import load_spot
+    from prepare.robot.spot import spot_geometry
 
     if detector not in DETECTORS:
         raise UnknownDetector(
             f"unknown detector {detector!r}; expected one of {', '.join(sorted(DETECTORS))}",
             detector=detector,
         )
-    geo = LegGeometry.from_model(load_spot()) if CUES.get(detector) else None
+    geo = spot_geometry() if CUES.get(detector) else None
     signals = run_signals(arrays, geo, period_ns, CUES.get(detector, frozenset()))
     return signals, DETECTORS[detector](signals)
 
@@ -247,13 +251,35 @@ def load_scores(
 ) -> tuple[str, np.ndarray, np.ndarray] | None:
     """The active detection's detector, tick times and scores of a run (None when the run
     has no detection or it predates stored scores)."""
-    rows = list(
-        db.query("SELECT id, detector FROM detections WHERE run_id = ? AND active = 1", [run_id])
-    )
-    if not rows or not _scores_path(settings, rows[0]["id"]).exists():
+    found = _active_scores(db, settings, run_id)
+    return None if found is None else (found[0], found[1], found[2])
+
+
+def _active_scores(
+    db: sqlite_utils.Database, settings: Settings, run_id: int
+) -> tuple[str, np.ndarray, np.ndarray, float | None] | None:
+    """:func:`load_scores` and the lowest score the detection flagged."""
+    row = db.execute(
+        "SELECT id, detector, params FROM detections WHERE run_id = ? AND active = 1", [run_id]
+    ).fetchone()
+    path = _scores_path(settings, row[0]) if row else None
+    if path is None or not path.exists():
         return None
-    with np.load(_scores_path(settings, rows[0]["id"])) as z:
-        return rows[0]["detector"], z["t_ns"], z["score"].astype(np.float64)
+    t, score, cutoff = _scores_file(str(path), path.stat().st_mtime_ns, row[2])
+    return row[1], t, score, cutoff
+
+
+@functools.lru_cache(maxsize=8)
+def _scores_file(
+    path: str, mtime_ns: int, params: str
+) -> tuple[np.ndarray, np.ndarray, float | None]:
+    # the review page asks for every item's trace: read a detection's scores once (they are
+    # written once, and the detection's params with them); shared, so read-only
+    with np.load(path) as z:
+        t, score = z["t_ns"], z["score"].astype(np.float64)
+    t.setflags(write=False)
+    score.setflags(write=False)
+    return t, score, _cutoff(json.loads(params) if params else {}, score)
 
 
 def score_trace(
@@ -261,24 +287,20 @@ def score_trace(
 ) -> ScoreTrace | None:
     """The active detection's anomaly score in [start_ns, end_ns): {t_ns, score} (None when
     the run has no detection or it predates stored scores)."""
-    loaded = load_scores(db, settings, run_id)
-    if loaded is None:
+    found = _active_scores(db, settings, run_id)
+    if found is None:
         return None
-    _, t, score = loaded
+    _, t, score, cutoff = found
     lo, hi = np.searchsorted(t, [start_ns, end_ns])
     return {
         "t_ns": t[lo:hi].tolist(),
-        "score": [None if not np.isfinite(v) else round(float(v), 5) for v in score[lo:hi]],
-        "cutoff": _cutoff(db, run_id, score),
+        "score": [round(v, 5) if math.isfinite(v) else None for v in score[lo:hi].tolist()],
+        "cutoff": cutoff,
     }
 
 
-def _cutoff(db: sqlite_utils.Database, run_id: int, score: np.ndarray) -> float | None:
-    """The lowest score the active detection flagged (None: it flagged nothing)."""
-    row = db.execute(
-        "SELECT params FROM detections WHERE run_id = ? AND active = 1", [run_id]
-    ).fetchone()
-    p = json.loads(row[0]) if row else {}
+def _cutoff(p: dict[str, Any], score: np.ndarray) -> float | None:
+    """The lowest score a detection with params ``p`` flagged (None: it flagged nothing)."""
     valid = np.isfinite(score)
     if not valid.any() or (p.get("contamination") is None and p.get("threshold") is None):
         return None

@@ -3,20 +3,19 @@ stance detector's cue), with the stance of each foot and the slip speed drawn as
 
 from __future__ import annotations
 
-import functools
+import dataclasses
 
 import numpy as np
 import sqlite_utils
 from typing_extensions import TypedDict
 
 from prepare.detect._contact import stance_ground_speed
-from prepare.ingest import get_run, load_arrays
+from prepare.ingest import StoredArrays, get_run, load_arrays
 from prepare.records import Ns, record
 from prepare.robot import LEGS
-from prepare.robot.contact import LOW_WINDOW_S
+from prepare.robot.contact import LOW_WINDOW_S, SLIP_SPEED_MPS
+from prepare.robot.spot import spot_geometry
 from prepare.settings import Settings
-
-SLIP_SPEED_MPS = 0.15  # a stance foot moving faster than this over the ground slips
 
 
 @record()
@@ -34,13 +33,54 @@ class FootCues(TypedDict):
     cue: dict[str, str]
 
 
-@functools.lru_cache(maxsize=1)
-def _geometry():
-    # the review page asks for every item: compile the Spot model's legs once per process
-    from prepare.robot.kinematics import LegGeometry
-    from prepare.robot.spot import load_spot
+@dataclasses.dataclass(frozen=True)
+class RangeCues:
+    """Each raw sample's stance ground speed (N, 4) [m/s, 0 off stance] and stance (N, 4)
+    over a range: the samples ``t_ns`` (N,) are the stored ones at ``index`` (a slice)."""
 
-    return LegGeometry.from_model(load_spot())
+    index: slice
+    t_ns: np.ndarray
+    speed: np.ndarray
+    stance: np.ndarray
+    cue: dict[str, str]
+
+
+def _near(t: np.ndarray, first: int, last: int) -> slice:
+    # np.interp holds the end values, so one sample either side gives the same answer
+    lo, hi = np.searchsorted(t, [first, last])
+    return slice(max(0, int(lo) - 1), int(hi) + 1)
+
+
+def range_cues(a: StoredArrays, start_ns: int, end_ns: int) -> RangeCues:
+    """:class:`RangeCues` of the raw samples in ``[start_ns, end_ns)``: the foot cues the
+    review page plots and the replay colours the feet by."""
+    t = np.asarray(a.raw_t_ns)
+    # the stance test looks back LOW_WINDOW_S at each foot's height: start that much early
+    lo = int(np.searchsorted(t, start_ns - int(LOW_WINDOW_S * 1e9)))
+    first, hi = (int(v) for v in np.searchsorted(t, [start_ns, end_ns]))
+    if hi <= first:
+        empty = np.zeros((0, 4))
+        return RangeCues(slice(first, first), t[first:first], empty, empty > 0, {})
+    base_t = np.asarray(a.base_t_ns)
+    near = _near(base_t, int(t[lo]), int(t[hi - 1]))
+    twist = np.asarray(a.base_twist)
+    speed, planted, how = stance_ground_speed(
+        spot_geometry(),
+        t[lo:hi],
+        np.asarray(a.raw_values[lo:hi], float),
+        base_t[near],
+        np.asarray(a.base_pose[near]),
+        twist[near] if len(twist) == len(base_t) else np.zeros((0, 6)),
+    )
+    k = first - lo
+    return RangeCues(slice(first, hi), t[first:hi], speed[k:], planted[k:], how)
+
+
+def _bin_starts(n: int, bins: int) -> np.ndarray:
+    """Where each of ``bins`` near-equal bins of ``n`` samples starts (as np.array_split)."""
+    q, r = divmod(n, bins)
+    k = np.arange(bins)
+    return k * q + np.minimum(k, r)
 
 
 def foot_cues(
@@ -53,33 +93,20 @@ def foot_cues(
 ) -> FootCues:
     """The foot cues of run ``run_id`` over ``[start_ns, end_ns)`` (see :class:`FootCues`)."""
     run = get_run(db, run_id)
-    a = load_arrays(settings.data_dir, run.sha256)
-    t = np.asarray(a.raw_t_ns)
-    # the stance test looks back LOW_WINDOW_S at each foot's height: start that much early
-    lo = int(np.searchsorted(t, start_ns - int(LOW_WINDOW_S * 1e9)))
-    first, hi = (int(v) for v in np.searchsorted(t, [start_ns, end_ns]))
-    if hi <= first:
+    c = range_cues(load_arrays(settings.data_dir, run.sha256), start_ns, end_ns)
+    n = len(c.t_ns)
+    if n == 0:
         return FootCues(
             run_id=run_id, t_ns=[], speed={}, stance={}, slip_mps=SLIP_SPEED_MPS, cue={}
         )
-    speed, planted, how = stance_ground_speed(
-        _geometry(),
-        t[lo:hi],
-        np.asarray(a.raw_values[lo:hi], float),
-        np.asarray(a.base_t_ns),
-        np.asarray(a.base_pose),
-        np.asarray(a.base_twist),
-    )
-    k = first - lo
-    bins = np.array_split(np.arange(hi - first), max(1, min(max_points, hi - first)))
-    edges = [b[0] for b in bins]
-    top = np.maximum.reduceat(np.nan_to_num(speed[k:]), edges, axis=0)
-    on = np.logical_or.reduceat(planted[k:], edges, axis=0)
+    edges = _bin_starts(n, max(1, min(max_points, n)))
+    top = np.maximum.reduceat(np.nan_to_num(c.speed), edges, axis=0)
+    on = np.logical_or.reduceat(c.stance, edges, axis=0)
     return FootCues(
         run_id=run_id,
-        t_ns=t[first:hi][edges].tolist(),
+        t_ns=c.t_ns[edges].tolist(),
         speed={leg: np.round(top[:, j], 4).tolist() for j, leg in enumerate(LEGS)},
         stance={leg: on[:, j].tolist() for j, leg in enumerate(LEGS)},
         slip_mps=SLIP_SPEED_MPS,
-        cue=how,
+        cue=c.cue,
     )

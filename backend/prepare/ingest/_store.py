@@ -7,6 +7,7 @@ folder, then renamed, so a crash never leaves a half-written run.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import os
 import shutil
@@ -80,7 +81,20 @@ def load_arrays(data_dir: Path, sha256: str, *, mmap: bool = True) -> StoredArra
     folder = runs_dir(data_dir) / sha256
     if not folder.is_dir():
         raise NotFound(f"the arrays of run {sha256[:12]} are missing from {folder}")
-    mode: Literal["r"] | None = "r" if mmap else None
+    if mmap:
+        # the review page asks for each item's signals, cues and replay: map the files once.
+        # A run's arrays are written once under its hash; a re-ingest makes a new folder.
+        st = folder.stat()
+        return _mapped(str(folder), st.st_ino, st.st_mtime_ns)
+    return _read(folder, None)
+
+
+@functools.lru_cache(maxsize=8)
+def _mapped(folder: str, inode: int, mtime_ns: int) -> StoredArrays:
+    return _read(Path(folder), "r")
+
+
+def _read(folder: Path, mode: Literal["r"] | None) -> StoredArrays:
     out = {}
     for name in _ARRAYS:
         path = folder / f"{name}.npy"

@@ -12,9 +12,10 @@ from prepare.jobs._queue import enqueue
 from prepare.jobs._training import label_mark, train_params
 from prepare.settings import Settings
 
-DEMO_PARTS = ((1.0, 0), (4.0, 1))
-"""(minutes, seed) of the demo's runs on mixed ground: the first appears within about 30 s on
-two cores, the rest streams in as a second run; together about 60 slips, enough to train."""
+DEMO_PARTS = ((0.5, 0), (4.5, 1))
+"""(minutes, seed) of the demo's runs on mixed ground: the first is one piece of walk (a
+process; 16 s to simulate here) and appears about 20 s after the start on two cores, the rest
+streams in as a second run (pieces in parallel); together 78 slips, enough to train."""
 DEMO_MINUTES = sum(m for m, _ in DEMO_PARTS)
 
 

@@ -16,51 +16,65 @@ import numpy as np
 
 from prepare.ingest import StoredArrays
 from prepare.replay._camera import follow, framing, robot_points
-from prepare.robot.joints import efforts, knee_efforts, positions
-from prepare.robot.kinematics import LegGeometry, feet_in_world
-from prepare.robot.spot import load_spot
+from prepare.robot.joints import efforts, positions
+from prepare.robot.kinematics import feet_in_world
+from prepare.robot.spot import load_spot, spot_geometry
 
 CONTEXT_NS = 2_000_000_000  # shown before and after the item
 FPS = 30
 TRAIL_NS = 500_000_000
 
 
+def _effort_scale(effort: np.ndarray) -> np.ndarray:
+    """Per joint, the 99th percentile of |effort| in the range, so a joint's colour says
+    "near its own peak here", whatever the robot's torque units."""
+    if not len(effort):
+        return np.ones(effort.shape[1])
+    mag = np.abs(effort)
+    with np.errstate(all="ignore"):
+        # nanpercentile goes column by column in Python; only a log with gaps needs it
+        scale = (
+            np.nanpercentile(mag, 99, axis=0)
+            if np.isnan(mag).any()
+            else np.percentile(mag, 99, axis=0)
+        )
+    return np.where(np.isfinite(scale) & (scale > 0), scale, 1.0)
+
+
+def _base_pose(arrays: StoredArrays, t_ns: np.ndarray) -> np.ndarray | None:
+    """The odometry's pose (N, 7) at ``t_ns``, or None for a log without odometry."""
+    base_t = np.asarray(arrays.base_t_ns)
+    if len(base_t) < 2 or not len(t_ns):
+        return None if len(base_t) < 2 else np.zeros((0, 7))
+    # np.interp holds the end values, so one sample either side of the range is enough
+    lo, hi = np.searchsorted(base_t, [t_ns[0], t_ns[-1]])
+    near = slice(max(0, int(lo) - 1), int(hi) + 1)
+    base, bt = np.asarray(arrays.base_pose[near], float), base_t[near]
+    pose = np.column_stack([np.interp(t_ns, bt, base[:, c]) for c in range(7)])
+    pose[:, 3:] /= np.linalg.norm(pose[:, 3:], axis=1, keepdims=True).clip(1e-12)
+    return pose
+
+
 class ReplayData:
     """Raw-rate joints, base pose and foot speeds of one time range. Times int64 ns."""
 
     def __init__(self, arrays: StoredArrays, start_ns: int, end_ns: int) -> None:
-        from prepare.detect import foot_slip_speed
+        from prepare.detect import range_cues
 
-        t = np.asarray(arrays.raw_t_ns)
-        lo, hi = np.searchsorted(t, [start_ns, end_ns])
-        self.t_ns = t[lo:hi].copy()
-        raw = np.asarray(arrays.raw_values)[lo:hi]
+        # the feet are coloured by the cue the review page plots beside the view
+        cues = range_cues(arrays, start_ns, end_ns)
+        self.t_ns = cues.t_ns.copy()
+        self.foot_speed = np.nan_to_num(cues.speed)
+        raw = np.asarray(arrays.raw_values[cues.index], float)
         self.joints = positions(raw).copy()
         self.effort = efforts(raw).copy()
-        # colour scale per joint: the 99th percentile of |effort| in this range, so a joint's
-        # colour says "near its own peak here", whatever the robot's torque units
-        with np.errstate(all="ignore"):
-            scale = np.nanpercentile(np.abs(self.effort), 99, axis=0) if len(raw) else np.ones(12)
-        self.effort_scale = np.where(np.isfinite(scale) & (scale > 0), scale, 1.0)
-        base_t, base = np.asarray(arrays.base_t_ns), np.asarray(arrays.base_pose)
-        self.has_odometry = len(base_t) >= 2
-        if self.has_odometry:
-            pose = np.column_stack([np.interp(self.t_ns, base_t, base[:, c]) for c in range(7)])
-            pose[:, 3:] /= np.linalg.norm(pose[:, 3:], axis=1, keepdims=True).clip(1e-12)
-            self.base: np.ndarray | None = pose
-        else:
-            self.base = None
-        geo = LegGeometry.from_model(load_spot())
-        self.foot_speed, _ = foot_slip_speed(
-            geo,
-            self.t_ns,
-            self.joints,
-            base_t if self.has_odometry else np.zeros(0, np.int64),
-            base if self.has_odometry else np.zeros((0, 7)),
-            knee_efforts(raw),
-        )
+        self.effort_scale = _effort_scale(self.effort)
+        self.base = _base_pose(arrays, self.t_ns)
+        self.has_odometry = self.base is not None
         nominal = np.tile([0.0, 0.0, 0.46, 1.0, 0.0, 0.0, 0.0], (len(self.t_ns), 1))
-        self.feet = feet_in_world(geo, self.joints, self.base if self.base is not None else nominal)
+        self.feet = feet_in_world(
+            spot_geometry(), self.joints, self.base if self.base is not None else nominal
+        )
 
     def index(self, t_ns: int) -> int:
         return int(

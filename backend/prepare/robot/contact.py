@@ -18,6 +18,9 @@ from prepare.robot.kinematics import LegGeometry
 LOAD_N = 40.0  # ground force along the vertical that counts as load
 STANCE_HEIGHT_M = 0.025  # a planted foot is this close to its lowest recent height
 LOW_WINDOW_S = 0.7  # "recent": longer than one gait cycle
+# A stance foot moving faster than this along the ground slips: the simulator's truth,
+# the foot cues' line and the replay's foot colours all use it
+SLIP_SPEED_MPS = 0.15
 
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:

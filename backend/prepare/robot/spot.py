@@ -19,6 +19,7 @@ from typing import Any, Literal
 import numpy as np
 
 from prepare.robot.joints import JOINTS, LEGS
+from prepare.robot.kinematics import LegGeometry
 
 log = logging.getLogger("prepare.robot")
 
@@ -115,6 +116,12 @@ def load_spot(source: Source = "auto") -> SpotModel:
     """Spot alone (no floor), compiled; cached per process."""
     spec, chosen = spot_spec(source)
     return SpotModel.from_model(spec.compile(), chosen)
+
+
+@functools.lru_cache(maxsize=2)
+def spot_geometry(source: Source = "auto") -> LegGeometry:
+    """The leg geometry of :func:`load_spot` (cached: the review page asks for it per item)."""
+    return LegGeometry.from_model(load_spot(source))
 
 
 def foot_positions(

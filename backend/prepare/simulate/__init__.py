@@ -36,12 +36,12 @@ from typing import Any
 import numpy as np
 
 from prepare.errors import BadRequest
+from prepare.robot.contact import SLIP_SPEED_MPS
 from prepare.robot.spot import Source
 from prepare.simulate import _sensors
 from prepare.simulate._physics import (
     LOAD_N,
     SLIP_MIN_S,
-    SLIP_SPEED_MPS,
     STANCE_MIN_S,
     Segment,
     WalkParams,

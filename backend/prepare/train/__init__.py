@@ -153,8 +153,7 @@ def train_model(
     """Train and validate one model. ``grid`` overrides the preset's grid and ``ablate``
     its ablation step, ``max_rows`` its row budget, ``variant`` any other :class:`Preset`
     field, e.g. ``{"model": "hgb"}`` (tests, sweeps, benchmarks)."""
-    from prepare.robot.kinematics import LegGeometry
-    from prepare.robot.spot import load_spot
+    from prepare.robot.spot import spot_geometry
 
     t0 = time.perf_counter()
     pre = get_preset(preset)
@@ -171,7 +170,7 @@ def train_model(
         clock_ns=clock,
         history=max(_ticks(history_ms, clock, "history"), 1),
         lookahead=_ticks(lookahead_ms, clock, "lookahead"),
-        geometry=LegGeometry.from_model(load_spot()) if pre.kinematic or pre.foot_cues else None,
+        geometry=spot_geometry() if pre.kinematic or pre.foot_cues else None,
     )
     with _backend(settings) as (n_jobs, where):  # an unreachable cluster fails first
         data = build(
