@@ -210,9 +210,10 @@ async function submit() {
   }
   state.history.push({ event, item: state.item });
   $("#saved").textContent = `saved: ${body.verdict.replace("_", " ")} (event ${event.id})`;
-  // the counters come after the next item is shown: their query would hold up its requests
   if (state.item || !deep) await nextItem();
-  await progress();
+  // The counters come after the next item is shown (their query would hold up its requests)
+  // and outside the busy action: a key pressed on the new item must not be dropped.
+  progress().catch(fail);
 }
 
 async function undo() {

@@ -53,3 +53,16 @@ def until(page, js: str, timeout: float = 30.0) -> None:
     while not page.evaluate(js):
         assert time.monotonic() < deadline, f"timed out waiting for {js}"
         time.sleep(0.03)
+
+
+def robot_drawn(page, timeout: float = 60.0) -> None:
+    """Until the replay has drawn the robot for this page's 3D view: viser shows "Connected"
+    before its connect handler runs (it waits for the client's first camera report, which a
+    busy software renderer sends late), and the session lists a client's framing once the
+    robot was sent to it."""
+    until(
+        page,
+        "fetch(`/api/replay/sessions/${replayState.session.id}`)"
+        ".then((r) => r.json()).then((s) => s.framing.length > 0)",
+        timeout,
+    )

@@ -5,7 +5,7 @@ import time
 
 import numpy as np
 import pytest
-from browser_helpers import ARTIFACTS, demo_client, until
+from browser_helpers import ARTIFACTS, demo_client, robot_drawn, until
 from PIL import Image
 
 
@@ -28,6 +28,7 @@ def _open(page, server, run, start_s: float, end_s: float):
     page.wait_for_selector("body[data-ready=true]", timeout=30_000)
     frame = page.frame_locator("#viewer")
     frame.locator("text=Connected").wait_for(timeout=30_000)
+    robot_drawn(page)
     return frame
 
 
