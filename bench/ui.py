@@ -178,21 +178,11 @@ def reloads(page, url: str, n: int = 5) -> list[float]:
     return out
 
 
-# The session's record lists a client's framing once its robot was drawn for it
-FRAMED = (
-    "fetch(`/api/replay/sessions/${replayState.session.id}`)"
-    ".then((r) => r.json()).then((s) => s.framing.length)"
-)
+def _robot_drawn(page, viser) -> None:
+    """Until the replay drew the robot for this page's client and WebGL rendered it."""
+    from browser_helpers import robot_drawn
 
-
-def _robot_drawn(page, viser, timeout_s: float = 90.0) -> None:
-    """Until the replay drew the robot for this page's client and WebGL rendered it: viser
-    shows "Connected" before its connect handler has sent the robot."""
-    deadline = time.monotonic() + timeout_s
-    while not page.evaluate(FRAMED):
-        if time.monotonic() > deadline:
-            raise RuntimeError(f"the replay drew no robot within {timeout_s:.0f} s")
-        time.sleep(0.05)
+    robot_drawn(page, timeout=90.0)
     since = page.evaluate("performance.timeOrigin + performance.now()")
     while viser.evaluate(f"(window.__renderTimes || []).filter(t => t >= {since}).length") == 0:
         time.sleep(0.005)

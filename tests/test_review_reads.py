@@ -111,3 +111,21 @@ def test_the_score_trace_follows_a_new_detection(labelled):
     assert after is not None and after["cutoff"] is not None
     # a larger share flagged lowers the lowest flagged score
     assert after["cutoff"] < before["cutoff"]
+
+
+def test_the_odometry_window_interpolates_exactly_and_keeps_two_samples(labelled):
+    settings, db = labelled
+    a = load_arrays(settings.data_dir, get_run(db, 1).sha256)
+    bt, pose = np.asarray(a.base_t_ns), np.asarray(a.base_pose)
+    t = np.asarray(a.raw_t_ns)
+    for first, last in [(int(t[100]), int(t[400])), (int(t[0]), int(t[5]))]:
+        near = a.odometry_near(first, last)
+        x = t[(t >= first) & (t <= last)]
+        for c in range(7):
+            assert np.array_equal(
+                np.interp(x, bt[near], pose[near, c]), np.interp(x, bt, pose[:, c])
+            )
+    # past the odometry's end (or before its start) there are still two samples to hold
+    for edge in (int(bt[-1]) + 10**9, int(bt[0]) - 10**9):
+        near = a.odometry_near(edge, edge + 10**9)
+        assert len(bt[near]) == 2

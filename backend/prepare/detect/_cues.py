@@ -45,12 +45,6 @@ class RangeCues:
     cue: dict[str, str]
 
 
-def _near(t: np.ndarray, first: int, last: int) -> slice:
-    # np.interp holds the end values, so one sample either side gives the same answer
-    lo, hi = np.searchsorted(t, [first, last])
-    return slice(max(0, int(lo) - 1), int(hi) + 1)
-
-
 def range_cues(a: StoredArrays, start_ns: int, end_ns: int) -> RangeCues:
     """:class:`RangeCues` of the raw samples in ``[start_ns, end_ns)``: the foot cues the
     review page plots and the replay colours the feet by."""
@@ -62,7 +56,7 @@ def range_cues(a: StoredArrays, start_ns: int, end_ns: int) -> RangeCues:
         empty = np.zeros((0, 4))
         return RangeCues(slice(first, first), t[first:first], empty, empty > 0, {})
     base_t = np.asarray(a.base_t_ns)
-    near = _near(base_t, int(t[lo]), int(t[hi - 1]))
+    near = a.odometry_near(int(t[lo]), int(t[hi - 1]))
     twist = np.asarray(a.base_twist)
     speed, planted, how = stance_ground_speed(
         spot_geometry(),

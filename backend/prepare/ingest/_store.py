@@ -75,6 +75,15 @@ class StoredArrays:
     model_base_pose: np.ndarray
     base_twist: np.ndarray
 
+    def odometry_near(self, first_ns: int, last_ns: int) -> slice:
+        """The odometry samples that interpolate ``[first_ns, last_ns]`` exactly: one either
+        side (np.interp holds the end values), and two at least, so a range past the
+        odometry's end still has a pose to hold."""
+        t = np.asarray(self.base_t_ns)
+        lo, hi = (int(v) for v in np.searchsorted(t, [first_ns, last_ns]))
+        lo = max(0, min(lo - 1, len(t) - 2))
+        return slice(lo, max(hi + 1, lo + 2))
+
 
 def load_arrays(data_dir: Path, sha256: str, *, mmap: bool = True) -> StoredArrays:
     """The stored arrays of a run (memory-mapped unless ``mmap=False``)."""

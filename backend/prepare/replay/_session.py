@@ -46,9 +46,7 @@ def _base_pose(arrays: StoredArrays, t_ns: np.ndarray) -> np.ndarray | None:
     base_t = np.asarray(arrays.base_t_ns)
     if len(base_t) < 2 or not len(t_ns):
         return None if len(base_t) < 2 else np.zeros((0, 7))
-    # np.interp holds the end values, so one sample either side of the range is enough
-    lo, hi = np.searchsorted(base_t, [t_ns[0], t_ns[-1]])
-    near = slice(max(0, int(lo) - 1), int(hi) + 1)
+    near = arrays.odometry_near(int(t_ns[0]), int(t_ns[-1]))
     base, bt = np.asarray(arrays.base_pose[near], float), base_t[near]
     pose = np.column_stack([np.interp(t_ns, bt, base[:, c]) for c in range(7)])
     pose[:, 3:] /= np.linalg.norm(pose[:, 3:], axis=1, keepdims=True).clip(1e-12)
