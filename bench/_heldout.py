@@ -1,9 +1,14 @@
-"""The held-out simulated logs of the detection benchmark.
+"""The simulated logs of the detection benchmark: development sets and held-out sets.
 
-Seeds 7001-7024 were never run while the detector was developed (development used seeds
-900-911); their parameter draws (sensors, gait, world) come from the seed. Each log is
-2.5 minutes on mixed ground, 60 minutes in all, the odometry condition forced in turn:
-none, noisy, exact (8 logs, 20 minutes each). Cached in bench/out/.
+Each log is 2.5 minutes on mixed ground with realistic sensors, the odometry condition forced
+in turn (none, noisy, exact); every other parameter (sensors, gait, world) is drawn from the
+seed. Cached in bench/out/.
+
+* Development, used to choose the detector and its operating point: trot seeds 900-911
+  (30 minutes), walk seeds 950-955 (15 minutes).
+* Held out, never run while developing: trot seeds 7001-7024 (60 minutes; held out since
+  issue 16), walk seeds 8101-8112 (30 minutes; drawn for issue 28, when the second walking
+  controller came, and first simulated for its report).
 """
 
 from __future__ import annotations
@@ -15,27 +20,57 @@ os.environ.setdefault(
     "MENAGERIE_ROOT", str(Path(__file__).resolve().parents[2] / "shared" / "menagerie")
 )
 CACHE = Path(__file__).resolve().parent / "out"
-HELD_OUT_SEEDS = tuple(range(7001, 7025))
 CONDITIONS = ("none", "noisy", "exact")
 MINUTES = 2.5
+HELD_OUT = {"trot": tuple(range(7001, 7025)), "walk": tuple(range(8101, 8113))}
+DEVELOPMENT = {"trot": tuple(range(900, 912)), "walk": tuple(range(950, 956))}
+HELD_OUT_SEEDS = HELD_OUT["trot"]  # the name bench/train.py reads
 
 
-def heldout_logs() -> list[tuple[Path, Path, str]]:
-    """(mcap, truth, odometry condition) of every held-out log, simulating what is missing."""
+def _stem(seed: int, cond: str, controller: str, held_out: bool) -> str:
+    kind = "heldout" if held_out else "dev"
+    ctl = "" if controller == "trot" else f"_{controller}"
+    return f"{kind}{ctl}_seed{seed}_{cond}_{MINUTES:g}min"
+
+
+def logs(sets: dict[str, tuple[int, ...]], held_out: bool) -> list[tuple[Path, Path, str, str]]:
+    """(mcap, truth, odometry condition, controller) of every log, simulating what is missing."""
     from prepare.simulate import simulate
 
     CACHE.mkdir(exist_ok=True)
     out = []
-    for k, seed in enumerate(HELD_OUT_SEEDS):
-        cond = CONDITIONS[k % 3]
-        stem = f"heldout_seed{seed}_{cond}_{MINUTES:g}min"
-        mcap = CACHE / f"{stem}.mcap"
-        if not mcap.exists():
-            simulate(minutes=MINUTES, seed=seed, out_dir=CACHE, stem=stem, odometry=cond)
-        out.append((mcap, CACHE / f"{stem}.truth.npz", cond))
+    for controller, seeds in sets.items():
+        for k, seed in enumerate(seeds):
+            cond = CONDITIONS[k % 3]
+            stem = _stem(seed, cond, controller, held_out)
+            mcap = CACHE / f"{stem}.mcap"
+            if not mcap.exists():
+                simulate(
+                    minutes=MINUTES,
+                    seed=seed,
+                    out_dir=CACHE,
+                    stem=stem,
+                    odometry=cond,
+                    controller=controller,
+                )
+            out.append((mcap, CACHE / f"{stem}.truth.npz", cond, controller))
     return out
 
 
+def heldout_logs(controllers: tuple[str, ...] = ("trot", "walk")):
+    """Every held-out log of ``controllers``."""
+    return logs({c: HELD_OUT[c] for c in controllers}, held_out=True)
+
+
+def development_logs(controllers: tuple[str, ...] = ("trot", "walk")):
+    """Every development log of ``controllers``."""
+    return logs({c: DEVELOPMENT[c] for c in controllers}, held_out=False)
+
+
 if __name__ == "__main__":
-    for m, _, c in heldout_logs():
-        print(m.name, c, flush=True)
+    import sys
+
+    which = development_logs if "--dev" in sys.argv else heldout_logs
+    ctl = tuple(a for a in sys.argv[1:] if not a.startswith("--")) or ("trot", "walk")
+    for m, _, c, k in which(ctl):
+        print(m.name, c, k, flush=True)

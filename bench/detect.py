@@ -25,9 +25,11 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _heldout import CACHE, CONDITIONS, HELD_OUT_SEEDS, heldout_logs  # noqa: E402
+from _heldout import CACHE, development_logs, heldout_logs  # noqa: E402
 
 GRID = np.concatenate([[0.0], np.geomspace(0.001, 0.45, 70)])
+SPEEDS = np.geomspace(0.02, 1.5, 60)  # the stance cue's operating points [m/s]
+MAX_ITEM_NS = 3_000_000_000  # PREPARE_MAX_ITEM_S's default
 LONG_NS = 100_000_000
 SAMPLE_NS = 20_000_000
 EFFORTS = (0.6, 0.7, 0.8, 0.9)
@@ -85,7 +87,7 @@ def speed(minutes: float) -> None:
         )
 
 
-def _load() -> list[dict]:
+def _load(which: str = "heldout") -> list[dict]:
     from prepare.db import connect
     from prepare.detect import events
     from prepare.ingest import ingest_file, load_arrays
@@ -96,35 +98,69 @@ def _load() -> list[dict]:
     settings = Settings(data_dir=Path(d))
     db = connect(settings, migrate=True)
     logs = []
-    for mcap, truth_path, cond in heldout_logs():
+    for mcap, truth_path, cond, controller in (
+        development_logs() if which == "dev" else heldout_logs()
+    ):
         run = ingest_file(db, settings, mcap).run
-        arrays = {k: np.asarray(v) for k, v in load_arrays(settings.data_dir, run.sha256).items()}
+        arrays = load_arrays(settings.data_dir, run.sha256)
         truth = load_truth(truth_path)
         slips = events(truth["stamp_ns"], truth["slip"])
         length = np.array([b - a + SAMPLE_NS for a, b in slips], np.int64)
         logs.append(
-            {"run": run, "arrays": arrays, "slips": slips, "long": length >= LONG_NS, "cond": cond}
+            {
+                "run": run,
+                "arrays": arrays,
+                "slips": slips,
+                "long": length >= LONG_NS,
+                "cond": cond,
+                "controller": controller,
+                "cell": f"{controller}/{cond}",
+            }
         )
     return logs
 
 
-def _curve(log: dict, scores: np.ndarray) -> np.ndarray:
-    """Per contamination: frames, frames in items, events covered, long events covered."""
-    from prepare.detect import covered, flag, inside, merge_items
+def _items(log: dict, scores: np.ndarray, detector: str, **op) -> list:
+    """The review items detection makes at one operating point (split as the app splits)."""
+    from prepare.detect import candidates, merge_items
 
-    ticks, valid, run = log["arrays"].model_t_ns, log["arrays"].model_valid, log["run"]
-    out = []
-    for c in GRID:
-        w = merge_items(
-            ticks,
-            flag(scores, valid, contamination=float(c)),
-            scores,
-            start_ns=run.start_ns,
-            end_ns=run.end_ns,
-        )
-        hit = covered(log["slips"], w)
-        out.append((len(ticks), inside(ticks, w).sum(), hit.sum(), hit[log["long"]].sum()))
-    return np.array(out, float)
+    a, run = log["arrays"], log["run"]
+    sig = _Sig(a.model_t_ns, a.model_valid)
+    return merge_items(
+        a.model_t_ns,
+        candidates(sig, scores, detector, **op),  # type: ignore[arg-type]
+        scores,
+        start_ns=run.start_ns,
+        end_ns=run.end_ns,
+        max_item_ns=MAX_ITEM_NS,
+    )
+
+
+class _Sig:
+    """What candidates() reads of RunSignals."""
+
+    def __init__(self, t_ns, valid) -> None:
+        self.t_ns, self.valid = np.asarray(t_ns), np.asarray(valid)
+
+
+def _counts(log: dict, items: list) -> tuple[float, float, float, float]:
+    """frames, frames in items, events covered, long events covered."""
+    from prepare.detect import covered, inside
+
+    ticks = log["arrays"].model_t_ns
+    hit = covered(log["slips"], items)
+    return len(ticks), float(inside(ticks, items).sum()), hit.sum(), hit[log["long"]].sum()
+
+
+def _curve(log: dict, scores: np.ndarray, detector: str) -> np.ndarray:
+    """Per point of the detector's grid (speeds for a speed, shares for the others)."""
+    from prepare.detect import SPEED
+
+    if detector in SPEED:
+        ops = [{"threshold": float(v)} for v in SPEEDS]
+    else:
+        ops = [{"contamination": float(c)} for c in GRID]
+    return np.array([_counts(log, _items(log, scores, detector, **op)) for op in ops], float)
 
 
 def _oracle(log: dict) -> tuple[float, float]:
@@ -145,11 +181,10 @@ def _oracle(log: dict) -> tuple[float, float]:
 
 def _report(curves: list[np.ndarray], logs: list[dict]) -> dict:
     total = np.sum(curves, axis=0)
-    er = 1 - total[:, 1] / total[:, 0]
     n_all = sum(len(g["slips"]) for g in logs)
     n_long = sum(int(g["long"].sum()) for g in logs)
-    out = {
-        "er": er,
+    return {
+        "er": 1 - total[:, 1] / total[:, 0],
         "all": total[:, 2] / max(n_all, 1),
         "long": total[:, 3] / max(n_long, 1),
         "n_all": n_all,
@@ -157,19 +192,23 @@ def _report(curves: list[np.ndarray], logs: list[dict]) -> dict:
         "hits": total[:, 2],
         "hits_long": total[:, 3],
     }
-    return out
+
+
+def _cell(hits: float, n: int) -> str:
+    from prepare.review import wilson
+
+    if n == 0:
+        return "   no events    "
+    lo, hi = wilson(hits, n)
+    return f"{hits / n:.3f} [{lo:.2f},{hi:.2f}]"
 
 
 def _at_effort(r: dict, key: str, e: float) -> str:
     ok = r["er"] >= e - 1e-12
     if not ok.any():
-        return "   -   "
+        return "       -        "
     i = np.flatnonzero(ok)[np.argmax(r[key][ok])]
-    from prepare.review import wilson
-
-    n = r["n_all"] if key == "all" else r["n_long"]
-    lo, hi = wilson(r["hits" if key == "all" else "hits_long"][i], n)
-    return f"{r[key][i]:.3f} [{lo:.2f},{hi:.2f}]"
+    return _cell(r["hits" if key == "all" else "hits_long"][i], r["n_" + key])
 
 
 def _at_coverage(r: dict, key: str, c: float) -> str:
@@ -177,12 +216,53 @@ def _at_coverage(r: dict, key: str, c: float) -> str:
     return f"{r['er'][ok].max():.3f}" if ok.any() else "  -  "
 
 
-def quality(detectors: list[str], logs: list[dict]) -> None:
+def _groups(logs: list[dict]) -> list[tuple[str, list[int]]]:
+    cells = sorted({g["cell"] for g in logs})
+    ctl = sorted({g["controller"] for g in logs})
+    conds = sorted({g["cond"] for g in logs})
+    out = [("pooled", list(range(len(logs))))]
+    out += [(c, [k for k, g in enumerate(logs) if g["controller"] == c]) for c in ctl]
+    out += [(f"odometry {c}", [k for k, g in enumerate(logs) if g["cond"] == c]) for c in conds]
+    out += [(c, [k for k, g in enumerate(logs) if g["cell"] == c]) for c in cells]
+    return out
+
+
+def defaults(detectors: list[str], logs: list[dict], scores: dict) -> None:
+    """What a newcomer meets: each detector at its default operating point, no audits."""
+    from prepare.detect import operating_point
+    from prepare.settings import Settings
+
+    settings = Settings()
+    print("\n== the defaults, no audits (what the first log of a new site gets)")
+    for name in detectors:
+        c, t = operating_point(settings, name, None, None)
+        op = {"contamination": c} if c is not None else {"threshold": t}
+        counts = [_counts(g, _items(g, scores[name][k], name, **op)) for k, g in enumerate(logs)]
+        print(f"  {name} at {op}:")
+        for label, sel in _groups(logs):
+            f, i, hit, hit_long = np.sum([counts[k] for k in sel], axis=0)
+            n = sum(len(logs[k]["slips"]) for k in sel)
+            n_long = sum(int(logs[k]["long"].sum()) for k in sel)
+            print(
+                f"    {label:<18} ER {1 - i / f:.3f}  all {_cell(hit, n)} of {n:<4} "
+                f"long {_cell(hit_long, n_long)} of {n_long}"
+            )
+
+
+def choose_speed(logs: list[dict], scores: list[np.ndarray], share: float = 0.95) -> float:
+    """The highest speed of SPEEDS whose items hold ``share`` of the events, pooled."""
+    r = _report([_curve(g, sc, "stance") for g, sc in zip(logs, scores)], logs)
+    ok = np.flatnonzero(r["all"] >= share)
+    return float(SPEEDS[ok.max()]) if ok.size else float(SPEEDS[0])
+
+
+def quality(detectors: list[str], logs: list[dict], which: str) -> dict:
     from prepare.detect import score_arrays
 
     frames, inside_oracle = np.sum([_oracle(g) for g in logs], axis=0)
+    seeds = "development" if which == "dev" else "held-out"
     print(
-        f"\nheld-out logs: {len(logs)} (seeds {HELD_OUT_SEEDS[0]}-{HELD_OUT_SEEDS[-1]}), "
+        f"\n{seeds} logs: {len(logs)} ({', '.join(sorted({g['controller'] for g in logs}))}), "
         f"{sum(g['run'].model_samples for g in logs) * 0.06 / 60:.0f} min, "
         f"{sum(len(g['slips']) for g in logs)} slip events, "
         f"{sum(int(g['long'].sum()) for g in logs)} of 100 ms or more"
@@ -195,12 +275,12 @@ def quality(detectors: list[str], logs: list[dict]) -> None:
         name: [score_arrays(g["arrays"], name, g["run"].model_clock_ns)[1] for g in logs]
         for name in detectors
     }
-    for cond in ("all", *CONDITIONS):
-        sel = [k for k, g in enumerate(logs) if cond == "all" or g["cond"] == cond]
+    defaults(detectors, logs, scores)
+    for label, sel in _groups(logs):
         part = [logs[k] for k in sel]
         f, i = np.sum([_oracle(g) for g in part], axis=0)
         print(
-            f"\n== odometry: {cond} ({len(part)} logs, {sum(len(g['slips']) for g in part)} "
+            f"\n== {label} ({len(part)} logs, {sum(len(g['slips']) for g in part)} "
             f"events, {sum(int(g['long'].sum()) for g in part)} long; oracle ER {1 - i / f:.3f})"
         )
         print(
@@ -211,7 +291,7 @@ def quality(detectors: list[str], logs: list[dict]) -> None:
         )
         reports = {}
         for name in detectors:
-            r = reports[name] = _report([_curve(logs[k], scores[name][k]) for k in sel], part)
+            r = reports[name] = _report([_curve(logs[k], scores[name][k], name) for k in sel], part)
             for key in ("all", "long"):
                 print(
                     f"  {name:<9} {key:<4} "
@@ -219,16 +299,22 @@ def quality(detectors: list[str], logs: list[dict]) -> None:
                     + " | "
                     + "  ".join(f"{_at_coverage(r, key, c):<5}" for c in COVERAGES)
                 )
-        _curve_table(reports)
+        if label == "pooled":
+            _curve_table(reports)
+    return scores
 
 
 def _curve_table(reports: dict) -> None:
-    """The curve itself, at every fifth contamination of the grid (all events)."""
-    picks = list(range(0, len(GRID), 5))
-    print("  curve: contamination " + " ".join(f"{GRID[k]:.3f}" for k in picks))
+    """The curves themselves, at every fifth point of each grid (all events)."""
+    from prepare.detect import SPEED
+
     for name, r in reports.items():
-        print(f"    {name:<9} ER  " + " ".join(f"{r['er'][k]:.3f}" for k in picks))
-        print(f"    {'':<9} cov " + " ".join(f"{r['all'][k]:.3f}" for k in picks))
+        grid = SPEEDS if name in SPEED else GRID
+        picks = list(range(0, len(grid), 5))
+        unit = "m/s" if name in SPEED else "share"
+        print(f"  curve {name:<9} {unit:<5} " + " ".join(f"{grid[k]:.3f}" for k in picks))
+        print(f"    {'':<15} ER  " + " ".join(f"{r['er'][k]:.3f}" for k in picks))
+        print(f"    {'':<15} cov " + " ".join(f"{r['all'][k]:.3f}" for k in picks))
 
 
 def operating_point(
@@ -330,11 +416,22 @@ def main() -> None:
     ap.add_argument("--minutes", type=float, default=30.0)
     ap.add_argument("--skip-speed", action="store_true")
     ap.add_argument("--detectors", default="stance,paper,combined,kinematic")
+    ap.add_argument(
+        "--choose",
+        action="store_true",
+        help="on the development logs: print the speed that holds 95%% of their events "
+        "(how PREPARE_SLIP_CUE_MPS was chosen) and their figures",
+    )
     args = ap.parse_args()
+    if args.choose:
+        logs = _load("dev")
+        scores = quality(args.detectors.split(","), logs, "dev")
+        print(f"\nspeed holding 95% of development events: {choose_speed(logs, scores['stance'])}")
+        return
     if not args.skip_speed:
         speed(args.minutes)
     logs = _load()
-    quality(args.detectors.split(","), logs)
+    quality(args.detectors.split(","), logs, "heldout")
     operating_point(logs)
 
 

@@ -61,7 +61,9 @@ def train_logs() -> list[tuple[Path, Path]]:
         if not (CACHE / f"{stem}.mcap").exists():
             simulate(minutes=2.5, seed=seed, out_dir=CACHE, stem=stem, terrain=TERRAINS[k % 4])
         out.append((CACHE / f"{stem}.mcap", CACHE / f"{stem}.truth.npz"))
-    held = {int(m.name.split("seed")[1].split("_")[0]): (m, t) for m, t, _ in heldout_logs()}
+    held = {
+        int(m.name.split("seed")[1].split("_")[0]): (m, t) for m, t, *_ in heldout_logs(("trot",))
+    }
     return out + [held[s] for s in HELD_OUT_TRAIN], [held[s] for s in UNSEEN]
 
 

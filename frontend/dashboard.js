@@ -52,13 +52,14 @@ function groups(st) {
 
 function operating(st) {
   $("#operating").replaceChildren(...Object.entries(st.per_site).map(([site, g]) => {
-    const op = g.operating_point || { rule: "contamination", why: "" };
+    const op = g.operating_point || { rule: "default", why: "" };
+    const unit = op.unit ? ` ${op.unit}` : "";
     const text = op.rule === "recall"
-      ? `threshold ${op.threshold.toFixed(2)} chosen by recall: ${pct(op.recall)} estimated, ` +
+      ? `threshold ${op.threshold.toFixed(3)}${unit} chosen by recall: ${pct(op.recall)} estimated, ` +
         `at least ${pct(op.recall_lower)} (target ${pct(op.target_recall)}) from ` +
         `${op.audited_slips} audited of ${op.slips} confirmed slips; ` +
         `${op.runs_redetected} runs detected again`
-      : `default contamination (${op.why})`;
+      : `the detector's default operating point, ${op.default} (${op.why})`;
     return el("li", {}, el("b", {}, `site ${site}: `), text);
   }));
 }

@@ -67,9 +67,17 @@ async function showDetection(dl) {
     throw err;
   }
   const cue = det.params.cue;
-  const rows = [["detector", det.detector], ["review items", det.items.length],
+  const p = det.params;
+  const point = p.threshold != null
+    ? `${p.threshold.toFixed(3)}${p.unit ? ` ${p.unit}` : ""}${p.peaks ? ", items centred on the cue's peaks" : ""}`
+    : `the top ${((p.contamination || 0) * 100).toFixed(1)}% of ticks`;
+  const rows = [["detector", det.detector], ["operating point", point],
+    ["review items", det.items.length],
     ["effort reduction", `${(det.effort_reduction * 100).toFixed(0)}%`]];
-  if (cue) rows.push(["foot speed", `vertical from ${cue.vertical}, reference ${cue.reference}`]);
+  if (cue) {
+    const where = cue.point === "contact" ? "contact point" : "foot centre";
+    rows.push(["foot speed", `of the ${where}, vertical from ${cue.vertical}, reference ${cue.reference}`]);
+  }
   for (const [k, v] of rows) {
     const dt = document.createElement("dt"), dd = document.createElement("dd");
     dt.textContent = k;

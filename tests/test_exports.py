@@ -50,6 +50,12 @@ def test_public_names():
     )
     assert sorted(prepare.detect.__all__) == sorted(
         [
+            "PEAKED",
+            "SPEED",
+            "candidates",
+            "operating_point",
+            "overlapping",
+            "peaks",
             "DEFAULT_DETECTOR",
             "DETECTORS",
             "MAX_CONTAMINATION",
@@ -83,6 +89,12 @@ def test_public_names():
     )
     assert sorted(prepare.review.__all__) == sorted(
         [
+            "RecallEstimate",
+            "Stratum",
+            "StratumCounts",
+            "deciding_label",
+            "run_strata",
+            "stratified_recall",
             "FORMATS",
             "ORDERS",
             "VERDICTS",
@@ -120,6 +132,7 @@ def test_public_names():
         ]
     )
     assert prepare.stats.__all__ == [
+        "MIN_AUDITS",
         "RunWork",
         "cohen_kappa",
         "compute_stats",
@@ -135,6 +148,7 @@ def test_public_names():
     ]
     assert sorted(prepare.simulate.__all__) == sorted(
         [
+            "CONTROLLERS",
             "LOAD_N",
             "SLIP_MIN_S",
             "SLIP_SPEED_MPS",

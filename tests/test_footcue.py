@@ -1,6 +1,7 @@
 """The slip model's stance-foot cues: causal, pooled per tick, the same one sample at a time."""
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -27,7 +28,8 @@ def test_causal_min_property(gaps, window):
     assert np.array_equal(got, want)
 
 
-def test_the_stream_pools_exactly_what_the_batch_pools(labelled):
+@pytest.mark.parametrize("version", [1, 2])
+def test_the_stream_pools_exactly_what_the_batch_pools(labelled, version):
     from prepare.ingest import get_run, load_arrays
     from prepare.robot.kinematics import LegGeometry
     from prepare.robot.spot import load_spot
@@ -38,15 +40,34 @@ def test_the_stream_pools_exactly_what_the_batch_pools(labelled):
     raw_t, raw = np.asarray(a.raw_t_ns)[:3000], np.asarray(a.raw_values)[:3000]
     ticks = np.asarray(a.model_t_ns)
     ticks = ticks[ticks <= raw_t[-1]]
-    batch = tick_cues(geo, raw_t, raw, ticks, clock)
+    batch = tick_cues(geo, raw_t, raw, ticks, clock, version)
     assert batch.shape == (len(ticks), len(NAMES)) and (batch[:, :8] >= 0).all()
     assert batch[:, :4].max() > 0.15 and batch[:, 8:].max() > 100  # slides and loads
-    stream, got, k = CueStream(geo, clock), [], 0
+    stream, got, k = CueStream(geo, clock, version), [], 0
     for tk in ticks:  # every raw sample in (tk - clock, tk], then take
         while k < len(raw_t) and raw_t[k] <= tk:
             stream.push(int(raw_t[k]), raw[k])
             k += 1
         got.append(stream.take())
     assert np.array_equal(np.array(got), batch)
-    part = tick_cues(geo, raw_t, raw, ticks[400:], clock)  # a part: the same numbers
+    part = tick_cues(geo, raw_t, raw, ticks[400:], clock, version)  # a part: the same numbers
     assert np.array_equal(part, batch[400:])
+
+
+def test_a_spec_stored_before_cue_versions_keeps_the_centre_cue_and_new_specs_read_the_contact():
+    from prepare.features import FeatureSpec
+    from prepare.footcue import CUE_VERSION
+    from prepare.robot.kinematics import LegGeometry
+    from prepare.robot.spot import load_spot
+
+    geo = LegGeometry.from_model(load_spot())
+    new = FeatureSpec.full(
+        clock_ns=60_000_000, history=2, lookahead=0, geometry=geo, foot_cues=True
+    )
+    assert new.cue_version == CUE_VERSION == 2
+    old = new.to_dict()
+    del old["cue_version"]  # what a card exported before the contact-point cue holds
+    assert FeatureSpec.from_dict(old).cue_version == 1
+    assert FeatureSpec.from_dict(new.to_dict()) == new
+    with pytest.raises(ValueError, match="foot-cue version 7"):
+        FeatureSpec.from_dict({**new.to_dict(), "cue_version": 7})

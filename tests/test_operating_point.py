@@ -7,13 +7,42 @@ import math
 import pytest
 
 from prepare.jobs import detect_and_queue, run_one
-from prepare.review import ScoredSlip, choose, current_labels, item_states, recall_at
+from prepare.review import (
+    ScoredSlip,
+    Stratum,
+    current_labels,
+    item_states,
+)
+from prepare.review import choose as _choose
+from prepare.review import recall_at as _recall_at
 from prepare.stats import compute_stats
 
 
 def slips(scores, weights, audited=None):
+    """Slips of weight w each from a stratum of their own, one slip per reviewed unit: a
+    stratum of ``w * count`` units of which ``count`` were reviewed."""
     audited = audited or [w > 1 for w in weights]
-    return [ScoredSlip(1, 0, 1, s, w, a) for s, w, a in zip(scores, weights, audited)]
+    return [
+        ScoredSlip(1, 0, 1, s, w, a, f"{'audit' if a else 'anomaly'}:{w}")
+        for s, w, a in zip(scores, weights, audited)
+    ]
+
+
+def strata_of(found):
+    keys = {x.stratum: (x.weight, x.audited) for x in found}
+    out = {}
+    for key, (w, a) in keys.items():
+        n = sum(x.stratum == key for x in found)
+        out[key] = Stratum(int(round(w * n)), n, "audit" if a else "anomaly")
+    return out
+
+
+def recall_at(found, threshold):
+    return _recall_at(found, threshold, strata_of(found))
+
+
+def choose(found, **kw):
+    return _choose(found, strata_of(found), **kw)
 
 
 def test_audit_slips_weigh_by_their_sampling_share_and_shrink_the_sample():
@@ -46,14 +75,27 @@ def test_an_unreachable_target_is_said():
     assert op.recall == 1.0 and op.recall_lower < 0.99 and math.isclose(op.effective_n, 40)
 
 
-def test_the_job_redetects_the_site_and_keeps_labels_audits_and_their_record(labelled):
+def _first_detection_at(db, s, truth, threshold: float) -> None:
+    """As if the run's first detection had been strict: at the default speed the ice walk's
+    slips are nearly all in items (effort reduction 0.24) and its two audits hold none."""
+    from helpers import label_from_truth
+
+    run_id = db.execute("SELECT id FROM runs").fetchone()[0]
+    for table in ("label_spans", "label_events", "leases", "items", "detections"):
+        db.execute(f"DELETE FROM {table}")
+    detect_and_queue(db, s, run_id, threshold=threshold)
+    label_from_truth(db, run_id, truth)
+
+
+def test_the_job_redetects_the_site_and_keeps_labels_audits_and_their_record(
+    labelled, labelled_template
+):
     s, db = labelled
+    s = dataclasses.replace(s, audit_share=0.5)
+    _first_detection_at(db, s, labelled_template.parent / "spot_sim_ice_seed31.truth.npz", 0.6)
     audit_slips = [i for i in item_states(db) if i["kind"] == "audit" and i["verdict"] == "slip"]
-    assert audit_slips, "the seeded ice walk has slips in its blind audits"
+    assert audit_slips, "a strict first detection leaves slips in the blind audits"
     s = dataclasses.replace(s, min_audited_slips=len(audit_slips), target_recall=0.5)
-    # as if the audits had been drawn at 50%: at the template's 3% its few audited slips
-    # stand for so many that no threshold is trusted (test_an_unreachable_target_is_said)
-    db.execute("UPDATE items SET sample_share = 0.5 WHERE kind = 'audit'")
     audits = {
         r["id"]: r["sample_share"]
         for r in db.query("SELECT id, sample_share FROM items WHERE kind = 'audit' AND active = 1")

@@ -73,3 +73,37 @@ def test_feet_in_world_match_mujoco_with_a_base_pose():
     pose[0, 3:] /= np.linalg.norm(pose[0, 3:])
     expected = foot_positions(spot, q, base_pose=pose)
     assert np.allclose(feet_in_world(LegGeometry.from_model(spot), q, pose), expected, atol=1e-9)
+
+
+def test_contact_point_velocity_matches_mujocos_point_jacobian_on_the_shin():
+    """The material point of the foot sphere at the contact, with the body fixed at the
+    origin: our ``rel + w_shin x (r down)`` equals MuJoCo's ``mj_jac`` of that point on the
+    lower leg times the joint rates, and it differs from the centre's velocity by w x r."""
+    import mujoco
+
+    from prepare.robot.contact import FOOT_RADIUS_M, contact_points, contact_state, leg_jacobians
+    from prepare.robot.spot import HOME_JOINTS
+
+    spot = load_spot("menagerie")
+    m, d = spot.model, mujoco.MjData(spot.model)
+    geo = LegGeometry.from_model(spot)
+    assert np.isclose(m.geom_size[spot.foot_geom[0], 0], FOOT_RADIUS_M)
+    rng = np.random.default_rng(5)
+    down = np.array([0.0, 0.0, -1.0])
+    jacp = np.zeros((3, m.nv))
+    for _ in range(5):
+        q, qd = HOME_JOINTS + rng.normal(0, 0.3, 12), rng.normal(0, 3, 12)
+        feet, jac = leg_jacobians(geo, q[None])
+        rel, _ = contact_state(jac, qd[None], np.zeros((1, 12)))
+        points, vel = contact_points(feet, rel, q[None], qd[None], down[None])
+        d.qpos[:] = spot.home_qpos(height=0.0)
+        d.qpos[:3], d.qpos[3:7] = 0.0, [1.0, 0.0, 0.0, 0.0]
+        d.qpos[spot.qpos_adr] = q
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)  # mj_jac reads the dofs' axes from it
+        qvel = np.zeros(m.nv)
+        qvel[spot.dof_adr] = qd
+        for leg in range(4):
+            mujoco.mj_jac(m, d, jacp, None, points[0, leg], spot.foot_body[leg])
+            assert np.allclose(vel[0, leg], jacp @ qvel, atol=1e-9)
+        assert np.abs(vel - rel).max() > 1e-3  # the shins turn: the correction is not nil

@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from prepare.footcue import CUE_VERSION, CUE_VERSIONS
 from prepare.footcue import NAMES as CUES
 from prepare.robot.joints import LEGS, SIGNALS, positions
 from prepare.robot.kinematics import LegGeometry, forward
@@ -45,6 +46,9 @@ class FeatureSpec:
     columns: tuple[tuple[int, int], ...]
     geometry: dict[str, list[list[float]]] | None = None  # LegGeometry.to_dict(), if kinematic
     foot_cues: bool = False  # the pooled stance-foot cues of prepare.footcue (after the rest)
+    # which computation of those cues (prepare.footcue.CUE_VERSION); a spec stored before
+    # versions existed has none and read version 1, the foot sphere's centre
+    cue_version: int = 1
 
     @classmethod
     def full(
@@ -71,6 +75,7 @@ class FeatureSpec:
             tuple((c, lag) for c in range(n) for lag in lags),
             geometry.to_dict() if geometry is not None and (kinematic or foot_cues) else None,
             foot_cues,
+            CUE_VERSION if foot_cues else 1,
         )
 
     def channel_names(self) -> list[str]:
@@ -107,7 +112,14 @@ class FeatureSpec:
             tuple((int(c), int(lag)) for c, lag in d["columns"]),
             d.get("geometry"),
             bool(d.get("foot_cues", False)),
+            _cue_version(d.get("cue_version", 1)),
         )
+
+
+def _cue_version(v: Any) -> int:
+    if v not in CUE_VERSIONS:
+        raise ValueError(f"unknown foot-cue version {v!r}; expected one of {CUE_VERSIONS}")
+    return int(v)
 
 
 def foot_departure(geo: LegGeometry, joints: np.ndarray, clock_ns: int) -> np.ndarray:

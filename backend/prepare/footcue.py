@@ -6,10 +6,13 @@ robot's predictor has neither the future nor the run. So here, per raw joint sam
 
 * each foot's velocity relative to the body (``J q_dot``) and ground force (``-J^-T tau``)
   in the body frame (:mod:`prepare.robot.contact`);
-* a foot is planted when the force along the body's z axis exceeds ``LOAD_N`` and the foot
-  is within ``STANCE_HEIGHT_M`` of its lowest height over the *past* ``LOW_WINDOW_NS``;
+* a foot is planted by :func:`prepare.robot.contact.planted` ("low and loaded"), its lowest
+  height taken over the *past* ``LOW_WINDOW_NS`` only, the load along the body's z axis;
 * its slide speed is its along-ground departure from the rigid motion of the planted feet,
   counted where this sample and the previous one show it (single-sample spikes vanish);
+  since cue version 2 (:data:`CUE_VERSION`) of the sphere's contact point, as detection
+  measures it (:func:`prepare.robot.contact.contact_points`); version 1 measured the
+  sphere's centre and read a missing effort as no load, and models trained on it keep it;
 * pooled within each model-clock tick over the raw samples in ``(tick - clock, tick]``:
   the largest slide speed, the mean slide speed and the largest load, per foot. A slip of
   30 ms is a sample or two: interpolating onto the 60 ms clock would average it away.
@@ -28,25 +31,48 @@ from prepare.robot.contact import (
     LOAD_N,
     LOW_WINDOW_S,
     STANCE_HEIGHT_M,
+    contact_points,
     contact_state,
     leg_jacobians,
+    planted,
     rigid_residual,
 )
 from prepare.robot.joints import LEGS, efforts, positions, velocities
 from prepare.robot.kinematics import LegGeometry
 
 LOW_WINDOW_NS = int(LOW_WINDOW_S * 1e9)  # detection's window, but only the past of it
+CUE_VERSION = 2  # what new models read: 1 the sphere's centre, 2 its contact point
+CUE_VERSIONS = (1, 2)
 NAMES = tuple(
     f"{leg}_foot.{what}" for what in ("slide_max", "slide_mean", "load_max") for leg in LEGS
 )
 
 
-def sample_state(geo: LegGeometry, x: np.ndarray) -> tuple[np.ndarray, ...]:
+def sample_state(
+    geo: LegGeometry, x: np.ndarray, version: int = CUE_VERSION
+) -> tuple[np.ndarray, ...]:
     """(N, 36) samples -> feet (N, 4, 3), velocity relative to the body (N, 4, 3) and the
-    load along the body's z axis (N, 4), all in the body frame."""
-    feet, jac = leg_jacobians(geo, positions(x))
-    rel, force = contact_state(jac, velocities(x), efforts(x))
-    return feet, rel, np.nan_to_num(force[..., 2], nan=0.0)
+    load along the body's z axis (N, 4), all in the body frame. Version 2: the feet are the
+    spheres' contact points below the body (NaN load: not logged); version 1: their centres
+    (NaN load: 0)."""
+    q, qd = positions(x), velocities(x)
+    feet, jac = leg_jacobians(geo, q)
+    rel, force = contact_state(jac, qd, efforts(x))
+    if version == 1:
+        return feet, rel, np.nan_to_num(force[..., 2], nan=0.0)
+    down = np.broadcast_to([0.0, 0.0, -1.0], (len(feet), 3))
+    feet, rel = contact_points(feet, rel, q, qd, down)
+    return feet, rel, force[..., 2]
+
+
+def _planted(z: np.ndarray, lowest: np.ndarray, load: np.ndarray, version: int) -> np.ndarray:
+    if version == 1:
+        return (z - lowest < STANCE_HEIGHT_M) & (load > LOAD_N)
+    return planted(z, lowest, load)
+
+
+def _load_cue(load: np.ndarray) -> np.ndarray:
+    return np.nan_to_num(load, nan=0.0)  # the pooled load channel: 0 where not logged
 
 
 def slide_speed(feet: np.ndarray, rel: np.ndarray, planted: np.ndarray) -> np.ndarray:
@@ -76,17 +102,24 @@ def causal_min(z: np.ndarray, t_ns: np.ndarray, window_ns: int) -> np.ndarray:
     return out
 
 
-def sample_cues(geo: LegGeometry, t_ns: np.ndarray, x: np.ndarray) -> np.ndarray:
+def sample_cues(
+    geo: LegGeometry, t_ns: np.ndarray, x: np.ndarray, version: int = CUE_VERSION
+) -> np.ndarray:
     """Per raw sample (N, 8): two-sample slide speed (4) and load (4)."""
-    feet, rel, load = sample_state(geo, x)
-    low = feet[..., 2] - causal_min(feet[..., 2], t_ns, LOW_WINDOW_NS) < STANCE_HEIGHT_M
-    speed = slide_speed(feet, rel, low & (load > LOAD_N))
+    feet, rel, load = sample_state(geo, x, version)
+    z = feet[..., 2]
+    speed = slide_speed(feet, rel, _planted(z, causal_min(z, t_ns, LOW_WINDOW_NS), load, version))
     prev = np.vstack([np.zeros((1, 4)), speed[:-1]])
-    return np.hstack([np.minimum(speed, prev), load])
+    return np.hstack([np.minimum(speed, prev), _load_cue(load)])
 
 
 def tick_cues(
-    geo: LegGeometry, raw_t: np.ndarray, raw: np.ndarray, ticks: np.ndarray, clock_ns: int
+    geo: LegGeometry,
+    raw_t: np.ndarray,
+    raw: np.ndarray,
+    ticks: np.ndarray,
+    clock_ns: int,
+    version: int = CUE_VERSION,
 ) -> np.ndarray:
     """The pooled cues of every tick (M, 12) in :data:`NAMES` order; 0 where no raw sample
     falls in a tick. Only the raw samples the ticks need are read (a sample's cue depends
@@ -99,7 +132,7 @@ def tick_cues(
     )
     last = int(np.searchsorted(raw_t, ticks[-1], side="right"))
     raw_t, raw = np.asarray(raw_t[first:last]), np.asarray(raw[first:last], float)
-    cues = sample_cues(geo, raw_t, raw)
+    cues = sample_cues(geo, raw_t, raw, version)
     lo = np.searchsorted(raw_t, ticks - clock_ns, side="right")
     hi = np.searchsorted(raw_t, ticks, side="right")
     out = np.zeros((len(ticks), 12))
@@ -123,8 +156,10 @@ class CueStream:
     overhead), so once per tick instead of once per sample; only the window minimum and
     the two-sample rule run sample by sample, in Python."""
 
-    def __init__(self, geo: LegGeometry, clock_ns: int) -> None:
-        self.geo, self.clock = geo, clock_ns
+    def __init__(self, geo: LegGeometry, clock_ns: int, version: int = CUE_VERSION) -> None:
+        if version not in CUE_VERSIONS:
+            raise ValueError(f"unknown foot-cue version {version}; expected one of {CUE_VERSIONS}")
+        self.geo, self.clock, self.version = geo, clock_ns, version
         self.reset()
 
     def reset(self) -> None:
@@ -155,10 +190,11 @@ class CueStream:
         """The pooled cues of the samples pushed since the last call (a tick's), (12,)."""
         if not self.pending:
             return np.zeros(12)
-        feet, rel, load = sample_state(self.geo, np.vstack([x for _, x in self.pending]))
+        x = np.vstack([x for _, x in self.pending])
+        feet, rel, load = sample_state(self.geo, x, self.version)
         z = feet[..., 2]
         lowest = np.array([self._lowest(t, z[k]) for k, (t, _) in enumerate(self.pending)])
-        speed = slide_speed(feet, rel, (z - lowest < STANCE_HEIGHT_M) & (load > LOAD_N))
+        speed = slide_speed(feet, rel, _planted(z, lowest, load, self.version))
         prev = np.vstack([self.prev, speed[:-1]])
         self.prev, self.pending = speed[-1:], []
-        return pool(np.hstack([np.minimum(speed, prev), load]))
+        return pool(np.hstack([np.minimum(speed, prev), _load_cue(load)]))

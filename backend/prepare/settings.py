@@ -16,6 +16,7 @@ from typing import Any
 from prepare.errors import ConfigError
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
+SLIP_CUE_MPS = 0.10  # see slip_cue_mps: `bench/detect.py --choose` measured 0.100 m/s
 
 
 def _setting(default: Any, help: str) -> Any:
@@ -96,7 +97,15 @@ class Settings:
         "isolation forest).",
     )
     contamination: float = _setting(
-        0.05, "Operating point of detection: the share of model-clock samples flagged anomalous."
+        0.05,
+        "Operating point of the detectors without a unit (paper, kinematic, combined): the "
+        "share of model-clock samples flagged anomalous.",
+    )
+    slip_cue_mps: float = _setting(
+        SLIP_CUE_MPS,
+        "Operating point of the stance detector until a site's audits choose one: the "
+        "contact-point ground speed [m/s] of a stance foot at which a cue peak becomes a "
+        "review item (chosen on development logs to hold 95% of their slip events).",
     )
     max_item_s: float = _setting(
         3.0, "Longest review item, in s: a longer merged region is split at its quietest ticks."
@@ -110,6 +119,12 @@ class Settings:
         30,
         "Slips confirmed in blind audits before the threshold is chosen by recall (until "
         "then PREPARE_CONTAMINATION applies).",
+    )
+    recall_min_audits: int = _setting(
+        20,
+        "Reviewed blind-audit windows before the dashboard gives the audited recall as a "
+        "figure (before: 'not enough audits yet: N of M'); the interval is honest either "
+        "way, but a few windows leave it too wide to read.",
     )
     audit_share: float = _setting(
         0.1,
@@ -194,6 +209,11 @@ class Settings:
                     f"PREPARE_{key.upper()}={value} must be in [0, 0.5]",
                     key=f"PREPARE_{key.upper()}",
                 )
+        if not 0.0 < self.slip_cue_mps < 10.0:
+            raise ConfigError(
+                f"PREPARE_SLIP_CUE_MPS={self.slip_cue_mps} must be a speed in (0, 10) m/s",
+                key="PREPARE_SLIP_CUE_MPS",
+            )
         if self.max_item_s < 1.0:
             raise ConfigError(
                 f"PREPARE_MAX_ITEM_S={self.max_item_s} must be >= 1 (one window)",
@@ -209,6 +229,11 @@ class Settings:
                 f"PREPARE_TARGET_RECALL={self.target_recall} must be in [0.5, 1) "
                 f"and PREPARE_MIN_AUDITED_SLIPS={self.min_audited_slips} >= 1",
                 key="PREPARE_TARGET_RECALL",
+            )
+        if self.recall_min_audits < 1:
+            raise ConfigError(
+                f"PREPARE_RECALL_MIN_AUDITS={self.recall_min_audits} must be >= 1",
+                key="PREPARE_RECALL_MIN_AUDITS",
             )
         if self.lease_minutes <= 0:
             raise ConfigError(

@@ -60,6 +60,7 @@ from prepare.review import (
     submit,
     undo,
 )
+from prepare.settings import Settings
 from prepare.stats import compute_stats
 
 MAX_IMPORT_BYTES = 50 * 1024 * 1024  # a label CSV
@@ -351,17 +352,35 @@ def export_labels(db: DbDep, format: Annotated[str, Query()] = "csv") -> FileRes
 
 
 @router.get("/api/stats", summary="Effort reduction, progress, recall, agreement, throughput")
-def stats(request: Request, db: DbDep, annotator: str | None = None) -> Stats:
+def stats(
+    request: Request, db: DbDep, settings: SettingsDep, annotator: str | None = None
+) -> Stats:
     # an annotator sees their own stats only
     if request.state.user["role"] == "annotator":
         annotator = request.state.user["username"]
-    return cast(Stats, compute_stats(db, annotator=annotator))
+    found = compute_stats(
+        db,
+        annotator=annotator,
+        min_audits=settings.recall_min_audits,
+        default_point=default_point(settings),
+    )
+    return cast(Stats, found)
+
+
+def default_point(settings: Settings) -> str:
+    """The operating point of a site whose audits have not chosen one, in words."""
+    from prepare.detect import SPEED
+
+    if settings.detector in SPEED:
+        return f"{settings.slip_cue_mps:g} m/s (PREPARE_SLIP_CUE_MPS)"
+    return f"the top {settings.contamination:.1%} of ticks (PREPARE_CONTAMINATION)"
 
 
 @router.get(
     "/api/worklist", summary="The runs as a work list: what is left, found, detected, trained"
 )
-def run_worklist(db: DbDep) -> Worklist:
+def run_worklist(db: DbDep, settings: SettingsDep) -> Worklist:
     from prepare.stats import worklist
 
-    return Worklist(runs=worklist(db, compute_stats(db)))
+    found = compute_stats(db, min_audits=settings.recall_min_audits)
+    return Worklist(runs=worklist(db, found))

@@ -62,7 +62,7 @@ def _stats(args: argparse.Namespace, settings: Settings) -> int:
     from prepare.db import connect
     from prepare.stats import compute_stats
 
-    st = compute_stats(connect(settings, migrate=True))
+    st = compute_stats(connect(settings, migrate=True), min_audits=settings.recall_min_audits)
     if args.json:
         print(json.dumps(st))
         return 0
@@ -70,7 +70,7 @@ def _stats(args: argparse.Namespace, settings: Settings) -> int:
     er = "-" if o["effort_reduction"] is None else f"{o['effort_reduction']:.1%}"
     rec = o["detector_recall"]
     recall = (
-        "not measured yet"
+        rec.get("why", "not measured yet")
         if rec["estimate"] is None
         else f"{rec['estimate']:.1%} (95% CI {rec['ci95'][0]:.1%}-{rec['ci95'][1]:.1%})"
     )

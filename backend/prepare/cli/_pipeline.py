@@ -54,6 +54,12 @@ def register(sub, commands: dict) -> None:
         choices=("noisy", "none", "exact"),
         help="force one odometry condition (default: drawn, none in one log of four)",
     )
+    m.add_argument(
+        "--controller",
+        default="trot",
+        choices=("trot", "walk"),
+        help="walking controller: trot (default) or walk (one leg at a time, three feet down)",
+    )
     m.add_argument("-o", "--out", type=Path, required=True, metavar="DIR", help="output folder")
     m.add_argument("--jobs", type=int, help="processes walking pieces in parallel (default: cores)")
     m.add_argument("--json", action="store_true", help="print the result as JSON")
@@ -149,6 +155,7 @@ def _simulate(args: argparse.Namespace, _settings: Settings) -> int:
             jobs=args.jobs,
             sensors=args.sensors,
             odometry=args.odometry,
+            controller=args.controller,
             progress=show,
         )
     finally:

@@ -37,9 +37,11 @@ from prepare.detect._items import (
     flag,
     inside,
     merge_items,
+    overlapping,
+    peaks,
     windows,
 )
-from prepare.detect._scorers import CUES, DEFAULT_DETECTOR, DETECTORS
+from prepare.detect._scorers import CUES, DEFAULT_DETECTOR, DETECTORS, PEAKED, SPEED
 from prepare.detect._signals import RunSignals, foot_slip_speed, run_signals
 from prepare.errors import NotFound, UnknownDetector
 from prepare.ingest import StoredArrays, get_run, load_arrays
@@ -58,7 +60,10 @@ __all__ = [
     "SLIP_SPEED_MPS",
     "ScoreTrace",
     "RunSignals",
+    "PEAKED",
+    "SPEED",
     "WINDOW_NS",
+    "candidates",
     "check_operating_point",
     "coverage",
     "covered",
@@ -73,6 +78,9 @@ __all__ = [
     "inside",
     "load_scores",
     "merge_items",
+    "operating_point",
+    "overlapping",
+    "peaks",
     "score_arrays",
     "score_trace",
     "tradeoff",
@@ -157,12 +165,41 @@ def score_arrays(
     return signals, DETECTORS[detector](signals)
 
 
+def operating_point(
+    settings: Settings, detector: str, contamination: float | None, threshold: float | None
+) -> tuple[float | None, float | None]:
+    """(contamination, threshold) a detection uses: those given, else the detector's default,
+    a speed (``PREPARE_SLIP_CUE_MPS``) for a detector scoring in m/s, a share of ticks
+    (``PREPARE_CONTAMINATION``) for the others."""
+    check_operating_point(contamination, threshold)
+    if contamination is None and threshold is None:
+        if detector in SPEED:
+            return None, settings.slip_cue_mps
+        return settings.contamination, None
+    return contamination, threshold
+
+
+def candidates(
+    signals: RunSignals,
+    scores: np.ndarray,
+    detector: str,
+    *,
+    contamination: float | None = None,
+    threshold: float | None = None,
+) -> np.ndarray:
+    """The ticks items are centred on: flagged by the operating point, and for a detector of
+    :data:`PEAKED` only the peaks among them."""
+    flags = flag(scores, signals.valid, contamination=contamination, threshold=threshold)
+    return peaks(signals.t_ns, scores, flags) if detector in PEAKED else flags
+
+
 def tradeoff(
     signals: RunSignals,
     scores: np.ndarray,
     start_ns: int,
     end_ns: int,
     max_item_ns: int | None = None,
+    detector: str = "paper",
 ) -> list[dict[str, float]]:
     """Effort reduction and item count at each contamination of :data:`TRADEOFF_GRID` (the
     operating curve), the items split as detection splits them."""
@@ -170,7 +207,7 @@ def tradeoff(
     for c in TRADEOFF_GRID:
         w = merge_items(
             signals.t_ns,
-            flag(scores, signals.valid, contamination=c),
+            candidates(signals, scores, detector, contamination=c),
             scores,
             start_ns=start_ns,
             end_ns=end_ns,
@@ -199,16 +236,14 @@ def detect_run(
     """Score run ``run_id`` and store its review items; returns the new active detection."""
     report = progress or (lambda _f, _s: None)
     detector = detector or settings.detector
-    if threshold is None and contamination is None:
-        contamination = settings.contamination
-    check_operating_point(contamination, threshold)
+    contamination, threshold = operating_point(settings, detector, contamination, threshold)
     run = get_run(db, run_id)
     report(0.1, f"scoring with {detector}")
     signals, scores = score_arrays(
         load_arrays(settings.data_dir, run.sha256), detector, run.model_clock_ns
     )
     report(0.7, "items")
-    flags = flag(scores, signals.valid, contamination=contamination, threshold=threshold)
+    flags = candidates(signals, scores, detector, contamination=contamination, threshold=threshold)
     max_item_ns = int(round(settings.max_item_s * 1e9))
     items = merge_items(
         signals.t_ns,
@@ -221,11 +256,13 @@ def detect_run(
     params = {
         "contamination": contamination,
         "threshold": threshold,
+        "unit": "m/s" if detector in SPEED else None,
+        "peaks": detector in PEAKED,
         "window_ns": WINDOW_NS,
         "max_item_ns": max_item_ns,
         "odometry": signals.has_odometry,
         "cue": signals.cue,
-        "tradeoff": tradeoff(signals, scores, run.start_ns, run.end_ns, max_item_ns),
+        "tradeoff": tradeoff(signals, scores, run.start_ns, run.end_ns, max_item_ns, detector),
     }
     frames_in = int(inside(signals.t_ns, items).sum())
     det = _store(db, run_id, detector, params, len(signals.t_ns), frames_in, items)

@@ -5,12 +5,14 @@ Physics, per raw sample and foot ``i`` (numpy only):
 * the foot's velocity relative to the body is ``J_i(q) q_dot`` from the *measured*
   joint velocities (differentiating noisy positions over jittered stamps is noise);
 * the ground's force on the foot is ``-J_i^-T tau_i`` from the efforts;
-* the foot's world velocity is ``v_base + w x r_i + J_i q_dot`` with the base twist from
-  odometry where the log has it. Where it does not, the planted feet themselves are the
+* what slides is the sphere's contact point: its velocity relative to the body is
+  ``J_i q_dot + w_shin x (r down)`` (:func:`prepare.robot.contact.contact_points`), so a
+  foot rolling as its shin turns is not taken for a slide;
+* the contact point's world velocity is ``v_base + w x r_i + (that)`` with the base twist
+  from odometry where the log has it. Where it does not, the planted feet themselves are the
   reference: a rigid body's velocity fitted to them, and each foot's departure from it;
-* a foot is in stance when the ground pushes it (``LOAD_N``) *and* it sits within
-  ``STANCE_HEIGHT_M`` of its own running minimum height (a swing leg's inertial torques
-  can look like 100 N of load while the foot moves at metres per second);
+* a foot is in stance by :func:`prepare.robot.contact.planted` ("low and loaded"), its
+  lowest height taken over a window centred on the sample (after the fact);
 * a slip lasts tens of milliseconds, so a foot's speed counts only where two consecutive
   stance samples show it.
 
@@ -22,11 +24,11 @@ from __future__ import annotations
 import numpy as np
 
 from prepare.robot.contact import (
-    LOAD_N,
     LOW_WINDOW_S,
-    STANCE_HEIGHT_M,
+    contact_points,
     contact_state,
     leg_jacobians,
+    planted,
     rigid_residual,
 )
 from prepare.robot.joints import efforts, positions, velocities
@@ -42,12 +44,26 @@ def running_min(x: np.ndarray, t_s: np.ndarray, window_s: float) -> np.ndarray:
     return minimum_filter1d(x, size=size, axis=0, mode="nearest")
 
 
+HOLD_S = 0.01  # a foot's speed counts once it has been planted this long
+
+
 def stance(feet_up: np.ndarray, load_up: np.ndarray, t_s: np.ndarray) -> np.ndarray:
-    """(N, 4) bool: loaded and near its own lowest height. ``feet_up`` is each foot's height
-    along the vertical, ``load_up`` the ground force along it (NaN: effort not logged)."""
-    low = feet_up - running_min(feet_up, t_s, LOW_WINDOW_S) < STANCE_HEIGHT_M
-    loaded = np.where(np.isnan(load_up), True, load_up > LOAD_N)
-    return low & loaded
+    """(N, 4) bool: planted ("low and loaded"), the lowest height over a centred window.
+    ``feet_up`` is each foot's height along the vertical, ``load_up`` the ground force along
+    it (NaN: effort not logged)."""
+    return planted(feet_up, running_min(feet_up, t_s, LOW_WINDOW_S), load_up)
+
+
+def settled(down: np.ndarray, t_s: np.ndarray, hold_s: float = HOLD_S) -> np.ndarray:
+    """(N, 4) bool: planted for at least ``hold_s`` (at 50 Hz: this sample and the one
+    before). The truth counts a foot in stance once loaded for 40 ms, so a landing's skid is
+    not a slip; here too: on development logs it raised the events held at effort reduction
+    0.7 from 0.79 to 0.85, where waiting a sample longer lost the walk's early slips. Only
+    the speed waits: the planted feet that are the reference do not."""
+    n = np.arange(len(down))[:, None]
+    start = np.maximum.accumulate(np.where(down, 0, n + 1), axis=0)  # first planted sample
+    since = t_s[np.minimum(start, len(down) - 1)]
+    return down & (t_s[:, None] - since >= hold_s - 1e-9)
 
 
 def two_samples(speed: np.ndarray, stance: np.ndarray) -> np.ndarray:
@@ -94,23 +110,22 @@ def stance_ground_speed(
 ) -> tuple[np.ndarray, np.ndarray, dict]:
     """:func:`ground_speed` with the stance of each foot (N, 4) bool beside it."""
     t_s = (raw_t - raw_t[0]) / 1e9
-    feet, jac = leg_jacobians(geo, positions(raw))
-    rel, force = contact_state(jac, velocities(raw), efforts(raw))
+    q, qd = positions(raw), velocities(raw)
+    centres, jac = leg_jacobians(geo, q)
+    rel, force = contact_state(jac, qd, efforts(raw))
     has_pose = len(base_t) >= 2
     rot = world_rotation(raw_t, base_t, base_pose) if has_pose else None
     up = rot[:, 2, :] if rot is not None else np.broadcast_to([0.0, 0.0, 1.0], (len(raw_t), 3))
-    planted = stance(np.einsum("nj,nlj->nl", up, feet), np.einsum("nj,nlj->nl", up, force), t_s)
+    feet, rel = contact_points(centres, rel, q, qd, -up)
+    down = stance(np.einsum("nj,nlj->nl", up, feet), np.einsum("nj,nlj->nl", up, force), t_s)
     if has_pose and len(base_twist) == len(base_t):
         twist = np.column_stack([np.interp(raw_t, base_t, base_twist[:, c]) for c in range(6)])
         vel = twist[:, None, :3] + np.cross(twist[:, None, 3:], feet) + rel
         reference = "odometry twist"
     else:
-        vel = rigid_residual(rel, feet, planted)
+        vel = rigid_residual(rel, feet, down)
         reference = "planted feet"
     along = vel - up[:, None, :] * np.einsum("nlj,nj->nl", vel, up)[..., None]
     speed = np.linalg.norm(along, axis=2)
-    return (
-        two_samples(speed, planted),
-        planted,
-        {"vertical": "odometry" if has_pose else "body", "reference": reference},
-    )
+    how = {"vertical": "odometry" if has_pose else "body", "reference": reference}
+    return two_samples(speed, settled(down, t_s)), down, {**how, "point": "contact"}

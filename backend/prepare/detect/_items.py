@@ -5,6 +5,7 @@ Times are int64 ns on the log's clock; every range is half-open ``[start, end)``
 
 from __future__ import annotations
 
+import bisect
 from collections.abc import Sequence
 
 import numpy as np
@@ -49,6 +50,33 @@ def flag(
             return np.zeros(len(scores), bool)
         threshold = float(np.sort(scores[valid])[-n])
     return valid & (scores >= threshold)
+
+
+def peaks(
+    t_ns: np.ndarray, scores: np.ndarray, flags: np.ndarray, radius_ns: int = WINDOW_NS // 2
+) -> np.ndarray:
+    """The candidates among ``flags`` (M,) bool: one per local maximum of the score, highest
+    first, each dropped when a kept one lies within ``radius_ns`` (non-maximum suppression).
+
+    A box sum ranks stretches by their total and hands a long slide the whole budget; a peak
+    is one event. With the default radius, half the review window, every flagged local maximum
+    lies inside the window of a kept candidate at least as high: keeping only the peaks of a
+    threshold's flags covers every peak above it, with fewer frames than all its ticks.
+    """
+    s = np.where(flags, scores, -np.inf)
+    left = np.concatenate([[-np.inf], s[:-1]])
+    right = np.concatenate([s[1:], [-np.inf]])
+    idx = np.flatnonzero(flags & (s >= left) & (s > right))  # a plateau: its last tick
+    kept: list[int] = []  # sorted times of kept candidates
+    out = np.zeros(len(scores), bool)
+    for i in idx[np.argsort(-s[idx], kind="stable")].tolist():
+        t = int(t_ns[i])
+        k = bisect.bisect_left(kept, t)
+        near = (k < len(kept) and kept[k] - t <= radius_ns) or (k and t - kept[k - 1] <= radius_ns)
+        if not near:
+            kept.insert(k, t)
+            out[i] = True
+    return out
 
 
 def merge_items(
@@ -154,6 +182,18 @@ def covered(slip_events: list[tuple[int, int]], ranges) -> np.ndarray:
     # the last item starting at or before the event's end is the only one that can overlap it
     k = np.searchsorted(r[:, 0], ev[:, 1], side="right") - 1
     return (k >= 0) & (r[np.clip(k, 0, None), 1] > ev[:, 0])
+
+
+def overlapping(slip_events: list[tuple[int, int]], ranges) -> np.ndarray:
+    """For each slip event ``[first, last]``, the index of the first of the sorted, disjoint
+    ranges ``[start, end)`` it overlaps, or -1 (M,) int."""
+    if not slip_events or len(ranges) == 0:
+        return np.full(len(slip_events), -1, np.int64)
+    r = np.asarray([(a, b) for a, b, *_ in ranges], np.int64)
+    ev = np.asarray(slip_events, np.int64)
+    k = np.searchsorted(r[:, 1], ev[:, 0], side="right")  # first range ending after the start
+    ok = (k < len(r)) & (r[np.clip(k, 0, len(r) - 1), 0] <= ev[:, 1])
+    return np.where(ok, k, -1)
 
 
 def coverage(slip_events: list[tuple[int, int]], ranges) -> float:

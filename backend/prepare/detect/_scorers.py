@@ -7,15 +7,14 @@
   short window max so the 1 s window is centred on the whole slide.
 * ``combined``: the kinematic cue (scaled by its 99th percentile) plus the paper's
   forest score (scaled to [0, 1]); the default before ``stance``.
-* ``stance`` (the default): two physical cues of a foot moving while it bears load,
-  each summed over the 1 s review window centred on the tick (an item is such a
-  window: what ranks it is how much slip it holds, not one tick's peak) and scaled
-  per run by median and MAD (so one threshold means the same on every run), then
-  added: the ground speed of stance feet that two samples show, from measured joint
-  velocities and efforts (:mod:`prepare.detect._contact`), and the body-frame
-  departure of each loaded foot from the others (no odometry in it). Chosen on
-  development logs (seeds 900-911); ``bench/detect.py`` measures it against the
-  others on held-out logs with realistic sensors.
+* ``stance`` (the default): the ground speed [m/s] of the contact point of each stance
+  foot that two samples show, from measured joint velocities and efforts
+  (:mod:`prepare.detect._contact`), the largest over the feet in each tick. A speed has
+  a physical meaning, so its operating point is a speed (``PREPARE_SLIP_CUE_MPS``), the
+  same on every log, and its items are centred on the cue's peaks
+  (:data:`PEAKED`, :func:`prepare.detect._items.peaks`). Chosen on development logs
+  (trot seeds 900-911, walk seeds 950-955); ``bench/detect.py`` measures it against the
+  others on held-out logs of both walking controllers.
 
 Register a new detector by adding a callable to :data:`DETECTORS`.
 """
@@ -72,36 +71,11 @@ def combined(signals: RunSignals) -> np.ndarray:
     return k / max(scale, 1e-12) + p_unit
 
 
-BOX_NS = 1_000_000_000  # the review window: evidence is summed over it
-
-
-def robust_scale(x: np.ndarray) -> np.ndarray:
-    """(x - median) / MAD, so that a threshold means the same on every run. Where most
-    ticks hold no evidence the MAD is 0; the mean absolute deviation stands in, then 1."""
-    centre = float(np.median(x))
-    spread = float(np.median(np.abs(x - centre)))
-    if spread <= 0:
-        spread = float(np.mean(np.abs(x - centre)))
-    return (x - centre) / (spread if spread > 0 else 1.0)
-
-
-def _window_sum(signals: RunSignals, per_tick: np.ndarray) -> np.ndarray:
-    """Sum over the review window centred on each tick (gap ticks count nothing)."""
-    period = int(np.median(np.diff(signals.t_ns))) if len(signals.t_ns) > 1 else BOX_NS
-    width = max(1, int(round(BOX_NS / max(period, 1))) | 1)
-    return np.convolve(np.where(signals.valid, per_tick, 0.0), np.ones(width), mode="same")
-
-
 def stance(signals: RunSignals) -> np.ndarray:
-    """Stance-foot ground speed plus body-frame foot departure, each summed over the 1 s
-    window at each tick and robustly scaled."""
-    if signals.stance_speed is None or signals.body_departure is None:
-        raise ValueError(
-            "the stance detector needs RunSignals computed with cues {'stance', 'body'}"
-        )
-    ground = _window_sum(signals, signals.stance_speed.max(axis=1))
-    departure = _window_sum(signals, signals.body_departure.max(axis=1))
-    return robust_scale(ground) + robust_scale(departure)
+    """The largest contact-point ground speed of a stance foot in each tick [m/s]."""
+    if signals.stance_speed is None:
+        raise ValueError("the stance detector needs RunSignals computed with cues {'stance'}")
+    return np.where(signals.valid, signals.stance_speed.max(axis=1), 0.0)
 
 
 DETECTORS: dict[str, Scorer] = {
@@ -113,6 +87,9 @@ DETECTORS: dict[str, Scorer] = {
 CUES: dict[str, frozenset[str]] = {
     "kinematic": frozenset({"departure"}),
     "combined": frozenset({"departure"}),
-    "stance": frozenset({"stance", "body"}),
+    "stance": frozenset({"stance"}),
 }  # others: none
 DEFAULT_DETECTOR = "stance"
+PEAKED = frozenset({"stance"})  # detectors whose items are centred on peaks of their score
+SPEED = frozenset({"stance"})  # detectors whose score is a speed [m/s]: their operating
+# point is PREPARE_SLIP_CUE_MPS, the others' PREPARE_CONTAMINATION

@@ -128,8 +128,10 @@ def run_operating_point(ctx: JobContext) -> dict[str, Any]:
     db, settings, site = ctx.db, ctx.settings, ctx.params["site"]
     runs = site_runs(db, site)
     ctx.progress(0.05, f"scoring the confirmed slips of {len(runs)} runs")
+    slips, strata = scored_slips(db, settings, runs)
     op = choose(
-        scored_slips(db, settings, runs),
+        slips,
+        strata,
         target=settings.target_recall,
         min_audited=settings.min_audited_slips,
     )

@@ -110,7 +110,11 @@ class SlipPredictor:
         kin, cues = self.spec.kinematic, self.spec.foot_cues
         geo = spec_geometry(self.spec) if kin or cues else None
         self._dep = DepartureStep(geo, self.spec.clock_ns) if geo is not None and kin else None
-        self._cue = CueStream(geo, self.spec.clock_ns) if geo is not None and cues else None
+        self._cue = (
+            CueStream(geo, self.spec.clock_ns, self.spec.cue_version)
+            if geo is not None and cues
+            else None
+        )
         self._cue_at = 36 + (4 if self._dep else 0)  # where the cue channels start
         self._idx = last_row_index(self.spec, self._len)
         self._io = self._bind(session)  # and the float32 feature row _row32

@@ -4,6 +4,7 @@ Labels belong to time ranges on the log's clock, not to item ids, so they
 survive re-detection. Label events are append-only; undo is a new event.
 """
 
+from prepare.review._estimate import RecallEstimate, Stratum, StratumCounts, stratified_recall
 from prepare.review._io import FORMATS, confirmed_slips, export, import_csv
 from prepare.review._labels import (
     VERDICTS,
@@ -27,7 +28,9 @@ from prepare.review._recall import (
     ScoredSlip,
     choose,
     current_operating_point,
+    deciding_label,
     recall_at,
+    run_strata,
     scored_slips,
     store_operating_point,
     wilson,
@@ -49,13 +52,17 @@ __all__ = [
     "Span",
     "SpanIn",
     "OperatingPoint",
+    "RecallEstimate",
     "ScoredSlip",
+    "Stratum",
+    "StratumCounts",
     "add_audits_and_doubles",
     "adjudication_queue",
     "choose",
     "current_operating_point",
     "confirmed_slips",
     "current_labels",
+    "deciding_label",
     "export",
     "get_event",
     "get_item",
@@ -65,9 +72,11 @@ __all__ = [
     "normal_windows",
     "recall_at",
     "release",
+    "run_strata",
     "scored_slips",
     "spans_of",
     "store_operating_point",
+    "stratified_recall",
     "submit",
     "undo",
     "wilson",

@@ -4,20 +4,21 @@ the review items, estimated from the slips annotators confirmed.
 Every confirmed slip gets the detector's score: the highest tick score over its span
 widened by half a review window each side, since a flag that close puts the slip inside an
 item: at threshold ``t`` a slip is in the review items exactly when its score is ``>= t``.
-A slip found in a detector item was sampled with probability 1; one found in a blind
-audit with the audit's share, so it stands for ``1 / share`` slips of normal time. The
-recall at a threshold ``t`` is the weighted share of confirmed slips scoring at least
-``t``; its interval is Wilson's with the effective sample size
-``(sum w)^2 / sum w^2`` (Kish), since a few heavy audit slips carry less information
-than as many slips of weight 1. The rule (:func:`choose`): once
-``min_audited`` slips were confirmed in audits, the highest threshold whose lower
-bound still reaches the target; before that, none (the default contamination applies).
+Each slip belongs to a stratum of review (a run's anomaly items, or its normal windows
+sampled by blind audits) and stands for ``units / reviewed`` slips of it. The recall at a
+threshold ``t`` is the estimator of :mod:`prepare.review._estimate`, the dashboard's too:
+the scaled slips scoring at least ``t`` over all scaled slips, with an interval that
+carries every stratum's uncertainty. The rule (:func:`choose`): once ``min_audited``
+slips were confirmed in audits, the highest threshold whose lower bound still reaches the
+target; before that, none (the detector's default operating point applies).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+from collections import Counter
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -25,7 +26,16 @@ import sqlite_utils
 
 from prepare.db import utcnow
 from prepare.detect import WINDOW_NS, load_scores
+from prepare.review._estimate import (
+    Stratum,
+    StratumCounts,
+    effective_size,
+    stratified_recall,
+)
 from prepare.review._queue import item_states
+from prepare.review._records import Span
+from prepare.review._sampling import normal_windows
+from prepare.review._spans import spans_of
 from prepare.settings import Settings
 
 
@@ -35,8 +45,10 @@ class ScoredSlip:
     start_ns: int
     end_ns: int
     score: float
-    weight: float  # 1 / the share its item was sampled with
+    weight: float  # units / reviewed of its stratum: how many slips it stands for
     audited: bool
+    stratum: str = ""  # its key in the strata (run and kind)
+    unit: int = -1  # the item it was confirmed in
 
 
 @dataclasses.dataclass(frozen=True)
@@ -62,36 +74,72 @@ def wilson(successes: float, n: float, z: float = 1.96) -> tuple[float, float]:
 
 def scored_slips(
     db: sqlite_utils.Database, settings: Settings, run_ids: list[int]
-) -> list[ScoredSlip]:
-    """The confirmed slips of these runs with their detector scores and weights."""
-    out = []
+) -> tuple[list[ScoredSlip], dict[str, Stratum]]:
+    """The confirmed slips of these runs with their detector scores, and the strata of
+    review they were drawn from (a run's anomaly items; its normal windows)."""
+    out, strata = [], {}
     for run_id in run_ids:
         loaded = load_scores(db, settings, run_id)
         if loaded is None:
             continue
         _, t, score = loaded
-        for item in item_states(db, run_id=run_id):
+        items = item_states(db, run_id=run_id)
+        strata.update(run_strata(db, run_id, items))
+        deciding = {i["id"]: deciding_label(i) for i in items if i["verdict"] == "slip"}
+        spans = spans_of(db, [c["id"] for c in deciding.values() if c is not None])
+        for item in items:
             if item["verdict"] != "slip":
                 continue
-            spans = [
-                (c["onset_ns"], c["offset_ns"])
-                for c in item["labels"]
-                if c["verdict"] == "slip" and c["onset_ns"] is not None
-            ]
-            a = min((s for s, _ in spans), default=item["start_ns"])
-            b = max((e for _, e in spans), default=item["end_ns"])
-            reach = WINDOW_NS // 2
-            out.append(
-                ScoredSlip(
-                    run_id,
-                    a,
-                    b,
-                    _span_score(t, score, a - reach, b + reach),
-                    1.0 / (item["sample_share"] or 1.0),
-                    item["kind"] == "audit",
+            key = f"{run_id}:{item['kind']}"
+            for a, b in _slip_spans(item, deciding[item["id"]], spans):
+                reach = WINDOW_NS // 2
+                out.append(
+                    ScoredSlip(
+                        run_id,
+                        a,
+                        b,
+                        _span_score(t, score, a - reach, b + reach),
+                        strata[key].units / max(strata[key].reviewed, 1),
+                        item["kind"] == "audit",
+                        key,
+                        item["id"],
+                    )
                 )
-            )
-    return out
+    return out, strata
+
+
+def deciding_label(item: Mapping[str, Any]) -> Mapping[str, Any] | None:
+    """The label whose spans are an item's confirmed slips: the newest final one (a lead's
+    or an import), else the newest slip label of an annotator (None: agreed without one)."""
+    labels = [c for c in item["labels"] if c["verdict"] == "slip"]
+    final = [c for c in labels if c["role"] in ("lead", "import")]
+    return max(final or labels, key=lambda c: c["id"], default=None)
+
+
+def _slip_spans(item, label, spans: Mapping[int, list[Span]]) -> list[tuple[int, int]]:
+    """The confirmed slips of an item with a slip verdict: its deciding label's spans, else
+    that label's extent, else the whole item."""
+    if label is not None and spans.get(label["id"]):
+        return [(x["onset_ns"], x["offset_ns"]) for x in spans[label["id"]]]
+    if label is not None and label["onset_ns"] is not None:
+        return [(label["onset_ns"], label["offset_ns"])]
+    return [(item["start_ns"], item["end_ns"])]
+
+
+def run_strata(db: sqlite_utils.Database, run_id: int, items: list) -> dict[str, Stratum]:
+    """A run's two strata of review: its active anomaly items, its normal windows."""
+    row = db.execute("SELECT start_ns, end_ns FROM runs WHERE id = ?", [run_id]).fetchone()
+    anomaly = [i for i in items if i["kind"] == "anomaly"]
+    normal = normal_windows(row[0], row[1], [(i["start_ns"], i["end_ns"]) for i in anomaly])
+    audits = [i for i in items if i["kind"] == "audit"]
+    return {
+        f"{run_id}:anomaly": Stratum(
+            len(anomaly), sum(bool(i["reviewed"]) for i in anomaly), "anomaly"
+        ),
+        f"{run_id}:audit": Stratum(
+            max(len(normal), len(audits)), sum(bool(i["reviewed"]) for i in audits), "audit"
+        ),
+    }
 
 
 def _span_score(t: np.ndarray, score: np.ndarray, a: int, b: int) -> float:
@@ -102,22 +150,37 @@ def _span_score(t: np.ndarray, score: np.ndarray, a: int, b: int) -> float:
     return float(score[k]) if len(t) else -math.inf
 
 
-def recall_at(slips: list[ScoredSlip], threshold: float) -> tuple[float, float, float, float]:
-    """Weighted recall at ``threshold``, its Wilson 95% interval and the effective size."""
-    w = np.array([s.weight for s in slips])
-    if w.size == 0:
+def _counts(
+    slips: list[ScoredSlip], threshold: float, strata: dict[str, Stratum]
+) -> list[StratumCounts]:
+    out = []
+    for key, st in strata.items():
+        mine = [x for x in slips if x.stratum == key]
+        caught = sum(x.score >= threshold for x in mine)
+        per_unit = tuple(Counter(x.unit for x in mine).values())
+        out.append(
+            StratumCounts(st.units, st.reviewed, caught, len(mine) - caught, "both", per_unit)
+        )
+    return out
+
+
+def recall_at(
+    slips: list[ScoredSlip], threshold: float, strata: dict[str, Stratum]
+) -> tuple[float, float, float, float]:
+    """Recall at ``threshold``, its 95% interval and the effective number of slips."""
+    counts = _counts(slips, threshold, strata)
+    est = stratified_recall(counts)
+    if est.estimate is None:
         return (math.nan, 0.0, 1.0, 0.0)
-    caught = np.array([s.score >= threshold for s in slips])
-    n_eff = float(w.sum() ** 2 / (w**2).sum())
-    recall = float(w[caught].sum() / w.sum())
-    lo, hi = wilson(recall * n_eff, n_eff)
-    return recall, lo, hi, n_eff
+    return est.estimate, est.lower, est.upper, effective_size(counts)
 
 
-def choose(slips: list[ScoredSlip], *, target: float, min_audited: int) -> OperatingPoint:
+def choose(
+    slips: list[ScoredSlip], strata: dict[str, Stratum], *, target: float, min_audited: int
+) -> OperatingPoint:
     """The highest threshold whose recall's lower bound reaches ``target`` (or none, and why)."""
     audited = sum(s.audited for s in slips)
-    n_eff = recall_at(slips, -math.inf)[3] if slips else 0.0
+    n_eff = recall_at(slips, -math.inf, strata)[3] if slips else 0.0
     if audited < min_audited:
         return OperatingPoint(
             None,
@@ -129,7 +192,7 @@ def choose(slips: list[ScoredSlip], *, target: float, min_audited: int) -> Opera
             f"{audited} of the {min_audited} audited slips needed so far",
         )
     for t in sorted({s.score for s in slips}, reverse=True):
-        recall, lo, _, _ = recall_at(slips, t)
+        recall, lo, _, _ = recall_at(slips, t, strata)
         if lo >= target:
             return OperatingPoint(
                 t,
@@ -141,7 +204,7 @@ def choose(slips: list[ScoredSlip], *, target: float, min_audited: int) -> Opera
                 f"the highest threshold whose 95% lower bound on recall "
                 f"({lo:.3f}) reaches {target}",
             )
-    best = recall_at(slips, min(s.score for s in slips))
+    best = recall_at(slips, min(s.score for s in slips), strata)
     return OperatingPoint(
         None,
         best[0],

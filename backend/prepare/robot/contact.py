@@ -5,7 +5,11 @@ imports it, as detection does).
   velocities (differentiating noisy positions over jittered stamps is noise);
 * the ground's force on the foot is ``-J_i^-T tau_i`` from the efforts;
 * a foot on the ground shares the body's rigid motion, so :func:`rigid_residual` of the
-  planted feet shows the one that slides.
+  planted feet shows the one that slides;
+* what slides is the foot sphere's *contact point*, not its centre: a sphere rolling as the
+  shin turns moves its centre at ``w x r`` while its contact point stays put
+  (:func:`contact_points`);
+* a foot is planted when it is low *and* loaded (:func:`planted`): the one stance rule.
 """
 
 from __future__ import annotations
@@ -14,10 +18,11 @@ import numpy as np
 
 from prepare.robot.kinematics import LegGeometry
 
-# What "planted" means, for detection and for the slip model's foot cues alike
+# What "planted" means (:func:`planted`), for detection and for the slip model's foot cues
 LOAD_N = 40.0  # ground force along the vertical that counts as load
-STANCE_HEIGHT_M = 0.025  # a planted foot is this close to its lowest recent height
+STANCE_HEIGHT_M = 0.025  # a planted foot is this close to its own lowest recent height
 LOW_WINDOW_S = 0.7  # "recent": longer than one gait cycle
+FOOT_RADIUS_M = 0.036  # Spot's foot sphere (Menagerie's ``foot`` geom class)
 # A stance foot moving faster than this along the ground slips: the simulator's truth,
 # the foot cues' line and the replay's foot colours all use it
 SLIP_SPEED_MPS = 0.15
@@ -29,6 +34,42 @@ def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
     return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+def planted(height: np.ndarray, lowest: np.ndarray, load: np.ndarray) -> np.ndarray:
+    """The stance rule, "low and loaded" (N, 4) bool: a foot within ``STANCE_HEIGHT_M`` of
+    its own lowest recent height (``lowest``: over a centred window after the fact, over the
+    past on the robot) whose ground force along the vertical exceeds ``LOAD_N``; a NaN load
+    (efforts not logged) leaves the load test out. Low alone is not enough: a swing leg's
+    inertial torques can look like 100 N while the foot moves at metres per second."""
+    loaded = np.where(np.isnan(load), True, load > LOAD_N)
+    return (height - lowest < STANCE_HEIGHT_M) & loaded
+
+
+def shin_rates(q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+    """Angular velocity of each lower leg relative to the body (N, 4, 3) in the body frame:
+    hip x turns about the body's x axis, hip y and the knee about the leg's y axis after
+    hip x, ``(0, cos hx, sin hx)``."""
+    q4, qd4 = np.asarray(q, float).reshape(-1, 4, 3), np.asarray(qd, float).reshape(-1, 4, 3)
+    hx, pitch = q4[..., 0], qd4[..., 1] + qd4[..., 2]
+    return np.stack([qd4[..., 0], pitch * np.cos(hx), pitch * np.sin(hx)], axis=-1)
+
+
+def contact_points(
+    feet: np.ndarray,
+    rel: np.ndarray,
+    q: np.ndarray,
+    qd: np.ndarray,
+    down: np.ndarray,
+    radius: float = FOOT_RADIUS_M,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each foot sphere's contact point (N, 4, 3) and that material point's velocity relative
+    to the body (N, 4, 3), from the centres ``feet`` and their velocities ``rel``: the point
+    ``radius`` along ``down`` (N, 3), the unit vector into the ground in the body frame,
+    moves at ``rel + w_shin x (radius * down)``. Spot's shin turning at 3 rad/s in stance
+    moves the centre at 0.11 m/s while the contact point rests."""
+    arm = radius * np.asarray(down, float)[:, None, :]
+    return feet + arm, rel + cross(shin_rates(q, qd), np.broadcast_to(arm, feet.shape))
 
 
 def leg_jacobians(geo: LegGeometry, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -39,6 +39,7 @@ from prepare.errors import BadRequest
 from prepare.robot.contact import SLIP_SPEED_MPS
 from prepare.robot.spot import Source
 from prepare.simulate import _sensors
+from prepare.simulate._controller import CONTROLLERS
 from prepare.simulate._physics import (
     LOAD_N,
     SLIP_MIN_S,
@@ -51,6 +52,7 @@ from prepare.simulate._sensors import ODOMETRY_MODES, SENSOR_MODELS, Sensors
 from prepare.simulate._terrain import SURFACES, TERRAINS
 
 __all__ = [
+    "CONTROLLERS",
     "LOAD_N",
     "ODOMETRY_MODES",
     "SENSOR_MODELS",
@@ -105,13 +107,16 @@ def simulate(
     progress: Callable[[float, str], None] | None = None,
     sensors: str = "realistic",
     odometry: str | None = None,
+    controller: str = "trot",
 ) -> SimResult:
     """Simulate ``minutes`` of walking and write the log and its ground truth to ``out_dir``.
 
     Pieces of up to 2 minutes are walked in ``jobs`` processes (default: one per
     core) and joined with 1 s gaps; ``progress(fraction, stage)`` is told as
     pieces finish. ``sensors`` is ``realistic`` or ``legacy``; ``odometry``
-    (``noisy``, ``none`` or ``exact``) forces one odometry condition. The same
+    (``noisy``, ``none`` or ``exact``) forces one odometry condition. ``controller`` is
+    ``trot`` or ``walk`` (:mod:`prepare.simulate._controller`); the walk's parameters are
+    drawn after every other, so a seed's sensors and world are the same under both. The same
     arguments give the same files.
     """
     import time
@@ -124,7 +129,13 @@ def simulate(
         )
     draws = np.random.default_rng([seed, 16])  # the log's parameters: a stream of their own
     sensor = _sensors.draw(draws, sensors, odometry)
+    if controller not in CONTROLLERS:
+        raise BadRequest(
+            f"unknown controller {controller!r}; expected one of {', '.join(CONTROLLERS)}",
+            controller=controller,
+        )
     walk = WalkParams() if sensors == "legacy" else WalkParams.draw(draws)
+    walk = walk.with_controller(controller, draws)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     total = minutes * 60

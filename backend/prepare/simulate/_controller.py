@@ -1,11 +1,19 @@
-"""A trot from a foot-trajectory generator, inverse kinematics and feed-forward terms.
+"""Two walks from one foot-trajectory generator, inverse kinematics and feed-forward terms.
 
 The controller sees only the robot's own state (joint angles, base attitude and
-velocity), never the ground's friction. Diagonal legs (FL+HR, FR+HL) alternate;
-stance feet sweep backwards in the body frame, swing feet follow a raised arc
-to a Raibert-style placement. Two feed-forward terms make Spot's position
-servos track: the torque that carries the body weight (``-J^T f`` over stance
-legs, as a target offset ``tau / kp``) and the servo's damping (``kv/kp * qdot``).
+velocity), never the ground's friction. Stance feet sweep backwards in the body frame,
+swing feet follow a raised arc to a Raibert-style placement. The ``trot`` (the default)
+alternates diagonal legs (FL+HR, FR+HL) with a linear sweep; the ``walk`` is slower, with
+longer stance (duty 0.65-0.75, so three or four feet are down much of the time), each hind
+foot lifting and landing a twentieth of a cycle after its diagonal fore foot, on a crouched,
+wider stance with the feet placed behind the hips, so the shins turn otherwise in stance.
+(A walk with one leg at a time, HL FL HR FR, fell over or dragged its swing foot without a
+body sway this controller does not have; and only a trot may sweep on another profile than
+linear: feet at different phases of stance would move against each other.)
+
+Two feed-forward terms make Spot's position servos track: the torque that carries the
+body weight (``-J^T f`` over stance legs, as a target offset ``tau / kp``) and the servo's
+damping (``kv/kp * qdot``).
 """
 
 from __future__ import annotations
@@ -17,7 +25,9 @@ import numpy as np
 from prepare.robot.kinematics import LegGeometry, forward, inverse
 from prepare.robot.spot import HOME_JOINTS, SpotModel
 
-PHASE = np.array([0.0, 0.5, 0.5, 0.0])  # FL FR HL HR: a trot
+PHASE = (0.0, 0.5, 0.5, 0.0)  # FL FR HL HR: a trot
+WALK_PHASE = (0.0, 0.5, 0.55, 0.05)  # a walking trot: each hind foot lands after its fore
+CONTROLLERS = ("trot", "walk")
 
 
 @dataclasses.dataclass
@@ -32,12 +42,17 @@ class Gait:
     accel_mps2: float = 0.5
     attitude_gain: float = 0.8
     raibert_gain: float = 0.05
+    phase: tuple[float, float, float, float] = PHASE
+    width_m: float = 0.0  # feet placed this much further out than the hips
+    crouch_m: float = 0.0  # the body this much lower than at home
+    reach_m: float = 0.0  # feet placed this much ahead of home (negative: behind)
+    sweep: str = "linear"  # the stance feet's profile: "linear" or "cosine" (a trot only)
 
 
-def _swing_x(s: np.ndarray, step: float, duty: float) -> np.ndarray:
+def _swing_x(s: np.ndarray, step: float, duty: float, sweep: str = "linear") -> np.ndarray:
     """Swing from -step/2 to +step/2 (cubic Hermite) that leaves and lands at the stance
     sweep's speed, so a landing foot meets the ground at rest instead of skidding."""
-    tangent = -step * (1 - duty) / duty
+    tangent = -step * (1 - duty) / duty if sweep == "linear" else 0.0
     h00, h10 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s
     h01, h11 = -2 * s**3 + 3 * s**2, s**3 - s**2
     return h00 * (-step / 2) + h10 * tangent + h01 * (step / 2) + h11 * tangent
@@ -50,6 +65,11 @@ class Trot:
         self.spot, self.gait = spot, gait or Gait()
         self.geo = LegGeometry.from_model(spot)
         self.home_feet = forward(self.geo, HOME_JOINTS)
+        g = self.gait
+        self.home_feet[:, 1] += np.sign(self.home_feet[:, 1]) * g.width_m
+        self.home_feet[:, 0] += g.reach_m
+        self.home_feet[:, 2] += g.crouch_m
+        self.phase = np.asarray(g.phase, float)
         m = spot.model
         self.kp = m.actuator_gainprm[spot.actuator, 0].copy()
         self.kv = -m.actuator_biasprm[spot.actuator, 2].copy()
@@ -65,7 +85,7 @@ class Trot:
         self.gait.speed_mps = self.gait.yaw_rate = 0.0  # start from standing still
 
     def stance(self, t: float) -> np.ndarray:
-        return ((t - self.phase0) / self.gait.period_s + PHASE) % 1.0 < self.gait.duty
+        return ((t - self.phase0) / self.gait.period_s + self.phase) % 1.0 < self.gait.duty
 
     def _ramp(self, dt: float) -> None:
         g = self.gait
@@ -80,7 +100,7 @@ class Trot:
         dt = data.time - self._last_t if self._last_t is not None else model.opt.timestep
         self._last_t = data.time
         self._ramp(dt)
-        ph = ((data.time - self.phase0) / g.period_s + PHASE) % 1.0
+        ph = ((data.time - self.phase0) / g.period_s + self.phase) % 1.0
         stance = ph < g.duty
         rot = data.xmat[self.spot.base_body].reshape(3, 3)
         v_body = rot.T @ data.qvel[:3]
@@ -89,10 +109,11 @@ class Trot:
         feet = self.home_feet.copy()
         s_st = ph / g.duty
         s_sw = (ph - g.duty) / (1 - g.duty)
+        sweep = step / 2 - step * s_st if g.sweep == "linear" else step / 2 * np.cos(np.pi * s_st)
         feet[:, 0] += np.where(
             stance,
-            step / 2 - step * s_st,
-            _swing_x(np.clip(s_sw, 0, 1), step, g.duty)
+            sweep,
+            _swing_x(np.clip(s_sw, 0, 1), step, g.duty, g.sweep)
             + g.raibert_gain * (v_body[0] - g.speed_mps),
         )
         feet[:, 1] += np.where(stance, 0.0, g.raibert_gain * v_body[1])

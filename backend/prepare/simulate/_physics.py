@@ -9,7 +9,7 @@ import numpy as np
 from prepare.robot.contact import SLIP_SPEED_MPS
 from prepare.robot.spot import HOME_JOINTS, Source, SpotModel, spot_spec
 from prepare.simulate import _terrain
-from prepare.simulate._controller import Gait, Trot
+from prepare.simulate._controller import CONTROLLERS, PHASE, WALK_PHASE, Gait, Trot
 
 TIMESTEP_S = 0.002
 CONTROL_EVERY = 2  # the controller runs at 250 Hz, the physics at 500 Hz
@@ -53,6 +53,12 @@ class WalkParams:
     pushes_per_minute: float = 1.2
     push_n: tuple[float, float] = (60.0, 200.0)
     relief: _terrain.Relief = _terrain.Relief()
+    controller: str = "trot"
+    phase: tuple[float, float, float, float] = PHASE
+    width_m: float = 0.0
+    crouch_m: float = 0.0
+    reach_m: float = 0.0
+    sweep: str = "linear"
 
     @classmethod
     def draw(cls, rng: np.random.Generator) -> WalkParams:
@@ -67,6 +73,29 @@ class WalkParams:
             relief=_terrain.Relief(
                 geometric=True, slope_share=u(0.2, 0.5), step_share=u(0.05, 0.25)
             ),
+        )
+
+    def with_controller(self, controller: str, rng: np.random.Generator) -> WalkParams:
+        """These parameters for ``controller``. The walk's own draws come from ``rng`` after
+        every earlier draw, so a seed's trot (and its sensors and world) stays as it was."""
+        if controller not in CONTROLLERS:
+            raise ValueError(f"unknown controller {controller!r}; expected one of {CONTROLLERS}")
+        if controller == "trot":
+            return self
+        u = lambda a, b: round(float(rng.uniform(a, b)), 4)  # noqa: E731
+        return dataclasses.replace(
+            self,
+            controller="walk",
+            phase=WALK_PHASE,
+            period_s=u(0.7, 0.9),
+            duty=u(0.65, 0.75),
+            swing_height_m=u(0.06, 0.1),
+            speed_mps=(u(0.15, 0.3), u(0.35, 0.55)),
+            # bounds tried on flat rock (seed 950): a crouch over 4 cm with a wide stance, or
+            # feet placed ahead of the hips, made the walk slide on dry rock
+            width_m=u(0.01, 0.03),
+            crouch_m=u(0.01, 0.035),
+            reach_m=u(-0.04, 0.0),
         )
 
     def to_dict(self) -> dict:
@@ -257,7 +286,16 @@ def _actors(
 ) -> tuple[Trot, _Feet, _Pushes]:
     """The walk's controller, its foot sensors and the pushes it will meet."""
     per_minute = walk.pushes_per_minute if pushes_per_minute is None else pushes_per_minute
-    gait = Gait(period_s=walk.period_s, duty=walk.duty, swing_height_m=walk.swing_height_m)
+    gait = Gait(
+        period_s=walk.period_s,
+        duty=walk.duty,
+        swing_height_m=walk.swing_height_m,
+        phase=walk.phase,
+        width_m=walk.width_m,
+        crouch_m=walk.crouch_m,
+        reach_m=walk.reach_m,
+        sweep=walk.sweep,
+    )
     return (Trot(spot, gait), _Feet(model, spot), _Pushes(rng, seconds, per_minute, walk.push_n))
 
 

@@ -4,10 +4,13 @@ throughput.
 Reads across the stages (runs, detections, items, labels); writes nothing.
 
 *Effort reduction* = model-clock frames outside anomaly items / all frames.
-*Detector recall* is estimated from blind audits of "normal" time: with a miss
-rate ``p`` = audit windows holding a slip / audit windows reviewed (Wilson 95%
-interval), the slips missed are ``p`` x the run's normal windows, and recall =
-slip items found / (found + missed).
+*Detector recall* is the estimator of :func:`prepare.review.stratified_recall`, the recall
+rule's too: per run, the slips confirmed in the reviewed anomaly items stand for
+``items / reviewed`` as many, those confirmed in the reviewed blind audits of "normal" time
+for ``normal windows / audits reviewed`` as many; recall = found / (found + missed), in
+slips, with a 95% interval that carries the uncertainty of both sides. Below ``min_audits``
+reviewed audit windows (``PREPARE_RECALL_MIN_AUDITS``) no figure is given, only how many
+there are.
 """
 
 from __future__ import annotations
@@ -21,19 +24,24 @@ from typing import Any
 import numpy as np
 import sqlite_utils
 
+from prepare.detect import SPEED
 from prepare.review import (
     Span,
+    StratumCounts,
     confirmed_slips,
     current_operating_point,
     item_states,
     normal_windows,
     spans_of,
+    stratified_recall,
     wilson,
 )
 from prepare.stats._spans import conflicts, overlap, slips_of
 from prepare.stats._worklist import RunWork, worklist
 
-__all__ = ["RunWork", "cohen_kappa", "compute_stats", "wilson", "worklist"]
+__all__ = ["MIN_AUDITS", "RunWork", "cohen_kappa", "compute_stats", "wilson", "worklist"]
+
+MIN_AUDITS = 20  # PREPARE_RECALL_MIN_AUDITS' default
 
 
 def cohen_kappa(a: list[str], b: list[str]) -> float | None:
@@ -46,7 +54,9 @@ def cohen_kappa(a: list[str], b: list[str]) -> float | None:
     return 1.0 if expected == 1 else (observed - expected) / (1 - expected)
 
 
-def _group(items: list[dict], runs: dict[int, dict], normal: dict[int, int]) -> dict[str, Any]:
+def _group(
+    items: list[dict], runs: dict[int, dict], normal: dict[int, int], min_audits: int
+) -> dict[str, Any]:
     anomaly = [i for i in items if i["kind"] == "anomaly"]
     audits = [i for i in items if i["kind"] == "audit" and i["reviewed"]]
     frames = sum(r["frames"] for r in runs.values())
@@ -55,7 +65,6 @@ def _group(items: list[dict], runs: dict[int, dict], normal: dict[int, int]) -> 
     found = sum(i["verdict"] == "slip" for i in reviewed)
     audit_slips = sum(i["verdict"] == "slip" for i in audits)
     spans = sum(i["slips"] for i in (*reviewed, *audits))
-    n_normal = sum(normal.values())
     out = {
         "runs": len(runs),
         "frames": frames,
@@ -74,35 +83,67 @@ def _group(items: list[dict], runs: dict[int, dict], normal: dict[int, int]) -> 
             "miss_rate_per_window": audit_slips / len(audits) if audits else None,
         },
     }
-    out["detector_recall"] = _recall(found, audit_slips, len(audits), n_normal)
+    out["detector_recall"] = _recall(items, normal, len(audits), min_audits)
     return out
 
 
-def _recall(found: int, audit_slips: int, audited: int, n_normal: int) -> dict[str, Any]:
-    if audited == 0:
-        return {"estimate": None, "ci95": None, "why": "no audit window reviewed yet"}
-    lo, hi = wilson(audit_slips, audited)
-    p = audit_slips / audited
+def _strata(items: list[dict], normal: dict[int, int]) -> list[StratumCounts]:
+    """Per run: its anomaly items and its normal windows, with the slips confirmed in each."""
+    out = []
+    for run_id, windows in normal.items():
+        mine = [i for i in items if i["run_id"] == run_id]
+        anomaly = [i for i in mine if i["kind"] == "anomaly"]
+        audits = [i for i in mine if i["kind"] == "audit"]
+        seen_a = [i for i in anomaly if i["reviewed"]]
+        seen_b = [i for i in audits if i["reviewed"]]
+        found, missed = sum(i["slips"] for i in seen_a), sum(i["slips"] for i in seen_b)
+        counts_a = tuple(i["slips"] for i in seen_a if i["slips"])
+        counts_b = tuple(i["slips"] for i in seen_b if i["slips"])
+        out.append(StratumCounts(len(anomaly), len(seen_a), found, 0, "anomaly", counts_a))
+        units = max(windows, len(audits))
+        out.append(StratumCounts(units, len(seen_b), 0, missed, "audit", counts_b))
+    return out
 
-    def recall(rate: float) -> float | None:
-        total = found + rate * n_normal
-        return found / total if total > 0 else None
 
+def _recall(
+    items: list[dict], normal: dict[int, int], audited: int, min_audits: int
+) -> dict[str, Any]:
+    if audited < min_audits:
+        return {
+            "estimate": None,
+            "ci95": None,
+            "audits_reviewed": audited,
+            "audits_needed": min_audits,
+            "why": f"not enough audits yet: {audited} of {min_audits} reviewed",
+        }
+    est = stratified_recall(_strata(items, normal))
+    if est.estimate is None:
+        return {
+            "estimate": None,
+            "ci95": None,
+            "audits_reviewed": audited,
+            "audits_needed": min_audits,
+            "why": "no slip confirmed yet, in items or in audits",
+        }
     return {
-        "estimate": recall(p),
-        "ci95": [recall(hi), recall(lo)],
-        "missed_estimate": p * n_normal,
+        "estimate": est.estimate,
+        "ci95": [est.lower, est.upper],
+        "found_estimate": est.caught,
+        "missed_estimate": est.missed,
+        "audits_reviewed": audited,
+        "audits_needed": min_audits,
     }
 
 
-def _operating_point(db: sqlite_utils.Database, site: str) -> dict[str, Any]:
+def _operating_point(db: sqlite_utils.Database, site: str, default: str) -> dict[str, Any]:
     """How the site's detection threshold is set: by recall (once audits allow) or by the
-    default contamination, and why."""
+    detector's default (``default`` says which), and why."""
     row = current_operating_point(db, site)
     if row is None or row["threshold"] is None:
         why = row["why"] if row else "no slip confirmed in a blind audit yet"
         return {
-            "rule": "contamination",
+            "rule": "default",
+            "default": default,
             "why": why,
             **({"audited_slips": row["audited_slips"]} if row else {}),
         }
@@ -110,6 +151,7 @@ def _operating_point(db: sqlite_utils.Database, site: str) -> dict[str, Any]:
     return {
         "rule": "recall",
         "threshold": r["threshold"],
+        "unit": "m/s" if r["detector"] in SPEED else None,
         "target_recall": r["target_recall"],
         "recall": r["recall"],
         "recall_lower": r["recall_lower"],
@@ -168,8 +210,16 @@ def _annotators(
     return {"per_annotator": out, "kappa": kappa}
 
 
-def compute_stats(db: sqlite_utils.Database, *, annotator: str | None = None) -> dict[str, Any]:
-    """Stats per run, per site and overall (and one annotator's own, when given)."""
+def compute_stats(
+    db: sqlite_utils.Database,
+    *,
+    annotator: str | None = None,
+    min_audits: int = MIN_AUDITS,
+    default_point: str = "PREPARE_SLIP_CUE_MPS",
+) -> dict[str, Any]:
+    """Stats per run, per site and overall (and one annotator's own, when given); the
+    audited recall is a figure from ``min_audits`` reviewed audit windows on, and
+    ``default_point`` names the operating point sites without a recall rule use."""
     runs = {
         r["run_id"]: r
         for r in db.query(
@@ -194,7 +244,9 @@ def compute_stats(db: sqlite_utils.Database, *, annotator: str | None = None) ->
         rid: {
             "file_name": r["file_name"],
             "site": r["site"],
-            **_group([i for i in items if i["run_id"] == rid], {rid: r}, {rid: normal[rid]}),
+            **_group(
+                [i for i in items if i["run_id"] == rid], {rid: r}, {rid: normal[rid]}, min_audits
+            ),
         }
         for rid, r in runs.items()
     }
@@ -206,11 +258,12 @@ def compute_stats(db: sqlite_utils.Database, *, annotator: str | None = None) ->
             [i for i in items if i["run_id"] in ids],
             {k: runs[k] for k in ids},
             {k: normal[k] for k in ids},
+            min_audits,
         )
-        per_site[site or "(none)"]["operating_point"] = _operating_point(db, site)
+        per_site[site or "(none)"]["operating_point"] = _operating_point(db, site, default_point)
     people = _annotators(db, items, spans)
     out = {
-        "overall": _group(items, runs, normal),
+        "overall": _group(items, runs, normal, min_audits),
         "per_run": per_run,
         "per_site": per_site,
         **people,

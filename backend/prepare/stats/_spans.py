@@ -6,7 +6,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from prepare.review import LabelEvent, Span
+from prepare.review import LabelEvent, Span, deciding_label
 
 
 def slips_of(item: Mapping[str, Any], spans: Mapping[int, list[Span]]) -> int:
@@ -14,9 +14,7 @@ def slips_of(item: Mapping[str, Any], spans: Mapping[int, list[Span]]) -> int:
     newest final one, else the newest slip label of an annotator)."""
     if item["verdict"] != "slip":
         return 0
-    labels = [c for c in item["labels"] if c["verdict"] == "slip"]
-    final = [c for c in labels if c["role"] in ("lead", "import")]
-    deciding = max(final or labels, key=lambda c: c["id"], default=None)
+    deciding = deciding_label(item)
     if deciding is None:  # agreed without a slip label of its own: one slip
         return 1
     return max(1, len(spans.get(deciding["id"], [])))

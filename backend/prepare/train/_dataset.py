@@ -126,7 +126,9 @@ def run_channels(
     t, valid, seq = model_sequence(a, ticks)
     cues = None
     if spec.foot_cues:
-        cues = tick_cues(spec_geometry(spec), a.raw_t_ns, a.raw_values, t, spec.clock_ns)
+        cues = tick_cues(
+            spec_geometry(spec), a.raw_t_ns, a.raw_values, t, spec.clock_ns, spec.cue_version
+        )
     return t, valid, channels(spec, seq, cues=cues)
 
 
