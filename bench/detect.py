@@ -5,12 +5,17 @@ Speed: our whole detection of a 30-minute run (cues, scoring, windows, the trade
 storing items) beside ``IsolationForest(n_estimators=100).fit(X)`` + ``score_samples(X)`` on
 the same standardised 36 signals, in the same run. Target <= 1.5x.
 
-Quality: the 24 held-out logs of ``bench/_heldout.py`` (seeds 7001-7024, never used while
-developing the detector, which was chosen on seeds 900-911; 60 minutes, 20 per odometry
-condition). An event (a run of slip samples of the truth) is covered when it overlaps an
-item; its length is its last stamp minus its first plus one 20 ms sample. One contamination
-applies to every log, as in the app; effort reduction is pooled over all frames. Intervals
-are Wilson 95% over events.
+Quality: the 36 held-out logs of ``bench/_heldout.py`` of both walking controllers (trot
+seeds 7001-7024, walk seeds 8101-8112; 90 minutes, a third per odometry condition), never
+used while developing the detector, which was chosen on trot seeds 900-911 and walk seeds
+950-955 (``--choose`` prints those and the speed that holds 95% of their events). An event
+(a run of slip samples of the truth) is covered when it overlaps an item; its length is its
+last stamp minus its first plus one 20 ms sample. One operating point applies to every log,
+as in the app (a speed for ``stance``, a share of ticks for the others); effort reduction is
+pooled over all frames. Intervals are Wilson 95% over events. First the defaults (what a
+newcomer meets), then each detector's curve, pooled and per controller, odometry condition
+and cell; then the recall rule on half the logs applied to the other half, and the audited
+recall's interval over redrawn audits.
 Run: ``./dev bench`` or ``.venv/bin/python bench/detect.py [--minutes 30] [--skip-speed]``.
 """
 
@@ -317,23 +322,31 @@ def _curve_table(reports: dict) -> None:
         print(f"    {'':<15} cov " + " ".join(f"{r['all'][k]:.3f}" for k in picks))
 
 
+def _default_items(g: dict, scores: np.ndarray) -> list:
+    from prepare.detect import operating_point as default_point
+    from prepare.settings import Settings
+
+    c, t = default_point(Settings(), "stance", None, None)
+    return _items(g, scores, "stance", contamination=c, threshold=t)
+
+
 def operating_point(
     logs: list[dict], shares=(0.03, 0.1, 0.3, 0.5), targets=(0.9, 0.95, 0.98)
 ) -> None:
     """The recall rule end to end: slips confirmed on the first half of the held-out logs
-    (every event in an item at the default 5%, and those in blind audits drawn at ``share``
-    of the normal windows) choose the threshold; the second half, never seen by the rule,
-    says what it gives. Also: how fast audits find slips at each share (expected over all
-    logs, not one draw)."""
-    from prepare.detect import covered, flag, inside, merge_items, score_arrays
+    (every event in an item at the default speed, and those in blind audits drawn at
+    ``share`` of the normal windows) choose the speed; the second half, never seen by the
+    rule, says what it gives. Also: how fast audits find slips at each share (expected over
+    all logs, not one draw)."""
+    from prepare.detect import covered, inside, score_arrays
     from prepare.review import choose
 
     scored = [(g, score_arrays(g["arrays"], "stance", g["run"].model_clock_ns)[1]) for g in logs]
     hours = sum(g["run"].model_samples for g in logs) * 0.06 / 3600
     holding = sum(_slip_windows(g, sc) for g, sc in scored)
     print(
-        f"\nblind audits at the default 5%: {holding} normal 1 s windows in {hours:.1f} h hold a "
-        f"missed slip; audited slips per hour and hours to the {30} the rule needs:"
+        f"\nblind audits at the default speed: {holding} normal 1 s windows in {hours:.1f} h "
+        f"hold a missed slip; audited slips per hour and hours to the {30} the rule needs:"
     )
     print(
         "  "
@@ -343,12 +356,15 @@ def operating_point(
             for sh in shares
         )
     )
-    first, second = scored[: len(scored) // 2], scored[len(scored) // 2 :]
+    first, second = scored[0::2], scored[1::2]  # both controllers and conditions in each
     print(f"recall rule: confirmed on {len(first)} logs, applied to the other {len(second)}")
     for share in shares:
-        slips = [s for g, sc in first for s in _confirmed(g, sc, share, np.random.default_rng(0))]
+        slips, strata = [], {}
+        for g, sc in first:
+            found, st = _confirmed(g, sc, share, np.random.default_rng(0))
+            slips, strata = slips + found, {**strata, **st}
         for target in targets:
-            op = choose(slips, target=target, min_audited=30)
+            op = choose(slips, strata, target=target, min_audited=30)
             line = (
                 f"  share {share:<4} target {target}: {sum(s.audited for s in slips)} audited"
                 f" slips, effective n {op.effective_n:.0f}: "
@@ -358,57 +374,107 @@ def operating_point(
                 continue
             frames = in_items = events = caught = 0
             for g, sc in second:
-                t, v = g["arrays"].model_t_ns, g["arrays"].model_valid
-                w = merge_items(
-                    t,
-                    flag(sc, v, threshold=op.threshold),
-                    sc,
-                    start_ns=g["run"].start_ns,
-                    end_ns=g["run"].end_ns,
-                )
+                t = g["arrays"].model_t_ns
+                w = _items(g, sc, "stance", threshold=op.threshold)
                 frames, in_items = frames + len(t), in_items + int(inside(t, w).sum())
                 events += len(g["slips"])
                 caught += int(covered(g["slips"], w).sum())
             print(
-                line + f"threshold {op.threshold:.2f}, estimated recall {op.recall:.3f} (>= "
+                line + f"speed {op.threshold:.3f} m/s, estimated recall {op.recall:.3f} (>= "
                 f"{op.recall_lower:.3f}); unseen logs: coverage {caught / events:.3f}, "
                 f"effort reduction {1 - in_items / frames:.3f}"
             )
+    audit_draws(scored)
+
+
+def audit_draws(scored: list, draws: int = 200, share: float = 0.1) -> None:
+    """The dashboard's audited recall against the truth: per held-out log at the default
+    speed, ``draws`` redrawn audits at ``share`` of the normal windows and half the items,
+    reviewed by the truth; how often the 95% interval holds the true share in items."""
+    from prepare.detect import overlapping
+    from prepare.review import StratumCounts, normal_windows, stratified_recall
+
+    held = total = 0
+    for g, sc in scored:
+        items, run = _default_items(g, sc), g["run"]
+        normal = normal_windows(run.start_ns, run.end_ns, items)
+        in_item, in_window = overlapping(g["slips"], items), overlapping(g["slips"], normal)
+        seen = (in_item >= 0) | (in_window >= 0)
+        if not items or not normal or seen.sum() == 0:
+            continue
+        true = float((in_item >= 0).sum() / seen.sum())
+        per_item = np.bincount(in_item[in_item >= 0], minlength=len(items))
+        per_win = np.bincount(in_window[(in_item < 0) & (in_window >= 0)], minlength=len(normal))
+        for seed in range(draws):
+            rng = np.random.default_rng([seed, run.id])
+            audits = rng.choice(len(normal), max(1, round(share * len(normal))), replace=False)
+            rev = rng.choice(len(items), max(1, len(items) // 2), replace=False)
+            est = stratified_recall(
+                [
+                    StratumCounts(
+                        len(items),
+                        len(rev),
+                        int(per_item[rev].sum()),
+                        0,
+                        "anomaly",
+                        tuple(int(x) for x in per_item[rev] if x),
+                    ),
+                    StratumCounts(
+                        len(normal),
+                        len(audits),
+                        0,
+                        int(per_win[audits].sum()),
+                        "audit",
+                        tuple(int(x) for x in per_win[audits] if x),
+                    ),
+                ]
+            )
+            held += est.lower <= true <= est.upper
+            total += 1
+    print(
+        f"\naudited recall at the default speed, {draws} audit draws ({share:.0%} of the normal "
+        f"windows, half the items reviewed) on each of {total // draws} held-out logs: the 95% "
+        f"interval held the truth in {held} of {total} ({held / max(total, 1):.1%})"
+    )
 
 
 def _slip_windows(g: dict, scores: np.ndarray) -> int:
-    """Normal 1 s windows (outside the default 5% items) that hold a slip event."""
-    from prepare.detect import covered, flag, merge_items
+    """Normal 1 s windows (outside the default items) that hold a slip event."""
+    from prepare.detect import covered
     from prepare.review import normal_windows
 
-    t, v, run = g["arrays"].model_t_ns, g["arrays"].model_valid, g["run"]
-    items = merge_items(
-        t, flag(scores, v, contamination=0.05), scores, start_ns=run.start_ns, end_ns=run.end_ns
-    )
-    normal = normal_windows(run.start_ns, run.end_ns, items)
+    run = g["run"]
+    normal = normal_windows(run.start_ns, run.end_ns, _default_items(g, scores))
     return sum(bool(covered(g["slips"], [w]).any()) for w in normal)
 
 
-def _confirmed(g: dict, scores: np.ndarray, share: float, rng) -> list:
-    """What annotators would confirm: the events inside items at 5%, and in audit windows."""
-    from prepare.detect import covered, flag, merge_items
-    from prepare.review import ScoredSlip, normal_windows
+def _confirmed(g: dict, scores: np.ndarray, share: float, rng) -> tuple[list, dict]:
+    """What annotators would confirm, with the strata of review: the events inside the
+    default items (every item reviewed), and those in audit windows."""
+    from prepare.detect import overlapping
+    from prepare.review import ScoredSlip, Stratum, normal_windows
 
-    t, v, run = g["arrays"].model_t_ns, g["arrays"].model_valid, g["run"]
-    items = merge_items(
-        t, flag(scores, v, contamination=0.05), scores, start_ns=run.start_ns, end_ns=run.end_ns
-    )
+    t, run = g["arrays"].model_t_ns, g["run"]
+    items = _default_items(g, scores)
     normal = normal_windows(run.start_ns, run.end_ns, items)
-    picked = rng.choice(len(normal), int(round(share * len(normal))), replace=False)
-    audits = [normal[k] for k in sorted(picked)]
-    in_items, in_audits = covered(g["slips"], items), covered(g["slips"], audits)
+    picked = sorted(rng.choice(len(normal), int(round(share * len(normal))), replace=False))
+    audits = [normal[k] for k in picked]
+    in_items, in_audits = overlapping(g["slips"], items), overlapping(g["slips"], audits)
+    key_a, key_b = f"{run.id}:anomaly", f"{run.id}:audit"
+    strata = {
+        key_a: Stratum(len(items), len(items), "anomaly"),
+        key_b: Stratum(len(normal), len(audits), "audit"),
+    }
     out = []
-    for (a, b), found, audited in zip(g["slips"], in_items, in_audits):
-        if found or audited:
-            lo, hi = np.searchsorted(t, [a - 500_000_000, b + 500_000_001])  # as the app
-            score = float(scores[lo : max(hi, lo + 1)].max())
-            out.append(ScoredSlip(run.id, a, b, score, 1.0 if found else 1 / share, not found))
-    return out
+    for (a, b), item, audit in zip(g["slips"], in_items, in_audits):
+        if item < 0 and audit < 0:
+            continue
+        lo, hi = np.searchsorted(t, [a - 500_000_000, b + 500_000_001])  # as the app
+        score = float(scores[lo : max(hi, lo + 1)].max())
+        key, unit = (key_a, int(item)) if item >= 0 else (key_b, int(audit))
+        w = strata[key].units / max(strata[key].reviewed, 1)
+        out.append(ScoredSlip(run.id, a, b, score, w, item < 0, key, unit))
+    return out, strata
 
 
 def main() -> None:

@@ -52,7 +52,7 @@ def test_default_beats_the_paper_at_no_lower_effort(db, settings, log):
     sig, paper_scores = score_arrays(arrays, "paper", run.model_clock_ns)
     _, ours = score_arrays(arrays, DEFAULT_DETECTOR, run.model_clock_ns)
     paper = curve(sig, paper_scores, slips, grid=GRID, **common)
-    default = curve(sig, ours, slips, grid=GRID, **common)
+    default = curve(sig, ours, slips, grid=GRID, detector=DEFAULT_DETECTOR, **common)
     pairs = [(matched(paper, e), matched(default, e)) for e in EFFORTS]
     print(
         f"{log.sensors.odometry}: {len(slips)} slips; coverage paper/default at ER "
@@ -63,3 +63,26 @@ def test_default_beats_the_paper_at_no_lower_effort(db, settings, log):
     assert len(slips) >= 15
     assert all(d["coverage"] >= p["coverage"] for p, d in pairs)
     assert any(d["coverage"] > p["coverage"] for p, d in pairs)
+
+
+@pytest.mark.slow
+def test_the_demos_default_items_against_its_truth(db, settings, tmp_path):
+    """What a newcomer's first run gets: the demo's 4.5-minute part (seed 1, drawn without
+    odometry) detected with the defaults, against its truth file. Issue 28's target, 90% of
+    its slips at effort reduction 0.60 or more, is NOT met: at the default 0.10 m/s the
+    items hold 71% of its 75 slips at 0.44 (before issue 28: 40% at 0.90); without odometry
+    the planted feet are the only reference, and in a trot only two are down. The floors
+    below guard that figure; bench/README.md has the curves."""
+    from prepare.detect import covered, detect_run
+    from prepare.jobs import DEMO_PARTS
+
+    minutes, seed = DEMO_PARTS[1]
+    log = simulate(minutes=minutes, seed=seed, out_dir=tmp_path, jobs=2)
+    run = ingest_file(db, settings, log.mcap).run
+    truth = load_truth(log.truth)
+    slips = events(truth["stamp_ns"], truth["slip"])
+    det = detect_run(db, settings, run.id)
+    share = float(covered(slips, det.items).mean())
+    print(f"demo part 2: {len(slips)} slips, {share:.3f} in items, ER {det.effort_reduction:.3f}")
+    assert truth["meta"]["sensors"]["odometry"] == "none" and len(slips) >= 60
+    assert share >= 0.65 and det.effort_reduction >= 0.40

@@ -145,3 +145,38 @@ def test_falls_are_detected_and_the_robot_reset(monkeypatch):
 def test_truth_stamps_are_the_log_stamps_in_order(mixed_log):
     truth = load_truth(mixed_log.truth)
     assert np.all(np.diff(truth["stamp_ns"]) > 0)
+
+
+def test_the_walk_controller_is_drawn_after_every_other_draw(tmp_path):
+    """The same seed under either controller has the same sensors, world and pushes; the
+    walk's own parameters are recorded in the truth's meta; a seed's trot is the trot it
+    was before the walk existed (its draws come first: the trot log's digest was checked
+    against the commit before the walk, f5f47b9, when it was added)."""
+    from prepare.simulate import WalkParams
+
+    rng = np.random.default_rng([5, 16])
+    trot = WalkParams.draw(rng)
+    assert trot.with_controller("trot", rng) is trot
+    trot_log = simulate(minutes=0.1, seed=5, out_dir=tmp_path / "t", jobs=1)
+    walk_log = simulate(minutes=0.1, seed=5, out_dir=tmp_path / "w", jobs=1, controller="walk")
+    meta = {k: load_truth(p.truth)["meta"] for k, p in (("trot", trot_log), ("walk", walk_log))}
+    assert meta["trot"]["sensors"] == meta["walk"]["sensors"]
+    assert meta["trot"]["walk"]["controller"] == "trot"
+    walk = meta["walk"]["walk"]
+    assert walk["controller"] == "walk" and walk["duty"] >= 0.65 and walk["crouch_m"] > 0
+    same = ("pushes_per_minute", "push_n", "relief")
+    assert all(walk[k] == meta["trot"]["walk"][k] for k in same)
+    with pytest.raises(ValueError, match="unknown controller 'gallop'"):
+        simulate(minutes=0.1, seed=5, out_dir=tmp_path, controller="gallop")
+
+
+@pytest.mark.slow
+def test_the_walk_keeps_more_feet_down_and_walks_on_rock_without_slipping():
+    from prepare.simulate import WalkParams
+
+    rng = np.random.default_rng([1, 16])
+    walk = WalkParams.draw(rng).with_controller("walk", rng)
+    seg = run_walk(seconds=20, seed=1, terrain="flat_rock", pushes_per_minute=0, walk=walk)
+    assert seg.fall.sum() == 0 and seg.base_pose[-1, 0] > 2.0
+    assert seg.slip.any(axis=1)[seg.logged].mean() < 0.02
+    assert seg.contact[seg.logged].mean() > 0.65  # three feet or four down, mostly

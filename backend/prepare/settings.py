@@ -16,7 +16,7 @@ from typing import Any
 from prepare.errors import ConfigError
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
-SLIP_CUE_MPS = 0.10  # see slip_cue_mps: `bench/detect.py --choose` measured 0.100 m/s
+SLIP_CUE_MPS = 0.055  # see slip_cue_mps: `bench/detect.py --choose` measured 0.0557 m/s
 
 
 def _setting(default: Any, help: str) -> Any:
@@ -104,8 +104,9 @@ class Settings:
     slip_cue_mps: float = _setting(
         SLIP_CUE_MPS,
         "Operating point of the stance detector until a site's audits choose one: the "
-        "contact-point ground speed [m/s] of a stance foot at which a cue peak becomes a "
-        "review item (chosen on development logs to hold 95% of their slip events).",
+        "contact-point ground speed of a stance foot above the run's noise floor [m/s] at "
+        "which a cue peak becomes a review item (chosen on development logs to hold 95% of "
+        "their slip events).",
     )
     max_item_s: float = _setting(
         3.0, "Longest review item, in s: a longer merged region is split at its quietest ticks."
@@ -118,7 +119,8 @@ class Settings:
     min_audited_slips: int = _setting(
         30,
         "Slips confirmed in blind audits before the threshold is chosen by recall (until "
-        "then PREPARE_CONTAMINATION applies).",
+        "then the detector's default applies: PREPARE_SLIP_CUE_MPS for stance, "
+        "PREPARE_CONTAMINATION for the others).",
     )
     recall_min_audits: int = _setting(
         20,

@@ -71,9 +71,15 @@ def register(sub, commands: dict) -> None:
     group.add_argument(
         "--contamination",
         type=float,
-        help="share of samples flagged (default PREPARE_CONTAMINATION)",
+        help="share of samples flagged (the default of paper, kinematic and combined: "
+        "PREPARE_CONTAMINATION)",
     )
-    group.add_argument("--threshold", type=float, help="flag samples scoring above this")
+    group.add_argument(
+        "--threshold",
+        type=float,
+        help="flag samples scoring above this; for stance a speed in m/s above the run's "
+        "noise floor (default PREPARE_SLIP_CUE_MPS)",
+    )
     d.add_argument("--json", action="store_true", help="print the result as JSON")
 
     w = sub.add_parser("windows", help="print a run's review items (times on the log's clock)")

@@ -84,6 +84,20 @@ def world_rotation(raw_t: np.ndarray, base_t: np.ndarray, base_pose: np.ndarray)
     return quat_to_matrix(q / np.linalg.norm(q, axis=1, keepdims=True).clip(1e-12))
 
 
+RAYLEIGH_P90 = 1.82  # p90 / median of the norm of 2-D Gaussian noise: sqrt(ln 10 / ln 2)
+
+
+def noise_floor(speed: np.ndarray, down: np.ndarray) -> float:
+    """The speed [m/s] that a run's planted feet exceed one sample in ten from sensor noise
+    alone: :data:`RAYLEIGH_P90` times the median speed of its planted feet. Most of the time
+    a planted foot rests, so what it shows is noise (encoders, velocities, the odometry's
+    twist: 0.01 to 0.06 m/s at the median on development logs, three times more with noisy
+    odometry than exact); from the median, so a run on ice that slips a third of the time
+    does not raise it. 0 with no planted sample."""
+    on = speed[down]
+    return float(RAYLEIGH_P90 * np.median(on)) if on.size else 0.0
+
+
 def ground_speed(
     geo: LegGeometry,
     raw_t: np.ndarray,
@@ -94,10 +108,11 @@ def ground_speed(
 ) -> tuple[np.ndarray, dict]:
     """Along-ground speed [m/s] of each stance foot that two samples show (N, 4), and how it
     was computed: ``{"vertical": "odometry" | "body", "reference": "odometry twist" |
-    "planted feet"}``. ``raw`` is (N, 36) in SIGNALS order; a run without measured
-    velocities has them derived at ingest, without efforts the load gate is left out."""
-    speed, _, how = stance_ground_speed(geo, raw_t, raw, base_t, base_pose, base_twist)
-    return speed, how
+    "planted feet", "point": "contact", "noise_floor_mps": ...}`` (:func:`noise_floor`).
+    ``raw`` is (N, 36) in SIGNALS order; a run without measured velocities has them derived
+    at ingest, without efforts the load gate is left out."""
+    speed, down, how = stance_ground_speed(geo, raw_t, raw, base_t, base_pose, base_twist)
+    return speed, {**how, "noise_floor_mps": round(noise_floor(speed, down), 5)}
 
 
 def stance_ground_speed(

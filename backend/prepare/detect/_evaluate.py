@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from prepare.detect._items import coverage, effort_reduction, flag, merge_items
+from prepare.detect._items import coverage, effort_reduction, flag, merge_items, peaks
+from prepare.detect._scorers import PEAKED
 from prepare.detect._signals import RunSignals
 
 
@@ -16,13 +17,16 @@ def curve(
     start_ns: int,
     end_ns: int,
     grid,
+    detector: str = "paper",
 ) -> list[dict[str, float]]:
-    """(contamination, effort reduction, slip-event coverage, items) at each contamination."""
+    """(contamination, effort reduction, slip-event coverage, items) at each contamination,
+    the items centred as ``detector``'s are (on peaks, for those of ``PEAKED``)."""
     out = []
     for c in grid:
+        flags = flag(scores, signals.valid, contamination=c)
         w = merge_items(
             signals.t_ns,
-            flag(scores, signals.valid, contamination=c),
+            peaks(signals.t_ns, scores, flags) if detector in PEAKED else flags,
             scores,
             start_ns=start_ns,
             end_ns=end_ns,
