@@ -69,10 +69,10 @@ def test_default_beats_the_paper_at_no_lower_effort(db, settings, log):
 def test_the_demos_default_items_against_its_truth(db, settings, tmp_path):
     """What a newcomer's first run gets: the demo's 4.5-minute part (seed 1, drawn without
     odometry) detected with the defaults, against its truth file. Issue 28's target, 90% of
-    its slips at effort reduction 0.60 or more, is NOT met: at the default 0.10 m/s the
-    items hold 71% of its 75 slips at 0.44 (before issue 28: 40% at 0.90); without odometry
-    the planted feet are the only reference, and in a trot only two are down. The floors
-    below guard that figure; bench/README.md has the curves."""
+    its slips at effort reduction 0.60 or more, is NOT met: at the default 0.055 m/s the
+    items hold 80% of its 75 slips at effort reduction 0.22 (before issue 28: 40% at 0.90);
+    without odometry the planted feet are the only reference, and in a trot only two are
+    down (bench/README.md, "What limits it"). The floors below guard that figure."""
     from prepare.detect import covered, detect_run
     from prepare.jobs import DEMO_PARTS
 
@@ -85,4 +85,4 @@ def test_the_demos_default_items_against_its_truth(db, settings, tmp_path):
     share = float(covered(slips, det.items).mean())
     print(f"demo part 2: {len(slips)} slips, {share:.3f} in items, ER {det.effort_reduction:.3f}")
     assert truth["meta"]["sensors"]["odometry"] == "none" and len(slips) >= 60
-    assert share >= 0.65 and det.effort_reduction >= 0.40
+    assert share >= 0.75 and det.effort_reduction >= 0.18
