@@ -299,8 +299,10 @@ def test_a_lead_sees_the_dashboard_and_downloads_a_model(model_server, page, tmp
     page.wait_for_selector("body[data-ready=true]")
     assert "%" in page.locator("[data-card='effort reduction'] b").inner_text()
     threshold = page.locator("#operating").inner_text()
-    assert "ice hall" in threshold and "threshold 0.31 chosen by recall" in threshold
+    assert "ice hall" in threshold and "threshold 0.310 m/s chosen by recall" in threshold
     assert "32 audited of 120 confirmed slips" in threshold
+    recall = page.locator("[data-card='detector recall (audited)']").inner_text()
+    assert "not enough audits yet" in recall  # the template's few audits give no figure
     assert page.locator("#effort .bar-row").count() >= 2  # overall and the run
     page.goto(f"{model_server}/models.html")
     page.wait_for_selector("body[data-ready=true]")

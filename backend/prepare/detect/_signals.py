@@ -8,10 +8,8 @@ tens of milliseconds and would blur if interpolated first:
 * ``stance_speed``: the ground speed of each stance foot from measured joint
   velocities and efforts (:mod:`prepare.detect._contact`);
 * ``foot_slip_speed``: the older cue, the along-ground speed of loaded feet from
-  differentiated foot positions (world frame with odometry), for the ``kinematic`` and
-  ``combined`` detectors;
-* ``body_departure``: the same differentiated positions in the body frame, each loaded
-  foot against the others: no odometry enters it, so odometry noise cannot either.
+  differentiated foot positions (world frame with odometry, else each loaded foot against
+  the others), for the ``kinematic`` and ``combined`` detectors.
 """
 
 from __future__ import annotations
@@ -25,7 +23,11 @@ from prepare.ingest import StoredArrays
 from prepare.robot.joints import knee_efforts, positions
 from prepare.robot.kinematics import LegGeometry, feet_in_world, forward
 
-STANCE_HEIGHT_M = 0.03  # a foot this close to the lowest foot may bear load
+# The "loaded foot" rule of the older cue (foot_slip_speed, which feeds the kinematic and
+# combined detectors): near the *lowest foot* with a knee under torque. The
+# stance detector uses the one stance rule instead, prepare.robot.contact.planted (near the
+# foot's *own* lowest recent height, with the ground force from -J^-T tau).
+NEAR_LOWEST_FOOT_M = 0.03  # a foot this close to the lowest foot may bear load
 KNEE_LOAD_NM = 15.0  # and does when its knee carries this much torque
 
 
@@ -49,7 +51,6 @@ class RunSignals:
     has_odometry: bool
     stance_speed: np.ndarray | None = None
     cue: dict | None = None
-    body_departure: np.ndarray | None = None
 
 
 def _pool_max(raw_t: np.ndarray, raw_x: np.ndarray, ticks: np.ndarray, period: int) -> np.ndarray:
@@ -65,7 +66,7 @@ def _pool_max(raw_t: np.ndarray, raw_x: np.ndarray, ticks: np.ndarray, period: i
 
 
 def _stance(feet_z: np.ndarray) -> np.ndarray:
-    return feet_z - feet_z.min(axis=1, keepdims=True) < STANCE_HEIGHT_M
+    return feet_z - feet_z.min(axis=1, keepdims=True) < NEAR_LOWEST_FOOT_M
 
 
 def _loaded(feet_z: np.ndarray, knee_effort: np.ndarray) -> np.ndarray:
@@ -112,8 +113,8 @@ def run_signals(
     cues: frozenset[str] = frozenset(),
 ) -> RunSignals:
     """Scorer inputs. ``cues`` names the kinematic cues to compute with ``geo``:
-    ``"departure"`` (``foot_slip_speed``), ``"body"`` (``body_departure``) and ``"stance"``
-    (``stance_speed``); the others are left at zero (or None)."""
+    ``"departure"`` (``foot_slip_speed``) and ``"stance"`` (``stance_speed``); the others
+    are left at zero (or None)."""
     ticks = np.asarray(arrays.model_t_ns)
     odom = len(arrays.base_t_ns) >= 2
     out = RunSignals(
@@ -131,10 +132,6 @@ def run_signals(
     if "departure" in cues:
         speed, _ = foot_slip_speed(geo, raw_t, positions(raw), base_t, base_pose, knee_efforts(raw))
         out.foot_slip_speed = _pool_max(raw_t, speed, ticks, period_ns)
-    if "body" in cues:
-        none_t, none_pose = np.zeros(0, np.int64), np.zeros((0, 7))
-        speed, _ = foot_slip_speed(geo, raw_t, positions(raw), none_t, none_pose, knee_efforts(raw))
-        out.body_departure = _pool_max(raw_t, speed, ticks, period_ns)
     if "stance" in cues:
         twist = np.asarray(arrays.base_twist)
         speed, out.cue = ground_speed(geo, raw_t, raw, base_t, base_pose, twist)
