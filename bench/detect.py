@@ -392,7 +392,7 @@ def audit_draws(scored: list, draws: int = 200, share: float = 0.1) -> None:
     speed, ``draws`` redrawn audits at ``share`` of the normal windows and half the items,
     reviewed by the truth; how often the 95% interval holds the true share in items."""
     from prepare.detect import overlapping
-    from prepare.review import StratumCounts, normal_windows, stratified_recall
+    from prepare.review import normal_windows, sampled_strata, stratified_recall
 
     held = total = 0
     for g, sc in scored:
@@ -409,26 +409,7 @@ def audit_draws(scored: list, draws: int = 200, share: float = 0.1) -> None:
             rng = np.random.default_rng([seed, run.id])
             audits = rng.choice(len(normal), max(1, round(share * len(normal))), replace=False)
             rev = rng.choice(len(items), max(1, len(items) // 2), replace=False)
-            est = stratified_recall(
-                [
-                    StratumCounts(
-                        len(items),
-                        len(rev),
-                        int(per_item[rev].sum()),
-                        0,
-                        "anomaly",
-                        tuple(int(x) for x in per_item[rev] if x),
-                    ),
-                    StratumCounts(
-                        len(normal),
-                        len(audits),
-                        0,
-                        int(per_win[audits].sum()),
-                        "audit",
-                        tuple(int(x) for x in per_win[audits] if x),
-                    ),
-                ]
-            )
+            est = stratified_recall(sampled_strata(per_item, rev, per_win, audits))
             held += est.lower <= true <= est.upper
             total += 1
     print(

@@ -94,6 +94,7 @@ def test_public_names():
             "StratumCounts",
             "deciding_label",
             "run_strata",
+            "sampled_strata",
             "stratified_recall",
             "FORMATS",
             "ORDERS",

@@ -60,7 +60,7 @@ def test_the_interval_covers_the_truth_over_redrawn_audits(labelled, labelled_te
     90% of the draws."""
     from prepare.detect import candidates, events, merge_items, overlapping, score_arrays
     from prepare.ingest import get_run, load_arrays
-    from prepare.review import normal_windows
+    from prepare.review import normal_windows, sampled_strata
     from prepare.simulate import load_truth
 
     s, db = labelled
@@ -88,25 +88,6 @@ def test_the_interval_covers_the_truth_over_redrawn_audits(labelled, labelled_te
         rng = np.random.default_rng(seed)
         audits = rng.choice(len(normal), max(1, round(0.1 * len(normal))), replace=False)
         reviewed = rng.choice(len(items), len(items) // 2, replace=False)
-        est = stratified_recall(
-            [
-                StratumCounts(
-                    len(items),
-                    len(reviewed),
-                    int(per_item[reviewed].sum()),
-                    0,
-                    "anomaly",
-                    tuple(int(x) for x in per_item[reviewed] if x),
-                ),
-                StratumCounts(
-                    len(normal),
-                    len(audits),
-                    0,
-                    int(per_window[audits].sum()),
-                    "audit",
-                    tuple(int(x) for x in per_window[audits] if x),
-                ),
-            ]
-        )
+        est = stratified_recall(sampled_strata(per_item, reviewed, per_window, audits))
         held += est.lower <= true <= est.upper
     assert held >= 180, f"the interval held the truth ({true:.3f}) in {held} of 200 draws"

@@ -4,7 +4,13 @@ Labels belong to time ranges on the log's clock, not to item ids, so they
 survive re-detection. Label events are append-only; undo is a new event.
 """
 
-from prepare.review._estimate import RecallEstimate, Stratum, StratumCounts, stratified_recall
+from prepare.review._estimate import (
+    RecallEstimate,
+    Stratum,
+    StratumCounts,
+    sampled_strata,
+    stratified_recall,
+)
 from prepare.review._io import FORMATS, confirmed_slips, export, import_csv
 from prepare.review._labels import (
     VERDICTS,
@@ -73,6 +79,7 @@ __all__ = [
     "recall_at",
     "release",
     "run_strata",
+    "sampled_strata",
     "scored_slips",
     "spans_of",
     "store_operating_point",

@@ -113,3 +113,21 @@ def effective_size(strata: list[StratumCounts]) -> float:
     w = [(s.weight, s.caught + s.missed) for s in strata if s.reviewed > 0]
     total, square = sum(x * n for x, n in w), sum(x * x * n for x, n in w)
     return total * total / square if square > 0 else 0.0
+
+
+def sampled_strata(
+    per_item: np.ndarray, reviewed: np.ndarray, per_window: np.ndarray, audited: np.ndarray
+) -> list[StratumCounts]:
+    """The two strata of one run from per-unit slip counts: ``per_item`` (items,) of its
+    anomaly items with ``reviewed`` the indices reviewed, ``per_window`` (windows,) of its
+    normal windows with ``audited`` the indices audited (for benches and tests that know
+    every unit's truth and draw the review)."""
+    a, b = np.asarray(per_item)[reviewed], np.asarray(per_window)[audited]
+    return [
+        StratumCounts(
+            len(per_item), len(a), int(a.sum()), 0, "anomaly", tuple(int(x) for x in a if x)
+        ),
+        StratumCounts(
+            len(per_window), len(b), 0, int(b.sum()), "audit", tuple(int(x) for x in b if x)
+        ),
+    ]
