@@ -77,6 +77,9 @@ async function showDetection(dl) {
   if (cue) {
     const where = cue.point === "contact" ? "contact point" : "foot centre";
     rows.push(["foot speed", `of the ${where}, vertical from ${cue.vertical}, reference ${cue.reference}`]);
+    if (cue.noise_floor_mps != null) {
+      rows.push(["noise floor", `${cue.noise_floor_mps.toFixed(3)} m/s (what resting feet show one sample in ten; the score is the speed above it)`]);
+    }
   }
   for (const [k, v] of rows) {
     const dt = document.createElement("dt"), dd = document.createElement("dd");

@@ -29,6 +29,8 @@ def test_run_page_shows_a_deployment_replay_and_the_risk_map(model_server, page)
     assert page.locator("#risk-none").is_visible()
     summary = page.locator("#summary").inner_text()  # the detection in force, and its cue
     assert "stance" in summary and "vertical from odometry, reference odometry twist" in summary
+    assert "contact point" in summary and "noise floor" in summary
+    assert "m/s, items centred on the cue's peaks" in summary  # the operating point, a speed
     assert page.locator("#deploy-model").input_value() == "m0001"  # the active one first
     page.click("#deploy")
     page.wait_for_selector("body[data-deployment=shown]", timeout=60_000)
