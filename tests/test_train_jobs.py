@@ -75,6 +75,32 @@ def test_enough_labels_queue_one_retraining_job_however_many_arrive(labelled):
     assert maybe_retrain(db, s) is not None
 
 
+def test_a_manual_train_joins_the_automatic_one_and_queues_behind_other_parameters(labelled):
+    """After a label import queued a retraining, `prepare train` with the same preset,
+    history and look-ahead trains once: it joins that job and says so; with another
+    look-ahead it queues after it, and its progress names the job it waits for."""
+    from prepare.cli._models import _waiting_for
+    from prepare.jobs import get_job, queue_training
+
+    s, db = labelled
+    s = s.__class__(**{**s.__dict__, "retrain_after_labels": 5})
+    auto = maybe_retrain(db, s)
+    assert auto is not None
+    job, note = queue_training(db, train_params(preset=s.train_preset))
+    assert job == auto and note == (
+        f"joined job {auto}: an automatic retraining with the same preset, history and "
+        "look-ahead is already queued"
+    )
+    other, note = queue_training(db, train_params(preset=s.train_preset, lookahead_ms=720))
+    assert other != auto and note == f"queued after job {auto} (a training with other parameters)"
+    db.execute(
+        "UPDATE jobs SET status = 'running', progress = 0.4, stage = 'folds' WHERE id = ?", [auto]
+    )
+    assert queue_training(db, train_params(preset=s.train_preset))[0] == auto  # running: joins
+    assert _waiting_for(db, get_job(db, other)) == f"queued behind job {auto} (train, 40% folds)"
+    assert db.execute("SELECT COUNT(*) FROM jobs WHERE kind = 'train'").fetchone()[0] == 2
+
+
 def test_bad_training_parameters_are_refused_up_front():
     with pytest.raises(BadRequest, match="preset"):
         train_params(preset="huge")

@@ -41,9 +41,11 @@ def start_training(body: TrainIn, request: Request, db: DbDep) -> Queued:
     params = train_params(
         preset=body.preset, history_ms=body.history_ms, lookahead_ms=body.lookahead_ms
     )
-    job = jobs.enqueue(db, "train", params, created_by=request.state.user["username"])
+    job, note = jobs.queue_training(db, params, created_by=request.state.user["username"])
     audit(db, request.state.user["username"], "training", f"job {job}", **params)
-    return Queued(job=jobs.get_job(db, job))
+    return (
+        Queued(job=jobs.get_job(db, job), note=note) if note else Queued(job=jobs.get_job(db, job))
+    )
 
 
 @router.post("/experiments", status_code=202, summary="Start a history or look-ahead sweep")

@@ -203,9 +203,11 @@ class Jobs(TypedDict):
 
 @record()
 class Queued(TypedDict):
-    """The job that will do the work: poll ``GET /api/jobs/{id}``."""
+    """The job that will do the work: poll ``GET /api/jobs/{id}``; ``note`` says when the ask
+    joined a job already queued or running, or queued behind one."""
 
     job: Job
+    note: NotRequired[str]
 
 
 @record({"detectors": ["combined", "kinematic", "paper", "stance"], "default": "combined"})

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -104,7 +105,7 @@ def _wait(db, settings: Settings, job_id: int) -> Job:
     try:
         while True:
             job = get_job(db, job_id)
-            show(job["progress"] or 0.0, job["stage"] or job["status"])
+            show(job["progress"] or 0.0, job["stage"] or _waiting_for(db, job))
             if job["status"] in TERMINAL:
                 return job
             time.sleep(0.25)
@@ -112,6 +113,20 @@ def _wait(db, settings: Settings, job_id: int) -> Job:
         show.close()
         done.set()
         worker.join(timeout=5)
+
+
+def _waiting_for(db, job: Job) -> str:
+    """What a queued job waits for: the job running before it, named, with its progress."""
+    if job["status"] != "queued":
+        return job["status"]
+    row = db.execute(
+        "SELECT id, kind, progress, stage FROM jobs WHERE status = 'running' AND id != ? "
+        "ORDER BY id LIMIT 1",
+        [job["id"]],
+    ).fetchone()
+    if row is None:
+        return "queued"
+    return f"queued behind job {row[0]} ({row[1]}, {row[2] or 0:.0%} {row[3] or ''})".strip()
 
 
 def _work_until(settings: Settings, job_id: int, done) -> None:
@@ -141,13 +156,16 @@ def _done(job: Job) -> dict[str, Any]:
 
 def train(args: argparse.Namespace, settings: Settings) -> int:
     from prepare.db import connect
-    from prepare.jobs import enqueue, train_params
+    from prepare.jobs import queue_training, train_params
 
     db = connect(settings, migrate=True)
     params = train_params(
         preset=args.preset, history_ms=args.history_ms, lookahead_ms=args.lookahead_ms
     )
-    out = _done(_wait(db, settings, enqueue(db, "train", params)))
+    job, note = queue_training(db, params)
+    if note:
+        print(f"train: {note}", file=sys.stderr)
+    out = _done(_wait(db, settings, job))
     if args.json:
         print(json.dumps({"model_id": out["model_id"], "metrics": out["metrics"]}))
     else:

@@ -38,7 +38,7 @@ from prepare.jobs._queue import (
     list_jobs,
     recover,
 )
-from prepare.jobs._training import SWEEPS, train_params
+from prepare.jobs._training import SWEEPS, queue_training, train_params
 from prepare.jobs._triggers import (
     DEMO_MINUTES,
     DEMO_PARTS,
@@ -79,5 +79,6 @@ __all__ = [
     "run_one",
     "run_worker",
     "threshold_for",
+    "queue_training",
     "train_params",
 ]

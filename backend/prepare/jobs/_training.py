@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from typing import Any
 
 import sqlite_utils
@@ -37,6 +38,38 @@ def train_params(
         "reason": reason,
     }
     return out | ({"grid": grid} if grid else {})
+
+
+def queue_training(
+    db: sqlite_utils.Database, params: dict[str, Any], *, created_by: str | None = None
+) -> tuple[int, str]:
+    """A train job for ``params`` (from :func:`train_params`) and what became of the ask:
+    while a train job with the same preset, history and look-ahead is queued or running (an
+    automatic retraining after a label import, say), the ask joins it instead of training
+    twice; behind a train job with other parameters it queues, and the note says so."""
+    from prepare.db import transaction
+    from prepare.jobs._queue import enqueue
+
+    same = ("preset", "history_ms", "lookahead_ms")
+    with transaction(db):
+        busy = list(
+            db.query(
+                "SELECT id, status, params FROM jobs WHERE kind = 'train' AND status IN "
+                "('queued', 'running') ORDER BY id"
+            )
+        )
+        for row in busy:
+            other = json.loads(row["params"])
+            if "grid" not in params and all(other.get(k) == params[k] for k in same):
+                why = "an automatic retraining" if other.get("reason") == "labels" else "a training"
+                return row["id"], (
+                    f"joined job {row['id']}: {why} with the same preset, history and "
+                    f"look-ahead is already {row['status']}"
+                )
+        job = enqueue(db, "train", params, created_by=created_by)
+    if busy:
+        return job, f"queued after job {busy[-1]['id']} (a training with other parameters)"
+    return job, ""
 
 
 def label_mark(db: sqlite_utils.Database) -> int:
