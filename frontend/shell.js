@@ -46,9 +46,13 @@ export async function page({ role = "annotator" } = {}) {
 // Where to go after logging in: a path of this origin only. The URL parser decides, as the
 // browser will ("/\\evil.test/" is "//evil.test/" to it), so no prefix test can be fooled.
 export function sameOriginPath(next) {
+  // resolved against the app's origin and normalised; a path whose second character is / or
+  // \ would be read as another host ("/.//evil" resolves to the path "//evil")
   try {
     const url = new URL(next || "/", location.origin);
-    return url.origin === location.origin ? url.pathname + url.search + url.hash : "/";
+    const path = url.pathname + url.search + url.hash;
+    if (url.origin !== location.origin || !path.startsWith("/") || /^.[/\\]/.test(path)) return "/";
+    return path;
   } catch {
     return "/";
   }

@@ -270,3 +270,63 @@ def test_doctests_run():
     for module in (joints, ingest, detect):
         result = doctest.testmod(module)
         assert result.attempted > 0 and result.failed == 0
+
+
+def test_csv_cells_that_a_spreadsheet_would_run_are_quoted_and_come_back(db, tmp_path, make_mcap):
+    """An annotator's comment =HYPERLINK(...) and names starting with = + - @ are exported
+    with a leading quote (OWASP's rule) and imported back without it: the round trip gives
+    the same labels. Numbers stay numbers; a 100 KB annotator name is refused at import."""
+    import csv
+    import io
+
+    import pytest
+
+    from prepare.csvcells import restore, safe
+    from prepare.errors import BadLabel
+    from prepare.ingest import ingest_file
+    from prepare.review import LabelIn, current_labels, export, import_csv, submit
+    from prepare.settings import Settings
+
+    assert [safe(x) for x in ("=1+1", "+1", "-x", "@a", "\tx", "ok", -5)] == [
+        "'=1+1",
+        "'+1",
+        "'-x",
+        "'@a",
+        "'\tx",
+        "ok",
+        -5,
+    ]
+    assert restore("'=1+1") == "=1+1" and restore("'quoted") == "'quoted"
+    s = Settings(data_dir=tmp_path / "data")
+    run = ingest_file(db, s, make_mcap()).run
+    a = run.start_ns
+    evil = '=HYPERLINK("http://evil.example/steal?"&A2,"Open log")'
+    rows = "".join(
+        f"{run.id},{a + k * 10**9},{a + (k + 1) * 10**9},no_slip,{name}\n"
+        for k, name in enumerate(["=cmd", "+sum", "-minus", "@at"])
+    )
+    assert import_csv(db, "run_id,start_ns,end_ns,verdict,annotator\n" + rows)["imported"] == 4
+    submit(
+        db,
+        LabelIn(
+            "unsure", run_id=run.id, start_ns=a + 5 * 10**9, end_ns=a + 6 * 10**9, comment=evil
+        ),
+        annotator="ann",
+    )
+    export(db, "csv", tmp_path / "l.csv")
+    text = (tmp_path / "l.csv").read_text()
+    cells = [c for r in csv.reader(io.StringIO(text)) for c in r]
+    assert not any(c.startswith(("=", "+", "@")) for c in cells)
+    assert "'=cmd" in cells and "'" + evil in cells
+    before = sorted(x["annotator"] for x in current_labels(db) if x["role"] == "import")
+    db.execute("DELETE FROM label_events")
+    import_csv(db, text)
+    assert sorted(x["annotator"] for x in current_labels(db) if x["role"] == "import") == sorted(
+        before + ["ann"]
+    )
+    with pytest.raises(BadLabel, match="an annotator name of 100000 characters"):
+        import_csv(
+            db,
+            "run_id,start_ns,end_ns,verdict,annotator\n"
+            f"{run.id},{a},{a + 1},no_slip,{'x' * 100000}\n",
+        )

@@ -199,6 +199,45 @@ def db3_recursive_view(path):
     return path
 
 
+def _db3_generated(path, column: str, expression: str):
+    """A .db3 of a few KB whose ``topics`` or ``messages`` is a plain table with a virtual
+    generated column that computes ``expression`` (the outside probe's 12 KB file drove the
+    worker to 21 GB with an 800 MB name)."""
+    import sqlite3
+
+    conn = sqlite3.connect(path)
+    if column == "name":
+        conn.executescript(
+            "CREATE TABLE topics (id INTEGER PRIMARY KEY, type TEXT, serialization_format "
+            f"TEXT, offered_qos_profiles TEXT, name TEXT GENERATED ALWAYS AS ({expression}) "
+            "VIRTUAL);"
+            "INSERT INTO topics (id, type, serialization_format, offered_qos_profiles) VALUES "
+            "(1, 'sensor_msgs/msg/JointState', 'cdr', '');"
+            "CREATE TABLE messages (id INTEGER PRIMARY KEY, topic_id INTEGER, timestamp INTEGER, "
+            "data BLOB);"
+        )
+    else:
+        conn.executescript(
+            "CREATE TABLE topics (id INTEGER PRIMARY KEY, name TEXT, type TEXT, "
+            "serialization_format TEXT, offered_qos_profiles TEXT);"
+            "INSERT INTO topics VALUES (1, '/joint_states', 'sensor_msgs/msg/JointState', "
+            "'cdr', '');"
+            "CREATE TABLE messages (id INTEGER PRIMARY KEY, topic_id INTEGER, timestamp "
+            f"INTEGER, data BLOB GENERATED ALWAYS AS ({expression}) VIRTUAL);"
+            "INSERT INTO messages (id, topic_id, timestamp) VALUES (1, 1, 1);"
+        )
+    conn.close()
+    return path
+
+
+def db3_generated_name(path):
+    return _db3_generated(path, "name", "'/joint_states' || CAST(zeroblob(800000000) AS TEXT)")
+
+
+def db3_generated_data(path):
+    return _db3_generated(path, "data", "zeroblob(900000000)")
+
+
 PROBE = """
 import json, sys
 from prepare.db import connect
@@ -225,6 +264,8 @@ print(json.dumps(out))
         (mcap_lying_header, "lying.mcap", "decompression_bomb", "the chunk at byte"),
         (ros1_bz2_streams, "streams.bag", "decompression_bomb", "the bag chunk at byte"),
         (db3_recursive_view, "view.db3", "corrupt_log", "'messages' is a view"),
+        (db3_generated_name, "name.db3", "corrupt_log", "'topics' has a generated or hidden"),
+        (db3_generated_data, "data.db3", "corrupt_log", "'messages' has a generated or hidden"),
     ],
 )
 @pytest.mark.slow
@@ -282,3 +323,60 @@ def test_the_file_cap_holds_for_a_chunk_that_tells_the_truth(tmp_path):
     with pytest.raises(DecompressionBomb, match="PREPARE_MAX_INFLATE_RATIO"):
         read_log(path, inflate_ratio=ratio / 2)
     read_log(path, inflate_ratio=ratio * 2)
+
+
+def test_a_db3_topic_text_is_measured_before_it_is_read(tmp_path):
+    """A stored topic name of 5,000 characters: refused by its length, read by SQL only as
+    far as the cap."""
+    import sqlite3
+
+    from prepare.errors import CorruptLog
+    from prepare.ingest._bags import read_db3
+
+    path = tmp_path / "long.db3"
+    conn = sqlite3.connect(path)
+    conn.executescript(
+        "CREATE TABLE topics (id INTEGER PRIMARY KEY, name TEXT, type TEXT, "
+        "serialization_format TEXT, offered_qos_profiles TEXT);"
+        "CREATE TABLE messages (id INTEGER PRIMARY KEY, topic_id INTEGER, timestamp INTEGER, "
+        "data BLOB);"
+    )
+    conn.execute(
+        "INSERT INTO topics VALUES (1, ?, 'sensor_msgs/msg/JointState', 'cdr', '')",
+        ["/joint_states" + "x" * 5000],
+    )
+    conn.commit()
+    conn.close()
+    with pytest.raises(CorruptLog, match="topic 1 of this .db3 has a name, type or format of 5013"):
+        read_db3(path)
+
+
+def test_a_virtual_table_is_refused(tmp_path):
+    import sqlite3
+
+    from prepare.errors import CorruptLog
+    from prepare.ingest._bags import read_db3
+
+    path = tmp_path / "fts.db3"
+    conn = sqlite3.connect(path)
+    conn.executescript(
+        "CREATE VIRTUAL TABLE topics USING fts5(name, type, serialization_format);"
+        "CREATE TABLE messages (id INTEGER PRIMARY KEY, topic_id INTEGER, timestamp INTEGER, "
+        "data BLOB);"
+    )
+    conn.close()
+    with pytest.raises(CorruptLog, match="'topics' is a virtual table, expected a table"):
+        read_db3(path)
+
+
+def test_a_failed_jobs_stored_message_is_bounded(db):
+    import json
+
+    from prepare.jobs import enqueue
+    from prepare.jobs._queue import MAX_ERROR_CHARS, finish
+
+    job = enqueue(db, "detect", {"run_id": 1})
+    finish(db, job, "failed", error={"code": "corrupt_log", "message": "x" * 10**6})
+    stored = json.loads(db.execute("SELECT error FROM jobs WHERE id = ?", [job]).fetchone()[0])
+    assert len(stored["message"]) <= MAX_ERROR_CHARS
+    assert stored["message"].endswith("(1000000 characters, cut)")

@@ -27,6 +27,10 @@ def test_after_login_only_a_path_of_this_origin(locked_server, page):
         "http://evil.test/",
         "javascript:alert(1)",
         "/\t/evil.test/",
+        "/.//example.invalid/pwned",  # the outside probe's three: each resolves to "//..."
+        "/..//example.invalid/pwned",
+        "/%2e//example.invalid/pwned",
+        "/./\\example.invalid/",
         "/runs/1?t=5#x",
         "",
         None,
@@ -36,4 +40,4 @@ def test_after_login_only_a_path_of_this_origin(locked_server, page):
         " return tried.map(m.sameOriginPath); }",
         tried,
     )
-    assert got == ["/", "/", "/", "/", "/", "/runs/1?t=5#x", "/", "/"], got
+    assert got == ["/"] * 9 + ["/runs/1?t=5#x", "/", "/"], got

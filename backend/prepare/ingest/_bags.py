@@ -14,17 +14,18 @@ from prepare.ingest._sources import Channel, Contents
 
 def read_db3(path: Path, *, inflate_ratio: float = DEFAULT_RATIO) -> Contents:
     """A rosbag2 SQLite file: the ``topics`` and ``messages`` tables, opened read-only. Both
-    must be plain tables and the file may hold no trigger: a view can compute rows without
-    end (a recursive one returns megabyte blobs forever), and the file's size bounds a
-    table's. Rows are read with a LIMIT and their bytes counted against the same cap."""
+    must be plain tables (no view, no virtual table, no generated or hidden column) and the
+    file may hold no trigger: each of those computes values instead of storing them (a
+    recursive view returns megabyte blobs forever, a generated column of 12 bytes of SQL
+    makes 800 MB), while the file's size bounds what a plain table stores. Every text and
+    blob is measured in SQL before Python reads it; rows are read with a LIMIT and their
+    bytes counted against the same cap."""
     budget = Budget(path.stat().st_size, inflate_ratio)
     try:
         conn = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
         try:
             _check_db3_schema(conn)
-            topics = conn.execute(
-                "SELECT id, name, type, serialization_format FROM topics LIMIT 100000"
-            ).fetchall()
+            topics = _topics(conn)
             channels = {
                 tid: Channel(topic=name, type=typ, encoding=fmt, schema_encoding="ros2msg")
                 for tid, name, typ, fmt in topics
@@ -33,14 +34,14 @@ def read_db3(path: Path, *, inflate_ratio: float = DEFAULT_RATIO) -> Contents:
             if wanted:
                 marks = ",".join("?" * len(wanted))
                 rows = conn.execute(
-                    f"SELECT topic_id, timestamp, data FROM messages "
-                    f"WHERE topic_id IN ({marks}) ORDER BY id LIMIT ?",
-                    [*wanted, MAX_MESSAGES + 1],
+                    f"SELECT topic_id, timestamp, CASE WHEN length(data) <= ? THEN data END, "
+                    f"length(data) FROM messages WHERE topic_id IN ({marks}) ORDER BY id LIMIT ?",
+                    [budget.total, *wanted, MAX_MESSAGES + 1],
                 )
-                for n, (tid, stamp, data) in enumerate(rows):
+                for n, (tid, stamp, data, size) in enumerate(rows):
                     if n == MAX_MESSAGES:
                         raise CorruptLog(f"over {MAX_MESSAGES} messages: refused; split the log")
-                    budget.take(len(data), "the messages table")
+                    budget.take(int(size or 0), "the messages table")
                     channels[tid].datas.append(bytes(data))
                     channels[tid].log_times.append(int(stamp))
         finally:
@@ -50,10 +51,32 @@ def read_db3(path: Path, *, inflate_ratio: float = DEFAULT_RATIO) -> Contents:
     return Contents("ros2db3", list(channels.values()))
 
 
+MAX_TEXT = 1024  # a topic's name, type or serialization format
+
+
+def _topics(conn: sqlite3.Connection) -> list[tuple]:
+    """The topics, each text measured before it is read."""
+    rows = conn.execute(
+        "SELECT id, substr(name, 1, ?), substr(type, 1, ?), substr(serialization_format, 1, ?), "
+        "max(length(name), length(type), length(serialization_format)) FROM topics LIMIT 100000",
+        [MAX_TEXT, MAX_TEXT, MAX_TEXT],
+    ).fetchall()
+    for tid, *_, longest in rows:
+        if (longest or 0) > MAX_TEXT:
+            raise CorruptLog(
+                f"topic {tid} of this .db3 has a name, type or format of {longest} characters, "
+                f"over the {MAX_TEXT} a ROS 2 topic takes: refused",
+                topic_id=tid,
+            )
+    return [row[:4] for row in rows]
+
+
 def _check_db3_schema(conn: sqlite3.Connection) -> None:
     kinds = dict(
         conn.execute(
-            "SELECT name, type FROM sqlite_master WHERE name IN ('topics', 'messages')"
+            "SELECT name, CASE WHEN type = 'table' AND upper(substr(ltrim(sql), 1, 20)) = "
+            "'CREATE VIRTUAL TABLE' THEN 'virtual table' ELSE type END FROM sqlite_master "
+            "WHERE name IN ('topics', 'messages')"
         ).fetchall()
     )
     for name in ("topics", "messages"):
@@ -63,6 +86,15 @@ def _check_db3_schema(conn: sqlite3.Connection) -> None:
                 f"not a ROS 2 .db3 bag: {name!r} is {what}, expected a table",
                 table=name,
                 kind=kinds.get(name),
+            )
+        computed = [
+            r[1] for r in conn.execute(f"PRAGMA table_xinfo({name})").fetchall() if r[6] != 0
+        ]
+        if computed:
+            raise CorruptLog(
+                f"not a ROS 2 .db3 bag: {name!r} has a generated or hidden column "
+                f"({str(computed[0])[:64]!r}), expected stored columns only: refused",
+                table=name,
             )
     triggers = [
         r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'trigger' LIMIT 5")

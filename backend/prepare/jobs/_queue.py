@@ -236,6 +236,15 @@ def recover(db: sqlite_utils.Database, *, stale_after_s: float = STALE_AFTER_S) 
     return found
 
 
+MAX_ERROR_CHARS = 2000
+
+
+def _cut(text: str) -> str:
+    if len(text) <= MAX_ERROR_CHARS:
+        return text
+    return text[: MAX_ERROR_CHARS - 40] + f" ... ({len(text)} characters, cut)"
+
+
 def finish(
     db: sqlite_utils.Database,
     job_id: int,
@@ -244,7 +253,10 @@ def finish(
     result: dict[str, Any] | None = None,
     error: dict[str, Any] | None = None,
 ) -> None:
-    """Record a job's end: its status and its result or error."""
+    """Record a job's end: its status and its result or error (its message cut to
+    ``MAX_ERROR_CHARS``: a message can quote what it refused, and that can be huge)."""
+    if error is not None:
+        error = {**error, "message": _cut(str(error.get("message", "")))}
     db.execute(
         "UPDATE jobs SET status = ?, result = ?, error = ?, finished_at = ?, "
         "progress = CASE WHEN ? = 'done' THEN 1 ELSE progress END WHERE id = ?",

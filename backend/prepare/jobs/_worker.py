@@ -41,7 +41,7 @@ def run_one(db: sqlite_utils.Database, settings: Settings) -> int | None:
     except PrepareError as exc:
         finish(db, job["id"], "failed", error=exc.to_dict())
     except Exception as exc:  # a bug: keep the worker alive, log it, keep the traceback
-        trace = traceback.format_exc()
+        trace = traceback.format_exc()[-MAX_TRACE_CHARS:]
         log.error("job %s (%s) failed with a bug:\n%s", job["id"], job["kind"], trace)
         finish(
             db,
@@ -49,7 +49,7 @@ def run_one(db: sqlite_utils.Database, settings: Settings) -> int | None:
             "failed",
             error={
                 "code": "internal_error",
-                "message": f"{type(exc).__name__}: {exc}",
+                "message": f"{type(exc).__name__}: {str(exc)[:MAX_TRACE_CHARS]}",
                 "detail": {"traceback": trace[-MAX_TRACE_CHARS:]},
             },
         )

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from prepare.csvcells import safe
 from prepare.predict.online import ModeChange, SafeMode, SlipPredictor
 
 RISK_TOPIC = "/prepare/p_slip"
@@ -140,7 +141,7 @@ def _write_csv(path: Path, t, res) -> None:
         w = csv.writer(f)
         w.writerow(["stamp_ns", "p_slip", "mode"])
         for stamp, p, mode in zip(t, res["p"], res["mode"]):
-            w.writerow([int(stamp), "" if np.isnan(p) else f"{p:.6f}", mode])
+            w.writerow([int(stamp), "" if np.isnan(p) else f"{p:.6f}", safe(mode)])
     tmp.replace(path)
 
 

@@ -15,6 +15,7 @@ from typing import Any, Literal, cast
 
 import sqlite_utils
 
+from prepare.csvcells import restore, safe
 from prepare.db import inserted_id, transaction, utcnow
 from prepare.errors import BadLabel
 from prepare.review._labels import VERDICTS, current_labels
@@ -39,6 +40,8 @@ COLUMNS = (
     "created_at",
 )
 SLIP_TOPIC = "/prepare/slips"
+MAX_ANNOTATOR = 64  # a user name's bound (prepare.auth)
+MAX_COMMENT = 2000  # LabelIn.comment's
 
 
 def _row(n: int, rec: dict[str, str], runs: set[int]) -> dict[str, Any]:
@@ -69,10 +72,19 @@ def _row(n: int, rec: dict[str, str], runs: set[int]) -> dict[str, Any]:
         span = SpanIn(
             integer("onset_ns", start), integer("offset_ns", end), tuple(cast(list[Leg], legs))
         )
+    annotator = (rec.get("annotator") or "").strip() or "import"
+    if len(annotator) > MAX_ANNOTATOR:
+        raise BadLabel(
+            f"row {n}: an annotator name of {len(annotator)} characters; at most "
+            f"{MAX_ANNOTATOR}, as a user name",
+            row=n,
+        )
+    if len(rec.get("comment") or "") > MAX_COMMENT:
+        raise BadLabel(f"row {n}: a comment over {MAX_COMMENT} characters, as in the API", row=n)
     return {
         "n": n,
         "label": (rec.get("label_id") or "").strip() or f"row {n}",
-        "key": (run_id, start, end, verdict, (rec.get("annotator") or "").strip() or "import"),
+        "key": (run_id, start, end, verdict, annotator),
         "span": span,
     }
 
@@ -112,7 +124,10 @@ def import_csv(db: sqlite_utils.Database, text: str) -> ImportResult:
             "end_ns, verdict[, label_id, onset_ns, offset_ns, legs, annotator]"
         )
     runs = {r[0] for r in db.execute("SELECT id FROM runs").fetchall()}
-    rows = [_row(n, rec, runs) for n, rec in enumerate(reader, start=2)]
+    rows = [
+        _row(n, {k: restore(v) for k, v in rec.items()}, runs)  # type: ignore[misc]
+        for n, rec in enumerate(reader, start=2)
+    ]
     imported = 0
     with transaction(db):
         for (run_id, start, end, verdict, annotator), spans in _events(rows):
@@ -165,7 +180,7 @@ def export(db: sqlite_utils.Database, fmt: str, path: Path) -> dict[str, Any]:
             w = csv.DictWriter(f, COLUMNS)
             w.writeheader()
             for r in records:
-                w.writerow({**r, "legs": " ".join(r["legs"])})
+                w.writerow({k: safe(v) for k, v in r.items()} | {"legs": " ".join(r["legs"])})
     elif fmt == "json":
         path.write_text(json.dumps(records, indent=1))
     elif fmt == "parquet":
