@@ -111,8 +111,8 @@ def test_labels_are_events_and_undo_is_a_new_one(db, items):
     assert db.execute("SELECT COUNT(*) FROM label_events").fetchone()[0] == 3
     with pytest.raises(Conflict, match="undone already"):
         undo(db, b["id"], annotator="ann")
-    with pytest.raises(Conflict, match="ann's, not bob's"):
-        undo(db, a["id"], annotator="bob")
+    with pytest.raises(NotFound, match=f"label event {a['id']} does not exist"):
+        undo(db, a["id"], annotator="bob")  # another's event: as if absent, not whose it is
     assert next_item(db, annotator="ann")["id"] == ids[1]  # ann is done with it
 
 

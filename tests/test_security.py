@@ -66,6 +66,10 @@ def test_demo_login_only_from_this_machine_directly_by_a_loopback_name(settings,
         {"Forwarded": "for=10.0.0.7"},
         {"X-Forwarded-Host": "lab-host"},
         {"X-Forwarded-Proto": "https"},
+        {"X-Real-IP": "10.0.0.7"},  # nginx's own, and a proxy's Via: the probe got a lead
+        {"Via": "1.1 nginx"},
+        {"CF-Connecting-IP": "10.0.0.7"},
+        {"True-Client-IP": "10.0.0.7"},
     ):
         r = local_client(app).post("/api/auth/demo", headers=header)
         assert r.status_code == 403 and "proxy" in r.json()["error"]["message"], header

@@ -13,7 +13,7 @@ import contextlib
 
 from fastapi import Response, WebSocket, WebSocketDisconnect
 
-from prepare.errors import Unavailable
+from prepare.errors import BadRequest, Unavailable
 
 # viser's client is one HTML file of inline module scripts that start web workers from blob
 # URLs: its page may run its own inline code, and connect to this origin only.
@@ -28,10 +28,17 @@ VIEWER_CSP = (
 async def fetch(port: int, path: str, query: str) -> Response:
     import httpx
 
+    if any(ord(c) < 0x20 or c in "\\" for c in path + query):
+        raise BadRequest(
+            f"the viewer path {path[:80]!r} holds a control character or a backslash; "
+            "expected a plain path"
+        )
     url = f"http://127.0.0.1:{port}/{path}" + (f"?{query}" if query else "")
     try:
         async with httpx.AsyncClient(timeout=30) as client:
             r = await client.get(url)
+    except httpx.InvalidURL as exc:
+        raise BadRequest(f"the viewer path is not a valid URL: {exc}") from None
     except httpx.HTTPError as exc:
         raise Unavailable(
             f"the replay's viser server does not answer ({exc}); open the replay again"

@@ -101,7 +101,15 @@ def login(body: LoginIn, request: Request, response: Response, db: DbDep) -> Log
     return _start(request, response, db, user)
 
 
-FORWARDED = ("forwarded", "x-forwarded-")
+# the headers proxies add (nginx's X-Real-IP and Via among them): any of them means a proxy
+FORWARDED = (
+    "forwarded",
+    "x-forwarded-",
+    "x-real-ip",
+    "via",
+    "cf-connecting-ip",
+    "true-client-ip",
+)
 
 
 def _demo_refusal(request: Request, settings) -> str | None:
@@ -113,7 +121,11 @@ def _demo_refusal(request: Request, settings) -> str | None:
     client = request.client.host if request.client else ""
     if not loopback(client):
         return f"the client {client!r} is not on this machine (loopback)"
-    forwarded = sorted(k for k in request.headers if k.lower().startswith(FORWARDED))
+    forwarded = sorted(
+        k
+        for k in request.headers
+        if k.lower().startswith(FORWARDED[:2]) or k.lower() in FORWARDED[2:]
+    )
     if forwarded:
         return f"the request came through a proxy ({forwarded[0]} header)"
     name = urlsplit(f"//{request.headers.get('host', '')}").hostname or ""

@@ -17,7 +17,7 @@ from prepare.api._upload import receive_upload
 from prepare.api.deps import DbDep, SettingsDep
 from prepare.api.schemas import Runs, Signals, Uploaded
 from prepare.db import connect
-from prepare.errors import BadRequest, BadUpload, PrepareError, error_from_dict
+from prepare.errors import BadRequest, BadUpload, error_from_dict
 from prepare.ingest import RunRecord, get_run, list_runs, load_arrays, sniff_format
 from prepare.jobs import Job
 from prepare.robot import SIGNALS, parse_joint_map
@@ -25,13 +25,23 @@ from prepare.robot import SIGNALS, parse_joint_map
 router = APIRouter(prefix="/api/runs", tags=["runs"])
 
 
+MAX_JOINT_MAP_CHARS = 20_000  # a dozen joints, each name well under 100 characters
+
+
 def _joint_map(text: str | None) -> dict[str, str] | None:
     if not text:
         return None
+    if len(text) > MAX_JOINT_MAP_CHARS:
+        raise BadUpload(
+            f"joint_map: {len(text)} characters, over the {MAX_JOINT_MAP_CHARS} a map of "
+            "joint names takes"
+        )
     try:
         return parse_joint_map(json.loads(text), source="the joint_map field")
     except (ValueError, json.JSONDecodeError) as exc:
         raise BadUpload(f"joint_map: {exc}") from None
+    except RecursionError:  # "[[[[..." nested past the parser's depth
+        raise BadUpload("joint_map: nested too deep; expected a flat JSON object") from None
 
 
 UPLOAD_BODY = {
@@ -98,7 +108,7 @@ async def upload_run(
         site = (receiver.fields.get("site") or "").strip() or None
         upload = receiver.path.with_suffix(".upload")
         receiver.path.rename(upload)
-    except PrepareError:
+    except BaseException:  # nothing half-written: the .part goes whatever refused it
         receiver.discard()
         raise
     job_id = jobs.enqueue(

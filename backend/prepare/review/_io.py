@@ -116,7 +116,14 @@ def _events(rows: list[dict[str, Any]]) -> list[tuple[tuple, list[Span]]]:
 def import_csv(db: sqlite_utils.Database, text: str) -> ImportResult:
     """Import labels (all rows or none); importing the same file again adds nothing. The
     rows of one ``label_id`` are one label with a span per row (an export's layout)."""
-    reader = csv.DictReader(io.StringIO(text))
+    reader = csv.DictReader(io.StringIO(text.removeprefix("\ufeff")))  # Excel's byte-order mark
+    try:
+        return _import_rows(db, reader)
+    except csv.Error as exc:  # a field over csv.field_size_limit() (128 KiB), a stray quote
+        raise BadLabel(f"not a readable CSV: {exc}") from None
+
+
+def _import_rows(db: sqlite_utils.Database, reader: csv.DictReader) -> ImportResult:
     missing = {"run_id", "start_ns", "end_ns", "verdict"} - set(reader.fieldnames or [])
     if missing:
         raise BadLabel(

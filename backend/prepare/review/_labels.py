@@ -209,8 +209,8 @@ def undo(
             if again:
                 return _with_spans(db, again[0])
         target = get_event(db, event_id)
-        if target["annotator"] != annotator:
-            raise Conflict(f"label event {event_id} is {target['annotator']}'s, not {annotator}'s")
+        if target["annotator"] != annotator:  # as if absent: review is blind to others' labels
+            raise NotFound(f"label event {event_id} does not exist", event_id=event_id)
         if target["verdict"] == "undone":
             raise Conflict(f"label event {event_id} is an undo itself")
         if db.execute("SELECT 1 FROM label_events WHERE undoes = ?", [event_id]).fetchone():
