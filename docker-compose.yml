@@ -8,6 +8,7 @@ services:
     build: .
     image: prepare-annotator
     command: ["prepare", "serve", "--no-worker", "--host", "0.0.0.0", "--port", "8000"]
+    restart: unless-stopped  # a process that dies comes back; its jobs are recovered
     environment:
       PREPARE_DATA_DIR: /data
       PREPARE_WORKER: "false"
@@ -23,6 +24,7 @@ services:
     depends_on:
       - api
     command: ["prepare", "worker"]
+    restart: unless-stopped
     environment:
       PREPARE_DATA_DIR: /data
       PREPARE_DASK_ADDRESS: tcp://dask-scheduler:8786

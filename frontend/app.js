@@ -176,11 +176,26 @@ async function pollJobs() {
     list.appendChild(li);
   }
   $("#jobs-section").hidden = active.length === 0;
+  await showWorker();
   if (pollJobs.active > 0 && active.length === 0) await loadRuns();
   pollJobs.active = active.length;
   setTimeout(pollJobs, active.length ? 500 : 3000);
 }
 pollJobs.active = 0;
+
+// A worker that died runs no job: the queue would wait in silence. Say so while it restarts.
+async function showWorker() {
+  const h = await api("/api/health").catch(() => null);
+  const w = h && h.worker;
+  const box = $("#worker-status");
+  const down = w && (w.state === "restarting" || w.state === "dead");
+  box.hidden = !down;
+  if (!down) return;
+  box.textContent = w.state === "dead"
+    ? "The job worker is not running: queued jobs wait until the app is started again."
+    : `The job worker ${w.last_exit}; restarting it in ${w.retry_in_s} s ` +
+      `(${w.restarts} restarts). Queued jobs wait until it is back.`;
+}
 
 api("/api/health").then((h) => { document.title = `PrePARE Annotator v${h.version}`; }).catch(fail);
 page().then((user) => {

@@ -15,6 +15,7 @@ COMPOSE = REPO_ROOT / "docker-compose.yml"
 def test_api_and_worker_share_the_data_volume():
     spec = yaml.safe_load(COMPOSE.read_text())
     api, worker = spec["services"]["api"], spec["services"]["worker"]
+    assert api["restart"] == worker["restart"] == "unless-stopped"  # a dead worker comes back
     assert api["volumes"] == worker["volumes"] == ["prepare-data:/data"]
     assert api["environment"]["PREPARE_DATA_DIR"] == worker["environment"]["PREPARE_DATA_DIR"]
     assert worker["command"] == ["prepare", "worker"]

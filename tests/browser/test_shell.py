@@ -55,3 +55,28 @@ def test_a_log_dropped_on_the_page_is_uploaded(live_server, page, make_mcap):
     page.wait_for_selector("text=Ingested as run 1", timeout=30_000)
     assert "dropped.mcap" in page.locator("#runs tbody tr").inner_text()
     assert page.console_errors == []
+
+
+def test_the_page_says_when_the_worker_is_down(live_server, page, tmp_path):
+    """What `prepare serve`'s supervisor reports (tests/test_supervisor.py kills a real
+    worker) reaches the page: a worker restarting after a crash is said, with why."""
+    import json
+
+    state = tmp_path / "data" / "worker.json"
+    assert json.loads(state.read_text())["state"] == "running"  # the live server's worker
+    state.write_text(
+        json.dumps(
+            {
+                "state": "restarting",
+                "pid": 1,
+                "restarts": 2,
+                "last_exit": "killed by SIGKILL",
+                "retry_in_s": 4,
+                "since": "2026-12-21T00:00:00+00:00",
+            }
+        )
+    )
+    page.goto(live_server)
+    page.wait_for_selector("#worker-status:not([hidden])")
+    text = page.locator("#worker-status").inner_text()
+    assert "killed by SIGKILL" in text and "restarting it in 4 s" in text

@@ -58,7 +58,14 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @app.get("/api/health", tags=["meta"], summary="Liveness and version", responses=ERRORS)
     def health() -> Health:
-        return Health(status="ok", version=prepare.__version__)
+        from prepare.jobs import worker_state
+
+        out = Health(status="ok", version=prepare.__version__)
+        state = worker_state(settings)
+        if state is not None:
+            keep = ("state", "restarts", "since", "last_exit", "retry_in_s")
+            out["worker"] = {k: state[k] for k in keep if k in state}
+        return out
 
     @app.get("/docs", include_in_schema=False)
     def docs_page() -> FileResponse:

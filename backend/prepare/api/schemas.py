@@ -62,8 +62,12 @@ ERRORS: dict[int | str, dict[str, Any]] = {
 
 @record({"status": "ok", "version": "0.1.0+8f2f200"})
 class Health(TypedDict):
+    """Liveness, the version, and the supervised worker's state when ``prepare serve`` runs
+    one (``running``, ``restarting`` with the last exit, ``stopped`` or ``dead``)."""
+
     status: Literal["ok"]
     version: str
+    worker: NotRequired[dict[str, Any]]
 
 
 @record()

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import os
-import subprocess
 import sys
 
 from prepare.settings import Settings
@@ -46,12 +44,11 @@ def _serve(args: argparse.Namespace, settings: Settings) -> int:
     _first_start(settings)
     worker = None
     if settings.worker and not args.no_worker:
+        from prepare.jobs import Supervisor
+
         # uvicorn re-raises SIGTERM after shutting down, so `finally` may never run: the worker
         # also watches its parent and stops when serve is gone.
-        worker = subprocess.Popen(
-            [sys.executable, "-m", "prepare", "worker", "--parent-pid", str(os.getpid())],
-            env=os.environ.copy(),
-        )
+        worker = Supervisor(settings).start()
     print(
         f"PrePARE Annotator: http://{host}:{port}/  (data in {settings.data_dir.resolve()})",
         flush=True,
@@ -71,8 +68,7 @@ def _serve(args: argparse.Namespace, settings: Settings) -> int:
         )
     finally:
         if worker is not None:
-            worker.terminate()
-            worker.wait(timeout=10)
+            worker.stop()
     return 0
 
 

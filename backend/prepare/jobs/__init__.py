@@ -38,6 +38,7 @@ from prepare.jobs._queue import (
     list_jobs,
     recover,
 )
+from prepare.jobs._supervisor import Supervisor, worker_state
 from prepare.jobs._training import SWEEPS, queue_training, train_params
 from prepare.jobs._triggers import (
     DEMO_MINUTES,
@@ -46,7 +47,7 @@ from prepare.jobs._triggers import (
     maybe_retrain,
     queue_demo_if_empty,
 )
-from prepare.jobs._worker import MAX_TRACE_CHARS, run_one, run_worker
+from prepare.jobs._worker import MAX_TRACE_CHARS, RECOVER_EVERY_S, run_one, run_worker
 
 __all__ = [
     "DEMO_MINUTES",
@@ -55,8 +56,10 @@ __all__ = [
     "Job",
     "MAX_ATTEMPTS",
     "MAX_TRACE_CHARS",
+    "RECOVER_EVERY_S",
     "STALE_AFTER_S",
     "SWEEPS",
+    "Supervisor",
     "TERMINAL",
     "Cancelled",
     "Handler",
@@ -81,4 +84,5 @@ __all__ = [
     "threshold_for",
     "queue_training",
     "train_params",
+    "worker_state",
 ]

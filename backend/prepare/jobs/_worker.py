@@ -6,6 +6,7 @@ import logging
 import os
 import signal
 import threading
+import time
 import traceback
 
 import sqlite_utils
@@ -23,6 +24,7 @@ from prepare.jobs._queue import (
 )
 from prepare.settings import Settings
 
+RECOVER_EVERY_S = 30.0  # a running worker looks for jobs of dead workers this often
 MAX_TRACE_CHARS = 8000  # the end of a failed job's traceback is kept (the frames nearest the fault)
 
 log = logging.getLogger(__name__)
@@ -64,6 +66,7 @@ def run_worker(
     stop: threading.Event | None = None,
     once: bool = False,
     parent_pid: int | None = None,
+    recover_every_s: float = RECOVER_EVERY_S,
 ) -> None:
     """The worker loop: recover dead jobs, then run queued ones until ``stop`` is set.
 
@@ -75,7 +78,14 @@ def run_worker(
         signal.signal(signal.SIGTERM, lambda *_: stop.set())
     db = connect(settings, migrate=True)
     recover(db)
+    recovered_at = time.monotonic()
     while not stop.is_set():
+        if time.monotonic() - recovered_at >= recover_every_s:
+            # another worker (compose runs them apart) may have died with a job: not only at
+            # start-up, or its job stays "running" and the queue behind it waits
+            for job_id in recover(db):
+                print(f"worker: recovered job {job_id} of a dead worker", flush=True)
+            recovered_at = time.monotonic()
         if parent_pid is not None and os.getppid() != parent_pid:
             break
         ran = run_one(db, settings)
