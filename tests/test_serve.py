@@ -18,8 +18,15 @@ def _free_port() -> int:
 
 
 def _children(pid: int) -> list[int]:
-    path = Path(f"/proc/{pid}/task/{pid}/children")
-    return [int(x) for x in path.read_text().split()] if path.exists() else []
+    """The process's children, whichever of its threads started them (the worker is started
+    by the supervisor's thread: /proc lists children per thread)."""
+    out = []
+    for path in Path(f"/proc/{pid}/task").glob("*/children"):
+        try:
+            out += [int(x) for x in path.read_text().split()]
+        except OSError:  # a thread that ended meanwhile
+            pass
+    return out
 
 
 @pytest.mark.slow
@@ -49,7 +56,11 @@ def test_serve_prints_the_url_and_its_worker_stops_with_it(tmp_path):
             except OSError:
                 time.sleep(0.1)
         assert b'"ok"' in body
-        workers = _children(proc.pid)
+        for _ in range(100):  # the supervisor's thread starts the worker beside the server
+            workers = _children(proc.pid)
+            if workers:
+                break
+            time.sleep(0.1)
         assert len(workers) == 1
     finally:
         proc.terminate()
