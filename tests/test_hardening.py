@@ -38,11 +38,13 @@ def test_a_joint_map_nested_past_the_parsers_depth_is_refused_and_leaves_nothing
 
 def test_a_viewer_path_with_a_nul_is_a_400():
     import asyncio
+    from concurrent.futures import ThreadPoolExecutor
 
     import pytest
 
     from prepare.api._viewer import fetch
     from prepare.errors import BadRequest
 
-    with pytest.raises(BadRequest, match="control character"):
-        asyncio.run(fetch(1, "\x00", ""))
+    # a loop of its own in a thread: the browser tests leave one running in this thread
+    with ThreadPoolExecutor(1) as pool, pytest.raises(BadRequest, match="control character"):
+        pool.submit(asyncio.run, fetch(1, "\x00", "")).result()
