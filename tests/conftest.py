@@ -17,11 +17,14 @@ from prepare.robot import JOINTS
 from prepare.settings import Settings
 
 os.environ.setdefault("MENAGERIE_ROOT", str(SHARED / "menagerie"))
+os.environ.setdefault(
+    "PREPARE_BACKUP_EVERY_H", "0"
+)  # servers the tests start back up only where a test asks
 
 
 @pytest.fixture
 def settings(tmp_path: Path) -> Settings:
-    return Settings(data_dir=tmp_path / "data", job_poll_ms=20)
+    return Settings(data_dir=tmp_path / "data", job_poll_ms=20, backup_every_h=0)
 
 
 @pytest.fixture

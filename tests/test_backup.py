@@ -62,3 +62,41 @@ def test_restore_refuses_what_is_not_a_backup(settings, tmp_path):
     sqlite3.connect(empty).execute("CREATE TABLE t (x)").connection.commit()
     with pytest.raises(PrepareError, match="not a PrePARE backup"):
         restore(settings, empty)
+
+
+def test_the_worker_backs_up_on_schedule_and_keeps_the_newest(settings, db):
+    """PREPARE_BACKUP_EVERY_H: a backup when none is newer than the period, the oldest
+    dropped past PREPARE_BACKUP_KEEP; each is an intact copy that restore takes."""
+    import dataclasses
+    import os
+    import time
+
+    from prepare.db import restore, scheduled_backup
+
+    s = dataclasses.replace(settings, backup_every_h=24.0, backup_keep=2)
+    assert scheduled_backup(dataclasses.replace(s, backup_every_h=0)) is None  # off
+    first = scheduled_backup(s)
+    assert first is not None and first.parent == s.data_dir / "backups"
+    assert scheduled_backup(s) is None  # not due yet
+    made = [first]
+    for k in range(1, 4):  # as if 25 hours passed each time
+        os.utime(made[-1], (time.time() - 25 * 3600,) * 2)
+        made.append(scheduled_backup(s, now=time.time() + k))
+    kept = sorted(p.name for p in (s.data_dir / "backups").glob("annotations-*.db"))
+    assert kept == sorted(p.name for p in made[-2:])  # the two newest
+    assert restore(s, made[-1])["integrity"] == "ok"
+
+
+def test_restore_refuses_a_backup_of_a_newer_schema(settings, db, tmp_path):
+    import sqlite3
+
+    from prepare.db import backup, restore
+
+    copy = tmp_path / "newer.db"
+    backup(settings, copy)
+    con = sqlite3.connect(copy)
+    con.execute("INSERT INTO schema_migrations VALUES (99, '0099_future.sql', 'now')")
+    con.commit()
+    con.close()
+    with pytest.raises(PrepareError, match="schema version 99, newer than this version.s"):
+        restore(settings, copy)

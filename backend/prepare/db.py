@@ -187,6 +187,28 @@ def backup(settings: Settings, out: Path) -> dict[str, int | str]:
     return {"path": str(out), "bytes": out.stat().st_size, "integrity": check}
 
 
+def scheduled_backup(settings: Settings, now: float | None = None) -> Path | None:
+    """The worker's backup: when the newest of ``$PREPARE_DATA_DIR/backups/`` is older than
+    ``PREPARE_BACKUP_EVERY_H`` (or there is none), a new one through :func:`backup`, and the
+    oldest dropped past ``PREPARE_BACKUP_KEEP``. Its path, or None when none was due."""
+    import time
+
+    if settings.backup_every_h <= 0 or not settings.db_path.exists():
+        return None
+    folder = settings.data_dir / "backups"
+    folder.mkdir(parents=True, exist_ok=True)
+    now = time.time() if now is None else now
+    kept = sorted(folder.glob("annotations-*.db"), key=lambda p: p.stat().st_mtime)
+    if kept and now - kept[-1].stat().st_mtime < settings.backup_every_h * 3600:
+        return None
+    stamp = _dt.datetime.fromtimestamp(now, _dt.UTC).strftime("%Y%m%dT%H%M%SZ")
+    out = folder / f"annotations-{stamp}.db"
+    backup(settings, out)
+    for old in [*kept, out][: max(0, len(kept) + 1 - settings.backup_keep)]:
+        old.unlink(missing_ok=True)
+    return out
+
+
 def restore(settings: Settings, source: Path) -> dict[str, int | str]:
     """Replace annotations.db with a backup (stop the app first). The backup must be an
     intact PrePARE database; the current one is kept as annotations.db.before-restore."""
@@ -200,6 +222,13 @@ def restore(settings: Settings, source: Path) -> dict[str, int | str]:
     if check != "ok" or not versions:
         src.close()
         raise BadRequest(f"{source} is not an intact PrePARE backup ({check})")
+    known = max(int(p.name[:4]) for p in settings.schema_dir.glob("[0-9][0-9][0-9][0-9]_*.sql"))
+    if max(versions) > known:
+        src.close()
+        raise BadRequest(
+            f"{source} is at schema version {max(versions)}, newer than this version's "
+            f"{known}: restore it with the version that wrote it"
+        )
     if settings.db_path.exists():
         keep = sqlite3.connect(settings.data_dir / "annotations.db.before-restore")
         live = sqlite3.connect(settings.db_path)

@@ -138,6 +138,13 @@ class Settings:
         0.1, "Share of review items that go to two annotators blind (for agreement)."
     )
     lease_minutes: float = _setting(10.0, "How long an annotator holds a claimed item.")
+    backup_every_h: float = _setting(
+        24.0,
+        "Hours between the worker's online backups of annotations.db into "
+        "$PREPARE_DATA_DIR/backups/ (labels are hours of expert work; 0: off, as the tests "
+        "set it).",
+    )
+    backup_keep: int = _setting(7, "How many scheduled backups are kept (the newest).")
     demo_login: bool = _setting(
         True,
         "Log a browser on this machine in as the demo lead (a lead: it can upload, label, "
@@ -236,6 +243,12 @@ class Settings:
             raise ConfigError(
                 f"PREPARE_RECALL_MIN_AUDITS={self.recall_min_audits} must be >= 1",
                 key="PREPARE_RECALL_MIN_AUDITS",
+            )
+        if self.backup_every_h < 0 or self.backup_keep < 1:
+            raise ConfigError(
+                f"PREPARE_BACKUP_EVERY_H={self.backup_every_h} must be >= 0 (0: off) and "
+                f"PREPARE_BACKUP_KEEP={self.backup_keep} >= 1",
+                key="PREPARE_BACKUP_EVERY_H",
             )
         if self.lease_minutes <= 0:
             raise ConfigError(

@@ -60,6 +60,20 @@ def run_one(db: sqlite_utils.Database, settings: Settings) -> int | None:
     return int(job["id"])
 
 
+def _backup_if_due(settings: Settings) -> None:
+    """The scheduled online backup (PREPARE_BACKUP_EVERY_H); a failure is logged, and the
+    worker goes on running jobs."""
+    from prepare.db import scheduled_backup
+
+    try:
+        made = scheduled_backup(settings)
+    except Exception:  # a full disk must not stop the jobs; it is said loudly
+        log.exception("the scheduled backup of %s failed", settings.db_path)
+        return
+    if made is not None:
+        print(f"worker: backed up the labels to {made}", flush=True)
+
+
 def run_worker(
     settings: Settings,
     *,
@@ -78,6 +92,7 @@ def run_worker(
         signal.signal(signal.SIGTERM, lambda *_: stop.set())
     db = connect(settings, migrate=True)
     recover(db)
+    _backup_if_due(settings)
     recovered_at = time.monotonic()
     while not stop.is_set():
         if time.monotonic() - recovered_at >= recover_every_s:
@@ -85,6 +100,7 @@ def run_worker(
             # start-up, or its job stays "running" and the queue behind it waits
             for job_id in recover(db):
                 print(f"worker: recovered job {job_id} of a dead worker", flush=True)
+            _backup_if_due(settings)
             recovered_at = time.monotonic()
         if parent_pid is not None and os.getppid() != parent_pid:
             break
