@@ -330,21 +330,14 @@ def test_a_db3_topic_text_is_measured_before_it_is_read(tmp_path):
     far as the cap."""
     import sqlite3
 
+    from test_bags import _db3
+
     from prepare.errors import CorruptLog
     from prepare.ingest._bags import read_db3
 
-    path = tmp_path / "long.db3"
+    path = _db3(tmp_path / "long.db3", [])
     conn = sqlite3.connect(path)
-    conn.executescript(
-        "CREATE TABLE topics (id INTEGER PRIMARY KEY, name TEXT, type TEXT, "
-        "serialization_format TEXT, offered_qos_profiles TEXT);"
-        "CREATE TABLE messages (id INTEGER PRIMARY KEY, topic_id INTEGER, timestamp INTEGER, "
-        "data BLOB);"
-    )
-    conn.execute(
-        "INSERT INTO topics VALUES (1, ?, 'sensor_msgs/msg/JointState', 'cdr', '')",
-        ["/joint_states" + "x" * 5000],
-    )
+    conn.execute("UPDATE topics SET name = ?", ["/joint_states" + "x" * 5000])
     conn.commit()
     conn.close()
     with pytest.raises(CorruptLog, match="topic 1 of this .db3 has a name, type or format of 5013"):
