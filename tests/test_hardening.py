@@ -48,3 +48,13 @@ def test_a_viewer_path_with_a_nul_is_a_400():
     # a loop of its own in a thread: the browser tests leave one running in this thread
     with ThreadPoolExecutor(1) as pool, pytest.raises(BadRequest, match="control character"):
         pool.submit(asyncio.run, fetch(1, "\x00", "")).result()
+
+
+def test_booleans_are_not_numbers(client):
+    """`client_ms: false` and `expires_days: true` were accepted as 0 and 1."""
+    r = client.post("/api/labels", json={"verdict": "no_slip", "item_id": 1, "client_ms": False})
+    assert r.status_code == 422 and "client_ms" in r.text, r.text
+    r = client.post("/api/auth/tokens", json={"name": "t", "expires_days": True})
+    assert r.status_code == 422 and "expires_days" in r.text, r.text
+    r = client.post("/api/auth/tokens", json={"name": "t", "expires_days": 2})
+    assert r.status_code != 422, r.text  # a whole number of days is still a number

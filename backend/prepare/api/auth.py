@@ -44,7 +44,9 @@ class PasswordIn(BaseModel):
 class TokenIn(BaseModel):
     name: str = Field("token", max_length=64)
     scope: Literal["read", "annotate", "full"] = "full"
-    expires_days: float | None = Field(None, gt=0, le=3650, description="None: no expiry")
+    expires_days: float | None = Field(
+        None, gt=0, le=3650, strict=True, description="None: no expiry"
+    )  # strict: `true` is no number of days
 
 
 class UserIn(BaseModel):

@@ -44,8 +44,8 @@ class LabelIn:
     spans: tuple[SpanIn, ...] = ()
     comment: Annotated[str, Field(max_length=2000)] = ""
     client_ms: Annotated[
-        int | None, Field(ge=0, description="Time spent, as the page measured it")
-    ] = None
+        int | None, Field(ge=0, strict=True, description="Time spent, as the page measured it")
+    ] = None  # strict: `false` is no number of milliseconds
     idempotency_key: Annotated[str | None, Field(max_length=200)] = None
 
 
