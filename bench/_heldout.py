@@ -9,6 +9,11 @@ seed. Cached in bench/out/.
 * Held out, never run while developing: trot seeds 7001-7024 (60 minutes; held out since
   issue 16), walk seeds 8101-8112 (30 minutes; drawn for issue 28, when the second walking
   controller came, and first simulated for its report).
+* Fresh: trot seeds 7101-7112, walk seeds 8201-8206 (45 minutes), drawn after issue 28's
+  detector was final. Its development looked at the held-out set's per-condition figures
+  once (that no single speed suited noisy odometry and none, which led to the noise floor),
+  so the held-out set is no longer wholly unseen; the fresh set is, and `bench/detect.py
+  --fresh` reports on it.
 """
 
 from __future__ import annotations
@@ -24,16 +29,15 @@ CONDITIONS = ("none", "noisy", "exact")
 MINUTES = 2.5
 HELD_OUT = {"trot": tuple(range(7001, 7025)), "walk": tuple(range(8101, 8113))}
 DEVELOPMENT = {"trot": tuple(range(900, 912)), "walk": tuple(range(950, 956))}
-HELD_OUT_SEEDS = HELD_OUT["trot"]  # the name bench/train.py reads
+FRESH = {"trot": tuple(range(7101, 7113)), "walk": tuple(range(8201, 8207))}
 
 
-def _stem(seed: int, cond: str, controller: str, held_out: bool) -> str:
-    kind = "heldout" if held_out else "dev"
+def _stem(seed: int, cond: str, controller: str, kind: str) -> str:
     ctl = "" if controller == "trot" else f"_{controller}"
     return f"{kind}{ctl}_seed{seed}_{cond}_{MINUTES:g}min"
 
 
-def logs(sets: dict[str, tuple[int, ...]], held_out: bool) -> list[tuple[Path, Path, str, str]]:
+def logs(sets: dict[str, tuple[int, ...]], kind: str) -> list[tuple[Path, Path, str, str]]:
     """(mcap, truth, odometry condition, controller) of every log, simulating what is missing."""
     from prepare.simulate import simulate
 
@@ -42,7 +46,7 @@ def logs(sets: dict[str, tuple[int, ...]], held_out: bool) -> list[tuple[Path, P
     for controller, seeds in sets.items():
         for k, seed in enumerate(seeds):
             cond = CONDITIONS[k % 3]
-            stem = _stem(seed, cond, controller, held_out)
+            stem = _stem(seed, cond, controller, kind)
             mcap = CACHE / f"{stem}.mcap"
             if not mcap.exists():
                 simulate(
@@ -59,18 +63,25 @@ def logs(sets: dict[str, tuple[int, ...]], held_out: bool) -> list[tuple[Path, P
 
 def heldout_logs(controllers: tuple[str, ...] = ("trot", "walk")):
     """Every held-out log of ``controllers``."""
-    return logs({c: HELD_OUT[c] for c in controllers}, held_out=True)
+    return logs({c: HELD_OUT[c] for c in controllers}, "heldout")
 
 
 def development_logs(controllers: tuple[str, ...] = ("trot", "walk")):
     """Every development log of ``controllers``."""
-    return logs({c: DEVELOPMENT[c] for c in controllers}, held_out=False)
+    return logs({c: DEVELOPMENT[c] for c in controllers}, "dev")
+
+
+def fresh_logs(controllers: tuple[str, ...] = ("trot", "walk")):
+    """Every fresh log of ``controllers`` (see the module's note)."""
+    return logs({c: FRESH[c] for c in controllers}, "fresh")
 
 
 if __name__ == "__main__":
     import sys
 
-    which = development_logs if "--dev" in sys.argv else heldout_logs
+    which = {"--dev": development_logs, "--fresh": fresh_logs}.get(
+        next((a for a in sys.argv[1:] if a.startswith("--")), ""), heldout_logs
+    )
     ctl = tuple(a for a in sys.argv[1:] if not a.startswith("--")) or ("trot", "walk")
     for m, _, c, k in which(ctl):
         print(m.name, c, k, flush=True)

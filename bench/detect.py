@@ -30,7 +30,9 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _heldout import CACHE, development_logs, heldout_logs  # noqa: E402
+from _heldout import CACHE, development_logs, fresh_logs, heldout_logs  # noqa: E402
+
+LABELS = {"dev": "development", "heldout": "held-out", "fresh": "fresh"}
 
 GRID = np.concatenate([[0.0], np.geomspace(0.001, 0.45, 70)])
 SPEEDS = np.geomspace(0.02, 1.5, 60)  # the stance cue's operating points [m/s]
@@ -103,9 +105,8 @@ def _load(which: str = "heldout") -> list[dict]:
     settings = Settings(data_dir=Path(d))
     db = connect(settings, migrate=True)
     logs = []
-    for mcap, truth_path, cond, controller in (
-        development_logs() if which == "dev" else heldout_logs()
-    ):
+    sets = {"dev": development_logs, "fresh": fresh_logs, "heldout": heldout_logs}
+    for mcap, truth_path, cond, controller in sets[which]():
         run = ingest_file(db, settings, mcap).run
         arrays = load_arrays(settings.data_dir, run.sha256)
         truth = load_truth(truth_path)
@@ -127,25 +128,19 @@ def _load(which: str = "heldout") -> list[dict]:
 
 def _items(log: dict, scores: np.ndarray, detector: str, **op) -> list:
     """The review items detection makes at one operating point (split as the app splits)."""
-    from prepare.detect import candidates, merge_items
+    from prepare.detect import detector_items
 
     a, run = log["arrays"], log["run"]
-    sig = _Sig(a.model_t_ns, a.model_valid)
-    return merge_items(
+    return detector_items(
         a.model_t_ns,
-        candidates(sig, scores, detector, **op),  # type: ignore[arg-type]
+        a.model_valid,
         scores,
+        detector,
         start_ns=run.start_ns,
         end_ns=run.end_ns,
         max_item_ns=MAX_ITEM_NS,
+        **op,
     )
-
-
-class _Sig:
-    """What candidates() reads of RunSignals."""
-
-    def __init__(self, t_ns, valid) -> None:
-        self.t_ns, self.valid = np.asarray(t_ns), np.asarray(valid)
 
 
 def _counts(log: dict, items: list) -> tuple[float, float, float, float]:
@@ -265,7 +260,7 @@ def quality(detectors: list[str], logs: list[dict], which: str) -> dict:
     from prepare.detect import score_arrays
 
     frames, inside_oracle = np.sum([_oracle(g) for g in logs], axis=0)
-    seeds = "development" if which == "dev" else "held-out"
+    seeds = LABELS[which]
     print(
         f"\n{seeds} logs: {len(logs)} ({', '.join(sorted({g['controller'] for g in logs}))}), "
         f"{sum(g['run'].model_samples for g in logs) * 0.06 / 60:.0f} min, "
@@ -323,19 +318,19 @@ def _curve_table(reports: dict) -> None:
 
 
 def _default_items(g: dict, scores: np.ndarray) -> list:
-    from prepare.detect import operating_point as default_point
+    from prepare.detect import operating_point
     from prepare.settings import Settings
 
-    c, t = default_point(Settings(), "stance", None, None)
+    c, t = operating_point(Settings(), "stance", None, None)
     return _items(g, scores, "stance", contamination=c, threshold=t)
 
 
 def operating_point(
-    logs: list[dict], shares=(0.03, 0.1, 0.3, 0.5), targets=(0.9, 0.95, 0.98)
+    logs: list[dict], label: str, shares=(0.03, 0.1, 0.3, 0.5), targets=(0.9, 0.95, 0.98)
 ) -> None:
-    """The recall rule end to end: slips confirmed on the first half of the held-out logs
+    """The recall rule end to end: slips confirmed on every other log
     (every event in an item at the default speed, and those in blind audits drawn at
-    ``share`` of the normal windows) choose the speed; the second half, never seen by the
+    ``share`` of the normal windows) choose the speed; the other half, never seen by the
     rule, says what it gives. Also: how fast audits find slips at each share (expected over
     all logs, not one draw)."""
     from prepare.detect import covered, inside, score_arrays
@@ -384,25 +379,30 @@ def operating_point(
                 f"{op.recall_lower:.3f}); unseen logs: coverage {caught / events:.3f}, "
                 f"effort reduction {1 - in_items / frames:.3f}"
             )
-    audit_draws(scored)
+    audit_draws(scored, label)
 
 
-def audit_draws(scored: list, draws: int = 200, share: float = 0.1) -> None:
-    """The dashboard's audited recall against the truth: per held-out log at the default
-    speed, ``draws`` redrawn audits at ``share`` of the normal windows and half the items,
-    reviewed by the truth; how often the 95% interval holds the true share in items."""
+def audit_draws(scored: list, label: str, draws: int = 200, share: float = 0.1) -> None:
+    """The dashboard's audited recall against the truth: per log at the default speed,
+    ``draws`` redrawn audits at ``share`` of the normal windows and half the items, reviewed
+    by the truth; how often the 95% interval holds the true share of slips in items. Audits
+    sample whole 1 s windows of normal time, so a slip in a gap between items shorter than a
+    window is in no unit: the truth is taken both over the slips the units hold and over
+    every slip (those out of reach counted as missed)."""
     from prepare.detect import overlapping
     from prepare.review import normal_windows, sampled_strata, stratified_recall
 
-    held = total = 0
+    held = held_all = total = out_of_reach = events = 0
     for g, sc in scored:
         items, run = _default_items(g, sc), g["run"]
         normal = normal_windows(run.start_ns, run.end_ns, items)
         in_item, in_window = overlapping(g["slips"], items), overlapping(g["slips"], normal)
-        seen = (in_item >= 0) | (in_window >= 0)
-        if not items or not normal or seen.sum() == 0:
+        reach = (in_item >= 0) | (in_window >= 0)
+        events, out_of_reach = events + len(g["slips"]), out_of_reach + int((~reach).sum())
+        if not items or not normal or reach.sum() == 0:
             continue
-        true = float((in_item >= 0).sum() / seen.sum())
+        true = float((in_item >= 0).sum() / reach.sum())
+        true_all = float((in_item >= 0).sum() / len(g["slips"]))
         per_item = np.bincount(in_item[in_item >= 0], minlength=len(items))
         per_win = np.bincount(in_window[(in_item < 0) & (in_window >= 0)], minlength=len(normal))
         for seed in range(draws):
@@ -411,11 +411,15 @@ def audit_draws(scored: list, draws: int = 200, share: float = 0.1) -> None:
             rev = rng.choice(len(items), max(1, len(items) // 2), replace=False)
             est = stratified_recall(sampled_strata(per_item, rev, per_win, audits))
             held += est.lower <= true <= est.upper
+            held_all += est.lower <= true_all <= est.upper
             total += 1
     print(
         f"\naudited recall at the default speed, {draws} audit draws ({share:.0%} of the normal "
-        f"windows, half the items reviewed) on each of {total // draws} held-out logs: the 95% "
-        f"interval held the truth in {held} of {total} ({held / max(total, 1):.1%})"
+        f"windows, half the items reviewed) on each of {total // draws} {label} logs: the 95% "
+        f"interval held the true share of the slips audits can reach in {held} of {total} "
+        f"({held / max(total, 1):.1%}), of every slip in {held_all} "
+        f"({held_all / max(total, 1):.1%}); {out_of_reach} of {events} slips lie in gaps "
+        "shorter than a window, out of reach"
     )
 
 
@@ -443,8 +447,8 @@ def _confirmed(g: dict, scores: np.ndarray, share: float, rng) -> tuple[list, di
     in_items, in_audits = overlapping(g["slips"], items), overlapping(g["slips"], audits)
     key_a, key_b = f"{run.id}:anomaly", f"{run.id}:audit"
     strata = {
-        key_a: Stratum(len(items), len(items), "anomaly"),
-        key_b: Stratum(len(normal), len(audits), "audit"),
+        key_a: Stratum(len(items), len(items)),
+        key_b: Stratum(len(normal), len(audits)),
     }
     out = []
     for (a, b), item, audit in zip(g["slips"], in_items, in_audits):
@@ -469,6 +473,11 @@ def main() -> None:
         help="on the development logs: print the speed that holds 95%% of their events "
         "(how PREPARE_SLIP_CUE_MPS was chosen) and their figures",
     )
+    ap.add_argument(
+        "--fresh",
+        action="store_true",
+        help="the fresh logs (drawn after the detector was final) instead of the held-out ones",
+    )
     args = ap.parse_args()
     if args.choose:
         logs = _load("dev")
@@ -477,9 +486,10 @@ def main() -> None:
         return
     if not args.skip_speed:
         speed(args.minutes)
-    logs = _load()
-    quality(args.detectors.split(","), logs, "heldout")
-    operating_point(logs)
+    which = "fresh" if args.fresh else "heldout"
+    logs = _load(which)
+    quality(args.detectors.split(","), logs, which)
+    operating_point(logs, LABELS[which])
 
 
 if __name__ == "__main__":

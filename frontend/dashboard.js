@@ -52,7 +52,7 @@ function groups(st) {
 
 function operating(st) {
   $("#operating").replaceChildren(...Object.entries(st.per_site).map(([site, g]) => {
-    const op = g.operating_point || { rule: "default", why: "" };
+    const op = g.operating_point || { rule: "default", default: "the detector's default", why: "" };
     const unit = op.unit ? ` ${op.unit}` : "";
     const text = op.rule === "recall"
       ? `threshold ${op.threshold.toFixed(3)}${unit} chosen by recall: ${pct(op.recall)} estimated, ` +

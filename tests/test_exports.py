@@ -53,6 +53,7 @@ def test_public_names():
             "PEAKED",
             "SPEED",
             "candidates",
+            "detector_items",
             "operating_point",
             "overlapping",
             "peaks",
@@ -70,6 +71,7 @@ def test_public_names():
             "check_operating_point",
             "coverage",
             "covered",
+            "describe_operating_point",
             "detect_run",
             "effort_reduction",
             "events",
@@ -133,7 +135,6 @@ def test_public_names():
         ]
     )
     assert prepare.stats.__all__ == [
-        "MIN_AUDITS",
         "RunWork",
         "cohen_kappa",
         "compute_stats",

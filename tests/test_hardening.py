@@ -57,4 +57,4 @@ def test_booleans_are_not_numbers(client):
     r = client.post("/api/auth/tokens", json={"name": "t", "expires_days": True})
     assert r.status_code == 422 and "expires_days" in r.text, r.text
     r = client.post("/api/auth/tokens", json={"name": "t", "expires_days": 2})
-    assert r.status_code != 422, r.text  # a whole number of days is still a number
+    assert r.status_code == 201, r.text  # a whole number of days is still a number

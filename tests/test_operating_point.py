@@ -29,11 +29,11 @@ def slips(scores, weights, audited=None):
 
 
 def strata_of(found):
-    keys = {x.stratum: (x.weight, x.audited) for x in found}
+    keys = {x.stratum: x.weight for x in found}
     out = {}
-    for key, (w, a) in keys.items():
+    for key, w in keys.items():
         n = sum(x.stratum == key for x in found)
-        out[key] = Stratum(int(round(w * n)), n, "audit" if a else "anomaly")
+        out[key] = Stratum(int(round(w * n)), n)
     return out
 
 

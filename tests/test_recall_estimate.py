@@ -57,8 +57,10 @@ def test_the_interval_covers_the_truth_over_redrawn_audits(labelled, labelled_te
     """On the simulated ice walk detected strictly (so that slips lie outside the items too),
     200 audit draws at 10% of the normal windows and half the anomaly items, each reviewed
     by the truth file: the 95% interval holds the true share of slips in items in at least
-    90% of the draws."""
-    from prepare.detect import candidates, events, merge_items, overlapping, score_arrays
+    90% of the draws. The truth is over the slips the units can hold: audits sample whole
+    windows, so a slip in a gap between items shorter than a window is in none; there are
+    few here (12 of 186), and the bench reports the interval against every slip too."""
+    from prepare.detect import detector_items, events, overlapping, score_arrays
     from prepare.ingest import get_run, load_arrays
     from prepare.review import normal_windows, sampled_strata
     from prepare.simulate import load_truth
@@ -67,12 +69,14 @@ def test_the_interval_covers_the_truth_over_redrawn_audits(labelled, labelled_te
     run = get_run(db, 1)
     a = load_arrays(s.data_dir, run.sha256)
     signals, scores = score_arrays(a, "stance", run.model_clock_ns)
-    items = merge_items(
+    items = detector_items(
         signals.t_ns,
-        candidates(signals, scores, "stance", threshold=0.35),
+        signals.valid,
         scores,
+        "stance",
         start_ns=run.start_ns,
         end_ns=run.end_ns,
+        threshold=0.35,
     )
     normal = normal_windows(run.start_ns, run.end_ns, items)
     truth = load_truth(labelled_template.parent / "spot_sim_ice_seed31.truth.npz")
@@ -81,6 +85,7 @@ def test_the_interval_covers_the_truth_over_redrawn_audits(labelled, labelled_te
     seen = (in_item >= 0) | (in_window >= 0)  # a slip in a gap shorter than a window: unseen
     true = float((in_item >= 0).sum() / seen.sum())
     assert 0.3 < true < 0.95 and seen.sum() > 60, (true, seen.sum())
+    assert (~seen).sum() <= 0.08 * len(slips)  # out of every unit's reach: a few
     per_item = np.bincount(in_item[in_item >= 0], minlength=len(items))
     per_window = np.bincount(in_window[(in_item < 0) & (in_window >= 0)], minlength=len(normal))
     held = 0

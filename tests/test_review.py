@@ -1,5 +1,6 @@
 """The review queue, label events, double labelling, audits, import/export and stats."""
 
+import dataclasses
 import json
 import threading
 import time
@@ -202,11 +203,13 @@ def test_audits_are_blind_and_measure_recall(db, settings, items, run):
         is_audit = c["id"] not in ids
         verdict = "slip" if (not is_audit or k % 4 == 0) else "no_slip"
         submit(db, LabelIn(verdict=verdict, item_id=c["id"]), annotator=f"a{k}")
-    st = compute_stats(db, min_audits=len(audits) + 1)["overall"]
+    floor = dataclasses.replace(settings, recall_min_audits=len(audits) + 1)
+    st = compute_stats(db, settings=floor)["overall"]
     rec = st["detector_recall"]
     assert rec["estimate"] is None
     assert rec["why"] == f"not enough audits yet: {len(audits)} of {len(audits) + 1} reviewed"
-    st = compute_stats(db, min_audits=len(audits))["overall"]
+    floor = dataclasses.replace(settings, recall_min_audits=len(audits))
+    st = compute_stats(db, settings=floor)["overall"]
     rec = st["detector_recall"]
     assert st["audits"]["reviewed"] == len(audits)
     assert 0 < rec["estimate"] < 1 and rec["ci95"][0] <= rec["estimate"] <= rec["ci95"][1]

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from prepare.footcue import CUE_VERSION, CUE_VERSIONS
+from prepare.footcue import CUE_VERSION, check_cue_version
 from prepare.footcue import NAMES as CUES
 from prepare.robot.joints import LEGS, SIGNALS, positions
 from prepare.robot.kinematics import LegGeometry, forward
@@ -112,14 +112,8 @@ class FeatureSpec:
             tuple((int(c), int(lag)) for c, lag in d["columns"]),
             d.get("geometry"),
             bool(d.get("foot_cues", False)),
-            _cue_version(d.get("cue_version", 1)),
+            check_cue_version(d.get("cue_version", 1)),
         )
-
-
-def _cue_version(v: Any) -> int:
-    if v not in CUE_VERSIONS:
-        raise ValueError(f"unknown foot-cue version {v!r}; expected one of {CUE_VERSIONS}")
-    return int(v)
 
 
 def foot_departure(geo: LegGeometry, joints: np.ndarray, clock_ns: int) -> np.ndarray:

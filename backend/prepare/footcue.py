@@ -43,6 +43,15 @@ from prepare.robot.kinematics import LegGeometry
 LOW_WINDOW_NS = int(LOW_WINDOW_S * 1e9)  # detection's window, but only the past of it
 CUE_VERSION = 2  # what new models read: 1 the sphere's centre, 2 its contact point
 CUE_VERSIONS = (1, 2)
+
+
+def check_cue_version(v: object) -> int:
+    """``v`` as a cue version, or ValueError naming it and the known ones."""
+    if v not in CUE_VERSIONS or isinstance(v, bool):
+        raise ValueError(f"unknown foot-cue version {v!r}; expected one of {CUE_VERSIONS}")
+    return int(v)  # type: ignore[call-overload]
+
+
 NAMES = tuple(
     f"{leg}_foot.{what}" for what in ("slide_max", "slide_mean", "load_max") for leg in LEGS
 )
@@ -157,9 +166,7 @@ class CueStream:
     the two-sample rule run sample by sample, in Python."""
 
     def __init__(self, geo: LegGeometry, clock_ns: int, version: int = CUE_VERSION) -> None:
-        if version not in CUE_VERSIONS:
-            raise ValueError(f"unknown foot-cue version {version}; expected one of {CUE_VERSIONS}")
-        self.geo, self.clock, self.version = geo, clock_ns, version
+        self.geo, self.clock, self.version = geo, clock_ns, check_cue_version(version)
         self.reset()
 
     def reset(self) -> None:

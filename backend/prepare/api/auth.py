@@ -104,14 +104,8 @@ def login(body: LoginIn, request: Request, response: Response, db: DbDep) -> Log
 
 
 # the headers proxies add (nginx's X-Real-IP and Via among them): any of them means a proxy
-FORWARDED = (
-    "forwarded",
-    "x-forwarded-",
-    "x-real-ip",
-    "via",
-    "cf-connecting-ip",
-    "true-client-ip",
-)
+PROXY_PREFIXES = ("forwarded", "x-forwarded-")
+PROXY_HEADERS = frozenset({"x-real-ip", "via", "cf-connecting-ip", "true-client-ip"})
 
 
 def _demo_refusal(request: Request, settings) -> str | None:
@@ -126,7 +120,7 @@ def _demo_refusal(request: Request, settings) -> str | None:
     forwarded = sorted(
         k
         for k in request.headers
-        if k.lower().startswith(FORWARDED[:2]) or k.lower() in FORWARDED[2:]
+        if k.lower().startswith(PROXY_PREFIXES) or k.lower() in PROXY_HEADERS
     )
     if forwarded:
         return f"the request came through a proxy ({forwarded[0]} header)"

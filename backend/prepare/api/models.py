@@ -43,9 +43,10 @@ def start_training(body: TrainIn, request: Request, db: DbDep) -> Queued:
     )
     job, note = jobs.queue_training(db, params, created_by=request.state.user["username"])
     audit(db, request.state.user["username"], "training", f"job {job}", **params)
-    return (
-        Queued(job=jobs.get_job(db, job), note=note) if note else Queued(job=jobs.get_job(db, job))
-    )
+    out = Queued(job=jobs.get_job(db, job))
+    if note:
+        out["note"] = note
+    return out
 
 
 @router.post("/experiments", status_code=202, summary="Start a history or look-ahead sweep")

@@ -60,7 +60,6 @@ from prepare.review import (
     submit,
     undo,
 )
-from prepare.settings import Settings
 from prepare.stats import compute_stats
 
 MAX_IMPORT_BYTES = 50 * 1024 * 1024  # a label CSV
@@ -358,22 +357,7 @@ def stats(
     # an annotator sees their own stats only
     if request.state.user["role"] == "annotator":
         annotator = request.state.user["username"]
-    found = compute_stats(
-        db,
-        annotator=annotator,
-        min_audits=settings.recall_min_audits,
-        default_point=default_point(settings),
-    )
-    return cast(Stats, found)
-
-
-def default_point(settings: Settings) -> str:
-    """The operating point of a site whose audits have not chosen one, in words."""
-    from prepare.detect import SPEED
-
-    if settings.detector in SPEED:
-        return f"{settings.slip_cue_mps:g} m/s (PREPARE_SLIP_CUE_MPS)"
-    return f"the top {settings.contamination:.1%} of ticks (PREPARE_CONTAMINATION)"
+    return cast(Stats, compute_stats(db, annotator=annotator, settings=settings))
 
 
 @router.get(
@@ -382,5 +366,4 @@ def default_point(settings: Settings) -> str:
 def run_worklist(db: DbDep, settings: SettingsDep) -> Worklist:
     from prepare.stats import worklist
 
-    found = compute_stats(db, min_audits=settings.recall_min_audits)
-    return Worklist(runs=worklist(db, found))
+    return Worklist(runs=worklist(db, compute_stats(db, settings=settings)))

@@ -62,7 +62,7 @@ def _stats(args: argparse.Namespace, settings: Settings) -> int:
     from prepare.db import connect
     from prepare.stats import compute_stats
 
-    st = compute_stats(connect(settings, migrate=True), min_audits=settings.recall_min_audits)
+    st = compute_stats(connect(settings, migrate=True), settings=settings)
     if args.json:
         print(json.dumps(st))
         return 0

@@ -57,8 +57,9 @@ def register(sub, commands: dict) -> None:
     m.add_argument(
         "--controller",
         default="trot",
-        choices=("trot", "walk"),
-        help="walking controller: trot (default) or walk (one leg at a time, three feet down)",
+        choices=_controllers(),
+        help="walking controller: trot (default) or walk (slower, longer stance, crouched: "
+        "three or four feet down much of the time)",
     )
     m.add_argument("-o", "--out", type=Path, required=True, metavar="DIR", help="output folder")
     m.add_argument("--jobs", type=int, help="processes walking pieces in parallel (default: cores)")
@@ -139,6 +140,12 @@ def _ingest(args: argparse.Namespace, settings: Settings) -> int:
     if args.json:
         print(json.dumps(results[0] if len(results) == 1 else results))
     return 0
+
+
+def _controllers() -> tuple[str, ...]:
+    from prepare.simulate import CONTROLLERS
+
+    return CONTROLLERS
 
 
 def _terrains() -> tuple[str, ...]:

@@ -29,9 +29,11 @@ from prepare.detect._cues import FootCues, RangeCues, foot_cues, range_cues
 from prepare.detect._items import (
     MAX_CONTAMINATION,
     WINDOW_NS,
+    candidates,
     check_operating_point,
     coverage,
     covered,
+    detector_items,
     effort_reduction,
     events,
     flag,
@@ -67,7 +69,9 @@ __all__ = [
     "check_operating_point",
     "coverage",
     "covered",
+    "describe_operating_point",
     "detect_run",
+    "detector_items",
     "effort_reduction",
     "events",
     "flag",
@@ -179,18 +183,13 @@ def operating_point(
     return contamination, threshold
 
 
-def candidates(
-    signals: RunSignals,
-    scores: np.ndarray,
-    detector: str,
-    *,
-    contamination: float | None = None,
-    threshold: float | None = None,
-) -> np.ndarray:
-    """The ticks items are centred on: flagged by the operating point, and for a detector of
-    :data:`PEAKED` only the peaks among them."""
-    flags = flag(scores, signals.valid, contamination=contamination, threshold=threshold)
-    return peaks(signals.t_ns, scores, flags) if detector in PEAKED else flags
+def describe_operating_point(settings: Settings, detector: str | None = None) -> str:
+    """The default operating point of ``detector`` (default: ``PREPARE_DETECTOR``), in words,
+    as the dashboard shows it for a site whose audits have not chosen one."""
+    c, t = operating_point(settings, detector or settings.detector, None, None)
+    if t is not None:
+        return f"{t:g} m/s above the run's noise floor (PREPARE_SLIP_CUE_MPS)"
+    return f"the top {c:.1%} of ticks (PREPARE_CONTAMINATION)"
 
 
 def tradeoff(
@@ -205,13 +204,15 @@ def tradeoff(
     operating curve), the items split as detection splits them."""
     out = []
     for c in TRADEOFF_GRID:
-        w = merge_items(
+        w = detector_items(
             signals.t_ns,
-            candidates(signals, scores, detector, contamination=c),
+            signals.valid,
             scores,
+            detector,
             start_ns=start_ns,
             end_ns=end_ns,
             max_item_ns=max_item_ns,
+            contamination=c,
         )
         out.append(
             {
@@ -243,15 +244,17 @@ def detect_run(
         load_arrays(settings.data_dir, run.sha256), detector, run.model_clock_ns
     )
     report(0.7, "items")
-    flags = candidates(signals, scores, detector, contamination=contamination, threshold=threshold)
     max_item_ns = int(round(settings.max_item_s * 1e9))
-    items = merge_items(
+    items = detector_items(
         signals.t_ns,
-        flags,
+        signals.valid,
         scores,
+        detector,
         start_ns=run.start_ns,
         end_ns=run.end_ns,
         max_item_ns=max_item_ns,
+        contamination=contamination,
+        threshold=threshold,
     )
     params = {
         "contamination": contamination,

@@ -89,11 +89,12 @@ RAYLEIGH_P90 = 1.82  # p90 / median of the norm of 2-D Gaussian noise: sqrt(ln 1
 
 def noise_floor(speed: np.ndarray, down: np.ndarray) -> float:
     """The speed [m/s] that a run's planted feet exceed one sample in ten from sensor noise
-    alone: :data:`RAYLEIGH_P90` times the median speed of its planted feet. Most of the time
-    a planted foot rests, so what it shows is noise (encoders, velocities, the odometry's
-    twist: 0.01 to 0.06 m/s at the median on development logs, three times more with noisy
-    odometry than exact); from the median, so a run on ice that slips a third of the time
-    does not raise it. 0 with no planted sample."""
+    alone: :data:`RAYLEIGH_P90` times the median of ``speed`` (the two-sample speed, 0 on a
+    foot's first planted sample) over its planted samples. Most of the time a planted foot
+    rests, so what it shows is noise (encoders, velocities, the odometry's twist): on the
+    development logs the median was about 0.01 m/s against the planted feet, 0.02-0.035
+    against exact odometry and 0.035-0.065 against noisy odometry. From the median, so a run
+    on ice that slips a third of the time does not raise it. 0 with no planted sample."""
     on = speed[down]
     return float(RAYLEIGH_P90 * np.median(on)) if on.size else 0.0
 

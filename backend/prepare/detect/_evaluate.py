@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from prepare.detect._items import coverage, effort_reduction, flag, merge_items, peaks
-from prepare.detect._scorers import PEAKED
+from prepare.detect._items import coverage, detector_items, effort_reduction
 from prepare.detect._signals import RunSignals
 
 
@@ -23,13 +22,14 @@ def curve(
     the items centred as ``detector``'s are (on peaks, for those of ``PEAKED``)."""
     out = []
     for c in grid:
-        flags = flag(scores, signals.valid, contamination=c)
-        w = merge_items(
+        w = detector_items(
             signals.t_ns,
-            peaks(signals.t_ns, scores, flags) if detector in PEAKED else flags,
+            signals.valid,
             scores,
+            detector,
             start_ns=start_ns,
             end_ns=end_ns,
+            contamination=c,
         )
         out.append(
             {

@@ -10,6 +10,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from prepare.detect._scorers import PEAKED
 from prepare.errors import BadRequest
 
 WINDOW_NS = 1_000_000_000  # the paper's contingency window: 1 s centred on each flag
@@ -143,6 +144,43 @@ def split_long(
     cut = int(t_ns[lo + between[np.argmin(scores[lo + between])]])
     return split_long(t_ns, flags, scores, start, cut, max_ns) + split_long(
         t_ns, flags, scores, cut, end, max_ns
+    )
+
+
+def candidates(
+    t_ns: np.ndarray,
+    valid: np.ndarray,
+    scores: np.ndarray,
+    detector: str,
+    *,
+    contamination: float | None = None,
+    threshold: float | None = None,
+) -> np.ndarray:
+    """The ticks items are centred on: flagged by the operating point, and for a detector of
+    :data:`~prepare.detect._scorers.PEAKED` only the peaks among them."""
+    flags = flag(scores, valid, contamination=contamination, threshold=threshold)
+    return peaks(t_ns, scores, flags) if detector in PEAKED else flags
+
+
+def detector_items(
+    t_ns: np.ndarray,
+    valid: np.ndarray,
+    scores: np.ndarray,
+    detector: str,
+    *,
+    start_ns: int,
+    end_ns: int,
+    max_item_ns: int | None = None,
+    contamination: float | None = None,
+    threshold: float | None = None,
+) -> list[tuple[int, int, float]]:
+    """The review items ``detector``'s scores make at one operating point: the one path of
+    detection, its trade-off curve, the evaluation and the benches."""
+    centres = candidates(
+        t_ns, valid, scores, detector, contamination=contamination, threshold=threshold
+    )
+    return merge_items(
+        t_ns, centres, scores, start_ns=start_ns, end_ns=end_ns, max_item_ns=max_item_ns
     )
 
 

@@ -103,7 +103,7 @@ class Supervisor:
         while not self._stop.is_set():
             began = time.monotonic()
             self.proc = subprocess.Popen(self.command, env=os.environ.copy())
-            self._write("running", pid=self.proc.pid)
+            self._write("running", self.proc.pid)
             code = self.proc.wait()
             if self._stop.is_set():
                 return
@@ -118,10 +118,10 @@ class Supervisor:
             self._stop.wait(backoff)
             backoff = min(backoff * 2, MAX_BACKOFF_S)
 
-    def _write(self, state: str, **extra: Any) -> None:
+    def _write(self, state: str, pid: int | None = None, **extra: Any) -> None:
         body = {
             "state": state,
-            "pid": os.getpid() if state != "running" else extra.pop("pid"),
+            "pid": pid or os.getpid(),  # the worker's while it runs, else the supervisor's
             "restarts": self.restarts,
             "last_exit": self.last_exit,
             "since": utcnow(),

@@ -51,8 +51,8 @@ def run_one(db: sqlite_utils.Database, settings: Settings) -> int | None:
             "failed",
             error={
                 "code": "internal_error",
-                "message": f"{type(exc).__name__}: {str(exc)[:MAX_TRACE_CHARS]}",
-                "detail": {"traceback": trace[-MAX_TRACE_CHARS:]},
+                "message": f"{type(exc).__name__}: {exc}",  # finish() bounds it
+                "detail": {"traceback": trace},
             },
         )
     else:

@@ -28,11 +28,10 @@ DRAWS = 4000
 
 @dataclasses.dataclass(frozen=True)
 class Stratum:
-    """A stratum's size: ``units`` in all, ``reviewed`` of them; ``kind`` as below."""
+    """A stratum's size: ``units`` in all, ``reviewed`` of them."""
 
     units: int
     reviewed: int
-    kind: str = "both"
 
 
 @dataclasses.dataclass(frozen=True)

@@ -77,14 +77,17 @@ def scored_slips(
 ) -> tuple[list[ScoredSlip], dict[str, Stratum]]:
     """The confirmed slips of these runs with their detector scores, and the strata of
     review they were drawn from (a run's anomaly items; its normal windows)."""
-    out, strata = [], {}
+    out: list[ScoredSlip] = []
+    strata: dict[str, Stratum] = {}
     for run_id in run_ids:
         loaded = load_scores(db, settings, run_id)
         if loaded is None:
             continue
         _, t, score = loaded
         items = item_states(db, run_id=run_id)
-        strata.update(run_strata(db, run_id, items))
+        run = db.execute("SELECT start_ns, end_ns FROM runs WHERE id = ?", [run_id]).fetchone()
+        found, audits = run_strata(run[0], run[1], items)
+        strata |= {f"{run_id}:anomaly": found, f"{run_id}:audit": audits}
         deciding = {i["id"]: deciding_label(i) for i in items if i["verdict"] == "slip"}
         spans = spans_of(db, [c["id"] for c in deciding.values() if c is not None])
         for item in items:
@@ -126,20 +129,17 @@ def _slip_spans(item, label, spans: Mapping[int, list[Span]]) -> list[tuple[int,
     return [(item["start_ns"], item["end_ns"])]
 
 
-def run_strata(db: sqlite_utils.Database, run_id: int, items: list) -> dict[str, Stratum]:
-    """A run's two strata of review: its active anomaly items, its normal windows."""
-    row = db.execute("SELECT start_ns, end_ns FROM runs WHERE id = ?", [run_id]).fetchone()
+def run_strata(start_ns: int, end_ns: int, items: list) -> tuple[Stratum, Stratum]:
+    """A run's two strata of review, from its active items: its anomaly items, and its normal
+    windows that blind audits sample (at least as many as the audits: a re-detection may
+    have grown the items over some)."""
     anomaly = [i for i in items if i["kind"] == "anomaly"]
-    normal = normal_windows(row[0], row[1], [(i["start_ns"], i["end_ns"]) for i in anomaly])
+    normal = normal_windows(start_ns, end_ns, [(i["start_ns"], i["end_ns"]) for i in anomaly])
     audits = [i for i in items if i["kind"] == "audit"]
-    return {
-        f"{run_id}:anomaly": Stratum(
-            len(anomaly), sum(bool(i["reviewed"]) for i in anomaly), "anomaly"
-        ),
-        f"{run_id}:audit": Stratum(
-            max(len(normal), len(audits)), sum(bool(i["reviewed"]) for i in audits), "audit"
-        ),
-    }
+    return (
+        Stratum(len(anomaly), sum(bool(i["reviewed"]) for i in anomaly)),
+        Stratum(max(len(normal), len(audits)), sum(bool(i["reviewed"]) for i in audits)),
+    )
 
 
 def _span_score(t: np.ndarray, score: np.ndarray, a: int, b: int) -> float:

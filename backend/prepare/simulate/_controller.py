@@ -8,8 +8,8 @@ longer stance (duty 0.65-0.75, so three or four feet are down much of the time),
 foot lifting and landing a twentieth of a cycle after its diagonal fore foot, on a crouched,
 wider stance with the feet placed behind the hips, so the shins turn otherwise in stance.
 (A walk with one leg at a time, HL FL HR FR, fell over or dragged its swing foot without a
-body sway this controller does not have; and only a trot may sweep on another profile than
-linear: feet at different phases of stance would move against each other.)
+body sway this controller does not have; and stance sweeps other than linear move feet at
+different phases of stance against each other, so both walks sweep linearly.)
 
 Two feed-forward terms make Spot's position servos track: the torque that carries the
 body weight (``-J^T f`` over stance legs, as a target offset ``tau / kp``) and the servo's
@@ -46,13 +46,16 @@ class Gait:
     width_m: float = 0.0  # feet placed this much further out than the hips
     crouch_m: float = 0.0  # the body this much lower than at home
     reach_m: float = 0.0  # feet placed this much ahead of home (negative: behind)
-    sweep: str = "linear"  # the stance feet's profile: "linear" or "cosine" (a trot only)
 
 
-def _swing_x(s: np.ndarray, step: float, duty: float, sweep: str = "linear") -> np.ndarray:
+GAIT_FIELDS = ("period_s", "duty", "swing_height_m", "phase", "width_m", "crouch_m", "reach_m")
+"""What a log's walk parameters (``prepare.simulate.WalkParams``) set of the gait."""
+
+
+def _swing_x(s: np.ndarray, step: float, duty: float) -> np.ndarray:
     """Swing from -step/2 to +step/2 (cubic Hermite) that leaves and lands at the stance
     sweep's speed, so a landing foot meets the ground at rest instead of skidding."""
-    tangent = -step * (1 - duty) / duty if sweep == "linear" else 0.0
+    tangent = -step * (1 - duty) / duty
     h00, h10 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s
     h01, h11 = -2 * s**3 + 3 * s**2, s**3 - s**2
     return h00 * (-step / 2) + h10 * tangent + h01 * (step / 2) + h11 * tangent
@@ -109,11 +112,10 @@ class Trot:
         feet = self.home_feet.copy()
         s_st = ph / g.duty
         s_sw = (ph - g.duty) / (1 - g.duty)
-        sweep = step / 2 - step * s_st if g.sweep == "linear" else step / 2 * np.cos(np.pi * s_st)
         feet[:, 0] += np.where(
             stance,
-            sweep,
-            _swing_x(np.clip(s_sw, 0, 1), step, g.duty, g.sweep)
+            step / 2 - step * s_st,
+            _swing_x(np.clip(s_sw, 0, 1), step, g.duty)
             + g.raibert_gain * (v_body[0] - g.speed_mps),
         )
         feet[:, 1] += np.where(stance, 0.0, g.raibert_gain * v_body[1])

@@ -9,7 +9,14 @@ import numpy as np
 from prepare.robot.contact import SLIP_SPEED_MPS
 from prepare.robot.spot import HOME_JOINTS, Source, SpotModel, spot_spec
 from prepare.simulate import _terrain
-from prepare.simulate._controller import CONTROLLERS, PHASE, WALK_PHASE, Gait, Trot
+from prepare.simulate._controller import (
+    CONTROLLERS,
+    GAIT_FIELDS,
+    PHASE,
+    WALK_PHASE,
+    Gait,
+    Trot,
+)
 
 TIMESTEP_S = 0.002
 CONTROL_EVERY = 2  # the controller runs at 250 Hz, the physics at 500 Hz
@@ -58,7 +65,6 @@ class WalkParams:
     width_m: float = 0.0
     crouch_m: float = 0.0
     reach_m: float = 0.0
-    sweep: str = "linear"
 
     @classmethod
     def draw(cls, rng: np.random.Generator) -> WalkParams:
@@ -286,16 +292,7 @@ def _actors(
 ) -> tuple[Trot, _Feet, _Pushes]:
     """The walk's controller, its foot sensors and the pushes it will meet."""
     per_minute = walk.pushes_per_minute if pushes_per_minute is None else pushes_per_minute
-    gait = Gait(
-        period_s=walk.period_s,
-        duty=walk.duty,
-        swing_height_m=walk.swing_height_m,
-        phase=walk.phase,
-        width_m=walk.width_m,
-        crouch_m=walk.crouch_m,
-        reach_m=walk.reach_m,
-        sweep=walk.sweep,
-    )
+    gait = Gait(**{k: getattr(walk, k) for k in GAIT_FIELDS})
     return (Trot(spot, gait), _Feet(model, spot), _Pushes(rng, seconds, per_minute, walk.push_n))
 
 

@@ -10,7 +10,7 @@ rule's too: per run, the slips confirmed in the reviewed anomaly items stand for
 for ``normal windows / audits reviewed`` as many; recall = found / (found + missed), in
 slips, with a 95% interval that carries the uncertainty of both sides. Below ``min_audits``
 reviewed audit windows (``PREPARE_RECALL_MIN_AUDITS``) no figure is given, only how many
-there are.
+there are. The settings (``PREPARE_*``) say that floor and the default operating point.
 """
 
 from __future__ import annotations
@@ -24,24 +24,23 @@ from typing import Any
 import numpy as np
 import sqlite_utils
 
-from prepare.detect import SPEED
+from prepare.detect import SPEED, describe_operating_point
 from prepare.review import (
     Span,
     StratumCounts,
     confirmed_slips,
     current_operating_point,
     item_states,
-    normal_windows,
+    run_strata,
     spans_of,
     stratified_recall,
     wilson,
 )
+from prepare.settings import Settings
 from prepare.stats._spans import conflicts, overlap, slips_of
 from prepare.stats._worklist import RunWork, worklist
 
-__all__ = ["MIN_AUDITS", "RunWork", "cohen_kappa", "compute_stats", "wilson", "worklist"]
-
-MIN_AUDITS = 20  # PREPARE_RECALL_MIN_AUDITS' default
+__all__ = ["RunWork", "cohen_kappa", "compute_stats", "wilson", "worklist"]
 
 
 def cohen_kappa(a: list[str], b: list[str]) -> float | None:
@@ -55,7 +54,7 @@ def cohen_kappa(a: list[str], b: list[str]) -> float | None:
 
 
 def _group(
-    items: list[dict], runs: dict[int, dict], normal: dict[int, int], min_audits: int
+    items: list[dict], runs: dict[int, dict], strata: list[StratumCounts], min_audits: int
 ) -> dict[str, Any]:
     anomaly = [i for i in items if i["kind"] == "anomaly"]
     audits = [i for i in items if i["kind"] == "audit" and i["reviewed"]]
@@ -83,31 +82,24 @@ def _group(
             "miss_rate_per_window": audit_slips / len(audits) if audits else None,
         },
     }
-    out["detector_recall"] = _recall(items, normal, len(audits), min_audits)
+    out["detector_recall"] = _recall(strata, len(audits), min_audits)
     return out
 
 
-def _strata(items: list[dict], normal: dict[int, int]) -> list[StratumCounts]:
-    """Per run: its anomaly items and its normal windows, with the slips confirmed in each."""
+def _strata(run: dict, items: list[dict]) -> list[StratumCounts]:
+    """One run's two strata (:func:`prepare.review.run_strata`) with the slips (spans)
+    confirmed in their reviewed units: its anomaly items, its normal windows."""
+    found, audits = run_strata(run["start_ns"], run["end_ns"], items)
     out = []
-    for run_id, windows in normal.items():
-        mine = [i for i in items if i["run_id"] == run_id]
-        anomaly = [i for i in mine if i["kind"] == "anomaly"]
-        audits = [i for i in mine if i["kind"] == "audit"]
-        seen_a = [i for i in anomaly if i["reviewed"]]
-        seen_b = [i for i in audits if i["reviewed"]]
-        found, missed = sum(i["slips"] for i in seen_a), sum(i["slips"] for i in seen_b)
-        counts_a = tuple(i["slips"] for i in seen_a if i["slips"])
-        counts_b = tuple(i["slips"] for i in seen_b if i["slips"])
-        out.append(StratumCounts(len(anomaly), len(seen_a), found, 0, "anomaly", counts_a))
-        units = max(windows, len(audits))
-        out.append(StratumCounts(units, len(seen_b), 0, missed, "audit", counts_b))
+    for st, kind in ((found, "anomaly"), (audits, "audit")):
+        slips = [i["slips"] for i in items if i["kind"] == kind and i["reviewed"]]
+        caught, missed = (sum(slips), 0) if kind == "anomaly" else (0, sum(slips))
+        per_unit = tuple(n for n in slips if n)
+        out.append(StratumCounts(st.units, st.reviewed, caught, missed, kind, per_unit))
     return out
 
 
-def _recall(
-    items: list[dict], normal: dict[int, int], audited: int, min_audits: int
-) -> dict[str, Any]:
+def _recall(strata: list[StratumCounts], audited: int, min_audits: int) -> dict[str, Any]:
     if audited < min_audits:
         return {
             "estimate": None,
@@ -116,7 +108,7 @@ def _recall(
             "audits_needed": min_audits,
             "why": f"not enough audits yet: {audited} of {min_audits} reviewed",
         }
-    est = stratified_recall(_strata(items, normal))
+    est = stratified_recall(strata)
     if est.estimate is None:
         return {
             "estimate": None,
@@ -214,12 +206,13 @@ def compute_stats(
     db: sqlite_utils.Database,
     *,
     annotator: str | None = None,
-    min_audits: int = MIN_AUDITS,
-    default_point: str = "PREPARE_SLIP_CUE_MPS",
+    settings: Settings | None = None,
 ) -> dict[str, Any]:
     """Stats per run, per site and overall (and one annotator's own, when given); the
-    audited recall is a figure from ``min_audits`` reviewed audit windows on, and
-    ``default_point`` names the operating point sites without a recall rule use."""
+    audited recall is a figure from ``PREPARE_RECALL_MIN_AUDITS`` reviewed audit windows on
+    (``settings``, default: the defaults)."""
+    settings = settings or Settings()
+    min_audits, default_point = settings.recall_min_audits, describe_operating_point(settings)
     runs = {
         r["run_id"]: r
         for r in db.query(
@@ -232,21 +225,13 @@ def compute_stats(
     spans = spans_of(db, slip_ids)
     for item in items:
         item["slips"] = slips_of(item, spans)
-    normal = {}
-    for run_id, r in runs.items():
-        anomalies = [
-            (i["start_ns"], i["end_ns"])
-            for i in items
-            if i["run_id"] == run_id and i["kind"] == "anomaly"
-        ]
-        normal[run_id] = len(normal_windows(r["start_ns"], r["end_ns"], anomalies))
+    of_run = {rid: [i for i in items if i["run_id"] == rid] for rid in runs}
+    strata = {rid: _strata(r, of_run[rid]) for rid, r in runs.items()}
     per_run = {
         rid: {
             "file_name": r["file_name"],
             "site": r["site"],
-            **_group(
-                [i for i in items if i["run_id"] == rid], {rid: r}, {rid: normal[rid]}, min_audits
-            ),
+            **_group(of_run[rid], {rid: r}, strata[rid], min_audits),
         }
         for rid, r in runs.items()
     }
@@ -257,13 +242,13 @@ def compute_stats(
         per_site[site or "(none)"] = _group(
             [i for i in items if i["run_id"] in ids],
             {k: runs[k] for k in ids},
-            {k: normal[k] for k in ids},
+            [st for k in ids for st in strata[k]],
             min_audits,
         )
         per_site[site or "(none)"]["operating_point"] = _operating_point(db, site, default_point)
     people = _annotators(db, items, spans)
     out = {
-        "overall": _group(items, runs, normal, min_audits),
+        "overall": _group(items, runs, [st for v in strata.values() for st in v], min_audits),
         "per_run": per_run,
         "per_site": per_site,
         **people,
