@@ -55,24 +55,59 @@ function metrics(m) {
   $("#metrics").replaceChildren(...cards);
 }
 
+function eventCards(ev, title) {
+  const lead = ev.median_lead_ms == null ? "–" : `${Math.round(ev.median_lead_ms)} ms`;
+  return el("div", { class: "cards", dataset: { threshold: String(ev.threshold) } },
+    el("div", { class: "card" }, title, el("b", {}, `p_slip > ${f2(ev.threshold)}`),
+      el("span", { class: "muted" }, `event F ${f2(ev.f)}`)),
+    el("div", { class: "card" }, "slip events caught", el("b", {}, `${ev.caught} of ${ev.events}`),
+      el("span", { class: "muted" }, `recall ${f2(ev.recall)}`)),
+    el("div", { class: "card" }, "alarms that caught a slip", el("b", {}, `${ev.alarms - ev.false_alarms} of ${ev.alarms}`),
+      el("span", { class: "muted" }, `precision ${f2(ev.precision)}`)),
+    el("div", { class: "card" }, "false alarms per minute", el("b", {}, f2(ev.false_alarms_per_min)),
+      el("span", { class: "muted" }, `over ${f2(ev.minutes)} min`)),
+    el("div", { class: "card" }, "median warning lead", el("b", {}, lead),
+      el("span", { class: "muted" }, "onset minus first alarm")));
+}
+
 function events(ev) {
   const box = $("#events");
   if (!ev) {
     box.replaceChildren(el("p", { class: "muted" }, "This model was trained before event metrics."));
     return;
   }
-  const lead = ev.median_lead_ms == null ? "–" : `${Math.round(ev.median_lead_ms)} ms`;
-  box.replaceChildren(
-    el("div", { class: "card" }, "slip events caught", el("b", {}, `${ev.caught} of ${ev.events}`),
-      el("span", { class: "muted" }, `recall ${f2(ev.recall)}`)),
-    el("div", { class: "card" }, "alarms that caught a slip", el("b", {}, `${ev.alarms - ev.false_alarms} of ${ev.alarms}`),
-      el("span", { class: "muted" }, `precision ${f2(ev.precision)}`)),
-    el("div", { class: "card" }, "event F", el("b", {}, f2(ev.f)),
-      el("span", { class: "muted" }, `at threshold ${f2(ev.threshold)}`)),
-    el("div", { class: "card" }, "false alarms per minute", el("b", {}, f2(ev.false_alarms_per_min)),
-      el("span", { class: "muted" }, `over ${f2(ev.minutes)} min`)),
-    el("div", { class: "card" }, "median warning lead", el("b", {}, lead),
-      el("span", { class: "muted" }, "onset minus first alarm")));
+  const rows = [eventCards(ev, "recommended threshold")];
+  // models trained before calibration have no figures at the paper's 0.5
+  if (ev.at_paper_threshold) rows.push(eventCards(ev.at_paper_threshold, "the paper's threshold"));
+  box.replaceChildren(...rows);
+}
+
+let rel = null;
+
+function reliability(cal) {
+  if (rel) rel.destroy();
+  rel = null;
+  const note = $("#reliability-note");
+  $("#reliability").replaceChildren();
+  if (!cal || !cal.method) {
+    note.textContent = cal && cal.why ? `Not calibrated: ${cal.why}.`
+      : "This model was trained before calibration: its p_slip is the forest's vote share, not a probability.";
+    return;
+  }
+  // one x axis for both curves (uPlot's rule): each bin's predicted p, the other curve null there
+  const pts = (c, k) => c.bins.map((b) => [b.predicted, b.observed, k]);
+  const all = [...pts(cal.reliability.raw, 1), ...pts(cal.reliability.calibrated, 2)].sort((a, b) => a[0] - b[0]);
+  const xs = all.map((p) => p[0]);
+  const ys = (k) => all.map((p) => (p[2] === k ? p[1] : null));
+  rel = new uPlot({ width: 520, height: 260, scales: { x: { time: false, range: [0, 1] }, y: { range: [0, 1] } },
+    axes: [{ label: "predicted p_slip" }, { label: "observed slip rate" }],
+    series: [{}, { label: "vote share (before)", stroke: "#999", width: 2, spanGaps: true },
+      { label: "calibrated p_slip", stroke: "#0072b2", width: 2, spanGaps: true }] },
+  [xs, ys(1), ys(2)], $("#reliability"));
+  const b = (r) => (r.brier == null ? "–" : r.brier.toFixed(4));
+  note.textContent = `Each point is a bin of ticks: a calibrated model lies on the diagonal, so p_slip 0.5 ` +
+    `means even odds. Measured on ${cal.reliability.calibrated.ticks} grouped out-of-fold ticks, each fold ` +
+    `calibrated on the others. Brier score ${b(cal.reliability.raw)} before, ${b(cal.reliability.calibrated)} after.`;
 }
 
 function prCurve(points, ev) {
@@ -129,6 +164,7 @@ async function detail(version) {
   metrics(m);
   events(m.metrics.events);
   prCurve(m.metrics.pr_curve, m.metrics.events);
+  reliability(m.metrics.calibration);
   heatmap(m.metrics.importance);
 }
 

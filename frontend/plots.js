@@ -1,42 +1,80 @@
 import uPlot from "/vendor/uPlot.esm.js";
 
 // The review page's plots (uPlot), the best slip cue first: each stance foot's ground speed
-// per leg (the 0.15 m/s slip speed drawn, the leg's stance shaded green), the anomaly score
-// with the flagged ticks marked and the model's p_slip, then position, velocity and effort
-// (the knees by default; the hip joints on a toggle). x is seconds from the item's start. The
-// item is shaded, each marked slip span too (the selected one darker); the shared time cursor is a line moved
-// over the plots, not a redraw, so following a 30 Hz replay costs the page almost nothing.
+// per leg (the 0.15 m/s slip speed drawn, the leg's stance a dark green strip at the foot of
+// the track), the anomaly score and the model's p_slip (never the flagged ticks: they would
+// tell a blind audit from an anomaly item), then position, velocity and effort (the knees by
+// default, solid; the hip joints on a toggle). Every plot has at least three labelled y ticks
+// with units, x in seconds from the item's start and a legend with the values under the
+// cursor. The item's edges are black dashed lines, each marked slip a pink band (the selected
+// one darker); the shared time cursor is a line moved over the plots, not a redraw, so
+// following a 30 Hz replay costs the page almost nothing.
 
 export const LEGS = ["fl", "fr", "hl", "hr"];
 export const JOINTS = ["hx", "hy", "kn"];
 export const KINDS = [["position", "rad"], ["velocity", "rad/s"], ["effort", "N m"]];
-const LEG_COLORS = { fl: "#1f77b4", fr: "#ff7f0e", hl: "#2ca02c", hr: "#d62728" };
-const DASH = { hx: [], hy: [6, 3], kn: [2, 2] };
+// Okabe and Ito's colour-blind-safe hues, darkened to 4.5:1 on white
+export const LEG_COLORS = { fl: "#0072b2", fr: "#b35900", hl: "#007a5a", hr: "#a8507f" };
+export const JOINT_NAMES = { hx: "hip x", hy: "hip y", kn: "knee" };
+const DASH = { hx: [6, 3], hy: [2, 2], kn: [] };
+// the three marks, at least 3:1 from each other (tests/test_frontend.py measures them)
+export const MARKS = { item: "#000000", stance: "#2f6f2f", slip: "#f4b6c2", slipSelected: "#e07a8c" };
+const STANCE_STRIP_PX = 6;
+
+// at least `least` round ticks over [min, max]: the largest 1-2-5 step that gives them
+export function niceTicks(min, max, least = 3) {
+  if (!(max > min)) return [min];
+  for (let e = Math.ceil(Math.log10(max - min)); e > -9; e--) {
+    for (const m of [5, 2, 1]) {
+      const step = m * 10 ** e, first = Math.ceil(min / step - 1e-9);
+      const ticks = [];
+      for (let k = first; k * step <= max + step * 1e-9; k++) ticks.push(Number((k * step).toPrecision(12)));
+      if (ticks.length >= least) return ticks;
+    }
+  }
+  return [min, (min + max) / 2, max];
+}
+
+const yAxis = (label, extra = {}) => ({ label, size: 60, splits: (u, i, lo, hi) => niceTicks(lo, hi),
+  values: (u, vals) => vals.map((v) => String(Number(v.toPrecision(4)))), ...extra });
+const X_AXIS = { label: "s from the item's start", labelSize: 18, size: 40 };
+const TIME = { label: "t [s]", value: (u, v) => (v == null ? "–" : v.toFixed(2)) };
 
 function shade(getState) {
   return (u) => {
     const { item, spans, t0 } = getState();
-    const band = (a, b, color) => {
-      const x0 = u.valToPos((a - t0) / 1e9, "x", true), x1 = u.valToPos((b - t0) / 1e9, "x", true);
-      u.ctx.fillStyle = color;
-      u.ctx.fillRect(x0, u.bbox.top, x1 - x0, u.bbox.height);
-    };
-    if (item) band(item[0], item[1], "#fff3d6");
-    for (const s of spans || []) band(s.a, s.b, s.selected ? "#e8909c" : "#f6c9cf");
+    const pos = (t) => u.valToPos((t - t0) / 1e9, "x", true);
+    for (const s of spans || []) {
+      u.ctx.fillStyle = s.selected ? MARKS.slipSelected : MARKS.slip;
+      u.ctx.fillRect(pos(s.a), u.bbox.top, pos(s.b) - pos(s.a), u.bbox.height);
+    }
+    if (!item) return;
+    u.ctx.save();
+    u.ctx.strokeStyle = MARKS.item;
+    u.ctx.lineWidth = 2 * devicePixelRatio;
+    u.ctx.setLineDash([6 * devicePixelRatio, 4 * devicePixelRatio]);
+    for (const t of item) {
+      u.ctx.beginPath();
+      u.ctx.moveTo(pos(t), u.bbox.top);
+      u.ctx.lineTo(pos(t), u.bbox.top + u.bbox.height);
+      u.ctx.stroke();
+    }
+    u.ctx.restore();
   };
 }
 
-// a light green band wherever the leg is in stance (the foot on the ground)
+// a dark green strip along the foot of the track wherever the leg is in stance
 function stanceBand(x, stance) {
   return (u) => {
-    u.ctx.fillStyle = "#dff3df";
+    u.ctx.fillStyle = MARKS.stance;
+    const h = STANCE_STRIP_PX * devicePixelRatio, y = u.bbox.top + u.bbox.height - h;
     let k = 0;
     while (k < stance.length) {
       if (!stance[k]) { k++; continue; }
       let e = k;
       while (e + 1 < stance.length && stance[e + 1]) e++;
       const x0 = u.valToPos(x[k], "x", true), x1 = u.valToPos(x[Math.min(e + 1, x.length - 1)], "x", true);
-      u.ctx.fillRect(x0, u.bbox.top, Math.max(1, x1 - x0), u.bbox.height);
+      u.ctx.fillRect(x0, y, Math.max(1, x1 - x0), h);
       k = e + 1;
     }
   };
@@ -73,16 +111,17 @@ export class Plots {
     if (cues && cues.t_ns.length) this._footCharts(cues, t0);
     this._traceChart(traces, t0);
     for (const [kind, unit] of KINDS) {
-      const series = [{}], cols = [x];
+      const series = [TIME], cols = [x];
       for (const leg of LEGS) {
         for (const j of JOINTS) {
           const name = `${leg}_${j}.${kind}`;
-          series.push({ label: name, stroke: LEG_COLORS[leg], dash: DASH[j], width: 1.2,
-            spanGaps: false, show: this.legOn[leg] && this.jointOn[j] });
+          series.push({ label: `${leg.toUpperCase()} ${JOINT_NAMES[j]}`, stroke: LEG_COLORS[leg], dash: DASH[j],
+            width: 1.5, spanGaps: false, show: this.legOn[leg] && this.jointOn[j], key: [leg, j] });
           cols.push(data.signals[name] || x.map(() => null));
         }
       }
-      this.charts[kind] = this._chart(kind, `${kind} [${unit}]`, series, cols, 120);
+      this.charts[kind] = this._chart(kind, `${kind} [${unit}]`, series, cols, 170,
+        { axes: [X_AXIS, yAxis(`${kind} [${unit}]`)] });
     }
     this.moveCursor(this.cursor ?? t0);
   }
@@ -93,13 +132,13 @@ export class Plots {
     const top = Math.max(0.4, ...LEGS.flatMap((leg) => cues.speed[leg] || []).map((v) => Math.min(v, 2)));
     for (const leg of LEGS) {
       const stance = cues.stance[leg] || [];
-      const series = [{}, { label: `${leg.toUpperCase()} foot speed`, stroke: LEG_COLORS[leg], width: 1.5 },
+      const series = [TIME, { label: `${leg.toUpperCase()} foot speed [m/s]`, stroke: LEG_COLORS[leg], width: 1.5 },
         { label: `slip ${cues.slip_mps} m/s`, stroke: "#d62728", dash: [5, 4], width: 1, points: { show: false } }];
       const cols = [x, cues.speed[leg] || x.map(() => null), x.map(() => cues.slip_mps)];
       // no title and a slim x axis: the track's height goes to the speed itself
-      this.charts[`foot-${leg}`] = this._chart(`foot-${leg}`, null, series, cols, 96, {
+      this.charts[`foot-${leg}`] = this._chart(`foot-${leg}`, null, series, cols, 150, {
         scales: { x: { time: false }, y: { range: [0, top] } },
-        axes: [{ size: 24 }, { label: `${leg.toUpperCase()} foot m/s`, size: 56, labelSize: 16 }],
+        axes: [X_AXIS, yAxis(`${leg.toUpperCase()} foot [m/s]`, { labelSize: 18 })],
         hooks: { drawClear: [shade(this.getState), stanceBand(x, stance)] } },
         `${leg.toUpperCase()} stance foot ground speed [m/s]`);
     }
@@ -111,21 +150,15 @@ export class Plots {
     const times = [...new Set([...(a ? a.t_ns : []), ...(p ? p.t_ns : [])])].sort((u, v) => u - v);
     const at = (tr, key) => { const m = new Map(tr.t_ns.map((t, i) => [t, tr[key][i]]));
       return times.map((t) => (m.has(t) ? m.get(t) : null)); };
-    const series = [{}], cols = [times.map((t) => (t - t0) / 1e9)];
+    const series = [TIME], cols = [times.map((t) => (t - t0) / 1e9)];
     if (a) {
-      const score = at(a, "score");
-      series.push({ label: "anomaly score", stroke: "#7b3294", scale: "score", width: 1.5 });
-      cols.push(score);
-      if (a.cutoff != null) {           // the flagged ticks, marked: the ones items are made of
-        series.push({ label: "flagged", stroke: "#d62728", scale: "score", paths: () => null,
-          points: { show: true, size: 6, fill: "#d62728" } });
-        cols.push(score.map((v) => (v != null && v >= a.cutoff ? v : null)));
-      }
+      series.push({ label: "anomaly score", stroke: "#5e3c99", scale: "score", width: 1.5 });
+      cols.push(at(a, "score"));
     }
     if (p) { series.push({ label: `p_slip (${p.version})`, stroke: "#000", scale: "p", width: 2 }); cols.push(at(p, "p_slip")); }
-    const axes = [{ label: "s from the item's start" }, { scale: a ? "score" : "p", label: a ? "score" : "p_slip" }];
-    if (a && p) axes.push({ scale: "p", side: 1, label: "p_slip", grid: { show: false } });
-    this.charts.traces = this._chart("traces", "anomaly score (flagged ticks red) and p_slip", series, cols, 160,
+    const axes = [X_AXIS, yAxis(a ? "anomaly score" : "p_slip", { scale: a ? "score" : "p" })];
+    if (a && p) axes.push(yAxis("p_slip", { scale: "p", side: 1, grid: { show: false } }));
+    this.charts.traces = this._chart("traces", a ? "anomaly score and p_slip" : "p_slip", series, cols, 170,
       { scales: { x: { time: false }, p: { range: [0, 1] } }, axes });
   }
 
@@ -137,7 +170,7 @@ export class Plots {
     box.hidden = this.kindOn[key] === false;
     this.root.appendChild(box);
     const u = new uPlot({
-      title, width: this.width, height, series, legend: { show: key === "traces" },
+      title, width: this.width, height, series, legend: { show: true, live: true },
       scales: { x: { time: false } }, cursor: { drag: { x: false, y: false } },
       axes: [{}, {}],
       hooks: { drawClear: [shade(this.getState)] }, ...extra,
@@ -180,7 +213,7 @@ export class Plots {
       if (!u) continue;
       u.series.forEach((s, i) => {
         if (!i) return;
-        const [leg, j] = s.label.split(".")[0].split("_");
+        const [leg, j] = s.key;
         u.setSeries(i, { show: this.legOn[leg] && this.jointOn[j] });
       });
     }

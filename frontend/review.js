@@ -1,6 +1,7 @@
 import { api, csrfToken, newKey } from "/api.js";
 import { $, el, fail } from "/dom.js";
 import { page } from "/shell.js";
+import { crop, cuePeaks, nextPeak, snapEdge, strongest } from "/cues.js";
 import { KINDS, LEGS, Plots } from "/plots.js";
 import { Spans } from "/spans.js";
 
@@ -16,7 +17,7 @@ const CONTEXT_NS = 2e9;             // a deep link shows t +- 2 s
 let adjudicating = params.get("adjudicate") === "1" && params.get("item") !== null;
 
 const state = { session: null, item: null, cursor: 0, socket: null, seq: 0, label: null,
-  history: [], playing: false, speed: 1, busy: false, shown: 0 };
+  history: [], playing: false, speed: 1, busy: false, shown: 0, peaks: [] };
 window.replayState = state;          // for tests and the console
 
 const plots = new Plots($("#plot"), {
@@ -26,6 +27,8 @@ const plots = new Plots($("#plot"), {
     item: state.item && [state.item.start_ns, state.item.end_ns],
     spans: state.label ? state.label.spans.bands(state.cursor) : [] }),
 });
+
+window.reviewPlots = plots;          // for tests: the uPlot charts and their axes
 
 function freshLabel() {
   return { verdict: null, spans: new Spans(), opened: performance.now() };
@@ -140,6 +143,7 @@ async function show(target, item, cursorAt) {
   }
   const [data, traces, cues] = await (early || plotData(s.run_id, s.start_ns, s.end_ns));
   plots.show(data, traces, cues);
+  showEvidence(cues);
   setCursor(cursorAt ?? s.cursor_ns, cursorAt !== undefined);
   $("#what").textContent = item ? `run ${s.run_id}, item ${item.id}` : `run ${s.run_id}`;
   $("#status").textContent = s.has_odometry ? "" :
@@ -151,6 +155,29 @@ async function show(target, item, cursorAt) {
   performance.mark("review:ready");                          // bench/ui.py times to this
   document.body.dataset.ready = "true";
   document.body.dataset.shown = String(++state.shown);     // bench/ui.py counts items shown
+}
+
+// The item's strongest evidence in words, the same for every item (audits included), never
+// beside the operating point: which foot, its peak contact-point speed, when. A click (or
+// the next-peak key) moves the cursor there.
+function showEvidence(cues) {
+  state.peaks = cuePeaks(cues);
+  const [a, b] = state.item ? [state.item.start_ns, state.item.end_ns] : [-Infinity, Infinity];
+  const top = strongest(crop(cues, a, b));
+  const box = $("#evidence");
+  if (!top) {
+    box.replaceChildren("Strongest evidence: no foot is in stance in this window.");
+    return;
+  }
+  box.replaceChildren("Strongest evidence: ", el("button", { type: "button", id: "evidence-jump",
+    dataset: { tNs: String(top.t_ns), leg: top.leg }, onclick: () => setCursor(top.t_ns, true) },
+  `${top.leg.toUpperCase()} foot at ${top.mps.toFixed(2)} m/s over the ground, ${secs(top.t_ns)}`));
+}
+
+function jumpPeak(dir) {
+  const p = nextPeak(state.peaks, state.cursor, dir);
+  if (p) setCursor(p.t_ns, true);
+  else flash(dir > 0 ? "No later peak over the slip line" : "No earlier peak over the slip line");
 }
 
 // ?queue_run=ID: the queue of one run (the runs page's "review this run")
@@ -255,8 +282,9 @@ function setSpeed(dir) {
 const KEYS = {
   " ": () => sendControl({ playing: !state.playing }),
   s: () => setVerdict("slip"), n: () => setVerdict("no_slip"), u: () => setVerdict("unsure"),
-  "[": () => editSpans((sp) => sp.start(state.cursor)),
-  "]": () => editSpans((sp) => sp.close(state.cursor)),
+  "[": () => editSpans((sp) => sp.start(snapEdge(state.peaks, state.cursor, "start"))),
+  "]": () => editSpans((sp) => sp.close(snapEdge(state.peaks, state.cursor, "end"))),
+  ",": () => jumpPeak(-1), ".": () => jumpPeak(1),
   Tab: () => editSpans((sp) => sp.next(), false),
   Delete: () => editSpans((sp) => sp.remove(), false),
   Backspace: () => editSpans((sp) => sp.remove(), false),
@@ -279,7 +307,9 @@ async function run(action) {
 
 document.addEventListener("keydown", (e) => {
   if (e.target.closest("input, textarea, select") || e.ctrlKey || e.metaKey || e.altKey) return;
-  const f = KEYS[e.key] || KEYS[e.key.toLowerCase()];
+  const arrow = { ArrowLeft: -5, ArrowRight: 5 }[e.key];
+  const f = e.shiftKey && arrow ? () => sendControl({ step: arrow }) // 100 ms
+    : KEYS[e.key] || KEYS[e.key.toLowerCase()];
   if (!f || !state.session || !state.label) return;
   e.preventDefault();
   f();

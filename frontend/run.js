@@ -20,7 +20,8 @@ async function showDeployment() {
   const dep = await api(`/api/runs/${runId}/deployment`);
   const counts = $("#counts");
   counts.replaceChildren();
-  item(counts, `model ${dep.model} (look-ahead ${dep.lookahead_ms} ms, threshold ${dep.threshold})`);
+  item(counts, `model ${dep.model} (look-ahead ${dep.lookahead_ms} ms)`);
+  item(counts, `safe mode at ${dep.threshold_rule || `p_slip > ${dep.threshold}`}`);
   item(counts, `${dep.slips_preceded_by_safe_mode} of ${dep.slips} confirmed slips began in safe mode; ` +
     `${dep.slips_in_safe_mode_by_their_end} were in safe mode by their end`);
   item(counts, `safe mode ${(dep.safe_time_share * 100).toFixed(0)}% of the time`);

@@ -74,3 +74,36 @@ def test_query_and_element_helpers_have_one_home():
             assert "function el(" not in text, path.name
         if path.name != "api.js":
             assert "function api(" not in text, path.name
+
+
+def _luminance(colour: str) -> float:
+    rgb = [int(colour[i : i + 2], 16) / 255 for i in (1, 3, 5)]
+    lin = [c / 12.92 if c <= 0.03928 else ((c + 0.055) / 1.055) ** 2.4 for c in rgb]
+    return 0.2126 * lin[0] + 0.7152 * lin[1] + 0.0722 * lin[2]
+
+
+def _contrast(a: str, b: str) -> float:
+    la, lb = sorted((_luminance(a), _luminance(b)), reverse=True)
+    return (la + 0.05) / (lb + 0.05)
+
+
+def _js_object(name: str) -> dict[str, str]:
+    text = (FRONTEND / "plots.js").read_text()
+    body = re.search(rf"export const {name} = \{{([^}}]*)\}}", text)
+    assert body, f"plots.js has no {name}"
+    return dict(re.findall(r'(\w+): "(#[0-9a-fA-F]{6})"', body.group(1)))
+
+
+def test_the_review_plots_marks_and_leg_colours_can_be_told_apart():
+    marks = _js_object("MARKS")
+    names = ("item", "stance", "slip")
+    for i, a in enumerate(names):
+        for b in names[i + 1 :]:
+            assert _contrast(marks[a], marks[b]) >= 3, (a, b, _contrast(marks[a], marks[b]))
+    legs = _js_object("LEG_COLORS")
+    assert sorted(legs) == ["fl", "fr", "hl", "hr"]
+    for leg, colour in legs.items():  # the legs' names in the key are text in these colours
+        assert _contrast(colour, "#ffffff") >= 4.5, (leg, colour)
+    html = (FRONTEND / "review.html").read_text()
+    for leg, colour in legs.items():  # the key's words use the plots' colours
+        assert f'style="color:{colour}">{leg.upper()}<' in html, leg

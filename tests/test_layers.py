@@ -133,4 +133,5 @@ def test_the_robot_side_predictor_imports_only_numpy_and_the_feature_modules():
         m.split(".")[0] if not m.startswith("prepare.") else m
         for m in _import_edges(ROOT / "predict" / "online.py", _modules())
     }
-    assert direct <= {"prepare.features", "prepare.footcue", "prepare.errors"}, direct
+    allowed = {"prepare.features", "prepare.footcue", "prepare.errors", "prepare.calibration"}
+    assert direct <= allowed, direct

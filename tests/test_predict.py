@@ -41,8 +41,13 @@ def test_the_predictor_computes_the_training_features_and_probabilities(exported
     s, db, folder = exported
     run = get_run(db, 1)
     a = load_arrays(s.data_dir, run.sha256)
-    est, spec = models.load_model(s, models.get_model(db, "active"))
+    model = models.get_model(db, "active")
+    est, spec = models.load_model(s, model)
+    from prepare.calibration import from_card
     from prepare.train import run_channels
+
+    cal = from_card(model["metrics"])
+    assert cal is not None and pred_card_calibration(folder) == model["metrics"]["calibration"]
 
     assert spec.foot_cues  # the default reads the pooled foot cues
     train_rows = embed(spec, run_channels(spec, a)[2])
@@ -60,12 +65,19 @@ def test_the_predictor_computes_the_training_features_and_probabilities(exported
         row = pred.features()
         assert np.array_equal(row, train_rows[j], equal_nan=True), (k, j)
         if out.p_slip is not None:
-            want = est.predict_proba(train_rows[j : j + 1].astype(np.float64))[0, 1]
-            assert abs(out.p_slip - want) < 1e-5
+            raw = est.predict_proba(train_rows[j : j + 1].astype(np.float64))[0, 1]
+            # the card's calibration applied to ONNX's float32 vote share, which may differ
+            # from scikit-learn's by 1e-5: the map is monotone, so p lies between its images
+            lo, hi = cal(np.array([raw - 1e-5, raw + 1e-5]))
+            assert lo - 1e-9 <= out.p_slip <= hi + 1e-9, (out.p_slip, lo, hi)
             checked += 1
         else:
             assert np.isnan(train_rows[j]).any()
     assert checked > 800
+
+
+def pred_card_calibration(folder):
+    return json.loads((folder / "card.json").read_text())["calibration"]
 
 
 @pytest.mark.slow

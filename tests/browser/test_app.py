@@ -200,7 +200,12 @@ def test_the_replay_view_frames_the_robot(live_server, queued, page):
     assert page.console_errors == []
 
 
-def test_the_plots_lead_with_the_foot_cues(live_server, queued, page):
+PLOT_AXES = """() => Object.entries(window.reviewPlots.charts).map(([key, u]) => ({ key,
+  x: u.axes[0].label, y: u.axes[1].label, ticks: u.axes[1]._values || [],
+  series: u.series.slice(1).map((s) => s.label) }))"""
+
+
+def test_the_plots_lead_with_the_foot_cues_and_can_be_read(live_server, queued, page):
     page.set_viewport_size({"width": 1400, "height": 900})
     page.goto(f"{live_server}/review.html")
     _wait_item(page)
@@ -209,14 +214,96 @@ def test_the_plots_lead_with_the_foot_cues(live_server, queued, page):
     label = page.locator("[data-plot=foot-hl]").get_attribute("aria-label")
     assert "HL stance foot ground speed [m/s]" == label
     assert page.locator("[data-plot=traces] canvas").bounding_box()["height"] >= 150
-    assert "flagged" in page.locator("[data-plot=traces] .u-legend").inner_text()
+    # every plot: 3 labelled y ticks at least, a unit, seconds from the item's start on x,
+    # and a legend naming its lines; the flagged ticks are not on the review page
+    for ax in page.evaluate(PLOT_AXES):
+        assert len(ax["ticks"]) >= 3 and all(t.strip() for t in ax["ticks"]), ax
+        assert ax["x"] == "s from the item's start", ax
+        assert ax["key"] == "traces" or "[" in ax["y"], ax
+        legend = page.locator(f"[data-plot='{ax['key']}'] .u-legend").inner_text()
+        assert all(name in legend for name in ax["series"]), (legend, ax)
+    assert "flagged" not in page.locator("#plot").inner_text()
+    joints = page.locator("[data-plot=position] .u-legend").inner_text()
+    assert "FL knee" in joints and "HR hip x" in joints
     # compact: the knees only, until a hip joint is ticked
     knees = page.evaluate("document.querySelectorAll('input[data-joint]:checked').length")
     assert knees == 1
     box = page.locator("[data-plot=foot-fr] .u-over").bounding_box()
+    page.mouse.move(box["x"] + box["width"] * 0.5, box["y"] + box["height"] / 2)
+    value = page.locator("[data-plot=foot-fr] .u-legend .u-series").nth(1).inner_text()
+    assert any(c.isdigit() for c in value), value  # the value under the mouse
     before = _cursor(page)
     page.mouse.click(box["x"] + box["width"] * 0.8, box["y"] + box["height"] / 2)
     until(page, f"Number(document.querySelector('#plot').dataset.cursorNs) !== {before}", 5)
+    ARTIFACTS.mkdir(exist_ok=True)
+    page.screenshot(path=ARTIFACTS / "review-1400x900.png", full_page=True)
+    assert page.console_errors == []
+
+
+def _near(t_ns: int) -> str:
+    """JS: the page's cursor within 30 ms of t_ns (the replay's nearest frame)."""
+    return f"Math.abs(Number(document.querySelector('#plot').dataset.cursorNs) - {t_ns}) < 3e7"
+
+
+def _elements(page) -> dict:
+    return {
+        "plots": page.eval_on_selector_all("#plot .plot", "els => els.map(e => e.dataset.plot)"),
+        "series": [a["series"] for a in page.evaluate(PLOT_AXES)],
+        "evidence": page.locator("#evidence button").count(),
+        "words": page.locator("#evidence").inner_text().split(":")[0],
+    }
+
+
+def test_an_audit_item_looks_like_an_anomaly_item_and_shows_its_evidence(
+    live_server, queued, page, tmp_path
+):
+    import sqlite3
+
+    with sqlite3.connect(tmp_path / "data" / "annotations.db") as con:
+        kinds = dict(con.execute("SELECT kind, MIN(id) FROM items WHERE active = 1 GROUP BY kind"))
+    assert {"anomaly", "audit"} <= set(kinds), kinds
+    seen = {}
+    for kind, item in kinds.items():
+        page.goto(f"{live_server}/review.html?item={item}")
+        until(
+            page,
+            f"document.body.dataset.ready === 'true' && document.body.dataset.itemId === '{item}'",
+        )
+        seen[kind] = _elements(page)
+        text = page.locator("#evidence").inner_text()
+        assert text.startswith("Strongest evidence: "), text
+        assert "operating point" not in text and "threshold" not in text
+    assert seen["audit"] == seen["anomaly"], seen
+    # a click on the evidence moves the cursor to it
+    jump = page.locator("#evidence-jump")
+    if jump.count():
+        want = int(jump.get_attribute("data-t-ns"))
+        jump.click()
+        until(page, _near(want))
+    assert page.console_errors == []
+
+
+def test_a_span_at_a_cue_peak_in_three_keys_and_shift_steps_100_ms(live_server, queued, page):
+    page.goto(f"{live_server}/review.html")
+    _wait_item(page)
+    page.locator("#plot").click(position={"x": 5, "y": 40})  # the item's start, near enough
+    peaks = page.evaluate("window.replayState.peaks")
+    assert peaks, "the ice walk's first item has no foot over the slip line"
+    before = _cursor(page)
+    page.keyboard.press("Shift+ArrowRight")
+    until(page, f"Number(document.querySelector('#plot').dataset.cursorNs) > {before}", 5)
+    assert 80e6 <= _cursor(page) - before <= 120e6, _cursor(page) - before
+    page.keyboard.press("Shift+ArrowLeft")
+    until(page, f"Number(document.querySelector('#plot').dataset.cursorNs) < {before + 50e6}", 5)
+    start = _cursor(page)
+    peak = next(p for p in peaks if p["t_ns"] > start)
+    page.keyboard.press(".")  # 1: the next peak
+    until(page, _near(peak["t_ns"]), 5)
+    page.keyboard.press("[")  # 2: the span opens where the speed crossed the line
+    page.keyboard.press("]")  # 3: and ends where it fell back under it
+    spans = page.evaluate("window.replayState.label.spans.list.map(s => [s.onset, s.offset])")
+    assert spans == [[peak["from_ns"], peak["to_ns"]]], (spans, peak)
+    assert page.evaluate("window.replayState.label.verdict") == "slip"
     assert page.console_errors == []
 
 
@@ -312,7 +399,15 @@ def test_a_lead_sees_the_dashboard_and_downloads_a_model(model_server, page, tmp
     assert "per event" in page.locator("#pr .u-legend").inner_text()
     caught = page.locator("#events").inner_text()  # judged per slip event
     assert "slip events caught" in caught and "false alarms per minute" in caught
-    assert "event F on grouped out-of-fold predictions" in page.locator("#pr-note").inner_text()
+    assert "best event F on grouped out-of-fold p_slip" in page.locator("#pr-note").inner_text()
+    # calibration: the reliability curve before and after, and both thresholds' figures
+    assert page.locator("#reliability canvas").count() >= 1
+    assert "calibrated p_slip" in page.locator("#reliability .u-legend").inner_text()
+    assert "Brier score" in page.locator("#reliability-note").inner_text()
+    rows = page.locator("#events .cards")
+    assert rows.count() == 2 and rows.nth(1).get_attribute("data-threshold") == "0.5"
+    assert "recommended threshold" in rows.nth(0).inner_text()
+    assert "the paper's threshold" in rows.nth(1).inner_text()
     assert int(page.locator("#importance").get_attribute("data-channels")) >= 36
     sweep = page.locator("figure[data-experiment=lookahead]")
     assert sweep.locator("canvas").count() >= 1 and "look-ahead" in sweep.inner_text()

@@ -36,6 +36,7 @@ def test_run_page_shows_a_deployment_replay_and_the_risk_map(model_server, page)
     page.wait_for_selector("body[data-deployment=shown]", timeout=60_000)
     counts = page.locator("#counts").inner_text()
     assert "model m0001" in counts and "confirmed slips began in safe mode" in counts
+    assert "the card's recommendation" in counts and "calibrated p_slip" in counts
     until(page, "document.querySelector('#timeline').naturalWidth > 0")
     until(page, "document.querySelector('#risk').naturalWidth > 0")
     assert page.locator("#risk").is_visible() and not page.locator("#risk-none").is_visible()

@@ -74,8 +74,8 @@ def register(sub, commands: dict) -> None:
         "--threshold",
         type=float,
         default=None,
-        help="p_slip above which the safe gait starts (default: the card's, tuned "
-        "by event F at training; the paper's is 0.5)",
+        help="calibrated p_slip above which the safe gait starts (default: the card's "
+        "recommendation, the best event F at training; the paper's is 0.5)",
     )
     pr.add_argument(
         "--labels",
@@ -251,7 +251,8 @@ def predict(args: argparse.Namespace, settings: Settings) -> int:
     for r in [] if args.json else report:
         print(
             f"{r['log']}: {r['samples']} samples, p_slip ready for {r['ready']}, "
-            f"{r['safe_mode_changes']} mode changes -> {r['csv']}"
+            f"{r['safe_mode_changes']} mode changes -> {r['csv']}\n"
+            f"  safe mode at {r['threshold_rule']}"
         )
         if "events" in r:
             e = r["events"]

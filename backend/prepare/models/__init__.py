@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Any, cast
 import numpy as np
 import sqlite_utils
 
+from prepare.calibration import PAPER_THRESHOLD, from_card
 from prepare.db import json_default, transaction, utcnow
 from prepare.errors import BadRequest, Conflict, NotFound
 from prepare.features import FeatureSpec, embed, history_intact
@@ -134,7 +135,14 @@ def register(
             "spec": result.spec.to_dict(),
             "history_ms": history_ms,
             "lookahead_ms": lookahead_ms,
+            # p_slip is the calibrated vote share; the threshold a recommendation beside 0.5
+            "calibration": result.metrics.get("calibration"),
             "threshold": result.metrics["threshold"],
+            "thresholds": {
+                "recommended": result.metrics["threshold"],
+                "recommended_by": result.metrics["events"].get("chosen_by"),
+                "paper": PAPER_THRESHOLD,
+            },
             "metrics": {s: result.metrics[s] for s in ("stratified", "grouped")}
             | {"events": {k: v for k, v in result.metrics["events"].items() if k != "curve"}},
             # fewer folds or shorter blocks when the labels were few, and why
@@ -291,6 +299,14 @@ def _load(path: str, mtime_ns: int, spec_json: str):
     return load_skops(Path(path)), FeatureSpec.from_dict(json.loads(spec_json))
 
 
+def _p_slip(model: ModelVersion, est, rows: np.ndarray) -> np.ndarray:
+    """p_slip as the deployed predictor computes it: the vote share, then the calibration
+    the model was trained with (none for models trained before calibration)."""
+    p = est.predict_proba(rows)[:, 1]
+    cal = from_card(model["metrics"])
+    return p if cal is None else cal(p)
+
+
 def p_slip_trace(
     db: sqlite_utils.Database, settings: Settings, run: Run, start_ns: int, end_ns: int
 ) -> PSlipTrace | None:
@@ -314,7 +330,7 @@ def p_slip_trace(
     if ok.any():
         rows_ = embed(spec, chans, ends[ok]).astype(np.float64)
         good = ~np.isnan(rows_).any(axis=1)
-        p[np.flatnonzero(ok)[good]] = est.predict_proba(rows_[good])[:, 1]
+        p[np.flatnonzero(ok)[good]] = _p_slip(model, est, rows_[good])
     return {
         "version": model["version"],
         "threshold": model["metrics"].get("threshold", 0.5),
@@ -348,7 +364,7 @@ def rank_items(db: sqlite_utils.Database, settings: Settings, model: ModelVersio
             lo, hi = np.searchsorted(t, [it["start_ns"], it["end_ns"]])
             ends = np.arange(lo, hi)[ok[lo:hi]]
             if len(ends):
-                p = est.predict_proba(embed(spec, chans, ends).astype(np.float64))[:, 1]
+                p = _p_slip(model, est, embed(spec, chans, ends).astype(np.float64))
                 scores.append((float(p.max()), it["id"]))
     with transaction(db):
         db.conn.executemany("UPDATE items SET p_slip = ? WHERE id = ?", scores)

@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, Any, cast
 import numpy as np
 import sqlite_utils
 
+from prepare.calibration import threshold_rule
 from prepare.predict._records import Deployment, RiskGrid
 from prepare.predict._replay import replay_samples, warning_report
 from prepare.predict.online import SlipPredictor
@@ -56,6 +57,7 @@ def deployment(
         "model": model["version"],
         "lookahead_ms": model["lookahead_ms"],
         "threshold": model["metrics"]["threshold"],
+        "threshold_rule": threshold_rule(model["metrics"]),
         **report,
         "slips_ns": sorted(slips),
         "timeline": {

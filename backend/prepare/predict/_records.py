@@ -55,6 +55,7 @@ class Deployment(TypedDict):
     model: str
     lookahead_ms: int
     threshold: float
+    threshold_rule: NotRequired[str]  # which threshold applies, in words (not in old replays)
     slips: int
     slips_preceded_by_safe_mode: int
     slips_in_safe_mode_by_their_end: int

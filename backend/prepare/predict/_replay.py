@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from prepare.calibration import threshold_rule
 from prepare.csvcells import safe
 from prepare.predict.online import ModeChange, SafeMode, SlipPredictor
 
@@ -71,6 +72,7 @@ def predict_logs(
                 "csv": str(out_dir / f"{stem}.csv"),
                 "ready": int(np.isfinite(res["p"]).sum()),
                 "threshold": tau,
+                "threshold_rule": threshold_rule(first.card, threshold),
                 "safe_mode_changes": len(res["events"]),
             }
             | (

@@ -13,6 +13,10 @@ gap longer than ``max_gap_ns``). p_slip is "not ready" (None) until the model's 
 is valid: after start and after a gap, for ``history`` ticks. A sample with NaN or inf is
 dropped, as ingest drops it: its answer is "not ready" and the next sample interpolates across
 it (so a run of them is a gap).
+
+p_slip is the forest's vote share mapped through the card's calibration (see
+:mod:`prepare.calibration`), so 0.5 means even odds. Safe mode starts above the card's
+``threshold`` (its recommendation, the best event F in validation) unless given another.
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from prepare.calibration import PAPER_THRESHOLD, from_card
 from prepare.errors import PredictorError
 from prepare.features import (
     DepartureStep,
@@ -98,7 +103,8 @@ class SlipPredictor:
         self.spec = FeatureSpec.from_dict(card["spec"])
         self.session, self.input = session, session.get_inputs()[0].name
         self.geo = leg_geometry(self.spec)  # None: the spec needs no kinematics
-        self.safe = safe_mode or SafeMode(threshold=card.get("threshold", 0.5))
+        self.safe = safe_mode or SafeMode(threshold=card.get("threshold", PAPER_THRESHOLD))
+        self._cal = from_card(card)  # None: a model from before calibration, vote share
         self.max_gap_ns = max_gap_ns
         self.n = len(self.spec.channel_names())
         # the last L ticks, each written twice (rows w and w + L), so that the window oldest
@@ -260,7 +266,8 @@ class SlipPredictor:
         if self._in.dtype == np.float64:
             self._in[0] = self._row32
         self.session.run_with_iobinding(self._io)
-        return float(self._probs[0, 1])
+        p = float(self._probs[0, 1])
+        return p if self._cal is None else self._cal.one(p)
 
     def features(self) -> np.ndarray:
         """The feature row of the newest tick, (F,) float32 (all NaN while not ready)."""

@@ -15,8 +15,10 @@ from sklearn.base import clone
 from sklearn.metrics import average_precision_score
 from sklearn.model_selection import ParameterGrid, StratifiedGroupKFold, StratifiedKFold
 
+from prepare.calibration import PAPER_THRESHOLD
+
 SPLITS = ("stratified", "grouped")
-THRESHOLD = 0.5  # the paper's tau
+THRESHOLD = PAPER_THRESHOLD
 
 
 def folds(

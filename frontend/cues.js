@@ -1,0 +1,63 @@
+// The foot cue's evidence in an item, as the annotator reads it: the stance feet's peaks of
+// contact-point speed over the slip line, and the strongest of all. Pure functions of the
+// /foot-cues answer ({t_ns, speed: {leg: [m/s]}, stance: {leg: [bool]}, slip_mps}), so the
+// review page shows the same elements for an anomaly item and for a blind audit.
+
+import { LEGS } from "/plots.js";
+
+// one peak per run of stance ticks faster than the slip line, per leg: its top and the
+// line's crossings around it (where [ and ] snap), sorted by time
+export function cuePeaks(cues) {
+  if (!cues || !cues.t_ns || !cues.t_ns.length) return [];
+  const t = cues.t_ns, line = cues.slip_mps, out = [];
+  for (const leg of LEGS) {
+    const v = cues.speed[leg] || [], st = cues.stance[leg] || [];
+    let k = 0;
+    while (k < t.length) {
+      if (!(st[k] && v[k] > line)) { k++; continue; }
+      let e = k, top = k;
+      while (e + 1 < t.length && st[e + 1] && v[e + 1] > line) { e++; if (v[e] > v[top]) top = e; }
+      out.push({ leg, t_ns: t[top], mps: v[top], from_ns: t[k], to_ns: e + 1 < t.length ? t[e + 1] : t[e] });
+      k = e + 1;
+    }
+  }
+  return out.sort((a, b) => a.t_ns - b.t_ns);
+}
+
+// the fastest stance-foot sample of the window, over the line or not (null: no foot in stance)
+export function strongest(cues) {
+  if (!cues || !cues.t_ns) return null;
+  let best = null;
+  for (const leg of LEGS) {
+    const v = cues.speed[leg] || [], st = cues.stance[leg] || [];
+    v.forEach((s, k) => {
+      if (st[k] && s != null && (!best || s > best.mps)) best = { leg, mps: s, t_ns: cues.t_ns[k] };
+    });
+  }
+  return best;
+}
+
+// the next (dir 1) or previous (dir -1) peak from t_ns, or null
+export function nextPeak(peaks, t_ns, dir) {
+  if (dir > 0) return peaks.find((p) => p.t_ns > t_ns) || null;
+  return [...peaks].reverse().find((p) => p.t_ns < t_ns) || null;
+}
+
+// where [ (edge "start") or ] (edge "end") puts a span's edge: the line's crossing when the
+// cursor stands on a peak (within tol_ns: the replay moves the cursor to its nearest frame),
+// else the cursor itself
+export function snapEdge(peaks, t_ns, edge, tol_ns = 30e6) {
+  const p = peaks.find((q) => Math.abs(q.t_ns - t_ns) <= tol_ns);
+  if (!p) return t_ns;
+  return edge === "start" ? p.from_ns : p.to_ns;
+}
+
+// the cues of [a, b) only
+export function crop(cues, a, b) {
+  if (!cues || !cues.t_ns) return cues;
+  const keep = cues.t_ns.map((t) => t >= a && t < b);
+  const pick = (xs) => (xs || []).filter((_, k) => keep[k]);
+  return { ...cues, t_ns: pick(cues.t_ns),
+    speed: Object.fromEntries(Object.entries(cues.speed).map(([leg, v]) => [leg, pick(v)])),
+    stance: Object.fromEntries(Object.entries(cues.stance).map(([leg, v]) => [leg, pick(v)])) };
+}
