@@ -45,26 +45,49 @@ TRAIN_SEEDS = tuple(range(7101, 7158))  # 142.5 min; with HELD_OUT_TRAIN over 3 
 TERRAINS = ("mixed", "ice", "mixed", "mud")
 HELD_OUT_TRAIN = tuple(range(7001, 7017))  # detection's held-out logs: new to any model
 UNSEEN = tuple(range(7017, 7025))
+# the second walking controller (issue 29): training logs drawn for it, never used before,
+# and detection's held-out walk logs as unseen (no model was ever trained on them)
+WALK_TRAIN_SEEDS = tuple(range(8301, 8317))  # 40 min
+WALK_UNSEEN = tuple(range(8101, 8113))  # 30 min
 PAPER_POINT = {"forest__n_estimators": [200], "forest__max_depth": [20]}
 FRICTION_BINS = (0.0, 0.3, 0.6, 10.0)
 CURVE_AT = (0.3, 0.5, 0.6, 0.7, 0.8, 0.85, 0.9, 0.95)  # thresholds of the printed PR curve
 
 
-def train_logs() -> list[tuple[Path, Path]]:
+def train_logs() -> tuple[list[tuple[Path, Path]], list[tuple[Path, Path]]]:
+    """(training logs, unseen logs) as (mcap, truth), simulating what is missing. Training
+    logs come in an order that mixes the controllers, so that every prefix of the learning
+    curve holds both."""
     from _heldout import heldout_logs
 
     from prepare.simulate import simulate
 
-    out = []
-    for k, seed in enumerate(TRAIN_SEEDS):
-        stem = f"trainlog_seed{seed}_{TERRAINS[k % 4]}_2.5min"
+    trot, walk = [], []
+    for k, seed in enumerate(TRAIN_SEEDS + WALK_TRAIN_SEEDS):
+        controller = "walk" if seed in WALK_TRAIN_SEEDS else "trot"
+        terrain = TERRAINS[k % 4]
+        stem = f"trainlog{'_walk' if controller == 'walk' else ''}_seed{seed}_{terrain}_2.5min"
         if not (CACHE / f"{stem}.mcap").exists():
-            simulate(minutes=2.5, seed=seed, out_dir=CACHE, stem=stem, terrain=TERRAINS[k % 4])
-        out.append((CACHE / f"{stem}.mcap", CACHE / f"{stem}.truth.npz"))
-    held = {
-        int(m.name.split("seed")[1].split("_")[0]): (m, t) for m, t, *_ in heldout_logs(("trot",))
-    }
-    return out + [held[s] for s in HELD_OUT_TRAIN], [held[s] for s in UNSEEN]
+            simulate(
+                minutes=2.5,
+                seed=seed,
+                out_dir=CACHE,
+                stem=stem,
+                terrain=terrain,
+                controller=controller,
+            )
+        (walk if controller == "walk" else trot).append(
+            (CACHE / f"{stem}.mcap", CACHE / f"{stem}.truth.npz")
+        )
+    held = {int(m.name.split("seed")[1].split("_")[0]): (m, t) for m, t, *_ in heldout_logs()}
+    trot += [held[s] for s in HELD_OUT_TRAIN]
+    mixed = []  # one walk log after every few trot logs, as their shares stand
+    every = max(1, len(trot) // max(len(walk), 1))
+    for k, log in enumerate(trot):
+        mixed.append(log)
+        if (k + 1) % every == 0 and walk:
+            mixed.append(walk.pop(0))
+    return mixed + walk, [held[s] for s in UNSEEN + WALK_UNSEEN]
 
 
 def oracle_labels(db, run_id: int, truth_path: Path) -> int:
@@ -113,11 +136,13 @@ def truth_ticks(truth_path: Path, t: np.ndarray) -> tuple[np.ndarray, dict]:
 
 
 def evaluate(result, tests, clock: int) -> dict:
+    from prepare.calibration import from_card
     from prepare.features import embed, history_intact
     from prepare.ingest import load_arrays
     from prepare.train import event_metrics, metrics, run_channels
 
     spec, tau = result.spec, result.metrics["threshold"]
+    cal = from_card(result.metrics)  # tau is a threshold of calibrated p_slip
     runs, ticks, ys, ps, fr = [], [], [], [], []
     for run, truth_path in tests:
         a = load_arrays(DATA, run.sha256)
@@ -127,7 +152,8 @@ def evaluate(result, tests, clock: int) -> dict:
         p = np.full(len(t), np.nan)
         rows = embed(spec, chans, np.flatnonzero(ok)).astype(np.float64)
         good = ~np.isnan(rows).any(axis=1)
-        p[np.flatnonzero(ok)[good]] = result.model.predict_proba(rows[good])[:, 1]
+        raw = result.model.predict_proba(rows[good])[:, 1]
+        p[np.flatnonzero(ok)[good]] = raw if cal is None else cal(raw)
         keep = np.isfinite(p)
         runs.append(np.full(int(keep.sum()), run.id))
         ticks.append(np.flatnonzero(keep))

@@ -16,10 +16,11 @@ async function list() {
     const s = m.summary.events || m.summary.grouped;
     const state = m.active ? el("b", {}, "active") : el("span", {},
       el("button", { type: "button", onclick: () => promote(m.version) }, "make active"),
-      m.candidate_why ? el("div", { class: "muted why" }, `candidate: ${m.candidate_why}`) : "");
+      m.candidate_why ? el("div", { class: "muted why" }, `a candidate: ${m.candidate_why}`) : "");
     return el("tr", { dataset: { version: m.version } },
       el("td", {}, el("a", { href: `#${m.version}`, onclick: () => detail(m.version) }, m.version)),
       el("td", {}, state),
+      el("td", { class: m.verdict.usable ? "verdict-usable" : "verdict-not" }, m.verdict.text),
       el("td", {}, m.preset), el("td", {}, `${m.history_ms} ms`), el("td", {}, `${m.lookahead_ms} ms`),
       el("td", {}, f2(s.precision)), el("td", {}, f2(s.recall)), el("td", {}, f2(s.f)),
       el("td", {}, m.summary.events ? f2(m.summary.events.threshold) : "0.50"),
@@ -37,15 +38,24 @@ async function promote(version) {
   await list();
 }
 
+// what each split's figures mean, in a line: why a lead should trust the grouped ones
+const SPLIT_WORDS = {
+  stratified: "the paper's split: random ticks, so near-copies of a test tick are in training; it flatters the model",
+  grouped: "whole runs or 20 s blocks held out: the model never saw anything near a test tick; trust these",
+};
+
 function metrics(m) {
-  const cards = [];
+  const cards = [el("p", { id: "verdict", class: m.verdict.usable ? "verdict-usable" : "verdict-not" }, m.verdict.text)];
   for (const split of ["stratified", "grouped"]) {
     const s = m.metrics[split];
     if (!s) continue;
+    const row = [];
     for (const k of ["precision", "recall", "f"]) {
-      cards.push(el("div", { class: "card" }, `${k} (${split})`, el("b", {}, f2(s[k].mean)),
+      row.push(el("div", { class: "card" }, `${k} (${split})`, el("b", {}, f2(s[k].mean)),
         el("span", { class: "muted" }, `± ${f2(s[k].std)} over folds`)));
     }
+    cards.push(el("div", { class: "cards", dataset: { split } }, ...row),
+      el("p", { class: "muted split-words" }, `per tick, ${split}: ${SPLIT_WORDS[split]}.`));
   }
   const v = m.metrics.validation;      // fewer folds or shorter blocks with few labels
   if (v) {
@@ -53,6 +63,14 @@ function metrics(m) {
       `validation: ${v.folds}-fold, grouped by ${v.groups}` + (v.why ? ` (${v.why})` : "")));
   }
   $("#metrics").replaceChildren(...cards);
+}
+
+// a lead time in words: negative means the alarm came after the slip began
+function leadWords(ms) {
+  if (ms == null) return "no slip caught";
+  if (ms > 0) return "the alarm came before the slip began";
+  if (ms < 0) return "negative: the alarm came after the slip began";
+  return "the alarm came as the slip began";
 }
 
 function eventCards(ev, title) {
@@ -67,7 +85,7 @@ function eventCards(ev, title) {
     el("div", { class: "card" }, "false alarms per minute", el("b", {}, f2(ev.false_alarms_per_min)),
       el("span", { class: "muted" }, `over ${f2(ev.minutes)} min`)),
     el("div", { class: "card" }, "median warning lead", el("b", {}, lead),
-      el("span", { class: "muted" }, "onset minus first alarm")));
+      el("span", { class: "muted lead-words" }, leadWords(ev.median_lead_ms))));
 }
 
 function events(ev) {

@@ -107,3 +107,12 @@ def test_the_review_plots_marks_and_leg_colours_can_be_told_apart():
     html = (FRONTEND / "review.html").read_text()
     for leg, colour in legs.items():  # the key's words use the plots' colours
         assert f'style="color:{colour}">{leg.upper()}<' in html, leg
+
+
+def test_the_password_page_states_the_rule_the_server_enforces():
+    from prepare.auth import MIN_PASSWORD
+
+    html = (FRONTEND / "login.html").read_text()
+    assert f'minlength="{MIN_PASSWORD}"' in html
+    assert f"({MIN_PASSWORD} characters" in html
+    assert re.findall(r"\((\d+) characters", html) == [str(MIN_PASSWORD)]

@@ -138,7 +138,8 @@ def test_registry_records_promotes_rolls_back_and_exports(trained, tmp_path):
     )
     second = registry.register(db, s, weak, history_ms=3600, lookahead_ms=0)
     assert second["version"] == "m0002" and not second["active"]
-    assert "0.05 is below PREPARE_MIN_ACTIVE_F=0.2" in second["candidate_why"]
+    assert "event F in validation is 0.05, below the 0.20 a model needs" in second["candidate_why"]
+    assert "PREPARE_" not in second["candidate_why"]  # words, not the setting's name
     assert registry.get_model(db, "active")["version"] == "m0001"
     assert registry.promote(db, "m0002")["active"]
     assert not registry.get_model(db, "m0001")["active"]
@@ -181,8 +182,8 @@ def test_an_automatic_model_replaces_only_an_automatic_one_no_worse_on_the_same_
         "metrics": {"events": {"f": f + 0.01}},
     }
     assert candidate_why(None, result, 0.2) is None
-    assert "below m0009's" in candidate_why(auto, result, 0.2)
+    assert "it does worse than m0009" in candidate_why(auto, result, 0.2)
     assert candidate_why(auto | {"label_snapshot": "other labels"}, result, 0.2) is None
     assert candidate_why(auto | {"metrics": {"events": {"f": f}}}, result, 0.2) is None
     assert "by a lead" in candidate_why(auto | {"activated_by": "lead"}, result, 0.2)
-    assert "PREPARE_MIN_ACTIVE_F" in candidate_why(None, result, f + 0.01)
+    assert "to become active by itself" in candidate_why(None, result, f + 0.01)

@@ -65,10 +65,10 @@ class Calibration:
 
 
 def from_card(card: dict[str, Any]) -> Calibration | None:
-    """The card's calibration, or None for a model trained before calibration (its p_slip is
-    the forest's vote share, as it always was)."""
+    """The card's (or a model's metrics') calibration, or None for a model trained before
+    calibration or without slips to calibrate on (its p_slip is the forest's vote share)."""
     cal = card.get("calibration")
-    return None if not cal else Calibration.from_dict(cal)
+    return None if not cal or not cal.get("method") else Calibration.from_dict(cal)
 
 
 def fit(p: np.ndarray, y: np.ndarray) -> Calibration:

@@ -395,6 +395,13 @@ def test_a_lead_sees_the_dashboard_and_downloads_a_model(model_server, page, tmp
     page.wait_for_selector("body[data-ready=true]")
     assert page.locator("#models tbody tr").count() == 1
     assert "active" in page.locator("#models tbody tr").inner_text()
+    # a verdict in words, in the list and the detail, and what the figures mean
+    verdict = page.locator("#verdict").inner_text()
+    assert verdict.startswith(("Usable: it catches", "Not usable yet: ")), verdict
+    assert verdict in page.locator("#models tbody tr").inner_text()
+    assert "trust these" in page.locator("#metrics").inner_text()
+    assert "flatters the model" in page.locator("#metrics").inner_text()
+    assert page.locator("#events .lead-words").count() == 2
     assert page.locator("#pr canvas").count() >= 1
     assert "per event" in page.locator("#pr .u-legend").inner_text()
     caught = page.locator("#events").inner_text()  # judged per slip event

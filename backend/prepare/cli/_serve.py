@@ -76,7 +76,7 @@ def _first_start(settings: Settings) -> None:
     """Print the model in use; on a first start create the admin and queue the demo log."""
     from prepare.auth import ensure_admin
     from prepare.db import connect
-    from prepare.jobs import DEMO_MINUTES, queue_demo_if_empty
+    from prepare.jobs import DEMO_MINUTES, DEMO_PARTS, queue_demo_if_empty
     from prepare.robot.spot import menagerie_dir, model_source
 
     print(f"Spot model: {model_source()} ({menagerie_dir()[1]})", flush=True)
@@ -102,7 +102,11 @@ def _first_start(settings: Settings) -> None:
     if job is not None:
         print(
             f"first start: queued job {job} to simulate {DEMO_MINUTES:g} minutes of demo logs "
-            "of Spot walking (the first minute first) and ingest them (PREPARE_DEMO=false "
-            "skips this)",
+            f"of Spot walking (a first part of {_minutes(DEMO_PARTS[0][0])} first) and ingest "
+            "them (PREPARE_DEMO=false skips this)",
             flush=True,
         )
+
+
+def _minutes(m: float) -> str:
+    return f"{m * 60:g} s" if m < 1 else f"{m:g} min"

@@ -28,6 +28,7 @@ from prepare.models._experiments import get_experiment, list_experiments, store_
 from prepare.models._files import FILES, load_skops, sha256, write
 from prepare.models._plot import deployment_svg, sweep_svg
 from prepare.models._records import Experiment, ModelSummary, ModelVersion, PSlipTrace
+from prepare.models._verdict import verdict
 from prepare.settings import REPO_ROOT, Settings
 
 if TYPE_CHECKING:
@@ -87,6 +88,7 @@ def code_version() -> str:
 def _row(r: dict[str, Any], *, full: bool = True) -> dict[str, Any]:
     out = {k: (json.loads(v) if k in _JSON else v) for k, v in r.items()}
     out["active"] = bool(out["active"])
+    out["verdict"] = verdict(out["metrics"])
     if not full:
         m = out.pop("metrics")
         out["summary"] = {
@@ -198,7 +200,10 @@ def candidate_why(active: ModelVersion | None, result, min_f: float) -> str | No
             "(a model never replaces a lead's choice by itself)"
         )
     if f < min_f:
-        return f"its grouped out-of-fold event F {f:.2f} is below PREPARE_MIN_ACTIVE_F={min_f:g}"
+        return (
+            f"it catches too few slips, or raises too many false alarms, to become active by "
+            f"itself: its event F in validation is {f:.2f}, below the {min_f:.2f} a model needs"
+        )
     old = None if active is None else active["metrics"].get("events", {}).get("f")
     if (
         active is not None
@@ -206,7 +211,10 @@ def candidate_why(active: ModelVersion | None, result, min_f: float) -> str | No
         and active["label_snapshot"] == result.data["label_snapshot"]
         and f < old
     ):
-        return f"its event F {f:.2f} is below {active['version']}'s {old:.2f} on the same labels"
+        return (
+            f"on the same labels it does worse than {active['version']}: event F {f:.2f} in "
+            f"validation against {old:.2f}"
+        )
     return None
 
 

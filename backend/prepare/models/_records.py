@@ -28,7 +28,19 @@ _VERSION = {
     "created_at": "2026-12-16T11:00:00Z",
     "activated_by": "auto",
     "candidate_why": None,
+    "verdict": {
+        "usable": True,
+        "text": "Usable: it catches 80% of slips in validation (40 of 50), with 1.2 false "
+        "alarms a minute of walking.",
+    },
 }
+
+
+class Verdict(TypedDict):
+    """Usable or not yet, in words a lead reads (the rules: prepare/models/_verdict.py)."""
+
+    usable: bool
+    text: str
 
 
 class _Version(TypedDict):
@@ -51,6 +63,7 @@ class _Version(TypedDict):
     created_at: Stamp
     activated_by: Literal["auto", "lead"] | None
     candidate_why: str | None
+    verdict: Verdict
 
 
 @record(_VERSION | {"metrics": {"threshold": 0.88, "grouped": {}, "events": {}}})

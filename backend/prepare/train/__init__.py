@@ -153,8 +153,8 @@ def train_model(
     variant: dict[str, Any] | None = None,
 ) -> TrainResult:
     """Train and validate one model. ``grid`` overrides the preset's grid and ``ablate``
-    its ablation step, ``max_rows`` its row budget, ``variant`` any other :class:`Preset`
-    field, e.g. ``{"model": "hgb"}`` (tests, sweeps, benchmarks)."""
+    its ablation step, ``max_rows`` its row budget (a fixed one), ``variant`` any other
+    :class:`Preset` field, e.g. ``{"model": "hgb"}`` (tests, sweeps, benchmarks)."""
     from prepare.robot.spot import spot_geometry
 
     t0 = time.perf_counter()
@@ -162,7 +162,7 @@ def train_model(
     if ablate is not None:
         pre = dataclasses.replace(pre, ablate=ablate)
     if max_rows is not None:
-        pre = dataclasses.replace(pre, max_rows=max_rows)
+        pre = dataclasses.replace(pre, max_rows=max_rows, rows_per_minute=0)
     if variant:
         pre = dataclasses.replace(pre, **variant)
     report = progress or (lambda f, s: None)
@@ -180,6 +180,7 @@ def train_model(
             settings,
             spec,
             max_rows=pre.max_rows,
+            rows_per_minute=pre.rows_per_minute,
             seed=seed,
             run_ids=run_ids,
             progress=lambda f, s: report(0.05 * f, s),

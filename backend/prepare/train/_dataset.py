@@ -178,11 +178,13 @@ def build(
     spec: FeatureSpec,
     *,
     max_rows: int = 20_000,
+    rows_per_minute: int = 0,
     seed: int = 0,
     run_ids: list[int] | None = None,
     progress=None,
 ) -> LabelledData:
-    """Rows of every detected run (or ``run_ids``) from the confirmed labels."""
+    """Rows of every detected run (or ``run_ids``) from the confirmed labels: at most
+    ``max(max_rows, rows_per_minute x the usable minutes)`` of them."""
     states = item_states(db)
     slips = confirmed_slips(db)
     runs = run_ids or sorted({i["run_id"] for i in states})
@@ -212,7 +214,9 @@ def build(
         )
     near = [_near(t, y, u) for _, t, _, y, u, _ in per_run]
     n_near = sum(int(n.sum()) for n in near)
-    rates = _rates(positives, n_near, usable - positives - n_near, max_rows)
+    minutes = usable * spec.clock_ns / 60e9
+    budget = max(max_rows, int(rows_per_minute * minutes))
+    rates = _rates(positives, n_near, usable - positives - n_near, budget)
     rng = np.random.default_rng(seed)
     parts = []
     chosen = _eval_blocks(per_run, len(spec.columns), np.random.default_rng([seed, 17]))
@@ -239,7 +243,10 @@ def build(
     sites = {run.id: run.site or "" for run, *_ in per_run}
     counts = {
         "rows": int(good.sum()),
+        "row_budget": budget,
         "positive": int(y[good].sum()),
+        "negative": int((y[good] == 0).sum()),
+        "usable_minutes": round(minutes, 2),
         "usable_ticks": usable,
         "eval_ticks": int(ev.usable.sum()),
         "near_keep_rate": round(rates[0], 4),

@@ -32,12 +32,15 @@ class Preset:
     select_on: str  # the split whose mean F picks the grid candidate
     lag_count: int | None  # None: every lag of the history (the paper's full embedding)
     kinematic: bool
-    max_rows: int
+    max_rows: int  # the row budget; with rows_per_minute, its floor
     folds: int = 5
     ablate: bool = True
     svm_rows: int | None = None  # fit SVMSMOTE's SVM on at most this many rows (None: all)
     foot_cues: bool = False  # the pooled stance-foot cues (prepare.footcue)
     model: str = "rf_smote"  # a key of MODELS
+    # the budget grows with the labelled minutes: max(max_rows, rows_per_minute x minutes);
+    # 0: a fixed budget (the paper's: SVMSMOTE on uncapped rows would take hours)
+    rows_per_minute: int = 0
 
 
 PRESETS = {
