@@ -34,6 +34,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _errors import breakdown
 
 os.environ.setdefault(
     "MENAGERIE_ROOT", str(Path(__file__).resolve().parents[2] / "shared" / "menagerie")
@@ -143,7 +144,7 @@ def evaluate(result, tests, clock: int) -> dict:
 
     spec, tau = result.spec, result.metrics["threshold"]
     cal = from_card(result.metrics)  # tau is a threshold of calibrated p_slip
-    runs, ticks, ys, ps, fr = [], [], [], [], []
+    runs, ticks, ys, ps, fr, by_run = [], [], [], [], [], {}
     for run, truth_path in tests:
         a = load_arrays(DATA, run.sha256)
         t, valid, chans = run_channels(spec, a)
@@ -160,6 +161,7 @@ def evaluate(result, tests, clock: int) -> dict:
         ys.append(y[keep])
         ps.append(p[keep])
         fr.append(_event_friction(truth, t[keep], y[keep]))
+        by_run[run.id] = (truth, t)
     run, tick, y, p = (np.concatenate(x) for x in (runs, ticks, ys, ps))
     ev = event_metrics(run, tick, y, p, threshold=tau, lookahead=spec.lookahead, clock_ns=clock)
     # the event PR curve on the unseen logs, for the report only: no threshold is chosen here
@@ -174,6 +176,7 @@ def evaluate(result, tests, clock: int) -> dict:
         "by_friction": _recall_by_friction(
             run, tick, y, p, np.concatenate(fr), tau, spec.lookahead, clock
         ),
+        "errors": breakdown(run, tick, y, p, tau, spec.lookahead, clock, by_run),
     }
 
 
@@ -257,6 +260,18 @@ def main() -> None:
         help="comma-separated indices of the configurations to run (default all)",
     )
     ap.add_argument(
+        "--curve",
+        action="store_true",
+        help="the learning curve of the default: trained on 20, 40, 80, 160 minutes and all "
+        "of the training logs, each scored on the same unseen logs",
+    )
+    ap.add_argument(
+        "--rows-per-minute",
+        type=int,
+        default=None,
+        help="with --curve: the default's row budget per labelled minute (default: its own)",
+    )
+    ap.add_argument(
         "--dask",
         action="store_true",
         help="time one grid on a Dask cluster of one worker and of two",
@@ -288,6 +303,8 @@ def main() -> None:
     )
     if args.dask:
         return dask_scaling(db, settings, train_ids)
+    if args.curve:
+        return learning_curve(db, settings, train_ids, tests, args.rows_per_minute)
     print(
         f"{'configuration':36s} {'look':>5s} {'wall s':>7s} {'tau':>5s} {'oofF':>5s} "
         f"{'sP':>5s} {'sR':>5s} {'sF':>5s} {'eP':>5s} {'eR':>5s} {'eF':>5s} {'FA/min':>6s} "
@@ -315,6 +332,53 @@ def main() -> None:
                 + ", ".join(f"{t:g}: {pr:.2f}/{rc:.2f}" for t, (pr, rc) in m["curve"].items()),
                 flush=True,
             )
+            _print_errors(r, m)
+
+
+def _print_errors(r, m) -> None:
+    d = r.data
+    print(
+        f"    rows kept: {d['rows']} of budget {d['row_budget']} ({d['positive']} slip, "
+        f"{d['negative']} not) from {d['usable_minutes']:.0f} labelled minutes",
+        flush=True,
+    )
+    print(f"    false alarms on the unseen logs by cause: {m['errors']['false_alarms']}")
+    print(f"    missed slips by length (missed/events): {m['errors']['missed_by_length']}")
+
+
+CURVE_MINUTES = (20, 40, 80, 160)
+
+
+def learning_curve(db, settings, train_ids, tests, rows_per_minute) -> None:
+    """The default trained on growing prefixes of the training logs (both controllers in
+    each), scored on the same unseen logs at look-ahead 0."""
+    from prepare.train import train_model
+
+    minutes = np.cumsum(
+        [
+            db.execute("SELECT duration_ns FROM runs WHERE id = ?", [r]).fetchone()[0] / 60e9
+            for r in train_ids
+        ]
+    )
+    sizes = [int(np.searchsorted(minutes, m)) + 1 for m in CURVE_MINUTES if m < minutes[-1]]
+    variant = None if rows_per_minute is None else {"rows_per_minute": rows_per_minute}
+    print(
+        f"{'minutes':>7s} {'runs':>4s} {'wall s':>7s} {'tau':>5s} {'oofF':>5s} "
+        f"{'eP':>5s} {'eR':>5s} {'eF':>5s} {'FA/min':>6s}"
+    )
+    for n in [*sizes, len(train_ids)]:
+        t0 = time.perf_counter()
+        r = train_model(db, settings, preset="fast", run_ids=train_ids[:n], variant=variant)
+        wall = time.perf_counter() - t0
+        m = evaluate(r, tests, settings.model_clock_ns)
+        e = m["events"]
+        print(
+            f"{minutes[n - 1]:7.0f} {n:4d} {wall:7.0f} {r.metrics['threshold']:5.2f} "
+            f"{r.metrics['events']['f']:5.2f} {e['precision']:5.2f} {e['recall']:5.2f} "
+            f"{e['f']:5.2f} {e['false_alarms_per_min']:6.2f}",
+            flush=True,
+        )
+        _print_errors(r, m)
 
 
 DASK_GRID = {"hgb__max_iter": [100, 200], "hgb__learning_rate": [0.1], "hgb__max_leaf_nodes": [31]}

@@ -44,12 +44,10 @@ export function nextPeak(peaks, t_ns, dir) {
 }
 
 // where [ (edge "start") or ] (edge "end") puts a span's edge: the line's crossing when the
-// cursor stands on a peak (within tol_ns: the replay moves the cursor to its nearest frame),
-// else the cursor itself
-export function snapEdge(peaks, t_ns, edge, tol_ns = 30e6) {
-  const p = peaks.find((q) => Math.abs(q.t_ns - t_ns) <= tol_ns);
-  if (!p) return t_ns;
-  return edge === "start" ? p.from_ns : p.to_ns;
+// cursor was put on a peak by the peak keys (``peak``), else the cursor itself
+export function snapEdge(peak, t_ns, edge) {
+  if (!peak) return t_ns;
+  return edge === "start" ? peak.from_ns : peak.to_ns;
 }
 
 // the cues of [a, b) only

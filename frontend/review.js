@@ -17,12 +17,12 @@ const CONTEXT_NS = 2e9;             // a deep link shows t +- 2 s
 let adjudicating = params.get("adjudicate") === "1" && params.get("item") !== null;
 
 const state = { session: null, item: null, cursor: 0, socket: null, seq: 0, label: null,
-  history: [], playing: false, speed: 1, busy: false, shown: 0, peaks: [] };
+  history: [], playing: false, speed: 1, busy: false, shown: 0, peaks: [], atPeak: null };
 window.replayState = state;          // for tests and the console
 
 const plots = new Plots($("#plot"), {
   width: Math.max(420, Math.floor($("#plot").getBoundingClientRect().width || 700)),
-  onPick: (t) => setCursor(t, true),
+  onPick: (t) => { state.atPeak = null; setCursor(t, true); },
   getState: () => ({ t0: state.item ? state.item.start_ns : state.session.start_ns,
     item: state.item && [state.item.start_ns, state.item.end_ns],
     spans: state.label ? state.label.spans.bands(state.cursor) : [] }),
@@ -135,6 +135,7 @@ async function show(target, item, cursorAt) {
   if (item && item.start_ns === undefined) Object.assign(item, s.item);
   state.item = item;
   state.label = freshLabel();
+  $("#comment").value = "";
   state.playing = false;
   if (first) {
     const dpr = softwareWebGL() ? "?fixedDpr=0.5" : "";     // software WebGL: half resolution
@@ -144,6 +145,7 @@ async function show(target, item, cursorAt) {
   const [data, traces, cues] = await (early || plotData(s.run_id, s.start_ns, s.end_ns));
   plots.show(data, traces, cues);
   showEvidence(cues);
+  state.atPeak = null;
   setCursor(cursorAt ?? s.cursor_ns, cursorAt !== undefined);
   $("#what").textContent = item ? `run ${s.run_id}, item ${item.id}` : `run ${s.run_id}`;
   $("#status").textContent = s.has_odometry ? "" :
@@ -175,7 +177,8 @@ function showEvidence(cues) {
 }
 
 function jumpPeak(dir) {
-  const p = nextPeak(state.peaks, state.cursor, dir);
+  const p = nextPeak(state.peaks, state.atPeak ? state.atPeak.t_ns : state.cursor, dir);
+  state.atPeak = p;                     // [ and ] snap while the cursor stays on it
   if (p) setCursor(p.t_ns, true);
   else flash(dir > 0 ? "No later peak over the slip line" : "No earlier peak over the slip line");
 }
@@ -218,6 +221,8 @@ async function submit() {
   }
   const body = { verdict: l.verdict, client_ms: Math.round(performance.now() - l.opened),
     idempotency_key: newKey() };
+  const comment = $("#comment").value.trim();
+  if (comment) body.comment = comment;          // why unsure, or anything else worth keeping
   if (l.verdict === "slip") {        // no slip and unsure send no spans (the page keeps them)
     const slips = l.spans.body();
     if (slips.error) { flash(slips.error); return; }
@@ -282,13 +287,14 @@ function setSpeed(dir) {
 const KEYS = {
   " ": () => sendControl({ playing: !state.playing }),
   s: () => setVerdict("slip"), n: () => setVerdict("no_slip"), u: () => setVerdict("unsure"),
-  "[": () => editSpans((sp) => sp.start(snapEdge(state.peaks, state.cursor, "start"))),
-  "]": () => editSpans((sp) => sp.close(snapEdge(state.peaks, state.cursor, "end"))),
+  "[": () => editSpans((sp) => sp.start(snapEdge(state.atPeak, state.cursor, "start"))),
+  "]": () => editSpans((sp) => sp.close(snapEdge(state.atPeak, state.cursor, "end"))),
   ",": () => jumpPeak(-1), ".": () => jumpPeak(1),
   Tab: () => editSpans((sp) => sp.next(), false),
   Delete: () => editSpans((sp) => sp.remove(), false),
   Backspace: () => editSpans((sp) => sp.remove(), false),
   z: () => run(undo), Enter: () => run(submit),
+  c: () => $("#comment").focus(),
   ArrowLeft: () => sendControl({ step: -1 }), ArrowRight: () => sendControl({ step: 1 }),
   j: () => setSpeed(-1), k: () => sendControl({ playing: false }), l: () => setSpeed(1),
   "?": () => { $("#help").hidden = !$("#help").hidden; },
@@ -306,12 +312,20 @@ async function run(action) {
 }
 
 document.addEventListener("keydown", (e) => {
+  // in the comment box Enter submits and Esc leaves it; every other key is text
+  if (e.target.id === "comment" && (e.key === "Escape" || (e.key === "Enter" && !e.shiftKey))) {
+    e.preventDefault();
+    e.target.blur();
+    if (e.key === "Enter") run(submit);
+    return;
+  }
   if (e.target.closest("input, textarea, select") || e.ctrlKey || e.metaKey || e.altKey) return;
   const arrow = { ArrowLeft: -5, ArrowRight: 5 }[e.key];
   const f = e.shiftKey && arrow ? () => sendControl({ step: arrow }) // 100 ms
     : KEYS[e.key] || KEYS[e.key.toLowerCase()];
   if (!f || !state.session || !state.label) return;
   e.preventDefault();
+  if (!"[],.".includes(e.key)) state.atPeak = null;  // the cursor leaves the peak
   f();
 });
 

@@ -24,7 +24,7 @@ def test_the_work_list_counts_spans_and_tells_detection_and_training(db, setting
     ids = [r[0] for r in db.execute("SELECT id FROM items ORDER BY start_ns").fetchall()]
     spans = (SpanIn(t0 + S // 10, t0 + S // 5), SpanIn(t0 + S, t0 + S + S // 5))
     submit(db, LabelIn("slip", item_id=ids[0], spans=spans), annotator="a", role="lead")
-    (row,) = worklist(db, compute_stats(db))
+    (row,) = worklist(db, compute_stats(db), user="a")
     assert (row["items"], row["reviewed"], row["left"], row["confirmed_slips"]) == (2, 1, 1, 2)
     assert row["detection"] == {"state": "done", "job_id": None, "detector": "stance"}
     assert row["training"] == {"model": None, "trained_at": None, "labels_since": 1}
@@ -35,7 +35,7 @@ def test_the_work_list_counts_spans_and_tells_detection_and_training(db, setting
         "('m0001', 'fast', 3600, 0, '{}', '{}', '{}', 'x', ?, 10, 1.0, 'x', '{}', ?)",
         [json.dumps([run.id]), utcnow()],
     )
-    (row,) = worklist(db, compute_stats(db))
+    (row,) = worklist(db, compute_stats(db), user="a")
     assert row["detection"]["state"] == "queued" and row["detection"]["job_id"] == job
     assert row["training"]["model"] == "m0001" and row["training"]["labels_since"] == 0
 
@@ -50,3 +50,28 @@ def test_annotators_do_not_get_the_work_list(settings, db, token_for):
         assert c.get("/api/worklist").status_code == 403
         c.headers["Authorization"] = f"Bearer {token_for('lead')}"
         assert c.get("/api/worklist").json() == {"runs": []}
+
+
+def test_items_left_counts_what_the_queue_serves_audits_included(db, settings, make_mcap):
+    from prepare.review import items_left, next_item
+
+    run = ingest_file(db, settings, make_mcap(1500)).run
+    t0 = run.start_ns + 5 * S
+    _store(db, run.id, "stance", {}, 500, 100, [(t0, t0 + S, 1.0)])
+    det = db.execute("SELECT id FROM detections WHERE active = 1").fetchone()[0]
+    db.execute(
+        "INSERT INTO items (detection_id, run_id, start_ns, end_ns, score, kind, rank_random) "
+        "VALUES (?, ?, ?, ?, 0.0, 'audit', 0.5)",
+        [det, run.id, t0 + 10 * S, t0 + 11 * S],
+    )
+    assert items_left(db, annotator="ann") == {run.id: 2}
+    served = 0
+    while (it := next_item(db, annotator="ann")) is not None:
+        submit(db, LabelIn("no_slip", item_id=it["id"]), annotator="ann")
+        served += 1
+        left = items_left(db, annotator="ann").get(run.id, 0)
+        assert left == 2 - served
+        assert compute_stats(db, annotator="ann")["items_left"] == left
+        (row,) = worklist(db, compute_stats(db), user="ann")
+        assert row["left"] == left
+    assert served == 2 and items_left(db, annotator="ann") == {}

@@ -103,6 +103,28 @@ def test_three_items_labelled_with_the_keyboard_alone(live_server, queued, page)
     assert page.console_errors == []
 
 
+def test_an_unsure_verdict_with_a_comment_and_counters_that_agree(live_server, queued, page):
+    page.goto(f"{live_server}/review.html")
+    first = _wait_item(page)
+    until(page, "document.querySelector('#items-left').textContent !== '–'")
+    left = int(page.locator("#items-left").inner_text())
+    with demo_client(live_server) as api:  # the page's count is what the queue will serve
+        assert left == sum(r["left"] for r in api.get("/api/worklist").json()["runs"])
+    page.keyboard.press("u")
+    page.keyboard.press("c")  # the comment box, by a key
+    page.keyboard.type("too dark: the FR foot is hidden [1]")  # keys in the box are text
+    assert page.evaluate("window.replayState.label.spans.list.length") == 0
+    page.keyboard.press("Enter")  # submits from the box
+    _wait_item(page, first)
+    until(page, f"document.querySelector('#items-left').textContent === '{left - 1}'")
+    assert page.locator("#comment").input_value() == ""  # a new item, a new comment
+    with demo_client(live_server) as api:
+        (lab,) = api.get("/api/labels").json()["labels"]
+    assert (lab["item_id"], lab["verdict"]) == (first, "unsure")
+    assert lab["comment"] == "too dark: the FR foot is hidden [1]"
+    assert page.console_errors == []
+
+
 def _mark_span(page, gap: int) -> tuple[int, int]:
     for _ in range(gap):
         _step(page, "ArrowRight")

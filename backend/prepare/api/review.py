@@ -363,7 +363,8 @@ def stats(
 @router.get(
     "/api/worklist", summary="The runs as a work list: what is left, found, detected, trained"
 )
-def run_worklist(db: DbDep, settings: SettingsDep) -> Worklist:
+def run_worklist(request: Request, db: DbDep, settings: SettingsDep) -> Worklist:
     from prepare.stats import worklist
 
-    return Worklist(runs=worklist(db, compute_stats(db, settings=settings)))
+    user = request.state.user["username"]
+    return Worklist(runs=worklist(db, compute_stats(db, settings=settings), user=user))

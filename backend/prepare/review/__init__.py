@@ -26,6 +26,7 @@ from prepare.review._queue import (
     adjudication_queue,
     get_item,
     item_states,
+    items_left,
     next_item,
     release,
 )
@@ -74,6 +75,7 @@ __all__ = [
     "get_item",
     "import_csv",
     "item_states",
+    "items_left",
     "next_item",
     "normal_windows",
     "recall_at",

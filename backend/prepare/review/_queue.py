@@ -80,6 +80,16 @@ _FREE = f"""items i JOIN runs r ON r.id = i.run_id
       AND {_LABELLERS} < i.needs_labels"""
 
 
+def items_left(db: sqlite_utils.Database, *, annotator: str) -> dict[int, int]:
+    """{run_id: the items ``annotator`` would be served from it now}, audits included: the
+    very items :func:`next_item` picks from, so the count reaches 0 when the queue does."""
+    rows = db.execute(
+        f"SELECT i.run_id, COUNT(*) FROM {_FREE} GROUP BY i.run_id",
+        [None, None, None, None, time.time(), annotator, annotator],
+    ).fetchall()
+    return {int(r): int(n) for r, n in rows}
+
+
 def _claim(db, row, annotator: str, now: float, lease_s: float) -> ClaimedItem:
     db.execute(
         "INSERT INTO leases (item_id, annotator, claimed_at, expires_at) "

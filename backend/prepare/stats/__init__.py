@@ -31,6 +31,7 @@ from prepare.review import (
     confirmed_slips,
     current_operating_point,
     item_states,
+    items_left,
     run_strata,
     spans_of,
     stratified_recall,
@@ -258,6 +259,8 @@ def compute_stats(
         out = {
             "annotator": annotator,
             "own": people["per_annotator"].get(annotator, {}),
-            "items_left": out["overall"]["items_left"],
+            # what the queue will serve this annotator, audits included (not the anomaly
+            # items nobody has reviewed): the count the review page shows
+            "items_left": sum(items_left(db, annotator=annotator).values()),
         }
     return json.loads(json.dumps(out, default=float))

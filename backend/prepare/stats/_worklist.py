@@ -10,6 +10,7 @@ import sqlite_utils
 from typing_extensions import TypedDict
 
 from prepare.records import Stamp, record
+from prepare.review import items_left
 
 
 @record()
@@ -66,9 +67,11 @@ def _training(db: sqlite_utils.Database, models: list[dict], run_id: int) -> Tra
     )
 
 
-def worklist(db: sqlite_utils.Database, stats: dict[str, Any]) -> list[RunWork]:
+def worklist(db: sqlite_utils.Database, stats: dict[str, Any], *, user: str) -> list[RunWork]:
     """Every run's row of the work list, newest first; ``stats`` is
-    :func:`prepare.stats.compute_stats`' lead view (its per-run counts)."""
+    :func:`prepare.stats.compute_stats`' lead view (its per-run counts). ``left`` is what
+    the queue will serve ``user`` from the run, audits included."""
+    left = items_left(db, annotator=user)
     # the jobs, detections and models are read once, not once per run
     jobs = [
         {"id": r["id"], "status": r["status"], "run_id": json.loads(r["params"]).get("run_id")}
@@ -91,7 +94,7 @@ def worklist(db: sqlite_utils.Database, stats: dict[str, Any]) -> list[RunWork]:
                 run_id=run_id,
                 items=g["items"] if g else 0,
                 reviewed=g["items_reviewed"] if g else 0,
-                left=g["items_left"] if g else 0,
+                left=left.get(run_id, 0),
                 confirmed_slips=g["confirmed_slips"] if g else 0,
                 effort_reduction=g["effort_reduction"] if g else None,
                 detection=_detecting(jobs, run_id, detectors.get(run_id)),
