@@ -140,8 +140,8 @@ function prCurve(points, ev) {
   const at = (pts) => xs.map((x) => { const p = pts.find((q) => q[0] === x); return p ? p[1] : null; });
   pr = new uPlot({ width: 520, height: 260, scales: { x: { time: false, range: [0, 1] }, y: { range: [0, 1] } },
     axes: [{ label: "recall" }, { label: "precision" }],
-    series: [{}, { label: "per sample", stroke: "#1f77b4", width: 2, spanGaps: true },
-      { label: "per event", stroke: "#d62728", width: 2, spanGaps: true }] },
+    series: [{}, { label: "per sample", stroke: "#0072b2", width: 2.5, spanGaps: true },
+      { label: "per event", stroke: "#b35900", width: 3, spanGaps: true, points: { show: true, size: 6 } }] },
   [xs, at(sample), at(evPts)], $("#pr"));
   if (ev) {
     $("#pr-note").textContent = `The threshold ${f2(ev.threshold)} (${ev.chosen_by}) sits at event recall ` +
@@ -149,26 +149,71 @@ function prCurve(points, ev) {
   }
 }
 
+// viridis at five stops: a sequential, colour-blind-safe scale, dark for little
+const VIRIDIS = [[68, 1, 84], [59, 82, 139], [33, 145, 140], [94, 201, 98], [253, 231, 37]];
+function viridis(f) {
+  const x = Math.max(0, Math.min(1, f)) * (VIRIDIS.length - 1), k = Math.min(Math.floor(x), VIRIDIS.length - 2);
+  const c = VIRIDIS[k].map((v, i) => Math.round(v + (VIRIDIS[k + 1][i] - v) * (x - k)));
+  return `rgb(${c.join(",")})`;
+}
+
+const KIND_WORDS = { position: "joint positions", velocity: "joint velocities", effort: "joint efforts",
+  departure: "foot departure speed", slide_max: "foot slide (max)", slide_mean: "foot slide (mean)",
+  load_max: "foot load (max)" };
+
+// a feature's name in words: "FL knee velocity"
+function featureName(channel) {
+  const [sig, kind] = channel.split(".");
+  const [leg, joint] = sig.split("_");
+  const part = { hx: "hip x", hy: "hip y", kn: "knee", foot: "foot" }[joint] || joint;
+  return `${leg.toUpperCase()} ${part} ${kind.replace("_", " ")}`;
+}
+
+// the importance summed by signal kind (rows) and lag (columns), a colour scale, and the
+// ten most important single features named
 function heatmap(imp) {
   const c = $("#importance"), g = c.getContext("2d");
   g.clearRect(0, 0, c.width, c.height);
+  $("#importance-top").replaceChildren();
   if (!imp) return;
-  const left = 150, top = 20, rows = imp.channels.length, cols = imp.lags.length;
-  const w = (c.width - left - 10) / cols, h = (c.height - top - 30) / rows;
-  const max = Math.max(...imp.values.flat().filter((v) => v != null), 1e-12);
-  g.font = "10px sans-serif";
-  imp.channels.forEach((name, r) => {
-    g.fillStyle = "#333";
-    g.fillText(name, 4, top + r * h + h * 0.8);
-    imp.values[r].forEach((v, k) => {
-      g.fillStyle = v == null ? "#eee" : `rgba(20, 60, 140, ${Math.sqrt(v / max)})`;
+  const kinds = [...new Set(imp.channels.map((n) => n.split(".")[1]))];
+  const grid = kinds.map(() => imp.lags.map(() => 0));
+  imp.channels.forEach((name, r) => imp.values[r].forEach((v, k) => {
+    if (v != null) grid[kinds.indexOf(name.split(".")[1])][k] += v;
+  }));
+  const left = 170, top = 10, bottom = 44, right = 90, cols = imp.lags.length;
+  const w = (c.width - left - right) / cols, h = (c.height - top - bottom) / kinds.length;
+  const max = Math.max(...grid.flat(), 1e-12);
+  g.font = "12px sans-serif";
+  g.textBaseline = "middle";
+  kinds.forEach((kind, r) => {
+    g.fillStyle = "#222";
+    g.fillText(KIND_WORDS[kind] || kind, 4, top + (r + 0.5) * h);
+    grid[r].forEach((v, k) => {
+      g.fillStyle = viridis(v / max);
       g.fillRect(left + k * w, top + r * h, w - 1, h - 1);
     });
   });
-  g.fillStyle = "#333";
-  imp.lag_ms.forEach((ms, k) => g.fillText(`-${ms}`, left + k * w, c.height - 14));
-  g.fillText("lag [ms]", left, c.height - 2);
-  c.dataset.channels = String(rows);
+  g.fillStyle = "#222";
+  g.textBaseline = "top";
+  const every = Math.ceil(cols / 12);
+  imp.lag_ms.forEach((ms, k) => { if (k % every === 0) g.fillText(ms ? `-${ms}` : "0", left + k * w, c.height - bottom + 4); });
+  g.fillText("lag before the predicted tick [ms]", left, c.height - 18);
+  const x0 = c.width - right + 20;   // the colour scale: share of the model's total importance
+  for (let y = 0; y < c.height - top - bottom; y++) {
+    g.fillStyle = viridis(1 - y / (c.height - top - bottom));
+    g.fillRect(x0, top + y, 16, 1);
+  }
+  g.fillStyle = "#222";
+  g.textBaseline = "middle";
+  g.fillText(max.toFixed(3), x0 + 20, top + 6);
+  g.fillText("0", x0 + 20, c.height - bottom - 6);
+  c.dataset.channels = String(imp.channels.length);
+  c.dataset.kinds = String(kinds.length);
+  const flat = imp.channels.flatMap((name, r) => imp.values[r].map((v, k) => ({ name, ms: imp.lag_ms[k], v })))
+    .filter((f) => f.v != null).sort((a, b) => b.v - a.v).slice(0, 10);
+  $("#importance-top").replaceChildren(...flat.map((f) =>
+    el("li", {}, `${featureName(f.name)}, ${f.ms} ms before: ${(f.v * 100).toFixed(1)}% of the importance`)));
 }
 
 async function detail(version) {
@@ -180,10 +225,31 @@ async function detail(version) {
     el("a", { href: `/api/models/${m.version}/download/${fmt}`, download: "", dataset: { fmt },
       style: "margin-right:1em" }, fmt === "card" ? "model card (json)" : fmt)));
   metrics(m);
+  cardView(m);
   events(m.metrics.events);
   prCurve(m.metrics.pr_curve, m.metrics.events);
   reliability(m.metrics.calibration);
   heatmap(m.metrics.importance);
+}
+
+// the model card as a page: what a lead checks before deploying, the JSON one click away
+function cardView(m) {
+  const th = m.metrics.events ? m.metrics.threshold : 0.5;
+  const cal = m.metrics.calibration;
+  const rows = [
+    ["version", `${m.version}${m.active ? " (active)" : ""}`],
+    ["trained", `${m.created_at.slice(0, 16).replace("T", " ")} on runs ${m.runs.join(", ")}, ${m.rows} rows, in ${Math.round(m.train_seconds)} s`],
+    ["preset", `${m.preset}: history ${m.history_ms} ms, look-ahead ${m.lookahead_ms} ms`],
+    ["recommended safe-mode threshold", `p_slip > ${f2(th)} (the paper's: 0.5)`],
+    ["p_slip", cal && cal.method ? `calibrated (${cal.method}, ${cal.fit_on})` : "the forest's vote share (not calibrated)"],
+    ["labels", `snapshot ${m.label_snapshot}`],
+    ["code", m.code_version],
+    ...Object.entries(m.files).map(([fmt, f]) => [`${fmt} file`, `${f.name}, ${f.bytes} bytes, sha256 ${f.sha256}`]),
+  ];
+  $("#card").replaceChildren(el("table", {}, el("tbody", {}, ...rows.map(([k, v]) =>
+    el("tr", {}, el("th", { scope: "row" }, k), el("td", {}, v))))),
+  el("p", {}, el("a", { href: `/api/models/${m.version}/download/card`, dataset: { fmt: "card" } },
+    "the card as JSON")));
 }
 
 const sweepCharts = [];
@@ -218,9 +284,11 @@ async function follow(job, box) {
 
 $("#train").addEventListener("click", async () => {
   try {
-    const { job } = await api("/api/train", { method: "POST", body: "{}" });
+    const { job, note } = await api("/api/train", { method: "POST", body: "{}" });
+    watching.add(job.id);
+    if (note) $("#train-note").textContent = note;   // joined or queued behind another
     await follow(job, $("#train-status"));
-    await list();
+    await trainings();
   } catch (err) { $("#train-status").textContent = err.message; }
 });
 for (const b of document.querySelectorAll("[data-sweep]")) {
@@ -233,13 +301,40 @@ for (const b of document.querySelectorAll("[data-sweep]")) {
   });
 }
 
+// Trainings in view: every queued or running training (a lead's or an automatic one) with
+// its progress; when one lands, the list is read again and its version opened.
+const watching = new Set();
+
+async function trainings() {
+  const { jobs } = await api("/api/jobs?limit=50");
+  const open = jobs.filter((j) => j.kind === "train" && (j.status === "queued" || j.status === "running"));
+  $("#trainings").replaceChildren(...open.map((j) => el("li", { dataset: { job: String(j.id) } },
+    `job ${j.id} (${j.created_by ? `by ${j.created_by}` : "automatic retraining"}): ${j.status} ` +
+    `${Math.round(j.progress * 100)}%${j.stage ? `, ${j.stage}` : ""}`)));
+  $("#trainings-none").hidden = open.length > 0;
+  const landed = [...watching].filter((id) => !open.some((j) => j.id === id));
+  open.forEach((j) => watching.add(j.id));
+  if (landed.length) {
+    landed.forEach((id) => watching.delete(id));
+    const models = await list();
+    const fresh = models.find((m) => landed.includes(m.job_id));
+    if (fresh) await detail(fresh.version);
+  }
+}
+
+function pollTrainings() {
+  trainings().catch(() => {}).finally(() => setTimeout(pollTrainings, watching.size ? 1500 : 5000));
+}
+
 async function main() {
   if (!(await page({ role: "lead" }))) return;
   const models = await list();
   const active = models.find((m) => m.active) || models[0];
   if (active) await detail(active.version);
+  await trainings();
   await sweeps();
   document.body.dataset.ready = "true";
+  setTimeout(pollTrainings, watching.size ? 1500 : 5000);
 }
 
 main().catch((err) => { fail(err); document.body.dataset.ready = "true"; });

@@ -438,6 +438,15 @@ def test_a_lead_sees_the_dashboard_and_downloads_a_model(model_server, page, tmp
     assert "recommended threshold" in rows.nth(0).inner_text()
     assert "the paper's threshold" in rows.nth(1).inner_text()
     assert int(page.locator("#importance").get_attribute("data-channels")) >= 36
+    assert 3 <= int(page.locator("#importance").get_attribute("data-kinds")) <= 8  # by kind
+    assert page.locator("#importance-top li").count() == 10
+    assert "% of the importance" in page.locator("#importance-top li").first.inner_text()
+    card = page.locator("#card").inner_text()  # the card as a page, the JSON a click away
+    assert "recommended safe-mode threshold" in card and "sha256" in card
+    assert page.locator("#card a[data-fmt=card]").count() == 1
+    ARTIFACTS.mkdir(exist_ok=True)
+    page.set_viewport_size({"width": 1400, "height": 900})
+    page.screenshot(path=ARTIFACTS / "models-1400x900.png", full_page=True)
     sweep = page.locator("figure[data-experiment=lookahead]")
     assert sweep.locator("canvas").count() >= 1 and "look-ahead" in sweep.inner_text()
     assert "recall" in sweep.locator(".u-legend").inner_text()

@@ -78,9 +78,15 @@ def test_fresh_start_to_a_trained_model_and_its_deployment_replay(demo_loop_serv
         page.goto(f"{url}/models.html")
         page.wait_for_selector("body[data-ready=true]")
         page.click("#train")
+        # the training in view with its progress, then its version opened when it lands
+        page.locator("#trainings li").first.wait_for(timeout=30_000)
+        text = page.locator("#trainings li").first.inner_text()
+        assert text.startswith("job ") and "%" in text, text
         page.locator("#models tbody tr").first.wait_for(timeout=600_000)
         model = api.get("/api/models").json()["models"][0]
         assert model["version"] == "m0001" and model["rows"] > 0
+        until(page, "document.querySelector('#detail-title').textContent.startsWith('m0001')", 30)
+        until(page, "document.querySelectorAll('#trainings li').length === 0", 30)
 
         run = runs[-1]["id"]
         page.goto(f"{url}/run.html?run={run}")
