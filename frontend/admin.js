@@ -9,7 +9,7 @@ async function users() {
   const { users: list } = await api("/api/users");
   $("#users tbody").replaceChildren(...list.map((u) => el("tr", { dataset: { user: u.username } },
     el("td", {}, u.username),
-    el("td", {}, el("select", { onchange: (e) => patch(u.id, { role: e.target.value }) },
+    el("td", {}, el("select", { "aria-label": `role of ${u.username}`, onchange: (e) => patch(u.id, { role: e.target.value }) },
       ["annotator", "lead", "admin"].map((r) => el("option", { selected: r === u.role }, r)))),
     el("td", {}, u.disabled ? "disabled" : u.must_change ? "must change password" : "active"),
     el("td", {}, u.created_at.slice(0, 16).replace("T", " ")),

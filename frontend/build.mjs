@@ -8,6 +8,8 @@ const files = [
   // /docs: Swagger UI served by the app itself (the CSP allows no CDN)
   ["node_modules/swagger-ui-dist/swagger-ui-bundle.js", "vendor/swagger-ui/swagger-ui-bundle.js"],
   ["node_modules/swagger-ui-dist/swagger-ui.css", "vendor/swagger-ui/swagger-ui.css"],
+  // the browser tests' accessibility check (tests/browser/test_a11y.py injects it)
+  ["node_modules/axe-core/axe.min.js", "vendor/axe.min.js"],
 ];
 mkdirSync("vendor/swagger-ui", { recursive: true });
 for (const [from, to] of files) copyFileSync(from, to);
