@@ -62,6 +62,7 @@ function showSpans(spans) {
   $("#spans").replaceChildren(...(rows.length ? rows
     : [el("li", { class: "muted" }, "none: [ at a slip's start, ] at its end")]));
   $("#spans").dataset.count = String(spans.list.length);
+  $("#spans").classList.toggle("unsent", state.label.verdict !== null && state.label.verdict !== "slip");
 }
 
 function showPlayback() {
@@ -268,6 +269,11 @@ function flash(text) {
 function setVerdict(v) {
   state.label.verdict = v;
   showLabel();
+  const n = state.label.spans.list.length;
+  if (v !== "slip" && n) {            // kept, greyed, and said once: S sends them again
+    flash(`${n} slip span${n > 1 ? "s are" : " is"} kept greyed and will not be sent with ` +
+      `"${v.replace("_", " ")}"; S sends ${n > 1 ? "them" : "it"}.`);
+  }
 }
 
 // a span edit; its refusal (an overlap, an end before the start) is shown, not applied
@@ -290,7 +296,7 @@ const KEYS = {
   "[": () => editSpans((sp) => sp.start(snapEdge(state.atPeak, state.cursor, "start"))),
   "]": () => editSpans((sp) => sp.close(snapEdge(state.atPeak, state.cursor, "end"))),
   ",": () => jumpPeak(-1), ".": () => jumpPeak(1),
-  Tab: () => editSpans((sp) => sp.next(), false),
+  e: () => editSpans((sp) => sp.next(), false),       // Tab moves focus, as everywhere
   Delete: () => editSpans((sp) => sp.remove(), false),
   Backspace: () => editSpans((sp) => sp.remove(), false),
   z: () => run(undo), Enter: () => run(submit),
@@ -311,6 +317,10 @@ async function run(action) {
   try { await action(); } catch (err) { fail(err); } finally { state.busy = false; }
 }
 
+// text fields take every key; on a focused button or checkbox Space and Enter keep their
+// usual meaning; every other review key works whatever has focus
+const TEXT = "textarea, select, input:not([type=checkbox]):not([type=radio]):not([type=button])";
+
 document.addEventListener("keydown", (e) => {
   // in the comment box Enter submits and Esc leaves it; every other key is text
   if (e.target.id === "comment" && (e.key === "Escape" || (e.key === "Enter" && !e.shiftKey))) {
@@ -319,7 +329,8 @@ document.addEventListener("keydown", (e) => {
     if (e.key === "Enter") run(submit);
     return;
   }
-  if (e.target.closest("input, textarea, select") || e.ctrlKey || e.metaKey || e.altKey) return;
+  if (e.target.closest(TEXT) || e.ctrlKey || e.metaKey || e.altKey) return;
+  if ((e.key === " " || e.key === "Enter") && e.target.closest("button, a, input")) return;
   const arrow = { ArrowLeft: -5, ArrowRight: 5 }[e.key];
   const f = e.shiftKey && arrow ? () => sendControl({ step: arrow }) // 100 ms
     : KEYS[e.key] || KEYS[e.key.toLowerCase()];

@@ -150,7 +150,7 @@ def test_three_slips_in_one_item_with_the_keyboard_alone(live_server, queued, pa
     marks = [_mark_span(page, 1 if k == 0 else 7) for k in range(3)]
     page.keyboard.press("2")  # FR: the last slip's leg
     assert page.locator("#spans").get_attribute("data-count") == "3"
-    page.keyboard.press("Tab")  # the first slip selected: the leg keys apply to it
+    page.keyboard.press("e")  # the first slip selected: the leg keys apply to it
     page.keyboard.press("1")
     assert "selected" in page.locator("#spans li").first.get_attribute("class")
     page.keyboard.press("Escape")
@@ -260,6 +260,47 @@ def test_the_plots_lead_with_the_foot_cues_and_can_be_read(live_server, queued, 
     ARTIFACTS.mkdir(exist_ok=True)
     page.screenshot(path=ARTIFACTS / "review-1400x900.png", full_page=True)
     assert page.console_errors == []
+
+
+def test_review_keys_work_whatever_has_focus_and_tab_moves_focus(live_server, queued, page):
+    page.goto(f"{live_server}/review.html")
+    _wait_item(page)
+    page.click("input[data-kind=effort]")  # a plot checkbox takes the focus
+    assert page.evaluate("document.activeElement.dataset.kind") == "effort"
+    page.keyboard.press("s")
+    assert page.locator("#verdict").inner_text() == "slip"
+    page.keyboard.press(" ")  # on a checkbox, Space keeps its meaning
+    assert page.locator("input[data-kind=effort]").is_checked()
+    page.keyboard.press("u")
+    assert page.locator("#verdict").inner_text() == "unsure"
+    _step(page, "ArrowRight")  # arrows too
+    before = page.evaluate("document.activeElement.outerHTML")
+    page.keyboard.press("Tab")  # Tab moves the focus, and selects no span
+    assert page.evaluate("document.activeElement.outerHTML") != before
+    # spans marked, then N: kept greyed, and said so
+    page.locator("#what").click()
+    page.keyboard.press("[")
+    _step(page, "ArrowRight")
+    page.keyboard.press("]")
+    page.keyboard.press("n")
+    assert "kept greyed and will not be sent" in page.locator("#saved").inner_text()
+    assert "unsent" in page.locator("#spans").get_attribute("class")
+    page.keyboard.press("s")
+    assert "unsent" not in page.locator("#spans").get_attribute("class")
+    assert page.console_errors == []
+
+
+def test_the_label_panel_is_in_view_at_1400x900(live_server, queued, page):
+    page.set_viewport_size({"width": 1400, "height": 900})
+    page.goto(f"{live_server}/review.html")
+    _wait_item(page)
+    for scroll in (0, 2000):  # at the top, and with the plots scrolled far down
+        page.evaluate(f"window.scrollTo(0, {scroll})")
+        for sel in ("#verdict", "#legs", "#submit"):
+            box = page.locator(sel).bounding_box()
+            assert box["y"] >= 0 and box["y"] + box["height"] <= 900, (scroll, sel, box)
+    view = page.locator("#viewer").bounding_box()
+    assert view["width"] >= 1400 * 0.45 and view["height"] >= 300, view
 
 
 def _near(t_ns: int) -> str:
