@@ -101,6 +101,12 @@ async function openSocket(s) {
   state.socket = new WebSocket(`${proto}://${location.host}/api/replay/sessions/${s.id}/cursor`);
   state.socket.onmessage = (e) => {
     const msg = JSON.parse(e.data);
+    if (msg.closed) {                 // e.g. a newer page of this user took the replay over
+      $("#status").textContent = `This page's replay was ${msg.closed}. Reload to review here.`;
+      $("#status").classList.add("error");
+      document.body.dataset.replay = "closed";
+      return;
+    }
     if (msg.source) setCursor(msg.t_ns, false);
     if (msg.ack !== undefined && typeof msg.playing === "boolean") {
       state.playing = msg.playing;

@@ -37,15 +37,20 @@ def test_replay_sessions_belong_to_their_user_and_are_capped(settings, db, repla
     with clients["ann1"] as ann1, clients["ann2"] as ann2, clients["boss"] as boss:
         mine = [ann1.post("/api/replay/sessions", json=body) for _ in range(3)]
         assert [r.status_code for r in mine] == [201] * 3
+        # a fourth page of the same user takes over their least recently used session
+        ann1.get(f"/api/replay/sessions/{mine[1].json()['id']}")
+        ann1.get(f"/api/replay/sessions/{mine[2].json()['id']}")
         fourth = ann1.post("/api/replay/sessions", json=body)
-        assert fourth.status_code == 429 and "at most 3 per user" in fourth.text
+        assert fourth.status_code == 201, fourth.text
+        assert ann1.get(f"/api/replay/sessions/{mine[0].json()['id']}").status_code == 404
+        mine = [mine[1], mine[2], fourth]
         sid = mine[0].json()["id"]
         for other in (ann2, boss):
             assert other.get(f"/api/replay/sessions/{sid}").status_code == 404
             assert other.delete(f"/api/replay/sessions/{sid}").status_code == 404
             assert other.get(f"/api/replay/sessions/{sid}/view/").status_code == 404
         assert ann2.post("/api/replay/sessions", json=body).status_code == 201
-        full = ann2.post("/api/replay/sessions", json=body)
+        full = boss.post("/api/replay/sessions", json=body)
         assert full.status_code == 429 and "the most the server holds" in full.text
         # the owner gets viser's client through the app, with the viewer's own CSP
         page = ann1.get(f"/api/replay/sessions/{sid}/view/")

@@ -99,3 +99,24 @@ def test_two_contexts_replay_two_items_at_once(live_server, run, browser):
     for ctx, pg in pages:
         pg.screenshot(path=str(ARTIFACTS / f"two_contexts_{ctx is pages[0][0]}.png"))
         ctx.close()
+
+
+def test_a_fourth_tab_takes_over_the_users_oldest_replay(live_server, run, browser):
+    ctx = browser.new_context()  # one browser, one user: four tabs
+    try:
+        tabs = []
+        for k in range(4):
+            pg = ctx.new_page()
+            start = run["start_ns"] + int((1 + k) * 1e9)
+            pg.goto(f"{live_server}/review.html?run={run['id']}&start={start}&end={start + 10**9}")
+            pg.wait_for_selector("body[data-ready=true]", timeout=60_000)
+            tabs.append(pg)
+        # the newest tab has its replay and no refusal; the oldest one is told why it lost it
+        assert "replay sessions open" not in tabs[3].locator("#status").inner_text()
+        assert tabs[3].evaluate("window.replayState.session.id")
+        until(tabs[0], "document.body.dataset.replay === 'closed'", 10)
+        text = tabs[0].locator("#status").inner_text()
+        assert "taken over by a newer page of yours" in text and "Reload" in text
+        assert "DELETE" not in text
+    finally:
+        ctx.close()

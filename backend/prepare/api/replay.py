@@ -143,7 +143,9 @@ async def cursor_socket(websocket: WebSocket, session_id: str) -> None:
     queue: asyncio.Queue = asyncio.Queue()
 
     def listener(t_ns: int, source: str) -> None:
-        if source != "page":
+        if source.startswith("closed: "):  # the session ends: the page says why
+            loop.call_soon_threadsafe(queue.put_nowait, {"closed": source[8:]})
+        elif source != "page":
             loop.call_soon_threadsafe(queue.put_nowait, {"t_ns": t_ns, "source": source})
 
     session.listeners.append(listener)
@@ -162,7 +164,8 @@ async def cursor_socket(websocket: WebSocket, session_id: str) -> None:
         pass
     finally:
         sender.cancel()
-        session.listeners.remove(listener)
+        if listener in session.listeners:
+            session.listeners.remove(listener)
 
 
 @router.get("/sessions/{session_id}/view/{path:path}", include_in_schema=False)

@@ -24,6 +24,9 @@ IDLE_S = 600.0  # a session nobody used for this long, with no viewer, is closed
 REAP_EVERY_S = 60.0
 MAX_PER_USER = 3  # each session is a viser server: two threads, four descriptors
 MAX_SESSIONS = 20
+TAKEN_OVER = (
+    f"taken over by a newer page of yours (each user has at most {MAX_PER_USER} replays open)"
+)
 
 
 class ReplayManager:
@@ -46,24 +49,31 @@ class ReplayManager:
         self._reaper.start()
 
     def _reserve(self, owner: str) -> None:
+        """Take a slot for ``owner``. Past their cap, their least recently used session is
+        closed for it: a user's new page takes over (a closed tab leaves its session behind)."""
         with self._lock:
-            mine = sum(s.owner == owner for s in self.sessions.values()) + self._opening.get(
-                owner, 0
-            )
-            if mine >= MAX_PER_USER:
-                raise TooManyRequests(
-                    f"{owner} has {mine} replay sessions open; at most "
-                    f"{MAX_PER_USER} per user: close one (DELETE "
-                    "/api/replay/sessions/ID)",
-                    limit=MAX_PER_USER,
-                )
-            if len(self.sessions) + sum(self._opening.values()) >= MAX_SESSIONS:
+            mine = [s for s in self.sessions.values() if s.owner == owner]
+            victim = None
+            if len(mine) + self._opening.get(owner, 0) >= MAX_PER_USER:
+                if not mine:
+                    raise TooManyRequests(
+                        f"{owner} has {MAX_PER_USER} replay sessions opening; at most "
+                        f"{MAX_PER_USER} per user: try again in a moment",
+                        limit=MAX_PER_USER,
+                    )
+                victim = min(mine, key=lambda s: s.last_used)
+                del self.sessions[victim.id]  # the slot is the new page's from now
+                mine.remove(victim)
+            held = len(self.sessions) + sum(self._opening.values())
+            if victim is None and held >= MAX_SESSIONS:
                 raise TooManyRequests(
                     f"{MAX_SESSIONS} replay sessions are open, the most the "
                     "server holds: try again later",
                     limit=MAX_SESSIONS,
                 )
             self._opening[owner] = self._opening.get(owner, 0) + 1
+        if victim is not None:
+            self._end(victim, TAKEN_OVER)
 
     def _release(self, owner: str) -> None:
         with self._lock:
@@ -83,7 +93,8 @@ class ReplayManager:
         owner: str = "",
     ) -> ReplaySession:
         """A new session of ``owner`` for ``[start_ns, end_ns)`` of a run, with context either
-        side; 429 past :data:`MAX_PER_USER` of theirs or :data:`MAX_SESSIONS` in all."""
+        side. Past :data:`MAX_PER_USER` of theirs it takes over their least recently used
+        session (whose page is told); 429 past :data:`MAX_SESSIONS` in all."""
         run, lo, hi = self._range(db, run_id, start_ns, end_ns, context_ns)
         data = ReplayData(load_arrays(self.settings.data_dir, run.sha256), lo, hi)
         if len(data.t_ns) < 2:
@@ -141,11 +152,18 @@ class ReplayManager:
         session.last_used = time.monotonic()
         return session
 
-    def close(self, session_id: str) -> None:
+    def close(self, session_id: str, why: str = "closed") -> None:
         with self._lock:
             session = self.sessions.pop(session_id, None)
         if session is not None:
-            session.close()
+            self._end(session, why)
+
+    @staticmethod
+    def _end(session: ReplaySession, why: str) -> None:
+        """Close a session and tell its page why (its cursor socket's listener)."""
+        for listener in list(session.listeners):
+            listener(session.cursor_ns, f"closed: {why}")
+        session.close()
 
     def close_idle(self, idle_s: float = IDLE_S) -> None:
         now = time.monotonic()
