@@ -96,6 +96,36 @@ function softwareWebGL() {
   return /swiftshader|llvmpipe|software/i.test(renderer);
 }
 
+// "loading the robot" over the 3D view until the session has sent the robot to a viewer
+// (software WebGL takes tens of seconds on a first load)
+async function waitDrawn(id) {
+  $("#viewer-loading").hidden = false;
+  for (;;) {
+    const s = await api(`/api/replay/sessions/${id}`);
+    if (s.framing.length) break;
+    await new Promise((r) => setTimeout(r, 1000));
+  }
+  $("#viewer-loading").hidden = true;
+  document.body.dataset.robot = "drawn";
+}
+
+// viser's notice that WebGL runs in software covers the top-left of the view on every load:
+// a browser shows it once, and closes it as it appears after that
+function quietViewer(frame) {
+  const doc = frame.contentDocument;
+  if (!doc || !doc.body) return;
+  const seen = localStorage.getItem("prepare.webglNotice") === "seen";
+  const close = () => {
+    for (const n of doc.querySelectorAll(".mantine-Notification-root")) {
+      if (!/WebGL/.test(n.textContent)) continue;
+      if (!seen) localStorage.setItem("prepare.webglNotice", "seen");
+      else n.querySelector("button")?.click();
+    }
+  };
+  new MutationObserver(close).observe(doc.body, { childList: true, subtree: true });
+}
+$("#viewer").addEventListener("load", () => quietViewer($("#viewer")));
+
 async function openSocket(s) {
   const proto = location.protocol === "https:" ? "wss" : "ws";
   state.socket = new WebSocket(`${proto}://${location.host}/api/replay/sessions/${s.id}/cursor`);
@@ -147,6 +177,7 @@ async function show(target, item, cursorAt) {
   if (first) {
     const dpr = softwareWebGL() ? "?fixedDpr=0.5" : "";     // software WebGL: half resolution
     $("#viewer").src = `${s.view}${dpr}`;        // viser, relayed on this origin
+    waitDrawn(s.id).catch(() => {});
     await openSocket(s);
   }
   const [data, traces, cues] = await (early || plotData(s.run_id, s.start_ns, s.end_ns));

@@ -120,3 +120,22 @@ def test_a_fourth_tab_takes_over_the_users_oldest_replay(live_server, run, brows
         assert "DELETE" not in text
     finally:
         ctx.close()
+
+
+def test_the_view_says_it_is_loading_and_viser_s_notice_shows_once(live_server, run, page):
+    start = run["start_ns"] + 2 * 10**9
+    url = f"{live_server}/review.html?run={run['id']}&start={start}&end={start + 10**9}"
+    page.goto(url)
+    page.wait_for_selector("body[data-ready=true]", timeout=60_000)
+    if page.evaluate("document.body.dataset.robot") != "drawn":  # software WebGL: seconds
+        assert page.locator("#viewer-loading").is_visible()
+        assert "loading the robot" in page.locator("#viewer-loading").inner_text()
+    until(page, "document.body.dataset.robot === 'drawn'", 90)
+    assert page.locator("#viewer-loading").is_hidden()
+    notice = page.frame_locator("#viewer").locator("text=Software WebGL rendering detected")
+    notice.wait_for(timeout=30_000)  # the first load in this browser shows it
+    page.reload()
+    page.wait_for_selector("body[data-ready=true]", timeout=60_000)
+    until(page, "document.body.dataset.robot === 'drawn'", 90)
+    time.sleep(1.0)  # the notice comes with viser's first frames; it is closed as it comes
+    assert notice.count() == 0 or not notice.first.is_visible()
