@@ -31,3 +31,51 @@ def test_the_map_draws_every_cell_axes_bar_path_slips_and_safe_spells():
 def test_a_site_map_has_no_path():
     svg = risk_svg(GRID)
     assert "data-path=" not in svg and "data-slip=" not in svg and "x [m]" in svg
+
+
+def _frame(svg: str) -> tuple[float, float, float, float]:
+    """The map's frame (x, y, width, height) and the viewBox's size."""
+    x, y, w, h = (
+        float(v)
+        for v in re.search(
+            r'<g stroke="#333" fill="none"><rect x="([\d.]+)" y="([\d.]+)" width="([\d.]+)" '
+            r'height="([\d.]+)"',
+            svg,
+        ).groups()
+    )
+    return x, y, w, h
+
+
+def test_the_frame_holds_the_whole_path_and_every_slip_with_the_extents_aspect():
+    # a path that starts and ends outside the cells (the history fills before p_slip exists)
+    path = {"t_ns": [0, 10, 20, 30], "xy": [[-3.0, 1.0], [-0.2, 2.3], [0.4, 2.6], [4.0, 3.5]]}
+    svg = risk_svg(GRID, path, slips_ns=[[0, 1], [30, 31]], safe=[[0, 30]])
+    x, y, w, h = _frame(svg)
+    pts = [
+        tuple(map(float, p.split(",")))
+        for p in re.search(r'data-path="1" points="([^"]+)"', svg).group(1).split()
+    ]
+    dots = [
+        tuple(map(float, d)) for d in re.findall(r'data-slip="1" cx="([\d.]+)" cy="([\d.]+)"', svg)
+    ]
+    assert len(dots) == 2
+    for px, py in pts + dots:
+        assert x <= px <= x + w and y <= py <= y + h, (px, py, (x, y, w, h))
+    # metres are square: the frame's aspect is the extent's (7 m + margins by 2.5 m + margins)
+    assert abs(w / h - (7.0 + 1.0) / max(2.5 + 1.0, 160 / (560 / 8.0))) < 0.05, (w, h)
+
+
+def test_the_legend_fits_and_the_scale_is_viridis():
+    svg = risk_svg(GRID, PATH)
+    width = float(re.search(r'viewBox="0 0 ([\d.]+) ', svg).group(1))
+    for text in ("not visited", "safe gait", "path", "slip", "p_slip"):
+        x = float(re.search(rf'<text x="([\d.]+)" y="[\d.]+">{text}</text>', svg).group(1))
+        assert x + 7.5 * len(text) <= width, (text, x, width)  # 12 px sans: < 7.5 px a glyph
+    bar = re.findall(r'data-bar="1"[^>]*fill="(#[0-9a-f]{6})"', svg)
+    from prepare.predict._map import _colour
+
+    assert (_colour(0.0), _colour(1.0)) == ("#440154", "#fde725")  # viridis' ends
+    assert bar[0] == _colour(1.0) and len(set(bar)) == 20
+    for colour in bar:  # no red-green scale: green never above red
+        r, g = int(colour[1:3], 16), int(colour[3:5], 16)
+        assert not (r > 200 and g < 100), colour

@@ -70,8 +70,27 @@ def sweep_svg(kind: str, points: list[dict]) -> str:
     return "".join(out)
 
 
+SLIP_MIN_PX = 3  # a slip of 60 ms on a 10-minute run is drawn this wide at least
+
+
+def _time_ticks(t0: int, t1: int, sx) -> list[str]:
+    """Ticks in seconds from the run's start, at a round step (8 at most)."""
+    span = (t1 - t0) / 1e9
+    step = next(s for s in (1, 2, 5, 10, 15, 30, 60, 120, 300, 600, 1800, 3600) if span / s <= 8)
+    out = []
+    for k in range(int(span // step) + 1):
+        x = sx(t0 + k * step * 1e9)
+        out.append(
+            f'<line x1="{x:.1f}" x2="{x:.1f}" y1="{H - PAD}" y2="{H - PAD + 4}" stroke="#333"/>'
+            f'<text class="tick" x="{x:.1f}" y="{H - PAD + 16}" text-anchor="middle">'
+            f"{k * step:g}</text>"
+        )
+    return out
+
+
 def deployment_svg(dep: Mapping[str, Any]) -> str:
-    """p_slip over the run, the threshold, safe-mode spans shaded, confirmed slips as marks."""
+    """p_slip over the run, the threshold (labelled), safe-mode spans shaded, every confirmed
+    slip drawn at least :data:`SLIP_MIN_PX` wide, time ticks in seconds."""
     t = dep["timeline"]["t_ns"]
     if not t:
         return f'<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}"/>'
@@ -81,36 +100,39 @@ def deployment_svg(dep: Mapping[str, Any]) -> str:
     for a, b in dep["safe_intervals"]:
         out.append(
             f'<rect class="safe" x="{sx(a):.1f}" y="{PAD}" width="{max(sx(b) - sx(a), 1):.1f}"'
-            f' height="{H - 2 * PAD}" fill="#ffe2b8"/>'
+            f' height="{H - 2 * PAD}" fill="{SAFE_FILL}"/>'
         )
-    for a, _ in dep["slips_ns"]:
+    for a, b in dep["slips_ns"]:
+        x0, x1 = sx(a), max(sx(b), sx(a) + SLIP_MIN_PX)
         out.append(
-            f'<line class="slip" x1="{sx(a):.1f}" x2="{sx(a):.1f}" y1="{PAD}" '
-            f'y2="{H - PAD}" stroke="#d62728" stroke-width="1.5"/>'
+            f'<rect class="slip" x="{x0:.1f}" y="{PAD}" width="{x1 - x0:.1f}" '
+            f'height="{H - 2 * PAD}" fill="{SLIP}"/>'
         )
     ty = sy(dep["threshold"])
     out.append(
-        f'<line x1="{PAD}" x2="{w - PAD}" y1="{ty:.1f}" y2="{ty:.1f}" stroke="#888" '
+        f'<line x1="{PAD}" x2="{w - PAD}" y1="{ty:.1f}" y2="{ty:.1f}" stroke="#333" '
         'stroke-dasharray="4 3"/>'
+        f'<text class="threshold" x="{PAD + 4}" y="{ty - 4:.1f}" fill="#333">'
+        f"safe mode above p_slip {dep['threshold']:.2f}</text>"
     )
     pts = [
         f"{sx(a):.1f},{sy(p):.1f}" for a, p in zip(t, dep["timeline"]["p_slip"]) if p is not None
     ]
     if pts:
         out.append(
-            f'<polyline fill="none" stroke="#1f77b4" stroke-width="1.2" points="{" ".join(pts)}"/>'
+            f'<polyline fill="none" stroke="{LINE}" stroke-width="1.4" points="{" ".join(pts)}"/>'
         )
     for k in range(6):
         out.append(
             f'<text x="{PAD - 6}" y="{sy(k / 5) + 4:.1f}" text-anchor="end">{k / 5:.1f}</text>'
         )
-    minutes = (t1 - t0) / 60e9
+    out += _time_ticks(t0, t1, sx)
     out.append(
-        f'<text x="{w / 2}" y="{H - 12}" text-anchor="middle">time [{minutes:.1f} min '
-        'in all]</text><text x="14" y="{0}" transform="rotate(-90 14 {0})" '
+        f'<text x="{w / 2}" y="{H - 8}" text-anchor="middle">s from the run\'s start</text>'
+        '<text x="14" y="{0}" transform="rotate(-90 14 {0})" '
         'text-anchor="middle">p_slip</text>'.format(H / 2)
     )
-    legend = [("#1f77b4", "p_slip"), ("#ffb347", "safe mode"), ("#d62728", "confirmed slip")]
+    legend = [(LINE, "p_slip"), (SAFE_TEXT, "safe mode (shaded)"), (SLIP, "confirmed slip")]
     for n, (color, name) in enumerate(legend):
         out.append(
             f'<text x="{w - PAD}" y="{16 + 14 * n}" text-anchor="end" fill="{color}">'
@@ -118,3 +140,7 @@ def deployment_svg(dep: Mapping[str, Any]) -> str:
         )
     out.append("</svg>")
     return "".join(out)
+
+
+# WCAG AA on white for the legend's words; the shading light, its word dark
+LINE, SLIP, SAFE_FILL, SAFE_TEXT = "#0072b2", "#c0392b", "#ffe2b8", "#8a4b00"
