@@ -48,24 +48,30 @@ async function loadRuns() {
     const tr = document.createElement("tr");
     tr.dataset.runId = run.id;
     cell(tr, run.id);
-    const name = document.createElement("td");
-    const link = document.createElement("a");
-    link.href = `/run.html?run=${run.id}`;
-    link.textContent = run.file_name;
-    name.appendChild(link);
-    tr.appendChild(name);
+    cell(tr, run.file_name);
     cell(tr, run.site ?? "—");
     cell(tr, `${run.duration_s.toFixed(1)} s`);
     if (work) workCells(tr, work.get(run.id));
-    cell(tr, run.format);
-    cell(tr, run.signals_present.length);
-    cell(tr, run.robot_model);
-    tr.appendChild(el("td", {},
-      el("a", { href: `/review.html?queue_run=${run.id}`, dataset: { review: String(run.id) } }, "review this run"),
-      " · ", el("a", { href: `/runs/${run.id}?t=${run.start_ns}` }, "signals and 3D")));
+    cell(tr, `${run.format}, ${run.signals_present.length} of 36 signals, Spot model: ${run.robot_model}`);
+    const left = work && work.get(run.id) ? work.get(run.id).left : null;
+    const review = left === null ? "review this run" : left ? `Review ${left} item${left > 1 ? "s" : ""}` : "nothing left";
+    tr.appendChild(el("td", { class: "links" },
+      el("a", { href: `/review.html?queue_run=${run.id}`, dataset: { review: String(run.id) } }, review), el("br"),
+      el("a", { href: `/runs/${run.id}?t=${run.start_ns}`, dataset: { signals: String(run.id) } }, "signals and 3D"), el("br"),
+      el("a", { href: `/run.html?run=${run.id}`, dataset: { deployment: String(run.id) } }, "deployment and risk map")));
     tbody.appendChild(tr);
   }
   $("#runs-empty").hidden = runs.length > 0;
+  await primaryAction(work);
+}
+
+// the page's one primary action: review what the queue will serve this user
+async function primaryAction(work) {
+  const left = work ? [...work.values()].reduce((n, w) => n + w.left, 0)
+    : (await api("/api/stats")).items_left;
+  const a = $("#review-all");
+  a.textContent = left ? `Review ${left} item${left > 1 ? "s" : ""}` : "Nothing left to review";
+  a.dataset.left = String(left ?? 0);
 }
 
 function upload(file, site) {

@@ -11,9 +11,32 @@ def test_the_runs_page_is_a_work_list(model_server, page):
     for h in ("items", "reviewed", "left", "slips", "effort reduction", "detection", "model"):
         assert h in heads, heads
     row = dict(zip(heads, page.locator("#runs tbody tr").first.locator("td").all_inner_texts()))
-    assert int(row["items"]) > 0 and int(row["reviewed"]) + int(row["left"]) == int(row["items"])
+    # left: what the queue will serve this user from the run, audits included
+    assert int(row["items"]) > 0 and int(row["reviewed"]) <= int(row["items"])
+    assert int(row["left"]) >= 0
     assert int(row["slips"]) > 0 and row["effort reduction"].endswith("%")
     assert row["detection"].startswith("done") and row["model"] == "m0001, up to date"
+    # one primary action, the links each with its own name, the table inside its card
+    lefts = [
+        int(v)
+        for v in page.locator("#runs tbody tr").evaluate_all(
+            "rows => rows.map(r => r.children[6].textContent)"
+        )
+    ]
+    primary = page.locator("#review-all").inner_text()
+    assert primary == (
+        f"Review {sum(lefts)} item{'s' if sum(lefts) > 1 else ''}"
+        if sum(lefts)
+        else "Nothing left to review"
+    ), primary
+    links = page.locator("#runs tbody tr").first.locator("td.links a").all_inner_texts()
+    assert links[1:] == ["signals and 3D", "deployment and risk map"], links
+    assert page.locator("#runs tbody tr").first.locator("td").nth(1).locator("a").count() == 0
+    fits = page.evaluate(
+        "(() => { const t = document.querySelector('#runs'), c = t.closest('section');"
+        " return t.getBoundingClientRect().right <= c.getBoundingClientRect().right + 1; })()"
+    )
+    assert fits
     page.click("#runs tbody tr a[data-review]")  # the queue of this run
     page.wait_for_selector("body[data-ready=true]")
     assert "queue_run=1" in page.url
