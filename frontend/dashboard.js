@@ -13,11 +13,23 @@ function card(label, value, note) {
     note ? el("span", { class: "muted" }, note) : null);
 }
 
-function bar(label, fraction, text, color = "#1f77b4") {
+const TRACK_PX = 300;
+
+// a bar on a track of 0-100% (the scale above the rows says so)
+function bar(label, fraction, text, color = "#0072b2") {
+  const f = Math.max(0, Math.min(1, fraction || 0));
   return el("div", { class: "bar-row", dataset: { label } },
-    el("span", { style: "display:inline-block;width:16em" }, label),
-    el("span", { class: "bar", style: `width:${Math.round((fraction || 0) * 300)}px;background:${color}` }),
+    el("span", { class: "bar-label" }, label),
+    el("span", { class: "bar-track", style: `width:${TRACK_PX}px` },
+      el("span", { class: "bar", style: `width:${Math.round(f * TRACK_PX)}px;background:${color}` })),
     el("span", { class: "muted" }, ` ${text}`));
+}
+
+function scale() {
+  return el("div", { class: "bar-row bar-scale", "aria-hidden": "true" },
+    el("span", { class: "bar-label" }, ""),
+    el("span", { class: "bar-ticks", style: `width:${TRACK_PX}px` },
+      ...[0, 25, 50, 75, 100].map((v) => el("span", { style: `left:${v * TRACK_PX / 100}px` }, `${v}%`))));
 }
 
 function recallText(r) {
@@ -37,17 +49,17 @@ function overall(o) {
 }
 
 function groups(st) {
-  const rows = [bar("overall", st.overall.effort_reduction, pct(st.overall.effort_reduction), "#2a7d2a")];
+  const rows = [scale(), bar("overall", st.overall.effort_reduction, pct(st.overall.effort_reduction), "#1b5e20")];
   for (const [site, g] of Object.entries(st.per_site)) {
-    rows.push(bar(`site ${site}`, g.effort_reduction, pct(g.effort_reduction), "#7b3294"));
+    rows.push(bar(`site ${site}`, g.effort_reduction, pct(g.effort_reduction), "#5e3c99"));
   }
   for (const [id, g] of Object.entries(st.per_run)) {
     rows.push(bar(`run ${id}: ${g.file_name}`, g.effort_reduction, pct(g.effort_reduction)));
   }
   $("#effort").replaceChildren(...rows);
-  $("#progress-bars").replaceChildren(...Object.entries(st.per_run).map(([id, g]) =>
+  $("#progress-bars").replaceChildren(scale(), ...Object.entries(st.per_run).map(([id, g]) =>
     bar(`run ${id}`, g.items ? g.items_reviewed / g.items : 0,
-      `${g.items_reviewed} reviewed, ${g.items_left} left, ${g.confirmed_slips} slips`)));
+      `${g.items_reviewed} of ${g.items} anomaly items reviewed, ${g.confirmed_slips} slips`)));
 }
 
 function operating(st) {
@@ -60,7 +72,10 @@ function operating(st) {
         `${op.audited_slips} audited of ${op.slips} confirmed slips; ` +
         `${op.runs_redetected} runs detected again`
       : `the detector's default operating point, ${op.default} (${op.why})`;
-    return el("li", {}, el("b", {}, `site ${site}: `), text);
+    // the site's audited recall in the very words of the card above: one state, two places
+    const [rec, note] = recallText(g.detector_recall);
+    return el("li", { dataset: { site } }, el("b", {}, `site ${site}: `), text,
+      el("span", { class: "site-recall" }, `; audited recall ${rec === "–" ? note : `${rec} (${note})`}`));
   }));
 }
 

@@ -453,6 +453,11 @@ def test_a_lead_sees_the_dashboard_and_downloads_a_model(model_server, page, tmp
     assert "32 audited of 120 confirmed slips" in threshold
     recall = page.locator("[data-card='detector recall (audited)']").inner_text()
     assert "not enough audits yet" in recall  # the template's few audits give no figure
+    # the per-site line says the same of the same site, in the same words
+    site_line = page.locator("#operating li[data-site='ice hall'] .site-recall").inner_text()
+    assert "not enough audits yet" in site_line, site_line
+    assert "0%" in page.locator("#effort .bar-scale").inner_text()  # the bars have a scale
+    assert "100%" in page.locator("#progress-bars .bar-scale").inner_text()
     assert page.locator("#effort .bar-row").count() >= 2  # overall and the run
     page.goto(f"{model_server}/models.html")
     page.wait_for_selector("body[data-ready=true]")
