@@ -224,7 +224,7 @@ def test_the_replay_view_frames_the_robot(live_server, queued, page):
 
 PLOT_AXES = """() => Object.entries(window.reviewPlots.charts).map(([key, u]) => ({ key,
   x: u.axes[0].label, y: u.axes[1].label, ticks: u.axes[1]._values || [],
-  series: u.series.slice(1).map((s) => s.label) }))"""
+  series: u.series.slice(1).filter((s) => s.show).map((s) => s.label) }))"""
 
 
 def test_the_plots_lead_with_the_foot_cues_and_can_be_read(live_server, queued, page):
@@ -246,7 +246,7 @@ def test_the_plots_lead_with_the_foot_cues_and_can_be_read(live_server, queued, 
         assert all(name in legend for name in ax["series"]), (legend, ax)
     assert "flagged" not in page.locator("#plot").inner_text()
     joints = page.locator("[data-plot=position] .u-legend").inner_text()
-    assert "FL knee" in joints and "HR hip x" in joints
+    assert "FL knee" in joints and "HR knee" in joints and "hip x" not in joints  # shown only
     # compact: the knees only, until a hip joint is ticked
     knees = page.evaluate("document.querySelectorAll('input[data-joint]:checked').length")
     assert knees == 1
@@ -258,7 +258,10 @@ def test_the_plots_lead_with_the_foot_cues_and_can_be_read(live_server, queued, 
     page.mouse.click(box["x"] + box["width"] * 0.8, box["y"] + box["height"] / 2)
     until(page, f"Number(document.querySelector('#plot').dataset.cursorNs) !== {before}", 5)
     ARTIFACTS.mkdir(exist_ok=True)
-    page.screenshot(path=ARTIFACTS / "review-1400x900.png", full_page=True)
+    page.evaluate("window.scrollTo(0, 0)")
+    until(page, "document.body.dataset.robot === 'drawn'", 90)
+    time.sleep(1.5)  # software WebGL draws a few frames after the robot arrives
+    page.screenshot(path=ARTIFACTS / "review-1400x900.png")  # the README's first picture
     assert page.console_errors == []
 
 
@@ -492,7 +495,8 @@ def test_a_lead_sees_the_dashboard_and_downloads_a_model(model_server, page, tmp
     assert page.locator("#card a[data-fmt=card]").count() == 1
     ARTIFACTS.mkdir(exist_ok=True)
     page.set_viewport_size({"width": 1400, "height": 900})
-    page.screenshot(path=ARTIFACTS / "models-1400x900.png", full_page=True)
+    page.locator("#detail").scroll_into_view_if_needed()
+    page.screenshot(path=ARTIFACTS / "models-1400x900.png")  # the README's second picture
     sweep = page.locator("figure[data-experiment=lookahead]")
     assert sweep.locator("canvas").count() >= 1 and "look-ahead" in sweep.inner_text()
     assert "recall" in sweep.locator(".u-legend").inner_text()

@@ -1,6 +1,8 @@
-"""The demo carries the whole loop: from a fresh start, its two runs hold 30 slips or more,
-the review page labels every item (by the simulator's ground truth, with the keys an
-annotator presses), the models page trains a model, and the run page replays it."""
+"""The newcomer's tour: from a fresh start the demo's two runs hold 30 slips or more, the
+review page labels every item with the keys alone (by the simulator's ground truth, as an
+annotator would; the first slip gets a span at a cue peak in three keys), the models page
+trains a model, opens the new version and gives its verdict in words, and the run page
+replays it."""
 
 from __future__ import annotations
 
@@ -35,10 +37,10 @@ def _wait_demo(api, timeout: float = 300) -> list[dict]:
         time.sleep(0.5)
 
 
-def _review_all(page, slips_of) -> int:
+def _review_all(page, slips_of) -> tuple[int, int]:
     """Every item of the queue labelled on the review page: S where the truth has a slip in
-    the item, N elsewhere, then Enter. Returns the slip verdicts given."""
-    slips, shown = 0, 0
+    the item, N elsewhere, then Enter. Returns the slip verdicts and the spans marked."""
+    slips, shown, spans = 0, 0, 0
     while True:
         until(
             page,
@@ -47,16 +49,23 @@ def _review_all(page, slips_of) -> int:
             60,
         )
         if page.evaluate("document.body.dataset.empty === 'true'"):
-            return slips
+            return slips, spans
         shown = int(page.evaluate("Number(document.body.dataset.shown)"))
         item = page.evaluate("({...replayState.item, run: replayState.session.run_id})")
         slip = slips_of(item)
+        peaks = page.evaluate("replayState.peaks.filter((p) => p.t_ns > replayState.cursor)")
+        if slip and not spans and peaks:  # a span at the cue's peak: . [ ] (three keys)
+            for key in (".", "[", "]"):
+                page.keyboard.press(key)
+            got = page.evaluate("replayState.label.spans.list.map((s) => [s.onset, s.offset])")
+            assert got == [[peaks[0]["from_ns"], peaks[0]["to_ns"]]], (got, peaks[0])
+            spans += 1
         page.keyboard.press("s" if slip else "n")
         page.keyboard.press("Enter")
         slips += slip
 
 
-def test_fresh_start_to_a_trained_model_and_its_deployment_replay(demo_loop_server, tmp_path, page):
+def test_newcomer_tour(demo_loop_server, tmp_path, page):
     url = demo_loop_server
     with demo_client(url) as api:
         runs = _wait_demo(api)
@@ -69,8 +78,8 @@ def test_fresh_start_to_a_trained_model_and_its_deployment_replay(demo_loop_serv
 
         page.set_viewport_size({"width": 1400, "height": 900})
         page.goto(f"{url}/review.html")
-        slips = _review_all(page, slips_of)
-        assert slips >= 10
+        slips, spans = _review_all(page, slips_of)
+        assert slips >= 10 and spans == 1
         st = api.get("/api/stats").json()["overall"]
         # items drawn for double labelling wait for a second annotator; the rest are done
         assert st["items_reviewed"] >= st["items"] * 0.7 and st["confirmed_slips"] >= 10
@@ -86,6 +95,8 @@ def test_fresh_start_to_a_trained_model_and_its_deployment_replay(demo_loop_serv
         model = api.get("/api/models").json()["models"][0]
         assert model["version"] == "m0001" and model["rows"] > 0
         until(page, "document.querySelector('#detail-title').textContent.startsWith('m0001')", 30)
+        verdict = page.locator("#verdict").inner_text()  # the new version's verdict in words
+        assert verdict.startswith(("Usable: ", "Not usable yet: ")), verdict
         until(page, "document.querySelectorAll('#trainings li').length === 0", 30)
 
         run = runs[-1]["id"]
