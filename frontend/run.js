@@ -1,6 +1,7 @@
 import { api, waitJob } from "/api.js";
 import { $, clear, fail } from "/dom.js";
 import { page } from "/shell.js";
+import uPlot from "/vendor/uPlot.esm.js";
 
 // A run's page: its summary, the deployment replay (p_slip, safe mode, confirmed slips) and
 // the slip-risk map. User strings go in as text only.
@@ -90,6 +91,29 @@ async function showDetection(dl) {
   }
 }
 
+const SCORE_SPAN_NS = 10 * 60e9;     // the traces endpoint's most per request
+
+// The detector's score over the run's first ten minutes with the flagged ticks marked: what
+// made the items (a lead's view; blind review never shows the flags)
+async function showScore(run) {
+  const end = Math.min(run.end_ns, run.start_ns + SCORE_SPAN_NS);
+  const { anomaly } = await api(`/api/runs/${runId}/traces?start_ns=${run.start_ns}&end_ns=${end}`);
+  if (!anomaly || !anomaly.t_ns.length) {
+    $("#score-note").textContent = "No score yet: the run has not been through detection.";
+    return;
+  }
+  const x = anomaly.t_ns.map((t) => (t - run.start_ns) / 1e9);
+  const flagged = anomaly.score.map((v) => (anomaly.cutoff != null && v != null && v >= anomaly.cutoff ? v : null));
+  new uPlot({ width: Math.min(900, $("#score").clientWidth || 900), height: 220,
+    scales: { x: { time: false } }, axes: [{ label: "s from the run's start" }, { label: "score" }],
+    series: [{ label: "t [s]" }, { label: "anomaly score", stroke: "#5e3c99", width: 1.2 },
+      { label: "flagged", stroke: "#c0392b", paths: () => null, points: { show: true, size: 5, fill: "#c0392b" } }] },
+  [x, anomaly.score, flagged], $("#score"));
+  $("#score").dataset.flagged = String(flagged.filter((v) => v != null).length);
+  $("#score-note").textContent = `Red: ticks at or above the lowest flagged score ${anomaly.cutoff == null ? "–" : anomaly.cutoff.toFixed(3)}` +
+    (end < run.end_ns ? "; the first ten minutes of the run." : ".");
+}
+
 // Any version can be replayed, not only the active one (a candidate, before promoting it).
 async function listModels() {
   const { models } = await api("/api/models");
@@ -117,6 +141,7 @@ async function main() {
     dl.append(dt, dd);
   }
   await showDetection(dl);
+  await showScore(run).catch(fail);
   await listModels();
   if (!(await showDeployment())) $("#risk-none").hidden = false;
   document.body.dataset.ready = "true";

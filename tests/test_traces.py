@@ -38,13 +38,17 @@ def test_traces_give_the_score_and_the_models_p_slip_on_the_model_clock(with_mod
     assert np.allclose(got_s, want_s, atol=1e-5, equal_nan=True) and np.isfinite(got_s).any()
     p = out["p_slip"]
     assert p["version"] == "m0001" and p["t_ns"] == want_t
-    # the same probabilities as the model over the whole run's features
-    est, spec = load_model(settings, get_model(db, "active"))
+    # the same probabilities as the model over the whole run's features, calibrated as the
+    # card says (the deployed predictor's p_slip)
+    from prepare.calibration import from_card
+
+    model = get_model(db, "active")
+    est, spec = load_model(settings, model)
     tt, valid, chans = run_channels(spec, arrays)
     ends = np.flatnonzero((tt >= lo) & (tt < hi))
     rows = embed(spec, chans, ends).astype(np.float64)
     ok = history_intact(valid, spec.history)[ends] & ~np.isnan(rows).any(axis=1)
-    want = est.predict_proba(rows[ok])[:, 1]
+    want = from_card(model["metrics"])(est.predict_proba(rows[ok])[:, 1])
     got = np.array([v for v in p["p_slip"] if v is not None])
     assert len(got) == ok.sum() > 40 and np.allclose(got, want, atol=1e-4)
 
@@ -93,7 +97,13 @@ def test_foot_cues_show_the_true_slips_above_the_slip_speed(labelled, labelled_t
     assert np.all(speed[~stance] == 0)
     during = (t >= a - 20_000_000) & (t <= b + 20_000_000)
     assert speed[:, during].max() > SLIP_SPEED_MPS
-    trace = c.get("/api/runs/1/traces", params={"start_ns": lo, "end_ns": hi}).json()
-    assert trace["anomaly"]["cutoff"] is not None
+    lead = local_client(
+        create_app(settings), headers={"Authorization": f"Bearer {token(settings, 'lead')}"}
+    )
+    trace = lead.get("/api/runs/1/traces", params={"start_ns": lo, "end_ns": hi}).json()
+    assert trace["anomaly"]["cutoff"] is not None  # a lead sees what was flagged
+    blind = c.get("/api/runs/1/traces", params={"start_ns": lo, "end_ns": hi}).json()
+    assert blind["anomaly"]["cutoff"] is None  # an annotator does not: review is blind
+    assert blind["anomaly"]["score"] == trace["anomaly"]["score"]
     bad = c.get("/api/runs/1/foot-cues", params={"start_ns": hi, "end_ns": lo})
     assert bad.status_code == 400 and "non-empty" in bad.json()["error"]["message"]

@@ -46,7 +46,7 @@ def test_the_runs_page_is_a_work_list(model_server, page):
 def test_run_page_shows_a_deployment_replay_and_the_risk_map(model_server, page):
     page.set_viewport_size({"width": 1400, "height": 900})
     page.goto(model_server)
-    page.click("#runs tbody tr a")  # the file name links to the run page
+    page.click("#runs tbody tr a[data-deployment]")  # the run page, by its own link
     page.wait_for_selector("body[data-ready=true]")
     assert "run 1" in page.locator("#what").inner_text()
     assert page.locator("#risk-none").is_visible()
@@ -60,6 +60,9 @@ def test_run_page_shows_a_deployment_replay_and_the_risk_map(model_server, page)
     counts = page.locator("#counts").inner_text()
     assert "model m0001" in counts and "confirmed slips began in safe mode" in counts
     assert "the card's recommendation" in counts and "calibrated p_slip" in counts
+    # a lead keeps the flagged ticks here (the review page never shows them)
+    assert page.locator("#score canvas").count() >= 1
+    assert int(page.locator("#score").get_attribute("data-flagged")) > 0
     until(page, "document.querySelector('#timeline').naturalWidth > 0")
     until(page, "document.querySelector('#risk').naturalWidth > 0")
     assert page.locator("#risk").is_visible() and not page.locator("#risk-none").is_visible()

@@ -153,7 +153,9 @@ MAX_TRACE_NS = 10 * 60 * 1_000_000_000
 
 
 @router.get("/api/runs/{run_id}/traces", summary="Anomaly score and model p_slip over a range")
-def traces(run_id: int, db: DbDep, settings: SettingsDep, start_ns: int, end_ns: int) -> Traces:
+def traces(
+    run_id: int, request: Request, db: DbDep, settings: SettingsDep, start_ns: int, end_ns: int
+) -> Traces:
     from prepare.detect import score_trace
     from prepare.models import p_slip_trace
 
@@ -165,10 +167,11 @@ def traces(run_id: int, db: DbDep, settings: SettingsDep, start_ns: int, end_ns:
             end_ns=end_ns,
         )
     start_ns, end_ns = max(start_ns, run.start_ns), min(end_ns, run.end_ns)
+    anomaly = score_trace(db, settings, run_id, start_ns, end_ns)
+    if anomaly is not None and request.state.user["role"] == "annotator":
+        anomaly = {**anomaly, "cutoff": None}  # review is blind: what was flagged stays hidden
     return Traces(
-        run_id=run_id,
-        anomaly=score_trace(db, settings, run_id, start_ns, end_ns),
-        p_slip=p_slip_trace(db, settings, run, start_ns, end_ns),
+        run_id=run_id, anomaly=anomaly, p_slip=p_slip_trace(db, settings, run, start_ns, end_ns)
     )
 
 
