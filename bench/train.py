@@ -1,13 +1,16 @@
 """Training benchmark: slip models judged on simulated logs they never saw, per event.
 
 Logs (realistic sensors, cached in bench/out):
-* training, over 3 h: seeds 7101-7157 (2.5 min each, terrain mixed / ice / mixed / mud in turn)
-  and the detection benchmark's held-out seeds 7001-7016 (mixed ground). Labelled by an oracle
+* training, 222 min: trot seeds 7101-7157 (2.5 min each, terrain mixed / ice / mixed / mud in
+  turn), the detection benchmark's held-out trot seeds 7001-7016 (mixed ground) and, for the
+  second walking controller, walk seeds 8301-8316 (drawn for issue 29, never used before),
+  mixed in so that every prefix of the learning curve holds both. Labelled by an oracle
   from the simulator's ground truth: every detector item is reviewed (no slip) and every
   true slip is imported as a slip label, so detection plays no part in what is learnt;
-* unseen: seeds 7017-7024, other seeds and other sensor, gait and world draws. No model or
-  threshold here was chosen on them: each model's threshold is its own, picked by event F on
-  its grouped out-of-fold predictions in training.
+* unseen: trot seeds 7017-7024 and walk seeds 8101-8112 (detection's held-out walk logs; no
+  model was ever trained on them), other seeds and other sensor, gait and world draws. No
+  model or threshold here was chosen on them: each model's threshold is its own, picked by
+  event F on its grouped out-of-fold (calibrated) predictions in training.
 
 In one run, at look-ahead 0 and 720 ms, the same rows and folds for every configuration:
 the default (the fast preset: histogram gradient boosting on its features, which include
@@ -19,8 +22,9 @@ per-sample and per-event precision, recall and F on the unseen logs, false alarm
 minute, the median lead, caught events by the friction under the slipping foot, the
 out-of-fold event F training chose the threshold by, and the wall time.
 
-Run: ``.venv/bin/python bench/train.py [--quick] [--only 0,3] [--dask]`` (``--quick``:
-look-ahead 0 only; ``--only``: those configurations; ``--dask``: instead, the wall time of
+Run: ``.venv/bin/python bench/train.py [--quick] [--only 0,3] [--curve] [--dask]``
+(``--quick``: look-ahead 0 only; ``--only``: those configurations; ``--curve``: the learning
+curve of the default at 20, 40, 80, 160 and all minutes; ``--dask``: instead, the wall time of
 one grid of the default preset (2 points, 20 min of logs) on a local Dask cluster of one
 worker process and of two, against local processes).
 """
@@ -296,9 +300,10 @@ def main() -> None:
         / 60e9
     )
     print(
-        f"training: {len(train_ids)} runs, {minutes:.0f} min (seeds {TRAIN_SEEDS[0]}-"
-        f"{TRAIN_SEEDS[-1]}, {HELD_OUT_TRAIN[0]}-{HELD_OUT_TRAIN[-1]}); unseen: {len(tests)} "
-        f"runs (seeds {UNSEEN[0]}-{UNSEEN[-1]})",
+        f"training: {len(train_ids)} runs, {minutes:.0f} min (trot seeds {TRAIN_SEEDS[0]}-"
+        f"{TRAIN_SEEDS[-1]}, {HELD_OUT_TRAIN[0]}-{HELD_OUT_TRAIN[-1]}; walk seeds "
+        f"{WALK_TRAIN_SEEDS[0]}-{WALK_TRAIN_SEEDS[-1]}); unseen: {len(tests)} runs (trot "
+        f"seeds {UNSEEN[0]}-{UNSEEN[-1]}, walk seeds {WALK_UNSEEN[0]}-{WALK_UNSEEN[-1]})",
         flush=True,
     )
     if args.dask:

@@ -68,3 +68,34 @@ def test_the_routes_read_the_table(settings, make_mcap):
     assert client.get(f"/api/runs/{run.id}/deployment?model=v0001").json()["slips"] == 1
     missing = client.get(f"/api/runs/{run.id}/deployment?model=v0009")
     assert missing.status_code == 404 and "no deployment replay with v0009" in missing.text
+
+
+def test_an_annotator_sees_a_replay_without_the_confirmed_slips(settings, make_mcap):
+    db = connect(settings, migrate=True)
+    run = ingest_file(db, settings, make_mcap(200)).run
+    rec = _record(run.id, "v0001", 3) | {
+        "slips_ns": [[run.start_ns + 10**8, run.start_ns + 2 * 10**8]] * 3,
+        "lead_ms": [120.0, -40.0, 0.0],
+        "slips_preceded_by_safe_mode": 2,
+        "risk": {
+            "cell_m": 0.5,
+            "origin": [0.0, 0.0],
+            "shape": [1, 2],
+            "mean_p": [[0.2, 0.4]],
+            "samples": [[4, 5]],
+            "slips": [[2, 1]],
+        },
+    }
+    store_deployment(db, rec)
+    db.close()
+    app = create_app(settings)
+    as_role = lambda r: (
+        local_client(app, headers={"Authorization": f"Bearer {token(settings, r)}"})
+        .get(f"/api/runs/{run.id}/deployment")
+        .json()
+    )
+    lead, ann = as_role("lead"), as_role("annotator")
+    assert lead["slips"] == 3 and len(lead["slips_ns"]) == 3 and lead["risk"]["slips"] == [[2, 1]]
+    assert (ann["slips"], ann["slips_ns"], ann["lead_ms"]) == (0, [], [])  # review is blind
+    assert ann["slips_preceded_by_safe_mode"] == 0 and ann["risk"]["slips"] == [[0, 0]]
+    assert ann["risk"]["mean_p"] == lead["risk"]["mean_p"]  # the predictor's side stays

@@ -4,7 +4,7 @@ prediction stream for a robot-side bridge."""
 from __future__ import annotations
 
 import json
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, cast
 
 from fastapi import APIRouter, Query, Request, WebSocket, WebSocketDisconnect
 from fastapi.responses import Response
@@ -45,10 +45,29 @@ def start_deployment(
     return Queued(job=jobs.get_job(db, job))
 
 
-def _latest(db, run_id: int, model: str | None) -> Deployment:
+def _latest(db, run_id: int, model: str | None, request: Request | None = None) -> Deployment:
+    """The latest replay; for an annotator without the confirmed slips (review is blind: the
+    slips others confirmed are not theirs to see)."""
     from prepare.predict import latest_deployment
 
-    return latest_deployment(db, run_id, model)
+    dep = latest_deployment(db, run_id, model)
+    if request is None or request.state.user["role"] != "annotator":
+        return dep
+    risk = dep["risk"]
+    if risk is not None:
+        risk = {**risk, "slips": [[0] * len(row) for row in risk["slips"]]}
+    return cast(
+        Deployment,
+        {
+            **dep,
+            "slips": 0,
+            "slips_preceded_by_safe_mode": 0,
+            "slips_in_safe_mode_by_their_end": 0,
+            "lead_ms": [],
+            "slips_ns": [],
+            "risk": risk,
+        },
+    )
 
 
 @router.get("/runs/{run_id}/deployments", summary="A run's finished deployment replays")
@@ -59,8 +78,10 @@ def list_deployments(run_id: int, db: DbDep) -> Deployments:
 
 
 @router.get("/runs/{run_id}/deployment", summary="The latest deployment replay of a run")
-def get_deployment(run_id: int, db: DbDep, model: str | None = None) -> Deployment:
-    return _latest(db, run_id, model)
+def get_deployment(
+    run_id: int, request: Request, db: DbDep, model: str | None = None
+) -> Deployment:
+    return _latest(db, run_id, model, request)
 
 
 @router.get(
@@ -69,10 +90,11 @@ def get_deployment(run_id: int, db: DbDep, model: str | None = None) -> Deployme
     response_class=Response,
     responses=media("image/svg+xml"),
 )
-def deployment_plot(run_id: int, db: DbDep, model: str | None = None) -> Response:
+def deployment_plot(run_id: int, request: Request, db: DbDep, model: str | None = None) -> Response:
     from prepare.models import deployment_svg
 
-    return Response(deployment_svg(_latest(db, run_id, model)), media_type="image/svg+xml")
+    dep = _latest(db, run_id, model, request)
+    return Response(deployment_svg(dep), media_type="image/svg+xml")
 
 
 def _map_response(
@@ -106,8 +128,10 @@ MapFormat = Literal["png", "json", "svg"]
     response_class=Response,
     responses=media("image/png", "image/svg+xml", model=RiskGrid),
 )
-def run_risk_map(run_id: int, db: DbDep, format: Annotated[MapFormat, Query()] = "png") -> Response:
-    replay = _latest(db, run_id, None)
+def run_risk_map(
+    run_id: int, request: Request, db: DbDep, format: Annotated[MapFormat, Query()] = "png"
+) -> Response:
+    replay = _latest(db, run_id, None, request)
     return _map_response(replay["risk"], format, f"run {run_id}", replay)
 
 
@@ -117,14 +141,16 @@ def run_risk_map(run_id: int, db: DbDep, format: Annotated[MapFormat, Query()] =
     response_class=Response,
     responses=media("image/png", "image/svg+xml", model=RiskGrid),
 )
-def site_risk_map(site: str, db: DbDep, format: Annotated[MapFormat, Query()] = "png") -> Response:
+def site_risk_map(
+    site: str, request: Request, db: DbDep, format: Annotated[MapFormat, Query()] = "png"
+) -> Response:
     from prepare.ingest import list_runs
     from prepare.predict import merge_grids
 
     grids = []
     for run_id in [r.id for r in list_runs(db) if r.site == site]:
         try:
-            grids.append(_latest(db, run_id, None)["risk"])
+            grids.append(_latest(db, run_id, None, request)["risk"])
         except NotFound:
             continue
     return _map_response(merge_grids(grids), format, f"site {site!r}")
