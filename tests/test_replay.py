@@ -205,3 +205,35 @@ def test_switching_items_in_an_open_session_is_quick(client, sim_run):
     assert r.json()["cursor_ns"] >= start + 10 * 10**9
     print(f"item switch {elapsed * 1000:.0f} ms")
     assert elapsed < 0.3, elapsed
+
+
+@pytest.mark.slow
+def test_a_read_scope_token_follows_the_cursor_and_cannot_move_it(settings, db, sim_run):
+    from helpers import local_client
+
+    from prepare import auth
+    from prepare.api import create_app
+
+    user, _ = auth.create_user(db, "reader", "lead", password="test password 12")
+    full = auth.new_token(db, user["id"], "full")[1]
+    read = auth.new_token(db, user["id"], "read", scope="read")[1]
+    app = create_app(settings)
+    with local_client(app, headers={"Authorization": f"Bearer {full}"}) as owner:
+        body = {
+            "run_id": sim_run.id,
+            "start_ns": sim_run.start_ns + 4 * 10**9,
+            "end_ns": sim_run.start_ns + 5 * 10**9,
+        }
+        sid = owner.post("/api/replay/sessions", json=body).json()["id"]
+        session = app.state.replay.get(sid)
+        before = session.cursor_ns
+        with local_client(app, headers={"Authorization": f"Bearer {read}"}) as reader:
+            url = f"ws://127.0.0.1:8000/api/replay/sessions/{sid}/cursor"
+            with reader.websocket_connect(url) as ws:
+                for msg in ({"playing": True, "seq": 1}, {"t_ns": int(session.data.t_ns[40])}):
+                    ws.send_text(json.dumps(msg))
+                    answer = json.loads(ws.receive_text())
+                    assert "scope is 'read'" in answer["error"]
+                assert not session.playing and session.cursor_ns == before
+                session.step(2)  # it still follows what others do
+                assert json.loads(ws.receive_text())["source"] == "viser"

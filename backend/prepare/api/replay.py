@@ -127,6 +127,10 @@ async def _apply(session, msg: dict) -> dict:
     }
 
 
+CONTROLS = {"t_ns", "step", "playing", "speed"}
+READ_ONLY = "this API token's scope is 'read': it follows the cursor, it cannot move it"
+
+
 @router.websocket("/sessions/{session_id}/cursor")
 async def cursor_socket(websocket: WebSocket, session_id: str) -> None:
     """Both ways: the page sends ``{"t_ns": ...}`` (or ``{"step": frames}``, ``{"playing":
@@ -139,6 +143,8 @@ async def cursor_socket(websocket: WebSocket, session_id: str) -> None:
         await websocket.close(code=4404, reason=exc.message[:100])
         return
     await websocket.accept()
+    # a read-scope token follows the cursor; it does not move it or start playback
+    read_only = websocket.state.user.get("token_scope") == "read"
     loop = asyncio.get_running_loop()
     queue: asyncio.Queue = asyncio.Queue()
 
@@ -158,7 +164,9 @@ async def cursor_socket(websocket: WebSocket, session_id: str) -> None:
     try:
         while True:
             msg = json.loads(await websocket.receive_text())
-            if isinstance(msg, dict):
+            if isinstance(msg, dict) and read_only and CONTROLS & msg.keys():
+                await websocket.send_text(json.dumps({"ack": msg.get("seq"), "error": READ_ONLY}))
+            elif isinstance(msg, dict):
                 await websocket.send_text(json.dumps(await _apply(session, msg)))
     except (WebSocketDisconnect, json.JSONDecodeError):
         pass
