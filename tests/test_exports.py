@@ -118,6 +118,7 @@ def test_public_names():
             "get_item",
             "import_csv",
             "item_states",
+            "items_left",
             "next_item",
             "normal_windows",
             "release",

@@ -73,6 +73,9 @@ PRESETS = {
         foot_cues=True,
         model="hgb",
         ablate=False,
+        # the budget grows with the labels: on 207 labelled minutes 20,725 rows, grouped
+        # out-of-fold event F 0.69 against 0.66 with the fixed 6,000, in 156 s (bench/train.py)
+        rows_per_minute=100,
     ),
 }
 
