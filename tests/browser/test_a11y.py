@@ -68,10 +68,14 @@ def test_every_lead_page_has_no_serious_accessibility_violation(model_server, pa
 @pytest.mark.skipif(not AXE.exists(), reason="axe-core is vendored by the frontend build (npm)")
 def test_the_login_and_admin_pages_have_no_serious_accessibility_violation(locked_server, page):
     url, once = locked_server
+    page.set_viewport_size({"width": 1400, "height": 900})
     page.goto(f"{url}/login.html")
     page.wait_for_selector("#login")
     bad = {"login": axe(page)}
+    ARTIFACTS.mkdir(exist_ok=True)
+    page.screenshot(path=ARTIFACTS / "page-login-1400x900.png")
     first_login(page, once)
     _ready(page, f"{url}/admin.html")
     bad["admin"] = axe(page)
+    page.screenshot(path=ARTIFACTS / "page-admin-1400x900.png")
     assert all(not v for v in bad.values()), _report("admin", bad)
