@@ -49,3 +49,32 @@ def test_every_setting_has_help_and_is_in_the_table():
     for s in SETTINGS:
         assert s.help.strip()
         assert f"`{s.env}`" in table
+
+
+def test_each_twin_is_declared_once():
+    """The preset names, the tf message types: one declaration each, the rest derived."""
+    import ast
+    import typing
+
+    import prepare
+    from prepare.api.models import SweepIn, TrainIn
+    from prepare.models._records import Experiment
+    from prepare.settings import PRESET_NAMES
+    from prepare.train import PRESETS
+
+    assert set(PRESETS) == set(PRESET_NAMES)
+    for hint in (
+        TrainIn.model_fields["preset"].annotation,
+        SweepIn.model_fields["preset"].annotation,
+        typing.get_type_hints(Experiment)["preset"],
+    ):
+        assert typing.get_args(hint) == PRESET_NAMES, hint
+    root = Path(prepare.__file__).parent
+    assigned = [
+        path.relative_to(root).as_posix()
+        for path in root.rglob("*.py")
+        for node in ast.walk(ast.parse(path.read_text()))
+        if isinstance(node, ast.Assign)
+        and any(isinstance(t, ast.Name) and t.id == "TF_TYPES" for t in node.targets)
+    ]
+    assert assigned == ["ingest/_sources.py"], assigned

@@ -252,13 +252,6 @@ def last_row_index(spec: FeatureSpec, n_ticks: int) -> np.ndarray:
     return (n_ticks - 1 - cols[:, 1]) * len(spec.channel_names()) + cols[:, 0]
 
 
-def complete(rows: np.ndarray) -> np.ndarray:
-    """(N,) bool: rows with no missing value. A history that spans a gap (NaN samples)
-    has missing values wherever its lags touch the gap; lags between the sampled ones are
-    checked by :func:`history_intact`."""
-    return ~np.isnan(rows).any(axis=1)
-
-
 def history_intact(valid: np.ndarray, history: int) -> np.ndarray:
     """(T,) bool: ticks whose whole history ``[t - history + 1, t]`` is valid (no gap)."""
     bad = np.concatenate([[0], np.cumsum(~np.asarray(valid, bool))])

@@ -15,6 +15,9 @@ from typing import Any
 
 from prepare.errors import ConfigError
 
+# the training presets' names, declared here (no heavy import at start-up) and checked
+# against prepare.train.PRESETS by tests/test_settings.py
+PRESET_NAMES = ("fast", "paper")
 REPO_ROOT = Path(__file__).resolve().parents[2]
 SLIP_CUE_MPS = 0.055  # see slip_cue_mps: `bench/detect.py --choose` measured 0.0557 m/s
 
@@ -261,9 +264,10 @@ class Settings:
                 f">= 1 (got {self.retrain_after_labels}, {self.train_jobs})",
                 key="PREPARE_TRAIN_JOBS",
             )
-        if self.train_preset not in ("fast", "paper"):
+        if self.train_preset not in PRESET_NAMES:
             raise ConfigError(
-                f"PREPARE_TRAIN_PRESET={self.train_preset!r}; expected fast or paper",
+                f"PREPARE_TRAIN_PRESET={self.train_preset!r}; expected one of "
+                f"{', '.join(PRESET_NAMES)}",
                 key="PREPARE_TRAIN_PRESET",
             )
         if not 0 < self.port < 65536:

@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from prepare.settings import Settings
+from prepare.settings import PRESET_NAMES, Settings
 
 if TYPE_CHECKING:
     from prepare.jobs import Job
@@ -24,7 +24,7 @@ def register(sub, commands: dict) -> None:
     )
     t.add_argument(
         "--preset",
-        choices=["fast", "paper"],
+        choices=PRESET_NAMES,
         default="fast",
         help="fast (default, interactive) or paper (the paper's 5 x 5 grid)",
     )
@@ -37,7 +37,7 @@ def register(sub, commands: dict) -> None:
         "figures), full and ablated models",
     )
     s.add_argument("kind", choices=["history", "lookahead"])
-    s.add_argument("--preset", choices=["fast", "paper"], default="fast")
+    s.add_argument("--preset", choices=PRESET_NAMES, default="fast")
     s.add_argument(
         "--values",
         type=lambda v: [int(x) for x in v.split(",")],

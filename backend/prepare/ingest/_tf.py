@@ -15,7 +15,6 @@ from prepare.errors import CorruptLog
 from prepare.ingest._decode import _Cursor
 
 BODY_FRAMES = ("body", "base_link", "base")
-TF_TYPES = {"tf2_msgs/msg/TFMessage", "tf2_msgs/TFMessage"}
 
 
 def parse_tf(buf: bytes, encoding: str) -> list[tuple[int, str, str, np.ndarray]]:

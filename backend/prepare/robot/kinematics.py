@@ -45,11 +45,6 @@ class LegGeometry:
         return {k: getattr(self, k).tolist() for k in ("hip", "uleg", "knee", "foot")}
 
 
-def _rx(a):
-    c, s = np.cos(a), np.sin(a)
-    return c, s
-
-
 def forward(geo: LegGeometry, joints: np.ndarray) -> np.ndarray:
     """Foot centres in the body frame [m]: joints (..., 12) [rad] -> (..., 4, 3)."""
     q = np.asarray(joints, float).reshape(*np.shape(joints)[:-1], 4, 3)

@@ -235,11 +235,6 @@ def deployable(pipe: Pipeline):
     return SkPipeline([step for step in pipe.steps if step[0] != "oversample"])
 
 
-def params_of(pipe: Pipeline) -> dict[str, Any]:
-    p = pipe.get_params()
-    return {k: p[k] for k in ("forest__n_estimators", "forest__max_depth") if k in p}
-
-
 def importance_matrix(spec: FeatureSpec, importances: np.ndarray) -> dict[str, Any]:
     """Mean decrease in impurity per (channel, lag): a channels x lags grid (NaN: not used)."""
     lags = sorted({lag for _, lag in spec.columns})
