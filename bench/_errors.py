@@ -37,7 +37,7 @@ def cause(truth, a_ns: int, b_ns: int) -> str:
     j = max(j, i + 1)
     speed = np.asarray(truth["foot_slip_speed"])[i:j]
     contact = np.asarray(truth["foot_contact"], bool)[i:j]
-    if (np.where(contact, speed, 0) > SLIP_MPS / 2).any():
+    if (np.where(contact, speed, 0) > SLIP_MPS).any():  # over the line, too short a slip
         return CAUSES[1]
     k0, k1 = np.searchsorted(stamp, [a_ns - NEAR_NS, a_ns + NEAR_NS])
     if (np.diff(np.asarray(truth["foot_contact"], np.int8)[k0 : k1 + 1], axis=0) != 0).any():
@@ -83,3 +83,28 @@ def breakdown(run, tick, y, p, tau: float, look: int, clock: int, by_run: dict) 
         "false_alarms": false_alarm_causes(false),
         "missed_by_length": missed_by_length(lengths, caught),
     }
+
+
+def base_rate(truths: list, length_ns: int, n: int = 100, seed: int = 0) -> dict[str, int]:
+    """{cause: count} over ``n`` random windows of ``length_ns`` per log with no slip near
+    them: how often each cause applies anyway, to read the false alarms' table against."""
+    rng = np.random.default_rng(seed)
+    out = dict.fromkeys(CAUSES, 0)
+    for truth in truths:
+        stamp, slip = np.asarray(truth["stamp_ns"]), np.asarray(truth["slip"], bool)
+        for _ in range(n):
+            a = int(rng.integers(stamp[0] + 2e9, stamp[-1] - 2e9))
+            i, j = np.searchsorted(stamp, [a - NEAR_NS, a + length_ns + NEAR_NS])
+            if not slip[i:j].any():
+                out[cause(truth, a, a + length_ns)] += 1
+    return out
+
+
+if __name__ == "__main__":  # the base rate on the training benchmark's unseen logs
+    from train import train_logs
+
+    from prepare.simulate import load_truth
+
+    unseen = [load_truth(t) for _, t in train_logs()[1]]
+    for ms in (120, 300, 1000):
+        print(f"random {ms} ms windows without a slip:", base_rate(unseen, ms * 1_000_000))

@@ -234,9 +234,6 @@ FOREST = {
 
 
 def configurations(look: int) -> list[tuple[str, str, dict]]:
-    from prepare.train import PRESETS
-
-    fast = PRESETS["fast"]
     return [
         ("boosting, foot cues (fast, default)", "fast", {}),
         ("rf + SVMSMOTE, foot cues", "fast", {"variant": FOREST | {"model": "rf_smote"}}),
@@ -249,7 +246,7 @@ def configurations(look: int) -> list[tuple[str, str, dict]]:
         (
             "paper, 1 grid point",
             "paper",
-            {"grid": PAPER_POINT, "ablate": False, "max_rows": fast.max_rows},
+            {"grid": PAPER_POINT, "ablate": False},  # its own 20,000-row budget (issue 29)
         ),
     ]
 

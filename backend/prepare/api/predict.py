@@ -4,7 +4,7 @@ prediction stream for a robot-side bridge."""
 from __future__ import annotations
 
 import json
-from typing import Annotated, Any, Literal, cast
+from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Query, Request, WebSocket, WebSocketDisconnect
 from fastapi.responses import Response
@@ -46,28 +46,10 @@ def start_deployment(
 
 
 def _latest(db, run_id: int, model: str | None, request: Request | None = None) -> Deployment:
-    """The latest replay; for an annotator without the confirmed slips (review is blind: the
-    slips others confirmed are not theirs to see)."""
     from prepare.predict import latest_deployment
 
-    dep = latest_deployment(db, run_id, model)
-    if request is None or request.state.user["role"] != "annotator":
-        return dep
-    risk = dep["risk"]
-    if risk is not None:
-        risk = {**risk, "slips": [[0] * len(row) for row in risk["slips"]]}
-    return cast(
-        Deployment,
-        {
-            **dep,
-            "slips": 0,
-            "slips_preceded_by_safe_mode": 0,
-            "slips_in_safe_mode_by_their_end": 0,
-            "lead_ms": [],
-            "slips_ns": [],
-            "risk": risk,
-        },
-    )
+    blind = request is not None and request.state.user["role"] == "annotator"
+    return latest_deployment(db, run_id, model, blind=blind)
 
 
 @router.get("/runs/{run_id}/deployments", summary="A run's finished deployment replays")

@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any, cast
 import numpy as np
 import sqlite_utils
 
-from prepare.calibration import PAPER_THRESHOLD, from_card
+from prepare.calibration import PAPER_THRESHOLD, Calibration, from_card
 from prepare.db import json_default, transaction, utcnow
 from prepare.errors import BadRequest, Conflict, NotFound
 from prepare.features import FeatureSpec, embed, history_intact
@@ -307,11 +307,10 @@ def _load(path: str, mtime_ns: int, spec_json: str):
     return load_skops(Path(path)), FeatureSpec.from_dict(json.loads(spec_json))
 
 
-def _p_slip(model: ModelVersion, est, rows: np.ndarray) -> np.ndarray:
+def _p_slip(cal: Calibration | None, est, rows: np.ndarray) -> np.ndarray:
     """p_slip as the deployed predictor computes it: the vote share, then the calibration
-    the model was trained with (none for models trained before calibration)."""
+    the model was trained with (``from_card``; None for models trained before it)."""
     p = est.predict_proba(rows)[:, 1]
-    cal = from_card(model["metrics"])
     return p if cal is None else cal(p)
 
 
@@ -338,7 +337,8 @@ def p_slip_trace(
     if ok.any():
         rows_ = embed(spec, chans, ends[ok]).astype(np.float64)
         good = ~np.isnan(rows_).any(axis=1)
-        p[np.flatnonzero(ok)[good]] = _p_slip(model, est, rows_[good])
+        cal = from_card(model["metrics"])
+        p[np.flatnonzero(ok)[good]] = _p_slip(cal, est, rows_[good])
     return {
         "version": model["version"],
         "threshold": model["metrics"].get("threshold", 0.5),
@@ -355,6 +355,7 @@ def rank_items(db: sqlite_utils.Database, settings: Settings, model: ModelVersio
     from prepare.train import run_channels
 
     est, spec = load_model(settings, model)
+    cal = from_card(model["metrics"])  # read once, not per item
     items = list(
         db.query(
             "SELECT i.id, i.run_id, i.start_ns, i.end_ns FROM items i WHERE "
@@ -372,7 +373,7 @@ def rank_items(db: sqlite_utils.Database, settings: Settings, model: ModelVersio
             lo, hi = np.searchsorted(t, [it["start_ns"], it["end_ns"]])
             ends = np.arange(lo, hi)[ok[lo:hi]]
             if len(ends):
-                p = _p_slip(model, est, embed(spec, chans, ends).astype(np.float64))
+                p = _p_slip(cal, est, embed(spec, chans, ends).astype(np.float64))
                 scores.append((float(p.max()), it["id"]))
     with transaction(db):
         db.conn.executemany("UPDATE items SET p_slip = ? WHERE id = ?", scores)

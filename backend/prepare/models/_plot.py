@@ -71,6 +71,8 @@ def sweep_svg(kind: str, points: list[dict]) -> str:
 
 
 SLIP_MIN_PX = 3  # a slip of 60 ms on a 10-minute run is drawn this wide at least
+# WCAG AA on white for the legend's words; the shading light, its word dark
+LINE, SLIP, SAFE_FILL, SAFE_TEXT = "#0072b2", "#c0392b", "#ffe2b8", "#8a4b00"
 
 
 def _time_ticks(t0: int, t1: int, sx) -> list[str]:
@@ -140,7 +142,3 @@ def deployment_svg(dep: Mapping[str, Any]) -> str:
         )
     out.append("</svg>")
     return "".join(out)
-
-
-# WCAG AA on white for the legend's words; the shading light, its word dark
-LINE, SLIP, SAFE_FILL, SAFE_TEXT = "#0072b2", "#c0392b", "#ffe2b8", "#8a4b00"

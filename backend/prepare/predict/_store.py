@@ -31,16 +31,29 @@ def store_deployment(
 
 
 def latest_deployment(
-    db: sqlite_utils.Database, run_id: int, model: str | None = None
+    db: sqlite_utils.Database, run_id: int, model: str | None = None, *, blind: bool = False
 ) -> Deployment:
-    """The newest replay of a run (of one model version, when given); NotFound otherwise."""
+    """The newest replay of a run (of one model version, when given); NotFound otherwise.
+    ``blind`` (an annotator's view: review is blind) leaves out the confirmed slips, their
+    counts and lead times and the slips per map cell; the predictor's side stays."""
     rows = db.query(
         "SELECT result FROM deployments WHERE run_id = ? AND (? IS NULL OR model = ?) "
         "ORDER BY id DESC LIMIT 1",
         [run_id, model, model],
     )
     for r in rows:
-        return cast(Deployment, json.loads(r["result"]))
+        dep = json.loads(r["result"])
+        if blind:
+            dep.update(
+                slips=0,
+                slips_preceded_by_safe_mode=0,
+                slips_in_safe_mode_by_their_end=0,
+                lead_ms=[],
+                slips_ns=[],
+            )
+            if dep["risk"] is not None:
+                dep["risk"]["slips"] = [[0] * len(row) for row in dep["risk"]["slips"]]
+        return cast(Deployment, dep)
     raise NotFound(
         f"run {run_id} has no deployment replay{f' with {model}' if model else ''} "
         f"yet: POST /api/runs/{run_id}/deployment",
