@@ -32,8 +32,12 @@ def test_a_disabled_account_answers_as_a_wrong_password(settings, db):
     user, _ = auth.create_user(db, "dora", "annotator", password="a long secret of d")
     auth.update_user(db, user["id"], disabled=True)
     c = local_client(create_app(settings))
-    right = c.post("/api/auth/login", json={"username": "dora", "password": "a long secret of d"})
-    wrong = c.post("/api/auth/login", json={"username": "dora", "password": "not the secret!"})
+    right = c.post(
+        "/api/auth/login", json={"username": "dora", "password": "a long secret of d"}
+    )
+    wrong = c.post(
+        "/api/auth/login", json={"username": "dora", "password": "not the secret!"}
+    )
     assert right.status_code == wrong.status_code == 401
     assert right.json() == wrong.json()
 
@@ -54,7 +58,9 @@ def test_a_password_change_ends_the_other_sessions_and_lists_the_tokens(settings
         headers={"X-CSRF-Token": csrf},
         json={"old": "my first long secret", "new": "my second long secret"},
     )
-    assert r.status_code == 200 and [t["name"] for t in r.json()["tokens"]] == ["bridge"]
+    assert r.status_code == 200 and [t["name"] for t in r.json()["tokens"]] == [
+        "bridge"
+    ]
     assert here.get("/api/runs").status_code == 200  # this session goes on
     assert there.get("/api/runs").status_code == 401  # the other one ended
     robot = local_client(app, headers={"Authorization": f"Bearer {made['token']}"})
@@ -64,32 +70,115 @@ def test_a_password_change_ends_the_other_sessions_and_lists_the_tokens(settings
 # -- 7. log-ins are rate-limited and audited ---------------------------------------------
 
 
+WRONG = "a wrong one!"
+
+
+def _login(c, name, password):
+    return c.post("/api/auth/login", json={"username": name, "password": password})
+
+
 @pytest.mark.slow
-def test_five_failed_logins_lock_the_user_and_the_client_and_are_audited(settings, db):
+def test_five_failed_logins_lock_that_user_from_that_address_and_are_audited(
+    settings, db
+):
     auth.create_user(db, "fay", "annotator", password="first long secret")
-    auth.create_user(db, "gil", "annotator", password="second long secret")
     app = create_app(settings)
     c = local_client(app)
     for _ in range(5):
-        assert (
-            c.post(
-                "/api/auth/login", json={"username": "fay", "password": "a wrong one!"}
-            ).status_code
-            == 401
-        )
-    locked = c.post("/api/auth/login", json={"username": "fay", "password": "first long secret"})
+        assert _login(c, "fay", WRONG).status_code == 401
+    locked = _login(c, "fay", "first long secret")
     assert locked.status_code == 429 and int(locked.headers["Retry-After"]) >= 1
     assert locked.json()["error"]["code"] == "too_many_attempts"
-    # the same client trying another user is locked too; another client for gil is not
-    gil = {"username": "gil", "password": "second long secret"}
-    fay = {"username": "fay", "password": "first long secret"}
-    assert c.post("/api/auth/login", json=gil).status_code == 429
-    other = local_client(app, client=("127.0.0.2", 1))
-    assert other.post("/api/auth/login", json=gil).status_code == 200
-    assert other.post("/api/auth/login", json=fay).status_code == 429
     failed = [e for e in auth.audit_entries(db) if e["action"] == "login failed"]
     assert len(failed) == 5 and failed[0]["actor"] == "fay"
     assert failed[0]["detail"]["client"] == "127.0.0.1"
+
+
+@pytest.mark.slow
+def test_guesses_from_one_address_lock_out_no_one_elsewhere(settings, db):
+    """Issue 30 item 4: the victim from another address, and another user from the same
+    address (a lab behind one proxy), still log in."""
+    auth.create_user(db, "victim1", "annotator", password="first long secret")
+    auth.create_user(db, "lead2", "lead", password="second long secret")
+    app = create_app(settings)
+    guesser = local_client(app)
+    for _ in range(5):
+        assert _login(guesser, "victim1", WRONG).status_code == 401
+    elsewhere = local_client(app, client=("127.0.0.2", 1))
+    assert _login(elsewhere, "victim1", "first long secret").status_code == 200
+    sprayer = local_client(app, client=("127.0.0.3", 1))
+    for k in range(5):
+        assert _login(sprayer, f"made-up-{k}", WRONG).status_code == 401
+    assert _login(sprayer, "lead2", "second long secret").status_code == 200
+
+
+@pytest.mark.slow
+def test_a_browser_that_logged_in_before_gets_in_while_its_user_is_guessed_at(
+    settings, db
+):
+    from prepare.api import _throttle
+
+    auth.create_user(db, "vic", "annotator", password="first long secret")
+    app = create_app(settings)
+    mine = local_client(app)
+    assert _login(mine, "vic", "first long secret").status_code == 200
+    assert mine.cookies.get(_throttle.DEVICE_COOKIE)
+    throttle = app.state.login_throttle
+    for k in range(_throttle.FREE_USER):  # guesses from many addresses
+        throttle.failed("user:vic", f"client:10.0.0.{k}", f"pair:vic|10.0.0.{k}")
+    stranger = local_client(app, client=("127.0.0.9", 1))
+    assert _login(stranger, "vic", "first long secret").status_code == 429
+    assert _login(mine, "vic", "first long secret").status_code == 200
+    forged = local_client(app, client=("127.0.0.9", 1))
+    forged.cookies.set(_throttle.DEVICE_COOKIE, "abc.0123456789abcdef0123456789abcdef")
+    assert _login(forged, "vic", "first long secret").status_code == 429
+
+
+@pytest.mark.slow
+def test_concurrent_guesses_get_no_more_password_checks_than_the_limit(
+    settings, db, monkeypatch
+):
+    import threading
+    from concurrent.futures import ThreadPoolExecutor
+
+    from prepare.api import _throttle
+
+    auth.create_user(db, "ida", "annotator", password="first long secret")
+    app = create_app(settings)
+    real, checks, guard = auth._hasher, [0], threading.Lock()
+
+    class Counting:
+        def verify(self, *a):
+            with guard:
+                checks[0] += 1
+            return real().verify(*a)
+
+        def hash(self, *a):
+            return real().hash(*a)
+
+    monkeypatch.setattr(auth, "_hasher", Counting)
+    c = local_client(app)
+    with ThreadPoolExecutor(20) as pool:
+        codes = list(pool.map(lambda _: _login(c, "ida", WRONG).status_code, range(40)))
+    assert checks[0] == _throttle.FREE
+    assert sorted(set(codes)) == [401, 429] and codes.count(401) == _throttle.FREE
+
+
+@pytest.mark.slow
+def test_the_old_password_of_a_password_change_is_throttled(settings, db):
+    auth.create_user(db, "joe", "annotator", password="first long secret")
+    c = local_client(create_app(settings))
+    logged = _login(c, "joe", "first long secret").json()
+    head = {"X-CSRF-Token": logged["csrf"]}
+    body = {"old": WRONG, "new": "a brand new secret"}
+    for _ in range(5):
+        assert c.post("/api/auth/password", json=body, headers=head).status_code == 401
+    body["old"] = "first long secret"
+    assert c.post("/api/auth/password", json=body, headers=head).status_code == 429
+    changes = [
+        e for e in auth.audit_entries(db) if e["action"] == "password change failed"
+    ]
+    assert len(changes) == 5
 
 
 def test_each_failure_past_the_free_ones_doubles_the_lock():
@@ -106,7 +195,6 @@ def test_each_failure_past_the_free_ones_doubles_the_lock():
     assert t.wait_s("k") == 2 * FIRST_LOCK_S
     now[0] += 15 * 60  # the window forgets
     assert t.wait_s("k") == 0
-    t.succeeded("k")
 
 
 def test_a_spray_of_names_does_not_grow_the_throttle_past_its_window(monkeypatch):
@@ -178,7 +266,11 @@ def test_api_tokens_have_a_scope_and_an_expiry(settings, db, items_run):
         _, t = auth.new_token(db, boss["id"], scope, scope=scope, expires_days=days)
         return local_client(app, headers={"Authorization": f"Bearer {t}"})
 
-    read, annotate, full = with_token("read"), with_token("annotate"), with_token("full")
+    read, annotate, full = (
+        with_token("read"),
+        with_token("annotate"),
+        with_token("full"),
+    )
     label = {"item_id": 1, "verdict": "no_slip"}
     assert read.get("/api/runs").status_code == 200
     r = read.post("/api/labels", json=label)
@@ -193,7 +285,9 @@ def test_api_tokens_have_a_scope_and_an_expiry(settings, db, items_run):
         == 201
     )
     soon = with_token("full", days=1)
-    db.execute("UPDATE api_tokens SET expires_at = 1 WHERE name = 'full' AND expires_at > 0")
+    db.execute(
+        "UPDATE api_tokens SET expires_at = 1 WHERE name = 'full' AND expires_at > 0"
+    )
     assert soon.get("/api/runs").status_code == 401  # expired
     assert full.get("/api/runs").status_code == 200  # no expiry
 

@@ -51,7 +51,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.state.settings = settings
     app.state.replay = ReplayManager(settings)
-    app.state.login_throttle = LoginThrottle()
+    app.state.login_throttle = LoginThrottle(key_file=settings.data_dir / "device.key")
     errors.install(app)
     for module in (auth, runs, jobs, review, replay, models, predict):
         app.include_router(module.router, responses=ERRORS)  # the one error shape

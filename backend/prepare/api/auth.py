@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 from typing import Literal, cast
 from urllib.parse import urlsplit
 
@@ -10,6 +11,7 @@ from pydantic import BaseModel, Field
 
 from prepare import auth
 from prepare.api._hosts import loopback
+from prepare.api._throttle import DEVICE_COOKIE, DEVICE_S
 from prepare.api.access import CSRF_COOKIE, SESSION_COOKIE
 from prepare.api.deps import DbDep, SettingsDep
 from prepare.api.schemas import (
@@ -89,18 +91,41 @@ def _start(request: Request, response: Response, db, user: dict) -> LoggedIn:
 @router.post("/auth/login", summary="Log in: sets the session and CSRF cookies")
 def login(body: LoginIn, request: Request, response: Response, db: DbDep) -> LoggedIn:
     client = request.client.host if request.client else ""
-    keys = (f"user:{body.username.lower()}", f"client:{client}")
-    throttle = request.app.state.login_throttle
-    throttle.check(*keys)
-    try:
+    with _guarded(request, db, body.username, client):
         user = auth.authenticate(db, body.username, body.password)
-    except Unauthorized:
-        throttle.failed(*keys)
-        auth.audit(db, body.username, "login failed", client=client)
-        raise
-    throttle.succeeded(keys[0])
     auth.audit(db, user["username"], "login", client=client)
+    _trust_device(request, response, user["username"])
     return _start(request, response, db, user)
+
+
+@contextlib.contextmanager
+def _guarded(request: Request, db, username: str, client: str, what: str = "login failed"):
+    """A password check under the log-in throttle (``api/_throttle.py``): a failure is
+    counted before the check and audited after it."""
+    throttle = request.app.state.login_throttle
+    keys = throttle.keys(username, client, request.cookies.get(DEVICE_COOKIE))
+    with throttle.attempt(keys):
+        try:
+            yield
+        except Unauthorized:
+            auth.audit(db, username, what, client=client)
+            raise
+
+
+def _trust_device(request: Request, response: Response, username: str) -> None:
+    throttle = request.app.state.login_throttle
+    value = request.cookies.get(DEVICE_COOKIE)
+    if value is None or not throttle.device_ok(value, username):
+        value = throttle.new_device(username)
+    response.set_cookie(
+        DEVICE_COOKIE,
+        value,
+        httponly=True,
+        samesite="strict",
+        secure=request.url.scheme == "https",
+        max_age=DEVICE_S,
+        path="/api/auth",
+    )
 
 
 # the headers proxies add (nginx's X-Real-IP and Via among them): any of them means a proxy
@@ -168,13 +193,12 @@ def logout(request: Request, response: Response, db: DbDep) -> LoggedOut:
 
 @router.post("/auth/password", summary="Change the password (required after a one-time one)")
 def password(body: PasswordIn, request: Request, db: DbDep) -> PasswordChanged:
-    user = auth.change_password(
-        db,
-        request.state.user["id"],
-        body.old,
-        body.new,
-        keep_session=request.cookies.get(SESSION_COOKIE),
-    )
+    client = request.client.host if request.client else ""
+    me = request.state.user
+    with _guarded(request, db, me["username"], client, "password change failed"):
+        user = auth.change_password(
+            db, me["id"], body.old, body.new, keep_session=request.cookies.get(SESSION_COOKIE)
+        )
     auth.audit(db, user["username"], "password changed", user["username"])
     # the other sessions ended; tokens are the user's to revoke, so they are listed
     return cast(PasswordChanged, {"user": user, "tokens": auth.list_tokens(db, user["id"])})
