@@ -30,6 +30,18 @@ async function audit() {
   $("#audit tbody").replaceChildren(...entries.map((a) => el("tr", {},
     el("td", {}, a.at.slice(0, 19).replace("T", " ")), el("td", {}, a.actor), el("td", {}, a.action),
     el("td", {}, a.target), el("td", { class: "muted" }, JSON.stringify(a.detail)))));
+  damage(entries.filter((a) => a.action === "database damaged"));
+}
+
+// The start-up check of the write-ahead log (backend/prepare/_wal.py) found committed work
+// that SQLite could not replay: said at the top, not only as one line of the log.
+function damage(found) {
+  const box = $("#damage");
+  box.hidden = !found.length;
+  box.replaceChildren(...found.map((a) => el("p", {},
+    `${a.at.slice(0, 19).replace("T", " ")} UTC: ${a.detail.why}. ${a.detail.lost_commits} ` +
+    "committed transactions were lost at start-up (the damaged log is kept as " +
+    `${a.detail.kept_copy}). Restore the latest backup with prepare restore to get them back.`)));
 }
 
 $("#new-user").addEventListener("submit", async (e) => {

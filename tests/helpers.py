@@ -100,3 +100,41 @@ def database_at(settings, tmp_path, version: int):
     db = connect(settings)
     apply_migrations(db, old)
     return db
+
+
+def crashed_wal(settings, out, rows: int, *, restart_after: int | None = None) -> None:
+    """In ``out``, a database and its WAL as a SIGKILL leaves them: ``rows`` audit entries
+    committed one by one into the WAL of ``settings``' database (no checkpoint), copied
+    while the writer is still open. With ``restart_after``, a checkpoint restarts the WAL
+    after that many rows (later frames are then of a new generation, over the earlier
+    one's leftovers)."""
+    import shutil
+    import sqlite3
+
+    from prepare.db import connect
+
+    connect(settings, migrate=True).close()
+    conn = sqlite3.connect(settings.db_path, isolation_level=None)
+    conn.execute("PRAGMA wal_autocheckpoint = 0")
+    for k in range(rows):
+        if k == restart_after:
+            conn.execute("PRAGMA wal_checkpoint(RESTART)")
+        conn.execute(
+            "INSERT INTO audit_log (at, actor, action, target, detail) VALUES "
+            "('now', 'w', 'label', ?, '{}')",
+            [str(k) * 300],
+        )
+    out.mkdir(parents=True)
+    for name in ("annotations.db", "annotations.db-wal"):
+        shutil.copy(settings.data_dir / name, out / name)
+    conn.close()
+
+
+def damage_wal(data_dir, where: str) -> bytes:
+    """4 KB of garbage in the middle of the WAL, or a garbled header; the new bytes."""
+    wal = data_dir / "annotations.db-wal"
+    data = bytearray(wal.read_bytes())
+    at, n = (len(data) // 2, 4096) if where == "middle" else (8, 8)
+    data[at : at + n] = b"\xa5" * n
+    wal.write_bytes(bytes(data))
+    return bytes(data)

@@ -32,12 +32,8 @@ def test_a_disabled_account_answers_as_a_wrong_password(settings, db):
     user, _ = auth.create_user(db, "dora", "annotator", password="a long secret of d")
     auth.update_user(db, user["id"], disabled=True)
     c = local_client(create_app(settings))
-    right = c.post(
-        "/api/auth/login", json={"username": "dora", "password": "a long secret of d"}
-    )
-    wrong = c.post(
-        "/api/auth/login", json={"username": "dora", "password": "not the secret!"}
-    )
+    right = c.post("/api/auth/login", json={"username": "dora", "password": "a long secret of d"})
+    wrong = c.post("/api/auth/login", json={"username": "dora", "password": "not the secret!"})
     assert right.status_code == wrong.status_code == 401
     assert right.json() == wrong.json()
 
@@ -58,9 +54,7 @@ def test_a_password_change_ends_the_other_sessions_and_lists_the_tokens(settings
         headers={"X-CSRF-Token": csrf},
         json={"old": "my first long secret", "new": "my second long secret"},
     )
-    assert r.status_code == 200 and [t["name"] for t in r.json()["tokens"]] == [
-        "bridge"
-    ]
+    assert r.status_code == 200 and [t["name"] for t in r.json()["tokens"]] == ["bridge"]
     assert here.get("/api/runs").status_code == 200  # this session goes on
     assert there.get("/api/runs").status_code == 401  # the other one ended
     robot = local_client(app, headers={"Authorization": f"Bearer {made['token']}"})
@@ -78,9 +72,7 @@ def _login(c, name, password):
 
 
 @pytest.mark.slow
-def test_five_failed_logins_lock_that_user_from_that_address_and_are_audited(
-    settings, db
-):
+def test_five_failed_logins_lock_that_user_from_that_address_and_are_audited(settings, db):
     auth.create_user(db, "fay", "annotator", password="first long secret")
     app = create_app(settings)
     c = local_client(app)
@@ -113,9 +105,7 @@ def test_guesses_from_one_address_lock_out_no_one_elsewhere(settings, db):
 
 
 @pytest.mark.slow
-def test_a_browser_that_logged_in_before_gets_in_while_its_user_is_guessed_at(
-    settings, db
-):
+def test_a_browser_that_logged_in_before_gets_in_while_its_user_is_guessed_at(settings, db):
     from prepare.api import _throttle
 
     auth.create_user(db, "vic", "annotator", password="first long secret")
@@ -135,9 +125,7 @@ def test_a_browser_that_logged_in_before_gets_in_while_its_user_is_guessed_at(
 
 
 @pytest.mark.slow
-def test_concurrent_guesses_get_no_more_password_checks_than_the_limit(
-    settings, db, monkeypatch
-):
+def test_concurrent_guesses_get_no_more_password_checks_than_the_limit(settings, db, monkeypatch):
     import threading
     from concurrent.futures import ThreadPoolExecutor
 
@@ -175,9 +163,7 @@ def test_the_old_password_of_a_password_change_is_throttled(settings, db):
         assert c.post("/api/auth/password", json=body, headers=head).status_code == 401
     body["old"] = "first long secret"
     assert c.post("/api/auth/password", json=body, headers=head).status_code == 429
-    changes = [
-        e for e in auth.audit_entries(db) if e["action"] == "password change failed"
-    ]
+    changes = [e for e in auth.audit_entries(db) if e["action"] == "password change failed"]
     assert len(changes) == 5
 
 
@@ -266,11 +252,7 @@ def test_api_tokens_have_a_scope_and_an_expiry(settings, db, items_run):
         _, t = auth.new_token(db, boss["id"], scope, scope=scope, expires_days=days)
         return local_client(app, headers={"Authorization": f"Bearer {t}"})
 
-    read, annotate, full = (
-        with_token("read"),
-        with_token("annotate"),
-        with_token("full"),
-    )
+    read, annotate, full = with_token("read"), with_token("annotate"), with_token("full")
     label = {"item_id": 1, "verdict": "no_slip"}
     assert read.get("/api/runs").status_code == 200
     r = read.post("/api/labels", json=label)
@@ -285,9 +267,7 @@ def test_api_tokens_have_a_scope_and_an_expiry(settings, db, items_run):
         == 201
     )
     soon = with_token("full", days=1)
-    db.execute(
-        "UPDATE api_tokens SET expires_at = 1 WHERE name = 'full' AND expires_at > 0"
-    )
+    db.execute("UPDATE api_tokens SET expires_at = 1 WHERE name = 'full' AND expires_at > 0")
     assert soon.get("/api/runs").status_code == 401  # expired
     assert full.get("/api/runs").status_code == 200  # no expiry
 

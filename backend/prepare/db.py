@@ -8,7 +8,10 @@ from __future__ import annotations
 
 import contextlib
 import datetime as _dt
+import json
+import logging
 import re
+import shutil
 import sqlite3
 import threading
 from collections.abc import Iterator
@@ -16,9 +19,11 @@ from pathlib import Path
 
 import sqlite_utils
 
+from prepare._wal import wal_losses
 from prepare.errors import BadRequest, ConfigError, Conflict
 from prepare.settings import Settings
 
+log = logging.getLogger(__name__)
 _MIGRATION = re.compile(r"^(\d{4})_[a-z0-9_]+\.sql$")
 
 
@@ -61,6 +66,7 @@ def connect(settings: Settings, *, migrate: bool = False) -> sqlite_utils.Databa
     """
     if not settings.data_dir.is_dir():
         settings.data_dir.mkdir(parents=True, exist_ok=True)
+    damage = _keep_damaged_wal(settings) if migrate else None  # before SQLite replays it
     # One connection per request or worker, never shared at once; FastAPI may run a request's
     # dependency and its endpoint on different threads, hence check_same_thread=False.
     conn = sqlite3.connect(
@@ -72,7 +78,43 @@ def connect(settings: Settings, *, migrate: bool = False) -> sqlite_utils.Databa
     if migrate:
         db.execute("PRAGMA journal_mode = WAL")
         apply_migrations(db, settings.schema_dir)
+    if damage is not None:
+        _warn_damage(db, settings, damage)
     return db
+
+
+def _keep_damaged_wal(settings: Settings) -> dict | None:
+    """What the WAL will lose (:func:`prepare._wal.wal_losses`), with a copy of it kept
+    beside the database for whoever tries to recover the rest by hand."""
+    damage = wal_losses(settings.db_path)
+    if damage is not None:
+        stamp = _dt.datetime.now(_dt.UTC).strftime("%Y%m%dT%H%M%SZ")
+        kept = settings.data_dir / f"damaged-{stamp}.db-wal"
+        shutil.copy(f"{settings.db_path}-wal", kept)
+        damage["kept_copy"] = str(kept)
+    return damage
+
+
+def _warn_damage(db: sqlite_utils.Database, settings: Settings, damage: dict) -> None:
+    """Say loudly that committed work was lost: in the log and in the audit log, which the
+    admin page shows at its top. Then the WAL is checkpointed and emptied, so it is said
+    once (its damaged tail is in the kept copy)."""
+    log.error(
+        "%s: %s (%d committed transactions, %d pages, will not be replayed; the log is kept "
+        "as %s). Restore the latest backup (prepare restore; scheduled ones are in %s) to "
+        "get them back.",
+        settings.db_path,
+        damage["why"],
+        damage["lost_commits"],
+        damage["lost_frames"],
+        damage["kept_copy"],
+        settings.data_dir / "backups",
+    )
+    db.execute(
+        "INSERT INTO audit_log (at, actor, action, target, detail) VALUES (?, ?, ?, ?, ?)",
+        [utcnow(), "system", "database damaged", str(settings.db_path), json.dumps(damage)],
+    )
+    db.execute("PRAGMA wal_checkpoint(TRUNCATE)")
 
 
 def apply_migrations(db: sqlite_utils.Database, schema_dir: Path) -> list[int]:

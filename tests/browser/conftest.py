@@ -74,6 +74,10 @@ def live_server(tmp_path):
 @pytest.fixture
 def locked_server(tmp_path):
     """A server without demo log-in; yields (url, the admin's one-time password)."""
+    yield from _locked(tmp_path)
+
+
+def _locked(tmp_path):
     procs: list = []
     gen = _serve(tmp_path, demo=False, procs=procs, PREPARE_DEMO_LOGIN="false")
     url = next(gen)
@@ -84,6 +88,19 @@ def locked_server(tmp_path):
             password = line.split("one-time password ")[1].split()[0]
     yield url, password
     next(gen, None)
+
+
+@pytest.fixture
+def damaged_server(tmp_path):
+    """A locked server started over a database whose WAL lost committed transactions in a
+    crash; yields (url, the admin's one-time password)."""
+    from helpers import crashed_wal, damage_wal
+
+    from prepare.settings import Settings
+
+    crashed_wal(Settings(data_dir=tmp_path / "before"), tmp_path / "data", 60)
+    damage_wal(tmp_path / "data", "middle")
+    yield from _locked(tmp_path)
 
 
 @pytest.fixture

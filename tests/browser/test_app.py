@@ -508,6 +508,19 @@ def test_a_lead_sees_the_dashboard_and_downloads_a_model(model_server, page, tmp
     assert page.console_errors == []
 
 
+def test_the_admin_page_says_at_its_top_that_a_crash_lost_committed_work(damaged_server, page):
+    url, once = damaged_server
+    page.goto(f"{url}/login.html")
+    first_login(page, once)
+    page.goto(f"{url}/admin.html")
+    page.wait_for_selector("body[data-ready=true]")
+    box = page.locator("#damage")
+    assert box.is_visible() and box.get_attribute("role") == "alert"
+    said = box.inner_text()
+    assert "write-ahead log is damaged" in said and "prepare restore" in said
+    assert "committed transactions were lost" in said and ".db-wal" in said
+
+
 def test_the_admin_manages_users_and_reads_the_audit_log(locked_server, page):
     url, once = locked_server
     page.goto(f"{url}/login.html")
@@ -527,6 +540,7 @@ def test_the_admin_manages_users_and_reads_the_audit_log(locked_server, page):
     assert page.locator("#status").inner_text() == ""  # the first error is gone
     audit = page.locator("#audit tbody").inner_text()
     assert "user created" in audit and "bob" in audit
+    assert page.locator("#damage").is_hidden()  # nothing was lost here
     # the refresh after a create fails: the password is still shown, it is never sent again
     page.route(
         "**/api/audit*",
