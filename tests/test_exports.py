@@ -144,6 +144,7 @@ def test_public_names():
     ]
     assert prepare.replay.__all__ == [
         "CONTEXT_NS",
+        "RELAY_HEADER",
         "ReplayData",
         "ReplayManager",
         "ReplaySession",

@@ -115,6 +115,62 @@ def test_the_relayed_viser_websocket_speaks_to_its_session(settings, db, replay_
         assert c.get(f"/api/replay/sessions/{s['id']}").json()["clients"] == 0
 
 
+@pytest.mark.slow
+def test_the_viser_port_itself_answers_the_relay_only(settings, db, replay_run):
+    """Issue 30 item 9: a page that rebinds a name to loopback reaches viser's own port; it
+    gets 403 for the page and the websocket, whatever its Host and Origin."""
+    import asyncio
+    import urllib.error
+    import urllib.request
+
+    import viser
+    from websockets.asyncio.client import connect
+    from websockets.exceptions import InvalidStatus
+
+    from prepare.replay import RELAY_HEADER
+
+    app = create_app(settings)
+    with local_client(
+        app, headers={"Authorization": f"Bearer {token(settings, 'annotator')}"}
+    ) as c:
+        made = c.post(
+            "/api/replay/sessions",
+            json={
+                "run_id": replay_run.id,
+                "start_ns": replay_run.start_ns,
+                "end_ns": replay_run.start_ns + 10**9,
+            },
+        ).json()
+        session = app.state.replay.get(made["id"])
+        port = session.port
+        direct = urllib.request.Request(
+            f"http://127.0.0.1:{port}/", headers={"Host": "evil.example"}
+        )
+        with pytest.raises(urllib.error.HTTPError) as refused:
+            urllib.request.urlopen(direct, timeout=5)
+        assert refused.value.code == 403
+        wrong = urllib.request.Request(
+            f"http://127.0.0.1:{port}/", headers={RELAY_HEADER: "guessed"}
+        )
+        with pytest.raises(urllib.error.HTTPError):
+            urllib.request.urlopen(wrong, timeout=5)
+
+        async def socket(headers):
+            async with connect(
+                f"ws://127.0.0.1:{port}",
+                subprotocols=[f"viser-v{viser.__version__}"],
+                additional_headers=headers,
+                origin="http://evil.example",
+            ) as ws:
+                return len(await ws.recv())
+
+        with pytest.raises(InvalidStatus, match="403"):
+            asyncio.run(socket({}))
+        assert asyncio.run(socket({RELAY_HEADER: session.relay_secret})) > 0
+        page = c.get(made["view"])  # and through the relay, the page still comes
+        assert page.status_code == 200 and "<html" in page.text.lower()
+
+
 # -- 11. uploads -------------------------------------------------------------------------
 
 

@@ -25,8 +25,10 @@ VIEWER_CSP = (
 )
 
 
-async def fetch(port: int, path: str, query: str) -> Response:
+async def fetch(port: int, secret: str, path: str, query: str) -> Response:
     import httpx
+
+    from prepare.replay import RELAY_HEADER
 
     if any(ord(c) < 0x20 or c in "\\" for c in path + query):
         raise BadRequest(
@@ -36,7 +38,7 @@ async def fetch(port: int, path: str, query: str) -> Response:
     url = f"http://127.0.0.1:{port}/{path}" + (f"?{query}" if query else "")
     try:
         async with httpx.AsyncClient(timeout=30) as client:
-            r = await client.get(url)
+            r = await client.get(url, headers={RELAY_HEADER: secret})
     except httpx.InvalidURL as exc:
         raise BadRequest(f"the viewer path is not a valid URL: {exc}") from None
     except httpx.HTTPError as exc:
@@ -53,14 +55,20 @@ async def fetch(port: int, path: str, query: str) -> Response:
     )
 
 
-async def relay(websocket: WebSocket, port: int) -> None:
+async def relay(websocket: WebSocket, port: int, secret: str) -> None:
     from websockets.asyncio.client import connect
     from websockets.exceptions import ConnectionClosed, WebSocketException
+
+    from prepare.replay import RELAY_HEADER
 
     asked = list(websocket.scope.get("subprotocols") or [])
     try:
         upstream = await connect(
-            f"ws://127.0.0.1:{port}", subprotocols=asked or None, max_size=None, compression=None
+            f"ws://127.0.0.1:{port}",
+            subprotocols=asked or None,
+            max_size=None,
+            compression=None,
+            additional_headers={RELAY_HEADER: secret},
         )
     except (OSError, WebSocketException):
         await websocket.close(code=1011, reason="the replay's viser server does not answer")

@@ -183,7 +183,7 @@ async def view_files(session_id: str, path: str, request: Request) -> Response:
     from prepare.api._viewer import fetch
 
     session = request.app.state.replay.get(session_id, _who(request))
-    return await fetch(session.port, path, request.url.query)
+    return await fetch(session.port, session.relay_secret, path, request.url.query)
 
 
 @router.websocket("/sessions/{session_id}/view")
@@ -196,4 +196,4 @@ async def view_socket(websocket: WebSocket, session_id: str) -> None:
     except PrepareError as exc:
         await websocket.close(code=4404, reason=exc.message[:100])
         return
-    await relay(websocket, session.port)
+    await relay(websocket, session.port, session.relay_secret)

@@ -14,11 +14,19 @@ import sqlite_utils
 
 from prepare.errors import BadRequest, NotFound, TooManyRequests
 from prepare.ingest import get_run, load_arrays
+from prepare.replay._guard import RELAY_HEADER
 from prepare.replay._scene import SpotScene
 from prepare.replay._session import CONTEXT_NS, ReplayData, ReplaySession
 from prepare.settings import Settings
 
-__all__ = ["CONTEXT_NS", "ReplayData", "ReplayManager", "ReplaySession", "SpotScene"]
+__all__ = [
+    "CONTEXT_NS",
+    "RELAY_HEADER",
+    "ReplayData",
+    "ReplayManager",
+    "ReplaySession",
+    "SpotScene",
+]
 
 IDLE_S = 600.0  # a session nobody used for this long, with no viewer, is closed
 REAP_EVERY_S = 60.0

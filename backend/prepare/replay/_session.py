@@ -16,6 +16,7 @@ import numpy as np
 
 from prepare.ingest import StoredArrays
 from prepare.replay._camera import follow, framing, robot_points
+from prepare.replay._guard import guard, release
 from prepare.robot.joints import efforts, positions
 from prepare.robot.kinematics import feet_in_world
 from prepare.robot.spot import load_spot, spot_geometry
@@ -91,8 +92,6 @@ class ReplaySession:
         host: str = "127.0.0.1",
         port: int = 0,
     ) -> None:
-        import viser
-
         self.id = uuid.uuid4().hex[:12]
         self.owner = ""  # the user who opened it; only they may use it
         self.run_id, self.data, self.item, self.onset_ns = run_id, data, item, onset_ns
@@ -100,7 +99,7 @@ class ReplaySession:
         self.playing, self.speed, self.loop = False, 1.0, True
         self.listeners: list[Callable[[int, str], None]] = []
         self.last_used = time.monotonic()
-        self.server = viser.ViserServer(host=host, port=port or _free_port(host), verbose=False)
+        self.server, self.relay_secret = _guarded_viser(host, port)
         # the page has the playback controls: viser's panel stays a bar, out of the view
         self.server.gui.configure_theme(
             control_width="small", show_logo=False, show_share_button=False
@@ -222,7 +221,26 @@ class ReplaySession:
 
     def close(self) -> None:
         self._stop.set()
+        port = self.port
         self.server.stop()
+        release(port)
+
+
+def _guarded_viser(host: str, port: int):
+    """A viser server on ``port`` (0: a free one) that answers the relay only
+    (:mod:`prepare.replay._guard`), and the relay's secret. viser takes the next port when
+    its own is busy, which would be unguarded: then it is stopped and another port tried."""
+    import viser
+
+    for _ in range(5):
+        want = port or _free_port(host)
+        secret = guard(want)  # before viser binds it
+        server = viser.ViserServer(host=host, port=want, verbose=False)
+        if server.get_port() == want:
+            return server, secret
+        server.stop()
+        release(want)
+    raise RuntimeError(f"viser would not bind the port it was given ({want}) on {host}")
 
 
 def _free_port(host: str) -> int:
