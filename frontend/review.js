@@ -131,6 +131,10 @@ async function openSocket(s) {
   state.socket = new WebSocket(`${proto}://${location.host}/api/replay/sessions/${s.id}/cursor`);
   state.socket.onmessage = (e) => {
     const msg = JSON.parse(e.data);
+    if (msg.closed && msg.closed.startsWith("paused")) {   // no user action for a while
+      paused(msg.closed);
+      return;
+    }
     if (msg.closed) {                 // e.g. a newer page of this user took the replay over
       $("#status").textContent = `This page's replay was ${msg.closed}. Reload to review here.`;
       $("#status").classList.add("error");
@@ -147,6 +151,29 @@ async function openSocket(s) {
   };
   await new Promise((resolve) => { state.socket.onopen = resolve; });
 }
+
+// The server ended an unused replay (PREPARE_REPLAY_IDLE_S): the page keeps its plots and
+// label, and a click opens a replay of the same item again.
+function paused(why) {
+  state.session = null;
+  state.socket?.close();
+  document.body.dataset.replay = "paused";
+  const button = $("#viewer-paused");
+  button.title = why;
+  button.hidden = false;
+}
+
+async function resume() {
+  if (document.body.dataset.replay !== "paused") return;
+  $("#viewer-paused").hidden = true;
+  document.body.dataset.replay = "";
+  const label = state.label, comment = $("#comment").value;
+  await show(state.target, state.item, state.cursor);
+  state.label = label;           // what was marked before the pause stays
+  $("#comment").value = comment;
+  showLabel();
+}
+$("#viewer-paused").addEventListener("click", () => resume().catch(fail));
 
 function plotData(runId, lo, hi) {
   const q = new URLSearchParams({ start_ns: lo, end_ns: hi, max_points: 1500 });
@@ -169,6 +196,7 @@ async function show(target, item, cursorAt) {
     : await api("/api/replay/sessions", { method: "POST", body: JSON.stringify(target) });
   const first = !state.session;
   state.session = s;
+  state.target = target;
   if (item && item.start_ns === undefined) Object.assign(item, s.item);
   state.item = item;
   state.label = freshLabel();

@@ -85,6 +85,68 @@ def test_the_reaper_closes_idle_sessions_without_a_new_one_opening(settings, db,
 
 
 @pytest.mark.slow
+def test_each_role_holds_at_most_its_share_of_the_replay_sessions(
+    settings, db, replay_run, monkeypatch
+):
+    """Issue 30 item 11: seven annotators could hold all 20 sessions; now a lead still gets
+    one when the annotators' share is full."""
+    from prepare import replay
+
+    monkeypatch.setattr(replay, "ROLE_SHARE", {"annotator": 2, "lead": 1, "admin": 1})
+    m = replay.ReplayManager(settings)
+    kw = dict(
+        run_id=replay_run.id, start_ns=replay_run.start_ns, end_ns=replay_run.start_ns + 10**9
+    )
+    try:
+        m.open(db, owner="ann1", role="annotator", **kw)
+        m.open(db, owner="ann2", role="annotator", **kw)
+        for who in ("ann3", "ann1"):  # ann1 is under their own cap of 3, not the role's
+            with pytest.raises(replay.TooManyRequests, match="role 'annotator'"):
+                m.open(db, owner=who, role="annotator", **kw)
+        assert m.open(db, owner="boss", role="lead", **kw).role == "lead"
+        with pytest.raises(replay.TooManyRequests, match="role 'lead'"):
+            m.open(db, owner="boss2", role="lead", **kw)
+    finally:
+        m.close_all()
+
+
+def test_a_session_with_its_page_open_but_no_user_action_is_paused(settings, db, replay_run):
+    """Issue 30 item 11: a viewer connected kept a session for ever; now PREPARE_REPLAY_IDLE_S
+    without a user action ends it, and its page is told it is paused. Playback's own steps
+    are no action; a cursor move is."""
+    from prepare.replay import ReplayManager
+
+    m = ReplayManager(settings)
+    try:
+        s = m.open(
+            db,
+            run_id=replay_run.id,
+            start_ns=replay_run.start_ns,
+            end_ns=replay_run.start_ns + 10**9,
+            owner="ann1",
+        )
+        told = []
+        s.listeners.append(lambda t, why: told.append(why))
+        acted = s.last_action
+        s.playing = True
+        time.sleep(0.2)
+        s.playing = False
+        assert s.last_action == acted and s.cursor_ns > s.data.t_ns[0]
+        s.set_cursor(int(s.data.t_ns[5]))
+        assert s.last_action > acted
+        s.clients[99] = {}  # a viewer is connected (after the draws above: it draws nothing)
+        s.last_action -= settings.replay_idle_s - 5  # 5 s short of the limit: kept
+        m.close_idle()
+        assert s.id in m.sessions
+        s.last_action -= 10
+        m.close_idle()
+        assert m.sessions == {} and told[-1].startswith("closed: paused:")
+        assert "click to resume" in told[-1]
+    finally:
+        m.close_all()
+
+
+@pytest.mark.slow
 def test_the_relayed_viser_websocket_speaks_to_its_session(settings, db, replay_run):
     app = create_app(settings)
     with local_client(

@@ -148,6 +148,11 @@ class Settings:
         "set it).",
     )
     backup_keep: int = _setting(7, "How many scheduled backups are kept (the newest).")
+    replay_idle_s: float = _setting(
+        900.0,
+        "Seconds without a user action (camera, cursor, playback, a label) after which a replay "
+        "session ends even with its page open; the page says 'paused: click to resume'.",
+    )
     demo_login: bool = _setting(
         True,
         "Log a browser on this machine in as the demo lead (a lead: it can upload, label, "
@@ -246,6 +251,11 @@ class Settings:
             raise ConfigError(
                 f"PREPARE_RECALL_MIN_AUDITS={self.recall_min_audits} must be >= 1",
                 key="PREPARE_RECALL_MIN_AUDITS",
+            )
+        if self.replay_idle_s <= 0:
+            raise ConfigError(
+                f"PREPARE_REPLAY_IDLE_S={self.replay_idle_s} must be > 0 seconds",
+                key="PREPARE_REPLAY_IDLE_S",
             )
         if self.backup_every_h < 0 or self.backup_keep < 1:
             raise ConfigError(

@@ -72,6 +72,12 @@ def live_server(tmp_path):
 
 
 @pytest.fixture
+def quiet_server(tmp_path):
+    """A server whose replays end after 12 s without a user action (PREPARE_REPLAY_IDLE_S)."""
+    yield from _serve(tmp_path, demo=False, PREPARE_REPLAY_IDLE_S="12")
+
+
+@pytest.fixture
 def locked_server(tmp_path):
     """A server without demo log-in; yields (url, the admin's one-time password)."""
     yield from _locked(tmp_path)

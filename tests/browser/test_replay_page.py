@@ -139,3 +139,30 @@ def test_the_view_says_it_is_loading_and_viser_s_notice_shows_once(live_server, 
     until(page, "document.body.dataset.robot === 'drawn'", 90)
     time.sleep(1.0)  # the notice comes with viser's first frames; it is closed as it comes
     assert notice.count() == 0 or not notice.first.is_visible()
+
+
+def test_an_unused_replay_pauses_and_a_click_resumes_it(quiet_server, tmp_path, page):
+    """Issue 30 item 11: a replay nobody acts on ends (PREPARE_REPLAY_IDLE_S); the page says
+    "paused: click to resume", keeps its plots, and the click opens the same window again."""
+    from prepare.simulate import simulate
+
+    log = simulate(minutes=0.3, seed=8, out_dir=tmp_path, jobs=1)
+    with open(log.mcap, "rb") as f, demo_client(quiet_server) as api:
+        r = api.post("/api/runs", params={"wait": 60}, files={"file": (log.mcap.name, f)})
+    assert r.status_code == 201, r.text
+    run = r.json()["run"]
+    page.set_viewport_size({"width": 1400, "height": 800})
+    start = run["start_ns"] + 4 * 10**9
+    page.goto(f"{quiet_server}/review.html?run={run['id']}&start={start}&end={start + 10**9}")
+    page.wait_for_selector("body[data-ready=true]", timeout=30_000)
+    before = page.locator("#viewer").get_attribute("src")
+    page.wait_for_selector("body[data-replay=paused]", timeout=60_000)
+    button = page.locator("#viewer-paused")
+    assert button.is_visible() and button.inner_text() == "paused: click to resume"
+    assert page.locator("#plot .u-over").count() > 0  # the plots stay
+    button.click()
+    page.wait_for_selector("body[data-ready=true]", timeout=30_000)
+    until(page, "document.body.dataset.replay === ''", 10)
+    after = page.locator("#viewer").get_attribute("src")
+    assert after != before and button.is_hidden()
+    page.frame_locator("#viewer").locator("text=Connected").wait_for(timeout=30_000)

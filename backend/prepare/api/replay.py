@@ -50,7 +50,13 @@ def _describe(session) -> ReplaySession:
 def open_session(body: SessionIn, request: Request, db: DbDep) -> ReplaySession:
     run_id, start, end = _target(db, body)
     session = request.app.state.replay.open(
-        db, run_id=run_id, start_ns=start, end_ns=end, onset_ns=body.onset_ns, owner=_who(request)
+        db,
+        run_id=run_id,
+        start_ns=start,
+        end_ns=end,
+        onset_ns=body.onset_ns,
+        owner=_who(request),
+        role=request.state.user["role"],
     )
     return _describe(session)
 
@@ -105,6 +111,8 @@ def close_session(session_id: str, request: Request) -> Closed:
 
 def _control(session, msg: dict) -> None:
     """The page's keys: ``{"playing": bool}`` and ``{"speed": 0.1..2}`` (J/K/L, Space)."""
+    if CONTROLS & msg.keys():
+        session.touch()
     if isinstance(msg.get("playing"), bool):
         session.playing = msg["playing"]
     speed = msg.get("speed")

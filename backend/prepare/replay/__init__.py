@@ -32,6 +32,10 @@ IDLE_S = 600.0  # a session nobody used for this long, with no viewer, is closed
 REAP_EVERY_S = 60.0
 MAX_PER_USER = 3  # each session is a viser server: two threads, four descriptors
 MAX_SESSIONS = 20
+# each role's share of MAX_SESSIONS, so that a handful of accounts of one role cannot hold
+# every session: annotators review most, a lead or admin must still get a replay
+ROLE_SHARE = {"annotator": 14, "lead": 4, "admin": 2}
+PAUSED = "paused: no one used it for {minutes:g} min (click to resume)"
 TAKEN_OVER = (
     f"taken over by a newer page of yours (each user has at most {MAX_PER_USER} replays open)"
 )
@@ -42,12 +46,14 @@ class ReplayManager:
         self.settings, self.host = settings, host
         self.sessions: dict[str, ReplaySession] = {}
         self._lock = threading.Lock()
-        self._opening: dict[str, int] = {}  # slots taken by sessions being made
+        self._opening: dict[tuple[str, str], int] = {}  # (owner, role): sessions being made
         self._stop = threading.Event()
         self._reaper: threading.Thread | None = None
 
-    def start_reaper(self, every_s: float = REAP_EVERY_S) -> None:
-        """Close idle sessions every ``every_s`` in a thread (not only when one opens)."""
+    def start_reaper(self, every_s: float | None = None) -> None:
+        """Close idle sessions every ``every_s`` in a thread (not only when one opens):
+        default every minute, or a third of PREPARE_REPLAY_IDLE_S when that is shorter."""
+        every_s = every_s or min(REAP_EVERY_S, self.settings.replay_idle_s / 3)
 
         def loop() -> None:
             while not self._stop.wait(every_s):
@@ -56,13 +62,14 @@ class ReplayManager:
         self._reaper = threading.Thread(target=loop, name="replay-reaper", daemon=True)
         self._reaper.start()
 
-    def _reserve(self, owner: str) -> None:
+    def _reserve(self, owner: str, role: str) -> None:
         """Take a slot for ``owner``. Past their cap, their least recently used session is
-        closed for it: a user's new page takes over (a closed tab leaves its session behind)."""
+        closed for it: a user's new page takes over (a closed tab leaves its session behind).
+        Past their role's share (:data:`ROLE_SHARE`) or the server's cap: 429."""
         with self._lock:
             mine = [s for s in self.sessions.values() if s.owner == owner]
             victim = None
-            if len(mine) + self._opening.get(owner, 0) >= MAX_PER_USER:
+            if len(mine) + self._opening.get((owner, role), 0) >= MAX_PER_USER:
                 if not mine:
                     raise TooManyRequests(
                         f"{owner} has {MAX_PER_USER} replay sessions opening; at most "
@@ -72,22 +79,39 @@ class ReplayManager:
                 victim = min(mine, key=lambda s: s.last_used)
                 del self.sessions[victim.id]  # the slot is the new page's from now
                 mine.remove(victim)
-            held = len(self.sessions) + sum(self._opening.values())
-            if victim is None and held >= MAX_SESSIONS:
-                raise TooManyRequests(
-                    f"{MAX_SESSIONS} replay sessions are open, the most the "
-                    "server holds: try again later",
-                    limit=MAX_SESSIONS,
-                )
-            self._opening[owner] = self._opening.get(owner, 0) + 1
+            if victim is None:
+                self._check_room(role)
+            key = (owner, role)
+            self._opening[key] = self._opening.get(key, 0) + 1
         if victim is not None:
             self._end(victim, TAKEN_OVER)
 
-    def _release(self, owner: str) -> None:
+    def _check_room(self, role: str) -> None:
+        """429 past the server's cap or the role's share (the lock held)."""
+        held = len(self.sessions) + sum(self._opening.values())
+        if held >= MAX_SESSIONS:
+            raise TooManyRequests(
+                f"{MAX_SESSIONS} replay sessions are open, the most the server holds: try "
+                "again later",
+                limit=MAX_SESSIONS,
+            )
+        share = ROLE_SHARE.get(role, MAX_SESSIONS)
+        ours = sum(1 for s in self.sessions.values() if s.role == role) + sum(
+            n for (_, r), n in self._opening.items() if r == role
+        )
+        if ours >= share:
+            raise TooManyRequests(
+                f"the {share} replay sessions users of role {role!r} may hold are open: try "
+                "again later, or close a review page",
+                limit=share,
+                role=role,
+            )
+
+    def _release(self, owner: str, role: str) -> None:
         with self._lock:
-            self._opening[owner] -= 1
-            if not self._opening[owner]:
-                del self._opening[owner]
+            self._opening[(owner, role)] -= 1
+            if not self._opening[(owner, role)]:
+                del self._opening[(owner, role)]
 
     def open(
         self,
@@ -99,26 +123,28 @@ class ReplayManager:
         onset_ns: int | None = None,
         context_ns: int = CONTEXT_NS,
         owner: str = "",
+        role: str = "",
     ) -> ReplaySession:
-        """A new session of ``owner`` for ``[start_ns, end_ns)`` of a run, with context either
-        side. Past :data:`MAX_PER_USER` of theirs it takes over their least recently used
-        session (whose page is told); 429 past :data:`MAX_SESSIONS` in all."""
+        """A new session of ``owner`` (of ``role``) for ``[start_ns, end_ns)`` of a run, with
+        context either side. Past :data:`MAX_PER_USER` of theirs it takes over their least
+        recently used session (whose page is told); 429 past the role's share or
+        :data:`MAX_SESSIONS` in all."""
         run, lo, hi = self._range(db, run_id, start_ns, end_ns, context_ns)
         data = ReplayData(load_arrays(self.settings.data_dir, run.sha256), lo, hi)
         if len(data.t_ns) < 2:
             raise BadRequest(f"run {run_id} has fewer than 2 samples in [{lo}, {hi})")
         self.close_idle()
-        self._reserve(owner)
+        self._reserve(owner, role)
         try:
             session = ReplaySession(
                 run_id=run_id, data=data, item=(start_ns, end_ns), onset_ns=onset_ns, host=self.host
             )
-            session.owner = owner
+            session.owner, session.role = owner, role
             session.set_cursor(max(lo, start_ns), source="open")
             with self._lock:
                 self.sessions[session.id] = session
         finally:
-            self._release(owner)
+            self._release(owner, role)
         return session
 
     def load(
@@ -174,9 +200,13 @@ class ReplayManager:
         session.close()
 
     def close_idle(self, idle_s: float = IDLE_S) -> None:
-        now = time.monotonic()
+        """Close the sessions no page uses (no viewer for ``idle_s``), and those whose page is
+        open but saw no user action for PREPARE_REPLAY_IDLE_S: that page offers to resume."""
+        now, quiet = time.monotonic(), self.settings.replay_idle_s
         for sid, s in list(self.sessions.items()):
-            if now - s.last_used > idle_s and not s.clients:
+            if now - s.last_action > quiet:
+                self.close(sid, PAUSED.format(minutes=round(quiet / 60, 1)))
+            elif now - s.last_used > idle_s and not s.clients:
                 self.close(sid)
 
     def close_all(self) -> None:

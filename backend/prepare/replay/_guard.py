@@ -47,7 +47,8 @@ def _guarded_serve(handler, host=None, port=None, *args, process_request=None, *
 def guard(port: int) -> str:
     """Register ``port`` (before viser binds it); the secret the relay must send."""
     with _LOCK:
-        setattr(_ws_server, "serve", _guarded_serve)  # viser looks serve up at each call
+        # viser looks serve up at each call; a function where websockets has a class
+        _ws_server.serve = _guarded_serve  # type: ignore[misc,assignment]
         secret = _SECRETS[port] = secrets.token_urlsafe(24)
     return secret
 

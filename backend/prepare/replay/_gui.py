@@ -29,6 +29,7 @@ class Controls:
         self._shown = 0.0
 
         def toggle(_e):
+            session.touch()
             session.playing = not session.playing
 
         self.play.on_click(toggle)
@@ -40,8 +41,8 @@ class Controls:
                 and session.set_cursor(session.onset_ns, source="viser")
             )
         )
-        self.speed.on_update(lambda _e: setattr(session, "speed", float(self.speed.value)))
-        self.loop.on_update(lambda _e: setattr(session, "loop", bool(self.loop.value)))
+        self.speed.on_update(lambda _e: _set(session, "speed", float(self.speed.value)))
+        self.loop.on_update(lambda _e: _set(session, "loop", bool(self.loop.value)))
 
         def scrub(_e):
             if not self._quiet:
@@ -81,6 +82,11 @@ class Controls:
             self.time.value = round(rel, 2)
         finally:
             self._quiet = False
+
+
+def _set(session, name: str, value) -> None:
+    session.touch()
+    setattr(session, name, value)
 
 
 def build_controls(client, session) -> Controls:

@@ -98,7 +98,8 @@ class ReplaySession:
         self.cursor_ns = int(data.t_ns[0])
         self.playing, self.speed, self.loop = False, 1.0, True
         self.listeners: list[Callable[[int, str], None]] = []
-        self.last_used = time.monotonic()
+        self.role = ""  # the owner's role, whose share of the server's sessions it takes
+        self.last_used = self.last_action = time.monotonic()
         self.server, self.relay_secret = _guarded_viser(host, port)
         # the page has the playback controls: viser's panel stays a bar, out of the view
         self.server.gui.configure_theme(
@@ -131,6 +132,7 @@ class ReplaySession:
     ) -> None:
         """Show another item in the same session (no new server, no page reload)."""
         self.playing = False
+        self.touch()  # the page moved on: a label, or the next item
         self.run_id, self.data, self.item, self.onset_ns = run_id, data, item, onset_ns
         with self._lock:
             states = list(self.clients.values())
@@ -154,11 +156,24 @@ class ReplaySession:
         state = {"client": client, "scene": scene, "gui": build_controls(client, self)}
         with self._lock:
             self.clients[client.client_id] = state
+        client.camera.on_update(lambda _cam: self._camera_moved(state))
         self._draw_one(state)
 
-    def set_cursor(self, t_ns: int, *, source: str = "page") -> None:
-        """Move the shared cursor (clamped to the data) and redraw every client."""
-        self.last_used = time.monotonic()
+    def _camera_moved(self, state: dict) -> None:
+        # the view reports every camera change, the server's own follow() included: only one
+        # well after the last follow is the user's orbit or zoom
+        if time.monotonic() - state.get("followed_at", 0.0) > 0.5:
+            self.touch()
+
+    def touch(self) -> None:
+        """A user acted (camera, cursor, playback, a label): the session is in use."""
+        self.last_used = self.last_action = time.monotonic()
+
+    def set_cursor(self, t_ns: int, *, source: str = "page", action: bool = True) -> None:
+        """Move the shared cursor (clamped to the data) and redraw every client; ``action``
+        False for playback's own steps, which are no user's action."""
+        if action:
+            self.touch()
         self.cursor_ns = int(np.clip(t_ns, self.data.t_ns[0], self.data.t_ns[-1]))
         self._draw()
         for listener in list(self.listeners):
@@ -192,6 +207,7 @@ class ReplaySession:
             state["gui"].show(self)
             base = state["scene"].base_position
             if state.get("follow", True):
+                state["followed_at"] = time.monotonic()
                 follow(client, base, state)
             state["points"] = robot_points(base, d.feet[i])
 
@@ -205,7 +221,7 @@ class ReplaySession:
                     self.playing = False
                     continue
                 nxt = int(self.data.t_ns[0])
-            self.set_cursor(nxt, source="viser")
+            self.set_cursor(nxt, source="viser", action=False)
 
     def framing(self) -> list[dict]:
         """Where the robot falls in each connected client's view (see
