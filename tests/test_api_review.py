@@ -90,6 +90,6 @@ def test_import_and_bad_requests(client, make_mcap, worker):
     assert r.status_code == 422
     r = client.post("/api/queue/next", json={"annotator": "ann", "order": "best"})
     assert r.status_code == 422
-    assert client.get("/api/labels/export", params={"format": "xls"}).status_code == 400
+    assert client.get("/api/labels/export", params={"format": "xls"}).status_code == 422
     assert client.get("/api/runs/999/detection").status_code == 404
     assert client.get("/api/adjudication").json() == {"items": []}

@@ -99,6 +99,7 @@ def test_public_names():
             "sampled_strata",
             "stratified_recall",
             "FORMATS",
+            "Format",
             "ORDERS",
             "VERDICTS",
             "BadLabel",

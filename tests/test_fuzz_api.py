@@ -1,5 +1,8 @@
 """Schemathesis over the OpenAPI schema: every route, authenticated as an admin, with
-generated inputs; nothing may answer 5xx."""
+generated inputs, and every one of schemathesis' response checks: no 5xx, only documented
+status codes, content types and headers, bodies that match their schema, schema-violating
+requests refused, schema-valid ones accepted, and a 405 with the right ``Allow`` for a method
+a path has not (issue 30 item 11)."""
 
 import tempfile
 from pathlib import Path
@@ -28,11 +31,29 @@ TOKEN = token(SETTINGS, "admin")
 schema = schemathesis.openapi.from_asgi("/openapi.json", APP)
 
 
+# Operations whose valid requests JSON Schema cannot tell from invalid ones: what makes them
+# valid is a file's content or a relation between fields. A request the schema allows may be
+# refused there with a 4xx naming the value; the other checks still run on them.
+CROSS_FIELD = {
+    ("POST", "/api/runs"): "the uploaded file must be a log (its bytes, not its type)",
+    ("POST", "/api/labels"): "an item_id, or a run_id with start_ns < end_ns",
+    ("POST", "/api/labels/import"): "the CSV's columns and rows",
+    ("POST", "/api/replay/sessions"): "an item_id, or a run_id with start_ns < end_ns",
+    ("POST", "/api/replay/sessions/{session_id}/item"): "as /api/replay/sessions",
+    ("GET", "/api/runs/{run_id}/foot-cues"): "start_ns < end_ns, at most 10 minutes apart",
+    ("GET", "/api/runs/{run_id}/signals"): "start_ns < end_ns, at most 10 minutes apart",
+    ("GET", "/api/runs/{run_id}/traces"): "start_ns < end_ns, at most 10 minutes apart",
+}
+
+
 @pytest.mark.slow
 @schema.parametrize()
 @hsettings(max_examples=6, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck))
-def test_no_route_answers_5xx(case):
-    response = case.call(headers={"Authorization": f"Bearer {TOKEN}"})
+def test_every_route_answers_as_its_schema_says(case):
+    from schemathesis.specs.openapi.checks import positive_data_acceptance
+
+    auth = {"Authorization": f"Bearer {TOKEN}"}
+    response = case.call(headers=auth)
     # the fuzzer may disable, demote or revoke its own admin: undo that for the next call
     db = connect(SETTINGS)
     db.execute(
@@ -42,6 +63,9 @@ def test_no_route_answers_5xx(case):
     db.execute("UPDATE api_tokens SET revoked_at = NULL")
     db.close()
     assert response.status_code < 500, (case.method, case.formatted_path, response.text[:300])
+    where = (case.method.upper(), case.operation.path)
+    skip = [positive_data_acceptance] if where in CROSS_FIELD else []
+    case.validate_response(response, headers=auth, excluded_checks=skip)
     if case.formatted_path not in ("/api/auth/login", "/api/auth/password"):  # wrong password
         assert response.status_code != 401, (
             "the fuzzing must run authenticated",
@@ -52,12 +76,17 @@ def test_no_route_answers_5xx(case):
 
 def test_the_fuzzer_reaches_every_http_route():
     """Every FastAPI route of /api is an operation of the schema the fuzzer walks, unless it
-    is deliberately left out of the OpenAPI (none is today)."""
+    is deliberately left out of the OpenAPI: only the relay of viser's own files (any path
+    of viser's client, not an API of ours)."""
     from fastapi.routing import APIRoute
 
+    from prepare.api.access import api_routes
+
     ops = {(r.ok().method.upper(), r.ok().path) for r in schema.get_all_operations()}
-    api = [r for r in APP.routes if isinstance(r, APIRoute) and r.path.startswith("/api/")]
+    api = [r for r in api_routes(APP) if isinstance(r, APIRoute) and r.path.startswith("/api/")]
     served = {(m, r.path) for r in api if r.include_in_schema for m in r.methods - {"HEAD"}}
+    assert len(api) >= 40  # the included routers' routes, not only the app's own
     assert served - ops == set()
-    assert all(r.include_in_schema for r in api)
+    left_out = {r.path for r in api if not r.include_in_schema}
+    assert left_out == {"/api/replay/sessions/{session_id}/view/{path:path}"}
     assert len(ops) >= 40

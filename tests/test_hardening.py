@@ -47,7 +47,7 @@ def test_a_viewer_path_with_a_nul_is_a_400():
 
     # a loop of its own in a thread: the browser tests leave one running in this thread
     with ThreadPoolExecutor(1) as pool, pytest.raises(BadRequest, match="control character"):
-        pool.submit(asyncio.run, fetch(1, "\x00", "")).result()
+        pool.submit(asyncio.run, fetch(1, "secret", "\x00", "")).result()
 
 
 def test_booleans_are_not_numbers(client):

@@ -225,3 +225,49 @@ def test_models_generated_from_the_openapi_read_the_real_responses(with_model, m
     unvisited = _json_routes(spec) - check.seen
     # a rollback needs a version active before the current one: test_train_jobs.py has one
     assert unvisited == {("POST", "/api/models/rollback")}, sorted(unvisited)
+
+
+# -- issue 30 item 11: the spec and the server agree ---------------------------------------
+
+
+def test_a_method_a_path_has_not_gets_405_with_the_methods_it_has(settings):
+    c = as_user(settings, "admin", "ada")
+    for method in ("TRACE", "GET", "OPTIONS", "PUT"):  # GET fell through to a 404 before
+        r = c.request(method, "/api/auth/login")
+        assert r.status_code == 405 and r.headers["allow"] == "POST", (method, r.headers)
+        assert r.json()["error"]["code"] == "method_not_allowed"
+    # a literal path is not another route's {parameter}
+    assert c.options("/api/models/rollback").headers["allow"] == "POST"
+
+
+def test_integers_are_json_integers_and_64_bit(settings, db):
+    c = as_user(settings, "lead", "lee")
+    for bad in ("3600", True, 3600.5):
+        r = c.post("/api/train", json={"history_ms": bad})
+        assert r.status_code == 422, (bad, r.text)
+    assert c.post("/api/labels", json={"verdict": "slip", "item_id": "1"}).status_code == 422
+    assert c.post("/api/queue/next", json={"run_id": False}).status_code == 422
+    far = c.get("/api/runs/99999999999999999999")
+    assert far.status_code == 422 and far.json()["error"]["code"] == "invalid_request"
+    assert "64-bit" in far.json()["error"]["message"]
+    spec = create_app(settings).openapi()
+    run_id = next(
+        p for p in spec["paths"]["/api/runs/{run_id}"]["get"]["parameters"] if p["name"] == "run_id"
+    )
+    assert run_id["schema"]["maximum"] == 2**63 - 1
+
+
+def test_json_s_integral_numbers_are_integers(settings, db):
+    from prepare.api.models import TrainIn
+
+    assert TrainIn(history_ms=3600.0).history_ms == 3600  # JSON's 3600.0 is the integer 3600
+
+
+def test_an_unreadable_upload_is_a_documented_415_and_exports_say_their_type(settings, db):
+    spec = create_app(settings).openapi()
+    assert "415" in spec["paths"]["/api/runs"]["post"]["responses"]
+    c = as_user(settings, "lead", "lee")
+    r = c.post("/api/runs", files={"file": ("x.png", b"\x89PNG\r\n\x1a\n" + b"\0" * 64)})
+    assert r.status_code == 415
+    got = c.get("/api/labels/export", params={"format": "mcap"})
+    assert got.status_code == 200 and got.headers["content-type"] == "application/x-mcap"

@@ -71,6 +71,14 @@ def _login(c, name, password):
     return c.post("/api/auth/login", json={"username": name, "password": password})
 
 
+def test_a_one_time_password_never_holds_the_user_name(db, monkeypatch):
+    """Schemathesis found it: user "0" could not be made when the random password held a 0."""
+    drawn = iter(["x0y0z0w0q0r0s0t0", "Kp7vQx2mRt9wLz4n"])
+    monkeypatch.setattr(auth.secrets, "token_urlsafe", lambda n: next(drawn))
+    user, once = auth.create_user(db, "0", "lead")
+    assert user["username"] == "0" and once == "Kp7vQx2mRt9wLz4n"
+
+
 @pytest.mark.slow
 def test_five_failed_logins_lock_that_user_from_that_address_and_are_audited(settings, db):
     auth.create_user(db, "fay", "annotator", password="first long secret")

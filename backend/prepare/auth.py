@@ -11,6 +11,7 @@ from __future__ import annotations
 import datetime as _dt
 import hashlib
 import json
+import re
 import secrets
 import sqlite3
 import threading
@@ -27,6 +28,7 @@ RANK = {"anonymous": 0, "annotator": 1, "lead": 2, "admin": 3}
 SESSION_S = 12 * 3600
 MIN_PASSWORD = 12
 DEMO_USER = "demo"
+USERNAME_PATTERN = r"[A-Za-z0-9._-]{1,64}"  # ASCII: the same rule in the API schema
 # Passwords of 12 or more characters that lead the leaked-password lists (shorter ones are
 # refused by length already), compared in lower case; the rules of check_password do the rest.
 COMMON_PASSWORDS = frozenset(
@@ -99,19 +101,23 @@ def _check_role(role: str) -> None:
         raise BadRequest(f"role {role!r}; expected one of {', '.join(ROLES)}", role=role)
 
 
+def _one_time(username: str) -> str:
+    """A random one-time password that passes the rules: one may contain a short user name
+    ("0" is in about one in five), and then the user could not be made."""
+    while username.lower() in (password := secrets.token_urlsafe(12)).lower():
+        pass
+    return password
+
+
 def create_user(
     db: sqlite_utils.Database, username: str, role: str, *, password: str | None = None
 ) -> tuple[dict[str, Any], str | None]:
     """A new user; without ``password`` a random one-time one is made (and returned once)."""
     _check_role(role)
-    if (
-        not username
-        or len(username) > 64
-        or not username.replace("_", "").replace("-", "").replace(".", "").isalnum()
-    ):
+    if not re.fullmatch(USERNAME_PATTERN, username):
         raise BadRequest(f"username {username!r}: 1-64 letters, digits, '.', '-' or '_'")
     one_time = password is None
-    password = password or secrets.token_urlsafe(12)
+    password = password or _one_time(username)
     check_password(password, username)
     try:
         cur = db.execute(

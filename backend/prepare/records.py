@@ -12,7 +12,27 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Annotated, Any
 
-from pydantic import ConfigDict, Field, with_config
+from pydantic import BeforeValidator, ConfigDict, Field, with_config
+
+
+def json_integer(v: Any) -> Any:
+    """JSON Schema's integer, no more: an int or a float with no fraction (JSON's 5.0 is the
+    integer 5); never a bool (Python's True is an int) nor a string (pydantic's lax mode
+    takes "5")."""
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise ValueError("must be an integer")
+    if isinstance(v, float):
+        if not v.is_integer():
+            raise ValueError("must be an integer")
+        return int(v)
+    return v
+
+
+JsonInt = Annotated[int, BeforeValidator(json_integer)]
+"""An integer in a request body, exactly as its JSON Schema ("type": "integer") says. With
+bounds in a list's items (where a ``Field`` cannot go), put them before the validator, or the
+schema shows them raw: ``Annotated[int, Interval(ge=0), BeforeValidator(json_integer)]``."""
+
 
 Ns = Annotated[int, Field(description="Nanoseconds on the log's clock")]
 """A time: integer nanoseconds (ranges are half-open)."""

@@ -12,6 +12,7 @@ from prepare.api import access, auth, errors, jobs, models, predict, replay, rev
 from prepare.api._hosts import HostGuard, allowed_hosts
 from prepare.api._pages import Pages, page
 from prepare.api._throttle import LoginThrottle
+from prepare.api.deps import bounded_ints, int64_schema
 from prepare.api.schemas import ERRORS, Health
 from prepare.auth import end_demo_sessions
 from prepare.db import connect
@@ -47,9 +48,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         docs_url=None,
         redoc_url=None,  # /docs below: no CDN under the CSP
         description="Slip labels and slip predictors from legged-robot logs.",
-        dependencies=[Depends(access.authorize)],
+        dependencies=[Depends(access.authorize), Depends(bounded_ints)],
     )
     app.state.settings = settings
+    plain_openapi = app.openapi
+    app.openapi = lambda: int64_schema(plain_openapi())  # type: ignore[method-assign]
     app.state.replay = ReplayManager(settings)
     app.state.login_throttle = LoginThrottle(key_file=settings.data_dir / "device.key")
     errors.install(app)

@@ -86,22 +86,34 @@ RULES: dict[tuple[str, str], str] = {
 }
 
 
-def routes(app) -> list[tuple[str, str]]:
-    """Every (method, path) the app serves, websockets as method "WS"."""
+def api_routes(app) -> list:
+    """Every APIRoute and APIWebSocketRoute of the app, inside included routers too
+    (FastAPI keeps an included router whole, as one route of the app)."""
     from fastapi.routing import APIRoute, APIWebSocketRoute
 
-    out: list[tuple[str, str]] = []
+    out: list = []
 
     def walk(items):
         for r in items:
-            if isinstance(r, APIRoute):
-                out.extend((m, r.path) for m in sorted((r.methods or set()) - {"HEAD"}))
-            elif isinstance(r, APIWebSocketRoute):
-                out.append(("WS", r.path))
+            if isinstance(r, APIRoute | APIWebSocketRoute):
+                out.append(r)
             elif hasattr(r, "original_router"):
                 walk(r.original_router.routes)
 
     walk(app.routes)
+    return out
+
+
+def routes(app) -> list[tuple[str, str]]:
+    """Every (method, path) the app serves, websockets as method "WS"."""
+    from fastapi.routing import APIRoute
+
+    out: list[tuple[str, str]] = []
+    for r in api_routes(app):
+        if isinstance(r, APIRoute):
+            out.extend((m, r.path) for m in sorted((r.methods or set()) - {"HEAD"}))
+        else:
+            out.append(("WS", r.path))
     return out
 
 

@@ -52,7 +52,7 @@ class TokenIn(BaseModel):
 
 
 class UserIn(BaseModel):
-    username: str = Field(max_length=64)
+    username: str = Field(pattern=f"^{auth.USERNAME_PATTERN}$")
     role: Literal["annotator", "lead", "admin"]
 
 

@@ -32,3 +32,34 @@ async def get_db(
 
 SettingsDep = Annotated[Settings, Depends(get_settings)]
 DbDep = Annotated[sqlite_utils.Database, Depends(get_db)]
+
+
+INT64 = 2**63  # ids and times are SQLite's 64-bit integers
+
+
+async def bounded_ints(conn: HTTPConnection) -> None:
+    """The app-wide check that an integer in a path or query is a 64-bit one (422, as a
+    schema mismatch; :func:`int64_schema` says so in the OpenAPI). Past that range it could
+    only fail deeper, at the database."""
+    from fastapi.exceptions import RequestValidationError
+
+    for where, items in (("path", conn.path_params), ("query", conn.query_params)):
+        for key, value in items.items():
+            digits = value.removeprefix("-") if isinstance(value, str) else ""
+            if digits.isdigit() and len(digits) >= 19 and not -INT64 <= int(value) < INT64:
+                raise RequestValidationError(
+                    [{"loc": (where, key), "msg": "must be a 64-bit integer", "type": "int64"}]
+                )
+
+
+def int64_schema(spec: dict) -> dict:
+    """Give every integer parameter of an OpenAPI ``spec`` without bounds the 64-bit range
+    :func:`bounded_ints` enforces."""
+    for ops in spec.get("paths", {}).values():
+        for op in ops.values():
+            for param in op.get("parameters", []) if isinstance(op, dict) else []:
+                for schema in [param.get("schema", {}), *param.get("schema", {}).get("anyOf", [])]:
+                    if schema.get("type") == "integer":
+                        schema.setdefault("minimum", -INT64)
+                        schema.setdefault("maximum", INT64 - 1)
+    return spec

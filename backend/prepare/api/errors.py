@@ -22,6 +22,21 @@ def error_response(
     )
 
 
+def _allowed(request: Request) -> list[str]:
+    """The methods the API routes of this path answer. A method no API route has falls
+    through to the static files under them, whose 405 would name theirs (GET, HEAD)."""
+    from fastapi.routing import APIRoute
+
+    from prepare.api.access import api_routes
+
+    path = request.url.path
+    hits = [
+        r for r in api_routes(request.app) if isinstance(r, APIRoute) and r.path_regex.match(path)
+    ]
+    exact = [r for r in hits if r.path == path]  # /models/rollback, not /models/{version}
+    return sorted({m for r in exact or hits for m in r.methods or ()})
+
+
 def install(app: FastAPI) -> None:
     @app.exception_handler(PrepareError)
     async def _prepare(_request: Request, exc: PrepareError) -> JSONResponse:
@@ -47,9 +62,19 @@ def install(app: FastAPI) -> None:
         return error_response(422, "invalid_request", f"a number is out of range: {exc}")
 
     @app.exception_handler(StarletteHTTPException)
-    async def _http(_request: Request, exc: StarletteHTTPException) -> JSONResponse:
+    async def _http(request: Request, exc: StarletteHTTPException) -> JSONResponse:
         code = {404: "not_found", 405: "method_not_allowed"}.get(exc.status_code, "http_error")
-        return error_response(exc.status_code, code, str(exc.detail))
+        response = error_response(exc.status_code, code, str(exc.detail))
+        # Starlette's own headers (a 405's Allow, which RFC 9110 requires) stay
+        response.headers.update(exc.headers or {})
+        if exc.status_code in (404, 405):
+            allowed = _allowed(request)
+            if allowed and request.method not in allowed:
+                # an API path asked with a method it has not: 405 naming those it has (a
+                # method no API route has falls through to the static files, which say 404)
+                response = error_response(405, "method_not_allowed", "Method Not Allowed")
+                response.headers["Allow"] = ", ".join(allowed)
+        return response
 
     @app.exception_handler(Exception)
     async def _internal(_request: Request, exc: Exception) -> JSONResponse:

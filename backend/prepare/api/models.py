@@ -4,9 +4,10 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
+from annotated_types import Interval
 from fastapi import APIRouter, Request
 from fastapi.responses import FileResponse, Response
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, BeforeValidator, Field
 
 from prepare import jobs
 from prepare import models as registry
@@ -15,6 +16,7 @@ from prepare.api.schemas import Experiments, Models, Queued, media
 from prepare.auth import audit
 from prepare.errors import NotFound
 from prepare.models import ModelVersion
+from prepare.records import JsonInt, json_integer
 
 router = APIRouter(prefix="/api", tags=["models"])
 
@@ -22,16 +24,17 @@ router = APIRouter(prefix="/api", tags=["models"])
 class TrainIn(BaseModel):
     # strict: JSON true is not 1 ms
     preset: Literal["fast", "paper"] = "fast"
-    history_ms: int = Field(3600, ge=0, le=60_000, strict=True)
-    lookahead_ms: int = Field(0, ge=0, le=60_000, strict=True)
+    history_ms: JsonInt = Field(3600, ge=0, le=60_000)
+    lookahead_ms: JsonInt = Field(0, ge=0, le=60_000)
+
+
+Millis = Annotated[int, Interval(ge=0, le=60_000), BeforeValidator(json_integer)]
 
 
 class SweepIn(BaseModel):
     kind: Literal["history", "lookahead"]
     preset: Literal["fast", "paper"] = "fast"
-    values: list[Annotated[int, Field(ge=0, le=60_000, strict=True)]] | None = Field(
-        None, min_length=1, max_length=20
-    )
+    values: list[Millis] | None = Field(None, min_length=1, max_length=20)
 
 
 @router.post("/train", status_code=202, summary="Start a training job")

@@ -11,21 +11,22 @@ from pydantic import BaseModel
 from prepare.api.deps import DbDep
 from prepare.api.schemas import Closed, Cursor, ItemRange, ReplaySession
 from prepare.errors import BadRequest, PrepareError
+from prepare.records import JsonInt
 from prepare.review import get_item
 
 router = APIRouter(prefix="/api/replay", tags=["replay"])
 
 
 class SessionIn(BaseModel):
-    item_id: int | None = None
-    run_id: int | None = None
-    start_ns: int | None = None
-    end_ns: int | None = None
-    onset_ns: int | None = None
+    item_id: JsonInt | None = None
+    run_id: JsonInt | None = None
+    start_ns: JsonInt | None = None
+    end_ns: JsonInt | None = None
+    onset_ns: JsonInt | None = None
 
 
 class CursorIn(BaseModel):
-    t_ns: int
+    t_ns: JsonInt
 
 
 def _describe(session) -> ReplaySession:

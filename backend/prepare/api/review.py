@@ -46,9 +46,10 @@ from prepare.detect import (
 )
 from prepare.errors import BadRequest
 from prepare.ingest import get_run
+from prepare.records import JsonInt
 from prepare.review import (
-    FORMATS,
     ORDERS,
+    Format,
     LabelEvent,
     LabelIn,
     adjudication_queue,
@@ -77,7 +78,7 @@ class DetectIn(BaseModel):
 class NextIn(BaseModel):
     annotator: Name | None = None
     order: Literal[tuple(ORDERS)] = "score"  # type: ignore[valid-type]
-    run_id: int | None = None
+    run_id: JsonInt | None = None
     site: str | None = None
 
 
@@ -331,17 +332,21 @@ async def import_labels(request: Request, db: DbDep, settings: SettingsDep) -> I
     return out
 
 
+EXPORT_MEDIA = {  # the type each format is sent as (a guess from the name knows no .mcap)
+    "csv": "text/csv",
+    "json": "application/json",
+    "parquet": "application/vnd.apache.parquet",
+    "mcap": "application/x-mcap",
+}
+
+
 @router.get(
     "/api/labels/export",
     summary="Download the labels (csv, json, parquet, mcap)",
     response_class=FileResponse,
-    responses=media(
-        "text/csv", "application/json", "application/vnd.apache.parquet", "application/x-mcap"
-    ),
+    responses=media(*EXPORT_MEDIA.values()),
 )
-def export_labels(db: DbDep, format: Annotated[str, Query()] = "csv") -> FileResponse:
-    if format not in FORMATS:
-        raise BadRequest(f"format {format!r} is not one of {', '.join(FORMATS)}", format=format)
+def export_labels(db: DbDep, format: Annotated[Format, Query()] = "csv") -> FileResponse:
     folder = Path(tempfile.mkdtemp(prefix="prepare-export-"))
     path = folder / f"labels.{format}"
     export(db, format, path)
@@ -350,7 +355,9 @@ def export_labels(db: DbDep, format: Annotated[str, Query()] = "csv") -> FileRes
         path.unlink()
         folder.rmdir()
 
-    return FileResponse(path, filename=path.name, background=BackgroundTask(remove))
+    return FileResponse(
+        path, filename=path.name, media_type=EXPORT_MEDIA[format], background=BackgroundTask(remove)
+    )
 
 
 @router.get("/api/stats", summary="Effort reduction, progress, recall, agreement, throughput")

@@ -51,6 +51,7 @@ _WHEN = {
     404: "No such run, item, job, model ...",
     409: "A conflict with the current state (a lease, an undo of an undo ...)",
     413: "The body is over its cap",
+    415: "The uploaded file is not a log this tool reads (MCAP, ROS 1 bag, ROS 2 .db3, CSV)",
     422: "The request does not match its schema",
     429: "Too many failed log-ins; the Retry-After header says when to try again",
 }

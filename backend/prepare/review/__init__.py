@@ -11,7 +11,7 @@ from prepare.review._estimate import (
     sampled_strata,
     stratified_recall,
 )
-from prepare.review._io import FORMATS, confirmed_slips, export, import_csv
+from prepare.review._io import FORMATS, Format, confirmed_slips, export, import_csv
 from prepare.review._labels import (
     VERDICTS,
     BadLabel,
@@ -48,6 +48,7 @@ from prepare.review._spans import SpanIn, spans_of
 
 __all__ = [
     "FORMATS",
+    "Format",
     "ORDERS",
     "VERDICTS",
     "BadLabel",

@@ -11,7 +11,7 @@ import hashlib
 import io
 import json
 from pathlib import Path
-from typing import Any, Literal, cast
+from typing import Any, Literal, cast, get_args
 
 import sqlite_utils
 
@@ -24,7 +24,7 @@ from prepare.review._spans import SpanIn, check_spans, extent, store_spans
 from prepare.robot import LEGS
 
 Format = Literal["csv", "json", "parquet", "mcap"]
-FORMATS = ("csv", "json", "parquet", "mcap")
+FORMATS: tuple[str, ...] = get_args(Format)
 COLUMNS = (
     "label_id",
     "run_id",

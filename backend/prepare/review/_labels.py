@@ -13,6 +13,7 @@ from pydantic import Field
 
 from prepare.db import inserted_id, transaction, utcnow
 from prepare.errors import BadLabel, Conflict, Forbidden, NotFound
+from prepare.records import JsonInt
 from prepare.review._records import LabelEvent, Leg, Span, Verdict
 from prepare.review._spans import SpanIn, check_spans, extent, spans_of, store_spans
 
@@ -34,18 +35,18 @@ class LabelIn:
     """
 
     verdict: Verdict
-    item_id: int | None = None
-    run_id: int | None = None
-    start_ns: int | None = None
-    end_ns: int | None = None
-    onset_ns: int | None = None
-    offset_ns: int | None = None
+    item_id: JsonInt | None = None
+    run_id: JsonInt | None = None
+    start_ns: JsonInt | None = None
+    end_ns: JsonInt | None = None
+    onset_ns: JsonInt | None = None
+    offset_ns: JsonInt | None = None
     legs: tuple[Leg, ...] = ()
     spans: tuple[SpanIn, ...] = ()
     comment: Annotated[str, Field(max_length=2000)] = ""
     client_ms: Annotated[
-        int | None, Field(ge=0, strict=True, description="Time spent, as the page measured it")
-    ] = None  # strict: `false` is no number of milliseconds
+        JsonInt | None, Field(ge=0, description="Time spent, as the page measured it")
+    ] = None  # JsonInt: `false` is no number of milliseconds
     idempotency_key: Annotated[str | None, Field(max_length=200)] = None
 
 

@@ -9,6 +9,7 @@ from collections.abc import Iterable, Sequence
 import sqlite_utils
 
 from prepare.errors import BadLabel
+from prepare.records import JsonInt
 from prepare.review._records import Leg, Span
 from prepare.robot import LEGS
 
@@ -20,8 +21,8 @@ class SpanIn:
     """One slip as submitted: ``[onset_ns, offset_ns)`` on the log's clock, and the legs
     that slipped (none named: not said)."""
 
-    onset_ns: int
-    offset_ns: int
+    onset_ns: JsonInt
+    offset_ns: JsonInt
     legs: tuple[Leg, ...] = ()
 
 
