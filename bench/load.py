@@ -8,7 +8,12 @@ submits. ``--think 0`` is the saturation run: every client sends as fast as answ
 so latency there is queueing, and throughput the server's capacity. The queue: two simulated
 30-minute runs (cached in bench/out), several hundred items.
 Baseline in the same run: ``GET /api/health`` (the server's floor per request).
-Run: ``.venv/bin/python bench/load.py [--seconds 30] [--think 1]``.
+
+``--import-rows N`` (issue 30 item 6): the same annotators while a lead imports a label CSV
+of N rows (``POST /api/labels/import``, a job in the worker, which runs here): the latencies
+during the import, the import's own time, then one ``/api/stats``, ``/api/worklist`` and page
+of ``/api/labels`` over all those labels. Target: p99 under 200 ms for health and next item.
+Run: ``.venv/bin/python bench/load.py [--seconds 30] [--think 1] [--import-rows 900000]``.
 """
 
 from __future__ import annotations
@@ -47,7 +52,7 @@ def _setup(d: Path):
     s = Settings(data_dir=d / "data")
     db = connect(s, migrate=True)
     for seed in (41, 43):
-        run = ingest_file(db, s, sim(30, seed)[0]).run
+        run = ingest_file(db, s, sim(30, seed)).run
         detect_and_queue(db, s, run.id)
     items = db.execute("SELECT COUNT(*) FROM items").fetchone()[0]
     return s, token(s), items
@@ -59,6 +64,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=float, default=30.0)
     ap.add_argument("--think", type=float, default=1.0, help="seconds per decision (mean)")
+    ap.add_argument("--import-rows", type=int, default=0, help="rows of a label import meanwhile")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         s, tok, items = _setup(Path(tmp))
@@ -72,8 +78,9 @@ def main() -> None:
             "PREPARE_DEMO": "false",
             "PREPARE_RETRAIN_AFTER_LABELS": "0",
         }
+        serve = [sys.executable, "-m", "prepare", "serve"]
         proc = subprocess.Popen(
-            [sys.executable, "-m", "prepare", "serve", "--no-worker"],
+            serve if args.import_rows else [*serve, "--no-worker"],
             env=env,
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
@@ -86,11 +93,59 @@ def main() -> None:
                     break
                 except httpx.HTTPError:
                     time.sleep(0.1)
+            importing = _start_import(url, tok, args.import_rows) if args.import_rows else None
             report = _run(url, tok, args.seconds, args.think)
+            if importing is not None:
+                report["import"] = _finish_import(url, tok, importing)
         finally:
             proc.terminate()
             proc.wait(timeout=20)
     _print(report, items, args.seconds, args.think)
+
+
+def _start_import(url: str, tok: str, rows: int) -> tuple[int, float]:
+    """Post an import of ``rows`` labels on the first run (wait 0): (job id, start time)."""
+    import httpx
+
+    head = {"Authorization": f"Bearer {tok}"}
+    run = httpx.get(url + "/api/runs", headers=head).json()["runs"][0]
+    a = run["start_ns"]
+    csv = "run_id,start_ns,end_ns,verdict,annotator\n" + "".join(
+        f"{run['id']},{a + k * 1000},{a + k * 1000 + 500},no_slip,imported{k % 50}\n"
+        for k in range(rows)
+    )
+    t0 = time.perf_counter()
+    r = httpx.post(url + "/api/labels/import?wait=0", content=csv, headers=head, timeout=600)
+    assert r.status_code == 202, r.text
+    took = time.perf_counter() - t0
+    print(f"import of {rows} rows ({len(csv) / 1e6:.1f} MB) queued in {took:.1f} s")
+    return r.json()["job"]["id"], t0
+
+
+def _finish_import(url: str, tok: str, importing: tuple[int, float]) -> dict:
+    import httpx
+
+    job_id, t0 = importing
+    head = {"Authorization": f"Bearer {tok}"}
+    while (job := httpx.get(f"{url}/api/jobs/{job_id}", headers=head).json())["status"] not in (
+        "done",
+        "failed",
+    ):
+        time.sleep(0.2)
+    out = {
+        "status": job["status"],
+        "seconds": time.perf_counter() - t0,
+        "result": job.get("result"),
+    }
+    for name, path in (
+        ("stats", "/api/stats"),
+        ("worklist", "/api/worklist"),
+        ("labels page", "/api/labels?run_id=1"),
+    ):
+        t1 = time.perf_counter()
+        r = httpx.get(url + path, headers=head, timeout=600)
+        out[name] = (time.perf_counter() - t1, len(r.content), r.status_code)
+    return out
 
 
 def _run(url: str, tok: str, seconds: float, think: float) -> dict:
@@ -169,6 +224,12 @@ def _print(rep: dict, items: int, seconds: float, think: float) -> None:
         f"{ms(lat['next'], 99) / ms(lat['health'], 99):.1f}x; target p99 <= 50 ms; items held "
         f"by two annotators at once: {len(rep['clash'])}"
     )
+    if "import" in rep:
+        imp = rep["import"]
+        print(f"import: {imp['status']} in {imp['seconds']:.1f} s, {imp['result']}")
+        for name in ("stats", "worklist", "labels page"):
+            secs, size, code = imp[name]
+            print(f"  then {name}: {secs * 1e3:.0f} ms, {size / 1e6:.2f} MB, HTTP {code}")
 
 
 if __name__ == "__main__":

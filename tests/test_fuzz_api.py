@@ -53,6 +53,8 @@ def test_every_route_answers_as_its_schema_says(case):
     from schemathesis.specs.openapi.checks import positive_data_acceptance
 
     auth = {"Authorization": f"Bearer {TOKEN}"}
+    if case.operation.path in ("/api/runs", "/api/labels/import") and case.method == "POST":
+        case.query = {**(case.query or {}), "wait": 0}  # no worker runs here: it would sleep
     response = case.call(headers=auth)
     # the fuzzer may disable, demote or revoke its own admin: undo that for the next call
     db = connect(SETTINGS)

@@ -4,7 +4,7 @@ each is refused with a 4xx and a reason, and nothing is left half-written."""
 from test_api import _error, _upload, _uploads_empty
 
 
-def test_a_csv_field_over_the_csv_modules_limit_is_a_422_not_a_500(client):
+def test_a_csv_field_over_the_csv_modules_limit_is_a_422_not_a_500(client, worker):
     text = "run_id,start_ns,end_ns,verdict,comment\n1,0,10,no_slip," + "x" * 140_000 + "\n"
     r = client.post("/api/labels/import", content=text.encode())
     assert r.status_code == 422 and "not a readable CSV" in r.json()["error"]["message"]

@@ -160,7 +160,7 @@ def _tour(lead, ann, check, settings, db) -> None:
     check(ann.post(f"/api/items/{item['id']}/release", json={}))
     check(lead.post(f"/api/adjudication/{item['id']}", json={"verdict": "no_slip"}))
     csv = f"run_id,start_ns,end_ns,verdict\n{run},{t0},{t0 + 10**9},no_slip\n"
-    check(lead.post("/api/labels/import", content=csv))
+    check(lead.post("/api/labels/import?wait=0", content=csv))  # 202: the job (no worker)
     check(lead.post(f"/api/runs/{run}/detect", json={"contamination": 0.05}))
     check(lead.post("/api/train", json={}))
     job = check(lead.post("/api/experiments", json={"kind": "lookahead", "values": [0]}))["job"]
@@ -271,3 +271,11 @@ def test_an_unreadable_upload_is_a_documented_415_and_exports_say_their_type(set
     assert r.status_code == 415
     got = c.get("/api/labels/export", params={"format": "mcap"})
     assert got.status_code == 200 and got.headers["content-type"] == "application/x-mcap"
+
+
+def test_no_schema_shows_a_bound_raw(settings):
+    """pydantic writes a bound it cannot place (``ge`` on a validated type inside a union or a
+    list) as a raw key, which JSON Schema ignores: schemathesis then sends what we refuse."""
+    spec = json.dumps(create_app(settings).openapi())
+    raw = re.findall(r'"(ge|le|gt|lt)": ', spec)
+    assert raw == [], raw

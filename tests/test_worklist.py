@@ -75,3 +75,22 @@ def test_items_left_counts_what_the_queue_serves_audits_included(db, settings, m
         (row,) = worklist(db, compute_stats(db), user="ann")
         assert row["left"] == left
     assert served == 2 and items_left(db, annotator="ann") == {}
+
+
+def test_stats_are_kept_until_what_they_read_changes(db, items_run, monkeypatch):
+    """Issue 30 item 6: with 900,000 labels every dashboard request took a minute. The stats
+    are computed once per change of what they read (schema 0013's counter)."""
+    from prepare import stats
+    from prepare.review import LabelIn, submit
+
+    computed = []
+    real = stats._full_stats
+    monkeypatch.setattr(stats, "_full_stats", lambda *a: computed.append(1) or real(*a))
+    first = stats.compute_stats(db)
+    assert stats.compute_stats(db) == first and len(computed) == 1
+    submit(db, LabelIn("no_slip", item_id=1), annotator="ann", role="annotator")
+    after = stats.compute_stats(db)
+    assert len(computed) == 2 and after != first
+    assert after["per_annotator"]["ann"]["labels"] == 1
+    own = stats.compute_stats(db, annotator="ann")
+    assert len(computed) == 2 and own["own"] == after["per_annotator"]["ann"]

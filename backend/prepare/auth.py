@@ -321,11 +321,13 @@ def audit(db, actor: str, action: str, target: str = "", **detail: Any) -> None:
     )
 
 
-def audit_entries(db, limit: int = 200) -> list[dict[str, Any]]:
-    return [
-        {**r, "detail": json.loads(r["detail"])}
-        for r in db.query("SELECT * FROM audit_log ORDER BY id DESC LIMIT ?", [limit])
-    ]
+def audit_entries(db, limit: int = 200, before: int | None = None) -> list[dict[str, Any]]:
+    """The newest ``limit`` entries with ids under ``before``, newest first."""
+    rows = db.query(
+        "SELECT * FROM audit_log WHERE id < ? ORDER BY id DESC LIMIT ?",
+        [2**63 - 1 if before is None else before, limit],
+    )
+    return [{**r, "detail": json.loads(r["detail"])} for r in rows]
 
 
 def ensure_admin(db: sqlite_utils.Database) -> str | None:

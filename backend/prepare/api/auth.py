@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import contextlib
-from typing import Literal, cast
+from typing import Annotated, Literal, cast
 from urllib.parse import urlsplit
 
-from fastapi import APIRouter, Request, Response
+from fastapi import APIRouter, Query, Request, Response
 from pydantic import BaseModel, Field
 
 from prepare import auth
@@ -266,6 +266,11 @@ def patch_user(user_id: int, body: UserPatch, request: Request, db: DbDep) -> On
 
 
 @router.get("/audit", summary="Who did what (admins)")
-def audit_log(db: DbDep, limit: int = 200) -> AuditLog:
-    entries = auth.audit_entries(db, max(1, min(limit, 2000)))
-    return cast(AuditLog, {"entries": entries})
+def audit_log(
+    db: DbDep,
+    limit: Annotated[int, Query(ge=1, le=2000)] = 200,
+    before: Annotated[int | None, Query(description="a page's next: older entries")] = None,
+) -> AuditLog:
+    entries = auth.audit_entries(db, limit, before)
+    more = entries[-1]["id"] if len(entries) == limit else None
+    return cast(AuditLog, {"entries": entries, "next": more})

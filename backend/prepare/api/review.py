@@ -7,12 +7,13 @@ from __future__ import annotations
 
 import dataclasses
 import tempfile
+import uuid
 from pathlib import Path
-from typing import Annotated, Literal, cast
+from typing import Annotated, Any, Literal, cast
 
 from fastapi import APIRouter, Query, Request
-from fastapi.responses import FileResponse
-from pydantic import BaseModel, ConfigDict, Field, with_config
+from fastapi.responses import FileResponse, JSONResponse
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, with_config
 from starlette.background import BackgroundTask
 
 from prepare import jobs
@@ -44,7 +45,7 @@ from prepare.detect import (
     check_operating_point,
     get_detection,
 )
-from prepare.errors import BadRequest
+from prepare.errors import BadRequest, error_from_dict
 from prepare.ingest import get_run
 from prepare.records import JsonInt
 from prepare.review import (
@@ -55,7 +56,6 @@ from prepare.review import (
     adjudication_queue,
     current_labels,
     export,
-    import_csv,
     next_item,
     release,
     submit,
@@ -276,12 +276,18 @@ def undo_label(event_id: int, body: UndoIn, request: Request, db: DbDep) -> Labe
 
 @router.get("/api/labels", summary="Current labels: an annotator's own; a lead's, anyone's")
 def labels(
-    request: Request, db: DbDep, run_id: int | None = None, annotator: str | None = None
+    request: Request,
+    db: DbDep,
+    run_id: int | None = None,
+    annotator: str | None = None,
+    limit: Annotated[int, Query(ge=1, le=5000)] = 1000,
+    after: Annotated[int | None, Query(description="a page's next: later labels")] = None,
 ) -> Labels:
     # blind double labelling: an annotator never sees another's verdicts or comments
     if request.state.user["role"] == "annotator":
         annotator = request.state.user["username"]
-    return Labels(labels=current_labels(db, run_id=run_id, annotator=annotator))
+    page = current_labels(db, run_id=run_id, annotator=annotator, after=after, limit=limit)
+    return Labels(labels=page, next=page[-1]["id"] if len(page) == limit else None)
 
 
 @router.get("/api/adjudication", summary="Items whose two annotators disagree")
@@ -313,23 +319,50 @@ def adjudicate(
     return event
 
 
-@router.post("/api/labels/import", summary="Import labels from CSV (the request body)")
-async def import_labels(request: Request, db: DbDep, settings: SettingsDep) -> Imported:
+@router.post(
+    "/api/labels/import",
+    status_code=202,
+    summary="Import labels from CSV (the request body); the worker writes them",
+    response_model=Imported,
+    responses={200: {"model": Imported}},
+)
+async def import_labels(
+    request: Request,
+    db: DbDep,
+    settings: SettingsDep,
+    wait: Annotated[
+        float,
+        Query(ge=0, le=600, description="Seconds to wait for the import job before 202"),
+    ] = 30,
+) -> Any:
+    """A job in the worker, so that a large file (hundreds of thousands of rows) never holds
+    the API: 200 with the counts when it ends within ``wait``, else 202 with the job."""
+    from prepare.api.jobs import wait_for
+
     raw = await body_at_most(request, MAX_IMPORT_BYTES, "the CSV")
     try:
-        text = raw.decode("utf-8")
+        raw.decode("utf-8")
     except UnicodeDecodeError:
         raise BadRequest("the CSV is not UTF-8 text") from None
-    from prepare.jobs import maybe_retrain, recalibrate_sites
-
-    out = cast(Imported, import_csv(db, text))
-    retrain = maybe_retrain(db, settings)
-    recalibrate = recalibrate_sites(db, settings)
-    if retrain:
-        out["retrain_job"] = retrain
-    if recalibrate:
-        out["operating_point_jobs"] = recalibrate
-    return out
+    folder = settings.data_dir / "uploads"
+    folder.mkdir(parents=True, exist_ok=True)
+    part = folder / f"labels-{uuid.uuid4().hex}.csv.part"
+    part.write_bytes(raw)
+    path = part.rename(part.with_suffix(""))  # a whole file, or none (the sweep takes .part)
+    job_id = jobs.enqueue(
+        db,
+        "import_labels",
+        {"path": str(path), "bytes": len(raw)},
+        created_by=request.state.user["username"],
+    )
+    job = await wait_for(settings, job_id, wait) if wait else jobs.get_job(db, job_id)
+    error = job.get("error")
+    if job["status"] == "failed" and error:
+        raise error_from_dict(error)
+    done = job["status"] == "done"
+    body = cast(Imported, {"job": job, **((job.get("result") or {}) if done else {})})
+    status = 200 if done else 202
+    return JSONResponse(TypeAdapter(Imported).dump_python(body, mode="json"), status_code=status)
 
 
 EXPORT_MEDIA = {  # the type each format is sent as (a guess from the name knows no .mcap)

@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import asyncio
 import json
-import time
 from typing import Annotated, Any
 
 import numpy as np
@@ -15,11 +13,10 @@ from pydantic import TypeAdapter
 from prepare import jobs
 from prepare.api._upload import receive_upload
 from prepare.api.deps import DbDep, SettingsDep
+from prepare.api.jobs import wait_for
 from prepare.api.schemas import Runs, Signals, Uploaded
-from prepare.db import connect
 from prepare.errors import BadRequest, BadUpload, error_from_dict
 from prepare.ingest import RunRecord, get_run, list_runs, load_arrays, sniff_format
-from prepare.jobs import Job
 from prepare.robot import SIGNALS, parse_joint_map
 
 router = APIRouter(prefix="/api/runs", tags=["runs"])
@@ -124,7 +121,7 @@ async def upload_run(
         },
         created_by=request.state.user["username"],
     )
-    job = await _wait_for(settings, job_id, wait) if wait else jobs.get_job(db, job_id)
+    job = await wait_for(settings, job_id, wait) if wait else jobs.get_job(db, job_id)
     result, error = job.get("result"), job.get("error")
     if job["status"] == "done" and result:
         out = Uploaded(job=job, run=get_run(db, result["run_id"]).to_dict())
@@ -141,22 +138,14 @@ def _answer(body: Uploaded, status: int) -> JSONResponse:
     return JSONResponse(TypeAdapter(Uploaded).dump_python(body, mode="json"), status_code=status)
 
 
-async def _wait_for(settings, job_id: int, timeout: float) -> Job:
-    deadline = time.monotonic() + timeout
-    db = connect(settings)
-    try:
-        while True:
-            job = jobs.get_job(db, job_id)
-            if job["status"] in jobs.TERMINAL or time.monotonic() > deadline:
-                return job
-            await asyncio.sleep(0.05)
-    finally:
-        db.close()
-
-
 @router.get("", summary="List runs")
-def runs(db: DbDep) -> Runs:
-    return Runs(runs=[r.to_dict() for r in list_runs(db)])
+def runs(
+    db: DbDep,
+    limit: Annotated[int, Query(ge=1, le=5000)] = 500,
+    after: Annotated[int | None, Query(description="a page's next: later runs")] = None,
+) -> Runs:
+    page = list_runs(db, after=after, limit=limit)
+    return Runs(runs=[r.to_dict() for r in page], next=page[-1].id if len(page) == limit else None)
 
 
 @router.get("/{run_id}", summary="One run")

@@ -17,7 +17,7 @@ from prepare.jobs import Job
 from prepare.models import Experiment, ModelSummary, PSlipTrace
 from prepare.predict import DeploymentRef
 from prepare.records import Ns, Stamp, record
-from prepare.review import ClaimedItem, ImportResult, ItemState, LabelEvent
+from prepare.review import ClaimedItem, ItemState, LabelEvent
 from prepare.stats import RunWork
 
 
@@ -173,12 +173,18 @@ class AuditEntry(TypedDict):
 
 @record()
 class AuditLog(TypedDict):
+    """Newest first; ``next``: the ``before`` of the next page (None: no more)."""
+
     entries: list[AuditEntry]
+    next: int | None
 
 
 @record()
 class Runs(TypedDict):
+    """Oldest first; ``next``: the ``after`` of the next page (None: no more)."""
+
     runs: list[RunRecord]
+    next: int | None
 
 
 @record()
@@ -203,7 +209,10 @@ class Signals(TypedDict):
 
 @record()
 class Jobs(TypedDict):
+    """Newest first; ``next``: the ``before`` of the next page (None: no more)."""
+
     jobs: list[Job]
+    next: int | None
 
 
 @record()
@@ -252,7 +261,10 @@ class Submitted(LabelEvent):
 
 @record()
 class Labels(TypedDict):
+    """In id order; ``next``: the ``after`` of the next page (None: no more)."""
+
     labels: list[LabelEvent]
+    next: int | None
 
 
 @record()
@@ -261,7 +273,12 @@ class Disputed(TypedDict):
 
 
 @record()
-class Imported(ImportResult):
+class Imported(TypedDict):
+    """200: the import job ended, with its counts; 202: it still runs (then only ``job``)."""
+
+    job: Job
+    rows: NotRequired[int]
+    imported: NotRequired[int]
     retrain_job: NotRequired[int]
     operating_point_jobs: NotRequired[list[int]]
 

@@ -268,6 +268,10 @@ def find_run_by_sha(db: sqlite_utils.Database, sha256: str) -> Run | None:
     return Run.from_row(rows[0]) if rows else None
 
 
-def list_runs(db: sqlite_utils.Database) -> list[Run]:
-    """Every run, oldest first."""
-    return [Run.from_row(r) for r in db.query("SELECT * FROM runs ORDER BY id")]
+def list_runs(
+    db: sqlite_utils.Database, *, after: int | None = None, limit: int | None = None
+) -> list[Run]:
+    """Every run, oldest first; with ``limit``, at most that many with ids past ``after``."""
+    sql = "SELECT * FROM runs WHERE id > ? ORDER BY id" + ("" if limit is None else " LIMIT ?")
+    args = [-1 if after is None else after] + ([] if limit is None else [limit])
+    return [Run.from_row(r) for r in db.query(sql, args)]

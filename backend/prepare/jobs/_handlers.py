@@ -91,6 +91,34 @@ def _demo(ctx: JobContext) -> dict[str, Any]:
     return out
 
 
+@handler("import_labels")
+def _import_labels(ctx: JobContext) -> dict[str, Any]:
+    """A label CSV the API received (``POST /api/labels/import``), written in batches with
+    progress, then the retraining and recalibration its labels call for. The file goes when
+    the job ends; a worker killed mid-way leaves it for the retry, which adds only the rest."""
+    from prepare.jobs._operating import recalibrate_sites
+    from prepare.jobs._triggers import maybe_retrain
+    from prepare.review import import_csv
+
+    path = Path(ctx.params["path"])
+    try:
+        text = path.read_text(encoding="utf-8")
+        out: dict[str, Any] = dict(
+            import_csv(ctx.db, text, progress=lambda f, s: ctx.progress(0.05 + 0.9 * f, s))
+        )
+    finally:
+        path.unlink(missing_ok=True)
+    retrain, recalibrate = (
+        maybe_retrain(ctx.db, ctx.settings),
+        recalibrate_sites(ctx.db, ctx.settings),
+    )
+    if retrain:
+        out["retrain_job"] = retrain
+    if recalibrate:
+        out["operating_point_jobs"] = recalibrate
+    return out
+
+
 @handler("deploy")
 def _deploy(ctx: JobContext) -> dict[str, Any]:
     """Deployment replay of a run through the predictor with a registered model."""

@@ -131,14 +131,20 @@ def get_job(db: sqlite_utils.Database, job_id: int) -> Job:
 
 
 def list_jobs(
-    db: sqlite_utils.Database, *, limit: int = 50, own_or_system: str | None = None
+    db: sqlite_utils.Database,
+    *,
+    limit: int = 50,
+    own_or_system: str | None = None,
+    before: int | None = None,
 ) -> list[Job]:
-    """Recent jobs, newest first, at most ``limit`` (1 to 500); with ``own_or_system`` only
-    that user's and the system's (created by no one)."""
-    mine = "" if own_or_system is None else "WHERE created_by IS NULL OR created_by = ?"
+    """Recent jobs, newest first, at most ``limit`` (1 to 500) with ids under ``before``;
+    with ``own_or_system`` only that user's and the system's (created by no one)."""
+    mine = "" if own_or_system is None else "AND (created_by IS NULL OR created_by = ?)"
     rows = db.query(
-        f"SELECT * FROM jobs {mine} ORDER BY id DESC LIMIT ?",
-        ([own_or_system] if mine else []) + [max(1, min(limit, 500))],
+        f"SELECT * FROM jobs WHERE id < ? {mine} ORDER BY id DESC LIMIT ?",
+        [2**63 - 1 if before is None else before]
+        + ([own_or_system] if mine else [])
+        + [max(1, min(limit, 500))],
     )
     return [job_to_dict(r) for r in rows]
 

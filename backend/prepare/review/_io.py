@@ -113,17 +113,24 @@ def _events(rows: list[dict[str, Any]]) -> list[tuple[tuple, list[Span]]]:
     return out
 
 
-def import_csv(db: sqlite_utils.Database, text: str) -> ImportResult:
-    """Import labels (all rows or none); importing the same file again adds nothing. The
-    rows of one ``label_id`` are one label with a span per row (an export's layout)."""
+IMPORT_BATCH = 2_000  # label events per transaction: a long import never holds the database
+
+
+def import_csv(db: sqlite_utils.Database, text: str, *, progress=None) -> ImportResult:
+    """Import labels. Every row is checked before any is written (a bad row refuses the
+    file); then they are written in batches of :data:`IMPORT_BATCH`, each its own
+    transaction, so that annotators' labels are not kept waiting behind a long import.
+    Importing the same file again adds nothing, so an interrupted import is finished by
+    importing it again. The rows of one ``label_id`` are one label with a span per row (an
+    export's layout). ``progress(fraction, stage)`` is told after each batch."""
     reader = csv.DictReader(io.StringIO(text.removeprefix("\ufeff")))  # Excel's byte-order mark
     try:
-        return _import_rows(db, reader)
+        return _import_rows(db, reader, progress or (lambda f, s: None))
     except csv.Error as exc:  # a field over csv.field_size_limit() (128 KiB), a stray quote
         raise BadLabel(f"not a readable CSV: {exc}") from None
 
 
-def _import_rows(db: sqlite_utils.Database, reader: csv.DictReader) -> ImportResult:
+def _import_rows(db: sqlite_utils.Database, reader: csv.DictReader, progress) -> ImportResult:
     missing = {"run_id", "start_ns", "end_ns", "verdict"} - set(reader.fieldnames or [])
     if missing:
         raise BadLabel(
@@ -135,34 +142,42 @@ def _import_rows(db: sqlite_utils.Database, reader: csv.DictReader) -> ImportRes
         _row(n, {k: restore(v) for k, v in rec.items()}, runs)  # type: ignore[misc]
         for n, rec in enumerate(reader, start=2)
     ]
+    events = _events(rows)
+    progress(0.0, f"{len(rows)} rows checked: {len(events)} labels to write")
     imported = 0
-    with transaction(db):
-        for (run_id, start, end, verdict, annotator), spans in _events(rows):
-            onset, offset, legs = extent(spans)
-            digest = hashlib.sha256(
-                json.dumps([run_id, start, end, verdict, annotator, spans]).encode()
-            )
-            cur = db.execute(
-                "INSERT OR IGNORE INTO label_events (run_id, start_ns, end_ns, verdict, "
-                "onset_ns, offset_ns, legs, annotator, role, idempotency_key, created_at) "
-                "VALUES (?, ?, ?, ?, ?, ?, ?, ?, 'import', ?, ?)",
-                [
-                    run_id,
-                    start,
-                    end,
-                    verdict,
-                    onset,
-                    offset,
-                    json.dumps(legs),
-                    annotator,
-                    "import:" + digest.hexdigest()[:32],
-                    utcnow(),
-                ],
-            )
-            if cur.rowcount:
-                store_spans(db, inserted_id(cur), spans)
-                imported += 1
+    for at in range(0, len(events), IMPORT_BATCH):
+        with transaction(db):
+            imported += sum(_insert_event(db, *e) for e in events[at : at + IMPORT_BATCH])
+        done = min(at + IMPORT_BATCH, len(events))
+        progress(done / max(len(events), 1), f"{done} of {len(events)} labels written")
     return ImportResult(rows=len(rows), imported=imported)
+
+
+def _insert_event(db: sqlite_utils.Database, key: tuple, spans: list[Span]) -> bool:
+    """One imported label event, unless the same one was imported before."""
+    run_id, start, end, verdict, annotator = key
+    onset, offset, legs = extent(spans)
+    digest = hashlib.sha256(json.dumps([run_id, start, end, verdict, annotator, spans]).encode())
+    cur = db.execute(
+        "INSERT OR IGNORE INTO label_events (run_id, start_ns, end_ns, verdict, "
+        "onset_ns, offset_ns, legs, annotator, role, idempotency_key, created_at) "
+        "VALUES (?, ?, ?, ?, ?, ?, ?, ?, 'import', ?, ?)",
+        [
+            run_id,
+            start,
+            end,
+            verdict,
+            onset,
+            offset,
+            json.dumps(legs),
+            annotator,
+            "import:" + digest.hexdigest()[:32],
+            utcnow(),
+        ],
+    )
+    if cur.rowcount:
+        store_spans(db, inserted_id(cur), spans)
+    return bool(cur.rowcount)
 
 
 def _span_rows(lab: LabelEvent) -> list[dict[str, Any]]:

@@ -9,16 +9,18 @@ import time
 from typing import Annotated, Any, cast
 
 import sqlite_utils
-from pydantic import Field
+from annotated_types import Interval
+from pydantic import BeforeValidator, Field
 
 from prepare.db import inserted_id, transaction, utcnow
 from prepare.errors import BadLabel, Conflict, Forbidden, NotFound
-from prepare.records import JsonInt
+from prepare.records import JsonInt, json_integer
 from prepare.review._records import LabelEvent, Leg, Span, Verdict
 from prepare.review._spans import SpanIn, check_spans, extent, spans_of, store_spans
 
 VERDICTS = ("slip", "no_slip", "unsure")
 LEASE_BACK_S = 600.0  # an undo gives the item back to its annotator this long
+MS = "Time spent, as the page measured it"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -44,9 +46,10 @@ class LabelIn:
     legs: tuple[Leg, ...] = ()
     spans: tuple[SpanIn, ...] = ()
     comment: Annotated[str, Field(max_length=2000)] = ""
-    client_ms: Annotated[
-        JsonInt | None, Field(ge=0, description="Time spent, as the page measured it")
-    ] = None  # JsonInt: `false` is no number of milliseconds
+    # JsonInt with the bound before the validator, or the schema shows it raw
+    client_ms: (
+        Annotated[int, Interval(ge=0), BeforeValidator(json_integer), Field(description=MS)] | None
+    ) = None  # JsonInt: `false` is no number of milliseconds
     idempotency_key: Annotated[str | None, Field(max_length=200)] = None
 
 
@@ -264,11 +267,18 @@ def get_event(db: sqlite_utils.Database, event_id: int) -> LabelEvent:
 
 
 def current_labels(
-    db: sqlite_utils.Database, *, run_id: int | None = None, annotator: str | None = None
+    db: sqlite_utils.Database,
+    *,
+    run_id: int | None = None,
+    annotator: str | None = None,
+    after: int | None = None,
+    limit: int | None = None,
 ) -> list[LabelEvent]:
-    """The label in force per (annotator, range), optionally of one run or one annotator."""
-    where: list[str] = []
-    args: list[Any] = []
+    """The label in force per (annotator, range), optionally of one run or one annotator.
+    With ``limit``, one page in id order: at most ``limit`` labels with ids past ``after``
+    (a keyset cursor: pages do not shift as labels come)."""
+    where: list[str] = [] if after is None else ["id > ?"]
+    args: list[Any] = [] if after is None else [after]
     if run_id is not None:
         where.append("run_id = ?")
         args.append(run_id)
@@ -276,7 +286,10 @@ def current_labels(
         where.append("annotator = ?")
         args.append(annotator)
     sql = "SELECT * FROM current_labels" + (f" WHERE {' AND '.join(where)}" if where else "")
-    rows = list(db.query(sql + " ORDER BY run_id, start_ns, id", args))
+    order = (
+        " ORDER BY run_id, start_ns, id" if limit is None else f" ORDER BY id LIMIT {int(limit)}"
+    )
+    rows = list(db.query(sql + order, args))
     spans = spans_of(db, [r["id"] for r in rows if r["verdict"] == "slip"])
     return [event_dict(r, spans.get(r["id"])) for r in rows]
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 import datetime as _dt
 import itertools
 import json
+import threading
 from collections import defaultdict
 from typing import Any
 
@@ -203,6 +204,10 @@ def _annotators(
     return {"per_annotator": out, "kappa": kappa}
 
 
+_CACHE: dict[str, tuple[tuple, str]] = {}  # per database file: (key, its full stats as JSON)
+_CACHE_LOCK = threading.Lock()
+
+
 def compute_stats(
     db: sqlite_utils.Database,
     *,
@@ -211,9 +216,36 @@ def compute_stats(
 ) -> dict[str, Any]:
     """Stats per run, per site and overall (and one annotator's own, when given); the
     audited recall is a figure from ``PREPARE_RECALL_MIN_AUDITS`` reviewed audit windows on
-    (``settings``, default: the defaults)."""
+    (``settings``, default: the defaults).
+
+    Kept per database until what they read changes: the ``stats_version`` counter, which
+    every write to runs, detections, items, labels and operating points moves (schema
+    0013), and the day (the "today" counts). Computing them reads every label."""
     settings = settings or Settings()
-    min_audits, default_point = settings.recall_min_audits, describe_operating_point(settings)
+    default_point = describe_operating_point(settings)
+    path = db.execute("PRAGMA database_list").fetchone()[2]
+    version = db.execute("SELECT n FROM stats_version").fetchone()[0]
+    day = _dt.datetime.now(_dt.UTC).date().isoformat()
+    key = (path, version, day, settings.recall_min_audits, json.dumps(default_point, default=str))
+    with _CACHE_LOCK:
+        kept = _CACHE.get(path)
+    if kept is None or kept[0] != key:
+        kept = (key, json.dumps(_full_stats(db, settings.recall_min_audits, default_point)))
+        with _CACHE_LOCK:
+            _CACHE[path] = kept
+    out = json.loads(kept[1])
+    if annotator is None:
+        return out
+    return {
+        "annotator": annotator,
+        "own": out["per_annotator"].get(annotator, {}),
+        # what the queue will serve this annotator, audits included (not the anomaly items
+        # nobody has reviewed): the count the review page shows. Leases move it: not kept
+        "items_left": sum(items_left(db, annotator=annotator).values()),
+    }
+
+
+def _full_stats(db: sqlite_utils.Database, min_audits: int, default_point) -> dict[str, Any]:
     runs = {
         r["run_id"]: r
         for r in db.query(
@@ -255,12 +287,4 @@ def compute_stats(
         **people,
         "conflicts": conflicts(items, confirmed_slips(db)),
     }
-    if annotator is not None:
-        out = {
-            "annotator": annotator,
-            "own": people["per_annotator"].get(annotator, {}),
-            # what the queue will serve this annotator, audits included (not the anomaly
-            # items nobody has reviewed): the count the review page shows
-            "items_left": sum(items_left(db, annotator=annotator).values()),
-        }
     return json.loads(json.dumps(out, default=float))
