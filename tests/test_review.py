@@ -7,6 +7,9 @@ import time
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import settings as hsettings
+from hypothesis import strategies as st
 
 from prepare.db import connect
 from prepare.detect import _store
@@ -316,3 +319,25 @@ def test_twenty_annotators_at_once_never_share_and_lose_nothing(settings, db, ru
     assert len(submitted) == 100 and len(set(submitted)) == 100
     labelled = db.execute("SELECT COUNT(DISTINCT item_id) FROM label_events").fetchone()[0]
     assert labelled == 100 and len(current_labels(db)) == 100
+
+
+@hsettings(max_examples=200, deadline=None)
+@given(
+    st.lists(st.tuples(st.integers(0, 10**12), st.integers(1, 10**11)), min_size=0, max_size=40),
+    st.integers(0, 10**12),
+    st.integers(1, 10**10),
+)
+def test_the_overlap_index_finds_what_a_scan_finds(spans, a, length):
+    """item_states' index of a run's labels (issue 30 item 6: a scan per item took minutes
+    with 900,000 labels) gives every label a scan over all of them gives, in id order."""
+    from prepare.review._queue import _Overlaps
+
+    labels = sorted(
+        ({"id": k, "start_ns": s, "end_ns": s + n} for k, (s, n) in enumerate(spans)),
+        key=lambda c: c["start_ns"],
+    )
+    b = a + length
+    scan = [
+        c for c in sorted(labels, key=lambda c: c["id"]) if c["start_ns"] < b and c["end_ns"] > a
+    ]
+    assert _Overlaps(labels).overlapping(a, b) == scan

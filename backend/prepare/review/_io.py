@@ -10,6 +10,7 @@ import csv
 import hashlib
 import io
 import json
+import time
 from pathlib import Path
 from typing import Any, Literal, cast, get_args
 
@@ -113,7 +114,9 @@ def _events(rows: list[dict[str, Any]]) -> list[tuple[tuple, list[Span]]]:
     return out
 
 
-IMPORT_BATCH = 2_000  # label events per transaction: a long import never holds the database
+IMPORT_BATCH = 2_000  # label events per transaction at most
+IMPORT_HOLD_S = 0.25  # and at most this long: a long import never holds the database
+IMPORT_PAUSE_S = 0.1  # then this long out, which a writer in SQLite's busy wait needs to get in
 
 
 def import_csv(db: sqlite_utils.Database, text: str, *, progress=None) -> ImportResult:
@@ -144,12 +147,16 @@ def _import_rows(db: sqlite_utils.Database, reader: csv.DictReader, progress) ->
     ]
     events = _events(rows)
     progress(0.0, f"{len(rows)} rows checked: {len(events)} labels to write")
-    imported = 0
-    for at in range(0, len(events), IMPORT_BATCH):
+    imported = done = 0
+    while done < len(events):
+        if done:
+            time.sleep(IMPORT_PAUSE_S)
         with transaction(db):
-            imported += sum(_insert_event(db, *e) for e in events[at : at + IMPORT_BATCH])
-        done = min(at + IMPORT_BATCH, len(events))
-        progress(done / max(len(events), 1), f"{done} of {len(events)} labels written")
+            until, stop = time.monotonic() + IMPORT_HOLD_S, min(done + IMPORT_BATCH, len(events))
+            while done < stop and (done % 100 or time.monotonic() < until):
+                imported += _insert_event(db, *events[done])
+                done += 1
+        progress(done / len(events), f"{done} of {len(events)} labels written")
     return ImportResult(rows=len(rows), imported=imported)
 
 

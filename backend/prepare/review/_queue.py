@@ -7,6 +7,7 @@ labels by time range, so labels given before a re-detection still count.
 
 from __future__ import annotations
 
+import bisect
 import time
 from typing import Any, Literal, cast
 
@@ -133,17 +134,38 @@ def item_states(db: sqlite_utils.Database, *, run_id: int | None = None) -> list
     )
     labels: dict[int, list[dict]] = {}
     for lab in db.query(
-        "SELECT * FROM current_labels WHERE (? IS NULL OR run_id = ?)", [run_id, run_id]
+        "SELECT * FROM current_labels WHERE (? IS NULL OR run_id = ?) ORDER BY run_id, start_ns",
+        [run_id, run_id],
     ):
         labels.setdefault(lab["run_id"], []).append(lab)
+    found = {rid: _Overlaps(labs) for rid, labs in labels.items()}
     for item in items:
-        mine = [
-            c
-            for c in labels.get(item["run_id"], [])
-            if c["start_ns"] < item["end_ns"] and c["end_ns"] > item["start_ns"]
-        ]
+        index = found.get(item["run_id"])
+        mine = [] if index is None else index.overlapping(item["start_ns"], item["end_ns"])
         item.update(_outcome(mine, item["needs_labels"]))
     return items
+
+
+class _Overlaps:
+    """A run's labels (sorted by start) and which overlap a range, without a scan of them
+    all per item: 900,000 imported labels made the stats take minutes. A label can only
+    overlap ``[a, b)`` if it starts before ``b`` and after ``a`` minus the longest label; the
+    few labels much longer than an item are looked at one by one."""
+
+    LONG_NS = 60_000_000_000
+
+    def __init__(self, labels: list[dict]) -> None:
+        self.long = [c for c in labels if c["end_ns"] - c["start_ns"] > self.LONG_NS]
+        self.short = [c for c in labels if c["end_ns"] - c["start_ns"] <= self.LONG_NS]
+        self.starts = [c["start_ns"] for c in self.short]
+        self.reach = max((c["end_ns"] - c["start_ns"] for c in self.short), default=0)
+
+    def overlapping(self, a: int, b: int) -> list[dict]:
+        lo = bisect.bisect_right(self.starts, a - self.reach - 1)
+        hi = bisect.bisect_left(self.starts, b)
+        near = [c for c in self.short[lo:hi] if c["end_ns"] > a]
+        far = [c for c in self.long if c["start_ns"] < b and c["end_ns"] > a]
+        return sorted(near + far, key=lambda c: c["id"])  # the order they were given in
 
 
 def _outcome(labels: list[dict], needs: int) -> dict[str, Any]:
