@@ -104,16 +104,19 @@ def main() -> None:
 
 
 def _start_import(url: str, tok: str, rows: int) -> tuple[int, float]:
-    """Post an import of ``rows`` labels on the first run (wait 0): (job id, start time)."""
+    """Post an import of ``rows`` labels (wait 0): 1 s no-slip labels of 50 annotators spread
+    evenly over every run, as a lab's years of labels would be: (job id, start time)."""
     import httpx
 
     head = {"Authorization": f"Bearer {tok}"}
-    run = httpx.get(url + "/api/runs", headers=head).json()["runs"][0]
-    a = run["start_ns"]
-    csv = "run_id,start_ns,end_ns,verdict,annotator\n" + "".join(
-        f"{run['id']},{a + k * 1000},{a + k * 1000 + 500},no_slip,imported{k % 50}\n"
-        for k in range(rows)
-    )
+    runs = httpx.get(url + "/api/runs", headers=head).json()["runs"]
+    lines = []
+    for k in range(rows):
+        run = runs[k % len(runs)]
+        step = (run["end_ns"] - run["start_ns"] - 10**9) * len(runs) // rows
+        a = run["start_ns"] + (k // len(runs)) * step
+        lines.append(f"{run['id']},{a},{a + 10**9},no_slip,imported{k % 50}\n")
+    csv = "run_id,start_ns,end_ns,verdict,annotator\n" + "".join(lines)
     t0 = time.perf_counter()
     r = httpx.post(url + "/api/labels/import?wait=0", content=csv, headers=head, timeout=600)
     assert r.status_code == 202, r.text

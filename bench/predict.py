@@ -313,7 +313,10 @@ def main() -> None:
             sk.predict_proba(row[None].astype(np.float64))
             base.append(time.perf_counter() - t0)
         base_ms = np.array(base) * 1e3
-        diff = np.abs(np.array(ps) - sk.predict_proba(np.array(rows, np.float64))[:, 1]).max()
+        # ours maps the vote share through the card's calibration (issue 29): so must the baseline
+        raw = sk.predict_proba(np.array(rows, np.float64))[:, 1]
+        calibrated = raw if pred._cal is None else pred._cal(raw)
+        diff = np.abs(np.array(ps) - calibrated).max()
         parts = _parts(pred, rows, t, x)
         lay = layouts(folder, sk, rows, d) if family == "forest" else None
     report(sk, pred, t, measured, base_ms, parts, lay, diff, len(rows), minutes)

@@ -1,7 +1,9 @@
 """The review queue, label events, double labelling, audits, import/export and stats."""
 
+import contextlib
 import dataclasses
 import json
+import sqlite3
 import threading
 import time
 
@@ -13,7 +15,7 @@ from hypothesis import strategies as st
 
 from prepare.db import connect
 from prepare.detect import _store
-from prepare.errors import BadRequest, Conflict, NotFound
+from prepare.errors import BadRequest, Conflict, NotFound, PrepareError
 from prepare.ingest import ingest_file
 from prepare.review import (
     BadLabel,
@@ -341,3 +343,60 @@ def test_the_overlap_index_finds_what_a_scan_finds(spans, a, length):
         c for c in sorted(labels, key=lambda c: c["id"]) if c["start_ns"] < b and c["end_ns"] > a
     ]
     assert _Overlaps(labels).overlapping(a, b) == scan
+
+
+OLD_VIEW = """SELECT e.id FROM label_events e
+WHERE e.verdict != 'undone'
+  AND NOT EXISTS (SELECT 1 FROM label_events u WHERE u.undoes = e.id)
+  AND e.id = (SELECT MAX(e2.id) FROM label_events e2
+              WHERE e2.annotator = e.annotator AND e2.run_id = e.run_id
+                AND e2.start_ns = e.start_ns AND e2.end_ns = e.end_ns
+                AND e2.verdict != 'undone'
+                AND NOT EXISTS (SELECT 1 FROM label_events u2 WHERE u2.undoes = e2.id))"""
+
+
+@hsettings(max_examples=40, deadline=None)
+@given(
+    st.lists(
+        st.tuples(
+            st.sampled_from(["label", "label", "undo", "delete"]),
+            st.integers(0, 2),  # which range
+            st.sampled_from(["ann", "bob"]),
+            st.sampled_from(["slip", "no_slip", "unsure"]),
+            st.integers(0, 50),  # which earlier event to undo or delete
+        ),
+        max_size=25,
+    )
+)
+def test_the_labels_in_force_are_the_old_views(tmp_path_factory, steps):
+    """Schema 0014 keeps which label is in force in a table its triggers maintain (the
+    queue's claim read it through a view, per label, and took seconds at 800,000 labels);
+    after any labels, undos and deletions it holds what the view's rule gives."""
+    from prepare.review import undo
+    from prepare.settings import Settings
+
+    s = Settings(data_dir=tmp_path_factory.mktemp("force"))
+    db = connect(s, migrate=True)
+    db.execute(
+        "INSERT INTO runs (sha256, file_name, format, samples, start_ns, end_ns, duration_ns, "
+        "model_clock_ns, model_samples, signals_present, signals_derived, created_at) VALUES "
+        "('x', 'a.mcap', 'mcap', 2, 0, 100, 100, 10, 2, '[]', '[]', 'now')"
+    )
+    for what, r, who, verdict, k in steps:
+        ids = [row[0] for row in db.execute("SELECT id FROM label_events ORDER BY id")]
+        if what == "label":
+            submit(
+                db,
+                LabelIn(verdict, run_id=1, start_ns=10 * r, end_ns=10 * r + 5),
+                annotator=who,
+                role="lead",
+            )
+        elif what == "undo" and ids:
+            with contextlib.suppress(PrepareError):
+                undo(db, ids[k % len(ids)], annotator=who)
+        elif what == "delete" and ids:  # one no undo and no span refers to
+            with contextlib.suppress(sqlite3.IntegrityError):
+                db.execute("DELETE FROM label_events WHERE id = ?", [ids[k % len(ids)]])
+    force = sorted(r[0] for r in db.execute("SELECT event_id FROM labels_in_force"))
+    assert force == sorted(r[0] for r in db.execute(OLD_VIEW))
+    db.close()

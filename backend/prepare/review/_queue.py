@@ -34,7 +34,7 @@ _OVERLAP = (
     "c.start_ns > i.start_ns - (SELECT COALESCE(MAX(end_ns - start_ns), 0) "
     "FROM label_events)"
 )
-_LABELLERS = f"(SELECT COUNT(DISTINCT c.annotator) FROM current_labels c WHERE {_OVERLAP})"
+_LABELLERS = f"(SELECT COUNT(DISTINCT c.annotator) FROM labels_in_force c WHERE {_OVERLAP})"
 
 
 def next_item(
@@ -76,7 +76,7 @@ _FREE = f"""items i JOIN runs r ON r.id = i.run_id
     WHERE i.active = 1 AND (? IS NULL OR i.run_id = ?) AND (? IS NULL OR r.site = ?)
       AND NOT EXISTS (SELECT 1 FROM leases l WHERE l.item_id = i.id
                       AND l.expires_at > ? AND l.annotator != ?)
-      AND NOT EXISTS (SELECT 1 FROM current_labels c WHERE {_OVERLAP}
+      AND NOT EXISTS (SELECT 1 FROM labels_in_force c WHERE {_OVERLAP}
                       AND (c.annotator = ? OR c.role IN ('lead', 'import')))
       AND {_LABELLERS} < i.needs_labels"""
 
