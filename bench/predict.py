@@ -306,17 +306,18 @@ def main() -> None:
                 not rows or not np.array_equal(pred.features(), rows[-1])
             ):
                 rows.append(pred.features().copy())
-                ps.append(out.p_slip)
+                ps.append(float(pred._probs[0, 1]))  # the model's vote share, before the map
+                if pred._cal is not None:  # and the map is the card's, applied as trained
+                    assert out.p_slip == pred._cal.one(ps[-1])
         base = []
         for row in rows[:500]:
             t0 = time.perf_counter()
             sk.predict_proba(row[None].astype(np.float64))
             base.append(time.perf_counter() - t0)
         base_ms = np.array(base) * 1e3
-        # ours maps the vote share through the card's calibration (issue 29): so must the baseline
-        raw = sk.predict_proba(np.array(rows, np.float64))[:, 1]
-        calibrated = raw if pred._cal is None else pred._cal(raw)
-        diff = np.abs(np.array(ps) - calibrated).max()
+        # the vote shares are compared: ours then maps them through the card's calibration
+        # (issue 29, checked above), whose steep steps would magnify float32's 1e-7 into 1e-4
+        diff = np.abs(np.array(ps) - sk.predict_proba(np.array(rows, np.float64))[:, 1]).max()
         parts = _parts(pred, rows, t, x)
         lay = layouts(folder, sk, rows, d) if family == "forest" else None
     report(sk, pred, t, measured, base_ms, parts, lay, diff, len(rows), minutes)
