@@ -184,6 +184,7 @@ def test_the_viser_port_itself_answers_the_relay_only(settings, db, replay_run):
     import asyncio
     import urllib.error
     import urllib.request
+    from concurrent.futures import ThreadPoolExecutor
 
     import viser
     from websockets.asyncio.client import connect
@@ -226,9 +227,13 @@ def test_the_viser_port_itself_answers_the_relay_only(settings, db, replay_run):
             ) as ws:
                 return len(await ws.recv())
 
+        def run(coro):  # a loop of its own: the browser tests leave one running in this thread
+            with ThreadPoolExecutor(1) as pool:
+                return pool.submit(asyncio.run, coro).result()
+
         with pytest.raises(InvalidStatus, match="403"):
-            asyncio.run(socket({}))
-        assert asyncio.run(socket({RELAY_HEADER: session.relay_secret})) > 0
+            run(socket({}))
+        assert run(socket({RELAY_HEADER: session.relay_secret})) > 0
         page = c.get(made["view"])  # and through the relay, the page still comes
         assert page.status_code == 200 and "<html" in page.text.lower()
 

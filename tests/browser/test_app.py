@@ -555,7 +555,7 @@ def test_the_admin_manages_users_and_reads_the_audit_log(locked_server, page):
     page.wait_for_selector("text=carol: one-time password")
     assert "audit log away" in page.locator("#status").inner_text()
     errors = [
-        e for e in page.console_errors if "400 (Bad Request)" not in e and "503" not in e
+        e for e in page.console_errors if "422 (Unprocessable" not in e and "503" not in e
     ]  # bob's, and the audit's
     assert errors == []
 

@@ -51,6 +51,9 @@ def install(app: FastAPI) -> None:
         first = errors[0] if errors else {}
         where = ".".join(str(p) for p in first.get("loc", ()))
         message = f"{where}: {first.get('msg', 'invalid request')}" if where else "invalid request"
+        got = first.get("input")
+        if where and isinstance(got, str | int | float) and not isinstance(got, bool):
+            message += f" (got {repr(got)[:80]})"  # the bad value, as every error names it
         safe = [
             {"loc": [str(p) for p in e.get("loc", ())], "msg": str(e.get("msg"))} for e in errors
         ]
