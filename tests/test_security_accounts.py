@@ -7,6 +7,16 @@ from helpers import as_user, local_client
 from prepare import auth
 from prepare.api import create_app
 
+
+def _fail(throttle, *keys: str) -> None:
+    """One wrong password on ``keys``, counted as the app counts it (limits high enough that
+    the test, not the lock, decides)."""
+    from prepare.errors import Unauthorized
+
+    with pytest.raises(Unauthorized), throttle.attempt(dict.fromkeys(keys, 10**6)):
+        raise Unauthorized("a wrong password")
+
+
 # -- 8. password handling ----------------------------------------------------------------
 
 
@@ -123,7 +133,7 @@ def test_a_browser_that_logged_in_before_gets_in_while_its_user_is_guessed_at(se
     assert mine.cookies.get(_throttle.DEVICE_COOKIE)
     throttle = app.state.login_throttle
     for k in range(_throttle.FREE_USER):  # guesses from many addresses
-        throttle.failed("user:vic", f"client:10.0.0.{k}", f"pair:vic|10.0.0.{k}")
+        _fail(throttle, "user:vic", f"client:10.0.0.{k}", f"pair:vic|10.0.0.{k}")
     stranger = local_client(app, client=("127.0.0.9", 1))
     assert _login(stranger, "vic", "first long secret").status_code == 429
     assert _login(mine, "vic", "first long secret").status_code == 200
@@ -181,11 +191,11 @@ def test_each_failure_past_the_free_ones_doubles_the_lock():
     now = [1000.0]
     t = LoginThrottle(clock=lambda: now[0])
     for _ in range(FREE):
-        t.failed("k")
+        _fail(t, "k")
     assert t.wait_s("k") == FIRST_LOCK_S
     now[0] += FIRST_LOCK_S
     assert t.wait_s("k") == 0
-    t.failed("k")
+    _fail(t, "k")
     assert t.wait_s("k") == 2 * FIRST_LOCK_S
     now[0] += 15 * 60  # the window forgets
     assert t.wait_s("k") == 0
@@ -198,9 +208,9 @@ def test_a_spray_of_names_does_not_grow_the_throttle_past_its_window(monkeypatch
     now = [0.0]
     t = _throttle.LoginThrottle(clock=lambda: now[0])
     for k in range(150):
-        t.failed(f"user:{k}")
+        _fail(t, f"user:{k}")
     now[0] += 15 * 60 + 1
-    t.failed("user:late")
+    _fail(t, "user:late")
     assert len(t._fails) == 1
 
 

@@ -12,6 +12,11 @@ from prepare.api import create_app
 # -- 4 and 5. replay sessions: owned, bounded, reaped, and relayed through the app --------
 
 
+def _window(run) -> dict:
+    """The first second of a run, as a replay session's body."""
+    return {"run_id": run.id, "start_ns": run.start_ns, "end_ns": run.start_ns + 10**9}
+
+
 @pytest.fixture
 def replay_run(db, settings, make_mcap):
     from prepare.ingest import ingest_file
@@ -24,11 +29,7 @@ def test_replay_sessions_belong_to_their_user_and_are_capped(settings, db, repla
     from prepare import replay
 
     monkeypatch.setattr(replay, "MAX_SESSIONS", 4)
-    body = {
-        "run_id": replay_run.id,
-        "start_ns": replay_run.start_ns,
-        "end_ns": replay_run.start_ns + 10**9,
-    }
+    body = _window(replay_run)
     app = create_app(settings)
     clients = {
         n: local_client(app, headers={"Authorization": f"Bearer {token(settings, r, n)}"})
@@ -69,9 +70,7 @@ def test_the_reaper_closes_idle_sessions_without_a_new_one_opening(settings, db,
     try:
         s = m.open(
             db,
-            run_id=replay_run.id,
-            start_ns=replay_run.start_ns,
-            end_ns=replay_run.start_ns + 10**9,
+            **_window(replay_run),
             owner="ann1",
         )
         s.last_used -= 601  # ten minutes and a second without use
@@ -94,9 +93,7 @@ def test_each_role_holds_at_most_its_share_of_the_replay_sessions(
 
     monkeypatch.setattr(replay, "ROLE_SHARE", {"annotator": 2, "lead": 1, "admin": 1})
     m = replay.ReplayManager(settings)
-    kw = dict(
-        run_id=replay_run.id, start_ns=replay_run.start_ns, end_ns=replay_run.start_ns + 10**9
-    )
+    kw = _window(replay_run)
     try:
         m.open(db, owner="ann1", role="annotator", **kw)
         m.open(db, owner="ann2", role="annotator", **kw)
@@ -120,9 +117,7 @@ def test_a_session_with_its_page_open_but_no_user_action_is_paused(settings, db,
     try:
         s = m.open(
             db,
-            run_id=replay_run.id,
-            start_ns=replay_run.start_ns,
-            end_ns=replay_run.start_ns + 10**9,
+            **_window(replay_run),
             owner="ann1",
         )
         told = []
@@ -152,14 +147,7 @@ def test_the_relayed_viser_websocket_speaks_to_its_session(settings, db, replay_
     with local_client(
         app, headers={"Authorization": f"Bearer {token(settings, 'annotator')}"}
     ) as c:
-        s = c.post(
-            "/api/replay/sessions",
-            json={
-                "run_id": replay_run.id,
-                "start_ns": replay_run.start_ns,
-                "end_ns": replay_run.start_ns + 10**9,
-            },
-        ).json()
+        s = c.post("/api/replay/sessions", json=_window(replay_run)).json()
         import viser
 
         with c.websocket_connect(
@@ -196,14 +184,7 @@ def test_the_viser_port_itself_answers_the_relay_only(settings, db, replay_run):
     with local_client(
         app, headers={"Authorization": f"Bearer {token(settings, 'annotator')}"}
     ) as c:
-        made = c.post(
-            "/api/replay/sessions",
-            json={
-                "run_id": replay_run.id,
-                "start_ns": replay_run.start_ns,
-                "end_ns": replay_run.start_ns + 10**9,
-            },
-        ).json()
+        made = c.post("/api/replay/sessions", json=_window(replay_run)).json()
         session = app.state.replay.get(made["id"])
         port = session.port
         direct = urllib.request.Request(

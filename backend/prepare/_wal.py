@@ -57,15 +57,11 @@ def wal_losses(db_path: Path) -> dict[str, Any] | None:
     for k in range(n_frames):
         at = HEADER + k * frame
         _pg, _commit, f1, f2, fc0, fc1 = struct.unpack(">6I", data[at : at + FRAME_HEADER])
-        if (f1, f2) != (salt1, salt2):
-            return _report(
-                f"frame {k + 1} breaks the chain", data, n_frames, frame, (salt1, salt2), size, k
-            )
-        s = _checksum(data[at : at + 8] + data[at + FRAME_HEADER : at + frame], *s, big)
-        if s != (fc0, fc1):
-            return _report(
-                f"frame {k + 1} breaks the chain", data, n_frames, frame, (salt1, salt2), size, k
-            )
+        if (f1, f2) == (salt1, salt2):  # the salts first: no checksum of another generation
+            s = _checksum(data[at : at + 8] + data[at + FRAME_HEADER : at + frame], *s, big)
+        if (f1, f2) != (salt1, salt2) or s != (fc0, fc1):
+            why = f"frame {k + 1} breaks the chain"
+            return _report(why, data, n_frames, frame, (salt1, salt2), size, k)
     return None
 
 

@@ -14,6 +14,7 @@ import re
 import shutil
 import sqlite3
 import threading
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -87,6 +88,9 @@ def _keep_damaged_wal(settings: Settings) -> dict | None:
     """What the WAL will lose (:func:`prepare._wal.wal_losses`), with a copy of it kept
     beside the database for whoever tries to recover the rest by hand."""
     damage = wal_losses(settings.db_path)
+    if damage is not None:  # read again: a live writer's frame half read the first time
+        time.sleep(0.1)
+        damage = wal_losses(settings.db_path)
     if damage is not None:
         stamp = _dt.datetime.now(_dt.UTC).strftime("%Y%m%dT%H%M%SZ")
         kept = settings.data_dir / f"damaged-{stamp}.db-wal"

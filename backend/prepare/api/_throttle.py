@@ -123,15 +123,6 @@ class LoginThrottle:
             for k in list(self._fails):
                 self._recent(k, now)
 
-    def failed(self, *keys: str) -> None:
-        """Count a failure on ``keys`` (tests; the app counts through :meth:`attempt`)."""
-        with self._lock:
-            now = self._clock()
-            self._trim(now)
-            for k in keys:
-                self._recent(k, now)
-                self._fails.setdefault(k, []).append(now)
-
     def new_device(self, username: str) -> str:
         """A device cookie's value for a browser that just logged in as ``username``."""
         nonce = secrets.token_urlsafe(12)

@@ -7,20 +7,38 @@ import time
 from typing import Annotated, Any, cast
 
 from fastapi import APIRouter, Query, Request
+from fastapi.responses import JSONResponse
+from pydantic import TypeAdapter
 
 from prepare import jobs
 from prepare.api.deps import DbDep
 from prepare.api.schemas import Jobs
 from prepare.db import connect
-from prepare.errors import NotFound
+from prepare.errors import NotFound, error_from_dict
 from prepare.jobs import Job
 
 router = APIRouter(prefix="/api/jobs", tags=["jobs"])
 
 
-async def wait_for(settings, job_id: int, timeout: float) -> Job:
-    """The job once it has ended, or as it stands after ``timeout`` seconds (a route's
-    ``wait``): polled on the route's own connection, the event loop free meanwhile."""
+async def settle(settings, db, job_id: int, wait: float) -> Job:
+    """For a route that queues work and may wait for it (an upload, a label import): the job
+    once it has ended or after ``wait`` seconds (0: as it stands), and a failed job's stored
+    error raised as the error it was."""
+    job = await _wait_for(settings, job_id, wait) if wait else jobs.get_job(db, job_id)
+    error = job.get("error")
+    if job["status"] == "failed" and error:
+        raise error_from_dict(error)
+    return job
+
+
+def answer(model: Any, body: Any, status: int) -> JSONResponse:
+    """``body`` as ``model`` with a status that depends on the outcome (200/201/202): the
+    route's response model is bypassed by a JSONResponse, so the body is validated here."""
+    return JSONResponse(TypeAdapter(model).dump_python(body, mode="json"), status_code=status)
+
+
+async def _wait_for(settings, job_id: int, timeout: float) -> Job:
+    """Polled on a connection of its own, the event loop free meanwhile."""
     deadline = time.monotonic() + timeout
     db = connect(settings)
     try:

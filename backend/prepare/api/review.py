@@ -12,8 +12,8 @@ from pathlib import Path
 from typing import Annotated, Any, Literal, cast
 
 from fastapi import APIRouter, Query, Request
-from fastapi.responses import FileResponse, JSONResponse
-from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, with_config
+from fastapi.responses import FileResponse
+from pydantic import BaseModel, ConfigDict, Field, with_config
 from starlette.background import BackgroundTask
 
 from prepare import jobs
@@ -45,7 +45,7 @@ from prepare.detect import (
     check_operating_point,
     get_detection,
 )
-from prepare.errors import BadRequest, error_from_dict
+from prepare.errors import BadRequest
 from prepare.ingest import get_run
 from prepare.records import JsonInt
 from prepare.review import (
@@ -337,7 +337,7 @@ async def import_labels(
 ) -> Any:
     """A job in the worker, so that a large file (hundreds of thousands of rows) never holds
     the API: 200 with the counts when it ends within ``wait``, else 202 with the job."""
-    from prepare.api.jobs import wait_for
+    from prepare.api.jobs import answer, settle
 
     raw = await body_at_most(request, MAX_IMPORT_BYTES, "the CSV")
     try:
@@ -355,14 +355,11 @@ async def import_labels(
         {"path": str(path), "bytes": len(raw)},
         created_by=request.state.user["username"],
     )
-    job = await wait_for(settings, job_id, wait) if wait else jobs.get_job(db, job_id)
-    error = job.get("error")
-    if job["status"] == "failed" and error:
-        raise error_from_dict(error)
+    job = await settle(settings, db, job_id, wait)
     done = job["status"] == "done"
-    body = cast(Imported, {"job": job, **((job.get("result") or {}) if done else {})})
-    status = 200 if done else 202
-    return JSONResponse(TypeAdapter(Imported).dump_python(body, mode="json"), status_code=status)
+    return answer(
+        Imported, {"job": job, **(job.get("result") or {} if done else {})}, 200 if done else 202
+    )
 
 
 EXPORT_MEDIA = {  # the type each format is sent as (a guess from the name knows no .mcap)

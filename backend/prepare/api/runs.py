@@ -7,15 +7,13 @@ from typing import Annotated, Any
 
 import numpy as np
 from fastapi import APIRouter, Query, Request
-from fastapi.responses import JSONResponse
-from pydantic import TypeAdapter
 
 from prepare import jobs
 from prepare.api._upload import receive_upload
 from prepare.api.deps import DbDep, SettingsDep
-from prepare.api.jobs import wait_for
+from prepare.api.jobs import answer, settle
 from prepare.api.schemas import Runs, Signals, Uploaded
-from prepare.errors import BadRequest, BadUpload, error_from_dict
+from prepare.errors import BadRequest, BadUpload
 from prepare.ingest import RunRecord, get_run, list_runs, load_arrays, sniff_format
 from prepare.robot import SIGNALS, parse_joint_map
 
@@ -121,21 +119,13 @@ async def upload_run(
         },
         created_by=request.state.user["username"],
     )
-    job = await wait_for(settings, job_id, wait) if wait else jobs.get_job(db, job_id)
-    result, error = job.get("result"), job.get("error")
+    job = await settle(settings, db, job_id, wait)
+    result = job.get("result")
     if job["status"] == "done" and result:
         out = Uploaded(job=job, run=get_run(db, result["run_id"]).to_dict())
         out["existing"] = result["existing"]
-        return _answer(out, 200 if result["existing"] else 201)
-    if job["status"] == "failed" and error:
-        raise error_from_dict(error)
-    return _answer(Uploaded(job=job), 202)
-
-
-def _answer(body: Uploaded, status: int) -> JSONResponse:
-    # the status depends on the outcome, so the body is validated here rather than by
-    # the route's response model (which a JSONResponse bypasses)
-    return JSONResponse(TypeAdapter(Uploaded).dump_python(body, mode="json"), status_code=status)
+        return answer(Uploaded, out, 200 if result["existing"] else 201)
+    return answer(Uploaded, Uploaded(job=job), 202)
 
 
 @router.get("", summary="List runs")

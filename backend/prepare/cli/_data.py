@@ -39,14 +39,13 @@ def _labels(args: argparse.Namespace, settings: Settings) -> int:
 
     db = connect(settings, migrate=True)
     if args.labels_command == "import":
-        from prepare.jobs import maybe_retrain
+        from prepare.jobs import after_import
 
         out = import_csv(db, args.file.read_text(encoding="utf-8"))
-        if maybe_retrain(db, settings):
+        queued = after_import(db, settings)
+        if "retrain_job" in queued:
             print("queued a retraining job for the new labels")
-        from prepare.jobs import recalibrate_sites
-
-        for job in recalibrate_sites(db, settings):
+        for job in queued.get("operating_point_jobs", []):
             print(f"queued job {job}: choose the operating point from the audited slips")
         print(
             f"{args.file}: {out['imported']} of {out['rows']} rows imported "

@@ -14,6 +14,7 @@ calls the stages.
 
 from prepare.jobs import _handlers, _operating, _training  # noqa: F401  (they register handlers)
 from prepare.jobs._operating import (
+    after_import,
     detect_and_queue,
     maybe_recalibrate,
     recalibrate_sites,
@@ -64,6 +65,7 @@ __all__ = [
     "Cancelled",
     "Handler",
     "JobContext",
+    "after_import",
     "cancel",
     "claim_next",
     "demo_part",

@@ -96,8 +96,7 @@ def _import_labels(ctx: JobContext) -> dict[str, Any]:
     """A label CSV the API received (``POST /api/labels/import``), written in batches with
     progress, then the retraining and recalibration its labels call for. The file goes when
     the job ends; a worker killed mid-way leaves it for the retry, which adds only the rest."""
-    from prepare.jobs._operating import recalibrate_sites
-    from prepare.jobs._triggers import maybe_retrain
+    from prepare.jobs._operating import after_import
     from prepare.review import import_csv
 
     path = Path(ctx.params["path"])
@@ -108,15 +107,7 @@ def _import_labels(ctx: JobContext) -> dict[str, Any]:
         )
     finally:
         path.unlink(missing_ok=True)
-    retrain, recalibrate = (
-        maybe_retrain(ctx.db, ctx.settings),
-        recalibrate_sites(ctx.db, ctx.settings),
-    )
-    if retrain:
-        out["retrain_job"] = retrain
-    if recalibrate:
-        out["operating_point_jobs"] = recalibrate
-    return out
+    return out | after_import(ctx.db, ctx.settings)
 
 
 @handler("deploy")

@@ -51,6 +51,20 @@ def maybe_recalibrate(
     return recalibrate_site(db, settings, row[1])
 
 
+def after_import(db: sqlite_utils.Database, settings: Settings) -> dict[str, Any]:
+    """What imported labels call for, queued: a retraining (when enough labels came) and the
+    sites' operating points (when their audits changed). The import job and ``prepare labels
+    import`` both end with it: ``{"retrain_job"?, "operating_point_jobs"?}``."""
+    from prepare.jobs._triggers import maybe_retrain
+
+    out: dict[str, Any] = {}
+    if retrain := maybe_retrain(db, settings):
+        out["retrain_job"] = retrain
+    if recalibrate := recalibrate_sites(db, settings):
+        out["operating_point_jobs"] = recalibrate
+    return out
+
+
 def recalibrate_sites(db: sqlite_utils.Database, settings: Settings) -> list[int]:
     """After labels arrive in bulk (a CSV import carries no item), check every site."""
     sites = [r[0] for r in db.execute("SELECT DISTINCT COALESCE(site, '') FROM runs")]
