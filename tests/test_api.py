@@ -1,10 +1,12 @@
 """The HTTP API: uploads go through the worker; every failure has one JSON error shape."""
 
+import json
 import time
 
 import pytest
 from helpers import REALDATA
 
+from prepare.robot import JOINTS
 from prepare.settings import Settings
 
 
@@ -113,29 +115,7 @@ def test_a_bad_joint_map_field_is_400(client, make_mcap, settings):
 
 def test_joint_map_field_maps_names(client, worker, make_mcap):
     names = [f"j{i}" for i in range(12)]
-    joint_map = (
-        "{"
-        + ", ".join(
-            f'"j{i}": "{j}"'
-            for i, j in enumerate(
-                [
-                    "fl_hx",
-                    "fl_hy",
-                    "fl_kn",
-                    "fr_hx",
-                    "fr_hy",
-                    "fr_kn",
-                    "hl_hx",
-                    "hl_hy",
-                    "hl_kn",
-                    "hr_hx",
-                    "hr_hy",
-                    "hr_kn",
-                ]
-            )
-        )
-        + "}"
-    )
+    joint_map = json.dumps({f"j{i}": joint for i, joint in enumerate(JOINTS)})
     with open(make_mcap(50, names=names), "rb") as f:
         r = client.post(
             "/api/runs",

@@ -106,7 +106,6 @@ def test_the_dask_profiles_commands_run_the_workers_training_on_the_cluster(labe
             c.wait_for_workers(2, timeout=60)
         job = jobs.enqueue(
             db,
-            "train",
             train_params(
                 preset="fast",
                 grid={

@@ -82,7 +82,7 @@ def test_the_demos_default_items_against_its_truth(db, settings, tmp_path):
     truth = load_truth(log.truth)
     slips = events(truth["stamp_ns"], truth["slip"])
     det = detect_run(db, settings, run.id)
-    share = float(covered(slips, det.items).mean())
+    share = float(covered(slips, det.spans).mean())
     print(f"demo part 2: {len(slips)} slips, {share:.3f} in items, ER {det.effort_reduction:.3f}")
     assert truth["meta"]["sensors"]["odometry"] == "none" and len(slips) >= 60
     assert share >= 0.75 and det.effort_reduction >= 0.18

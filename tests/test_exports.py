@@ -35,7 +35,6 @@ def test_public_names():
             "LogData",
             "Run",
             "RunArrays",
-            "RunRecord",
             "StoredArrays",
             "get_run",
             "ingest_file",
@@ -61,7 +60,6 @@ def test_public_names():
             "DETECTORS",
             "MAX_CONTAMINATION",
             "Detection",
-            "DetectionRecord",
             "FootCues",
             "RangeCues",
             "SLIP_SPEED_MPS",
@@ -98,9 +96,10 @@ def test_public_names():
             "run_strata",
             "sampled_strata",
             "stratified_recall",
-            "FORMATS",
+            "EXPORT_FORMATS",
             "Format",
             "ORDERS",
+            "Order",
             "VERDICTS",
             "BadLabel",
             "ClaimedItem",
@@ -138,6 +137,7 @@ def test_public_names():
     )
     assert prepare.stats.__all__ == [
         "RunWork",
+        "Stats",
         "cohen_kappa",
         "compute_stats",
         "wilson",
@@ -146,9 +146,12 @@ def test_public_names():
     assert prepare.replay.__all__ == [
         "CONTEXT_NS",
         "RELAY_HEADER",
+        "Framing",
+        "ItemRange",
         "ReplayData",
         "ReplayManager",
         "ReplaySession",
+        "ReplayState",
         "SpotScene",
     ]
     assert sorted(prepare.simulate.__all__) == sorted(
@@ -201,6 +204,7 @@ def test_public_names():
             "Preset",
             "TimeDelayEmbedding",
             "TrainResult",
+            "boosting_trees",
             "build",
             "deployable",
             "event_metrics",

@@ -365,10 +365,10 @@ def test_a_virtual_table_is_refused(tmp_path):
 def test_a_failed_jobs_stored_message_is_bounded(db):
     import json
 
-    from prepare.jobs import enqueue
+    from prepare.jobs import DetectParams, enqueue
     from prepare.jobs._queue import MAX_ERROR_CHARS, finish
 
-    job = enqueue(db, "detect", {"run_id": 1})
+    job = enqueue(db, DetectParams(run_id=1))
     finish(db, job, "failed", error={"code": "corrupt_log", "message": "x" * 10**6})
     stored = json.loads(db.execute("SELECT error FROM jobs WHERE id = ?", [job]).fetchone()[0])
     assert len(stored["message"]) <= MAX_ERROR_CHARS

@@ -1,10 +1,35 @@
-"""The stages flow one way: a stage never imports a later one (only jobs, api and cli cross)."""
+"""The house flows one way: every module imports only from its own floor and those below;
+the stages stand in pipeline order (only jobs, api and cli cross them)."""
 
 import ast
 from pathlib import Path
 
 import prepare
 
+# Every module of the package, floor by floor: a module imports only from its own floor and
+# those below it (lazy imports count). The stages follow the pipeline; under them the parts
+# they share, over them the shells. A new module must be given a floor here.
+FLOORS = [
+    ["errors", "records", "_progress", "_wal", "csvcells", "calibration"],
+    ["settings", "_passwords", "__init__"],
+    ["db"],
+    ["robot"],
+    ["ingest"],
+    ["simulate"],
+    ["detect"],
+    ["review"],
+    ["replay"],
+    ["footcue"],
+    ["features"],
+    ["train"],
+    ["models"],
+    ["predict"],
+    ["stats"],
+    ["auth"],
+    ["jobs"],
+    ["api"],
+    ["cli", "__main__"],
+]
 ORDER = [
     "robot",
     "ingest",
@@ -20,34 +45,29 @@ ORDER = [
 ROOT = Path(prepare.__file__).parent
 
 
-def _imports(path: Path) -> set[str]:
-    tree = ast.parse(path.read_text())
-    names = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.ImportFrom) and node.module:
-            names.add(node.module)
-        elif isinstance(node, ast.Import):
-            names.update(a.name for a in node.names)
-    return {n.split(".")[1] for n in names if n.startswith("prepare.") and n.count(".") >= 1}
+def _floor(module: str) -> int:
+    """The floor of ``prepare.x`` or ``prepare.x.y``: that of ``x``."""
+    part = module.split(".")[1] if "." in module else "__init__"
+    found = [k for k, floor in enumerate(FLOORS) if part in floor]
+    assert found, f"{module} has no floor in tests/test_layers.py FLOORS"
+    return found[0]
 
 
-def test_no_stage_imports_a_later_stage():
+def test_every_module_imports_only_its_floor_and_those_below():
+    known = _modules()
     bad = []
-    for stage in ORDER:
-        folder = ROOT / stage
-        if not folder.is_dir():
-            continue
-        for path in folder.rglob("*.py"):
-            for used in _imports(path):
-                if (
-                    used in ORDER
-                    and ORDER.index(used) > ORDER.index(stage)
-                    and not (stage == "stats")
-                ):
-                    bad.append(f"{path.relative_to(ROOT)} imports prepare.{used}")
-                if used in ("api", "cli", "jobs"):
-                    bad.append(f"{path.relative_to(ROOT)} imports the shell prepare.{used}")
+    for name, path in known.items():
+        for used in _import_edges(path, known):
+            if used != "prepare" and _floor(used) > _floor(name):
+                bad.append(f"{name} imports {used}")
     assert bad == []
+
+
+def test_the_stages_stand_in_pipeline_order_on_the_floors():
+    """The floors keep the brief's pipeline: a stage never imports a later one."""
+    floors = [_floor(f"prepare.{stage}") for stage in ORDER]
+    assert floors == sorted(floors) and len(set(floors)) == len(floors)
+    assert all(_floor(f"prepare.{shell}") > max(floors) for shell in ("jobs", "api", "cli"))
 
 
 def _modules() -> dict[str, Path]:

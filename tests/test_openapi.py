@@ -73,7 +73,7 @@ def test_every_route_declares_the_error_shape(settings):
 
 def test_bodies_carry_examples(settings):
     schemas = create_app(settings).openapi()["components"]["schemas"]
-    for name in ("Job", "RunRecord", "LabelEvent", "LabelBody", "ModelVersion", "ErrorBody"):
+    for name in ("Job", "Run", "LabelEvent", "LabelBody", "ModelVersion", "ErrorBody"):
         assert schemas[name]["examples"], name
 
 

@@ -77,6 +77,7 @@ def test_arrays_are_mapped_once_and_a_reingest_is_seen(settings):
         base_t_ns=np.zeros(0, np.int64),
         base_pose=np.zeros((0, 7)),
         model_base_pose=np.zeros((0, 7)),
+        base_twist=np.zeros((0, 6)),
         signals_present=[],
         signals_derived=[],
         warnings=[],

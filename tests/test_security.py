@@ -139,8 +139,8 @@ def test_an_annotator_sees_only_their_own_labels_and_jobs(settings, db, items_ru
         assert {e["annotator"] for e in seen} == {"ann1"}, query
     assert {e["annotator"] for e in lead.get("/api/labels").json()["labels"]} == {"ann1", "ann2"}
     assert lead.get("/api/labels?annotator=ann2").json()["labels"][0]["comment"] == "ann2's secret"
-    theirs = jobs.enqueue(db, "detect", {"run_id": items_run}, created_by="boss")
-    system = jobs.enqueue(db, "demo", {"minutes": 1, "seed": 0})
+    theirs = jobs.enqueue(db, jobs.DetectParams(run_id=items_run), created_by="boss")
+    system = jobs.enqueue(db, jobs.DemoParams(minutes=1, seed=0))
     listed = ann1.get("/api/jobs").json()["jobs"]
     assert [j["id"] for j in listed] == [system] and "params" not in listed[0]
     assert ann1.get(f"/api/jobs/{theirs}").status_code == 404

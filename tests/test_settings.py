@@ -35,6 +35,7 @@ def test_environment_values_are_parsed():
         ({"PREPARE_MODEL_CLOCK_MS": "0"}, "PREPARE_MODEL_CLOCK_MS"),
         ({"PREPARE_MAX_GAP_MS": "10"}, "PREPARE_MAX_GAP_MS"),
         ({"PREPARE_DATADIR": "x"}, "PREPARE_DATADIR"),
+        ({"PREPARE_DETECTOR": "stanse"}, "PREPARE_DETECTOR"),
     ],
 )
 def test_bad_settings_name_the_variable(env, key):
@@ -63,6 +64,10 @@ def test_each_twin_is_declared_once():
     from prepare.train import PRESETS
 
     assert set(PRESETS) == set(PRESET_NAMES)
+    from prepare.detect import DEFAULT_DETECTOR, DETECTORS
+    from prepare.settings import DETECTOR_NAMES, Settings
+
+    assert sorted(DETECTORS) == list(DETECTOR_NAMES) and Settings().detector == DEFAULT_DETECTOR
     for hint in (
         TrainIn.model_fields["preset"].annotation,
         SweepIn.model_fields["preset"].annotation,

@@ -11,7 +11,14 @@ import time
 
 import pytest
 
-from prepare.jobs import Supervisor, enqueue, get_job, run_worker, worker_state
+from prepare.jobs import (
+    OperatingPointParams,
+    Supervisor,
+    enqueue,
+    get_job,
+    run_worker,
+    worker_state,
+)
 from prepare.jobs import _supervisor as sup
 
 
@@ -71,7 +78,7 @@ def test_a_running_worker_recovers_the_job_of_a_dead_one(settings, db):
         time.sleep(0.3)  # past its start-up recovery
         dead = subprocess.Popen([sys.executable, "-c", "pass"])
         dead.wait()
-        job = enqueue(db, "operating_point", {"site": "nowhere"})
+        job = enqueue(db, OperatingPointParams(site="nowhere"))
         db.execute(
             "UPDATE jobs SET status = 'running', worker_pid = ?, attempts = 1 WHERE id = ?",
             [dead.pid, job],

@@ -26,7 +26,7 @@ def _wait(db, job_id, timeout=300):
 @pytest.mark.slow
 def test_a_train_job_reports_progress_and_registers_a_model(labelled, worker):
     s, db = labelled
-    job = jobs.enqueue(db, "train", train_params(preset="fast", grid=SMALL))
+    job = jobs.enqueue(db, train_params(preset="fast", grid=SMALL))
     seen = set()
     while jobs.get_job(db, job)["status"] not in jobs.TERMINAL:
         seen.add(jobs.get_job(db, job)["stage"])
@@ -47,7 +47,7 @@ def test_a_train_job_reports_progress_and_registers_a_model(labelled, worker):
 @pytest.mark.slow
 def test_a_train_job_can_be_cancelled(labelled, worker):
     s, db = labelled
-    job = jobs.enqueue(db, "train", train_params(preset="fast", grid=SMALL))
+    job = jobs.enqueue(db, train_params(preset="fast", grid=SMALL))
     while "fold" not in jobs.get_job(db, job)["stage"]:
         assert jobs.get_job(db, job)["status"] not in jobs.TERMINAL
         time.sleep(0.02)
@@ -115,9 +115,7 @@ def test_cli_train_waits_and_prints_json(labelled, monkeypatch, capsys):
     s, db = labelled
     monkeypatch.setenv("PREPARE_DATA_DIR", str(s.data_dir))
     real = jobs.train_params
-    monkeypatch.setattr(
-        jobs, "train_params", lambda **kw: real(**kw) | {"grid": SMALL}
-    )  # a quick grid
+    monkeypatch.setattr(jobs, "train_params", lambda **kw: real(**kw, grid=SMALL))  # quick
     assert cli.main(["train", "--json", "--lookahead-ms", "120"]) == 0
     captured = capsys.readouterr()
     out = json.loads(captured.out)
@@ -147,7 +145,7 @@ def test_api_trains_lists_and_downloads(labelled, client, worker):
     r = client.post("/api/train", json={"preset": "nope"})
     assert r.status_code == 422
     assert client.get("/api/models/active").status_code == 404
-    job = jobs.enqueue(db, "train", train_params(preset="fast", grid=SMALL))
+    job = jobs.enqueue(db, train_params(preset="fast", grid=SMALL))
     assert _wait(db, job)["status"] == "done"
     models = client.get("/api/models").json()["models"]
     assert models[0]["version"] == "m0001" and "grouped" in models[0]["summary"]
@@ -170,7 +168,7 @@ def test_api_trains_lists_and_downloads(labelled, client, worker):
 def test_a_sweep_job_stores_points_and_a_plot(labelled, client, worker):
     s, db = labelled
     job = jobs.enqueue(
-        db, "sweep", {"kind": "lookahead", "preset": "fast", "values": [0, 240], "grid": SMALL}
+        db, jobs.SweepParams(kind="lookahead", preset="fast", values=[0, 240], grid=SMALL)
     )
     done = _wait(db, job, timeout=900)  # two trainings of two splits each
     assert done["status"] == "done", done

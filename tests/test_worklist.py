@@ -8,7 +8,7 @@ import json
 from prepare.db import utcnow
 from prepare.detect import _store
 from prepare.ingest import ingest_file
-from prepare.jobs import enqueue
+from prepare.jobs import DetectParams, enqueue
 from prepare.review import LabelIn, SpanIn, submit
 from prepare.stats import compute_stats, worklist
 
@@ -28,7 +28,7 @@ def test_the_work_list_counts_spans_and_tells_detection_and_training(db, setting
     assert (row["items"], row["reviewed"], row["left"], row["confirmed_slips"]) == (2, 1, 1, 2)
     assert row["detection"] == {"state": "done", "job_id": None, "detector": "stance"}
     assert row["training"] == {"model": None, "trained_at": None, "labels_since": 1}
-    job = enqueue(db, "detect", {"run_id": run.id})
+    job = enqueue(db, DetectParams(run_id=run.id))
     db.execute(
         "INSERT INTO models (version, preset, history_ms, lookahead_ms, params, metrics, spec, "
         "label_snapshot, runs, rows, train_seconds, code_version, files, created_at) VALUES "

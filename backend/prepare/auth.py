@@ -16,68 +16,68 @@ import secrets
 import sqlite3
 import threading
 import time
-from typing import Any
+from typing import Any, Literal, NotRequired
 
 import sqlite_utils
+from typing_extensions import TypedDict
 
+from prepare._passwords import MIN_PASSWORD as MIN_PASSWORD  # the page shows it
+from prepare._passwords import check_password
 from prepare.db import inserted_id, transaction, utcnow
 from prepare.errors import BadRequest, Conflict, NotFound, Unauthorized
+from prepare.records import Stamp, record
 
 ROLES = ("annotator", "lead", "admin")
 RANK = {"anonymous": 0, "annotator": 1, "lead": 2, "admin": 3}
 SESSION_S = 12 * 3600
-MIN_PASSWORD = 12
 DEMO_USER = "demo"
 USERNAME_PATTERN = r"[A-Za-z0-9._-]{1,64}"  # ASCII: the same rule in the API schema
-# Passwords of 12 or more characters that lead the leaked-password lists (shorter ones are
-# refused by length already), compared in lower case; the rules of check_password do the rest.
-COMMON_PASSWORDS = frozenset(
-    (
-        "123456789012",
-        "1234567890123",
-        "12345678901234",
-        "123456789123",
-        "1234567891011",
-        "1q2w3e4r5t6y",
-        "1qaz2wsx3edc",
-        "zaq12wsxcde3",
-        "qwertyuiopas",
-        "qwertyuiop12",
-        "qwerty123456",
-        "123456qwerty",
-        "qwertyuiop123",
-        "asdfghjkl123",
-        "asdfasdfasdf",
-        "password1234",
-        "password123!",
-        "password12345",
-        "passwordpassword",
-        "p@ssw0rd1234",
-        "iloveyou1234",
-        "letmein12345",
-        "welcome12345",
-        "admin1234567",
-        "administrator",
-        "changeme1234",
-        "abcdefghijkl",
-        "abc123456789",
-        "football1234",
-        "baseball1234",
-        "princess1234",
-        "superman1234",
-        "trustno1trustno1",
-        "monkey123456",
-        "dragon123456",
-        "sunshine1234",
-        "starwars1234",
-        "correcthorsebatterystaple",
-        "correct horse battery staple",
-        "987654321098",
-        "098765432109",
-        "123123123123",
-        "121212121212",
-    )
-)
+SCOPES = ("read", "annotate", "full")
+Role = Literal["annotator", "lead", "admin"]
+Scope = Literal["read", "annotate", "full"]
+
+
+@record()
+class User(TypedDict):
+    """A user as the app shows them; ``token_scope`` when they came with an API token."""
+
+    id: int
+    username: str
+    role: Role
+    must_change: bool
+    disabled: bool
+    created_at: Stamp
+    token_scope: NotRequired[Scope | None]
+
+
+@record()
+class TokenInfo(TypedDict):
+    id: int
+    name: str
+    scope: Scope
+    created_at: Stamp
+    expires_at: float | None
+    revoked_at: Stamp | None
+    last_used_at: Stamp | None
+
+
+@record()
+class TokenMade(TypedDict):
+    id: int
+    name: str
+    user_id: int
+    scope: Scope
+    expires_at: float | None
+
+
+@record()
+class AuditEntry(TypedDict):
+    id: int
+    at: Stamp
+    actor: str
+    action: str
+    target: str
+    detail: dict[str, Any]
 
 
 def _hasher():
@@ -90,10 +90,15 @@ def _sha(value: str) -> str:
     return hashlib.sha256(value.encode()).hexdigest()
 
 
-def _public(row: dict[str, Any]) -> dict[str, Any]:
-    return {
-        k: row[k] for k in ("id", "username", "role", "must_change", "disabled", "created_at")
-    } | {"must_change": bool(row["must_change"]), "disabled": bool(row["disabled"])}
+def _public(row: dict[str, Any]) -> User:
+    return User(
+        id=row["id"],
+        username=row["username"],
+        role=row["role"],
+        must_change=bool(row["must_change"]),
+        disabled=bool(row["disabled"]),
+        created_at=row["created_at"],
+    )
 
 
 def _check_role(role: str) -> None:
@@ -111,7 +116,7 @@ def _one_time(username: str) -> str:
 
 def create_user(
     db: sqlite_utils.Database, username: str, role: str, *, password: str | None = None
-) -> tuple[dict[str, Any], str | None]:
+) -> tuple[User, str | None]:
     """A new user; without ``password`` a random one-time one is made (and returned once)."""
     _check_role(role)
     if not re.fullmatch(USERNAME_PATTERN, username):
@@ -132,35 +137,18 @@ def create_user(
     return get_user(db, inserted_id(cur)), (password if one_time else None)
 
 
-def check_password(password: str, username: str) -> None:
-    """At least 12 characters, at least 5 different ones, not the user name, not common."""
-    why = None
-    if len(password) < MIN_PASSWORD:
-        why = f"needs at least {MIN_PASSWORD} characters"
-    elif len(set(password)) < 5:
-        why = "needs at least 5 different characters"
-    elif username and username.lower() in password.lower():
-        why = "must not contain the user name"
-    elif password.lower() in COMMON_PASSWORDS:
-        why = "is one of the most common passwords"
-    if why:
-        raise BadRequest(f"the password {why}", rule=why)
-
-
-def get_user(db: sqlite_utils.Database, ref: int | str) -> dict[str, Any]:
+def get_user(db: sqlite_utils.Database, ref: int | str) -> User:
     rows = list(db.query("SELECT * FROM users WHERE id = ? OR username = ?", [ref, str(ref)]))
     if not rows:
         raise NotFound(f"user {ref!r} does not exist")
     return _public(rows[0])
 
 
-def list_users(db: sqlite_utils.Database) -> list[dict[str, Any]]:
+def list_users(db: sqlite_utils.Database) -> list[User]:
     return [_public(r) for r in db.query("SELECT * FROM users ORDER BY id")]
 
 
-def update_user(
-    db, user_id: int, *, role: str | None = None, disabled: bool | None = None
-) -> dict[str, Any]:
+def update_user(db, user_id: int, *, role: str | None = None, disabled: bool | None = None) -> User:
     get_user(db, user_id)
     if role is not None:
         _check_role(role)
@@ -177,7 +165,7 @@ def update_user(
 _ARGON_SLOTS = threading.BoundedSemaphore(2)
 
 
-def authenticate(db: sqlite_utils.Database, username: str, password: str) -> dict[str, Any]:
+def authenticate(db: sqlite_utils.Database, username: str, password: str) -> User:
     from argon2.exceptions import InvalidHashError, VerificationError, VerifyMismatchError
 
     rows = list(db.query("SELECT * FROM users WHERE username = ?", [username]))
@@ -197,7 +185,7 @@ def authenticate(db: sqlite_utils.Database, username: str, password: str) -> dic
 
 def change_password(
     db, user_id: int, old: str, new: str, *, keep_session: str | None = None
-) -> dict[str, Any]:
+) -> User:
     """Set a new password and end every other browser session of the user (all but the
     session whose cookie is ``keep_session``); API tokens stay, listed for the user to
     revoke (a robot bridge should not stop because a person changed a password)."""
@@ -228,7 +216,7 @@ def new_session(db, user_id: int) -> tuple[str, str]:
     return value, csrf
 
 
-def session_user(db, value: str) -> tuple[dict[str, Any], str] | None:
+def session_user(db, value: str) -> tuple[User, str] | None:
     rows = list(
         db.query(
             "SELECT u.*, s.csrf FROM sessions s JOIN users u ON u.id = s.user_id "
@@ -243,12 +231,9 @@ def end_session(db, value: str) -> None:
     db.execute("DELETE FROM sessions WHERE id = ?", [_sha(value)])
 
 
-SCOPES = ("read", "annotate", "full")
-
-
 def new_token(
-    db, user_id: int, name: str, *, scope: str = "full", expires_days: float | None = None
-) -> tuple[dict[str, Any], str]:
+    db, user_id: int, name: str, *, scope: Scope = "full", expires_days: float | None = None
+) -> tuple[TokenMade, str]:
     """A new API token (returned once): ``scope`` read (GET and websockets), annotate (also
     labels, the queue and replays) or full; ``expires_days`` None for no expiry."""
     if scope not in SCOPES:
@@ -262,16 +247,13 @@ def new_token(
         "expires_at) VALUES (?, ?, ?, ?, ?, ?)",
         [user_id, name[:64] or "token", _sha(token), utcnow(), scope, expires],
     )
-    return {
-        "id": inserted_id(cur),
-        "name": name,
-        "user_id": user_id,
-        "scope": scope,
-        "expires_at": expires,
-    }, token
+    made = TokenMade(
+        id=inserted_id(cur), name=name, user_id=user_id, scope=scope, expires_at=expires
+    )
+    return made, token
 
 
-def token_user(db, token: str) -> dict[str, Any] | None:
+def token_user(db, token: str) -> User | None:
     rows = list(
         db.query(
             "SELECT u.*, t.id AS token_id, t.last_used_at AS token_used, t.scope "
@@ -294,12 +276,14 @@ def token_user(db, token: str) -> dict[str, Any] | None:
             db.execute(
                 "UPDATE api_tokens SET last_used_at = ? WHERE id = ?", [now, rows[0]["token_id"]]
             )
-    return _public(rows[0]) | {"token_scope": rows[0]["token_scope"]}
+    user = _public(rows[0])
+    user["token_scope"] = rows[0]["token_scope"]
+    return user
 
 
-def list_tokens(db, user_id: int) -> list[dict[str, Any]]:
+def list_tokens(db, user_id: int) -> list[TokenInfo]:
     return list(
-        db.query(
+        db.query(  # type: ignore[arg-type]
             "SELECT id, name, scope, created_at, expires_at, revoked_at, "
             "last_used_at FROM api_tokens WHERE user_id = ? ORDER BY id",
             [user_id],
@@ -307,7 +291,7 @@ def list_tokens(db, user_id: int) -> list[dict[str, Any]]:
     )
 
 
-def revoke_token(db, user: dict[str, Any], token_id: int) -> None:
+def revoke_token(db, user: User, token_id: int) -> None:
     rows = list(db.query("SELECT user_id FROM api_tokens WHERE id = ?", [token_id]))
     if not rows or (rows[0]["user_id"] != user["id"] and user["role"] != "admin"):
         raise NotFound(f"token {token_id} does not exist")
@@ -321,13 +305,23 @@ def audit(db, actor: str, action: str, target: str = "", **detail: Any) -> None:
     )
 
 
-def audit_entries(db, limit: int = 200, before: int | None = None) -> list[dict[str, Any]]:
+def audit_entries(db, limit: int = 200, before: int | None = None) -> list[AuditEntry]:
     """The newest ``limit`` entries with ids under ``before``, newest first."""
     rows = db.query(
         "SELECT * FROM audit_log WHERE id < ? ORDER BY id DESC LIMIT ?",
         [2**63 - 1 if before is None else before, limit],
     )
-    return [{**r, "detail": json.loads(r["detail"])} for r in rows]
+    return [
+        AuditEntry(
+            id=r["id"],
+            at=r["at"],
+            actor=r["actor"],
+            action=r["action"],
+            target=r["target"],
+            detail=json.loads(r["detail"]),
+        )
+        for r in rows
+    ]
 
 
 def ensure_admin(db: sqlite_utils.Database) -> str | None:
@@ -354,7 +348,7 @@ def end_demo_sessions(db: sqlite_utils.Database) -> int:
     return n
 
 
-def demo_user(db: sqlite_utils.Database) -> dict[str, Any]:
+def demo_user(db: sqlite_utils.Database) -> User:
     """The demo lead (logged in automatically from loopback only; see api.auth)."""
     try:
         return get_user(db, DEMO_USER)

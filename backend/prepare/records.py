@@ -3,8 +3,10 @@
 A record is a :class:`~typing.TypedDict`: at run time a plain dict (so the stages keep
 reading ``job["status"]``), to mypy a checked shape, and to pydantic (FastAPI's response
 models, the OpenAPI schema) a strict object. Each stage owns its records:
-``prepare.ingest.RunRecord``, ``prepare.jobs.Job``, ``prepare.review.LabelEvent``,
-``prepare.models.ModelVersion`` and so on.
+``prepare.jobs.Job``, ``prepare.review.LabelEvent``, ``prepare.models.ModelVersion`` and so
+on. An entity the stages use with attributes and methods (``prepare.ingest.Run``,
+``prepare.detect.Detection``) is instead a frozen pydantic model with ``extra="forbid"``:
+the same one declaration serves the stage and the API.
 """
 
 from __future__ import annotations

@@ -11,13 +11,16 @@ import dataclasses
 import os
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, get_args
 
 from prepare.errors import ConfigError
 
 # the training presets' names, declared here (no heavy import at start-up) and checked
 # against prepare.train.PRESETS by tests/test_settings.py
-PRESET_NAMES = ("fast", "paper")
+Preset = Literal["fast", "paper"]
+PRESET_NAMES: tuple[str, ...] = get_args(Preset)
+# the detectors' names, for the same reason (tests/test_settings.py: prepare.detect.DETECTORS)
+DETECTOR_NAMES = ("combined", "kinematic", "paper", "stance")
 REPO_ROOT = Path(__file__).resolve().parents[2]
 SLIP_CUE_MPS = 0.055  # see slip_cue_mps: `bench/detect.py --choose` measured 0.0557 m/s
 
@@ -273,6 +276,11 @@ class Settings:
                 "PREPARE_RETRAIN_AFTER_LABELS must be >= 0 and PREPARE_TRAIN_JOBS "
                 f">= 1 (got {self.retrain_after_labels}, {self.train_jobs})",
                 key="PREPARE_TRAIN_JOBS",
+            )
+        if self.detector not in DETECTOR_NAMES:
+            raise ConfigError(
+                f"PREPARE_DETECTOR={self.detector!r}; expected one of {', '.join(DETECTOR_NAMES)}",
+                key="PREPARE_DETECTOR",
             )
         if self.train_preset not in PRESET_NAMES:
             raise ConfigError(

@@ -8,8 +8,6 @@ their CSRF token in ``X-CSRF-Token`` on every state-changing request.
 
 from __future__ import annotations
 
-from typing import Any
-
 from starlette.requests import HTTPConnection
 
 from prepare import auth
@@ -117,7 +115,7 @@ def routes(app) -> list[tuple[str, str]]:
     return out
 
 
-def identify(conn: HTTPConnection, db) -> tuple[dict[str, Any] | None, str | None]:
+def identify(conn: HTTPConnection, db) -> tuple[auth.User | None, str | None]:
     """(user, the session's CSRF token or None for a bearer token)."""
     header = conn.headers.get("authorization", "")
     if header.lower().startswith("bearer "):
@@ -188,10 +186,9 @@ def _check_scope(scope: str | None, method: str, path: str) -> None:
     )
 
 
-def acting_as(conn: HTTPConnection, annotator: str | None) -> str:
+def acting_as(user: auth.User, annotator: str | None) -> str:
     """The annotator name a request acts for: an annotator always acts as themself; a lead
     or admin may name someone (imports, tools, tests of several annotators)."""
-    user = conn.state.user
     if user["role"] == "annotator" or not annotator:
         return user["username"]
     return annotator

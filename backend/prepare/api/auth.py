@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import contextlib
-from typing import Annotated, Literal, cast
+from typing import Annotated
 from urllib.parse import urlsplit
 
 from fastapi import APIRouter, Query, Request, Response
@@ -13,7 +13,7 @@ from prepare import auth
 from prepare.api._hosts import loopback
 from prepare.api._throttle import DEVICE_COOKIE, DEVICE_S
 from prepare.api.access import CSRF_COOKIE, SESSION_COOKIE
-from prepare.api.deps import DbDep, SettingsDep
+from prepare.api.deps import CurrentUser, DbDep, SettingsDep
 from prepare.api.schemas import (
     AuditLog,
     LoggedIn,
@@ -25,9 +25,9 @@ from prepare.api.schemas import (
     PasswordChanged,
     Revoked,
     Tokens,
-    User,
     Users,
 )
+from prepare.auth import Role, Scope, User
 from prepare.errors import Forbidden, PrepareError, Unauthorized
 
 router = APIRouter(prefix="/api", tags=["auth"])
@@ -45,7 +45,7 @@ class PasswordIn(BaseModel):
 
 class TokenIn(BaseModel):
     name: str = Field("token", max_length=64)
-    scope: Literal["read", "annotate", "full"] = "full"
+    scope: Scope = "full"
     expires_days: float | None = Field(
         None, gt=0, le=3650, strict=True, description="None: no expiry"
     )  # strict: `true` is no number of days
@@ -53,15 +53,15 @@ class TokenIn(BaseModel):
 
 class UserIn(BaseModel):
     username: str = Field(pattern=f"^{auth.USERNAME_PATTERN}$")
-    role: Literal["annotator", "lead", "admin"]
+    role: Role
 
 
 class UserPatch(BaseModel):
-    role: Literal["annotator", "lead", "admin"] | None = None
+    role: Role | None = None
     disabled: bool | None = None
 
 
-def _start(request: Request, response: Response, db, user: dict) -> LoggedIn:
+def _start(request: Request, response: Response, db, user: User) -> LoggedIn:
     value, csrf = auth.new_session(db, user["id"])
     # Secure when the browser came over TLS: directly, or through a proxy of
     # PREPARE_TRUSTED_PROXIES that says so (uvicorn then takes the scheme from it)
@@ -85,7 +85,7 @@ def _start(request: Request, response: Response, db, user: dict) -> LoggedIn:
         max_age=auth.SESSION_S,
         path="/",
     )
-    return LoggedIn(user=cast(User, user), csrf=csrf)
+    return LoggedIn(user=user, csrf=csrf)
 
 
 @router.post("/auth/login", summary="Log in: sets the session and CSRF cookies")
@@ -179,7 +179,7 @@ def me(request: Request, db: DbDep) -> Me:
         user, _ = identify(request, db)
     except PrepareError:
         user = None
-    return Me(user=cast(User | None, user))
+    return Me(user=user)
 
 
 @router.post("/auth/logout", summary="End this browser session")
@@ -192,26 +192,24 @@ def logout(request: Request, response: Response, db: DbDep) -> LoggedOut:
 
 
 @router.post("/auth/password", summary="Change the password (required after a one-time one)")
-def password(body: PasswordIn, request: Request, db: DbDep) -> PasswordChanged:
+def password(body: PasswordIn, me: CurrentUser, request: Request, db: DbDep) -> PasswordChanged:
     client = request.client.host if request.client else ""
-    me = request.state.user
     with _guarded(request, db, me["username"], client, "password change failed"):
         user = auth.change_password(
             db, me["id"], body.old, body.new, keep_session=request.cookies.get(SESSION_COOKIE)
         )
     auth.audit(db, user["username"], "password changed", user["username"])
     # the other sessions ended; tokens are the user's to revoke, so they are listed
-    return cast(PasswordChanged, {"user": user, "tokens": auth.list_tokens(db, user["id"])})
+    return PasswordChanged(user=user, tokens=auth.list_tokens(db, user["id"]))
 
 
 @router.get("/auth/tokens", summary="My API tokens")
-def tokens(request: Request, db: DbDep) -> Tokens:
-    return cast(Tokens, {"tokens": auth.list_tokens(db, request.state.user["id"])})
+def tokens(user: CurrentUser, db: DbDep) -> Tokens:
+    return Tokens(tokens=auth.list_tokens(db, user["id"]))
 
 
 @router.post("/auth/tokens", status_code=201, summary="A new API token (shown once)")
-def new_token(body: TokenIn, request: Request, db: DbDep) -> NewToken:
-    user = request.state.user
+def new_token(body: TokenIn, user: CurrentUser, db: DbDep) -> NewToken:
     if user["username"] == auth.DEMO_USER:
         raise Forbidden(
             "the demo lead cannot create API tokens: a token would outlive the "
@@ -230,39 +228,39 @@ def new_token(body: TokenIn, request: Request, db: DbDep) -> NewToken:
         scope=body.scope,
         expires_days=body.expires_days,
     )
-    return cast(NewToken, info | {"token": token})
+    return NewToken(**info, token=token)
 
 
 @router.delete("/auth/tokens/{token_id}", summary="Revoke an API token")
-def revoke(token_id: int, request: Request, db: DbDep) -> Revoked:
-    auth.revoke_token(db, request.state.user, token_id)
-    auth.audit(db, request.state.user["username"], "token revoked", str(token_id))
+def revoke(token_id: int, user: CurrentUser, db: DbDep) -> Revoked:
+    auth.revoke_token(db, user, token_id)
+    auth.audit(db, user["username"], "token revoked", str(token_id))
     return Revoked(revoked=token_id)
 
 
 @router.get("/users", summary="Users (admins)")
 def users(db: DbDep) -> Users:
-    return cast(Users, {"users": auth.list_users(db)})
+    return Users(users=auth.list_users(db))
 
 
 @router.post("/users", status_code=201, summary="Create a user with a one-time password")
-def create_user(body: UserIn, request: Request, db: DbDep) -> NewUser:
+def create_user(body: UserIn, me: CurrentUser, db: DbDep) -> NewUser:
     user, once = auth.create_user(db, body.username, body.role)
-    auth.audit(db, request.state.user["username"], "user created", body.username, role=body.role)
-    return NewUser(user=cast(User, user), one_time_password=once)
+    auth.audit(db, me["username"], "user created", body.username, role=body.role)
+    return NewUser(user=user, one_time_password=once)
 
 
 @router.patch("/users/{user_id}", summary="Change a user's role or disable them")
-def patch_user(user_id: int, body: UserPatch, request: Request, db: DbDep) -> OneUser:
+def patch_user(user_id: int, body: UserPatch, me: CurrentUser, db: DbDep) -> OneUser:
     user = auth.update_user(db, user_id, role=body.role, disabled=body.disabled)
     auth.audit(
         db,
-        request.state.user["username"],
+        me["username"],
         "user changed",
         user["username"],
         **body.model_dump(exclude_none=True),
     )
-    return OneUser(user=cast(User, user))
+    return OneUser(user=user)
 
 
 @router.get("/audit", summary="Who did what (admins)")
@@ -273,4 +271,4 @@ def audit_log(
 ) -> AuditLog:
     entries = auth.audit_entries(db, limit, before)
     more = entries[-1]["id"] if len(entries) == limit else None
-    return cast(AuditLog, {"entries": entries, "next": more})
+    return AuditLog(entries=entries, next=more)

@@ -1,4 +1,5 @@
-"""FastAPI dependencies: the settings the app was built with and a per-request database."""
+"""FastAPI dependencies: the settings the app was built with, a per-request database and
+the user the app-wide access check found."""
 
 from __future__ import annotations
 
@@ -9,7 +10,9 @@ import sqlite_utils
 from fastapi import Depends
 from starlette.requests import HTTPConnection
 
+from prepare.auth import User
 from prepare.db import connect
+from prepare.errors import Unauthorized
 from prepare.settings import Settings
 
 
@@ -30,8 +33,18 @@ async def get_db(
         db.close()
 
 
+def current_user(conn: HTTPConnection) -> User:
+    """The caller, as ``access.authorize`` (the app-wide dependency, solved before a route's
+    own) found them; a route open to anyone has none."""
+    user = getattr(conn.state, "user", None)
+    if user is None:
+        raise Unauthorized("log in first (a session cookie or an API token)")
+    return user
+
+
 SettingsDep = Annotated[Settings, Depends(get_settings)]
 DbDep = Annotated[sqlite_utils.Database, Depends(get_db)]
+CurrentUser = Annotated[User, Depends(current_user)]
 
 
 INT64 = 2**63  # ids and times are SQLite's 64-bit integers

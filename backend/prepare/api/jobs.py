@@ -4,15 +4,16 @@ from __future__ import annotations
 
 import asyncio
 import time
-from typing import Annotated, Any, cast
+from typing import Annotated, Any
 
-from fastapi import APIRouter, Query, Request
+from fastapi import APIRouter, Query
 from fastapi.responses import JSONResponse
 from pydantic import TypeAdapter
 
 from prepare import jobs
-from prepare.api.deps import DbDep
+from prepare.api.deps import CurrentUser, DbDep
 from prepare.api.schemas import Jobs
+from prepare.auth import User
 from prepare.db import connect
 from prepare.errors import NotFound, error_from_dict
 from prepare.jobs import Job
@@ -51,38 +52,29 @@ async def _wait_for(settings, job_id: int, timeout: float) -> Job:
         db.close()
 
 
-PUBLIC = (
-    "id",
-    "kind",
-    "status",
-    "progress",
-    "stage",
-    "created_at",
-    "started_at",
-    "finished_at",
-    "created_by",
-)
-
-
-def _seen_by(user: dict[str, Any], job: Job) -> Job | None:
+def _seen_by(user: User, job: Job) -> Job | None:
     """A lead sees every job. An annotator sees their own, and the system's (the demo, an
     automatic retraining) as progress only: no parameters, results or errors; no other
     user's at all."""
     if user["role"] != "annotator" or job["created_by"] == user["username"]:
         return job
     if job["created_by"] is None:
-        return cast(Job, {k: v for k, v in job.items() if k in PUBLIC})
+        public = job.copy()
+        public.pop("attempts", None)
+        public.pop("params", None)
+        public.pop("result", None)
+        public.pop("error", None)
+        return public
     return None
 
 
 @router.get("", summary="Recent jobs, newest first (an annotator: their own and the system's)")
 def list_jobs(
-    request: Request,
+    user: CurrentUser,
     db: DbDep,
     limit: Annotated[int, Query(ge=1, le=500)] = 50,
     before: Annotated[int | None, Query(description="a page's next: older jobs")] = None,
 ) -> Jobs:
-    user = request.state.user
     mine = user["username"] if user["role"] == "annotator" else None
     found = jobs.list_jobs(db, limit=limit, own_or_system=mine, before=before)
     seen = [s for job in found if (s := _seen_by(user, job)) is not None]
@@ -90,8 +82,8 @@ def list_jobs(
 
 
 @router.get("/{job_id}", summary="One job with its progress")
-def get_job(job_id: int, request: Request, db: DbDep) -> Job:
-    seen = _seen_by(request.state.user, jobs.get_job(db, job_id))
+def get_job(job_id: int, user: CurrentUser, db: DbDep) -> Job:
+    seen = _seen_by(user, jobs.get_job(db, job_id))
     if seen is None:
         raise NotFound(f"job {job_id} does not exist", job_id=job_id)
     return seen

@@ -5,25 +5,26 @@ from __future__ import annotations
 from typing import Annotated, Literal
 
 from annotated_types import Interval
-from fastapi import APIRouter, Request
+from fastapi import APIRouter
 from fastapi.responses import FileResponse, Response
 from pydantic import BaseModel, BeforeValidator, Field
 
 from prepare import jobs
 from prepare import models as registry
-from prepare.api.deps import DbDep, SettingsDep
+from prepare.api.deps import CurrentUser, DbDep, SettingsDep
 from prepare.api.schemas import Experiments, Models, Queued, media
 from prepare.auth import audit
 from prepare.errors import NotFound
 from prepare.models import ModelVersion
 from prepare.records import JsonInt, json_integer
+from prepare.settings import Preset
 
 router = APIRouter(prefix="/api", tags=["models"])
 
 
 class TrainIn(BaseModel):
     # strict: JSON true is not 1 ms
-    preset: Literal["fast", "paper"] = "fast"
+    preset: Preset = "fast"
     history_ms: JsonInt = Field(3600, ge=0, le=60_000)
     lookahead_ms: JsonInt = Field(0, ge=0, le=60_000)
 
@@ -33,19 +34,19 @@ Millis = Annotated[int, Interval(ge=0, le=60_000), BeforeValidator(json_integer)
 
 class SweepIn(BaseModel):
     kind: Literal["history", "lookahead"]
-    preset: Literal["fast", "paper"] = "fast"
+    preset: Preset = "fast"
     values: list[Millis] | None = Field(None, min_length=1, max_length=20)
 
 
 @router.post("/train", status_code=202, summary="Start a training job")
-def start_training(body: TrainIn, request: Request, db: DbDep) -> Queued:
+def start_training(body: TrainIn, user: CurrentUser, db: DbDep) -> Queued:
     from prepare.jobs import train_params
 
     params = train_params(
         preset=body.preset, history_ms=body.history_ms, lookahead_ms=body.lookahead_ms
     )
-    job, note = jobs.queue_training(db, params, created_by=request.state.user["username"])
-    audit(db, request.state.user["username"], "training", f"job {job}", **params)
+    job, note = jobs.queue_training(db, params, created_by=user["username"])
+    audit(db, user["username"], "training", f"job {job}", **params.model_dump(exclude_none=True))
     out = Queued(job=jobs.get_job(db, job))
     if note:
         out["note"] = note
@@ -53,8 +54,8 @@ def start_training(body: TrainIn, request: Request, db: DbDep) -> Queued:
 
 
 @router.post("/experiments", status_code=202, summary="Start a history or look-ahead sweep")
-def start_sweep(body: SweepIn, request: Request, db: DbDep) -> Queued:
-    job = jobs.enqueue(db, "sweep", body.model_dump(), created_by=request.state.user["username"])
+def start_sweep(body: SweepIn, user: CurrentUser, db: DbDep) -> Queued:
+    job = jobs.enqueue(db, jobs.SweepParams(**body.model_dump()), created_by=user["username"])
     return Queued(job=jobs.get_job(db, job))
 
 
@@ -87,16 +88,16 @@ def get_model(version: str, db: DbDep) -> ModelVersion:
 
 
 @router.post("/models/{version}/promote", summary="Make a version the active one")
-def promote(version: str, request: Request, db: DbDep) -> ModelVersion:
+def promote(version: str, user: CurrentUser, db: DbDep) -> ModelVersion:
     model = registry.promote(db, version)
-    audit(db, request.state.user["username"], "promotion", model["version"])
+    audit(db, user["username"], "promotion", model["version"])
     return model
 
 
 @router.post("/models/rollback", summary="Re-activate the previously active version")
-def rollback(request: Request, db: DbDep) -> ModelVersion:
+def rollback(user: CurrentUser, db: DbDep) -> ModelVersion:
     model = registry.rollback(db)
-    audit(db, request.state.user["username"], "rollback", model["version"])
+    audit(db, user["username"], "rollback", model["version"])
     return model
 
 
@@ -109,12 +110,12 @@ def rollback(request: Request, db: DbDep) -> ModelVersion:
 def download(
     version: str,
     fmt: Literal["onnx", "skops", "card"],
-    request: Request,
+    user: CurrentUser,
     db: DbDep,
     settings: SettingsDep,
 ) -> FileResponse:
     model = registry.get_model(db, version)
-    audit(db, request.state.user["username"], "download", model["version"], format=fmt)
+    audit(db, user["username"], "download", model["version"], format=fmt)
     name = registry.FILES[fmt]
     path = registry.model_dir(settings, model["version"]) / name
     if not path.is_file():

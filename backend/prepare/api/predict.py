@@ -6,13 +6,14 @@ from __future__ import annotations
 import json
 from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, Query, Request, WebSocket, WebSocketDisconnect
+from fastapi import APIRouter, Query, WebSocket, WebSocketDisconnect
 from fastapi.responses import Response
 from pydantic import BaseModel
 
 from prepare import jobs
-from prepare.api.deps import DbDep
+from prepare.api.deps import CurrentUser, DbDep
 from prepare.api.schemas import Deployments, Queued, media
+from prepare.auth import User
 from prepare.errors import NotFound
 from prepare.predict import Deployment, RiskGrid
 
@@ -29,7 +30,7 @@ class DeployIn(BaseModel):
     summary="Replay a run through the predictor (a job)",
 )
 def start_deployment(
-    run_id: int, request: Request, db: DbDep, body: DeployIn | None = None
+    run_id: int, user: CurrentUser, db: DbDep, body: DeployIn | None = None
 ) -> Queued:
     from prepare.ingest import get_run
     from prepare.models import get_model
@@ -37,19 +38,16 @@ def start_deployment(
     get_run(db, run_id)
     model = get_model(db, (body or DeployIn()).model)
     job = jobs.enqueue(
-        db,
-        "deploy",
-        {"run_id": run_id, "model": model["version"]},
-        created_by=request.state.user["username"],
+        db, jobs.DeployParams(run_id=run_id, model=model["version"]), created_by=user["username"]
     )
     return Queued(job=jobs.get_job(db, job))
 
 
-def _latest(db, run_id: int, model: str | None, request: Request | None = None) -> Deployment:
+def _latest(db, run_id: int, model: str | None, user: User) -> Deployment:
+    """A run's latest deployment; an annotator's without its labelled slips (review is blind)."""
     from prepare.predict import latest_deployment
 
-    blind = request is not None and request.state.user["role"] == "annotator"
-    return latest_deployment(db, run_id, model, blind=blind)
+    return latest_deployment(db, run_id, model, blind=user["role"] == "annotator")
 
 
 @router.get("/runs/{run_id}/deployments", summary="A run's finished deployment replays")
@@ -61,9 +59,9 @@ def list_deployments(run_id: int, db: DbDep) -> Deployments:
 
 @router.get("/runs/{run_id}/deployment", summary="The latest deployment replay of a run")
 def get_deployment(
-    run_id: int, request: Request, db: DbDep, model: str | None = None
+    run_id: int, user: CurrentUser, db: DbDep, model: str | None = None
 ) -> Deployment:
-    return _latest(db, run_id, model, request)
+    return _latest(db, run_id, model, user)
 
 
 @router.get(
@@ -72,10 +70,12 @@ def get_deployment(
     response_class=Response,
     responses=media("image/svg+xml"),
 )
-def deployment_plot(run_id: int, request: Request, db: DbDep, model: str | None = None) -> Response:
+def deployment_plot(
+    run_id: int, user: CurrentUser, db: DbDep, model: str | None = None
+) -> Response:
     from prepare.models import deployment_svg
 
-    dep = _latest(db, run_id, model, request)
+    dep = _latest(db, run_id, model, user)
     return Response(deployment_svg(dep), media_type="image/svg+xml")
 
 
@@ -111,9 +111,9 @@ MapFormat = Literal["png", "json", "svg"]
     responses=media("image/png", "image/svg+xml", model=RiskGrid),
 )
 def run_risk_map(
-    run_id: int, request: Request, db: DbDep, format: Annotated[MapFormat, Query()] = "png"
+    run_id: int, user: CurrentUser, db: DbDep, format: Annotated[MapFormat, Query()] = "png"
 ) -> Response:
-    replay = _latest(db, run_id, None, request)
+    replay = _latest(db, run_id, None, user)
     return _map_response(replay["risk"], format, f"run {run_id}", replay)
 
 
@@ -124,7 +124,7 @@ def run_risk_map(
     responses=media("image/png", "image/svg+xml", model=RiskGrid),
 )
 def site_risk_map(
-    site: str, request: Request, db: DbDep, format: Annotated[MapFormat, Query()] = "png"
+    site: str, user: CurrentUser, db: DbDep, format: Annotated[MapFormat, Query()] = "png"
 ) -> Response:
     from prepare.ingest import list_runs
     from prepare.predict import merge_grids
@@ -132,7 +132,7 @@ def site_risk_map(
     grids = []
     for run_id in [r.id for r in list_runs(db) if r.site == site]:
         try:
-            grids.append(_latest(db, run_id, None, request)["risk"])
+            grids.append(_latest(db, run_id, None, user)["risk"])
         except NotFound:
             continue
     return _map_response(merge_grids(grids), format, f"site {site!r}")

@@ -8,10 +8,11 @@ import json
 from fastapi import APIRouter, Request, Response, WebSocket, WebSocketDisconnect
 from pydantic import BaseModel
 
-from prepare.api.deps import DbDep
-from prepare.api.schemas import Closed, Cursor, ItemRange, ReplaySession
+from prepare.api.deps import CurrentUser, DbDep
+from prepare.api.schemas import Closed, Cursor
 from prepare.errors import BadRequest, PrepareError
 from prepare.records import JsonInt
+from prepare.replay import ReplaySession, ReplayState
 from prepare.review import get_item
 
 router = APIRouter(prefix="/api/replay", tags=["replay"])
@@ -29,26 +30,12 @@ class CursorIn(BaseModel):
     t_ns: JsonInt
 
 
-def _describe(session) -> ReplaySession:
-    d = session.data
-    return ReplaySession(
-        id=session.id,
-        run_id=session.run_id,
-        port=session.port,
-        view=f"/api/replay/sessions/{session.id}/view/",
-        item=ItemRange(start_ns=session.item[0], end_ns=session.item[1]),
-        start_ns=int(d.t_ns[0]),
-        end_ns=int(d.t_ns[-1]) + 1,
-        cursor_ns=session.cursor_ns,
-        playing=session.playing,
-        has_odometry=d.has_odometry,
-        clients=len(session.clients),
-        framing=session.framing(),
-    )
+def _describe(session: ReplaySession) -> ReplayState:
+    return session.state(view=f"/api/replay/sessions/{session.id}/view/")
 
 
 @router.post("/sessions", status_code=201, summary="Open a 3D replay of an item or a range")
-def open_session(body: SessionIn, request: Request, db: DbDep) -> ReplaySession:
+def open_session(body: SessionIn, user: CurrentUser, request: Request, db: DbDep) -> ReplayState:
     run_id, start, end = _target(db, body)
     session = request.app.state.replay.open(
         db,
@@ -56,14 +43,16 @@ def open_session(body: SessionIn, request: Request, db: DbDep) -> ReplaySession:
         start_ns=start,
         end_ns=end,
         onset_ns=body.onset_ns,
-        owner=_who(request),
-        role=request.state.user["role"],
+        owner=user["username"],
+        role=user["role"],
     )
     return _describe(session)
 
 
 @router.post("/sessions/{session_id}/item", summary="Show another item in an open replay")
-def load_item(session_id: str, body: SessionIn, request: Request, db: DbDep) -> ReplaySession:
+def load_item(
+    session_id: str, body: SessionIn, user: CurrentUser, request: Request, db: DbDep
+) -> ReplayState:
     run_id, start, end = _target(db, body)
     session = request.app.state.replay.load(
         db,
@@ -72,13 +61,9 @@ def load_item(session_id: str, body: SessionIn, request: Request, db: DbDep) -> 
         start_ns=start,
         end_ns=end,
         onset_ns=body.onset_ns,
-        owner=_who(request),
+        owner=user["username"],
     )
     return _describe(session)
-
-
-def _who(conn) -> str:
-    return conn.state.user["username"]
 
 
 def _target(db, body: SessionIn) -> tuple[int, int, int]:
@@ -92,20 +77,20 @@ def _target(db, body: SessionIn) -> tuple[int, int, int]:
 
 
 @router.get("/sessions/{session_id}", summary="A replay session's state")
-def get_session(session_id: str, request: Request) -> ReplaySession:
-    return _describe(request.app.state.replay.get(session_id, _who(request)))
+def get_session(session_id: str, user: CurrentUser, request: Request) -> ReplayState:
+    return _describe(request.app.state.replay.get(session_id, user["username"]))
 
 
 @router.post("/sessions/{session_id}/cursor", summary="Move the replay's time cursor")
-def move_cursor(session_id: str, body: CursorIn, request: Request) -> Cursor:
-    session = request.app.state.replay.get(session_id, _who(request))
+def move_cursor(session_id: str, body: CursorIn, user: CurrentUser, request: Request) -> Cursor:
+    session = request.app.state.replay.get(session_id, user["username"])
     session.set_cursor(body.t_ns, source="page")
     return Cursor(cursor_ns=session.cursor_ns)
 
 
 @router.delete("/sessions/{session_id}", summary="Close a replay session")
-def close_session(session_id: str, request: Request) -> Closed:
-    request.app.state.replay.get(session_id, _who(request))
+def close_session(session_id: str, user: CurrentUser, request: Request) -> Closed:
+    request.app.state.replay.get(session_id, user["username"])
     request.app.state.replay.close(session_id)
     return Closed(closed=session_id)
 
@@ -141,19 +126,19 @@ READ_ONLY = "this API token's scope is 'read': it follows the cursor, it cannot 
 
 
 @router.websocket("/sessions/{session_id}/cursor")
-async def cursor_socket(websocket: WebSocket, session_id: str) -> None:
+async def cursor_socket(websocket: WebSocket, session_id: str, user: CurrentUser) -> None:
     """Both ways: the page sends ``{"t_ns": ...}`` (or ``{"step": frames}``, ``{"playing":
     bool}``, ``{"speed": x}``) and gets an ack with the state; viser's moves come back as
     ``{"t_ns", "source"}``."""
     manager = websocket.app.state.replay
     try:
-        session = manager.get(session_id, _who(websocket))
+        session = manager.get(session_id, user["username"])
     except PrepareError as exc:
         await websocket.close(code=4404, reason=exc.message[:100])
         return
     await websocket.accept()
     # a read-scope token follows the cursor; it does not move it or start playback
-    read_only = websocket.state.user.get("token_scope") == "read"
+    read_only = user.get("token_scope") == "read"
     loop = asyncio.get_running_loop()
     queue: asyncio.Queue = asyncio.Queue()
 
@@ -186,22 +171,22 @@ async def cursor_socket(websocket: WebSocket, session_id: str) -> None:
 
 
 @router.get("/sessions/{session_id}/view/{path:path}", include_in_schema=False)
-async def view_files(session_id: str, path: str, request: Request) -> Response:
+async def view_files(session_id: str, path: str, user: CurrentUser, request: Request) -> Response:
     """The session's viser client, from its loopback server, under the app's origin: the
     browser never needs the viser port (nor can reach it)."""
     from prepare.api._viewer import fetch
 
-    session = request.app.state.replay.get(session_id, _who(request))
+    session = request.app.state.replay.get(session_id, user["username"])
     return await fetch(session.port, session.relay_secret, path, request.url.query)
 
 
 @router.websocket("/sessions/{session_id}/view")
-async def view_socket(websocket: WebSocket, session_id: str) -> None:
+async def view_socket(websocket: WebSocket, session_id: str, user: CurrentUser) -> None:
     """viser's websocket, relayed to the session's loopback server for its owner only."""
     from prepare.api._viewer import relay
 
     try:
-        session = websocket.app.state.replay.get(session_id, _who(websocket))
+        session = websocket.app.state.replay.get(session_id, user["username"])
     except PrepareError as exc:
         await websocket.close(code=4404, reason=exc.message[:100])
         return

@@ -9,7 +9,7 @@ import dataclasses
 import tempfile
 import uuid
 from pathlib import Path
-from typing import Annotated, Any, Literal, cast
+from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Query, Request
 from fastapi.responses import FileResponse
@@ -19,7 +19,7 @@ from starlette.background import BackgroundTask
 from prepare import jobs
 from prepare.api._upload import body_at_most
 from prepare.api.access import acting_as
-from prepare.api.deps import DbDep, SettingsDep
+from prepare.api.deps import CurrentUser, DbDep, SettingsDep
 from prepare.api.schemas import (
     Detectors,
     Disputed,
@@ -28,7 +28,6 @@ from prepare.api.schemas import (
     Next,
     Queued,
     Released,
-    Stats,
     Submitted,
     Traces,
     Worklist,
@@ -40,7 +39,7 @@ from prepare.detect import (
     DEFAULT_DETECTOR,
     DETECTORS,
     MAX_CONTAMINATION,
-    DetectionRecord,
+    Detection,
     FootCues,
     check_operating_point,
     get_detection,
@@ -49,10 +48,10 @@ from prepare.errors import BadRequest
 from prepare.ingest import get_run
 from prepare.records import JsonInt
 from prepare.review import (
-    ORDERS,
     Format,
     LabelEvent,
     LabelIn,
+    Order,
     adjudication_queue,
     current_labels,
     export,
@@ -61,7 +60,7 @@ from prepare.review import (
     submit,
     undo,
 )
-from prepare.stats import compute_stats
+from prepare.stats import Stats, compute_stats
 
 MAX_IMPORT_BYTES = 50 * 1024 * 1024  # a label CSV
 
@@ -77,7 +76,7 @@ class DetectIn(BaseModel):
 
 class NextIn(BaseModel):
     annotator: Name | None = None
-    order: Literal[tuple(ORDERS)] = "score"  # type: ignore[valid-type]
+    order: Order = "score"
     run_id: JsonInt | None = None
     site: str | None = None
 
@@ -132,44 +131,44 @@ def detectors() -> Detectors:
 
 
 @router.post("/api/runs/{run_id}/detect", status_code=202, summary="Re-run detection (a job)")
-def detect(run_id: int, request: Request, db: DbDep, body: DetectIn | None = None) -> Queued:
+def detect(run_id: int, user: CurrentUser, db: DbDep, body: DetectIn | None = None) -> Queued:
     get_run(db, run_id)
     body = body or DetectIn()
     check_operating_point(body.contamination, body.threshold)  # before a job is queued
-    job_id = jobs.enqueue(
-        db,
-        "detect",
-        {"run_id": run_id, **body.model_dump(exclude_none=True)},
-        created_by=request.state.user["username"],
-    )
+    params = jobs.DetectParams(run_id=run_id, **body.model_dump(exclude_none=True))
+    job_id = jobs.enqueue(db, params, created_by=user["username"])
     return Queued(job=jobs.get_job(db, job_id))
 
 
 @router.get("/api/runs/{run_id}/detection", summary="The run's items, effort and trade-off")
-def detection(run_id: int, db: DbDep) -> DetectionRecord:
-    return get_detection(db, run_id).to_dict()
+def detection(run_id: int, db: DbDep) -> Detection:
+    return get_detection(db, run_id)
 
 
 MAX_TRACE_NS = 10 * 60 * 1_000_000_000
 
 
-@router.get("/api/runs/{run_id}/traces", summary="Anomaly score and model p_slip over a range")
-def traces(
-    run_id: int, request: Request, db: DbDep, settings: SettingsDep, start_ns: int, end_ns: int
-) -> Traces:
-    from prepare.detect import score_trace
-    from prepare.models import p_slip_trace
-
-    run = get_run(db, run_id)
+def _check_range(start_ns: int, end_ns: int) -> None:
     if not start_ns < end_ns or end_ns - start_ns > MAX_TRACE_NS:
         raise BadRequest(
             f"the range [{start_ns}, {end_ns}) must be non-empty and at most 10 minutes long",
             start_ns=start_ns,
             end_ns=end_ns,
         )
+
+
+@router.get("/api/runs/{run_id}/traces", summary="Anomaly score and model p_slip over a range")
+def traces(
+    run_id: int, user: CurrentUser, db: DbDep, settings: SettingsDep, start_ns: int, end_ns: int
+) -> Traces:
+    from prepare.detect import score_trace
+    from prepare.models import p_slip_trace
+
+    run = get_run(db, run_id)
+    _check_range(start_ns, end_ns)
     start_ns, end_ns = max(start_ns, run.start_ns), min(end_ns, run.end_ns)
     anomaly = score_trace(db, settings, run_id, start_ns, end_ns)
-    if anomaly is not None and request.state.user["role"] == "annotator":
+    if anomaly is not None and user["role"] == "annotator":
         anomaly = {**anomaly, "cutoff": None}  # review is blind: what was flagged stays hidden
     return Traces(
         run_id=run_id, anomaly=anomaly, p_slip=p_slip_trace(db, settings, run, start_ns, end_ns)
@@ -190,20 +189,15 @@ def foot_cues_route(
 ) -> FootCues:
     from prepare.detect import foot_cues
 
-    if not start_ns < end_ns or end_ns - start_ns > MAX_TRACE_NS:
-        raise BadRequest(
-            f"the range [{start_ns}, {end_ns}) must be non-empty and at most 10 minutes long",
-            start_ns=start_ns,
-            end_ns=end_ns,
-        )
+    _check_range(start_ns, end_ns)
     return foot_cues(db, settings, run_id, start_ns, end_ns, max_points)
 
 
 @router.post("/api/queue/next", summary="Claim the next item to review (with a lease)")
-def queue_next(body: NextIn, request: Request, db: DbDep, settings: SettingsDep) -> Next:
+def queue_next(body: NextIn, user: CurrentUser, db: DbDep, settings: SettingsDep) -> Next:
     item = next_item(
         db,
-        annotator=acting_as(request, body.annotator),
+        annotator=acting_as(user, body.annotator),
         order=body.order,
         run_id=body.run_id,
         site=body.site,
@@ -213,16 +207,13 @@ def queue_next(body: NextIn, request: Request, db: DbDep, settings: SettingsDep)
 
 
 @router.post("/api/items/{item_id}/release", summary="Give a claimed item back")
-def release_item(item_id: int, body: Who, request: Request, db: DbDep) -> Released:
-    return Released(released=release(db, item_id, annotator=acting_as(request, body.annotator)))
+def release_item(item_id: int, body: Who, user: CurrentUser, db: DbDep) -> Released:
+    return Released(released=release(db, item_id, annotator=acting_as(user, body.annotator)))
 
 
 @router.post("/api/labels", status_code=201, summary="Submit a label (an append-only event)")
-def post_label(body: LabelBody, request: Request, db: DbDep, settings: SettingsDep) -> Submitted:
-    from prepare.jobs import maybe_recalibrate, maybe_retrain
-
-    who = acting_as(request, body.annotator)
-    user = request.state.user
+def post_label(body: LabelBody, user: CurrentUser, db: DbDep, settings: SettingsDep) -> Submitted:
+    who = acting_as(user, body.annotator)
     with transaction(db):  # the label and its audit row commit together
         event = submit(
             db,
@@ -249,34 +240,27 @@ def post_label(body: LabelBody, request: Request, db: DbDep, settings: SettingsD
                 event_id=event["id"],
                 holder=event["lease_override"],
             )
-    retrain = maybe_retrain(db, settings)
-    recalibrate = maybe_recalibrate(db, settings, event)
-    out = cast(Submitted, event)
-    if retrain:
-        out["retrain_job"] = retrain
-    if recalibrate:
-        out["operating_point_job"] = recalibrate
-    return out
+    return Submitted(**event, **jobs.after_labels(db, settings, event))
 
 
 @router.post("/api/labels/{event_id}/undo", status_code=201, summary="Undo a label event")
-def undo_label(event_id: int, body: UndoIn, request: Request, db: DbDep) -> LabelEvent:
-    who = acting_as(request, body.annotator)
+def undo_label(event_id: int, body: UndoIn, user: CurrentUser, db: DbDep) -> LabelEvent:
+    who = acting_as(user, body.annotator)
     with transaction(db):  # as for labels: the event and its audit row at once
         out = undo(
             db,
             event_id,
             annotator=who,
             idempotency_key=body.idempotency_key,
-            user=request.state.user["username"],
+            user=user["username"],
         )
-        audit(db, request.state.user["username"], "undo", f"event {event_id}", annotator=who)
+        audit(db, user["username"], "undo", f"event {event_id}", annotator=who)
     return out
 
 
 @router.get("/api/labels", summary="Current labels: an annotator's own; a lead's, anyone's")
 def labels(
-    request: Request,
+    user: CurrentUser,
     db: DbDep,
     run_id: int | None = None,
     annotator: str | None = None,
@@ -284,8 +268,8 @@ def labels(
     after: Annotated[int | None, Query(description="a page's next: later labels")] = None,
 ) -> Labels:
     # blind double labelling: an annotator never sees another's verdicts or comments
-    if request.state.user["role"] == "annotator":
-        annotator = request.state.user["username"]
+    if user["role"] == "annotator":
+        annotator = user["username"]
     page = current_labels(db, run_id=run_id, annotator=annotator, after=after, limit=limit)
     return Labels(labels=page, next=page[-1]["id"] if len(page) == limit else None)
 
@@ -297,26 +281,14 @@ def adjudication(db: DbDep) -> Disputed:
 
 @router.post("/api/adjudication/{item_id}", status_code=201, summary="A lead's final verdict")
 def adjudicate(
-    item_id: int, body: LabelBody, request: Request, db: DbDep, settings: SettingsDep
-) -> LabelEvent:
+    item_id: int, body: LabelBody, user: CurrentUser, db: DbDep, settings: SettingsDep
+) -> Submitted:
     body = dataclasses.replace(body, item_id=item_id)
-    from prepare.jobs import maybe_retrain
-
-    who = acting_as(request, body.annotator)
+    who = acting_as(user, body.annotator)
     with transaction(db):
-        event = submit(db, body, annotator=who, role="lead", user=request.state.user["username"])
-        audit(
-            db,
-            request.state.user["username"],
-            "adjudication",
-            f"item {item_id}",
-            verdict=event["verdict"],
-        )
-    maybe_retrain(db, settings)
-    from prepare.jobs import maybe_recalibrate
-
-    maybe_recalibrate(db, settings, event)
-    return event
+        event = submit(db, body, annotator=who, role="lead", user=user["username"])
+        audit(db, user["username"], "adjudication", f"item {item_id}", verdict=event["verdict"])
+    return Submitted(**event, **jobs.after_labels(db, settings, event))
 
 
 @router.post(
@@ -328,6 +300,7 @@ def adjudicate(
 )
 async def import_labels(
     request: Request,
+    user: CurrentUser,
     db: DbDep,
     settings: SettingsDep,
     wait: Annotated[
@@ -349,12 +322,8 @@ async def import_labels(
     part = folder / f"labels-{uuid.uuid4().hex}.csv.part"
     part.write_bytes(raw)
     path = part.rename(part.with_suffix(""))  # a whole file, or none (the sweep takes .part)
-    job_id = jobs.enqueue(
-        db,
-        "import_labels",
-        {"path": str(path), "bytes": len(raw)},
-        created_by=request.state.user["username"],
-    )
+    params = jobs.ImportLabelsParams(path=str(path), bytes=len(raw))
+    job_id = jobs.enqueue(db, params, created_by=user["username"])
     job = await settle(settings, db, job_id, wait)
     done = job["status"] == "done"
     return answer(
@@ -392,19 +361,19 @@ def export_labels(db: DbDep, format: Annotated[Format, Query()] = "csv") -> File
 
 @router.get("/api/stats", summary="Effort reduction, progress, recall, agreement, throughput")
 def stats(
-    request: Request, db: DbDep, settings: SettingsDep, annotator: str | None = None
+    user: CurrentUser, db: DbDep, settings: SettingsDep, annotator: str | None = None
 ) -> Stats:
     # an annotator sees their own stats only
-    if request.state.user["role"] == "annotator":
-        annotator = request.state.user["username"]
-    return cast(Stats, compute_stats(db, annotator=annotator, settings=settings))
+    if user["role"] == "annotator":
+        annotator = user["username"]
+    return compute_stats(db, annotator=annotator, settings=settings)
 
 
 @router.get(
     "/api/worklist", summary="The runs as a work list: what is left, found, detected, trained"
 )
-def run_worklist(request: Request, db: DbDep, settings: SettingsDep) -> Worklist:
+def run_worklist(user: CurrentUser, db: DbDep, settings: SettingsDep) -> Worklist:
     from prepare.stats import worklist
 
-    user = request.state.user["username"]
-    return Worklist(runs=worklist(db, compute_stats(db, settings=settings), user=user))
+    found = compute_stats(db, settings=settings)
+    return Worklist(runs=worklist(db, found, user=user["username"]))

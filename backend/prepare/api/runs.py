@@ -10,11 +10,11 @@ from fastapi import APIRouter, Query, Request
 
 from prepare import jobs
 from prepare.api._upload import receive_upload
-from prepare.api.deps import DbDep, SettingsDep
+from prepare.api.deps import CurrentUser, DbDep, SettingsDep
 from prepare.api.jobs import answer, settle
 from prepare.api.schemas import Runs, Signals, Uploaded
 from prepare.errors import BadRequest, BadUpload
-from prepare.ingest import RunRecord, get_run, list_runs, load_arrays, sniff_format
+from prepare.ingest import Run, get_run, list_runs, load_arrays, sniff_format
 from prepare.robot import SIGNALS, parse_joint_map
 
 router = APIRouter(prefix="/api/runs", tags=["runs"])
@@ -81,6 +81,7 @@ UPLOAD_BODY = {
 )
 async def upload_run(
     request: Request,
+    user: CurrentUser,
     settings: SettingsDep,
     db: DbDep,
     wait: Annotated[
@@ -106,23 +107,19 @@ async def upload_run(
     except BaseException:  # nothing half-written: the .part goes whatever refused it
         receiver.discard()
         raise
-    job_id = jobs.enqueue(
-        db,
-        "ingest",
-        {
-            "path": str(upload),
-            "file_name": receiver.file_name,
-            "site": site,
-            "joint_map": joint_map,
-            "delete_after": True,
-            "bytes": receiver.file_bytes,
-        },
-        created_by=request.state.user["username"],
+    params = jobs.IngestParams(
+        path=str(upload),
+        file_name=receiver.file_name,
+        site=site,
+        joint_map=joint_map,
+        delete_after=True,
+        bytes=receiver.file_bytes,
     )
+    job_id = jobs.enqueue(db, params, created_by=user["username"])
     job = await settle(settings, db, job_id, wait)
     result = job.get("result")
     if job["status"] == "done" and result:
-        out = Uploaded(job=job, run=get_run(db, result["run_id"]).to_dict())
+        out = Uploaded(job=job, run=get_run(db, result["run_id"]))
         out["existing"] = result["existing"]
         return answer(Uploaded, out, 200 if result["existing"] else 201)
     return answer(Uploaded, Uploaded(job=job), 202)
@@ -135,12 +132,12 @@ def runs(
     after: Annotated[int | None, Query(description="a page's next: later runs")] = None,
 ) -> Runs:
     page = list_runs(db, after=after, limit=limit)
-    return Runs(runs=[r.to_dict() for r in page], next=page[-1].id if len(page) == limit else None)
+    return Runs(runs=page, next=page[-1].id if len(page) == limit else None)
 
 
 @router.get("/{run_id}", summary="One run")
-def run(run_id: int, db: DbDep) -> RunRecord:
-    return get_run(db, run_id).to_dict()
+def run(run_id: int, db: DbDep) -> Run:
+    return get_run(db, run_id)
 
 
 @router.get("/{run_id}/signals", summary="Signals of a run on the model clock, for plots")

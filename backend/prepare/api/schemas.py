@@ -11,12 +11,13 @@ from typing import Any, Literal, NotRequired
 
 from typing_extensions import TypedDict
 
+from prepare.auth import AuditEntry, TokenInfo, TokenMade, User
 from prepare.detect import ScoreTrace
-from prepare.ingest import RunRecord
+from prepare.ingest import Run
 from prepare.jobs import Job
 from prepare.models import Experiment, ModelSummary, PSlipTrace
 from prepare.predict import DeploymentRef
-from prepare.records import Ns, Stamp, record
+from prepare.records import Ns, record
 from prepare.review import ClaimedItem, ItemState, LabelEvent
 from prepare.stats import RunWork
 
@@ -72,18 +73,6 @@ class Health(TypedDict):
 
 
 @record()
-class User(TypedDict):
-    id: int
-    username: str
-    role: Literal["annotator", "lead", "admin"]
-    must_change: bool
-    disabled: bool
-    created_at: Stamp
-    token_id: NotRequired[int | None]
-    token_scope: NotRequired[str | None]
-
-
-@record()
 class LoggedIn(TypedDict):
     """The user, and the CSRF token to echo in ``X-CSRF-Token`` (it is in a cookie too)."""
 
@@ -103,17 +92,6 @@ class LoggedOut(TypedDict):
 
 
 @record()
-class TokenInfo(TypedDict):
-    id: int
-    name: str
-    scope: Literal["read", "annotate", "full"]
-    created_at: Stamp
-    expires_at: float | None
-    revoked_at: Stamp | None
-    last_used_at: Stamp | None
-
-
-@record()
 class Tokens(TypedDict):
     tokens: list[TokenInfo]
 
@@ -127,14 +105,9 @@ class PasswordChanged(TypedDict):
 
 
 @record()
-class NewToken(TypedDict):
+class NewToken(TokenMade):
     """The token itself is shown once, here."""
 
-    id: int
-    name: str
-    user_id: int
-    scope: Literal["read", "annotate", "full"]
-    expires_at: float | None
     token: str
 
 
@@ -162,16 +135,6 @@ class NewUser(TypedDict):
 
 
 @record()
-class AuditEntry(TypedDict):
-    id: int
-    at: Stamp
-    actor: str
-    action: str
-    target: str
-    detail: dict[str, Any]
-
-
-@record()
 class AuditLog(TypedDict):
     """Newest first; ``next``: the ``before`` of the next page (None: no more)."""
 
@@ -183,7 +146,7 @@ class AuditLog(TypedDict):
 class Runs(TypedDict):
     """Oldest first; ``next``: the ``after`` of the next page (None: no more)."""
 
-    runs: list[RunRecord]
+    runs: list[Run]
     next: int | None
 
 
@@ -193,7 +156,7 @@ class Uploaded(TypedDict):
     running (then no ``run``)."""
 
     job: Job
-    run: NotRequired[RunRecord]
+    run: NotRequired[Run]
     existing: NotRequired[bool]
 
 
@@ -224,7 +187,7 @@ class Queued(TypedDict):
     note: NotRequired[str]
 
 
-@record({"detectors": ["combined", "kinematic", "paper", "stance"], "default": "combined"})
+@record({"detectors": ["combined", "kinematic", "paper", "stance"], "default": "stance"})
 class Detectors(TypedDict):
     detectors: list[str]
     default: str
@@ -284,23 +247,6 @@ class Imported(TypedDict):
 
 
 @record()
-class Stats(TypedDict):
-    """A lead's view (overall, per run, per site, per annotator, kappa with the span overlap
-    of two slip verdicts, the conflicts of slip spans with no-slip items) or an annotator's
-    own (annotator, own, items_left). Slips are counted as spans."""
-
-    overall: NotRequired[dict[str, Any]]
-    per_run: NotRequired[dict[str, dict[str, Any]]]
-    per_site: NotRequired[dict[str, dict[str, Any]]]
-    per_annotator: NotRequired[dict[str, dict[str, Any]]]
-    kappa: NotRequired[list[dict[str, Any]]]
-    conflicts: NotRequired[list[dict[str, Any]]]
-    annotator: NotRequired[str]
-    own: NotRequired[dict[str, Any]]
-    items_left: NotRequired[int]
-
-
-@record()
 class Worklist(TypedDict):
     """Per run, newest first: items, reviewed, left, confirmed slips (spans), effort
     reduction, and where detection and training stand."""
@@ -321,44 +267,6 @@ class Models(TypedDict):
 @record()
 class Deployments(TypedDict):
     deployments: list[DeploymentRef]
-
-
-@record()
-class ItemRange(TypedDict):
-    start_ns: Ns
-    end_ns: Ns
-
-
-@record()
-class Framing(TypedDict):
-    """Where the robot (body and feet) falls in one client's 3D view, by the camera that
-    client reports: its box's share of the view's height and width, and its centre (0..1
-    from the top left)."""
-
-    client: int
-    height_share: float
-    width_share: float
-    centre_x: float
-    centre_y: float
-
-
-@record()
-class ReplaySession(TypedDict):
-    """An open 3D replay: its viser view is served under ``view``; ``framing`` has one
-    entry per connected client whose view has been drawn."""
-
-    id: str
-    run_id: int
-    port: int
-    view: str
-    item: ItemRange
-    start_ns: Ns
-    end_ns: Ns
-    cursor_ns: Ns
-    playing: bool
-    has_odometry: bool
-    clients: int
-    framing: list[Framing]
 
 
 @record()

@@ -184,10 +184,10 @@ def train(args: argparse.Namespace, settings: Settings) -> int:
 
 def sweep(args: argparse.Namespace, settings: Settings) -> int:
     from prepare.db import connect
-    from prepare.jobs import enqueue
+    from prepare.jobs import SweepParams, enqueue
 
     db = connect(settings, migrate=True)
-    job = enqueue(db, "sweep", {"kind": args.kind, "preset": args.preset, "values": args.values})
+    job = enqueue(db, SweepParams(kind=args.kind, preset=args.preset, values=args.values))
     out = _done(_wait(db, settings, job))
     if args.json:
         print(json.dumps(out))

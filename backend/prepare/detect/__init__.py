@@ -13,7 +13,6 @@ share, and leases on the items that go are released).
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import json
 import math
@@ -22,6 +21,7 @@ from typing import Any
 
 import numpy as np
 import sqlite_utils
+from pydantic import BaseModel, ConfigDict, computed_field
 from typing_extensions import TypedDict
 
 from prepare.db import inserted_id, transaction, utcnow
@@ -56,7 +56,6 @@ __all__ = [
     "DETECTORS",
     "MAX_CONTAMINATION",
     "Detection",
-    "DetectionRecord",
     "FootCues",
     "RangeCues",
     "SLIP_SPEED_MPS",
@@ -94,33 +93,6 @@ __all__ = [
 TRADEOFF_GRID = (0.005, 0.01, 0.02, 0.03, 0.05, 0.07, 0.1, 0.15, 0.2, 0.3)
 
 
-@dataclasses.dataclass(frozen=True)
-class Detection:
-    id: int
-    run_id: int
-    detector: str
-    params: dict
-    frames: int
-    frames_in_items: int
-    items: list[tuple[int, int, float]]
-
-    @property
-    def effort_reduction(self) -> float:
-        return 1.0 - self.frames_in_items / self.frames if self.frames else 1.0
-
-    def to_dict(self) -> DetectionRecord:
-        return {
-            "id": self.id,
-            "run_id": self.run_id,
-            "detector": self.detector,
-            "params": self.params,
-            "frames": self.frames,
-            "frames_in_items": self.frames_in_items,
-            "effort_reduction": self.effort_reduction,
-            "items": [{"start_ns": a, "end_ns": b, "score": s} for a, b, s in self.items],
-        }
-
-
 @record()
 class ScoredItem(TypedDict):
     start_ns: Ns
@@ -128,10 +100,12 @@ class ScoredItem(TypedDict):
     score: float
 
 
-@record()
-class DetectionRecord(TypedDict):
+class Detection(BaseModel):
     """A run's active detection: the detector, its parameters (the operating point, the item
-    cap, the trade-off curve), frames in and outside items, and the anomaly items."""
+    cap, the trade-off curve), frames (model ticks) in and outside items, and the anomaly
+    items. One declaration for the stage and the API."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
 
     id: int
     run_id: int
@@ -139,8 +113,20 @@ class DetectionRecord(TypedDict):
     params: dict[str, Any]
     frames: int
     frames_in_items: int
-    effort_reduction: float
     items: list[ScoredItem]
+
+    @computed_field  # type: ignore[prop-decorator]  # pydantic's documented pattern
+    @property
+    def effort_reduction(self) -> float:
+        return 1.0 - self.frames_in_items / self.frames if self.frames else 1.0
+
+    @property
+    def spans(self) -> list[tuple[int, int, float]]:
+        """The items as ``(start_ns, end_ns, score)``."""
+        return [(i["start_ns"], i["end_ns"], i["score"]) for i in self.items]
+
+    def to_dict(self) -> dict[str, Any]:
+        return self.model_dump()
 
 
 @record()
@@ -366,7 +352,15 @@ def _store(db, run_id, detector, params, frames, frames_in, items) -> Detection:
             "sample_share) VALUES (?, ?, ?, ?, ?, 'anomaly', ?, 1.0)",
             [(det_id, run_id, a, b, s, float(rng.random())) for a, b, s in items],
         )
-    return Detection(det_id, run_id, detector, params, frames, frames_in, items)
+    return Detection(
+        id=det_id,
+        run_id=run_id,
+        detector=detector,
+        params=params,
+        frames=frames,
+        frames_in_items=frames_in,
+        items=[ScoredItem(start_ns=a, end_ns=b, score=s) for a, b, s in items],
+    )
 
 
 def get_detection(db: sqlite_utils.Database, run_id: int) -> Detection:
@@ -377,7 +371,7 @@ def get_detection(db: sqlite_utils.Database, run_id: int) -> Detection:
         raise NotFound(f"run {run_id} has not been through detection yet", run_id=run_id)
     d = rows[0]
     items = [
-        (r["start_ns"], r["end_ns"], r["score"])
+        ScoredItem(start_ns=r["start_ns"], end_ns=r["end_ns"], score=r["score"])
         for r in db.query(
             "SELECT start_ns, end_ns, score FROM items WHERE detection_id = ? AND kind = 'anomaly' "
             "ORDER BY start_ns",
@@ -385,11 +379,11 @@ def get_detection(db: sqlite_utils.Database, run_id: int) -> Detection:
         )
     ]
     return Detection(
-        d["id"],
-        run_id,
-        d["detector"],
-        json.loads(d["params"]),
-        d["frames"],
-        d["frames_in_items"],
-        items,
+        id=d["id"],
+        run_id=run_id,
+        detector=d["detector"],
+        params=json.loads(d["params"]),
+        frames=d["frames"],
+        frames_in_items=d["frames_in_items"],
+        items=items,
     )

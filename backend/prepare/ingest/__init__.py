@@ -26,7 +26,6 @@ from prepare.ingest._csv import read_csv
 from prepare.ingest._sources import Contents
 from prepare.ingest._store import (
     Run,
-    RunRecord,
     StoredArrays,
     find_run_by_sha,
     get_run,
@@ -45,7 +44,6 @@ __all__ = [
     "LogData",
     "Run",
     "RunArrays",
-    "RunRecord",
     "StoredArrays",
     "get_run",
     "ingest_file",

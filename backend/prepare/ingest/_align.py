@@ -18,14 +18,16 @@ from prepare.ingest._assemble import LogData
 from prepare.robot import JOINTS, SIGNALS, signal_index
 
 
-@dataclasses.dataclass
-class RunArrays:
-    """Every array of a run. Times are int64 ns on the log's clock.
+@dataclasses.dataclass(frozen=True)
+class StoredArrays:
+    """A run's arrays (as stored: memory-mapped unless loaded with ``mmap=False``). Times
+    are int64 ns on the log's clock.
 
     raw_t_ns (N,), raw_values (N, 36); model_t_ns (M,), model_values (M, 36),
     model_valid (M,) bool; base_t_ns (B,), base_pose (B, 7) ``x y z qw qx qy qz``;
     model_base_pose (M, 7) or (0, 7) without odometry; base_twist (B, 6) ``vx vy vz wx wy
-    wz`` in the body frame, or (0, 6) when the odometry has no twist.
+    wz`` in the body frame, or (0, 6) when the odometry has no twist (and for runs
+    ingested before it was kept).
     """
 
     raw_t_ns: np.ndarray
@@ -36,10 +38,26 @@ class RunArrays:
     base_t_ns: np.ndarray
     base_pose: np.ndarray
     model_base_pose: np.ndarray
+    base_twist: np.ndarray
+
+    def odometry_near(self, first_ns: int, last_ns: int) -> slice:
+        """The odometry samples that interpolate ``[first_ns, last_ns]`` exactly: one either
+        side (np.interp holds the end values), and two at least, so a range past the
+        odometry's end still has a pose to hold."""
+        t = np.asarray(self.base_t_ns)
+        lo, hi = (int(v) for v in np.searchsorted(t, [first_ns, last_ns]))
+        lo = max(0, min(lo - 1, len(t) - 2))
+        return slice(lo, max(hi + 1, lo + 2))
+
+
+@dataclasses.dataclass(frozen=True)
+class RunArrays(StoredArrays):
+    """A run's arrays as ingest made them, with what it found: the signals the log had, those
+    it derived, and its warnings (these go to the run's row, not to the arrays' files)."""
+
     signals_present: list[str]
     signals_derived: list[str]
     warnings: list[str]
-    base_twist: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 6)))
 
 
 def _sort_dedup(t: np.ndarray, x: np.ndarray, what: str, warnings: list[str]):
@@ -133,16 +151,16 @@ def align(log: LogData, *, period_ns: int, max_gap_ns: int, max_bad_fraction: fl
             "does not interpolate across them"
         )
     return RunArrays(
-        t,
-        x,
-        ticks,
-        model,
-        valid,
-        bt,
-        bp,
-        model_pose,
-        [s for s, p in zip(SIGNALS, present) if p],
-        derived,
-        warnings,
-        twist,
+        raw_t_ns=t,
+        raw_values=x,
+        model_t_ns=ticks,
+        model_values=model,
+        model_valid=valid,
+        base_t_ns=bt,
+        base_pose=bp,
+        model_base_pose=model_pose,
+        base_twist=twist,
+        signals_present=[s for s, p in zip(SIGNALS, present) if p],
+        signals_derived=derived,
+        warnings=warnings,
     )

@@ -6,23 +6,22 @@ folder, then renamed, so a crash never leaves a half-written run.
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import json
 import os
 import shutil
 import tempfile
 from pathlib import Path
-from typing import Any, Literal, cast
+from typing import Any, Literal
 
 import numpy as np
 import sqlite_utils
-from typing_extensions import TypedDict
+from pydantic import BaseModel, ConfigDict, computed_field
 
 from prepare.db import inserted_id, utcnow
 from prepare.errors import NotFound
-from prepare.ingest._align import RunArrays
-from prepare.records import Ns, Stamp, record
+from prepare.ingest._align import RunArrays, StoredArrays
+from prepare.records import Ns, Stamp
 
 _ARRAYS = (
     "raw_t_ns",
@@ -57,32 +56,6 @@ def write_arrays(data_dir: Path, sha256: str, arrays: RunArrays) -> Path:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return final
-
-
-@dataclasses.dataclass(frozen=True)
-class StoredArrays:
-    """A run's arrays as stored (memory-mapped unless loaded with ``mmap=False``); the
-    shapes of :class:`~prepare.ingest.RunArrays`. ``base_twist`` is (0, 6) for runs
-    ingested before it was kept."""
-
-    raw_t_ns: np.ndarray
-    raw_values: np.ndarray
-    model_t_ns: np.ndarray
-    model_values: np.ndarray
-    model_valid: np.ndarray
-    base_t_ns: np.ndarray
-    base_pose: np.ndarray
-    model_base_pose: np.ndarray
-    base_twist: np.ndarray
-
-    def odometry_near(self, first_ns: int, last_ns: int) -> slice:
-        """The odometry samples that interpolate ``[first_ns, last_ns]`` exactly: one either
-        side (np.interp holds the end values), and two at least, so a range past the
-        odometry's end still has a pose to hold."""
-        t = np.asarray(self.base_t_ns)
-        lo, hi = (int(v) for v in np.searchsorted(t, [first_ns, last_ns]))
-        lo = max(0, min(lo - 1, len(t) - 2))
-        return slice(lo, max(hi + 1, lo + 2))
 
 
 def load_arrays(data_dir: Path, sha256: str, *, mmap: bool = True) -> StoredArrays:
@@ -128,32 +101,37 @@ def sweep_orphans(db: sqlite_utils.Database, data_dir: Path) -> list[str]:
     return removed
 
 
-@record(
-    {
-        "id": 1,
-        "sha256": "9f2c41d0e1",
-        "file_name": "cave-walk.mcap",
-        "format": "mcap",
-        "site": "ice hall",
-        "source_topic": "/joint_states",
-        "samples": 9000,
-        "start_ns": 1_700_000_000_000_000_000,
-        "end_ns": 1_700_000_180_000_000_000,
-        "duration_ns": 180_000_000_000,
-        "model_clock_ns": 20_000_000,
-        "model_samples": 9000,
-        "signals_present": ["fl_hx.position", "fl_hx.velocity", "fl_hx.effort"],
-        "signals_derived": [],
-        "has_base_pose": True,
-        "warnings": [],
-        "status": "ready",
-        "created_at": "2026-12-16T10:00:00Z",
-        "robot_model": "menagerie",
-        "duration_s": 180.0,
-    }
-)
-class RunRecord(TypedDict):
-    """A run as the API shows it: :class:`Run` with its duration in seconds too."""
+RUN_EXAMPLE: dict[str, Any] = {
+    "id": 1,
+    "sha256": "9f2c41d0e1",
+    "file_name": "cave-walk.mcap",
+    "format": "mcap",
+    "site": "ice hall",
+    "source_topic": "/joint_states",
+    "samples": 9000,
+    "start_ns": 1_700_000_000_000_000_000,
+    "end_ns": 1_700_000_180_000_000_000,
+    "duration_ns": 180_000_000_000,
+    "model_clock_ns": 20_000_000,
+    "model_samples": 9000,
+    "signals_present": ["fl_hx.position", "fl_hx.velocity", "fl_hx.effort"],
+    "signals_derived": [],
+    "has_base_pose": True,
+    "warnings": [],
+    "status": "ready",
+    "created_at": "2026-12-16T10:00:00Z",
+    "robot_model": "menagerie",
+    "duration_s": 180.0,
+}
+
+
+class Run(BaseModel):
+    """A run: the row of ``runs`` with its JSON columns decoded, and as the API shows it,
+    with its duration in seconds too. One declaration for the stage and the API."""
+
+    model_config = ConfigDict(
+        frozen=True, extra="forbid", json_schema_extra={"examples": [RUN_EXAMPLE]}
+    )
 
     id: int
     sha256: str
@@ -174,32 +152,11 @@ class RunRecord(TypedDict):
     status: str
     created_at: Stamp
     robot_model: str
-    duration_s: float
 
-
-@dataclasses.dataclass(frozen=True)
-class Run:
-    """A run as stored: the row of ``runs`` with JSON columns decoded."""
-
-    id: int
-    sha256: str
-    file_name: str
-    format: str
-    site: str | None
-    source_topic: str | None
-    samples: int
-    start_ns: int
-    end_ns: int
-    duration_ns: int
-    model_clock_ns: int
-    model_samples: int
-    signals_present: list[str]
-    signals_derived: list[str]
-    has_base_pose: bool
-    warnings: list[str]
-    status: str
-    created_at: str
-    robot_model: str
+    @computed_field  # type: ignore[prop-decorator]  # pydantic's documented pattern
+    @property
+    def duration_s(self) -> float:
+        return self.duration_ns / 1e9
 
     @classmethod
     def from_row(cls, row: dict[str, Any]) -> Run:
@@ -209,10 +166,9 @@ class Run:
         row["has_base_pose"] = bool(row["has_base_pose"])
         return cls(**row)
 
-    def to_dict(self) -> RunRecord:
-        out = dataclasses.asdict(self)
-        out["duration_s"] = self.duration_ns / 1e9
-        return cast(RunRecord, out)
+    def to_dict(self) -> dict[str, Any]:
+        """As JSON would have it (the API's body of a run)."""
+        return self.model_dump()
 
 
 def insert_run(

@@ -5,6 +5,7 @@ time and runs the handler registered for the job's kind. No stage imports this p
 calls the stages.
 
 - :mod:`prepare.jobs._queue`: the job rows, claiming, progress, cancel, recovery.
+- :mod:`prepare.jobs._params`: each job kind's parameters, one model each.
 - :mod:`prepare.jobs._handlers`: ingest, demo, detection, operating point, deployment.
 - :mod:`prepare.jobs._operating`: the operating point chosen by recall, per site.
 - :mod:`prepare.jobs._training`: training and sweeps.
@@ -14,11 +15,23 @@ calls the stages.
 
 from prepare.jobs import _handlers, _operating, _training  # noqa: F401  (they register handlers)
 from prepare.jobs._operating import (
+    AfterLabels,
     after_import,
+    after_labels,
     detect_and_queue,
     maybe_recalibrate,
     recalibrate_sites,
     threshold_for,
+)
+from prepare.jobs._params import (
+    DemoParams,
+    DeployParams,
+    DetectParams,
+    ImportLabelsParams,
+    IngestParams,
+    OperatingPointParams,
+    SweepParams,
+    TrainParams,
 )
 from prepare.jobs._queue import (
     HANDLERS,
@@ -29,6 +42,8 @@ from prepare.jobs._queue import (
     Handler,
     Job,
     JobContext,
+    JobParams,
+    Registered,
     cancel,
     claim_next,
     enqueue,
@@ -63,9 +78,21 @@ __all__ = [
     "Supervisor",
     "TERMINAL",
     "Cancelled",
+    "DemoParams",
+    "DeployParams",
+    "DetectParams",
     "Handler",
+    "ImportLabelsParams",
+    "IngestParams",
     "JobContext",
+    "JobParams",
+    "OperatingPointParams",
+    "Registered",
+    "SweepParams",
+    "TrainParams",
+    "AfterLabels",
     "after_import",
+    "after_labels",
     "cancel",
     "claim_next",
     "demo_part",

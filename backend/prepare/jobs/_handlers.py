@@ -7,50 +7,57 @@ from pathlib import Path
 from typing import Any
 
 from prepare.jobs._operating import detect_and_queue
+from prepare.jobs._params import (
+    DemoParams,
+    DeployParams,
+    DetectParams,
+    ImportLabelsParams,
+    IngestParams,
+)
 from prepare.jobs._queue import JobContext, enqueue, handler
 
 
-@handler("ingest")
-def _ingest(ctx: JobContext) -> dict[str, Any]:
+@handler(IngestParams)
+def _ingest(ctx: JobContext[IngestParams]) -> dict[str, Any]:
     from prepare.ingest import ingest_file
 
     p = ctx.params
-    upload = Path(p["path"])
+    upload = Path(p.path)
     try:
         result = ingest_file(
             ctx.db,
             ctx.settings,
             upload,
-            file_name=p.get("file_name"),
-            site=p.get("site"),
-            joint_map=p.get("joint_map"),
+            file_name=p.file_name,
+            site=p.site,
+            joint_map=p.joint_map,
             progress=ctx.progress,
         )
     finally:
-        if p.get("delete_after"):
+        if p.delete_after:
             upload.unlink(missing_ok=True)
     out = {"run_id": result.run.id, "existing": result.existing}
     if not result.existing:
-        out["detect_job"] = enqueue(ctx.db, "detect", {"run_id": result.run.id})
+        out["detect_job"] = enqueue(ctx.db, DetectParams(run_id=result.run.id))
     return out
 
 
-@handler("detect")
-def _detect(ctx: JobContext) -> dict[str, Any]:
+@handler(DetectParams)
+def _detect(ctx: JobContext[DetectParams]) -> dict[str, Any]:
     p = ctx.params
     return detect_and_queue(
         ctx.db,
         ctx.settings,
-        p["run_id"],
-        detector=p.get("detector"),
-        contamination=p.get("contamination"),
-        threshold=p.get("threshold"),
+        p.run_id,
+        detector=p.detector,
+        contamination=p.contamination,
+        threshold=p.threshold,
         progress=ctx.progress,
     )
 
 
-@handler("demo")
-def _demo(ctx: JobContext) -> dict[str, Any]:
+@handler(DemoParams)
+def _demo(ctx: JobContext[DemoParams]) -> dict[str, Any]:
     """Simulate one part of the built-in demo (once; reused when already there), ingest and
     detect it, and queue the next part."""
     from prepare.ingest import ingest_file
@@ -58,12 +65,12 @@ def _demo(ctx: JobContext) -> dict[str, Any]:
 
     folder = ctx.settings.data_dir / "demo"
     p = ctx.params
-    stem = f"demo_seed{p['seed']}_{p['minutes']:g}min"
+    stem = f"demo_seed{p.seed}_{p.minutes:g}min"
     path = folder / f"{stem}.mcap"
     if not path.exists():
         simulate(
-            minutes=p["minutes"],
-            seed=p["seed"],
+            minutes=p.minutes,
+            seed=p.seed,
             out_dir=folder,
             stem=stem,
             progress=lambda f, s: ctx.progress(0.8 * f, f"demo: {s}"),
@@ -76,11 +83,11 @@ def _demo(ctx: JobContext) -> dict[str, Any]:
         progress=lambda f, s: ctx.progress(0.8 + 0.15 * f, f"demo: {s}"),
     )
     out = {"run_id": result.run.id, "existing": result.existing, "log": str(path)}
-    part = int(p.get("part", 0)) + 1
-    if part < int(p.get("parts", 1)):
+    part = p.part + 1
+    if part < p.parts:
         from prepare.jobs._triggers import demo_part
 
-        out["next_part_job"] = enqueue(ctx.db, "demo", demo_part(part))
+        out["next_part_job"] = enqueue(ctx.db, demo_part(part))
     if not result.existing:
         out["detection"] = detect_and_queue(
             ctx.db,
@@ -91,15 +98,15 @@ def _demo(ctx: JobContext) -> dict[str, Any]:
     return out
 
 
-@handler("import_labels")
-def _import_labels(ctx: JobContext) -> dict[str, Any]:
+@handler(ImportLabelsParams)
+def _import_labels(ctx: JobContext[ImportLabelsParams]) -> dict[str, Any]:
     """A label CSV the API received (``POST /api/labels/import``), written in batches with
     progress, then the retraining and recalibration its labels call for. The file goes when
     the job ends; a worker killed mid-way leaves it for the retry, which adds only the rest."""
     from prepare.jobs._operating import after_import
     from prepare.review import import_csv
 
-    path = Path(ctx.params["path"])
+    path = Path(ctx.params.path)
     try:
         text = path.read_text(encoding="utf-8")
         out: dict[str, Any] = dict(
@@ -110,15 +117,15 @@ def _import_labels(ctx: JobContext) -> dict[str, Any]:
     return out | after_import(ctx.db, ctx.settings)
 
 
-@handler("deploy")
-def _deploy(ctx: JobContext) -> dict[str, Any]:
+@handler(DeployParams)
+def _deploy(ctx: JobContext[DeployParams]) -> dict[str, Any]:
     """Deployment replay of a run through the predictor with a registered model."""
     from prepare.models import get_model
     from prepare.predict import deployment, store_deployment
 
     p = ctx.params
-    model = get_model(ctx.db, p.get("model") or "active")
-    ctx.progress(0.05, f"replaying run {p['run_id']} through {model['version']}")
-    record = deployment(ctx.db, ctx.settings, p["run_id"], model, progress=ctx.progress)
+    model = get_model(ctx.db, p.model)
+    ctx.progress(0.05, f"replaying run {p.run_id} through {model['version']}")
+    record = deployment(ctx.db, ctx.settings, p.run_id, model, progress=ctx.progress)
     store_deployment(ctx.db, record, job_id=ctx.job["id"])
     return record

@@ -12,9 +12,12 @@ from collections.abc import Mapping
 from typing import Any
 
 import sqlite_utils
+from typing_extensions import TypedDict
 
 from prepare.db import transaction
+from prepare.jobs._params import OperatingPointParams
 from prepare.jobs._queue import JobContext, enqueue, handler
+from prepare.jobs._triggers import maybe_retrain
 from prepare.review import current_operating_point, store_operating_point
 from prepare.settings import Settings
 
@@ -51,12 +54,31 @@ def maybe_recalibrate(
     return recalibrate_site(db, settings, row[1])
 
 
+class AfterLabels(TypedDict, total=False):
+    """The jobs a new label queued by itself, if any."""
+
+    retrain_job: int
+    operating_point_job: int
+
+
+def after_labels(
+    db: sqlite_utils.Database, settings: Settings, event: Mapping[str, Any]
+) -> AfterLabels:
+    """What a new label ``event`` calls for, queued: a retraining (when enough labels came)
+    and its site's operating point (a slip confirmed in an audit). Every route that stores a
+    label ends with it."""
+    out = AfterLabels()
+    if retrain := maybe_retrain(db, settings):
+        out["retrain_job"] = retrain
+    if recalibrate := maybe_recalibrate(db, settings, event):
+        out["operating_point_job"] = recalibrate
+    return out
+
+
 def after_import(db: sqlite_utils.Database, settings: Settings) -> dict[str, Any]:
     """What imported labels call for, queued: a retraining (when enough labels came) and the
     sites' operating points (when their audits changed). The import job and ``prepare labels
     import`` both end with it: ``{"retrain_job"?, "operating_point_jobs"?}``."""
-    from prepare.jobs._triggers import maybe_retrain
-
     out: dict[str, Any] = {}
     if retrain := maybe_retrain(db, settings):
         out["retrain_job"] = retrain
@@ -91,7 +113,7 @@ def recalibrate_site(db: sqlite_utils.Database, settings: Settings, site: str) -
             [site],
         ).fetchone():
             return None
-        return enqueue(db, "operating_point", {"site": site})
+        return enqueue(db, OperatingPointParams(site=site))
 
 
 def detect_and_queue(
@@ -134,12 +156,12 @@ def detect_and_queue(
     }
 
 
-@handler("operating_point")
-def run_operating_point(ctx: JobContext) -> dict[str, Any]:
+@handler(OperatingPointParams)
+def run_operating_point(ctx: JobContext[OperatingPointParams]) -> dict[str, Any]:
     """Choose the site's threshold; re-detect its runs when it changed."""
     from prepare.review import choose, scored_slips
 
-    db, settings, site = ctx.db, ctx.settings, ctx.params["site"]
+    db, settings, site = ctx.db, ctx.settings, ctx.params.site
     runs = site_runs(db, site)
     ctx.progress(0.05, f"scoring the confirmed slips of {len(runs)} runs")
     slips, strata = scored_slips(db, settings, runs)

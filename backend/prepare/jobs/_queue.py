@@ -9,13 +9,15 @@ kind) register themselves in :data:`HANDLERS` with :func:`handler`.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import time
 from collections.abc import Callable
-from typing import Any, Literal, NotRequired, cast
+from typing import Any, ClassVar, Generic, Literal, NotRequired, TypeVar, cast
 
 import sqlite_utils
+from pydantic import BaseModel, ConfigDict, ValidationError
 from typing_extensions import TypedDict
 
 from prepare.db import inserted_id, json_default, utcnow
@@ -70,12 +72,25 @@ class Cancelled(Exception):
     """Raised inside a handler when its job was cancelled."""
 
 
-class JobContext:
+class JobParams(BaseModel):
+    """A job kind's parameters. Each kind declares its own subclass, with the kind's name in
+    ``KIND``, and registers it with its handler (:func:`handler`); :func:`enqueue` takes one,
+    stores it as the job's JSON, and the handler reads it back checked and typed."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    KIND: ClassVar[str]
+
+
+P = TypeVar("P", bound=JobParams)
+
+
+class JobContext(Generic[P]):
     """What a handler gets: its params and a way to report progress (and notice cancel)."""
 
-    def __init__(self, db: sqlite_utils.Database, settings: Settings, job: dict[str, Any]):
-        self.db, self.settings, self.job = db, settings, job
-        self.params: dict[str, Any] = json.loads(job["params"])
+    def __init__(
+        self, db: sqlite_utils.Database, settings: Settings, job: dict[str, Any], params: P
+    ):
+        self.db, self.settings, self.job, self.params = db, settings, job, params
 
     def progress(self, fraction: float, stage: str) -> None:
         self.db.execute(
@@ -89,35 +104,65 @@ class JobContext:
             raise Cancelled()
 
 
-Handler = Callable[[JobContext], dict[str, Any]]
-
-HANDLERS: dict[str, Handler] = {}
-"""The handler of each job kind, filled by :func:`handler` as prepare.jobs is imported."""
+Handler = Callable[[JobContext[Any]], dict[str, Any]]
 
 
-def handler(kind: str) -> Callable[[Handler], Handler]:
-    """Register the decorated function as the handler of job ``kind``."""
+@dataclasses.dataclass(frozen=True)
+class Registered:
+    """A job kind's parameters model and handler."""
 
-    def register(fn: Handler) -> Handler:
+    params: type[JobParams]
+    run: Handler
+
+    def context(self, db: sqlite_utils.Database, settings: Settings, job: dict[str, Any]):
+        """The handler's context, with the job's stored params read back and checked."""
+        try:
+            params = self.params.model_validate_json(job["params"])
+        except ValidationError as exc:
+            raise BadRequest(
+                f"job {job['id']}: its params do not fit {self.params.__name__}: {exc}",
+                job_id=job["id"],
+            ) from None
+        return JobContext(db, settings, job, params)
+
+
+HANDLERS: dict[str, Registered] = {}
+"""Each job kind's parameters and handler, filled by :func:`handler` as prepare.jobs is
+imported."""
+
+
+def handler(
+    params: type[P],
+) -> Callable[
+    [Callable[[JobContext[P]], dict[str, Any]]], Callable[[JobContext[P]], dict[str, Any]]
+]:
+    """Register the decorated function as the handler of the job kind ``params`` declares
+    (``params.KIND``); the function gets a ``JobContext[params]``."""
+
+    def register(fn: Callable[[JobContext[P]], dict[str, Any]]):
+        kind = params.KIND
         if kind in HANDLERS:
             raise ValueError(f"job kind {kind!r} has a handler already: {HANDLERS[kind]}")
-        HANDLERS[kind] = fn
+        HANDLERS[kind] = Registered(params, fn)
         return fn
 
     return register
 
 
-def enqueue(
-    db: sqlite_utils.Database, kind: str, params: dict[str, Any], *, created_by: str | None = None
-) -> int:
-    """Queue a job; ``created_by`` is the user who asked (None: the system)."""
-    if kind not in HANDLERS:
+def enqueue(db: sqlite_utils.Database, params: JobParams, *, created_by: str | None = None) -> int:
+    """Queue a job of the kind ``params`` declares; ``created_by`` is the user who asked
+    (None: the system)."""
+    kind = getattr(type(params), "KIND", None)
+    found = HANDLERS.get(kind or "")
+    if found is None or type(params) is not found.params:
         raise BadRequest(
-            f"unknown job kind {kind!r}; expected one of {sorted(HANDLERS)}", kind=kind
+            f"unknown job kind {kind!r} ({type(params).__name__}); expected one of "
+            f"{sorted(HANDLERS)}",
+            kind=kind,
         )
     cur = db.execute(
         "INSERT INTO jobs (kind, params, created_at, created_by) VALUES (?, ?, ?, ?)",
-        [kind, json.dumps(params), utcnow(), created_by],
+        [kind, params.model_dump_json(exclude_none=True), utcnow(), created_by],
     )
     return inserted_id(cur)
 

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import json
 from typing import Any
 
 import sqlite_utils
 
+from prepare.jobs._params import SweepParams, TrainParams
 from prepare.jobs._queue import JobContext, handler
 
 SWEEPS = {
@@ -22,7 +22,8 @@ def train_params(
     lookahead_ms: int = 0,
     reason: str = "on demand",
     grid: dict | None = None,
-) -> dict[str, Any]:
+    label_mark: int | None = None,
+) -> TrainParams:
     """Checked parameters of a train job (bad ones fail the request, not the job)."""
     from prepare.errors import BadRequest
     from prepare.train import get_preset
@@ -31,17 +32,18 @@ def train_params(
     for name, v in (("history_ms", history_ms), ("lookahead_ms", lookahead_ms)):
         if not isinstance(v, int) or not 0 <= v <= 60_000:
             raise BadRequest(f"{name}={v!r} must be an integer in [0, 60000]", **{name: v})
-    out = {
-        "preset": preset,
-        "history_ms": history_ms,
-        "lookahead_ms": lookahead_ms,
-        "reason": reason,
-    }
-    return out | ({"grid": grid} if grid else {})
+    return TrainParams(
+        preset=preset,
+        history_ms=history_ms,
+        lookahead_ms=lookahead_ms,
+        reason=reason,
+        grid=grid or None,
+        label_mark=label_mark,
+    )
 
 
 def queue_training(
-    db: sqlite_utils.Database, params: dict[str, Any], *, created_by: str | None = None
+    db: sqlite_utils.Database, params: TrainParams, *, created_by: str | None = None
 ) -> tuple[int, str]:
     """A train job for ``params`` (from :func:`train_params`) and what became of the ask:
     while a train job with the same preset, history and look-ahead is queued or running (an
@@ -50,7 +52,6 @@ def queue_training(
     from prepare.db import transaction
     from prepare.jobs._queue import enqueue
 
-    same = ("preset", "history_ms", "lookahead_ms")
     with transaction(db):
         busy = list(
             db.query(
@@ -59,17 +60,21 @@ def queue_training(
             )
         )
         for row in busy:
-            other = json.loads(row["params"])
-            if "grid" not in params and all(other.get(k) == params[k] for k in same):
-                why = "an automatic retraining" if other.get("reason") == "labels" else "a training"
+            other = TrainParams.model_validate_json(row["params"])
+            if params.grid is None and _same(other, params):
+                why = "an automatic retraining" if other.reason == "labels" else "a training"
                 return row["id"], (
                     f"joined job {row['id']}: {why} with the same preset, history and "
                     f"look-ahead is already {row['status']}"
                 )
-        job = enqueue(db, "train", params, created_by=created_by)
+        job = enqueue(db, params, created_by=created_by)
     if busy:
         return job, f"queued after job {busy[-1]['id']} (a training with other parameters)"
     return job, ""
+
+
+def _same(a: TrainParams, b: TrainParams) -> bool:
+    return (a.preset, a.history_ms, a.lookahead_ms) == (b.preset, b.history_ms, b.lookahead_ms)
 
 
 def label_mark(db: sqlite_utils.Database) -> int:
@@ -77,8 +82,8 @@ def label_mark(db: sqlite_utils.Database) -> int:
     return db.execute("SELECT COALESCE(MAX(id), 0) FROM label_events").fetchone()[0]
 
 
-@handler("train")
-def run_train(ctx: JobContext) -> dict[str, Any]:
+@handler(TrainParams)
+def run_train(ctx: JobContext[TrainParams]) -> dict[str, Any]:
     """Train a model on the labels in force and register it (active by the activation rule)."""
     from prepare.models import rank_items, register
     from prepare.train import train_model
@@ -88,10 +93,10 @@ def run_train(ctx: JobContext) -> dict[str, Any]:
     result = train_model(
         ctx.db,
         ctx.settings,
-        preset=p["preset"],
-        history_ms=p["history_ms"],
-        lookahead_ms=p["lookahead_ms"],
-        grid=p.get("grid"),
+        preset=p.preset,
+        history_ms=p.history_ms,
+        lookahead_ms=p.lookahead_ms,
+        grid=p.grid,
         progress=lambda f, s: ctx.progress(0.97 * f, s),
     )
     ctx.progress(0.97, "writing the model files")
@@ -100,8 +105,8 @@ def run_train(ctx: JobContext) -> dict[str, Any]:
         ctx.settings,
         result,
         job_id=ctx.job["id"],
-        history_ms=p["history_ms"],
-        lookahead_ms=p["lookahead_ms"],
+        history_ms=p.history_ms,
+        lookahead_ms=p.lookahead_ms,
     )
     ranked = rank_items(ctx.db, ctx.settings, model) if model["active"] else 0
     return {
@@ -120,25 +125,26 @@ def run_train(ctx: JobContext) -> dict[str, Any]:
     }
 
 
-@handler("sweep")
-def run_sweep(ctx: JobContext) -> dict[str, Any]:
+@handler(SweepParams)
+def run_sweep(ctx: JobContext[SweepParams]) -> dict[str, Any]:
     """Train one model per history length or look-ahead; F of the full and ablated models."""
     from prepare.train import train_model
 
     p = ctx.params
-    values = p.get("values") or SWEEPS[p["kind"]]
+    values = p.values or SWEEPS[p.kind]
     points = []
     for k, v in enumerate(values):
-        args = {"history_ms": v} if p["kind"] == "history" else {"lookahead_ms": v}
+        history, lookahead = (v, 0) if p.kind == "history" else (3600, v)
         r = train_model(
             ctx.db,
             ctx.settings,
-            preset=p["preset"],
-            grid=p.get("grid"),
+            preset=p.preset,
+            grid=p.grid,
             progress=lambda f, s, k=k, v=v: ctx.progress(
-                (k + f) / len(values), f"{p['kind']} {v} ms: {s}"
+                (k + f) / len(values), f"{p.kind} {v} ms: {s}"
             ),
-            **args,
+            history_ms=history,
+            lookahead_ms=lookahead,
         )
         abl = r.metrics.get("ablation", {})
         sel = r.metrics["selected_on"]
@@ -153,7 +159,7 @@ def run_sweep(ctx: JobContext) -> dict[str, Any]:
     from prepare.models import store_experiment
 
     found = store_experiment(
-        ctx.db, kind=p["kind"], job_id=ctx.job["id"], preset=p["preset"], points=points
+        ctx.db, kind=p.kind, job_id=ctx.job["id"], preset=p.preset, points=points
     )
     return {"experiment_id": found, "points": points}
 

@@ -3,11 +3,10 @@ have arrived since the last one."""
 
 from __future__ import annotations
 
-import json
-
 import sqlite_utils
 
 from prepare.db import transaction
+from prepare.jobs._params import DemoParams, TrainParams
 from prepare.jobs._queue import enqueue
 from prepare.jobs._training import label_mark, train_params
 from prepare.settings import Settings
@@ -27,13 +26,13 @@ def queue_demo_if_empty(db: sqlite_utils.Database) -> int | None:
         or db.execute("SELECT 1 FROM jobs WHERE kind = 'demo'").fetchone()
     ):
         return None
-    return enqueue(db, "demo", demo_part(0))
+    return enqueue(db, demo_part(0))
 
 
-def demo_part(k: int) -> dict[str, float | int]:
+def demo_part(k: int) -> DemoParams:
     """The demo job's params for part ``k`` (0-based)."""
     minutes, seed = DEMO_PARTS[k]
-    return {"minutes": minutes, "seed": seed, "part": k, "parts": len(DEMO_PARTS)}
+    return DemoParams(minutes=minutes, seed=seed, part=k, parts=len(DEMO_PARTS))
 
 
 def maybe_retrain(db: sqlite_utils.Database, settings: Settings) -> int | None:
@@ -49,12 +48,12 @@ def maybe_retrain(db: sqlite_utils.Database, settings: Settings) -> int | None:
             "json_extract(params, '$.reason') = 'labels' ORDER BY id DESC "
             "LIMIT 1"
         ).fetchone()
-        since = json.loads(last[0]).get("label_mark", 0) if last else 0
+        since = (TrainParams.model_validate_json(last[0]).label_mark or 0) if last else 0
         mark = label_mark(db)
         if (
             db.execute("SELECT COUNT(*) FROM label_events WHERE id > ?", [since]).fetchone()[0]
             < settings.retrain_after_labels
         ):
             return None
-        params = train_params(preset=settings.train_preset, reason="labels") | {"label_mark": mark}
-        return enqueue(db, "train", params)
+        params = train_params(preset=settings.train_preset, reason="labels", label_mark=mark)
+        return enqueue(db, params)

@@ -16,7 +16,6 @@ from prepare.errors import PrepareError
 from prepare.jobs._queue import (
     HANDLERS,
     Cancelled,
-    JobContext,
     claim_next,
     finish,
     get_job,
@@ -35,9 +34,9 @@ def run_one(db: sqlite_utils.Database, settings: Settings) -> int | None:
     job = claim_next(db)
     if job is None:
         return None
-    ctx = JobContext(db, settings, job)
     try:
-        result = HANDLERS[job["kind"]](ctx)
+        found = HANDLERS[job["kind"]]
+        result = found.run(found.context(db, settings, job))
     except Cancelled:
         finish(db, job["id"], "cancelled")
     except PrepareError as exc:

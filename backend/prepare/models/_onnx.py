@@ -199,9 +199,12 @@ def _boosting(model, n_features: int) -> bytes:
     trees, ids = attrs["nodes_treeids"].ints, attrs["nodes_nodeids"].ints
     modes = attrs["nodes_modes"].strings
     values = np.array(attrs["nodes_values"].floats, np.float32)
+    from prepare.train import boosting_trees  # scikit-learn and imblearn: not at start-up
+
+    fitted = boosting_trees(model)
     for k, mode in enumerate(modes):
         if mode == b"BRANCH_LEQ":
-            [tree] = model._predictors[trees[k]]
+            tree = fitted[trees[k]]
             values[k] = round_down(tree.nodes[ids[k]]["num_threshold"])
         elif mode != b"LEAF":
             raise ValueError(f"unexpected split mode {mode!r} from skl2onnx")

@@ -16,15 +16,25 @@ from prepare.errors import BadRequest, NotFound, TooManyRequests
 from prepare.ingest import get_run, load_arrays
 from prepare.replay._guard import RELAY_HEADER
 from prepare.replay._scene import SpotScene
-from prepare.replay._session import CONTEXT_NS, ReplayData, ReplaySession
+from prepare.replay._session import (
+    CONTEXT_NS,
+    Framing,
+    ItemRange,
+    ReplayData,
+    ReplaySession,
+    ReplayState,
+)
 from prepare.settings import Settings
 
 __all__ = [
     "CONTEXT_NS",
     "RELAY_HEADER",
+    "Framing",
+    "ItemRange",
     "ReplayData",
     "ReplayManager",
     "ReplaySession",
+    "ReplayState",
     "SpotScene",
 ]
 

@@ -13,8 +13,10 @@ import uuid
 from collections.abc import Callable
 
 import numpy as np
+from typing_extensions import TypedDict
 
 from prepare.ingest import StoredArrays
+from prepare.records import Ns, record
 from prepare.replay._camera import follow, framing, robot_points
 from prepare.replay._guard import guard, release
 from prepare.robot.joints import efforts, positions
@@ -24,6 +26,44 @@ from prepare.robot.spot import load_spot, spot_geometry
 CONTEXT_NS = 2_000_000_000  # shown before and after the item
 FPS = 30
 TRAIL_NS = 500_000_000
+
+
+@record()
+class ItemRange(TypedDict):
+    start_ns: Ns
+    end_ns: Ns
+
+
+@record()
+class Framing(TypedDict):
+    """Where the robot (body and feet) falls in one client's 3D view, by the camera that
+    client reports: its box's share of the view's height and width, and its centre (0..1
+    from the top left)."""
+
+    client: int
+    height_share: float
+    width_share: float
+    centre_x: float
+    centre_y: float
+
+
+@record()
+class ReplayState(TypedDict):
+    """An open 3D replay as the page sees it: its viser view is served under ``view``;
+    ``framing`` has one entry per connected client whose view has been drawn."""
+
+    id: str
+    run_id: int
+    port: int
+    view: str
+    item: ItemRange
+    start_ns: Ns
+    end_ns: Ns
+    cursor_ns: Ns
+    playing: bool
+    has_odometry: bool
+    clients: int
+    framing: list[Framing]
 
 
 def _effort_scale(effort: np.ndarray) -> np.ndarray:
@@ -223,7 +263,24 @@ class ReplaySession:
                 nxt = int(self.data.t_ns[0])
             self.set_cursor(nxt, source="viser", action=False)
 
-    def framing(self) -> list[dict]:
+    def state(self, view: str) -> ReplayState:
+        """The session as the page sees it, its viser view relayed under ``view``."""
+        return ReplayState(
+            id=self.id,
+            run_id=self.run_id,
+            port=self.port,
+            view=view,
+            item=ItemRange(start_ns=self.item[0], end_ns=self.item[1]),
+            start_ns=int(self.data.t_ns[0]),
+            end_ns=int(self.data.t_ns[-1]) + 1,
+            cursor_ns=self.cursor_ns,
+            playing=self.playing,
+            has_odometry=self.data.has_odometry,
+            clients=len(self.clients),
+            framing=self.framing(),
+        )
+
+    def framing(self) -> list[Framing]:
         """Where the robot falls in each connected client's view (see
         :func:`prepare.replay._camera.framing`), for the page and its tests."""
         with self._lock:
@@ -232,7 +289,15 @@ class ReplaySession:
         for state in states:
             seen = framing(state["client"], state["points"]) if "points" in state else None
             if seen is not None:
-                out.append({"client": state["client"].client_id, **seen})
+                out.append(
+                    Framing(
+                        client=state["client"].client_id,
+                        height_share=seen["height_share"],
+                        width_share=seen["width_share"],
+                        centre_x=seen["centre_x"],
+                        centre_y=seen["centre_y"],
+                    )
+                )
         return out
 
     def close(self) -> None:

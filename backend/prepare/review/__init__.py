@@ -11,7 +11,7 @@ from prepare.review._estimate import (
     sampled_strata,
     stratified_recall,
 )
-from prepare.review._io import FORMATS, Format, confirmed_slips, export, import_csv
+from prepare.review._io import EXPORT_FORMATS, Format, confirmed_slips, export, import_csv
 from prepare.review._labels import (
     VERDICTS,
     BadLabel,
@@ -23,6 +23,7 @@ from prepare.review._labels import (
 )
 from prepare.review._queue import (
     ORDERS,
+    Order,
     adjudication_queue,
     get_item,
     item_states,
@@ -47,9 +48,10 @@ from prepare.review._sampling import add_audits_and_doubles, normal_windows
 from prepare.review._spans import SpanIn, spans_of
 
 __all__ = [
-    "FORMATS",
+    "EXPORT_FORMATS",
     "Format",
     "ORDERS",
+    "Order",
     "VERDICTS",
     "BadLabel",
     "ClaimedItem",

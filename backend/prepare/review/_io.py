@@ -25,7 +25,7 @@ from prepare.review._spans import SpanIn, check_spans, extent, store_spans
 from prepare.robot import LEGS
 
 Format = Literal["csv", "json", "parquet", "mcap"]
-FORMATS: tuple[str, ...] = get_args(Format)
+EXPORT_FORMATS: tuple[str, ...] = get_args(Format)
 COLUMNS = (
     "label_id",
     "run_id",
@@ -115,8 +115,9 @@ def _events(rows: list[dict[str, Any]]) -> list[tuple[tuple, list[Span]]]:
 
 
 IMPORT_BATCH = 2_000  # label events per transaction at most
-IMPORT_HOLD_S = 0.25  # and at most this long: a long import never holds the database
-IMPORT_PAUSE_S = 0.1  # then this long out, which a writer in SQLite's busy wait needs to get in
+IMPORT_HOLD_S = 0.05  # and at most this long: a long import never holds the database
+IMPORT_PAUSE_S = 0.05  # then at least this long out, which a writer in SQLite's busy wait needs
+IMPORT_YIELD_S = 0.5  # and longer, up to this, while others commit: annotators come first
 
 
 def import_csv(db: sqlite_utils.Database, text: str, *, progress=None) -> ImportResult:
@@ -150,14 +151,29 @@ def _import_rows(db: sqlite_utils.Database, reader: csv.DictReader, progress) ->
     imported = done = 0
     while done < len(events):
         if done:
-            time.sleep(IMPORT_PAUSE_S)
+            _yield_to_writers(db)
         with transaction(db):
             until, stop = time.monotonic() + IMPORT_HOLD_S, min(done + IMPORT_BATCH, len(events))
-            while done < stop and (done % 100 or time.monotonic() < until):
+            while done < stop and (done % 25 or time.monotonic() < until):
                 imported += _insert_event(db, *events[done])
                 done += 1
         progress(done / len(events), f"{done} of {len(events)} labels written")
     return ImportResult(rows=len(rows), imported=imported)
+
+
+def _yield_to_writers(db: sqlite_utils.Database) -> None:
+    """Pause between two of the import's transactions, and go on pausing while other
+    connections commit (``PRAGMA data_version`` moves): 20 annotators write about 40 times
+    a second, and a fixed gap left them about a third of the write lock, which queued their
+    claims for seconds (bench/load.py)."""
+    end = time.monotonic() + IMPORT_YIELD_S
+    seen = db.execute("PRAGMA data_version").fetchone()[0]
+    while True:
+        time.sleep(IMPORT_PAUSE_S)
+        now = db.execute("PRAGMA data_version").fetchone()[0]
+        if now == seen or time.monotonic() >= end:
+            return
+        seen = now
 
 
 def _insert_event(db: sqlite_utils.Database, key: tuple, spans: list[Span]) -> bool:
@@ -201,8 +217,8 @@ def _records(db: sqlite_utils.Database) -> list[dict[str, Any]]:
 
 def export(db: sqlite_utils.Database, fmt: str, path: Path) -> dict[str, Any]:
     """Write the current labels (MCAP: the confirmed slips) to ``path``."""
-    if fmt not in FORMATS:
-        raise BadLabel(f"format {fmt!r} is not one of {', '.join(FORMATS)}")
+    if fmt not in EXPORT_FORMATS:
+        raise BadLabel(f"format {fmt!r} is not one of {', '.join(EXPORT_FORMATS)}")
     records = _records(db)
     if fmt == "csv":
         with path.open("w", newline="") as f:

@@ -6,7 +6,7 @@ import dataclasses
 
 import numpy as np
 
-from prepare.robot.contact import SLIP_SPEED_MPS
+from prepare.robot.contact import LOAD_N, SLIP_SPEED_MPS
 from prepare.robot.spot import HOME_JOINTS, Source, SpotModel, spot_spec
 from prepare.simulate import _terrain
 from prepare.simulate._controller import (
@@ -20,7 +20,6 @@ from prepare.simulate._controller import (
 
 TIMESTEP_S = 0.002
 CONTROL_EVERY = 2  # the controller runs at 250 Hz, the physics at 500 Hz
-LOAD_N = 40.0  # normal force above which a foot is loaded
 SLIP_MIN_S = 0.03  # a slide must last this long to be a slip
 STANCE_MIN_S = 0.04  # a foot is in stance once loaded this long (a landing skid is not a slip)
 FALL_HEIGHT_M = 0.22

@@ -20,12 +20,14 @@ import itertools
 import json
 import threading
 from collections import defaultdict
-from typing import Any
+from typing import Any, NotRequired
 
 import numpy as np
 import sqlite_utils
+from typing_extensions import TypedDict
 
 from prepare.detect import SPEED, describe_operating_point
+from prepare.records import record
 from prepare.review import (
     Span,
     StratumCounts,
@@ -42,7 +44,24 @@ from prepare.settings import Settings
 from prepare.stats._spans import conflicts, overlap, slips_of
 from prepare.stats._worklist import RunWork, worklist
 
-__all__ = ["RunWork", "cohen_kappa", "compute_stats", "wilson", "worklist"]
+__all__ = ["RunWork", "Stats", "cohen_kappa", "compute_stats", "wilson", "worklist"]
+
+
+@record()
+class Stats(TypedDict):
+    """A lead's view (overall, per run, per site, per annotator, kappa with the span overlap
+    of two slip verdicts, the conflicts of slip spans with no-slip items) or an annotator's
+    own (annotator, own, items_left). Slips are counted as spans."""
+
+    overall: NotRequired[dict[str, Any]]
+    per_run: NotRequired[dict[str, dict[str, Any]]]
+    per_site: NotRequired[dict[str, dict[str, Any]]]
+    per_annotator: NotRequired[dict[str, dict[str, Any]]]
+    kappa: NotRequired[list[dict[str, Any]]]
+    conflicts: NotRequired[list[dict[str, Any]]]
+    annotator: NotRequired[str]
+    own: NotRequired[dict[str, Any]]
+    items_left: NotRequired[int]
 
 
 def cohen_kappa(a: list[str], b: list[str]) -> float | None:
@@ -213,7 +232,7 @@ def compute_stats(
     *,
     annotator: str | None = None,
     settings: Settings | None = None,
-) -> dict[str, Any]:
+) -> Stats:
     """Stats per run, per site and overall (and one annotator's own, when given); the
     audited recall is a figure from ``PREPARE_RECALL_MIN_AUDITS`` reviewed audit windows on
     (``settings``, default: the defaults).
@@ -236,13 +255,13 @@ def compute_stats(
     out = json.loads(kept[1])
     if annotator is None:
         return out
-    return {
-        "annotator": annotator,
-        "own": out["per_annotator"].get(annotator, {}),
+    return Stats(
+        annotator=annotator,
+        own=out["per_annotator"].get(annotator, {}),
         # what the queue will serve this annotator, audits included (not the anomaly items
         # nobody has reviewed): the count the review page shows. Leases move it: not kept
-        "items_left": sum(items_left(db, annotator=annotator).values()),
-    }
+        items_left=sum(items_left(db, annotator=annotator).values()),
+    )
 
 
 def _full_stats(db: sqlite_utils.Database, min_audits: int, default_point) -> dict[str, Any]:

@@ -4,6 +4,7 @@ detection and training stand."""
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from typing import Any, Literal
 
 import sqlite_utils
@@ -67,7 +68,7 @@ def _training(db: sqlite_utils.Database, models: list[dict], run_id: int) -> Tra
     )
 
 
-def worklist(db: sqlite_utils.Database, stats: dict[str, Any], *, user: str) -> list[RunWork]:
+def worklist(db: sqlite_utils.Database, stats: Mapping[str, Any], *, user: str) -> list[RunWork]:
     """Every run's row of the work list, newest first; ``stats`` is
     :func:`prepare.stats.compute_stats`' lead view (its per-run counts). ``left`` is what
     the queue will serve ``user`` from the run, audits included."""

@@ -48,6 +48,7 @@ from prepare.train._pipeline import (
     Preset,
     TimeDelayEmbedding,
     ablation_mask,
+    boosting_trees,
     deployable,
     feature_spec,
     final_step,
@@ -68,6 +69,7 @@ __all__ = [
     "Preset",
     "TimeDelayEmbedding",
     "TrainResult",
+    "boosting_trees",
     "build",
     "deployable",
     "event_metrics",
@@ -388,7 +390,7 @@ def _importances(model, X, y, seed: int) -> np.ndarray:
     if hasattr(final, "feature_importances_"):
         return final.feature_importances_
     gain = np.zeros(X.shape[1])
-    for (tree,) in final._predictors:
+    for tree in boosting_trees(final):
         split = tree.nodes[~tree.nodes["is_leaf"].astype(bool)]
         np.add.at(gain, split["feature_idx"], split["gain"])
     return gain / gain.sum() if gain.sum() > 0 else gain

@@ -18,8 +18,10 @@ from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.ensemble import RandomForestClassifier
 from sklearn.preprocessing import StandardScaler
 from sklearn.svm import SVC
+from sklearn.utils.validation import check_is_fitted, check_X_y
 
 from prepare.features import FeatureSpec, channels, embed, log_lags
+from prepare.robot import SIGNALS
 from prepare.robot.kinematics import LegGeometry
 
 
@@ -115,12 +117,22 @@ class TimeDelayEmbedding(TransformerMixin, BaseEstimator):
         self.spec = spec
 
     def fit(self, X, y=None):
+        """Check the spec against ``X`` (scikit-learn checks parameters in ``fit``)."""
+        if self.spec is None:
+            raise ValueError("TimeDelayEmbedding needs a spec (a FeatureSpec)")
+        X = np.asarray(X)
+        if X.ndim != 2 or X.shape[1] != len(SIGNALS):
+            raise ValueError(
+                f"X has shape {X.shape}; expected (T, {len(SIGNALS)}): the model-clock "
+                "samples of the 36 signals"
+            )
+        self.n_features_in_ = X.shape[1]
+        self.spec_: FeatureSpec = self.spec
         return self
 
     def transform(self, X):
-        if self.spec is None:
-            raise ValueError("TimeDelayEmbedding needs a spec")
-        return embed(self.spec, channels(self.spec, X))
+        check_is_fitted(self, "spec_")
+        return embed(self.spec_, channels(self.spec_, X))
 
 
 class FoldOversampler(SVMSMOTE):
@@ -140,17 +152,39 @@ class SubsampledSVC(SVC):
         super().__init__(C=C, gamma=gamma, random_state=random_state)
         self.max_rows = max_rows
 
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.input_tags.sparse = False  # the subsample indexes rows of a dense array
+        return tags
+
     def fit(self, X, y, sample_weight=None):
-        y = np.asarray(y)
+        X, y = check_X_y(X, y, dtype=np.float64)
         rng = np.random.default_rng(self.random_state)
         values, counts = np.unique(y, return_counts=True)
         minority = values[np.argmin(counts)]
         small, big = np.flatnonzero(y == minority), np.flatnonzero(y != minority)
         room = max(self.max_rows - len(small), len(small))
         idx = np.sort(np.concatenate([small, rng.permutation(big)[:room]]))
-        super().fit(X[idx], y[idx])
-        self.support_: np.ndarray = idx[self.support_]
+        weight = None if sample_weight is None else _weights(sample_weight, len(y))[idx]
+        super().fit(X[idx], y[idx], sample_weight=weight)
+        self.support_: np.ndarray = idx[self.support_].astype(np.int32)  # libsvm reads int32
         return self
+
+
+def _weights(sample_weight, n: int) -> np.ndarray:
+    w = np.asarray(sample_weight, dtype=np.float64)
+    w = np.full(n, float(w)) if w.ndim == 0 else w
+    if w.shape != (n,):
+        raise ValueError(f"sample_weight has shape {w.shape}; expected ({n},), one per row")
+    return w
+
+
+def boosting_trees(model) -> list:
+    """The fitted trees of a ``HistGradientBoostingClassifier`` (binary: one a round), each
+    with its ``nodes`` table. scikit-learn has no public API for them: this is the one place
+    that reads the private ``_predictors`` (for the gain importances and the ONNX export's
+    thresholds), so a release that moves it fails here, in tests/test_train.py."""
+    return [tree for (tree,) in model._predictors]
 
 
 MODELS = ("rf_smote", "rf_weighted", "hgb")
