@@ -158,15 +158,19 @@ def _run(url: str, tok: str, seconds: float, think: float) -> dict:
 
     import httpx
 
-    lat = {"health": [], "next": [], "submit": []}
+    lat: dict[str, list[float]] = {"health": [], "next": [], "submit": []}
+    when: dict[str, list[float]] = {k: [] for k in lat}  # each request's start, from t0
     held: dict[int, str] = {}
     clash = []
     stop = time.monotonic() + seconds
+
+    start = time.perf_counter()
 
     async def timed(kind: str, call):
         t0 = time.perf_counter()
         r = await call
         lat[kind].append(time.perf_counter() - t0)
+        when[kind].append(t0 - start)
         return r
 
     async def annotator(k: int, h: httpx.AsyncClient) -> None:
@@ -205,7 +209,7 @@ def _run(url: str, tok: str, seconds: float, think: float) -> dict:
 
     t0 = time.perf_counter()
     asyncio.run(everyone())
-    return {"lat": lat, "clash": clash, "wall": time.perf_counter() - t0}
+    return {"lat": lat, "when": when, "clash": clash, "wall": time.perf_counter() - t0}
 
 
 def _print(rep: dict, items: int, seconds: float, think: float) -> None:
@@ -227,6 +231,13 @@ def _print(rep: dict, items: int, seconds: float, think: float) -> None:
         f"{ms(lat['next'], 99) / ms(lat['health'], 99):.1f}x; target p99 <= 50 ms; items held "
         f"by two annotators at once: {len(rep['clash'])}"
     )
+    when, nxt = np.array(rep["when"]["next"]), np.array(lat["next"]) * 1e3
+    bins = [
+        f"{lo:.0f}-{lo + 10:.0f} s {np.percentile(nxt[(when >= lo) & (when < lo + 10)], 99):.0f}"
+        for lo in np.arange(0, seconds, 10)
+        if np.any((when >= lo) & (when < lo + 10))
+    ]
+    print("next-item p99 by 10 s of the run (ms): " + ", ".join(bins))
     if "import" in rep:
         imp = rep["import"]
         print(f"import: {imp['status']} in {imp['seconds']:.1f} s, {imp['result']}")

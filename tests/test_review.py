@@ -400,3 +400,40 @@ def test_the_labels_in_force_are_the_old_views(tmp_path_factory, steps):
     force = sorted(r[0] for r in db.execute("SELECT event_id FROM labels_in_force"))
     assert force == sorted(r[0] for r in db.execute(OLD_VIEW))
     db.close()
+
+
+def test_an_import_yields_the_write_lock_while_others_commit(db, settings):
+    """Issue 30 item 6: between two of its transactions the import pauses, and keeps pausing
+    (up to IMPORT_YIELD_S) while other connections commit, so that annotators' claims and
+    labels are not queued behind it for seconds."""
+    import threading
+    import time
+
+    from prepare.db import connect
+    from prepare.review import _io
+
+    t0 = time.monotonic()
+    _io._yield_to_writers(db)
+    alone = time.monotonic() - t0
+    stop = threading.Event()
+
+    def annotators() -> None:
+        other = connect(settings)
+        other.execute("CREATE TABLE IF NOT EXISTS busy (x)")
+        while not stop.is_set():
+            other.execute("INSERT INTO busy VALUES (1)")  # a commit (autocommit mode)
+            time.sleep(0.01)
+        other.close()
+
+    thread = threading.Thread(target=annotators)
+    thread.start()
+    try:
+        time.sleep(0.05)
+        t0 = time.monotonic()
+        _io._yield_to_writers(db)
+        busy = time.monotonic() - t0
+    finally:
+        stop.set()
+        thread.join()
+    assert _io.IMPORT_PAUSE_S <= alone < 2 * _io.IMPORT_PAUSE_S + 0.05
+    assert _io.IMPORT_YIELD_S - 0.01 <= busy < _io.IMPORT_YIELD_S + 0.2

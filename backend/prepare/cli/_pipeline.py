@@ -93,7 +93,7 @@ def register(sub, commands: dict) -> None:
 
 def _ingest(args: argparse.Namespace, settings: Settings) -> int:
     from prepare.db import connect
-    from prepare.ingest import ingest_file
+    from prepare.jobs import ingest_then_detect
     from prepare.robot import load_joint_map
 
     joint_map = load_joint_map(args.joint_map) if args.joint_map else None
@@ -107,8 +107,14 @@ def _ingest(args: argparse.Namespace, settings: Settings) -> int:
     for path in args.files:
         show = Progress(f"ingest {path.name}", delay_s=2.0)  # a long ingest only
         try:
-            res = ingest_file(
-                db, settings, path, site=args.site, joint_map=joint_map, progress=show
+            res, done = ingest_then_detect(
+                db,
+                settings,
+                path,
+                detect="no" if args.no_detect else "now",
+                site=args.site,
+                joint_map=joint_map,
+                progress=show,
             )
         finally:
             show.close()
@@ -125,10 +131,8 @@ def _ingest(args: argparse.Namespace, settings: Settings) -> int:
                 "warnings": r.warnings,
             }
         )
-        if not args.no_detect and not res.existing:
-            from prepare.jobs import detect_and_queue
-
-            results[-1]["detection"] = detect_and_queue(db, settings, r.id)
+        if "detection" in done:
+            results[-1]["detection"] = done["detection"]
         if not args.json:
             state = "already ingested as" if res.existing else "ingested as"
             print(

@@ -14,6 +14,7 @@ calls the stages.
 """
 
 from prepare.jobs import _handlers, _operating, _training  # noqa: F401  (they register handlers)
+from prepare.jobs._handlers import ingest_then_detect
 from prepare.jobs._operating import (
     AfterLabels,
     after_import,
@@ -101,6 +102,7 @@ __all__ = [
     "finish",
     "get_job",
     "handler",
+    "ingest_then_detect",
     "job_to_dict",
     "list_jobs",
     "maybe_recalibrate",

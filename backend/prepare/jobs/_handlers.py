@@ -3,8 +3,9 @@ registers itself for its job kind (the operating point's is in :mod:`._operating
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from prepare.jobs._operating import detect_and_queue
 from prepare.jobs._params import (
@@ -17,17 +18,47 @@ from prepare.jobs._params import (
 from prepare.jobs._queue import JobContext, enqueue, handler
 
 
-@handler(IngestParams)
-def _ingest(ctx: JobContext[IngestParams]) -> dict[str, Any]:
+def ingest_then_detect(
+    db,
+    settings,
+    path: Path,
+    *,
+    detect: Literal["now", "queue", "no"] = "now",
+    file_name: str | None = None,
+    site: str | None = None,
+    joint_map: dict[str, str] | None = None,
+    progress: Callable[[float, str], None] | None = None,
+    detect_progress: Callable[[float, str], None] | None = None,
+):
+    """The one ingest-then-detect path (an upload's job, the demo, ``prepare ingest``): the
+    log ingested, then, unless it was ingested before, detected ``now`` here, or ``queue``d
+    as a detect job of its own (an upload: its progress and retries apart), or ``no``t.
+    (IngestResult, {"run_id", "existing", "detection"? | "detect_job"?})."""
     from prepare.ingest import ingest_file
 
+    result = ingest_file(
+        db, settings, path, file_name=file_name, site=site, joint_map=joint_map, progress=progress
+    )
+    out: dict[str, Any] = {"run_id": result.run.id, "existing": result.existing}
+    if result.existing or detect == "no":
+        return result, out
+    if detect == "queue":
+        out["detect_job"] = enqueue(db, DetectParams(run_id=result.run.id))
+    else:
+        out["detection"] = detect_and_queue(db, settings, result.run.id, progress=detect_progress)
+    return result, out
+
+
+@handler(IngestParams)
+def _ingest(ctx: JobContext[IngestParams]) -> dict[str, Any]:
     p = ctx.params
     upload = Path(p.path)
     try:
-        result = ingest_file(
+        _, out = ingest_then_detect(
             ctx.db,
             ctx.settings,
             upload,
+            detect="queue",
             file_name=p.file_name,
             site=p.site,
             joint_map=p.joint_map,
@@ -36,9 +67,6 @@ def _ingest(ctx: JobContext[IngestParams]) -> dict[str, Any]:
     finally:
         if p.delete_after:
             upload.unlink(missing_ok=True)
-    out = {"run_id": result.run.id, "existing": result.existing}
-    if not result.existing:
-        out["detect_job"] = enqueue(ctx.db, DetectParams(run_id=result.run.id))
     return out
 
 
@@ -60,7 +88,6 @@ def _detect(ctx: JobContext[DetectParams]) -> dict[str, Any]:
 def _demo(ctx: JobContext[DemoParams]) -> dict[str, Any]:
     """Simulate one part of the built-in demo (once; reused when already there), ingest and
     detect it, and queue the next part."""
-    from prepare.ingest import ingest_file
     from prepare.simulate import simulate
 
     folder = ctx.settings.data_dir / "demo"
@@ -75,27 +102,20 @@ def _demo(ctx: JobContext[DemoParams]) -> dict[str, Any]:
             stem=stem,
             progress=lambda f, s: ctx.progress(0.8 * f, f"demo: {s}"),
         )
-    result = ingest_file(
+    out: dict[str, Any] = {"log": str(path)}
+    if p.part + 1 < p.parts:  # queued first: another worker may simulate it meanwhile
+        from prepare.jobs._triggers import demo_part
+
+        out["next_part_job"] = enqueue(ctx.db, demo_part(p.part + 1))
+    _, done = ingest_then_detect(
         ctx.db,
         ctx.settings,
         path,
         site="demo (simulated)",
         progress=lambda f, s: ctx.progress(0.8 + 0.15 * f, f"demo: {s}"),
+        detect_progress=lambda f, s: ctx.progress(0.95 + 0.05 * f, f"demo: {s}"),
     )
-    out = {"run_id": result.run.id, "existing": result.existing, "log": str(path)}
-    part = p.part + 1
-    if part < p.parts:
-        from prepare.jobs._triggers import demo_part
-
-        out["next_part_job"] = enqueue(ctx.db, demo_part(part))
-    if not result.existing:
-        out["detection"] = detect_and_queue(
-            ctx.db,
-            ctx.settings,
-            result.run.id,
-            progress=lambda f, s: ctx.progress(0.95 + 0.05 * f, f"demo: {s}"),
-        )
-    return out
+    return done | out
 
 
 @handler(ImportLabelsParams)
