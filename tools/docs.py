@@ -36,7 +36,61 @@ def _help(parser: argparse.ArgumentParser) -> str:
     return out.getvalue().rstrip()
 
 
-SECTIONS = {"settings": settings_help, "cli": cli_reference}
+# What the diagram says of each default, by its name in the code: a new default without a
+# line here fails `./dev docs` (and so the docs test), instead of leaving the diagram behind
+DETECTOR_WORDS = {
+    "stance": ("stance feet", "ground speed"),
+    "combined": ("combined", "score"),
+    "kinematic": ("kinematic", "score"),
+    "paper": ("isolation", "forest"),
+}
+MODEL_WORDS = {
+    "hgb": "boosting",
+    "rf_smote": "SMOTE, RF",
+    "rf_weighted": "weighted RF",
+}
+
+
+def pipeline_diagram() -> str:
+    """The README's pipeline, with the defaults a newcomer meets: the settings' detector,
+    the automatic retraining's model family, the predictor's threshold rule."""
+    from prepare.settings import Settings
+    from prepare.train import PRESETS
+
+    settings = Settings()
+    detector = DETECTOR_WORDS[settings.detector]
+    model = MODEL_WORDS[PRESETS[settings.train_preset].model]
+    rows = [
+        ("log files", "ingest", "detect", "review / replay", "train", "models", "predict (robot)"),
+        (
+            "MCAP, .bag,",
+            "36 signals",
+            detector[0],
+            "annotators confirm",
+            "time-delay",
+            "ONNX,",
+            "calibrated p_slip",
+        ),
+        (
+            ".db3, CSV",
+            "two clocks",
+            detector[1],
+            "slips in the browser",
+            "embedding,",
+            "skops,",
+            "> card's threshold",
+        ),
+        ("", "", "-> items", "", model, "card", "-> safe gait 60 s"),
+    ]
+    widths = (14, 12, 14, 21, 13, 10)  # the last column runs on
+    lines = [" " + " ──> ".join(rows[0])]
+    for row in rows[1:]:
+        assert all(len(c) < w for c, w in zip(row, widths)), row  # a longer word: widen
+        lines.append(" " + "".join(c.ljust(w) for c, w in zip(row, widths)) + row[-1])
+    return "\n".join(["```text", *(line.rstrip() for line in lines), "```"])
+
+
+SECTIONS = {"settings": settings_help, "cli": cli_reference, "pipeline": pipeline_diagram}
 
 
 def render(text: str) -> str:
