@@ -20,10 +20,13 @@ export async function api(path, options = {}) {
   return body;
 }
 
+// A job's statuses once it has ended (the backend's jobs.TERMINAL).
+export const FINISHED = ["done", "failed", "cancelled"];
+
 // Poll a job until it ends; onProgress(job) on each look. Resolves to the finished job;
 // a failed or cancelled one rejects with the backend's words.
 export async function waitJob(job, onProgress = () => {}, everyMs = 300) {
-  while (!["done", "failed", "cancelled"].includes(job.status)) {
+  while (!FINISHED.includes(job.status)) {
     onProgress(job);
     await new Promise((r) => setTimeout(r, everyMs));
     job = await api(`/api/jobs/${job.id}`);

@@ -10,12 +10,6 @@ import { page } from "/shell.js";
 
 const state = { user: null };
 
-function cell(row, text) {
-  const td = document.createElement("td");
-  td.textContent = text;
-  row.appendChild(td);
-}
-
 // a lead's work list (an annotator sees the runs only: the counts show verdicts in aggregate)
 async function workOf(user) {
   if (!user || user.role === "annotator") return null;
@@ -25,18 +19,18 @@ async function workOf(user) {
 
 function workCells(tr, w) {
   if (!w) {
-    for (let k = 0; k < 7; k++) cell(tr, "–");
+    for (let k = 0; k < 7; k++) tr.append(el("td", {}, "–"));
     return;
   }
-  cell(tr, w.items);
-  cell(tr, w.reviewed);
-  cell(tr, w.left);
-  cell(tr, w.confirmed_slips);
-  cell(tr, w.effort_reduction == null ? "–" : `${(w.effort_reduction * 100).toFixed(0)}%`);
-  cell(tr, w.detection.state === "done" ? `done (${w.detection.detector})` : w.detection.state);
+  tr.append(el("td", {}, w.items));
+  tr.append(el("td", {}, w.reviewed));
+  tr.append(el("td", {}, w.left));
+  tr.append(el("td", {}, w.confirmed_slips));
+  tr.append(el("td", {}, w.effort_reduction == null ? "–" : `${(w.effort_reduction * 100).toFixed(0)}%`));
+  tr.append(el("td", {}, w.detection.state === "done" ? `done (${w.detection.detector})` : w.detection.state));
   const t = w.training;
-  cell(tr, t.model ? `${t.model}${t.labels_since ? `, ${t.labels_since} labels since` : ", up to date"}`
-    : (w.reviewed ? "none yet: train one" : "none yet"));
+  tr.append(el("td", {}, t.model ? `${t.model}${t.labels_since ? `, ${t.labels_since} labels since` : ", up to date"}`
+    : (w.reviewed ? "none yet: train one" : "none yet")));
 }
 
 async function loadRuns() {
@@ -47,12 +41,12 @@ async function loadRuns() {
   for (const run of runs) {
     const tr = document.createElement("tr");
     tr.dataset.runId = run.id;
-    cell(tr, run.id);
-    cell(tr, run.file_name);
-    cell(tr, run.site ?? "—");
-    cell(tr, `${run.duration_s.toFixed(1)} s`);
+    tr.append(el("td", {}, run.id));
+    tr.append(el("td", {}, run.file_name));
+    tr.append(el("td", {}, run.site ?? "—"));
+    tr.append(el("td", {}, `${run.duration_s.toFixed(1)} s`));
     if (work) workCells(tr, work.get(run.id));
-    cell(tr, `${run.format}, ${run.signals_present.length} of 36 signals, Spot model: ${run.robot_model}`);
+    tr.append(el("td", {}, `${run.format}, ${run.signals_present.length} of 36 signals, Spot model: ${run.robot_model}`));
     const left = work && work.get(run.id) ? work.get(run.id).left : null;
     const review = left === null ? "review this run" : left ? `Review ${left} item${left > 1 ? "s" : ""}` : "nothing left";
     tr.appendChild(el("td", { class: "links" },

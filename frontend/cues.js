@@ -3,7 +3,7 @@
 // /foot-cues answer ({t_ns, speed: {leg: [m/s]}, stance: {leg: [bool]}, slip_mps}), so the
 // review page shows the same elements for an anomaly item and for a blind audit.
 
-import { LEGS } from "/plots.js";
+import { LEGS } from "/robot.js";
 
 // one peak per run of stance ticks faster than the slip line, per leg: its top and the
 // line's crossings around it (where [ and ] snap), sorted by time

@@ -1,3 +1,4 @@
+import { KINDS, LEGS } from "/robot.js";
 import uPlot from "/vendor/uPlot.esm.js";
 
 // The review page's plots (uPlot), the best slip cue first: each stance foot's ground speed
@@ -10,9 +11,7 @@ import uPlot from "/vendor/uPlot.esm.js";
 // one darker); the shared time cursor is a line moved over the plots, not a redraw, so
 // following a 30 Hz replay costs the page almost nothing.
 
-export const LEGS = ["fl", "fr", "hl", "hr"];
 export const JOINTS = ["hx", "hy", "kn"];
-export const KINDS = [["position", "rad"], ["velocity", "rad/s"], ["effort", "N m"]];
 // Okabe and Ito's colour-blind-safe hues, darkened to 4.5:1 on white
 export const LEG_COLORS = { fl: "#0072b2", fr: "#b35900", hl: "#007a5a", hr: "#a8507f" };
 export const JOINT_NAMES = { hx: "hip x", hy: "hip y", kn: "knee" };

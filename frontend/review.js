@@ -2,7 +2,8 @@ import { api, csrfToken, newKey } from "/api.js";
 import { $, el, fail } from "/dom.js";
 import { page } from "/shell.js";
 import { crop, cuePeaks, nextPeak, snapEdge, strongest } from "/cues.js";
-import { KINDS, LEGS, Plots } from "/plots.js";
+import { Plots } from "/plots.js";
+import { KINDS, LEGS } from "/robot.js";
 import { Spans } from "/spans.js";
 
 // The review view: an item's 36 signals, its anomaly score and p_slip beside the viser
@@ -14,10 +15,21 @@ const params = new URLSearchParams(location.search);
 const deep = location.pathname.match(/^\/runs\/(\d+)$/);
 const SPEEDS = [0.1, 0.25, 0.5, 1, 1.5, 2];
 const CONTEXT_NS = 2e9;             // a deep link shows t +- 2 s
-let adjudicating = params.get("adjudicate") === "1" && params.get("item") !== null;
-
-const state = { session: null, item: null, cursor: 0, socket: null, seq: 0, label: null,
-  history: [], playing: false, speed: 1, busy: false, shown: 0, peaks: [], atPeak: null };
+// The page's one state, declared whole: what it shows (item, label, cursor, peaks), the
+// replay it drives (session, socket, renderer), and what the address asked for.
+const state = {
+  user: null,                     // who is logged in (set once, at start)
+  session: null, target: null,    // the replay session and the range it shows
+  socket: null, seq: 0,           // the cursor websocket and its message counter
+  renderer: null,                 // the WebGL renderer's name (for the page's tests)
+  item: null, label: null,        // the item under review and the label being marked
+  history: [],                    // the items reviewed before, for going back
+  cursor: 0, playing: false, speed: 1,
+  peaks: [], atPeak: null,        // the foot-cue peaks and the one the cursor sits on
+  busy: false, shown: 0,
+  adjudicating: params.get("adjudicate") === "1" && params.get("item") !== null,
+  queueRun: params.get("queue_run") === null ? null : Number(params.get("queue_run")),
+};
 window.replayState = state;          // for tests and the console
 
 const plots = new Plots($("#plot"), {
@@ -250,17 +262,16 @@ function jumpPeak(dir) {
 }
 
 // ?queue_run=ID: the queue of one run (the runs page's "review this run")
-const QUEUE_RUN = params.get("queue_run") === null ? null : Number(params.get("queue_run"));
 
 async function nextItem() {
-  const body = QUEUE_RUN === null ? {} : { run_id: QUEUE_RUN };
+  const body = state.queueRun === null ? {} : { run_id: state.queueRun };
   const { item } = await api("/api/queue/next", { method: "POST", body: JSON.stringify(body) });
   if (!item) {
     state.item = null;
     document.body.dataset.itemId = "";
     $("#what").textContent = "nothing left";
-    $("#status").textContent = QUEUE_RUN === null ? "The queue is empty: every item has its labels. Thank you!"
-      : `Run ${QUEUE_RUN} has no item left for you: every one has its labels. Thank you!`;
+    $("#status").textContent = state.queueRun === null ? "The queue is empty: every item has its labels. Thank you!"
+      : `Run ${state.queueRun} has no item left for you: every one has its labels. Thank you!`;
     document.body.dataset.ready = "true";
     document.body.dataset.empty = "true";
     return;
@@ -298,10 +309,10 @@ async function submit() {
   else Object.assign(body, { run_id: state.session.run_id, start_ns: state.session.start_ns,
     end_ns: state.session.end_ns });
   // a lead opening a disputed item from the dashboard gives the final verdict
-  const path = adjudicating ? `/api/adjudication/${state.item.id}` : "/api/labels";
+  const path = state.adjudicating ? `/api/adjudication/${state.item.id}` : "/api/labels";
   const event = await api(path, { method: "POST", body: JSON.stringify(body) });
-  if (adjudicating) {
-    adjudicating = false;
+  if (state.adjudicating) {
+    state.adjudicating = false;
     $("#saved").textContent = `final verdict saved: ${body.verdict.replace("_", " ")}`;
     location.href = "/dashboard.html";
     return;
@@ -459,7 +470,7 @@ async function start() {
   } else if (params.get("item")) {
     const id = Number(params.get("item"));
     await show({ item_id: id }, { id });
-    if (adjudicating) $("#what").textContent += " (adjudication: your verdict is final)";
+    if (state.adjudicating) $("#what").textContent += " (adjudication: your verdict is final)";
   } else if (params.get("run")) {
     await show({ run_id: Number(params.get("run")), start_ns: Number(params.get("start")),
       end_ns: Number(params.get("end")) }, null);

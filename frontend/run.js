@@ -1,5 +1,5 @@
 import { api, waitJob } from "/api.js";
-import { $, clear, fail } from "/dom.js";
+import { $, clear, el, fail } from "/dom.js";
 import { page } from "/shell.js";
 import uPlot from "/vendor/uPlot.esm.js";
 
@@ -9,11 +9,6 @@ import uPlot from "/vendor/uPlot.esm.js";
 const runId = Number(new URLSearchParams(location.search).get("run"));
 
 
-function item(list, text) {
-  const li = document.createElement("li");
-  li.textContent = text;
-  list.appendChild(li);
-}
 
 async function showDeployment() {
   const { deployments } = await api(`/api/runs/${runId}/deployments`);
@@ -21,13 +16,13 @@ async function showDeployment() {
   const dep = await api(`/api/runs/${runId}/deployment`);
   const counts = $("#counts");
   counts.replaceChildren();
-  item(counts, `model ${dep.model} (look-ahead ${dep.lookahead_ms} ms)`);
-  item(counts, `safe mode at ${dep.threshold_rule || `p_slip > ${dep.threshold}`}`);
-  item(counts, `${dep.slips_preceded_by_safe_mode} of ${dep.slips} confirmed slips began in safe mode; ` +
-    `${dep.slips_in_safe_mode_by_their_end} were in safe mode by their end`);
-  item(counts, `safe mode ${(dep.safe_time_share * 100).toFixed(0)}% of the time`);
+  counts.append(el("li", {}, `model ${dep.model} (look-ahead ${dep.lookahead_ms} ms)`));
+  counts.append(el("li", {}, `safe mode at ${dep.threshold_rule || `p_slip > ${dep.threshold}`}`));
+  counts.append(el("li", {}, `${dep.slips_preceded_by_safe_mode} of ${dep.slips} confirmed slips began in safe mode; ` +
+    `${dep.slips_in_safe_mode_by_their_end} were in safe mode by their end`));
+  counts.append(el("li", {}, `safe mode ${(dep.safe_time_share * 100).toFixed(0)}% of the time`));
   const leads = dep.lead_ms.filter((v) => v !== null);
-  if (leads.length) item(counts, `warning lead times: ${leads.map((v) => `${(v / 1000).toFixed(1)} s`).join(", ")}`);
+  if (leads.length) counts.append(el("li", {}, `warning lead times: ${leads.map((v) => `${(v / 1000).toFixed(1)} s`).join(", ")}`));
   const stamp = Date.now();
   $("#timeline").src = `/api/runs/${runId}/deployment.svg?t=${stamp}`;
   $("#timeline").hidden = false;

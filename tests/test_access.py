@@ -7,7 +7,7 @@ from helpers import local_client, token
 
 from prepare import auth
 from prepare.api import create_app
-from prepare.api.access import RULES, routes
+from prepare.api.access import routes, rules
 
 ROLES = ["anonymous", "annotator", "lead", "admin"]
 PARAMS = {
@@ -37,20 +37,55 @@ def clients(settings, db):
     return out
 
 
-def test_every_route_has_exactly_one_rule(settings):
-    served = set(routes(create_app(settings)))
-    assert served - set(RULES) == set(), "routes without an access rule"
-    assert set(RULES) - served == set(), "rules for routes that do not exist"
+def test_every_route_declares_exactly_one_rule(settings):
+    app = create_app(settings)
+    served, table = set(routes(app)), rules(app)
+    assert served - set(table) == set(), "routes without an access rule"
+    assert set(table) - served == set(), "rules for routes that do not exist"
+    spec = app.openapi()  # the OpenAPI says who may call what
+    for path, ops in spec["paths"].items():
+        for method, op in ops.items():
+            assert op["x-role"] == table[(method.upper(), path)], (method, path)
+            assert op["description"].endswith(("role or higher.", "Anyone may call it."))
+
+
+def test_a_route_without_a_rule_is_refused_and_two_rules_are_a_bug(settings):
+    from fastapi import Depends
+
+    from prepare.api.deps import ADMIN, Lead, Role
+
+    app = create_app(settings)
+
+    @app.get("/api/forgot")
+    def forgot() -> dict:
+        return {"reached": True}
+
+    app.router.routes.insert(0, app.router.routes.pop())  # before the static files' mount
+    c = local_client(app)
+    c.headers["Authorization"] = f"Bearer {token(settings, 'admin')}"
+    r = c.get("/api/forgot")
+    assert r.status_code == 403 and "has no access rule" in r.json()["error"]["message"]
+    assert ("GET", "/api/forgot") not in rules(app)
+
+    @app.get("/api/both", dependencies=[ADMIN])
+    def both(user: Lead) -> dict:
+        return {}
+
+    with pytest.raises(ValueError, match="declares the access rules"):
+        rules(app)
+    with pytest.raises(ValueError, match="access rule 'leader'"):
+        Depends(Role("leader"))
 
 
 @pytest.mark.slow
 def test_each_route_answers_each_role_as_its_rule_says(clients, settings):
-    checked = 0
-    for method, path in routes(create_app(settings)):
+    checked, app = 0, create_app(settings)
+    table = rules(app)
+    for method, path in routes(app):
         if method == "WS":
             continue
         url = re.sub(r"\{(\w+)\}", lambda m: PARAMS[m.group(1)], path)
-        rule = RULES[(method, path)]
+        rule = table[(method, path)]
         for role in ROLES:
             clients[role].cookies.clear()  # log-in routes set cookies; each call stands alone
             r = clients[role].request(method, url, json={} if method != "GET" else None)

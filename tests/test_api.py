@@ -124,6 +124,8 @@ def test_joint_map_field_maps_names(client, worker, make_mcap):
             data={"joint_map": joint_map},
         )
     assert r.status_code == 201, r.text
+    present = r.json()["run"]["signals_present"]  # every Spot joint, found by its mapped name
+    assert {signal.split(".")[0] for signal in present} == set(JOINTS), present
 
 
 def test_unknown_ids_are_404_in_the_error_shape(client):

@@ -116,3 +116,35 @@ def test_the_password_page_states_the_rule_the_server_enforces():
     assert f'minlength="{MIN_PASSWORD}"' in html
     assert f"({MIN_PASSWORD} characters" in html
     assert re.findall(r"\((\d+) characters", html) == [str(MIN_PASSWORD)]
+
+
+def test_the_pages_share_one_vocabulary_with_the_backend():
+    """Spot's legs and signal kinds, and a job's finished statuses, are written once in the
+    frontend (robot.js, api.js) and equal the backend's."""
+    from prepare.jobs import TERMINAL
+    from prepare.robot import KINDS, LEGS
+
+    robot = (FRONTEND / "robot.js").read_text()
+    legs = re.search(r"export const LEGS = \[([^\]]*)\]", robot).group(1)
+    assert tuple(re.findall(r'"(\w+)"', legs)) == LEGS
+    kinds = re.search(r"export const KINDS = (.*);", robot).group(1)
+    assert tuple(re.findall(r'\["(\w+)", "', kinds)) == KINDS
+    finished = re.search(r"export const FINISHED = \[([^\]]*)\]", (FRONTEND / "api.js").read_text())
+    assert tuple(re.findall(r'"(\w+)"', finished.group(1))) == TERMINAL
+    for path in FRONTEND.glob("*.js"):
+        text = path.read_text()
+        if path.name != "robot.js":
+            assert "const LEGS =" not in text and "const KINDS =" not in text, path.name
+        if path.name != "api.js":
+            assert '"done", "failed", "cancelled"' not in text, path.name
+
+
+def test_the_review_page_declares_its_state_whole():
+    """Every field review.js reads or sets on its one state object is in its declaration
+    (issue 32: fields were added later, and two lived outside it)."""
+    text = (FRONTEND / "review.js").read_text()
+    body = re.search(r"^const state = \{\n(.*?)^\};", text, re.S | re.M).group(1)
+    declared = set(re.findall(r"(\w+):", re.sub(r"//[^\n]*", "", body)))
+    used = set(re.findall(r"\bstate\.(\w+)", text))
+    assert used <= declared, sorted(used - declared)
+    assert not re.search(r"^let \w+", text, re.M), "page state outside the state object"

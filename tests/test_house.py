@@ -56,7 +56,7 @@ def _state_user_reads(tree: ast.Module) -> list[int]:
     ]
 
 
-def test_routes_take_the_user_from_current_user_and_nothing_is_cast():
+def test_routes_take_the_user_from_their_role_dependency_and_nothing_is_cast():
     bad = []
     for path in sorted((ROOT / "api").glob("*.py")):
         text = path.read_text()
@@ -73,6 +73,7 @@ def test_the_user_is_the_auth_stage_s_record():
     from prepare.auth import User
 
     assert schemas.User is User  # the API's response model is the stage's declaration
-    assert deps.CurrentUser.__metadata__[0].dependency is deps.current_user
+    for alias, rule in ((deps.Annotator, "annotator"), (deps.Lead, "lead"), (deps.Admin, "admin")):
+        assert alias.__metadata__[0].dependency == deps.Role(rule)
     reads = _state_user_reads(ast.parse("def f(request):\n    return request.state.user['id']\n"))
     assert reads == [2]

@@ -12,7 +12,7 @@ from prepare.api import access, auth, errors, jobs, models, predict, replay, rev
 from prepare.api._hosts import HostGuard, allowed_hosts
 from prepare.api._pages import Pages, page
 from prepare.api._throttle import LoginThrottle
-from prepare.api.deps import bounded_ints, int64_schema
+from prepare.api.deps import PUBLIC, bounded_ints, int64_schema
 from prepare.api.schemas import ERRORS, Health
 from prepare.auth import end_demo_sessions
 from prepare.db import connect
@@ -52,14 +52,22 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.state.settings = settings
     plain_openapi = app.openapi
-    app.openapi = lambda: int64_schema(plain_openapi())  # type: ignore[method-assign]
+    app.openapi = lambda: access.with_roles(  # type: ignore[method-assign]
+        int64_schema(plain_openapi()), access.rules(app)
+    )
     app.state.replay = ReplayManager(settings)
     app.state.login_throttle = LoginThrottle(key_file=settings.data_dir / "device.key")
     errors.install(app)
     for module in (auth, runs, jobs, review, replay, models, predict):
         app.include_router(module.router, responses=ERRORS)  # the one error shape
 
-    @app.get("/api/health", tags=["meta"], summary="Liveness and version", responses=ERRORS)
+    @app.get(
+        "/api/health",
+        dependencies=[PUBLIC],
+        tags=["meta"],
+        summary="Liveness and version",
+        responses=ERRORS,
+    )
     def health() -> Health:
         from prepare.jobs import worker_state
 
@@ -70,11 +78,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             out["worker"] = {k: state[k] for k in keep if k in state}
         return out
 
-    @app.get("/docs", include_in_schema=False)
+    @app.get("/docs", dependencies=[PUBLIC], include_in_schema=False)
     def docs_page() -> FileResponse:
         return FileResponse(FRONTEND_DIR / "docs.html")
 
-    @app.get("/runs/{run_id}", include_in_schema=False)
+    @app.get("/runs/{run_id}", dependencies=[PUBLIC], include_in_schema=False)
     def run_page(run_id: int) -> HTMLResponse:
         # a shareable deep link, /runs/ID?t=NS: the review page opens the run at t
         return page(FRONTEND_DIR / "review.html")

@@ -1,6 +1,8 @@
 """Who may call what: one rule per route, checked for every request and websocket.
 
-A route missing from :data:`RULES` is refused (fail closed) and fails the authorization
+Each route declares its rule with its dependency (``user: Lead``, or
+``dependencies=[PUBLIC]``; :class:`prepare.api.deps.Role`); :func:`rules` reads them off the
+app's routes. A route without one is refused (fail closed) and fails the authorization
 test, so a new route cannot slip in unguarded. Identity comes from an API token
 (``Authorization: Bearer pp_...``) or a browser session cookie; cookie sessions must send
 their CSRF token in ``X-CSRF-Token`` on every state-changing request.
@@ -11,77 +13,11 @@ from __future__ import annotations
 from starlette.requests import HTTPConnection
 
 from prepare import auth
-from prepare.api.deps import DbDep
+from prepare.api.deps import DbDep, Role
 from prepare.errors import Forbidden, Unauthorized
 
 SESSION_COOKIE, CSRF_COOKIE, CSRF_HEADER = "prepare_session", "prepare_csrf", "x-csrf-token"
 WRITES = {"POST", "PUT", "PATCH", "DELETE"}
-
-_A, _L, _ADM, _P = "annotator", "lead", "admin", "public"
-RULES: dict[tuple[str, str], str] = {
-    ("GET", "/api/health"): _P,
-    ("POST", "/api/auth/login"): _P,
-    ("POST", "/api/auth/demo"): _P,
-    ("GET", "/api/auth/me"): _P,
-    ("POST", "/api/auth/logout"): _A,
-    ("POST", "/api/auth/password"): _A,
-    ("GET", "/api/auth/tokens"): _A,
-    ("POST", "/api/auth/tokens"): _A,
-    ("DELETE", "/api/auth/tokens/{token_id}"): _A,
-    ("GET", "/api/users"): _ADM,
-    ("POST", "/api/users"): _ADM,
-    ("PATCH", "/api/users/{user_id}"): _ADM,
-    ("GET", "/api/audit"): _ADM,
-    ("POST", "/api/runs"): _L,
-    ("GET", "/api/runs"): _A,
-    ("GET", "/api/runs/{run_id}"): _A,
-    ("GET", "/api/runs/{run_id}/signals"): _A,
-    ("GET", "/api/runs/{run_id}/traces"): _A,
-    ("GET", "/api/runs/{run_id}/foot-cues"): _A,
-    ("GET", "/runs/{run_id}"): _P,  # the page of a deep link; its data needs a log-in
-    ("GET", "/docs"): _P,  # Swagger UI's page; the schema is public too
-    ("GET", "/api/jobs"): _A,
-    ("GET", "/api/jobs/{job_id}"): _A,
-    ("POST", "/api/jobs/{job_id}/cancel"): _L,
-    ("GET", "/api/detectors"): _A,
-    ("POST", "/api/runs/{run_id}/detect"): _L,
-    ("GET", "/api/runs/{run_id}/detection"): _A,
-    ("POST", "/api/queue/next"): _A,
-    ("POST", "/api/items/{item_id}/release"): _A,
-    ("POST", "/api/labels"): _A,
-    ("GET", "/api/labels"): _A,
-    ("POST", "/api/labels/{event_id}/undo"): _A,
-    ("GET", "/api/adjudication"): _L,
-    ("POST", "/api/adjudication/{item_id}"): _L,
-    ("POST", "/api/labels/import"): _L,
-    ("GET", "/api/labels/export"): _L,
-    ("GET", "/api/stats"): _A,
-    ("GET", "/api/worklist"): _L,  # the counts show verdicts in aggregate: leads only
-    ("POST", "/api/replay/sessions"): _A,
-    ("GET", "/api/replay/sessions/{session_id}"): _A,
-    ("DELETE", "/api/replay/sessions/{session_id}"): _A,
-    ("POST", "/api/replay/sessions/{session_id}/item"): _A,
-    ("POST", "/api/replay/sessions/{session_id}/cursor"): _A,
-    ("WS", "/api/replay/sessions/{session_id}/cursor"): _A,
-    ("GET", "/api/replay/sessions/{session_id}/view/{path:path}"): _A,
-    ("WS", "/api/replay/sessions/{session_id}/view"): _A,
-    ("POST", "/api/train"): _L,
-    ("POST", "/api/experiments"): _L,
-    ("GET", "/api/experiments"): _L,
-    ("GET", "/api/experiments/{experiment_id}/plot.svg"): _L,
-    ("GET", "/api/models"): _A,
-    ("GET", "/api/models/{version}"): _L,
-    ("POST", "/api/models/{version}/promote"): _L,
-    ("POST", "/api/models/rollback"): _L,
-    ("GET", "/api/models/{version}/download/{fmt}"): _L,
-    ("POST", "/api/runs/{run_id}/deployment"): _L,
-    ("GET", "/api/runs/{run_id}/deployment"): _A,
-    ("GET", "/api/runs/{run_id}/deployments"): _A,
-    ("GET", "/api/runs/{run_id}/deployment.svg"): _A,
-    ("GET", "/api/runs/{run_id}/risk-map"): _L,
-    ("GET", "/api/sites/{site}/risk-map"): _L,
-    ("WS", "/api/predict/stream"): _L,
-}
 
 
 def api_routes(app) -> list:
@@ -100,6 +36,44 @@ def api_routes(app) -> list:
 
     walk(app.routes)
     return out
+
+
+def rules(app) -> dict[tuple[str, str], str]:
+    """Each (method, path) of the app and the rule its route declares (a route without one
+    is left out: :func:`authorize` refuses it). Two rules on one route is a bug, said here."""
+    from fastapi.routing import APIRoute
+
+    out: dict[tuple[str, str], str] = {}
+    for r in api_routes(app):
+        found = _declared(r.dependant)
+        if len(found) > 1:
+            raise ValueError(f"{r.path} declares the access rules {sorted(found)}; one only")
+        methods = sorted((r.methods or set()) - {"HEAD"}) if isinstance(r, APIRoute) else ["WS"]
+        out.update({(m, r.path): rule for m in methods for rule in found})
+    return out
+
+
+def with_roles(spec: dict, table: dict[tuple[str, str], str]) -> dict:
+    """Say in an OpenAPI ``spec`` who may call each operation: ``x-role`` (the least role,
+    or ``public``) and the same in words at the end of its description."""
+    for path, ops in spec.get("paths", {}).items():
+        for method, op in ops.items():
+            rule = table.get((method.upper(), path))
+            if rule is None or not isinstance(op, dict) or "x-role" in op:
+                continue
+            op["x-role"] = rule
+            who = "Anyone may call it." if rule == "public" else f"Needs the {rule} role or higher."
+            op["description"] = f"{op.get('description', '')}\n\n{who}".strip()
+    return spec
+
+
+def _declared(dependant) -> set[str]:
+    found = set()
+    for dep in dependant.dependencies:
+        if isinstance(dep.call, Role):
+            found.add(dep.call.rule)
+        found |= _declared(dep)
+    return found
 
 
 def routes(app) -> list[tuple[str, str]]:
@@ -147,10 +121,13 @@ def _authorize(conn: HTTPConnection, db) -> None:
     route = conn.scope.get("route")
     method = "WS" if conn.scope["type"] == "websocket" else conn.scope["method"]
     path = getattr(route, "path", "")
-    rule = RULES.get((method, path))
+    table = getattr(conn.app.state, "rules", None)
+    if table is None:  # read off the routes once, at the first request
+        table = conn.app.state.rules = rules(conn.app)
+    rule = table.get((method, path))
     if rule is None:
         raise Forbidden(f"{method} {path} has no access rule: refused")
-    if rule == _P:
+    if rule == "public":
         return
     user, csrf = identify(conn, db)
     if user is None:

@@ -13,7 +13,7 @@ from prepare import auth
 from prepare.api._hosts import loopback
 from prepare.api._throttle import DEVICE_COOKIE, DEVICE_S
 from prepare.api.access import CSRF_COOKIE, SESSION_COOKIE
-from prepare.api.deps import CurrentUser, DbDep, SettingsDep
+from prepare.api.deps import ADMIN, ANNOTATOR, PUBLIC, Admin, Annotator, DbDep, SettingsDep
 from prepare.api.schemas import (
     AuditLog,
     LoggedIn,
@@ -88,7 +88,9 @@ def _start(request: Request, response: Response, db, user: User) -> LoggedIn:
     return LoggedIn(user=user, csrf=csrf)
 
 
-@router.post("/auth/login", summary="Log in: sets the session and CSRF cookies")
+@router.post(
+    "/auth/login", dependencies=[PUBLIC], summary="Log in: sets the session and CSRF cookies"
+)
 def login(body: LoginIn, request: Request, response: Response, db: DbDep) -> LoggedIn:
     client = request.client.host if request.client else ""
     with _guarded(request, db, body.username, client):
@@ -157,6 +159,7 @@ def _demo_refusal(request: Request, settings) -> str | None:
 
 @router.post(
     "/auth/demo",
+    dependencies=[PUBLIC],
     summary="Log in as the local demo lead (a browser on this machine "
     "only, reaching the app directly on a loopback name)",
 )
@@ -171,7 +174,11 @@ def demo_login(request: Request, response: Response, db: DbDep, settings: Settin
     return out
 
 
-@router.get("/auth/me", summary="The logged-in user, or null (never a 401: pages ask first)")
+@router.get(
+    "/auth/me",
+    dependencies=[PUBLIC],
+    summary="The logged-in user, or null (never a 401: pages ask first)",
+)
 def me(request: Request, db: DbDep) -> Me:
     from prepare.api.access import identify
 
@@ -182,7 +189,7 @@ def me(request: Request, db: DbDep) -> Me:
     return Me(user=user)
 
 
-@router.post("/auth/logout", summary="End this browser session")
+@router.post("/auth/logout", dependencies=[ANNOTATOR], summary="End this browser session")
 def logout(request: Request, response: Response, db: DbDep) -> LoggedOut:
     if request.cookies.get(SESSION_COOKIE):
         auth.end_session(db, request.cookies[SESSION_COOKIE])
@@ -192,7 +199,7 @@ def logout(request: Request, response: Response, db: DbDep) -> LoggedOut:
 
 
 @router.post("/auth/password", summary="Change the password (required after a one-time one)")
-def password(body: PasswordIn, me: CurrentUser, request: Request, db: DbDep) -> PasswordChanged:
+def password(body: PasswordIn, me: Annotator, request: Request, db: DbDep) -> PasswordChanged:
     client = request.client.host if request.client else ""
     with _guarded(request, db, me["username"], client, "password change failed"):
         user = auth.change_password(
@@ -204,12 +211,12 @@ def password(body: PasswordIn, me: CurrentUser, request: Request, db: DbDep) -> 
 
 
 @router.get("/auth/tokens", summary="My API tokens")
-def tokens(user: CurrentUser, db: DbDep) -> Tokens:
+def tokens(user: Annotator, db: DbDep) -> Tokens:
     return Tokens(tokens=auth.list_tokens(db, user["id"]))
 
 
 @router.post("/auth/tokens", status_code=201, summary="A new API token (shown once)")
-def new_token(body: TokenIn, user: CurrentUser, db: DbDep) -> NewToken:
+def new_token(body: TokenIn, user: Annotator, db: DbDep) -> NewToken:
     if user["username"] == auth.DEMO_USER:
         raise Forbidden(
             "the demo lead cannot create API tokens: a token would outlive the "
@@ -232,26 +239,26 @@ def new_token(body: TokenIn, user: CurrentUser, db: DbDep) -> NewToken:
 
 
 @router.delete("/auth/tokens/{token_id}", summary="Revoke an API token")
-def revoke(token_id: int, user: CurrentUser, db: DbDep) -> Revoked:
+def revoke(token_id: int, user: Annotator, db: DbDep) -> Revoked:
     auth.revoke_token(db, user, token_id)
     auth.audit(db, user["username"], "token revoked", str(token_id))
     return Revoked(revoked=token_id)
 
 
-@router.get("/users", summary="Users (admins)")
+@router.get("/users", dependencies=[ADMIN], summary="Users (admins)")
 def users(db: DbDep) -> Users:
     return Users(users=auth.list_users(db))
 
 
 @router.post("/users", status_code=201, summary="Create a user with a one-time password")
-def create_user(body: UserIn, me: CurrentUser, db: DbDep) -> NewUser:
+def create_user(body: UserIn, me: Admin, db: DbDep) -> NewUser:
     user, once = auth.create_user(db, body.username, body.role)
     auth.audit(db, me["username"], "user created", body.username, role=body.role)
     return NewUser(user=user, one_time_password=once)
 
 
 @router.patch("/users/{user_id}", summary="Change a user's role or disable them")
-def patch_user(user_id: int, body: UserPatch, me: CurrentUser, db: DbDep) -> OneUser:
+def patch_user(user_id: int, body: UserPatch, me: Admin, db: DbDep) -> OneUser:
     user = auth.update_user(db, user_id, role=body.role, disabled=body.disabled)
     auth.audit(
         db,
@@ -263,7 +270,7 @@ def patch_user(user_id: int, body: UserPatch, me: CurrentUser, db: DbDep) -> One
     return OneUser(user=user)
 
 
-@router.get("/audit", summary="Who did what (admins)")
+@router.get("/audit", dependencies=[ADMIN], summary="Who did what (admins)")
 def audit_log(
     db: DbDep,
     limit: Annotated[int, Query(ge=1, le=2000)] = 200,

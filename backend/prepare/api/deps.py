@@ -1,8 +1,9 @@
-"""FastAPI dependencies: the settings the app was built with, a per-request database and
-the user the app-wide access check found."""
+"""FastAPI dependencies: the settings the app was built with, a per-request database, and
+each route's access rule (:class:`Role`), which gives the route its caller."""
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import AsyncIterator
 from typing import Annotated
 
@@ -33,18 +34,39 @@ async def get_db(
         db.close()
 
 
-def current_user(conn: HTTPConnection) -> User:
-    """The caller, as ``access.authorize`` (the app-wide dependency, solved before a route's
-    own) found them; a route open to anyone has none."""
-    user = getattr(conn.state, "user", None)
-    if user is None:
-        raise Unauthorized("log in first (a session cookie or an API token)")
-    return user
+RULE_NAMES = ("public", "annotator", "lead", "admin")
+
+
+@dataclasses.dataclass(frozen=True)
+class Role:
+    """A route's access rule, declared as its dependency: the least role that may call it
+    (or ``public``). ``access.rules`` reads them off the routes, and ``access.authorize``
+    (the app-wide dependency, solved before a route's own) checks the caller against them;
+    as a dependency it gives the route that caller."""
+
+    rule: str
+
+    def __post_init__(self) -> None:
+        if self.rule not in RULE_NAMES:
+            raise ValueError(f"access rule {self.rule!r}; expected one of {RULE_NAMES}")
+
+    def __call__(self, conn: HTTPConnection) -> User | None:
+        user = getattr(conn.state, "user", None)
+        if user is None and self.rule != "public":
+            raise Unauthorized("log in first (a session cookie or an API token)")
+        return user
 
 
 SettingsDep = Annotated[Settings, Depends(get_settings)]
 DbDep = Annotated[sqlite_utils.Database, Depends(get_db)]
-CurrentUser = Annotated[User, Depends(current_user)]
+Annotator = Annotated[User, Depends(Role("annotator"))]
+"""The caller of a route any logged-in user may call (an annotator or higher)."""
+Lead = Annotated[User, Depends(Role("lead"))]
+"""The caller of a route for leads and admins."""
+Admin = Annotated[User, Depends(Role("admin"))]
+"""The caller of a route for admins."""
+PUBLIC, ANNOTATOR, LEAD, ADMIN = (Depends(Role(r)) for r in RULE_NAMES)
+"""The same rules for a route that does not need the caller: ``dependencies=[LEAD]``."""
 
 
 INT64 = 2**63  # ids and times are SQLite's 64-bit integers

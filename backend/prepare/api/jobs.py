@@ -11,7 +11,7 @@ from fastapi.responses import JSONResponse
 from pydantic import TypeAdapter
 
 from prepare import jobs
-from prepare.api.deps import CurrentUser, DbDep
+from prepare.api.deps import LEAD, Annotator, DbDep
 from prepare.api.schemas import Jobs
 from prepare.auth import User
 from prepare.db import connect
@@ -70,7 +70,7 @@ def _seen_by(user: User, job: Job) -> Job | None:
 
 @router.get("", summary="Recent jobs, newest first (an annotator: their own and the system's)")
 def list_jobs(
-    user: CurrentUser,
+    user: Annotator,
     db: DbDep,
     limit: Annotated[int, Query(ge=1, le=500)] = 50,
     before: Annotated[int | None, Query(description="a page's next: older jobs")] = None,
@@ -82,13 +82,13 @@ def list_jobs(
 
 
 @router.get("/{job_id}", summary="One job with its progress")
-def get_job(job_id: int, user: CurrentUser, db: DbDep) -> Job:
+def get_job(job_id: int, user: Annotator, db: DbDep) -> Job:
     seen = _seen_by(user, jobs.get_job(db, job_id))
     if seen is None:
         raise NotFound(f"job {job_id} does not exist", job_id=job_id)
     return seen
 
 
-@router.post("/{job_id}/cancel", summary="Cancel a queued or running job")
+@router.post("/{job_id}/cancel", dependencies=[LEAD], summary="Cancel a queued or running job")
 def cancel_job(job_id: int, db: DbDep) -> Job:
     return jobs.cancel(db, job_id)

@@ -11,7 +11,7 @@ from pydantic import BaseModel, BeforeValidator, Field
 
 from prepare import jobs
 from prepare import models as registry
-from prepare.api.deps import CurrentUser, DbDep, SettingsDep
+from prepare.api.deps import ANNOTATOR, LEAD, DbDep, Lead, SettingsDep
 from prepare.api.schemas import Experiments, Models, Queued, media
 from prepare.auth import audit
 from prepare.errors import NotFound
@@ -39,7 +39,7 @@ class SweepIn(BaseModel):
 
 
 @router.post("/train", status_code=202, summary="Start a training job")
-def start_training(body: TrainIn, user: CurrentUser, db: DbDep) -> Queued:
+def start_training(body: TrainIn, user: Lead, db: DbDep) -> Queued:
     from prepare.jobs import train_params
 
     params = train_params(
@@ -54,18 +54,19 @@ def start_training(body: TrainIn, user: CurrentUser, db: DbDep) -> Queued:
 
 
 @router.post("/experiments", status_code=202, summary="Start a history or look-ahead sweep")
-def start_sweep(body: SweepIn, user: CurrentUser, db: DbDep) -> Queued:
+def start_sweep(body: SweepIn, user: Lead, db: DbDep) -> Queued:
     job = jobs.enqueue(db, jobs.SweepParams(**body.model_dump()), created_by=user["username"])
     return Queued(job=jobs.get_job(db, job))
 
 
-@router.get("/experiments", summary="Sweeps, newest first")
+@router.get("/experiments", dependencies=[LEAD], summary="Sweeps, newest first")
 def list_experiments(db: DbDep) -> Experiments:
     return Experiments(experiments=registry.list_experiments(db))
 
 
 @router.get(
     "/experiments/{experiment_id}/plot.svg",
+    dependencies=[LEAD],
     summary="F against the swept value",
     response_class=Response,
     responses=media("image/svg+xml"),
@@ -77,25 +78,29 @@ def experiment_plot(experiment_id: int, db: DbDep) -> Response:
     return Response(sweep_svg(found["kind"], found["points"]), media_type="image/svg+xml")
 
 
-@router.get("/models", summary="Model versions, newest first")
+@router.get("/models", dependencies=[ANNOTATOR], summary="Model versions, newest first")
 def list_models(db: DbDep) -> Models:
     return Models(models=registry.list_models(db))
 
 
-@router.get("/models/{version}", summary="One version with its full record (or 'active')")
+@router.get(
+    "/models/{version}",
+    dependencies=[LEAD],
+    summary="One version with its full record (or 'active')",
+)
 def get_model(version: str, db: DbDep) -> ModelVersion:
     return registry.get_model(db, version)
 
 
 @router.post("/models/{version}/promote", summary="Make a version the active one")
-def promote(version: str, user: CurrentUser, db: DbDep) -> ModelVersion:
+def promote(version: str, user: Lead, db: DbDep) -> ModelVersion:
     model = registry.promote(db, version)
     audit(db, user["username"], "promotion", model["version"])
     return model
 
 
 @router.post("/models/rollback", summary="Re-activate the previously active version")
-def rollback(user: CurrentUser, db: DbDep) -> ModelVersion:
+def rollback(user: Lead, db: DbDep) -> ModelVersion:
     model = registry.rollback(db)
     audit(db, user["username"], "rollback", model["version"])
     return model
@@ -110,7 +115,7 @@ def rollback(user: CurrentUser, db: DbDep) -> ModelVersion:
 def download(
     version: str,
     fmt: Literal["onnx", "skops", "card"],
-    user: CurrentUser,
+    user: Lead,
     db: DbDep,
     settings: SettingsDep,
 ) -> FileResponse:

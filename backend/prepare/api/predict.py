@@ -11,7 +11,7 @@ from fastapi.responses import Response
 from pydantic import BaseModel
 
 from prepare import jobs
-from prepare.api.deps import CurrentUser, DbDep
+from prepare.api.deps import ANNOTATOR, LEAD, Annotator, DbDep, Lead
 from prepare.api.schemas import Deployments, Queued, media
 from prepare.auth import User
 from prepare.errors import NotFound
@@ -29,9 +29,7 @@ class DeployIn(BaseModel):
     status_code=202,
     summary="Replay a run through the predictor (a job)",
 )
-def start_deployment(
-    run_id: int, user: CurrentUser, db: DbDep, body: DeployIn | None = None
-) -> Queued:
+def start_deployment(run_id: int, user: Lead, db: DbDep, body: DeployIn | None = None) -> Queued:
     from prepare.ingest import get_run
     from prepare.models import get_model
 
@@ -50,7 +48,11 @@ def _latest(db, run_id: int, model: str | None, user: User) -> Deployment:
     return latest_deployment(db, run_id, model, blind=user["role"] == "annotator")
 
 
-@router.get("/runs/{run_id}/deployments", summary="A run's finished deployment replays")
+@router.get(
+    "/runs/{run_id}/deployments",
+    dependencies=[ANNOTATOR],
+    summary="A run's finished deployment replays",
+)
 def list_deployments(run_id: int, db: DbDep) -> Deployments:
     from prepare.predict import list_deployments as kept
 
@@ -58,9 +60,7 @@ def list_deployments(run_id: int, db: DbDep) -> Deployments:
 
 
 @router.get("/runs/{run_id}/deployment", summary="The latest deployment replay of a run")
-def get_deployment(
-    run_id: int, user: CurrentUser, db: DbDep, model: str | None = None
-) -> Deployment:
+def get_deployment(run_id: int, user: Annotator, db: DbDep, model: str | None = None) -> Deployment:
     return _latest(db, run_id, model, user)
 
 
@@ -70,9 +70,7 @@ def get_deployment(
     response_class=Response,
     responses=media("image/svg+xml"),
 )
-def deployment_plot(
-    run_id: int, user: CurrentUser, db: DbDep, model: str | None = None
-) -> Response:
+def deployment_plot(run_id: int, user: Annotator, db: DbDep, model: str | None = None) -> Response:
     from prepare.models import deployment_svg
 
     dep = _latest(db, run_id, model, user)
@@ -111,7 +109,7 @@ MapFormat = Literal["png", "json", "svg"]
     responses=media("image/png", "image/svg+xml", model=RiskGrid),
 )
 def run_risk_map(
-    run_id: int, user: CurrentUser, db: DbDep, format: Annotated[MapFormat, Query()] = "png"
+    run_id: int, user: Lead, db: DbDep, format: Annotated[MapFormat, Query()] = "png"
 ) -> Response:
     replay = _latest(db, run_id, None, user)
     return _map_response(replay["risk"], format, f"run {run_id}", replay)
@@ -124,7 +122,7 @@ def run_risk_map(
     responses=media("image/png", "image/svg+xml", model=RiskGrid),
 )
 def site_risk_map(
-    site: str, user: CurrentUser, db: DbDep, format: Annotated[MapFormat, Query()] = "png"
+    site: str, user: Lead, db: DbDep, format: Annotated[MapFormat, Query()] = "png"
 ) -> Response:
     from prepare.ingest import list_runs
     from prepare.predict import merge_grids
@@ -138,7 +136,7 @@ def site_risk_map(
     return _map_response(merge_grids(grids), format, f"site {site!r}")
 
 
-@router.websocket("/predict/stream")
+@router.websocket("/predict/stream", dependencies=[LEAD])
 async def predict_stream(websocket: WebSocket, model: str = "active") -> None:
     """Send ``{"t_ns": int, "values": [36 floats]}`` per joint sample (or a list of them);
     each answer is ``{"t_ns", "p_slip" (null: not ready), "mode", "events"}``. A first

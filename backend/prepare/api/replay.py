@@ -8,7 +8,7 @@ import json
 from fastapi import APIRouter, Request, Response, WebSocket, WebSocketDisconnect
 from pydantic import BaseModel
 
-from prepare.api.deps import CurrentUser, DbDep
+from prepare.api.deps import Annotator, DbDep
 from prepare.api.schemas import Closed, Cursor
 from prepare.errors import BadRequest, PrepareError
 from prepare.records import JsonInt
@@ -35,7 +35,7 @@ def _describe(session: ReplaySession) -> ReplayState:
 
 
 @router.post("/sessions", status_code=201, summary="Open a 3D replay of an item or a range")
-def open_session(body: SessionIn, user: CurrentUser, request: Request, db: DbDep) -> ReplayState:
+def open_session(body: SessionIn, user: Annotator, request: Request, db: DbDep) -> ReplayState:
     run_id, start, end = _target(db, body)
     session = request.app.state.replay.open(
         db,
@@ -51,7 +51,7 @@ def open_session(body: SessionIn, user: CurrentUser, request: Request, db: DbDep
 
 @router.post("/sessions/{session_id}/item", summary="Show another item in an open replay")
 def load_item(
-    session_id: str, body: SessionIn, user: CurrentUser, request: Request, db: DbDep
+    session_id: str, body: SessionIn, user: Annotator, request: Request, db: DbDep
 ) -> ReplayState:
     run_id, start, end = _target(db, body)
     session = request.app.state.replay.load(
@@ -77,19 +77,19 @@ def _target(db, body: SessionIn) -> tuple[int, int, int]:
 
 
 @router.get("/sessions/{session_id}", summary="A replay session's state")
-def get_session(session_id: str, user: CurrentUser, request: Request) -> ReplayState:
+def get_session(session_id: str, user: Annotator, request: Request) -> ReplayState:
     return _describe(request.app.state.replay.get(session_id, user["username"]))
 
 
 @router.post("/sessions/{session_id}/cursor", summary="Move the replay's time cursor")
-def move_cursor(session_id: str, body: CursorIn, user: CurrentUser, request: Request) -> Cursor:
+def move_cursor(session_id: str, body: CursorIn, user: Annotator, request: Request) -> Cursor:
     session = request.app.state.replay.get(session_id, user["username"])
     session.set_cursor(body.t_ns, source="page")
     return Cursor(cursor_ns=session.cursor_ns)
 
 
 @router.delete("/sessions/{session_id}", summary="Close a replay session")
-def close_session(session_id: str, user: CurrentUser, request: Request) -> Closed:
+def close_session(session_id: str, user: Annotator, request: Request) -> Closed:
     request.app.state.replay.get(session_id, user["username"])
     request.app.state.replay.close(session_id)
     return Closed(closed=session_id)
@@ -126,7 +126,7 @@ READ_ONLY = "this API token's scope is 'read': it follows the cursor, it cannot 
 
 
 @router.websocket("/sessions/{session_id}/cursor")
-async def cursor_socket(websocket: WebSocket, session_id: str, user: CurrentUser) -> None:
+async def cursor_socket(websocket: WebSocket, session_id: str, user: Annotator) -> None:
     """Both ways: the page sends ``{"t_ns": ...}`` (or ``{"step": frames}``, ``{"playing":
     bool}``, ``{"speed": x}``) and gets an ack with the state; viser's moves come back as
     ``{"t_ns", "source"}``."""
@@ -171,7 +171,7 @@ async def cursor_socket(websocket: WebSocket, session_id: str, user: CurrentUser
 
 
 @router.get("/sessions/{session_id}/view/{path:path}", include_in_schema=False)
-async def view_files(session_id: str, path: str, user: CurrentUser, request: Request) -> Response:
+async def view_files(session_id: str, path: str, user: Annotator, request: Request) -> Response:
     """The session's viser client, from its loopback server, under the app's origin: the
     browser never needs the viser port (nor can reach it)."""
     from prepare.api._viewer import fetch
@@ -181,7 +181,7 @@ async def view_files(session_id: str, path: str, user: CurrentUser, request: Req
 
 
 @router.websocket("/sessions/{session_id}/view")
-async def view_socket(websocket: WebSocket, session_id: str, user: CurrentUser) -> None:
+async def view_socket(websocket: WebSocket, session_id: str, user: Annotator) -> None:
     """viser's websocket, relayed to the session's loopback server for its owner only."""
     from prepare.api._viewer import relay
 

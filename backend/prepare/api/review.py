@@ -19,7 +19,7 @@ from starlette.background import BackgroundTask
 from prepare import jobs
 from prepare.api._upload import body_at_most
 from prepare.api.access import acting_as
-from prepare.api.deps import CurrentUser, DbDep, SettingsDep
+from prepare.api.deps import ANNOTATOR, LEAD, Annotator, DbDep, Lead, SettingsDep
 from prepare.api.schemas import (
     Detectors,
     Disputed,
@@ -125,13 +125,13 @@ class UndoIn(BaseModel):
     idempotency_key: Annotated[str, Field(max_length=200)] | None = None
 
 
-@router.get("/api/detectors", summary="Detectors and the default")
+@router.get("/api/detectors", dependencies=[ANNOTATOR], summary="Detectors and the default")
 def detectors() -> Detectors:
     return Detectors(detectors=sorted(DETECTORS), default=DEFAULT_DETECTOR)
 
 
 @router.post("/api/runs/{run_id}/detect", status_code=202, summary="Re-run detection (a job)")
-def detect(run_id: int, user: CurrentUser, db: DbDep, body: DetectIn | None = None) -> Queued:
+def detect(run_id: int, user: Lead, db: DbDep, body: DetectIn | None = None) -> Queued:
     get_run(db, run_id)
     body = body or DetectIn()
     check_operating_point(body.contamination, body.threshold)  # before a job is queued
@@ -140,7 +140,11 @@ def detect(run_id: int, user: CurrentUser, db: DbDep, body: DetectIn | None = No
     return Queued(job=jobs.get_job(db, job_id))
 
 
-@router.get("/api/runs/{run_id}/detection", summary="The run's items, effort and trade-off")
+@router.get(
+    "/api/runs/{run_id}/detection",
+    dependencies=[ANNOTATOR],
+    summary="The run's items, effort and trade-off",
+)
 def detection(run_id: int, db: DbDep) -> Detection:
     return get_detection(db, run_id)
 
@@ -159,7 +163,7 @@ def _check_range(start_ns: int, end_ns: int) -> None:
 
 @router.get("/api/runs/{run_id}/traces", summary="Anomaly score and model p_slip over a range")
 def traces(
-    run_id: int, user: CurrentUser, db: DbDep, settings: SettingsDep, start_ns: int, end_ns: int
+    run_id: int, user: Annotator, db: DbDep, settings: SettingsDep, start_ns: int, end_ns: int
 ) -> Traces:
     from prepare.detect import score_trace
     from prepare.models import p_slip_trace
@@ -177,6 +181,7 @@ def traces(
 
 @router.get(
     "/api/runs/{run_id}/foot-cues",
+    dependencies=[ANNOTATOR],
     summary="Each stance foot's ground speed and stance over a range (the slip cue)",
 )
 def foot_cues_route(
@@ -194,7 +199,7 @@ def foot_cues_route(
 
 
 @router.post("/api/queue/next", summary="Claim the next item to review (with a lease)")
-def queue_next(body: NextIn, user: CurrentUser, db: DbDep, settings: SettingsDep) -> Next:
+def queue_next(body: NextIn, user: Annotator, db: DbDep, settings: SettingsDep) -> Next:
     item = next_item(
         db,
         annotator=acting_as(user, body.annotator),
@@ -207,12 +212,12 @@ def queue_next(body: NextIn, user: CurrentUser, db: DbDep, settings: SettingsDep
 
 
 @router.post("/api/items/{item_id}/release", summary="Give a claimed item back")
-def release_item(item_id: int, body: Who, user: CurrentUser, db: DbDep) -> Released:
+def release_item(item_id: int, body: Who, user: Annotator, db: DbDep) -> Released:
     return Released(released=release(db, item_id, annotator=acting_as(user, body.annotator)))
 
 
 @router.post("/api/labels", status_code=201, summary="Submit a label (an append-only event)")
-def post_label(body: LabelBody, user: CurrentUser, db: DbDep, settings: SettingsDep) -> Submitted:
+def post_label(body: LabelBody, user: Annotator, db: DbDep, settings: SettingsDep) -> Submitted:
     who = acting_as(user, body.annotator)
     with transaction(db):  # the label and its audit row commit together
         event = submit(
@@ -244,7 +249,7 @@ def post_label(body: LabelBody, user: CurrentUser, db: DbDep, settings: Settings
 
 
 @router.post("/api/labels/{event_id}/undo", status_code=201, summary="Undo a label event")
-def undo_label(event_id: int, body: UndoIn, user: CurrentUser, db: DbDep) -> LabelEvent:
+def undo_label(event_id: int, body: UndoIn, user: Annotator, db: DbDep) -> LabelEvent:
     who = acting_as(user, body.annotator)
     with transaction(db):  # as for labels: the event and its audit row at once
         out = undo(
@@ -260,7 +265,7 @@ def undo_label(event_id: int, body: UndoIn, user: CurrentUser, db: DbDep) -> Lab
 
 @router.get("/api/labels", summary="Current labels: an annotator's own; a lead's, anyone's")
 def labels(
-    user: CurrentUser,
+    user: Annotator,
     db: DbDep,
     run_id: int | None = None,
     annotator: str | None = None,
@@ -274,14 +279,14 @@ def labels(
     return Labels(labels=page, next=page[-1]["id"] if len(page) == limit else None)
 
 
-@router.get("/api/adjudication", summary="Items whose two annotators disagree")
+@router.get("/api/adjudication", dependencies=[LEAD], summary="Items whose two annotators disagree")
 def adjudication(db: DbDep) -> Disputed:
     return Disputed(items=adjudication_queue(db))
 
 
 @router.post("/api/adjudication/{item_id}", status_code=201, summary="A lead's final verdict")
 def adjudicate(
-    item_id: int, body: LabelBody, user: CurrentUser, db: DbDep, settings: SettingsDep
+    item_id: int, body: LabelBody, user: Lead, db: DbDep, settings: SettingsDep
 ) -> Submitted:
     body = dataclasses.replace(body, item_id=item_id)
     who = acting_as(user, body.annotator)
@@ -300,7 +305,7 @@ def adjudicate(
 )
 async def import_labels(
     request: Request,
-    user: CurrentUser,
+    user: Lead,
     db: DbDep,
     settings: SettingsDep,
     wait: Annotated[
@@ -341,6 +346,7 @@ EXPORT_MEDIA = {  # the type each format is sent as (a guess from the name knows
 
 @router.get(
     "/api/labels/export",
+    dependencies=[LEAD],
     summary="Download the labels (csv, json, parquet, mcap)",
     response_class=FileResponse,
     responses=media(*EXPORT_MEDIA.values()),
@@ -360,9 +366,7 @@ def export_labels(db: DbDep, format: Annotated[Format, Query()] = "csv") -> File
 
 
 @router.get("/api/stats", summary="Effort reduction, progress, recall, agreement, throughput")
-def stats(
-    user: CurrentUser, db: DbDep, settings: SettingsDep, annotator: str | None = None
-) -> Stats:
+def stats(user: Annotator, db: DbDep, settings: SettingsDep, annotator: str | None = None) -> Stats:
     # an annotator sees their own stats only
     if user["role"] == "annotator":
         annotator = user["username"]
@@ -372,7 +376,7 @@ def stats(
 @router.get(
     "/api/worklist", summary="The runs as a work list: what is left, found, detected, trained"
 )
-def run_worklist(user: CurrentUser, db: DbDep, settings: SettingsDep) -> Worklist:
+def run_worklist(user: Lead, db: DbDep, settings: SettingsDep) -> Worklist:
     from prepare.stats import worklist
 
     found = compute_stats(db, settings=settings)

@@ -10,7 +10,7 @@ from fastapi import APIRouter, Query, Request
 
 from prepare import jobs
 from prepare.api._upload import receive_upload
-from prepare.api.deps import CurrentUser, DbDep, SettingsDep
+from prepare.api.deps import ANNOTATOR, DbDep, Lead, SettingsDep
 from prepare.api.jobs import answer, settle
 from prepare.api.schemas import Runs, Signals, Uploaded
 from prepare.errors import BadRequest, BadUpload
@@ -81,7 +81,7 @@ UPLOAD_BODY = {
 )
 async def upload_run(
     request: Request,
-    user: CurrentUser,
+    user: Lead,
     settings: SettingsDep,
     db: DbDep,
     wait: Annotated[
@@ -125,7 +125,7 @@ async def upload_run(
     return answer(Uploaded, Uploaded(job=job), 202)
 
 
-@router.get("", summary="List runs")
+@router.get("", dependencies=[ANNOTATOR], summary="List runs")
 def runs(
     db: DbDep,
     limit: Annotated[int, Query(ge=1, le=5000)] = 500,
@@ -135,12 +135,16 @@ def runs(
     return Runs(runs=page, next=page[-1].id if len(page) == limit else None)
 
 
-@router.get("/{run_id}", summary="One run")
+@router.get("/{run_id}", dependencies=[ANNOTATOR], summary="One run")
 def run(run_id: int, db: DbDep) -> Run:
     return get_run(db, run_id)
 
 
-@router.get("/{run_id}/signals", summary="Signals of a run on the model clock, for plots")
+@router.get(
+    "/{run_id}/signals",
+    dependencies=[ANNOTATOR],
+    summary="Signals of a run on the model clock, for plots",
+)
 def signals(
     run_id: int,
     db: DbDep,
