@@ -164,3 +164,14 @@ def test_worker_killed_mid_ingest_leaves_the_job_requeued(settings, db, make_mca
     jobs.run_one(db, settings)
     job = jobs.get_job(db, job_id)
     assert job["status"] == "done" and job["attempts"] == 2, json.dumps(job)
+
+
+def test_watch_looks_until_the_job_ends_or_the_timeout(db, settings):
+    import time
+
+    job_id = jobs.enqueue(db, jobs.IngestParams(path="/nonexistent"))
+    t0 = time.monotonic()
+    seen = [job["status"] for job in jobs.watch(db, job_id, timeout_s=0.2)]
+    assert seen[-1] == "queued" and 0.2 <= time.monotonic() - t0 < 2  # nobody ran it
+    jobs.run_one(db, settings)
+    assert [job["status"] for job in jobs.watch(db, job_id)] == ["failed"]  # one look

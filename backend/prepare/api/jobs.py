@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import asyncio
-import time
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Query
@@ -40,14 +39,12 @@ def answer(model: Any, body: Any, status: int) -> JSONResponse:
 
 async def _wait_for(settings, job_id: int, timeout: float) -> Job:
     """Polled on a connection of its own, the event loop free meanwhile."""
-    deadline = time.monotonic() + timeout
     db = connect(settings)
     try:
-        while True:
-            job = jobs.get_job(db, job_id)
-            if job["status"] in jobs.TERMINAL or time.monotonic() > deadline:
-                return job
-            await asyncio.sleep(0.05)
+        for job in jobs.watch(db, job_id, timeout_s=timeout):
+            if job["status"] not in jobs.TERMINAL:
+                await asyncio.sleep(0.05)
+        return job
     finally:
         db.close()
 

@@ -96,19 +96,18 @@ def _wait(db, settings: Settings, job_id: int) -> Job:
     import threading
 
     from prepare._progress import Progress
-    from prepare.jobs import TERMINAL, get_job
+    from prepare.jobs import TERMINAL, watch
 
     done = threading.Event()
     worker = threading.Thread(target=_work_until, args=(settings, job_id, done), daemon=True)
     worker.start()
     show = Progress(f"job {job_id}")
     try:
-        while True:
-            job = get_job(db, job_id)
+        for job in watch(db, job_id):
             show(job["progress"] or 0.0, job["stage"] or _waiting_for(db, job))
-            if job["status"] in TERMINAL:
-                return job
-            time.sleep(0.25)
+            if job["status"] not in TERMINAL:
+                time.sleep(0.25)
+        return job
     finally:
         show.close()
         done.set()

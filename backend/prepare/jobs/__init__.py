@@ -54,6 +54,7 @@ from prepare.jobs._queue import (
     job_to_dict,
     list_jobs,
     recover,
+    watch,
 )
 from prepare.jobs._supervisor import Supervisor, worker_state
 from prepare.jobs._training import SWEEPS, queue_training, train_params
@@ -115,5 +116,6 @@ __all__ = [
     "threshold_for",
     "queue_training",
     "train_params",
+    "watch",
     "worker_state",
 ]

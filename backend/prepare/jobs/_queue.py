@@ -13,7 +13,7 @@ import dataclasses
 import json
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any, ClassVar, Generic, Literal, NotRequired, TypeVar, cast
 
 import sqlite_utils
@@ -173,6 +173,20 @@ def get_job(db: sqlite_utils.Database, job_id: int) -> Job:
     if not rows:
         raise NotFound(f"job {job_id} does not exist", job_id=job_id)
     return job_to_dict(rows[0])
+
+
+def watch(
+    db: sqlite_utils.Database, job_id: int, *, timeout_s: float | None = None
+) -> Iterator[Job]:
+    """The one way to wait for a job: its state at each look, the last one when it has ended
+    or ``timeout_s`` passed (None: no limit). The caller sleeps between looks as it can
+    (``time.sleep`` in the CLI, ``await asyncio.sleep`` in a route) and shows the progress."""
+    deadline = None if timeout_s is None else time.monotonic() + timeout_s
+    while True:
+        job = get_job(db, job_id)
+        yield job
+        if job["status"] in TERMINAL or (deadline is not None and time.monotonic() > deadline):
+            return
 
 
 def list_jobs(
