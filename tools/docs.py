@@ -90,7 +90,76 @@ def pipeline_diagram() -> str:
     return "\n".join(["```text", *(line.rstrip() for line in lines), "```"])
 
 
-SECTIONS = {"settings": settings_help, "cli": cli_reference, "pipeline": pipeline_diagram}
+# The package's entries in the order the Layout reads best: the shared floors, the stages in
+# pipeline order, the shells. A new module or package must be placed here (docs fail if not).
+LAYOUT_ORDER = [
+    "__init__.py",
+    "__main__.py",
+    "settings.py",
+    "errors.py",
+    "records.py",
+    "db.py",
+    "_wal.py",
+    "_progress.py",
+    "csvcells.py",
+    "calibration.py",
+    "auth.py",
+    "_passwords.py",
+    "robot",
+    "ingest",
+    "simulate",
+    "detect",
+    "review",
+    "replay",
+    "footcue.py",
+    "features.py",
+    "train",
+    "models",
+    "predict",
+    "stats",
+    "jobs",
+    "api",
+    "cli",
+]
+
+
+def layout() -> str:
+    """backend/prepare, entry by entry: each module's or package's docstring's first
+    paragraph, and a package's modules, so that the Layout cannot fall behind the code."""
+    import ast
+    import textwrap
+
+    import prepare
+
+    root = Path(prepare.__file__).parent
+    found = {p.name for p in root.iterdir() if p.suffix == ".py" or (p / "__init__.py").is_file()}
+    if found != set(LAYOUT_ORDER):
+        raise ValueError(
+            f"tools/docs.py LAYOUT_ORDER lacks {sorted(found - set(LAYOUT_ORDER))} "
+            f"and names {sorted(set(LAYOUT_ORDER) - found)} that are gone"
+        )
+    lines = ["backend/prepare/   the Python package, cut by the pipeline"]
+    for name in LAYOUT_ORDER:
+        path = root / name
+        source = (path / "__init__.py") if path.is_dir() else path
+        doc = ast.get_docstring(ast.parse(source.read_text())) or "python -m prepare"
+        text = " ".join(doc.split("\n\n")[0].split())
+        if path.is_dir():
+            subs = sorted(p.name for p in path.glob("*.py") if p.name != "__init__.py")
+            text += f" [{', '.join(subs)}]" if subs else ""
+        label = name + ("/" if path.is_dir() else "")
+        wrapped = textwrap.wrap(text, 100 - 19, break_on_hyphens=False)
+        lines.append(f"  {label:<16} {wrapped[0]}")
+        lines += [" " * 19 + more for more in wrapped[1:]]
+    return "\n".join(["```text", *lines, "```"])
+
+
+SECTIONS = {
+    "settings": settings_help,
+    "cli": cli_reference,
+    "pipeline": pipeline_diagram,
+    "layout": layout,
+}
 
 
 def render(text: str) -> str:
