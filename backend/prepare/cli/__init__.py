@@ -1,6 +1,6 @@
 """The ``prepare`` command: a thin shell over the library.
 
-Each module of this package registers its sub-commands (:func:`register`): ``_serve``,
+Each module of this package adds its sub-commands (``add_commands``): ``_serve``,
 ``_pipeline``, ``_data``, ``_models``, ``_admin``, in the order ``--help`` lists them.
 
 Each subcommand parses its arguments, calls one library function and prints
@@ -33,7 +33,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"prepare {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for module in (_serve, _pipeline, _data, _models, _admin):
-        module.register(sub, COMMANDS)
+        module.add_commands(sub, COMMANDS)
     return p
 
 

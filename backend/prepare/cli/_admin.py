@@ -8,7 +8,7 @@ from pathlib import Path
 from prepare.settings import Settings
 
 
-def register(sub, commands: dict) -> None:
+def add_commands(sub, commands: dict) -> None:
     """Add this module's sub-commands to ``sub`` and their functions to ``commands``."""
     b = sub.add_parser(
         "backup",

@@ -9,7 +9,7 @@ from pathlib import Path
 from prepare.settings import Settings
 
 
-def register(sub, commands: dict) -> None:
+def add_commands(sub, commands: dict) -> None:
     """Add this module's sub-commands to ``sub`` and their functions to ``commands``."""
     lab = sub.add_parser("labels", help="import or export labels")
     lsub = lab.add_subparsers(dest="labels_command", required=True, metavar="ACTION")

@@ -15,7 +15,7 @@ if TYPE_CHECKING:
     from prepare.jobs import Job
 
 
-def register(sub, commands: dict) -> None:
+def add_commands(sub, commands: dict) -> None:
     """Add this module's sub-commands to ``sub`` and their functions to ``commands``."""
     t = sub.add_parser(
         "train",

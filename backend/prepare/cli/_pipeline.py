@@ -9,7 +9,7 @@ from pathlib import Path
 from prepare.settings import Settings
 
 
-def register(sub, commands: dict) -> None:
+def add_commands(sub, commands: dict) -> None:
     """Add this module's sub-commands to ``sub`` and their functions to ``commands``."""
     i = sub.add_parser(
         "ingest", help="turn log files (MCAP, ROS 1 .bag, ROS 2 .db3, CSV) into runs"

@@ -8,7 +8,7 @@ import sys
 from prepare.settings import Settings
 
 
-def register(sub, commands: dict) -> None:
+def add_commands(sub, commands: dict) -> None:
     """Add this module's sub-commands to ``sub`` and their functions to ``commands``."""
     s = sub.add_parser(
         "serve", help="start the web app (and a worker) on PREPARE_HOST:PREPARE_PORT"
