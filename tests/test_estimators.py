@@ -63,6 +63,7 @@ def _expected(estimator) -> dict[str, str]:
     return SVC_WAIVERS if isinstance(estimator, SubsampledSVC) else {}
 
 
+@pytest.mark.slow  # 150 checks, 13 s: in ./dev test, not in ./dev check
 @parametrize_with_checks(
     [
         TimeDelayEmbedding(SPEC),
