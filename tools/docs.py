@@ -90,37 +90,17 @@ def pipeline_diagram() -> str:
     return "\n".join(["```text", *(line.rstrip() for line in lines), "```"])
 
 
-# The package's entries in the order the Layout reads best: the shared floors, the stages in
-# pipeline order, the shells. A new module or package must be placed here (docs fail if not).
-LAYOUT_ORDER = [
-    "__init__.py",
-    "__main__.py",
-    "settings.py",
-    "errors.py",
-    "records.py",
-    "db.py",
-    "_wal.py",
-    "_progress.py",
-    "csvcells.py",
-    "calibration.py",
-    "auth.py",
-    "_passwords.py",
-    "robot",
-    "ingest",
-    "simulate",
-    "detect",
-    "review",
-    "replay",
-    "footcue.py",
-    "features.py",
-    "train",
-    "models",
-    "predict",
-    "stats",
-    "jobs",
-    "api",
-    "cli",
-]
+def _floors() -> list[list[str]]:
+    """The package's floors as tests/test_layers.py declares them: the one plan of the house,
+    which the layers test holds the imports to and the Layout follows."""
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "tests" / "test_layers.py"
+    spec = importlib.util.spec_from_file_location("test_layers", path)
+    assert spec and spec.loader
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.FLOORS
 
 
 def layout() -> str:
@@ -132,14 +112,15 @@ def layout() -> str:
     import prepare
 
     root = Path(prepare.__file__).parent
+    order = [f"{n}.py" if (root / f"{n}.py").is_file() else n for f in _floors() for n in f]
     found = {p.name for p in root.iterdir() if p.suffix == ".py" or (p / "__init__.py").is_file()}
-    if found != set(LAYOUT_ORDER):
+    if found != set(order):
         raise ValueError(
-            f"tools/docs.py LAYOUT_ORDER lacks {sorted(found - set(LAYOUT_ORDER))} "
-            f"and names {sorted(set(LAYOUT_ORDER) - found)} that are gone"
+            f"tests/test_layers.py FLOORS lacks {sorted(found - set(order))} "
+            f"and names {sorted(set(order) - found)} that are gone"
         )
-    lines = ["backend/prepare/   the Python package, cut by the pipeline"]
-    for name in LAYOUT_ORDER:
+    lines = ["backend/prepare/   the Python package, floor by floor (tests/test_layers.py)"]
+    for name in order:
         path = root / name
         source = (path / "__init__.py") if path.is_dir() else path
         doc = ast.get_docstring(ast.parse(source.read_text())) or "python -m prepare"
