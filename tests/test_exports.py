@@ -338,3 +338,31 @@ def test_csv_cells_that_a_spreadsheet_would_run_are_quoted_and_come_back(db, tmp
             "run_id,start_ns,end_ns,verdict,annotator\n"
             f"{run.id},{a},{a + 1},no_slip,{'x' * 100000}\n",
         )
+
+
+def test_what_one_package_imports_from_another_is_in_its_all():
+    """Derived, not copied: a name another package takes from ``prepare.x`` is part of
+    ``prepare.x``'s public API, so it must be in its ``__all__`` (a private helper that other
+    packages use is an API nobody declared)."""
+    import ast
+    import importlib
+    from pathlib import Path
+
+    root = Path(prepare.__file__).parent
+    undeclared = []
+    for path in root.rglob("*.py"):
+        own = path.relative_to(root).parts[0].removesuffix(".py")
+        for node in ast.walk(ast.parse(path.read_text())):
+            if not (isinstance(node, ast.ImportFrom) and node.module):
+                continue
+            parts = node.module.split(".")
+            if parts[0] != "prepare" or len(parts) != 2 or parts[1] == own:
+                continue
+            module = importlib.import_module(node.module)
+            public = getattr(module, "__all__", None)
+            for alias in node.names:
+                submodule = f"{node.module}.{alias.name}"
+                is_module = hasattr(module, "__path__") and importlib.util.find_spec(submodule)
+                if public is not None and alias.name not in public and not is_module:
+                    undeclared.append(f"{path.relative_to(root)}: {submodule}")
+    assert undeclared == []

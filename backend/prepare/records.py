@@ -50,4 +50,4 @@ def record(*examples: dict[str, Any]) -> Callable[[type], type]:
     return with_config(ConfigDict(extra="forbid", json_schema_extra=extra))
 
 
-__all__ = ["Ns", "Stamp", "record"]
+__all__ = ["JsonInt", "Ns", "Stamp", "json_integer", "record"]
