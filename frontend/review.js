@@ -26,6 +26,7 @@ const state = {
   history: [],                    // the items reviewed before, for going back
   cursor: 0, playing: false, speed: 1,
   peaks: [], atPeak: null,        // the foot-cue peaks and the one the cursor sits on
+  evidence: null,                 // the item's strongest foot-cue peak, or null
   busy: false, shown: 0,
   adjudicating: params.get("adjudicate") === "1" && params.get("item") !== null,
   queueRun: params.get("queue_run") === null ? null : Number(params.get("queue_run")),
@@ -50,25 +51,47 @@ function secs(t) {
   return `${((t - (state.item ? state.item.start_ns : state.session.start_ns)) / 1e9).toFixed(2)} s`;
 }
 
-function showLabel() {
+// One render for the page: a handler changes `state`, then calls render(). Each part is
+// redrawn only when what it shows has changed: the cursor moves 30 times a second while
+// playing, and the span list and the plots' shading need not follow it.
+const drawn = new Map();            // part -> the key it was last drawn for
+
+function render() {
+  if (!state.session) return;
+  part("cursor", state.cursor, drawCursor);
+  part("playback", `${state.playing} ${state.speed}`, drawPlayback);
+  part("evidence", state.evidence, drawEvidence);
+  const l = state.label;
+  if (l) {
+    part("label", JSON.stringify([l.opened, l.verdict, l.spans.selected, [...l.spans.wholeLegs],
+      l.spans.list.map((s) => [s.onset, s.offset, [...s.legs]])]), drawLabel);
+  }
+}
+
+function part(name, key, draw) {
+  if (drawn.has(name) && drawn.get(name) === key) return;
+  drawn.set(name, key);
+  draw();
+}
+
+function drawLabel() {
   const l = state.label;
   const v = $("#verdict");
   v.className = l.verdict ? `verdict-${l.verdict}` : "";
   v.textContent = l.verdict ? { slip: "slip", no_slip: "no slip", unsure: "unsure" }[l.verdict]
     : "none yet: S slip, N no slip, U unsure";
-  showSpans(l.spans);
+  drawSpans(l.spans);
   const legs = l.spans.legsShown();
   $("#legs").replaceChildren(...LEGS.map((leg, k) => el("span",
     { class: legs.has(leg) ? "on" : "", dataset: { leg } }, `${k + 1} ${leg.toUpperCase()}`)));
-  showPlayback();
   document.body.dataset.verdict = l.verdict || "";
   plots.redrawShading();
 }
 
-function showSpans(spans) {
+function drawSpans(spans) {
   const rows = spans.list.map((s, k) => el("li", {
     class: k === spans.selected ? "selected" : "", dataset: { k: String(k) },
-    onclick: () => { spans.select(k === spans.selected ? null : k); showLabel(); },
+    onclick: () => { spans.select(k === spans.selected ? null : k); render(); },
   }, `${secs(s.onset)} – ${s.offset === null ? "open (])" : secs(s.offset)}`
     + (s.legs.size ? ` ${[...s.legs].join(" ").toUpperCase()}` : "")));
   $("#spans").replaceChildren(...(rows.length ? rows
@@ -77,17 +100,21 @@ function showSpans(spans) {
   $("#spans").classList.toggle("unsent", state.label.verdict !== null && state.label.verdict !== "slip");
 }
 
-function showPlayback() {
+function drawPlayback() {
   $("#playback").textContent = `${state.playing ? "playing" : "paused"} ×${state.speed}`;
+}
+
+function drawCursor() {
+  const t = state.cursor;
+  plots.moveCursor(t);
+  $("#plot").dataset.cursorNs = String(t);
+  $("#readout").textContent = `t = ${secs(t)}`;
+  $("#deeplink").href = `/runs/${state.session.run_id}?t=${t}`;
 }
 
 function setCursor(t, send) {
   state.cursor = t;
-  plots.moveCursor(t);
-  $("#plot").dataset.cursorNs = String(t);
-  $("#readout").textContent = `t = ${secs(t)}`;
-  const run = state.session.run_id;
-  $("#deeplink").href = `/runs/${run}?t=${t}`;
+  render();
   if (send) sendControl({ t_ns: t });
 }
 
@@ -157,8 +184,8 @@ async function openSocket(s) {
     if (msg.ack !== undefined && typeof msg.playing === "boolean") {
       state.playing = msg.playing;
       state.speed = msg.speed;
-      if (msg.t_ns !== undefined && msg.t_ns !== state.cursor) setCursor(msg.t_ns, false);
-      showPlayback();
+      if (msg.t_ns !== undefined) state.cursor = msg.t_ns;
+      render();
     }
   };
   await new Promise((resolve) => { state.socket.onopen = resolve; });
@@ -183,7 +210,7 @@ async function resume() {
   await show(state.target, state.item, state.cursor);
   state.label = label;           // what was marked before the pause stays
   $("#comment").value = comment;
-  showLabel();
+  render();
 }
 $("#viewer-paused").addEventListener("click", () => resume().catch(fail));
 
@@ -214,6 +241,7 @@ async function show(target, item, cursorAt) {
   state.label = freshLabel();
   $("#comment").value = "";
   state.playing = false;
+  drawn.clear();                       // a new item: every part is drawn afresh
   if (first) {
     const dpr = softwareWebGL() ? "?fixedDpr=0.5" : "";     // software WebGL: half resolution
     $("#viewer").src = `${s.view}${dpr}`;        // viser, relayed on this origin
@@ -222,14 +250,16 @@ async function show(target, item, cursorAt) {
   }
   const [data, traces, cues] = await (early || plotData(s.run_id, s.start_ns, s.end_ns));
   plots.show(data, traces, cues);
-  showEvidence(cues);
+  state.peaks = cuePeaks(cues);
+  const [a, b] = item ? [item.start_ns, item.end_ns] : [-Infinity, Infinity];
+  state.evidence = strongest(crop(cues, a, b));
   state.atPeak = null;
   setCursor(cursorAt ?? s.cursor_ns, cursorAt !== undefined);
   $("#what").textContent = item ? `run ${s.run_id}, item ${item.id}` : `run ${s.run_id}`;
   $("#status").textContent = s.has_odometry ? "" :
     "This log has no odometry: the robot's base is held at the nominal stance height.";
   $("#status").classList.remove("error");
-  showLabel();
+  render();
   document.body.dataset.itemId = item ? String(item.id) : "";
   await new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r)));  // painted
   performance.mark("review:ready");                          // bench/ui.py times to this
@@ -240,10 +270,8 @@ async function show(target, item, cursorAt) {
 // The item's strongest evidence in words, the same for every item (audits included), never
 // beside the operating point: which foot, its peak contact-point speed, when. A click (or
 // the next-peak key) moves the cursor there.
-function showEvidence(cues) {
-  state.peaks = cuePeaks(cues);
-  const [a, b] = state.item ? [state.item.start_ns, state.item.end_ns] : [-Infinity, Infinity];
-  const top = strongest(crop(cues, a, b));
+function drawEvidence() {
+  const top = state.evidence;
   const box = $("#evidence");
   if (!top) {
     box.replaceChildren("Strongest evidence: no foot is in stance in this window.");
@@ -344,7 +372,7 @@ function flash(text) {
 
 function setVerdict(v) {
   state.label.verdict = v;
-  showLabel();
+  render();
   const n = state.label.spans.list.length;
   if (v !== "slip" && n) {            // kept, greyed, and said once: S sends them again
     flash(`${n} slip span${n > 1 ? "s are" : " is"} kept greyed and will not be sent with ` +
@@ -357,7 +385,7 @@ function editSpans(change, slip = true) {
   const why = change(state.label.spans);
   if (why) flash(why);
   else if (slip) state.label.verdict = "slip";
-  showLabel();
+  render();
 }
 
 function setSpeed(dir) {

@@ -148,3 +148,17 @@ def test_the_review_page_declares_its_state_whole():
     used = set(re.findall(r"\bstate\.(\w+)", text))
     assert used <= declared, sorted(used - declared)
     assert not re.search(r"^let \w+", text, re.M), "page state outside the state object"
+
+
+def test_the_review_page_draws_only_through_render():
+    """A handler changes the state and calls render(); only render() calls the draw
+    functions, so no change can be followed by the wrong one (issue 32)."""
+    text = (FRONTEND / "review.js").read_text()
+    body = re.search(r"^function render\(\) \{\n(.*?)^\}", text, re.S | re.M).group(1)
+    draws = set(re.findall(r"^function (draw\w+)\(", text, re.M))
+    assert {"drawLabel", "drawCursor", "drawPlayback", "drawEvidence"} <= draws
+    rest = text.replace(body, "")
+    called = re.findall(r"(?<!function )\b(draw[A-Z]\w*)\(", rest)
+    assert set(called) <= {"drawSpans"}, called  # drawLabel draws the span list
+    assert set(re.findall(r"\b(draw[A-Z]\w*)\b", body)) == draws - {"drawSpans"}
+    assert not re.search(r"\bshow[A-Z]\w*\(", text), "a show*() helper outside render()"
