@@ -69,7 +69,7 @@ def speed(minutes: float) -> None:
         settings = Settings(data_dir=Path(d))
         db = connect(settings, migrate=True)
         run = ingest_file(db, settings, mcap).run
-        x = _standardise(np.asarray(load_arrays(settings.data_dir, run.sha256).model_values))
+        x = _standardise(np.asarray(load_arrays(settings.data_dir, run.sha256).tick_values))
         load_spot()  # a worker loads the Spot model once per process, not per run
         results, forest = {}, []
         for _ in range(3):  # best of 3: this host's load comes and goes
@@ -132,8 +132,8 @@ def _items(log: dict, scores: np.ndarray, detector: str, **op) -> list:
 
     a, run = log["arrays"], log["run"]
     return detector_items(
-        a.model_t_ns,
-        a.model_valid,
+        a.tick_t_ns,
+        a.tick_valid,
         scores,
         detector,
         start_ns=run.start_ns,
@@ -147,7 +147,7 @@ def _counts(log: dict, items: list) -> tuple[float, float, float, float]:
     """frames, frames in items, events covered, long events covered."""
     from prepare.detect import covered, inside
 
-    ticks = log["arrays"].model_t_ns
+    ticks = log["arrays"].tick_t_ns
     hit = covered(log["slips"], items)
     return len(ticks), float(inside(ticks, items).sum()), hit.sum(), hit[log["long"]].sum()
 
@@ -166,7 +166,7 @@ def _curve(log: dict, scores: np.ndarray, detector: str) -> np.ndarray:
 def _oracle(log: dict) -> tuple[float, float]:
     from prepare.detect import inside
 
-    ticks = log["arrays"].model_t_ns
+    ticks = log["arrays"].tick_t_ns
     w = sorted(
         (a + (b - a) // 2 - 500_000_000, a + (b - a) // 2 + 500_000_000) for a, b in log["slips"]
     )
@@ -369,7 +369,7 @@ def operating_point(
                 continue
             frames = in_items = events = caught = 0
             for g, sc in second:
-                t = g["arrays"].model_t_ns
+                t = g["arrays"].tick_t_ns
                 w = _items(g, sc, "stance", threshold=op.threshold)
                 frames, in_items = frames + len(t), in_items + int(inside(t, w).sum())
                 events += len(g["slips"])
@@ -439,7 +439,7 @@ def _confirmed(g: dict, scores: np.ndarray, share: float, rng) -> tuple[list, di
     from prepare.detect import overlapping
     from prepare.review import ScoredSlip, Stratum, normal_windows
 
-    t, run = g["arrays"].model_t_ns, g["run"]
+    t, run = g["arrays"].tick_t_ns, g["run"]
     items = _default_items(g, scores)
     normal = normal_windows(run.start_ns, run.end_ns, items)
     picked = sorted(rng.choice(len(normal), int(round(share * len(normal))), replace=False))

@@ -210,7 +210,7 @@ def main() -> None:
 
     settings = Settings(data_dir=DATA)
     db = connect(settings, migrate=True)
-    clock = settings.model_clock_ns
+    clock = settings.tick_ns
     spec = feature_spec(
         get_preset("fast"),
         clock_ns=clock,

@@ -319,7 +319,7 @@ def main() -> None:
             t0 = time.perf_counter()
             r = train_model(db, settings, preset=preset, lookahead_ms=look, run_ids=train_ids, **kw)
             wall = time.perf_counter() - t0
-            m = evaluate(r, tests, settings.model_clock_ns)
+            m = evaluate(r, tests, settings.tick_ns)
             e, s = m["events"], m["sample"]
             lead = "-" if e["median_lead_ms"] is None else f"{e['median_lead_ms']:.0f}"
             print(
@@ -372,7 +372,7 @@ def learning_curve(db, settings, train_ids, tests, rows_per_minute) -> None:
         t0 = time.perf_counter()
         r = train_model(db, settings, preset="fast", run_ids=train_ids[:n], variant=variant)
         wall = time.perf_counter() - t0
-        m = evaluate(r, tests, settings.model_clock_ns)
+        m = evaluate(r, tests, settings.tick_ns)
         e = m["events"]
         print(
             f"{minutes[n - 1]:7.0f} {n:4d} {wall:7.0f} {r.metrics['threshold']:5.2f} "

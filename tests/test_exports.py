@@ -1,266 +1,37 @@
 """The public surface is pinned: a change to it is a deliberate change to this test."""
 
+import importlib
 import inspect
+import pkgutil
+from pathlib import Path
+from types import ModuleType
 
 import prepare
-import prepare.detect
-import prepare.ingest
-import prepare.replay
-import prepare.review
-import prepare.robot
-import prepare.simulate
-import prepare.stats
+
+PINNED = Path(__file__).with_name("public_api.txt")
 
 
-def test_public_names():
-    assert prepare.__all__ == ["PrepareError", "Settings", "__version__"]
-    assert prepare.robot.__all__ == [
-        "JOINTS",
-        "KINDS",
-        "LEGS",
-        "SIGNALS",
-        "canonical_joint",
-        "efforts",
-        "knee_efforts",
-        "load_joint_map",
-        "parse_joint_map",
-        "positions",
-        "signal_index",
-        "velocities",
-    ]
-    assert sorted(prepare.ingest.__all__) == sorted(
-        [
-            "FORMATS",
-            "IngestResult",
-            "LogData",
-            "Run",
-            "RunArrays",
-            "StoredArrays",
-            "get_run",
-            "ingest_file",
-            "list_runs",
-            "load_arrays",
-            "model_clock",
-            "read_log",
-            "sha256_file",
-            "sniff_format",
-            "sweep_orphans",
-        ]
-    )
-    assert sorted(prepare.detect.__all__) == sorted(
-        [
-            "PEAKED",
-            "SPEED",
-            "candidates",
-            "detector_items",
-            "operating_point",
-            "overlapping",
-            "peaks",
-            "DEFAULT_DETECTOR",
-            "DETECTORS",
-            "MAX_CONTAMINATION",
-            "Detection",
-            "FootCues",
-            "RangeCues",
-            "SLIP_SPEED_MPS",
-            "RunSignals",
-            "ScoreTrace",
-            "WINDOW_NS",
-            "check_operating_point",
-            "coverage",
-            "covered",
-            "describe_operating_point",
-            "detect_run",
-            "effort_reduction",
-            "events",
-            "flag",
-            "foot_cues",
-            "foot_slip_speed",
-            "range_cues",
-            "get_detection",
-            "inside",
-            "load_scores",
-            "merge_items",
-            "score_arrays",
-            "score_trace",
-            "tradeoff",
-            "windows",
-        ]
-    )
-    assert sorted(prepare.review.__all__) == sorted(
-        [
-            "RecallEstimate",
-            "Stratum",
-            "StratumCounts",
-            "deciding_label",
-            "run_strata",
-            "sampled_strata",
-            "stratified_recall",
-            "EXPORT_FORMATS",
-            "Format",
-            "ORDERS",
-            "Order",
-            "VERDICTS",
-            "BadLabel",
-            "ClaimedItem",
-            "ImportResult",
-            "ItemState",
-            "LabelEvent",
-            "LabelIn",
-            "Span",
-            "SpanIn",
-            "add_audits_and_doubles",
-            "adjudication_queue",
-            "confirmed_slips",
-            "current_labels",
-            "export",
-            "get_event",
-            "get_item",
-            "import_csv",
-            "item_states",
-            "items_left",
-            "next_item",
-            "normal_windows",
-            "release",
-            "submit",
-            "undo",
-            "OperatingPoint",
-            "ScoredSlip",
-            "choose",
-            "current_operating_point",
-            "recall_at",
-            "scored_slips",
-            "spans_of",
-            "store_operating_point",
-            "wilson",
-        ]
-    )
-    assert prepare.stats.__all__ == [
-        "RunWork",
-        "Stats",
-        "cohen_kappa",
-        "compute_stats",
-        "wilson",
-        "worklist",
-    ]
-    assert prepare.replay.__all__ == [
-        "CONTEXT_NS",
-        "RELAY_HEADER",
-        "Framing",
-        "ItemRange",
-        "ReplayData",
-        "ReplayManager",
-        "ReplaySession",
-        "ReplayState",
-        "SpotScene",
-    ]
-    assert sorted(prepare.simulate.__all__) == sorted(
-        [
-            "CONTROLLERS",
-            "LOAD_N",
-            "SLIP_MIN_S",
-            "SLIP_SPEED_MPS",
-            "STANCE_MIN_S",
-            "SURFACES",
-            "TERRAINS",
-            "SimResult",
-            "load_truth",
-            "simulate",
-            "ODOMETRY_MODES",
-            "SENSOR_MODELS",
-            "Sensors",
-            "WalkParams",
-        ]
-    )
-    from prepare import jobs, models, predict, train
+def _public_modules() -> list[ModuleType]:
+    """Every module of the package that declares an ``__all__`` (the CLI entry point aside:
+    importing it runs the CLI)."""
+    names = [i.name for i in pkgutil.walk_packages(prepare.__path__, "prepare.")]
+    found = [importlib.import_module(n) for n in ["prepare", *names] if n != "prepare.__main__"]
+    return [m for m in found if hasattr(m, "__all__")]
 
-    assert predict.__all__ == [
-        "Deployment",
-        "DeploymentRef",
-        "MAX_GAP_NS",
-        "ModeChange",
-        "Prediction",
-        "PredictorError",
-        "RiskGrid",
-        "SafeMode",
-        "SlipPredictor",
-        "deployment",
-        "latest_deployment",
-        "list_deployments",
-        "merge_grids",
-        "predict_logs",
-        "risk_png",
-        "risk_svg",
-        "store_deployment",
-    ]
-    assert sorted(train.__all__) == sorted(
-        [
-            "MODELS",
-            "PRESETS",
-            "SPLITS",
-            "THRESHOLD",
-            "EvalTicks",
-            "LabelledData",
-            "Preset",
-            "TimeDelayEmbedding",
-            "TrainResult",
-            "boosting_trees",
-            "build",
-            "deployable",
-            "event_metrics",
-            "feature_spec",
-            "folds",
-            "get_preset",
-            "label_snapshot",
-            "make_pipeline",
-            "metrics",
-            "model_sequence",
-            "run_channels",
-            "tick_labels",
-            "train_model",
-        ]
-    )
-    assert sorted(models.__all__) == sorted(
-        [
-            "FILES",
-            "Experiment",
-            "ModelSummary",
-            "ModelVersion",
-            "PSlipTrace",
-            "active_model",
-            "candidate_why",
-            "code_version",
-            "deployment_svg",
-            "export",
-            "get_experiment",
-            "get_model",
-            "list_experiments",
-            "list_models",
-            "load_model",
-            "model_dir",
-            "p_slip_trace",
-            "promote",
-            "rank_items",
-            "register",
-            "rollback",
-            "sha256",
-            "store_experiment",
-            "sweep_svg",
-        ]
-    )
-    for module in (
-        prepare,
-        prepare.ingest,
-        prepare.robot,
-        prepare.detect,
-        prepare.review,
-        prepare.stats,
-        prepare.simulate,
-        train,
-        models,
-        predict,
-        jobs,
-    ):
+
+def test_the_public_names_are_those_pinned_in_public_api_txt():
+    """The surface is read from the code (every ``__all__`` of the package), not copied into
+    this test: a name added or dropped must be added or dropped in tests/public_api.txt."""
+    surface = {f"{m.__name__}.{name}" for m in _public_modules() for name in m.__all__}
+    lines = PINNED.read_text().splitlines()
+    pinned = {line for line in lines if line and not line.startswith("#")}
+    assert sorted(surface - pinned) == [], "public now, not in tests/public_api.txt"
+    assert sorted(pinned - surface) == [], "in tests/public_api.txt, no longer public"
+
+
+def test_every_public_name_exists_and_every_public_class_and_function_has_a_docstring():
+    for module in _public_modules():
+        assert len(set(module.__all__)) == len(module.__all__), module.__name__
         for name in module.__all__:
             obj = getattr(module, name)  # AttributeError: __all__ names what is not there
             if inspect.isclass(obj) or inspect.isfunction(obj):
@@ -345,7 +116,6 @@ def test_what_one_package_imports_from_another_is_in_its_all():
     ``prepare.x``'s public API, so it must be in its ``__all__`` (a private helper that other
     packages use is an API nobody declared)."""
     import ast
-    import importlib
     from pathlib import Path
 
     root = Path(prepare.__file__).parent

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from prepare.detect._cues import range_cues
+from prepare.detect._tracks import range_tracks
 from prepare.ingest import ingest_file, load_arrays
 from prepare.robot.contact import SLIP_SPEED_MPS
 from prepare.simulate import load_truth, simulate
@@ -39,7 +39,7 @@ def test_a_normal_step_stays_under_the_slip_line(db, settings, tmp_path, control
         minutes=2, seed=9401, out_dir=tmp_path, jobs=2, odometry="noisy", controller=controller
     )
     run = ingest_file(db, settings, log.mcap).run
-    cues = range_cues(load_arrays(settings.data_dir, run.sha256), run.start_ns, run.end_ns)
+    cues = range_tracks(load_arrays(settings.data_dir, run.sha256), run.start_ns, run.end_ns)
     minutes = (run.end_ns - run.start_ns) / 60e9
     outside, crossings = crossings_outside_slides(cues, load_truth(log.truth))
     assert crossings > 0  # the log's slides cross the line: the track is not flat

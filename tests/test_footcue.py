@@ -36,9 +36,9 @@ def test_the_stream_pools_exactly_what_the_batch_pools(labelled, version):
 
     s, db = labelled
     a = load_arrays(s.data_dir, get_run(db, 1).sha256)
-    geo, clock = LegGeometry.from_model(load_spot()), s.model_clock_ns
+    geo, clock = LegGeometry.from_model(load_spot()), s.tick_ns
     raw_t, raw = np.asarray(a.raw_t_ns)[:3000], np.asarray(a.raw_values)[:3000]
-    ticks = np.asarray(a.model_t_ns)
+    ticks = np.asarray(a.tick_t_ns)
     ticks = ticks[ticks <= raw_t[-1]]
     batch = tick_cues(geo, raw_t, raw, ticks, clock, version)
     assert batch.shape == (len(ticks), len(NAMES)) and (batch[:, :8] >= 0).all()

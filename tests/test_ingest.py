@@ -41,11 +41,11 @@ def test_each_encoding_ingests_to_the_same_arrays(db, settings, make_mcap, encod
 def test_model_clock_is_uniform_and_interpolates(db, settings, make_mcap):
     run = ingest_file(db, settings, make_mcap(500)).run  # 20 ms raw, 10 s
     a = load_arrays(settings.data_dir, run.sha256)
-    assert set(np.diff(a.model_t_ns).tolist()) == {60_000_000}
-    assert run.model_samples == len(a.model_t_ns) == (499 * 20) // 60 + 1
+    assert set(np.diff(a.tick_t_ns).tolist()) == {60_000_000}
+    assert run.model_samples == len(a.tick_t_ns) == (499 * 20) // 60 + 1
     # every 3rd raw sample is exactly on the model clock
-    assert np.allclose(a.model_values[:, :12], a.raw_values[::3][: run.model_samples, :12])
-    assert a.model_valid.all()
+    assert np.allclose(a.tick_values[:, :12], a.raw_values[::3][: run.model_samples, :12])
+    assert a.tick_valid.all()
 
 
 def test_spot_ros_names_map_without_configuration(db, settings, make_mcap):
@@ -88,9 +88,9 @@ def test_gaps_split_the_model_clock(db, settings, make_mcap):
     t[100:] += 2_000_000_000  # a 2 s hole
     run = ingest_file(db, settings, make_mcap(200, stamps=t)).run
     a = load_arrays(settings.data_dir, run.sha256)
-    inside = (a.model_t_ns > t[99]) & (a.model_t_ns < t[100])
-    assert inside.any() and not a.model_valid[inside].any()
-    assert a.model_valid[~inside].all()
+    inside = (a.tick_t_ns > t[99]) & (a.tick_t_ns < t[100])
+    assert inside.any() and not a.tick_valid[inside].any()
+    assert a.tick_valid[~inside].all()
     assert any("gaps" in w for w in run.warnings)
 
 
@@ -202,8 +202,8 @@ def test_odometry_gives_a_base_pose(db, settings, make_mcap):
     run = ingest_file(db, settings, make_mcap(100, odometry=odom)).run
     a = load_arrays(settings.data_dir, run.sha256)
     assert run.has_base_pose and a.base_pose.shape == (50, 7)
-    assert a.model_base_pose.shape == (run.model_samples, 7)
-    assert np.allclose(a.model_base_pose[:, 2], 0.5)
+    assert a.tick_base_pose.shape == (run.model_samples, 7)
+    assert np.allclose(a.tick_base_pose[:, 2], 0.5)
 
 
 def test_no_joint_state_channel_lists_the_channels(db, settings, tmp_path):

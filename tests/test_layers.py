@@ -155,3 +155,62 @@ def test_the_robot_side_predictor_imports_only_numpy_and_the_feature_modules():
     }
     allowed = {"prepare.features", "prepare.footcue", "prepare.errors", "prepare.calibration"}
     assert direct <= allowed, direct
+
+
+def _function_imports(tree: ast.AST) -> list[ast.Import | ast.ImportFrom]:
+    """Every import statement inside a function of ``tree``."""
+    out: list[ast.Import | ast.ImportFrom] = []
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            for sub in ast.walk(node):
+                if isinstance(sub, (ast.Import, ast.ImportFrom)) and sub not in out:
+                    out.append(sub)
+    return out
+
+
+def test_every_import_inside_a_function_says_why_it_is_there():
+    """An import inside a function keeps a library out of start-up (or out of the lean
+    predictor); it says so in a comment on its line or above its group of imports, and it
+    is not of a package the module already imports at its top."""
+    bad = []
+    for name, path in _modules().items():
+        lines = path.read_text().splitlines()
+        tree = ast.parse("\n".join(lines))
+        top = {_package(n) for n in tree.body if isinstance(n, (ast.Import, ast.ImportFrom))}
+        for node in _function_imports(tree):
+            k = node.lineno - 1
+            while k > 0 and lines[k - 1].strip().startswith(("import ", "from ")):
+                k -= 1  # the group's first import, whose comment speaks for the group
+            said = "#" in lines[node.lineno - 1] or lines[k - 1].strip().startswith("#")
+            package = _package(node)
+            if not said:
+                bad.append(f"{name}:{node.lineno} has no comment saying why it is lazy")
+            elif package in top and package != "prepare":
+                bad.append(f"{name}:{node.lineno} imports {package}, already at the top")
+    assert bad == []
+
+
+def _package(node: ast.Import | ast.ImportFrom) -> str:
+    """The top-level package an import statement reads from."""
+    module = node.module or "" if isinstance(node, ast.ImportFrom) else node.names[0].name
+    return module.split(".")[0]
+
+
+def test_the_cli_and_the_app_start_without_the_heavy_libraries():
+    """``prepare --help`` loads no library at all, and the web app none of the numeric,
+    physics or model-file stacks: those load when a job or a replay needs them."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; before = set(sys.modules); import {0}; "
+        "new = {{m.split('.')[0] for m in set(sys.modules) - before}}; "
+        "print(' '.join(sorted(new - set(sys.stdlib_module_names))))"
+    )
+    run = lambda m: subprocess.run(
+        [sys.executable, "-c", code.format(m)], capture_output=True, text=True, check=True
+    ).stdout.split()
+    assert run("prepare.cli") == ["prepare"]
+    heavy = {"sklearn", "imblearn", "scipy", "mujoco", "viser", "skl2onnx", "onnxruntime"}
+    heavy |= {"skops", "pyarrow", "rosbags", "distributed", "PIL", "httpx", "uvicorn"}
+    assert heavy & set(run("prepare.api")) == set()

@@ -53,9 +53,9 @@ def test_the_predictor_computes_the_training_features_and_probabilities(exported
     train_rows = embed(spec, run_channels(spec, a)[2])
     from prepare.features import history_intact
 
-    ready = history_intact(np.asarray(a.model_valid), spec.history)
+    ready = history_intact(np.asarray(a.tick_valid), spec.history)
     train_rows[np.isnan(train_rows).any(axis=1) | ~ready] = np.nan  # not ready: the whole row
-    ticks = np.asarray(a.model_t_ns)
+    ticks = np.asarray(a.tick_t_ns)
     pred = SlipPredictor.load(folder)
     t, x = np.asarray(a.raw_t_ns), np.asarray(a.raw_values)
     checked = 0

@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from prepare.detect import detect_run, range_cues, score_trace
+from prepare.detect import detect_run, range_tracks, score_trace
 from prepare.detect._contact import stance_ground_speed
 from prepare.ingest import RunArrays, get_run, load_arrays
 from prepare.ingest._store import runs_dir, write_arrays
@@ -42,12 +42,12 @@ def test_range_cues_equal_the_whole_run_computation(labelled):
     ]
     for start in starts:
         end = start + int(rng.integers(500_000_000, 6_000_000_000))
-        c = range_cues(a, start, end)
+        c = range_tracks(a, start, end)
         t_ns, speed, planted, how = _whole_run_cues(a, start, end)
         assert np.array_equal(c.t_ns, t_ns) and np.array_equal(c.t_ns, t[c.index])
         np.testing.assert_allclose(c.speed, speed, rtol=0, atol=1e-12)
         assert np.array_equal(c.stance, planted) and c.cue == how
-    empty = range_cues(a, int(t[-1]) + 1, int(t[-1]) + 10)
+    empty = range_tracks(a, int(t[-1]) + 1, int(t[-1]) + 10)
     assert empty.speed.shape == (0, 4) and empty.cue == {}
 
 
@@ -59,7 +59,7 @@ def test_the_replay_colours_the_feet_by_the_foot_cues(labelled):
     a = load_arrays(settings.data_dir, get_run(db, 1).sha256)
     start = int(a.raw_t_ns[0]) + 20_000_000_000
     data = ReplayData(a, start, start + 4_000_000_000)
-    c = range_cues(a, start, start + 4_000_000_000)
+    c = range_tracks(a, start, start + 4_000_000_000)
     assert np.array_equal(data.t_ns, c.t_ns)
     assert np.array_equal(data.foot_speed, np.nan_to_num(c.speed))
     assert data.base is not None and data.base.shape == (len(data.t_ns), 7)
@@ -71,12 +71,12 @@ def test_arrays_are_mapped_once_and_a_reingest_is_seen(settings):
     arrays = RunArrays(
         raw_t_ns=np.arange(n, dtype=np.int64) * 20_000_000,
         raw_values=rng.normal(size=(n, 36)),
-        model_t_ns=np.arange(n, dtype=np.int64) * 20_000_000,
-        model_values=rng.normal(size=(n, 36)),
-        model_valid=np.ones(n, bool),
+        tick_t_ns=np.arange(n, dtype=np.int64) * 20_000_000,
+        tick_values=rng.normal(size=(n, 36)),
+        tick_valid=np.ones(n, bool),
         base_t_ns=np.zeros(0, np.int64),
         base_pose=np.zeros((0, 7)),
-        model_base_pose=np.zeros((0, 7)),
+        tick_base_pose=np.zeros((0, 7)),
         base_twist=np.zeros((0, 6)),
         signals_present=[],
         signals_derived=[],
@@ -103,7 +103,7 @@ def test_arrays_are_mapped_once_and_a_reingest_is_seen(settings):
 def test_the_score_trace_follows_a_new_detection(labelled):
     settings, db = labelled
     a = load_arrays(settings.data_dir, get_run(db, 1).sha256)
-    lo = int(a.model_t_ns[0])
+    lo = int(a.tick_t_ns[0])
     hi = lo + 30_000_000_000
     before = score_trace(db, settings, 1, lo, hi)
     assert before is not None and before["cutoff"] is not None

@@ -11,7 +11,7 @@ def test_defaults_are_the_embedded_ones():
     assert s.data_dir == Path("data")
     assert s.db_path == Path("data/annotations.db")
     assert (s.host, s.port, s.model_clock_ms) == ("127.0.0.1", 8000, 60)
-    assert s.model_clock_ns == 60_000_000
+    assert s.tick_ns == 60_000_000
 
 
 def test_environment_values_are_parsed():

@@ -26,7 +26,7 @@ def test_traces_give_the_score_and_the_models_p_slip_on_the_model_clock(with_mod
     assert r.status_code == 200, r.text
     out = r.json()
     arrays = load_arrays(settings.data_dir, run.sha256)
-    t = np.asarray(arrays.model_t_ns)
+    t = np.asarray(arrays.tick_t_ns)
     want_t = t[(t >= lo) & (t < hi)].tolist()
     assert out["anomaly"]["t_ns"] == want_t
     # the stored scores are the detector's: scoring the run again gives the same values

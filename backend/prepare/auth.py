@@ -81,6 +81,7 @@ class AuditEntry(TypedDict):
 
 
 def _hasher():
+    # here, not at the top: keeps argon2 out of start-up
     from argon2 import PasswordHasher
 
     return PasswordHasher()
@@ -166,6 +167,7 @@ _ARGON_SLOTS = threading.BoundedSemaphore(2)
 
 
 def authenticate(db: sqlite_utils.Database, username: str, password: str) -> User:
+    # here, not at the top: keeps argon2 out of start-up
     from argon2.exceptions import InvalidHashError, VerificationError, VerifyMismatchError
 
     rows = list(db.query("SELECT * FROM users WHERE username = ?", [username]))

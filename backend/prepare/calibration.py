@@ -73,6 +73,7 @@ def from_card(card: dict[str, Any]) -> Calibration | None:
 
 def fit(p: np.ndarray, y: np.ndarray) -> Calibration:
     """Isotonic regression of the slip label on the out-of-fold vote share."""
+    # here, not at the top: keeps scikit-learn out of start-up
     from sklearn.isotonic import IsotonicRegression
 
     iso = IsotonicRegression(y_min=0.0, y_max=1.0, out_of_bounds="clip").fit(p, y)

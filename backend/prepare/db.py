@@ -10,6 +10,7 @@ import contextlib
 import datetime as _dt
 import json
 import logging
+import os
 import re
 import shutil
 import sqlite3
@@ -212,8 +213,6 @@ def integrity(db: sqlite_utils.Database) -> str:
 def backup(settings: Settings, out: Path) -> dict[str, int | str]:
     """Copy annotations.db to ``out`` with SQLite's online backup API (the app may keep
     writing meanwhile); the copy is checked and written beside ``out``, then renamed."""
-    import os
-
     out = Path(out)
     if out.exists() and out.is_dir():
         raise BadRequest(f"{out} is a folder; give the backup's file name")
@@ -237,8 +236,6 @@ def scheduled_backup(settings: Settings, now: float | None = None) -> Path | Non
     """The worker's backup: when the newest of ``$PREPARE_DATA_DIR/backups/`` is older than
     ``PREPARE_BACKUP_EVERY_H`` (or there is none), a new one through :func:`backup`, and the
     oldest dropped past ``PREPARE_BACKUP_KEEP``. Its path, or None when none was due."""
-    import time
-
     if settings.backup_every_h <= 0 or not settings.db_path.exists():
         return None
     folder = settings.data_dir / "backups"

@@ -313,8 +313,11 @@ class Settings:
         return self.data_dir / "annotations.db"
 
     @property
-    def model_clock_ns(self) -> int:
+    def tick_ns(self) -> int:
+        """One tick of the uniform clock (``PREPARE_MODEL_CLOCK_MS``) in nanoseconds."""
         return self.model_clock_ms * 1_000_000
+
+    model_clock_ns = tick_ns  # the name it had before "tick" (the glossary's alias)
 
 
 def settings_help() -> str:

@@ -171,7 +171,7 @@ def test_three_slips_in_one_item_with_the_keyboard_alone(live_server, queued, pa
     # the item may have been drawn for double labelling: here one reviewer's label is final
     db.execute("UPDATE items SET needs_labels = 1 WHERE id = ?", [item])
     run = get_run(db, queued["id"])
-    t = load_arrays(settings.data_dir, run.sha256).model_t_ns
+    t = load_arrays(settings.data_dir, run.sha256).tick_t_ns
     spans = [(s["onset_ns"], s["offset_ns"]) for lab in confirmed_slips(db) for s in lab["spans"]]
     y = tick_labels(t, item_states(db, run_id=run.id), spans)
     rises = np.flatnonzero(np.diff(np.concatenate(([0], (y == 1).astype(int)))) == 1)

@@ -16,6 +16,8 @@ from prepare.api.deps import PUBLIC, bounded_ints, int64_schema
 from prepare.api.schemas import ERRORS, Health
 from prepare.auth import end_demo_sessions
 from prepare.db import connect
+from prepare.jobs import worker_state
+from prepare.replay import ReplayManager
 from prepare.settings import REPO_ROOT, Settings
 
 __all__ = ["create_app"]
@@ -33,7 +35,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     finally:
         db.close()
     _sweep_partial_uploads(settings)
-    from prepare.replay import ReplayManager
 
     @contextlib.asynccontextmanager
     async def lifespan(app: FastAPI):
@@ -69,8 +70,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         responses=ERRORS,
     )
     def health() -> Health:
-        from prepare.jobs import worker_state
-
         out = Health(status="ok", version=prepare.__version__)
         state = worker_state(settings)
         if state is not None:

@@ -12,8 +12,11 @@ import asyncio
 import contextlib
 
 from fastapi import Response, WebSocket, WebSocketDisconnect
+from websockets.asyncio.client import connect
+from websockets.exceptions import ConnectionClosed, WebSocketException
 
 from prepare.errors import BadRequest, Unavailable
+from prepare.replay import RELAY_HEADER
 
 # viser's client is one HTML file of inline module scripts that start web workers from blob
 # URLs: its page may run its own inline code, and connect to this origin only.
@@ -26,9 +29,8 @@ VIEWER_CSP = (
 
 
 async def fetch(port: int, secret: str, path: str, query: str) -> Response:
+    # here, not at the top: keeps httpx out of start-up
     import httpx
-
-    from prepare.replay import RELAY_HEADER
 
     if any(ord(c) < 0x20 or c in "\\" for c in path + query):
         raise BadRequest(
@@ -56,10 +58,6 @@ async def fetch(port: int, secret: str, path: str, query: str) -> Response:
 
 
 async def relay(websocket: WebSocket, port: int, secret: str) -> None:
-    from websockets.asyncio.client import connect
-    from websockets.exceptions import ConnectionClosed, WebSocketException
-
-    from prepare.replay import RELAY_HEADER
 
     asked = list(websocket.scope.get("subprotocols") or [])
     try:

@@ -10,6 +10,8 @@ their CSRF token in ``X-CSRF-Token`` on every state-changing request.
 
 from __future__ import annotations
 
+from fastapi import WebSocketException
+from fastapi.routing import APIRoute, APIWebSocketRoute
 from starlette.requests import HTTPConnection
 
 from prepare import auth
@@ -23,8 +25,6 @@ WRITES = {"POST", "PUT", "PATCH", "DELETE"}
 def api_routes(app) -> list:
     """Every APIRoute and APIWebSocketRoute of the app, inside included routers too
     (FastAPI keeps an included router whole, as one route of the app)."""
-    from fastapi.routing import APIRoute, APIWebSocketRoute
-
     out: list = []
 
     def walk(items):
@@ -41,8 +41,6 @@ def api_routes(app) -> list:
 def rules(app) -> dict[tuple[str, str], str]:
     """Each (method, path) of the app and the rule its route declares (a route without one
     is left out: :func:`authorize` refuses it). Two rules on one route is a bug, said here."""
-    from fastapi.routing import APIRoute
-
     out: dict[tuple[str, str], str] = {}
     for r in api_routes(app):
         found = _declared(r.dependant)
@@ -78,8 +76,6 @@ def _declared(dependant) -> set[str]:
 
 def routes(app) -> list[tuple[str, str]]:
     """Every (method, path) the app serves, websockets as method "WS"."""
-    from fastapi.routing import APIRoute
-
     out: list[tuple[str, str]] = []
     for r in api_routes(app):
         if isinstance(r, APIRoute):
@@ -112,8 +108,6 @@ async def authorize(conn: HTTPConnection, db: DbDep) -> None:
     except (Unauthorized, Forbidden) as exc:
         if conn.scope["type"] != "websocket":
             raise
-        from fastapi import WebSocketException
-
         raise WebSocketException(code=1008, reason=exc.message[:120]) from None
 
 

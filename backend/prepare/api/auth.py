@@ -12,7 +12,7 @@ from pydantic import BaseModel, Field
 from prepare import auth
 from prepare.api._hosts import loopback
 from prepare.api._throttle import DEVICE_COOKIE, DEVICE_S
-from prepare.api.access import CSRF_COOKIE, SESSION_COOKIE
+from prepare.api.access import CSRF_COOKIE, SESSION_COOKIE, identify
 from prepare.api.deps import ADMIN, ANNOTATOR, PUBLIC, Admin, Annotator, DbDep, SettingsDep
 from prepare.api.schemas import (
     AuditLog,
@@ -180,8 +180,6 @@ def demo_login(request: Request, response: Response, db: DbDep, settings: Settin
     summary="The logged-in user, or null (never a 401: pages ask first)",
 )
 def me(request: Request, db: DbDep) -> Me:
-    from prepare.api.access import identify
-
     try:
         user, _ = identify(request, db)
     except PrepareError:

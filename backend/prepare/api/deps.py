@@ -9,6 +9,7 @@ from typing import Annotated
 
 import sqlite_utils
 from fastapi import Depends
+from fastapi.exceptions import RequestValidationError
 from starlette.requests import HTTPConnection
 
 from prepare.auth import User
@@ -76,8 +77,6 @@ async def bounded_ints(conn: HTTPConnection) -> None:
     """The app-wide check that an integer in a path or query is a 64-bit one (422, as a
     schema mismatch; :func:`int64_schema` says so in the OpenAPI). Past that range it could
     only fail deeper, at the database."""
-    from fastapi.exceptions import RequestValidationError
-
     for where, items in (("path", conn.path_params), ("query", conn.query_params)):
         for key, value in items.items():
             digits = value.removeprefix("-") if isinstance(value, str) else ""

@@ -7,8 +7,10 @@ import logging
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from fastapi.routing import APIRoute
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
+from prepare.api.access import api_routes
 from prepare.errors import PrepareError
 
 log = logging.getLogger("prepare.api")
@@ -25,9 +27,6 @@ def error_response(
 def _allowed(request: Request) -> list[str]:
     """The methods the API routes of this path answer. A method no API route has falls
     through to the static files under them, whose 405 would name theirs (GET, HEAD)."""
-    from fastapi.routing import APIRoute
-
-    from prepare.api.access import api_routes
 
     path = request.url.path
     hits = [

@@ -15,7 +15,8 @@ from prepare.api.deps import ANNOTATOR, LEAD, DbDep, Lead, SettingsDep
 from prepare.api.schemas import Experiments, Models, Queued, media
 from prepare.auth import audit
 from prepare.errors import NotFound
-from prepare.models import ModelVersion
+from prepare.jobs import train_params
+from prepare.models import ModelVersion, sweep_svg
 from prepare.records import JsonInt, json_integer
 from prepare.settings import Preset
 
@@ -40,8 +41,6 @@ class SweepIn(BaseModel):
 
 @router.post("/train", status_code=202, summary="Start a training job")
 def start_training(body: TrainIn, user: Lead, db: DbDep) -> Queued:
-    from prepare.jobs import train_params
-
     params = train_params(
         preset=body.preset, history_ms=body.history_ms, lookahead_ms=body.lookahead_ms
     )
@@ -72,8 +71,6 @@ def list_experiments(db: DbDep) -> Experiments:
     responses=media("image/svg+xml"),
 )
 def experiment_plot(experiment_id: int, db: DbDep) -> Response:
-    from prepare.models import sweep_svg
-
     found = registry.get_experiment(db, experiment_id)
     return Response(sweep_svg(found["kind"], found["points"]), media_type="image/svg+xml")
 

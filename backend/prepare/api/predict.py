@@ -14,8 +14,21 @@ from prepare import jobs
 from prepare.api.deps import ANNOTATOR, LEAD, Annotator, DbDep, Lead
 from prepare.api.schemas import Deployments, Queued, media
 from prepare.auth import User
+from prepare.db import connect
 from prepare.errors import NotFound
-from prepare.predict import Deployment, RiskGrid
+from prepare.ingest import get_run, list_runs
+from prepare.models import deployment_svg, get_model, model_dir
+from prepare.predict import (
+    Deployment,
+    PredictorError,
+    RiskGrid,
+    SlipPredictor,
+    latest_deployment,
+    merge_grids,
+    risk_png,
+    risk_svg,
+)
+from prepare.predict import list_deployments as kept
 
 router = APIRouter(prefix="/api", tags=["deployment"])
 
@@ -30,9 +43,6 @@ class DeployIn(BaseModel):
     summary="Replay a run through the predictor (a job)",
 )
 def start_deployment(run_id: int, user: Lead, db: DbDep, body: DeployIn | None = None) -> Queued:
-    from prepare.ingest import get_run
-    from prepare.models import get_model
-
     get_run(db, run_id)
     model = get_model(db, (body or DeployIn()).model)
     job = jobs.enqueue(
@@ -43,8 +53,6 @@ def start_deployment(run_id: int, user: Lead, db: DbDep, body: DeployIn | None =
 
 def _latest(db, run_id: int, model: str | None, user: User) -> Deployment:
     """A run's latest deployment; an annotator's without its labelled slips (review is blind)."""
-    from prepare.predict import latest_deployment
-
     return latest_deployment(db, run_id, model, blind=user["role"] == "annotator")
 
 
@@ -54,8 +62,6 @@ def _latest(db, run_id: int, model: str | None, user: User) -> Deployment:
     summary="A run's finished deployment replays",
 )
 def list_deployments(run_id: int, db: DbDep) -> Deployments:
-    from prepare.predict import list_deployments as kept
-
     return Deployments(deployments=kept(db, run_id))
 
 
@@ -71,8 +77,6 @@ def get_deployment(run_id: int, user: Annotator, db: DbDep, model: str | None = 
     responses=media("image/svg+xml"),
 )
 def deployment_plot(run_id: int, user: Annotator, db: DbDep, model: str | None = None) -> Response:
-    from prepare.models import deployment_svg
-
     dep = _latest(db, run_id, model, user)
     return Response(deployment_svg(dep), media_type="image/svg+xml")
 
@@ -80,8 +84,6 @@ def deployment_plot(run_id: int, user: Annotator, db: DbDep, model: str | None =
 def _map_response(
     grid: RiskGrid | None, fmt: str, what: str, replay: Deployment | None = None
 ) -> Response:
-    from prepare.predict import risk_png, risk_svg
-
     if grid is None:
         raise NotFound(f"{what} has no slip-risk map: it needs odometry and a deployment replay")
     if fmt == "json":
@@ -124,9 +126,6 @@ def run_risk_map(
 def site_risk_map(
     site: str, user: Lead, db: DbDep, format: Annotated[MapFormat, Query()] = "png"
 ) -> Response:
-    from prepare.ingest import list_runs
-    from prepare.predict import merge_grids
-
     grids = []
     for run_id in [r.id for r in list_runs(db) if r.site == site]:
         try:
@@ -141,10 +140,6 @@ async def predict_stream(websocket: WebSocket, model: str = "active") -> None:
     """Send ``{"t_ns": int, "values": [36 floats]}`` per joint sample (or a list of them);
     each answer is ``{"t_ns", "p_slip" (null: not ready), "mode", "events"}``. A first
     ``{"signals": [...]}`` message checks the stream's signal order against the model's."""
-    from prepare.db import connect
-    from prepare.models import get_model, model_dir
-    from prepare.predict import PredictorError, SlipPredictor
-
     settings = websocket.app.state.settings
     await websocket.accept()
     db = connect(settings)

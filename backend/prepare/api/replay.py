@@ -8,6 +8,7 @@ import json
 from fastapi import APIRouter, Request, Response, WebSocket, WebSocketDisconnect
 from pydantic import BaseModel
 
+from prepare.api._viewer import fetch, relay
 from prepare.api.deps import Annotator, DbDep
 from prepare.api.schemas import Closed, Cursor
 from prepare.errors import BadRequest, PrepareError
@@ -174,8 +175,6 @@ async def cursor_socket(websocket: WebSocket, session_id: str, user: Annotator) 
 async def view_files(session_id: str, path: str, user: Annotator, request: Request) -> Response:
     """The session's viser client, from its loopback server, under the app's origin: the
     browser never needs the viser port (nor can reach it)."""
-    from prepare.api._viewer import fetch
-
     session = request.app.state.replay.get(session_id, user["username"])
     return await fetch(session.port, session.relay_secret, path, request.url.query)
 
@@ -183,8 +182,6 @@ async def view_files(session_id: str, path: str, user: Annotator, request: Reque
 @router.websocket("/sessions/{session_id}/view")
 async def view_socket(websocket: WebSocket, session_id: str, user: Annotator) -> None:
     """viser's websocket, relayed to the session's loopback server for its owner only."""
-    from prepare.api._viewer import relay
-
     try:
         session = websocket.app.state.replay.get(session_id, user["username"])
     except PrepareError as exc:

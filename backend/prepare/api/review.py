@@ -20,6 +20,7 @@ from prepare import jobs
 from prepare.api._upload import body_at_most
 from prepare.api.access import acting_as
 from prepare.api.deps import ANNOTATOR, LEAD, Annotator, DbDep, Lead, SettingsDep
+from prepare.api.jobs import answer, settle
 from prepare.api.schemas import (
     Detectors,
     Disputed,
@@ -40,12 +41,15 @@ from prepare.detect import (
     DETECTORS,
     MAX_CONTAMINATION,
     Detection,
-    FootCues,
+    FootTracks,
     check_operating_point,
+    foot_tracks,
     get_detection,
+    score_trace,
 )
 from prepare.errors import BadRequest
 from prepare.ingest import get_run
+from prepare.models import p_slip_trace
 from prepare.records import JsonInt
 from prepare.review import (
     Format,
@@ -60,7 +64,7 @@ from prepare.review import (
     submit,
     undo,
 )
-from prepare.stats import Stats, compute_stats
+from prepare.stats import Stats, compute_stats, worklist
 
 MAX_IMPORT_BYTES = 50 * 1024 * 1024  # a label CSV
 
@@ -165,9 +169,6 @@ def _check_range(start_ns: int, end_ns: int) -> None:
 def traces(
     run_id: int, user: Annotator, db: DbDep, settings: SettingsDep, start_ns: int, end_ns: int
 ) -> Traces:
-    from prepare.detect import score_trace
-    from prepare.models import p_slip_trace
-
     run = get_run(db, run_id)
     _check_range(start_ns, end_ns)
     start_ns, end_ns = max(start_ns, run.start_ns), min(end_ns, run.end_ns)
@@ -184,18 +185,16 @@ def traces(
     dependencies=[ANNOTATOR],
     summary="Each stance foot's ground speed and stance over a range (the slip cue)",
 )
-def foot_cues_route(
+def foot_tracks_route(
     run_id: int,
     db: DbDep,
     settings: SettingsDep,
     start_ns: int,
     end_ns: int,
     max_points: Annotated[int, Query(ge=2, le=100_000)] = 1500,
-) -> FootCues:
-    from prepare.detect import foot_cues
-
+) -> FootTracks:
     _check_range(start_ns, end_ns)
-    return foot_cues(db, settings, run_id, start_ns, end_ns, max_points)
+    return foot_tracks(db, settings, run_id, start_ns, end_ns, max_points)
 
 
 @router.post("/api/queue/next", summary="Claim the next item to review (with a lease)")
@@ -315,8 +314,6 @@ async def import_labels(
 ) -> Any:
     """A job in the worker, so that a large file (hundreds of thousands of rows) never holds
     the API: 200 with the counts when it ends within ``wait``, else 202 with the job."""
-    from prepare.api.jobs import answer, settle
-
     raw = await body_at_most(request, MAX_IMPORT_BYTES, "the CSV")
     try:
         raw.decode("utf-8")
@@ -377,7 +374,5 @@ def stats(user: Annotator, db: DbDep, settings: SettingsDep, annotator: str | No
     "/api/worklist", summary="The runs as a work list: what is left, found, detected, trained"
 )
 def run_worklist(user: Lead, db: DbDep, settings: SettingsDep) -> Worklist:
-    from prepare.stats import worklist
-
     found = compute_stats(db, settings=settings)
     return Worklist(runs=worklist(db, found, user=user["username"]))

@@ -162,17 +162,17 @@ def signals(
             f"unknown signal {bad[0]!r}; expected names like {SIGNALS[0]}", signal=bad[0]
         )
     arrays = load_arrays(settings.data_dir, r.sha256)
-    t = arrays.model_t_ns
+    t = arrays.tick_t_ns
     lo = np.searchsorted(t, start_ns if start_ns is not None else t[0])
     hi = np.searchsorted(t, end_ns if end_ns is not None else t[-1] + 1)
     step = max(1, -(-(hi - lo) // max_points))
     sel = slice(lo, hi, step)
     # one copy out of the memory map; indexing it value by value was most of the route's time
-    values = np.asarray(arrays.model_values[sel][:, [SIGNALS.index(n) for n in wanted]], float)
+    values = np.asarray(arrays.tick_values[sel][:, [SIGNALS.index(n) for n in wanted]], float)
     return Signals(
         run_id=run_id,
         t_ns=t[sel].tolist(),
-        valid=arrays.model_valid[sel].tolist(),
+        valid=arrays.tick_valid[sel].tolist(),
         signals={n: _json_column(values[:, k]) for k, n in enumerate(wanted)},
     )
 

@@ -51,6 +51,7 @@ def add_commands(sub, commands: dict) -> None:
 
 
 def backup(args: argparse.Namespace, settings: Settings) -> int:
+    # here, not at the top: `prepare --help` loads none of the pipeline
     from prepare.db import backup as run_backup
 
     out = run_backup(settings, args.out)
@@ -62,6 +63,7 @@ def backup(args: argparse.Namespace, settings: Settings) -> int:
 
 
 def restore(args: argparse.Namespace, settings: Settings) -> int:
+    # here, not at the top: `prepare --help` loads none of the pipeline
     from prepare.db import restore as run_restore
 
     out = run_restore(settings, args.file)
@@ -73,6 +75,7 @@ def restore(args: argparse.Namespace, settings: Settings) -> int:
 
 
 def users(args: argparse.Namespace, settings: Settings) -> int:
+    # here, not at the top: `prepare --help` loads none of the pipeline
     from prepare import auth
     from prepare.db import connect
 

@@ -6,7 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
-from prepare.settings import Settings
+from prepare.settings import SETTINGS, Settings
 
 
 def add_commands(sub, commands: dict) -> None:
@@ -34,11 +34,13 @@ def add_commands(sub, commands: dict) -> None:
 
 
 def _labels(args: argparse.Namespace, settings: Settings) -> int:
+    # here, not at the top: `prepare --help` loads none of the pipeline
     from prepare.db import connect
     from prepare.review import export, import_csv
 
     db = connect(settings, migrate=True)
     if args.labels_command == "import":
+        # here, not at the top: `prepare --help` loads none of the pipeline
         from prepare.jobs import after_import
 
         out = import_csv(db, args.file.read_text(encoding="utf-8"))
@@ -58,6 +60,7 @@ def _labels(args: argparse.Namespace, settings: Settings) -> int:
 
 
 def _stats(args: argparse.Namespace, settings: Settings) -> int:
+    # here, not at the top: `prepare --help` loads none of the pipeline
     from prepare.db import connect
     from prepare.stats import compute_stats
 
@@ -82,6 +85,7 @@ def _stats(args: argparse.Namespace, settings: Settings) -> int:
 
 
 def _runs(args: argparse.Namespace, settings: Settings) -> int:
+    # here, not at the top: `prepare --help` loads none of the pipeline
     from prepare.db import connect
     from prepare.ingest import list_runs
 
@@ -97,8 +101,6 @@ def _runs(args: argparse.Namespace, settings: Settings) -> int:
 
 
 def _settings(_args: argparse.Namespace, settings: Settings) -> int:
-    from prepare.settings import SETTINGS
-
     for s in SETTINGS:
         print(f"{s.env}={getattr(settings, s.name)}\n    {s.help}")
     return 0

@@ -5,10 +5,13 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from prepare._progress import Progress
+from prepare.errors import error_from_dict
 from prepare.settings import PRESET_NAMES, Settings
 
 if TYPE_CHECKING:
@@ -93,9 +96,8 @@ def _wait(db, settings: Settings, job_id: int) -> Job:
     """Run queued jobs in a thread here until ``job_id`` ends (a running worker may take it
     instead), showing its progress row live: the job runs apart so that this thread can
     read what it reports (stage, candidate, fold) while it works."""
-    import threading
 
-    from prepare._progress import Progress
+    # here, not at the top: `prepare --help` loads none of the pipeline
     from prepare.jobs import TERMINAL, watch
 
     done = threading.Event()
@@ -131,6 +133,7 @@ def _waiting_for(db, job: Job) -> str:
 def _work_until(settings: Settings, job_id: int, done) -> None:
     """Run queued jobs until ``job_id`` is terminal (its own connection: sqlite3 connections
     are bound to their thread)."""
+    # here, not at the top: `prepare --help` loads none of the pipeline
     from prepare.db import connect
     from prepare.jobs import TERMINAL, get_job, run_one
 
@@ -144,8 +147,6 @@ def _work_until(settings: Settings, job_id: int, done) -> None:
 
 
 def _done(job: Job) -> dict[str, Any]:
-    from prepare.errors import error_from_dict
-
     if job["status"] != "done":
         raise error_from_dict(
             job["error"] or {"code": "cancelled", "message": f"job {job['id']} was cancelled"}
@@ -154,6 +155,7 @@ def _done(job: Job) -> dict[str, Any]:
 
 
 def train(args: argparse.Namespace, settings: Settings) -> int:
+    # here, not at the top: `prepare --help` loads none of the pipeline
     from prepare.db import connect
     from prepare.jobs import queue_training, train_params
 
@@ -182,6 +184,7 @@ def train(args: argparse.Namespace, settings: Settings) -> int:
 
 
 def sweep(args: argparse.Namespace, settings: Settings) -> int:
+    # here, not at the top: `prepare --help` loads none of the pipeline
     from prepare.db import connect
     from prepare.jobs import SweepParams, enqueue
 
@@ -202,6 +205,7 @@ def sweep(args: argparse.Namespace, settings: Settings) -> int:
 
 
 def models(args: argparse.Namespace, settings: Settings) -> int:
+    # here, not at the top: `prepare --help` loads none of the pipeline
     from prepare import models as reg
     from prepare.db import connect
 
@@ -228,6 +232,7 @@ def models(args: argparse.Namespace, settings: Settings) -> int:
 
 
 def predict(args: argparse.Namespace, settings: Settings) -> int:
+    # here, not at the top: `prepare --help` loads none of the pipeline
     from prepare.predict import predict_logs
 
     if not (args.model / "model.onnx").is_file() or not (args.model / "card.json").is_file():

@@ -6,6 +6,8 @@ import argparse
 import json
 from pathlib import Path
 
+from prepare._progress import Progress
+from prepare.robot import load_joint_map
 from prepare.settings import Settings
 
 
@@ -92,16 +94,14 @@ def add_commands(sub, commands: dict) -> None:
 
 
 def _ingest(args: argparse.Namespace, settings: Settings) -> int:
+    # here, not at the top: `prepare --help` loads none of the pipeline
     from prepare.db import connect
     from prepare.jobs import ingest_then_detect
-    from prepare.robot import load_joint_map
 
     joint_map = load_joint_map(args.joint_map) if args.joint_map else None
     for path in args.files:
         if not path.is_file():
             raise FileNotFoundError(2, "no such file", str(path))
-    from prepare._progress import Progress
-
     db = connect(settings, migrate=True)
     results = []
     for path in args.files:
@@ -147,19 +147,21 @@ def _ingest(args: argparse.Namespace, settings: Settings) -> int:
 
 
 def _controllers() -> tuple[str, ...]:
+    # here, not at the top: `prepare --help` loads none of the pipeline
     from prepare.simulate import CONTROLLERS
 
     return CONTROLLERS
 
 
 def _terrains() -> tuple[str, ...]:
+    # here, not at the top: `prepare --help` loads none of the pipeline
     from prepare.simulate import TERRAINS
 
     return TERRAINS
 
 
 def _simulate(args: argparse.Namespace, _settings: Settings) -> int:
-    from prepare._progress import Progress
+    # here, not at the top: `prepare --help` loads none of the pipeline
     from prepare.simulate import simulate
 
     show = Progress("simulate")
@@ -200,6 +202,7 @@ def _simulate(args: argparse.Namespace, _settings: Settings) -> int:
 
 
 def _detect(args: argparse.Namespace, settings: Settings) -> int:
+    # here, not at the top: `prepare --help` loads none of the pipeline
     from prepare.db import connect
     from prepare.jobs import detect_and_queue
 
@@ -224,6 +227,7 @@ def _detect(args: argparse.Namespace, settings: Settings) -> int:
 
 
 def _windows(args: argparse.Namespace, settings: Settings) -> int:
+    # here, not at the top: `prepare --help` loads none of the pipeline
     from prepare.db import connect
     from prepare.detect import get_detection
 

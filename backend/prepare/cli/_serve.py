@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 
 from prepare.settings import Settings
@@ -23,6 +24,7 @@ def add_commands(sub, commands: dict) -> None:
 
 
 def _worker(args: argparse.Namespace, settings: Settings) -> int:
+    # here, not at the top: `prepare --help` loads none of the pipeline
     from prepare.jobs import run_worker
 
     print(f"worker: running jobs from {settings.db_path}", flush=True)
@@ -31,10 +33,11 @@ def _worker(args: argparse.Namespace, settings: Settings) -> int:
 
 
 def _serve(args: argparse.Namespace, settings: Settings) -> int:
-    import dataclasses
 
+    # here, not at the top: `prepare --help` loads none of the pipeline
     import uvicorn
 
+    # here, not at the top: `prepare --help` loads none of the pipeline
     from prepare.api import create_app
 
     host, port = args.host or settings.host, args.port or settings.port
@@ -44,6 +47,7 @@ def _serve(args: argparse.Namespace, settings: Settings) -> int:
     _first_start(settings)
     worker = None
     if settings.worker and not args.no_worker:
+        # here, not at the top: `prepare --help` loads none of the pipeline
         from prepare.jobs import Supervisor
 
         # uvicorn re-raises SIGTERM after shutting down, so `finally` may never run: the worker
@@ -74,6 +78,7 @@ def _serve(args: argparse.Namespace, settings: Settings) -> int:
 
 def _first_start(settings: Settings) -> None:
     """Print the model in use; on a first start create the admin and queue the demo log."""
+    # here, not at the top: `prepare --help` loads none of the pipeline
     from prepare.auth import ensure_admin
     from prepare.db import connect
     from prepare.jobs import DEMO_MINUTES, DEMO_PARTS, queue_demo_if_empty

@@ -25,7 +25,6 @@ from pydantic import BaseModel, ConfigDict, computed_field
 from typing_extensions import TypedDict
 
 from prepare.db import inserted_id, transaction, utcnow
-from prepare.detect._cues import FootCues, RangeCues, foot_cues, range_cues
 from prepare.detect._items import (
     MAX_CONTAMINATION,
     WINDOW_NS,
@@ -45,10 +44,12 @@ from prepare.detect._items import (
 )
 from prepare.detect._scorers import CUES, DEFAULT_DETECTOR, DETECTORS, PEAKED, SPEED
 from prepare.detect._signals import RunSignals, foot_slip_speed, run_signals
+from prepare.detect._tracks import FootTracks, RangeTracks, foot_tracks, range_tracks
 from prepare.errors import NotFound, UnknownDetector
 from prepare.ingest import StoredArrays, get_run, load_arrays
 from prepare.records import Ns, record
 from prepare.robot.contact import SLIP_SPEED_MPS
+from prepare.robot.spot import spot_geometry
 from prepare.settings import Settings
 
 __all__ = [
@@ -56,8 +57,8 @@ __all__ = [
     "DETECTORS",
     "MAX_CONTAMINATION",
     "Detection",
-    "FootCues",
-    "RangeCues",
+    "FootTracks",
+    "RangeTracks",
     "SLIP_SPEED_MPS",
     "ScoreTrace",
     "RunSignals",
@@ -74,8 +75,8 @@ __all__ = [
     "effort_reduction",
     "events",
     "flag",
-    "foot_cues",
-    "range_cues",
+    "foot_tracks",
+    "range_tracks",
     "foot_slip_speed",
     "get_detection",
     "inside",
@@ -102,8 +103,8 @@ class ScoredItem(TypedDict):
 
 class Detection(BaseModel):
     """A run's active detection: the detector, its parameters (the operating point, the item
-    cap, the trade-off curve), frames (model ticks) in and outside items, and the anomaly
-    items. One declaration for the stage and the API."""
+    cap, the trade-off curve), its ticks in and outside items (``frames``, as the API and the
+    schema call them), and the anomaly items. One declaration for the stage and the API."""
 
     model_config = ConfigDict(frozen=True, extra="forbid")
 
@@ -143,8 +144,6 @@ def score_arrays(
     arrays: StoredArrays, detector: str, period_ns: int
 ) -> tuple[RunSignals, np.ndarray]:
     """Signals and per-tick scores of one run's arrays."""
-    from prepare.robot.spot import spot_geometry
-
     if detector not in DETECTORS:
         raise UnknownDetector(
             f"unknown detector {detector!r}; expected one of {', '.join(sorted(DETECTORS))}",
@@ -253,8 +252,8 @@ def detect_run(
         "cue": signals.cue,
         "tradeoff": tradeoff(signals, scores, run.start_ns, run.end_ns, max_item_ns, detector),
     }
-    frames_in = int(inside(signals.t_ns, items).sum())
-    det = _store(db, run_id, detector, params, len(signals.t_ns), frames_in, items)
+    ticks_in = int(inside(signals.t_ns, items).sum())
+    det = _store(db, run_id, detector, params, len(signals.t_ns), ticks_in, items)
     _save_scores(settings, det.id, signals.t_ns, scores)
     return det
 
@@ -334,7 +333,7 @@ def _cutoff(p: dict[str, Any], score: np.ndarray) -> float | None:
     return round(float(score[flags].min()), 5) if flags.any() else None
 
 
-def _store(db, run_id, detector, params, frames, frames_in, items) -> Detection:
+def _store(db, run_id, detector, params, ticks, ticks_in, items) -> Detection:
     rng = np.random.default_rng(run_id)
     with transaction(db):
         db.execute("UPDATE detections SET active = 0 WHERE run_id = ?", [run_id])
@@ -344,7 +343,7 @@ def _store(db, run_id, detector, params, frames, frames_in, items) -> Detection:
         cur = db.execute(
             "INSERT INTO detections (run_id, detector, params, frames, "
             "frames_in_items, active, created_at) VALUES (?, ?, ?, ?, ?, 1, ?)",
-            [run_id, detector, json.dumps(params), frames, frames_in, utcnow()],
+            [run_id, detector, json.dumps(params), ticks, ticks_in, utcnow()],
         )
         det_id = inserted_id(cur)
         db.conn.executemany(
@@ -357,8 +356,8 @@ def _store(db, run_id, detector, params, frames, frames_in, items) -> Detection:
         run_id=run_id,
         detector=detector,
         params=params,
-        frames=frames,
-        frames_in_items=frames_in,
+        frames=ticks,
+        frames_in_items=ticks_in,
         items=[ScoredItem(start_ns=a, end_ns=b, score=s) for a, b, s in items],
     )
 

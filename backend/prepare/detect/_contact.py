@@ -37,6 +37,7 @@ from prepare.robot.kinematics import LegGeometry, quat_to_matrix
 
 def running_min(x: np.ndarray, t_s: np.ndarray, window_s: float) -> np.ndarray:
     """Minimum of each column over the centred window ``[t - w/2, t + w/2]`` (N, K)."""
+    # here, not at the top: keeps SciPy out of start-up
     from scipy.ndimage import minimum_filter1d
 
     dt = float(np.median(np.diff(t_s))) if len(t_s) > 1 else 1.0

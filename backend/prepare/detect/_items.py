@@ -62,7 +62,7 @@ def peaks(
     A box sum ranks stretches by their total and hands a long slide the whole budget; a peak
     is one event. With the default radius, half the review window, every flagged local maximum
     lies inside the window of a kept candidate at least as high: keeping only the peaks of a
-    threshold's flags covers every peak above it, with fewer frames than all its ticks.
+    threshold's flags covers every peak above it, with far fewer candidates than flagged ticks.
     """
     s = np.where(flags, scores, -np.inf)
     left = np.concatenate([[-np.inf], s[:-1]])
@@ -94,7 +94,7 @@ def merge_items(
     sorted, disjoint, inside the run.
 
     With ``max_item_ns``, a merged region longer than that is split into consecutive items
-    (:func:`split_long`); the frames covered stay the same.
+    (:func:`split_long`); the ticks covered stay the same.
     """
     centres = t_ns[flags]
     if centres.size == 0:
@@ -195,7 +195,7 @@ def inside(t_ns: np.ndarray, ranges: Sequence[tuple] | np.ndarray) -> np.ndarray
 
 
 def effort_reduction(t_ns: np.ndarray, ranges) -> float:
-    """Share of frames (model-clock ticks) outside every review item, in [0, 1]."""
+    """Share of ticks outside every review item, in [0, 1]."""
     if len(t_ns) == 0:
         return 1.0
     return float(1.0 - inside(t_ns, ranges).mean())

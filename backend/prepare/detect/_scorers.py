@@ -43,6 +43,7 @@ def _standardise(x: np.ndarray) -> np.ndarray:
 
 
 def _forest(signals: RunSignals, trees: int) -> np.ndarray:
+    # here, not at the top: keeps scikit-learn out of start-up
     from sklearn.ensemble import IsolationForest
 
     x = _standardise(signals.signals)

@@ -115,12 +115,12 @@ def run_signals(
     """Scorer inputs. ``cues`` names the kinematic cues to compute with ``geo``:
     ``"departure"`` (``foot_slip_speed``) and ``"stance"`` (``stance_speed``); the others
     are left at zero (or None)."""
-    ticks = np.asarray(arrays.model_t_ns)
+    ticks = np.asarray(arrays.tick_t_ns)
     odom = len(arrays.base_t_ns) >= 2
     out = RunSignals(
         ticks,
-        np.asarray(arrays.model_valid),
-        np.asarray(arrays.model_values),
+        np.asarray(arrays.tick_valid),
+        np.asarray(arrays.tick_values),
         np.zeros((len(ticks), 4)),
         odom,
     )

@@ -1,5 +1,8 @@
-"""The foot cues the review page plots: each stance foot's ground speed over a range (the
-stance detector's cue), with the stance of each foot and the slip speed drawn as a line."""
+"""The foot tracks the review page plots: each stance foot's ground speed over a range (the
+stance detector's cue), with the stance of each foot and the slip speed drawn as a line.
+
+"Foot cues" are the slip model's causal cues (:mod:`prepare.footcue`); these are what the
+annotator reads. The API route keeps its path, ``/foot-cues``."""
 
 from __future__ import annotations
 
@@ -19,7 +22,7 @@ from prepare.settings import Settings
 
 
 @record()
-class FootCues(TypedDict):
+class FootTracks(TypedDict):
     """Per leg, the ground speed of the foot while in stance [m/s] (0 off stance) and
     whether it is in stance, at the raw samples of a range (binned to at most
     ``max_points``: the fastest speed of a bin, stance if any sample was); ``cue`` says
@@ -34,7 +37,7 @@ class FootCues(TypedDict):
 
 
 @dataclasses.dataclass(frozen=True)
-class RangeCues:
+class RangeTracks:
     """Each raw sample's stance ground speed (N, 4) [m/s, 0 off stance] and stance (N, 4)
     over a range: the samples ``t_ns`` (N,) are the stored ones at ``index`` (a slice)."""
 
@@ -45,8 +48,8 @@ class RangeCues:
     cue: dict[str, str]
 
 
-def range_cues(a: StoredArrays, start_ns: int, end_ns: int) -> RangeCues:
-    """:class:`RangeCues` of the raw samples in ``[start_ns, end_ns)``: the foot cues the
+def range_tracks(a: StoredArrays, start_ns: int, end_ns: int) -> RangeTracks:
+    """:class:`RangeTracks` of the raw samples in ``[start_ns, end_ns)``: the foot tracks the
     review page plots and the replay colours the feet by."""
     t = np.asarray(a.raw_t_ns)
     # the stance test looks back LOW_WINDOW_S at each foot's height: start that much early
@@ -54,7 +57,7 @@ def range_cues(a: StoredArrays, start_ns: int, end_ns: int) -> RangeCues:
     first, hi = (int(v) for v in np.searchsorted(t, [start_ns, end_ns]))
     if hi <= first:
         empty = np.zeros((0, 4))
-        return RangeCues(slice(first, first), t[first:first], empty, empty > 0, {})
+        return RangeTracks(slice(first, first), t[first:first], empty, empty > 0, {})
     base_t = np.asarray(a.base_t_ns)
     near = a.odometry_near(int(t[lo]), int(t[hi - 1]))
     twist = np.asarray(a.base_twist)
@@ -67,7 +70,7 @@ def range_cues(a: StoredArrays, start_ns: int, end_ns: int) -> RangeCues:
         twist[near] if len(twist) == len(base_t) else np.zeros((0, 6)),
     )
     k = first - lo
-    return RangeCues(slice(first, hi), t[first:hi], speed[k:], planted[k:], how)
+    return RangeTracks(slice(first, hi), t[first:hi], speed[k:], planted[k:], how)
 
 
 def _bin_starts(n: int, bins: int) -> np.ndarray:
@@ -77,26 +80,26 @@ def _bin_starts(n: int, bins: int) -> np.ndarray:
     return k * q + np.minimum(k, r)
 
 
-def foot_cues(
+def foot_tracks(
     db: sqlite_utils.Database,
     settings: Settings,
     run_id: int,
     start_ns: int,
     end_ns: int,
     max_points: int = 1500,
-) -> FootCues:
-    """The foot cues of run ``run_id`` over ``[start_ns, end_ns)`` (see :class:`FootCues`)."""
+) -> FootTracks:
+    """The foot tracks of run ``run_id`` over ``[start_ns, end_ns)`` (see :class:`FootTracks`)."""
     run = get_run(db, run_id)
-    c = range_cues(load_arrays(settings.data_dir, run.sha256), start_ns, end_ns)
+    c = range_tracks(load_arrays(settings.data_dir, run.sha256), start_ns, end_ns)
     n = len(c.t_ns)
     if n == 0:
-        return FootCues(
+        return FootTracks(
             run_id=run_id, t_ns=[], speed={}, stance={}, slip_mps=SLIP_SPEED_MPS, cue={}
         )
     edges = _bin_starts(n, max(1, min(max_points, n)))
     top = np.maximum.reduceat(np.nan_to_num(c.speed), edges, axis=0)
     on = np.logical_or.reduceat(c.stance, edges, axis=0)
-    return FootCues(
+    return FootTracks(
         run_id=run_id,
         t_ns=c.t_ns[edges].tolist(),
         speed={leg: np.round(top[:, j], 4).tolist() for j, leg in enumerate(LEGS)},

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import shutil
 from collections.abc import Callable
 from pathlib import Path
 
@@ -19,7 +20,7 @@ import numpy as np
 import sqlite_utils
 
 from prepare.errors import CorruptLog, FileTooLarge, UnsupportedFormat
-from prepare.ingest._align import RunArrays, align, model_clock
+from prepare.ingest._align import RunArrays, align, tick_clock
 from prepare.ingest._assemble import LogData, assemble, to_signals
 from prepare.ingest._bounded import DEFAULT_RATIO
 from prepare.ingest._csv import read_csv
@@ -38,6 +39,8 @@ from prepare.ingest._store import (
 from prepare.robot.spot import model_source
 from prepare.settings import Settings
 
+model_clock = tick_clock  # the name it had before "tick" (the glossary's alias)
+
 __all__ = [
     "FORMATS",
     "IngestResult",
@@ -54,6 +57,7 @@ __all__ = [
     "sha256_file",
     "sniff_format",
     "sweep_orphans",
+    "tick_clock",
 ]
 
 FORMATS = ("mcap", "ros1bag", "ros2db3", "csv")
@@ -120,9 +124,11 @@ def read_log(
 
 def _read_container(path: Path, fmt: str, ratio: float) -> Contents:
     if fmt == "mcap":
+        # here, not at the top: keeps mcap out of start-up
         from prepare.ingest._mcap import read_mcap
 
         return read_mcap(path, inflate_ratio=ratio)
+    # here, not at the top: keeps mcap out of start-up
     from prepare.ingest._bags import read_db3, read_ros1_bag
 
     reader = read_db3 if fmt == "ros2db3" else read_ros1_bag
@@ -171,7 +177,7 @@ def ingest_file(
     report(0.7, "aligning")
     arrays = align(
         log,
-        period_ns=settings.model_clock_ns,
+        period_ns=settings.tick_ns,
         max_gap_ns=settings.max_gap_ms * 1_000_000,
         max_bad_fraction=settings.max_bad_fraction,
     )
@@ -186,12 +192,10 @@ def ingest_file(
             site=site,
             source_topic=log.source_topic,
             arrays=arrays,
-            model_clock_ns=settings.model_clock_ns,
+            model_clock_ns=settings.tick_ns,
             robot_model=model_source(),
         )
     except BaseException:
-        import shutil
-
         shutil.rmtree(folder, ignore_errors=True)
         raise
     report(1.0, "done")

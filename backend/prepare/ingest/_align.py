@@ -23,21 +23,21 @@ class StoredArrays:
     """A run's arrays (as stored: memory-mapped unless loaded with ``mmap=False``). Times
     are int64 ns on the log's clock.
 
-    raw_t_ns (N,), raw_values (N, 36); model_t_ns (M,), model_values (M, 36),
-    model_valid (M,) bool; base_t_ns (B,), base_pose (B, 7) ``x y z qw qx qy qz``;
-    model_base_pose (M, 7) or (0, 7) without odometry; base_twist (B, 6) ``vx vy vz wx wy
+    raw_t_ns (N,), raw_values (N, 36); tick_t_ns (M,), tick_values (M, 36),
+    tick_valid (M,) bool; base_t_ns (B,), base_pose (B, 7) ``x y z qw qx qy qz``;
+    tick_base_pose (M, 7) or (0, 7) without odometry; base_twist (B, 6) ``vx vy vz wx wy
     wz`` in the body frame, or (0, 6) when the odometry has no twist (and for runs
     ingested before it was kept).
     """
 
     raw_t_ns: np.ndarray
     raw_values: np.ndarray
-    model_t_ns: np.ndarray
-    model_values: np.ndarray
-    model_valid: np.ndarray
+    tick_t_ns: np.ndarray
+    tick_values: np.ndarray
+    tick_valid: np.ndarray
     base_t_ns: np.ndarray
     base_pose: np.ndarray
-    model_base_pose: np.ndarray
+    tick_base_pose: np.ndarray
     base_twist: np.ndarray
 
     def odometry_near(self, first_ns: int, last_ns: int) -> slice:
@@ -105,7 +105,7 @@ def _derive_velocity(t, x, present, derived: list[str]) -> None:
             derived.append(SIGNALS[v])
 
 
-def model_clock(t: np.ndarray, period_ns: int, max_gap_ns: int) -> tuple[np.ndarray, np.ndarray]:
+def tick_clock(t: np.ndarray, period_ns: int, max_gap_ns: int) -> tuple[np.ndarray, np.ndarray]:
     """Ticks ``t[0] + k * period_ns`` over ``[t[0], t[-1]]`` and whether each is outside gaps."""
     ticks = t[0] + np.arange((t[-1] - t[0]) // period_ns + 1, dtype=np.int64) * period_ns
     right = np.clip(np.searchsorted(t, ticks, side="left"), 0, len(t) - 1)
@@ -133,17 +133,17 @@ def align(log: LogData, *, period_ns: int, max_gap_ns: int, max_bad_fraction: fl
     x = x.copy()
     derived: list[str] = []
     _derive_velocity(t, x, present, derived)
-    ticks, valid = model_clock(t, period_ns, max_gap_ns)
+    ticks, valid = tick_clock(t, period_ns, max_gap_ns)
     model = _interp(ticks, t, x)
     has_twist = len(log.base_twist) == len(log.base_pose) > 0
     base = np.hstack([log.base_pose, log.base_twist]) if has_twist else log.base_pose
     bt, base = _sort_dedup(log.base_stamps_ns, base, "odometry", warnings)
     bp, twist = base[:, :7], (base[:, 7:] if has_twist else np.zeros((0, 6)))
-    model_pose = np.zeros((0, 7))
+    tick_pose = np.zeros((0, 7))
     if len(bt) >= 2:
-        model_pose = _interp(ticks, bt, bp)
-        q = model_pose[:, 3:]
-        model_pose[:, 3:] = q / np.linalg.norm(q, axis=1, keepdims=True).clip(1e-12)
+        tick_pose = _interp(ticks, bt, bp)
+        q = tick_pose[:, 3:]
+        tick_pose[:, 3:] = q / np.linalg.norm(q, axis=1, keepdims=True).clip(1e-12)
     gaps = int(np.sum(np.diff(t) > max_gap_ns))
     if gaps:
         warnings.append(
@@ -153,12 +153,12 @@ def align(log: LogData, *, period_ns: int, max_gap_ns: int, max_bad_fraction: fl
     return RunArrays(
         raw_t_ns=t,
         raw_values=x,
-        model_t_ns=ticks,
-        model_values=model,
-        model_valid=valid,
+        tick_t_ns=ticks,
+        tick_values=model,
+        tick_valid=valid,
         base_t_ns=bt,
         base_pose=bp,
-        model_base_pose=model_pose,
+        tick_base_pose=tick_pose,
         base_twist=twist,
         signals_present=[s for s, p in zip(SIGNALS, present) if p],
         signals_derived=derived,

@@ -15,6 +15,7 @@ from prepare.ingest._decode import (
     parse_odometry,
 )
 from prepare.ingest._sources import JOINT_STATE_TYPES, Channel, Contents
+from prepare.ingest._tf import base_pose_from_tf
 from prepare.robot import JOINTS, SIGNALS, canonical_joint, signal_index
 
 
@@ -44,6 +45,7 @@ def _decoder_for(ch: Channel) -> JointStates:
     if ch.type in JOINT_STATE_TYPES or ch.encoding == "json":
         return decode_joint_states(ch.datas, log_times, ch.encoding)
     factory = _dynamic_factory(ch.encoding)
+    # here, not at the top: keeps mcap out of start-up
     from mcap.records import Schema
 
     decode = factory.decoder_for(
@@ -65,10 +67,12 @@ def _decoder_for(ch: Channel) -> JointStates:
 
 def _dynamic_factory(encoding: str):
     if encoding == "cdr":
+        # here, not at the top: keeps mcap-ros2-support out of start-up
         from mcap_ros2.decoder import DecoderFactory as Ros2Factory
 
         return Ros2Factory()
     if encoding == "ros1":
+        # here, not at the top: keeps mcap-ros1-support out of start-up
         from mcap_ros1.decoder import DecoderFactory as Ros1Factory
 
         return Ros1Factory()
@@ -184,8 +188,6 @@ def base_pose(contents: Contents, warnings: list[str]) -> tuple[np.ndarray, np.n
 
 
 def _tf_pose(contents: Contents, warnings: list[str]) -> tuple[np.ndarray, np.ndarray]:
-    from prepare.ingest._tf import base_pose_from_tf
-
     msgs = [(d, c.encoding) for c in contents.channels if c.role == "tf" for d in c.datas]
     if not msgs:
         return np.zeros(0, np.int64), np.zeros((0, 7))

@@ -108,6 +108,7 @@ def _check_db3_schema(conn: sqlite3.Connection) -> None:
 
 def read_ros1_bag(path: Path, *, inflate_ratio: float = DEFAULT_RATIO) -> Contents:
     """A ROS 1 bag; messages keep their ROS 1 serialisation for the fast decoder."""
+    # here, not at the top: keeps rosbags out of start-up
     from rosbags.rosbag1 import Reader
     from rosbags.rosbag1.reader import ReaderError
 
@@ -135,6 +136,7 @@ def read_ros1_bag(path: Path, *, inflate_ratio: float = DEFAULT_RATIO) -> Conten
 def _bound_chunks(reader, budget: Budget) -> None:
     """Give each chunk of an open rosbags Reader the bounded decompressor, with the size its
     header states (rosbags calls ``bz2.decompress``, which reads every extra stream)."""
+    # here, not at the top: keeps rosbags out of start-up
     from rosbags.rosbag1.reader import Header, RecordType
 
     for pos, chunk in list(reader.chunks.items()):

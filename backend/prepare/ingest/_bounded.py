@@ -96,6 +96,7 @@ def decompress(
 
 
 def _zstd(data: bytes, most: int) -> bytes:
+    # here, not at the top: keeps zstandard out of start-up
     import zstandard
 
     # stream_reader ignores the frame's stated content size: it yields what it decodes
@@ -108,6 +109,7 @@ def _zstd(data: bytes, most: int) -> bytes:
 
 
 def _lz4(data: bytes, most: int) -> bytes:
+    # here, not at the top: keeps lz4 out of start-up
     import lz4.frame
 
     d = lz4.frame.LZ4FrameDecompressor()

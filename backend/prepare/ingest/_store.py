@@ -23,17 +23,19 @@ from prepare.errors import NotFound
 from prepare.ingest._align import RunArrays, StoredArrays
 from prepare.records import Ns, Stamp
 
-_ARRAYS = (
-    "raw_t_ns",
-    "raw_values",
-    "model_t_ns",
-    "model_values",
-    "model_valid",
-    "base_t_ns",
-    "base_pose",
-    "model_base_pose",
-    "base_twist",
-)
+# Each array and its file: the files keep the names the first runs were stored under
+# (the tick clock was the "model clock" then), so every stored run still loads.
+_ARRAYS = {
+    "raw_t_ns": "raw_t_ns",
+    "raw_values": "raw_values",
+    "tick_t_ns": "model_t_ns",
+    "tick_values": "model_values",
+    "tick_valid": "model_valid",
+    "base_t_ns": "base_t_ns",
+    "base_pose": "base_pose",
+    "tick_base_pose": "model_base_pose",
+    "base_twist": "base_twist",
+}
 _ADDED_LATER = {"base_twist": (0, 6)}  # runs ingested before it was kept load as empty
 
 
@@ -47,8 +49,8 @@ def write_arrays(data_dir: Path, sha256: str, arrays: RunArrays) -> Path:
     final = root / sha256
     tmp = Path(tempfile.mkdtemp(prefix=".tmp-", dir=root))
     try:
-        for name in _ARRAYS:
-            np.save(tmp / f"{name}.npy", getattr(arrays, name))
+        for name, stem in _ARRAYS.items():
+            np.save(tmp / f"{stem}.npy", getattr(arrays, name))
         if final.exists():
             shutil.rmtree(final)  # left by a crash between rename and row insert
         os.rename(tmp, final)
@@ -78,8 +80,8 @@ def _mapped(folder: str, inode: int, mtime_ns: int) -> StoredArrays:
 
 def _read(folder: Path, mode: Literal["r"] | None) -> StoredArrays:
     out = {}
-    for name in _ARRAYS:
-        path = folder / f"{name}.npy"
+    for name, stem in _ARRAYS.items():
+        path = folder / f"{stem}.npy"
         if name in _ADDED_LATER and not path.exists():
             out[name] = np.zeros(_ADDED_LATER[name])
         else:
@@ -195,7 +197,7 @@ def insert_run(
         "end_ns": int(t[-1]) + 1,
         "duration_ns": int(t[-1] - t[0]),
         "model_clock_ns": model_clock_ns,
-        "model_samples": int(len(arrays.model_t_ns)),
+        "model_samples": int(len(arrays.tick_t_ns)),
         "signals_present": json.dumps(arrays.signals_present),
         "signals_derived": json.dumps(arrays.signals_derived),
         "has_base_pose": int(len(arrays.base_t_ns) >= 2),

@@ -7,7 +7,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, Literal
 
-from prepare.jobs._operating import detect_and_queue
+from prepare.ingest import ingest_file
+from prepare.jobs._operating import after_import, detect_and_queue
 from prepare.jobs._params import (
     DemoParams,
     DeployParams,
@@ -16,6 +17,11 @@ from prepare.jobs._params import (
     IngestParams,
 )
 from prepare.jobs._queue import JobContext, enqueue, handler
+from prepare.jobs._triggers import demo_part
+from prepare.models import get_model
+from prepare.predict import deployment, store_deployment
+from prepare.review import import_csv
+from prepare.simulate import simulate
 
 
 def ingest_then_detect(
@@ -34,8 +40,6 @@ def ingest_then_detect(
     log ingested, then, unless it was ingested before, detected ``now`` here, or ``queue``d
     as a detect job of its own (an upload: its progress and retries apart), or ``no``t.
     (IngestResult, {"run_id", "existing", "detection"? | "detect_job"?})."""
-    from prepare.ingest import ingest_file
-
     result = ingest_file(
         db, settings, path, file_name=file_name, site=site, joint_map=joint_map, progress=progress
     )
@@ -88,8 +92,6 @@ def _detect(ctx: JobContext[DetectParams]) -> dict[str, Any]:
 def _demo(ctx: JobContext[DemoParams]) -> dict[str, Any]:
     """Simulate one part of the built-in demo (once; reused when already there), ingest and
     detect it, and queue the next part."""
-    from prepare.simulate import simulate
-
     folder = ctx.settings.data_dir / "demo"
     p = ctx.params
     stem = f"demo_seed{p.seed}_{p.minutes:g}min"
@@ -104,8 +106,6 @@ def _demo(ctx: JobContext[DemoParams]) -> dict[str, Any]:
         )
     out: dict[str, Any] = {"log": str(path)}
     if p.part + 1 < p.parts:  # queued first: another worker may simulate it meanwhile
-        from prepare.jobs._triggers import demo_part
-
         out["next_part_job"] = enqueue(ctx.db, demo_part(p.part + 1))
     _, done = ingest_then_detect(
         ctx.db,
@@ -123,9 +123,6 @@ def _import_labels(ctx: JobContext[ImportLabelsParams]) -> dict[str, Any]:
     """A label CSV the API received (``POST /api/labels/import``), written in batches with
     progress, then the retraining and recalibration its labels call for. The file goes when
     the job ends; a worker killed mid-way leaves it for the retry, which adds only the rest."""
-    from prepare.jobs._operating import after_import
-    from prepare.review import import_csv
-
     path = Path(ctx.params.path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -140,9 +137,6 @@ def _import_labels(ctx: JobContext[ImportLabelsParams]) -> dict[str, Any]:
 @handler(DeployParams)
 def _deploy(ctx: JobContext[DeployParams]) -> dict[str, Any]:
     """Deployment replay of a run through the predictor with a registered model."""
-    from prepare.models import get_model
-    from prepare.predict import deployment, store_deployment
-
     p = ctx.params
     model = get_model(ctx.db, p.model)
     ctx.progress(0.05, f"replaying run {p.run_id} through {model['version']}")

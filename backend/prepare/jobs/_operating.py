@@ -15,10 +15,18 @@ import sqlite_utils
 from typing_extensions import TypedDict
 
 from prepare.db import transaction
+from prepare.detect import detect_run
+from prepare.ingest import get_run
 from prepare.jobs._params import OperatingPointParams
 from prepare.jobs._queue import JobContext, enqueue, handler
 from prepare.jobs._triggers import maybe_retrain
-from prepare.review import current_operating_point, store_operating_point
+from prepare.review import (
+    add_audits_and_doubles,
+    choose,
+    current_operating_point,
+    scored_slips,
+    store_operating_point,
+)
 from prepare.settings import Settings
 
 
@@ -127,12 +135,7 @@ def detect_and_queue(
     progress=None,
 ) -> dict[str, Any]:
     """Detection, then the blind audits and double-labelling marks: a run ready for review."""
-    from prepare.detect import detect_run
-    from prepare.review import add_audits_and_doubles
-
     if contamination is None and threshold is None and detector in (None, settings.detector):
-        from prepare.ingest import get_run
-
         threshold = threshold_for(db, settings, get_run(db, run_id).site)  # chosen by recall
     det = detect_run(
         db,
@@ -159,8 +162,6 @@ def detect_and_queue(
 @handler(OperatingPointParams)
 def run_operating_point(ctx: JobContext[OperatingPointParams]) -> dict[str, Any]:
     """Choose the site's threshold; re-detect its runs when it changed."""
-    from prepare.review import choose, scored_slips
-
     db, settings, site = ctx.db, ctx.settings, ctx.params.site
     runs = site_runs(db, site)
     ctx.progress(0.05, f"scoring the confirmed slips of {len(runs)} runs")

@@ -6,8 +6,11 @@ from typing import Any
 
 import sqlite_utils
 
+from prepare.db import transaction
+from prepare.errors import BadRequest
 from prepare.jobs._params import SweepParams, TrainParams
-from prepare.jobs._queue import JobContext, handler
+from prepare.jobs._queue import JobContext, enqueue, handler
+from prepare.models import rank_items, register, store_experiment
 
 SWEEPS = {
     "history": [0, 600, 1200, 2400, 3600, 4800, 6000],
@@ -25,7 +28,7 @@ def train_params(
     label_mark: int | None = None,
 ) -> TrainParams:
     """Checked parameters of a train job (bad ones fail the request, not the job)."""
-    from prepare.errors import BadRequest
+    # here, not at the top: keeps scikit-learn out of start-up
     from prepare.train import get_preset
 
     get_preset(preset)
@@ -49,9 +52,6 @@ def queue_training(
     while a train job with the same preset, history and look-ahead is queued or running (an
     automatic retraining after a label import, say), the ask joins it instead of training
     twice; behind a train job with other parameters it queues, and the note says so."""
-    from prepare.db import transaction
-    from prepare.jobs._queue import enqueue
-
     with transaction(db):
         busy = list(
             db.query(
@@ -85,7 +85,7 @@ def label_mark(db: sqlite_utils.Database) -> int:
 @handler(TrainParams)
 def run_train(ctx: JobContext[TrainParams]) -> dict[str, Any]:
     """Train a model on the labels in force and register it (active by the activation rule)."""
-    from prepare.models import rank_items, register
+    # here, not at the top: keeps scikit-learn out of start-up
     from prepare.train import train_model
 
     p = ctx.params
@@ -128,6 +128,7 @@ def run_train(ctx: JobContext[TrainParams]) -> dict[str, Any]:
 @handler(SweepParams)
 def run_sweep(ctx: JobContext[SweepParams]) -> dict[str, Any]:
     """Train one model per history length or look-ahead; F of the full and ablated models."""
+    # here, not at the top: keeps scikit-learn out of start-up
     from prepare.train import train_model
 
     p = ctx.params
@@ -156,8 +157,6 @@ def run_sweep(ctx: JobContext[SweepParams]) -> dict[str, Any]:
                 "ablated": {sel: _f(abl[sel])} if sel in abl else None,
             }
         )
-    from prepare.models import store_experiment
-
     found = store_experiment(
         ctx.db, kind=p.kind, job_id=ctx.job["id"], preset=p.preset, points=points
     )

@@ -11,7 +11,7 @@ import traceback
 
 import sqlite_utils
 
-from prepare.db import connect
+from prepare.db import connect, scheduled_backup
 from prepare.errors import PrepareError
 from prepare.jobs._queue import (
     HANDLERS,
@@ -62,8 +62,6 @@ def run_one(db: sqlite_utils.Database, settings: Settings) -> int | None:
 def _backup_if_due(settings: Settings) -> None:
     """The scheduled online backup (PREPARE_BACKUP_EVERY_H); a failure is logged, and the
     worker goes on running jobs."""
-    from prepare.db import scheduled_backup
-
     try:
         made = scheduled_backup(settings)
     except Exception:  # a full disk must not stop the jobs; it is said loudly

@@ -14,6 +14,7 @@ import functools
 import json
 import shutil
 import subprocess
+from importlib.metadata import version
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
@@ -24,6 +25,7 @@ from prepare.calibration import PAPER_THRESHOLD, Calibration, from_card
 from prepare.db import json_default, transaction, utcnow
 from prepare.errors import BadRequest, Conflict, NotFound
 from prepare.features import FeatureSpec, embed, history_intact
+from prepare.ingest import get_run, load_arrays
 from prepare.models._experiments import get_experiment, list_experiments, store_experiment
 from prepare.models._files import FILES, load_skops, sha256, write
 from prepare.models._plot import deployment_svg, sweep_svg
@@ -71,8 +73,6 @@ def model_dir(settings: Settings, version: str) -> Path:
 
 @functools.lru_cache(maxsize=1)
 def code_version() -> str:
-    from importlib.metadata import version
-
     try:
         rev = subprocess.run(
             ["git", "-C", str(REPO_ROOT), "rev-parse", "--short", "HEAD"],
@@ -320,7 +320,7 @@ def p_slip_trace(
     """The active model's p_slip on the model clock in [start_ns, end_ns) of ``run``, for the
     review page: {version, threshold, t_ns, p_slip (None where the history is incomplete)}.
     None when no model is active."""
-    from prepare.ingest import load_arrays
+    # here, not at the top: keeps scikit-learn out of start-up
     from prepare.train import run_channels
 
     model = active_model(db)
@@ -328,7 +328,7 @@ def p_slip_trace(
         return None
     est, spec = load_model(settings, model)
     arrays = load_arrays(settings.data_dir, run.sha256)
-    lo, hi = (int(v) for v in np.searchsorted(arrays.model_t_ns, [start_ns, end_ns]))
+    lo, hi = (int(v) for v in np.searchsorted(arrays.tick_t_ns, [start_ns, end_ns]))
     first = max(0, lo - spec.history - 1)  # the history the first row needs
     t, valid, chans = run_channels(spec, arrays, slice(first, hi))
     ends = np.arange(lo - first, hi - first)
@@ -351,7 +351,7 @@ def p_slip_trace(
 def rank_items(db: sqlite_utils.Database, settings: Settings, model: ModelVersion) -> int:
     """Set ``items.p_slip`` (the highest p_slip inside each unreviewed item) for the
     queue's uncertainty order. Returns the number of items scored."""
-    from prepare.ingest import get_run, load_arrays
+    # here, not at the top: keeps scikit-learn out of start-up
     from prepare.train import run_channels
 
     est, spec = load_model(settings, model)

@@ -22,6 +22,7 @@ FILES = {"onnx": "model.onnx", "skops": "model.skops", "card": "card.json"}
 
 def write(folder: Path, model, card: dict[str, Any]) -> dict[str, dict[str, Any]]:
     """Write the three files into ``folder`` (which must not exist); returns their digests."""
+    # here, not at the top: keeps skops out of start-up
     import skops.io as sio
 
     tmp = folder.with_name(folder.name + ".tmp")
@@ -48,6 +49,7 @@ def _digest(path: Path) -> dict[str, Any]:
 
 def load_skops(path: Path):
     """The scikit-learn model back from skops, trusting only the types it was written with."""
+    # here, not at the top: keeps skops out of start-up
     import skops.io as sio
 
     untrusted = sio.get_untrusted_types(file=path)

@@ -70,6 +70,7 @@ def _value(k: np.ndarray) -> np.ndarray:
 def to_onnx(model, n_features: int) -> bytes:
     """A fitted scale -> forest pipeline (or a bare forest) as ONNX: input ``features``
     (N, n_features) float32, outputs ``label`` (N,) and ``probabilities`` (N, 2)."""
+    # here, not at the top: keeps skl2onnx out of start-up
     from skl2onnx import to_onnx as convert
     from skl2onnx.common.data_types import FloatTensorType
     from sklearn.preprocessing import StandardScaler
@@ -165,6 +166,7 @@ def _hot_path_next(nodes: _NodeArrays, n_features: int) -> None:
 
 def _feed_negated(graph) -> None:
     """The forest reads (row, -row): feature j and, negated, feature n_features + j."""
+    # here, not at the top: keeps onnx out of start-up
     from onnx import helper
 
     both = "features_and_negated"
@@ -184,6 +186,7 @@ def _boosting(model, n_features: int) -> bytes:
     float64 threshold (a midpoint between two training values, which float32 rounding can
     put on either side of the upper one); the largest float32 at or below the threshold
     gives the very same answer for every float32 ``x``."""
+    # here, not at the top: keeps skl2onnx out of start-up
     from skl2onnx import to_onnx as convert
     from skl2onnx.common.data_types import FloatTensorType
 
@@ -220,6 +223,7 @@ _PATCH = threading.Lock()
 def _int_missing_flags():
     """skl2onnx 1.20 gives boosting's leaves a Python ``False`` missing-value flag, which
     protobuf's int list refuses ("Expected an int, got a boolean"); pass it as an int."""
+    # here, not at the top: keeps skl2onnx out of start-up
     import skl2onnx.common.tree_ensemble as te
 
     with _PATCH:

@@ -4,6 +4,7 @@
 only); importing this package imports nothing heavier.
 """
 
+import importlib
 from typing import TYPE_CHECKING
 
 from prepare.predict.online import (
@@ -57,7 +58,5 @@ _LAZY = {
 
 def __getattr__(name: str):
     if name in _LAZY:
-        import importlib
-
         return getattr(importlib.import_module(f"prepare.predict.{_LAZY[name]}"), name)
     raise AttributeError(f"module 'prepare.predict' has no attribute {name!r}")

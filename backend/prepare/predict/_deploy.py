@@ -9,9 +9,12 @@ import numpy as np
 import sqlite_utils
 
 from prepare.calibration import threshold_rule
+from prepare.ingest import get_run, load_arrays
+from prepare.models import model_dir
 from prepare.predict._records import Deployment, RiskGrid
 from prepare.predict._replay import replay_samples, warning_report
 from prepare.predict.online import SlipPredictor
+from prepare.review import confirmed_slips
 from prepare.settings import Settings
 
 if TYPE_CHECKING:
@@ -21,8 +24,6 @@ CELL_M = 0.5
 
 
 def _predictor(settings: Settings, model: dict) -> SlipPredictor:
-    from prepare.models import model_dir
-
     return SlipPredictor.load(
         model_dir(settings, model["version"]), max_gap_ns=settings.max_gap_ms * 1_000_000
     )
@@ -33,9 +34,6 @@ def deployment(
 ) -> Deployment:
     """What the predictor would have done on this run: p_slip per model tick, safe-mode
     intervals, the confirmed slips beside them, the counts, and the risk grid."""
-    from prepare.ingest import get_run, load_arrays
-    from prepare.review import confirmed_slips
-
     run = get_run(db, run_id)
     a = load_arrays(settings.data_dir, run.sha256)
     t, x = np.asarray(a.raw_t_ns), np.asarray(a.raw_values, float)
@@ -48,7 +46,7 @@ def deployment(
         if s["run_id"] == run_id
         for sp in s["spans"]
     ]
-    ticks = np.asarray(a.model_t_ns)
+    ticks = np.asarray(a.tick_t_ns)
     idx = np.clip(np.searchsorted(t, ticks, side="right") - 1, 0, len(t) - 1)
     p_tick = res["p"][idx]
     report = warning_report(t, res, sorted(slips), model["metrics"]["threshold"])
@@ -73,10 +71,10 @@ def deployment(
 def walked(arrays: StoredArrays, every: int = 5) -> dict | None:
     """The base's path in the odometry frame at every ``every``-th tick (None without
     odometry): what the risk map draws its slips and safe-gait spells on."""
-    pose = np.asarray(arrays.model_base_pose)
+    pose = np.asarray(arrays.tick_base_pose)
     if not len(pose):
         return None
-    t = np.asarray(arrays.model_t_ns)[::every]
+    t = np.asarray(arrays.tick_t_ns)[::every]
     xy = pose[::every, :2]
     ok = np.isfinite(xy).all(axis=1)
     return {"t_ns": t[ok].tolist(), "xy": np.round(xy[ok], 3).tolist()}
@@ -86,7 +84,7 @@ def risk_grid(
     arrays: StoredArrays, p_tick: np.ndarray, slips, cell_m: float = CELL_M
 ) -> RiskGrid | None:
     """Mean p_slip and confirmed-slip count per ground cell of the run's odometry frame."""
-    pose = np.asarray(arrays.model_base_pose)
+    pose = np.asarray(arrays.tick_base_pose)
     if not len(pose):
         return None
     xy = pose[:, :2]
@@ -99,7 +97,7 @@ def risk_grid(
     total, count, slipc = np.zeros(shape), np.zeros(shape), np.zeros(shape, int)
     np.add.at(total, tuple(ij[ok].T), p_tick[ok])
     np.add.at(count, tuple(ij[ok].T), 1)
-    ticks = np.asarray(arrays.model_t_ns)
+    ticks = np.asarray(arrays.tick_t_ns)
     for onset, _ in slips:
         k = min(int(np.searchsorted(ticks, onset)), len(ticks) - 1)
         if (ij[k] >= 0).all() and (ij[k] < shape).all():
@@ -146,6 +144,7 @@ def merge_grids(grids: list[RiskGrid | None]) -> RiskGrid | None:
 
 def risk_png(grid: RiskGrid, *, pixels_per_cell: int = 12) -> bytes:
     """The grid as a picture: grey unvisited, green (p 0) to red (p 1), black dots at slips."""
+    # here, not at the top: keeps Pillow out of start-up
     from PIL import Image, ImageDraw
 
     m = np.array([[np.nan if v is None else v for v in row] for row in grid["mean_p"]])

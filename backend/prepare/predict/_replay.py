@@ -12,6 +12,7 @@ import numpy as np
 
 from prepare.calibration import threshold_rule
 from prepare.csvcells import safe
+from prepare.errors import BadRequest
 from prepare.predict.online import ModeChange, SafeMode, SlipPredictor
 
 RISK_TOPIC = "/prepare/p_slip"
@@ -50,6 +51,7 @@ def predict_logs(
     """``OUT_DIR/<stem>.csv`` (stamp_ns, p_slip, mode per input sample) and ``<stem>.mcap``.
     ``threshold`` overrides the card's; with ``labels`` (the labels export's CSV) each log's
     report gets the event metrics against the confirmed slips within its time span."""
+    # here, not at the top: keeps sqlite-utils out of the robot-side predictor
     from prepare.ingest import read_log
 
     slips = read_slips(labels) if labels is not None else None
@@ -90,8 +92,6 @@ def predict_logs(
 
 def read_slips(path: Path) -> list[tuple[int, int]]:
     """The confirmed slips of a labels CSV (``prepare labels export``): [onset, offset) ns."""
-    from prepare.errors import BadRequest
-
     with Path(path).open(newline="", encoding="utf-8") as f:
         rows = list(csv.DictReader(f))
     if rows and not {"start_ns", "end_ns", "verdict"} <= set(rows[0]):
@@ -117,6 +117,7 @@ def sample_events(
 ) -> dict[str, Any]:
     """Event metrics of a replay on its own samples (they stand in for ticks: the metrics
     need a timeline, not the model clock), against the slips within the log's span."""
+    # here, not at the top: keeps scikit-learn out of the robot-side predictor
     from prepare.train import event_metrics
 
     y = np.zeros(len(t), np.int8)
@@ -148,6 +149,7 @@ def _write_csv(path: Path, t, res) -> None:
 
 
 def _write_mcap(path: Path, t, res) -> None:
+    # here, not at the top: keeps mcap out of the robot-side predictor
     from mcap.writer import Writer
 
     tmp = path.with_suffix(".mcap.tmp")

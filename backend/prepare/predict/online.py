@@ -132,6 +132,7 @@ class SlipPredictor:
     @classmethod
     def load(cls, folder: str | Path, **kwargs) -> SlipPredictor:
         """From a folder written by ``prepare models export`` (model.onnx and card.json)."""
+        # here, not at the top: keeps onnxruntime out of the robot-side predictor
         import onnxruntime as ort
 
         folder = Path(folder)
@@ -245,6 +246,7 @@ class SlipPredictor:
         """Bind the model's input and outputs to numpy buffers once: a call then copies and
         allocates nothing. Models exported before the forest took float32 rows (a double
         input with the scaler in the graph) get a float64 copy of the row."""
+        # here, not at the top: keeps onnxruntime out of the robot-side predictor
         from onnxruntime import OrtValue
 
         outs = session.get_outputs()

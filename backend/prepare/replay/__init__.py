@@ -52,6 +52,9 @@ TAKEN_OVER = (
 
 
 class ReplayManager:
+    """The open replay sessions: opens one per review page within the per-user and per-role
+    limits, finds a session for its owner, and closes the idle ones (the reaper)."""
+
     def __init__(self, settings: Settings, *, host: str = "127.0.0.1") -> None:
         self.settings, self.host = settings, host
         self.sessions: dict[str, ReplaySession] = {}

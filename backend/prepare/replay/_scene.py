@@ -7,16 +7,18 @@ Poses come from ``mj_kinematics`` and are streamed per body (never whole meshes)
 from __future__ import annotations
 
 import functools
+import itertools
 
 import numpy as np
 
-from prepare.robot.spot import SpotModel
+from prepare.robot.spot import SpotModel, load_spot
 
 SPEED_RED_MPS = 0.5  # a loaded foot this fast is drawn fully red
 NOMINAL_HEIGHT_M = 0.46  # base height when the log has no odometry
 
 
 def _geom_mesh(model, gid: int) -> tuple[np.ndarray, np.ndarray] | None:
+    # here, not at the top: keeps MuJoCo out of start-up
     import mujoco
 
     kind = int(model.geom_type[gid])
@@ -28,8 +30,6 @@ def _geom_mesh(model, gid: int) -> tuple[np.ndarray, np.ndarray] | None:
         return model.mesh_vert[v0 : v0 + nv].copy(), model.mesh_face[f0 : f0 + nf].copy()
     size = model.geom_size[gid]
     if kind == int(g.mjGEOM_BOX):
-        import itertools
-
         corners = np.array(list(itertools.product(*[(-s, s) for s in size])))
         faces = np.array(
             [
@@ -75,8 +75,6 @@ def decimate(vertices: np.ndarray, faces: np.ndarray, max_faces: int = MAX_FACES
 @functools.lru_cache(maxsize=4)
 def robot_meshes(source: str) -> tuple:
     """(geom, body, vertices, faces, colour) to draw, decimated once per model."""
-    from prepare.robot.spot import load_spot
-
     m = load_spot(source).model
     out = []
     for g in visual_geoms(m):
@@ -196,6 +194,7 @@ class SpotScene:
     TRAIL_DOTS = 6
 
     def __init__(self, scene, spot: SpotModel, *, prefix: str = "/spot") -> None:
+        # here, not at the top: keeps MuJoCo out of start-up
         import mujoco
 
         self.scene, self.spot, self.prefix = scene, spot, prefix
@@ -249,6 +248,7 @@ class SpotScene:
 
     def pose(self, joints: np.ndarray, base: np.ndarray | None) -> np.ndarray:
         """Run forward kinematics for (12,) joints and a (7,) base pose; body world poses."""
+        # here, not at the top: keeps MuJoCo out of start-up
         import mujoco
 
         q = self.data.qpos

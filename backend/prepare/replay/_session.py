@@ -7,6 +7,7 @@ The session holds one time cursor shared with the review page: the page moves it
 
 from __future__ import annotations
 
+import socket
 import threading
 import time
 import uuid
@@ -15,10 +16,13 @@ from collections.abc import Callable
 import numpy as np
 from typing_extensions import TypedDict
 
+from prepare.detect import range_tracks
 from prepare.ingest import StoredArrays
 from prepare.records import Ns, record
 from prepare.replay._camera import follow, framing, robot_points
 from prepare.replay._guard import guard, release
+from prepare.replay._gui import build_controls
+from prepare.replay._scene import SpotScene
 from prepare.robot.joints import efforts, positions
 from prepare.robot.kinematics import feet_in_world
 from prepare.robot.spot import load_spot, spot_geometry
@@ -30,6 +34,8 @@ TRAIL_NS = 500_000_000
 
 @record()
 class ItemRange(TypedDict):
+    """The review item a session replays, half-open in nanoseconds."""
+
     start_ns: Ns
     end_ns: Ns
 
@@ -98,10 +104,8 @@ class ReplayData:
     """Raw-rate joints, base pose and foot speeds of one time range. Times int64 ns."""
 
     def __init__(self, arrays: StoredArrays, start_ns: int, end_ns: int) -> None:
-        from prepare.detect import range_cues
-
         # the feet are coloured by the cue the review page plots beside the view
-        cues = range_cues(arrays, start_ns, end_ns)
+        cues = range_tracks(arrays, start_ns, end_ns)
         self.t_ns = cues.t_ns.copy()
         self.foot_speed = np.nan_to_num(cues.speed)
         raw = np.asarray(arrays.raw_values[cues.index], float)
@@ -122,6 +126,9 @@ class ReplayData:
 
 
 class ReplaySession:
+    """One review item (with context) on its own viser server on loopback: a robot and
+    controls per connected client, one time cursor shared with the review page."""
+
     def __init__(
         self,
         *,
@@ -189,9 +196,6 @@ class ReplaySession:
         self.clients.pop(client.client_id, None)
 
     def _connect(self, client) -> None:
-        from prepare.replay._gui import build_controls
-        from prepare.replay._scene import SpotScene
-
         scene = SpotScene(client.scene, load_spot())
         state = {"client": client, "scene": scene, "gui": build_controls(client, self)}
         with self._lock:
@@ -219,8 +223,8 @@ class ReplaySession:
         for listener in list(self.listeners):
             listener(self.cursor_ns, source)
 
-    def step(self, frames: int) -> None:
-        i = np.clip(self.data.index(self.cursor_ns) + frames, 0, len(self.data.t_ns) - 1)
+    def step(self, ticks: int) -> None:
+        i = np.clip(self.data.index(self.cursor_ns) + ticks, 0, len(self.data.t_ns) - 1)
         self.set_cursor(int(self.data.t_ns[i]), source="viser")
 
     def _draw(self) -> None:
@@ -311,6 +315,7 @@ def _guarded_viser(host: str, port: int):
     """A viser server on ``port`` (0: a free one) that answers the relay only
     (:mod:`prepare.replay._guard`), and the relay's secret. viser takes the next port when
     its own is busy, which would be unguarded: then it is stopped and another port tried."""
+    # here, not at the top: keeps viser out of start-up
     import viser
 
     for _ in range(5):
@@ -325,8 +330,6 @@ def _guarded_viser(host: str, port: int):
 
 
 def _free_port(host: str) -> int:
-    import socket
-
     with socket.socket() as s:
         s.bind((host, 0))
         return s.getsockname()[1]

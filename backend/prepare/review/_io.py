@@ -20,6 +20,7 @@ from prepare.csvcells import restore, safe
 from prepare.db import inserted_id, transaction, utcnow
 from prepare.errors import BadLabel
 from prepare.review._labels import VERDICTS, current_labels
+from prepare.review._queue import item_states
 from prepare.review._records import ImportResult, LabelEvent, Leg, Span
 from prepare.review._spans import SpanIn, check_spans, extent, store_spans
 from prepare.robot import LEGS
@@ -229,6 +230,7 @@ def export(db: sqlite_utils.Database, fmt: str, path: Path) -> dict[str, Any]:
     elif fmt == "json":
         path.write_text(json.dumps(records, indent=1))
     elif fmt == "parquet":
+        # here, not at the top: keeps pyarrow out of start-up
         import pyarrow as pa
         import pyarrow.parquet as pq
 
@@ -260,8 +262,6 @@ def _parquet_schema(pa):
 
 def confirmed_slips(db: sqlite_utils.Database) -> list[LabelEvent]:
     """Slip labels that are final: a lead's or an import, or agreed by every annotator."""
-    from prepare.review._queue import item_states
-
     seen, out = set(), []
     items = item_states(db)
     for lab in current_labels(db):
@@ -286,6 +286,7 @@ def confirmed_slips(db: sqlite_utils.Database) -> list[LabelEvent]:
 
 def _write_mcap(db: sqlite_utils.Database, path: Path) -> int:
     """The confirmed slips as MCAP messages, one per span; their number."""
+    # here, not at the top: keeps mcap out of start-up
     from mcap.writer import Writer
 
     slips = confirmed_slips(db)

@@ -27,6 +27,7 @@ class LegGeometry:
 
     @classmethod
     def from_model(cls, spot) -> LegGeometry:
+        # here, not at the top: keeps MuJoCo out of start-up
         import mujoco
 
         m = spot.model

@@ -18,6 +18,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from prepare.robot._fallback import fallback_mjcf
 from prepare.robot.joints import JOINTS, LEGS
 from prepare.robot.kinematics import LegGeometry
 
@@ -33,7 +34,7 @@ MENAGERIE_NAME = "boston_dynamics_spot"
 def menagerie_dir() -> tuple[Path | None, str]:
     """Menagerie's Spot folder (or None) and why it is or is not available."""
     try:
-        import mujoco_menagerie
+        import mujoco_menagerie  # optional: without it, the built-in fallback model
 
         path = Path(mujoco_menagerie.get(MENAGERIE_NAME).path(progress=None))
     except Exception as exc:  # no package, no cache, no internet: all mean "use the fallback"
@@ -53,6 +54,7 @@ def model_source(source: Source = "auto") -> str:
 
 def spot_spec(source: Source = "auto"):
     """An editable ``mujoco.MjSpec`` of Spot and the source it came from."""
+    # here, not at the top: keeps MuJoCo out of start-up
     import mujoco
 
     chosen = model_source(source)
@@ -61,8 +63,6 @@ def spot_spec(source: Source = "auto"):
         if folder is None:
             raise FileNotFoundError(f"the Menagerie Spot model is not available: {why}")
         return mujoco.MjSpec.from_file(str(folder / "spot.xml")), "menagerie"
-    from prepare.robot._fallback import fallback_mjcf
-
     log.info("using the built-in fallback Spot model (Menagerie: %s)", menagerie_dir()[1])
     return mujoco.MjSpec.from_string(fallback_mjcf()), "fallback"
 
@@ -82,6 +82,7 @@ class SpotModel:
 
     @classmethod
     def from_model(cls, model, source: str) -> SpotModel:
+        # here, not at the top: keeps MuJoCo out of start-up
         import mujoco
 
         def ids(kind, names):
@@ -131,6 +132,7 @@ def foot_positions(
 
     In the body frame, or in the world frame with ``base_pose`` (N, 7) ``x y z qw qx qy qz``.
     """
+    # here, not at the top: keeps MuJoCo out of start-up
     import mujoco
 
     joints = np.atleast_2d(joints)

@@ -28,6 +28,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -119,8 +120,6 @@ def simulate(
     drawn after every other, so a seed's sensors and world are the same under both. The same
     arguments give the same files.
     """
-    import time
-
     if minutes <= 0:
         raise BadRequest(f"minutes must be > 0, got {minutes}", minutes=minutes)
     if terrain not in TERRAINS:
@@ -287,6 +286,7 @@ def _falls_to_logged(seg: Segment, keep: np.ndarray) -> np.ndarray:
 
 
 def _write_mcap(path: Path, log) -> Path:
+    # here, not at the top: keeps mcap out of start-up
     from prepare.ingest.encode import write_joint_state_mcap
 
     return write_joint_state_mcap(

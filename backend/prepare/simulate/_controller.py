@@ -63,6 +63,7 @@ def _swing_x(s: np.ndarray, step: float, duty: float) -> np.ndarray:
 
 class Trot:
     def __init__(self, spot: SpotModel, gait: Gait | None = None) -> None:
+        # here, not at the top: keeps MuJoCo out of start-up
         import mujoco
 
         self.spot, self.gait = spot, gait or Gait()

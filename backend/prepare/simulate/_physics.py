@@ -164,6 +164,7 @@ class _Feet:
     """Per physics step: load and contact-point sliding speed of each foot."""
 
     def __init__(self, model, spot: SpotModel) -> None:
+        # here, not at the top: keeps MuJoCo out of start-up
         import mujoco
 
         self.m, self.spot, self.mj = model, spot, mujoco
@@ -215,6 +216,7 @@ def run_walk(
     walk: WalkParams = WalkParams(),
 ) -> Segment:
     """Simulate ``seconds`` of walking; the robot is reset after each fall."""
+    # here, not at the top: keeps MuJoCo out of start-up
     import mujoco
 
     rng = np.random.default_rng(seed)
@@ -325,6 +327,7 @@ def _steer(data, spot: SpotModel, heading_goal: float) -> float:
 
 
 def _reset(model, data, spot: SpotModel, *, x: float, y: float, z: float = 0.0) -> None:
+    # here, not at the top: keeps MuJoCo out of start-up
     import mujoco
 
     now = data.time

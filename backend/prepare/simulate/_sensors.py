@@ -15,6 +15,7 @@ import dataclasses
 import numpy as np
 
 from prepare.errors import BadRequest
+from prepare.robot.kinematics import quat_to_matrix
 
 SENSOR_MODELS = ("realistic", "legacy")
 ODOMETRY_MODES = ("noisy", "none", "exact")
@@ -160,6 +161,4 @@ def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def _quat_matrix(q: np.ndarray) -> np.ndarray:
-    from prepare.robot.kinematics import quat_to_matrix
-
     return quat_to_matrix(q / np.linalg.norm(q, axis=1, keepdims=True))

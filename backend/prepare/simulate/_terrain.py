@@ -114,6 +114,7 @@ def _flat_layout(
 
 def add_to_spec(spec, patches: list[Patch]) -> None:
     """Add one box geom per patch to the spec's world, its top at z = 0."""
+    # here, not at the top: keeps MuJoCo out of start-up
     import mujoco
 
     for i, p in enumerate(patches):

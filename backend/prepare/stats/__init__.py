@@ -3,7 +3,7 @@ throughput.
 
 Reads across the stages (runs, detections, items, labels); writes nothing.
 
-*Effort reduction* = model-clock frames outside anomaly items / all frames.
+*Effort reduction* = ticks outside anomaly items / all ticks (``frames`` in the answer).
 *Detector recall* is the estimator of :func:`prepare.review.stratified_recall`, the recall
 rule's too: per run, the slips confirmed in the reviewed anomaly items stand for
 ``items / reviewed`` as many, those confirmed in the reviewed blind audits of "normal" time
@@ -79,7 +79,7 @@ def _group(
 ) -> dict[str, Any]:
     anomaly = [i for i in items if i["kind"] == "anomaly"]
     audits = [i for i in items if i["kind"] == "audit" and i["reviewed"]]
-    frames = sum(r["frames"] for r in runs.values())
+    ticks = sum(r["frames"] for r in runs.values())
     inside = sum(r["frames_in_items"] for r in runs.values())
     reviewed = [i for i in anomaly if i["reviewed"]]
     found = sum(i["verdict"] == "slip" for i in reviewed)
@@ -87,9 +87,9 @@ def _group(
     spans = sum(i["slips"] for i in (*reviewed, *audits))
     out = {
         "runs": len(runs),
-        "frames": frames,
+        "frames": ticks,
         "frames_in_items": inside,
-        "effort_reduction": 1 - inside / frames if frames else None,
+        "effort_reduction": 1 - inside / ticks if ticks else None,
         "items": len(anomaly),
         "items_reviewed": len(reviewed),
         "items_left": len(anomaly) - len(reviewed),

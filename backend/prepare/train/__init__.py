@@ -14,12 +14,16 @@ import logging
 import time
 from typing import Any
 
+import joblib
 import numpy as np
 import sqlite_utils
+from sklearn.base import clone
 
 from prepare import calibration
 from prepare.calibration import Calibration
+from prepare.errors import BadRequest, ConfigError, Conflict
 from prepare.features import FeatureSpec
+from prepare.robot.spot import spot_geometry
 from prepare.settings import Settings
 from prepare.train._cv import (
     SPLITS,
@@ -43,6 +47,7 @@ from prepare.train._dataset import (
 )
 from prepare.train._events import best_threshold, event_metrics
 from prepare.train._pipeline import (
+    FAMILIES,
     MODELS,
     PRESETS,
     Preset,
@@ -60,6 +65,7 @@ from prepare.train._pipeline import (
 log = logging.getLogger(__name__)
 
 __all__ = [
+    "FAMILIES",
     "MODELS",
     "PRESETS",
     "SPLITS",
@@ -107,15 +113,13 @@ def _backend(settings: Settings):
     if not settings.dask_address:
         yield local
         return
-    import joblib
+    # here, not at the top: keeps Dask out of start-up
     from distributed import Client
 
     try:
         client = Client(settings.dask_address, timeout="10s")
     except (OSError, TimeoutError) as exc:
         if not settings.dask_fallback:
-            from prepare.errors import ConfigError
-
             raise ConfigError(
                 f"PREPARE_DASK_ADDRESS={settings.dask_address!r}: the Dask "
                 f"scheduler cannot be reached ({exc})",
@@ -132,8 +136,6 @@ def _backend(settings: Settings):
 
 
 def _ticks(ms: int, clock_ns: int, what: str) -> int:
-    from prepare.errors import BadRequest
-
     if ms < 0 or ms > 60_000:
         raise BadRequest(f"{what}_ms={ms} must be in [0, 60000]", **{f"{what}_ms": ms})
     return int(round(ms * 1_000_000 / clock_ns))
@@ -157,8 +159,6 @@ def train_model(
     """Train and validate one model. ``grid`` overrides the preset's grid and ``ablate``
     its ablation step, ``max_rows`` its row budget (a fixed one), ``variant`` any other
     :class:`Preset` field, e.g. ``{"model": "hgb"}`` (tests, sweeps, benchmarks)."""
-    from prepare.robot.spot import spot_geometry
-
     t0 = time.perf_counter()
     pre = get_preset(preset)
     if ablate is not None:
@@ -168,7 +168,7 @@ def train_model(
     if variant:
         pre = dataclasses.replace(pre, **variant)
     report = progress or (lambda f, s: None)
-    clock = settings.model_clock_ns
+    clock = settings.tick_ns
     spec = feature_spec(
         pre,
         clock_ns=clock,
@@ -376,8 +376,6 @@ def _calibrate(
 
 
 def _fit(pipe, params, X, y, n_jobs):
-    from sklearn.base import clone
-
     jobs = {"forest__n_jobs": max(n_jobs, 1)} if "forest" in pipe.named_steps else {}
     return clone(pipe).set_params(**params, **jobs).fit(X, y)
 
@@ -404,8 +402,6 @@ def _groups(data: LabelledData, n_splits: int) -> tuple[np.ndarray, int, dict[st
     when enough of them hold slips, else 20 s time blocks; with few labels, fewer folds
     (never under 2), then 5 s blocks (whose 3.6 s of history reach across a fold's edge more
     often, which the card says). Refused only when every slip lies in one 5 s block."""
-    from prepare.errors import Conflict
-
     pos = data.y == 1
     if len(np.unique(data.run[pos])) >= n_splits:
         return data.run, n_splits, {"groups": "runs", "folds": n_splits, "why": None}

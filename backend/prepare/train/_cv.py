@@ -11,8 +11,9 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from joblib import Parallel, delayed
 from sklearn.base import clone
-from sklearn.metrics import average_precision_score
+from sklearn.metrics import average_precision_score, precision_recall_curve
 from sklearn.model_selection import ParameterGrid, StratifiedGroupKFold, StratifiedKFold
 
 from prepare.calibration import PAPER_THRESHOLD
@@ -98,8 +99,6 @@ def out_of_fold(results: list[dict], n: int) -> np.ndarray:
 
 
 def pr_curve(y, p, w, points: int = 50) -> list[list[float]]:
-    from sklearn.metrics import precision_recall_curve
-
     prec, rec, _ = precision_recall_curve(y, p, sample_weight=w)
     pick = np.unique(np.linspace(0, len(prec) - 1, points).round().astype(int))
     return [[round(float(rec[i]), 4), round(float(prec[i]), 4)] for i in pick]
@@ -110,8 +109,6 @@ def run_tasks(
 ) -> list[dict]:
     """Run (key, pipe, params, train, test) tasks with joblib; results in task order
     (with the fitted models when ``keep``)."""
-    from joblib import Parallel, delayed
-
     out: list[dict | None] = [None] * len(tasks)
     gen = Parallel(n_jobs=n_jobs, return_as="generator_unordered")(
         delayed(_indexed)(k, pipe, params, X, y, tr, te, keep)

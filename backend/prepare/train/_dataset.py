@@ -26,7 +26,8 @@ import numpy as np
 import sqlite_utils
 
 from prepare.errors import Conflict
-from prepare.features import FeatureSpec, channels, embed, history_intact
+from prepare.features import FeatureSpec, channels, embed, history_intact, spec_geometry
+from prepare.footcue import tick_cues
 from prepare.ingest import StoredArrays, get_run, load_arrays
 from prepare.review import confirmed_slips, item_states
 from prepare.settings import Settings
@@ -110,8 +111,8 @@ def model_sequence(
     ns, valid (M,) and the (M, 36) sequence with NaN rows where the clock falls in a gap, as
     :func:`prepare.features.channels` expects; ``ticks`` takes a part of the run (the arrays
     are memory-mapped: only that part is read)."""
-    t, valid = np.asarray(a.model_t_ns[ticks]), np.asarray(a.model_valid[ticks], bool)
-    return t, valid, np.where(valid[:, None], np.asarray(a.model_values[ticks], float), np.nan)
+    t, valid = np.asarray(a.tick_t_ns[ticks]), np.asarray(a.tick_valid[ticks], bool)
+    return t, valid, np.where(valid[:, None], np.asarray(a.tick_values[ticks], float), np.nan)
 
 
 def run_channels(
@@ -120,9 +121,6 @@ def run_channels(
     """ticks (M,), valid (M,) and the spec's channels (M, C) of a run (or a part of it):
     :func:`model_sequence` plus, for a spec with foot cues, the cues pooled from the raw
     samples onto those ticks."""
-    from prepare.features import spec_geometry
-    from prepare.footcue import tick_cues
-
     t, valid, seq = model_sequence(a, ticks)
     cues = None
     if spec.foot_cues:

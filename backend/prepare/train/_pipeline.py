@@ -15,11 +15,13 @@ import numpy as np
 from imblearn.over_sampling import SVMSMOTE
 from imblearn.pipeline import Pipeline
 from sklearn.base import BaseEstimator, TransformerMixin
-from sklearn.ensemble import RandomForestClassifier
+from sklearn.ensemble import HistGradientBoostingClassifier, RandomForestClassifier
+from sklearn.pipeline import Pipeline as SkPipeline
 from sklearn.preprocessing import StandardScaler
 from sklearn.svm import SVC
 from sklearn.utils.validation import check_is_fitted, check_X_y
 
+from prepare.errors import BadRequest
 from prepare.features import FeatureSpec, channels, embed, log_lags
 from prepare.robot import SIGNALS
 from prepare.robot.kinematics import LegGeometry
@@ -39,7 +41,7 @@ class Preset:
     ablate: bool = True
     svm_rows: int | None = None  # fit SVMSMOTE's SVM on at most this many rows (None: all)
     foot_cues: bool = False  # the pooled stance-foot cues (prepare.footcue)
-    model: str = "rf_smote"  # a key of MODELS
+    model: str = "rf_smote"  # the model family: one of FAMILIES
     # the budget grows with the labelled minutes: max(max_rows, rows_per_minute x minutes);
     # 0: a fixed budget (the paper's: SVMSMOTE on uncapped rows would take hours)
     rows_per_minute: int = 0
@@ -84,8 +86,6 @@ PRESETS = {
 
 def get_preset(name: str) -> Preset:
     """The :class:`Preset` called ``name``; BadRequest naming the presets otherwise."""
-    from prepare.errors import BadRequest
-
     if name not in PRESETS:
         raise BadRequest(f"unknown preset {name!r}; expected one of {sorted(PRESETS)}", preset=name)
     return PRESETS[name]
@@ -187,7 +187,8 @@ def boosting_trees(model) -> list:
     return [tree for (tree,) in model._predictors]
 
 
-MODELS = ("rf_smote", "rf_weighted", "hgb")
+FAMILIES = ("rf_smote", "rf_weighted", "hgb")  # a preset's `model` field names one
+MODELS = FAMILIES  # the name it had before (the glossary's alias)
 
 
 def make_pipeline(
@@ -213,8 +214,6 @@ def make_pipeline(
             ]
         )
     if model == "hgb":
-        from sklearn.ensemble import HistGradientBoostingClassifier
-
         # no scaler: boosting bins each feature by its quantiles, and nothing measures
         # distances. No class weights: with sample weights scikit-learn 1.9 bins by weighted
         # percentiles, which took over 15 min per fit on 6,000 x 500 rows here; the tuned
@@ -233,7 +232,7 @@ def make_pipeline(
             ]
         )
     if model != "rf_smote":
-        raise ValueError(f"model family {model!r}; expected one of {MODELS}")
+        raise ValueError(f"model family {model!r}; expected one of {FAMILIES}")
     # SVM and nearest neighbours measure distances, so the oversampler needs scaled inputs
     # (the forest does not care); k_neighbors small because slips are few per fold
     svm = None if svm_rows is None else SubsampledSVC(max_rows=svm_rows, random_state=seed)
@@ -264,8 +263,6 @@ def final_step(pipe) -> tuple[str, Any]:
 def deployable(pipe: Pipeline):
     """The fitted pipeline without its oversampler (it only acts in ``fit``): scale -> forest,
     or the boosting model alone."""
-    from sklearn.pipeline import Pipeline as SkPipeline
-
     return SkPipeline([step for step in pipe.steps if step[0] != "oversample"])
 
 
