@@ -23,8 +23,9 @@ minute, the median lead, caught events by the friction under the slipping foot, 
 out-of-fold event F training chose the threshold by, and the wall time.
 
 Run: ``.venv/bin/python bench/train.py [--quick] [--only 0,3] [--curve] [--dask]``
-(``--quick``: look-ahead 0 only; ``--only``: those configurations; ``--curve``: the learning
-curve of the default at 20, 40, 80, 160 and all minutes; ``--dask``: instead, the wall time of
+(``--quick``: look-ahead 0 only; ``--only``: those configurations, ``none`` for none;
+``--curve``: then the learning curve of the default at 20, 40, 80, 160 and all minutes, in
+the same run; ``--dask``: instead, the wall time of
 one grid of the default preset (2 points, 20 min of logs) on a local Dask cluster of one
 worker process and of two, against local processes).
 """
@@ -256,15 +257,15 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="look-ahead 0 only")
     ap.add_argument(
         "--only",
-        type=lambda v: [int(x) for x in v.split(",")],
+        type=lambda v: [] if v == "none" else [int(x) for x in v.split(",")],
         default=None,
-        help="comma-separated indices of the configurations to run (default all)",
+        help="comma-separated indices of the configurations to run (default all; none: none)",
     )
     ap.add_argument(
         "--curve",
         action="store_true",
-        help="the learning curve of the default: trained on 20, 40, 80, 160 minutes and all "
-        "of the training logs, each scored on the same unseen logs",
+        help="then the learning curve of the default: trained on 20, 40, 80, 160 minutes and "
+        "all of the training logs, each scored on the same unseen logs",
     )
     ap.add_argument(
         "--rows-per-minute",
@@ -280,7 +281,6 @@ def main() -> None:
     args = ap.parse_args()
     from prepare.db import connect
     from prepare.settings import Settings
-    from prepare.train import train_model
 
     settings = Settings(data_dir=DATA)
     fresh = not (DATA / "annotations.db").exists()
@@ -305,16 +305,25 @@ def main() -> None:
     )
     if args.dask:
         return dask_scaling(db, settings, train_ids)
+    configurations_table(db, settings, train_ids, tests, args.quick, args.only)
     if args.curve:
-        return learning_curve(db, settings, train_ids, tests, args.rows_per_minute)
+        learning_curve(db, settings, train_ids, tests, args.rows_per_minute)
+
+
+def configurations_table(db, settings, train_ids, tests, quick: bool, only) -> None:
+    """Every configuration (or those in ``only``) at look-ahead 0 and 720 ms (0 if ``quick``)."""
+    from prepare.train import train_model
+
+    if only == []:
+        return
     print(
         f"{'configuration':36s} {'look':>5s} {'wall s':>7s} {'tau':>5s} {'oofF':>5s} "
         f"{'sP':>5s} {'sR':>5s} {'sF':>5s} {'eP':>5s} {'eR':>5s} {'eF':>5s} {'FA/min':>6s} "
         f"{'lead':>6s}  recall by friction"
     )
-    for look in (0,) if args.quick else (0, 720):
+    for look in (0,) if quick else (0, 720):
         for k, (name, preset, kw) in enumerate(configurations(look)):
-            if args.only is not None and k not in args.only:
+            if only is not None and k not in only:
                 continue
             t0 = time.perf_counter()
             r = train_model(db, settings, preset=preset, lookahead_ms=look, run_ids=train_ids, **kw)
