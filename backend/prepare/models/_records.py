@@ -15,7 +15,7 @@ _VERSION = {
     "preset": "fast",
     "history_ms": 3600,
     "lookahead_ms": 0,
-    "params": {"max_iter": 300},
+    "params": {"max_iter": 150},
     "spec": {"clock_ns": 20_000_000, "history": 180},
     "label_snapshot": "a41c09",
     "runs": [1, 2],

@@ -69,7 +69,7 @@ PRESETS = {
     # the best grouped out-of-fold event F (0.61 against 0.54 and 0.56).
     "fast": Preset(
         "fast",
-        {"hgb__max_iter": [300], "hgb__learning_rate": [0.05], "hgb__max_leaf_nodes": [31]},
+        {"hgb__max_iter": [150], "hgb__learning_rate": [0.1], "hgb__max_leaf_nodes": [31]},
         select_on="grouped",
         lag_count=12,
         kinematic=True,
@@ -77,9 +77,11 @@ PRESETS = {
         foot_cues=True,
         model="hgb",
         ablate=False,
-        # the budget grows with the labels: on 207 labelled minutes 20,725 rows, grouped
-        # out-of-fold event F 0.69 against 0.66 with the fixed 6,000, in 156 s (bench/train.py)
-        rows_per_minute=100,
+        # the budget grows with the labels, and half the iterations at twice the rate pay
+        # for four times the rows: on 222 labelled minutes (bench/train.py's training logs)
+        # grouped out-of-fold event F 0.753 in 278 s, against 0.741 at 200 rows a minute
+        # (164 s) and 0.692 with 300 iterations at 0.05 and 100 rows a minute (162 s)
+        rows_per_minute=400,
     ),
 }
 
