@@ -13,7 +13,7 @@ from prepare.train._pipeline import FoldOversampler, SubsampledSVC
 
 SPEC = FeatureSpec.full(clock_ns=20_000_000, history=4, lookahead=0, lags=[0, 2], kinematic=False)
 
-# The embedding reads the model clock's 36 signals (fit refuses any other width): these
+# The embedding reads the tick clock's 36 signals (fit refuses any other width): these
 # checks fit it on their own small arrays (1 to 10 columns), so they cannot apply.
 NOT_36 = "the check fits on arrays without the 36 signals a FeatureSpec reads"
 EMBEDDING_WAIVERS = dict.fromkeys(

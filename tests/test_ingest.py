@@ -43,7 +43,7 @@ def test_model_clock_is_uniform_and_interpolates(db, settings, make_mcap):
     a = load_arrays(settings.data_dir, run.sha256)
     assert set(np.diff(a.tick_t_ns).tolist()) == {60_000_000}
     assert run.model_samples == len(a.tick_t_ns) == (499 * 20) // 60 + 1
-    # every 3rd raw sample is exactly on the model clock
+    # every 3rd raw sample is exactly on the tick clock
     assert np.allclose(a.tick_values[:, :12], a.raw_values[::3][: run.model_samples, :12])
     assert a.tick_valid.all()
 

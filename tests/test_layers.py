@@ -2,6 +2,7 @@
 the stages stand in pipeline order (only jobs, api and cli cross them)."""
 
 import ast
+import re
 from pathlib import Path
 
 import prepare
@@ -181,19 +182,27 @@ def test_every_import_inside_a_function_says_why_it_is_there():
             k = node.lineno - 1
             while k > 0 and lines[k - 1].strip().startswith(("import ", "from ")):
                 k -= 1  # the group's first import, whose comment speaks for the group
-            said = "#" in lines[node.lineno - 1] or lines[k - 1].strip().startswith("#")
+            own = lines[node.lineno - 1].partition("#")[2]
+            above = lines[k - 1].strip() if k > 0 else ""
+            comment = own or (above[1:] if above.startswith("#") else "")
             package = _package(node)
-            if not said:
+            if not WHY_LAZY.search(comment):
                 bad.append(f"{name}:{node.lineno} has no comment saying why it is lazy")
             elif package in top and package != "prepare":
                 bad.append(f"{name}:{node.lineno} imports {package}, already at the top")
     assert bad == []
 
 
+# what a lazy import's comment must name: what it keeps out of start-up (of `prepare
+# --help`, of the robot-side predictor), or that the library is optional
+WHY_LAZY = re.compile(r"start-up|robot-side predictor|`prepare --help`|optional")
+
+
 def _package(node: ast.Import | ast.ImportFrom) -> str:
     """The top-level package an import statement reads from."""
-    module = node.module or "" if isinstance(node, ast.ImportFrom) else node.names[0].name
-    return module.split(".")[0]
+    if isinstance(node, ast.ImportFrom):
+        return (node.module or "").split(".")[0]
+    return node.names[0].name.split(".")[0]
 
 
 def test_the_cli_and_the_app_start_without_the_heavy_libraries():

@@ -3,7 +3,7 @@
 Imports numpy and :mod:`prepare.robot.kinematics` only (no scikit-learn, MuJoCo or
 database), so the standalone predictor computes exactly what the model was trained on.
 
-A *sequence* is one run's model-clock samples, (T, 36) in :data:`~prepare.robot.SIGNALS`
+A *sequence* is one run's ticks, (T, 36) in :data:`~prepare.robot.SIGNALS`
 order, with NaN rows where the log had a gap. :func:`channels` appends the derived
 kinematic channels; :func:`embed` is the time-delay embedding: the feature row of tick
 ``t`` holds ``channel[c]`` at ``t - lag`` for each ``(c, lag)`` column of the spec, and is
@@ -36,7 +36,7 @@ def log_lags(history: int, count: int) -> list[int]:
 
 @dataclasses.dataclass(frozen=True)
 class FeatureSpec:
-    """What a model reads. history and lookahead in model-clock ticks of clock_ns [ns];
+    """What a model reads. history and lookahead in ticks of clock_ns [ns];
     columns: (channel index, lag) pairs into :meth:`channel_names`."""
 
     clock_ns: int
@@ -208,7 +208,7 @@ def channels(
     geo: LegGeometry | None = None,
     cues: np.ndarray | None = None,
 ) -> np.ndarray:
-    """(T, 36) model-clock samples -> (T, C) channels the spec's columns index. ``geo``
+    """(T, 36) ticks -> (T, C) channels the spec's columns index. ``geo``
     saves rebuilding :func:`leg_geometry` on every call (the predictor's hot path);
     ``cues`` (T, 12) are the ticks' pooled foot cues (:func:`prepare.footcue.tick_cues`),
     which a spec with ``foot_cues`` needs: they come from the raw samples, not ``seq``."""

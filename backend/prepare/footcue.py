@@ -13,7 +13,7 @@ robot's predictor has neither the future nor the run. So here, per raw joint sam
   since cue version 2 (:data:`CUE_VERSION`) of the sphere's contact point, as detection
   measures it (:func:`prepare.robot.contact.contact_points`); version 1 measured the
   sphere's centre and read a missing effort as no load, and models trained on it keep it;
-* pooled within each model-clock tick over the raw samples in ``(tick - clock, tick]``:
+* pooled within each tick over the raw samples in ``(tick - clock, tick]``:
   the largest slide speed, the mean slide speed and the largest load, per foot. A slip of
   30 ms is a sample or two: interpolating onto the 60 ms clock would average it away.
 

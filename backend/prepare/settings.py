@@ -72,11 +72,11 @@ class Settings:
     host: str = _setting("127.0.0.1", "Address the web app binds to.")
     port: int = _setting(8000, "Port the web app listens on.")
     model_clock_ms: int = _setting(
-        60, "Period of the uniform model clock, in ms (the paper: 60 samples per 3.6 s)."
+        60, "Period of the uniform tick clock, in ms (the paper: 60 samples per 3.6 s)."
     )
     max_gap_ms: int = _setting(
         500,
-        "A stamp gap longer than this splits the model clock: nothing is interpolated across it.",
+        "A stamp gap longer than this splits the tick clock: nothing is interpolated across it.",
     )
     max_upload_bytes: int = _setting(
         2 * 1024**3, "Largest log file accepted for ingest, in bytes (default 2 GiB)."
@@ -105,7 +105,7 @@ class Settings:
     contamination: float = _setting(
         0.05,
         "Operating point of the detectors without a unit (paper, kinematic, combined): the "
-        "share of model-clock samples flagged anomalous.",
+        "share of ticks flagged anomalous.",
     )
     slip_cue_mps: float = _setting(
         SLIP_CUE_MPS,

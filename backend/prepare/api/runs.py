@@ -143,7 +143,7 @@ def run(run_id: int, db: DbDep) -> Run:
 @router.get(
     "/{run_id}/signals",
     dependencies=[ANNOTATOR],
-    summary="Signals of a run on the model clock, for plots",
+    summary="Signals of a run on the tick clock, for plots",
 )
 def signals(
     run_id: int,

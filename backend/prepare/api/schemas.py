@@ -162,7 +162,7 @@ class Uploaded(TypedDict):
 
 @record()
 class Signals(TypedDict):
-    """Signals on the model clock; null where a sample is missing."""
+    """Signals on the tick clock; null where a sample is missing."""
 
     run_id: int
     t_ns: list[Ns]

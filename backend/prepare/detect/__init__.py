@@ -1,4 +1,4 @@
-"""Detect: score a run's model-clock samples and turn anomalies into review items.
+"""Detect: score a run's ticks and turn anomalies into review items.
 
 >>> from prepare.detect import DETECTORS
 >>> sorted(DETECTORS)

@@ -1,8 +1,8 @@
-"""Per-sample inputs of the scorers, on the model clock.
+"""Per-sample inputs of the scorers, on the tick clock.
 
-``RunSignals`` bundles what a scorer may use: the 36 signals on the model clock
+``RunSignals`` bundles what a scorer may use: the 36 signals on the tick clock
 (the paper's input) and kinematic cues computed at the raw rate and pooled
-onto the model clock (the largest value within each tick), because slips last
+onto the tick clock (the largest value within each tick), because slips last
 tens of milliseconds and would blur if interpolated first:
 
 * ``stance_speed``: the ground speed of each stance foot from measured joint
@@ -35,7 +35,7 @@ KNEE_LOAD_NM = 15.0  # and does when its knee carries this much torque
 class RunSignals:
     """Inputs for scoring one run. Times int64 ns on the log's clock.
 
-    ``t_ns`` (M,) model-clock ticks; ``valid`` (M,) outside gaps; ``signals`` (M, 36)
+    ``t_ns`` (M,) ticks; ``valid`` (M,) outside gaps; ``signals`` (M, 36)
     with NaN columns for absent signals; ``foot_slip_speed`` (M, 4) [m/s]: the
     largest along-ground speed of each loaded foot within the tick (world frame
     with odometry, else relative to the other loaded feet); ``has_odometry``;

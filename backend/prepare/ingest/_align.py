@@ -1,8 +1,8 @@
-"""Clean the raw samples and put them on the uniform model clock.
+"""Clean the raw samples and put them on the uniform tick clock.
 
 Raw stamps are kept as they are (after sorting and dropping duplicates) for
-replay. The model clock starts at the first stamp and ticks every
-``model_clock_ns``; each signal is linearly interpolated onto it, and a tick
+replay. The tick clock starts at the first stamp and ticks every
+``period_ns``; each signal is linearly interpolated onto it, and a tick
 that falls in a gap longer than ``max_gap_ns`` is marked invalid, so no
 window of later stages ever spans a gap.
 """
@@ -134,7 +134,7 @@ def align(log: LogData, *, period_ns: int, max_gap_ns: int, max_bad_fraction: fl
     derived: list[str] = []
     _derive_velocity(t, x, present, derived)
     ticks, valid = tick_clock(t, period_ns, max_gap_ns)
-    model = _interp(ticks, t, x)
+    values = _interp(ticks, t, x)
     has_twist = len(log.base_twist) == len(log.base_pose) > 0
     base = np.hstack([log.base_pose, log.base_twist]) if has_twist else log.base_pose
     bt, base = _sort_dedup(log.base_stamps_ns, base, "odometry", warnings)
@@ -147,14 +147,14 @@ def align(log: LogData, *, period_ns: int, max_gap_ns: int, max_bad_fraction: fl
     gaps = int(np.sum(np.diff(t) > max_gap_ns))
     if gaps:
         warnings.append(
-            f"{gaps} gaps longer than {max_gap_ns / 1e6:g} ms; the model clock "
+            f"{gaps} gaps longer than {max_gap_ns / 1e6:g} ms; the tick clock "
             "does not interpolate across them"
         )
     return RunArrays(
         raw_t_ns=t,
         raw_values=x,
         tick_t_ns=ticks,
-        tick_values=model,
+        tick_values=values,
         tick_valid=valid,
         base_t_ns=bt,
         base_pose=bp,

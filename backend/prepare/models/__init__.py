@@ -317,7 +317,7 @@ def _p_slip(cal: Calibration | None, est, rows: np.ndarray) -> np.ndarray:
 def p_slip_trace(
     db: sqlite_utils.Database, settings: Settings, run: Run, start_ns: int, end_ns: int
 ) -> PSlipTrace | None:
-    """The active model's p_slip on the model clock in [start_ns, end_ns) of ``run``, for the
+    """The active model's p_slip on the tick clock in [start_ns, end_ns) of ``run``, for the
     review page: {version, threshold, t_ns, p_slip (None where the history is incomplete)}.
     None when no model is active."""
     # here, not at the top: keeps scikit-learn out of start-up

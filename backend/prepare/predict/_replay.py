@@ -116,7 +116,7 @@ def sample_events(
     t: np.ndarray, p: np.ndarray, slips: list[tuple[int, int]], threshold: float, lookahead_ms: int
 ) -> dict[str, Any]:
     """Event metrics of a replay on its own samples (they stand in for ticks: the metrics
-    need a timeline, not the model clock), against the slips within the log's span."""
+    need a timeline, not the tick clock), against the slips within the log's span."""
     # here, not at the top: keeps scikit-learn out of the robot-side predictor
     from prepare.train import event_metrics
 

@@ -7,7 +7,7 @@ Needs numpy and onnxruntime only (plus the numpy-only :mod:`prepare.features` an
     out = pred.push(t_ns, values)                   # (36,) in card["spec"]["signals"] order
     out.p_slip, out.mode, out.events                # None until the history is full
 
-Samples may come at any rate; they are resampled onto the model clock exactly as ingest
+Samples may come at any rate; they are resampled onto the tick clock exactly as ingest
 does (ticks every ``clock_ns`` from the first stamp, linear interpolation, no tick across a
 gap longer than ``max_gap_ns``). p_slip is "not ready" (None) until the model's whole history
 is valid: after start and after a gap, for ``history`` ticks. A sample with NaN or inf is
@@ -162,7 +162,7 @@ class SlipPredictor:
 
     def push(self, t_ns: int, values) -> Prediction:
         """One joint sample at ``t_ns`` [ns]: (36,) position [rad], velocity [rad/s], effort
-        [N m] of the 12 joints. Returns p_slip of the newest model-clock tick."""
+        [N m] of the 12 joints. Returns p_slip of the newest tick."""
         x = np.asarray(values, dtype=np.float64)
         if x.shape != (36,):
             raise PredictorError(
@@ -183,7 +183,7 @@ class SlipPredictor:
         return Prediction(t_ns, self.p_slip, self.safe.mode, tuple(events))
 
     def _advance(self, t_ns: int, x: np.ndarray) -> int:
-        """Add the model-clock ticks in (previous stamp, t_ns]; returns how many."""
+        """Add the ticks in (previous stamp, t_ns]; returns how many."""
         clock = self.spec.clock_ns
         if self._last is None:
             self._next_tick = t_ns

@@ -1,4 +1,4 @@
-"""The labelled data set: per model-clock tick, y from the confirmed labels.
+"""The labelled data set: per tick, y from the confirmed labels.
 
 y = 1 at the ticks whose period overlaps a confirmed slip's onset-offset; y = 0 inside items
 confirmed as no slip (or the rest of a slip item), in audited normal windows and wherever the
@@ -107,7 +107,7 @@ def label_snapshot(db: sqlite_utils.Database) -> str:
 def model_sequence(
     a: StoredArrays, ticks: slice = slice(None)
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """A run's model clock from its arrays (:func:`~prepare.ingest.load_arrays`): ticks (M,)
+    """A run's tick clock from its arrays (:func:`~prepare.ingest.load_arrays`): ticks (M,)
     ns, valid (M,) and the (M, 36) sequence with NaN rows where the clock falls in a gap, as
     :func:`prepare.features.channels` expects; ``ticks`` takes a part of the run (the arrays
     are memory-mapped: only that part is read)."""

@@ -2,7 +2,7 @@
 
 Per-sample scores reward a model for the long middle of one slip and punish it for a
 false alarm one tick wide as much as for one a second long; a lead asks about events.
-All inputs are per model-clock tick, sorted by (run, tick), and cover every usable tick
+All inputs are per tick, sorted by (run, tick), and cover every usable tick
 of the runs they come from (not a subsample: events and alarms are runs of ticks):
 
 * ``run`` (N,) run ids; ``tick`` (N,) the tick's index on its run's clock, so that two

@@ -110,7 +110,7 @@ def feature_spec(
 
 
 class TimeDelayEmbedding(TransformerMixin, BaseEstimator):
-    """(T, 36) model-clock samples of one run -> (T, F) rows of :func:`prepare.features.embed`.
+    """(T, 36) ticks of one run -> (T, F) rows of :func:`prepare.features.embed`.
 
     Stateless (``fit`` learns nothing); rows whose history is incomplete are NaN.
     """
@@ -125,7 +125,7 @@ class TimeDelayEmbedding(TransformerMixin, BaseEstimator):
         X = np.asarray(X)
         if X.ndim != 2 or X.shape[1] != len(SIGNALS):
             raise ValueError(
-                f"X has shape {X.shape}; expected (T, {len(SIGNALS)}): the model-clock "
+                f"X has shape {X.shape}; expected (T, {len(SIGNALS)}): the tick-clock "
                 "samples of the 36 signals"
             )
         self.n_features_in_ = X.shape[1]
