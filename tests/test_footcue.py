@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from prepare.footcue import NAMES, CueStream, causal_min, tick_cues
+from prepare.footcue import CueStream, causal_min, cue_names, tick_cues
 
 
 def test_causal_min_is_the_minimum_over_the_past_window():
@@ -28,7 +28,7 @@ def test_causal_min_property(gaps, window):
     assert np.array_equal(got, want)
 
 
-@pytest.mark.parametrize("version", [1, 2])
+@pytest.mark.parametrize("version", [1, 2, 3])
 def test_the_stream_pools_exactly_what_the_batch_pools(labelled, version):
     from prepare.ingest import get_run, load_arrays
     from prepare.robot.kinematics import LegGeometry
@@ -41,8 +41,10 @@ def test_the_stream_pools_exactly_what_the_batch_pools(labelled, version):
     ticks = np.asarray(a.tick_t_ns)
     ticks = ticks[ticks <= raw_t[-1]]
     batch = tick_cues(geo, raw_t, raw, ticks, clock, version)
-    assert batch.shape == (len(ticks), len(NAMES)) and (batch[:, :8] >= 0).all()
-    assert batch[:, :4].max() > 0.15 and batch[:, 8:].max() > 100  # slides and loads
+    assert batch.shape == (len(ticks), len(cue_names(version))) and (batch[:, :8] >= 0).all()
+    assert batch[:, :4].max() > 0.15 and batch[:, 8:12].max() > 100  # slides and loads
+    if version >= 3:  # a planted foot uses some friction, within what a ground could give
+        assert (batch[:, 12:] >= 0).all() and 0.1 < batch[:, 12:].max() < 5
     stream, got, k = CueStream(geo, clock, version), [], 0
     for tk in ticks:  # every raw sample in (tk - clock, tk], then take
         while k < len(raw_t) and raw_t[k] <= tk:
@@ -71,3 +73,9 @@ def test_a_spec_stored_before_cue_versions_keeps_the_centre_cue_and_new_specs_re
     assert FeatureSpec.from_dict(new.to_dict()) == new
     with pytest.raises(ValueError, match="foot-cue version 7"):
         FeatureSpec.from_dict({**new.to_dict(), "cue_version": 7})
+    v3 = FeatureSpec.full(
+        clock_ns=60_000_000, history=2, lookahead=0, geometry=geo, foot_cues=True, cue_version=3
+    )
+    names = v3.channel_names()
+    assert len(names) == len(new.channel_names()) + 4 and names[-1] == "hr_foot.friction_max"
+    assert FeatureSpec.from_dict(v3.to_dict()) == v3

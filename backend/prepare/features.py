@@ -18,8 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from prepare.footcue import CUE_VERSION, check_cue_version
-from prepare.footcue import NAMES as CUES
+from prepare.footcue import CUE_VERSION, check_cue_version, cue_names
 from prepare.robot.joints import LEGS, SIGNALS, positions
 from prepare.robot.kinematics import LegGeometry, forward
 
@@ -61,11 +60,13 @@ class FeatureSpec:
         kinematic: bool = False,
         geometry: LegGeometry | None = None,
         foot_cues: bool = False,
+        cue_version: int = CUE_VERSION,
     ) -> FeatureSpec:
         """Every channel at every lag of ``lags`` (default: all of 0 .. history-1)."""
         if (kinematic or foot_cues) and geometry is None:
             raise ValueError("kinematic features need the leg geometry")
-        n = len(SIGNALS) + (len(KINEMATIC) if kinematic else 0) + (len(CUES) if foot_cues else 0)
+        cues = len(cue_names(cue_version)) if foot_cues else 0
+        n = len(SIGNALS) + (len(KINEMATIC) if kinematic else 0) + cues
         lags = list(range(max(history, 1))) if lags is None else lags
         return cls(
             clock_ns,
@@ -75,14 +76,14 @@ class FeatureSpec:
             tuple((c, lag) for c in range(n) for lag in lags),
             geometry.to_dict() if geometry is not None and (kinematic or foot_cues) else None,
             foot_cues,
-            CUE_VERSION if foot_cues else 1,
+            check_cue_version(cue_version) if foot_cues else 1,
         )
 
     def channel_names(self) -> list[str]:
         return (
             list(SIGNALS)
             + (list(KINEMATIC) if self.kinematic else [])
-            + (list(CUES) if self.foot_cues else [])
+            + (list(cue_names(self.cue_version)) if self.foot_cues else [])
         )
 
     def column_names(self) -> list[str]:
@@ -210,7 +211,7 @@ def channels(
 ) -> np.ndarray:
     """(T, 36) ticks -> (T, C) channels the spec's columns index. ``geo``
     saves rebuilding :func:`leg_geometry` on every call (the predictor's hot path);
-    ``cues`` (T, 12) are the ticks' pooled foot cues (:func:`prepare.footcue.tick_cues`),
+    ``cues`` (T, 12 or 16) are the ticks' pooled foot cues (:func:`prepare.footcue.tick_cues`),
     which a spec with ``foot_cues`` needs: they come from the raw samples, not ``seq``."""
     seq = np.asarray(seq, dtype=np.float64)
     if seq.ndim != 2 or seq.shape[1] != len(SIGNALS):

@@ -13,9 +13,15 @@ robot's predictor has neither the future nor the run. So here, per raw joint sam
   since cue version 2 (:data:`CUE_VERSION`) of the sphere's contact point, as detection
   measures it (:func:`prepare.robot.contact.contact_points`); version 1 measured the
   sphere's centre and read a missing effort as no load, and models trained on it keep it;
+* since version 3, how much of the friction a planted foot uses: its ground force along the
+  ground over the force into it, ``|F_xy| / F_z`` in the body frame (0 off stance). A foot
+  pushing at the friction cone's edge is about to slide, which the kinematic slide speed
+  cannot see when only two feet are down (a rigid motion explains any motion of two points
+  but a change of their distance);
 * pooled within each tick over the raw samples in ``(tick - clock, tick]``:
-  the largest slide speed, the mean slide speed and the largest load, per foot. A slip of
-  30 ms is a sample or two: interpolating onto the 60 ms clock would average it away.
+  the largest slide speed, the mean slide speed and the largest load, per foot, and since
+  version 3 the largest friction use. A slip of 30 ms is a sample or two: interpolating
+  onto the 60 ms clock would average it away.
 
 :func:`tick_cues` computes this for a run's arrays; :class:`CueStream` for a live stream
 for the predictor, with the same functions, so both give the same numbers.
@@ -41,8 +47,10 @@ from prepare.robot.joints import LEGS, efforts, positions, velocities
 from prepare.robot.kinematics import LegGeometry
 
 LOW_WINDOW_NS = int(LOW_WINDOW_S * 1e9)  # detection's window, but only the past of it
-CUE_VERSION = 2  # what new models read: 1 the sphere's centre, 2 its contact point
-CUE_VERSIONS = (1, 2)
+# what new models read: 1 the sphere's centre, 2 its contact point; 3 adds the friction
+# use, which a preset may ask for (Preset.cue_version; bench/train.py compares it)
+CUE_VERSION = 2
+CUE_VERSIONS = (1, 2, 3)
 
 
 def check_cue_version(v: object) -> int:
@@ -54,24 +62,30 @@ def check_cue_version(v: object) -> int:
 
 NAMES = tuple(
     f"{leg}_foot.{what}" for what in ("slide_max", "slide_mean", "load_max") for leg in LEGS
-)
+)  # the cues of versions 1 and 2
+NAMES_V3 = NAMES + tuple(f"{leg}_foot.friction_max" for leg in LEGS)
+
+
+def cue_names(version: int = CUE_VERSION) -> tuple[str, ...]:
+    """The pooled cues of one version, in the order :func:`tick_cues` gives them."""
+    return NAMES_V3 if check_cue_version(version) >= 3 else NAMES
 
 
 def sample_state(
     geo: LegGeometry, x: np.ndarray, version: int = CUE_VERSION
 ) -> tuple[np.ndarray, ...]:
     """(N, 36) samples -> feet (N, 4, 3), velocity relative to the body (N, 4, 3) and the
-    load along the body's z axis (N, 4), all in the body frame. Version 2: the feet are the
-    spheres' contact points below the body (NaN load: not logged); version 1: their centres
-    (NaN load: 0)."""
+    ground's force on each foot (N, 4, 3), all in the body frame (its z the load). From
+    version 2 the feet are the spheres' contact points below the body (NaN force: efforts
+    not logged); version 1: their centres (NaN force: 0)."""
     q, qd = positions(x), velocities(x)
     feet, jac = leg_jacobians(geo, q)
     rel, force = contact_state(jac, qd, efforts(x))
     if version == 1:
-        return feet, rel, np.nan_to_num(force[..., 2], nan=0.0)
+        return feet, rel, np.nan_to_num(force, nan=0.0)
     down = np.broadcast_to([0.0, 0.0, -1.0], (len(feet), 3))
     feet, rel = contact_points(feet, rel, q, qd, down)
-    return feet, rel, force[..., 2]
+    return feet, rel, force
 
 
 def _planted(z: np.ndarray, lowest: np.ndarray, load: np.ndarray, version: int) -> np.ndarray:
@@ -82,6 +96,15 @@ def _planted(z: np.ndarray, lowest: np.ndarray, load: np.ndarray, version: int) 
 
 def _load_cue(load: np.ndarray) -> np.ndarray:
     return np.nan_to_num(load, nan=0.0)  # the pooled load channel: 0 where not logged
+
+
+def friction_use(force: np.ndarray, planted: np.ndarray) -> np.ndarray:
+    """``|F_xy| / F_z`` of each planted foot (N, 4) from its ground force (N, 4, 3) in the
+    body frame; 0 off stance and where the efforts are not logged."""
+    fz = force[..., 2]
+    ok = planted & (fz > 0)  # a NaN force (no efforts) fails the comparison
+    along = np.hypot(np.where(ok, force[..., 0], 0.0), np.where(ok, force[..., 1], 0.0))
+    return np.where(ok, along / np.where(ok, fz, 1.0), 0.0)
 
 
 def slide_speed(feet: np.ndarray, rel: np.ndarray, planted: np.ndarray) -> np.ndarray:
@@ -114,12 +137,29 @@ def causal_min(z: np.ndarray, t_ns: np.ndarray, window_ns: int) -> np.ndarray:
 def sample_cues(
     geo: LegGeometry, t_ns: np.ndarray, x: np.ndarray, version: int = CUE_VERSION
 ) -> np.ndarray:
-    """Per raw sample (N, 8): two-sample slide speed (4) and load (4)."""
-    feet, rel, load = sample_state(geo, x, version)
+    """Per raw sample (N, 8; from version 3 (N, 12)): two-sample slide speed (4), load (4)
+    and friction use (4)."""
+    feet, rel, force = sample_state(geo, x, version)
     z = feet[..., 2]
-    speed = slide_speed(feet, rel, _planted(z, causal_min(z, t_ns, LOW_WINDOW_NS), load, version))
-    prev = np.vstack([np.zeros((1, 4)), speed[:-1]])
-    return np.hstack([np.minimum(speed, prev), _load_cue(load)])
+    down = _planted(z, causal_min(z, t_ns, LOW_WINDOW_NS), force[..., 2], version)
+    return _cues(feet, rel, force, down, np.zeros((1, 4)), version)[0]
+
+
+def _cues(
+    feet: np.ndarray,
+    rel: np.ndarray,
+    force: np.ndarray,
+    down: np.ndarray,
+    prev: np.ndarray,
+    version: int,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The per-sample cues of consecutive samples and the last one's slide speed, which the
+    next sample's two-sample rule needs (``prev``: the one before the first sample)."""
+    speed = slide_speed(feet, rel, down)
+    parts = [np.minimum(speed, np.vstack([prev, speed[:-1]])), _load_cue(force[..., 2])]
+    if version >= 3:
+        parts.append(friction_use(force, down))
+    return np.hstack(parts), speed[-1:]
 
 
 def tick_cues(
@@ -130,12 +170,13 @@ def tick_cues(
     clock_ns: int,
     version: int = CUE_VERSION,
 ) -> np.ndarray:
-    """The pooled cues of every tick (M, 12) in :data:`NAMES` order; 0 where no raw sample
-    falls in a tick. Only the raw samples the ticks need are read (a sample's cue depends
-    on the ``LOW_WINDOW_NS`` before it and on the previous sample), so a part of a run gets
-    the numbers the whole run would."""
+    """The pooled cues of every tick (M, 12; from version 3 (M, 16)) in :func:`cue_names`
+    order; 0 where no raw sample falls in a tick. Only the raw samples the ticks need are
+    read (a sample's cue depends on the ``LOW_WINDOW_NS`` before it and on the previous
+    sample), so a part of a run gets the numbers the whole run would."""
+    width = len(cue_names(version))
     if not len(ticks):
-        return np.zeros((0, 12))
+        return np.zeros((0, width))
     first = max(
         int(np.searchsorted(raw_t, ticks[0] - clock_ns - LOW_WINDOW_NS, side="right")) - 2, 0
     )
@@ -144,7 +185,7 @@ def tick_cues(
     cues = sample_cues(geo, raw_t, raw, version)
     lo = np.searchsorted(raw_t, ticks - clock_ns, side="right")
     hi = np.searchsorted(raw_t, ticks, side="right")
-    out = np.zeros((len(ticks), 12))
+    out = np.zeros((len(ticks), width))
     for k in np.flatnonzero(hi > lo):  # a tick holds a handful of samples
         part = cues[lo[k] : hi[k]]
         out[k] = pool(part)
@@ -152,10 +193,10 @@ def tick_cues(
 
 
 def pool(part: np.ndarray) -> np.ndarray:
-    """(n, 8) samples of one tick -> (12,): slide max, slide mean, load max."""
-    return np.concatenate(
-        [part[:, :4].max(axis=0), part[:, :4].sum(axis=0) / len(part), part[:, 4:].max(axis=0)]
-    )
+    """(n, 8 or 12) samples of one tick -> (12 or 16,): slide max, slide mean, load max and
+    from version 3 friction use max."""
+    slide, rest = part[:, :4], part[:, 4:]
+    return np.concatenate([slide.max(axis=0), slide.sum(axis=0) / len(part), rest.max(axis=0)])
 
 
 class CueStream:
@@ -194,14 +235,15 @@ class CueStream:
         self.pending.append((t_ns, x))
 
     def take(self) -> np.ndarray:
-        """The pooled cues of the samples pushed since the last call (a tick's), (12,)."""
+        """The pooled cues of the samples pushed since the last call (a tick's), (12,) or
+        from version 3 (16,)."""
         if not self.pending:
-            return np.zeros(12)
+            return np.zeros(len(cue_names(self.version)))
         x = np.vstack([x for _, x in self.pending])
-        feet, rel, load = sample_state(self.geo, x, self.version)
+        feet, rel, force = sample_state(self.geo, x, self.version)
         z = feet[..., 2]
         lowest = np.array([self._lowest(t, z[k]) for k, (t, _) in enumerate(self.pending)])
-        speed = slide_speed(feet, rel, _planted(z, lowest, load, self.version))
-        prev = np.vstack([self.prev, speed[:-1]])
-        self.prev, self.pending = speed[-1:], []
-        return pool(np.hstack([np.minimum(speed, prev), _load_cue(load)]))
+        down = _planted(z, lowest, force[..., 2], self.version)
+        cues, self.prev = _cues(feet, rel, force, down, self.prev, self.version)
+        self.pending = []
+        return pool(cues)

@@ -23,6 +23,7 @@ from sklearn.utils.validation import check_is_fitted, check_X_y
 
 from prepare.errors import BadRequest
 from prepare.features import FeatureSpec, channels, embed, log_lags
+from prepare.footcue import CUE_VERSION
 from prepare.robot import SIGNALS
 from prepare.robot.kinematics import LegGeometry
 
@@ -41,6 +42,7 @@ class Preset:
     ablate: bool = True
     svm_rows: int | None = None  # fit SVMSMOTE's SVM on at most this many rows (None: all)
     foot_cues: bool = False  # the pooled stance-foot cues (prepare.footcue)
+    cue_version: int = CUE_VERSION  # which of them (3 adds each foot's friction use)
     model: str = "rf_smote"  # the model family: one of FAMILIES
     # the budget grows with the labelled minutes: max(max_rows, rows_per_minute x minutes);
     # 0: a fixed budget (the paper's: SVMSMOTE on uncapped rows would take hours)
@@ -106,6 +108,7 @@ def feature_spec(
         kinematic=preset.kinematic,
         geometry=geometry,
         foot_cues=preset.foot_cues,
+        cue_version=preset.cue_version,
     )
 
 
