@@ -344,3 +344,31 @@ def test_deployment_replay_risk_map_and_live_stream(with_model, client, worker):
         assert answers[0]["p_slip"] is None and answers[-1]["p_slip"] is not None
         ws.send_text(json.dumps({"t_ns": 0, "values": x}))
         assert "before the previous" in ws.receive_json()["error"]["message"]
+
+
+@pytest.mark.slow
+def test_a_model_of_cue_version_3_predicts_from_the_features_it_trained_on(labelled, tmp_path):
+    """Version 3 (friction use) end to end: trained through the preset field, exported, and
+    the live predictor's rows equal training's, friction columns included."""
+    from prepare.features import history_intact
+    from prepare.train import run_channels, train_model
+
+    s, db = labelled
+    grid = {"hgb__max_iter": [30], "hgb__learning_rate": [0.1], "hgb__max_leaf_nodes": [15]}
+    r = train_model(db, s, preset="fast", grid=grid, variant={"cue_version": 3})
+    assert r.spec.cue_version == 3 and "hr_foot.friction_max" in r.spec.channel_names()
+    version = models.register(db, s, r, history_ms=3600, lookahead_ms=0)
+    models.export(db, s, version["version"], "onnx", tmp_path / "m")
+    a = load_arrays(s.data_dir, get_run(db, 1).sha256)
+    rows = embed(r.spec, run_channels(r.spec, a)[2])
+    rows[np.isnan(rows).any(axis=1) | ~history_intact(np.asarray(a.tick_valid), r.spec.history)] = (
+        np.nan
+    )
+    friction = [k for k, n in enumerate(r.spec.column_names()) if "friction_max" in n]
+    assert np.nanmax(rows[:, friction]) > 0.1  # the new columns carry the cue
+    pred, ticks = SlipPredictor.load(tmp_path / "m"), np.asarray(a.tick_t_ns)
+    t, x = np.asarray(a.raw_t_ns), np.asarray(a.raw_values)
+    for k in range(600):
+        pred.push(int(t[k]), x[k])
+        j = np.searchsorted(ticks, t[k], side="right") - 1
+        assert np.array_equal(pred.features(), rows[j], equal_nan=True), (k, j)
