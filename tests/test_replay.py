@@ -237,3 +237,25 @@ def test_a_read_scope_token_follows_the_cursor_and_cannot_move_it(settings, db, 
                 assert not session.playing and session.cursor_ns == before
                 session.step(2)  # it still follows what others do
                 assert json.loads(ws.receive_text())["source"] == "viser"
+
+
+def test_the_camera_s_echo_of_the_server_s_moves_is_no_user_action():
+    from types import SimpleNamespace
+
+    from prepare.replay._camera import follow, moved_by_user
+
+    cam = SimpleNamespace(position=np.array([3.0, 3.0, 3.0]), look_at=np.zeros(3))
+    client, state = SimpleNamespace(camera=cam), {}
+
+    def report(position, look_at) -> bool:  # what viser's client sends back, then asks
+        cam.position, cam.look_at = np.asarray(position, float), np.asarray(look_at, float)
+        return moved_by_user(client, state)
+
+    follow(client, np.array([0.0, 0.0, 0.46]), state)  # the first frame: the framed view
+    framed = (cam.position.copy(), cam.look_at.copy())
+    assert not report([3.0, 3.0, 3.0], [0, 0, 0])  # the client's own view before the first echo
+    assert not report(*framed)  # the echo, however late it comes
+    follow(client, np.array([0.1, 0.0, 0.46]), state)  # the body walks: the camera with it
+    follow(client, np.array([0.2, 0.0, 0.46]), state)
+    assert not report(framed[0] + [0.1, 0, 0], framed[1] + [0.1, 0, 0])  # an older echo, late
+    assert report(framed[0] + [0.5, 0.2, 0], framed[1] + [0.2, 0, 0])  # an orbit

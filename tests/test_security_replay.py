@@ -38,13 +38,18 @@ def test_replay_sessions_belong_to_their_user_and_are_capped(settings, db, repla
     with clients["ann1"] as ann1, clients["ann2"] as ann2, clients["boss"] as boss:
         mine = [ann1.post("/api/replay/sessions", json=body) for _ in range(3)]
         assert [r.status_code for r in mine] == [201] * 3
-        # a fourth page of the same user takes over their least recently used session
-        ann1.get(f"/api/replay/sessions/{mine[1].json()['id']}")
-        ann1.get(f"/api/replay/sessions/{mine[2].json()['id']}")
+        # a fourth page of the same user takes over the session whose controls they used
+        # least recently: a moved cursor counts, a page's polling (GET) does not
+        ids = [r.json()["id"] for r in mine]
+        cursor = {"t_ns": body["start_ns"]}
+        assert ann1.post(f"/api/replay/sessions/{ids[0]}/cursor", json=cursor).status_code == 200
+        assert ann1.post(f"/api/replay/sessions/{ids[2]}/cursor", json=cursor).status_code == 200
+        ann1.get(f"/api/replay/sessions/{ids[1]}")
         fourth = ann1.post("/api/replay/sessions", json=body)
         assert fourth.status_code == 201, fourth.text
-        assert ann1.get(f"/api/replay/sessions/{mine[0].json()['id']}").status_code == 404
-        mine = [mine[1], mine[2], fourth]
+        assert ann1.get(f"/api/replay/sessions/{ids[1]}").status_code == 404
+        assert ann1.get(f"/api/replay/sessions/{ids[0]}").status_code == 200
+        mine = [mine[0], mine[2], fourth]
         sid = mine[0].json()["id"]
         for other in (ann2, boss):
             assert other.get(f"/api/replay/sessions/{sid}").status_code == 404

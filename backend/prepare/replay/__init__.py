@@ -76,8 +76,9 @@ class ReplayManager:
         self._reaper.start()
 
     def _reserve(self, owner: str, role: str) -> None:
-        """Take a slot for ``owner``. Past their cap, their least recently used session is
-        closed for it: a user's new page takes over (a closed tab leaves its session behind).
+        """Take a slot for ``owner``. Past their cap, the session they acted on least
+        recently is closed for it: a user's new page takes over (a closed tab leaves
+        its session behind). A page's own polling does not count as use.
         Past their role's share (:data:`ROLE_SHARE`) or the server's cap: 429."""
         with self._lock:
             mine = [s for s in self.sessions.values() if s.owner == owner]
@@ -89,7 +90,7 @@ class ReplayManager:
                         f"{MAX_PER_USER} per user: try again in a moment",
                         limit=MAX_PER_USER,
                     )
-                victim = min(mine, key=lambda s: s.last_used)
+                victim = min(mine, key=lambda s: s.last_action)
                 del self.sessions[victim.id]  # the slot is the new page's from now
                 mine.remove(victim)
             if victim is None:

@@ -5,6 +5,7 @@ view of each client, from the camera the client reports."""
 from __future__ import annotations
 
 import math
+from collections import deque
 
 import numpy as np
 
@@ -14,16 +15,19 @@ from prepare.robot.kinematics import quat_to_matrix
 VIEW_OFFSET = np.array([-1.15, -0.95, 0.7])
 FOV_RAD = math.radians(45.0)
 BODY_TOP_M = 0.12  # the body's top above the base frame
+ECHO_M = 5e-3  # a reported camera this close to one the server sent is that one's echo
 
 
-def frame_robot(client, base: np.ndarray) -> None:
-    """Put the camera on the three-quarter view of the robot at ``base``."""
+def frame_robot(client, base: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Put the camera on the three-quarter view of the robot at ``base``; the pose set
+    (position, point looked at)."""
     cam = client.camera
+    pose = (base + VIEW_OFFSET, base + np.array([0.0, 0.0, -0.15]))  # between body and feet
     # order matters to viser: up direction, then position, then the point looked at
     cam.fov = FOV_RAD
     cam.up_direction = (0.0, 0.0, 1.0)
-    cam.position = base + VIEW_OFFSET
-    cam.look_at = base + np.array([0.0, 0.0, -0.15])  # between the body and the feet
+    cam.position, cam.look_at = pose
+    return pose
 
 
 def follow(client, base: np.ndarray, state: dict) -> None:
@@ -31,15 +35,30 @@ def follow(client, base: np.ndarray, state: dict) -> None:
     step; a first frame (or a new item) starts from the three-quarter view."""
     last = state.get("last_base")
     state["last_base"] = base
+    sent = state.setdefault("camera_sent", deque(maxlen=64))
     if last is None:
-        frame_robot(client, base)
+        sent.append(frame_robot(client, base))
         return
     delta = base - last
     if np.any(delta):
         cam = client.camera
-        look = np.asarray(cam.look_at) + delta
-        cam.position = np.asarray(cam.position) + delta
-        cam.look_at = look
+        pose = (np.asarray(cam.position) + delta, np.asarray(cam.look_at) + delta)
+        cam.position, cam.look_at = pose
+        sent.append(pose)
+
+
+def moved_by_user(client, state: dict) -> bool:
+    """Whether the camera the client just reported is the user's orbit or zoom. The client
+    reports every change, its echo of the server's own moves too, up to a second late in a
+    loaded software-WebGL browser: a report equal to a pose the server sent is that echo, and
+    so is any report before the first echo (the client's own starting view)."""
+    cam, sent = client.camera, state.get("camera_sent", ())
+    here = (np.asarray(cam.position), np.asarray(cam.look_at))
+    for pose in sent:
+        if all(np.allclose(a, b, atol=ECHO_M) for a, b in zip(here, pose, strict=True)):
+            state["camera_echoed"] = True
+            return False
+    return bool(state.get("camera_echoed"))
 
 
 def framing(client, points: np.ndarray) -> dict[str, float] | None:

@@ -19,7 +19,7 @@ from typing_extensions import TypedDict
 from prepare.detect import range_tracks
 from prepare.ingest import StoredArrays
 from prepare.records import Ns, record
-from prepare.replay._camera import follow, framing, robot_points
+from prepare.replay._camera import follow, framing, moved_by_user, robot_points
 from prepare.replay._guard import guard, release
 from prepare.replay._gui import build_controls
 from prepare.replay._scene import SpotScene
@@ -146,6 +146,8 @@ class ReplaySession:
         self.playing, self.speed, self.loop = False, 1.0, True
         self.listeners: list[Callable[[int, str], None]] = []
         self.role = ""  # the owner's role, whose share of the server's sessions it takes
+        # last_used: any request (the reaper's "no page uses it"); last_action: a user's, which
+        # pauses an unused page and picks the session a user's new page takes over
         self.last_used = self.last_action = time.monotonic()
         self.server, self.relay_secret = _guarded_viser(host, port)
         # the page has the playback controls: viser's panel stays a bar, out of the view
@@ -204,9 +206,7 @@ class ReplaySession:
         self._draw_one(state)
 
     def _camera_moved(self, state: dict) -> None:
-        # the view reports every camera change, the server's own follow() included: only one
-        # well after the last follow is the user's orbit or zoom
-        if time.monotonic() - state.get("followed_at", 0.0) > 0.5:
+        if moved_by_user(state["client"], state):
             self.touch()
 
     def touch(self) -> None:
@@ -251,7 +251,6 @@ class ReplaySession:
             state["gui"].show(self)
             base = state["scene"].base_position
             if state.get("follow", True):
-                state["followed_at"] = time.monotonic()
                 follow(client, base, state)
             state["points"] = robot_points(base, d.feet[i])
 
