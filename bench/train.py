@@ -18,7 +18,7 @@ the pooled foot cues), the two forest families on the same features (random fore
 SVMSMOTE; the same forest with class weights), the forest without the foot cues (the fast
 preset before issue 17) and the paper's configuration (the full 3.6 s embedding of the 36
 signals, SVMSMOTE + forest, one grid point of its 5 x 5 grid, no ablation), and the default
-with cue version 3 (each planted foot's friction use added to its cues). For each:
+with cue version 2 (the cues before each planted foot's friction use was added). For each:
 per-sample and per-event precision, recall and F on the unseen logs, false alarms per
 minute, the median lead, caught events by the friction under the slipping foot, the
 out-of-fold event F training chose the threshold by, and the wall time.
@@ -250,7 +250,7 @@ def configurations(look: int) -> list[tuple[str, str, dict]]:
             "paper",
             {"grid": PAPER_POINT, "ablate": False},  # its own 20,000-row budget (issue 29)
         ),
-        ("boosting, foot cues v3 (friction use)", "fast", {"variant": {"cue_version": 3}}),
+        ("boosting, foot cues v2 (no friction use)", "fast", {"variant": {"cue_version": 2}}),
     ]
 
 

@@ -159,7 +159,7 @@ function viridis(f) {
 
 const KIND_WORDS = { position: "joint positions", velocity: "joint velocities", effort: "joint efforts",
   departure: "foot departure speed", slide_max: "foot slide (max)", slide_mean: "foot slide (mean)",
-  load_max: "foot load (max)" };
+  load_max: "foot load (max)", friction_max: "foot friction use (max)" };
 
 // a feature's name in words: "FL knee velocity"
 function featureName(channel) {

@@ -66,16 +66,16 @@ def test_a_spec_stored_before_cue_versions_keeps_the_centre_cue_and_new_specs_re
     new = FeatureSpec.full(
         clock_ns=60_000_000, history=2, lookahead=0, geometry=geo, foot_cues=True
     )
-    assert new.cue_version == CUE_VERSION == 2
+    assert new.cue_version == CUE_VERSION == 3
     old = new.to_dict()
     del old["cue_version"]  # what a card exported before the contact-point cue holds
     assert FeatureSpec.from_dict(old).cue_version == 1
     assert FeatureSpec.from_dict(new.to_dict()) == new
     with pytest.raises(ValueError, match="foot-cue version 7"):
         FeatureSpec.from_dict({**new.to_dict(), "cue_version": 7})
-    v3 = FeatureSpec.full(
-        clock_ns=60_000_000, history=2, lookahead=0, geometry=geo, foot_cues=True, cue_version=3
+    v2 = FeatureSpec.full(
+        clock_ns=60_000_000, history=2, lookahead=0, geometry=geo, foot_cues=True, cue_version=2
     )
-    names = v3.channel_names()
-    assert len(names) == len(new.channel_names()) + 4 and names[-1] == "hr_foot.friction_max"
-    assert FeatureSpec.from_dict(v3.to_dict()) == v3
+    names = new.channel_names()  # version 3 adds each foot's friction use
+    assert len(names) == len(v2.channel_names()) + 4 and names[-1] == "hr_foot.friction_max"
+    assert FeatureSpec.from_dict(v2.to_dict()) == v2

@@ -347,16 +347,19 @@ def test_deployment_replay_risk_map_and_live_stream(with_model, client, worker):
 
 
 @pytest.mark.slow
-def test_a_model_of_cue_version_3_predicts_from_the_features_it_trained_on(labelled, tmp_path):
-    """Version 3 (friction use) end to end: trained through the preset field, exported, and
-    the live predictor's rows equal training's, friction columns included."""
+def test_a_model_of_cue_version_2_predicts_from_the_features_it_trained_on(labelled, tmp_path):
+    """A model of the cues before the default (version 2: no friction use) end to end:
+    trained through the preset field, exported, and the live predictor's rows equal
+    training's, with none of version 3's columns."""
     from prepare.features import history_intact
     from prepare.train import run_channels, train_model
 
     s, db = labelled
     grid = {"hgb__max_iter": [30], "hgb__learning_rate": [0.1], "hgb__max_leaf_nodes": [15]}
-    r = train_model(db, s, preset="fast", grid=grid, variant={"cue_version": 3})
-    assert r.spec.cue_version == 3 and "hr_foot.friction_max" in r.spec.channel_names()
+    r = train_model(db, s, preset="fast", grid=grid, variant={"cue_version": 2})
+    names = r.spec.channel_names()
+    assert r.spec.cue_version == 2 and "hr_foot.slide_max" in names
+    assert not any("friction" in n for n in names)
     version = models.register(db, s, r, history_ms=3600, lookahead_ms=0)
     models.export(db, s, version["version"], "onnx", tmp_path / "m")
     a = load_arrays(s.data_dir, get_run(db, 1).sha256)
@@ -364,8 +367,8 @@ def test_a_model_of_cue_version_3_predicts_from_the_features_it_trained_on(label
     rows[np.isnan(rows).any(axis=1) | ~history_intact(np.asarray(a.tick_valid), r.spec.history)] = (
         np.nan
     )
-    friction = [k for k, n in enumerate(r.spec.column_names()) if "friction_max" in n]
-    assert np.nanmax(rows[:, friction]) > 0.1  # the new columns carry the cue
+    slide = [k for k, n in enumerate(r.spec.column_names()) if "slide_max" in n]
+    assert np.nanmax(rows[:, slide]) > 0.05  # the cue columns carry the cue
     pred, ticks = SlipPredictor.load(tmp_path / "m"), np.asarray(a.tick_t_ns)
     t, x = np.asarray(a.raw_t_ns), np.asarray(a.raw_values)
     for k in range(600):

@@ -48,12 +48,12 @@ def test_the_fast_preset_learns_slips_and_reports_both_splits(trained):
     assert m["selected_on"] == "grouped" and "ice hall" in m["per_site"]
     assert result.data["positive"] > 100 and result.data["label_snapshot"]
     imp = m["importance"]
-    assert len(imp["channels"]) == 36 + 4 + 12 and len(imp["values"][0]) == len(imp["lags"])
-    assert "fl_foot.slide_max" in imp["channels"]  # the pooled foot cues
+    assert len(imp["channels"]) == 36 + 4 + 16 and len(imp["values"][0]) == len(imp["lags"])
+    assert {"fl_foot.slide_max", "hr_foot.friction_max"} <= set(imp["channels"])  # foot cues
     gains = [v for row in imp["values"] for v in row if v is not None]
     assert abs(sum(gains) - 1) < 1e-4 and max(gains) > 3 / len(gains)  # boosting's split gains
     assert type(result.model[-1]).__name__ == "HistGradientBoostingClassifier"
-    assert "ablation" not in m and len(result.spec.columns) == 52 * len(imp["lags"])
+    assert "ablation" not in m and len(result.spec.columns) == 56 * len(imp["lags"])
     ev = m["events"]  # judged per event, at a chosen threshold
     assert ev["events"] > 5 and ev["minutes"] > 0.5 and 0 < ev["threshold"] < 1
     best = max(ev["curve"], key=lambda c: (c["f"], c["threshold"]))

@@ -47,9 +47,9 @@ from prepare.robot.joints import LEGS, efforts, positions, velocities
 from prepare.robot.kinematics import LegGeometry
 
 LOW_WINDOW_NS = int(LOW_WINDOW_S * 1e9)  # detection's window, but only the past of it
-# what new models read: 1 the sphere's centre, 2 its contact point; 3 adds the friction
-# use, which a preset may ask for (Preset.cue_version; bench/train.py compares it)
-CUE_VERSION = 2
+# what new models read: 1 the sphere's centre, 2 its contact point, 3 (the default since
+# 2026-12-22) adds the friction use; a preset may ask for an older one (Preset.cue_version)
+CUE_VERSION = 3
 CUE_VERSIONS = (1, 2, 3)
 
 

@@ -223,7 +223,7 @@ def make_pipeline(
         # distances. No class weights: with sample weights scikit-learn 1.9 bins by weighted
         # percentiles, which took over 15 min per fit on 6,000 x 500 rows here; the tuned
         # threshold, not the weights, sets the balance of alarms and misses
-        # 63 bins, not 255: with 6,000 rows the split search over bins x 572 features is
+        # 63 bins, not 255: with 6,000 rows the split search over bins x 572 features (616 now) is
         # half a fit's time; 63 bins halved it (44 -> 23 s a fit, one thread) at the same
         # grouped out-of-fold event F (0.607 against 0.606, bench/train.py's training logs)
         return Pipeline(
