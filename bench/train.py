@@ -23,10 +23,12 @@ per-sample and per-event precision, recall and F on the unseen logs, false alarm
 minute, the median lead, caught events by the friction under the slipping foot, the
 out-of-fold event F training chose the threshold by, and the wall time.
 
-Run: ``.venv/bin/python bench/train.py [--quick] [--only 0,3] [--curve] [--dask]``
+Run: ``.venv/bin/python bench/train.py [--quick] [--only 0,3] [--curve] [--loop] [--dask]``
 (``--quick``: look-ahead 0 only; ``--only``: those configurations, ``none`` for none;
 ``--curve``: then the learning curve of the default at 20, 40, 80, 160 and all minutes, in
-the same run; ``--dask``: instead, the wall time of
+the same run; ``--loop``: then the real loop, the default trained on what an annotator
+would label of the default detection's items, and nothing outside them; ``--dask``:
+instead, the wall time of
 one grid of the default preset (2 points, 20 min of logs) on a local Dask cluster of one
 worker process and of two, against local processes).
 """
@@ -47,6 +49,7 @@ os.environ.setdefault(
 )
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "bench"))
+sys.path.insert(0, str(ROOT / "tests"))  # helpers.label_from_truth: the annotator's labels
 CACHE = ROOT / "bench" / "out"
 TRAIN_SEEDS = tuple(range(7101, 7158))  # 142.5 min; with HELD_OUT_TRAIN over 3 h
 TERRAINS = ("mixed", "ice", "mixed", "mud")
@@ -128,6 +131,76 @@ def dataset(db, settings):
         runs.append(run.id)
     tests = [(ingest_file(db, settings, m).run, t) for m, t in unseen]
     return runs, slips, tests
+
+
+LOOP_DATA = CACHE / "train-bench-loop"
+
+
+def loop_dataset(settings_cls) -> tuple[object, object, list[int], dict[str, int]]:
+    """The real loop's database (built once, kept in bench/out): the same training logs,
+    each item the default detection queues labelled as an annotator would from the truth
+    (a slip spanning the true slips inside it, else no slip), and nothing else: a slip no
+    item holds is "normal" to training, as in the tool. Also how many true slips the items
+    held."""
+    from helpers import label_from_truth
+
+    from prepare.db import connect
+    from prepare.detect import events
+    from prepare.ingest import ingest_file
+    from prepare.jobs import detect_and_queue
+    from prepare.simulate import load_truth
+
+    settings = settings_cls(data_dir=LOOP_DATA)
+    fresh = not (LOOP_DATA / "annotations.db").exists()
+    db = connect(settings, migrate=True)
+    train, _ = train_logs()
+    held = {"events": 0, "inside": 0}
+    for mcap, truth_path in train:
+        run = ingest_file(db, settings, mcap).run
+        if fresh:
+            detect_and_queue(db, settings, run.id)
+            label_from_truth(db, run.id, truth_path)
+        truth = load_truth(truth_path)
+        items = db.execute(
+            "SELECT start_ns, end_ns FROM items WHERE run_id = ? AND active = 1", [run.id]
+        ).fetchall()
+        for a, b in events(np.asarray(truth["stamp_ns"]), truth["slip"]):
+            held["events"] += 1
+            held["inside"] += any(lo < b + 1 and hi > a for lo, hi in items)
+    ids = [r[0] for r in db.execute("SELECT DISTINCT run_id FROM items ORDER BY run_id")]
+    return db, settings, ids, held
+
+
+def real_loop(settings_cls, tests, clock: int) -> None:
+    """The default trained on the real loop's labels (:func:`loop_dataset`), at look-ahead
+    0, scored on the same unseen logs by their truth."""
+    from prepare.train import train_model
+
+    db, settings, ids, held = loop_dataset(settings_cls)
+    labels = dict(
+        db.execute(
+            "SELECT e.verdict, COUNT(*) FROM labels_in_force f JOIN label_events e "
+            "ON e.id = f.event_id GROUP BY e.verdict"
+        ).fetchall()
+    )
+    print(
+        f"the real loop: {held['inside']} of the training logs' {held['events']} true slips "
+        f"inside the default items; labels {labels}",
+        flush=True,
+    )
+    t0 = time.perf_counter()
+    r = train_model(db, settings, preset="fast", run_ids=ids)
+    wall = time.perf_counter() - t0
+    m = evaluate(r, tests, clock)
+    e, s = m["events"], m["sample"]
+    print(
+        f"{'default, the real loop':36s} {0:5d} {wall:7.0f} {r.metrics['threshold']:5.2f} "
+        f"{r.metrics['events']['f']:5.2f} {s['precision']:5.2f} {s['recall']:5.2f} "
+        f"{s['f']:5.2f} {e['precision']:5.2f} {e['recall']:5.2f} {e['f']:5.2f} "
+        f"{e['false_alarms_per_min']:6.2f}  {m['by_friction']}",
+        flush=True,
+    )
+    _print_errors(r, m)
 
 
 def truth_ticks(truth_path: Path, t: np.ndarray) -> tuple[np.ndarray, dict]:
@@ -276,6 +349,12 @@ def main() -> None:
         help="with --curve: the default's row budget per labelled minute (default: its own)",
     )
     ap.add_argument(
+        "--loop",
+        action="store_true",
+        help="then the real loop: the default trained on labels of the default items only "
+        "(judged by the truth), scored on the same unseen logs",
+    )
+    ap.add_argument(
         "--dask",
         action="store_true",
         help="time one grid on a Dask cluster of one worker and of two",
@@ -310,6 +389,8 @@ def main() -> None:
     configurations_table(db, settings, train_ids, tests, args.quick, args.only)
     if args.curve:
         learning_curve(db, settings, train_ids, tests, args.rows_per_minute)
+    if args.loop:
+        real_loop(Settings, tests, settings.tick_ns)
 
 
 def configurations_table(db, settings, train_ids, tests, quick: bool, only) -> None:

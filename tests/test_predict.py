@@ -113,6 +113,11 @@ def test_a_model_exported_with_a_double_input_still_predicts_the_same(exported, 
     new, old = tmp_path / "new", tmp_path / "old"
     for path in (new, old):
         shutil.copytree(folder, path)
+        # the card's calibration is the active model's, not this forest's: its steep steps
+        # would turn float32's rounding (1e-7) into 1e-5 of p_slip. The graphs are compared
+        card = json.loads((path / "card.json").read_text())
+        card.pop("calibration", None)
+        (path / "card.json").write_text(json.dumps(card))
     (new / "model.onnx").write_bytes(to_onnx(forest, n))
     onx = skl_to_onnx(
         forest,
