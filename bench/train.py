@@ -145,7 +145,7 @@ def loop_dataset(settings_cls) -> tuple[object, object, list[int], dict[str, int
     from helpers import label_from_truth
 
     from prepare.db import connect
-    from prepare.detect import events
+    from prepare.detect import covered, events
     from prepare.ingest import ingest_file
     from prepare.jobs import detect_and_queue
     from prepare.simulate import load_truth
@@ -162,11 +162,12 @@ def loop_dataset(settings_cls) -> tuple[object, object, list[int], dict[str, int
             label_from_truth(db, run.id, truth_path)
         truth = load_truth(truth_path)
         items = db.execute(
-            "SELECT start_ns, end_ns FROM items WHERE run_id = ? AND active = 1", [run.id]
+            "SELECT start_ns, end_ns FROM items WHERE run_id = ? AND active = 1 ORDER BY start_ns",
+            [run.id],
         ).fetchall()
-        for a, b in events(np.asarray(truth["stamp_ns"]), truth["slip"]):
-            held["events"] += 1
-            held["inside"] += any(lo < b + 1 and hi > a for lo, hi in items)
+        hit = covered(events(np.asarray(truth["stamp_ns"]), truth["slip"]), items)
+        held["events"] += len(hit)
+        held["inside"] += int(hit.sum())
     ids = [r[0] for r in db.execute("SELECT DISTINCT run_id FROM items ORDER BY run_id")]
     return db, settings, ids, held
 
@@ -192,14 +193,7 @@ def real_loop(settings_cls, tests, clock: int) -> None:
     r = train_model(db, settings, preset="fast", run_ids=ids)
     wall = time.perf_counter() - t0
     m = evaluate(r, tests, clock)
-    e, s = m["events"], m["sample"]
-    print(
-        f"{'default, the real loop':36s} {0:5d} {wall:7.0f} {r.metrics['threshold']:5.2f} "
-        f"{r.metrics['events']['f']:5.2f} {s['precision']:5.2f} {s['recall']:5.2f} "
-        f"{s['f']:5.2f} {e['precision']:5.2f} {e['recall']:5.2f} {e['f']:5.2f} "
-        f"{e['false_alarms_per_min']:6.2f}  {m['by_friction']}",
-        flush=True,
-    )
+    _print_row("default, the real loop", 0, wall, r, m)
     _print_errors(r, m)
 
 
@@ -412,21 +406,27 @@ def configurations_table(db, settings, train_ids, tests, quick: bool, only) -> N
             r = train_model(db, settings, preset=preset, lookahead_ms=look, run_ids=train_ids, **kw)
             wall = time.perf_counter() - t0
             m = evaluate(r, tests, settings.tick_ns)
-            e, s = m["events"], m["sample"]
-            lead = "-" if e["median_lead_ms"] is None else f"{e['median_lead_ms']:.0f}"
-            print(
-                f"{name:36s} {look:5d} {wall:7.0f} {r.metrics['threshold']:5.2f} "
-                f"{r.metrics['events']['f']:5.2f} {s['precision']:5.2f} {s['recall']:5.2f} "
-                f"{s['f']:5.2f} {e['precision']:5.2f} {e['recall']:5.2f} {e['f']:5.2f} "
-                f"{e['false_alarms_per_min']:6.2f} {lead:>6s}  {m['by_friction']}",
-                flush=True,
-            )
+            _print_row(name, look, wall, r, m)
             print(
                 "    event P/R on the unseen logs by threshold: "
                 + ", ".join(f"{t:g}: {pr:.2f}/{rc:.2f}" for t, (pr, rc) in m["curve"].items()),
                 flush=True,
             )
             _print_errors(r, m)
+
+
+def _print_row(name: str, look: int, wall: float, r, m) -> None:
+    """One row of the configurations table: training's threshold and out-of-fold event F,
+    the unseen logs' figures."""
+    e, s = m["events"], m["sample"]
+    lead = "-" if e["median_lead_ms"] is None else f"{e['median_lead_ms']:.0f}"
+    print(
+        f"{name:36s} {look:5d} {wall:7.0f} {r.metrics['threshold']:5.2f} "
+        f"{r.metrics['events']['f']:5.2f} {s['precision']:5.2f} {s['recall']:5.2f} "
+        f"{s['f']:5.2f} {e['precision']:5.2f} {e['recall']:5.2f} {e['f']:5.2f} "
+        f"{e['false_alarms_per_min']:6.2f} {lead:>6s}  {m['by_friction']}",
+        flush=True,
+    )
 
 
 def _print_errors(r, m) -> None:

@@ -37,6 +37,18 @@ def test_safe_mode_enters_extends_and_leaves():
 
 
 @pytest.mark.slow
+def _rows_as_trained(spec, a):
+    """Training's feature rows of a run, NaN where the predictor is not ready (the history
+    incomplete or a value missing: the whole row)."""
+    from prepare.features import history_intact
+    from prepare.train import run_channels
+
+    rows = embed(spec, run_channels(spec, a)[2])
+    ready = history_intact(np.asarray(a.tick_valid), spec.history)
+    rows[np.isnan(rows).any(axis=1) | ~ready] = np.nan
+    return rows
+
+
 def test_the_predictor_computes_the_training_features_and_probabilities(exported):
     s, db, folder = exported
     run = get_run(db, 1)
@@ -44,17 +56,12 @@ def test_the_predictor_computes_the_training_features_and_probabilities(exported
     model = models.get_model(db, "active")
     est, spec = models.load_model(s, model)
     from prepare.calibration import from_card
-    from prepare.train import run_channels
 
     cal = from_card(model["metrics"])
     assert cal is not None and pred_card_calibration(folder) == model["metrics"]["calibration"]
 
     assert spec.foot_cues  # the default reads the pooled foot cues
-    train_rows = embed(spec, run_channels(spec, a)[2])
-    from prepare.features import history_intact
-
-    ready = history_intact(np.asarray(a.tick_valid), spec.history)
-    train_rows[np.isnan(train_rows).any(axis=1) | ~ready] = np.nan  # not ready: the whole row
+    train_rows = _rows_as_trained(spec, a)
     ticks = np.asarray(a.tick_t_ns)
     pred = SlipPredictor.load(folder)
     t, x = np.asarray(a.raw_t_ns), np.asarray(a.raw_values)
@@ -356,8 +363,7 @@ def test_a_model_of_cue_version_2_predicts_from_the_features_it_trained_on(label
     """A model of the cues before the default (version 2: no friction use) end to end:
     trained through the preset field, exported, and the live predictor's rows equal
     training's, with none of version 3's columns."""
-    from prepare.features import history_intact
-    from prepare.train import run_channels, train_model
+    from prepare.train import train_model
 
     s, db = labelled
     grid = {"hgb__max_iter": [30], "hgb__learning_rate": [0.1], "hgb__max_leaf_nodes": [15]}
@@ -368,10 +374,7 @@ def test_a_model_of_cue_version_2_predicts_from_the_features_it_trained_on(label
     version = models.register(db, s, r, history_ms=3600, lookahead_ms=0)
     models.export(db, s, version["version"], "onnx", tmp_path / "m")
     a = load_arrays(s.data_dir, get_run(db, 1).sha256)
-    rows = embed(r.spec, run_channels(r.spec, a)[2])
-    rows[np.isnan(rows).any(axis=1) | ~history_intact(np.asarray(a.tick_valid), r.spec.history)] = (
-        np.nan
-    )
+    rows = _rows_as_trained(r.spec, a)
     slide = [k for k, n in enumerate(r.spec.column_names()) if "slide_max" in n]
     assert np.nanmax(rows[:, slide]) > 0.05  # the cue columns carry the cue
     pred, ticks = SlipPredictor.load(tmp_path / "m"), np.asarray(a.tick_t_ns)

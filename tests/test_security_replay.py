@@ -38,8 +38,8 @@ def test_replay_sessions_belong_to_their_user_and_are_capped(settings, db, repla
     with clients["ann1"] as ann1, clients["ann2"] as ann2, clients["boss"] as boss:
         mine = [ann1.post("/api/replay/sessions", json=body) for _ in range(3)]
         assert [r.status_code for r in mine] == [201] * 3
-        # a fourth page of the same user takes over the session whose controls they used
-        # least recently: a moved cursor counts, a page's polling (GET) does not
+        # a fourth page of the same user takes over the session they acted on least
+        # recently: a moved cursor counts, a page's polling (GET) does not
         ids = [r.json()["id"] for r in mine]
         cursor = {"t_ns": body["start_ns"]}
         assert ann1.post(f"/api/replay/sessions/{ids[0]}/cursor", json=cursor).status_code == 200
