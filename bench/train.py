@@ -23,8 +23,9 @@ per-sample and per-event precision, recall and F on the unseen logs, false alarm
 minute, the median lead, caught events by the friction under the slipping foot, the
 out-of-fold event F training chose the threshold by, and the wall time.
 
-Run: ``.venv/bin/python bench/train.py [--quick] [--only 0,3] [--curve] [--loop] [--dask]``
-(``--quick``: look-ahead 0 only; ``--only``: those configurations, ``none`` for none;
+Run: ``.venv/bin/python bench/train.py [--quick] [--only 0,3] [--curve] [--loop] [--fresh]
+[--dask]`` (``--quick``: look-ahead 0 only; ``--only``: those configurations, ``none`` for none;
+``--fresh``: score on fresh logs, :data:`FRESH_UNSEEN`, instead of the unseen ones;
 ``--curve``: then the learning curve of the default at 20, 40, 80, 160 and all minutes, in
 the same run; ``--loop``: then the real loop, the default trained on what an annotator
 would label of the default detection's items, and nothing outside them; ``--dask``:
@@ -59,6 +60,10 @@ UNSEEN = tuple(range(7017, 7025))
 # and detection's held-out walk logs as unseen (no model was ever trained on them)
 WALK_TRAIN_SEEDS = tuple(range(8301, 8317))  # 40 min
 WALK_UNSEEN = tuple(range(8101, 8113))  # 30 min
+# drawn at issue 29's review (2026-12-22), simulated after every choice above was made and
+# used for nothing else: --fresh scores on them instead of the unseen logs, which many
+# rounds of development have printed (never chosen by), so are no longer wholly unseen
+FRESH_UNSEEN = {"trot": tuple(range(7201, 7213)), "walk": tuple(range(8401, 8407))}
 PAPER_POINT = {"forest__n_estimators": [200], "forest__max_depth": [20]}
 FRICTION_BINS = (0.0, 0.3, 0.6, 10.0)
 CURVE_AT = (0.3, 0.5, 0.6, 0.7, 0.8, 0.85, 0.9, 0.95)  # thresholds of the printed PR curve
@@ -349,6 +354,12 @@ def main() -> None:
         "(judged by the truth), scored on the same unseen logs",
     )
     ap.add_argument(
+        "--fresh",
+        action="store_true",
+        help="score on the fresh logs (trot seeds 7201-7212, walk 8401-8406, 45 min) instead "
+        "of the unseen ones",
+    )
+    ap.add_argument(
         "--dask",
         action="store_true",
         help="time one grid on a Dask cluster of one worker and of two",
@@ -363,19 +374,25 @@ def main() -> None:
     if fresh:
         dataset(db, settings)
     train_ids = [r[0] for r in db.execute("SELECT DISTINCT run_id FROM items ORDER BY run_id")]
-    _, unseen = train_logs()
-    tests = [(r, t) for r, (_, t) in zip(_runs_of(db, [m for m, _ in unseen]), unseen)]
+    if args.fresh:
+        tests = fresh_tests(db, settings)
+    else:
+        _, unseen = train_logs()
+        tests = [(r, t) for r, (_, t) in zip(_runs_of(db, [m for m, _ in unseen]), unseen)]
     minutes = (
         db.execute(
             f"SELECT SUM(duration_ns) FROM runs WHERE id IN ({','.join(map(str, train_ids))})"
         ).fetchone()[0]
         / 60e9
     )
+    trot, walk = (
+        (FRESH_UNSEEN["trot"], FRESH_UNSEEN["walk"]) if args.fresh else (UNSEEN, WALK_UNSEEN)
+    )
     print(
         f"training: {len(train_ids)} runs, {minutes:.0f} min (trot seeds {TRAIN_SEEDS[0]}-"
         f"{TRAIN_SEEDS[-1]}, {HELD_OUT_TRAIN[0]}-{HELD_OUT_TRAIN[-1]}; walk seeds "
-        f"{WALK_TRAIN_SEEDS[0]}-{WALK_TRAIN_SEEDS[-1]}); unseen: {len(tests)} runs (trot "
-        f"seeds {UNSEEN[0]}-{UNSEEN[-1]}, walk seeds {WALK_UNSEEN[0]}-{WALK_UNSEEN[-1]})",
+        f"{WALK_TRAIN_SEEDS[0]}-{WALK_TRAIN_SEEDS[-1]}); {'fresh' if args.fresh else 'unseen'}: "
+        f"{len(tests)} runs (trot seeds {trot[0]}-{trot[-1]}, walk seeds {walk[0]}-{walk[-1]})",
         flush=True,
     )
     if args.dask:
@@ -519,6 +536,17 @@ def dask_scaling(db, settings, train_ids) -> None:
         )
         if cluster is not None:
             cluster.close()
+
+
+def fresh_tests(db, settings) -> list:
+    """The fresh logs (:data:`FRESH_UNSEEN`, detection's held-out kind: mixed ground, the
+    odometry condition in turn), simulated if missing and ingested without items, so that no
+    training reads them."""
+    from _heldout import logs
+
+    from prepare.ingest import ingest_file
+
+    return [(ingest_file(db, settings, m).run, t) for m, t, *_ in logs(FRESH_UNSEEN, "fresh29")]
 
 
 def _runs_of(db, paths):
