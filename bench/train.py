@@ -139,14 +139,20 @@ def dataset(db, settings):
 
 
 LOOP_DATA = CACHE / "train-bench-loop"
+# the real loop's rows: (name, the annotator labels one span a slip, Preset fields)
+LOOP_ROWS = (
+    ("the real loop, one span an item", False, {}),
+    ("  the same, spans as labelled", False, {"span_gate": False}),
+    ("the real loop, one span a slip", True, {}),
+)
 
 
-def loop_dataset(settings_cls) -> tuple[object, object, list[int], dict[str, int]]:
+def loop_dataset(settings_cls, per_slip: bool = False):
     """The real loop's database (built once, kept in bench/out): the same training logs,
     each item the default detection queues labelled as an annotator would from the truth
-    (a slip spanning the true slips inside it, else no slip), and nothing else: a slip no
-    item holds is "normal" to training, as in the tool. Also how many true slips the items
-    held."""
+    (a slip, one span over the true slips inside it or, ``per_slip``, one a slip as the
+    review page asks, else no slip), and nothing else: a slip no item holds is "normal" to
+    training, as in the tool. Also how many true slips the items held, and each run's truth."""
     from helpers import label_from_truth
 
     from prepare.db import connect
@@ -155,16 +161,17 @@ def loop_dataset(settings_cls) -> tuple[object, object, list[int], dict[str, int
     from prepare.jobs import detect_and_queue
     from prepare.simulate import load_truth
 
-    settings = settings_cls(data_dir=LOOP_DATA)
-    fresh = not (LOOP_DATA / "annotations.db").exists()
+    where = LOOP_DATA.with_name(LOOP_DATA.name + ("-per-slip" if per_slip else ""))
+    settings = settings_cls(data_dir=where)
+    fresh = not (where / "annotations.db").exists()
     db = connect(settings, migrate=True)
     train, _ = train_logs()
-    held = {"events": 0, "inside": 0}
+    held, truths = {"events": 0, "inside": 0}, {}
     for mcap, truth_path in train:
         run = ingest_file(db, settings, mcap).run
         if fresh:
             detect_and_queue(db, settings, run.id)
-            label_from_truth(db, run.id, truth_path)
+            label_from_truth(db, run.id, truth_path, per_slip=per_slip)
         truth = load_truth(truth_path)
         items = db.execute(
             "SELECT start_ns, end_ns FROM items WHERE run_id = ? AND active = 1 ORDER BY start_ns",
@@ -173,33 +180,37 @@ def loop_dataset(settings_cls) -> tuple[object, object, list[int], dict[str, int
         hit = covered(events(np.asarray(truth["stamp_ns"]), truth["slip"]), items)
         held["events"] += len(hit)
         held["inside"] += int(hit.sum())
+        truths[run.id] = (run, truth_path)
     ids = [r[0] for r in db.execute("SELECT DISTINCT run_id FROM items ORDER BY run_id")]
-    return db, settings, ids, held
+    return db, settings, ids, held, truths
 
 
-def real_loop(settings_cls, tests, clock: int) -> None:
+def real_loop(settings_cls, tests, clock: int, dev: bool = False) -> None:
     """The default trained on the real loop's labels (:func:`loop_dataset`), at look-ahead
-    0, scored on the same unseen logs by their truth."""
+    0, scored on the same unseen logs by their truth; ``dev``: trained on every other
+    training log and scored on the rest by their truth, where the loop's choices are made."""
     from prepare.train import train_model
 
-    db, settings, ids, held = loop_dataset(settings_cls)
-    labels = dict(
-        db.execute(
-            "SELECT e.verdict, COUNT(*) FROM labels_in_force f JOIN label_events e "
-            "ON e.id = f.event_id GROUP BY e.verdict"
-        ).fetchall()
-    )
-    print(
-        f"the real loop: {held['inside']} of the training logs' {held['events']} true slips "
-        f"inside the default items; labels {labels}",
-        flush=True,
-    )
-    t0 = time.perf_counter()
-    r = train_model(db, settings, preset="fast", run_ids=ids)
-    wall = time.perf_counter() - t0
-    m = evaluate(r, tests, clock)
-    _print_row("default, the real loop", 0, wall, r, m)
-    _print_errors(r, m)
+    for name, per_slip, variant in LOOP_ROWS:
+        db, settings, ids, held, truths = loop_dataset(settings_cls, per_slip)
+        labels = dict(
+            db.execute(
+                "SELECT e.verdict, COUNT(*) FROM labels_in_force f JOIN label_events e "
+                "ON e.id = f.event_id GROUP BY e.verdict"
+            ).fetchall()
+        )
+        print(
+            f"{name.strip()}: {held['inside']} of the training logs' {held['events']} true "
+            f"slips inside the default items; labels {labels}",
+            flush=True,
+        )
+        fit_on, score_on = (ids[::2], [truths[i] for i in ids[1::2]]) if dev else (ids, tests)
+        t0 = time.perf_counter()
+        r = train_model(db, settings, preset="fast", run_ids=fit_on, variant=variant or None)
+        wall = time.perf_counter() - t0
+        m = evaluate(r, score_on, clock)
+        _print_row(name + (" (dev)" if dev else ""), 0, wall, r, m)
+        _print_errors(r, m)
 
 
 def truth_ticks(truth_path: Path, t: np.ndarray) -> tuple[np.ndarray, dict]:
@@ -354,6 +365,12 @@ def main() -> None:
         "(judged by the truth), scored on the same unseen logs",
     )
     ap.add_argument(
+        "--loop-dev",
+        action="store_true",
+        help="the real loop's rows on the training logs only: each trained on every other "
+        "log and scored on the rest by their truth (where the loop's choices are made)",
+    )
+    ap.add_argument(
         "--fresh",
         action="store_true",
         help="score on the fresh logs (trot seeds 7201-7212, walk 8401-8406, 45 min) instead "
@@ -400,8 +417,8 @@ def main() -> None:
     configurations_table(db, settings, train_ids, tests, args.quick, args.only)
     if args.curve:
         learning_curve(db, settings, train_ids, tests, args.rows_per_minute)
-    if args.loop:
-        real_loop(Settings, tests, settings.tick_ns)
+    if args.loop or args.loop_dev:
+        real_loop(Settings, tests, settings.tick_ns, dev=args.loop_dev)
 
 
 def configurations_table(db, settings, train_ids, tests, quick: bool, only) -> None:
@@ -450,7 +467,8 @@ def _print_errors(r, m) -> None:
     d = r.data
     print(
         f"    rows kept: {d['rows']} of budget {d['row_budget']} ({d['positive']} slip, "
-        f"{d['negative']} not) from {d['usable_minutes']:.0f} labelled minutes",
+        f"{d['negative']} not) from {d['usable_minutes']:.0f} labelled minutes"
+        + (f"; {d['span_ticks_gated']} span ticks gated out" if "span_ticks_gated" in d else ""),
         flush=True,
     )
     print(f"    false alarms on the unseen logs by cause: {m['errors']['false_alarms']}")

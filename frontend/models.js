@@ -232,6 +232,14 @@ async function detail(version) {
   heatmap(m.metrics.importance);
 }
 
+// how slip spans became rows (models trained before the gate say nothing)
+function spanRule(l) {
+  if (!l) return "";
+  return l.span_gate
+    ? `; slip spans longer than 0.3 s kept only near the detection's own slip flags (${l.span_ticks_gated} ticks left out)`
+    : "; slip spans as labelled";
+}
+
 // the model card as a page: what a lead checks before deploying, the JSON one click away
 function cardView(m) {
   const th = m.metrics.events ? m.metrics.threshold : 0.5;
@@ -242,7 +250,7 @@ function cardView(m) {
     ["preset", `${m.preset}: history ${m.history_ms} ms, look-ahead ${m.lookahead_ms} ms`],
     ["recommended safe-mode threshold", `p_slip > ${f2(th)} (the paper's: 0.5)`],
     ["p_slip", cal && cal.method ? `calibrated (${cal.method}, ${cal.fit_on})` : "the forest's vote share (not calibrated)"],
-    ["labels", `snapshot ${m.label_snapshot}`],
+    ["labels", `snapshot ${m.label_snapshot}${spanRule(m.metrics.labels)}`],
     ["code", m.code_version],
     ...Object.entries(m.files).map(([fmt, f]) => [`${fmt} file`, `${f.name}, ${f.bytes} bytes, sha256 ${f.sha256}`]),
   ];

@@ -23,29 +23,67 @@ def joint_series(n: int, *, seed: int = 0, period_ns: int = 20_000_000):
     return t, pos, vel, eff
 
 
-def label_from_truth(db, run_id: int, truth_path) -> dict[str, int]:
+# A careful annotator's precision (assumed, not measured on people): slips closer than this
+# look like one slide at replay speed and get one span, and each end lands within this of
+# the truth (the page snaps [ and ] to the slip line's crossings, a tick of 60 ms apart)
+MERGE_NS = 200_000_000
+JITTER_NS = 40_000_000
+
+
+def label_from_truth(
+    db, run_id: int, truth_path, *, per_slip: bool = False, seed: int = 0
+) -> dict[str, int]:
     """Label every active item of a run from the simulator's ground truth, as a final
-    ("import") label: a slip spanning the true slip events inside it, else no slip."""
+    ("import") label: a slip, else no slip. The slip is one span from the first true slip
+    inside the item to the last; with ``per_slip``, as the review page asks, one span per
+    slip (slips within MERGE_NS merged, each end off by up to JITTER_NS, seeded)."""
     from prepare.detect import events
-    from prepare.review import LabelIn, submit
+    from prepare.review import LabelIn, SpanIn, submit
     from prepare.simulate import load_truth
 
     truth = load_truth(truth_path)
     slips = events(truth["stamp_ns"], truth["slip"])
+    rng = np.random.default_rng([seed, run_id])
     counts = {"slip": 0, "no_slip": 0}
     for it in db.query(
         "SELECT id, start_ns, end_ns FROM items WHERE run_id = ? AND active = 1", [run_id]
     ):
-        inside = [(a, b + 1) for a, b in slips if a < it["end_ns"] and b + 1 > it["start_ns"]]
-        if inside:
-            onset = max(inside[0][0], it["start_ns"] - 900_000_000)
-            offset = min(inside[-1][1], it["end_ns"] + 900_000_000)
-            label = LabelIn("slip", item_id=it["id"], onset_ns=onset, offset_ns=offset)
-        else:
+        lo, hi = it["start_ns"] - 900_000_000, it["end_ns"] + 900_000_000
+        inside = [
+            (max(a, lo), min(b + 1, hi))
+            for a, b in slips
+            if a < it["end_ns"] and b + 1 > it["start_ns"]
+        ]
+        if not inside:
             label = LabelIn("no_slip", item_id=it["id"])
+        elif per_slip:
+            spans = [SpanIn(onset_ns=a, offset_ns=b) for a, b in _careful(inside, rng, lo, hi)]
+            label = LabelIn("slip", item_id=it["id"], spans=tuple(spans))
+        else:
+            label = LabelIn(
+                "slip", item_id=it["id"], onset_ns=inside[0][0], offset_ns=inside[-1][1]
+            )
         submit(db, label, annotator="truth", role="import")
         counts[label.verdict] += 1
     return counts
+
+
+def _careful(slips: list[tuple[int, int]], rng, lo: int, hi: int) -> list[tuple[int, int]]:
+    """A careful annotator's spans of sorted slips ``[a, b)``: near ones merged, ends off by
+    up to JITTER_NS, kept inside ``[lo, hi)`` and apart (the merge gap is wider than two
+    jitters, so moved ends never cross)."""
+    merged: list[list[int]] = []
+    for a, b in slips:
+        if merged and a - merged[-1][1] < MERGE_NS:
+            merged[-1][1] = max(merged[-1][1], b)
+        else:
+            merged.append([a, b])
+    out = []
+    for a, b in merged:
+        da, db_ = rng.integers(-JITTER_NS, JITTER_NS + 1, 2)
+        a2, b2 = max(lo, a + int(da)), min(hi, b + int(db_))
+        out.append((a2, b2) if b2 > a2 else (a, b))
+    return out
 
 
 def token(settings, role: str = "lead", username: str | None = None) -> str:

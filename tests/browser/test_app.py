@@ -492,6 +492,7 @@ def test_a_lead_sees_the_dashboard_and_downloads_a_model(model_server, page, tmp
     assert "% of the importance" in page.locator("#importance-top li").first.inner_text()
     card = page.locator("#card").inner_text()  # the card as a page, the JSON a click away
     assert "recommended safe-mode threshold" in card and "sha256" in card
+    assert "kept only near the detection's own slip flags" in card  # how spans became rows
     assert page.locator("#card a[data-fmt=card]").count() == 1
     ARTIFACTS.mkdir(exist_ok=True)
     page.set_viewport_size({"width": 1400, "height": 900})

@@ -149,6 +149,7 @@ def register(
             | {"events": {k: v for k, v in result.metrics["events"].items() if k != "curve"}},
             # fewer folds or shorter blocks when the labels were few, and why
             "validation": result.metrics.get("validation"),
+            "labels": result.metrics.get("labels"),
             "label_snapshot": result.data["label_snapshot"],
             "runs": result.data["runs"],
             "code_version": code_version(),

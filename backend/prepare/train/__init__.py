@@ -185,12 +185,18 @@ def train_model(
             rows_per_minute=pre.rows_per_minute,
             seed=seed,
             run_ids=run_ids,
+            span_gate=pre.span_gate,
             progress=lambda f, s: report(0.05 * f, s),
         )
         report(0.05, f"fits: {where}")
         out = _fit_all(pre, spec, data, grid or pre.grid, n_jobs=n_jobs, seed=seed, report=report)
     model, spec_used, params, mets = out
     mets["backend"] = where
+    # how slip spans became rows: a lead reads on the card whether long ones were narrowed
+    mets["labels"] = {
+        "span_gate": pre.span_gate,
+        "span_ticks_gated": data.counts.get("span_ticks_gated", 0),
+    }
     info = {
         **data.counts,
         "runs": sorted(int(r) for r in np.unique(data.run)),

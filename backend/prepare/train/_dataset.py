@@ -31,6 +31,7 @@ from prepare.footcue import tick_cues
 from prepare.ingest import StoredArrays, get_run, load_arrays
 from prepare.review import confirmed_slips, item_states
 from prepare.settings import Settings
+from prepare.train._gate import flagged_ticks, gate_spans
 
 BLOCK_NS = 20_000_000_000  # time blocks of the grouped split (history is 3.6 s)
 NEAR_NS = 2_000_000_000  # negatives this close to a slip are all kept
@@ -130,10 +131,14 @@ def run_channels(
     return t, valid, channels(spec, seq, cues=cues)
 
 
-def _run_rows(db, settings: Settings, run_id: int, spec: FeatureSpec, items, slips):
+def _run_rows(db, settings: Settings, run_id: int, spec: FeatureSpec, items, slips, gate):
     run = get_run(db, run_id)
     t, valid, chans = run_channels(spec, load_arrays(settings.data_dir, run.sha256))
     lab = tick_labels(t, items, slips)
+    if gate:
+        lab, gate["ticks"] = gate_spans(
+            t, lab, slips, flagged_ticks(db, settings, run_id), spec.clock_ns
+        )
     target = np.full(len(t), -1, np.int8)
     n = spec.lookahead
     target[: len(t) - n] = np.where(valid[n:], lab[n:], -1)
@@ -179,15 +184,18 @@ def build(
     rows_per_minute: int = 0,
     seed: int = 0,
     run_ids: list[int] | None = None,
+    span_gate: bool = False,
     progress=None,
 ) -> LabelledData:
     """Rows of every detected run (or ``run_ids``) from the confirmed labels: at most
-    ``max(max_rows, rows_per_minute x the usable minutes)`` of them."""
+    ``max(max_rows, rows_per_minute x the usable minutes)`` of them. ``span_gate``: long
+    slip spans narrowed to where detection's cue slid (:mod:`prepare.train._gate`)."""
     states = item_states(db)
     slips = confirmed_slips(db)
     runs = run_ids or sorted({i["run_id"] for i in states})
     if not runs:
         raise Conflict("no run has been through detection yet: nothing to train on")
+    gates = [{"ticks": 0} if span_gate else None for _ in runs]
     per_run = [
         _run_rows(
             db,
@@ -201,8 +209,9 @@ def build(
                 if s["run_id"] == r
                 for sp in s["spans"]
             ],
+            gate,
         )
-        for r in runs
+        for r, gate in zip(runs, gates)
     ]
     usable = sum(int(u.sum()) for *_, u, _ in per_run)
     positives = sum(int((u & (y == 1)).sum()) for *_, y, u, _ in per_run)
@@ -251,6 +260,8 @@ def build(
         "far_keep_rate": round(rates[1], 4),
         "positive_keep_rate": round(rates[2], 4),
     }
+    if span_gate:
+        counts["span_ticks_gated"] = sum(g["ticks"] for g in gates if g)
     return LabelledData(
         X[good],
         y[good].astype(np.int8),

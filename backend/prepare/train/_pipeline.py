@@ -47,6 +47,8 @@ class Preset:
     # the budget grows with the labelled minutes: max(max_rows, rows_per_minute x minutes);
     # 0: a fixed budget (the paper's: SVMSMOTE on uncapped rows would take hours)
     rows_per_minute: int = 0
+    # long slip spans narrowed to where detection's speed cue slid (prepare.train._gate)
+    span_gate: bool = False
 
 
 PRESETS = {
@@ -84,6 +86,11 @@ PRESETS = {
         # grouped out-of-fold event F 0.753 in 278 s, against 0.741 at 200 rows a minute
         # (164 s) and 0.692 with 300 iterations at 0.05 and 100 rows a minute (162 s)
         rows_per_minute=400,
+        # an annotator's one span over an item's slips taught its stance as slip: trained
+        # on every other training log of bench/train.py and scored on the rest by their
+        # truth, event F 0.62 against 0.57 with such labels, 0.65 against 0.64 with one
+        # span a slip, 0.68 against 0.67 with the truth's own spans
+        span_gate=True,
     ),
 }
 
