@@ -23,15 +23,17 @@ per-sample and per-event precision, recall and F on the unseen logs, false alarm
 minute, the median lead, caught events by the friction under the slipping foot, the
 out-of-fold event F training chose the threshold by, and the wall time.
 
-Run: ``.venv/bin/python bench/train.py [--quick] [--only 0,3] [--curve] [--loop] [--fresh]
-[--dask]`` (``--quick``: look-ahead 0 only; ``--only``: those configurations, ``none`` for none;
-``--fresh``: score on fresh logs, :data:`FRESH_UNSEEN`, instead of the unseen ones;
-``--curve``: then the learning curve of the default at 20, 40, 80, 160 and all minutes, in
-the same run; ``--loop``: then the real loop, the default trained on what an annotator
-would label of the default detection's items, and nothing outside them; ``--dask``:
-instead, the wall time of
-one grid of the default preset (2 points, 20 min of logs) on a local Dask cluster of one
-worker process and of two, against local processes).
+Run: ``.venv/bin/python bench/train.py [--quick] [--only 0,3] [--curve] [--loop]
+[--loop-dev] [--fresh] [--dask]`` (``--quick``: look-ahead 0 only; ``--only``: those
+configurations, ``none`` for none; ``--fresh``: score on fresh logs, :data:`FRESH_UNSEEN`,
+instead of the unseen ones; ``--curve``: then the learning curve of the default at 20, 40,
+80, 160 and all minutes, in the same run; ``--loop``: then the real loop, the default
+trained on what an annotator would label of the default detection's items, and nothing
+outside them (one span an item, narrowed by training and not, and one span a slip);
+``--loop-dev``: the same rows trained on every other training log and scored on the rest,
+where the loop's choices are made; ``--dask``: instead, the wall time of one grid of the
+default preset (2 points, 20 min of logs) on a local Dask cluster of one worker process and
+of two, against local processes).
 """
 
 from __future__ import annotations

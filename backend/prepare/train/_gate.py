@@ -25,7 +25,8 @@ GATE_PAD_NS = 60_000_000  # a tick of the default clock either side of the cue's
 
 def flagged_ticks(db: sqlite_utils.Database, settings: Settings, run_id: int) -> np.ndarray | None:
     """Times [ns] of the ticks the run's active detection flagged on a speed cue, sorted
-    (None: no detection, no stored scores, or a detector whose score is no speed)."""
+    (None: no detection, no stored scores, a detector whose score is no speed, or one run at
+    a share of ticks, ``--contamination``, whose cut is no physical speed)."""
     found = load_scores(db, settings, run_id)
     if found is None or found[0] not in SPEED:
         return None
