@@ -193,8 +193,9 @@ def real_loop(settings_cls, tests, clock: int, dev: bool = False) -> None:
     training log and scored on the rest by their truth, where the loop's choices are made."""
     from prepare.train import train_model
 
+    built = {p: loop_dataset(settings_cls, p) for p in sorted({p for _, p, _ in LOOP_ROWS})}
     for name, per_slip, variant in LOOP_ROWS:
-        db, settings, ids, held, truths = loop_dataset(settings_cls, per_slip)
+        db, settings, ids, held, truths = built[per_slip]
         labels = dict(
             db.execute(
                 "SELECT e.verdict, COUNT(*) FROM labels_in_force f JOIN label_events e "
@@ -470,7 +471,7 @@ def _print_errors(r, m) -> None:
     print(
         f"    rows kept: {d['rows']} of budget {d['row_budget']} ({d['positive']} slip, "
         f"{d['negative']} not) from {d['usable_minutes']:.0f} labelled minutes"
-        + (f"; {d['span_ticks_gated']} span ticks gated out" if "span_ticks_gated" in d else ""),
+        + (f"; {d['span_ticks_gated']} span ticks gated out" if d["span_gate_min_ms"] else ""),
         flush=True,
     )
     print(f"    false alarms on the unseen logs by cause: {m['errors']['false_alarms']}")

@@ -235,8 +235,8 @@ async function detail(version) {
 // how slip spans became rows (models trained before the gate say nothing)
 function spanRule(l) {
   if (!l) return "";
-  return l.span_gate
-    ? `; slip spans longer than 0.3 s kept only near the detection's own slip flags (${l.span_ticks_gated} ticks left out)`
+  return l.span_gate_min_ms
+    ? `; slip spans longer than ${l.span_gate_min_ms / 1000} s kept only near the detection's own slip flags (${l.span_ticks_gated} ticks left out)`
     : "; slip spans as labelled";
 }
 

@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from prepare.train import tick_labels
 from prepare.train._dataset import build
-from prepare.train._gate import GATE_MIN_NS, GATE_PAD_NS, flagged_ticks, gate_spans
+from prepare.train._gate import GATE_MIN_NS, GATE_PAD_NS, gate_spans, speed_flags
 
 CLOCK = 60_000_000
 T = np.arange(100, dtype=np.int64) * CLOCK  # 6 s of ticks
@@ -53,7 +53,7 @@ def test_the_gate_only_leaves_slip_ticks_out(raw, flag_t):
     out, n = gate_spans(T, y, slips, np.sort(np.array(flag_t, np.int64)), CLOCK)
     changed = out != y
     assert np.all(y[changed] == 1) and np.all(out[changed] == -1) and n == changed.sum()
-    for a, b in slips:  # a span the cue flagged keeps a slip tick, any span its flags' ticks
+    for a, b in slips:  # every span keeps a slip tick: those near a flag, or all of them
         i, j = np.searchsorted(T, [a, b + CLOCK])
         if (y[i:j] == 1).any():
             assert (out[i:j] == 1).any()
@@ -91,7 +91,7 @@ def test_training_with_the_gate_leaves_out_only_slip_ticks_the_cue_did_not_see(l
 
     s, db = labelled
     run_id = db.execute("SELECT id FROM runs").fetchone()[0]
-    flags = flagged_ticks(db, s, run_id)
+    flags = speed_flags(db, s, run_id)
     _, t, score = load_scores(db, s, run_id)
     threshold = get_detection(db, run_id).params["threshold"]
     assert flags is not None and len(flags) and np.all(np.diff(flags) > 0)
@@ -102,6 +102,24 @@ def test_training_with_the_gate_leaves_out_only_slip_ticks_the_cue_did_not_see(l
     plain = build(db, s, spec, max_rows=10**6)
     gated = build(db, s, spec, max_rows=10**6, span_gate=True)
     n = gated.counts["span_ticks_gated"]
-    assert n > 0
+    assert n > 0 and plain.counts["span_ticks_gated"] == 0
     assert plain.counts["negative"] == gated.counts["negative"]
     assert plain.counts["positive"] - gated.counts["positive"] == pytest.approx(n, abs=n * 0.05)
+
+
+@pytest.mark.slow
+def test_a_detection_at_a_share_of_ticks_flags_its_share_and_paper_flags_no_speed(labelled):
+    """The flags are the detection's own (prepare.detect.flagged_ticks), whatever its
+    operating point; a detector whose score is no speed narrows nothing."""
+    from prepare.detect import detect_run, load_scores
+
+    s, db = labelled
+    run_id = db.execute("SELECT id FROM runs").fetchone()[0]
+    detect_run(db, s, run_id, contamination=0.05)
+    flags = speed_flags(db, s, run_id)
+    _, t, score = load_scores(db, s, run_id)
+    valid = np.isfinite(score)
+    assert flags is not None and len(flags) == round(0.05 * valid.sum())
+    assert np.array_equal(flags, t[score >= np.sort(score[valid])[-len(flags)]])
+    detect_run(db, s, run_id, detector="paper")
+    assert speed_flags(db, s, run_id) is None

@@ -48,7 +48,7 @@ def test_the_fast_preset_learns_slips_and_reports_both_splits(trained):
     assert m["selected_on"] == "grouped" and "ice hall" in m["per_site"]
     assert result.data["positive"] > 100 and result.data["label_snapshot"]
     # the template's labels are one span an item: long ones narrowed, and the card says so
-    assert m["labels"]["span_gate"] and m["labels"]["span_ticks_gated"] > 0
+    assert m["labels"]["span_gate_min_ms"] == 300 and m["labels"]["span_ticks_gated"] > 0
     assert model["metrics"]["labels"] == m["labels"]
     imp = m["importance"]
     assert len(imp["channels"]) == 36 + 4 + 16 and len(imp["values"][0]) == len(imp["lags"])

@@ -75,6 +75,7 @@ __all__ = [
     "effort_reduction",
     "events",
     "flag",
+    "flagged_ticks",
     "foot_tracks",
     "range_tracks",
     "foot_slip_speed",
@@ -307,6 +308,17 @@ def _scores_file(
     return t, score, _cutoff(json.loads(params) if params else {}, score)
 
 
+def flagged_ticks(
+    db: sqlite_utils.Database, settings: Settings, run_id: int
+) -> tuple[str, np.ndarray] | None:
+    """The active detection's detector and the sorted times [ns] of the ticks it flagged
+    (None when the run has no detection or it predates stored scores)."""
+    if (found := _active_scores(db, settings, run_id)) is None:
+        return None
+    detector, t, score, cutoff = found
+    return detector, t[score >= cutoff] if cutoff is not None else t[:0]
+
+
 def score_trace(
     db: sqlite_utils.Database, settings: Settings, run_id: int, start_ns: int, end_ns: int
 ) -> ScoreTrace | None:
@@ -320,7 +332,7 @@ def score_trace(
     return {
         "t_ns": t[lo:hi].tolist(),
         "score": [round(v, 5) if math.isfinite(v) else None for v in score[lo:hi].tolist()],
-        "cutoff": cutoff,
+        "cutoff": None if cutoff is None else round(cutoff, 5),
     }
 
 
@@ -330,7 +342,7 @@ def _cutoff(p: dict[str, Any], score: np.ndarray) -> float | None:
     if not valid.any() or (p.get("contamination") is None and p.get("threshold") is None):
         return None
     flags = flag(score, valid, contamination=p.get("contamination"), threshold=p.get("threshold"))
-    return round(float(score[flags].min()), 5) if flags.any() else None
+    return float(score[flags].min()) if flags.any() else None  # exact: flagged_ticks compares
 
 
 def _store(db, run_id, detector, params, ticks, ticks_in, items) -> Detection:

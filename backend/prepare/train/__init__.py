@@ -193,10 +193,7 @@ def train_model(
     model, spec_used, params, mets = out
     mets["backend"] = where
     # how slip spans became rows: a lead reads on the card whether long ones were narrowed
-    mets["labels"] = {
-        "span_gate": pre.span_gate,
-        "span_ticks_gated": data.counts.get("span_ticks_gated", 0),
-    }
+    mets["labels"] = {k: data.counts[k] for k in ("span_gate_min_ms", "span_ticks_gated")}
     info = {
         **data.counts,
         "runs": sorted(int(r) for r in np.unique(data.run)),

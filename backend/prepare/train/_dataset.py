@@ -31,7 +31,7 @@ from prepare.footcue import tick_cues
 from prepare.ingest import StoredArrays, get_run, load_arrays
 from prepare.review import confirmed_slips, item_states
 from prepare.settings import Settings
-from prepare.train._gate import flagged_ticks, gate_spans
+from prepare.train._gate import GATE_MIN_NS, gate_spans, speed_flags
 
 BLOCK_NS = 20_000_000_000  # time blocks of the grouped split (history is 3.6 s)
 NEAR_NS = 2_000_000_000  # negatives this close to a slip are all kept
@@ -131,14 +131,15 @@ def run_channels(
     return t, valid, channels(spec, seq, cues=cues)
 
 
-def _run_rows(db, settings: Settings, run_id: int, spec: FeatureSpec, items, slips, gate):
+def _run_rows(db, settings: Settings, run_id: int, spec: FeatureSpec, items, slips, gated):
+    """A run's ticks, channels, targets, usable ticks and labels; with ``gated`` (a list),
+    long slip spans narrowed, and the ticks that left out appended to it."""
     run = get_run(db, run_id)
     t, valid, chans = run_channels(spec, load_arrays(settings.data_dir, run.sha256))
     lab = tick_labels(t, items, slips)
-    if gate:
-        lab, gate["ticks"] = gate_spans(
-            t, lab, slips, flagged_ticks(db, settings, run_id), spec.clock_ns
-        )
+    if gated is not None:
+        lab, n = gate_spans(t, lab, slips, speed_flags(db, settings, run_id), spec.clock_ns)
+        gated.append(n)
     target = np.full(len(t), -1, np.int8)
     n = spec.lookahead
     target[: len(t) - n] = np.where(valid[n:], lab[n:], -1)
@@ -195,7 +196,7 @@ def build(
     runs = run_ids or sorted({i["run_id"] for i in states})
     if not runs:
         raise Conflict("no run has been through detection yet: nothing to train on")
-    gates = [{"ticks": 0} if span_gate else None for _ in runs]
+    gated: list[int] = []  # per run, the slip ticks the gate left out
     per_run = [
         _run_rows(
             db,
@@ -209,9 +210,9 @@ def build(
                 if s["run_id"] == r
                 for sp in s["spans"]
             ],
-            gate,
+            gated if span_gate else None,
         )
-        for r, gate in zip(runs, gates)
+        for r in runs
     ]
     usable = sum(int(u.sum()) for *_, u, _ in per_run)
     positives = sum(int((u & (y == 1)).sum()) for *_, y, u, _ in per_run)
@@ -259,9 +260,10 @@ def build(
         "near_keep_rate": round(rates[0], 4),
         "far_keep_rate": round(rates[1], 4),
         "positive_keep_rate": round(rates[2], 4),
+        # how slip spans became rows, for the card (prepare.train._gate)
+        "span_gate_min_ms": GATE_MIN_NS // 1_000_000 if span_gate else 0,
+        "span_ticks_gated": sum(gated),
     }
-    if span_gate:
-        counts["span_ticks_gated"] = sum(g["ticks"] for g in gates if g)
     return LabelledData(
         X[good],
         y[good].astype(np.int8),

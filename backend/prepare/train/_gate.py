@@ -16,25 +16,20 @@ from collections.abc import Sequence
 import numpy as np
 import sqlite_utils
 
-from prepare.detect import SPEED, get_detection, load_scores
+from prepare.detect import SPEED, flagged_ticks
 from prepare.settings import Settings
 
-GATE_MIN_NS = 300_000_000  # a span longer than most single slips (the 50-300 ms of the truth)
-GATE_PAD_NS = 60_000_000  # a tick of the default clock either side of the cue's flags
+# set before any measurement, not tuned: longer than most single slips of the simulator's
+# truth (50-200 ms), and one tick of the default clock either side of a flag
+GATE_MIN_NS = 300_000_000
+GATE_PAD_NS = 60_000_000
 
 
-def flagged_ticks(db: sqlite_utils.Database, settings: Settings, run_id: int) -> np.ndarray | None:
-    """Times [ns] of the ticks the run's active detection flagged on a speed cue, sorted
-    (None: no detection, no stored scores, a detector whose score is no speed, or one run at
-    a share of ticks, ``--contamination``, whose cut is no physical speed)."""
-    found = load_scores(db, settings, run_id)
-    if found is None or found[0] not in SPEED:
-        return None
-    threshold = get_detection(db, run_id).params.get("threshold")
-    if threshold is None:
-        return None
-    _, t, score = found
-    return np.asarray(t[np.nan_to_num(score, nan=-np.inf) >= threshold], np.int64)
+def speed_flags(db: sqlite_utils.Database, settings: Settings, run_id: int) -> np.ndarray | None:
+    """Times [ns] of the ticks the run's active detection flagged, when its score is a speed
+    (None: no detection, no stored scores, or a detector whose score is no speed)."""
+    found = flagged_ticks(db, settings, run_id)
+    return found[1] if found is not None and found[0] in SPEED else None
 
 
 def gate_spans(
