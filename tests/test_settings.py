@@ -36,6 +36,22 @@ def test_environment_values_are_parsed():
         ({"PREPARE_MAX_GAP_MS": "10"}, "PREPARE_MAX_GAP_MS"),
         ({"PREPARE_DATADIR": "x"}, "PREPARE_DATADIR"),
         ({"PREPARE_DETECTOR": "stanse"}, "PREPARE_DETECTOR"),
+        ({"PREPARE_MAX_INFLATE_RATIO": "0.5"}, "PREPARE_MAX_INFLATE_RATIO"),
+        ({"PREPARE_MAX_UPLOAD_BYTES": "0"}, "PREPARE_MAX_UPLOAD_BYTES"),
+        ({"PREPARE_MAX_BAD_FRACTION": "2"}, "PREPARE_MAX_BAD_FRACTION"),
+        ({"PREPARE_CONTAMINATION": "0.7"}, "PREPARE_CONTAMINATION"),
+        ({"PREPARE_AUDIT_SHARE": "-0.1"}, "PREPARE_AUDIT_SHARE"),
+        ({"PREPARE_DOUBLE_SHARE": "0.9"}, "PREPARE_DOUBLE_SHARE"),
+        ({"PREPARE_SLIP_CUE_MPS": "0"}, "PREPARE_SLIP_CUE_MPS"),
+        ({"PREPARE_MAX_ITEM_S": "0.5"}, "PREPARE_MAX_ITEM_S"),
+        ({"PREPARE_MIN_ACTIVE_F": "1.5"}, "PREPARE_MIN_ACTIVE_F"),
+        ({"PREPARE_TARGET_RECALL": "0.3"}, "PREPARE_TARGET_RECALL"),
+        ({"PREPARE_RECALL_MIN_AUDITS": "0"}, "PREPARE_RECALL_MIN_AUDITS"),
+        ({"PREPARE_REPLAY_IDLE_S": "0"}, "PREPARE_REPLAY_IDLE_S"),
+        ({"PREPARE_BACKUP_EVERY_H": "-1"}, "PREPARE_BACKUP_EVERY_H"),
+        ({"PREPARE_LEASE_MINUTES": "0"}, "PREPARE_LEASE_MINUTES"),
+        ({"PREPARE_TRAIN_JOBS": "0"}, "PREPARE_TRAIN_JOBS"),
+        ({"PREPARE_TRAIN_PRESET": "fastest"}, "PREPARE_TRAIN_PRESET"),
     ],
 )
 def test_bad_settings_name_the_variable(env, key):
@@ -43,6 +59,8 @@ def test_bad_settings_name_the_variable(env, key):
         Settings.from_env(env)
     assert key in info.value.message
     assert info.value.detail["key"] == key
+    if key in {s.name for s in SETTINGS}:  # a known setting's error names its bad value too
+        assert env[key] in info.value.message
 
 
 def test_every_setting_has_help_and_is_in_the_table():

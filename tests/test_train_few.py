@@ -8,7 +8,7 @@ import pytest
 
 from prepare.errors import Conflict
 from prepare.train import LabelledData
-from prepare.train import _groups as groups_of  # the fold choice, private to training
+from prepare.train._cv import grouping as groups_of  # the fold choice, private to training
 
 S = 1_000_000_000
 

@@ -41,6 +41,17 @@ def inserted_id(cur: sqlite3.Cursor) -> int:
     return cur.lastrowid
 
 
+def insert_row(db: sqlite_utils.Database, table: str, row: dict) -> int:
+    """Insert ``row`` (column: value) inside the caller's transaction, which sqlite-utils'
+    ``insert`` would commit; the new row's id. ``table`` and the columns are ours, never a
+    request's."""
+    cols = ", ".join(row)
+    cur = db.execute(
+        f"INSERT INTO {table} ({cols}) VALUES ({', '.join('?' * len(row))})", list(row.values())
+    )
+    return inserted_id(cur)
+
+
 def migrations(schema_dir: Path) -> list[tuple[int, Path]]:
     """The numbered ``NNNN_name.sql`` files of ``schema_dir``, in order."""
     if not schema_dir.is_dir():

@@ -196,98 +196,71 @@ class Settings:
     def __post_init__(self) -> None:
         for name in ("data_dir", "schema_dir"):
             object.__setattr__(self, name, Path(getattr(self, name)))
-        if self.model_clock_ms <= 0:
-            raise ConfigError(
-                f"PREPARE_MODEL_CLOCK_MS={self.model_clock_ms} must be > 0",
-                key="PREPARE_MODEL_CLOCK_MS",
-            )
-        if self.max_gap_ms < self.model_clock_ms:
-            raise ConfigError(
-                f"PREPARE_MAX_GAP_MS={self.max_gap_ms} must be >= PREPARE_MODEL_CLOCK_MS="
-                f"{self.model_clock_ms}",
-                key="PREPARE_MAX_GAP_MS",
-            )
-        if self.max_inflate_ratio < 1:
-            raise ConfigError(
-                f"PREPARE_MAX_INFLATE_RATIO={self.max_inflate_ratio} must be >= 1",
-                key="PREPARE_MAX_INFLATE_RATIO",
-            )
-        if self.max_upload_bytes <= 0:
-            raise ConfigError(
-                f"PREPARE_MAX_UPLOAD_BYTES={self.max_upload_bytes} must be > 0",
-                key="PREPARE_MAX_UPLOAD_BYTES",
-            )
-        if not 0.0 <= self.max_bad_fraction <= 1.0:
-            raise ConfigError(
-                f"PREPARE_MAX_BAD_FRACTION={self.max_bad_fraction} must be in [0, 1]",
-                key="PREPARE_MAX_BAD_FRACTION",
-            )
+        self._check_ingest_and_detect()
+        self._check_review_and_jobs()
+
+    def _check_ingest_and_detect(self) -> None:
+        clock, gap = self.model_clock_ms, self.max_gap_ms
+        _require(clock > 0, "MODEL_CLOCK_MS", f"={clock} must be > 0")
+        _require(gap >= clock, "MAX_GAP_MS", f"={gap} must be >= PREPARE_MODEL_CLOCK_MS={clock}")
+        _require(
+            self.max_inflate_ratio >= 1,
+            "MAX_INFLATE_RATIO",
+            f"={self.max_inflate_ratio} must be >= 1",
+        )
+        _require(
+            self.max_upload_bytes > 0, "MAX_UPLOAD_BYTES", f"={self.max_upload_bytes} must be > 0"
+        )
+        bad = self.max_bad_fraction
+        _require(0.0 <= bad <= 1.0, "MAX_BAD_FRACTION", f"={bad} must be in [0, 1]")
         for key in ("contamination", "audit_share", "double_share"):
             value = getattr(self, key)
-            if not 0.0 <= value <= 0.5:
-                raise ConfigError(
-                    f"PREPARE_{key.upper()}={value} must be in [0, 0.5]",
-                    key=f"PREPARE_{key.upper()}",
-                )
-        if not 0.0 < self.slip_cue_mps < 10.0:
-            raise ConfigError(
-                f"PREPARE_SLIP_CUE_MPS={self.slip_cue_mps} must be a speed in (0, 10) m/s",
-                key="PREPARE_SLIP_CUE_MPS",
-            )
-        if self.max_item_s < 1.0:
-            raise ConfigError(
-                f"PREPARE_MAX_ITEM_S={self.max_item_s} must be >= 1 (one window)",
-                key="PREPARE_MAX_ITEM_S",
-            )
-        if not 0.0 <= self.min_active_f <= 1.0:
-            raise ConfigError(
-                f"PREPARE_MIN_ACTIVE_F={self.min_active_f} must be in [0, 1]",
-                key="PREPARE_MIN_ACTIVE_F",
-            )
-        if not 0.5 <= self.target_recall < 1.0 or self.min_audited_slips < 1:
-            raise ConfigError(
-                f"PREPARE_TARGET_RECALL={self.target_recall} must be in [0.5, 1) "
-                f"and PREPARE_MIN_AUDITED_SLIPS={self.min_audited_slips} >= 1",
-                key="PREPARE_TARGET_RECALL",
-            )
-        if self.recall_min_audits < 1:
-            raise ConfigError(
-                f"PREPARE_RECALL_MIN_AUDITS={self.recall_min_audits} must be >= 1",
-                key="PREPARE_RECALL_MIN_AUDITS",
-            )
-        if self.replay_idle_s <= 0:
-            raise ConfigError(
-                f"PREPARE_REPLAY_IDLE_S={self.replay_idle_s} must be > 0 seconds",
-                key="PREPARE_REPLAY_IDLE_S",
-            )
-        if self.backup_every_h < 0 or self.backup_keep < 1:
-            raise ConfigError(
-                f"PREPARE_BACKUP_EVERY_H={self.backup_every_h} must be >= 0 (0: off) and "
-                f"PREPARE_BACKUP_KEEP={self.backup_keep} >= 1",
-                key="PREPARE_BACKUP_EVERY_H",
-            )
-        if self.lease_minutes <= 0:
-            raise ConfigError(
-                f"PREPARE_LEASE_MINUTES={self.lease_minutes} must be > 0",
-                key="PREPARE_LEASE_MINUTES",
-            )
-        if self.retrain_after_labels < 0 or self.train_jobs < 1:
+            _require(0.0 <= value <= 0.5, key.upper(), f"={value} must be in [0, 0.5]")
+        cue = self.slip_cue_mps
+        _require(0.0 < cue < 10.0, "SLIP_CUE_MPS", f"={cue} must be a speed in (0, 10) m/s")
+        item = self.max_item_s
+        _require(item >= 1.0, "MAX_ITEM_S", f"={item} must be >= 1 (one window)")
+        names = ", ".join(DETECTOR_NAMES)
+        _require(
+            self.detector in DETECTOR_NAMES,
+            "DETECTOR",
+            f"={self.detector!r}; expected one of {names}",
+        )
+
+    def _check_review_and_jobs(self) -> None:
+        _require(
+            0.0 <= self.min_active_f <= 1.0,
+            "MIN_ACTIVE_F",
+            f"={self.min_active_f} must be in [0, 1]",
+        )
+        _require(
+            0.5 <= self.target_recall < 1.0 and self.min_audited_slips >= 1,
+            "TARGET_RECALL",
+            f"={self.target_recall} must be in [0.5, 1) "
+            f"and PREPARE_MIN_AUDITED_SLIPS={self.min_audited_slips} >= 1",
+        )
+        audits = self.recall_min_audits
+        _require(audits >= 1, "RECALL_MIN_AUDITS", f"={audits} must be >= 1")
+        idle = self.replay_idle_s
+        _require(idle > 0, "REPLAY_IDLE_S", f"={idle} must be > 0 seconds")
+        _require(
+            self.backup_every_h >= 0 and self.backup_keep >= 1,
+            "BACKUP_EVERY_H",
+            f"={self.backup_every_h} must be >= 0 (0: off) and "
+            f"PREPARE_BACKUP_KEEP={self.backup_keep} >= 1",
+        )
+        lease = self.lease_minutes
+        _require(lease > 0, "LEASE_MINUTES", f"={lease} must be > 0")
+        retrain, jobs = self.retrain_after_labels, self.train_jobs
+        if retrain < 0 or jobs < 1:
             raise ConfigError(
                 "PREPARE_RETRAIN_AFTER_LABELS must be >= 0 and PREPARE_TRAIN_JOBS "
-                f">= 1 (got {self.retrain_after_labels}, {self.train_jobs})",
+                f">= 1 (got {retrain}, {jobs})",
                 key="PREPARE_TRAIN_JOBS",
             )
-        if self.detector not in DETECTOR_NAMES:
-            raise ConfigError(
-                f"PREPARE_DETECTOR={self.detector!r}; expected one of {', '.join(DETECTOR_NAMES)}",
-                key="PREPARE_DETECTOR",
-            )
-        if self.train_preset not in PRESET_NAMES:
-            raise ConfigError(
-                f"PREPARE_TRAIN_PRESET={self.train_preset!r}; expected one of "
-                f"{', '.join(PRESET_NAMES)}",
-                key="PREPARE_TRAIN_PRESET",
-            )
+        presets = ", ".join(PRESET_NAMES)
+        preset = self.train_preset
+        _require(preset in PRESET_NAMES, "TRAIN_PRESET", f"={preset!r}; expected one of {presets}")
         if not 0 < self.port < 65536:
             raise ConfigError(f"PREPARE_PORT={self.port} is not a TCP port", key="PREPARE_PORT")
 
@@ -318,6 +291,13 @@ class Settings:
         return self.model_clock_ms * 1_000_000
 
     model_clock_ns = tick_ns  # the name it had before "tick" (the glossary's alias)
+
+
+def _require(ok: bool, key: str, problem: str) -> None:
+    """A :class:`ConfigError` naming ``PREPARE_<key>`` and its value (``problem`` starts at
+    the ``=`` after the name) unless ``ok``."""
+    if not ok:
+        raise ConfigError(f"PREPARE_{key}{problem}", key=f"PREPARE_{key}")
 
 
 def settings_help() -> str:

@@ -62,6 +62,16 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     for module in (auth, runs, jobs, review, replay, models, predict):
         app.include_router(module.router, responses=ERRORS)  # the one error shape
 
+    _meta_routes(app, settings)
+    app.add_middleware(SecurityHeaders)
+    app.add_middleware(HostGuard, allowed=hosts)  # outermost: before any route or header
+    app.mount("/", Pages(directory=FRONTEND_DIR, html=True), name="frontend")
+    return app
+
+
+def _meta_routes(app: FastAPI, settings: Settings) -> None:
+    """Health (with the worker's state), the API docs page and the run deep link."""
+
     @app.get(
         "/api/health",
         dependencies=[PUBLIC],
@@ -85,11 +95,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     def run_page(run_id: int) -> HTMLResponse:
         # a shareable deep link, /runs/ID?t=NS: the review page opens the run at t
         return page(FRONTEND_DIR / "review.html")
-
-    app.add_middleware(SecurityHeaders)
-    app.add_middleware(HostGuard, allowed=hosts)  # outermost: before any route or header
-    app.mount("/", Pages(directory=FRONTEND_DIR, html=True), name="frontend")
-    return app
 
 
 def _sweep_partial_uploads(settings: Settings) -> None:

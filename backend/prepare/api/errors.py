@@ -37,50 +37,60 @@ def _allowed(request: Request) -> list[str]:
 
 
 def install(app: FastAPI) -> None:
-    @app.exception_handler(PrepareError)
-    async def _prepare(_request: Request, exc: PrepareError) -> JSONResponse:
-        response = error_response(exc.http_status, exc.code, exc.message, exc.detail)
-        if "retry_after" in exc.detail:
-            response.headers["Retry-After"] = str(exc.detail["retry_after"])
-        return response
+    """Every error the app can meet answered in the one JSON shape."""
+    handlers = {
+        PrepareError: _prepare,
+        RequestValidationError: _validation,
+        OverflowError: _overflow,
+        StarletteHTTPException: _http,
+        Exception: _internal,
+    }
+    for kind, handler in handlers.items():
+        # Starlette types a handler by the base Exception; each of these takes its own kind
+        app.add_exception_handler(kind, handler)  # type: ignore[arg-type]
 
-    @app.exception_handler(RequestValidationError)
-    async def _validation(_request: Request, exc: RequestValidationError) -> JSONResponse:
-        errors = exc.errors()
-        first = errors[0] if errors else {}
-        where = ".".join(str(p) for p in first.get("loc", ()))
-        message = f"{where}: {first.get('msg', 'invalid request')}" if where else "invalid request"
-        got = first.get("input")
-        if where and isinstance(got, str | int | float) and not isinstance(got, bool):
-            message += f" (got {repr(got)[:80]})"  # the bad value, as every error names it
-        safe = [
-            {"loc": [str(p) for p in e.get("loc", ())], "msg": str(e.get("msg"))} for e in errors
-        ]
-        return error_response(422, "invalid_request", message, {"errors": safe})
 
-    @app.exception_handler(OverflowError)
-    async def _overflow(_request: Request, exc: OverflowError) -> JSONResponse:
-        # an id or time past SQLite's 64-bit integers reaches the database as an overflow
-        return error_response(422, "invalid_request", f"a number is out of range: {exc}")
+async def _prepare(_request: Request, exc: PrepareError) -> JSONResponse:
+    response = error_response(exc.http_status, exc.code, exc.message, exc.detail)
+    if "retry_after" in exc.detail:
+        response.headers["Retry-After"] = str(exc.detail["retry_after"])
+    return response
 
-    @app.exception_handler(StarletteHTTPException)
-    async def _http(request: Request, exc: StarletteHTTPException) -> JSONResponse:
-        code = {404: "not_found", 405: "method_not_allowed"}.get(exc.status_code, "http_error")
-        response = error_response(exc.status_code, code, str(exc.detail))
-        # Starlette's own headers (a 405's Allow, which RFC 9110 requires) stay
-        response.headers.update(exc.headers or {})
-        if exc.status_code in (404, 405):
-            allowed = _allowed(request)
-            if allowed and request.method not in allowed:
-                # an API path asked with a method it has not: 405 naming those it has (a
-                # method no API route has falls through to the static files, which say 404)
-                response = error_response(405, "method_not_allowed", "Method Not Allowed")
-                response.headers["Allow"] = ", ".join(allowed)
-        return response
 
-    @app.exception_handler(Exception)
-    async def _internal(_request: Request, exc: Exception) -> JSONResponse:
-        log.exception("unhandled error")
-        return error_response(
-            500, "internal_error", f"{type(exc).__name__}: the server failed; see its log"
-        )
+async def _validation(_request: Request, exc: RequestValidationError) -> JSONResponse:
+    errors = exc.errors()
+    first = errors[0] if errors else {}
+    where = ".".join(str(p) for p in first.get("loc", ()))
+    message = f"{where}: {first.get('msg', 'invalid request')}" if where else "invalid request"
+    got = first.get("input")
+    if where and isinstance(got, str | int | float) and not isinstance(got, bool):
+        message += f" (got {repr(got)[:80]})"  # the bad value, as every error names it
+    safe = [{"loc": [str(p) for p in e.get("loc", ())], "msg": str(e.get("msg"))} for e in errors]
+    return error_response(422, "invalid_request", message, {"errors": safe})
+
+
+async def _overflow(_request: Request, exc: OverflowError) -> JSONResponse:
+    # an id or time past SQLite's 64-bit integers reaches the database as an overflow
+    return error_response(422, "invalid_request", f"a number is out of range: {exc}")
+
+
+async def _http(request: Request, exc: StarletteHTTPException) -> JSONResponse:
+    code = {404: "not_found", 405: "method_not_allowed"}.get(exc.status_code, "http_error")
+    response = error_response(exc.status_code, code, str(exc.detail))
+    # Starlette's own headers (a 405's Allow, which RFC 9110 requires) stay
+    response.headers.update(exc.headers or {})
+    if exc.status_code in (404, 405):
+        allowed = _allowed(request)
+        if allowed and request.method not in allowed:
+            # an API path asked with a method it has not: 405 naming those it has (a
+            # method no API route has falls through to the static files, which say 404)
+            response = error_response(405, "method_not_allowed", "Method Not Allowed")
+            response.headers["Allow"] = ", ".join(allowed)
+    return response
+
+
+async def _internal(_request: Request, exc: Exception) -> JSONResponse:
+    log.exception("unhandled error")
+    return error_response(
+        500, "internal_error", f"{type(exc).__name__}: the server failed; see its log"
+    )

@@ -20,6 +20,14 @@ if TYPE_CHECKING:
 
 def add_commands(sub, commands: dict) -> None:
     """Add this module's sub-commands to ``sub`` and their functions to ``commands``."""
+    _add_train(sub)
+    _add_sweep(sub)
+    _add_models(sub)
+    _add_predict(sub)
+    commands.update({"train": train, "sweep": sweep, "models": models, "predict": predict})
+
+
+def _add_train(sub) -> None:
     t = sub.add_parser(
         "train",
         help="train a slip model from the confirmed labels (waits for "
@@ -34,6 +42,9 @@ def add_commands(sub, commands: dict) -> None:
     t.add_argument("--lookahead-ms", type=int, default=0, help="predict the slip this far ahead")
     t.add_argument("--history-ms", type=int, default=3600, help="history window (paper: 3600)")
     t.add_argument("--json", action="store_true", help='print {"model_id": ..., "metrics": {...}}')
+
+
+def _add_sweep(sub) -> None:
     s = sub.add_parser(
         "sweep",
         help="F against history length or look-ahead (the paper's "
@@ -47,6 +58,9 @@ def add_commands(sub, commands: dict) -> None:
         help="comma-separated ms (default: 0-6000 for history, 0-960 for look-ahead)",
     )
     s.add_argument("--json", action="store_true")
+
+
+def _add_models(sub) -> None:
     m = sub.add_parser("models", help="list, promote, roll back and export model versions")
     msub = m.add_subparsers(dest="models_command", required=True, metavar="ACTION")
     ml = msub.add_parser("list", help="versions, newest first, with their metrics")
@@ -58,6 +72,9 @@ def add_commands(sub, commands: dict) -> None:
     me.add_argument("version", help="m0001, an id, or 'active'")
     me.add_argument("--format", choices=["onnx", "skops"], default="onnx")
     me.add_argument("-o", "--out", type=Path, required=True, help="folder to write into")
+
+
+def _add_predict(sub) -> None:
     pr = sub.add_parser(
         "predict",
         help="replay logs through the online predictor: per input "
@@ -89,7 +106,6 @@ def add_commands(sub, commands: dict) -> None:
         "against its confirmed slips within each log's span",
     )
     pr.add_argument("--json", action="store_true")
-    commands.update({"train": train, "sweep": sweep, "models": models, "predict": predict})
 
 
 def _wait(db, settings: Settings, job_id: int) -> Job:

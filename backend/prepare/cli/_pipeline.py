@@ -13,6 +13,16 @@ from prepare.settings import Settings
 
 def add_commands(sub, commands: dict) -> None:
     """Add this module's sub-commands to ``sub`` and their functions to ``commands``."""
+    _add_ingest(sub)
+    _add_simulate(sub)
+    _add_detect(sub)
+    _add_windows(sub)
+    commands.update(
+        {"ingest": _ingest, "simulate": _simulate, "detect": _detect, "windows": _windows}
+    )
+
+
+def _add_ingest(sub) -> None:
     i = sub.add_parser(
         "ingest", help="turn log files (MCAP, ROS 1 .bag, ROS 2 .db3, CSV) into runs"
     )
@@ -31,6 +41,8 @@ def add_commands(sub, commands: dict) -> None:
         help="do not run detection (and queue the run for review) after ingest",
     )
 
+
+def _add_simulate(sub) -> None:
     m = sub.add_parser(
         "simulate",
         help="write MCAP logs of the Spot model walking in MuJoCo, "
@@ -67,6 +79,8 @@ def add_commands(sub, commands: dict) -> None:
     m.add_argument("--jobs", type=int, help="processes walking pieces in parallel (default: cores)")
     m.add_argument("--json", action="store_true", help="print the result as JSON")
 
+
+def _add_detect(sub) -> None:
     d = sub.add_parser("detect", help="score a run and queue its anomalies for review")
     d.add_argument("run_id", type=int, metavar="RUN_ID")
     d.add_argument("--detector", help="stance (default), combined, kinematic or paper")
@@ -85,12 +99,11 @@ def add_commands(sub, commands: dict) -> None:
     )
     d.add_argument("--json", action="store_true", help="print the result as JSON")
 
+
+def _add_windows(sub) -> None:
     w = sub.add_parser("windows", help="print a run's review items (times on the log's clock)")
     w.add_argument("run_id", type=int, metavar="RUN_ID")
     w.add_argument("--json", action="store_true", help="print as JSON")
-    commands.update(
-        {"ingest": _ingest, "simulate": _simulate, "detect": _detect, "windows": _windows}
-    )
 
 
 def _ingest(args: argparse.Namespace, settings: Settings) -> int:
@@ -118,32 +131,40 @@ def _ingest(args: argparse.Namespace, settings: Settings) -> int:
             )
         finally:
             show.close()
-        r = res.run
-        results.append(
-            {
-                "run_id": r.id,
-                "samples": r.samples,
-                "duration_s": r.duration_ns / 1e9,
-                "signals": r.signals_present,
-                "signals_derived": r.signals_derived,
-                "format": r.format,
-                "existing": res.existing,
-                "warnings": r.warnings,
-            }
-        )
-        if "detection" in done:
-            results[-1]["detection"] = done["detection"]
+        results.append(_ingested(res, done))
         if not args.json:
-            state = "already ingested as" if res.existing else "ingested as"
-            print(
-                f"{path}: {state} run {r.id}: {r.samples} samples, {r.duration_ns / 1e9:.1f} s, "
-                f"{len(r.signals_present)} signals"
-            )
-            for w in r.warnings:
-                print(f"  warning: {w}")
+            _print_ingested(path, res.run, res.existing)
     if args.json:
         print(json.dumps(results[0] if len(results) == 1 else results))
     return 0
+
+
+def _ingested(res, done: dict) -> dict:
+    """What ``--json`` prints of one ingested file."""
+    r = res.run
+    out = {
+        "run_id": r.id,
+        "samples": r.samples,
+        "duration_s": r.duration_ns / 1e9,
+        "signals": r.signals_present,
+        "signals_derived": r.signals_derived,
+        "format": r.format,
+        "existing": res.existing,
+        "warnings": r.warnings,
+    }
+    if "detection" in done:
+        out["detection"] = done["detection"]
+    return out
+
+
+def _print_ingested(path: Path, r, existing: bool) -> None:
+    state = "already ingested as" if existing else "ingested as"
+    print(
+        f"{path}: {state} run {r.id}: {r.samples} samples, {r.duration_ns / 1e9:.1f} s, "
+        f"{len(r.signals_present)} signals"
+    )
+    for w in r.warnings:
+        print(f"  warning: {w}")
 
 
 def _controllers() -> tuple[str, ...]:

@@ -167,20 +167,7 @@ def ingest_file(
     existing = find_run_by_sha(db, sha)
     if existing is not None:
         return IngestResult(existing, True)
-    report(0.1, "decoding")
-    try:
-        log = read_log(
-            path, joint_map=joint_map, file_name=name, inflate_ratio=settings.max_inflate_ratio
-        )
-    except (MemoryError, RecursionError) as exc:
-        raise CorruptLog(f"{name!r} cannot be decoded: {type(exc).__name__}") from None
-    report(0.7, "aligning")
-    arrays = align(
-        log,
-        period_ns=settings.tick_ns,
-        max_gap_ns=settings.max_gap_ms * 1_000_000,
-        max_bad_fraction=settings.max_bad_fraction,
-    )
+    log, arrays = _decode(path, name, settings, joint_map, report)
     report(0.85, "writing")
     folder = write_arrays(settings.data_dir, sha, arrays)
     try:
@@ -200,3 +187,22 @@ def ingest_file(
         raise
     report(1.0, "done")
     return IngestResult(run, False)
+
+
+def _decode(path: Path, name: str, settings: Settings, joint_map, report) -> tuple:
+    """The log's messages and their arrays on the model clock."""
+    report(0.1, "decoding")
+    try:
+        log = read_log(
+            path, joint_map=joint_map, file_name=name, inflate_ratio=settings.max_inflate_ratio
+        )
+    except (MemoryError, RecursionError) as exc:
+        raise CorruptLog(f"{name!r} cannot be decoded: {type(exc).__name__}") from None
+    report(0.7, "aligning")
+    arrays = align(
+        log,
+        period_ns=settings.tick_ns,
+        max_gap_ns=settings.max_gap_ms * 1_000_000,
+        max_bad_fraction=settings.max_bad_fraction,
+    )
+    return log, arrays

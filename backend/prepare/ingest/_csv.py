@@ -72,6 +72,29 @@ def read_csv(path: Path, joint_map: dict[str, str] | None) -> tuple[JointStates,
             "the CSV file has a header but no rows" if rows else "the CSV file is empty"
         )
     header = [h.strip() for h in rows[0]]
+    time_col, in_ns, joint_cols = _columns(header, joint_map)
+    body = [r for r in rows[1:] if any(c.strip() for c in r)]
+    stamps = np.empty(len(body), np.int64)
+    values = np.full((len(body), len(joint_cols)), np.nan)
+    for r, row in enumerate(body):
+        if len(row) != len(header):
+            raise BadSamples(
+                f"CSV row {r + 2} has {len(row)} fields, the header has {len(header)}", row=r + 2
+            )
+        try:
+            stamps[r] = int(row[time_col]) if in_ns else _seconds_to_ns(row[time_col])
+            for c, i in enumerate(joint_cols):
+                values[r, c] = float(row[i]) if row[i].strip() else np.nan
+        except (ValueError, InvalidOperation):
+            raise BadSamples(
+                f"CSV row {r + 2} has a value that is not a number", row=r + 2
+            ) from None
+    return _to_joint_states(stamps, values, [joint_cols[i] for i in joint_cols]), header[time_col]
+
+
+def _columns(header: list[str], joint_map: dict[str, str] | None) -> tuple[int, bool, dict]:
+    """The header's time column, whether it is in nanoseconds, and its joint columns
+    (index: kind)."""
     time_col = next((i for i, h in enumerate(header) if h.lower() in _TIME_S | _TIME_NS), None)
     if time_col is None:
         raise BadSamples(
@@ -91,23 +114,7 @@ def read_csv(path: Path, joint_map: dict[str, str] | None) -> tuple[JointStates,
             "fl_hx.position, front_left_knee_velocity or JointPosFR_hip",
             columns=header,
         )
-    body = [r for r in rows[1:] if any(c.strip() for c in r)]
-    stamps = np.empty(len(body), np.int64)
-    values = np.full((len(body), len(joint_cols)), np.nan)
-    for r, row in enumerate(body):
-        if len(row) != len(header):
-            raise BadSamples(
-                f"CSV row {r + 2} has {len(row)} fields, the header has {len(header)}", row=r + 2
-            )
-        try:
-            stamps[r] = int(row[time_col]) if in_ns else _seconds_to_ns(row[time_col])
-            for c, i in enumerate(joint_cols):
-                values[r, c] = float(row[i]) if row[i].strip() else np.nan
-        except (ValueError, InvalidOperation):
-            raise BadSamples(
-                f"CSV row {r + 2} has a value that is not a number", row=r + 2
-            ) from None
-    return _to_joint_states(stamps, values, [joint_cols[i] for i in joint_cols]), header[time_col]
+    return time_col, in_ns, joint_cols
 
 
 def _to_joint_states(stamps, values, cols) -> JointStates:

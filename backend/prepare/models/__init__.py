@@ -22,7 +22,7 @@ import numpy as np
 import sqlite_utils
 
 from prepare.calibration import PAPER_THRESHOLD, Calibration, from_card
-from prepare.db import json_default, transaction, utcnow
+from prepare.db import insert_row, json_default, transaction, utcnow
 from prepare.errors import BadRequest, Conflict, NotFound
 from prepare.features import FeatureSpec, embed, history_intact
 from prepare.ingest import get_run, load_arrays
@@ -130,64 +130,65 @@ def register(
     with transaction(db):
         n = db.execute("SELECT COALESCE(MAX(id), 0) + 1 FROM models").fetchone()[0]
         version = f"m{n:04d}"
-        card = {
-            "version": version,
-            "preset": result.preset,
-            "params": result.params,
-            "spec": result.spec.to_dict(),
-            "history_ms": history_ms,
-            "lookahead_ms": lookahead_ms,
-            # p_slip is the calibrated vote share; the threshold a recommendation beside 0.5
-            "calibration": result.metrics.get("calibration"),
-            "threshold": result.metrics["threshold"],
-            "thresholds": {
-                "recommended": result.metrics["threshold"],
-                "recommended_by": result.metrics["events"].get("chosen_by"),
-                "paper": PAPER_THRESHOLD,
-            },
-            "metrics": {s: result.metrics[s] for s in ("stratified", "grouped")}
-            | {"events": {k: v for k, v in result.metrics["events"].items() if k != "curve"}},
-            # fewer folds or shorter blocks when the labels were few, and why
-            "validation": result.metrics.get("validation"),
-            "labels": result.metrics.get("labels"),
-            "label_snapshot": result.data["label_snapshot"],
-            "runs": result.data["runs"],
-            "code_version": code_version(),
-            "created_at": utcnow(),
-        }
+        card = _card(result, version, history_ms, lookahead_ms)
         files = write(model_dir(settings, version), result.model, card)
         why = candidate_why(active_model(db), result, settings.min_active_f)
         if why is None:
             db.execute("UPDATE models SET active = 0 WHERE active = 1")
-        db.execute(
-            "INSERT INTO models (id, version, job_id, preset, history_ms, lookahead_ms, params, "
-            "metrics, spec, label_snapshot, runs, rows, train_seconds, code_version, files, "
-            "active, activated_at, created_at, activated_by, candidate_why) VALUES (?, ?, ?, ?, "
-            "?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-            [
-                n,
-                version,
-                job_id,
-                result.preset,
-                history_ms,
-                lookahead_ms,
-                json.dumps(result.params),
-                json.dumps(result.metrics, default=json_default),
-                json.dumps(result.spec.to_dict()),
-                result.data["label_snapshot"],
-                json.dumps(result.data["runs"]),
-                result.data["rows"],
-                round(result.seconds, 2),
-                card["code_version"],
-                json.dumps(files),
-                int(why is None),
-                utcnow() if why is None else None,
-                card["created_at"],
-                "auto" if why is None else None,
-                why,
-            ],
-        )
+        row = {
+            "id": n,
+            "version": version,
+            "job_id": job_id,
+            "preset": result.preset,
+            "history_ms": history_ms,
+            "lookahead_ms": lookahead_ms,
+            "params": json.dumps(result.params),
+            "metrics": json.dumps(result.metrics, default=json_default),
+            "spec": json.dumps(result.spec.to_dict()),
+            "label_snapshot": result.data["label_snapshot"],
+            "runs": json.dumps(result.data["runs"]),
+            "rows": result.data["rows"],
+            "train_seconds": round(result.seconds, 2),
+            "code_version": card["code_version"],
+            "files": json.dumps(files),
+            "active": int(why is None),
+            "activated_at": utcnow() if why is None else None,
+            "created_at": card["created_at"],
+            "activated_by": "auto" if why is None else None,
+            "candidate_why": why,
+        }
+        insert_row(db, "models", row)
     return get_model(db, version)
+
+
+def _card(result, version: str, history_ms: int, lookahead_ms: int) -> dict[str, Any]:
+    """The model card that travels with the files: what it is, how it was judged, from what."""
+    mets = result.metrics
+    return {
+        "version": version,
+        "preset": result.preset,
+        "params": result.params,
+        "spec": result.spec.to_dict(),
+        "history_ms": history_ms,
+        "lookahead_ms": lookahead_ms,
+        # p_slip is the calibrated vote share; the threshold a recommendation beside 0.5
+        "calibration": mets.get("calibration"),
+        "threshold": mets["threshold"],
+        "thresholds": {
+            "recommended": mets["threshold"],
+            "recommended_by": mets["events"].get("chosen_by"),
+            "paper": PAPER_THRESHOLD,
+        },
+        "metrics": {s: mets[s] for s in ("stratified", "grouped")}
+        | {"events": {k: v for k, v in mets["events"].items() if k != "curve"}},
+        # fewer folds or shorter blocks when the labels were few, and why
+        "validation": mets.get("validation"),
+        "labels": mets.get("labels"),
+        "label_snapshot": result.data["label_snapshot"],
+        "runs": result.data["runs"],
+        "code_version": code_version(),
+        "created_at": utcnow(),
+    }
 
 
 def candidate_why(active: ModelVersion | None, result, min_f: float) -> str | None:

@@ -12,7 +12,7 @@ import sqlite_utils
 from annotated_types import Interval
 from pydantic import BeforeValidator, Field
 
-from prepare.db import inserted_id, transaction, utcnow
+from prepare.db import insert_row, transaction, utcnow
 from prepare.errors import BadLabel, Conflict, Forbidden, NotFound
 from prepare.records import JsonInt, json_integer
 from prepare.review._records import LabelEvent, Leg, Span, Verdict
@@ -120,44 +120,13 @@ def submit(
     spans = _validate(label, start, end)
     holder = _lease_holder(db, item_id, annotator)
     if not privileged:
-        if item_id is None:
-            raise Forbidden(
-                "a label on a free range (no item_id) needs the lead role or the "
-                "import path; an annotator labels review items"
-            )
-        if holder is not None:
-            raise Conflict(
-                f"item {item_id} is leased to {holder}: claim another (POST /api/queue/next)",
-                item_id=item_id,
-                holder=holder,
-            )
-    onset, offset, legs = extent(spans)
+        _annotator_may_label(item_id, holder)
+    row = _event_row(label, (run_id, item_id, start, end), spans, annotator, role, key)
     try:
         with transaction(db):
-            server_ms = _lease_ms(db, item_id, annotator)
-            cur = db.execute(
-                "INSERT INTO label_events (run_id, item_id, start_ns, end_ns, verdict, onset_ns, "
-                "offset_ns, legs, comment, annotator, role, client_ms, server_ms, "
-                "idempotency_key, created_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-                [
-                    run_id,
-                    item_id,
-                    start,
-                    end,
-                    label.verdict,
-                    onset,
-                    offset,
-                    json.dumps(legs),
-                    label.comment,
-                    annotator,
-                    role,
-                    label.client_ms,
-                    server_ms,
-                    key,
-                    utcnow(),
-                ],
-            )
-            store_spans(db, inserted_id(cur), spans)
+            row["server_ms"] = _lease_ms(db, item_id, annotator)
+            event_id = insert_row(db, "label_events", row)
+            store_spans(db, event_id, spans)
             if item_id is not None:
                 db.execute(
                     "DELETE FROM leases WHERE item_id = ? AND annotator = ?", [item_id, annotator]
@@ -168,10 +137,49 @@ def submit(
         if "FOREIGN KEY" in str(exc):
             raise NotFound(f"run {run_id} does not exist", run_id=run_id) from None
         raise
-    event = get_event(db, inserted_id(cur))
+    event = get_event(db, event_id)
     if holder:
         event["lease_override"] = holder
     return event
+
+
+def _event_row(label: LabelIn, where: tuple, spans, annotator: str, role: str, key) -> dict:
+    """The label_events row of ``label`` on ``where`` (run, item, start, end); its
+    server_ms (the lease's age) is read inside the insert's transaction."""
+    run_id, item_id, start, end = where
+    onset, offset, legs = extent(spans)
+    return {
+        "run_id": run_id,
+        "item_id": item_id,
+        "start_ns": start,
+        "end_ns": end,
+        "verdict": label.verdict,
+        "onset_ns": onset,
+        "offset_ns": offset,
+        "legs": json.dumps(legs),
+        "comment": label.comment,
+        "annotator": annotator,
+        "role": role,
+        "client_ms": label.client_ms,
+        "server_ms": None,
+        "idempotency_key": key,
+        "created_at": utcnow(),
+    }
+
+
+def _annotator_may_label(item_id: int | None, holder: str | None) -> None:
+    """An annotator's own request labels an item that nobody else holds."""
+    if item_id is None:
+        raise Forbidden(
+            "a label on a free range (no item_id) needs the lead role or the "
+            "import path; an annotator labels review items"
+        )
+    if holder is not None:
+        raise Conflict(
+            f"item {item_id} is leased to {holder}: claim another (POST /api/queue/next)",
+            item_id=item_id,
+            holder=holder,
+        )
 
 
 def _lease_holder(db, item_id: int | None, annotator: str) -> str | None:
@@ -219,22 +227,19 @@ def undo(
             raise Conflict(f"label event {event_id} is an undo itself")
         if db.execute("SELECT 1 FROM label_events WHERE undoes = ?", [event_id]).fetchone():
             raise Conflict(f"label event {event_id} has been undone already")
-        cur = db.execute(
-            "INSERT INTO label_events (run_id, item_id, start_ns, end_ns, verdict, annotator, "
-            "role, undoes, idempotency_key, created_at) VALUES (?, ?, ?, ?, 'undone', ?, ?, ?, "
-            "?, ?)",
-            [
-                target["run_id"],
-                target["item_id"],
-                target["start_ns"],
-                target["end_ns"],
-                annotator,
-                target["role"],
-                event_id,
-                idempotency_key,
-                utcnow(),
-            ],
-        )
+        row: dict[str, Any] = {
+            "run_id": target["run_id"],
+            "item_id": target["item_id"],
+            "start_ns": target["start_ns"],
+            "end_ns": target["end_ns"],
+            "verdict": "undone",
+            "annotator": annotator,
+            "role": target["role"],
+            "undoes": event_id,
+            "idempotency_key": idempotency_key,
+            "created_at": utcnow(),
+        }
+        undone = insert_row(db, "label_events", row)
         if target["item_id"] is not None:  # the item is theirs again, if nobody took it
             now = time.time()
             db.execute(
@@ -245,7 +250,7 @@ def undo(
                 "= excluded.annotator",
                 [target["item_id"], annotator, now, now + LEASE_BACK_S, now],
             )
-        return get_event(db, inserted_id(cur))
+        return get_event(db, undone)
 
 
 def event_dict(row: dict[str, Any], spans: list[Span] | None = None) -> LabelEvent:

@@ -8,7 +8,7 @@ joblib's backend they run on the cluster, otherwise in local processes.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from joblib import Parallel, delayed
@@ -17,6 +17,10 @@ from sklearn.metrics import average_precision_score, precision_recall_curve
 from sklearn.model_selection import ParameterGrid, StratifiedGroupKFold, StratifiedKFold
 
 from prepare.calibration import PAPER_THRESHOLD
+from prepare.errors import Conflict
+
+if TYPE_CHECKING:  # the rows' type only: the dataset does not need the folds
+    from prepare.train._dataset import LabelledData
 
 SPLITS = ("stratified", "grouped")
 THRESHOLD = PAPER_THRESHOLD
@@ -158,3 +162,51 @@ def grid_search(
         best["results"],
         [{k: v for k, v in r.items() if k != "results"} for r in table],
     )
+
+
+SHORT_BLOCK_NS = 5_000_000_000  # the fallback blocks: longer than most slips, shorter than 20 s
+
+
+def grouping(data: LabelledData, n_splits: int) -> tuple[np.ndarray, int, dict[str, Any]]:
+    """The grouped split's groups and fold count, and what was chosen and why: whole runs
+    when enough of them hold slips, else 20 s time blocks; with few labels, fewer folds
+    (never under 2), then 5 s blocks (whose 3.6 s of history reach across a fold's edge more
+    often, which the card says). Refused only when every slip lies in one 5 s block."""
+    pos = data.y == 1
+    if len(np.unique(data.run[pos])) >= n_splits:
+        return data.run, n_splits, {"groups": "runs", "folds": n_splits, "why": None}
+    blocks = len(np.unique(data.block[pos]))
+    if blocks >= n_splits:
+        return data.block, n_splits, {"groups": "20 s blocks", "folds": n_splits, "why": None}
+    if blocks >= 2:
+        why = (
+            f"confirmed slips lie in {blocks} time blocks of 20 s, fewer than {n_splits}: "
+            f"{blocks}-fold grouped validation instead of {n_splits}; label more for {n_splits}"
+        )
+        return data.block, blocks, {"groups": "20 s blocks", "folds": blocks, "why": why}
+    short = data.run * 1_000_000 + (data.t_ns - data.t_ns.min()) // SHORT_BLOCK_NS
+    n = min(n_splits, len(np.unique(short[pos])))
+    if n < 2:
+        raise Conflict(
+            "every confirmed slip lies in one 5 s stretch: grouped validation needs slips in "
+            "two at least; label more",
+            blocks=int(blocks),
+        )
+    why = (
+        f"confirmed slips lie in one time block of 20 s: {n}-fold grouped validation over "
+        "blocks of 5 s, whose history can reach across a fold's edge (the grouped figures "
+        "flatter the model a little); label more"
+    )
+    return short, n, {"groups": "5 s blocks", "folds": n, "why": why}
+
+
+def per_site(data: LabelledData, oof: np.ndarray) -> dict[str, Any]:
+    site = data.site
+    out = {}
+    for s in sorted(set(site)):
+        sel = (site == s) & ~np.isnan(oof)
+        if sel.any():
+            out[s or "(none)"] = {
+                k: v for k, v in metrics(data.y[sel], oof[sel], data.weight[sel]).items()
+            }
+    return out

@@ -191,13 +191,60 @@ def build(
     """Rows of every detected run (or ``run_ids``) from the confirmed labels: at most
     ``max(max_rows, rows_per_minute x the usable minutes)`` of them. ``span_gate``: long
     slip spans narrowed to where detection's cue slid (:mod:`prepare.train._gate`)."""
+    gated: list[int] = []  # per run, the slip ticks the gate left out
+    per_run = _labelled_runs(db, settings, spec, run_ids, gated if span_gate else None)
+    usable = sum(int(u.sum()) for *_, u, _ in per_run)
+    positives = sum(int((u & (y == 1)).sum()) for *_, y, u, _ in per_run)
+    if positives < 10:
+        raise Conflict(
+            f"{positives} confirmed slip ticks; training needs at least 10", positives=positives
+        )
+    near = [_near(t, y, u) for _, t, _, y, u, _ in per_run]
+    n_near = sum(int(n.sum()) for n in near)
+    minutes = usable * spec.clock_ns / 60e9
+    budget = max(max_rows, int(rows_per_minute * minutes))
+    rates = _rates(positives, n_near, usable - positives - n_near, budget)
+    X, y, w, r, t, b, ev = _sample(spec, per_run, near, rates, seed, progress)
+    good = ~np.isnan(X).any(axis=1)
+    counts = {
+        "rows": int(good.sum()),
+        "row_budget": budget,
+        "positive": int(y[good].sum()),
+        "negative": int((y[good] == 0).sum()),
+        "usable_minutes": round(minutes, 2),
+        "usable_ticks": usable,
+        "eval_ticks": int(ev.usable.sum()),
+        "near_keep_rate": round(rates[0], 4),
+        "far_keep_rate": round(rates[1], 4),
+        "positive_keep_rate": round(rates[2], 4),
+        # how slip spans became rows, for the card (prepare.train._gate)
+        "span_gate_min_ms": GATE_MIN_NS // 1_000_000 if span_gate else 0,
+        "span_ticks_gated": sum(gated),
+    }
+    sites = {run.id: run.site or "" for run, *_ in per_run}
+    return LabelledData(
+        X[good],
+        y[good].astype(np.int8),
+        w[good],
+        r[good],
+        b[good],
+        t[good],
+        sites,
+        label_snapshot(db),
+        counts,
+        ev,
+    )
+
+
+def _labelled_runs(db, settings, spec, run_ids, gated: list[int] | None) -> list[tuple]:
+    """Each run's ticks, channels and labels (:func:`_run_rows`), for every detected run or
+    ``run_ids``."""
     states = item_states(db)
     slips = confirmed_slips(db)
     runs = run_ids or sorted({i["run_id"] for i in states})
     if not runs:
         raise Conflict("no run has been through detection yet: nothing to train on")
-    gated: list[int] = []  # per run, the slip ticks the gate left out
-    per_run = [
+    return [
         _run_rows(
             db,
             settings,
@@ -210,21 +257,15 @@ def build(
                 if s["run_id"] == r
                 for sp in s["spans"]
             ],
-            gated if span_gate else None,
+            gated,
         )
         for r in runs
     ]
-    usable = sum(int(u.sum()) for *_, u, _ in per_run)
-    positives = sum(int((u & (y == 1)).sum()) for *_, y, u, _ in per_run)
-    if positives < 10:
-        raise Conflict(
-            f"{positives} confirmed slip ticks; training needs at least 10", positives=positives
-        )
-    near = [_near(t, y, u) for _, t, _, y, u, _ in per_run]
-    n_near = sum(int(n.sum()) for n in near)
-    minutes = usable * spec.clock_ns / 60e9
-    budget = max(max_rows, int(rows_per_minute * minutes))
-    rates = _rates(positives, n_near, usable - positives - n_near, budget)
+
+
+def _sample(spec, per_run, near, rates, seed: int, progress) -> tuple:
+    """The rows kept at ``rates``, pooled over the runs (X, y, weight, run, time, block), and
+    the evaluation ticks: one seeded draw for the rows, another for the evaluation blocks."""
     rng = np.random.default_rng(seed)
     parts = []
     chosen = _eval_blocks(per_run, len(spec.columns), np.random.default_rng([seed, 17]))
@@ -245,37 +286,8 @@ def build(
         )
         if progress:
             progress((k + 1) / len(per_run), f"features of run {run.id}")
-    X, y, w, r, t, b = (np.concatenate(p) for p in zip(*parts))
-    ev = EvalTicks(*(np.concatenate(p) for p in zip(*evals)))
-    good = ~np.isnan(X).any(axis=1)
-    sites = {run.id: run.site or "" for run, *_ in per_run}
-    counts = {
-        "rows": int(good.sum()),
-        "row_budget": budget,
-        "positive": int(y[good].sum()),
-        "negative": int((y[good] == 0).sum()),
-        "usable_minutes": round(minutes, 2),
-        "usable_ticks": usable,
-        "eval_ticks": int(ev.usable.sum()),
-        "near_keep_rate": round(rates[0], 4),
-        "far_keep_rate": round(rates[1], 4),
-        "positive_keep_rate": round(rates[2], 4),
-        # how slip spans became rows, for the card (prepare.train._gate)
-        "span_gate_min_ms": GATE_MIN_NS // 1_000_000 if span_gate else 0,
-        "span_ticks_gated": sum(gated),
-    }
-    return LabelledData(
-        X[good],
-        y[good].astype(np.int8),
-        w[good],
-        r[good],
-        b[good],
-        t[good],
-        sites,
-        label_snapshot(db),
-        counts,
-        ev,
-    )
+    pooled = tuple(np.concatenate(p) for p in zip(*parts))
+    return (*pooled, EvalTicks(*(np.concatenate(p) for p in zip(*evals))))
 
 
 def _block_of(run_id: int, t: np.ndarray, start_ns: int) -> np.ndarray:

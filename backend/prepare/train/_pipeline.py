@@ -210,61 +210,42 @@ def make_pipeline(
     forest), ``rf_weighted`` (the forest with balanced class weights instead of synthetic
     rows) or ``hgb`` (histogram gradient boosting)."""
     if model == "rf_weighted":
-        return Pipeline(
-            [
-                ("scale", StandardScaler()),
-                (
-                    "forest",
-                    RandomForestClassifier(
-                        criterion="gini",
-                        n_jobs=n_jobs,
-                        random_state=seed,
-                        min_samples_leaf=2,
-                        class_weight="balanced_subsample",
-                    ),
-                ),
-            ]
-        )
+        forest = _forest(seed, n_jobs, class_weight="balanced_subsample")
+        return Pipeline([("scale", StandardScaler()), ("forest", forest)])
     if model == "hgb":
-        # no scaler: boosting bins each feature by its quantiles, and nothing measures
-        # distances. No class weights: with sample weights scikit-learn 1.9 bins by weighted
-        # percentiles, which took over 15 min per fit on 6,000 x 500 rows here; the tuned
-        # threshold, not the weights, sets the balance of alarms and misses
-        # 63 bins, not 255: with 6,000 rows the split search over bins x 572 features (616 now) is
-        # half a fit's time; 63 bins halved it (44 -> 23 s a fit, one thread) at the same
-        # grouped out-of-fold event F (0.607 against 0.606, bench/train.py's training logs)
-        return Pipeline(
-            [
-                (
-                    "hgb",
-                    HistGradientBoostingClassifier(
-                        early_stopping=False, max_bins=63, random_state=seed
-                    ),
-                )
-            ]
-        )
+        return Pipeline([("hgb", _boosting(seed))])
     if model != "rf_smote":
         raise ValueError(f"model family {model!r}; expected one of {FAMILIES}")
     # SVM and nearest neighbours measure distances, so the oversampler needs scaled inputs
     # (the forest does not care); k_neighbors small because slips are few per fold
     svm = None if svm_rows is None else SubsampledSVC(max_rows=svm_rows, random_state=seed)
-    return Pipeline(
-        [
-            ("scale", StandardScaler()),
-            (
-                "oversample",
-                FoldOversampler(
-                    random_state=seed, k_neighbors=5, m_neighbors=10, svm_estimator=svm
-                ),
-            ),
-            (
-                "forest",
-                RandomForestClassifier(
-                    criterion="gini", n_jobs=n_jobs, random_state=seed, min_samples_leaf=2
-                ),
-            ),
-        ]
+    oversample = FoldOversampler(
+        random_state=seed, k_neighbors=5, m_neighbors=10, svm_estimator=svm
     )
+    return Pipeline(
+        [("scale", StandardScaler()), ("oversample", oversample), ("forest", _forest(seed, n_jobs))]
+    )
+
+
+def _forest(seed: int, n_jobs: int, class_weight: str | None = None) -> RandomForestClassifier:
+    return RandomForestClassifier(
+        criterion="gini",
+        n_jobs=n_jobs,
+        random_state=seed,
+        min_samples_leaf=2,
+        class_weight=class_weight,
+    )
+
+
+def _boosting(seed: int) -> HistGradientBoostingClassifier:
+    # no scaler: boosting bins each feature by its quantiles, and nothing measures
+    # distances. No class weights: with sample weights scikit-learn 1.9 bins by weighted
+    # percentiles, which took over 15 min per fit on 6,000 x 500 rows here; the tuned
+    # threshold, not the weights, sets the balance of alarms and misses.
+    # 63 bins, not 255: with 6,000 rows the split search over bins x features is half a
+    # fit's time; 63 bins halved it (44 -> 23 s a fit, one thread) at the same grouped
+    # out-of-fold event F (0.607 against 0.606, bench/train.py's training logs)
+    return HistGradientBoostingClassifier(early_stopping=False, max_bins=63, random_state=seed)
 
 
 def final_step(pipe) -> tuple[str, Any]:
