@@ -1,3 +1,4 @@
+import { el } from "/dom.js";
 import { KINDS, LEGS } from "/robot.js";
 import uPlot from "/vendor/uPlot.esm.js";
 
@@ -229,5 +230,24 @@ export class Plots {
     this.root.replaceChildren();
     this.charts = {};
     this.lines = [];
+  }
+}
+
+// the checkboxes over the plots: which kinds, joints and legs they draw
+export function plotToggles(box, plots) {
+  box.append("plots: ");
+  for (const [kind] of KINDS) {
+    box.append(el("label", {}, el("input", { type: "checkbox", checked: true, dataset: { kind },
+      onchange: (e) => plots.setKind(kind, e.target.checked) }), ` ${kind}`));
+  }
+  box.append(" joints: ");
+  for (const [j, name] of Object.entries(JOINT_NAMES)) {
+    box.append(el("label", {}, el("input", { type: "checkbox", checked: plots.jointOn[j], dataset: { joint: j },
+      onchange: (e) => plots.setJoint(j, e.target.checked) }), ` ${name}`));
+  }
+  box.append(" legs: ");
+  for (const leg of LEGS) {
+    box.append(el("label", {}, el("input", { type: "checkbox", checked: true, dataset: { leg },
+      onchange: (e) => plots.setLeg(leg, e.target.checked) }), ` ${leg.toUpperCase()}`));
   }
 }

@@ -2,9 +2,10 @@ import { api, csrfToken, newKey } from "/api.js";
 import { $, el, fail } from "/dom.js";
 import { page } from "/shell.js";
 import { crop, cuePeaks, nextPeak, snapEdge, strongest } from "/cues.js";
-import { Plots } from "/plots.js";
-import { KINDS, LEGS } from "/robot.js";
-import { Spans } from "/spans.js";
+import { Plots, plotToggles } from "/plots.js";
+import { LEGS } from "/robot.js";
+import { forTheReview, labelBody, Spans } from "/spans.js";
+import { quietViewer, waitDrawn, webglRenderer } from "/viewer.js";
 
 // The review view: an item's 36 signals, its anomaly score and p_slip beside the viser
 // replay, one shared time cursor (the backend's websocket, both ways), keyboard first.
@@ -124,45 +125,6 @@ function sendControl(msg) {
   }
 }
 
-function softwareWebGL() {
-  const gl = document.createElement("canvas").getContext("webgl");
-  if (!gl) return true;
-  const info = gl.getExtension("WEBGL_debug_renderer_info");
-  const renderer = info ? String(gl.getParameter(info.UNMASKED_RENDERER_WEBGL)) : "";
-  const lose = gl.getExtension("WEBGL_lose_context");
-  if (lose) lose.loseContext();
-  state.renderer = renderer;
-  return /swiftshader|llvmpipe|software/i.test(renderer);
-}
-
-// "loading the robot" over the 3D view until the session has sent the robot to a viewer
-// (software WebGL takes tens of seconds on a first load)
-async function waitDrawn(id) {
-  $("#viewer-loading").hidden = false;
-  for (;;) {
-    const s = await api(`/api/replay/sessions/${id}`);
-    if (s.framing.length) break;
-    await new Promise((r) => setTimeout(r, 1000));
-  }
-  $("#viewer-loading").hidden = true;
-  document.body.dataset.robot = "drawn";
-}
-
-// viser's notice that WebGL runs in software covers the top-left of the view on every load:
-// a browser shows it once, and closes it as it appears after that
-function quietViewer(frame) {
-  const doc = frame.contentDocument;
-  if (!doc || !doc.body) return;
-  const seen = localStorage.getItem("prepare.webglNotice") === "seen";
-  const close = () => {
-    for (const n of doc.querySelectorAll(".mantine-Notification-root")) {
-      if (!/WebGL/.test(n.textContent)) continue;
-      if (!seen) localStorage.setItem("prepare.webglNotice", "seen");
-      else n.querySelector("button")?.click();
-    }
-  };
-  new MutationObserver(close).observe(doc.body, { childList: true, subtree: true });
-}
 $("#viewer").addEventListener("load", () => quietViewer($("#viewer")));
 
 async function openSocket(s) {
@@ -243,7 +205,9 @@ async function show(target, item, cursorAt) {
   state.playing = false;
   drawn.clear();                       // a new item: every part is drawn afresh
   if (first) {
-    const dpr = softwareWebGL() ? "?fixedDpr=0.5" : "";     // software WebGL: half resolution
+    const gl = webglRenderer();
+    state.renderer = gl.renderer;
+    const dpr = gl.software ? "?fixedDpr=0.5" : "";          // software WebGL: half resolution
     $("#viewer").src = `${s.view}${dpr}`;        // viser, relayed on this origin
     waitDrawn(s.id).catch(() => {});
     await openSocket(s);
@@ -324,18 +288,10 @@ async function submit() {
     flash("View only: a time link or range is labelled by a lead; review items from the queue.");
     return;
   }
-  const body = { verdict: l.verdict, client_ms: Math.round(performance.now() - l.opened),
-    idempotency_key: newKey() };
-  const comment = $("#comment").value.trim();
-  if (comment) body.comment = comment;          // why unsure, or anything else worth keeping
-  if (l.verdict === "slip") {        // no slip and unsure send no spans (the page keeps them)
-    const slips = l.spans.body();
-    if (slips.error) { flash(slips.error); return; }
-    Object.assign(body, slips);
-  }
-  if (state.item) body.item_id = state.item.id;
-  else Object.assign(body, { run_id: state.session.run_id, start_ns: state.session.start_ns,
-    end_ns: state.session.end_ns });
+  const where = state.item ? { item_id: state.item.id } : { run_id: state.session.run_id,
+    start_ns: state.session.start_ns, end_ns: state.session.end_ns };
+  const body = labelBody(l, $("#comment").value.trim(), where, newKey());
+  if (body.error) { flash(body.error); return; }
   // a lead opening a disputed item from the dashboard gives the final verdict
   const path = state.adjudicating ? `/api/adjudication/${state.item.id}` : "/api/labels";
   const event = await api(path, { method: "POST", body: JSON.stringify(body) });
@@ -421,10 +377,6 @@ async function run(action) {
   try { await action(); } catch (err) { fail(err); } finally { state.busy = false; }
 }
 
-// text fields take every key; on a focused button or checkbox Space and Enter keep their
-// usual meaning; every other review key works whatever has focus
-const TEXT = "textarea, select, input:not([type=checkbox]):not([type=radio]):not([type=button])";
-
 document.addEventListener("keydown", (e) => {
   // in the comment box Enter submits and Esc leaves it; every other key is text
   if (e.target.id === "comment" && (e.key === "Escape" || (e.key === "Enter" && !e.shiftKey))) {
@@ -433,8 +385,7 @@ document.addEventListener("keydown", (e) => {
     if (e.key === "Enter") run(submit);
     return;
   }
-  if (e.target.closest(TEXT) || e.ctrlKey || e.metaKey || e.altKey) return;
-  if ((e.key === " " || e.key === "Enter") && e.target.closest("button, a, input")) return;
+  if (!forTheReview(e)) return;
   const arrow = { ArrowLeft: -5, ArrowRight: 5 }[e.key];
   const f = e.shiftKey && arrow ? () => sendControl({ step: arrow }) // 100 ms
     : KEYS[e.key] || KEYS[e.key.toLowerCase()];
@@ -443,25 +394,6 @@ document.addEventListener("keydown", (e) => {
   if (!"[],.".includes(e.key)) state.atPeak = null;  // the cursor leaves the peak
   f();
 });
-
-function toggles() {
-  const box = $("#toggles");
-  box.append("plots: ");
-  for (const [kind] of KINDS) {
-    box.append(el("label", {}, el("input", { type: "checkbox", checked: true, dataset: { kind },
-      onchange: (e) => plots.setKind(kind, e.target.checked) }), ` ${kind}`));
-  }
-  box.append(" joints: ");
-  for (const [j, name] of [["hx", "hip x"], ["hy", "hip y"], ["kn", "knee"]]) {
-    box.append(el("label", {}, el("input", { type: "checkbox", checked: plots.jointOn[j], dataset: { joint: j },
-      onchange: (e) => plots.setJoint(j, e.target.checked) }), ` ${name}`));
-  }
-  box.append(" legs: ");
-  for (const leg of LEGS) {
-    box.append(el("label", {}, el("input", { type: "checkbox", checked: true, dataset: { leg },
-      onchange: (e) => plots.setLeg(leg, e.target.checked) }), ` ${leg.toUpperCase()}`));
-  }
-}
 
 // the playback controls under the 3D view (viser's own panel stays collapsed)
 const PLAYER = {
@@ -488,7 +420,7 @@ $("#help").addEventListener("click", () => { $("#help").hidden = true; });
 async function start() {
   state.user = await page();
   if (!state.user) return;
-  toggles();
+  plotToggles($("#toggles"), plots);
   await progress();
   if (deep) {
     const run = await api(`/api/runs/${deep[1]}`);

@@ -1,7 +1,8 @@
 // The slips of one label, edited from the keyboard: [ starts a span at the cursor and ]
 // closes it; with a span selected (Tab, or a click in the list), [ and ] move its ends, the
 // leg keys toggle its legs and Delete removes it. Times are ns on the log's clock; a span
-// is half-open [onset, offset) as the server keeps it.
+// is half-open [onset, offset) as the server keeps it. Below the class: what a label posts
+// (labelBody), and which key presses are the review's rather than typing (forTheReview).
 
 export class Spans {
   constructor() {
@@ -91,4 +92,28 @@ export class Spans {
   bands(cursor) {
     return this.list.map((s, k) => ({ a: s.onset, b: s.offset ?? Math.max(cursor, s.onset), selected: k === this.selected }));
   }
+}
+
+// The POST body of a label: its verdict, a slip's spans (no slip and unsure send none: the
+// page keeps them), the comment (why unsure, or anything worth keeping) and ``where`` (an
+// item, or a run's range); or {error} when the spans cannot be sent.
+export function labelBody(label, comment, where, key) {
+  const body = { verdict: label.verdict, client_ms: Math.round(performance.now() - label.opened),
+    idempotency_key: key };
+  if (comment) body.comment = comment;
+  if (label.verdict === "slip") {
+    const slips = label.spans.body();
+    if (slips.error) return slips;
+    Object.assign(body, slips);
+  }
+  return Object.assign(body, where);
+}
+
+// Text fields take every key, and on a focused button or checkbox Space and Enter keep their
+// usual meaning; every other review key works whatever has focus.
+const TEXT = "textarea, select, input:not([type=checkbox]):not([type=radio]):not([type=button])";
+
+export function forTheReview(e) {
+  if (e.target.closest(TEXT) || e.ctrlKey || e.metaKey || e.altKey) return false;
+  return !((e.key === " " || e.key === "Enter") && e.target.closest("button, a, input"));
 }
