@@ -98,13 +98,3 @@ def base_rate(truths: list, length_ns: int, n: int = 100, seed: int = 0) -> dict
             if not slip[i:j].any():
                 out[cause(truth, a, a + length_ns)] += 1
     return out
-
-
-if __name__ == "__main__":  # the base rate on the training benchmark's unseen logs
-    from train import train_logs
-
-    from prepare.simulate import load_truth
-
-    unseen = [load_truth(t) for _, t in train_logs()[1]]
-    for ms in (120, 300, 1000):
-        print(f"random {ms} ms windows without a slip:", base_rate(unseen, ms * 1_000_000))

@@ -24,7 +24,7 @@ minute, the median lead, caught events by the friction under the slipping foot, 
 out-of-fold event F training chose the threshold by, and the wall time.
 
 Run: ``.venv/bin/python bench/train.py [--quick] [--only 0,3] [--curve] [--loop]
-[--loop-dev] [--fresh] [--dask]`` (``--quick``: look-ahead 0 only; ``--only``: those
+[--loop-dev] [--fresh] [--dask] [--base-rate]`` (``--quick``: look-ahead 0 only; ``--only``: those
 configurations, ``none`` for none; ``--fresh``: score on fresh logs, :data:`FRESH_UNSEEN`,
 instead of the unseen ones; ``--curve``: then the learning curve of the default at 20, 40,
 80, 160 and all minutes, in the same run; ``--loop``: then the real loop, the default
@@ -33,7 +33,8 @@ outside them (one span an item, narrowed by training and not, and one span a sli
 ``--loop-dev``: the same rows trained on every other training log and scored on the rest,
 where the loop's choices are made; ``--dask``: instead, the wall time of one grid of the
 default preset (2 points, 20 min of logs) on a local Dask cluster of one worker process and
-of two, against local processes).
+of two, against local processes; ``--base-rate``: instead, how often each cause of the false
+alarms' table applies in random slip-free windows of the unseen logs).
 """
 
 from __future__ import annotations
@@ -45,7 +46,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from _errors import breakdown
+from _errors import base_rate, breakdown
 
 os.environ.setdefault(
     "MENAGERIE_ROOT", str(Path(__file__).resolve().parents[2] / "shared" / "menagerie")
@@ -384,7 +385,15 @@ def main() -> None:
         action="store_true",
         help="time one grid on a Dask cluster of one worker and of two",
     )
+    ap.add_argument(
+        "--base-rate",
+        action="store_true",
+        help="instead, how often each false alarm's cause applies anyway: random windows of "
+        "the unseen logs with no slip near them",
+    )
     args = ap.parse_args()
+    if args.base_rate:
+        return print_base_rate()
     from prepare.db import connect
     from prepare.settings import Settings
 
@@ -422,6 +431,16 @@ def main() -> None:
         learning_curve(db, settings, train_ids, tests, args.rows_per_minute)
     if args.loop or args.loop_dev:
         real_loop(Settings, tests, settings.tick_ns, dev=args.loop_dev)
+
+
+def print_base_rate() -> None:
+    """The causes of bench/_errors.py over random slip-free windows of the unseen logs, to
+    read the false alarms' table against."""
+    from prepare.simulate import load_truth
+
+    unseen = [load_truth(t) for _, t in train_logs()[1]]
+    for ms in (120, 300, 1000):
+        print(f"random {ms} ms windows without a slip:", base_rate(unseen, ms * 1_000_000))
 
 
 def configurations_table(db, settings, train_ids, tests, quick: bool, only) -> None:
