@@ -1,3 +1,4 @@
+import re
 from pathlib import Path
 
 import pytest
@@ -59,8 +60,10 @@ def test_bad_settings_name_the_variable(env, key):
         Settings.from_env(env)
     assert key in info.value.message
     assert info.value.detail["key"] == key
-    if key in {s.name for s in SETTINGS}:  # a known setting's error names its bad value too
-        assert env[key] in info.value.message
+    if key in {s.env for s in SETTINGS}:  # a known setting's error names its bad value too,
+        # as KEY=value (the value parsed: 2 -> 2.0, a text quoted)
+        shown = rf"{key}='?{re.escape(env[key])}(\.0)?'?(?![\d.])"
+        assert re.search(shown, info.value.message), info.value.message
 
 
 def test_every_setting_has_help_and_is_in_the_table():

@@ -252,17 +252,15 @@ class Settings:
         lease = self.lease_minutes
         _require(lease > 0, "LEASE_MINUTES", f"={lease} must be > 0")
         retrain, jobs = self.retrain_after_labels, self.train_jobs
-        if retrain < 0 or jobs < 1:
-            raise ConfigError(
-                "PREPARE_RETRAIN_AFTER_LABELS must be >= 0 and PREPARE_TRAIN_JOBS "
-                f">= 1 (got {retrain}, {jobs})",
-                key="PREPARE_TRAIN_JOBS",
-            )
+        _require(
+            jobs >= 1 and retrain >= 0,
+            "TRAIN_JOBS",
+            f"={jobs} must be >= 1 and PREPARE_RETRAIN_AFTER_LABELS={retrain} >= 0",
+        )
         presets = ", ".join(PRESET_NAMES)
         preset = self.train_preset
         _require(preset in PRESET_NAMES, "TRAIN_PRESET", f"={preset!r}; expected one of {presets}")
-        if not 0 < self.port < 65536:
-            raise ConfigError(f"PREPARE_PORT={self.port} is not a TCP port", key="PREPARE_PORT")
+        _require(0 < self.port < 65536, "PORT", f"={self.port} is not a TCP port")
 
     @classmethod
     def from_env(cls, environ: Mapping[str, str] | None = None, **overrides: Any) -> Settings:
