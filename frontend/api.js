@@ -44,13 +44,18 @@ export function newKey() {
 }
 
 // The user, logging in as the local demo lead where the server allows it (loopback only),
-// else sending the browser to the log-in page.
+// else sending the browser to the log-in page. A demo log-in that failed (not refused: 403)
+// is said on the page, not hidden behind a log-in form the user has no password for.
 export async function ensureLogin() {
   const { user } = await api("/api/auth/me");
   if (user && !user.must_change) return user;
   if (!user) {
     const demo = await fetch("/api/auth/demo", { method: "POST" });
     if (demo.ok) return (await demo.json()).user;
+    if (demo.status !== 403) {
+      const body = await demo.json().catch(() => ({}));
+      throw new Error(`the demo log-in failed: ${body.error ? body.error.message : demo.status}`);
+    }
   }
   location.href = `/login.html?next=${encodeURIComponent(location.pathname + location.search)}`;
   throw new Error("log in first");

@@ -89,6 +89,16 @@ def test_a_one_time_password_never_holds_the_user_name(db, monkeypatch):
     assert user["username"] == "0" and once == "Kp7vQx2mRt9wLz4n"
 
 
+def test_the_demo_lead_is_made_whatever_its_random_password_holds(db, monkeypatch):
+    """The demo lead's random password held "demo" about once in 36,000 first starts, and
+    then the demo log-in answered 400 and the page sent the browser to the log-in page."""
+    drawn = iter(["xxDemoxxxxxxxxxxxxxxxxxxxxxxxxxx", "Kp7vQx2mRt9wLz4nKp7vQx2mRt9wLz4n"])
+    monkeypatch.setattr(auth.secrets, "token_urlsafe", lambda n: next(drawn))
+    user = auth.demo_user(db)
+    assert user["username"] == auth.DEMO_USER and user["role"] == "lead"
+    assert auth.authenticate(db, auth.DEMO_USER, "Kp7vQx2mRt9wLz4nKp7vQx2mRt9wLz4n")
+
+
 @pytest.mark.slow
 def test_five_failed_logins_lock_that_user_from_that_address_and_are_audited(settings, db):
     auth.create_user(db, "fay", "annotator", password="first long secret")

@@ -107,10 +107,11 @@ def _check_role(role: str) -> None:
         raise BadRequest(f"role {role!r}; expected one of {', '.join(ROLES)}", role=role)
 
 
-def _one_time(username: str) -> str:
-    """A random one-time password that passes the rules: one may contain a short user name
-    ("0" is in about one in five), and then the user could not be made."""
-    while username.lower() in (password := secrets.token_urlsafe(12)).lower():
+def _random_password(username: str, nbytes: int = 12) -> str:
+    """A random password that passes the rules: one may contain a short user name ("0" is
+    in about one in five of 16 characters, "demo" in one in 36,000 of 32), and then the
+    user could not be made."""
+    while username.lower() in (password := secrets.token_urlsafe(nbytes)).lower():
         pass
     return password
 
@@ -123,7 +124,7 @@ def create_user(
     if not re.fullmatch(USERNAME_PATTERN, username):
         raise BadRequest(f"username {username!r}: 1-64 letters, digits, '.', '-' or '_'")
     one_time = password is None
-    password = password or _one_time(username)
+    password = password or _random_password(username)
     check_password(password, username)
     try:
         cur = db.execute(
@@ -355,4 +356,4 @@ def demo_user(db: sqlite_utils.Database) -> User:
     try:
         return get_user(db, DEMO_USER)
     except NotFound:
-        return create_user(db, DEMO_USER, "lead", password=secrets.token_urlsafe(24))[0]
+        return create_user(db, DEMO_USER, "lead", password=_random_password(DEMO_USER, 24))[0]

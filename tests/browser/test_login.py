@@ -41,3 +41,27 @@ def test_after_login_only_a_path_of_this_origin(locked_server, page):
         tried,
     )
     assert got == ["/"] * 9 + ["/runs/1?t=5#x", "/", "/"], got
+
+
+def test_a_demo_log_in_that_fails_is_said_not_hidden_behind_the_log_in_form(live_server, page):
+    """A refused demo log-in (403) leads to the log-in page; one that failed otherwise is
+    said on the page (a demo user has no password to type in)."""
+    import json
+
+    failed = json.dumps({"error": {"code": "conflict", "message": "the database is busy"}})
+    page.route(
+        "**/api/auth/demo",
+        lambda route: route.fulfill(status=500, body=failed, content_type="application/json"),
+    )
+    page.goto(live_server)
+    page.wait_for_selector("#status.error")
+    assert "the demo log-in failed: the database is busy" in page.locator("#status").inner_text()
+    assert "login.html" not in page.url
+    page.unroute("**/api/auth/demo")
+    refused = json.dumps({"error": {"code": "forbidden", "message": "demo log-in refused"}})
+    page.route(
+        "**/api/auth/demo",
+        lambda route: route.fulfill(status=403, body=refused, content_type="application/json"),
+    )
+    page.goto(live_server)
+    page.wait_for_url("**/login.html?next=*")
