@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
+import signal
 import socket
 import subprocess
 import sys
@@ -26,9 +28,10 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def _serve(tmp_path, demo: bool, procs: list | None = None, **extra: str):
-    """`prepare serve` (with its worker) on a free loopback port; yields the base URL (and
-    puts the process into ``procs``, to read its output)."""
+def _serve(tmp_path, demo: bool, **extra: str):
+    """`prepare serve` (with its worker) on a free loopback port; yields the base URL. Its
+    output goes to ``tmp_path/server.log`` (a pipe nobody reads would stall a chatty server),
+    which a failing test's report shows."""
     port = _free_port()
     env = {
         **os.environ,
@@ -38,14 +41,18 @@ def _serve(tmp_path, demo: bool, procs: list | None = None, **extra: str):
         "PREPARE_JOB_POLL_MS": "50",
         **extra,
     }
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "prepare", "serve"],
-        env=env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-    )
-    if procs is not None:
-        procs.append(proc)
+    log = tmp_path / "server.log"
+    with log.open("wb") as out:
+        # its own process group: the teardown stops the worker too, which would otherwise
+        # finish its job as an orphan and slow the tests after it
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "prepare", "serve"],
+            env=env,
+            stdout=out,
+            stderr=out,
+            start_new_session=True,
+        )
+    _SERVER_LOGS.append(log)
     url = f"http://127.0.0.1:{port}"
     deadline = time.monotonic() + 60
     while True:
@@ -54,16 +61,44 @@ def _serve(tmp_path, demo: bool, procs: list | None = None, **extra: str):
             break
         except OSError:
             if proc.poll() is not None or time.monotonic() > deadline:
-                out = proc.stdout.read().decode() if proc.stdout else ""
-                proc.kill()
-                raise RuntimeError(f"prepare serve did not start:\n{out}") from None
+                _stop_group(proc)
+                raise RuntimeError(f"prepare serve did not start:\n{log.read_text()}") from None
             time.sleep(0.1)
     yield url
-    proc.terminate()
+    _stop_group(proc)
+
+
+def _stop_group(proc: subprocess.Popen) -> None:
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(proc.pid, signal.SIGTERM)
     try:
         proc.wait(timeout=15)
     except subprocess.TimeoutExpired:
-        proc.kill()
+        pass
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(proc.pid, signal.SIGKILL)  # what is left: a worker still in a job
+    proc.wait()
+
+
+_SERVER_LOGS: list[Path] = []  # the servers of the test running now
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    """A failing browser test's report ends with what its server printed, and where its
+    page was with the errors it logged."""
+    outcome = yield
+    report = outcome.get_result()
+    pg = item.funcargs.get("page") if report.when == "call" else None
+    if report.failed and pg is not None:
+        said = "\n".join(pg.console_errors) or "(none)"
+        report.sections.append(("browser", f"at {pg.url}\nconsole errors:\n{said}"))
+    if report.failed:
+        for log in _SERVER_LOGS:
+            text = log.read_text(errors="replace") if log.exists() else "(no output file)"
+            report.sections.append((f"server output ({log.parent.name})", text[-6000:]))
+    if report.when == "teardown":
+        _SERVER_LOGS.clear()
 
 
 @pytest.fixture
@@ -84,14 +119,13 @@ def locked_server(tmp_path):
 
 
 def _locked(tmp_path):
-    procs: list = []
-    gen = _serve(tmp_path, demo=False, procs=procs, PREPARE_DEMO_LOGIN="false")
+    gen = _serve(tmp_path, demo=False, PREPARE_DEMO_LOGIN="false")
     url = next(gen)
-    password = None
-    while password is None:
-        line = procs[0].stdout.readline().decode()
-        if "one-time password" in line:
-            password = line.split("one-time password ")[1].split()[0]
+    deadline = time.monotonic() + 30
+    while "one-time password " not in (said := (tmp_path / "server.log").read_text()):
+        assert time.monotonic() < deadline, f"no one-time password was printed:\n{said}"
+        time.sleep(0.05)
+    password = said.split("one-time password ")[1].split()[0]
     yield url, password
     next(gen, None)
 
