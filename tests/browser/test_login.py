@@ -43,25 +43,26 @@ def test_after_login_only_a_path_of_this_origin(locked_server, page):
     assert got == ["/"] * 9 + ["/runs/1?t=5#x", "/", "/"], got
 
 
+def _answer_demo(page, status: int, code: str, message: str) -> None:
+    """POST /api/auth/demo answers ``status`` with the API's error shape."""
+    import json
+
+    body = json.dumps({"error": {"code": code, "message": message}})
+    page.unroute("**/api/auth/demo")
+    page.route(
+        "**/api/auth/demo",
+        lambda route: route.fulfill(status=status, body=body, content_type="application/json"),
+    )
+
+
 def test_a_demo_log_in_that_fails_is_said_not_hidden_behind_the_log_in_form(live_server, page):
     """A refused demo log-in (403) leads to the log-in page; one that failed otherwise is
     said on the page (a demo user has no password to type in)."""
-    import json
-
-    failed = json.dumps({"error": {"code": "conflict", "message": "the database is busy"}})
-    page.route(
-        "**/api/auth/demo",
-        lambda route: route.fulfill(status=500, body=failed, content_type="application/json"),
-    )
+    _answer_demo(page, 500, "internal", "the database is busy")
     page.goto(live_server)
     page.wait_for_selector("#status.error")
     assert "the demo log-in failed: the database is busy" in page.locator("#status").inner_text()
     assert "login.html" not in page.url
-    page.unroute("**/api/auth/demo")
-    refused = json.dumps({"error": {"code": "forbidden", "message": "demo log-in refused"}})
-    page.route(
-        "**/api/auth/demo",
-        lambda route: route.fulfill(status=403, body=refused, content_type="application/json"),
-    )
+    _answer_demo(page, 403, "forbidden", "demo log-in refused")
     page.goto(live_server)
     page.wait_for_url("**/login.html?next=*")
