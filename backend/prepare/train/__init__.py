@@ -268,7 +268,8 @@ def _fit_all(
     )
     model, used, judged, cols = full, spec, results["grouped"], None
     if pre.ablate:
-        ablated = _ablate(fits, params, spec, imp, split[sel], sel, mets)
+        full_f = mets[sel]["f"]["mean"]
+        mets["ablation"], ablated = _ablate(fits, params, spec, imp, split[sel], sel, full_f)
         if ablated is not None:
             model, used, res_a, keep = ablated
             if sel == "grouped":  # judge the ablated model by its own folds
@@ -300,20 +301,20 @@ def _search(fits: _Fits, grid: dict, split: dict, sel: str) -> tuple[dict, dict,
     return params, {sel: best, other: res}, table
 
 
-def _ablate(fits: _Fits, params, spec, imp, fold_list, sel: str, mets: dict) -> tuple | None:
-    """The model without its low-importance lags on the same folds, recorded in
-    ``mets["ablation"]``: (model, spec, fold results, kept columns) when it is at least as
-    good as the full one, else None."""
+def _ablate(fits: _Fits, params, spec, imp, fold_list, sel: str, full_f: float) -> tuple:
+    """The model without its low-importance lags on the same folds: (its record for the
+    metrics' "ablation", and (model, spec, fold results, kept columns) when its F on the
+    ``sel`` folds is at least the full model's ``full_f``, else None)."""
     keep = ablation_mask(spec, imp)
     Xa = np.ascontiguousarray(fits.X[:, keep])
     res = fits.on_folds(params, fold_list, "ablation", (0.8, 0.92), keep=sel == "grouped", X=Xa)
     abl = summarize(res, fits.y, fits.w)
-    used = abl["f"]["mean"] >= mets[sel]["f"]["mean"]
-    mets["ablation"] = {"kept": int(keep.sum()), "of": len(keep), sel: abl, "used": used}
+    used = abl["f"]["mean"] >= full_f
+    record = {"kept": int(keep.sum()), "of": len(keep), sel: abl, "used": used}
     if not used:
-        return None
+        return record, None
     fits.report(0.93, "fitting the ablated model on all rows")  # after the folds' 0.8-0.92
-    return fits.on_all(params, Xa), spec.subset(keep), res, keep
+    return record, (fits.on_all(params, Xa), spec.subset(keep), res, keep)
 
 
 def _fit(pipe, params, X, y, n_jobs):
