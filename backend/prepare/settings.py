@@ -200,67 +200,55 @@ class Settings:
         self._check_review_and_jobs()
 
     def _check_ingest_and_detect(self) -> None:
-        clock, gap = self.model_clock_ms, self.max_gap_ms
-        _require(clock > 0, "MODEL_CLOCK_MS", f"={clock} must be > 0")
-        _require(gap >= clock, "MAX_GAP_MS", f"={gap} must be >= PREPARE_MODEL_CLOCK_MS={clock}")
-        _require(
-            self.max_inflate_ratio >= 1,
-            "MAX_INFLATE_RATIO",
-            f"={self.max_inflate_ratio} must be >= 1",
+        clock = self.model_clock_ms
+        self._require(clock > 0, "model_clock_ms", "must be > 0")
+        self._require(
+            self.max_gap_ms >= clock, "max_gap_ms", f"must be >= PREPARE_MODEL_CLOCK_MS={clock}"
         )
-        _require(
-            self.max_upload_bytes > 0, "MAX_UPLOAD_BYTES", f"={self.max_upload_bytes} must be > 0"
-        )
-        bad = self.max_bad_fraction
-        _require(0.0 <= bad <= 1.0, "MAX_BAD_FRACTION", f"={bad} must be in [0, 1]")
+        self._require(self.max_inflate_ratio >= 1, "max_inflate_ratio", "must be >= 1")
+        self._require(self.max_upload_bytes > 0, "max_upload_bytes", "must be > 0")
+        self._require(0.0 <= self.max_bad_fraction <= 1.0, "max_bad_fraction", "must be in [0, 1]")
         for key in ("contamination", "audit_share", "double_share"):
-            value = getattr(self, key)
-            _require(0.0 <= value <= 0.5, key.upper(), f"={value} must be in [0, 0.5]")
+            self._require(0.0 <= getattr(self, key) <= 0.5, key, "must be in [0, 0.5]")
         cue = self.slip_cue_mps
-        _require(0.0 < cue < 10.0, "SLIP_CUE_MPS", f"={cue} must be a speed in (0, 10) m/s")
-        item = self.max_item_s
-        _require(item >= 1.0, "MAX_ITEM_S", f"={item} must be >= 1 (one window)")
+        self._require(0.0 < cue < 10.0, "slip_cue_mps", "must be a speed in (0, 10) m/s")
+        self._require(self.max_item_s >= 1.0, "max_item_s", "must be >= 1 (one window)")
         names = ", ".join(DETECTOR_NAMES)
-        _require(
-            self.detector in DETECTOR_NAMES,
-            "DETECTOR",
-            f"={self.detector!r}; expected one of {names}",
-        )
+        self._require(self.detector in DETECTOR_NAMES, "detector", f"is not one of {names}")
 
     def _check_review_and_jobs(self) -> None:
-        _require(
-            0.0 <= self.min_active_f <= 1.0,
-            "MIN_ACTIVE_F",
-            f"={self.min_active_f} must be in [0, 1]",
-        )
-        _require(
+        self._require(0.0 <= self.min_active_f <= 1.0, "min_active_f", "must be in [0, 1]")
+        self._require(
             0.5 <= self.target_recall < 1.0 and self.min_audited_slips >= 1,
-            "TARGET_RECALL",
-            f"={self.target_recall} must be in [0.5, 1) "
-            f"and PREPARE_MIN_AUDITED_SLIPS={self.min_audited_slips} >= 1",
+            "target_recall",
+            f"must be in [0.5, 1) and PREPARE_MIN_AUDITED_SLIPS={self.min_audited_slips} >= 1",
         )
-        audits = self.recall_min_audits
-        _require(audits >= 1, "RECALL_MIN_AUDITS", f"={audits} must be >= 1")
-        idle = self.replay_idle_s
-        _require(idle > 0, "REPLAY_IDLE_S", f"={idle} must be > 0 seconds")
-        _require(
+        self._require(self.recall_min_audits >= 1, "recall_min_audits", "must be >= 1")
+        self._require(self.replay_idle_s > 0, "replay_idle_s", "must be > 0 seconds")
+        self._require(
             self.backup_every_h >= 0 and self.backup_keep >= 1,
-            "BACKUP_EVERY_H",
-            f"={self.backup_every_h} must be >= 0 (0: off) and "
-            f"PREPARE_BACKUP_KEEP={self.backup_keep} >= 1",
+            "backup_every_h",
+            f"must be >= 0 (0: off) and PREPARE_BACKUP_KEEP={self.backup_keep} >= 1",
         )
-        lease = self.lease_minutes
-        _require(lease > 0, "LEASE_MINUTES", f"={lease} must be > 0")
-        retrain, jobs = self.retrain_after_labels, self.train_jobs
-        _require(
-            jobs >= 1 and retrain >= 0,
-            "TRAIN_JOBS",
-            f"={jobs} must be >= 1 and PREPARE_RETRAIN_AFTER_LABELS={retrain} >= 0",
+        self._require(self.lease_minutes > 0, "lease_minutes", "must be > 0")
+        retrain = self.retrain_after_labels
+        self._require(
+            self.train_jobs >= 1 and retrain >= 0,
+            "train_jobs",
+            f"must be >= 1 and PREPARE_RETRAIN_AFTER_LABELS={retrain} >= 0",
         )
         presets = ", ".join(PRESET_NAMES)
-        preset = self.train_preset
-        _require(preset in PRESET_NAMES, "TRAIN_PRESET", f"={preset!r}; expected one of {presets}")
-        _require(0 < self.port < 65536, "PORT", f"={self.port} is not a TCP port")
+        self._require(self.train_preset in PRESET_NAMES, "train_preset", f"is not one of {presets}")
+        self._require(0 < self.port < 65536, "port", "is not a TCP port")
+
+    def _require(self, ok: bool, field: str, rule: str) -> None:
+        """A :class:`ConfigError` naming ``field``'s variable and its value (a text quoted)
+        before ``rule``, unless ``ok``."""
+        if not ok:
+            value = getattr(self, field)
+            shown = repr(value) if isinstance(value, str) else value
+            key = f"PREPARE_{field.upper()}"
+            raise ConfigError(f"{key}={shown} {rule}", key=key)
 
     @classmethod
     def from_env(cls, environ: Mapping[str, str] | None = None, **overrides: Any) -> Settings:
@@ -289,13 +277,6 @@ class Settings:
         return self.model_clock_ms * 1_000_000
 
     model_clock_ns = tick_ns  # the name it had before "tick" (the glossary's alias)
-
-
-def _require(ok: bool, key: str, problem: str) -> None:
-    """A :class:`ConfigError` naming ``PREPARE_<key>`` and its value (``problem`` starts at
-    the ``=`` after the name) unless ``ok``."""
-    if not ok:
-        raise ConfigError(f"PREPARE_{key}{problem}", key=f"PREPARE_{key}")
 
 
 def settings_help() -> str:
