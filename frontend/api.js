@@ -50,11 +50,10 @@ export async function ensureLogin() {
   const { user } = await api("/api/auth/me");
   if (user && !user.must_change) return user;
   if (!user) {
-    const demo = await fetch("/api/auth/demo", { method: "POST" });
-    if (demo.ok) return (await demo.json()).user;
-    if (demo.status !== 403) {
-      const body = await demo.json().catch(() => ({}));
-      throw new Error(`the demo log-in failed: ${body.error ? body.error.message : demo.status}`);
+    try {
+      return (await api("/api/auth/demo", { method: "POST" })).user;
+    } catch (err) {
+      if (err.status !== 403) throw new Error(`the demo log-in failed: ${err.message}`);
     }
   }
   location.href = `/login.html?next=${encodeURIComponent(location.pathname + location.search)}`;
