@@ -201,12 +201,10 @@ def grouping(data: LabelledData, n_splits: int) -> tuple[np.ndarray, int, dict[s
 
 
 def per_site(data: LabelledData, oof: np.ndarray) -> dict[str, Any]:
-    site = data.site
+    """The per-sample metrics of the out-of-fold predictions ``oof``, site by site."""
     out = {}
-    for s in sorted(set(site)):
-        sel = (site == s) & ~np.isnan(oof)
+    for s in sorted(set(data.site)):
+        sel = (data.site == s) & ~np.isnan(oof)
         if sel.any():
-            out[s or "(none)"] = {
-                k: v for k, v in metrics(data.y[sel], oof[sel], data.weight[sel]).items()
-            }
+            out[s or "(none)"] = metrics(data.y[sel], oof[sel], data.weight[sel])
     return out

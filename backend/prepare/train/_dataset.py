@@ -17,6 +17,7 @@ estimate the natural class balance of the whole data (test folds are never rebal
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import hashlib
 import json
@@ -239,28 +240,16 @@ def build(
 def _labelled_runs(db, settings, spec, run_ids, gated: list[int] | None) -> list[tuple]:
     """Each run's ticks, channels and labels (:func:`_run_rows`), for every detected run or
     ``run_ids``."""
-    states = item_states(db)
-    slips = confirmed_slips(db)
-    runs = run_ids or sorted({i["run_id"] for i in states})
+    items: dict[int, list] = collections.defaultdict(list)
+    for i in item_states(db):
+        items[i["run_id"]].append(i)
+    spans: dict[int, list] = collections.defaultdict(list)  # one pass, not one a run
+    for s in confirmed_slips(db):
+        spans[s["run_id"]].extend((sp["onset_ns"], sp["offset_ns"]) for sp in s["spans"])
+    runs = run_ids or sorted(items)
     if not runs:
         raise Conflict("no run has been through detection yet: nothing to train on")
-    return [
-        _run_rows(
-            db,
-            settings,
-            r,
-            spec,
-            [i for i in states if i["run_id"] == r],
-            [
-                (sp["onset_ns"], sp["offset_ns"])
-                for s in slips
-                if s["run_id"] == r
-                for sp in s["spans"]
-            ],
-            gated,
-        )
-        for r in runs
-    ]
+    return [_run_rows(db, settings, r, spec, items[r], spans[r], gated) for r in runs]
 
 
 def _sample(spec, per_run, near, rates, seed: int, progress) -> tuple:
