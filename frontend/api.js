@@ -53,7 +53,7 @@ export async function ensureLogin() {
     try {
       return (await api("/api/auth/demo", { method: "POST" })).user;
     } catch (err) {
-      if (err.status !== 403) throw new Error(`the demo log-in failed: ${err.message}`);
+      if (err.status !== 403) throw new Error(`the demo log-in failed: ${err.message}`, { cause: err });
     }
   }
   location.href = `/login.html?next=${encodeURIComponent(location.pathname + location.search)}`;
