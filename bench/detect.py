@@ -69,7 +69,7 @@ def speed(minutes: float) -> None:
         settings = Settings(data_dir=Path(d))
         db = connect(settings, migrate=True)
         run = ingest_file(db, settings, mcap).run
-        x = _standardise(np.asarray(load_arrays(settings.data_dir, run.sha256).tick_values))
+        x = _standardise(np.asarray(load_arrays(settings.data_dir, run).tick_values))
         load_spot()  # a worker loads the Spot model once per process, not per run
         results, forest = {}, []
         for _ in range(3):  # best of 3: this host's load comes and goes
@@ -108,7 +108,7 @@ def _load(which: str = "heldout") -> list[dict]:
     sets = {"dev": development_logs, "fresh": fresh_logs, "heldout": heldout_logs}
     for mcap, truth_path, cond, controller in sets[which]():
         run = ingest_file(db, settings, mcap).run
-        arrays = load_arrays(settings.data_dir, run.sha256)
+        arrays = load_arrays(settings.data_dir, run)
         truth = load_truth(truth_path)
         slips = events(truth["stamp_ns"], truth["slip"])
         length = np.array([b - a + SAMPLE_NS for a, b in slips], np.int64)

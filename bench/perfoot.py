@@ -72,7 +72,7 @@ def run_data(spec, settings, run, truth_path):
     from prepare.simulate import load_truth
     from prepare.train import run_channels, tick_labels
 
-    t, valid, chans = run_channels(spec, load_arrays(settings.data_dir, run.sha256))
+    t, valid, chans = run_channels(spec, load_arrays(settings.data_dir, run))
     truth = load_truth(truth_path)
     stamp = np.asarray(truth["stamp_ns"])
     spans = lambda m: [(a, b + 1) for a, b in events(stamp, m)]

@@ -239,7 +239,7 @@ def evaluate(result, tests, clock: int) -> dict:
     cal = from_card(result.metrics)  # tau is a threshold of calibrated p_slip
     runs, ticks, ys, ps, fr, by_run = [], [], [], [], [], {}
     for run, truth_path in tests:
-        a = load_arrays(DATA, run.sha256)
+        a = load_arrays(DATA, run)
         t, valid, chans = run_channels(spec, a)
         y, truth = truth_ticks(truth_path, t)
         ok = history_intact(valid, spec.history)

@@ -123,6 +123,18 @@ def as_user(settings, role: str, name: str):
     return local_client(app, headers={"Authorization": f"Bearer {token(settings, role, name)}"})
 
 
+def legacy_run(db, run_id: int = 1, robot_model: str = "menagerie") -> int:
+    """A run row as the schema before 0015 had it (no robot); its id."""
+    db.execute(
+        "INSERT INTO runs (id, sha256, file_name, format, samples, start_ns, end_ns, "
+        "duration_ns, model_clock_ns, model_samples, signals_present, signals_derived, "
+        "created_at, robot_model) VALUES (?, ?, 'a.mcap', 'mcap', 1, 0, 10, 10, 60000000, 1, "
+        "'[]', '[]', 'now', ?)",
+        [run_id, f"sha{run_id}", robot_model],
+    )
+    return run_id
+
+
 def database_at(settings, tmp_path, version: int):
     """A database migrated up to ``version`` only (to test the migrations after it)."""
     import shutil

@@ -121,7 +121,7 @@ def test_joint_map_field_maps_names(client, worker, make_mcap):
             "/api/runs",
             params={"wait": 30},
             files={"file": ("a.mcap", f)},
-            data={"joint_map": joint_map},
+            data={"joint_map": joint_map, "robot": "boston_dynamics_spot"},
         )
     assert r.status_code == 201, r.text
     present = r.json()["run"]["signals_present"]  # every Spot joint, found by its mapped name

@@ -34,11 +34,17 @@ def test_no_time_column(tmp_path):
 
 
 def test_unmapped_joint_columns_are_listed(tmp_path):
-    header = ["time"] + [
-        f"JointPos{leg}_{p}" for leg in ("FR", "FL", "RR", "RL") for p in ("hip", "thigh", "calf")
-    ]
-    with pytest.raises(UnmappableJoints, match="FR_hip"):
+    header = ["time"] + [f"JointPosLeg{k}_{p}" for k in range(4) for p in ("a", "b", "c")]
+    with pytest.raises(UnmappableJoints, match="Leg0_a"):
         read_log(_csv(tmp_path, header, [[0.0] + [0] * 12]))
+
+
+def test_unitree_columns_map_without_a_joint_map(tmp_path):
+    legs = ("FR", "FL", "RR", "RL")
+    header = ["time"] + [f"JointPos{leg}_{p}" for leg in legs for p in ("hip", "thigh", "calf")]
+    log = read_log(_csv(tmp_path, header, [[0.0] + list(range(12)), [0.1] + list(range(12))]))
+    assert log.joint_names["fr_hx"] == "FR_hip" and log.joint_names["hl_kn"] == "RL_calf"
+    assert log.values[0, JOINTS.index("fr_hx")] == 0 and log.values[0, JOINTS.index("hl_kn")] == 11
 
 
 def test_a_text_value_names_the_row(tmp_path):

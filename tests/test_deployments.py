@@ -4,8 +4,9 @@ replays kept as job results before the table existed survive its migration."""
 from __future__ import annotations
 
 import json
+from types import SimpleNamespace
 
-from helpers import database_at, local_client, token
+from helpers import database_at, legacy_run, local_client, token
 
 from prepare.api import create_app
 from prepare.db import apply_migrations, connect
@@ -35,7 +36,7 @@ def _record(run_id: int, model: str, marker: int) -> dict:
 
 def test_replays_stored_as_job_results_survive_the_migration(settings, tmp_path, make_mcap):
     db = database_at(settings, tmp_path, 9)
-    run = ingest_file(db, settings, make_mcap(200)).run
+    run = SimpleNamespace(id=legacy_run(db))
     for k, (status, model) in enumerate(
         [("done", "v0001"), ("failed", "v0002"), ("done", "v0002")]
     ):

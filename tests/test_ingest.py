@@ -159,7 +159,9 @@ def test_unmappable_names_are_listed_with_how_to_fix(db, settings, make_mcap):
         ingest_file(db, settings, make_mcap(20, names=names))
     assert "leg0" in info.value.message and "--joint-map" in info.value.message
     joint_map = {f"leg{i}": j for i, j in enumerate(JOINTS)}
-    run = ingest_file(db, settings, make_mcap(20, names=names), joint_map=joint_map).run
+    run = ingest_file(
+        db, settings, make_mcap(20, names=names), joint_map=joint_map, robot="boston_dynamics_spot"
+    ).run
     assert len(run.signals_present) == 36
 
 

@@ -30,7 +30,9 @@ def test_signal_index_is_the_signal_position(joint, kind):
         ("fl_hx", "fl_hx"),
         ("HL_KN", "hl_kn"),  # Menagerie
         ("arm0.sh0", None),
-        ("FR_calf", None),
+        ("FR_calf", "fr_kn"),  # Unitree
+        ("RL_thigh_joint", "hl_hy"),
+        ("FR_foot", None),
         ("", None),
     ],
 )

@@ -15,7 +15,7 @@ LOGS = sorted(p for p in REALDATA.rglob("*") if p.suffix in {".mcap", ".db3", ".
 
 # What each real file must become: a code of prepare.errors, or "run".
 EXPECTED = {
-    "go1.csv": "unmappable_joints",  # Unitree names need a joint map (tested with one below)
+    "go1.csv": "run",  # Unitree names pick the Go1 (tested with its joint map below too)
     "go1_odom.csv": "bad_samples",  # a pose table without a time column
 }
 

@@ -7,10 +7,11 @@ from __future__ import annotations
 import csv
 import io
 import json
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from helpers import database_at
+from helpers import database_at, legacy_run
 
 from prepare.db import apply_migrations
 from prepare.detect import _store
@@ -140,7 +141,7 @@ def test_the_dashboard_counts_spans_and_lists_a_conflict(db, item):
 
 def test_old_slip_labels_become_one_span_each(settings, tmp_path, make_mcap):
     db = database_at(settings, tmp_path, 10)
-    run = ingest_file(db, settings, make_mcap(200)).run
+    run = SimpleNamespace(id=legacy_run(db))
     old_labels = [("a", "slip", 5, 9), ("b", "slip", None, None), ("c", "no_slip", None, None)]
     for who, verdict, onset, offset in old_labels:
         db.execute(

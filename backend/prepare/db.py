@@ -144,21 +144,41 @@ def apply_migrations(db: sqlite_utils.Database, schema_dir: Path) -> list[int]:
     for number, path in migrations(schema_dir):
         if number in done:
             continue
-        sql = path.read_text()
-        # One transaction per migration: a failing one leaves the database as it was.
-        db.conn.execute("BEGIN IMMEDIATE")
-        try:
-            for statement in _statements(sql):
-                db.conn.execute(statement)
-            db.conn.execute(
-                "INSERT INTO schema_migrations VALUES (?, ?, ?)", (number, path.name, utcnow())
-            )
-        except Exception:
-            db.conn.execute("ROLLBACK")
-            raise
-        db.conn.execute("COMMIT")
+        _apply(db, number, path)
         applied.append(number)
     return applied
+
+
+FK_OFF = "-- foreign_keys: off"
+
+
+def _apply(db: sqlite_utils.Database, number: int, path: Path) -> None:
+    """One transaction per migration: a failing one leaves the database as it was. A
+    migration that rebuilds a table says so on its first line (:data:`FK_OFF`): it runs with
+    foreign keys off, as SQLite's rebuild procedure asks (a DROP would otherwise delete the
+    rows other tables point to), and commits only if every reference still holds."""
+    sql = path.read_text()
+    fk_off = sql.startswith(FK_OFF)
+    if fk_off:
+        db.conn.execute("PRAGMA foreign_keys = OFF")
+    db.conn.execute("BEGIN IMMEDIATE")
+    try:
+        for statement in _statements(sql):
+            db.conn.execute(statement)
+        broken = db.conn.execute("PRAGMA foreign_key_check").fetchall() if fk_off else []
+        if broken:
+            raise sqlite3.IntegrityError(f"migration {path.name} broke references: {broken[:5]}")
+        db.conn.execute(
+            "INSERT INTO schema_migrations VALUES (?, ?, ?)", (number, path.name, utcnow())
+        )
+    except Exception:
+        db.conn.execute("ROLLBACK")
+        raise
+    else:
+        db.conn.execute("COMMIT")
+    finally:
+        if fk_off:  # after the transaction: inside one the pragma does nothing
+            db.conn.execute("PRAGMA foreign_keys = ON")
 
 
 def _statements(sql: str) -> list[str]:

@@ -23,7 +23,8 @@
         │   └── DecompressionBomb a compressed part inflates past its claim or the caps
         ├── NoJointStates         no joint-state channel (lists what was found)
         ├── UndecodableEncoding   a joint-state channel in an encoding we cannot read
-        ├── UnmappableJoints      joint names that map to no Spot joint
+        ├── UnmappableJoints      joint names that map to no canonical joint
+        ├── UnknownRobot          a robot not known, or names that fit none or several
         └── BadSamples            stamps or values that cannot be repaired
 
 Each class registers itself in :data:`ERROR_TYPES` by its ``code`` (``__init_subclass__``),
@@ -171,6 +172,10 @@ class UndecodableEncoding(IngestError):
 
 class UnmappableJoints(IngestError):
     code = "unmappable_joints"
+
+
+class UnknownRobot(IngestError):
+    code = "unknown_robot"
 
 
 class BadSamples(IngestError):

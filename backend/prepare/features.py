@@ -18,8 +18,9 @@ from typing import Any
 
 import numpy as np
 
+from prepare.errors import BadRequest
 from prepare.footcue import CUE_VERSION, check_cue_version, cue_names
-from prepare.robot.joints import LEGS, SIGNALS, positions
+from prepare.robot.joints import DEFAULT_ROBOT, LEGS, SIGNALS, positions
 from prepare.robot.kinematics import LegGeometry, forward
 
 KINEMATIC = tuple(f"{leg}_foot.departure" for leg in LEGS)  # m/s, see foot_departure
@@ -43,11 +44,12 @@ class FeatureSpec:
     lookahead: int
     kinematic: bool
     columns: tuple[tuple[int, int], ...]
-    geometry: dict[str, list[list[float]]] | None = None  # LegGeometry.to_dict(), if kinematic
+    geometry: dict[str, Any] | None = None  # LegGeometry.to_dict(), if kinematic
     foot_cues: bool = False  # the pooled stance-foot cues of prepare.footcue (after the rest)
     # which computation of those cues (prepare.footcue.CUE_VERSION); a spec stored before
     # versions existed has none and read version 1, the foot sphere's centre
     cue_version: int = 1
+    robot: str = DEFAULT_ROBOT  # a model is for one robot; a spec stored before robots: Spot
 
     @classmethod
     def full(
@@ -61,6 +63,7 @@ class FeatureSpec:
         geometry: LegGeometry | None = None,
         foot_cues: bool = False,
         cue_version: int = CUE_VERSION,
+        robot: str = DEFAULT_ROBOT,
     ) -> FeatureSpec:
         """Every channel at every lag of ``lags`` (default: all of 0 .. history-1)."""
         if (kinematic or foot_cues) and geometry is None:
@@ -77,7 +80,18 @@ class FeatureSpec:
             geometry.to_dict() if geometry is not None and (kinematic or foot_cues) else None,
             foot_cues,
             check_cue_version(cue_version) if foot_cues else 1,
+            robot,
         )
+
+    def check_robot(self, robot: str, what: str) -> None:
+        """Refuse ``what`` (a run, a log) of another robot than the model's."""
+        if robot != self.robot:
+            raise BadRequest(
+                f"this model is for {self.robot}; {what} is {robot}'s: train a model on "
+                f"{robot}'s labelled runs (prepare train --robot {robot})",
+                model_robot=self.robot,
+                robot=robot,
+            )
 
     def channel_names(self) -> list[str]:
         return (
@@ -114,6 +128,7 @@ class FeatureSpec:
             d.get("geometry"),
             bool(d.get("foot_cues", False)),
             check_cue_version(d.get("cue_version", 1)),
+            str(d.get("robot", DEFAULT_ROBOT)),
         )
 
 
@@ -192,7 +207,7 @@ def leg_geometry(spec: FeatureSpec) -> LegGeometry | None:
     """The link geometry carried in the spec (None when it needs no kinematics)."""
     if spec.geometry is None:
         return None
-    return LegGeometry(**{k: np.asarray(v, float) for k, v in spec.geometry.items()})
+    return LegGeometry.from_dict(spec.geometry)
 
 
 def spec_geometry(spec: FeatureSpec) -> LegGeometry:

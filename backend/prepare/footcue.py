@@ -34,9 +34,7 @@ from collections import deque
 import numpy as np
 
 from prepare.robot.contact import (
-    LOAD_N,
     LOW_WINDOW_S,
-    STANCE_HEIGHT_M,
     contact_points,
     contact_state,
     leg_jacobians,
@@ -84,14 +82,16 @@ def sample_state(
     if version == 1:
         return feet, rel, np.nan_to_num(force, nan=0.0)
     down = np.broadcast_to([0.0, 0.0, -1.0], (len(feet), 3))
-    feet, rel = contact_points(feet, rel, q, qd, down)
+    feet, rel = contact_points(feet, rel, q, qd, down, geo.foot_radius)
     return feet, rel, force
 
 
-def _planted(z: np.ndarray, lowest: np.ndarray, load: np.ndarray, version: int) -> np.ndarray:
+def _planted(
+    geo: LegGeometry, z: np.ndarray, lowest: np.ndarray, load: np.ndarray, version: int
+) -> np.ndarray:
     if version == 1:
-        return (z - lowest < STANCE_HEIGHT_M) & (load > LOAD_N)
-    return planted(z, lowest, load)
+        return (z - lowest < geo.stance_height_m) & (load > geo.load_n)
+    return planted(z, lowest, load, geo)
 
 
 def _load_cue(load: np.ndarray) -> np.ndarray:
@@ -141,7 +141,7 @@ def sample_cues(
     and friction use (4)."""
     feet, rel, force = sample_state(geo, x, version)
     z = feet[..., 2]
-    down = _planted(z, causal_min(z, t_ns, LOW_WINDOW_NS), force[..., 2], version)
+    down = _planted(geo, z, causal_min(z, t_ns, LOW_WINDOW_NS), force[..., 2], version)
     return _cues(feet, rel, force, down, np.zeros((1, 4)), version)[0]
 
 
@@ -243,7 +243,7 @@ class CueStream:
         feet, rel, force = sample_state(self.geo, x, self.version)
         z = feet[..., 2]
         lowest = np.array([self._lowest(t, z[k]) for k, (t, _) in enumerate(self.pending)])
-        down = _planted(z, lowest, force[..., 2], self.version)
+        down = _planted(self.geo, z, lowest, force[..., 2], self.version)
         cues, self.prev = _cues(feet, rel, force, down, self.prev, self.version)
         self.pending = []
         return pool(cues)

@@ -21,6 +21,9 @@ Preset = Literal["fast", "paper"]
 PRESET_NAMES: tuple[str, ...] = get_args(Preset)
 # the detectors' names, for the same reason (tests/test_settings.py: prepare.detect.DETECTORS)
 DETECTOR_NAMES = ("combined", "kinematic", "paper", "stance")
+# the robots the tool knows, each described in prepare.robot.robots (which imports these)
+RobotName = Literal["boston_dynamics_spot", "unitree_go1"]
+ROBOT_NAMES: tuple[str, ...] = get_args(RobotName)
 REPO_ROOT = Path(__file__).resolve().parents[2]
 SLIP_CUE_MPS = 0.055  # see slip_cue_mps: `bench/detect.py --choose` measured 0.0557 m/s
 
@@ -94,6 +97,13 @@ class Settings:
     )
     worker: bool = _setting(
         True, "`prepare serve` also starts a worker process for jobs (off when one runs apart)."
+    )
+    robot: str = _setting(
+        "",
+        "The robot of a log that does not say: one of "
+        + ", ".join(ROBOT_NAMES)
+        + ". Empty: its joint names choose it (Spot's or Unitree's), or --robot / the upload's "
+        "robot field does.",
     )
     job_poll_ms: int = _setting(200, "How often an idle worker looks for queued jobs, in ms.")
     detector: str = _setting(
@@ -215,6 +225,8 @@ class Settings:
         self._require(self.max_item_s >= 1.0, "max_item_s", "must be >= 1 (one window)")
         names = ", ".join(DETECTOR_NAMES)
         self._require(self.detector in DETECTOR_NAMES, "detector", f"is not one of {names}")
+        robots = ", ".join(ROBOT_NAMES)
+        self._require(self.robot in ("", *ROBOT_NAMES), "robot", f"is not empty or one of {robots}")
 
     def _check_review_and_jobs(self) -> None:
         self._require(0.0 <= self.min_active_f <= 1.0, "min_active_f", "must be in [0, 1]")

@@ -16,11 +16,22 @@ from prepare.api.schemas import Runs, Signals, Uploaded
 from prepare.errors import BadRequest, BadUpload
 from prepare.ingest import Run, get_run, list_runs, load_arrays, sniff_format
 from prepare.robot import SIGNALS, parse_joint_map
+from prepare.settings import ROBOT_NAMES
 
 router = APIRouter(prefix="/api/runs", tags=["runs"])
 
 
 MAX_JOINT_MAP_CHARS = 20_000  # a dozen joints, each name well under 100 characters
+
+
+def _robot(text: str | None) -> str | None:
+    name = (text or "").strip()
+    if name and name not in ROBOT_NAMES:
+        raise BadUpload(
+            f"robot: {name[:80]!r} is not a robot this tool knows; expected one of "
+            f"{', '.join(ROBOT_NAMES)}"
+        )
+    return name or None
 
 
 def _joint_map(text: str | None) -> dict[str, str] | None:
@@ -61,7 +72,14 @@ UPLOAD_BODY = {
                         "joint_map": {
                             "type": "string",
                             "maxLength": 65536,
-                            "description": "JSON object: the log's joint names to Spot's.",
+                            "description": "JSON object: the log's joint names to the "
+                            "canonical ones (fl_hx ... hr_kn).",
+                        },
+                        "robot": {
+                            "type": "string",
+                            "enum": list(ROBOT_NAMES),
+                            "description": "The robot that wrote the log (default: the "
+                            "site's, else the one whose naming its joint names use).",
                         },
                     },
                 }
@@ -102,6 +120,7 @@ async def upload_run(
             sniff_format(f.read(4096), receiver.file_name or "upload")
         joint_map = _joint_map(receiver.fields.get("joint_map"))
         site = (receiver.fields.get("site") or "").strip() or None
+        robot = _robot(receiver.fields.get("robot"))
         upload = receiver.path.with_suffix(".upload")
         receiver.path.rename(upload)
     except BaseException:  # nothing half-written: the .part goes whatever refused it
@@ -112,6 +131,7 @@ async def upload_run(
         file_name=receiver.file_name,
         site=site,
         joint_map=joint_map,
+        robot=robot,
         delete_after=True,
         bytes=receiver.file_bytes,
     )
@@ -161,7 +181,7 @@ def signals(
         raise BadRequest(
             f"unknown signal {bad[0]!r}; expected names like {SIGNALS[0]}", signal=bad[0]
         )
-    arrays = load_arrays(settings.data_dir, r.sha256)
+    arrays = load_arrays(settings.data_dir, r)
     t = arrays.tick_t_ns
     lo = np.searchsorted(t, start_ns if start_ns is not None else t[0])
     hi = np.searchsorted(t, end_ns if end_ns is not None else t[-1] + 1)

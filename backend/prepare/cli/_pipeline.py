@@ -8,7 +8,7 @@ from pathlib import Path
 
 from prepare._progress import Progress
 from prepare.robot import load_joint_map
-from prepare.settings import Settings
+from prepare.settings import ROBOT_NAMES, Settings
 
 
 def add_commands(sub, commands: dict) -> None:
@@ -32,7 +32,13 @@ def _add_ingest(sub) -> None:
         "--joint-map",
         type=Path,
         metavar="FILE",
-        help='JSON {"<name in the log>": "<Spot joint>"} for non-Spot joint names',
+        help='JSON {"<name in the log>": "<joint>"} for names no known robot uses',
+    )
+    i.add_argument(
+        "--robot",
+        choices=ROBOT_NAMES,
+        help="the robot that wrote the log (default: PREPARE_ROBOT, else the one whose "
+        "naming its joint names use)",
     )
     i.add_argument("--json", action="store_true", help="print the result as JSON")
     i.add_argument(
@@ -127,6 +133,7 @@ def _ingest(args: argparse.Namespace, settings: Settings) -> int:
                 detect="no" if args.no_detect else "now",
                 site=args.site,
                 joint_map=joint_map,
+                robot=args.robot,
                 progress=show,
             )
         finally:
@@ -149,6 +156,7 @@ def _ingested(res, done: dict) -> dict:
         "signals": r.signals_present,
         "signals_derived": r.signals_derived,
         "format": r.format,
+        "robot": r.robot,
         "existing": res.existing,
         "warnings": r.warnings,
     }

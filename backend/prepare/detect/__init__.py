@@ -49,7 +49,8 @@ from prepare.errors import NotFound, UnknownDetector
 from prepare.ingest import StoredArrays, get_run, load_arrays
 from prepare.records import Ns, record
 from prepare.robot.contact import SLIP_SPEED_MPS
-from prepare.robot.spot import spot_geometry
+from prepare.robot.robots import DEFAULT_ROBOT
+from prepare.robot.spot import robot_geometry
 from prepare.settings import Settings
 
 __all__ = [
@@ -142,15 +143,15 @@ class ScoreTrace(TypedDict):
 
 
 def score_arrays(
-    arrays: StoredArrays, detector: str, period_ns: int
+    arrays: StoredArrays, detector: str, period_ns: int, robot: str = DEFAULT_ROBOT
 ) -> tuple[RunSignals, np.ndarray]:
-    """Signals and per-tick scores of one run's arrays."""
+    """Signals and per-tick scores of one run's arrays, with ``robot``'s kinematics."""
     if detector not in DETECTORS:
         raise UnknownDetector(
             f"unknown detector {detector!r}; expected one of {', '.join(sorted(DETECTORS))}",
             detector=detector,
         )
-    geo = spot_geometry() if CUES.get(detector) else None
+    geo = robot_geometry(robot) if CUES.get(detector) else None
     signals = run_signals(arrays, geo, period_ns, CUES.get(detector, frozenset()))
     return signals, DETECTORS[detector](signals)
 
@@ -227,7 +228,7 @@ def detect_run(
     run = get_run(db, run_id)
     report(0.1, f"scoring with {detector}")
     signals, scores = score_arrays(
-        load_arrays(settings.data_dir, run.sha256), detector, run.model_clock_ns
+        load_arrays(settings.data_dir, run), detector, run.model_clock_ns, run.robot
     )
     report(0.7, "items")
     max_item_ns = int(round(settings.max_item_s * 1e9))

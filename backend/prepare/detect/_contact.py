@@ -48,11 +48,13 @@ def running_min(x: np.ndarray, t_s: np.ndarray, window_s: float) -> np.ndarray:
 HOLD_S = 0.01  # a foot's speed counts once it has been planted this long
 
 
-def stance(feet_up: np.ndarray, load_up: np.ndarray, t_s: np.ndarray) -> np.ndarray:
+def stance(
+    feet_up: np.ndarray, load_up: np.ndarray, t_s: np.ndarray, geo: LegGeometry | None = None
+) -> np.ndarray:
     """(N, 4) bool: planted ("low and loaded"), the lowest height over a centred window.
     ``feet_up`` is each foot's height along the vertical, ``load_up`` the ground force along
-    it (NaN: effort not logged)."""
-    return planted(feet_up, running_min(feet_up, t_s, LOW_WINDOW_S), load_up)
+    it (NaN: effort not logged); the scales are ``geo``'s (Spot's without it)."""
+    return planted(feet_up, running_min(feet_up, t_s, LOW_WINDOW_S), load_up, geo)
 
 
 def settled(down: np.ndarray, t_s: np.ndarray, hold_s: float = HOLD_S) -> np.ndarray:
@@ -133,8 +135,8 @@ def stance_ground_speed(
     has_pose = len(base_t) >= 2
     rot = world_rotation(raw_t, base_t, base_pose) if has_pose else None
     up = rot[:, 2, :] if rot is not None else np.broadcast_to([0.0, 0.0, 1.0], (len(raw_t), 3))
-    feet, rel = contact_points(centres, rel, q, qd, -up)
-    down = stance(np.einsum("nj,nlj->nl", up, feet), np.einsum("nj,nlj->nl", up, force), t_s)
+    feet, rel = contact_points(centres, rel, q, qd, -up, geo.foot_radius)
+    down = stance(np.einsum("nj,nlj->nl", up, feet), np.einsum("nj,nlj->nl", up, force), t_s, geo)
     if has_pose and len(base_twist) == len(base_t):
         twist = np.column_stack([np.interp(raw_t, base_t, base_twist[:, c]) for c in range(6)])
         vel = twist[:, None, :3] + np.cross(twist[:, None, 3:], feet) + rel

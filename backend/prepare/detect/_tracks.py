@@ -17,7 +17,8 @@ from prepare.ingest import StoredArrays, get_run, load_arrays
 from prepare.records import Ns, record
 from prepare.robot import LEGS
 from prepare.robot.contact import LOW_WINDOW_S, SLIP_SPEED_MPS
-from prepare.robot.spot import spot_geometry
+from prepare.robot.robots import DEFAULT_ROBOT
+from prepare.robot.spot import robot_geometry
 from prepare.settings import Settings
 
 
@@ -48,9 +49,11 @@ class RangeTracks:
     cue: dict[str, str]
 
 
-def range_tracks(a: StoredArrays, start_ns: int, end_ns: int) -> RangeTracks:
+def range_tracks(
+    a: StoredArrays, start_ns: int, end_ns: int, robot: str = DEFAULT_ROBOT
+) -> RangeTracks:
     """:class:`RangeTracks` of the raw samples in ``[start_ns, end_ns)``: the foot tracks the
-    review page plots and the replay colours the feet by."""
+    review page plots and the replay colours the feet by, with ``robot``'s kinematics."""
     t = np.asarray(a.raw_t_ns)
     # the stance test looks back LOW_WINDOW_S at each foot's height: start that much early
     lo = int(np.searchsorted(t, start_ns - int(LOW_WINDOW_S * 1e9)))
@@ -62,7 +65,7 @@ def range_tracks(a: StoredArrays, start_ns: int, end_ns: int) -> RangeTracks:
     near = a.odometry_near(int(t[lo]), int(t[hi - 1]))
     twist = np.asarray(a.base_twist)
     speed, planted, how = stance_ground_speed(
-        spot_geometry(),
+        robot_geometry(robot),
         t[lo:hi],
         np.asarray(a.raw_values[lo:hi], float),
         base_t[near],
@@ -90,7 +93,7 @@ def foot_tracks(
 ) -> FootTracks:
     """The foot tracks of run ``run_id`` over ``[start_ns, end_ns)`` (see :class:`FootTracks`)."""
     run = get_run(db, run_id)
-    c = range_tracks(load_arrays(settings.data_dir, run.sha256), start_ns, end_ns)
+    c = range_tracks(load_arrays(settings.data_dir, run), start_ns, end_ns, run.robot)
     n = len(c.t_ns)
     if n == 0:
         return FootTracks(

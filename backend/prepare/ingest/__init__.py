@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import sqlite_utils
 
-from prepare.errors import CorruptLog, FileTooLarge, UnsupportedFormat
+from prepare.errors import CorruptLog, FileTooLarge, UnknownRobot, UnsupportedFormat
 from prepare.ingest._align import RunArrays, align, tick_clock
 from prepare.ingest._assemble import LogData, assemble, to_signals
 from prepare.ingest._bounded import DEFAULT_RATIO
@@ -28,6 +28,7 @@ from prepare.ingest._sources import Contents
 from prepare.ingest._store import (
     Run,
     StoredArrays,
+    arrays_key,
     find_run_by_sha,
     get_run,
     insert_run,
@@ -36,7 +37,8 @@ from prepare.ingest._store import (
     sweep_orphans,
     write_arrays,
 )
-from prepare.robot.spot import model_source
+from prepare.robot.robots import describe, model_sha256, pick_robot
+from prepare.robot.spot import menagerie_dir, model_source
 from prepare.settings import Settings
 
 model_clock = tick_clock  # the name it had before "tick" (the glossary's alias)
@@ -114,9 +116,17 @@ def read_log(
     if fmt == "csv":
         states, _time_col = read_csv(path, joint_map)
         warnings: list[str] = []
-        values = to_signals(states, joint_map, warnings)
+        names: dict[str, str] = {}
+        values = to_signals(states, joint_map, warnings, names)
         return LogData(
-            "csv", "", states.stamps_ns, values, np.zeros(0, np.int64), np.zeros((0, 7)), warnings
+            "csv",
+            "",
+            states.stamps_ns,
+            values,
+            np.zeros(0, np.int64),
+            np.zeros((0, 7)),
+            warnings,
+            joint_names=names,
         )
     contents = _read_container(path, fmt, inflate_ratio)
     return assemble(contents, joint_map)
@@ -149,9 +159,12 @@ def ingest_file(
     file_name: str | None = None,
     site: str | None = None,
     joint_map: dict[str, str] | None = None,
+    robot: str | None = None,
     progress: Progress | None = None,
 ) -> IngestResult:
-    """Turn one log file into a run, or return the run it already is (same sha256)."""
+    """Turn one log file into a run for one robot, or return the run it already is (the same
+    sha256 and robot). The robot is ``robot``, else the site's (``PREPARE_ROBOT``), else the
+    one whose naming the log's joint names use (:func:`prepare.robot.robots.pick_robot`)."""
     path = Path(path)
     report = progress or (lambda _f, _s: None)
     name = file_name or path.name
@@ -162,14 +175,21 @@ def ingest_file(
             f"{settings.max_upload_bytes}",
             size=size,
         )
+    wanted = robot or settings.robot
+    requested = describe(wanted).name if wanted else None
     report(0.02, "hashing")
     sha = sha256_file(path)
-    existing = find_run_by_sha(db, sha)
+    existing = find_run_by_sha(db, sha, requested)
     if existing is not None:
         return IngestResult(existing, True)
     log, arrays = _decode(path, name, settings, joint_map, report)
+    chosen = pick_robot(list(log.joint_names.values()), requested)
+    existing = find_run_by_sha(db, sha, chosen)
+    if existing is not None:
+        return IngestResult(existing, True)
+    source = _model_source(chosen)
     report(0.85, "writing")
-    folder = write_arrays(settings.data_dir, sha, arrays)
+    folder = write_arrays(settings.data_dir, arrays_key(sha, chosen), arrays)
     try:
         run = insert_run(
             db,
@@ -180,13 +200,29 @@ def ingest_file(
             source_topic=log.source_topic,
             arrays=arrays,
             model_clock_ns=settings.tick_ns,
-            robot_model=model_source(),
+            robot_model=source,
+            robot=chosen,
+            robot_sha256=model_sha256(chosen) if source == "menagerie" else None,
+            joint_names=log.joint_names,
         )
     except BaseException:
         shutil.rmtree(folder, ignore_errors=True)
         raise
     report(1.0, "done")
     return IngestResult(run, False)
+
+
+def _model_source(robot: str) -> str:
+    """Where the robot's model comes from; a robot without a built-in model needs Menagerie's
+    (its kinematics are read from it), so without it nothing is written."""
+    source = model_source(robot=robot)
+    if source == "fallback" and not describe(robot).fallback:
+        raise UnknownRobot(
+            f"the model of {robot} is not available here ({menagerie_dir(robot)[1]}); set "
+            "MENAGERIE_ROOT to a Menagerie copy that has it",
+            robot=robot,
+        )
+    return source
 
 
 def _decode(path: Path, name: str, settings: Settings, joint_map, report) -> tuple:

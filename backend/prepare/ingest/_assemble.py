@@ -1,4 +1,4 @@
-"""From a container's channels to one (N, 36) table of Spot's signals."""
+"""From a container's channels to one (N, 36) table of a quadruped's signals."""
 
 from __future__ import annotations
 
@@ -38,6 +38,7 @@ class LogData:
     base_pose: np.ndarray
     warnings: list[str]
     base_twist: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 6)))
+    joint_names: dict[str, str] = dataclasses.field(default_factory=dict)  # canonical -> log's
 
 
 def _decoder_for(ch: Channel) -> JointStates:
@@ -109,9 +110,13 @@ def pick_joint_channel(contents: Contents) -> Channel:
 
 
 def to_signals(
-    states: JointStates, joint_map: dict[str, str] | None, warnings: list[str]
+    states: JointStates,
+    joint_map: dict[str, str] | None,
+    warnings: list[str],
+    names_out: dict[str, str] | None = None,
 ) -> np.ndarray:
-    """Scatter each name group's arrays into the 36 signal columns."""
+    """Scatter each name group's arrays into the 36 signal columns; ``names_out`` gets each
+    canonical joint's name in the log."""
     values = np.full((len(states.stamps_ns), len(SIGNALS)), np.nan)
     unmapped: set[str] = set()
     mapped: set[str] = set()
@@ -136,6 +141,8 @@ def to_signals(
                 if joint is not None:
                     values[index, signal_index(joint, kind)] = block[:, col]
         mapped.update(j for j in joints if j)
+        if names_out is not None:
+            names_out.update(seen)
     _check_mapping(mapped, unmapped, warnings)
     return values
 
@@ -144,15 +151,15 @@ def _check_mapping(mapped: set[str], unmapped: set[str], warnings: list[str]) ->
     if not mapped:
         names = sorted(unmapped)
         raise UnmappableJoints(
-            f"none of the joint names {names} maps to a Spot joint ({', '.join(JOINTS)}); pass a "
-            'joint map: a JSON file {"<name in the log>": "<Spot joint>"} with --joint-map '
+            f"none of the joint names {names} maps to a leg joint ({', '.join(JOINTS)}); pass a "
+            'joint map: a JSON file {"<name in the log>": "<joint>"} with --joint-map '
             "FILE (CLI) or the joint_map form field (API); see examples/joint-maps/",
             unmapped=names,
         )
     missing = [j for j in JOINTS if j not in mapped]
     if missing:
         raise UnmappableJoints(
-            f"the log maps to only {len(mapped)} of Spot's 12 leg joints; missing {missing}"
+            f"the log maps to only {len(mapped)} of the 12 leg joints; missing {missing}"
             + (
                 f"; unmapped names in the log: {sorted(unmapped)}. Pass a joint map with "
                 "--joint-map FILE"
@@ -163,7 +170,7 @@ def _check_mapping(mapped: set[str], unmapped: set[str], warnings: list[str]) ->
             unmapped=sorted(unmapped),
         )
     if unmapped:
-        warnings.append(f"ignored joints that are not Spot leg joints: {sorted(unmapped)}")
+        warnings.append(f"ignored joints that are not leg joints: {sorted(unmapped)}")
 
 
 _NO_TWIST = np.zeros((0, 6))
@@ -205,8 +212,9 @@ def assemble(contents: Contents, joint_map: dict[str, str] | None) -> LogData:
     warnings = list(contents.warnings)
     ch = pick_joint_channel(contents)
     states = _decoder_for(ch)
-    values = to_signals(states, joint_map, warnings)
+    names: dict[str, str] = {}
+    values = to_signals(states, joint_map, warnings, names)
     stamps, pose, twist = base_pose(contents, warnings)
     return LogData(
-        contents.format, ch.topic, states.stamps_ns, values, stamps, pose, warnings, twist
+        contents.format, ch.topic, states.stamps_ns, values, stamps, pose, warnings, twist, names
     )

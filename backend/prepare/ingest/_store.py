@@ -22,6 +22,7 @@ from prepare.db import inserted_id, utcnow
 from prepare.errors import NotFound
 from prepare.ingest._align import RunArrays, StoredArrays
 from prepare.records import Ns, Stamp
+from prepare.robot.robots import DEFAULT_ROBOT
 
 # Each array and its file: the files keep the names the first runs were stored under
 # (the tick clock was the "model clock" then), so every stored run still loads.
@@ -43,10 +44,11 @@ def runs_dir(data_dir: Path) -> Path:
     return data_dir / "runs"
 
 
-def write_arrays(data_dir: Path, sha256: str, arrays: RunArrays) -> Path:
+def write_arrays(data_dir: Path, key: str, arrays: RunArrays) -> Path:
+    """Write a run's arrays under its :func:`arrays_key`."""
     root = runs_dir(data_dir)
     root.mkdir(parents=True, exist_ok=True)
-    final = root / sha256
+    final = root / key
     tmp = Path(tempfile.mkdtemp(prefix=".tmp-", dir=root))
     try:
         for name, stem in _ARRAYS.items():
@@ -60,11 +62,13 @@ def write_arrays(data_dir: Path, sha256: str, arrays: RunArrays) -> Path:
     return final
 
 
-def load_arrays(data_dir: Path, sha256: str, *, mmap: bool = True) -> StoredArrays:
-    """The stored arrays of a run (memory-mapped unless ``mmap=False``)."""
-    folder = runs_dir(data_dir) / sha256
+def load_arrays(data_dir: Path, run: Run | str, *, mmap: bool = True) -> StoredArrays:
+    """The stored arrays of a run, or of an arrays key (:attr:`Run.arrays_key`; a Spot
+    run's is its sha256), memory-mapped unless ``mmap=False``."""
+    key = run if isinstance(run, str) else run.arrays_key
+    folder = runs_dir(data_dir) / key
     if not folder.is_dir():
-        raise NotFound(f"the arrays of run {sha256[:12]} are missing from {folder}")
+        raise NotFound(f"the arrays of run {key[:12]} are missing from {folder}")
     if mmap:
         # the review page asks for each item's signals, cues and replay: map the files once.
         # A run's arrays are written once under its hash; a re-ingest makes a new folder.
@@ -94,7 +98,9 @@ def sweep_orphans(db: sqlite_utils.Database, data_dir: Path) -> list[str]:
     root = runs_dir(data_dir)
     if not root.is_dir():
         return []
-    known = {r["sha256"] for r in db.query("SELECT sha256 FROM runs")}
+    known = {
+        arrays_key(r["sha256"], r["robot"]) for r in db.query("SELECT sha256, robot FROM runs")
+    }
     removed = []
     for child in root.iterdir():
         if child.name not in known:
@@ -123,8 +129,17 @@ RUN_EXAMPLE: dict[str, Any] = {
     "status": "ready",
     "created_at": "2026-12-16T10:00:00Z",
     "robot_model": "menagerie",
+    "robot": "boston_dynamics_spot",
+    "robot_sha256": "5d1c0b7e2a",
+    "joint_names": {"fl_hx": "front_left_hip_x"},
     "duration_s": 180.0,
 }
+
+
+def arrays_key(sha256: str, robot: str) -> str:
+    """The folder of a run's arrays: its file's sha256, with the robot beside it for any
+    robot but Spot (whose runs were stored before robots were told apart)."""
+    return sha256 if robot == DEFAULT_ROBOT else f"{sha256}.{robot}"
 
 
 class Run(BaseModel):
@@ -154,6 +169,13 @@ class Run(BaseModel):
     status: str
     created_at: Stamp
     robot_model: str
+    robot: str  # prepare.robot.ROBOTS: part of the run's identity with its sha256
+    robot_sha256: str | None  # the robot's model file in use (None: the built-in fallback)
+    joint_names: dict[str, str]  # canonical joint -> its name in the log, for display
+
+    @property
+    def arrays_key(self) -> str:
+        return arrays_key(self.sha256, self.robot)
 
     @computed_field  # type: ignore[prop-decorator]  # pydantic's documented pattern
     @property
@@ -163,7 +185,7 @@ class Run(BaseModel):
     @classmethod
     def from_row(cls, row: dict[str, Any]) -> Run:
         row = dict(row)
-        for key in ("signals_present", "signals_derived", "warnings"):
+        for key in ("signals_present", "signals_derived", "warnings", "joint_names"):
             row[key] = json.loads(row[key])
         row["has_base_pose"] = bool(row["has_base_pose"])
         return cls(**row)
@@ -184,6 +206,9 @@ def insert_run(
     arrays: RunArrays,
     model_clock_ns: int,
     robot_model: str,
+    robot: str = DEFAULT_ROBOT,
+    robot_sha256: str | None = None,
+    joint_names: dict[str, str] | None = None,
 ) -> Run:
     t = arrays.raw_t_ns
     row = {
@@ -205,6 +230,9 @@ def insert_run(
         "status": "ready",
         "created_at": utcnow(),
         "robot_model": robot_model,
+        "robot": robot,
+        "robot_sha256": robot_sha256,
+        "joint_names": json.dumps(joint_names or {}),
     }
     cur = db.execute(
         f"INSERT INTO runs ({', '.join(row)}) VALUES ({', '.join('?' * len(row))})",
@@ -221,9 +249,14 @@ def get_run(db: sqlite_utils.Database, run_id: int) -> Run:
     return Run.from_row(rows[0])
 
 
-def find_run_by_sha(db: sqlite_utils.Database, sha256: str) -> Run | None:
-    rows = list(db.query("SELECT * FROM runs WHERE sha256 = ?", [sha256]))
-    return Run.from_row(rows[0]) if rows else None
+def find_run_by_sha(db: sqlite_utils.Database, sha256: str, robot: str | None = None) -> Run | None:
+    """The run of this file for ``robot``; without one, the file's only run (None when it has
+    none, or runs for several robots: the caller must say which)."""
+    if robot is not None:
+        rows = list(db.query("SELECT * FROM runs WHERE sha256 = ? AND robot = ?", [sha256, robot]))
+    else:
+        rows = list(db.query("SELECT * FROM runs WHERE sha256 = ? LIMIT 2", [sha256]))
+    return Run.from_row(rows[0]) if len(rows) == 1 else None
 
 
 def list_runs(

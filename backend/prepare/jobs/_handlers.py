@@ -33,6 +33,7 @@ def ingest_then_detect(
     file_name: str | None = None,
     site: str | None = None,
     joint_map: dict[str, str] | None = None,
+    robot: str | None = None,
     progress: Callable[[float, str], None] | None = None,
     detect_progress: Callable[[float, str], None] | None = None,
 ):
@@ -41,7 +42,14 @@ def ingest_then_detect(
     as a detect job of its own (an upload: its progress and retries apart), or ``no``t.
     (IngestResult, {"run_id", "existing", "detection"? | "detect_job"?})."""
     result = ingest_file(
-        db, settings, path, file_name=file_name, site=site, joint_map=joint_map, progress=progress
+        db,
+        settings,
+        path,
+        file_name=file_name,
+        site=site,
+        joint_map=joint_map,
+        robot=robot,
+        progress=progress,
     )
     out: dict[str, Any] = {"run_id": result.run.id, "existing": result.existing}
     if result.existing or detect == "no":
@@ -66,6 +74,7 @@ def _ingest(ctx: JobContext[IngestParams]) -> dict[str, Any]:
             file_name=p.file_name,
             site=p.site,
             joint_map=p.joint_map,
+            robot=p.robot,
             progress=ctx.progress,
         )
     finally:

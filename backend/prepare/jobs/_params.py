@@ -18,6 +18,7 @@ class IngestParams(JobParams):
     file_name: str | None = None
     site: str | None = None
     joint_map: dict[str, str] | None = None
+    robot: str | None = None  # prepare.robot.ROBOTS; None: the site's, else the log's names
     delete_after: bool = False
     bytes: int | None = None
 

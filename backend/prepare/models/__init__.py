@@ -186,6 +186,7 @@ def _card(result, version: str, history_ms: int, lookahead_ms: int) -> dict[str,
         "labels": mets.get("labels"),
         "label_snapshot": result.data["label_snapshot"],
         "runs": result.data["runs"],
+        "robot": result.spec.robot,  # a model is for one robot, its geometry in the spec
         "code_version": code_version(),
         "created_at": utcnow(),
     }
@@ -329,7 +330,9 @@ def p_slip_trace(
     if model is None:
         return None
     est, spec = load_model(settings, model)
-    arrays = load_arrays(settings.data_dir, run.sha256)
+    if spec.robot != run.robot:
+        return None  # another robot's model says nothing of this run
+    arrays = load_arrays(settings.data_dir, run)
     lo, hi = (int(v) for v in np.searchsorted(arrays.tick_t_ns, [start_ns, end_ns]))
     first = max(0, lo - spec.history - 1)  # the history the first row needs
     t, valid, chans = run_channels(spec, arrays, slice(first, hi))
@@ -367,9 +370,10 @@ def rank_items(db: sqlite_utils.Database, settings: Settings, model: ModelVersio
     )
     scores = []
     for run_id in sorted({i["run_id"] for i in items}):
-        t, valid, chans = run_channels(
-            spec, load_arrays(settings.data_dir, get_run(db, run_id).sha256)
-        )
+        run = get_run(db, run_id)
+        if run.robot != spec.robot:
+            continue  # another robot's items keep no p_slip from this model
+        t, valid, chans = run_channels(spec, load_arrays(settings.data_dir, run))
         ok = history_intact(valid, spec.history)
         for it in (i for i in items if i["run_id"] == run_id):
             lo, hi = np.searchsorted(t, [it["start_ns"], it["end_ns"]])

@@ -35,9 +35,11 @@ def deployment(
     """What the predictor would have done on this run: p_slip per model tick, safe-mode
     intervals, the confirmed slips beside them, the counts, and the risk grid."""
     run = get_run(db, run_id)
-    a = load_arrays(settings.data_dir, run.sha256)
+    predictor = _predictor(settings, model)
+    predictor.spec.check_robot(run.robot, f"run {run_id}")
+    a = load_arrays(settings.data_dir, run)
     t, x = np.asarray(a.raw_t_ns), np.asarray(a.raw_values, float)
-    res = replay_samples(_predictor(settings, model), t, x)
+    res = replay_samples(predictor, t, x)
     if progress:
         progress(0.8, "slip-risk map")
     slips = [

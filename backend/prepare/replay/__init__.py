@@ -144,7 +144,7 @@ class ReplayManager:
         recently used session (whose page is told); 429 past the role's share or
         :data:`MAX_SESSIONS` in all."""
         run, lo, hi = self._range(db, run_id, start_ns, end_ns, context_ns)
-        data = ReplayData(load_arrays(self.settings.data_dir, run.sha256), lo, hi)
+        data = ReplayData(load_arrays(self.settings.data_dir, run), lo, hi, run.robot)
         if len(data.t_ns) < 2:
             raise BadRequest(f"run {run_id} has fewer than 2 samples in [{lo}, {hi})")
         self.close_idle()
@@ -176,7 +176,7 @@ class ReplayManager:
         """Switch an open session to another item: the viewer keeps its connection."""
         session = self.get(session_id, owner)
         run, lo, hi = self._range(db, run_id, start_ns, end_ns, context_ns)
-        data = ReplayData(load_arrays(self.settings.data_dir, run.sha256), lo, hi)
+        data = ReplayData(load_arrays(self.settings.data_dir, run), lo, hi, run.robot)
         session.load(run_id=run_id, data=data, item=(start_ns, end_ns), onset_ns=onset_ns)
         return session
 

@@ -11,10 +11,9 @@ import itertools
 
 import numpy as np
 
-from prepare.robot.spot import SpotModel, load_spot
+from prepare.robot.spot import Source, SpotModel, load_robot
 
 SPEED_RED_MPS = 0.5  # a loaded foot this fast is drawn fully red
-NOMINAL_HEIGHT_M = 0.46  # base height when the log has no odometry
 
 
 def _geom_mesh(model, gid: int) -> tuple[np.ndarray, np.ndarray] | None:
@@ -73,9 +72,9 @@ def decimate(vertices: np.ndarray, faces: np.ndarray, max_faces: int = MAX_FACES
 
 
 @functools.lru_cache(maxsize=4)
-def robot_meshes(source: str) -> tuple:
+def robot_meshes(robot: str, source: Source) -> tuple:
     """(geom, body, vertices, faces, colour) to draw, decimated once per model."""
-    m = load_spot(source).model
+    m = load_robot(robot, source).model
     out = []
     for g in visual_geoms(m):
         mesh = _geom_mesh(m, g)
@@ -185,7 +184,7 @@ class ShadedMarker:
 
 
 class SpotScene:
-    """Spot's bodies in a viser scene (a server's or one client's), posed from joint angles.
+    """A robot's bodies in a viser scene (a server's or one client's), posed from joint angles.
 
     Aids: feet coloured by loaded-foot speed, a dotted trail of each foot, a ball on each joint
     coloured by its effort. Per frame only poses and visibility flips are sent.
@@ -206,7 +205,7 @@ class SpotScene:
         self.frames = {}
         for b in range(1, m.nbody):
             self.frames[b] = scene.add_frame(f"{prefix}/{self.body_names[b]}", show_axes=False)
-        for g, b, verts, faces, color in robot_meshes(spot.source):
+        for g, b, verts, faces, color in robot_meshes(spot.name, spot.source):
             scene.add_mesh_simple(
                 f"{prefix}/{self.body_names[b]}/g{g}",
                 verts,
@@ -246,6 +245,11 @@ class SpotScene:
             for k in range(4 * self.TRAIL_DOTS)
         ]
 
+    def remove(self) -> None:
+        """Take the robot out of the scene (a node takes its children along)."""
+        for node in [*self.frames.values(), *(f.frame for f in self.feet), *self.trails]:
+            node.remove()
+
     def pose(self, joints: np.ndarray, base: np.ndarray | None) -> np.ndarray:
         """Run forward kinematics for (12,) joints and a (7,) base pose; body world poses."""
         # here, not at the top: keeps MuJoCo out of start-up
@@ -253,7 +257,7 @@ class SpotScene:
 
         q = self.data.qpos
         q[:] = 0
-        q[:7] = base if base is not None else (0, 0, NOMINAL_HEIGHT_M, 1, 0, 0, 0)
+        q[:7] = base if base is not None else (0, 0, self.spot.home_height_m, 1, 0, 0, 0)
         q[self.spot.qpos_adr] = joints
         mujoco.mj_kinematics(self.spot.model, self.data)
         return self.data.xpos.copy()

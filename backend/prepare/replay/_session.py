@@ -25,7 +25,8 @@ from prepare.replay._gui import build_controls
 from prepare.replay._scene import SpotScene
 from prepare.robot.joints import efforts, positions
 from prepare.robot.kinematics import feet_in_world
-from prepare.robot.spot import load_spot, spot_geometry
+from prepare.robot.robots import DEFAULT_ROBOT
+from prepare.robot.spot import load_robot, robot_geometry
 
 CONTEXT_NS = 2_000_000_000  # shown before and after the item
 FPS = 30
@@ -103,9 +104,12 @@ def _base_pose(arrays: StoredArrays, t_ns: np.ndarray) -> np.ndarray | None:
 class ReplayData:
     """Raw-rate joints, base pose and foot speeds of one time range. Times int64 ns."""
 
-    def __init__(self, arrays: StoredArrays, start_ns: int, end_ns: int) -> None:
+    def __init__(
+        self, arrays: StoredArrays, start_ns: int, end_ns: int, robot: str = DEFAULT_ROBOT
+    ) -> None:
         # the feet are coloured by the cue the review page plots beside the view
-        cues = range_tracks(arrays, start_ns, end_ns)
+        self.robot = robot
+        cues = range_tracks(arrays, start_ns, end_ns, robot)
         self.t_ns = cues.t_ns.copy()
         self.foot_speed = np.nan_to_num(cues.speed)
         raw = np.asarray(arrays.raw_values[cues.index], float)
@@ -114,9 +118,10 @@ class ReplayData:
         self.effort_scale = _effort_scale(self.effort)
         self.base = _base_pose(arrays, self.t_ns)
         self.has_odometry = self.base is not None
-        nominal = np.tile([0.0, 0.0, 0.46, 1.0, 0.0, 0.0, 0.0], (len(self.t_ns), 1))
+        stand = load_robot(robot).home_height_m
+        nominal = np.tile([0.0, 0.0, stand, 1.0, 0.0, 0.0, 0.0], (len(self.t_ns), 1))
         self.feet = feet_in_world(
-            spot_geometry(), self.joints, self.base if self.base is not None else nominal
+            robot_geometry(robot), self.joints, self.base if self.base is not None else nominal
         )
 
     def index(self, t_ns: int) -> int:
@@ -182,10 +187,14 @@ class ReplaySession:
         """Show another item in the same session (no new server, no page reload)."""
         self.playing = False
         self.touch()  # the page moved on: a label, or the next item
+        robot_changed = data.robot != self.data.robot
         self.run_id, self.data, self.item, self.onset_ns = run_id, data, item, onset_ns
         with self._lock:
             states = list(self.clients.values())
         for state in states:
+            if robot_changed:  # another robot's run: its own bodies
+                state["scene"].remove()
+                state["scene"] = SpotScene(state["client"].scene, load_robot(data.robot))
             state["gui"].retarget(self)
             state.pop("last_base", None)
         self.set_cursor(max(int(data.t_ns[0]), item[0]), source="open")
@@ -198,7 +207,7 @@ class ReplaySession:
         self.clients.pop(client.client_id, None)
 
     def _connect(self, client) -> None:
-        scene = SpotScene(client.scene, load_spot())
+        scene = SpotScene(client.scene, load_robot(self.data.robot))
         state = {"client": client, "scene": scene, "gui": build_controls(client, self)}
         with self._lock:
             self.clients[client.client_id] = state

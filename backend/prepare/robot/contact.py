@@ -16,13 +16,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from prepare.robot.kinematics import LegGeometry
+from prepare.robot.kinematics import FOOT_RADIUS_M, LOAD_N, STANCE_HEIGHT_M, LegGeometry
 
-# What "planted" means (:func:`planted`), for detection and for the slip model's foot cues
-LOAD_N = 40.0  # ground force along the vertical that counts as load
-STANCE_HEIGHT_M = 0.025  # a planted foot is this close to its own lowest recent height
+# What "planted" means (:func:`planted`), for detection and for the slip model's foot cues:
+# LOAD_N and STANCE_HEIGHT_M are Spot's, each robot's own are on its LegGeometry
 LOW_WINDOW_S = 0.7  # "recent": longer than one gait cycle
-FOOT_RADIUS_M = 0.036  # Spot's foot sphere (Menagerie's ``foot`` geom class)
 # A stance foot moving faster than this along the ground slips: the simulator's truth,
 # the foot cues' line and the replay's foot colours all use it
 SLIP_SPEED_MPS = 0.15
@@ -36,14 +34,19 @@ def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
-def planted(height: np.ndarray, lowest: np.ndarray, load: np.ndarray) -> np.ndarray:
-    """The stance rule, "low and loaded" (N, 4) bool: a foot within ``STANCE_HEIGHT_M`` of
-    its own lowest recent height (``lowest``: over a centred window after the fact, over the
-    past on the robot) whose ground force along the vertical exceeds ``LOAD_N``; a NaN load
-    (efforts not logged) leaves the load test out. Low alone is not enough: a swing leg's
-    inertial torques can look like 100 N while the foot moves at metres per second."""
-    loaded = np.where(np.isnan(load), True, load > LOAD_N)
-    return (height - lowest < STANCE_HEIGHT_M) & loaded
+def planted(
+    height: np.ndarray, lowest: np.ndarray, load: np.ndarray, geo: LegGeometry | None = None
+) -> np.ndarray:
+    """The stance rule, "low and loaded" (N, 4) bool: a foot within the robot's
+    ``stance_height_m`` of its own lowest recent height (``lowest``: over a centred window
+    after the fact, over the past on the robot) whose ground force along the vertical
+    exceeds its ``load_n`` (Spot's ``STANCE_HEIGHT_M`` and ``LOAD_N`` without ``geo``); a
+    NaN load (efforts not logged) leaves the load test out. Low alone is not enough: a swing
+    leg's inertial torques can look like 100 N while the foot moves at metres per second."""
+    load_n = LOAD_N if geo is None else geo.load_n
+    height_m = STANCE_HEIGHT_M if geo is None else geo.stance_height_m
+    loaded = np.where(np.isnan(load), True, load > load_n)
+    return (height - lowest < height_m) & loaded
 
 
 def shin_rates(q: np.ndarray, qd: np.ndarray) -> np.ndarray:

@@ -1,6 +1,7 @@
-"""Spot's 12 joints and the 36-signal order used everywhere.
+"""A quadruped's 12 joints and the 36-signal order used everywhere.
 
-Canonical joint names are Menagerie's (``fl_hx`` ... ``hr_kn``): legs front-left,
+Canonical joint names are Menagerie's Spot's (``fl_hx`` ... ``hr_kn``), for every robot
+(:mod:`prepare.robot.robots`): legs front-left,
 front-right, hind-left, hind-right; each with hip x (abduction), hip y and knee.
 A signal is ``<joint>.<kind>`` with kind position [rad], velocity [rad/s] or
 effort [N m]. The order is kind-major::
@@ -10,8 +11,9 @@ effort [N m]. The order is kind-major::
     SIGNALS[24:36] = efforts of JOINTS
 
 Names from the Spot SDK (``fl.hx``), the Spot ROS drivers (``front_left_hip_x``,
-``front_left_knee``, optionally namespaced ``spot/...``) and Menagerie map without
-configuration; other robots need a joint map (see :func:`load_joint_map`).
+``front_left_knee``, optionally namespaced ``spot/...``), Menagerie and Unitree
+(``FR_hip_joint``, ``FR_thigh``, ``RL_calf``) map without configuration; other names need a
+joint map (see :func:`load_joint_map`).
 """
 
 from __future__ import annotations
@@ -22,6 +24,8 @@ from pathlib import Path
 
 from prepare.errors import BadRequest
 
+# the robot of every run and model made before robots were told apart (prepare.robot.robots)
+DEFAULT_ROBOT = "boston_dynamics_spot"
 LEGS: tuple[str, ...] = ("fl", "fr", "hl", "hr")
 _PARTS: tuple[str, ...] = ("hx", "hy", "kn")
 JOINTS: tuple[str, ...] = tuple(f"{leg}_{part}" for leg in LEGS for part in _PARTS)
@@ -67,6 +71,14 @@ for _leg in LEGS:
 for _ros_leg, _leg in _ROS_LEG.items():
     for _ros_part, _part in _ROS_PART.items():
         _ALIASES[f"{_ros_leg}_{_ros_part}"] = f"{_leg}_{_part}"
+_SPOT_NAMES = frozenset(_ALIASES)
+# Unitree's names (FR_hip_joint in its URDF and MJCF, FR_hip in its SDK and CSV exports,
+# JointPosFR_hip once the CSV reader took its kind off): legs FL FR RL RR, hip thigh calf
+UNITREE_LEGS = {"FL": "fl", "FR": "fr", "RL": "hl", "RR": "hr"}
+UNITREE_PARTS = {"hip": "hx", "thigh": "hy", "calf": "kn"}
+for _u_leg, _leg in UNITREE_LEGS.items():
+    for _u_part, _part in UNITREE_PARTS.items():
+        _ALIASES[f"{_u_leg.lower()}_{_u_part}"] = f"{_leg}_{_part}"
 
 
 def _normalise(name: str) -> str:
@@ -76,7 +88,7 @@ def _normalise(name: str) -> str:
 
 
 def canonical_joint(name: str, joint_map: dict[str, str] | None = None) -> str | None:
-    """The canonical joint for a name from a log, or ``None`` when it is not one of Spot's.
+    """The canonical joint for a name from a log, or ``None`` when no known robot uses it.
 
     >>> canonical_joint("fl.hx"), canonical_joint("spot/rear_right_knee")
     ('fl_hx', 'hr_kn')
@@ -88,6 +100,19 @@ def canonical_joint(name: str, joint_map: dict[str, str] | None = None) -> str |
     if joint_map and name in joint_map:
         return joint_map[name]
     return _ALIASES.get(_normalise(name))
+
+
+def naming_scheme(name: str) -> str | None:
+    """Whose naming a log's joint name is: ``"spot"`` (the SDK's, the ROS drivers' and
+    Menagerie's), ``"unitree"``, or None (a name a joint map must give).
+
+    >>> naming_scheme("front_left_knee"), naming_scheme("FR_calf_joint"), naming_scheme("j0")
+    ('spot', 'unitree', None)
+    """
+    key = _normalise(name)
+    if key not in _ALIASES:
+        return None
+    return "spot" if key in _SPOT_NAMES else "unitree"
 
 
 def signal_index(joint: str, kind: str) -> int:

@@ -1,7 +1,7 @@
-"""Spot's leg kinematics in numpy: forward and inverse, in the body frame.
+"""A quadruped's leg kinematics in numpy: forward and inverse, in the body frame.
 
-The geometry (hip offsets, upper-leg offset, knee offset, foot offset) is read
-from a compiled MuJoCo model once (:meth:`LegGeometry.from_model`); the
+The geometry (hip offsets, upper-leg offset, knee offset, foot offset) and the stance rule's
+scales are read from a compiled MuJoCo model once (:meth:`LegGeometry.from_model`); the
 functions then need only numpy, so the same code can run on a robot computer.
 A leg is hip x (about body x), then hip y and knee (about the leg's y axes).
 """
@@ -9,41 +9,94 @@ A leg is hip x (about body x), then hip y and knee (about the leg's y axes).
 from __future__ import annotations
 
 import dataclasses
+from typing import Any
 
 import numpy as np
 
-from prepare.robot.joints import LEGS
+# The stance rule's scales as they were set on Spot, the reference robot
+# (:func:`prepare.robot.contact.planted`); other robots scale them by mass and leg length
+LOAD_N = 40.0  # ground force along the vertical that counts as load
+STANCE_HEIGHT_M = 0.025  # a planted foot is this close to its own lowest recent height
+FOOT_RADIUS_M = 0.036  # Spot's foot sphere (Menagerie's ``foot`` geom class)
+_SCALARS = ("foot_radius", "load_n", "stance_height_m")
 
 
 @dataclasses.dataclass(frozen=True)
 class LegGeometry:
-    """Offsets in metres, (4, 3) in LEGS order: hip in body, upper leg in hip,
-    knee in upper leg, foot centre in lower leg."""
+    """Offsets in metres, (4, 3) in LEGS order: hip in body, upper leg in hip, knee in upper
+    leg, foot centre in lower leg; the foot sphere's radius [m]; and the stance rule's
+    scales for this robot: the load [N] and the height above its lowest [m] of a planted
+    foot. Old cards carry offsets only, and were Spot's: the scalars default to Spot's."""
 
     hip: np.ndarray
     uleg: np.ndarray
     knee: np.ndarray
     foot: np.ndarray
+    foot_radius: float = FOOT_RADIUS_M
+    load_n: float = LOAD_N
+    stance_height_m: float = STANCE_HEIGHT_M
 
     @classmethod
-    def from_model(cls, spot) -> LegGeometry:
-        # here, not at the top: keeps MuJoCo out of start-up
-        import mujoco
+    def from_model(cls, robot: Any) -> LegGeometry:
+        """The offsets of a compiled robot (:class:`prepare.robot.spot.RobotModel`): the
+        bodies of its hip x, hip y and knee joints, and its foot geoms."""
+        m = robot.model
+        bodies = np.asarray(m.jnt_bodyid[robot.joint_id]).reshape(4, 3)
+        _check_leg_chain(m, robot.joint_id, bodies)
+        foot = np.array([_offset_in(m, g, b) for g, b in zip(robot.foot_geom, bodies[:, 2])])
+        return cls(
+            m.body_pos[bodies[:, 0]].copy(),
+            m.body_pos[bodies[:, 1]].copy(),
+            m.body_pos[bodies[:, 2]].copy(),
+            foot,
+            float(m.geom_size[robot.foot_geom[0], 0]),
+        )
 
-        m = spot.model
+    def scaled(self, load_n: float, stance_height_m: float) -> LegGeometry:
+        return dataclasses.replace(self, load_n=load_n, stance_height_m=stance_height_m)
 
-        def pos(part: str) -> np.ndarray:
-            return np.array(
-                [
-                    m.body_pos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"{leg}_{part}")]
-                    for leg in LEGS
-                ]
-            )
+    @property
+    def leg_length_m(self) -> float:
+        """Upper leg plus lower leg to the foot centre, the front left leg's [m]."""
+        return float(np.linalg.norm(self.knee[0]) + np.linalg.norm(self.foot[0]))
 
-        return cls(pos("hip"), pos("uleg"), pos("lleg"), m.geom_pos[spot.foot_geom].copy())
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {
+            k: getattr(self, k).tolist() for k in ("hip", "uleg", "knee", "foot")
+        }
+        return out | {k: float(getattr(self, k)) for k in _SCALARS}
 
-    def to_dict(self) -> dict[str, list[list[float]]]:
-        return {k: getattr(self, k).tolist() for k in ("hip", "uleg", "knee", "foot")}
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> LegGeometry:
+        """The inverse of :meth:`to_dict`; a card written before the scalars gets Spot's."""
+        hip, uleg, knee, foot = (
+            np.asarray(data[k], float) for k in ("hip", "uleg", "knee", "foot")
+        )
+        spot = {"foot_radius": FOOT_RADIUS_M, "load_n": LOAD_N, "stance_height_m": STANCE_HEIGHT_M}
+        radius, load, height = (float(data.get(k, spot[k])) for k in _SCALARS)
+        return cls(hip, uleg, knee, foot, radius, load, height)
+
+
+def _check_leg_chain(m: Any, joint_id: np.ndarray, bodies: np.ndarray) -> None:
+    """The analytic kinematics assume hip x about x, then hip y and knee about y, with the
+    leg's bodies unrotated; a model built otherwise is refused, not silently misread."""
+    axes = np.asarray(m.jnt_axis[joint_id]).reshape(4, 3, 3)
+    want = np.array([[1.0, 0, 0], [0, 1.0, 0], [0, 1.0, 0]])
+    if not np.allclose(axes, want[None]):
+        raise ValueError(f"leg joint axes {axes.tolist()} are not hip x, hip y, knee y")
+    if not np.allclose(m.body_quat[bodies.ravel()], [1.0, 0, 0, 0]):
+        raise ValueError("a leg body of the model is rotated; the kinematics assume none is")
+
+
+def _offset_in(m: Any, geom: int, body: int) -> np.ndarray:
+    """Position of ``geom``'s centre in ``body``'s frame, through unrotated child bodies
+    (Spot's foot is a geom of the lower leg, Go1's a body of its own below the calf)."""
+    pos, b = np.array(m.geom_pos[geom], float), int(m.geom_bodyid[geom])
+    while b != body:
+        if b == 0 or not np.allclose(m.body_quat[b], [1.0, 0, 0, 0]):
+            raise ValueError(f"foot geom {geom} does not hang unrotated below body {body}")
+        pos, b = pos + m.body_pos[b], int(m.body_parentid[b])
+    return pos
 
 
 def forward(geo: LegGeometry, joints: np.ndarray) -> np.ndarray:

@@ -8,6 +8,7 @@ per signal x lag, retrains without the low-importance lags (ablation) and keeps 
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import dataclasses
 import logging
@@ -21,7 +22,8 @@ from sklearn.base import clone
 
 from prepare.errors import BadRequest, ConfigError
 from prepare.features import FeatureSpec
-from prepare.robot.spot import spot_geometry
+from prepare.robot.robots import DEFAULT_ROBOT, describe
+from prepare.robot.spot import robot_geometry
 from prepare.settings import Settings
 from prepare.train._cv import (
     SPLITS,
@@ -156,11 +158,14 @@ def train_model(
     max_rows: int | None = None,
     progress=None,
     variant: dict[str, Any] | None = None,
+    robot: str | None = None,
 ) -> TrainResult:
-    """Train and validate one model. ``grid`` overrides the preset's grid and ``ablate``
-    its ablation step, ``max_rows`` its row budget (a fixed one), ``variant`` any other
-    :class:`Preset` field, e.g. ``{"model": "hgb"}`` (tests, sweeps, benchmarks)."""
+    """Train and validate one model, for one robot: ``robot``, by default the one whose runs
+    hold the most labels (:func:`one_robot`). ``grid`` overrides the preset's grid and
+    ``ablate`` its ablation step, ``max_rows`` its row budget (a fixed one), ``variant`` any
+    other :class:`Preset` field, e.g. ``{"model": "hgb"}`` (tests, sweeps, benchmarks)."""
     t0 = time.perf_counter()
+    robot, run_ids = one_robot(db, robot, run_ids)
     pre = get_preset(preset)
     if ablate is not None:
         pre = dataclasses.replace(pre, ablate=ablate)
@@ -175,7 +180,8 @@ def train_model(
         clock_ns=clock,
         history=max(_ticks(history_ms, clock, "history"), 1),
         lookahead=_ticks(lookahead_ms, clock, "lookahead"),
-        geometry=spot_geometry() if pre.kinematic or pre.foot_cues else None,
+        geometry=robot_geometry(robot) if pre.kinematic or pre.foot_cues else None,
+        robot=robot,
     )
     with _backend(settings) as (n_jobs, where):  # an unreachable cluster fails first
         data = build(
@@ -200,8 +206,33 @@ def train_model(
         "runs": sorted(int(r) for r in np.unique(data.run)),
         "label_snapshot": data.snapshot,
         "features": len(spec_used.columns),
+        "robot": robot,
     }
     return TrainResult(model, spec_used, preset, params, mets, info, time.perf_counter() - t0)
+
+
+def one_robot(
+    db: sqlite_utils.Database, robot: str | None, run_ids: list[int] | None
+) -> tuple[str, list[int] | None]:
+    """The robot a model is trained for and the runs it is trained on: a model is for one
+    robot. ``robot`` when given (its runs among ``run_ids``), else the robot whose detected
+    runs hold the most labels in force (Spot's on a tie, or with no label). The runs stay
+    ``run_ids`` when every candidate is that robot's."""
+    rows = db.execute(
+        "SELECT r.id, r.robot, (SELECT count(*) FROM labels_in_force f WHERE f.run_id = r.id) "
+        "FROM runs r WHERE r.id IN (SELECT DISTINCT run_id FROM items)"
+    ).fetchall()
+    if run_ids is not None:
+        rows = [r for r in rows if r[0] in set(run_ids)]
+    labels: collections.Counter[str] = collections.Counter()
+    for _id, name, n in rows:
+        labels[name] += n
+    chosen = describe(robot).name if robot else DEFAULT_ROBOT
+    if not robot and labels:
+        chosen = max(labels, key=lambda name: (labels[name], name == DEFAULT_ROBOT))
+    if all(name == chosen for _id, name, _n in rows):
+        return chosen, run_ids
+    return chosen, sorted(i for i, name, _n in rows if name == chosen)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -136,7 +136,7 @@ def _run_rows(db, settings: Settings, run_id: int, spec: FeatureSpec, items, sli
     """A run's ticks, channels, targets, usable ticks and labels; with ``gated`` (a list),
     long slip spans narrowed, and the ticks that left out appended to it."""
     run = get_run(db, run_id)
-    t, valid, chans = run_channels(spec, load_arrays(settings.data_dir, run.sha256))
+    t, valid, chans = run_channels(spec, load_arrays(settings.data_dir, run))
     lab = tick_labels(t, items, slips)
     if gated is not None:
         lab, n = gate_spans(t, lab, slips, speed_flags(db, settings, run_id), spec.clock_ns)

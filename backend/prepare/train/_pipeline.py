@@ -25,6 +25,7 @@ from prepare.errors import BadRequest
 from prepare.features import FeatureSpec, channels, embed, log_lags
 from prepare.footcue import CUE_VERSION
 from prepare.robot import SIGNALS
+from prepare.robot.joints import DEFAULT_ROBOT
 from prepare.robot.kinematics import LegGeometry
 
 
@@ -103,9 +104,16 @@ def get_preset(name: str) -> Preset:
 
 
 def feature_spec(
-    preset: Preset, *, clock_ns: int, history: int, lookahead: int, geometry: LegGeometry | None
+    preset: Preset,
+    *,
+    clock_ns: int,
+    history: int,
+    lookahead: int,
+    geometry: LegGeometry | None,
+    robot: str = DEFAULT_ROBOT,
 ) -> FeatureSpec:
-    """The :class:`FeatureSpec` a preset trains with at this clock, history and look-ahead."""
+    """The :class:`FeatureSpec` a preset trains with at this clock, history and look-ahead,
+    for ``robot`` (whose ``geometry`` it is)."""
     lags = None if preset.lag_count is None else log_lags(history, preset.lag_count)
     return FeatureSpec.full(
         clock_ns=clock_ns,
@@ -116,6 +124,7 @@ def feature_spec(
         geometry=geometry,
         foot_cues=preset.foot_cues,
         cue_version=preset.cue_version,
+        robot=robot,
     )
 
 
