@@ -49,7 +49,7 @@ from prepare.errors import NotFound, UnknownDetector
 from prepare.ingest import StoredArrays, get_run, load_arrays
 from prepare.records import Ns, record
 from prepare.robot.contact import SLIP_SPEED_MPS
-from prepare.robot.robots import DEFAULT_ROBOT
+from prepare.robot.joints import DEFAULT_ROBOT
 from prepare.robot.spot import robot_geometry
 from prepare.settings import Settings
 

@@ -17,7 +17,7 @@ from prepare.ingest import StoredArrays, get_run, load_arrays
 from prepare.records import Ns, record
 from prepare.robot import LEGS
 from prepare.robot.contact import LOW_WINDOW_S, SLIP_SPEED_MPS
-from prepare.robot.robots import DEFAULT_ROBOT
+from prepare.robot.joints import DEFAULT_ROBOT
 from prepare.robot.spot import robot_geometry
 from prepare.settings import Settings
 

@@ -114,19 +114,24 @@ def read_log(
         head = f.read(4096)
     fmt = sniff_format(head, name)
     if fmt == "csv":
-        states, _time_col = read_csv(path, joint_map)
+        csv_log = read_csv(path, joint_map)
         warnings: list[str] = []
         names: dict[str, str] = {}
-        values = to_signals(states, joint_map, warnings, names)
+        stamps = csv_log.states.stamps_ns
+        values = to_signals(csv_log.states, joint_map, warnings, names)
         return LogData(
             "csv",
             "",
-            states.stamps_ns,
+            stamps,
             values,
             np.zeros(0, np.int64),
             np.zeros((0, 7)),
             warnings,
             joint_names=names,
+            imu_stamps_ns=stamps if len(csv_log.imu) else np.zeros(0, np.int64),
+            imu=csv_log.imu,
+            contact_stamps_ns=stamps if len(csv_log.contact) else np.zeros(0, np.int64),
+            contact=csv_log.contact,
         )
     contents = _read_container(path, fmt, inflate_ratio)
     return assemble(contents, joint_map)

@@ -27,7 +27,10 @@ class StoredArrays:
     tick_valid (M,) bool; base_t_ns (B,), base_pose (B, 7) ``x y z qw qx qy qz``;
     tick_base_pose (M, 7) or (0, 7) without odometry; base_twist (B, 6) ``vx vy vz wx wy
     wz`` in the body frame, or (0, 6) when the odometry has no twist (and for runs
-    ingested before it was kept).
+    ingested before it was kept); imu_t_ns (K,), imu (K, 10) ``wx wy wz ax ay az qw qx qy
+    qz`` (:mod:`prepare.ingest._sensors`) and tick_imu (M, 6), its gyro and accelerometer on
+    the tick clock (NaN outside the IMU's span), or (0, ...) without an IMU; contact_t_ns (C,),
+    contact (C, 4) the foot-contact sensors in LEGS order, or (0, 4).
     """
 
     raw_t_ns: np.ndarray
@@ -39,6 +42,19 @@ class StoredArrays:
     base_pose: np.ndarray
     tick_base_pose: np.ndarray
     base_twist: np.ndarray
+    imu_t_ns: np.ndarray
+    imu: np.ndarray
+    tick_imu: np.ndarray
+    contact_t_ns: np.ndarray
+    contact: np.ndarray
+
+    @property
+    def has_imu(self) -> bool:
+        return len(self.imu_t_ns) >= 2
+
+    @property
+    def has_contact(self) -> bool:
+        return len(self.contact_t_ns) >= 2
 
     def odometry_near(self, first_ns: int, last_ns: int) -> slice:
         """The odometry samples that interpolate ``[first_ns, last_ns]`` exactly: one either
@@ -105,6 +121,23 @@ def _derive_velocity(t, x, present, derived: list[str]) -> None:
             derived.append(SIGNALS[v])
 
 
+def _sensor(t, x, needed: int, ticks, what: str, warnings: list[str]):
+    """A sensor's samples sorted, without duplicate stamps or samples whose first ``needed``
+    fields are not finite (said on the run; nothing else is lost), and those fields on the
+    tick clock (NaN outside the sensor's span). Fewer than two good samples: none."""
+    name = what or "foot contact"
+    t, x = _sort_dedup(np.asarray(t, np.int64), np.asarray(x, float), name, warnings)
+    good = np.isfinite(x[:, :needed]).all(axis=1) if len(x) else np.zeros(0, bool)
+    if len(x) and not good.all():
+        warnings.append(f"{name}: dropped {int((~good).sum())} of {len(x)} samples with NaN or inf")
+        t, x = t[good], x[good]
+    if len(t) < 2:
+        return np.zeros(0, np.int64), np.zeros((0, x.shape[1])), np.zeros((0, needed))
+    inside = (ticks >= t[0]) & (ticks <= t[-1])
+    on_ticks = np.where(inside[:, None], _interp(ticks, t, x[:, :needed]), np.nan)
+    return t, x, on_ticks
+
+
 def tick_clock(t: np.ndarray, period_ns: int, max_gap_ns: int) -> tuple[np.ndarray, np.ndarray]:
     """Ticks ``t[0] + k * period_ns`` over ``[t[0], t[-1]]`` and whether each is outside gaps."""
     ticks = t[0] + np.arange((t[-1] - t[0]) // period_ns + 1, dtype=np.int64) * period_ns
@@ -150,6 +183,8 @@ def align(log: LogData, *, period_ns: int, max_gap_ns: int, max_bad_fraction: fl
             f"{gaps} gaps longer than {max_gap_ns / 1e6:g} ms; the tick clock "
             "does not interpolate across them"
         )
+    imu_t, imu, tick_imu = _sensor(log.imu_stamps_ns, log.imu, 6, ticks, "IMU", warnings)
+    contact_t, contact, _ = _sensor(log.contact_stamps_ns, log.contact, 4, ticks, "", warnings)
     return RunArrays(
         raw_t_ns=t,
         raw_values=x,
@@ -160,6 +195,11 @@ def align(log: LogData, *, period_ns: int, max_gap_ns: int, max_bad_fraction: fl
         base_pose=bp,
         tick_base_pose=tick_pose,
         base_twist=twist,
+        imu_t_ns=imu_t,
+        imu=imu,
+        tick_imu=tick_imu,
+        contact_t_ns=contact_t,
+        contact=contact,
         signals_present=[s for s, p in zip(SIGNALS, present) if p],
         signals_derived=derived,
         warnings=warnings,

@@ -14,6 +14,7 @@ from prepare.ingest._decode import (
     decode_objects,
     parse_odometry,
 )
+from prepare.ingest._sensors import NO_CONTACT, NO_IMU, imu_samples
 from prepare.ingest._sources import JOINT_STATE_TYPES, Channel, Contents
 from prepare.ingest._tf import base_pose_from_tf
 from prepare.robot import JOINTS, SIGNALS, canonical_joint, signal_index
@@ -39,6 +40,12 @@ class LogData:
     warnings: list[str]
     base_twist: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 6)))
     joint_names: dict[str, str] = dataclasses.field(default_factory=dict)  # canonical -> log's
+    # the body IMU (K, 10) and the foot-contact sensors (C, 4) at their own stamps
+    # (prepare.ingest._sensors); empty when the log has none
+    imu_stamps_ns: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, np.int64))
+    imu: np.ndarray = dataclasses.field(default_factory=lambda: NO_IMU)
+    contact_stamps_ns: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, np.int64))
+    contact: np.ndarray = dataclasses.field(default_factory=lambda: NO_CONTACT)
 
 
 def _decoder_for(ch: Channel) -> JointStates:
@@ -148,11 +155,12 @@ def to_signals(
 
 
 def _check_mapping(mapped: set[str], unmapped: set[str], warnings: list[str]) -> None:
+    names = sorted(unmapped)[:SHOWN_NAMES]  # stored with a job's error: bounded
     if not mapped:
-        names = sorted(unmapped)
         raise UnmappableJoints(
-            f"none of the joint names {names} maps to a leg joint ({', '.join(JOINTS)}); pass a "
-            'joint map: a JSON file {"<name in the log>": "<joint>"} with --joint-map '
+            f"none of the joint names {_some(unmapped)} maps to a leg joint "
+            f"({', '.join(JOINTS)}); pass a joint map"
+            ': a JSON file {"<name in the log>": "<joint>"} with --joint-map '
             "FILE (CLI) or the joint_map form field (API); see examples/joint-maps/",
             unmapped=names,
         )
@@ -161,16 +169,26 @@ def _check_mapping(mapped: set[str], unmapped: set[str], warnings: list[str]) ->
         raise UnmappableJoints(
             f"the log maps to only {len(mapped)} of the 12 leg joints; missing {missing}"
             + (
-                f"; unmapped names in the log: {sorted(unmapped)}. Pass a joint map with "
+                f"; unmapped names in the log: {_some(unmapped)}. Pass a joint map with "
                 "--joint-map FILE"
                 if unmapped
                 else ""
             ),
             missing=missing,
-            unmapped=sorted(unmapped),
+            unmapped=names,
         )
     if unmapped:
-        warnings.append(f"ignored joints that are not leg joints: {sorted(unmapped)}")
+        warnings.append(f"ignored joints that are not leg joints: {_some(unmapped)}")
+
+
+SHOWN_NAMES = 20
+
+
+def _some(names: set[str], shown: int = SHOWN_NAMES) -> str:
+    """A bounded list of names for a stored message: the first ``shown``, and how many."""
+    first = sorted(names)[:shown]
+    more = len(names) - shown
+    return f"{first}" + (f" and {more} more ({len(names)} names)" if more > 0 else "")
 
 
 _NO_TWIST = np.zeros((0, 6))
@@ -215,6 +233,17 @@ def assemble(contents: Contents, joint_map: dict[str, str] | None) -> LogData:
     names: dict[str, str] = {}
     values = to_signals(states, joint_map, warnings, names)
     stamps, pose, twist = base_pose(contents, warnings)
+    imu_t, imu = imu_samples(contents, warnings)
     return LogData(
-        contents.format, ch.topic, states.stamps_ns, values, stamps, pose, warnings, twist, names
+        contents.format,
+        ch.topic,
+        states.stamps_ns,
+        values,
+        stamps,
+        pose,
+        warnings,
+        twist,
+        names,
+        imu_t,
+        imu,
     )

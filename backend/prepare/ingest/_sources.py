@@ -8,6 +8,7 @@ import json
 JOINT_STATE_TYPES = {"sensor_msgs/msg/JointState", "sensor_msgs/JointState"}
 ODOMETRY_TYPES = {"nav_msgs/msg/Odometry", "nav_msgs/Odometry"}
 TF_TYPES = {"tf2_msgs/msg/TFMessage", "tf2_msgs/TFMessage"}
+IMU_TYPES = {"sensor_msgs/msg/Imu", "sensor_msgs/Imu"}
 
 
 @dataclasses.dataclass
@@ -24,13 +25,15 @@ class Channel:
 
     @property
     def role(self) -> str | None:
-        """``joint_state``, ``odometry``, ``tf`` or None (a channel we do not read)."""
+        """``joint_state``, ``odometry``, ``tf``, ``imu`` or None (a channel we do not read)."""
         if self.type in JOINT_STATE_TYPES or _has_name_and_position(self):
             return "joint_state"
         if self.type in ODOMETRY_TYPES:
             return "odometry"
         if self.type in TF_TYPES:
             return "tf"
+        if self.type in IMU_TYPES:
+            return "imu"
         return None
 
     def describe(self) -> str:

@@ -22,7 +22,7 @@ from prepare.db import inserted_id, utcnow
 from prepare.errors import NotFound
 from prepare.ingest._align import RunArrays, StoredArrays
 from prepare.records import Ns, Stamp
-from prepare.robot.robots import DEFAULT_ROBOT
+from prepare.robot.joints import DEFAULT_ROBOT
 
 # Each array and its file: the files keep the names the first runs were stored under
 # (the tick clock was the "model clock" then), so every stored run still loads.
@@ -36,8 +36,21 @@ _ARRAYS = {
     "base_pose": "base_pose",
     "tick_base_pose": "model_base_pose",
     "base_twist": "base_twist",
+    "imu_t_ns": "imu_t_ns",
+    "imu": "imu",
+    "tick_imu": "tick_imu",
+    "contact_t_ns": "contact_t_ns",
+    "contact": "contact",
 }
-_ADDED_LATER = {"base_twist": (0, 6)}  # runs ingested before it was kept load as empty
+# runs ingested before these were kept load them as empty
+_ADDED_LATER = {
+    "base_twist": (0, 6),
+    "imu_t_ns": (0,),
+    "imu": (0, 10),
+    "tick_imu": (0, 6),
+    "contact_t_ns": (0,),
+    "contact": (0, 4),
+}
 
 
 def runs_dir(data_dir: Path) -> Path:

@@ -77,6 +77,35 @@ float64 z
 """
 
 
+IMU_MSG = """std_msgs/Header header
+geometry_msgs/Quaternion orientation
+float64[9] orientation_covariance
+geometry_msgs/Vector3 angular_velocity
+float64[9] angular_velocity_covariance
+geometry_msgs/Vector3 linear_acceleration
+float64[9] linear_acceleration_covariance
+================================================================================
+MSG: std_msgs/Header
+builtin_interfaces/Time stamp
+string frame_id
+================================================================================
+MSG: builtin_interfaces/Time
+int32 sec
+uint32 nanosec
+================================================================================
+MSG: geometry_msgs/Quaternion
+float64 x
+float64 y
+float64 z
+float64 w
+================================================================================
+MSG: geometry_msgs/Vector3
+float64 x
+float64 y
+float64 z
+"""
+
+
 def _cdr_string(out: bytearray, text: str) -> None:
     out += b"\x00" * (-(len(out) - 4) % 4)
     raw = text.encode() + b"\x00"
@@ -185,6 +214,27 @@ def odometry_cdr(
     return bytes(out)
 
 
+def imu_cdr(
+    stamp_ns: int,
+    gyro: Sequence[float],
+    accel: Sequence[float],
+    orientation_wxyz: Sequence[float] | None = None,
+    *,
+    frame_id: str = "imu",
+) -> bytes:
+    """One ``sensor_msgs/msg/Imu`` in CDR: gyro [rad/s] and accelerometer [m/s^2] in the
+    body frame; without an orientation, ``orientation_covariance[0] = -1`` says so (REP 145)."""
+    out = bytearray(b"\x00\x01\x00\x00")
+    out += struct.pack("<iI", *_split_ns(stamp_ns))
+    _cdr_string(out, frame_id)
+    out += b"\x00" * (-(len(out) - 4) % 8)
+    w, x, y, z = orientation_wxyz if orientation_wxyz is not None else (1.0, 0.0, 0.0, 0.0)
+    cov = [0.0] * 9 if orientation_wxyz is not None else [-1.0] + [0.0] * 8
+    out += struct.pack("<4d9d", x, y, z, w, *cov)
+    out += struct.pack("<3d9d3d9d", *gyro, *([0.0] * 9), *accel, *([0.0] * 9))
+    return bytes(out)
+
+
 Encoding = Literal["cdr", "ros1", "json"]
 _SCHEMA = {
     "cdr": ("sensor_msgs/msg/JointState", "ros2msg", "ros2"),
@@ -222,6 +272,16 @@ def _write_odometry(writer: Writer, odometry: list[tuple]) -> None:
         writer.add_message(cid, log_time=int(stamp), data=data, publish_time=int(stamp))
 
 
+def _write_imu(writer: Writer, imu: list[tuple]) -> None:
+    if not imu:
+        return
+    sid = writer.register_schema("sensor_msgs/msg/Imu", "ros2msg", IMU_MSG.encode())
+    cid = writer.register_channel("/imu", "cdr", sid)
+    for stamp, gyro, accel, *wxyz in imu:
+        data = imu_cdr(int(stamp), gyro, accel, wxyz[0] if wxyz else None)
+        writer.add_message(cid, log_time=int(stamp), data=data, publish_time=int(stamp))
+
+
 def write_joint_state_mcap(
     path: str | Path,
     stamps_ns: Sequence[int] | np.ndarray,
@@ -233,6 +293,7 @@ def write_joint_state_mcap(
     encoding: Encoding = "cdr",
     topic: str = "/joint_states",
     odometry: Iterable[tuple] = (),
+    imu: Iterable[tuple] = (),
     chunk_size: int = 1024 * 1024,
     compression: Literal["zstd", "lz4", "none"] = "zstd",
 ) -> Path:
@@ -240,8 +301,8 @@ def write_joint_state_mcap(
 
     ``position``/``velocity``/``effort``: (N, J) in rad, rad/s, N m, columns in
     ``names`` order. ``odometry``: ``(stamp_ns, xyz, wxyz)`` or ``(stamp_ns, xyz, wxyz,
-    twist)`` tuples (CDR only).
-    Log time equals the header stamp.
+    twist)`` tuples (CDR only); ``imu``: ``(stamp_ns, gyro, accel)`` or ``(stamp_ns, gyro,
+    accel, wxyz)`` tuples, on ``/imu``. Log time equals the header stamp.
     """
     path = Path(path)
     schema_name, schema_encoding, profile = _SCHEMA[encoding]
@@ -262,5 +323,6 @@ def write_joint_state_mcap(
             )
             writer.add_message(cid, log_time=stamp, data=data, publish_time=stamp, sequence=i)
         _write_odometry(writer, list(odometry))
+        _write_imu(writer, list(imu))
         writer.finish()
     return path

@@ -23,9 +23,8 @@ from prepare.replay._camera import follow, framing, moved_by_user, robot_points
 from prepare.replay._guard import guard, release
 from prepare.replay._gui import build_controls
 from prepare.replay._scene import SpotScene
-from prepare.robot.joints import efforts, positions
+from prepare.robot.joints import DEFAULT_ROBOT, efforts, positions
 from prepare.robot.kinematics import feet_in_world
-from prepare.robot.robots import DEFAULT_ROBOT
 from prepare.robot.spot import load_robot, robot_geometry
 
 CONTEXT_NS = 2_000_000_000  # shown before and after the item

@@ -19,7 +19,6 @@ from pathlib import Path
 
 from prepare.errors import UnknownRobot
 from prepare.robot.joints import (
-    DEFAULT_ROBOT,
     JOINTS,
     LEGS,
     UNITREE_LEGS,
@@ -27,7 +26,6 @@ from prepare.robot.joints import (
     naming_scheme,
 )
 from prepare.settings import ROBOT_NAMES
-
 
 # The stance rule was set on Spot (50.34 kg in all, legs of 0.657 m: Menagerie's model and
 # the fallback alike); other robots get it scaled by their mass and leg length, so a Go1's

@@ -20,10 +20,9 @@ from typing import Any, Literal
 import numpy as np
 
 from prepare.robot._fallback import fallback_mjcf
-from prepare.robot.joints import LEGS
+from prepare.robot.joints import DEFAULT_ROBOT, LEGS
 from prepare.robot.kinematics import LOAD_N, STANCE_HEIGHT_M, LegGeometry
 from prepare.robot.robots import (
-    DEFAULT_ROBOT,
     SPOT_LEG_M,
     SPOT_MASS_KG,
     RobotDescription,

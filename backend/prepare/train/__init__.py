@@ -22,7 +22,8 @@ from sklearn.base import clone
 
 from prepare.errors import BadRequest, ConfigError
 from prepare.features import FeatureSpec
-from prepare.robot.robots import DEFAULT_ROBOT, describe
+from prepare.robot.joints import DEFAULT_ROBOT
+from prepare.robot.robots import describe
 from prepare.robot.spot import robot_geometry
 from prepare.settings import Settings
 from prepare.train._cv import (
