@@ -54,7 +54,8 @@ async function deploy() {
 }
 
 // The detection in force: what flagged the items, and how the stance-foot speed was
-// computed (the vertical and the velocity reference depend on whether the log has odometry).
+// computed (the vertical, the velocity reference and the stance rule depend on what the log
+// has: odometry, an IMU, contact sensors, efforts).
 async function showDetection(dl) {
   let det;
   try {
@@ -74,6 +75,8 @@ async function showDetection(dl) {
   if (cue) {
     const where = cue.point === "contact" ? "contact point" : "foot centre";
     rows.push(["foot speed", `of the ${where}, vertical from ${cue.vertical}, reference ${cue.reference}`]);
+    if (cue.stance) rows.push(["stance", cue.stance]);
+    if (cue.meaning) rows.push(["what it means", cue.meaning]);
     if (cue.noise_floor_mps != null) {
       rows.push(["noise floor", `${cue.noise_floor_mps.toFixed(3)} m/s (what resting feet show one sample in ten; the score is the speed above it)`]);
     }

@@ -23,6 +23,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from prepare.detect._imu import (
+    BodySensors,
+    at_stamps,
+    contact_stance,
+    gyro_bias,
+    rotation_residual,
+)
+from prepare.detect._imu import vertical as imu_vertical
 from prepare.robot.contact import (
     LOW_WINDOW_S,
     contact_points,
@@ -46,6 +54,11 @@ def running_min(x: np.ndarray, t_s: np.ndarray, window_s: float) -> np.ndarray:
 
 
 HOLD_S = 0.01  # a foot's speed counts once it has been planted this long
+# Without efforts "loaded" cannot be read; a foot that is low and lifting or landing faster
+# than this along the vertical is not planted. Set on the real Go1 trot (a development log):
+# it kept 94% of its kinematically planted samples under the slip line against 82% without.
+STILL_MPS = 0.2
+STILL_S = 0.02  # the vertical rate is smoothed over this long (differentiated positions)
 
 
 def stance(
@@ -53,8 +66,18 @@ def stance(
 ) -> np.ndarray:
     """(N, 4) bool: planted ("low and loaded"), the lowest height over a centred window.
     ``feet_up`` is each foot's height along the vertical, ``load_up`` the ground force along
-    it (NaN: effort not logged); the scales are ``geo``'s (Spot's without it)."""
-    return planted(feet_up, running_min(feet_up, t_s, LOW_WINDOW_S), load_up, geo)
+    it (NaN: effort not logged, then "low and still": :data:`STILL_MPS`); the scales are
+    ``geo``'s (Spot's without it)."""
+    down = planted(feet_up, running_min(feet_up, t_s, LOW_WINDOW_S), load_up, geo)
+    if np.isfinite(load_up).any() or len(t_s) < 3:
+        return down
+    # here, not at the top: keeps SciPy out of start-up
+    from scipy.ndimage import uniform_filter1d
+
+    dt = float(np.median(np.diff(t_s)))
+    rate = np.abs(np.gradient(feet_up, t_s, axis=0))
+    size = max(1, int(round(STILL_S / max(dt, 1e-6))) | 1)
+    return down & (uniform_filter1d(rate, size=size, axis=0, mode="nearest") < STILL_MPS)
 
 
 def settled(down: np.ndarray, t_s: np.ndarray, hold_s: float = HOLD_S) -> np.ndarray:
@@ -109,13 +132,15 @@ def ground_speed(
     base_t: np.ndarray,
     base_pose: np.ndarray,
     base_twist: np.ndarray,
+    sensors: BodySensors | None = None,
 ) -> tuple[np.ndarray, dict]:
     """Along-ground speed [m/s] of each stance foot that two samples show (N, 4), and how it
-    was computed: ``{"vertical": "odometry" | "body", "reference": "odometry twist" |
-    "planted feet", "point": "contact", "noise_floor_mps": ...}`` (:func:`noise_floor`).
+    was computed: ``{"vertical": "odometry" | "imu" | "body", "reference": "odometry twist" |
+    "imu gyro" | "planted feet", "stance": ..., "point": "contact", "noise_floor_mps": ...}``
+    (:func:`stance_ground_speed`, :func:`noise_floor`).
     ``raw`` is (N, 36) in SIGNALS order; a run without measured velocities has them derived
     at ingest, without efforts the load gate is left out."""
-    speed, down, how = stance_ground_speed(geo, raw_t, raw, base_t, base_pose, base_twist)
+    speed, down, how = stance_ground_speed(geo, raw_t, raw, base_t, base_pose, base_twist, sensors)
     return speed, {**how, "noise_floor_mps": round(noise_floor(speed, down), 5)}
 
 
@@ -126,25 +151,58 @@ def stance_ground_speed(
     base_t: np.ndarray,
     base_pose: np.ndarray,
     base_twist: np.ndarray,
+    sensors: BodySensors | None = None,
 ) -> tuple[np.ndarray, np.ndarray, dict]:
-    """:func:`ground_speed` with the stance of each foot (N, 4) bool beside it."""
+    """:func:`ground_speed` with the stance of each foot (N, 4) bool beside it. What the log
+    has decides (``how``): the vertical from the odometry, else the IMU, else the body's z;
+    stance from contact sensors, else "low and loaded" (low alone without efforts); the
+    reference from the odometry's twist, else the gyro, else the planted feet."""
     t_s = (raw_t - raw_t[0]) / 1e9
     q, qd = positions(raw), velocities(raw)
     centres, jac = leg_jacobians(geo, q)
     rel, force = contact_state(jac, qd, efforts(raw))
     has_pose = len(base_t) >= 2
-    rot = world_rotation(raw_t, base_t, base_pose) if has_pose else None
-    up = rot[:, 2, :] if rot is not None else np.broadcast_to([0.0, 0.0, 1.0], (len(raw_t), 3))
+    imu = sensors is not None and sensors.has_imu
+    up, vertical = _vertical(raw_t, base_t, base_pose, sensors if imu else None)
     feet, rel = contact_points(centres, rel, q, qd, -up, geo.foot_radius)
-    down = stance(np.einsum("nj,nlj->nl", up, feet), np.einsum("nj,nlj->nl", up, force), t_s, geo)
+    if sensors is not None and sensors.has_contact:
+        down, rule = contact_stance(raw_t, sensors.contact_t, sensors.contact), "contact sensors"
+    else:
+        load = np.einsum("nj,nlj->nl", up, force)
+        down = stance(np.einsum("nj,nlj->nl", up, feet), load, t_s, geo)
+        rule = "low and loaded" if np.isfinite(load).any() else "low and still (no efforts)"
     if has_pose and len(base_twist) == len(base_t):
         twist = np.column_stack([np.interp(raw_t, base_t, base_twist[:, c]) for c in range(6)])
         vel = twist[:, None, :3] + np.cross(twist[:, None, 3:], feet) + rel
         reference = "odometry twist"
+    elif imu:
+        assert sensors is not None
+        vel, reference = _gyro_residual(raw_t, sensors, rel, feet, down, qd)
     else:
         vel = rigid_residual(rel, feet, down)
         reference = "planted feet"
     along = vel - up[:, None, :] * np.einsum("nlj,nj->nl", vel, up)[..., None]
     speed = np.linalg.norm(along, axis=2)
-    how = {"vertical": "odometry" if has_pose else "body", "reference": reference}
-    return two_samples(speed, settled(down, t_s)), down, {**how, "point": "contact"}
+    how = {"vertical": vertical, "reference": reference, "stance": rule, "point": "contact"}
+    return two_samples(speed, settled(down, t_s)), down, how
+
+
+def _vertical(
+    raw_t: np.ndarray, base_t: np.ndarray, base_pose: np.ndarray, sensors: BodySensors | None
+) -> tuple[np.ndarray, str]:
+    """The world's up in the body frame at the raw stamps (N, 3), and where it came from."""
+    if len(base_t) >= 2:
+        return world_rotation(raw_t, base_t, base_pose)[:, 2, :], "odometry"
+    if sensors is not None:
+        up = at_stamps(raw_t, sensors.imu_t, imu_vertical(sensors.imu_t, sensors.imu))
+        return up / np.linalg.norm(up, axis=1, keepdims=True).clip(1e-12), "imu"
+    return np.broadcast_to([0.0, 0.0, 1.0], (len(raw_t), 3)), "body"
+
+
+def _gyro_residual(raw_t, sensors: BodySensors, rel, feet, down, qd) -> tuple[np.ndarray, str]:
+    """Each foot's velocity against the body's motion with the gyro's rotation rate."""
+    gyro = at_stamps(raw_t, sensors.imu_t, sensors.imu[:, :3])
+    bias = gyro_bias(gyro, down, qd)
+    omega = gyro - (bias if bias is not None else 0.0)
+    what = "imu gyro" + ("" if bias is not None else " (bias not estimated: no standing)")
+    return rotation_residual(rel, feet, down, omega), what

@@ -19,6 +19,7 @@ import dataclasses
 import numpy as np
 
 from prepare.detect._contact import ground_speed
+from prepare.detect._imu import BodySensors
 from prepare.ingest import StoredArrays
 from prepare.robot.joints import knee_efforts, positions
 from prepare.robot.kinematics import LegGeometry, feet_in_world, forward
@@ -134,6 +135,7 @@ def run_signals(
         out.foot_slip_speed = _pool_max(raw_t, speed, ticks, period_ns)
     if "stance" in cues:
         twist = np.asarray(arrays.base_twist)
-        speed, out.cue = ground_speed(geo, raw_t, raw, base_t, base_pose, twist)
+        sensors = BodySensors.of(arrays)
+        speed, out.cue = ground_speed(geo, raw_t, raw, base_t, base_pose, twist, sensors)
         out.stance_speed = _pool_max(raw_t, speed, ticks, period_ns)
     return out

@@ -13,6 +13,7 @@ import sqlite_utils
 from typing_extensions import TypedDict
 
 from prepare.detect._contact import stance_ground_speed
+from prepare.detect._imu import ATTITUDE_TAU_S, BodySensors
 from prepare.ingest import StoredArrays, get_run, load_arrays
 from prepare.records import Ns, record
 from prepare.robot import LEGS
@@ -20,6 +21,8 @@ from prepare.robot.contact import LOW_WINDOW_S, SLIP_SPEED_MPS
 from prepare.robot.joints import DEFAULT_ROBOT
 from prepare.robot.spot import robot_geometry
 from prepare.settings import Settings
+
+IMU_LEAD_NS = int(5 * ATTITUDE_TAU_S * 1e9)
 
 
 @record()
@@ -71,6 +74,8 @@ def range_tracks(
         base_t[near],
         np.asarray(a.base_pose[near]),
         twist[near] if len(twist) == len(base_t) else np.zeros((0, 6)),
+        # the attitude filter settles over seconds: its IMU starts that much before the range
+        BodySensors.of(a, int(t[lo]) - IMU_LEAD_NS, int(t[hi - 1])),
     )
     k = first - lo
     return RangeTracks(slice(first, hi), t[first:hi], speed[k:], planted[k:], how)

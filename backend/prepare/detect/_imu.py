@@ -1,0 +1,118 @@
+"""What the body IMU and the foot-contact sensors give the stance-foot cue (numpy and SciPy):
+
+* the body's rotation rate, the gyro less its bias, estimated where the robot stands still
+  (every foot planted, the joints quiet); with it the planted feet need fit only the body's
+  velocity, so a slide across a trot's diagonal (two planted feet, whose line the feet alone
+  cannot tell a rotation about) is seen;
+* the vertical in the body frame: the IMU's orientation where it gives one, else a
+  complementary filter of gyro and accelerometer (roll and pitch; the accelerometer's
+  gravity corrects the integrated gyro over ``ATTITUDE_TAU_S``);
+* stance from contact sensors: a foot is planted where its sensor reads over a fifth of its
+  own 95th percentile, a rule that fits raw force counts and 0/1 flags alike.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+ATTITUDE_TAU_S = 1.0  # longer than a stride, so gait accelerations barely tilt the vertical
+QUIET_RAD_S = 0.1  # joints slower than this on every leg, every foot planted: standing
+MIN_QUIET = 50  # standing samples needed to estimate the gyro's bias
+CONTACT_SHARE = 0.2  # of a sensor's 95th percentile: its stance threshold
+
+
+@dataclasses.dataclass(frozen=True)
+class BodySensors:
+    """A run's IMU (K, 10) and foot-contact sensors (C, 4) with their stamps (ns), as
+    :class:`~prepare.ingest.StoredArrays` keeps them; empty arrays for what the log lacks."""
+
+    imu_t: np.ndarray
+    imu: np.ndarray
+    contact_t: np.ndarray
+    contact: np.ndarray
+
+    @classmethod
+    def of(cls, arrays, first_ns: int | None = None, last_ns: int | None = None) -> BodySensors:
+        """The sensors of a run's arrays, within ``[first_ns, last_ns]`` when given."""
+        parts = []
+        for t_name, x_name in (("imu_t_ns", "imu"), ("contact_t_ns", "contact")):
+            t = np.asarray(getattr(arrays, t_name))
+            lo, hi = 0, len(t)
+            if first_ns is not None and last_ns is not None:
+                lo, hi = (int(v) for v in np.searchsorted(t, [first_ns, last_ns], "right"))
+                lo = max(lo - 1, 0)
+            parts += [t[lo:hi], np.asarray(getattr(arrays, x_name)[lo:hi], float)]
+        return cls(*parts)
+
+    @property
+    def has_imu(self) -> bool:
+        return len(self.imu_t) >= 2
+
+    @property
+    def has_contact(self) -> bool:
+        return len(self.contact_t) >= 2
+
+
+def at_stamps(t: np.ndarray, src_t: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Columns of ``x`` (K, C) at ``src_t`` interpolated onto ``t`` (N,) -> (N, C)."""
+    rel, src = (t - src_t[0]).astype(float), (src_t - src_t[0]).astype(float)
+    return np.column_stack([np.interp(rel, src, x[:, c]) for c in range(x.shape[1])])
+
+
+def vertical(imu_t: np.ndarray, imu: np.ndarray) -> np.ndarray:
+    """The world's up in the body frame at each IMU sample (K, 3), unit vectors."""
+    q = imu[:, 6:10]
+    if np.isfinite(q).all():
+        w, x, y, z = (q / np.linalg.norm(q, axis=1, keepdims=True)).T
+        # the third row of the body-to-world rotation: world z seen from the body
+        return np.column_stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)])
+    # here, not at the top: keeps SciPy out of start-up
+    from scipy.signal import lfilter
+
+    gyro, acc = imu[:, :3], imu[:, 3:6]
+    dt = float(np.median(np.diff(imu_t))) / 1e9 if len(imu_t) > 1 else 0.005
+    roll_acc = np.arctan2(acc[:, 1], acc[:, 2])
+    pitch_acc = np.arctan2(-acc[:, 0], np.hypot(acc[:, 1], acc[:, 2]))
+    roll_gyro, pitch_gyro = np.cumsum(gyro[:, 0]) * dt, np.cumsum(gyro[:, 1]) * dt
+    a = dt / (ATTITUDE_TAU_S + dt)  # one pole: the accelerometer's part low-passed
+    lo = [a], [1.0, a - 1.0]
+    roll = roll_gyro + lfilter(*lo, roll_acc - roll_gyro, zi=[(1 - a) * roll_acc[0]])[0]
+    pitch = pitch_gyro + lfilter(*lo, pitch_acc - pitch_gyro, zi=[(1 - a) * pitch_acc[0]])[0]
+    return np.column_stack(
+        [-np.sin(pitch), np.sin(roll) * np.cos(pitch), np.cos(roll) * np.cos(pitch)]
+    )
+
+
+def gyro_bias(gyro: np.ndarray, planted: np.ndarray, joint_rates: np.ndarray) -> np.ndarray | None:
+    """The gyro's bias (3,): its median where the robot stands still (every foot planted,
+    every joint slower than ``QUIET_RAD_S``), or None with fewer than ``MIN_QUIET`` such
+    samples (the gyro is then taken as it reads)."""
+    quiet = planted.all(axis=1) & (np.abs(np.nan_to_num(joint_rates)) < QUIET_RAD_S).all(axis=1)
+    if quiet.sum() < MIN_QUIET:
+        return None
+    return np.median(gyro[quiet], axis=0)
+
+
+def contact_stance(t: np.ndarray, contact_t: np.ndarray, contact: np.ndarray) -> np.ndarray:
+    """(N, 4) bool at stamps ``t``: each foot's sensor over :data:`CONTACT_SHARE` of its own
+    95th percentile, the sensor's latest sample at or before each stamp."""
+    top = np.nanpercentile(contact, 95, axis=0)
+    on = contact > CONTACT_SHARE * np.where(top > 0, top, np.inf)
+    idx = np.clip(np.searchsorted(contact_t, t, side="right") - 1, 0, len(contact_t) - 1)
+    return on[idx]
+
+
+def rotation_residual(
+    rel: np.ndarray, feet: np.ndarray, planted: np.ndarray, omega: np.ndarray
+) -> np.ndarray:
+    """Each foot's velocity against the body's motion (N, 4, 3), the rotation rate
+    ``omega`` (N, 3) known: a planted foot satisfies ``v + w x r_i + rel_i = 0``, so ``v`` is
+    the planted feet's mean of ``-(w x r_i + rel_i)``; NaN in rows with fewer than two."""
+    d = rel + np.cross(omega[:, None, :], feet)
+    w = planted.astype(float)[..., None]
+    count = w.sum(axis=1)
+    v = -(d * w).sum(axis=1) / np.maximum(count, 1)
+    res = d + v[:, None, :]
+    return np.where((count >= 2)[:, :, None], res, np.nan)
