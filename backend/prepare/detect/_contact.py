@@ -141,7 +141,8 @@ def ground_speed(
     ``raw`` is (N, 36) in SIGNALS order; a run without measured velocities has them derived
     at ingest, without efforts the load gate is left out."""
     speed, down, how = stance_ground_speed(geo, raw_t, raw, base_t, base_pose, base_twist, sensors)
-    return speed, {**how, "noise_floor_mps": round(noise_floor(speed, down), 5)}
+    floor = round(noise_floor(speed, down), 5)
+    return speed, {**how, "noise_floor_mps": floor, "meaning": meaning(how)}
 
 
 def stance_ground_speed(
@@ -206,3 +207,25 @@ def _gyro_residual(raw_t, sensors: BodySensors, rel, feet, down, qd) -> tuple[np
     omega = gyro - (bias if bias is not None else 0.0)
     what = "imu gyro" + ("" if bias is not None else " (bias not estimated: no standing)")
     return rotation_residual(rel, feet, down, omega), what
+
+
+_REFERENCE_MEANS = {
+    "odometry twist": "Feet are judged against the odometry's twist: any foot's slide shows, "
+    "as far as the odometry is true.",
+    "imu gyro": "Feet are judged against the gyro's rotation and the planted feet's velocity: "
+    "a slide shows even across a trot's diagonal; leg-model and timing errors add noise.",
+    "planted feet": "Feet are judged against each other only: a slide that a turn of the body "
+    "could explain (two planted feet on a trot's diagonal) does not show, so recall is lower.",
+}
+_STANCE_MEANS = {
+    "contact sensors": " Stance is the foot sensors'.",
+    "low and loaded": " Stance is low and loaded, from kinematics and efforts.",
+    "low and still (no efforts)": " Without efforts stance is low and still: a foot touching "
+    "down or lifting off may count as planted for a few samples, and show as speed.",
+}
+
+
+def meaning(how: dict) -> str:
+    """One sentence on what the reference and the stance rule mean for recall."""
+    ref = how["reference"].split(" (")[0]
+    return _REFERENCE_MEANS.get(ref, "") + _STANCE_MEANS.get(how["stance"], "")
