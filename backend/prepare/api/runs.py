@@ -2,17 +2,19 @@
 
 from __future__ import annotations
 
+import io
 import json
 from typing import Annotated, Any
 
 import numpy as np
-from fastapi import APIRouter, Query, Request
+from fastapi import APIRouter, Query, Request, Response
 
 from prepare import jobs
 from prepare.api._upload import receive_upload
 from prepare.api.deps import ANNOTATOR, DbDep, Lead, SettingsDep
 from prepare.api.jobs import answer, settle
-from prepare.api.schemas import Runs, Signals, Uploaded
+from prepare.api.schemas import Runs, Signals, Uploaded, media
+from prepare.detect import write_tracks_csv
 from prepare.errors import BadRequest, BadUpload
 from prepare.ingest import Run, get_run, list_runs, load_arrays, sniff_format
 from prepare.robot import SIGNALS, parse_joint_map
@@ -194,6 +196,24 @@ def signals(
         t_ns=t[sel].tolist(),
         valid=arrays.tick_valid[sel].tolist(),
         signals={n: _json_column(values[:, k]) for k, n in enumerate(wanted)},
+    )
+
+
+@router.get(
+    "/{run_id}/tracks.csv",
+    dependencies=[ANNOTATOR],
+    summary="Detection's foot tracks of a run as CSV: per tick each foot's stance and speed",
+    response_class=Response,
+    responses=media("text/csv"),
+)
+def tracks_csv(run_id: int, db: DbDep, settings: SettingsDep) -> Response:
+    out = io.StringIO()
+    write_tracks_csv(db, settings, run_id, out)
+    name = f"run-{run_id}-tracks.csv"
+    return Response(
+        out.getvalue(),
+        media_type="text/csv",
+        headers={"Content-Disposition": f'attachment; filename="{name}"'},
     )
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 from prepare._progress import Progress
@@ -18,7 +19,13 @@ def add_commands(sub, commands: dict) -> None:
     _add_detect(sub)
     _add_windows(sub)
     commands.update(
-        {"ingest": _ingest, "simulate": _simulate, "detect": _detect, "windows": _windows}
+        {
+            "ingest": _ingest,
+            "simulate": _simulate,
+            "detect": _detect,
+            "windows": _windows,
+            "tracks": _tracks,
+        }
     )
 
 
@@ -110,6 +117,13 @@ def _add_windows(sub) -> None:
     w = sub.add_parser("windows", help="print a run's review items (times on the log's clock)")
     w.add_argument("run_id", type=int, metavar="RUN_ID")
     w.add_argument("--json", action="store_true", help="print as JSON")
+    t = sub.add_parser(
+        "tracks",
+        help="write detection's foot tracks of a run as CSV, one row a tick: stance and "
+        "ground speed of each foot and the reference used",
+    )
+    t.add_argument("run_id", type=int, metavar="RUN_ID")
+    t.add_argument("-o", "--output", type=Path, metavar="FILE", help="CSV file (default: stdout)")
 
 
 def _ingest(args: argparse.Namespace, settings: Settings) -> int:
@@ -252,6 +266,26 @@ def _detect(args: argparse.Namespace, settings: Settings) -> int:
             f"reduction {out['effort_reduction']:.1%}, {out['audits']} audit windows, "
             f"{out['doubles']} items for two annotators"
         )
+    return 0
+
+
+def _tracks(args: argparse.Namespace, settings: Settings) -> int:
+    # here, not at the top: `prepare --help` loads none of the pipeline
+    from prepare.db import connect
+    from prepare.detect import write_tracks_csv
+
+    db = connect(settings, migrate=True)
+    if args.output is None:
+        write_tracks_csv(db, settings, args.run_id, sys.stdout)
+        return 0
+    part = args.output.with_name(args.output.name + ".part")  # a whole file, or none
+    try:
+        with part.open("w", newline="") as f:
+            rows = write_tracks_csv(db, settings, args.run_id, f)
+        part.replace(args.output)
+    finally:
+        part.unlink(missing_ok=True)
+    print(f"run {args.run_id}: {rows} ticks -> {args.output}")
     return 0
 
 

@@ -44,7 +44,13 @@ from prepare.detect._items import (
 )
 from prepare.detect._scorers import CUES, DEFAULT_DETECTOR, DETECTORS, PEAKED, SPEED
 from prepare.detect._signals import RunSignals, foot_slip_speed, run_signals
-from prepare.detect._tracks import FootTracks, RangeTracks, foot_tracks, range_tracks
+from prepare.detect._tracks import (
+    FootTracks,
+    RangeTracks,
+    foot_tracks,
+    range_tracks,
+    write_tracks_csv,
+)
 from prepare.errors import NotFound, UnknownDetector
 from prepare.ingest import StoredArrays, get_run, load_arrays
 from prepare.records import Ns, record
@@ -78,6 +84,7 @@ __all__ = [
     "flag",
     "flagged_ticks",
     "foot_tracks",
+    "write_tracks_csv",
     "range_tracks",
     "foot_slip_speed",
     "get_detection",

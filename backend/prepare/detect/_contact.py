@@ -133,8 +133,9 @@ def ground_speed(
     base_pose: np.ndarray,
     base_twist: np.ndarray,
     sensors: BodySensors | None = None,
-) -> tuple[np.ndarray, dict]:
-    """Along-ground speed [m/s] of each stance foot that two samples show (N, 4), and how it
+) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Along-ground speed [m/s] of each stance foot that two samples show (N, 4), the stance
+    of each foot (N, 4) bool, and how it
     was computed: ``{"vertical": "odometry" | "imu" | "body", "reference": "odometry twist" |
     "imu gyro" | "planted feet", "stance": ..., "point": "contact", "noise_floor_mps": ...}``
     (:func:`stance_ground_speed`, :func:`noise_floor`).
@@ -142,7 +143,7 @@ def ground_speed(
     at ingest, without efforts the load gate is left out."""
     speed, down, how = stance_ground_speed(geo, raw_t, raw, base_t, base_pose, base_twist, sensors)
     floor = round(noise_floor(speed, down), 5)
-    return speed, {**how, "noise_floor_mps": floor, "meaning": meaning(how)}
+    return speed, down, {**how, "noise_floor_mps": floor, "meaning": meaning(how)}
 
 
 def stance_ground_speed(

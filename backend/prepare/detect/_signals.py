@@ -52,6 +52,7 @@ class RunSignals:
     has_odometry: bool
     stance_speed: np.ndarray | None = None
     cue: dict | None = None
+    stance: np.ndarray | None = None  # (M, 4) bool: a foot planted at some sample of the tick
 
 
 def _pool_max(raw_t: np.ndarray, raw_x: np.ndarray, ticks: np.ndarray, period: int) -> np.ndarray:
@@ -136,6 +137,7 @@ def run_signals(
     if "stance" in cues:
         twist = np.asarray(arrays.base_twist)
         sensors = BodySensors.of(arrays)
-        speed, out.cue = ground_speed(geo, raw_t, raw, base_t, base_pose, twist, sensors)
+        speed, down, out.cue = ground_speed(geo, raw_t, raw, base_t, base_pose, twist, sensors)
         out.stance_speed = _pool_max(raw_t, speed, ticks, period_ns)
+        out.stance = _pool_max(raw_t, down.astype(float), ticks, period_ns) > 0
     return out

@@ -6,7 +6,9 @@ annotator reads. The API route keeps its path, ``/foot-cues``."""
 
 from __future__ import annotations
 
+import csv
 import dataclasses
+from typing import TextIO
 
 import numpy as np
 import sqlite_utils
@@ -14,6 +16,7 @@ from typing_extensions import TypedDict
 
 from prepare.detect._contact import stance_ground_speed
 from prepare.detect._imu import ATTITUDE_TAU_S, BodySensors
+from prepare.detect._signals import run_signals
 from prepare.ingest import StoredArrays, get_run, load_arrays
 from prepare.records import Ns, record
 from prepare.robot import LEGS
@@ -79,6 +82,31 @@ def range_tracks(
     )
     k = first - lo
     return RangeTracks(slice(first, hi), t[first:hi], speed[k:], planted[k:], how)
+
+
+def write_tracks_csv(
+    db: sqlite_utils.Database, settings: Settings, run_id: int, out: TextIO
+) -> int:
+    """Detection's foot tracks of run ``run_id`` as CSV, one row a tick of the tick clock, as
+    detection pooled them (each foot's largest speed within the tick, planted at any sample of
+    it): ``stamp_ns``, per foot ``<leg>_stance`` (0/1) and ``<leg>_speed`` [m/s] over the
+    ground (empty in swing), and ``reference`` (odometry, imu or feet). Returns the rows."""
+    run = get_run(db, run_id)
+    arrays = load_arrays(settings.data_dir, run)
+    sig = run_signals(arrays, robot_geometry(run.robot), run.model_clock_ns, frozenset({"stance"}))
+    assert sig.stance is not None and sig.stance_speed is not None and sig.cue is not None
+    reference = _REFERENCE_WORD[sig.cue["reference"].split(" (")[0]]
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow(
+        ["stamp_ns", *(f"{leg}_{k}" for leg in LEGS for k in ("stance", "speed"))] + ["reference"]
+    )
+    for t, on, speed in zip(sig.t_ns.tolist(), sig.stance.tolist(), sig.stance_speed.tolist()):
+        cells = [c for j in range(4) for c in (int(on[j]), f"{speed[j]:.4f}" if on[j] else "")]
+        writer.writerow([t, *cells, reference])
+    return len(sig.t_ns)
+
+
+_REFERENCE_WORD = {"odometry twist": "odometry", "imu gyro": "imu", "planted feet": "feet"}
 
 
 def _bin_starts(n: int, bins: int) -> np.ndarray:
