@@ -87,6 +87,30 @@ async function showDetection(dl) {
     dd.textContent = v;
     dl.append(dt, dd);
   }
+  showHeld(dl, det);
+}
+
+// Candidates past the review budget wait out of the queue until a lead releases them.
+function showHeld(dl, det) {
+  const held = det.held || [];
+  if (!held.length) return;
+  const budget = det.params.budget || {};
+  const dt = document.createElement("dt"), dd = document.createElement("dd");
+  dt.textContent = "waiting";
+  dd.id = "held";
+  dd.textContent = `${held.length} more candidates wait: the review budget keeps at least ` +
+    `${Math.round((budget.min_effort_reduction || 0) * 100)}% of the run out of review. `;
+  const button = el("button", { type: "button", id: "release" }, `Release ${held.length} into the queue`);
+  button.addEventListener("click", () => release(button).catch(fail));
+  dd.append(button);
+  dl.append(dt, dd);
+}
+
+async function release(button) {
+  button.disabled = true;
+  const det = await api(`/api/runs/${runId}/release`, { method: "POST" });
+  $("#held").textContent = `released: ${det.items.length} items in the queue, effort reduction ` +
+    `${(det.effort_reduction * 100).toFixed(0)}%`;
 }
 
 const SCORE_SPAN_NS = 10 * 60e9;     // the traces endpoint's most per request
@@ -132,7 +156,7 @@ async function main() {
   const dl = $("#summary");
   for (const [k, v] of [["file", run.file_name], ["site", run.site ?? "—"],
     ["duration", `${run.duration_s.toFixed(1)} s`], ["signals", run.signals_present.length],
-    ["odometry", run.has_base_pose ? "yes" : "no"]]) {
+    ["robot", run.robot], ["odometry", run.has_base_pose ? "yes" : "no"]]) {
     const dt = document.createElement("dt"), dd = document.createElement("dd");
     dt.textContent = k;
     dd.textContent = v;

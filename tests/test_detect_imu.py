@@ -2,6 +2,7 @@
 stance, and says which it used."""
 
 import csv
+import dataclasses
 
 import numpy as np
 import pytest
@@ -139,7 +140,8 @@ def _go1_figures(db, settings, tmp_path):
         for i in np.flatnonzero(np.diff(truth[:, k].astype(int))):
             near |= np.abs(s - s[i]) <= 0.02
         agree.append(float((down[:, k] == truth[:, k])[~near].mean()))
-    er = detect_run(db, settings, run.id).effort_reduction
+    no_budget = dataclasses.replace(settings, min_effort_reduction=0.0)  # the issue's "off"
+    er = detect_run(db, no_budget, run.id).effort_reduction
     return how, agree, float((speed[down] < 0.15).mean()), er
 
 

@@ -124,6 +124,12 @@ class Settings:
         "which a cue peak becomes a review item (chosen on development logs to hold 95% of "
         "their slip events).",
     )
+    min_effort_reduction: float = _setting(
+        0.6,
+        "The review budget: the least share of a run's ticks left out of review items. Past "
+        "it, candidates wait by their peak as a second tier that a lead releases from the run "
+        "page (0: no budget).",
+    )
     max_item_s: float = _setting(
         3.0, "Longest review item, in s: a longer merged region is split at its quietest ticks."
     )
@@ -223,6 +229,9 @@ class Settings:
         cue = self.slip_cue_mps
         self._require(0.0 < cue < 10.0, "slip_cue_mps", "must be a speed in (0, 10) m/s")
         self._require(self.max_item_s >= 1.0, "max_item_s", "must be >= 1 (one window)")
+        self._require(
+            0.0 <= self.min_effort_reduction < 1.0, "min_effort_reduction", "must be in [0, 1)"
+        )
         names = ", ".join(DETECTOR_NAMES)
         self._require(self.detector in DETECTOR_NAMES, "detector", f"is not one of {names}")
         robots = ", ".join(ROBOT_NAMES)

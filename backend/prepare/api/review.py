@@ -45,6 +45,7 @@ from prepare.detect import (
     check_operating_point,
     foot_tracks,
     get_detection,
+    release_held,
     score_trace,
 )
 from prepare.errors import BadRequest
@@ -151,6 +152,18 @@ def detect(run_id: int, user: Lead, db: DbDep, body: DetectIn | None = None) -> 
 )
 def detection(run_id: int, db: DbDep) -> Detection:
     return get_detection(db, run_id)
+
+
+@router.post(
+    "/api/runs/{run_id}/release",
+    summary="Release the candidates that wait past the review budget into the queue",
+)
+def release_waiting(run_id: int, user: Lead, db: DbDep) -> Detection:
+    waiting = len(get_detection(db, run_id).held)
+    det = release_held(db, run_id)
+    if waiting:
+        audit(db, user["username"], "released held items", f"run {run_id}", items=waiting)
+    return det
 
 
 MAX_TRACE_NS = 10 * 60 * 1_000_000_000

@@ -25,6 +25,7 @@ def add_commands(sub, commands: dict) -> None:
             "detect": _detect,
             "windows": _windows,
             "tracks": _tracks,
+            "release": _release,
         }
     )
 
@@ -124,6 +125,12 @@ def _add_windows(sub) -> None:
     )
     t.add_argument("run_id", type=int, metavar="RUN_ID")
     t.add_argument("-o", "--output", type=Path, metavar="FILE", help="CSV file (default: stdout)")
+    r = sub.add_parser(
+        "release",
+        help="put a run's candidates that wait past the review budget "
+        "(PREPARE_MIN_EFFORT_REDUCTION) into the queue",
+    )
+    r.add_argument("run_id", type=int, metavar="RUN_ID")
 
 
 def _ingest(args: argparse.Namespace, settings: Settings) -> int:
@@ -265,7 +272,10 @@ def _detect(args: argparse.Namespace, settings: Settings) -> int:
             f"run {args.run_id}: {out['items']} review items ({out['detector']}), effort "
             f"reduction {out['effort_reduction']:.1%}, {out['audits']} audit windows, "
             f"{out['doubles']} items for two annotators"
+            + (f"; {out['held']} more wait past the review budget" if out["held"] else "")
         )
+        if out.get("cue"):
+            print(f"  {out['cue']['meaning']}")
     return 0
 
 
@@ -286,6 +296,21 @@ def _tracks(args: argparse.Namespace, settings: Settings) -> int:
     finally:
         part.unlink(missing_ok=True)
     print(f"run {args.run_id}: {rows} ticks -> {args.output}")
+    return 0
+
+
+def _release(args: argparse.Namespace, settings: Settings) -> int:
+    # here, not at the top: `prepare --help` loads none of the pipeline
+    from prepare.db import connect
+    from prepare.detect import get_detection, release_held
+
+    db = connect(settings, migrate=True)
+    waiting = len(get_detection(db, args.run_id).held)
+    det = release_held(db, args.run_id)
+    print(
+        f"run {args.run_id}: released {waiting} items; {len(det.items)} in the queue, "
+        f"effort reduction {det.effort_reduction:.2f}"
+    )
     return 0
 
 

@@ -25,6 +25,7 @@ from pydantic import BaseModel, ConfigDict, computed_field
 from typing_extensions import TypedDict
 
 from prepare.db import inserted_id, transaction, utcnow
+from prepare.detect._budget import held_items, release, store_held, within_budget
 from prepare.detect._items import (
     MAX_CONTAMINATION,
     WINDOW_NS,
@@ -85,6 +86,7 @@ __all__ = [
     "flagged_ticks",
     "foot_tracks",
     "write_tracks_csv",
+    "release_held",
     "range_tracks",
     "foot_slip_speed",
     "get_detection",
@@ -124,6 +126,7 @@ class Detection(BaseModel):
     frames: int
     frames_in_items: int
     items: list[ScoredItem]
+    held: list[ScoredItem] = []  # the second tier: past the review budget, out of the queue
 
     @computed_field  # type: ignore[prop-decorator]  # pydantic's documented pattern
     @property
@@ -261,8 +264,15 @@ def detect_run(
         "cue": signals.cue,
         "tradeoff": tradeoff(signals, scores, run.start_ns, run.end_ns, max_item_ns, detector),
     }
+    items, held = within_budget(signals.t_ns, items, settings.min_effort_reduction)
     ticks_in = int(inside(signals.t_ns, items).sum())
-    det = _store(db, run_id, detector, params, len(signals.t_ns), ticks_in, items)
+    params["budget"] = {
+        "min_effort_reduction": settings.min_effort_reduction,
+        "held": len(held),
+        "held_ticks": int(inside(signals.t_ns, held).sum()),
+        "released": False,
+    }
+    det = _store(db, run_id, detector, params, len(signals.t_ns), ticks_in, items, held)
     _save_scores(settings, det.id, signals.t_ns, scores)
     return det
 
@@ -353,7 +363,7 @@ def _cutoff(p: dict[str, Any], score: np.ndarray) -> float | None:
     return float(score[flags].min()) if flags.any() else None  # exact: flagged_ticks compares
 
 
-def _store(db, run_id, detector, params, ticks, ticks_in, items) -> Detection:
+def _store(db, run_id, detector, params, ticks, ticks_in, items, held=()) -> Detection:
     rng = np.random.default_rng(run_id)
     with transaction(db):
         db.execute("UPDATE detections SET active = 0 WHERE run_id = ?", [run_id])
@@ -371,6 +381,7 @@ def _store(db, run_id, detector, params, ticks, ticks_in, items) -> Detection:
             "sample_share) VALUES (?, ?, ?, ?, ?, 'anomaly', ?, 1.0)",
             [(det_id, run_id, a, b, s, float(rng.random())) for a, b, s in items],
         )
+        store_held(db, det_id, run_id, held)
     return Detection(
         id=det_id,
         run_id=run_id,
@@ -379,6 +390,7 @@ def _store(db, run_id, detector, params, ticks, ticks_in, items) -> Detection:
         frames=ticks,
         frames_in_items=ticks_in,
         items=[ScoredItem(start_ns=a, end_ns=b, score=s) for a, b, s in items],
+        held=[ScoredItem(start_ns=a, end_ns=b, score=s) for a, b, s in held],
     )
 
 
@@ -405,4 +417,13 @@ def get_detection(db: sqlite_utils.Database, run_id: int) -> Detection:
         frames=d["frames"],
         frames_in_items=d["frames_in_items"],
         items=items,
+        held=[ScoredItem(start_ns=a, end_ns=b, score=s) for a, b, s in held_items(db, d["id"])],
     )
+
+
+def release_held(db: sqlite_utils.Database, run_id: int) -> Detection:
+    """Release the active detection's second tier into the queue (:mod:`._budget`)."""
+    det = get_detection(db, run_id)
+    if det.held:
+        release(db, run_id, det.frames_in_items + int(det.params["budget"]["held_ticks"]))
+    return get_detection(db, run_id)

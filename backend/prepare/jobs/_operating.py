@@ -155,6 +155,8 @@ def detect_and_queue(
         "detector": det.detector,
         "items": len(det.items),
         "effort_reduction": det.effort_reduction,
+        "held": len(det.held),  # past the review budget, waiting for a lead's release
+        "cue": det.params.get("cue"),  # the vertical, reference and stance rule used
         **extra,
     }
 

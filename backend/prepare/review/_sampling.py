@@ -44,7 +44,9 @@ def add_audits_and_doubles(
     """Add audit items and mark items for double labelling; returns what was done."""
     run = get_run(db, detection.run_id)
     rng = np.random.default_rng([seed, detection.id])
-    normal = normal_windows(run.start_ns, run.end_ns, detection.spans)
+    # outside both tiers: releasing the second changes nothing the audits estimate
+    held = [(i["start_ns"], i["end_ns"], i["score"]) for i in detection.held]
+    normal = normal_windows(run.start_ns, run.end_ns, sorted(detection.spans + held))
     drawn = db.execute(
         "SELECT COUNT(*) FROM items WHERE run_id = ? AND kind = 'audit' AND active = 1", [run.id]
     ).fetchone()[0]
