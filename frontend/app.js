@@ -68,12 +68,13 @@ async function primaryAction(work) {
   a.dataset.left = String(left ?? 0);
 }
 
-function upload(file, site) {
+function upload(file, site, robot) {
   // XMLHttpRequest, not fetch: only it reports upload progress.
   return new Promise((resolve, reject) => {
     const form = new FormData();
     form.append("file", file);
     if (site) form.append("site", site);
+    if (robot) form.append("robot", robot);
     const xhr = new XMLHttpRequest();
     xhr.open("POST", "/api/runs");
     xhr.setRequestHeader("X-CSRF-Token", csrfToken());
@@ -122,7 +123,7 @@ async function handle(file) {
   clear("#upload-status");
   $("#summary").hidden = true;
   try {
-    const { job } = await upload(file, $("#upload-site").value.trim());
+    const { job } = await upload(file, $("#upload-site").value.trim(), $("#upload-robot").value);
     const done = await waitForJob(job, "ingest");
     const run = await api(`/api/runs/${done.result.run_id}`);
     let detect = null;
