@@ -25,6 +25,9 @@ os.environ.setdefault(
     "MENAGERIE_ROOT", str(Path(__file__).resolve().parents[2] / "shared" / "menagerie")
 )
 CACHE = Path(__file__).resolve().parent / "out"
+# the simulator's log version in the cache's names: 2 added the body IMU (/imu), so a log
+# simulated before it is simulated again, not read without one
+SIM_VERSION = 2
 CONDITIONS = ("none", "noisy", "exact")
 MINUTES = 2.5
 HELD_OUT = {"trot": tuple(range(7001, 7025)), "walk": tuple(range(8101, 8113))}
@@ -34,7 +37,7 @@ FRESH = {"trot": tuple(range(7101, 7113)), "walk": tuple(range(8201, 8207))}
 
 def _stem(seed: int, cond: str, controller: str, kind: str) -> str:
     ctl = "" if controller == "trot" else f"_{controller}"
-    return f"{kind}{ctl}_seed{seed}_{cond}_{MINUTES:g}min"
+    return f"{kind}{ctl}_seed{seed}_{cond}_{MINUTES:g}min_v{SIM_VERSION}"
 
 
 def logs(sets: dict[str, tuple[int, ...]], kind: str) -> list[tuple[Path, Path, str, str]]:

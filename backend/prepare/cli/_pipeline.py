@@ -89,6 +89,12 @@ def _add_simulate(sub) -> None:
         help="walking controller: trot (default) or walk (slower, longer stance, crouched: "
         "three or four feet down much of the time)",
     )
+    m.add_argument(
+        "--no-imu",
+        action="store_true",
+        help="log no body IMU (/imu, 250 Hz, realistic sensors only); with --odometry none: "
+        "the forced 'neither' condition",
+    )
     m.add_argument("-o", "--out", type=Path, required=True, metavar="DIR", help="output folder")
     m.add_argument("--jobs", type=int, help="processes walking pieces in parallel (default: cores)")
     m.add_argument("--json", action="store_true", help="print the result as JSON")
@@ -225,6 +231,7 @@ def _simulate(args: argparse.Namespace, _settings: Settings) -> int:
             sensors=args.sensors,
             odometry=args.odometry,
             controller=args.controller,
+            imu=not args.no_imu,
             progress=show,
         )
     finally:

@@ -103,7 +103,7 @@ def _demo(ctx: JobContext[DemoParams]) -> dict[str, Any]:
     detect it, and queue the next part."""
     folder = ctx.settings.data_dir / "demo"
     p = ctx.params
-    stem = f"demo_seed{p.seed}_{p.minutes:g}min"
+    stem = f"demo_seed{p.seed}_{p.minutes:g}min_imu"  # made again since logs carry an IMU
     path = folder / f"{stem}.mcap"
     if not path.exists():
         simulate(

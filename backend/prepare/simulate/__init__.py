@@ -49,7 +49,7 @@ from prepare.simulate._physics import (
     WalkParams,
     run_walk,
 )
-from prepare.simulate._sensors import ODOMETRY_MODES, SENSOR_MODELS, Sensors
+from prepare.simulate._sensors import ODOMETRY_MODES, SENSOR_MODELS, ImuSensor, Sensors
 from prepare.simulate._terrain import SURFACES, TERRAINS
 
 __all__ = [
@@ -109,6 +109,7 @@ def simulate(
     sensors: str = "realistic",
     odometry: str | None = None,
     controller: str = "trot",
+    imu: bool = True,
 ) -> SimResult:
     """Simulate ``minutes`` of walking and write the log and its ground truth to ``out_dir``.
 
@@ -117,7 +118,10 @@ def simulate(
     pieces finish. ``sensors`` is ``realistic`` or ``legacy``; ``odometry``
     (``noisy``, ``none`` or ``exact``) forces one odometry condition. ``controller`` is
     ``trot`` or ``walk`` (:mod:`prepare.simulate._controller`); the walk's parameters are
-    drawn after every other, so a seed's sensors and world are the same under both. The same
+    drawn after every other, so a seed's sensors and world are the same under both. The body
+    IMU (``/imu`` at 250 Hz, realistic sensors only) is drawn after that, its noise from a
+    stream of its own, so every other topic is what it was before the IMU; ``imu=False``
+    leaves it out (with ``odometry="none"``: the forced "neither" condition). The same
     arguments give the same files.
     """
     if minutes <= 0:
@@ -135,6 +139,7 @@ def simulate(
         )
     walk = WalkParams() if sensors == "legacy" else WalkParams.draw(draws)
     walk = walk.with_controller(controller, draws)
+    imu_sensor = _sensors.draw_imu(draws) if imu and sensors == "realistic" else None
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     total = minutes * 60
@@ -147,6 +152,7 @@ def simulate(
     speed = total / (time.perf_counter() - start)
     stem = stem or f"spot_sim_{terrain}_seed{seed}"
     log, truth = _assemble(segments, np.random.default_rng(seed), sensor)
+    log["imu"] = _imu(segments, log["offsets"], np.random.default_rng([seed, 41]), imu_sensor)
     mcap_path = _write_mcap(out / f"{stem}.mcap", log)
     truth_path = out / f"{stem}.truth.npz"
     meta = {
@@ -154,6 +160,7 @@ def simulate(
         "minutes": minutes,
         "terrain": terrain,
         **_meta(segments, tasks, sensor, walk),
+        "imu": imu_sensor.to_dict() if imu_sensor is not None else None,
     }
     np.savez_compressed(truth_path, meta=json.dumps(meta), **truth)
     return SimResult(
@@ -211,8 +218,9 @@ def _walk_all(tasks: list[tuple], jobs: int, report: Callable[[float, str], None
 def _assemble(segments: list[Segment], rng: np.random.Generator, sensor: Sensors):
     """Join segments on one clock, add the sensors' noise, jitter and drops; split log from
     truth. The truth is on the joint-state stamps."""
-    parts, odom_parts, offset = [], [], T0_NS
+    parts, odom_parts, offset, offsets = [], [], T0_NS, []
     for seg in segments:
+        offsets.append(offset)
         n = len(seg.t_ns)
         keep = seg.logged & (rng.random(n) > sensor.joint_drop)
         stamps = offset + seg.t_ns + rng.integers(0, sensor.stamp_jitter_ns, n)
@@ -242,6 +250,7 @@ def _assemble(segments: list[Segment], rng: np.random.Generator, sensor: Sensors
         ),
     }
     log["odometry"] = _odometry(sensor, rng, odom_parts, cat)
+    log["offsets"] = offsets  # each segment's start on the log's clock
     truth = {
         "stamp_ns": t_ns,
         "slip": cat(lambda s: s.slip.any(axis=1)),
@@ -275,6 +284,22 @@ def _odometry(sensor: Sensors, rng: np.random.Generator, odom_parts, cat) -> lis
     return [(int(a), p[:3], p[3:], w) for a, p, w in zip(t, pose, twist)]
 
 
+def _imu(segments: list[Segment], offsets: list[int], rng, s: ImuSensor | None) -> list:
+    """The ``/imu`` messages: (stamp, gyro, accel), on the joint states' clock (each segment
+    from its offset, as :func:`_assemble` joined them); none without an IMU."""
+    if s is None:
+        return []
+    out = []
+    for seg, offset in zip(segments, offsets):
+        keep = seg.imu_logged & (rng.random(len(seg.imu)) > s.drop)
+        t = seg.imu[:, 0]
+        reading = _sensors.imu(s, rng, t, seg.imu[:, 1:])
+        stamps = offset + np.round(t * 1e9).astype(np.int64) + s.latency_ns
+        stamps = stamps + rng.integers(0, s.jitter_ns, len(t))
+        out += [(int(a), r[:3], r[3:]) for a, r in zip(stamps[keep], reading[keep])]
+    return out
+
+
 def _falls_to_logged(seg: Segment, keep: np.ndarray) -> np.ndarray:
     """A fall marks the first logged sample after it (the fall itself is not logged)."""
     marks = np.zeros(len(seg.t_ns), bool)
@@ -297,6 +322,7 @@ def _write_mcap(path: Path, log) -> Path:
         log["velocity"],
         log["effort"],
         odometry=log["odometry"],
+        imu=log["imu"],
     )
 
 

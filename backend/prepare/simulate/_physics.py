@@ -20,6 +20,7 @@ from prepare.simulate._controller import (
 
 TIMESTEP_S = 0.002
 CONTROL_EVERY = 2  # the controller runs at 250 Hz, the physics at 500 Hz
+IMU_EVERY = 2  # the body IMU reads at 250 Hz
 SLIP_MIN_S = 0.03  # a slide must last this long to be a slip
 STANCE_MIN_S = 0.04  # a foot is in stance once loaded this long (a landing skid is not a slip)
 FALL_HEIGHT_M = 0.22
@@ -45,6 +46,11 @@ class Segment:
     logged: np.ndarray  # (N,) bool: False while settling after a reset
     source: str
     patches: list[dict] = dataclasses.field(default_factory=list)  # the ground walked on
+    # the body IMU at the control rate (IMU_EVERY physics steps): (K, 7) true time [s], gyro
+    # [rad/s] and proper acceleration [m/s^2] in the body frame at the base's origin (where
+    # each robot's imu site is), and whether each reading falls in a logged sample
+    imu: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 7)))
+    imu_logged: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, bool))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -243,6 +249,7 @@ def run_walk(
             "fall",
             "logged",
             "slip_steps",
+            "imu",
         )
     }
     wander = _Wander(rng, trot, spot, walk.speed_mps)
@@ -250,6 +257,7 @@ def run_walk(
     trot.reset(settle_until)
     step_speed, step_load = np.zeros((steps_per_sample, 4)), np.zeros((steps_per_sample, 4))
     step_stance = np.zeros((steps_per_sample, 4), bool)
+    step_imu = np.zeros((steps_per_sample // IMU_EVERY, 7))
     for _sample in range(n_samples):
         fell = False
         for k in range(steps_per_sample):
@@ -262,6 +270,8 @@ def run_walk(
                 data.ctrl[spot.actuator] = HOME_JOINTS if standing else trot.targets(model, data)
             mujoco.mj_step(model, data)
             step_load[k], step_speed[k], step_stance[k] = feet.measure(data)
+            if k % IMU_EVERY == IMU_EVERY - 1:
+                step_imu[k // IMU_EVERY] = imu_reading(model, data, spot)
         up_z = data.xmat[spot.base_body][8]
         if (
             data.qpos[2] - _terrain.ground_z(patches, float(data.qpos[0])) < FALL_HEIGHT_M
@@ -283,6 +293,7 @@ def run_walk(
             fell,
             logged=data.time >= settle_until,
         )
+        rec["imu"].append(step_imu.copy())
     seg = _segment(rec, spot.source)
     seg.patches = [dataclasses.asdict(p) for p in patches]
     return seg
@@ -359,6 +370,15 @@ def _record(rec, data, spot, patches, step_load, step_speed, step_stance, fell, 
     rec["logged"].append(logged and not fell)
 
 
+def imu_reading(model, data, spot: SpotModel) -> np.ndarray:
+    """(7,): time [s], the base's angular velocity (a free joint's is in the body frame) and
+    its proper acceleration in the body frame, what an accelerometer at its origin reads: the
+    world acceleration less the gravity in force (slopes tilt it)."""
+    rot = data.xmat[spot.base_body].reshape(3, 3)  # body to world
+    acc = rot.T @ (data.qacc[:3] - model.opt.gravity)
+    return np.concatenate([[data.time], data.qvel[3:6], acc])
+
+
 def _segment(rec, source: str) -> Segment:
     steps = np.concatenate(rec["slip_steps"])  # (n_steps, 4) at physics rate
     per_sample = len(rec["slip_steps"][0])
@@ -381,6 +401,8 @@ def _segment(rec, source: str) -> Segment:
         fall=np.array(rec["fall"]),
         logged=np.array(rec["logged"]),
         source=source,
+        imu=np.concatenate(rec["imu"]),
+        imu_logged=np.repeat(np.array(rec["logged"]), len(rec["imu"][0])),
     )
 
 

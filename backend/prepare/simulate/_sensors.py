@@ -97,6 +97,54 @@ def draw(
     )
 
 
+@dataclasses.dataclass(frozen=True)
+class ImuSensor:
+    """One log's body IMU: white noise, a constant bias and a bias that drifts (a random
+    walk), per axis, for the gyro [rad/s] and the accelerometer [m/s^2]; its stamps late by a
+    latency and jitter, some messages dropped. No orientation (a raw IMU's)."""
+
+    gyro_noise: float
+    gyro_bias: tuple[float, float, float]
+    gyro_drift: float  # [rad/s / sqrt(s)]
+    accel_noise: float
+    accel_bias: tuple[float, float, float]
+    accel_drift: float  # [m/s^2 / sqrt(s)]
+    latency_ns: int
+    jitter_ns: int
+    drop: float
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def draw_imu(rng: np.random.Generator) -> ImuSensor:
+    """An IMU draw for one log, within what legged robots' MEMS IMUs show (Spot's, Unitree's):
+    taken after every other draw of the log, so its other topics stay as they were."""
+    u = lambda a, b, n=None: np.round(rng.uniform(a, b, n), 6)  # noqa: E731
+    return ImuSensor(
+        gyro_noise=float(u(0.002, 0.01)),
+        gyro_bias=tuple(u(-0.01, 0.01, 3).tolist()),
+        gyro_drift=float(u(1e-4, 1e-3)),
+        accel_noise=float(u(0.02, 0.1)),
+        accel_bias=tuple(u(-0.1, 0.1, 3).tolist()),
+        accel_drift=float(u(1e-3, 1e-2)),
+        latency_ns=int(rng.integers(0, 3_000_001)),
+        jitter_ns=int(rng.integers(200_000, 1_000_001)),
+        drop=float(u(0.0, 0.005)),
+    )
+
+
+def imu(s: ImuSensor, rng: np.random.Generator, t_s: np.ndarray, true: np.ndarray) -> np.ndarray:
+    """IMU readings (K, 6) gyro, accelerometer of the true (K, 6) at true times ``t_s``."""
+    n = len(t_s)
+    dt = np.diff(t_s, prepend=t_s[0] if n else 0.0).clip(0, 1.0)
+    walk = lambda sigma: np.cumsum(rng.normal(0, 1, (n, 3)) * (sigma * np.sqrt(dt))[:, None], 0)  # noqa: E731
+    gyro = true[:, :3] + np.asarray(s.gyro_bias) + walk(s.gyro_drift)
+    acc = true[:, 3:] + np.asarray(s.accel_bias) + walk(s.accel_drift)
+    gyro = gyro + rng.normal(0, s.gyro_noise, (n, 3))
+    return np.column_stack([gyro, acc + rng.normal(0, s.accel_noise, (n, 3))])
+
+
 def joints(
     s: Sensors,
     rng: np.random.Generator,
