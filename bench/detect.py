@@ -230,14 +230,27 @@ def _groups(logs: list[dict]) -> list[tuple[str, list[int]]]:
 def defaults(detectors: list[str], logs: list[dict], scores: dict) -> None:
     """What a newcomer meets: each detector at its default operating point, no audits."""
     from prepare.detect import operating_point
+    from prepare.detect._budget import within_budget
     from prepare.settings import Settings
 
     settings = Settings()
-    print("\n== the defaults, no audits (what the first log of a new site gets)")
+    budget = settings.min_effort_reduction
+    print(
+        "\n== the defaults, no audits (what the first log of a new site gets; review budget "
+        f"{budget})"
+    )
     for name in detectors:
         c, t = operating_point(settings, name, None, None)
         op = {"contamination": c} if c is not None else {"threshold": t}
-        counts = [_counts(g, _items(g, scores[name][k], name, **op)) for k, g in enumerate(logs)]
+        counts = [
+            _counts(
+                g,
+                within_budget(
+                    g["arrays"].tick_t_ns, _items(g, scores[name][k], name, **op), budget
+                )[0],
+            )
+            for k, g in enumerate(logs)
+        ]
         print(f"  {name} at {op}:")
         for label, sel in _groups(logs):
             f, i, hit, hit_long = np.sum([counts[k] for k in sel], axis=0)

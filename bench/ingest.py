@@ -8,7 +8,8 @@ then times, in one run:
 * our decode (``prepare.ingest.read_log``) into the (N, 36) table,
 * our whole ingest (``ingest_file``: hash, decode, align to the model clock, write, insert).
 
-Prints messages/s for each and the ratios. Run: ``./dev bench`` or
+Prints messages/s for each and the ratios; then a CSV with a wide header (12 joints and 5k,
+20k or 60k columns no robot uses) read beside the csv module splitting it. Run: ``./dev bench`` or
 ``.venv/bin/python bench/ingest.py [--minutes M]``.
 """
 
@@ -100,11 +101,53 @@ def ours_ingest(path: Path) -> int:
     return n
 
 
+def wide_csv(folder: Path) -> None:
+    """A CSV of the hardening issue's shape: ``time``, Spot's 12 positions, then ``k`` joint-like
+    columns no robot uses, 3 rows. Our read beside the csv module splitting the same rows."""
+    import csv
+
+    from prepare.errors import BadSamples
+    from prepare.ingest import read_log
+    from prepare.robot import JOINTS
+
+    print("\nwide CSV header (3 rows), best of 3:")
+    for extra in (5_000, 20_000 - 13, 60_000):
+        header = ["time"] + [f"{j}.position" for j in JOINTS] + [f"j{k}.q" for k in range(extra)]
+        zeros = ",".join(["0"] * (12 + extra))
+        path = folder / f"wide{extra}.csv"
+        path.write_text(
+            ",".join(header) + "\n" + "\n".join(f"{0.02 * k},{zeros}" for k in range(3))
+        )
+
+        def ours(path=path) -> str:
+            try:
+                read_log(path)
+                return "read"
+            except BadSamples:
+                return "refused (over 20,000 columns)"
+
+        def split(path=path) -> int:
+            with path.open(newline="") as f:
+                return len(list(csv.reader(f)))
+
+        what = ours()
+        t_ours, t_split = best_of(ours, 3), best_of(split, 3)
+        print(
+            f"  {len(header):>6} columns: ours {t_ours:.3f} s ({what}), csv split alone "
+            f"{t_split:.3f} s, {t_ours / t_split:.1f}x"
+        )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--minutes", type=float, default=30.0)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--wide-only", action="store_true", help="the wide CSV headers only")
     args = ap.parse_args()
+    if args.wide_only:
+        with tempfile.TemporaryDirectory() as d:
+            wide_csv(Path(d))
+        return
     with tempfile.TemporaryDirectory() as d:
         path = Path(d) / "bench.mcap"
         n = make_log(path, args.minutes)
@@ -133,6 +176,7 @@ def main() -> None:
             f"vs raw reader: {whole / raw:.2f}x (target >= 0.5x and >= 150,000 msg/s)"
         )
         print(f"ours (decode only) vs raw reader: {decode / raw:.2f}x")
+        wide_csv(Path(d))
 
 
 if __name__ == "__main__":

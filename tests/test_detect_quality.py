@@ -3,6 +3,8 @@ slip events than the paper's isolation forest, at no lower effort reduction, on 
 noisy odometry and on one with none. (bench/detect.py measures this on 60 held-out minutes;
 these two short logs only guard against regressions.)"""
 
+import dataclasses
+
 import pytest
 
 from prepare.detect import DEFAULT_DETECTOR, events, score_arrays
@@ -65,24 +67,52 @@ def test_default_beats_the_paper_at_no_lower_effort(db, settings, log):
     assert any(d["coverage"] > p["coverage"] for p, d in pairs)
 
 
-@pytest.mark.slow
-def test_the_demos_default_items_against_its_truth(db, settings, tmp_path):
-    """What a newcomer's first run gets: the demo's 4.5-minute part (seed 1, drawn without
-    odometry) detected with the defaults, against its truth file. Issue 28's target, 90% of
-    its slips at effort reduction 0.60 or more, is NOT met: at the default 0.055 m/s the
-    items hold 80% of its 75 slips at effort reduction 0.22 (before issue 28: 40% at 0.90);
-    without odometry the planted feet are the only reference, and in a trot only two are
-    down (bench/README.md, "What limits it"). The floors below guard that figure."""
-    from prepare.detect import covered, detect_run
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory):
+    """The demo's 4.5-minute part (seed 1, drawn without odometry; an IMU since issue 41)."""
     from prepare.jobs import DEMO_PARTS
 
     minutes, seed = DEMO_PARTS[1]
-    log = simulate(minutes=minutes, seed=seed, out_dir=tmp_path, jobs=2)
-    run = ingest_file(db, settings, log.mcap).run
-    truth = load_truth(log.truth)
+    return simulate(minutes=minutes, seed=seed, out_dir=tmp_path_factory.mktemp("demo"), jobs=2)
+
+
+def _demo_figures(db, settings, demo, budget: float) -> tuple[int, float, float]:
+    from prepare.detect import covered, detect_run
+
+    run = ingest_file(db, settings, demo.mcap).run
+    truth = load_truth(demo.truth)
     slips = events(truth["stamp_ns"], truth["slip"])
-    det = detect_run(db, settings, run.id)
+    det = detect_run(db, dataclasses.replace(settings, min_effort_reduction=budget), run.id)
     share = float(covered(slips, det.spans).mean())
-    print(f"demo part 2: {len(slips)} slips, {share:.3f} in items, ER {det.effort_reduction:.3f}")
+    print(
+        f"demo part 2, budget {budget}: {len(slips)} slips, {share:.3f} in items, ER "
+        f"{det.effort_reduction:.3f}, {len(det.held)} held, {det.params['cue']['reference']}"
+    )
     assert truth["meta"]["sensors"]["odometry"] == "none" and len(slips) >= 60
-    assert share >= 0.75 and det.effort_reduction >= 0.18
+    assert det.params["cue"]["reference"].startswith("imu gyro")
+    return len(slips), share, det.effort_reduction
+
+
+@pytest.mark.slow
+def test_the_demos_default_items_against_its_truth(db, settings, demo):
+    """What a newcomer's first run gets, against its truth file. Measured 2026-12-24: with
+    the IMU's gyro as the reference the items hold 87% of its 75 slips at effort reduction
+    0.21 without the review budget (80% at 0.22 against the planted feet before); the
+    default budget (0.6) keeps ER 0.61 and 71% of the slips. The floors guard those."""
+    _n, share, er = _demo_figures(db, settings, demo, 0.0)
+    assert share >= 0.82 and er >= 0.18
+    _n, share, er = _demo_figures(db, settings, demo, settings.min_effort_reduction)
+    assert er >= 0.60 and share >= 0.65
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(
+    strict=True,
+    raises=AssertionError,
+    reason="issue 41's demo target (0.90 of slips at ER 0.60 or more) is not met: 0.71 at "
+    "0.61 with the default budget; the gyro-referenced speed of planted feet peaks over the "
+    "operating point all over a trot (bench/README.md)",
+)
+def test_the_demos_target(db, settings, demo):
+    _n, share, er = _demo_figures(db, settings, demo, settings.min_effort_reduction)
+    assert share >= 0.90 and er >= 0.60

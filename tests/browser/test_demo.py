@@ -8,5 +8,7 @@ def test_first_start_populates_the_app_with_the_demo(demo_server, page):
     row = page.locator("#runs tbody tr")
     row.first.wait_for(timeout=90_000)
     text = row.first.inner_text()
-    assert "demo_seed0_0.5min_imu.mcap" in text and "menagerie" in text and "demo (simulated)" in text
+    assert (
+        "demo_seed0_0.5min_imu.mcap" in text and "menagerie" in text and "demo (simulated)" in text
+    )
     assert page.console_errors == []
