@@ -259,3 +259,33 @@ def test_the_camera_s_echo_of_the_server_s_moves_is_no_user_action():
     follow(client, np.array([0.2, 0.0, 0.46]), state)
     assert not report(framed[0] + [0.1, 0, 0], framed[1] + [0.1, 0, 0])  # an older echo, late
     assert report(framed[0] + [0.5, 0.2, 0], framed[1] + [0.2, 0, 0])  # an orbit
+
+
+class _Removable(FakeScene):
+    """A scene whose nodes can be removed, as viser's can."""
+
+    def _add(self, name, **kw):
+        node = super()._add(name, **kw)
+        node.remove = lambda name=name: self.nodes.pop(name, None)
+        return node
+
+
+def test_a_go1_is_drawn_from_its_own_model():
+    import mujoco
+
+    from prepare.robot.spot import load_robot
+
+    go1 = load_robot("unitree_go1")
+    scene = _Removable()
+    robot = SpotScene(scene, go1)
+    assert any(n.startswith("/spot/FL_calf/g") for n in scene.nodes)  # Go1's bodies, meshed
+    assert len(robot.frames) == go1.model.nbody - 1
+    q = np.tile([0.05, 0.9, -1.8], 4)
+    robot.update(q, None, np.zeros(4), effort=np.zeros(12), effort_scale=np.ones(12))
+    data = mujoco.MjData(go1.model)
+    data.qpos[:7] = [0, 0, go1.home_height_m, 1, 0, 0, 0]
+    data.qpos[go1.qpos_adr] = q
+    mujoco.mj_kinematics(go1.model, data)
+    assert np.allclose([f.frame.position for f in robot.feet], data.geom_xpos[go1.foot_geom])
+    robot.remove()
+    assert not [n for n in scene.nodes if n.startswith("/spot/")]

@@ -205,8 +205,9 @@ class SpotScene:
         self.frames = {}
         for b in range(1, m.nbody):
             self.frames[b] = scene.add_frame(f"{prefix}/{self.body_names[b]}", show_axes=False)
+        self.meshes = []
         for g, b, verts, faces, color in robot_meshes(spot.name, spot.source):
-            scene.add_mesh_simple(
+            mesh = scene.add_mesh_simple(
                 f"{prefix}/{self.body_names[b]}/g{g}",
                 verts,
                 faces,
@@ -216,6 +217,7 @@ class SpotScene:
                 cast_shadow=False,
                 receive_shadow=False,
             )
+            self.meshes.append(mesh)
         self.joint_ids = np.searchsorted(m.jnt_qposadr, spot.qpos_adr)
         # effort balls ride on the joint's body at the joint's anchor: no per-frame pose
         self.efforts = [
@@ -246,9 +248,13 @@ class SpotScene:
         ]
 
     def remove(self) -> None:
-        """Take the robot out of the scene (a node takes its children along)."""
-        for node in [*self.frames.values(), *(f.frame for f in self.feet), *self.trails]:
+        """Take the robot out of the scene, every node it added."""
+        markers = [*self.efforts, *self.feet]
+        spheres = [sphere for m in markers for sphere in m.spheres]
+        for node in [*self.meshes, *spheres, *(m.frame for m in markers), *self.trails]:
             node.remove()
+        for frame in self.frames.values():
+            frame.remove()
 
     def pose(self, joints: np.ndarray, base: np.ndarray | None) -> np.ndarray:
         """Run forward kinematics for (12,) joints and a (7,) base pose; body world poses."""
