@@ -77,33 +77,31 @@ float64 z
 """
 
 
-IMU_MSG = """std_msgs/Header header
-geometry_msgs/Quaternion orientation
-float64[9] orientation_covariance
-geometry_msgs/Vector3 angular_velocity
-float64[9] angular_velocity_covariance
-geometry_msgs/Vector3 linear_acceleration
-float64[9] linear_acceleration_covariance
-================================================================================
-MSG: std_msgs/Header
-builtin_interfaces/Time stamp
-string frame_id
-================================================================================
-MSG: builtin_interfaces/Time
-int32 sec
-uint32 nanosec
-================================================================================
-MSG: geometry_msgs/Quaternion
-float64 x
-float64 y
-float64 z
-float64 w
-================================================================================
-MSG: geometry_msgs/Vector3
-float64 x
-float64 y
-float64 z
-"""
+_SEP = "=" * 80 + "\n"
+# the sub-message definitions the odometry's text already holds, by name, to build others from
+_DEFINED = {
+    block.split("\n", 1)[0].removeprefix("MSG: "): block for block in ODOMETRY_MSG.split(_SEP)[1:]
+}
+IMU_MSG = _SEP.join(
+    [
+        "std_msgs/Header header\n"
+        "geometry_msgs/Quaternion orientation\n"
+        "float64[9] orientation_covariance\n"
+        "geometry_msgs/Vector3 angular_velocity\n"
+        "float64[9] angular_velocity_covariance\n"
+        "geometry_msgs/Vector3 linear_acceleration\n"
+        "float64[9] linear_acceleration_covariance\n",
+        *(
+            _DEFINED[name]
+            for name in (
+                "std_msgs/Header",
+                "builtin_interfaces/Time",
+                "geometry_msgs/Quaternion",
+                "geometry_msgs/Vector3",
+            )
+        ),
+    ]
+)
 
 
 def _cdr_string(out: bytearray, text: str) -> None:
