@@ -133,3 +133,23 @@ def test_the_migration_makes_every_run_spots_and_keeps_references(settings, tmp_
     before = db.execute("SELECT n FROM stats_version").fetchone()[0]
     db.execute("UPDATE runs SET site = 'x'")
     assert db.execute("SELECT n FROM stats_version").fetchone()[0] == before + 1
+
+
+def test_a_model_is_trained_for_the_robot_with_the_most_labels(db, settings, make_mcap):
+    from prepare.jobs import detect_and_queue
+    from prepare.train import one_robot
+
+    spot = ingest_file(db, settings, make_mcap(200)).run
+    go1 = ingest_file(db, settings, make_mcap(200, names=UNITREE, seed=1)).run
+    for run in (spot, go1):
+        detect_and_queue(db, settings, run.id)
+    assert one_robot(db, None, None) == ("boston_dynamics_spot", [spot.id])  # no label: Spot's
+    for k in range(3):  # three labels on the Go1's run, none on Spot's
+        db.execute(
+            "INSERT INTO label_events (run_id, start_ns, end_ns, verdict, annotator, created_at) "
+            "VALUES (?, ?, ?, 'no_slip', 'a', 'x')",
+            [go1.id, go1.start_ns + k, go1.start_ns + k + 10],
+        )
+    assert one_robot(db, None, None) == ("unitree_go1", [go1.id])
+    assert one_robot(db, "boston_dynamics_spot", None) == ("boston_dynamics_spot", [spot.id])
+    assert one_robot(db, None, [go1.id]) == ("unitree_go1", [go1.id])  # the runs asked for

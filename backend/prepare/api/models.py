@@ -18,7 +18,7 @@ from prepare.errors import NotFound
 from prepare.jobs import train_params
 from prepare.models import ModelVersion, sweep_svg
 from prepare.records import JsonInt, json_integer
-from prepare.settings import Preset
+from prepare.settings import Preset, RobotName
 
 router = APIRouter(prefix="/api", tags=["models"])
 
@@ -28,6 +28,7 @@ class TrainIn(BaseModel):
     preset: Preset = "fast"
     history_ms: JsonInt = Field(3600, ge=0, le=60_000)
     lookahead_ms: JsonInt = Field(0, ge=0, le=60_000)
+    robot: RobotName | None = None  # None: the robot with the most labels
 
 
 Millis = Annotated[int, Interval(ge=0, le=60_000), BeforeValidator(json_integer)]
@@ -42,7 +43,10 @@ class SweepIn(BaseModel):
 @router.post("/train", status_code=202, summary="Start a training job")
 def start_training(body: TrainIn, user: Lead, db: DbDep) -> Queued:
     params = train_params(
-        preset=body.preset, history_ms=body.history_ms, lookahead_ms=body.lookahead_ms
+        preset=body.preset,
+        history_ms=body.history_ms,
+        lookahead_ms=body.lookahead_ms,
+        robot=body.robot,
     )
     job, note = jobs.queue_training(db, params, created_by=user["username"])
     audit(db, user["username"], "training", f"job {job}", **params.model_dump(exclude_none=True))

@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 from prepare._progress import Progress
 from prepare.errors import error_from_dict
-from prepare.settings import PRESET_NAMES, Settings
+from prepare.settings import PRESET_NAMES, ROBOT_NAMES, Settings
 
 if TYPE_CHECKING:
     from prepare.jobs import Job
@@ -41,6 +41,11 @@ def _add_train(sub) -> None:
     )
     t.add_argument("--lookahead-ms", type=int, default=0, help="predict the slip this far ahead")
     t.add_argument("--history-ms", type=int, default=3600, help="history window (paper: 3600)")
+    t.add_argument(
+        "--robot",
+        choices=ROBOT_NAMES,
+        help="train on this robot's labelled runs (default: the robot with the most labels)",
+    )
     t.add_argument("--json", action="store_true", help='print {"model_id": ..., "metrics": {...}}')
 
 
@@ -177,7 +182,10 @@ def train(args: argparse.Namespace, settings: Settings) -> int:
 
     db = connect(settings, migrate=True)
     params = train_params(
-        preset=args.preset, history_ms=args.history_ms, lookahead_ms=args.lookahead_ms
+        preset=args.preset,
+        history_ms=args.history_ms,
+        lookahead_ms=args.lookahead_ms,
+        robot=args.robot,
     )
     job, note = queue_training(db, params)
     if note:

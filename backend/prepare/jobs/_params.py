@@ -71,6 +71,7 @@ class TrainParams(JobParams):
     reason: str = "on demand"
     grid: dict[str, list[Any]] | None = None
     label_mark: int | None = None
+    robot: str | None = None  # None: the robot with the most labels (prepare.train.one_robot)
 
 
 class SweepParams(JobParams):

@@ -11,6 +11,7 @@ from prepare.errors import BadRequest
 from prepare.jobs._params import SweepParams, TrainParams
 from prepare.jobs._queue import JobContext, enqueue, handler
 from prepare.models import rank_items, register, store_experiment
+from prepare.robot import describe
 
 SWEEPS = {
     "history": [0, 600, 1200, 2400, 3600, 4800, 6000],
@@ -26,12 +27,15 @@ def train_params(
     reason: str = "on demand",
     grid: dict | None = None,
     label_mark: int | None = None,
+    robot: str | None = None,
 ) -> TrainParams:
     """Checked parameters of a train job (bad ones fail the request, not the job)."""
     # here, not at the top: keeps scikit-learn out of start-up
     from prepare.train import get_preset
 
     get_preset(preset)
+    if robot is not None:
+        describe(robot)  # a robot this tool knows, or the 4xx that lists them
     for name, v in (("history_ms", history_ms), ("lookahead_ms", lookahead_ms)):
         if not isinstance(v, int) or not 0 <= v <= 60_000:
             raise BadRequest(f"{name}={v!r} must be an integer in [0, 60000]", **{name: v})
@@ -42,6 +46,7 @@ def train_params(
         reason=reason,
         grid=grid or None,
         label_mark=label_mark,
+        robot=robot,
     )
 
 
@@ -97,6 +102,7 @@ def run_train(ctx: JobContext[TrainParams]) -> dict[str, Any]:
         history_ms=p.history_ms,
         lookahead_ms=p.lookahead_ms,
         grid=p.grid,
+        robot=p.robot,
         progress=lambda f, s: ctx.progress(0.97 * f, s),
     )
     ctx.progress(0.97, "writing the model files")

@@ -90,6 +90,7 @@ __all__ = [
     "make_pipeline",
     "metrics",
     "model_sequence",
+    "one_robot",
     "run_channels",
     "tick_labels",
     "train_model",
