@@ -162,6 +162,7 @@ def _tour(lead, ann, check, settings, db) -> None:
     csv = f"run_id,start_ns,end_ns,verdict\n{run},{t0},{t0 + 10**9},no_slip\n"
     check(lead.post("/api/labels/import?wait=0", content=csv))  # 202: the job (no worker)
     check(lead.post(f"/api/runs/{run}/detect", json={"contamination": 0.05}))
+    check(lead.post(f"/api/runs/{run}/release"))
     check(lead.post("/api/train", json={}))
     job = check(lead.post("/api/experiments", json={"kind": "lookahead", "values": [0]}))["job"]
     check(lead.get(f"/api/jobs/{job['id']}"))

@@ -81,7 +81,7 @@ def _first_detection_at(db, s, truth, threshold: float) -> None:
     from helpers import label_from_truth
 
     run_id = db.execute("SELECT id FROM runs").fetchone()[0]
-    for table in ("label_spans", "label_events", "leases", "items", "detections"):
+    for table in ("label_spans", "label_events", "leases", "items", "held_items", "detections"):
         db.execute(f"DELETE FROM {table}")
     detect_and_queue(db, s, run_id, threshold=threshold)
     label_from_truth(db, run_id, truth)
