@@ -80,3 +80,31 @@ def test_the_page_says_when_the_worker_is_down(live_server, page, tmp_path):
     page.wait_for_selector("#worker-status:not([hidden])")
     text = page.locator("#worker-status").inner_text()
     assert "killed by SIGKILL" in text and "restarting it in 4 s" in text
+
+
+def test_a_newcomer_uploads_the_real_go1_trot_and_picks_the_go1(live_server, page, tmp_path):
+    """Issue 41's Done-when: the Go1 CSV uploaded with the Go1 picked becomes a Go1 run with a
+    handful of items, and its run page names the robot, the references and the review budget."""
+    import pytest
+
+    go1 = REALDATA / "serow_go1_cerberus2/go1.csv"
+    if not go1.is_file():
+        pytest.skip(f"the shared real data is not at {REALDATA}")
+    page.goto(live_server)
+    page.wait_for_selector("#runs-empty:not([hidden])")
+    page.set_input_files("#upload-file", str(go1))
+    page.select_option("#upload-robot", "unitree_go1")
+    page.click("button[type=submit]")
+    page.wait_for_selector("text=Ingested as run 1", timeout=60_000)
+    items = page.locator("#summary [data-key='items queued']").inner_text()
+    assert items.isdigit() and 1 <= int(items) <= 12, items
+    page.goto(f"{live_server}/run.html?run=1")
+    page.wait_for_selector("body[data-ready=true]", timeout=30_000)
+    summary = page.locator("#summary").inner_text()
+    assert "unitree_go1" in summary
+    assert "vertical from imu, reference imu gyro" in summary, summary
+    assert "low and still (no efforts)" in summary and "what it means" in summary
+    assert "candidates wait" in summary  # the trot floods: the budget holds the rest
+    page.click("#release")
+    page.wait_for_selector("text=released:")
+    assert page.console_errors == []

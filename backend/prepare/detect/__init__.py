@@ -21,11 +21,9 @@ from typing import Any
 
 import numpy as np
 import sqlite_utils
-from pydantic import BaseModel, ConfigDict, computed_field
 from typing_extensions import TypedDict
 
-from prepare.db import inserted_id, transaction, utcnow
-from prepare.detect._budget import held_items, release, store_held, within_budget
+from prepare.detect._budget import within_budget
 from prepare.detect._items import (
     MAX_CONTAMINATION,
     WINDOW_NS,
@@ -43,8 +41,10 @@ from prepare.detect._items import (
     peaks,
     windows,
 )
+from prepare.detect._records import Detection
 from prepare.detect._scorers import CUES, DEFAULT_DETECTOR, DETECTORS, PEAKED, SPEED
 from prepare.detect._signals import RunSignals, foot_slip_speed, run_signals
+from prepare.detect._stored import _store, get_detection, release_held
 from prepare.detect._tracks import (
     FootTracks,
     RangeTracks,
@@ -52,7 +52,7 @@ from prepare.detect._tracks import (
     range_tracks,
     write_tracks_csv,
 )
-from prepare.errors import NotFound, UnknownDetector
+from prepare.errors import UnknownDetector
 from prepare.ingest import StoredArrays, get_run, load_arrays
 from prepare.records import Ns, record
 from prepare.robot.contact import SLIP_SPEED_MPS
@@ -103,43 +103,6 @@ __all__ = [
 ]
 
 TRADEOFF_GRID = (0.005, 0.01, 0.02, 0.03, 0.05, 0.07, 0.1, 0.15, 0.2, 0.3)
-
-
-@record()
-class ScoredItem(TypedDict):
-    start_ns: Ns
-    end_ns: Ns
-    score: float
-
-
-class Detection(BaseModel):
-    """A run's active detection: the detector, its parameters (the operating point, the item
-    cap, the trade-off curve), its ticks in and outside items (``frames``, as the API and the
-    schema call them), and the anomaly items. One declaration for the stage and the API."""
-
-    model_config = ConfigDict(frozen=True, extra="forbid")
-
-    id: int
-    run_id: int
-    detector: str
-    params: dict[str, Any]
-    frames: int
-    frames_in_items: int
-    items: list[ScoredItem]
-    held: list[ScoredItem] = []  # the second tier: past the review budget, out of the queue
-
-    @computed_field  # type: ignore[prop-decorator]  # pydantic's documented pattern
-    @property
-    def effort_reduction(self) -> float:
-        return 1.0 - self.frames_in_items / self.frames if self.frames else 1.0
-
-    @property
-    def spans(self) -> list[tuple[int, int, float]]:
-        """The items as ``(start_ns, end_ns, score)``."""
-        return [(i["start_ns"], i["end_ns"], i["score"]) for i in self.items]
-
-    def to_dict(self) -> dict[str, Any]:
-        return self.model_dump()
 
 
 @record()
@@ -361,69 +324,3 @@ def _cutoff(p: dict[str, Any], score: np.ndarray) -> float | None:
         return None
     flags = flag(score, valid, contamination=p.get("contamination"), threshold=p.get("threshold"))
     return float(score[flags].min()) if flags.any() else None  # exact: flagged_ticks compares
-
-
-def _store(db, run_id, detector, params, ticks, ticks_in, items, held=()) -> Detection:
-    rng = np.random.default_rng(run_id)
-    with transaction(db):
-        db.execute("UPDATE detections SET active = 0 WHERE run_id = ?", [run_id])
-        gone = "SELECT id FROM items WHERE run_id = ? AND active = 1 AND kind = 'anomaly'"
-        db.execute(f"DELETE FROM leases WHERE item_id IN ({gone})", [run_id])
-        db.execute("UPDATE items SET active = 0 WHERE run_id = ? AND kind = 'anomaly'", [run_id])
-        cur = db.execute(
-            "INSERT INTO detections (run_id, detector, params, frames, "
-            "frames_in_items, active, created_at) VALUES (?, ?, ?, ?, ?, 1, ?)",
-            [run_id, detector, json.dumps(params), ticks, ticks_in, utcnow()],
-        )
-        det_id = inserted_id(cur)
-        db.conn.executemany(
-            "INSERT INTO items (detection_id, run_id, start_ns, end_ns, score, kind, rank_random, "
-            "sample_share) VALUES (?, ?, ?, ?, ?, 'anomaly', ?, 1.0)",
-            [(det_id, run_id, a, b, s, float(rng.random())) for a, b, s in items],
-        )
-        store_held(db, det_id, run_id, held)
-    return Detection(
-        id=det_id,
-        run_id=run_id,
-        detector=detector,
-        params=params,
-        frames=ticks,
-        frames_in_items=ticks_in,
-        items=[ScoredItem(start_ns=a, end_ns=b, score=s) for a, b, s in items],
-        held=[ScoredItem(start_ns=a, end_ns=b, score=s) for a, b, s in held],
-    )
-
-
-def get_detection(db: sqlite_utils.Database, run_id: int) -> Detection:
-    """The active detection of a run, with its anomaly items."""
-    rows = list(db.query("SELECT * FROM detections WHERE run_id = ? AND active = 1", [run_id]))
-    if not rows:
-        get_run(db, run_id)
-        raise NotFound(f"run {run_id} has not been through detection yet", run_id=run_id)
-    d = rows[0]
-    items = [
-        ScoredItem(start_ns=r["start_ns"], end_ns=r["end_ns"], score=r["score"])
-        for r in db.query(
-            "SELECT start_ns, end_ns, score FROM items WHERE detection_id = ? AND kind = 'anomaly' "
-            "ORDER BY start_ns",
-            [d["id"]],
-        )
-    ]
-    return Detection(
-        id=d["id"],
-        run_id=run_id,
-        detector=d["detector"],
-        params=json.loads(d["params"]),
-        frames=d["frames"],
-        frames_in_items=d["frames_in_items"],
-        items=items,
-        held=[ScoredItem(start_ns=a, end_ns=b, score=s) for a, b, s in held_items(db, d["id"])],
-    )
-
-
-def release_held(db: sqlite_utils.Database, run_id: int) -> Detection:
-    """Release the active detection's second tier into the queue (:mod:`._budget`)."""
-    det = get_detection(db, run_id)
-    if det.held:
-        release(db, run_id, det.frames_in_items + int(det.params["budget"]["held_ticks"]))
-    return get_detection(db, run_id)
