@@ -138,3 +138,86 @@ def test_unmapped_names_are_listed_within_a_bound(db, settings, tmp_path):
     run = ingest_file(db, settings, _wide(tmp_path, 5_000)).run
     warning = next(w for w in run.warnings if "ignored joints" in w)
     assert len(warning) < 1_000 and "5000 names" in warning
+
+
+FOOT_STATE_ARRAY = """spot_msgs/FootState[] states
+================================================================================
+MSG: spot_msgs/FootState
+geometry_msgs/Point foot_position_rt_body
+uint8 contact
+================================================================================
+MSG: geometry_msgs/Point
+float64 x
+float64 y
+float64 z
+"""
+LOW_STATE = "uint8 level_flag\nint16[4] foot_force\n"  # the fields read, of Unitree's LowState
+
+
+def _with_contact(path, kind: str, names, n: int = 60):
+    """A ROS 2 MCAP of joint states and a foot-contact topic, written by mcap_ros2's writer
+    from the message definitions (as a robot's own driver would)."""
+    from mcap_ros2.writer import Writer
+
+    from prepare.ingest.encode import JOINT_STATE_MSG
+
+    with path.open("wb") as f:
+        w = Writer(f)
+        js = w.register_msgdef("sensor_msgs/msg/JointState", JOINT_STATE_MSG)
+        if kind == "spot":
+            contact = w.register_msgdef("spot_msgs/msg/FootStateArray", FOOT_STATE_ARRAY)
+        else:
+            contact = w.register_msgdef("unitree_legged_msgs/msg/LowState", LOW_STATE)
+        for k in range(n):
+            t = T0_NS + k * 20 * MS
+            stamp = {"sec": t // 10**9, "nanosec": t % 10**9}
+            w.write_message(
+                "/joint_states",
+                js,
+                {
+                    "header": {"stamp": stamp, "frame_id": ""},
+                    "name": list(names),
+                    "position": [0.01 * k] * 12,
+                    "velocity": [0.0] * 12,
+                    "effort": [1.0] * 12,
+                },
+                log_time=t,
+                publish_time=t,
+            )
+            if kind == "spot":  # fl and hr down on even samples, fr and hl on odd ones
+                made = [k % 2 == 0, k % 2 == 1, k % 2 == 1, k % 2 == 0]
+                msg = {
+                    "states": [
+                        {
+                            "foot_position_rt_body": {"x": 0, "y": 0, "z": 0},
+                            "contact": 1 if m else 2,
+                        }
+                        for m in made
+                    ]
+                }
+            else:  # Unitree's order: FR FL RR RL
+                msg = {"level_flag": 0, "foot_force": [10, 20, 30, 40]}
+            w.write_message("/contact", contact, msg, log_time=t + MS, publish_time=t + MS)
+        w.finish()
+    return path
+
+
+def test_spots_foot_state_gives_stance_to_detection(db, settings, tmp_path):
+    path = _with_contact(tmp_path / "spot.mcap", "spot", JOINTS)
+    run = ingest_file(db, settings, path).run
+    a = load_arrays(settings.data_dir, run)
+    assert a.contact.shape == (60, 4)
+    assert a.contact[0].tolist() == [1, 0, 0, 1] and a.contact[1].tolist() == [0, 1, 1, 0]
+    from prepare.detect import detect_run
+
+    assert detect_run(db, settings, run.id).params["cue"]["stance"] == "contact sensors"
+
+
+def test_unitrees_low_state_foot_force_is_read_in_legs_order(db, settings, tmp_path):
+    unitree = [
+        f"{leg}_{p}_joint" for leg in ("FL", "FR", "RL", "RR") for p in ("hip", "thigh", "calf")
+    ]
+    run = ingest_file(db, settings, _with_contact(tmp_path / "go1.mcap", "unitree", unitree)).run
+    a = load_arrays(settings.data_dir, run)
+    assert run.robot == "unitree_go1"
+    assert a.contact[0].tolist() == [20, 10, 40, 30]  # fl fr hl hr of FR FL RR RL

@@ -13,8 +13,9 @@ from prepare.ingest._decode import (
     decode_joint_states,
     decode_objects,
     parse_odometry,
+    schema_decoder,
 )
-from prepare.ingest._sensors import NO_CONTACT, NO_IMU, imu_samples
+from prepare.ingest._sensors import NO_CONTACT, NO_IMU, contact_samples, imu_samples
 from prepare.ingest._sources import JOINT_STATE_TYPES, Channel, Contents
 from prepare.ingest._tf import base_pose_from_tf
 from prepare.robot import JOINTS, SIGNALS, canonical_joint, signal_index
@@ -52,15 +53,7 @@ def _decoder_for(ch: Channel) -> JointStates:
     log_times = np.asarray(ch.log_times, np.int64)
     if ch.type in JOINT_STATE_TYPES or ch.encoding == "json":
         return decode_joint_states(ch.datas, log_times, ch.encoding)
-    factory = _dynamic_factory(ch.encoding)
-    # here, not at the top: keeps mcap out of start-up
-    from mcap.records import Schema
-
-    decode = factory.decoder_for(
-        ch.encoding, Schema(id=0, data=ch.schema, encoding=ch.schema_encoding, name=ch.type)
-    )
-    if decode is None:
-        raise UndecodableEncoding(f"channel {ch.describe()} cannot be decoded")
+    decode = schema_decoder(ch)
 
     def one(_i: int, data: bytes):
         msg = decode(data)
@@ -71,23 +64,6 @@ def _decoder_for(ch: Channel) -> JointStates:
         return int(sec) * 1_000_000_000 + int(nsec), msg
 
     return decode_objects(ch.datas, log_times, one)
-
-
-def _dynamic_factory(encoding: str):
-    if encoding == "cdr":
-        # here, not at the top: keeps mcap-ros2-support out of start-up
-        from mcap_ros2.decoder import DecoderFactory as Ros2Factory
-
-        return Ros2Factory()
-    if encoding == "ros1":
-        # here, not at the top: keeps mcap-ros1-support out of start-up
-        from mcap_ros1.decoder import DecoderFactory as Ros1Factory
-
-        return Ros1Factory()
-    raise UndecodableEncoding(
-        f"message encoding {encoding!r} cannot be decoded; expected cdr, ros1 or json",
-        encoding=encoding,
-    )
 
 
 def pick_joint_channel(contents: Contents) -> Channel:
@@ -234,6 +210,7 @@ def assemble(contents: Contents, joint_map: dict[str, str] | None) -> LogData:
     values = to_signals(states, joint_map, warnings, names)
     stamps, pose, twist = base_pose(contents, warnings)
     imu_t, imu = imu_samples(contents, warnings)
+    contact_t, contact = contact_samples(contents, warnings)
     return LogData(
         contents.format,
         ch.topic,
@@ -246,4 +223,6 @@ def assemble(contents: Contents, joint_map: dict[str, str] | None) -> LogData:
         names,
         imu_t,
         imu,
+        contact_t,
+        contact,
     )

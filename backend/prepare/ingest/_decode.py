@@ -13,6 +13,7 @@ import dataclasses
 import json
 import struct
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -291,3 +292,31 @@ def parse_odometry(buf: bytes, encoding: str) -> tuple[int, np.ndarray, np.ndarr
     except (struct.error, ValueError, KeyError, TypeError, IndexError) as exc:
         raise CorruptLog(f"an Odometry message cannot be decoded as {encoding}: {exc}") from None
     return sec * 1_000_000_000 + nsec, np.array([x, y, z, qw, qx, qy, qz]), np.array(rates)
+
+
+def schema_decoder(ch) -> Callable[[bytes], Any]:
+    """A decoder of ``ch``'s messages (a :class:`~prepare.ingest._sources.Channel`) from the
+    schema the log carries: any ROS 2 (CDR) or ROS 1 message type, as objects."""
+    if ch.encoding == "cdr":
+        # here, not at the top: keeps mcap-ros2-support out of start-up
+        from mcap_ros2.decoder import DecoderFactory as Ros2Factory
+
+        factory: Any = Ros2Factory()
+    elif ch.encoding == "ros1":
+        # here, not at the top: keeps mcap-ros1-support out of start-up
+        from mcap_ros1.decoder import DecoderFactory as Ros1Factory
+
+        factory = Ros1Factory()
+    else:
+        raise UndecodableEncoding(
+            f"message encoding {ch.encoding!r} cannot be decoded; expected cdr, ros1 or json",
+            encoding=ch.encoding,
+        )
+    # here, not at the top: keeps mcap out of start-up
+    from mcap.records import Schema
+
+    schema = Schema(id=0, data=ch.schema, encoding=ch.schema_encoding, name=ch.type)
+    decode = factory.decoder_for(ch.encoding, schema)
+    if decode is None:
+        raise UndecodableEncoding(f"channel {ch.describe()} cannot be decoded")
+    return decode

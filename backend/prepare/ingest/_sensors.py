@@ -6,9 +6,11 @@ own rate, and cleaned as joint states are (bad samples dropped with a warning on
   ``BaseWx ... BaseAz``. Stored as (K, 10): gyro [rad/s], accelerometer [m/s^2], both in the
   body frame, and the orientation ``qw qx qy qz`` (NaN where the IMU gives none: ROS says so
   with ``orientation_covariance[0] = -1``).
-* Foot contact: CSV columns ``<leg>_Force`` (Unitree's foot sensors, raw counts; legs FL FR
-  RL RR) or ``<leg>_contact`` / ``<leg>_force`` (legs fl fr hl hr), stored (C, 4) in LEGS
-  order as the log gives them.
+* Foot contact: Unitree's ``unitree_legged_msgs/LowState`` (``foot_force``, raw counts, feet
+  FR FL RR RL) and Spot's ``spot_msgs/FootStateArray`` (``states[].contact``: 1 made, else
+  not; feet fl fr hl hr), stamped by the log (neither has a header), decoded from the schema
+  the log carries; CSV columns ``<leg>_Force`` (legs FL FR RL RR) or ``<leg>_contact`` /
+  ``<leg>_force`` (legs fl fr hl hr). Stored (C, 4) in LEGS order as the log gives them.
 """
 
 from __future__ import annotations
@@ -20,7 +22,8 @@ import struct
 import numpy as np
 
 from prepare.errors import CorruptLog, UndecodableEncoding
-from prepare.ingest._sources import Contents
+from prepare.ingest._decode import schema_decoder
+from prepare.ingest._sources import Channel, Contents
 from prepare.robot.joints import LEGS, UNITREE_LEGS
 
 IMU_FIELDS = ("wx", "wy", "wz", "ax", "ay", "az", "qw", "qx", "qy", "qz")
@@ -112,3 +115,35 @@ def imu_samples(contents: Contents, warnings: list[str]) -> tuple[np.ndarray, np
     if not rows:
         return np.zeros(0, np.int64), NO_IMU
     return np.asarray(stamps, np.int64), np.vstack(rows)
+
+
+_TO_UNITREE = {leg: unitree for unitree, leg in UNITREE_LEGS.items()}
+_UNITREE_FEET = [("FR", "FL", "RR", "RL").index(_TO_UNITREE[leg]) for leg in LEGS]
+
+
+def _contact_row(ch: Channel, msg) -> np.ndarray:
+    """(4,) in LEGS order from one decoded contact message."""
+    if "LowState" in ch.type:
+        force = list(msg.foot_force)
+        return np.array([force[k] for k in _UNITREE_FEET], float)
+    states = list(msg.states)
+    return np.array([1.0 if s.contact == 1 else 0.0 for s in states[: len(LEGS)]])
+
+
+def contact_samples(contents: Contents, warnings: list[str]) -> tuple[np.ndarray, np.ndarray]:
+    """Log stamps (C,) and readings (C, 4) of the busiest foot-contact channel; one that cannot
+    be decoded is left out with a warning, never failing the log."""
+    chans = [c for c in contents.channels if c.role == "contact" and c.datas]
+    if not chans:
+        return np.zeros(0, np.int64), NO_CONTACT
+    ch = max(chans, key=lambda c: len(c.datas))
+    try:
+        decode = schema_decoder(ch)
+        rows = [_contact_row(ch, decode(d)) for d in ch.datas]
+    except Exception as exc:  # a custom message of another version: its fields may differ
+        warnings.append(f"foot contact {ch.topic} ignored: {type(exc).__name__}: {exc}"[:300])
+        return np.zeros(0, np.int64), NO_CONTACT
+    if any(len(r) != len(LEGS) for r in rows):
+        warnings.append(f"foot contact {ch.topic} ignored: not four feet in every message")
+        return np.zeros(0, np.int64), NO_CONTACT
+    return np.asarray(ch.log_times, np.int64), np.vstack(rows)

@@ -9,6 +9,13 @@ JOINT_STATE_TYPES = {"sensor_msgs/msg/JointState", "sensor_msgs/JointState"}
 ODOMETRY_TYPES = {"nav_msgs/msg/Odometry", "nav_msgs/Odometry"}
 TF_TYPES = {"tf2_msgs/msg/TFMessage", "tf2_msgs/TFMessage"}
 IMU_TYPES = {"sensor_msgs/msg/Imu", "sensor_msgs/Imu"}
+# the foot-contact messages of the robots known (prepare.ingest._sensors reads their fields)
+CONTACT_TYPES = {
+    "unitree_legged_msgs/msg/LowState",
+    "unitree_legged_msgs/LowState",
+    "spot_msgs/msg/FootStateArray",
+    "spot_msgs/FootStateArray",
+}
 
 
 @dataclasses.dataclass
@@ -25,7 +32,8 @@ class Channel:
 
     @property
     def role(self) -> str | None:
-        """``joint_state``, ``odometry``, ``tf``, ``imu`` or None (a channel we do not read)."""
+        """``joint_state``, ``odometry``, ``tf``, ``imu``, ``contact`` or None (a channel we do
+        not read)."""
         if self.type in JOINT_STATE_TYPES or _has_name_and_position(self):
             return "joint_state"
         if self.type in ODOMETRY_TYPES:
@@ -34,6 +42,8 @@ class Channel:
             return "tf"
         if self.type in IMU_TYPES:
             return "imu"
+        if self.type in CONTACT_TYPES:
+            return "contact"
         return None
 
     def describe(self) -> str:
