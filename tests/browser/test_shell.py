@@ -103,7 +103,7 @@ def test_a_newcomer_uploads_the_real_go1_trot_and_picks_the_go1(live_server, pag
     summary = page.locator("#summary").inner_text()
     assert "unitree_go1" in summary
     assert "vertical from imu, reference imu gyro" in summary, summary
-    assert "low and still (no efforts)" in summary and "what it means" in summary
+    assert "contact sensors" in summary and "what it means" in summary  # its FR_Force ...
     assert "candidates wait" in summary  # the trot floods: the budget holds the rest
     page.click("#release")
     page.wait_for_selector("text=released:")
