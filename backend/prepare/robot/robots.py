@@ -3,7 +3,7 @@
 A description says which of the model's joints make which leg (hip x, hip y, knee), which
 geoms are the feet, the base body and the IMU site. Everything else, the leg geometry, the
 foot radius, the mass and with them the stance rule's scales, is read off the compiled model
-(:func:`robot_geometry`), so adding a robot is adding a description here.
+(:func:`prepare.robot.spot.robot_geometry`), so adding a robot is adding a description here.
 
 Signals keep one canonical naming for every quadruped (legs ``fl fr hl hr``, joints
 ``hx hy kn``); :func:`pick_robot` chooses the robot of a log from its joint names when it is

@@ -372,11 +372,15 @@ def _record(rec, data, spot, patches, step_load, step_speed, step_stance, fell, 
 
 def imu_reading(model, data, spot: SpotModel) -> np.ndarray:
     """(7,): time [s], the base's angular velocity (a free joint's is in the body frame) and
-    its proper acceleration in the body frame, what an accelerometer at its origin reads: the
-    world acceleration less the gravity in force (slopes tilt it)."""
+    the proper acceleration an accelerometer at the robot's imu site reads, in the body frame:
+    the origin's world acceleration less the gravity in force (slopes tilt it), plus the lever
+    arm's ``a x r + w x (w x r)`` (zero for Spot's and Go1's sites, at the origin)."""
     rot = data.xmat[spot.base_body].reshape(3, 3)  # body to world
-    acc = rot.T @ (data.qacc[:3] - model.opt.gravity)
-    return np.concatenate([[data.time], data.qvel[3:6], acc])
+    w, alpha = data.qvel[3:6], data.qacc[3:6]
+    r = model.site_pos[spot.imu_site]
+    acc = rot.T @ (data.qacc[:3] - model.opt.gravity) + np.cross(alpha, r)
+    acc = acc + np.cross(w, np.cross(w, r))
+    return np.concatenate([[data.time], w, acc])
 
 
 def _segment(rec, source: str) -> Segment:
