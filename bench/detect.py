@@ -30,7 +30,13 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _heldout import CACHE, development_logs, fresh_logs, heldout_logs  # noqa: E402
+from _heldout import (  # noqa: E402
+    CACHE,
+    SIM_VERSION,
+    development_logs,
+    fresh_logs,
+    heldout_logs,
+)
 
 LABELS = {"dev": "development", "heldout": "held-out", "fresh": "fresh"}
 
@@ -43,18 +49,19 @@ EFFORTS = (0.6, 0.7, 0.8, 0.9)
 COVERAGES = (0.90, 0.95, 0.99)
 
 
-def sim(minutes: float, seed: int) -> Path:
+def sim(minutes: float, seed: int, odometry: str = "noisy") -> Path:
     from prepare.simulate import simulate
 
     CACHE.mkdir(exist_ok=True)
-    stem = f"bench_speed_seed{seed}_{minutes:g}min"
+    cond = "" if odometry == "noisy" else f"_{odometry}"
+    stem = f"bench_speed_seed{seed}_{minutes:g}min{cond}_v{SIM_VERSION}"
     mcap = CACHE / f"{stem}.mcap"
     if not mcap.exists():
-        simulate(minutes=minutes, seed=seed, out_dir=CACHE, stem=stem, odometry="noisy")
+        simulate(minutes=minutes, seed=seed, out_dir=CACHE, stem=stem, odometry=odometry)
     return mcap
 
 
-def speed(minutes: float) -> None:
+def speed(minutes: float, odometry: str = "noisy") -> None:
     from sklearn.ensemble import IsolationForest
 
     from prepare.db import connect
@@ -64,7 +71,7 @@ def speed(minutes: float) -> None:
     from prepare.robot.spot import load_spot
     from prepare.settings import Settings
 
-    mcap = sim(minutes, 1)
+    mcap = sim(minutes, 1, odometry)
     with tempfile.TemporaryDirectory() as d:
         settings = Settings(data_dir=Path(d))
         db = connect(settings, migrate=True)
@@ -84,7 +91,7 @@ def speed(minutes: float) -> None:
     base = min(forest)
     print(
         f"run: {minutes:g} min, {run.samples} raw samples, {run.model_samples} model-clock "
-        f"ticks (realistic sensors, noisy odometry), best of 3"
+        f"ticks (realistic sensors and an IMU, odometry {odometry}), best of 3"
     )
     print(f"IsolationForest fit+score alone      {base:6.2f} s   1.00x")
     for name, (sec, det) in results.items():
@@ -479,6 +486,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--minutes", type=float, default=30.0)
     ap.add_argument("--skip-speed", action="store_true")
+    ap.add_argument(
+        "--speed-odometry",
+        default="noisy",
+        choices=("noisy", "none"),
+        help="the speed run's odometry (none: the gyro is the reference)",
+    )
     ap.add_argument("--detectors", default="stance,paper,combined,kinematic")
     ap.add_argument(
         "--choose",
@@ -498,7 +511,7 @@ def main() -> None:
         print(f"\nspeed holding 95% of development events: {choose_speed(logs, scores['stance'])}")
         return
     if not args.skip_speed:
-        speed(args.minutes)
+        speed(args.minutes, args.speed_odometry)
     which = "fresh" if args.fresh else "heldout"
     logs = _load(which)
     quality(args.detectors.split(","), logs, which)

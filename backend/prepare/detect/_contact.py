@@ -164,8 +164,13 @@ def stance_ground_speed(
     centres, jac = leg_jacobians(geo, q)
     rel, force = contact_state(jac, qd, efforts(raw))
     has_pose = len(base_t) >= 2
-    imu = sensors is not None and sensors.has_imu
-    up, vertical = _vertical(raw_t, base_t, base_pose, sensors if imu else None)
+    # the gyro and accelerometer at the joints' stamps, once, for the vertical and the reference
+    imu = (
+        at_stamps(raw_t, sensors.imu_t, sensors.imu[:, :6])
+        if sensors is not None and sensors.has_imu
+        else None
+    )
+    up, vertical = _vertical(raw_t, base_t, base_pose, sensors if imu is not None else None)
     feet, rel = contact_points(centres, rel, q, qd, -up, geo.foot_radius)
     if sensors is not None and sensors.has_contact:
         down, rule = contact_stance(raw_t, sensors.contact_t, sensors.contact), "contact sensors"
@@ -177,9 +182,8 @@ def stance_ground_speed(
         twist = np.column_stack([np.interp(raw_t, base_t, base_twist[:, c]) for c in range(6)])
         vel = twist[:, None, :3] + np.cross(twist[:, None, 3:], feet) + rel
         reference = "odometry twist"
-    elif imu:
-        assert sensors is not None
-        vel, reference = _gyro_residual(raw_t, sensors, rel, feet, down, qd)
+    elif imu is not None:
+        vel, reference = _gyro_residual(imu[:, :3], rel, feet, down, qd)
     else:
         vel = rigid_residual(rel, feet, down)
         reference = "planted feet"
@@ -196,14 +200,15 @@ def _vertical(
     if len(base_t) >= 2:
         return world_rotation(raw_t, base_t, base_pose)[:, 2, :], "odometry"
     if sensors is not None:
+        # at the IMU's own rate (filtering at the joints' rate moved which peaks the review
+        # budget keeps: the demo's share in items 0.71 -> 0.64), then onto the joints' stamps
         up = at_stamps(raw_t, sensors.imu_t, imu_vertical(sensors.imu_t, sensors.imu))
         return up / np.linalg.norm(up, axis=1, keepdims=True).clip(1e-12), "imu"
     return np.broadcast_to([0.0, 0.0, 1.0], (len(raw_t), 3)), "body"
 
 
-def _gyro_residual(raw_t, sensors: BodySensors, rel, feet, down, qd) -> tuple[np.ndarray, str]:
-    """Each foot's velocity against the body's motion with the gyro's rotation rate."""
-    gyro = at_stamps(raw_t, sensors.imu_t, sensors.imu[:, :3])
+def _gyro_residual(gyro: np.ndarray, rel, feet, down, qd) -> tuple[np.ndarray, str]:
+    """Each foot's velocity against the body's motion with the gyro's rotation rate (N, 3)."""
     bias = gyro_bias(gyro, down, qd)
     omega = gyro - (bias if bias is not None else 0.0)
     what = "imu gyro" + ("" if bias is not None else " (bias not estimated: no standing)")
