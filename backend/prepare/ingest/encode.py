@@ -260,24 +260,28 @@ def _schema_text(encoding: Encoding) -> str:
     )
 
 
-def _write_odometry(writer: Writer, odometry: list[tuple]) -> None:
-    if not odometry:
+def _write_topic(writer: Writer, topic: str, schema: tuple[str, str], messages: list) -> None:
+    """A ROS 2 topic of ``(stamp_ns, cdr bytes)`` messages, log time the stamp (none: none)."""
+    if not messages:
         return
-    sid = writer.register_schema("nav_msgs/msg/Odometry", "ros2msg", ODOMETRY_MSG.encode())
-    cid = writer.register_channel("/odom", "cdr", sid)
-    for stamp, xyz, wxyz, *twist in odometry:
-        data = odometry_cdr(int(stamp), xyz, wxyz, twist=twist[0] if twist else None)
-        writer.add_message(cid, log_time=int(stamp), data=data, publish_time=int(stamp))
+    sid = writer.register_schema(schema[0], "ros2msg", schema[1].encode())
+    cid = writer.register_channel(topic, "cdr", sid)
+    for stamp, data in messages:
+        writer.add_message(cid, log_time=stamp, data=data, publish_time=stamp)
 
 
-def _write_imu(writer: Writer, imu: list[tuple]) -> None:
-    if not imu:
-        return
-    sid = writer.register_schema("sensor_msgs/msg/Imu", "ros2msg", IMU_MSG.encode())
-    cid = writer.register_channel("/imu", "cdr", sid)
-    for stamp, gyro, accel, *wxyz in imu:
-        data = imu_cdr(int(stamp), gyro, accel, wxyz[0] if wxyz else None)
-        writer.add_message(cid, log_time=int(stamp), data=data, publish_time=int(stamp))
+def _odometry_messages(odometry: list[tuple]) -> list[tuple[int, bytes]]:
+    return [
+        (int(t), odometry_cdr(int(t), xyz, wxyz, twist=twist[0] if twist else None))
+        for t, xyz, wxyz, *twist in odometry
+    ]
+
+
+def _imu_messages(imu: list[tuple]) -> list[tuple[int, bytes]]:
+    return [
+        (int(t), imu_cdr(int(t), gyro, accel, wxyz[0] if wxyz else None))
+        for t, gyro, accel, *wxyz in imu
+    ]
 
 
 def write_joint_state_mcap(
@@ -320,7 +324,8 @@ def write_joint_state_mcap(
                 effort[i] if effort is not None else empty,
             )
             writer.add_message(cid, log_time=stamp, data=data, publish_time=stamp, sequence=i)
-        _write_odometry(writer, list(odometry))
-        _write_imu(writer, list(imu))
+        odom = _odometry_messages(list(odometry))
+        _write_topic(writer, "/odom", ("nav_msgs/msg/Odometry", ODOMETRY_MSG), odom)
+        _write_topic(writer, "/imu", ("sensor_msgs/msg/Imu", IMU_MSG), _imu_messages(list(imu)))
         writer.finish()
     return path
