@@ -11,7 +11,7 @@ from prepare.errors import BadSamples
 from prepare.ingest import ingest_file, load_arrays, read_log
 from prepare.ingest._sensors import parse_imu
 from prepare.ingest.encode import IMU_MSG, imu_cdr
-from prepare.robot import JOINTS, LEGS
+from prepare.robot import JOINTS
 
 MS = 1_000_000
 
@@ -46,7 +46,7 @@ def test_an_mcap_imu_is_kept_at_its_rate_and_on_the_tick_clock(db, settings, mak
     run = ingest_file(db, settings, make_mcap(100, imu=imu)).run
     a = load_arrays(settings.data_dir, run)
     assert (
-        a.has_imu
+        len(a.imu_t_ns) == 400
         and a.imu.shape == (400, 10)
         and a.imu_t_ns.tolist()[:2] == [T0_NS, T0_NS + 5 * MS]
     )
@@ -54,7 +54,7 @@ def test_an_mcap_imu_is_kept_at_its_rate_and_on_the_tick_clock(db, settings, mak
     assert a.tick_imu.shape == (len(a.tick_t_ns), 6)
     k = 3  # a tick on an IMU sample: its value exactly
     assert np.allclose(a.tick_imu[k], a.imu[np.searchsorted(a.imu_t_ns, a.tick_t_ns[k]), :6])
-    assert not a.has_contact and a.contact.shape == (0, 4)
+    assert a.contact_t_ns.shape == (0,) and a.contact.shape == (0, 4)
 
 
 def test_undecodable_imu_messages_cost_a_warning_not_the_log(db, settings, make_mcap, tmp_path):
@@ -101,7 +101,6 @@ def test_the_real_go1_log_keeps_its_imu_and_foot_sensors(db, settings):
     assert 9.0 < np.median(a.imu[:, 5]) < 10.5  # gravity on the body's z
     assert a.contact.shape == (10148, 4)
     assert a.contact[0].tolist() == [71, 1, 169, 150]  # FL FR RL RR of its first row
-    assert LEGS == ("fl", "fr", "hl", "hr")
 
 
 def _wide(tmp_path, extra: int):

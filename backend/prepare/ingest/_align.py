@@ -48,14 +48,6 @@ class StoredArrays:
     contact_t_ns: np.ndarray
     contact: np.ndarray
 
-    @property
-    def has_imu(self) -> bool:
-        return len(self.imu_t_ns) >= 2
-
-    @property
-    def has_contact(self) -> bool:
-        return len(self.contact_t_ns) >= 2
-
     def odometry_near(self, first_ns: int, last_ns: int) -> slice:
         """The odometry samples that interpolate ``[first_ns, last_ns]`` exactly: one either
         side (np.interp holds the end values), and two at least, so a range past the
