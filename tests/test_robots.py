@@ -31,6 +31,15 @@ def test_spots_geometry_and_stance_scales_are_todays():
     assert robot_geometry("boston_dynamics_spot", "fallback").to_dict() == geo.to_dict()
 
 
+@pytest.mark.parametrize("source", ["menagerie", "fallback"])
+def test_the_reference_spot_figures_are_the_models(source):
+    from prepare.robot.robots import SPOT_LEG_M, SPOT_MASS_KG
+
+    spot = load_robot("boston_dynamics_spot", source)
+    assert abs(spot.mass_kg - SPOT_MASS_KG) < 1e-6
+    assert abs(robot_geometry("boston_dynamics_spot", source).leg_length_m - SPOT_LEG_M) < 1e-5
+
+
 def test_go1s_geometry_comes_from_its_model_scaled_by_mass_and_leg():
     geo, go1 = robot_geometry("unitree_go1"), load_robot("unitree_go1")
     assert np.allclose(geo.knee[:, 2], -0.213) and np.allclose(geo.foot[:, 2], -0.213)

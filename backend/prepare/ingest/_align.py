@@ -113,11 +113,10 @@ def _derive_velocity(t, x, present, derived: list[str]) -> None:
             derived.append(SIGNALS[v])
 
 
-def _sensor(t, x, needed: int, ticks, what: str, warnings: list[str]):
+def _sensor(t, x, needed: int, ticks, name: str, warnings: list[str]):
     """A sensor's samples sorted, without duplicate stamps or samples whose first ``needed``
     fields are not finite (said on the run; nothing else is lost), and those fields on the
     tick clock (NaN outside the sensor's span). Fewer than two good samples: none."""
-    name = what or "foot contact"
     t, x = _sort_dedup(np.asarray(t, np.int64), np.asarray(x, float), name, warnings)
     good = np.isfinite(x[:, :needed]).all(axis=1) if len(x) else np.zeros(0, bool)
     if len(x) and not good.all():
@@ -176,7 +175,9 @@ def align(log: LogData, *, period_ns: int, max_gap_ns: int, max_bad_fraction: fl
             "does not interpolate across them"
         )
     imu_t, imu, tick_imu = _sensor(log.imu_stamps_ns, log.imu, 6, ticks, "IMU", warnings)
-    contact_t, contact, _ = _sensor(log.contact_stamps_ns, log.contact, 4, ticks, "", warnings)
+    contact_t, contact, _ = _sensor(
+        log.contact_stamps_ns, log.contact, 4, ticks, "foot contact", warnings
+    )
     return RunArrays(
         raw_t_ns=t,
         raw_values=x,

@@ -144,7 +144,13 @@ def _model_file(name: str) -> tuple[Path | None, str]:
 
 def model_sha256(name: str) -> str | None:
     """The SHA-256 of the robot's model file in use (None: the built-in fallback)."""
-    path = model_file(name)
+    return _model_sha256(describe(name).name)
+
+
+@functools.lru_cache(maxsize=len(ROBOTS))
+def _model_sha256(name: str) -> str | None:
+    # every ingest records it: read the file once per process
+    path = _model_file(name)[0]
     return hashlib.sha256(path.read_bytes()).hexdigest() if path is not None else None
 
 
