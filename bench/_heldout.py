@@ -5,7 +5,8 @@ in turn (none, noisy, exact); every other parameter (sensors, gait, world) is dr
 seed. Cached in bench/out/.
 
 * Development, used to choose the detector and its operating point: trot seeds 900-911
-  (30 minutes), walk seeds 950-955 (15 minutes).
+  (30 minutes), walk seeds 950-955 (15 minutes); and without odometry (with the IMU), trot
+  seeds 912-923 and walk 956-961 (45 minutes, issue 41).
 * Held out, never run while developing: trot seeds 7001-7024 (60 minutes; held out since
   issue 16), walk seeds 8101-8112 (30 minutes; drawn for issue 28, when the second walking
   controller came, and first simulated for its report).
@@ -14,6 +15,11 @@ seed. Cached in bench/out/.
   once (that no single speed suited noisy odometry and none, which led to the noise floor),
   so the held-out set is no longer wholly unseen; the fresh set is, and `bench/detect.py
   --fresh` reports on it.
+
+The Unitree Go1 (``robot="unitree_go1"``, issue 41; the same sensor draws, the walk scaled to
+its legs): development trot seeds 960-965 and walk 975-977 (22.5 minutes), held out trot
+9001-9012 and walk 9101-9106 (45 minutes), drawn before the Go1 first walked and first
+simulated for the issue's report.
 """
 
 from __future__ import annotations
@@ -33,23 +39,36 @@ MINUTES = 2.5
 HELD_OUT = {"trot": tuple(range(7001, 7025)), "walk": tuple(range(8101, 8113))}
 DEVELOPMENT = {"trot": tuple(range(900, 912)), "walk": tuple(range(950, 956))}
 FRESH = {"trot": tuple(range(7101, 7113)), "walk": tuple(range(8201, 8207))}
+# more development logs without odometry (issue 41's second attempt at that cell: the 6 of
+# DEVELOPMENT were too few to choose on), all of them "none"
+DEVELOPMENT_NO_ODOMETRY = {"trot": tuple(range(912, 924)), "walk": tuple(range(956, 962))}
+GO1 = "unitree_go1"
+GO1_HELD_OUT = {"trot": tuple(range(9001, 9013)), "walk": tuple(range(9101, 9107))}
+GO1_DEVELOPMENT = {"trot": tuple(range(960, 966)), "walk": tuple(range(975, 978))}
 
 
-def _stem(seed: int, cond: str, controller: str, kind: str) -> str:
+def _stem(seed: int, cond: str, controller: str, kind: str, robot: str | None = None) -> str:
     ctl = "" if controller == "trot" else f"_{controller}"
-    return f"{kind}{ctl}_seed{seed}_{cond}_{MINUTES:g}min_v{SIM_VERSION}"
+    bot = "" if robot is None else "go1_"
+    return f"{bot}{kind}{ctl}_seed{seed}_{cond}_{MINUTES:g}min_v{SIM_VERSION}"
 
 
-def logs(sets: dict[str, tuple[int, ...]], kind: str) -> list[tuple[Path, Path, str, str]]:
-    """(mcap, truth, odometry condition, controller) of every log, simulating what is missing."""
+def logs(
+    sets: dict[str, tuple[int, ...]],
+    kind: str,
+    robot: str | None = None,
+    conditions: tuple[str, ...] = CONDITIONS,
+) -> list[tuple[Path, Path, str, str]]:
+    """(mcap, truth, odometry condition, controller) of every log, simulating what is missing;
+    Spot's unless ``robot`` is the Go1; the conditions in turn."""
     from prepare.simulate import simulate
 
     CACHE.mkdir(exist_ok=True)
     out = []
     for controller, seeds in sets.items():
         for k, seed in enumerate(seeds):
-            cond = CONDITIONS[k % 3]
-            stem = _stem(seed, cond, controller, kind)
+            cond = conditions[k % len(conditions)]
+            stem = _stem(seed, cond, controller, kind, robot)
             mcap = CACHE / f"{stem}.mcap"
             if not mcap.exists():
                 simulate(
@@ -59,6 +78,7 @@ def logs(sets: dict[str, tuple[int, ...]], kind: str) -> list[tuple[Path, Path, 
                     stem=stem,
                     odometry=cond,
                     controller=controller,
+                    **({} if robot is None else {"robot": robot}),
                 )
             out.append((mcap, CACHE / f"{stem}.truth.npz", cond, controller))
     return out
@@ -79,12 +99,32 @@ def fresh_logs(controllers: tuple[str, ...] = ("trot", "walk")):
     return logs({c: FRESH[c] for c in controllers}, "fresh")
 
 
+def no_odometry_development_logs(controllers: tuple[str, ...] = ("trot", "walk")):
+    """The extra development logs without odometry (with the IMU)."""
+    sets = {c: DEVELOPMENT_NO_ODOMETRY[c] for c in controllers}
+    return logs(sets, "dev", conditions=("none",))
+
+
+def go1_heldout_logs(controllers: tuple[str, ...] = ("trot", "walk")):
+    """Every held-out Go1 log of ``controllers``."""
+    return logs({c: GO1_HELD_OUT[c] for c in controllers}, "heldout", GO1)
+
+
+def go1_development_logs(controllers: tuple[str, ...] = ("trot", "walk")):
+    """Every development Go1 log of ``controllers``."""
+    return logs({c: GO1_DEVELOPMENT[c] for c in controllers}, "dev", GO1)
+
+
 if __name__ == "__main__":
     import sys
 
-    which = {"--dev": development_logs, "--fresh": fresh_logs}.get(
-        next((a for a in sys.argv[1:] if a.startswith("--")), ""), heldout_logs
-    )
+    which = {
+        "--dev": development_logs,
+        "--fresh": fresh_logs,
+        "--go1-dev": go1_development_logs,
+        "--dev-none": no_odometry_development_logs,
+        "--go1": go1_heldout_logs,
+    }.get(next((a for a in sys.argv[1:] if a.startswith("--")), ""), heldout_logs)
     ctl = tuple(a for a in sys.argv[1:] if not a.startswith("--")) or ("trot", "walk")
     for m, _, c, k in which(ctl):
         print(m.name, c, k, flush=True)

@@ -5,7 +5,8 @@ stance detector's default operating point, per odometry condition and pooled.
 highest budget of the grid whose items keep the pooled share of events within 0.02 of no budget
 (the budget should bind where the detector floods, not where it works). Without it, on the
 held-out logs (trot 7001-7024, walk 8101-8112), never used for the choice; ``--fresh`` the
-fresh ones. Effort reduction is pooled over frames; intervals Wilson 95% over events.
+fresh ones; ``--go1`` the Unitree Go1's (development 960-965/975-977, held out 9001-9012/
+9101-9106). Effort reduction is pooled over frames; intervals Wilson 95% over events.
 Run: ``.venv/bin/python bench/budget.py [--choose | --fresh]``.
 """
 
@@ -51,8 +52,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--choose", action="store_true", help="choose the default on dev logs")
     ap.add_argument("--fresh", action="store_true", help="the fresh logs, not the held-out")
+    ap.add_argument("--go1", action="store_true", help="the Unitree Go1's logs, not Spot's")
     args = ap.parse_args()
     which = "dev" if args.choose else "fresh" if args.fresh else "heldout"
+    if args.go1:
+        which = "go1-dev" if args.choose else "go1"
     t0 = time.perf_counter()
     logs = _load(which)
     scores = [score_arrays(g["arrays"], "stance", g["run"].model_clock_ns)[1] for g in logs]

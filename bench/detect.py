@@ -35,10 +35,28 @@ from _heldout import (  # noqa: E402
     SIM_VERSION,
     development_logs,
     fresh_logs,
+    go1_development_logs,
+    go1_heldout_logs,
     heldout_logs,
+    no_odometry_development_logs,
 )
 
-LABELS = {"dev": "development", "heldout": "held-out", "fresh": "fresh"}
+LABELS = {
+    "dev": "development",
+    "heldout": "held-out",
+    "fresh": "fresh",
+    "go1-dev": "Go1 development",
+    "go1": "Go1 held-out",
+    "dev-none": "development (no odometry)",
+}
+SETS = {
+    "dev": development_logs,
+    "fresh": fresh_logs,
+    "heldout": heldout_logs,
+    "go1-dev": go1_development_logs,
+    "go1": go1_heldout_logs,
+    "dev-none": no_odometry_development_logs,
+}
 
 GRID = np.concatenate([[0.0], np.geomspace(0.001, 0.45, 70)])
 SPEEDS = np.geomspace(0.02, 1.5, 60)  # the stance cue's operating points [m/s]
@@ -112,8 +130,7 @@ def _load(which: str = "heldout") -> list[dict]:
     settings = Settings(data_dir=Path(d))
     db = connect(settings, migrate=True)
     logs = []
-    sets = {"dev": development_logs, "fresh": fresh_logs, "heldout": heldout_logs}
-    for mcap, truth_path, cond, controller in sets[which]():
+    for mcap, truth_path, cond, controller in SETS[which]():
         run = ingest_file(db, settings, mcap).run
         arrays = load_arrays(settings.data_dir, run)
         truth = load_truth(truth_path)
@@ -127,7 +144,8 @@ def _load(which: str = "heldout") -> list[dict]:
                 "long": length >= LONG_NS,
                 "cond": cond,
                 "controller": controller,
-                "cell": f"{controller}/{cond}",
+                "cell": f"{'go1 ' if run.robot != 'boston_dynamics_spot' else ''}"
+                f"{controller}/{cond}",
             }
         )
     return logs
@@ -504,15 +522,22 @@ def main() -> None:
         action="store_true",
         help="the fresh logs (drawn after the detector was final) instead of the held-out ones",
     )
+    ap.add_argument(
+        "--robot",
+        default="spot",
+        choices=("spot", "go1"),
+        help="the simulated robot of the quality logs (go1: the Unitree Go1's sets)",
+    )
     args = ap.parse_args()
+    go1 = args.robot == "go1"
     if args.choose:
-        logs = _load("dev")
-        scores = quality(args.detectors.split(","), logs, "dev")
+        logs = _load("go1-dev" if go1 else "dev")
+        scores = quality(args.detectors.split(","), logs, "go1-dev" if go1 else "dev")
         print(f"\nspeed holding 95% of development events: {choose_speed(logs, scores['stance'])}")
         return
     if not args.skip_speed:
         speed(args.minutes, args.speed_odometry)
-    which = "fresh" if args.fresh else "heldout"
+    which = "go1" if go1 else "fresh" if args.fresh else "heldout"
     logs = _load(which)
     quality(args.detectors.split(","), logs, which)
     operating_point(logs, LABELS[which])

@@ -23,11 +23,11 @@ os.environ.setdefault(
 def bare_mujoco(seconds: float) -> float:
     import mujoco
 
-    from prepare.simulate._physics import TIMESTEP_S, _reset, build_world
+    from prepare.simulate._physics import TIMESTEP_S, Scale, _reset, build_world
 
     model, spot, _ = build_world("mixed", 50, np.random.default_rng(0))
     data = mujoco.MjData(model)
-    _reset(model, data, spot, x=0, y=0)
+    _reset(model, data, spot, Scale(), x=0, y=0)
     data.ctrl[spot.actuator] = spot.home_qpos()[spot.qpos_adr]
     start = time.perf_counter()
     for _ in range(int(seconds / TIMESTEP_S)):

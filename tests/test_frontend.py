@@ -162,3 +162,14 @@ def test_the_review_page_draws_only_through_render():
     assert set(called) <= {"drawSpans"}, called  # drawLabel draws the span list
     assert set(re.findall(r"\b(draw[A-Z]\w*)\b", body)) == draws - {"drawSpans"}
     assert not re.search(r"\bshow[A-Z]\w*\(", text), "a show*() helper outside render()"
+
+
+def test_the_upload_forms_robots_are_the_known_robots():
+    from prepare.robot import ROBOTS
+
+    html = (FRONTEND / "index.html").read_text()
+    select = re.search(r'<select id="upload-robot".*?</select>', html, re.S)
+    assert select is not None
+    options = re.findall(r'<option value="([^"]*)">([^<]*)</option>', select.group(0))
+    assert options[0][0] == ""  # the default: the log's joint names pick the robot
+    assert dict(options[1:]) == {name: d.display for name, d in ROBOTS.items()}

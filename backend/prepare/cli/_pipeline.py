@@ -59,7 +59,7 @@ def _add_ingest(sub) -> None:
 def _add_simulate(sub) -> None:
     m = sub.add_parser(
         "simulate",
-        help="write MCAP logs of the Spot model walking in MuJoCo, "
+        help="write MCAP logs of a robot (Spot, or the Unitree Go1) walking in MuJoCo, "
         "with ground-truth slips beside them",
     )
     m.add_argument("--minutes", type=float, required=True, help="simulated minutes to log")
@@ -88,6 +88,13 @@ def _add_simulate(sub) -> None:
         choices=_controllers(),
         help="walking controller: trot (default) or walk (slower, longer stance, crouched: "
         "three or four feet down much of the time)",
+    )
+    m.add_argument(
+        "--robot",
+        default="boston_dynamics_spot",
+        choices=ROBOT_NAMES,
+        help="the robot: boston_dynamics_spot (default) or unitree_go1 (Menagerie's model, "
+        "needs MENAGERIE_ROOT; torque motors under a PD loop, the walk scaled to its legs)",
     )
     m.add_argument(
         "--no-imu",
@@ -232,6 +239,7 @@ def _simulate(args: argparse.Namespace, _settings: Settings) -> int:
             odometry=args.odometry,
             controller=args.controller,
             imu=not args.no_imu,
+            robot=args.robot,
             progress=show,
         )
     finally:
@@ -240,6 +248,7 @@ def _simulate(args: argparse.Namespace, _settings: Settings) -> int:
         "mcap": str(res.mcap),
         "truth": str(res.truth),
         "samples": res.samples,
+        "robot": args.robot,
         "sensors": res.sensors.model,
         "odometry": res.sensors.odometry,
         "slip_share": res.slip_share,

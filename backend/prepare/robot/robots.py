@@ -49,6 +49,10 @@ class RobotDescription:
     imu_pos: tuple[float, float, float] = (0.0, 0.0, 0.0)  # in the base body's frame [m]
     schemes: tuple[str, ...] = ()  # the log naming schemes that are this robot's
     fallback: bool = False  # a built-in model stands in where Menagerie is missing
+    # a robot whose motors take torque: the joint PD loop's gains (kp [N m/rad], kd
+    # [N m s/rad]) that make them position servos, as the robot's own low-level loop does;
+    # None where the model's actuators are position servos already (Spot's)
+    servo: tuple[float, float] | None = None
 
 
 _UNITREE_LEG = {leg: unitree for unitree, leg in UNITREE_LEGS.items()}  # "hl" -> "RL"
@@ -84,6 +88,10 @@ ROBOTS: dict[str, RobotDescription] = {
         base="trunk",
         imu_site="imu",
         schemes=("unitree",),
+        # kp as Menagerie's own position default for this model (100); on flat rock the
+        # walking controller slid 1.8% of stance at kp 60, 0.4% at 100, and kp 20 (legged_gym's,
+        # for a policy at 50 Hz) walked half as far (bench/README, issue 41)
+        servo=(100.0, 2.5),
     ),
 }
 assert tuple(ROBOTS) == ROBOT_NAMES

@@ -1,4 +1,7 @@
-"""The physics demo: Spot walking in MuJoCo over patchy ground, logged as MCAP, with ground truth.
+"""The physics demo: a robot walking in MuJoCo over patchy ground, logged as MCAP, with ground
+truth. The robot is Spot (Menagerie's, or the built-in fallback) or the Unitree Go1
+(``robot="unitree_go1"``: Menagerie's model, whose torque motors a PD loop drives; the walk
+and the pushes scaled to its legs and mass; the truth's stance load scaled as detection's).
 
 ``simulate(minutes=..., seed=..., out_dir=...)`` writes ``<stem>.mcap`` (ROS 2
 ``sensor_msgs/msg/JointState`` on ``/joint_states`` at 50 Hz, plus
@@ -13,7 +16,8 @@ earlier, kinder model: small noise, exact odometry, one gait, slopes as tilted
 gravity only.
 
 Slip definition (the ground truth, never read by the app as labels): a foot is
-in *stance* once it has been loaded (normal force > ``LOAD_N`` = 40 N) for
+in *stance* once it has been loaded (normal force > ``LOAD_N`` = 40 N on Spot, the robot's
+``robot_geometry(...).load_n`` on another: 10.1 N on the Go1) for
 ``STANCE_MIN_S`` = 40 ms; a stance foot *slides* at a physics step when the
 material point of its sphere at the contact moves along the ground faster than
 ``SLIP_SPEED_MPS`` = 0.15 m/s; a *slip* is a slide lasting at least
@@ -37,14 +41,16 @@ from typing import Any
 import numpy as np
 
 from prepare.errors import BadRequest
-from prepare.robot.contact import SLIP_SPEED_MPS
+from prepare.robot.contact import LOAD_N, SLIP_SPEED_MPS
+from prepare.robot.joints import DEFAULT_ROBOT
+from prepare.robot.robots import RobotDescription, describe
 from prepare.robot.spot import Source
 from prepare.simulate import _sensors
 from prepare.simulate._controller import CONTROLLERS
+from prepare.simulate._feet import STANCE_MIN_S
 from prepare.simulate._physics import (
-    LOAD_N,
     SLIP_MIN_S,
-    STANCE_MIN_S,
+    Scale,
     Segment,
     WalkParams,
     run_walk,
@@ -77,6 +83,7 @@ ROS_NAMES = [
     for leg in ("front_left", "front_right", "rear_left", "rear_right")
     for part in ("hip_x", "hip_y", "knee")
 ]
+STEMS = {DEFAULT_ROBOT: "spot", "unitree_go1": "go1"}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -91,9 +98,11 @@ class SimResult:
     sensors: Sensors
 
 
-def _walk(args: tuple[float, int, str, Source, WalkParams]) -> Segment:
-    seconds, seed, terrain, source, walk = args
-    return run_walk(seconds=seconds, seed=seed, terrain=terrain, source=source, walk=walk)
+def _walk(args: tuple[float, int, str, Source, WalkParams, str]) -> Segment:
+    seconds, seed, terrain, source, walk, robot = args
+    return run_walk(
+        seconds=seconds, seed=seed, terrain=terrain, source=source, walk=walk, robot=robot
+    )
 
 
 def simulate(
@@ -110,6 +119,7 @@ def simulate(
     odometry: str | None = None,
     controller: str = "trot",
     imu: bool = True,
+    robot: str = DEFAULT_ROBOT,
 ) -> SimResult:
     """Simulate ``minutes`` of walking and write the log and its ground truth to ``out_dir``.
 
@@ -121,8 +131,10 @@ def simulate(
     drawn after every other, so a seed's sensors and world are the same under both. The body
     IMU (``/imu`` at 250 Hz, realistic sensors only) is drawn after that, its noise from a
     stream of its own, so every other topic is what it was before the IMU; ``imu=False``
-    leaves it out (with ``odometry="none"``: the forced "neither" condition). The same
-    arguments give the same files.
+    leaves it out (with ``odometry="none"``: the forced "neither" condition). ``robot`` is
+    Spot (the default) or ``unitree_go1`` (Menagerie's model, torque motors under a PD loop,
+    the walk scaled to its legs, its joints named as Unitree's driver names them); a seed
+    draws the same sensors and world for both. The same arguments give the same files.
     """
     if minutes <= 0:
         raise BadRequest(f"minutes must be > 0, got {minutes}", minutes=minutes)
@@ -130,6 +142,8 @@ def simulate(
         raise BadRequest(
             f"unknown terrain {terrain!r}; expected one of {', '.join(TERRAINS)}", terrain=terrain
         )
+    desc = describe(robot)
+    scale = Scale.of(robot, source)
     draws = np.random.default_rng([seed, 16])  # the log's parameters: a stream of their own
     sensor = _sensors.draw(draws, sensors, odometry)
     if controller not in CONTROLLERS:
@@ -144,22 +158,23 @@ def simulate(
     out.mkdir(parents=True, exist_ok=True)
     total = minutes * 60
     pieces = [min(SEGMENT_S, total - k * SEGMENT_S) for k in range(int(np.ceil(total / SEGMENT_S)))]
-    tasks = [(p, seed * 1000 + k, terrain, source, walk) for k, p in enumerate(pieces)]
+    tasks = [(p, seed * 1000 + k, terrain, source, walk, robot) for k, p in enumerate(pieces)]
     start = time.perf_counter()
     report = progress or (lambda _f, _s: None)
     segments = _walk_all(tasks, max(1, min(jobs or os.cpu_count() or 1, len(tasks))), report)
     report(0.9, "writing the log")
     speed = total / (time.perf_counter() - start)
-    stem = stem or f"spot_sim_{terrain}_seed{seed}"
+    stem = stem or f"{STEMS.get(robot, robot)}_sim_{terrain}_seed{seed}"
     log, truth = _assemble(segments, np.random.default_rng(seed), sensor)
     log["imu"] = _imu(segments, log["offsets"], np.random.default_rng([seed, 41]), imu_sensor)
-    mcap_path = _write_mcap(out / f"{stem}.mcap", log)
+    mcap_path = _write_mcap(out / f"{stem}.mcap", log, log_names(desc))
     truth_path = out / f"{stem}.truth.npz"
     meta = {
         "seed": seed,
         "minutes": minutes,
         "terrain": terrain,
-        **_meta(segments, tasks, sensor, walk),
+        "robot": robot,
+        **_meta(segments, tasks, sensor, walk.for_robot(scale.length), scale.load_n),
         "imu": imu_sensor.to_dict() if imu_sensor is not None else None,
     }
     np.savez_compressed(truth_path, meta=json.dumps(meta), **truth)
@@ -175,12 +190,14 @@ def simulate(
     )
 
 
-def _meta(segments: list[Segment], tasks: list[tuple], sensor: Sensors, walk: WalkParams) -> dict:
+def _meta(
+    segments: list[Segment], tasks: list[tuple], sensor: Sensors, walk: WalkParams, load_n: float
+) -> dict:
     """What the truth file records beside the samples: the definition and every draw."""
     return {
         "model_source": segments[0].source,
         "slip_definition": {
-            "load_n": LOAD_N,
+            "load_n": load_n,
             "stance_min_s": STANCE_MIN_S,
             "speed_mps": SLIP_SPEED_MPS,
             "min_duration_s": SLIP_MIN_S,
@@ -310,14 +327,20 @@ def _falls_to_logged(seg: Segment, keep: np.ndarray) -> np.ndarray:
     return marks[keep]
 
 
-def _write_mcap(path: Path, log) -> Path:
+def log_names(desc: RobotDescription) -> list[str]:
+    """The joint names a robot's driver writes: Spot's ROS names, else the model's (Unitree's
+    ``FL_hip_joint``, as its ROS driver names them)."""
+    return ROS_NAMES if desc.name == DEFAULT_ROBOT else list(desc.joints)
+
+
+def _write_mcap(path: Path, log, names: list[str]) -> Path:
     # here, not at the top: keeps mcap out of start-up
     from prepare.ingest.encode import write_joint_state_mcap
 
     return write_joint_state_mcap(
         path,
         log["t_ns"],
-        ROS_NAMES,
+        names,
         log["position"],
         log["velocity"],
         log["effort"],

@@ -11,9 +11,11 @@ wider stance with the feet placed behind the hips, so the shins turn otherwise i
 body sway this controller does not have; and stance sweeps other than linear move feet at
 different phases of stance against each other, so both walks sweep linearly.)
 
-Two feed-forward terms make Spot's position servos track: the torque that carries the
+Two feed-forward terms make the position servos track: the torque that carries the
 body weight (``-J^T f`` over stance legs, as a target offset ``tau / kp``) and the servo's
-damping (``kv/kp * qdot``).
+damping (``kv/kp * qdot``). Spot's actuators are position servos; a robot whose motors take
+torque (Go1's) gets the PD loop of its description, run at every physics step
+(:class:`Servo`), as its own low-level controller runs it.
 """
 
 from __future__ import annotations
@@ -23,7 +25,8 @@ import dataclasses
 import numpy as np
 
 from prepare.robot.kinematics import LegGeometry, forward, inverse
-from prepare.robot.spot import HOME_JOINTS, SpotModel
+from prepare.robot.robots import describe
+from prepare.robot.spot import SpotModel
 
 PHASE = (0.0, 0.5, 0.5, 0.0)  # FL FR HL HR: a trot
 WALK_PHASE = (0.0, 0.5, 0.55, 0.05)  # a walking trot: each hind foot lands after its fore
@@ -61,6 +64,32 @@ def _swing_x(s: np.ndarray, step: float, duty: float) -> np.ndarray:
     return h00 * (-step / 2) + h10 * tangent + h01 * (step / 2) + h11 * tangent
 
 
+class Servo:
+    """The joints' position servos: :attr:`target` [rad] per joint, applied every physics
+    step. The gains are the position actuators' (Spot's) or the description's PD loop, whose
+    torque is clipped to the motors' range."""
+
+    def __init__(self, robot: SpotModel) -> None:
+        m, pd = robot.model, describe(robot.name).servo
+        self.robot, self.torque = robot, pd is not None
+        if pd is None:
+            self.kp = m.actuator_gainprm[robot.actuator, 0].copy()
+            self.kv = -m.actuator_biasprm[robot.actuator, 2].copy()
+        else:
+            self.kp, self.kv = np.full(12, pd[0]), np.full(12, pd[1])
+        self.low, self.high = m.actuator_ctrlrange[robot.actuator].T.copy()
+        self.target = robot.home_joints.copy()
+
+    def apply(self, data) -> None:
+        r = self.robot
+        if not self.torque:
+            data.ctrl[r.actuator] = self.target
+            return
+        q, qd = data.qpos[r.qpos_adr], data.qvel[r.dof_adr]
+        tau = self.kp * (self.target - q) - self.kv * qd
+        data.ctrl[r.actuator] = np.clip(tau, self.low, self.high)
+
+
 class Trot:
     def __init__(self, spot: SpotModel, gait: Gait | None = None) -> None:
         # here, not at the top: keeps MuJoCo out of start-up
@@ -68,15 +97,15 @@ class Trot:
 
         self.spot, self.gait = spot, gait or Gait()
         self.geo = LegGeometry.from_model(spot)
-        self.home_feet = forward(self.geo, HOME_JOINTS)
+        self.servo = Servo(spot)
+        self.home_feet = forward(self.geo, spot.home_joints)
         g = self.gait
         self.home_feet[:, 1] += np.sign(self.home_feet[:, 1]) * g.width_m
         self.home_feet[:, 0] += g.reach_m
         self.home_feet[:, 2] += g.crouch_m
         self.phase = np.asarray(g.phase, float)
         m = spot.model
-        self.kp = m.actuator_gainprm[spot.actuator, 0].copy()
-        self.kv = -m.actuator_biasprm[spot.actuator, 2].copy()
+        self.kp, self.kv = self.servo.kp, self.servo.kv
         self.mass = float(m.body_subtreemass[spot.base_body])
         self._jac = np.zeros((3, m.nv))
         self._mj = mujoco

@@ -6,8 +6,10 @@ import dataclasses
 
 import numpy as np
 
-from prepare.robot.contact import LOAD_N, SLIP_SPEED_MPS
-from prepare.robot.spot import HOME_JOINTS, Source, SpotModel, spot_spec
+from prepare.robot.contact import SLIP_SPEED_MPS
+from prepare.robot.joints import DEFAULT_ROBOT
+from prepare.robot.robots import SPOT_LEG_M, SPOT_MASS_KG, describe
+from prepare.robot.spot import Source, SpotModel, load_robot, robot_geometry, robot_spec
 from prepare.simulate import _terrain
 from prepare.simulate._controller import (
     CONTROLLERS,
@@ -17,13 +19,14 @@ from prepare.simulate._controller import (
     Gait,
     Trot,
 )
+from prepare.simulate._feet import TIMESTEP_S, Feet, imu_reading, long_runs
 
-TIMESTEP_S = 0.002
 CONTROL_EVERY = 2  # the controller runs at 250 Hz, the physics at 500 Hz
 IMU_EVERY = 2  # the body IMU reads at 250 Hz
 SLIP_MIN_S = 0.03  # a slide must last this long to be a slip
-STANCE_MIN_S = 0.04  # a foot is in stance once loaded this long (a landing skid is not a slip)
-FALL_HEIGHT_M = 0.22
+FALL_HEIGHT_M = 0.22  # Spot's; another robot's is scaled by its standing height
+SPOT_HEIGHT_M = 0.46  # Spot's base standing ("home" key)
+DROP_M = 0.04  # a reset puts Spot down from this much above its standing height (scaled)
 SETTLE_S = 1.5  # not logged after a reset: the robot stands up again
 MAX_TURN = 0.5  # headings wander within +-0.5 rad of +x
 
@@ -109,8 +112,46 @@ class WalkParams:
             reach_m=u(-0.04, 0.0),
         )
 
+    def for_robot(self, scale: float) -> WalkParams:
+        """These parameters for a robot whose legs are ``scale`` times Spot's: lengths in
+        proportion, periods and speeds at the same Froude number (by ``sqrt(scale)``)."""
+        if scale == 1.0:
+            return self
+        r = np.sqrt(scale)
+        lo, hi = self.relief.step_m
+        return dataclasses.replace(
+            self,
+            period_s=round(self.period_s * r, 4),
+            swing_height_m=round(self.swing_height_m * scale, 4),
+            speed_mps=(round(self.speed_mps[0] * r, 4), round(self.speed_mps[1] * r, 4)),
+            relief=dataclasses.replace(self.relief, step_m=(lo * scale, hi * scale)),
+            width_m=round(self.width_m * scale, 4),
+            crouch_m=round(self.crouch_m * scale, 4),
+            reach_m=round(self.reach_m * scale, 4),
+        )
+
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
+
+
+@dataclasses.dataclass(frozen=True)
+class Scale:
+    """A robot against Spot: its leg length, mass and standing height as shares of Spot's,
+    and the load [N] that makes its foot loaded (the truth's stance rule)."""
+
+    length: float = 1.0
+    mass: float = 1.0
+    height: float = 1.0
+    load_n: float = 40.0
+
+    @classmethod
+    def of(cls, robot: str, source: Source = "auto") -> Scale:
+        geo = robot_geometry(robot, source)
+        if robot == DEFAULT_ROBOT:
+            return cls(load_n=geo.load_n)  # Spot's figures stay exactly as set
+        model = load_robot(robot, source)
+        length, height = geo.leg_length_m / SPOT_LEG_M, model.home_height_m / SPOT_HEIGHT_M
+        return cls(length, model.mass_kg / SPOT_MASS_KG, height, geo.load_n)
 
 
 def build_world(
@@ -119,20 +160,22 @@ def build_world(
     rng: np.random.Generator,
     source: Source = "auto",
     relief: _terrain.Relief | None = None,
+    robot: str = DEFAULT_ROBOT,
 ):
-    spec, chosen = spot_spec(source)
+    desc = describe(robot)
+    spec, chosen = robot_spec(robot, source)
     spec.option.timestep = TIMESTEP_S
     for body in spec.bodies:
-        if body.name.endswith(("_hip", "_uleg", "_lleg")):
+        if body.name not in ("world", desc.base):
             for geom in body.geoms:
-                if geom.name not in ("FL", "FR", "HL", "HR"):
+                if geom.name not in desc.feet:
                     geom.contype = geom.conaffinity = 0  # legs touch the ground by their feet
-    for name in ("FL", "FR", "HL", "HR"):
+    for name in desc.feet:
         spec.geom(name).priority = 0  # the ground's friction decides
     patches = _terrain.layout(terrain, length_m, rng, relief or _terrain.Relief())
     _terrain.add_to_spec(spec, patches)
     model = spec.compile()
-    return model, SpotModel.from_model(model, chosen), patches
+    return model, SpotModel.from_model(model, chosen, desc), patches
 
 
 class _Pushes:
@@ -166,51 +209,6 @@ def _gravity(p: _terrain.Patch) -> np.ndarray:
     )
 
 
-class _Feet:
-    """Per physics step: load and contact-point sliding speed of each foot."""
-
-    def __init__(self, model, spot: SpotModel) -> None:
-        # here, not at the top: keeps MuJoCo out of start-up
-        import mujoco
-
-        self.m, self.spot, self.mj = model, spot, mujoco
-        self.index = {int(g): i for i, g in enumerate(spot.foot_geom)}
-        self.vel = np.zeros(6)
-        self.loaded_steps = np.zeros(4, int)
-
-    def measure(self, data) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Load [N], contact-point sliding speed [m/s] and stance flag of each foot."""
-        load, speed = self._contacts(data)
-        self.loaded_steps = np.where(load > LOAD_N, self.loaded_steps + 1, 0)
-        return load, speed, self.loaded_steps * TIMESTEP_S >= STANCE_MIN_S
-
-    def _contacts(self, data) -> tuple[np.ndarray, np.ndarray]:
-        load, speed = np.zeros(4), np.zeros(4)
-        n = data.ncon
-        if n == 0:
-            return load, speed
-        geoms = data.contact.geom[:n]
-        forces = data.efc_force[data.contact.efc_address[:n]]
-        for c in range(n):
-            leg = self.index.get(int(geoms[c, 0]), self.index.get(int(geoms[c, 1])))
-            if leg is None or forces[c] <= load[leg]:
-                continue
-            load[leg] = forces[c]
-            gid = self.spot.foot_geom[leg]
-            self.mj.mj_objectVelocity(self.m, data, self.mj.mjtObj.mjOBJ_GEOM, gid, self.vel, 0)
-            w, r = self.vel[:3], data.contact.pos[c] - data.geom_xpos[gid]
-            # material point of the sphere at the contact: v + w x r (written out: np.cross is slow)
-            v = self.vel[3:] + (
-                w[1] * r[2] - w[2] * r[1],
-                w[2] * r[0] - w[0] * r[2],
-                w[0] * r[1] - w[1] * r[0],
-            )
-            normal = data.contact.frame[c, :3]
-            tangential = v - normal * (v @ normal)
-            speed[leg] = float(np.sqrt(tangential @ tangential))
-        return load, speed
-
-
 def run_walk(
     *,
     seconds: float,
@@ -220,18 +218,23 @@ def run_walk(
     pushes_per_minute: float | None = None,
     source: Source = "auto",
     walk: WalkParams = WalkParams(),
+    robot: str = DEFAULT_ROBOT,
 ) -> Segment:
-    """Simulate ``seconds`` of walking; the robot is reset after each fall."""
+    """Simulate ``seconds`` of walking; the robot is reset after each fall. ``walk`` is in
+    Spot's proportions; another robot walks it scaled (:meth:`WalkParams.for_robot`)."""
     # here, not at the top: keeps MuJoCo out of start-up
     import mujoco
 
     rng = np.random.default_rng(seed)
+    scale = Scale.of(robot, source)
+    walk = walk.for_robot(scale.length)
     model, spot, patches = build_world(
-        terrain, max(0.8, walk.speed_mps[1]) * seconds + 10, rng, source, walk.relief
+        terrain, max(0.8, walk.speed_mps[1]) * seconds + 10, rng, source, walk.relief, robot
     )
     data = mujoco.MjData(model)
-    trot, feet, pushes = _actors(rng, model, spot, walk, seconds, pushes_per_minute)
-    _reset(model, data, spot, x=0.0, y=0.0, z=_terrain.ground_z(patches, 0.0))
+    trot, feet, pushes = _actors(rng, model, spot, walk, seconds, pushes_per_minute, scale)
+    _reset(model, data, spot, scale, x=0.0, y=0.0, z=_terrain.ground_z(patches, 0.0))
+    fall_height = FALL_HEIGHT_M * scale.height
     steps_per_sample = round(1 / (rate_hz * TIMESTEP_S))
     n_samples = int(seconds * rate_hz)
     rec: dict[str, list] = {
@@ -267,19 +270,28 @@ def run_walk(
             data.xfrc_applied[spot.base_body, :2] = pushes.force_at(data.time)
             standing = data.time < settle_until
             if k % CONTROL_EVERY == 0:
-                data.ctrl[spot.actuator] = HOME_JOINTS if standing else trot.targets(model, data)
+                trot.servo.target = spot.home_joints if standing else trot.targets(model, data)
+            trot.servo.apply(data)
             mujoco.mj_step(model, data)
             step_load[k], step_speed[k], step_stance[k] = feet.measure(data)
             if k % IMU_EVERY == IMU_EVERY - 1:
                 step_imu[k // IMU_EVERY] = imu_reading(model, data, spot)
         up_z = data.xmat[spot.base_body][8]
         if (
-            data.qpos[2] - _terrain.ground_z(patches, float(data.qpos[0])) < FALL_HEIGHT_M
+            data.qpos[2] - _terrain.ground_z(patches, float(data.qpos[0])) < fall_height
             or up_z < 0.5
         ):
             fell = True
             x = float(data.qpos[0]) + 0.3
-            _reset(model, data, spot, x=x, y=float(data.qpos[1]), z=_terrain.ground_z(patches, x))
+            _reset(
+                model,
+                data,
+                spot,
+                scale,
+                x=x,
+                y=float(data.qpos[1]),
+                z=_terrain.ground_z(patches, x),
+            )
             settle_until = data.time + SETTLE_S
             trot.reset(settle_until)
         _record(
@@ -292,20 +304,32 @@ def run_walk(
             step_stance,
             fell,
             logged=data.time >= settle_until,
+            load_n=scale.load_n,
         )
         rec["imu"].append(step_imu.copy())
-    seg = _segment(rec, spot.source)
+    seg = _segment(rec, spot.source, scale.load_n)
     seg.patches = [dataclasses.asdict(p) for p in patches]
     return seg
 
 
 def _actors(
-    rng, model, spot: SpotModel, walk: WalkParams, seconds: float, pushes_per_minute: float | None
-) -> tuple[Trot, _Feet, _Pushes]:
-    """The walk's controller, its foot sensors and the pushes it will meet."""
+    rng,
+    model,
+    spot: SpotModel,
+    walk: WalkParams,
+    seconds: float,
+    pushes_per_minute: float | None,
+    scale: Scale,
+) -> tuple[Trot, Feet, _Pushes]:
+    """The walk's controller, its foot sensors and the pushes it will meet (in proportion to
+    the robot's mass)."""
     per_minute = walk.pushes_per_minute if pushes_per_minute is None else pushes_per_minute
     gait = Gait(**{k: getattr(walk, k) for k in GAIT_FIELDS})
-    return (Trot(spot, gait), _Feet(model, spot), _Pushes(rng, seconds, per_minute, walk.push_n))
+    push_n = walk.push_n
+    if scale.mass != 1.0:
+        push_n = (push_n[0] * scale.mass, push_n[1] * scale.mass)
+    feet = Feet(model, spot, scale.load_n)
+    return Trot(spot, gait), feet, _Pushes(rng, seconds, per_minute, push_n)
 
 
 class _Wander:
@@ -337,19 +361,24 @@ def _steer(data, spot: SpotModel, heading_goal: float) -> float:
     return float(np.clip(1.5 * error, -0.4, 0.4))
 
 
-def _reset(model, data, spot: SpotModel, *, x: float, y: float, z: float = 0.0) -> None:
+def _reset(
+    model, data, spot: SpotModel, scale: Scale, *, x: float, y: float, z: float = 0.0
+) -> None:
     # here, not at the top: keeps MuJoCo out of start-up
     import mujoco
 
     now = data.time
     mujoco.mj_resetData(model, data)
     data.time = now  # the clock runs on through a reset
-    data.qpos[:] = spot.home_qpos(height=0.5)
-    data.qpos[0], data.qpos[1], data.qpos[2] = x, y, z + 0.5
+    drop = spot.home_height_m + DROP_M * scale.height
+    data.qpos[:] = spot.home_qpos(height=drop)
+    data.qpos[0], data.qpos[1], data.qpos[2] = x, y, z + drop
     mujoco.mj_forward(model, data)
 
 
-def _record(rec, data, spot, patches, step_load, step_speed, step_stance, fell, logged) -> None:
+def _record(
+    rec, data, spot, patches, step_load, step_speed, step_stance, fell, logged, load_n
+) -> None:
     rec["t"].append(data.time)
     rec["pos"].append(data.qpos[spot.qpos_adr].copy())
     rec["vel"].append(data.qvel[spot.dof_adr].copy())
@@ -359,7 +388,7 @@ def _record(rec, data, spot, patches, step_load, step_speed, step_stance, fell, 
     rec["load"].append(step_load[-1].copy())
     sliding = step_stance & (step_speed > SLIP_SPEED_MPS)
     rec["slip_steps"].append(sliding.copy())
-    rec["speed"].append(np.where(step_load > LOAD_N, step_speed, 0.0).max(axis=0))
+    rec["speed"].append(np.where(step_load > load_n, step_speed, 0.0).max(axis=0))
     rec["mu"].append(
         [
             _terrain.patch_at(patches, float(x)).friction
@@ -370,26 +399,13 @@ def _record(rec, data, spot, patches, step_load, step_speed, step_stance, fell, 
     rec["logged"].append(logged and not fell)
 
 
-def imu_reading(model, data, spot: SpotModel) -> np.ndarray:
-    """(7,): time [s], the base's angular velocity (a free joint's is in the body frame) and
-    the proper acceleration an accelerometer at the robot's imu site reads, in the body frame:
-    the origin's world acceleration less the gravity in force (slopes tilt it), plus the lever
-    arm's ``a x r + w x (w x r)`` (zero for Spot's and Go1's sites, at the origin)."""
-    rot = data.xmat[spot.base_body].reshape(3, 3)  # body to world
-    w, alpha = data.qvel[3:6], data.qacc[3:6]
-    r = model.site_pos[spot.imu_site]
-    acc = rot.T @ (data.qacc[:3] - model.opt.gravity) + np.cross(alpha, r)
-    acc = acc + np.cross(w, np.cross(w, r))
-    return np.concatenate([[data.time], w, acc])
-
-
-def _segment(rec, source: str) -> Segment:
+def _segment(rec, source: str, load_n: float) -> Segment:
     steps = np.concatenate(rec["slip_steps"])  # (n_steps, 4) at physics rate
     per_sample = len(rec["slip_steps"][0])
     slip_steps = np.zeros_like(steps)
     min_steps = int(round(SLIP_MIN_S / TIMESTEP_S))
     for leg in range(4):
-        slip_steps[:, leg] = _long_runs(steps[:, leg], min_steps)
+        slip_steps[:, leg] = long_runs(steps[:, leg], min_steps)
     slip = np.asarray(slip_steps.reshape(-1, per_sample, 4).any(axis=1))
     return Segment(
         t_ns=np.round(np.array(rec["t"]) * 1e9).astype(np.int64),
@@ -398,7 +414,7 @@ def _segment(rec, source: str) -> Segment:
         effort=np.array(rec["eff"]),
         base_pose=np.array(rec["pose"]),
         base_vel=np.array(rec["twist"]),
-        contact=np.array(rec["load"]) > LOAD_N,
+        contact=np.array(rec["load"]) > load_n,
         slip_speed=np.array(rec["speed"]),
         friction=np.array(rec["mu"]),
         slip=slip,
@@ -408,14 +424,3 @@ def _segment(rec, source: str) -> Segment:
         imu=np.concatenate(rec["imu"]),
         imu_logged=np.repeat(np.array(rec["logged"]), len(rec["imu"][0])),
     )
-
-
-def _long_runs(flags: np.ndarray, min_len: int) -> np.ndarray:
-    """Keep only runs of True at least ``min_len`` long."""
-    out = np.zeros_like(flags)
-    padded = np.concatenate(([False], flags, [False]))
-    edges = np.flatnonzero(padded[1:] != padded[:-1])
-    for start, end in zip(edges[::2], edges[1::2]):
-        if end - start >= min_len:
-            out[start:end] = True
-    return out
