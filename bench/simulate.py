@@ -23,7 +23,8 @@ os.environ.setdefault(
 def bare_mujoco(seconds: float) -> float:
     import mujoco
 
-    from prepare.simulate._physics import TIMESTEP_S, Scale, _reset, build_world
+    from prepare.simulate._params import Scale
+    from prepare.simulate._physics import TIMESTEP_S, _reset, build_world
 
     model, spot, _ = build_world("mixed", 50, np.random.default_rng(0))
     data = mujoco.MjData(model)

@@ -13,7 +13,7 @@ from prepare.robot import describe
 from prepare.robot.spot import load_robot, robot_geometry
 from prepare.simulate import load_truth, simulate
 from prepare.simulate._controller import Servo
-from prepare.simulate._physics import Scale, WalkParams
+from prepare.simulate._params import Scale, WalkParams
 
 GO1 = "unitree_go1"
 
