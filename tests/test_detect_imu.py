@@ -16,6 +16,7 @@ from prepare.detect._imu import (
     BodySensors,
     contact_stance,
     gyro_bias,
+    inertial_velocity,
     rotation_residual,
     vertical,
 )
@@ -79,6 +80,42 @@ def test_the_gyro_bias_is_its_reading_while_standing():
     assert gyro_bias(gyro, planted, np.ones((100, 12))) is None  # walking: no estimate
 
 
+def _still_imu(seconds: float, tilt: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A body at rest (tilted ``tilt`` rad about x) seen by a 250 Hz IMU: stamps, readings
+    (K, 10), the vertical in the body frame (K, 3)."""
+    t = np.arange(int(seconds * 250)) * 4_000_000
+    up = np.tile([0.0, np.sin(tilt), np.cos(tilt)], (len(t), 1))
+    imu = np.full((len(t), 10), np.nan)
+    imu[:, :3], imu[:, 3:6] = 0.0, 9.81 * up  # the proper acceleration of a body at rest
+    return t, imu, up
+
+
+def test_the_accelerometer_holds_the_velocity_when_every_planted_foot_slides():
+    """Every planted foot slides 0.4 m/s at once for 100 ms, the body still: the feet's own
+    velocity says the body moved, the accelerometer says it did not, so the feet show the
+    slide; and at rest, tilted or not, the velocity stays at zero."""
+    t_imu, imu, up = _still_imu(4.0, tilt=0.2)
+    t = np.arange(200) * 20_000_000  # the joints at 50 Hz
+    v_feet = np.zeros((len(t), 3))
+    slide = (t >= 2_000_000_000) & (t < 2_100_000_000)
+    v_feet[slide, 0] = -0.4  # the feet move +0.4 m/s: the body seems to move -0.4 m/s
+    v = inertial_velocity(t, t_imu, imu, up, np.zeros(3), v_feet)
+    assert np.abs(v[~slide & (t < 2_000_000_000)]).max() < 1e-9  # at rest, tilted: zero
+    shown = 0.4 + v[slide, 0]  # a sliding foot's speed against the estimate
+    # over the slip line for the whole 100 ms; the feet alone (v = v_feet) would show 0
+    assert shown.min() > 0.15 and shown[0] > 0.3
+    assert np.abs(v[-1]).max() < 0.01  # pulled back to the feet once the slide is over
+
+
+def test_the_velocity_follows_the_feet_where_the_body_moves_steadily():
+    t_imu, imu, up = _still_imu(4.0)
+    t = np.arange(200) * 20_000_000
+    v_feet = np.tile([0.5, 0.0, 0.0], (len(t), 1))  # walking at 0.5 m/s, no acceleration
+    v_feet[::7] = np.nan  # rows with fewer than two planted feet
+    v = inertial_velocity(t, t_imu, imu, up, np.zeros(3), v_feet)
+    assert np.allclose(v, [0.5, 0.0, 0.0], atol=1e-6)
+
+
 def test_detection_says_it_used_the_imu_and_the_contact_sensors(db, settings, make_mcap):
     from helpers import T0_NS
 
@@ -88,7 +125,7 @@ def test_detection_says_it_used_the_imu_and_the_contact_sensors(db, settings, ma
     cue = det.params["cue"]
     assert (cue["vertical"], cue["reference"], cue["stance"]) == (
         "imu",
-        "imu gyro (bias not estimated: no standing)",
+        "imu gyro and accelerometer (bias not estimated: no standing)",
         "low and loaded",
     )
     assert "gyro's rotation" in cue["meaning"] and "low and loaded" in cue["meaning"]
@@ -156,12 +193,14 @@ def test_the_real_go1_trot_is_read_with_its_geometry_imu_and_kinematic_stance(
 ):
     """What holds on the real Go1 log today (measured 2026-12-24; the issue's targets are the
     xfails below): FL's stance agrees with its sensor on 0.90 of ticks, the others 0.74-0.79;
-    94% of the planted samples stay under the slip line."""
+    88.5% of the planted samples stay under the slip line (94% against the gyro alone, 75%
+    with the whole of the accelerometer's velocity: its common mode beyond the run's 75th
+    percentile is what counts)."""
     how, agree, under, er = _go1_figures(db, settings, tmp_path)
     assert (how["vertical"], how["stance"]) == ("imu", "low and still (no efforts)")
-    assert how["reference"].startswith("imu gyro")
+    assert how["reference"] == "imu gyro and accelerometer"
     assert agree[0] >= 0.88 and min(agree) >= 0.70, agree
-    assert under >= 0.93, under
+    assert under >= 0.87, under
 
 
 @needs_realdata
@@ -170,8 +209,9 @@ def test_the_real_go1_trot_is_read_with_its_geometry_imu_and_kinematic_stance(
     raises=AssertionError,
     reason="issue 41 targets not met: stance 0.90 on every foot (FR 0.74: its sensor marks 46% "
     "of samples at 100 counts against 58% on its diagonal partner RL), 95% of planted samples "
-    "under 0.15 m/s (94%), ER 0.80 on a normal trot (0.26: the gyro reference's residuals "
-    "exceed the operating point on 5.6% of planted samples)",
+    "under 0.15 m/s (88.5%; 94% against the gyro alone), ER 0.80 on a normal trot (0.23; "
+    "0.26 against the gyro alone: without efforts the stance rule is low and still, and the "
+    "feet's speeds exceed the operating point around touch-down; bench/README)",
 )
 def test_the_issues_targets_on_the_real_go1_trot(db, settings, tmp_path):
     _how, agree, under, er = _go1_figures(db, settings, tmp_path)

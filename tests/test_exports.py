@@ -88,7 +88,12 @@ def test_csv_cells_that_a_spreadsheet_would_run_are_quoted_and_come_back(db, tmp
     submit(
         db,
         LabelIn(
-            "unsure", run_id=run.id, start_ns=a + 5 * 10**9, end_ns=a + 6 * 10**9, comment=evil
+            "unsure",
+            free_range=True,
+            run_id=run.id,
+            start_ns=a + 5 * 10**9,
+            end_ns=a + 6 * 10**9,
+            comment=evil,
         ),
         annotator="ann",
     )

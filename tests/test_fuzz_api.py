@@ -36,7 +36,7 @@ schema = schemathesis.openapi.from_asgi("/openapi.json", APP)
 # refused there with a 4xx naming the value; the other checks still run on them.
 CROSS_FIELD = {
     ("POST", "/api/runs"): "the uploaded file must be a log (its bytes, not its type)",
-    ("POST", "/api/labels"): "an item_id, or a run_id with start_ns < end_ns",
+    ("POST", "/api/labels"): "an item_id, or free_range with a run_id and start_ns < end_ns",
     ("POST", "/api/labels/import"): "the CSV's columns and rows",
     ("POST", "/api/replay/sessions"): "an item_id, or a run_id with start_ns < end_ns",
     ("POST", "/api/replay/sessions/{session_id}/item"): "as /api/replay/sessions",

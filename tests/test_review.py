@@ -129,8 +129,12 @@ def test_labels_are_events_and_undo_is_a_new_one(db, items):
         (LabelIn(verdict="no_slip", item_id=1, legs=("fl",)), "slip labels only"),
         (LabelIn(verdict="slip", item_id=1, legs=("xx",)), "legs"),
         (LabelIn(verdict="slip", item_id=1, onset_ns=0, offset_ns=1), "more than 1 s beyond"),
-        (LabelIn(verdict="slip", run_id=1, start_ns=5, end_ns=5), "must be after"),
+        (LabelIn(verdict="slip", run_id=1, start_ns=5, end_ns=5, free_range=True), "must be after"),
         (LabelIn(verdict="slip"), "needs an item_id"),
+        # the body an emptied review page once sent: a range, and no word that it is one
+        (LabelIn(verdict="no_slip", run_id=1, start_ns=5, end_ns=9), '"free_range": true'),
+        (LabelIn(verdict="no_slip", item_id=1, free_range=True), "not both"),
+        (LabelIn(verdict="no_slip", free_range=True), "needs run_id, start_ns and end_ns"),
     ],
 )
 def test_bad_labels_say_what_is_wrong(db, items, label, message):
@@ -387,7 +391,7 @@ def test_the_labels_in_force_are_the_old_views(tmp_path_factory, steps):
         if what == "label":
             submit(
                 db,
-                LabelIn(verdict, run_id=1, start_ns=10 * r, end_ns=10 * r + 5),
+                LabelIn(verdict, run_id=1, start_ns=10 * r, end_ns=10 * r + 5, free_range=True),
                 annotator=who,
                 role="lead",
             )

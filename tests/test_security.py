@@ -179,13 +179,23 @@ def test_a_leased_item_needs_its_lease_and_free_ranges_need_a_lead(settings, db,
     assert taken.status_code == 409 and "leased to ann1" in taken.json()["error"]["message"]
     free = ann2.post(
         "/api/labels",
-        json={"run_id": items_run, "start_ns": 5 * 10**9, "end_ns": 35 * 10**9, "verdict": "slip"},
+        json={
+            "free_range": True,
+            "run_id": items_run,
+            "start_ns": 5 * 10**9,
+            "end_ns": 35 * 10**9,
+            "verdict": "slip",
+        },
     )
     assert free.status_code == 403 and "free range" in free.json()["error"]["message"]
+    unsaid = {"run_id": items_run, "start_ns": 5 * 10**9, "end_ns": 6 * 10**9, "verdict": "slip"}
+    refused = lead.post("/api/labels", json=unsaid)  # a range with no word that it is one
+    assert refused.status_code == 422 and "free_range" in refused.json()["error"]["message"]
     assert (
         lead.post(
             "/api/labels",
             json={
+                "free_range": True,
                 "run_id": items_run,
                 "start_ns": 5 * 10**9,
                 "end_ns": 6 * 10**9,

@@ -65,6 +65,30 @@ def _review_all(page, slips_of) -> tuple[int, int]:
         slips += slip
 
 
+def _labels(api) -> list[dict]:
+    out, after = [], None
+    while True:
+        page = api.get("/api/labels", params={"limit": 5000, **({"after": after} if after else {})})
+        out += page.json()["labels"]
+        if (after := page.json()["next"]) is None:
+            return out
+
+
+def _the_emptied_queue_labels_nothing(page, api) -> None:
+    """Once the queue is empty the page shows that and the way back, no stale item; a second
+    Enter (or a verdict and Enter) saves nothing (it once saved a label on the last range)."""
+    before = _labels(api)
+    assert page.locator(".review").is_hidden()  # no stale plots, no verdict panel
+    assert "The queue is empty" in page.locator("#status").inner_text()
+    assert page.locator("#status a").get_attribute("href") == "/"
+    for key in ("Enter", "n", "Enter", "Enter"):
+        page.keyboard.press(key)
+    time.sleep(1.0)  # a request the keys sent would be back by now
+    after = _labels(api)
+    assert [x["id"] for x in after] == [x["id"] for x in before]
+    assert all(x["item_id"] is not None for x in after)  # only the page's labels: on items
+
+
 def test_newcomer_tour(demo_loop_server, tmp_path, page):
     url = demo_loop_server
     with demo_client(url) as api:
@@ -80,6 +104,7 @@ def test_newcomer_tour(demo_loop_server, tmp_path, page):
         page.goto(f"{url}/review.html")
         slips, spans = _review_all(page, slips_of)
         assert slips >= 10 and spans == 1
+        _the_emptied_queue_labels_nothing(page, api)
         st = api.get("/api/stats").json()["overall"]
         # items drawn for double labelling wait for a second annotator; the rest are done
         assert st["items_reviewed"] >= st["items"] * 0.7 and st["confirmed_slips"] >= 10

@@ -300,7 +300,7 @@ def adjudication(db: DbDep) -> Disputed:
 def adjudicate(
     item_id: int, body: LabelBody, user: Lead, db: DbDep, settings: SettingsDep
 ) -> Submitted:
-    body = dataclasses.replace(body, item_id=item_id)
+    body = dataclasses.replace(body, item_id=item_id, free_range=False)  # the path names it
     who = acting_as(user, body.annotator)
     with transaction(db):
         event = submit(db, body, annotator=who, role="lead", user=user["username"])

@@ -26,8 +26,10 @@ import numpy as np
 from prepare.detect._imu import (
     BodySensors,
     at_stamps,
+    common_mode,
     contact_stance,
     gyro_bias,
+    inertial_velocity,
     rotation_residual,
 )
 from prepare.detect._imu import vertical as imu_vertical
@@ -137,7 +139,8 @@ def ground_speed(
     """Along-ground speed [m/s] of each stance foot that two samples show (N, 4), the stance
     of each foot (N, 4) bool, and how it
     was computed: ``{"vertical": "odometry" | "imu" | "body", "reference": "odometry twist" |
-    "imu gyro" | "planted feet", "stance": ..., "point": "contact", "noise_floor_mps": ...}``
+    "imu gyro and accelerometer" | "imu gyro" | "planted feet", "stance": ..., "point":
+    "contact", "noise_floor_mps": ...}``
     (:func:`stance_ground_speed`, :func:`noise_floor`).
     ``raw`` is (N, 36) in SIGNALS order; a run without measured velocities has them derived
     at ingest, without efforts the load gate is left out."""
@@ -183,7 +186,7 @@ def stance_ground_speed(
         vel = twist[:, None, :3] + np.cross(twist[:, None, 3:], feet) + rel
         reference = "odometry twist"
     elif imu is not None:
-        vel, reference = _gyro_residual(imu[:, :3], rel, feet, down, qd)
+        vel, reference = _imu_residual(raw_t, sensors, imu[:, :3], rel, feet, down, qd)
     else:
         vel = rigid_residual(rel, feet, down)
         reference = "planted feet"
@@ -207,12 +210,27 @@ def _vertical(
     return np.broadcast_to([0.0, 0.0, 1.0], (len(raw_t), 3)), "body"
 
 
-def _gyro_residual(gyro: np.ndarray, rel, feet, down, qd) -> tuple[np.ndarray, str]:
-    """Each foot's velocity against the body's motion with the gyro's rotation rate (N, 3)."""
+IMU_REFERENCE = "imu gyro and accelerometer"
+
+
+def _imu_residual(raw_t, sensors, gyro, rel, feet, down, qd) -> tuple[np.ndarray, str]:
+    """Each foot's velocity against the body's motion (N, 4, 3): the gyro's rotation rate
+    and the accelerometer's velocity between the planted feet's fixes."""
     bias = gyro_bias(gyro, down, qd)
-    omega = gyro - (bias if bias is not None else 0.0)
-    what = "imu gyro" + ("" if bias is not None else " (bias not estimated: no standing)")
-    return rotation_residual(rel, feet, down, omega), what
+    b = bias if bias is not None else np.zeros(3)
+    omega = gyro - b
+    unknown = "" if bias is not None else " (bias not estimated: no standing)"
+    if not np.isfinite(sensors.imu[:, 3:6]).all():  # a gyro alone: the planted feet's velocity
+        return rotation_residual(rel, feet, down, omega), "imu gyro" + unknown
+    what = IMU_REFERENCE + unknown
+    d = rel + np.cross(omega[:, None, :], feet)
+    w = down.astype(float)[..., None]
+    count = w.sum(axis=1)
+    v_feet = np.where(count >= 2, -(d * w).sum(axis=1) / np.maximum(count, 1), np.nan)
+    up_imu = imu_vertical(sensors.imu_t, sensors.imu)
+    up_imu = up_imu / np.linalg.norm(up_imu, axis=1, keepdims=True).clip(1e-12)
+    v = inertial_velocity(raw_t, sensors.imu_t, sensors.imu, up_imu, b, v_feet)
+    return d + common_mode(v, v_feet)[:, None, :], what
 
 
 _REFERENCE_MEANS = {
@@ -220,6 +238,10 @@ _REFERENCE_MEANS = {
     "as far as the odometry is true.",
     "imu gyro": "Feet are judged against the gyro's rotation and the planted feet's velocity: "
     "a slide shows even across a trot's diagonal; leg-model and timing errors add noise.",
+    IMU_REFERENCE: "Feet are judged against the body's motion from the IMU (the gyro's "
+    "rotation, the accelerometer's velocity between the planted feet's fixes): a slide shows "
+    "across a trot's diagonal and when every planted foot slides at once; leg-model, tilt and "
+    "timing errors add noise.",
     "planted feet": "Feet are judged against each other only: a slide that a turn of the body "
     "could explain (two planted feet on a trot's diagonal) does not show, so recall is lower.",
 }

@@ -7,6 +7,10 @@
 * the vertical in the body frame: the IMU's orientation where it gives one, else a
   complementary filter of gyro and accelerometer (roll and pitch; the accelerometer's
   gravity corrects the integrated gyro over ``ATTITUDE_TAU_S``);
+* the body's velocity between the planted feet's fixes: the accelerometer's integral in a
+  level frame (gravity taken out along the vertical, the heading from the gyro), pulled
+  towards the planted feet's velocity over ``VELOCITY_TAU_S``. A slide of every planted foot
+  at once moves the feet's velocity but not the integral, so it shows too;
 * stance from contact sensors: a foot is planted where its sensor reads over a fifth of its
   own 95th percentile, a rule that fits raw force counts and 0/1 flags alike.
 """
@@ -21,6 +25,18 @@ ATTITUDE_TAU_S = 1.0  # longer than a stride, so gait accelerations barely tilt 
 QUIET_RAD_S = 0.1  # joints slower than this on every leg, every foot planted: standing
 MIN_QUIET = 50  # standing samples needed to estimate the gyro's bias
 CONTACT_SHARE = 0.2  # of a sensor's 95th percentile: its stance threshold
+# the accelerometer carries the body's velocity this long between the planted feet's fixes:
+# chosen on the 24 development logs without odometry (trot 900-911 and 912-923, walk 950-961)
+# among 0.08-0.4 s, the one whose default kept the most events in items at ER 0.60 or more
+# (bench/README, issue 41)
+VELOCITY_TAU_S = 0.15
+# the inertial velocity's departure from the planted feet's counts beyond this percentile of
+# the run's own: leg-model and tilt errors make it depart all the time on a real robot (on the
+# real Go1 trot 0.75 of planted samples stayed under the slip line with all of it, 0.89 with
+# this, 0.94 with the gyro alone); chosen with VELOCITY_TAU_S (bench/README)
+COMMON_MODE_PERCENTILE = 75.0
+GAP_S = 0.1  # the velocity filter starts again after a gap in the joint states this long
+GRAVITY = 9.81
 
 
 @dataclasses.dataclass(frozen=True)
@@ -116,3 +132,80 @@ def rotation_residual(
     v = -(d * w).sum(axis=1) / np.maximum(count, 1)
     res = d + v[:, None, :]
     return np.where((count >= 2)[:, :, None], res, np.nan)
+
+
+def _level_rotations(up: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+    """Body-to-level-world rotations (K, 3, 3): the tilt that takes ``up`` (unit, body
+    frame) to z, then the heading ``yaw`` [rad] about z."""
+    z = np.array([0.0, 0.0, 1.0])
+    axis = np.cross(up, z)
+    s = np.linalg.norm(axis, axis=1)
+    c = up[:, 2]
+    k = axis / np.where(s > 1e-12, s, 1.0)[:, None]
+    kx = np.zeros((len(up), 3, 3))
+    kx[:, 0, 1], kx[:, 0, 2], kx[:, 1, 2] = -k[:, 2], k[:, 1], -k[:, 0]
+    kx = kx - kx.transpose(0, 2, 1)
+    tilt = np.eye(3) + s[:, None, None] * kx + (1 - c)[:, None, None] * (kx @ kx)
+    cy, sy = np.cos(yaw), np.sin(yaw)
+    heading = np.zeros((len(up), 3, 3))
+    heading[:, 0, 0], heading[:, 0, 1], heading[:, 1, 0], heading[:, 1, 1] = cy, -sy, sy, cy
+    heading[:, 2, 2] = 1.0
+    return heading @ tilt
+
+
+def inertial_velocity(
+    t: np.ndarray,
+    imu_t: np.ndarray,
+    imu: np.ndarray,
+    up: np.ndarray,
+    omega_bias: np.ndarray,
+    v_feet: np.ndarray,
+) -> np.ndarray:
+    """The body's velocity (N, 3) in the body frame at stamps ``t``: the accelerometer's
+    integral, pulled towards the planted feet's ``v_feet`` (N, 3; NaN where fewer than two
+    are planted) with time constant :data:`VELOCITY_TAU_S`. ``up`` is the vertical at the
+    IMU's samples (K, 3), ``omega_bias`` the gyro's bias."""
+    # here, not at the top: keeps SciPy out of start-up
+    from scipy.integrate import cumulative_trapezoid
+    from scipy.signal import lfilter
+
+    src = (imu_t - imu_t[0]).astype(float) / 1e9
+    yaw_rate = np.einsum("kj,kj->k", imu[:, :3] - omega_bias, up)  # about the vertical
+    yaw = cumulative_trapezoid(yaw_rate, src, initial=0.0)
+    rot = _level_rotations(up, yaw)
+    acc = np.einsum("kij,kj->ki", rot, imu[:, 3:6]) - [0.0, 0.0, GRAVITY]
+    vel = cumulative_trapezoid(acc, src, axis=0, initial=0.0)
+    rel = (t - imu_t[0]).astype(float) / 1e9
+    gain = np.column_stack([np.interp(rel, src, vel[:, c]) for c in range(3)])
+    at = np.stack(
+        [np.column_stack([np.interp(rel, src, rot[:, i, j]) for j in range(3)]) for i in range(3)],
+        axis=1,
+    )
+    feet_w = np.einsum("nij,nj->ni", at, v_feet)
+    ok = np.isfinite(feet_w).all(axis=1)
+    if not ok.any():
+        return np.full_like(v_feet, np.nan)
+    idx = np.flatnonzero(ok)
+    feet_w = np.column_stack([np.interp(rel, rel[idx], feet_w[idx, c]) for c in range(3)])
+    dt = np.diff(rel, prepend=rel[0])
+    alpha = np.median(dt[1:]) / VELOCITY_TAU_S if len(t) > 1 else 1.0
+    out = np.empty_like(feet_w)
+    starts = np.concatenate([[0], np.flatnonzero(dt > GAP_S), [len(t)]])
+    for a, b in zip(starts[:-1], starts[1:]):
+        step = np.diff(gain[a:b], axis=0, prepend=gain[a : a + 1])
+        u = (1 - alpha) * step + alpha * feet_w[a:b]
+        zi = (1 - alpha) * feet_w[a]
+        out[a:b] = lfilter([1.0], [1.0, alpha - 1.0], u, axis=0, zi=zi[None, :])[0]
+    return np.einsum("nji,nj->ni", at, out)
+
+
+def common_mode(v: np.ndarray, v_feet: np.ndarray) -> np.ndarray:
+    """The body's velocity (N, 3) the feet are judged against: the planted feet's own
+    ``v_feet`` (the inertial ``v`` where fewer than two are planted), plus the inertial
+    velocity's departure from it beyond the run's :data:`COMMON_MODE_PERCENTILE` (a slide of
+    every planted foot at once departs far beyond it)."""
+    base = np.where(np.isfinite(v_feet), v_feet, v)
+    e = v - base
+    size = np.linalg.norm(e, axis=1)
+    floor = np.percentile(size, COMMON_MODE_PERCENTILE) if len(size) else 0.0
+    return base + e * np.clip(1 - floor / np.maximum(size, 1e-12), 0, 1)[:, None]

@@ -106,7 +106,12 @@ def write_tracks_csv(
     return len(sig.t_ns)
 
 
-_REFERENCE_WORD = {"odometry twist": "odometry", "imu gyro": "imu", "planted feet": "feet"}
+_REFERENCE_WORD = {
+    "odometry twist": "odometry",
+    "imu gyro and accelerometer": "imu",
+    "imu gyro": "imu",  # detections stored before the accelerometer's velocity
+    "planted feet": "feet",
+}
 
 
 def _bin_starts(n: int, bins: int) -> np.ndarray:

@@ -10,7 +10,7 @@ from typing import Annotated, Any, cast
 
 import sqlite_utils
 from annotated_types import Interval
-from pydantic import BeforeValidator, Field
+from pydantic import BeforeValidator, Field, StrictBool
 
 from prepare.db import insert_row, transaction, utcnow
 from prepare.errors import BadLabel, Conflict, Forbidden, NotFound
@@ -26,7 +26,9 @@ MS = "Time spent, as the page measured it"
 @dataclasses.dataclass(frozen=True)
 class LabelIn:
     """A label as submitted: on an item (``item_id``) or, for a lead or an import, on a free
-    range of a run (``run_id``, ``start_ns``, ``end_ns``). Times in ns on the log's clock.
+    range of a run (``free_range`` true, with ``run_id``, ``start_ns``, ``end_ns``). The
+    free range is said in a field of its own so that a page whose item has gone (an emptied
+    queue) cannot label the range it last showed by accident. Times in ns on the log's clock.
 
     A slip label lists its slips in ``spans``. ``onset_ns``, ``offset_ns`` and ``legs``
     are the one-slip shorthand (of labels written before spans): they make one span, and
@@ -38,6 +40,7 @@ class LabelIn:
 
     verdict: Verdict
     item_id: JsonInt | None = None
+    free_range: StrictBool = False
     run_id: JsonInt | None = None
     start_ns: JsonInt | None = None
     end_ns: JsonInt | None = None
@@ -55,6 +58,8 @@ class LabelIn:
 
 def _range(db, label: LabelIn) -> tuple[int, int, int, int | None]:
     """(run_id, start_ns, end_ns, item_id) the label is about."""
+    if label.item_id is not None and label.free_range:
+        raise BadLabel("a label is on an item (item_id) or on a free range (free_range), not both")
     if label.item_id is not None:
         rows = list(
             db.query("SELECT run_id, start_ns, end_ns FROM items WHERE id = ?", [label.item_id])
@@ -64,8 +69,13 @@ def _range(db, label: LabelIn) -> tuple[int, int, int, int | None]:
         r = rows[0]
         return r["run_id"], r["start_ns"], r["end_ns"], label.item_id
     run_id, start, end = label.run_id, label.start_ns, label.end_ns
+    if not label.free_range:
+        raise BadLabel(
+            "a label needs an item_id; a label on a free range of a run says so with "
+            '"free_range": true beside run_id, start_ns and end_ns (a lead\'s action)'
+        )
     if run_id is None or start is None or end is None:
-        raise BadLabel("a label needs an item_id, or a run_id with start_ns and end_ns")
+        raise BadLabel("a free-range label needs run_id, start_ns and end_ns")
     if end <= start:
         raise BadLabel(f"end_ns={end} must be after start_ns={start}")
     return int(run_id), int(start), int(end), None

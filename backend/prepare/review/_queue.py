@@ -8,6 +8,7 @@ labels by time range, so labels given before a re-detection still count.
 from __future__ import annotations
 
 import bisect
+import random
 import time
 from typing import Any, Literal, cast
 
@@ -46,18 +47,26 @@ def next_item(
     site: str | None = None,
     lease_s: float = 600.0,
 ) -> ClaimedItem | None:
-    """Claim the next item for ``annotator`` (or the one they hold already); None if none left."""
+    """Claim the next item for ``annotator`` (or the one they hold already); None if none left.
+
+    In the score and uncertainty orders the blind audits (score 0, no p_slip) would all come
+    last and so give themselves away: there each claim serves an audit with the chance
+    ``audits / items`` left for this annotator, so the audits take uniformly random places in
+    the served order, and among themselves their random order (the recall estimate takes the
+    reviewed audits for a random sample of them)."""
     if order not in ORDERS:
         raise BadRequest(f"order {order!r} is not one of {', '.join(ORDERS)}")
     now = time.time()
     args = [run_id, run_id, site, site, now, annotator, annotator]
+    kind = _kind_to_serve(db, args, annotator, now) if order in _SPREAD else ""
     # Pick outside the write lock (a read, which WAL lets run beside writers), then claim
     # inside it after checking the one item again: holding the lock for the whole ordered
     # search made 20 annotators queue behind each other's searches.
+    ranked = ORDERS["random"] if kind == "audit" else ORDERS[order]
     pick = (
-        f"SELECT i.id, i.run_id, i.start_ns, i.end_ns FROM {_FREE} ORDER BY EXISTS (SELECT "
-        f"1 FROM leases l WHERE l.item_id = i.id AND l.annotator = ? AND l.expires_at > ?) "
-        f"DESC, {ORDERS[order]} LIMIT 1"
+        f"SELECT i.id, i.run_id, i.start_ns, i.end_ns FROM {_FREE} {_KINDS[kind]} ORDER BY "
+        "EXISTS (SELECT 1 FROM leases l WHERE l.item_id = i.id AND l.annotator = ? AND "
+        f"l.expires_at > ?) DESC, {ranked} LIMIT 1"
     )
     for _ in range(3):
         row = db.execute(pick, [*args, annotator, now]).fetchone()
@@ -79,6 +88,29 @@ _FREE = f"""items i JOIN runs r ON r.id = i.run_id
       AND NOT EXISTS (SELECT 1 FROM labels_in_force c WHERE {_OVERLAP}
                       AND (c.annotator = ? OR c.role IN ('lead', 'import')))
       AND {_LABELLERS} < i.needs_labels"""
+
+
+_SPREAD = ("score", "uncertainty")  # the orders that would put every audit last
+_KINDS = {"": "", "audit": "AND i.kind = 'audit'", "other": "AND i.kind != 'audit'"}
+
+
+def _kind_to_serve(db, args: list, annotator: str, now: float) -> str:
+    """ "audit", "other" or "" (either: the one this annotator holds, or no audit left).
+    The draw is seeded by the annotator and what is left, so a queue replays the same."""
+    held = db.execute(
+        f"SELECT 1 FROM {_FREE} AND EXISTS (SELECT 1 FROM leases l WHERE l.item_id = i.id "
+        "AND l.annotator = ? AND l.expires_at > ?)",
+        [*args, annotator, now],
+    ).fetchone()
+    if held:
+        return ""
+    audits, total = db.execute(
+        f"SELECT COALESCE(SUM(i.kind = 'audit'), 0), COUNT(*) FROM {_FREE}", args
+    ).fetchone()
+    if audits == 0:
+        return ""
+    draw = random.Random(f"{annotator}\x1f{audits}\x1f{total}").random()
+    return "audit" if draw < audits / total else "other"
 
 
 def items_left(db: sqlite_utils.Database, *, annotator: str) -> dict[int, int]:
