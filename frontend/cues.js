@@ -59,3 +59,35 @@ export function crop(cues, a, b) {
     speed: Object.fromEntries(Object.entries(cues.speed).map(([leg, v]) => [leg, pick(v)])),
     stance: Object.fromEntries(Object.entries(cues.stance).map(([leg, v]) => [leg, pick(v)])) };
 }
+
+// the span a slip at ``t_ns`` on ``leg`` covers: from where that foot's speed rose above its
+// resting level (``rest_mps``, the range's noise floor) to where it fell back, within one
+// run of stance ticks, half-open [from_ns, to_ns); null where the foot rests at ``t_ns``
+export function slideAt(cues, t_ns, leg) {
+  if (!cues || !cues.t_ns || !cues.t_ns.length) return null;
+  const t = cues.t_ns, v = cues.speed[leg] || [], st = cues.stance[leg] || [];
+  const rest = cues.rest_mps ?? 0;
+  let k = t.findIndex((x) => x >= t_ns);
+  if (k < 0) k = t.length - 1;
+  if (k > 0 && t_ns - t[k - 1] < t[k] - t_ns) k--;
+  const up = (i) => st[i] && v[i] > rest;
+  if (!up(k)) return null;
+  let a = k, b = k;
+  while (a > 0 && up(a - 1)) a--;
+  while (b + 1 < t.length && up(b + 1)) b++;
+  return { leg, from_ns: t[a], to_ns: b + 1 < t.length ? t[b + 1] : t[b] + (t[b] - t[Math.max(b - 1, 0)]) };
+}
+
+// the stance foot fastest at ``t_ns`` (the sample nearest it), or null
+export function fastestAt(cues, t_ns) {
+  if (!cues || !cues.t_ns || !cues.t_ns.length) return null;
+  const t = cues.t_ns;
+  let k = t.findIndex((x) => x >= t_ns);
+  if (k < 0) k = t.length - 1;
+  let best = null;
+  for (const leg of LEGS) {
+    const v = cues.speed[leg] || [], st = cues.stance[leg] || [];
+    if (st[k] && v[k] != null && (!best || v[k] > best.mps)) best = { leg, mps: v[k], t_ns: t[k] };
+  }
+  return best;
+}

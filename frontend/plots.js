@@ -46,8 +46,10 @@ function shade(getState) {
     const pos = (t) => u.valToPos((t - t0) / 1e9, "x", true);
     for (const s of spans || []) {
       u.ctx.fillStyle = s.selected ? MARKS.slipSelected : MARKS.slip;
-      u.ctx.fillRect(pos(s.a), u.bbox.top, pos(s.b) - pos(s.a), u.bbox.height);
+      const [x0, w] = atLeast(pos(s.a), pos(s.b), MIN_SPAN_PX * devicePixelRatio);
+      u.ctx.fillRect(x0, u.bbox.top, w, u.bbox.height);
     }
+    spanMarks(u, spans || [], (t) => u.valToPos((t - t0) / 1e9, "x"));
     if (!item) return;
     u.ctx.save();
     u.ctx.strokeStyle = MARKS.item;
@@ -61,6 +63,28 @@ function shade(getState) {
     }
     u.ctx.restore();
   };
+}
+
+const MIN_SPAN_PX = 4;  // a 40 ms slip is a few pixels: drawn at least this wide
+
+// [left, width] of the band [x0, x1], widened about its centre to at least ``least``
+function atLeast(x0, x1, least) {
+  const w = x1 - x0;
+  return w >= least ? [x0, w] : [(x0 + x1) / 2 - least / 2, least];
+}
+
+// each span's outline over the plot, above the cursor line (a short span under the cursor
+// would vanish otherwise); ``css`` maps a time to CSS pixels in the plot's overlay
+function spanMarks(u, spans, css) {
+  for (const old of u.over.querySelectorAll(".span-mark")) old.remove();
+  for (const s of spans) {
+    const [left, width] = atLeast(css(s.a), css(s.b), MIN_SPAN_PX);
+    const mark = document.createElement("div");
+    mark.className = "span-mark";
+    mark.style.cssText = `position:absolute;top:0;bottom:0;left:${left}px;width:${width}px;` +
+      `border:2px solid ${MARKS.slipSelected};box-sizing:border-box;pointer-events:none;z-index:2`;
+    u.over.appendChild(mark);
+  }
 }
 
 // a dark green strip along the foot of the track wherever the leg is in stance
@@ -83,7 +107,7 @@ function stanceBand(x, stance) {
 function cursorLine(u) {
   const line = document.createElement("div");
   line.className = "cursor-line";
-  line.style.cssText = "position:absolute;top:0;bottom:0;width:0;border-left:2px solid #000;pointer-events:none";
+  line.style.cssText = "position:absolute;top:0;bottom:0;width:0;border-left:2px solid #000;pointer-events:none;z-index:1";
   u.over.appendChild(line);
   return line;
 }

@@ -1,7 +1,7 @@
 import { api, csrfToken, newKey } from "/api.js";
 import { $, el, fail } from "/dom.js";
 import { page } from "/shell.js";
-import { crop, cuePeaks, nextPeak, snapEdge, strongest } from "/cues.js";
+import { crop, cuePeaks, fastestAt, nextPeak, slideAt, snapEdge, strongest } from "/cues.js";
 import { Plots, plotToggles } from "/plots.js";
 import { LEGS } from "/robot.js";
 import { forTheReview, labelBody, Spans } from "/spans.js";
@@ -14,6 +14,9 @@ import { quietViewer, waitDrawn, webglRenderer } from "/viewer.js";
 
 const params = new URLSearchParams(location.search);
 const deep = location.pathname.match(/^\/runs\/(\d+)$/);
+// a deep link or ?run=&start=&end= opens a free range of a run: the one mode whose Enter
+// labels a range, not an item (sent as free_range, so an emptied queue can label nothing)
+const freeRange = Boolean(deep) || (params.get("run") !== null && params.get("item") === null);
 const SPEEDS = [0.1, 0.25, 0.5, 1, 1.5, 2];
 const CONTEXT_NS = 2e9;             // a deep link shows t +- 2 s
 // The page's one state, declared whole: what it shows (item, label, cursor, peaks), the
@@ -27,6 +30,7 @@ const state = {
   history: [],                    // the items reviewed before, for going back
   cursor: 0, playing: false, speed: 1,
   peaks: [], atPeak: null,        // the foot-cue peaks and the one the cursor sits on
+  cues: null,                     // the foot cues shown (the mark key reads them)
   evidence: null,                 // the item's strongest foot-cue peak, or null
   busy: false, shown: 0,
   adjudicating: params.get("adjudicate") === "1" && params.get("item") !== null,
@@ -45,7 +49,7 @@ const plots = new Plots($("#plot"), {
 window.reviewPlots = plots;          // for tests: the uPlot charts and their axes
 
 function freshLabel() {
-  return { verdict: null, spans: new Spans(), opened: performance.now() };
+  return { verdict: null, spans: new Spans(), opened: performance.now(), askedLegs: false };
 }
 
 function secs(t) {
@@ -201,6 +205,8 @@ async function show(target, item, cursorAt) {
   if (item && item.start_ns === undefined) Object.assign(item, s.item);
   state.item = item;
   state.label = freshLabel();
+  document.querySelector(".review").hidden = false;   // an undo after the queue emptied
+  document.body.dataset.empty = "false";
   $("#comment").value = "";
   state.playing = false;
   drawn.clear();                       // a new item: every part is drawn afresh
@@ -215,6 +221,7 @@ async function show(target, item, cursorAt) {
   const [data, traces, cues] = await (early || plotData(s.run_id, s.start_ns, s.end_ns));
   plots.show(data, traces, cues);
   state.peaks = cuePeaks(cues);
+  state.cues = cues;
   const [a, b] = item ? [item.start_ns, item.end_ns] : [-Infinity, Infinity];
   state.evidence = strongest(crop(cues, a, b));
   state.atPeak = null;
@@ -241,9 +248,32 @@ function drawEvidence() {
     box.replaceChildren("Strongest evidence: no foot is in stance in this window.");
     return;
   }
+  const line = state.cues ? state.cues.slip_mps : 0.15;
+  const under = top.mps < line ? ` (under the ${line} m/s slip line)` : "";
   box.replaceChildren("Strongest evidence: ", el("button", { type: "button", id: "evidence-jump",
     dataset: { tNs: String(top.t_ns), leg: top.leg }, onclick: () => setCursor(top.t_ns, true) },
-  `${top.leg.toUpperCase()} foot at ${top.mps.toFixed(2)} m/s over the ground, ${secs(top.t_ns)}`));
+  `${top.leg.toUpperCase()} foot at ${top.mps.toFixed(3)} m/s over the ground${under}, ${secs(top.t_ns)}`),
+  `. ${why(top)}`);
+}
+
+// why the window is worth a look, in words: how far the foot slid above its resting noise
+// and for how long (the same sentence for an audit, so it gives nothing away)
+function why(top) {
+  const rest = state.cues ? state.cues.rest_mps ?? 0 : 0;
+  const slide = slideAt(state.cues, top.t_ns, top.leg);
+  if (!slide || top.mps <= rest) return "No planted foot moved above its resting noise here.";
+  const ms = Math.round((slide.to_ns - slide.from_ns) / 1e6);
+  return `It slid ${(top.mps - rest).toFixed(3)} m/s above its resting noise (${rest.toFixed(3)} m/s) for ${ms} ms.`;
+}
+
+// "m": a slip span at the peak the cursor is on (else the stance foot fastest at the
+// cursor), from that foot's rise above its resting level to its fall back, with its leg
+function markSlide() {
+  const at = state.atPeak || fastestAt(state.cues, state.cursor);
+  const slide = at && slideAt(state.cues, at.t_ns, at.leg);
+  if (!slide) { flash("No stance foot moves above its resting level here: [ and ] mark a slip by hand."); return; }
+  editSpans((sp) => sp.mark(slide.from_ns, slide.to_ns, [slide.leg]));
+  if (!state.label.verdict) setVerdict("slip");
 }
 
 function jumpPeak(dir) {
@@ -259,16 +289,30 @@ async function nextItem() {
   const body = state.queueRun === null ? {} : { run_id: state.queueRun };
   const { item } = await api("/api/queue/next", { method: "POST", body: JSON.stringify(body) });
   if (!item) {
-    state.item = null;
-    document.body.dataset.itemId = "";
-    $("#what").textContent = "nothing left";
-    $("#status").textContent = state.queueRun === null ? "The queue is empty: every item has its labels. Thank you!"
-      : `Run ${state.queueRun} has no item left for you: every one has its labels. Thank you!`;
-    document.body.dataset.ready = "true";
-    document.body.dataset.empty = "true";
+    emptied();
     return;
   }
   await show({ item_id: item.id }, item);
+}
+
+// The queue is empty: the page shows that and the way back, and nothing of the last item
+// (its plots and verdict would say there is still something to label).
+function emptied() {
+  state.item = null;
+  state.label = null;
+  state.target = null;
+  document.body.dataset.itemId = "";
+  $("#what").textContent = "nothing left";
+  document.querySelector(".review").hidden = true;
+  $("#evidence").replaceChildren();
+  const back = el("a", { href: state.queueRun === null ? "/" : `/run.html?run=${state.queueRun}` },
+    state.queueRun === null ? "back to the runs" : `back to run ${state.queueRun}`);
+  $("#status").replaceChildren(state.queueRun === null
+    ? "The queue is empty: every item has its labels. Thank you! "
+    : `Run ${state.queueRun} has no item left for you: every one has its labels. Thank you! `, back,
+  state.history.length ? " (Z undoes your last label.)" : "");
+  document.body.dataset.ready = "true";
+  document.body.dataset.empty = "true";
 }
 
 async function progress() {
@@ -282,14 +326,22 @@ async function progress() {
 
 async function submit() {
   const l = state.label;
+  if (!l) return;                      // the queue is empty: nothing is shown, nothing to label
+  if (!state.item && !freeRange) return;
   if (!l.verdict) { flash("Choose a verdict first: S slip, N no slip, U unsure."); return; }
   if (!state.item && state.user.role === "annotator") {
     // the server refuses it too: annotators label review items, not free ranges
     flash("View only: a time link or range is labelled by a lead; review items from the queue.");
     return;
   }
-  const where = state.item ? { item_id: state.item.id } : { run_id: state.session.run_id,
-    start_ns: state.session.start_ns, end_ns: state.session.end_ns };
+  const where = state.item ? { item_id: state.item.id } : { free_range: true,
+    run_id: state.session.run_id, start_ns: state.session.start_ns, end_ns: state.session.end_ns };
+  const bare = l.verdict === "slip" ? l.spans.withoutLegs() : 0;
+  if (bare && !l.askedLegs) {          // asked once; a second Enter sends it as it is
+    l.askedLegs = true;
+    flash(`Slip ${bare} names no leg: press 1-4 for the legs that slipped, or Enter to send it without.`);
+    return;
+  }
   const body = labelBody(l, $("#comment").value.trim(), where, newKey());
   if (body.error) { flash(body.error); return; }
   // a lead opening a disputed item from the dashboard gives the final verdict
@@ -356,6 +408,7 @@ const KEYS = {
   "[": () => editSpans((sp) => sp.start(snapEdge(state.atPeak, state.cursor, "start"))),
   "]": () => editSpans((sp) => sp.close(snapEdge(state.atPeak, state.cursor, "end"))),
   ",": () => jumpPeak(-1), ".": () => jumpPeak(1),
+  m: () => markSlide(),
   e: () => editSpans((sp) => sp.next(), false),       // Tab moves focus, as everywhere
   Delete: () => editSpans((sp) => sp.remove(), false),
   Backspace: () => editSpans((sp) => sp.remove(), false),
@@ -389,7 +442,8 @@ document.addEventListener("keydown", (e) => {
   const arrow = { ArrowLeft: -5, ArrowRight: 5 }[e.key];
   const f = e.shiftKey && arrow ? () => sendControl({ step: arrow }) // 100 ms
     : KEYS[e.key] || KEYS[e.key.toLowerCase()];
-  if (!f || !state.session || !state.label) return;
+  const undoing = e.key.toLowerCase() === "z" && state.history.length > 0;  // also once emptied
+  if (!f || !state.session || (!state.label && !undoing)) return;
   e.preventDefault();
   if (!"[],.".includes(e.key)) state.atPeak = null;  // the cursor leaves the peak
   f();

@@ -59,6 +59,23 @@ export class Spans {
     return null;
   }
 
+  // "m": a whole span [onset, offset) with its legs; it becomes the selected one, so [ ] and
+  // the leg keys adjust it
+  mark(onset, offset, legs) {
+    if (this.open >= 0) return "Close the open slip with ] first.";
+    const span = { onset, offset, legs: new Set(legs) };
+    this.list.push(span);
+    const why = this._check(this.list.length - 1);
+    if (why) { this.list.pop(); return why; }
+    this._sort(span);
+    return null;
+  }
+
+  // the first span (1-based) that names no leg, or 0
+  withoutLegs() {
+    return this.list.findIndex((s) => !s.legs.size) + 1;
+  }
+
   select(k) { this.selected = k === null || k < 0 || k >= this.list.length ? null : k; }
 
   next() { this.select(this.list.length ? ((this.selected ?? -1) + 1) % this.list.length : null); }

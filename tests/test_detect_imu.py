@@ -216,3 +216,21 @@ def test_the_real_go1_trot_is_read_with_its_geometry_imu_and_kinematic_stance(
 def test_the_issues_targets_on_the_real_go1_trot(db, settings, tmp_path):
     _how, agree, under, er = _go1_figures(db, settings, tmp_path)
     assert min(agree) >= 0.90 and under >= 0.95 and er >= 0.80, (agree, under, er)
+
+
+@settings(max_examples=50, deadline=None)
+@given(
+    st.lists(st.floats(-1, 1), min_size=3, max_size=3),
+    st.lists(st.floats(-1, 1), min_size=3, max_size=3),
+    st.floats(-3.1, 3.1),
+)
+def test_the_level_frame_is_a_rotation_that_takes_the_vertical_to_z(up, v, yaw):
+    from prepare.detect._imu import _level
+
+    up = np.array([up]) + [[0.0, 0.0, 1.5]]  # within 90 degrees of upright
+    up /= np.linalg.norm(up)
+    v, yaw = np.array([v]), np.array([yaw])
+    level = _level(v, up, yaw)
+    assert np.allclose(np.linalg.norm(level), np.linalg.norm(v))
+    assert np.allclose(_level(level, up, yaw, back=True), v)
+    assert np.allclose(_level(up, up, yaw), [[0.0, 0.0, 1.0]])

@@ -1,6 +1,7 @@
 """The browser app end to end in Debian Chromium: keyboard review, deep links, lead pages,
 model downloads, the admin's users and audit log."""
 
+import re
 import time
 
 import numpy as np
@@ -157,7 +158,10 @@ def test_three_slips_in_one_item_with_the_keyboard_alone(live_server, queued, pa
     page.keyboard.press("n")  # no slip, then slip again: the spans are still there
     page.keyboard.press("s")
     assert page.locator("#spans").get_attribute("data-count") == "3"
-    page.keyboard.press("Enter")
+    page.keyboard.press("Enter")  # slip 2 names no leg: asked once, nothing sent yet
+    assert "Slip 2 names no leg" in page.locator("#saved").inner_text()
+    assert page.evaluate("document.body.dataset.itemId") == str(item)
+    page.keyboard.press("Enter")  # sent as it is
     _wait_item(page, item)
     with demo_client(live_server) as api:
         text = api.get("/api/labels/export", params={"format": "csv"}).text
@@ -339,6 +343,10 @@ def test_an_audit_item_looks_like_an_anomaly_item_and_shows_its_evidence(
         text = page.locator("#evidence").inner_text()
         assert text.startswith("Strongest evidence: "), text
         assert "operating point" not in text and "threshold" not in text
+        if page.locator("#evidence-jump").count():  # the peak to 3 decimals, true to the line
+            mps = float(re.search(r"at (\d+\.\d{3}) m/s over the ground", text).group(1))
+            assert ("under the 0.15 m/s slip line" in text) == (mps < 0.15), text
+            assert "resting noise" in text, text  # and why it is there, in words
     assert seen["audit"] == seen["anomaly"], seen
     # a click on the evidence moves the cursor to it
     jump = page.locator("#evidence-jump")
@@ -349,8 +357,16 @@ def test_an_audit_item_looks_like_an_anomaly_item_and_shows_its_evidence(
     assert page.console_errors == []
 
 
-def test_a_span_at_a_cue_peak_in_three_keys_and_shift_steps_100_ms(live_server, queued, page):
-    page.goto(f"{live_server}/review.html")
+def test_a_span_at_a_cue_peak_in_three_keys_and_shift_steps_100_ms(
+    live_server, queued, page, tmp_path
+):
+    import sqlite3
+
+    with sqlite3.connect(tmp_path / "data" / "annotations.db") as con:
+        (top,) = con.execute(
+            "SELECT id FROM items WHERE kind = 'anomaly' ORDER BY score DESC LIMIT 1"
+        ).fetchone()  # the queue may serve an audit first: audits take random places
+    page.goto(f"{live_server}/review.html?item={top}")
     _wait_item(page)
     page.locator("#plot").click(position={"x": 5, "y": 40})  # the item's start, near enough
     peaks = page.evaluate("window.replayState.peaks")
@@ -370,6 +386,19 @@ def test_a_span_at_a_cue_peak_in_three_keys_and_shift_steps_100_ms(live_server, 
     spans = page.evaluate("window.replayState.label.spans.list.map(s => [s.onset, s.offset])")
     assert spans == [[peak["from_ns"], peak["to_ns"]]], (spans, peak)
     assert page.evaluate("window.replayState.label.verdict") == "slip"
+    # M instead: one key marks the slide from its rise above the resting level, with its leg
+    page.keyboard.press("e")
+    page.keyboard.press("Delete")
+    page.keyboard.press("m")
+    (onset, offset, legs), *more = page.evaluate(
+        "window.replayState.label.spans.list.map(s => [s.onset, s.offset, [...s.legs]])"
+    )
+    assert not more and legs == [peak["leg"]], (onset, offset, legs, peak)
+    assert onset <= peak["from_ns"] < peak["to_ns"] <= offset
+    width = page.evaluate(
+        "Math.min(...[...document.querySelectorAll('.span-mark')].map(m => m.offsetWidth))"
+    )
+    assert width >= 4  # drawn at least 4 px wide, above the cursor line
     assert page.console_errors == []
 
 

@@ -54,11 +54,17 @@ def _review_all(page, slips_of) -> tuple[int, int]:
         item = page.evaluate("({...replayState.item, run: replayState.session.run_id})")
         slip = slips_of(item)
         peaks = page.evaluate("replayState.peaks.filter((p) => p.t_ns > replayState.cursor)")
-        if slip and not spans and peaks:  # a span at the cue's peak: . [ ] (three keys)
-            for key in (".", "[", "]"):
+        if slip and not spans and peaks:  # a span at the cue's peak: . m (two keys)
+            for key in (".", "m"):
                 page.keyboard.press(key)
-            got = page.evaluate("replayState.label.spans.list.map((s) => [s.onset, s.offset])")
-            assert got == [[peaks[0]["from_ns"], peaks[0]["to_ns"]]], (got, peaks[0])
+            got = page.evaluate(
+                "replayState.label.spans.list.map((s) => [s.onset, s.offset, [...s.legs]])"
+            )
+            (onset, offset, legs), peak = got[0], peaks[0]
+            assert len(got) == 1 and legs == [peak["leg"]], (got, peak)  # the peak's foot
+            # from the rise above the resting level to the fall back: around the line's part
+            assert onset <= peak["from_ns"] and offset >= peak["to_ns"], (got, peak)
+            assert page.evaluate("replayState.label.verdict") == "slip"
             spans += 1
         page.keyboard.press("s" if slip else "n")
         page.keyboard.press("Enter")

@@ -32,7 +32,6 @@ from prepare.detect._imu import (
     inertial_velocity,
     rotation_residual,
 )
-from prepare.detect._imu import vertical as imu_vertical
 from prepare.robot.contact import (
     LOW_WINDOW_S,
     contact_points,
@@ -205,7 +204,7 @@ def _vertical(
     if sensors is not None:
         # at the IMU's own rate (filtering at the joints' rate moved which peaks the review
         # budget keeps: the demo's share in items 0.71 -> 0.64), then onto the joints' stamps
-        up = at_stamps(raw_t, sensors.imu_t, imu_vertical(sensors.imu_t, sensors.imu))
+        up = at_stamps(raw_t, sensors.imu_t, sensors.up)
         return up / np.linalg.norm(up, axis=1, keepdims=True).clip(1e-12), "imu"
     return np.broadcast_to([0.0, 0.0, 1.0], (len(raw_t), 3)), "body"
 
@@ -227,9 +226,7 @@ def _imu_residual(raw_t, sensors, gyro, rel, feet, down, qd) -> tuple[np.ndarray
     w = down.astype(float)[..., None]
     count = w.sum(axis=1)
     v_feet = np.where(count >= 2, -(d * w).sum(axis=1) / np.maximum(count, 1), np.nan)
-    up_imu = imu_vertical(sensors.imu_t, sensors.imu)
-    up_imu = up_imu / np.linalg.norm(up_imu, axis=1, keepdims=True).clip(1e-12)
-    v = inertial_velocity(raw_t, sensors.imu_t, sensors.imu, up_imu, b, v_feet)
+    v = inertial_velocity(raw_t, sensors.imu_t, sensors.imu, sensors.up, b, v_feet)
     return d + common_mode(v, v_feet)[:, None, :], what
 
 

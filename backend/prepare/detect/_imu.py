@@ -18,6 +18,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 
@@ -61,6 +62,13 @@ class BodySensors:
                 lo = max(lo - 1, 0)
             parts += [t[lo:hi], np.asarray(getattr(arrays, x_name)[lo:hi], float)]
         return cls(*parts)
+
+    @functools.cached_property
+    def up(self) -> np.ndarray:
+        """The world's up in the body frame at the IMU's samples (K, 3), unit vectors
+        (:func:`vertical`; once per sensors: the vertical and the reference both read it)."""
+        up = vertical(self.imu_t, self.imu)
+        return up / np.linalg.norm(up, axis=1, keepdims=True).clip(1e-12)
 
     @property
     def has_imu(self) -> bool:
@@ -134,23 +142,30 @@ def rotation_residual(
     return np.where((count >= 2)[:, :, None], res, np.nan)
 
 
-def _level_rotations(up: np.ndarray, yaw: np.ndarray) -> np.ndarray:
-    """Body-to-level-world rotations (K, 3, 3): the tilt that takes ``up`` (unit, body
-    frame) to z, then the heading ``yaw`` [rad] about z."""
-    z = np.array([0.0, 0.0, 1.0])
-    axis = np.cross(up, z)
-    s = np.linalg.norm(axis, axis=1)
-    c = up[:, 2]
-    k = axis / np.where(s > 1e-12, s, 1.0)[:, None]
-    kx = np.zeros((len(up), 3, 3))
-    kx[:, 0, 1], kx[:, 0, 2], kx[:, 1, 2] = -k[:, 2], k[:, 1], -k[:, 0]
-    kx = kx - kx.transpose(0, 2, 1)
-    tilt = np.eye(3) + s[:, None, None] * kx + (1 - c)[:, None, None] * (kx @ kx)
+def _level(v: np.ndarray, up: np.ndarray, yaw: np.ndarray, back: bool = False) -> np.ndarray:
+    """Body-frame vectors ``v`` (K, 3) in the level frame: the tilt that takes ``up`` (unit,
+    body frame) to z, then the heading ``yaw`` [rad] about z; ``back`` undoes it. Written on
+    vectors (Rodrigues' formula): a (K, 3, 3) rotation per sample made detection 4.6x the
+    isolation forest alone."""
+    axis = np.column_stack([up[:, 1], -up[:, 0], np.zeros(len(up))])  # up x z
+    sin = np.hypot(up[:, 0], up[:, 1])
+    cos = up[:, 2]
+    k = axis / np.where(sin > 1e-12, sin, 1.0)[:, None]
     cy, sy = np.cos(yaw), np.sin(yaw)
-    heading = np.zeros((len(up), 3, 3))
-    heading[:, 0, 0], heading[:, 0, 1], heading[:, 1, 0], heading[:, 1, 1] = cy, -sy, sy, cy
-    heading[:, 2, 2] = 1.0
-    return heading @ tilt
+    if back:  # heading back first, then the tilt back (a rotation by -angle about k)
+        v = np.column_stack([cy * v[:, 0] + sy * v[:, 1], -sy * v[:, 0] + cy * v[:, 1], v[:, 2]])
+        sin = -sin
+    kv = (k * v).sum(axis=1, keepdims=True)
+    # k x v written out (k has no z): np.cross was a fifth of this function's time
+    kxv = np.column_stack(
+        [k[:, 1] * v[:, 2], -k[:, 0] * v[:, 2], k[:, 0] * v[:, 1] - k[:, 1] * v[:, 0]]
+    )
+    out = v * cos[:, None] + kxv * sin[:, None] + k * kv * (1 - cos)[:, None]
+    if back:
+        return out
+    return np.column_stack(
+        [cy * out[:, 0] - sy * out[:, 1], sy * out[:, 0] + cy * out[:, 1], out[:, 2]]
+    )
 
 
 def inertial_velocity(
@@ -172,16 +187,14 @@ def inertial_velocity(
     src = (imu_t - imu_t[0]).astype(float) / 1e9
     yaw_rate = np.einsum("kj,kj->k", imu[:, :3] - omega_bias, up)  # about the vertical
     yaw = cumulative_trapezoid(yaw_rate, src, initial=0.0)
-    rot = _level_rotations(up, yaw)
-    acc = np.einsum("kij,kj->ki", rot, imu[:, 3:6]) - [0.0, 0.0, GRAVITY]
+    acc = _level(imu[:, 3:6], up, yaw) - [0.0, 0.0, GRAVITY]
     vel = cumulative_trapezoid(acc, src, axis=0, initial=0.0)
     rel = (t - imu_t[0]).astype(float) / 1e9
     gain = np.column_stack([np.interp(rel, src, vel[:, c]) for c in range(3)])
-    at = np.stack(
-        [np.column_stack([np.interp(rel, src, rot[:, i, j]) for j in range(3)]) for i in range(3)],
-        axis=1,
-    )
-    feet_w = np.einsum("nij,nj->ni", at, v_feet)
+    up_t = np.column_stack([np.interp(rel, src, up[:, c]) for c in range(3)])
+    up_t /= np.linalg.norm(up_t, axis=1, keepdims=True).clip(1e-12)
+    yaw_t = np.interp(rel, src, yaw)
+    feet_w = _level(v_feet, up_t, yaw_t)
     ok = np.isfinite(feet_w).all(axis=1)
     if not ok.any():
         return np.full_like(v_feet, np.nan)
@@ -196,7 +209,7 @@ def inertial_velocity(
         u = (1 - alpha) * step + alpha * feet_w[a:b]
         zi = (1 - alpha) * feet_w[a]
         out[a:b] = lfilter([1.0], [1.0, alpha - 1.0], u, axis=0, zi=zi[None, :])[0]
-    return np.einsum("nji,nj->ni", at, out)
+    return _level(out, up_t, yaw_t, back=True)
 
 
 def common_mode(v: np.ndarray, v_feet: np.ndarray) -> np.ndarray:

@@ -14,7 +14,7 @@ import numpy as np
 import sqlite_utils
 from typing_extensions import TypedDict
 
-from prepare.detect._contact import stance_ground_speed
+from prepare.detect._contact import noise_floor, stance_ground_speed
 from prepare.detect._imu import ATTITUDE_TAU_S, BodySensors
 from prepare.detect._signals import run_signals
 from prepare.ingest import StoredArrays, get_run, load_arrays
@@ -41,6 +41,10 @@ class FootTracks(TypedDict):
     stance: dict[str, list[bool]]
     slip_mps: float
     cue: dict[str, str]
+    # the range's resting level [m/s]: what planted feet exceed one sample in ten from sensor
+    # noise alone (detection's noise floor, over the range); the mark key spans a slide
+    # from its rise above this to its fall back
+    rest_mps: float
 
 
 @dataclasses.dataclass(frozen=True)
@@ -135,7 +139,13 @@ def foot_tracks(
     n = len(c.t_ns)
     if n == 0:
         return FootTracks(
-            run_id=run_id, t_ns=[], speed={}, stance={}, slip_mps=SLIP_SPEED_MPS, cue={}
+            run_id=run_id,
+            t_ns=[],
+            speed={},
+            stance={},
+            slip_mps=SLIP_SPEED_MPS,
+            cue={},
+            rest_mps=0.0,
         )
     edges = _bin_starts(n, max(1, min(max_points, n)))
     top = np.maximum.reduceat(np.nan_to_num(c.speed), edges, axis=0)
@@ -147,4 +157,5 @@ def foot_tracks(
         stance={leg: on[:, j].tolist() for j, leg in enumerate(LEGS)},
         slip_mps=SLIP_SPEED_MPS,
         cue=c.cue,
+        rest_mps=round(noise_floor(np.nan_to_num(c.speed), c.stance), 4),
     )
