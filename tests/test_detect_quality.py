@@ -95,23 +95,24 @@ def _demo_figures(db, settings, demo, budget: float) -> tuple[int, float, float]
 
 @pytest.mark.slow
 def test_the_demos_default_items_against_its_truth(db, settings, demo):
-    """What a newcomer's first run gets, against its truth file. Measured 2026-12-24: with
-    the IMU's gyro as the reference the items hold 87% of its 75 slips at effort reduction
-    0.21 without the review budget (80% at 0.22 against the planted feet before); the
-    default budget (0.6) keeps ER 0.61 and 71% of the slips. The floors guard those."""
+    """What a newcomer's first run gets, against its truth file. Measured 2026-12-24 (second
+    session): against the IMU's whole motion (gyro and accelerometer) the items hold all of
+    its 75 slips at effort reduction 0.24 without the review budget (87% at 0.21 against the
+    gyro alone); the default budget (0.6) keeps ER 0.60 and 89% of the slips (71% before).
+    The floors guard those."""
     _n, share, er = _demo_figures(db, settings, demo, 0.0)
-    assert share >= 0.82 and er >= 0.18
+    assert share >= 0.95 and er >= 0.2
     _n, share, er = _demo_figures(db, settings, demo, settings.min_effort_reduction)
-    assert er >= 0.60 and share >= 0.65
+    assert er >= 0.60 and share >= 0.85
 
 
 @pytest.mark.slow
 @pytest.mark.xfail(
     strict=True,
     raises=AssertionError,
-    reason="issue 41's demo target (0.90 of slips at ER 0.60 or more) is not met: 0.71 at "
-    "0.61 with the default budget; the gyro-referenced speed of planted feet peaks over the "
-    "operating point all over a trot (bench/README.md)",
+    reason="issue 41's demo target (0.90 of slips at ER 0.60 or more) is not met: 0.893 (67 of "
+    "75) at 0.601 with the default budget, one slip short; the demo never stands, so the "
+    "gyro's bias is not estimated (bench/README.md)",
 )
 def test_the_demos_target(db, settings, demo):
     _n, share, er = _demo_figures(db, settings, demo, settings.min_effort_reduction)
