@@ -42,7 +42,8 @@ function overall(o) {
   const [rec, recNote] = recallText(o.detector_recall);
   $("#overall").replaceChildren(
     card("effort reduction", pct(o.effort_reduction), `${o.frames} frames in ${o.runs} runs`),
-    card("items reviewed", `${o.items_reviewed} / ${o.items}`, `${o.items_left} left`),
+    // the team's: the review page's "left for you" differs by design (leases, double labels)
+    card("items reviewed (the team)", `${o.items_reviewed} / ${o.items}`, `${o.items_left} left for the team`),
     card("confirmed slips", o.confirmed_slips, `slip spans, in ${o.slip_items} items`),
     card("detector recall (audited)", rec, recNote),
     card("disputed", o.disputed));

@@ -119,14 +119,27 @@ function reliability(cal) {
   const ys = (k) => all.map((p) => (p[2] === k ? p[1] : null));
   rel = new uPlot({ width: 520, height: 260, scales: { x: { time: false, range: [0, 1] }, y: { range: [0, 1] } },
     axes: [{ label: "predicted p_slip" }, { label: "observed slip rate" }],
-    series: [{}, { label: "vote share (before)", stroke: "#999", width: 2, spanGaps: true },
-      { label: "calibrated p_slip", stroke: "#0072b2", width: 2, spanGaps: true }] },
+    series: [{ label: "predicted p_slip", value: X_VALUE },
+      { label: "vote share (before)", stroke: "#999", width: 2, spanGaps: true, value: nearest },
+      { label: "calibrated p_slip", stroke: "#0072b2", width: 2, spanGaps: true, value: nearest }] },
   [xs, ys(1), ys(2)], $("#reliability"));
   const b = (r) => (r.brier == null ? "–" : r.brier.toFixed(4));
   note.textContent = `Each point is a bin of ticks: a calibrated model lies on the diagonal, so p_slip 0.5 ` +
     `means even odds. Measured on ${cal.reliability.calibrated.ticks} grouped out-of-fold ticks, each fold ` +
     `calibrated on the others. Brier score ${b(cal.reliability.raw)} before, ${b(cal.reliability.calibrated)} after.`;
 }
+
+// a legend value under the mouse on a curve put on a union x axis: the point nearest the
+// mouse's index that the curve has (its own x is another), to 3 decimals
+function nearest(u, raw, si, idx) {
+  const ys = u.data[si];
+  if (idx == null || !ys) return "–";
+  for (let d = 0; d < ys.length; d++) {
+    for (const k of [idx - d, idx + d]) if (k >= 0 && k < ys.length && ys[k] != null) return ys[k].toFixed(3);
+  }
+  return "–";
+}
+const X_VALUE = (u, v) => (v == null ? "–" : v.toFixed(3));
 
 function prCurve(points, ev) {
   if (pr) pr.destroy();
@@ -140,8 +153,9 @@ function prCurve(points, ev) {
   const at = (pts) => xs.map((x) => { const p = pts.find((q) => q[0] === x); return p ? p[1] : null; });
   pr = new uPlot({ width: 520, height: 260, scales: { x: { time: false, range: [0, 1] }, y: { range: [0, 1] } },
     axes: [{ label: "recall" }, { label: "precision" }],
-    series: [{}, { label: "per sample", stroke: "#0072b2", width: 2.5, spanGaps: true },
-      { label: "per event", stroke: "#b35900", width: 3, spanGaps: true, points: { show: true, size: 6 } }] },
+    series: [{ label: "recall", value: X_VALUE },
+      { label: "per sample", stroke: "#0072b2", width: 2.5, spanGaps: true, value: nearest },
+      { label: "per event", stroke: "#b35900", width: 3, spanGaps: true, points: { show: true, size: 6 }, value: nearest }] },
   [xs, at(sample), at(evPts)], $("#pr"));
   if (ev) {
     $("#pr-note").textContent = `The threshold ${f2(ev.threshold)} (${ev.chosen_by}) sits at event recall ` +

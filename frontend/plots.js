@@ -3,7 +3,7 @@ import { KINDS, LEGS } from "/robot.js";
 import uPlot from "/vendor/uPlot.esm.js";
 
 // The review page's plots (uPlot), the best slip cue first: each stance foot's ground speed
-// per leg (the 0.15 m/s slip speed drawn, the leg's stance a dark green strip at the foot of
+// per leg (the 0.15 m/s slip speed drawn, the leg's stance a light green strip at the foot of
 // the track), the anomaly score and the model's p_slip (never the flagged ticks: they would
 // tell a blind audit from an anomaly item), then position, velocity and effort (the knees by
 // default, solid; the hip joints on a toggle). Every plot has at least three labelled y ticks
@@ -18,8 +18,10 @@ export const LEG_COLORS = { fl: "#0072b2", fr: "#b35900", hl: "#007a5a", hr: "#a
 export const JOINT_NAMES = { hx: "hip x", hy: "hip y", kn: "knee" };
 const DASH = { hx: [6, 3], hy: [2, 2], kn: [] };
 // the three marks, at least 3:1 from each other (tests/test_frontend.py measures them)
-export const MARKS = { item: "#000000", stance: "#2f6f2f", slip: "#f4b6c2", slipSelected: "#e07a8c" };
-const STANCE_STRIP_PX = 6;
+// the stance strip light, at least 3:1 from every leg colour (tests/test_frontend.py measures
+// it): a dark one hid a track at 0 m/s
+export const MARKS = { item: "#000000", stance: "#c7e9c0", slip: "#f4b6c2", slipSelected: "#e07a8c" };
+const STRIP_SHARE = 0.1;  // of a foot track's height: the stance strip's band, below 0 m/s
 
 // at least `least` round ticks over [min, max]: the largest 1-2-5 step that gives them
 export function niceTicks(min, max, least = 3) {
@@ -87,11 +89,13 @@ function spanMarks(u, spans, css) {
   }
 }
 
-// a dark green strip along the foot of the track wherever the leg is in stance
+// a light green strip wherever the leg is in stance, in a band of its own below 0 m/s, so a
+// track resting at 0 is drawn above it, not on it
 function stanceBand(x, stance) {
   return (u) => {
     u.ctx.fillStyle = MARKS.stance;
-    const h = STANCE_STRIP_PX * devicePixelRatio, y = u.bbox.top + u.bbox.height - h;
+    const y = u.valToPos(0, "y", true) + 2 * devicePixelRatio;
+    const h = u.bbox.top + u.bbox.height - y;
     let k = 0;
     while (k < stance.length) {
       if (!stance[k]) { k++; continue; }
@@ -161,8 +165,9 @@ export class Plots {
       const cols = [x, cues.speed[leg] || x.map(() => null), x.map(() => cues.slip_mps)];
       // no title and a slim x axis: the track's height goes to the speed itself
       this.charts[`foot-${leg}`] = this._chart(`foot-${leg}`, null, series, cols, 150, {
-        scales: { x: { time: false }, y: { range: [0, top] } },
-        axes: [X_AXIS, yAxis(`${leg.toUpperCase()} foot [m/s]`, { labelSize: 18 })],
+        scales: { x: { time: false }, y: { range: [-STRIP_SHARE * top, top] } },
+        axes: [X_AXIS, yAxis(`${leg.toUpperCase()} foot [m/s]`, { labelSize: 18,
+          splits: (u, i, lo, hi) => niceTicks(0, hi) })],  // no ticks in the strip's band
         hooks: { drawClear: [shade(this.getState), stanceBand(x, stance)] } },
         `${leg.toUpperCase()} stance foot ground speed [m/s]`);
     }
@@ -176,7 +181,7 @@ export class Plots {
       return times.map((t) => (m.has(t) ? m.get(t) : null)); };
     const series = [TIME], cols = [times.map((t) => (t - t0) / 1e9)];
     if (a) {
-      series.push({ label: "anomaly score", stroke: "#5e3c99", scale: "score", width: 1.5 });
+      series.push({ label: `anomaly score${a.unit ? ` [${a.unit}]` : ""}`, stroke: "#5e3c99", scale: "score", width: 1.5 });
       cols.push(at(a, "score"));
     }
     if (p) { series.push({ label: `p_slip (${p.version})`, stroke: "#000", scale: "p", width: 2 }); cols.push(at(p, "p_slip")); }
@@ -184,6 +189,12 @@ export class Plots {
     if (a && p) axes.push(yAxis("p_slip", { scale: "p", side: 1, grid: { show: false } }));
     this.charts.traces = this._chart("traces", a ? "anomaly score and p_slip" : "p_slip", series, cols, 170,
       { scales: { x: { time: false }, p: { range: [0, 1] } }, axes });
+    if (a && a.meaning) {        // the score in words: what its number is
+      const note = document.createElement("p");
+      note.className = "muted score-meaning";
+      note.textContent = `The anomaly score is ${a.meaning}.`;
+      this.root.querySelector('[data-plot="traces"]').appendChild(note);
+    }
   }
 
   _chart(key, title, series, cols, height, extra = {}, label = title) {
@@ -201,6 +212,8 @@ export class Plots {
     }, cols, box);
     u.over.addEventListener("mousedown", (e) => this._pick(u, e));
     u.over.addEventListener("mousemove", (e) => { if (e.buttons & 1) this._pick(u, e); });
+    // the mouse leaving a plot gives its legend back to the shared cursor, not to "--"
+    u.over.addEventListener("mouseleave", () => requestAnimationFrame(() => this._legendAt(u)));
     this.lines.push([u, cursorLine(u)]);
     return u;
   }
@@ -211,10 +224,21 @@ export class Plots {
     this.onPick(Math.round(t0 + u.posToVal(left, "x") * 1e9));
   }
 
+  // one cursor, moved by mouse or key: its line on every plot, and every legend read there
   moveCursor(t) {
     this.cursor = t;
     const { t0 } = this.getState();
-    for (const [u, line] of this.lines) line.style.left = `${u.valToPos((t - t0) / 1e9, "x")}px`;
+    for (const [u, line] of this.lines) {
+      line.style.left = `${u.valToPos((t - t0) / 1e9, "x")}px`;
+      this._legendAt(u);
+    }
+  }
+
+  _legendAt(u) {
+    if (this.cursor == null) return;
+    const { t0 } = this.getState();
+    const left = u.valToPos((this.cursor - t0) / 1e9, "x");
+    if (Number.isFinite(left)) u.setCursor({ left, top: u.over.clientHeight / 2 }, false);
   }
 
   redrawShading() {

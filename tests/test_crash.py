@@ -75,6 +75,7 @@ def test_acknowledged_labels_survive_sigkill(tmp_path):
             for k in range(PER_CLIENT):
                 key = f"c{c}-{k}"
                 body = {
+                    "free_range": True,
                     "run_id": 1,
                     "start_ns": (c * PER_CLIENT + k) * 10**9,
                     "end_ns": (c * PER_CLIENT + k + 1) * 10**9,

@@ -216,7 +216,10 @@ def test_audits_are_blind_and_measure_recall(db, settings, items, run):
     st = compute_stats(db, settings=floor)["overall"]
     rec = st["detector_recall"]
     assert rec["estimate"] is None
-    assert rec["why"] == f"not enough audits yet: {len(audits)} of {len(audits) + 1} reviewed"
+    n = len(audits)  # the audits that exist, then the need ("0 of 20" once read as 20 drawn)
+    assert rec["why"] == (
+        f"not enough audits yet: {n} of the {n} drawn reviewed; the estimate needs {n + 1} reviewed"
+    )
     floor = dataclasses.replace(settings, recall_min_audits=len(audits))
     st = compute_stats(db, settings=floor)["overall"]
     rec = st["detector_recall"]

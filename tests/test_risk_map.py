@@ -61,8 +61,27 @@ def test_the_frame_holds_the_whole_path_and_every_slip_with_the_extents_aspect()
     assert len(dots) == 2
     for px, py in pts + dots:
         assert x <= px <= x + w and y <= py <= y + h, (px, py, (x, y, w, h))
-    # metres are square: the frame's aspect is the extent's (7 m + margins by 2.5 m + margins)
-    assert abs(w / h - (7.0 + 1.0) / max(2.5 + 1.0, 160 / (560 / 8.0))) < 0.05, (w, h)
+    # metres are square: the frame's aspect is the extent's (7 m + margins by 2.5 m + margins,
+    # widened to the legend's 330 px at 560 px for the 8 m side)
+    assert abs(w / h - (7.0 + 1.0) / max(2.5 + 1.0, 330 / (560 / 8.0))) < 0.05, (w, h)
+
+
+def test_the_map_fills_its_frame_and_no_tick_reads_minus_zero():
+    """A map shorter than the legend once sat in the top half of a frame the legend made
+    tall, and an axis printed "-0"."""
+    from prepare.predict._map import BOTTOM, TOP
+
+    path = {"t_ns": [0, 10], "xy": [[-0.9, -0.4], [0.9, 0.3]]}  # a short strip about y = 0
+    grid = {**GRID, "origin": [-1.0, -0.5]}
+    svg = risk_svg(grid, path)
+    _x, _y, _w, h = _frame(svg)
+    height = float(re.search(r'viewBox="0 0 [\d.]+ ([\d.]+)"', svg).group(1))
+    assert abs(h - (height - TOP - BOTTOM)) < 1.5, (h, height)  # the frame's full height
+    labels = re.findall(r'text-anchor="(?:middle|end)">(-?[\d.]+)</text>', svg)
+    assert "0" in labels and "-0" not in labels, labels
+    from prepare.predict._map import _ticks
+
+    assert f"{_ticks(-0.3, 2.0)[0]:g}" == "0"  # np.ceil(-0.6) is -0.0
 
 
 def test_the_legend_fits_and_the_scale_is_viridis():

@@ -105,5 +105,8 @@ def test_foot_cues_show_the_true_slips_above_the_slip_speed(labelled, labelled_t
     blind = c.get("/api/runs/1/traces", params={"start_ns": lo, "end_ns": hi}).json()
     assert blind["anomaly"]["cutoff"] is None  # an annotator does not: review is blind
     assert blind["anomaly"]["score"] == trace["anomaly"]["score"]
+    # the score says what it is: a unit for the stance cue, and a sentence
+    assert blind["anomaly"]["unit"] == "m/s" and "resting noise" in blind["anomaly"]["meaning"]
+    assert 0 <= cues["rest_mps"] < SLIP_SPEED_MPS  # the range's resting level, for the mark key
     bad = c.get("/api/runs/1/foot-cues", params={"start_ns": hi, "end_ns": lo})
     assert bad.status_code == 400 and "non-empty" in bad.json()["error"]["message"]

@@ -147,8 +147,8 @@ class Settings:
     recall_min_audits: int = _setting(
         20,
         "Reviewed blind-audit windows before the dashboard gives the audited recall as a "
-        "figure (before: 'not enough audits yet: N of M'); the interval is honest either "
-        "way, but a few windows leave it too wide to read.",
+        "figure (before: 'not enough audits yet: N of the M drawn reviewed'); the interval is "
+        "honest either way, but a few windows leave it too wide to read.",
     )
     audit_share: float = _setting(
         0.1,

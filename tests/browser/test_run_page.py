@@ -8,12 +8,12 @@ def test_the_runs_page_is_a_work_list(model_server, page):
     page.goto(model_server)
     page.wait_for_selector("body[data-ready=true]")
     heads = page.locator("#runs thead th").all_inner_texts()
-    for h in ("items", "reviewed", "left", "slips", "effort reduction", "detection", "model"):
+    for h in ("items", "reviewed", "left for you", "slips", "effort reduction", "detection"):
         assert h in heads, heads
     row = dict(zip(heads, page.locator("#runs tbody tr").first.locator("td").all_inner_texts()))
     # left: what the queue will serve this user from the run, audits included
     assert int(row["items"]) > 0 and int(row["reviewed"]) <= int(row["items"])
-    assert int(row["left"]) >= 0
+    assert int(row["left for you"]) >= 0
     assert int(row["slips"]) > 0 and row["effort reduction"].endswith("%")
     assert row["detection"].startswith("done") and row["model"] == "m0001, up to date"
     # one primary action, the links each with its own name, the table inside its card
@@ -50,6 +50,9 @@ def test_run_page_shows_a_deployment_replay_and_the_risk_map(model_server, page)
     page.wait_for_selector("body[data-ready=true]")
     assert "run 1" in page.locator("#what").inner_text()
     assert page.locator("#risk-none").is_visible()
+    # no map yet: its sentence and nothing else (an inline style once showed a broken image)
+    assert page.locator("#risk").is_hidden()
+    assert "safe-gait spells in pink" in page.locator("#risk").get_attribute("alt")  # as drawn
     summary = page.locator("#summary").inner_text()  # the detection in force, and its cue
     assert "stance" in summary and "vertical from odometry, reference odometry twist" in summary
     assert "contact point" in summary and "noise floor" in summary

@@ -113,6 +113,18 @@ class ScoreTrace(TypedDict):
     t_ns: list[Ns]
     score: list[float | None]
     cutoff: float | None
+    unit: str  # "m/s" for the stance cue, "" for a score without a unit
+    meaning: str  # the score in one sentence, for the review page
+
+
+# what the score of each detector is, in words (the review page's anomaly plot says it)
+SCORE_MEANING = {
+    "stance": (
+        "m/s",
+        "the fastest stance foot's speed over the ground less the run's resting noise",
+    ),
+}
+FOREST_MEANING = ("", "how unusual the joints' signals are to an isolation forest (no unit)")
 
 
 def score_arrays(
@@ -148,8 +160,9 @@ def describe_operating_point(settings: Settings, detector: str | None = None) ->
     as the dashboard shows it for a site whose audits have not chosen one."""
     c, t = operating_point(settings, detector or settings.detector, None, None)
     if t is not None:
-        return f"{t:g} m/s above the run's noise floor (PREPARE_SLIP_CUE_MPS)"
-    return f"the top {c:.1%} of ticks (PREPARE_CONTAMINATION)"
+        # words for a lead's page; the setting is in the README's table
+        return f"{t:g} m/s above the run's noise floor (the site's default slip-cue speed)"
+    return f"the top {c:.1%} of ticks (the site's default share of anomalous ticks)"
 
 
 def tradeoff(
@@ -308,9 +321,12 @@ def score_trace(
     found = _active_scores(db, settings, run_id)
     if found is None:
         return None
-    _, t, score, cutoff = found
+    detector, t, score, cutoff = found
     lo, hi = np.searchsorted(t, [start_ns, end_ns])
+    unit, meaning = SCORE_MEANING.get(detector, FOREST_MEANING)
     return {
+        "unit": unit,
+        "meaning": meaning,
         "t_ns": t[lo:hi].tolist(),
         "score": [round(v, 5) if math.isfinite(v) else None for v in score[lo:hi].tolist()],
         "cutoff": None if cutoff is None else round(cutoff, 5),

@@ -40,7 +40,8 @@ def _extent(grid: RiskGrid, path: dict | None) -> tuple[float, float, float, flo
 
 def _ticks(lo: float, hi: float) -> list[float]:
     step = next(s for s in (0.5, 1, 2, 5, 10, 20, 50, 100, 200, 500) if (hi - lo) / s <= 8)
-    return [float(v) for v in np.arange(np.ceil(lo / step) * step, hi + 1e-9, step)]
+    # + 0.0 turns a -0.0 tick into 0.0, which prints "0", not "-0"
+    return [float(v) + 0.0 for v in np.arange(np.ceil(lo / step) * step, hi + 1e-9, step)]
 
 
 def risk_svg(
@@ -59,10 +60,13 @@ def risk_svg(
     half = SHORT_MIN_PX / scale / 2  # a long strip: its short side widened to this
     if (x1 - x0) * scale < SHORT_MIN_PX:
         x0, x1 = (x0 + x1) / 2 - half, (x0 + x1) / 2 + half
-    if (y1 - y0) * scale < SHORT_MIN_PX:
-        y0, y1 = (y0 + y1) / 2 - half, (y0 + y1) / 2 + half
+    # a map shorter than the colour bar's legend is widened to its height: the cells fill
+    # the frame (a short map once sat in the top half of a frame the legend made tall)
+    tall = max(SHORT_MIN_PX, LEGEND_PX) / scale / 2
+    if (y1 - y0) * scale < LEGEND_PX:
+        y0, y1 = (y0 + y1) / 2 - tall, (y0 + y1) / 2 + tall
     W = LEFT + (x1 - x0) * scale + RIGHT
-    H = TOP + max((y1 - y0) * scale, LEGEND_PX) + BOTTOM
+    H = TOP + (y1 - y0) * scale + BOTTOM
     px = lambda x: LEFT + (x - x0) * scale
     py = lambda y: TOP + (y1 - y) * scale
     out = [

@@ -103,7 +103,8 @@ def _group(
             "miss_rate_per_window": audit_slips / len(audits) if audits else None,
         },
     }
-    out["detector_recall"] = _recall(strata, len(audits), min_audits)
+    drawn = sum(i["kind"] == "audit" for i in items)
+    out["detector_recall"] = _recall(strata, len(audits), min_audits, drawn)
     return out
 
 
@@ -120,14 +121,18 @@ def _strata(run: dict, items: list[dict]) -> list[StratumCounts]:
     return out
 
 
-def _recall(strata: list[StratumCounts], audited: int, min_audits: int) -> dict[str, Any]:
+def _recall(
+    strata: list[StratumCounts], audited: int, min_audits: int, drawn: int
+) -> dict[str, Any]:
     if audited < min_audits:
         return {
             "estimate": None,
             "ci95": None,
             "audits_reviewed": audited,
             "audits_needed": min_audits,
-            "why": f"not enough audits yet: {audited} of {min_audits} reviewed",
+            # the audits that exist first ("0 of 20 reviewed" read as 20 drawn when 4 were)
+            "why": f"not enough audits yet: {audited} of the {drawn} drawn reviewed; "
+            f"the estimate needs {min_audits} reviewed",
         }
     est = stratified_recall(strata)
     if est.estimate is None:

@@ -197,7 +197,9 @@ def train_model(
             span_gate=pre.span_gate,
             progress=lambda f, s: report(0.05 * f, s),
         )
-        report(0.05, f"fits: {where}")
+        # words on the models page, not the backend's label ("fits: local: 2 processes")
+        on = "the Dask cluster" if where.startswith("dask:") else "this machine"
+        report(0.05, f"fitting the models on {on}")
         out = _fit_all(pre, spec, data, grid or pre.grid, n_jobs=n_jobs, seed=seed, report=report)
     model, spec_used, params, mets = out
     mets["backend"] = where
