@@ -287,6 +287,34 @@ def defaults(detectors: list[str], logs: list[dict], scores: dict) -> None:
             )
 
 
+def under_the_line(logs: list[dict]) -> None:
+    """The share of the default's items (budget in force) in which no stance foot passes the
+    0.15 m/s slip line: the operating point is a speed above the run's resting noise, below
+    the line, so such items exist by design (issue 42 item 4); and how many of those hold a
+    true slip."""
+    from prepare.detect import covered, score_arrays
+    from prepare.detect._budget import within_budget
+    from prepare.robot.contact import SLIP_SPEED_MPS
+    from prepare.settings import Settings
+
+    budget = Settings().min_effort_reduction
+    n = under = under_slip = 0
+    for g in logs:
+        sig, sc = score_arrays(g["arrays"], "stance", g["run"].model_clock_ns)
+        t, fastest = g["arrays"].tick_t_ns, np.nanmax(np.nan_to_num(sig.stance_speed), axis=1)
+        items = within_budget(t, _default_items(g, sc), budget)[0]
+        for a, b, *_ in items:
+            sel = (t >= a) & (t < b)
+            n += 1
+            if not (fastest[sel] > SLIP_SPEED_MPS).any():
+                under += 1
+                under_slip += bool(len(g["slips"]) and covered(g["slips"], [(a, b, 0.0)]).any())
+    print(
+        f"\nitems with no stance foot over the {SLIP_SPEED_MPS} m/s line: {under} of {n} "
+        f"({under / max(n, 1):.1%}); {under_slip} of them hold a true slip"
+    )
+
+
 def choose_speed(logs: list[dict], scores: list[np.ndarray], share: float = 0.95) -> float:
     """The highest speed of SPEEDS whose items hold ``share`` of the events, pooled."""
     r = _report([_curve(g, sc, "stance") for g, sc in zip(logs, scores)], logs)
@@ -540,6 +568,7 @@ def main() -> None:
     which = "go1" if go1 else "fresh" if args.fresh else "heldout"
     logs = _load(which)
     quality(args.detectors.split(","), logs, which)
+    under_the_line(logs)
     operating_point(logs, LABELS[which])
 
 

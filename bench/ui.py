@@ -113,14 +113,16 @@ def _step(page) -> None:
 
 
 def _three_spans(page) -> dict:
-    """Three slips marked on the item shown; the item's length and the spans counted."""
+    """Three slips marked on the item shown, each with a leg (a span without legs is asked
+    about once at Enter); the item's length and the spans counted."""
     page.keyboard.press("s")
-    for _ in range(3):
+    for k in range(3):
         _step(page)
         page.keyboard.press("[")
         _step(page)
         _step(page)
         page.keyboard.press("]")
+        page.keyboard.press(str(k + 1))  # its leg
     return page.evaluate(
         "({spans: Number(document.querySelector('#spans').dataset.count), "
         "s: (replayState.item.end_ns - replayState.item.start_ns) / 1e9})"

@@ -6,7 +6,11 @@ import { page } from "/shell.js";
 // detection jobs' progress, then the run's summary; the run list. Every user-supplied string
 // goes into the page as text (textContent), never as HTML.
 
-
+// a robot's name as the upload form lists it (its option), else its id
+function robotName(robot) {
+  const option = document.querySelector(`#upload-robot option[value="${CSS.escape(robot || "")}"]`);
+  return option && robot ? option.textContent : robot || "Boston Dynamics Spot";
+}
 
 const state = { user: null };
 
@@ -19,12 +23,13 @@ async function workOf(user) {
 
 function workCells(tr, w) {
   if (!w) {
-    for (let k = 0; k < 7; k++) tr.append(el("td", {}, "–"));
+    for (let k = 0; k < 8; k++) tr.append(el("td", {}, "–"));
     return;
   }
   tr.append(el("td", {}, w.items));
   tr.append(el("td", {}, w.reviewed));
-  tr.append(el("td", {}, w.left));
+  tr.append(el("td", { dataset: { yours: String(w.left) } }, w.team_left));   // the team's
+  tr.append(el("td", {}, `${w.audits_reviewed} of ${w.audits}`));
   tr.append(el("td", {}, w.confirmed_slips));
   tr.append(el("td", {}, w.effort_reduction == null ? "–" : `${(w.effort_reduction * 100).toFixed(0)}%`));
   tr.append(el("td", {}, w.detection.state === "done" ? `done (${w.detection.detector})` : w.detection.state));
@@ -46,13 +51,18 @@ async function loadRuns() {
     tr.append(el("td", {}, run.site ?? "—"));
     tr.append(el("td", {}, `${run.duration_s.toFixed(1)} s`));
     if (work) workCells(tr, work.get(run.id));
-    tr.append(el("td", {}, `${run.format}, ${run.signals_present.length} of 36 signals, Spot model: ${run.robot_model}`));
+    tr.append(el("td", {}, `${run.format}, ${run.signals_present.length} of 36 signals, ${robotName(run.robot)} model: ${run.robot_model}`));
     const left = work && work.get(run.id) ? work.get(run.id).left : null;
     const review = left === null ? "review this run" : left ? `Review ${left} item${left > 1 ? "s" : ""}` : "nothing left";
+    // each link's accessible name says which run it opens (a screen reader lists them alone)
+    const named = (text) => `${text}: run ${run.id}, ${run.file_name}`;
     tr.appendChild(el("td", { class: "links" },
-      el("a", { href: `/review.html?queue_run=${run.id}`, dataset: { review: String(run.id) } }, review), el("br"),
-      el("a", { href: `/runs/${run.id}?t=${run.start_ns}`, dataset: { signals: String(run.id) } }, "signals and 3D"), el("br"),
-      el("a", { href: `/run.html?run=${run.id}`, dataset: { deployment: String(run.id) } }, "deployment and risk map")));
+      el("a", { href: `/review.html?queue_run=${run.id}`, dataset: { review: String(run.id) },
+        "aria-label": named(review) }, review), el("br"),
+      el("a", { href: `/runs/${run.id}?t=${run.start_ns}`, dataset: { signals: String(run.id) },
+        "aria-label": named("signals and 3D") }, "signals and 3D"), el("br"),
+      el("a", { href: `/run.html?run=${run.id}`, dataset: { deployment: String(run.id) },
+        "aria-label": named("deployment and risk map") }, "deployment and risk map")));
     tbody.appendChild(tr);
   }
   $("#runs-empty").hidden = runs.length > 0;

@@ -46,6 +46,7 @@ function overall(o) {
     card("items reviewed (the team)", `${o.items_reviewed} / ${o.items}`, `${o.items_left} left for the team`),
     card("confirmed slips", o.confirmed_slips, `slip spans, in ${o.slip_items} items`),
     card("detector recall (audited)", rec, recNote),
+    card("audits reviewed (the team)", `${o.audits.reviewed} / ${o.audits.drawn}`, "blind samples of normal time"),
     card("disputed", o.disputed));
 }
 

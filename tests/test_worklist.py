@@ -94,3 +94,41 @@ def test_stats_are_kept_until_what_they_read_changes(db, items_run, monkeypatch)
     assert after["per_annotator"]["ann"]["labels"] == 1
     own = stats.compute_stats(db, annotator="ann")
     assert len(computed) == 2 and own["own"] == after["per_annotator"]["ann"]
+
+
+def test_the_team_counts_agree_across_the_stats_and_the_work_list(db, settings, make_mcap):
+    """The dashboard reads /api/stats, the runs table /api/worklist: their team counts (left,
+    audits drawn and reviewed) agree at the start, midway and at the end of a review, while
+    each user's own "left" is what the queue serves them."""
+    from prepare.review import add_audits_and_doubles, next_item
+
+    run = ingest_file(db, settings, make_mcap(3000)).run
+    t0 = run.start_ns
+    det = _store(
+        db,
+        run.id,
+        "stance",
+        {},
+        500,
+        100,
+        [(t0 + 2 * k * S, t0 + (2 * k + 1) * S, 9.0 - k) for k in range(6)],
+    )
+    add_audits_and_doubles(db, det, audit_share=0.2, double_share=0.0, seed=1)
+    points = []
+    while True:
+        st = compute_stats(db)
+        (row,) = worklist(db, st, user="ann")
+        o = st["overall"]
+        assert row["team_left"] == o["items_left"] and row["items"] == o["items"]
+        assert (row["audits"], row["audits_reviewed"]) == (
+            o["audits"]["drawn"],
+            o["audits"]["reviewed"],
+        )
+        points.append((row["team_left"], row["audits_reviewed"], row["left"]))
+        item = next_item(db, annotator="ann")
+        if item is None:
+            break
+        submit(db, LabelIn("no_slip", item_id=item["id"]), annotator="ann")
+    drawn = compute_stats(db)["overall"]["audits"]["drawn"]
+    assert drawn >= 2 and points[0] == (6, 0, 6 + drawn) and points[-1] == (0, drawn, 0)
+    assert len(points) >= 3  # the start, the points between, the end

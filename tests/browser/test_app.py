@@ -381,6 +381,15 @@ def test_a_span_at_a_cue_peak_in_three_keys_and_shift_steps_100_ms(
     peak = next(p for p in peaks if p["t_ns"] > start)
     page.keyboard.press(".")  # 1: the next peak
     until(page, _near(peak["t_ns"]), 5)
+    # one cursor, moved by a key with the mouse elsewhere, reads every time plot's legend
+    page.mouse.move(1, 1)
+    values = page.evaluate(
+        "[...document.querySelectorAll('.plot:not([hidden])')].map(p => [p.dataset.plot, "
+        "[...p.querySelectorAll('.u-legend .u-value')].map(v => v.textContent)])"
+    )
+    assert len(values) >= 5, values  # four foot tracks, the traces and the joints
+    for plot, texts in values:
+        assert texts and all(t not in ("--", "") for t in texts[:2]), (plot, texts)
     page.keyboard.press("[")  # 2: the span opens where the speed crossed the line
     page.keyboard.press("]")  # 3: and ends where it fell back under it
     spans = page.evaluate("window.replayState.label.spans.list.map(s => [s.onset, s.offset])")

@@ -8,19 +8,19 @@ def test_the_runs_page_is_a_work_list(model_server, page):
     page.goto(model_server)
     page.wait_for_selector("body[data-ready=true]")
     heads = page.locator("#runs thead th").all_inner_texts()
-    for h in ("items", "reviewed", "left for you", "slips", "effort reduction", "detection"):
+    for h in ("items", "reviewed", "left (team)", "audits (team)", "slips", "detection"):
         assert h in heads, heads
     row = dict(zip(heads, page.locator("#runs tbody tr").first.locator("td").all_inner_texts()))
     # left: what the queue will serve this user from the run, audits included
     assert int(row["items"]) > 0 and int(row["reviewed"]) <= int(row["items"])
-    assert int(row["left for you"]) >= 0
+    assert int(row["left (team)"]) >= 0 and " of " in row["audits (team)"]
     assert int(row["slips"]) > 0 and row["effort reduction"].endswith("%")
     assert row["detection"].startswith("done") and row["model"] == "m0001, up to date"
     # one primary action, the links each with its own name, the table inside its card
     lefts = [
         int(v)
         for v in page.locator("#runs tbody tr").evaluate_all(
-            "rows => rows.map(r => r.children[6].textContent)"
+            "rows => rows.map(r => r.querySelector('[data-yours]').dataset.yours)"
         )
     ]
     primary = page.locator("#review-all").inner_text()
@@ -31,6 +31,13 @@ def test_the_runs_page_is_a_work_list(model_server, page):
     ), primary
     links = page.locator("#runs tbody tr").first.locator("td.links a").all_inner_texts()
     assert links[1:] == ["signals and 3D", "deployment and risk map"], links
+    names = (
+        page.locator("#runs tbody tr")
+        .first.locator("td.links a")
+        .evaluate_all("links => links.map(a => a.getAttribute('aria-label'))")
+    )
+    run_id = page.locator("#runs tbody tr").first.get_attribute("data-run-id")
+    assert all(n and f"run {run_id}," in n for n in names), names  # says which run it opens
     assert page.locator("#runs tbody tr").first.locator("td").nth(1).locator("a").count() == 0
     fits = page.evaluate(
         "(() => { const t = document.querySelector('#runs'), c = t.closest('section');"

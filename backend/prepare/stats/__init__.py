@@ -98,13 +98,13 @@ def _group(
         "slip_share_of_anomalies": found / len(reviewed) if reviewed else None,
         "disputed": sum(i["verdict"] == "disputed" for i in items),
         "audits": {
+            "drawn": sum(i["kind"] == "audit" for i in items),
             "reviewed": len(audits),
             "with_slip": audit_slips,
             "miss_rate_per_window": audit_slips / len(audits) if audits else None,
         },
     }
-    drawn = sum(i["kind"] == "audit" for i in items)
-    out["detector_recall"] = _recall(strata, len(audits), min_audits, drawn)
+    out["detector_recall"] = _recall(strata, len(audits), min_audits, out["audits"]["drawn"])
     return out
 
 

@@ -37,12 +37,17 @@ class Training(TypedDict):
 @record()
 class RunWork(TypedDict):
     """One run's row of the work list: its items, reviewed, left, confirmed slips (spans),
-    effort reduction, and where its detection and training stand."""
+    effort reduction, and where its detection and training stand. ``items``, ``reviewed``,
+    ``team_left`` and the audits are the team's (as ``/api/stats`` counts them); ``left`` is
+    what the queue will serve this user (leases and double labelling make it differ)."""
 
     run_id: int
     items: int
     reviewed: int
     left: int
+    team_left: int
+    audits: int  # drawn for the run
+    audits_reviewed: int
     confirmed_slips: int
     effort_reduction: float | None
     detection: Detecting
@@ -96,6 +101,9 @@ def worklist(db: sqlite_utils.Database, stats: Mapping[str, Any], *, user: str) 
                 items=g["items"] if g else 0,
                 reviewed=g["items_reviewed"] if g else 0,
                 left=left.get(run_id, 0),
+                team_left=g["items_left"] if g else 0,
+                audits=g["audits"]["drawn"] if g else 0,
+                audits_reviewed=g["audits"]["reviewed"] if g else 0,
                 confirmed_slips=g["confirmed_slips"] if g else 0,
                 effort_reduction=g["effort_reduction"] if g else None,
                 detection=_detecting(jobs, run_id, detectors.get(run_id)),
