@@ -46,10 +46,12 @@ function shade(getState) {
   return (u) => {
     const { item, spans, t0 } = getState();
     const pos = (t) => u.valToPos((t - t0) / 1e9, "x", true);
+    // a foot track's stance strip lies below 0 m/s: the slip bands stop above it
+    const y = u.scales.y, bottom = y && y.min < 0 ? u.valToPos(0, "y", true) : u.bbox.top + u.bbox.height;
     for (const s of spans || []) {
       u.ctx.fillStyle = s.selected ? MARKS.slipSelected : MARKS.slip;
       const [x0, w] = atLeast(pos(s.a), pos(s.b), MIN_SPAN_PX * devicePixelRatio);
-      u.ctx.fillRect(x0, u.bbox.top, w, u.bbox.height);
+      u.ctx.fillRect(x0, u.bbox.top, w, bottom - u.bbox.top);
     }
     spanMarks(u, spans || [], (t) => u.valToPos((t - t0) / 1e9, "x"));
     if (!item) return;

@@ -96,10 +96,10 @@ def _js_object(name: str) -> dict[str, str]:
 
 def test_the_review_plots_marks_and_leg_colours_can_be_told_apart():
     marks = _js_object("MARKS")
-    names = ("item", "stance", "slip")
-    for i, a in enumerate(names):
-        for b in names[i + 1 :]:
-            assert _contrast(marks[a], marks[b]) >= 3, (a, b, _contrast(marks[a], marks[b]))
+    # the stance strip has a band of its own under the track, which the slip bands do not
+    # reach (plots.js' shade): those two never meet, so only the item's lines are paired
+    for a, b in (("item", "stance"), ("item", "slip")):
+        assert _contrast(marks[a], marks[b]) >= 3, (a, b, _contrast(marks[a], marks[b]))
     legs = _js_object("LEG_COLORS")
     assert sorted(legs) == ["fl", "fr", "hl", "hr"]
     for leg, colour in legs.items():  # the legs' names in the key are text in these colours
@@ -175,21 +175,11 @@ def test_the_upload_forms_robots_are_the_known_robots():
     assert dict(options[1:]) == {name: d.display for name, d in ROBOTS.items()}
 
 
-def _luminance(hex_colour: str) -> float:
-    c = [int(hex_colour[i : i + 2], 16) / 255 for i in (1, 3, 5)]
-    lin = [x / 12.92 if x <= 0.04045 else ((x + 0.055) / 1.055) ** 2.4 for x in c]
-    return 0.2126 * lin[0] + 0.7152 * lin[1] + 0.0722 * lin[2]
-
-
 def test_the_stance_strip_stands_3_to_1_from_every_leg_colour():
-    """WCAG's contrast ratio between the stance strip and each leg's track colour (the dark
-    strip of before was 1.14-1.26:1, so a track at 0 m/s vanished into it)."""
-    js = (FRONTEND / "plots.js").read_text()
-    legs = dict(
-        re.findall(r'(\w\w): "(#[0-9a-f]{6})"', re.search(r"LEG_COLORS = \{[^}]*\}", js)[0])
-    )
-    stance = re.search(r'stance: "(#[0-9a-f]{6})"', js)[1]
+    """The stance strip against each leg's track colour (the dark strip of before was
+    1.14-1.26:1, so a track at 0 m/s vanished into it)."""
+    stance = _js_object("MARKS")["stance"]
+    legs = _js_object("LEG_COLORS")
     assert set(legs) == {"fl", "fr", "hl", "hr"}
     for leg, colour in legs.items():
-        a, b = sorted((_luminance(stance), _luminance(colour)), reverse=True)
-        assert (a + 0.05) / (b + 0.05) >= 3.0, (leg, colour, stance)
+        assert _contrast(stance, colour) >= 3.0, (leg, colour, stance)

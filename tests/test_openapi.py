@@ -8,6 +8,7 @@ import importlib.util
 import json
 import re
 import sys
+import typing
 
 import pytest
 from helpers import as_user, local_client, token
@@ -280,3 +281,51 @@ def test_no_schema_shows_a_bound_raw(settings):
     spec = json.dumps(create_app(settings).openapi())
     raw = re.findall(r'"(ge|le|gt|lt)": ', spec)
     assert raw == [], raw
+
+
+def _request_models(app) -> list:
+    """The pydantic model (or dataclass) of every route's JSON body."""
+    from fastapi.routing import APIRoute
+
+    out = []
+    routes = list(app.routes)
+    while routes:
+        route = routes.pop()
+        if hasattr(route, "original_router"):  # FastAPI's included router: its own routes
+            prefix = route.include_context.prefix if hasattr(route, "include_context") else ""
+            routes += [(prefix, r) for r in route.original_router.routes]
+            continue
+        prefix, route = route if isinstance(route, tuple) else ("", route)
+        if isinstance(route, APIRoute) and route.body_field is not None:
+            model = route.body_field.field_info.annotation
+            inner = [a for a in typing.get_args(model) if a is not type(None)]
+            out.append((prefix + route.path, inner[0] if inner else model))  # a body or None
+    return out
+
+
+def _numeric(schema: dict) -> bool:
+    kinds = [schema.get("type")] + [s.get("type") for s in schema.get("anyOf", [])]
+    return any(k in ("number", "integer") for k in kinds)
+
+
+def test_no_numeric_body_field_takes_a_boolean(settings):
+    """Every number or integer in a request body refuses true and false (Python's bool is an
+    int: {"contamination": false} was once stored as 0.0), read off the schema's fields."""
+    from pydantic import TypeAdapter, ValidationError
+
+    from prepare.api import create_app
+
+    checked = []
+    for path, model in _request_models(create_app(settings)):
+        adapter = TypeAdapter(model)
+        for name, field in adapter.json_schema().get("properties", {}).items():
+            if not _numeric(field):
+                continue
+            for value in (True, False):
+                with pytest.raises(ValidationError) as err:
+                    adapter.validate_python({name: value})
+                assert any(e["loc"][:1] == (name,) for e in err.value.errors()), (path, name)
+            checked.append((path, name))
+    assert ("/api/runs/{run_id}/detect", "contamination") in checked
+    assert ("/api/runs/{run_id}/detect", "threshold") in checked
+    assert len(checked) >= 8, checked

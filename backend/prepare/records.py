@@ -30,6 +30,17 @@ def json_integer(v: Any) -> Any:
     return v
 
 
+def json_number(v: Any) -> Any:
+    """JSON Schema's number, no more: an int or a float, never a bool (Python's True is an
+    int: ``{"contamination": false}`` was stored as 0.0) nor a string."""
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise ValueError("must be a number")
+    return v
+
+
+JsonFloat = Annotated[float, BeforeValidator(json_number)]
+"""A number in a request body, exactly as its JSON Schema ("type": "number") says."""
+
 JsonInt = Annotated[int, BeforeValidator(json_integer)]
 """An integer in a request body, exactly as its JSON Schema ("type": "integer") says. With
 bounds in a list's items (where a ``Field`` cannot go), put them before the validator, or the
@@ -50,4 +61,4 @@ def record(*examples: dict[str, Any]) -> Callable[[type], type]:
     return with_config(ConfigDict(extra="forbid", json_schema_extra=extra))
 
 
-__all__ = ["JsonInt", "Ns", "Stamp", "json_integer", "record"]
+__all__ = ["JsonFloat", "JsonInt", "Ns", "Stamp", "json_integer", "json_number", "record"]

@@ -51,7 +51,7 @@ from prepare.detect import (
 from prepare.errors import BadRequest
 from prepare.ingest import get_run
 from prepare.models import p_slip_trace
-from prepare.records import JsonInt
+from prepare.records import JsonFloat, JsonInt
 from prepare.review import (
     Format,
     LabelEvent,
@@ -75,8 +75,9 @@ Name = Annotated[str, Field(min_length=1, max_length=100, pattern=r"^[\w.@ -]+$"
 
 class DetectIn(BaseModel):
     detector: Literal[tuple(sorted(DETECTORS))] | None = None  # type: ignore[valid-type]
-    contamination: float | None = Field(None, ge=0, le=MAX_CONTAMINATION)
-    threshold: float | None = None
+    # JsonFloat: `false` is no share of ticks and `true` no speed (they were stored as 0 and 1)
+    contamination: JsonFloat | None = Field(None, ge=0, le=MAX_CONTAMINATION)
+    threshold: JsonFloat | None = None
 
 
 class NextIn(BaseModel):

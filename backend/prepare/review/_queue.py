@@ -64,7 +64,7 @@ def next_item(
     # search made 20 annotators queue behind each other's searches.
     ranked = ORDERS["random"] if kind == "audit" else ORDERS[order]
     pick = (
-        f"SELECT i.id, i.run_id, i.start_ns, i.end_ns FROM {_FREE} {_KINDS[kind]} ORDER BY "
+        f"SELECT i.id, i.run_id, i.start_ns, i.end_ns FROM {_FREE} {_KIND_FILTERS[kind]} ORDER BY "
         "EXISTS (SELECT 1 FROM leases l WHERE l.item_id = i.id AND l.annotator = ? AND "
         f"l.expires_at > ?) DESC, {ranked} LIMIT 1"
     )
@@ -91,7 +91,7 @@ _FREE = f"""items i JOIN runs r ON r.id = i.run_id
 
 
 _SPREAD = ("score", "uncertainty")  # the orders that would put every audit last
-_KINDS = {"": "", "audit": "AND i.kind = 'audit'", "other": "AND i.kind != 'audit'"}
+_KIND_FILTERS = {"": "", "audit": "AND i.kind = 'audit'", "other": "AND i.kind != 'audit'"}
 
 
 def _kind_to_serve(db, args: list, annotator: str, now: float) -> str:
