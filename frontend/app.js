@@ -23,13 +23,15 @@ async function workOf(user) {
 
 function workCells(tr, w) {
   if (!w) {
-    for (let k = 0; k < 8; k++) tr.append(el("td", {}, "–"));
+    for (let k = 0; k < 7; k++) tr.append(el("td", {}, "–"));
     return;
   }
   tr.append(el("td", {}, w.items));
-  tr.append(el("td", {}, w.reviewed));
-  tr.append(el("td", { dataset: { yours: String(w.left) } }, w.team_left));   // the team's
-  tr.append(el("td", {}, `${w.audits_reviewed} of ${w.audits}`));
+  // the team's counts, the audits under the reviewed items (a column of their own made the
+  // table wider than its card at 1400 px)
+  tr.append(el("td", {}, w.reviewed, el("br"),
+    el("span", { class: "muted", dataset: { audits: "" } }, `audits ${w.audits_reviewed}/${w.audits}`)));
+  tr.append(el("td", { dataset: { yours: String(w.left) } }, w.team_left));
   tr.append(el("td", {}, w.confirmed_slips));
   tr.append(el("td", {}, w.effort_reduction == null ? "–" : `${(w.effort_reduction * 100).toFixed(0)}%`));
   tr.append(el("td", {}, w.detection.state === "done" ? `done (${w.detection.detector})` : w.detection.state));
@@ -51,7 +53,8 @@ async function loadRuns() {
     tr.append(el("td", {}, run.site ?? "—"));
     tr.append(el("td", {}, `${run.duration_s.toFixed(1)} s`));
     if (work) workCells(tr, work.get(run.id));
-    tr.append(el("td", {}, `${run.format}, ${run.signals_present.length} of 36 signals, ${robotName(run.robot)} model: ${run.robot_model}`));
+    tr.append(el("td", {}, `${run.format}, ${run.signals_present.length}/36 signals`, el("br"),
+      `${robotName(run.robot)} (${run.robot_model})`));
     const left = work && work.get(run.id) ? work.get(run.id).left : null;
     const review = left === null ? "review this run" : left ? `Review ${left} item${left > 1 ? "s" : ""}` : "nothing left";
     // each link's accessible name says which run it opens (a screen reader lists them alone)

@@ -70,9 +70,31 @@ def test_demo_login_only_from_this_machine_directly_by_a_loopback_name(settings,
         {"Via": "1.1 nginx"},
         {"CF-Connecting-IP": "10.0.0.7"},
         {"True-Client-IP": "10.0.0.7"},
+        {"X-Client-IP": "10.0.0.7"},  # the probe's: each gave a lead before
+        {"X-Cluster-Client-IP": "10.0.0.7"},
+        {"Client-IP": "10.0.0.7"},
+        {"Fastly-Client-IP": "10.0.0.7"},
+        {"X-Anything-IP": "10.0.0.7"},  # any name ending in -IP
     ):
         r = local_client(app).post("/api/auth/demo", headers=header)
         assert r.status_code == 403 and "proxy" in r.json()["error"]["message"], header
+    # through a proxy that adds no forwarding header the browser's page still says where it
+    # is: an Origin or Referer that is not this server on loopback refuses the demo lead
+    for header in (
+        {"Origin": "https://lab.example.org"},
+        {"Referer": "https://lab.example.org/review.html"},
+        {"Origin": "http://127.0.0.1:9999"},  # another port: another server
+        {"Origin": "https://127.0.0.1:8000"},  # another scheme
+        {"Origin": "http://127.0.0.1:8000", "Referer": "http://lab:8000/"},  # each checked
+        {"Origin": "null"},
+    ):
+        r = local_client(app).post("/api/auth/demo", headers=header)
+        assert r.status_code == 403 and "another page" in r.json()["error"]["message"], header
+    for header in (
+        {"Origin": "http://127.0.0.1:8000"},
+        {"Origin": "http://localhost:8000", "Referer": "http://127.0.0.1:8000/review.html"},
+    ):
+        assert local_client(app).post("/api/auth/demo", headers=header).status_code == 200
     named = create_app(Settings(data_dir=tmp_path / "named", allowed_hosts="lab-host:8000"))
     r = local_client(named, base_url="http://lab-host:8000").post("/api/auth/demo")
     assert r.status_code == 403 and "'lab-host'" in r.json()["error"]["message"]

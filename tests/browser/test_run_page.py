@@ -8,12 +8,14 @@ def test_the_runs_page_is_a_work_list(model_server, page):
     page.goto(model_server)
     page.wait_for_selector("body[data-ready=true]")
     heads = page.locator("#runs thead th").all_inner_texts()
-    for h in ("items", "reviewed", "left (team)", "audits (team)", "slips", "detection"):
+    for h in ("items", "reviewed (team)", "left (team)", "slips", "effort reduction", "detection"):
         assert h in heads, heads
     row = dict(zip(heads, page.locator("#runs tbody tr").first.locator("td").all_inner_texts()))
     # left: what the queue will serve this user from the run, audits included
-    assert int(row["items"]) > 0 and int(row["reviewed"]) <= int(row["items"])
-    assert int(row["left (team)"]) >= 0 and " of " in row["audits (team)"]
+    assert int(row["items"]) > 0
+    assert int(row["left (team)"]) >= 0
+    reviewed, audits = row["reviewed (team)"].split("\n")
+    assert int(reviewed) <= int(row["items"]) and audits.startswith("audits ")
     assert int(row["slips"]) > 0 and row["effort reduction"].endswith("%")
     assert row["detection"].startswith("done") and row["model"] == "m0001, up to date"
     # one primary action, the links each with its own name, the table inside its card

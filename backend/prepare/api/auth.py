@@ -130,9 +130,41 @@ def _trust_device(request: Request, response: Response, username: str) -> None:
     )
 
 
-# the headers proxies add (nginx's X-Real-IP and Via among them): any of them means a proxy
+# the headers proxies add (nginx's X-Real-IP and Via among them): any of them means a proxy;
+# so does any name ending in -ip (X-Client-IP, X-Cluster-Client-IP, Fastly-Client-IP, ...)
 PROXY_PREFIXES = ("forwarded", "x-forwarded-")
-PROXY_HEADERS = frozenset({"x-real-ip", "via", "cf-connecting-ip", "true-client-ip"})
+PROXY_HEADERS = frozenset(
+    {"x-real-ip", "via", "cf-connecting-ip", "true-client-ip", "client-ip", "x-client-ip"}
+)
+ORIGIN_HEADERS = ("origin", "referer")  # each, when present, must be this server on loopback
+
+
+def _proxied(name: str) -> bool:
+    n = name.lower()
+    return n.startswith(PROXY_PREFIXES) or n in PROXY_HEADERS or n.endswith("-ip")
+
+
+def _foreign_origin(request: Request) -> str | None:
+    """The first origin-bearing header that is not this server on a loopback name (scheme
+    http, host 127.0.0.1, ::1 or localhost, this server's port), or None. A browser behind a
+    proxy that adds no forwarding header still sends its page's Origin."""
+    port = request.url.port or 80
+    for name in ORIGIN_HEADERS:
+        value = request.headers.get(name)
+        if value is None:
+            continue
+        parts = urlsplit(value)
+        try:
+            same = (
+                parts.scheme == "http"
+                and loopback(parts.hostname or "")
+                and ((parts.port or 80) == port)
+            )
+        except ValueError:  # a port that is no number
+            same = False
+        if not same:
+            return f"its {name.capitalize()} {value[:200]!r} is not this server on a loopback name"
+    return None
 
 
 def _demo_refusal(request: Request, settings) -> str | None:
@@ -144,16 +176,15 @@ def _demo_refusal(request: Request, settings) -> str | None:
     client = request.client.host if request.client else ""
     if not loopback(client):
         return f"the client {client!r} is not on this machine (loopback)"
-    forwarded = sorted(
-        k
-        for k in request.headers
-        if k.lower().startswith(PROXY_PREFIXES) or k.lower() in PROXY_HEADERS
-    )
+    forwarded = sorted(k for k in request.headers if _proxied(k))
     if forwarded:
         return f"the request came through a proxy ({forwarded[0]} header)"
     name = urlsplit(f"//{request.headers.get('host', '')}").hostname or ""
     if not loopback(name):
         return f"the app was reached as {name!r}, not by a loopback name"
+    foreign = _foreign_origin(request)
+    if foreign:
+        return f"the request came from another page ({foreign})"
     return None
 
 
