@@ -108,6 +108,17 @@ def test_csv_cells_that_a_spreadsheet_would_run_are_quoted_and_come_back(db, tmp
     assert sorted(x["annotator"] for x in current_labels(db) if x["role"] == "import") == sorted(
         before + ["ann"]
     )
+    # comments come back too (an export imported into a fresh instance once lost all), and a
+    # second import of the same file adds nothing
+    assert [x["comment"] for x in current_labels(db) if x["annotator"] == "ann"] == [evil]
+    assert import_csv(db, text)["imported"] == 0
+    # every text cell in double quotes: a spreadsheet that splits on ";" keeps the quoted
+    # comment one cell, so "=cmd" never starts a cell of its own
+    semi = "note;=cmd|'/C calc'!A0"
+    db.execute("UPDATE label_events SET comment = ? WHERE annotator = 'ann'", [semi])
+    export(db, "csv", tmp_path / "m.csv")
+    line = next(x for x in (tmp_path / "m.csv").read_text().splitlines() if "calc" in x)
+    assert "\"note;=cmd|'/C calc'!A0\"" in line and '"ann"' in line, line
     with pytest.raises(BadLabel, match="an annotator name of 100000 characters"):
         import_csv(
             db,

@@ -11,9 +11,10 @@ import uuid
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
+from annotated_types import Interval
 from fastapi import APIRouter, Query, Request
 from fastapi.responses import FileResponse
-from pydantic import BaseModel, ConfigDict, Field, with_config
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, with_config
 from starlette.background import BackgroundTask
 
 from prepare import jobs
@@ -51,7 +52,7 @@ from prepare.detect import (
 from prepare.errors import BadRequest
 from prepare.ingest import get_run
 from prepare.models import p_slip_trace
-from prepare.records import JsonFloat, JsonInt
+from prepare.records import JsonFloat, JsonInt, json_number
 from prepare.review import (
     Format,
     LabelEvent,
@@ -76,7 +77,10 @@ Name = Annotated[str, Field(min_length=1, max_length=100, pattern=r"^[\w.@ -]+$"
 class DetectIn(BaseModel):
     detector: Literal[tuple(sorted(DETECTORS))] | None = None  # type: ignore[valid-type]
     # JsonFloat: `false` is no share of ticks and `true` no speed (they were stored as 0 and 1)
-    contamination: JsonFloat | None = Field(None, ge=0, le=MAX_CONTAMINATION)
+    # the bound before the validator, or the schema shows it raw (records.JsonInt)
+    contamination: (
+        Annotated[float, Interval(ge=0, le=MAX_CONTAMINATION), BeforeValidator(json_number)] | None
+    ) = None
     threshold: JsonFloat | None = None
 
 

@@ -88,12 +88,14 @@ def _row(n: int, rec: dict[str, str], runs: set[int]) -> dict[str, Any]:
         "label": (rec.get("label_id") or "").strip() or f"row {n}",
         "key": (run_id, start, end, verdict, annotator),
         "span": span,
+        "comment": (rec.get("comment") or "").strip(),
     }
 
 
-def _events(rows: list[dict[str, Any]]) -> list[tuple[tuple, list[Span]]]:
+def _events(rows: list[dict[str, Any]]) -> list[tuple[tuple, list[Span], str]]:
     """The rows grouped into label events by ``label_id`` (a row without one is a label of
-    its own): each event's fields and its checked spans."""
+    its own): each event's fields, its checked spans and its comment (its first row's: an
+    export repeats the label's comment on each span's row)."""
     groups: dict[str, list[dict[str, Any]]] = {}
     for r in rows:
         groups.setdefault(r["label"], []).append(r)
@@ -111,7 +113,7 @@ def _events(rows: list[dict[str, Any]]) -> list[tuple[tuple, list[Span]]]:
             spans = check_spans([r["span"] for r in group if r["span"]], key[1], key[2])
         except BadLabel as exc:
             raise BadLabel(f"label_id {label!r} (row {group[0]['n']}): {exc.message}") from None
-        out.append((key, spans))
+        out.append((key, spans, group[0]["comment"]))
     return out
 
 
@@ -177,15 +179,19 @@ def _yield_to_writers(db: sqlite_utils.Database) -> None:
         seen = now
 
 
-def _insert_event(db: sqlite_utils.Database, key: tuple, spans: list[Span]) -> bool:
-    """One imported label event, unless the same one was imported before."""
+def _insert_event(
+    db: sqlite_utils.Database, key: tuple, spans: list[Span], comment: str = ""
+) -> bool:
+    """One imported label event, unless the same one was imported before. The comment is
+    kept with it (an export imported into a fresh instance once lost every comment), outside
+    the digest, so a second import of the same labels adds nothing."""
     run_id, start, end, verdict, annotator = key
     onset, offset, legs = extent(spans)
     digest = hashlib.sha256(json.dumps([run_id, start, end, verdict, annotator, spans]).encode())
     cur = db.execute(
         "INSERT OR IGNORE INTO label_events (run_id, start_ns, end_ns, verdict, "
-        "onset_ns, offset_ns, legs, annotator, role, idempotency_key, created_at) "
-        "VALUES (?, ?, ?, ?, ?, ?, ?, ?, 'import', ?, ?)",
+        "onset_ns, offset_ns, legs, annotator, role, comment, idempotency_key, created_at) "
+        "VALUES (?, ?, ?, ?, ?, ?, ?, ?, 'import', ?, ?, ?)",
         [
             run_id,
             start,
@@ -195,6 +201,7 @@ def _insert_event(db: sqlite_utils.Database, key: tuple, spans: list[Span]) -> b
             offset,
             json.dumps(legs),
             annotator,
+            comment,
             "import:" + digest.hexdigest()[:32],
             utcnow(),
         ],
@@ -223,8 +230,11 @@ def export(db: sqlite_utils.Database, fmt: str, path: Path) -> dict[str, Any]:
     records = _records(db)
     if fmt == "csv":
         with path.open("w", newline="") as f:
-            w = csv.DictWriter(f, COLUMNS)
-            w.writeheader()
+            # every text cell in double quotes, beside csvcells' leading "'": split on ";"
+            # (many European spreadsheets' separator) an unquoted comment could start a cell
+            # with "="
+            csv.writer(f).writerow(COLUMNS)  # the header as names, unquoted
+            w = csv.DictWriter(f, COLUMNS, quoting=csv.QUOTE_NONNUMERIC)
             for r in records:
                 w.writerow({k: safe(v) for k, v in r.items()} | {"legs": " ".join(r["legs"])})
     elif fmt == "json":
