@@ -1,6 +1,8 @@
 """The browser app end to end in Debian Chromium: keyboard review, deep links, lead pages,
 model downloads, the admin's users and audit log."""
 
+import csv
+import io
 import re
 import time
 
@@ -165,7 +167,7 @@ def test_three_slips_in_one_item_with_the_keyboard_alone(live_server, queued, pa
     _wait_item(page, item)
     with demo_client(live_server) as api:
         text = api.get("/api/labels/export", params={"format": "csv"}).text
-    rows = [line.split(",") for line in text.splitlines()[1:]]
+    rows = list(csv.reader(io.StringIO(text)))[1:]  # text cells are quoted
     slips = [r for r in rows if r[4] == "slip"]
     assert len(slips) == 3 and len({r[0] for r in slips}) == 1  # three spans, one label_id
     assert [(int(r[5]), int(r[6])) for r in slips] == marks
