@@ -23,7 +23,7 @@ services:
     image: prepare-annotator
     depends_on:
       - api
-    command: ["prepare", "worker"]
+    command: ["prepare", "worker", "--supervised"]
     restart: unless-stopped
     environment:
       PREPARE_DATA_DIR: /data

@@ -84,6 +84,11 @@ class Settings:
     max_upload_bytes: int = _setting(
         2 * 1024**3, "Largest log file accepted for ingest, in bytes (default 2 GiB)."
     )
+    max_json_bytes: int = _setting(
+        1024**2,
+        "Largest request body of any route but the upload and the label import (which stream "
+        "to their own limits), in bytes; a larger one gets a 413 before it is parsed.",
+    )
     max_inflate_ratio: float = _setting(
         50.0,
         "Most a log's compressed parts may decompress to, as a multiple of the file's "
@@ -106,6 +111,11 @@ class Settings:
         "robot field does.",
     )
     job_poll_ms: int = _setting(200, "How often an idle worker looks for queued jobs, in ms.")
+    job_time_scale: float = _setting(
+        1.0,
+        "Multiplies every job's wall-time limit (each kind's, scaled by its input; the "
+        "supervisor stops a worker whose job runs past it): above 1 on a slow machine.",
+    )
     detector: str = _setting(
         "stance",
         "Detector run on each new run: stance (the ground speed "
@@ -252,6 +262,8 @@ class Settings:
             f"must be >= 0 (0: off) and PREPARE_BACKUP_KEEP={self.backup_keep} >= 1",
         )
         self._require(self.lease_minutes > 0, "lease_minutes", "must be > 0")
+        self._require(self.job_time_scale > 0, "job_time_scale", "must be > 0")
+        self._require(self.max_json_bytes >= 1024, "max_json_bytes", "must be >= 1024")
         retrain = self.retrain_after_labels
         self._require(
             self.train_jobs >= 1 and retrain >= 0,

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import signal
 import sys
+import threading
 
 from prepare.settings import Settings
 
@@ -20,15 +22,32 @@ def add_commands(sub, commands: dict) -> None:
 
     w = sub.add_parser("worker", help="run queued jobs (ingest, ...) until stopped")
     w.add_argument("--parent-pid", type=int, help=argparse.SUPPRESS)
+    w.add_argument(
+        "--supervised",
+        action="store_true",
+        help="run the worker as a child that is restarted when it dies and stopped when its "
+        "job runs past its time limit (as `prepare serve` does; docker-compose.yml's worker)",
+    )
     commands.update({"serve": _serve, "worker": _worker})
 
 
 def _worker(args: argparse.Namespace, settings: Settings) -> int:
     # here, not at the top: `prepare --help` loads none of the pipeline
-    from prepare.jobs import run_worker
+    from prepare.jobs import Supervisor, run_worker
 
     print(f"worker: running jobs from {settings.db_path}", flush=True)
-    run_worker(settings, parent_pid=args.parent_pid)
+    if not args.supervised:
+        run_worker(settings, parent_pid=args.parent_pid)
+        return 0
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    supervisor = Supervisor(settings).start()
+    try:
+        stop.wait()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        supervisor.stop()
     return 0
 
 

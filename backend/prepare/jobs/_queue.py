@@ -79,6 +79,12 @@ class JobParams(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
     KIND: ClassVar[str]
+    LIMIT_S: ClassVar[float] = 3600.0
+
+    def time_limit_s(self) -> float:
+        """This job's wall time, in seconds, before the supervisor stops its worker (times
+        PREPARE_JOB_TIME_SCALE): the kind's ``LIMIT_S``; a kind scales it by its input."""
+        return self.LIMIT_S
 
 
 P = TypeVar("P", bound=JobParams)
@@ -102,6 +108,16 @@ class JobContext(Generic[P]):
         ).fetchone()
         if row and row[0]:
             raise Cancelled()
+
+    def set_time_limit(self, seconds: float) -> None:
+        """Set this job's wall-time limit again, from its start, once its input's size is
+        known (a training's rows): ``seconds`` times PREPARE_JOB_TIME_SCALE."""
+        limit = seconds * self.settings.job_time_scale
+        self.db.execute(
+            "UPDATE jobs SET deadline_at = deadline_at - time_limit_s + ?, time_limit_s = ? "
+            "WHERE id = ? AND deadline_at IS NOT NULL",
+            [limit, limit, self.job["id"]],
+        )
 
 
 Handler = Callable[[JobContext[Any]], dict[str, Any]]

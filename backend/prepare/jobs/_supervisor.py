@@ -7,6 +7,11 @@ a worker that lived ``HEALTHY_S`` starts the count again), and logs why it died.
 worker's start-up recovers the job it was running (requeued once, failed the second time:
 :func:`prepare.jobs.recover`). Its state goes to ``$PREPARE_DATA_DIR/worker.json`` for the
 API and the page: ``running``, ``restarting`` (with the last exit) or ``stopped``.
+
+It also holds the jobs to their wall-time limits (:mod:`prepare.jobs._limits`): every
+``POLICE_EVERY_S`` it looks for a job of its worker past its deadline, kills that worker,
+requeues the job once (fails it the second time) and starts a new worker, saying why in
+``last_exit``, which ``/api/health`` shows.
 """
 
 from __future__ import annotations
@@ -22,13 +27,17 @@ import time
 from pathlib import Path
 from typing import Any
 
-from prepare.db import utcnow
+import sqlite_utils
+
+from prepare.db import connect, utcnow
+from prepare.jobs._limits import expire, overdue
 from prepare.settings import Settings
 
 log = logging.getLogger("prepare.worker")
 FIRST_BACKOFF_S = 1.0
 MAX_BACKOFF_S = 60.0
 HEALTHY_S = 300.0
+POLICE_EVERY_S = 1.0
 
 
 def state_path(settings: Settings) -> Path:
@@ -81,6 +90,7 @@ class Supervisor:
         self.last_exit: str | None = None  # why the worker died last
         self.proc: subprocess.Popen | None = None
         self._stop = threading.Event()
+        self._db: sqlite_utils.Database | None = None  # opened in the supervisor's thread
         self._thread = threading.Thread(target=self._run, name="worker-supervisor", daemon=True)
 
     def start(self) -> Supervisor:
@@ -99,17 +109,24 @@ class Supervisor:
         self._write("stopped")
 
     def _run(self) -> None:
+        try:
+            self._supervise()
+        finally:
+            if self._db is not None:
+                self._db.close()
+
+    def _supervise(self) -> None:
         backoff = FIRST_BACKOFF_S
         while not self._stop.is_set():
             began = time.monotonic()
             self.proc = subprocess.Popen(self.command, env=os.environ.copy())
             self._write("running", self.proc.pid)
-            code = self.proc.wait()
+            code, stopped = self._wait(self.proc)
             if self._stop.is_set():
                 return
-            why = _why(code)
-            if time.monotonic() - began >= HEALTHY_S:
-                backoff = FIRST_BACKOFF_S
+            why = stopped or _why(code)
+            if stopped or time.monotonic() - began >= HEALTHY_S:
+                backoff = FIRST_BACKOFF_S  # a job past its limit is not the worker's fault
             self.restarts += 1
             log.error("the worker %s; restarting it in %g s", why, backoff)
             print(f"worker: {why}; restarting it in {backoff:g} s", file=sys.stderr, flush=True)
@@ -117,6 +134,34 @@ class Supervisor:
             self._write("restarting", retry_in_s=backoff)
             self._stop.wait(backoff)
             backoff = min(backoff * 2, MAX_BACKOFF_S)
+
+    def _wait(self, proc: subprocess.Popen) -> tuple[int, str | None]:
+        """Wait for the worker to exit, or kill it when its job runs past its limit: its
+        exit code, and what was done to the job when it was killed."""
+        while True:
+            try:
+                return proc.wait(timeout=POLICE_EVERY_S), None
+            except subprocess.TimeoutExpired:
+                pass
+            late = [j for j in self._overdue() if j["worker_pid"] == proc.pid]
+            if late:
+                proc.kill()
+                proc.wait()
+                said = "; ".join(expire(self._connection(), job) for job in late)
+                log.error("the worker was stopped: %s", said)
+                return -signal.SIGKILL, f"stopped: {said}"
+
+    def _overdue(self) -> list[dict[str, Any]]:
+        try:
+            return overdue(self._connection())
+        except Exception:  # a locked or damaged database must not end the supervision
+            log.exception("could not read the running jobs' deadlines")
+            return []
+
+    def _connection(self) -> sqlite_utils.Database:
+        if self._db is None:
+            self._db = connect(self.settings)
+        return self._db
 
     def _write(self, state: str, pid: int | None = None, **extra: Any) -> None:
         body = {

@@ -8,15 +8,10 @@ import sqlite_utils
 
 from prepare.db import transaction
 from prepare.errors import BadRequest
-from prepare.jobs._params import SweepParams, TrainParams
+from prepare.jobs._params import SWEEPS, SweepParams, TrainParams, train_time_limit_s
 from prepare.jobs._queue import JobContext, enqueue, handler
 from prepare.models import rank_items, register, store_experiment
 from prepare.robot import describe
-
-SWEEPS = {
-    "history": [0, 600, 1200, 2400, 3600, 4800, 6000],
-    "lookahead": [0, 120, 240, 480, 720, 960],
-}
 
 
 def train_params(
@@ -104,6 +99,7 @@ def run_train(ctx: JobContext[TrainParams]) -> dict[str, Any]:
         grid=p.grid,
         robot=p.robot,
         progress=lambda f, s: ctx.progress(0.97 * f, s),
+        on_rows=lambda rows: ctx.set_time_limit(train_time_limit_s(p.preset, rows)),
     )
     ctx.progress(0.97, "writing the model files")
     model = register(

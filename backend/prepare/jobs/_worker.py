@@ -13,6 +13,7 @@ import sqlite_utils
 
 from prepare.db import connect, scheduled_backup
 from prepare.errors import PrepareError
+from prepare.jobs._limits import start_clock
 from prepare.jobs._queue import (
     HANDLERS,
     Cancelled,
@@ -34,6 +35,7 @@ def run_one(db: sqlite_utils.Database, settings: Settings) -> int | None:
     job = claim_next(db)
     if job is None:
         return None
+    start_clock(db, settings, job)
     try:
         found = HANDLERS[job["kind"]]
         result = found.run(found.context(db, settings, job))

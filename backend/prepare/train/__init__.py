@@ -13,6 +13,7 @@ import contextlib
 import dataclasses
 import logging
 import time
+from collections.abc import Callable
 from typing import Any
 
 import joblib
@@ -161,11 +162,13 @@ def train_model(
     progress=None,
     variant: dict[str, Any] | None = None,
     robot: str | None = None,
+    on_rows: Callable[[int], None] | None = None,
 ) -> TrainResult:
     """Train and validate one model, for one robot: ``robot``, by default the one whose runs
     hold the most labels (:func:`one_robot`). ``grid`` overrides the preset's grid and
     ``ablate`` its ablation step, ``max_rows`` its row budget (a fixed one), ``variant`` any
-    other :class:`Preset` field, e.g. ``{"model": "hgb"}`` (tests, sweeps, benchmarks)."""
+    other :class:`Preset` field, e.g. ``{"model": "hgb"}`` (tests, sweeps, benchmarks).
+    ``on_rows`` hears the training rows' count once the data set is built."""
     t0 = time.perf_counter()
     robot, run_ids = one_robot(db, robot, run_ids)
     pre = get_preset(preset)
@@ -197,6 +200,8 @@ def train_model(
             span_gate=pre.span_gate,
             progress=lambda f, s: report(0.05 * f, s),
         )
+        if on_rows is not None:
+            on_rows(len(data.y))
         # words on the models page, not the backend's label ("fits: local: 2 processes")
         on = "the Dask cluster" if where.startswith("dask:") else "this machine"
         report(0.05, f"fitting the models on {on}")
