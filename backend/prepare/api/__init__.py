@@ -9,6 +9,7 @@ from fastapi.responses import FileResponse, HTMLResponse
 
 import prepare
 from prepare.api import access, auth, errors, jobs, models, predict, replay, review, runs
+from prepare.api._bodies import BodyLimit
 from prepare.api._hosts import HostGuard, allowed_hosts
 from prepare.api._pages import Pages, page
 from prepare.api._throttle import LoginThrottle
@@ -63,6 +64,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.include_router(module.router, responses=ERRORS)  # the one error shape
 
     _meta_routes(app, settings)
+    app.add_middleware(BodyLimit, limit=settings.max_json_bytes)
     app.add_middleware(SecurityHeaders)
     app.add_middleware(HostGuard, allowed=hosts)  # outermost: before any route or header
     app.mount("/", Pages(directory=FRONTEND_DIR, html=True), name="frontend")
