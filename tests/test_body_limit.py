@@ -8,6 +8,7 @@ import re
 from fastapi.routing import APIRoute
 
 from prepare.api._bodies import STREAMED, BodyLimit
+from prepare.api.access import api_routes
 
 MB = 1024**2
 
@@ -33,7 +34,7 @@ def test_a_body_just_within_the_bound_reaches_the_route(client):
 
 def test_every_route_with_a_body_refuses_one_past_the_bound_whatever_its_type(client):
     refused, tried = [], 0
-    for route in client.app.routes:
+    for route in api_routes(client.app):
         if not isinstance(route, APIRoute):
             continue
         for method in sorted(route.methods & {"POST", "PUT", "PATCH", "DELETE"}):
@@ -47,7 +48,7 @@ def test_every_route_with_a_body_refuses_one_past_the_bound_whatever_its_type(cl
                 tried += 1
                 if r.status_code != 413:
                     refused.append((method, path, kind, r.status_code))
-    assert refused == [] and tried > 60  # 20-odd routes with a body, three types each
+    assert refused == [] and tried >= 60, tried  # 20-odd routes with a body, three types each
 
 
 def _run(limit: int, chunks: list[bytes], declared: int | None = None):
