@@ -4,6 +4,8 @@
 // is half-open [onset, offset) as the server keeps it. Below the class: what a label posts
 // (labelBody), and which key presses are the review's rather than typing (forTheReview).
 
+export const MIN_SLIP_NS = 30e6;  // the slip definition's shortest slip; the server refuses less
+
 export class Spans {
   constructor() {
     this.list = [];          // {onset, offset (null while open), legs: Set}
@@ -17,6 +19,9 @@ export class Spans {
   _check(k) {
     const s = this.list[k];
     if (s.offset !== null && s.offset <= s.onset) return "A slip's end must come after its start.";
+    if (s.offset !== null && s.offset - s.onset < MIN_SLIP_NS) {
+      return "A slip lasts at least 30 ms: put its end later.";
+    }
     const other = this.list.findIndex((o, i) => i !== k && o.onset < (s.offset ?? s.onset + 1)
       && (o.offset ?? o.onset + 1) > s.onset);
     return other < 0 ? null : `That would overlap slip ${other + 1}: one slip is one span.`;
@@ -63,7 +68,8 @@ export class Spans {
   // the leg keys adjust it
   mark(onset, offset, legs) {
     if (this.open >= 0) return "Close the open slip with ] first.";
-    const span = { onset, offset, legs: new Set(legs) };
+    // a slide seen for one tick still lasted the slip definition's 30 ms
+    const span = { onset, offset: Math.max(offset, onset + MIN_SLIP_NS), legs: new Set(legs) };
     this.list.push(span);
     const why = this._check(this.list.length - 1);
     if (why) { this.list.pop(); return why; }

@@ -28,6 +28,7 @@ def joint_series(n: int, *, seed: int = 0, period_ns: int = 20_000_000):
 # the truth (the page snaps [ and ] to the slip line's crossings, a tick of 60 ms apart)
 MERGE_NS = 200_000_000
 JITTER_NS = 40_000_000
+MIN_SPAN_NS = 30_000_000  # prepare.review._spans: a slip lasts at least 30 ms
 
 
 def label_from_truth(
@@ -50,7 +51,7 @@ def label_from_truth(
     ):
         lo, hi = it["start_ns"] - 900_000_000, it["end_ns"] + 900_000_000
         inside = [
-            (max(a, lo), min(b + 1, hi))
+            _at_least(max(a, lo), min(b + 1, hi), lo, hi)
             for a, b in slips
             if a < it["end_ns"] and b + 1 > it["start_ns"]
         ]
@@ -68,6 +69,16 @@ def label_from_truth(
     return counts
 
 
+def _at_least(a: int, b: int, lo: int, hi: int) -> tuple[int, int]:
+    """``[a, b)`` widened to the slip definition's 30 ms (a slip of one logged sample is
+    ``[t, t + 1)`` in the truth), inside ``[lo, hi)``."""
+    short = MIN_SPAN_NS - (b - a)
+    if short <= 0:
+        return a, b
+    b = min(hi, b + short)
+    return max(lo, b - MIN_SPAN_NS), b
+
+
 def _careful(slips: list[tuple[int, int]], rng, lo: int, hi: int) -> list[tuple[int, int]]:
     """A careful annotator's spans of sorted slips ``[a, b)``: near ones merged, ends off by
     up to JITTER_NS, kept inside ``[lo, hi)`` and apart (the merge gap is wider than two
@@ -82,7 +93,7 @@ def _careful(slips: list[tuple[int, int]], rng, lo: int, hi: int) -> list[tuple[
     for a, b in merged:
         da, db_ = rng.integers(-JITTER_NS, JITTER_NS + 1, 2)
         a2, b2 = max(lo, a + int(da)), min(hi, b + int(db_))
-        out.append((a2, b2) if b2 > a2 else (a, b))
+        out.append(_at_least(*((a2, b2) if b2 > a2 else (a, b)), lo, hi))
     return out
 
 

@@ -18,7 +18,7 @@ def test_api_and_worker_share_the_data_volume():
     assert api["restart"] == worker["restart"] == "unless-stopped"  # a dead worker comes back
     assert api["volumes"] == worker["volumes"] == ["prepare-data:/data"]
     assert api["environment"]["PREPARE_DATA_DIR"] == worker["environment"]["PREPARE_DATA_DIR"]
-    assert worker["command"] == ["prepare", "worker"]
+    assert worker["command"] == ["prepare", "worker", "--supervised"]  # stuck jobs are stopped
     assert "--no-worker" in api["command"]
     # the api binds 0.0.0.0 in its container: without the list it refuses to start
     assert "127.0.0.1:8000" in api["environment"]["PREPARE_ALLOWED_HOSTS"].split(",")

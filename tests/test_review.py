@@ -128,7 +128,7 @@ def test_labels_are_events_and_undo_is_a_new_one(db, items):
         (LabelIn(verdict="maybe", item_id=1), "verdict 'maybe'"),
         (LabelIn(verdict="no_slip", item_id=1, legs=("fl",)), "slip labels only"),
         (LabelIn(verdict="slip", item_id=1, legs=("xx",)), "legs"),
-        (LabelIn(verdict="slip", item_id=1, onset_ns=0, offset_ns=1), "more than 1 s beyond"),
+        (LabelIn(verdict="slip", item_id=1, onset_ns=0, offset_ns=10**9), "more than 1 s beyond"),
         (LabelIn(verdict="slip", run_id=1, start_ns=5, end_ns=5, free_range=True), "must be after"),
         (LabelIn(verdict="slip"), "needs an item_id"),
         # the body an emptied review page once sent: a range, and no word that it is one
@@ -352,6 +352,7 @@ def test_the_overlap_index_finds_what_a_scan_finds(spans, a, length):
     assert _Overlaps(labels).overlapping(a, b) == scan
 
 
+R = 100_000_000  # 100 ms apart, 50 ms long: a slip over a whole range lasts at least 30 ms
 OLD_VIEW = """SELECT e.id FROM label_events e
 WHERE e.verdict != 'undone'
   AND NOT EXISTS (SELECT 1 FROM label_events u WHERE u.undoes = e.id)
@@ -394,7 +395,7 @@ def test_the_labels_in_force_are_the_old_views(tmp_path_factory, steps):
         if what == "label":
             submit(
                 db,
-                LabelIn(verdict, run_id=1, start_ns=10 * r, end_ns=10 * r + 5, free_range=True),
+                LabelIn(verdict, run_id=1, start_ns=R * r, end_ns=R * r + R // 2, free_range=True),
                 annotator=who,
                 role="lead",
             )

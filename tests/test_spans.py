@@ -5,6 +5,7 @@ one-slip labels carried over by the migration."""
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import json
 from types import SimpleNamespace
@@ -16,7 +17,16 @@ from helpers import database_at, legacy_run
 from prepare.db import apply_migrations
 from prepare.detect import _store
 from prepare.ingest import ingest_file
-from prepare.review import BadLabel, LabelIn, SpanIn, current_labels, export, import_csv, submit
+from prepare.review import (
+    BadLabel,
+    LabelIn,
+    SpanIn,
+    SpanLimits,
+    current_labels,
+    export,
+    import_csv,
+    submit,
+)
 from prepare.settings import REPO_ROOT
 from prepare.stats import compute_stats
 from prepare.train import tick_labels
@@ -66,7 +76,8 @@ def test_the_one_slip_shorthand_is_one_span(db, item):
     [
         ((SpanIn(0, 1),), {"verdict": "no_slip"}, "slip labels only"),
         ((SpanIn(10, 20),), {"onset_ns": 10}, "not both"),
-        ((SpanIn(200, 500), SpanIn(400, 700)), {}, "overlap"),
+        ((SpanIn(200 * MS, 500 * MS), SpanIn(400 * MS, 700 * MS)), {}, "overlap"),
+        ((SpanIn(200 * MS, 229 * MS),), {}, "lasts 29 ms; a slip lasts at least 30 ms"),
         ((SpanIn(500, 200),), {}, "must be after"),
         ((SpanIn(-1500 * MS, 100),), {}, "more than 1 s beyond"),
         ((SpanIn(10, 20, ("xx",)),), {}, "legs"),
@@ -172,3 +183,98 @@ def test_the_api_takes_and_answers_spans(client, item):
     assert "slip labels only" in bad.json()["error"]["message"]
     example = client.get("/openapi.json").json()["components"]["schemas"]["LabelBody"]
     assert len(example["examples"][0]["spans"]) == 2
+
+
+def test_a_label_holds_at_most_the_spans_that_fit_and_says_the_bound(db, item):
+    """Issue 43 item 7: 100,000 spans once got a 201 in 6.8 s. Disjoint spans of 30 ms fit
+    (120 s + 2 s) / 30 ms = 4,067 times in the longest range; PREPARE_MAX_SPANS can lower it."""
+    run, t0, ids = item
+    assert SpanLimits().spans == 4067 and SpanLimits(max_spans=10).spans == 10
+    many = tuple(SpanIn(t0 + k * 40 * MS, t0 + k * 40 * MS + 30 * MS) for k in range(11))
+    with pytest.raises(BadLabel, match="11 slip spans; a label holds at most 10") as info:
+        submit(
+            db,
+            LabelIn("slip", item_id=ids[0], spans=many),
+            annotator="ann",
+            limits=SpanLimits(max_spans=10),
+        )
+    assert info.value.http_status == 422 and info.value.detail["max_spans"] == 10
+    event = submit(
+        db,
+        LabelIn("slip", item_id=ids[0], spans=many[:10]),
+        annotator="ann",
+        limits=SpanLimits(max_spans=10),
+    )
+    assert len(event["spans"]) == 10
+
+
+def test_a_free_range_is_bounded(db, item):
+    run, t0, ids = item
+    long = LabelIn("no_slip", run_id=run.id, start_ns=t0, end_ns=t0 + 121 * S, free_range=True)
+    with pytest.raises(BadLabel, match="121.000 s long; a label's range is at most 120 s"):
+        submit(db, long, annotator="lead", role="lead")
+    ok = dataclasses.replace(long, end_ns=t0 + 120 * S)
+    assert submit(db, ok, annotator="lead", role="lead")["end_ns"] == t0 + 120 * S
+
+
+def test_the_api_applies_the_settings_bounds(settings, db, item, token_for):
+    from helpers import local_client
+
+    from prepare.api import create_app
+
+    run, t0, ids = item
+    tight = dataclasses.replace(settings, max_range_s=2.0, max_spans=3)
+    with local_client(create_app(tight)) as c:
+        c.headers["Authorization"] = f"Bearer {token_for('lead')}"
+        four = [
+            {"onset_ns": t0 + k * 40 * MS, "offset_ns": t0 + k * 40 * MS + 30 * MS}
+            for k in range(4)
+        ]
+        r = c.post("/api/labels", json={"verdict": "slip", "item_id": ids[0], "spans": four})
+        assert (
+            r.status_code == 422 and "at most 3 (PREPARE_MAX_SPANS)" in r.json()["error"]["message"]
+        )
+        r = c.post(
+            "/api/labels",
+            json={
+                "verdict": "no_slip",
+                "run_id": run.id,
+                "start_ns": t0,
+                "end_ns": t0 + 3 * S,
+                "free_range": True,
+            },
+        )
+        assert r.status_code == 422 and "PREPARE_MAX_RANGE_S" in r.json()["error"]["message"]
+
+
+def test_an_import_applies_the_bounds_and_names_the_rows(db, item):
+    run, t0, ids = item
+    header = "run_id,start_ns,end_ns,verdict,onset_ns,offset_ns\n"
+    short = header + f"{run.id},{t0},{t0 + S},slip,{t0},{t0 + 10 * MS}\n"
+    with pytest.raises(BadLabel, match="row 2.*lasts 10 ms"):
+        import_csv(db, short)
+    long = header + f"{run.id},{t0},{t0 + 200 * S},no_slip,,\n"
+    with pytest.raises(BadLabel, match="row 2: the range .* at most 120 s"):
+        import_csv(db, long)
+    assert current_labels(db) == []
+
+
+def test_labels_stored_before_the_bounds_are_kept_and_reported(
+    db, item, settings, monkeypatch, capsys
+):
+    from prepare import cli
+
+    run, t0, ids = item
+    event = submit(db, LabelIn("slip", item_id=ids[0], spans=_three(t0)), annotator="ann")
+    # as a database of before the bounds holds it: five spans of 10 ms
+    db.execute("DELETE FROM label_spans WHERE event_id = ?", [event["id"]])
+    db.conn.executemany(
+        "INSERT INTO label_spans (event_id, onset_ns, offset_ns, legs) VALUES (?, ?, ?, '[]')",
+        [(event["id"], t0 + k * 100 * MS, t0 + k * 100 * MS + 10 * MS) for k in range(5)],
+    )
+    monkeypatch.setenv("PREPARE_DATA_DIR", str(settings.data_dir))
+    monkeypatch.setenv("PREPARE_MAX_SPANS", "4")
+    assert cli.main(["stats"]) == 0
+    said = capsys.readouterr().out
+    assert "1 with more than 4 spans (PREPARE_MAX_SPANS), 1 with a span under 30 ms" in said
+    assert len(current_labels(db)[0]["spans"]) == 5  # kept

@@ -170,6 +170,14 @@ class Settings:
         0.1, "Share of review items that go to two annotators blind (for agreement)."
     )
     lease_minutes: float = _setting(10.0, "How long an annotator holds a claimed item.")
+    max_range_s: float = _setting(
+        120.0, "Longest range a lead's free-range label (or an imported label) may cover, in s."
+    )
+    max_spans: int = _setting(
+        0,
+        "Most slip spans one label may hold; 0: as many as fit, disjoint and of at least "
+        "30 ms, in the longest range and its 1 s of slack each side (4,067 at 120 s).",
+    )
     backup_every_h: float = _setting(
         24.0,
         "Hours between the worker's online backups of annotations.db into "
@@ -263,6 +271,8 @@ class Settings:
         )
         self._require(self.lease_minutes > 0, "lease_minutes", "must be > 0")
         self._require(self.job_time_scale > 0, "job_time_scale", "must be > 0")
+        self._require(self.max_range_s >= 1.0, "max_range_s", "must be >= 1 s")
+        self._require(self.max_spans >= 0, "max_spans", "must be >= 0 (0: as many as fit)")
         self._require(self.max_json_bytes >= 1024, "max_json_bytes", "must be >= 1024")
         retrain = self.retrain_after_labels
         self._require(

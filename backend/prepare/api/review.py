@@ -58,6 +58,7 @@ from prepare.review import (
     LabelEvent,
     LabelIn,
     Order,
+    SpanLimits,
     adjudication_queue,
     current_labels,
     export,
@@ -243,6 +244,7 @@ def post_label(body: LabelBody, user: Annotator, db: DbDep, settings: SettingsDe
             annotator=who,
             user=user["username"],
             privileged=user["role"] != "annotator",
+            limits=SpanLimits.of(settings),
         )
         audit(
             db,
@@ -308,7 +310,14 @@ def adjudicate(
     body = dataclasses.replace(body, item_id=item_id, free_range=False)  # the path names it
     who = acting_as(user, body.annotator)
     with transaction(db):
-        event = submit(db, body, annotator=who, role="lead", user=user["username"])
+        event = submit(
+            db,
+            body,
+            annotator=who,
+            role="lead",
+            user=user["username"],
+            limits=SpanLimits.of(settings),
+        )
         audit(db, user["username"], "adjudication", f"item {item_id}", verdict=event["verdict"])
     return Submitted(**event, **jobs.after_labels(db, settings, event))
 

@@ -36,14 +36,15 @@ def add_commands(sub, commands: dict) -> None:
 def _labels(args: argparse.Namespace, settings: Settings) -> int:
     # here, not at the top: `prepare --help` loads none of the pipeline
     from prepare.db import connect
-    from prepare.review import export, import_csv
+    from prepare.review import SpanLimits, export, import_csv
 
     db = connect(settings, migrate=True)
     if args.labels_command == "import":
         # here, not at the top: `prepare --help` loads none of the pipeline
         from prepare.jobs import after_import
 
-        out = import_csv(db, args.file.read_text(encoding="utf-8"))
+        text = args.file.read_text(encoding="utf-8")
+        out = import_csv(db, text, limits=SpanLimits.of(settings))
         queued = after_import(db, settings)
         if "retrain_job" in queued:
             print("queued a retraining job for the new labels")
@@ -62,11 +63,14 @@ def _labels(args: argparse.Namespace, settings: Settings) -> int:
 def _stats(args: argparse.Namespace, settings: Settings) -> int:
     # here, not at the top: `prepare --help` loads none of the pipeline
     from prepare.db import connect
+    from prepare.review import SpanLimits, over_bounds
     from prepare.stats import compute_stats
 
-    st = compute_stats(connect(settings, migrate=True), settings=settings)
+    db = connect(settings, migrate=True)
+    st = compute_stats(db, settings=settings)
+    odd = over_bounds(db, SpanLimits.of(settings))
     if args.json:
-        print(json.dumps(st))
+        print(json.dumps({**st, "labels_over_bounds": odd}))
         return 0
     o = st["overall"]
     er = "-" if o["effort_reduction"] is None else f"{o['effort_reduction']:.1%}"
@@ -81,6 +85,13 @@ def _stats(args: argparse.Namespace, settings: Settings) -> int:
         f"{o['items_left']} left, {o['confirmed_slips']} confirmed slips, detector recall "
         f"{recall}"
     )
+    if any(odd.values()):
+        print(
+            f"labels stored before today's bounds, kept as they are: {odd['too_many_spans']} "
+            f"with more than {SpanLimits.of(settings).spans} spans (PREPARE_MAX_SPANS), "
+            f"{odd['short_spans']} with a span under 30 ms, {odd['long_ranges']} on a free "
+            f"range over {settings.max_range_s:g} s (PREPARE_MAX_RANGE_S)"
+        )
     return 0
 
 

@@ -20,7 +20,7 @@ from prepare.jobs._queue import JobContext, enqueue, handler
 from prepare.jobs._triggers import demo_part
 from prepare.models import get_model
 from prepare.predict import deployment, store_deployment
-from prepare.review import import_csv
+from prepare.review import SpanLimits, import_csv
 from prepare.simulate import simulate
 
 
@@ -136,7 +136,12 @@ def _import_labels(ctx: JobContext[ImportLabelsParams]) -> dict[str, Any]:
     try:
         text = path.read_text(encoding="utf-8")
         out: dict[str, Any] = dict(
-            import_csv(ctx.db, text, progress=lambda f, s: ctx.progress(0.05 + 0.9 * f, s))
+            import_csv(
+                ctx.db,
+                text,
+                progress=lambda f, s: ctx.progress(0.05 + 0.9 * f, s),
+                limits=SpanLimits.of(ctx.settings),
+            )
         )
     finally:
         path.unlink(missing_ok=True)

@@ -45,7 +45,7 @@ from prepare.review._recall import (
 )
 from prepare.review._records import ClaimedItem, ImportResult, ItemState, LabelEvent, Span
 from prepare.review._sampling import add_audits_and_doubles, normal_windows
-from prepare.review._spans import SpanIn, spans_of
+from prepare.review._spans import SpanIn, SpanLimits, over_bounds, spans_of
 
 __all__ = [
     "EXPORT_FORMATS",
@@ -61,6 +61,7 @@ __all__ = [
     "LabelIn",
     "Span",
     "SpanIn",
+    "SpanLimits",
     "OperatingPoint",
     "RecallEstimate",
     "ScoredSlip",
@@ -86,6 +87,7 @@ __all__ = [
     "run_strata",
     "sampled_strata",
     "scored_slips",
+    "over_bounds",
     "spans_of",
     "store_operating_point",
     "stratified_recall",

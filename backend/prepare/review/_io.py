@@ -22,7 +22,14 @@ from prepare.errors import BadLabel
 from prepare.review._labels import VERDICTS, current_labels
 from prepare.review._queue import item_states
 from prepare.review._records import ImportResult, LabelEvent, Leg, Span
-from prepare.review._spans import SpanIn, check_spans, extent, store_spans
+from prepare.review._spans import (
+    DEFAULT_LIMITS,
+    SpanIn,
+    SpanLimits,
+    check_spans,
+    extent,
+    store_spans,
+)
 from prepare.robot import LEGS
 
 Format = Literal["csv", "json", "parquet", "mcap"]
@@ -46,7 +53,7 @@ MAX_ANNOTATOR = 64  # a user name's bound (prepare.auth)
 MAX_COMMENT = 2000  # LabelIn.comment's
 
 
-def _row(n: int, rec: dict[str, str], runs: set[int]) -> dict[str, Any]:
+def _row(n: int, rec: dict[str, str], runs: set[int], limits: SpanLimits) -> dict[str, Any]:
     """One CSV row checked: its label's fields, and its slip span (a slip row's onset and
     offset, or its whole range where they are empty)."""
 
@@ -63,6 +70,10 @@ def _row(n: int, rec: dict[str, str], runs: set[int]) -> dict[str, Any]:
         raise BadLabel(f"row {n}: run_id {run_id} does not exist", row=n)
     if end <= start:
         raise BadLabel(f"row {n}: end_ns must be after start_ns", row=n)
+    try:
+        limits.check_range(start, end)
+    except BadLabel as exc:
+        raise BadLabel(f"row {n}: {exc.message}", row=n) from None
     verdict = (rec.get("verdict") or "").strip()
     if verdict not in VERDICTS:
         raise BadLabel(f"row {n}: verdict {verdict!r} is not one of {', '.join(VERDICTS)}", row=n)
@@ -92,7 +103,7 @@ def _row(n: int, rec: dict[str, str], runs: set[int]) -> dict[str, Any]:
     }
 
 
-def _events(rows: list[dict[str, Any]]) -> list[tuple[tuple, list[Span], str]]:
+def _events(rows: list[dict[str, Any]], limits: SpanLimits) -> list[tuple[tuple, list[Span], str]]:
     """The rows grouped into label events by ``label_id`` (a row without one is a label of
     its own): each event's fields, its checked spans and its comment (its first row's: an
     export repeats the label's comment on each span's row)."""
@@ -110,7 +121,7 @@ def _events(rows: list[dict[str, Any]]) -> list[tuple[tuple, list[Span], str]]:
                 row=odd["n"],
             )
         try:
-            spans = check_spans([r["span"] for r in group if r["span"]], key[1], key[2])
+            spans = check_spans([r["span"] for r in group if r["span"]], key[1], key[2], limits)
         except BadLabel as exc:
             raise BadLabel(f"label_id {label!r} (row {group[0]['n']}): {exc.message}") from None
         out.append((key, spans, group[0]["comment"]))
@@ -123,7 +134,13 @@ IMPORT_PAUSE_S = 0.05  # then at least this long out, which a writer in SQLite's
 IMPORT_YIELD_S = 0.5  # and longer, up to this, while others commit: annotators come first
 
 
-def import_csv(db: sqlite_utils.Database, text: str, *, progress=None) -> ImportResult:
+def import_csv(
+    db: sqlite_utils.Database,
+    text: str,
+    *,
+    progress=None,
+    limits: SpanLimits = DEFAULT_LIMITS,
+) -> ImportResult:
     """Import labels. Every row is checked before any is written (a bad row refuses the
     file); then they are written in batches of :data:`IMPORT_BATCH`, each its own
     transaction, so that annotators' labels are not kept waiting behind a long import.
@@ -132,12 +149,14 @@ def import_csv(db: sqlite_utils.Database, text: str, *, progress=None) -> Import
     export's layout). ``progress(fraction, stage)`` is told after each batch."""
     reader = csv.DictReader(io.StringIO(text.removeprefix("\ufeff")))  # Excel's byte-order mark
     try:
-        return _import_rows(db, reader, progress or (lambda f, s: None))
+        return _import_rows(db, reader, progress or (lambda f, s: None), limits)
     except csv.Error as exc:  # a field over csv.field_size_limit() (128 KiB), a stray quote
         raise BadLabel(f"not a readable CSV: {exc}") from None
 
 
-def _import_rows(db: sqlite_utils.Database, reader: csv.DictReader, progress) -> ImportResult:
+def _import_rows(
+    db: sqlite_utils.Database, reader: csv.DictReader, progress, limits: SpanLimits
+) -> ImportResult:
     missing = {"run_id", "start_ns", "end_ns", "verdict"} - set(reader.fieldnames or [])
     if missing:
         raise BadLabel(
@@ -146,10 +165,10 @@ def _import_rows(db: sqlite_utils.Database, reader: csv.DictReader, progress) ->
         )
     runs = {r[0] for r in db.execute("SELECT id FROM runs").fetchall()}
     rows = [
-        _row(n, {k: restore(v) for k, v in rec.items()}, runs)  # type: ignore[misc]
+        _row(n, {k: restore(v) for k, v in rec.items()}, runs, limits)  # type: ignore[misc]
         for n, rec in enumerate(reader, start=2)
     ]
-    events = _events(rows)
+    events = _events(rows, limits)
     progress(0.0, f"{len(rows)} rows checked: {len(events)} labels to write")
     imported = done = 0
     while done < len(events):

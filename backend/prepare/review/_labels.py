@@ -16,7 +16,15 @@ from prepare.db import insert_row, transaction, utcnow
 from prepare.errors import BadLabel, Conflict, Forbidden, NotFound
 from prepare.records import JsonInt, json_integer
 from prepare.review._records import LabelEvent, Leg, Span, Verdict
-from prepare.review._spans import SpanIn, check_spans, extent, spans_of, store_spans
+from prepare.review._spans import (
+    DEFAULT_LIMITS,
+    SpanIn,
+    SpanLimits,
+    check_spans,
+    extent,
+    spans_of,
+    store_spans,
+)
 
 VERDICTS = ("slip", "no_slip", "unsure")
 LEASE_BACK_S = 600.0  # an undo gives the item back to its annotator this long
@@ -81,7 +89,7 @@ def _range(db, label: LabelIn) -> tuple[int, int, int, int | None]:
     return int(run_id), int(start), int(end), None
 
 
-def _validate(label: LabelIn, start: int, end: int) -> list[Span]:
+def _validate(label: LabelIn, start: int, end: int, limits: SpanLimits) -> list[Span]:
     """The label's slip spans, checked (none for a verdict other than slip)."""
     if label.verdict not in VERDICTS:
         raise BadLabel(f"verdict {label.verdict!r} is not one of {', '.join(VERDICTS)}")
@@ -97,7 +105,7 @@ def _validate(label: LabelIn, start: int, end: int) -> list[Span]:
         end if label.offset_ns is None else label.offset_ns,
         tuple(label.legs),
     )
-    return check_spans(label.spans or (one,), start, end)
+    return check_spans(label.spans or (one,), start, end, limits)
 
 
 KEY_SEP = "\x1f"  # stored keys are "<user>\x1f<key>": each user has their own keys
@@ -115,6 +123,7 @@ def submit(
     role: str = "annotator",
     user: str | None = None,
     privileged: bool = True,
+    limits: SpanLimits = DEFAULT_LIMITS,
 ) -> LabelEvent:
     """Store a label event; a repeated idempotency key of the same ``user`` (default: the
     annotator) returns the first event unchanged. Without ``privileged`` (an annotator's own
@@ -127,7 +136,9 @@ def submit(
         if again:
             return _with_spans(db, again[0])
     run_id, start, end, item_id = _range(db, label)
-    spans = _validate(label, start, end)
+    if item_id is None:
+        limits.check_range(start, end)
+    spans = _validate(label, start, end, limits)
     holder = _lease_holder(db, item_id, annotator)
     if not privileged:
         _annotator_may_label(item_id, holder)
@@ -143,7 +154,7 @@ def submit(
                 )
     except sqlite3.IntegrityError as exc:
         if "idempotency_key" in str(exc):
-            return submit(db, label, annotator=annotator, role=role, user=user)
+            return submit(db, label, annotator=annotator, role=role, user=user, limits=limits)
         if "FOREIGN KEY" in str(exc):
             raise NotFound(f"run {run_id} does not exist", run_id=run_id) from None
         raise
