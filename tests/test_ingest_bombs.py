@@ -365,8 +365,9 @@ def test_a_virtual_table_is_refused(tmp_path):
 def test_a_failed_jobs_stored_message_is_bounded(db):
     import json
 
+    from prepare.errors import MAX_CHARS as MAX_ERROR_CHARS
     from prepare.jobs import DetectParams, enqueue
-    from prepare.jobs._queue import MAX_ERROR_CHARS, finish
+    from prepare.jobs._queue import finish
 
     job = enqueue(db, DetectParams(run_id=1))
     finish(db, job, "failed", error={"code": "corrupt_log", "message": "x" * 10**6})

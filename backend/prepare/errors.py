@@ -40,6 +40,31 @@ from typing import Any
 ERROR_TYPES: dict[str, type[PrepareError]] = {}
 """Every error class by its ``code``; each subclass registers itself as it is defined."""
 
+MAX_ITEMS = 50  # of a stored list or mapping; the rest counted
+MAX_CHARS = 2000  # of a stored text
+
+
+def bounded(value: Any, *, items: int = MAX_ITEMS, chars: int = MAX_CHARS) -> Any:
+    """``value`` cut to a bounded size for storing or showing, saying what was left out: a
+    text past ``chars``, a list or mapping past ``items`` (a CSV header of 2 million names
+    once made a job's stored error 22.9 MB, and every poll of the jobs list carried it)."""
+    if isinstance(value, str):
+        if len(value) <= chars:
+            return value
+        return value[: max(chars - 40, 0)] + f" ... ({len(value)} characters, cut)"
+    if isinstance(value, list | tuple):
+        kept = [bounded(v, items=items, chars=chars) for v in value[:items]]
+        return kept + ([f"... and {len(value) - items} more"] if len(value) > items else [])
+    if isinstance(value, dict):
+        out = {
+            bounded(str(k), chars=200): bounded(v, items=items, chars=chars)
+            for k, v in list(value.items())[:items]
+        }
+        if len(value) > items:
+            out["..."] = f"and {len(value) - items} more"
+        return out
+    return value
+
 
 class PrepareError(Exception):
     """The base of every error the project raises: a code, an HTTP status and details.
@@ -59,9 +84,10 @@ class PrepareError(Exception):
         ERROR_TYPES[cls.code] = cls
 
     def __init__(self, message: str, **detail: Any) -> None:
+        message = bounded(message)  # it may quote what it refuses, and that can be huge
         super().__init__(message)
         self.message = message
-        self.detail = detail
+        self.detail = bounded(detail)
 
     def to_dict(self) -> dict[str, Any]:
         return {"code": self.code, "message": self.message, "detail": self.detail}

@@ -19,7 +19,7 @@ import sqlite_utils
 from pydantic import BaseModel, ConfigDict, computed_field
 
 from prepare.db import inserted_id, utcnow
-from prepare.errors import NotFound
+from prepare.errors import NotFound, bounded
 from prepare.ingest._align import RunArrays, StoredArrays
 from prepare.records import Ns, Stamp
 from prepare.robot.joints import DEFAULT_ROBOT
@@ -239,7 +239,7 @@ def insert_run(
         "signals_present": json.dumps(arrays.signals_present),
         "signals_derived": json.dumps(arrays.signals_derived),
         "has_base_pose": int(len(arrays.base_t_ns) >= 2),
-        "warnings": json.dumps(arrays.warnings),
+        "warnings": json.dumps(bounded(arrays.warnings, chars=1000)),
         "status": "ready",
         "created_at": utcnow(),
         "robot_model": robot_model,

@@ -21,7 +21,7 @@ from pydantic import BaseModel, ConfigDict, ValidationError
 from typing_extensions import TypedDict
 
 from prepare.db import inserted_id, json_default, utcnow
-from prepare.errors import BadRequest, NotFound
+from prepare.errors import BadRequest, NotFound, bounded
 from prepare.records import Stamp, record
 from prepare.settings import Settings
 
@@ -317,13 +317,19 @@ def recover(db: sqlite_utils.Database, *, stale_after_s: float = STALE_AFTER_S) 
     return found
 
 
-MAX_ERROR_CHARS = 2000
+MAX_DETAIL_CHARS = 16_000  # a stored error's detail as JSON; every jobs poll carries it
 
 
-def _cut(text: str) -> str:
-    if len(text) <= MAX_ERROR_CHARS:
-        return text
-    return text[: MAX_ERROR_CHARS - 40] + f" ... ({len(text)} characters, cut)"
+def _bounded_detail(detail: dict[str, Any]) -> dict[str, Any]:
+    """The detail with each list and text bounded (a traceback keeps its last, nearest
+    frames), and left out whole past ``MAX_DETAIL_CHARS``."""
+    if isinstance(detail.get("traceback"), str):
+        detail = {**detail, "traceback": detail["traceback"][-8000:]}
+    out = bounded(detail, chars=8000)
+    size = len(json.dumps(out, default=str))
+    if size > MAX_DETAIL_CHARS:
+        return {"left_out": f"a detail of {size} characters, over {MAX_DETAIL_CHARS}"}
+    return out
 
 
 def finish(
@@ -335,9 +341,13 @@ def finish(
     error: dict[str, Any] | None = None,
 ) -> None:
     """Record a job's end: its status and its result or error (its message cut to
-    ``MAX_ERROR_CHARS``: a message can quote what it refused, and that can be huge)."""
-    if error is not None:
-        error = {**error, "message": _cut(str(error.get("message", "")))}
+    ``prepare.errors.MAX_CHARS``, its detail bounded too: a message can quote what it refused, and that can be huge)."""
+    if error is not None:  # a handler's own error dict too, not only a PrepareError's
+        error = {
+            **error,
+            "message": bounded(str(error.get("message", ""))),
+            "detail": _bounded_detail(error.get("detail") or {}),
+        }
     db.execute(
         "UPDATE jobs SET status = ?, result = ?, error = ?, finished_at = ?, "
         "progress = CASE WHEN ? = 'done' THEN 1 ELSE progress END WHERE id = ?",
