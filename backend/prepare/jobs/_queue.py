@@ -341,7 +341,8 @@ def finish(
     error: dict[str, Any] | None = None,
 ) -> None:
     """Record a job's end: its status and its result or error (its message cut to
-    ``prepare.errors.MAX_CHARS``, its detail bounded too: a message can quote what it refused, and that can be huge)."""
+    ``prepare.errors.MAX_CHARS`` and its detail bounded: either can quote what was refused,
+    and that can be huge)."""
     if error is not None:  # a handler's own error dict too, not only a PrepareError's
         error = {
             **error,
