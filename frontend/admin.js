@@ -41,7 +41,8 @@ function damage(found) {
   box.replaceChildren(...found.map((a) => el("p", {},
     `${a.at.slice(0, 19).replace("T", " ")} UTC: ${a.detail.why}. ${a.detail.lost_commits} ` +
     "committed transactions were lost at start-up (the damaged log is kept as " +
-    `${a.detail.kept_copy}). Restore the latest backup with prepare restore to get them back.`)));
+    `${a.detail.kept_copy}). To get them back, stop the app and its worker, then restore the latest backup with ` +
+    "prepare restore.")));
 }
 
 $("#new-user").addEventListener("submit", async (e) => {

@@ -29,10 +29,21 @@ function header(user) {
   h.replaceChildren(el("h1", {}, el("a", { href: "/" }, "PrePARE Annotator")), nav, who, out);
 }
 
+// A damaged database is said on every page, with what to do (health says it; the API
+// answers 503 where a damaged page is read)
+async function damageBanner() {
+  const h = await api("/api/health").catch(() => null);
+  if (!h || h.status !== "damaged" || document.querySelector("#damage-banner")) return;
+  document.querySelector("header").after(el("div", { id: "damage-banner", role: "alert" },
+    el("strong", {}, "The database is damaged. "),
+    `${h.damage.problem} (found by ${h.damage.by}). To repair it, ${h.damage.what_to_do}.`));
+}
+
 // Log in, draw the header, check the role; resolves to the user or null when refused.
 export async function page({ role = "annotator" } = {}) {
   const user = await ensureLogin();
   header(user);
+  await damageBanner();
   if (!allowed(user, role)) {
     document.querySelector("main").replaceChildren(el("section", { id: "refused" },
       el("h2", {}, "Not for your role"),

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sqlite3
+
 import numpy as np
 
 from prepare.settings import REPO_ROOT
@@ -199,3 +201,17 @@ def damage_wal(data_dir, where: str) -> bytes:
     data[at : at + n] = b"\xa5" * n
     wal.write_bytes(bytes(data))
     return bytes(data)
+
+
+def damage_page_of(settings, table: str) -> int:
+    """Overwrite the first 16 bytes of ``table``'s root page with 0xFF, as the probe did
+    after a SIGKILL; its page number."""
+    conn = sqlite3.connect(settings.db_path)
+    conn.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+    page = conn.execute("SELECT rootpage FROM sqlite_master WHERE name = ?", [table]).fetchone()[0]
+    size = conn.execute("PRAGMA page_size").fetchone()[0]
+    conn.close()
+    with open(settings.db_path, "r+b") as f:
+        f.seek((page - 1) * size)
+        f.write(b"\xff" * 16)
+    return page

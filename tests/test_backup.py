@@ -1,5 +1,6 @@
 """Backup with SQLite's online backup API while labels are written, and restore."""
 
+import os
 import sqlite3
 import threading
 
@@ -100,3 +101,50 @@ def test_restore_refuses_a_backup_of_a_newer_schema(settings, db, tmp_path):
     con.close()
     with pytest.raises(PrepareError, match="schema version 99, newer than this version.s"):
         restore(settings, copy)
+
+
+def test_restore_refuses_while_a_worker_has_the_database_open_not_after_it_died(
+    settings, db, tmp_path, monkeypatch, capsys
+):
+    """Issue 43 item 12: a restore under a live app switched its databases. A live holder
+    refuses it; a killed one (its lock file left behind) does not."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from prepare import cli
+    from prepare.db import backup
+
+    backup(settings, tmp_path / "b.db")
+    env = {**os.environ, "PREPARE_DATA_DIR": str(settings.data_dir), "PREPARE_BACKUP_EVERY_H": "0"}
+    worker = subprocess.Popen([sys.executable, "-m", "prepare", "worker"], env=env)
+    try:
+        holders = settings.db_path.with_name("annotations.db.holders")
+        deadline = time.monotonic() + 30
+        while not _held_by(holders, worker.pid):
+            assert time.monotonic() < deadline and worker.poll() is None, (
+                "the worker never opened it"
+            )
+            time.sleep(0.1)
+        monkeypatch.setenv("PREPARE_DATA_DIR", str(settings.data_dir))
+        assert cli.main(["restore", str(tmp_path / "b.db")]) == 1
+        said = capsys.readouterr().err
+        assert "is open in another process" in said and "stop the app and its worker first" in said
+        assert not (settings.data_dir / "annotations.db.before-restore").exists()  # untouched
+    finally:
+        os.kill(worker.pid, signal.SIGKILL)  # as a crash leaves it: the lock file stays
+        worker.wait()
+    assert holders.exists() and cli.main(["restore", str(tmp_path / "b.db")]) == 0
+
+
+def _held_by(path, pid: int) -> bool:
+    """Whether process ``pid`` holds a flock on ``path`` (Linux's /proc/locks)."""
+    if not path.exists():
+        return False
+    inode = os.stat(path).st_ino
+    for line in open("/proc/locks").read().splitlines():
+        parts = line.split()
+        if "FLOCK" in parts and parts[4] == str(pid) and parts[5].endswith(f":{inode}"):
+            return True
+    return False

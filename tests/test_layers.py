@@ -12,8 +12,8 @@ import prepare
 # they share, over them the shells. A new module must be given a floor here.
 FLOORS = [
     ["errors", "records", "_progress", "_wal", "csvcells", "calibration"],
-    ["settings", "_passwords", "__init__"],
-    ["db"],
+    ["settings", "_passwords", "_holders", "__init__"],
+    ["db", "_damage"],
     ["robot"],
     ["ingest"],
     ["simulate"],

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import sqlite_utils
 
+from prepare._holders import alone, hold
 from prepare._wal import wal_losses
 from prepare.errors import BadRequest, ConfigError, Conflict
 from prepare.settings import Settings
@@ -79,6 +80,7 @@ def connect(settings: Settings, *, migrate: bool = False) -> sqlite_utils.Databa
     """
     if not settings.data_dir.is_dir():
         settings.data_dir.mkdir(parents=True, exist_ok=True)
+    hold(settings.db_path)  # for this process's life: a restore then refuses (prepare._holders)
     damage = _keep_damaged_wal(settings) if migrate else None  # before SQLite replays it
     # One connection per request or worker, never shared at once; FastAPI may run a request's
     # dependency and its endpoint on different threads, hence check_same_thread=False.
@@ -117,8 +119,8 @@ def _warn_damage(db: sqlite_utils.Database, settings: Settings, damage: dict) ->
     once (its damaged tail is in the kept copy)."""
     log.error(
         "%s: %s (%d committed transactions, %d pages, will not be replayed; the log is kept "
-        "as %s). Restore the latest backup (prepare restore; scheduled ones are in %s) to "
-        "get them back.",
+        "as %s). To get them back, stop the app and its worker, then restore the latest "
+        "backup (prepare restore FILE; scheduled ones are in %s).",
         settings.db_path,
         damage["why"],
         damage["lost_commits"],
@@ -284,8 +286,15 @@ def scheduled_backup(settings: Settings, now: float | None = None) -> Path | Non
 
 
 def restore(settings: Settings, source: Path) -> dict[str, int | str]:
-    """Replace annotations.db with a backup (stop the app first). The backup must be an
-    intact PrePARE database; the current one is kept as annotations.db.before-restore."""
+    """Replace annotations.db with a backup. The backup must be an intact PrePARE database;
+    the current one is kept as annotations.db.before-restore. Refused (Conflict) while
+    another process has the database open: stop the app and its worker first."""
+    settings.data_dir.mkdir(parents=True, exist_ok=True)
+    with alone(settings.db_path):
+        return _restore(settings, source)
+
+
+def _restore(settings: Settings, source: Path) -> dict[str, int | str]:
     source = Path(source)
     try:
         src = sqlite3.connect(f"file:{source}?mode=ro", uri=True)

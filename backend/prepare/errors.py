@@ -14,6 +14,7 @@
     ├── Unauthorized              no valid session or token (log in)
     ├── Forbidden                 logged in, but the role does not allow it
     ├── Unavailable               a part the request needs is not answering (503)
+    │   └── DatabaseDamaged       annotations.db fails its check: restore a backup
     ├── TooManyRequests           over a per-user or global cap (429)
     │   └── TooManyAttempts       failed log-ins: wait (detail retry_after)
     └── IngestError               a log file cannot become a run
@@ -106,6 +107,10 @@ class Forbidden(PrepareError):
 class Unavailable(PrepareError):
     code = "unavailable"
     http_status = 503
+
+
+class DatabaseDamaged(Unavailable):
+    code = "database_damaged"
 
 
 class TooManyRequests(PrepareError):

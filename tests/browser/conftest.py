@@ -131,6 +131,27 @@ def _locked(tmp_path):
 
 
 @pytest.fixture
+def broken_page_server(tmp_path, make_mcap):
+    """A server started over a database whose leases page was overwritten (issue 43 item 9),
+    with one item to claim."""
+    from helpers import damage_page_of
+
+    from prepare.db import connect
+    from prepare.detect import _store
+    from prepare.ingest import ingest_file
+    from prepare.settings import Settings
+
+    settings = Settings(data_dir=tmp_path / "data", backup_every_h=0)
+    db = connect(settings, migrate=True)
+    run = ingest_file(db, settings, make_mcap(500)).run
+    t0 = run.start_ns + 2 * 10**9
+    _store(db, run.id, "manual", {}, 500, 150, [(t0, t0 + 3 * 10**9, 1.0)])
+    db.close()
+    damage_page_of(settings, "leases")
+    yield from _serve(tmp_path, demo=False)
+
+
+@pytest.fixture
 def damaged_server(tmp_path):
     """A locked server started over a database whose WAL lost committed transactions in a
     crash; yields (url, the admin's one-time password)."""

@@ -640,3 +640,18 @@ def test_a_lead_adjudicates_a_disputed_item_from_the_dashboard(live_server, queu
         ]
     assert [lab["verdict"] for lab in final] == ["no_slip"]
     assert page.console_errors == []
+
+
+def test_every_page_says_the_database_is_damaged_and_names_prepare_restore(
+    broken_page_server, page
+):
+    """Issue 43 item 9: start-up's quick_check found the overwritten leases page; the
+    pages say so at their top, and claiming the item is a 503 the review page shows."""
+    for path in ("/", "/review.html", "/dashboard.html"):
+        page.goto(broken_page_server + path)
+        banner = page.locator("#damage-banner")
+        banner.wait_for()
+        said = banner.inner_text()
+        assert banner.get_attribute("role") == "alert", path
+        assert "The database is damaged." in said and "prepare restore" in said, said
+        assert "found by start-up" in said

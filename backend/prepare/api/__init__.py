@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import contextlib
+import sqlite3
 
 from fastapi import Depends, FastAPI
 from fastapi.responses import FileResponse, HTMLResponse
 
 import prepare
+from prepare._damage import WHAT_TO_DO, check_database, damage, report_damage
 from prepare.api import access, auth, errors, jobs, models, predict, replay, review, runs
 from prepare.api._bodies import BodyLimit
 from prepare.api._hosts import HostGuard, allowed_hosts
@@ -17,6 +19,7 @@ from prepare.api.deps import PUBLIC, bounded_ints, int64_schema
 from prepare.api.schemas import ERRORS, Health
 from prepare.auth import end_demo_sessions
 from prepare.db import connect
+from prepare.errors import DatabaseDamaged
 from prepare.jobs import worker_state
 from prepare.replay import ReplayManager
 from prepare.settings import REPO_ROOT, Settings
@@ -30,11 +33,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     """The app for ``settings`` (default: from the environment); migrates the database."""
     settings = settings or Settings.from_env()
     hosts = allowed_hosts(settings)  # refuses a non-loopback bind without the list
-    db = connect(settings, migrate=True)
-    try:
-        end_demo_sessions(db)  # those of an earlier process
-    finally:
-        db.close()
+    _open_and_check(settings)
     _sweep_partial_uploads(settings)
 
     @contextlib.asynccontextmanager
@@ -71,6 +70,24 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     return app
 
 
+def _open_and_check(settings: Settings) -> None:
+    """Migrate, check the database (``PRAGMA quick_check``) and end the demo sessions of an
+    earlier process. A damaged page is said (health, the pages' banner) and the app starts,
+    so that a lead can read what to do; a database that cannot even be opened stops it."""
+    try:
+        db = connect(settings, migrate=True)
+    except sqlite3.DatabaseError as exc:
+        report_damage(None, settings, str(exc), by="start-up")
+        raise DatabaseDamaged(
+            f"{settings.db_path} cannot be opened ({exc}): {WHAT_TO_DO}"
+        ) from None
+    try:
+        if check_database(db, settings, by="start-up") == "ok":
+            end_demo_sessions(db)  # those of an earlier process
+    finally:
+        db.close()
+
+
 def _meta_routes(app: FastAPI, settings: Settings) -> None:
     """Health (with the worker's state), the API docs page and the run deep link."""
 
@@ -83,6 +100,10 @@ def _meta_routes(app: FastAPI, settings: Settings) -> None:
     )
     def health() -> Health:
         out = Health(status="ok", version=prepare.__version__)
+        found = damage(settings)
+        if found is not None:
+            out["status"] = "damaged"
+            out["damage"] = found
         state = worker_state(settings)
         if state is not None:
             keep = ("state", "restarts", "since", "last_exit", "retry_in_s")

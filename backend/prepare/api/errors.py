@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import sqlite3
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
@@ -10,8 +11,9 @@ from fastapi.responses import JSONResponse
 from fastapi.routing import APIRoute
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
+from prepare._damage import WHAT_TO_DO, report_damage
 from prepare.api.access import api_routes
-from prepare.errors import PrepareError
+from prepare.errors import DatabaseDamaged, PrepareError
 
 log = logging.getLogger("prepare.api")
 
@@ -42,6 +44,7 @@ def install(app: FastAPI) -> None:
         PrepareError: _prepare,
         RequestValidationError: _validation,
         OverflowError: _overflow,
+        sqlite3.DatabaseError: _database,
         StarletteHTTPException: _http,
         Exception: _internal,
     }
@@ -87,6 +90,25 @@ async def _http(request: Request, exc: StarletteHTTPException) -> JSONResponse:
             response = error_response(405, "method_not_allowed", "Method Not Allowed")
             response.headers["Allow"] = ", ".join(allowed)
     return response
+
+
+async def _database(request: Request, exc: sqlite3.DatabaseError) -> JSONResponse:
+    """A damaged page of annotations.db (SQLite's plain DatabaseError: "malformed", "not a
+    database") is a 503 that says what to do, and is recorded for health and the pages; a
+    busy or locked database (OperationalError) a 503 to retry; the rest are bugs."""
+    if type(exc) is sqlite3.DatabaseError:
+        settings = request.app.state.settings
+        report_damage(None, settings, str(exc), by=f"{request.method} {request.url.path}")
+        return error_response(
+            503, DatabaseDamaged.code, f"the database is damaged ({exc}): {WHAT_TO_DO}"
+        )
+    if isinstance(exc, sqlite3.OperationalError):
+        response = error_response(
+            503, "unavailable", f"the database is busy ({exc}); try again in a moment"
+        )
+        response.headers["Retry-After"] = "5"
+        return response
+    return await _internal(request, exc)
 
 
 async def _internal(_request: Request, exc: Exception) -> JSONResponse:

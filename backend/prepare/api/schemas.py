@@ -65,11 +65,13 @@ ERRORS: dict[int | str, dict[str, Any]] = {
 @record({"status": "ok", "version": "0.1.0+8f2f200"})
 class Health(TypedDict):
     """Liveness, the version, and the supervised worker's state when ``prepare serve`` runs
-    one (``running``, ``restarting`` with the last exit, ``stopped`` or ``dead``)."""
+    one (``running``, ``restarting`` with the last exit, ``stopped`` or ``dead``); status
+    ``damaged`` when the database failed its check (``damage`` says how, and what to do)."""
 
-    status: Literal["ok"]
+    status: Literal["ok", "damaged"]
     version: str
     worker: NotRequired[dict[str, Any]]
+    damage: NotRequired[dict[str, Any]]  # when annotations.db failed its check: what to do
 
 
 @record()

@@ -11,6 +11,7 @@ import traceback
 
 import sqlite_utils
 
+from prepare._damage import CHECK_EVERY_S, WHAT_TO_DO, check_database
 from prepare.db import connect, scheduled_backup
 from prepare.errors import PrepareError
 from prepare.jobs._limits import start_clock
@@ -61,6 +62,15 @@ def run_one(db: sqlite_utils.Database, settings: Settings) -> int | None:
     return int(job["id"])
 
 
+def _check_if_due(db: sqlite_utils.Database, settings: Settings, last: float) -> float:
+    """The scheduled ``PRAGMA quick_check`` (every ``CHECK_EVERY_S``); when it was run."""
+    if time.monotonic() - last < CHECK_EVERY_S:
+        return last
+    if check_database(db, settings, by="the worker's scheduled check") != "ok":
+        print(f"worker: {settings.db_path} is damaged: {WHAT_TO_DO}", flush=True)
+    return time.monotonic()
+
+
 def _backup_if_due(settings: Settings) -> None:
     """The scheduled online backup (PREPARE_BACKUP_EVERY_H); a failure is logged, and the
     worker goes on running jobs."""
@@ -90,6 +100,7 @@ def run_worker(
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, lambda *_: stop.set())
     db = connect(settings, migrate=True)
+    checked_at = _check_if_due(db, settings, -CHECK_EVERY_S)
     recover(db)
     _backup_if_due(settings)
     recovered_at = time.monotonic()
@@ -100,6 +111,7 @@ def run_worker(
             for job_id in recover(db):
                 print(f"worker: recovered job {job_id} of a dead worker", flush=True)
             _backup_if_due(settings)
+            checked_at = _check_if_due(db, settings, checked_at)
             recovered_at = time.monotonic()
         if parent_pid is not None and os.getppid() != parent_pid:
             break
