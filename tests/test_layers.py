@@ -12,7 +12,7 @@ import prepare
 # they share, over them the shells. A new module must be given a floor here.
 FLOORS = [
     ["errors", "records", "_progress", "_wal", "csvcells", "calibration"],
-    ["settings", "_passwords", "_holders", "__init__"],
+    ["settings", "_passwords", "_holders", "_checks", "__init__"],
     ["db", "_damage"],
     ["robot"],
     ["ingest"],

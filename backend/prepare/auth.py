@@ -8,23 +8,25 @@ random values of which only the sha256 is stored.
 
 from __future__ import annotations
 
+import asyncio
 import datetime as _dt
 import hashlib
 import json
 import re
 import secrets
 import sqlite3
-import threading
 import time
+from collections.abc import Callable
 from typing import Any, Literal, NotRequired
 
 import sqlite_utils
 from typing_extensions import TypedDict
 
+from prepare import _checks as checks
 from prepare._passwords import MIN_PASSWORD as MIN_PASSWORD  # the page shows it
 from prepare._passwords import check_password
 from prepare.db import inserted_id, transaction, utcnow
-from prepare.errors import BadRequest, Conflict, NotFound, Unauthorized
+from prepare.errors import BadRequest, Conflict, NotFound, Unauthorized, Unavailable
 from prepare.records import Stamp, record
 
 ROLES = ("annotator", "lead", "admin")
@@ -162,28 +164,67 @@ def update_user(db, user_id: int, *, role: str | None = None, disabled: bool | N
     return get_user(db, user_id)
 
 
-# At most two argon2 computations at once: each takes ~50 ms of a core and 64 MiB, and a
-# burst of log-ins must not starve the requests of everyone else.
-_ARGON_SLOTS = threading.BoundedSemaphore(2)
+def _verify(rows: list[dict[str, Any]], password: str) -> Callable[[], object]:
+    def check() -> object:
+        return _hasher().verify(rows[0]["password_hash"], password)
+
+    return check
 
 
-def authenticate(db: sqlite_utils.Database, username: str, password: str) -> User:
+def _calibration() -> object:
+    return _hasher().hash("a password no one has")
+
+
+def _checked(rows: list[dict[str, Any]], outcome: BaseException | None) -> User:
+    """The user of a check's rows, or the check's failure in the API's words: a wrong
+    password (or a disabled account, which answers the same) is Unauthorized; argon2 failing
+    in itself (no memory for the hash) is the server's: Unavailable, never counted as a
+    wrong password."""
     # here, not at the top: keeps argon2 out of start-up
-    from argon2.exceptions import InvalidHashError, VerificationError, VerifyMismatchError
+    from argon2.exceptions import InvalidHashError, VerifyMismatchError
 
-    rows = list(db.query("SELECT * FROM users WHERE username = ?", [username]))
-    try:
-        with _ARGON_SLOTS:
-            if not rows:
-                _hasher().hash(password)  # the same time whether the user exists or not
-                raise VerifyMismatchError()
-            _hasher().verify(rows[0]["password_hash"], password)
-    except (VerifyMismatchError, VerificationError, InvalidHashError):
+    if isinstance(outcome, VerifyMismatchError | InvalidHashError) or not rows:
         raise Unauthorized("wrong username or password") from None
+    if outcome is not None:
+        raise Unavailable(
+            f"the password could not be checked ({type(outcome).__name__}: {outcome}); "
+            "try again in a moment",
+            retry_after=5,
+        ) from None
     if rows[0]["disabled"]:
         # the same answer as a wrong password: a disabled account tells nothing about it
         raise Unauthorized("wrong username or password") from None
     return _public(rows[0])
+
+
+def authenticate(db: sqlite_utils.Database, username: str, password: str) -> User:
+    """The user whose password this is, checked on the password pool (``prepare._checks``);
+    a name no user has waits as long as a check takes, without one."""
+    rows = list(db.query("SELECT * FROM users WHERE username = ?", [username]))
+    if not rows:
+        time.sleep(checks.typical_s(_calibration))
+        return _checked(rows, None)
+    future = checks.submit(_verify(rows, password))  # a full pool: 429, before the try
+    try:
+        future.result()
+    except Exception as exc:  # argon2's own errors, or no memory for the hash
+        return _checked(rows, exc)
+    return _checked(rows, None)
+
+
+async def authenticate_async(db: sqlite_utils.Database, username: str, password: str) -> User:
+    """:func:`authenticate` for an ``async`` route: the wait and the check leave the event
+    loop and the request threads free."""
+    rows = list(db.query("SELECT * FROM users WHERE username = ?", [username]))
+    if not rows:
+        await asyncio.sleep(await asyncio.to_thread(checks.typical_s, _calibration))
+        return _checked(rows, None)
+    future = checks.submit(_verify(rows, password))  # a full pool: 429, before the try
+    try:
+        await asyncio.wrap_future(future)
+    except Exception as exc:  # argon2's own errors, or no memory for the hash
+        return _checked(rows, exc)
+    return _checked(rows, None)
 
 
 def change_password(

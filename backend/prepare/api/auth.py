@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 from typing import Annotated
 from urllib.parse import urlsplit
@@ -91,10 +92,16 @@ def _start(request: Request, response: Response, db, user: User) -> LoggedIn:
 @router.post(
     "/auth/login", dependencies=[PUBLIC], summary="Log in: sets the session and CSRF cookies"
 )
-def login(body: LoginIn, request: Request, response: Response, db: DbDep) -> LoggedIn:
+async def login(body: LoginIn, request: Request, response: Response, db: DbDep) -> LoggedIn:
+    # async, with the check on the password pool: a burst of log-ins holds no request
+    # thread, so health and every other route answer meanwhile (prepare._checks)
     client = request.client.host if request.client else ""
     with _guarded(request, db, body.username, client):
-        user = auth.authenticate(db, body.username, body.password)
+        user = await auth.authenticate_async(db, body.username, body.password)
+    return await asyncio.to_thread(_logged_in, request, response, db, user, client)
+
+
+def _logged_in(request: Request, response: Response, db, user, client: str) -> LoggedIn:
     auth.audit(db, user["username"], "login", client=client)
     _trust_device(request, response, user["username"])
     return _start(request, response, db, user)
