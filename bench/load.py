@@ -13,7 +13,11 @@ Baseline in the same run: ``GET /api/health`` (the server's floor per request).
 of N rows (``POST /api/labels/import``, a job in the worker, which runs here): the latencies
 during the import, the import's own time, then one ``/api/stats``, ``/api/worklist`` and page
 of ``/api/labels`` over all those labels. Target: p99 under 200 ms for health and next item.
-Run: ``.venv/bin/python bench/load.py [--seconds 30] [--think 1] [--import-rows 900000]``.
+``--login-spray N`` (issue 43 item 5): health's latency while N wrong log-ins with made-up
+names come at once from N addresses (a trusted proxy's X-Forwarded-For), beside health alone
+on the same server. Target: p99 under 200 ms with N = 100.
+Run: ``.venv/bin/python bench/load.py [--seconds 30] [--think 1] [--import-rows 900000]``,
+``.venv/bin/python bench/load.py --login-spray 100``.
 """
 
 from __future__ import annotations
@@ -65,7 +69,10 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=30.0)
     ap.add_argument("--think", type=float, default=1.0, help="seconds per decision (mean)")
     ap.add_argument("--import-rows", type=int, default=0, help="rows of a label import meanwhile")
+    ap.add_argument("--login-spray", type=int, default=0, help="concurrent made-up log-ins")
     args = ap.parse_args()
+    if args.login_spray:
+        return login_spray(args.login_spray)
     with tempfile.TemporaryDirectory() as tmp:
         s, tok, items = _setup(Path(tmp))
         with socket.socket() as sock:
@@ -244,6 +251,91 @@ def _print(rep: dict, items: int, seconds: float, think: float) -> None:
         for name in ("stats", "worklist", "labels page"):
             secs, size, code = imp[name]
             print(f"  then {name}: {secs * 1e3:.0f} ms, {size / 1e6:.2f} MB, HTTP {code}")
+
+
+def _health_while(url: str, work) -> list[float]:
+    """Health's latencies, one look every 20 ms, while ``work()`` runs (none: for 2 s)."""
+    import threading
+
+    import httpx
+
+    took, stop = [], threading.Event()
+    with httpx.Client(base_url=url) as h:
+
+        def poll():
+            while not stop.is_set():
+                t0 = time.perf_counter()
+                h.get("/api/health")
+                took.append(time.perf_counter() - t0)
+                time.sleep(0.02)
+
+        poller = threading.Thread(target=poll)
+        poller.start()
+        work() if work else time.sleep(2.0)
+        stop.set()
+        poller.join()
+    return sorted(took)
+
+
+def login_spray(n: int) -> None:
+    """Health alone, then during ``n`` concurrent made-up log-ins from ``n`` addresses."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    import httpx
+
+    with tempfile.TemporaryDirectory() as tmp:
+        with socket.socket() as sock:
+            sock.bind(("127.0.0.1", 0))
+            port = sock.getsockname()[1]
+        env = {
+            **os.environ,
+            "PREPARE_DATA_DIR": str(Path(tmp) / "data"),
+            "PREPARE_PORT": str(port),
+            "PREPARE_DEMO": "false",
+            "PREPARE_TRUSTED_PROXIES": "127.0.0.1",
+        }
+        cmd = [sys.executable, "-m", "prepare", "serve", "--no-worker"]
+        proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        url = f"http://127.0.0.1:{port}"
+        try:
+            for _ in range(300):
+                try:
+                    httpx.get(url + "/api/health", timeout=1)
+                    break
+                except httpx.HTTPError:
+                    time.sleep(0.1)
+            codes: list[int] = []
+            sprayer = httpx.Client(
+                base_url=url, timeout=300, limits=httpx.Limits(max_connections=n)
+            )
+
+            def one(k: int) -> int:
+                head = {"X-Forwarded-For": f"10.2.{k // 250}.{k % 250 + 1}"}
+                body = {"username": f"made-up-{k}", "password": "not the password at all"}
+                return sprayer.post("/api/auth/login", json=body, headers=head).status_code
+
+            def spray():
+                t0 = time.perf_counter()
+                with ThreadPoolExecutor(n) as pool:
+                    codes.extend(pool.map(one, range(n)))
+                codes.append(-int(1000 * (time.perf_counter() - t0)))
+
+            alone = _health_while(url, None)
+            during = _health_while(url, spray)
+            sprayer.close()
+        finally:
+            proc.terminate()
+            proc.wait(timeout=20)
+    spent = -codes.pop()
+    p = lambda xs, q: 1000 * xs[int(q * (len(xs) - 1))]  # noqa: E731
+    print(f"login spray: {n} made-up log-ins from {n} addresses, all answered in {spent} ms")
+    print(f"  answers: {dict((c, codes.count(c)) for c in sorted(set(codes)))}")
+    print(f"  health alone (baseline): p50 {p(alone, 0.5):.1f} ms, p99 {p(alone, 0.99):.1f} ms")
+    print(
+        f"  health during the spray: p50 {p(during, 0.5):.1f} ms, p99 {p(during, 0.99):.1f} ms "
+        f"({len(during)} looks; {p(during, 0.99) / max(p(alone, 0.99), 1e-9):.1f}x the baseline; "
+        "target p99 under 200 ms)"
+    )
 
 
 if __name__ == "__main__":

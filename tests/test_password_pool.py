@@ -114,20 +114,22 @@ def test_health_answers_within_200_ms_during_100_log_ins_from_100_addresses(tmp_
                 assert proc.poll() is None and time.monotonic() < deadline
                 time.sleep(0.1)
         took, stop = [], threading.Event()
+        # the clients made before the spray: each makes an SSL context, tens of ms of this
+        # process's GIL, which the health poller here would measure as the server's time
+        h = httpx.Client(base_url=url)
+        sprayer = httpx.Client(base_url=url, timeout=120, limits=httpx.Limits(max_connections=100))
 
         def poll_health():
-            with httpx.Client(base_url=url) as h:
-                while not stop.is_set():
-                    t0 = time.perf_counter()
-                    assert h.get("/api/health").status_code == 200
-                    took.append(time.perf_counter() - t0)
-                    time.sleep(0.02)
+            while not stop.is_set():
+                t0 = time.perf_counter()
+                assert h.get("/api/health").status_code == 200
+                took.append(time.perf_counter() - t0)
+                time.sleep(0.02)
 
         def spray(k: int) -> int:
-            with httpx.Client(base_url=url, timeout=120) as c:
-                head = {"X-Forwarded-For": f"10.1.{k // 250}.{k % 250 + 1}"}
-                body = {"username": f"made-up-{k}", "password": WRONG}
-                return c.post("/api/auth/login", json=body, headers=head).status_code
+            head = {"X-Forwarded-For": f"10.1.{k // 250}.{k % 250 + 1}"}
+            body = {"username": f"made-up-{k}", "password": WRONG}
+            return sprayer.post("/api/auth/login", json=body, headers=head).status_code
 
         poller = threading.Thread(target=poll_health)
         poller.start()
@@ -135,6 +137,8 @@ def test_health_answers_within_200_ms_during_100_log_ins_from_100_addresses(tmp_
             codes = list(pool.map(spray, range(100)))
         stop.set()
         poller.join()
+        h.close()
+        sprayer.close()
     finally:
         proc.terminate()
         proc.wait(timeout=30)

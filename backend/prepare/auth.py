@@ -215,7 +215,8 @@ def authenticate(db: sqlite_utils.Database, username: str, password: str) -> Use
 async def authenticate_async(db: sqlite_utils.Database, username: str, password: str) -> User:
     """:func:`authenticate` for an ``async`` route: the wait and the check leave the event
     loop and the request threads free."""
-    rows = list(db.query("SELECT * FROM users WHERE username = ?", [username]))
+    query = "SELECT * FROM users WHERE username = ?"
+    rows = await asyncio.to_thread(lambda: list(db.query(query, [username])))
     if not rows:
         await asyncio.sleep(await asyncio.to_thread(checks.typical_s, _calibration))
         return _checked(rows, None)

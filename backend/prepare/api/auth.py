@@ -96,8 +96,13 @@ async def login(body: LoginIn, request: Request, response: Response, db: DbDep) 
     # async, with the check on the password pool: a burst of log-ins holds no request
     # thread, so health and every other route answer meanwhile (prepare._checks)
     client = request.client.host if request.client else ""
-    with _guarded(request, db, body.username, client):
-        user = await auth.authenticate_async(db, body.username, body.password)
+    throttle = request.app.state.login_throttle
+    with throttle.attempt(throttle.keys(body.username, client, request.cookies.get(DEVICE_COOKIE))):
+        try:
+            user = await auth.authenticate_async(db, body.username, body.password)
+        except Unauthorized:  # audited as _guarded does, off the event loop
+            await asyncio.to_thread(auth.audit, db, body.username, "login failed", client=client)
+            raise
     return await asyncio.to_thread(_logged_in, request, response, db, user, client)
 
 
