@@ -100,6 +100,8 @@ function conflicts(st) {
     `: a slip of label ${c.label_id} reaches ${(c.shared_ns / 1e6).toFixed(0)} ms into `,
     el("a", { href: `/review.html?item=${c.item_id}&adjudicate=1` }, `item ${c.item_id}`),
     " (labelled no slip)"));
+  const more = (st.conflicts_total || 0) - rows.length;
+  if (more > 0) rows.push(el("li", { class: "muted" }, `and ${more} more (the first ${rows.length} by run and time)`));
   $("#conflicts").replaceChildren(...rows);
   $("#conflicts-empty").hidden = rows.length > 0;
 }

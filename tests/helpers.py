@@ -215,3 +215,54 @@ def damage_page_of(settings, table: str) -> int:
         f.seek((page - 1) * size)
         f.write(b"\xff" * 16)
     return page
+
+
+def many_labels(settings, n: int, *, items: int = 500, seed: int = 0) -> int:
+    """A database of ``n`` labels in force on a 30-minute run with ``items`` 1 s items, as
+    a large label import leaves it: half on items (from 20 annotators or imports), half on
+    ranges of 1-4 s elsewhere, a third of them slips with a span each. The run's id."""
+    import random
+
+    from prepare.db import connect
+    from prepare.detect import _store
+    from prepare.ingest import ingest_file
+    from prepare.ingest.encode import write_joint_state_mcap
+    from prepare.robot import JOINTS
+
+    db = connect(settings, migrate=True)
+    t, pos, vel, eff = joint_series(90_000, seed=seed)
+    log = settings.data_dir / "many.mcap"
+    write_joint_state_mcap(log, t, list(JOINTS), pos, vel, eff)
+    run = ingest_file(db, settings, log).run
+    s = 1_000_000_000
+    ranges = [(run.start_ns + k * 3 * s, run.start_ns + k * 3 * s + s, 1.0) for k in range(items)]
+    _store(db, run.id, "manual", {}, 90_000, 30_000, ranges)
+    rng = random.Random(seed)
+    insert = (
+        "INSERT INTO label_events (run_id, start_ns, end_ns, verdict, onset_ns, offset_ns, "
+        "annotator, role, created_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, '2026-12-01T00:00:00Z')"
+    )
+    db.execute("BEGIN")
+    rows = []
+    for k in range(n):
+        if rng.random() < 0.5:
+            a = ranges[rng.randrange(items)][0]
+            b = a + s
+        else:
+            a = run.start_ns + rng.randrange(1700) * s + rng.randrange(s)
+            b = a + rng.randrange(1, 5) * s
+        verdict = rng.choice(["slip", "no_slip", "no_slip", "unsure"])
+        role = "import" if rng.random() < 0.6 else "annotator"
+        who = f"ann{rng.randrange(20)}" if role == "annotator" else f"import{k}"
+        onset, offset = (a, a + 100_000_000) if verdict == "slip" else (None, None)
+        rows.append((run.id, a, b, verdict, onset, offset, who, role))
+        if len(rows) == 20_000 or k == n - 1:
+            db.conn.executemany(insert, rows)
+            rows = []
+    db.execute(
+        "INSERT INTO label_spans (event_id, onset_ns, offset_ns, legs) "
+        "SELECT id, onset_ns, offset_ns, '[]' FROM label_events WHERE verdict = 'slip'"
+    )
+    db.execute("COMMIT")
+    db.close()
+    return run.id

@@ -9,6 +9,7 @@ import time
 
 import numpy as np
 import pytest
+import sqlite_utils
 from hypothesis import given
 from hypothesis import settings as hsettings
 from hypothesis import strategies as st
@@ -330,26 +331,39 @@ def test_twenty_annotators_at_once_never_share_and_lose_nothing(settings, db, ru
     assert labelled == 100 and len(current_labels(db)) == 100
 
 
-@hsettings(max_examples=200, deadline=None)
+@hsettings(max_examples=60, deadline=None)
 @given(
-    st.lists(st.tuples(st.integers(0, 10**12), st.integers(1, 10**11)), min_size=0, max_size=40),
+    st.lists(
+        st.tuples(
+            st.integers(0, 10**12),
+            st.integers(1, 10**11),
+            st.sampled_from(["annotator", "import", "lead"]),
+        ),
+        min_size=0,
+        max_size=30,
+    ),
     st.integers(0, 10**12),
     st.integers(1, 10**10),
 )
-def test_the_overlap_index_finds_what_a_scan_finds(spans, a, length):
-    """item_states' index of a run's labels (issue 30 item 6: a scan per item took minutes
-    with 900,000 labels) gives every label a scan over all of them gives, in id order."""
-    from prepare.review._queue import _Overlaps
+def test_an_items_deciding_labels_are_what_a_scan_finds(tmp_path_factory, labels, a, length):
+    """item_states reads each item's labels through the range index, summed up in SQL
+    (issue 43 item 2: 953,000 labels took 3.6 GB); it keeps what a scan over every label
+    keeps: each annotator label overlapping the item, and the newest final one."""
+    from prepare.review._states import _deciding_keys, _reach
 
-    labels = sorted(
-        ({"id": k, "start_ns": s, "end_ns": s + n} for k, (s, n) in enumerate(spans)),
-        key=lambda c: c["start_ns"],
+    db = sqlite_utils.Database(memory=True)
+    db.execute(
+        "CREATE TABLE labels_in_force (event_id INTEGER PRIMARY KEY, run_id INTEGER, "
+        "start_ns INTEGER, end_ns INTEGER, annotator TEXT, role TEXT)"
     )
+    rows = [(k + 1, 1, s, s + n, f"a{k}", role) for k, (s, n, role) in enumerate(labels)]
+    db.conn.executemany("INSERT INTO labels_in_force VALUES (?, ?, ?, ?, ?, ?)", rows)
     b = a + length
-    scan = [
-        c for c in sorted(labels, key=lambda c: c["id"]) if c["start_ns"] < b and c["end_ns"] > a
-    ]
-    assert _Overlaps(labels).overlapping(a, b) == scan
+    hits = [r for r in rows if r[2] < b and r[3] > a]
+    final = max((r[0] for r in hits if r[5] != "annotator"), default=None)
+    scan = sorted([r[0] for r in hits if r[5] == "annotator"] + ([final] if final else []))
+    item = {"run_id": 1, "start_ns": a, "end_ns": b}
+    assert _deciding_keys(db, item, *_reach(db)) == scan
 
 
 R = 100_000_000  # 100 ms apart, 50 ms long: a slip over a whole range lasts at least 30 ms

@@ -11,7 +11,14 @@ from prepare.review._estimate import (
     sampled_strata,
     stratified_recall,
 )
-from prepare.review._io import EXPORT_FORMATS, Format, confirmed_slips, export, import_csv
+from prepare.review._io import (
+    EXPORT_FORMATS,
+    Covering,
+    Format,
+    confirmed_slips,
+    export,
+    import_csv,
+)
 from prepare.review._labels import (
     VERDICTS,
     BadLabel,
@@ -26,7 +33,6 @@ from prepare.review._queue import (
     Order,
     adjudication_queue,
     get_item,
-    item_states,
     items_left,
     next_item,
     release,
@@ -46,6 +52,7 @@ from prepare.review._recall import (
 from prepare.review._records import ClaimedItem, ImportResult, ItemState, LabelEvent, Span
 from prepare.review._sampling import add_audits_and_doubles, normal_windows
 from prepare.review._spans import SpanIn, SpanLimits, over_bounds, spans_of
+from prepare.review._states import item_states
 
 __all__ = [
     "EXPORT_FORMATS",
@@ -71,6 +78,7 @@ __all__ = [
     "adjudication_queue",
     "choose",
     "current_operating_point",
+    "Covering",
     "confirmed_slips",
     "current_labels",
     "deciding_label",

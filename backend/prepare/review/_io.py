@@ -6,11 +6,14 @@ The MCAP export writes each confirmed slip as a JSON message on ``/prepare/slips
 
 from __future__ import annotations
 
+import bisect
 import csv
 import hashlib
 import io
+import itertools
 import json
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, Literal, cast, get_args
 
@@ -19,8 +22,7 @@ import sqlite_utils
 from prepare.csvcells import restore, safe
 from prepare.db import inserted_id, transaction, utcnow
 from prepare.errors import BadLabel
-from prepare.review._labels import VERDICTS, current_labels
-from prepare.review._queue import item_states
+from prepare.review._labels import VERDICTS, current_labels, event_dict
 from prepare.review._records import ImportResult, LabelEvent, Leg, Span
 from prepare.review._spans import (
     DEFAULT_LIMITS,
@@ -28,8 +30,10 @@ from prepare.review._spans import (
     SpanLimits,
     check_spans,
     extent,
+    spans_of,
     store_spans,
 )
+from prepare.review._states import item_states
 from prepare.robot import LEGS
 
 Format = Literal["csv", "json", "parquet", "mcap"]
@@ -238,36 +242,68 @@ def _span_rows(lab: LabelEvent) -> list[dict[str, Any]]:
     return [base | dict(span) for span in lab["spans"]]
 
 
-def _records(db: sqlite_utils.Database) -> list[dict[str, Any]]:
-    return [row for lab in current_labels(db) for row in _span_rows(lab)]
+EXPORT_PAGE = 5_000  # labels read at a time: an export of a million labels streams
+
+
+def _records(db: sqlite_utils.Database) -> Iterator[list[dict[str, Any]]]:
+    """The labels in force as export rows (a row per span), a page of labels at a time in
+    id order."""
+    after = None
+    while page := current_labels(db, after=after, limit=EXPORT_PAGE):
+        yield [row for lab in page for row in _span_rows(lab)]
+        after = page[-1]["id"]
 
 
 def export(db: sqlite_utils.Database, fmt: str, path: Path) -> dict[str, Any]:
-    """Write the current labels (MCAP: the confirmed slips) to ``path``."""
+    """Write the current labels (MCAP: the confirmed slips) to ``path``, streamed."""
     if fmt not in EXPORT_FORMATS:
         raise BadLabel(f"format {fmt!r} is not one of {', '.join(EXPORT_FORMATS)}")
-    records = _records(db)
-    if fmt == "csv":
-        with path.open("w", newline="") as f:
-            # every text cell in double quotes, beside csvcells' leading "'": split on ";"
-            # (many European spreadsheets' separator) an unquoted comment could start a cell
-            # with "="
-            csv.writer(f).writerow(COLUMNS)  # the header as names, unquoted
-            w = csv.DictWriter(f, COLUMNS, quoting=csv.QUOTE_NONNUMERIC)
-            for r in records:
-                w.writerow({k: safe(v) for k, v in r.items()} | {"legs": " ".join(r["legs"])})
-    elif fmt == "json":
-        path.write_text(json.dumps(records, indent=1))
-    elif fmt == "parquet":
-        # here, not at the top: keeps pyarrow out of start-up
-        import pyarrow as pa
-        import pyarrow.parquet as pq
-
-        table = pa.Table.from_pylist(records, schema=_parquet_schema(pa))
-        pq.write_table(table, path)
-    else:
+    if fmt == "mcap":
         return {"format": fmt, "path": str(path), "records": _write_mcap(db, path)}
-    return {"format": fmt, "path": str(path), "records": len(records)}
+    writers = {"csv": _write_csv, "json": _write_json, "parquet": _write_parquet}
+    return {"format": fmt, "path": str(path), "records": writers[fmt](_records(db), path)}
+
+
+def _write_csv(pages: Iterator[list[dict[str, Any]]], path: Path) -> int:
+    n = 0
+    with path.open("w", newline="") as f:
+        # every text cell in double quotes, beside csvcells' leading "'": split on ";"
+        # (many European spreadsheets' separator) an unquoted comment could start a cell
+        # with "="
+        csv.writer(f).writerow(COLUMNS)  # the header as names, unquoted
+        w = csv.DictWriter(f, COLUMNS, quoting=csv.QUOTE_NONNUMERIC)
+        for page in pages:
+            for r in page:
+                w.writerow({k: safe(v) for k, v in r.items()} | {"legs": " ".join(r["legs"])})
+            n += len(page)
+    return n
+
+
+def _write_json(pages: Iterator[list[dict[str, Any]]], path: Path) -> int:
+    n = 0
+    with path.open("w") as f:
+        f.write("[")
+        for page in pages:
+            for r in page:
+                f.write(("," if n else "") + "\n" + json.dumps(r))
+                n += 1
+        f.write("\n]\n")
+    return n
+
+
+def _write_parquet(pages: Iterator[list[dict[str, Any]]], path: Path) -> int:
+    # here, not at the top: keeps pyarrow out of start-up
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    n, schema = 0, _parquet_schema(pa)
+    with pq.ParquetWriter(path, schema) as w:
+        for page in pages:
+            w.write_table(pa.Table.from_pylist(page, schema=schema))
+            n += len(page)
+        if n == 0:
+            w.write_table(pa.Table.from_pylist([], schema=schema))
+    return n
 
 
 def _parquet_schema(pa):
@@ -290,27 +326,51 @@ def _parquet_schema(pa):
 
 
 def confirmed_slips(db: sqlite_utils.Database) -> list[LabelEvent]:
-    """Slip labels that are final: a lead's or an import, or agreed by every annotator."""
-    seen, out = set(), []
-    items = item_states(db)
-    for lab in current_labels(db):
-        if lab["verdict"] != "slip" or lab["id"] in seen:
-            continue
-        covering = [
-            i
-            for i in items
-            if i["run_id"] == lab["run_id"]
-            and i["start_ns"] < lab["end_ns"]
-            and i["end_ns"] > lab["start_ns"]
-        ]
-        if (
-            lab["role"] in ("lead", "import")
-            or any(i["verdict"] == "slip" for i in covering)
-            or not covering
-        ):
-            seen.add(lab["id"])
-            out.append(lab)
+    """Slip labels that are final: a lead's or an import, or agreed by every annotator (an
+    annotator's slip label counts when an item it covers has the verdict slip, or when it
+    covers no item). Read as slip labels only, each item found by bisection."""
+    covers = Covering(item_states(db))
+    out: list[LabelEvent] = []
+    rows = db.execute(
+        "SELECT e.* FROM label_events e JOIN labels_in_force f ON f.event_id = e.id "
+        "WHERE e.verdict = 'slip' ORDER BY e.id"
+    )
+    names = [d[0] for d in rows.description]
+    batch: list[dict[str, Any]] = []
+    for values in itertools.chain(rows, [None]):
+        if values is not None:
+            lab = dict(zip(names, values))
+            if lab["role"] in ("lead", "import") or covers.confirms(lab):
+                batch.append(lab)
+        if len(batch) >= 500 or (values is None and batch):
+            spans = spans_of(db, [lab["id"] for lab in batch])
+            out.extend(event_dict(lab, spans.get(lab["id"])) for lab in batch)
+            batch = []
     return out
+
+
+class Covering:
+    """The active items of each run by start, to find those a range overlaps by bisection
+    (items are at most a few seconds long)."""
+
+    def __init__(self, items: list[dict[str, Any]]) -> None:
+        self.runs: dict[int, list[dict[str, Any]]] = {}
+        for item in sorted(items, key=lambda i: i["start_ns"]):
+            self.runs.setdefault(item["run_id"], []).append(item)
+        self.starts = {r: [i["start_ns"] for i in its] for r, its in self.runs.items()}
+        self.reach = max((i["end_ns"] - i["start_ns"] for i in items), default=0)
+
+    def overlapping(self, run_id: int, a: int, b: int) -> list[dict[str, Any]]:
+        starts = self.starts.get(run_id, [])
+        lo = bisect.bisect_right(starts, a - self.reach)
+        hi = bisect.bisect_left(starts, b)
+        return [i for i in self.runs.get(run_id, [])[lo:hi] if i["end_ns"] > a]
+
+    def confirms(self, lab: dict[str, Any]) -> bool:
+        """An annotator's slip label is confirmed by an item it covers whose verdict is
+        slip, or by covering none."""
+        covering = self.overlapping(lab["run_id"], lab["start_ns"], lab["end_ns"])
+        return not covering or any(i["verdict"] == "slip" for i in covering)
 
 
 def _write_mcap(db: sqlite_utils.Database, path: Path) -> int:

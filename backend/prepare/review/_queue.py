@@ -7,7 +7,6 @@ labels by time range, so labels given before a re-detection still count.
 
 from __future__ import annotations
 
-import bisect
 import random
 import time
 from typing import Any, Literal, cast
@@ -17,6 +16,7 @@ import sqlite_utils
 from prepare.db import transaction
 from prepare.errors import BadRequest, NotFound
 from prepare.review._records import ClaimedItem, ItemState
+from prepare.review._states import item_states
 
 Order = Literal["score", "time", "random", "uncertainty"]
 ORDERS: dict[str, str] = {
@@ -153,67 +153,6 @@ def get_item(db: sqlite_utils.Database, item_id: int) -> dict[str, Any]:
     if not rows:
         raise NotFound(f"item {item_id} does not exist", item_id=item_id)
     return rows[0]
-
-
-def item_states(db: sqlite_utils.Database, *, run_id: int | None = None) -> list[dict[str, Any]]:
-    """Every active item with its labels' outcome: verdict (or 'disputed'), reviewed, labellers."""
-    items = list(
-        db.query(
-            "SELECT i.*, r.site FROM items i JOIN runs r ON r.id = i.run_id "
-            "WHERE i.active = 1 AND (? IS NULL OR i.run_id = ?) ORDER BY i.id",
-            [run_id, run_id],
-        )
-    )
-    labels: dict[int, list[dict]] = {}
-    for lab in db.query(
-        "SELECT * FROM current_labels WHERE (? IS NULL OR run_id = ?) ORDER BY run_id, start_ns",
-        [run_id, run_id],
-    ):
-        labels.setdefault(lab["run_id"], []).append(lab)
-    found = {rid: _Overlaps(labs) for rid, labs in labels.items()}
-    for item in items:
-        index = found.get(item["run_id"])
-        mine = [] if index is None else index.overlapping(item["start_ns"], item["end_ns"])
-        item.update(_outcome(mine, item["needs_labels"]))
-    return items
-
-
-class _Overlaps:
-    """A run's labels (sorted by start) and which overlap a range, without a scan of them
-    all per item: 900,000 imported labels made the stats take minutes. A label can only
-    overlap ``[a, b)`` if it starts before ``b`` and after ``a`` minus the longest label; the
-    few labels much longer than an item are looked at one by one."""
-
-    LONG_NS = 60_000_000_000
-
-    def __init__(self, labels: list[dict]) -> None:
-        self.long = [c for c in labels if c["end_ns"] - c["start_ns"] > self.LONG_NS]
-        self.short = [c for c in labels if c["end_ns"] - c["start_ns"] <= self.LONG_NS]
-        self.starts = [c["start_ns"] for c in self.short]
-        self.reach = max((c["end_ns"] - c["start_ns"] for c in self.short), default=0)
-
-    def overlapping(self, a: int, b: int) -> list[dict]:
-        lo = bisect.bisect_right(self.starts, a - self.reach - 1)
-        hi = bisect.bisect_left(self.starts, b)
-        near = [c for c in self.short[lo:hi] if c["end_ns"] > a]
-        far = [c for c in self.long if c["start_ns"] < b and c["end_ns"] > a]
-        return sorted(near + far, key=lambda c: c["id"])  # the order they were given in
-
-
-def _outcome(labels: list[dict], needs: int) -> dict[str, Any]:
-    final = [c for c in labels if c["role"] in ("lead", "import")]
-    if final:
-        return {
-            "reviewed": True,
-            "verdict": max(final, key=lambda c: c["id"])["verdict"],
-            "labels": labels,
-        }
-    annotators = {c["annotator"] for c in labels}
-    if len(annotators) < needs:
-        return {"reviewed": False, "verdict": None, "labels": labels}
-    verdicts = {c["verdict"] for c in labels}
-    verdict = verdicts.pop() if len(verdicts) == 1 else "disputed"
-    return {"reviewed": verdict != "disputed", "verdict": verdict, "labels": labels}
 
 
 def adjudication_queue(db: sqlite_utils.Database) -> list[ItemState]:

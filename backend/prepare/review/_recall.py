@@ -32,10 +32,10 @@ from prepare.review._estimate import (
     effective_size,
     stratified_recall,
 )
-from prepare.review._queue import item_states
 from prepare.review._records import Span
 from prepare.review._sampling import normal_windows
 from prepare.review._spans import spans_of
+from prepare.review._states import item_states
 from prepare.settings import Settings
 
 

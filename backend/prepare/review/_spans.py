@@ -126,7 +126,7 @@ def store_spans(db: sqlite_utils.Database, event_id: int, spans: Iterable[Span])
 def spans_of(db: sqlite_utils.Database, event_ids: Sequence[int]) -> dict[int, list[Span]]:
     """The spans of each event, by onset (events without spans are left out)."""
     out: dict[int, list[Span]] = {}
-    ids = list(event_ids)
+    ids = sorted(set(event_ids))  # a label on two items is asked for twice
     for k in range(0, len(ids), 500):  # under SQLite's limit of bound parameters
         chunk = ids[k : k + 500]
         rows = db.execute(

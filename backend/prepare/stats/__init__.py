@@ -31,7 +31,6 @@ from prepare.records import record
 from prepare.review import (
     Span,
     StratumCounts,
-    confirmed_slips,
     current_operating_point,
     item_states,
     items_left,
@@ -58,7 +57,8 @@ class Stats(TypedDict):
     per_site: NotRequired[dict[str, dict[str, Any]]]
     per_annotator: NotRequired[dict[str, dict[str, Any]]]
     kappa: NotRequired[list[dict[str, Any]]]
-    conflicts: NotRequired[list[dict[str, Any]]]
+    conflicts: NotRequired[list[dict[str, Any]]]  # the first 100 by run and onset
+    conflicts_total: NotRequired[int]
     annotator: NotRequired[str]
     own: NotRequired[dict[str, Any]]
     items_left: NotRequired[int]
@@ -269,6 +269,11 @@ def compute_stats(
     )
 
 
+def _conflicts(db: sqlite_utils.Database, items: list[dict]) -> dict[str, Any]:
+    found = conflicts(db, items)
+    return {"conflicts": found["listed"], "conflicts_total": found["total"]}
+
+
 def _full_stats(db: sqlite_utils.Database, min_audits: int, default_point) -> dict[str, Any]:
     runs = {
         r["run_id"]: r
@@ -309,6 +314,6 @@ def _full_stats(db: sqlite_utils.Database, min_audits: int, default_point) -> di
         "per_run": per_run,
         "per_site": per_site,
         **people,
-        "conflicts": conflicts(items, confirmed_slips(db)),
+        **_conflicts(db, items),
     }
     return json.loads(json.dumps(out, default=float))
