@@ -278,3 +278,19 @@ def test_labels_stored_before_the_bounds_are_kept_and_reported(
     said = capsys.readouterr().out
     assert "1 with more than 4 spans (PREPARE_MAX_SPANS), 1 with a span under 30 ms" in said
     assert len(current_labels(db)[0]["spans"]) == 5  # kept
+
+
+def test_training_reads_the_confirmed_slips_spans_as_the_records_have_them(db, item):
+    from prepare.review import confirmed_slips, confirmed_spans
+
+    run, t0, ids = item
+    submit(db, LabelIn("slip", item_id=ids[0], spans=_three(t0)), annotator="ann", role="lead")
+    submit(db, LabelIn("slip", item_id=ids[1]), annotator="ann")  # its item says slip: counts
+    free = LabelIn("slip", run_id=run.id, start_ns=t0 + 20 * S, end_ns=t0 + 21 * S, free_range=True)
+    submit(db, free, annotator="bob")  # covers no item: counts
+    want: dict[int, list] = {}
+    for lab in confirmed_slips(db):
+        want.setdefault(lab["run_id"], []).extend(
+            (s["onset_ns"], s["offset_ns"]) for s in lab["spans"]
+        )
+    assert confirmed_spans(db) == want and len(want[run.id]) == 5

@@ -4,6 +4,7 @@ Labels belong to time ranges on the log's clock, not to item ids, so they
 survive re-detection. Label events are append-only; undo is a new event.
 """
 
+from prepare.review._confirmed import Covering, confirmed_slips, confirmed_spans
 from prepare.review._estimate import (
     RecallEstimate,
     Stratum,
@@ -11,14 +12,7 @@ from prepare.review._estimate import (
     sampled_strata,
     stratified_recall,
 )
-from prepare.review._io import (
-    EXPORT_FORMATS,
-    Covering,
-    Format,
-    confirmed_slips,
-    export,
-    import_csv,
-)
+from prepare.review._io import EXPORT_FORMATS, Format, export, import_csv
 from prepare.review._labels import (
     VERDICTS,
     BadLabel,
@@ -80,6 +74,7 @@ __all__ = [
     "current_operating_point",
     "Covering",
     "confirmed_slips",
+    "confirmed_spans",
     "current_labels",
     "deciding_label",
     "export",

@@ -6,11 +6,9 @@ The MCAP export writes each confirmed slip as a JSON message on ``/prepare/slips
 
 from __future__ import annotations
 
-import bisect
 import csv
 import hashlib
 import io
-import itertools
 import json
 import time
 from collections.abc import Iterator
@@ -22,7 +20,8 @@ import sqlite_utils
 from prepare.csvcells import restore, safe
 from prepare.db import inserted_id, transaction, utcnow
 from prepare.errors import BadLabel
-from prepare.review._labels import VERDICTS, current_labels, event_dict
+from prepare.review._confirmed import confirmed_slips
+from prepare.review._labels import VERDICTS, current_labels
 from prepare.review._records import ImportResult, LabelEvent, Leg, Span
 from prepare.review._spans import (
     DEFAULT_LIMITS,
@@ -30,10 +29,8 @@ from prepare.review._spans import (
     SpanLimits,
     check_spans,
     extent,
-    spans_of,
     store_spans,
 )
-from prepare.review._states import item_states
 from prepare.robot import LEGS
 
 Format = Literal["csv", "json", "parquet", "mcap"]
@@ -323,54 +320,6 @@ def _parquet_schema(pa):
             ("created_at", pa.string()),
         ]
     )
-
-
-def confirmed_slips(db: sqlite_utils.Database) -> list[LabelEvent]:
-    """Slip labels that are final: a lead's or an import, or agreed by every annotator (an
-    annotator's slip label counts when an item it covers has the verdict slip, or when it
-    covers no item). Read as slip labels only, each item found by bisection."""
-    covers = Covering(item_states(db))
-    out: list[LabelEvent] = []
-    rows = db.execute(
-        "SELECT e.* FROM label_events e JOIN labels_in_force f ON f.event_id = e.id "
-        "WHERE e.verdict = 'slip' ORDER BY e.id"
-    )
-    names = [d[0] for d in rows.description]
-    batch: list[dict[str, Any]] = []
-    for values in itertools.chain(rows, [None]):
-        if values is not None:
-            lab = dict(zip(names, values))
-            if lab["role"] in ("lead", "import") or covers.confirms(lab):
-                batch.append(lab)
-        if len(batch) >= 500 or (values is None and batch):
-            spans = spans_of(db, [lab["id"] for lab in batch])
-            out.extend(event_dict(lab, spans.get(lab["id"])) for lab in batch)
-            batch = []
-    return out
-
-
-class Covering:
-    """The active items of each run by start, to find those a range overlaps by bisection
-    (items are at most a few seconds long)."""
-
-    def __init__(self, items: list[dict[str, Any]]) -> None:
-        self.runs: dict[int, list[dict[str, Any]]] = {}
-        for item in sorted(items, key=lambda i: i["start_ns"]):
-            self.runs.setdefault(item["run_id"], []).append(item)
-        self.starts = {r: [i["start_ns"] for i in its] for r, its in self.runs.items()}
-        self.reach = max((i["end_ns"] - i["start_ns"] for i in items), default=0)
-
-    def overlapping(self, run_id: int, a: int, b: int) -> list[dict[str, Any]]:
-        starts = self.starts.get(run_id, [])
-        lo = bisect.bisect_right(starts, a - self.reach)
-        hi = bisect.bisect_left(starts, b)
-        return [i for i in self.runs.get(run_id, [])[lo:hi] if i["end_ns"] > a]
-
-    def confirms(self, lab: dict[str, Any]) -> bool:
-        """An annotator's slip label is confirmed by an item it covers whose verdict is
-        slip, or by covering none."""
-        covering = self.overlapping(lab["run_id"], lab["start_ns"], lab["end_ns"])
-        return not covering or any(i["verdict"] == "slip" for i in covering)
 
 
 def _write_mcap(db: sqlite_utils.Database, path: Path) -> int:

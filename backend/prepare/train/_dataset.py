@@ -30,7 +30,7 @@ from prepare.errors import Conflict
 from prepare.features import FeatureSpec, channels, embed, history_intact, spec_geometry
 from prepare.footcue import tick_cues
 from prepare.ingest import StoredArrays, get_run, load_arrays
-from prepare.review import confirmed_slips, item_states
+from prepare.review import confirmed_spans, item_states
 from prepare.settings import Settings
 from prepare.train._gate import GATE_MIN_NS, gate_spans, speed_flags
 
@@ -243,9 +243,7 @@ def _labelled_runs(db, settings, spec, run_ids, gated: list[int] | None) -> list
     items: dict[int, list] = collections.defaultdict(list)
     for i in item_states(db):
         items[i["run_id"]].append(i)
-    spans: dict[int, list] = collections.defaultdict(list)  # one pass, not one a run
-    for s in confirmed_slips(db):
-        spans[s["run_id"]].extend((sp["onset_ns"], sp["offset_ns"]) for sp in s["spans"])
+    spans = collections.defaultdict(list, confirmed_spans(db))  # one pass, not one a run
     runs = run_ids or sorted(items)
     if not runs:
         raise Conflict("no run has been through detection yet: nothing to train on")
