@@ -112,6 +112,10 @@ def test_csv_cells_that_a_spreadsheet_would_run_are_quoted_and_come_back(db, tmp
     # second import of the same file adds nothing
     assert [x["comment"] for x in current_labels(db) if x["annotator"] == "ann"] == [evil]
     assert import_csv(db, text)["imported"] == 0
+    # the role import decides what is final; the export's role and time are kept beside it
+    back = next(x for x in current_labels(db) if x["annotator"] == "ann")
+    assert back["role"] == "import" and back["provenance"]["role"] == "annotator"
+    assert back["provenance"]["created_at"].startswith("20")
     # every text cell in double quotes: a spreadsheet that splits on ";" keeps the quoted
     # comment one cell, so "=cmd" never starts a cell of its own
     semi = "note;=cmd|'/C calc'!A0"

@@ -101,13 +101,22 @@ def _row(n: int, rec: dict[str, str], runs: set[int], limits: SpanLimits) -> dic
         "key": (run_id, start, end, verdict, annotator),
         "span": span,
         "comment": (rec.get("comment") or "").strip(),
+        "provenance": _provenance(rec),
     }
 
 
-def _events(rows: list[dict[str, Any]], limits: SpanLimits) -> list[tuple[tuple, list[Span], str]]:
+def _provenance(rec: dict[str, str]) -> dict[str, str] | None:
+    """What an export said of the label beside what the import makes it: the role it had
+    there (an import is always role ``import``) and when it was made."""
+    kept = {k: (rec.get(k) or "").strip()[:40] for k in ("role", "created_at")}
+    kept = {k: v for k, v in kept.items() if v}
+    return kept or None
+
+
+def _events(rows: list[dict[str, Any]], limits: SpanLimits) -> list[tuple]:
     """The rows grouped into label events by ``label_id`` (a row without one is a label of
-    its own): each event's fields, its checked spans and its comment (its first row's: an
-    export repeats the label's comment on each span's row)."""
+    its own): each event's fields, its checked spans, its comment and provenance (its first
+    row's: an export repeats them on each span's row)."""
     groups: dict[str, list[dict[str, Any]]] = {}
     for r in rows:
         groups.setdefault(r["label"], []).append(r)
@@ -125,7 +134,7 @@ def _events(rows: list[dict[str, Any]], limits: SpanLimits) -> list[tuple[tuple,
             spans = check_spans([r["span"] for r in group if r["span"]], key[1], key[2], limits)
         except BadLabel as exc:
             raise BadLabel(f"label_id {label!r} (row {group[0]['n']}): {exc.message}") from None
-        out.append((key, spans, group[0]["comment"]))
+        out.append((key, spans, group[0]["comment"], group[0]["provenance"]))
     return out
 
 
@@ -200,18 +209,23 @@ def _yield_to_writers(db: sqlite_utils.Database) -> None:
 
 
 def _insert_event(
-    db: sqlite_utils.Database, key: tuple, spans: list[Span], comment: str = ""
+    db: sqlite_utils.Database,
+    key: tuple,
+    spans: list[Span],
+    comment: str = "",
+    provenance: dict[str, str] | None = None,
 ) -> bool:
-    """One imported label event, unless the same one was imported before. The comment is
-    kept with it (an export imported into a fresh instance once lost every comment), outside
-    the digest, so a second import of the same labels adds nothing."""
+    """One imported label event, unless the same one was imported before. The comment and
+    the export's provenance are kept with it (an export imported into a fresh instance once
+    lost every comment), outside the digest, so a second import of the same labels adds
+    nothing."""
     run_id, start, end, verdict, annotator = key
     onset, offset, legs = extent(spans)
     digest = hashlib.sha256(json.dumps([run_id, start, end, verdict, annotator, spans]).encode())
     cur = db.execute(
         "INSERT OR IGNORE INTO label_events (run_id, start_ns, end_ns, verdict, "
-        "onset_ns, offset_ns, legs, annotator, role, comment, idempotency_key, created_at) "
-        "VALUES (?, ?, ?, ?, ?, ?, ?, ?, 'import', ?, ?, ?)",
+        "onset_ns, offset_ns, legs, annotator, role, comment, provenance, idempotency_key, "
+        "created_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, 'import', ?, ?, ?, ?)",
         [
             run_id,
             start,
@@ -222,6 +236,7 @@ def _insert_event(
             json.dumps(legs),
             annotator,
             comment,
+            json.dumps(provenance) if provenance else None,
             "import:" + digest.hexdigest()[:32],
             utcnow(),
         ],

@@ -279,6 +279,7 @@ def event_dict(row: dict[str, Any], spans: list[Span] | None = None) -> LabelEve
     out = dict(row)
     out["legs"] = json.loads(out["legs"])
     out["spans"] = spans or []
+    out["provenance"] = json.loads(out["provenance"]) if out.get("provenance") else None
     if out.get("idempotency_key"):
         out["idempotency_key"] = out["idempotency_key"].split(KEY_SEP, 1)[-1]
     return cast(LabelEvent, out)

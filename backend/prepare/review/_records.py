@@ -94,6 +94,7 @@ class LabelEvent(TypedDict):
     undoes: int | None
     idempotency_key: str | None
     created_at: Stamp
+    provenance: dict[str, str] | None  # an import's: the role and time its export gave
     lease_override: NotRequired[str]
 
 
