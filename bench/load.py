@@ -17,12 +17,15 @@ of ``/api/labels`` over all those labels. Target: p99 under 200 ms for health an
 names come at once from N addresses (a trusted proxy's X-Forwarded-For), beside health alone
 on the same server. Target: p99 under 200 ms with N = 100.
 Run: ``.venv/bin/python bench/load.py [--seconds 30] [--think 1] [--import-rows 900000]``,
-``.venv/bin/python bench/load.py --login-spray 100``.
+``.venv/bin/python bench/load.py --login-spray 100``,
+``.venv/bin/python bench/load.py --labels 1000000`` (issue 43 item 2: one cold /api/stats over
+that many labels, with health's latency meanwhile).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import random
 import socket
@@ -70,9 +73,12 @@ def main() -> None:
     ap.add_argument("--think", type=float, default=1.0, help="seconds per decision (mean)")
     ap.add_argument("--import-rows", type=int, default=0, help="rows of a label import meanwhile")
     ap.add_argument("--login-spray", type=int, default=0, help="concurrent made-up log-ins")
+    ap.add_argument("--labels", type=int, default=0, help="a cold /api/stats over this many")
     args = ap.parse_args()
     if args.login_spray:
         return login_spray(args.login_spray)
+    if args.labels:
+        return million_labels(args.labels)
     with tempfile.TemporaryDirectory() as tmp:
         s, tok, items = _setup(Path(tmp))
         with socket.socket() as sock:
@@ -277,65 +283,115 @@ def _health_while(url: str, work) -> list[float]:
     return sorted(took)
 
 
+@contextlib.contextmanager
+def _server(data_dir: Path, **extra: str):
+    """`prepare serve --no-worker` on a free loopback port over ``data_dir``: its URL."""
+    import httpx
+
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    env = {
+        **os.environ,
+        "PREPARE_DATA_DIR": str(data_dir),
+        "PREPARE_PORT": str(port),
+        "PREPARE_DEMO": "false",
+        **extra,
+    }
+    cmd = [sys.executable, "-m", "prepare", "serve", "--no-worker"]
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    url = f"http://127.0.0.1:{port}"
+    try:
+        for _ in range(600):
+            try:
+                httpx.get(url + "/api/health", timeout=1)
+                break
+            except httpx.HTTPError:
+                time.sleep(0.1)
+        yield url
+    finally:
+        proc.terminate()
+        proc.wait(timeout=20)
+
+
+def _ms(xs: list[float], q: float) -> float:
+    return 1000 * xs[int(q * (len(xs) - 1))]
+
+
 def login_spray(n: int) -> None:
     """Health alone, then during ``n`` concurrent made-up log-ins from ``n`` addresses."""
     from concurrent.futures import ThreadPoolExecutor
 
     import httpx
 
+    codes: list[int] = []
+    with (
+        tempfile.TemporaryDirectory() as tmp,
+        _server(Path(tmp) / "data", PREPARE_TRUSTED_PROXIES="127.0.0.1") as url,
+    ):
+        sprayer = httpx.Client(base_url=url, timeout=300, limits=httpx.Limits(max_connections=n))
+
+        def one(k: int) -> int:
+            head = {"X-Forwarded-For": f"10.2.{k // 250}.{k % 250 + 1}"}
+            body = {"username": f"made-up-{k}", "password": "not the password at all"}
+            return sprayer.post("/api/auth/login", json=body, headers=head).status_code
+
+        def spray():
+            with ThreadPoolExecutor(n) as pool:
+                codes.extend(pool.map(one, range(n)))
+
+        alone = _health_while(url, None)
+        t0 = time.perf_counter()
+        during = _health_while(url, spray)
+        spent = time.perf_counter() - t0
+        sprayer.close()
+    print(f"login spray: {n} made-up log-ins from {n} addresses, all answered in {spent:.2f} s")
+    print(f"  answers: {dict((c, codes.count(c)) for c in sorted(set(codes)))}")
+    _say(alone, during, "the spray")
+
+
+def _say(alone: list[float], during: list[float], what: str) -> None:
+    print(f"  health alone (baseline): p50 {_ms(alone, 0.5):.1f} ms, p99 {_ms(alone, 0.99):.1f} ms")
+    print(
+        f"  health during {what}: p50 {_ms(during, 0.5):.1f} ms, p99 {_ms(during, 0.99):.1f} ms "
+        f"({len(during)} looks; {_ms(during, 0.99) / max(_ms(alone, 0.99), 1e-9):.1f}x the "
+        "baseline; target p99 under 200 ms)"
+    )
+
+
+def million_labels(n: int) -> None:
+    """One cold ``/api/stats`` over ``n`` labels, and health's latency meanwhile."""
+    import httpx
+    from helpers import many_labels, token
+
+    from prepare.settings import Settings
+
     with tempfile.TemporaryDirectory() as tmp:
-        with socket.socket() as sock:
-            sock.bind(("127.0.0.1", 0))
-            port = sock.getsockname()[1]
-        env = {
-            **os.environ,
-            "PREPARE_DATA_DIR": str(Path(tmp) / "data"),
-            "PREPARE_PORT": str(port),
-            "PREPARE_DEMO": "false",
-            "PREPARE_TRUSTED_PROXIES": "127.0.0.1",
-        }
-        cmd = [sys.executable, "-m", "prepare", "serve", "--no-worker"]
-        proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        url = f"http://127.0.0.1:{port}"
-        try:
-            for _ in range(300):
-                try:
-                    httpx.get(url + "/api/health", timeout=1)
-                    break
-                except httpx.HTTPError:
-                    time.sleep(0.1)
-            codes: list[int] = []
-            sprayer = httpx.Client(
-                base_url=url, timeout=300, limits=httpx.Limits(max_connections=n)
-            )
+        settings = Settings(data_dir=Path(tmp) / "data", backup_every_h=0)
+        t0 = time.perf_counter()
+        many_labels(settings, n)
+        made = time.perf_counter() - t0
+        head = {"Authorization": f"Bearer {token(settings, 'lead')}"}
+        took: dict[str, float] = {}
+        with _server(settings.data_dir) as url:
 
-            def one(k: int) -> int:
-                head = {"X-Forwarded-For": f"10.2.{k // 250}.{k % 250 + 1}"}
-                body = {"username": f"made-up-{k}", "password": "not the password at all"}
-                return sprayer.post("/api/auth/login", json=body, headers=head).status_code
-
-            def spray():
-                t0 = time.perf_counter()
-                with ThreadPoolExecutor(n) as pool:
-                    codes.extend(pool.map(one, range(n)))
-                codes.append(-int(1000 * (time.perf_counter() - t0)))
+            def stats():
+                t1 = time.perf_counter()
+                r = httpx.get(url + "/api/stats", headers=head, timeout=600)
+                took["stats"] = time.perf_counter() - t1
+                took["bytes"] = len(r.content)
+                t1 = time.perf_counter()
+                httpx.get(url + "/api/worklist", headers=head, timeout=600).raise_for_status()
+                took["worklist"] = time.perf_counter() - t1
 
             alone = _health_while(url, None)
-            during = _health_while(url, spray)
-            sprayer.close()
-        finally:
-            proc.terminate()
-            proc.wait(timeout=20)
-    spent = -codes.pop()
-    p = lambda xs, q: 1000 * xs[int(q * (len(xs) - 1))]  # noqa: E731
-    print(f"login spray: {n} made-up log-ins from {n} addresses, all answered in {spent} ms")
-    print(f"  answers: {dict((c, codes.count(c)) for c in sorted(set(codes)))}")
-    print(f"  health alone (baseline): p50 {p(alone, 0.5):.1f} ms, p99 {p(alone, 0.99):.1f} ms")
+            during = _health_while(url, stats)
     print(
-        f"  health during the spray: p50 {p(during, 0.5):.1f} ms, p99 {p(during, 0.99):.1f} ms "
-        f"({len(during)} looks; {p(during, 0.99) / max(p(alone, 0.99), 1e-9):.1f}x the baseline; "
-        "target p99 under 200 ms)"
+        f"{n} labels (made in {made:.0f} s): a cold /api/stats in {took['stats']:.2f} s "
+        f"({took['bytes'] / 1e3:.0f} kB; target 5 s), then /api/worklist in "
+        f"{took['worklist']:.2f} s"
     )
+    _say(alone, during, "the stats call")
 
 
 if __name__ == "__main__":
