@@ -14,9 +14,11 @@ async function list() {
   $("#models tbody").replaceChildren(...models.map((m) => {
     // models trained before event metrics show their per-sample grouped figures
     const s = m.summary.events || m.summary.grouped;
-    const state = m.active ? el("b", {}, "active") : el("span", {},
-      el("button", { type: "button", onclick: () => promote(m.version) }, "make active"),
-      m.candidate_why ? el("div", { class: "muted why" }, `a candidate: ${m.candidate_why}`) : "");
+    const state = m.active ? el("span", {}, el("b", {}, "active"), m.activation_reason
+      ? el("div", { class: "muted why" }, `made active by a lead although not usable: ${m.activation_reason}`) : "")
+      : el("span", {},
+        el("button", { type: "button", onclick: () => promote(m) }, "make active"),
+        m.candidate_why ? el("div", { class: "muted why" }, `a candidate: ${m.candidate_why}`) : "");
     return el("tr", { dataset: { version: m.version } },
       el("td", {}, el("a", { href: `#${m.version}`, onclick: () => detail(m.version) }, m.version)),
       el("td", {}, state),
@@ -28,12 +30,31 @@ async function list() {
       el("td", {}, el("a", { href: `/api/models/${m.version}/download/onnx`, download: "" }, "onnx")));
   }));
   $("#models-empty").hidden = models.length > 0;
+  activeWarning(models.find((m) => m.active));
   return models;
 }
 
-async function promote(version) {
+// An active version that is not usable (one from before the rule, say) stays active, so
+// that no robot loses its safe mode silently; in red until a lead chooses
+function activeWarning(active) {
+  const box = $("#active-warning");
+  box.hidden = !active || active.verdict.usable || Boolean(active.activation_reason);
+  if (box.hidden) return;
+  box.replaceChildren(`${active.version} is active but not usable: ${active.verdict.text} ` +
+    "It stays active so that no robot loses its safe mode. Make a usable version active, or ",
+  el("button", { type: "button", onclick: () => promote(active) }, `keep ${active.version} with a reason`), ".");
+}
+
+// a version that is not usable needs the lead's reason (kept with it, shown on this page)
+async function promote(m) {
+  let reason = "";
+  if (!m.verdict.usable) {
+    reason = (window.prompt(`${m.version} is not usable: ${m.verdict.text}\n` +
+      "It will drive the robots' safe mode. Why make it active anyway?") || "").trim();
+    if (!reason) return;
+  }
   try {
-    await api(`/api/models/${version}/promote`, { method: "POST", body: "{}" });
+    await api(`/api/models/${m.version}/promote`, { method: "POST", body: JSON.stringify({ reason }) });
   } catch (err) { fail(err); }
   await list();
 }
@@ -260,6 +281,9 @@ function cardView(m) {
   const cal = m.metrics.calibration;
   const rows = [
     ["version", `${m.version}${m.active ? " (active)" : ""}`],
+    ["may drive the robot", m.verdict.usable ? "yes: its verdict is usable"
+      : m.activation_reason ? `made active by a lead although not usable: ${m.activation_reason}`
+        : "no: not usable, so it never becomes active by itself"],
     ["trained", `${m.created_at.slice(0, 16).replace("T", " ")} on runs ${m.runs.join(", ")}, ${m.rows} rows, in ${Math.round(m.train_seconds)} s`],
     ["preset", `${m.preset}: history ${m.history_ms} ms, look-ahead ${m.lookahead_ms} ms`],
     ["recommended safe-mode threshold", `p_slip > ${f2(th)} (the paper's: 0.5)`],

@@ -14,6 +14,14 @@ async function showDeployment() {
   const { deployments } = await api(`/api/runs/${runId}/deployments`);
   if (!deployments.length) return false;
   const dep = await api(`/api/runs/${runId}/deployment`);
+  const { models } = await api("/api/models").catch(() => ({ models: [] }));
+  const model = models.find((m) => m.version === dep.model);
+  const warn = $("#deploy-warning");
+  warn.hidden = !model || model.verdict.usable;
+  if (model && !model.verdict.usable) {
+    warn.textContent = `This replay ran ${model.version}, which is not usable: ${model.verdict.text} ` +
+      "Its safe-mode figures below do not say that a robot would be kept safe.";
+  }
   const counts = $("#counts");
   counts.replaceChildren();
   counts.append(el("li", {}, `model ${dep.model} (look-ahead ${dep.lookahead_ms} ms)`));

@@ -214,8 +214,9 @@ class Settings:
     train_preset: str = _setting("fast", "Preset of automatic retraining: fast or paper.")
     min_active_f: float = _setting(
         0.2,
-        "Grouped out-of-fold event F a new model needs to become active by itself (and "
-        "no lower than the active model's on the same labels); a lead can promote any.",
+        "Grouped out-of-fold event F a new model needs to become active by itself, a floor "
+        "beside its verdict, which must be usable (and no lower than the active model's on "
+        "the same labels); a lead can promote any, with a reason when it is not usable.",
     )
     train_jobs: int = _setting(2, "Local processes for the fits of a training job.")
     dask_address: str = _setting(

@@ -655,3 +655,32 @@ def test_every_page_says_the_database_is_damaged_and_names_prepare_restore(
         assert banner.get_attribute("role") == "alert", path
         assert "The database is damaged." in said and "prepare restore" in said, said
         assert "found by start-up" in said
+
+
+def test_an_active_version_that_is_not_usable_is_said_in_red_until_a_lead_chooses(
+    model_server, page, tmp_path
+):
+    """Issue 44 item 4: a version active from before the rule, whose verdict is not usable,
+    stays active (no robot loses its safe mode) and the models page says so until a lead
+    keeps it with a reason; a deployment replay through it says at its top it is not usable."""
+    import sqlite3
+
+    with sqlite3.connect(tmp_path / "data" / "annotations.db") as con:
+        con.execute("UPDATE models SET metrics = json_set(metrics, '$.events.events', 3)")
+    page.goto(f"{model_server}/models.html")
+    warning = page.locator("#active-warning")
+    warning.wait_for()
+    said = warning.inner_text()
+    assert "m0001 is active but not usable" in said and "stays active" in said
+    assert warning.get_attribute("role") == "alert"
+    page.once("dialog", lambda d: d.accept("a supervised trial on the ice"))
+    page.click("#active-warning button")
+    page.wait_for_selector("#active-warning", state="hidden")
+    assert "a supervised trial on the ice" in page.locator("#models tbody").inner_text()
+    page.goto(f"{model_server}/run.html?run=1")
+    page.wait_for_selector("body[data-ready=true]")
+    page.click("#deploy")
+    page.wait_for_selector("body[data-deployment=shown]", timeout=120_000)
+    top = page.locator("#deploy-warning")
+    assert top.is_visible() and "m0001, which is not usable" in top.inner_text()
+    assert page.console_errors == []

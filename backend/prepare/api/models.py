@@ -7,7 +7,7 @@ from typing import Annotated, Literal
 from annotated_types import Interval
 from fastapi import APIRouter
 from fastapi.responses import FileResponse, Response
-from pydantic import BaseModel, BeforeValidator, Field
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field
 
 from prepare import jobs
 from prepare import models as registry
@@ -93,17 +93,26 @@ def get_model(version: str, db: DbDep) -> ModelVersion:
     return registry.get_model(db, version)
 
 
+class ActivateIn(BaseModel):
+    """Why a version that is not usable should drive the robots anyway (needed then)."""
+
+    model_config = ConfigDict(extra="forbid")
+    reason: Annotated[str, Field(max_length=500)] = ""
+
+
 @router.post("/models/{version}/promote", summary="Make a version the active one")
-def promote(version: str, user: Lead, db: DbDep) -> ModelVersion:
-    model = registry.promote(db, version)
-    audit(db, user["username"], "promotion", model["version"])
+def promote(version: str, user: Lead, db: DbDep, body: ActivateIn | None = None) -> ModelVersion:
+    reason = (body or ActivateIn()).reason
+    model = registry.promote(db, version, reason=reason)
+    audit(db, user["username"], "promotion", model["version"], reason=reason or None)
     return model
 
 
 @router.post("/models/rollback", summary="Re-activate the previously active version")
-def rollback(user: Lead, db: DbDep) -> ModelVersion:
-    model = registry.rollback(db)
-    audit(db, user["username"], "rollback", model["version"])
+def rollback(user: Lead, db: DbDep, body: ActivateIn | None = None) -> ModelVersion:
+    reason = (body or ActivateIn()).reason
+    model = registry.rollback(db, reason=reason)
+    audit(db, user["username"], "rollback", model["version"], reason=reason or None)
     return model
 
 

@@ -72,7 +72,10 @@ def _add_models(sub) -> None:
     ml.add_argument("--json", action="store_true")
     mp = msub.add_parser("promote", help="make a version the active one")
     mp.add_argument("version")
-    msub.add_parser("rollback", help="re-activate the version active before the current one")
+    why = "why a version that is not usable should drive the robots anyway (needed then)"
+    mp.add_argument("--reason", default="", help=why)
+    mr = msub.add_parser("rollback", help="re-activate the version active before the current one")
+    mr.add_argument("--reason", default="", help=why)
     me = msub.add_parser("export", help="copy a version's model file and card into a folder")
     me.add_argument("version", help="m0001, an id, or 'active'")
     me.add_argument("--format", choices=["onnx", "skops"], default="onnx")
@@ -247,7 +250,11 @@ def models(args: argparse.Namespace, settings: Settings) -> int:
             )
         return 0
     if cmd in ("promote", "rollback"):
-        chosen = reg.promote(db, args.version) if cmd == "promote" else reg.rollback(db)
+        chosen = (
+            reg.promote(db, args.version, reason=args.reason)
+            if cmd == "promote"
+            else reg.rollback(db, reason=args.reason)
+        )
         print(f"{chosen['version']} is now the active model")
         return 0
     for path in reg.export(db, settings, args.version, args.format, args.out):

@@ -3,9 +3,10 @@
 Each finished training job registers a version (``m0001`` ...) with its label snapshot,
 runs, preset and parameters, metrics on both splits, feature spec, training time and code
 version. A new version becomes active by itself only over no model or one that became
-active by itself, and only with a grouped out-of-fold event F of at least
-``PREPARE_MIN_ACTIVE_F``, no lower than the active one's on the same labels
-(:func:`candidate_why`); otherwise it stays a candidate that a lead may promote.
+active by itself, only when its verdict is usable (:mod:`prepare.models._verdict`), with a
+grouped out-of-fold event F of at least ``PREPARE_MIN_ACTIVE_F`` (a floor beside the
+verdict), and no lower than the active one's on the same labels (:func:`candidate_why`);
+otherwise it stays a candidate that a lead may promote, with a reason when it is not usable.
 """
 
 from __future__ import annotations
@@ -202,6 +203,9 @@ def candidate_why(active: ModelVersion | None, result, min_f: float) -> str | No
             f"{active['version']} was made active by a lead: a lead promotes the next one "
             "(a model never replaces a lead's choice by itself)"
         )
+    judged = verdict(result.metrics)
+    if not judged["usable"]:
+        return f"it is not usable, so it does not drive a robot by itself. {judged['text']}"
     if f < min_f:
         return (
             f"it catches too few slips, or raises too many false alarms, to become active by "
@@ -255,20 +259,30 @@ def active_model(db: sqlite_utils.Database) -> ModelVersion | None:
     return cast(ModelVersion, _row(rows[0])) if rows else None
 
 
-def promote(db: sqlite_utils.Database, ref: str | int) -> ModelVersion:
-    """Make a version the active one."""
+def promote(db: sqlite_utils.Database, ref: str | int, *, reason: str = "") -> ModelVersion:
+    """Make a version the active one. One whose verdict is not usable needs ``reason`` (a
+    lead's words, kept with the version): it will drive a robot's safe mode."""
     model = get_model(db, ref)
+    reason = reason.strip()[:500]
+    if not model["verdict"]["usable"] and not reason:
+        raise Conflict(
+            f"{model['version']} is not usable ({model['verdict']['text']}) To make it "
+            "active anyway, say why: --reason in the CLI, the reason field in the API",
+            model=model["version"],
+        )
     with transaction(db):
         db.execute("UPDATE models SET active = 0 WHERE active = 1")
         db.execute(
-            "UPDATE models SET active = 1, activated_at = ?, activated_by = 'lead' WHERE id = ?",
-            [utcnow(), model["id"]],
+            "UPDATE models SET active = 1, activated_at = ?, activated_by = 'lead', "
+            "activation_reason = ? WHERE id = ?",
+            [utcnow(), reason or None, model["id"]],
         )
     return get_model(db, model["id"])
 
 
-def rollback(db: sqlite_utils.Database) -> ModelVersion:
-    """Re-activate the version that was active before the current one."""
+def rollback(db: sqlite_utils.Database, *, reason: str = "") -> ModelVersion:
+    """Re-activate the version that was active before the current one (``reason``: as
+    :func:`promote` needs for one that is not usable)."""
     rows = list(
         db.query(
             "SELECT id FROM models WHERE active = 0 AND activated_at IS NOT NULL "
@@ -277,7 +291,7 @@ def rollback(db: sqlite_utils.Database) -> ModelVersion:
     )
     if not rows:
         raise Conflict("no earlier active version to roll back to")
-    return promote(db, rows[0]["id"])
+    return promote(db, rows[0]["id"], reason=reason)
 
 
 def export(

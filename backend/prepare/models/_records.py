@@ -27,6 +27,7 @@ _VERSION = {
     "activated_at": "2026-12-16T11:00:00Z",
     "created_at": "2026-12-16T11:00:00Z",
     "activated_by": "auto",
+    "activation_reason": None,
     "candidate_why": None,
     "verdict": {
         "usable": True,
@@ -62,6 +63,7 @@ class _Version(TypedDict):
     activated_at: Stamp | None
     created_at: Stamp
     activated_by: Literal["auto", "lead"] | None
+    activation_reason: str | None  # a lead's, when the version activated was not usable
     candidate_why: str | None
     verdict: Verdict
 
