@@ -233,7 +233,7 @@ def evaluate(result, tests, clock: int) -> dict:
     from prepare.calibration import from_card
     from prepare.features import embed, history_intact
     from prepare.ingest import load_arrays
-    from prepare.train import event_metrics, metrics, run_channels
+    from prepare.train import event_metrics, long_event_metrics, metrics, run_channels
 
     spec, tau = result.spec, result.metrics["threshold"]
     cal = from_card(result.metrics)  # tau is a threshold of calibrated p_slip
@@ -262,8 +262,12 @@ def evaluate(result, tests, clock: int) -> dict:
         t: event_metrics(run, tick, y, p, threshold=t, lookahead=spec.lookahead, clock_ns=clock)
         for t in CURVE_AT
     }
+    long = long_event_metrics(
+        run, tick, y, p, threshold=tau, lookahead=spec.lookahead, clock_ns=clock
+    )
     return {
         "events": ev,
+        "long": long,
         "curve": {t: (m["precision"], m["recall"]) for t, m in curve.items()},
         "sample": metrics(y, p, threshold=tau),
         "by_friction": _recall_by_friction(
@@ -486,7 +490,13 @@ def _print_row(name: str, look: int, wall: float, r, m) -> None:
 
 
 def _print_errors(r, m) -> None:
-    d = r.data
+    d, g = r.data, m["long"]
+    print(
+        f"    events of 100 ms or more alone (unseen logs; {g['short_events_left_out']} shorter "
+        f"left out): P {g['precision']:.2f} R {g['recall']:.2f} F {g['f']:.2f} "
+        f"({g['caught']} of {g['events']} caught)",
+        flush=True,
+    )
     print(
         f"    rows kept: {d['rows']} of budget {d['row_budget']} ({d['positive']} slip, "
         f"{d['negative']} not) from {d['usable_minutes']:.0f} labelled minutes"

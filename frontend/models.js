@@ -24,7 +24,8 @@ async function list() {
       el("td", {}, state),
       el("td", { class: m.verdict.usable ? "verdict-usable" : "verdict-not" }, m.verdict.text),
       el("td", {}, m.preset), el("td", {}, `${m.history_ms} ms`), el("td", {}, `${m.lookahead_ms} ms`),
-      el("td", {}, f2(s.precision)), el("td", {}, f2(s.recall)), el("td", {}, f2(s.f)),
+      el("td", {}, f2(s.precision)), el("td", {}, f2(s.recall)),
+      el("td", {}, f2(s.f), s.long ? el("div", { class: "muted" }, `≥100 ms: ${f2(s.long.f)}`) : ""),
       el("td", {}, m.summary.events ? f2(m.summary.events.threshold) : "0.50"),
       el("td", {}, m.created_at.slice(0, 16).replace("T", " ")),
       el("td", {}, el("a", { href: `/api/models/${m.version}/download/onnx`, download: "" }, "onnx")));
@@ -115,7 +116,13 @@ function events(ev) {
     box.replaceChildren(el("p", { class: "muted" }, "This model was trained before event metrics."));
     return;
   }
-  const rows = [eventCards(ev, "recommended threshold")];
+  const rows = [eventCards(ev, "recommended threshold, all slip events")];
+  // the slides of 100 ms or more alone: what a replay shows; the misses are mostly shorter
+  if (ev.long) {
+    rows.push(eventCards(ev.long, "recommended threshold, slip events of 100 ms or more"),
+      el("p", { class: "muted long-words" }, `${ev.long.short_events_left_out} shorter slip events, ` +
+        "and the alarms on them alone, are left out of these figures."));
+  }
   // models trained before calibration have no figures at the paper's 0.5
   if (ev.at_paper_threshold) rows.push(eventCards(ev.at_paper_threshold, "the paper's threshold"));
   box.replaceChildren(...rows);

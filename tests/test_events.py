@@ -87,3 +87,23 @@ def test_ticks_without_a_prediction_are_no_walking_time():
     m = event_metrics(run, tick, y, p, threshold=0.5, clock_ns=CLOCK)
     assert m["minutes"] == round(100 * CLOCK / 60e9, 3) and m["alarm_time_share"] == 2 / 100
     assert m["events"] == 1 and m["caught"] == 0  # a slip it could not see: missed
+
+
+def test_long_slides_are_scored_apart_the_short_ones_counting_neither_way():
+    """Issue 44 item 3: a 60 ms slide (one tick) caught by its own alarm, a 240 ms one
+    caught, and a false alarm. All events: 2 of 2 caught, 2 of 3 alarms useful. Events of
+    100 ms or more: the short slide and the alarm on it alone are left out: 1 of 1, 1 of 2."""
+    from prepare.train._events import event_metrics, long_event_metrics
+
+    run, tick = np.ones(100, np.int64), np.arange(100)
+    y = np.zeros(100, int)
+    y[10] = 1
+    y[50:54] = 1
+    p = np.zeros(100)
+    p[[10, 50, 80]] = 0.9
+    every = event_metrics(run, tick, y, p, threshold=0.5, clock_ns=60_000_000)
+    long = long_event_metrics(run, tick, y, p, threshold=0.5, clock_ns=60_000_000)
+    assert (every["events"], every["caught"], every["alarms"]) == (2, 2, 3)
+    assert (long["events"], long["caught"], long["alarms"], long["false_alarms"]) == (1, 1, 2, 1)
+    assert long["precision"] == 0.5 and long["recall"] == 1.0 and long["short_events_left_out"] == 1
+    assert long["minutes"] == round(99 * 0.06 / 60, 3)  # the short slide's tick is no walking

@@ -50,6 +50,10 @@ def test_the_fast_preset_learns_slips_and_reports_both_splits(trained):
     # the template's labels are one span an item: long ones narrowed, and the card says so
     assert m["labels"]["span_gate_min_ms"] == 300 and m["labels"]["span_ticks_gated"] > 0
     assert model["metrics"]["labels"] == m["labels"]
+    # events of 100 ms or more scored apart, the shorter ones left out (issue 44 item 3)
+    long = m["events"]["long"]
+    assert long["events"] + long["short_events_left_out"] == m["events"]["events"]
+    assert model["metrics"]["events"]["long"]["f"] == long["f"]
     imp = m["importance"]
     assert len(imp["channels"]) == 36 + 4 + 16 and len(imp["values"][0]) == len(imp["lags"])
     assert {"fl_foot.slide_max", "hr_foot.friction_max"} <= set(imp["channels"])  # foot cues

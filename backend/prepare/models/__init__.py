@@ -114,8 +114,13 @@ def _row(r: dict[str, Any], *, full: bool = True) -> dict[str, Any]:
                     "alarms",
                 )
             }
+            # events of 100 ms or more alone (None: trained before they were scored apart)
+            | {"long": {k: ev["long"][k] for k in _LONG} if "long" in ev else None}
         )
     return out
+
+
+_LONG = ("precision", "recall", "f", "events", "caught", "short_events_left_out")
 
 
 def register(

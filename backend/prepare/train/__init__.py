@@ -49,7 +49,7 @@ from prepare.train._dataset import (
     run_channels,
     tick_labels,
 )
-from prepare.train._events import event_metrics
+from prepare.train._events import event_metrics, long_event_metrics
 from prepare.train._judge import judge_events
 from prepare.train._pipeline import (
     FAMILIES,
@@ -84,6 +84,7 @@ __all__ = [
     "build",
     "deployable",
     "event_metrics",
+    "long_event_metrics",
     "feature_spec",
     "folds",
     "get_preset",

@@ -96,15 +96,53 @@ def event_metrics(
     high = np.nan_to_num(p, nan=-1.0) >= threshold
     alarms = split_long(segments(run, tick, high), max(1, ALARM_MAX_NS // clock_ns))
     caught, first, useful = _match(events, alarms, lookahead)
-    n_ev, n_al = len(events), len(alarms)
+    counted = np.ones(len(alarms), bool)
+    walking = np.isfinite(p)  # walking time: the ticks with a prediction
+    return _scores(events, caught, first, useful, counted, high, walking, threshold, clock_ns)
+
+
+LONG_MS = 100  # events this long or longer are scored apart (what an annotator sees)
+
+
+def long_event_metrics(
+    run: np.ndarray,
+    tick: np.ndarray,
+    y: np.ndarray,
+    p: np.ndarray,
+    *,
+    threshold: float,
+    lookahead: int = 0,
+    clock_ns: int,
+    min_ms: float = LONG_MS,
+) -> dict[str, Any]:
+    """:func:`event_metrics` of the events of ``min_ms`` or more alone. The shorter events
+    are left out of the scoring: their ticks are no walking time, and an alarm that
+    overlaps only them counts neither way. What a replay shows is mostly the long slides;
+    what a model misses is mostly the short ones, so both are said."""
+    every = segments(run, tick, y == 1)
+    long = (every[:, 2] - every[:, 1]) * clock_ns / 1e6 >= min_ms
+    high = np.nan_to_num(p, nan=-1.0) >= threshold
+    alarms = split_long(segments(run, tick, high), max(1, ALARM_MAX_NS // clock_ns))
+    caught, first, useful = _match(every[long], alarms, lookahead)
+    _, _, on_short = _match(every[~long], alarms, lookahead)
+    walking = np.isfinite(p)
+    for r, a, b in every[~long].tolist():
+        walking &= ~((run == r) & (tick >= a) & (tick < b))
+    out = _scores(
+        every[long], caught, first, useful, useful | ~on_short, high, walking, threshold, clock_ns
+    )
+    return {**out, "min_event_ms": min_ms, "short_events_left_out": int((~long).sum())}
+
+
+def _scores(events, caught, first, useful, counted, high, walking, threshold, clock_ns):
+    """The event metrics' record: ``counted`` the alarms that count (caught or false)."""
+    n_ev, n_al = len(events), int(counted.sum())
     rec = float(caught.mean()) if n_ev else 0.0
-    prec = float(useful.mean()) if n_al else 0.0
+    prec = float(useful[counted].mean()) if n_al else 0.0
     f = 2 * prec * rec / (prec + rec) if prec + rec else 0.0
-    tick_ms = clock_ns / 1e6
-    lead = (events[caught, 1] - first[caught]) * tick_ms
-    predicted = np.isfinite(p)  # walking time: the ticks with a prediction
-    minutes = int(predicted.sum()) * clock_ns / 60e9
-    false = int(n_al - useful.sum())
+    lead = (events[caught, 1] - first[caught]) * clock_ns / 1e6
+    minutes = int(walking.sum()) * clock_ns / 60e9
+    false = int(n_al - useful[counted].sum())
     hist, _ = np.histogram(lead, bins=[-np.inf, *LEAD_BINS_MS, np.inf])
     return {
         "threshold": float(threshold),
@@ -118,7 +156,7 @@ def event_metrics(
         "false_alarms_per_min": false / minutes if minutes else 0.0,
         "median_lead_ms": float(np.median(lead)) if len(lead) else None,
         "lead_ms_histogram": {"edges_ms": list(LEAD_BINS_MS), "counts": hist.tolist()},
-        "alarm_time_share": float(high[predicted].mean()) if predicted.any() else 0.0,
+        "alarm_time_share": float(high[walking].mean()) if walking.any() else 0.0,
         "minutes": round(minutes, 3),
     }
 

@@ -14,7 +14,7 @@ from prepare.calibration import Calibration
 from prepare.features import FeatureSpec
 from prepare.train._cv import THRESHOLD, metrics
 from prepare.train._dataset import EvalTicks, LabelledData
-from prepare.train._events import best_threshold, event_metrics
+from prepare.train._events import best_threshold, event_metrics, long_event_metrics
 
 
 def judge_events(
@@ -48,8 +48,11 @@ def judge_events(
     site = np.array([data.sites.get(int(r), "") for r in ev.run])
     sample = metrics(ev.target[ok], p[ok], threshold=tau)  # unsubsampled: no weights
     every = np.ones(len(p), bool)
+    long = long_event_metrics(ev.run, ev.tick, y, p, threshold=tau, **args)
     return {
         **pick(every),
+        # the same, for events of 100 ms or more alone (the shorter ones left out)
+        "long": {k: v for k, v in long.items() if k != "lead_ms_histogram"},
         "chosen_by": why,
         "curve": curve,
         "at_paper_threshold": pick(every, THRESHOLD),
