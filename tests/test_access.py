@@ -8,6 +8,7 @@ from helpers import local_client, token
 from prepare import auth
 from prepare.api import create_app
 from prepare.api.access import routes, rules
+from prepare.roles import RANK
 
 ROLES = ["anonymous", "annotator", "lead", "admin"]
 PARAMS = {
@@ -52,7 +53,7 @@ def test_every_route_declares_exactly_one_rule(settings):
 def test_a_route_without_a_rule_is_refused_and_two_rules_are_a_bug(settings):
     from fastapi import Depends
 
-    from prepare.api.deps import ADMIN, Lead, Role
+    from prepare.api.deps import ADMIN, AccessRule, Lead
 
     app = create_app(settings)
 
@@ -74,7 +75,7 @@ def test_a_route_without_a_rule_is_refused_and_two_rules_are_a_bug(settings):
     with pytest.raises(ValueError, match="declares the access rules"):
         rules(app)
     with pytest.raises(ValueError, match="access rule 'leader'"):
-        Depends(Role("leader"))
+        Depends(AccessRule("leader"))
 
 
 @pytest.mark.slow
@@ -93,7 +94,7 @@ def test_each_route_answers_each_role_as_its_rule_says(clients, settings):
                 want_denied = None
             elif role == "anonymous":
                 want_denied = 401
-            elif auth.RANK[role] < auth.RANK[rule]:
+            elif RANK[role] < RANK[rule]:
                 want_denied = 403
             else:
                 want_denied = None

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import re
+from concurrent.futures import ThreadPoolExecutor
 
 from fastapi.routing import APIRoute
 
@@ -71,7 +72,10 @@ def _run(limit: int, chunks: list[bytes], declared: int | None = None):
 
     headers = [] if declared is None else [(b"content-length", str(declared).encode())]
     scope = {"type": "http", "method": "POST", "path": "/api/auth/login", "headers": headers}
-    asyncio.run(BodyLimit(app, limit)(scope, receive, send))
+    # a thread of its own: in the full run the browser tests' Playwright holds this
+    # thread's event loop, and asyncio.run refuses to nest
+    with ThreadPoolExecutor(1) as pool:
+        pool.submit(asyncio.run, BodyLimit(app, limit)(scope, receive, send)).result()
     return sent[0]["status"], seen, len(given)
 
 

@@ -74,6 +74,6 @@ def test_the_user_is_the_auth_stage_s_record():
 
     assert schemas.User is User  # the API's response model is the stage's declaration
     for alias, rule in ((deps.Annotator, "annotator"), (deps.Lead, "lead"), (deps.Admin, "admin")):
-        assert alias.__metadata__[0].dependency == deps.Role(rule)
+        assert alias.__metadata__[0].dependency == deps.AccessRule(rule)
     reads = _state_user_reads(ast.parse("def f(request):\n    return request.state.user['id']\n"))
     assert reads == [2]

@@ -11,7 +11,7 @@ import prepare
 # those below it (lazy imports count). The stages follow the pipeline; under them the parts
 # they share, over them the shells. A new module must be given a floor here.
 FLOORS = [
-    ["errors", "records", "_progress", "_wal", "csvcells", "calibration"],
+    ["errors", "records", "roles", "_progress", "_wal", "csvcells", "calibration"],
     ["settings", "_passwords", "_holders", "_checks", "__init__"],
     ["db", "_damage"],
     ["robot"],

@@ -17,7 +17,7 @@ import secrets
 import sqlite3
 import time
 from collections.abc import Callable
-from typing import Any, Literal, NotRequired
+from typing import Any, NotRequired
 
 import sqlite_utils
 from typing_extensions import TypedDict
@@ -28,15 +28,11 @@ from prepare._passwords import check_password
 from prepare.db import inserted_id, transaction, utcnow
 from prepare.errors import BadRequest, Conflict, NotFound, Unauthorized, Unavailable
 from prepare.records import Stamp, record
+from prepare.roles import ROLES, SCOPES, Role, Scope
 
-ROLES = ("annotator", "lead", "admin")
-RANK = {"anonymous": 0, "annotator": 1, "lead": 2, "admin": 3}
 SESSION_S = 12 * 3600
 DEMO_USER = "demo"
 USERNAME_PATTERN = r"[A-Za-z0-9._-]{1,64}"  # ASCII: the same rule in the API schema
-SCOPES = ("read", "annotate", "full")
-Role = Literal["annotator", "lead", "admin"]
-Scope = Literal["read", "annotate", "full"]
 
 
 @record()

@@ -1,7 +1,7 @@
 """Who may call what: one rule per route, checked for every request and websocket.
 
 Each route declares its rule with its dependency (``user: Lead``, or
-``dependencies=[PUBLIC]``; :class:`prepare.api.deps.Role`); :func:`rules` reads them off the
+``dependencies=[PUBLIC]``; :class:`prepare.api.deps.AccessRule`); :func:`rules` reads them off the
 app's routes. A route without one is refused (fail closed) and fails the authorization
 test, so a new route cannot slip in unguarded. Identity comes from an API token
 (``Authorization: Bearer pp_...``) or a browser session cookie; cookie sessions must send
@@ -15,8 +15,9 @@ from fastapi.routing import APIRoute, APIWebSocketRoute
 from starlette.requests import HTTPConnection
 
 from prepare import auth
-from prepare.api.deps import DbDep, Role
+from prepare.api.deps import AccessRule, DbDep
 from prepare.errors import Forbidden, Unauthorized
+from prepare.roles import RANK
 
 SESSION_COOKIE, CSRF_COOKIE, CSRF_HEADER = "prepare_session", "prepare_csrf", "x-csrf-token"
 WRITES = {"POST", "PUT", "PATCH", "DELETE"}
@@ -68,7 +69,7 @@ def with_roles(spec: dict, table: dict[tuple[str, str], str]) -> dict:
 def _declared(dependant) -> set[str]:
     found = set()
     for dep in dependant.dependencies:
-        if isinstance(dep.call, Role):
+        if isinstance(dep.call, AccessRule):
             found.add(dep.call.rule)
         found |= _declared(dep)
     return found
@@ -130,7 +131,7 @@ def _authorize(conn: HTTPConnection, db) -> None:
         raise Forbidden("missing or wrong X-CSRF-Token header for this session")
     if user["must_change"] and not path.startswith("/api/auth/"):
         raise Forbidden("change your one-time password first (POST /api/auth/password)")
-    if auth.RANK[user["role"]] < auth.RANK[rule]:
+    if RANK[user["role"]] < RANK[rule]:
         raise Forbidden(
             f"{method} {path} needs the {rule} role; {user['username']} is {user['role']}"
         )

@@ -28,8 +28,9 @@ from prepare.api.schemas import (
     Tokens,
     Users,
 )
-from prepare.auth import Role, Scope, User
+from prepare.auth import User
 from prepare.errors import Forbidden, PrepareError, Unauthorized
+from prepare.roles import Role, Scope
 
 router = APIRouter(prefix="/api", tags=["auth"])
 

@@ -1,5 +1,5 @@
 """FastAPI dependencies: the settings the app was built with, a per-request database, and
-each route's access rule (:class:`Role`), which gives the route its caller."""
+each route's access rule (:class:`AccessRule`), which gives the route its caller."""
 
 from __future__ import annotations
 
@@ -15,6 +15,7 @@ from starlette.requests import HTTPConnection
 from prepare.auth import User
 from prepare.db import connect
 from prepare.errors import Unauthorized
+from prepare.roles import ROLES
 from prepare.settings import Settings
 
 
@@ -35,11 +36,11 @@ async def get_db(
         db.close()
 
 
-RULE_NAMES = ("public", "annotator", "lead", "admin")
+RULE_NAMES = ("public", *ROLES)
 
 
 @dataclasses.dataclass(frozen=True)
-class Role:
+class AccessRule:
     """A route's access rule, declared as its dependency: the least role that may call it
     (or ``public``). ``access.rules`` reads them off the routes, and ``access.authorize``
     (the app-wide dependency, solved before a route's own) checks the caller against them;
@@ -60,13 +61,13 @@ class Role:
 
 SettingsDep = Annotated[Settings, Depends(get_settings)]
 DbDep = Annotated[sqlite_utils.Database, Depends(get_db)]
-Annotator = Annotated[User, Depends(Role("annotator"))]
+Annotator = Annotated[User, Depends(AccessRule("annotator"))]
 """The caller of a route any logged-in user may call (an annotator or higher)."""
-Lead = Annotated[User, Depends(Role("lead"))]
+Lead = Annotated[User, Depends(AccessRule("lead"))]
 """The caller of a route for leads and admins."""
-Admin = Annotated[User, Depends(Role("admin"))]
+Admin = Annotated[User, Depends(AccessRule("admin"))]
 """The caller of a route for admins."""
-PUBLIC, ANNOTATOR, LEAD, ADMIN = (Depends(Role(r)) for r in RULE_NAMES)
+PUBLIC, ANNOTATOR, LEAD, ADMIN = (Depends(AccessRule(r)) for r in RULE_NAMES)
 """The same rules for a route that does not need the caller: ``dependencies=[LEAD]``."""
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from prepare.roles import ROLES, SCOPES
 from prepare.settings import Settings
 
 
@@ -17,15 +18,15 @@ def add_commands(sub, commands: dict) -> None:
     b.add_argument("-o", "--out", type=Path, required=True, help="the backup file to write")
     r = sub.add_parser(
         "restore",
-        help="replace annotations.db with a backup (stop the app "
-        "first; the current database is kept beside it)",
+        help="replace annotations.db with a backup (refused while the app or its worker "
+        "has it open; the current database is kept beside it)",
     )
     r.add_argument("file", type=Path)
     u = sub.add_parser("users", help="create and list users, make API tokens")
     usub = u.add_subparsers(dest="users_command", required=True, metavar="ACTION")
     uc = usub.add_parser("create", help="a user with a one-time password (printed once)")
     uc.add_argument("username")
-    uc.add_argument("--role", choices=["annotator", "lead", "admin"], default="annotator")
+    uc.add_argument("--role", choices=ROLES, default="annotator")
     usub.add_parser("list", help="users and their roles")
     ut = usub.add_parser(
         "token",
@@ -36,7 +37,7 @@ def add_commands(sub, commands: dict) -> None:
     ut.add_argument("--name", default="cli", help="what the token is for")
     ut.add_argument(
         "--scope",
-        choices=["read", "annotate", "full"],
+        choices=SCOPES,
         default="full",
         help="read: GET and websockets; annotate: also labels, the queue and "
         "replays; full: all the user's role allows (default)",
