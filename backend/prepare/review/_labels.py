@@ -15,7 +15,7 @@ from pydantic import BeforeValidator, Field, StrictBool
 from prepare.db import insert_row, transaction, utcnow
 from prepare.errors import BadLabel, Conflict, Forbidden, NotFound
 from prepare.records import JsonInt, json_integer
-from prepare.review._records import LabelEvent, Leg, Span, Verdict
+from prepare.review._records import VERDICTS, LabelEvent, Leg, Span, Verdict
 from prepare.review._spans import (
     DEFAULT_LIMITS,
     SpanIn,
@@ -26,7 +26,6 @@ from prepare.review._spans import (
     store_spans,
 )
 
-VERDICTS = ("slip", "no_slip", "unsure")
 LEASE_BACK_S = 600.0  # an undo gives the item back to its annotator this long
 MS = "Time spent, as the page measured it"
 

@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
-from typing import Any, Literal, NotRequired
+from typing import Any, Literal, NotRequired, get_args
 
 from typing_extensions import TypedDict
 
 from prepare.records import Ns, Stamp, record
+from prepare.robot.joints import Leg
 
-Leg = Literal["fl", "fr", "hl", "hr"]
-Verdict = Literal["slip", "no_slip", "unsure"]
+Verdict = Literal["slip", "no_slip", "unsure"]  # the one declaration; VERDICTS its tuple
+VERDICTS: tuple[str, ...] = get_args(Verdict)
 
 
 @record(

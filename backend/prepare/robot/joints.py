@@ -21,12 +21,14 @@ from __future__ import annotations
 import json
 import re
 from pathlib import Path
+from typing import Literal, get_args
 
 from prepare.errors import BadRequest
 
 # the robot of every run and model made before robots were told apart (prepare.robot.robots)
 DEFAULT_ROBOT = "boston_dynamics_spot"
-LEGS: tuple[str, ...] = ("fl", "fr", "hl", "hr")
+Leg = Literal["fl", "fr", "hl", "hr"]  # the one declaration of the legs, in signal order
+LEGS: tuple[str, ...] = get_args(Leg)
 _PARTS: tuple[str, ...] = ("hx", "hy", "kn")
 JOINTS: tuple[str, ...] = tuple(f"{leg}_{part}" for leg in LEGS for part in _PARTS)
 KINDS: tuple[str, ...] = ("position", "velocity", "effort")
