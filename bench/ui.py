@@ -16,6 +16,13 @@ URL until the plots are painted and the replay has drawn the robot for the page)
 what a page-per-item app would cost.
 A real ``prepare serve`` on loopback over a simulated 30-minute walk (cached in bench/out).
 Run: ``.venv/bin/python bench/ui.py``.
+
+``--first-page`` (issue 42 item 8): a fresh browser's first review page, from navigation
+start to its plots drawn (the ``review:ready`` mark) and to the robot drawn, then the cycle
+over 10 items; first on a quiet server (the baseline), then while a fast-preset training runs
+on the labels of a second simulated walk (seed 43, labelled from its ground truth). Targets:
+plots within 5 s and the robot within 20 s under the training; the cycle's median at most
+900 ms under it.
 """
 
 from __future__ import annotations
@@ -37,6 +44,7 @@ os.environ.setdefault(
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "bench"))
 sys.path.insert(0, str(ROOT / "tests" / "browser"))
+sys.path.insert(0, str(ROOT / "tests"))
 ITEMS = 20
 # In every frame: when the Enter key went down, and when each message from the server came
 # in (viser's client reads its websocket in a worker and posts each batch to the page).
@@ -152,10 +160,10 @@ def _in_browser(page, viser) -> float:
     return (max(ready, drawn) - enter) / 1e3
 
 
-def cycles(page, viser) -> tuple[list[float], list[float], list[dict]]:
+def cycles(page, viser, n: int = ITEMS) -> tuple[list[float], list[float], list[dict]]:
     """Per item: the cycle on the browser's clock and as polled from here [s]; the marks."""
     clock, polled, marked = [], [], []
-    for _ in range(ITEMS):
+    for _ in range(n):
         time.sleep(0.3)  # the annotator looks, then decides
         marked.append(_three_spans(page))
         shown = int(page.evaluate("Number(document.body.dataset.shown)"))
@@ -196,7 +204,97 @@ def _viser_frame(page, timeout_s: float = 90.0):
     return next(f for f in page.frames if f != page.main_frame)
 
 
+def _label_second_walk(d: str, url: str) -> None:
+    """A second simulated walk (seed 43), uploaded and labelled from its ground truth, so
+    that a training has labels while the first walk's queue stays unreviewed."""
+    from browser_helpers import demo_client
+    from detect import sim
+    from helpers import label_from_truth
+
+    from prepare.db import connect
+    from prepare.settings import Settings
+
+    mcap = sim(30, 43)
+    with open(mcap, "rb") as f, demo_client(url) as api:
+        run = api.post("/api/runs", params={"wait": 300}, files={"file": (mcap.name, f)}).json()
+    run_id = run["run"]["id"] if "run" in run else run["job"]["result"]["run_id"]
+    db = connect(Settings(data_dir=Path(d) / "data"))
+    while not db.execute("SELECT 1 FROM items WHERE run_id = ?", [run_id]).fetchone():
+        time.sleep(0.5)
+    label_from_truth(db, run_id, mcap.parent / f"{mcap.stem}.truth.npz")
+    db.close()
+
+
+def _first_page(browser, url: str) -> dict[str, float]:
+    """A fresh browser context's first review page: plots and robot [s] after navigation
+    start, then the median cycle over 10 items [s]."""
+    from replay import COUNT_RENDERS
+
+    ctx = browser.new_context(viewport={"width": 1500, "height": 950})
+    page = ctx.new_page()
+    page.add_init_script(COUNT_RENDERS + CLOCKS)
+    start = time.perf_counter()
+    page.goto(f"{url}/review.html")
+    viser = _viser_frame(page)
+    _rendered(page, viser, 1, 0)
+    plots = page.evaluate("performance.getEntriesByName('review:ready')[0].startTime") / 1e3
+    _robot_drawn(page, viser)
+    robot = time.perf_counter() - start
+    global ITEMS
+    kept, ITEMS = ITEMS, 10
+    try:
+        ours, _, _ = cycles(page, viser)
+    finally:
+        ITEMS = kept
+    ctx.close()
+    return {
+        "plots": plots,
+        "robot": robot,
+        "cycle": float(np.median(ours)),
+        "p95": float(np.percentile(ours, 95)),
+    }
+
+
+def first_page() -> None:
+    """The first page quiet, then with a fast-preset training beside it."""
+    import httpx
+    from browser_helpers import CHROMIUM_ARGS, demo_client
+    from playwright.sync_api import sync_playwright
+
+    with tempfile.TemporaryDirectory() as d:
+        proc, url = _serve(d)
+        try:
+            _queue(url)
+            _label_second_walk(d, url)
+            with sync_playwright() as p:
+                b = p.chromium.launch(executable_path=shutil.which("chromium"), args=CHROMIUM_ARGS)
+                quiet = _first_page(b, url)
+                with demo_client(url) as api:
+                    job = api.post("/api/train", json={"preset": "fast"}).json()["job"]
+                    while api.get(f"/api/jobs/{job['id']}").json()["status"] == "queued":
+                        time.sleep(0.2)
+                busy = _first_page(b, url)
+                state = httpx.get(f"{url}/api/health").json()
+                b.close()
+        finally:
+            proc.terminate()
+            proc.wait(timeout=15)
+    print(f"first review page in a fresh browser (worker: {state.get('worker', {}).get('state')}):")
+    for name, m in (("quiet (baseline)", quiet), ("a fast training beside it", busy)):
+        print(
+            f"  {name}: plots drawn {m['plots']:.1f} s after navigation start, robot drawn "
+            f"{m['robot']:.1f} s, then the cycle over 10 items median {m['cycle'] * 1e3:.0f} ms "
+            f"(p95 {m['p95'] * 1e3:.0f} ms)"
+        )
+    print(
+        f"  ratio, plots under training / quiet: {busy['plots'] / quiet['plots']:.1f}x "
+        "(targets under training: plots <= 5 s, robot <= 20 s, cycle median <= 900 ms)"
+    )
+
+
 def main() -> None:
+    if "--first-page" in sys.argv:
+        return first_page()
     chromium = shutil.which("chromium")
     if not chromium:
         print("ui: skipped, Chromium is not installed (apt-get install chromium)")

@@ -25,6 +25,7 @@ DETECTOR_NAMES = ("combined", "kinematic", "paper", "stance")
 RobotName = Literal["boston_dynamics_spot", "unitree_go1"]
 ROBOT_NAMES: tuple[str, ...] = get_args(RobotName)
 REPO_ROOT = Path(__file__).resolve().parents[2]
+HISTORY_MS = 3600  # the paper's 3.6 s of history: every training request's default
 SLIP_CUE_MPS = 0.055  # see slip_cue_mps: `bench/detect.py --choose` measured 0.0557 m/s
 
 

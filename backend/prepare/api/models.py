@@ -18,7 +18,7 @@ from prepare.errors import NotFound
 from prepare.jobs import train_params
 from prepare.models import ModelVersion, sweep_svg
 from prepare.records import JsonInt, json_integer
-from prepare.settings import Preset, RobotName
+from prepare.settings import HISTORY_MS, Preset, RobotName
 
 router = APIRouter(prefix="/api", tags=["models"])
 
@@ -26,7 +26,7 @@ router = APIRouter(prefix="/api", tags=["models"])
 class TrainIn(BaseModel):
     # strict: JSON true is not 1 ms
     preset: Preset = "fast"
-    history_ms: JsonInt = Field(3600, ge=0, le=60_000)
+    history_ms: JsonInt = Field(HISTORY_MS, ge=0, le=60_000)
     lookahead_ms: JsonInt = Field(0, ge=0, le=60_000)
     robot: RobotName | None = None  # None: the robot with the most labels
 

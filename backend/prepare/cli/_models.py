@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 from prepare._progress import Progress
 from prepare.errors import error_from_dict
-from prepare.settings import PRESET_NAMES, ROBOT_NAMES, Settings
+from prepare.settings import HISTORY_MS, PRESET_NAMES, ROBOT_NAMES, Settings
 
 if TYPE_CHECKING:
     from prepare.jobs import Job
@@ -40,7 +40,12 @@ def _add_train(sub) -> None:
         help="fast (default, interactive) or paper (the paper's 5 x 5 grid)",
     )
     t.add_argument("--lookahead-ms", type=int, default=0, help="predict the slip this far ahead")
-    t.add_argument("--history-ms", type=int, default=3600, help="history window (paper: 3600)")
+    t.add_argument(
+        "--history-ms",
+        type=int,
+        default=HISTORY_MS,
+        help="history window in ms (the paper's: 3600)",
+    )
     t.add_argument(
         "--robot",
         choices=ROBOT_NAMES,

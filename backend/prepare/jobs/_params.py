@@ -8,6 +8,7 @@ from __future__ import annotations
 from typing import Any, ClassVar, Literal
 
 from prepare.jobs._queue import JobParams
+from prepare.settings import HISTORY_MS
 
 
 class IngestParams(JobParams):
@@ -78,7 +79,7 @@ class TrainParams(JobParams):
 
     KIND: ClassVar[str] = "train"
     preset: str
-    history_ms: int = 3600
+    history_ms: int = HISTORY_MS
     lookahead_ms: int = 0
     reason: str = "on demand"
     grid: dict[str, list[Any]] | None = None

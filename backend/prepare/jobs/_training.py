@@ -12,12 +12,13 @@ from prepare.jobs._params import SWEEPS, SweepParams, TrainParams, train_time_li
 from prepare.jobs._queue import JobContext, enqueue, handler
 from prepare.models import rank_items, register, store_experiment
 from prepare.robot import describe
+from prepare.settings import HISTORY_MS
 
 
 def train_params(
     *,
     preset: str,
-    history_ms: int = 3600,
+    history_ms: int = HISTORY_MS,
     lookahead_ms: int = 0,
     reason: str = "on demand",
     grid: dict | None = None,
@@ -137,7 +138,7 @@ def run_sweep(ctx: JobContext[SweepParams]) -> dict[str, Any]:
     values = p.values or SWEEPS[p.kind]
     points = []
     for k, v in enumerate(values):
-        history, lookahead = (v, 0) if p.kind == "history" else (3600, v)
+        history, lookahead = (v, 0) if p.kind == "history" else (HISTORY_MS, v)
         r = train_model(
             ctx.db,
             ctx.settings,

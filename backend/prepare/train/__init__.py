@@ -26,7 +26,7 @@ from prepare.features import FeatureSpec
 from prepare.robot.joints import DEFAULT_ROBOT
 from prepare.robot.robots import describe
 from prepare.robot.spot import robot_geometry
-from prepare.settings import Settings
+from prepare.settings import HISTORY_MS, Settings
 from prepare.train._cv import (
     SPLITS,
     THRESHOLD,
@@ -153,7 +153,7 @@ def train_model(
     settings: Settings,
     *,
     preset: str = "fast",
-    history_ms: int = 3600,
+    history_ms: int = HISTORY_MS,
     lookahead_ms: int = 0,
     grid: dict | None = None,
     run_ids: list[int] | None = None,
