@@ -17,8 +17,10 @@ from prepare.errors import ConfigError
 
 # the training presets' names, declared here (no heavy import at start-up) and checked
 # against prepare.train.PRESETS by tests/test_settings.py
-Preset = Literal["fast", "paper"]
-PRESET_NAMES: tuple[str, ...] = get_args(Preset)
+PresetName = Literal["fast", "paper"]  # a preset by name (prepare.train.Preset: its fields)
+PRESET_NAMES: tuple[str, ...] = get_args(PresetName)
+SweepKind = Literal["history", "lookahead"]  # what a sweep varies
+SWEEP_KINDS: tuple[str, ...] = get_args(SweepKind)
 # the detectors' names, for the same reason (tests/test_settings.py: prepare.detect.DETECTORS)
 DETECTOR_NAMES = ("combined", "kinematic", "paper", "stance")
 # the robots the tool knows, each described in prepare.robot.robots (which imports these)

@@ -512,7 +512,10 @@ def test_a_lead_sees_the_dashboard_and_downloads_a_model(model_server, page, tmp
     assert verdict in page.locator("#models tbody tr").inner_text()
     assert "trust these" in page.locator("#metrics").inner_text()
     assert "flatters the model" in page.locator("#metrics").inner_text()
-    assert page.locator("#events .lead-words").count() == 2
+    # all events and those of 100 ms or more at the recommended threshold, all at the paper's
+    assert page.locator("#events .lead-words").count() == 3
+    assert "slip events of 100 ms or more" in page.locator("#events").inner_text()
+    assert "shorter slip events" in page.locator("#events .long-words").inner_text()
     assert page.locator("#pr canvas").count() >= 1
     assert "per event" in page.locator("#pr .u-legend").inner_text()
     caught = page.locator("#events").inner_text()  # judged per slip event
@@ -523,9 +526,10 @@ def test_a_lead_sees_the_dashboard_and_downloads_a_model(model_server, page, tmp
     assert "calibrated p_slip" in page.locator("#reliability .u-legend").inner_text()
     assert "Brier score" in page.locator("#reliability-note").inner_text()
     rows = page.locator("#events .cards")
-    assert rows.count() == 2 and rows.nth(1).get_attribute("data-threshold") == "0.5"
-    assert "recommended threshold" in rows.nth(0).inner_text()
-    assert "the paper's threshold" in rows.nth(1).inner_text()
+    assert rows.count() == 3 and rows.nth(2).get_attribute("data-threshold") == "0.5"
+    assert "recommended threshold, all slip events" in rows.nth(0).inner_text()
+    assert "of 100 ms or more" in rows.nth(1).inner_text()
+    assert "the paper's threshold" in rows.nth(2).inner_text()
     assert int(page.locator("#importance").get_attribute("data-channels")) >= 36
     assert 3 <= int(page.locator("#importance").get_attribute("data-kinds")) <= 8  # by kind
     assert page.locator("#importance-top li").count() == 10

@@ -18,14 +18,14 @@ from prepare.errors import NotFound
 from prepare.jobs import train_params
 from prepare.models import ModelVersion, sweep_svg
 from prepare.records import JsonInt, json_integer
-from prepare.settings import HISTORY_MS, Preset, RobotName
+from prepare.settings import HISTORY_MS, PresetName, RobotName, SweepKind
 
 router = APIRouter(prefix="/api", tags=["models"])
 
 
 class TrainIn(BaseModel):
     # strict: JSON true is not 1 ms
-    preset: Preset = "fast"
+    preset: PresetName = "fast"
     history_ms: JsonInt = Field(HISTORY_MS, ge=0, le=60_000)
     lookahead_ms: JsonInt = Field(0, ge=0, le=60_000)
     robot: RobotName | None = None  # None: the robot with the most labels
@@ -35,8 +35,8 @@ Millis = Annotated[int, Interval(ge=0, le=60_000), BeforeValidator(json_integer)
 
 
 class SweepIn(BaseModel):
-    kind: Literal["history", "lookahead"]
-    preset: Preset = "fast"
+    kind: SweepKind
+    preset: PresetName = "fast"
     values: list[Millis] | None = Field(None, min_length=1, max_length=20)
 
 

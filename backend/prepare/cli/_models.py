@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 from prepare._progress import Progress
 from prepare.errors import error_from_dict
-from prepare.settings import HISTORY_MS, PRESET_NAMES, ROBOT_NAMES, Settings
+from prepare.settings import HISTORY_MS, PRESET_NAMES, ROBOT_NAMES, SWEEP_KINDS, Settings
 
 if TYPE_CHECKING:
     from prepare.jobs import Job
@@ -60,7 +60,7 @@ def _add_sweep(sub) -> None:
         help="F against history length or look-ahead (the paper's "
         "figures), full and ablated models",
     )
-    s.add_argument("kind", choices=["history", "lookahead"])
+    s.add_argument("kind", choices=SWEEP_KINDS)
     s.add_argument("--preset", choices=PRESET_NAMES, default="fast")
     s.add_argument(
         "--values",

@@ -5,10 +5,10 @@ checked by pydantic and typed for mypy. Each is registered with its handler
 
 from __future__ import annotations
 
-from typing import Any, ClassVar, Literal
+from typing import Any, ClassVar
 
 from prepare.jobs._queue import JobParams
-from prepare.settings import HISTORY_MS
+from prepare.settings import HISTORY_MS, SweepKind
 
 
 class IngestParams(JobParams):
@@ -108,7 +108,7 @@ class SweepParams(JobParams):
     """A history or look-ahead sweep (its values, else :data:`~prepare.jobs.SWEEPS`')."""
 
     KIND: ClassVar[str] = "sweep"
-    kind: Literal["history", "lookahead"]
+    kind: SweepKind
     preset: str = "fast"
     values: list[int] | None = None
     grid: dict[str, list[Any]] | None = None

@@ -7,6 +7,7 @@ from typing import Any, Literal
 from typing_extensions import TypedDict
 
 from prepare.records import Ns, Stamp, record
+from prepare.settings import PresetName, SweepKind
 
 _VERSION = {
     "id": 3,
@@ -48,7 +49,7 @@ class _Version(TypedDict):
     id: int
     version: str
     job_id: int | None
-    preset: Literal["fast", "paper"]
+    preset: PresetName
     history_ms: int
     lookahead_ms: int
     params: dict[str, Any]
@@ -109,9 +110,9 @@ class Experiment(TypedDict):
     """A sweep of the history length or the look-ahead: one point per value trained."""
 
     id: int
-    kind: Literal["history", "lookahead"]
+    kind: SweepKind
     job_id: int | None
-    preset: Literal["fast", "paper"]
+    preset: PresetName
     points: list[dict[str, Any]]
     created_at: Stamp
 

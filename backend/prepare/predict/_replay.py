@@ -13,7 +13,7 @@ import numpy as np
 from prepare.calibration import threshold_rule
 from prepare.csvcells import safe
 from prepare.errors import BadRequest
-from prepare.predict.online import ModeChange, SafeMode, SlipPredictor
+from prepare.predict.online import SAFE_HOLD_NS, ModeChange, SafeMode, SlipPredictor
 
 RISK_TOPIC = "/prepare/p_slip"
 
@@ -44,7 +44,7 @@ def predict_logs(
     out_dir: Path,
     *,
     safe_gait: str = "crawl",
-    hold_s: float = 60.0,
+    hold_s: float = SAFE_HOLD_NS / 1e9,
     threshold: float | None = None,
     labels: Path | None = None,
 ) -> list[dict[str, Any]]:

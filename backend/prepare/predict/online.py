@@ -48,15 +48,19 @@ class ModeChange:
     cause: str
 
 
+SAFE_GAITS = ("crawl", "amble")  # the paper's: three feet always down, or one foot at a time
+SAFE_HOLD_NS = 60_000_000_000  # the paper's 60 s in the safe gait after a predicted slip
+
+
 class SafeMode:
     """p_slip > threshold switches to ``safe_gait`` for ``hold_ns``; each further slip
     extends the hold; after a quiet hold the robot walks normally again."""
 
     def __init__(
-        self, *, threshold: float = 0.5, safe_gait: str = "crawl", hold_ns: int = 60_000_000_000
+        self, *, threshold: float = 0.5, safe_gait: str = "crawl", hold_ns: int = SAFE_HOLD_NS
     ) -> None:
-        if safe_gait not in ("crawl", "amble"):
-            raise PredictorError(f"safe_gait {safe_gait!r}; expected crawl or amble")
+        if safe_gait not in SAFE_GAITS:
+            raise PredictorError(f"safe_gait {safe_gait!r}; expected {' or '.join(SAFE_GAITS)}")
         if not 0 < threshold < 1 or hold_ns <= 0:
             raise PredictorError(f"threshold {threshold} must be in (0, 1), hold_ns {hold_ns} > 0")
         self.threshold, self.safe_gait, self.hold_ns = threshold, safe_gait, hold_ns
