@@ -255,9 +255,10 @@ def _first_page(browser, url: str) -> dict[str, float]:
     }
 
 
-def first_page() -> None:
-    """The first page quiet, then with a fast-preset training beside it."""
-    import httpx
+def _first_page_on(busy: bool) -> dict[str, float | str]:
+    """A fresh server (and browser) over the queue; with ``busy``, a fast-preset training on
+    the second walk's labels runs from before the page opens. The job's state when the
+    measurement ended says whether it ran throughout."""
     from browser_helpers import CHROMIUM_ARGS, demo_client
     from playwright.sync_api import sync_playwright
 
@@ -266,25 +267,36 @@ def first_page() -> None:
         try:
             _queue(url)
             _label_second_walk(d, url)
-            with sync_playwright() as p:
-                b = p.chromium.launch(executable_path=shutil.which("chromium"), args=CHROMIUM_ARGS)
-                quiet = _first_page(b, url)
-                with demo_client(url) as api:
+            with demo_client(url) as api:
+                job = None
+                if busy:
                     job = api.post("/api/train", json={"preset": "fast"}).json()["job"]
                     while api.get(f"/api/jobs/{job['id']}").json()["status"] == "queued":
                         time.sleep(0.2)
-                busy = _first_page(b, url)
-                state = httpx.get(f"{url}/api/health").json()
-                b.close()
+                with sync_playwright() as p:
+                    b = p.chromium.launch(
+                        executable_path=shutil.which("chromium"), args=CHROMIUM_ARGS
+                    )
+                    out: dict[str, float | str] = dict(_first_page(b, url))
+                    b.close()
+                out["training"] = (
+                    "none" if job is None else api.get(f"/api/jobs/{job['id']}").json()["status"]
+                )
         finally:
             proc.terminate()
             proc.wait(timeout=15)
-    print(f"first review page in a fresh browser (worker: {state.get('worker', {}).get('state')}):")
+    return out
+
+
+def first_page() -> None:
+    """The first page on a quiet server, then on another while a fast training runs."""
+    quiet, busy = _first_page_on(False), _first_page_on(True)
+    print("first review page, a fresh server and browser each:")
     for name, m in (("quiet (baseline)", quiet), ("a fast training beside it", busy)):
         print(
             f"  {name}: plots drawn {m['plots']:.1f} s after navigation start, robot drawn "
             f"{m['robot']:.1f} s, then the cycle over 10 items median {m['cycle'] * 1e3:.0f} ms "
-            f"(p95 {m['p95'] * 1e3:.0f} ms)"
+            f"(p95 {m['p95'] * 1e3:.0f} ms); the training job at the end: {m['training']}"
         )
     print(
         f"  ratio, plots under training / quiet: {busy['plots'] / quiet['plots']:.1f}x "

@@ -48,8 +48,10 @@ def label_from_truth(
     slips = events(truth["stamp_ns"], truth["slip"])
     rng = np.random.default_rng([seed, run_id])
     counts = {"slip": 0, "no_slip": 0}
-    for it in db.query(
-        "SELECT id, start_ns, end_ns FROM items WHERE run_id = ? AND active = 1", [run_id]
+    # read whole first: a read left open over the writes below would hold a snapshot that
+    # another process's commit makes stale, and SQLite then refuses the write outright
+    for it in list(
+        db.query("SELECT id, start_ns, end_ns FROM items WHERE run_id = ? AND active = 1", [run_id])
     ):
         lo, hi = it["start_ns"] - 900_000_000, it["end_ns"] + 900_000_000
         inside = [
