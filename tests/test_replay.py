@@ -289,3 +289,23 @@ def test_a_go1_is_drawn_from_its_own_model():
     assert np.allclose([f.frame.position for f in robot.feet], data.geom_xpos[go1.foot_geom])
     robot.remove()
     assert not [n for n in scene.nodes if n.startswith("/spot/")]
+
+
+def test_a_pose_sent_while_the_camera_report_is_read_breaks_nothing():
+    """The playback thread appends the poses it sends while viser's thread reads them for a
+    camera report (seen in bench/ui.py: "deque mutated during iteration")."""
+    import collections
+    from types import SimpleNamespace
+
+    from prepare.replay._camera import moved_by_user
+
+    sent: collections.deque = collections.deque(maxlen=16)
+
+    class Sending:  # a pose whose comparison lets the other thread send one more
+        def __array__(self, dtype=None, copy=None):
+            sent.append((np.ones(3), np.ones(3)))
+            return np.full(3, 9.0)
+
+    sent.extend([(Sending(), Sending()), (np.zeros(3), np.zeros(3))])
+    cam = SimpleNamespace(position=np.zeros(3), look_at=np.zeros(3))
+    assert moved_by_user(SimpleNamespace(camera=cam), {"camera_sent": sent}) is False

@@ -54,7 +54,8 @@ def moved_by_user(client, state: dict) -> bool:
     so is any report before the first echo (the client's own starting view)."""
     cam, sent = client.camera, state.get("camera_sent", ())
     here = (np.asarray(cam.position), np.asarray(cam.look_at))
-    for pose in sent:
+    # a snapshot: the playback thread appends to the deque while viser's thread reads it
+    for pose in tuple(sent):
         if all(np.allclose(a, b, atol=ECHO_M) for a, b in zip(here, pose, strict=True)):
             state["camera_echoed"] = True
             return False
