@@ -3,6 +3,12 @@
 Every setting has a name, a type, a default and help text, and is read from
 the ``PREPARE_<NAME>`` environment variable. :func:`Settings.from_env`
 validates all of them at start-up, so a typo fails loudly before any work.
+
+A frozen dataclass, not pydantic-settings: the CLI's parser and ``prepare --help`` import
+this module, and it loads nothing beyond the standard library (tests/test_layers.py checks
+that ``import prepare.cli`` loads no third-party package); the checks that cross settings (a
+gap no shorter than the clock, the recall target and its audits) read better as the rules
+below, each naming its variable.
 """
 
 from __future__ import annotations
