@@ -24,6 +24,7 @@ import sqlite_utils
 from typing_extensions import TypedDict
 
 from prepare.detect._budget import within_budget
+from prepare.detect._evaluate import curve
 from prepare.detect._items import (
     MAX_CONTAMINATION,
     WINDOW_NS,
@@ -174,27 +175,18 @@ def tradeoff(
     detector: str = "paper",
 ) -> list[dict[str, float]]:
     """Effort reduction and item count at each contamination of :data:`TRADEOFF_GRID` (the
-    operating curve), the items split as detection splits them."""
-    out = []
-    for c in TRADEOFF_GRID:
-        w = detector_items(
-            signals.t_ns,
-            signals.valid,
-            scores,
-            detector,
-            start_ns=start_ns,
-            end_ns=end_ns,
-            max_item_ns=max_item_ns,
-            contamination=c,
-        )
-        out.append(
-            {
-                "contamination": c,
-                "effort_reduction": effort_reduction(signals.t_ns, w),
-                "items": len(w),
-            }
-        )
-    return out
+    operating curve), the items split as detection splits them: :func:`curve` without
+    ground truth."""
+    return curve(
+        signals,
+        scores,
+        None,
+        start_ns=start_ns,
+        end_ns=end_ns,
+        grid=TRADEOFF_GRID,
+        detector=detector,
+        max_item_ns=max_item_ns,
+    )
 
 
 def detect_run(

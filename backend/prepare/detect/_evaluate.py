@@ -11,15 +11,18 @@ from prepare.detect._signals import RunSignals
 def curve(
     signals: RunSignals,
     scores: np.ndarray,
-    slip_events: list[tuple[int, int]],
+    slip_events: list[tuple[int, int]] | None,
     *,
     start_ns: int,
     end_ns: int,
     grid,
     detector: str = "paper",
+    max_item_ns: int | None = None,
 ) -> list[dict[str, float]]:
     """(contamination, effort reduction, slip-event coverage, items) at each contamination,
-    the items centred as ``detector``'s are (on peaks, for those of ``PEAKED``)."""
+    the items made as ``detector``'s are (on peaks, for those of ``PEAKED``; split at
+    ``max_item_ns``). Without ``slip_events`` (a run with no ground truth: detection's own
+    trade-off curve) the points have no coverage."""
     out = []
     for c in grid:
         w = detector_items(
@@ -29,16 +32,13 @@ def curve(
             detector,
             start_ns=start_ns,
             end_ns=end_ns,
+            max_item_ns=max_item_ns,
             contamination=c,
         )
-        out.append(
-            {
-                "contamination": c,
-                "effort_reduction": effort_reduction(signals.t_ns, w),
-                "coverage": coverage(slip_events, w),
-                "items": len(w),
-            }
-        )
+        point = {"contamination": c, "effort_reduction": effort_reduction(signals.t_ns, w)}
+        if slip_events is not None:
+            point["coverage"] = coverage(slip_events, w)
+        out.append(point | {"items": len(w)})
     return out
 
 
