@@ -66,7 +66,6 @@ def _setup(d: Path):
 
 
 def main() -> None:
-    import httpx
 
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=float, default=30.0)
@@ -81,38 +80,12 @@ def main() -> None:
         return million_labels(args.labels)
     with tempfile.TemporaryDirectory() as tmp:
         s, tok, items = _setup(Path(tmp))
-        with socket.socket() as sock:
-            sock.bind(("127.0.0.1", 0))
-            port = sock.getsockname()[1]
-        env = {
-            **os.environ,
-            "PREPARE_DATA_DIR": str(s.data_dir),
-            "PREPARE_PORT": str(port),
-            "PREPARE_DEMO": "false",
-            "PREPARE_RETRAIN_AFTER_LABELS": "0",
-        }
-        serve = [sys.executable, "-m", "prepare", "serve"]
-        proc = subprocess.Popen(
-            serve if args.import_rows else [*serve, "--no-worker"],
-            env=env,
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-        )
-        url = f"http://127.0.0.1:{port}"
-        try:
-            for _ in range(300):
-                try:
-                    httpx.get(url + "/api/health", timeout=1)
-                    break
-                except httpx.HTTPError:
-                    time.sleep(0.1)
+        worker = bool(args.import_rows)  # the import is a job; the annotators need none
+        with _server(s.data_dir, worker=worker, PREPARE_RETRAIN_AFTER_LABELS="0") as url:
             importing = _start_import(url, tok, args.import_rows) if args.import_rows else None
             report = _run(url, tok, args.seconds, args.think)
             if importing is not None:
                 report["import"] = _finish_import(url, tok, importing)
-        finally:
-            proc.terminate()
-            proc.wait(timeout=20)
     _print(report, items, args.seconds, args.think)
 
 
@@ -284,8 +257,9 @@ def _health_while(url: str, work) -> list[float]:
 
 
 @contextlib.contextmanager
-def _server(data_dir: Path, **extra: str):
-    """`prepare serve --no-worker` on a free loopback port over ``data_dir``: its URL."""
+def _server(data_dir: Path, *, worker: bool = False, **extra: str):
+    """`prepare serve` (without its worker unless ``worker``) on a free loopback port over
+    ``data_dir``: its URL."""
     import httpx
 
     with socket.socket() as sock:
@@ -298,7 +272,7 @@ def _server(data_dir: Path, **extra: str):
         "PREPARE_DEMO": "false",
         **extra,
     }
-    cmd = [sys.executable, "-m", "prepare", "serve", "--no-worker"]
+    cmd = [sys.executable, "-m", "prepare", "serve", *([] if worker else ["--no-worker"])]
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     url = f"http://127.0.0.1:{port}"
     try:

@@ -268,3 +268,89 @@ def many_labels(settings, n: int, *, items: int = 500, seed: int = 0) -> int:
     db.execute("COMMIT")
     db.close()
     return run.id
+
+
+def wait_for(check, timeout: float = 30.0) -> bool:
+    """Whether ``check()`` became true within ``timeout`` seconds, looking every 50 ms."""
+    import time
+
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if check():
+            return True
+        time.sleep(0.05)
+    return False
+
+
+def free_port() -> int:
+    """A free TCP port on loopback."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def serve(data_dir, log, *args: str, **env: str):
+    """``prepare serve *args`` over ``data_dir`` on a free loopback port, its output to
+    ``log`` (a pipe nobody reads would stall a chatty server); yields the base URL and stops
+    the server's whole process group after (its worker too, which would otherwise finish its
+    job as an orphan and slow the tests after it)."""
+    import os
+    import subprocess
+    import sys
+    import time
+    import urllib.request
+
+    port = free_port()
+    env = {**os.environ, "PREPARE_DATA_DIR": str(data_dir), "PREPARE_PORT": str(port), **env}
+    with open(log, "wb") as out:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "prepare", "serve", *args],
+            env=env,
+            stdout=out,
+            stderr=out,
+            start_new_session=True,
+        )
+    url = f"http://127.0.0.1:{port}"
+    deadline = time.monotonic() + 60
+    try:
+        while True:
+            try:
+                urllib.request.urlopen(url + "/api/health", timeout=1)
+                break
+            except OSError:
+                if proc.poll() is not None or time.monotonic() > deadline:
+                    said = open(log, errors="replace").read()
+                    raise RuntimeError(f"prepare serve did not start:\n{said}") from None
+                time.sleep(0.1)
+        yield url
+    finally:
+        _stop_group(proc)
+
+
+def _stop_group(proc) -> None:
+    import contextlib
+    import os
+    import signal
+    import subprocess
+
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(proc.pid, signal.SIGTERM)
+    try:
+        proc.wait(timeout=15)
+    except subprocess.TimeoutExpired:
+        pass
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(proc.pid, signal.SIGKILL)  # what is left: a worker still in a job
+    proc.wait()
+
+
+# For a measuring script run in a child process: its peak resident memory so far [MB].
+# VmHWM, this process image's own: ru_maxrss would also count the forking parent's (pytest,
+# often larger than the work measured), which Linux carries across exec.
+PEAK_MB = """
+def peak_mb():
+    line = [x for x in open("/proc/self/status") if x.startswith("VmHWM:")][0]
+    return int(line.split()[1]) / 1024
+"""

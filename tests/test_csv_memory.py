@@ -7,22 +7,26 @@ import subprocess
 import sys
 
 import numpy as np
+from helpers import PEAK_MB
 
 from prepare.robot import JOINTS
 
-MEASURE = """
-import resource, sys
+MEASURE = (
+    PEAK_MB
+    + """
+import sys
 from pathlib import Path
 from prepare.db import connect
 from prepare.ingest import ingest_file
 from prepare.settings import Settings
 settings = Settings(data_dir=sys.argv[2], backup_every_h=0)
 db = connect(settings, migrate=True)
-idle = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+idle = peak_mb()
 run = ingest_file(db, settings, Path(sys.argv[1])).run
-peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-print(run.samples, idle, peak)
+peak = peak_mb()
+print(run.samples, peak - idle)
 """
+)
 
 
 def _wide_log(path, megabytes: int, ignored: int = 1_000) -> int:
@@ -55,8 +59,8 @@ def test_a_200_mb_csv_of_1000_ignored_columns_raises_the_worker_under_300_mb(tmp
         timeout=900,
     )
     assert out.returncode == 0, out.stderr[-3000:]
-    samples, idle_kb, peak_kb = (int(x) for x in out.stdout.split()[-3:])
-    assert samples == rows
-    rise_mb = (peak_kb - idle_kb) / 1024
+    samples, rise_mb = out.stdout.split()[-2:]
+    assert int(samples) == rows
+    rise_mb = float(rise_mb)
     # the csv module's row by row, the kept columns only: about 40 MB here
     assert rise_mb < 300, f"peak RSS rose {rise_mb:.0f} MB over idle on a 200 MB CSV"

@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 import threading
 
-from helpers import damage_page_of, local_client, token
+from helpers import damage_page_of, local_client, token, wait_for
 
 from prepare.api import create_app
 from prepare.db import connect
@@ -37,14 +37,23 @@ def test_a_damaged_page_is_found_at_start_said_by_health_and_a_503(settings, db,
     assert audit and json.loads(audit[0][0])["by"] == "start-up"
 
 
-def test_the_worker_checks_as_it_starts_and_on_its_schedule(settings, db, capsys):
+def test_the_worker_checks_on_its_schedule(settings, db, capsys, monkeypatch):
     from prepare._damage import damage
+    from prepare.jobs import _worker
 
     db.close()
     damage_page_of(settings, "leases")
+    monkeypatch.setattr(_worker, "CHECK_EVERY_S", 0.0)  # due at every recovery period
     stop = threading.Event()
-    stop.set()  # one pass: the worker checks as it starts, then every CHECK_EVERY_S
-    run_worker(settings, stop=stop)
+    thread = threading.Thread(
+        target=run_worker, args=(settings,), kwargs={"stop": stop, "recover_every_s": 0.05}
+    )
+    thread.start()
+    try:
+        assert wait_for(lambda: damage(settings) is not None)
+    finally:
+        stop.set()
+        thread.join(timeout=30)
     assert damage(settings)["by"] == "the worker's scheduled check"
     assert "is damaged: stop the app" in capsys.readouterr().out
 

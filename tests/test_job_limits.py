@@ -8,6 +8,7 @@ import sys
 import time
 
 import pytest
+from helpers import wait_for
 
 from prepare.jobs import (
     DemoParams,
@@ -22,31 +23,19 @@ from prepare.jobs import _supervisor as sup
 from prepare.jobs._limits import overdue, start_clock
 from prepare.jobs._queue import claim_next
 
-# A worker that claims a job as the real one does, starts its clock, and then hangs: alive,
+# The real worker loop, its operating-point handler swapped for one that hangs: alive,
 # silent, never reporting progress, as the quadratic CSV header parse did.
 STUCK = """
-import sys, time
-from prepare.db import connect
-from prepare.jobs._limits import start_clock
-from prepare.jobs._queue import claim_next
+import dataclasses, sys, time
+from prepare.jobs import run_worker
+from prepare.jobs._queue import HANDLERS
 from prepare.settings import Settings
-settings = Settings(data_dir=sys.argv[1], job_time_scale=float(sys.argv[2]), backup_every_h=0)
-db = connect(settings)
-while (job := claim_next(db)) is None:
-    time.sleep(0.05)
-start_clock(db, settings, job)
-while True:
-    time.sleep(1)
+settings = Settings(data_dir=sys.argv[1], job_time_scale=float(sys.argv[2]), backup_every_h=0,
+                    job_poll_ms=20)
+hang = lambda ctx: time.sleep(3600)
+HANDLERS["operating_point"] = dataclasses.replace(HANDLERS["operating_point"], run=hang)
+run_worker(settings)
 """
-
-
-def _until(check, timeout=30.0):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if check():
-            return True
-        time.sleep(0.05)
-    return False
 
 
 def test_a_stuck_worker_is_stopped_its_job_requeued_once_then_failed(
@@ -59,7 +48,7 @@ def test_a_stuck_worker_is_stopped_its_job_requeued_once_then_failed(
     stuck = [sys.executable, "-c", STUCK, str(settings.data_dir), repr(scale)]
     s = Supervisor(settings, command=stuck).start()
     try:
-        assert _until(lambda: get_job(db, job)["status"] == "failed"), get_job(db, job)
+        assert wait_for(lambda: get_job(db, job)["status"] == "failed"), get_job(db, job)
         failed = get_job(db, job)
         assert failed["attempts"] == 2 and failed["error"]["code"] == "timed_out"
         assert "time limit of 0.5 s on each of its 2 attempts" in failed["error"]["message"]
@@ -72,10 +61,10 @@ def test_a_stuck_worker_is_stopped_its_job_requeued_once_then_failed(
         s.stop()
 
 
-def test_a_job_within_its_limit_is_not_overdue(settings, db):
+def test_a_job_within_its_limit_is_not_overdue(db):
     job = enqueue(db, OperatingPointParams(site="cave"))
-    row = claim_next(db)
-    assert row["id"] == job and start_clock(db, settings, row) == 600.0
+    assert claim_next(db)["id"] == job
+    start_clock(db, job, OperatingPointParams(site="cave").time_limit_s())
     assert overdue(db) == [] and [j["id"] for j in overdue(db, now=time.time() + 601)] == [job]
 
 
@@ -95,7 +84,7 @@ def test_a_training_sets_its_limit_again_from_its_rows(settings, db):
 
     job = enqueue(db, TrainParams(preset="fast"))
     row = claim_next(db)
-    start_clock(db, dataclasses.replace(settings, job_time_scale=2.0), row)
+    start_clock(db, job, 2.0 * TrainParams(preset="fast").time_limit_s())
     ctx = JobContext(db, dataclasses.replace(settings, job_time_scale=2.0), row, None)
     ctx.set_time_limit(train_time_limit_s("fast", 800_000))
     limit, deadline = db.execute(

@@ -8,16 +8,18 @@ import subprocess
 import sys
 
 import pytest
-from helpers import many_labels
+from helpers import PEAK_MB, many_labels
 
-MEASURE = """
-import json, resource, sys, time
+MEASURE = (
+    PEAK_MB
+    + """
+import json, sys, time
 from pathlib import Path
 from prepare.db import connect
 from prepare.settings import Settings
 settings = Settings(data_dir=sys.argv[1], backup_every_h=0)
 db = connect(settings)
-idle = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+idle = peak_mb()
 t0 = time.perf_counter()
 if sys.argv[2] == "stats":
     from prepare.stats import compute_stats, worklist
@@ -28,9 +30,10 @@ if sys.argv[2] == "stats":
 else:
     from prepare.review import export
     said = export(db, "csv", Path(sys.argv[1]) / "labels.csv")
-peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-print(json.dumps({**said, "rise_mb": (peak - idle) / 1024, "s": time.perf_counter() - t0}))
+peak = peak_mb()
+print(json.dumps({**said, "rise_mb": peak - idle, "s": time.perf_counter() - t0}))
 """
+)
 
 
 @pytest.fixture(scope="module")

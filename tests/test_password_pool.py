@@ -4,18 +4,14 @@ the failure the throttle reserved; argon2 failing in itself is a 503 never count
 
 from __future__ import annotations
 
-import os
-import socket
-import subprocess
-import sys
+import contextlib
 import threading
 import time
-import urllib.request
 from concurrent.futures import ThreadPoolExecutor
 
 import httpx
 import pytest
-from helpers import local_client
+from helpers import local_client, serve
 
 from prepare import _checks, auth
 from prepare.api import create_app
@@ -81,68 +77,46 @@ def test_argon2_failing_in_itself_is_a_503_and_no_failure(settings, db, monkeypa
     assert app.state.login_throttle._fails == {}
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+def _spray(url: str, n: int) -> tuple[list[int], list[float]]:
+    """``n`` concurrent wrong log-ins with made-up names from ``n`` addresses; their codes
+    and health's latencies [s] meanwhile, looked at every 5 ms."""
+    took, stop = [], threading.Event()
+    # the clients made before the spray: each makes an SSL context, tens of ms of this
+    # process's GIL, which the health poller here would measure as the server's time
+    h = httpx.Client(base_url=url)
+    sprayer = httpx.Client(base_url=url, timeout=120, limits=httpx.Limits(max_connections=n))
+
+    def poll_health():
+        while not stop.is_set():
+            t0 = time.perf_counter()
+            assert h.get("/api/health").status_code == 200
+            took.append(time.perf_counter() - t0)
+            time.sleep(0.005)  # enough looks that the 99th percentile is not the maximum
+
+    def one(k: int) -> int:
+        head = {"X-Forwarded-For": f"10.1.{k // 250}.{k % 250 + 1}"}
+        body = {"username": f"made-up-{k}", "password": WRONG}
+        return sprayer.post("/api/auth/login", json=body, headers=head).status_code
+
+    poller = threading.Thread(target=poll_health)
+    poller.start()
+    with ThreadPoolExecutor(n) as pool:
+        codes = list(pool.map(one, range(n)))
+    stop.set()
+    poller.join()
+    h.close()
+    sprayer.close()
+    return codes, sorted(took)
 
 
 @pytest.mark.slow
 def test_health_answers_within_200_ms_during_100_log_ins_from_100_addresses(tmp_path):
     """The issue's spray: 100 concurrent wrong log-ins, made-up names, 100 addresses (a
     trusted proxy's X-Forwarded-For), the default work factor. Health's p99 was 28.5 s."""
-    port = _free_port()
-    env = {
-        **os.environ,
-        "PREPARE_DATA_DIR": str(tmp_path / "data"),
-        "PREPARE_PORT": str(port),
-        "PREPARE_DEMO": "false",
-        "PREPARE_TRUSTED_PROXIES": "127.0.0.1",
-    }
-    log = (tmp_path / "server.log").open("wb")
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "prepare", "serve", "--no-worker"], env=env, stdout=log, stderr=log
-    )
-    url = f"http://127.0.0.1:{port}"
-    try:
-        deadline = time.monotonic() + 60
-        while True:
-            try:
-                urllib.request.urlopen(url + "/api/health", timeout=1)
-                break
-            except OSError:
-                assert proc.poll() is None and time.monotonic() < deadline
-                time.sleep(0.1)
-        took, stop = [], threading.Event()
-        # the clients made before the spray: each makes an SSL context, tens of ms of this
-        # process's GIL, which the health poller here would measure as the server's time
-        h = httpx.Client(base_url=url)
-        sprayer = httpx.Client(base_url=url, timeout=120, limits=httpx.Limits(max_connections=100))
-
-        def poll_health():
-            while not stop.is_set():
-                t0 = time.perf_counter()
-                assert h.get("/api/health").status_code == 200
-                took.append(time.perf_counter() - t0)
-                time.sleep(0.02)
-
-        def spray(k: int) -> int:
-            head = {"X-Forwarded-For": f"10.1.{k // 250}.{k % 250 + 1}"}
-            body = {"username": f"made-up-{k}", "password": WRONG}
-            return sprayer.post("/api/auth/login", json=body, headers=head).status_code
-
-        poller = threading.Thread(target=poll_health)
-        poller.start()
-        with ThreadPoolExecutor(100) as pool:
-            codes = list(pool.map(spray, range(100)))
-        stop.set()
-        poller.join()
-        h.close()
-        sprayer.close()
-    finally:
-        proc.terminate()
-        proc.wait(timeout=30)
+    env = {"PREPARE_DEMO": "false", "PREPARE_TRUSTED_PROXIES": "127.0.0.1"}
+    server = serve(tmp_path / "data", tmp_path / "server.log", "--no-worker", **env)
+    with contextlib.closing(server):  # stopped even when the spray fails
+        codes, took = _spray(next(server), 100)
     assert set(codes) <= {401, 429} and codes.count(401) >= 80, codes
-    took.sort()
     p99 = took[int(0.99 * (len(took) - 1))]
     assert len(took) >= 10 and p99 < 0.2, (p99, len(took))

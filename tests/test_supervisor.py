@@ -10,6 +10,7 @@ import threading
 import time
 
 import pytest
+from helpers import wait_for
 
 from prepare.jobs import (
     OperatingPointParams,
@@ -22,15 +23,6 @@ from prepare.jobs import (
 from prepare.jobs import _supervisor as sup
 
 
-def _until(check, timeout=20.0):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if check():
-            return True
-        time.sleep(0.05)
-    return False
-
-
 def test_a_worker_that_dies_is_restarted_with_backoff_and_its_death_said(
     settings, monkeypatch, client
 ):
@@ -38,10 +30,10 @@ def test_a_worker_that_dies_is_restarted_with_backoff_and_its_death_said(
     dying = [sys.executable, "-c", "import sys; sys.exit(3)"]
     s = Supervisor(settings, command=dying).start()
     try:
-        assert _until(lambda: s.restarts >= 3), s.restarts  # 0.1, 0.2, 0.4 s apart
+        assert wait_for(lambda: s.restarts >= 3), s.restarts  # 0.1, 0.2, 0.4 s apart
         state = worker_state(settings)
         assert state["state"] in ("restarting", "running") and state["restarts"] >= 2
-        assert _until(lambda: client.get("/api/health").json()["worker"]["state"] == "restarting")
+        assert wait_for(lambda: client.get("/api/health").json()["worker"]["state"] == "restarting")
         shown = client.get("/api/health").json()["worker"]
         assert shown["last_exit"] == "exited with code 3" and shown["restarts"] >= 3
     finally:
@@ -54,9 +46,9 @@ def test_a_killed_worker_is_named_by_its_signal(settings, monkeypatch):
     sleeper = [sys.executable, "-c", "import time; time.sleep(60)"]
     s = Supervisor(settings, command=sleeper).start()
     try:
-        assert _until(lambda: s.proc is not None and s.proc.poll() is None)
+        assert wait_for(lambda: s.proc is not None and s.proc.poll() is None)
         os.kill(s.proc.pid, signal.SIGKILL)  # as the kernel's OOM killer does
-        assert _until(lambda: (worker_state(settings) or {}).get("state") == "restarting")
+        assert wait_for(lambda: (worker_state(settings) or {}).get("state") == "restarting")
         assert worker_state(settings)["last_exit"] == "killed by SIGKILL"
     finally:
         s.stop()
@@ -83,7 +75,7 @@ def test_a_running_worker_recovers_the_job_of_a_dead_one(settings, db):
             "UPDATE jobs SET status = 'running', worker_pid = ?, attempts = 1 WHERE id = ?",
             [dead.pid, job],
         )
-        assert _until(lambda: get_job(db, job)["status"] not in ("running",), timeout=10)
+        assert wait_for(lambda: get_job(db, job)["status"] not in ("running",), timeout=10)
     finally:
         stop.set()
         thread.join(timeout=10)
@@ -116,10 +108,10 @@ def test_serve_supervises_its_worker(tmp_path):
     )
     s = Settings(data_dir=tmp_path / "data")
     try:
-        assert _until(lambda: (worker_state(s) or {}).get("state") == "running", timeout=60)
+        assert wait_for(lambda: (worker_state(s) or {}).get("state") == "running", timeout=60)
         first = json.loads(sup.state_path(s).read_text())["pid"]
         os.kill(first, signal.SIGKILL)
-        assert _until(
+        assert wait_for(
             lambda: (
                 (worker_state(s) or {}).get("state") == "running"
                 and worker_state(s)["pid"] != first

@@ -16,7 +16,7 @@ import shutil
 import sqlite3
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 import sqlite_utils
@@ -51,6 +51,15 @@ def insert_row(db: sqlite_utils.Database, table: str, row: dict) -> int:
         f"INSERT INTO {table} ({cols}) VALUES ({', '.join('?' * len(row))})", list(row.values())
     )
     return inserted_id(cur)
+
+
+def id_chunks(ids: Sequence[int], size: int = 500) -> Iterator[tuple[list[int], str]]:
+    """``ids`` in chunks under SQLite's limit of bound parameters, each with its ``?, ?``
+    marks for an ``IN (...)``."""
+    ids = list(ids)
+    for k in range(0, len(ids), size):
+        chunk = ids[k : k + size]
+        yield chunk, ", ".join("?" * len(chunk))
 
 
 def migrations(schema_dir: Path) -> list[tuple[int, Path]]:

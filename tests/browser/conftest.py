@@ -2,18 +2,12 @@
 
 from __future__ import annotations
 
-import contextlib
-import os
-import signal
-import socket
-import subprocess
-import sys
 import time
-import urllib.request
 from pathlib import Path
 
 import pytest
 from browser_helpers import ARTIFACTS, CHROMIUM, CHROMIUM_ARGS
+from helpers import serve
 
 if not Path(CHROMIUM).exists():
     pytest.skip(
@@ -22,62 +16,13 @@ if not Path(CHROMIUM).exists():
     )
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def _serve(tmp_path, demo: bool, **extra: str):
     """`prepare serve` (with its worker) on a free loopback port; yields the base URL. Its
-    output goes to ``tmp_path/server.log`` (a pipe nobody reads would stall a chatty server),
-    which a failing test's report shows."""
-    port = _free_port()
-    env = {
-        **os.environ,
-        "PREPARE_DATA_DIR": str(tmp_path / "data"),
-        "PREPARE_DEMO": "true" if demo else "false",
-        "PREPARE_PORT": str(port),
-        "PREPARE_JOB_POLL_MS": "50",
-        **extra,
-    }
+    output goes to ``tmp_path/server.log``, which a failing test's report shows."""
     log = tmp_path / "server.log"
-    with log.open("wb") as out:
-        # its own process group: the teardown stops the worker too, which would otherwise
-        # finish its job as an orphan and slow the tests after it
-        proc = subprocess.Popen(
-            [sys.executable, "-m", "prepare", "serve"],
-            env=env,
-            stdout=out,
-            stderr=out,
-            start_new_session=True,
-        )
     _SERVER_LOGS.append(log)
-    url = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 60
-    while True:
-        try:
-            urllib.request.urlopen(url + "/api/health", timeout=1)
-            break
-        except OSError:
-            if proc.poll() is not None or time.monotonic() > deadline:
-                _stop_group(proc)
-                raise RuntimeError(f"prepare serve did not start:\n{log.read_text()}") from None
-            time.sleep(0.1)
-    yield url
-    _stop_group(proc)
-
-
-def _stop_group(proc: subprocess.Popen) -> None:
-    with contextlib.suppress(ProcessLookupError):
-        os.killpg(proc.pid, signal.SIGTERM)
-    try:
-        proc.wait(timeout=15)
-    except subprocess.TimeoutExpired:
-        pass
-    with contextlib.suppress(ProcessLookupError):
-        os.killpg(proc.pid, signal.SIGKILL)  # what is left: a worker still in a job
-    proc.wait()
+    demo_env = {"PREPARE_DEMO": "true" if demo else "false", "PREPARE_JOB_POLL_MS": "50"}
+    yield from serve(tmp_path / "data", log, **(demo_env | extra))
 
 
 _SERVER_LOGS: list[Path] = []  # the servers of the test running now

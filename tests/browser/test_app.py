@@ -149,6 +149,17 @@ def test_three_slips_in_one_item_with_the_keyboard_alone(live_server, queued, pa
     page.set_viewport_size({"width": 1400, "height": 900})
     page.goto(f"{live_server}/review.html")
     item = _wait_item(page)
+    # one frame (20 ms) is shorter than the slip definition's 30 ms: refused, said, not kept
+    page.keyboard.press("[")
+    _step(page, "ArrowRight")
+    page.keyboard.press("]")
+    assert "at least 30 ms" in page.locator("#saved").inner_text()
+    _step(page, "ArrowRight")
+    page.keyboard.press("]")  # the open span closed 40 ms on: kept, then removed again
+    assert page.locator("#spans").get_attribute("data-count") == "1"
+    page.keyboard.press("e")  # selected (Tab moves the focus, as everywhere)
+    page.keyboard.press("Delete")
+    assert page.locator("#spans").get_attribute("data-count") == "0"
     # gaps of 7 frames: more than two ticks of the 60 ms clock between slips
     marks = [_mark_span(page, 1 if k == 0 else 7) for k in range(3)]
     page.keyboard.press("2")  # FR: the last slip's leg

@@ -97,8 +97,7 @@ async def login(body: LoginIn, request: Request, response: Response, db: DbDep) 
     # async, with the check on the password pool: a burst of log-ins holds no request
     # thread, so health and every other route answer meanwhile (prepare._checks)
     client = request.client.host if request.client else ""
-    throttle = request.app.state.login_throttle
-    with throttle.attempt(throttle.keys(body.username, client, request.cookies.get(DEVICE_COOKIE))):
+    with _throttled(request, body.username, client):
         try:
             user = await auth.authenticate_async(db, body.username, body.password)
         except Unauthorized:  # audited as _guarded does, off the event loop
@@ -117,14 +116,19 @@ def _logged_in(request: Request, response: Response, db, user, client: str) -> L
 def _guarded(request: Request, db, username: str, client: str, what: str = "login failed"):
     """A password check under the log-in throttle (``api/_throttle.py``): a failure is
     counted before the check and audited after it."""
-    throttle = request.app.state.login_throttle
-    keys = throttle.keys(username, client, request.cookies.get(DEVICE_COOKIE))
-    with throttle.attempt(keys):
+    with _throttled(request, username, client):
         try:
             yield
         except Unauthorized:
             auth.audit(db, username, what, client=client)
             raise
+
+
+def _throttled(request: Request, username: str, client: str):
+    """The log-in throttle's attempt for this user, address and device cookie."""
+    throttle = request.app.state.login_throttle
+    keys = throttle.keys(username, client, request.cookies.get(DEVICE_COOKIE))
+    return throttle.attempt(keys)
 
 
 def _trust_device(request: Request, response: Response, username: str) -> None:

@@ -17,25 +17,16 @@ from typing import Any
 
 import sqlite_utils
 
-from prepare.jobs._queue import HANDLERS, MAX_ATTEMPTS, finish
-from prepare.settings import Settings
+from prepare.jobs._queue import MAX_ATTEMPTS, finish
 
 
-def start_clock(db: sqlite_utils.Database, settings: Settings, job: dict[str, Any]) -> float:
-    """Give a just-claimed job its deadline; returns its limit in seconds."""
-    found = HANDLERS.get(job["kind"])
-    base = 3600.0
-    if found is not None:
-        try:
-            base = found.params.model_validate_json(job["params"]).time_limit_s()
-        except ValueError:  # bad params fail in the handler, with their own message
-            pass
-    limit = base * settings.job_time_scale
+def start_clock(db: sqlite_utils.Database, job_id: int, limit_s: float) -> None:
+    """Give a just-claimed job its deadline, ``limit_s`` from now (its params'
+    :meth:`~prepare.jobs.JobParams.time_limit_s` times ``PREPARE_JOB_TIME_SCALE``)."""
     db.execute(
         "UPDATE jobs SET time_limit_s = ?, deadline_at = ? WHERE id = ?",
-        [limit, time.time() + limit, job["id"]],
+        [limit_s, time.time() + limit_s, job_id],
     )
-    return limit
 
 
 def overdue(db: sqlite_utils.Database, *, now: float | None = None) -> list[dict[str, Any]]:

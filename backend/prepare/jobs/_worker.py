@@ -36,10 +36,11 @@ def run_one(db: sqlite_utils.Database, settings: Settings) -> int | None:
     job = claim_next(db)
     if job is None:
         return None
-    start_clock(db, settings, job)
     try:
         found = HANDLERS[job["kind"]]
-        result = found.run(found.context(db, settings, job))
+        ctx = found.context(db, settings, job)
+        start_clock(db, job["id"], ctx.params.time_limit_s() * settings.job_time_scale)
+        result = found.run(ctx)
     except Cancelled:
         finish(db, job["id"], "cancelled")
     except PrepareError as exc:
@@ -100,7 +101,8 @@ def run_worker(
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, lambda *_: stop.set())
     db = connect(settings, migrate=True)
-    checked_at = _check_if_due(db, settings, -CHECK_EVERY_S)
+    # not at start: the API's start-up has just checked (prepare serve, and compose's api)
+    checked_at = time.monotonic()
     recover(db)
     _backup_if_due(settings)
     recovered_at = time.monotonic()

@@ -14,7 +14,7 @@ from prepare.models import model_dir
 from prepare.predict._records import Deployment, RiskGrid
 from prepare.predict._replay import replay_samples, warning_report
 from prepare.predict.online import SlipPredictor
-from prepare.review import confirmed_slips
+from prepare.review import confirmed_spans
 from prepare.settings import Settings
 
 if TYPE_CHECKING:
@@ -42,12 +42,7 @@ def deployment(
     res = replay_samples(predictor, t, x)
     if progress:
         progress(0.8, "slip-risk map")
-    slips = [
-        (sp["onset_ns"], sp["offset_ns"])
-        for s in confirmed_slips(db)
-        if s["run_id"] == run_id
-        for sp in s["spans"]
-    ]
+    slips = confirmed_spans(db).get(run_id, [])
     ticks = np.asarray(a.tick_t_ns)
     idx = np.clip(np.searchsorted(t, ticks, side="right") - 1, 0, len(t) - 1)
     p_tick = res["p"][idx]

@@ -76,10 +76,13 @@ def _final(db: sqlite_utils.Database, covers: Covering, columns: str) -> Iterato
         yield batch
 
 
-def confirmed_spans(db: sqlite_utils.Database) -> dict[int, list[tuple[int, int]]]:
+def confirmed_spans(
+    db: sqlite_utils.Database, items: list[dict[str, Any]] | None = None
+) -> dict[int, list[tuple[int, int]]]:
     """Each run's confirmed slips as ``(onset_ns, offset_ns)`` spans: what training reads,
-    without a record per label (a million labels fit in tens of MB)."""
-    covers = Covering(item_states(db))
+    without a record per label (a million labels fit in tens of MB). ``items``: the
+    :func:`item_states` the caller has already read."""
+    covers = Covering(item_states(db) if items is None else items)
     out: dict[int, list[tuple[int, int]]] = {}
     for batch in _final(db, covers, "e.id, e.run_id, e.start_ns, e.end_ns, e.role"):
         spans = spans_of(db, [lab["id"] for lab in batch])

@@ -9,6 +9,7 @@ from collections.abc import Iterable, Sequence
 
 import sqlite_utils
 
+from prepare.db import id_chunks
 from prepare.errors import BadLabel
 from prepare.records import JsonInt
 from prepare.review._records import Leg, Span
@@ -127,11 +128,10 @@ def spans_of(db: sqlite_utils.Database, event_ids: Sequence[int]) -> dict[int, l
     """The spans of each event, by onset (events without spans are left out)."""
     out: dict[int, list[Span]] = {}
     ids = sorted(set(event_ids))  # a label on two items is asked for twice
-    for k in range(0, len(ids), 500):  # under SQLite's limit of bound parameters
-        chunk = ids[k : k + 500]
+    for chunk, marks in id_chunks(ids):
         rows = db.execute(
             "SELECT event_id, onset_ns, offset_ns, legs FROM label_spans WHERE event_id IN "
-            f"({', '.join('?' * len(chunk))}) ORDER BY event_id, onset_ns",
+            f"({marks}) ORDER BY event_id, onset_ns",
             chunk,
         ).fetchall()
         for event_id, onset, offset, legs in rows:

@@ -14,6 +14,8 @@ from typing import Any
 
 import sqlite_utils
 
+from prepare.db import id_chunks
+
 LONG_NS = 60_000_000_000  # labels longer than this are few, and looked at apart
 FINAL = ("lead", "import")
 
@@ -77,9 +79,7 @@ def _deciding_keys(db, item: dict[str, Any], reach: int, long: list[tuple]) -> l
 
 def _rows(db: sqlite_utils.Database, ids: list[int]) -> dict[int, dict[str, Any]]:
     out: dict[int, dict[str, Any]] = {}
-    for k in range(0, len(ids), 500):  # under SQLite's limit of bound parameters
-        chunk = ids[k : k + 500]
-        marks = ", ".join("?" * len(chunk))
+    for chunk, marks in id_chunks(ids):
         for row in db.query(f"SELECT * FROM label_events WHERE id IN ({marks})", chunk):
             out[row["id"]] = row
     return out

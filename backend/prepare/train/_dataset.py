@@ -240,10 +240,11 @@ def build(
 def _labelled_runs(db, settings, spec, run_ids, gated: list[int] | None) -> list[tuple]:
     """Each run's ticks, channels and labels (:func:`_run_rows`), for every detected run or
     ``run_ids``."""
+    states = item_states(db)
     items: dict[int, list] = collections.defaultdict(list)
-    for i in item_states(db):
+    for i in states:
         items[i["run_id"]].append(i)
-    spans = collections.defaultdict(list, confirmed_spans(db))  # one pass, not one a run
+    spans = collections.defaultdict(list, confirmed_spans(db, states))  # one pass, not one a run
     runs = run_ids or sorted(items)
     if not runs:
         raise Conflict("no run has been through detection yet: nothing to train on")

@@ -93,12 +93,18 @@ def event_metrics(
     (a minute of ticks with a prediction). Rows with NaN p are no alarm and no walking time;
     their slip ticks still make events (a slip the model could not see is missed)."""
     events = segments(run, tick, y == 1)
-    high = np.nan_to_num(p, nan=-1.0) >= threshold
-    alarms = split_long(segments(run, tick, high), max(1, ALARM_MAX_NS // clock_ns))
+    high, alarms = _alarms(run, tick, p, threshold, clock_ns)
     caught, first, useful = _match(events, alarms, lookahead)
     counted = np.ones(len(alarms), bool)
     walking = np.isfinite(p)  # walking time: the ticks with a prediction
     return _scores(events, caught, first, useful, counted, high, walking, threshold, clock_ns)
+
+
+def _alarms(run, tick, p, threshold: float, clock_ns: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per row whether p is at or above ``threshold``, and the alarms: those rows' runs,
+    cut at ``ALARM_MAX_NS``."""
+    high = np.nan_to_num(p, nan=-1.0) >= threshold
+    return high, split_long(segments(run, tick, high), max(1, ALARM_MAX_NS // clock_ns))
 
 
 LONG_MS = 100  # events this long or longer are scored apart (what an annotator sees)
@@ -121,8 +127,7 @@ def long_event_metrics(
     what a model misses is mostly the short ones, so both are said."""
     every = segments(run, tick, y == 1)
     long = (every[:, 2] - every[:, 1]) * clock_ns / 1e6 >= min_ms
-    high = np.nan_to_num(p, nan=-1.0) >= threshold
-    alarms = split_long(segments(run, tick, high), max(1, ALARM_MAX_NS // clock_ns))
+    high, alarms = _alarms(run, tick, p, threshold, clock_ns)
     caught, first, useful = _match(every[long], alarms, lookahead)
     _, _, on_short = _match(every[~long], alarms, lookahead)
     walking = np.isfinite(p)
